@@ -1,0 +1,1 @@
+"""gaitlab's service around the pipeline: the CLI, HTTP API, database, job queue and workers."""

@@ -1,0 +1,1 @@
+"""One module per `gaitlab` sub-command; each exposes `register(subparsers)`."""
