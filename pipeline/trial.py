@@ -64,6 +64,7 @@ class Trial:
     plates: tuple[PlateRecord, ...] = ()
     events: tuple[FileEvent, ...] = ()
     subject: SubjectParameters = field(default_factory=SubjectParameters)
+    warnings: tuple[str, ...] = ()          # what the reader skipped or could not read, for the user
 
     @property
     def n_frames(self) -> int:

@@ -1,0 +1,98 @@
+"""`Annotated` dependencies the routes (and the web pages in `app.web`) share.
+
+    SettingsDep         the app's Settings
+    DatabaseDep         the app's `Database` (engine + read/write sessions)
+    ReadSession         a read-only SQLAlchemy session for the request
+    WriteSession        a session whose transaction commits when the route returns
+    PrincipalDep        the caller from `Authorization: Bearer <token>` (401 when absent/wrong)
+    require(permission) a dependency: the principal, or 403 when its role lacks `permission`
+                        (permissions and roles: app.security.PERMISSIONS)
+"""
+from __future__ import annotations
+
+import time
+from typing import Annotated, Iterator
+
+from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from sqlalchemy import update
+from sqlalchemy.orm import Session
+
+from app.api.problems import HTTPProblem
+from app.config import Settings
+from app.db.engine import Database
+from app.db.models import Token, utcnow
+from app.security import PERMISSIONS, Principal, principal_from_token
+
+bearer = HTTPBearer(auto_error=False, description="an API token from `gaitlab token create`")
+LAST_USED_EVERY_S = 300.0
+_last_used_written: dict[int, float] = {}
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_database(request: Request) -> Database:
+    return request.app.state.db
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+DatabaseDep = Annotated[Database, Depends(get_database)]
+
+
+def read_session(db: DatabaseDep) -> Iterator[Session]:
+    with db.read() as session:
+        yield session
+
+
+def write_session(db: DatabaseDep) -> Iterator[Session]:
+    with db.write() as session:
+        yield session
+
+
+ReadSession = Annotated[Session, Depends(read_session)]
+WriteSession = Annotated[Session, Depends(write_session)]
+UNAUTHENTICATED = {"WWW-Authenticate": "Bearer"}
+
+
+def current_principal(db: DatabaseDep,
+                      credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
+                      ) -> Principal:
+    if credentials is None:
+        raise HTTPProblem(401, "this route needs a token: send 'Authorization: Bearer <token>' "
+                               "(an admin creates one with `gaitlab token create --role ROLE`)",
+                          UNAUTHENTICATED)
+    with db.read() as session:
+        principal = principal_from_token(session, credentials.credentials)
+    if principal is None:
+        raise HTTPProblem(401, "the token is unknown or revoked; ask an admin for a new one",
+                          UNAUTHENTICATED)
+    _touch(db, principal.token_id)
+    return principal
+
+
+def _touch(db: Database, token_id: int) -> None:
+    """Record when a token was last used, at most every LAST_USED_EVERY_S per token and process."""
+    now = time.monotonic()
+    if now - _last_used_written.get(token_id, -LAST_USED_EVERY_S) < LAST_USED_EVERY_S:
+        return
+    _last_used_written[token_id] = now
+    with db.write() as session:
+        session.execute(update(Token).where(Token.id == token_id).values(last_used_at=utcnow()))
+
+
+PrincipalDep = Annotated[Principal, Depends(current_principal)]
+
+
+def require(permission: str):
+    """A dependency giving the principal when its role holds `permission`, else 403."""
+    roles = PERMISSIONS[permission]
+
+    def check(principal: PrincipalDep) -> Principal:
+        if principal.role not in roles:
+            allowed = ", ".join(sorted(r.value for r in roles))
+            raise HTTPProblem(403, f"the {principal.role.value} role may not do this; it needs "
+                                   f"one of: {allowed}")
+        return principal
+    return Depends(check)

@@ -1,0 +1,70 @@
+"""The FastAPI application factory.
+
+    create_app(settings=None) -> FastAPI     settings default to the environment's
+    app_from_env() -> FastAPI                for `uvicorn --factory app.api.main:app_from_env`
+
+The app holds one `Database` (app.state.db) and the settings (app.state.settings). It includes
+`app.web.router` (the clinician pages, issue 6) when that package is importable.
+"""
+from __future__ import annotations
+
+import importlib
+import logging
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+
+from app.api import problems
+from app.api.middleware import BodyLimit, SecurityHeaders
+from app.api.routes import ROUTERS
+from app.config import Settings, load_settings, prepare_data_dir
+from app.db.engine import Database
+from app.version import code_version
+
+log = logging.getLogger("gaitlab.api")
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or load_settings()
+    prepare_data_dir(settings)
+    app = FastAPI(title="gaitlab", version=code_version(),
+                  description="Processing service for clinical gait labs: trials, fits, reports. "
+                              "Every route but /health needs `Authorization: Bearer <token>`.")
+    app.state.settings = settings
+    app.state.db = Database(settings.url)
+    problems.install(app)
+    for router in ROUTERS:
+        app.include_router(router)
+    _include_web(app)
+    # multipart framing on top of the file itself: allow 1 MiB of slack before the body limit
+    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + (1 << 20))
+    app.add_middleware(SecurityHeaders)
+    app.openapi = lambda: _openapi(app)
+    return app
+
+
+def _include_web(app: FastAPI) -> None:
+    try:
+        web = importlib.import_module("app.web")
+    except ModuleNotFoundError as error:
+        if error.name in ("app.web",):
+            return
+        raise
+    router = getattr(web, "router", None)
+    if router is not None:
+        app.include_router(router)
+
+
+def _openapi(app: FastAPI) -> dict:
+    if app.openapi_schema:
+        return app.openapi_schema
+    schema = get_openapi(title=app.title, version=app.version, description=app.description,
+                         routes=app.routes)
+    schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = \
+        problems.Problem.model_json_schema()
+    app.openapi_schema = schema
+    return schema
+
+
+def app_from_env() -> FastAPI:
+    return create_app(load_settings())

@@ -1,0 +1,35 @@
+"""Fits: POST /subjects/{id}/fits → 202 {job_id} (idempotent), GET /fits/{id}."""
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Path
+
+from app.api.deps import ReadSession, SettingsDep, WriteSession, require
+from app.api.problems import responses
+from app.api.schemas import MAX_ID, FitRequest, JobAccepted
+from app.fits import fit_view, get_fit, request_fit
+from app.security import Principal
+from app.storage import Storage
+from app.subjects import get_subject
+
+router = APIRouter(tags=["fits"], responses=responses(401, 403, 404, 422))
+
+
+@router.post("/subjects/{subject_id}/fits", status_code=202, response_model=JobAccepted,
+             responses=responses(409))
+def post_fit(subject_id: str, body: FitRequest, session: WriteSession, settings: SettingsDep,
+             principal: Annotated[Principal, require("fit")]) -> dict:
+    """Ask for a fit; the same inputs, parameters and code version give the same job."""
+    subject = get_subject(session, subject_id)
+    job, _ = request_fit(session, Storage(settings.uploads_dir), subject, model=body.model,
+                         trial_id=body.trial_id, seed=body.seed,
+                         max_attempts=settings.max_attempts)
+    return {"job_id": job.id}
+
+
+@router.get("/fits/{fit_id}", response_model=dict)
+def get_one_fit(fit_id: Annotated[int, Path(ge=1, le=MAX_ID)], session: ReadSession,
+                principal: Annotated[Principal, require("read")]) -> dict:
+    """The stored gaitlab.fit.v1 document (plus `fit_id` and `provenance`)."""
+    return fit_view(get_fit(session, fit_id))

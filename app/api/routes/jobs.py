@@ -1,0 +1,50 @@
+"""Jobs: GET /jobs/{id}, POST /jobs/{id}/cancel."""
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Path
+
+from app import queue
+from app.api.deps import ReadSession, WriteSession, require
+from app.api.problems import responses
+from app.api.schemas import MAX_ID, JobOut
+from app.db.models import Job, iso_utc
+from app.security import Principal
+from app.subjects import NotFound
+
+router = APIRouter(tags=["jobs"], responses=responses(401, 403, 404, 422))
+JobId = Annotated[int, Path(ge=1, le=MAX_ID)]
+
+
+def job_view(job: Job) -> dict:
+    result = job.result or None
+    return {"job_id": job.id, "kind": job.kind, "state": job.state.value, "attempts": job.attempts,
+            "max_attempts": job.max_attempts, "progress": job.progress, "error": job.error,
+            "fit_id": (result or {}).get("fit_id") if job.kind == "fit" else None,
+            "result": result, "cancel_requested": bool(job.cancel_requested),
+            "created_at": iso_utc(job.created_at), "started_at": iso_utc(job.started_at),
+            "finished_at": iso_utc(job.finished_at)}
+
+
+def _job(session, job_id: int) -> Job:
+    job = queue.get(session, job_id)
+    if job is None:
+        raise NotFound(f"no job {job_id}")
+    return job
+
+
+@router.get("/jobs/{job_id}", response_model=JobOut)
+def get_job(job_id: JobId, session: ReadSession,
+            principal: Annotated[Principal, require("read")]) -> dict:
+    return job_view(_job(session, job_id))
+
+
+@router.post("/jobs/{job_id}/cancel", response_model=JobOut)
+def cancel_job(job_id: JobId, session: WriteSession,
+               principal: Annotated[Principal, require("fit")]) -> dict:
+    """Cancel a queued job at once, or ask a running one to stop; finished jobs are unchanged."""
+    job = queue.cancel(session, job_id)
+    if job is None:
+        raise NotFound(f"no job {job_id}")
+    return job_view(job)

@@ -1,0 +1,47 @@
+"""Regressions: POST /regressions → 202 {job_id, regression_id}, GET /regressions/{id}."""
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Path
+
+from app import queue
+from app.api.deps import ReadSession, SettingsDep, WriteSession, require
+from app.api.problems import responses
+from app.api.schemas import MAX_ID, RegressionAccepted, RegressionOut, RegressionRequest
+from app.db.models import Job, Regression
+from app.regress import check_tolerance
+from app.security import Principal
+from app.subjects import NotFound
+
+router = APIRouter(tags=["regressions"], responses=responses(401, 403, 422))
+
+
+@router.post("/regressions", status_code=202, response_model=RegressionAccepted,
+             responses=responses(400))
+def post_regression(body: RegressionRequest, session: WriteSession, settings: SettingsDep,
+                    principal: Annotated[Principal, require("regress")]) -> dict:
+    """Re-run the stored fits chosen by the filter (all when empty) with this code."""
+    tolerance = check_tolerance(body.tolerance)
+    selection = body.model_dump(exclude={"tolerance"}, exclude_none=True)
+    regression = Regression(selection=selection, tolerance=tolerance)
+    session.add(regression)
+    session.flush()
+    job, _ = queue.enqueue(session, "regression", {"regression_id": regression.id},
+                           max_attempts=1)
+    regression.job_id = job.id
+    return {"job_id": job.id, "regression_id": regression.id}
+
+
+@router.get("/regressions/{regression_id}", response_model=RegressionOut,
+            responses=responses(404))
+def get_regression(regression_id: Annotated[int, Path(ge=1, le=MAX_ID)], session: ReadSession,
+                   principal: Annotated[Principal, require("read")]) -> dict:
+    regression = session.get(Regression, regression_id)
+    if regression is None:
+        raise NotFound(f"no regression {regression_id}")
+    job = session.get(Job, regression.job_id) if regression.job_id else None
+    return {"regression_id": regression.id, "job_id": regression.job_id,
+            "state": job.state.value if job else "failed", "passed": regression.passed,
+            "selection": regression.selection, "tolerance": regression.tolerance,
+            "results": regression.results, "error": job.error if job else None}

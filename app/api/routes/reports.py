@@ -1,0 +1,79 @@
+"""Reports: GET /subjects/{id}/report, GET /cohort/report (JSON, or the clinician's HTML page
+from `app.web.pages` when the request's Accept prefers text/html), POST /subjects/{id}/report and
+POST /cohort/report (store a snapshot through the job queue)."""
+from __future__ import annotations
+
+import importlib
+from typing import Annotated
+
+from fastapi import APIRouter, Request
+
+from app import queue
+from app.api.deps import ReadSession, SettingsDep, WriteSession, require
+from app.api.problems import HTTPProblem, responses
+from app.api.schemas import JobAccepted
+from app.reports import cohort_report, subject_report
+from app.security import Principal
+from app.subjects import get_subject
+
+router = APIRouter(tags=["reports"], responses=responses(401, 403, 406, 422))
+HTML_RESPONSE = {200: {"content": {"application/json": {}, "text/html": {}},
+                       "description": "the report (JSON, or HTML for Accept: text/html)"}}
+
+
+def prefers_html(request: Request) -> bool:
+    """True when Accept ranks text/html above application/json (q-values respected)."""
+    ranks = {}
+    for part in request.headers.get("accept", "").split(","):
+        media, *params = [p.strip() for p in part.split(";")]
+        q = 1.0
+        for param in params:
+            if param.startswith("q="):
+                try:
+                    q = float(param[2:])
+                except ValueError:
+                    q = 0.0
+        ranks[media.lower()] = max(q, ranks.get(media.lower(), 0.0))
+    html = ranks.get("text/html", 0.0)
+    return html > 0 and html > max(ranks.get("application/json", 0.0), ranks.get("*/*", 0.0) - 1e-9)
+
+
+def _page(request: Request, name: str, report: dict):
+    try:
+        pages = importlib.import_module("app.web.pages")
+        page = getattr(pages, name)
+    except (ImportError, AttributeError):
+        raise HTTPProblem(406, "the HTML report pages are not available in this build; "
+                               "ask for application/json") from None
+    return page(request, report)
+
+
+@router.get("/subjects/{subject_id}/report", responses={**HTML_RESPONSE, **responses(404)})
+def get_subject_report(subject_id: str, request: Request, session: ReadSession,
+                       principal: Annotated[Principal, require("read_reports")]):
+    report = subject_report(session, subject_id)
+    return _page(request, "subject_report_page", report) if prefers_html(request) else report
+
+
+@router.get("/cohort/report", responses=HTML_RESPONSE)
+def get_cohort_report(request: Request, session: ReadSession,
+                      principal: Annotated[Principal, require("read_reports")]):
+    report = cohort_report(session)
+    return _page(request, "cohort_report_page", report) if prefers_html(request) else report
+
+
+@router.post("/subjects/{subject_id}/report", status_code=202, response_model=JobAccepted,
+             responses=responses(404))
+def post_subject_report(subject_id: str, session: WriteSession, settings: SettingsDep,
+                        principal: Annotated[Principal, require("read_reports")]) -> dict:
+    subject = get_subject(session, subject_id)
+    job, _ = queue.enqueue(session, "subject_report", {"subject_id": subject.id},
+                           max_attempts=settings.max_attempts)
+    return {"job_id": job.id}
+
+
+@router.post("/cohort/report", status_code=202, response_model=JobAccepted)
+def post_cohort_report(session: WriteSession, settings: SettingsDep,
+                       principal: Annotated[Principal, require("read_reports")]) -> dict:
+    job, _ = queue.enqueue(session, "cohort_report", {}, max_attempts=settings.max_attempts)
+    return {"job_id": job.id}

@@ -1,0 +1,84 @@
+"""Trials: POST /subjects/{id}/trials (multipart `file`), GET /trials/{id}.
+
+The upload is streamed to a temporary file (never held in memory whole), checked (format from the
+content, C3D length against its header, size limit), then renamed into the content-addressed
+store; only then are the trial row and its processing job written, in one transaction.
+"""
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Path, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse
+from starlette.datastructures import UploadFile
+
+from app.api.deps import DatabaseDep, ReadSession, SettingsDep, require
+from app.api.problems import HTTPProblem, responses
+from app.api.schemas import MAX_ID, TrialAccepted, TrialOut
+from app.db.models import Subject
+from app.security import Principal
+from app.storage import Storage
+from app.subjects import get_subject
+from app.trials import add_trial, check_file_name, get_trial, store_upload, trial_state
+
+router = APIRouter(tags=["trials"], responses=responses(401, 403, 404, 422))
+
+UPLOAD_BODY = {"requestBody": {"required": True, "content": {"multipart/form-data": {"schema": {
+    "type": "object", "required": ["file"],
+    "properties": {"file": {"type": "string", "format": "binary",
+                            "description": "a C3D file or a Vicon Nexus CSV export"}}}}}}}
+
+
+async def _upload_file(request: Request) -> UploadFile:
+    content_type = request.headers.get("content-type", "")
+    if not content_type.lower().startswith("multipart/form-data"):
+        raise HTTPProblem(415, "send the trial as multipart/form-data with the file in the "
+                               f"field 'file' (got content type {content_type[:60]!r})")
+    form = await request.form(max_files=1, max_fields=4)
+    upload = form.get("file")
+    if not isinstance(upload, UploadFile):
+        raise HTTPProblem(422, "the multipart body has no file in the field 'file'")
+    return upload
+
+
+@router.post("/subjects/{subject_id}/trials", status_code=201, response_model=TrialAccepted,
+             openapi_extra=UPLOAD_BODY,
+             responses={200: {"description": "this file was uploaded before: the same trial",
+                              "model": TrialAccepted}, **responses(409, 413, 415)})
+async def post_trial(subject_id: str, request: Request, db: DatabaseDep, settings: SettingsDep,
+                     principal: Annotated[Principal, require("upload")],
+                     kind: Annotated[Literal["static", "walk"], Query()] = "walk"):
+    subject = await run_in_threadpool(_subject, db, subject_id)
+    upload = await _upload_file(request)
+    try:
+        name = check_file_name(upload.filename)
+        storage = Storage(settings.uploads_dir)
+        stored, fmt = await run_in_threadpool(store_upload, storage, upload.file, settings)
+    finally:
+        await upload.close()
+    body, created = await run_in_threadpool(_record, db, subject, stored, fmt, kind, name,
+                                            settings.max_attempts)
+    return JSONResponse(body, status_code=201 if created else 200)
+
+
+def _subject(db, code: str) -> Subject:
+    with db.read() as session:
+        return get_subject(session, code)
+
+
+def _record(db, subject, stored, fmt, kind, name, max_attempts) -> tuple[dict, bool]:
+    with db.write() as session:
+        upload = add_trial(session, subject, stored, fmt, kind, name, max_attempts)
+        state, _ = trial_state(session, upload.trial)
+        return {"trial_id": upload.trial.id, "sha256": upload.trial.sha256,
+                "state": state}, upload.created
+
+
+@router.get("/trials/{trial_id}", response_model=TrialOut)
+def get_one_trial(trial_id: Annotated[int, Path(ge=1, le=MAX_ID)], session: ReadSession,
+                  principal: Annotated[Principal, require("read")]) -> dict:
+    from app.trials import trial_view
+    trial = get_trial(session, trial_id)
+    subject = session.get(Subject, trial.subject_id)
+    return trial_view(session, trial, subject.code)

@@ -1,0 +1,138 @@
+"""Request and response bodies of the HTTP API (pydantic v2). Response models document the
+contract's fields; documents produced by the pipeline (gaitlab.trial.v1, gaitlab.fit.v1) pass
+through as JSON objects."""
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+SubjectCode = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
+                    description="the lab's code for the subject (never a name)")
+MAX_ID = 2**53
+
+
+class SegmentLengths(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    femur: float | None = Field(None, gt=0, lt=1.5)
+    tibia: float | None = Field(None, gt=0, lt=1.5)
+    foot: float | None = Field(None, gt=0, lt=1.0)
+    toe: float | None = Field(None, gt=0, lt=1.0)
+
+
+class SubjectIn(BaseModel):
+    """gaitlab.subject.v1 without the file paths (trials are uploaded separately)."""
+
+    model_config = ConfigDict(extra="forbid")
+    schema_: Literal["gaitlab.subject.v1"] = Field("gaitlab.subject.v1", alias="schema")
+    id: str = SubjectCode
+    height_m: float = Field(gt=0.3, lt=2.8)
+    mass_kg: float = Field(gt=2, lt=400)
+    segment_lengths_m: SegmentLengths | None = None
+    markers: dict[str, str] | None = Field(None, max_length=200,
+                                           description="canonical marker name → label in the files")
+
+
+class SubjectCreated(BaseModel):
+    id: str
+
+
+class TrialSummary(BaseModel):
+    trial_id: int
+    sha256: str
+    kind: str
+    state: Literal["queued", "running", "processed", "failed"]
+
+
+class SubjectOut(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    schema_: str = Field(alias="schema")
+    id: str
+    height_m: float
+    mass_kg: float
+    trials: list[TrialSummary] = []
+    fits: list[dict] = []
+
+
+class SubjectList(BaseModel):
+    subjects: list[SubjectOut]
+    limit: int
+    offset: int
+
+
+class TrialAccepted(BaseModel):
+    trial_id: int
+    sha256: str
+    state: Literal["queued", "running", "processed", "failed"]
+
+
+class TrialOut(BaseModel):
+    trial_id: int
+    subject_id: str
+    sha256: str
+    kind: str
+    file_name: str
+    size_bytes: int
+    format: str
+    state: Literal["queued", "running", "processed", "failed"]
+    job_id: int | None = None
+    error: str | None = None
+    result: dict[str, Any] | None = None
+    provenance: dict[str, Any] | None = None
+
+
+class FitRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    model: Literal["sum", "continuous"] = "sum"
+    trial_id: int | None = Field(None, ge=1, le=MAX_ID)
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+
+
+class JobAccepted(BaseModel):
+    job_id: int
+
+
+class JobOut(BaseModel):
+    job_id: int
+    kind: str
+    state: Literal["queued", "running", "succeeded", "failed"]
+    attempts: int
+    max_attempts: int
+    progress: float | None = None
+    error: str | None = None
+    fit_id: int | None = None
+    result: dict[str, Any] | None = None
+    cancel_requested: bool = False
+    created_at: str
+    started_at: str | None = None
+    finished_at: str | None = None
+
+
+class RegressionRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    subject_id: str | None = Field(None, max_length=64)
+    model: Literal["sum", "continuous"] | None = None
+    fit_ids: list[int] | None = Field(None, max_length=1000)
+    tolerance: dict[str, Any] | None = Field(None, description="see docs/service.md, 'Regressions'")
+
+
+class RegressionAccepted(BaseModel):
+    job_id: int
+    regression_id: int
+
+
+class RegressionOut(BaseModel):
+    regression_id: int
+    job_id: int | None
+    state: Literal["queued", "running", "succeeded", "failed"]
+    passed: bool | None
+    selection: dict[str, Any]
+    tolerance: dict[str, Any]
+    results: list[dict[str, Any]] | None = None
+    error: str | None = None
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    database: Literal["ok"]
+    version: str

@@ -1,0 +1,62 @@
+"""`gaitlab serve [--host 127.0.0.1] [--port 8000] [--workers N]`: migrate the database, create the
+first admin token on an empty database, start N queue workers and the HTTP API (uvicorn)."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+
+from app.config import load_settings
+from app.security import ensure_admin_token
+from app.service_setup import open_database
+from pipeline.errors import GaitlabError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("serve", help="run the HTTP API (and queue workers)")
+    parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--port", type=int, default=8000)
+    parser.add_argument("--workers", type=int, default=1, metavar="N",
+                        help="queue worker processes to start beside the API (0: none)")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import uvicorn
+
+    if not 0 <= args.workers <= 64 or not 0 < args.port < 65536:
+        raise GaitlabError("--workers must be 0…64 and --port 1…65535")
+    settings = load_settings()
+    db = open_database(settings)
+    with db.write() as session:
+        written = ensure_admin_token(session, settings.admin_token_path)
+    db.dispose()
+    if written:
+        print(f"gaitlab: first start: an admin token was written to {written} (mode 0600)",
+              file=sys.stderr, flush=True)
+    workers = _start_workers(args.workers)
+    try:
+        uvicorn.run("app.api.main:app_from_env", factory=True, host=args.host, port=args.port,
+                    log_level="info", proxy_headers=False, server_header=False)
+    finally:
+        _stop_workers(workers)
+    return 0
+
+
+def _start_workers(n: int) -> subprocess.Popen | None:
+    if n == 0:
+        return None
+    return subprocess.Popen([sys.executable, "-m", "app", "worker", "--concurrency", str(n)],
+                            env=os.environ.copy())
+
+
+def _stop_workers(proc: subprocess.Popen | None) -> None:
+    if proc is None or proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()

@@ -1,0 +1,164 @@
+"""SQLAlchemy 2 ORM models: everything the service stores except the uploaded files themselves.
+
+Tables: subjects, trials (one per distinct uploaded file), jobs (the queue), fits, reports,
+regressions, tokens. Invariants live in the schema: a file's sha256 is unique across trials, and a
+job's idempotency key is unique among jobs that have not failed (a partial unique index), so asking
+for the same work twice gives the same job while a failed job may be asked for again.
+"""
+from __future__ import annotations
+
+import enum
+from datetime import datetime, timezone
+
+from sqlalchemy import (JSON, BigInteger, Boolean, DateTime, Enum, Float, ForeignKey, Index,
+                        Integer, String, Text, text)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+# SQLite only auto-increments INTEGER PRIMARY KEY; PostgreSQL gets BIGINT identities.
+Id = BigInteger().with_variant(Integer(), "sqlite")
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+def iso_utc(moment: datetime | None) -> str | None:
+    """ISO 8601 with the UTC offset (SQLite hands back naive datetimes; they are UTC)."""
+    if moment is None:
+        return None
+    if moment.tzinfo is None:
+        moment = moment.replace(tzinfo=timezone.utc)
+    return moment.isoformat()
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class JobState(str, enum.Enum):
+    queued = "queued"
+    running = "running"
+    succeeded = "succeeded"
+    failed = "failed"
+
+
+class TrialState(str, enum.Enum):
+    queued = "queued"
+    running = "running"
+    processed = "processed"
+    failed = "failed"
+
+
+class Role(str, enum.Enum):
+    admin = "admin"
+    uploader = "uploader"
+    clinician = "clinician"
+    ci = "ci"
+
+
+def _enum(kind: type[enum.Enum], name: str) -> Enum:
+    return Enum(kind, name=name, native_enum=False, length=16, validate_strings=True)
+
+
+Timestamp = DateTime(timezone=True)
+
+
+class Subject(Base):
+    __tablename__ = "subjects"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    code: Mapped[str] = mapped_column(String(64), unique=True)      # lab-assigned, never a name
+    height_m: Mapped[float] = mapped_column(Float)
+    mass_kg: Mapped[float] = mapped_column(Float)
+    document: Mapped[dict] = mapped_column(JSON)                     # gaitlab.subject.v1 sans paths
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+
+class Trial(Base):
+    __tablename__ = "trials"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"), index=True)
+    sha256: Mapped[str] = mapped_column(String(64), unique=True)
+    kind: Mapped[str] = mapped_column(String(16))                    # static | walk
+    file_name: Mapped[str] = mapped_column(String(255))
+    size_bytes: Mapped[int] = mapped_column(BigInteger)
+    file_format: Mapped[str] = mapped_column(String(16))             # c3d | vicon-csv
+    state: Mapped[TrialState] = mapped_column(_enum(TrialState, "trial_state"),
+                                              default=TrialState.queued)
+    error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    result: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # gaitlab.trial.v1
+    provenance: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+
+class Job(Base):
+    __tablename__ = "jobs"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    kind: Mapped[str] = mapped_column(String(32))
+    state: Mapped[JobState] = mapped_column(_enum(JobState, "job_state"), default=JobState.queued)
+    payload: Mapped[dict] = mapped_column(JSON)
+    idempotency_key: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    priority: Mapped[int] = mapped_column(Integer, default=0)         # lower runs first
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    max_attempts: Mapped[int] = mapped_column(Integer, default=3)
+    run_after: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    lease_expires_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
+    worker_id: Mapped[str | None] = mapped_column(String(128), nullable=True)
+    progress: Mapped[float | None] = mapped_column(Float, nullable=True)
+    cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
+    error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
+    finished_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
+
+    __table_args__ = (
+        Index("ix_jobs_claim", "state", "priority", "run_after"),
+        Index("uq_jobs_idempotency_live", "idempotency_key", unique=True,
+              postgresql_where=text("state <> 'failed'"), sqlite_where=text("state <> 'failed'")),
+    )
+
+
+class Fit(Base):
+    __tablename__ = "fits"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"), index=True)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
+    model: Mapped[str] = mapped_column(String(16))
+    document: Mapped[dict] = mapped_column(JSON)                     # gaitlab.fit.v1
+    provenance: Mapped[dict] = mapped_column(JSON)                   # inputs, parameters, timing
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+
+class Report(Base):
+    __tablename__ = "reports"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    kind: Mapped[str] = mapped_column(String(16))                    # subject | cohort
+    subject_id: Mapped[int | None] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"),
+                                                   nullable=True, index=True)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
+    document: Mapped[dict] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+
+class Regression(Base):
+    __tablename__ = "regressions"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
+    selection: Mapped[dict] = mapped_column(JSON)                    # which fits
+    tolerance: Mapped[dict] = mapped_column(JSON)
+    results: Mapped[list | None] = mapped_column(JSON, nullable=True)
+    passed: Mapped[bool | None] = mapped_column(Boolean, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+
+class Token(Base):
+    __tablename__ = "tokens"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)  # sha256 of the secret
+    prefix: Mapped[str] = mapped_column(String(16))                   # shown in listings
+    role: Mapped[Role] = mapped_column(_enum(Role, "role"))
+    name: Mapped[str] = mapped_column(String(128), default="")
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    last_used_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
+    revoked_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)

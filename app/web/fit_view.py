@@ -1,0 +1,182 @@
+"""The subject report's fit part, from one `gaitlab.fit.v1` document (contracts.md, `gaitlab fit`).
+
+    fit_charts(fit)            predicted curves over the experimental mean ± 1 SD, phase boundaries marked
+    rms_table(fit)             the RMS errors laid out as thesis Appendix A.7 (Tables A.3, A.5, …)
+    discontinuity_table(fit)   TO1/FC1/TO2/FC2 and their mean, as Tables A.4, A.6, …
+    sd_fractions(fit)          share of the fit's time each channel lies within ±1 and ±2 SD (§5.7)
+    stick_frames(fit, n)       model against the experimental joint centres at n equal time steps
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from app.web.charts import Band, Curve, Marker, line_chart
+
+UNITS = {"joint_centres_mm": ("Joint centre positions", "mm"),
+         "segment_angles_deg": ("Segment angles", "°"),
+         "moments_Nm": ("Joint moments", "N·m"),
+         "grf_percent_bw": ("GRF", "%BW")}
+SIGNS = {"joint_centres_mm": "sagittal frame: x forward, y up",
+         "segment_angles_deg": "from vertical, anticlockwise +",
+         "moments_Nm": "Eq. 3.13: M_i turns segment i−1 anticlockwise",
+         "grf_percent_bw": "on the body: x forward +, y up +"}
+RMS_ROWS = {"joint_centres_mm": ("met", "ankle", "knee", "hip", "hat"),
+            "segment_angles_deg": ("foot", "tibia", "femur", "hat"),
+            "moments_Nm": ("ankle", "knee", "hip"),
+            "grf_percent_bw": ("y", "x")}
+LIMBS = ("lead_stance", "trail_swing")
+
+
+def _leaves(tree, path=()):
+    """(path, values) for every numeric leaf list of a nested channel dict; [[x, y]] splits into x, y."""
+    if isinstance(tree, dict):
+        if set(tree) >= {"mean", "sd"}:
+            yield path, tree
+            return
+        for key, value in tree.items():
+            yield from _leaves(value, path + (str(key),))
+    elif isinstance(tree, list) and tree:
+        first = next((v for v in tree if v is not None), None)
+        if isinstance(first, (list, tuple)) and len(first) == 2:
+            for index, axis in enumerate("xy"):
+                yield path + (axis,), [None if v is None else v[index] for v in tree]
+        elif isinstance(first, (int, float)):
+            yield path, tree
+
+
+def _experimental(experimental: dict, path: tuple[str, ...]):
+    """Mean and SD arrays of the experimental channel at `path` (mean/sd may hold [x, y] pairs)."""
+    node, axis = experimental, None
+    for part in path:
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif part in ("x", "y") and isinstance(node, dict) and "mean" in node:
+            axis = "xy".index(part)
+        else:
+            return None
+    if not (isinstance(node, dict) and "mean" in node and "sd" in node):
+        return None
+    pick = lambda seq: np.array([np.nan if v is None else (v[axis] if axis is not None else v)  # noqa: E731
+                                 for v in seq], float)
+    return pick(node["mean"]), pick(node["sd"])
+
+
+def channels(fit: dict) -> list[dict]:
+    """[{group, path, predicted (k,), mean (k,), sd (k,)}] for every predicted channel with a target."""
+    predicted, experimental = fit.get("predicted") or {}, fit.get("experimental") or {}
+    out = []
+    for group in UNITS:
+        for path, values in _leaves(predicted.get(group) or {}):
+            target = _experimental(experimental.get(group) or {}, path)
+            pred = np.array([np.nan if v is None else v for v in values], float)
+            if target is None or target[0].shape != pred.shape:
+                continue
+            out.append({"group": group, "path": path, "predicted": pred, "mean": target[0], "sd": target[1]})
+    return out
+
+
+def phase_markers(fit: dict) -> list[Marker]:
+    marks = []
+    for phase in fit.get("phases") or []:
+        marks.append(Marker(float(phase["start_s"]), str(phase["name"])))
+    return marks
+
+
+def fit_charts(fit: dict) -> list[dict]:
+    time_s = np.asarray((fit.get("predicted") or {}).get("time_s") or [], float)
+    markers, charts = phase_markers(fit), []
+    for channel in channels(fit):
+        group, path = channel["group"], channel["path"]
+        title_group, unit = UNITS[group]
+        name = " ".join(path).replace("_", " ")
+        band = Band("experimental mean ±1 SD", time_s, channel["mean"] - channel["sd"], channel["mean"] + channel["sd"],
+                    "experimental-band")
+        curves = [Curve("experimental mean", time_s, channel["mean"], "experimental-mean"),
+                  Curve("predicted", time_s, channel["predicted"], "predicted")]
+        chart_id = "fit-" + "-".join((group,) + path).replace("_", "-")
+        charts.append({"group": title_group, "id": chart_id, "svg": line_chart(
+            f"{name} ({title_group.lower()})", "time from lead foot contact (s)",
+            f"{name} ({unit}; {SIGNS[group]})", curves, [band], markers, chart_id=chart_id)})
+    return charts
+
+
+def sd_fractions(fit: dict) -> list[dict]:
+    """Per channel, the fraction of the fit's samples with |predicted − mean| ≤ 1 SD and ≤ 2 SD (§5.7).
+
+    Samples where the SD is zero or missing are left out. Uses the document's own fractions when it
+    carries them (`sd_fractions`), else computes them here from `predicted` and `experimental`."""
+    rows = []
+    for channel in channels(fit):
+        error = np.abs(channel["predicted"] - channel["mean"])
+        sd = channel["sd"]
+        valid = np.isfinite(error) & np.isfinite(sd) & (sd > 0)
+        if not valid.any():
+            continue
+        rows.append({"group": UNITS[channel["group"]][0], "channel": " ".join(channel["path"]),
+                     "within_1sd": float(np.mean(error[valid] <= sd[valid])),
+                     "within_2sd": float(np.mean(error[valid] <= 2 * sd[valid]))})
+    return rows
+
+
+def _number(value):
+    return None if value is None else float(value)
+
+
+def rms_table(fit: dict) -> list[dict]:
+    """Rows {group, unit, name, axis, lead_stance, trail_swing} in Table A.3's order."""
+    rms, rows = fit.get("rms") or {}, []
+    for group, names in RMS_ROWS.items():
+        title, unit = UNITS[group]
+        for name in names:
+            node = (rms.get(group) or {}).get(name)
+            if node is None:
+                continue
+            if group == "joint_centres_mm":
+                for axis in ("x", "y"):
+                    rows.append({"group": title, "unit": unit, "name": name, "axis": axis, **{
+                        limb: _number(((node.get(limb) or {}).get(axis))) for limb in LIMBS}})
+            elif group == "grf_percent_bw":
+                rows.append({"group": title, "unit": unit, "name": "", "axis": name,
+                             **{limb: _number(node.get(limb)) for limb in LIMBS}})
+            else:
+                rows.append({"group": title, "unit": unit, "name": name, "axis": "",
+                             **{limb: _number(node.get(limb)) for limb in LIMBS}})
+    return rows
+
+
+def discontinuity_table(fit: dict) -> tuple[list[str], list[dict]]:
+    """(event names, rows {group, unit, name, axis, values [4], mean}) as Table A.4."""
+    disc = fit.get("discontinuities") or {}
+    events = list(disc.get("events") or ["TO1", "FC1", "TO2", "FC2"])
+    rows = []
+    for group, (title, unit) in UNITS.items():
+        for path, values in _leaves(disc.get(group) or {}):
+            numbers = [None if v is None else float(v) for v in values]
+            finite = [v for v in numbers if v is not None]
+            name, axis = (path[0], path[1]) if len(path) > 1 else (("", path[0]) if group == "grf_percent_bw"
+                                                                   else (path[0], ""))
+            rows.append({"group": title, "unit": unit, "name": name, "axis": axis, "values": numbers,
+                         "mean": sum(finite) / len(finite) if finite else None})
+    return events, rows
+
+
+def stick_frames(fit: dict, count: int = 8) -> list[dict]:
+    """`count` equally spaced instants of the predicted and experimental-mean joint centres (mm)."""
+    predicted = (fit.get("predicted") or {})
+    time_s = predicted.get("time_s") or []
+    model = predicted.get("joint_centres_mm") or {}
+    target = (fit.get("experimental") or {}).get("joint_centres_mm") or {}
+    if len(time_s) < 2 or not model:
+        return []
+    frames = []
+    for index in np.linspace(0, len(time_s) - 1, count).round().astype(int):
+        pick = lambda seq: seq[index] if seq and seq[index] is not None else None  # noqa: E731
+        frame = {"time_s": float(time_s[index]), "model": {}, "markers": {}}
+        for name, values in model.items():
+            if pick(values) is not None:
+                frame["model"][name] = tuple(pick(values))
+            mean = (target.get(name) or {}).get("mean")
+            if mean and pick(mean) is not None:
+                frame["markers"][name] = tuple(pick(mean))
+        frames.append(frame)
+    return frames

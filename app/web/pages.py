@@ -1,0 +1,285 @@
+"""The clinician's HTML pages, under /web (docs/web.md).
+
+    GET  /web                       → the subjects list (or the sign-in page)
+    GET  /web/sign-in, POST         sign in with an API token → signed session cookie
+    POST /web/sign-out              clear the cookie
+    GET  /web/subjects?q=           searchable list: trials by state, fits, running fit jobs
+    GET  /web/subjects/{code}       subject report (?trial=, ?fit=, ?normal=): curves, fit, tables
+    POST /web/subjects/{code}/trials  upload a trial (uploader/admin only)
+    GET  /web/cohort                cohort report: Tables 6.1–6.3, 6.5, Figures 6.15–6.17
+    GET  /web/jobs/{id}, /web/jobs/{id}.json   job progress (the page polls the JSON)
+    GET  /web/static/{name}         the shipped CSS/JS (nothing is fetched from elsewhere)
+
+Roles as on the API (app.security.PERMISSIONS): reports need `read_reports` (admin, clinician, ci),
+uploads `upload` (admin, uploader). Signed out → 303 to the sign-in page. Every page is answered
+with a strict Content-Security-Policy (self only), `Cache-Control: no-store` (patient data) and a
+`Server-Timing: app;dur=<ms>` header giving the server's time for the page.
+`subject_report_page` and `cohort_report_page` are what the API's report routes call when the
+client asks for text/html.
+"""
+from __future__ import annotations
+
+import hashlib
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+from urllib.parse import quote, urlsplit
+
+from fastapi import APIRouter, Request
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
+from fastapi.templating import Jinja2Templates
+
+from app.security import Principal
+from app.web import data, session_cookie
+
+HERE = Path(__file__).resolve().parent
+STATIC_DIR = HERE / "static"
+STATIC_TYPES = {".css": "text/css; charset=utf-8", ".js": "text/javascript; charset=utf-8",
+                ".svg": "image/svg+xml"}
+CSP = ("default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'; "
+       "connect-src 'self'; font-src 'self'; object-src 'none'; base-uri 'none'; "
+       "form-action 'self'; frame-ancestors 'none'")
+router = APIRouter(prefix="/web", include_in_schema=False)
+templates = Jinja2Templates(directory=str(HERE / "templates"))
+
+
+def _static_url(name: str) -> str:
+    path = STATIC_DIR / name
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:10] if path.exists() else "0"
+    return f"/web/static/{name}?v={digest}"
+
+
+templates.env.globals["static_url"] = _static_url
+
+
+def _version() -> str:
+    try:
+        from app.version import code_version
+        return code_version()
+    except Exception:  # noqa: BLE001 - the footer must never break a page
+        return "dev"
+
+
+def _key(request: Request) -> str:
+    state = request.app.state
+    if not getattr(state, "web_session_key", None):
+        state.web_session_key = session_cookie.session_key(state.settings.data_dir)
+    return state.web_session_key
+
+
+def web_principal(request: Request) -> Principal | None:
+    """The signed-in principal from the session cookie (None when absent, bad, expired or revoked)."""
+    token_id = session_cookie.read(request, _key(request))
+    if token_id is None:
+        return None
+    with request.app.state.db.read() as session:
+        return data.principal_for_token_id(session, token_id)
+
+
+def _headers(response: Response, started: float) -> Response:
+    response.headers["Content-Security-Policy"] = CSP
+    response.headers["Cache-Control"] = "no-store"
+    response.headers["X-Content-Type-Options"] = "nosniff"
+    response.headers["Referrer-Policy"] = "same-origin"
+    response.headers["X-Frame-Options"] = "DENY"
+    response.headers["Server-Timing"] = f"app;dur={(time.perf_counter() - started) * 1000:.1f}"
+    return response
+
+
+def render(request: Request, name: str, context: dict, started: float, status: int = 200) -> HTMLResponse:
+    principal = context.get("principal")
+    base = {"version": _version(), "now": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "can_read_reports": bool(principal and principal.can("read_reports"))}
+    response = templates.TemplateResponse(request, name, {**base, **context}, status_code=status)
+    return _headers(response, started)
+
+
+def _to_sign_in(request: Request) -> Response:
+    target = request.url.path + (f"?{request.url.query}" if request.url.query else "")
+    return _headers(RedirectResponse(f"/web/sign-in?next={quote(target)}", status_code=303), time.perf_counter())
+
+
+def _error(request: Request, principal, status: int, title: str, detail: str, started: float) -> HTMLResponse:
+    return render(request, "error.html", {"principal": principal, "title": title, "detail": detail}, started, status)
+
+
+def _forbidden(request: Request, principal: Principal, what: str, started: float) -> HTMLResponse:
+    return _error(request, principal, 403, "Not allowed",
+                  f"The {principal.role.value} role may not {what}. Ask your lab's administrator "
+                  "for a token with a role that may.", started)
+
+
+def _same_origin(request: Request) -> bool:
+    """POSTs must come from our own pages (SameSite=Strict already keeps the cookie off others')."""
+    origin = request.headers.get("origin") or request.headers.get("referer")
+    if not origin or origin == "null":
+        return origin is None
+    return urlsplit(origin).netloc == request.url.netloc
+
+
+def _safe_next(value: str | None) -> str:
+    if value and value.startswith("/web/") and not value.startswith("//") and "\\" not in value:
+        return value
+    return "/web/subjects"
+
+
+@router.get("", include_in_schema=False)
+@router.get("/", include_in_schema=False)
+def home(request: Request) -> Response:
+    return RedirectResponse("/web/subjects", status_code=303)
+
+
+@router.get("/sign-in", response_class=HTMLResponse)
+def sign_in_form(request: Request, next: str | None = None) -> Response:
+    started = time.perf_counter()
+    return render(request, "sign_in.html", {"principal": None, "next_url": _safe_next(next),
+                                            "max_age_h": session_cookie.SESSION_MAX_AGE_S // 3600}, started)
+
+
+@router.post("/sign-in", response_class=HTMLResponse)
+async def sign_in(request: Request) -> Response:
+    started = time.perf_counter()
+    form = await request.form()
+    token, next_url = str(form.get("token") or "").strip(), _safe_next(str(form.get("next") or ""))
+    if not _same_origin(request):
+        return _error(request, None, 403, "Not allowed", "Sign in from this server's own page.", started)
+    with request.app.state.db.read() as session:
+        principal = data.principal_for_secret(session, token)
+    if principal is None:
+        return render(request, "sign_in.html", {
+            "principal": None, "next_url": next_url, "max_age_h": session_cookie.SESSION_MAX_AGE_S // 3600,
+            "error": "That token is unknown or revoked. Check it, or ask an admin for a new one."}, started, 401)
+    response = RedirectResponse(next_url, status_code=303)
+    session_cookie.issue(response, _key(request), principal.token_id, secure=request.url.scheme == "https")
+    return _headers(response, started)
+
+
+@router.post("/sign-out")
+def sign_out(request: Request) -> Response:
+    response = RedirectResponse("/web/sign-in", status_code=303)
+    session_cookie.clear(response)
+    return _headers(response, time.perf_counter())
+
+
+@router.get("/subjects", response_class=HTMLResponse)
+def subjects_page(request: Request, q: str = "", limit: int = 1000) -> Response:
+    started = time.perf_counter()
+    principal = web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    limit = max(1, min(limit, 5000))
+    with request.app.state.db.read() as session:
+        listing = data.subject_listing(session, q.strip()[:64], limit)
+    more = f"/web/subjects?q={quote(q)}&limit={limit * 2}" if listing["total"] > len(listing["subjects"]) else None
+    return render(request, "subjects.html", {"principal": principal, "q": q, "more_url": more,
+                                             "shown": len(listing["subjects"]), **listing}, started)
+
+
+@router.get("/subjects/{code}", response_class=HTMLResponse)
+def subject_page(request: Request, code: str, trial: int | None = None, fit: int | None = None,
+                 normal: str = data.DEFAULT_NORMAL) -> Response:
+    return subject_report_page(request, code, trial_id=trial, fit_id=fit, normal_key=normal)
+
+
+def subject_report_page(request: Request, subject_id: str, *, principal: Principal | None = None,
+                        trial_id: int | None = None, fit_id: int | None = None,
+                        normal_key: str | None = None, **_ignored) -> Response:
+    """The subject report page (also what GET /subjects/{id}/report answers for Accept: text/html)."""
+    started = time.perf_counter()
+    principal = principal or web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    if not principal.can("read_reports"):
+        return _forbidden(request, principal, "read subject reports", started)
+    query = request.query_params
+    trial_id = trial_id if trial_id is not None else _int(query.get("trial"))
+    fit_id = fit_id if fit_id is not None else _int(query.get("fit"))
+    normal_key = normal_key or query.get("normal") or data.DEFAULT_NORMAL
+    with request.app.state.db.read() as session:
+        context = data.subject_report_context(session, subject_id, trial_id, fit_id, normal_key)
+    if context is None:
+        return _error(request, principal, 404, "No such subject",
+                      f"There is no subject with the code {subject_id!r}.", started)
+    context.update(principal=principal, can_upload=principal.can("upload"), can_fit=principal.can("fit"))
+    return render(request, "subject_report.html", context, started)
+
+
+def _int(value) -> int | None:
+    try:
+        return int(value) if value not in (None, "") else None
+    except ValueError:
+        return None
+
+
+@router.post("/subjects/{code}/trials", response_class=HTMLResponse)
+async def upload_trial(request: Request, code: str) -> Response:
+    started = time.perf_counter()
+    principal = web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    if not principal.can("upload"):
+        return _forbidden(request, principal, "upload trials", started)
+    if not _same_origin(request):
+        return _error(request, principal, 403, "Not allowed", "Upload from this server's own page.", started)
+    form = await request.form()
+    upload, kind = form.get("file"), str(form.get("kind") or "walk")
+    try:
+        data.store_upload(request.app, code, upload, kind)
+    except data.PageError as error:
+        return _error(request, principal, error.status, "Upload refused", str(error), started)
+    return _headers(RedirectResponse(f"/web/subjects/{quote(code)}", status_code=303), started)
+
+
+@router.get("/cohort", response_class=HTMLResponse)
+def cohort_page(request: Request) -> Response:
+    return cohort_report_page(request)
+
+
+def cohort_report_page(request: Request, *, principal: Principal | None = None, **_ignored) -> Response:
+    """The cohort report page (also GET /cohort/report with Accept: text/html)."""
+    started = time.perf_counter()
+    principal = principal or web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    if not principal.can("read_reports"):
+        return _forbidden(request, principal, "read cohort reports", started)
+    with request.app.state.db.read() as session:
+        context = data.cohort_context(session)
+    return render(request, "cohort.html", {"principal": principal, **context}, started)
+
+
+@router.get("/jobs/{job_id}.json")
+def job_state(request: Request, job_id: int) -> Response:
+    principal = web_principal(request)
+    if principal is None:
+        return JSONResponse({"detail": "signed out"}, status_code=401)
+    with request.app.state.db.read() as session:
+        job = data.job_view(session, job_id)
+    if job is None:
+        return JSONResponse({"detail": f"no job {job_id}"}, status_code=404)
+    return _headers(JSONResponse(job), time.perf_counter())
+
+
+@router.get("/jobs/{job_id}", response_class=HTMLResponse)
+def job_page(request: Request, job_id: int) -> Response:
+    started = time.perf_counter()
+    principal = web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    with request.app.state.db.read() as session:
+        job = data.job_view(session, job_id)
+    if job is None:
+        return _error(request, principal, 404, "No such job", f"There is no job {job_id}.", started)
+    return render(request, "job.html", {"principal": principal, "job": job,
+                                        "subject_code": job.get("subject_code")}, started)
+
+
+@router.get("/static/{name}")
+def static_file(name: str) -> Response:
+    path = STATIC_DIR / name
+    if "/" in name or name.startswith(".") or path.suffix not in STATIC_TYPES or not path.is_file():
+        return Response("not found", status_code=404, media_type="text/plain")
+    response = Response(path.read_bytes(), media_type=STATIC_TYPES[path.suffix])
+    response.headers["Cache-Control"] = "public, max-age=86400"
+    response.headers["X-Content-Type-Options"] = "nosniff"
+    return response

@@ -1,0 +1,245 @@
+"""Closed chains and held segments by Lagrange multipliers (thesis §5.2, Eqs 5.1–5.4, 5.21–5.24).
+
+The far end of the chain (joint n+1) is pinned to the ground at `end_m` (relative to joint 1):
+f(θ) = Σ_i l_i u(θ_i) − end_m = 0 (2 equations; thesis Eqs 5.5–5.6). With J = ∂f/∂θ (2, n), column
+i = l_i n(θ_i), and f̈ = J θ̈ − Σ_i l_i u_i θ̇_i² = 0, Lagrange's equation with multipliers (Eq. 5.2)
+becomes the linear system (Eq. 5.4 / 5.21, re-derived)
+
+    [ B   −Jᵀ  −H ] [θ̈]   [ C              ]
+    [ J    0    0 ] [λ ] = [ Σ l_i u_i θ̇_i² ]
+    [ Hᵀ*  0    0 ] [μ ]   [ 0              ]
+
+λ (2,) is the force of the ground ON the chain's far end: the GRF under the trailing foot (Eqs
+5.22–5.24). Each *held* segment k (`foot_constraint.Hold`, thesis §4.4.2) adds one row θ̈_k = 0 and
+one unknown moment μ at its holding joint j, whose generalised force is H = e_{j−1} − e_j (like M_j,
+Eq. 3.13).
+
+Drift: the thesis integrates the n − 2 independent angles and solves the two dependent ones from the
+loop closure (§5.2.1, §5.2.3). We do the same (coordinate partitioning): at every evaluation the two
+dependent segments' angles are solved in closed form from the closure (two-link triangle, the branch
+fixed by the initial configuration) and their velocities from J θ̇ = 0, so the loop is closed to
+rounding error (~1e-15 m) at every stage of every step; no Baumgarte stabilisation.
+
+Compiled kernels: `close_loop_kernel`, `lu_solve_kernel`, `constrained_dynamics_kernel`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from pipeline.dynamics.chain_model import Chain
+from pipeline.dynamics.open_chain import (bias_kernel, cholesky_solve_kernel, mass_matrix_kernel,
+                                          state_vector)
+from pipeline.errors import GaitlabError
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """The far end (joint n+1) pinned at `end_m` (x, y relative to joint 1); two dependent segments."""
+
+    end_m: tuple[float, float]
+    dependent: tuple[int, int]     # 0-based indices of the segments solved from the closure
+    branch: float = 1.0            # +1 / −1: which of the two triangle solutions (set from θ0)
+
+
+@njit(cache=True)
+def close_loop_kernel(theta, omega, l, end_x, end_y, dep_a, dep_b, branch) -> bool:
+    """Solve θ_a, θ_b, θ̇_a, θ̇_b in place from the closure; False if the loop cannot close."""
+    rx, ry = end_x, end_y
+    wx, wy = 0.0, 0.0
+    for i in range(theta.shape[0]):
+        if i != dep_a and i != dep_b:
+            s, c = np.sin(theta[i]), np.cos(theta[i])
+            rx += l[i] * s          # R = end − Σ l_i u_i,  u = (−s, c)
+            ry -= l[i] * c
+            wx += l[i] * c * omega[i]   # W = −Σ l_i n_i θ̇_i,  n = (−c, −s)
+            wy += l[i] * s * omega[i]
+    la, lb = l[dep_a], l[dep_b]
+    r = np.sqrt(rx * rx + ry * ry)
+    if r > la + lb + 1e-12 or r < abs(la - lb) - 1e-12 or r == 0.0:
+        return False
+    cos_beta = (la * la + r * r - lb * lb) / (2.0 * la * r)
+    cos_beta = min(1.0, max(-1.0, cos_beta))
+    theta_a = np.arctan2(-rx, ry) + branch * np.arccos(cos_beta)
+    theta_a += 2.0 * np.pi * np.round((theta[dep_a] - theta_a) / (2.0 * np.pi))
+    ux, uy = -np.sin(theta_a), np.cos(theta_a)
+    theta_b = np.arctan2(-(rx - la * ux), ry - la * uy)
+    theta_b += 2.0 * np.pi * np.round((theta[dep_b] - theta_b) / (2.0 * np.pi))
+    theta[dep_a], theta[dep_b] = theta_a, theta_b
+    # [la n_a  lb n_b] [θ̇_a θ̇_b]ᵀ = W
+    nax, nay = -np.cos(theta_a), -np.sin(theta_a)
+    nbx, nby = -np.cos(theta_b), -np.sin(theta_b)
+    det = la * lb * (nax * nby - nay * nbx)
+    if abs(det) < 1e-12 * max(la * lb, 1e-300):
+        return False
+    omega[dep_a] = (wx * lb * nby - wy * lb * nbx) / det
+    omega[dep_b] = (la * nax * wy - la * nay * wx) / det
+    return True
+
+
+@njit(cache=True)
+def lu_solve_kernel(K, rhs, size) -> bool:
+    """Solve K[:size, :size] x = rhs[:size] in place (x in rhs) by Gaussian elimination, partial pivoting."""
+    scale = 0.0
+    for i in range(size):
+        for j in range(size):
+            scale = max(scale, abs(K[i, j]))
+    for col in range(size):
+        pivot = col
+        for row in range(col + 1, size):
+            if abs(K[row, col]) > abs(K[pivot, col]):
+                pivot = row
+        if not abs(K[pivot, col]) > 1e-13 * scale:
+            return False
+        if pivot != col:
+            for j in range(size):
+                K[col, j], K[pivot, j] = K[pivot, j], K[col, j]
+            rhs[col], rhs[pivot] = rhs[pivot], rhs[col]
+        for row in range(col + 1, size):
+            factor = K[row, col] / K[col, col]
+            if factor != 0.0:
+                for j in range(col, size):
+                    K[row, j] -= factor * K[col, j]
+                rhs[row] -= factor * rhs[col]
+    for row in range(size - 1, -1, -1):
+        s = rhs[row]
+        for j in range(row + 1, size):
+            s -= K[row, j] * rhs[j]
+        rhs[row] = s / K[row, row]
+    return True
+
+
+@njit(cache=True)
+def constrained_dynamics_kernel(theta, omega, moments, m, d, e, l, I, g, closed,
+                                hold_seg, hold_joint, hold_active, K, rhs, B, C,
+                                alpha, lam, mu) -> bool:
+    """α (n,), λ (2,) (0 if open) and hold moments μ (n_holds,) (0 if inactive); False if singular."""
+    n = theta.shape[0]
+    mass_matrix_kernel(theta, m, d, e, l, I, B)
+    bias_kernel(theta, omega, moments, m, d, e, l, g, C)
+    n_active = 0
+    for h in range(hold_seg.shape[0]):
+        mu[h] = 0.0
+        n_active += hold_active[h]
+    lam[0] = 0.0
+    lam[1] = 0.0
+    if not closed and n_active == 0:
+        return cholesky_solve_kernel(B, C, alpha)
+    size = n + 2 * closed + n_active
+    K[:size, :size] = 0.0
+    K[:n, :n] = B
+    rhs[:n] = C
+    row = n
+    if closed:
+        rhs[n], rhs[n + 1] = 0.0, 0.0
+        for i in range(n):
+            s, c = np.sin(theta[i]), np.cos(theta[i])
+            K[i, n], K[i, n + 1] = l[i] * c, l[i] * s      # −Jᵀ, J column i = l_i (−c, −s)
+            K[n, i], K[n + 1, i] = -l[i] * c, -l[i] * s
+            w2 = omega[i] * omega[i]
+            rhs[n] += -l[i] * s * w2
+            rhs[n + 1] += l[i] * c * w2
+        row = n + 2
+    for h in range(hold_seg.shape[0]):
+        if hold_active[h]:
+            j = hold_joint[h]
+            if j >= 1:
+                K[j - 1, row] = -1.0     # −H, H = e_{j−1} − e_j
+            if j < n:
+                K[j, row] = 1.0
+            K[row, hold_seg[h]] = 1.0
+            rhs[row] = 0.0
+            row += 1
+    if not lu_solve_kernel(K, rhs, size):
+        return False
+    alpha[:] = rhs[:n]
+    row = n
+    if closed:
+        lam[0], lam[1] = rhs[n], rhs[n + 1]
+        row = n + 2
+    for h in range(hold_seg.shape[0]):
+        if hold_active[h]:
+            mu[h] = rhs[row]
+            row += 1
+    return True
+
+
+def loop_closure_error_m(chain: Chain, theta, end_m) -> np.ndarray:
+    """|Σ l_i u_i − end_m| (k,) in m for θ (k, n) or (n,)."""
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    l = chain.arrays().l_m
+    end = np.stack([np.sum(-l * np.sin(theta), axis=1), np.sum(l * np.cos(theta), axis=1)], axis=1)
+    return np.linalg.norm(end - np.asarray(end_m, dtype=float), axis=1)
+
+
+def make_loop(chain: Chain, theta0, end_m=None, dependent: tuple[int, int] | None = None) -> ClosedLoop:
+    """A ClosedLoop for a chain starting at θ0: far end at `end_m` (default: where θ0 puts it),
+    dependent segments (default the last two), branch taken from θ0."""
+    theta0 = state_vector(chain, theta0, "theta0")
+    l = chain.arrays().l_m
+    dep = (chain.n - 2, chain.n - 1) if dependent is None else tuple(int(i) for i in dependent)
+    if chain.n < 3 or len(dep) != 2 or dep[0] == dep[1] or not all(0 <= i < chain.n for i in dep):
+        raise GaitlabError(f"closed chain: need >= 3 segments and two different dependent segments "
+                           f"among 0..{chain.n - 1}; got dependent={dependent} for {chain.n} segments")
+    if min(l[dep[0]], l[dep[1]]) <= 0:
+        raise GaitlabError(f"closed chain: the dependent segments {chain.names[dep[0]]!r} and "
+                           f"{chain.names[dep[1]]!r} must have length > 0")
+    end = (np.array([np.sum(-l * np.sin(theta0)), np.sum(l * np.cos(theta0))]) if end_m is None
+           else np.asarray(end_m, dtype=float).reshape(2))
+    if not np.all(np.isfinite(end)):
+        raise GaitlabError("closed chain: end_m must be two finite numbers (x, y in m)")
+    ua = np.array([-np.sin(theta0[dep[0]]), np.cos(theta0[dep[0]])])
+    others = [i for i in range(chain.n) if i not in dep]
+    R = end - np.array([np.sum(-l[others] * np.sin(theta0[others])), np.sum(l[others] * np.cos(theta0[others]))])
+    branch = 1.0 if R[0] * ua[1] - R[1] * ua[0] >= 0 else -1.0
+    return ClosedLoop((float(end[0]), float(end[1])), (int(dep[0]), int(dep[1])), branch)
+
+
+def close_loop(chain: Chain, theta, omega, loop: ClosedLoop) -> tuple[np.ndarray, np.ndarray]:
+    """θ, θ̇ (n,) with the dependent segments solved from the closure; GaitlabError if it cannot close."""
+    theta = state_vector(chain, theta, "theta").copy()
+    omega = state_vector(chain, omega, "omega").copy()
+    a, b = loop.dependent
+    if not close_loop_kernel(theta, omega, chain.arrays().l_m, loop.end_m[0], loop.end_m[1], a, b, loop.branch):
+        raise GaitlabError(f"closed chain cannot close: with these angles the far end cannot reach "
+                           f"{loop.end_m} m (segments {chain.names[a]!r} and {chain.names[b]!r} are too "
+                           "short, or fully stretched); check the initial angles and the end position")
+    return theta, omega
+
+
+def forward_dynamics_closed(chain: Chain, theta, omega, moments_Nm, *, end_constraint: str = "point",
+                            holds=()) -> tuple[np.ndarray, np.ndarray]:
+    """α (n,) and the constraint force λ (2,) N on the far end for a chain with both ends pinned.
+
+    The state must satisfy the closure (J θ̇ = 0 for the velocities); `holds` are
+    `foot_constraint.Hold`s. The lead foot's share of the GRF is the total (grf.ground_reaction_N)
+    minus λ (thesis §5.2.4).
+    """
+    if end_constraint != "point":
+        raise GaitlabError(f"end_constraint {end_constraint!r} is not supported; use 'point'")
+    alpha, lam, _ = constrained_dynamics(chain, theta, omega, moments_Nm, closed=True, holds=holds)
+    return alpha, lam
+
+
+def constrained_dynamics(chain: Chain, theta, omega, moments_Nm, *, closed: bool, holds=()):
+    """(α (n,), λ (2,), μ (n_holds,)) for the open or closed chain with held segments."""
+    theta = state_vector(chain, theta, "theta")
+    omega = state_vector(chain, omega, "omega")
+    moments = state_vector(chain, moments_Nm, "moments_Nm")
+    arrays = chain.arrays()
+    seg = np.array([h.segment for h in holds], dtype=np.int64)
+    joint = np.array([h.joint for h in holds], dtype=np.int64)
+    active = np.ones(len(holds), dtype=np.int64)
+    size = chain.n + 2 + len(holds)
+    K, rhs = np.empty((size, size)), np.empty(size)
+    B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
+    alpha, lam, mu = np.empty(chain.n), np.empty(2), np.empty(len(holds))
+    ok = constrained_dynamics_kernel(theta, omega, moments, arrays.m_kg, arrays.d_m, arrays.e_m,
+                                     arrays.l_m, arrays.I_kgm2, chain.gravity_m_s2, int(closed),
+                                     seg, joint, active, K, rhs, B, C, alpha, lam, mu)
+    if not ok:
+        raise GaitlabError("the constrained equations of motion are singular here (a dependent pair "
+                           "fully stretched, or massless segments left free); change the configuration")
+    return alpha, lam, mu

@@ -1,0 +1,237 @@
+"""Forward simulation of a planar chain: `simulate(...)` → a frozen `Simulation` (thesis §3.4.2, §4.3–4.4, §5.2).
+
+Bad input (wrong array lengths, NaN, dt ≤ 0, a closed chain that cannot close at t = 0, a held
+segment that is moving) raises GaitlabError. Trouble during the run is reported, not raised: the
+returned `Simulation` has a `Status` and a one-line `message`, and its arrays stop at the last good
+sample (never NaNs). The whole run is one compiled call (`integrators.run_kernel`).
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.dynamics import integrators as kernels
+from pipeline.dynamics.chain_model import Chain
+from pipeline.dynamics.closed_chain import ClosedLoop, close_loop, make_loop
+from pipeline.dynamics.foot_constraint import Hold, cop_offset_m, validate_holds
+from pipeline.dynamics.moment_splines import MomentSchedule
+from pipeline.dynamics.open_chain import state_vector
+from pipeline.errors import GaitlabError
+
+MAX_STEPS = 5_000_000
+
+
+class Status(enum.Enum):
+    COMPLETED = "completed"
+    STOPPED_AT_EVENT = "stopped_at_event"        # a terminal AngleEvent was reached
+    LEFT_GROUND = "left_ground"                  # a contact's vertical GRF fell to zero
+    LOOP_CANNOT_CLOSE = "loop_cannot_close"      # the closed chain's far end is out of reach
+    NUMERICAL_FAILURE = "numerical_failure"      # singular equations or non-finite accelerations
+
+
+_STATUS = {kernels.OK: Status.COMPLETED, kernels.ANGLE_EVENT: Status.STOPPED_AT_EVENT,
+           kernels.LEFT_GROUND: Status.LEFT_GROUND, kernels.LOOP_OPEN: Status.LOOP_CANNOT_CLOSE,
+           kernels.NUMERICAL: Status.NUMERICAL_FAILURE}
+
+
+@dataclass(frozen=True)
+class AngleEvent:
+    """End the run when segment `segment`'s angle reaches `value_rad` (direction −1 falling, +1 rising,
+    0 either way from where it starts), e.g. the lead foot becoming flat (DS phase 1 → 2)."""
+
+    name: str
+    segment: int
+    value_rad: float
+    direction: int = 0
+
+
+@dataclass(frozen=True)
+class Event:
+    name: str
+    time_s: float
+    kind: str           # "release" | "unloaded" | "angle"
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Samples on the grid k·dt (the last one at the stopping event if the run ended early)."""
+
+    time_s: np.ndarray              # (k,)
+    theta_rad: np.ndarray           # (k, n)
+    omega_rad_s: np.ndarray         # (k, n)
+    alpha_rad_s2: np.ndarray        # (k, n)
+    joint_moments_Nm: np.ndarray    # (k, n) M_1 … M_n applied, incl. hold moments (M_1 = ground pivot)
+    end_moment_Nm: np.ndarray       # (k,) hold moment at the far end of a closed chain (0 otherwise)
+    grf_N: np.ndarray               # (k, 2) total GRF = Σ m_i (a_i + g), thesis Eqs 4.17–4.20
+    grf_trail_N: np.ndarray | None  # (k, 2) closed chain: force on the far end (Lagrange multipliers)
+    grf_lead_N: np.ndarray | None   # (k, 2) closed chain: total − trail (thesis §5.2.4)
+    cop_m: dict                     # hold name → (k,) COP x relative to its pivot (NaN when released)
+    energy_J: np.ndarray            # (k,) kinetic + potential (y = 0 at joint 1)
+    events: tuple[Event, ...]
+    status: Status
+    message: str
+    method: str
+    dt_s: float
+    holds: tuple[Hold, ...] = field(default=())
+    loop: ClosedLoop | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status in (Status.COMPLETED, Status.STOPPED_AT_EVENT)
+
+
+def simulate(chain: Chain, theta0_rad, omega0_rad_s, moments: MomentSchedule | None, duration_s: float,
+             dt_s: float, *, method: str = "rk4", constraint: ClosedLoop | str | None = None,
+             holds=(), events=(), stop_when_unloaded: bool = True) -> Simulation:
+    """Integrate the chain from (θ0, θ̇0) for `duration_s` at fixed step `dt_s`.
+
+    constraint: None (open chain pinned at joint 1), a `closed_chain.ClosedLoop`, or "closed" (far end
+    pinned where θ0 puts it, the last two segments dependent). holds: `foot_constraint.Hold`s (flat
+    foot, held toe, Model 2's upright HAT). events: `AngleEvent`s that end the run.
+    """
+    theta0 = state_vector(chain, theta0_rad, "theta0_rad").copy()
+    omega0 = state_vector(chain, omega0_rad_s, "omega0_rad_s").copy()
+    nsteps = _step_count(duration_s, dt_s)
+    if method not in ("rk4", "taylor"):
+        raise GaitlabError(f"method {method!r} is unknown; use 'rk4' (accurate default) or 'taylor' (thesis)")
+    schedule = MomentSchedule.zeros(chain.n) if moments is None else moments
+    if schedule.n_joints != chain.n:
+        raise GaitlabError(f"moments: the schedule has {schedule.n_joints} joints but the chain has "
+                           f"{chain.n} (joint 1 = ground pivot … joint {chain.n})")
+    loop = _loop(chain, theta0, constraint)
+    holds = validate_holds(chain, holds)
+    _check_holds(chain, holds, omega0, loop)
+    if loop is not None:
+        theta0, omega0 = close_loop(chain, theta0, omega0, loop)
+    angle_events = _angle_events(chain, events, theta0)
+    return _run(chain, theta0, omega0, schedule, nsteps, float(dt_s), method, loop, holds, angle_events,
+                stop_when_unloaded)
+
+
+def _step_count(duration_s, dt_s) -> int:
+    for name, value in (("duration_s", duration_s), ("dt_s", dt_s)):
+        if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
+            raise GaitlabError(f"{name} must be a finite number > 0 (got {value!r})")
+    nsteps = int(np.floor(duration_s / dt_s + 1e-9))
+    if nsteps < 1 or nsteps > MAX_STEPS:
+        raise GaitlabError(f"duration_s / dt_s gives {nsteps} steps; use between 1 and {MAX_STEPS}")
+    return nsteps
+
+
+def _loop(chain: Chain, theta0, constraint) -> ClosedLoop | None:
+    if constraint is None:
+        return None
+    if isinstance(constraint, str):
+        if constraint != "closed":
+            raise GaitlabError(f"constraint {constraint!r} is unknown; use None, 'closed' or a ClosedLoop")
+        return make_loop(chain, theta0)
+    if isinstance(constraint, ClosedLoop):
+        return make_loop(chain, theta0, constraint.end_m, constraint.dependent)
+    raise GaitlabError(f"constraint: expected None, 'closed' or ClosedLoop, got {type(constraint).__name__}")
+
+
+def _check_holds(chain: Chain, holds, omega0, loop) -> None:
+    for hold in holds:
+        if abs(omega0[hold.segment]) > 1e-12:
+            raise GaitlabError(f"hold {hold.name!r}: segment {chain.names[hold.segment]!r} is held still, "
+                               f"so its initial angular velocity must be 0 (got {omega0[hold.segment]})")
+        if loop is not None and hold.segment in loop.dependent:
+            raise GaitlabError(f"hold {hold.name!r}: segment {chain.names[hold.segment]!r} is one of the "
+                               "loop's dependent segments; hold another or choose other dependents")
+        if loop is None and hold.joint == chain.n:
+            raise GaitlabError(f"hold {hold.name!r}: the far end (joint {chain.n}) is free in an open chain")
+
+
+def _angle_events(chain: Chain, events, theta0) -> tuple[AngleEvent, ...]:
+    events = tuple(events)
+    for event in events:
+        if not isinstance(event, AngleEvent) or not 0 <= event.segment < chain.n \
+                or not np.isfinite(event.value_rad) or event.direction not in (-1, 0, 1):
+            raise GaitlabError(f"events: each must be an AngleEvent on a segment 0..{chain.n - 1} with a "
+                               f"finite value and direction -1/0/+1; got {event!r}")
+    return events
+
+
+def _angle_arrays(events, theta0) -> tuple[np.ndarray, np.ndarray]:
+    index = np.array([e.segment for e in events], dtype=np.int64)
+    table = np.zeros((len(events), 2))
+    for row, event in enumerate(events):
+        start = theta0[event.segment] - event.value_rad
+        sign = {-1: 1.0, 1: -1.0}.get(event.direction, 1.0 if start >= 0 else -1.0)
+        table[row] = (event.value_rad, sign)
+    return index, table
+
+
+def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unloaded: bool):
+    """The packed arrays `integrators.run_kernel` takes: P (5, n), cfg_i, cfg_f, hold_i, hold_f."""
+    arrays = chain.arrays()
+    P = np.ascontiguousarray(np.stack([arrays.m_kg, arrays.d_m, arrays.e_m, arrays.l_m, arrays.I_kgm2]))
+    closed = loop is not None
+    dep = loop.dependent if closed else (0, 0)
+    cfg_i = np.array([int(closed), dep[0], dep[1], int(stop_when_unloaded)], dtype=np.int64)
+    end = loop.end_m if closed else (0.0, 0.0)
+    cfg_f = np.array([chain.gravity_m_s2, end[0], end[1], loop.branch if closed else 1.0])
+    hold_i = np.array([[h.segment, h.joint, int(h.release_at_pivot)] for h in holds],
+                      dtype=np.int64).reshape(len(holds), 3)
+    hold_f = np.array([h.contact_side for h in holds], dtype=np.float64)
+    return P, cfg_i, cfg_f, hold_i, hold_f
+
+
+def _run(chain, theta0, omega0, schedule, nsteps, dt, method, loop, holds, angle_events, stop_unloaded):
+    P, cfg_i, cfg_f, hold_i, hold_f = kernel_inputs(chain, loop, holds, stop_unloaded)
+    ang_i, ang_f = _angle_arrays(angle_events, theta0)
+    rows, n, nh = nsteps + 2, chain.n, len(holds)
+    out = (np.empty(rows), np.empty((rows, n)), np.empty((rows, n)), np.empty((rows, n)), np.empty((rows, n)),
+           np.empty(rows), np.empty((rows, 2)), np.empty((rows, 2)), np.empty(rows), np.empty((rows, max(nh, 1))))
+    ev_time, ev_kind, ev_index = np.empty(nh + 4), np.empty(nh + 4, dtype=np.int64), np.empty(nh + 4, dtype=np.int64)
+    code, k, n_ev = kernels.run_kernel(P, cfg_i, cfg_f, schedule.breaks_s, schedule.coefs, hold_i, hold_f,
+                                       np.ones(nh, dtype=np.int64), ang_i, ang_f, theta0, omega0, dt, nsteps,
+                                       kernels.TAYLOR if method == "taylor" else kernels.RK4, out,
+                                       ev_time, ev_kind, ev_index)
+    events = tuple(_event(ev_kind[i], ev_index[i], ev_time[i], holds, angle_events, loop) for i in range(n_ev))
+    return _assemble(chain, out, k, _STATUS[code], events, method, dt, holds, loop, nsteps)
+
+
+def _event(kind, index, time_s, holds, angle_events, loop) -> Event:
+    if kind == kernels.EV_RELEASE:
+        return Event(holds[index].name, float(time_s), "release")
+    if kind == kernels.EV_ANGLE:
+        return Event(angle_events[index].name, float(time_s), "angle")
+    name = "left_ground" if loop is None else ("lead_contact_unloaded", "trail_contact_unloaded")[index]
+    return Event(name, float(time_s), "unloaded")
+
+
+def _assemble(chain, out, k, status, events, method, dt, holds, loop, nsteps) -> Simulation:
+    time, theta, omega, alpha, moments, end_moment, lam, grf, energy, mu = (a[:k] for a in out)
+    trail = lam.copy() if loop is not None else None
+    lead = grf - lam if loop is not None else None
+    cop = {}
+    for h, hold in enumerate(holds):
+        if hold.joint in (0, chain.n):
+            force_y = (lead[:, 1] if loop is not None else grf[:, 1]) if hold.joint == 0 else trail[:, 1]
+            offset = cop_offset_m(hold.ground_moment_Nm(mu[:, h], chain.n), force_y)
+            released = [e.time_s for e in events if e.kind == "release" and e.name == hold.name]
+            if released:
+                offset = np.where(time > released[0] + 1e-12, np.nan, offset)
+            cop[hold.name] = offset
+    return Simulation(time.copy(), theta.copy(), omega.copy(), alpha.copy(), moments.copy(), end_moment.copy(),
+                      grf.copy(), trail, lead, cop, energy.copy(), events, status,
+                      _message(status, time, events, nsteps, dt, method), method, dt, holds, loop)
+
+
+def _message(status, time, events, nsteps, dt, method) -> str:
+    last = float(time[-1]) if time.shape[0] else 0.0
+    if status is Status.COMPLETED:
+        return f"completed {nsteps} steps of {dt * 1e3:g} ms ({method}) to t = {last:.6g} s"
+    if status is Status.STOPPED_AT_EVENT:
+        return f"stopped at event {events[-1].name!r} at t = {events[-1].time_s:.9g} s"
+    if status is Status.LEFT_GROUND:
+        return (f"{events[-1].name} at t = {events[-1].time_s:.9g} s: the vertical ground reaction fell to "
+                "zero, so the chain would leave the ground; results end there")
+    if status is Status.LOOP_CANNOT_CLOSE:
+        return (f"the closed chain cannot close after t = {last:.6g} s: the far end moved out of reach of "
+                "the dependent segments (or they became fully stretched); results end there")
+    return (f"numerical failure after t = {last:.6g} s: singular equations of motion or non-finite "
+            "accelerations (a massless free segment, or a time step too large); results end there")

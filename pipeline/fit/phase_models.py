@@ -1,0 +1,114 @@
+"""The chains a fit integrates, one per sub-phase of the half cycle (thesis §4.4.3, §5.3, Table 4.3).
+
+A `PhaseModel` is a planar chain (ChainParams, chain order from the ground pivot) plus how its
+chain angles, joints and points map onto the contract's names (contracts.md: segment angles,
+joint-centre names). Chain angle θ and contract segment angle φ differ by a constant offset:
+  - stance-side segments run distal→proximal in the chain: φ = θ;
+  - the HAT is Model 5's zero-length segment with its CM on the normal: φ = θ + 90°;
+  - swing/trailing segments run proximal→distal in the chain (hip→knee→ankle→MET): φ = θ − 180°.
+Reversing a segment in the chain swaps its distal end: d → l − d, e → −e.
+
+Phases built here (lead limb = stance limb of single support):
+  - `ss_heel_rise`: Model 5, 7 segments pinned at the lead MET (thesis Table 4.3);
+  - `ss_foot_flat`: the same with the lead foot held flat by the ground: 6 segments pinned at the
+    lead ankle, the foot's mass resting on the floor (thesis §4.4.2's foot-flat submodel);
+  - `ds`: double support with the lead foot flat and the trailing MET held on the floor: 6
+    segments from the lead ankle to the trailing MET, a closed chain (thesis §5.3.2, Phase 2).
+    The thesis's Phase 1 (heel rocker) and Phase 3 (toe rocker) are NOT modelled separately.
+Joint moments are named by contract joint (`lead_ankle`, `lead_knee`, `lead_hip`, `trail_hip`,
+`trail_knee`, `trail_ankle`, `trail_met`); `None` marks a free (unactuated) pivot.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pipeline.dynamics.chain_model import Segment
+from pipeline.fit.symbolic_chain import ChainParams
+
+HALF_PI = math.pi / 2
+SWING_OFFSET = -math.pi
+
+
+@dataclass(frozen=True)
+class PhaseModel:
+    name: str
+    params: ChainParams
+    segment_names: tuple[str, ...]                 # (n,) contract segment per chain link
+    angle_offset_rad: tuple[float, ...]            # (n,) φ = θ + offset
+    point_names: tuple[str | None, ...]            # (n+1,) contract joint centre at p_1 … p_{n+1}
+    joint_names: tuple[str | None, ...]            # (n,) or (n+1,) moment at joint i (None = free)
+    moment_sign: tuple[float, ...]                 # same length: reported = sign · chain moment
+    closed: bool                                   # far end held on the floor (Lagrange multipliers)
+    hat_index: int                                 # chain index whose CM is the HAT centre of mass
+    fixed_segments: tuple[str, ...] = ()           # contract segments resting still on the floor
+    static_mass_kg: float = 0.0                    # their mass (carried straight to the floor)
+
+    @property
+    def n(self) -> int:
+        return self.params.n
+
+
+def reversed_segment(s: Segment) -> Segment:
+    """The same body with its chain direction reversed (proximal end first)."""
+    return Segment(s.name, s.m_kg, s.l_m - s.d_m, -s.e_m, s.l_m, s.I_kgm2)
+
+
+def hat_link(hat: Segment, hip_to_cm_m: float) -> Segment:
+    """Model 5's HAT: zero length, CM at `hip_to_cm_m` on the normal of a link held near −90°."""
+    return Segment("hat", hat.m_kg, 0.0, hip_to_cm_m, 0.0, hat.I_kgm2)
+
+
+def _params(segments: list[Segment], gravity_m_s2: float) -> ChainParams:
+    return ChainParams(tuple(s.m_kg for s in segments), tuple(s.d_m for s in segments),
+                       tuple(s.e_m for s in segments), tuple(s.l_m for s in segments),
+                       tuple(s.I_kgm2 for s in segments), gravity_m_s2)
+
+
+# a joint moment is reported as the moment on the anatomically distal segment, anticlockwise
+# positive: chain joint i turns link i−1 anticlockwise, so +1 where link i−1 is the distal segment
+# (stance side), −1 where link i is (swing side).
+_STANCE, _SWING = 1.0, -1.0
+
+
+def model5_heel_rise(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
+    """Model 5 (Table 4.3): lead foot, tibia, femur, HAT, trail femur, tibia, foot; pivot lead MET."""
+    links = [seg["foot"], seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
+             reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+    return PhaseModel(
+        "ss_heel_rise", _params(links, g),
+        ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
+        (0.0, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
+        ("lead_met", "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
+        (None, "lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
+        (0.0, _STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
+        closed=False, hat_index=3)
+
+
+def model5_foot_flat(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
+    """Model 5's foot-flat submodel: the lead foot rests on the floor, the chain pivots at the ankle."""
+    links = [seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
+             reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+    return PhaseModel(
+        "ss_foot_flat", _params(links, g),
+        ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
+        (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
+        ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
+        ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
+        (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
+        closed=False, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
+
+
+def double_support(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
+    """DS model Phase 2 (§5.3.2): lead foot flat, chain lead ankle → trailing MET held on the floor;
+    a moment acts at the held MET (the thesis's trailing-metatarsal moment, §5.7)."""
+    links = [seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
+             reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+    return PhaseModel(
+        "ds", _params(links, g),
+        ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
+        (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
+        ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
+        ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle", "trail_met"),
+        (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING, _SWING),
+        closed=True, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)

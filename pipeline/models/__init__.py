@@ -1,0 +1,45 @@
+"""The thesis's model ladder as a TABLE (name → builder + phase sequence), not a class per model.
+
+    name        chain (from the ground)                                  phases             thesis
+    model1      pendulum (leg + body point at the hip)                    single_support     §3.3, Table 3.1
+    model2      leg, HAT held upright by the hip moment                   single_support     §3.3, Table 3.1
+    model3      shank_foot, thigh, hat                                    single_support     §4.4.1, Table 4.1
+    model3.1    stance foot (held, unlimited), tibia, femur, hat          single_support     §4.6.1, Table 4.4
+    model4      stance foot, tibia, femur, hat                            foot_flat → heel_rise  §4.4.2, Table 4.2
+    model5      model4 + zero-length HAT + swing femur, tibia, foot       foot_flat → heel_rise  §4.4.3, Table 4.3
+    ds          lead foot (heel), lead tibia, femur, hat, trail femur,    ds1 → ds2 → ds3    §5.3
+                tibia, foot, massless trail toe (closed chain, 7 DOF)
+
+`pipeline.models.ladder.build(name, segments=None, *, height_m=None, mass_kg=None)` builds one;
+`pipeline.models.runner.run_ladder(model, …)` simulates its phases in sequence.
+"""
+from __future__ import annotations
+
+from pipeline.models import double_support, inverted_pendulum, single_support
+from pipeline.models.ladder import LadderModel, ModelSpec, build, model_names
+
+LADDER: dict[str, ModelSpec] = {
+    "model1": ModelSpec("model1", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,
+                        inverted_pendulum.winter_segments, inverted_pendulum.assemble_model1,
+                        "inverted pendulum with leg mass (1 DOF)"),
+    "model2": ModelSpec("model2", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,
+                        inverted_pendulum.winter_segments, inverted_pendulum.assemble_model2,
+                        "inverted pendulum + HAT held upright by the hip moment (1 DOF)"),
+    "model3": ModelSpec("model3", single_support.MODEL3_SEGMENTS, single_support.thesis_model3_segments,
+                        single_support.winter_model3_segments, single_support.assemble_model3,
+                        "shank/foot, thigh, HAT (3 DOF)"),
+    "model3.1": ModelSpec("model3.1", single_support.STANCE_SEGMENTS, single_support.thesis_stance_segments,
+                          single_support.winter_stance_segments, single_support.assemble_model3_1,
+                          "static foot + tibia, femur, HAT (3 DOF)"),
+    "model4": ModelSpec("model4", single_support.STANCE_SEGMENTS, single_support.thesis_stance_segments,
+                        single_support.winter_stance_segments, single_support.assemble_model4,
+                        "foot flat → heel rise + tibia, femur, HAT (4 DOF)"),
+    "model5": ModelSpec("model5", single_support.MODEL5_SEGMENTS, single_support.thesis_model5_segments,
+                        single_support.winter_model5_segments, single_support.assemble_model5,
+                        "Model 4 + swing leg (7 DOF)"),
+    "ds": ModelSpec("ds", double_support.SEGMENT_NAMES, double_support.thesis_segments,
+                    double_support.winter_segments, double_support.assemble,
+                    "double support: 8 segments, massless trailing toe, phases 1–3 (7 DOF)"),
+}
+
+__all__ = ["LADDER", "LadderModel", "ModelSpec", "build", "model_names"]

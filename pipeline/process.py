@@ -1,0 +1,201 @@
+"""`process_trial`: one walking trial → the `gaitlab.trial.v1` document (contract `gaitlab process`).
+
+A thin composition of the steps of the data flow (architecture.md), each in its own module:
+
+    read_trial            file → Trial                                  pipeline.read_trial
+    resolve_markers       labels → canonical markers                    pipeline.markers
+    detect_lab_axes       up and progression                            pipeline.axes
+    plate_forces          baseline-corrected GRF, COP, free moment      pipeline.force_plates
+    detect_contacts       plate contacts, foot, clean                   pipeline.contacts
+    detect_events         foot contact / toe-off per foot               pipeline.events
+    find_half_cycle       the thesis's half cycle (§6.3.7)              pipeline.half_cycle
+    pelvis_dimensions     PW, PD (static trial when given)              pipeline.pelvis
+    hip_centres_mm        Harrington / Davis                            pipeline.hip_centres
+    joint_centres_mm      knee, ankle, met, heel                        pipeline.joint_centres
+    window_document       sagittal + normalised channels               pipeline.window_document
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.axes import PELVIS_NAMES, LabAxes, detect_lab_axes
+from pipeline.contacts import Contact, detect_contacts, foot_markers_from
+from pipeline.errors import GaitlabError
+from pipeline.events import GaitEvent, detect_events
+from pipeline.force_plates import PlateForces, plate_forces
+from pipeline.half_cycle import HalfCycleResult, find_half_cycle
+from pipeline.trial import Trial
+from pipeline.trial_document import (SCHEMA, ContactDoc, CycleDoc, EventDoc, HipCentresDoc,
+                                     LabAxesDoc, Pelvis, Source, TrialDocument, points_json)
+from pipeline.window_document import WindowInputs, window_document
+
+BASELINE_WARN_N = 5.0
+
+
+@dataclass(frozen=True)
+class GaitAnalysis:
+    """Everything the plates and foot markers say about the steps of one trial."""
+
+    axes: LabAxes
+    plates: tuple[PlateForces, ...]
+    contacts: list[Contact]
+    events: list[GaitEvent]
+    half_cycle: HalfCycleResult
+    floor_mm: float | None          # plate surface along up; None without plates
+
+
+def process_trial(path: str | os.PathLike, *, static_path: str | os.PathLike | None = None,
+                  marker_map: dict[str, str] | None = None, hip_method: str = "harrington",
+                  timeout_s: float = 60.0) -> TrialDocument:
+    """Process a walking trial (C3D or Nexus CSV) into a `TrialDocument` (see module docstring).
+
+    `static_path`: the subject's static trial (pelvis width/depth, HAT CM height, mass);
+    `marker_map`: canonical name → file label overrides; `hip_method`: "harrington" | "davis".
+    Every user-fixable problem is a GaitlabError.
+    """
+    from pipeline.read_trial import read_trial
+
+    trial = read_trial(path, timeout_s=timeout_s)
+    static = read_trial(static_path, timeout_s=timeout_s) if static_path else None
+    return process_read_trial(trial, path, static_trial=static, marker_map=marker_map,
+                              hip_method=hip_method)
+
+
+def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: Trial | None = None,
+                       marker_map: dict[str, str] | None = None,
+                       hip_method: str = "harrington") -> TrialDocument:
+    """`process_trial` after reading: `trial` was read from `path` (hashed for `source`)."""
+    from pipeline.hip_centres import hip_centres_mm
+    from pipeline.joint_centres import joint_centres_mm
+    from pipeline.markers import resolve_markers
+
+    markers = resolve_markers(trial, marker_map)
+    gait = analyse_gait(trial, markers)
+    static = (static_trial, resolve_markers(static_trial, marker_map)) if static_trial else None
+    pelvis, pelvis_doc = _pelvis(markers, static, hip_method)
+    hips = hip_centres_mm(markers, pelvis, method=hip_method,
+                          leg_length_mm=_leg_length_mm(trial, static))
+    joints = joint_centres_mm(markers, hips, gait.axes)
+    warnings = list(trial.warnings) + list(getattr(markers, "notes", ())) + list(joints.warnings)
+    warnings += gait_warnings(gait)
+    window = None
+    if gait.half_cycle.cycle is not None:
+        window = window_document(WindowInputs(
+            trial=trial, static=static, markers=markers, axes=gait.axes,
+            cycle=gait.half_cycle.cycle, joints=joints, contacts=gait.contacts, plates=gait.plates,
+            floor_mm=gait.floor_mm, pelvis_centre_mm=pelvis_centre_mm(markers),
+            hip_method=hip_method))
+        warnings += window.warnings
+    return _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings)
+
+
+def analyse_gait(trial: Trial, markers) -> GaitAnalysis:
+    """Axes, plates, contacts, events and the half cycle of one trial."""
+    axes = detect_lab_axes(trial, markers)
+    plates = plate_forces(trial, axes)
+    feet = foot_markers_from(markers)
+    contacts = detect_contacts(plates, feet, trial.marker_rate_hz, axes)
+    events = detect_events(contacts, feet, pelvis_centre_mm(markers), trial.time_s, axes,
+                           trial.events)
+    heights = [p.surface_height_mm for p in plates if p.surface_height_mm is not None]
+    floor = float(np.median(heights)) if heights else None
+    return GaitAnalysis(axes, plates, contacts, events, find_half_cycle(events), floor)
+
+
+def pelvis_centre_mm(markers) -> np.ndarray | None:
+    """(n_frames, 3) mean of the pelvis markers present, or None."""
+    tracks = [markers.positions_mm[n] for n in PELVIS_NAMES if n in markers.positions_mm]
+    if not tracks:
+        return None
+    stack = np.stack(tracks)                                   # (n_markers, n_frames, 3)
+    count = np.isfinite(stack).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.nansum(stack, axis=0) / np.where(count > 0, count, np.nan)
+
+
+def gait_warnings(gait: GaitAnalysis) -> list[str]:
+    """What the user should know about the plates, contacts and events."""
+    out = []
+    for plate in gait.plates:
+        if plate.baseline.n_windows == 0 or abs(plate.baseline.force_N @ gait.axes.vertical_unit) \
+                > BASELINE_WARN_N:
+            out.append(f"force plate {plate.index}: baseline {plate.baseline.description}")
+    for contact in gait.contacts:
+        if not contact.clean:
+            out.append(f"force plate {contact.plate} contact at {contact.start_s:.2f} s is not "
+                       f"clean: {contact.reason}")
+    sources = {event.source for event in gait.events}
+    if "kinematic" in sources:
+        out.append("some events come from marker kinematics (Zeni coordinate method, "
+                   "bias-corrected), not from force plates: timing error ~ 20–30 ms")
+    if "file" in sources:
+        out.append("some events are the file's own events (no plate or marker detection)")
+    if gait.half_cycle.cycle is None:
+        out.append(f"no half cycle: {gait.half_cycle.error}")
+    return out
+
+
+def _pelvis(markers, static, hip_method):
+    """PW/PD from the static trial when given (thesis §6.3.7), else the walking trial's median."""
+    from pipeline.pelvis import pelvis_dimensions
+
+    source_markers, origin = (static[1], "static") if static else (markers, "walking")
+    pelvis = pelvis_dimensions(source_markers)
+    return pelvis, Pelvis(width_mm=pelvis.width_mm, depth_mm=pelvis.depth_mm,
+                          hip_centre_method=hip_method, from_trial=origin)
+
+
+def _leg_length_mm(trial: Trial, static) -> float | None:
+    """Mean measured leg length (PROCESSING), walking trial first, then the static trial."""
+    for subject in (trial.subject, static[0].subject if static else None):
+        if subject is None:
+            continue
+        lengths = [v for v in (subject.leg_length_left_mm, subject.leg_length_right_mm) if v]
+        if lengths:
+            return float(np.mean(lengths))
+    return None
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings) -> TrialDocument:
+    cycle = gait.half_cycle.cycle
+    return TrialDocument(
+        schema=SCHEMA,
+        source=Source(path=str(Path(path)), sha256=file_sha256(path), format=trial.source_format),
+        marker_rate_hz=trial.marker_rate_hz, analog_rate_hz=trial.analog_rate_hz,
+        lab_axes=LabAxesDoc(vertical=gait.axes.vertical, progression=gait.axes.progression),
+        markers_used=dict(markers.labels), pelvis=pelvis_doc, filter=None,
+        time_s=trial.time_s.tolist(),
+        hip_centres_mm=HipCentresDoc(left=points_json(hips.left), right=points_json(hips.right)),
+        contacts=[ContactDoc(plate=c.plate, side=c.side, start_s=c.start_s, end_s=c.end_s,
+                             clean=c.clean, reason=c.reason) for c in gait.contacts],
+        events=[EventDoc(side=e.side, kind=e.kind, time_s=e.time_s, source=e.source, plate=e.plate)
+                for e in gait.events],
+        cycle=None if cycle is None else CycleDoc(
+            lead_side=cycle.lead_side, start_s=cycle.start_s, toe_off_s=cycle.toe_off_s,
+            end_s=cycle.end_s, sources=list(cycle.sources)),
+        cycle_error=gait.half_cycle.error,
+        sagittal=window.sagittal if window else None,
+        normalised=window.normalised if window else None,
+        body_weight=window.body_weight if window else None,
+        speed_m_s=window.speed_m_s if window else None,
+        cadence_steps_min=window.cadence_steps_min if window else None,
+        warnings=list(dict.fromkeys(warnings)))
+
+
+def require_file(path: str | os.PathLike, what: str) -> None:
+    """A clear error for a missing path before anything else runs."""
+    if not Path(path).exists():
+        raise GaitlabError(f"{what} {path} does not exist; check the path")

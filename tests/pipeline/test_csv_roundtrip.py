@@ -1,0 +1,65 @@
+"""C3D → Nexus CSV → Trial on every real file: same labels, markers, plates, events and rates."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import real_trial_path
+from pipeline.nexus_csv import write_nexus_csv
+from pipeline.read_trial import read_trial
+
+REAL_FILES = ("walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d",
+              "Qualisys.c3d")
+
+
+def _assert_same_plates(original, again, *, atol_length=0.0, atol_moment=0.0):
+    assert [p.index for p in again.plates] == [p.index for p in original.plates]
+    for before, after in zip(original.plates, again.plates):
+        assert np.allclose(after.force_N, before.force_N, atol=1e-9, equal_nan=True)
+        assert np.allclose(after.moment_Nmm, before.moment_Nmm, atol=atol_moment, rtol=0,
+                           equal_nan=True)
+        assert np.allclose(after.cop_mm, before.cop_mm, atol=atol_length, rtol=0, equal_nan=True)
+
+
+@pytest.mark.parametrize("name", REAL_FILES)
+def test_c3d_to_csv_to_trial_is_exact(tmp_path, name):
+    original = read_trial(real_trial_path(name))
+    path = tmp_path / "trial.csv"
+    write_nexus_csv(original, path, subject="")
+    again = read_trial(path)
+    assert again.source_format == "vicon-csv"
+    assert again.marker_labels == original.marker_labels
+    assert np.array_equal(again.markers_mm, original.markers_mm, equal_nan=True)  # repr is exact
+    assert again.marker_rate_hz == original.marker_rate_hz
+    assert again.analog_rate_hz == (original.analog_rate_hz if original.plates else None)
+    assert again.events == original.events
+    _assert_same_plates(original, again)
+
+
+def test_default_subject_prefix_is_added_once(tmp_path):
+    original = read_trial(real_trial_path("PiG_Calibration3_FF.c3d"))
+    path = tmp_path / "trial.csv"
+    write_nexus_csv(original, path)
+    labels = read_trial(path).marker_labels
+    assert labels == tuple(f"Subject:{label}" for label in original.marker_labels)
+    write_nexus_csv(read_trial(path), path, subject="Other")        # already prefixed: kept
+    assert read_trial(path).marker_labels == labels
+
+
+def test_metres_in_the_csv_come_back_in_mm(tmp_path):
+    original = read_trial(real_trial_path("walk.c3d"))
+    path = tmp_path / "metres.csv"
+    write_nexus_csv(original, path, subject="", length_unit="m")
+    assert ",,m,m,m" in path.read_text()[:200_000]
+    again = read_trial(path)
+    assert np.allclose(again.markers_mm, original.markers_mm, atol=1e-9, rtol=0, equal_nan=True)
+    _assert_same_plates(original, again, atol_length=1e-9, atol_moment=1e-7)
+
+
+def test_gaps_survive_as_empty_fields(tmp_path):
+    original = read_trial(real_trial_path("PiG_Motion3_FF.c3d"))
+    assert np.isnan(original.markers_mm).any()
+    path = tmp_path / "gaps.csv"
+    write_nexus_csv(original, path, subject="")
+    assert ",,," in path.read_text()
+    assert np.array_equal(np.isnan(read_trial(path).markers_mm), np.isnan(original.markers_mm))
