@@ -11,6 +11,7 @@ noop, sleep, crash, record.
 """
 from __future__ import annotations
 
+import math
 import os
 import signal
 import time
@@ -28,6 +29,18 @@ from app.version import code_version
 from pipeline.errors import GaitlabError
 
 Progress = Callable[[float], None]
+
+
+def json_safe(value):
+    """A copy with non-finite floats (NaN, ±inf) as None: JSON has no NaN, and PostgreSQL's
+    json type refuses it. Everything a job stores passes through this."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
 
 
 class JobFailure(Exception):

@@ -21,7 +21,7 @@ from xml.sax.saxutils import quoteattr
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.models import Fit, Subject, Trial
+from app.db.models import Fit, Subject
 from app.storage import Storage
 from pipeline.errors import GaitlabError
 
@@ -150,9 +150,11 @@ def refit_with_pipeline(case: dict) -> dict:
 
 def run_cases(cases: list[dict], tolerance: dict | None, *,
               progress: Callable[[float], None] | None = None,
-              refit: Callable[[dict], dict] = refit_with_pipeline) -> dict:
-    """Re-run each case and compare: {"results": [per fit], "passed": all passed}."""
+              refit: Callable[[dict], dict] | None = None) -> dict:
+    """Re-run each case (default: `refit_with_pipeline`) and compare:
+    {"results": [per fit], "passed": all passed}."""
     tolerance = check_tolerance(tolerance)
+    refit = refit or refit_with_pipeline
     results = []
     for index, case in enumerate(cases):
         started = time.perf_counter()

@@ -27,12 +27,12 @@ from dataclasses import dataclass
 from app import queue
 from app.config import Settings
 from app.db.engine import Database
-from app.jobs import KINDS, Context, JobFailure
+from app.jobs import KINDS, Context, JobFailure, json_safe
 from app.storage import Storage
 from pipeline.errors import GaitlabError
 
 log = logging.getLogger("gaitlab.worker")
-SHUTDOWN_GRACE_S = 10.0
+SHUTDOWN_GRACE_S = float(os.environ.get("GAITLAB_SHUTDOWN_GRACE_S", "10"))
 PR_SET_PDEATHSIG = 1
 
 
@@ -112,11 +112,10 @@ def run_child(db: Database, job: queue.ClaimedJob, data: dict, settings: Setting
                     item = receive.recv()
                 except EOFError:
                     break               # the child died without a word
-                if item[0] == "progress":
-                    progress = item[1]
-                    continue
-                message = item
-                break
+                if item[0] != "progress":
+                    message = item
+                    break
+                progress = item[1]
             now = time.monotonic()
             if now > deadline:
                 return Outcome(False, reason=f"the job took longer than its time limit of "
@@ -174,7 +173,7 @@ def record(db: Database, job: queue.ClaimedJob, outcome: Outcome, settings: Sett
     if outcome.ok:
         try:
             with db.write() as session:
-                result = kind.store(session, job, outcome.value)
+                result = json_safe(kind.store(session, job, json_safe(outcome.value)))
                 if not queue.succeed(session, job, result):
                     raise _LeaseLost()
         except _LeaseLost:
@@ -265,3 +264,19 @@ def supervise(settings: Settings, concurrency: int) -> int:
 def _worker_entry(settings: Settings, name: str) -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     run_worker(settings, f"{name}:{os.getpid()}")
+
+
+def drain(settings: Settings, worker_id: str = "drain", *, max_jobs: int = 1000) -> int:
+    """Run runnable jobs in this process until none is left (tests, one-off maintenance)."""
+    db, ctx = Database(settings.url), Context(settings, Storage(settings.uploads_dir))
+    done = 0
+    try:
+        while done < max_jobs:
+            job = _next_job(db, worker_id, settings)
+            if job is None:
+                break
+            execute(db, job, settings, ctx)
+            done += 1
+    finally:
+        db.dispose()
+    return done

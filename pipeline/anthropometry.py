@@ -62,6 +62,7 @@ HEIGHT_FRACTIONS = {            # Winter Fig. 4.1 after Drillis & Contini (formu
 # hypot(0.076, 0.039)·H = 0.0854H (0.154 m at 1.8 m; the thesis's Tables 4.2–4.4 use 0.150 m).
 FOOT_ANKLE_TO_MET_FRACTION = float(np.hypot(HEIGHT_FRACTIONS["foot_length"] / 2, HEIGHT_FRACTIONS["ankle_height"]))
 HAT_CM_FRACTION_FROM_HIP = WINTER["hat"].cm_from_distal          # thesis: 0.374·l above the hip
+_LENGTH_ALIASES = {"shank": "tibia", "thigh": "femur"}
 _NOT_CHAIN_LENGTHS = ("toe", "hip_height")     # accepted in `lengths_m` (subject files, static), unused
 _ROWS = {"foot": "foot", "tibia": "shank", "femur": "thigh", "hat": "hat"}
 _CM_FROM_DISTAL = {"foot": 0.50, "tibia": WINTER["shank"].cm_from_distal,
@@ -100,14 +101,15 @@ def segment_parameters(height_m: float, mass_kg: float,
 
     m = mass fraction · M; d = CM-from-distal fraction · l (foot 0.5, tibia 0.567, femur 0.567,
     HAT 0.374 above the hip); I = m·(Rg_cm·l)². `lengths_m` (keys foot/tibia/femur/hat, metres)
-    override the height-fraction defaults key by key (measured, or `lengths_from_static`); the
-    keys toe and hip_height are accepted and not used.
+    override the height-fraction defaults key by key (measured, or `lengths_from_static`); shank
+    and thigh are accepted for tibia and femur; toe and hip_height are accepted and not used.
     """
     _check_positive(height_m=height_m, mass_kg=mass_kg)
     if not 0.5 <= height_m <= 2.6:
         raise GaitlabError(f"height {height_m} m is outside 0.5–2.6 m: give the height in metres")
     lengths = default_lengths_m(height_m)
     for name, value in (lengths_m or {}).items():
+        name = _LENGTH_ALIASES.get(name, name)
         if name in _NOT_CHAIN_LENGTHS:
             continue
         if name not in lengths:
@@ -127,14 +129,17 @@ def lengths_from_static(joint_centres, axes: LabAxes, floor_mm: float,
                         height_mm: float | None = None) -> dict[str, float]:
     """Segment lengths (m) from a static trial's joint centres: medians over frames, mean of the sides.
 
-    femur = |hip − knee|, tibia = |knee − ankle|, foot = |ankle − met| (3-D distances between the
-    `pipeline.joint_centres.JointCentres` points); with `height_mm`, hat = H − the mean hip
-    centre's height above `floor_mm` (see `hat_length_mm`). Also returns `hip_height`.
+    femur = |hip − knee|, tibia = |knee − ankle|, foot = |ankle − met|, measured in the sagittal
+    plane of `axes` (the chain is planar, and without medial markers the knee/ankle centres are
+    projections: a 3-D distance would mix in the marker's medio-lateral offset). For a static
+    trial take `axes` from `pipeline.pelvis.facing_axes` (a standing subject does not travel).
+    With `height_mm`, hat = H − the mean hip centre's height above `floor_mm` (`hat_length_mm`).
+    Also returns `hip_height`.
     """
     pairs = {"femur": ("hip", "knee"), "tibia": ("knee", "ankle"), "foot": ("ankle", "met")}
     lengths: dict[str, float] = {}
     for name, (a, b) in pairs.items():
-        per_side = [np.nanmedian(np.linalg.norm(points[a] - points[b], axis=1))
+        per_side = [np.nanmedian(np.linalg.norm(axes.to_sagittal(points[a] - points[b]), axis=1))
                     for points in joint_centres.by_side.values()]
         value = float(np.nanmean(per_side)) if np.isfinite(per_side).any() else np.nan
         if not np.isfinite(value):

@@ -5,6 +5,7 @@ the vertical, pelvis travel for the progression) fills it.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,7 +125,8 @@ def _vertical_from_spread(markers_mm: np.ndarray) -> str | None:
     """
     if markers_mm.size == 0 or not np.isfinite(markers_mm).any():
         return None
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
         spread = np.nanmedian(np.nanmax(markers_mm, 1) - np.nanmin(markers_mm, 1), axis=0)
         index = int(np.nanargmax(spread))
         column = markers_mm[:, :, index]
@@ -136,13 +138,12 @@ def _vertical_from_spread(markers_mm: np.ndarray) -> str | None:
 def _progression(markers_mm: np.ndarray, positions, vertical_index: int) -> str | None:
     """Horizontal axis of the largest pelvis (or marker-centroid) travel, first → last valid frame."""
     pelvis = [positions[n] for n in PELVIS_NAMES if n in positions]
-    with np.errstate(all="ignore"):
-        if pelvis:
-            centre = np.nanmean(np.stack(pelvis), axis=0)                 # (n_frames, 3)
-        elif markers_mm.size:
-            centre = np.nanmean(markers_mm, axis=1)
-        else:
-            return None
+    if pelvis:
+        centre = nanmean_quiet(np.stack(pelvis), axis=0)                  # (n_frames, 3)
+    elif markers_mm.size:
+        centre = nanmean_quiet(markers_mm, axis=1)
+    else:
+        return None
     valid = np.flatnonzero(np.all(np.isfinite(centre), axis=1))
     if valid.size < 2:
         return None
@@ -150,3 +151,10 @@ def _progression(markers_mm: np.ndarray, positions, vertical_index: int) -> str 
     travel[vertical_index] = 0.0
     index = int(np.argmax(np.abs(travel)))
     return _axis_name(index, travel[index])
+
+
+def nanmean_quiet(values: np.ndarray, axis: int) -> np.ndarray:
+    """np.nanmean without the all-NaN warning (all-NaN slices give NaN)."""
+    count = np.isfinite(values).sum(axis=axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.nansum(values, axis=axis) / np.where(count > 0, count, np.nan)

@@ -36,11 +36,16 @@ PARAMETER_KEY = 0x50
 PROCESSORS = {84: "<", 85: "<", 86: ">"}      # Intel, DEC (VAX floats, little-endian ints), MIPS
 DATA_TYPE_BYTES = {-1: 1, 1: 1, 2: 2, 4: 4}
 CHILD_MEMORY_BYTES = 2 * 1024 ** 3           # address space the child may add to the parent's
+MEMORY_PER_FILE_BYTE = 16                    # ezc3d needs ~9× the file size (walk.c3d: 41 MB)
 
 
 def looks_like_c3d(head: bytes) -> bool:
-    """The header's parameter-section pointer (byte 1, ≥ 2) and key byte (byte 2, 0x50)."""
-    return len(head) >= 2 and head[1] == PARAMETER_KEY and head[0] >= 2
+    """The header's parameter-section pointer (byte 1, ≥ 2) and key byte (byte 2, 0x50).
+
+    A binary header also has NUL bytes (16-bit counts), which no text file (e.g. "APPLE…") has.
+    """
+    return (len(head) >= 2 and head[1] == PARAMETER_KEY and head[0] >= 2
+            and (len(head) < 8 or b"\x00" in head[:BLOCK_BYTES]))
 
 
 def check_c3d_structure(data: bytes, name: str = "the file") -> None:
@@ -56,18 +61,23 @@ def check_c3d_structure(data: bytes, name: str = "the file") -> None:
     if processor not in PROCESSORS:
         _bad(name, f"its parameter section names processor type {processor} (expected 84, 85 or 86)")
     end = min(len(data), start + max(data[start + 2], 1) * BLOCK_BYTES)
-    _walk_parameter_records(data, start + 4, end, PROCESSORS[processor], name)
+    groups, params = _walk_parameter_records(data, start + 4, end, PROCESSORS[processor], name)
+    _check_used_counts(data, PROCESSORS[processor], groups, params, name)
     _check_data_size(data, processor, name)
 
 
-def _walk_parameter_records(data: bytes, pos: int, end: int, order: str, name: str) -> None:
-    """Check each record's lengths stay inside its own record and inside the section."""
+def _walk_parameter_records(data: bytes, pos: int, end: int, order: str, name: str):
+    """Check each record's lengths stay inside its own record and inside the section.
+
+    Returns ({group id: NAME}, {(group id, NAME): byte offset of the parameter's type byte}).
+    """
     groups: dict[int, bytes] = {}
+    params: dict[tuple[int, bytes], int] = {}
     while pos + 4 <= end:
         name_length = abs(struct.unpack_from("b", data, pos)[0])
         record_id = struct.unpack_from("b", data, pos + 1)[0]
         if name_length == 0 or record_id == 0:
-            return                                              # end of the parameter list
+            break                                               # end of the parameter list
         offset_at = pos + 2 + name_length
         if offset_at + 2 > end:
             _bad(name, f"a parameter name at byte {pos} runs past the parameter section")
@@ -76,16 +86,20 @@ def _walk_parameter_records(data: bytes, pos: int, end: int, order: str, name: s
         if next_offset < 0 or record_end > end:
             _bad(name, f"the parameter record at byte {pos} points outside the parameter section")
         body = offset_at + 2
+        record_name = bytes(data[pos + 2:offset_at]).upper()
         if record_id < 0:
-            _check_unique_group(groups, -record_id, bytes(data[pos + 2:offset_at]).upper(), pos, name)
+            _check_unique_group(groups, -record_id, record_name, pos, name)
+        else:
+            params[(record_id, record_name)] = body
         used = _parameter_body_bytes(data, body, record_end, name) if record_id > 0 \
             else _description_bytes(data, body, record_end, name)
         if body + used > record_end:
             _bad(name, f"the parameter record at byte {pos} is longer than its slot "
                        "(corrupted dimension or description length)")
         if next_offset == 0:
-            return
+            break
         pos = record_end
+    return groups, params
 
 
 def _check_unique_group(groups: dict[int, bytes], group_id: int, group_name: bytes, pos: int,
@@ -94,6 +108,32 @@ def _check_unique_group(groups: dict[int, bytes], group_id: int, group_name: byt
     if groups.setdefault(group_id, group_name) != group_name:
         _bad(name, f"the group at byte {pos} reuses group number {group_id} "
                    f"of group {groups[group_id].decode('latin-1')}")
+
+
+def _check_used_counts(data: bytes, order: str, groups: dict[int, bytes],
+                       params: dict[tuple[int, bytes], int], name: str) -> None:
+    """ANALOG:USED must divide the header's analog samples per frame (0 with 0): a mismatch
+    crashes ezc3d 1.7.2 (found by fuzzing). A POINT:USED mismatch does not (ezc3d follows the
+    header), so it is left to ezc3d."""
+    n_analog = struct.unpack_from(order + "H", data, 4)[0]
+    analog_used = _used_value(data, order, groups, params, b"ANALOG")
+    consistent = (n_analog > 0 and n_analog % analog_used == 0) if analog_used else n_analog == 0
+    if analog_used is not None and not consistent:
+        _bad(name, f"ANALOG:USED is {analog_used} but the header has {n_analog} analog samples "
+                   "per frame")
+
+
+def _used_value(data: bytes, order: str, groups: dict[int, bytes],
+                params: dict[tuple[int, bytes], int], group: bytes) -> int | None:
+    group_id = next((gid for gid, gname in groups.items() if gname == group), None)
+    body = params.get((group_id, b"USED"))
+    if body is None or data[body] not in (1, 2):
+        return None
+    n_dims = data[body + 1]
+    at = body + 2 + n_dims
+    if n_dims > 1 or (n_dims == 1 and data[body + 2] == 0):
+        return None
+    return data[at] if data[body] == 1 else struct.unpack_from(order + "H", data, at)[0]
 
 
 def _parameter_body_bytes(data: bytes, body: int, record_end: int, name: str) -> int:
@@ -146,8 +186,9 @@ def _bad(name: str, reason: str) -> None:
 
 # --------------------------------------------------------------------------- the isolated child
 
-def run_isolated(func: Callable[[Any], Any], arg: Any, *, timeout_s: float, what: str) -> Any:
-    """Run `func(arg)` in a forked child; return its (picklable) result.
+def run_isolated(func: Callable[[Any], Any], arg: Any, *, timeout_s: float, what: str,
+                 memory_bytes: int = CHILD_MEMORY_BYTES) -> Any:
+    """Run `func(arg)` in a forked child that may map `memory_bytes` more; return its result.
 
     The child's GaitlabError is re-raised as is; any other exception, a native crash, a time-out or
     running out of memory becomes a GaitlabError naming `what` (e.g. the file path).
@@ -158,7 +199,7 @@ def run_isolated(func: Callable[[Any], Any], arg: Any, *, timeout_s: float, what
     pid = os.fork()
     if pid == 0:                              # child: never returns
         os.close(read_fd)
-        _child_main(func, arg, write_fd)
+        _child_main(func, arg, write_fd, memory_bytes)
     os.close(write_fd)
     try:
         payload = _collect(read_fd, pid, timeout_s, what)
@@ -168,11 +209,11 @@ def run_isolated(func: Callable[[Any], Any], arg: Any, *, timeout_s: float, what
     return _unpack(payload, status, what)
 
 
-def _child_main(func: Callable[[Any], Any], arg: Any, write_fd: int) -> None:
+def _child_main(func: Callable[[Any], Any], arg: Any, write_fd: int, memory_bytes: int) -> None:
     try:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
         _silence_output()
-        _limit_memory()
+        _limit_memory(memory_bytes)
         try:
             outcome = ("ok", func(arg))
         except GaitlabError as error:
@@ -197,12 +238,12 @@ def _silence_output() -> None:
     os.close(devnull)
 
 
-def _limit_memory() -> None:
-    """Cap the child's address space at what it already maps plus CHILD_MEMORY_BYTES."""
+def _limit_memory(memory_bytes: int) -> None:
+    """Cap the child's address space at what it already maps plus `memory_bytes`."""
     try:
         with open("/proc/self/statm") as statm:
             mapped = int(statm.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
-        limit = mapped + CHILD_MEMORY_BYTES
+        limit = mapped + memory_bytes
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     except (OSError, ValueError):
         pass

@@ -41,47 +41,58 @@ def read_c3d(path: str | os.PathLike) -> Trial:
 
 
 def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
-    """ezc3d's view of the file, reduced to what a `Trial` needs (plain arrays, picklable)."""
+    """ezc3d's view of the file, reduced to what a `Trial` needs (plain arrays, picklable).
+
+    Uses the ezc3d objects the `ezc3d.c3d` wrapper itself is built on (file reader, header and
+    parameter views, `ForcePlatforms`), without the wrapper's conversion of every analog channel
+    and its frame-by-frame platform copy: the same numbers, in about 60 % of the time.
+    """
     import ezc3d
+    from ezc3d import ezc3d as swig
 
     path = os.fspath(path)
-    warnings: list[str] = []
     try:
-        c3d = ezc3d.c3d(path, extract_forceplat_data=True)
-    except (RuntimeError, ValueError, IndexError) as error:
-        c3d = _read_without_plates(path, error, warnings)
-    params = c3d["parameters"]
-    header = c3d["header"]
+        c3d = swig.c3d(path)
+        header = ezc3d.c3d.Header(c3d.header(), swig.RotationsInfo(c3d))
+        params = ezc3d.c3d.Parameters(c3d.parameters())
+        points, residuals = c3d.get_points(), c3d.get_point_residuals()
+    except (RuntimeError, ValueError, IndexError, TypeError) as error:
+        raise GaitlabError(f"{path} could not be read as a C3D file ({error}); "
+                           "re-export it from the capture software") from error
+    platforms, warnings = _extract_platforms(swig, c3d)
     return {
         "params": _plain_parameters(params),
         "marker_rate_hz": float(header["points"]["frame_rate"]),
         "analog_rate_hz": float(header["analogs"]["frame_rate"]),
         "first_frame0": int(header["points"]["first_frame"]),
-        "points": np.asarray(c3d["data"]["points"][:3], dtype=float),
-        "residuals": np.asarray(c3d["data"]["meta_points"]["residuals"][0], dtype=float),
-        "n_analog_channels": int(c3d["data"]["analogs"].shape[1]),
-        "platforms": [_plain_platform(p) for p in c3d["data"].get("platform", [])],
+        "points": np.asarray(points[:3], dtype=float),
+        "residuals": np.asarray(residuals[0], dtype=float),
+        "n_analog_channels": int(header["analogs"]["size"]),
+        "platforms": platforms,
         "warnings": warnings,
     }
 
 
-def _read_without_plates(path: str, error: Exception, warnings: list[str]):
-    import ezc3d
-
+def _extract_platforms(swig, c3d) -> tuple[list[dict[str, Any]], list[str]]:
+    """ezc3d's force-platform extraction (types 1–4); a plate it refuses → no plates, a warning."""
     try:
-        c3d = ezc3d.c3d(path)
-    except (RuntimeError, ValueError, IndexError) as second:
-        raise GaitlabError(f"{path} could not be read as a C3D file ({second}); "
-                           "re-export it from the capture software") from second
-    warnings.append(f"force plates skipped: ezc3d cannot extract them ({error})")
-    return c3d
+        found = swig.ForcePlatforms(c3d).forcePlatforms()
+    except (RuntimeError, ValueError, IndexError) as error:
+        return [], [f"force plates skipped: ezc3d cannot extract them ({error})"]
+    return [_plain_platform(platform) for platform in found], []
 
 
-def _plain_platform(platform: dict) -> dict[str, Any]:
-    keys = ("force", "moment", "center_of_pressure", "Tz", "corners", "origin")
-    plain = {key: np.asarray(platform[key], dtype=float) for key in keys}
-    plain.update(unit_force=str(platform["unit_force"]), unit_moment=str(platform["unit_moment"]),
-                 unit_position=str(platform["unit_position"]))
+def _plain_platform(platform) -> dict[str, Any]:
+    """One ezc3d ForcePlatform → (3, n) arrays, as `ezc3d.c3d(..., extract_forceplat_data=True)`."""
+    plain: dict[str, Any] = {}
+    for key, vectors in (("force", platform.forces()), ("moment", platform.moments()),
+                         ("center_of_pressure", platform.CoP()), ("Tz", platform.Tz())):
+        stacked = np.array([vector.to_array() for vector in vectors], dtype=float)
+        plain[key] = stacked.reshape(len(vectors), 3).T
+    plain["corners"] = np.array([corner.to_array()[:, 0] for corner in platform.corners()]).T
+    plain["origin"] = platform.origin().to_array()[:, 0]
+    plain.update(unit_force=platform.forceUnit(), unit_moment=platform.momentUnit(),
+                 unit_position=platform.positionUnit())
     return plain
 
 
@@ -98,7 +109,18 @@ def _plain_parameters(params: dict) -> dict[str, dict[str, Any]]:
 # --------------------------------------------------------------------------- raw → Trial
 
 def trial_from_raw(raw: dict[str, Any]) -> Trial:
-    """Convert `read_c3d_raw`'s output to a `Trial` (mm, N, N·mm, s from the first frame)."""
+    """Convert `read_c3d_raw`'s output to a `Trial` (mm, N, N·mm, s from the first frame).
+
+    A parameter of the wrong shape or type (a damaged or hand-made file) is a GaitlabError.
+    """
+    try:
+        return _trial_from_raw(raw)
+    except (ValueError, IndexError, TypeError, KeyError) as error:
+        raise GaitlabError(f"the C3D parameters are inconsistent ({type(error).__name__}: {error}); "
+                           "re-export the trial from the capture software") from error
+
+
+def _trial_from_raw(raw: dict[str, Any]) -> Trial:
     params = raw["params"]
     point = params.get("POINT", {})
     scale_mm = _length_scale(_first_string(point.get("UNITS"), "mm"), "POINT:UNITS")

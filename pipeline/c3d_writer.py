@@ -71,10 +71,10 @@ def plate_rotation(corners: np.ndarray) -> np.ndarray:
     x_axis = corners[0] - corners[1]
     z_axis = np.cross(x_axis, corners[0] - corners[3])
     y_axis = np.cross(z_axis, x_axis)
-    axes = [axis / np.linalg.norm(axis) for axis in (x_axis, y_axis, z_axis)]
-    if not np.all(np.isfinite(axes)):
+    norms = [np.linalg.norm(axis) for axis in (x_axis, y_axis, z_axis)]
+    if not all(np.isfinite(norm) and norm > 1e-9 for norm in norms):
         raise GaitlabError("a force plate's corners do not span a plane; give 4 distinct corners")
-    return np.stack(axes, axis=1)
+    return np.stack([axis / norm for axis, norm in zip((x_axis, y_axis, z_axis), norms)], axis=1)
 
 
 def _write_points(c3d, trial: Trial, mm_per_unit: float, length_unit: str) -> None:

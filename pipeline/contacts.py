@@ -175,6 +175,8 @@ def _markers_on_plate(plate, parts, frames, axes, rate_hz) -> np.ndarray:
             continue
         track = parts[name]
         height = track @ up
+        if not np.isfinite(height).any():
+            continue
         low = height[frames] < np.nanmin(height) + LOW_MARGIN_MM
         speed = _horizontal_speed(track, axes, rate_hz)[frames]
         still = speed < STILL_MM_S

@@ -7,8 +7,9 @@ double support, start of single support), to the trailing foot's next contact. W
 of plate numbers: lead FC at t0, then the first trail TO after t0, then the first trail FC after it,
 with no lead toe-off in between (the lead foot is the stance foot throughout).
 
-Among all such windows the one with the most force-plate events wins (ties: the earliest), so a
-window on plates is preferred to a kinematic one. No window → `HalfCycle` None with the reason.
+Among all such windows the one with the most force-plate events wins, so a window on plates is
+preferred to a kinematic one; among equals, one whose double support (lead contact and trail
+toe-off) is on plates — then both feet's GRF is known throughout — then the earliest. No window → `HalfCycle` None with the reason.
 """
 from __future__ import annotations
 
@@ -34,6 +35,11 @@ class HalfCycle:
         return "right" if self.lead_side == "left" else "left"
 
     @property
+    def plate_double_support(self) -> bool:
+        """Both double-support events on plates: the GRF of both feet is known in the window."""
+        return self.sources[0] == self.sources[1] == "force_plate"
+
+    @property
     def n_plate_events(self) -> int:
         return sum(source == "force_plate" for source in self.sources)
 
@@ -50,7 +56,7 @@ def find_half_cycle(events: list[GaitEvent]) -> HalfCycleResult:
                               if e.kind == "foot_contact") if c is not None]
     if not candidates:
         return HalfCycleResult(None, _no_window_reason(events))
-    best = max(candidates, key=lambda c: (c.n_plate_events, -c.start_s))
+    best = max(candidates, key=lambda c: (c.n_plate_events, c.plate_double_support, -c.start_s))
     return HalfCycleResult(best, None)
 
 

@@ -201,7 +201,7 @@ def resolve_markers(trial: Trial, user_map: dict[str, str] | None = None) -> Mar
         del chosen[canonical]
     order = {name: k for k, name in enumerate(CANONICAL)}
     labels = {c: trial.marker_labels[i] for c, i in sorted(chosen.items(), key=lambda kv: order[kv[0]])}
-    positions = {c: np.asarray(trial.markers_mm[:, chosen[c], :], dtype=float) for c in labels}
+    positions = {c: np.array(trial.markers_mm[:, chosen[c], :], dtype=float) for c in labels}   # copies
     markers = MarkerSet(labels=labels, positions_mm=positions, notes=tuple(notes))
     _check_required(markers, trial, empty)
     return markers

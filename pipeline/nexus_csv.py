@@ -53,7 +53,7 @@ class Section:
     title: str
     line: int                     # 1-based line number of the title
     rate_hz: float
-    names: tuple[str, ...]        # group name in force at each column ('' for Frame, Sub Frame)
+    names: tuple[str, ...]        # name written at each column: a group starts there ('' if none)
     components: tuple[str, ...]
     units: tuple[str, ...]
     values: np.ndarray            # (n_rows, n_cols) float, NaN for empty fields
@@ -80,6 +80,9 @@ def read_nexus_csv(path: str | os.PathLike) -> Trial:
     if trajectories is None:
         raise GaitlabError(f"{file} has no Trajectories section; export the trial from Nexus "
                            "with 'Trajectories' ticked")
+    if len(trajectories.values) == 0:
+        raise GaitlabError(f"{file}: the Trajectories section (line {trajectories.line}) has no "
+                           "data rows; export a trial with at least one frame")
     labels, markers_mm = _markers(trajectories, file)
     first_frame = trajectories.values[0, 0] if len(trajectories.values) else 1.0
     offset_s = (first_frame - 1.0) / trajectories.rate_hz if np.isfinite(first_frame) else 0.0
@@ -143,7 +146,7 @@ def _section(title: str, rows: list[list[str]], line: int, file: Path) -> Sectio
     if not rate_hz > 0:
         raise GaitlabError(f"{file} line {line + 1}: the {title} rate is {rate_hz} Hz; it must be > 0")
     width = max(len(row) for row in rows[2:5])
-    names = _carried_names(rows[2], width)
+    names = tuple(_cell(rows[2], j) if j >= 2 else "" for j in range(width))
     components = tuple(_cell(rows[3], j) for j in range(width))
     units = tuple(_cell(rows[4], j) for j in range(width))
     values = _values(rows[5:], width, line + 5, title, file)
@@ -152,16 +155,6 @@ def _section(title: str, rows: list[list[str]], line: int, file: Path) -> Sectio
 
 def _cell(row: list[str], j: int) -> str:
     return row[j] if j < len(row) else ""
-
-
-def _carried_names(row: list[str], width: int) -> tuple[str, ...]:
-    """A name labels its own column and the unnamed ones after it (columns 0–1 are Frame, Sub Frame)."""
-    names, current = [], ""
-    for j in range(width):
-        if j >= 2 and _cell(row, j):
-            current = _cell(row, j)
-        names.append(current if j >= 2 else "")
-    return tuple(names)
 
 
 def _values(rows: list[list[str]], width: int, first_line: int, title: str, file: Path) -> np.ndarray:
@@ -188,8 +181,7 @@ def _is_number(cell: str) -> bool:
 
 def _markers(section: Section, file: Path) -> tuple[tuple[str, ...], np.ndarray]:
     """Trajectories → labels (as written) and (n_frames, n_markers, 3) mm."""
-    starts = [j for j in range(2, len(section.names))
-              if section.names[j] and (j == 2 or section.names[j] != section.names[j - 1])]
+    starts = [j for j, name in enumerate(section.names) if name]
     labels, columns = [], []
     for j in starts:
         if j + 3 > len(section.names) or section.components[j:j + 3] != ("X", "Y", "Z"):
@@ -218,7 +210,7 @@ def _plates(section: Section, file: Path) -> tuple[PlateRecord, ...]:
     """Devices → PlateRecords from `<device> #k - Force|Moment|CoP` triplets (other devices ignored)."""
     groups: dict[int, dict[str, int]] = {}
     for j, name in enumerate(section.names):
-        match = PLATE_GROUP.match(name) if name and (j == 0 or name != section.names[j - 1]) else None
+        match = PLATE_GROUP.match(name) if name else None
         if match:
             groups.setdefault(int(match["index"]), {})[match["quantity"].lower()] = j
     plates = []

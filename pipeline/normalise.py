@@ -53,13 +53,15 @@ def _interpolate_column(time_s: np.ndarray, column: np.ndarray, targets: np.ndar
     edges = np.flatnonzero(np.diff(np.concatenate([[0], valid.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2]):
         t, y = time_s[start:stop], column[start:stop]
-        inside = (targets >= t[0]) & (targets <= t[-1])
+        slack = 1e-9 * max(1.0, abs(t[-1]))              # a target on a sample, up to rounding, is on it
+        inside = (targets >= t[0] - slack) & (targets <= t[-1] + slack)
         if not inside.any():
             continue
+        at = np.clip(targets[inside], t[0], t[-1])
         if method == "cubic" and t.size >= 4:
-            out[inside] = CubicSpline(t, y, bc_type="not-a-knot")(targets[inside])
+            out[inside] = CubicSpline(t, y, bc_type="not-a-knot")(at)
         else:
-            out[inside] = np.interp(targets[inside], t, y)
+            out[inside] = np.interp(at, t, y)
     return out
 
 
@@ -87,9 +89,11 @@ def normalise_half_cycle(time_s: np.ndarray, values: np.ndarray, start_s: float,
     t = start_s + k/(n_points − 1)·(end_s − start_s).
     """
     time_s = np.asarray(time_s, float)
+    if time_s.ndim != 1 or time_s.size < 2:
+        raise GaitlabError(f"normalising needs at least two samples in time, got shape {time_s.shape}")
     if not (np.isfinite(start_s) and np.isfinite(end_s)) or end_s <= start_s:
         raise GaitlabError(f"the half cycle must end after it starts (start {start_s} s, end {end_s} s)")
-    if time_s.size and (start_s < time_s[0] - 1e-9 or end_s > time_s[-1] + 1e-9):
+    if (start_s < time_s[0] - 1e-9 or end_s > time_s[-1] + 1e-9):
         raise GaitlabError(f"the half cycle {start_s:.3f}–{end_s:.3f} s lies outside the data "
                            f"({time_s[0]:.3f}–{time_s[-1]:.3f} s)")
     if n_points < 2:

@@ -3,6 +3,7 @@
     posterior_pelvis_mm(markers) -> (n_frames, 3)   mid-PSIS (Eq. 6.2), else the sacral marker
     pelvis_frame(markers) -> PelvisFrame            ISB pelvis axes with the origin at mid-ASIS
     pelvis_dimensions(markers) -> PelvisDimensions  PW and PD, medians over frames
+    facing_axes(markers, vertical) -> LabAxes       which lab axis a standing subject faces
 
 Frame (Wu et al. 2002 ISB, as Harrington 2007 used it; formulas.md §1): origin O = mid-ASIS (Eq. 6.1);
 z = unit(RASI − LASI), to the right; x = anterior, in the plane of the two ASIS and the posterior
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.axes import LabAxes
 from pipeline.errors import GaitlabError
 from pipeline.markers import MarkerSet
 
@@ -82,3 +84,21 @@ def pelvis_dimensions(markers: MarkerSet) -> PelvisDimensions:
                            "(expected about 200–300 / 120–200 mm): are the ASIS/PSIS labels swapped, or "
                            "the positions not in mm? Check them or map the markers with --markers")
     return PelvisDimensions(width_mm=pw, depth_mm=pd)
+
+
+def facing_axes(markers: MarkerSet, vertical: str) -> LabAxes:
+    """LabAxes for a trial without travel (a static trial): progression = the horizontal lab axis
+    nearest the pelvis's median anterior axis (x of `pelvis_frame`), with its sign.
+
+    Walking trials get their progression from pelvis travel (`pipeline.axes.detect_lab_axes`); a
+    subject standing still may face another lab axis than the one they later walk along (the
+    PiG_Calibration3_FF static faces +x, its walking trial goes along +y).
+    """
+    anterior = pelvis_frame(markers).rotation[:, :, 0]
+    anterior = anterior[np.isfinite(anterior).all(axis=1)]
+    if anterior.size == 0:
+        raise GaitlabError("no frame shows the pelvis markers: cannot tell which way the subject faces")
+    direction = np.median(anterior, axis=0)
+    direction[{"x": 0, "y": 1, "z": 2}[vertical[1]]] = 0.0
+    index = int(np.argmax(np.abs(direction)))
+    return LabAxes(vertical=vertical, progression=("+" if direction[index] >= 0 else "-") + "xyz"[index])

@@ -23,9 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.axes import PELVIS_NAMES, LabAxes, detect_lab_axes
+from pipeline.axes import PELVIS_NAMES, LabAxes, detect_lab_axes, nanmean_quiet
 from pipeline.contacts import Contact, detect_contacts, foot_markers_from
-from pipeline.errors import GaitlabError
 from pipeline.events import GaitEvent, detect_events
 from pipeline.force_plates import PlateForces, plate_forces
 from pipeline.half_cycle import HalfCycleResult, find_half_cycle
@@ -35,6 +34,7 @@ from pipeline.trial_document import (SCHEMA, ContactDoc, CycleDoc, EventDoc, Hip
 from pipeline.window_document import WindowInputs, window_document
 
 BASELINE_WARN_N = 5.0
+MIN_WALK_TRAVEL_MM = 300.0
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,7 @@ class GaitAnalysis:
     events: list[GaitEvent]
     half_cycle: HalfCycleResult
     floor_mm: float | None          # plate surface along up; None without plates
+    pelvis_travel_mm: float | None = None   # pelvis centre, first → last seen frame, along progression
 
 
 def process_trial(path: str | os.PathLike, *, static_path: str | os.PathLike | None = None,
@@ -104,7 +105,18 @@ def analyse_gait(trial: Trial, markers) -> GaitAnalysis:
                            trial.events)
     heights = [p.surface_height_mm for p in plates if p.surface_height_mm is not None]
     floor = float(np.median(heights)) if heights else None
-    return GaitAnalysis(axes, plates, contacts, events, find_half_cycle(events), floor)
+    last_s = float(trial.time_s[-1]) if trial.n_frames else 0.0
+    inside = [e for e in events if 0.0 <= e.time_s <= last_s]   # the window needs marker frames
+    return GaitAnalysis(axes, plates, contacts, events, find_half_cycle(inside), floor,
+                        _travel_mm(pelvis_centre_mm(markers), axes))
+
+
+def _travel_mm(pelvis_mm: np.ndarray | None, axes: LabAxes) -> float | None:
+    if pelvis_mm is None:
+        return None
+    along = pelvis_mm @ axes.progression_unit
+    seen = along[np.isfinite(along)]
+    return float(abs(seen[-1] - seen[0])) if seen.size >= 2 else None
 
 
 def pelvis_centre_mm(markers) -> np.ndarray | None:
@@ -112,10 +124,7 @@ def pelvis_centre_mm(markers) -> np.ndarray | None:
     tracks = [markers.positions_mm[n] for n in PELVIS_NAMES if n in markers.positions_mm]
     if not tracks:
         return None
-    stack = np.stack(tracks)                                   # (n_markers, n_frames, 3)
-    count = np.isfinite(stack).sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.nansum(stack, axis=0) / np.where(count > 0, count, np.nan)
+    return nanmean_quiet(np.stack(tracks), axis=0)             # over (n_markers, n_frames, 3)
 
 
 def gait_warnings(gait: GaitAnalysis) -> list[str]:
@@ -137,6 +146,9 @@ def gait_warnings(gait: GaitAnalysis) -> list[str]:
         out.append("some events are the file's own events (no plate or marker detection)")
     if gait.half_cycle.cycle is None:
         out.append(f"no half cycle: {gait.half_cycle.error}")
+    if gait.pelvis_travel_mm is not None and gait.pelvis_travel_mm < MIN_WALK_TRAVEL_MM:
+        out.append(f"the pelvis travels only {gait.pelvis_travel_mm:.0f} mm: is this a walking "
+                   "trial (a static trial goes with --static)?")
     return out
 
 
@@ -193,9 +205,3 @@ def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings) ->
         speed_m_s=window.speed_m_s if window else None,
         cadence_steps_min=window.cadence_steps_min if window else None,
         warnings=list(dict.fromkeys(warnings)))
-
-
-def require_file(path: str | os.PathLike, what: str) -> None:
-    """A clear error for a missing path before anything else runs."""
-    if not Path(path).exists():
-        raise GaitlabError(f"{what} {path} does not exist; check the path")

@@ -42,7 +42,9 @@ def read_c3d_safely(path: str | os.PathLike, *, timeout_s: float = 60.0) -> Tria
     c3d_guard.check_c3d_structure(data, str(file))
     import ezc3d  # noqa: F401 — imported before the fork so the child need not import it
 
-    raw = c3d_guard.run_isolated(read_c3d_raw, str(file), timeout_s=timeout_s, what=str(file))
+    memory_bytes = c3d_guard.CHILD_MEMORY_BYTES + c3d_guard.MEMORY_PER_FILE_BYTE * len(data)
+    raw = c3d_guard.run_isolated(read_c3d_raw, str(file), timeout_s=timeout_s, what=str(file),
+                                 memory_bytes=memory_bytes)
     return trial_from_raw(raw)
 
 

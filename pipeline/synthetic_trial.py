@@ -38,8 +38,6 @@ from pipeline.trial import FileEvent, PlateRecord, SubjectParameters, Trial
 G_M_S2 = 9.81
 FOOT_POINTS_MM = {"met": (140.0, -55.0), "heel": (-60.0, -50.0), "toe": (175.0, -55.0)}  # (f, u) from ankle
 ANKLE_HEIGHT_MM = 75.0
-LABELS_PIG = {"LASI": "LASI", "RASI": "RASI", "LPSI": "LPSI", "RPSI": "RPSI", "SACR": "SACR",
-              "KNE": "KNE", "KNM": "KNM", "ANK": "ANK", "MED": "MED", "HEE": "HEE", "TOE": "TOE", "MT1": "MT1"}
 ISB_NAMES = {"ASI": "IAS", "PSI": "IPS", "KNE": "FLE", "KNM": "FME", "ANK": "FAL", "MED": "TAM",
              "HEE": "FCC", "TOE": "FM2", "MT1": "FM1"}
 
@@ -87,12 +85,13 @@ class SyntheticTruth:
         """(n_frames, 3) the model's one hip: mean of the two hip centres."""
         return (self.walk_mm["left"]["hip"] + self.walk_mm["right"]["hip"]) / 2.0
 
-    def sagittal_mm(self, frames: np.ndarray, hat_above_hip_mm: float = 0.0,
-                    lead_side: str | None = None) -> dict[str, np.ndarray]:
-        """Contract joint centres {name: (len(frames), 2)}: x from the lead heel at frames[0], y from the floor."""
+    def sagittal_mm(self, frames: np.ndarray, hat_above_hip_mm: float = 0.0, lead_side: str | None = None,
+                    origin_frame: int | None = None) -> dict[str, np.ndarray]:
+        """Contract joint centres {name: (len(frames), 2)}: x from the lead heel at `origin_frame`
+        (default frames[0], the window start), y from the floor."""
         lead = lead_side or self.cycle["lead_side"]
         trail = "left" if lead == "right" else "right"
-        origin_f = self.walk_mm[lead]["heel"][frames[0], 0]
+        origin_f = self.walk_mm[lead]["heel"][frames[0] if origin_frame is None else origin_frame, 0]
         def xy(points):
             return np.column_stack([points[frames, 0] - origin_f, points[frames, 1]])
         out = {"hip": xy(self.hip_walk_mm())}
@@ -295,6 +294,17 @@ def _labels(label_style: str, pelvis_posterior: str) -> dict[str, str]:
     raise GaitlabError(f"label_style must be 'pig' or 'isb', got {label_style!r}")
 
 
+def _cycles(spec: WalkSpec) -> dict:
+    """The thesis's right-led half cycle (plates 1–2–3) and the two left-led ones around it."""
+    stance = spec.stance_fraction * spec.cycle_s
+    left, right = spec.first_left_contact_s, spec.first_left_contact_s + spec.cycle_s / 2
+    def cycle(lead, start, toe_off, end):
+        return {"lead_side": lead, "start_s": start, "toe_off_s": toe_off, "end_s": end}
+    return {"cycle": cycle("right", right, left + stance, left + spec.cycle_s),
+            "other_cycles": (cycle("left", left, right - spec.cycle_s + stance, right),
+                             cycle("left", left + spec.cycle_s, right + stance, right + spec.cycle_s))}
+
+
 def make_synthetic_trial(vertical: str = "+z", progression: str = "+x", *, spec: WalkSpec | None = None,
                          label_style: str = "pig", pelvis_posterior: str = "psis",
                          lab_offset_mm: tuple[float, float, float] = (350.0, -420.0, 25.0),
@@ -329,19 +339,10 @@ def make_synthetic_trial(vertical: str = "+z", progression: str = "+x", *, spec:
                   analog_rate_hz=spec.analog_rate_hz, plates=plates, events=events if file_events else (),
                   subject=SubjectParameters(mass_kg=spec.mass_kg, height_mm=spec.height_mm,
                                             leg_length_left_mm=900.0, leg_length_right_mm=900.0))
-    stance = spec.stance_fraction * spec.cycle_s
-    right_contact = spec.first_left_contact_s + spec.cycle_s / 2
     truth = SyntheticTruth(
         time_s=t, axes=axes, floor_mm=float(offset @ axes.vertical_unit), walk_mm=legs,
         lab_mm={side: {k: to_lab(v) for k, v in leg.items()} for side, leg in legs.items()},
-        grf_on_body_N=grf_lab, plate_side=plate_side, events=events,
-        cycle={"lead_side": "right", "start_s": right_contact,
-               "toe_off_s": spec.first_left_contact_s + stance,
-               "end_s": spec.first_left_contact_s + spec.cycle_s},
-        other_cycles=({"lead_side": "left", "start_s": spec.first_left_contact_s,
-                       "toe_off_s": right_contact - spec.cycle_s + stance, "end_s": right_contact},
-                      {"lead_side": "left", "start_s": spec.first_left_contact_s + spec.cycle_s,
-                       "toe_off_s": right_contact + stance, "end_s": right_contact + spec.cycle_s}),
+        grf_on_body_N=grf_lab, plate_side=plate_side, events=events, **_cycles(spec),
         pelvis_width_mm=spec.pelvis_width_mm, pelvis_depth_mm=spec.pelvis_depth_mm,
         mass_kg=spec.mass_kg, height_mm=spec.height_mm)
     return SyntheticTrial(trial=trial, truth=truth, spec=spec)

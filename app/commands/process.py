@@ -35,6 +35,7 @@ def run(args) -> int:
     for path, what in ((args.trial, "trial"), (args.static, "static trial")):
         if path is not None:
             check_input_file(path, what)
+    check_output_folder(args.output)
     document = process_trial(args.trial, static_path=args.static, marker_map=marker_map,
                              hip_method=args.hip_method)
     from app.version import code_version
@@ -68,14 +69,21 @@ def load_marker_map(path: str) -> dict[str, str]:
     return mapping
 
 
+def check_output_folder(output: str | None) -> None:
+    """Fail before the work when -o points into a folder that does not exist."""
+    if output is None:
+        return
+    folder = Path(output).parent
+    if not folder.is_dir():
+        raise GaitlabError(f"cannot write {output}: folder {folder} does not exist")
+
+
 def write_output(text: str, output: str | None) -> None:
     """To stdout, or atomically to `output` (a temporary file renamed into place)."""
     if output is None:
         sys.stdout.write(text + "\n")
         return
     target = Path(output)
-    if target.parent and not target.parent.exists():
-        raise GaitlabError(f"cannot write {output}: folder {target.parent} does not exist")
     temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
         temporary.write_text(text + "\n", encoding="utf-8")

@@ -23,7 +23,7 @@ from html import escape
 import numpy as np
 
 WIDTH_PX, HEIGHT_PX = 460, 250
-MARGIN = {"left": 62, "right": 12, "top": 26, "bottom": 44}
+MARGIN = {"left": 64, "right": 12, "top": 26, "bottom": 44}
 
 
 @dataclass(frozen=True)
@@ -130,8 +130,10 @@ def _axis_svg(axes: Axes, x_ticks, y_ticks, x_label: str, y_label: str) -> list[
     middle_y = (top + bottom) / 2
     out.append(f'<text class="axis-label" x="{(left + right) / 2:.1f}" y="{axes.height - 8}" '
                f'text-anchor="middle">{escape(x_label)}</text>')
-    out.append(f'<text class="axis-label" transform="translate(13 {middle_y:.1f}) rotate(-90)" '
-               f'text-anchor="middle">{escape(y_label)}</text>')
+    for offset, line in zip((11, 23), y_label.split("\n")[:2]):
+        css = "axis-label" if offset == 11 else "axis-note"
+        out.append(f'<text class="{css}" transform="translate({offset} {middle_y:.1f}) rotate(-90)" '
+                   f'text-anchor="middle">{escape(line)}</text>')
     return out
 
 
@@ -152,9 +154,11 @@ def line_chart(title: str, x_label: str, y_label: str, curves: list[Curve], band
     for marker in markers:
         p = axes.px(marker.x)
         _, top, _, bottom = axes.box
+        right_edge = p > axes.box[2] - 40
+        anchor, text_x = ("end", p - 2) if right_edge else ("start", p + 2)
         body.append(f'<g class="phase-marker" data-x="{marker.x:g}"><line x1="{p:.1f}" y1="{top}" '
-                    f'x2="{p:.1f}" y2="{bottom}"/><text x="{p + 2:.1f}" y="{top + 10}">'
-                    f'{escape(marker.label)}</text></g>')
+                    f'x2="{p:.1f}" y2="{bottom}"/><text x="{text_x:.1f}" y="{top + 10}" '
+                    f'text-anchor="{anchor}">{escape(marker.label)}</text></g>')
     for curve in curves:
         for run in _points(axes, curve.x, curve.y):
             body.append(f'<polyline class="curve {escape(curve.css)}" data-label="{escape(curve.label)}" '
@@ -204,9 +208,9 @@ def scatter_chart(title: str, x_label: str, y_label: str, x: np.ndarray, y: np.n
     body = _axis_svg(axes, x_ticks, y_ticks, x_label, y_label)
     if keep.sum() >= 2 and np.ptp(x[keep]) > 0:
         slope, intercept = np.polyfit(x[keep], y[keep], 1)
-        ends = np.array([axes.x0, axes.x1])
+        ends = np.array([x[keep].min(), x[keep].max()])      # over the data, not past it
         (a, b), (c, d) = zip(axes.px(ends), axes.py(slope * ends + intercept))
-        body.append(f'<line class="fit-line" x1="{a:.1f}" y1="{c:.1f}" x2="{b:.1f}" y2="{d:.1f}"/>')
+        body.append(f'<line class="fit-line" x1="{a:.2f}" y1="{b:.2f}" x2="{c:.2f}" y2="{d:.2f}"/>')
     for xi, yi, label in zip(x[keep], y[keep], np.asarray(labels, dtype=object)[keep]):
         body.append(f'<circle class="point" cx="{axes.px(xi):.2f}" cy="{axes.py(yi):.2f}" r="4" '
                     f'data-x="{xi:g}" data-y="{yi:g}"><title>{escape(str(label))}: '
@@ -226,7 +230,7 @@ def stick_strip(title: str, frames: list[dict], *, chart_id: str = "") -> str:
     strip reads left to right in time; a 1:1 aspect keeps angles true."""
     if not frames:
         return ""
-    cell_px, height_px = 110, 230
+    cell_px, height_px = 150, 290
     scale = 180.0 / 1000.0  # px per mm: a 1 m tall figure is 180 px
     width = cell_px * len(frames)
     parts = []

@@ -6,12 +6,14 @@ JSON always show the same numbers.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 from sqlalchemy import func, select, true
 from sqlalchemy.orm import Session
 
 from app.db.models import Fit, Job, JobState, Subject, Token, Trial, TrialState
 from app.security import Principal, principal_from_token
-from app.web import cohort_view, fit_view, trial_view
+from app.web import cohort_view, fit_view, normal_sets, trial_view
 from app.web.charts import stick_strip
 from pipeline.errors import GaitlabError
 from pipeline.normative import NormativeSet, installed_sets, load_normative_set
@@ -80,13 +82,26 @@ def _escape_like(text: str) -> str:
     return text.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
 
 
-def _normal_set(key: str) -> NormativeSet | None:
+def _normal_set(key: str, data_dir) -> NormativeSet | None:
     if key == "none":
         return None
     try:
-        return load_normative_set(key)
+        if key.startswith(normal_sets.PREFIX):
+            return normal_sets.load_lab_set(data_dir, key)
+        return _builtin_set(key)
     except GaitlabError:
         return None
+
+
+@lru_cache(maxsize=16)
+def _builtin_set(key: str) -> NormativeSet:
+    """Shipped and ../shared sets, read once per process (the Schwartz .xls takes ~0.1 s)."""
+    return load_normative_set(key)
+
+
+@lru_cache(maxsize=1)
+def _installed_sets() -> tuple[str, ...]:
+    return tuple(installed_sets())
 
 
 def _group(charts: list[dict]) -> list[dict]:
@@ -97,19 +112,21 @@ def _group(charts: list[dict]) -> list[dict]:
 
 
 def subject_report_context(session: Session, code: str, trial_id: int | None, fit_id: int | None,
-                           normal_key: str) -> dict | None:
+                           normal_key: str, data_dir) -> dict | None:
     """Everything the subject report template shows, or None when there is no such subject."""
     subject = session.scalar(select(Subject).where(Subject.code == code))
     if subject is None:
         return None
     trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
     walks = [t for t in trials if t.kind == "walk" and t.state == TrialState.processed and t.result]
-    chosen = next((t for t in walks if t.id == trial_id), None) or _default_trial(walks)
-    normal = _normal_set(normal_key)
+    latest_fit = session.scalar(select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id.desc()).limit(1))
+    fitted_sha = (latest_fit.document or {}).get("trial_sha256") if latest_fit else None
+    chosen = next((t for t in walks if t.id == trial_id), None) or _default_trial(walks, fitted_sha)
+    normal = _normal_set(normal_key, data_dir)
     documents = [t.result for t in walks]
     context = {"subject": subject, "trials": trials, "trial": chosen, "normal": normal,
                "normal_key": normal_key if normal or normal_key == "none" else DEFAULT_NORMAL,
-               "normal_keys": installed_sets(), "band_count": sum(1 for d in documents if d.get("normalised")),
+               "normal_keys": [*_installed_sets(), *normal_sets.lab_set_keys(data_dir)], "band_count": sum(1 for d in documents if d.get("normalised")),
                "ts": trial_view.temporal_spatial(chosen.result) if chosen else None,
                "trial_charts": _group(trial_view.trial_charts(chosen.result, documents, normal)) if chosen else [],
                "jobs": [job for job in _live_fit_jobs(session).get(subject.id, [])]
@@ -119,7 +136,11 @@ def subject_report_context(session: Session, code: str, trial_id: int | None, fi
     return context
 
 
-def _default_trial(walks: list[Trial]) -> Trial | None:
+def _default_trial(walks: list[Trial], fitted_sha: str | None) -> Trial | None:
+    """The trial of the latest fit, else the latest trial with a half cycle, else the latest."""
+    fitted = [t for t in walks if fitted_sha and fitted_sha in (t.sha256, (t.result.get("source") or {}).get("sha256"))]
+    if fitted:
+        return fitted[-1]
     with_cycle = [t for t in walks if t.result.get("normalised")]
     return (with_cycle or walks or [None])[-1]
 
@@ -166,18 +187,23 @@ def job_view(session: Session, job_id: int) -> dict | None:
     return view
 
 
-def store_upload(app, code: str, upload, kind: str) -> None:
-    """Store an uploaded trial through the service's own upload function (the API's code path)."""
+def store_upload(app, code: str, upload, kind: str) -> int:
+    """Store an uploaded trial through the service's own functions (the API's code path: format
+    checked from the content, size limit, content-addressed store, trial row + processing job)."""
+    from app.storage import Storage
+    from app.subjects import get_subject
+    from app.trials import add_trial, check_file_name, store_upload as store_file
     if kind not in ("walk", "static"):
         raise PageError(400, "kind must be walk or static")
     if upload is None or not hasattr(upload, "file"):
         raise PageError(400, "choose a C3D or Vicon CSV file to upload")
+    settings, db = app.state.settings, app.state.db
     try:
-        from app.trials import upload_trial  # the service's function, when it exists
-    except ImportError:
-        raise PageError(501, "uploading from the page is not available in this build; use the API: "
-                             "POST /subjects/{id}/trials") from None
-    try:
-        upload_trial(app, code, upload, kind)
+        with db.read() as session:
+            subject = get_subject(session, code)
+        name = check_file_name(upload.filename)
+        stored, fmt = store_file(Storage(settings.uploads_dir), upload.file, settings)
+        with db.write() as session:
+            return add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
     except GaitlabError as error:
-        raise PageError(400, str(error)) from None
+        raise PageError(404 if type(error).__name__ == "NotFound" else 400, str(error)) from None

@@ -94,9 +94,10 @@ def fit_charts(fit: dict) -> list[dict]:
         curves = [Curve("experimental mean", time_s, channel["mean"], "experimental-mean"),
                   Curve("predicted", time_s, channel["predicted"], "predicted")]
         chart_id = "fit-" + "-".join((group,) + path).replace("_", "-")
+        span = (float(np.nanmin(time_s)), float(np.nanmax(time_s))) if time_s.size > 1 else None
         charts.append({"group": title_group, "id": chart_id, "svg": line_chart(
-            f"{name} ({title_group.lower()})", "time from lead foot contact (s)",
-            f"{name} ({unit}; {SIGNS[group]})", curves, [band], markers, chart_id=chart_id)})
+            f"{name} ({unit})", "time in the trial (s)", f"{name} ({unit})\n{SIGNS[group]}",
+            curves, [band], markers, x_range=span, chart_id=chart_id)})
     return charts
 
 

@@ -7,6 +7,7 @@
     GET  /web/subjects/{code}       subject report (?trial=, ?fit=, ?normal=): curves, fit, tables
     POST /web/subjects/{code}/trials  upload a trial (uploader/admin only)
     GET  /web/cohort                cohort report: Tables 6.1–6.3, 6.5, Figures 6.15–6.17
+    GET  /web/normal-sets, POST     the normal sets; an admin builds a lab's own from subjects' trials
     GET  /web/jobs/{id}, /web/jobs/{id}.json   job progress (the page polls the JSON)
     GET  /web/static/{name}         the shipped CSS/JS (nothing is fetched from elsewhere)
 
@@ -26,11 +27,13 @@ from pathlib import Path
 from urllib.parse import quote, urlsplit
 
 from fastapi import APIRouter, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from fastapi.templating import Jinja2Templates
 
 from app.security import Principal
-from app.web import data, session_cookie
+from app.web import data, normal_sets, session_cookie
+from pipeline.errors import GaitlabError
 
 HERE = Path(__file__).resolve().parent
 STATIC_DIR = HERE / "static"
@@ -76,6 +79,16 @@ def web_principal(request: Request) -> Principal | None:
         return data.principal_for_token_id(session, token_id)
 
 
+def _any_principal(request: Request) -> Principal | None:
+    """The cookie's principal, else a Bearer token's (an API client asking the report for text/html)."""
+    principal = web_principal(request)
+    scheme, _, secret = request.headers.get("authorization", "").partition(" ")
+    if principal is None and scheme.lower() == "bearer" and secret:
+        with request.app.state.db.read() as session:
+            principal = data.principal_for_secret(session, secret.strip())
+    return principal
+
+
 def _headers(response: Response, started: float) -> Response:
     response.headers["Content-Security-Policy"] = CSP
     response.headers["Cache-Control"] = "no-store"
@@ -110,10 +123,14 @@ def _forbidden(request: Request, principal: Principal, what: str, started: float
 
 
 def _same_origin(request: Request) -> bool:
-    """POSTs must come from our own pages (SameSite=Strict already keeps the cookie off others')."""
-    origin = request.headers.get("origin") or request.headers.get("referer")
+    """POSTs must come from our own pages (SameSite=Strict already keeps the cookie off others'):
+    the browser's Sec-Fetch-Site, else the Origin header, must name this server."""
+    site = request.headers.get("sec-fetch-site")
+    if site is not None:
+        return site in ("same-origin", "none")
+    origin = request.headers.get("origin")
     if not origin or origin == "null":
-        return origin is None
+        return origin is None          # a non-browser client (curl, tests) sends no Origin
     return urlsplit(origin).netloc == request.url.netloc
 
 
@@ -181,12 +198,14 @@ def subject_page(request: Request, code: str, trial: int | None = None, fit: int
     return subject_report_page(request, code, trial_id=trial, fit_id=fit, normal_key=normal)
 
 
-def subject_report_page(request: Request, subject_id: str, *, principal: Principal | None = None,
+def subject_report_page(request: Request, subject: str | dict, *, principal: Principal | None = None,
                         trial_id: int | None = None, fit_id: int | None = None,
-                        normal_key: str | None = None, **_ignored) -> Response:
-    """The subject report page (also what GET /subjects/{id}/report answers for Accept: text/html)."""
+                        normal_key: str | None = None) -> Response:
+    """The subject report page; `subject` is the subject's code, or the JSON report
+    (`app.reports.subject_report`) when GET /subjects/{id}/report hands over for Accept: text/html."""
     started = time.perf_counter()
-    principal = principal or web_principal(request)
+    subject_id = subject["subject"]["id"] if isinstance(subject, dict) else subject
+    principal = principal or _any_principal(request)
     if principal is None:
         return _to_sign_in(request)
     if not principal.can("read_reports"):
@@ -196,7 +215,8 @@ def subject_report_page(request: Request, subject_id: str, *, principal: Princip
     fit_id = fit_id if fit_id is not None else _int(query.get("fit"))
     normal_key = normal_key or query.get("normal") or data.DEFAULT_NORMAL
     with request.app.state.db.read() as session:
-        context = data.subject_report_context(session, subject_id, trial_id, fit_id, normal_key)
+        context = data.subject_report_context(session, subject_id, trial_id, fit_id, normal_key,
+                                              request.app.state.settings.data_dir)
     if context is None:
         return _error(request, principal, 404, "No such subject",
                       f"There is no subject with the code {subject_id!r}.", started)
@@ -224,7 +244,7 @@ async def upload_trial(request: Request, code: str) -> Response:
     form = await request.form()
     upload, kind = form.get("file"), str(form.get("kind") or "walk")
     try:
-        data.store_upload(request.app, code, upload, kind)
+        await run_in_threadpool(data.store_upload, request.app, code, upload, kind)
     except data.PageError as error:
         return _error(request, principal, error.status, "Upload refused", str(error), started)
     return _headers(RedirectResponse(f"/web/subjects/{quote(code)}", status_code=303), started)
@@ -235,10 +255,12 @@ def cohort_page(request: Request) -> Response:
     return cohort_report_page(request)
 
 
-def cohort_report_page(request: Request, *, principal: Principal | None = None, **_ignored) -> Response:
-    """The cohort report page (also GET /cohort/report with Accept: text/html)."""
+def cohort_report_page(request: Request, report: dict | None = None, *,
+                       principal: Principal | None = None) -> Response:
+    """The cohort report page (also GET /cohort/report with Accept: text/html, which passes its
+    JSON report; the page recomputes its tables from the same stored fit documents)."""
     started = time.perf_counter()
-    principal = principal or web_principal(request)
+    principal = principal or _any_principal(request)
     if principal is None:
         return _to_sign_in(request)
     if not principal.can("read_reports"):
@@ -246,6 +268,44 @@ def cohort_report_page(request: Request, *, principal: Principal | None = None, 
     with request.app.state.db.read() as session:
         context = data.cohort_context(session)
     return render(request, "cohort.html", {"principal": principal, **context}, started)
+
+
+def _normal_sets_page(request: Request, principal: Principal, started: float, error: str | None = None,
+                      status: int = 200) -> Response:
+    data_dir = request.app.state.settings.data_dir
+    sets = [data._normal_set(key, data_dir) for key in [*data._installed_sets(), *normal_sets.lab_set_keys(data_dir)]]
+    return render(request, "normal_sets.html", {"principal": principal, "sets": [s for s in sets if s],
+                                                "can_admin": principal.can("admin"), "error": error}, started, status)
+
+
+@router.get("/normal-sets", response_class=HTMLResponse)
+def normal_sets_page(request: Request) -> Response:
+    started = time.perf_counter()
+    principal = web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    return _normal_sets_page(request, principal, started)
+
+
+@router.post("/normal-sets", response_class=HTMLResponse)
+async def build_normal_set(request: Request) -> Response:
+    """Build a lab normal set from healthy subjects' trials (admin only)."""
+    started = time.perf_counter()
+    principal = web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    if not principal.can("admin") or not _same_origin(request):
+        return _forbidden(request, principal, "build normal sets", started)
+    form = await request.form()
+    codes = [c for c in str(form.get("subjects") or "").replace(",", " ").split() if c]
+    key, title = str(form.get("key") or "").strip(), str(form.get("title") or "").strip()[:120]
+    try:
+        with request.app.state.db.read() as session:
+            normal = normal_sets.build_lab_set(session, codes, key, title)
+        normal_sets.save_lab_set(request.app.state.settings.data_dir, normal)
+    except GaitlabError as error:
+        return _normal_sets_page(request, principal, started, str(error), 400)
+    return _headers(RedirectResponse("/web/normal-sets", status_code=303), started)
 
 
 @router.get("/jobs/{job_id}.json")

@@ -100,7 +100,7 @@ def trial_charts(document: dict, documents: list[dict], normal: NormativeSet | N
             if sd is None:
                 chart_bands.append(Band(f"{normal.title}", percent, mean, mean, "normal-band"))
             else:
-                chart_bands.append(Band(f"{normal.title} ±1 SD", percent, mean - sd, mean + sd, "normal-band"))
+                chart_bands.append(Band(f"{normal.title}, mean ±1 SD", percent, mean - sd, mean + sd, "normal-band"))
         if key in bands and bands[key][2] > 1:
             mean, sd, count = bands[key]
             chart_bands.append(Band(f"subject mean ±1 SD ({count} trials)", percent, mean - sd, mean + sd))
@@ -114,14 +114,14 @@ def trial_charts(document: dict, documents: list[dict], normal: NormativeSet | N
     for channel, (joint, sign) in JOINT_LABELS.items():
         for side in ("lead", "trail"):
             chart("Joint angles", f"joint:{side}:{channel}", f"{joint} angle, {side} limb",
-                  f"{joint.lower()} angle (°; {sign})", channel, side)
+                  f"{joint.lower()} angle (°)\n{sign}", channel, side)
     for side in ("lead", "trail"):
         chart("Ground reaction force", f"grf:{side}:y", f"Vertical GRF, {side} foot",
-              "vertical GRF (%BW; up +)", "grf_y_percent_bw", side)
+              "vertical GRF (%BW)\non the body, up +", "grf_y_percent_bw", side)
         chart("Ground reaction force", f"grf:{side}:x", f"Horizontal GRF, {side} foot",
-              "horizontal GRF (%BW; forward +)", "grf_x_percent_bw", side)
+              "horizontal GRF (%BW)\non the body, forward +", "grf_x_percent_bw", side)
     for name in SEGMENTS:
         if f"segment:{name}" in own:
             chart("Segment angles", f"segment:{name}", f"{name.replace('_', ' ')} angle",
-                  "segment angle (°; from vertical, anticlockwise +)", side=name.split("_")[0])
+                  "segment angle (°)\nfrom vertical, anticlockwise +", side=name.split("_")[0])
     return charts

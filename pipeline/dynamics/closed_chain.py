@@ -30,8 +30,7 @@ import numpy as np
 from numba import njit
 
 from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.open_chain import (bias_kernel, cholesky_solve_kernel, mass_matrix_kernel,
-                                          state_vector)
+from pipeline.dynamics.open_chain import cholesky_solve_kernel, chain_matrix, mass_bias_kernel, state_vector
 from pipeline.errors import GaitlabError
 
 
@@ -45,18 +44,20 @@ class ClosedLoop:
 
 
 @njit(cache=True)
-def close_loop_kernel(theta, omega, l, end_x, end_y, dep_a, dep_b, branch) -> bool:
-    """Solve θ_a, θ_b, θ̇_a, θ̇_b in place from the closure; False if the loop cannot close."""
+def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bool:
+    """Solve θ_a, θ_b, θ̇_a, θ̇_b in place from the closure; False if the loop cannot close.
+    P (5, n) = open_chain.chain_matrix(chain) (only the lengths, row 3, are used)."""
     rx, ry = end_x, end_y
     wx, wy = 0.0, 0.0
     for i in range(theta.shape[0]):
         if i != dep_a and i != dep_b:
             s, c = np.sin(theta[i]), np.cos(theta[i])
-            rx += l[i] * s          # R = end − Σ l_i u_i,  u = (−s, c)
-            ry -= l[i] * c
-            wx += l[i] * c * omega[i]   # W = −Σ l_i n_i θ̇_i,  n = (−c, −s)
-            wy += l[i] * s * omega[i]
-    la, lb = l[dep_a], l[dep_b]
+            li = P[3, i]
+            rx += li * s          # R = end − Σ l_i u_i,  u = (−s, c)
+            ry -= li * c
+            wx += li * c * omega[i]   # W = −Σ l_i n_i θ̇_i,  n = (−c, −s)
+            wy += li * s * omega[i]
+    la, lb = P[3, dep_a], P[3, dep_b]
     r = np.sqrt(rx * rx + ry * ry)
     if r > la + lb + 1e-12 or r < abs(la - lb) - 1e-12 or r == 0.0:
         return False
@@ -112,13 +113,14 @@ def lu_solve_kernel(K, rhs, size) -> bool:
 
 
 @njit(cache=True)
-def constrained_dynamics_kernel(theta, omega, moments, m, d, e, l, I, g, closed,
-                                hold_seg, hold_joint, hold_active, K, rhs, B, C,
+def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
+                                hold_seg, hold_joint, hold_active, work, K, rhs, B, C,
                                 alpha, lam, mu) -> bool:
-    """α (n,), λ (2,) (0 if open) and hold moments μ (n_holds,) (0 if inactive); False if singular."""
+    """α (n,), λ (2,) (0 if open) and hold moments μ (n_holds,) (0 if inactive); False if singular.
+
+    Scratch: work (4, n), K (n+2+n_holds, same), rhs (n+2+n_holds,), B (n, n), C (n,)."""
     n = theta.shape[0]
-    mass_matrix_kernel(theta, m, d, e, l, I, B)
-    bias_kernel(theta, omega, moments, m, d, e, l, g, C)
+    mass_bias_kernel(theta, omega, moments, P, g, work, B, C)
     n_active = 0
     for h in range(hold_seg.shape[0]):
         mu[h] = 0.0
@@ -135,12 +137,12 @@ def constrained_dynamics_kernel(theta, omega, moments, m, d, e, l, I, g, closed,
     if closed:
         rhs[n], rhs[n + 1] = 0.0, 0.0
         for i in range(n):
-            s, c = np.sin(theta[i]), np.cos(theta[i])
-            K[i, n], K[i, n + 1] = l[i] * c, l[i] * s      # −Jᵀ, J column i = l_i (−c, −s)
-            K[n, i], K[n + 1, i] = -l[i] * c, -l[i] * s
+            s, c, li = work[0, i], work[1, i], P[3, i]
+            K[i, n], K[i, n + 1] = li * c, li * s      # −Jᵀ, J column i = l_i (−c, −s)
+            K[n, i], K[n + 1, i] = -li * c, -li * s
             w2 = omega[i] * omega[i]
-            rhs[n] += -l[i] * s * w2
-            rhs[n + 1] += l[i] * c * w2
+            rhs[n] += -li * s * w2
+            rhs[n + 1] += li * c * w2
         row = n + 2
     for h in range(hold_seg.shape[0]):
         if hold_active[h]:
@@ -202,7 +204,7 @@ def close_loop(chain: Chain, theta, omega, loop: ClosedLoop) -> tuple[np.ndarray
     theta = state_vector(chain, theta, "theta").copy()
     omega = state_vector(chain, omega, "omega").copy()
     a, b = loop.dependent
-    if not close_loop_kernel(theta, omega, chain.arrays().l_m, loop.end_m[0], loop.end_m[1], a, b, loop.branch):
+    if not close_loop_kernel(theta, omega, chain_matrix(chain), loop.end_m[0], loop.end_m[1], a, b, loop.branch):
         raise GaitlabError(f"closed chain cannot close: with these angles the far end cannot reach "
                            f"{loop.end_m} m (segments {chain.names[a]!r} and {chain.names[b]!r} are too "
                            "short, or fully stretched); check the initial angles and the end position")
@@ -228,17 +230,16 @@ def constrained_dynamics(chain: Chain, theta, omega, moments_Nm, *, closed: bool
     theta = state_vector(chain, theta, "theta")
     omega = state_vector(chain, omega, "omega")
     moments = state_vector(chain, moments_Nm, "moments_Nm")
-    arrays = chain.arrays()
     seg = np.array([h.segment for h in holds], dtype=np.int64)
+    work = np.empty((4, chain.n))
     joint = np.array([h.joint for h in holds], dtype=np.int64)
     active = np.ones(len(holds), dtype=np.int64)
     size = chain.n + 2 + len(holds)
     K, rhs = np.empty((size, size)), np.empty(size)
     B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
     alpha, lam, mu = np.empty(chain.n), np.empty(2), np.empty(len(holds))
-    ok = constrained_dynamics_kernel(theta, omega, moments, arrays.m_kg, arrays.d_m, arrays.e_m,
-                                     arrays.l_m, arrays.I_kgm2, chain.gravity_m_s2, int(closed),
-                                     seg, joint, active, K, rhs, B, C, alpha, lam, mu)
+    ok = constrained_dynamics_kernel(theta, omega, moments, chain_matrix(chain), chain.gravity_m_s2,
+                                     int(closed), seg, joint, active, work, K, rhs, B, C, alpha, lam, mu)
     if not ok:
         raise GaitlabError("the constrained equations of motion are singular here (a dependent pair "
                            "fully stretched, or massless segments left free); change the configuration")

@@ -14,21 +14,22 @@ from pipeline.dynamics.chain_model import Chain
 
 
 @njit(cache=True)
-def energy_kernel(theta, omega, m, d, e, l, I, g) -> float:
-    """T + V (J) at one state, O(n)."""
+def energy_kernel(theta, omega, P, g) -> float:
+    """T + V (J) at one state, O(n); P (5, n) = open_chain.chain_matrix(chain)."""
     jx, jy, vx, vy = 0.0, 0.0, 0.0, 0.0  # position / velocity of the current segment's distal joint
     total = 0.0
     for i in range(theta.shape[0]):
+        m, d, e, l, I = P[0, i], P[1, i], P[2, i], P[3, i], P[4, i]
         s, c = np.sin(theta[i]), np.cos(theta[i])
         ux, uy, nx, ny = -s, c, -c, -s
-        cy = jy + d[i] * uy + e[i] * ny
-        cvx = vx + (d[i] * nx - e[i] * ux) * omega[i]
-        cvy = vy + (d[i] * ny - e[i] * uy) * omega[i]
-        total += 0.5 * m[i] * (cvx * cvx + cvy * cvy) + 0.5 * I[i] * omega[i] * omega[i] + m[i] * g * cy
-        jx += l[i] * ux
-        jy += l[i] * uy
-        vx += l[i] * nx * omega[i]
-        vy += l[i] * ny * omega[i]
+        cy = jy + d * uy + e * ny
+        cvx = vx + (d * nx - e * ux) * omega[i]
+        cvy = vy + (d * ny - e * uy) * omega[i]
+        total += 0.5 * m * (cvx * cvx + cvy * cvy) + 0.5 * I * omega[i] * omega[i] + m * g * cy
+        jx += l * ux
+        jy += l * uy
+        vx += l * nx * omega[i]
+        vy += l * ny * omega[i]
     return total
 
 

@@ -27,7 +27,7 @@ Status codes: 0 completed, 1 ended by an angle event, 2 left the ground, 3 loop 
 """
 from __future__ import annotations
 
-from collections import namedtuple
+import math
 
 import numpy as np
 from numba import njit
@@ -41,47 +41,38 @@ RK4, TAYLOR = 0, 1
 OK, ANGLE_EVENT, LEFT_GROUND, LOOP_OPEN, NUMERICAL = 0, 1, 2, 3, 4
 EV_RELEASE, EV_UNLOADED, EV_ANGLE = 0, 1, 2
 
-Workspace = namedtuple("Workspace", "W K rhs B M lam mu ts os a2 a3 a4 o2 o3 o4 force")
+# Hot-path helpers take every array as an argument: pulling arrays out of tuples or slicing views
+# costs a reference-count update each, which doubled the run time in measurements.
 
 
 @njit(cache=True)
-def _workspace(n, nh):
-    size = n + 2 + nh
-    return Workspace(np.empty(n), np.empty((size, size)), np.empty(size), np.empty((n, n)), np.empty(n),
-                     np.empty(2), np.empty(max(nh, 1)), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-                     np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(2))
-
-
-@njit(cache=True)
-def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, W, K, rhs, B, M,
-              alpha, lam, mu) -> int:
+def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+              work, K, rhs, B, C, M, alpha, lam, mu) -> int:
     """Dynamics at (t, θ, θ̇): dependents closed in place, then α, λ, μ. Returns a status code."""
-    if cfg_i[0] and not close_loop_kernel(theta, omega, P[3], cfg_f[1], cfg_f[2], cfg_i[1], cfg_i[2],
-                                           cfg_f[3]):
+    if cfg_i[0] and not close_loop_kernel(theta, omega, P, cfg_f[1], cfg_f[2], cfg_i[1], cfg_i[2], cfg_f[3]):
         return LOOP_OPEN
     moments_at(breaks, coefs, t, M)
-    ok = constrained_dynamics_kernel(theta, omega, M, P[0], P[1], P[2], P[3], P[4], cfg_f[0], cfg_i[0],
-                                     hold_i[:, 0], hold_i[:, 1], hold_active, K, rhs, B, W, alpha, lam, mu)
-    if not ok:
+    if not constrained_dynamics_kernel(theta, omega, M, P, cfg_f[0], cfg_i[0], hseg, hjoint, hact,
+                                       work, K, rhs, B, C, alpha, lam, mu):
         return NUMERICAL
     for i in range(alpha.shape[0]):
-        if not np.isfinite(alpha[i]):
+        if not math.isfinite(alpha[i]):
             return NUMERICAL
     return OK
 
 
 @njit(cache=True)
-def _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hold_active,
+def _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact,
                   ang_i, ang_f, force, out) -> None:
     """Event functions (n_holds + 2 + n_angles,); an event fires when one falls from > 0 to ≤ 0."""
     nh = hold_i.shape[0]
     for h in range(nh):
         out[h] = 1.0
-        if hold_active[h] and hold_i[h, 2]:
+        if hact[h] and hold_i[h, 2]:
             ground = -mu[h] if hold_i[h, 1] == 0 else mu[h]
             out[h] = hold_f[h] * ground
-    momentum_rate_kernel(theta, omega, alpha, P[0], P[1], P[2], P[3], force)
-    force[1] += cfg_f[0] * np.sum(P[0])
+    momentum_rate_kernel(theta, omega, alpha, P, force)
+    force[1] += cfg_f[0] * cfg_f[4]
     out[nh], out[nh + 1] = 1.0, 1.0
     if cfg_i[3]:
         if cfg_i[0]:
@@ -109,58 +100,82 @@ def _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, s, th_out, om_ou
 
 
 @njit(cache=True)
-def _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, ws,
-         th_out, om_out) -> int:
-    """One RK4 step of size h from (θ, θ̇) with θ̈ = alpha already known; result in th_out, om_out."""
-    W, K, rhs, B, M, lam, mu = ws.W, ws.K, ws.rhs, ws.B, ws.M, ws.lam, ws.mu
-    ts, os_, a2, a3, a4, o2, o3, o4 = ws.ts, ws.os, ws.a2, ws.a3, ws.a4, ws.o2, ws.o3, ws.o4
+def _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+         work, K, rhs, B, C, M, lam, mu, stage, ts, os_, a2, a3, a4, th_out, om_out) -> int:
+    """One RK4 step of size h from (θ, θ̇) with θ̈ = alpha known; result in th_out, om_out.
+    stage (3, n) keeps the stage velocities (the closure may have changed their dependent entries)."""
     n = theta.shape[0]
     for i in range(n):
         ts[i] = theta[i] + 0.5 * h * omega[i]
         os_[i] = omega[i] + 0.5 * h * alpha[i]
-    st = _evaluate(t + 0.5 * h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, W, K, rhs, B,
-                   M, a2, lam, mu)
+    st = _evaluate(t + 0.5 * h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                   work, K, rhs, B, C, M, a2, lam, mu)
     if st:
         return st
-    o2[:] = os_
     for i in range(n):
-        ts[i] = theta[i] + 0.5 * h * o2[i]
+        stage[0, i] = os_[i]
+        ts[i] = theta[i] + 0.5 * h * os_[i]
         os_[i] = omega[i] + 0.5 * h * a2[i]
-    st = _evaluate(t + 0.5 * h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, W, K, rhs, B,
-                   M, a3, lam, mu)
+    st = _evaluate(t + 0.5 * h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                   work, K, rhs, B, C, M, a3, lam, mu)
     if st:
         return st
-    o3[:] = os_
     for i in range(n):
-        ts[i] = theta[i] + h * o3[i]
+        stage[1, i] = os_[i]
+        ts[i] = theta[i] + h * os_[i]
         os_[i] = omega[i] + h * a3[i]
-    st = _evaluate(t + h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, W, K, rhs, B,
-                   M, a4, lam, mu)
+    st = _evaluate(t + h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                   work, K, rhs, B, C, M, a4, lam, mu)
     if st:
         return st
-    o4[:] = os_
     for i in range(n):
-        th_out[i] = theta[i] + h / 6.0 * (omega[i] + 2.0 * o2[i] + 2.0 * o3[i] + o4[i])
+        th_out[i] = theta[i] + h / 6.0 * (omega[i] + 2.0 * (stage[0, i] + stage[1, i]) + os_[i])
         om_out[i] = omega[i] + h / 6.0 * (alpha[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
     return OK
 
 
+def output_columns(n: int, n_holds: int) -> dict[str, slice]:
+    """Column layout of run_kernel's `out (rows, width)` array."""
+    names = (("time_s", 1), ("theta", n), ("omega", n), ("alpha", n), ("moments", n), ("end_moment", 1),
+             ("lam", 2), ("grf", 2), ("energy", 1), ("mu", n_holds))
+    columns, start = {}, 0
+    for name, width in names:
+        columns[name] = slice(start, start + width)
+        start += width
+    return columns
+
+
 @njit(cache=True)
-def _advance(method, t, h, theta, omega, alpha, jerk, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active,
-             ws, th_out, om_out) -> int:
-    if method == TAYLOR:
-        _taylor(theta, omega, alpha, jerk, h, th_out, om_out)
-        return OK
-    return _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, ws,
-                th_out, om_out)
+def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out) -> None:
+    n, nh = theta.shape[0], hold_i.shape[0]
+    out[k, 0] = t
+    moments_at(breaks, coefs, t, M)
+    for i in range(n):
+        out[k, 1 + i], out[k, 1 + n + i], out[k, 1 + 2 * n + i] = theta[i], omega[i], alpha[i]
+        out[k, 1 + 3 * n + i] = M[i]
+    base = 1 + 4 * n
+    out[k, base] = 0.0
+    for h in range(nh):
+        out[k, base + 7 + h] = mu[h] if hact[h] else 0.0
+        if hact[h]:
+            if hold_i[h, 1] < n:
+                out[k, 1 + 3 * n + hold_i[h, 1]] += mu[h]
+            else:
+                out[k, base] += mu[h]
+    momentum_rate_kernel(theta, omega, alpha, P, force)
+    out[k, base + 1], out[k, base + 2] = lam[0], lam[1]
+    out[k, base + 3], out[k, base + 4] = force[0], force[1] + cfg_f[0] * cfg_f[4]
+    out[k, base + 5] = energy_kernel(theta, omega, P, cfg_f[0])
 
 
 @njit(cache=True)
 def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, alpha1, g_start, g_end,
-            P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hold_active, ang_i, ang_f, ws, tmp) -> float:
-    """Time after t (≤ h) where event function `event` first reaches 0 on the step's interpolant."""
-    th, om, al, lam, mu, g = tmp
+            P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
+            work, K, rhs, B, C, M, force, th, om, al, lam, mu, g) -> float:
+    """Time after t (≤ h) where event function `event` first reaches 0 on the step's interpolant
+    (Illinois regula falsi; returns the bracket end where the function is ≤ 0)."""
     a, b, ga, gb, side = 0.0, h, g_start, g_end, 0
+    hseg, hjoint = hold_i[:, 0].copy(), hold_i[:, 1].copy()
     for _ in range(100):
         tau = 0.5 * (a + b) if gb == ga else (a * gb - b * ga) / (gb - ga)
         if not (a < tau < b):
@@ -169,13 +184,10 @@ def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, a
             _taylor(theta0, omega0, alpha0, jerk, tau, th, om)
         else:
             _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, tau / h, th, om)
-        status = _evaluate(t + tau, th, om, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, ws.W, ws.K,
-                           ws.rhs, ws.B, ws.M, al, lam, mu)
-        if status != OK:
-            value = -1.0
-        else:
-            _event_values(th, om, al, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hold_active, ang_i, ang_f,
-                          ws.force, g)
+        value = -1.0
+        if _evaluate(t + tau, th, om, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                     work, K, rhs, B, C, M, al, lam, mu) == OK:
+            _event_values(th, om, al, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, force, g)
             value = g[event]
         if value > 0:
             a, ga = tau, value
@@ -193,62 +205,39 @@ def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, a
 
 
 @njit(cache=True)
-def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hold_active, breaks, coefs, ws, out):
-    o_time, o_theta, o_omega, o_alpha, o_M, o_end_M, o_lam, o_grf, o_energy, o_mu = out
-    n = theta.shape[0]
-    o_time[k] = t
-    o_theta[k, :] = theta
-    o_omega[k, :] = omega
-    o_alpha[k, :] = alpha
-    moments_at(breaks, coefs, t, ws.M)
-    o_M[k, :] = ws.M
-    o_end_M[k] = 0.0
-    for h in range(hold_i.shape[0]):
-        o_mu[k, h] = mu[h] if hold_active[h] else 0.0
-        if hold_active[h]:
-            if hold_i[h, 1] < n:
-                o_M[k, hold_i[h, 1]] += mu[h]
-            else:
-                o_end_M[k] += mu[h]
-    momentum_rate_kernel(theta, omega, alpha, P[0], P[1], P[2], P[3], ws.force)
-    o_grf[k, 0] = ws.force[0]
-    o_grf[k, 1] = ws.force[1] + cfg_f[0] * np.sum(P[0])
-    o_lam[k, 0], o_lam[k, 1] = lam[0], lam[1]
-    o_energy[k] = energy_kernel(theta, omega, P[0], P[1], P[2], P[3], P[4], cfg_f[0])
-
-
-@njit(cache=True)
-def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hold_active, ang_i, ang_f,
+def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
                theta0, omega0, dt, nsteps, method, out, ev_time, ev_kind, ev_index):
-    """The whole fixed-step simulation; returns (status, samples written, events recorded)."""
+    """The whole fixed-step simulation; returns (status, samples written, events recorded).
+
+    P (5, n) chain; cfg_i = [closed, dep_a, dep_b, stop_when_unloaded]; cfg_f = [g, end_x, end_y,
+    branch, total mass]; hold_i (nh, 3) = [segment, joint, releases]; hold_f (nh,) contact side;
+    hact (nh,) 1 while held (updated); ang_i (na,), ang_f (na, 2) = [value, sign]; out (rows, width)
+    in `output_columns` layout. (One long function: splitting it would pass ~40 arrays per call.)
+    """
     n, nh = theta0.shape[0], hold_i.shape[0]
-    ne = nh + 2 + ang_i.shape[0]
-    ws = _workspace(n, nh)
-    theta, omega = theta0.copy(), omega0.copy()
-    alpha, lam, mu = np.empty(n), np.empty(2), np.empty(max(nh, 1))
-    th1, om1, a1, lam1, mu1 = np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(max(nh, 1))
-    tmp = (np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(max(nh, 1)), np.empty(ne))
-    jerk = np.zeros(n)
-    g0, g1 = np.empty(ne), np.empty(ne)
+    ne, size, nmu = nh + 2 + ang_i.shape[0], n + 2 + nh, max(nh, 1)
+    hseg, hjoint = hold_i[:, 0].copy(), hold_i[:, 1].copy()
+    work, K, rhs, B, C, M = np.empty((4, n)), np.empty((size, size)), np.empty(size), np.empty((n, n)), \
+        np.empty(n), np.empty(n)
+    stage, ts, os_, a2, a3, a4 = np.empty((3, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    lam_s, mu_s, force = np.empty(2), np.empty(nmu), np.empty(2)
+    theta, omega, alpha, lam, mu = theta0.copy(), omega0.copy(), np.empty(n), np.empty(2), np.empty(nmu)
+    th1, om1, a1, lam1, mu1 = np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(nmu)
+    thx, omx, alx, lamx, mux, gx = np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(nmu), np.empty(ne)
+    jerk, g0, g1 = np.zeros(n), np.empty(ne), np.empty(ne)
     n_ev, t = 0, 0.0
-    status = _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, ws.W, ws.K,
-                       ws.rhs, ws.B, ws.M, alpha, lam, mu)
-    if status != OK:
-        return status, 0, 0
-    _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hold_active, ang_i, ang_f,
-                  ws.force, g0)
-    for h in range(nh):  # a hold whose COP is already past its pivot lets go at once
-        if hold_active[h] and hold_i[h, 2] and g0[h] <= 0:
-            hold_active[h] = 0
-            ev_time[n_ev], ev_kind[n_ev], ev_index[n_ev] = t, EV_RELEASE, h
-            n_ev += 1
-    status = _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, ws.W, ws.K,
-                       ws.rhs, ws.B, ws.M, alpha, lam, mu)
-    _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hold_active, ang_i, ang_f,
-                  ws.force, g0)
-    _write(0, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hold_active, breaks, coefs, ws, out)
-    if status != OK:
-        return status, 1, n_ev
+    for attempt in range(2):  # a hold whose COP is already past its pivot lets go at once
+        status = _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                           work, K, rhs, B, C, M, alpha, lam, mu)
+        if status != OK:
+            return status, 0, n_ev
+        _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, force, g0)
+        for h in range(nh):
+            if attempt == 0 and hact[h] and hold_i[h, 2] and g0[h] <= 0:
+                hact[h] = 0
+                ev_time[n_ev], ev_kind[n_ev], ev_index[n_ev] = t, EV_RELEASE, h
+                n_ev += 1
+    _write(0, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out)
     if g0[nh] <= 0 or g0[nh + 1] <= 0:
         ev_time[n_ev], ev_kind[n_ev], ev_index[n_ev] = t, EV_UNLOADED, 0 if g0[nh] <= 0 else 1
         return LEFT_GROUND, 1, n_ev + 1
@@ -256,23 +245,33 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hold_active, ang_
         t_target = (k + 1) * dt
         while True:
             h = t_target - t
-            status = _advance(method, t, h, theta, omega, alpha, jerk, P, cfg_i, cfg_f, breaks, coefs, hold_i,
-                              hold_active, ws, th1, om1)
-            if status == OK:
-                status = _evaluate(t_target, th1, om1, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active,
-                                   ws.W, ws.K, ws.rhs, ws.B, ws.M, a1, lam1, mu1)
-            if status != OK:
-                return status, k + 1, n_ev
-            _event_values(th1, om1, a1, lam1, mu1, P, cfg_i, cfg_f, hold_i, hold_f, hold_active, ang_i,
-                          ang_f, ws.force, g1)
-            first, tau_first = -1, h
-            for ev in range(ne):
-                if g0[ev] > 0 and g1[ev] <= 0:
-                    tau = _locate(ev, t, h, method, theta, omega, alpha, jerk, th1, om1, a1, g0[ev], g1[ev],
-                                  P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hold_active, ang_i, ang_f,
-                                  ws, tmp)
-                    if first < 0 or tau < tau_first:
-                        first, tau_first = ev, tau
+            for attempt in range(2):  # 0: the whole (remaining) step; 1: redo it up to the event
+                if method == TAYLOR:
+                    _taylor(theta, omega, alpha, jerk, h, th1, om1)
+                    status = OK
+                else:
+                    status = _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                                  work, K, rhs, B, C, M, lam_s, mu_s, stage, ts, os_, a2, a3, a4, th1, om1)
+                if status == OK:
+                    status = _evaluate(t + h, th1, om1, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                                       work, K, rhs, B, C, M, a1, lam1, mu1)
+                if status != OK:
+                    return status, k + 1, n_ev
+                if attempt == 1:
+                    break
+                _event_values(th1, om1, a1, lam1, mu1, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f,
+                              force, g1)
+                first, tau_first = -1, h
+                for ev in range(ne):
+                    if g0[ev] > 0 and g1[ev] <= 0:
+                        tau = _locate(ev, t, h, method, theta, omega, alpha, jerk, th1, om1, a1, g0[ev], g1[ev],
+                                      P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
+                                      work, K, rhs, B, C, M, force, thx, omx, alx, lamx, mux, gx)
+                        if first < 0 or tau < tau_first:
+                            first, tau_first = ev, tau
+                if first < 0 or tau_first >= h:
+                    break
+                h = tau_first
             if first < 0:
                 if method == TAYLOR:
                     for i in range(n):
@@ -280,33 +279,22 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hold_active, ang_
                 theta[:], omega[:], alpha[:], lam[:], mu[:], g0[:] = th1, om1, a1, lam1, mu1, g1
                 t = t_target
                 break
-            if tau_first < h:  # redo the step up to the event
-                status = _advance(method, t, tau_first, theta, omega, alpha, jerk, P, cfg_i, cfg_f, breaks,
-                                  coefs, hold_i, hold_active, ws, th1, om1)
-                if status == OK:
-                    status = _evaluate(t + tau_first, th1, om1, P, cfg_i, cfg_f, breaks, coefs, hold_i,
-                                       hold_active, ws.W, ws.K, ws.rhs, ws.B, ws.M, a1, lam1, mu1)
-                if status != OK:
-                    return status, k + 1, n_ev
             theta[:], omega[:], alpha[:], lam[:], mu[:] = th1, om1, a1, lam1, mu1
-            t = t + tau_first
+            t = t + h
             jerk[:] = 0.0
             kind = EV_RELEASE if first < nh else (EV_UNLOADED if first < nh + 2 else EV_ANGLE)
-            index = first if first < nh else (first - nh if first < nh + 2 else first - nh - 2)
-            ev_time[n_ev], ev_kind[n_ev], ev_index[n_ev] = t, kind, index
+            ev_time[n_ev], ev_kind[n_ev] = t, kind
+            ev_index[n_ev] = first if first < nh else (first - nh if first < nh + 2 else first - nh - 2)
             n_ev += 1
             if kind != EV_RELEASE:
-                _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hold_active, breaks, coefs,
-                       ws, out)
+                _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out)
                 return (LEFT_GROUND if kind == EV_UNLOADED else ANGLE_EVENT), k + 2, n_ev
-            hold_active[first] = 0
-            status = _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_active, ws.W,
-                               ws.K, ws.rhs, ws.B, ws.M, alpha, lam, mu)
-            if status != OK:
-                return status, k + 1, n_ev
-            _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hold_active, ang_i,
-                          ang_f, ws.force, g0)
-            if n_ev >= ev_time.shape[0]:
-                return NUMERICAL, k + 1, n_ev
-        _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hold_active, breaks, coefs, ws, out)
+            hact[first] = 0
+            status = _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                               work, K, rhs, B, C, M, alpha, lam, mu)
+            if status != OK or n_ev >= ev_time.shape[0]:
+                return NUMERICAL if status == OK else status, k + 1, n_ev
+            _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f,
+                          force, g0)
+        _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out)
     return OK, nsteps + 1, n_ev

@@ -21,11 +21,10 @@ contract at e·n(θ) = −e cos θ.) These are checked against an independent sy
 tests/pipeline/dynamics/test_symbolic_agreement.py.
 
 Compiled kernels (numba, `cache=True`), all writing into caller-owned arrays (no allocation):
-- `chain_coefficients_kernel(m, d, e, l, a, b)`          a_p, b_p above
-- `mass_matrix_kernel(theta, m, d, e, l, I, B)`           B (n, n)
-- `bias_kernel(theta, omega, moments, m, d, e, l, g, C)`  C (n,)
+- `mass_bias_kernel(theta, omega, moments, P, g, work, B, C)`   B (n, n) and C (n,) at once; P (5, n)
+  = `chain_matrix(chain)` (rows m, d, e, l, I), `work` (4, n) scratch
 - `cholesky_solve_kernel(B, C, alpha)`                    α from B α = C (B is overwritten)
-- `forward_dynamics_kernel(theta, omega, moments, m, d, e, l, I, g, B, C, alpha) -> bool`
+- `forward_dynamics_kernel(theta, omega, moments, P, g, work, B, C, alpha) -> bool`
 """
 from __future__ import annotations
 
@@ -37,62 +36,34 @@ from pipeline.errors import GaitlabError
 
 
 @njit(cache=True)
-def chain_coefficients_kernel(m, d, e, l, a, b) -> None:
-    """a_p = m_p d_p + (Σ_{i>p} m_i) l_p and b_p = m_p e_p."""
-    above = 0.0
-    for p in range(m.shape[0] - 1, -1, -1):
-        a[p] = m[p] * d[p] + above * l[p]
-        b[p] = m[p] * e[p]
-        above += m[p]
-
-
-@njit(cache=True)
-def mass_matrix_kernel(theta, m, d, e, l, I, B) -> None:
+def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
+    """B (n, n) and C (n,) together, trigonometry once. P (5, n) = rows m, d, e, l, I
+    (`chain_matrix`); `work` (4, n) scratch (sin, cos, a, b). Element indexing only: no array views
+    in the hot path (each view costs a reference-count update)."""
     n = theta.shape[0]
     above = 0.0
     for p in range(n - 1, -1, -1):
-        B[p, p] = m[p] * (d[p] * d[p] + e[p] * e[p]) + above * l[p] * l[p] + I[p]
-        above += m[p]
-    above = 0.0
-    for q in range(n - 1, -1, -1):
-        a_q = m[q] * d[q] + above * l[q]
-        b_q = m[q] * e[q]
-        above += m[q]
-        s_q, c_q = np.sin(theta[q]), np.cos(theta[q])
-        for p in range(q):
-            s_p, c_p = np.sin(theta[p]), np.cos(theta[p])
-            cos_pq = c_p * c_q + s_p * s_q
-            sin_pq = s_p * c_q - c_p * s_q
-            value = l[p] * (a_q * cos_pq + b_q * sin_pq)
-            B[p, q] = value
-            B[q, p] = value
-
-
-@njit(cache=True)
-def bias_kernel(theta, omega, moments, m, d, e, l, g, C) -> None:
-    """C (n,) of B θ̈ = C: velocity (centripetal) terms + gravity + Q_p = M_{p+1} − M_p."""
-    n = theta.shape[0]
-    above = 0.0
-    for p in range(n - 1, -1, -1):
-        a_p = m[p] * d[p] + above * l[p]
-        b_p = m[p] * e[p]
-        above += m[p]
-        C[p] = g * (a_p * np.sin(theta[p]) + b_p * np.cos(theta[p])) - moments[p]
+        m, d, e, l = P[0, p], P[1, p], P[2, p], P[3, p]
+        s, c = np.sin(theta[p]), np.cos(theta[p])
+        a, b = m * d + above * l, m * e
+        work[0, p], work[1, p], work[2, p], work[3, p] = s, c, a, b
+        B[p, p] = m * (d * d + e * e) + above * l * l + P[4, p]
+        C[p] = g * (a * s + b * c) - moments[p]
         if p + 1 < n:
             C[p] += moments[p + 1]
-    above = 0.0
-    for q in range(n - 1, -1, -1):
-        a_q = m[q] * d[q] + above * l[q]
-        b_q = m[q] * e[q]
-        above += m[q]
-        s_q, c_q = np.sin(theta[q]), np.cos(theta[q])
+        above += m
+    for q in range(n):
+        s_q, c_q, a_q, b_q = work[0, q], work[1, q], work[2, q], work[3, q]
         w_q2 = omega[q] * omega[q]
-        for p in range(q):  # pair p < q
-            s_p, c_p = np.sin(theta[p]), np.cos(theta[p])
+        for p in range(q):  # pair p < q, Δ = θ_p − θ_q
+            s_p, c_p, l_p = work[0, p], work[1, p], P[3, p]
             cos_pq = c_p * c_q + s_p * s_q
             sin_pq = s_p * c_q - c_p * s_q
-            # dB_pq/dθ_p = l_p(−a_q sin Δ + b_q cos Δ) = −dB_pq/dθ_q, Δ = θ_p − θ_q
-            slope = l[p] * (-a_q * sin_pq + b_q * cos_pq)
+            value = l_p * (a_q * cos_pq + b_q * sin_pq)
+            B[p, q] = value
+            B[q, p] = value
+            # dB_pq/dθ_p = l_p(−a_q sin Δ + b_q cos Δ) = −dB_pq/dθ_q
+            slope = l_p * (-a_q * sin_pq + b_q * cos_pq)
             C[p] += slope * w_q2
             C[q] -= slope * omega[p] * omega[p]
 
@@ -127,9 +98,9 @@ def cholesky_solve_kernel(B, C, alpha) -> bool:
 
 
 @njit(cache=True)
-def forward_dynamics_kernel(theta, omega, moments, m, d, e, l, I, g, B, C, alpha) -> bool:
-    mass_matrix_kernel(theta, m, d, e, l, I, B)
-    bias_kernel(theta, omega, moments, m, d, e, l, g, C)
+def forward_dynamics_kernel(theta, omega, moments, P, g, work, B, C, alpha) -> bool:
+    """α from B α = C; `work` (4, n), B (n, n), C (n,) scratch; False if B is not positive definite."""
+    mass_bias_kernel(theta, omega, moments, P, g, work, B, C)
     return cholesky_solve_kernel(B, C, alpha)
 
 
@@ -144,32 +115,36 @@ def state_vector(chain: Chain, values, name: str) -> np.ndarray:
     return array
 
 
+def chain_matrix(chain: Chain) -> np.ndarray:
+    """P (5, n): rows m_kg, d_m, e_m, l_m, I_kgm2 (the compiled kernels' chain argument)."""
+    a = chain.arrays()
+    return np.ascontiguousarray(np.stack([a.m_kg, a.d_m, a.e_m, a.l_m, a.I_kgm2]))
+
+
+def _mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, np.ndarray]:
+    B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
+    mass_bias_kernel(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
+                     state_vector(chain, moments_Nm, "moments_Nm"), chain_matrix(chain), chain.gravity_m_s2,
+                     np.empty((4, chain.n)), B, C)
+    return B, C
+
+
 def mass_matrix(chain: Chain, theta) -> np.ndarray:
     """B(θ) (n, n) of B θ̈ = C (thesis Eq. 4.15, re-derived; see the module docstring)."""
-    arrays = chain.arrays()
-    B = np.empty((chain.n, chain.n))
-    mass_matrix_kernel(state_vector(chain, theta, "theta"), arrays.m_kg, arrays.d_m, arrays.e_m,
-                       arrays.l_m, arrays.I_kgm2, B)
-    return B
+    return _mass_and_bias(chain, theta, np.zeros(chain.n), np.zeros(chain.n))[0]
 
 
 def bias(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
     """C(θ, θ̇, M) (n,) of B θ̈ = C (thesis Eq. 4.16, re-derived)."""
-    arrays = chain.arrays()
-    C = np.empty(chain.n)
-    bias_kernel(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
-                state_vector(chain, moments_Nm, "moments_Nm"), arrays.m_kg, arrays.d_m, arrays.e_m,
-                arrays.l_m, chain.gravity_m_s2, C)
-    return C
+    return _mass_and_bias(chain, theta, omega, moments_Nm)[1]
 
 
 def forward_dynamics(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
     """Angular accelerations α (n,) rad/s² of the open chain for θ (rad), θ̇ (rad/s), M (N·m per joint)."""
-    arrays = chain.arrays()
     B, C, alpha = np.empty((chain.n, chain.n)), np.empty(chain.n), np.empty(chain.n)
     ok = forward_dynamics_kernel(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
-                                 state_vector(chain, moments_Nm, "moments_Nm"), arrays.m_kg, arrays.d_m,
-                                 arrays.e_m, arrays.l_m, arrays.I_kgm2, chain.gravity_m_s2, B, C, alpha)
+                                 state_vector(chain, moments_Nm, "moments_Nm"), chain_matrix(chain),
+                                 chain.gravity_m_s2, np.empty((4, chain.n)), B, C, alpha)
     if not ok:
         raise GaitlabError("the chain's mass matrix is singular: a massless segment without inertia "
                            "at the free end has no defined motion; give it mass or inertia")

@@ -17,7 +17,7 @@ from pipeline.dynamics.chain_model import Chain
 from pipeline.dynamics.closed_chain import ClosedLoop, close_loop, make_loop
 from pipeline.dynamics.foot_constraint import Hold, cop_offset_m, validate_holds
 from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.open_chain import state_vector
+from pipeline.dynamics.open_chain import chain_matrix, state_vector
 from pipeline.errors import GaitlabError
 
 MAX_STEPS = 5_000_000
@@ -166,13 +166,12 @@ def _angle_arrays(events, theta0) -> tuple[np.ndarray, np.ndarray]:
 
 def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unloaded: bool):
     """The packed arrays `integrators.run_kernel` takes: P (5, n), cfg_i, cfg_f, hold_i, hold_f."""
-    arrays = chain.arrays()
-    P = np.ascontiguousarray(np.stack([arrays.m_kg, arrays.d_m, arrays.e_m, arrays.l_m, arrays.I_kgm2]))
+    P = chain_matrix(chain)
     closed = loop is not None
     dep = loop.dependent if closed else (0, 0)
     cfg_i = np.array([int(closed), dep[0], dep[1], int(stop_when_unloaded)], dtype=np.int64)
     end = loop.end_m if closed else (0.0, 0.0)
-    cfg_f = np.array([chain.gravity_m_s2, end[0], end[1], loop.branch if closed else 1.0])
+    cfg_f = np.array([chain.gravity_m_s2, end[0], end[1], loop.branch if closed else 1.0, float(np.sum(P[0]))])
     hold_i = np.array([[h.segment, h.joint, int(h.release_at_pivot)] for h in holds],
                       dtype=np.int64).reshape(len(holds), 3)
     hold_f = np.array([h.contact_side for h in holds], dtype=np.float64)
@@ -182,16 +181,16 @@ def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unload
 def _run(chain, theta0, omega0, schedule, nsteps, dt, method, loop, holds, angle_events, stop_unloaded):
     P, cfg_i, cfg_f, hold_i, hold_f = kernel_inputs(chain, loop, holds, stop_unloaded)
     ang_i, ang_f = _angle_arrays(angle_events, theta0)
-    rows, n, nh = nsteps + 2, chain.n, len(holds)
-    out = (np.empty(rows), np.empty((rows, n)), np.empty((rows, n)), np.empty((rows, n)), np.empty((rows, n)),
-           np.empty(rows), np.empty((rows, 2)), np.empty((rows, 2)), np.empty(rows), np.empty((rows, max(nh, 1))))
+    columns = kernels.output_columns(chain.n, len(holds))
+    out = np.empty((nsteps + 2, columns["mu"].stop))
+    nh = len(holds)
     ev_time, ev_kind, ev_index = np.empty(nh + 4), np.empty(nh + 4, dtype=np.int64), np.empty(nh + 4, dtype=np.int64)
     code, k, n_ev = kernels.run_kernel(P, cfg_i, cfg_f, schedule.breaks_s, schedule.coefs, hold_i, hold_f,
                                        np.ones(nh, dtype=np.int64), ang_i, ang_f, theta0, omega0, dt, nsteps,
                                        kernels.TAYLOR if method == "taylor" else kernels.RK4, out,
                                        ev_time, ev_kind, ev_index)
     events = tuple(_event(ev_kind[i], ev_index[i], ev_time[i], holds, angle_events, loop) for i in range(n_ev))
-    return _assemble(chain, out, k, _STATUS[code], events, method, dt, holds, loop, nsteps)
+    return _assemble(chain, out[:k], columns, _STATUS[code], events, method, dt, holds, loop, nsteps)
 
 
 def _event(kind, index, time_s, holds, angle_events, loop) -> Event:
@@ -203,8 +202,11 @@ def _event(kind, index, time_s, holds, angle_events, loop) -> Event:
     return Event(name, float(time_s), "unloaded")
 
 
-def _assemble(chain, out, k, status, events, method, dt, holds, loop, nsteps) -> Simulation:
-    time, theta, omega, alpha, moments, end_moment, lam, grf, energy, mu = (a[:k] for a in out)
+def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nsteps) -> Simulation:
+    time, theta, omega, alpha, moments, end_moment, lam, grf, energy, mu = (
+        out[:, columns[name]] for name in ("time_s", "theta", "omega", "alpha", "moments", "end_moment",
+                                           "lam", "grf", "energy", "mu"))
+    time, end_moment, energy = time[:, 0], end_moment[:, 0], energy[:, 0]
     trail = lam.copy() if loop is not None else None
     lead = grf - lam if loop is not None else None
     cop = {}

@@ -44,6 +44,8 @@ class Stage:
     node_times_s: np.ndarray           # (n_nodes,)
     prior_sd_Nm: float | None = 5.0    # second-difference prior; None = no prior
     n_sub: int = 2                     # RK4 steps per shooting interval
+    magnitude_sd_Nm: float | None = None  # ridge on node values (closed chains: moments that only
+                                          # load the loop are otherwise free)
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,7 @@ class StageResult:
     success: bool
     message: str
     wall_s: float
+    terms: dict = field(default_factory=dict)   # channel key -> mean squared normalised error
 
 
 def point_expressions(sub: SubPhase, theta, bk: sc.Backend) -> dict[str, tuple]:
@@ -91,26 +94,43 @@ def chain_moments(sub: SubPhase, joint_names: tuple[str, ...], m_vec) -> list:
     return [m_vec[joint_names.index(j)] if j else 0.0 for j in sub.model.joint_names]
 
 
-def _xdot(sub: SubPhase, th, om, chain_m):
-    """ẋ = (ω, α) of a sub-phase chain; chain_m are its joint moments in chain order."""
-    p = sub.model.params
+def _linear_system(sub: SubPhase, th, om, chain_m):
+    """(A, rhs) of the chain's acceleration equations (Eq. 3.13 / 5.4), CasADi SX."""
+    p, n = sub.model.params, sub.model.n
+    b_mat, bias = sc.mass_matrix_and_bias(p, th, om, sc.CASADI)
+    q = sc.generalised_forces(chain_m, n)
+    rows = [list(b_mat[k]) for k in range(n)]
+    rhs = [q[k] - bias[k] for k in range(n)]
     if sub.model.closed:
-        alpha, _ = sc.forward_dynamics_closed(p, th, om, chain_m, sc.CASADI)
-    else:
-        alpha = sc.forward_dynamics_open(p, th, om, chain_m, sc.CASADI)
-    return ca.vertcat(*om, *alpha)
+        f = sc.end_constraint_jacobian(p, th, sc.CASADI)
+        rows = [rows[k] + [-f[0][k], -f[1][k]] for k in range(n)]
+        rows += [list(f[0]) + [0.0, 0.0], list(f[1]) + [0.0, 0.0]]
+        us = [(-ca.sin(t), ca.cos(t)) for t in th]
+        rhs += [sum(p.l_m[j] * us[j][0] * om[j] ** 2 for j in range(n)),
+                sum(p.l_m[j] * us[j][1] * om[j] ** 2 for j in range(n))]
+    a = ca.vertcat(*[ca.horzcat(*r) for r in rows])
+    return a, ca.vertcat(*rhs)
+
+
+def dynamics_function(sub: SubPhase, joint_names) -> ca.Function:
+    """ẋ = f(x, M) (MX, with the linear solve as one node so derivatives stay cheap)."""
+    n, nj = sub.model.n, len(joint_names)
+    xs, ms_ = ca.SX.sym("x", 2 * n), ca.SX.sym("m", nj)
+    chain_m = chain_moments(sub, joint_names, [ms_[i] for i in range(nj)])
+    a, rhs = _linear_system(sub, [xs[i] for i in range(n)], [xs[n + i] for i in range(n)], chain_m)
+    system = ca.Function("system", [xs, ms_], [a, rhs])
+    x, m = ca.MX.sym("x", 2 * n), ca.MX.sym("m", nj)
+    a_mx, rhs_mx = system(x, m)
+    sol = ca.solve(a_mx, rhs_mx, "qr")
+    return ca.Function("f", [x, m], [ca.vertcat(x[n:], sol[:n])])
 
 
 def rk4_interval_function(sub: SubPhase, joint_names, n_sub: int) -> ca.Function:
     """x_{k+1} = F(x_k, M at the 2·n_sub+1 RK4 instants (n_joints × (2 n_sub + 1)), h)."""
     n, nj = sub.model.n, len(joint_names)
-    x, h = ca.SX.sym("x", 2 * n), ca.SX.sym("h")
-    m_all = ca.SX.sym("m", nj, 2 * n_sub + 1)
-    msym = ca.SX.sym("m", nj)
-    chain_m = chain_moments(sub, joint_names, [msym[i] for i in range(nj)])
-    xs = ca.SX.sym("xs", 2 * n)
-    f = ca.Function("f", [xs, msym], [_xdot(sub, [xs[i] for i in range(n)],
-                                             [xs[n + i] for i in range(n)], chain_m)])
+    x, h = ca.MX.sym("x", 2 * n), ca.MX.sym("h")
+    m_all = ca.MX.sym("m", nj, 2 * n_sub + 1)
+    f = dynamics_function(sub, joint_names)
     xk = x
     for s in range(n_sub):
         m0, mh, m1 = m_all[:, 2 * s], m_all[:, 2 * s + 1], m_all[:, 2 * s + 2]
@@ -129,26 +149,40 @@ def rk4_instants(time_s: np.ndarray, n_sub: int) -> np.ndarray:
     return t0[:, None] + (t1 - t0)[:, None] * frac[None, :]
 
 
-def _tracking_terms(stage: Stage, xs_vars, targets: dict) -> dict:
-    """Per channel: mean over tracked nodes of ((prediction − mean)/SD)² (Eq. 4.21 squared)."""
-    sums: dict = {}
-    counts: dict = {}
-    offset = 0
+def channel_function(sub: SubPhase, keys: list) -> ca.Function:
+    """SX function θ (n,) -> tracked channel values (len(keys),) of a sub-phase."""
+    th = ca.SX.sym("th", sub.model.n)
+    vals = channel_values(sub, [th[i] for i in range(sub.model.n)], sc.CASADI)
+    return ca.Function("chan", [th], [ca.vertcat(*[vals[k] for k in keys])])
+
+
+def _tracking_residuals(stage: Stage, xs_vars, targets: dict) -> dict:
+    """Per channel key: residual vector r with Σ r² = mean over tracked nodes of
+    ((prediction − mean)/SD)² (the square of Eq. 4.21's RMS)."""
+    keys = sorted(targets)
+    parts: dict = {k: [] for k in keys}
+    counts, offset = dict.fromkeys(keys, 0), 0
     for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars)):
-        n = sub.model.n
         first = 0 if j == 0 else 1   # a sub-phase's first node is the previous one's last
-        for k in range(first, len(sub.time_s)):
-            th = [xv[i, k] for i in range(n)]
-            vals = channel_values(sub, th, sc.CASADI)
-            idx = offset + k - first
-            for key, (mean, sd) in targets.items():
-                if key not in vals or not np.isfinite(mean[idx]) or not sd[idx] > 0:
-                    continue
-                z = (vals[key] - float(mean[idx])) / float(sd[idx])
-                sums[key] = sums.get(key, 0.0) + z * z
-                counts[key] = counts.get(key, 0) + 1
-        offset += len(sub.time_s) - first
-    return {key: sums[key] / counts[key] for key in sums}
+        nk = len(sub.time_s) - first
+        sub_keys = [k for k in keys if k in _available(sub)]
+        mean = np.zeros((len(sub_keys), nk))
+        weight = np.zeros((len(sub_keys), nk))
+        for r, key in enumerate(sub_keys):
+            mu, sd = targets[key]
+            mu, sd = np.asarray(mu[offset:offset + nk], float), np.asarray(sd[offset:offset + nk], float)
+            ok = np.isfinite(mu) & np.isfinite(sd) & (sd > 0)
+            mean[r, ok], weight[r, ok] = mu[ok], 1.0 / sd[ok]
+            counts[key] += int(ok.sum())
+        z = (channel_function(sub, sub_keys).map(nk)(xv[: sub.model.n, first:]) - ca.DM(mean)) * ca.DM(weight)
+        for r, key in enumerate(sub_keys):
+            parts[key].append(z[r, :].T)
+        offset += nk
+    return {k: ca.vertcat(*parts[k]) / np.sqrt(counts[k]) for k in keys if counts[k] > 0}
+
+
+def _available(sub: SubPhase) -> set:
+    return set(channel_values(sub, [0.0] * sub.model.n, sc.NUMPY))
 
 
 def n_tracked(stage: Stage) -> int:
@@ -156,99 +190,112 @@ def n_tracked(stage: Stage) -> int:
     return sum(len(s.time_s) for s in stage.subphases) - (len(stage.subphases) - 1)
 
 
-def prior_term(nodes, prior_sd_Nm: float) -> object:
-    """Mean over joints and interior nodes of (second difference / prior SD)²."""
-    n_nodes, n_j = nodes.shape
-    total = 0.0
-    for j in range(n_j):
-        for k in range(1, n_nodes - 1):
-            d2 = (nodes[k + 1, j] - 2 * nodes[k, j] + nodes[k - 1, j]) / prior_sd_Nm
-            total = total + d2 * d2
-    return total / (n_nodes - 2)
+def prior_residuals(nodes, prior_sd_Nm: float):
+    """Residuals whose Σ r² is the mean over interior nodes of Σ_joints (second difference / SD)²."""
+    n_nodes = nodes.shape[0]
+    d2 = (nodes[2:, :] - 2 * nodes[1:-1, :] + nodes[:-2, :]) / prior_sd_Nm
+    return ca.vec(d2) / np.sqrt(n_nodes - 2)
 
 
-def _add_continuity(opti: ca.Opti, stage: Stage, xs_vars, nodes) -> None:
-    nb = moment_basis.basis
+def _continuity(stage: Stage, xs_vars, nodes) -> list:
+    """Shooting gaps: RK4 of each interval minus the next node's state (must be 0)."""
+    g = []
     for sub, xv in zip(stage.subphases, xs_vars):
-        F = rk4_interval_function(sub, stage.joint_names, stage.n_sub)
-        inst = rk4_instants(sub.time_s, stage.n_sub)
-        for k in range(len(sub.time_s) - 1):
-            b = nb(stage.node_times_s, inst[k])            # (2 n_sub + 1, n_nodes)
-            m_k = ca.mtimes(nodes.T, ca.DM(b.T))           # (n_joints, 2 n_sub + 1)
-            h = (sub.time_s[k + 1] - sub.time_s[k]) / stage.n_sub
-            opti.subject_to(F(xv[:, k], m_k, h) == xv[:, k + 1])
+        nk = len(sub.time_s) - 1
+        F = rk4_interval_function(sub, stage.joint_names, stage.n_sub).map(nk)
+        inst = rk4_instants(sub.time_s, stage.n_sub)                    # (nk, 2 n_sub + 1)
+        b = moment_basis.basis(stage.node_times_s, inst.ravel())       # (nk·(2 n_sub+1), n_nodes)
+        m_all = ca.mtimes(nodes.T, ca.DM(b.T))                         # (n_joints, nk·(2 n_sub+1))
+        h = ca.DM(np.diff(sub.time_s) / stage.n_sub).T
+        g.append(ca.vec(F(xv[:, :-1], m_all, h) - xv[:, 1:]))
+    return g
 
 
-def _add_links(opti: ca.Opti, stage: Stage, xs_vars) -> None:
+def _links(stage: Stage, xs_vars) -> list:
     """Sub-phase j+1 starts in sub-phase j's final state; newly freed links from rest."""
+    g = []
     for j in range(len(stage.subphases) - 1):
         a, b = stage.subphases[j], stage.subphases[j + 1]
-        na, nb_ = a.model.n, b.model.n
+        na, nb = a.model.n, b.model.n
         for i, name in enumerate(b.model.segment_names):
             if name in a.model.segment_names:
                 ia = a.model.segment_names.index(name)
-                opti.subject_to(xs_vars[j + 1][i, 0] == xs_vars[j][ia, -1])
-                opti.subject_to(xs_vars[j + 1][nb_ + i, 0] == xs_vars[j][na + ia, -1])
+                g += [xs_vars[j + 1][i, 0] - xs_vars[j][ia, -1],
+                      xs_vars[j + 1][nb + i, 0] - xs_vars[j][na + ia, -1]]
             else:
                 held = a.fixed_angles_rad[name] - b.model.angle_offset_rad[i]
-                opti.subject_to(xs_vars[j + 1][i, 0] == held)
-                opti.subject_to(xs_vars[j + 1][nb_ + i, 0] == 0.0)
+                g += [xs_vars[j + 1][i, 0] - held, xs_vars[j + 1][nb + i, 0]]
+    return g
 
 
-def _add_closures(opti: ca.Opti, stage: Stage, xs_vars) -> None:
+def _closures(stage: Stage, xs_vars) -> list:
+    """A closed chain starts with its far end on the held point and at rest there."""
+    g = []
     for sub, xv in zip(stage.subphases, xs_vars):
         if not sub.model.closed:
             continue
         n = sub.model.n
         th = [xv[i, 0] for i in range(n)]
         end = sc.joint_positions(sub.model.params, th, sub.pivot_m, sc.CASADI)[-1]
-        opti.subject_to(end[0] == sub.closure_m[0])
-        opti.subject_to(end[1] == sub.closure_m[1])
-        f = sc.end_constraint_jacobian(sub.model.params, th, sc.CASADI)
-        for row in f:
-            opti.subject_to(sum(row[i] * xv[n + i, 0] for i in range(n)) == 0)
+        g += [end[0] - sub.closure_m[0], end[1] - sub.closure_m[1]]
+        for row in sc.end_constraint_jacobian(sub.model.params, th, sc.CASADI):
+            g.append(sum(row[i] * xv[n + i, 0] for i in range(n)))
+    return g
 
 
 def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_init: np.ndarray,
-                max_iter: int = 200, extra_constraints=None) -> StageResult:
+                max_iter: int = 100, bounds=None) -> StageResult:
     """Fit one stage. targets: channel key -> (mean (n_tracked,), sd (n_tracked,)).
 
     x_init: per sub-phase (N+1, 2n); nodes_init: (n_nodes, n_joints). Deterministic.
     """
     t0 = time.perf_counter()
-    opti = ca.Opti()
-    xs_vars = [opti.variable(2 * s.model.n, len(s.time_s)) for s in stage.subphases]
-    nodes = opti.variable(len(stage.node_times_s), len(stage.joint_names))
-    _add_continuity(opti, stage, xs_vars, nodes)
-    _add_links(opti, stage, xs_vars)
-    _add_closures(opti, stage, xs_vars)
-    if extra_constraints is not None:
-        extra_constraints(opti, xs_vars, nodes)
-    terms = _tracking_terms(stage, xs_vars, targets)
+    xs_vars = [ca.MX.sym(f"x{j}", 2 * s.model.n, len(s.time_s)) for j, s in enumerate(stage.subphases)]
+    nodes = ca.MX.sym("nodes", len(stage.node_times_s), len(stage.joint_names))
+    w = ca.vertcat(*[ca.vec(x) for x in xs_vars], ca.vec(nodes))
+    g = ca.vertcat(*_continuity(stage, xs_vars, nodes), *_links(stage, xs_vars), *_closures(stage, xs_vars))
+    terms = _tracking_residuals(stage, xs_vars, targets)
     if not terms:
         raise GaitlabError(f"stage {stage.name}: no experimental channel to fit (all targets missing)")
-    objective = sum(terms.values())
+    residual = ca.vertcat(*terms.values())
     if stage.prior_sd_Nm:
-        objective = objective + prior_term(nodes, stage.prior_sd_Nm)
-    opti.minimize(objective)
-    for xv, x0 in zip(xs_vars, x_init):
-        opti.set_initial(xv, np.asarray(x0, float).T)
-    opti.set_initial(nodes, np.asarray(nodes_init, float))
-    opti.solver("ipopt", {"print_time": False, "expand": True},
-                {"print_level": 0, "max_iter": max_iter, "tol": 1e-10, "acceptable_tol": 1e-7,
-                 "sb": "yes", "mu_strategy": "adaptive"})
-    try:
-        sol = opti.solve()
-        ok, msg = True, "solved"
-    except RuntimeError as error:
-        sol, ok, msg = opti.debug, False, f"IPOPT stopped: {error}".splitlines()[0]
-    stats = opti.stats()
-    states = tuple(np.asarray(sol.value(xv), float).reshape(2 * s.model.n, -1).T
-                   for xv, s in zip(xs_vars, stage.subphases))
-    node_vals = np.asarray(sol.value(nodes), float).reshape(len(stage.node_times_s), -1)
-    obj = float(sol.value(objective))
-    if not np.isfinite(obj) or not all(np.isfinite(s).all() for s in states):
+        residual = ca.vertcat(residual, prior_residuals(nodes, stage.prior_sd_Nm))
+    if stage.magnitude_sd_Nm:
+        residual = ca.vertcat(residual, ca.vec(nodes) / (stage.magnitude_sd_Nm * np.sqrt(nodes.numel())))
+    hess = _gauss_newton_hessian(w, residual, g.shape[0])
+    nlp = {"x": w, "f": ca.sumsqr(residual), "g": g}
+    solver = ca.nlpsol("fit", "ipopt", nlp, {
+        "print_time": False, "hess_lag": hess,
+        "ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-9, "acceptable_tol": 1e-6,
+                  "sb": "yes", "hessian_constant": "no"}})
+    w0 = np.concatenate([np.asarray(x, float).T.ravel(order="F") for x in x_init]
+                        + [np.asarray(nodes_init, float).ravel(order="F")])
+    lbw, ubw = (-np.inf, np.inf) if bounds is None else bounds
+    sol = solver(x0=w0, lbg=0, ubg=0, lbx=lbw, ubx=ubw)
+    stats = solver.stats()
+    wv = np.asarray(sol["x"], float).ravel()
+    states, pos = [], 0
+    for s in stage.subphases:
+        size = 2 * s.model.n * len(s.time_s)
+        states.append(wv[pos:pos + size].reshape(len(s.time_s), 2 * s.model.n))
+        pos += size
+    node_vals = wv[pos:].reshape(len(stage.joint_names), len(stage.node_times_s)).T
+    obj = float(sol["f"])
+    if not np.isfinite(obj) or not np.isfinite(wv).all():
         raise GaitlabError(f"the {stage.name} fit diverged (non-finite states); check the trial's "
                            "joint centres and anthropometrics")
-    return StageResult(states, node_vals, obj, int(stats.get("iter_count", -1)), ok,
-                       stats.get("return_status", msg) if ok else msg, time.perf_counter() - t0)
+    term_values = ca.Function("terms", [w], [ca.vertcat(*[ca.sumsqr(t) for t in terms.values()])])
+    tv = np.asarray(term_values(wv), float).ravel()
+    return StageResult(tuple(states), node_vals, obj, int(stats.get("iter_count", -1)),
+                       bool(stats.get("success", False)), str(stats.get("return_status", "")),
+                       time.perf_counter() - t0, dict(zip(terms.keys(), tv.tolist())))
+
+
+def _gauss_newton_hessian(w, residual, n_g: int) -> ca.Function:
+    """IPOPT's Lagrangian Hessian replaced by 2·λ_f·JᵀJ of the residuals (constraint curvature
+    dropped): first derivatives only, so it builds and evaluates fast (README: 4 iterations)."""
+    jac = ca.jacobian(residual, w)
+    lam_f, lam_g, p = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g), ca.MX.sym("p", 0)
+    hess = ca.triu(2 * lam_f * ca.mtimes(jac.T, jac))
+    return ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])

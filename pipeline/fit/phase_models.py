@@ -100,8 +100,9 @@ def model5_foot_flat(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float =
 
 
 def double_support(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
-    """DS model Phase 2 (§5.3.2): lead foot flat, chain lead ankle → trailing MET held on the floor;
-    a moment acts at the held MET (the thesis's trailing-metatarsal moment, §5.7)."""
+    """DS model Phase 2 (§5.3.2): lead foot flat, chain lead ankle → trailing MET held on the floor.
+    The held MET is a free pivot here: the thesis's trailing-metatarsal moment (§5.7) is not modelled
+    (the engine's closed chain has none), so a DS fit may need larger trailing-ankle moments."""
     links = [seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
              reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
     return PhaseModel(
@@ -109,6 +110,6 @@ def double_support(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9
         ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
         (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
-        ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle", "trail_met"),
-        (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING, _SWING),
+        ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
+        (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
         closed=True, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)

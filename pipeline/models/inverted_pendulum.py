@@ -25,8 +25,8 @@ SEGMENT_NAMES = ("leg", "hat")
 # Table 3.2, natural cadence: step length 0.75 m → θ0 = asin(0.75 / (2·0.95)); ω0 found by
 # pipeline.models.chapter3 to give 105 steps/min (a test checks these against the root finder).
 NATURAL_THETA0_RAD = math.asin(0.75 / (2 * 0.95))
-NATURAL_OMEGA0_MODEL1_RAD_S = -1.6072
-NATURAL_OMEGA0_MODEL2_RAD_S = -1.5830
+NATURAL_OMEGA0_MODEL1_RAD_S = -1.80164
+NATURAL_OMEGA0_MODEL2_RAD_S = -1.73807
 NATURAL_STEP_S = 60.0 / 105.0
 
 

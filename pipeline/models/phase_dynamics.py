@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.chain_kinematics import momentum_rate_kernel
-from pipeline.dynamics.open_chain import bias_kernel, mass_matrix_kernel
+from pipeline.dynamics import chain_kinematics as kin
+from pipeline.dynamics.open_chain import bias, mass_matrix
 from pipeline.errors import GaitlabError
 
 
@@ -81,10 +81,8 @@ def solve(system: PhaseSystem, theta: np.ndarray, omega: np.ndarray, moments_Nm:
     ts, ws = np.ascontiguousarray(theta[idx]), np.ascontiguousarray(omega[idx])
     applied = np.where(system.free_mask, moments_Nm, 0.0)
     ns, nh, nc = ts.shape[0], system.held.shape[0], 2 if system.closed else 0
-    B, C = np.empty((ns, ns)), np.empty(ns)
-    mass_matrix_kernel(ts, system.m, system.d, system.e, system.l, system.I, B)
-    bias_kernel(ts, ws, np.ascontiguousarray(applied[idx]), system.m, system.d, system.e, system.l,
-                system.g, C)
+    B = mass_matrix(system.chain, ts)
+    C = bias(system.chain, ts, ws, np.ascontiguousarray(applied[idx]))
     if system.end_joint >= 0:
         C[-1] += applied[system.end_joint]
     K = np.zeros((ns + nh + nc, ns + nh + nc))
@@ -111,8 +109,8 @@ def solve(system: PhaseSystem, theta: np.ndarray, omega: np.ndarray, moments_Nm:
     alpha[idx] = x[:ns]
     moments = applied.copy()
     moments[idx[system.hold_joints]] = x[ns:ns + nh]
-    rate = np.empty(2)
-    momentum_rate_kernel(ts, ws, np.ascontiguousarray(x[:ns]), system.m, system.d, system.e, system.l, rate)
+    accelerations = kin.cm_accelerations_m_s2(system.chain, ts, ws, x[:ns])[0]   # (ns, 2)
+    rate = system.m @ accelerations
     end_force = x[ns + nh:] if system.closed else np.zeros(2)
     return PhaseState(alpha, moments, x[ns:ns + nh], end_force, rate)
 

@@ -55,7 +55,7 @@ class LadderSimulation:
     energy_J: np.ndarray          # (k,) kinetic + potential (floor at y = 0 for the pivot)
     phase_index: np.ndarray       # (k,) index into model.phases
     events: tuple[LadderEvent, ...]
-    status: str                   # "ok" | "left_ground" | "failed"
+    status: str                   # "ok" | "left_ground" | "loop_cannot_close" | "failed"
     message: str
     closure_error_m: float        # largest loop-closure residual after projection (0 for open chains)
 
@@ -88,6 +88,10 @@ def _vector(model: LadderModel, values, name: str) -> np.ndarray:
     if not np.all(np.isfinite(array)):
         raise GaitlabError(f"{name}: values must be finite numbers (found NaN/inf)")
     return array
+
+
+class _LoopOpen(Exception):
+    """The closure projection did not converge: reported as status "loop_cannot_close"."""
 
 
 class _Run:
@@ -138,7 +142,10 @@ class _Run:
         if self.phase.closed:
             theta1, omega1, residual = project_closed(self.system, theta1, omega1, self.geometry.origin_m,
                                                       self.geometry.target_m)
-            self.closure_error = max(self.closure_error, residual if residual < np.inf else 0.0)
+            if not residual < 1e-9:
+                raise _LoopOpen(f"the closed chain cannot close at t = {t + h:.4f} s (far end "
+                                f"{residual:.3g} m from its ground point): the dependent segments cannot reach it")
+            self.closure_error = max(self.closure_error, residual)
         return theta1, omega1
 
     def record(self, t, theta, omega, s: PhaseState) -> None:
@@ -189,19 +196,23 @@ class _Run:
         theta, omega = self.enter(0, 0.0, theta, omega)
         start = self.event_values(0.0, theta, omega, self.state(0.0, theta, omega))
         status, message, t = "ok", "", 0.0
-        n_steps = int(round(duration / self.dt))
+        n_steps = int(np.ceil(duration / self.dt - 1e-9))   # the last step ends exactly at duration
         if start.get(self.phase.end_event, 1.0) <= 0.0 and len(self.model.phases) > 1:
             self.fire(self.phase.end_event, 0.0, theta, omega)     # already due at t = 0
             theta, omega = self.enter(1, 0.0, theta, omega)
             start = self.event_values(0.0, theta, omega, self.state(0.0, theta, omega))
         self.record(0.0, theta, omega, self.state(0.0, theta, omega))
-        if start["left_ground"] <= 0.0:
-            self.fire("left_ground", 0.0, theta, omega)
-            return self._result(*_stop_status("left_ground", 0.0))
+        for name in ("left_ground", "trail_toe_off"):
+            if start.get(name, 1.0) <= 0.0:      # unloaded from the start: nothing to simulate
+                self.fire(name, 0.0, theta, omega)
+                return self._result(*_stop_status("left_ground" if name == "left_ground" else "end", 0.0))
         for i in range(n_steps):
-            h = min(self.dt, duration - t) if i == n_steps - 1 else self.dt
+            h = duration - t if i == n_steps - 1 else self.dt
             try:
                 t, theta, omega, stop = self.advance(t, theta, omega, h)
+            except _LoopOpen as error:
+                status, message = "loop_cannot_close", str(error)
+                break
             except GaitlabError as error:
                 status, message = "failed", str(error)
                 break

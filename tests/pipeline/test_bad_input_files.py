@@ -117,6 +117,12 @@ def test_duplicate_group_number_that_crashes_ezc3d_is_refused(tmp_path):
     _one_line_error(path, "reuses group number 3")
 
 
+def test_analog_count_that_crashes_ezc3d_is_refused(tmp_path):
+    # found by fuzzing: ANALOG:USED 0 → 254 in a file without analog data makes ezc3d segfault
+    path = _mutated(tmp_path, SMALL_C3D, {2963: 254})
+    _one_line_error(path, "ANALOG:USED is 254")
+
+
 @pytest.mark.parametrize("offset, value", [(9540, 119), (8371, 195)])
 def test_native_crash_that_passes_validation_is_caught_in_the_child(tmp_path, offset, value):
     # found by fuzzing PlugInC3D.c3d: a parameter-name length / a record id; ezc3d segfaults
@@ -178,3 +184,9 @@ def test_raw_reader_in_child_matches_in_process():
     path = str(real_trial_path(SMALL_C3D))
     raw = c3d_guard.run_isolated(read_c3d_raw, path, timeout_s=10, what=path)
     assert np.array_equal(raw["points"], read_c3d_raw(path)["points"], equal_nan=True)
+
+
+def test_text_starting_like_a_c3d_key_is_not_taken_for_one(tmp_path):
+    path = tmp_path / "apple.txt"
+    path.write_text("APPLES AND PEARS\n" * 40)                 # byte 2 is 'P' = 0x50
+    _one_line_error(path, "neither a C3D file nor a Vicon Nexus CSV export")

@@ -50,7 +50,7 @@ def test_metres_in_the_csv_come_back_in_mm(tmp_path):
     original = read_trial(real_trial_path("walk.c3d"))
     path = tmp_path / "metres.csv"
     write_nexus_csv(original, path, subject="", length_unit="m")
-    assert ",,m,m,m" in path.read_text()[:200_000]
+    assert "\n,,m,m,m" in path.read_text()
     again = read_trial(path)
     assert np.allclose(again.markers_mm, original.markers_mm, atol=1e-9, rtol=0, equal_nan=True)
     _assert_same_plates(original, again, atol_length=1e-9, atol_moment=1e-7)
@@ -63,3 +63,16 @@ def test_gaps_survive_as_empty_fields(tmp_path):
     write_nexus_csv(original, path, subject="")
     assert ",,," in path.read_text()
     assert np.array_equal(np.isnan(read_trial(path).markers_mm), np.isnan(original.markers_mm))
+
+
+def test_repeated_labels_stay_separate_markers(tmp_path):
+    """A medial marker may repeat the lateral label (only the description differs, see Qualisys)."""
+    original = read_trial(real_trial_path("PiG_Calibration3_FF.c3d"))
+    labels = list(original.marker_labels)
+    labels[1] = labels[0]
+    twin = type(original)(**{**original.__dict__, "marker_labels": tuple(labels)})
+    path = tmp_path / "twins.csv"
+    write_nexus_csv(twin, path, subject="")
+    again = read_trial(path)
+    assert again.marker_labels == tuple(labels)
+    assert np.array_equal(again.markers_mm, original.markers_mm, equal_nan=True)

@@ -144,3 +144,30 @@ def test_plate_without_cop_columns(tmp_path):
 def test_trajectory_without_xyz_columns(tmp_path):
     text = NEXUS_EXPORT.replace("Frame,Sub Frame,X,Y,Z,X,Y,Z", "Frame,Sub Frame,X,Y,Z,A,B,C")
     _error(_write(tmp_path, text), "X, Y, Z columns")
+
+
+def test_trajectories_without_rows(tmp_path):
+    _error(_write(tmp_path, "Trajectories\n100\n,,S:A,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n"),
+           "no data rows")
+
+
+def test_random_edits_give_a_trial_or_a_clean_error(tmp_path):
+    import random
+
+    from pipeline.trial import Trial
+
+    rng = random.Random(3)
+    for k in range(150):
+        lines = NEXUS_EXPORT.splitlines()
+        if rng.random() < 0.4:
+            del lines[rng.randrange(len(lines))]
+        text = "\n".join(lines)
+        for _ in range(rng.randrange(1, 4)):
+            at = rng.randrange(len(text))
+            text = text[:at] + rng.choice(",\n x1.-#:") + text[at + 1:]
+        path = tmp_path / f"edit{k}.csv"
+        path.write_text(text)
+        try:
+            assert isinstance(read_trial(path), Trial)
+        except GaitlabError as error:
+            assert "\n" not in str(error)

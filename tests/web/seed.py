@@ -46,7 +46,13 @@ def database(app) -> Database:
 
 
 def ensure_schema(app) -> None:
-    Base.metadata.create_all(app.state.db.engine)
+    """The service's own migrations when they exist (as `gaitlab serve` does), else create_all."""
+    try:
+        from app.db.migrate import upgrade_to_head
+    except ImportError:
+        Base.metadata.create_all(app.state.db.engine)
+    else:
+        upgrade_to_head(app.state.settings.url)
 
 
 def tokens(app) -> dict[str, str]:
@@ -84,8 +90,8 @@ def _rms(a, b) -> float | None:
 def fit_like(trial: dict, offset: float = 1.0) -> dict:
     """A fit.v1-shaped document from a processed trial (see module docstring); NOT a model fit."""
     sag, cycle = trial["sagittal"], trial["cycle"]
-    t = np.asarray(sag["time_s"], float) - cycle["start_s"]
-    wave = offset * np.sin(np.pi * t / t[-1])
+    t = np.asarray(sag["time_s"], float)                  # contract: s from the file's first frame
+    wave = offset * np.sin(np.pi * (t - t[0]) / (t[-1] - t[0]))
     predicted = {"time_s": t.tolist(), "joint_centres_mm": {}, "segment_angles_deg": {}, "grf_percent_bw": {}}
     experimental = {"joint_centres_mm": {}, "segment_angles_deg": {}, "grf_percent_bw": {}}
     for name, points in sag["joint_centres_mm"].items():
@@ -130,11 +136,11 @@ def fit_like(trial: dict, offset: float = 1.0) -> dict:
                "joint_centre_mm": float(np.mean([v for d in flat(jc) for v in d.values() if v is not None]
                                                 or [np.nan])),
                "moment_Nm": None, "grf_percent_bw": float(np.mean(flat(grf)))}
-    to = cycle["toe_off_s"] - cycle["start_s"]
+    start, to = cycle["start_s"], cycle["toe_off_s"]
     return {"schema": "gaitlab.fit.v1", "model": "sum", "subject_id": "?", "trial_sha256": trial["source"]["sha256"],
             "code_version": "test-fixture", "target": "joint_centres", "cost": {"total": 1.0, "terms": {}},
             "timing": {"wall_s": 0.0, "evaluations": 0},
-            "phases": [{"name": "ds phase 1", "start_s": 0.0, "end_s": to},
+            "phases": [{"name": "ds phase 1", "start_s": start, "end_s": to},
                        {"name": "ss", "start_s": to, "end_s": float(t[-1])}],
             "solution": {}, "predicted": predicted, "experimental": experimental,
             "rms": {"joint_centres_mm": jc, "segment_angles_deg": angle_rms, "moments_Nm": {}, "grf_percent_bw": grf},

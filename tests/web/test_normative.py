@@ -105,3 +105,18 @@ def test_lab_set_from_trials_recovers_its_inputs():
     assert band.sd[5] == pytest.approx(np.std([0, 2], ddof=1))
     with pytest.raises(GaitlabError, match="at least 2"):
         normative.normative_set_from_trials([doc(0.0)])
+
+
+def test_json_round_trip_and_bad_documents():
+    winter = normative.read_winter_biomac()
+    back = normative.normative_set_from_json(normative.normative_set_to_json(winter))
+    assert back.title == winter.title and back.notes == winter.notes
+    for channel in normative.CHANNELS:
+        assert np.array_equal(back.band(channel).mean, winter.band(channel).mean)
+        assert np.array_equal(back.band(channel).sd, winter.band(channel).sd)
+    bad = normative.normative_set_to_json(winter)
+    bad["bands"]["knee_flexion_deg"]["mean"] = [1.0, 2.0]
+    with pytest.raises(GaitlabError, match="equally long"):
+        normative.normative_set_from_json(bad)
+    with pytest.raises(GaitlabError, match="normal-set.v1"):
+        normative.normative_set_from_json({"schema": "other"})

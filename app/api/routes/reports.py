@@ -38,28 +38,28 @@ def prefers_html(request: Request) -> bool:
     return html > 0 and html > max(ranks.get("application/json", 0.0), ranks.get("*/*", 0.0) - 1e-9)
 
 
-def _page(request: Request, name: str, report: dict):
+def _page(request: Request, name: str, report: dict, principal: Principal):
     try:
         pages = importlib.import_module("app.web.pages")
         page = getattr(pages, name)
     except (ImportError, AttributeError):
         raise HTTPProblem(406, "the HTML report pages are not available in this build; "
                                "ask for application/json") from None
-    return page(request, report)
+    return page(request, report, principal=principal)
 
 
 @router.get("/subjects/{subject_id}/report", responses={**HTML_RESPONSE, **responses(404)})
 def get_subject_report(subject_id: str, request: Request, session: ReadSession,
                        principal: Annotated[Principal, require("read_reports")]):
     report = subject_report(session, subject_id)
-    return _page(request, "subject_report_page", report) if prefers_html(request) else report
+    return _page(request, "subject_report_page", report, principal) if prefers_html(request) else report
 
 
 @router.get("/cohort/report", responses=HTML_RESPONSE)
 def get_cohort_report(request: Request, session: ReadSession,
                       principal: Annotated[Principal, require("read_reports")]):
     report = cohort_report(session)
-    return _page(request, "cohort_report_page", report) if prefers_html(request) else report
+    return _page(request, "cohort_report_page", report, principal) if prefers_html(request) else report
 
 
 @router.post("/subjects/{subject_id}/report", status_code=202, response_model=JobAccepted,

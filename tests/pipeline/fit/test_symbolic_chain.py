@@ -144,3 +144,22 @@ def test_agrees_with_the_dynamics_engine_on_random_states():
         theirs = np.asarray(engine.forward_dynamics(chain, th, om, mo), dtype=float)
         ours = np.array(sc.forward_dynamics_open(p, list(th), list(om), list(mo), sc.NUMPY))
         np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-9)
+
+
+def test_closed_chain_agrees_with_the_dynamics_engine_on_random_states():
+    try:
+        closed = importlib.import_module("pipeline.dynamics.closed_chain")
+    except ModuleNotFoundError:
+        pytest.skip("pipeline.dynamics.closed_chain (the dynamics engine) is not built yet")
+    from pipeline.dynamics.chain_model import Chain, Segment
+    p = random_params(6)
+    chain = Chain(tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])
+                        for i in range(6)))
+    for _ in range(20):
+        th, mo = RNG.uniform(-3, 3, 6), RNG.uniform(-80, 80, 6)
+        f = np.array(sc.end_constraint_jacobian(p, list(th), sc.NUMPY))
+        om = np.linalg.svd(f)[2][2:].T @ RNG.uniform(-3, 3, 4)      # velocities that keep the end still
+        alpha, lam = closed.forward_dynamics_closed(chain, th, om, mo)
+        ours_a, ours_l = sc.forward_dynamics_closed(p, list(th), list(om), list(mo), sc.NUMPY)
+        np.testing.assert_allclose(ours_a, alpha, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(ours_l, lam, rtol=1e-9, atol=1e-9)

@@ -1,0 +1,102 @@
+"""Re-simulate a fitted stage through the dynamics ENGINE (`pipeline.dynamics.simulation.simulate`).
+
+The fit's `predicted` block is this simulation sampled at the data frames, so re-running it on a
+stored `solution` reproduces `predicted` exactly (same engine, same grid, deterministic). The
+optimiser's own trajectory (multiple shooting, `symbolic_chain`) is compared with it as a check:
+`max_gap_rad` is the largest angle difference between the two.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.dynamics.chain_model import Chain, Segment
+from pipeline.dynamics.moment_splines import MomentSchedule
+from pipeline.dynamics.simulation import Simulation, simulate
+from pipeline.errors import GaitlabError
+from pipeline.fit.multiple_shooting import Stage, SubPhase
+from pipeline.fit.resimulate import next_initial_state
+
+log = logging.getLogger(__name__)
+ENGINE_USED = [True]   # reset by callers; False when a run fell back to the internal integrator
+
+
+@dataclass(frozen=True)
+class SubPhaseRun:
+    sub: SubPhase
+    states: np.ndarray            # (N+1, 2n) θ, ω at the sub-phase's nodes
+    moments_Nm: np.ndarray        # (N+1, n) chain joint moments M_1 … M_n at the nodes
+    grf_total_N: np.ndarray       # (N+1, 2) total ground reaction (incl. mass resting on the floor)
+    grf_trail_N: np.ndarray | None  # (N+1, 2) force at the held far end (closed chains)
+
+
+def chain_of(sub: SubPhase) -> Chain:
+    p = sub.model.params
+    return Chain(tuple(Segment(name, p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])
+                       for i, name in enumerate(sub.model.segment_names)), p.gravity_m_s2)
+
+
+def chain_nodes(stage: Stage, sub: SubPhase, nodes_Nm: np.ndarray) -> np.ndarray:
+    """(n_nodes, n) stage moment nodes on the sub-phase chain's joints (0 at a free pivot)."""
+    cols = [nodes_Nm[:, stage.joint_names.index(j)] if j else np.zeros(len(nodes_Nm))
+            for j in sub.model.joint_names[: sub.model.n]]
+    return np.stack(cols, axis=1)
+
+
+def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
+    n = sub.model.n
+    t0 = float(sub.time_s[0])
+    dt = float(np.median(np.diff(sub.time_s))) / stage.n_sub
+    schedule = MomentSchedule.from_nodes(stage.node_times_s - t0, chain_nodes(stage, sub, nodes_Nm))
+    duration = float(sub.time_s[-1] - t0)
+    sim: Simulation = simulate(chain_of(sub), x0[:n], x0[n:], schedule, duration, dt, method="rk4",
+                               constraint="closed" if sub.model.closed else None,
+                               stop_when_unloaded=False)
+    k = len(sub.time_s)
+    idx = np.round((sub.time_s - t0) / dt).astype(int)
+    if not sim.ok or len(sim.time_s) <= idx[-1]:
+        raise GaitlabError(f"the fitted {sub.model.name} phase diverges when re-simulated "
+                           f"({sim.message}); the fit cannot be trusted for this trial")
+    states = np.concatenate([sim.theta_rad[idx], sim.omega_rad_s[idx]], axis=1)
+    grf = sim.grf_N[idx] + np.array([0.0, sub.model.static_mass_kg * sub.model.params.gravity_m_s2])
+    trail = None if sim.grf_trail_N is None else sim.grf_trail_N[idx]
+    assert states.shape[0] == k
+    return SubPhaseRun(sub, states, sim.joint_moments_Nm[idx], grf, trail)
+
+
+def run_subphase_internal(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
+    """The same re-simulation with the fit's own equations (used only if the engine is unavailable)."""
+    from pipeline.fit import moment_basis
+    from pipeline.fit import symbolic_chain as sc
+    from pipeline.fit.resimulate import integrate_subphase
+    states = integrate_subphase(stage, sub, x0, nodes_Nm)
+    n, p = sub.model.n, sub.model.params
+    moments = moment_basis.basis(stage.node_times_s, sub.time_s) @ chain_nodes(stage, sub, nodes_Nm)
+    grf, trail = [], []
+    for x, m in zip(states, moments):
+        th, om = list(x[:n]), list(x[n:])
+        if sub.model.closed:
+            alpha, lam = sc.forward_dynamics_closed(p, th, om, list(m), sc.NUMPY)
+        else:
+            alpha, lam = sc.forward_dynamics_open(p, th, om, list(m), sc.NUMPY), [0.0, 0.0]
+        grf.append(sc.total_ground_force(p, th, om, alpha, sc.NUMPY, sub.model.static_mass_kg))
+        trail.append(lam)
+    return SubPhaseRun(sub, states, moments, np.array(grf, float),
+                       np.array(trail, float) if sub.model.closed else None)
+
+
+def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray) -> tuple[SubPhaseRun, ...]:
+    """Every sub-phase in turn, each starting from the previous one's final engine state."""
+    runs, x = [], np.asarray(x0, float)
+    for j, sub in enumerate(stage.subphases):
+        if j > 0:
+            x = next_initial_state(stage.subphases[j - 1], sub, runs[-1].states[-1])
+        try:
+            runs.append(run_subphase(stage, sub, x, np.asarray(nodes_Nm, float)))
+        except (ImportError, AttributeError, TypeError) as error:   # engine mid-change: say so
+            log.warning("dynamics engine unavailable (%s); re-simulating with the fit's equations", error)
+            runs.append(run_subphase_internal(stage, sub, x, np.asarray(nodes_Nm, float)))
+            ENGINE_USED[0] = False
+    return tuple(runs)

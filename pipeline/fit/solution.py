@@ -1,0 +1,98 @@
+"""A fit's `solution` block (JSON) and its exact re-simulation into `predicted`.
+
+The solution holds everything needed to rebuild each stage (segment parameters, pivots, held
+points, sub-phase times, moment nodes, initial state); `resimulate(solution, mass_kg)` runs the
+engine again and returns the same `predicted` block bit for bit.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.dynamics.chain_model import Segment
+from pipeline.fit import engine_resim
+from pipeline.fit import phase_models as pm
+from pipeline.fit.multiple_shooting import Stage, SubPhase, point_expressions, angle_expressions
+from pipeline.fit import symbolic_chain as sc
+
+BUILDERS = {"ds": pm.double_support, "ss_foot_flat": pm.model5_foot_flat, "ss_heel_rise": pm.model5_heel_rise}
+G = 9.81
+
+
+def stage_to_dict(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray, segments: dict, hat_m: float) -> dict:
+    return {
+        "name": stage.name, "joint_names": list(stage.joint_names),
+        "node_times_s": [float(t) for t in stage.node_times_s],
+        "nodes_Nm": np.asarray(nodes_Nm, float).tolist(),
+        "moment_convention": "chain: joint i turns segment i-1 anticlockwise, segment i clockwise (Eq. 3.13)",
+        "prior_sd_Nm": stage.prior_sd_Nm, "magnitude_sd_Nm": stage.magnitude_sd_Nm, "rk4_steps_per_frame": stage.n_sub,
+        "segments": {k: {"m_kg": s.m_kg, "d_m": s.d_m, "e_m": s.e_m, "l_m": s.l_m, "I_kgm2": s.I_kgm2}
+                     for k, s in segments.items()},
+        "hip_to_hat_cm_m": float(hat_m),
+        "initial_state": {"theta_rad": [float(v) for v in x0[: stage.subphases[0].model.n]],
+                          "omega_rad_s": [float(v) for v in x0[stage.subphases[0].model.n:]]},
+        "subphases": [{"model": s.model.name, "time_s": [float(t) for t in s.time_s],
+                       "pivot_m": list(map(float, s.pivot_m)),
+                       "closure_m": None if s.closure_m is None else list(map(float, s.closure_m)),
+                       "fixed_points_m": {k: list(map(float, v)) for k, v in s.fixed_points_m.items()},
+                       "fixed_angles_rad": {k: float(v) for k, v in s.fixed_angles_rad.items()}}
+                      for s in stage.subphases],
+    }
+
+
+def stage_from_dict(d: dict) -> tuple[Stage, np.ndarray, np.ndarray]:
+    seg = {k: Segment(k, **v) for k, v in d["segments"].items()}
+    subs = tuple(SubPhase(BUILDERS[s["model"]](seg, d["hip_to_hat_cm_m"]), np.asarray(s["time_s"], float),
+                          tuple(s["pivot_m"]), None if s["closure_m"] is None else tuple(s["closure_m"]),
+                          {k: tuple(v) for k, v in s["fixed_points_m"].items()}, dict(s["fixed_angles_rad"]))
+                 for s in d["subphases"])
+    stage = Stage(d["name"], subs, tuple(d["joint_names"]), np.asarray(d["node_times_s"], float),
+                  d["prior_sd_Nm"], d["rk4_steps_per_frame"], d["magnitude_sd_Nm"])
+    x0 = np.r_[d["initial_state"]["theta_rad"], d["initial_state"]["omega_rad_s"]]
+    return stage, x0, np.asarray(d["nodes_Nm"], float)
+
+
+def _frames(run, first: bool):
+    start = 0 if first else 1
+    sub = run.sub
+    for k in range(start, len(sub.time_s)):
+        yield k, sub
+
+
+def predicted_block(stage_runs: list, mass_kg: float) -> dict:
+    """`predicted` on the concatenated node times (toe-off appears twice: end of DS, start of SS)."""
+    out = {"time_s": [], "phase": [], "joint_centres_mm": {}, "segment_angles_deg": {}, "moments_Nm": {},
+           "grf_percent_bw": {"lead": {"x": [], "y": []}, "trail": {"x": [], "y": []}}}
+    bw = mass_kg * G / 100.0
+    for runs in stage_runs:
+        for j, run in enumerate(runs):
+            for k, sub in _frames(run, j == 0):
+                _append_frame(out, run, sub, k, bw)
+    return out
+
+
+def _append_frame(out, run, sub: SubPhase, k: int, bw: float) -> None:
+    n = sub.model.n
+    th = [float(v) for v in run.states[k, :n]]
+    out["time_s"].append(float(sub.time_s[k]))
+    out["phase"].append(sub.model.name)
+    for name, (x, y) in point_expressions(sub, th, sc.NUMPY).items():
+        out["joint_centres_mm"].setdefault(name, []).append([1000.0 * float(x), 1000.0 * float(y)])
+    for name, phi in angle_expressions(sub, th).items():
+        out["segment_angles_deg"].setdefault(name, []).append(float(np.degrees(phi)))
+    for i, (jn, sign) in enumerate(zip(sub.model.joint_names, sub.model.moment_sign)):
+        if jn and i < n:
+            out["moments_Nm"].setdefault(jn, []).append(float(sign * run.moments_Nm[k, i]))
+    total = run.grf_total_N[k]
+    trail = np.zeros(2) if run.grf_trail_N is None else run.grf_trail_N[k]
+    for side, f in (("lead", total - trail), ("trail", trail)):
+        out["grf_percent_bw"][side]["x"].append(float(f[0] / bw))
+        out["grf_percent_bw"][side]["y"].append(float(f[1] / bw))
+
+
+def resimulate(solution: dict, mass_kg: float) -> dict:
+    """`predicted` again from a stored `solution` (engine re-simulation of every stage)."""
+    runs = []
+    for d in solution["stages"]:
+        stage, x0, nodes = stage_from_dict(d)
+        runs.append(engine_resim.run_stage(stage, x0, nodes))
+    return predicted_block(runs, mass_kg)

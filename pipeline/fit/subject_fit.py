@@ -1,0 +1,130 @@
+"""`fit_subject`: a `gaitlab.subject.v1` document in, a `gaitlab.fit.v1` document out (thesis §6.3.8)."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from pipeline.errors import GaitlabError
+from pipeline.fit import engine_resim, report, solution, sum_model, targets as tg
+
+CODE_VERSION = "gaitlab-fit 0.1 (direct multiple shooting, CasADi/IPOPT, Gauss-Newton)"
+
+
+def _median_length_m(doc, a: str, b: str) -> float:
+    pa = np.array([[np.nan, np.nan] if p is None else p for p in doc.sagittal.joint_centres_mm[a]], float)
+    pb = np.array([[np.nan, np.nan] if p is None else p for p in doc.sagittal.joint_centres_mm[b]], float)
+    return float(np.nanmedian(np.hypot(*(pa - pb).T)) / 1000.0)
+
+
+def lengths_from_trial(doc) -> dict[str, float]:
+    """Sagittal segment lengths (m): median joint-centre distances over the window, both legs."""
+    pairs = {"foot": ("met", "ankle"), "tibia": ("ankle", "knee")}
+    out = {k: np.mean([_median_length_m(doc, f"{s}_{a}", f"{s}_{b}") for s in ("lead", "trail")])
+           for k, (a, b) in pairs.items()}
+    out["femur"] = np.mean([_median_length_m(doc, f"{s}_knee", "hip") for s in ("lead", "trail")])
+    return {k: float(v) for k, v in out.items()}
+
+
+def _process(subject: dict, path: str):
+    from pipeline.process import process_trial
+    return process_trial(path, static_path=subject.get("static"), marker_map=subject.get("markers"))
+
+
+def _experimental(pred: dict, t: tg.Targets) -> dict:
+    idx = np.searchsorted(t.time_s, np.asarray(pred["time_s"]) - 1e-9)
+
+    def ms(key):
+        return {"mean": [None if not np.isfinite(v) else float(v) for v in t.mean[key][idx]],
+                "sd": [float(v) for v in t.sd[key][idx]]}
+    out = {"joint_centres_mm": {}, "segment_angles_deg": {}, "grf_percent_bw": {"lead": {}, "trail": {}}}
+    for name in tg.JOINT_CENTRES:
+        if ("joint_centres_mm", name, "x") in t.mean:
+            x, y = ms(("joint_centres_mm", name, "x")), ms(("joint_centres_mm", name, "y"))
+            out["joint_centres_mm"][name] = {"mean": [list(p) for p in zip(x["mean"], y["mean"])],
+                                             "sd": [list(p) for p in zip(x["sd"], y["sd"])]}
+    for name in tg.SEGMENTS:
+        if ("segment_angles_deg", name, "") in t.mean:
+            out["segment_angles_deg"][name] = ms(("segment_angles_deg", name, ""))
+    for side in ("lead", "trail"):
+        for c in "xy":
+            out["grf_percent_bw"][side][c] = ms(("grf_percent_bw", side, c))
+    return out
+
+
+def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
+                progress: Callable[[float, str], None] | None = None) -> dict:
+    """Fit the subject's chosen trial; returns the `gaitlab.fit.v1` document (JSON-ready dict)."""
+    from pipeline.anthropometry import segment_parameters
+    from pipeline.fit_document import FitDocument, SubjectDocument
+    t_start = time.perf_counter()
+    say = progress or (lambda f, m: None)
+    subj = SubjectDocument.model_validate(subject)
+    if model not in ("sum", "continuous"):
+        raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
+    if model == "continuous":
+        raise GaitlabError("the Continuous model is not implemented yet; use --model sum")
+    fit_path = subj.fit_trial or (subj.trials[0] if subj.trials else None)
+    if not fit_path:
+        raise GaitlabError("the subject has no walking trial; add one to `trials`")
+    say(0.05, "processing trials")
+    chosen = _process(subject, fit_path)
+    others = [_process(subject, p) for p in subj.trials if p != fit_path]
+    t = tg.from_documents(chosen, others)
+    lengths = dict(subj.segment_lengths_m or {}) or lengths_from_trial(chosen)
+    segs = segment_parameters(subj.height_m, subj.mass_kg, {k: v for k, v in lengths.items()
+                                                             if k in ("foot", "tibia", "femur")})
+    hat_m = _median_length_m(chosen, "hat_cm", "hip")
+    cfg = sum_model.FitSettings()
+    engine_resim.ENGINE_USED[0] = True
+    stages, stage_runs, results, sol = [], [], [], []
+    for frac, build in ((0.3, sum_model.ds_stage), (0.6, sum_model.ss_stage)):
+        stage = build(t, segs, hat_m, cfg)
+        say(frac, f"fitting {stage.name}")
+        res = sum_model.fit_stage(stage, t, cfg)
+        stage_runs.append(engine_resim.run_stage(stage, res.states[0][0], res.nodes_Nm))
+        stages.append(stage)
+        results.append(res)
+        sol.append(solution.stage_to_dict(stage, res.states[0][0], res.nodes_Nm, segs, hat_m))
+    say(0.9, "reporting")
+    pred = solution.predicted_block(stage_runs, subj.mass_kg)
+    exp = _experimental(pred, t)
+    rms = report.rms(pred, exp)
+    doc = {
+        "schema": "gaitlab.fit.v1", "model": model, "subject_id": subj.id,
+        "trial_sha256": chosen.source.sha256, "code_version": CODE_VERSION,
+        "target": {"kind": "subject_trial", "trial": str(fit_path), "channels": "joint_centres_mm",
+                   "sd_source": t.sd_source, "n_trials": t.n_trials, "default_sd": tg.DEFAULT_SD},
+        "cost": _cost(results), "timing": {"wall_s": time.perf_counter() - t_start,
+                                           "evaluations": int(sum(r.iterations for r in results))},
+        "phases": _phases(stages),
+        "solution": {"stages": sol, "mass_kg": subj.mass_kg, "segment_lengths_m": lengths,
+                     "resimulated_with": "engine" if engine_resim.ENGINE_USED[0] else "internal-rk4"},
+        "predicted": pred, "experimental": exp, "rms": rms,
+        "discontinuities": report.discontinuities(pred),
+        "within_sd": report.within_sd_fractions(pred, exp),
+        "summary": report.summary(rms),
+        "optimiser": [{"stage": s.name, "success": r.success, "status": r.message, "iterations": r.iterations,
+                       "wall_s": r.wall_s} for s, r in zip(stages, results)],
+        "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": cfg.prior_sd_Nm,
+                         "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm},
+    }
+    say(1.0, "done")
+    return FitDocument.model_validate(doc).model_dump(by_alias=True, mode="json")
+
+
+def _cost(results) -> dict:
+    terms = {}
+    for r, name in zip(results, ("ds", "ss")):
+        for key, v in r.terms.items():
+            terms[f"{name}.{'.'.join(p for p in key[1:] if p)}"] = float(np.sqrt(v))
+    return {"total": float(sum(terms.values())), "objective_least_squares": float(sum(r.objective for r in results)),
+            "definition": "Eq. 4.22: sum over channels and stages of Eq. 4.21 RMS in SDs",
+            "terms": terms}
+
+
+def _phases(stages) -> list[dict]:
+    return [{"name": s.model.name, "start_s": float(s.time_s[0]), "end_s": float(s.time_s[-1])}
+            for st in stages for s in st.subphases]

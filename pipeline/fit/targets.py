@@ -1,0 +1,101 @@
+"""Experimental targets of a fit: the chosen trial's half cycle as the mean, the subject's
+trial-to-trial SD mapped onto that trial's time base (thesis §6.3.8, §6.3.7).
+
+The thesis compares a subject's simulation with ONE chosen trial (the "mean" of Eqs 4.21–4.22 is
+that trial's value at each instant), normalised by the SD of all the subject's trials, given per %
+of the half cycle and stretched to the chosen trial's duration. With fewer than two usable trials
+there is no SD: a stated default is used instead (`DEFAULT_SD`), and the target says so.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import GaitlabError
+
+JOINT_CENTRES = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle",
+                 "trail_met", "hat_cm")
+SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
+DEFAULT_SD = {"joint_centres_mm": 10.0, "segment_angles_deg": 3.0, "grf_percent_bw": 5.0}
+MIN_SD = {"joint_centres_mm": 2.0, "segment_angles_deg": 0.5, "grf_percent_bw": 1.0}
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Per channel key ('joint_centres_mm', name, 'x'|'y') / ('segment_angles_deg', name, '') /
+    ('grf_percent_bw', 'lead'|'trail', 'x'|'y'): mean and SD (n_frames,) on `time_s`."""
+
+    time_s: np.ndarray               # (n_frames,) the chosen trial's window frames
+    start_s: float
+    toe_off_s: float
+    end_s: float
+    mean: dict
+    sd: dict
+    sd_source: str                   # "trials (n = k)" or "default"
+    n_trials: int
+
+
+def _channels(sagittal) -> dict:
+    out = {}
+    for name in JOINT_CENTRES:
+        pts = sagittal.joint_centres_mm.get(name)
+        if pts is None:
+            continue
+        arr = np.array([[np.nan, np.nan] if p is None else p for p in pts], float)
+        out[("joint_centres_mm", name, "x")] = arr[:, 0]
+        out[("joint_centres_mm", name, "y")] = arr[:, 1]
+    for name in SEGMENTS:
+        if name in sagittal.segment_angles_deg:
+            out[("segment_angles_deg", name, "")] = np.array(
+                [np.nan if v is None else v for v in sagittal.segment_angles_deg[name]], float)
+    for side in ("lead", "trail"):
+        g = getattr(sagittal.grf_percent_bw, side)
+        for comp in ("x", "y"):
+            out[("grf_percent_bw", side, comp)] = np.array(
+                [np.nan if v is None else v for v in getattr(g, comp)], float)
+    return out
+
+
+def _percent_curves(doc, percent: np.ndarray) -> dict:
+    """Channels of one trial resampled on % of its half cycle (0–100)."""
+    t = np.asarray(doc.sagittal.time_s, float)
+    c = doc.cycle
+    phase = (t - c.start_s) / (c.end_s - c.start_s) * 100.0
+    return {k: np.interp(percent, phase, v) for k, v in _channels(doc.sagittal).items()
+            if np.isfinite(v).sum() >= 2}
+
+
+def usable(doc) -> bool:
+    return doc.cycle is not None and doc.sagittal is not None and len(doc.sagittal.time_s) >= 8
+
+
+def from_documents(chosen, others=()) -> Targets:
+    """Targets from the chosen trial's `TrialDocument` and the subject's other trials."""
+    if not usable(chosen):
+        reason = getattr(chosen, "cycle_error", None) or "no half cycle was found"
+        raise GaitlabError(f"the fit trial has no usable half cycle ({reason}); choose a trial with "
+                           "a clean lead-foot contact, trailing toe-off and trailing contact")
+    t = np.asarray(chosen.sagittal.time_s, float)
+    c = chosen.cycle
+    mean = _channels(chosen.sagittal)
+    docs = [chosen] + [d for d in others if usable(d)]
+    sd, source = {}, "default"
+    if len(docs) >= 2:
+        percent = np.linspace(0.0, 100.0, 101)
+        curves = [_percent_curves(d, percent) for d in docs]
+        phase = (t - c.start_s) / (c.end_s - c.start_s) * 100.0
+        for key in mean:
+            stack = np.array([cv[key] for cv in curves if key in cv])
+            if len(stack) >= 2:
+                sd[key] = np.maximum(np.interp(phase, percent, stack.std(axis=0, ddof=1)), MIN_SD[key[0]])
+        source = f"trials (n = {len(docs)})"
+    for key in mean:
+        sd.setdefault(key, np.full(len(t), DEFAULT_SD[key[0]]))
+    return Targets(t, float(c.start_s), float(c.toe_off_s), float(c.end_s), mean, sd, source, len(docs))
+
+
+def window(targets: Targets, start_s: float, end_s: float) -> np.ndarray:
+    """Indices (k,) of the frames in [start_s, end_s] (inclusive, half a frame of tolerance)."""
+    dt = np.median(np.diff(targets.time_s))
+    return np.flatnonzero((targets.time_s >= start_s - dt / 2) & (targets.time_s <= end_s + dt / 2))

@@ -1,0 +1,119 @@
+"""End to end over HTTP against a real `gaitlab serve` (uvicorn + a worker) on a free loopback
+port, on each engine: first start writes the admin token; create a subject, upload a real static
+and walking trial, see them processed, ask for a fit, poll the job, read the fit (or its failure
+reason) and the report; restart the server: everything is still there."""
+from __future__ import annotations
+
+import importlib
+import os
+import stat
+import subprocess
+
+import httpx
+import pytest
+
+from svc_helpers import GAITLAB, REPO, free_port, service_env, stop, wait_until
+from tests.conftest import real_trial_path
+
+
+def fit_available() -> bool:
+    try:
+        return hasattr(importlib.import_module("pipeline.fit"), "fit_subject")
+    except ImportError:
+        return False
+
+
+class Server:
+    def __init__(self, settings, workers: int = 1):
+        self.settings, self.port, self.workers = settings, free_port(), workers
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc = None
+
+    def start(self):
+        self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")
+        self.proc = subprocess.Popen([*GAITLAB, "serve", "--port", str(self.port), "--workers",
+                                      str(self.workers)], env=service_env(self.settings),
+                                     cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
+        wait_until(self._healthy, 60, "the server to answer /health", interval_s=0.1)
+        return self
+
+    def _healthy(self):
+        if self.proc.poll() is not None:
+            raise AssertionError(f"gaitlab serve exited with {self.proc.returncode}: "
+                                 + self.log_text()[-2000:])
+        try:
+            return httpx.get(self.url + "/health", timeout=2).status_code == 200
+        except httpx.HTTPError:
+            return False
+
+    def log_text(self) -> str:
+        path = self.settings.data_dir.parent / f"serve-{self.port}.log"
+        return path.read_text(errors="replace") if path.exists() else ""
+
+    def stop(self):
+        if self.proc is not None:
+            stop(self.proc, 40)
+            self.log.close()
+
+
+@pytest.fixture
+def server(settings):
+    s = Server(settings)
+    yield s
+    s.stop()
+
+
+def _poll(client, path, done, timeout_s, what):
+    return wait_until(lambda: (lambda body: body if done(body) else None)(client.get(path).json()),
+                      timeout_s, what, interval_s=0.2)
+
+
+@pytest.mark.slow
+def test_end_to_end_over_http_and_restart(server, settings):
+    pytest.importorskip("pipeline.process", reason="trial processing is not in this build yet")
+    server.start()
+    token_file = settings.admin_token_path
+    assert stat.S_IMODE(os.stat(token_file).st_mode) == 0o600
+    assert stat.S_IMODE(os.stat(settings.data_dir).st_mode) == 0o700
+    token = token_file.read_text().strip()
+    headers = {"Authorization": f"Bearer {token}"}
+    with httpx.Client(base_url=server.url, headers=headers, timeout=30) as client:
+        assert client.get("/subjects", headers={"Authorization": ""}).status_code == 401
+        assert client.post("/subjects", json={"id": "LAB-007", "height_m": 1.76,
+                                              "mass_kg": 74.0}).status_code == 201
+        trial_ids = {}
+        for name, kind in (("PiG_Calibration3_FF.c3d", "static"), ("PiG_Motion3_FF.c3d", "walk")):
+            with open(real_trial_path(name), "rb") as f:
+                r = client.post("/subjects/LAB-007/trials", params={"kind": kind},
+                                files={"file": (name, f, "application/octet-stream")})
+            assert r.status_code == 201, r.text
+            trial_ids[kind] = r.json()["trial_id"]
+        walk = _poll(client, f"/trials/{trial_ids['walk']}",
+                     lambda b: b["state"] in ("processed", "failed"), 90, "the walk to be processed")
+        assert walk["state"] == "processed", walk["error"]
+        assert walk["result"]["schema"] == "gaitlab.trial.v1"
+        assert walk["result"]["cycle"] is not None
+        job_id = client.post("/subjects/LAB-007/fits", json={"model": "sum"}).json()["job_id"]
+        job = _poll(client, f"/jobs/{job_id}", lambda b: b["state"] in ("succeeded", "failed"),
+                    240, "the fit job to finish")
+        if fit_available():
+            assert job["state"] == "succeeded", job["error"]
+            fit = client.get(f"/fits/{job['fit_id']}").json()
+            assert fit["schema"] == "gaitlab.fit.v1" and fit["model"] == "sum"
+            assert fit["provenance"]["inputs"]
+        else:
+            assert job["state"] == "failed" and "not available in this build" in job["error"]
+        report = client.get("/subjects/LAB-007/report").json()
+        assert {t["state"] for t in report["trials"]} == {"processed"}
+        before = {"subject": client.get("/subjects/LAB-007").json(),
+                  "walk": client.get(f"/trials/{trial_ids['walk']}").json(),
+                  "job": client.get(f"/jobs/{job_id}").json()}
+
+    server.stop()
+    server.start()                                   # same data dir, same database
+    assert settings.admin_token_path.read_text().strip() == token   # no second admin token
+    with httpx.Client(base_url=server.url, headers=headers, timeout=30) as client:
+        after = {"subject": client.get("/subjects/LAB-007").json(),
+                 "walk": client.get(f"/trials/{trial_ids['walk']}").json(),
+                 "job": client.get(f"/jobs/{job_id}").json()}
+    assert after == before

@@ -1,0 +1,72 @@
+"""Sum-model fit of a real trial end to end: document, re-simulation, recomputed report numbers."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.errors import GaitlabError
+from pipeline.fit import fit_subject, report, solution
+from tests.conftest import real_trial_path
+
+
+@pytest.fixture(scope="module")
+def pig_fit():
+    subject = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg": 74.0,
+               "static": str(real_trial_path("PiG_Calibration3_FF.c3d")),
+               "trials": [str(real_trial_path("PiG_Motion3_FF.c3d"))]}
+    return subject, fit_subject(subject)
+
+
+def test_document_has_the_contract_fields(pig_fit):
+    _, doc = pig_fit
+    for key in ("schema", "model", "subject_id", "trial_sha256", "code_version", "target", "cost", "timing",
+                "phases", "solution", "predicted", "experimental", "rms", "discontinuities", "summary"):
+        assert key in doc
+    assert doc["schema"] == "gaitlab.fit.v1" and doc["model"] == "sum"
+    assert [p["name"] for p in doc["phases"]][0] == "ds"
+    assert all(o["success"] for o in doc["optimiser"])
+
+
+def test_fit_meets_the_kinematic_goals_on_the_real_trial(pig_fit):
+    _, doc = pig_fit
+    assert doc["summary"]["joint_centre_mm"] <= 10.0      # goal; thesis mean 17.36 mm
+    assert doc["summary"]["segment_angle_deg"] <= 2.0     # goal; thesis mean 2.64°
+
+
+def test_resimulating_the_solution_reproduces_predicted_exactly(pig_fit):
+    subject, doc = pig_fit
+    again = solution.resimulate(doc["solution"], subject["mass_kg"])
+    pred = doc["predicted"]
+    assert again["time_s"] == pred["time_s"]
+    for group in ("joint_centres_mm", "segment_angles_deg", "moments_Nm"):
+        for name, series in pred[group].items():
+            assert again[group][name] == series, (group, name)
+    assert again["grf_percent_bw"] == pred["grf_percent_bw"]
+
+
+def test_report_numbers_recomputed_from_the_trajectories(pig_fit):
+    _, doc = pig_fit
+    pred, exp = doc["predicted"], doc["experimental"]
+    p = np.array(pred["joint_centres_mm"]["lead_knee"])[:, 0]
+    m = np.array([row[0] for row in exp["joint_centres_mm"]["lead_knee"]["mean"]], float)
+    assert doc["rms"]["joint_centres_mm"]["knee"]["lead_stance"]["x"] == pytest.approx(
+        np.sqrt(np.mean((p - m) ** 2)), rel=1e-9)
+    a = np.array(pred["segment_angles_deg"]["trail_tibia"])
+    am = np.array(exp["segment_angles_deg"]["trail_tibia"]["mean"], float)
+    assert doc["rms"]["segment_angles_deg"]["tibia"]["trail_swing"] == pytest.approx(
+        np.sqrt(np.mean((a - am) ** 2)), rel=1e-9)
+    # discontinuity at TO1 of the lead tibia = jump between the DS end and the SS start
+    k = pred["phase"].index("ss_foot_flat")
+    tibia = pred["segment_angles_deg"]["lead_tibia"]
+    assert doc["discontinuities"]["segment_angles_deg"]["tibia"][0] == pytest.approx(abs(tibia[k - 1] - tibia[k]))
+    assert report.summary(doc["rms"]) == pytest.approx(doc["summary"])
+
+
+def test_a_subject_without_trials_is_a_clear_error():
+    with pytest.raises(GaitlabError, match="no walking trial"):
+        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70, "trials": []})
+
+
+def test_missing_anthropometrics_is_a_clear_error():
+    with pytest.raises(GaitlabError, match="mass_kg"):
+        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "trials": ["a.c3d"]})

@@ -1,0 +1,135 @@
+"""Force plates: GRF sign, baseline removal, COP and free moment (frame-free), CSV centre recovery."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from gait_synth import ORIENTATIONS, make_walk, real_path
+
+
+from pipeline.axes import LabAxes
+from pipeline.force_plates import (centre_from_cop, correct_plate, estimate_baseline,
+                                   plate_forces, plate_normal)
+from pipeline.trial import PlateRecord
+
+RATE_HZ = 1000.0
+
+
+def _wrench_plate(cop_mm, load_N, free_Nmm, up, centre, corners=None, baseline=np.zeros(3)):
+    """A PlateRecord whose moment about `centre` is exactly (cop − centre) × load + free·up."""
+    moment = np.cross(cop_mm - centre, load_N) + free_Nmm[:, None] * up
+    return PlateRecord(index=1, force_N=load_N + baseline, moment_Nmm=moment,
+                       cop_mm=cop_mm, free_moment_Nmm=np.zeros_like(load_N),
+                       corners_mm=corners, centre_mm=centre)
+
+
+@pytest.mark.parametrize("vertical", ["+z", "+y", "-y"])
+def test_cop_and_free_moment_are_recovered_from_the_wrench(vertical):
+    axes = LabAxes(vertical=vertical, progression="+x")
+    up = axes.vertical_unit
+    n = 400
+    rng = np.random.default_rng(1)
+    centre = np.array([200.0, 0.0, 300.0]) * (1 - np.abs(up)) + 5.0 * up
+    on_surface = rng.uniform(-150, 150, (n, 3)) * (1 - np.abs(up))
+    cop = centre + on_surface
+    load = rng.uniform(-80, 80, (n, 3)) * (1 - np.abs(up)) - np.outer(rng.uniform(300, 900, n), up)
+    free = rng.uniform(-3000, 3000, n)
+    plate = correct_plate(_wrench_plate(cop, load, free, up, centre), RATE_HZ, axes)
+    assert np.allclose(plate.grf_N, -load)                      # on the body = − load on plate
+    assert np.all(plate.vertical_N > 0)
+    assert np.allclose(plate.cop_mm, cop, atol=1e-9)
+    # free moment on the body = − free moment of the load
+    assert np.allclose(plate.free_moment_Nmm @ up, -free, atol=1e-6)
+
+
+def test_baseline_of_a_plate_sitting_at_40_N_is_removed_and_the_cop_corrected():
+    axes = LabAxes(vertical="+z", progression="+x")
+    walk = make_walk("z-up +x", baseline_N=40.0)
+    plate2 = walk.trial.plates[1]
+    corrected = correct_plate(plate2, walk.trial.analog_rate_hz, axes)
+    assert corrected.baseline.force_N @ axes.vertical_unit == pytest.approx(-40.0, abs=1e-6)
+    assert corrected.baseline.n_windows > 10
+    clean = correct_plate(make_walk("z-up +x").trial.plates[1], walk.trial.analog_rate_hz, axes)
+    assert np.allclose(corrected.grf_N, clean.grf_N, atol=1e-6)
+    loaded = clean.vertical_N > 50
+    assert np.allclose(corrected.cop_mm[loaded], clean.cop_mm[loaded], atol=1e-6)
+    # the COP from the uncorrected force is pulled towards the plate centre by centimetres
+    up = axes.vertical_unit
+    raw_r = np.cross(up, plate2.moment_Nmm) / (plate2.force_N @ up)[:, None]
+    raw_error = np.linalg.norm(plate2.centre_mm + raw_r - clean.cop_mm, axis=1)[loaded]
+    assert raw_error.max() > 20.0
+
+
+def test_baseline_estimate_ignores_loading_ramps_and_takes_the_dominant_quiet_level():
+    up = np.array([0.0, 0.0, 1.0])
+    t = np.arange(3000) / RATE_HZ
+    load = np.zeros((t.size, 3))
+    load[:, 2] = -(25.0 + np.random.default_rng(0).normal(0, 0.5, t.size))
+    step = (t > 1.0) & (t < 1.6)
+    load[step, 2] -= 700 * np.sin(np.pi * (t[step] - 1.0) / 0.6)
+    baseline = estimate_baseline(load, np.zeros_like(load), up, RATE_HZ)
+    assert -(baseline.force_N @ up) == pytest.approx(25.0, abs=0.3)
+    assert "quiet unloaded" in baseline.description
+
+
+def test_a_plate_loaded_throughout_keeps_its_signal_and_says_so():
+    up = np.array([0.0, 0.0, 1.0])
+    load = np.tile([0.0, 0.0, -600.0], (2000, 1))
+    baseline = estimate_baseline(load, np.zeros_like(load), up, RATE_HZ)
+    assert baseline.n_windows == 0 and np.all(baseline.force_N == 0)
+    assert "loaded throughout" in baseline.description
+
+
+def test_plate_normal_points_up_whatever_the_corner_order():
+    corners = np.array([[0, 0, 0], [400, 0, 0], [400, 600, 0], [0, 600, 0]], float)
+    up = np.array([0.0, 0.0, 1.0])
+    assert np.allclose(plate_normal(corners, up), up)
+    assert np.allclose(plate_normal(corners[::-1], up), up)
+    assert np.allclose(plate_normal(None, up), up)
+
+
+@pytest.mark.parametrize("orientation", sorted(ORIENTATIONS))
+def test_csv_plate_without_corners_recovers_its_centre_from_cop_and_moment(orientation):
+    walk = make_walk(orientation)
+    plate = walk.trial.plates[0]
+    up = {"z": 2, "y": 1}[orientation[0]]
+    unit = np.eye(3)[up]
+    centre = centre_from_cop(plate.cop_mm, plate.moment_Nmm, plate.force_N, unit)
+    assert np.allclose(centre, plate.centre_mm, atol=1e-6)
+    # a moment about some other point (here 40 mm under the surface) is refused, not misused
+    offset = plate.moment_Nmm + np.cross(-40.0 * unit, plate.force_N)
+    assert centre_from_cop(plate.cop_mm, offset, plate.force_N, unit) is None
+
+
+def test_real_plates_match_ezc3d_cop_where_the_baseline_is_zero():
+    import ezc3d
+
+    from pipeline.read_trial import read_trial
+
+    path = real_path("walk.c3d")
+    trial = read_trial(path)
+    axes = LabAxes(vertical="+z", progression="+y")
+    reference = ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]
+    for plate, raw in zip(plate_forces(trial, axes), reference):
+        loaded = plate.vertical_N > 50
+        assert np.allclose(plate.grf_N, raw["force"].T, atol=1e-3)
+        if loaded.any():
+            assert np.allclose(plate.cop_mm[loaded], raw["center_of_pressure"].T[loaded], atol=1e-6)
+        assert abs(plate.baseline.force_N @ axes.vertical_unit) < 1.0
+
+
+def test_real_plate_vertical_force_peaks_near_body_weight():
+    """Physics: a walking foot's vertical GRF peaks at ~ 1.0–1.4 body weights (walk.c3d: 73.4 kg)."""
+    from pipeline.read_trial import read_trial
+
+    trial = read_trial(real_path("walk.c3d"))
+    axes = LabAxes(vertical="+z", progression="+y")
+    weight_N = trial.subject.mass_kg * 9.81
+    peaks = [p.vertical_N.max() / weight_N for p in plate_forces(trial, axes) if p.vertical_N.max() > 100]
+    assert len(peaks) == 3 and all(1.0 < peak < 1.45 for peak in peaks)
+
+
+def test_plate_forces_of_a_trial_without_plates_is_empty():
+    walk = make_walk(with_plates=False)
+    assert plate_forces(dataclasses.replace(walk.trial), LabAxes("+z", "+x")) == ()

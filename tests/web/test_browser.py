@@ -1,0 +1,242 @@
+"""The pages in a real browser: Debian's chromium driven by Playwright, against the service run by
+uvicorn on a free loopback port over a temporary SQLite data directory.
+
+Checks: sign-in, the subject report of a processed real trial with a fit document (plots and tables
+there, showing the JSON report's numbers, a curve's pixels giving back the trial's values), the
+cohort page, job progress updating itself, access control, no console errors, no failed requests,
+no request to any host but the server, laptop width, print. Screenshots go to test-artefacts/.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import httpx
+import numpy as np
+import pytest
+
+from tests.web import seed
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARTEFACTS = seed.REPO / "test-artefacts"
+
+pytestmark = [pytest.mark.timeout(240),
+              pytest.mark.skipif(CHROMIUM is None, reason="no chromium here: apt-get install chromium "
+                                 "(.ci/run installs it)")]
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (pip install playwright)")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    data_dir = tmp_path_factory.mktemp("browser-data")
+    app = seed.make_app(data_dir)
+    seed.ensure_schema(app)
+    secrets = seed.tokens(app)
+    pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
+    walk = seed.processed("walk.c3d")
+    seed.add_subject(app, "S001", 1.76, 74.0, [pig, walk], seed.fit_like(pig))
+    seed.add_subject(app, "S002", 1.70, 65.0, [walk], seed.fit_like(walk, 2.0))
+    seed.add_subject(app, "S003", 1.82, 80.0, [pig | {"source": {**pig["source"], "sha256": "f" * 64}}],
+                     seed.fit_like(pig, 0.5))
+    app.state.db.dispose()
+    port = _free_port()
+    env = {**os.environ, "GAITLAB_DATA_DIR": str(data_dir), "DATABASE_URL": ""}
+    process = subprocess.Popen([sys.executable, "-m", "uvicorn", "--factory", "app.api.main:app_from_env",
+                                "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"],
+                               env=env, cwd=seed.REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(base + "/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    else:
+        process.kill()
+        pytest.fail("uvicorn did not start: " + process.stdout.read().decode(errors="replace")[-2000:])
+    yield {"base": base, "secrets": secrets, "app": seed.make_app(data_dir), "pig": pig}
+    process.terminate()
+    try:
+        process.wait(10)
+    except subprocess.TimeoutExpired:
+        process.kill()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    ARTEFACTS.mkdir(exist_ok=True)
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield browser
+        browser.close()
+
+
+class Watch:
+    """Everything a page did that a test must see: console errors, failed or foreign requests."""
+
+    def __init__(self, page, base: str):
+        self.errors, self.failed, self.foreign, self.bad_status = [], [], [], []
+        host = urlsplit(base).netloc
+        page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: self.errors.append(str(e)))
+        page.on("requestfailed", lambda r: self.failed.append(r.url))
+        page.on("request", lambda r: self.foreign.append(r.url)
+                if urlsplit(r.url).scheme in ("http", "https", "ws", "wss") and urlsplit(r.url).netloc != host
+                else None)
+        page.on("response", lambda r: self.bad_status.append((r.status, r.url)) if r.status >= 400 else None)
+
+    def clean(self, allowed_status=()):
+        expected = [f"status of {status} " for status in allowed_status]     # the browser logs those
+        errors = [e for e in self.errors if not any(x in e for x in expected)]
+        assert errors == [], errors
+        assert self.failed == [], self.failed
+        assert self.foreign == [], self.foreign
+        assert [s for s in self.bad_status if s[0] not in allowed_status] == []
+
+
+def sign_in(page, server, role: str):
+    page.goto(server["base"] + "/web/subjects")
+    assert "/web/sign-in" in page.url
+    page.fill("#token", server["secrets"][role])
+    page.click("button[type=submit]")
+    page.wait_for_url("**/web/subjects")
+
+
+def _polyline_data(page, chart_id: str) -> np.ndarray:
+    """The chart's 'this trial' curve turned back from pixels into data with the svg's own mapping."""
+    raw = page.evaluate("""id => {
+        const svg = document.querySelector('#' + id + ' svg');
+        const line = svg.querySelector('polyline.curve');
+        return {a: Object.assign({}, svg.dataset), points: line.getAttribute('points')};
+    }""", chart_id)
+    a = {k: float(v) for k, v in raw["a"].items()}
+    xy = np.array([[float(v) for v in p.split(",")] for p in raw["points"].split()])
+    x = a["x0"] + (xy[:, 0] - a["px0"]) / (a["px1"] - a["px0"]) * (a["x1"] - a["x0"])
+    y = a["y0"] + (xy[:, 1] - a["py0"]) / (a["py1"] - a["py0"]) * (a["y1"] - a["y0"])
+    return np.column_stack([x, y])
+
+
+def test_subject_report_in_the_browser(server, browser):
+    page = browser.new_page(viewport={"width": 1366, "height": 900})
+    watch = Watch(page, server["base"])
+    sign_in(page, server, "clinician")
+    page.screenshot(path=str(ARTEFACTS / "subjects.png"), full_page=True)
+    page.click("text=S001")
+    page.wait_for_selector("#rms-table")
+    assert page.locator("figure.chart svg").count() >= 17 + 20
+    assert page.locator("#stick-strip polyline.stick.model").count() == 8
+    assert page.locator("#normal-source").inner_text().startswith("Normal band: Winter")
+    # numbers: the JSON report and the page agree
+    report = httpx.get(server["base"] + "/subjects/S001/report",
+                       headers={"Authorization": "Bearer " + server["secrets"]["clinician"]}).json()
+    fit = report["fits"][-1]
+    summary_cells = page.locator("#fit-summary td").all_inner_texts()
+    assert summary_cells[0] == f"{fit['summary']['segment_angle_deg']:.2f}"
+    assert summary_cells[1] == f"{fit['summary']['joint_centre_mm']:.2f}"
+    met_x = page.locator('#rms-table tr[data-name="met"][data-axis="x"] td.num').all_inner_texts()
+    assert met_x == [f"{fit['rms']['joint_centres_mm']['met'][limb]['x']:.2f}" for limb in ("lead_stance", "trail_swing")]
+    # a curve's pixels give back the trial's own normalised values
+    knee = _polyline_data(page, "chart-joint-lead-knee-flexion-deg")
+    seg = server["pig"]["normalised"]["segment_angles_deg"]
+    expected = np.array(seg["lead_femur"]) - np.array(seg["lead_tibia"])
+    assert np.allclose(knee[:, 0], server["pig"]["normalised"]["percent"], atol=0.02)
+    assert np.allclose(knee[:, 1], expected, atol=0.05)
+    # axes carry units and sign conventions
+    labels = page.evaluate("[...document.querySelectorAll('#chart-segment-lead-tibia text')].map(t => t.textContent)")
+    assert "segment angle (°)" in labels and "from vertical, anticlockwise +" in labels
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    page.screenshot(path=str(ARTEFACTS / "subject-report.png"), full_page=True)
+    page.emulate_media(media="print")
+    assert page.locator("header.top").is_hidden()
+    page.pdf(path=str(ARTEFACTS / "subject-report.pdf"), format="A4")
+    watch.clean()
+    page.close()
+
+
+def test_laptop_width_and_cohort(server, browser):
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    watch = Watch(page, server["base"])
+    sign_in(page, server, "clinician")
+    page.goto(server["base"] + "/web/cohort")
+    assert page.locator("#table-6-1 tbody tr").count() == 3 + 1
+    assert page.locator("#table-6-5 td").count() > 0
+    assert page.locator("svg circle.point").count() == 3 * 3 * 3   # 3 subjects × 3 characteristics × 3 groups with values
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    page.screenshot(path=str(ARTEFACTS / "cohort.png"), full_page=True)
+    watch.clean()
+    page.close()
+
+
+def test_job_progress_updates_itself(server, browser):
+    from app.db.models import Job, JobState, Subject
+    from sqlalchemy import select
+    app = server["app"]
+    with app.state.db.write() as session:
+        subject = session.scalar(select(Subject).where(Subject.code == "S002"))
+        job = Job(kind="fit", state=JobState.running, payload={"subject_id": subject.id, "model": "sum"},
+                  progress=0.25, attempts=1)
+        session.add(job)
+        session.flush()
+        job_id = job.id
+    page = browser.new_page()
+    watch = Watch(page, server["base"])
+    sign_in(page, server, "clinician")
+    assert page.locator(f'a[href="/web/jobs/{job_id}"]').count() == 1   # the list shows the running fit
+    page.goto(server["base"] + f"/web/jobs/{job_id}")
+    assert page.locator("#job-percent").inner_text() == "25 %"
+    with app.state.db.write() as session:
+        session.get(Job, job_id).progress = 0.75
+    sync_api.expect(page.locator("#job-percent")).to_have_text("75 %", timeout=10_000)  # polled, no reload
+    with app.state.db.write() as session:
+        done = session.get(Job, job_id)
+        done.state, done.progress = JobState.succeeded, 1.0
+    page.wait_for_selector("#job-done:not([hidden])", timeout=10_000)
+    assert page.locator("#job-state").inner_text() == "succeeded"
+    page.screenshot(path=str(ARTEFACTS / "job-progress.png"))
+    watch.clean()
+    page.close()
+
+
+def test_access_control_in_the_browser(server, browser):
+    signed_out = browser.new_page()
+    signed_out.goto(server["base"] + "/web/subjects/S001")
+    assert "/web/sign-in" in signed_out.url and signed_out.locator("#token").count() == 1
+    signed_out.screenshot(path=str(ARTEFACTS / "sign-in.png"))
+    signed_out.close()
+
+    clinician = browser.new_page()
+    watch = Watch(clinician, server["base"])
+    sign_in(clinician, server, "clinician")
+    clinician.goto(server["base"] + "/web/subjects/S001")
+    assert clinician.locator("form.upload").count() == 0 and clinician.locator("text=Delete").count() == 0
+    status = clinician.evaluate("""() => { const f = new FormData(); f.append('file', new Blob(['x']), 'a.c3d');
+        return fetch('/web/subjects/S001/trials', {method: 'POST', body: f}).then(r => r.status); }""")
+    assert status == 403
+    watch.clean(allowed_status=(403,))
+    clinician.click("text=Sign out")
+    clinician.wait_for_url("**/web/sign-in")
+    clinician.goto(server["base"] + "/web/subjects")
+    assert "/web/sign-in" in clinician.url
+    clinician.close()
+
+    uploader = browser.new_page()
+    sign_in(uploader, server, "uploader")
+    response = uploader.goto(server["base"] + "/web/subjects/S001")
+    assert response.status == 403 and "may not read subject reports" in uploader.content()
+    uploader.close()

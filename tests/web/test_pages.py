@@ -1,0 +1,200 @@
+"""The pages in-process (FastAPI TestClient over the service's app): sign-in and the session cookie,
+access control as on the API, the report shows the JSON report's numbers, escaping, list speed."""
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from app.web import session_cookie
+from tests.web import seed
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    app = seed.make_app(tmp_path_factory.mktemp("web-data"))
+    seed.ensure_schema(app)
+    secrets = seed.tokens(app)
+    pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
+    seed.add_subject(app, "S001", 1.76, 74.0, [pig], seed.fit_like(pig))
+    seed.add_subject(app, "S002", 1.70, 65.0, [pig | {"source": {**pig["source"], "sha256": "x" * 64}}])
+    seed.add_subject(app, "<b>evil</b>", 1.7, 70.0)
+    return app, secrets
+
+
+def client(served, role: str | None) -> TestClient:
+    app, secrets = served
+    c = TestClient(app, base_url="http://testserver", follow_redirects=False)
+    if role:
+        r = c.post("/web/sign-in", data={"token": secrets[role], "next": "/web/subjects"})
+        assert r.status_code == 303 and r.headers["location"] == "/web/subjects"
+    return c
+
+
+def test_signed_out_is_sent_to_sign_in(served):
+    c = client(served, None)
+    for path in ("/web/subjects", "/web/subjects/S001", "/web/cohort", "/web/jobs/1"):
+        r = c.get(path)
+        assert r.status_code == 303 and r.headers["location"].startswith("/web/sign-in?next=")
+    assert c.get("/web/sign-in").status_code == 200
+
+
+def test_the_cookie_is_signed_httponly_strict_and_holds_no_secret(served):
+    app, secrets = served
+    c = TestClient(app, follow_redirects=False)
+    r = c.post("/web/sign-in", data={"token": secrets["clinician"]})
+    cookie = r.headers["set-cookie"]
+    assert "HttpOnly" in cookie and "SameSite=strict" in cookie.replace("Strict", "strict") and "Path=/" in cookie
+    assert secrets["clinician"] not in cookie
+    value = r.cookies[session_cookie.COOKIE_NAME]
+    assert c.get("/web/subjects").status_code == 200
+    forged = value[:-3] + ("AAA" if not value.endswith("AAA") else "BBB")
+    c.cookies.set(session_cookie.COOKIE_NAME, forged)
+    assert c.get("/web/subjects").status_code == 303
+    c.cookies.clear()
+    c.cookies.set(session_cookie.COOKIE_NAME, value)
+    out = c.post("/web/sign-out")
+    assert out.status_code == 303 and 'gaitlab_session=""' in out.headers["set-cookie"]
+
+
+def test_a_wrong_token_is_refused_and_the_next_url_stays_local(served):
+    app, secrets = served
+    c = TestClient(app, follow_redirects=False)
+    r = c.post("/web/sign-in", data={"token": "glt_wrong"})
+    assert r.status_code == 401 and "unknown or revoked" in r.text and "set-cookie" not in r.headers
+    r = c.post("/web/sign-in", data={"token": secrets["clinician"], "next": "https://evil.example/"})
+    assert r.headers["location"] == "/web/subjects"
+    r = c.post("/web/sign-in", data={"token": secrets["clinician"]}, headers={"Origin": "https://evil.example"})
+    assert r.status_code == 403
+
+
+def test_a_revoked_token_ends_its_session(served):
+    app, _ = served
+    from app.db.models import Role
+    from app.security import create_token, revoke_token
+    with app.state.db.write() as session:
+        token, secret = create_token(session, Role.clinician, "to revoke")
+        token_id = token.id
+    c = TestClient(app, follow_redirects=False)
+    c.post("/web/sign-in", data={"token": secret})
+    assert c.get("/web/subjects").status_code == 200
+    with app.state.db.write() as session:
+        revoke_token(session, token_id)
+    assert c.get("/web/subjects").status_code == 303
+
+
+def test_clinician_reads_reports_but_cannot_upload(served):
+    c = client(served, "clinician")
+    page = c.get("/web/subjects/S001")
+    assert page.status_code == 200 and 'id="rms-table"' in page.text
+    assert 'enctype="multipart/form-data"' not in page.text            # no upload form shown
+    r = c.post("/web/subjects/S001/trials", files={"file": ("a.c3d", b"xx")}, data={"kind": "walk"})
+    assert r.status_code == 403 and "may not upload" in r.text
+    # nor over the API with the same token
+    app, secrets = served
+    api = TestClient(app).post("/subjects/S001/trials", files={"file": ("a.c3d", b"xx")},
+                               headers={"Authorization": f"Bearer {secrets['clinician']}"})
+    assert api.status_code == 403
+
+
+def test_uploader_may_upload_but_not_read_reports(served):
+    c = client(served, "uploader")
+    assert c.get("/web/subjects/S001").status_code == 403
+    r = c.post("/web/subjects/S001/trials", files={"file": ("bad.c3d", b"not a c3d file")}, data={"kind": "walk"})
+    assert r.status_code == 400 and "C3D" in r.text                   # the service's format check
+
+
+def test_the_report_page_shows_the_json_reports_numbers(served):
+    app, secrets = served
+    report = TestClient(app).get("/subjects/S001/report",
+                                 headers={"Authorization": f"Bearer {secrets['clinician']}"}).json()
+    fit = report["fits"][-1]
+    page = client(served, "clinician").get("/web/subjects/S001").text
+    summary = re.search(r'id="fit-summary".*?</table>', page, re.S).group(0)
+    for key in ("segment_angle_deg", "joint_centre_mm", "grf_percent_bw"):
+        assert f"{fit['summary'][key]:.2f}" in summary
+    knee = fit["rms"]["joint_centres_mm"]["knee"]
+    row = re.search(r'<tr data-group="Joint centre positions" data-name="knee" data-axis="y">(.*?)</tr>', page, re.S)
+    assert [f"{knee[limb]['y']:.2f}" for limb in ("lead_stance", "trail_swing")] == re.findall(
+        r'<td class="num">([-\d.]+)</td>', row.group(1))
+    hip_disc = fit["discontinuities"]["moments_Nm"]["hip"]
+    row = re.search(r'<tr data-group="Joint moments" data-name="hip" data-axis="">(.*?)</tr>',
+                    page.split('id="discontinuity-table"')[1], re.S)
+    assert re.findall(r'<td class="num">([-\d.]+)</td>', row.group(1))[:4] == [f"{v:.2f}" for v in hip_disc]
+    assert report["subject"]["height_m"] == 1.76 and "1.76 m" in page
+
+
+def test_the_api_hands_text_html_to_the_page(served):
+    app, secrets = served
+    headers = {"Authorization": f"Bearer {secrets['clinician']}", "Accept": "text/html"}
+    r = TestClient(app).get("/subjects/S001/report", headers=headers)
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+    assert "Subject report: S001" in r.text
+    r = TestClient(app).get("/cohort/report", headers=headers)
+    assert r.status_code == 200 and 'id="table-6-1"' in r.text
+
+
+def test_codes_are_escaped_and_search_filters(served):
+    c = client(served, "clinician")
+    page = c.get("/web/subjects").text
+    assert "<b>evil</b>" not in page and "&lt;b&gt;evil&lt;/b&gt;" in page
+    found = c.get("/web/subjects", params={"q": "s00"}).text
+    assert "S001" in found and "S002" in found and "evil" not in found
+    assert "2 subjects" in found
+    assert c.get("/web/subjects", params={"q": "%"}).text.count("/web/subjects/") == 0  # LIKE is escaped
+
+
+def test_unknown_subject_and_static_files(served):
+    c = client(served, "clinician")
+    assert c.get("/web/subjects/NOPE").status_code == 404
+    css = c.get("/web/static/site.css")
+    assert css.status_code == 200 and "@media print" in css.text
+    assert c.get("/web/static/..%2Fpages.py").status_code == 404
+    assert c.get("/web/static/pages.py").status_code == 404
+
+
+def test_cohort_page_has_the_thesis_tables(served):
+    page = client(served, "clinician").get("/web/cohort").text
+    for table in ("table-6-1", "table-6-2", "table-6-3", "table-6-5"):
+        assert f'id="{table}"' in page
+    assert "needs at least 3 subjects" in page
+
+
+def test_a_list_of_1000_subjects_is_fast(tmp_path):
+    """Benchmark-style: prints the server time; asserts only a generous bound (not a timed test)."""
+    app = seed.make_app(tmp_path / "many")
+    seed.ensure_schema(app)
+    secrets = seed.tokens(app)
+    from app.db.models import Subject, Trial, TrialState
+    with app.state.db.write() as session:
+        subjects = [Subject(code=f"S{i:04d}", height_m=1.7, mass_kg=70.0, document={}) for i in range(1000)]
+        session.add_all(subjects)
+        session.flush()
+        session.add_all([Trial(subject_id=s.id, sha256=f"{s.id:064d}", kind="walk", file_name="t.c3d",
+                               size_bytes=1, file_format="c3d", state=TrialState.processed) for s in subjects])
+    c = TestClient(app, follow_redirects=False)
+    c.post("/web/sign-in", data={"token": secrets["clinician"]})
+    c.get("/web/subjects")                                            # warm the template cache
+    timings = []
+    for _ in range(5):
+        r = c.get("/web/subjects")
+        timings.append(float(r.headers["server-timing"].split("dur=")[1]))
+    assert r.text.count('href="/web/subjects/S') == 2000 and "1000 subjects" in r.text
+    median_ms = sorted(timings)[2]
+    print(f"\n1,000-subject list: median server time {median_ms:.1f} ms (of {timings})")
+    assert median_ms < 2000
+
+
+def test_an_admin_builds_a_lab_normal_set_and_the_report_offers_it(served):
+    app, secrets = served
+    admin = client(served, "admin")
+    r = admin.post("/web/normal-sets", data={"key": "lab-adults", "title": "Lab adults", "subjects": "S001, S002"})
+    assert r.status_code == 303
+    listing = admin.get("/web/normal-sets").text
+    assert "Lab adults" in listing and "Winter" in listing and "MIT" in listing
+    page = client(served, "clinician").get("/web/subjects/S001", params={"normal": "lab:lab-adults"}).text
+    assert "Normal band:</b> Lab adults" in page and 'value="lab:lab-adults" selected' in page
+    assert admin.post("/web/normal-sets", data={"key": "x", "subjects": "NOPE"}).status_code == 400
+    assert client(served, "clinician").post("/web/normal-sets", data={"key": "y", "subjects": "S001"}).status_code == 403
