@@ -28,7 +28,7 @@ from app.storage import Storage
 from app.version import code_version
 from pipeline.errors import GaitlabError
 
-Progress = Callable[[float], None]
+Progress = Callable[..., None]       # progress(fraction in [0, 1], message=None)
 
 
 def json_safe(value):

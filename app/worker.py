@@ -59,7 +59,8 @@ def _child_main(kind_name: str, data: dict, memory_mb: int, conn) -> None:
         _die_with_parent()
         limit = memory_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-        value = KINDS[kind_name].compute(data, lambda p: conn.send(("progress", float(p))))
+        value = KINDS[kind_name].compute(data, lambda fraction, *_message: conn.send(
+            ("progress", float(fraction))))
         conn.send(("ok", value))
     except JobFailure as error:
         conn.send(("fail", error.reason, error.retryable))

@@ -29,6 +29,8 @@ import numpy as np
 from pipeline.errors import GaitlabError
 from pipeline.trial import FileEvent, PlateRecord, SubjectParameters, Trial
 
+PLATFORM_ARRAYS = ("force", "moment", "center_of_pressure", "Tz", "corners", "origin")
+PLATFORM_UNITS = ("unit_force", "unit_moment", "unit_position")
 MODEL_OUTPUT_GROUPS = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "MODELED_MARKERS")
 LENGTH_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "dm": 100.0}
 EVENT_KINDS = {"foot strike": "foot_contact", "foot off": "toe_off"}
@@ -48,18 +50,44 @@ def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
     and its frame-by-frame platform copy: the same numbers, in about 60 % of the time.
     """
     import ezc3d
-    from ezc3d import ezc3d as swig
 
     path = os.fspath(path)
     try:
+        from ezc3d import ezc3d as swig
+
         c3d = swig.c3d(path)
         header = ezc3d.c3d.Header(c3d.header(), swig.RotationsInfo(c3d))
         params = ezc3d.c3d.Parameters(c3d.parameters())
         points, residuals = c3d.get_points(), c3d.get_point_residuals()
-    except (RuntimeError, ValueError, IndexError, TypeError) as error:
-        raise GaitlabError(f"{path} could not be read as a C3D file ({error}); "
-                           "re-export it from the capture software") from error
-    platforms, warnings = _extract_platforms(swig, c3d)
+        platforms, warnings = _extract_platforms(swig, c3d)
+    except (ImportError, AttributeError):            # another ezc3d version: its public reader
+        return _read_with_wrapper(path)
+    except (RuntimeError, ValueError, IndexError, TypeError, OSError) as error:
+        raise _unreadable(path, error) from error
+    return _raw_dict(params, header, points, residuals, platforms, warnings)
+
+
+def _read_with_wrapper(path: str) -> dict[str, Any]:
+    """The same dict through the public `ezc3d.c3d` reader (slower: converts every channel)."""
+    import ezc3d
+
+    warnings: list[str] = []
+    try:
+        c3d = ezc3d.c3d(path, extract_forceplat_data=True)
+    except (RuntimeError, ValueError, IndexError) as error:
+        try:
+            c3d = ezc3d.c3d(path)
+        except (RuntimeError, ValueError, IndexError, TypeError) as second:
+            raise _unreadable(path, second) from second
+        warnings.append(f"force plates skipped: ezc3d cannot extract them ({error})")
+    platforms = [{**{key: np.asarray(p[key], dtype=float) for key in PLATFORM_ARRAYS},
+                  **{key: str(p[key]) for key in PLATFORM_UNITS}}
+                 for p in c3d["data"].get("platform", [])]
+    return _raw_dict(c3d["parameters"], c3d["header"], c3d["data"]["points"],
+                     c3d["data"]["meta_points"]["residuals"], platforms, warnings)
+
+
+def _raw_dict(params, header, points, residuals, platforms, warnings) -> dict[str, Any]:
     return {
         "params": _plain_parameters(params),
         "marker_rate_hz": float(header["points"]["frame_rate"]),
@@ -71,6 +99,11 @@ def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
         "platforms": platforms,
         "warnings": warnings,
     }
+
+
+def _unreadable(path: str, error: Exception) -> GaitlabError:
+    return GaitlabError(f"{path} could not be read as a C3D file ({error}); "
+                        "re-export it from the capture software")
 
 
 def _extract_platforms(swig, c3d) -> tuple[list[dict[str, Any]], list[str]]:

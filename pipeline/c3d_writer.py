@@ -1,7 +1,7 @@
 """Write a `Trial` as a C3D file that `read_c3d` (and ezc3d, Nexus, Mokka…) read back.
 
 What is written:
-    POINT            LABELS (+ LABELS2… past 255), DESCRIPTIONS, UNITS, RATE; gaps as residual −1
+    POINT            LABELS (+ LABELS2… past 255), DESCRIPTIONS (+ …2), UNITS, RATE; gaps: residual −1
     ANALOG           6 channels per plate, Force.Fx<k> … Moment.Mz<k>, float, SCALE 1, OFFSET 0,
                      GEN_SCALE 1, UNITS N / Nmm (N / Nm when length_unit="m"); the analog rate must
                      be an integer multiple of the marker rate
@@ -27,7 +27,7 @@ import numpy as np
 from pipeline.errors import GaitlabError
 from pipeline.trial import PlateRecord, Trial
 
-LABELS_PER_PARAMETER = 255
+LABELS_PER_PARAMETER = 255                   # a C3D dimension is one byte
 KIND_LABELS = {"foot_contact": "Foot Strike", "toe_off": "Foot Off"}
 MM_PER_UNIT = {"mm": 1.0, "m": 1000.0}
 
@@ -47,6 +47,8 @@ def write_c3d(trial: Trial, path: str | os.PathLike, *, length_unit: str = "mm")
     partial = target.with_name(target.name + ".partial.c3d")   # ezc3d insists on a .c3d name
     try:
         c3d.write(str(partial))
+        if len(trial.marker_labels) > LABELS_PER_PARAMETER:
+            _restore_first_descriptions(partial, _descriptions(trial)[:LABELS_PER_PARAMETER])
         os.replace(partial, target)
     except OSError as error:
         raise GaitlabError(f"cannot write {target}: {error.strerror}") from error
@@ -81,8 +83,7 @@ def _write_points(c3d, trial: Trial, mm_per_unit: float, length_unit: str) -> No
     point = c3d["parameters"]["POINT"]
     point["RATE"]["value"] = np.array([float(trial.marker_rate_hz)])
     point["UNITS"]["value"] = [length_unit]
-    labels, descriptions = list(trial.marker_labels), list(trial.marker_descriptions)
-    descriptions = (descriptions + [""] * len(labels))[:len(labels)]
+    labels, descriptions = list(trial.marker_labels), _descriptions(trial)
     point["LABELS"]["value"] = labels[:LABELS_PER_PARAMETER]
     point["DESCRIPTIONS"]["value"] = descriptions[:LABELS_PER_PARAMETER]
     for k, start in enumerate(range(LABELS_PER_PARAMETER, len(labels), LABELS_PER_PARAMETER), 2):
@@ -96,6 +97,23 @@ def _write_points(c3d, trial: Trial, mm_per_unit: float, length_unit: str) -> No
     c3d["data"]["points"] = points
     c3d["data"]["meta_points"] = {"residuals": np.where(gap, -1.0, 0.0)[np.newaxis],
                                   "camera_masks": np.zeros((7,) + gap.shape, dtype=bool)}
+
+
+def _descriptions(trial: Trial) -> list[str]:
+    labels = trial.marker_labels
+    return (list(trial.marker_descriptions) + [""] * len(labels))[:len(labels)]
+
+
+def _restore_first_descriptions(path: Path, descriptions: list[str]) -> None:
+    """ezc3d's writer blanks POINT:DESCRIPTIONS when there are more than 255 points; put it back."""
+    from ezc3d import ezc3d as swig
+
+    c3d = swig.c3d(str(path))
+    parameter = swig.Parameter("DESCRIPTIONS")
+    parameter.set(swig.VecString(descriptions), [len(descriptions)])
+    c3d.parameter("POINT", parameter)
+    c3d.write(str(path), swig.WriteOptions(collapseStringMatrices=True,
+                                           forceZeroBasedOnFrameCount=False))
 
 
 def _write_plates(c3d, trial: Trial, mm_per_unit: float) -> None:

@@ -18,6 +18,7 @@ M = r × F + T n with r ⟂ n gives r = (n × M) / (n · F) and T = (M − r × 
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,7 @@ class PlateForces:
     centre_mm: np.ndarray | None    # (3,) lab surface centre, None when unknown
     surface_height_mm: float | None  # plate surface along the up axis, None when unknown
     baseline: Baseline
+    sign_flipped: bool = False      # the file stored the reaction, not the load: negated here
 
     @property
     def time_s(self) -> np.ndarray:
@@ -63,10 +65,31 @@ class PlateForces:
 
 
 def plate_forces(trial, axes: LabAxes) -> tuple[PlateForces, ...]:
-    """All plates of `trial`, baseline-corrected; () when the trial has no plates or no analog rate."""
+    """All plates of `trial`, baseline-corrected; () when the trial has no plates or no analog rate.
+
+    `PlateRecord.force_N` is the load on the plate (it points down under a foot). A file whose
+    loaded plates point up (a reader or export that stored the reaction) is negated, force and
+    moments alike, and the plates say so (`sign_flipped`).
+    """
     if not trial.plates or not trial.analog_rate_hz:
         return ()
-    return tuple(correct_plate(plate, float(trial.analog_rate_hz), axes) for plate in trial.plates)
+    plates = trial.plates
+    flipped = _stores_reaction(plates, axes.vertical_unit)
+    if flipped:
+        plates = tuple(dataclasses.replace(
+            p, force_N=-np.asarray(p.force_N, float), moment_Nmm=-np.asarray(p.moment_Nmm, float),
+            free_moment_Nmm=-np.asarray(p.free_moment_Nmm, float)) for p in plates)
+    return tuple(dataclasses.replace(correct_plate(plate, float(trial.analog_rate_hz), axes),
+                                     sign_flipped=flipped) for plate in plates)
+
+
+def _stores_reaction(plates, up: np.ndarray) -> bool:
+    """True when the loaded samples' force points up in sum (the reaction, not the load)."""
+    total = 0.0
+    for plate in plates:
+        vertical = np.nan_to_num(np.asarray(plate.force_N, float)) @ up
+        total += float(vertical[np.abs(vertical) > LOADED_THROUGHOUT_N].sum())
+    return total > 0
 
 
 def correct_plate(plate, rate_hz: float, axes: LabAxes) -> PlateForces:

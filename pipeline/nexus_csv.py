@@ -272,8 +272,8 @@ def write_nexus_csv(trial: Trial, path: str | os.PathLike, *, subject: str = "Su
     lines += _trajectory_lines(trial, subject, per_mm, length_unit)
     if trial.events:
         lines += ["", "Events", "Subject,Context,Name,Time (s),Description"]
-        lines += [f"{subject},{event.side.capitalize()},{KIND_NAMES[event.kind]},{event.time_s!r},"
-                  for event in trial.events]
+        lines += [_csv_line([subject, event.side.capitalize(), KIND_NAMES[event.kind],
+                             repr(event.time_s), ""]) for event in trial.events]
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
@@ -308,13 +308,24 @@ def _analog_frames(n_samples: int, analog_rate_hz: float, marker_rate_hz: float)
 def _trajectory_lines(trial: Trial, subject: str, per_mm: float, length_unit: str) -> list[str]:
     labels = [label if ":" in label or not subject else f"{subject}:{label}"
               for label in trial.marker_labels]
+    blank = [k + 1 for k, label in enumerate(trial.marker_labels) if not label.strip()]
+    if blank:
+        raise GaitlabError(f"markers {blank[:5]} have no label; a Nexus CSV names every trajectory: "
+                           "label them before writing")
     names = ["", ""] + [cell for label in labels for cell in (label, "", "")]
     n_markers = len(labels)
-    header = ["Trajectories", repr(float(trial.marker_rate_hz)), ",".join(names),
+    header = ["Trajectories", repr(float(trial.marker_rate_hz)), _csv_line(names),
               ",".join(["Frame", "Sub Frame"] + ["X", "Y", "Z"] * n_markers),
               ",".join(["", ""] + [length_unit] * (3 * n_markers))]
     flat = np.asarray(trial.markers_mm, dtype=float).reshape(trial.n_frames, 3 * n_markers) * per_mm
     return header + [f"{k + 1},," + _row(row) for k, row in enumerate(flat)]
+
+
+def _csv_line(cells: list[str]) -> str:
+    """One CSV line, quoting cells that hold a comma or a quote (as the reader's csv module expects)."""
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="").writerow(cells)
+    return buffer.getvalue()
 
 
 def _row(values: np.ndarray) -> str:

@@ -25,6 +25,7 @@ import numpy as np
 
 from pipeline.axes import PELVIS_NAMES, LabAxes, detect_lab_axes, nanmean_quiet
 from pipeline.contacts import Contact, detect_contacts, foot_markers_from
+from pipeline.errors import GaitlabError
 from pipeline.events import GaitEvent, detect_events
 from pipeline.force_plates import PlateForces, plate_forces
 from pipeline.half_cycle import HalfCycleResult, find_half_cycle
@@ -33,6 +34,7 @@ from pipeline.trial_document import (SCHEMA, ContactDoc, CycleDoc, EventDoc, Hip
                                      LabAxesDoc, Pelvis, Source, TrialDocument, points_json)
 from pipeline.window_document import WindowInputs, window_document
 
+HIP_METHODS = ("harrington", "davis")
 BASELINE_WARN_N = 5.0
 MIN_WALK_TRAVEL_MM = 300.0
 
@@ -75,12 +77,15 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
     from pipeline.joint_centres import joint_centres_mm
     from pipeline.markers import resolve_markers
 
+    if hip_method not in HIP_METHODS:
+        raise GaitlabError(f"unknown hip-centre method {hip_method!r}; use one of "
+                           f"{', '.join(HIP_METHODS)}")
     markers = resolve_markers(trial, marker_map)
     gait = analyse_gait(trial, markers)
     static = (static_trial, resolve_markers(static_trial, marker_map)) if static_trial else None
     pelvis, pelvis_doc = _pelvis(markers, static, hip_method)
-    hips = hip_centres_mm(markers, pelvis, method=hip_method,
-                          leg_length_mm=_leg_length_mm(trial, static))
+    leg_length_mm = _leg_length_mm(trial, static)
+    hips = hip_centres_mm(markers, pelvis, method=hip_method, leg_length_mm=leg_length_mm)
     joints = joint_centres_mm(markers, hips, gait.axes)
     warnings = list(trial.warnings) + list(getattr(markers, "notes", ())) + list(joints.warnings)
     warnings += gait_warnings(gait)
@@ -90,7 +95,7 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
             trial=trial, static=static, markers=markers, axes=gait.axes,
             cycle=gait.half_cycle.cycle, joints=joints, contacts=gait.contacts, plates=gait.plates,
             floor_mm=gait.floor_mm, pelvis_centre_mm=pelvis_centre_mm(markers),
-            hip_method=hip_method))
+            hip_method=hip_method, leg_length_mm=leg_length_mm))
         warnings += window.warnings
     return _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings)
 
@@ -130,6 +135,9 @@ def pelvis_centre_mm(markers) -> np.ndarray | None:
 def gait_warnings(gait: GaitAnalysis) -> list[str]:
     """What the user should know about the plates, contacts and events."""
     out = []
+    if any(plate.sign_flipped for plate in gait.plates):
+        out.append("the file's plate forces point up under the feet (the reaction, not the load on "
+                   "the plates): negated to the usual convention")
     for plate in gait.plates:
         if plate.baseline.n_windows == 0 or abs(plate.baseline.force_N @ gait.axes.vertical_unit) \
                 > BASELINE_WARN_N:

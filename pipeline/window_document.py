@@ -38,6 +38,7 @@ class WindowInputs:
     floor_mm: float | None        # plate surface along up, None without plates
     pelvis_centre_mm: np.ndarray | None
     hip_method: str = "harrington"
+    leg_length_mm: float | None = None   # for Davis hips in the static trial
 
 
 @dataclass(frozen=True)
@@ -111,7 +112,8 @@ def _static_hip_height_mm(inputs: WindowInputs, floor_mm: float) -> float | None
     from pipeline.pelvis import pelvis_dimensions
 
     static_markers = inputs.static[1]
-    hips = hip_centres_mm(static_markers, pelvis_dimensions(static_markers), method="harrington")
+    hips = hip_centres_mm(static_markers, pelvis_dimensions(static_markers),
+                          method=inputs.hip_method, leg_length_mm=inputs.leg_length_mm)
     heights = ((hips.left + hips.right) / 2.0) @ inputs.axes.vertical_unit
     return float(np.nanmedian(heights) - floor_mm) if np.isfinite(heights).any() else None
 

@@ -8,6 +8,7 @@ import importlib
 import json
 import sys
 
+from app.commands.process import one_line_usage_errors
 from pipeline.errors import GaitlabError
 
 
@@ -17,6 +18,7 @@ def register(subparsers) -> None:
     parser.add_argument("name", metavar="NAME", help="benchmark name (a module of app.benchmarks)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.set_defaults(func=run)
+    one_line_usage_errors(parser)
 
 
 def run(args) -> int:

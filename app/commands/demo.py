@@ -7,6 +7,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from app.commands.process import one_line_usage_errors
 from pipeline.errors import GaitlabError
 
 DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
@@ -17,6 +18,7 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("demo", help="process the shipped demo trial and print a summary",
                                    description=__doc__.splitlines()[0])
     parser.set_defaults(func=run)
+    one_line_usage_errors(parser)
 
 
 def run(args) -> int:

@@ -1,6 +1,7 @@
-"""`gaitlab process TRIAL [--static STATIC] [--markers MAP.json] [--hip-method …] [-o OUT.json]`.
+"""Process a walking trial (C3D or Vicon Nexus CSV) into a gaitlab.trial.v1 document.
 
-Writes the `gaitlab.trial.v1` document (contracts.md) to OUT.json, or to stdout without -o.
+`gaitlab process TRIAL [--static STATIC] [--markers MAP.json] [--hip-method …] [-o OUT.json]`
+writes the document (contracts.md) to OUT.json, or to stdout without -o.
 """
 from __future__ import annotations
 
@@ -26,6 +27,16 @@ def register(subparsers) -> None:
                         help="hip joint centre regression (default harrington)")
     parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
     parser.set_defaults(func=run)
+    one_line_usage_errors(parser)
+
+
+def one_line_usage_errors(parser) -> None:
+    """Usage mistakes as the contract's one line `gaitlab: error: …` (exit 2), not argparse's two."""
+    def error(message: str):
+        sys.stderr.write(f"gaitlab: error: {message}; see `{parser.prog} --help`\n")
+        raise SystemExit(2)
+
+    parser.error = error
 
 
 def run(args) -> int:

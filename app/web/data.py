@@ -159,6 +159,14 @@ def _fit_context(session: Session, subject_id: int, fit_id: int | None) -> dict:
                                  fit_view.stick_frames(fit), chart_id="stick-strip")}
 
 
+def upload_context(session: Session, code: str) -> dict | None:
+    subject = session.scalar(select(Subject).where(Subject.code == code))
+    if subject is None:
+        return None
+    trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
+    return {"subject": subject, "trials": trials}
+
+
 def cohort_context(session: Session) -> dict:
     """Each subject's latest fit → the cohort tables and scatter plots."""
     latest = (select(Fit.subject_id, func.max(Fit.id).label("fit_id")).group_by(Fit.subject_id).subquery())

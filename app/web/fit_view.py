@@ -61,8 +61,9 @@ def _experimental(experimental: dict, path: tuple[str, ...]):
     return pick(node["mean"]), pick(node["sd"])
 
 
-def channels(fit: dict) -> list[dict]:
-    """[{group, path, predicted (k,), mean (k,), sd (k,)}] for every predicted channel with a target."""
+def channels(fit: dict, *, with_target_only: bool = True) -> list[dict]:
+    """[{group, path, predicted (k,), mean (k,) | None, sd (k,) | None}] per predicted channel; with
+    `with_target_only` False also the channels without an experimental target (mean/sd None)."""
     predicted, experimental = fit.get("predicted") or {}, fit.get("experimental") or {}
     out = []
     for group in UNITS:
@@ -70,7 +71,9 @@ def channels(fit: dict) -> list[dict]:
             target = _experimental(experimental.get(group) or {}, path)
             pred = np.array([np.nan if v is None else v for v in values], float)
             if target is None or target[0].shape != pred.shape:
-                continue
+                if with_target_only:
+                    continue
+                target = (None, None)
             out.append({"group": group, "path": path, "predicted": pred, "mean": target[0], "sd": target[1]})
     return out
 
@@ -85,27 +88,45 @@ def phase_markers(fit: dict) -> list[Marker]:
 def fit_charts(fit: dict) -> list[dict]:
     time_s = np.asarray((fit.get("predicted") or {}).get("time_s") or [], float)
     markers, charts = phase_markers(fit), []
-    for channel in channels(fit):
+    for channel in channels(fit, with_target_only=False):
         group, path = channel["group"], channel["path"]
         title_group, unit = UNITS[group]
         name = " ".join(path).replace("_", " ")
-        band = Band("experimental mean ±1 SD", time_s, channel["mean"] - channel["sd"], channel["mean"] + channel["sd"],
-                    "experimental-band")
-        curves = [Curve("experimental mean", time_s, channel["mean"], "experimental-mean"),
-                  Curve("predicted", time_s, channel["predicted"], "predicted")]
+        curves, bands = [Curve("predicted", time_s, channel["predicted"], "predicted")], []
+        if channel["mean"] is not None:
+            bands = [Band("experimental mean ±1 SD", time_s, channel["mean"] - channel["sd"],
+                          channel["mean"] + channel["sd"], "experimental-band")]
+            curves.insert(0, Curve("experimental mean", time_s, channel["mean"], "experimental-mean"))
+        else:
+            curves[0] = Curve("predicted (no experimental target in this fit)", time_s, channel["predicted"], "predicted")
         chart_id = "fit-" + "-".join((group,) + path).replace("_", "-")
         span = (float(np.nanmin(time_s)), float(np.nanmax(time_s))) if time_s.size > 1 else None
         charts.append({"group": title_group, "id": chart_id, "svg": line_chart(
             f"{name} ({unit})", "time in the trial (s)", f"{name} ({unit})\n{SIGNS[group]}",
-            curves, [band], markers, x_range=span, chart_id=chart_id)})
+            curves, bands, markers, x_range=span, chart_id=chart_id)})
     return charts
 
 
 def sd_fractions(fit: dict) -> list[dict]:
-    """Per channel, the fraction of the fit's samples with |predicted − mean| ≤ 1 SD and ≤ 2 SD (§5.7).
+    """Per channel, the fraction of the fit's time within ±1 SD and ±2 SD of the experimental mean (§5.7).
 
-    Samples where the SD is zero or missing are left out. Uses the document's own fractions when it
-    carries them (`sd_fractions`), else computes them here from `predicted` and `experimental`."""
+    The document's own `within_sd` ({"group.channel[.axis]": {within_1sd, within_2sd}}) when it has
+    one, else `computed_sd_fractions(fit)`."""
+    own = fit.get("within_sd")
+    if not isinstance(own, dict) or not own:
+        return computed_sd_fractions(fit)
+    rows = []
+    for key, value in own.items():
+        group, _, channel = key.partition(".")
+        rows.append({"group": UNITS.get(group, (group,))[0], "channel": channel.replace(".", " "),
+                     "within_1sd": _number(value.get("within_1sd")), "within_2sd": _number(value.get("within_2sd"))})
+    order = list(UNITS)
+    return sorted(rows, key=lambda r: next((i for i, g in enumerate(order) if UNITS[g][0] == r["group"]), 9))
+
+
+def computed_sd_fractions(fit: dict) -> list[dict]:
+    """Share of samples with |predicted − mean| ≤ 1 SD and ≤ 2 SD per channel, samples whose SD is zero
+    or missing left out: the page's own count from `predicted` and `experimental`."""
     rows = []
     for channel in channels(fit):
         error = np.abs(channel["predicted"] - channel["mean"])
@@ -151,7 +172,9 @@ def discontinuity_table(fit: dict) -> tuple[list[str], list[dict]]:
     events = list(disc.get("events") or ["TO1", "FC1", "TO2", "FC2"])
     rows = []
     for group, (title, unit) in UNITS.items():
-        for path, values in _leaves(disc.get(group) or {}):
+        names = RMS_ROWS[group]
+        rank = lambda item: (names.index(item[0][0]) if item[0][0] in names else len(names), item[0])  # noqa: E731
+        for path, values in sorted(_leaves(disc.get(group) or {}), key=rank):
             numbers = [None if v is None else float(v) for v in values]
             finite = [v for v in numbers if v is not None]
             name, axis = (path[0], path[1]) if len(path) > 1 else (("", path[0]) if group == "grf_percent_bw"

@@ -5,7 +5,7 @@
     POST /web/sign-out              clear the cookie
     GET  /web/subjects?q=           searchable list: trials by state, fits, running fit jobs
     GET  /web/subjects/{code}       subject report (?trial=, ?fit=, ?normal=): curves, fit, tables
-    POST /web/subjects/{code}/trials  upload a trial (uploader/admin only)
+    GET  /web/subjects/{code}/upload, POST /web/subjects/{code}/trials   upload (uploader/admin only)
     GET  /web/cohort                cohort report: Tables 6.1–6.3, 6.5, Figures 6.15–6.17
     GET  /web/normal-sets, POST     the normal sets; an admin builds a lab's own from subjects' trials
     GET  /web/jobs/{id}, /web/jobs/{id}.json   job progress (the page polls the JSON)
@@ -102,7 +102,8 @@ def _headers(response: Response, started: float) -> Response:
 def render(request: Request, name: str, context: dict, started: float, status: int = 200) -> HTMLResponse:
     principal = context.get("principal")
     base = {"version": _version(), "now": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-            "can_read_reports": bool(principal and principal.can("read_reports"))}
+            "can_read_reports": bool(principal and principal.can("read_reports")),
+            "can_upload": bool(principal and principal.can("upload"))}
     response = templates.TemplateResponse(request, name, {**base, **context}, status_code=status)
     return _headers(response, started)
 
@@ -231,6 +232,23 @@ def _int(value) -> int | None:
         return None
 
 
+@router.get("/subjects/{code}/upload", response_class=HTMLResponse)
+def upload_page(request: Request, code: str, uploaded: int | None = None) -> Response:
+    """The upload form and the subject's trials with their processing state (uploader/admin)."""
+    started = time.perf_counter()
+    principal = web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    if not principal.can("upload"):
+        return _forbidden(request, principal, "upload trials", started)
+    with request.app.state.db.read() as session:
+        context = data.upload_context(session, code)
+    if context is None:
+        return _error(request, principal, 404, "No such subject", f"There is no subject with the code {code!r}.", started)
+    message = f"Trial {uploaded} received; it is processed in the background." if uploaded else None
+    return render(request, "upload.html", {"principal": principal, "message": message, **context}, started)
+
+
 @router.post("/subjects/{code}/trials", response_class=HTMLResponse)
 async def upload_trial(request: Request, code: str) -> Response:
     started = time.perf_counter()
@@ -244,10 +262,14 @@ async def upload_trial(request: Request, code: str) -> Response:
     form = await request.form()
     upload, kind = form.get("file"), str(form.get("kind") or "walk")
     try:
-        await run_in_threadpool(data.store_upload, request.app, code, upload, kind)
+        trial_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind)
     except data.PageError as error:
         return _error(request, principal, error.status, "Upload refused", str(error), started)
-    return _headers(RedirectResponse(f"/web/subjects/{quote(code)}", status_code=303), started)
+    finally:
+        if hasattr(upload, "close"):
+            await upload.close()
+    target = f"/web/subjects/{quote(code)}/upload?uploaded={trial_id}"
+    return _headers(RedirectResponse(target, status_code=303), started)
 
 
 @router.get("/cohort", response_class=HTMLResponse)

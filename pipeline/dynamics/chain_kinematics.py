@@ -71,7 +71,7 @@ def end_point_velocity_m_s(chain: Chain, theta, omega) -> np.ndarray:
     return np.sum(chain.arrays().l_m[None, :, None] * n * omega[..., None], axis=1)
 
 
-@njit(cache=True)
+@njit(inline="always")
 def momentum_rate_kernel(theta, omega, alpha, P, out) -> None:
     """out (2,) = Σ_i m_i a_i, the rate of change of the chain's linear momentum (N).
 

@@ -43,7 +43,7 @@ class ClosedLoop:
     branch: float = 1.0            # +1 / −1: which of the two triangle solutions (set from θ0)
 
 
-@njit(cache=True)
+@njit
 def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bool:
     """Solve θ_a, θ_b, θ̇_a, θ̇_b in place from the closure; False if the loop cannot close.
     P (5, n) = open_chain.chain_matrix(chain) (only the lengths, row 3, are used)."""
@@ -80,7 +80,7 @@ def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bo
     return True
 
 
-@njit(cache=True)
+@njit
 def lu_solve_kernel(K, rhs, size) -> bool:
     """Solve K[:size, :size] x = rhs[:size] in place (x in rhs) by Gaussian elimination, partial pivoting."""
     scale = 0.0
@@ -112,7 +112,7 @@ def lu_solve_kernel(K, rhs, size) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit
 def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
                                 hold_seg, hold_joint, hold_active, work, K, rhs, B, C,
                                 alpha, lam, mu) -> bool:
@@ -168,6 +168,10 @@ def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
     return True
 
 
+_close_loop_entry = njit(cache=True)(close_loop_kernel.py_func)
+_constrained_entry = njit(cache=True)(constrained_dynamics_kernel.py_func)
+
+
 def loop_closure_error_m(chain: Chain, theta, end_m) -> np.ndarray:
     """|Σ l_i u_i − end_m| (k,) in m for θ (k, n) or (n,)."""
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
@@ -204,7 +208,7 @@ def close_loop(chain: Chain, theta, omega, loop: ClosedLoop) -> tuple[np.ndarray
     theta = state_vector(chain, theta, "theta").copy()
     omega = state_vector(chain, omega, "omega").copy()
     a, b = loop.dependent
-    if not close_loop_kernel(theta, omega, chain_matrix(chain), loop.end_m[0], loop.end_m[1], a, b, loop.branch):
+    if not _close_loop_entry(theta, omega, chain_matrix(chain), loop.end_m[0], loop.end_m[1], a, b, loop.branch):
         raise GaitlabError(f"closed chain cannot close: with these angles the far end cannot reach "
                            f"{loop.end_m} m (segments {chain.names[a]!r} and {chain.names[b]!r} are too "
                            "short, or fully stretched); check the initial angles and the end position")
@@ -238,7 +242,7 @@ def constrained_dynamics(chain: Chain, theta, omega, moments_Nm, *, closed: bool
     K, rhs = np.empty((size, size)), np.empty(size)
     B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
     alpha, lam, mu = np.empty(chain.n), np.empty(2), np.empty(len(holds))
-    ok = constrained_dynamics_kernel(theta, omega, moments, chain_matrix(chain), chain.gravity_m_s2,
+    ok = _constrained_entry(theta, omega, moments, chain_matrix(chain), chain.gravity_m_s2,
                                      int(closed), seg, joint, active, work, K, rhs, B, C, alpha, lam, mu)
     if not ok:
         raise GaitlabError("the constrained equations of motion are singular here (a dependent pair "

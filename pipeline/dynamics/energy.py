@@ -13,7 +13,7 @@ from pipeline.dynamics.chain_kinematics import cm_positions_m, cm_velocities_m_s
 from pipeline.dynamics.chain_model import Chain
 
 
-@njit(cache=True)
+@njit(inline="always")
 def energy_kernel(theta, omega, P, g) -> float:
     """T + V (J) at one state, O(n); P (5, n) = open_chain.chain_matrix(chain)."""
     jx, jy, vx, vy = 0.0, 0.0, 0.0, 0.0  # position / velocity of the current segment's distal joint

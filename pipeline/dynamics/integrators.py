@@ -45,7 +45,7 @@ EV_RELEASE, EV_UNLOADED, EV_ANGLE = 0, 1, 2
 # costs a reference-count update each, which doubled the run time in measurements.
 
 
-@njit(cache=True)
+@njit
 def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
               work, K, rhs, B, C, M, alpha, lam, mu) -> int:
     """Dynamics at (t, θ, θ̇): dependents closed in place, then α, λ, μ. Returns a status code."""
@@ -61,7 +61,7 @@ def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hac
     return OK
 
 
-@njit(cache=True)
+@njit
 def _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact,
                   ang_i, ang_f, force, out) -> None:
     """Event functions (n_holds + 2 + n_angles,); an event fires when one falls from > 0 to ≤ 0."""
@@ -83,14 +83,14 @@ def _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f,
         out[nh + 2 + a] = ang_f[a, 1] * (theta[ang_i[a]] - ang_f[a, 0])
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _taylor(theta, omega, alpha, jerk, h, th_out, om_out) -> None:
     for i in range(theta.shape[0]):
         th_out[i] = theta[i] + omega[i] * h + (0.5 * alpha[i] + jerk[i] * h / 6.0) * h * h
         om_out[i] = omega[i] + (alpha[i] + 0.5 * jerk[i] * h) * h
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, s, th_out, om_out) -> None:
     s2, s3 = s * s, s * s * s
     h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
@@ -99,7 +99,7 @@ def _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, s, th_out, om_ou
         om_out[i] = h00 * omega0[i] + h10 * h * alpha0[i] + h01 * omega1[i] + h11 * h * alpha1[i]
 
 
-@njit(cache=True)
+@njit
 def _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
          work, K, rhs, B, C, M, lam, mu, stage, ts, os_, a2, a3, a4, th_out, om_out) -> int:
     """One RK4 step of size h from (θ, θ̇) with θ̈ = alpha known; result in th_out, om_out.
@@ -145,7 +145,7 @@ def output_columns(n: int, n_holds: int) -> dict[str, slice]:
     return columns
 
 
-@njit(cache=True)
+@njit
 def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out) -> None:
     n, nh = theta.shape[0], hold_i.shape[0]
     out[k, 0] = t
@@ -168,7 +168,7 @@ def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, c
     out[k, base + 5] = energy_kernel(theta, omega, P, cfg_f[0])
 
 
-@njit(cache=True)
+@njit
 def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, alpha1, g_start, g_end,
             P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
             work, K, rhs, B, C, M, force, th, om, al, lam, mu, g) -> float:

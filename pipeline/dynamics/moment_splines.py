@@ -21,7 +21,7 @@ from scipy.interpolate import CubicSpline
 from pipeline.errors import GaitlabError
 
 
-@njit(cache=True)
+@njit(inline="always")
 def piece_index_kernel(breaks_s: np.ndarray, t: float) -> int:
     """Index of the polynomial piece for time t (end pieces continue outside the breaks)."""
     p = breaks_s.shape[0] - 1
@@ -39,13 +39,16 @@ def piece_index_kernel(breaks_s: np.ndarray, t: float) -> int:
     return lo
 
 
-@njit(cache=True)
+@njit(inline="always")
 def evaluate_kernel(breaks_s: np.ndarray, coefs: np.ndarray, t: float, out: np.ndarray) -> None:
     """Write M(t) (n_joints,) into `out`; `coefs` (p, 4, n_joints)."""
     i = piece_index_kernel(breaks_s, t)
     s = t - breaks_s[i]
     for j in range(coefs.shape[2]):
         out[j] = coefs[i, 0, j] + s * (coefs[i, 1, j] + s * (coefs[i, 2, j] + s * coefs[i, 3, j]))
+
+
+_evaluate_entry = njit(cache=True)(evaluate_kernel.py_func)
 
 
 @dataclass(frozen=True)
@@ -100,5 +103,5 @@ class MomentSchedule:
         flat = np.atleast_1d(times).reshape(-1)
         out = np.empty((flat.shape[0], self.n_joints))
         for row, t in enumerate(flat):
-            evaluate_kernel(self.breaks_s, self.coefs, float(t), out[row])
+            _evaluate_entry(self.breaks_s, self.coefs, float(t), out[row])
         return out[0] if times.ndim == 0 else out

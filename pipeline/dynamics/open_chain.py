@@ -20,7 +20,8 @@ Eq. 3.13) is B θ̈ = C with
 contract at e·n(θ) = −e cos θ.) These are checked against an independent sympy derivation in
 tests/pipeline/dynamics/test_symbolic_agreement.py.
 
-Compiled kernels (numba, `cache=True`), all writing into caller-owned arrays (no allocation):
+Compiled kernels (numba; only the entry points called from Python are cached, see below), all writing
+into caller-owned arrays (no allocation):
 - `mass_bias_kernel(theta, omega, moments, P, g, work, B, C)`   B (n, n) and C (n,) at once; P (5, n)
   = `chain_matrix(chain)` (rows m, d, e, l, I), `work` (4, n) scratch
 - `cholesky_solve_kernel(B, C, alpha)`                    α from B α = C (B is overwritten)
@@ -35,7 +36,7 @@ from pipeline.dynamics.chain_model import Chain
 from pipeline.errors import GaitlabError
 
 
-@njit(cache=True)
+@njit(inline="always")
 def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
     """B (n, n) and C (n,) together, trigonometry once. P (5, n) = rows m, d, e, l, I
     (`chain_matrix`); `work` (4, n) scratch (sin, cos, a, b). Element indexing only: no array views
@@ -68,7 +69,7 @@ def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
             C[q] -= slope * omega[p] * omega[p]
 
 
-@njit(cache=True)
+@njit(inline="always")
 def cholesky_solve_kernel(B, C, alpha) -> bool:
     """Solve B α = C for symmetric positive-definite B (overwritten by its Cholesky factor)."""
     n = C.shape[0]
@@ -97,7 +98,7 @@ def cholesky_solve_kernel(B, C, alpha) -> bool:
     return True
 
 
-@njit(cache=True)
+@njit(inline="always")
 def forward_dynamics_kernel(theta, omega, moments, P, g, work, B, C, alpha) -> bool:
     """α from B α = C; `work` (4, n), B (n, n), C (n,) scratch; False if B is not positive definite."""
     mass_bias_kernel(theta, omega, moments, P, g, work, B, C)
@@ -115,6 +116,13 @@ def state_vector(chain: Chain, values, name: str) -> np.ndarray:
     return array
 
 
+# Entry points called from Python are cached separately: a cached dispatcher's machine code cannot be
+# inlined into another kernel (measured 2x slower in the integrator), so the kernels above stay
+# uncached for the compiled call graph, and run_kernel (integrators.py) is cached as a whole.
+_mass_bias_entry = njit(cache=True)(mass_bias_kernel.py_func)
+_forward_dynamics_entry = njit(cache=True)(forward_dynamics_kernel.py_func)
+
+
 def chain_matrix(chain: Chain) -> np.ndarray:
     """P (5, n): rows m_kg, d_m, e_m, l_m, I_kgm2 (the compiled kernels' chain argument)."""
     a = chain.arrays()
@@ -123,7 +131,7 @@ def chain_matrix(chain: Chain) -> np.ndarray:
 
 def _mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, np.ndarray]:
     B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
-    mass_bias_kernel(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
+    _mass_bias_entry(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
                      state_vector(chain, moments_Nm, "moments_Nm"), chain_matrix(chain), chain.gravity_m_s2,
                      np.empty((4, chain.n)), B, C)
     return B, C
@@ -142,7 +150,7 @@ def bias(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
 def forward_dynamics(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
     """Angular accelerations α (n,) rad/s² of the open chain for θ (rad), θ̇ (rad/s), M (N·m per joint)."""
     B, C, alpha = np.empty((chain.n, chain.n)), np.empty(chain.n), np.empty(chain.n)
-    ok = forward_dynamics_kernel(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
+    ok = _forward_dynamics_entry(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
                                  state_vector(chain, moments_Nm, "moments_Nm"), chain_matrix(chain),
                                  chain.gravity_m_s2, np.empty((4, chain.n)), B, C, alpha)
     if not ok:

@@ -46,6 +46,7 @@ class Stage:
     n_sub: int = 2                     # RK4 steps per shooting interval
     magnitude_sd_Nm: float | None = None  # ridge on node values (closed chains: moments that only
                                           # load the loop are otherwise free)
+    body_weight_N: float | None = None    # needed to track GRF in % body weight
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,31 @@ def dynamics_function(sub: SubPhase, joint_names) -> ca.Function:
     return ca.Function("f", [x, m], [ca.vertcat(x[n:], sol[:n])])
 
 
+def grf_function(sub: SubPhase, joint_names, body_weight_N: float) -> ca.Function:
+    """(x, M) -> (lead x, lead y, trail x, trail y) GRF in % body weight (thesis §4.3.4, §5.2.4):
+    total = Σ m_i (a_i + g) + resting mass · g; trail = λ (closed chain), lead = total − trail."""
+    n, nj = sub.model.n, len(joint_names)
+    xs, ms_ = ca.SX.sym("x", 2 * n), ca.SX.sym("m", nj)
+    chain_m = chain_moments(sub, joint_names, [ms_[i] for i in range(nj)])
+    th, om = [xs[i] for i in range(n)], [xs[n + i] for i in range(n)]
+    a, rhs = _linear_system(sub, th, om, chain_m)
+    system = ca.Function("system", [xs, ms_], [a, rhs])
+    sol_sym = ca.SX.sym("sol", a.shape[0])
+    alpha = [sol_sym[i] for i in range(n)]
+    fx, fy = sc.total_ground_force(sub.model.params, th, om, alpha, sc.CASADI, sub.model.static_mass_kg)
+    lam = (sol_sym[n], sol_sym[n + 1]) if sub.model.closed else (0.0, 0.0)
+    scale = 100.0 / body_weight_N
+    force = ca.Function("force", [xs, sol_sym], [ca.vertcat((fx - lam[0]) * scale, (fy - lam[1]) * scale,
+                                                            lam[0] * scale, lam[1] * scale)])
+    x, m = ca.MX.sym("x", 2 * n), ca.MX.sym("m", nj)
+    a_mx, rhs_mx = system(x, m)
+    return ca.Function("grf", [x, m], [force(x, ca.solve(a_mx, rhs_mx, "qr"))])
+
+
+GRF_ROWS = {("grf_percent_bw", "lead", "x"): 0, ("grf_percent_bw", "lead", "y"): 1,
+            ("grf_percent_bw", "trail", "x"): 2, ("grf_percent_bw", "trail", "y"): 3}
+
+
 def rk4_interval_function(sub: SubPhase, joint_names, n_sub: int) -> ca.Function:
     """x_{k+1} = F(x_k, M at the 2·n_sub+1 RK4 instants (n_joints × (2 n_sub + 1)), h)."""
     n, nj = sub.model.n, len(joint_names)
@@ -156,7 +182,34 @@ def channel_function(sub: SubPhase, keys: list) -> ca.Function:
     return ca.Function("chan", [th], [ca.vertcat(*[vals[k] for k in keys])])
 
 
-def _tracking_residuals(stage: Stage, xs_vars, targets: dict) -> dict:
+def _target_rows(keys, targets, offset, nk):
+    mean, weight, counts = np.zeros((len(keys), nk)), np.zeros((len(keys), nk)), []
+    for r, key in enumerate(keys):
+        mu, sd = targets[key]
+        mu, sd = np.asarray(mu[offset:offset + nk], float), np.asarray(sd[offset:offset + nk], float)
+        ok = np.isfinite(mu) & np.isfinite(sd) & (sd > 0)
+        mean[r, ok], weight[r, ok] = mu[ok], 1.0 / sd[ok]
+        counts.append(int(ok.sum()))
+    return mean, weight, counts
+
+
+def _sub_predictions(stage: Stage, sub: SubPhase, xv, nodes, first: int, kin_keys, grf_keys):
+    """(len(kin_keys) + len(grf_keys), nk) predicted channels of one sub-phase at its tracked nodes."""
+    nk = len(sub.time_s) - first
+    rows = []
+    if kin_keys:
+        rows.append(channel_function(sub, kin_keys).map(nk)(xv[: sub.model.n, first:]))
+    if grf_keys:
+        if not stage.body_weight_N:
+            raise GaitlabError("tracking GRF needs the body weight; give the subject's mass")
+        b = moment_basis.basis(stage.node_times_s, sub.time_s[first:])     # (nk, n_nodes)
+        m_nodes = ca.mtimes(nodes.T, ca.DM(b.T))                          # (n_joints, nk)
+        grf = grf_function(sub, stage.joint_names, stage.body_weight_N).map(nk)(xv[:, first:], m_nodes)
+        rows.append(grf[[GRF_ROWS[k] for k in grf_keys], :])
+    return ca.vertcat(*rows)
+
+
+def _tracking_residuals(stage: Stage, xs_vars, nodes, targets: dict) -> dict:
     """Per channel key: residual vector r with Σ r² = mean over tracked nodes of
     ((prediction − mean)/SD)² (the square of Eq. 4.21's RMS)."""
     keys = sorted(targets)
@@ -165,16 +218,15 @@ def _tracking_residuals(stage: Stage, xs_vars, targets: dict) -> dict:
     for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars)):
         first = 0 if j == 0 else 1   # a sub-phase's first node is the previous one's last
         nk = len(sub.time_s) - first
-        sub_keys = [k for k in keys if k in _available(sub)]
-        mean = np.zeros((len(sub_keys), nk))
-        weight = np.zeros((len(sub_keys), nk))
-        for r, key in enumerate(sub_keys):
-            mu, sd = targets[key]
-            mu, sd = np.asarray(mu[offset:offset + nk], float), np.asarray(sd[offset:offset + nk], float)
-            ok = np.isfinite(mu) & np.isfinite(sd) & (sd > 0)
-            mean[r, ok], weight[r, ok] = mu[ok], 1.0 / sd[ok]
-            counts[key] += int(ok.sum())
-        z = (channel_function(sub, sub_keys).map(nk)(xv[: sub.model.n, first:]) - ca.DM(mean)) * ca.DM(weight)
+        avail = _available(sub)
+        kin_keys = [k for k in keys if k in avail]
+        grf_keys = [k for k in keys if k in GRF_ROWS]
+        sub_keys = kin_keys + grf_keys
+        mean, weight, cnt = _target_rows(sub_keys, targets, offset, nk)
+        for key, c in zip(sub_keys, cnt):
+            counts[key] += c
+        pred = _sub_predictions(stage, sub, xv, nodes, first, kin_keys, grf_keys)
+        z = (pred - ca.DM(mean)) * ca.DM(weight)
         for r, key in enumerate(sub_keys):
             parts[key].append(z[r, :].T)
         offset += nk
@@ -254,7 +306,7 @@ def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_ini
     nodes = ca.MX.sym("nodes", len(stage.node_times_s), len(stage.joint_names))
     w = ca.vertcat(*[ca.vec(x) for x in xs_vars], ca.vec(nodes))
     g = ca.vertcat(*_continuity(stage, xs_vars, nodes), *_links(stage, xs_vars), *_closures(stage, xs_vars))
-    terms = _tracking_residuals(stage, xs_vars, targets)
+    terms = _tracking_residuals(stage, xs_vars, nodes, targets)
     if not terms:
         raise GaitlabError(f"stage {stage.name}: no experimental channel to fit (all targets missing)")
     residual = ca.vertcat(*terms.values())

@@ -57,7 +57,8 @@ def rms(predicted: dict, experimental: dict) -> dict:
         out["moments_Nm"][j] = {}
         for leg, side in LEGS.items():
             e = experimental.get("moments_Nm", {}).get(f"{side}_{j}")
-            out["moments_Nm"][j][leg] = None if e is None else _rms(predicted["moments_Nm"][f"{side}_{j}"], e["mean"])
+            out["moments_Nm"][j][leg] = None if e is None else _rms(
+                predicted["moments_Nm"][f"{side}_{j}"], [np.nan if v is None else v for v in e["mean"]])
     for c in "xy":
         out["grf_percent_bw"][c] = {leg: _rms(predicted["grf_percent_bw"][side][c],
                                               experimental["grf_percent_bw"][side][c]["mean"])
@@ -138,6 +139,9 @@ def within_sd_fractions(predicted: dict, experimental: dict) -> dict:
                 _jc(predicted, name, c), np.asarray(e["mean"], float)[:, col], np.asarray(e["sd"], float)[:, col])
     for name, e in experimental["segment_angles_deg"].items():
         out[f"segment_angles_deg.{name}"] = _fractions(predicted["segment_angles_deg"][name], e["mean"], e["sd"])
+    for name, e in experimental.get("moments_Nm", {}).items():
+        out[f"moments_Nm.{name}"] = _fractions(predicted["moments_Nm"][name],
+                                               [np.nan if v is None else v for v in e["mean"]], e["sd"])
     for side in ("lead", "trail"):
         for c in "xy":
             e = experimental["grf_percent_bw"][side][c]

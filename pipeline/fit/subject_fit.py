@@ -8,12 +8,14 @@ from typing import Callable
 import numpy as np
 
 from pipeline.errors import GaitlabError
-from pipeline.fit import engine_resim, report, solution, sum_model, targets as tg
+from pipeline.fit import engine_resim, inverse_dynamics, report, solution, sum_model, targets as tg
 
 CODE_VERSION = "gaitlab-fit 0.1 (direct multiple shooting, CasADi/IPOPT, Gauss-Newton)"
 
 
 def _median_length_m(doc, a: str, b: str) -> float:
+    if a not in doc.sagittal.joint_centres_mm or b not in doc.sagittal.joint_centres_mm:
+        return float("nan")
     pa = np.array([[np.nan, np.nan] if p is None else p for p in doc.sagittal.joint_centres_mm[a]], float)
     pb = np.array([[np.nan, np.nan] if p is None else p for p in doc.sagittal.joint_centres_mm[b]], float)
     return float(np.nanmedian(np.hypot(*(pa - pb).T)) / 1000.0)
@@ -77,13 +79,16 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
     segs = segment_parameters(subj.height_m, subj.mass_kg, {k: v for k, v in lengths.items()
                                                              if k in ("foot", "tibia", "femur")})
     hat_m = _median_length_m(chosen, "hat_cm", "hip")
-    cfg = sum_model.FitSettings()
+    if not np.isfinite(hat_m) or hat_m <= 0:           # no HAT CM in the trial: Winter's (Table A.1)
+        hat_m = segs["hat"].d_m
+    cfg = sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
     engine_resim.ENGINE_USED[0] = True
-    stages, stage_runs, results, sol = [], [], [], []
+    stages, stage_runs, results, sol, warnings = [], [], [], [], []
     for frac, build in ((0.3, sum_model.ds_stage), (0.6, sum_model.ss_stage)):
         stage = build(t, segs, hat_m, cfg)
         say(frac, f"fitting {stage.name}")
-        res = sum_model.fit_stage(stage, t, cfg)
+        res, notes = sum_model.fit_stage_robust(stage, t, cfg, seed=seed)
+        warnings += notes
         stage_runs.append(engine_resim.run_stage(stage, res.states[0][0], res.nodes_Nm))
         stages.append(stage)
         results.append(res)
@@ -91,6 +96,9 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
     say(0.9, "reporting")
     pred = solution.predicted_block(stage_runs, subj.mass_kg)
     exp = _experimental(pred, t)
+    exp["moments_Nm"] = {name: {"mean": vals, "sd": [tg.DEFAULT_SD["moments_Nm"]] * len(vals)}
+                         for name, vals in inverse_dynamics.experimental_moments(
+                             stages, t, subj.mass_kg * solution.G).items()}
     rms = report.rms(pred, exp)
     doc = {
         "schema": "gaitlab.fit.v1", "model": model, "subject_id": subj.id,
@@ -108,6 +116,7 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
         "summary": report.summary(rms),
         "optimiser": [{"stage": s.name, "success": r.success, "status": r.message, "iterations": r.iterations,
                        "wall_s": r.wall_s} for s, r in zip(stages, results)],
+        "warnings": warnings,
         "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": cfg.prior_sd_Nm,
                          "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm},
     }

@@ -31,6 +31,8 @@ class FitSettings:
     n_sub: int = 2
     max_iter: int = 100
     ds_magnitude_sd_Nm: float = 100.0   # weak ridge on DS moments (the closed loop's null space)
+    groups: tuple[str, ...] = ("joint_centres_mm", "grf_percent_bw")   # tracked channel groups
+    body_weight_N: float | None = None
 
 
 def _pt(t: Targets, name: str, k: int) -> tuple[float, float]:
@@ -39,7 +41,8 @@ def _pt(t: Targets, name: str, k: int) -> tuple[float, float]:
 
 
 def _angle_rad(t: Targets, name: str) -> np.ndarray:
-    return np.radians(t.mean[("segment_angles_deg", name, "")])
+    key = ("segment_angles_deg", name, "")
+    return np.radians(t.mean[key]) if key in t.mean else np.full(len(t.time_s), np.nan)
 
 
 def _nan_mean_pt(t: Targets, name: str, idx: np.ndarray) -> tuple[float, float]:
@@ -72,7 +75,8 @@ def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
     sub = _sub(pm.double_support(seg, hat_m), t, idx, ankle, closure_m=_nan_mean_pt(t, "trail_met", idx),
                fixed_points_m={"lead_met": met}, fixed_angles_rad={"lead_foot": phi_flat})
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], DS_NODES)
-    return Stage("ds", (sub,), JOINTS, nodes, cfg.prior_sd_Nm, cfg.n_sub, cfg.ds_magnitude_sd_Nm)
+    return Stage("ds", (sub,), JOINTS, nodes, cfg.prior_sd_Nm, cfg.n_sub, cfg.ds_magnitude_sd_Nm,
+                 cfg.body_weight_N)
 
 
 def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
@@ -92,7 +96,15 @@ def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
         split = int(np.flatnonzero(idx == k_hr)[0])
         subs = (_sub(ff_model, t, idx[: split + 1], ankle, **held), _sub(hr_model, t, idx[split:], met))
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], SS_NODES)
-    return Stage("ss", subs, JOINTS, nodes, cfg.prior_sd_Nm, cfg.n_sub)
+    return Stage("ss", subs, JOINTS, nodes, cfg.prior_sd_Nm, cfg.n_sub, None, cfg.body_weight_N)
+
+
+def _filled(values: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+    """Gaps interpolated in time; a channel missing altogether (e.g. no HAT CM) starts upright (0)."""
+    ok = np.isfinite(values)
+    if not ok.any():
+        return np.zeros_like(values)
+    return np.interp(time_s, time_s[ok], values[ok])
 
 
 def initial_states(stage: Stage, t: Targets) -> list[np.ndarray]:
@@ -100,9 +112,8 @@ def initial_states(stage: Stage, t: Targets) -> list[np.ndarray]:
     out = []
     for sub in stage.subphases:
         idx = np.searchsorted(t.time_s, sub.time_s - 1e-9)
-        th = np.stack([_angle_rad(t, name)[idx] - off for name, off in
+        th = np.stack([_filled(_angle_rad(t, name), t.time_s)[idx] - off for name, off in
                        zip(sub.model.segment_names, sub.model.angle_offset_rad)], axis=1)
-        th = np.where(np.isfinite(th), th, np.nanmean(th, axis=0))
         om = np.gradient(th, sub.time_s, axis=0)
         out.append(np.concatenate([th, om], axis=1))
     return out
@@ -125,4 +136,22 @@ def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0
                                                                   np.full(x.shape[1] // 2, 0.5)]
               for x in x0]
     nodes0 = np.zeros((len(stage.node_times_s), len(stage.joint_names)))
-    return solve_stage(stage, tracked_targets(stage, t), x0, nodes0, max_iter=cfg.max_iter)
+    return solve_stage(stage, tracked_targets(stage, t, cfg.groups), x0, nodes0, max_iter=cfg.max_iter)
+
+
+def fit_stage_robust(stage: Stage, t: Targets, cfg: FitSettings, seed: int = 0,
+                     extra_starts: int = 2) -> tuple[StageResult, list[str]]:
+    """The data start first; only if IPOPT does not converge, up to `extra_starts` perturbed
+    starts (seeded, so deterministic); the best objective wins. Returns (result, warnings)."""
+    best = fit_stage(stage, t, cfg)
+    warnings = []
+    for k in range(extra_starts):
+        if best.success:
+            break
+        trial = fit_stage(stage, t, cfg, start_scale=1.0, seed=seed * 1000 + k + 1)
+        if (trial.success and not best.success) or trial.objective < best.objective:
+            best = trial
+    if not best.success:
+        warnings.append(f"{stage.name}: the optimiser did not converge ({best.message}); the fit "
+                        "shown is the best found and may be poor")
+    return best, warnings

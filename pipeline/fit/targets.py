@@ -17,7 +17,8 @@ from pipeline.errors import GaitlabError
 JOINT_CENTRES = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle",
                  "trail_met", "hat_cm")
 SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
-DEFAULT_SD = {"joint_centres_mm": 10.0, "segment_angles_deg": 3.0, "grf_percent_bw": 5.0}
+DEFAULT_SD = {"joint_centres_mm": 10.0, "segment_angles_deg": 3.0, "grf_percent_bw": 5.0,
+              "moments_Nm": 15.0}
 MIN_SD = {"joint_centres_mm": 2.0, "segment_angles_deg": 0.5, "grf_percent_bw": 1.0}
 
 

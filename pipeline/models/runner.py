@@ -239,5 +239,5 @@ def _stop_status(stop: str, t: float) -> tuple[str, str]:
     if stop == "left_ground":
         return "left_ground", f"the vertical ground reaction reached zero at t = {t:.4f} s: the chain leaves the ground"
     if stop == "end":
-        return "ok", f"the last phase ended by its event at t = {t:.4f} s"
+        return "ok", f"the run ended at its event at t = {t:.4f} s (see events)"
     return "failed", stop

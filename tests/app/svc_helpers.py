@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+import httpx
+
 from app.config import Settings
 
 PG_HOST, PG_PORT = "127.0.0.1", 5432
@@ -88,7 +90,13 @@ def wait_until(predicate, timeout_s: float, what: str, interval_s: float = 0.05)
 def start_worker(settings: Settings, concurrency: int = 1, **env) -> subprocess.Popen:
     return subprocess.Popen([*GAITLAB, "worker", "--concurrency", str(concurrency)],
                             env=service_env(settings, **env), cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=_log_file(settings, "worker"))
+
+
+def _log_file(settings: Settings, what: str):
+    """An append-only log beside the data dir (read it when a test fails)."""
+    settings.data_dir.parent.mkdir(parents=True, exist_ok=True)
+    return open(settings.data_dir.parent / f"{what}-{os.getpid()}.log", "ab")
 
 
 def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
@@ -99,3 +107,36 @@ def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+class Server:
+    def __init__(self, settings, workers: int = 1):
+        self.settings, self.port, self.workers = settings, free_port(), workers
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc = None
+
+    def start(self):
+        self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")
+        self.proc = subprocess.Popen([*GAITLAB, "serve", "--port", str(self.port), "--workers",
+                                      str(self.workers)], env=service_env(self.settings),
+                                     cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
+        wait_until(self._healthy, 60, "the server to answer /health", interval_s=0.1)
+        return self
+
+    def _healthy(self):
+        if self.proc.poll() is not None:
+            raise AssertionError(f"gaitlab serve exited with {self.proc.returncode}: "
+                                 + self.log_text()[-2000:])
+        try:
+            return httpx.get(self.url + "/health", timeout=2).status_code == 200
+        except httpx.HTTPError:
+            return False
+
+    def log_text(self) -> str:
+        path = self.settings.data_dir.parent / f"serve-{self.port}.log"
+        return path.read_text(errors="replace") if path.exists() else ""
+
+    def stop(self):
+        if self.proc is not None:
+            stop(self.proc, 40)
+            self.log.close()

@@ -128,3 +128,25 @@ def test_demo_prints_the_summary():
 
 def test_bench_rejects_an_unknown_benchmark():
     assert_one_line_error(gaitlab("bench", "no_such_bench"), "available")
+
+
+def test_bench_process_figures_have_their_baseline(monkeypatch):
+    """One repeat only (a benchmark is a command, not a timed assertion): the figures' shape."""
+    from app.benchmarks import FIGURE_KEYS, available
+    from app.benchmarks import process as bench
+
+    real_trial_path("walk.c3d")
+    monkeypatch.setattr(bench, "REPEATS", 1)
+    assert "process" in available()
+    figures = bench.run()
+    assert len(figures) == 2
+    for figure in figures:
+        assert set(FIGURE_KEYS) <= set(figure) and figure["unit"] == "s"
+        assert figure["value"] > 0 and figure["baseline_value"] > 0
+        assert figure["ratio"] == pytest.approx(figure["value"] / figure["baseline_value"], rel=0.01)
+
+
+def test_usage_mistakes_are_one_line_too():
+    assert_one_line_error(gaitlab("process", real_trial_path("walk.c3d"), "--hip-method", "bell"),
+                          "invalid choice")
+    assert_one_line_error(gaitlab("process"), "TRIAL")

@@ -7,12 +7,11 @@ from __future__ import annotations
 import importlib
 import os
 import stat
-import subprocess
 
 import httpx
 import pytest
 
-from svc_helpers import GAITLAB, REPO, free_port, service_env, stop, wait_until
+from svc_helpers import Server, wait_until
 from tests.conftest import real_trial_path
 
 
@@ -21,39 +20,6 @@ def fit_available() -> bool:
         return hasattr(importlib.import_module("pipeline.fit"), "fit_subject")
     except ImportError:
         return False
-
-
-class Server:
-    def __init__(self, settings, workers: int = 1):
-        self.settings, self.port, self.workers = settings, free_port(), workers
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.proc = None
-
-    def start(self):
-        self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")
-        self.proc = subprocess.Popen([*GAITLAB, "serve", "--port", str(self.port), "--workers",
-                                      str(self.workers)], env=service_env(self.settings),
-                                     cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
-        wait_until(self._healthy, 60, "the server to answer /health", interval_s=0.1)
-        return self
-
-    def _healthy(self):
-        if self.proc.poll() is not None:
-            raise AssertionError(f"gaitlab serve exited with {self.proc.returncode}: "
-                                 + self.log_text()[-2000:])
-        try:
-            return httpx.get(self.url + "/health", timeout=2).status_code == 200
-        except httpx.HTTPError:
-            return False
-
-    def log_text(self) -> str:
-        path = self.settings.data_dir.parent / f"serve-{self.port}.log"
-        return path.read_text(errors="replace") if path.exists() else ""
-
-    def stop(self):
-        if self.proc is not None:
-            stop(self.proc, 40)
-            self.log.close()
 
 
 @pytest.fixture

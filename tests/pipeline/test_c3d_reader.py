@@ -131,3 +131,22 @@ def test_every_real_file_reads_safely_like_in_process(name):
     assert len(safe.plates) == len(trusting.plates)
     heights = safe.markers_mm[..., 2]
     assert np.nanmedian(heights) > 0                              # all these labs are Z-up
+
+
+@pytest.mark.parametrize("name", ["walk.c3d", "PlugInC3D.c3d", "PiG_Calibration3_FF.c3d"])
+def test_fast_raw_read_equals_the_public_ezc3d_reader(name):
+    """read_c3d_raw skips the wrapper's analog conversion; the numbers must be the wrapper's."""
+    from pipeline import c3d_reader
+
+    path = str(real_trial_path(name))
+    fast, public = c3d_reader.read_c3d_raw(path), c3d_reader._read_with_wrapper(path)
+    for key in ("marker_rate_hz", "analog_rate_hz", "first_frame0", "n_analog_channels", "warnings"):
+        assert fast[key] == public[key], key
+    assert np.array_equal(fast["points"], public["points"], equal_nan=True)
+    assert np.array_equal(fast["residuals"], public["residuals"])
+    assert len(fast["platforms"]) == len(public["platforms"])
+    for mine, theirs in zip(fast["platforms"], public["platforms"]):
+        for key in c3d_reader.PLATFORM_ARRAYS:
+            assert np.array_equal(mine[key], theirs[key], equal_nan=True), key
+        for key in c3d_reader.PLATFORM_UNITS:
+            assert mine[key] == theirs[key]

@@ -183,3 +183,46 @@ def test_plate_type_ezc3d_cannot_extract_is_skipped_with_a_reason(tmp_path):
     assert trial.plates == ()
     assert any("force plates skipped" in w and "Type 5" in w for w in trial.warnings)
     assert trial.markers_mm.shape == (N_FRAMES, 3, 3)
+
+
+def test_any_plate_orientation_round_trips(tmp_path_factory):
+    """Property: for a plate in any orientation, COP < 1e-3 mm and force < 1e-3 N after write/read."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    unit = st.floats(-1, 1)
+
+    @settings(max_examples=15, deadline=None)
+    @given(st.tuples(unit, unit, unit, unit).filter(lambda q: 0.1 < np.linalg.norm(q)),
+           st.tuples(*[st.floats(-3000, 3000)] * 3))
+    def check(quaternion, centre):
+        w, x, y, z = np.array(quaternion) / np.linalg.norm(quaternion)
+        rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        base = _trial((0, 0, 1), (1, 0, 0))
+        plate = _plate(1, rotation, np.array(centre), len(base.plates[0].force_N))
+        trial = Trial(**{**base.__dict__, "plates": (plate,)})
+        path = tmp_path_factory.mktemp("orientation") / "p.c3d"
+        write_c3d(trial, path)
+        (after,) = read_c3d(path).plates
+        assert np.abs(after.force_N - plate.force_N).max() < 1e-3
+        assert np.abs(after.cop_mm - plate.cop_mm).max() < 1e-3
+        assert np.abs(after.free_moment_Nmm - plate.free_moment_Nmm).max() < 0.2
+
+    check()
+
+
+def test_more_than_255_markers_use_labels2(tmp_path):
+    n_markers = 300
+    markers = np.arange(N_FRAMES * n_markers * 3, dtype=float).reshape(N_FRAMES, n_markers, 3) + 1
+    trial = Trial(source_format="c3d", marker_rate_hz=MARKER_HZ,
+                  marker_labels=tuple(f"M{k}" for k in range(n_markers)),
+                  marker_descriptions=tuple(f"marker {k}" for k in range(n_markers)),
+                  markers_mm=markers, analog_rate_hz=None)
+    write_c3d(trial, tmp_path / "many.c3d")
+    again = read_trial(tmp_path / "many.c3d")
+    assert again.marker_labels == trial.marker_labels
+    assert again.marker_descriptions == trial.marker_descriptions
+    assert np.array_equal(again.markers_mm, markers)
+    assert again.analog_rate_hz is None and again.plates == ()

@@ -6,6 +6,8 @@ import functools
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from gait_synth import ORIENTATIONS, STANCE_S, Markers, make_walk, real_path
 
 
@@ -20,6 +22,20 @@ def _contacts(trial, markers, drop_corners=False):
     if drop_corners:            # as after a Nexus CSV read: no outline, COP-to-foot check instead
         plates = tuple(dataclasses.replace(p, corners_mm=None) for p in plates)
     return detect_contacts(plates, foot_markers_from(markers), trial.marker_rate_hz, axes)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(1, 200), st.floats(-20.0, 900.0)), min_size=1, max_size=30))
+def test_load_intervals_are_disjoint_long_enough_and_really_loaded(pieces):
+    force = np.concatenate([np.full(n, value) for n, value in pieces])
+    rate = 1000.0
+    intervals = load_intervals(force, rate)
+    for first, last in intervals:
+        assert last - first + 1 >= 0.05 * rate
+        assert (force[first:last + 1] > OFF_N).all() and (force[first:last + 1] > ON_N).any()
+        assert first == 0 or force[first - 1] <= OFF_N
+        assert last == force.size - 1 or force[last + 1] <= OFF_N
+    assert all(a[1] < b[0] for a, b in zip(intervals, intervals[1:]))
 
 
 def test_hysteresis_switches_on_above_on_and_off_below_off():

@@ -76,3 +76,58 @@ def test_repeated_labels_stay_separate_markers(tmp_path):
     again = read_trial(path)
     assert again.marker_labels == tuple(labels)
     assert np.array_equal(again.markers_mm, original.markers_mm, equal_nan=True)
+
+
+def _random_trials():
+    from hypothesis import strategies as st
+
+    from pipeline.trial import FileEvent, PlateRecord, Trial
+
+    value = st.one_of(st.floats(allow_nan=False, allow_infinity=False, width=64), st.just(np.nan))
+    label = st.text("ABCXYZ_:,\" 019", min_size=1, max_size=8).filter(lambda s: s.strip() == s != "")
+
+    @st.composite
+    def trials(draw):
+        n_frames, n_markers = draw(st.integers(1, 6)), draw(st.integers(1, 4))
+        ratio, n_plates = draw(st.integers(1, 3)), draw(st.integers(0, 2))
+        grid = lambda n: np.array(draw(st.lists(value, min_size=n * 3, max_size=n * 3))).reshape(n, 3)
+        markers = np.stack([grid(n_markers) for _ in range(n_frames)])
+        plates = tuple(PlateRecord(index=k + 1, force_N=grid(n_frames * ratio),
+                                   moment_Nmm=grid(n_frames * ratio), cop_mm=grid(n_frames * ratio),
+                                   free_moment_Nmm=np.full((n_frames * ratio, 3), np.nan),
+                                   corners_mm=None, centre_mm=None) for k in range(n_plates))
+        events = tuple(FileEvent(draw(st.sampled_from(["left", "right"])),
+                                 draw(st.sampled_from(["foot_contact", "toe_off"])),
+                                 draw(st.floats(0, 10))) for _ in range(draw(st.integers(0, 3))))
+        return Trial(source_format="vicon-csv", marker_rate_hz=draw(st.sampled_from([50.0, 100.0])),
+                     marker_labels=tuple(draw(label) for _ in range(n_markers)),
+                     marker_descriptions=("",) * n_markers, markers_mm=markers,
+                     analog_rate_hz=None, plates=plates,
+                     events=tuple(sorted(events, key=lambda e: e.time_s)))
+
+    return trials()
+
+
+def test_any_trial_survives_csv_exactly(tmp_path_factory):
+    """Property: write_nexus_csv → read_nexus_csv is the identity (labels, floats, NaN gaps)."""
+    from hypothesis import given, settings
+
+    from pipeline.nexus_csv import read_nexus_csv
+
+    @settings(max_examples=40, deadline=None)
+    @given(_random_trials())
+    def check(trial):
+        if trial.plates:
+            trial = type(trial)(**{**trial.__dict__, "analog_rate_hz": trial.marker_rate_hz
+                                   * len(trial.plates[0].force_N) / trial.n_frames})
+        path = tmp_path_factory.mktemp("prop") / "t.csv"
+        write_nexus_csv(trial, path, subject="")
+        again = read_nexus_csv(path)
+        assert again.marker_labels == trial.marker_labels
+        assert np.array_equal(again.markers_mm, trial.markers_mm, equal_nan=True)
+        assert again.events == trial.events
+        for before, after in zip(trial.plates, again.plates, strict=True):
+            for key in ("force_N", "moment_Nmm", "cop_mm"):
+                assert np.array_equal(getattr(after, key), getattr(before, key), equal_nan=True)
+
+    check()

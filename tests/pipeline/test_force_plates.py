@@ -133,3 +133,15 @@ def test_real_plate_vertical_force_peaks_near_body_weight():
 def test_plate_forces_of_a_trial_without_plates_is_empty():
     walk = make_walk(with_plates=False)
     assert plate_forces(dataclasses.replace(walk.trial), LabAxes("+z", "+x")) == ()
+
+
+def test_plates_stored_as_the_reaction_are_negated_and_say_so():
+    walk = make_walk("y-up -x")
+    axes = LabAxes("+y", "-x")
+    reaction = tuple(dataclasses.replace(p, force_N=-p.force_N, moment_Nmm=-p.moment_Nmm)
+                     for p in walk.trial.plates)
+    flipped = plate_forces(dataclasses.replace(walk.trial, plates=reaction), axes)
+    normal = plate_forces(walk.trial, axes)
+    assert all(p.sign_flipped for p in flipped) and not any(p.sign_flipped for p in normal)
+    for a, b in zip(flipped, normal):
+        assert np.allclose(a.grf_N, b.grf_N) and np.allclose(a.cop_mm, b.cop_mm, equal_nan=True)

@@ -173,3 +173,93 @@ def test_c3d_to_nexus_csv_to_process_gives_the_same_document(tmp_path, name):
     from_csv = _json(process_trial(csv_path))
     assert from_csv["source"]["format"] == "vicon-csv"
     assert _differences(from_c3d, from_csv) == []
+
+
+def _rotated(trial, rotation: np.ndarray):
+    """The same trial recorded in a lab whose axes are `rotation` · the original's."""
+    def turn(points):
+        return None if points is None else np.asarray(points, float) @ rotation.T
+
+    plates = tuple(dataclasses.replace(p, force_N=turn(p.force_N), moment_Nmm=turn(p.moment_Nmm),
+                                       cop_mm=turn(p.cop_mm), free_moment_Nmm=turn(p.free_moment_Nmm),
+                                       corners_mm=turn(p.corners_mm), centre_mm=turn(p.centre_mm))
+                   for p in trial.plates)
+    return dataclasses.replace(trial, markers_mm=turn(trial.markers_mm), plates=plates)
+
+
+def test_a_y_up_lab_walking_minus_x_gives_the_same_sagittal_document(walk):
+    """walk.c3d is Z-up walking +y; turned into a Y-up lab walking −x nothing sagittal may change."""
+    from pipeline.read_trial import read_trial
+
+    path = real_path("walk.c3d")
+    rotation = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # +y→−x, +z→+y
+    assert np.isclose(np.linalg.det(rotation), 1.0)
+    turned = _json(process_read_trial(_rotated(read_trial(path), rotation), path))
+    assert turned["lab_axes"] == {"vertical": "+y", "progression": "-x"}
+    for key in ("contacts", "events", "cycle", "sagittal", "normalised", "pelvis"):
+        assert _differences(walk[key], turned[key]) == [], key
+    hips = _array(walk["hip_centres_mm"]["left"]) @ rotation.T
+    assert np.allclose(hips, _array(turned["hip_centres_mm"]["left"]), equal_nan=True)
+
+
+@pytest.fixture(scope="module")
+def walk_trial():
+    from pipeline.read_trial import read_trial
+
+    return read_trial(real_path("walk.c3d"))
+
+
+def test_without_plates_the_window_comes_from_kinematics_within_tens_of_ms(walk_trial):
+    doc = _json(process_read_trial(dataclasses.replace(walk_trial, plates=(), analog_rate_hz=None),
+                                   real_path("walk.c3d")))
+    cycle = doc["cycle"]
+    assert cycle["sources"] == ["kinematic"] * 3 and cycle["lead_side"] == "right"
+    # the plates put right contact at 0.1405 s and left contact at 0.7035 s (test_events)
+    assert cycle["start_s"] == pytest.approx(0.1405, abs=0.03)
+    assert cycle["end_s"] == pytest.approx(0.7035, abs=0.03)
+    assert all(v is None for v in doc["sagittal"]["grf_percent_bw"]["lead"]["y"])
+    assert doc["body_weight"]["source"] == "subject"
+
+
+@pytest.mark.parametrize("n_frames", [3, 30])
+def test_a_trial_too_short_for_a_step_has_no_cycle(walk_trial, n_frames):
+    k = int(n_frames / walk_trial.marker_rate_hz * walk_trial.analog_rate_hz)
+    plates = tuple(dataclasses.replace(p, force_N=p.force_N[:k], moment_Nmm=p.moment_Nmm[:k],
+                                       cop_mm=p.cop_mm[:k], free_moment_Nmm=p.free_moment_Nmm[:k])
+                   for p in walk_trial.plates)
+    short = dataclasses.replace(walk_trial, markers_mm=walk_trial.markers_mm[:n_frames], plates=plates)
+    doc = _json(process_read_trial(short, real_path("walk.c3d")))
+    assert doc["cycle"] is None and doc["cycle_error"] and doc["sagittal"] is None
+
+
+def test_the_document_writes_schema_not_schema_underscore_and_refuses_unknown_fields(walk):
+    assert "schema_" not in walk and walk["schema"] == "gaitlab.trial.v1"
+    document = TrialDocument.model_validate(walk)
+    assert document.schema_ == "gaitlab.trial.v1"
+    with pytest.raises(ValueError):
+        TrialDocument.model_validate({**walk, "unexpected": 1})
+    with pytest.raises(ValueError):
+        TrialDocument.model_validate({**walk, "schema": "gaitlab.trial.v2"})
+
+
+def test_unknown_hip_method_is_a_user_error(walk_trial):
+    from pipeline.errors import GaitlabError
+
+    with pytest.raises(GaitlabError, match="hip-centre method"):
+        process_read_trial(walk_trial, real_path("walk.c3d"), hip_method="bell")
+
+
+def test_over_one_step_the_total_grf_averages_body_weight_and_no_braking(pig, walk):
+    """Physics: the window is one step (lead contact → trail contact), nearly periodic, so the mean
+    total vertical GRF is the body weight and the mean fore-aft GRF ~ 0 (steady speed).
+    PiG_Motion3_FF: 97.5 % of its PROCESSING mass. walk.c3d gives 113 % of its PROCESSING mass
+    (73.4 kg): its stored mass looks low (or its plates read high) — reported, not hidden."""
+    def mean_total(doc, axis):
+        grf = doc["normalised"]["grf_percent_bw"]
+        total = np.array(grf["lead"][axis], float) + np.array(grf["trail"][axis], float)
+        return float(np.mean(total[:-1]))                  # 0 … 49 %: each instant once
+
+    assert mean_total(pig, "y") == pytest.approx(100.0, abs=6.0)
+    assert mean_total(walk, "y") == pytest.approx(113.0, abs=3.0)
+    for doc in (pig, walk):
+        assert abs(mean_total(doc, "x")) < 3.0

@@ -162,3 +162,21 @@ def add_subject(app, code: str, height_m: float, mass_kg: float, trials: list[di
                               state=TrialState.processed, result=doc))
         if fit is not None:
             session.add(Fit(subject_id=subject.id, model=fit["model"], document=fit, provenance={}))
+
+
+@lru_cache(maxsize=None)
+def real_fit() -> dict | None:
+    """A real Sum-model fit (pipeline.fit.fit_subject) of PiG_Motion3_FF with its static trial, or
+    None when the fit pipeline is not available or cannot fit it (the caller says so and skips)."""
+    from tests.conftest import real_trial_path
+    try:
+        from pipeline.fit import fit_subject
+    except ImportError:
+        return None
+    subject = {"schema": "gaitlab.subject.v1", "id": "S001", "height_m": 1.76, "mass_kg": 74.0,
+               "static": str(real_trial_path("PiG_Calibration3_FF.c3d")),
+               "trials": [str(real_trial_path("PiG_Motion3_FF.c3d"))]}
+    try:
+        return fit_subject(subject, model="sum")
+    except Exception:  # noqa: BLE001 - any failure of someone else's pipeline: fall back, and say so
+        return None

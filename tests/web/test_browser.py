@@ -49,7 +49,8 @@ def server(tmp_path_factory):
     secrets = seed.tokens(app)
     pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
     walk = seed.processed("walk.c3d")
-    seed.add_subject(app, "S001", 1.76, 74.0, [pig, walk], seed.fit_like(pig))
+    fit = seed.real_fit()          # a real Sum fit when the fit pipeline works, else a fit-shaped fixture
+    seed.add_subject(app, "S001", 1.76, 74.0, [pig, walk], fit or seed.fit_like(pig))
     seed.add_subject(app, "S002", 1.70, 65.0, [walk], seed.fit_like(walk, 2.0))
     seed.add_subject(app, "S003", 1.82, 80.0, [pig | {"source": {**pig["source"], "sha256": "f" * 64}}],
                      seed.fit_like(pig, 0.5))
@@ -70,12 +71,16 @@ def server(tmp_path_factory):
     else:
         process.kill()
         pytest.fail("uvicorn did not start: " + process.stdout.read().decode(errors="replace")[-2000:])
-    yield {"base": base, "secrets": secrets, "app": seed.make_app(data_dir), "pig": pig}
-    process.terminate()
-    try:
-        process.wait(10)
-    except subprocess.TimeoutExpired:
-        process.kill()
+    gaitlab = str(Path(sys.executable).with_name("gaitlab"))
+    worker = subprocess.Popen([gaitlab, "worker", "--concurrency", "1"], env={**env, "GAITLAB_POLL_S": "0.2"},
+                              cwd=seed.REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    yield {"base": base, "secrets": secrets, "app": seed.make_app(data_dir), "pig": pig, "real_fit": fit is not None}
+    for child in (worker, process):
+        child.terminate()
+        try:
+            child.wait(15)
+        except subprocess.TimeoutExpired:
+            child.kill()
 
 
 @pytest.fixture(scope="module")
@@ -132,6 +137,13 @@ def _polyline_data(page, chart_id: str) -> np.ndarray:
     return np.column_stack([x, y])
 
 
+def report_fit_doc(server) -> dict:
+    """The latest fit document of S001 over the API (GET /fits/{id})."""
+    headers = {"Authorization": "Bearer " + server["secrets"]["clinician"]}
+    report = httpx.get(server["base"] + "/subjects/S001/report", headers=headers).json()
+    return httpx.get(server["base"] + f"/fits/{report['fits'][-1]['fit_id']}", headers=headers).json()
+
+
 def test_subject_report_in_the_browser(server, browser):
     page = browser.new_page(viewport={"width": 1366, "height": 900})
     watch = Watch(page, server["base"])
@@ -161,6 +173,10 @@ def test_subject_report_in_the_browser(server, browser):
     labels = page.evaluate("[...document.querySelectorAll('#chart-segment-lead-tibia text')].map(t => t.textContent)")
     assert "segment angle (°)" in labels and "from vertical, anticlockwise +" in labels
     assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    if server["real_fit"]:          # the fractions table shows the fit document's own within_sd
+        fractions = page.locator('#sd-fractions tr[data-channel="lead_met x"] td.num').all_inner_texts()
+        own = report_fit_doc(server)["within_sd"]["joint_centres_mm.lead_met.x"]
+        assert fractions == [f"{round(own['within_1sd'] * 100)} %", f"{round(own['within_2sd'] * 100)} %"]
     page.screenshot(path=str(ARTEFACTS / "subject-report.png"), full_page=True)
     page.emulate_media(media="print")
     assert page.locator("header.top").is_hidden()
@@ -240,3 +256,35 @@ def test_access_control_in_the_browser(server, browser):
     response = uploader.goto(server["base"] + "/web/subjects/S001")
     assert response.status == 403 and "may not read subject reports" in uploader.content()
     uploader.close()
+
+
+def test_upload_through_the_page_is_processed_and_reported(server, browser):
+    """Uploader: the page's form → the service's store and queue → the worker → processed; then the
+    clinician sees the new trial's curves."""
+    page = browser.new_page()
+    watch = Watch(page, server["base"])
+    sign_in(page, server, "uploader")
+    page.click('a[href="/web/subjects/S002/upload"]')
+    page.set_input_files('input[name="file"]', str(seed.REPO / "tests" / "data" / "PlugInC3D.c3d"))
+    page.click('form.upload button[type="submit"]')
+    page.wait_for_url("**/web/subjects/S002/upload?uploaded=*")
+    assert "received" in page.locator(".notice").inner_text()
+    row = page.locator("#trial-list tr", has_text="PlugInC3D.c3d")
+    deadline = time.monotonic() + 90
+    while "processed" not in row.inner_text() and "failed" not in row.inner_text():
+        assert time.monotonic() < deadline, "the worker did not process the upload in 90 s"
+        time.sleep(1)
+        page.reload()
+    assert "processed" in row.inner_text(), row.inner_text()
+    page.screenshot(path=str(ARTEFACTS / "upload.png"))
+    watch.clean()
+    page.close()
+
+    clinician = browser.new_page()
+    sign_in(clinician, server, "clinician")
+    clinician.goto(server["base"] + "/web/subjects/S002")
+    trial_row = clinician.locator("#trial-list tr", has_text="PlugInC3D.c3d")
+    trial_row.locator("a", has_text="show").click()
+    clinician.wait_for_selector("#chart-joint-lead-knee-flexion-deg")
+    assert "PlugInC3D.c3d" in clinician.locator(".header-block").inner_text()
+    clinician.close()

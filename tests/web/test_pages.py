@@ -102,6 +102,11 @@ def test_clinician_reads_reports_but_cannot_upload(served):
 def test_uploader_may_upload_but_not_read_reports(served):
     c = client(served, "uploader")
     assert c.get("/web/subjects/S001").status_code == 403
+    listing = c.get("/web/subjects").text
+    assert 'href="/web/subjects/S001/upload"' in listing and 'href="/web/subjects/S001"' not in listing
+    form = c.get("/web/subjects/S001/upload")
+    assert form.status_code == 200 and 'enctype="multipart/form-data"' in form.text
+    assert client(served, "clinician").get("/web/subjects/S001/upload").status_code == 403
     r = c.post("/web/subjects/S001/trials", files={"file": ("bad.c3d", b"not a c3d file")}, data={"kind": "walk"})
     assert r.status_code == 400 and "C3D" in r.text                   # the service's format check
 

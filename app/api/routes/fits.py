@@ -13,7 +13,7 @@ from app.security import Principal
 from app.storage import Storage
 from app.subjects import get_subject
 
-router = APIRouter(tags=["fits"], responses=responses(401, 403, 404, 422))
+router = APIRouter(tags=["fits"], responses=responses(400, 401, 403, 404, 422))
 
 
 @router.post("/subjects/{subject_id}/fits", status_code=202, response_model=JobAccepted,

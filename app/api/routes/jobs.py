@@ -13,7 +13,7 @@ from app.db.models import Job, iso_utc
 from app.security import Principal
 from app.subjects import NotFound
 
-router = APIRouter(tags=["jobs"], responses=responses(401, 403, 404, 422))
+router = APIRouter(tags=["jobs"], responses=responses(400, 401, 403, 404, 422))
 JobId = Annotated[int, Path(ge=1, le=MAX_ID)]
 
 

@@ -14,7 +14,7 @@ from app.regress import check_tolerance
 from app.security import Principal
 from app.subjects import NotFound
 
-router = APIRouter(tags=["regressions"], responses=responses(401, 403, 422))
+router = APIRouter(tags=["regressions"], responses=responses(400, 401, 403, 422))
 
 
 @router.post("/regressions", status_code=202, response_model=RegressionAccepted,

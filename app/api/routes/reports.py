@@ -16,7 +16,7 @@ from app.reports import cohort_report, subject_report
 from app.security import Principal
 from app.subjects import get_subject
 
-router = APIRouter(tags=["reports"], responses=responses(401, 403, 406, 422))
+router = APIRouter(tags=["reports"], responses=responses(400, 401, 403, 406, 422))
 HTML_RESPONSE = {200: {"content": {"application/json": {}, "text/html": {}},
                        "description": "the report (JSON, or HTML for Accept: text/html)"}}
 

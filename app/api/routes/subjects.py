@@ -15,7 +15,7 @@ from app.security import Principal
 from app.subjects import create_subject, get_subject, list_subjects, subject_trials, subject_view
 from app.trials import trial_view
 
-router = APIRouter(tags=["subjects"], responses=responses(401, 403, 422))
+router = APIRouter(tags=["subjects"], responses=responses(400, 401, 403, 422))
 
 
 @router.post("/subjects", status_code=201, response_model=SubjectCreated,

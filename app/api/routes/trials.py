@@ -22,7 +22,7 @@ from app.storage import Storage
 from app.subjects import get_subject
 from app.trials import add_trial, check_file_name, get_trial, store_upload, trial_state
 
-router = APIRouter(tags=["trials"], responses=responses(401, 403, 404, 422))
+router = APIRouter(tags=["trials"], responses=responses(400, 401, 403, 404, 422))
 
 UPLOAD_BODY = {"requestBody": {"required": True, "content": {"multipart/form-data": {"schema": {
     "type": "object", "required": ["file"],

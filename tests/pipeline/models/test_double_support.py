@@ -69,3 +69,19 @@ def test_lead_foot_landing_is_a_plastic_impact():
     kinetic = sim.energy_J - model.chain.gravity_m_s2 * np.einsum(
         "i,ki->k", model.chain.arrays().m_kg, kin.cm_positions_m(model.chain, sim.theta_rad)[:, :, 1])
     assert kinetic[k] < kinetic[k - 1]                            # energy is lost at foot flat
+
+
+def test_a_loop_that_cannot_close_is_a_status_not_nans(monkeypatch):
+    from pipeline.models import phase_geometry
+    model = build("ds")
+    real = phase_geometry.PhaseGeometry.at_start
+
+    def unreachable(model_, phase, theta):
+        geometry = real(model_, phase, theta)
+        return phase_geometry.PhaseGeometry(geometry.origin_m, geometry.target_m + np.array([3.0, 0.0]),
+                                            geometry.far_joint)
+    monkeypatch.setattr(phase_geometry.PhaseGeometry, "at_start", staticmethod(unreachable))
+    sim = run_ladder(model, duration_s=0.02)
+    assert sim.status == "loop_cannot_close"
+    assert "cannot close" in sim.message
+    assert np.all(np.isfinite(sim.theta_rad)) and np.all(np.isfinite(sim.grf_N))

@@ -107,3 +107,29 @@ def test_taylor_scheme_agrees_with_rk4_to_its_order():
     rk4 = run_ladder(model, moments=schedule, duration_s=0.1)
     taylor = run_ladder(model, moments=schedule, duration_s=0.1, method="taylor")
     assert 1e-7 < np.max(np.abs(rk4.theta_rad - taylor.theta_rad)) < 1e-2
+
+
+def plausible_run(name):
+    from pipeline.models.plausible_moments import plausible_moment_nodes
+    model = build(name)
+    times, nodes = plausible_moment_nodes(name)
+    return model, run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes))
+
+
+@pytest.mark.parametrize("name", ["model3.1", "model4", "model5"])
+def test_fitted_nodes_carry_the_model_through_single_support(name):
+    model, sim = plausible_run(name)
+    assert sim.status == "ok" and sim.time_s[-1] == pytest.approx(0.36)
+    body_weight = model.chain.arrays().m_kg.sum() * model.chain.gravity_m_s2
+    assert np.all(sim.grf_N[:, 1] > 0.5 * body_weight)
+    contract = np.degrees(model.contract_angles_rad(sim.theta_rad))
+    hat = model.segment_names.index("hat")
+    assert np.max(np.abs(contract[:, hat])) < 10.0                       # the HAT stays upright
+    tibia = model.segment_names.index("stance_tibia")
+    assert contract[-1, tibia] == pytest.approx(-24.5, abs=5.0)           # Winter's tibia at 50 %
+    if name != "model3.1":
+        assert [e.name for e in sim.events] == ["heel_rise"]
+        assert 0.05 < sim.events[0].time_s < 0.33
+    power = joint_power_W(sim)
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(sim.time_s))])
+    assert np.max(np.abs(sim.energy_J - sim.energy_J[0] - work)) < 0.05   # J

@@ -1,0 +1,189 @@
+"""Moment nodes that carry the single-support models through their whole phase (a small offline fit).
+
+Winter's net joint moments as nodes (`reference_moments`) do not keep an open-loop chain up: the
+chain is unstable (README: eigenvalue ≈ +26 s⁻¹), so it falls within 0.16–0.33 s. To show every model
+running its full phase from its Winter initial state, this module fits the nodes once, offline, and
+stores them in `plausible_moments.json` next to it. The fit:
+
+- starts from Winter's nodes (21 per free joint over the phase, thesis §4.5.1);
+- runs the engine's compiled `pipeline.dynamics.simulation.simulate` (with the model's holds);
+- uses scipy least squares on three kinds of residual:
+  - segment angles against Winter's mean single-support segment angles (from the joint angles, HAT
+    upright; the stance foot is free, so heel rise happens by itself), per 5°, every 10 ms;
+  - a smoothness prior: second differences of the nodes per 5 N·m (README: "a weak smoothness prior
+    … ~5 N·m");
+  - a pull back to Winter's nodes per 50 N·m;
+- lengthens the horizon step by step (0.12 → 0.24 → 0.36 s), so that single shooting does not stall.
+
+Samples after an early stop count as 10 SD each.
+
+This is a demonstration that the ladder runs, not the thesis's fit (see the fit issue: multiple
+shooting, regularised). Regenerate with `python -m pipeline.models.plausible_moments`.
+
+    plausible_moment_nodes(name) -> (times_s (21,), nodes_Nm (21, n))    from the stored file
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.optimize import least_squares
+
+from pipeline.dynamics.foot_constraint import Hold, flat_foot
+from pipeline.dynamics.moment_splines import MomentSchedule
+from pipeline.dynamics.simulation import simulate
+from pipeline.errors import GaitlabError
+from pipeline.models.ladder import LadderModel, build
+from pipeline.models.reference_moments import WINTER_CSV, reference_moment_nodes
+
+STORE = Path(__file__).with_name("plausible_moments.json")
+MODELS = ("model3", "model3.1", "model4", "model5")
+CHECK_S = 0.01
+ANGLE_SD_RAD = math.radians(5.0)
+SMOOTH_NM, PRIOR_NM = 5.0, 50.0
+
+
+def plausible_moment_nodes(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """The stored nodes for ladder model `name` (one of MODELS)."""
+    stored = json.loads(STORE.read_text(encoding="utf-8"))
+    if name not in stored["models"]:
+        raise GaitlabError(f"no stored plausible moments for {name!r}; have {', '.join(stored['models'])}")
+    entry = stored["models"][name]
+    return np.array(entry["times_s"]), np.array(entry["nodes_Nm"])
+
+
+def winter_segment_angles_rad(model: LadderModel, time_s: np.ndarray) -> np.ndarray:
+    """(k, n) chain angles of Winter's mean single support (stance 12→50 %, swing 62→100 % of the
+    cycle) stretched onto the model's phase; the stance foot's column is NaN (not tracked)."""
+    import csv
+    with WINTER_CSV.open(encoding="utf-8-sig") as handle:
+        rows = [r for r in csv.reader(handle) if len(r) > 11 and r[0].strip().isdigit()]
+    percent = np.array([float(r[1]) for r in rows])
+    joint = {name: CubicSpline(percent, [float(r[c]) for r in rows]) for name, c in
+             (("hip", 4), ("knee", 5), ("ankle", 6))}
+    fraction = np.asarray(time_s) / model.duration_s
+
+    def at(name: str, lo: float, hi: float) -> np.ndarray:
+        return np.radians(joint[name](lo + (hi - lo) * fraction))
+    femur, swing_femur = at("hip", 12, 50), at("hip", 62, 100)
+    tibia, swing_tibia = femur - at("knee", 12, 50), swing_femur - at("knee", 62, 100)
+    flat = float(model.extras.get("foot_flat_rad", 0.0))
+    values = {"shank_foot": tibia, "thigh": femur, "stance_foot": np.full_like(femur, np.nan),
+              "stance_tibia": tibia, "stance_femur": femur, "hat": np.zeros_like(femur),
+              "swing_femur": swing_femur, "swing_tibia": swing_tibia,
+              "swing_foot": swing_tibia + flat + at("ankle", 62, 100)}
+    return np.stack([values[s] + model.angle_offset_rad[i] for i, s in enumerate(model.segment_names)], axis=1)
+
+
+def engine_holds(model: LadderModel) -> list[Hold]:
+    holds = []
+    for hold in model.phases[0].holds:
+        if hold.release_event:
+            holds.append(flat_foot(model.chain, model.initial_theta_rad, hold.segment, hold.release_event))
+        else:
+            holds.append(Hold(hold.segment, hold.joint, release_at_pivot=False, contact_side=0.0,
+                              name="held"))
+    return holds
+
+
+def _residuals(x, model, free, times, prior, horizon_s, holds, target, checks):
+    nodes = np.zeros_like(prior)
+    nodes[:, free] = x.reshape(len(times), -1)
+    sim = simulate(model.chain, model.initial_theta_rad, model.initial_omega_rad_s,
+                   MomentSchedule.from_nodes(times, nodes), horizon_s, 1e-3, holds=holds)
+    tracked = ~np.isnan(target[0])
+    k = np.minimum(np.round(checks / 1e-3).astype(int), len(sim.time_s) - 1)
+    error = (sim.theta_rad[k][:, tracked] - target[:, tracked]) / ANGLE_SD_RAD
+    error[checks > sim.time_s[-1] + 1e-9] = 10.0          # the run stopped early
+    smooth = np.diff(nodes[:, free], 2, axis=0) / SMOOTH_NM
+    pull = (nodes[:, free] - prior[:, free]) / PRIOR_NM
+    return np.concatenate([error.ravel(), smooth.ravel(), pull.ravel()])
+
+
+def fit(name: str, max_nfev: int = 30) -> dict:
+    model = build(name)
+    times, prior = reference_moment_nodes(model)
+    free = np.flatnonzero(model.free_moments)
+    holds = engine_holds(model)
+    x = prior[:, free].ravel()
+    for horizon in (0.12, 0.24, model.duration_s):
+        checks = np.arange(CHECK_S, horizon + 1e-9, CHECK_S)
+        target = winter_segment_angles_rad(model, checks)
+        result = least_squares(_residuals, x, args=(model, free, times, prior, horizon, holds, target, checks),
+                               max_nfev=max_nfev, x_scale=20.0, diff_step=1e-4)
+        x = result.x
+    nodes = np.zeros_like(prior)
+    nodes[:, free] = x.reshape(len(times), -1)
+    return {"times_s": times.tolist(), "nodes_Nm": np.round(nodes, 6).tolist(),
+            "cost": float(result.cost), "joint_names": list(model.joint_names)}
+
+
+def winter_ds_angles_rad(model: LadderModel, time_s: np.ndarray) -> np.ndarray:
+    """(k, 5) chain angles of the independent DS segments (lead tibia, lead femur, HAT, trail femur)
+    and the lead foot (heel → ankle), from Winter: lead 0 → 12 %, trail 50 → 62 % of the cycle."""
+    import csv
+    with WINTER_CSV.open(encoding="utf-8-sig") as handle:
+        rows = [r for r in csv.reader(handle) if len(r) > 11 and r[0].strip().isdigit()]
+    percent = np.array([float(r[1]) for r in rows])
+    joint = {name: CubicSpline(percent, [float(r[c]) for r in rows]) for name, c in
+             (("hip", 4), ("knee", 5), ("ankle", 6))}
+    fraction = np.asarray(time_s) / model.duration_s
+
+    def at(name: str, lo: float, hi: float) -> np.ndarray:
+        return np.radians(joint[name](lo + (hi - lo) * fraction))
+    femur, tibia = at("hip", 0, 12), at("hip", 0, 12) - at("knee", 0, 12)
+    foot = model.extras["lead_foot_flat_rad"] + np.maximum(tibia + at("ankle", 0, 12), 0.0)
+    trail_femur = at("hip", 50, 62) + math.pi
+    return np.stack([foot, tibia, femur, np.full_like(femur, math.pi / 2), trail_femur], axis=1)
+
+
+def _ds_residuals(x, model, free, times, prior, target, checks):
+    from pipeline.models.runner import run_ladder
+    nodes = np.zeros_like(prior)
+    nodes[:, free] = x.reshape(len(times), -1)
+    sim = run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes))
+    k = np.minimum(np.searchsorted(sim.time_s, checks - 1e-9), len(sim.time_s) - 1)
+    error = (sim.theta_rad[k][:, :5] - target) / ANGLE_SD_RAD
+    error[checks > sim.time_s[-1] + 1e-9] = 10.0
+    names = [e.name for e in sim.events]
+    toe_tip = sim.joint_moments_Nm[-1, 7] - model.extras["toe_length_m"] * sim.contact_grf_N["trail"][-1, 1]
+    events = np.array([
+        0.0 if "lead_foot_flat" in names else (sim.theta_rad[-1, 0] - model.extras["lead_foot_flat_rad"]) / ANGLE_SD_RAD + 5.0,
+        0.0 if "trail_toe_rise" in names else 5.0 + abs(toe_tip) / 5.0,
+    ])
+    smooth = np.diff(nodes[:, free], 2, axis=0) / SMOOTH_NM
+    pull = (nodes[:, free] - prior[:, free]) / PRIOR_NM
+    return np.concatenate([error.ravel(), events, smooth.ravel(), pull.ravel()])
+
+
+def fit_ds(max_nfev: int = 30) -> dict:
+    """The DS model's nodes (6 per joint over 0.09 s, §5.4.1): track Winter's lead and trailing
+    angles, with the lead foot landing and the trailing toe rising inside the phase."""
+    model = build("ds")
+    times, prior = reference_moment_nodes(model)
+    free = np.flatnonzero(model.free_moments)
+    checks = np.arange(0.005, model.duration_s + 1e-9, 0.005)
+    target = winter_ds_angles_rad(model, checks)
+    result = least_squares(_ds_residuals, prior[:, free].ravel(), args=(model, free, times, prior, target, checks),
+                           max_nfev=max_nfev, x_scale=20.0, diff_step=1e-4)
+    nodes = np.zeros_like(prior)
+    nodes[:, free] = result.x.reshape(len(times), -1)
+    return {"times_s": times.tolist(), "nodes_Nm": np.round(nodes, 6).tolist(),
+            "cost": float(result.cost), "joint_names": list(model.joint_names)}
+
+
+def main() -> int:
+    stored = {"description": "moment nodes from pipeline.models.plausible_moments (see its docstring)",
+              "models": {}}
+    for name in MODELS:
+        stored["models"][name] = fit(name)
+        print(f"{name}: cost {stored['models'][name]['cost']:.3g}", flush=True)
+    STORE.write_text(json.dumps(stored, indent=1), encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
