@@ -46,7 +46,7 @@ def foot_grf_N(side: str, time_s: np.ndarray, contacts: list[Contact],
         total[inside] += plate.grf_N[samples]
         covered |= inside
         if contact.shared_from_s is not None:
-            total[time_s >= contact.shared_from_s] = np.nan
+            total[inside & (time_s >= contact.shared_from_s)] = np.nan
     total[on_ground & ~covered] = np.nan
     return total
 

@@ -192,11 +192,3 @@ def _surface_height(corners_mm, centre_mm, up: np.ndarray) -> float | None:
     if centre_mm is not None:
         return float(np.asarray(centre_mm, float) @ up)
     return None
-
-
-def resample_at(time_s: np.ndarray, sample_time_s: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """(n_samples, k) values → (n_times, k) by linear interpolation at `time_s` (NaN outside)."""
-    out = np.empty((time_s.shape[0], values.shape[1]))
-    for k in range(values.shape[1]):
-        out[:, k] = np.interp(time_s, sample_time_s, values[:, k], left=np.nan, right=np.nan)
-    return out

@@ -8,6 +8,8 @@
 in sequence by `pipeline.models.runner.run_ladder`). For a ladder model every field but `schema`
 and `model` is optional: segments default to the thesis's tables (or Winter's table from `height_m`
 and `mass_kg`, an addition to the contract), the initial state and duration to the model's own.
+Added input field: `moments_preset` ("winter": Winter's net moments as nodes, "fitted": the stored
+nodes of `pipeline.models.plausible_moments`) for a ladder model without `moments`.
 Angles in the documents are degrees (the engine works in radians). Added output fields:
 `segment_names`, `joint_names`, `segment_angles_deg` (contract convention, by segment name),
 `phases`, `status`, `message`, `cop_from_pivot_m`.
@@ -70,6 +72,7 @@ class SimulateSpec(BaseModel):
     moments: MomentsIn | None = None
     gravity_m_s2: float = Field(default=9.81, ge=0, le=100.0)
     method: Literal["rk4", "taylor"] = "rk4"
+    moments_preset: Literal["winter", "fitted"] | None = None
     height_m: float | None = Field(default=None, gt=0)
     mass_kg: float | None = Field(default=None, gt=0)
 
@@ -82,6 +85,8 @@ class SimulateSpec(BaseModel):
                 raise ValueError(f"model 'chain' needs {', '.join(missing)}")
             if not self.segments:
                 raise ValueError("segments: give at least one segment")
+        if self.moments_preset is not None and (self.moments is not None or self.model == "chain"):
+            raise ValueError("moments_preset is for ladder models without explicit moments")
         if self.duration_s is not None and self.dt_s > self.duration_s:
             raise ValueError(f"dt_s ({self.dt_s}) is longer than duration_s ({self.duration_s})")
         return self
@@ -161,14 +166,26 @@ def _run_ladder(spec: SimulateSpec) -> dict:
     model = build(spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg)
     if spec.gravity_m_s2 != model.chain.gravity_m_s2:
         model = _with_gravity(model, spec.gravity_m_s2)
+    schedule = _preset(spec, model) if spec.moments_preset else _schedule(spec, model.n)
     sim = run_ladder(model, _radians(spec.theta0_deg, model.n, "theta0_deg"),
-                     _radians(spec.omega0_deg_s, model.n, "omega0_deg_s"), _schedule(spec, model.n),
+                     _radians(spec.omega0_deg_s, model.n, "omega0_deg_s"), schedule,
                      spec.duration_s, spec.dt_s, method=spec.method)
     events = [{"name": e.name, "time_s": e.time_s, "phase": e.phase} for e in sim.events]
     return _document(model.name, model.segment_names, model.joint_names, sim.time_s, sim.theta_rad,
                      model.contract_angles_rad(sim.theta_rad), sim.omega_rad_s, sim.alpha_rad_s2,
                      sim.joint_moments_Nm, sim.grf_N, sim.contact_grf_N, sim.energy_J, events, sim.status,
                      sim.message, _phases(model, sim), sim.cop_from_pivot_m)
+
+
+def _preset(spec: SimulateSpec, model) -> MomentSchedule:
+    """Winter's net moments as nodes, or the stored fitted nodes (`pipeline.models.plausible_moments`)."""
+    if spec.moments_preset == "winter":
+        from pipeline.models.reference_moments import reference_moment_nodes
+        times, nodes = reference_moment_nodes(model)
+    else:
+        from pipeline.models.plausible_moments import plausible_moment_nodes
+        times, nodes = plausible_moment_nodes(model.name)
+    return MomentSchedule.from_nodes(times, nodes)
 
 
 def _with_gravity(model, gravity_m_s2: float):

@@ -40,7 +40,7 @@ class ClosedLoop:
 
     end_m: tuple[float, float]
     dependent: tuple[int, int]     # 0-based indices of the segments solved from the closure
-    branch: float = 1.0            # +1 / −1: which of the two triangle solutions (set from θ0)
+    branch: float = 1.0            # +1 / −1: the triangle solution at θ0 (later: the current side)
 
 
 @njit
@@ -63,6 +63,11 @@ def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bo
         return False
     cos_beta = (la * la + r * r - lb * lb) / (2.0 * la * r)
     cos_beta = min(1.0, max(-1.0, cos_beta))
+    # the triangle's side: the current θ_a's, so a motion carried through the stretched pair continues
+    # on the other branch; the initial configuration's branch only when the current one is ambiguous
+    side = rx * np.cos(theta[dep_a]) + ry * np.sin(theta[dep_a])   # R × u_a
+    if abs(side) > 1e-9 * la * r:
+        branch = 1.0 if side > 0 else -1.0
     theta_a = np.arctan2(-rx, ry) + branch * np.arccos(cos_beta)
     theta_a += 2.0 * np.pi * np.round((theta[dep_a] - theta_a) / (2.0 * np.pi))
     ux, uy = -np.sin(theta_a), np.cos(theta_a)
@@ -73,7 +78,7 @@ def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bo
     nax, nay = -np.cos(theta_a), -np.sin(theta_a)
     nbx, nby = -np.cos(theta_b), -np.sin(theta_b)
     det = la * lb * (nax * nby - nay * nbx)
-    if abs(det) < 1e-12 * max(la * lb, 1e-300):
+    if abs(det) < 1e-9 * la * lb:   # the dependent pair is fully stretched: θ̇ undefined
         return False
     omega[dep_a] = (wx * lb * nby - wy * lb * nbx) / det
     omega[dep_b] = (la * nax * wy - la * nay * wx) / det

@@ -52,7 +52,7 @@ def joint_moments_Nm(chain: Chain, theta, omega, alpha, grf_N=None, cop=None, *,
     if grf_N is None:
         if cop is not None:
             raise GaitlabError("cop is given without grf_N; give both (bottom-up) or neither (top-down)")
-        force = -_forces(chain, "end_force_N", 0.0 if end_force_N is None else end_force_N, k)
+        force = -_forces(chain, "end_force_N", (0.0, 0.0) if end_force_N is None else end_force_N, k)
         moment = np.zeros(k) if end_moment_Nm is None else np.asarray(end_moment_Nm, dtype=float).reshape(k)
         for i in range(n - 1, -1, -1):   # force = F_{i+1}, moment = M_{i+1}
             below = force + net[:, i]

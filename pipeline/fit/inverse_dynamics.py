@@ -18,6 +18,11 @@ from pipeline.fit.multiple_shooting import Stage, SubPhase
 from pipeline.fit.targets import Targets
 
 
+def include_first(subphases, j):
+    from pipeline.fit.solution import include_first as rule
+    return rule(subphases, j)
+
+
 def _measured_chain_angles(sub: SubPhase, t: Targets) -> np.ndarray | None:
     cols = []
     for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad):
@@ -59,7 +64,7 @@ def experimental_moments(stages: list[Stage], t: Targets, body_weight_N: float) 
     for stage in stages:
         for j, sub in enumerate(stage.subphases):
             mom = subphase_moments_Nm(sub, t, body_weight_N)
-            first = 0 if j == 0 else 1
+            first = 0 if include_first(stage.subphases, j) else 1
             for i, (name, sign) in enumerate(zip(sub.model.joint_names, sub.model.moment_sign)):
                 if name and i < sub.model.n:
                     vals = [None] * (len(sub.time_s) - first) if mom is None else \

@@ -296,16 +296,23 @@ def _closures(stage: Stage, xs_vars) -> list:
 
 
 def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_init: np.ndarray,
-                max_iter: int = 100, bounds=None) -> StageResult:
+                max_iter: int = 100, bounds=None, extra=None) -> StageResult:
     """Fit one stage. targets: channel key -> (mean (n_tracked,), sd (n_tracked,)).
 
     x_init: per sub-phase (N+1, 2n); nodes_init: (n_nodes, n_joints). Deterministic.
+    extra(stage, xs_vars, nodes) -> (g list, lbg list, ubg list): more constraints (Continuous model).
     """
     t0 = time.perf_counter()
     xs_vars = [ca.MX.sym(f"x{j}", 2 * s.model.n, len(s.time_s)) for j, s in enumerate(stage.subphases)]
     nodes = ca.MX.sym("nodes", len(stage.node_times_s), len(stage.joint_names))
     w = ca.vertcat(*[ca.vec(x) for x in xs_vars], ca.vec(nodes))
-    g = ca.vertcat(*_continuity(stage, xs_vars, nodes), *_links(stage, xs_vars), *_closures(stage, xs_vars))
+    eq = [*_continuity(stage, xs_vars, nodes), *_links(stage, xs_vars), *_closures(stage, xs_vars)]
+    g = ca.vertcat(*eq)
+    lbg, ubg = [0.0] * g.shape[0], [0.0] * g.shape[0]
+    if extra is not None:
+        g_x, lb_x, ub_x = extra(stage, xs_vars, nodes)
+        g = ca.vertcat(g, *g_x)
+        lbg, ubg = lbg + list(lb_x), ubg + list(ub_x)
     terms = _tracking_residuals(stage, xs_vars, nodes, targets)
     if not terms:
         raise GaitlabError(f"stage {stage.name}: no experimental channel to fit (all targets missing)")
@@ -323,7 +330,7 @@ def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_ini
     w0 = np.concatenate([np.asarray(x, float).T.ravel(order="F") for x in x_init]
                         + [np.asarray(nodes_init, float).ravel(order="F")])
     lbw, ubw = (-np.inf, np.inf) if bounds is None else bounds
-    sol = solver(x0=w0, lbg=0, ubg=0, lbx=lbw, ubx=ubw)
+    sol = solver(x0=w0, lbg=lbg, ubg=ubg, lbx=lbw, ubx=ubw)
     stats = solver.stats()
     wv = np.asarray(sol["x"], float).ravel()
     states, pos = [], 0

@@ -51,6 +51,12 @@ def stage_from_dict(d: dict) -> tuple[Stage, np.ndarray, np.ndarray]:
     return stage, x0, np.asarray(d["nodes_Nm"], float)
 
 
+def include_first(subphases, j: int) -> bool:
+    """A sub-phase's first node is reported unless it merely continues the previous sub-phase of
+    the same support phase; toe-off is reported twice (end of DS, start of SS) in every model."""
+    return j == 0 or (subphases[j - 1].model.name == "ds") != (subphases[j].model.name == "ds")
+
+
 def _frames(run, first: bool):
     start = 0 if first else 1
     sub = run.sub
@@ -64,8 +70,9 @@ def predicted_block(stage_runs: list, mass_kg: float) -> dict:
            "grf_percent_bw": {"lead": {"x": [], "y": []}, "trail": {"x": [], "y": []}}}
     bw = mass_kg * G / 100.0
     for runs in stage_runs:
+        subs = [r.sub for r in runs]
         for j, run in enumerate(runs):
-            for k, sub in _frames(run, j == 0):
+            for k, sub in _frames(run, include_first(subs, j)):
                 _append_frame(out, run, sub, k, bw)
     return out
 

@@ -8,7 +8,7 @@ from typing import Callable
 import numpy as np
 
 from pipeline.errors import GaitlabError
-from pipeline.fit import engine_resim, inverse_dynamics, report, solution, sum_model, targets as tg
+from pipeline.fit import continuous_model, engine_resim, inverse_dynamics, report, solution, sum_model, targets as tg
 
 CODE_VERSION = "gaitlab-fit 0.1 (direct multiple shooting, CasADi/IPOPT, Gauss-Newton)"
 
@@ -66,8 +66,6 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
     subj = SubjectDocument.model_validate(subject)
     if model not in ("sum", "continuous"):
         raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
-    if model == "continuous":
-        raise GaitlabError("the Continuous model is not implemented yet; use --model sum")
     fit_path = subj.fit_trial or (subj.trials[0] if subj.trials else None)
     if not fit_path:
         raise GaitlabError("the subject has no walking trial; add one to `trials`")
@@ -84,10 +82,9 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
     cfg = sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
     engine_resim.ENGINE_USED[0] = True
     stages, stage_runs, results, sol, warnings = [], [], [], [], []
-    for frac, build in ((0.3, sum_model.ds_stage), (0.6, sum_model.ss_stage)):
-        stage = build(t, segs, hat_m, cfg)
+    for frac, stage, fit in _plan(model, t, segs, hat_m, cfg, seed):
         say(frac, f"fitting {stage.name}")
-        res, notes = sum_model.fit_stage_robust(stage, t, cfg, seed=seed)
+        res, notes = fit()
         warnings += notes
         stage_runs.append(engine_resim.run_stage(stage, res.states[0][0], res.nodes_Nm))
         stages.append(stage)
@@ -124,9 +121,26 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
     return FitDocument.model_validate(doc).model_dump(by_alias=True, mode="json")
 
 
+def _plan(model, t, segs, hat_m, cfg, seed):
+    """[(progress fraction, stage, fit() -> (StageResult, warnings))] of the chosen model."""
+    if model == "continuous":
+        stage = continuous_model.continuous_stage(t, segs, hat_m, cfg)
+
+        def fit_cont():
+            _, res = continuous_model.fit_continuous(t, segs, hat_m, cfg, stage)
+            notes = [] if res.success else [f"continuous: the optimiser did not converge ({res.message})"]
+            return res, notes
+        return [(0.3, stage, fit_cont)]
+    plan = []
+    for frac, build in ((0.3, sum_model.ds_stage), (0.6, sum_model.ss_stage)):
+        stage = build(t, segs, hat_m, cfg)
+        plan.append((frac, stage, lambda st=stage: sum_model.fit_stage_robust(st, t, cfg, seed=seed)))
+    return plan
+
+
 def _cost(results) -> dict:
     terms = {}
-    for r, name in zip(results, ("ds", "ss")):
+    for r, name in zip(results, ("ds", "ss") if len(results) == 2 else ("continuous",)):
         for key, v in r.terms.items():
             terms[f"{name}.{'.'.join(p for p in key[1:] if p)}"] = float(np.sqrt(v))
     return {"total": float(sum(terms.values())), "objective_least_squares": float(sum(r.objective for r in results)),

@@ -13,7 +13,8 @@ stores them in `plausible_moments.json` next to it. The fit:
   - a smoothness prior: second differences of the nodes per 5 N·m (README: "a weak smoothness prior
     … ~5 N·m");
   - a pull back to Winter's nodes per 50 N·m;
-- lengthens the horizon step by step (0.12 → 0.24 → 0.36 s), so that single shooting does not stall.
+- lengthens the horizon step by step (0.06, 0.12 … 0.36 s), so that single shooting does not stall.
+- Model 3 (no ankle) gets a looser angle SD (10°) and a weaker pull (500 N·m): `FIT_SETTINGS`.
 
 Samples after an early stop count as 10 SD each.
 
@@ -89,17 +90,23 @@ def engine_holds(model: LadderModel) -> list[Hold]:
     return holds
 
 
-def _residuals(x, model, free, times, prior, horizon_s, holds, target, checks):
+# Model 3 (no ankle, a point pivot) cannot follow Winter's tibia and keep the pull to Winter's
+# moments; it gets a looser angle SD and a weaker pull (the thesis also found it poor, §4.6.1).
+FIT_SETTINGS = {"model3": (math.radians(10.0), 500.0)}
+
+
+def _residuals(x, model, free, times, prior, horizon_s, holds, target, checks, sd_rad=ANGLE_SD_RAD,
+               prior_nm=PRIOR_NM):
     nodes = np.zeros_like(prior)
     nodes[:, free] = x.reshape(len(times), -1)
     sim = simulate(model.chain, model.initial_theta_rad, model.initial_omega_rad_s,
                    MomentSchedule.from_nodes(times, nodes), horizon_s, 1e-3, holds=holds)
     tracked = ~np.isnan(target[0])
     k = np.minimum(np.round(checks / 1e-3).astype(int), len(sim.time_s) - 1)
-    error = (sim.theta_rad[k][:, tracked] - target[:, tracked]) / ANGLE_SD_RAD
+    error = (sim.theta_rad[k][:, tracked] - target[:, tracked]) / sd_rad
     error[checks > sim.time_s[-1] + 1e-9] = 10.0          # the run stopped early
     smooth = np.diff(nodes[:, free], 2, axis=0) / SMOOTH_NM
-    pull = (nodes[:, free] - prior[:, free]) / PRIOR_NM
+    pull = (nodes[:, free] - prior[:, free]) / prior_nm
     return np.concatenate([error.ravel(), smooth.ravel(), pull.ravel()])
 
 
@@ -109,10 +116,12 @@ def fit(name: str, max_nfev: int = 30) -> dict:
     free = np.flatnonzero(model.free_moments)
     holds = engine_holds(model)
     x = prior[:, free].ravel()
-    for horizon in (0.12, 0.24, model.duration_s):
+    sd_rad, prior_nm = FIT_SETTINGS.get(name, (ANGLE_SD_RAD, PRIOR_NM))
+    for horizon in np.linspace(0.06, model.duration_s, 6):
         checks = np.arange(CHECK_S, horizon + 1e-9, CHECK_S)
         target = winter_segment_angles_rad(model, checks)
-        result = least_squares(_residuals, x, args=(model, free, times, prior, horizon, holds, target, checks),
+        result = least_squares(_residuals, x, args=(model, free, times, prior, horizon, holds, target, checks,
+                                                    sd_rad, prior_nm),
                                max_nfev=max_nfev, x_scale=20.0, diff_step=1e-4)
         x = result.x
     nodes = np.zeros_like(prior)
@@ -140,19 +149,21 @@ def winter_ds_angles_rad(model: LadderModel, time_s: np.ndarray) -> np.ndarray:
     return np.stack([foot, tibia, femur, np.full_like(femur, math.pi / 2), trail_femur], axis=1)
 
 
-def _ds_residuals(x, model, free, times, prior, target, checks):
+def _ds_residuals(x, model, free, times, prior, target, checks, horizon_s):
     from pipeline.models.runner import run_ladder
     nodes = np.zeros_like(prior)
     nodes[:, free] = x.reshape(len(times), -1)
-    sim = run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes))
+    sim = run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes), duration_s=horizon_s)
     k = np.minimum(np.searchsorted(sim.time_s, checks - 1e-9), len(sim.time_s) - 1)
     error = (sim.theta_rad[k][:, :5] - target) / ANGLE_SD_RAD
     error[checks > sim.time_s[-1] + 1e-9] = 10.0
     names = [e.name for e in sim.events]
     toe_tip = sim.joint_moments_Nm[-1, 7] - model.extras["toe_length_m"] * sim.contact_grf_N["trail"][-1, 1]
+    full = horizon_s >= model.duration_s - 1e-9
     events = np.array([
-        0.0 if "lead_foot_flat" in names else (sim.theta_rad[-1, 0] - model.extras["lead_foot_flat_rad"]) / ANGLE_SD_RAD + 5.0,
-        0.0 if "trail_toe_rise" in names else 5.0 + abs(toe_tip) / 5.0,
+        0.0 if "lead_foot_flat" in names or not full else
+        (sim.theta_rad[-1, 0] - model.extras["lead_foot_flat_rad"]) / ANGLE_SD_RAD + 5.0,
+        0.0 if "trail_toe_rise" in names or not full else 5.0 + abs(toe_tip) / 5.0,
     ])
     smooth = np.diff(nodes[:, free], 2, axis=0) / SMOOTH_NM
     pull = (nodes[:, free] - prior[:, free]) / PRIOR_NM
@@ -165,12 +176,15 @@ def fit_ds(max_nfev: int = 30) -> dict:
     model = build("ds")
     times, prior = reference_moment_nodes(model)
     free = np.flatnonzero(model.free_moments)
-    checks = np.arange(0.005, model.duration_s + 1e-9, 0.005)
-    target = winter_ds_angles_rad(model, checks)
-    result = least_squares(_ds_residuals, prior[:, free].ravel(), args=(model, free, times, prior, target, checks),
-                           max_nfev=max_nfev, x_scale=20.0, diff_step=1e-4)
+    x = prior[:, free].ravel()
+    for horizon in (0.03, 0.06, model.duration_s):
+        checks = np.arange(0.005, horizon + 1e-9, 0.005)
+        target = winter_ds_angles_rad(model, checks)
+        result = least_squares(_ds_residuals, x, args=(model, free, times, prior, target, checks, horizon),
+                               max_nfev=max_nfev, x_scale=20.0, diff_step=1e-4)
+        x = result.x
     nodes = np.zeros_like(prior)
-    nodes[:, free] = result.x.reshape(len(times), -1)
+    nodes[:, free] = x.reshape(len(times), -1)
     return {"times_s": times.tolist(), "nodes_Nm": np.round(nodes, 6).tolist(),
             "cost": float(result.cost), "joint_names": list(model.joint_names)}
 
@@ -181,6 +195,8 @@ def main() -> int:
     for name in MODELS:
         stored["models"][name] = fit(name)
         print(f"{name}: cost {stored['models'][name]['cost']:.3g}", flush=True)
+    stored["models"]["ds"] = fit_ds()
+    print(f"ds: cost {stored['models']['ds']['cost']:.3g}", flush=True)
     STORE.write_text(json.dumps(stored, indent=1), encoding="utf-8")
     return 0
 

@@ -133,12 +133,17 @@ class _Run:
             theta1 = theta + omega * h + 0.5 * a0 * h ** 2 + jerk * h ** 3 / 6.0
             omega1 = omega + a0 * h + 0.5 * jerk * h ** 2
         else:
-            k1 = (omega, s0.alpha_rad_s2)
-            k2 = (omega + 0.5 * h * k1[1], self.state(t + 0.5 * h, theta + 0.5 * h * k1[0], omega + 0.5 * h * k1[1]).alpha_rad_s2)
-            k3 = (omega + 0.5 * h * k2[1], self.state(t + 0.5 * h, theta + 0.5 * h * k2[0], omega + 0.5 * h * k2[1]).alpha_rad_s2)
-            k4 = (omega + h * k3[1], self.state(t + h, theta + h * k3[0], omega + h * k3[1]).alpha_rad_s2)
-            theta1 = theta + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-            omega1 = omega + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            def accel(dt_, th, om):
+                return self.state(t + dt_, th, om).alpha_rad_s2
+            a1 = s0.alpha_rad_s2
+            a2 = accel(0.5 * h, theta + 0.5 * h * omega, omega + 0.5 * h * a1)
+            w2 = omega + 0.5 * h * a1
+            a3 = accel(0.5 * h, theta + 0.5 * h * w2, omega + 0.5 * h * a2)
+            w3 = omega + 0.5 * h * a2
+            a4 = accel(h, theta + h * w3, omega + h * a3)
+            w4 = omega + h * a3
+            theta1 = theta + h / 6.0 * (omega + 2 * w2 + 2 * w3 + w4)
+            omega1 = omega + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
         if self.phase.closed:
             theta1, omega1, residual = project_closed(self.system, theta1, omega1, self.geometry.origin_m,
                                                       self.geometry.target_m)

@@ -115,3 +115,18 @@ def test_stdout_when_no_output_file(tmp_path, capsys):
     path.write_text(json.dumps({"schema": "gaitlab.simulate.v1", "model": "model1", "duration_s": 0.01}))
     assert main(["simulate", str(path)]) == 0
     assert json.loads(capsys.readouterr().out)["schema"] == "gaitlab.simulation.v1"
+
+
+def test_fitted_moment_preset_runs_model5_through_single_support(tmp_path, capsys):
+    code, document, err = simulate(tmp_path, capsys, {"schema": "gaitlab.simulate.v1", "model": "model5",
+                                                      "moments_preset": "fitted"})
+    assert code == 0, err
+    assert document["status"] == "ok"
+    assert document["time_s"][-1] == pytest.approx(0.36)
+    assert [e["name"] for e in document["events"]] == ["heel_rise"]
+    assert min(document["grf_N"]["y"]) > 0
+
+
+def test_moment_preset_is_only_for_ladder_models(tmp_path, capsys):
+    code, _, err = simulate(tmp_path, capsys, dict(CHAIN, moments_preset="winter"))
+    assert code == 2 and "moments_preset" in err

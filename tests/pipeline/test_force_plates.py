@@ -145,3 +145,24 @@ def test_plates_stored_as_the_reaction_are_negated_and_say_so():
     assert all(p.sign_flipped for p in flipped) and not any(p.sign_flipped for p in normal)
     for a, b in zip(flipped, normal):
         assert np.allclose(a.grf_N, b.grf_N) and np.allclose(a.cop_mm, b.cop_mm, equal_nan=True)
+
+
+def test_foot_grf_sums_its_plates_and_is_unknown_where_it_cannot_be_split():
+    from pipeline.contacts import detect_contacts, foot_markers_from
+    from pipeline.foot_grf import body_weight, foot_grf_N
+    from gait_synth import Markers
+
+    walk = make_walk("z-up +x", two_feet_on_plate=True)
+    axes = LabAxes("+z", "+x")
+    plates = plate_forces(walk.trial, axes)
+    contacts = detect_contacts(plates, foot_markers_from(Markers(walk.trial)), 100.0, axes)
+    t = np.array([0.05, 0.30, 0.65, 1.30])          # swing, R on plate 1 (+2), shared plate 2, R on 3
+    left = foot_grf_N("left", t, contacts, plates, on_ground=np.array([False, False, True, False]))
+    right = foot_grf_N("right", t, contacts, plates, on_ground=np.array([False, True, True, True]))
+    assert np.all(left[0] == 0) and np.isnan(left[2]).all()    # plate 2 is shared from the start
+    assert right[3, 2] > 100 and np.all(left[3] == 0)
+    assert body_weight(80.0, None, np.array([1.0])).source == "subject"
+    assert body_weight(None, 70.0, np.array([1.0])).newton == pytest.approx(686.7)
+    estimate = body_weight(None, None, np.array([650.0, 700.0, 750.0]))
+    assert (estimate.source, estimate.newton) == ("single_support_force", 700.0)
+    assert body_weight(None, None, np.array([np.nan])) is None

@@ -192,7 +192,8 @@ def test_laptop_width_and_cohort(server, browser):
     page.goto(server["base"] + "/web/cohort")
     assert page.locator("#table-6-1 tbody tr").count() == 3 + 1
     assert page.locator("#table-6-5 td").count() > 0
-    assert page.locator("svg circle.point").count() == 3 * 3 * 3   # 3 subjects × 3 characteristics × 3 groups with values
+    values = [c for c in page.locator("#table-6-1 tbody tr:not(.mean) td.num").all_inner_texts() if c != "—"]
+    assert page.locator("svg circle.point").count() == 3 * len(values)  # per value: height, mass, cycle time
     assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
     page.screenshot(path=str(ARTEFACTS / "cohort.png"), full_page=True)
     watch.clean()

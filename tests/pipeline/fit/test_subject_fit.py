@@ -62,6 +62,24 @@ def test_report_numbers_recomputed_from_the_trajectories(pig_fit):
     assert report.summary(doc["rms"]) == pytest.approx(doc["summary"])
 
 
+def test_within_sd_moments_and_priors_are_reported(pig_fit):
+    _, doc = pig_fit
+    assert 0.0 <= doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_1sd"] <= 1.0
+    assert doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_2sd"] >= \
+        doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_1sd"]
+    assert doc["moment_prior"]["sd_Nm"] == 5.0
+    assert set(doc["predicted"]["moments_Nm"]) == {"lead_ankle", "lead_knee", "lead_hip",
+                                                   "trail_hip", "trail_knee", "trail_ankle"}
+    assert doc["target"]["sd_source"] == "default"          # one trial: no trial-to-trial SD
+    assert doc["warnings"] == []
+
+
+def test_fit_is_deterministic(pig_fit):
+    subject, doc = pig_fit
+    again = fit_subject(subject)
+    assert again["predicted"] == doc["predicted"] and again["cost"] == doc["cost"]
+
+
 def test_a_subject_without_trials_is_a_clear_error():
     with pytest.raises(GaitlabError, match="no walking trial"):
         fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70, "trials": []})
