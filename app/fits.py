@@ -5,7 +5,7 @@ import hashlib
 import json
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from app import queue
 from app.db.models import Fit, Job, Subject
@@ -34,6 +34,13 @@ def request_fit(session: Session, storage: Storage, subject: Subject, *, model: 
                          max_attempts=max_attempts, idempotency_key=key)
 
 
+def fit_metrics(document: dict | None) -> dict:
+    """The metrics of a gaitlab.fit.v1 document that reports and regressions read (stored beside
+    the full document)."""
+    document = document or {}
+    return {k: document.get(k) for k in ("code_version", "rms", "discontinuities", "summary", "cost")}
+
+
 def get_fit(session: Session, fit_id: int) -> Fit:
     fit = session.get(Fit, fit_id)
     if fit is None:
@@ -50,5 +57,8 @@ def fit_for_job(session: Session, job_id: int) -> Fit | None:
     return session.scalar(select(Fit).where(Fit.job_id == job_id))
 
 
-def subject_fits(session: Session, subject: Subject) -> list[Fit]:
-    return list(session.scalars(select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id)))
+def subject_fits(session: Session, subject: Subject, *, with_document: bool = True) -> list[Fit]:
+    query = select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id)
+    if not with_document:
+        query = query.options(defer(Fit.document))
+    return list(session.scalars(query))

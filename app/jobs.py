@@ -25,6 +25,8 @@ from app.config import Settings
 from app.db.models import Fit, Regression, Report, Subject, Trial, TrialState
 from app.queue import ClaimedJob
 from app.storage import Storage
+from app.fits import fit_metrics
+from app.trials import trial_summary
 from app.version import code_version
 from pipeline.errors import GaitlabError
 
@@ -103,6 +105,7 @@ def _compute_trial(data: dict, progress: Progress) -> dict:
 def _store_trial(session: Session, job: ClaimedJob, value: dict) -> dict:
     trial = session.get(Trial, job.payload["trial_id"])
     trial.state, trial.error, trial.result = TrialState.processed, None, value["document"]
+    trial.summary = trial_summary(value["document"])
     trial.provenance = {"code_version": code_version(), "job_id": job.id,
                         "inputs": {"trial": trial.sha256, "static": value["static_sha256"]},
                         "parameters": {"marker_map": value["marker_map"]},
@@ -152,7 +155,8 @@ def _store_fit(session: Session, job: ClaimedJob, value: dict) -> dict:
                   "solver": (value["document"] or {}).get("timing"),
                   "timing": {"wall_s": value["wall_s"]}}
     fit = Fit(subject_id=job.payload["subject_id"], job_id=job.id, model=value["model"],
-              document=value["document"], provenance=provenance)
+              document=value["document"], summary=fit_metrics(value["document"]),
+              provenance=provenance)
     session.add(fit)
     session.flush()
     return {"fit_id": fit.id}

@@ -20,39 +20,30 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.db.models import Fit, Subject
-from app.fits import subject_fits
+from app.jobs import json_safe
+from app.fits import fit_metrics, subject_fits
 from app.subjects import get_subject, subject_trials, subject_view
-from app.trials import trial_view
+from app.trials import trial_summary, trial_view
+from pipeline.errors import GaitlabError
 
 log = logging.getLogger("gaitlab.reports")
 SUMMARY_KEYS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
 
 
-def _trial_summary(result: dict | None) -> dict | None:
-    if not result:
-        return None
-    return {"cycle": result.get("cycle"), "cycle_error": result.get("cycle_error"),
-            "pelvis": result.get("pelvis"), "lab_axes": result.get("lab_axes"),
-            "events": result.get("events"), "warnings": result.get("warnings", [])}
-
-
 def _fit_summary(fit: Fit) -> dict:
-    doc = fit.document or {}
-    return {"fit_id": fit.id, "model": fit.model, "created_at": iso_utc(fit.created_at),
-            "code_version": doc.get("code_version"), "rms": doc.get("rms"),
-            "discontinuities": doc.get("discontinuities"), "summary": doc.get("summary"),
-            "cost": doc.get("cost")}
+    metrics = fit.summary if fit.summary is not None else fit_metrics(fit.document)
+    return {"fit_id": fit.id, "model": fit.model, "created_at": iso_utc(fit.created_at), **metrics}
 
 
 def subject_report(session: Session, subject_code: str) -> dict:
     subject = get_subject(session, subject_code)
     trials = []
-    for trial in subject_trials(session, subject):
+    for trial in subject_trials(session, subject, with_result=False):
         view = trial_view(session, trial, subject.code, with_result=False)
-        view["summary"] = _trial_summary(trial.result)
+        view["summary"] = trial.summary if trial.summary is not None else trial_summary(trial.result)
         trials.append(view)
     report = {"schema": "gaitlab.report.subject.v1", "subject": subject_view(subject),
-              "trials": trials, "fits": [_fit_summary(f) for f in subject_fits(session, subject)]}
+              "trials": trials, "fits": [_fit_summary(f) for f in subject_fits(session, subject, with_document=False)]}
     extra = _pipeline_subject_report(report)
     if extra is not None:
         report["pipeline_report"] = extra
@@ -75,19 +66,40 @@ def _pipeline_subject_report(report: dict) -> dict | None:
 
 
 def cohort_report(session: Session) -> dict:
-    """Per subject its latest fit's summary, and the mean ± SD of each summary quantity across
-    subjects (Tables 6.1/6.3/6.5 layout: one row per subject, then the cohort line)."""
-    rows = []
+    """Per subject its latest fit's summary, the mean ± SD of each summary quantity across
+    subjects, and — from `pipeline.fit.cohort.cohort_report` — Tables 6.1, 6.2, 6.3 and 6.5
+    (`tables`; `tables_error` says why when they cannot be made, e.g. no fit yet)."""
+    rows, entries = [], []
     for subject in session.scalars(select(Subject).order_by(Subject.id)):
-        fits = subject_fits(session, subject)
-        latest = fits[-1] if fits else None
-        rows.append({"subject_id": subject.code, "fit_id": latest.id if latest else None,
-                     "model": latest.model if latest else None,
-                     "summary": (latest.document or {}).get("summary") if latest else None})
+        fits = subject_fits(session, subject, with_document=False)
+        latest = _fit_summary(fits[-1]) if fits else {}
+        rows.append({"subject_id": subject.code, "fit_id": latest.get("fit_id"),
+                     "model": latest.get("model"), "summary": latest.get("summary")})
+        if fits:
+            entries.append({"fit": fits[-1].document, "height_m": subject.height_m,
+                            "mass_kg": subject.mass_kg, "subject_id": subject.code})
     cohort = {}
     for key in SUMMARY_KEYS:
         values = [r["summary"][key] for r in rows
                   if isinstance(r["summary"], dict) and isinstance(r["summary"].get(key), (int, float))]
         cohort[key] = {"n": len(values), "mean": statistics.fmean(values) if values else None,
                        "sd": statistics.stdev(values) if len(values) > 1 else None}
-    return {"schema": "gaitlab.report.cohort.v1", "subjects": rows, "cohort": cohort}
+    report = {"schema": "gaitlab.report.cohort.v1", "subjects": rows, "cohort": cohort}
+    report.update(_pipeline_tables(entries))
+    return report
+
+
+def _pipeline_tables(entries: list[dict]) -> dict:
+    try:
+        from pipeline.fit.cohort import cohort_report as tables
+    except ImportError:
+        return {"tables": None, "tables_error": "cohort tables are not available in this build"}
+    if not entries:
+        return {"tables": None, "tables_error": "no subject has a fit yet"}
+    try:
+        return {"tables": json_safe(tables(entries))}
+    except GaitlabError as error:
+        return {"tables": None, "tables_error": str(error)}
+    except Exception as error:       # a bug in the tables must not take the report down
+        log.exception("pipeline.fit.cohort.cohort_report failed")
+        return {"tables": None, "tables_error": f"internal error ({type(error).__name__})"}

@@ -6,7 +6,7 @@ from app.db.models import iso_utc
 
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from app.db.models import Subject, Trial
 from app.storage import Storage
@@ -52,16 +52,18 @@ def subject_view(subject: Subject) -> dict:
             "created_at": iso_utc(subject.created_at)}
 
 
-def subject_trials(session: Session, subject: Subject) -> list[Trial]:
-    return list(session.scalars(select(Trial).where(Trial.subject_id == subject.id)
-                                .order_by(Trial.id)))
+def subject_trials(session: Session, subject: Subject, *, with_result: bool = True) -> list[Trial]:
+    query = select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)
+    if not with_result:
+        query = query.options(defer(Trial.result))
+    return list(session.scalars(query))
 
 
 def subject_input(session: Session, storage: Storage, subject: Subject,
                   fit_trial_id: int | None = None) -> tuple[dict, dict[str, str]]:
     """The gaitlab.subject.v1 document with absolute paths of the stored files, for
     `pipeline.fit.fit_subject`, and the inputs' sha256 by role (for provenance and idempotency)."""
-    trials = subject_trials(session, subject)
+    trials = subject_trials(session, subject, with_result=False)
     statics = [t for t in trials if t.kind == "static"]
     walks = [t for t in trials if t.kind == "walk"]
     if not walks:

@@ -72,6 +72,16 @@ def add_trial(session: Session, subject: Subject, stored: StoredFile, fmt: str, 
     return Upload(existing, False)
 
 
+def trial_summary(result: dict | None) -> dict | None:
+    """The small part of a gaitlab.trial.v1 document that lists and reports show (stored
+    beside the full document, so that a report never loads the per-frame channels)."""
+    if not result:
+        return None
+    return {"cycle": result.get("cycle"), "cycle_error": result.get("cycle_error"),
+            "pelvis": result.get("pelvis"), "lab_axes": result.get("lab_axes"),
+            "events": result.get("events"), "warnings": result.get("warnings", [])}
+
+
 def get_trial(session: Session, trial_id: int) -> Trial:
     trial = session.get(Trial, trial_id)
     if trial is None:

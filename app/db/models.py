@@ -86,6 +86,7 @@ class Trial(Base):
                                               default=TrialState.queued)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # gaitlab.trial.v1
+    summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # small: cycle, pelvis, …
     provenance: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
@@ -126,6 +127,7 @@ class Fit(Base):
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     model: Mapped[str] = mapped_column(String(16))
     document: Mapped[dict] = mapped_column(JSON)                     # gaitlab.fit.v1
+    summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # rms, discontinuities, …
     provenance: Mapped[dict] = mapped_column(JSON)                   # inputs, parameters, timing
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 

@@ -83,8 +83,9 @@ def nice_ticks(low: float, high: float, count: int = 5) -> np.ndarray:
     """Round tick values (1, 2, 2.5, 5 × 10ⁿ steps) covering [low, high]."""
     if not (math.isfinite(low) and math.isfinite(high)):
         return np.array([0.0, 1.0])
-    if high - low < 1e-12:
-        low, high = low - 1.0, high + 1.0
+    if high - low <= 1e-9 * max(1.0, abs(low), abs(high)):       # a constant: pad it
+        pad = max(1.0, 0.05 * abs(low))
+        low, high = low - pad, high + pad
     raw = (high - low) / max(count - 1, 1)
     power = 10.0 ** math.floor(math.log10(raw))
     step = next(s * power for s in (1, 2, 2.5, 5, 10) if s * power >= raw)

@@ -215,3 +215,22 @@ def store_upload(app, code: str, upload, kind: str) -> int:
             return add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
     except GaitlabError as error:
         raise PageError(404 if type(error).__name__ == "NotFound" else 400, str(error)) from None
+
+
+def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
+    """Queue a fit through the service's own function (idempotent: the same inputs, the same job)."""
+    from app.fits import request_fit as service_request_fit
+    from app.storage import Storage
+    from app.subjects import get_subject
+    if model not in ("sum", "continuous"):
+        raise PageError(400, "model must be sum or continuous")
+    settings = app.state.settings
+    try:
+        with app.state.db.write() as session:
+            subject = get_subject(session, code)
+            job, _ = service_request_fit(session, Storage(settings.uploads_dir), subject, model=model,
+                                         trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
+            return job.id
+    except GaitlabError as error:
+        status = {"NotFound": 404, "Conflict": 409}.get(type(error).__name__, 400)
+        raise PageError(status, str(error)) from None

@@ -6,6 +6,7 @@
     GET  /web/subjects?q=           searchable list: trials by state, fits, running fit jobs
     GET  /web/subjects/{code}       subject report (?trial=, ?fit=, ?normal=): curves, fit, tables
     GET  /web/subjects/{code}/upload, POST /web/subjects/{code}/trials   upload (uploader/admin only)
+    POST /web/subjects/{code}/fits  ask for a fit (roles with `fit`) → its progress page
     GET  /web/cohort                cohort report: Tables 6.1–6.3, 6.5, Figures 6.15–6.17
     GET  /web/normal-sets, POST     the normal sets; an admin builds a lab's own from subjects' trials
     GET  /web/jobs/{id}, /web/jobs/{id}.json   job progress (the page polls the JSON)
@@ -270,6 +271,24 @@ async def upload_trial(request: Request, code: str) -> Response:
             await upload.close()
     target = f"/web/subjects/{quote(code)}/upload?uploaded={trial_id}"
     return _headers(RedirectResponse(target, status_code=303), started)
+
+
+@router.post("/subjects/{code}/fits", response_class=HTMLResponse)
+async def ask_for_fit(request: Request, code: str) -> Response:
+    """Queue a fit of the subject (the API's POST /subjects/{id}/fits) and show its progress."""
+    started = time.perf_counter()
+    principal = web_principal(request)
+    if principal is None:
+        return _to_sign_in(request)
+    if not principal.can("fit") or not _same_origin(request):
+        return _forbidden(request, principal, "ask for fits", started)
+    form = await request.form()
+    model, trial_id = str(form.get("model") or "sum"), _int(form.get("trial_id"))
+    try:
+        job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id)
+    except data.PageError as error:
+        return _error(request, principal, error.status, "Fit refused", str(error), started)
+    return _headers(RedirectResponse(f"/web/jobs/{job_id}", status_code=303), started)
 
 
 @router.get("/cohort", response_class=HTMLResponse)

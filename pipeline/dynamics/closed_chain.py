@@ -169,6 +169,7 @@ def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
     for h in range(hold_seg.shape[0]):
         if hold_active[h]:
             mu[h] = rhs[row]
+            alpha[hold_seg[h]] = 0.0     # exactly, not to rounding: the held angle must not creep
             row += 1
     return True
 

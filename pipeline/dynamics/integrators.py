@@ -156,7 +156,7 @@ def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, c
     base = 1 + 4 * n
     out[k, base] = 0.0
     for h in range(nh):
-        out[k, base + 7 + h] = mu[h] if hact[h] else 0.0
+        out[k, base + 6 + h] = mu[h] if hact[h] else 0.0
         if hact[h]:
             if hold_i[h, 1] < n:
                 out[k, 1 + 3 * n + hold_i[h, 1]] += mu[h]

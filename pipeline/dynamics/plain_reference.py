@@ -17,7 +17,7 @@ from pipeline.dynamics.chain_model import Chain
 class PlainChain:
     """Precomputed constant parameters of the chain for the NumPy right-hand side."""
 
-    def __init__(self, chain: Chain):
+    def __init__(self, chain: Chain, held=()):
         arrays = chain.arrays()
         self.n, self.g = chain.n, chain.gravity_m_s2
         m, d, e, l, inertia = arrays.m_kg, arrays.d_m, arrays.e_m, arrays.l_m, arrays.I_kgm2
@@ -25,6 +25,7 @@ class PlainChain:
         self.a, self.b, self.l = m * d + above * l, m * e, l
         self.diagonal = m * (d ** 2 + e ** 2) + above * l ** 2 + inertia
         self.upper = np.triu(np.ones((self.n, self.n), dtype=bool), 1)   # p < q
+        self.free = np.array([i for i in range(self.n) if i not in set(held)])  # held: θ̈ = θ̇ = 0
 
     def matrices(self, theta: np.ndarray, omega: np.ndarray, moments: np.ndarray):
         delta = theta[:, None] - theta[None, :]                         # Δ_pq = θ_p − θ_q
@@ -42,13 +43,19 @@ class PlainChain:
         theta, omega = y[:self.n], y[self.n:]
         moments = np.zeros(self.n) if spline is None else spline(t)
         B, C = self.matrices(theta, omega, moments)
-        return np.concatenate([omega, np.linalg.solve(B, C)])
+        alpha = np.zeros(self.n)
+        free = self.free
+        alpha[free] = np.linalg.solve(B[np.ix_(free, free)], C[free])   # a held segment's row holds μ
+        return np.concatenate([omega, alpha])
 
 
 def simulate_plain(chain: Chain, theta0, omega0, times_s=None, nodes_Nm=None, *, duration_s: float,
-                   t_eval=None, rtol: float = 1e-10, atol: float = 1e-12, method: str = "DOP853"):
-    """solve_ivp on the plain right-hand side; returns scipy's OdeResult (y (2n, k) at t_eval)."""
-    plain = PlainChain(chain)
+                   t_eval=None, rtol: float = 1e-10, atol: float = 1e-12, method: str = "DOP853", held=()):
+    """solve_ivp on the plain right-hand side; returns scipy's OdeResult (y (2n, k) at t_eval).
+
+    `held`: segments kept still (a flat foot without release): their rows are dropped from B θ̈ = C,
+    which is what the engine's hold multiplier does."""
+    plain = PlainChain(chain, held)
     spline = None if times_s is None else CubicSpline(times_s, nodes_Nm, axis=0, bc_type="not-a-knot")
     y0 = np.concatenate([np.asarray(theta0, dtype=float), np.asarray(omega0, dtype=float)])
     return solve_ivp(plain.rhs, (0.0, duration_s), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,

@@ -30,7 +30,7 @@ def continuous_stage(t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSett
     ss = sum_model.ss_stage(t, seg, hat_m, cfg)
     nodes = np.r_[ds.node_times_s, ss.node_times_s[1:]]
     return Stage("continuous", ds.subphases + ss.subphases, ds.joint_names, nodes, cfg.prior_sd_Nm,
-                 cfg.n_sub, cfg.ds_magnitude_sd_Nm, cfg.body_weight_N)
+                 sum_model.steps_per_frame(t, cfg), cfg.ds_magnitude_sd_Nm, cfg.body_weight_N)
 
 
 def _mirror_constraints(stage: Stage, xs_vars) -> list:

@@ -26,6 +26,9 @@ from pipeline.fit import symbolic_chain as sc
 from pipeline.fit.phase_models import PhaseModel
 
 
+MAX_CPU_S = 120.0   # IPOPT stops (and says so) rather than hang on a pathological trial
+
+
 @dataclass(frozen=True)
 class SubPhase:
     model: PhaseModel
@@ -67,6 +70,10 @@ def point_expressions(sub: SubPhase, theta, bk: sc.Backend) -> dict[str, tuple]:
     joints = sc.joint_positions(m.params, theta, sub.pivot_m, bk)
     out = {name: pt for name, pt in zip(m.point_names, joints) if name}
     out["hat_cm"] = sc.cm_positions(m.params, theta, sub.pivot_m, bk)[m.hat_index]
+    for name, link, along, normal in m.attached_points:
+        x, y = joints[link]
+        ux, uy = -bk.sin(theta[link]), bk.cos(theta[link])
+        out[name] = (x + along * ux - normal * uy, y + along * uy + normal * ux)
     out.update({k: tuple(v) for k, v in sub.fixed_points_m.items()})
     return out
 
@@ -277,15 +284,19 @@ def _links(stage: Stage, xs_vars) -> list:
             else:
                 held = a.fixed_angles_rad[name] - b.model.angle_offset_rad[i]
                 g += [xs_vars[j + 1][i, 0] - held, xs_vars[j + 1][nb + i, 0]]
+        for i, name in enumerate(a.model.segment_names):   # a link coming to rest (foot flat)
+            if name not in b.model.segment_names and name in b.fixed_angles_rad:
+                g += [xs_vars[j][i, -1] + a.model.angle_offset_rad[i] - b.fixed_angles_rad[name],
+                      xs_vars[j][na + i, -1]]
     return g
 
 
 def _closures(stage: Stage, xs_vars) -> list:
     """A closed chain starts with its far end on the held point and at rest there."""
     g = []
-    for sub, xv in zip(stage.subphases, xs_vars):
-        if not sub.model.closed:
-            continue
+    for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars)):
+        if not sub.model.closed or (j > 0 and stage.subphases[j - 1].model.closed):
+            continue   # a closed chain continuing a closed one is closed already (no redundant rows)
         n = sub.model.n
         th = [xv[i, 0] for i in range(n)]
         end = sc.joint_positions(sub.model.params, th, sub.pivot_m, sc.CASADI)[-1]
@@ -326,7 +337,7 @@ def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_ini
     solver = ca.nlpsol("fit", "ipopt", nlp, {
         "print_time": False, "hess_lag": hess,
         "ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-9, "acceptable_tol": 1e-6,
-                  "sb": "yes", "hessian_constant": "no"}})
+                  "sb": "yes", "max_cpu_time": MAX_CPU_S}})
     w0 = np.concatenate([np.asarray(x, float).T.ravel(order="F") for x in x_init]
                         + [np.asarray(nodes_init, float).ravel(order="F")])
     lbw, ubw = (-np.inf, np.inf) if bounds is None else bounds

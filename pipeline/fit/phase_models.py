@@ -12,9 +12,11 @@ Phases built here (lead limb = stance limb of single support):
   - `ss_heel_rise`: Model 5, 7 segments pinned at the lead MET (thesis Table 4.3);
   - `ss_foot_flat`: the same with the lead foot held flat by the ground: 6 segments pinned at the
     lead ankle, the foot's mass resting on the floor (thesis §4.4.2's foot-flat submodel);
+  - `ds_heel_rocker`: double support Phase 1, the lead foot rolling on its heel rocker (a point
+    fitted to the trial: the point of the foot that moves least before foot flat), closed chain;
   - `ds`: double support with the lead foot flat and the trailing MET held on the floor: 6
     segments from the lead ankle to the trailing MET, a closed chain (thesis §5.3.2, Phase 2).
-    The thesis's Phase 1 (heel rocker) and Phase 3 (toe rocker) are NOT modelled separately.
+    The thesis's Phase 3 (toe rocker) is NOT modelled separately.
 Joint moments are named by contract joint (`lead_ankle`, `lead_knee`, `lead_hip`, `trail_hip`,
 `trail_knee`, `trail_ankle`, `trail_met`); `None` marks a free (unactuated) pivot.
 """
@@ -22,6 +24,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from pipeline.dynamics.chain_model import Segment
 from pipeline.fit.symbolic_chain import ChainParams
@@ -43,6 +47,7 @@ class PhaseModel:
     hat_index: int                                 # chain index whose CM is the HAT centre of mass
     fixed_segments: tuple[str, ...] = ()           # contract segments resting still on the floor
     static_mass_kg: float = 0.0                    # their mass (carried straight to the floor)
+    attached_points: tuple = ()                    # (name, link, along_m, normal_m): point rigid on a link
 
     @property
     def n(self) -> int:
@@ -97,6 +102,38 @@ def model5_foot_flat(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float =
         ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
         (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
         closed=False, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
+
+
+def rocker_foot(foot: Segment, along_m: float, normal_m: float) -> tuple[Segment, float, tuple]:
+    """The lead foot as a link from its heel rocker to the ankle (DS Phase 1, §5.3.1).
+
+    The rocker sits at ankle + α·a + β·n_a in the foot frame (a: ankle→MET unit, n_a: a turned
+    +90°). With v = ankle − rocker = α u(φ) + β n(φ) (φ the contract foot angle), the link has
+    length L = |(α, β)| and chain angle θ = φ + δ, δ = atan2(β, α). The foot's CM and the MET keep
+    their places relative to the ankle (thesis: "to keep the mass in the same position").
+    Returns (segment, angle offset φ − θ = −δ, attached MET point)."""
+    length, delta = float(np.hypot(along_m, normal_m)), float(np.arctan2(normal_m, along_m))
+    back = foot.l_m - foot.d_m                      # ankle → CM distance along the foot
+    seg = Segment("foot", foot.m_kg, length - back * np.cos(delta), back * np.sin(delta), length, foot.I_kgm2)
+    met = ("lead_met", 0, length - foot.l_m * np.cos(delta), foot.l_m * np.sin(delta))
+    return seg, -delta, met
+
+
+def double_support_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, rocker_along_m: float,
+                          rocker_normal_m: float, g: float = 9.81) -> PhaseModel:
+    """DS model Phase 1 (§5.3.1): the lead foot rolls on its heel rocker (pivot), the trailing MET is
+    held on the floor (closed chain, 7 links)."""
+    foot, offset, met = rocker_foot(seg["foot"], rocker_along_m, rocker_normal_m)
+    links = [foot, seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
+             reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+    return PhaseModel(
+        "ds_heel_rocker", _params(links, g),
+        ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
+        (offset, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
+        ("lead_heel", "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
+        (None, "lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
+        (0.0, _STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
+        closed=True, hat_index=3, attached_points=(met,))
 
 
 def double_support(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:

@@ -14,7 +14,8 @@ from pipeline.fit import phase_models as pm
 from pipeline.fit.multiple_shooting import Stage, SubPhase, point_expressions, angle_expressions
 from pipeline.fit import symbolic_chain as sc
 
-BUILDERS = {"ds": pm.double_support, "ss_foot_flat": pm.model5_foot_flat, "ss_heel_rise": pm.model5_heel_rise}
+BUILDERS = {"ds": pm.double_support, "ss_foot_flat": pm.model5_foot_flat, "ss_heel_rise": pm.model5_heel_rise,
+            "ds_heel_rocker": pm.double_support_rocker}
 G = 9.81
 
 
@@ -30,7 +31,7 @@ def stage_to_dict(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray, segments: 
         "hip_to_hat_cm_m": float(hat_m),
         "initial_state": {"theta_rad": [float(v) for v in x0[: stage.subphases[0].model.n]],
                           "omega_rad_s": [float(v) for v in x0[stage.subphases[0].model.n:]]},
-        "subphases": [{"model": s.model.name, "time_s": [float(t) for t in s.time_s],
+        "subphases": [{"model": s.model.name, "model_args": _model_args(s), "time_s": [float(t) for t in s.time_s],
                        "pivot_m": list(map(float, s.pivot_m)),
                        "closure_m": None if s.closure_m is None else list(map(float, s.closure_m)),
                        "fixed_points_m": {k: list(map(float, v)) for k, v in s.fixed_points_m.items()},
@@ -39,9 +40,21 @@ def stage_to_dict(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray, segments: 
     }
 
 
+def _model_args(sub: SubPhase) -> list[float]:
+    """Extra builder arguments of a sub-phase model (the heel rocker's place in the foot frame)."""
+    if sub.model.name != "ds_heel_rocker":
+        return []
+    _, _, along, normal = sub.model.attached_points[0]
+    length = sub.model.params.l_m[0]
+    # invert rocker_foot: the MET sits at (L − l_f cos δ, l_f sin δ) on the rocker link
+    delta = float(np.arctan2(normal, length - along))
+    return [float(length * np.cos(delta)), float(length * np.sin(delta))]
+
+
 def stage_from_dict(d: dict) -> tuple[Stage, np.ndarray, np.ndarray]:
     seg = {k: Segment(k, **v) for k, v in d["segments"].items()}
-    subs = tuple(SubPhase(BUILDERS[s["model"]](seg, d["hip_to_hat_cm_m"]), np.asarray(s["time_s"], float),
+    subs = tuple(SubPhase(BUILDERS[s["model"]](seg, d["hip_to_hat_cm_m"], *s.get("model_args", [])),
+                          np.asarray(s["time_s"], float),
                           tuple(s["pivot_m"]), None if s["closure_m"] is None else tuple(s["closure_m"]),
                           {k: tuple(v) for k, v in s["fixed_points_m"].items()}, dict(s["fixed_angles_rad"]))
                  for s in d["subphases"])

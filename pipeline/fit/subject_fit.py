@@ -1,8 +1,8 @@
 """`fit_subject`: a `gaitlab.subject.v1` document in, a `gaitlab.fit.v1` document out (thesis §6.3.8)."""
 from __future__ import annotations
 
+import logging
 import time
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -10,6 +10,7 @@ import numpy as np
 from pipeline.errors import GaitlabError
 from pipeline.fit import continuous_model, engine_resim, inverse_dynamics, report, solution, sum_model, targets as tg
 
+log = logging.getLogger(__name__)
 CODE_VERSION = "gaitlab-fit 0.1 (direct multiple shooting, CasADi/IPOPT, Gauss-Newton)"
 
 
@@ -58,7 +59,20 @@ def _experimental(pred: dict, t: tg.Targets) -> dict:
 
 def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
                 progress: Callable[[float, str], None] | None = None) -> dict:
-    """Fit the subject's chosen trial; returns the `gaitlab.fit.v1` document (JSON-ready dict)."""
+    """Fit the subject's chosen trial; returns the `gaitlab.fit.v1` document (JSON-ready dict).
+
+    Every failure is a GaitlabError with the reason (an unexpected one is logged as a bug first)."""
+    try:
+        return _fit_subject(subject, model=model, seed=seed, progress=progress)
+    except GaitlabError:
+        raise
+    except Exception as error:   # a bug, but the service must store a reason, not crash
+        log.exception("fit_subject failed unexpectedly")
+        raise GaitlabError(f"the fit failed unexpectedly ({type(error).__name__}: {error}); this is a bug, "
+                           "please report it with the subject document") from error
+
+
+def _fit_subject(subject: dict, *, model: str, seed: int, progress) -> dict:
     from pipeline.anthropometry import segment_parameters
     from pipeline.fit_document import FitDocument, SubjectDocument
     t_start = time.perf_counter()

@@ -28,11 +28,21 @@ DS_NODES, SS_NODES = 6, 21
 @dataclass(frozen=True)
 class FitSettings:
     prior_sd_Nm: float = 5.0
-    n_sub: int = 2
+    n_sub: int | None = None            # RK4 steps per frame; None: steps of at most 10 ms
     max_iter: int = 100
     ds_magnitude_sd_Nm: float = 100.0   # weak ridge on DS moments (the closed loop's null space)
     groups: tuple[str, ...] = ("joint_centres_mm", "grf_percent_bw")   # tracked channel groups
     body_weight_N: float | None = None
+
+
+MAX_STEP_S = 0.010
+
+
+def steps_per_frame(t: Targets, cfg: FitSettings) -> int:
+    """RK4 steps per data frame: cfg.n_sub, else enough for steps of at most 10 ms (100 Hz: 1)."""
+    if cfg.n_sub:
+        return int(cfg.n_sub)
+    return max(1, int(np.ceil(float(np.median(np.diff(t.time_s))) / MAX_STEP_S - 1e-9)))
 
 
 def _pt(t: Targets, name: str, k: int) -> tuple[float, float]:
@@ -64,18 +74,76 @@ def _sub(model, t: Targets, idx, pivot, **kw) -> SubPhase:
     return SubPhase(model, t.time_s[idx], pivot, **kw)
 
 
+@dataclass(frozen=True)
+class LeadFoot:
+    """The lead foot's flat pose and (when the trial shows one) its heel rocker, in m / rad."""
+
+    phi_flat: float                        # contract foot angle when flat (at toe-off)
+    ankle_m: tuple[float, float]           # flat-foot ankle: the pivot of DS Phase 2 and SS foot flat
+    met_m: tuple[float, float]
+    rocker_m: tuple[float, float] | None   # heel-rocker pivot (DS Phase 1), None when not used
+    rocker_along_m: float = 0.0            # its place in the foot frame (rocker_foot)
+    rocker_normal_m: float = 0.0
+    flat_index: int | None = None          # frame where the foot becomes flat
+
+
+FOOT_FLAT_MARGIN_DEG = 2.0
+
+
+def _rocker_fit(t: Targets, idx: np.ndarray):
+    """The foot-frame point (α along ankle→MET, β normal) that moves least over frames idx."""
+    ank = np.stack([t.mean[("joint_centres_mm", "lead_ankle", c)][idx] for c in "xy"], 1) / 1000.0
+    met = np.stack([t.mean[("joint_centres_mm", "lead_met", c)][idx] for c in "xy"], 1) / 1000.0
+    a = (met - ank) / np.linalg.norm(met - ank, axis=1, keepdims=True)
+    n = np.stack([-a[:, 1], a[:, 0]], 1)
+    rows = np.zeros((2 * len(idx), 4))
+    rows[0::2, 0], rows[0::2, 1], rows[0::2, 2] = a[:, 0], n[:, 0], -1.0
+    rows[1::2, 0], rows[1::2, 1], rows[1::2, 3] = a[:, 1], n[:, 1], -1.0
+    sol, *_ = np.linalg.lstsq(rows, -ank.ravel(), rcond=None)
+    if not np.all(np.isfinite(sol)) or np.linalg.cond(rows) > 1e4:
+        return None
+    return float(sol[0]), float(sol[1]), (float(sol[2]), float(sol[3]))
+
+
+def lead_foot(t: Targets, seg: dict) -> LeadFoot:
+    """Flat pose at toe-off; heel rocker fitted on the frames before foot flat (§5.3.1)."""
+    idx = window(t, t.start_s, t.toe_off_s)
+    phi = _angle_rad(t, "lead_foot")
+    phi_flat = float(phi[idx[-1]])
+    l_f = seg["foot"].l_m
+    flat = np.flatnonzero(phi[idx] <= phi_flat + np.radians(FOOT_FLAT_MARGIN_DEG))
+    k_flat = int(flat[0]) if flat.size else None
+    fit = _rocker_fit(t, idx[: k_flat + 1]) if k_flat is not None and 2 <= k_flat <= len(idx) - 3 else None
+    if fit is not None:
+        along, normal, rocker = fit
+        length, delta = np.hypot(along, normal), np.arctan2(normal, along)
+        if 0.02 <= length <= 0.3 and along < 0:          # a heel: behind the ankle
+            th = phi_flat + delta
+            ankle = (rocker[0] - length * np.sin(th), rocker[1] + length * np.cos(th))
+            met = (ankle[0] + l_f * np.sin(phi_flat), ankle[1] - l_f * np.cos(phi_flat))
+            return LeadFoot(phi_flat, ankle, met, rocker, along, normal, int(idx[k_flat]))
+    ankle = _pt(t, "lead_ankle", idx[-1])
+    met = (ankle[0] + l_f * np.sin(phi_flat), ankle[1] - l_f * np.cos(phi_flat))
+    return LeadFoot(phi_flat, ankle, met, None)
+
+
 def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
     idx = window(t, t.start_s, t.toe_off_s)
     if len(idx) < 3:
         raise GaitlabError("double support lasts fewer than 3 frames; the trial's events look wrong")
-    k_to = idx[-1]
-    phi_flat = float(_angle_rad(t, "lead_foot")[k_to])
-    ankle = _pt(t, "lead_ankle", k_to)
-    met = (ankle[0] + seg["foot"].l_m * np.sin(phi_flat), ankle[1] - seg["foot"].l_m * np.cos(phi_flat))
-    sub = _sub(pm.double_support(seg, hat_m), t, idx, ankle, closure_m=_nan_mean_pt(t, "trail_met", idx),
-               fixed_points_m={"lead_met": met}, fixed_angles_rad={"lead_foot": phi_flat})
+    foot = lead_foot(t, seg)
+    closure = _nan_mean_pt(t, "trail_met", idx)
+    held = dict(fixed_points_m={"lead_met": foot.met_m}, fixed_angles_rad={"lead_foot": foot.phi_flat})
+    flat_model = pm.double_support(seg, hat_m)
+    if foot.rocker_m is None:
+        subs = (_sub(flat_model, t, idx, foot.ankle_m, closure_m=closure, **held),)
+    else:
+        split = int(np.flatnonzero(idx == foot.flat_index)[0])
+        rocker = pm.double_support_rocker(seg, hat_m, foot.rocker_along_m, foot.rocker_normal_m)
+        subs = (_sub(rocker, t, idx[: split + 1], foot.rocker_m, closure_m=closure),
+                _sub(flat_model, t, idx[split:], foot.ankle_m, closure_m=closure, **held))
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], DS_NODES)
-    return Stage("ds", (sub,), JOINTS, nodes, cfg.prior_sd_Nm, cfg.n_sub, cfg.ds_magnitude_sd_Nm,
+    return Stage("ds", subs, JOINTS, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg), cfg.ds_magnitude_sd_Nm,
                  cfg.body_weight_N)
 
 
@@ -83,10 +151,8 @@ def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
     idx = window(t, t.toe_off_s, t.end_s)
     if len(idx) < 6:
         raise GaitlabError("single support lasts fewer than 6 frames; the trial's events look wrong")
-    k0 = idx[0]
-    phi_flat = float(_angle_rad(t, "lead_foot")[k0])
-    ankle = _pt(t, "lead_ankle", k0)
-    met = (ankle[0] + seg["foot"].l_m * np.sin(phi_flat), ankle[1] - seg["foot"].l_m * np.cos(phi_flat))
+    foot = lead_foot(t, seg)
+    phi_flat, ankle, met = foot.phi_flat, foot.ankle_m, foot.met_m
     k_hr = heel_rise_index(t, idx)
     ff_model, hr_model = pm.model5_foot_flat(seg, hat_m), pm.model5_heel_rise(seg, hat_m)
     held = dict(fixed_points_m={"lead_met": met}, fixed_angles_rad={"lead_foot": phi_flat})
@@ -96,7 +162,7 @@ def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
         split = int(np.flatnonzero(idx == k_hr)[0])
         subs = (_sub(ff_model, t, idx[: split + 1], ankle, **held), _sub(hr_model, t, idx[split:], met))
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], SS_NODES)
-    return Stage("ss", subs, JOINTS, nodes, cfg.prior_sd_Nm, cfg.n_sub, None, cfg.body_weight_N)
+    return Stage("ss", subs, JOINTS, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg), None, cfg.body_weight_N)
 
 
 def _filled(values: np.ndarray, time_s: np.ndarray) -> np.ndarray:

@@ -68,7 +68,7 @@ def arrival_time_s(model: LadderModel, theta0: float, omega0: float, limit_s: fl
     arrived.terminal, arrived.direction = True, -1
     y0 = np.zeros(2 * n)
     y0[0], y0[n] = theta0, omega0
-    result = solve_ivp(rhs, (0.0, limit_s), y0, method="DOP853", rtol=1e-11, atol=1e-12, events=arrived)
+    result = solve_ivp(rhs, (0.0, limit_s), y0, method="DOP853", rtol=1e-10, atol=1e-11, events=arrived)
     return float(result.t_events[0][0]) if result.t_events[0].size else math.inf
 
 
@@ -83,7 +83,7 @@ def initial_velocity_for_cadence(model: LadderModel, theta0: float, step_s: floa
             raise GaitlabError("no initial velocity is slow enough for this cadence")
     if excess(high) > 0:
         raise GaitlabError(f"no initial velocity reaches the cadence (step {step_s:.3f} s)")
-    return brentq(excess, low, high, xtol=1e-12, rtol=1e-12)
+    return brentq(excess, low, high, xtol=1e-10, rtol=1e-10)
 
 
 def grf_components_N(model: LadderModel, sim: LadderSimulation) -> dict[str, np.ndarray]:

@@ -61,7 +61,11 @@ class LadderSimulation:
 
 
 def run_ladder(model: LadderModel, theta0_rad=None, omega0_rad_s=None, moments: MomentSchedule | None = None,
-               duration_s: float | None = None, dt_s: float = 1e-3, *, method: str = "rk4") -> LadderSimulation:
+               duration_s: float | None = None, dt_s: float = 1e-3, *, method: str = "rk4",
+               stop_when_unloaded: bool = True) -> LadderSimulation:
+    """Run the model's phases in sequence (see the module docstring). `stop_when_unloaded=False`
+    keeps the contacts bilateral (no left_ground / early trail_toe_off stop): for optimisers that
+    penalise negative contact forces smoothly instead."""
     theta0 = _vector(model, model.initial_theta_rad if theta0_rad is None else theta0_rad, "theta0")
     omega0 = _vector(model, model.initial_omega_rad_s if omega0_rad_s is None else omega0_rad_s, "omega0")
     duration = model.duration_s if duration_s is None else float(duration_s)
@@ -77,7 +81,7 @@ def run_ladder(model: LadderModel, theta0_rad=None, omega0_rad_s=None, moments: 
     if schedule.n_joints != model.n:
         raise GaitlabError(f"moments: {schedule.n_joints} joints given, model {model.name} has "
                            f"{model.n} ({', '.join(model.joint_names)})")
-    return _Run(model, schedule, dt_s, method).run(theta0, omega0, duration)
+    return _Run(model, schedule, dt_s, method, stop_when_unloaded).run(theta0, omega0, duration)
 
 
 def _vector(model: LadderModel, values, name: str) -> np.ndarray:
@@ -97,8 +101,10 @@ class _LoopOpen(Exception):
 class _Run:
     """The mutable per-run data (model/data split): current phase, its geometry and the records."""
 
-    def __init__(self, model: LadderModel, schedule: MomentSchedule, dt_s: float, method: str):
+    def __init__(self, model: LadderModel, schedule: MomentSchedule, dt_s: float, method: str,
+                 stop_when_unloaded: bool = True):
         self.model, self.schedule, self.dt, self.method = model, schedule, dt_s, method
+        self.stop_when_unloaded = stop_when_unloaded
         self.free = np.array(model.free_moments, dtype=bool)
         self.events: list[LadderEvent] = []
         self.rows: list[tuple] = []
@@ -123,7 +129,12 @@ class _Run:
         return solve(self.system, theta, omega, self.schedule(t))
 
     def event_values(self, t, theta, omega, s: PhaseState) -> dict[str, float]:
-        return phase_geometry.event_values(self.model, self.phase, self.geometry, theta, s)
+        values = phase_geometry.event_values(self.model, self.phase, self.geometry, theta, s)
+        if not self.stop_when_unloaded:
+            for name in ("left_ground", "trail_toe_off"):
+                if name != self.phase.end_event:
+                    values.pop(name, None)
+        return values
 
     # -- integration --------------------------------------------------------------------------
     def step(self, t, theta, omega, h, s0: PhaseState):
@@ -208,7 +219,7 @@ class _Run:
             start = self.event_values(0.0, theta, omega, self.state(0.0, theta, omega))
         self.record(0.0, theta, omega, self.state(0.0, theta, omega))
         for name in ("left_ground", "trail_toe_off"):
-            if start.get(name, 1.0) <= 0.0:      # unloaded from the start: nothing to simulate
+            if start.get(name, 1.0) <= 0.0 and name != self.phase.end_event:   # unloaded at t = 0
                 self.fire(name, 0.0, theta, omega)
                 return self._result(*_stop_status("left_ground" if name == "left_ground" else "end", 0.0))
         for i in range(n_steps):

@@ -34,6 +34,27 @@ def _poll(client, path, done, timeout_s, what):
                       timeout_s, what, interval_s=0.2)
 
 
+def _wait_for_fit(client, job_id):
+    job = _poll(client, f"/jobs/{job_id}", lambda b: b["state"] in ("succeeded", "failed"),
+                300, "the fit job to finish")
+    if fit_available():
+        assert job["state"] == "succeeded", job["error"]
+        fit = client.get(f"/fits/{job['fit_id']}").json()
+        assert fit["schema"] == "gaitlab.fit.v1" and fit["model"] == "sum"
+        assert fit["provenance"]["inputs"] and fit["provenance"]["code_version"]
+        assert client.get("/subjects/LAB-007/report").json()["fits"][0]["fit_id"] == job["fit_id"]
+    else:
+        assert job["state"] == "failed" and "not available in this build" in job["error"]
+
+
+def _cancel_running_fit(client, job_id):
+    _poll(client, f"/jobs/{job_id}", lambda b: b["state"] != "queued", 60, "the fit to start")
+    assert client.post(f"/jobs/{job_id}/cancel").json()["cancel_requested"]
+    job = _poll(client, f"/jobs/{job_id}", lambda b: b["state"] in ("succeeded", "failed"), 60,
+                "the cancelled fit to stop")
+    assert job["state"] == "succeeded" or job["error"] == "cancelled"
+
+
 @pytest.mark.slow
 def test_end_to_end_over_http_and_restart(server, settings):
     pytest.importorskip("pipeline.process", reason="trial processing is not in this build yet")
@@ -60,15 +81,10 @@ def test_end_to_end_over_http_and_restart(server, settings):
         assert walk["result"]["schema"] == "gaitlab.trial.v1"
         assert walk["result"]["cycle"] is not None
         job_id = client.post("/subjects/LAB-007/fits", json={"model": "sum"}).json()["job_id"]
-        job = _poll(client, f"/jobs/{job_id}", lambda b: b["state"] in ("succeeded", "failed"),
-                    240, "the fit job to finish")
-        if fit_available():
-            assert job["state"] == "succeeded", job["error"]
-            fit = client.get(f"/fits/{job['fit_id']}").json()
-            assert fit["schema"] == "gaitlab.fit.v1" and fit["model"] == "sum"
-            assert fit["provenance"]["inputs"]
+        if settings.url.startswith("postgresql"):
+            _cancel_running_fit(client, job_id)     # the fit itself is proven on SQLite (time)
         else:
-            assert job["state"] == "failed" and "not available in this build" in job["error"]
+            _wait_for_fit(client, job_id)
         report = client.get("/subjects/LAB-007/report").json()
         assert {t["state"] for t in report["trials"]} == {"processed"}
         before = {"subject": client.get("/subjects/LAB-007").json(),

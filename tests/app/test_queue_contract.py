@@ -192,10 +192,11 @@ def _markers(folder, what):
 
 @pytest.mark.slow
 def test_200_jobs_3_workers_each_runs_exactly_once(db, settings, tmp_path):
+    """`gaitlab worker --concurrency 3` (three worker processes claiming concurrently)."""
     marks = tmp_path / "marks"
     marks.mkdir()
     ids = [enqueue(db, "record", {"marker_dir": str(marks), "tag": f"j{i}"})[0] for i in range(200)]
-    workers = [start_worker(settings) for _ in range(3)]
+    workers = [start_worker(settings, concurrency=3)]       # one supervisor, 3 worker processes
     try:
         wait_until(lambda: sum(_markers(marks, "run").values()) >= 200, 120, "200 jobs to run")
         wait_until(lambda: all(job_row(db, i).state is JobState.succeeded for i in ids[-5:]), 20,
@@ -210,6 +211,7 @@ def test_200_jobs_3_workers_each_runs_exactly_once(db, settings, tmp_path):
     with db.read() as session:
         owners = {j.worker_id for j in session.query(Job)}
     assert len(owners) >= 2, "the work was shared between workers"
+    assert workers[0].returncode == 0, "SIGTERM stops the supervisor and its workers cleanly"
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import real_trial_path
+from data_paths import real_trial_path
 from pipeline import c3d_guard
 from pipeline.c3d_reader import read_c3d_raw
 from pipeline.errors import GaitlabError

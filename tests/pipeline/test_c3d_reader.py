@@ -6,7 +6,7 @@ import pytest
 
 from pipeline.c3d_reader import read_c3d
 from pipeline.read_trial import read_trial
-from conftest import real_trial_path
+from data_paths import real_trial_path
 
 REAL_FILES = ("walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d",
               "Qualisys.c3d")

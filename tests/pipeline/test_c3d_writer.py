@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import real_trial_path
+from data_paths import real_trial_path
 from pipeline.c3d_reader import read_c3d
 from pipeline.c3d_writer import moment_about_centre_Nmm, plate_rotation, write_c3d
 from pipeline.errors import GaitlabError

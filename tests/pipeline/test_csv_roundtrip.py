@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import real_trial_path
+from data_paths import real_trial_path
 from pipeline.nexus_csv import write_nexus_csv
 from pipeline.read_trial import read_trial
 

@@ -81,3 +81,22 @@ def test_stick_strip_draws_model_and_markers_per_frame():
     assert html.count('class="stick model"') == 4 and html.count('class="stick markers"') == 2
     assert re.search(r">0\.20 s<", html)
     assert charts.stick_strip("empty", []) == ""
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+finite_or_not = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32),
+                          st.floats(-1e6, 1e6, width=32))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(finite_or_not, min_size=0, max_size=40), st.booleans())
+def test_any_numbers_give_well_formed_svg(values, with_band):
+    """NaN, inf, constant or empty series never break a chart: it stays parseable XML."""
+    y = np.array(values, dtype=float)
+    x = np.arange(y.size, dtype=float)
+    bands = [charts.Band("b", x, y - 1, y + 1)] if with_band else []
+    html = charts.line_chart("t", "x", "y", [charts.Curve("c", x, y)], bands, [charts.Marker(1.0, "m")])
+    svg = _svg(html)
+    for line in svg.findall(f"{SVG}polyline"):
+        assert "nan" not in line.attrib["points"] and "inf" not in line.attrib["points"]

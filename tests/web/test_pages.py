@@ -203,3 +203,32 @@ def test_an_admin_builds_a_lab_normal_set_and_the_report_offers_it(served):
     assert "Normal band:</b> Lab adults" in page and 'value="lab:lab-adults" selected' in page
     assert admin.post("/web/normal-sets", data={"key": "x", "subjects": "NOPE"}).status_code == 400
     assert client(served, "clinician").post("/web/normal-sets", data={"key": "y", "subjects": "S001"}).status_code == 403
+
+
+def test_incomplete_documents_still_give_a_page(served):
+    """A trial without a half cycle and a fit document missing most fields: a page, never a 500."""
+    app, _ = served
+    pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
+    no_cycle = {**pig, "cycle": None, "cycle_error": "no clean plate contact", "sagittal": None, "normalised": None,
+                "source": {**pig["source"], "sha256": "c" * 64}}
+    seed.add_subject(app, "BROKEN", 1.7, 70.0, [no_cycle], {"schema": "gaitlab.fit.v1", "model": "sum",
+                                                           "rms": {"segment_angles_deg": {"foot": {}}},
+                                                           "predicted": {"time_s": [0.0, 0.1]}})
+    page = client(served, "clinician").get("/web/subjects/BROKEN")
+    assert page.status_code == 200 and "no clean plate contact" in page.text
+    assert "No processed walking trial with a half cycle" in page.text and 'id="rms-table"' in page.text
+    assert client(served, "clinician").get("/web/cohort").status_code == 200
+
+
+def test_asking_for_a_fit_needs_the_fit_role_and_stored_files(served):
+    uploader, clinician, ci = client(served, "uploader"), client(served, "clinician"), client(served, "ci")
+    assert ci.post("/web/subjects/S001/fits", data={"model": "sum"}).status_code == 403     # ci may not fit
+    page = clinician.get("/web/subjects/S001").text
+    assert 'action="/web/subjects/S001/fits"' in page
+    asked = clinician.post("/web/subjects/S001/fits", data={"model": "sum"})      # queued (no worker here)
+    assert asked.status_code == 303 and asked.headers["location"].startswith("/web/jobs/")
+    progress = clinician.get(asked.headers["location"])
+    assert progress.status_code == 200 and "queued" in progress.text and "S001" in progress.text
+    again = clinician.post("/web/subjects/S001/fits", data={"model": "sum"})        # idempotent: same job
+    assert again.headers["location"] == asked.headers["location"]
+    assert uploader.post("/web/subjects/S001/fits", data={"model": "nope"}).status_code == 400

@@ -31,9 +31,9 @@ def _full_view(session, subject) -> dict:
     view = subject_view(subject)
     view["trials"] = [{k: v for k, v in trial_view(session, t, subject.code, with_result=False)
                        .items() if k in ("trial_id", "sha256", "kind", "state")}
-                      for t in subject_trials(session, subject)]
+                      for t in subject_trials(session, subject, with_result=False)]
     view["fits"] = [{"fit_id": f.id, "model": f.model, "created_at": iso_utc(f.created_at)}
-                    for f in subject_fits(session, subject)]
+                    for f in subject_fits(session, subject, with_document=False)]
     return view
 
 

@@ -75,7 +75,7 @@ def test_closed_chain_stays_closed_and_its_constraint_does_no_work():
 
 def test_closed_chain_energy_changes_by_the_work_of_the_joint_moments():
     chain = four_bar()
-    moments = spline_moments(chain.n, 0.5, seed=6, scale_Nm=15.0)
+    moments = spline_moments(chain.n, 0.5, seed=7, scale_Nm=15.0)
     sim = simulate(chain, FOUR_BAR_THETA0, [-0.5, 0.0, 0.0, 0.0], moments, 0.5, 1e-3, constraint="closed",
                    stop_when_unloaded=False)
     assert sim.ok

@@ -127,9 +127,17 @@ def test_fitted_nodes_carry_the_model_through_single_support(name):
     assert np.max(np.abs(contract[:, hat])) < 10.0                       # the HAT stays upright
     tibia = model.segment_names.index("stance_tibia")
     assert contract[-1, tibia] == pytest.approx(-24.5, abs=5.0)           # Winter's tibia at 50 %
+    assert np.max(np.abs(sim.joint_moments_Nm[:, 1:])) < 200.0            # physiological sizes
     if name != "model3.1":
         assert [e.name for e in sim.events] == ["heel_rise"]
         assert 0.05 < sim.events[0].time_s < 0.33
     power = joint_power_W(sim)
     work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(sim.time_s))])
     assert np.max(np.abs(sim.energy_J - sim.energy_J[0] - work)) < 0.05   # J
+
+
+def test_fitted_nodes_carry_model3_through_single_support_without_leaving_the_ground():
+    model, sim = plausible_run("model3")
+    assert sim.status == "ok" and sim.time_s[-1] == pytest.approx(0.36)
+    assert np.all(sim.grf_N[:, 1] > 0)
+    assert np.max(np.abs(np.degrees(model.contract_angles_rad(sim.theta_rad))[:, 2])) < 10.0
