@@ -8,7 +8,8 @@
 in sequence by `pipeline.models.runner.run_ladder`). For a ladder model every field but `schema`
 and `model` is optional: segments default to the thesis's tables (or Winter's table from `height_m`
 and `mass_kg`, an addition to the contract), the initial state and duration to the model's own.
-Added input field: `moments_preset` ("winter": Winter's net moments as nodes, "fitted": the stored
+Added input fields: `segment_lengths_m` {foot, tibia, femur, hat} (with height_m and mass_kg), and
+`moments_preset` ("winter": Winter's net moments as nodes, "fitted": the stored
 nodes of `pipeline.models.plausible_moments`) for a ladder model without `moments`.
 Angles in the documents are degrees (the engine works in radians). Added output fields:
 `segment_names`, `joint_names`, `segment_angles_deg` (contract convention, by segment name),
@@ -75,6 +76,7 @@ class SimulateSpec(BaseModel):
     moments_preset: Literal["winter", "fitted"] | None = None
     height_m: float | None = Field(default=None, gt=0)
     mass_kg: float | None = Field(default=None, gt=0)
+    segment_lengths_m: dict[Literal["foot", "tibia", "femur", "hat"], float] | None = None
 
     @model_validator(mode="after")
     def _chain_needs_everything(self) -> "SimulateSpec":
@@ -159,11 +161,12 @@ def _run_ladder(spec: SimulateSpec) -> dict:
     from pipeline.models.runner import run_ladder
     if spec.model not in LADDER:
         raise GaitlabError(f"model: unknown model {spec.model!r}; choose 'chain' or one of {', '.join(LADDER)}")
-    given = {s.name: s for s in _segments(spec)} if spec.segments else None
+    given = {s.name: s for s in _segments(spec)} if spec.segments is not None else None
     if given is not None and tuple(given) != LADDER[spec.model].segment_names:
         raise GaitlabError(f"segments: model {spec.model!r} needs segments named "
                            f"{', '.join(LADDER[spec.model].segment_names)} in that order")
-    model = build(spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg)
+    model = build(spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg,
+                  lengths_m=spec.segment_lengths_m)
     if spec.gravity_m_s2 != model.chain.gravity_m_s2:
         model = _with_gravity(model, spec.gravity_m_s2)
     schedule = _preset(spec, model) if spec.moments_preset else _schedule(spec, model.n)

@@ -63,8 +63,8 @@ def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float
 
 
 def simulate(chain: Chain, schedule, theta0, omega0, duration_s: float, accuracy: float,
-             model_and_joints=None, held=()) -> tuple[np.ndarray, float]:
-    """Final absolute angles θ (n,) and the wall time of initialise + integrate (s).
+             model_and_joints=None, held=()) -> tuple[np.ndarray, float, float]:
+    """Final absolute angles θ (n,), wall and CPU time (s) of the Manager's initialise + integrate.
 
     `held`: joints whose coordinate is locked (the first one = the engine's flat-foot hold)."""
     import opensim as osim
@@ -80,12 +80,12 @@ def simulate(chain: Chain, schedule, theta0, omega0, duration_s: float, accuracy
     for index in held:
         joints[index].upd_coordinates(0).setLocked(state, True)
     model.realizePosition(state)
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     manager = osim.Manager(model)
     manager.setIntegratorAccuracy(accuracy)
     state.setTime(0.0)
     manager.initialize(state)
     final = manager.integrate(duration_s)
-    elapsed = time.perf_counter() - start
+    elapsed, elapsed_cpu = time.perf_counter() - start, time.process_time() - start_cpu
     q = np.array([joint.get_coordinates(0).getValue(final) for joint in joints])
-    return np.cumsum(q), elapsed
+    return np.cumsum(q), elapsed, elapsed_cpu

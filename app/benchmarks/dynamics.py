@@ -57,13 +57,20 @@ def model5_case() -> tuple[Chain, np.ndarray, np.ndarray, MomentSchedule, str]:
         return chain, theta0, omega0, MomentSchedule.from_nodes(times, nodes), "synthetic Model 5-like chain"
 
 
-def _median_time(action, repeats: int = REPEATS) -> float:
-    samples = []
+CPU: dict[str, float] = {}   # label → median CPU time of the process (s), filled by _median_time
+
+
+def _median_time(action, repeats: int = REPEATS, label: str = "") -> float:
+    """Median wall time (s); the median CPU time of this process goes to CPU[label] (less affected
+    by other processes' load on a shared machine: all three simulators run in this process)."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         action()
-        samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    CPU[label] = statistics.median(cpu)
+    return statistics.median(wall)
 
 
 FOOT_FLAT = Hold(segment=0, joint=0, release_at_pivot=False, contact_side=-1.0, name="foot_flat")
@@ -102,14 +109,18 @@ def run() -> list[dict]:
     target = max(engine_error, 1e-7)
     plain_tol, plain_error = _loosest(lambda tol: _plain(chain, theta0, omega0, schedule, tol, t_eval),
                                       reference, target)
-    engine_s = _median_time(lambda: [_engine(chain, theta0, omega0, schedule) for _ in range(20)]) / 20
-    plain_s = _median_time(lambda: _plain(chain, theta0, omega0, schedule, plain_tol, t_eval), 3)
+    engine_s = _median_time(lambda: [_engine(chain, theta0, omega0, schedule) for _ in range(20)],
+                            label="engine") / 20
+    CPU["engine"] /= 20
+    plain_s = _median_time(lambda: _plain(chain, theta0, omega0, schedule, plain_tol, t_eval), 3, "plain")
     figures = [
         _figure(f"Model 5 single support, compiled engine (RK4 1 ms, {DURATION_S} s; {label})", engine_s * 1e3,
                 "goal", 1.0, "ms", "≤ 1 ms per simulation"),
         _figure("compiled engine vs plain NumPy + solve_ivp (DOP853) at matched accuracy", engine_s * 1e3,
                 f"plain NumPy + solve_ivp DOP853 rtol=atol={plain_tol:g}", plain_s * 1e3, "ms",
                 "≥ 50× faster (ratio ≤ 0.02)"),
+        _figure("same, CPU time of the process (less sensitive to other processes' load)", CPU["engine"] * 1e3,
+                "plain NumPy + solve_ivp, CPU time", CPU["plain"] * 1e3, "ms", "≥ 50× faster (ratio ≤ 0.02)"),
         _figure("engine error at 1 ms against the tight reference (max over 10 ms samples)", engine_error,
                 f"solve_ivp error at rtol={plain_tol:g}", plain_error, "rad", "~1e-7 rad, matched"),
         _figure("numba first call in this process (cache load, or compile if no cache), excluded above",
@@ -131,14 +142,18 @@ def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[
     def opensim(accuracy):
         return osim_chain.simulate(chain, schedule, theta0, omega0, DURATION_S, accuracy, model, held=(0,))
 
-    tight, _ = opensim(1e-12)
+    tight = opensim(1e-12)[0]
     accuracy, error = _loosest(lambda acc: opensim(acc)[0], tight, target)
-    wall = statistics.median(opensim(accuracy)[1] for _ in range(3))
+    runs = [opensim(accuracy) for _ in range(3)]      # times of the Manager's initialise + integrate
+    wall = statistics.median(run[1] for run in runs)
+    CPU["opensim"] = statistics.median(run[2] for run in runs)
     engine_final = _engine(chain, theta0, omega0, schedule, DT_S / 8).theta_rad[-1]
     return [
         _figure("compiled engine vs OpenSim 4.6 forward simulation (same chain, matched accuracy)", engine_s * 1e3,
                 f"OpenSim Manager RungeKuttaMerson accuracy={accuracy:g} (final-angle error {error:.1e} rad)",
                 wall * 1e3, "ms", "≥ 30× faster (ratio ≤ 0.033)"),
+        _figure("same, CPU time of the process", CPU["engine"] * 1e3, "OpenSim, CPU time", CPU["opensim"] * 1e3,
+                "ms", "≥ 30× faster (ratio ≤ 0.033)"),
         _figure("same chain: |θ_engine − θ_OpenSim| at 0.36 s (OpenSim moments: cubic spline through the "
                 "engine's, 2 ms samples)", float(np.max(np.abs(engine_final - tight))), "target accuracy",
                 target, "rad", "agreement of the two simulators"),

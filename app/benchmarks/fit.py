@@ -4,7 +4,9 @@ Figures:
 - median wall time of the whole `fit_subject` (3 runs; includes processing the trial) vs the
   issue's 10 s goal;
 - the fit's least-squares cost vs the best cost of a 20-start run (the data start plus 19 seeded
-  perturbed starts per stage, given about 20× the time): the quality yardstick, goal ≤ 1.05×.
+  perturbed starts per stage, given about 20× the time): the quality yardstick, goal ≤ 1.05×;
+- one Continuous fit's wall time vs the 30 s goal and its mean joint-centre discontinuity vs the
+  thesis's Table 6.3 mean (goal: 5× below).
 """
 from __future__ import annotations
 
@@ -47,6 +49,11 @@ def _yardstick(subject: dict) -> tuple[float, float]:
     return total, time.perf_counter() - t0
 
 
+def _mean_disc(doc: dict) -> float:
+    from pipeline.fit.cohort import table_6_3
+    return float(table_6_3([{"fit": doc}])[0]["joint_centre_mm"])
+
+
 def run() -> list[dict]:
     from pipeline.fit import fit_subject
     subject = _subject()
@@ -58,7 +65,15 @@ def run() -> list[dict]:
         cost = doc["cost"]["objective_least_squares"]
     median = statistics.median(walls)
     best, yard_wall = _yardstick(subject)
+    t0 = time.perf_counter()
+    cont = fit_subject(subject, model="continuous")
+    cont_wall = time.perf_counter() - t0
     return [
+        {"name": "continuous fit wall time (1 run)", "value": cont_wall, "unit": "s",
+         "baseline_name": "issue goal", "baseline_value": 30.0, "ratio": cont_wall / 30.0, "goal": "<= 1"},
+        {"name": "continuous mean joint-centre discontinuity", "value": _mean_disc(cont), "unit": "mm",
+         "baseline_name": "thesis Table 6.3 mean", "baseline_value": 16.57,
+         "ratio": _mean_disc(cont) / 16.57, "goal": "<= 0.2"},
         {"name": "sum fit wall time (median of 3)", "value": median, "unit": "s",
          "baseline_name": "issue goal", "baseline_value": 10.0, "ratio": median / 10.0, "goal": "<= 1"},
         {"name": "sum fit cost (least squares)", "value": cost, "unit": "SD²",

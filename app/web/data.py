@@ -184,7 +184,8 @@ def job_view(session: Session, job_id: int) -> dict | None:
     if job is None:
         return None
     view = {"id": job.id, "kind": job.kind, "state": job.state.value, "attempts": job.attempts,
-            "progress": job.progress, "error": job.error, "subject_code": None}
+            "progress": job.progress, "error": job.error, "subject_code": None,
+            "fit_id": (job.result or {}).get("fit_id") if isinstance(job.result, dict) else None}
     subject_id = (job.payload or {}).get("subject_id")
     if subject_id is None and (job.payload or {}).get("trial_id") is not None:
         trial = session.get(Trial, job.payload["trial_id"])

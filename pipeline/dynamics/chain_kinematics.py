@@ -72,20 +72,21 @@ def end_point_velocity_m_s(chain: Chain, theta, omega) -> np.ndarray:
 
 
 @njit(inline="always")
-def momentum_rate_kernel(theta, omega, alpha, P, out) -> None:
+def momentum_rate_kernel(work, omega, alpha, P, out) -> None:
     """out (2,) = Σ_i m_i a_i, the rate of change of the chain's linear momentum (N).
 
     Σ_i m_i a_i = Σ_p (a_p n_p − b_p u_p) θ̈_p − (a_p u_p + b_p n_p) θ̇_p² with a_p, b_p as in open_chain;
-    P (5, n) = open_chain.chain_matrix(chain).
+    P (5, n) = open_chain.chain_matrix(chain); work (≥2, n) holds sin θ, cos θ in rows 0, 1 (as left
+    by open_chain.mass_bias_kernel for the same state).
     """
     out[0] = 0.0
     out[1] = 0.0
     above = 0.0
-    for p in range(theta.shape[0] - 1, -1, -1):
+    for p in range(omega.shape[0] - 1, -1, -1):
         a_p = P[0, p] * P[1, p] + above * P[3, p]
         b_p = P[0, p] * P[2, p]
         above += P[0, p]
-        s, c = np.sin(theta[p]), np.cos(theta[p])
+        s, c = work[0, p], work[1, p]
         ux, uy, nx, ny = -s, c, -c, -s
         w2 = omega[p] * omega[p]
         out[0] += (a_p * nx - b_p * ux) * alpha[p] - (a_p * ux + b_p * nx) * w2

@@ -117,13 +117,52 @@ def lu_solve_kernel(K, rhs, size) -> bool:
     return True
 
 
-@njit
+@njit(inline="always")
+def _only_ground_holds(hold_joint, hold_active) -> bool:
+    """Exactly one active hold, at joint 0 (it then holds segment 0)."""
+    count = 0
+    for h in range(hold_joint.shape[0]):
+        if hold_active[h]:
+            if hold_joint[h] != 0:
+                return False
+            count += 1
+    return count == 1
+
+
+@njit(inline="always")
+def _held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu) -> bool:
+    """Fast path: an open chain whose only held segment is the first, held by the ground pivot
+    (joint 0: the flat foot). Then −H = e_0, so μ appears in row 0 only: the other rows form the
+    smaller SPD system B[1:, 1:] α[1:] = C[1:] (Cholesky), α_0 = 0 and μ = C_0 − B_0·α."""
+    n = C.shape[0]
+    for j in range(n):
+        rhs[j] = B[0, j]
+    c0 = C[0]
+    for i in range(1, n):
+        for j in range(1, n):
+            B[i - 1, j - 1] = B[i, j]
+        C[i - 1] = C[i]
+    if not cholesky_solve_kernel(B, C[:n - 1], alpha[1:]):
+        return False
+    alpha[0] = 0.0
+    value = c0
+    for j in range(1, n):
+        value -= rhs[j] * alpha[j]
+    for h in range(hold_active.shape[0]):
+        if hold_active[h]:
+            mu[h] = value
+    return True
+
+
+@njit(inline="always")
 def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
                                 hold_seg, hold_joint, hold_active, work, K, rhs, B, C,
                                 alpha, lam, mu) -> bool:
     """α (n,), λ (2,) (0 if open) and hold moments μ (n_holds,) (0 if inactive); False if singular.
 
-    Scratch: work (4, n), K (n+2+n_holds, same), rhs (n+2+n_holds,), B (n, n), C (n,)."""
+    Scratch: work (4, n), K (n+2+n_holds, same), rhs (n+2+n_holds,), B (n, n), C (n,).
+    Inlined into its callers (the open-chain fast paths are small); the general KKT system is solved
+    out of line by `_kkt_kernel`."""
     n = theta.shape[0]
     mass_bias_kernel(theta, omega, moments, P, g, work, B, C)
     n_active = 0
@@ -134,6 +173,17 @@ def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
     lam[1] = 0.0
     if not closed and n_active == 0:
         return cholesky_solve_kernel(B, C, alpha)
+    if not closed and _only_ground_holds(hold_joint, hold_active):
+        return _held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu)
+    return _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C,
+                       alpha, lam, mu)
+
+
+@njit
+def _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C,
+                alpha, lam, mu) -> bool:
+    """The bordered system of the module docstring (closure rows and/or hold rows), by LU."""
+    n = theta.shape[0]
     size = n + 2 * closed + n_active
     K[:size, :size] = 0.0
     K[:n, :n] = B

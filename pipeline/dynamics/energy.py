@@ -14,13 +14,14 @@ from pipeline.dynamics.chain_model import Chain
 
 
 @njit(inline="always")
-def energy_kernel(theta, omega, P, g) -> float:
-    """T + V (J) at one state, O(n); P (5, n) = open_chain.chain_matrix(chain)."""
+def energy_kernel(work, omega, P, g) -> float:
+    """T + V (J) at one state, O(n); P (5, n) = open_chain.chain_matrix(chain); work (≥2, n) holds
+    sin θ, cos θ in rows 0, 1 (as left by open_chain.mass_bias_kernel for the same state)."""
     jx, jy, vx, vy = 0.0, 0.0, 0.0, 0.0  # position / velocity of the current segment's distal joint
     total = 0.0
-    for i in range(theta.shape[0]):
+    for i in range(omega.shape[0]):
         m, d, e, l, I = P[0, i], P[1, i], P[2, i], P[3, i], P[4, i]
-        s, c = np.sin(theta[i]), np.cos(theta[i])
+        s, c = work[0, i], work[1, i]
         ux, uy, nx, ny = -s, c, -c, -s
         cy = jy + d * uy + e * ny
         cvx = vx + (d * nx - e * ux) * omega[i]

@@ -45,7 +45,7 @@ EV_RELEASE, EV_UNLOADED, EV_ANGLE = 0, 1, 2
 # costs a reference-count update each, which doubled the run time in measurements.
 
 
-@njit
+@njit(inline="always")
 def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
               work, K, rhs, B, C, M, alpha, lam, mu) -> int:
     """Dynamics at (t, θ, θ̇): dependents closed in place, then α, λ, μ. Returns a status code."""
@@ -61,17 +61,21 @@ def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hac
     return OK
 
 
-@njit
+_evaluate_call = njit(_evaluate.py_func)   # the same, out of line, for the rare call sites
+
+
+@njit(inline="always")
 def _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact,
-                  ang_i, ang_f, force, out) -> None:
-    """Event functions (n_holds + 2 + n_angles,); an event fires when one falls from > 0 to ≤ 0."""
+                  ang_i, ang_f, work, force, out) -> None:
+    """Event functions (n_holds + 2 + n_angles,); an event fires when one falls from > 0 to ≤ 0.
+    `work` must hold the trigonometry of this state (call right after _evaluate at it)."""
     nh = hold_i.shape[0]
     for h in range(nh):
         out[h] = 1.0
         if hact[h] and hold_i[h, 2]:
             ground = -mu[h] if hold_i[h, 1] == 0 else mu[h]
             out[h] = hold_f[h] * ground
-    momentum_rate_kernel(theta, omega, alpha, P, force)
+    momentum_rate_kernel(work, omega, alpha, P, force)
     force[1] += cfg_f[0] * cfg_f[4]
     out[nh], out[nh + 1] = 1.0, 1.0
     if cfg_i[3]:
@@ -99,39 +103,40 @@ def _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, s, th_out, om_ou
         om_out[i] = h00 * omega0[i] + h10 * h * alpha0[i] + h01 * omega1[i] + h11 * h * alpha1[i]
 
 
-@njit
+@njit(inline="always")
 def _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-         work, K, rhs, B, C, M, lam, mu, stage, ts, os_, a2, a3, a4, th_out, om_out) -> int:
+         work, K, rhs, B, C, M, lam, mu, stage, ts, os_, a_st, th_out, om_out) -> int:
     """One RK4 step of size h from (θ, θ̇) with θ̈ = alpha known; result in th_out, om_out.
-    stage (3, n) keeps the stage velocities (the closure may have changed their dependent entries)."""
+    stage (3, n) / a_st (3, n): stage velocities (after the closure fixed their dependent entries) and
+    accelerations. One evaluation site in a loop, so the inlined dynamics is compiled once."""
     n = theta.shape[0]
+    for stage_index in range(3):
+        step = h if stage_index == 2 else 0.5 * h
+        for i in range(n):
+            w = omega[i] if stage_index == 0 else stage[stage_index - 1, i]
+            a = alpha[i] if stage_index == 0 else a_st[stage_index - 1, i]
+            ts[i] = theta[i] + step * w
+            os_[i] = omega[i] + step * a
+        st = _evaluate(t + step, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                       work, K, rhs, B, C, M, th_out, lam, mu)
+        if st:
+            return st
+        for i in range(n):
+            stage[stage_index, i] = os_[i]
+            a_st[stage_index, i] = th_out[i]
     for i in range(n):
-        ts[i] = theta[i] + 0.5 * h * omega[i]
-        os_[i] = omega[i] + 0.5 * h * alpha[i]
-    st = _evaluate(t + 0.5 * h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                   work, K, rhs, B, C, M, a2, lam, mu)
-    if st:
-        return st
-    for i in range(n):
-        stage[0, i] = os_[i]
-        ts[i] = theta[i] + 0.5 * h * os_[i]
-        os_[i] = omega[i] + 0.5 * h * a2[i]
-    st = _evaluate(t + 0.5 * h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                   work, K, rhs, B, C, M, a3, lam, mu)
-    if st:
-        return st
-    for i in range(n):
-        stage[1, i] = os_[i]
-        ts[i] = theta[i] + h * os_[i]
-        os_[i] = omega[i] + h * a3[i]
-    st = _evaluate(t + h, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                   work, K, rhs, B, C, M, a4, lam, mu)
-    if st:
-        return st
-    for i in range(n):
-        th_out[i] = theta[i] + h / 6.0 * (omega[i] + 2.0 * (stage[0, i] + stage[1, i]) + os_[i])
-        om_out[i] = omega[i] + h / 6.0 * (alpha[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+        th_out[i] = theta[i] + h / 6.0 * (omega[i] + 2.0 * (stage[0, i] + stage[1, i]) + stage[2, i])
+        om_out[i] = omega[i] + h / 6.0 * (alpha[i] + 2.0 * (a_st[0, i] + a_st[1, i]) + a_st[2, i])
     return OK
+
+
+@njit(inline="always")
+def _accept(theta, omega, alpha, lam, mu, th1, om1, a1, lam1, mu1) -> None:
+    for i in range(theta.shape[0]):
+        theta[i], omega[i], alpha[i] = th1[i], om1[i], a1[i]
+    lam[0], lam[1] = lam1[0], lam1[1]
+    for i in range(mu.shape[0]):
+        mu[i] = mu1[i]
 
 
 def output_columns(n: int, n_holds: int) -> dict[str, slice]:
@@ -145,8 +150,9 @@ def output_columns(n: int, n_holds: int) -> dict[str, slice]:
     return columns
 
 
-@njit
-def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out) -> None:
+@njit(inline="always")
+def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out) -> None:
+    """One output row; `work` must hold this state's trigonometry (right after _evaluate at it)."""
     n, nh = theta.shape[0], hold_i.shape[0]
     out[k, 0] = t
     moments_at(breaks, coefs, t, M)
@@ -162,10 +168,10 @@ def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, c
                 out[k, 1 + 3 * n + hold_i[h, 1]] += mu[h]
             else:
                 out[k, base] += mu[h]
-    momentum_rate_kernel(theta, omega, alpha, P, force)
+    momentum_rate_kernel(work, omega, alpha, P, force)
     out[k, base + 1], out[k, base + 2] = lam[0], lam[1]
     out[k, base + 3], out[k, base + 4] = force[0], force[1] + cfg_f[0] * cfg_f[4]
-    out[k, base + 5] = energy_kernel(theta, omega, P, cfg_f[0])
+    out[k, base + 5] = energy_kernel(work, omega, P, cfg_f[0])
 
 
 @njit
@@ -185,9 +191,9 @@ def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, a
         else:
             _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, tau / h, th, om)
         value = -1.0
-        if _evaluate(t + tau, th, om, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+        if _evaluate_call(t + tau, th, om, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
                      work, K, rhs, B, C, M, al, lam, mu) == OK:
-            _event_values(th, om, al, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, force, g)
+            _event_values(th, om, al, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, work, force, g)
             value = g[event]
         if value > 0:
             a, ga = tau, value
@@ -219,7 +225,7 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
     hseg, hjoint = hold_i[:, 0].copy(), hold_i[:, 1].copy()
     work, K, rhs, B, C, M = np.empty((4, n)), np.empty((size, size)), np.empty(size), np.empty((n, n)), \
         np.empty(n), np.empty(n)
-    stage, ts, os_, a2, a3, a4 = np.empty((3, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    stage, a_st, ts, os_ = np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n)
     lam_s, mu_s, force = np.empty(2), np.empty(nmu), np.empty(2)
     theta, omega, alpha, lam, mu = theta0.copy(), omega0.copy(), np.empty(n), np.empty(2), np.empty(nmu)
     th1, om1, a1, lam1, mu1 = np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(nmu)
@@ -227,17 +233,17 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
     jerk, g0, g1 = np.zeros(n), np.empty(ne), np.empty(ne)
     n_ev, t = 0, 0.0
     for attempt in range(2):  # a hold whose COP is already past its pivot lets go at once
-        status = _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+        status = _evaluate_call(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
                            work, K, rhs, B, C, M, alpha, lam, mu)
         if status != OK:
             return status, 0, n_ev
-        _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, force, g0)
+        _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, work, force, g0)
         for h in range(nh):
             if attempt == 0 and hact[h] and hold_i[h, 2] and g0[h] <= 0:
                 hact[h] = 0
                 ev_time[n_ev], ev_kind[n_ev], ev_index[n_ev] = t, EV_RELEASE, h
                 n_ev += 1
-    _write(0, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out)
+    _write(0, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out)
     if g0[nh] <= 0 or g0[nh + 1] <= 0:
         ev_time[n_ev], ev_kind[n_ev], ev_index[n_ev] = t, EV_UNLOADED, 0 if g0[nh] <= 0 else 1
         return LEFT_GROUND, 1, n_ev + 1
@@ -251,7 +257,7 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
                     status = OK
                 else:
                     status = _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                                  work, K, rhs, B, C, M, lam_s, mu_s, stage, ts, os_, a2, a3, a4, th1, om1)
+                                  work, K, rhs, B, C, M, lam_s, mu_s, stage, ts, os_, a_st, th1, om1)
                 if status == OK:
                     status = _evaluate(t + h, th1, om1, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
                                        work, K, rhs, B, C, M, a1, lam1, mu1)
@@ -260,7 +266,7 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
                 if attempt == 1:
                     break
                 _event_values(th1, om1, a1, lam1, mu1, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f,
-                              force, g1)
+                              work, force, g1)
                 first, tau_first = -1, h
                 for ev in range(ne):
                     if g0[ev] > 0 and g1[ev] <= 0:
@@ -269,17 +275,19 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
                                       work, K, rhs, B, C, M, force, thx, omx, alx, lamx, mux, gx)
                         if first < 0 or tau < tau_first:
                             first, tau_first = ev, tau
-                if first < 0 or tau_first >= h:
+                if first < 0:
                     break
-                h = tau_first
+                h = min(tau_first, h)   # redo up to the event (also restores `work` for this state)
             if first < 0:
                 if method == TAYLOR:
                     for i in range(n):
                         jerk[i] = (a1[i] - alpha[i]) / h if h >= 0.25 * dt else 0.0
-                theta[:], omega[:], alpha[:], lam[:], mu[:], g0[:] = th1, om1, a1, lam1, mu1, g1
+                _accept(theta, omega, alpha, lam, mu, th1, om1, a1, lam1, mu1)
+                for i in range(ne):
+                    g0[i] = g1[i]
                 t = t_target
                 break
-            theta[:], omega[:], alpha[:], lam[:], mu[:] = th1, om1, a1, lam1, mu1
+            _accept(theta, omega, alpha, lam, mu, th1, om1, a1, lam1, mu1)
             t = t + h
             jerk[:] = 0.0
             kind = EV_RELEASE if first < nh else (EV_UNLOADED if first < nh + 2 else EV_ANGLE)
@@ -287,14 +295,14 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
             ev_index[n_ev] = first if first < nh else (first - nh if first < nh + 2 else first - nh - 2)
             n_ev += 1
             if kind != EV_RELEASE:
-                _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out)
+                _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out)
                 return (LEFT_GROUND if kind == EV_UNLOADED else ANGLE_EVENT), k + 2, n_ev
             hact[first] = 0
-            status = _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+            status = _evaluate_call(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
                                work, K, rhs, B, C, M, alpha, lam, mu)
             if status != OK or n_ev >= ev_time.shape[0]:
                 return NUMERICAL if status == OK else status, k + 1, n_ev
             _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f,
-                          force, g0)
-        _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, force, out)
+                          work, force, g0)
+        _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out)
     return OK, nsteps + 1, n_ev

@@ -1,12 +1,14 @@
-"""Model fits (thesis §4.5, §5.4–5.7, §6.3.8, §6.4, App. A.7–A.8).
+"""Model fits (thesis §4.5, §5.4–5.7, §6.3.8, §6.4, App. A.7–A.8); user documentation: docs/fits.md.
 
 Table of contents:
-- `fit_subject(subject, *, model="sum", seed=0, progress=None) -> dict`: the service's entry point
-  (`gaitlab.subject.v1` in, `gaitlab.fit.v1` out).
-- `symbolic_chain`: chain equations of motion generic over the number type (NumPy / CasADi).
-- `phase_models`: Model 5 foot-flat / heel-rise and the double-support chain.
-- `multiple_shooting`: direct multiple shooting with CasADi + IPOPT (Gauss–Newton Hessian).
-- `targets`, `sum_model`, `engine_resim`, `solution`, `report`.
+- `fit_subject(subject, *, model="sum"|"continuous", seed=0, progress=None) -> dict`: the service's
+  entry point (`gaitlab.subject.v1` in, `gaitlab.fit.v1` out; every failure a GaitlabError).
+- `symbolic_chain`: chain equations of motion written once, generic over the number type.
+- `phase_models`: Model 5 foot flat / heel rise, DS heel rocker and DS foot flat chains.
+- `multiple_shooting`: direct multiple shooting, CasADi + IPOPT with a Gauss–Newton Hessian.
+- `targets`, `sum_model`, `continuous_model`, `inverse_dynamics`: what is fitted, to what.
+- `engine_resim`, `solution`: re-simulation through the dynamics engine; `resimulate(solution, mass_kg)`.
+- `report`, `cohort`, `plots`: per-fit numbers, Tables 6.1–6.5 across subjects, PNG/SVG figures.
 """
 from pipeline.fit.subject_fit import fit_subject
 

@@ -21,7 +21,7 @@ from pipeline.fit import sum_model
 from pipeline.fit.multiple_shooting import GRF_ROWS, Stage, StageResult, grf_function, solve_stage
 from pipeline.fit.targets import Targets
 
-MIRROR = {"lead_tibia": "trail_tibia", "lead_femur": "trail_femur", "hat": "hat",
+MIRROR = {"lead_foot": "trail_foot", "lead_tibia": "trail_tibia", "lead_femur": "trail_femur", "hat": "hat",
           "trail_femur": "lead_femur", "trail_tibia": "lead_tibia", "trail_foot": "lead_foot"}
 
 
@@ -46,22 +46,29 @@ def _mirror_constraints(stage: Stage, xs_vars) -> list:
 
 
 def _trail_vertical_grf(stage: Stage, xs_vars, nodes) -> ca.MX:
-    """(N+1,) trailing-foot vertical GRF (%BW) at the DS nodes."""
-    ds, xv = stage.subphases[0], xs_vars[0]
-    b = moment_basis.basis(stage.node_times_s, ds.time_s)
-    m = ca.mtimes(nodes.T, ca.DM(b.T))
-    grf = grf_function(ds, stage.joint_names, stage.body_weight_N).map(len(ds.time_s))(xv, m)
-    return grf[GRF_ROWS[("grf_percent_bw", "trail", "y")], :].T
+    """Trailing-foot vertical GRF (%BW) at every double-support node (sub-phases in order)."""
+    rows = []
+    for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars)):
+        if not sub.model.name.startswith("ds"):
+            break
+        first = 0 if j == 0 else 1
+        b = moment_basis.basis(stage.node_times_s, sub.time_s[first:])
+        m = ca.mtimes(nodes.T, ca.DM(b.T))
+        grf = grf_function(sub, stage.joint_names, stage.body_weight_N).map(len(sub.time_s) - first)(xv[:, first:], m)
+        rows.append(grf[GRF_ROWS[("grf_percent_bw", "trail", "y")], :].T)
+    return ca.vertcat(*rows)
 
 
 def constraints(stage: Stage, xs_vars, nodes):
-    """(g, lbg, ubg): periodicity (= 0), trailing vertical GRF ≥ 0 in DS and = 0 at the switch."""
+    """(g, lbg, ubg): periodicity (= 0), trailing vertical GRF ≥ 0 in DS and = 0 at the switch,
+    no knee hyperextension."""
     periodic = _mirror_constraints(stage, xs_vars)
     fy = _trail_vertical_grf(stage, xs_vars, nodes)
     k = fy.shape[0]
-    g = periodic + [fy]
-    lbg = [0.0] * len(periodic) + [0.0] * k
-    ubg = [0.0] * len(periodic) + [np.inf] * (k - 1) + [0.0]
+    knee_g, knee_lb, knee_ub = sum_model.knee_constraints(stage, xs_vars, nodes)
+    g = periodic + [fy] + knee_g
+    lbg = [0.0] * len(periodic) + [0.0] * k + knee_lb
+    ubg = [0.0] * len(periodic) + [np.inf] * (k - 1) + [0.0] + knee_ub
     return g, lbg, ubg
 
 

@@ -87,12 +87,18 @@ def run_subphase_internal(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm:
                        np.array(trail, float) if sub.model.closed else None)
 
 
-def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray) -> tuple[SubPhaseRun, ...]:
-    """Every sub-phase in turn, each starting from the previous one's final engine state."""
+def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray,
+              starts: list[np.ndarray] | None = None) -> tuple[SubPhaseRun, ...]:
+    """Every sub-phase in turn. Sub-phase j > 0 starts from `starts[j]` (the optimiser's state at
+    that boundary) when given, else from the previous sub-phase's final engine state. Shooting the
+    strongly unstable chain across a whole half cycle amplifies the engine's closed-chain projection
+    (~1e-5 rad) by ~10³; restarting each sub-phase keeps `predicted` on the fitted solution, and
+    `boundary_gaps` reports how far each restart is from the previous sub-phase's end."""
     runs, x = [], np.asarray(x0, float)
     for j, sub in enumerate(stage.subphases):
         if j > 0:
-            x = next_initial_state(stage.subphases[j - 1], sub, runs[-1].states[-1])
+            x = np.asarray(starts[j], float) if starts is not None else \
+                next_initial_state(stage.subphases[j - 1], sub, runs[-1].states[-1])
         try:
             runs.append(run_subphase(stage, sub, x, np.asarray(nodes_Nm, float)))
         except (ImportError, AttributeError, TypeError) as error:   # engine mid-change: say so
@@ -100,3 +106,13 @@ def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray) -> tuple[SubPh
             runs.append(run_subphase_internal(stage, sub, x, np.asarray(nodes_Nm, float)))
             ENGINE_USED[0] = False
     return tuple(runs)
+
+
+def boundary_gaps(stage: Stage, runs: tuple[SubPhaseRun, ...]) -> list[float]:
+    """Max |θ| difference (rad) between each sub-phase's start and the previous one's engine end."""
+    gaps = []
+    for j in range(1, len(runs)):
+        a, b = stage.subphases[j - 1], stage.subphases[j]
+        expected = next_initial_state(a, b, runs[j - 1].states[-1])
+        gaps.append(float(np.max(np.abs(runs[j].states[0, : b.model.n] - expected[: b.model.n]))))
+    return gaps

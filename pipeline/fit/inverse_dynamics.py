@@ -27,9 +27,12 @@ def _measured_chain_angles(sub: SubPhase, t: Targets) -> np.ndarray | None:
     cols = []
     for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad):
         key = ("segment_angles_deg", name, "")
-        if key not in t.mean or not np.isfinite(t.mean[key]).all():
+        values = t.mean.get(key)
+        if name == "hat" and (values is None or not np.isfinite(values).any()):
+            values = np.zeros(len(t.time_s))          # no trunk markers: the HAT upright (§4.5.3)
+        if values is None or not np.isfinite(values).all():
             return None
-        cols.append(np.radians(t.mean[key]) - off)
+        cols.append(np.radians(values) - off)
     return np.stack(cols, axis=1)           # (n_frames, n) on t.time_s
 
 

@@ -130,7 +130,7 @@ def double_support_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, rocke
         "ds_heel_rocker", _params(links, g),
         ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
         (offset, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
-        ("lead_heel", "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
+        (None, "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
         (None, "lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
         (0.0, _STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
         closed=True, hat_index=3, attached_points=(met,))

@@ -69,8 +69,8 @@ def rms(predicted: dict, experimental: dict) -> dict:
 def _boundaries(predicted: dict) -> tuple[int, int, int, int]:
     """Indices (DS start, DS end, SS start, SS end) in predicted's time base."""
     phase = predicted["phase"]
-    ds = [i for i, p in enumerate(phase) if p == "ds"]
-    ss = [i for i, p in enumerate(phase) if p != "ds"]
+    ds = [i for i, p in enumerate(phase) if p.startswith("ds")]
+    ss = [i for i, p in enumerate(phase) if not p.startswith("ds")]
     return ds[0], ds[-1], ss[0], ss[-1]
 
 
@@ -118,8 +118,7 @@ def discontinuities(predicted: dict) -> dict:
     for j in ("ankle", "knee", "hip"):
         out["moments_Nm"][j] = four("moments_Nm", j)
     for c in "xy":
-        out["grf_percent_bw"][c] = four("grf_percent_bw", None, c) if False else [
-            _jump_grf(predicted, pairs[ev], c) for ev in EVENTS]
+        out["grf_percent_bw"][c] = [_jump_grf(predicted, pairs[ev], c) for ev in EVENTS]
     return out
 
 

@@ -19,8 +19,10 @@ BUILDERS = {"ds": pm.double_support, "ss_foot_flat": pm.model5_foot_flat, "ss_he
 G = 9.81
 
 
-def stage_to_dict(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray, segments: dict, hat_m: float) -> dict:
+def stage_to_dict(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray, segments: dict, hat_m: float,
+                  starts: list[np.ndarray] | None = None) -> dict:
     return {
+        "subphase_initial_states": None if starts is None else [np.asarray(x, float).tolist() for x in starts],
         "name": stage.name, "joint_names": list(stage.joint_names),
         "node_times_s": [float(t) for t in stage.node_times_s],
         "nodes_Nm": np.asarray(nodes_Nm, float).tolist(),
@@ -64,10 +66,15 @@ def stage_from_dict(d: dict) -> tuple[Stage, np.ndarray, np.ndarray]:
     return stage, x0, np.asarray(d["nodes_Nm"], float)
 
 
+def starts_of(d: dict) -> list[np.ndarray] | None:
+    starts = d.get("subphase_initial_states")
+    return None if starts is None else [np.asarray(x, float) for x in starts]
+
+
 def include_first(subphases, j: int) -> bool:
     """A sub-phase's first node is reported unless it merely continues the previous sub-phase of
     the same support phase; toe-off is reported twice (end of DS, start of SS) in every model."""
-    return j == 0 or (subphases[j - 1].model.name == "ds") != (subphases[j].model.name == "ds")
+    return j == 0 or subphases[j - 1].model.name.startswith("ds") != subphases[j].model.name.startswith("ds")
 
 
 def _frames(run, first: bool):
@@ -114,5 +121,5 @@ def resimulate(solution: dict, mass_kg: float) -> dict:
     runs = []
     for d in solution["stages"]:
         stage, x0, nodes = stage_from_dict(d)
-        runs.append(engine_resim.run_stage(stage, x0, nodes))
+        runs.append(engine_resim.run_stage(stage, x0, nodes, starts_of(d)))
     return predicted_block(runs, mass_kg)

@@ -72,14 +72,9 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
                            "please report it with the subject document") from error
 
 
-def _fit_subject(subject: dict, *, model: str, seed: int, progress) -> dict:
+def _prepare(subject: dict, subj, say):
+    """(chosen trial document, targets, segments, hip→HAT-CM m, lengths m, fit path)."""
     from pipeline.anthropometry import segment_parameters
-    from pipeline.fit_document import FitDocument, SubjectDocument
-    t_start = time.perf_counter()
-    say = progress or (lambda f, m: None)
-    subj = SubjectDocument.model_validate(subject)
-    if model not in ("sum", "continuous"):
-        raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
     fit_path = subj.fit_trial or (subj.trials[0] if subj.trials else None)
     if not fit_path:
         raise GaitlabError("the subject has no walking trial; add one to `trials`")
@@ -93,46 +88,73 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress) -> dict:
     hat_m = _median_length_m(chosen, "hat_cm", "hip")
     if not np.isfinite(hat_m) or hat_m <= 0:           # no HAT CM in the trial: Winter's (Table A.1)
         hat_m = segs["hat"].d_m
-    cfg = sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
-    engine_resim.ENGINE_USED[0] = True
-    stages, stage_runs, results, sol, warnings = [], [], [], [], []
-    for frac, stage, fit in _plan(model, t, segs, hat_m, cfg, seed):
+    return chosen, t, segs, hat_m, lengths, fit_path
+
+
+def _run(plan, segs, hat_m, say) -> dict:
+    """Fit every stage of the plan and re-simulate it through the engine."""
+    out = {"stages": [], "runs": [], "results": [], "solution": [], "warnings": [], "gaps": []}
+    for frac, stage, fit in plan:
         say(frac, f"fitting {stage.name}")
         res, notes = fit()
-        warnings += notes
-        stage_runs.append(engine_resim.run_stage(stage, res.states[0][0], res.nodes_Nm))
-        stages.append(stage)
-        results.append(res)
-        sol.append(solution.stage_to_dict(stage, res.states[0][0], res.nodes_Nm, segs, hat_m))
+        starts = [x[0] for x in res.states]
+        runs = engine_resim.run_stage(stage, res.states[0][0], res.nodes_Nm, starts)
+        out["warnings"] += notes
+        out["stages"].append(stage)
+        out["runs"].append(runs)
+        out["results"].append(res)
+        out["gaps"].append(engine_resim.boundary_gaps(stage, runs))
+        out["solution"].append(solution.stage_to_dict(stage, res.states[0][0], res.nodes_Nm, segs, hat_m, starts))
+    return out
+
+
+def _fit_subject(subject: dict, *, model: str, seed: int, progress) -> dict:
+    from pipeline.fit_document import FitDocument, SubjectDocument
+    t_start = time.perf_counter()
+    say = progress or (lambda f, m: None)
+    subj = SubjectDocument.model_validate(subject)
+    if model not in ("sum", "continuous"):
+        raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
+    chosen, t, segs, hat_m, lengths, fit_path = _prepare(subject, subj, say)
+    cfg = sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
+    engine_resim.ENGINE_USED[0] = True
+    fit = _run(_plan(model, t, segs, hat_m, cfg, seed), segs, hat_m, say)
     say(0.9, "reporting")
-    pred = solution.predicted_block(stage_runs, subj.mass_kg)
+    pred = solution.predicted_block(fit["runs"], subj.mass_kg)
     exp = _experimental(pred, t)
     exp["moments_Nm"] = {name: {"mean": vals, "sd": [tg.DEFAULT_SD["moments_Nm"]] * len(vals)}
                          for name, vals in inverse_dynamics.experimental_moments(
-                             stages, t, subj.mass_kg * solution.G).items()}
+                             fit["stages"], t, subj.mass_kg * solution.G).items()}
+    doc = _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths)
+    doc["timing"] = {"wall_s": time.perf_counter() - t_start,
+                     "evaluations": int(sum(r.iterations for r in fit["results"]))}
+    say(1.0, "done")
+    return FitDocument.model_validate(doc).model_dump(by_alias=True, mode="json")
+
+
+def _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths) -> dict:
     rms = report.rms(pred, exp)
-    doc = {
+    return {
         "schema": "gaitlab.fit.v1", "model": model, "subject_id": subj.id,
         "trial_sha256": chosen.source.sha256, "code_version": CODE_VERSION,
-        "target": {"kind": "subject_trial", "trial": str(fit_path), "channels": "joint_centres_mm",
+        "target": {"kind": "subject_trial", "trial": str(fit_path), "channels": list(cfg.groups),
                    "sd_source": t.sd_source, "n_trials": t.n_trials, "default_sd": tg.DEFAULT_SD},
-        "cost": _cost(results), "timing": {"wall_s": time.perf_counter() - t_start,
-                                           "evaluations": int(sum(r.iterations for r in results))},
-        "phases": _phases(stages),
-        "solution": {"stages": sol, "mass_kg": subj.mass_kg, "segment_lengths_m": lengths,
+        "cost": _cost(fit["results"]), "phases": _phases(fit["stages"]),
+        "solution": {"stages": fit["solution"], "mass_kg": subj.mass_kg, "segment_lengths_m": lengths,
                      "resimulated_with": "engine" if engine_resim.ENGINE_USED[0] else "internal-rk4"},
         "predicted": pred, "experimental": exp, "rms": rms,
         "discontinuities": report.discontinuities(pred),
         "within_sd": report.within_sd_fractions(pred, exp),
         "summary": report.summary(rms),
         "optimiser": [{"stage": s.name, "success": r.success, "status": r.message, "iterations": r.iterations,
-                       "wall_s": r.wall_s} for s, r in zip(stages, results)],
-        "warnings": warnings,
+                       "wall_s": r.wall_s, "boundary_gaps_rad": gap}
+                      for s, r, gap in zip(fit["stages"], fit["results"], fit["gaps"])],
+        "warnings": fit["warnings"],
         "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": cfg.prior_sd_Nm,
                          "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm},
+        "experimental_moments": "inverse dynamics of the model chain on the measured kinematics "
+                                "(smoothed); measured trailing GRF in double support",
     }
-    say(1.0, "done")
-    return FitDocument.model_validate(doc).model_dump(by_alias=True, mode="json")
 
 
 def _plan(model, t, segs, hat_m, cfg, seed):

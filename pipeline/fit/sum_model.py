@@ -192,6 +192,21 @@ def tracked_targets(stage: Stage, t: Targets, groups=("joint_centres_mm",)) -> d
     return {k: (t.mean[k][idx], t.sd[k][idx]) for k in t.mean if k[0] in groups}
 
 
+def knee_constraints(stage: Stage, xs_vars, nodes):
+    """No knee hyperextension, as an exact inequality (not the thesis's penalty): at every node
+    knee flexion = φ_femur − φ_tibia ≥ 0 for each leg whose femur and tibia are in the chain."""
+    g, lbg, ubg = [], [], []
+    for sub, xv in zip(stage.subphases, xs_vars):
+        names, offs = sub.model.segment_names, sub.model.angle_offset_rad
+        for side in ("lead", "trail"):
+            if f"{side}_femur" in names and f"{side}_tibia" in names:
+                i, j = names.index(f"{side}_femur"), names.index(f"{side}_tibia")
+                g.append((xv[i, :] + offs[i] - xv[j, :] - offs[j]).T)
+                lbg += [0.0] * len(sub.time_s)
+                ubg += [np.inf] * len(sub.time_s)
+    return g, lbg, ubg
+
+
 def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0.0,
               seed: int = 0) -> StageResult:
     """One multiple-shooting solve; a non-zero `start_scale` perturbs the data start (multi-start)."""
@@ -202,7 +217,8 @@ def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0
                                                                   np.full(x.shape[1] // 2, 0.5)]
               for x in x0]
     nodes0 = np.zeros((len(stage.node_times_s), len(stage.joint_names)))
-    return solve_stage(stage, tracked_targets(stage, t, cfg.groups), x0, nodes0, max_iter=cfg.max_iter)
+    return solve_stage(stage, tracked_targets(stage, t, cfg.groups), x0, nodes0, max_iter=cfg.max_iter,
+                       extra=knee_constraints)
 
 
 def fit_stage_robust(stage: Stage, t: Targets, cfg: FitSettings, seed: int = 0,

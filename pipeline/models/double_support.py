@@ -64,8 +64,8 @@ def thesis_segments() -> dict[str, Segment]:
     return _from_model5(thesis_model5_segments(), 1.80)
 
 
-def winter_segments(height_m: float, mass_kg: float) -> dict[str, Segment]:
-    return _from_model5(winter_model5_segments(height_m, mass_kg), height_m)
+def winter_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+    return _from_model5(winter_model5_segments(height_m, mass_kg, lengths_m), height_m)
 
 
 def _from_model5(t5: dict[str, Segment], height_m: float) -> dict[str, Segment]:

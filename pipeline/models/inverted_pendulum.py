@@ -18,7 +18,7 @@ import math
 
 from pipeline.dynamics.chain_model import Chain, Segment
 from pipeline.models.ladder import Hold, LadderModel, Phase
-from pipeline.models.winter_segments import winter_segment
+from pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
 
 SEGMENT_NAMES = ("leg", "hat")
 
@@ -36,11 +36,13 @@ def thesis_segments() -> dict[str, Segment]:
             "hat": Segment("hat", 67.12, 0.32, 0.0, 0.85, 18.53)}
 
 
-def winter_segments(height_m: float, mass_kg: float) -> dict[str, Segment]:
-    """Table A.1: total leg (hip height 0.530H); the rest of the body on the hip."""
-    leg = winter_segment("leg", "total_leg", height_m, mass_kg)
-    hat = winter_segment("hat", "hat", height_m, mass_kg, mass_kg_override=mass_kg - leg.m_kg)
-    return {"leg": leg, "hat": hat}
+def winter_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+    """Table A.1: the total leg (femur + tibia + ankle height long: 0.530H by default) and the rest
+    of the body, whose CM is 0.374 of the HAT length above the hip (`pipeline.anthropometry`)."""
+    parts = subject_segments(height_m, mass_kg, lengths_m)
+    leg_length = parts["femur"].l_m + parts["tibia"].l_m + ankle_height_m(height_m)
+    leg = combined_segment("leg", "total_leg", leg_length, mass_kg)
+    return {"leg": leg, "hat": renamed(parts["hat"], "hat", m_kg=mass_kg - leg.m_kg)}
 
 
 def equivalent_pendulum(leg: Segment, hat: Segment) -> Segment:

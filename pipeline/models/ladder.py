@@ -95,7 +95,7 @@ class ModelSpec:
     name: str
     segment_names: tuple[str, ...]
     thesis_segments: Callable[[], dict[str, Segment]]          # the thesis's own table
-    winter_segments: Callable[[float, float], dict[str, Segment]]  # (height_m, mass_kg)
+    winter_segments: Callable[..., dict[str, Segment]]          # (height_m, mass_kg, lengths_m)
     assemble: Callable[[dict[str, Segment]], LadderModel]
     summary: str
 
@@ -106,12 +106,14 @@ def model_names() -> tuple[str, ...]:
 
 
 def build(name: str, segments: Mapping[str, Segment] | None = None, *,
-          height_m: float | None = None, mass_kg: float | None = None) -> LadderModel:
+          height_m: float | None = None, mass_kg: float | None = None,
+          lengths_m: Mapping[str, float] | None = None) -> LadderModel:
     """Build ladder model `name` ("model1" … "model5", "model3.1", "ds").
 
     segments: explicit parameters by segment name (see `pipeline.models.LADDER[name].segment_names`);
-    else height_m and mass_kg: Winter's Table A.1 and height fractions; else the thesis's own
-    table for its 1.80 m, 80 kg subject (Tables 3.1, 4.1–4.4).
+    else height_m and mass_kg (and optionally measured lengths_m {foot, tibia, femur, hat} in m):
+    Winter's Table A.1 via `pipeline.anthropometry`; else the thesis's own table for its 1.80 m,
+    80 kg subject (Tables 3.1, 4.1–4.4).
     """
     from pipeline.models import LADDER
     spec = LADDER.get(name)
@@ -123,8 +125,8 @@ def build(name: str, segments: Mapping[str, Segment] | None = None, *,
             raise GaitlabError(f"model {name!r} needs segments {', '.join(spec.segment_names)}; "
                                f"missing {', '.join(missing)}")
         table = {s: segments[s] for s in spec.segment_names}
-    elif height_m is not None or mass_kg is not None:
-        table = spec.winter_segments(*_checked_subject(height_m, mass_kg))
+    elif height_m is not None or mass_kg is not None or lengths_m is not None:
+        table = spec.winter_segments(*_checked_subject(height_m, mass_kg), lengths_m)
     else:
         table = spec.thesis_segments()
     return spec.assemble(table)

@@ -130,62 +130,6 @@ def fit(name: str, max_nfev: int = 30) -> dict:
             "cost": float(result.cost), "joint_names": list(model.joint_names)}
 
 
-def winter_ds_angles_rad(model: LadderModel, time_s: np.ndarray) -> np.ndarray:
-    """(k, 4) chain angles of the DS model's lead tibia, lead femur, HAT and trailing femur from
-    Winter's means (lead 0 → 12 %, trail 50 → 62 % of the cycle), stretched onto 0.09 s."""
-    import csv
-    with WINTER_CSV.open(encoding="utf-8-sig") as handle:
-        rows = [r for r in csv.reader(handle) if len(r) > 11 and r[0].strip().isdigit()]
-    percent = np.array([float(r[1]) for r in rows])
-    joint = {name: CubicSpline(percent, [float(r[c]) for r in rows]) for name, c in (("hip", 4), ("knee", 5))}
-    fraction = np.asarray(time_s) / model.duration_s
-
-    def at(name: str, lo: float, hi: float) -> np.ndarray:
-        return np.radians(joint[name](lo + (hi - lo) * fraction))
-    femur = at("hip", 0, 12)
-    return np.stack([femur - at("knee", 0, 12), femur, np.full_like(femur, math.pi / 2),
-                     at("hip", 50, 62) + math.pi], axis=1)
-
-
-def _ds_residuals(x, model, free, times, prior, target, checks):
-    from pipeline.models.runner import run_ladder
-    nodes = np.zeros_like(prior)
-    nodes[:, free] = x.reshape(len(times), -1)
-    sim = run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes), stop_when_unloaded=False)
-    k = np.minimum(np.searchsorted(sim.time_s, checks - 1e-9), len(sim.time_s) - 1)
-    error = (sim.theta_rad[k][:, 1:5] - target) / ANGLE_SD_RAD
-    error[checks > sim.time_s[-1] + 1e-9] = 10.0
-    lead, trail = sim.contact_grf_N["lead"][k, 1], sim.contact_grf_N["trail"][k, 1]
-    pushing = np.concatenate([np.maximum(50.0 - lead, 0.0), np.maximum(-trail, 0.0)]) / 20.0
-    names = [e.name for e in sim.events]
-    toe_tip = sim.joint_moments_Nm[-1, 7] - model.extras["toe_length_m"] * sim.contact_grf_N["trail"][-1, 1]
-    events = np.array([
-        0.0 if "lead_foot_flat" in names else 3.0 + (sim.theta_rad[-1, 0] - model.extras["lead_foot_flat_rad"]) / ANGLE_SD_RAD,
-        0.0 if "trail_toe_rise" in names else 3.0 + abs(toe_tip) / 5.0,
-        sim.contact_grf_N["trail"][-1, 1] / 100.0,            # unloaded by the end of double support
-    ])
-    smooth = np.diff(nodes[:, free], 2, axis=0) / SMOOTH_NM
-    pull = (nodes[:, free] - prior[:, free]) / PRIOR_NM
-    return np.concatenate([error.ravel(), pushing, events, smooth.ravel(), pull.ravel()])
-
-
-def fit_ds(max_nfev: int = 40) -> dict:
-    """DS nodes (6 per joint over 0.09 s, §5.4.1): Winter's lead and trailing angles, both contacts
-    pushing (lead ≥ 50 N, a smooth penalty with the contacts kept bilateral while fitting), the lead
-    foot landing and the trailing toe rising inside the phase, the trailing foot unloaded at its end."""
-    model = build("ds")
-    times, prior = reference_moment_nodes(model)
-    free = np.flatnonzero(model.free_moments)
-    checks = np.arange(0.005, model.duration_s + 1e-9, 0.005)
-    target = winter_ds_angles_rad(model, checks)
-    result = least_squares(_ds_residuals, prior[:, free].ravel(), args=(model, free, times, prior, target, checks),
-                           max_nfev=max_nfev, x_scale=20.0, diff_step=1e-4)
-    nodes = np.zeros_like(prior)
-    nodes[:, free] = result.x.reshape(len(times), -1)
-    return {"times_s": times.tolist(), "nodes_Nm": np.round(nodes, 6).tolist(),
-            "cost": float(result.cost), "joint_names": list(model.joint_names)}
-
-
 def main() -> int:
     stored = {"description": "moment nodes from pipeline.models.plausible_moments (see its docstring)",
               "models": {}}

@@ -16,7 +16,8 @@ there and a partial step brings the run back onto the output grid. Events:
                                  stops with status "left_ground" (the chain would take off)
 
 Numerical trouble (a singular system, a loop that cannot close, non-finite values) stops the run
-with a status and message; nothing is raised after the input has been accepted.
+with a status and message; nothing is raised after the input has been accepted. For optimisers,
+`stop_when_unloaded=False` keeps the contacts bilateral (no left_ground stop).
 """
 from __future__ import annotations
 
@@ -30,6 +31,9 @@ from pipeline.errors import GaitlabError
 from pipeline.models import phase_geometry
 from pipeline.models.ladder import LadderModel, Phase
 from pipeline.models.phase_dynamics import PhaseState, make_system, project_closed, solve
+
+
+MAX_STEPS = 100_000     # a ladder run is Python-speed (~0.3 ms a step for Model 5): about 30 s at most
 
 
 @dataclass(frozen=True)
@@ -73,8 +77,9 @@ def run_ladder(model: LadderModel, theta0_rad=None, omega0_rad_s=None, moments: 
         raise GaitlabError(f"duration_s must be a positive number (got {duration_s})")
     if not (np.isfinite(dt_s) and 0 < dt_s <= duration):
         raise GaitlabError(f"dt_s must be > 0 and no longer than duration_s (got {dt_s})")
-    if duration / dt_s > 2_000_000:
-        raise GaitlabError(f"{duration / dt_s:.0f} steps is too many; use a larger dt_s")
+    if duration / dt_s > MAX_STEPS:
+        raise GaitlabError(f"{duration / dt_s:.0f} steps is too many for a ladder run (at most {MAX_STEPS}); "
+                           "use a larger dt_s or a shorter duration_s")
     if method not in ("rk4", "taylor"):
         raise GaitlabError(f"method must be 'rk4' or 'taylor' (got {method!r})")
     schedule = moments if moments is not None else MomentSchedule.zeros(model.n)
@@ -236,6 +241,8 @@ class _Run:
             if stop:
                 status, message = _stop_status(stop, t)
                 break
+        if status == "ok" and not message:
+            message = f"completed to t = {t:.6g} s ({self.method}, steps of {self.dt * 1e3:g} ms)"
         return self._result(status, message)
 
     def _result(self, status: str, message: str) -> LadderSimulation:

@@ -28,7 +28,7 @@ import math
 
 from pipeline.dynamics.chain_model import Segment
 from pipeline.models.ladder import Hold, LadderModel, Phase, ordered_chain
-from pipeline.models.winter_segments import winter_segment
+from pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
 
 SINGLE_SUPPORT_S = 0.36          # §4.5: 40 % of a 0.9 s cycle
 ANKLE_HEIGHT_FRACTION = 0.039    # Winter: ankle height 0.039 H (formulas.md §3)
@@ -78,30 +78,33 @@ def thesis_model5_segments() -> dict[str, Segment]:
     return table
 
 
-def winter_model3_segments(height_m: float, mass_kg: float) -> dict[str, Segment]:
-    shank_foot = winter_segment("shank_foot", "foot_shank", height_m, mass_kg)
-    thigh = winter_segment("thigh", "thigh", height_m, mass_kg)
-    hat = winter_segment("hat", "hat", height_m, mass_kg,
-                         mass_kg_override=mass_kg - shank_foot.m_kg - thigh.m_kg)
+def winter_model3_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+    """Shank/foot as Table A.1's foot + shank row (tibia + ankle height long), thigh, the rest on the hip."""
+    parts = subject_segments(height_m, mass_kg, lengths_m)
+    shank_foot = combined_segment("shank_foot", "foot_and_shank", parts["tibia"].l_m + ankle_height_m(height_m),
+                                  mass_kg)
+    thigh = renamed(parts["femur"], "thigh")
+    hat = renamed(parts["hat"], "hat", m_kg=mass_kg - shank_foot.m_kg - thigh.m_kg)
     return {"shank_foot": shank_foot, "thigh": thigh, "hat": hat}
 
 
-def winter_stance_segments(height_m: float, mass_kg: float) -> dict[str, Segment]:
-    foot = winter_segment("stance_foot", "foot", height_m, mass_kg)
-    tibia = winter_segment("stance_tibia", "shank", height_m, mass_kg)
-    femur = winter_segment("stance_femur", "thigh", height_m, mass_kg)
-    rest = mass_kg - foot.m_kg - tibia.m_kg - femur.m_kg
-    hat = winter_segment("hat", "hat", height_m, mass_kg, mass_kg_override=rest)
-    return {"stance_foot": foot, "stance_tibia": tibia, "stance_femur": femur, "hat": hat}
+def winter_stance_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+    parts = subject_segments(height_m, mass_kg, lengths_m)
+    table = {f"stance_{k}": renamed(parts[k], f"stance_{k}") for k in ("foot", "tibia", "femur")}
+    rest = mass_kg - sum(seg.m_kg for seg in table.values())
+    table["hat"] = renamed(parts["hat"], "hat", m_kg=rest)
+    return table
 
 
-def winter_model5_segments(height_m: float, mass_kg: float) -> dict[str, Segment]:
-    table = winter_stance_segments(height_m, mass_kg)
-    hat = winter_segment("hat", "hat", height_m, mass_kg)
+def winter_model5_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+    """Both legs and a zero-length HAT (Table A.1's HAT mass) with its CM on the perpendicular."""
+    parts = subject_segments(height_m, mass_kg, lengths_m)
+    table = {f"stance_{k}": renamed(parts[k], f"stance_{k}") for k in ("foot", "tibia", "femur")}
+    hat = parts["hat"]
     table["hat"] = Segment("hat", hat.m_kg, 0.0, -hat.d_m, 0.0, hat.I_kgm2)
-    table["swing_femur"] = winter_segment("swing_femur", "thigh", height_m, mass_kg, from_distal=False)
-    table["swing_tibia"] = winter_segment("swing_tibia", "shank", height_m, mass_kg, from_distal=False)
-    table["swing_foot"] = winter_segment("swing_foot", "foot", height_m, mass_kg)
+    table["swing_femur"] = renamed(parts["femur"], "swing_femur", swing=True)
+    table["swing_tibia"] = renamed(parts["tibia"], "swing_tibia", swing=True)
+    table["swing_foot"] = renamed(parts["foot"], "swing_foot")
     return table
 
 

@@ -95,6 +95,9 @@ def bad(spec_changes=None, drop=None):
     (bad({"schema": "gaitlab.simulate.v0"}), None, "schema"),
     (bad(drop="duration_s"), None, "duration_s"),
     (None, "{not json", "not valid JSON"),
+    ({"schema": "gaitlab.simulate.v1", "model": "model5", "segments": []}, None, "needs segments named"),
+    ({"schema": "gaitlab.simulate.v1", "model": "model4", "duration_s": 100.0, "dt_s": 0.0001}, None, "duration_s"),
+    ({"schema": "gaitlab.simulate.v1", "model": "model4", "duration_s": 50.0, "dt_s": 0.0001}, None, "too many"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, spec, raw, message):
     code, _, err = simulate(tmp_path, capsys, spec, raw)
@@ -130,3 +133,13 @@ def test_fitted_moment_preset_runs_model5_through_single_support(tmp_path, capsy
 def test_moment_preset_is_only_for_ladder_models(tmp_path, capsys):
     code, _, err = simulate(tmp_path, capsys, dict(CHAIN, moments_preset="winter"))
     assert code == 2 and "moments_preset" in err
+
+
+def test_subject_height_mass_and_lengths_build_the_model(tmp_path, capsys):
+    spec = {"schema": "gaitlab.simulate.v1", "model": "model4", "height_m": 1.7, "mass_kg": 65.0,
+            "segment_lengths_m": {"femur": 0.4, "tibia": 0.42}, "duration_s": 0.02}
+    code, document, err = simulate(tmp_path, capsys, spec)
+    assert code == 0, err
+    spec["segment_lengths_m"] = {"ulna": 0.3}
+    code, _, err = simulate(tmp_path, capsys, spec)
+    assert code == 2 and "segment_lengths_m" in err

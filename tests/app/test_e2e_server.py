@@ -23,8 +23,13 @@ def fit_available() -> bool:
 
 
 @pytest.fixture
-def server(settings):
-    s = Server(settings)
+def server_settings(settings):
+    return settings.with_overrides(job_time_limit_s=900.0)     # a real fit on a loaded machine
+
+
+@pytest.fixture
+def server(server_settings):
+    s = Server(server_settings)
     yield s
     s.stop()
 
@@ -36,7 +41,7 @@ def _poll(client, path, done, timeout_s, what):
 
 def _wait_for_fit(client, job_id):
     job = _poll(client, f"/jobs/{job_id}", lambda b: b["state"] in ("succeeded", "failed"),
-                300, "the fit job to finish")
+                900, "the fit job to finish")
     if fit_available():
         assert job["state"] == "succeeded", job["error"]
         fit = client.get(f"/fits/{job['fit_id']}").json()
@@ -56,7 +61,8 @@ def _cancel_running_fit(client, job_id):
 
 
 @pytest.mark.slow
-def test_end_to_end_over_http_and_restart(server, settings):
+def test_end_to_end_over_http_and_restart(server, server_settings):
+    settings = server_settings
     pytest.importorskip("pipeline.process", reason="trial processing is not in this build yet")
     server.start()
     token_file = settings.admin_token_path

@@ -163,39 +163,3 @@ def add_subject(app, code: str, height_m: float, mass_kg: float, trials: list[di
         if fit is not None:
             session.add(Fit(subject_id=subject.id, model=fit["model"], document=fit, provenance={}))
 
-
-FIT_TIME_LIMIT_S = 90.0
-
-
-def _fit_in_child(subject: dict, out_path: str) -> None:
-    import json
-    from pipeline.fit import fit_subject
-    Path(out_path).write_text(json.dumps(fit_subject(subject, model="sum")))
-
-
-@lru_cache(maxsize=None)
-def real_fit() -> dict | None:
-    """A real Sum-model fit (pipeline.fit.fit_subject) of PiG_Motion3_FF with its static trial, run in
-    a child process with a time limit; None when the fit pipeline is missing, fails or is too slow
-    (the callers then use `fit_like` and say so)."""
-    import json
-    import multiprocessing
-    import tempfile
-    from tests.conftest import real_trial_path
-    try:
-        import pipeline.fit  # noqa: F401
-    except ImportError:
-        return None
-    subject = {"schema": "gaitlab.subject.v1", "id": "S001", "height_m": 1.76, "mass_kg": 74.0,
-               "static": str(real_trial_path("PiG_Calibration3_FF.c3d")),
-               "trials": [str(real_trial_path("PiG_Motion3_FF.c3d"))]}
-    with tempfile.TemporaryDirectory() as folder:
-        out = Path(folder) / "fit.json"
-        child = multiprocessing.get_context("spawn").Process(target=_fit_in_child, args=(subject, str(out)))
-        child.start()
-        child.join(FIT_TIME_LIMIT_S)
-        if child.is_alive():
-            child.kill()
-            child.join()
-            return None
-        return json.loads(out.read_text()) if child.exitcode == 0 and out.exists() else None

@@ -23,6 +23,7 @@ import httpx
 import numpy as np
 import pytest
 
+from app.web import fit_view
 from tests.web import seed
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -50,8 +51,7 @@ def server(tmp_path_factory):
     secrets = seed.tokens(app)
     pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
     walk = seed.processed("walk.c3d")
-    fit = seed.real_fit()          # a real Sum fit when the fit pipeline works, else a fit-shaped fixture
-    seed.add_subject(app, "S001", 1.76, 74.0, [pig, walk], fit or seed.fit_like(pig))
+    seed.add_subject(app, "S001", 1.76, 74.0, [pig, walk], seed.fit_like(pig))  # real fits: the e2e test
     seed.add_subject(app, "S002", 1.70, 65.0, [walk], seed.fit_like(walk, 2.0))
     seed.add_subject(app, "S003", 1.82, 80.0, [pig | {"source": {**pig["source"], "sha256": "f" * 64}}],
                      seed.fit_like(pig, 0.5))
@@ -75,7 +75,7 @@ def server(tmp_path_factory):
     gaitlab = str(Path(sys.executable).with_name("gaitlab"))
     worker = subprocess.Popen([gaitlab, "worker", "--concurrency", "1"], env={**env, "GAITLAB_POLL_S": "0.2"},
                               cwd=seed.REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    yield {"base": base, "secrets": secrets, "app": seed.make_app(data_dir), "pig": pig, "real_fit": fit is not None}
+    yield {"base": base, "secrets": secrets, "app": seed.make_app(data_dir), "pig": pig}
     for child in (worker, process):
         child.terminate()
         try:
@@ -138,11 +138,9 @@ def _polyline_data(page, chart_id: str) -> np.ndarray:
     return np.column_stack([x, y])
 
 
-def report_fit_doc(server) -> dict:
-    """The latest fit document of S001 over the API (GET /fits/{id})."""
+def api_get(server, path: str) -> dict:
     headers = {"Authorization": "Bearer " + server["secrets"]["clinician"]}
-    report = httpx.get(server["base"] + "/subjects/S001/report", headers=headers).json()
-    return httpx.get(server["base"] + f"/fits/{report['fits'][-1]['fit_id']}", headers=headers).json()
+    return httpx.get(server["base"] + path, headers=headers).json()
 
 
 def test_subject_report_in_the_browser(server, browser):
@@ -174,10 +172,6 @@ def test_subject_report_in_the_browser(server, browser):
     labels = page.evaluate("[...document.querySelectorAll('#chart-segment-lead-tibia text')].map(t => t.textContent)")
     assert "segment angle (°)" in labels and "from vertical, anticlockwise +" in labels
     assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
-    if server["real_fit"]:          # the fractions table shows the fit document's own within_sd
-        fractions = page.locator('#sd-fractions tr[data-channel="lead_met x"] td.num').all_inner_texts()
-        own = report_fit_doc(server)["within_sd"]["joint_centres_mm.lead_met.x"]
-        assert fractions == [f"{round(own['within_1sd'] * 100)} %", f"{round(own['within_2sd'] * 100)} %"]
     page.screenshot(path=str(ARTEFACTS / "subject-report.png"), full_page=True)
     page.emulate_media(media="print")
     assert page.locator("header.top").is_hidden()
@@ -338,5 +332,23 @@ def test_a_fit_asked_for_on_the_page_runs_and_reports(server, browser):
     page.click("#job-done a")
     page.wait_for_selector("#rms-table")
     assert page.locator("figure.chart[id^='fit-']").count() > 10
+    # the real fit's numbers on the page = the JSON report's and the fit document's
+    fit = api_get(server, "/subjects/E2E/report")["fits"][-1]
+    document = api_get(server, f"/fits/{fit['fit_id']}")
+    knee = page.locator('#rms-table tr[data-name="knee"][data-axis="y"] td.num').all_inner_texts()
+    assert knee == [f"{fit['rms']['joint_centres_mm']['knee'][limb]['y']:.2f}" for limb in ("lead_stance", "trail_swing")]
+    assert page.locator("#fit-summary td").all_inner_texts()[0] == f"{fit['summary']['segment_angle_deg']:.2f}"
+    if "within_sd" in document:
+        own = document["within_sd"]["joint_centres_mm.lead_met.x"]
+        cells = page.locator('#sd-fractions tr[data-channel="lead_met x"] td.num').all_inner_texts()
+        assert cells == [f"{round(own['within_1sd'] * 100)} %", f"{round(own['within_2sd'] * 100)} %"]
+        # and the page's own count (from predicted/experimental) agrees with the fit pipeline's on every channel
+        theirs = {(r["group"], r["channel"]): r for r in fit_view.sd_fractions(document)}
+        ours = {(r["group"], r["channel"]): r for r in fit_view.computed_sd_fractions(document)}
+        assert theirs.keys() == ours.keys() and len(ours) > 10
+        for key, row in ours.items():
+            assert row["within_1sd"] == pytest.approx(theirs[key]["within_1sd"]), key
+            assert row["within_2sd"] == pytest.approx(theirs[key]["within_2sd"]), key
+    page.screenshot(path=str(ARTEFACTS / "fitted-report.png"), full_page=True)
     watch.clean()
     page.close()

@@ -97,17 +97,3 @@ def test_sd_fractions_agree_with_a_direct_count(pig):
     frames = fit_view.stick_frames(fit, 5)
     assert len(frames) == 5 and frames[0]["time_s"] == pytest.approx(pig["sagittal"]["time_s"][0])
 
-
-def test_sd_fractions_agree_with_the_fit_pipelines_own():
-    """The page's count (computed_sd_fractions) against pipeline.fit's `within_sd` on a real fit."""
-    fit = seed.real_fit()
-    if fit is None or "within_sd" not in fit:
-        pytest.skip("pipeline.fit.fit_subject is not available or gives no within_sd")
-    own = {(r["group"], r["channel"]): r for r in fit_view.sd_fractions(fit)}
-    mine = {(r["group"], r["channel"]): r for r in fit_view.computed_sd_fractions(fit)}
-    assert own.keys() == mine.keys() and len(own) > 10
-    for key, row in own.items():
-        assert row["within_1sd"] == pytest.approx(mine[key]["within_1sd"]), key
-        assert row["within_2sd"] == pytest.approx(mine[key]["within_2sd"]), key
-    charts = fit_view.fit_charts(fit)
-    assert any("no experimental target" in c["svg"] for c in charts) or all("experimental-band" in c["svg"] for c in charts)

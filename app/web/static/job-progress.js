@@ -14,6 +14,8 @@
     error.hidden = !job.error;
     error.textContent = job.error || "";
     document.getElementById("job-done").hidden = job.state !== "succeeded";
+    var link = document.getElementById("job-report");
+    if (link && job.fit_id) { link.href = link.href.split("?")[0].split("#")[0] + "?fit=" + job.fit_id + "#fit"; }
     box.dataset.state = job.state;
   }
   function poll() {

@@ -23,7 +23,7 @@ def test_document_has_the_contract_fields(pig_fit):
                 "phases", "solution", "predicted", "experimental", "rms", "discontinuities", "summary"):
         assert key in doc
     assert doc["schema"] == "gaitlab.fit.v1" and doc["model"] == "sum"
-    assert [p["name"] for p in doc["phases"]][0] == "ds"
+    assert [p["name"] for p in doc["phases"]] == ["ds_heel_rocker", "ds", "ss_foot_flat", "ss_heel_rise"]
     assert all(o["success"] for o in doc["optimiser"])
 
 
@@ -88,3 +88,16 @@ def test_a_subject_without_trials_is_a_clear_error():
 def test_missing_anthropometrics_is_a_clear_error():
     with pytest.raises(GaitlabError, match="mass_kg"):
         fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "trials": ["a.c3d"]})
+
+
+def test_a_trial_without_a_half_cycle_is_a_clear_error():
+    static = str(real_trial_path("PiG_Calibration3_FF.c3d"))
+    with pytest.raises(GaitlabError, match="no usable half cycle"):
+        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.76, "mass_kg": 74,
+                     "trials": [static]})
+
+
+def test_unknown_model_is_a_clear_error():
+    with pytest.raises(GaitlabError, match="unknown"):
+        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70,
+                     "trials": ["a.c3d"]}, model="model9")

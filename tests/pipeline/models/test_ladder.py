@@ -70,3 +70,24 @@ def test_bad_names_and_subjects_are_clear_errors():
         build("model2", {"leg": build("model2").chain.segments[0]})
     with pytest.raises(GaitlabError, match="height_m"):
         build("model3", height_m=-1.0, mass_kg=70.0)
+
+
+def test_measured_lengths_reach_every_model():
+    lengths = {"femur": 0.40, "tibia": 0.42, "foot": 0.14, "hat": 0.80}
+    model5 = build("model5", height_m=1.70, mass_kg=65.0, lengths_m=lengths)
+    by_name = {s.name: s for s in model5.chain.segments}
+    assert by_name["stance_femur"].l_m == by_name["swing_femur"].l_m == 0.40
+    assert by_name["swing_tibia"].d_m == pytest.approx(0.42 * 0.433)        # from the knee
+    assert -by_name["hat"].e_m == pytest.approx(0.374 * 0.80)
+    assert sum(s.m_kg for s in model5.chain.segments) == pytest.approx(65.0)   # 2 × 0.161 + 0.678
+    leg = build("model2", height_m=1.70, mass_kg=65.0, lengths_m=lengths).chain.segments[0]
+    assert leg.l_m == pytest.approx(0.40 + 0.42 + 0.039 * 1.70)
+    with pytest.raises(GaitlabError, match="height_m"):
+        build("model4", lengths_m=lengths)
+
+
+def test_every_model_runs_from_a_winter_subject():
+    from pipeline.models.runner import run_ladder
+    for name in LADDER:
+        sim = run_ladder(build(name, height_m=1.62, mass_kg=56.7), duration_s=0.03)
+        assert sim.status in ("ok", "left_ground") and np.all(np.isfinite(sim.theta_rad))

@@ -141,3 +141,11 @@ def test_fitted_nodes_carry_model3_through_single_support_without_leaving_the_gr
     assert sim.status == "ok" and sim.time_s[-1] == pytest.approx(0.36)
     assert np.all(sim.grf_N[:, 1] > 0)
     assert np.max(np.abs(np.degrees(model.contract_angles_rad(sim.theta_rad))[:, 2])) < 10.0
+
+
+def test_bilateral_contacts_for_optimisers_run_through_negative_forces():
+    model = build("model4")
+    times, nodes = reference_moment_nodes(model)
+    sim = run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes), stop_when_unloaded=False)
+    assert sim.status == "ok" and sim.time_s[-1] == pytest.approx(0.36)
+    assert np.min(sim.grf_N[:, 1]) < 0 and "left_ground" not in [e.name for e in sim.events]
