@@ -96,3 +96,14 @@ def ensure_admin_token(session: Session, path: Path) -> str | None:
         out.write(secret + "\n")
     os.chmod(path, 0o600)
     return str(path)
+
+
+_audit_log = __import__("logging").getLogger("gaitlab.audit")
+
+
+def audit(principal: Principal, action: str, **details) -> None:
+    """One line per change made through the API: who (token id and role), what, on which ids.
+    Subjects appear by their lab code only; no file contents or names of people."""
+    fields = " ".join(f"{key}={value}" for key, value in sorted(details.items()))
+    _audit_log.info("token=%s role=%s action=%s %s", principal.token_id, principal.role.value,
+                    action, fields)

@@ -103,42 +103,15 @@ def run_child(db: Database, job: queue.ClaimedJob, data: dict, settings: Setting
                         daemon=True)
     child.start()
     send.close()
-    started = time.monotonic()
-    deadline, stop_deadline = started + settings.job_time_limit_s, None
-    progress, message, last_beat = None, None, started
     try:
-        while message is None:
-            if receive.poll(min(settings.heartbeat_s, 0.2)):
-                try:
-                    item = receive.recv()
-                except EOFError:
-                    break               # the child died without a word
-                if item[0] != "progress":
-                    message = item
-                    break
-                progress = item[1]
-            now = time.monotonic()
-            if now > deadline:
-                return Outcome(False, reason=f"the job took longer than its time limit of "
-                               f"{settings.job_time_limit_s:g} s (GAITLAB_JOB_TIME_LIMIT_S)",
-                               retryable=False)
-            if _Stop.requested:
-                stop_deadline = stop_deadline or now + SHUTDOWN_GRACE_S
-                if now > stop_deadline:
-                    return Outcome(False, released=True)
-            if now - last_beat >= settings.heartbeat_s:
-                last_beat = now
-                with db.write() as session:
-                    beat = queue.heartbeat(session, job, settings.lease_s, progress)
-                if beat is queue.Beat.lost:
-                    return Outcome(False, reason="lease lost", released=True)
-                if beat is queue.Beat.cancel:
-                    return Outcome(False, reason=queue.CANCELLED, retryable=False)
+        message = _watch(db, job, settings, receive)
     finally:
         if child.is_alive():
             child.kill()
         child.join(5)
         receive.close()
+    if isinstance(message, Outcome):
+        return message
     if message is None:
         return Outcome(False, reason=_exit_reason(child.exitcode, settings.job_memory_mb))
     if message[0] == "ok":
@@ -146,6 +119,39 @@ def run_child(db: Database, job: queue.ClaimedJob, data: dict, settings: Setting
     if len(message) > 3:
         log.error("job %s (%s) failed with a bug:\n%s", job.id, job.kind, message[3])
     return Outcome(False, reason=message[1], retryable=message[2])
+
+
+def _watch(db: Database, job: queue.ClaimedJob, settings: Settings, receive):
+    """Wait for the child's final message (a tuple), None if it died without one, or an Outcome
+    when the attempt must be stopped (time limit, lost lease, cancel, shutdown)."""
+    started = time.monotonic()
+    deadline, stop_deadline, last_beat, progress = started + settings.job_time_limit_s, None, started, None
+    while True:
+        if receive.poll(min(settings.heartbeat_s, 0.2)):
+            try:
+                item = receive.recv()
+            except EOFError:
+                return None                 # the child died without a word
+            if item[0] != "progress":
+                return item
+            progress = item[1]
+        now = time.monotonic()
+        if now > deadline:
+            return Outcome(False, reason=f"the job took longer than its time limit of "
+                           f"{settings.job_time_limit_s:g} s (GAITLAB_JOB_TIME_LIMIT_S)",
+                           retryable=False)
+        if _Stop.requested:
+            stop_deadline = stop_deadline or now + SHUTDOWN_GRACE_S
+            if now > stop_deadline:
+                return Outcome(False, released=True)
+        if now - last_beat >= settings.heartbeat_s:
+            last_beat = now
+            with db.write() as session:
+                beat = queue.heartbeat(session, job, settings.lease_s, progress)
+            if beat is queue.Beat.lost:
+                return Outcome(False, reason="lease lost", released=True)
+            if beat is queue.Beat.cancel:
+                return Outcome(False, reason=queue.CANCELLED, retryable=False)
 
 
 def execute(db: Database, job: queue.ClaimedJob, settings: Settings, ctx: Context) -> Outcome:

@@ -2,6 +2,7 @@
 first admin token on an empty database, start N queue workers and the HTTP API (uvicorn)."""
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import subprocess
@@ -35,6 +36,7 @@ def run(args) -> int:
     if written:
         print(f"gaitlab: first start: an admin token was written to {written} (mode 0600)",
               file=sys.stderr, flush=True)
+    logging.getLogger("gaitlab").setLevel(logging.INFO)    # gaitlab.audit: who changed what
     workers = _start_workers(args.workers)
     try:
         uvicorn.run("app.api.main:app_from_env", factory=True, host=args.host, port=args.port,

@@ -130,7 +130,7 @@ def _only_ground_holds(hold_joint, hold_active) -> bool:
 
 
 @njit(inline="always")
-def _held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu) -> bool:
+def held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu) -> bool:
     """Fast path: an open chain whose only held segment is the first, held by the ground pivot
     (joint 0: the flat foot). Then −H = e_0, so μ appears in row 0 only: the other rows form the
     smaller SPD system B[1:, 1:] α[1:] = C[1:] (Cholesky), α_0 = 0 and μ = C_0 − B_0·α."""
@@ -174,7 +174,7 @@ def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
     if not closed and n_active == 0:
         return cholesky_solve_kernel(B, C, alpha)
     if not closed and _only_ground_holds(hold_joint, hold_active):
-        return _held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu)
+        return held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu)
     return _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C,
                        alpha, lam, mu)
 

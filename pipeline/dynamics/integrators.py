@@ -33,9 +33,11 @@ import numpy as np
 from numba import njit
 
 from pipeline.dynamics.chain_kinematics import momentum_rate_kernel
-from pipeline.dynamics.closed_chain import close_loop_kernel, constrained_dynamics_kernel
+from pipeline.dynamics.closed_chain import (close_loop_kernel, constrained_dynamics_kernel,
+                                            held_at_ground_kernel)
 from pipeline.dynamics.energy import energy_kernel
 from pipeline.dynamics.moment_splines import evaluate_kernel as moments_at
+from pipeline.dynamics.open_chain import forward_dynamics_kernel, mass_bias_kernel
 
 RK4, TAYLOR = 0, 1
 OK, ANGLE_EVENT, LEFT_GROUND, LOOP_OPEN, NUMERICAL = 0, 1, 2, 3, 4
@@ -62,6 +64,50 @@ def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hac
 
 
 _evaluate_call = njit(_evaluate.py_func)   # the same, out of line, for the rare call sites
+
+# Fast paths for the common cases, with few arguments: an inlined function's array arguments are not
+# free (measured: the full _evaluate inlined cost 0.26 µs more per evaluation than these).
+MODE_OPEN, MODE_GROUND_HELD, MODE_GENERAL = 0, 1, 2
+
+
+@njit(inline="always")
+def _mode(cfg_i, hjoint, hact) -> int:
+    """MODE_OPEN: open chain, nothing held; MODE_GROUND_HELD: open chain, segment 0 held by the ground
+    pivot only (the flat foot); MODE_GENERAL: anything else (closed chain, internal holds)."""
+    if cfg_i[0]:
+        return MODE_GENERAL
+    count = 0
+    for h in range(hact.shape[0]):
+        if hact[h]:
+            if hjoint[h] != 0:
+                return MODE_GENERAL
+            count += 1
+    return MODE_OPEN if count == 0 else (MODE_GROUND_HELD if count == 1 else MODE_GENERAL)
+
+
+@njit(inline="always")
+def _finite(alpha) -> int:
+    for i in range(alpha.shape[0]):
+        if not math.isfinite(alpha[i]):
+            return NUMERICAL
+    return OK
+
+
+@njit(inline="always")
+def _evaluate_open(t, theta, omega, P, g, breaks, coefs, work, B, C, M, alpha) -> int:
+    moments_at(breaks, coefs, t, M)
+    if not forward_dynamics_kernel(theta, omega, M, P, g, work, B, C, alpha):
+        return NUMERICAL
+    return _finite(alpha)
+
+
+@njit(inline="always")
+def _evaluate_ground_held(t, theta, omega, P, g, breaks, coefs, hact, work, B, C, M, rhs, alpha, mu) -> int:
+    moments_at(breaks, coefs, t, M)
+    mass_bias_kernel(theta, omega, M, P, g, work, B, C)
+    if not held_at_ground_kernel(B, C, hact, rhs, alpha, mu):
+        return NUMERICAL
+    return _finite(alpha)
 
 
 @njit(inline="always")
@@ -104,7 +150,7 @@ def _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, s, th_out, om_ou
 
 
 @njit(inline="always")
-def _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+def _rk4(mode, t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
          work, K, rhs, B, C, M, lam, mu, stage, ts, os_, a_st, th_out, om_out) -> int:
     """One RK4 step of size h from (θ, θ̇) with θ̈ = alpha known; result in th_out, om_out.
     stage (3, n) / a_st (3, n): stage velocities (after the closure fixed their dependent entries) and
@@ -117,8 +163,14 @@ def _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint
             a = alpha[i] if stage_index == 0 else a_st[stage_index - 1, i]
             ts[i] = theta[i] + step * w
             os_[i] = omega[i] + step * a
-        st = _evaluate(t + step, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                       work, K, rhs, B, C, M, th_out, lam, mu)
+        if mode == MODE_OPEN:
+            st = _evaluate_open(t + step, ts, os_, P, cfg_f[0], breaks, coefs, work, B, C, M, th_out)
+        elif mode == MODE_GROUND_HELD:
+            st = _evaluate_ground_held(t + step, ts, os_, P, cfg_f[0], breaks, coefs, hact, work, B, C, M, rhs,
+                                       th_out, mu)
+        else:
+            st = _evaluate_call(t + step, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
+                                work, K, rhs, B, C, M, th_out, lam, mu)
         if st:
             return st
         for i in range(n):
@@ -151,7 +203,8 @@ def output_columns(n: int, n_holds: int) -> dict[str, slice]:
 
 
 @njit(inline="always")
-def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out) -> None:
+def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact,
+       breaks, coefs, M, work, force, out) -> None:
     """One output row; `work` must hold this state's trigonometry (right after _evaluate at it)."""
     n, nh = theta.shape[0], hold_i.shape[0]
     out[k, 0] = t
@@ -226,9 +279,9 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
     work, K, rhs, B, C, M = np.empty((4, n)), np.empty((size, size)), np.empty(size), np.empty((n, n)), \
         np.empty(n), np.empty(n)
     stage, a_st, ts, os_ = np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n)
-    lam_s, mu_s, force = np.empty(2), np.empty(nmu), np.empty(2)
-    theta, omega, alpha, lam, mu = theta0.copy(), omega0.copy(), np.empty(n), np.empty(2), np.empty(nmu)
-    th1, om1, a1, lam1, mu1 = np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(nmu)
+    lam_s, mu_s, force = np.zeros(2), np.zeros(nmu), np.empty(2)   # λ stays 0 in the open fast paths
+    theta, omega, alpha, lam, mu = theta0.copy(), omega0.copy(), np.empty(n), np.zeros(2), np.zeros(nmu)
+    th1, om1, a1, lam1, mu1 = np.empty(n), np.empty(n), np.empty(n), np.zeros(2), np.zeros(nmu)
     thx, omx, alx, lamx, mux, gx = np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(nmu), np.empty(ne)
     jerk, g0, g1 = np.zeros(n), np.empty(ne), np.empty(ne)
     n_ev, t = 0, 0.0
@@ -237,7 +290,8 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
                            work, K, rhs, B, C, M, alpha, lam, mu)
         if status != OK:
             return status, 0, n_ev
-        _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, work, force, g0)
+        _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact,
+                      ang_i, ang_f, work, force, g0)
         for h in range(nh):
             if attempt == 0 and hact[h] and hold_i[h, 2] and g0[h] <= 0:
                 hact[h] = 0
@@ -251,16 +305,23 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
         t_target = (k + 1) * dt
         while True:
             h = t_target - t
+            mode = _mode(cfg_i, hjoint, hact)
             for attempt in range(2):  # 0: the whole (remaining) step; 1: redo it up to the event
                 if method == TAYLOR:
                     _taylor(theta, omega, alpha, jerk, h, th1, om1)
                     status = OK
                 else:
-                    status = _rk4(t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                                  work, K, rhs, B, C, M, lam_s, mu_s, stage, ts, os_, a_st, th1, om1)
+                    status = _rk4(mode, t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint,
+                                  hact, work, K, rhs, B, C, M, lam_s, mu_s, stage, ts, os_, a_st, th1, om1)
                 if status == OK:
-                    status = _evaluate(t + h, th1, om1, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                                       work, K, rhs, B, C, M, a1, lam1, mu1)
+                    if mode == MODE_OPEN:
+                        status = _evaluate_open(t + h, th1, om1, P, cfg_f[0], breaks, coefs, work, B, C, M, a1)
+                    elif mode == MODE_GROUND_HELD:
+                        status = _evaluate_ground_held(t + h, th1, om1, P, cfg_f[0], breaks, coefs, hact, work, B,
+                                                       C, M, rhs, a1, mu1)
+                    else:
+                        status = _evaluate_call(t + h, th1, om1, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint,
+                                                hact, work, K, rhs, B, C, M, a1, lam1, mu1)
                 if status != OK:
                     return status, k + 1, n_ev
                 if attempt == 1:
@@ -295,7 +356,8 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
             ev_index[n_ev] = first if first < nh else (first - nh if first < nh + 2 else first - nh - 2)
             n_ev += 1
             if kind != EV_RELEASE:
-                _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out)
+                _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact,
+                       breaks, coefs, M, work, force, out)
                 return (LEFT_GROUND if kind == EV_UNLOADED else ANGLE_EVENT), k + 2, n_ev
             hact[first] = 0
             status = _evaluate_call(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,

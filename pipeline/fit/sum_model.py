@@ -156,8 +156,8 @@ def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
     k_hr = heel_rise_index(t, idx)
     ff_model, hr_model = pm.model5_foot_flat(seg, hat_m), pm.model5_heel_rise(seg, hat_m)
     held = dict(fixed_points_m={"lead_met": met}, fixed_angles_rad={"lead_foot": phi_flat})
-    if k_hr is None:
-        subs = (_sub(hr_model, t, idx, met),)
+    if k_hr is None:                 # the foot stays flat through single support
+        subs = (_sub(ff_model, t, idx, ankle, **held),)
     else:
         split = int(np.flatnonzero(idx == k_hr)[0])
         subs = (_sub(ff_model, t, idx[: split + 1], ankle, **held), _sub(hr_model, t, idx[split:], met))

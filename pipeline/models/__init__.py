@@ -10,8 +10,11 @@
     ds          lead foot (heel), lead tibia, femur, hat, trail femur,    ds1 → ds2 → ds3    §5.3
                 tibia, foot, massless trail toe (closed chain, 7 DOF)
 
-`pipeline.models.ladder.build(name, segments=None, *, height_m=None, mass_kg=None)` builds one;
-`pipeline.models.runner.run_ladder(model, …)` simulates its phases in sequence.
+`pipeline.models.ladder.build(name, segments=None, *, height_m=None, mass_kg=None, lengths_m=None)`
+builds one; `pipeline.models.runner.run_ladder(model, …)` simulates its phases in sequence.
+Moment nodes: `reference_moments.reference_moment_nodes` (Winter's, the thesis's starting values) and
+`plausible_moments.plausible_moment_nodes` (a stored offline fit that carries Models 3–5 through
+single support). Chapter 3 reproduced: `python -m pipeline.models.chapter3`.
 """
 from __future__ import annotations
 

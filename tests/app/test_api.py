@@ -208,3 +208,21 @@ def test_openapi_documents_every_route(client):
                  "/regressions", "/regressions/{regression_id}"):
         assert path in spec["paths"], path
     assert "Problem" in spec["components"]["schemas"]
+
+
+def test_hostile_c3d_fails_its_trial_with_a_reason(client, settings):
+    """A C3D whose header and length agree but whose parameter section is garbage passes the
+    upload check; its processing job (in a child process) fails the trial with a reason."""
+    pytest.importorskip("pipeline.process", reason="trial processing is not in this build yet")
+    import random
+    data = bytearray(real_trial_path("PiG_Calibration3_FF.c3d").read_bytes())
+    rng = random.Random(5)
+    for offset in range(516, 2048):
+        data[offset] = rng.randrange(256)
+    code = new_subject(client)
+    accepted = upload(client, code, "x", data=bytes(data), filename="hostile.c3d")
+    assert accepted.status_code == 201, accepted.text
+    drain(settings)
+    trial = client.get(f"/trials/{accepted.json()['trial_id']}").json()
+    assert trial["state"] == "failed" and trial["error"], trial
+    assert client.get("/health").status_code == 200

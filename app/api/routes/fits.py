@@ -9,7 +9,7 @@ from app.api.deps import ReadSession, SettingsDep, WriteSession, require
 from app.api.problems import responses
 from app.api.schemas import MAX_ID, FitRequest, JobAccepted
 from app.fits import fit_view, get_fit, request_fit
-from app.security import Principal
+from app.security import Principal, audit
 from app.storage import Storage
 from app.subjects import get_subject
 
@@ -25,6 +25,7 @@ def post_fit(subject_id: str, body: FitRequest, session: WriteSession, settings:
     job, _ = request_fit(session, Storage(settings.uploads_dir), subject, model=body.model,
                          trial_id=body.trial_id, seed=body.seed,
                          max_attempts=settings.max_attempts)
+    audit(principal, "fit.request", subject=subject.code, job=job.id, model=body.model)
     return {"job_id": job.id}
 
 

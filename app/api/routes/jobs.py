@@ -10,7 +10,7 @@ from app.api.deps import ReadSession, WriteSession, require
 from app.api.problems import responses
 from app.api.schemas import MAX_ID, JobOut
 from app.db.models import Job, iso_utc
-from app.security import Principal
+from app.security import Principal, audit
 from app.subjects import NotFound
 
 router = APIRouter(tags=["jobs"], responses=responses(400, 401, 403, 404, 422))
@@ -45,6 +45,7 @@ def cancel_job(job_id: JobId, session: WriteSession,
                principal: Annotated[Principal, require("fit")]) -> dict:
     """Cancel a queued job at once, or ask a running one to stop; finished jobs are unchanged."""
     job = queue.cancel(session, job_id)
+    audit(principal, "job.cancel", job=job_id)
     if job is None:
         raise NotFound(f"no job {job_id}")
     return job_view(job)

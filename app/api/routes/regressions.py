@@ -11,7 +11,7 @@ from app.api.problems import responses
 from app.api.schemas import MAX_ID, RegressionAccepted, RegressionOut, RegressionRequest
 from app.db.models import Job, Regression
 from app.regress import check_tolerance
-from app.security import Principal
+from app.security import Principal, audit
 from app.subjects import NotFound
 
 router = APIRouter(tags=["regressions"], responses=responses(400, 401, 403, 422))
@@ -30,6 +30,7 @@ def post_regression(body: RegressionRequest, session: WriteSession, settings: Se
     job, _ = queue.enqueue(session, "regression", {"regression_id": regression.id},
                            max_attempts=1)
     regression.job_id = job.id
+    audit(principal, "regression.request", regression=regression.id)
     return {"job_id": job.id, "regression_id": regression.id}
 
 

@@ -11,7 +11,7 @@ from app.api.deps import ReadSession, WriteSession, require
 from app.api.problems import responses
 from app.api.schemas import SubjectCreated, SubjectIn, SubjectList, SubjectOut
 from app.fits import subject_fits
-from app.security import Principal
+from app.security import Principal, audit
 from app.subjects import create_subject, get_subject, list_subjects, subject_trials, subject_view
 from app.trials import trial_view
 
@@ -24,6 +24,7 @@ def post_subject(body: SubjectIn, session: WriteSession,
                  principal: Annotated[Principal, require("upload")]) -> dict:
     document = body.model_dump(mode="json", by_alias=True, exclude_none=True)
     subject = create_subject(session, document)
+    audit(principal, "subject.create", subject=subject.code)
     return {"id": subject.code}
 
 

@@ -17,7 +17,7 @@ from app.api.deps import DatabaseDep, ReadSession, SettingsDep, require
 from app.api.problems import HTTPProblem, responses
 from app.api.schemas import MAX_ID, TrialAccepted, TrialOut
 from app.db.models import Subject
-from app.security import Principal
+from app.security import Principal, audit
 from app.storage import Storage
 from app.subjects import get_subject
 from app.trials import add_trial, check_file_name, get_trial, store_upload, trial_state
@@ -59,6 +59,7 @@ async def post_trial(subject_id: str, request: Request, db: DatabaseDep, setting
         await upload.close()
     body, created = await run_in_threadpool(_record, db, subject, stored, fmt, kind, name,
                                             settings.max_attempts)
+    audit(principal, "trial.upload", subject=subject.code, trial=body["trial_id"], new=created)
     return JSONResponse(body, status_code=201 if created else 200)
 
 

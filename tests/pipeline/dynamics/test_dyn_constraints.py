@@ -103,3 +103,54 @@ def test_decomposition_parts_add_up_with_muscles_and_holds():
                               holds=[upright_by_joint(1)])
     assert np.allclose(as_constraint.total_N, sim.grf_N, atol=1e-8)
     assert np.allclose(as_constraint.muscular_N, 0.0)
+
+
+def double_support_like() -> tuple[Chain, np.ndarray]:
+    """Lead leg, trailing leg and a massless trailing toe whose tip is pinned (DS model, §5.3)."""
+    segments = (Segment("lead_shank", 4.0, 0.25, 0.0, 0.45, 0.06), Segment("lead_thigh", 8.0, 0.2, 0.0, 0.42, 0.14),
+                Segment("trail_thigh", 8.0, 0.22, 0.0, 0.42, 0.14), Segment("trail_shank", 4.0, 0.2, 0.0, 0.45, 0.06),
+                Segment("trail_toe", 0.0, 0.0, 0.0, 0.05, 0.0))
+    return Chain(segments), np.array([0.3, 0.2, np.pi - 0.1, np.pi - 0.6, -np.pi / 2])
+
+
+def test_closed_chain_with_a_held_massless_toe_until_toe_rise():
+    from pipeline.dynamics.closed_chain import loop_closure_error_m, make_loop
+    from pipeline.dynamics.energy import joint_power_W
+    from pipeline.dynamics.foot_constraint import flat_toe_at_far_end
+    chain, theta0 = double_support_like()
+    hold = flat_toe_at_far_end(chain, theta0)
+    assert hold.joint == chain.n and hold.contact_side == -1.0       # the toe lies behind its pinned tip
+    loop = make_loop(chain, theta0, dependent=(2, 3))
+    # no MET moment: the massless toe is a two-force member, so the COP is at the MET head
+    still = simulate(chain, theta0, np.zeros(5), None, 0.05, 1e-3, constraint=loop, holds=[hold])
+    assert np.allclose(still.cop_m[hold.name], -0.05, atol=1e-9)
+    met = MomentSchedule.from_nodes([0.0, 0.3], [[0.0] * 5, [0.0, 0.0, 0.0, 0.0, 20.0]])
+    sim = simulate(chain, theta0, np.zeros(5), met, 0.3, 1e-3, constraint=loop, holds=[hold],
+                   stop_when_unloaded=False)
+    assert sim.status is Status.COMPLETED and [e.name for e in sim.events] == ["toe_rise"]
+    rise = sim.events[0].time_s
+    held = sim.time_s <= rise
+    assert np.all(sim.theta_rad[held, 4] == theta0[4]) and sim.theta_rad[-1, 4] != theta0[4]
+    assert np.all(np.diff(sim.cop_m[hold.name][held]) > 0)           # COP travels from MET to the tip
+    assert loop_closure_error_m(chain, sim.theta_rad, loop.end_m).max() < 1e-9
+    # the multipliers against a direct solve of the bordered system at a held sample (Eq. 5.4)
+    k = int(np.flatnonzero(held)[-2])
+    B, C = mass_matrix(chain, sim.theta_rad[k]), bias(chain, sim.theta_rad[k], sim.omega_rad_s[k],
+                                                      sim.joint_moments_Nm[k])
+    s, c, l = np.sin(sim.theta_rad[k]), np.cos(sim.theta_rad[k]), chain.arrays().l_m
+    J = np.stack([-l * c, -l * s])
+    K = np.zeros((8, 8))
+    K[:5, :5], K[:5, 5:7], K[5:7, :5], K[4, 7], K[7, 4] = B, -J.T, J, -1.0, 1.0
+    rhs = np.concatenate([C, [np.sum(-l * s * sim.omega_rad_s[k] ** 2), np.sum(l * c * sim.omega_rad_s[k] ** 2)],
+                          [0.0]])
+    solution = np.linalg.solve(K, rhs)
+    assert np.allclose(solution[:5], sim.alpha_rad_s2[k], atol=1e-8)
+    assert np.allclose(solution[5:7], sim.grf_trail_N[k], atol=1e-8)
+    assert solution[7] == pytest.approx(sim.end_moment_Nm[k], abs=1e-8)
+    # workless constraints: the energy changes by the joint moments' work only (up to 0.2 s: later the
+    # released massless toe whips round at ~500 rad/s and 1 ms steps are no longer accurate)
+    power = joint_power_W(sim.theta_rad, sim.omega_rad_s, sim.joint_moments_Nm)
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * 1e-3)])
+    early = sim.time_s <= 0.2
+    assert np.max(np.abs(work[early])) > 1.0
+    assert np.max(np.abs((sim.energy_J - sim.energy_J[0] - work)[early])) < 1e-3 * np.max(np.abs(work[early]))

@@ -84,7 +84,8 @@ def test_open_chain_matches_sympy(n, zero_length):
         assert np.max(np.abs(mass_matrix(chain, theta) - B)) <= 1e-9 * max(1.0, np.abs(B).max())
         assert np.max(np.abs(bias(chain, theta, omega, moments) - C)) <= 1e-9 * max(1.0, np.abs(C).max())
         alpha = np.linalg.solve(B, C)
-        assert np.max(np.abs(forward_dynamics(chain, theta, omega, moments) - alpha)) <= 1e-9 * max(1.0, np.abs(alpha).max())
+        engine = forward_dynamics(chain, theta, omega, moments)
+        assert np.max(np.abs(engine - alpha)) <= 1e-9 * max(1.0, np.abs(alpha).max())
 
 
 @pytest.mark.parametrize("n, zero_length", [(3, None), (4, 2), (7, 3)])
