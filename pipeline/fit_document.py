@@ -27,6 +27,11 @@ class SubjectDocument(BaseModel):
     fit_trial: Optional[str] = None
     markers: Optional[dict[str, str]] = None
 
+    @field_validator("id", mode="before")
+    @classmethod
+    def _id_as_text(cls, v):
+        return str(v) if isinstance(v, int) and not isinstance(v, bool) else v
+
     @classmethod
     def model_validate(cls, obj: Any, *args, **kwargs):  # GaitlabError, not a pydantic traceback
         from pydantic import ValidationError

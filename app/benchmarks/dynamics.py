@@ -179,7 +179,7 @@ def _figure(name, value, baseline_name, baseline_value, unit, goal) -> dict:
     figure = {"name": name, "value": float(f"{value:.6g}"), "unit": unit, "baseline_name": baseline_name,
               "baseline_value": float(f"{baseline_value:.6g}") if np.isfinite(baseline_value) else None,
               "ratio": None if ratio is None else float(f"{ratio:.4g}"), "goal": goal}
-    if ratio and unit == "ms" and ratio > 0:
+    if ratio and unit == "ms" and ratio > 0 and baseline_name != "goal":
         figure["speedup"] = float(f"{1.0 / ratio:.4g}")
     return figure
 

@@ -133,21 +133,15 @@ def _only_ground_holds(hold_joint, hold_active) -> bool:
 def held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu) -> bool:
     """Fast path: an open chain whose only held segment is the first, held by the ground pivot
     (joint 0: the flat foot). Then −H = e_0, so μ appears in row 0 only: the other rows form the
-    smaller SPD system B[1:, 1:] α[1:] = C[1:] (Cholesky), α_0 = 0 and μ = C_0 − B_0·α."""
+    smaller SPD system B[1:, 1:] α[1:] = C[1:] (Cholesky in place), α_0 = 0 and μ = C_0 − B_0·α.
+    (`rhs` is unused; kept for a stable signature.)"""
     n = C.shape[0]
-    for j in range(n):
-        rhs[j] = B[0, j]
-    c0 = C[0]
-    for i in range(1, n):
-        for j in range(1, n):
-            B[i - 1, j - 1] = B[i, j]
-        C[i - 1] = C[i]
-    if not cholesky_solve_kernel(B, C[:n - 1], alpha[1:]):
+    if not cholesky_solve_kernel(B, C, alpha, 1):
         return False
     alpha[0] = 0.0
-    value = c0
+    value = C[0]
     for j in range(1, n):
-        value -= rhs[j] * alpha[j]
+        value -= B[0, j] * alpha[j]
     for h in range(hold_active.shape[0]):
         if hold_active[h]:
             mu[h] = value

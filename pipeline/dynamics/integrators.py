@@ -154,7 +154,8 @@ def _rk4(mode, t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, 
          work, K, rhs, B, C, M, lam, mu, stage, ts, os_, a_st, th_out, om_out) -> int:
     """One RK4 step of size h from (θ, θ̇) with θ̈ = alpha known; result in th_out, om_out.
     stage (3, n) / a_st (3, n): stage velocities (after the closure fixed their dependent entries) and
-    accelerations. One evaluation site in a loop, so the inlined dynamics is compiled once."""
+    accelerations. One evaluation site per path in a loop (a written-out version with a dispatch
+    helper measured 10-25 % slower), so each inlined path is compiled once."""
     n = theta.shape[0]
     for stage_index in range(3):
         step = h if stage_index == 2 else 0.5 * h

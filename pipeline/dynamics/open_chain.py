@@ -70,27 +70,30 @@ def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
 
 
 @njit(inline="always")
-def cholesky_solve_kernel(B, C, alpha) -> bool:
-    """Solve B α = C for symmetric positive-definite B (overwritten by its Cholesky factor)."""
+def cholesky_solve_kernel(B, C, alpha, start=0) -> bool:
+    """Solve B α = C for symmetric positive-definite B (overwritten by its Cholesky factor).
+
+    With start > 0 only the trailing block (rows and columns start … n−1) is solved, in place, and
+    α[start:] written (the flat-foot fast path: segment 0 held); rows/columns < start are untouched."""
     n = C.shape[0]
-    for j in range(n):
+    for j in range(start, n):
         s = B[j, j]
-        for k in range(j):
+        for k in range(start, j):
             s -= B[j, k] * B[j, k]
         if not s > 0.0:
             return False
         B[j, j] = np.sqrt(s)
         for i in range(j + 1, n):
             s = B[i, j]
-            for k in range(j):
+            for k in range(start, j):
                 s -= B[i, k] * B[j, k]
             B[i, j] = s / B[j, j]
-    for i in range(n):
+    for i in range(start, n):
         s = C[i]
-        for k in range(i):
+        for k in range(start, i):
             s -= B[i, k] * alpha[k]
         alpha[i] = s / B[i, i]
-    for i in range(n - 1, -1, -1):
+    for i in range(n - 1, start - 1, -1):
         s = alpha[i]
         for k in range(i + 1, n):
             s -= B[k, i] * alpha[k]

@@ -20,7 +20,6 @@ from pipeline.fit.multiple_shooting import Stage, SubPhase
 from pipeline.fit.resimulate import next_initial_state
 
 log = logging.getLogger(__name__)
-ENGINE_USED = [True]   # reset by callers; False when a run fell back to the internal integrator
 
 
 @dataclass(frozen=True)
@@ -30,6 +29,7 @@ class SubPhaseRun:
     moments_Nm: np.ndarray        # (N+1, n) chain joint moments M_1 … M_n at the nodes
     grf_total_N: np.ndarray       # (N+1, 2) total ground reaction (incl. mass resting on the floor)
     grf_trail_N: np.ndarray | None  # (N+1, 2) force at the held far end (closed chains)
+    engine: bool = True             # False: the engine was unavailable, the fit's own RK4 was used
 
 
 def chain_of(sub: SubPhase) -> Chain:
@@ -84,7 +84,7 @@ def run_subphase_internal(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm:
         grf.append(sc.total_ground_force(p, th, om, alpha, sc.NUMPY, sub.model.static_mass_kg))
         trail.append(lam)
     return SubPhaseRun(sub, states, moments, np.array(grf, float),
-                       np.array(trail, float) if sub.model.closed else None)
+                       np.array(trail, float) if sub.model.closed else None, engine=False)
 
 
 def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray,
@@ -104,7 +104,6 @@ def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray,
         except (ImportError, AttributeError, TypeError) as error:   # engine mid-change: say so
             log.warning("dynamics engine unavailable (%s); re-simulating with the fit's equations", error)
             runs.append(run_subphase_internal(stage, sub, x, np.asarray(nodes_Nm, float)))
-            ENGINE_USED[0] = False
     return tuple(runs)
 
 

@@ -117,7 +117,6 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress) -> dict:
         raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
     chosen, t, segs, hat_m, lengths, fit_path = _prepare(subject, subj, say)
     cfg = sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
-    engine_resim.ENGINE_USED[0] = True
     fit = _run(_plan(model, t, segs, hat_m, cfg, seed), segs, hat_m, say)
     say(0.9, "reporting")
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)
@@ -141,7 +140,8 @@ def _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths) ->
                    "sd_source": t.sd_source, "n_trials": t.n_trials, "default_sd": tg.DEFAULT_SD},
         "cost": _cost(fit["results"]), "phases": _phases(fit["stages"]),
         "solution": {"stages": fit["solution"], "mass_kg": subj.mass_kg, "segment_lengths_m": lengths,
-                     "resimulated_with": "engine" if engine_resim.ENGINE_USED[0] else "internal-rk4"},
+                     "resimulated_with": "engine" if all(r.engine for runs in fit["runs"] for r in runs)
+                     else "internal-rk4 (the dynamics engine was unavailable)"},
         "predicted": pred, "experimental": exp, "rms": rms,
         "discontinuities": report.discontinuities(pred),
         "within_sd": report.within_sd_fractions(pred, exp),

@@ -226,3 +226,20 @@ def test_hostile_c3d_fails_its_trial_with_a_reason(client, settings):
     trial = client.get(f"/trials/{accepted.json()['trial_id']}").json()
     assert trial["state"] == "failed" and trial["error"], trial
     assert client.get("/health").status_code == 200
+
+
+def test_report_snapshots_through_the_queue(client, settings, db):
+    from app.db.models import Report
+    code = new_subject(client)
+    subject_job = client.post(f"/subjects/{code}/report")
+    cohort_job = client.post("/cohort/report")
+    assert subject_job.status_code == cohort_job.status_code == 202
+    assert drain(settings) == 2
+    for job in (subject_job, cohort_job):
+        body = client.get(f"/jobs/{job.json()['job_id']}").json()
+        assert body["state"] == "succeeded", body["error"]
+    with db.read() as session:
+        kinds = sorted((r.kind, r.document["schema"]) for r in session.query(Report))
+    assert kinds == [("cohort", "gaitlab.report.cohort.v1"), ("subject", "gaitlab.report.subject.v1")]
+    cohort = client.get("/cohort/report").json()
+    assert cohort["subjects"][0]["subject_id"] == code and cohort["tables"] is None
