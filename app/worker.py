@@ -269,6 +269,10 @@ def supervise(settings: Settings, concurrency: int) -> int:
 
 
 def _worker_entry(settings: Settings, name: str) -> None:
+    try:       # a clean stop (SIGTERM) if the supervisor dies without stopping us
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     run_worker(settings, f"{name}:{os.getpid()}")
 

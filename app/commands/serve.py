@@ -50,7 +50,16 @@ def _start_workers(n: int) -> subprocess.Popen | None:
     if n == 0:
         return None
     return subprocess.Popen([sys.executable, "-m", "app", "worker", "--concurrency", str(n)],
-                            env=os.environ.copy())
+                            env=os.environ.copy(), preexec_fn=_terminate_with_parent)
+
+
+def _terminate_with_parent() -> None:
+    """In the worker process: get SIGTERM (a clean stop) if `serve` dies without stopping it."""
+    import ctypes
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except OSError:
+        pass
 
 
 def _stop_workers(proc: subprocess.Popen | None) -> None:

@@ -105,3 +105,21 @@ def test_end_to_end_over_http_and_restart(server, server_settings):
                  "walk": client.get(f"/trials/{trial_ids['walk']}").json(),
                  "job": client.get(f"/jobs/{job_id}").json()}
     assert after == before
+    _regress_over_http(server, settings, token)
+
+
+def _regress_over_http(server, settings, token):
+    """`gaitlab regress --url` against the live server (POST /regressions, poll, GET); the filter
+    selects no fit, so this proves the remote path without a second fit."""
+    import subprocess
+    from svc_helpers import GAITLAB, REPO, service_env
+    junit = settings.data_dir.parent / "regress.xml"
+    result = subprocess.run([*GAITLAB, "regress", "--url", server.url, "--model", "continuous",
+                             "--junit", str(junit)], env=service_env(settings, GAITLAB_TOKEN=token),
+                            cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "0 passed, 0 failed" in result.stdout and junit.read_text().startswith("<?xml")
+    denied = subprocess.run([*GAITLAB, "regress", "--url", server.url],
+                            env=service_env(settings, GAITLAB_TOKEN="glt_wrong"), cwd=REPO,
+                            capture_output=True, text=True, timeout=120)
+    assert denied.returncode == 2 and "401" in denied.stderr
