@@ -11,15 +11,13 @@ engineer's `pipeline.fit.report` / `pipeline.fit.cohort` exist and accept these 
 """
 from __future__ import annotations
 
-from app.db.models import iso_utc
-
 import logging
 import statistics
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.models import Fit, Subject
+from app.db.models import Fit, Subject, iso_utc
 from app.jobs import json_safe
 from app.fits import fit_metrics, subject_fits
 from app.subjects import get_subject, subject_trials, subject_view

@@ -2,13 +2,13 @@
 jobs call these; no SQL elsewhere for subjects)."""
 from __future__ import annotations
 
-from app.db.models import iso_utc
+import re
 
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, defer
 
-from app.db.models import Subject, Trial
+from app.db.models import Subject, Trial, iso_utc
 from app.storage import Storage
 from pipeline.errors import GaitlabError
 
@@ -36,8 +36,13 @@ def create_subject(session: Session, document: dict) -> Subject:
     return subject
 
 
+CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+
+
 def get_subject(session: Session, code: str) -> Subject:
-    subject = session.scalar(select(Subject).where(Subject.code == code))
+    subject = None
+    if CODE_PATTERN.match(code):         # anything else cannot exist (and never reaches SQL)
+        subject = session.scalar(select(Subject).where(Subject.code == code))
     if subject is None:
         raise NotFound(f"no subject with id {code!r}; GET /subjects lists them")
     return subject

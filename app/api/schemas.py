@@ -3,7 +3,7 @@ contract's fields; documents produced by the pipeline (gaitlab.trial.v1, gaitlab
 through as JSON objects."""
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -110,9 +110,9 @@ class JobOut(BaseModel):
 
 class RegressionRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    subject_id: str | None = Field(None, max_length=64)
+    subject_id: str | None = Field(None, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
     model: Literal["sum", "continuous"] | None = None
-    fit_ids: list[int] | None = Field(None, max_length=1000)
+    fit_ids: list[Annotated[int, Field(ge=1, le=MAX_ID)]] | None = Field(None, max_length=1000)
     tolerance: dict[str, Any] | None = Field(None, description="see docs/service.md, 'Regressions'")
 
 

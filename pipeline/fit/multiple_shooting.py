@@ -50,6 +50,8 @@ class Stage:
     magnitude_sd_Nm: float | None = None  # ridge on node values (closed chains: moments that only
                                           # load the loop are otherwise free)
     body_weight_N: float | None = None    # needed to track GRF in % body weight
+    reference_nodes_Nm: np.ndarray | None = None  # (n_nodes, n_joints) centre of the magnitude ridge
+                                                  # (None: 0); the normal-data ladder pulls to Winter's
 
 
 @dataclass(frozen=True)
@@ -331,7 +333,8 @@ def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_ini
     if stage.prior_sd_Nm:
         residual = ca.vertcat(residual, prior_residuals(nodes, stage.prior_sd_Nm))
     if stage.magnitude_sd_Nm:
-        residual = ca.vertcat(residual, ca.vec(nodes) / (stage.magnitude_sd_Nm * np.sqrt(nodes.numel())))
+        centre = 0.0 if stage.reference_nodes_Nm is None else ca.DM(np.asarray(stage.reference_nodes_Nm, float))
+        residual = ca.vertcat(residual, ca.vec(nodes - centre) / (stage.magnitude_sd_Nm * np.sqrt(nodes.numel())))
     hess = _gauss_newton_hessian(w, residual, g.shape[0])
     nlp = {"x": w, "f": ca.sumsqr(residual), "g": g}
     solver = ca.nlpsol("fit", "ipopt", nlp, {

@@ -10,15 +10,17 @@ anticlockwise positive, walking towards +x; contracts.md). With the HAT vertical
 
 φ_foot is the angle of the MET→ankle line (`pipeline.models.single_support`), so c is a neutral
 offset. Winter's ankle angle is 0 in the neutral standing posture, but its mean φ_tibia + dorsiflexion
-is not constant while the foot is down (−6.5° … −3.8° over 12–40 % of the cycle), so c is chosen
-to put Winter's foot at the model's flat angle on average over mid stance (12–40 %, before Winter's
-heel off): c = θ_flat − mean(φ_tibia + dorsiflexion). A neutral offset of exactly θ_flat would
-start the foot 1.5–2.5° below flat.
+is not constant while the foot is down (−6.5° … −3.8° over 10–40 % of the cycle), so c is chosen
+to put Winter's foot at the model's flat angle on average over mid stance (10–40 %, before Winter's
+heel off): c = θ_flat − mean(φ_tibia + dorsiflexion) (= θ_flat + 5.0°). A neutral offset of exactly
+θ_flat would hold the foot 4–6.5° below flat all through mid stance.
 
-Windows (thesis §4.5: single support is ~40 % of the cycle, run for 0.36 s): Winter's vertical GRF
-falls to 3.4 %BW at 62 % (toe off), so the opposite toe off is at 12 % and the opposite heel strike
-at 50 %: the stance leg is 12→50 % and the swing leg 62→100 % of Winter's cycle, stretched onto the
-model's 0.36 s (as `pipeline.models.single_support` takes its initial states).
+Windows: the thesis runs double support over 0–10 % of the cycle (0.09 s, §5.4, §5.4.1: "the final
+time instant being the same as the initial time instant in the single support simulations") and
+single support over the 40 % after it (0.36 s, §4.5), so the stance leg is 10→50 % and the swing
+leg 60→100 % of Winter's cycle, stretched onto the model's 0.36 s (Winter's own cycle, 1.1396 s,
+would give 0.456 s; his vertical GRF falls to 3.4 %BW only at 62 %, so his opposite toe off is
+nearer 12 %, which `pipeline.models.single_support` uses for its initial states).
 
 SD (for Eq. 4.21): Winter_normal_BioMAC (`pipeline.normative.read_winter_biomac`) gives the SD of the
 joint angles only. Assuming independent joint-angle deviations, the segment-angle SDs are the
@@ -35,14 +37,15 @@ import csv
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from pipeline.errors import GaitlabError
 from pipeline.models.reference_moments import WINTER_CSV
 from pipeline.normative import read_winter_biomac
 
-STANCE_PERCENT = (12.0, 50.0)
-SWING_PERCENT = (62.0, 100.0)
-MID_STANCE_PERCENT = (12.0, 40.0)
+STANCE_PERCENT = (10.0, 50.0)
+SWING_PERCENT = (60.0, 100.0)
+MID_STANCE_PERCENT = (10.0, 40.0)
 HAT_SD_DEG = 5.0
 SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
 
@@ -63,6 +66,15 @@ class NormalTargets:
     foot_offset_deg: float
 
 
+def _spline(percent_grid: np.ndarray, values: np.ndarray, percent: np.ndarray) -> np.ndarray:
+    """Winter's 2 % samples interpolated by a cubic spline (thesis §4.5.3: MATLAB's spline), periodic
+    over the cycle when the 100 % sample repeats the 0 % one."""
+    grid, vals = np.asarray(percent_grid, float), np.asarray(values, float)
+    periodic = np.isclose(grid[-1] - grid[0], 100.0) and np.isclose(vals[-1], vals[0])
+    spline = CubicSpline(grid, vals, bc_type="periodic" if periodic else "not-a-knot")
+    return spline(np.mod(percent, 100.0) if periodic else np.clip(percent, grid[0], grid[-1]))
+
+
 def _percent(time_s: np.ndarray, window: tuple[float, float], duration_s: float) -> np.ndarray:
     lo, hi = window
     return lo + (hi - lo) * np.asarray(time_s, float) / duration_s
@@ -73,7 +85,7 @@ def _winter_moments(percent: np.ndarray) -> dict:
     with WINTER_CSV.open(encoding="utf-8-sig") as handle:
         rows = [r for r in csv.reader(handle) if len(r) > 11 and r[0].strip().isdigit()]
     table = np.array([[float(r[c]) for c in (1, 9, 10, 11)] for r in rows])
-    at = lambda col: np.interp(np.mod(percent, 100.0), table[:, 0], table[:, col])  # noqa: E731
+    at = lambda col: _spline(table[:, 0], table[:, col], percent)  # noqa: E731
     return {"hip": at(1), "knee": at(2), "ankle": at(3)}
 
 
@@ -82,7 +94,8 @@ def _joint_angles(percent: np.ndarray) -> tuple[dict, dict]:
     mean, sd = {}, {}
     for name, channel in (("hip", "hip_flexion_deg"), ("knee", "knee_flexion_deg"),
                           ("ankle", "ankle_dorsiflexion_deg")):
-        mean[name], sd[name] = normal.band(channel).at(percent)
+        band = normal.band(channel)
+        mean[name], sd[name] = _spline(band.percent, band.mean, percent), _spline(band.percent, band.sd, percent)
     return mean, sd
 
 
@@ -105,21 +118,27 @@ def foot_offset_deg(foot_flat_deg: float) -> float:
     return float(foot_flat_deg - np.mean(raw["foot"]))
 
 
-def normal_targets(time_s: np.ndarray, duration_s: float, foot_flat_deg: float) -> NormalTargets:
-    """Winter's single support at model instants `time_s` (k,) of a `duration_s` phase."""
+def normal_targets(time_s: np.ndarray, duration_s: float, foot_flat_deg: float,
+                   stance_percent: tuple[float, float] = STANCE_PERCENT,
+                   swing_percent: tuple[float, float] = SWING_PERCENT) -> NormalTargets:
+    """Winter's single support at model instants `time_s` (k,) of a `duration_s` phase (other
+    windows of the cycle for the lead/stance and trail/swing leg: double support, normative_ds)."""
     time_s = np.asarray(time_s, float)
     if duration_s <= 0 or time_s.min() < -1e-9 or time_s.max() > duration_s + 1e-9:
         raise GaitlabError(f"normal targets need instants within 0…{duration_s} s")
     offset = foot_offset_deg(foot_flat_deg)
-    p_stance = _percent(time_s, STANCE_PERCENT, duration_s)
-    p_swing = _percent(time_s, SWING_PERCENT, duration_s)
+    p_stance = _percent(time_s, stance_percent, duration_s)
+    p_swing = _percent(time_s, swing_percent, duration_s)
     stance, stance_sd = _leg(p_stance, offset)
     swing, swing_sd = _leg(p_swing, offset)
     angles = {f"lead_{k}": v for k, v in stance.items()} | {f"trail_{k}": v for k, v in swing.items()}
     sds = {f"lead_{k}": v for k, v in stance_sd.items()} | {f"trail_{k}": v for k, v in swing_sd.items()}
     angles["hat"], sds["hat"] = np.zeros_like(time_s), np.full_like(time_s, HAT_SD_DEG)
     normal = read_winter_biomac()
-    grf = {axis: normal.band(f"grf_{axis}_percent_bw").at(p_stance)[0] for axis in ("x", "y")}
+    grf = {}
+    for axis in ("x", "y"):
+        band = normal.band(f"grf_{axis}_percent_bw")
+        grf[axis] = _spline(band.percent, band.mean, p_stance)
     lead, trail = _winter_moments(p_stance), _winter_moments(p_swing)
     moments = {f"lead_{k}": v for k, v in lead.items()} | {f"trail_{k}": v for k, v in trail.items()}
     return NormalTargets(time_s, angles, sds, grf, moments, float(foot_flat_deg), offset)

@@ -58,12 +58,14 @@ def _experimental(pred: dict, t: tg.Targets) -> dict:
 
 
 def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
-                progress: Callable[[float, str], None] | None = None) -> dict:
+                progress: Callable[[float, str], None] | None = None, settings: dict | None = None) -> dict:
     """Fit the subject's chosen trial; returns the `gaitlab.fit.v1` document (JSON-ready dict).
 
+    `settings`: overrides of `sum_model.FitSettings` fields (e.g. {"ds_magnitude_sd_Nm": None} to
+    drop the DS ridge, as the recovery test does); default: none.
     Every failure is a GaitlabError with the reason (an unexpected one is logged as a bug first)."""
     try:
-        return _fit_subject(subject, model=model, seed=seed, progress=progress)
+        return _fit_subject(subject, model=model, seed=seed, progress=progress, settings=settings or {})
     except GaitlabError:
         raise
     except Exception as error:   # a bug, but the service must store a reason, not crash
@@ -108,7 +110,7 @@ def _run(plan, segs, hat_m, say) -> dict:
     return out
 
 
-def _fit_subject(subject: dict, *, model: str, seed: int, progress) -> dict:
+def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: dict) -> dict:
     from pipeline.fit_document import FitDocument, SubjectDocument
     t_start = time.perf_counter()
     say = progress or (lambda f, m: None)
@@ -116,7 +118,10 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress) -> dict:
     if model not in ("sum", "continuous"):
         raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
     chosen, t, segs, hat_m, lengths, fit_path = _prepare(subject, subj, say)
-    cfg = sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
+    unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | ({"body_weight_N"} & set(settings))
+    if unknown:
+        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see pipeline.fit.sum_model.FitSettings")
+    cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
     fit = _run(_plan(model, t, segs, hat_m, cfg, seed), segs, hat_m, say)
     say(0.9, "reporting")
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)

@@ -243,3 +243,12 @@ def test_report_snapshots_through_the_queue(client, settings, db):
     assert kinds == [("cohort", "gaitlab.report.cohort.v1"), ("subject", "gaitlab.report.subject.v1")]
     cohort = client.get("/cohort/report").json()
     assert cohort["subjects"][0]["subject_id"] == code and cohort["tables"] is None
+
+
+def test_hostile_identifiers_are_4xx_not_5xx(client):
+    """NUL bytes and huge numbers never reach the database (PostgreSQL refuses both)."""
+    assert_problem(client.get("/subjects/a%00b"), 404)
+    assert_problem(client.get("/subjects/a%00b/report"), 404)
+    assert_problem(client.post("/regressions", json={"fit_ids": [10**30]}), 422)
+    assert_problem(client.post("/regressions", json={"subject_id": "x\u0000"}), 422)
+    assert_problem(client.post("/subjects", json={"id": "S1\u0000", "height_m": 1.7, "mass_kg": 70}), 422)

@@ -1,12 +1,11 @@
 """Subjects: POST /subjects, GET /subjects, GET /subjects/{id}."""
 from __future__ import annotations
 
-from app.db.models import iso_utc
-
 from typing import Annotated
 
 from fastapi import APIRouter, Query
 
+from app.db.models import iso_utc
 from app.api.deps import ReadSession, WriteSession, require
 from app.api.problems import responses
 from app.api.schemas import SubjectCreated, SubjectIn, SubjectList, SubjectOut
