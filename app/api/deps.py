@@ -29,11 +29,13 @@ LAST_USED_EVERY_S = 300.0
 _last_used_written: dict[int, float] = {}
 
 
-def get_settings(request: Request) -> Settings:
+# Trivial dependencies are `async def` so that FastAPI does not send each through the threadpool
+# (a thread hop per dependency per request is what dominates latency under load).
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_database(request: Request) -> Database:
+async def get_database(request: Request) -> Database:
     return request.app.state.db
 
 
@@ -89,7 +91,7 @@ def require(permission: str):
     """A dependency giving the principal when its role holds `permission`, else 403."""
     roles = PERMISSIONS[permission]
 
-    def check(principal: PrincipalDep) -> Principal:
+    async def check(principal: PrincipalDep) -> Principal:
         if principal.role not in roles:
             allowed = ", ".join(sorted(r.value for r in roles))
             raise HTTPProblem(403, f"the {principal.role.value} role may not do this; it needs "

@@ -22,9 +22,9 @@ The foot is tracked in Models 4 and 5 (constant at its flat angle before heel ri
 GRF (%BW of the model's weight, stance foot, Winter_normal_BioMAC means) and joint moments (N·m,
 Winter_normal.csv × the model's mass, extensor/plantarflexor positive) are outputs, compared as in
 Tables 4.5–4.8. The thesis's numbers are transcribed from ../shared/reference/thesis.txt (line
-numbers in THESIS). The DS model (§5.5) is not fitted here (see docs/fits.md).
+numbers in THESIS). The DS model (§5.5, Table 5.1) is in `pipeline.fit.normative_ds`.
 
-    python -m pipeline.fit.normative_ladder [--models model3,model5] [--moment-sd 50|none]
+    python -m pipeline.fit.normative_ladder [--models model3,model5,ds] [--moment-sd 50|none]
     fit_normal_model(name) -> NormalFit; fit_normal_ladder(names) -> list[NormalFit]
 """
 from __future__ import annotations
@@ -294,7 +294,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pipeline.fit.normative_ladder",
                                      description="Fit the single-support ladder to Winter's normal data "
                                                  "and print thesis Table 4.8 beside ours")
-    parser.add_argument("--models", default=",".join(MODELS), help="comma-separated, from " + ", ".join(MODELS))
+    parser.add_argument("--models", default=",".join(MODELS + ("ds",)),
+                        help="comma-separated, from " + ", ".join(MODELS + ("ds",)) + " (ds: Table 5.1)")
     parser.add_argument("--moment-sd", default=str(MOMENT_SD_NM),
                         help="N·m: ridge of the moment nodes to Winter's moments; 'none' = the thesis's "
                              f"cost (Eq. 4.22) with the smoothness prior only (default {MOMENT_SD_NM})")
@@ -303,11 +304,20 @@ def main(argv: list[str] | None = None) -> int:
         sd = _moment_sd(args.moment_sd)
         print(f"moment prior: second differences / {PRIOR_SD_NM} N·m; "
               + ("no ridge to Winter's moments" if sd is None else f"ridge (node - Winter's) / {sd} N·m"))
+        names = [n.strip() for n in args.models.split(",") if n.strip()]
+        unknown = [n for n in names if n not in MODELS + ("ds",)]
+        if unknown or not names:
+            raise GaitlabError(f"unknown model(s) {', '.join(unknown) or '(none given)'}; choose from "
+                               + ", ".join(MODELS + ("ds",)))
         fits = []
-        for name in [n.strip() for n in args.models.split(",") if n.strip()]:
+        for name in [n for n in names if n != "ds"]:
             fits.append(fit_normal_model(name, sd))
             print("\n".join(format_fit(fits[-1])), flush=True)
-        print("\n".join(format_table_4_8(fits)))
+        if fits:
+            print("\n".join(format_table_4_8(fits)))
+        if "ds" in names:
+            from pipeline.fit import normative_ds
+            print("\n".join(normative_ds.format_ds(normative_ds.fit_normal_ds(sd))))
     except GaitlabError as err:
         print(f"normative_ladder: error: {err}", file=sys.stderr)
         return 2

@@ -8,10 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pipeline import process
 from pipeline.synthetic_trial import AXIS_CASES, make_synthetic_trial, write_synthetic_c3d
 
-process = pytest.importorskip("pipeline.process", reason="pipeline.process (process_trial) does not exist yet")
-pytest.importorskip("pipeline.c3d_writer", reason="pipeline.c3d_writer (write_c3d) does not exist yet")
 
 CENTRE_TOL_MM = 0.01
 ANGLE_TOL_DEG = 0.01

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import pytest
 
+from pipeline import synthetic_trial
 from pipeline.fit import fit_subject
 
 
 def _fit(tmp_path, vertical, progression):
-    synthetic_trial = pytest.importorskip("pipeline.synthetic_trial")
     s = synthetic_trial.make_synthetic_trial(vertical, progression)
     path = tmp_path / f"synth_{vertical[1]}{progression[1]}.c3d"
     synthetic_trial.write_synthetic_c3d(s, path)
