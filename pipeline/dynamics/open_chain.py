@@ -132,7 +132,8 @@ def chain_matrix(chain: Chain) -> np.ndarray:
     return np.ascontiguousarray(np.stack([a.m_kg, a.d_m, a.e_m, a.l_m, a.I_kgm2]))
 
 
-def _mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, np.ndarray]:
+def mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, np.ndarray]:
+    """B (n, n) and C (n,) of B θ̈ = C from one compiled call."""
     B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
     _mass_bias_entry(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
                      state_vector(chain, moments_Nm, "moments_Nm"), chain_matrix(chain), chain.gravity_m_s2,
@@ -142,12 +143,12 @@ def _mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, 
 
 def mass_matrix(chain: Chain, theta) -> np.ndarray:
     """B(θ) (n, n) of B θ̈ = C (thesis Eq. 4.15, re-derived; see the module docstring)."""
-    return _mass_and_bias(chain, theta, np.zeros(chain.n), np.zeros(chain.n))[0]
+    return mass_and_bias(chain, theta, np.zeros(chain.n), np.zeros(chain.n))[0]
 
 
 def bias(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
     """C(θ, θ̇, M) (n,) of B θ̈ = C (thesis Eq. 4.16, re-derived)."""
-    return _mass_and_bias(chain, theta, omega, moments_Nm)[1]
+    return mass_and_bias(chain, theta, omega, moments_Nm)[1]
 
 
 def forward_dynamics(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:

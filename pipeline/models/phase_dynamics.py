@@ -22,19 +22,7 @@ import numpy as np
 
 from pipeline.dynamics.chain_model import Chain
 from pipeline.dynamics import chain_kinematics as kin
-from pipeline.dynamics.open_chain import bias, mass_matrix
-
-try:  # B and C from one compiled call (the engine's; its public mass_matrix/bias each make that call)
-    from pipeline.dynamics.open_chain import _mass_and_bias as _engine_mass_and_bias
-except ImportError:  # pragma: no cover - the engine's private helper was renamed
-    _engine_mass_and_bias = None
-
-
-def mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, np.ndarray]:
-    """B (n, n) and C (n,) of the engine's open-chain equations B θ̈ = C (thesis §4.3.2)."""
-    if _engine_mass_and_bias is not None:
-        return _engine_mass_and_bias(chain, theta, omega, moments_Nm)
-    return mass_matrix(chain, theta), bias(chain, theta, omega, moments_Nm)
+from pipeline.dynamics.open_chain import mass_and_bias  # B and C from one compiled call
 from pipeline.errors import GaitlabError
 
 
