@@ -113,6 +113,16 @@ async def _load(url: str, headers: dict) -> list[float]:
     return latencies
 
 
+def _sequential(client: httpx.Client, path: str, n: int = 200) -> list[float]:
+    """Latency of one client's back-to-back requests: the server's own time per request."""
+    latencies = []
+    for _ in range(n):
+        started = time.perf_counter()
+        client.get(path).raise_for_status()
+        latencies.append(time.perf_counter() - started)
+    return latencies
+
+
 def _percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
@@ -138,6 +148,8 @@ def run() -> list[dict]:
             with httpx.Client(base_url=base, headers=headers, timeout=60) as client:
                 client.post("/subjects", json={"id": "BENCH", "height_m": 1.7, "mass_kg": 70})
                 accepted, processed = _uploads(client, data)
+                single = _sequential(client, "/subjects/BENCH/report")
+                single_health = _sequential(client, "/health")
             report = asyncio.run(_load(f"{base}/subjects/BENCH/report", headers))
             health = asyncio.run(_load(f"{base}/health", {}))
         finally:
@@ -155,6 +167,8 @@ def run() -> list[dict]:
                 "sha256 + fsync'd write of the same bytes here", local, "≤ 50 ms"),
         _figure(f"upload → processed (median of {UPLOADS})", statistics.median(processed),
                 "process_trial in this process", direct, "report"),
+        _figure("GET report p99, one client (200 requests)", _percentile(single, 0.99),
+                "GET /health p99, one client", _percentile(single_health, 0.99), "report"),
         _figure(f"GET report p50 ({CLIENTS} clients, {REQUESTS} requests)",
                 _percentile(report, 0.5), "GET /health p50, same load", _percentile(health, 0.5),
                 "report"),

@@ -79,6 +79,16 @@ def test_tokens_and_roles(client, tokens):
     assert_problem(client.post("/regressions", json={}, headers=auth(tokens["clinician"])), 403)
 
 
+def test_a_browser_without_a_token_is_sent_to_the_report_pages(client):
+    no_token = {"Authorization": ""}
+    html = {**no_token, "Accept": "text/html,application/xhtml+xml,*/*;q=0.8"}
+    page = client.get("/subjects/S 1/report", headers=html, follow_redirects=False)
+    assert page.status_code == 303 and page.headers["location"] == "/web/subjects/S%201"
+    cohort = client.get("/cohort/report", headers=html, follow_redirects=False)
+    assert cohort.status_code == 303 and cohort.headers["location"] == "/web/cohort"
+    assert_problem(client.get("/subjects/S1/report", headers=no_token), 401)   # JSON clients: 401
+
+
 def test_unknown_route_and_method_are_problems(client):
     assert_problem(client.get("/no/such/route"), 404)
     assert_problem(client.delete("/subjects"), 405)
@@ -154,7 +164,6 @@ def test_upload_wrong_content_type_and_unknown_subject(client):
 
 
 def test_processing_real_trials_and_fit_request(client, settings):
-    pytest.importorskip("pipeline.process", reason="trial processing is not in this build yet")
     code = new_subject(client)
     static = upload(client, code, "PiG_Calibration3_FF.c3d", kind="static").json()
     walk = upload(client, code, "PiG_Motion3_FF.c3d").json()
@@ -213,7 +222,6 @@ def test_openapi_documents_every_route(client):
 def test_hostile_c3d_fails_its_trial_with_a_reason(client, settings):
     """A C3D whose header and length agree but whose parameter section is garbage passes the
     upload check; its processing job (in a child process) fails the trial with a reason."""
-    pytest.importorskip("pipeline.process", reason="trial processing is not in this build yet")
     import random
     data = bytearray(real_trial_path("PiG_Calibration3_FF.c3d").read_bytes())
     rng = random.Random(5)

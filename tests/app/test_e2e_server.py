@@ -63,7 +63,6 @@ def _cancel_running_fit(client, job_id):
 @pytest.mark.slow
 def test_end_to_end_over_http_and_restart(server, server_settings):
     settings = server_settings
-    pytest.importorskip("pipeline.process", reason="trial processing is not in this build yet")
     server.start()
     token_file = settings.admin_token_path
     assert stat.S_IMODE(os.stat(token_file).st_mode) == 0o600

@@ -4,9 +4,10 @@ POST /cohort/report (store a snapshot through the job queue)."""
 from __future__ import annotations
 
 import importlib
+from urllib.parse import quote
 from typing import Annotated
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Depends, HTTPException, Request
 
 from app import queue
 from app.api.deps import ReadSession, SettingsDep, WriteSession, require
@@ -18,7 +19,9 @@ from app.subjects import get_subject
 
 router = APIRouter(tags=["reports"], responses=responses(400, 401, 403, 406, 422))
 HTML_RESPONSE = {200: {"content": {"application/json": {}, "text/html": {}},
-                       "description": "the report (JSON, or HTML for Accept: text/html)"}}
+                       "description": "the report (JSON, or HTML for Accept: text/html)"},
+                 303: {"description": "a browser (Accept: text/html) without a token: the same "
+                                      "report's page under /web, which signs it in"}}
 
 
 def prefers_html(request: Request) -> bool:
@@ -38,6 +41,18 @@ def prefers_html(request: Request) -> bool:
     return html > 0 and html > max(ranks.get("application/json", 0.0), ranks.get("*/*", 0.0) - 1e-9)
 
 
+def send_browsers_to_pages(request: Request) -> None:
+    """A browser (Accept prefers text/html) that sends no bearer token is signed in by cookie on
+    the /web pages, not here: 303 to the same report under /web (which asks it to sign in)."""
+    if prefers_html(request) and not request.headers.get("authorization", "").strip():
+        page = "/web/cohort" if request.url.path == "/cohort/report" else \
+            "/web/subjects/" + quote(request.path_params["subject_id"], safe="")
+        raise HTTPException(303, "the clinician's page is under /web", headers={"Location": page})
+
+
+BrowserRedirect = Annotated[None, Depends(send_browsers_to_pages)]
+
+
 def _page(request: Request, name: str, report: dict, principal: Principal):
     try:
         pages = importlib.import_module("app.web.pages")
@@ -49,14 +64,14 @@ def _page(request: Request, name: str, report: dict, principal: Principal):
 
 
 @router.get("/subjects/{subject_id}/report", responses={**HTML_RESPONSE, **responses(404)})
-def get_subject_report(subject_id: str, request: Request, session: ReadSession,
+def get_subject_report(subject_id: str, request: Request, _browser: BrowserRedirect, session: ReadSession,
                        principal: Annotated[Principal, require("read_reports")]):
     report = subject_report(session, subject_id)
     return _page(request, "subject_report_page", report, principal) if prefers_html(request) else report
 
 
 @router.get("/cohort/report", responses=HTML_RESPONSE)
-def get_cohort_report(request: Request, session: ReadSession,
+def get_cohort_report(request: Request, _browser: BrowserRedirect, session: ReadSession,
                       principal: Annotated[Principal, require("read_reports")]):
     report = cohort_report(session)
     return _page(request, "cohort_report_page", report, principal) if prefers_html(request) else report
