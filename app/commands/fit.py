@@ -10,6 +10,7 @@ import math
 import sys
 from pathlib import Path
 
+from app.commands.output import write_output
 from pipeline.errors import GaitlabError
 
 MAX_SUBJECT_BYTES = 5_000_000
@@ -62,11 +63,5 @@ def run(args) -> int:
     subject = read_subject(args.subject)
     document = fit_subject(subject, model=args.model, seed=args.seed, progress=_progress)
     text = json.dumps(_clean(document), allow_nan=False)
-    if args.output:
-        try:
-            Path(args.output).write_text(text, encoding="utf-8")
-        except OSError as error:
-            raise GaitlabError(f"cannot write {args.output}: {error.strerror}") from None
-    else:
-        sys.stdout.write(text + "\n")
+    write_output(text, args.output)
     return 0

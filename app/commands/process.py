@@ -6,10 +6,10 @@ writes the document (contracts.md) to OUT.json, or to stdout without -o.
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 
+from app.commands.output import write_output
 from pipeline.errors import GaitlabError
 
 HIP_METHODS = ("harrington", "davis")
@@ -87,18 +87,3 @@ def check_output_folder(output: str | None) -> None:
     folder = Path(output).parent
     if not folder.is_dir():
         raise GaitlabError(f"cannot write {output}: folder {folder} does not exist")
-
-
-def write_output(text: str, output: str | None) -> None:
-    """To stdout, or atomically to `output` (a temporary file renamed into place)."""
-    if output is None:
-        sys.stdout.write(text + "\n")
-        return
-    target = Path(output)
-    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    try:
-        temporary.write_text(text + "\n", encoding="utf-8")
-        os.replace(temporary, target)
-    except OSError as error:
-        temporary.unlink(missing_ok=True)
-        raise GaitlabError(f"cannot write {output}: {error.strerror}") from None

@@ -10,6 +10,7 @@ import json
 import sys
 from pathlib import Path
 
+from app.commands.output import write_output
 from pipeline.errors import GaitlabError
 
 MAX_SPEC_BYTES = 20_000_000
@@ -50,13 +51,7 @@ def run(args) -> int:
 
     document = run_spec(parse_spec(read_spec(args.spec)))
     text = json.dumps(document, allow_nan=False)
-    if args.output:
-        try:
-            Path(args.output).write_text(text, encoding="utf-8")
-        except OSError as error:
-            raise GaitlabError(f"cannot write {args.output}: {error.strerror}") from None
-    else:
-        sys.stdout.write(text + "\n")
+    write_output(text, args.output)
     return 0
 
 
