@@ -212,4 +212,5 @@ def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings) ->
         body_weight=window.body_weight if window else None,
         speed_m_s=window.speed_m_s if window else None,
         cadence_steps_min=window.cadence_steps_min if window else None,
+        moments_filter=window.moments_filter if window else None,
         warnings=list(dict.fromkeys(warnings)))

@@ -92,6 +92,7 @@ class SagittalDoc(_Model):
     joint_centres_mm: dict[str, list[Point2]]
     segment_angles_deg: dict[str, list[Number]]
     grf_percent_bw: GrfDoc
+    joint_moments_Nm: Optional[dict[str, list[Number]]] = None   # added: lead/trail ankle, knee, hip
 
 
 class NormalisedDoc(_Model):
@@ -99,6 +100,7 @@ class NormalisedDoc(_Model):
     joint_centres_mm: dict[str, list[Point2]]
     segment_angles_deg: dict[str, list[Number]]
     grf_percent_bw: GrfDoc
+    joint_moments_Nm: Optional[dict[str, list[Number]]] = None   # added
 
 
 class BodyWeightDoc(_Model):                                      # added
@@ -118,6 +120,7 @@ class TrialDocument(_Model):
     markers_used: dict[str, str]
     pelvis: Pelvis
     filter: Optional[Filter] = None
+    moments_filter: Optional[Filter] = None                       # added: low-pass used for joint moments
     time_s: list[float]
     hip_centres_mm: HipCentresDoc
     contacts: list[ContactDoc]

@@ -19,7 +19,8 @@ import numpy as np
 from pipeline.axes import LabAxes
 from pipeline.foot_grf import BodyWeight, body_weight, foot_grf_N
 from pipeline.half_cycle import HalfCycle
-from pipeline.trial_document import (BodyWeightDoc, GrfDoc, GrfSideDoc, NormalisedDoc,
+from pipeline.window_moments import FILTER_KIND
+from pipeline.trial_document import (BodyWeightDoc, Filter, GrfDoc, GrfSideDoc, NormalisedDoc,
                                      SagittalDoc, numbers_json, points_json)
 
 N_POINTS = 51
@@ -49,6 +50,7 @@ class WindowDocument:
     speed_m_s: float | None
     cadence_steps_min: float
     warnings: list[str]
+    moments_filter: Filter | None = None      # the low-pass the joint moments used
 
 
 def window_document(inputs: WindowInputs) -> WindowDocument:
@@ -73,13 +75,31 @@ def window_document(inputs: WindowInputs) -> WindowDocument:
     targets_s = cycle.start_s + np.linspace(0.0, 1.0, N_POINTS) * (cycle.end_s - cycle.start_s)
     grf_targets, _ = _grf_percent_bw(inputs, targets_s, [], weight)
     normalised = _normalised(time_s, points, angles, grf_targets, cycle)
+    moments = _moments(inputs, points, frames, targets_s, grf, grf_targets, weight, origin_x, floor,
+                       warnings)
+    sagittal["joint_moments_Nm"], normalised["joint_moments_Nm"] = moments.sagittal, moments.normalised
     return WindowDocument(
         sagittal=SagittalDoc(time_s=time_s[frames].tolist(), **sagittal),
         normalised=NormalisedDoc(percent=np.linspace(0.0, 50.0, N_POINTS).tolist(), **normalised),
         body_weight=None if weight is None else BodyWeightDoc(newton=weight.newton,
                                                                source=weight.source),
         speed_m_s=_speed_m_s(inputs.pelvis_centre_mm, frames, time_s, axes),
-        cadence_steps_min=60.0 / (cycle.end_s - cycle.start_s), warnings=warnings)
+        cadence_steps_min=60.0 / (cycle.end_s - cycle.start_s), warnings=warnings,
+        moments_filter=None if moments.cutoff_hz is None else Filter(kind=FILTER_KIND,
+                                                                     cutoff_hz=moments.cutoff_hz))
+
+
+def _moments(inputs, points, frames, targets_s, grf, grf_targets, weight, origin_x, floor, warnings):
+    """Joint moments (pipeline.window_moments); null without the GRF or the subject's size."""
+    from pipeline.window_moments import DocumentMoments, document_moments
+
+    if weight is None:
+        return DocumentMoments(None, None, None)
+    found = document_moments(inputs, points, frames, targets_s, grf, grf_targets, weight, origin_x,
+                             floor, warnings)
+    as_json = {name: numbers_json(v) for name, v in (found.sagittal or {}).items()}
+    normal_json = {name: numbers_json(v) for name, v in (found.normalised or {}).items()}
+    return DocumentMoments(as_json or None, normal_json or None, found.cutoff_hz)
 
 
 def _joint_centres(inputs, origin_x, floor, hat_above) -> dict[str, np.ndarray]:
