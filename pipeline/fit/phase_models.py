@@ -76,10 +76,16 @@ def _params(segments: list[Segment], gravity_m_s2: float) -> ChainParams:
 _STANCE, _SWING = 1.0, -1.0
 
 
+def _ankle_up_links(seg: dict[str, Segment], hip_to_hat_cm_m: float) -> list[Segment]:
+    """Lead tibia, femur, HAT, then the other leg reversed (femur, tibia, foot): the chain from the
+    lead ankle that Model 5's foot flat and DS Phase 2 share."""
+    return [seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
+            reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+
+
 def model5_heel_rise(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
     """Model 5 (Table 4.3): lead foot, tibia, femur, HAT, trail femur, tibia, foot; pivot lead MET."""
-    links = [seg["foot"], seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
-             reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+    links = [seg["foot"], *_ankle_up_links(seg, hip_to_hat_cm_m)]
     return PhaseModel(
         "ss_heel_rise", _params(links, g),
         ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
@@ -90,18 +96,23 @@ def model5_heel_rise(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float =
         closed=False, hat_index=3)
 
 
-def model5_foot_flat(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
-    """Model 5's foot-flat submodel: the lead foot rests on the floor, the chain pivots at the ankle."""
-    links = [seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
-             reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+def _lead_foot_flat(name: str, seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float, *,
+                    closed: bool) -> PhaseModel:
+    """The lead foot flat on the floor, the chain pivoting at the lead ankle; `closed`: the far
+    end (trailing MET) is held on the floor too."""
     return PhaseModel(
-        "ss_foot_flat", _params(links, g),
+        name, _params(_ankle_up_links(seg, hip_to_hat_cm_m), g),
         ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
         (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
         ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
         (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
-        closed=False, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
+        closed=closed, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
+
+
+def model5_foot_flat(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
+    """Model 5's foot-flat submodel: the lead foot rests on the floor, the chain pivots at the ankle."""
+    return _lead_foot_flat("ss_foot_flat", seg, hip_to_hat_cm_m, g, closed=False)
 
 
 def rocker_foot(foot: Segment, along_m: float, normal_m: float) -> tuple[Segment, float, tuple]:
@@ -124,8 +135,7 @@ def double_support_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, rocke
     """DS model Phase 1 (§5.3.1): the lead foot rolls on its heel rocker (pivot), the trailing MET is
     held on the floor (closed chain, 7 links)."""
     foot, offset, met = rocker_foot(seg["foot"], rocker_along_m, rocker_normal_m)
-    links = [foot, seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
-             reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+    links = [foot, *_ankle_up_links(seg, hip_to_hat_cm_m)]
     return PhaseModel(
         "ds_heel_rocker", _params(links, g),
         ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
@@ -140,13 +150,4 @@ def double_support(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9
     """DS model Phase 2 (§5.3.2): lead foot flat, chain lead ankle → trailing MET held on the floor.
     The held MET is a free pivot here: the thesis's trailing-metatarsal moment (§5.7) is not modelled
     (the engine's closed chain has none), so a DS fit may need larger trailing-ankle moments."""
-    links = [seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
-             reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
-    return PhaseModel(
-        "ds", _params(links, g),
-        ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
-        (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
-        ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
-        ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
-        (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
-        closed=True, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
+    return _lead_foot_flat("ds", seg, hip_to_hat_cm_m, g, closed=True)
