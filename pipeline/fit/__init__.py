@@ -7,7 +7,8 @@ Table of contents:
 - `symbolic_chain`: chain equations of motion written once, generic over the number type.
 - `phase_models`: Model 5 foot flat / heel rise, DS heel rocker and DS foot flat chains.
 - `multiple_shooting`: direct multiple shooting, CasADi + IPOPT with a Gauss–Newton Hessian.
-- `targets`, `sum_model`, `continuous_model`, `inverse_dynamics`: what is fitted, to what.
+- `targets`, `sum_model`, `continuous_model`: what is fitted, to what (experimental moments: the
+  trial document's own inverse dynamics, `pipeline.window_moments`).
 - `engine_resim`, `solution`: re-simulation through the dynamics engine; `resimulate(solution, mass_kg)`.
 - `report`, `cohort`, `plots`: per-fit numbers, Tables 6.1–6.5 across subjects, PNG/SVG figures.
 """

@@ -8,7 +8,7 @@ from typing import Callable
 import numpy as np
 
 from pipeline.errors import GaitlabError
-from pipeline.fit import continuous_model, engine_resim, inverse_dynamics, report, solution, sum_model, targets as tg
+from pipeline.fit import continuous_model, engine_resim, report, solution, sum_model, targets as tg
 
 log = logging.getLogger(__name__)
 CODE_VERSION = "gaitlab-fit 0.1 (direct multiple shooting, CasADi/IPOPT, Gauss-Newton)"
@@ -54,6 +54,8 @@ def _experimental(pred: dict, t: tg.Targets) -> dict:
     for side in ("lead", "trail"):
         for c in "xy":
             out["grf_percent_bw"][side][c] = ms(("grf_percent_bw", side, c))
+    out["moments_Nm"] = {name: ms(("moments_Nm", name, "")) for name in tg.MOMENTS
+                         if ("moments_Nm", name, "") in t.mean}
     return out
 
 
@@ -126,9 +128,6 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
     say(0.9, "reporting")
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)
     exp = _experimental(pred, t)
-    exp["moments_Nm"] = {name: {"mean": vals, "sd": [tg.DEFAULT_SD["moments_Nm"]] * len(vals)}
-                         for name, vals in inverse_dynamics.experimental_moments(
-                             fit["stages"], t, subj.mass_kg * solution.G).items()}
     doc = _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths)
     doc["timing"] = {"wall_s": time.perf_counter() - t_start,
                      "evaluations": int(sum(r.iterations for r in fit["results"]))}
@@ -157,9 +156,15 @@ def _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths) ->
         "warnings": fit["warnings"],
         "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": cfg.prior_sd_Nm,
                          "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm},
-        "experimental_moments": "inverse dynamics of the model chain on the measured kinematics "
-                                "(smoothed); measured trailing GRF in double support",
+        "experimental_moments": "the trial document's sagittal.joint_moments_Nm: planar Newton-Euler "
+                                "inverse dynamics of each leg bottom-up from its measured GRF at its COP "
+                                f"({_moments_filter(chosen)}); SD as the other channels",
     }
+
+
+def _moments_filter(doc) -> str:
+    f = doc.moments_filter
+    return "raw positions" if f is None else f"positions low-passed: {f.kind}, {f.cutoff_hz:g} Hz"
 
 
 def _plan(model, t, segs, hat_m, cfg, seed):

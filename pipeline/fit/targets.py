@@ -5,6 +5,11 @@ The thesis compares a subject's simulation with ONE chosen trial (the "mean" of 
 that trial's value at each instant), normalised by the SD of all the subject's trials, given per %
 of the half cycle and stretched to the chosen trial's duration. With fewer than two usable trials
 there is no SD: a stated default is used instead (`DEFAULT_SD`), and the target says so.
+
+Joint moments are a channel group too (the trial document's lab-style inverse dynamics,
+`sagittal.joint_moments_Nm`, thesis §6.3.7: the Vicon-exported moments): compared with in the
+report, tracked only if `FitSettings.groups` says so (by default it does not). Where fewer than
+two trials have a value at a % of the half cycle (e.g. a null moment), the default SD is used there.
 """
 from __future__ import annotations
 
@@ -17,15 +22,17 @@ from pipeline.errors import GaitlabError
 JOINT_CENTRES = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle",
                  "trail_met", "hat_cm")
 SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
+MOMENTS = ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle")
 DEFAULT_SD = {"joint_centres_mm": 10.0, "segment_angles_deg": 3.0, "grf_percent_bw": 5.0,
               "moments_Nm": 15.0}
-MIN_SD = {"joint_centres_mm": 2.0, "segment_angles_deg": 0.5, "grf_percent_bw": 1.0}
+MIN_SD = {"joint_centres_mm": 2.0, "segment_angles_deg": 0.5, "grf_percent_bw": 1.0, "moments_Nm": 2.0}
 
 
 @dataclass(frozen=True)
 class Targets:
     """Per channel key ('joint_centres_mm', name, 'x'|'y') / ('segment_angles_deg', name, '') /
-    ('grf_percent_bw', 'lead'|'trail', 'x'|'y'): mean and SD (n_frames,) on `time_s`."""
+    ('grf_percent_bw', 'lead'|'trail', 'x'|'y') / ('moments_Nm', name, ''): mean and SD
+    (n_frames,) on `time_s` (mean NaN where the trial has no value)."""
 
     time_s: np.ndarray               # (n_frames,) the chosen trial's window frames
     start_s: float
@@ -55,6 +62,10 @@ def _channels(sagittal) -> dict:
         for comp in ("x", "y"):
             out[("grf_percent_bw", side, comp)] = np.array(
                 [np.nan if v is None else v for v in getattr(g, comp)], float)
+    for name in MOMENTS:
+        values = (sagittal.joint_moments_Nm or {}).get(name)
+        if values is not None:
+            out[("moments_Nm", name, "")] = np.array([np.nan if v is None else v for v in values], float)
     return out
 
 
@@ -65,6 +76,16 @@ def _percent_curves(doc, percent: np.ndarray) -> dict:
     phase = (t - c.start_s) / (c.end_s - c.start_s) * 100.0
     return {k: np.interp(percent, phase, v) for k, v in _channels(doc.sagittal).items()
             if np.isfinite(v).sum() >= 2}
+
+
+def _sd_per_percent(stack: np.ndarray, default: float) -> np.ndarray:
+    """(101,) SD (ddof 1) over the trials (rows) with a value at each %, `default` where fewer than 2."""
+    finite = np.isfinite(stack)
+    count = finite.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(finite, stack, 0.0).sum(axis=0) / count
+        var = np.where(finite, (stack - mean) ** 2, 0.0).sum(axis=0) / (count - 1)
+    return np.where(count >= 2, np.sqrt(var), default)
 
 
 def usable(doc) -> bool:
@@ -89,7 +110,8 @@ def from_documents(chosen, others=()) -> Targets:
         for key in mean:
             stack = np.array([cv[key] for cv in curves if key in cv])
             if len(stack) >= 2:
-                sd[key] = np.maximum(np.interp(phase, percent, stack.std(axis=0, ddof=1)), MIN_SD[key[0]])
+                sd[key] = np.interp(phase, percent, _sd_per_percent(stack, DEFAULT_SD[key[0]]))
+                sd[key] = np.maximum(sd[key], MIN_SD[key[0]])
         source = f"trials (n = {len(docs)})"
     for key in mean:
         sd.setdefault(key, np.full(len(t), DEFAULT_SD[key[0]]))

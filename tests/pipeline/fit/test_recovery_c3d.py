@@ -127,7 +127,7 @@ def test_a_wrong_femur_length_does_not_recover(c3d_path, truth):
 
 
 def test_two_identical_trials_floor_the_sd_and_still_recover(c3d_path, truth, tmp_path):
-    """SD of identical trials is 0: targets.py floors it (MIN_SD: 2 mm, 0.5°, 1 %BW)."""
+    """SD of identical trials is 0: targets.py floors it (MIN_SD: 2 mm, 0.5°, 1 %BW, 2 N·m)."""
     copy = tmp_path / "model5_copy.c3d"
     copy.write_bytes(c3d_path.read_bytes())
     subject = _subject(c3d_path)
@@ -138,6 +138,8 @@ def test_two_identical_trials_floor_the_sd_and_still_recover(c3d_path, truth, tm
     assert np.allclose(sd, 2.0)
     assert _relative_rms(_ss(doc)["nodes_Nm"], truth.nodes_Nm) < 0.01    # measured 1.9e-4
     assert sum(v for k, v in doc["cost"]["terms"].items() if k.startswith("ss.")) < 0.05   # measured 4e-3
+    hip = doc["experimental"]["moments_Nm"]["lead_hip"]        # moments too: floored at 2 N·m
+    assert all(v is not None for v in hip["mean"]) and np.allclose(hip["sd"], 2.0)
 
 
 # ---- the full Sum model: a double-support closed-chain simulation, then Model 5 from its end state ----
@@ -161,17 +163,60 @@ def test_the_double_support_truth_closes_and_unloads(half_cycle):
     assert np.degrees(np.abs(np.r_[ds.hat_angle_rad, ss.hat_angle_rad])).max() < 0.2
 
 
-def test_the_sum_model_recovers_both_stages_without_the_ds_ridge(half_cycle):
+@pytest.fixture(scope="module")
+def half_cycle_fit(half_cycle):
+    """The Sum fit with the DS ridge off, its trial processed with RAW positions for the joint
+    moments (`window_moments.CUTOFF_HZ` None; moments are not tracked, so the fit is the default's)."""
+    import pipeline.window_moments as wm
+    saved = wm.CUTOFF_HZ
+    try:
+        wm.CUTOFF_HZ = None
+        return fit_subject(_subject(half_cycle[2]), settings={"ds_magnitude_sd_Nm": None})
+    finally:
+        wm.CUTOFF_HZ = saved
+
+
+def test_the_sum_model_recovers_both_stages_without_the_ds_ridge(half_cycle, half_cycle_fit):
     """Through fit_subject with the DS ridge off (settings): DS and SS moments < 1 %, cost ~0.
     With the default ridge (node / 100 N·m) the DS moments are biased (measured 88 %; docs/fits.md)."""
     ds, ss, path = half_cycle
-    doc = fit_subject(_subject(path), settings={"ds_magnitude_sd_Nm": None})
+    doc = half_cycle_fit
     assert [p["name"] for p in doc["phases"]] == ["ds", "ss_foot_flat"]
     assert all(o["success"] for o in doc["optimiser"])
     stages = {s["name"]: s for s in doc["solution"]["stages"]}
     assert _relative_rms(stages["ds"]["nodes_Nm"], ds.nodes_Nm) < 0.01      # measured 2.7e-4
     assert _relative_rms(stages["ss"]["nodes_Nm"], ss.nodes_Nm) < 0.01      # measured 1.2e-3
     assert doc["cost"]["total"] < 0.05                                     # measured ~0.012
+
+
+def _moments(block, name):
+    return np.array([np.nan if v is None else v for v in block[name]], float)
+
+
+def test_experimental_moments_have_the_fits_sign_convention(half_cycle_fit):
+    """Physics check of the sign convention: the fit's predicted moments (≈ the simulation's, test
+    above) against the trial document's bottom-up inverse dynamics of the same simulation
+    (raw positions). Swing leg (zero GRF): equal to < 2 % of each joint's range (measured: hip
+    0.05 %, knee 0.2 %, ankle 0.9 %); a flipped sign would miss by ~200 %. Stance leg: the model
+    trial's plate COP is a fixed point under mid-foot (pipeline/fit/model_trial.py), which adds one
+    unknown moment equally to its ankle, knee and hip, so the COP-free differences knee − ankle
+    and hip − knee are compared: < 1 % (measured 0.01 %, 0.02 %). Frames next to toe-off and the
+    contacts are left out (np.gradient straddles the acceleration steps there)."""
+    doc = half_cycle_fit
+    assert "raw positions" in doc["experimental_moments"]
+    pred, exp = doc["predicted"]["moments_Nm"], {k: v["mean"] for k, v in doc["experimental"]["moments_Nm"].items()}
+    phase = doc["predicted"]["phase"]
+    ds = [i for i, p in enumerate(phase) if p.startswith("ds")][2:-2]
+    ss = [i for i, p in enumerate(phase) if not p.startswith("ds")][2:-2]
+    for joint in ("trail_hip", "trail_knee", "trail_ankle"):
+        p, e = _moments(pred, joint)[ss], _moments(exp, joint)[ss]
+        assert np.isfinite(e).all()
+        assert np.abs(e - p).max() < 0.02 * np.ptp(p), joint
+    both = ds + ss
+    for upper, lower in (("lead_knee", "lead_ankle"), ("lead_hip", "lead_knee")):
+        p = (_moments(pred, upper) - _moments(pred, lower))[both]
+        e = (_moments(exp, upper) - _moments(exp, lower))[both]
+        assert np.abs(e - p).max() < 0.01 * np.ptp(p), (upper, lower)
 
 
 def test_an_unknown_fit_setting_is_a_clear_error(c3d_path):

@@ -62,6 +62,39 @@ def test_report_numbers_recomputed_from_the_trajectories(pig_fit):
     assert report.summary(doc["rms"]) == pytest.approx(doc["summary"])
 
 
+def test_experimental_moments_are_the_trial_documents_at_the_fit_instants(pig_fit):
+    """`experimental.moments_Nm` is the chosen trial's own inverse dynamics (`sagittal.joint_moments_Nm`)
+    at each `predicted.time_s` (toe-off twice), SD the stated default (one trial); the moment RMS
+    of the report is recomputed from the two blocks."""
+    from pipeline.fit.targets import DEFAULT_SD
+    from pipeline.process import process_trial
+
+    subject, doc = pig_fit
+    trial = process_trial(subject["trials"][0], static_path=subject["static"])
+    frame_of = {round(t, 6): k for k, t in enumerate(trial.sagittal.time_s)}
+    frames = [frame_of[round(t, 6)] for t in doc["predicted"]["time_s"]]
+    exp = doc["experimental"]["moments_Nm"]
+    assert set(exp) == set(doc["predicted"]["moments_Nm"])
+    for name, channel in exp.items():
+        assert channel["mean"] == [trial.sagittal.joint_moments_Nm[name][k] for k in frames], name
+        assert channel["sd"] == [DEFAULT_SD["moments_Nm"]] * len(frames)
+    assert len(frames) == len(set(frames)) + 1                            # toe-off reported twice
+    for joint, leg, side in (("ankle", "lead_stance", "lead"), ("hip", "trail_swing", "trail")):
+        p = np.array(doc["predicted"]["moments_Nm"][f"{side}_{joint}"])
+        m = np.array(exp[f"{side}_{joint}"]["mean"], float)
+        assert doc["rms"]["moments_Nm"][joint][leg] == pytest.approx(np.sqrt(np.mean((p - m) ** 2)), rel=1e-9)
+    assert "joint_moments_Nm" in doc["experimental_moments"] and "6 Hz" in doc["experimental_moments"]
+
+
+def test_predicted_moments_have_the_sign_pattern_of_the_experimental(pig_fit):
+    """A real fit: predicted and measured moments correlate positively in every channel (measured
+    r = 0.35 … 0.99; a flipped sign convention would make them negative)."""
+    _, doc = pig_fit
+    for name, channel in doc["experimental"]["moments_Nm"].items():
+        r = np.corrcoef(doc["predicted"]["moments_Nm"][name], np.array(channel["mean"], float))[0, 1]
+        assert r > 0.2, (name, r)
+
+
 def test_within_sd_moments_and_priors_are_reported(pig_fit):
     _, doc = pig_fit
     assert 0.0 <= doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_1sd"] <= 1.0
