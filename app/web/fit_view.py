@@ -18,7 +18,7 @@ UNITS = {"joint_centres_mm": ("Joint centre positions", "mm"),
          "grf_percent_bw": ("GRF", "%BW")}
 SIGNS = {"joint_centres_mm": "sagittal frame: x forward, y up",
          "segment_angles_deg": "from vertical, anticlockwise +",
-         "moments_Nm": "Eq. 3.13: M_i turns segment i−1 anticlockwise",
+         "moments_Nm": "on the distal segment, anticlockwise + (plantarflexor −)",
          "grf_percent_bw": "on the body: x forward +, y up +"}
 RMS_ROWS = {"joint_centres_mm": ("met", "ankle", "knee", "hip", "hat"),
             "segment_angles_deg": ("foot", "tibia", "femur", "hat"),

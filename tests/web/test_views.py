@@ -97,3 +97,16 @@ def test_sd_fractions_agree_with_a_direct_count(pig):
     frames = fit_view.stick_frames(fit, 5)
     assert len(frames) == 5 and frames[0]["time_s"] == pytest.approx(pig["sagittal"]["time_s"][0])
 
+
+
+def test_fit_moments_are_drawn_over_their_experimental_band(pig):
+    """A fit document's experimental moments (the trial's own inverse dynamics, mean ± SD) get a
+    band like every other channel, under the reporting sign's label."""
+    fit = seed.fit_like(pig)
+    moments = pig["sagittal"]["joint_moments_Nm"]
+    fit["predicted"]["moments_Nm"] = {k: [0.0 if v is None else v + 5.0 for v in vs] for k, vs in moments.items()}
+    fit["experimental"]["moments_Nm"] = {k: {"mean": vs, "sd": [15.0] * len(vs)} for k, vs in moments.items()}
+    charts = {c["id"]: c["svg"] for c in fit_view.fit_charts(fit)}
+    ankle = charts["fit-moments-Nm-lead-ankle"]
+    assert "experimental-band" in ankle and "experimental mean" in ankle
+    assert "on the distal segment, anticlockwise +" in ankle
