@@ -26,7 +26,8 @@ log = logging.getLogger(__name__)
 class SubPhaseRun:
     sub: SubPhase
     states: np.ndarray            # (N+1, 2n) θ, ω at the sub-phase's nodes
-    moments_Nm: np.ndarray        # (N+1, n) chain joint moments M_1 … M_n at the nodes
+    moments_Nm: np.ndarray        # (N+1, n) chain joint moments M_1 … M_n at the nodes (n + 1 columns
+                                  # when the model has a moment at its held far end)
     grf_total_N: np.ndarray       # (N+1, 2) total ground reaction (incl. mass resting on the floor)
     grf_trail_N: np.ndarray | None  # (N+1, 2) force at the held far end (closed chains)
     engine: bool = True             # False: the engine was unavailable, the fit's own RK4 was used
@@ -39,10 +40,25 @@ def chain_of(sub: SubPhase) -> Chain:
 
 
 def chain_nodes(stage: Stage, sub: SubPhase, nodes_Nm: np.ndarray) -> np.ndarray:
-    """(n_nodes, n) stage moment nodes on the sub-phase chain's joints (0 at a free pivot)."""
+    """(n_nodes, n or n + 1) stage moment nodes on the sub-phase chain's joints (0 at a free pivot;
+    column n + 1: the moment at a closed chain's held end, when the model has one)."""
     cols = [nodes_Nm[:, stage.joint_names.index(j)] if j else np.zeros(len(nodes_Nm))
-            for j in sub.model.joint_names[: sub.model.n]]
+            for j in sub.model.joint_names]
     return np.stack(cols, axis=1)
+
+
+def _constraint(sub: SubPhase, x0: np.ndarray):
+    """The engine's loop closure: the far end held where the state puts it. The engine solves two
+    dependent segments from it (default the last two); with a trailing toe the foot–toe pair passes
+    through straight during push-off (a branch flip of that solution), so there the trailing tibia and
+    foot are the dependent pair (the dynamics do not depend on the choice)."""
+    if not sub.model.closed:
+        return None
+    if "trail_toe" not in sub.model.segment_names:
+        return "closed"
+    from pipeline.dynamics.closed_chain import make_loop
+    n = sub.model.n
+    return make_loop(chain_of(sub), x0[:n], dependent=(n - 3, n - 2))
 
 
 def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
@@ -52,8 +68,7 @@ def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarr
     schedule = MomentSchedule.from_nodes(stage.node_times_s - t0, chain_nodes(stage, sub, nodes_Nm))
     duration = float(sub.time_s[-1] - t0)
     sim: Simulation = simulate(chain_of(sub), x0[:n], x0[n:], schedule, duration, dt, method="rk4",
-                               constraint="closed" if sub.model.closed else None,
-                               stop_when_unloaded=False)
+                               constraint=_constraint(sub, x0), stop_when_unloaded=False)
     k = len(sub.time_s)
     idx = np.round((sub.time_s - t0) / dt).astype(int)
     if not sim.ok or len(sim.time_s) <= idx[-1]:
@@ -63,7 +78,10 @@ def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarr
     grf = sim.grf_N[idx] + np.array([0.0, sub.model.static_mass_kg * sub.model.params.gravity_m_s2])
     trail = None if sim.grf_trail_N is None else sim.grf_trail_N[idx]
     assert states.shape[0] == k
-    return SubPhaseRun(sub, states, sim.joint_moments_Nm[idx], grf, trail)
+    moments = sim.joint_moments_Nm[idx]
+    if len(sub.model.joint_names) == n + 1:
+        moments = np.column_stack([moments, sim.end_moment_Nm[idx]])
+    return SubPhaseRun(sub, states, moments, grf, trail)
 
 
 def run_subphase_internal(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
@@ -103,6 +121,13 @@ def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray,
             runs.append(run_subphase(stage, sub, x, np.asarray(nodes_Nm, float)))
         except (ImportError, AttributeError, TypeError) as error:   # engine mid-change: say so
             log.warning("dynamics engine unavailable (%s); re-simulating with the fit's equations", error)
+            runs.append(run_subphase_internal(stage, sub, x, np.asarray(nodes_Nm, float)))
+        except GaitlabError as error:
+            if "trail_toe" not in sub.model.segment_names:
+                raise
+            # the engine re-closes its dependent pair at every step; with the massless toe near a
+            # straight foot–toe line that projection can fail where the plain equations do not
+            log.info("%s: engine closure failed (%s); the fit's own RK4 re-simulates it", sub.model.name, error)
             runs.append(run_subphase_internal(stage, sub, x, np.asarray(nodes_Nm, float)))
     return tuple(runs)
 

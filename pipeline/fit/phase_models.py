@@ -15,10 +15,17 @@ Phases built here (lead limb = stance limb of single support):
   - `ds_heel_rocker`: double support Phase 1, the lead foot rolling on its heel rocker (a point
     fitted to the trial: the point of the foot that moves least before foot flat), closed chain;
   - `ds`: double support with the lead foot flat and the trailing MET held on the floor: 6
-    segments from the lead ankle to the trailing MET, a closed chain (thesis §5.3.2, Phase 2).
-    The thesis's Phase 3 (toe rocker) is NOT modelled separately.
+    segments from the lead ankle to the trailing MET, a closed chain (thesis §5.3.2, Phase 2);
+  - `ds_toe_rocker`: double support Phase 3 (§5.3.3), after the trailing MET leaves the floor: the
+    chain goes on past the MET through a massless trailing toe whose tip is held on the floor
+    (7 segments; the dependent segments are the trailing foot and toe, as in the thesis).
+In Phases 1 and 2 the trailing toe lies flat and still on the floor, so the chain ends at the MET;
+the trailing-metatarsal moment (the toe's push on the foot, §5.3, §5.8) then acts at that held end
+(`symbolic_chain.generalised_forces` with n + 1 moments; the engine's closed chain takes joint
+n + 1). In Phase 3 it is the moment of the MET joint between foot and toe.
 Joint moments are named by contract joint (`lead_ankle`, `lead_knee`, `lead_hip`, `trail_hip`,
-`trail_knee`, `trail_ankle`, `trail_met`); `None` marks a free (unactuated) pivot.
+`trail_knee`, `trail_ankle`, `trail_met`); `None` marks a free (unactuated) pivot. `joint_names`
+has n entries (joints 1 … n) or n + 1 (an actuated moment at a closed chain's held far end).
 """
 from __future__ import annotations
 
@@ -96,17 +103,24 @@ def model5_heel_rise(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float =
         closed=False, hat_index=3)
 
 
+_LEAD_ANKLE_UP_JOINTS = ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle")
+_LEAD_ANKLE_UP_SIGNS = (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING)
+# the trailing-metatarsal moment, reported on its distal segment (the toe), like the swing side
+_MET = ("trail_met",)
+_MET_SIGN = (_SWING,)
+
+
 def _lead_foot_flat(name: str, seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float, *,
                     closed: bool) -> PhaseModel:
     """The lead foot flat on the floor, the chain pivoting at the lead ankle; `closed`: the far
-    end (trailing MET) is held on the floor too."""
+    end (trailing MET) is held on the floor too, with the trailing-metatarsal moment acting there."""
     return PhaseModel(
         name, _params(_ankle_up_links(seg, hip_to_hat_cm_m), g),
         ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
         (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
-        ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
-        (_STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
+        _LEAD_ANKLE_UP_JOINTS + (_MET if closed else ()),
+        _LEAD_ANKLE_UP_SIGNS + (_MET_SIGN if closed else ()),
         closed=closed, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
 
 
@@ -131,23 +145,47 @@ def rocker_foot(foot: Segment, along_m: float, normal_m: float) -> tuple[Segment
 
 
 def double_support_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, rocker_along_m: float,
-                          rocker_normal_m: float, g: float = 9.81) -> PhaseModel:
+                          rocker_normal_m: float, toe_length_m: float | None = None,
+                          g: float = 9.81) -> PhaseModel:
     """DS model Phase 1 (§5.3.1): the lead foot rolls on its heel rocker (pivot), the trailing MET is
-    held on the floor (closed chain, 7 links)."""
+    held on the floor (closed chain, 7 links). With `toe_length_m`: the trailing MET has already left
+    the floor (a trial whose toe rise comes before the lead foot is flat), the chain going on through
+    the toe to its held tip (8 links, `ds_heel_toe_rocker`)."""
     foot, offset, met = rocker_foot(seg["foot"], rocker_along_m, rocker_normal_m)
-    links = [foot, *_ankle_up_links(seg, hip_to_hat_cm_m)]
+    toe = toe_length_m is not None
+    links = [foot, *_ankle_up_links(seg, hip_to_hat_cm_m)] + ([toe_link(toe_length_m)] if toe else [])
     return PhaseModel(
-        "ds_heel_rocker", _params(links, g),
-        ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
-        (offset, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
-        (None, "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
-        (None, "lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
-        (0.0, _STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
+        "ds_heel_toe_rocker" if toe else "ds_heel_rocker", _params(links, g),
+        ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
+        + (("trail_toe",) if toe else ()),
+        (offset, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET) + ((SWING_OFFSET,) if toe else ()),
+        (None, "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met")
+        + ((None,) if toe else ()),
+        (None,) + _LEAD_ANKLE_UP_JOINTS + _MET,
+        (0.0,) + _LEAD_ANKLE_UP_SIGNS + _MET_SIGN,
         closed=True, hat_index=3, attached_points=(met,))
 
 
 def double_support(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
-    """DS model Phase 2 (§5.3.2): lead foot flat, chain lead ankle → trailing MET held on the floor.
-    The held MET is a free pivot here: the thesis's trailing-metatarsal moment (§5.7) is not modelled
-    (the engine's closed chain has none), so a DS fit may need larger trailing-ankle moments."""
+    """DS model Phase 2 (§5.3.2): lead foot flat, chain lead ankle → trailing MET held on the floor
+    (the trailing toe flat and still), the trailing-metatarsal moment acting at the held MET."""
     return _lead_foot_flat("ds", seg, hip_to_hat_cm_m, g, closed=True)
+
+
+def toe_link(length_m: float) -> Segment:
+    """The trailing toe: MET → tip, massless (thesis §5.3: "this toe segment had no mass")."""
+    return Segment("toe", 0.0, 0.0, 0.0, float(length_m), 0.0)
+
+
+def double_support_toe_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, toe_length_m: float,
+                              g: float = 9.81) -> PhaseModel:
+    """DS model Phase 3 (§5.3.3): trailing MET off the floor, the foot turning over the toe whose tip
+    is held on the floor: lead ankle → … → trailing foot → toe (7 links, closed at the tip)."""
+    links = [*_ankle_up_links(seg, hip_to_hat_cm_m), toe_link(toe_length_m)]
+    return PhaseModel(
+        "ds_toe_rocker", _params(links, g),
+        ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot", "trail_toe"),
+        (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
+        ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met", None),
+        _LEAD_ANKLE_UP_JOINTS + _MET, _LEAD_ANKLE_UP_SIGNS + _MET_SIGN,
+        closed=True, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)

@@ -15,7 +15,13 @@ from pipeline.fit.multiple_shooting import Stage, SubPhase, point_expressions, a
 from pipeline.fit import symbolic_chain as sc
 
 BUILDERS = {"ds": pm.double_support, "ss_foot_flat": pm.model5_foot_flat, "ss_heel_rise": pm.model5_heel_rise,
-            "ds_heel_rocker": pm.double_support_rocker}
+            "ds_heel_rocker": pm.double_support_rocker, "ds_heel_toe_rocker": pm.double_support_rocker,
+            "ds_toe_rocker": pm.double_support_toe_rocker}
+# the channels `predicted` carries at every instant (a model's helper links, e.g. the trailing toe, are not
+# data channels and are left out); a moment a sub-phase's model lacks is 0 there (no such joint)
+REPORTED_POINTS = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle", "trail_met", "hat_cm")
+REPORTED_SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
+REPORTED_MOMENTS = ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle", "trail_met")
 G = 9.81
 
 
@@ -43,14 +49,16 @@ def stage_to_dict(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray, segments: 
 
 
 def _model_args(sub: SubPhase) -> list[float]:
-    """Extra builder arguments of a sub-phase model (the heel rocker's place in the foot frame)."""
-    if sub.model.name != "ds_heel_rocker":
-        return []
+    """Extra builder arguments of a sub-phase model (the heel rocker's place in the foot frame, the
+    toe's length)."""
+    toe = [float(sub.model.params.l_m[-1])] if "trail_toe" in sub.model.segment_names else []
+    if sub.model.name not in ("ds_heel_rocker", "ds_heel_toe_rocker"):
+        return toe
     _, _, along, normal = sub.model.attached_points[0]
     length = sub.model.params.l_m[0]
     # invert rocker_foot: the MET sits at (L − l_f cos δ, l_f sin δ) on the rocker link
     delta = float(np.arctan2(normal, length - along))
-    return [float(length * np.cos(delta)), float(length * np.sin(delta))]
+    return [float(length * np.cos(delta)), float(length * np.sin(delta))] + toe
 
 
 def stage_from_dict(d: dict) -> tuple[Stage, np.ndarray, np.ndarray]:
@@ -102,13 +110,19 @@ def _append_frame(out, run, sub: SubPhase, k: int, bw: float) -> None:
     th = [float(v) for v in run.states[k, :n]]
     out["time_s"].append(float(sub.time_s[k]))
     out["phase"].append(sub.model.name)
-    for name, (x, y) in point_expressions(sub, th, sc.NUMPY).items():
-        out["joint_centres_mm"].setdefault(name, []).append([1000.0 * float(x), 1000.0 * float(y)])
-    for name, phi in angle_expressions(sub, th).items():
-        out["segment_angles_deg"].setdefault(name, []).append(float(np.degrees(phi)))
-    for i, (jn, sign) in enumerate(zip(sub.model.joint_names, sub.model.moment_sign)):
-        if jn and i < n:
-            out["moments_Nm"].setdefault(jn, []).append(float(sign * run.moments_Nm[k, i]))
+    points = point_expressions(sub, th, sc.NUMPY)
+    for name in REPORTED_POINTS:
+        if name in points:
+            x, y = points[name]
+            out["joint_centres_mm"].setdefault(name, []).append([1000.0 * float(x), 1000.0 * float(y)])
+    angles = angle_expressions(sub, th)
+    for name in REPORTED_SEGMENTS:
+        if name in angles:
+            out["segment_angles_deg"].setdefault(name, []).append(float(np.degrees(angles[name])))
+    moments = {jn: float(sign * run.moments_Nm[k, i])
+               for i, (jn, sign) in enumerate(zip(sub.model.joint_names, sub.model.moment_sign)) if jn}
+    for name in REPORTED_MOMENTS:
+        out["moments_Nm"].setdefault(name, []).append(moments.get(name, 0.0))
     total = run.grf_total_N[k]
     trail = np.zeros(2) if run.grf_trail_N is None else run.grf_trail_N[k]
     for side, f in (("lead", total - trail), ("trail", trail)):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 import time
 from typing import Callable
 
@@ -79,6 +80,7 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
 def _prepare(subject: dict, subj, say):
     """(chosen trial document, targets, segments, hip→HAT-CM m, lengths m, fit path)."""
     from pipeline.anthropometry import segment_parameters
+    from pipeline.fit.phase_models import toe_link
     fit_path = subj.fit_trial or (subj.trials[0] if subj.trials else None)
     if not fit_path:
         raise GaitlabError("the subject has no walking trial; add one to `trials`")
@@ -89,20 +91,47 @@ def _prepare(subject: dict, subj, say):
     lengths = dict(subj.segment_lengths_m or {}) or lengths_from_trial(chosen)
     segs = segment_parameters(subj.height_m, subj.mass_kg, {k: v for k, v in lengths.items()
                                                              if k in ("foot", "tibia", "femur")})
+    if lengths.get("toe"):                             # else the DS fit fits it to the trial (§5.3.3)
+        segs["toe"] = toe_link(lengths["toe"])
     hat_m = _median_length_m(chosen, "hat_cm", "hip")
     if not np.isfinite(hat_m) or hat_m <= 0:           # no HAT CM in the trial: Winter's (Table A.1)
         hat_m = segs["hat"].d_m
     return chosen, t, segs, hat_m, lengths, fit_path
 
 
-def _run(plan, segs, hat_m, say) -> dict:
+def _has_toe_rocker(stage) -> bool:
+    return any("trail_toe" in sub.model.segment_names for sub in stage.subphases)
+
+
+def _fit_and_resimulate(make, cfg):
+    """(stage, result, engine runs, warnings) of one planned stage. A stage with the DS toe rocker
+    (Phase 3) that does not converge or cannot be re-simulated is fitted again without it (the
+    trailing MET held through double support), and the warnings say so."""
+    stage, fit = make(cfg)
+    res, notes = fit()
+    runs, failure = None, None if res.success else f"did not converge ({res.message})"
+    if failure is None or not _has_toe_rocker(stage):
+        try:
+            runs = engine_resim.run_stage(stage, res.states[0][0], res.nodes_Nm, [x[0] for x in res.states])
+        except GaitlabError as error:
+            if not _has_toe_rocker(stage):
+                raise
+            failure = str(error)
+    if runs is not None:
+        return stage, res, runs, notes
+    stage, res, runs, notes = _fit_and_resimulate(make, replace(cfg, toe_rocker=False))
+    return stage, res, runs, [f"{stage.name}: the fit with the trailing toe rocker (DS Phase 3, §5.3.3) "
+                              f"{failure}; shown is the fit with the trailing MET held through double "
+                              "support"] + notes
+
+
+def _run(plan, cfg, segs, hat_m, say) -> dict:
     """Fit every stage of the plan and re-simulate it through the engine."""
     out = {"stages": [], "runs": [], "results": [], "solution": [], "warnings": [], "gaps": []}
-    for frac, stage, fit in plan:
-        say(frac, f"fitting {stage.name}")
-        res, notes = fit()
+    for frac, name, make in plan:
+        say(frac, f"fitting {name}")
+        stage, res, runs, notes = _fit_and_resimulate(make, cfg)
         starts = [x[0] for x in res.states]
-        runs = engine_resim.run_stage(stage, res.states[0][0], res.nodes_Nm, starts)
         out["warnings"] += notes
         out["stages"].append(stage)
         out["runs"].append(runs)
@@ -124,7 +153,7 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
     if unknown:
         raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see pipeline.fit.sum_model.FitSettings")
     cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
-    fit = _run(_plan(model, t, segs, hat_m, cfg, seed), segs, hat_m, say)
+    fit = _run(_plan(model, t, segs, hat_m, seed), cfg, segs, hat_m, say)
     say(0.9, "reporting")
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)
     exp = _experimental(pred, t)
@@ -167,21 +196,25 @@ def _moments_filter(doc) -> str:
     return "raw positions" if f is None else f"positions low-passed: {f.kind}, {f.cutoff_hz:g} Hz"
 
 
-def _plan(model, t, segs, hat_m, cfg, seed):
-    """[(progress fraction, stage, fit() -> (StageResult, warnings))] of the chosen model."""
+def _plan(model, t, segs, hat_m, seed):
+    """[(progress fraction, stage name, make(cfg) -> (stage, fit() -> (StageResult, warnings)))]."""
     if model == "continuous":
-        stage = continuous_model.continuous_stage(t, segs, hat_m, cfg)
+        def make_cont(cfg):
+            stage = continuous_model.continuous_stage(t, segs, hat_m, cfg)
 
-        def fit_cont():
-            _, res = continuous_model.fit_continuous(t, segs, hat_m, cfg, stage)
-            notes = [] if res.success else [f"continuous: the optimiser did not converge ({res.message})"]
-            return res, notes
-        return [(0.3, stage, fit_cont)]
-    plan = []
-    for frac, build in ((0.3, sum_model.ds_stage), (0.6, sum_model.ss_stage)):
-        stage = build(t, segs, hat_m, cfg)
-        plan.append((frac, stage, lambda st=stage: sum_model.fit_stage_robust(st, t, cfg, seed=seed)))
-    return plan
+            def fit_cont():
+                _, res = continuous_model.fit_continuous(t, segs, hat_m, cfg, stage)
+                notes = [] if res.success else [f"continuous: the optimiser did not converge ({res.message})"]
+                return res, notes
+            return stage, fit_cont
+        return [(0.3, "continuous", make_cont)]
+
+    def maker(build):
+        def make(cfg):
+            stage = build(t, segs, hat_m, cfg)
+            return stage, lambda: sum_model.fit_stage_robust(stage, t, cfg, seed=seed)
+        return make
+    return [(0.3, "ds", maker(sum_model.ds_stage)), (0.6, "ss", maker(sum_model.ss_stage))]
 
 
 def _cost(results) -> dict:

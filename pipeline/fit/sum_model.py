@@ -21,7 +21,9 @@ from pipeline.fit.multiple_shooting import Stage, StageResult, SubPhase, solve_s
 from pipeline.fit.targets import Targets, window
 
 JOINTS = ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle")
+DS_JOINTS = JOINTS + ("trail_met",)          # + the trailing-metatarsal moment (thesis §5.3, §5.8)
 HEEL_RISE_DROP_DEG = 3.0
+TOE_RISE_MM = 3.0
 DS_NODES, SS_NODES = 6, 21
 
 
@@ -32,6 +34,7 @@ class FitSettings:
     max_iter: int = 100
     ds_magnitude_sd_Nm: float = 100.0   # weak ridge on DS moments (the closed loop's null space)
     groups: tuple[str, ...] = ("joint_centres_mm", "grf_percent_bw")   # tracked channel groups
+    toe_rocker: bool = True             # DS Phase 3 once the trailing MET rises (§5.3.3)
     body_weight_N: float | None = None
 
 
@@ -127,24 +130,101 @@ def lead_foot(t: Targets, seg: dict) -> LeadFoot:
     return LeadFoot(phi_flat, ankle, met, None)
 
 
+@dataclass(frozen=True)
+class TrailToe:
+    """The trailing toe in double support (thesis §5.3): flat and still on the floor, the chain held at
+    the MET, until the MET leaves the floor (toe rise); then the foot turns over the toe's tip."""
+
+    met_m: tuple[float, float]       # the held MET while the toe is flat
+    tip_m: tuple[float, float]       # the toe tip on the floor (held in Phase 3)
+    length_m: float
+    flat_angle_rad: float            # contract angle of the flat toe (tip → MET axis, as the foot's)
+    rise_index: int | None           # frame (index into t.time_s) where Phase 3 starts; None: no Phase 3
+
+
+def toe_rise_index(t: Targets, idx: np.ndarray) -> int | None:
+    """First double-support frame from which the trailing MET stays more than 3 mm from where it was
+    at lead contact (the MET leaves the floor); None if that leaves fewer than 3 frames of Phase 3."""
+    met = np.stack([t.mean[("joint_centres_mm", "trail_met", c)][idx] for c in "xy"], axis=1)
+    moved = np.linalg.norm(met - met[0], axis=1) > TOE_RISE_MM
+    for k in range(1, len(idx) - 2):
+        if moved[k:].all():
+            return int(idx[k])
+    return None
+
+
+MAX_TOE_M = 0.15
+
+
+def toe_length_fit_m(t: Targets, idx: np.ndarray, met_m: tuple[float, float], rise: int) -> float:
+    """The toe length that best explains the trailing MET's path after toe rise as a turn about a tip
+    on the floor (1-D least squares of |MET − tip| − length over the Phase 3 frames, the tip at floor
+    level `length` from the held MET): the toe is fitted to the trial as the heel rocker is. Bounded to
+    [MET height + 2 mm, 0.15 m]. PiG_Motion3_FF 42 mm, walk.c3d 49 mm, Qualisys 38 mm (rms 2–4.5 mm)."""
+    post = idx[idx >= rise]
+    path = np.stack([t.mean[("joint_centres_mm", "trail_met", c)][post] for c in "xy"], axis=1) / 1000.0
+    path = path[np.isfinite(path).all(axis=1)]
+    low = max(met_m[1], 0.0) + 0.002
+    lengths = np.linspace(low, max(MAX_TOE_M, low), 300)
+    tips = np.stack([met_m[0] + np.sqrt(np.maximum(lengths ** 2 - met_m[1] ** 2, 0.0)),
+                     np.full(len(lengths), min(met_m[1], 0.0))], axis=1)
+    resid = np.linalg.norm(path[None, :, :] - tips[:, None, :], axis=2) - lengths[:, None]
+    return float(lengths[int(np.argmin(np.mean(resid ** 2, axis=1)))])
+
+
+def trail_toe(t: Targets, idx: np.ndarray, length_m: float | None, rise: int | None) -> TrailToe:
+    """The flat toe: from the MET held where it is measured on average before toe rise, forward to a
+    tip on the floor (y = 0 of the sagittal frame, the lab floor). `length_m` None: fitted to the MET's
+    path after toe rise (`toe_length_fit_m`; 0.05 m when there is no toe rise)."""
+    pre = idx if rise is None else idx[idx < rise]
+    met = _nan_mean_pt(t, "trail_met", pre if len(pre) else idx[:1])
+    if length_m is None:
+        length_m = 0.05 if rise is None else toe_length_fit_m(t, idx, met, rise)
+    drop = float(min(max(met[1], 0.0), 0.95 * length_m))
+    tip = (met[0] + float(np.sqrt(length_m ** 2 - drop ** 2)), met[1] - drop)
+    ux, uy = (tip[0] - met[0]) / length_m, (tip[1] - met[1]) / length_m      # chain axis u(θ) MET → tip
+    theta = float(np.arctan2(-ux, uy))
+    return TrailToe(met, tip, float(length_m), theta + pm.SWING_OFFSET, rise)
+
+
+def _toe_angles_rad(t: Targets, tip_m: tuple[float, float]) -> np.ndarray:
+    """(n_frames,) contract angle of the toe from the measured trailing MET to a held tip (a start guess)."""
+    mx, my = (_filled(t.mean[("joint_centres_mm", "trail_met", c)] / 1000.0, t.time_s) for c in "xy")
+    return np.arctan2(-(tip_m[0] - mx), tip_m[1] - my) + pm.SWING_OFFSET
+
+
 def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
+    """DS model (§5.3). Two events split double support: the lead foot becomes flat (before it, the
+    foot rolls on its heel rocker, Phase 1) and the trailing MET leaves the floor (before it, the toe is
+    flat and the chain is held at the MET; after it, at the toe's tip, Phase 3). The thesis's order is
+    flat → toe rise; a trial whose MET rises first gets a heel-and-toe rocker sub-phase in between."""
     idx = window(t, t.start_s, t.toe_off_s)
     if len(idx) < 3:
         raise GaitlabError("double support lasts fewer than 3 frames; the trial's events look wrong")
     foot = lead_foot(t, seg)
-    closure = _nan_mean_pt(t, "trail_met", idx)
-    held = dict(fixed_points_m={"lead_met": foot.met_m}, fixed_angles_rad={"lead_foot": foot.phi_flat})
-    flat_model = pm.double_support(seg, hat_m)
-    if foot.rocker_m is None:
-        subs = (_sub(flat_model, t, idx, foot.ankle_m, closure_m=closure, **held),)
-    else:
-        split = int(np.flatnonzero(idx == foot.flat_index)[0])
-        rocker = pm.double_support_rocker(seg, hat_m, foot.rocker_along_m, foot.rocker_normal_m)
-        subs = (_sub(rocker, t, idx[: split + 1], foot.rocker_m, closure_m=closure),
-                _sub(flat_model, t, idx[split:], foot.ankle_m, closure_m=closure, **held))
+    flat = foot.flat_index if foot.rocker_m is not None else None
+    rise = toe_rise_index(t, idx) if cfg.toe_rocker else None
+    toe = trail_toe(t, idx, seg["toe"].l_m if "toe" in seg else None, rise)
+    edges = sorted({int(idx[0]), int(idx[-1])} | {e for e in (flat, rise) if e is not None})
+    subs = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        rocking, toe_up = flat is not None and b <= flat, rise is not None and a >= rise
+        frames = idx[(idx >= a) & (idx <= b)]
+        toe_len = toe.length_m if toe_up else None
+        fixed_angles = {} if rocking else {"lead_foot": foot.phi_flat}
+        if not toe_up:
+            fixed_angles["trail_toe"] = toe.flat_angle_rad          # lying flat until toe rise
+        closure = toe.tip_m if toe_up else toe.met_m
+        if rocking:
+            model = pm.double_support_rocker(seg, hat_m, foot.rocker_along_m, foot.rocker_normal_m, toe_len)
+            subs.append(_sub(model, t, frames, foot.rocker_m, closure_m=closure, fixed_angles_rad=fixed_angles))
+        else:
+            model = pm.double_support_toe_rocker(seg, hat_m, toe_len) if toe_up else pm.double_support(seg, hat_m)
+            subs.append(_sub(model, t, frames, foot.ankle_m, closure_m=closure,
+                             fixed_points_m={"lead_met": foot.met_m}, fixed_angles_rad=fixed_angles))
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], DS_NODES)
-    return Stage("ds", subs, JOINTS, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg), cfg.ds_magnitude_sd_Nm,
-                 cfg.body_weight_N)
+    return Stage("ds", tuple(subs), DS_JOINTS, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg),
+                 cfg.ds_magnitude_sd_Nm, cfg.body_weight_N)
 
 
 def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
@@ -178,11 +258,31 @@ def initial_states(stage: Stage, t: Targets) -> list[np.ndarray]:
     out = []
     for sub in stage.subphases:
         idx = np.searchsorted(t.time_s, sub.time_s - 1e-9)
-        th = np.stack([_filled(_angle_rad(t, name), t.time_s)[idx] - off for name, off in
-                       zip(sub.model.segment_names, sub.model.angle_offset_rad)], axis=1)
+        th = np.stack([(_toe_angles_rad(t, sub.closure_m) if name == "trail_toe" else
+                        _filled(_angle_rad(t, name), t.time_s))[idx] - off
+                       for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)], axis=1)
         om = np.gradient(th, sub.time_s, axis=0)
+        if "trail_toe" in sub.model.segment_names:
+            th, om = _closed_on_tip(sub, th, om)
         out.append(np.concatenate([th, om], axis=1))
     return out
+
+
+def _closed_on_tip(sub, th: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A toe sub-phase's start guess made consistent with its held tip: the trailing foot and toe
+    (the thesis's dependent segments, §5.3.3) solved from the loop closure (angles and velocities) at
+    every node; nodes where the measured chain cannot reach the tip keep the measured angles."""
+    from pipeline.dynamics.closed_chain import close_loop, make_loop
+    from pipeline.fit.engine_resim import chain_of
+    chain, n = chain_of(sub), sub.model.n
+    end = np.asarray(sub.closure_m, float) - np.asarray(sub.pivot_m, float)
+    th, om = th.copy(), om.copy()
+    for k in range(len(th)):
+        try:
+            th[k], om[k] = close_loop(chain, th[k], om[k], make_loop(chain, th[k], end_m=end, dependent=(n - 2, n - 1)))
+        except GaitlabError:
+            pass
+    return th, om
 
 
 def tracked_targets(stage: Stage, t: Targets, groups=("joint_centres_mm",)) -> dict:
@@ -207,6 +307,11 @@ def knee_constraints(stage: Stage, xs_vars, nodes):
     return g, lbg, ubg
 
 
+def joint_limits(stage: Stage, xs_vars, nodes):
+    """The NLP's inequality constraints of the Sum stages (no knee hyperextension)."""
+    return knee_constraints(stage, xs_vars, nodes)
+
+
 def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0.0,
               seed: int = 0) -> StageResult:
     """One multiple-shooting solve; a non-zero `start_scale` perturbs the data start (multi-start)."""
@@ -218,7 +323,7 @@ def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0
               for x in x0]
     nodes0 = np.zeros((len(stage.node_times_s), len(stage.joint_names)))
     return solve_stage(stage, tracked_targets(stage, t, cfg.groups), x0, nodes0, max_iter=cfg.max_iter,
-                       extra=knee_constraints)
+                       extra=joint_limits)
 
 
 def fit_stage_robust(stage: Stage, t: Targets, cfg: FitSettings, seed: int = 0,

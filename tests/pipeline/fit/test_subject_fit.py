@@ -23,7 +23,9 @@ def test_document_has_the_contract_fields(pig_fit):
                 "phases", "solution", "predicted", "experimental", "rms", "discontinuities", "summary"):
         assert key in doc
     assert doc["schema"] == "gaitlab.fit.v1" and doc["model"] == "sum"
-    assert [p["name"] for p in doc["phases"]] == ["ds_heel_rocker", "ds", "ss_foot_flat", "ss_heel_rise"]
+    # PiG_Motion3_FF: the trailing MET rises (toe rise) before the lead foot is flat
+    assert [p["name"] for p in doc["phases"]] == ["ds_heel_rocker", "ds_heel_toe_rocker", "ds_toe_rocker",
+                                                  "ss_foot_flat", "ss_heel_rise"]
     assert all(o["success"] for o in doc["optimiser"])
 
 
