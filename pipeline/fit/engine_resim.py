@@ -42,8 +42,8 @@ def chain_of(sub: SubPhase) -> Chain:
 def chain_nodes(stage: Stage, sub: SubPhase, nodes_Nm: np.ndarray) -> np.ndarray:
     """(n_nodes, n or n + 1) stage moment nodes on the sub-phase chain's joints (0 at a free pivot;
     column n + 1: the moment at a closed chain's held end, when the model has one)."""
-    cols = [nodes_Nm[:, stage.joint_names.index(j)] if j else np.zeros(len(nodes_Nm))
-            for j in sub.model.joint_names]
+    cols = [nodes_Nm[:, stage.joint_names.index(j)] if j in stage.joint_names else np.zeros(len(nodes_Nm))
+            for j in sub.model.joint_names]         # a joint the stage does not actuate: 0
     return np.stack(cols, axis=1)
 
 

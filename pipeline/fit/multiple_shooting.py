@@ -100,8 +100,9 @@ def channel_values(sub: SubPhase, theta, bk: sc.Backend) -> dict[tuple[str, str,
 
 
 def chain_moments(sub: SubPhase, joint_names: tuple[str, ...], m_vec) -> list:
-    """Map stage moments (n_joints,) onto the sub-phase chain's joints (0 at a free pivot)."""
-    return [m_vec[joint_names.index(j)] if j else 0.0 for j in sub.model.joint_names]
+    """Map stage moments (n_joints,) onto the sub-phase chain's joints (0 at a free pivot and at a
+    joint the stage does not actuate)."""
+    return [m_vec[joint_names.index(j)] if j in joint_names else 0.0 for j in sub.model.joint_names]
 
 
 def _linear_system(sub: SubPhase, th, om, chain_m):

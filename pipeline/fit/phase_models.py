@@ -19,10 +19,12 @@ Phases built here (lead limb = stance limb of single support):
   - `ds_toe_rocker`: double support Phase 3 (§5.3.3), after the trailing MET leaves the floor: the
     chain goes on past the MET through a massless trailing toe whose tip is held on the floor
     (7 segments; the dependent segments are the trailing foot and toe, as in the thesis).
-In Phases 1 and 2 the trailing toe lies flat and still on the floor, so the chain ends at the MET;
-the trailing-metatarsal moment (the toe's push on the foot, §5.3, §5.8) then acts at that held end
-(`symbolic_chain.generalised_forces` with n + 1 moments; the engine's closed chain takes joint
-n + 1). In Phase 3 it is the moment of the MET joint between foot and toe.
+In Phases 1 and 2 the trailing toe lies flat and still on the floor, so the chain ends at the MET,
+a free pivot there: a moment at that held end would leave the fit a null direction (the same moment
+added at every joint of the closed loop changes no acceleration and no ground force; only the feet's
+centres of pressure, which are not fitted, would tell it apart). The trailing-metatarsal moment
+(§5.3, §5.8) acts in Phase 3, as the moment of the MET joint between foot and toe.
+(`symbolic_chain.generalised_forces` and the engine's closed chain accept such an end moment.)
 Joint moments are named by contract joint (`lead_ankle`, `lead_knee`, `lead_hip`, `trail_hip`,
 `trail_knee`, `trail_ankle`, `trail_met`); `None` marks a free (unactuated) pivot. `joint_names`
 has n entries (joints 1 … n) or n + 1 (an actuated moment at a closed chain's held far end).
@@ -113,14 +115,13 @@ _MET_SIGN = (_SWING,)
 def _lead_foot_flat(name: str, seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float, *,
                     closed: bool) -> PhaseModel:
     """The lead foot flat on the floor, the chain pivoting at the lead ankle; `closed`: the far
-    end (trailing MET) is held on the floor too, with the trailing-metatarsal moment acting there."""
+    end (trailing MET) is held on the floor too (a free pivot, see the module docstring)."""
     return PhaseModel(
         name, _params(_ankle_up_links(seg, hip_to_hat_cm_m), g),
         ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
         (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
-        _LEAD_ANKLE_UP_JOINTS + (_MET if closed else ()),
-        _LEAD_ANKLE_UP_SIGNS + (_MET_SIGN if closed else ()),
+        _LEAD_ANKLE_UP_JOINTS, _LEAD_ANKLE_UP_SIGNS,
         closed=closed, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
 
 
@@ -161,14 +162,14 @@ def double_support_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, rocke
         (offset, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET) + ((SWING_OFFSET,) if toe else ()),
         (None, "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met")
         + ((None,) if toe else ()),
-        (None,) + _LEAD_ANKLE_UP_JOINTS + _MET,
-        (0.0,) + _LEAD_ANKLE_UP_SIGNS + _MET_SIGN,
+        (None,) + _LEAD_ANKLE_UP_JOINTS + (_MET if toe else ()),
+        (0.0,) + _LEAD_ANKLE_UP_SIGNS + (_MET_SIGN if toe else ()),
         closed=True, hat_index=3, attached_points=(met,))
 
 
 def double_support(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
     """DS model Phase 2 (§5.3.2): lead foot flat, chain lead ankle → trailing MET held on the floor
-    (the trailing toe flat and still), the trailing-metatarsal moment acting at the held MET."""
+    (the trailing toe flat and still; the MET a free pivot)."""
     return _lead_foot_flat("ds", seg, hip_to_hat_cm_m, g, closed=True)
 
 

@@ -31,7 +31,7 @@ DS_NODES, SS_NODES = 6, 21
 class FitSettings:
     prior_sd_Nm: float = 5.0
     n_sub: int | None = None            # RK4 steps per frame; None: steps of at most 10 ms
-    max_iter: int = 100
+    max_iter: int = 300                 # the toe-rocker DS stage needs ~150 IPOPT iterations
     ds_magnitude_sd_Nm: float = 100.0   # weak ridge on DS moments (the closed loop's null space)
     groups: tuple[str, ...] = ("joint_centres_mm", "grf_percent_bw")   # tracked channel groups
     toe_rocker: bool = True             # DS Phase 3 once the trailing MET rises (§5.3.3)

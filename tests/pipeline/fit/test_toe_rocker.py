@@ -78,11 +78,11 @@ def pm_sub(model):
     return SubPhase(model, np.array([0.0, 0.01]), (0.0, 0.0))
 
 
-def test_ds_phases_two_and_three_carry_the_trailing_metatarsal_moment():
+def test_the_trailing_metatarsal_moment_acts_in_phase_three_only():
     seg = _segments()
     flat = pm.double_support(seg, 0.33)
     toe = pm.double_support_toe_rocker(seg, 0.33, 0.045)
-    assert flat.joint_names[-1] == "trail_met" and len(flat.joint_names) == flat.n + 1   # at the held end
+    assert "trail_met" not in flat.joint_names and len(flat.joint_names) == flat.n       # held MET: free
     assert toe.joint_names[-1] == "trail_met" and len(toe.joint_names) == toe.n          # the MET joint
     assert toe.params.m_kg[-1] == 0.0 and toe.segment_names[-1] == "trail_toe"
 
