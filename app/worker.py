@@ -3,6 +3,7 @@ memory limit, so a native crash or a hang on a hostile file ends that child and 
 with a reason, and nothing else.
 
     run_worker(settings, worker_id)      one worker: reap expired leases, claim, run, record; loop
+    drain(settings)                      the same loop, returning when no job is runnable
     run_child(kind, data, …)             one attempt in a forked child (RLIMIT_AS, PDEATHSIG,
                                          wall-clock limit), heartbeating the lease while it runs
     supervise(settings, concurrency)     N worker processes; restarts one that dies; SIGTERM →
@@ -205,12 +206,21 @@ def run_worker(settings: Settings, worker_id: str | None = None, *, max_jobs: in
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: setattr(_Stop, "requested", True))
     _preload_pipeline()
+    return _claim_and_run(settings, worker_id, max_jobs=max_jobs, until_idle=False)
+
+
+def _claim_and_run(settings: Settings, worker_id: str, *, max_jobs: int | None, until_idle: bool) -> int:
+    """Claim and run jobs one after another, at most `max_jobs` (None: no limit); returns jobs run.
+    A worker (`until_idle` False) waits `poll_s` when none is runnable and stops on SIGTERM/SIGINT;
+    drain (`until_idle` True) returns as soon as none is runnable and ignores the stop flag."""
     db, ctx = Database(settings.url), Context(settings, Storage(settings.uploads_dir))
     done = 0
     try:
-        while not _Stop.requested and (max_jobs is None or done < max_jobs):
+        while (until_idle or not _Stop.requested) and (max_jobs is None or done < max_jobs):
             job = _next_job(db, worker_id, settings)
             if job is None:
+                if until_idle:
+                    break
                 _sleep(settings.poll_s)
                 continue
             execute(db, job, settings, ctx)
@@ -279,15 +289,4 @@ def _worker_entry(settings: Settings, name: str) -> None:
 
 def drain(settings: Settings, worker_id: str = "drain", *, max_jobs: int = 1000) -> int:
     """Run runnable jobs in this process until none is left (tests, one-off maintenance)."""
-    db, ctx = Database(settings.url), Context(settings, Storage(settings.uploads_dir))
-    done = 0
-    try:
-        while done < max_jobs:
-            job = _next_job(db, worker_id, settings)
-            if job is None:
-                break
-            execute(db, job, settings, ctx)
-            done += 1
-    finally:
-        db.dispose()
-    return done
+    return _claim_and_run(settings, worker_id, max_jobs=max_jobs, until_idle=True)
