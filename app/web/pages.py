@@ -118,6 +118,10 @@ def _error(request: Request, principal, status: int, title: str, detail: str, st
     return render(request, "error.html", {"principal": principal, "title": title, "detail": detail}, started, status)
 
 
+def _no_subject(request: Request, principal: Principal, code: str, started: float) -> HTMLResponse:
+    return _error(request, principal, 404, "No such subject", f"There is no subject with the code {code!r}.", started)
+
+
 def _forbidden(request: Request, principal: Principal, what: str, started: float) -> HTMLResponse:
     return _error(request, principal, 403, "Not allowed",
                   f"The {principal.role.value} role may not {what}. Ask your lab's administrator "
@@ -134,6 +138,26 @@ def _same_origin(request: Request) -> bool:
     if not origin or origin == "null":
         return origin is None          # a non-browser client (curl, tests) sends no Origin
     return urlsplit(origin).netloc == request.url.netloc
+
+
+def _admit(request: Request, started: float, may: str | None = None, what: str = "", *,
+           same_origin: bool = False, cross_origin_detail: str | None = None,
+           principal: Principal | None = None, bearer: bool = False) -> Principal | Response:
+    """The signed-in principal, or the response that turns the request away:
+    signed out → 303 to the sign-in page; a role without the permission `may` → 403 saying that
+    the role may not `what`; with `same_origin` (POSTs), a request from another site → 403 with
+    `cross_origin_detail`, or when that is None the same refusal as a missing permission.
+    `principal`: already known (the API's report routes); `bearer`: a Bearer token also signs in."""
+    principal = principal or (_any_principal(request) if bearer else web_principal(request))
+    if principal is None:
+        return _to_sign_in(request)
+    if may is not None and not principal.can(may):
+        return _forbidden(request, principal, what, started)
+    if same_origin and not _same_origin(request):
+        if cross_origin_detail is None:
+            return _forbidden(request, principal, what, started)
+        return _error(request, principal, 403, "Not allowed", cross_origin_detail, started)
+    return principal
 
 
 def _safe_next(value: str | None) -> str:
@@ -183,9 +207,9 @@ def sign_out(request: Request) -> Response:
 @router.get("/subjects", response_class=HTMLResponse)
 def subjects_page(request: Request, q: str = "", limit: int = 1000) -> Response:
     started = time.perf_counter()
-    principal = web_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
+    principal = _admit(request, started)
+    if isinstance(principal, Response):
+        return principal
     limit = max(1, min(limit, 5000))
     with request.app.state.db.read() as session:
         listing = data.subject_listing(session, q.strip()[:64], limit)
@@ -207,11 +231,9 @@ def subject_report_page(request: Request, subject: str | dict, *, principal: Pri
     (`app.reports.subject_report`) when GET /subjects/{id}/report hands over for Accept: text/html."""
     started = time.perf_counter()
     subject_id = subject["subject"]["id"] if isinstance(subject, dict) else subject
-    principal = principal or _any_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
-    if not principal.can("read_reports"):
-        return _forbidden(request, principal, "read subject reports", started)
+    principal = _admit(request, started, "read_reports", "read subject reports", principal=principal, bearer=True)
+    if isinstance(principal, Response):
+        return principal
     query = request.query_params
     trial_id = trial_id if trial_id is not None else _int(query.get("trial"))
     fit_id = fit_id if fit_id is not None else _int(query.get("fit"))
@@ -220,8 +242,7 @@ def subject_report_page(request: Request, subject: str | dict, *, principal: Pri
         context = data.subject_report_context(session, subject_id, trial_id, fit_id, normal_key,
                                               request.app.state.settings.data_dir)
     if context is None:
-        return _error(request, principal, 404, "No such subject",
-                      f"There is no subject with the code {subject_id!r}.", started)
+        return _no_subject(request, principal, subject_id, started)
     context.update(principal=principal, can_upload=principal.can("upload"), can_fit=principal.can("fit"))
     return render(request, "subject_report.html", context, started)
 
@@ -237,15 +258,13 @@ def _int(value) -> int | None:
 def upload_page(request: Request, code: str, uploaded: int | None = None) -> Response:
     """The upload form and the subject's trials with their processing state (uploader/admin)."""
     started = time.perf_counter()
-    principal = web_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
-    if not principal.can("upload"):
-        return _forbidden(request, principal, "upload trials", started)
+    principal = _admit(request, started, "upload", "upload trials")
+    if isinstance(principal, Response):
+        return principal
     with request.app.state.db.read() as session:
         context = data.upload_context(session, code)
     if context is None:
-        return _error(request, principal, 404, "No such subject", f"There is no subject with the code {code!r}.", started)
+        return _no_subject(request, principal, code, started)
     message = f"Trial {uploaded} received; it is processed in the background." if uploaded else None
     return render(request, "upload.html", {"principal": principal, "message": message, **context}, started)
 
@@ -253,13 +272,10 @@ def upload_page(request: Request, code: str, uploaded: int | None = None) -> Res
 @router.post("/subjects/{code}/trials", response_class=HTMLResponse)
 async def upload_trial(request: Request, code: str) -> Response:
     started = time.perf_counter()
-    principal = web_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
-    if not principal.can("upload"):
-        return _forbidden(request, principal, "upload trials", started)
-    if not _same_origin(request):
-        return _error(request, principal, 403, "Not allowed", "Upload from this server's own page.", started)
+    principal = _admit(request, started, "upload", "upload trials", same_origin=True,
+                       cross_origin_detail="Upload from this server's own page.")
+    if isinstance(principal, Response):
+        return principal
     form = await request.form()
     upload, kind = form.get("file"), str(form.get("kind") or "walk")
     try:
@@ -277,11 +293,9 @@ async def upload_trial(request: Request, code: str) -> Response:
 async def ask_for_fit(request: Request, code: str) -> Response:
     """Queue a fit of the subject (the API's POST /subjects/{id}/fits) and show its progress."""
     started = time.perf_counter()
-    principal = web_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
-    if not principal.can("fit") or not _same_origin(request):
-        return _forbidden(request, principal, "ask for fits", started)
+    principal = _admit(request, started, "fit", "ask for fits", same_origin=True)
+    if isinstance(principal, Response):
+        return principal
     form = await request.form()
     model, trial_id = str(form.get("model") or "sum"), _int(form.get("trial_id"))
     try:
@@ -301,11 +315,9 @@ def cohort_report_page(request: Request, report: dict | None = None, *,
     """The cohort report page (also GET /cohort/report with Accept: text/html, which passes its
     JSON report; the page recomputes its tables from the same stored fit documents)."""
     started = time.perf_counter()
-    principal = principal or _any_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
-    if not principal.can("read_reports"):
-        return _forbidden(request, principal, "read cohort reports", started)
+    principal = _admit(request, started, "read_reports", "read cohort reports", principal=principal, bearer=True)
+    if isinstance(principal, Response):
+        return principal
     with request.app.state.db.read() as session:
         context = data.cohort_context(session)
     return render(request, "cohort.html", {"principal": principal, **context}, started)
@@ -322,9 +334,9 @@ def _normal_sets_page(request: Request, principal: Principal, started: float, er
 @router.get("/normal-sets", response_class=HTMLResponse)
 def normal_sets_page(request: Request) -> Response:
     started = time.perf_counter()
-    principal = web_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
+    principal = _admit(request, started)
+    if isinstance(principal, Response):
+        return principal
     return _normal_sets_page(request, principal, started)
 
 
@@ -332,11 +344,9 @@ def normal_sets_page(request: Request) -> Response:
 async def build_normal_set(request: Request) -> Response:
     """Build a lab normal set from healthy subjects' trials (admin only)."""
     started = time.perf_counter()
-    principal = web_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
-    if not principal.can("admin") or not _same_origin(request):
-        return _forbidden(request, principal, "build normal sets", started)
+    principal = _admit(request, started, "admin", "build normal sets", same_origin=True)
+    if isinstance(principal, Response):
+        return principal
     form = await request.form()
     codes = [c for c in str(form.get("subjects") or "").replace(",", " ").split() if c]
     key, title = str(form.get("key") or "").strip(), str(form.get("title") or "").strip()[:120]
@@ -364,9 +374,9 @@ def job_state(request: Request, job_id: int) -> Response:
 @router.get("/jobs/{job_id}", response_class=HTMLResponse)
 def job_page(request: Request, job_id: int) -> Response:
     started = time.perf_counter()
-    principal = web_principal(request)
-    if principal is None:
-        return _to_sign_in(request)
+    principal = _admit(request, started)
+    if isinstance(principal, Response):
+        return principal
     with request.app.state.db.read() as session:
         job = data.job_view(session, job_id)
     if job is None:
