@@ -3,6 +3,13 @@
     make_synthetic_trial(vertical="+z", progression="+x", ...) -> SyntheticTrial
     write_synthetic_c3d(synthetic, path)                        the Trial as a C3D (pipeline.c3d_writer)
 
+Placement, public for other generators of recorded trials (`pipeline.fit.model_trial`):
+    walk_to_lab(axes, offset_mm) -> (basis, to_lab)             the walk frame in the lab
+    pelvis_markers(spec, t, hip_fu) -> (markers, hips)          Harrington-consistent pelvis markers
+    lab_markers(pelvis, legs, labels, to_lab) -> (n, m, 3)      all markers, lab frame, in label order
+    marker_labels(label_style, pelvis_posterior) -> {canonical: label}
+    plate_record(index, grf, cop, centre, to_lab, basis)        a clean plate loaded by −GRF
+
 How it is built (all lengths mm, in a body-aligned "walk" frame: f forward, u up, r = f × u to the
 right; lab = offset + f·F + u·U + r·(F × U), F/U the lab unit vectors of progression/vertical):
 - the hip (mean of both hip centres) moves forward at `speed_m_s` with a small surge and a vertical
@@ -27,6 +34,7 @@ pick the left-led ones (`truth.other_cycles`). The file's own events list every 
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -119,12 +127,18 @@ class SyntheticTrial:
     spec: WalkSpec = field(default_factory=WalkSpec)
 
 
-def _walk_basis(axes: LabAxes) -> np.ndarray:
-    """(3, 3) columns F, U, R (= F × U) in lab coordinates."""
+def walk_to_lab(axes: LabAxes, offset_mm) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+    """The walk frame in the lab: `basis` (3, 3), columns F, U, R (= F × U) in lab coordinates, and
+    `to_lab(points)`, walk-frame points (…, 3) mm → lab mm, offset + f·F + u·U + r·R."""
     forward, up = axes.progression_unit, axes.vertical_unit
     if abs(forward @ up) > 1e-9:
         raise GaitlabError(f"progression {axes.progression} must be horizontal, not along the vertical {axes.vertical}")
-    return np.stack([forward, up, np.cross(forward, up)], axis=1)
+    basis = np.stack([forward, up, np.cross(forward, up)], axis=1)
+    offset = np.asarray(offset_mm, float)
+
+    def to_lab(points) -> np.ndarray:
+        return offset + np.asarray(points, float) @ basis.T
+    return basis, to_lab
 
 
 def _contacts(spec: WalkSpec, side: str) -> np.ndarray:
@@ -185,8 +199,11 @@ def _pelvis_rotation(spec: WalkSpec, t: np.ndarray) -> np.ndarray:
     return ry @ rz
 
 
-def _pelvis_markers(spec: WalkSpec, t: np.ndarray, hip_fu: np.ndarray) -> tuple[dict, dict]:
-    """Pelvis markers and the two hip centres (walk frame), Harrington-consistent by construction."""
+def pelvis_markers(spec: WalkSpec, t: np.ndarray, hip_fu: np.ndarray) -> tuple[dict, dict]:
+    """Pelvis markers {LASI, RASI, LPSI, RPSI, SACR: (n, 3)} and the two hip centres {side: (n, 3)},
+    walk frame mm, for the mean hip `hip_fu` (n, 2) [f, u] at times `t` (n,) s: the pelvis of `spec`
+    (width, depth) tilts and turns as in the synthetic walk, and the Harrington 2007 regression on
+    these markers gives the two hip centres, whose mean is `hip_fu` exactly."""
     pw, pd = spec.pelvis_width_mm, spec.pelvis_depth_mm
     offsets = {"right": np.array([-0.24 * pd - 9.9, -0.30 * pw - 10.9, 0.33 * pw + 7.3])}
     offsets["left"] = offsets["right"] * np.array([1.0, 1.0, -1.0])
@@ -219,6 +236,18 @@ def _leg_walk(spec: WalkSpec, side: str, t: np.ndarray, hip_walk: np.ndarray) ->
     return leg
 
 
+def lab_markers(pelvis: dict[str, np.ndarray], legs: dict[str, dict[str, np.ndarray]], labels: dict[str, str],
+                to_lab: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """(n, len(labels), 3) lab markers in the order of `labels` (canonical → file label,
+    `marker_labels`): the walk-frame pelvis markers (`pelvis_markers`), and per side of `legs`
+    ({"left"/"right": {knee, ankle, heel, toe, met: (n, 3) walk mm}}) lateral/medial knee and ankle
+    markers ±50/±35 mm about the centres and HEE, TOE, MT1 on the heel, toe and met."""
+    walk_markers = dict(pelvis)
+    for side in ("left", "right"):
+        walk_markers.update(_leg_markers(legs[side], side))
+    return np.stack([to_lab(walk_markers[c]) for c in labels], axis=1)
+
+
 def _leg_markers(leg: dict[str, np.ndarray], side: str) -> dict[str, np.ndarray]:
     """Lateral/medial pairs symmetric about the true knee and ankle; foot markers as the points."""
     outward = np.array([0.0, 0.0, 1.0 if side == "right" else -1.0])
@@ -246,6 +275,23 @@ def _stance_grf(spec: WalkSpec, side: str, contact_s: float, t_analog: np.ndarra
     return grf, cop, (heel + met) / 2.0
 
 
+def plate_record(index: int, grf_walk_N: np.ndarray, cop_walk_mm: np.ndarray, centre_walk_mm: np.ndarray,
+                 to_lab: Callable[[np.ndarray], np.ndarray], basis: np.ndarray,
+                 half_f_mm: float = 250.0) -> PlateRecord:
+    """A clean plate `index` loaded by −GRF: `grf_walk_N` (n_analog, 3) the GRF on the body acting
+    at `cop_walk_mm` (n_analog, 3), walk frame; the moment about the surface centre (the floor point
+    below `centre_walk_mm`) is (COP − centre) × F; no free moment; the surface 2·`half_f_mm` along
+    the walk by 400 mm across. Lab frame by `walk_to_lab`'s `basis` and `to_lab`."""
+    force = -(grf_walk_N @ basis.T)
+    cop_lab = to_lab(cop_walk_mm)
+    centre_lab = to_lab(centre_walk_mm * np.array([1.0, 0.0, 1.0]))
+    moment = np.cross(cop_lab - centre_lab, force)
+    return PlateRecord(index=index, force_N=force, moment_Nmm=moment, cop_mm=cop_lab,
+                       free_moment_Nmm=np.zeros_like(force),
+                       corners_mm=to_lab(_plate_corners_walk(centre_walk_mm, half_f=half_f_mm)),
+                       centre_mm=centre_lab)
+
+
 def _plate_corners_walk(centre: np.ndarray, half_f: float = 250.0, half_r: float = 200.0) -> np.ndarray:
     """(4, 3) surface corners, C3D order, so that the plate frame (ezc3d) is x = f, y = r, z = down."""
     f, r = np.array([half_f, 0, 0]), np.array([0, 0, half_r])
@@ -262,12 +308,7 @@ def _plates(spec, t, t_analog, legs, to_lab, basis) -> tuple[tuple[PlateRecord, 
         def leg_at(name, time_s, side=side):
             return np.array([np.interp(time_s, t, legs[side][name][:, k]) for k in range(3)])
         grf, cop, centre = _stance_grf(spec, side, contact_s, t_analog, leg_at)
-        force = -(grf @ basis.T)                                     # load on the plate, lab
-        cop_lab, centre_lab = to_lab(cop), to_lab(centre * np.array([1.0, 0.0, 1.0]))
-        moment = np.cross(cop_lab - centre_lab, force)
-        plates.append(PlateRecord(index=index, force_N=force, moment_Nmm=moment, cop_mm=cop_lab,
-                                  free_moment_Nmm=np.zeros_like(force),
-                                  corners_mm=to_lab(_plate_corners_walk(centre)), centre_mm=centre_lab))
+        plates.append(plate_record(index, grf, cop, centre, to_lab, basis))
         grf_lab[index], plate_side[index] = grf @ basis.T, side
     return tuple(plates), grf_lab, plate_side
 
@@ -283,8 +324,10 @@ def _events(spec: WalkSpec) -> tuple[FileEvent, ...]:
     return tuple(sorted(events, key=lambda e: e.time_s))
 
 
-def _labels(label_style: str, pelvis_posterior: str) -> dict[str, str]:
-    """canonical → label written in the file."""
+def marker_labels(label_style: str, pelvis_posterior: str) -> dict[str, str]:
+    """canonical → label written in the file, in file order: pelvis (LASI, RASI, then SACR for
+    `pelvis_posterior` "sacrum" or LPSI, RPSI for "psis"), then each leg's KNE KNM ANK MED HEE TOE
+    MT1, left first; `label_style` "pig" keeps the canonical names, "isb" writes L_FME …"""
     canon = ["LASI", "RASI"] + (["SACR"] if pelvis_posterior == "sacrum" else ["LPSI", "RPSI"])
     canon += [s + base for s in "LR" for base in ("KNE", "KNM", "ANK", "MED", "HEE", "TOE", "MT1")]
     if label_style == "pig":
@@ -317,25 +360,20 @@ def make_synthetic_trial(vertical: str = "+z", progression: str = "+x", *, spec:
     """
     spec = spec or WalkSpec()
     axes = LabAxes(vertical=vertical, progression=progression)
-    basis = _walk_basis(axes)
+    basis, to_lab = walk_to_lab(axes, lab_offset_mm)
     offset = np.asarray(lab_offset_mm, float)
-    def to_lab(points):
-        return offset + np.asarray(points, float) @ basis.T
     n_frames = int(round(spec.duration_s * spec.marker_rate_hz))
     t = np.arange(n_frames) / spec.marker_rate_hz
     ratio = int(round(spec.analog_rate_hz / spec.marker_rate_hz))
     t_analog = np.arange(n_frames * ratio) / spec.analog_rate_hz
-    pelvis, hips = _pelvis_markers(spec, t, _hip_walk(spec, t))
+    pelvis, hips = pelvis_markers(spec, t, _hip_walk(spec, t))
     legs = {side: _leg_walk(spec, side, t, hips[side]) for side in ("left", "right")}
-    walk_markers = dict(pelvis)
-    for side in ("left", "right"):
-        walk_markers.update(_leg_markers(legs[side], side))
-    labels = _labels(label_style, pelvis_posterior)
+    labels = marker_labels(label_style, pelvis_posterior)
     plates, grf_lab, plate_side = _plates(spec, t, t_analog, legs, to_lab, basis)
     events = _events(spec)
     trial = Trial(source_format="c3d", marker_rate_hz=spec.marker_rate_hz,
                   marker_labels=tuple(labels.values()), marker_descriptions=("",) * len(labels),
-                  markers_mm=np.stack([to_lab(walk_markers[c]) for c in labels], axis=1),
+                  markers_mm=lab_markers(pelvis, legs, labels, to_lab),
                   analog_rate_hz=spec.analog_rate_hz, plates=plates, events=events if file_events else (),
                   subject=SubjectParameters(mass_kg=spec.mass_kg, height_mm=spec.height_mm,
                                             leg_length_left_mm=900.0, leg_length_right_mm=900.0))

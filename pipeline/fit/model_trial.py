@@ -18,8 +18,8 @@ truth), solved once by least squares so that the segments move near constant ang
 and the HAT stays upright: the trial pipeline's HAT CM is the hip raised by a constant, so an
 upright HAT is the only one a trial can carry (measured: ≤ 0.001° SS alone, ≤ 0.09° half cycle).
 
-The trial (the synthetic generator's approach, `pipeline.synthetic_trial`, whose private helpers
-are reused): walk frame f forward, u up = the model's sagittal plane; pelvis markers place the
+The trial (the synthetic generator's approach, with `pipeline.synthetic_trial`'s placement
+functions): walk frame f forward, u up = the model's sagittal plane; pelvis markers place the
 Harrington hips so that their mean is the model hip exactly; lateral/medial knee and ankle markers
 sit ±50/±35 mm about the model's centres; MT1 is the model MET; heel and toe are rigid on each
 foot. Without a DS truth the SS start pose is held still through double support. The pose is held
@@ -44,9 +44,9 @@ from pipeline.fit import multiple_shooting as ms
 from pipeline.fit import phase_models as pm
 from pipeline.fit import symbolic_chain as sc
 from pipeline.fit.sum_model import DS_NODES, JOINTS, SS_NODES
-from pipeline.synthetic_trial import (WalkSpec, _labels, _leg_markers, _pelvis_markers, _plate_corners_walk,
-                                      _walk_basis)
-from pipeline.trial import FileEvent, PlateRecord, SubjectParameters, Trial
+from pipeline.synthetic_trial import (WalkSpec, lab_markers, marker_labels, pelvis_markers, plate_record,
+                                      walk_to_lab)
+from pipeline.trial import FileEvent, SubjectParameters, Trial
 
 G_M_S2 = 9.81
 # contract segment angles (deg) and angular velocities (deg/s) at the trailing toe-off
@@ -318,19 +318,6 @@ def _legs(pts: dict, lead_side: str) -> dict[str, dict[str, np.ndarray]]:
     return out
 
 
-def _plate(index: int, grf_walk_N: np.ndarray, cop_walk_mm: np.ndarray, centre_walk_mm: np.ndarray,
-           to_lab, basis: np.ndarray) -> PlateRecord:
-    """A clean plate loaded by −GRF (analog samples (n, 3) walk frame); moment about its centre."""
-    force = -(grf_walk_N @ basis.T)
-    cop_lab = to_lab(cop_walk_mm)
-    centre_lab = to_lab(centre_walk_mm * np.array([1.0, 0.0, 1.0]))
-    moment = np.cross(cop_lab - centre_lab, force)
-    return PlateRecord(index=index, force_N=force, moment_Nmm=moment, cop_mm=cop_lab,
-                       free_moment_Nmm=np.zeros_like(force),
-                       corners_mm=to_lab(_plate_corners_walk(centre_walk_mm, half_f=PLATE_HALF_F_MM)),
-                       centre_mm=centre_lab)
-
-
 def _loads(truth: ModelTruth, ds: ModelTruth | None, n_frames: int, k: dict, ratio: int) -> dict:
     """(n_analog, 3) walk-frame GRF under the lead foot, the trailing foot before toe-off and after
     its contact. Each frame's value is held over the frame; the trailing plate unloads one analog
@@ -373,20 +360,12 @@ def model_trial(truth: ModelTruth, *, start_s: float, height_mm: float, ds: Mode
         raise GaitlabError("the lead contact must come at least 3 frames before the trailing toe-off")
     n_frames = k["end"] + 1 + frames_after
     t = np.arange(n_frames) / rate
-    axes = LabAxes(vertical="+z", progression="+x")
-    basis = _walk_basis(axes)
-    offset = np.array([350.0, -420.0, 0.0])
-
-    def to_lab(points):
-        return offset + np.asarray(points, float) @ basis.T
+    basis, to_lab = walk_to_lab(LabAxes(vertical="+z", progression="+x"), (350.0, -420.0, 0.0))
     parts = [(k["toe_off"], truth)] if ds is None else [(k["start"], ds), (k["toe_off"], truth)]
     pts = _frames_of(parts, n_frames)
     legs = _legs(pts, lead_side)
-    pelvis, _ = _pelvis_markers(spec, t, pts["hip"])
-    walk_markers = dict(pelvis)
-    for side in ("left", "right"):
-        walk_markers.update(_leg_markers(legs[side], side))
-    labels = _labels("pig", "psis")
+    pelvis, _ = pelvis_markers(spec, t, pts["hip"])
+    labels = marker_labels("pig", "psis")
     trail = "left" if lead_side == "right" else "right"
     loads = _loads(truth, ds, n_frames, k, ratio)
     plates = []
@@ -394,12 +373,12 @@ def model_trial(truth: ModelTruth, *, start_s: float, height_mm: float, ds: Mode
                                      (3, trail, n_frames - 1, "trail_on")):
         foot = (legs[side]["heel"][frame] + legs[side]["met"][frame]) / 2.0
         cop = np.tile(foot * np.array([1.0, 0.0, 1.0]), (n_frames * ratio, 1))
-        plates.append(_plate(index, loads[load], cop, foot, to_lab, basis))
+        plates.append(plate_record(index, loads[load], cop, foot, to_lab, basis, half_f_mm=PLATE_HALF_F_MM))
     events = (FileEvent(lead_side, "foot_contact", float(start_s)), FileEvent(trail, "toe_off", float(t_ss[0])),
               FileEvent(trail, "foot_contact", float(t_ss[-1])))
     return Trial(source_format="c3d", marker_rate_hz=rate, marker_labels=tuple(labels.values()),
                  marker_descriptions=("",) * len(labels),
-                 markers_mm=np.stack([to_lab(walk_markers[c]) for c in labels], axis=1),
+                 markers_mm=lab_markers(pelvis, legs, labels, to_lab),
                  analog_rate_hz=rate * ratio, plates=tuple(plates), events=events,
                  subject=SubjectParameters(mass_kg=truth.mass_kg, height_mm=height_mm,
                                            leg_length_left_mm=900.0, leg_length_right_mm=900.0))
