@@ -232,3 +232,17 @@ def test_asking_for_a_fit_needs_the_fit_role_and_stored_files(served):
     again = clinician.post("/web/subjects/S001/fits", data={"model": "sum"})        # idempotent: same job
     assert again.headers["location"] == asked.headers["location"]
     assert uploader.post("/web/subjects/S001/fits", data={"model": "nope"}).status_code == 400
+
+
+def test_posts_from_another_site_are_refused_even_for_a_role_that_may(served):
+    evil = {"Origin": "https://evil.example"}
+    admin = client(served, "admin")
+    upload = admin.post("/web/subjects/S001/trials", data={"kind": "walk"}, headers=evil)
+    assert upload.status_code == 403 and "Upload from this server&#39;s own page." in upload.text
+    fit = admin.post("/web/subjects/S001/fits", data={"model": "sum"}, headers=evil)
+    assert fit.status_code == 403 and "The admin role may not ask for fits." in fit.text
+    normal = admin.post("/web/normal-sets", data={"key": "x", "subjects": "S001"}, headers=evil)
+    assert normal.status_code == 403 and "The admin role may not build normal sets." in normal.text
+    same_site = admin.post("/web/normal-sets", data={"key": "x", "subjects": "NOPE"},
+                           headers={"Sec-Fetch-Site": "same-origin"})
+    assert same_site.status_code == 400                  # let through to the form (no such subject)
