@@ -16,9 +16,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from pipeline.errors import GaitlabError
 from pipeline.fit import moment_basis
 from pipeline.fit import sum_model
-from pipeline.fit.multiple_shooting import GRF_ROWS, Stage, StageResult, grf_function, solve_stage
+from pipeline.fit.multiple_shooting import GRF_ROWS, Stage, StageResult, SubPhase, grf_function, solve_stage
 from pipeline.fit.targets import Targets
 
 MIRROR = {"lead_foot": "trail_foot", "lead_tibia": "trail_tibia", "lead_femur": "trail_femur", "hat": "hat",
@@ -45,30 +46,89 @@ def _mirror_constraints(stage: Stage, xs_vars) -> list:
     return g
 
 
-def _trail_vertical_grf(stage: Stage, xs_vars, nodes) -> ca.MX:
-    """Trailing-foot vertical GRF (%BW) at every double-support node (sub-phases in order)."""
+def _grf_at(stage: Stage, sub: SubPhase, xv, nodes, cols: slice | list) -> ca.MX:
+    """(4, k) GRF (%BW, rows GRF_ROWS: lead x, y, trail x, y) of a sub-phase at its shooting
+    nodes `cols`, with the stage's moment spline at those instants."""
+    times = np.atleast_1d(sub.time_s[cols])
+    b = moment_basis.basis(stage.node_times_s, times)
+    m = ca.mtimes(nodes.T, ca.DM(b.T))
+    f = grf_function(sub, stage.joint_names, stage.body_weight_N)
+    return f.map(len(times))(xv[:, cols], m)
+
+
+def _ds_count(stage: Stage) -> int:
+    """Number of leading double-support sub-phases (ds_heel_rocker, ds, ds_toe_rocker …)."""
+    k = 0
+    while k < len(stage.subphases) and stage.subphases[k].model.name.startswith("ds"):
+        k += 1
+    if k == 0 or k == len(stage.subphases):
+        raise GaitlabError("the Continuous stage needs double support followed by single support")
+    return k
+
+
+def _trail_grf(stage: Stage, xs_vars, nodes) -> ca.MX:
+    """(k, 2) trailing-foot GRF (%BW; x, y) at every double-support node, sub-phases in order
+    (a shared boundary node once)."""
     rows = []
-    for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars)):
-        if not sub.model.name.startswith("ds"):
-            break
-        first = 0 if j == 0 else 1
-        b = moment_basis.basis(stage.node_times_s, sub.time_s[first:])
-        m = ca.mtimes(nodes.T, ca.DM(b.T))
-        grf = grf_function(sub, stage.joint_names, stage.body_weight_N).map(len(sub.time_s) - first)(xv[:, first:], m)
-        rows.append(grf[GRF_ROWS[("grf_percent_bw", "trail", "y")], :].T)
+    for j in range(_ds_count(stage)):
+        sub = stage.subphases[j]
+        g = _grf_at(stage, sub, xs_vars[j], nodes, slice(0 if j == 0 else 1, None))
+        rows.append(g[[GRF_ROWS[("grf_percent_bw", "trail", c)] for c in "xy"], :].T)
     return ca.vertcat(*rows)
 
 
+def lead_pivot_grf(stage: Stage, xs_vars, nodes) -> ca.MX:
+    """(2,) the lead foot's GRF (%BW) at the first double-support node, less the weight of any lead
+    foot already resting flat: what the heel takes at the instant of contact."""
+    sub = stage.subphases[0]
+    g = _grf_at(stage, sub, xs_vars[0], nodes, [0])
+    rest = 100.0 * sub.model.static_mass_kg * sub.model.params.gravity_m_s2 / stage.body_weight_N
+    return ca.vertcat(g[GRF_ROWS[("grf_percent_bw", "lead", "x")], 0],
+                      g[GRF_ROWS[("grf_percent_bw", "lead", "y")], 0] - rest)
+
+
+MIRROR_JOINT = {"lead_ankle": "trail_ankle", "lead_knee": "trail_knee", "lead_hip": "trail_hip",
+                "trail_hip": "lead_hip", "trail_knee": "lead_knee", "trail_ankle": "lead_ankle"}
+
+
+def mirrored_moment_pairs(stage: Stage) -> list[tuple[int, float, int, float]]:
+    """[(stage joint i, its sign at DS start, mirror joint j, its sign at SS end)]: every joint
+    actuated in the first sub-phase whose mirror is actuated in the last (reported moment = sign ·
+    node, contract convention: moment on the distal segment, anticlockwise +)."""
+    first, last = stage.subphases[0].model, stage.subphases[-1].model
+    pairs = []
+    for name, mirror in MIRROR_JOINT.items():
+        if name in first.joint_names and mirror in last.joint_names and mirror in stage.joint_names:
+            pairs.append((stage.joint_names.index(name), first.moment_sign[first.joint_names.index(name)],
+                          stage.joint_names.index(mirror), last.moment_sign[last.joint_names.index(mirror)]))
+    return pairs
+
+
+def _moment_periodicity(stage: Stage, nodes) -> list:
+    """Each reported moment at DS start equals its lead↔trail mirror at SS end (App. A.8: the
+    thesis's Continuous model made the moments continuous over the whole cycle). The spline passes
+    through its nodes, so the first and last node rows are the moments at those instants."""
+    return [si * nodes[0, i] - sj * nodes[-1, j] for i, si, j, sj in mirrored_moment_pairs(stage)]
+
+
 def constraints(stage: Stage, xs_vars, nodes):
-    """(g, lbg, ubg): periodicity (= 0), trailing vertical GRF ≥ 0 in DS and = 0 at the switch,
-    no knee hyperextension."""
-    periodic = _mirror_constraints(stage, xs_vars)
-    fy = _trail_vertical_grf(stage, xs_vars, nodes)
-    k = fy.shape[0]
+    """(g, lbg, ubg) added to the shooting NLP:
+    - periodicity (= 0): mirrored segment angles and angular velocities, and mirrored moments;
+    - heel strike without a jump (= 0): the lead foot's GRF at the first DS node is 0 (it was the
+      swing foot a frame before; with states and moments mirrored this makes every GRF
+      continuous at foot contact, FC1 and FC2);
+    - toe-off (= 0): the trailing foot's GRF, both components, is 0 at the switch (an unloaded foot
+      carries no friction), and its vertical GRF is ≥ 0 at every DS node before it;
+    - no knee hyperextension (≥ 0)."""
+    periodic = _mirror_constraints(stage, xs_vars) + _moment_periodicity(stage, nodes)
+    contact = [lead_pivot_grf(stage, xs_vars, nodes)]
+    trail = _trail_grf(stage, xs_vars, nodes)
+    k = trail.shape[0]
+    fy, fx_switch = trail[:, 1], trail[k - 1, 0]
     knee_g, knee_lb, knee_ub = sum_model.knee_constraints(stage, xs_vars, nodes)
-    g = periodic + [fy] + knee_g
-    lbg = [0.0] * len(periodic) + [0.0] * k + knee_lb
-    ubg = [0.0] * len(periodic) + [np.inf] * (k - 1) + [0.0] + knee_ub
+    g = periodic + contact + [fy, fx_switch] + knee_g
+    lbg = [0.0] * len(periodic) + [0.0, 0.0] + [0.0] * k + [0.0] + knee_lb
+    ubg = [0.0] * len(periodic) + [0.0, 0.0] + [np.inf] * (k - 1) + [0.0] + [0.0] + knee_ub
     return g, lbg, ubg
 
 
