@@ -12,11 +12,9 @@ import numpy as np
 from scipy import stats
 
 from pipeline.errors import GaitlabError
-from pipeline.fit.report import _mean_leaves
+from pipeline.fit.report import mean_discontinuities
 
 GROUPS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
-DISC_GROUPS = {"segment_angle_deg": "segment_angles_deg", "joint_centre_mm": "joint_centres_mm",
-               "moment_Nm": "moments_Nm", "grf_percent_bw": "grf_percent_bw"}
 
 
 def gait_cycle_time_s(fit: dict) -> float:
@@ -29,12 +27,8 @@ def table_6_1(entries: list[dict]) -> list[dict]:
 
 
 def table_6_3(entries: list[dict]) -> list[dict]:
-    rows = []
-    for e in entries:
-        d = e["fit"]["discontinuities"]
-        rows.append({"subject_id": e["fit"]["subject_id"],
-                     **{g: _mean_leaves(d[k]) for g, k in DISC_GROUPS.items()}})
-    return rows
+    return [{"subject_id": e["fit"]["subject_id"], **mean_discontinuities(e["fit"]["discontinuities"])}
+            for e in entries]
 
 
 def table_6_2(entries: list[dict]) -> dict:

@@ -26,23 +26,45 @@ MIRROR = {"lead_foot": "trail_foot", "lead_tibia": "trail_tibia", "lead_femur": 
           "trail_femur": "lead_femur", "trail_tibia": "lead_tibia", "trail_foot": "lead_foot"}
 
 
-def continuous_stage(t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSettings) -> Stage:
+# Second-difference prior of the Continuous model's moment nodes (N·m): weaker than the Sum model's
+# 5 N·m. GRF is tracked under both feet, which identifies the moments, and with periodicity and
+# the contact constraints the 5 N·m prior is what holds the GRF fit back (docs/fits.md: measured).
+PRIOR_SD_NM = 15.0
+
+
+def continuous_stage(t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSettings,
+                     prior_sd_Nm: float | None = PRIOR_SD_NM) -> Stage:
     ds = sum_model.ds_stage(t, seg, hat_m, cfg)
     ss = sum_model.ss_stage(t, seg, hat_m, cfg)
     nodes = np.r_[ds.node_times_s, ss.node_times_s[1:]]
-    return Stage("continuous", ds.subphases + ss.subphases, ds.joint_names, nodes, cfg.prior_sd_Nm,
+    return Stage("continuous", ds.subphases + ss.subphases, ds.joint_names, nodes, prior_sd_Nm,
                  sum_model.steps_per_frame(t, cfg), cfg.ds_magnitude_sd_Nm, cfg.body_weight_N)
 
 
+def _angle_and_rate(sub: SubPhase, xv, name: str, col: int):
+    """(φ, ω) of contract segment `name` at node `col`: a chain link's state, or a held segment's
+    angle at rest; None when the sub-phase does not have that segment."""
+    names = sub.model.segment_names
+    if name in names:
+        i = names.index(name)
+        return xv[i, col] + sub.model.angle_offset_rad[i], xv[sub.model.n + i, col]
+    if name in sub.fixed_angles_rad:
+        return sub.fixed_angles_rad[name], 0.0
+    return None
+
+
 def _mirror_constraints(stage: Stage, xs_vars) -> list:
+    """DS-start angle and angular velocity of every segment = its mirror's at SS end (a segment held
+    flat at one end, e.g. a lead foot that lands flat, makes its mirror flat and at rest there)."""
     first, last = stage.subphases[0], stage.subphases[-1]
-    n0, n1 = first.model.n, last.model.n
     g = []
-    for i, name in enumerate(first.model.segment_names):
-        j = last.model.segment_names.index(MIRROR[name])
-        phi0 = xs_vars[0][i, 0] + first.model.angle_offset_rad[i]
-        phi1 = xs_vars[-1][j, -1] + last.model.angle_offset_rad[j]
-        g += [phi0 - phi1, xs_vars[0][n0 + i, 0] - xs_vars[-1][n1 + j, -1]]
+    for name, mirror in MIRROR.items():
+        a = _angle_and_rate(first, xs_vars[0], name, 0)
+        b = _angle_and_rate(last, xs_vars[-1], mirror, -1)
+        if a is None or b is None or (name not in first.model.segment_names
+                                      and mirror not in last.model.segment_names):
+            continue   # both held: constants, nothing to optimise
+        g += [a[0] - b[0], a[1] - b[1]]
     return g
 
 

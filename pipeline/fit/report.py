@@ -11,6 +11,12 @@ symmetry, this half cycle's trailing toe-off); FC1 = lead at the end of SS vs tr
 DS (the mirrored next double support); FC2 = trail at the end of SS vs lead at the start of DS.
 Positions at FC are compared after shifting x by the hip's advance (one step), so only the shape
 of the configuration counts; hip and HAT are shared by both limbs.
+
+`trial_discontinuities` applies the same comparison to the trial's own (experimental) channels:
+a trial is not periodic (its two ends are different steps), so its FC "jumps" are the trial's
+step-to-step asymmetry, and its FC2 GRF is the load the lead foot already carries in the frame of
+heel strike. A model's jump is an artefact where the trial shows none (docs/fits.md).
+`mean_discontinuities` is the Table 6.3 row: the mean over events and channels of each group.
 """
 from __future__ import annotations
 
@@ -83,10 +89,14 @@ def _series(predicted, group, name, comp=""):
 
 
 def _jump(predicted, group, side_a, side_b, a_idx, b_idx, base, comp, shift):
+    """|a − b − shift|; None when a channel is missing or not finite there (trial data)."""
     name_a = base if side_a is None else f"{side_a}_{base}"
     name_b = base if side_b is None else f"{side_b}_{base}"
+    if name_a not in predicted[group] or name_b not in predicted[group]:
+        return None
     a, b = _series(predicted, group, name_a, comp)[a_idx], _series(predicted, group, name_b, comp)[b_idx]
-    return float(abs(a - b - shift))
+    jump = abs(a - b - shift)
+    return float(jump) if np.isfinite(jump) else None
 
 
 def discontinuities(predicted: dict) -> dict:
@@ -126,7 +136,35 @@ def _jump_grf(predicted, pair, comp):
     sa, sb, ia, ib, _ = pair
     a = np.asarray(predicted["grf_percent_bw"][sa][comp], float)[ia]
     b = np.asarray(predicted["grf_percent_bw"][sb][comp], float)[ib]
-    return float(abs(a - b))
+    jump = abs(a - b)
+    return float(jump) if np.isfinite(jump) else None
+
+
+def _means(values) -> np.ndarray:
+    return np.asarray([np.nan if v is None else v for v in values], float)
+
+
+def trial_discontinuities(predicted: dict, experimental: dict) -> dict:
+    """`discontinuities` of the trial itself: the experimental means (on predicted's time base and
+    phases) compared at the same events (None where the trial lacks a channel)."""
+    trial = {"phase": predicted["phase"], "joint_centres_mm": {}, "segment_angles_deg": {},
+             "moments_Nm": {}, "grf_percent_bw": {}}
+    for name, e in experimental["joint_centres_mm"].items():
+        trial["joint_centres_mm"][name] = [[np.nan, np.nan] if p is None else
+                                           [np.nan if v is None else v for v in p] for p in e["mean"]]
+    for group in ("segment_angles_deg", "moments_Nm"):
+        for name, e in experimental.get(group, {}).items():
+            trial[group][name] = _means(e["mean"])
+    for side, comps in experimental["grf_percent_bw"].items():
+        trial["grf_percent_bw"][side] = {c: _means(e["mean"]) for c, e in comps.items()}
+    return discontinuities(trial)
+
+
+def mean_discontinuities(disc: dict) -> dict:
+    """Table 6.3 row: per group, the mean over every channel and event of a `discontinuities` block."""
+    return {"segment_angle_deg": _mean_leaves(disc["segment_angles_deg"]),
+            "joint_centre_mm": _mean_leaves(disc["joint_centres_mm"]),
+            "moment_Nm": _mean_leaves(disc["moments_Nm"]), "grf_percent_bw": _mean_leaves(disc["grf_percent_bw"])}
 
 
 def within_sd_fractions(predicted: dict, experimental: dict) -> dict:

@@ -61,7 +61,8 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
                 progress: Callable[[float, str], None] | None = None, settings: dict | None = None) -> dict:
     """Fit the subject's chosen trial; returns the `gaitlab.fit.v1` document (JSON-ready dict).
 
-    `settings`: overrides of `sum_model.FitSettings` fields (e.g. {"ds_magnitude_sd_Nm": None} to
+    `settings`: overrides of `sum_model.FitSettings` fields, and `continuous_prior_sd_Nm` (the
+    Continuous model's moment prior, default `continuous_model.PRIOR_SD_NM`) (e.g. {"ds_magnitude_sd_Nm": None} to
     drop the DS ridge, as the recovery test does); default: none.
     Every failure is a GaitlabError with the reason (an unexpected one is logged as a bug first)."""
     try:
@@ -118,11 +119,14 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
     if model not in ("sum", "continuous"):
         raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
     chosen, t, segs, hat_m, lengths, fit_path = _prepare(subject, subj, say)
+    settings = dict(settings)
+    cont_prior = settings.pop("continuous_prior_sd_Nm", continuous_model.PRIOR_SD_NM)
     unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | ({"body_weight_N"} & set(settings))
     if unknown:
-        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see pipeline.fit.sum_model.FitSettings")
+        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see pipeline.fit.sum_model.FitSettings "
+                           "(and continuous_prior_sd_Nm)")
     cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
-    fit = _run(_plan(model, t, segs, hat_m, cfg, seed), segs, hat_m, say)
+    fit = _run(_plan(model, t, segs, hat_m, cfg, seed, cont_prior), segs, hat_m, say)
     say(0.9, "reporting")
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)
     exp = _experimental(pred, t)
@@ -149,23 +153,24 @@ def _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths) ->
                      else "internal-rk4 (the dynamics engine was unavailable)"},
         "predicted": pred, "experimental": exp, "rms": rms,
         "discontinuities": report.discontinuities(pred),
+        "discontinuities_trial": report.trial_discontinuities(pred, exp),
         "within_sd": report.within_sd_fractions(pred, exp),
         "summary": report.summary(rms),
         "optimiser": [{"stage": s.name, "success": r.success, "status": r.message, "iterations": r.iterations,
                        "wall_s": r.wall_s, "boundary_gaps_rad": gap}
                       for s, r, gap in zip(fit["stages"], fit["results"], fit["gaps"])],
         "warnings": fit["warnings"],
-        "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": cfg.prior_sd_Nm,
+        "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": fit["stages"][-1].prior_sd_Nm,
                          "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm},
         "experimental_moments": "inverse dynamics of the model chain on the measured kinematics "
                                 "(smoothed); measured trailing GRF in double support",
     }
 
 
-def _plan(model, t, segs, hat_m, cfg, seed):
+def _plan(model, t, segs, hat_m, cfg, seed, continuous_prior_sd_Nm=continuous_model.PRIOR_SD_NM):
     """[(progress fraction, stage, fit() -> (StageResult, warnings))] of the chosen model."""
     if model == "continuous":
-        stage = continuous_model.continuous_stage(t, segs, hat_m, cfg)
+        stage = continuous_model.continuous_stage(t, segs, hat_m, cfg, continuous_prior_sd_Nm)
 
         def fit_cont():
             _, res = continuous_model.fit_continuous(t, segs, hat_m, cfg, stage)
