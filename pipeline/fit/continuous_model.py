@@ -4,12 +4,21 @@ optimisation, single support starting from double support's terminal state.
 - One stage with sub-phases DS (closed chain) → SS foot flat → SS heel rise; states are continuous
   through toe-off (the trailing foot is released with its velocity) and moments are one not-a-knot
   spline through the DS nodes (6) and SS nodes (21), so they are continuous too.
-- The double→single switch is where the trailing foot's vertical GRF reaches zero: a constraint
-  λ_y = 0 at the switch, with λ_y ≥ 0 (the floor cannot pull) at every DS node. The switch instant
-  itself is the trial's toe-off (the time grid is the data's frames).
-- Periodicity as a CONSTRAINT (the thesis used a 500 penalty): the half cycle ends in the mirrored
+- The double→single switch is where the trailing foot's GRF reaches zero: λ_y = 0 AND λ_x = 0 at
+  the switch (an unloaded foot carries no friction), with λ_y ≥ 0 (the floor cannot pull) at every
+  DS node. The switch instant itself is the trial's toe-off (the time grid is the data's frames).
+- Periodicity as CONSTRAINTS (the thesis used a 500 penalty on angles; its moments were continuous
+  over the whole cycle, A.8 "except with the joint moments"): the half cycle ends in the mirrored
   state it began in: each DS-start segment angle and angular velocity equals its mirror at the end
-  of single support (lead ↔ trail, HAT ↔ HAT, DS trailing foot ↔ SS stance foot).
+  of single support (lead ↔ trail, HAT ↔ HAT; a segment held flat at one end, e.g. a lead foot
+  that lands flat, makes its mirror flat and at rest at the other), and each reported joint moment
+  at DS start equals its mirror at SS end (lead_ankle(DS start) = trail_ankle(SS end), …, hips too).
+- Heel strike without a jump: the lead foot's GRF at the first DS node is 0 (less the weight of a
+  foot that lands flat). With states and moments mirrored, the DS chain then has the SS-end
+  accelerations, so the trailing foot takes over exactly the stance foot's load: GRF continuous at
+  FC1 and FC2. Why this is physical (and the data's own jumps): docs/fits.md.
+Constraints refer to the first and last sub-phases and to names, not to a number of DS sub-phases
+or joints.
 """
 from __future__ import annotations
 

@@ -61,9 +61,9 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
                 progress: Callable[[float, str], None] | None = None, settings: dict | None = None) -> dict:
     """Fit the subject's chosen trial; returns the `gaitlab.fit.v1` document (JSON-ready dict).
 
-    `settings`: overrides of `sum_model.FitSettings` fields, and `continuous_prior_sd_Nm` (the
-    Continuous model's moment prior, default `continuous_model.PRIOR_SD_NM`) (e.g. {"ds_magnitude_sd_Nm": None} to
-    drop the DS ridge, as the recovery test does); default: none.
+    `settings`: overrides of `sum_model.FitSettings` fields (e.g. {"ds_magnitude_sd_Nm": None} to
+    drop the DS ridge, as the recovery test does) and `continuous_prior_sd_Nm` (the Continuous
+    model's moment prior, default `continuous_model.PRIOR_SD_NM`); default: none.
     Every failure is a GaitlabError with the reason (an unexpected one is logged as a bug first)."""
     try:
         return _fit_subject(subject, model=model, seed=seed, progress=progress, settings=settings or {})
