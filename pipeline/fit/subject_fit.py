@@ -65,7 +65,8 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
     """Fit the subject's chosen trial; returns the `gaitlab.fit.v1` document (JSON-ready dict).
 
     `settings`: overrides of `sum_model.FitSettings` fields (e.g. {"ds_magnitude_sd_Nm": None} to
-    drop the DS ridge, as the recovery test does); default: none.
+    drop the DS ridge, as the recovery test does) and `continuous_prior_sd_Nm` (the Continuous
+    model's moment prior, default `continuous_model.PRIOR_SD_NM`); default: none.
     Every failure is a GaitlabError with the reason (an unexpected one is logged as a bug first)."""
     try:
         return _fit_subject(subject, model=model, seed=seed, progress=progress, settings=settings or {})
@@ -149,11 +150,14 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
     if model not in ("sum", "continuous"):
         raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
     chosen, t, segs, hat_m, lengths, fit_path = _prepare(subject, subj, say)
+    settings = dict(settings)
+    cont_prior = settings.pop("continuous_prior_sd_Nm", continuous_model.PRIOR_SD_NM)
     unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | ({"body_weight_N"} & set(settings))
     if unknown:
-        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see pipeline.fit.sum_model.FitSettings")
+        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see pipeline.fit.sum_model.FitSettings "
+                           "(and continuous_prior_sd_Nm)")
     cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
-    fit = _run(_plan(model, t, segs, hat_m, seed), cfg, segs, hat_m, say)
+    fit = _run(_plan(model, t, segs, hat_m, seed, cont_prior), cfg, segs, hat_m, say)
     say(0.9, "reporting")
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)
     exp = _experimental(pred, t)
@@ -177,13 +181,14 @@ def _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths) ->
                      else "internal-rk4 (the dynamics engine was unavailable)"},
         "predicted": pred, "experimental": exp, "rms": rms,
         "discontinuities": report.discontinuities(pred),
+        "discontinuities_trial": report.trial_discontinuities(pred, exp),
         "within_sd": report.within_sd_fractions(pred, exp),
         "summary": report.summary(rms),
         "optimiser": [{"stage": s.name, "success": r.success, "status": r.message, "iterations": r.iterations,
                        "wall_s": r.wall_s, "boundary_gaps_rad": gap}
                       for s, r, gap in zip(fit["stages"], fit["results"], fit["gaps"])],
         "warnings": fit["warnings"],
-        "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": cfg.prior_sd_Nm,
+        "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": fit["stages"][-1].prior_sd_Nm,
                          "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm},
         "experimental_moments": "the trial document's sagittal.joint_moments_Nm: planar Newton-Euler "
                                 "inverse dynamics of each leg bottom-up from its measured GRF at its COP "
@@ -196,11 +201,11 @@ def _moments_filter(doc) -> str:
     return "raw positions" if f is None else f"positions low-passed: {f.kind}, {f.cutoff_hz:g} Hz"
 
 
-def _plan(model, t, segs, hat_m, seed):
+def _plan(model, t, segs, hat_m, seed, continuous_prior_sd_Nm=continuous_model.PRIOR_SD_NM):
     """[(progress fraction, stage name, make(cfg) -> (stage, fit() -> (StageResult, warnings)))]."""
     if model == "continuous":
         def make_cont(cfg):
-            stage = continuous_model.continuous_stage(t, segs, hat_m, cfg)
+            stage = continuous_model.continuous_stage(t, segs, hat_m, cfg, continuous_prior_sd_Nm)
 
             def fit_cont():
                 _, res = continuous_model.fit_continuous(t, segs, hat_m, cfg, stage)
