@@ -76,7 +76,8 @@ def test_experimental_moments_are_the_trial_documents_at_the_fit_instants(pig_fi
     frame_of = {round(t, 6): k for k, t in enumerate(trial.sagittal.time_s)}
     frames = [frame_of[round(t, 6)] for t in doc["predicted"]["time_s"]]
     exp = doc["experimental"]["moments_Nm"]
-    assert set(exp) == set(doc["predicted"]["moments_Nm"])
+    # the lab's inverse dynamics has no trailing-metatarsal moment; the DS model's toe rocker has
+    assert set(exp) == set(doc["predicted"]["moments_Nm"]) - {"trail_met"}
     for name, channel in exp.items():
         assert channel["mean"] == [trial.sagittal.joint_moments_Nm[name][k] for k in frames], name
         assert channel["sd"] == [DEFAULT_SD["moments_Nm"]] * len(frames)
@@ -104,7 +105,11 @@ def test_within_sd_moments_and_priors_are_reported(pig_fit):
         doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_1sd"]
     assert doc["moment_prior"]["sd_Nm"] == 5.0
     assert set(doc["predicted"]["moments_Nm"]) == {"lead_ankle", "lead_knee", "lead_hip",
-                                                   "trail_hip", "trail_knee", "trail_ankle"}
+                                                   "trail_hip", "trail_knee", "trail_ankle", "trail_met"}
+    met = np.array(doc["predicted"]["moments_Nm"]["trail_met"])
+    phase = np.array(doc["predicted"]["phase"])
+    assert np.all(met[~np.isin(phase, ["ds_toe_rocker", "ds_heel_toe_rocker"])] == 0.0)  # no MET joint there
+    assert np.abs(met[phase == "ds_toe_rocker"]).max() > 0.1
     assert doc["target"]["sd_source"] == "default"          # one trial: no trial-to-trial SD
     assert doc["warnings"] == []
 
