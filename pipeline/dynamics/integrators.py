@@ -214,7 +214,7 @@ def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact,
         out[k, 1 + i], out[k, 1 + n + i], out[k, 1 + 2 * n + i] = theta[i], omega[i], alpha[i]
         out[k, 1 + 3 * n + i] = M[i]
     base = 1 + 4 * n
-    out[k, base] = M[n] if M.shape[0] > n else 0.0
+    out[k, base] = 0.0
     for h in range(nh):
         out[k, base + 6 + h] = mu[h] if hact[h] else 0.0
         if hact[h]:
@@ -278,7 +278,7 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
     ne, size, nmu = nh + 2 + ang_i.shape[0], n + 2 + nh, max(nh, 1)
     hseg, hjoint = hold_i[:, 0].copy(), hold_i[:, 1].copy()
     work, K, rhs, B, C, M = np.empty((4, n)), np.empty((size, size)), np.empty(size), np.empty((n, n)), \
-        np.empty(n), np.empty(coefs.shape[2])      # M: n moments, or n+1 (end moment, closed chain)
+        np.empty(n), np.empty(n)
     stage, a_st, ts, os_ = np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n)
     lam_s, mu_s, force = np.zeros(2), np.zeros(nmu), np.empty(2)   # λ stays 0 in the open fast paths
     theta, omega, alpha, lam, mu = theta0.copy(), omega0.copy(), np.empty(n), np.zeros(2), np.zeros(nmu)

@@ -50,7 +50,7 @@ def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
         work[0, p], work[1, p], work[2, p], work[3, p] = s, c, a, b
         B[p, p] = m * (d * d + e * e) + above * l * l + P[4, p]
         C[p] = g * (a * s + b * c) - moments[p]
-        if p + 1 < moments.shape[0]:   # moments (n+1,): M_{n+1} acts on the last segment (closed chain)
+        if p + 1 < n:
             C[p] += moments[p + 1]
         above += m
     for q in range(n):

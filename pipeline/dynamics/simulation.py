@@ -63,8 +63,7 @@ class Simulation:
     omega_rad_s: np.ndarray         # (k, n)
     alpha_rad_s2: np.ndarray        # (k, n)
     joint_moments_Nm: np.ndarray    # (k, n) M_1 … M_n applied, incl. hold moments (M_1 = ground pivot)
-    end_moment_Nm: np.ndarray       # (k,) moment at the far end of a closed chain: the schedule's
-                                    # joint n+1 (if given) plus any hold moment there (0 otherwise)
+    end_moment_Nm: np.ndarray       # (k,) hold moment at the far end of a closed chain (0 otherwise)
     grf_N: np.ndarray               # (k, 2) total GRF = Σ m_i (a_i + g), thesis Eqs 4.17–4.20
     grf_trail_N: np.ndarray | None  # (k, 2) closed chain: force on the far end (Lagrange multipliers)
     grf_lead_N: np.ndarray | None   # (k, 2) closed chain: total − trail (thesis §5.2.4)
@@ -89,9 +88,7 @@ def simulate(chain: Chain, theta0_rad, omega0_rad_s, moments: MomentSchedule | N
     """Integrate the chain from (θ0, θ̇0) for `duration_s` at fixed step `dt_s`.
 
     constraint: None (open chain pinned at joint 1), a `closed_chain.ClosedLoop`, or "closed" (far end
-    pinned where θ0 puts it, the last two segments dependent). `moments` has n joints, or n + 1 for a
-    closed chain: joint n+1 is a moment at the held far end on the last segment (the DS model's
-    trailing-metatarsal moment while the toe is flat, thesis §5.3). holds: `foot_constraint.Hold`s (flat
+    pinned where θ0 puts it, the last two segments dependent). holds: `foot_constraint.Hold`s (flat
     foot, held toe, Model 2's upright HAT). events: `AngleEvent`s that end the run.
     """
     theta0 = state_vector(chain, theta0_rad, "theta0_rad").copy()
@@ -100,11 +97,9 @@ def simulate(chain: Chain, theta0_rad, omega0_rad_s, moments: MomentSchedule | N
     if method not in ("rk4", "taylor"):
         raise GaitlabError(f"method {method!r} is unknown; use 'rk4' (accurate default) or 'taylor' (thesis)")
     schedule = MomentSchedule.zeros(chain.n) if moments is None else moments
-    end_moment = constraint is not None and schedule.n_joints == chain.n + 1
-    if schedule.n_joints != chain.n and not end_moment:
+    if schedule.n_joints != chain.n:
         raise GaitlabError(f"moments: the schedule has {schedule.n_joints} joints but the chain has "
-                           f"{chain.n} (joint 1 = ground pivot … joint {chain.n}; a closed chain may "
-                           f"add joint {chain.n + 1}, a moment at its held far end)")
+                           f"{chain.n} (joint 1 = ground pivot … joint {chain.n})")
     loop = _loop(chain, theta0, constraint)
     holds = validate_holds(chain, holds)
     _check_holds(chain, holds, omega0, loop)

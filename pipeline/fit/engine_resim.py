@@ -26,8 +26,7 @@ log = logging.getLogger(__name__)
 class SubPhaseRun:
     sub: SubPhase
     states: np.ndarray            # (N+1, 2n) θ, ω at the sub-phase's nodes
-    moments_Nm: np.ndarray        # (N+1, n) chain joint moments M_1 … M_n at the nodes (n + 1 columns
-                                  # when the model has a moment at its held far end)
+    moments_Nm: np.ndarray        # (N+1, n) chain joint moments M_1 … M_n at the nodes
     grf_total_N: np.ndarray       # (N+1, 2) total ground reaction (incl. mass resting on the floor)
     grf_trail_N: np.ndarray | None  # (N+1, 2) force at the held far end (closed chains)
     engine: bool = True             # False: the engine was unavailable, the fit's own RK4 was used
@@ -40,8 +39,7 @@ def chain_of(sub: SubPhase) -> Chain:
 
 
 def chain_nodes(stage: Stage, sub: SubPhase, nodes_Nm: np.ndarray) -> np.ndarray:
-    """(n_nodes, n or n + 1) stage moment nodes on the sub-phase chain's joints (0 at a free pivot;
-    column n + 1: the moment at a closed chain's held end, when the model has one)."""
+    """(n_nodes, n) stage moment nodes on the sub-phase chain's joints (0 at a free pivot)."""
     cols = [nodes_Nm[:, stage.joint_names.index(j)] if j in stage.joint_names else np.zeros(len(nodes_Nm))
             for j in sub.model.joint_names]         # a joint the stage does not actuate: 0
     return np.stack(cols, axis=1)
@@ -54,7 +52,7 @@ def _constraint(sub: SubPhase, x0: np.ndarray):
     foot are the dependent pair (the dynamics do not depend on the choice)."""
     if not sub.model.closed:
         return None
-    if "trail_toe" not in sub.model.segment_names:
+    if not sub.model.has_toe:
         return "closed"
     from pipeline.dynamics.closed_chain import make_loop
     n = sub.model.n
@@ -78,10 +76,7 @@ def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarr
     grf = sim.grf_N[idx] + np.array([0.0, sub.model.static_mass_kg * sub.model.params.gravity_m_s2])
     trail = None if sim.grf_trail_N is None else sim.grf_trail_N[idx]
     assert states.shape[0] == k
-    moments = sim.joint_moments_Nm[idx]
-    if len(sub.model.joint_names) == n + 1:
-        moments = np.column_stack([moments, sim.end_moment_Nm[idx]])
-    return SubPhaseRun(sub, states, moments, grf, trail)
+    return SubPhaseRun(sub, states, sim.joint_moments_Nm[idx], grf, trail)
 
 
 def run_subphase_internal(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
@@ -123,7 +118,7 @@ def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray,
             log.warning("dynamics engine unavailable (%s); re-simulating with the fit's equations", error)
             runs.append(run_subphase_internal(stage, sub, x, np.asarray(nodes_Nm, float)))
         except GaitlabError as error:
-            if "trail_toe" not in sub.model.segment_names:
+            if not sub.model.has_toe:
                 raise
             # the engine re-closes its dependent pair at every step; with the massless toe near a
             # straight foot–toe line that projection can fail where the plain equations do not

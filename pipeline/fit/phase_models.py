@@ -24,10 +24,8 @@ a free pivot there: a moment at that held end would leave the fit a null directi
 added at every joint of the closed loop changes no acceleration and no ground force; only the feet's
 centres of pressure, which are not fitted, would tell it apart). The trailing-metatarsal moment
 (§5.3, §5.8) acts in Phase 3, as the moment of the MET joint between foot and toe.
-(`symbolic_chain.generalised_forces` and the engine's closed chain accept such an end moment.)
 Joint moments are named by contract joint (`lead_ankle`, `lead_knee`, `lead_hip`, `trail_hip`,
-`trail_knee`, `trail_ankle`, `trail_met`); `None` marks a free (unactuated) pivot. `joint_names`
-has n entries (joints 1 … n) or n + 1 (an actuated moment at a closed chain's held far end).
+`trail_knee`, `trail_ankle`, `trail_met`); `None` marks a free (unactuated) pivot.
 """
 from __future__ import annotations
 
@@ -61,6 +59,11 @@ class PhaseModel:
     @property
     def n(self) -> int:
         return self.params.n
+
+    @property
+    def has_toe(self) -> bool:
+        """The chain goes on through the trailing toe to its held tip (DS Phase 3, §5.3.3)."""
+        return "trail_toe" in self.segment_names
 
 
 def reversed_segment(s: Segment) -> Segment:

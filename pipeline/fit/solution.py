@@ -13,15 +13,16 @@ from pipeline.fit import engine_resim
 from pipeline.fit import phase_models as pm
 from pipeline.fit.multiple_shooting import Stage, SubPhase, point_expressions, angle_expressions
 from pipeline.fit import symbolic_chain as sc
+from pipeline.fit.sum_model import DS_JOINTS
+from pipeline.fit.targets import JOINT_CENTRES, SEGMENTS
 
 BUILDERS = {"ds": pm.double_support, "ss_foot_flat": pm.model5_foot_flat, "ss_heel_rise": pm.model5_heel_rise,
             "ds_heel_rocker": pm.double_support_rocker, "ds_heel_toe_rocker": pm.double_support_rocker,
             "ds_toe_rocker": pm.double_support_toe_rocker}
-# the channels `predicted` carries at every instant (a model's helper links, e.g. the trailing toe, are not
-# data channels and are left out); a moment a sub-phase's model lacks is 0 there (no such joint)
-REPORTED_POINTS = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle", "trail_met", "hat_cm")
-REPORTED_SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
-REPORTED_MOMENTS = ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle", "trail_met")
+# the channels `predicted` carries at every instant: the data's (a model's helper links, e.g. the trailing
+# toe, are not data channels and are left out) and every fitted moment (0 where a sub-phase's model has
+# no such joint)
+REPORTED_POINTS, REPORTED_SEGMENTS, REPORTED_MOMENTS = JOINT_CENTRES, SEGMENTS, DS_JOINTS
 G = 9.81
 
 
@@ -51,7 +52,7 @@ def stage_to_dict(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray, segments: 
 def _model_args(sub: SubPhase) -> list[float]:
     """Extra builder arguments of a sub-phase model (the heel rocker's place in the foot frame, the
     toe's length)."""
-    toe = [float(sub.model.params.l_m[-1])] if "trail_toe" in sub.model.segment_names else []
+    toe = [float(sub.model.params.l_m[-1])] if sub.model.has_toe else []
     if sub.model.name not in ("ds_heel_rocker", "ds_heel_toe_rocker"):
         return toe
     _, _, along, normal = sub.model.attached_points[0]

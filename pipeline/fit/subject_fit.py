@@ -100,26 +100,22 @@ def _prepare(subject: dict, subj, say):
     return chosen, t, segs, hat_m, lengths, fit_path
 
 
-def _has_toe_rocker(stage) -> bool:
-    return any("trail_toe" in sub.model.segment_names for sub in stage.subphases)
-
-
 def _fit_and_resimulate(make, cfg):
     """(stage, result, engine runs, warnings) of one planned stage. A stage with the DS toe rocker
     (Phase 3) that does not converge or cannot be re-simulated is fitted again without it (the
     trailing MET held through double support), and the warnings say so."""
     stage, fit = make(cfg)
     res, notes = fit()
-    runs, failure = None, None if res.success else f"did not converge ({res.message})"
-    if failure is None or not _has_toe_rocker(stage):
+    toe = any(sub.model.has_toe for sub in stage.subphases)
+    failure = None if res.success or not toe else f"did not converge ({res.message})"
+    if failure is None:
         try:
             runs = engine_resim.run_stage(stage, res.states[0][0], res.nodes_Nm, [x[0] for x in res.states])
+            return stage, res, runs, notes
         except GaitlabError as error:
-            if not _has_toe_rocker(stage):
+            if not toe:
                 raise
             failure = str(error)
-    if runs is not None:
-        return stage, res, runs, notes
     stage, res, runs, notes = _fit_and_resimulate(make, replace(cfg, toe_rocker=False))
     return stage, res, runs, [f"{stage.name}: the fit with the trailing toe rocker (DS Phase 3, §5.3.3) "
                               f"{failure}; shown is the fit with the trailing MET held through double "

@@ -18,9 +18,9 @@ from pipeline.errors import GaitlabError
 from pipeline.fit import moment_basis
 from pipeline.fit import phase_models as pm
 from pipeline.fit.multiple_shooting import Stage, StageResult, SubPhase, solve_stage
-from pipeline.fit.targets import Targets, window
+from pipeline.fit.targets import MOMENTS, Targets, window
 
-JOINTS = ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle")
+JOINTS = MOMENTS                             # the six joint moments of the half cycle
 DS_JOINTS = JOINTS + ("trail_met",)          # + the trailing-metatarsal moment (thesis §5.3, §5.8)
 HEEL_RISE_DROP_DEG = 3.0
 TOE_RISE_MM = 3.0
@@ -139,7 +139,6 @@ class TrailToe:
     tip_m: tuple[float, float]       # the toe tip on the floor (held in Phase 3)
     length_m: float
     flat_angle_rad: float            # contract angle of the flat toe (tip → MET axis, as the foot's)
-    rise_index: int | None           # frame (index into t.time_s) where Phase 3 starts; None: no Phase 3
 
 
 def toe_rise_index(t: Targets, idx: np.ndarray) -> int | None:
@@ -160,7 +159,7 @@ def toe_length_fit_m(t: Targets, idx: np.ndarray, met_m: tuple[float, float], ri
     """The toe length that best explains the trailing MET's path after toe rise as a turn about a tip
     on the floor (1-D least squares of |MET − tip| − length over the Phase 3 frames, the tip at floor
     level `length` from the held MET): the toe is fitted to the trial as the heel rocker is. Bounded to
-    [MET height + 2 mm, 0.15 m]. PiG_Motion3_FF 42 mm, walk.c3d 49 mm, Qualisys 38 mm (rms 2–4.5 mm)."""
+    [MET height + 2 mm, 0.15 m]. PiG_Motion3_FF 46 mm, walk.c3d 49 mm, Qualisys 38 mm (rms 1.9–4.5 mm)."""
     post = idx[idx >= rise]
     path = np.stack([t.mean[("joint_centres_mm", "trail_met", c)][post] for c in "xy"], axis=1) / 1000.0
     path = path[np.isfinite(path).all(axis=1)]
@@ -177,14 +176,14 @@ def trail_toe(t: Targets, idx: np.ndarray, length_m: float | None, rise: int | N
     tip on the floor (y = 0 of the sagittal frame, the lab floor). `length_m` None: fitted to the MET's
     path after toe rise (`toe_length_fit_m`; 0.05 m when there is no toe rise)."""
     pre = idx if rise is None else idx[idx < rise]
-    met = _nan_mean_pt(t, "trail_met", pre if len(pre) else idx[:1])
+    met = _nan_mean_pt(t, "trail_met", pre)          # toe rise is never the first frame
     if length_m is None:
         length_m = 0.05 if rise is None else toe_length_fit_m(t, idx, met, rise)
     drop = float(min(max(met[1], 0.0), 0.95 * length_m))
     tip = (met[0] + float(np.sqrt(length_m ** 2 - drop ** 2)), met[1] - drop)
     ux, uy = (tip[0] - met[0]) / length_m, (tip[1] - met[1]) / length_m      # chain axis u(θ) MET → tip
     theta = float(np.arctan2(-ux, uy))
-    return TrailToe(met, tip, float(length_m), theta + pm.SWING_OFFSET, rise)
+    return TrailToe(met, tip, float(length_m), theta + pm.SWING_OFFSET)
 
 
 def _toe_angles_rad(t: Targets, tip_m: tuple[float, float]) -> np.ndarray:
@@ -262,7 +261,7 @@ def initial_states(stage: Stage, t: Targets) -> list[np.ndarray]:
                         _filled(_angle_rad(t, name), t.time_s))[idx] - off
                        for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)], axis=1)
         om = np.gradient(th, sub.time_s, axis=0)
-        if "trail_toe" in sub.model.segment_names:
+        if sub.model.has_toe:
             th, om = _closed_on_tip(sub, th, om)
         out.append(np.concatenate([th, om], axis=1))
     return out
@@ -307,11 +306,6 @@ def knee_constraints(stage: Stage, xs_vars, nodes):
     return g, lbg, ubg
 
 
-def joint_limits(stage: Stage, xs_vars, nodes):
-    """The NLP's inequality constraints of the Sum stages (no knee hyperextension)."""
-    return knee_constraints(stage, xs_vars, nodes)
-
-
 def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0.0,
               seed: int = 0) -> StageResult:
     """One multiple-shooting solve; a non-zero `start_scale` perturbs the data start (multi-start)."""
@@ -323,7 +317,7 @@ def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0
               for x in x0]
     nodes0 = np.zeros((len(stage.node_times_s), len(stage.joint_names)))
     return solve_stage(stage, tracked_targets(stage, t, cfg.groups), x0, nodes0, max_iter=cfg.max_iter,
-                       extra=joint_limits)
+                       extra=knee_constraints)
 
 
 def fit_stage_robust(stage: Stage, t: Targets, cfg: FitSettings, seed: int = 0,

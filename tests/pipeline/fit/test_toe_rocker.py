@@ -1,5 +1,5 @@
-"""The DS model's trailing toe (thesis §5.3): the trailing-metatarsal moment at the held MET (Phases 1–2),
-the toe rocker after toe rise (Phase 3), and the engine's moment at a closed chain's held end."""
+"""The DS model's trailing toe (thesis §5.3): the held MET a free pivot while the toe is flat (Phases 1–2),
+the toe rocker with the trailing-metatarsal moment after toe rise (Phase 3)."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,7 +9,6 @@ from pipeline.dynamics.chain_model import Chain, Segment
 from pipeline.dynamics.closed_chain import close_loop, make_loop
 from pipeline.dynamics.moment_splines import MomentSchedule
 from pipeline.dynamics.simulation import simulate
-from pipeline.errors import GaitlabError
 from pipeline.fit import phase_models as pm
 from pipeline.fit import symbolic_chain as sc
 from pipeline.fit import sum_model
@@ -24,29 +23,6 @@ def _closed_state(chain: Chain, theta, dependent=None):
     f = np.array(sc.end_constraint_jacobian(sc.ChainParams.from_chain(chain), list(theta), sc.NUMPY))
     omega = np.linalg.svd(f)[2][2:].T @ RNG.uniform(-2, 2, chain.n - 2)   # the end stays still
     return close_loop(chain, theta, omega, loop)
-
-
-def test_engine_takes_a_moment_at_the_held_end_of_a_closed_chain():
-    chain = Chain(tuple(Segment(f"s{i}", 3.0 + i, 0.2, 0.01 * i, 0.4, 0.05) for i in range(4)))
-    th, om = _closed_state(chain, [0.3, -0.2, 2.8, 2.0])
-    moments = np.array([5.0, -3.0, 2.0, 1.0, 7.0])                 # joints 1..4 and the held end
-    sim = simulate(chain, th, om, MomentSchedule.from_nodes([0.0, 1.0], np.vstack([moments, moments])),
-                   0.001, 0.001, constraint="closed", stop_when_unloaded=False)
-    alpha, lam = sc.forward_dynamics_closed(sc.ChainParams.from_chain(chain), list(th), list(om),
-                                            list(moments), sc.NUMPY)
-    np.testing.assert_allclose(sim.alpha_rad_s2[0], alpha, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(sim.grf_trail_N[0], lam, rtol=1e-9, atol=1e-9)
-    assert sim.end_moment_Nm[0] == pytest.approx(7.0)
-    # the end moment changes the motion (it is not dropped)
-    sim0 = simulate(chain, th, om, MomentSchedule.from_nodes([0.0, 1.0], np.vstack([moments[:4]] * 2)),
-                    0.001, 0.001, constraint="closed", stop_when_unloaded=False)
-    assert np.max(np.abs(sim0.alpha_rad_s2[0] - sim.alpha_rad_s2[0])) > 1e-3
-
-
-def test_an_open_chain_refuses_an_end_moment():
-    chain = Chain(tuple(Segment(f"s{i}", 3.0, 0.2, 0.0, 0.4, 0.05) for i in range(3)))
-    with pytest.raises(GaitlabError, match="joints but the chain has"):
-        simulate(chain, [0.1, 0.2, 0.3], [0, 0, 0], MomentSchedule.from_nodes([0, 1], np.zeros((2, 4))), 0.01, 0.001)
 
 
 def _segments():
