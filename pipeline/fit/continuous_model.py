@@ -22,8 +22,6 @@ or joints.
 """
 from __future__ import annotations
 
-from dataclasses import replace
-
 import casadi as ca
 import numpy as np
 
@@ -45,9 +43,8 @@ PRIOR_SD_NM = 15.0
 
 def continuous_stage(t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSettings,
                      prior_sd_Nm: float | None = PRIOR_SD_NM) -> Stage:
-    # the trailing MET held through DS: with the toe rocker the Continuous NLP's mirrored periodicity
-    # is not yet met (periodicity residual 0.03, FC joint-centre jumps 0.9 mm on PiG), docs/fits.md
-    ds = sum_model.ds_stage(t, seg, hat_m, replace(cfg, toe_rocker=False))
+    """DS (with the toe rocker when the trial shows one, §5.3.3) then SS as one stage."""
+    ds = sum_model.ds_stage(t, seg, hat_m, cfg)
     ss = sum_model.ss_stage(t, seg, hat_m, cfg)
     nodes = np.r_[ds.node_times_s, ss.node_times_s[1:]]
     return Stage("continuous", ds.subphases + ss.subphases, ds.joint_names, nodes, prior_sd_Nm,

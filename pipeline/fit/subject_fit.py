@@ -154,6 +154,10 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
                            "(and continuous_prior_sd_Nm)")
     cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
     fit = _run(_plan(model, t, segs, hat_m, seed, cont_prior), cfg, segs, hat_m, say)
+    if not sum_model.has_hat_cm(t):
+        fit["warnings"].insert(0, "the trial has no HAT centre of mass (no subject height in the trial or its "
+                                  "static trial): the HAT is held upright by a 0 ± 5° angle target instead "
+                                  "(thesis §4.5.3)")
     say(0.9, "reporting")
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)
     exp = _experimental(pred, t)

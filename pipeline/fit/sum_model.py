@@ -91,6 +91,7 @@ class LeadFoot:
 
 
 FOOT_FLAT_MARGIN_DEG = 2.0
+ROCKER_AHEAD_MAX_M = 0.010       # a heel rocker lies behind or under the ankle (Qualisys: 4 mm ahead)
 
 
 def _rocker_fit(t: Targets, idx: np.ndarray):
@@ -120,7 +121,7 @@ def lead_foot(t: Targets, seg: dict) -> LeadFoot:
     if fit is not None:
         along, normal, rocker = fit
         length, delta = np.hypot(along, normal), np.arctan2(normal, along)
-        if 0.02 <= length <= 0.3 and along < 0:          # a heel: behind the ankle
+        if 0.02 <= length <= 0.3 and along <= ROCKER_AHEAD_MAX_M:     # a heel: behind or under the ankle
             th = phi_flat + delta
             ankle = (rocker[0] - length * np.sin(th), rocker[1] + length * np.cos(th))
             met = (ankle[0] + l_f * np.sin(phi_flat), ankle[1] - l_f * np.cos(phi_flat))
@@ -186,10 +187,15 @@ def trail_toe(t: Targets, idx: np.ndarray, length_m: float | None, rise: int | N
     return TrailToe(met, tip, float(length_m), theta + pm.SWING_OFFSET)
 
 
-def _toe_angles_rad(t: Targets, tip_m: tuple[float, float]) -> np.ndarray:
-    """(n_frames,) contract angle of the toe from the measured trailing MET to a held tip (a start guess)."""
+def _toe_angles_rad(t: Targets, tip_m: tuple[float, float], flat_rad: float | None) -> np.ndarray:
+    """(n_frames,) contract angle of the toe from the measured trailing MET to a held tip (a start
+    guess), continuous in time and on the branch of the flat toe's angle at the first frame: the
+    MET can turn over the tip (PiG, walk.c3d), where arctan2 would jump by 2π."""
     mx, my = (_filled(t.mean[("joint_centres_mm", "trail_met", c)] / 1000.0, t.time_s) for c in "xy")
-    return np.arctan2(-(tip_m[0] - mx), tip_m[1] - my) + pm.SWING_OFFSET
+    angle = np.unwrap(np.arctan2(-(tip_m[0] - mx), tip_m[1] - my) + pm.SWING_OFFSET)
+    if flat_rad is None:
+        return angle
+    return angle + 2 * np.pi * np.round((flat_rad - angle[0]) / (2 * np.pi))
 
 
 def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
@@ -255,9 +261,11 @@ def _filled(values: np.ndarray, time_s: np.ndarray) -> np.ndarray:
 def initial_states(stage: Stage, t: Targets) -> list[np.ndarray]:
     """States from the trial's own kinematics (README: multiple shooting initialised from data)."""
     out = []
+    flat_toe = next((s.fixed_angles_rad["trail_toe"] for s in stage.subphases if "trail_toe" in s.fixed_angles_rad),
+                    None)
     for sub in stage.subphases:
         idx = np.searchsorted(t.time_s, sub.time_s - 1e-9)
-        th = np.stack([(_toe_angles_rad(t, sub.closure_m) if name == "trail_toe" else
+        th = np.stack([(_toe_angles_rad(t, sub.closure_m, flat_toe) if name == "trail_toe" else
                         _filled(_angle_rad(t, name), t.time_s))[idx] - off
                        for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)], axis=1)
         om = np.gradient(th, sub.time_s, axis=0)
@@ -284,11 +292,25 @@ def _closed_on_tip(sub, th: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.
     return th, om
 
 
+UPRIGHT_HAT_DEG = (0.0, 5.0)      # HAT angle mean ± SD when the trial has no HAT CM (thesis §4.5.3)
+
+
+def has_hat_cm(t: Targets) -> bool:
+    key = ("joint_centres_mm", "hat_cm", "x")
+    return key in t.mean and bool(np.isfinite(t.mean[key]).any())
+
+
 def tracked_targets(stage: Stage, t: Targets, groups=("joint_centres_mm",)) -> dict:
-    """Target arrays on the stage's tracked instants (shared sub-phase boundaries once)."""
+    """Target arrays on the stage's tracked instants (shared sub-phase boundaries once). A trial
+    without a HAT CM (no subject height) tracks the HAT angle at 0 ± 5° instead, the thesis's
+    convention for data without a trunk (§4.5.3): else nothing holds the HAT up (the GRF can be
+    met with the HAT upside down: Qualisys.c3d's fits turned it to 130°)."""
     times = np.concatenate([s.time_s if j == 0 else s.time_s[1:] for j, s in enumerate(stage.subphases)])
     idx = np.searchsorted(t.time_s, times - 1e-9)
-    return {k: (t.mean[k][idx], t.sd[k][idx]) for k in t.mean if k[0] in groups}
+    out = {k: (t.mean[k][idx], t.sd[k][idx]) for k in t.mean if k[0] in groups}
+    if "joint_centres_mm" in groups and not has_hat_cm(t):
+        out[("segment_angles_deg", "hat", "")] = tuple(np.full(len(idx), v) for v in UPRIGHT_HAT_DEG)
+    return out
 
 
 def knee_constraints(stage: Stage, xs_vars, nodes):

@@ -101,3 +101,67 @@ def test_without_the_toe_rocker_the_met_is_held_through_double_support(pig_targe
     stage = sum_model.ds_stage(t, segs, hat_m, sum_model.FitSettings(body_weight_N=74.0 * 9.81, toe_rocker=False))
     assert [s.model.name for s in stage.subphases] == ["ds_heel_rocker", "ds"]
     assert stage.joint_names[-1] == "trail_met"
+
+
+def _targets(subj):
+    from pipeline.fit import subject_fit as sf
+    from pipeline.fit_document import SubjectDocument
+    _, t, segs, hat_m, _, _ = sf._prepare(subj, SubjectDocument.model_validate(subj), lambda f, m: None)
+    return t, segs, hat_m
+
+
+@pytest.fixture(scope="module")
+def walk_targets():
+    from data_paths import real_trial_path
+    return _targets({"schema": "gaitlab.subject.v1", "id": "walk", "height_m": 1.639, "mass_kg": 73.4,
+                     "trials": [str(real_trial_path("walk.c3d"))]})
+
+
+def test_the_toe_start_guess_is_continuous_where_the_met_turns_over_the_tip(walk_targets):
+    """walk.c3d's trailing MET runs forward past the toe's tip before toe-off (the toe link turns
+    through vertical); the start guess must not jump by 2π there: with that jump (session 2) the
+    first shooting gap was 1.4e5 and IPOPT stopped after 300 iterations, the fit fell back."""
+    t, segs, hat_m = walk_targets
+    cfg = sum_model.FitSettings(body_weight_N=73.4 * 9.81)
+    stage = sum_model.ds_stage(t, segs, hat_m, cfg)
+    assert [s.model.name for s in stage.subphases] == ["ds", "ds_toe_rocker"]
+    toe_sub = stage.subphases[-1]
+    k = toe_sub.model.segment_names.index("trail_toe")
+    guess = sum_model.initial_states(stage, t)[-1][:, k] + toe_sub.model.angle_offset_rad[k]
+    met_x = t.mean[("joint_centres_mm", "trail_met", "x")][np.searchsorted(t.time_s, toe_sub.time_s - 1e-9)]
+    assert met_x.max() / 1000.0 > toe_sub.closure_m[0]            # the MET does pass the tip
+    assert np.abs(np.diff(guess)).max() < 0.5                     # rad per frame: no 2π jump
+    flat = stage.subphases[0].fixed_angles_rad["trail_toe"]
+    assert abs(guess[0] - flat) < 0.5                              # the flat toe's branch
+    res = sum_model.fit_stage(stage, t, cfg)
+    assert res.success and res.iterations < 100
+
+
+def test_qualisys_heel_rocker_under_the_ankle_is_used():
+    """Qualisys.c3d's least-moving foot point in early DS is 4 mm ahead of the ankle along the foot
+    and 12 cm below its ankle→MET line: a heel rocker under the ankle, not one behind it."""
+    from data_paths import real_trial_path
+    t, segs, _ = _targets({"schema": "gaitlab.subject.v1", "id": "qual", "height_m": 1.70, "mass_kg": 63.07,
+                           "trials": [str(real_trial_path("Qualisys.c3d"))]})
+    foot = sum_model.lead_foot(t, segs)
+    assert foot.rocker_m is not None and 0.0 < foot.rocker_along_m <= sum_model.ROCKER_AHEAD_MAX_M
+    assert foot.rocker_m[1] < 0.0 < foot.ankle_m[1]           # the rocker's centre below the floor line
+
+
+def test_a_trial_without_a_hat_cm_holds_the_hat_upright():
+    from pipeline.fit import targets as tg
+    from pipeline.process import process_trial
+    from data_paths import real_trial_path
+    doc = process_trial(real_trial_path("Qualisys.c3d"))           # no height: no HAT CM
+    t = tg.from_documents(doc)
+    assert not sum_model.has_hat_cm(t)
+    segs = _segments()
+    stage = sum_model.ss_stage(t, segs, 0.33, sum_model.FitSettings(body_weight_N=63.0 * 9.81))
+    tracked = sum_model.tracked_targets(stage, t, ("joint_centres_mm", "grf_percent_bw"))
+    mean, sd = tracked[("segment_angles_deg", "hat", "")]
+    assert np.all(mean == sum_model.UPRIGHT_HAT_DEG[0]) and np.all(sd == sum_model.UPRIGHT_HAT_DEG[1])
+    res = sum_model.fit_stage(stage, t, sum_model.FitSettings(body_weight_N=63.0 * 9.81))
+    phi = np.degrees(np.concatenate([x[:, sub.model.segment_names.index("hat")]
+                                     + sub.model.angle_offset_rad[sub.model.segment_names.index("hat")]
+                                     for sub, x in zip(stage.subphases, res.states)]))
+    assert res.success and np.abs(phi).max() < 15.0
