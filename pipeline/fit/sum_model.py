@@ -228,7 +228,8 @@ def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
             subs.append(_sub(model, t, frames, foot.ankle_m, closure_m=closure,
                              fixed_points_m={"lead_met": foot.met_m}, fixed_angles_rad=fixed_angles))
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], DS_NODES)
-    return Stage("ds", tuple(subs), DS_JOINTS, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg),
+    joints = DS_JOINTS if any(sub.model.has_toe for sub in subs) else JOINTS   # the MET moment: Phase 3 only
+    return Stage("ds", tuple(subs), joints, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg),
                  cfg.ds_magnitude_sd_Nm, cfg.body_weight_N)
 
 

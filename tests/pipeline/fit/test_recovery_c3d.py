@@ -184,11 +184,9 @@ def test_the_sum_model_recovers_both_stages_without_the_ds_ridge(half_cycle, hal
     assert [p["name"] for p in doc["phases"]] == ["ds", "ss_foot_flat"]
     assert all(o["success"] for o in doc["optimiser"])
     stages = {s["name"]: s for s in doc["solution"]["stages"]}
-    # the truth's trailing MET is a free pivot: the fit's trailing-metatarsal moment (7th column) must
-    # come out ~0 as well
-    true_ds = np.column_stack([ds.nodes_Nm, np.zeros(len(ds.nodes_Nm))])
-    assert stages["ds"]["joint_names"][-1] == "trail_met"
-    assert _relative_rms(stages["ds"]["nodes_Nm"], true_ds) < 0.01          # measured 2.7e-4
+    # the truth's trailing MET stays on the floor (no toe rise): a free pivot, no MET moment fitted
+    assert "trail_met" not in stages["ds"]["joint_names"]
+    assert _relative_rms(stages["ds"]["nodes_Nm"], ds.nodes_Nm) < 0.01      # measured 2.7e-4
     assert _relative_rms(stages["ss"]["nodes_Nm"], ss.nodes_Nm) < 0.01      # measured 1.2e-3
     assert doc["cost"]["total"] < 0.05                                     # measured ~0.012
 

@@ -100,7 +100,7 @@ def test_without_the_toe_rocker_the_met_is_held_through_double_support(pig_targe
     t, segs, hat_m = pig_targets
     stage = sum_model.ds_stage(t, segs, hat_m, sum_model.FitSettings(body_weight_N=74.0 * 9.81, toe_rocker=False))
     assert [s.model.name for s in stage.subphases] == ["ds_heel_rocker", "ds"]
-    assert stage.joint_names[-1] == "trail_met"
+    assert "trail_met" not in stage.joint_names          # a free pivot throughout: no moment to fit
 
 
 def _targets(subj):
