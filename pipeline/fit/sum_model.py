@@ -23,6 +23,7 @@ from pipeline.fit.targets import MOMENTS, Targets, window
 JOINTS = MOMENTS                             # the six joint moments of the half cycle
 DS_JOINTS = JOINTS + ("trail_met",)          # + the trailing-metatarsal moment (thesis §5.3, §5.8)
 HEEL_RISE_DROP_DEG = 3.0
+HEEL_RISE_ANKLE_MM = 3.0
 TOE_RISE_MM = 3.0
 DS_NODES, SS_NODES = 6, 21
 
@@ -65,9 +66,13 @@ def _nan_mean_pt(t: Targets, name: str, idx: np.ndarray) -> tuple[float, float]:
 
 
 def heel_rise_index(t: Targets, ss_idx: np.ndarray) -> int | None:
-    """First single-support frame where the lead foot angle is 3° below its toe-off value."""
+    """First single-support frame where the lead foot angle is 3° below its toe-off value AND the
+    lead ankle is 3 mm above its toe-off height: the heel is rising. The angle alone can drift with a
+    marker high on the foot (PlugInC3D.c3d: 7° over single support while its ankle stays within
+    2 mm, so its foot stays flat)."""
     phi = t.mean[("segment_angles_deg", "lead_foot", "")][ss_idx]
-    below = np.flatnonzero(phi < phi[0] - HEEL_RISE_DROP_DEG)
+    ankle_y = t.mean[("joint_centres_mm", "lead_ankle", "y")][ss_idx]
+    below = np.flatnonzero((phi < phi[0] - HEEL_RISE_DROP_DEG) & (ankle_y > ankle_y[0] + HEEL_RISE_ANKLE_MM))
     if below.size == 0 or below[0] < 2 or below[0] > len(ss_idx) - 3:
         return None
     return int(ss_idx[below[0]])
