@@ -87,7 +87,8 @@ def _prepare_trial(session: Session, payload: dict, ctx: Context) -> dict:
     return {"path": str(ctx.storage.path_for(trial.sha256)), "sha256": trial.sha256,
             "static_path": str(ctx.storage.path_for(static.sha256)) if static else None,
             "static_sha256": static.sha256 if static else None,
-            "marker_map": (subject.document or {}).get("markers")}
+            "marker_map": (subject.document or {}).get("markers"),
+            "height_m": subject.height_m, "mass_kg": subject.mass_kg}
 
 
 def _compute_trial(data: dict, progress: Progress) -> dict:
@@ -96,10 +97,14 @@ def _compute_trial(data: dict, progress: Progress) -> dict:
     except ImportError as error:
         raise _unavailable("trial processing", "pipeline.process", error) from None
     started = time.perf_counter()
+    height_m, mass_kg = data["height_m"], data["mass_kg"]          # the subject's
     document = process_trial(Path(data["path"]), static_path=Path(data["static_path"])
-                             if data["static_path"] else None, marker_map=data["marker_map"])
+                             if data["static_path"] else None, marker_map=data["marker_map"],
+                             subject_height_mm=None if height_m is None else 1000.0 * height_m,
+                             subject_mass_kg=mass_kg)
     return {"document": document.model_dump(mode="json"), "wall_s": time.perf_counter() - started,
-            "static_sha256": data["static_sha256"], "marker_map": data["marker_map"]}
+            "static_sha256": data["static_sha256"], "marker_map": data["marker_map"],
+            "height_m": height_m, "mass_kg": mass_kg}
 
 
 def _store_trial(session: Session, job: ClaimedJob, value: dict) -> dict:
@@ -108,7 +113,9 @@ def _store_trial(session: Session, job: ClaimedJob, value: dict) -> dict:
     trial.summary = trial_summary(value["document"])
     trial.provenance = {"code_version": code_version(), "job_id": job.id,
                         "inputs": {"trial": trial.sha256, "static": value["static_sha256"]},
-                        "parameters": {"marker_map": value["marker_map"]},
+                        "parameters": {"marker_map": value["marker_map"],
+                                       "height_m": value["height_m"],
+                                       "mass_kg": value["mass_kg"]},
                         "timing": {"wall_s": value["wall_s"]}}
     return {"trial_id": trial.id}
 

@@ -6,10 +6,11 @@ from `shared_from_s` on) the force cannot be split between the feet: NaN. A foot
 is on the ground but that no plate contact covers (it stands beside the plates) is unknown too: NaN.
 A foot in swing has zero GRF.
 
-Body weight (contract: `grf_percent_bw`): the subject mass × g when the trial (or its static trial)
-gives it; else the mean vertical GRF of the stance foot in single support — over the single-support
-phase the vertical GRF averages close to body weight (its two humps lie ~ 10–20 % above and its
-valley ~ 20–30 % below), a rough estimate the document warns about.
+Body weight (contract: `grf_percent_bw`): the subject's mass × g (`pipeline.subject_size`: the
+caller's, else the trial's, else its static trial's); else the mean vertical GRF of the stance foot
+in single support — over the single-support phase the vertical GRF averages close to body weight
+(its two humps lie ~ 10–20 % above and its valley ~ 20–30 % below), a rough estimate the document
+warns about.
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ G_M_S2 = 9.81
 @dataclass(frozen=True)
 class BodyWeight:
     newton: float
-    source: str            # "subject" | "static" | "single_support_force"
+    source: str            # "subject" | "trial" | "static" | "single_support_force"
 
 
 def foot_grf_N(side: str, time_s: np.ndarray, contacts: list[Contact],
@@ -51,13 +52,12 @@ def foot_grf_N(side: str, time_s: np.ndarray, contacts: list[Contact],
     return total
 
 
-def body_weight(subject_mass_kg: float | None, static_mass_kg: float | None,
+def body_weight(mass_kg: float | None, mass_source: str | None,
                 stance_vertical_N: np.ndarray) -> BodyWeight | None:
-    """Body weight in N from the subject, else the static trial, else single-support force."""
-    if subject_mass_kg:
-        return BodyWeight(float(subject_mass_kg) * G_M_S2, "subject")
-    if static_mass_kg:
-        return BodyWeight(float(static_mass_kg) * G_M_S2, "static")
+    """Body weight in N: mass × g (source: where the mass came from, `SubjectSize.mass_source`),
+    else the mean single-support vertical force; None when neither is known."""
+    if mass_kg:
+        return BodyWeight(float(mass_kg) * G_M_S2, mass_source)
     finite = stance_vertical_N[np.isfinite(stance_vertical_N)]
     if finite.size < 3 or finite.mean() <= 0:
         return None

@@ -3,6 +3,7 @@
 A thin composition of the steps of the data flow (architecture.md), each in its own module:
 
     read_trial            file → Trial                                  pipeline.read_trial
+    subject_size          height and mass: given, else the files'       pipeline.subject_size
     resolve_markers       labels → canonical markers                    pipeline.markers
     detect_lab_axes       up and progression                            pipeline.axes
     plate_forces          baseline-corrected GRF, COP, free moment      pipeline.force_plates
@@ -54,11 +55,14 @@ class GaitAnalysis:
 
 def process_trial(path: str | os.PathLike, *, static_path: str | os.PathLike | None = None,
                   marker_map: dict[str, str] | None = None, hip_method: str = "harrington",
+                  subject_height_mm: float | None = None, subject_mass_kg: float | None = None,
                   timeout_s: float = 60.0) -> TrialDocument:
     """Process a walking trial (C3D or Nexus CSV) into a `TrialDocument` (see module docstring).
 
     `static_path`: the subject's static trial (pelvis width/depth, HAT CM height, mass);
-    `marker_map`: canonical name → file label overrides; `hip_method`: "harrington" | "davis".
+    `marker_map`: canonical name → file label overrides; `hip_method`: "harrington" | "davis";
+    `subject_height_mm`, `subject_mass_kg`: the subject's (e.g. the subject document's), used in
+    place of the files' for everything that needs them (`pipeline.subject_size`).
     Every user-fixable problem is a GaitlabError.
     """
     from pipeline.read_trial import read_trial
@@ -66,20 +70,25 @@ def process_trial(path: str | os.PathLike, *, static_path: str | os.PathLike | N
     trial = read_trial(path, timeout_s=timeout_s)
     static = read_trial(static_path, timeout_s=timeout_s) if static_path else None
     return process_read_trial(trial, path, static_trial=static, marker_map=marker_map,
-                              hip_method=hip_method)
+                              hip_method=hip_method, subject_height_mm=subject_height_mm,
+                              subject_mass_kg=subject_mass_kg)
 
 
 def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: Trial | None = None,
                        marker_map: dict[str, str] | None = None,
-                       hip_method: str = "harrington") -> TrialDocument:
+                       hip_method: str = "harrington", subject_height_mm: float | None = None,
+                       subject_mass_kg: float | None = None) -> TrialDocument:
     """`process_trial` after reading: `trial` was read from `path` (hashed for `source`)."""
     from pipeline.hip_centres import hip_centres_mm
     from pipeline.joint_centres import joint_centres_mm
     from pipeline.markers import resolve_markers
+    from pipeline.subject_size import subject_size
 
     if hip_method not in HIP_METHODS:
         raise GaitlabError(f"unknown hip-centre method {hip_method!r}; use one of "
                            f"{', '.join(HIP_METHODS)}")
+    size, size_warnings = subject_size(trial, static_trial, subject_height_mm=subject_height_mm,
+                                       subject_mass_kg=subject_mass_kg)
     markers = resolve_markers(trial, marker_map)
     gait = analyse_gait(trial, markers)
     static = (static_trial, resolve_markers(static_trial, marker_map)) if static_trial else None
@@ -87,7 +96,8 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
     leg_length_mm = _leg_length_mm(trial, static)
     hips = hip_centres_mm(markers, pelvis, method=hip_method, leg_length_mm=leg_length_mm)
     joints = joint_centres_mm(markers, hips, gait.axes)
-    warnings = list(trial.warnings) + list(getattr(markers, "notes", ())) + list(joints.warnings)
+    warnings = list(trial.warnings) + size_warnings + list(getattr(markers, "notes", ()))
+    warnings += joints.warnings
     warnings += gait_warnings(gait)
     window = None
     if gait.half_cycle.cycle is not None:
@@ -95,7 +105,7 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
             trial=trial, static=static, markers=markers, axes=gait.axes,
             cycle=gait.half_cycle.cycle, joints=joints, contacts=gait.contacts, plates=gait.plates,
             floor_mm=gait.floor_mm, pelvis_centre_mm=pelvis_centre_mm(markers),
-            hip_method=hip_method, leg_length_mm=leg_length_mm))
+            hip_method=hip_method, leg_length_mm=leg_length_mm, size=size))
         warnings += window.warnings
     return _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings)
 

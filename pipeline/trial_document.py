@@ -105,7 +105,10 @@ class NormalisedDoc(_Model):
 
 class BodyWeightDoc(_Model):                                      # added
     newton: float
-    source: Literal["subject", "static", "single_support_force"]
+    # subject: given to processing (the subject document); trial / static: that file's own mass
+    # (before 2026-12-13 "subject" also meant the trial file's); else the single-support force
+    source: Literal["subject", "trial", "static", "single_support_force"]
+    grf_mean_vertical_percent_bw: Optional[float] = None          # plate-vs-weight check; ~100
 
 
 class TrialDocument(_Model):

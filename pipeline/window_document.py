@@ -7,8 +7,15 @@ marker frames, puts the joint centres in the contract's sagittal frame (`pipelin
 0 % to 50 % of a gait cycle, in 1 % steps"): kinematics with the not-a-knot cubic; the GRF is
 taken straight from the analog samples at the 51 target times (no interpolation across contact).
 
+Height and mass are `WindowInputs.size` (`pipeline.subject_size`: the caller's, else the files').
 HAT CM (thesis §6.3.7, App. A.1): the hip's x, `hat_cm_above_hip_mm(height, static hip height)`
 above the hip; without the subject's height hat_cm and the hat angle are null (a warning says so).
+
+Plate-vs-weight check (`body_weight.grf_mean_vertical_percent_bw`): the mean total vertical GRF
+over the half cycle in % of the body weight used. The half cycle (foot contact to the other foot's
+contact) is one period of steady walking, so the vertical momentum is the same at both ends and
+the mean vertical GRF is the body weight: outside `WEIGHT_CHECK_PERCENT` a warning points at the
+mass, the plates' calibration or unsteady walking. The GRF is not rescaled.
 """
 from __future__ import annotations
 
@@ -19,11 +26,16 @@ import numpy as np
 from pipeline.axes import LabAxes
 from pipeline.foot_grf import BodyWeight, body_weight, foot_grf_N
 from pipeline.half_cycle import HalfCycle
+from pipeline.subject_size import SubjectSize
 from pipeline.window_moments import FILTER_KIND
 from pipeline.trial_document import (BodyWeightDoc, Filter, GrfDoc, GrfSideDoc, NormalisedDoc,
                                      SagittalDoc, numbers_json, points_json)
 
 N_POINTS = 51
+WEIGHT_CHECK_PERCENT = (95.0, 105.0)
+WEIGHT_SOURCES = {"subject": "the subject's mass given to processing",
+                  "trial": "the trial file's mass", "static": "the static trial's mass",
+                  "single_support_force": "estimated from the single-support force"}
 
 
 @dataclass(frozen=True)
@@ -40,6 +52,7 @@ class WindowInputs:
     pelvis_centre_mm: np.ndarray | None
     hip_method: str = "harrington"
     leg_length_mm: float | None = None   # for Davis hips in the static trial
+    size: SubjectSize = SubjectSize()    # the height and mass to use, with their sources
 
 
 @dataclass(frozen=True)
@@ -74,6 +87,7 @@ def window_document(inputs: WindowInputs) -> WindowDocument:
                          {n: a[frames] for n, a in angles.items()}, grf)
     targets_s = cycle.start_s + np.linspace(0.0, 1.0, N_POINTS) * (cycle.end_s - cycle.start_s)
     grf_targets, _ = _grf_percent_bw(inputs, targets_s, [], weight)
+    mean_vertical = _mean_vertical_percent_bw(grf_targets, weight, warnings)
     normalised = _normalised(time_s, points, angles, grf_targets, cycle)
     moments = _moments(inputs, points, frames, targets_s, grf, grf_targets, weight, origin_x, floor,
                        warnings)
@@ -81,8 +95,9 @@ def window_document(inputs: WindowInputs) -> WindowDocument:
     return WindowDocument(
         sagittal=SagittalDoc(time_s=time_s[frames].tolist(), **sagittal),
         normalised=NormalisedDoc(percent=np.linspace(0.0, 50.0, N_POINTS).tolist(), **normalised),
-        body_weight=None if weight is None else BodyWeightDoc(newton=weight.newton,
-                                                               source=weight.source),
+        body_weight=None if weight is None else BodyWeightDoc(
+            newton=weight.newton, source=weight.source,
+            grf_mean_vertical_percent_bw=mean_vertical),
         speed_m_s=_speed_m_s(inputs.pelvis_centre_mm, frames, time_s, axes),
         cadence_steps_min=60.0 / (cycle.end_s - cycle.start_s), warnings=warnings,
         moments_filter=None if moments.cutoff_hz is None else Filter(kind=FILTER_KIND,
@@ -117,11 +132,10 @@ def _hat_above_hip_mm(inputs: WindowInputs, floor_mm: float, warnings: list[str]
     """Winter/thesis HAT CM height above the hip; the static trial's hip height when given."""
     from pipeline.anthropometry import hat_cm_above_hip_mm
 
-    height = inputs.trial.subject.height_mm or (
-        inputs.static[0].subject.height_mm if inputs.static else None)
+    height = inputs.size.height_mm
     if not height:
-        warnings.append("no subject height in the trial or its static trial: hat_cm and the hat "
-                        "segment angle are null")
+        warnings.append("no subject height (none given, none in the trial or its static trial): "
+                        "hat_cm and the hat segment angle are null")
         return None
     hip_height = _static_hip_height_mm(inputs, floor_mm) if inputs.static else None
     return hat_cm_above_hip_mm(float(height), hip_height)
@@ -151,18 +165,42 @@ def _grf_percent_bw(inputs: WindowInputs, time_s: np.ndarray, warnings: list[str
              for role, side in sides.items()}
     if weight is None:
         single = (time_s > cycle.toe_off_s) & (time_s < cycle.end_s)
-        static_mass = inputs.static[0].subject.mass_kg if inputs.static else None
-        weight = body_weight(inputs.trial.subject.mass_kg, static_mass, force["lead"][single, 1])
+        weight = body_weight(inputs.size.mass_kg, inputs.size.mass_source, force["lead"][single, 1])
     if weight is None:
         warnings.append("no body weight (no subject mass, no single-support force): GRF null")
         return {role: np.full_like(f, np.nan) for role, f in force.items()}, None
     if weight.source == "single_support_force":
         warnings.append(f"body weight {weight.newton:.0f} N estimated as the mean vertical GRF in "
-                        "single support (no subject mass in the trial or its static trial)")
+                        "single support (no subject mass given, none in the trial or its static "
+                        "trial)")
     if any(np.isnan(f).any() for f in force.values()):
         warnings.append("part of the window's GRF is unknown (a foot off the plates or two feet "
                         "on one plate): null there")
     return {role: 100.0 * f / weight.newton for role, f in force.items()}, weight
+
+
+def _mean_vertical_percent_bw(grf_targets: dict[str, np.ndarray], weight: BodyWeight | None,
+                              warnings: list[str]) -> float | None:
+    """Mean total vertical GRF over the half cycle in % BW (module docstring): over the normalised
+    0 … 49 % (the 50 % point repeats 0 % of the next half cycle); None unless both feet's GRF is
+    known at every point."""
+    if weight is None:
+        return None
+    total = grf_targets["lead"][:-1, 1] + grf_targets["trail"][:-1, 1]
+    if not np.isfinite(total).all():
+        return None
+    mean = float(total.mean())
+    low, high = WEIGHT_CHECK_PERCENT
+    if not low <= mean <= high:
+        what = ("the subject's mass" if weight.source != "single_support_force"
+                else "the body weight estimate (give the subject's mass)")
+        warnings.append(
+            f"the plates' mean total vertical force over the half cycle is {mean:.1f} % of the body "
+            f"weight used ({weight.newton:.0f} N, {WEIGHT_SOURCES[weight.source]}); in steady "
+            "walking a half cycle is periodic, so it should be ~100 % (expected "
+            f"{low:g}–{high:g} %): check {what}, the force plates' calibration, and whether the "
+            "walk was steady (GRF not rescaled)")
+    return mean
 
 
 def _angles(points: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -125,10 +125,8 @@ def document_moments(inputs, points_mm: dict, frames: np.ndarray, targets_s: np.
     from pipeline.sagittal import to_sagittal_mm
 
     trial, cycle = inputs.trial, inputs.cycle
-    static_subject = inputs.static[0].subject if inputs.static else None
-    height_mm = trial.subject.height_mm or (static_subject.height_mm if static_subject else None)
-    mass = subject_mass_kg(trial.subject.mass_kg or (static_subject.mass_kg if static_subject else None),
-                           None if weight is None else weight.newton)
+    height_mm = inputs.size.height_mm
+    mass = subject_mass_kg(inputs.size.mass_kg, None if weight is None else weight.newton)
     if not height_mm or not mass:
         warnings.append("no subject height or body mass: joint moments are null")
         return DocumentMoments(None, None, None)

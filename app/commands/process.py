@@ -1,7 +1,8 @@
 """Process a walking trial (C3D or Vicon Nexus CSV) into a gaitlab.trial.v1 document.
 
-`gaitlab process TRIAL [--static STATIC] [--markers MAP.json] [--hip-method …] [-o OUT.json]`
-writes the document (contracts.md) to OUT.json, or to stdout without -o.
+`gaitlab process TRIAL [--static STATIC] [--markers MAP.json] [--hip-method …] [--height-m H]
+[--mass-kg M] [-o OUT.json]` writes the document (contracts.md) to OUT.json, or to stdout without -o.
+`--height-m/--mass-kg` (the subject's) are used in place of the files' (docs/processing.md).
 """
 from __future__ import annotations
 
@@ -25,6 +26,10 @@ def register(subparsers) -> None:
                         help='JSON object canonical name → label in the file, e.g. {"LASI": "L_IAS"}')
     parser.add_argument("--hip-method", choices=HIP_METHODS, default="harrington",
                         help="hip joint centre regression (default harrington)")
+    parser.add_argument("--height-m", type=float, metavar="H",
+                        help="the subject's height in m, used in place of the file's")
+    parser.add_argument("--mass-kg", type=float, metavar="M",
+                        help="the subject's mass in kg, used in place of the file's")
     parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
     parser.set_defaults(func=run)
     one_line_usage_errors(parser)
@@ -48,7 +53,9 @@ def run(args) -> int:
             check_input_file(path, what)
     check_output_folder(args.output)
     document = process_trial(args.trial, static_path=args.static, marker_map=marker_map,
-                             hip_method=args.hip_method)
+                             hip_method=args.hip_method,
+                             subject_height_mm=None if args.height_m is None else 1000.0 * args.height_m,
+                             subject_mass_kg=args.mass_kg)
     from app.version import code_version
 
     document = document.model_copy(update={"code_version": code_version()})

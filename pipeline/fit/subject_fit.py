@@ -33,8 +33,12 @@ def lengths_from_trial(doc) -> dict[str, float]:
 
 
 def _process(subject: dict, path: str):
+    """One of the subject's trials processed with the subject's own height and mass (so that the
+    GRF % BW targets, HAT CM and experimental moments use the mass the model has)."""
     from pipeline.process import process_trial
-    return process_trial(path, static_path=subject.get("static"), marker_map=subject.get("markers"))
+    return process_trial(path, static_path=subject.get("static"), marker_map=subject.get("markers"),
+                         subject_height_mm=1000.0 * subject["height_m"],
+                         subject_mass_kg=subject["mass_kg"])
 
 
 def _experimental(pred: dict, t: tg.Targets) -> dict:

@@ -175,6 +175,12 @@ def test_processing_real_trials_and_fit_request(client, settings):
     assert result["cycle"]["lead_side"] in ("left", "right")
     assert walk_view["provenance"]["inputs"] == {"trial": walk["sha256"], "static": static["sha256"]}
     assert "code_version" in walk_view["provenance"]
+    # processed with the subject record's height and mass (the file's agree: no warning)
+    parameters = walk_view["provenance"]["parameters"]
+    assert (parameters["height_m"], parameters["mass_kg"]) == (1.76, 74.0)
+    assert result["body_weight"]["source"] == "subject"
+    assert result["body_weight"]["newton"] == pytest.approx(74.0 * 9.81)
+    assert 97.0 < result["body_weight"]["grf_mean_vertical_percent_bw"] < 98.0
     job = client.post(f"/subjects/{code}/fits", json={"model": "sum"})
     assert job.status_code == 202
     same = client.post(f"/subjects/{code}/fits", json={"model": "sum"})

@@ -118,6 +118,24 @@ def test_process_writes_the_document_to_stdout_and_to_a_file(tmp_path):
     assert json.loads(printed.stdout)["cycle"] == document["cycle"]
 
 
+def test_process_takes_the_subjects_height_and_mass():
+    result = gaitlab("process", real_trial_path("walk.c3d"), "--height-m", "1.64", "--mass-kg", "80")
+    assert result.returncode == 0, result.stderr
+    document = json.loads(result.stdout)
+    assert document["body_weight"]["source"] == "subject"
+    assert document["body_weight"]["newton"] == pytest.approx(80.0 * 9.81)
+    assert any("80.0 kg" in w and "73.4 kg ignored" in w for w in document["warnings"])
+
+
+@pytest.mark.parametrize("args, words", [
+    (("--height-m", "1640"), "height 1.64e+06 mm (1640 m) is not plausible"),
+    (("--mass-kg", "-5"), "mass -5 kg is not plausible"),
+    (("--mass-kg", "heavy"), "invalid float value"),
+])
+def test_implausible_height_or_mass_is_one_line(args, words):
+    assert_one_line_error(gaitlab("process", real_trial_path("walk.c3d"), *args), words)
+
+
 def test_demo_prints_the_summary():
     result = gaitlab("demo")
     assert result.returncode == 0, result.stderr

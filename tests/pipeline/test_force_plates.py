@@ -161,8 +161,8 @@ def test_foot_grf_sums_its_plates_and_is_unknown_where_it_cannot_be_split():
     right = foot_grf_N("right", t, contacts, plates, on_ground=np.array([False, True, True, True]))
     assert np.all(left[0] == 0) and np.isnan(left[2]).all()    # plate 2 is shared from the start
     assert right[3, 2] > 100 and np.all(left[3] == 0)
-    assert body_weight(80.0, None, np.array([1.0])).source == "subject"
-    assert body_weight(None, 70.0, np.array([1.0])).newton == pytest.approx(686.7)
+    assert body_weight(80.0, "subject", np.array([1.0])).source == "subject"
+    assert body_weight(70.0, "static", np.array([1.0])).newton == pytest.approx(686.7)
     estimate = body_weight(None, None, np.array([650.0, 700.0, 750.0]))
     assert (estimate.source, estimate.newton) == ("single_support_force", 700.0)
     assert body_weight(None, None, np.array([np.nan])) is None

@@ -83,7 +83,7 @@ def test_walk_document_has_every_field_and_the_plate_window(walk):
     cycle = walk["cycle"]
     assert cycle["lead_side"] == "left" and cycle["sources"] == ["force_plate"] * 3
     assert (cycle["start_s"], cycle["toe_off_s"], cycle["end_s"]) == pytest.approx((0.7035, 0.844, 1.2265), abs=0.002)
-    assert walk["body_weight"]["source"] == "subject"
+    assert walk["body_weight"]["source"] == "trial"          # the file's PROCESSING mass
     assert walk["markers_used"]["LASI"] == "LASI" and walk["pelvis"]["from_trial"] == "walking"
 
 
@@ -218,7 +218,7 @@ def test_without_plates_the_window_comes_from_kinematics_within_tens_of_ms(walk_
     assert cycle["start_s"] == pytest.approx(0.1405, abs=0.03)
     assert cycle["end_s"] == pytest.approx(0.7035, abs=0.03)
     assert all(v is None for v in doc["sagittal"]["grf_percent_bw"]["lead"]["y"])
-    assert doc["body_weight"]["source"] == "subject"
+    assert doc["body_weight"]["source"] == "trial"
 
 
 @pytest.mark.parametrize("n_frames", [3, 30])

@@ -141,3 +141,16 @@ def test_unknown_model_is_a_clear_error():
     with pytest.raises(GaitlabError, match="unknown"):
         fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70,
                      "trials": ["a.c3d"]}, model="model9")
+
+
+def test_a_qualisys_fit_has_experimental_moments_from_the_subjects_height_and_mass():
+    """Qualisys.c3d carries no height or mass: the subject document's reach processing, so the
+    trial has inverse-dynamics moments, the fit a moment RMS, and the GRF %BW targets use the
+    model's mass (63 kg)."""
+    subject = {"schema": "gaitlab.subject.v1", "id": "qual", "height_m": 1.70, "mass_kg": 63.0,
+               "trials": [str(real_trial_path("Qualisys.c3d"))]}
+    doc = fit_subject(subject)
+    assert doc["summary"]["moment_Nm"] is not None and 0.0 < doc["summary"]["moment_Nm"] < 100.0
+    assert set(doc["experimental"]["moments_Nm"]) >= {"lead_ankle", "lead_knee", "lead_hip",
+                                                      "trail_ankle", "trail_knee", "trail_hip"}
+    assert doc["rms"]["moments_Nm"]["ankle"]["lead_stance"] is not None
