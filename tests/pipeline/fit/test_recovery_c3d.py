@@ -9,6 +9,8 @@ pose held still (not a model simulation), so it is not a recovery target here.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -34,6 +36,19 @@ def truth():
 def c3d_path(truth, tmp_path_factory):
     path = tmp_path_factory.mktemp("model_trial") / "model5.c3d"
     write_c3d(mt.model_trial(truth, start_s=START_S, height_mm=HEIGHT_M * 1000.0), path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def heavier_c3d_path(truth, tmp_path_factory):
+    """The same walk by a subject 1.1× as heavy: every segment mass and the body weight ×1.1 need
+    every force ×1.1 for the same kinematics, so the plates read 1.1× and the file says 77 kg."""
+    trial = mt.model_trial(truth, start_s=START_S, height_mm=HEIGHT_M * 1000.0)
+    plates = tuple(dataclasses.replace(p, force_N=1.1 * p.force_N, moment_Nmm=1.1 * p.moment_Nmm,
+                                       free_moment_Nmm=1.1 * p.free_moment_Nmm) for p in trial.plates)
+    subject = dataclasses.replace(trial.subject, mass_kg=1.1 * MASS_KG)
+    path = tmp_path_factory.mktemp("model_trial") / "model5_heavier.c3d"
+    write_c3d(dataclasses.replace(trial, plates=plates, subject=subject), path)
     return path
 
 
@@ -110,10 +125,11 @@ def test_the_moments_trajectory_is_recovered(truth, fit):
     assert _relative_rms(fitted, true_Nm) < 0.01
 
 
-def test_a_heavier_subject_scales_the_moments_and_keeps_the_cost(c3d_path, truth):
+def test_a_heavier_subject_scales_the_moments_and_keeps_the_cost(heavier_c3d_path, truth):
     """Physics: with every segment mass and the body weight ×1.1 (same lengths), the same kinematics
-    and %BW GRF need moments ×1.1 exactly; the fit finds that (so the check can fail)."""
-    doc = fit_subject(_subject(c3d_path, mass_kg=MASS_KG * 1.1))
+    and %BW GRF (plates ×1.1 / weight ×1.1) need moments ×1.1 exactly; the fit finds that (so the
+    check can fail)."""
+    doc = fit_subject(_subject(heavier_c3d_path, mass_kg=MASS_KG * 1.1))
     nodes = np.asarray(_ss(doc)["nodes_Nm"])
     assert _relative_rms(nodes, truth.nodes_Nm) > 0.05                   # not the truth any more
     assert _relative_rms(nodes, 1.1 * truth.nodes_Nm) < 0.01             # but exactly 1.1 × it
