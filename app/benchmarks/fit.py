@@ -5,8 +5,9 @@ Figures:
   issue's 10 s goal;
 - the fit's least-squares cost vs the best cost of a 20-start run (the data start plus 19 seeded
   perturbed starts per stage, given about 20× the time): the quality yardstick, goal ≤ 1.05×;
-- one Continuous fit's wall time vs the 30 s goal and its mean joint-centre discontinuity vs the
-  thesis's Table 6.3 mean (goal: 5× below).
+- the Continuous fit's median wall time (3 runs) vs the 30 s goal, its cost vs the best converged
+  cost of a 20-start run, and its mean joint-centre discontinuity vs the thesis's Table 6.3 mean
+  (goal: 5× below).
 """
 from __future__ import annotations
 
@@ -29,17 +30,20 @@ def _subject() -> dict:
             "static": str(static), "trials": [str(motion)]}
 
 
+def _prepared(subject: dict):
+    """(targets, segments, hip→HAT-CM m, settings) as `fit_subject` builds them."""
+    from pipeline.fit import solution, subject_fit, sum_model
+    from pipeline.fit_document import SubjectDocument
+    subj = SubjectDocument.model_validate(subject)
+    _, t, segs, hat_m, _, _ = subject_fit._prepare(subject, subj, lambda fraction, message: None)
+    return t, segs, hat_m, sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
+
+
 def _yardstick(subject: dict) -> tuple[float, float]:
-    """(best least-squares cost over STARTS starts per stage, wall s)."""
-    from pipeline.anthropometry import segment_parameters
-    from pipeline.fit import sum_model, targets as tg
-    from pipeline.fit.subject_fit import _median_length_m, _process, lengths_from_trial
+    """Sum model: (best least-squares cost over STARTS starts per stage, wall s)."""
+    from pipeline.fit import sum_model
     t0 = time.perf_counter()
-    doc = _process(subject, subject["trials"][0])
-    t = tg.from_documents(doc)
-    segs = segment_parameters(subject["height_m"], subject["mass_kg"], lengths_from_trial(doc))
-    cfg = sum_model.FitSettings(body_weight_N=subject["mass_kg"] * 9.81)
-    hat = _median_length_m(doc, "hat_cm", "hip")
+    t, segs, hat, cfg = _prepared(subject)
     total = 0.0
     for build in (sum_model.ds_stage, sum_model.ss_stage):
         stage = build(t, segs, hat, cfg)
@@ -47,6 +51,20 @@ def _yardstick(subject: dict) -> tuple[float, float]:
         costs += [sum_model.fit_stage(stage, t, cfg, start_scale=1.0, seed=k).objective for k in range(1, STARTS)]
         total += min(costs)
     return total, time.perf_counter() - t0
+
+
+def _continuous_yardstick(subject: dict) -> tuple[float, float]:
+    """Continuous model: (best least-squares cost of STARTS starts that converge, wall s). The
+    Continuous NLP has equality constraints (periodicity, GRF at the events): an unconverged start's
+    objective is not a feasible cost, so only converged starts count."""
+    from pipeline.fit import continuous_model
+    t0 = time.perf_counter()
+    t, segs, hat, cfg = _prepared(subject)
+    stage = continuous_model.continuous_stage(t, segs, hat, cfg)
+    results = [continuous_model.fit_continuous(t, segs, hat, cfg, stage, start_scale=1.0 if k else 0.0, seed=k)[1]
+               for k in range(STARTS)]
+    costs = [r.objective for r in results if r.success]
+    return (min(costs) if costs else float("nan")), time.perf_counter() - t0
 
 
 def _mean_disc(doc: dict) -> float:
@@ -65,12 +83,20 @@ def run() -> list[dict]:
         cost = doc["cost"]["objective_least_squares"]
     median = statistics.median(walls)
     best, yard_wall = _yardstick(subject)
-    t0 = time.perf_counter()
-    cont = fit_subject(subject, model="continuous")
-    cont_wall = time.perf_counter() - t0
+    cont_walls = []
+    for _ in range(RUNS):
+        t0 = time.perf_counter()
+        cont = fit_subject(subject, model="continuous")
+        cont_walls.append(time.perf_counter() - t0)
+    cont_wall, cont_cost = statistics.median(cont_walls), cont["cost"]["objective_least_squares"]
+    cont_best, cont_yard_wall = _continuous_yardstick(subject)
     return [
-        {"name": "continuous fit wall time (1 run)", "value": cont_wall, "unit": "s",
+        {"name": "continuous fit wall time (median of 3)", "value": cont_wall, "unit": "s",
          "baseline_name": "issue goal", "baseline_value": 30.0, "ratio": cont_wall / 30.0, "goal": "<= 1"},
+        {"name": "continuous fit cost (least squares)", "value": cont_cost, "unit": "SD²",
+         "baseline_name": f"best converged of {STARTS}-start run ({cont_yard_wall:.0f} s)",
+         "baseline_value": cont_best, "ratio": cont_cost / cont_best if cont_best > 0 else None,
+         "goal": "<= 1.05"},
         {"name": "continuous mean joint-centre discontinuity", "value": _mean_disc(cont), "unit": "mm",
          "baseline_name": "thesis Table 6.3 mean", "baseline_value": 16.57,
          "ratio": _mean_disc(cont) / 16.57, "goal": "<= 0.2"},

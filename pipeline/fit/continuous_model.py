@@ -165,9 +165,11 @@ def constraints(stage: Stage, xs_vars, nodes):
 
 
 def fit_continuous(t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSettings,
-                   stage: Stage | None = None) -> tuple[Stage, StageResult]:
+                   stage: Stage | None = None, start_scale: float = 0.0, seed: int = 0) -> tuple[Stage, StageResult]:
+    """One solve from the trial's kinematics (`start_scale` > 0: a seeded perturbed start, as
+    `sum_model.fit_stage`; `gaitlab bench fit` uses them for its quality yardstick)."""
     stage = stage or continuous_stage(t, seg, hat_m, cfg)
-    x0 = sum_model.initial_states(stage, t)
+    x0 = sum_model.perturbed(sum_model.initial_states(stage, t), start_scale, seed)
     nodes0 = np.zeros((len(stage.node_times_s), len(stage.joint_names)))
     res = solve_stage(stage, sum_model.tracked_targets(stage, t, cfg.groups), x0, nodes0,
                       max_iter=max(cfg.max_iter, 200), extra=constraints)

@@ -309,6 +309,16 @@ def _closures(stage: Stage, xs_vars) -> list:
     return g
 
 
+# IPOPT stops early ("acceptable") once, for 5 iterations in a row, the objective changes by less than
+# 1e-9 relative, the constraints hold to 1e-8 and the NLP error is ≤ 1e-3. Gauss–Newton converges only
+# linearly on a non-zero-residual fit: PiG's DS stage had its objective to 8 digits by iteration 80 and
+# spent 80 more polishing the dual infeasibility to 1e-9. Measured on the three real trials' fits
+# (13 Dec 2026): objective within 5e-7 relative of the strict solve, moment nodes within 0.003 N·m,
+# angles within 0.003°, 25–40 % fewer iterations.
+ACCEPTABLE = {"acceptable_tol": 1e-3, "acceptable_constr_viol_tol": 1e-8, "acceptable_obj_change_tol": 1e-9,
+              "acceptable_iter": 5}
+
+
 def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_init: np.ndarray,
                 max_iter: int = 100, bounds=None, extra=None) -> StageResult:
     """Fit one stage. targets: channel key -> (mean (n_tracked,), sd (n_tracked,)).
@@ -340,8 +350,8 @@ def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_ini
     nlp = {"x": w, "f": ca.sumsqr(residual), "g": g}
     solver = ca.nlpsol("fit", "ipopt", nlp, {
         "print_time": False, "hess_lag": hess,
-        "ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-9, "acceptable_tol": 1e-6,
-                  "sb": "yes", "max_cpu_time": MAX_CPU_S}})
+        "ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-9, "sb": "yes", "max_cpu_time": MAX_CPU_S,
+                  **ACCEPTABLE}})
     w0 = np.concatenate([np.asarray(x, float).T.ravel(order="F") for x in x_init]
                         + [np.asarray(nodes_init, float).ravel(order="F")])
     lbw, ubw = (-np.inf, np.inf) if bounds is None else bounds

@@ -334,15 +334,21 @@ def knee_constraints(stage: Stage, xs_vars, nodes):
     return g, lbg, ubg
 
 
+def perturbed(x0: list[np.ndarray], start_scale: float, seed: int) -> list[np.ndarray]:
+    """Start states with seeded Gaussian noise (SD start_scale × 0.05 rad on angles, × 0.5 rad/s on
+    angular velocities) for a multi-start; start_scale 0: unchanged."""
+    if not start_scale:
+        return x0
+    rng = np.random.default_rng(seed)
+    return [x + rng.normal(0.0, start_scale, x.shape) * np.r_[np.full(x.shape[1] // 2, 0.05),
+                                                              np.full(x.shape[1] // 2, 0.5)]
+            for x in x0]
+
+
 def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0.0,
               seed: int = 0) -> StageResult:
     """One multiple-shooting solve; a non-zero `start_scale` perturbs the data start (multi-start)."""
-    x0 = initial_states(stage, t)
-    if start_scale:
-        rng = np.random.default_rng(seed)
-        x0 = [x + rng.normal(0.0, start_scale, x.shape) * np.r_[np.full(x.shape[1] // 2, 0.05),
-                                                                  np.full(x.shape[1] // 2, 0.5)]
-              for x in x0]
+    x0 = perturbed(initial_states(stage, t), start_scale, seed)
     nodes0 = np.zeros((len(stage.node_times_s), len(stage.joint_names)))
     return solve_stage(stage, tracked_targets(stage, t, cfg.groups), x0, nodes0, max_iter=cfg.max_iter,
                        extra=knee_constraints)
