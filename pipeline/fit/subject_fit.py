@@ -23,13 +23,34 @@ def _median_length_m(doc, a: str, b: str) -> float:
     return float(np.nanmedian(np.hypot(*(pa - pb).T)) / 1000.0)
 
 
+def lengths_by_side(doc) -> dict[str, tuple[float, float]]:
+    """{segment: (lead, trail)} sagittal lengths (m): median joint-centre distances over the window."""
+    ends = {"foot": ("met", "ankle"), "tibia": ("ankle", "knee"), "femur": ("knee", None)}
+    return {k: tuple(_median_length_m(doc, f"{s}_{a}", f"{s}_{b}" if b else "hip") for s in ("lead", "trail"))
+            for k, (a, b) in ends.items()}
+
+
 def lengths_from_trial(doc) -> dict[str, float]:
-    """Sagittal segment lengths (m): median joint-centre distances over the window, both legs."""
-    pairs = {"foot": ("met", "ankle"), "tibia": ("ankle", "knee")}
-    out = {k: np.mean([_median_length_m(doc, f"{s}_{a}", f"{s}_{b}") for s in ("lead", "trail")])
-           for k, (a, b) in pairs.items()}
-    out["femur"] = np.mean([_median_length_m(doc, f"{s}_knee", "hip") for s in ("lead", "trail")])
-    return {k: float(v) for k, v in out.items()}
+    """Sagittal segment lengths (m) of the symmetric model (thesis §6.3.6: both legs' mean)."""
+    return {k: float(np.mean(v)) for k, v in lengths_by_side(doc).items()}
+
+
+ASYMMETRY_WARN, ASYMMETRY_WARN_M = 0.05, 0.020
+
+
+def asymmetry_warnings(doc) -> list[str]:
+    """A line per segment whose two legs differ by more than 5 % and 20 mm in the trial (the real
+    trials' feet differ by 10 mm, 5–7 %: marker placement on a short segment): the model's legs are
+    the same (their mean), so such a trial cannot be tracked closely (PlugInC3D.c3d: tibia 457 vs
+    522 mm; its markers' own 3-D distances differ as much, KNE–ANK 458 vs 525 mm)."""
+    out = []
+    for name, (lead, trail) in lengths_by_side(doc).items():
+        if np.isfinite(lead) and np.isfinite(trail) and abs(lead - trail) > max(ASYMMETRY_WARN * (lead + trail) / 2, ASYMMETRY_WARN_M):
+            out.append(f"the trial's {name} lengths differ between the legs ({1000 * lead:.0f} mm lead, "
+                       f"{1000 * trail:.0f} mm trailing, {200 * abs(lead - trail) / (lead + trail):.0f} %); the "
+                       "model's legs are the same (their mean), so expect larger errors: check the marker "
+                       "placement, or give segment_lengths_m")
+    return out
 
 
 def _process(subject: dict, path: str):
@@ -158,6 +179,8 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
                            "(and continuous_prior_sd_Nm)")
     cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
     fit = _run(_plan(model, t, segs, hat_m, seed, cont_prior), cfg, segs, hat_m, say)
+    if not subj.segment_lengths_m:
+        fit["warnings"][:0] = asymmetry_warnings(chosen)
     if not sum_model.has_hat_cm(t):
         fit["warnings"].insert(0, "the trial has no HAT centre of mass (no subject height in the trial or its "
                                   "static trial): the HAT is held upright by a 0 ± 5° angle target instead "

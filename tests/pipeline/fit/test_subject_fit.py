@@ -154,3 +154,19 @@ def test_a_qualisys_fit_has_experimental_moments_from_the_subjects_height_and_ma
     assert set(doc["experimental"]["moments_Nm"]) >= {"lead_ankle", "lead_knee", "lead_hip",
                                                       "trail_ankle", "trail_knee", "trail_hip"}
     assert doc["rms"]["moments_Nm"]["ankle"]["lead_stance"] is not None
+
+
+def test_legs_of_different_lengths_are_reported():
+    """PlugInC3D.c3d's legs differ by 13 % (its markers' own 3-D KNE–ANK distances: 458 vs 525 mm);
+    the model's legs are their mean, and the fit says so. The other real trials' legs agree."""
+    from pipeline.fit import subject_fit as sf
+    from pipeline.process import process_trial
+    plug = process_trial(real_trial_path("PlugInC3D.c3d"), subject_height_mm=1750, subject_mass_kg=70)
+    lengths = sf.lengths_by_side(plug)
+    lead, trail = lengths["tibia"]
+    assert trail - lead > 0.05                                   # 457 vs 522 mm
+    warned = sf.asymmetry_warnings(plug)
+    assert [w.split()[2] for w in warned] == ["tibia", "femur"]  # the feet differ by 10 mm only
+    assert sf.lengths_from_trial(plug)["tibia"] == pytest.approx((lead + trail) / 2)
+    pig = process_trial(real_trial_path("PiG_Motion3_FF.c3d"), subject_height_mm=1760, subject_mass_kg=74)
+    assert sf.asymmetry_warnings(pig) == []
