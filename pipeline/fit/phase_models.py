@@ -90,9 +90,12 @@ _STANCE, _SWING = 1.0, -1.0
 
 def _ankle_up_links(seg: dict[str, Segment], hip_to_hat_cm_m: float) -> list[Segment]:
     """Lead tibia, femur, HAT, then the other leg reversed (femur, tibia, foot): the chain from the
-    lead ankle that Model 5's foot flat and DS Phase 2 share."""
+    lead ankle that Model 5's foot flat and DS Phase 2 share. The trailing leg is `seg`'s
+    `trail_femur`, `trail_tibia`, `trail_foot` where given (a subject whose legs differ), else the
+    same segments as the lead leg's."""
+    trail = {k: seg.get(f"trail_{k}", seg[k]) for k in ("femur", "tibia", "foot")}
     return [seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
-            reversed_segment(seg["femur"]), reversed_segment(seg["tibia"]), reversed_segment(seg["foot"])]
+            reversed_segment(trail["femur"]), reversed_segment(trail["tibia"]), reversed_segment(trail["foot"])]
 
 
 def model5_heel_rise(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:

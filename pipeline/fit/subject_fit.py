@@ -40,16 +40,15 @@ ASYMMETRY_WARN, ASYMMETRY_WARN_M = 0.05, 0.020
 
 def asymmetry_warnings(doc) -> list[str]:
     """A line per segment whose two legs differ by more than 5 % and 20 mm in the trial (the real
-    trials' feet differ by 10 mm, 5–7 %: marker placement on a short segment): the model's legs are
-    the same (their mean), so such a trial cannot be tracked closely (PlugInC3D.c3d: tibia 457 vs
-    522 mm; its markers' own 3-D distances differ as much, KNE–ANK 458 vs 525 mm)."""
+    trials' feet differ by 10 mm, 5–7 %: marker placement on a short segment). PlugInC3D.c3d: tibia
+    457 vs 522 mm (its markers' own 3-D KNE–ANK distances: 458 vs 525 mm); with the legs' mean its
+    Sum fit was 8.7° / 22.7 mm, with each leg's own lengths 1.7° / 5.7 mm."""
     out = []
     for name, (lead, trail) in lengths_by_side(doc).items():
         if np.isfinite(lead) and np.isfinite(trail) and abs(lead - trail) > max(ASYMMETRY_WARN * (lead + trail) / 2, ASYMMETRY_WARN_M):
             out.append(f"the trial's {name} lengths differ between the legs ({1000 * lead:.0f} mm lead, "
-                       f"{1000 * trail:.0f} mm trailing, {200 * abs(lead - trail) / (lead + trail):.0f} %); the "
-                       "model's legs are the same (their mean), so expect larger errors: check the marker "
-                       "placement, or give segment_lengths_m")
+                       f"{1000 * trail:.0f} mm trailing, {200 * abs(lead - trail) / (lead + trail):.0f} %): "
+                       "check the marker placement")
     return out
 
 
@@ -103,8 +102,11 @@ def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
                            "please report it with the subject document") from error
 
 
-def _prepare(subject: dict, subj, say):
-    """(chosen trial document, targets, segments, hip→HAT-CM m, lengths m, fit path)."""
+def _prepare(subject: dict, subj, say, per_side: bool = False):
+    """(chosen trial document, targets, segments, hip→HAT-CM m, lengths m, fit path). `per_side`: a
+    trial whose legs differ (`asymmetry_warnings`) gets each leg's own lengths (`trail_*` segments),
+    else both legs have their mean (thesis §6.3.6); only the Sum model can take that (the
+    Continuous model mirrors one leg onto the other)."""
     from pipeline.anthropometry import segment_parameters
     from pipeline.fit.phase_models import toe_link
     fit_path = subj.fit_trial or (subj.trials[0] if subj.trials else None)
@@ -117,6 +119,13 @@ def _prepare(subject: dict, subj, say):
     lengths = dict(subj.segment_lengths_m or {}) or lengths_from_trial(chosen)
     segs = segment_parameters(subj.height_m, subj.mass_kg, {k: v for k, v in lengths.items()
                                                              if k in ("foot", "tibia", "femur")})
+    if per_side and not subj.segment_lengths_m and asymmetry_warnings(chosen):
+        sides = lengths_by_side(chosen)
+        lead, trail = ({k: v[i] for k, v in sides.items()} for i in (0, 1))
+        segs.update(segment_parameters(subj.height_m, subj.mass_kg, lead))
+        segs.update({f"trail_{k}": v for k, v in segment_parameters(subj.height_m, subj.mass_kg, trail).items()
+                     if k in trail})
+        lengths = {**lead, **{f"trail_{k}": v for k, v in trail.items()}}
     if lengths.get("toe"):                             # else the DS fit fits it to the trial (§5.3.3)
         segs["toe"] = toe_link(lengths["toe"])
     hat_m = _median_length_m(chosen, "hat_cm", "hip")
@@ -170,7 +179,7 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
     subj = SubjectDocument.model_validate(subject)
     if model not in ("sum", "continuous"):
         raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
-    chosen, t, segs, hat_m, lengths, fit_path = _prepare(subject, subj, say)
+    chosen, t, segs, hat_m, lengths, fit_path = _prepare(subject, subj, say, per_side=model == "sum")
     settings = dict(settings)
     cont_prior = settings.pop("continuous_prior_sd_Nm", continuous_model.PRIOR_SD_NM)
     unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | ({"body_weight_N"} & set(settings))
@@ -179,8 +188,11 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
                            "(and continuous_prior_sd_Nm)")
     cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
     fit = _run(_plan(model, t, segs, hat_m, seed, cont_prior), cfg, segs, hat_m, say)
-    if not subj.segment_lengths_m:
-        fit["warnings"][:0] = asymmetry_warnings(chosen)
+    if not subj.segment_lengths_m and (uneven := asymmetry_warnings(chosen)):
+        fit["warnings"][:0] = uneven + [
+            "the Sum model was given each leg's own lengths" if "trail_femur" in segs else
+            "the Continuous model mirrors one leg onto the other, so both its legs have the mean lengths: "
+            "expect larger errors (or give segment_lengths_m)"]
     if not sum_model.has_hat_cm(t):
         fit["warnings"].insert(0, "the trial has no HAT centre of mass (no subject height in the trial or its "
                                   "static trial): the HAT is held upright by a 0 ± 5° angle target instead "

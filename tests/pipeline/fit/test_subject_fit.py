@@ -170,3 +170,18 @@ def test_legs_of_different_lengths_are_reported():
     assert sf.lengths_from_trial(plug)["tibia"] == pytest.approx((lead + trail) / 2)
     pig = process_trial(real_trial_path("PiG_Motion3_FF.c3d"), subject_height_mm=1760, subject_mass_kg=74)
     assert sf.asymmetry_warnings(pig) == []
+
+
+def test_the_sum_model_gives_uneven_legs_their_own_lengths():
+    """PlugInC3D's Sum fit with each leg's lengths (measured 1.72° / 5.65 mm / 2.46 %BW; with the
+    legs' mean 8.73° / 22.7 mm); re-simulating its solution reproduces `predicted`."""
+    subject = {"schema": "gaitlab.subject.v1", "id": "plug", "height_m": 1.75, "mass_kg": 70.0,
+               "trials": [str(real_trial_path("PlugInC3D.c3d"))]}
+    doc = fit_subject(subject)
+    lengths = doc["solution"]["segment_lengths_m"]
+    assert lengths["trail_tibia"] - lengths["tibia"] > 0.05
+    assert any("each leg's own lengths" in w for w in doc["warnings"])
+    s = doc["summary"]
+    assert s["segment_angle_deg"] < 2.0 and s["joint_centre_mm"] < 10.0 and s["grf_percent_bw"] < 3.0
+    again = solution.resimulate(doc["solution"], subject["mass_kg"])
+    assert again["joint_centres_mm"] == doc["predicted"]["joint_centres_mm"]
