@@ -1,8 +1,9 @@
-"""`gaitlab serve [--host 127.0.0.1] [--port 8000] [--workers N]`: migrate the database, create the
-first admin token on an empty database, start N queue workers and the HTTP API (uvicorn)."""
+"""`gaitlab serve [--host 127.0.0.1] [--port 8000] [--workers N] [--api-processes M]`: migrate the
+database, create the first admin token on an empty database, start N queue workers and the HTTP
+API (uvicorn; M > 1 processes share the port, each with its own caches)."""
 from __future__ import annotations
 
-import logging
+import copy
 import os
 import signal
 import subprocess
@@ -20,14 +21,16 @@ def register(subparsers) -> None:
     parser.add_argument("--port", type=int, default=8000)
     parser.add_argument("--workers", type=int, default=1, metavar="N",
                         help="queue worker processes to start beside the API (0: none)")
+    parser.add_argument("--api-processes", type=int, default=1, metavar="M",
+                        help="HTTP API processes sharing the port (uvicorn's workers; default 1)")
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
     import uvicorn
 
-    if not 0 <= args.workers <= 64 or not 0 < args.port < 65536:
-        raise GaitlabError("--workers must be 0…64 and --port 1…65535")
+    if not 0 <= args.workers <= 64 or not 1 <= args.api_processes <= 64 or not 0 < args.port < 65536:
+        raise GaitlabError("--workers must be 0…64, --api-processes 1…64 and --port 1…65535")
     settings = load_settings()
     db = open_database(settings)
     with db.write() as session:
@@ -36,14 +39,26 @@ def run(args) -> int:
     if written:
         print(f"gaitlab: first start: an admin token was written to {written} (mode 0600)",
               file=sys.stderr, flush=True)
-    logging.getLogger("gaitlab").setLevel(logging.INFO)    # gaitlab.audit: who changed what
     workers = _start_workers(args.workers)
     try:
         uvicorn.run("app.api.main:app_from_env", factory=True, host=args.host, port=args.port,
-                    log_level="info", proxy_headers=False, server_header=False)
+                    log_level="info", log_config=_log_config(), proxy_headers=False,
+                    server_header=False, workers=args.api_processes)
     finally:
         _stop_workers(workers)
     return 0
+
+
+def _log_config() -> dict:
+    """uvicorn's logging plus the `gaitlab` loggers at INFO (gaitlab.audit: who changed what);
+    uvicorn applies it in every API process, including the ones it spawns for --api-processes."""
+    from uvicorn.config import LOGGING_CONFIG
+    config = copy.deepcopy(LOGGING_CONFIG)
+    config["formatters"]["gaitlab"] = {"format": "%(asctime)s %(levelname)s %(name)s: %(message)s"}
+    config["handlers"]["gaitlab"] = {"class": "logging.StreamHandler", "formatter": "gaitlab",
+                                     "stream": "ext://sys.stderr"}
+    config["loggers"]["gaitlab"] = {"handlers": ["gaitlab"], "level": "INFO", "propagate": False}
+    return config
 
 
 def _start_workers(n: int) -> subprocess.Popen | None:

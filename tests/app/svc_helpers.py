@@ -110,15 +110,17 @@ def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
 
 
 class Server:
-    def __init__(self, settings, workers: int = 1):
+    def __init__(self, settings, workers: int = 1, api_processes: int = 1):
         self.settings, self.port, self.workers = settings, free_port(), workers
+        self.api_processes = api_processes
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = None
 
     def start(self):
         self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")
         self.proc = subprocess.Popen([*GAITLAB, "serve", "--port", str(self.port), "--workers",
-                                      str(self.workers)], env=service_env(self.settings),
+                                      str(self.workers), "--api-processes", str(self.api_processes)],
+                                     env=service_env(self.settings),
                                      cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
         wait_until(self._healthy, 60, "the server to answer /health", interval_s=0.1)
         return self

@@ -122,3 +122,29 @@ def _regress_over_http(server, settings, token):
                             env=service_env(settings, GAITLAB_TOKEN="glt_wrong"), cwd=REPO,
                             capture_output=True, text=True, timeout=120)
     assert denied.returncode == 2 and "401" in denied.stderr
+
+
+def test_several_api_processes_share_the_port_and_keep_the_audit_log(settings):
+    """`serve --api-processes 2`: both processes answer (each with its own caches), every change
+    is still audited (uvicorn applies the logging config in the processes it spawns), and SIGTERM
+    stops them all."""
+    server = Server(settings, workers=0, api_processes=2).start()
+    try:
+        token = (settings.data_dir / "admin-token").read_text().strip()
+        headers = {"Authorization": f"Bearer {token}"}
+        with httpx.Client(base_url=server.url, headers=headers, timeout=30) as client:
+            codes = [f"AP-{i}" for i in range(6)]
+            for code in codes:        # new connections: the kernel spreads them over the processes
+                with httpx.Client(base_url=server.url, headers=headers, timeout=30) as one:
+                    assert one.post("/subjects", json={"id": code, "height_m": 1.7,
+                                                       "mass_kg": 70}).status_code == 201
+            for code in codes:
+                assert client.get(f"/subjects/{code}/report").json()["subject"]["id"] == code
+        wait_until(lambda: server.log_text().count("action=subject.create") == len(codes), 10,
+                   "an audit line per subject created")
+        pids = {line.split("[")[1].split("]")[0] for line in server.log_text().splitlines()
+                if "Started server process" in line}
+        assert len(pids) == 2, server.log_text()[-2000:]
+    finally:
+        server.stop()
+    assert server.proc.returncode == 0, server.log_text()[-2000:]
