@@ -16,6 +16,7 @@ from pathlib import Path
 from pipeline.errors import GaitlabError
 
 ENV_PREFIX = "GAITLAB_"
+MAX_TOKEN_CACHE_S = 60.0
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,7 @@ class Settings:
     backoff_s: float = 2.0                 # retry n waits backoff_s * 2**(n-1)
     job_time_limit_s: float = 3600.0       # a job's child process is killed after this
     job_memory_mb: int = 4096              # address-space limit of a job's child process
+    token_cache_s: float = 5.0             # an API process trusts a checked token this long (0: never)
     environment: str = "production"        # "development" relaxes nothing security-relevant yet
 
     @property
@@ -102,6 +104,9 @@ def _check(settings: Settings) -> None:
             raise GaitlabError(f"setting {name} must be positive (got {getattr(settings, name)})")
     if settings.max_attempts < 1 or settings.job_memory_mb < 64:
         raise GaitlabError("settings: max_attempts must be ≥ 1 and job_memory_mb ≥ 64")
+    if not 0 <= settings.token_cache_s <= MAX_TOKEN_CACHE_S:
+        raise GaitlabError(f"setting token_cache_s must be 0…{MAX_TOKEN_CACHE_S:g} s (got "
+                           f"{settings.token_cache_s}): a revoked token is accepted for up to this long")
     if settings.heartbeat_s >= settings.lease_s:
         raise GaitlabError(f"setting heartbeat_s ({settings.heartbeat_s}) must be shorter than "
                            f"lease_s ({settings.lease_s}), or every lease expires between heartbeats")

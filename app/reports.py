@@ -2,6 +2,8 @@
 clinician pages (`app.web`) both call.
 
     subject_report(session, subject_code) -> dict   gaitlab.report.subject.v1
+    subject_report_json(session, subject_code, cache, unless=()) -> (version, bytes | None)
+                                                    the same as JSON bytes, cached by version
     cohort_report(session) -> dict                  gaitlab.report.cohort.v1
 
 A subject's report is, for now, the subject, its trials' states and processing summary, and its
@@ -11,17 +13,22 @@ engineer's `pipeline.fit.report` / `pipeline.fit.cohort` exist and accept these 
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import statistics
+from typing import Container
 
-from sqlalchemy import select
+from sqlalchemy import select, text
 from sqlalchemy.orm import Session
 
+from app.cache import LruCache
 from app.db.models import Fit, Subject, iso_utc
 from app.jobs import json_safe
 from app.fits import fit_metrics, subject_fits
-from app.subjects import get_subject, subject_trials, subject_view
+from app.subjects import CODE_PATTERN, get_subject, no_subject, subject_trials, subject_view
 from app.trials import trial_summary, trial_view
+from app.version import code_version
 from pipeline.errors import GaitlabError
 
 log = logging.getLogger("gaitlab.reports")
@@ -46,6 +53,54 @@ def subject_report(session: Session, subject_code: str) -> dict:
     if extra is not None:
         report["pipeline_report"] = extra
     return report
+
+
+# Everything `subject_report` reads that can change, in one statement (plain SQL: SQLAlchemy's
+# statement building costs more than the query itself here). A trial's summary is written together
+# with its final state and a fit is never changed, so the rows below decide the report.
+_VERSION_SQL = text("""
+SELECT 'subject', s.id, s.created_at, CAST(s.document AS TEXT), NULL, NULL, NULL
+  FROM subjects s WHERE s.code = :code
+UNION ALL
+SELECT 'trial', t.id, t.created_at, t.state, t.error, j.state, j.error
+  FROM subjects s JOIN trials t ON t.subject_id = s.id LEFT JOIN jobs j ON j.id = t.job_id
+ WHERE s.code = :code
+UNION ALL
+SELECT 'fit', f.id, f.created_at, NULL, NULL, NULL, NULL
+  FROM subjects s JOIN fits f ON f.subject_id = s.id WHERE s.code = :code
+ORDER BY 1, 2""")
+
+
+def subject_report_version(session: Session, subject_code: str) -> str:
+    """A digest of the subject row, each trial's id, time, state and error with its processing
+    job's state and error, the fits' ids and times, and the code version: equal versions mean
+    equal reports (read the version and the report in one `Database.snapshot()`). NotFound when
+    there is no such subject."""
+    rows = session.execute(_VERSION_SQL, {"code": subject_code}).all() \
+        if CODE_PATTERN.match(subject_code) else []
+    if not rows:
+        raise no_subject(subject_code)
+    return hashlib.sha256(repr((code_version(), [tuple(r) for r in rows])).encode()).hexdigest()[:32]
+
+
+ReportCache = LruCache[tuple[str, bytes]]
+
+
+def subject_report_json(session: Session, subject_code: str, cache: ReportCache,
+                        unless: Container[str] = ()) -> tuple[str, bytes | None]:
+    """(version, the JSON report as bytes) of a subject, from `cache` when the version stored
+    there is current; the bytes are None when the version is in `unless` (the caller has that
+    one). `session` must be a `Database.snapshot()`."""
+    version = subject_report_version(session, subject_code)
+    if version in unless:
+        return version, None
+    cached = cache.get(subject_code)
+    if cached is not None and cached[0] == version:
+        return cached
+    report = subject_report(session, subject_code)
+    body = json.dumps(report, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode()
+    cache.put(subject_code, (version, body))
+    return version, body
 
 
 def _pipeline_subject_report(report: dict) -> dict | None:

@@ -44,8 +44,12 @@ def get_subject(session: Session, code: str) -> Subject:
     if CODE_PATTERN.match(code):         # anything else cannot exist (and never reaches SQL)
         subject = session.scalar(select(Subject).where(Subject.code == code))
     if subject is None:
-        raise NotFound(f"no subject with id {code!r}; GET /subjects lists them")
+        raise no_subject(code)
     return subject
+
+
+def no_subject(code: str) -> NotFound:
+    return NotFound(f"no subject with id {code!r}; GET /subjects lists them")
 
 
 def list_subjects(session: Session, *, limit: int = 100, offset: int = 0) -> list[Subject]:

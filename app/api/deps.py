@@ -4,7 +4,8 @@
     DatabaseDep         the app's `Database` (engine + read/write sessions)
     ReadSession         a read-only SQLAlchemy session for the request
     WriteSession        a session whose transaction commits when the route returns
-    PrincipalDep        the caller from `Authorization: Bearer <token>` (401 when absent/wrong)
+    PrincipalDep        the caller from `Authorization: Bearer <token>` (401 when absent/wrong;
+                        a valid token is re-checked at most every Settings.token_cache_s)
     require(permission) a dependency: the principal, or 403 when its role lacks `permission`
                         (permissions and roles: app.security.PERMISSIONS)
 """
@@ -14,15 +15,17 @@ import time
 from typing import Annotated, Iterator
 
 from fastapi import Depends, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
 from app.api.problems import HTTPProblem
+from app.cache import LruCache
 from app.config import Settings
 from app.db.engine import Database
 from app.db.models import Token, utcnow
-from app.security import PERMISSIONS, Principal, principal_from_token
+from app.security import PERMISSIONS, Principal, hash_token, principal_from_token
 
 bearer = HTTPBearer(auto_error=False, description="an API token from `gaitlab token create`")
 LAST_USED_EVERY_S = 300.0
@@ -58,15 +61,28 @@ WriteSession = Annotated[Session, Depends(write_session)]
 UNAUTHENTICATED = {"WWW-Authenticate": "Bearer"}
 
 
-def current_principal(db: DatabaseDep,
-                      credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
-                      ) -> Principal:
+async def current_principal(request: Request, db: DatabaseDep,
+                            credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
+                            ) -> Principal:
+    """The caller. A token found valid is trusted for `Settings.token_cache_s` (default 5 s) by
+    this process without asking the database again, so a revoked token is refused within that
+    time; unknown or revoked tokens are never cached."""
     if credentials is None:
         raise HTTPProblem(401, "this route needs a token: send 'Authorization: Bearer <token>' "
                                "(an admin creates one with `gaitlab token create --role ROLE`)",
                           UNAUTHENTICATED)
+    cache: LruCache[Principal] = request.app.state.principals
+    key = hash_token(credentials.credentials)
+    principal = cache.get(key)
+    if principal is None:
+        principal = await run_in_threadpool(_check_token, db, credentials.credentials)
+        cache.put(key, principal)
+    return principal
+
+
+def _check_token(db: Database, secret: str) -> Principal:
     with db.read() as session:
-        principal = principal_from_token(session, credentials.credentials)
+        principal = principal_from_token(session, secret)
     if principal is None:
         raise HTTPProblem(401, "the token is unknown or revoked; ask an admin for a new one",
                           UNAUTHENTICATED)

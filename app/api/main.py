@@ -17,6 +17,7 @@ from fastapi.openapi.utils import get_openapi
 from app.api import problems
 from app.api.middleware import BodyLimit, SecurityHeaders
 from app.api.routes import ROUTERS
+from app.cache import LruCache
 from app.config import Settings, load_settings, prepare_data_dir
 from app.db.engine import Database
 from app.version import code_version
@@ -32,6 +33,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "Every route but /health needs `Authorization: Bearer <token>`.")
     app.state.settings = settings
     app.state.db = Database(settings.url)
+    app.state.principals = LruCache(1024, ttl_s=settings.token_cache_s)   # app.api.deps
+    app.state.subject_reports = LruCache(256)          # app.reports.subject_report_json
     problems.install(app)
     for router in ROUTERS:
         app.include_router(router)

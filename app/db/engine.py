@@ -55,8 +55,8 @@ def make_engine(url: str) -> Engine:
 
 
 class Database:
-    """One engine and its two kinds of session: `read()` and `write()` (context managers; `write`
-    commits on success, both roll back on error)."""
+    """One engine and its kinds of session: `read()`, `snapshot()` (a read with one consistent
+    view) and `write()` (context managers; `write` commits on success, all roll back on error)."""
 
     def __init__(self, url: str):
         self.url = normalise_url(url)
@@ -65,10 +65,21 @@ class Database:
         self._read = sessionmaker(self.engine, expire_on_commit=False)
         self._write = sessionmaker(self.engine.execution_options(**{WRITE_OPTION: True}),
                                    expire_on_commit=False)
+        # SQLite's read transactions in WAL mode see one snapshot already; PostgreSQL's default
+        # (READ COMMITTED) gives each statement a fresh one.
+        self._snapshot = self._read if self.sqlite else sessionmaker(
+            self.engine.execution_options(isolation_level="REPEATABLE READ"), expire_on_commit=False)
 
     @contextmanager
     def read(self) -> Iterator[Session]:
         with self._read() as session:
+            yield session
+
+    @contextmanager
+    def snapshot(self) -> Iterator[Session]:
+        """A read session whose statements all see the database as of its first one (for a
+        document and the version it is cached under)."""
+        with self._snapshot() as session:
             yield session
 
     @contextmanager

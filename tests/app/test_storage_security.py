@@ -53,6 +53,9 @@ def test_settings_from_environment(tmp_path):
         load_settings({"GAITLAB_HEARTBEAT_S": "100"}, dotenv=None)
     with pytest.raises(GaitlabError, match="DATABASE_URL"):
         load_settings({"DATABASE_URL": "mysql://x"}, dotenv=None)
+    assert load_settings({"GAITLAB_TOKEN_CACHE_S": "0"}, dotenv=None).token_cache_s == 0
+    with pytest.raises(GaitlabError, match="token_cache_s"):       # revocation must stay prompt
+        load_settings({"GAITLAB_TOKEN_CACHE_S": "3600"}, dotenv=None)
     env_file = tmp_path / ".env"
     env_file.write_text("# comment\nGAITLAB_MAX_UPLOAD_MB=7\n")
     assert load_settings({}, dotenv=env_file).max_upload_mb == 7

@@ -7,13 +7,14 @@ import importlib
 from urllib.parse import quote
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, Depends, HTTPException, Request, Response
+from fastapi.concurrency import run_in_threadpool
 
 from app import queue
 from app.api.deps import ReadSession, SettingsDep, WriteSession, require
 from app.api.problems import HTTPProblem, responses
 from app.api.schemas import JobAccepted
-from app.reports import cohort_report, subject_report
+from app.reports import cohort_report, subject_report, subject_report_json
 from app.security import Principal
 from app.subjects import get_subject
 
@@ -41,7 +42,7 @@ def prefers_html(request: Request) -> bool:
     return html > 0 and html > max(ranks.get("application/json", 0.0), ranks.get("*/*", 0.0) - 1e-9)
 
 
-def send_browsers_to_pages(request: Request) -> None:
+async def send_browsers_to_pages(request: Request) -> None:
     """A browser (Accept prefers text/html) that sends no bearer token is signed in by cookie on
     the /web pages, not here: 303 to the same report under /web (which asks it to sign in)."""
     if prefers_html(request) and not request.headers.get("authorization", "").strip():
@@ -63,11 +64,39 @@ def _page(request: Request, name: str, report: dict, principal: Principal):
     return page(request, report, principal=principal)
 
 
-@router.get("/subjects/{subject_id}/report", responses={**HTML_RESPONSE, **responses(404)})
-def get_subject_report(subject_id: str, request: Request, _browser: BrowserRedirect, session: ReadSession,
-                       principal: Annotated[Principal, require("read_reports")]):
-    report = subject_report(session, subject_id)
-    return _page(request, "subject_report_page", report, principal) if prefers_html(request) else report
+@router.get("/subjects/{subject_id}/report",
+            responses={**HTML_RESPONSE, **responses(404),
+                       304: {"description": "If-None-Match named the report's current ETag"}})
+async def get_subject_report(subject_id: str, request: Request, _browser: BrowserRedirect,
+                             principal: Annotated[Principal, require("read_reports")]):
+    """The JSON report carries an ETag that changes whenever a trial, a trial's processing or a
+    fit of the subject changes; send it back in If-None-Match to get 304 while it has not."""
+    if prefers_html(request):
+        return await run_in_threadpool(_subject_page, request, subject_id, principal)
+    known = if_none_match(request)
+    version, body = await run_in_threadpool(_subject_json, request.app, subject_id, known)
+    headers = {"ETag": f'"{version}"'}
+    if version in known or "*" in known:
+        return Response(status_code=304, headers=headers)
+    return Response(body, media_type="application/json", headers=headers)
+
+
+def _subject_json(app, subject_id: str, known: frozenset[str]) -> tuple[str, bytes | None]:
+    with app.state.db.snapshot() as session:
+        return subject_report_json(session, subject_id, app.state.subject_reports, known)
+
+
+def _subject_page(request: Request, subject_id: str, principal: Principal):
+    with request.app.state.db.read() as session:
+        report = subject_report(session, subject_id)
+    return _page(request, "subject_report_page", report, principal)
+
+
+def if_none_match(request: Request) -> frozenset[str]:
+    """The entity tags of If-None-Match without quotes (weak ones compare equal, RFC 9110 13.1.2)."""
+    header = request.headers.get("if-none-match", "")
+    return frozenset(tag.strip().removeprefix("W/").strip('"') for tag in header.split(",")
+                     if tag.strip())
 
 
 @router.get("/cohort/report", responses=HTML_RESPONSE)
