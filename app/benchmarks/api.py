@@ -6,8 +6,12 @@ Starts `gaitlab serve --workers 2` on a free loopback port with a fresh SQLite d
   local disk in this process (the least an upload must do). Goal ≤ 50 ms.
 - upload → processed: from the POST until GET /trials/{id} says processed (polled every 10 ms),
   median. Baseline: `pipeline.process.process_trial` on the same file in this process.
-- GET /subjects/{id}/report under 50 concurrent clients: p50 and p99 of REQUESTS requests.
-  Baseline: GET /health (no token, no report) under the same load. Goal p99 ≤ 50 ms on SQLite.
+- GET /subjects/{id}/report under 50 concurrent clients: p50 and p99 of REQUESTS requests, the
+  median of ROUNDS rounds. Baseline: GET /health (no token, no report) under the same load, in
+  the same rounds (interleaved). Goal p99 ≤ 50 ms on SQLite. The same against a second server on
+  the same database with `--api-processes 2 --workers 0`, interleaved with the first.
+- the load generator's own CPU per report request (it runs on the same cores as the server),
+  beside the API process's CPU per request (Linux: /proc).
 """
 from __future__ import annotations
 
@@ -30,6 +34,7 @@ REPO = Path(__file__).resolve().parents[2]
 UPLOADS = 5
 CLIENTS = 50
 REQUESTS = 1000
+ROUNDS = 3
 
 
 def _free_port() -> int:
@@ -45,11 +50,11 @@ def _trial_bytes() -> bytes:
     raise GaitlabError("walk.c3d is not in tests/data or ../shared/data/real; cannot benchmark")
 
 
-def _start(data_dir: Path, port: int) -> subprocess.Popen:
+def _start(data_dir: Path, port: int, *options: str) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items() if k != "DATABASE_URL"}
     env.update(GAITLAB_DATA_DIR=str(data_dir), GAITLAB_POLL_S="0.05")
     proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(port),
-                             "--workers", "2"], env=env, cwd=REPO,
+                             *(options or ("--workers", "2"))], env=env, cwd=REPO,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
@@ -95,22 +100,40 @@ def _uploads(client: httpx.Client, data: bytes) -> tuple[list[float], list[float
 
 
 async def _load(url: str, headers: dict) -> list[float]:
+    """CLIENTS closed-loop clients on keep-alive connections share REQUESTS GETs of `url`.
+
+    The clients speak HTTP/1.1 over asyncio streams rather than through httpx.AsyncClient: the
+    load generator shares the machine's cores with the server, and httpx's async pool costs about
+    5 ms of CPU per request at 50 connections (more than the server spends on GET /health)."""
+    target = httpx.URL(url)
+    head = (f"GET {target.raw_path.decode()} HTTP/1.1\r\nHost: {target.host}:{target.port}\r\n"
+            + "".join(f"{k}: {v}\r\n" for k, v in headers.items()) + "\r\n").encode()
     latencies: list[float] = []
-    queue: asyncio.Queue[int] = asyncio.Queue()
-    for i in range(REQUESTS):
-        queue.put_nowait(i)
-    limits = httpx.Limits(max_connections=CLIENTS, max_keepalive_connections=CLIENTS)
-    async with httpx.AsyncClient(headers=headers, timeout=30, limits=limits) as client:
-        async def one_client():
-            while not queue.empty():
-                queue.get_nowait()
+    remaining = iter(range(REQUESTS))
+
+    async def one_client():
+        reader, writer = await asyncio.open_connection(target.host, target.port)
+        try:
+            for _ in remaining:
                 started = time.perf_counter()
-                answer = await client.get(url)
+                writer.write(head)
+                status, length = _head(await reader.readuntil(b"\r\n\r\n"))
+                await reader.readexactly(length)
                 latencies.append(time.perf_counter() - started)
-                if answer.status_code != 200:
-                    raise GaitlabError(f"GET {url} answered {answer.status_code}")
-        await asyncio.gather(*(one_client() for _ in range(CLIENTS)))
+                if status != 200:
+                    raise GaitlabError(f"GET {url} answered {status}")
+        finally:
+            writer.close()
+    await asyncio.gather(*(one_client() for _ in range(CLIENTS)))
     return latencies
+
+
+def _head(raw: bytes) -> tuple[int, int]:
+    """Status and Content-Length of a response head (the server always sends a length)."""
+    lines = raw.decode("latin-1").split("\r\n")
+    length = next(int(line.split(":", 1)[1]) for line in lines[1:]
+                  if line.lower().startswith("content-length:"))
+    return int(lines[0].split()[1]), length
 
 
 def _sequential(client: httpx.Client, path: str, n: int = 200) -> list[float]:
@@ -128,6 +151,34 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
 
 
+def _cpu_s(pid: int) -> float | None:
+    """CPU time (user + system) of one process so far, or None without Linux's /proc."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _rounds(targets: dict[str, tuple[str, dict]], server_pid: int) -> dict[str, dict]:
+    """ROUNDS rounds, each loading every target in turn (so that a change in the machine's load
+    hits all of them): per target the median over rounds of p50, p99, and the CPU per request of
+    this process and of `server_pid` (None without /proc)."""
+    samples: dict[str, list[dict]] = {name: [] for name in targets}
+    for _ in range(ROUNDS):
+        for name, (url, headers) in targets.items():
+            client_0, server_0 = time.process_time(), _cpu_s(server_pid)
+            latencies = asyncio.run(_load(url, headers))
+            client_s, server_1 = time.process_time() - client_0, _cpu_s(server_pid)
+            samples[name].append({
+                "p50": _percentile(latencies, 0.5), "p99": _percentile(latencies, 0.99),
+                "client_cpu": client_s / len(latencies),
+                "server_cpu": None if server_0 is None else (server_1 - server_0) / len(latencies)})
+    return {name: {key: None if None in (values := [row[key] for row in rows])
+                   else statistics.median(values) for key in rows[0]}
+            for name, rows in samples.items()}
+
+
 def _figure(name, value_s, baseline_name, baseline_s, goal) -> dict:
     return {"name": name, "value": round(value_s * 1000, 2), "unit": "ms",
             "baseline_name": baseline_name, "baseline_value": round(baseline_s * 1000, 2),
@@ -139,10 +190,10 @@ def run() -> list[dict]:
 
     data = _trial_bytes()
     with tempfile.TemporaryDirectory(prefix="gaitlab-bench-api-") as tmp:
-        tmp_path, port = Path(tmp), _free_port()
-        server = _start(tmp_path / "data", port)
+        tmp_path, port, port_2 = Path(tmp), _free_port(), _free_port()
+        server, server_2 = _start(tmp_path / "data", port), None
         try:
-            base = f"http://127.0.0.1:{port}"
+            base, base_2 = f"http://127.0.0.1:{port}", f"http://127.0.0.1:{port_2}"
             token = (tmp_path / "data" / "admin-token").read_text().strip()
             headers = {"Authorization": f"Bearer {token}"}
             with httpx.Client(base_url=base, headers=headers, timeout=60) as client:
@@ -150,11 +201,16 @@ def run() -> list[dict]:
                 accepted, processed = _uploads(client, data)
                 single = _sequential(client, "/subjects/BENCH/report")
                 single_health = _sequential(client, "/health")
-            report = asyncio.run(_load(f"{base}/subjects/BENCH/report", headers))
-            health = asyncio.run(_load(f"{base}/health", {}))
+            server_2 = _start(tmp_path / "data", port_2, "--workers", "0", "--api-processes", "2")
+            report = "/subjects/BENCH/report"
+            load = _rounds({"report": (base + report, headers), "health": (base + "/health", {}),
+                            "report_2": (base_2 + report, headers),
+                            "health_2": (base_2 + "/health", {})}, server.pid)
         finally:
-            server.terminate()
-            server.wait(60)
+            for proc in (server, server_2):
+                if proc is not None:
+                    proc.terminate()
+                    proc.wait(60)
         local = statistics.median(_local_store_s(data, tmp_path) for _ in range(UPLOADS))
         direct_path = tmp_path / "walk.c3d"
         direct_path.write_bytes(data)
@@ -162,17 +218,26 @@ def run() -> list[dict]:
         process_trial(direct_path)
         direct = time.perf_counter() - started
     size = f"{len(data) / 1e6:.1f} MB"
-    return [
+    under = f"{CLIENTS} clients, {REQUESTS} requests, median of {ROUNDS} rounds"
+    figures = [
         _figure(f"upload accepted ({size}, median of {UPLOADS})", statistics.median(accepted),
                 "sha256 + fsync'd write of the same bytes here", local, "≤ 50 ms"),
         _figure(f"upload → processed (median of {UPLOADS})", statistics.median(processed),
                 "process_trial in this process", direct, "report"),
         _figure("GET report p99, one client (200 requests)", _percentile(single, 0.99),
                 "GET /health p99, one client", _percentile(single_health, 0.99), "report"),
-        _figure(f"GET report p50 ({CLIENTS} clients, {REQUESTS} requests)",
-                _percentile(report, 0.5), "GET /health p50, same load", _percentile(health, 0.5),
-                "report"),
-        _figure(f"GET report p99 ({CLIENTS} clients, {REQUESTS} requests)",
-                _percentile(report, 0.99), "GET /health p99, same load", _percentile(health, 0.99),
+        _figure(f"GET report p50 ({under})", load["report"]["p50"],
+                "GET /health p50, same load", load["health"]["p50"], "report"),
+        _figure(f"GET report p99 ({under})", load["report"]["p99"],
+                "GET /health p99, same load", load["health"]["p99"], "≤ 50 ms (SQLite)"),
+        _figure(f"GET report p50, --api-processes 2 ({under})", load["report_2"]["p50"],
+                "GET /health p50, same server and load", load["health_2"]["p50"], "report"),
+        _figure(f"GET report p99, --api-processes 2 ({under})", load["report_2"]["p99"],
+                "GET /health p99, same server and load", load["health_2"]["p99"],
                 "≤ 50 ms (SQLite)"),
     ]
+    if load["report"]["server_cpu"] is not None:
+        figures.append(_figure("load generator CPU per report request (this process)",
+                               load["report"]["client_cpu"], "API process CPU per report request",
+                               load["report"]["server_cpu"], "report"))
+    return figures
