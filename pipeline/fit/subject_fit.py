@@ -45,7 +45,8 @@ def asymmetry_warnings(doc) -> list[str]:
     Sum fit was 8.7° / 22.7 mm, with each leg's own lengths 1.7° / 5.7 mm."""
     out = []
     for name, (lead, trail) in lengths_by_side(doc).items():
-        if np.isfinite(lead) and np.isfinite(trail) and abs(lead - trail) > max(ASYMMETRY_WARN * (lead + trail) / 2, ASYMMETRY_WARN_M):
+        limit = max(ASYMMETRY_WARN * (lead + trail) / 2, ASYMMETRY_WARN_M)
+        if np.isfinite(lead) and np.isfinite(trail) and abs(lead - trail) > limit:
             out.append(f"the trial's {name} lengths differ between the legs ({1000 * lead:.0f} mm lead, "
                        f"{1000 * trail:.0f} mm trailing, {200 * abs(lead - trail) / (lead + trail):.0f} %): "
                        "check the marker placement")
@@ -134,6 +135,19 @@ def _prepare(subject: dict, subj, say, per_side: bool = False):
     return chosen, t, segs, hat_m, lengths, fit_path
 
 
+def _model_warnings(subj, chosen, t, segs) -> list[str]:
+    """What the user should know about how the model was built from this trial."""
+    out = []
+    if not sum_model.has_hat_cm(t):
+        out.append("the trial has no HAT centre of mass (no hip centres or no subject height): the HAT is "
+                   "held upright by a 0 ± 5° angle target instead (thesis §4.5.3)")
+    if not subj.segment_lengths_m and (uneven := asymmetry_warnings(chosen)):
+        out += uneven + ["the Sum model was given each leg's own lengths" if "trail_femur" in segs else
+                         "the Continuous model mirrors one leg onto the other, so both its legs have the mean "
+                         "lengths: expect larger errors (or give segment_lengths_m)"]
+    return out
+
+
 def _fit_and_resimulate(make, cfg):
     """(stage, result, engine runs, warnings) of one planned stage. A stage with the DS toe rocker
     (Phase 3) that does not converge or cannot be re-simulated is fitted again without it (the
@@ -188,15 +202,7 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
                            "(and continuous_prior_sd_Nm)")
     cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
     fit = _run(_plan(model, t, segs, hat_m, seed, cont_prior), cfg, segs, hat_m, say)
-    if not subj.segment_lengths_m and (uneven := asymmetry_warnings(chosen)):
-        fit["warnings"][:0] = uneven + [
-            "the Sum model was given each leg's own lengths" if "trail_femur" in segs else
-            "the Continuous model mirrors one leg onto the other, so both its legs have the mean lengths: "
-            "expect larger errors (or give segment_lengths_m)"]
-    if not sum_model.has_hat_cm(t):
-        fit["warnings"].insert(0, "the trial has no HAT centre of mass (no subject height in the trial or its "
-                                  "static trial): the HAT is held upright by a 0 ± 5° angle target instead "
-                                  "(thesis §4.5.3)")
+    fit["warnings"][:0] = _model_warnings(subj, chosen, t, segs)
     say(0.9, "reporting")
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)
     exp = _experimental(pred, t)

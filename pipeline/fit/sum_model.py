@@ -1,10 +1,13 @@
 """The Sum model (thesis §5.6, §6.3.8): the double-support fit and the Model 5 single-support fit,
 each on its own phase of the chosen trial, no continuity enforced between them.
 
-Geometry from the trial: the lead foot is held flat from its pose at toe-off (angle φ_flat, ankle
-pivot at its measured position); in single support it rises when its measured angle first falls
-3° below φ_flat (the heel-rise instant, thesis §4.4.2), after which Model 5 pivots at the lead MET.
-In double support the trailing MET is held where it is measured on average (closed chain, §5.2).
+Geometry from the trial: the lead foot rolls on a heel rocker fitted to the trial until it is flat
+(DS Phase 1), then is held flat at its toe-off pose (angle φ_flat); in single support it rises when
+its measured angle first falls 3° below φ_flat with the ankle 3 mm up (the heel-rise instant, thesis
+§4.4.2), after which Model 5 pivots at the lead MET. In double support the trailing MET is held on
+the floor where it is measured (closed chain, §5.2) until it rises; then the chain goes on through a
+massless toe to its tip on the floor (Phase 3, §5.3.3). A trial whose legs differ may give the
+trailing leg its own segments (`trail_*`, subject_fit).
 Moment nodes: 6 per joint in double support, 21 in single support (§6.3.8); weak second-difference
 prior (README: moments are not identifiable without one).
 """
