@@ -10,6 +10,7 @@ from typing import Any, Literal, Optional
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from pipeline.errors import GaitlabError
+from pipeline.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
 FIT_SCHEMA = "gaitlab.fit.v1"
@@ -19,8 +20,8 @@ class SubjectDocument(BaseModel):
     model_config = ConfigDict(extra="allow", populate_by_name=True)
     schema_: Literal["gaitlab.subject.v1"] = Field(SUBJECT_SCHEMA, alias="schema")
     id: str
-    height_m: float = Field(gt=0.5, lt=2.6)
-    mass_kg: float = Field(gt=10, lt=400)
+    height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)
+    mass_kg: float = Field(gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
     segment_lengths_m: Optional[dict[str, float]] = None
     static: Optional[str] = None
     trials: list[str] = []

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pipeline.errors import GaitlabError
 
 DISAGREE_FRACTION = 0.02
-HEIGHT_RANGE_MM = (500.0, 2600.0)       # gaitlab.subject.v1's height_m range
+HEIGHT_RANGE_MM = (500.0, 2600.0)       # gaitlab.subject.v1's height_m range (the subject schemas use these)
 MASS_RANGE_KG = (10.0, 400.0)           # gaitlab.subject.v1's mass_kg range
 FILE_NAMES = {"trial": "the walking trial's file", "static": "the static trial's file"}
 

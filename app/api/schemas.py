@@ -7,6 +7,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from pipeline.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
+
 SubjectCode = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
                     description="the lab's code for the subject (never a name)")
 MAX_ID = 2**53
@@ -26,8 +28,8 @@ class SubjectIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     schema_: Literal["gaitlab.subject.v1"] = Field("gaitlab.subject.v1", alias="schema")
     id: str = SubjectCode
-    height_m: float = Field(gt=0.3, lt=2.8)
-    mass_kg: float = Field(gt=2, lt=400)
+    height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)  # what processing takes
+    mass_kg: float = Field(gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
     segment_lengths_m: SegmentLengths | None = None
     markers: dict[str, str] | None = Field(None, max_length=200,
                                            description="canonical marker name → label in the files")

@@ -266,3 +266,12 @@ def test_hostile_identifiers_are_4xx_not_5xx(client):
     assert_problem(client.post("/regressions", json={"fit_ids": [10**30]}), 422)
     assert_problem(client.post("/regressions", json={"subject_id": "x\u0000"}), 422)
     assert_problem(client.post("/subjects", json={"id": "S1\u0000", "height_m": 1.7, "mass_kg": 70}), 422)
+
+
+def test_a_subject_processing_could_not_take_is_refused_at_creation(client):
+    """The API's height and mass ranges are processing's (pipeline.subject_size): a subject outside
+    them is a 422 now, not a failed processing job after each upload."""
+    for height_m, mass_kg in ((0.4, 70.0), (2.7, 70.0), (1.7, 5.0)):
+        assert_problem(client.post("/subjects", json={"id": "S-range", "height_m": height_m,
+                                                      "mass_kg": mass_kg}), 422)
+    assert client.post("/subjects", json={"id": "S-range", "height_m": 0.6, "mass_kg": 11.0}).status_code == 201
