@@ -57,7 +57,10 @@ def write_session(db: DatabaseDep) -> Iterator[Session]:
 
 
 ReadSession = Annotated[Session, Depends(read_session)]
-WriteSession = Annotated[Session, Depends(write_session)]
+# scope="function": the transaction commits when the route returns, BEFORE the response is sent
+# (FastAPI ≥ 0.118 otherwise runs a yield dependency's exit after sending it): a client that is
+# told 201/202 can read what it created at once, and a failed commit is a 500, never a 2xx.
+WriteSession = Annotated[Session, Depends(write_session, scope="function")]
 UNAUTHENTICATED = {"WWW-Authenticate": "Bearer"}
 
 

@@ -275,3 +275,42 @@ def test_a_subject_processing_could_not_take_is_refused_at_creation(client):
         assert_problem(client.post("/subjects", json={"id": "S-range", "height_m": height_m,
                                                       "mass_kg": mass_kg}), 422)
     assert client.post("/subjects", json={"id": "S-range", "height_m": 0.6, "mass_kg": 11.0}).status_code == 201
+
+
+def test_a_write_commits_before_its_response_is_sent(client, monkeypatch):
+    """The write session commits before the response starts (FastAPI ≥ 0.118 runs a yield
+    dependency's exit after sending by default): a client told 201 can read its record at once
+    (the end-to-end test saw GET /jobs/{id} 404 right after the 202), and a failed commit can
+    never follow a 2xx. Checked on the real app over raw ASGI, the order of the real COMMIT and of
+    the first message sent."""
+    import asyncio
+    import json as json_module
+    from sqlalchemy.orm.session import SessionTransaction
+
+    events, original = [], SessionTransaction.commit
+
+    def recording_commit(self, *args, **kwargs):
+        if not self.nested:
+            events.append("commit")
+        return original(self, *args, **kwargs)
+
+    body = json_module.dumps({"id": "S-order", "height_m": 1.7, "mass_kg": 70.0}).encode()
+    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
+             "scheme": "http", "path": "/subjects", "raw_path": b"/subjects", "query_string": b"",
+             "root_path": "", "server": ("testserver", 80), "client": ("127.0.0.1", 5000),
+             "headers": [(b"host", b"testserver"), (b"content-type", b"application/json"),
+                         (b"content-length", str(len(body)).encode()),
+                         (b"authorization", client.headers["Authorization"].encode())]}
+
+    async def receive():
+        return {"type": "http.request", "body": body, "more_body": False}
+
+    async def send(message):
+        if message["type"] == "http.response.start":
+            events.append(f"response {message['status']}")
+
+    assert client.get("/subjects").status_code == 200          # the token is checked (and cached)
+    monkeypatch.setattr(SessionTransaction, "commit", recording_commit)
+    asyncio.run(client.app(scope, receive, send))
+    assert events[-1] == "response 201" and "commit" in events      # before the fix: 201, then COMMIT
+    assert client.get("/subjects/S-order").status_code == 200
