@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.open_chain import cholesky_solve_kernel, chain_matrix, mass_bias_kernel, state_vector
+from pipeline.dynamics.open_chain import ldl_solve_kernel, chain_matrix, mass_bias_kernel, state_vector
 from pipeline.errors import GaitlabError
 
 
@@ -133,10 +133,10 @@ def _only_ground_holds(hold_joint, hold_active) -> bool:
 def held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu) -> bool:
     """Fast path: an open chain whose only held segment is the first, held by the ground pivot
     (joint 0: the flat foot). Then −H = e_0, so μ appears in row 0 only: the other rows form the
-    smaller SPD system B[1:, 1:] α[1:] = C[1:] (Cholesky in place), α_0 = 0 and μ = C_0 − B_0·α.
+    smaller SPD system B[1:, 1:] α[1:] = C[1:] (LDLᵀ in place), α_0 = 0 and μ = C_0 − B_0·α.
     (`rhs` is unused; kept for a stable signature.)"""
     n = C.shape[0]
-    if not cholesky_solve_kernel(B, C, alpha, 1):
+    if not ldl_solve_kernel(B, C, alpha, 1):
         return False
     alpha[0] = 0.0
     value = C[0]
@@ -166,7 +166,7 @@ def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
     lam[0] = 0.0
     lam[1] = 0.0
     if not closed and n_active == 0:
-        return cholesky_solve_kernel(B, C, alpha)
+        return ldl_solve_kernel(B, C, alpha)
     if not closed and _only_ground_holds(hold_joint, hold_active):
         return held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu)
     return _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C,
@@ -180,8 +180,10 @@ def _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_ac
     n = theta.shape[0]
     size = n + 2 * closed + n_active
     K[:size, :size] = 0.0
-    K[:n, :n] = B
-    rhs[:n] = C
+    for i in range(n):        # element copies, not slice assignments: those may allocate, and the
+        rhs[i] = C[i]         # integrator compiles this without numba's runtime (integrators._integrate)
+        for j in range(n):
+            K[i, j] = B[i, j]
     row = n
     if closed:
         rhs[n], rhs[n + 1] = 0.0, 0.0
@@ -205,7 +207,8 @@ def _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_ac
             row += 1
     if not lu_solve_kernel(K, rhs, size):
         return False
-    alpha[:] = rhs[:n]
+    for i in range(n):
+        alpha[i] = rhs[i]
     row = n
     if closed:
         lam[0], lam[1] = rhs[n], rhs[n + 1]

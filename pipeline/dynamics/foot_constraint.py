@@ -90,5 +90,5 @@ def cop_offset_m(ground_moment_Nm, grf_y_N) -> np.ndarray:
     NaN where the vertical force is not positive (no defined COP)."""
     moment = np.asarray(ground_moment_Nm, dtype=float)
     force = np.asarray(grf_y_N, dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(force > 0, moment / np.where(force > 0, force, 1.0), np.nan)
+    offset = np.full(np.broadcast(moment, force).shape, np.nan)
+    return np.divide(moment, force, out=offset, where=force > 0)

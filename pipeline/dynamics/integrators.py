@@ -43,8 +43,15 @@ RK4, TAYLOR = 0, 1
 OK, ANGLE_EVENT, LEFT_GROUND, LOOP_OPEN, NUMERICAL = 0, 1, 2, 3, 4
 EV_RELEASE, EV_UNLOADED, EV_ANGLE = 0, 1, 2
 
-# Hot-path helpers take every array as an argument: pulling arrays out of tuples or slicing views
-# costs a reference-count update each, which doubled the run time in measurements.
+# Hot-path helpers take every array as an argument and index elements. Under numba's reference
+# counting (NRT) every array handed to an inlined helper, pulled out of a tuple or sliced is a new
+# reference, and the atomic increments/decrements were ~40 % of the run time even so (perf:
+# NRT_incref, NRT_decref). So the integration (`_integrate` and its out-of-line helpers) is compiled
+# without NRT: nothing there allocates (`run_kernel` allocates and owns all the arrays for the call;
+# copies into slices are element loops, as an array-to-array slice assignment may allocate).
+# "contract" lets LLVM fuse multiply-adds (FMA: rounding-level differences only; no other fast-math
+# assumption, so the NaN/inf checks still hold).
+STEP_FLAGS = dict(_nrt=False, fastmath={"contract"})
 
 
 @njit(inline="always")
@@ -63,10 +70,10 @@ def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hac
     return OK
 
 
-_evaluate_call = njit(_evaluate.py_func)   # the same, out of line, for the rare call sites
+_evaluate_call = njit(**STEP_FLAGS)(_evaluate.py_func)   # the same, out of line, for the rare call sites
 
-# Fast paths for the common cases, with few arguments: an inlined function's array arguments are not
-# free (measured: the full _evaluate inlined cost 0.26 µs more per evaluation than these).
+# Fast paths for the common cases, with few arguments (measured with NRT: the full _evaluate inlined
+# cost 0.26 µs more per evaluation than these).
 MODE_OPEN, MODE_GROUND_HELD, MODE_GENERAL = 0, 1, 2
 
 
@@ -121,10 +128,10 @@ def _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f,
         if hact[h] and hold_i[h, 2]:
             ground = -mu[h] if hold_i[h, 1] == 0 else mu[h]
             out[h] = hold_f[h] * ground
-    momentum_rate_kernel(work, omega, alpha, P, force)
-    force[1] += cfg_f[0] * cfg_f[4]
     out[nh], out[nh + 1] = 1.0, 1.0
     if cfg_i[3]:
+        momentum_rate_kernel(work, omega, alpha, P, force)
+        force[1] += cfg_f[0] * cfg_f[4]
         if cfg_i[0]:
             out[nh], out[nh + 1] = force[1] - lam[1], lam[1]
         else:
@@ -228,14 +235,13 @@ def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact,
     out[k, base + 5] = energy_kernel(work, omega, P, cfg_f[0])
 
 
-@njit
+@njit(**STEP_FLAGS)
 def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, alpha1, g_start, g_end,
-            P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
+            P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hseg, hjoint, hact, ang_i, ang_f,
             work, K, rhs, B, C, M, force, th, om, al, lam, mu, g) -> float:
     """Time after t (≤ h) where event function `event` first reaches 0 on the step's interpolant
     (Illinois regula falsi; returns the bracket end where the function is ≤ 0)."""
     a, b, ga, gb, side = 0.0, h, g_start, g_end, 0
-    hseg, hjoint = hold_i[:, 0].copy(), hold_i[:, 1].copy()
     for _ in range(100):
         tau = 0.5 * (a + b) if gb == ga else (a * gb - b * ga) / (gb - ga)
         if not (a < tau < b):
@@ -272,19 +278,31 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
     P (5, n) chain; cfg_i = [closed, dep_a, dep_b, stop_when_unloaded]; cfg_f = [g, end_x, end_y,
     branch, total mass]; hold_i (nh, 3) = [segment, joint, releases]; hold_f (nh,) contact side;
     hact (nh,) 1 while held (updated); ang_i (na,), ang_f (na, 2) = [value, sign]; out (rows, width)
-    in `output_columns` layout. (One long function: splitting it would pass ~40 arrays per call.)
+    in `output_columns` layout. Allocates the scratch arrays and runs `_integrate` on them (one long
+    function: splitting it would pass ~40 arrays per call).
     """
     n, nh = theta0.shape[0], hold_i.shape[0]
     ne, size, nmu = nh + 2 + ang_i.shape[0], n + 2 + nh, max(nh, 1)
-    hseg, hjoint = hold_i[:, 0].copy(), hold_i[:, 1].copy()
-    work, K, rhs, B, C, M = np.empty((4, n)), np.empty((size, size)), np.empty(size), np.empty((n, n)), \
-        np.empty(n), np.empty(n)
-    stage, a_st, ts, os_ = np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n)
-    lam_s, mu_s, force = np.zeros(2), np.zeros(nmu), np.empty(2)   # λ stays 0 in the open fast paths
-    theta, omega, alpha, lam, mu = theta0.copy(), omega0.copy(), np.empty(n), np.zeros(2), np.zeros(nmu)
-    th1, om1, a1, lam1, mu1 = np.empty(n), np.empty(n), np.empty(n), np.zeros(2), np.zeros(nmu)
-    thx, omx, alx, lamx, mux, gx = np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(nmu), np.empty(ne)
-    jerk, g0, g1 = np.zeros(n), np.empty(ne), np.empty(ne)
+    scratch = (hold_i[:, 0].copy(), hold_i[:, 1].copy(),                             # hseg, hjoint
+               np.empty((4, n)), np.empty((size, size)), np.empty(size), np.empty((n, n)),  # work, K, rhs, B
+               np.empty(n), np.empty(n),                                             # C, M
+               np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n),         # stage, a_st, ts, os_
+               np.zeros(2), np.zeros(nmu), np.empty(2),     # lam_s, mu_s (λ stays 0 in the open fast paths), force
+               np.empty(n), np.zeros(2), np.zeros(nmu),                              # alpha, lam, mu
+               np.empty(n), np.empty(n), np.empty(n), np.zeros(2), np.zeros(nmu),    # th1, om1, a1, lam1, mu1
+               np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(nmu), np.empty(ne),  # thx … gx
+               np.zeros(n), np.empty(ne), np.empty(ne))                              # jerk, g0, g1
+    return _integrate(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f, theta0.copy(),
+                      omega0.copy(), dt, nsteps, method, out, ev_time, ev_kind, ev_index, scratch)
+
+
+@njit(**STEP_FLAGS)   # no reference counting (see the top of the module)
+def _integrate(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
+               theta, omega, dt, nsteps, method, out, ev_time, ev_kind, ev_index, scratch):
+    (hseg, hjoint, work, K, rhs, B, C, M, stage, a_st, ts, os_, lam_s, mu_s, force, alpha, lam, mu,
+     th1, om1, a1, lam1, mu1, thx, omx, alx, lamx, mux, gx, jerk, g0, g1) = scratch
+    n, nh = theta.shape[0], hold_i.shape[0]
+    ne = nh + 2 + ang_i.shape[0]
     n_ev, t = 0, 0.0
     for attempt in range(2):  # a hold whose COP is already past its pivot lets go at once
         status = _evaluate_call(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
@@ -333,7 +351,7 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
                 for ev in range(ne):
                     if g0[ev] > 0 and g1[ev] <= 0:
                         tau = _locate(ev, t, h, method, theta, omega, alpha, jerk, th1, om1, a1, g0[ev], g1[ev],
-                                      P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
+                                      P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hseg, hjoint, hact, ang_i, ang_f,
                                       work, K, rhs, B, C, M, force, thx, omx, alx, lamx, mux, gx)
                         if first < 0 or tau < tau_first:
                             first, tau_first = ev, tau

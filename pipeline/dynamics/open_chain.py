@@ -24,7 +24,7 @@ Compiled kernels (numba; only the entry points called from Python are cached, se
 into caller-owned arrays (no allocation):
 - `mass_bias_kernel(theta, omega, moments, P, g, work, B, C)`   B (n, n) and C (n,) at once; P (5, n)
   = `chain_matrix(chain)` (rows m, d, e, l, I), `work` (4, n) scratch
-- `cholesky_solve_kernel(B, C, alpha)`                    α from B α = C (B is overwritten)
+- `ldl_solve_kernel(B, C, alpha)`                         α from B α = C (B's lower triangle is overwritten)
 - `forward_dynamics_kernel(theta, omega, moments, P, g, work, B, C, alpha) -> bool`
 """
 from __future__ import annotations
@@ -56,6 +56,7 @@ def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
     for q in range(n):
         s_q, c_q, a_q, b_q = work[0, q], work[1, q], work[2, q], work[3, q]
         w_q2 = omega[q] * omega[q]
+        c_acc = C[q]        # C[q] accumulated in a register (a memory accumulator is a store-load chain)
         for p in range(q):  # pair p < q, Δ = θ_p − θ_q
             s_p, c_p, l_p = work[0, p], work[1, p], P[3, p]
             cos_pq = c_p * c_q + s_p * s_q
@@ -66,38 +67,46 @@ def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
             # dB_pq/dθ_p = l_p(−a_q sin Δ + b_q cos Δ) = −dB_pq/dθ_q
             slope = l_p * (-a_q * sin_pq + b_q * cos_pq)
             C[p] += slope * w_q2
-            C[q] -= slope * omega[p] * omega[p]
+            c_acc -= slope * omega[p] * omega[p]
+        C[q] = c_acc
 
 
 @njit(inline="always")
-def cholesky_solve_kernel(B, C, alpha, start=0) -> bool:
-    """Solve B α = C for symmetric positive-definite B (overwritten by its Cholesky factor).
+def ldl_solve_kernel(B, C, alpha, start=0) -> bool:
+    """Solve B α = C for symmetric positive-definite B by B = L D Lᵀ (no square roots: cheaper than
+    Cholesky on the factorisation's critical path). B's lower triangle is overwritten: L below the
+    diagonal (unit diagonal implied), D on it; `alpha` doubles as the scratch row L_jk·D_k.
+    False if B is not positive definite (some D_j ≤ 0).
 
     With start > 0 only the trailing block (rows and columns start … n−1) is solved, in place, and
     α[start:] written (the flat-foot fast path: segment 0 held); rows/columns < start are untouched."""
     n = C.shape[0]
     for j in range(start, n):
-        s = B[j, j]
+        d = B[j, j]
         for k in range(start, j):
-            s -= B[j, k] * B[j, k]
-        if not s > 0.0:
+            alpha[k] = B[j, k] * B[k, k]
+            d -= B[j, k] * alpha[k]
+        if not d > 0.0:
             return False
-        B[j, j] = np.sqrt(s)
+        B[j, j] = d
+        inverse = 1.0 / d
         for i in range(j + 1, n):
             s = B[i, j]
             for k in range(start, j):
-                s -= B[i, k] * B[j, k]
-            B[i, j] = s / B[j, j]
-    for i in range(start, n):
+                s -= B[i, k] * alpha[k]
+            B[i, j] = s * inverse
+    for i in range(start, n):               # L y = C
         s = C[i]
         for k in range(start, i):
             s -= B[i, k] * alpha[k]
-        alpha[i] = s / B[i, i]
-    for i in range(n - 1, start - 1, -1):
+        alpha[i] = s
+    for i in range(start, n):
+        alpha[i] /= B[i, i]
+    for i in range(n - 1, start - 1, -1):   # Lᵀ α = D⁻¹ y
         s = alpha[i]
         for k in range(i + 1, n):
             s -= B[k, i] * alpha[k]
-        alpha[i] = s / B[i, i]
+        alpha[i] = s
     return True
 
 
@@ -105,7 +114,7 @@ def cholesky_solve_kernel(B, C, alpha, start=0) -> bool:
 def forward_dynamics_kernel(theta, omega, moments, P, g, work, B, C, alpha) -> bool:
     """α from B α = C; `work` (4, n), B (n, n), C (n,) scratch; False if B is not positive definite."""
     mass_bias_kernel(theta, omega, moments, P, g, work, B, C)
-    return cholesky_solve_kernel(B, C, alpha)
+    return ldl_solve_kernel(B, C, alpha)
 
 
 def state_vector(chain: Chain, values, name: str) -> np.ndarray:
@@ -128,8 +137,9 @@ _forward_dynamics_entry = njit(cache=True)(forward_dynamics_kernel.py_func)
 
 def chain_matrix(chain: Chain) -> np.ndarray:
     """P (5, n): rows m_kg, d_m, e_m, l_m, I_kgm2 (the compiled kernels' chain argument)."""
-    a = chain.arrays()
-    return np.ascontiguousarray(np.stack([a.m_kg, a.d_m, a.e_m, a.l_m, a.I_kgm2]))
+    segments = chain.segments
+    return np.array([[s.m_kg for s in segments], [s.d_m for s in segments], [s.e_m for s in segments],
+                     [s.l_m for s in segments], [s.I_kgm2 for s in segments]], dtype=np.float64)
 
 
 def mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, np.ndarray]:
