@@ -13,8 +13,10 @@ Accuracy is matched: a tight reference (plain right-hand side, DOP853, rtol = at
 engine's own error at 1 ms (max over the 10 ms samples); solve_ivp (DOP853) and OpenSim (its default
 RungeKuttaMerson) are each run at the loosest tolerance from a ladder of tolerances that reaches an
 error ≤ max(engine's error, 1e-7 rad) against their own tight references. Times are medians of
-repeated runs, interleaved so that the load of other processes affects all alike; numba's compile
-(or cache load) time is measured once, excluded from the timings and reported.
+repeated runs; for the OpenSim ratio the OpenSim runs alternate with batches of 20 engine runs and
+the engine's time is the median of those batches, so that the load of other processes on a shared
+machine affects both alike. numba's compile (or cache load) time is measured once, excluded from the
+timings and reported.
 """
 from __future__ import annotations
 
@@ -144,16 +146,23 @@ def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[
 
     tight = opensim(1e-12)[0]
     accuracy, error = _loosest(lambda acc: opensim(acc)[0], tight, target)
-    runs = [opensim(accuracy) for _ in range(3)]      # times of the Manager's initialise + integrate
-    wall = statistics.median(run[1] for run in runs)
+    runs, engine_wall, engine_cpu = [], [], []
+    for _ in range(REPEATS):  # OpenSim runs alternate with batches of engine runs: a shared machine's
+        runs.append(opensim(accuracy))      # load then weighs on both sides of the ratio alike
+        engine_wall.append(_median_time(lambda: [_engine(chain, theta0, omega0, schedule) for _ in range(20)],
+                                        1, "engine_beside_opensim") / 20)
+        engine_cpu.append(CPU["engine_beside_opensim"] / 20)
+    wall = statistics.median(run[1] for run in runs)  # times of the Manager's initialise + integrate
     CPU["opensim"] = statistics.median(run[2] for run in runs)
+    engine_s, CPU["engine_beside_opensim"] = statistics.median(engine_wall), statistics.median(engine_cpu)
     engine_final = _engine(chain, theta0, omega0, schedule, DT_S / 8).theta_rad[-1]
     return [
-        _figure("compiled engine vs OpenSim 4.6 forward simulation (same chain, matched accuracy)", engine_s * 1e3,
+        _figure("compiled engine vs OpenSim 4.6 forward simulation (same chain, matched accuracy; engine timed "
+                "between the OpenSim runs)", engine_s * 1e3,
                 f"OpenSim Manager RungeKuttaMerson accuracy={accuracy:g} (final-angle error {error:.1e} rad)",
                 wall * 1e3, "ms", "≥ 30× faster (ratio ≤ 0.033)"),
-        _figure("same, CPU time of the process", CPU["engine"] * 1e3, "OpenSim, CPU time", CPU["opensim"] * 1e3,
-                "ms", "≥ 30× faster (ratio ≤ 0.033)"),
+        _figure("same, CPU time of the process", CPU["engine_beside_opensim"] * 1e3, "OpenSim, CPU time",
+                CPU["opensim"] * 1e3, "ms", "≥ 30× faster (ratio ≤ 0.033)"),
         _figure("same chain: |θ_engine − θ_OpenSim| at 0.36 s (OpenSim moments: cubic spline through the "
                 "engine's, 2 ms samples)", float(np.max(np.abs(engine_final - tight))), "target accuracy",
                 target, "rad", "agreement of the two simulators"),
