@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.core.cpu import CPUTargetOptions
 
 from pipeline.dynamics.chain_kinematics import momentum_rate_kernel
 from pipeline.dynamics.closed_chain import (close_loop_kernel, constrained_dynamics_kernel,
@@ -51,7 +52,9 @@ EV_RELEASE, EV_UNLOADED, EV_ANGLE = 0, 1, 2
 # copies into slices are element loops, as an array-to-array slice assignment may allocate).
 # "contract" lets LLVM fuse multiply-adds (FMA: rounding-level differences only; no other fast-math
 # assumption, so the NaN/inf checks still hold).
-STEP_FLAGS = dict(_nrt=False, fastmath={"contract"})
+# `_nrt` is an underscore option of numba (present in 0.59–0.68): where a numba lacks it, the same
+# code compiles with reference counting, slower but the same results.
+STEP_FLAGS = dict(fastmath={"contract"}, **({"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}))
 
 
 @njit(inline="always")
