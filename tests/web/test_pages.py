@@ -246,3 +246,24 @@ def test_posts_from_another_site_are_refused_even_for_a_role_that_may(served):
     same_site = admin.post("/web/normal-sets", data={"key": "x", "subjects": "NOPE"},
                            headers={"Sec-Fetch-Site": "same-origin"})
     assert same_site.status_code == 400                  # let through to the form (no such subject)
+
+
+def test_the_report_shows_the_fits_and_the_trials_warnings(tmp_path):
+    """A clinician sees why a fit may be poor (the fit's `warnings`) before its figures, and the
+    trial's processing notes (escaped, like every text from a document)."""
+    import html
+    app = seed.make_app(tmp_path / "warned")
+    seed.ensure_schema(app)
+    secrets = seed.tokens(app)
+    pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
+    note = "the trial's tibia lengths differ between the legs (457 mm lead, 522 mm trailing, 13 %) <b>x</b>"
+    seed.add_subject(app, "S-warn", 1.76, 74.0, [pig], seed.fit_like(pig) | {"warnings": [note]})
+    c = TestClient(app, follow_redirects=False)
+    c.post("/web/sign-in", data={"token": secrets["clinician"]})
+    page = c.get("/web/subjects/S-warn").text
+    fit_box = re.search(r'id="fit-warnings".*?</div>', page, re.S).group(0)
+    assert note in html.unescape(fit_box) and "<b>x</b>" not in page
+    assert page.index('id="fit-warnings"') < page.index('id="fit-summary"')
+    trial_box = re.search(r'id="trial-warnings".*?</details>', page, re.S).group(0)
+    assert pig["warnings"] and f"{len(pig['warnings'])} processing note" in trial_box
+    assert all(w in html.unescape(trial_box) for w in pig["warnings"])
