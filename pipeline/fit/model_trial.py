@@ -4,6 +4,8 @@
     single_support_truth(segments, hat_m, mass_kg, *, toe_off_s, end_s) -> ModelTruth
     half_cycle_truth(segments, hat_m, mass_kg, *, start_s, toe_off_s, end_s) -> (ds, ss) ModelTruth
     model_trial(ss, *, start_s, height_mm, ds=None) -> Trial
+    subject_segments(height_m, mass_kg, lengths_m) -> (segments, hat_m)   the model of such a subject
+    write_half_cycle_c3d(path, height_m, mass_kg, lengths_m, *, start_s, toe_off_s, end_s) -> (segments, ds, ss)
 
 The simulations are the dynamics ENGINE's (`engine_resim.run_stage` → `pipeline.dynamics.simulate`,
 RK4, one step per 100 Hz frame as the fit uses) of the fit's own phase models:
@@ -269,6 +271,23 @@ def half_cycle_truth(segments: dict[str, Segment], hat_m: float, mass_kg: float,
         out.append(ModelTruth(stage, x0, nodes, run.states, run.grf_total_N, _points(stage, run.states), hat,
                               segments, hat_m, mass_kg, run.grf_trail_N))
     return out[0], out[1]
+
+
+def subject_segments(height_m: float, mass_kg: float, lengths_m: dict) -> tuple[dict[str, Segment], float]:
+    """Winter's segments (Table A.1) with the given lengths, and the hip → HAT-CM distance (m) the
+    trial pipeline puts above the hip for that height: the model a trial of this subject gets."""
+    from pipeline.anthropometry import hat_cm_above_hip_mm, segment_parameters
+    return segment_parameters(height_m, mass_kg, lengths_m), hat_cm_above_hip_mm(height_m * 1000.0) / 1000.0
+
+
+def write_half_cycle_c3d(path, height_m: float, mass_kg: float, lengths_m: dict, *, start_s: float,
+                         toe_off_s: float, end_s: float) -> tuple[dict[str, Segment], ModelTruth, ModelTruth]:
+    """`half_cycle_truth` of such a subject written as a C3D at `path`: (segments, ds, ss)."""
+    from pipeline.c3d_writer import write_c3d
+    segments, hat_m = subject_segments(height_m, mass_kg, lengths_m)
+    ds, ss = half_cycle_truth(segments, hat_m, mass_kg, start_s=start_s, toe_off_s=toe_off_s, end_s=end_s)
+    write_c3d(model_trial(ss, start_s=start_s, height_mm=height_m * 1000.0, ds=ds), path)
+    return segments, ds, ss
 
 
 def _with_closure(stage: ms.Stage, closure_m) -> ms.Stage:

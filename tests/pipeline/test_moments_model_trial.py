@@ -14,8 +14,6 @@ import numpy as np
 import pytest
 
 import pipeline.window_moments as wm
-from pipeline.anthropometry import hat_cm_above_hip_mm, segment_parameters
-from pipeline.c3d_writer import write_c3d
 from pipeline.fit import model_trial as mt
 from pipeline.fit import moment_basis
 from pipeline.leg_inverse_dynamics import SEGMENTS, leg_kinematics, leg_moments_Nm
@@ -28,11 +26,9 @@ START_S, TOE_OFF_S, END_S = 0.20, 0.30, 0.66
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    segments = segment_parameters(HEIGHT_M, MASS_KG, LENGTHS_M)
-    hat_m = hat_cm_above_hip_mm(HEIGHT_M * 1000.0) / 1000.0
-    ds, ss = mt.half_cycle_truth(segments, hat_m, MASS_KG, start_s=START_S, toe_off_s=TOE_OFF_S, end_s=END_S)
     path = tmp_path_factory.mktemp("moments") / "half_cycle.c3d"
-    write_c3d(mt.model_trial(ss, start_s=START_S, height_mm=HEIGHT_M * 1000.0, ds=ds), path)
+    segments, _, ss = mt.write_half_cycle_c3d(path, HEIGHT_M, MASS_KG, LENGTHS_M, start_s=START_S,
+                                              toe_off_s=TOE_OFF_S, end_s=END_S)
     true = moment_basis.basis(ss.stage.node_times_s, ss.stage.subphases[0].time_s) @ ss.nodes_Nm
     return segments, ss, path, dict(zip(mt.JOINTS, true.T))
 

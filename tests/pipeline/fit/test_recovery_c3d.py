@@ -14,7 +14,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.anthropometry import hat_cm_above_hip_mm, segment_parameters
 from pipeline.c3d_writer import write_c3d
 from pipeline.fit import fit_subject
 from pipeline.fit import model_trial as mt
@@ -27,8 +26,7 @@ START_S, TOE_OFF_S, END_S = 0.20, 0.30, 0.66
 
 @pytest.fixture(scope="module")
 def truth():
-    segments = segment_parameters(HEIGHT_M, MASS_KG, LENGTHS_M)
-    hat_m = hat_cm_above_hip_mm(HEIGHT_M * 1000.0) / 1000.0     # what the pipeline puts above the hip
+    segments, hat_m = mt.subject_segments(HEIGHT_M, MASS_KG, LENGTHS_M)
     return mt.single_support_truth(segments, hat_m, MASS_KG, toe_off_s=TOE_OFF_S, end_s=END_S)
 
 
@@ -162,11 +160,9 @@ def test_two_identical_trials_floor_the_sd_and_still_recover(c3d_path, truth, tm
 
 @pytest.fixture(scope="module")
 def half_cycle(tmp_path_factory):
-    segments = segment_parameters(HEIGHT_M, MASS_KG, LENGTHS_M)
-    hat_m = hat_cm_above_hip_mm(HEIGHT_M * 1000.0) / 1000.0
-    ds, ss = mt.half_cycle_truth(segments, hat_m, MASS_KG, start_s=START_S, toe_off_s=TOE_OFF_S, end_s=END_S)
     path = tmp_path_factory.mktemp("model_trial") / "half_cycle.c3d"
-    write_c3d(mt.model_trial(ss, start_s=START_S, height_mm=HEIGHT_M * 1000.0, ds=ds), path)
+    _, ds, ss = mt.write_half_cycle_c3d(path, HEIGHT_M, MASS_KG, LENGTHS_M, start_s=START_S,
+                                        toe_off_s=TOE_OFF_S, end_s=END_S)
     return ds, ss, path
 
 
