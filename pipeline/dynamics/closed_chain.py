@@ -118,15 +118,16 @@ def lu_solve_kernel(K, rhs, size) -> bool:
 
 
 @njit(inline="always")
-def _only_ground_holds(hold_joint, hold_active) -> bool:
-    """Exactly one active hold, at joint 0 (it then holds segment 0)."""
+def ground_hold_count(hold_joint, hold_active) -> int:
+    """The number of active holds if all are at joint 0 (the ground pivot, holding segment 0),
+    else −1 (a hold at an internal joint)."""
     count = 0
     for h in range(hold_joint.shape[0]):
         if hold_active[h]:
             if hold_joint[h] != 0:
-                return False
+                return -1
             count += 1
-    return count == 1
+    return count
 
 
 @njit(inline="always")
@@ -167,7 +168,7 @@ def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
     lam[1] = 0.0
     if not closed and n_active == 0:
         return ldl_solve_kernel(B, C, alpha)
-    if not closed and _only_ground_holds(hold_joint, hold_active):
+    if not closed and ground_hold_count(hold_joint, hold_active) == 1:
         return held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu)
     return _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C,
                        alpha, lam, mu)

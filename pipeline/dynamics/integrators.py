@@ -34,7 +34,7 @@ from numba import njit
 from numba.core.cpu import CPUTargetOptions
 
 from pipeline.dynamics.chain_kinematics import momentum_rate_kernel
-from pipeline.dynamics.closed_chain import (close_loop_kernel, constrained_dynamics_kernel,
+from pipeline.dynamics.closed_chain import (close_loop_kernel, constrained_dynamics_kernel, ground_hold_count,
                                             held_at_ground_kernel)
 from pipeline.dynamics.energy import energy_kernel
 from pipeline.dynamics.moment_splines import evaluate_kernel as moments_at
@@ -86,12 +86,7 @@ def _mode(cfg_i, hjoint, hact) -> int:
     pivot only (the flat foot); MODE_GENERAL: anything else (closed chain, internal holds)."""
     if cfg_i[0]:
         return MODE_GENERAL
-    count = 0
-    for h in range(hact.shape[0]):
-        if hact[h]:
-            if hjoint[h] != 0:
-                return MODE_GENERAL
-            count += 1
+    count = ground_hold_count(hjoint, hact)
     return MODE_OPEN if count == 0 else (MODE_GROUND_HELD if count == 1 else MODE_GENERAL)
 
 
