@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from alembic import context
 
-from app.db.engine import make_engine
-from app.db.models import Base
+from gaitlab.app.db.engine import make_engine
+from gaitlab.app.db.models import Base
 
 config = context.config
 target_metadata = Base.metadata
@@ -13,7 +13,7 @@ target_metadata = Base.metadata
 def _url() -> str:
     url = config.attributes.get("url") or config.get_main_option("sqlalchemy.url")
     if not url:
-        from app.config import load_settings
+        from gaitlab.app.core.config import load_settings
         url = load_settings().url
     return url
 

@@ -2,18 +2,18 @@
 
 A thin composition of the steps of the data flow (architecture.md), each in its own module:
 
-    read_trial            file → Trial                                  pipeline.read_trial
-    subject_size          height and mass: given, else the files'       pipeline.subject_size
-    resolve_markers       labels → canonical markers                    pipeline.markers
-    detect_lab_axes       up and progression                            pipeline.axes
-    plate_forces          baseline-corrected GRF, COP, free moment      pipeline.force_plates
-    detect_contacts       plate contacts, foot, clean                   pipeline.contacts
-    detect_events         foot contact / toe-off per foot               pipeline.events
-    find_half_cycle       the thesis's half cycle (§6.3.7)              pipeline.half_cycle
-    pelvis_dimensions     PW, PD (static trial when given)              pipeline.pelvis
-    hip_centres_mm        Harrington / Davis                            pipeline.hip_centres
-    joint_centres_mm      knee, ankle, met, heel                        pipeline.joint_centres
-    window_document       sagittal + normalised channels               pipeline.window_document
+    read_trial            file → Trial                                  gaitlab.pipeline.io.read
+    subject_size          height and mass: given, else the files'       gaitlab.pipeline.body.subject_size
+    resolve_markers       labels → canonical markers                    gaitlab.pipeline.kinematics.markers
+    detect_lab_axes       up and progression                            gaitlab.pipeline.gait.axes
+    plate_forces          baseline-corrected GRF, COP, free moment      gaitlab.pipeline.gait.force_plates
+    detect_contacts       plate contacts, foot, clean                   gaitlab.pipeline.gait.contacts
+    detect_events         foot contact / toe-off per foot               gaitlab.pipeline.gait.events
+    find_half_cycle       the thesis's half cycle (§6.3.7)              gaitlab.pipeline.gait.half_cycle
+    pelvis_dimensions     PW, PD (static trial when given)              gaitlab.pipeline.kinematics.pelvis
+    hip_centres_mm        Harrington / Davis                            gaitlab.pipeline.kinematics.hip_centres
+    joint_centres_mm      knee, ankle, met, heel                        gaitlab.pipeline.kinematics.joint_centres
+    window_document       sagittal + normalised channels               gaitlab.pipeline.window
 """
 from __future__ import annotations
 
@@ -24,16 +24,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.axes import PELVIS_NAMES, LabAxes, detect_lab_axes, nanmean_quiet
-from pipeline.contacts import Contact, detect_contacts, foot_markers_from
-from pipeline.errors import GaitlabError
-from pipeline.events import GaitEvent, detect_events
-from pipeline.force_plates import PlateForces, plate_forces
-from pipeline.half_cycle import HalfCycleResult, find_half_cycle
-from pipeline.trial import Trial
-from pipeline.trial_document import (SCHEMA, ContactDoc, CycleDoc, EventDoc, HipCentresDoc,
+from gaitlab.pipeline.gait.axes import PELVIS_NAMES, LabAxes, detect_lab_axes, nanmean_quiet
+from gaitlab.pipeline.gait.contacts import Contact, detect_contacts, foot_markers_from
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.events import GaitEvent, detect_events
+from gaitlab.pipeline.gait.force_plates import PlateForces, plate_forces
+from gaitlab.pipeline.gait.half_cycle import HalfCycleResult, find_half_cycle
+from gaitlab.pipeline.io.trial import Trial
+from gaitlab.pipeline.documents.trial import (SCHEMA, ContactDoc, CycleDoc, EventDoc, HipCentresDoc,
                                      LabAxesDoc, Pelvis, Source, TrialDocument, points_json)
-from pipeline.window_document import WindowInputs, window_document
+from gaitlab.pipeline.window import WindowInputs, window_document
 
 HIP_METHODS = ("harrington", "davis")
 BASELINE_WARN_N = 5.0
@@ -62,10 +62,10 @@ def process_trial(path: str | os.PathLike, *, static_path: str | os.PathLike | N
     `static_path`: the subject's static trial (pelvis width/depth, HAT CM height, mass);
     `marker_map`: canonical name → file label overrides; `hip_method`: "harrington" | "davis";
     `subject_height_mm`, `subject_mass_kg`: the subject's (e.g. the subject document's), used in
-    place of the files' for everything that needs them (`pipeline.subject_size`).
+    place of the files' for everything that needs them (`gaitlab.pipeline.body.subject_size`).
     Every user-fixable problem is a GaitlabError.
     """
-    from pipeline.read_trial import read_trial
+    from gaitlab.pipeline.io.read import read_trial
 
     trial = read_trial(path, timeout_s=timeout_s)
     static = read_trial(static_path, timeout_s=timeout_s) if static_path else None
@@ -79,10 +79,10 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
                        hip_method: str = "harrington", subject_height_mm: float | None = None,
                        subject_mass_kg: float | None = None) -> TrialDocument:
     """`process_trial` after reading: `trial` was read from `path` (hashed for `source`)."""
-    from pipeline.hip_centres import hip_centres_mm
-    from pipeline.joint_centres import joint_centres_mm
-    from pipeline.markers import resolve_markers
-    from pipeline.subject_size import subject_size
+    from gaitlab.pipeline.kinematics.hip_centres import hip_centres_mm
+    from gaitlab.pipeline.kinematics.joint_centres import joint_centres_mm
+    from gaitlab.pipeline.kinematics.markers import resolve_markers
+    from gaitlab.pipeline.body.subject_size import subject_size
 
     if hip_method not in HIP_METHODS:
         raise GaitlabError(f"unknown hip-centre method {hip_method!r}; use one of "
@@ -172,7 +172,7 @@ def gait_warnings(gait: GaitAnalysis) -> list[str]:
 
 def _pelvis(markers, static, hip_method):
     """PW/PD from the static trial when given (thesis §6.3.7), else the walking trial's median."""
-    from pipeline.pelvis import pelvis_dimensions
+    from gaitlab.pipeline.kinematics.pelvis import pelvis_dimensions
 
     source_markers, origin = (static[1], "static") if static else (markers, "walking")
     pelvis = pelvis_dimensions(source_markers)

@@ -4,7 +4,7 @@ not the pipeline. Usage: python tools/grf_weight_experiment.py [pig] [walk] [qua
 import sys, dataclasses, numpy as np
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
 sys.argv = [sys.argv[0]] + sys.argv[1:]
-from pipeline.fit import targets as tg, subject_fit
+from gaitlab.pipeline.fit import targets as tg, subject_fit
 orig = tg.from_documents
 def scaled(chosen, others=()):
     t = orig(chosen, others)

@@ -1,2 +1,2 @@
 """The HTTP API (contract: ../shared/docs/contracts.md, "HTTP API"). `create_app(settings)` in
-`app.api.main` builds it; routes live in `app.api.routes`, one module per resource."""
+`gaitlab.app.api.main` builds it; routes live in `gaitlab.app.api.routes`, one module per resource."""

@@ -1,4 +1,4 @@
-"""`Annotated` dependencies the routes (and the web pages in `app.web`) share.
+"""`Annotated` dependencies the routes (and the web pages in `gaitlab.app.web`) share.
 
     SettingsDep         the app's Settings
     DatabaseDep         the app's `Database` (engine + read/write sessions)
@@ -7,7 +7,7 @@
     PrincipalDep        the caller from `Authorization: Bearer <token>` (401 when absent/wrong;
                         a valid token is re-checked at most every Settings.token_cache_s)
     require(permission) a dependency: the principal, or 403 when its role lacks `permission`
-                        (permissions and roles: app.security.PERMISSIONS)
+                        (permissions and roles: gaitlab.app.core.security.PERMISSIONS)
 """
 from __future__ import annotations
 
@@ -20,12 +20,12 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
-from app.api.problems import HTTPProblem
-from app.cache import LruCache
-from app.config import Settings
-from app.db.engine import Database
-from app.db.models import Token, utcnow
-from app.security import PERMISSIONS, Principal, hash_token, principal_from_token
+from gaitlab.app.api.problems import HTTPProblem
+from gaitlab.app.core.cache import LruCache
+from gaitlab.app.core.config import Settings
+from gaitlab.app.db.engine import Database
+from gaitlab.app.db.models import Token, utcnow
+from gaitlab.app.core.security import PERMISSIONS, Principal, hash_token, principal_from_token
 
 bearer = HTTPBearer(auto_error=False, description="an API token from `gaitlab token create`")
 LAST_USED_EVERY_S = 300.0

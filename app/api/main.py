@@ -1,10 +1,10 @@
 """The FastAPI application factory.
 
     create_app(settings=None) -> FastAPI     settings default to the environment's
-    app_from_env() -> FastAPI                for `uvicorn --factory app.api.main:app_from_env`
+    app_from_env() -> FastAPI                for `uvicorn --factory gaitlab.app.api.main:app_from_env`
 
 The app holds one `Database` (app.state.db) and the settings (app.state.settings). It includes
-`app.web.router` (the clinician pages, issue 6) when that package is importable.
+`gaitlab.app.web.router` (the clinician pages, issue 6) when that package is importable.
 """
 from __future__ import annotations
 
@@ -14,13 +14,13 @@ import logging
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
-from app.api import problems
-from app.api.middleware import BodyLimit, SecurityHeaders
-from app.api.routes import ROUTERS
-from app.cache import LruCache
-from app.config import Settings, load_settings, prepare_data_dir
-from app.db.engine import Database
-from app.version import code_version
+from gaitlab.app.api import problems
+from gaitlab.app.api.middleware import BodyLimit, SecurityHeaders
+from gaitlab.app.api.routes import ROUTERS
+from gaitlab.app.core.cache import LruCache
+from gaitlab.app.core.config import Settings, load_settings, prepare_data_dir
+from gaitlab.app.db.engine import Database
+from gaitlab.app.core.version import code_version
 
 log = logging.getLogger("gaitlab.api")
 
@@ -33,8 +33,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "Every route but /health needs `Authorization: Bearer <token>`.")
     app.state.settings = settings
     app.state.db = Database(settings.url)
-    app.state.principals = LruCache(1024, ttl_s=settings.token_cache_s)   # app.api.deps
-    app.state.subject_reports = LruCache(256)          # app.reports.subject_report_json
+    app.state.principals = LruCache(1024, ttl_s=settings.token_cache_s)   # gaitlab.app.api.deps
+    app.state.subject_reports = LruCache(256)          # gaitlab.app.services.reports.subject_report_json
     problems.install(app)
     for router in ROUTERS:
         app.include_router(router)
@@ -48,9 +48,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
 def _include_web(app: FastAPI) -> None:
     try:
-        web = importlib.import_module("app.web")
+        web = importlib.import_module("gaitlab.app.web")
     except ModuleNotFoundError as error:
-        if error.name in ("app.web",):
+        if error.name in ("gaitlab.app.web",):
             return
         raise
     router = getattr(web, "router", None)

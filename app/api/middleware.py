@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from app.api.problems import PROBLEM_JSON, SLUGS, TITLES, TYPE_BASE
+from gaitlab.app.api.problems import PROBLEM_JSON, SLUGS, TITLES, TYPE_BASE
 
 
 class BodyTooLarge(Exception):

@@ -14,10 +14,10 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.formats import UnsupportedFile
-from app.storage import TooLarge
-from app.subjects import Conflict, NotFound
-from pipeline.errors import GaitlabError
+from gaitlab.app.core.formats import UnsupportedFile
+from gaitlab.app.core.storage import TooLarge
+from gaitlab.app.services.subjects import Conflict, NotFound
+from gaitlab.pipeline.errors import GaitlabError
 
 log = logging.getLogger("gaitlab.api")
 PROBLEM_JSON = "application/problem+json"

@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from pipeline.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
+from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 
 SubjectCode = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
                     description="the lab's code for the subject (never a name)")

@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 
 
 def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float, sample_s: float = 2e-3):

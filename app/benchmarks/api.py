@@ -5,7 +5,7 @@ Starts `gaitlab serve --workers 2` on a free loopback port with a fresh SQLite d
   ignores) until 201, median of UPLOADS. Baseline: sha256 + atomic write of the same bytes to
   local disk in this process (the least an upload must do). Goal ≤ 50 ms.
 - upload → processed: from the POST until GET /trials/{id} says processed (polled every 10 ms),
-  median. Baseline: `pipeline.process.process_trial` on the same file in this process.
+  median. Baseline: `gaitlab.pipeline.process.process_trial` on the same file in this process.
 - GET /subjects/{id}/report under 50 concurrent clients: p50 and p99 of REQUESTS requests, the
   median of ROUNDS rounds. Baseline: GET /health (no token, no report) under the same load, in
   the same rounds (interleaved). Goal p99 ≤ 50 ms on SQLite. The same against a second server on
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import httpx
 
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError
 
 REPO = Path(__file__).resolve().parents[2]
 UPLOADS = 5
@@ -53,7 +53,7 @@ def _trial_bytes() -> bytes:
 def _start(data_dir: Path, port: int, *options: str) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items() if k != "DATABASE_URL"}
     env.update(GAITLAB_DATA_DIR=str(data_dir), GAITLAB_POLL_S="0.05")
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(port),
+    proc = subprocess.Popen([sys.executable, "-m", "gaitlab.app", "serve", "--port", str(port),
                              *(options or ("--workers", "2"))], env=env, cwd=REPO,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 90
@@ -186,7 +186,7 @@ def _figure(name, value_s, baseline_name, baseline_s, goal) -> dict:
 
 
 def run() -> list[dict]:
-    from pipeline.process import process_trial
+    from gaitlab.pipeline.process import process_trial
 
     data = _trial_bytes()
     with tempfile.TemporaryDirectory(prefix="gaitlab-bench-api-") as tmp:

@@ -2,7 +2,7 @@
 NumPy version of the same equations under `scipy.integrate.solve_ivp` and against OpenSim.
 
 The case: Model 5 (7 segments, HAT as a zero-length segment with a perpendicular CM offset) for a
-1.75 m, 70 kg subject (Winter's table via `pipeline.models.ladder.build`), its Winter initial state,
+1.75 m, 70 kg subject (Winter's table via `gaitlab.pipeline.models.ladder.build`), its Winter initial state,
 0.36 s at 1 ms (RK4), moments from a 21-node not-a-knot spline (the ladder's stored plausible nodes,
 scaled by 70/80 kg; a fixed synthetic spline if the ladder is not available), the stance foot held
 flat throughout (the foot-flat sub-model, thesis §4.4.2, without release; in OpenSim the same hold is
@@ -25,11 +25,11 @@ import time
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.foot_constraint import Hold
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.plain_reference import simulate_plain
-from pipeline.dynamics.simulation import simulate
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.foot_constraint import Hold
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.plain_reference import simulate_plain
+from gaitlab.pipeline.dynamics.simulation import simulate
 
 DURATION_S, DT_S, HEIGHT_M, MASS_KG = 0.36, 1e-3, 1.75, 70.0
 SAMPLE_EVERY = 10                       # accuracy compared every 10 ms
@@ -39,15 +39,15 @@ REPEATS = 5
 
 def model5_case() -> tuple[Chain, np.ndarray, np.ndarray, MomentSchedule, str]:
     try:
-        from pipeline.models.ladder import build
-        from pipeline.models.plausible_moments import plausible_moment_nodes
+        from gaitlab.pipeline.models.ladder import build
+        from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
         model = build("model5", height_m=HEIGHT_M, mass_kg=MASS_KG)
         times, nodes = plausible_moment_nodes("model5")
         schedule = MomentSchedule.from_nodes(times, nodes * MASS_KG / 80.0)
         return (model.chain, np.array(model.initial_theta_rad), np.array(model.initial_omega_rad_s), schedule,
                 "ladder model5 (Winter 1.75 m, 70 kg), stored plausible moment nodes")
     except Exception:  # the ladder is another module's; keep the benchmark runnable without it
-        from pipeline.dynamics.chain_model import Segment
+        from gaitlab.pipeline.dynamics.chain_model import Segment
         rows = [(1.015, 0.073, 0.0, 0.146, 0.0049), (3.255, 0.244, 0.0, 0.431, 0.055),
                 (7.0, 0.243, 0.0, 0.429, 0.134), (47.46, 0.0, -0.327, 0.0, 8.94), (7.0, 0.186, 0.0, 0.429, 0.134),
                 (3.255, 0.186, 0.0, 0.431, 0.055), (1.015, 0.073, 0.0, 0.146, 0.0049)]
@@ -136,7 +136,7 @@ def run() -> list[dict]:
 
 def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[dict]:
     try:
-        from app.benchmarks import _opensim_chain as osim_chain
+        from gaitlab.app.benchmarks import _opensim_chain as osim_chain
         model = osim_chain.build_model(chain, schedule, DURATION_S)
     except ImportError as error:  # the `bench` extra is not installed
         return [_figure(f"compiled engine vs OpenSim: SKIPPED (opensim not importable: {error}; "
@@ -170,7 +170,7 @@ def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[
 
 
 def _held_foot_figure(chain, theta0, omega0, schedule, engine_s) -> dict:
-    from pipeline.dynamics.foot_constraint import flat_foot
+    from gaitlab.pipeline.dynamics.foot_constraint import flat_foot
     hold = flat_foot(chain, theta0)
     action = lambda: simulate(chain, theta0, omega0, schedule, DURATION_S, DT_S, holds=[hold],  # noqa: E731
                               stop_when_unloaded=False)

@@ -15,7 +15,7 @@ import statistics
 import time
 from pathlib import Path
 
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError
 
 DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
 RUNS = 3
@@ -32,8 +32,8 @@ def _subject() -> dict:
 
 def _prepared(subject: dict):
     """(targets, segments, hip→HAT-CM m, settings) as `fit_subject` builds them."""
-    from pipeline.fit import solution, subject_fit, sum_model
-    from pipeline.fit_document import SubjectDocument
+    from gaitlab.pipeline.fit import solution, subject_fit, sum_model
+    from gaitlab.pipeline.documents.fit import SubjectDocument
     subj = SubjectDocument.model_validate(subject)
     _, t, segs, hat_m, _, _ = subject_fit._prepare(subject, subj, lambda fraction, message: None)
     return t, segs, hat_m, sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
@@ -41,7 +41,7 @@ def _prepared(subject: dict):
 
 def _yardstick(subject: dict) -> tuple[float, float]:
     """Sum model: (best least-squares cost over STARTS starts per stage, wall s)."""
-    from pipeline.fit import sum_model
+    from gaitlab.pipeline.fit import sum_model
     t0 = time.perf_counter()
     t, segs, hat, cfg = _prepared(subject)
     total = 0.0
@@ -57,7 +57,7 @@ def _continuous_yardstick(subject: dict) -> tuple[float, float]:
     """Continuous model: (best least-squares cost of STARTS starts that converge, wall s). The
     Continuous NLP has equality constraints (periodicity, GRF at the events): an unconverged start's
     objective is not a feasible cost, so only converged starts count."""
-    from pipeline.fit import continuous_model
+    from gaitlab.pipeline.fit import continuous_model
     t0 = time.perf_counter()
     t, segs, hat, cfg = _prepared(subject)
     stage = continuous_model.continuous_stage(t, segs, hat, cfg)
@@ -68,12 +68,12 @@ def _continuous_yardstick(subject: dict) -> tuple[float, float]:
 
 
 def _mean_disc(doc: dict) -> float:
-    from pipeline.fit.cohort import table_6_3
+    from gaitlab.pipeline.fit.cohort import table_6_3
     return float(table_6_3([{"fit": doc}])[0]["joint_centre_mm"])
 
 
 def run() -> list[dict]:
-    from pipeline.fit import fit_subject
+    from gaitlab.pipeline.fit import fit_subject
     subject = _subject()
     walls, cost = [], None
     for _ in range(RUNS):

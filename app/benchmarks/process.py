@@ -13,7 +13,7 @@ import statistics
 import time
 from pathlib import Path
 
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError
 
 REPEATS = 7
 REPO = Path(__file__).resolve().parents[2]
@@ -30,8 +30,8 @@ def trial_path() -> Path:
 def run() -> list[dict]:
     import ezc3d
 
-    from pipeline.process import process_trial, process_read_trial
-    from pipeline.read_trial import read_trial
+    from gaitlab.pipeline.process import process_trial, process_read_trial
+    from gaitlab.pipeline.io.read import read_trial
 
     path = trial_path()
     process_trial(path)                                       # warm imports and caches

@@ -24,8 +24,8 @@ def _server_ms(response) -> float:
 
 
 def _seed(app) -> str:
-    from app.db.models import Fit, Role, Subject, Trial, TrialState
-    from app.security import create_token
+    from gaitlab.app.db.models import Fit, Role, Subject, Trial, TrialState
+    from gaitlab.app.core.security import create_token
     states = list(TrialState)
     with app.state.db.write() as session:
         subjects = [Subject(code=f"S{i:04d}", height_m=1.6 + (i % 40) / 100, mass_kg=50.0 + i % 45,
@@ -55,9 +55,9 @@ def _median_ms(client, path: str, headers=None) -> tuple[float, float]:
 def run() -> list[dict]:
     from fastapi.testclient import TestClient
 
-    from app.api.main import create_app
-    from app.config import load_settings
-    from app.db.migrate import upgrade_to_head
+    from gaitlab.app.api.main import create_app
+    from gaitlab.app.core.config import load_settings
+    from gaitlab.app.db.migrate import upgrade_to_head
 
     with tempfile.TemporaryDirectory() as folder:
         settings = load_settings(environ={"GAITLAB_DATA_DIR": str(Path(folder) / "data")}, dotenv=None)
@@ -84,9 +84,9 @@ def run() -> list[dict]:
 
 def _report_ms(app, client, secret: str) -> tuple[float, float]:
     """Wall times of the subject report page and of its JSON report, for a real processed trial."""
-    from app.benchmarks.process import REPO
-    from app.db.models import Subject, Trial, TrialState
-    from pipeline.process import process_trial
+    from gaitlab.app.benchmarks.process import REPO
+    from gaitlab.app.db.models import Subject, Trial, TrialState
+    from gaitlab.pipeline.process import process_trial
     data = REPO / "tests" / "data"
     document = process_trial(data / "PiG_Motion3_FF.c3d", static_path=data / "PiG_Calibration3_FF.c3d")
     with app.state.db.write() as session:

@@ -13,8 +13,8 @@ import math
 import numpy as np
 from scipy import stats
 
-from app.web.charts import scatter_chart
-from app.web.fit_view import discontinuity_table, rms_table
+from gaitlab.app.web.charts import scatter_chart
+from gaitlab.app.web.fit_view import discontinuity_table, rms_table
 
 GROUPS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
 GROUP_TITLES = {"segment_angle_deg": ("Segment angles", "°"), "joint_centre_mm": ("Joint centre positions", "mm"),

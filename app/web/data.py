@@ -11,12 +11,12 @@ from functools import lru_cache
 from sqlalchemy import func, select, true
 from sqlalchemy.orm import Session
 
-from app.db.models import Fit, Job, JobState, Subject, Token, Trial, TrialState
-from app.security import Principal, principal_from_token
-from app.web import cohort_view, fit_view, normal_sets, trial_view
-from app.web.charts import stick_strip
-from pipeline.errors import GaitlabError
-from pipeline.normative import NormativeSet, installed_sets, load_normative_set
+from gaitlab.app.db.models import Fit, Job, JobState, Subject, Token, Trial, TrialState
+from gaitlab.app.core.security import Principal, principal_from_token
+from gaitlab.app.web import cohort_view, fit_view, normal_sets, trial_view
+from gaitlab.app.web.charts import stick_strip
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.normative.sets import NormativeSet, installed_sets, load_normative_set
 
 DEFAULT_NORMAL = "winter-biomac"
 LIVE = (JobState.queued, JobState.running)
@@ -199,9 +199,9 @@ def job_view(session: Session, job_id: int) -> dict | None:
 def store_upload(app, code: str, upload, kind: str) -> int:
     """Store an uploaded trial through the service's own functions (the API's code path: format
     checked from the content, size limit, content-addressed store, trial row + processing job)."""
-    from app.storage import Storage
-    from app.subjects import get_subject
-    from app.trials import add_trial, check_file_name, store_upload as store_file
+    from gaitlab.app.core.storage import Storage
+    from gaitlab.app.services.subjects import get_subject
+    from gaitlab.app.services.trials import add_trial, check_file_name, store_upload as store_file
     if kind not in ("walk", "static"):
         raise PageError(400, "kind must be walk or static")
     if upload is None or not hasattr(upload, "file"):
@@ -220,9 +220,9 @@ def store_upload(app, code: str, upload, kind: str) -> int:
 
 def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     """Queue a fit through the service's own function (idempotent: the same inputs, the same job)."""
-    from app.fits import request_fit as service_request_fit
-    from app.storage import Storage
-    from app.subjects import get_subject
+    from gaitlab.app.services.fits import request_fit as service_request_fit
+    from gaitlab.app.core.storage import Storage
+    from gaitlab.app.services.subjects import get_subject
     if model not in ("sum", "continuous"):
         raise PageError(400, "model must be sum or continuous")
     settings = app.state.settings

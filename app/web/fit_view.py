@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.web.charts import Band, Curve, Marker, line_chart
+from gaitlab.app.web.charts import Band, Curve, Marker, line_chart
 
 UNITS = {"joint_centres_mm": ("Joint centre positions", "mm"),
          "segment_angles_deg": ("Segment angles", "°"),

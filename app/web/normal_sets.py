@@ -17,9 +17,9 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.models import Subject, Trial, TrialState
-from pipeline.errors import GaitlabError
-from pipeline.normative import (NormativeSet, normative_set_from_json, normative_set_from_trials,
+from gaitlab.app.db.models import Subject, Trial, TrialState
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.normative.sets import (NormativeSet, normative_set_from_json, normative_set_from_trials,
                                 normative_set_to_json)
 
 FOLDER = "normal-sets"

@@ -12,7 +12,7 @@
     GET  /web/jobs/{id}, /web/jobs/{id}.json   job progress (the page polls the JSON)
     GET  /web/static/{name}         the shipped CSS/JS (nothing is fetched from elsewhere)
 
-Roles as on the API (app.security.PERMISSIONS): reports need `read_reports` (admin, clinician, ci),
+Roles as on the API (gaitlab.app.core.security.PERMISSIONS): reports need `read_reports` (admin, clinician, ci),
 uploads `upload` (admin, uploader). Signed out → 303 to the sign-in page. Every page is answered
 with a strict Content-Security-Policy (self only), `Cache-Control: no-store` (patient data) and a
 `Server-Timing: app;dur=<ms>` header giving the server's time for the page.
@@ -32,9 +32,9 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from fastapi.templating import Jinja2Templates
 
-from app.security import Principal
-from app.web import data, normal_sets, session_cookie
-from pipeline.errors import GaitlabError
+from gaitlab.app.core.security import Principal
+from gaitlab.app.web import data, normal_sets, session_cookie
+from gaitlab.pipeline.errors import GaitlabError
 
 HERE = Path(__file__).resolve().parent
 STATIC_DIR = HERE / "static"
@@ -58,7 +58,7 @@ templates.env.globals["static_url"] = _static_url
 
 def _version() -> str:
     try:
-        from app.version import code_version
+        from gaitlab.app.core.version import code_version
         return code_version()
     except Exception:  # noqa: BLE001 - the footer must never break a page
         return "dev"
@@ -228,7 +228,7 @@ def subject_report_page(request: Request, subject: str | dict, *, principal: Pri
                         trial_id: int | None = None, fit_id: int | None = None,
                         normal_key: str | None = None) -> Response:
     """The subject report page; `subject` is the subject's code, or the JSON report
-    (`app.reports.subject_report`) when GET /subjects/{id}/report hands over for Accept: text/html."""
+    (`gaitlab.app.services.reports.subject_report`) when GET /subjects/{id}/report hands over for Accept: text/html."""
     started = time.perf_counter()
     subject_id = subject["subject"]["id"] if isinstance(subject, dict) else subject
     principal = _admit(request, started, "read_reports", "read subject reports", principal=principal, bearer=True)

@@ -3,15 +3,15 @@
 Input: processed `gaitlab.trial.v1` documents of one subject (contracts.md). The chosen trial's
 normalised half cycle (0–50 % of the gait cycle, from the lead foot's contact) is drawn over the
 subject's own mean ± 1 SD over all its processed walking trials and, for joint angles and GRF, over a
-normal set's mean ± 1 SD (pipeline.normative; lead limb at 0–50 % of its cycle, trailing limb at
+normal set's mean ± 1 SD (gaitlab.pipeline.normative.sets; lead limb at 0–50 % of its cycle, trailing limb at
 50–100 % of its own).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from app.web.charts import Band, Curve, Marker, line_chart
-from pipeline.normative import NormativeSet, sagittal_joint_angles_deg
+from gaitlab.app.web.charts import Band, Curve, Marker, line_chart
+from gaitlab.pipeline.normative.sets import NormativeSet, sagittal_joint_angles_deg
 
 SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
 JOINT_LABELS = {"hip_flexion_deg": ("Hip", "flexion +, thigh to trunk"),

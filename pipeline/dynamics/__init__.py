@@ -15,6 +15,6 @@ Table of contents (docs/dynamics.md has the conventions and the checks):
     plain_reference   the same equations in plain NumPy for solve_ivp (benchmark baseline)
 """
 
-from pipeline.dynamics.kernel_cache import invalidate_stale_cache as _invalidate_stale_cache
+from gaitlab.pipeline.dynamics.kernel_cache import invalidate_stale_cache as _invalidate_stale_cache
 
 _invalidate_stale_cache()

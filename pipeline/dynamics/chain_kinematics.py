@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.chain_model import Chain
 
 
 def _axes(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError
 
 
 @dataclass(frozen=True)

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.open_chain import ldl_solve_kernel, chain_matrix, mass_bias_kernel, state_vector
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.open_chain import ldl_solve_kernel, chain_matrix, mass_bias_kernel, state_vector
+from gaitlab.pipeline.errors import GaitlabError
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pipeline.dynamics.chain_kinematics import cm_positions_m, cm_velocities_m_s
-from pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.chain_kinematics import cm_positions_m, cm_velocities_m_s
+from gaitlab.pipeline.dynamics.chain_model import Chain
 
 
 @njit(inline="always")

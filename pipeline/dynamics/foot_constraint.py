@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Chain
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.errors import GaitlabError
 
 
 @dataclass(frozen=True)

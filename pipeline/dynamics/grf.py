@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.dynamics.chain_kinematics import cm_accelerations_m_s2
-from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.closed_chain import ClosedLoop, _constrained_entry
-from pipeline.dynamics.foot_constraint import validate_holds
-from pipeline.dynamics.open_chain import chain_matrix
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics.chain_kinematics import cm_accelerations_m_s2
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.closed_chain import ClosedLoop, _constrained_entry
+from gaitlab.pipeline.dynamics.foot_constraint import validate_holds
+from gaitlab.pipeline.dynamics.open_chain import chain_matrix
+from gaitlab.pipeline.errors import GaitlabError
 
 
 @dataclass(frozen=True)

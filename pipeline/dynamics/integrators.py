@@ -33,12 +33,12 @@ import numpy as np
 from numba import njit
 from numba.core.cpu import CPUTargetOptions
 
-from pipeline.dynamics.chain_kinematics import momentum_rate_kernel
-from pipeline.dynamics.closed_chain import (close_loop_kernel, constrained_dynamics_kernel, ground_hold_count,
+from gaitlab.pipeline.dynamics.chain_kinematics import momentum_rate_kernel
+from gaitlab.pipeline.dynamics.closed_chain import (close_loop_kernel, constrained_dynamics_kernel, ground_hold_count,
                                             held_at_ground_kernel)
-from pipeline.dynamics.energy import energy_kernel
-from pipeline.dynamics.moment_splines import evaluate_kernel as moments_at
-from pipeline.dynamics.open_chain import forward_dynamics_kernel, mass_bias_kernel
+from gaitlab.pipeline.dynamics.energy import energy_kernel
+from gaitlab.pipeline.dynamics.moment_splines import evaluate_kernel as moments_at
+from gaitlab.pipeline.dynamics.open_chain import forward_dynamics_kernel, mass_bias_kernel
 
 RK4, TAYLOR = 0, 1
 OK, ANGLE_EVENT, LEFT_GROUND, LOOP_OPEN, NUMERICAL = 0, 1, 2, 3, 4

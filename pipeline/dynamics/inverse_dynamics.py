@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.dynamics.chain_kinematics import cm_accelerations_m_s2, cm_positions_m, joint_positions_m
-from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.grf import _states
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics.chain_kinematics import cm_accelerations_m_s2, cm_positions_m, joint_positions_m
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.grf import _states
+from gaitlab.pipeline.errors import GaitlabError
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 from scipy.interpolate import CubicSpline
 
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError
 
 
 @njit(inline="always")

@@ -32,8 +32,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pipeline.dynamics.chain_model import Chain
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.errors import GaitlabError
 
 
 @njit(inline="always")

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.chain_model import Chain
 
 
 class PlainChain:

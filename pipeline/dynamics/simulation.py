@@ -12,13 +12,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.dynamics import integrators as kernels
-from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics.closed_chain import ClosedLoop, close_loop, make_loop
-from pipeline.dynamics.foot_constraint import Hold, cop_offset_m, validate_holds
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.open_chain import chain_matrix, state_vector
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics import integrators as kernels
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.closed_chain import ClosedLoop, close_loop, make_loop
+from gaitlab.pipeline.dynamics.foot_constraint import Hold, cop_offset_m, validate_holds
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.open_chain import chain_matrix, state_vector
+from gaitlab.pipeline.errors import GaitlabError
 
 MAX_STEPS = 5_000_000
 

@@ -8,10 +8,10 @@ Table of contents:
 - `phase_models`: Model 5 foot flat / heel rise, DS heel rocker and DS foot flat chains.
 - `multiple_shooting`: direct multiple shooting, CasADi + IPOPT with a Gauss–Newton Hessian.
 - `targets`, `sum_model`, `continuous_model`: what is fitted, to what (experimental moments: the
-  trial document's own inverse dynamics, `pipeline.window_moments`).
+  trial document's own inverse dynamics, `gaitlab.pipeline.kinetics.window_moments`).
 - `engine_resim`, `solution`: re-simulation through the dynamics engine; `resimulate(solution, mass_kg)`.
 - `report`, `cohort`, `plots`: per-fit numbers, Tables 6.1–6.5 across subjects, PNG/SVG figures.
 """
-from pipeline.fit.subject_fit import fit_subject
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 
 __all__ = ["fit_subject"]

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from pipeline.errors import GaitlabError
-from pipeline.fit.report import mean_discontinuities
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit.report import mean_discontinuities
 
 GROUPS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
 

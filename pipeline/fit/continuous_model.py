@@ -25,11 +25,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from pipeline.errors import GaitlabError
-from pipeline.fit import moment_basis
-from pipeline.fit import sum_model
-from pipeline.fit.multiple_shooting import GRF_ROWS, Stage, StageResult, SubPhase, grf_function, solve_stage
-from pipeline.fit.targets import Targets
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit import moment_basis
+from gaitlab.pipeline.fit import sum_model
+from gaitlab.pipeline.fit.multiple_shooting import GRF_ROWS, Stage, StageResult, SubPhase, grf_function, solve_stage
+from gaitlab.pipeline.fit.targets import Targets
 
 MIRROR = {"lead_foot": "trail_foot", "lead_tibia": "trail_tibia", "lead_femur": "trail_femur", "hat": "hat",
           "trail_femur": "lead_femur", "trail_tibia": "lead_tibia", "trail_foot": "lead_foot"}

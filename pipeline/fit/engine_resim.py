@@ -1,4 +1,4 @@
-"""Re-simulate a fitted stage through the dynamics ENGINE (`pipeline.dynamics.simulation.simulate`).
+"""Re-simulate a fitted stage through the dynamics ENGINE (`gaitlab.pipeline.dynamics.simulation.simulate`).
 
 The fit's `predicted` block is this simulation sampled at the data frames, so re-running it on a
 stored `solution` reproduces `predicted` exactly (same engine, same grid, deterministic). The
@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Chain, Segment
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.simulation import Simulation, simulate
-from pipeline.errors import GaitlabError
-from pipeline.fit.multiple_shooting import Stage, SubPhase
-from pipeline.fit.resimulate import next_initial_state
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.simulation import Simulation, simulate
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase
+from gaitlab.pipeline.fit.resimulate import next_initial_state
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +54,7 @@ def _constraint(sub: SubPhase, x0: np.ndarray):
         return None
     if not sub.model.has_toe:
         return "closed"
-    from pipeline.dynamics.closed_chain import make_loop
+    from gaitlab.pipeline.dynamics.closed_chain import make_loop
     n = sub.model.n
     return make_loop(chain_of(sub), x0[:n], dependent=(n - 3, n - 2))
 
@@ -81,9 +81,9 @@ def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarr
 
 def run_subphase_internal(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
     """The same re-simulation with the fit's own equations (used only if the engine is unavailable)."""
-    from pipeline.fit import moment_basis
-    from pipeline.fit import symbolic_chain as sc
-    from pipeline.fit.resimulate import integrate_subphase
+    from gaitlab.pipeline.fit import moment_basis
+    from gaitlab.pipeline.fit import symbolic_chain as sc
+    from gaitlab.pipeline.fit.resimulate import integrate_subphase
     states = integrate_subphase(stage, sub, x0, nodes_Nm)
     n, p = sub.model.n, sub.model.params
     moments = moment_basis.basis(stage.node_times_s, sub.time_s) @ chain_nodes(stage, sub, nodes_Nm)

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Segment
-from pipeline.fit.symbolic_chain import ChainParams
+from gaitlab.pipeline.dynamics.chain_model import Segment
+from gaitlab.pipeline.fit.symbolic_chain import ChainParams
 
 HALF_PI = math.pi / 2
 SWING_OFFSET = -math.pi

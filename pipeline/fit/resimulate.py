@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.errors import GaitlabError
-from pipeline.fit import moment_basis
-from pipeline.fit import symbolic_chain as sc
-from pipeline.fit.multiple_shooting import Stage, SubPhase, chain_moments, rk4_instants
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit import moment_basis
+from gaitlab.pipeline.fit import symbolic_chain as sc
+from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, chain_moments, rk4_instants
 
 
 def _alpha(sub: SubPhase, x: np.ndarray, chain_m: list) -> tuple[list, list]:

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Segment
-from pipeline.fit import engine_resim
-from pipeline.fit import phase_models as pm
-from pipeline.fit.multiple_shooting import Stage, SubPhase, point_expressions, angle_expressions
-from pipeline.fit import symbolic_chain as sc
-from pipeline.fit.sum_model import DS_JOINTS
-from pipeline.fit.targets import JOINT_CENTRES, SEGMENTS
+from gaitlab.pipeline.dynamics.chain_model import Segment
+from gaitlab.pipeline.fit import engine_resim
+from gaitlab.pipeline.fit import phase_models as pm
+from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, point_expressions, angle_expressions
+from gaitlab.pipeline.fit import symbolic_chain as sc
+from gaitlab.pipeline.fit.sum_model import DS_JOINTS
+from gaitlab.pipeline.fit.targets import JOINT_CENTRES, SEGMENTS
 
 BUILDERS = {"ds": pm.double_support, "ss_foot_flat": pm.model5_foot_flat, "ss_heel_rise": pm.model5_heel_rise,
             "ds_heel_rocker": pm.double_support_rocker, "ds_heel_toe_rocker": pm.double_support_rocker,

@@ -8,8 +8,8 @@ from typing import Callable
 
 import numpy as np
 
-from pipeline.errors import GaitlabError
-from pipeline.fit import continuous_model, engine_resim, report, solution, sum_model, targets as tg
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit import continuous_model, engine_resim, report, solution, sum_model, targets as tg
 
 log = logging.getLogger(__name__)
 CODE_VERSION = "gaitlab-fit 0.1 (direct multiple shooting, CasADi/IPOPT, Gauss-Newton)"
@@ -56,7 +56,7 @@ def asymmetry_warnings(doc) -> list[str]:
 def _process(subject: dict, path: str):
     """One of the subject's trials processed with the subject's own height and mass (so that the
     GRF % BW targets, HAT CM and experimental moments use the mass the model has)."""
-    from pipeline.process import process_trial
+    from gaitlab.pipeline.process import process_trial
     return process_trial(path, static_path=subject.get("static"), marker_map=subject.get("markers"),
                          subject_height_mm=1000.0 * subject["height_m"],
                          subject_mass_kg=subject["mass_kg"])
@@ -108,8 +108,8 @@ def _prepare(subject: dict, subj, say, per_side: bool = False):
     trial whose legs differ (`asymmetry_warnings`) gets each leg's own lengths (`trail_*` segments),
     else both legs have their mean (thesis §6.3.6); only the Sum model can take that (the
     Continuous model mirrors one leg onto the other)."""
-    from pipeline.anthropometry import segment_parameters
-    from pipeline.fit.phase_models import toe_link
+    from gaitlab.pipeline.body.anthropometry import segment_parameters
+    from gaitlab.pipeline.fit.phase_models import toe_link
     fit_path = subj.fit_trial or (subj.trials[0] if subj.trials else None)
     if not fit_path:
         raise GaitlabError("the subject has no walking trial; add one to `trials`")
@@ -187,7 +187,7 @@ def _run(plan, cfg, segs, hat_m, say) -> dict:
 
 
 def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: dict) -> dict:
-    from pipeline.fit_document import FitDocument, SubjectDocument
+    from gaitlab.pipeline.documents.fit import FitDocument, SubjectDocument
     t_start = time.perf_counter()
     say = progress or (lambda f, m: None)
     subj = SubjectDocument.model_validate(subject)
@@ -198,7 +198,7 @@ def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: di
     cont_prior = settings.pop("continuous_prior_sd_Nm", continuous_model.PRIOR_SD_NM)
     unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | ({"body_weight_N"} & set(settings))
     if unknown:
-        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see pipeline.fit.sum_model.FitSettings "
+        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see gaitlab.pipeline.fit.sum_model.FitSettings "
                            "(and continuous_prior_sd_Nm)")
     cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
     fit = _run(_plan(model, t, segs, hat_m, seed, cont_prior), cfg, segs, hat_m, say)

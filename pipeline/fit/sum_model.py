@@ -17,11 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import GaitlabError
-from pipeline.fit import moment_basis
-from pipeline.fit import phase_models as pm
-from pipeline.fit.multiple_shooting import Stage, StageResult, SubPhase, solve_stage
-from pipeline.fit.targets import MOMENTS, Targets, window
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit import moment_basis
+from gaitlab.pipeline.fit import phase_models as pm
+from gaitlab.pipeline.fit.multiple_shooting import Stage, StageResult, SubPhase, solve_stage
+from gaitlab.pipeline.fit.targets import MOMENTS, Targets, window
 
 JOINTS = MOMENTS                             # the six joint moments of the half cycle
 DS_JOINTS = JOINTS + ("trail_met",)          # + the trailing-metatarsal moment (thesis §5.3, §5.8)
@@ -288,8 +288,8 @@ def _closed_on_tip(sub, th: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.
     """A toe sub-phase's start guess made consistent with its held tip: the trailing foot and toe
     (the thesis's dependent segments, §5.3.3) solved from the loop closure (angles and velocities) at
     every node; nodes where the measured chain cannot reach the tip keep the measured angles."""
-    from pipeline.dynamics.closed_chain import close_loop, make_loop
-    from pipeline.fit.engine_resim import chain_of
+    from gaitlab.pipeline.dynamics.closed_chain import close_loop, make_loop
+    from gaitlab.pipeline.fit.engine_resim import chain_of
     chain, n = chain_of(sub), sub.model.n
     end = np.asarray(sub.closure_m, float) - np.asarray(sub.pivot_m, float)
     th, om = th.copy(), om.copy()

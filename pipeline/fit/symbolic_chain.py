@@ -5,7 +5,7 @@ CasADi SX/MX symbols (the optimiser's derivatives). Only +, -, *, sin, cos and o
 are used; the caller passes the maths backend (`NUMPY` or `CASADI`).
 
 Derivation (thesis Eqs 4.1–4.7 Lagrangian, re-derived because Eqs 4.8–4.16 are damaged, see
-../shared/reference/README.md). Conventions are those of `pipeline.dynamics.chain_model`:
+../shared/reference/README.md). Conventions are those of `gaitlab.pipeline.dynamics.chain_model`:
 u(θ) = (−sin θ, cos θ) is a segment's distal→proximal axis, n(θ) = (−cos θ, −sin θ) its normal,
 so du/dθ = n and dn/dθ = −u. With p_1 the ground pivot,
 
@@ -88,7 +88,7 @@ class ChainParams:
 
     @classmethod
     def from_chain(cls, chain) -> "ChainParams":
-        """From a `pipeline.dynamics.chain_model.Chain`."""
+        """From a `gaitlab.pipeline.dynamics.chain_model.Chain`."""
         s = chain.segments
         return cls(tuple(float(x.m_kg) for x in s), tuple(float(x.d_m) for x in s),
                    tuple(float(x.e_m) for x in s), tuple(float(x.l_m) for x in s),

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError
 
 JOINT_CENTRES = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle",
                  "trail_met", "hat_cm")

@@ -10,16 +10,16 @@
     ds          lead foot (heel), lead tibia, femur, hat, trail femur,    ds1 → ds2 → ds3    §5.3
                 tibia, foot, massless trail toe (closed chain, 7 DOF)
 
-`pipeline.models.ladder.build(name, segments=None, *, height_m=None, mass_kg=None, lengths_m=None)`
-builds one; `pipeline.models.runner.run_ladder(model, …)` simulates its phases in sequence.
+`gaitlab.pipeline.models.ladder.build(name, segments=None, *, height_m=None, mass_kg=None, lengths_m=None)`
+builds one; `gaitlab.pipeline.models.runner.run_ladder(model, …)` simulates its phases in sequence.
 Moment nodes: `reference_moments.reference_moment_nodes` (Winter's, the thesis's starting values) and
 `plausible_moments.plausible_moment_nodes` (a stored offline fit that carries Models 3–5 through
-single support). Chapter 3 reproduced: `python -m pipeline.models.chapter3`.
+single support). Chapter 3 reproduced: `python -m gaitlab.pipeline.thesis.chapter3`.
 """
 from __future__ import annotations
 
-from pipeline.models import double_support, inverted_pendulum, single_support
-from pipeline.models.ladder import LadderModel, ModelSpec, build, model_names
+from gaitlab.pipeline.models import double_support, inverted_pendulum, single_support
+from gaitlab.pipeline.models.ladder import LadderModel, ModelSpec, build, model_names
 
 LADDER: dict[str, ModelSpec] = {
     "model1": ModelSpec("model1", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,

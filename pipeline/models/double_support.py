@@ -34,11 +34,11 @@ import math
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Chain, Segment
-from pipeline.dynamics.open_chain import mass_matrix
-from pipeline.errors import GaitlabError
-from pipeline.models.ladder import LadderModel, Phase, ordered_chain
-from pipeline.models.single_support import (ANKLE_HEIGHT_FRACTION, foot_flat_angle_rad,
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.open_chain import mass_matrix
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.models.ladder import LadderModel, Phase, ordered_chain
+from gaitlab.pipeline.models.single_support import (ANKLE_HEIGHT_FRACTION, foot_flat_angle_rad,
                                             thesis_model5_segments, winter_model5_segments)
 
 SEGMENT_NAMES = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia",

@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import math
 
-from pipeline.dynamics.chain_model import Chain, Segment
-from pipeline.models.ladder import Hold, LadderModel, Phase
-from pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.models.ladder import Hold, LadderModel, Phase
+from gaitlab.pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
 
 SEGMENT_NAMES = ("leg", "hat")
 
 # Table 3.2, natural cadence: step length 0.75 m → θ0 = asin(0.75 / (2·0.95)); ω0 found by
-# pipeline.models.chapter3 to give 105 steps/min (a test checks these against the root finder).
+# gaitlab.pipeline.thesis.chapter3 to give 105 steps/min (a test checks these against the root finder).
 NATURAL_THETA0_RAD = math.asin(0.75 / (2 * 0.95))
 NATURAL_OMEGA0_MODEL1_RAD_S = -1.80164
 NATURAL_OMEGA0_MODEL2_RAD_S = -1.73807
@@ -38,7 +38,7 @@ def thesis_segments() -> dict[str, Segment]:
 
 def winter_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
     """Table A.1: the total leg (femur + tibia + ankle height long: 0.530H by default) and the rest
-    of the body, whose CM is 0.374 of the HAT length above the hip (`pipeline.anthropometry`)."""
+    of the body, whose CM is 0.374 of the HAT length above the hip (`gaitlab.pipeline.body.anthropometry`)."""
     parts = subject_segments(height_m, mass_kg, lengths_m)
     leg_length = parts["femur"].l_m + parts["tibia"].l_m + ankle_height_m(height_m)
     leg = combined_segment("leg", "total_leg", leg_length, mass_kg)

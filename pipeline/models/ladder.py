@@ -7,9 +7,9 @@
                     released when that moment reaches zero (the COP reaches the pivot: heel rise)
     build(name, segments=None, *, height_m=None, mass_kg=None) -> LadderModel
 
-The table of models (name → builder) is `pipeline.models.LADDER`; there is no class per model.
+The table of models (name → builder) is `gaitlab.pipeline.models.LADDER`; there is no class per model.
 
-Conventions are `pipeline.dynamics.chain_model`'s: segment i's absolute angle from the vertical,
+Conventions are `gaitlab.pipeline.dynamics.chain_model`'s: segment i's absolute angle from the vertical,
 anticlockwise positive; chain order from the ground pivot; joint 0 is the ground pivot and joint j
 (1…n−1) joins segment j−1 to segment j (0-based here, 1-based in the thesis and contracts.md).
 `angle_offset_rad[i]` maps a chain angle to the contract's anatomical segment angle
@@ -24,8 +24,8 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Chain, Segment
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.errors import GaitlabError
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ class ModelSpec:
 
 
 def model_names() -> tuple[str, ...]:
-    from pipeline.models import LADDER
+    from gaitlab.pipeline.models import LADDER
     return tuple(LADDER)
 
 
@@ -110,12 +110,12 @@ def build(name: str, segments: Mapping[str, Segment] | None = None, *,
           lengths_m: Mapping[str, float] | None = None) -> LadderModel:
     """Build ladder model `name` ("model1" … "model5", "model3.1", "ds").
 
-    segments: explicit parameters by segment name (see `pipeline.models.LADDER[name].segment_names`);
+    segments: explicit parameters by segment name (see `gaitlab.pipeline.models.LADDER[name].segment_names`);
     else height_m and mass_kg (and optionally measured lengths_m {foot, tibia, femur, hat} in m):
-    Winter's Table A.1 via `pipeline.anthropometry`; else the thesis's own table for its 1.80 m,
+    Winter's Table A.1 via `gaitlab.pipeline.body.anthropometry`; else the thesis's own table for its 1.80 m,
     80 kg subject (Tables 3.1, 4.1–4.4).
     """
-    from pipeline.models import LADDER
+    from gaitlab.pipeline.models import LADDER
     spec = LADDER.get(name)
     if spec is None:
         raise GaitlabError(f"unknown model {name!r}; choose one of {', '.join(LADDER)} (or 'chain')")

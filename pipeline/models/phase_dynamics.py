@@ -1,7 +1,7 @@
 """Accelerations of one ladder phase: the open chain with held segments and, in double support, a
 pinned far end, solved together (thesis Eq. 3.33 for a held segment, Eqs 5.2–5.4 for the closure).
 
-With B θ̈ = C(θ, θ̇, M) the engine's open-chain equations (`pipeline.dynamics.open_chain`, thesis §4.3.2),
+With B θ̈ = C(θ, θ̇, M) the engine's open-chain equations (`gaitlab.pipeline.dynamics.open_chain`, thesis §4.3.2),
 a held segment s (zero angular acceleration, §3.4.1 Model 2's HAT, §4.4.2 the flat foot) adds an
 unknown moment μ at its holding joint j, whose generalised force is Q_j −= μ, Q_{j−1} += μ (Eq. 3.13),
 and a pinned far end p_{n+1}(θ) = s adds the force λ (2,) the ground applies there, with
@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Chain
-from pipeline.dynamics import chain_kinematics as kin
-from pipeline.dynamics.open_chain import mass_and_bias  # B and C from one compiled call
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.dynamics.open_chain import mass_and_bias  # B and C from one compiled call
+from gaitlab.pipeline.errors import GaitlabError
 
 
 @dataclass(frozen=True)

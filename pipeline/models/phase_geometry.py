@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.dynamics import chain_kinematics as kin
-from pipeline.models.ladder import LadderModel, Phase
-from pipeline.models.phase_dynamics import PhaseState
+from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.models.ladder import LadderModel, Phase
+from gaitlab.pipeline.models.phase_dynamics import PhaseState
 
 
 @dataclass(frozen=True)

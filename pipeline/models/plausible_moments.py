@@ -6,7 +6,7 @@ running its full phase from its Winter initial state, this module fits the nodes
 stores them in `plausible_moments.json` next to it. The fit:
 
 - starts from Winter's nodes (21 per free joint over the phase, thesis §4.5.1);
-- runs the engine's compiled `pipeline.dynamics.simulation.simulate` (with the model's holds);
+- runs the engine's compiled `gaitlab.pipeline.dynamics.simulation.simulate` (with the model's holds);
 - uses scipy least squares on three kinds of residual:
   - segment angles against Winter's mean single-support segment angles (from the joint angles, HAT
     upright; the stance foot is free, so heel rise happens by itself), per 5°, every 10 ms;
@@ -19,7 +19,7 @@ stores them in `plausible_moments.json` next to it. The fit:
 Samples after an early stop count as 10 SD each.
 
 This is a demonstration that the ladder runs, not the thesis's fit (see the fit issue: multiple
-shooting, regularised). Regenerate with `python -m pipeline.models.plausible_moments`.
+shooting, regularised). Regenerate with `python -m gaitlab.pipeline.models.plausible_moments`.
 
     plausible_moment_nodes(name) -> (times_s (21,), nodes_Nm (21, n))    from the stored file
 """
@@ -33,12 +33,12 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import least_squares
 
-from pipeline.dynamics.foot_constraint import Hold, flat_foot
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.simulation import simulate
-from pipeline.errors import GaitlabError
-from pipeline.models.ladder import LadderModel, build
-from pipeline.models.reference_moments import WINTER_CSV, reference_moment_nodes
+from gaitlab.pipeline.dynamics.foot_constraint import Hold, flat_foot
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.simulation import simulate
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.models.ladder import LadderModel, build
+from gaitlab.pipeline.models.reference_moments import WINTER_CSV, reference_moment_nodes
 
 STORE = Path(__file__).with_name("plausible_moments.json")
 MODELS = ("model3", "model3.1", "model4", "model5")
@@ -131,7 +131,7 @@ def fit(name: str, max_nfev: int = 30) -> dict:
 
 
 def main() -> int:
-    stored = {"description": "moment nodes from pipeline.models.plausible_moments (see its docstring)",
+    stored = {"description": "moment nodes from gaitlab.pipeline.models.plausible_moments (see its docstring)",
               "models": {}}
     for name in MODELS:
         stored["models"][name] = fit(name)

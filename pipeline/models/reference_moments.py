@@ -2,7 +2,7 @@
 
 The thesis starts its optimiser from "the experimental data" (Winter 1979, 1991): 21 nodes per joint
 over single support, 6 over double support. Here the nodes are Winter's normal-cadence net joint
-moments (pipeline/normative_data/Winter_normal.csv, N·m/kg, extensor and plantarflexor positive),
+moments (pipeline/normative/data/Winter_normal.csv, N·m/kg, extensor and plantarflexor positive),
 times the body mass, mapped onto the ladder's joints and signs, with the gait-cycle percentages of
 the phase stretched onto the model's phase duration:
 
@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.models.ladder import LadderModel
+from gaitlab.pipeline.models.ladder import LadderModel
 
-WINTER_CSV = Path(__file__).resolve().parents[1] / "normative_data" / "Winter_normal.csv"
+WINTER_CSV = Path(__file__).resolve().parents[1] / "normative" / "data" / "Winter_normal.csv"
 COLUMNS = {"hip": 9, "knee": 10, "ankle": 11}   # N·m/kg in Winter_normal.csv
 
 # joint name → (Winter joint, sign, leg) ; leg "stance"/"lead" or "swing"/"trail"

@@ -26,11 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.errors import GaitlabError
-from pipeline.models import phase_geometry
-from pipeline.models.ladder import LadderModel, Phase
-from pipeline.models.phase_dynamics import PhaseState, make_system, project_closed, solve
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.models import phase_geometry
+from gaitlab.pipeline.models.ladder import LadderModel, Phase
+from gaitlab.pipeline.models.phase_dynamics import PhaseState, make_system, project_closed, solve
 
 
 MAX_STEPS = 100_000     # a ladder run is Python-speed (~0.3 ms a step for Model 5): about 30 s at most

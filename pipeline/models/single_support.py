@@ -16,7 +16,7 @@ HAT segment was modelled horizontally"). Thesis Table 4.3 gives e = +0.337 m in 
 Table 4.2 prints the foot's I as 0.060 kg·m²; Tables 4.3–4.4 and Winter (1.16·(0.475·0.15)² = 0.0059)
 give 0.006: 0.006 is used.
 
-Initial states (`initial_theta_rad`): Winter's normal-cadence means (pipeline/normative_data/
+Initial states (`initial_theta_rad`): Winter's normal-cadence means (pipeline/normative/data/
 Winter_normal.csv) at 12 % of the cycle (opposite toe-off, the start of single support) for the
 stance leg and 62 % for the swing leg, with segment angles from the joint angles for an upright HAT
 (θ_femur = hip flexion, θ_tibia = θ_femur − knee flexion, a swing foot θ = θ_tibia + θ_flat + ankle)
@@ -26,9 +26,9 @@ from __future__ import annotations
 
 import math
 
-from pipeline.dynamics.chain_model import Segment
-from pipeline.models.ladder import Hold, LadderModel, Phase, ordered_chain
-from pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
+from gaitlab.pipeline.dynamics.chain_model import Segment
+from gaitlab.pipeline.models.ladder import Hold, LadderModel, Phase, ordered_chain
+from gaitlab.pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
 
 SINGLE_SUPPORT_S = 0.36          # §4.5: 40 % of a 0.9 s cycle
 ANKLE_HEIGHT_FRACTION = 0.039    # Winter: ankle height 0.039 H (formulas.md §3)

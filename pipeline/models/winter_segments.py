@@ -1,7 +1,7 @@
 """Segment parameters of the ladder models from a subject's height, mass and segment lengths.
 
 The foot, tibia, femur and HAT come from the trial pipeline's anthropometry
-(`pipeline.anthropometry.segment_parameters`, thesis Table A.1 and Winter's height fractions, with
+(`gaitlab.pipeline.body.anthropometry.segment_parameters`, thesis Table A.1 and Winter's height fractions, with
 measured lengths overriding them key by key). The combined segments of Models 1–3 (total leg,
 foot + shank) use the same module's Winter rows, with lengths that add up the same way: leg = femur +
 tibia + ankle height, shank/foot = tibia + ankle height (the defaults give Winter's 0.530H and 0.285H).
@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from typing import Mapping
 
-from pipeline.anthropometry import HEIGHT_FRACTIONS, WINTER, segment_parameters
-from pipeline.dynamics.chain_model import Segment
+from gaitlab.pipeline.body.anthropometry import HEIGHT_FRACTIONS, WINTER, segment_parameters
+from gaitlab.pipeline.dynamics.chain_model import Segment
 
 
 def subject_segments(height_m: float, mass_kg: float,

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import pytest
 
-from app.config import Settings
-from app.db.models import Role
-from app.security import create_token
-from app.service_setup import open_database
+from gaitlab.app.core.config import Settings
+from gaitlab.app.db.models import Role
+from gaitlab.app.core.security import create_token
+from gaitlab.app.db.setup import open_database
 from svc_helpers import create_pg_database, drop_pg_database, fast_settings, postgres_reachable
 
 
@@ -53,7 +53,7 @@ def tokens(db) -> dict[str, str]:
 @pytest.fixture
 def client(settings, db, tokens):
     from fastapi.testclient import TestClient
-    from app.api.main import create_app
+    from gaitlab.app.api.main import create_app
     app = create_app(settings)
     with TestClient(app, raise_server_exceptions=False) as test_client:
         test_client.headers["Authorization"] = f"Bearer {tokens['admin']}"

@@ -13,7 +13,7 @@ import sys
 
 import pytest
 
-from app.cli import build_parser
+from gaitlab.app.cli.main import build_parser
 from svc_helpers import REPO, fast_settings, free_port, service_env, stop, wait_until
 
 yaml = pytest.importorskip("yaml", reason="PyYAML (test extra) is needed to read docker-compose.yml")
@@ -67,7 +67,7 @@ def test_dockerfile_cmd_serves_and_healthcheck_passes(tmp_path):
     steps = dockerfile_steps()
     port = free_port()
     cmd = _exec_form(dict(steps)["CMD"])
-    cmd = [sys.executable, "-m", "app", *cmd[1:]]
+    cmd = [sys.executable, "-m", "gaitlab.app", *cmd[1:]]
     cmd[cmd.index("--port") + 1] = str(port)
     cmd[cmd.index("--host") + 1] = "127.0.0.1"        # the container's 0.0.0.0, kept off this host's network
     health = _exec_form(dict(steps)["HEALTHCHECK"].split(" CMD ", 1)[1])

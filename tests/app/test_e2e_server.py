@@ -17,7 +17,7 @@ from tests.conftest import real_trial_path
 
 def fit_available() -> bool:
     try:
-        return hasattr(importlib.import_module("pipeline.fit"), "fit_subject")
+        return hasattr(importlib.import_module("gaitlab.pipeline.fit"), "fit_subject")
     except ImportError:
         return False
 

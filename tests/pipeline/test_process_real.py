@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from gait_synth import real_path
 
-from pipeline.process import process_read_trial, process_trial
-from pipeline.trial import SubjectParameters
-from pipeline.trial_document import CONTRACT_FIELDS, TrialDocument
+from gaitlab.pipeline.process import process_read_trial, process_trial
+from gaitlab.pipeline.io.trial import SubjectParameters
+from gaitlab.pipeline.documents.trial import CONTRACT_FIELDS, TrialDocument
 
 POINTS = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle", "trail_met",
           "hat_cm")
@@ -162,8 +162,8 @@ def _differences(a, b, path=""):
 def test_c3d_to_nexus_csv_to_process_gives_the_same_document(tmp_path, name):
     """The CSV carries no subject measurements (PROCESSING) and no plate corners; with the subject
     removed from the C3D side too, everything else must come out the same."""
-    from pipeline.nexus_csv import write_nexus_csv
-    from pipeline.read_trial import read_trial
+    from gaitlab.pipeline.io.nexus_csv import write_nexus_csv
+    from gaitlab.pipeline.io.read import read_trial
 
     path = real_path(name)
     trial = dataclasses.replace(read_trial(path), subject=SubjectParameters())
@@ -189,7 +189,7 @@ def _rotated(trial, rotation: np.ndarray):
 
 def test_a_y_up_lab_walking_minus_x_gives_the_same_sagittal_document(walk):
     """walk.c3d is Z-up walking +y; turned into a Y-up lab walking −x nothing sagittal may change."""
-    from pipeline.read_trial import read_trial
+    from gaitlab.pipeline.io.read import read_trial
 
     path = real_path("walk.c3d")
     rotation = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # +y→−x, +z→+y
@@ -204,7 +204,7 @@ def test_a_y_up_lab_walking_minus_x_gives_the_same_sagittal_document(walk):
 
 @pytest.fixture(scope="module")
 def walk_trial():
-    from pipeline.read_trial import read_trial
+    from gaitlab.pipeline.io.read import read_trial
 
     return read_trial(real_path("walk.c3d"))
 
@@ -243,7 +243,7 @@ def test_the_document_writes_schema_not_schema_underscore_and_refuses_unknown_fi
 
 
 def test_unknown_hip_method_is_a_user_error(walk_trial):
-    from pipeline.errors import GaitlabError
+    from gaitlab.pipeline.errors import GaitlabError
 
     with pytest.raises(GaitlabError, match="hip-centre method"):
         process_read_trial(walk_trial, real_path("walk.c3d"), hip_method="bell")

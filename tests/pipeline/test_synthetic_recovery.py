@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline import process
-from pipeline.synthetic_trial import AXIS_CASES, make_synthetic_trial, write_synthetic_c3d
+from gaitlab.pipeline import process
+from gaitlab.pipeline.testing.synthetic_trial import AXIS_CASES, make_synthetic_trial, write_synthetic_c3d
 
 
 CENTRE_TOL_MM = 0.01
@@ -101,7 +101,7 @@ def test_grf_recovered_in_percent_body_weight(processed):
 
 
 def test_normalised_channels_are_the_window_resampled(processed):
-    from pipeline.normalise import normalise_half_cycle
+    from gaitlab.pipeline.kinematics.normalise import normalise_half_cycle
 
     synthetic, doc = processed
     frames = _window_frames(synthetic, doc)

@@ -1,6 +1,6 @@
 """Test data for the page tests: a database with subjects, processed real trials and fits.
 
-`make_app(data_dir)` builds the service's app (app.api.main.create_app) when it exists, else a bare
+`make_app(data_dir)` builds the service's app (gaitlab.app.api.main.create_app) when it exists, else a bare
 FastAPI app holding the same state (settings, db) with only the pages mounted. `fit_like(trial)` makes
 a document with the shape of gaitlab.fit.v1 from a processed trial (the trial's own curves as the
 experimental mean, a smooth offset as the "prediction"), so the pages can be tested before and
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from app.config import load_settings
-from app.db.engine import Database
-from app.db.models import Base, Fit, Role, Subject, Trial, TrialState
-from app.security import create_token
+from gaitlab.app.core.config import load_settings
+from gaitlab.app.db.engine import Database
+from gaitlab.app.db.models import Base, Fit, Role, Subject, Trial, TrialState
+from gaitlab.app.core.security import create_token
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -25,13 +25,13 @@ REPO = Path(__file__).resolve().parents[2]
 def make_app(data_dir: Path):
     settings = load_settings(environ={"GAITLAB_DATA_DIR": str(data_dir)}, dotenv=None)
     try:
-        from app.api.main import create_app
+        from gaitlab.app.api.main import create_app
     except ImportError:
         create_app = None
     if create_app is not None:
         return create_app(settings)
     from fastapi import FastAPI
-    from app.web import router
+    from gaitlab.app.web import router
     data_dir.mkdir(parents=True, exist_ok=True)
     app = FastAPI()
     app.state.settings = settings
@@ -48,7 +48,7 @@ def database(app) -> Database:
 def ensure_schema(app) -> None:
     """The service's own migrations when they exist (as `gaitlab serve` does), else create_all."""
     try:
-        from app.db.migrate import upgrade_to_head
+        from gaitlab.app.db.migrate import upgrade_to_head
     except ImportError:
         Base.metadata.create_all(app.state.db.engine)
     else:
@@ -67,7 +67,7 @@ def tokens(app) -> dict[str, str]:
 @lru_cache(maxsize=None)
 def processed(name: str, static: str | None = None) -> dict:
     """A real trial through the real pipeline (cached per session)."""
-    from pipeline.process import process_trial
+    from gaitlab.pipeline.process import process_trial
     from tests.conftest import real_trial_path
     static_path = real_trial_path(static) if static else None
     return process_trial(real_trial_path(name), static_path=static_path).model_dump(mode="json")

@@ -23,7 +23,7 @@ import httpx
 import numpy as np
 import pytest
 
-from app.web import fit_view
+from gaitlab.app.web import fit_view
 from tests.web import seed
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -58,7 +58,7 @@ def server(tmp_path_factory):
     app.state.db.dispose()
     port = _free_port()
     env = {**os.environ, "GAITLAB_DATA_DIR": str(data_dir), "DATABASE_URL": ""}
-    process = subprocess.Popen([sys.executable, "-m", "uvicorn", "--factory", "app.api.main:app_from_env",
+    process = subprocess.Popen([sys.executable, "-m", "uvicorn", "--factory", "gaitlab.app.api.main:app_from_env",
                                 "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"],
                                env=env, cwd=seed.REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
@@ -196,7 +196,7 @@ def test_laptop_width_and_cohort(server, browser):
 
 
 def test_job_progress_updates_itself(server, browser):
-    from app.db.models import Job, JobState, Subject
+    from gaitlab.app.db.models import Job, JobState, Subject
     from sqlalchemy import select
     app = server["app"]
     with app.state.db.write() as session:

@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from app.web import charts
+from gaitlab.app.web import charts
 
 SVG = "{http://www.w3.org/2000/svg}"
 

@@ -8,7 +8,7 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
-from app.web import session_cookie
+from gaitlab.app.web import session_cookie
 from tests.web import seed
 
 
@@ -72,8 +72,8 @@ def test_a_wrong_token_is_refused_and_the_next_url_stays_local(served):
 
 def test_a_revoked_token_ends_its_session(served):
     app, _ = served
-    from app.db.models import Role
-    from app.security import create_token, revoke_token
+    from gaitlab.app.db.models import Role
+    from gaitlab.app.core.security import create_token, revoke_token
     with app.state.db.write() as session:
         token, secret = create_token(session, Role.clinician, "to revoke")
         token_id = token.id
@@ -172,7 +172,7 @@ def test_a_list_of_1000_subjects_is_fast(tmp_path):
     app = seed.make_app(tmp_path / "many")
     seed.ensure_schema(app)
     secrets = seed.tokens(app)
-    from app.db.models import Subject, Trial, TrialState
+    from gaitlab.app.db.models import Subject, Trial, TrialState
     with app.state.db.write() as session:
         subjects = [Subject(code=f"S{i:04d}", height_m=1.7, mass_kg=70.0, document={}) for i in range(1000)]
         session.add_all(subjects)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.web import cohort_view, fit_view, trial_view
+from gaitlab.app.web import cohort_view, fit_view, trial_view
 from tests.web import seed
 
 # thesis Table A.2 (height m, mass kg, half-cycle "Total time" s) and Table 6.1 (mean RMS per group)
@@ -63,7 +63,7 @@ def test_temporal_spatial_from_the_trial_events(pig):
 
 
 def test_trial_charts_show_every_channel_over_bands(pig):
-    from pipeline.normative import read_winter_biomac
+    from gaitlab.pipeline.normative.sets import read_winter_biomac
     charts = trial_view.trial_charts(pig, [pig, pig], read_winter_biomac())
     keys = [c["key"] for c in charts]
     assert len(keys) == 6 + 4 + 7 and "joint:lead:knee_flexion_deg" in keys and "segment:hat" in keys

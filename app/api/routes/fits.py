@@ -5,13 +5,13 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path
 
-from app.api.deps import ReadSession, SettingsDep, WriteSession, require
-from app.api.problems import responses
-from app.api.schemas import MAX_ID, FitRequest, JobAccepted
-from app.fits import fit_view, get_fit, request_fit
-from app.security import Principal, audit
-from app.storage import Storage
-from app.subjects import get_subject
+from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
+from gaitlab.app.api.problems import responses
+from gaitlab.app.api.schemas import MAX_ID, FitRequest, JobAccepted
+from gaitlab.app.services.fits import fit_view, get_fit, request_fit
+from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.core.storage import Storage
+from gaitlab.app.services.subjects import get_subject
 
 router = APIRouter(tags=["fits"], responses=responses(400, 401, 403, 404, 422))
 

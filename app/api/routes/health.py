@@ -4,10 +4,10 @@ from __future__ import annotations
 from fastapi import APIRouter
 from sqlalchemy import text
 
-from app.api.deps import DatabaseDep
-from app.api.problems import HTTPProblem, responses
-from app.api.schemas import Health
-from app.version import code_version
+from gaitlab.app.api.deps import DatabaseDep
+from gaitlab.app.api.problems import HTTPProblem, responses
+from gaitlab.app.api.schemas import Health
+from gaitlab.app.core.version import code_version
 
 router = APIRouter(tags=["health"])
 

@@ -5,13 +5,13 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path
 
-from app import queue
-from app.api.deps import ReadSession, WriteSession, require
-from app.api.problems import responses
-from app.api.schemas import MAX_ID, JobOut
-from app.db.models import Job, iso_utc
-from app.security import Principal, audit
-from app.subjects import NotFound
+from gaitlab.app.jobs import queue
+from gaitlab.app.api.deps import ReadSession, WriteSession, require
+from gaitlab.app.api.problems import responses
+from gaitlab.app.api.schemas import MAX_ID, JobOut
+from gaitlab.app.db.models import Job, iso_utc
+from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.services.subjects import NotFound
 
 router = APIRouter(tags=["jobs"], responses=responses(400, 401, 403, 404, 422))
 JobId = Annotated[int, Path(ge=1, le=MAX_ID)]

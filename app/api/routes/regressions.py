@@ -5,14 +5,14 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path
 
-from app import queue
-from app.api.deps import ReadSession, SettingsDep, WriteSession, require
-from app.api.problems import responses
-from app.api.schemas import MAX_ID, RegressionAccepted, RegressionOut, RegressionRequest
-from app.db.models import Job, Regression
-from app.regress import check_tolerance
-from app.security import Principal, audit
-from app.subjects import NotFound
+from gaitlab.app.jobs import queue
+from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
+from gaitlab.app.api.problems import responses
+from gaitlab.app.api.schemas import MAX_ID, RegressionAccepted, RegressionOut, RegressionRequest
+from gaitlab.app.db.models import Job, Regression
+from gaitlab.app.services.regress import check_tolerance
+from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.services.subjects import NotFound
 
 router = APIRouter(tags=["regressions"], responses=responses(400, 401, 403, 422))
 

@@ -1,5 +1,5 @@
 """Reports: GET /subjects/{id}/report, GET /cohort/report (JSON, or the clinician's HTML page
-from `app.web.pages` when the request's Accept prefers text/html), POST /subjects/{id}/report and
+from `gaitlab.app.web.pages` when the request's Accept prefers text/html), POST /subjects/{id}/report and
 POST /cohort/report (store a snapshot through the job queue)."""
 from __future__ import annotations
 
@@ -10,13 +10,13 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
-from app import queue
-from app.api.deps import ReadSession, SettingsDep, WriteSession, require
-from app.api.problems import HTTPProblem, responses
-from app.api.schemas import JobAccepted
-from app.reports import cohort_report, subject_report, subject_report_json
-from app.security import Principal
-from app.subjects import get_subject
+from gaitlab.app.jobs import queue
+from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
+from gaitlab.app.api.problems import HTTPProblem, responses
+from gaitlab.app.api.schemas import JobAccepted
+from gaitlab.app.services.reports import cohort_report, subject_report, subject_report_json
+from gaitlab.app.core.security import Principal
+from gaitlab.app.services.subjects import get_subject
 
 router = APIRouter(tags=["reports"], responses=responses(400, 401, 403, 406, 422))
 HTML_RESPONSE = {200: {"content": {"application/json": {}, "text/html": {}},
@@ -56,7 +56,7 @@ BrowserRedirect = Annotated[None, Depends(send_browsers_to_pages)]
 
 def _page(request: Request, name: str, report: dict, principal: Principal):
     try:
-        pages = importlib.import_module("app.web.pages")
+        pages = importlib.import_module("gaitlab.app.web.pages")
         page = getattr(pages, name)
     except (ImportError, AttributeError):
         raise HTTPProblem(406, "the HTML report pages are not available in this build; "

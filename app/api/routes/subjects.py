@@ -5,14 +5,14 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query
 
-from app.db.models import iso_utc
-from app.api.deps import ReadSession, WriteSession, require
-from app.api.problems import responses
-from app.api.schemas import SubjectCreated, SubjectIn, SubjectList, SubjectOut
-from app.fits import subject_fits
-from app.security import Principal, audit
-from app.subjects import create_subject, get_subject, list_subjects, subject_trials, subject_view
-from app.trials import trial_view
+from gaitlab.app.db.models import iso_utc
+from gaitlab.app.api.deps import ReadSession, WriteSession, require
+from gaitlab.app.api.problems import responses
+from gaitlab.app.api.schemas import SubjectCreated, SubjectIn, SubjectList, SubjectOut
+from gaitlab.app.services.fits import subject_fits
+from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.services.subjects import create_subject, get_subject, list_subjects, subject_trials, subject_view
+from gaitlab.app.services.trials import trial_view
 
 router = APIRouter(tags=["subjects"], responses=responses(400, 401, 403, 422))
 

@@ -13,14 +13,14 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from starlette.datastructures import UploadFile
 
-from app.api.deps import DatabaseDep, ReadSession, SettingsDep, require
-from app.api.problems import HTTPProblem, responses
-from app.api.schemas import MAX_ID, TrialAccepted, TrialOut
-from app.db.models import Subject
-from app.security import Principal, audit
-from app.storage import Storage
-from app.subjects import get_subject
-from app.trials import add_trial, check_file_name, get_trial, store_upload, trial_state
+from gaitlab.app.api.deps import DatabaseDep, ReadSession, SettingsDep, require
+from gaitlab.app.api.problems import HTTPProblem, responses
+from gaitlab.app.api.schemas import MAX_ID, TrialAccepted, TrialOut
+from gaitlab.app.db.models import Subject
+from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.core.storage import Storage
+from gaitlab.app.services.subjects import get_subject
+from gaitlab.app.services.trials import add_trial, check_file_name, get_trial, store_upload, trial_state
 
 router = APIRouter(tags=["trials"], responses=responses(400, 401, 403, 404, 422))
 
@@ -79,7 +79,7 @@ def _record(db, subject, stored, fmt, kind, name, max_attempts) -> tuple[dict, b
 @router.get("/trials/{trial_id}", response_model=TrialOut)
 def get_one_trial(trial_id: Annotated[int, Path(ge=1, le=MAX_ID)], session: ReadSession,
                   principal: Annotated[Principal, require("read")]) -> dict:
-    from app.trials import trial_view
+    from gaitlab.app.services.trials import trial_view
     trial = get_trial(session, trial_id)
     subject = session.get(Subject, trial.subject_id)
     return trial_view(session, trial, subject.code)

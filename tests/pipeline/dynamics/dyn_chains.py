@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 
 
 def model1_like() -> Chain:

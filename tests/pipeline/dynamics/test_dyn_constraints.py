@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 from dyn_chains import MODEL5_OMEGA0, MODEL5_THETA0, model2, model5
-from pipeline.dynamics.chain_model import Chain, Segment
-from pipeline.dynamics.foot_constraint import flat_foot, upright_by_joint
-from pipeline.dynamics.grf import decompose
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.open_chain import bias, mass_matrix
-from pipeline.dynamics.simulation import AngleEvent, Status, simulate
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.foot_constraint import flat_foot, upright_by_joint
+from gaitlab.pipeline.dynamics.grf import decompose
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.open_chain import bias, mass_matrix
+from gaitlab.pipeline.dynamics.simulation import AngleEvent, Status, simulate
 
 PLANTARFLEXION = MomentSchedule.from_nodes([0.0, 0.2], [[0.0] * 7, [0.0, -300.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
 
@@ -114,9 +114,9 @@ def double_support_like() -> tuple[Chain, np.ndarray]:
 
 
 def test_closed_chain_with_a_held_massless_toe_until_toe_rise():
-    from pipeline.dynamics.closed_chain import loop_closure_error_m, make_loop
-    from pipeline.dynamics.energy import joint_power_W
-    from pipeline.dynamics.foot_constraint import flat_toe_at_far_end
+    from gaitlab.pipeline.dynamics.closed_chain import loop_closure_error_m, make_loop
+    from gaitlab.pipeline.dynamics.energy import joint_power_W
+    from gaitlab.pipeline.dynamics.foot_constraint import flat_toe_at_far_end
     chain, theta0 = double_support_like()
     hold = flat_toe_at_far_end(chain, theta0)
     assert hold.joint == chain.n and hold.contact_side == -1.0       # the toe lies behind its pinned tip

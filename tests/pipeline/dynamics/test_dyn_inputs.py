@@ -6,13 +6,13 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from dyn_chains import FOUR_BAR_THETA0, four_bar, model2, model3
-from pipeline.dynamics.chain_model import Chain, Segment
-from pipeline.dynamics.closed_chain import ClosedLoop
-from pipeline.dynamics.foot_constraint import flat_foot
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.open_chain import forward_dynamics
-from pipeline.dynamics.simulation import Status, simulate
-from pipeline.errors import GaitlabError
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.closed_chain import ClosedLoop
+from gaitlab.pipeline.dynamics.foot_constraint import flat_foot
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.open_chain import forward_dynamics
+from gaitlab.pipeline.dynamics.simulation import Status, simulate
+from gaitlab.pipeline.errors import GaitlabError
 
 
 def test_negative_mass_is_refused():

@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 
 from dyn_chains import FOUR_BAR_THETA0, MODEL5_OMEGA0, MODEL5_THETA0, four_bar, model3, model5
-from pipeline.dynamics.chain_kinematics import cm_positions_m, end_point_velocity_m_s
-from pipeline.dynamics.closed_chain import loop_closure_error_m
-from pipeline.dynamics.energy import joint_power_W, kinetic_energy_J, total_energy_J
-from pipeline.dynamics.grf import ground_reaction_N
-from pipeline.dynamics.inverse_dynamics import joint_moments_Nm
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.simulation import Status, simulate
+from gaitlab.pipeline.dynamics.chain_kinematics import cm_positions_m, end_point_velocity_m_s
+from gaitlab.pipeline.dynamics.closed_chain import loop_closure_error_m
+from gaitlab.pipeline.dynamics.energy import joint_power_W, kinetic_energy_J, total_energy_J
+from gaitlab.pipeline.dynamics.grf import ground_reaction_N
+from gaitlab.pipeline.dynamics.inverse_dynamics import joint_moments_Nm
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.simulation import Status, simulate
 
 
 def spline_moments(n: int, duration_s: float, seed: int, scale_Nm: float = 30.0) -> MomentSchedule:

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 
 from dyn_chains import MODEL5_OMEGA0, MODEL5_THETA0, model5
-from pipeline.dynamics.foot_constraint import Hold
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.plain_reference import simulate_plain
-from pipeline.dynamics.simulation import simulate
+from gaitlab.pipeline.dynamics.foot_constraint import Hold
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.plain_reference import simulate_plain
+from gaitlab.pipeline.dynamics.simulation import simulate
 
 
 def test_plain_reference_matches_the_engine_free_and_with_the_foot_held():

@@ -16,9 +16,9 @@ import pytest
 
 sp = pytest.importorskip("sympy")
 
-from pipeline.dynamics.chain_model import Chain, Segment  # noqa: E402
-from pipeline.dynamics.closed_chain import forward_dynamics_closed, make_loop, close_loop  # noqa: E402
-from pipeline.dynamics.open_chain import bias, forward_dynamics, mass_matrix  # noqa: E402
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment  # noqa: E402
+from gaitlab.pipeline.dynamics.closed_chain import forward_dynamics_closed, make_loop, close_loop  # noqa: E402
+from gaitlab.pipeline.dynamics.open_chain import bias, forward_dynamics, mass_matrix  # noqa: E402
 
 
 @functools.lru_cache(maxsize=None)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.fit import cohort, continuous_model, fit_subject, report, solution
+from gaitlab.pipeline.fit import cohort, continuous_model, fit_subject, report, solution
 from tests.conftest import real_trial_path
 
 PIG = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg": 74.0}

@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.dynamics.chain_model import Segment
-from pipeline.fit import engine_resim, moment_basis, multiple_shooting as ms, phase_models as pm
-from pipeline.fit import resimulate as rs
-from pipeline.fit import symbolic_chain as sc
+from gaitlab.pipeline.dynamics.chain_model import Segment
+from gaitlab.pipeline.fit import engine_resim, moment_basis, multiple_shooting as ms, phase_models as pm
+from gaitlab.pipeline.fit import resimulate as rs
+from gaitlab.pipeline.fit import symbolic_chain as sc
 
 SEG = {"foot": Segment("foot", 1.16, 0.075, 0, 0.15, 0.006), "tibia": Segment("tibia", 3.72, 0.247, 0, 0.435, 0.064),
        "femur": Segment("femur", 8.0, 0.233, 0, 0.41, 0.14), "hat": Segment("hat", 54.24, 0.337, 0, 0.9, 10.809)}

@@ -1,5 +1,5 @@
 """Recovery through the public paths (issue 4): a Model 5 single-support simulation with known moment
-nodes and initial state → `Trial` (pipeline.fit.model_trial) → C3D → `process_trial` → `fit_subject`
+nodes and initial state → `Trial` (gaitlab.pipeline.testing.model_trial) → C3D → `process_trial` → `fit_subject`
 with the same anthropometry → the single-support moments come back to < 1 % and the cost is ~0.
 
 Measures (noise-free): moments = relative RMS over the 21 × 6 single-support nodes
@@ -14,10 +14,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pipeline.c3d_writer import write_c3d
-from pipeline.fit import fit_subject
-from pipeline.fit import model_trial as mt
-from pipeline.process import process_trial
+from gaitlab.pipeline.io.c3d_writer import write_c3d
+from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.testing import model_trial as mt
+from gaitlab.pipeline.process import process_trial
 
 HEIGHT_M, MASS_KG = 1.75, 70.0
 LENGTHS_M = {"foot": 0.15, "tibia": 0.43, "femur": 0.42}
@@ -117,7 +117,7 @@ def test_the_moments_trajectory_is_recovered(truth, fit):
     pred = fit["predicted"]
     t = np.asarray(pred["time_s"])
     ss = np.flatnonzero(t >= TOE_OFF_S - 1e-9)
-    from pipeline.fit.moment_basis import basis
+    from gaitlab.pipeline.fit.moment_basis import basis
     true_Nm = basis(truth.stage.node_times_s, t[ss]) @ truth.nodes_Nm          # (k, 6) chain convention
     fitted = basis(truth.stage.node_times_s, t[ss]) @ np.asarray(_ss(fit)["nodes_Nm"])
     assert _relative_rms(fitted, true_Nm) < 0.01
@@ -179,7 +179,7 @@ def test_the_double_support_truth_closes_and_unloads(half_cycle):
 def half_cycle_fit(half_cycle):
     """The Sum fit with the DS ridge off, its trial processed with RAW positions for the joint
     moments (`window_moments.CUTOFF_HZ` None; moments are not tracked, so the fit is the default's)."""
-    import pipeline.window_moments as wm
+    import gaitlab.pipeline.kinetics.window_moments as wm
     saved = wm.CUTOFF_HZ
     try:
         wm.CUTOFF_HZ = None
@@ -212,7 +212,7 @@ def test_experimental_moments_have_the_fits_sign_convention(half_cycle_fit):
     above) against the trial document's bottom-up inverse dynamics of the same simulation
     (raw positions). Swing leg (zero GRF): equal to < 2 % of each joint's range (measured: hip
     0.05 %, knee 0.2 %, ankle 0.9 %); a flipped sign would miss by ~200 %. Stance leg: the model
-    trial's plate COP is a fixed point under mid-foot (pipeline/fit/model_trial.py), which adds one
+    trial's plate COP is a fixed point under mid-foot (pipeline/testing/model_trial.py), which adds one
     unknown moment equally to its ankle, knee and hip, so the COP-free differences knee − ankle
     and hip − knee are compared: < 1 % (measured 0.01 %, 0.02 %). Frames next to toe-off and the
     contacts are left out (np.gradient straddles the acceleration steps there)."""
@@ -234,6 +234,6 @@ def test_experimental_moments_have_the_fits_sign_convention(half_cycle_fit):
 
 
 def test_an_unknown_fit_setting_is_a_clear_error(c3d_path):
-    from pipeline.errors import GaitlabError
+    from gaitlab.pipeline.errors import GaitlabError
     with pytest.raises(GaitlabError, match="unknown fit setting"):
         fit_subject(_subject(c3d_path), settings={"prior": 1.0})

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from pipeline.fit import cohort, plots, report
+from gaitlab.pipeline.fit import cohort, report
+from gaitlab.pipeline.testing import plots
 
 
 def tiny_fit(offset=1.0, subject="s1"):

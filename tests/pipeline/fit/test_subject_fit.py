@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.errors import GaitlabError
-from pipeline.fit import fit_subject, report, solution
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit import fit_subject, report, solution
 from tests.conftest import real_trial_path
 
 
@@ -68,8 +68,8 @@ def test_experimental_moments_are_the_trial_documents_at_the_fit_instants(pig_fi
     """`experimental.moments_Nm` is the chosen trial's own inverse dynamics (`sagittal.joint_moments_Nm`)
     at each `predicted.time_s` (toe-off twice), SD the stated default (one trial); the moment RMS
     of the report is recomputed from the two blocks."""
-    from pipeline.fit.targets import DEFAULT_SD
-    from pipeline.process import process_trial
+    from gaitlab.pipeline.fit.targets import DEFAULT_SD
+    from gaitlab.pipeline.process import process_trial
 
     subject, doc = pig_fit
     trial = process_trial(subject["trials"][0], static_path=subject["static"])
@@ -159,8 +159,8 @@ def test_a_qualisys_fit_has_experimental_moments_from_the_subjects_height_and_ma
 def test_legs_of_different_lengths_are_reported():
     """PlugInC3D.c3d's legs differ by 13 % (its markers' own 3-D KNE–ANK distances: 458 vs 525 mm);
     the model's legs are their mean, and the fit says so. The other real trials' legs agree."""
-    from pipeline.fit import subject_fit as sf
-    from pipeline.process import process_trial
+    from gaitlab.pipeline.fit import subject_fit as sf
+    from gaitlab.pipeline.process import process_trial
     plug = process_trial(real_trial_path("PlugInC3D.c3d"), subject_height_mm=1750, subject_mass_kg=70)
     lengths = sf.lengths_by_side(plug)
     lead, trail = lengths["tibia"]

@@ -6,7 +6,7 @@ import importlib
 import numpy as np
 import pytest
 
-from pipeline.fit import symbolic_chain as sc
+from gaitlab.pipeline.fit import symbolic_chain as sc
 
 RNG = np.random.default_rng(4)
 
@@ -128,14 +128,14 @@ def test_closed_chain_keeps_its_end_fixed_conserves_energy_and_balances_forces()
 
 def _engine():
     try:
-        return importlib.import_module("pipeline.dynamics.open_chain")
+        return importlib.import_module("gaitlab.pipeline.dynamics.open_chain")
     except ModuleNotFoundError:
-        pytest.skip("pipeline.dynamics.open_chain (the dynamics engine) is not built yet")
+        pytest.skip("gaitlab.pipeline.dynamics.open_chain (the dynamics engine) is not built yet")
 
 
 def test_agrees_with_the_dynamics_engine_on_random_states():
     engine = _engine()
-    from pipeline.dynamics.chain_model import Chain, Segment
+    from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
     p = random_params(7)
     chain = Chain(tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])
                         for i in range(7)))
@@ -148,10 +148,10 @@ def test_agrees_with_the_dynamics_engine_on_random_states():
 
 def test_closed_chain_agrees_with_the_dynamics_engine_on_random_states():
     try:
-        closed = importlib.import_module("pipeline.dynamics.closed_chain")
+        closed = importlib.import_module("gaitlab.pipeline.dynamics.closed_chain")
     except ModuleNotFoundError:
-        pytest.skip("pipeline.dynamics.closed_chain (the dynamics engine) is not built yet")
-    from pipeline.dynamics.chain_model import Chain, Segment
+        pytest.skip("gaitlab.pipeline.dynamics.closed_chain (the dynamics engine) is not built yet")
+    from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
     p = random_params(6)
     chain = Chain(tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])
                         for i in range(6)))

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.fit import targets as tg
-from pipeline.process import process_trial
+from gaitlab.pipeline.fit import targets as tg
+from gaitlab.pipeline.process import process_trial
 from tests.conftest import real_trial_path
 
 KEY = ("moments_Nm", "lead_ankle", "")

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.dynamics.chain_model import Chain, Segment
-from pipeline.dynamics.closed_chain import close_loop, make_loop
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.dynamics.simulation import simulate
-from pipeline.fit import phase_models as pm
-from pipeline.fit import symbolic_chain as sc
-from pipeline.fit import sum_model
-from pipeline.fit.engine_resim import chain_of
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.closed_chain import close_loop, make_loop
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.simulation import simulate
+from gaitlab.pipeline.fit import phase_models as pm
+from gaitlab.pipeline.fit import symbolic_chain as sc
+from gaitlab.pipeline.fit import sum_model
+from gaitlab.pipeline.fit.engine_resim import chain_of
 
 RNG = np.random.default_rng(7)
 
@@ -26,7 +26,7 @@ def _closed_state(chain: Chain, theta, dependent=None):
 
 
 def _segments():
-    from pipeline.anthropometry import segment_parameters
+    from gaitlab.pipeline.body.anthropometry import segment_parameters
     return segment_parameters(1.75, 70.0)
 
 
@@ -50,7 +50,7 @@ def test_toe_rocker_chain_agrees_with_the_engine_and_balances_the_massless_toe()
 
 
 def pm_sub(model):
-    from pipeline.fit.multiple_shooting import SubPhase
+    from gaitlab.pipeline.fit.multiple_shooting import SubPhase
     return SubPhase(model, np.array([0.0, 0.01]), (0.0, 0.0))
 
 
@@ -65,8 +65,8 @@ def test_the_trailing_metatarsal_moment_acts_in_phase_three_only():
 
 @pytest.fixture(scope="module")
 def pig_targets():
-    from pipeline.fit import subject_fit as sf
-    from pipeline.fit_document import SubjectDocument
+    from gaitlab.pipeline.fit import subject_fit as sf
+    from gaitlab.pipeline.documents.fit import SubjectDocument
     from data_paths import real_trial_path
     subj = {"schema": "gaitlab.subject.v1", "id": "pig", "height_m": 1.76, "mass_kg": 74.0,
             "static": str(real_trial_path("PiG_Calibration3_FF.c3d")),
@@ -104,8 +104,8 @@ def test_without_the_toe_rocker_the_met_is_held_through_double_support(pig_targe
 
 
 def _targets(subj):
-    from pipeline.fit import subject_fit as sf
-    from pipeline.fit_document import SubjectDocument
+    from gaitlab.pipeline.fit import subject_fit as sf
+    from gaitlab.pipeline.documents.fit import SubjectDocument
     _, t, segs, hat_m, _, _ = sf._prepare(subj, SubjectDocument.model_validate(subj), lambda f, m: None)
     return t, segs, hat_m
 
@@ -149,8 +149,8 @@ def test_qualisys_heel_rocker_under_the_ankle_is_used():
 
 
 def test_a_trial_without_a_hat_cm_holds_the_hat_upright():
-    from pipeline.fit import targets as tg
-    from pipeline.process import process_trial
+    from gaitlab.pipeline.fit import targets as tg
+    from gaitlab.pipeline.process import process_trial
     from data_paths import real_trial_path
     doc = process_trial(real_trial_path("Qualisys.c3d"))           # no height: no HAT CM
     t = tg.from_documents(doc)

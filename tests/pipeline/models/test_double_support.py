@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from pipeline.dynamics import chain_kinematics as kin
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.models.ladder import build
-from pipeline.models.runner import run_ladder
+from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.models.runner import run_ladder
 
 TOE_RAMP_NM = (0.0, 0.0, 0.0, 0.0, 3.0, 6.0)   # trailing-metatarsal moment nodes over 0.09 s
 
@@ -72,7 +72,7 @@ def test_lead_foot_landing_is_a_plastic_impact():
 
 
 def test_a_loop_that_cannot_close_is_a_status_not_nans(monkeypatch):
-    from pipeline.models import phase_geometry
+    from gaitlab.pipeline.models import phase_geometry
     model = build("ds")
     real = phase_geometry.PhaseGeometry.at_start
 

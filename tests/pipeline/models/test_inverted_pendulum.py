@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from pipeline.models.chapter3 import initial_velocity_for_cadence
-from pipeline.models.inverted_pendulum import (NATURAL_OMEGA0_MODEL1_RAD_S, NATURAL_OMEGA0_MODEL2_RAD_S,
+from gaitlab.pipeline.thesis.chapter3 import initial_velocity_for_cadence
+from gaitlab.pipeline.models.inverted_pendulum import (NATURAL_OMEGA0_MODEL1_RAD_S, NATURAL_OMEGA0_MODEL2_RAD_S,
                                                NATURAL_STEP_S, NATURAL_THETA0_RAD)
-from pipeline.models.ladder import build
-from pipeline.models.runner import run_ladder
+from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.models.runner import run_ladder
 
 G = 9.81
 

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.dynamics import chain_kinematics as kin
-from pipeline.errors import GaitlabError
-from pipeline.models import LADDER
-from pipeline.models.ladder import build
+from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.models import LADDER
+from gaitlab.pipeline.models.ladder import build
 
 THESIS_TABLE_4_3 = [  # m, d, e (thesis sign), l, I
     (1.160, 0.075, 0.0, 0.150, 0.006), (3.720, 0.247, 0.0, 0.435, 0.064), (8.000, 0.233, 0.0, 0.410, 0.140),
@@ -87,7 +87,7 @@ def test_measured_lengths_reach_every_model():
 
 
 def test_every_model_runs_from_a_winter_subject():
-    from pipeline.models.runner import run_ladder
+    from gaitlab.pipeline.models.runner import run_ladder
     for name in LADDER:
         sim = run_ladder(build(name, height_m=1.62, mass_kg=56.7), duration_s=0.03)
         assert sim.status in ("ok", "left_ground") and np.all(np.isfinite(sim.theta_rad))

@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from pipeline.dynamics import chain_kinematics as kin
-from pipeline.dynamics.moment_splines import MomentSchedule
-from pipeline.models.ladder import build
-from pipeline.models.reference_moments import reference_moment_nodes
-from pipeline.models.runner import run_ladder
+from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.models.reference_moments import reference_moment_nodes
+from gaitlab.pipeline.models.runner import run_ladder
 
 
 def winter_run(name, dt_s=1e-3, **kwargs):
@@ -86,8 +86,8 @@ def test_model3_1_keeps_its_foot_static_whatever_the_cop():
 
 
 def test_ladder_runner_agrees_with_the_engines_simulate():
-    from pipeline.dynamics.foot_constraint import flat_foot
-    from pipeline.dynamics.simulation import simulate
+    from gaitlab.pipeline.dynamics.foot_constraint import flat_foot
+    from gaitlab.pipeline.dynamics.simulation import simulate
     model = build("model4")
     times, nodes = reference_moment_nodes(model)
     schedule = MomentSchedule.from_nodes(times, nodes)
@@ -110,7 +110,7 @@ def test_taylor_scheme_agrees_with_rk4_to_its_order():
 
 
 def plausible_run(name):
-    from pipeline.models.plausible_moments import plausible_moment_nodes
+    from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
     model = build(name)
     times, nodes = plausible_moment_nodes(name)
     return model, run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes))

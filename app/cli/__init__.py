@@ -1,0 +1,1 @@
+"""The `gaitlab` command line: one module per subcommand."""

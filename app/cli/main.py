@@ -1,0 +1,74 @@
+"""The `gaitlab` command line (contract: ../shared/docs/contracts.md, "CLI").
+
+Each sub-command lives in its own module under `gaitlab.app.cli` and exposes
+`register(subparsers)`, which adds its parser and sets `func(args) -> int` as the default.
+A user-fixable problem (`GaitlabError`) becomes one line `gaitlab: error: …` on stderr and exit 2;
+anything else is a bug: one line saying so (the traceback only with `--debug`) and exit 70.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+import traceback
+
+from gaitlab.pipeline.errors import GaitlabError
+
+COMMAND_MODULES = (
+    "process", "simulate", "fit", "serve", "worker", "regress", "token", "bench", "demo",
+)
+
+EXIT_USER_ERROR = 2
+EXIT_INTERNAL_ERROR = 70
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """Usage mistakes print one line, `gaitlab: error: …` (with a hint to --help), and exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(EXIT_USER_ERROR, f"gaitlab: error: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineErrorParser(prog="gaitlab", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"gaitlab.app.cli.{name}")
+        except ModuleNotFoundError as error:
+            if error.name == f"gaitlab.app.cli.{name}":
+                continue  # that command has not been built yet
+            raise
+        module.register(subparsers)
+    return parser
+
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return EXIT_USER_ERROR
+    logging.basicConfig(level=logging.DEBUG if args.debug else logging.WARNING,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except GaitlabError as error:
+        print(f"gaitlab: error: {error}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("gaitlab: error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # a bug: say so in one line, never a traceback unless asked
+        if args.debug:
+            traceback.print_exc()
+        print(f"gaitlab: error: internal error ({type(error).__name__}: {error}); "
+              "this is a bug, please report it with the output of --debug", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,58 @@
+"""`gaitlab simulate SPEC.json [-o OUT.json]`: forward dynamics of a planar chain or a ladder model.
+
+Reads a `gaitlab.simulate.v1` document and writes `gaitlab.simulation.v1` (contracts.md) to OUT.json,
+or to stdout without -o. A chain that leaves the ground or a loop that cannot close is reported in
+the output's `status`, `message` and `events`; bad input is one `gaitlab: error: …` line (exit 2).
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from gaitlab.app.cli.output import write_output
+from gaitlab.pipeline.errors import GaitlabError
+
+MAX_SPEC_BYTES = 20_000_000
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "simulate", help="simulate a planar chain or a thesis ladder model (gaitlab.simulate.v1 JSON)",
+        description=__doc__.splitlines()[0])
+    parser.add_argument("spec", metavar="SPEC.json", help="gaitlab.simulate.v1 document ('-' for stdin)")
+    parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
+    parser.set_defaults(func=run)
+
+
+def _reject_constant(name: str):
+    raise GaitlabError(f"the spec contains {name}; every number must be finite")
+
+
+def read_spec(path: str) -> dict:
+    if path == "-":
+        text = sys.stdin.read(MAX_SPEC_BYTES + 1)
+    else:
+        file = Path(path)
+        if not file.is_file():
+            raise GaitlabError(f"spec {path} does not exist or is not a file; check the path")
+        if file.stat().st_size > MAX_SPEC_BYTES:
+            raise GaitlabError(f"spec {path} is larger than {MAX_SPEC_BYTES // 1_000_000} MB")
+        text = file.read_text(encoding="utf-8", errors="replace")
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as error:
+        raise GaitlabError(f"spec {path} is not valid JSON ({error.msg} at line {error.lineno}, "
+                           f"column {error.colno})") from None
+
+
+def run(args) -> int:
+    from gaitlab.pipeline.documents.simulate import parse_spec, run_spec
+
+    document = run_spec(parse_spec(read_spec(args.spec)))
+    text = json.dumps(document, allow_nan=False)
+    write_output(text, args.output)
+    return 0
+
+
+__all__ = ["register", "run", "read_spec"]

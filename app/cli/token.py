@@ -1,0 +1,47 @@
+"""`gaitlab token create --role ROLE [--name NAME]` (prints the new token once),
+`gaitlab token list`, `gaitlab token revoke ID`."""
+from __future__ import annotations
+
+from sqlalchemy import select
+
+from gaitlab.app.core.config import load_settings
+from gaitlab.app.db.models import Role, Token
+from gaitlab.app.core.security import create_token, revoke_token
+from gaitlab.app.db.setup import open_database
+from gaitlab.pipeline.errors import GaitlabError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("token", help="create, list or revoke API tokens")
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    create = actions.add_parser("create", help="create a token and print it (shown only once)")
+    create.add_argument("--role", required=True, choices=[r.value for r in Role])
+    create.add_argument("--name", default="", help="who or what the token is for")
+    actions.add_parser("list", help="list tokens (never their secrets)")
+    revoke = actions.add_parser("revoke", help="revoke a token by its id")
+    revoke.add_argument("token_id", type=int)
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    db = open_database(load_settings())
+    try:
+        if args.action == "create":
+            with db.write() as session:
+                token, secret = create_token(session, args.role, args.name)
+            print(secret)
+            return 0
+        if args.action == "list":
+            with db.read() as session:
+                for t in session.scalars(select(Token).order_by(Token.id)):
+                    state = "revoked" if t.revoked_at else "active"
+                    print(f"{t.id}\t{t.role.value}\t{t.prefix}…\t{state}\t{t.name}")
+            return 0
+        with db.write() as session:
+            if not revoke_token(session, args.token_id):
+                raise GaitlabError(f"no active token with id {args.token_id}; "
+                                   "`gaitlab token list` shows them")
+        print(f"token {args.token_id} revoked")
+        return 0
+    finally:
+        db.dispose()

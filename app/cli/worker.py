@@ -1,0 +1,28 @@
+"""`gaitlab worker [--concurrency N]`: N worker processes serving the job queue until SIGTERM."""
+from __future__ import annotations
+
+import logging
+
+from gaitlab.app.core.config import load_settings
+from gaitlab.app.db.setup import open_database
+from gaitlab.app.jobs.worker import run_worker, supervise
+from gaitlab.pipeline.errors import GaitlabError
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("worker", help="run job-queue workers")
+    parser.add_argument("--concurrency", type=int, default=1, metavar="N",
+                        help="worker processes (default 1)")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    if not 1 <= args.concurrency <= 64:
+        raise GaitlabError("--concurrency must be between 1 and 64")
+    settings = load_settings()
+    open_database(settings).dispose()
+    logging.getLogger("gaitlab").setLevel(logging.INFO)
+    if args.concurrency == 1:
+        run_worker(settings)
+        return 0
+    return supervise(settings, args.concurrency)

@@ -1,1 +1,0 @@
-"""One module per `gaitlab` sub-command; each exposes `register(subparsers)`."""

@@ -1,0 +1,1 @@
+"""The service's foundations: settings, tokens and roles, file storage, caches, the code version."""

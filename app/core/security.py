@@ -1,0 +1,109 @@
+"""API tokens and roles.
+
+A token is `glt_` + 32 random bytes (URL-safe base64). Only its sha256 is stored (tokens are
+high-entropy secrets, so a fast hash is the right tool, as for GitHub's tokens); the secret is shown
+once, when created. Roles (contract: admin, uploader, clinician, ci) map to permissions below;
+every route but /health names the permission it needs.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from gaitlab.app.db.models import Role, Token, utcnow
+from gaitlab.pipeline.errors import GaitlabError
+
+TOKEN_PREFIX = "glt_"
+
+# permission -> roles holding it
+PERMISSIONS: dict[str, frozenset[Role]] = {
+    "read": frozenset({Role.admin, Role.uploader, Role.clinician, Role.ci}),
+    "read_reports": frozenset({Role.admin, Role.clinician, Role.ci}),
+    "upload": frozenset({Role.admin, Role.uploader}),
+    "fit": frozenset({Role.admin, Role.uploader, Role.clinician}),
+    "regress": frozenset({Role.admin, Role.ci}),
+    "admin": frozenset({Role.admin}),
+}
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who is calling: the token's id, role and name."""
+
+    token_id: int
+    role: Role
+    name: str
+
+    def can(self, permission: str) -> bool:
+        return self.role in PERMISSIONS[permission]
+
+
+def hash_token(secret: str) -> str:
+    return hashlib.sha256(secret.encode("utf-8")).hexdigest()
+
+
+def parse_role(role: str) -> Role:
+    try:
+        return Role(role)
+    except ValueError:
+        raise GaitlabError(f"unknown role {role!r}; choose one of "
+                           f"{', '.join(r.value for r in Role)}") from None
+
+
+def create_token(session: Session, role: str | Role, name: str = "") -> tuple[Token, str]:
+    """A new token row and its secret (return the secret to the user once; it is not stored)."""
+    secret = TOKEN_PREFIX + secrets.token_urlsafe(32)
+    token = Token(token_hash=hash_token(secret), prefix=secret[:10], role=parse_role(str(
+        role.value if isinstance(role, Role) else role)), name=name[:128])
+    session.add(token)
+    session.flush()
+    return token, secret
+
+
+def principal_from_token(session: Session, secret: str) -> Principal | None:
+    """The principal a bearer secret stands for, or None (unknown or revoked)."""
+    if not secret.startswith(TOKEN_PREFIX) or len(secret) > 128:
+        return None
+    token = session.scalar(select(Token).where(Token.token_hash == hash_token(secret)))
+    if token is None or token.revoked_at is not None:
+        return None
+    return Principal(token.id, token.role, token.name)
+
+
+def revoke_token(session: Session, token_id: int) -> bool:
+    token = session.get(Token, token_id)
+    if token is None or token.revoked_at is not None:
+        return False
+    token.revoked_at = utcnow()
+    return True
+
+
+def ensure_admin_token(session: Session, path: Path) -> str | None:
+    """On first start (no token at all) create an admin token and write it to `path` (0600).
+    Returns the path written as a string, or None when tokens exist already."""
+    if session.scalar(select(func.count()).select_from(Token)):
+        return None
+    _, secret = create_token(session, Role.admin, "first-start admin")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as out:
+        out.write(secret + "\n")
+    os.chmod(path, 0o600)
+    return str(path)
+
+
+_audit_log = __import__("logging").getLogger("gaitlab.audit")
+
+
+def audit(principal: Principal, action: str, **details) -> None:
+    """One line per change made through the API: who (token id and role), what, on which ids.
+    Subjects appear by their lab code only; no file contents or names of people."""
+    fields = " ".join(f"{key}={value}" for key, value in sorted(details.items()))
+    _audit_log.info("token=%s role=%s action=%s %s", principal.token_id, principal.role.value,
+                    action, fields)

@@ -1,0 +1,1 @@
+"""The job queue (SQL, leases), the job kinds and the worker processes."""

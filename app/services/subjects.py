@@ -1,0 +1,96 @@
+"""Subjects and the `gaitlab.subject.v1` documents built from them (service functions: routes and
+jobs call these; no SQL elsewhere for subjects)."""
+from __future__ import annotations
+
+import re
+
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, defer
+
+from gaitlab.app.db.models import Subject, Trial, iso_utc
+from gaitlab.app.core.storage import Storage
+from gaitlab.pipeline.errors import GaitlabError
+
+SUBJECT_SCHEMA = "gaitlab.subject.v1"
+
+
+class NotFound(GaitlabError):
+    """The thing asked for does not exist (HTTP 404)."""
+
+
+class Conflict(GaitlabError):
+    """The request contradicts what is stored (HTTP 409)."""
+
+
+def create_subject(session: Session, document: dict) -> Subject:
+    """Store a subject from a gaitlab.subject.v1 document without paths (already validated)."""
+    subject = Subject(code=document["id"], height_m=document["height_m"],
+                      mass_kg=document["mass_kg"], document=document)
+    try:
+        with session.begin_nested():
+            session.add(subject)
+    except IntegrityError:
+        raise Conflict(f"a subject with id {document['id']!r} exists already; choose another "
+                       "lab code or use GET /subjects/{id}") from None
+    return subject
+
+
+CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+
+
+def get_subject(session: Session, code: str) -> Subject:
+    subject = None
+    if CODE_PATTERN.match(code):         # anything else cannot exist (and never reaches SQL)
+        subject = session.scalar(select(Subject).where(Subject.code == code))
+    if subject is None:
+        raise no_subject(code)
+    return subject
+
+
+def no_subject(code: str) -> NotFound:
+    return NotFound(f"no subject with id {code!r}; GET /subjects lists them")
+
+
+def list_subjects(session: Session, *, limit: int = 100, offset: int = 0) -> list[Subject]:
+    return list(session.scalars(select(Subject).order_by(Subject.id).limit(limit).offset(offset)))
+
+
+def subject_view(subject: Subject) -> dict:
+    return {**subject.document, "schema": SUBJECT_SCHEMA, "id": subject.code,
+            "created_at": iso_utc(subject.created_at)}
+
+
+def subject_trials(session: Session, subject: Subject, *, with_result: bool = True) -> list[Trial]:
+    query = select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)
+    if not with_result:
+        query = query.options(defer(Trial.result))
+    return list(session.scalars(query))
+
+
+def subject_input(session: Session, storage: Storage, subject: Subject,
+                  fit_trial_id: int | None = None) -> tuple[dict, dict[str, str]]:
+    """The gaitlab.subject.v1 document with absolute paths of the stored files, for
+    `gaitlab.pipeline.fit.fit_subject`, and the inputs' sha256 by role (for provenance and idempotency)."""
+    trials = subject_trials(session, subject, with_result=False)
+    statics = [t for t in trials if t.kind == "static"]
+    walks = [t for t in trials if t.kind == "walk"]
+    if not walks:
+        raise Conflict(f"subject {subject.code!r} has no walking trial yet; upload one with "
+                       "POST /subjects/{id}/trials?kind=walk first")
+    doc = {k: v for k, v in subject.document.items() if k in
+           ("id", "height_m", "mass_kg", "segment_lengths_m", "markers")}
+    doc["schema"] = SUBJECT_SCHEMA
+    doc["trials"] = [str(storage.path_for(t.sha256)) for t in walks]
+    if statics:
+        doc["static"] = str(storage.path_for(statics[-1].sha256))
+    if fit_trial_id is not None:
+        chosen = next((t for t in walks if t.id == fit_trial_id), None)
+        if chosen is None:
+            raise NotFound(f"trial {fit_trial_id} is not a walking trial of subject "
+                           f"{subject.code!r}")
+        doc["fit_trial"] = str(storage.path_for(chosen.sha256))
+    shas = {f"trial:{t.id}:{t.kind}": t.sha256 for t in trials}
+    if fit_trial_id is not None:
+        shas["fit_trial"] = chosen.sha256
+    return doc, shas

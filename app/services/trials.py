@@ -1,0 +1,111 @@
+"""Trials: uploading a file (stored once by content; the same file is the same trial) and the
+trial's view, whose state follows its processing job until that job has finished."""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import BinaryIO
+
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from gaitlab.app.jobs import queue
+from gaitlab.app.core.config import Settings
+from gaitlab.app.db.models import Job, JobState, Subject, Trial, TrialState
+from gaitlab.app.core.formats import UnsupportedFile, detect_format
+from gaitlab.app.core.storage import Storage, StoredFile
+from gaitlab.app.services.subjects import Conflict, NotFound
+
+TRIAL_KINDS = ("static", "walk")
+_BAD_NAME = re.compile(r"[/\\\x00-\x1f\x7f]")
+
+
+def check_file_name(name: str | None) -> str:
+    """A plain file name (no folders, no control characters, not '.'/'..'), else UnsupportedFile."""
+    name = (name or "").strip()
+    if not name:
+        return "upload"
+    if _BAD_NAME.search(name) or name in (".", "..") or name.startswith("..") or len(name) > 255:
+        raise UnsupportedFile(f"the file name {name[:80]!r} is not a plain file name; send the "
+                              "file's own name without folders")
+    return name
+
+
+def store_upload(storage: Storage, source: BinaryIO, settings: Settings) -> tuple[StoredFile, str]:
+    """Copy the upload into the store after checking its format (nothing is kept if it fails)."""
+    fmt: list[str] = []
+
+    def check(path, size):
+        fmt.append(detect_format(path, size))
+    stored = storage.put_stream(source, max_bytes=settings.max_upload_bytes, check=check)
+    return stored, fmt[0]
+
+
+@dataclass(frozen=True)
+class Upload:
+    trial: Trial
+    created: bool
+
+
+def add_trial(session: Session, subject: Subject, stored: StoredFile, fmt: str, kind: str,
+              file_name: str, max_attempts: int) -> Upload:
+    """The trial for this file: the existing one (same sha256), or a new one with its
+    processing job queued, in one transaction."""
+    existing = session.scalar(select(Trial).where(Trial.sha256 == stored.sha256))
+    if existing is None:
+        trial = Trial(subject_id=subject.id, sha256=stored.sha256, kind=kind, file_name=file_name,
+                      size_bytes=stored.size_bytes, file_format=fmt, state=TrialState.queued)
+        try:
+            with session.begin_nested():
+                session.add(trial)
+        except IntegrityError:          # the same file, uploaded at the same moment
+            existing = session.scalar(select(Trial).where(Trial.sha256 == stored.sha256))
+        else:
+            job, _ = queue.enqueue(session, "process_trial", {"trial_id": trial.id},
+                                   max_attempts=max_attempts, idempotency_key=None)
+            trial.job_id = job.id
+            return Upload(trial, True)
+    if existing.subject_id != subject.id:
+        raise Conflict(f"this file was uploaded before as trial {existing.id} of another subject; "
+                       "a trial belongs to one subject")
+    return Upload(existing, False)
+
+
+def trial_summary(result: dict | None) -> dict | None:
+    """The small part of a gaitlab.trial.v1 document that lists and reports show (stored
+    beside the full document, so that a report never loads the per-frame channels)."""
+    if not result:
+        return None
+    return {"cycle": result.get("cycle"), "cycle_error": result.get("cycle_error"),
+            "pelvis": result.get("pelvis"), "lab_axes": result.get("lab_axes"),
+            "events": result.get("events"), "warnings": result.get("warnings", [])}
+
+
+def get_trial(session: Session, trial_id: int) -> Trial:
+    trial = session.get(Trial, trial_id)
+    if trial is None:
+        raise NotFound(f"no trial {trial_id}")
+    return trial
+
+
+def trial_state(session: Session, trial: Trial) -> tuple[str, str | None]:
+    """The trial's state and error: final states as stored, else its job's."""
+    if trial.state in (TrialState.processed, TrialState.failed) or trial.job_id is None:
+        return trial.state.value, trial.error
+    job = session.get(Job, trial.job_id)
+    if job is None:
+        return trial.state.value, trial.error
+    mapping = {JobState.queued: "queued", JobState.running: "running",
+               JobState.succeeded: "processed", JobState.failed: "failed"}
+    return mapping[job.state], job.error if job.state == JobState.failed else None
+
+
+def trial_view(session: Session, trial: Trial, subject_code: str, *, with_result: bool = True) -> dict:
+    state, error = trial_state(session, trial)
+    view = {"trial_id": trial.id, "subject_id": subject_code, "sha256": trial.sha256,
+            "kind": trial.kind, "file_name": trial.file_name, "size_bytes": trial.size_bytes,
+            "format": trial.file_format, "state": state, "job_id": trial.job_id, "error": error}
+    if with_result:
+        view["result"], view["provenance"] = trial.result, trial.provenance
+    return view

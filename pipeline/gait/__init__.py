@@ -1,0 +1,1 @@
+"""Gait from a `Trial`: lab axes, force plates, foot contacts, events, the half cycle."""

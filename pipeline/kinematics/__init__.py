@@ -1,0 +1,1 @@
+"""Markers to segment angles: marker conventions, pelvis, hip and joint centres, sagittal angles, normalisation."""

@@ -1,0 +1,64 @@
+"""Ground reaction force per foot at the marker frames, and the body weight that scales it.
+
+Each plate contact carries its foot (`Contact.side`), so a foot's GRF at a frame is the sum of the
+GRFs of the plates that foot is on then. While another foot shares the plate (`Contact` not clean
+from `shared_from_s` on) the force cannot be split between the feet: NaN. A foot that the events say
+is on the ground but that no plate contact covers (it stands beside the plates) is unknown too: NaN.
+A foot in swing has zero GRF.
+
+Body weight (contract: `grf_percent_bw`): the subject's mass × g (`gaitlab.pipeline.body.subject_size`: the
+caller's, else the trial's, else its static trial's); else the mean vertical GRF of the stance foot
+in single support — over the single-support phase the vertical GRF averages close to body weight
+(its two humps lie ~ 10–20 % above and its valley ~ 20–30 % below), a rough estimate the document
+warns about.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaitlab.pipeline.gait.contacts import Contact
+from gaitlab.pipeline.gait.force_plates import PlateForces
+
+G_M_S2 = 9.81
+
+
+@dataclass(frozen=True)
+class BodyWeight:
+    newton: float
+    source: str            # "subject" | "trial" | "static" | "single_support_force"
+
+
+def foot_grf_N(side: str, time_s: np.ndarray, contacts: list[Contact],
+               plates: tuple[PlateForces, ...], on_ground: np.ndarray) -> np.ndarray:
+    """(n_times, 3) lab GRF on foot `side` at `time_s` (module docstring); `on_ground`: (n_times,)."""
+    by_index = {plate.index: plate for plate in plates}
+    total = np.zeros((time_s.size, 3))
+    covered = np.zeros(time_s.size, dtype=bool)
+    for contact in contacts:
+        plate = by_index.get(contact.plate)
+        if contact.side != side or plate is None:
+            continue
+        end_s = (contact.end_s if contact.end_s is not None else plate.time_s[-1])
+        inside = (time_s >= contact.start_s) & (time_s <= end_s)
+        samples = np.clip(np.round(time_s[inside] * plate.rate_hz).astype(int), 0,
+                          plate.grf_N.shape[0] - 1)
+        total[inside] += plate.grf_N[samples]
+        covered |= inside
+        if contact.shared_from_s is not None:
+            total[inside & (time_s >= contact.shared_from_s)] = np.nan
+    total[on_ground & ~covered] = np.nan
+    return total
+
+
+def body_weight(mass_kg: float | None, mass_source: str | None,
+                stance_vertical_N: np.ndarray) -> BodyWeight | None:
+    """Body weight in N: mass × g (source: where the mass came from, `SubjectSize.mass_source`),
+    else the mean single-support vertical force; None when neither is known."""
+    if mass_kg:
+        return BodyWeight(float(mass_kg) * G_M_S2, mass_source)
+    finite = stance_vertical_N[np.isfinite(stance_vertical_N)]
+    if finite.size < 3 or finite.mean() <= 0:
+        return None
+    return BodyWeight(float(finite.mean()), "single_support_force")
