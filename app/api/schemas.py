@@ -7,32 +7,13 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
+from gaitlab.pipeline.documents.fit import Subject
 
-SubjectCode = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
-                    description="the lab's code for the subject (never a name)")
 MAX_ID = 2**53
 
 
-class SegmentLengths(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    femur: float | None = Field(None, gt=0, lt=1.5)
-    tibia: float | None = Field(None, gt=0, lt=1.5)
-    foot: float | None = Field(None, gt=0, lt=1.0)
-    toe: float | None = Field(None, gt=0, lt=1.0)
-
-
-class SubjectIn(BaseModel):
-    """gaitlab.subject.v1 without the file paths (trials are uploaded separately)."""
-
-    model_config = ConfigDict(extra="forbid")
-    schema_: Literal["gaitlab.subject.v1"] = Field("gaitlab.subject.v1", alias="schema")
-    id: str = SubjectCode
-    height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)  # what processing takes
-    mass_kg: float = Field(gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
-    segment_lengths_m: SegmentLengths | None = None
-    markers: dict[str, str] | None = Field(None, max_length=200,
-                                           description="canonical marker name → label in the files")
+# The subject's fields are defined once, in the pipeline's document (gaitlab.subject.v1 without paths).
+SubjectIn = Subject
 
 
 class SubjectCreated(BaseModel):

@@ -33,9 +33,10 @@ def _subject() -> dict:
 def _prepared(subject: dict):
     """(targets, segments, hip→HAT-CM m, settings) as `fit_subject` builds them."""
     from gaitlab.pipeline.fit import solution, subject_fit, sum_model
-    from gaitlab.pipeline.documents.fit import SubjectDocument
-    subj = SubjectDocument.model_validate(subject)
-    _, t, segs, hat_m, _, _ = subject_fit._prepare(subject, subj, lambda fraction, message: None)
+    from gaitlab.pipeline.documents.fit import subject_document
+    from gaitlab.pipeline.process_subject import process_subject
+    subj = subject_document(subject)
+    _, t, segs, hat_m, _ = subject_fit.prepare(subj, process_subject(subj))
     return t, segs, hat_m, sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
 
 
@@ -68,17 +69,25 @@ def _continuous_yardstick(subject: dict) -> tuple[float, float]:
 
 
 def _mean_disc(doc: dict) -> float:
-    from gaitlab.pipeline.fit.cohort import table_6_3
-    return float(table_6_3([{"fit": doc}])[0]["joint_centre_mm"])
+    from gaitlab.pipeline.fit.report import mean_discontinuities
+    return float(mean_discontinuities(doc["discontinuities"])["joint_centre_mm"])
+
+
+def _fit_files(subject: dict, model: str = "sum") -> dict:
+    """`gaitlab fit`'s work: process the subject's trials, fit (the JSON document)."""
+    from gaitlab.pipeline.documents.fit import subject_document
+    from gaitlab.pipeline.fit import fit_subject
+    from gaitlab.pipeline.process_subject import process_subject
+    subj = subject_document(subject)
+    return fit_subject(subj, process_subject(subj), model=model).model_dump(by_alias=True, mode="json")
 
 
 def run() -> list[dict]:
-    from gaitlab.pipeline.fit import fit_subject
     subject = _subject()
     walls, cost = [], None
     for _ in range(RUNS):
         t0 = time.perf_counter()
-        doc = fit_subject(subject)
+        doc = _fit_files(subject)
         walls.append(time.perf_counter() - t0)
         cost = doc["cost"]["objective_least_squares"]
     median = statistics.median(walls)
@@ -86,7 +95,7 @@ def run() -> list[dict]:
     cont_walls = []
     for _ in range(RUNS):
         t0 = time.perf_counter()
-        cont = fit_subject(subject, model="continuous")
+        cont = _fit_files(subject, model="continuous")
         cont_walls.append(time.perf_counter() - t0)
     cont_wall, cont_cost = statistics.median(cont_walls), cont["cost"]["objective_least_squares"]
     cont_best, cont_yard_wall = _continuous_yardstick(subject)

@@ -1,7 +1,10 @@
 """`gaitlab fit SUBJECT.json [--model sum|continuous] [-o OUT.json]`: fit the thesis's full-half-cycle
 model to a subject's chosen trial and write `gaitlab.fit.v1` (contracts.md) to OUT.json or stdout.
 
-Relative paths in the subject document are relative to the subject file. Progress goes to stderr.
+Relative paths in the subject document are relative to the subject file. The CLI composes
+process → fit: the subject's trials are processed with its height and mass
+(`gaitlab.pipeline.process_subject`), then fitted (`gaitlab.pipeline.fit.fit_subject`). Progress
+goes to stderr.
 """
 from __future__ import annotations
 
@@ -11,6 +14,11 @@ import sys
 from pathlib import Path
 
 from gaitlab.app.cli.output import write_output
+from gaitlab.pipeline.documents.fit import (
+    SubjectDocument,
+    resolve_paths,
+    subject_document,
+)
 from gaitlab.pipeline.errors import GaitlabError
 
 MAX_SUBJECT_BYTES = 5_000_000
@@ -26,7 +34,7 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def read_subject(path: str) -> dict:
+def read_subject(path: str) -> SubjectDocument:
     file = Path(path)
     if not file.is_file():
         raise GaitlabError(f"subject file {path} does not exist or is not a file; check the path")
@@ -38,8 +46,7 @@ def read_subject(path: str) -> dict:
         raise GaitlabError(f"subject file {path} is not valid JSON ({error.msg} at line {error.lineno})") from None
     if not isinstance(doc, dict):
         raise GaitlabError(f"subject file {path} must hold a JSON object (a gaitlab.subject.v1 document)")
-    from gaitlab.pipeline.documents.fit import resolve_paths
-    return resolve_paths(doc, file.resolve().parent)
+    return subject_document(resolve_paths(doc, file.resolve().parent))
 
 
 def _progress(fraction: float, message: str) -> None:
@@ -58,10 +65,14 @@ def _clean(value):
 
 
 def run(args) -> int:
+    # deferred: CasADi/IPOPT and processing take ~1 s to import, and every gaitlab command imports this module
     from gaitlab.pipeline.fit import fit_subject
+    from gaitlab.pipeline.process_subject import process_subject
 
     subject = read_subject(args.subject)
-    document = fit_subject(subject, model=args.model, seed=args.seed, progress=_progress)
-    text = json.dumps(_clean(document), allow_nan=False)
+    _progress(0.0, "processing trials")
+    trials = process_subject(subject)
+    document = fit_subject(subject, trials, model=args.model, seed=args.seed, progress=_progress)
+    text = json.dumps(_clean(document.model_dump(by_alias=True, mode="json")), allow_nan=False)
     write_output(text, args.output)
     return 0

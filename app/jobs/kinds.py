@@ -26,6 +26,7 @@ from gaitlab.app.db.models import Fit, Regression, Report, Subject, Trial, Trial
 from gaitlab.app.jobs.queue import ClaimedJob
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.services.fits import fit_metrics
+from gaitlab.app.services.subjects import fit_subject_of, subject_input, trial_documents
 from gaitlab.app.services.trials import trial_summary
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
@@ -129,27 +130,25 @@ def _fail_trial(session: Session, job: ClaimedJob, reason: str) -> None:
 # --- fit ---------------------------------------------------------------------------------------
 
 def _prepare_fit(session: Session, payload: dict, ctx: Context) -> dict:
-    from gaitlab.app.services.subjects import subject_input
     subject = session.get(Subject, payload["subject_id"])
     if subject is None:
         raise JobFailure(f"subject {payload['subject_id']} no longer exists")
     try:
-        document, shas = subject_input(session, ctx.storage, subject, payload.get("trial_id"))
+        trials, shas = subject_input(session, subject, payload.get("trial_id"))
     except GaitlabError as error:
         raise JobFailure(str(error)) from None
-    return {"subject": document, "inputs": shas, "model": payload["model"],
-            "seed": payload.get("seed", 0)}
+    return {"subject": fit_subject_of(subject), "trials": trial_documents(trials), "inputs": shas,
+            "model": payload["model"], "seed": payload.get("seed", 0)}
 
 
 def _compute_fit(data: dict, progress: Progress) -> dict:
-    try:
-        from gaitlab.pipeline.fit import fit_subject
-    except ImportError as error:
-        raise _unavailable("fitting", "gaitlab.pipeline.fit", error) from None
+    from gaitlab.pipeline.fit import fit_subject   # deferred: CasADi/IPOPT load in the job's child only
     started = time.perf_counter()
-    document = fit_subject(data["subject"], model=data["model"], seed=data["seed"],
+    document = fit_subject(data["subject"], data["trials"], model=data["model"], seed=data["seed"],
                            progress=progress)
-    return {"document": document, "wall_s": time.perf_counter() - started, **data}
+    return {"document": document.model_dump(by_alias=True, mode="json"),
+            "wall_s": time.perf_counter() - started, "subject": data["subject"].model_dump(mode="json", exclude_none=True),
+            "inputs": data["inputs"], "model": data["model"], "seed": data["seed"]}
 
 
 def _store_fit(session: Session, job: ClaimedJob, value: dict) -> dict:

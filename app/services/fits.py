@@ -4,14 +4,12 @@ from __future__ import annotations
 import hashlib
 import json
 
+from gaitlab.app.core.version import code_version
+from gaitlab.app.db.models import Fit, Job, Subject
+from gaitlab.app.jobs import queue
+from gaitlab.app.services.subjects import NotFound, fit_subject_of, subject_input
 from sqlalchemy import select
 from sqlalchemy.orm import Session, defer
-
-from gaitlab.app.jobs import queue
-from gaitlab.app.db.models import Fit, Job, Subject
-from gaitlab.app.core.storage import Storage
-from gaitlab.app.services.subjects import NotFound, subject_input
-from gaitlab.app.core.version import code_version
 
 
 def idempotency_key(kind: str, inputs: dict, parameters: dict) -> str:
@@ -21,13 +19,13 @@ def idempotency_key(kind: str, inputs: dict, parameters: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def request_fit(session: Session, storage: Storage, subject: Subject, *, model: str,
+def request_fit(session: Session, subject: Subject, *, model: str,
                 trial_id: int | None, seed: int, max_attempts: int) -> tuple[Job, bool]:
     """The fit job for these inputs: the live one if asked before, else a new one."""
-    document, shas = subject_input(session, storage, subject, trial_id)   # 409/404 early
+    _, shas = subject_input(session, subject, trial_id)   # 409/404 early
     parameters = {"model": model, "seed": seed, "trial_id": trial_id,
-                  "subject": {k: document.get(k) for k in
-                              ("height_m", "mass_kg", "segment_lengths_m", "markers")}}
+                  "subject": fit_subject_of(subject).model_dump(
+                      mode="json", include={"height_m", "mass_kg", "segment_lengths_m", "markers"})}
     key = idempotency_key("fit", shas, parameters)
     return queue.enqueue(session, "fit", {"subject_id": subject.id, "model": model,
                                           "trial_id": trial_id, "seed": seed},

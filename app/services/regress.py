@@ -141,11 +141,14 @@ def regression_cases(session: Session, storage: Storage, selection: dict) -> lis
 
 
 def refit_with_pipeline(case: dict) -> dict:
-    try:
-        from gaitlab.pipeline.fit import fit_subject
-    except ImportError:
-        raise GaitlabError("fitting is not available in this build (gaitlab.pipeline.fit is missing)") from None
-    return fit_subject(case["subject"], model=case["model"], seed=case["seed"])
+    """The stored fit's inputs re-processed and re-fitted with this code (both may have changed)."""
+    # deferred: CasADi/IPOPT load only in the job's child process, not in every API process
+    from gaitlab.pipeline.documents.fit import subject_document
+    from gaitlab.pipeline.fit import fit_subject
+    from gaitlab.pipeline.process_subject import process_subject
+    subject = subject_document(case["subject"])
+    document = fit_subject(subject, process_subject(subject), model=case["model"], seed=case["seed"])
+    return document.model_dump(by_alias=True, mode="json")
 
 
 def run_cases(cases: list[dict], tolerance: dict | None, *,

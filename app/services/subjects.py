@@ -8,8 +8,9 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, defer
 
-from gaitlab.app.db.models import Subject, Trial, iso_utc
-from gaitlab.app.core.storage import Storage
+from gaitlab.app.db.models import Subject, Trial, TrialState, iso_utc
+from gaitlab.pipeline.documents.fit import SUBJECT_ID_PATTERN, Subject as SubjectDoc
+from gaitlab.pipeline.documents.trial import TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
@@ -36,7 +37,7 @@ def create_subject(session: Session, document: dict) -> Subject:
     return subject
 
 
-CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+CODE_PATTERN = re.compile(SUBJECT_ID_PATTERN)
 
 
 def get_subject(session: Session, code: str) -> Subject:
@@ -68,29 +69,39 @@ def subject_trials(session: Session, subject: Subject, *, with_result: bool = Tr
     return list(session.scalars(query))
 
 
-def subject_input(session: Session, storage: Storage, subject: Subject,
-                  fit_trial_id: int | None = None) -> tuple[dict, dict[str, str]]:
-    """The gaitlab.subject.v1 document with absolute paths of the stored files, for
-    `gaitlab.pipeline.fit.fit_subject`, and the inputs' sha256 by role (for provenance and idempotency)."""
+def fit_subject_of(subject: Subject) -> SubjectDoc:
+    """The stored subject as the pipeline's `Subject` (gaitlab.subject.v1 without paths)."""
+    return SubjectDoc.model_validate({k: v for k, v in subject.document.items() if k in
+                                      ("id", "height_m", "mass_kg", "segment_lengths_m", "markers")})
+
+
+def subject_input(session: Session, subject: Subject,
+                  fit_trial_id: int | None = None) -> tuple[list[Trial], dict[str, str]]:
+    """The processed walking trials to fit, the chosen one (`fit_trial_id`, else the first) first,
+    for `gaitlab.pipeline.fit.fit_subject` (their stored `gaitlab.trial.v1` documents: nothing is
+    re-processed), and the inputs' sha256 by role (for provenance and idempotency)."""
     trials = subject_trials(session, subject, with_result=False)
-    statics = [t for t in trials if t.kind == "static"]
     walks = [t for t in trials if t.kind == "walk"]
     if not walks:
         raise Conflict(f"subject {subject.code!r} has no walking trial yet; upload one with "
                        "POST /subjects/{id}/trials?kind=walk first")
-    doc = {k: v for k, v in subject.document.items() if k in
-           ("id", "height_m", "mass_kg", "segment_lengths_m", "markers")}
-    doc["schema"] = SUBJECT_SCHEMA
-    doc["trials"] = [str(storage.path_for(t.sha256)) for t in walks]
-    if statics:
-        doc["static"] = str(storage.path_for(statics[-1].sha256))
     if fit_trial_id is not None:
         chosen = next((t for t in walks if t.id == fit_trial_id), None)
         if chosen is None:
             raise NotFound(f"trial {fit_trial_id} is not a walking trial of subject "
                            f"{subject.code!r}")
-        doc["fit_trial"] = str(storage.path_for(chosen.sha256))
-    shas = {f"trial:{t.id}:{t.kind}": t.sha256 for t in trials}
-    if fit_trial_id is not None:
-        shas["fit_trial"] = chosen.sha256
-    return doc, shas
+        walks = [chosen] + [t for t in walks if t is not chosen]
+    done = [t for t in walks if t.state == TrialState.processed]
+    if not done or (fit_trial_id is not None and done[0] is not walks[0]):
+        first = walks[0]
+        raise Conflict(f"trial {first.id} of subject {subject.code!r} is {first.state.value}, not processed"
+                       + (f" ({first.error})" if first.error else "; wait for its processing job")
+                       + ": a fit needs the processed trial")
+    shas = {f"trial:{t.id}:{t.kind}": t.sha256 for t in trials if t.kind == "static" or t in done}
+    shas["fit_trial"] = done[0].sha256
+    return done, shas
+
+
+def trial_documents(trials: list[Trial]) -> list[TrialDocument]:
+    """The stored gaitlab.trial.v1 documents of processed trials, validated."""
+    return [TrialDocument.model_validate(t.result) for t in trials]

@@ -221,7 +221,6 @@ def store_upload(app, code: str, upload, kind: str) -> int:
 def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     """Queue a fit through the service's own function (idempotent: the same inputs, the same job)."""
     from gaitlab.app.services.fits import request_fit as service_request_fit
-    from gaitlab.app.core.storage import Storage
     from gaitlab.app.services.subjects import get_subject
     if model not in ("sum", "continuous"):
         raise PageError(400, "model must be sum or continuous")
@@ -229,7 +228,7 @@ def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     try:
         with app.state.db.write() as session:
             subject = get_subject(session, code)
-            job, _ = service_request_fit(session, Storage(settings.uploads_dir), subject, model=model,
+            job, _ = service_request_fit(session, subject, model=model,
                                          trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
             return job.id
     except GaitlabError as error:

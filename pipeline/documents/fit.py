@@ -5,44 +5,69 @@ Contract fields exactly as ../shared/docs/contracts.md; extra fields are allowed
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
-
-from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
+from gaitlab.pipeline.errors import GaitlabError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
 FIT_SCHEMA = "gaitlab.fit.v1"
 
 
-class SubjectDocument(BaseModel):
-    model_config = ConfigDict(extra="allow", populate_by_name=True)
+SUBJECT_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
+
+
+class SegmentLengths(BaseModel):
+    """Sagittal segment lengths (m) that override those measured in the trial."""
+    model_config = ConfigDict(extra="forbid")
+    femur: float | None = Field(None, gt=0, lt=1.5)
+    tibia: float | None = Field(None, gt=0, lt=1.5)
+    foot: float | None = Field(None, gt=0, lt=1.0)
+    toe: float | None = Field(None, gt=0, lt=1.0)
+
+
+class Subject(BaseModel):
+    """`gaitlab.subject.v1` without file paths: the person (the HTTP API's POST /subjects body;
+    the service stores the trials itself). The one definition of a subject's fields."""
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
     schema_: Literal["gaitlab.subject.v1"] = Field(SUBJECT_SCHEMA, alias="schema")
-    id: str
-    height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)
+    id: str = Field(pattern=SUBJECT_ID_PATTERN, description="the lab's code for the subject (never a name)")
+    height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)  # what processing takes
     mass_kg: float = Field(gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
-    segment_lengths_m: Optional[dict[str, float]] = None
-    static: Optional[str] = None
-    trials: list[str] = []
-    fit_trial: Optional[str] = None
-    markers: Optional[dict[str, str]] = None
+    segment_lengths_m: SegmentLengths | None = None
+    markers: dict[str, str] | None = Field(None, max_length=200,
+                                              description="canonical marker name → label in the files")
 
     @field_validator("id", mode="before")
     @classmethod
-    def _id_as_text(cls, v):
+    def _id_as_text(cls, v: Any) -> Any:
         return str(v) if isinstance(v, int) and not isinstance(v, bool) else v
 
-    @classmethod
-    def model_validate(cls, obj: Any, *args, **kwargs):  # GaitlabError, not a pydantic traceback
-        from pydantic import ValidationError
-        try:
-            return super().model_validate(obj, *args, **kwargs)
-        except ValidationError as error:
-            first = error.errors()[0]
-            where = ".".join(str(p) for p in first["loc"]) or "document"
-            raise GaitlabError(f"subject document: {where}: {first['msg']} (a gaitlab.subject.v1 needs "
-                               "schema, id, height_m, mass_kg and trials)") from None
+    def lengths_m(self) -> dict[str, float]:
+        """The given segment lengths (m), only those set."""
+        return {} if self.segment_lengths_m is None else self.segment_lengths_m.model_dump(exclude_none=True)
+
+
+class SubjectDocument(Subject):
+    """`gaitlab.subject.v1` as a file (`gaitlab fit`, `gaitlab study`): the subject and its trials'
+    paths (relative to the file; `resolve_paths`)."""
+    static: str | None = None
+    trials: list[str] = []
+    fit_trial: str | None = None
+
+
+def subject_document(obj: Any) -> SubjectDocument:
+    """A validated SubjectDocument, or a GaitlabError saying what is wrong (not a pydantic traceback)."""
+    if isinstance(obj, SubjectDocument):
+        return obj
+    try:
+        return SubjectDocument.model_validate(obj)
+    except ValidationError as error:
+        first = error.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "document"
+        raise GaitlabError(f"subject document: {where}: {first['msg']} (a gaitlab.subject.v1 needs "
+                           "schema, id, height_m, mass_kg and trials)") from None
 
 
 def resolve_paths(subject: dict, base_dir: str | Path) -> dict:
@@ -78,10 +103,10 @@ class Predicted(_Open):
 
 
 class Summary(_Open):
-    segment_angle_deg: Optional[float]
-    joint_centre_mm: Optional[float]
-    moment_Nm: Optional[float]
-    grf_percent_bw: Optional[float]
+    segment_angle_deg: float | None
+    joint_centre_mm: float | None
+    moment_Nm: float | None
+    grf_percent_bw: float | None
 
 
 class FitDocument(_Open):

@@ -1,17 +1,28 @@
-"""`fit_subject`: a `gaitlab.subject.v1` document in, a `gaitlab.fit.v1` document out (thesis §6.3.8)."""
+"""`fit_subject`: a subject and its processed trials (`TrialDocument`s) in, a `gaitlab.fit.v1`
+`FitDocument` out (thesis §6.3.8). Nothing here reads or processes a file: the CLI composes
+process → fit (`gaitlab.pipeline.process_subject`), the service passes its stored trial documents."""
 from __future__ import annotations
 
-import logging
-from dataclasses import replace
 import time
-from typing import Callable
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
-
+from gaitlab.pipeline.body.anthropometry import segment_parameters
+from gaitlab.pipeline.documents.fit import FitDocument, Subject, subject_document
+from gaitlab.pipeline.documents.trial import TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import continuous_model, engine_resim, report, solution, sum_model, targets as tg
+from gaitlab.pipeline.fit import (
+    continuous_model,
+    engine_resim,
+    report,
+    solution,
+    sum_model,
+)
+from gaitlab.pipeline.fit import targets as tg
+from gaitlab.pipeline.fit.phase_models import toe_link
 
-log = logging.getLogger(__name__)
 CODE_VERSION = "gaitlab-fit 0.1 (direct multiple shooting, CasADi/IPOPT, Gauss-Newton)"
 
 
@@ -53,13 +64,23 @@ def asymmetry_warnings(doc) -> list[str]:
     return out
 
 
-def _process(subject: dict, path: str):
-    """One of the subject's trials processed with the subject's own height and mass (so that the
-    GRF % BW targets, HAT CM and experimental moments use the mass the model has)."""
-    from gaitlab.pipeline.process import process_trial
-    return process_trial(path, static_path=subject.get("static"), marker_map=subject.get("markers"),
-                         subject_height_mm=1000.0 * subject["height_m"],
-                         subject_mass_kg=subject["mass_kg"])
+BODY_WEIGHT_TOLERANCE = 0.005     # relative: the trial's body weight vs the subject's mass × g
+
+
+def check_trials(subject: Subject, trials: Sequence[TrialDocument]) -> None:
+    """GaitlabError unless there is a trial and every trial was processed with the subject's mass
+    (its GRF % BW targets and experimental moments are normalised by the model's own mass). A trial
+    without a half cycle has no body weight; `targets.from_documents` says what it lacks."""
+    if not trials:
+        raise GaitlabError(f"subject {subject.id!r} has no processed walking trial; process one first")
+    weight_N = subject.mass_kg * solution.G
+    for doc in filter(tg.usable, trials):
+        bw = doc.body_weight
+        if bw is None or bw.source != "subject" or abs(bw.newton - weight_N) > BODY_WEIGHT_TOLERANCE * weight_N:
+            found = "no body weight" if bw is None else f"a body weight of {bw.newton:.1f} N ({bw.source})"
+            raise GaitlabError(f"trial {doc.source.path} was processed with {found}, not the subject's "
+                               f"{subject.mass_kg:g} kg ({weight_N:.1f} N): process it with the subject's "
+                               "height and mass (the subject document's, gaitlab.pipeline.process_subject)")
 
 
 def _experimental(pred: dict, t: tg.Targets) -> dict:
@@ -85,42 +106,60 @@ def _experimental(pred: dict, t: tg.Targets) -> dict:
     return out
 
 
-def fit_subject(subject: dict, *, model: str = "sum", seed: int = 0,
-                progress: Callable[[float, str], None] | None = None, settings: dict | None = None) -> dict:
-    """Fit the subject's chosen trial; returns the `gaitlab.fit.v1` document (JSON-ready dict).
+def fit_subject(subject: Subject | Mapping[str, Any], trials: Sequence[TrialDocument], *, model: str = "sum",
+                seed: int = 0, progress: Callable[[float, str], None] | None = None,
+                settings: dict | None = None) -> FitDocument:
+    """Fit `trials[0]` (the others give the trial-to-trial SD); returns the `gaitlab.fit.v1` document.
 
-    `settings`: overrides of `sum_model.FitSettings` fields (e.g. {"ds_magnitude_sd_Nm": None} to
-    drop the DS ridge, as the recovery test does) and `continuous_prior_sd_Nm` (the Continuous
-    model's moment prior, default `continuous_model.PRIOR_SD_NM`); default: none.
-    Every failure is a GaitlabError with the reason (an unexpected one is logged as a bug first)."""
-    try:
-        return _fit_subject(subject, model=model, seed=seed, progress=progress, settings=settings or {})
-    except GaitlabError:
-        raise
-    except Exception as error:   # a bug, but the service must store a reason, not crash
-        log.exception("fit_subject failed unexpectedly")
-        raise GaitlabError(f"the fit failed unexpectedly ({type(error).__name__}: {error}); this is a bug, "
-                           "please report it with the subject document") from error
+    `subject`: a `Subject` (or a gaitlab.subject.v1 mapping; its paths are not read); `trials`: the
+    subject's trials processed with its height and mass (`check_trials`). `settings`: overrides of
+    `sum_model.FitSettings` fields (e.g. {"ds_magnitude_sd_Nm": None} to drop the DS ridge, as the
+    recovery test does) and `continuous_prior_sd_Nm` (the Continuous model's moment prior, default
+    `continuous_model.PRIOR_SD_NM`); default: none. A user-fixable problem is a GaitlabError;
+    anything else is a bug and propagates as such."""
+    t_start = time.perf_counter()
+    say = progress or (lambda f, m: None)
+    subj = subject if isinstance(subject, Subject) else subject_document(subject)
+    if model not in ("sum", "continuous"):
+        raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
+    check_trials(subj, trials)
+    cfg, cont_prior = _settings(settings or {}, subj)
+    chosen, t, segs, hat_m, lengths = prepare(subj, trials, per_side=model == "sum")
+    fit = _run(_plan(model, t, segs, hat_m, seed, cont_prior), cfg, segs, hat_m, say)
+    fit["warnings"][:0] = _model_warnings(subj, chosen, t, segs)
+    say(0.9, "reporting")
+    pred = solution.predicted_block(fit["runs"], subj.mass_kg)
+    exp = _experimental(pred, t)
+    doc = _document(model, subj, chosen, t, cfg, fit, pred, exp, lengths)
+    doc["timing"] = {"wall_s": time.perf_counter() - t_start,
+                     "evaluations": int(sum(r.iterations for r in fit["results"]))}
+    say(1.0, "done")
+    return FitDocument.model_validate(doc)
 
 
-def _prepare(subject: dict, subj, say, per_side: bool = False):
-    """(chosen trial document, targets, segments, hip→HAT-CM m, lengths m, fit path). `per_side`: a
-    trial whose legs differ (`asymmetry_warnings`) gets each leg's own lengths (`trail_*` segments),
-    else both legs have their mean (thesis §6.3.6); only the Sum model can take that (the
-    Continuous model mirrors one leg onto the other)."""
-    from gaitlab.pipeline.body.anthropometry import segment_parameters
-    from gaitlab.pipeline.fit.phase_models import toe_link
-    fit_path = subj.fit_trial or (subj.trials[0] if subj.trials else None)
-    if not fit_path:
-        raise GaitlabError("the subject has no walking trial; add one to `trials`")
-    say(0.05, "processing trials")
-    chosen = _process(subject, fit_path)
-    others = [_process(subject, p) for p in subj.trials if p != fit_path]
-    t = tg.from_documents(chosen, others)
-    lengths = dict(subj.segment_lengths_m or {}) or lengths_from_trial(chosen)
+def _settings(settings: dict, subj: Subject) -> tuple[sum_model.FitSettings, float]:
+    """(FitSettings, Continuous prior SD N·m) from the caller's overrides."""
+    settings = dict(settings)
+    cont_prior = settings.pop("continuous_prior_sd_Nm", continuous_model.PRIOR_SD_NM)
+    unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | ({"body_weight_N"} & set(settings))
+    if unknown:
+        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see gaitlab.pipeline.fit.sum_model.FitSettings "
+                           "(and continuous_prior_sd_Nm)")
+    return sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G), cont_prior
+
+
+def prepare(subj: Subject, trials: Sequence[TrialDocument], per_side: bool = False):
+    """(chosen trial document, targets, segments, hip→HAT-CM m, lengths m) of `trials[0]`. `per_side`:
+    a trial whose legs differ (`asymmetry_warnings`) gets each leg's own lengths (`trail_*`
+    segments), else both legs have their mean (thesis §6.3.6); only the Sum model can take that
+    (the Continuous model mirrors one leg onto the other)."""
+    chosen = trials[0]
+    t = tg.from_documents(chosen, trials[1:])
+    given = subj.lengths_m()
+    lengths = given or lengths_from_trial(chosen)
     segs = segment_parameters(subj.height_m, subj.mass_kg, {k: v for k, v in lengths.items()
                                                              if k in ("foot", "tibia", "femur")})
-    if per_side and not subj.segment_lengths_m and asymmetry_warnings(chosen):
+    if per_side and not given and asymmetry_warnings(chosen):
         sides = lengths_by_side(chosen)
         lead, trail = ({k: v[i] for k, v in sides.items()} for i in (0, 1))
         segs.update(segment_parameters(subj.height_m, subj.mass_kg, lead))
@@ -132,7 +171,7 @@ def _prepare(subject: dict, subj, say, per_side: bool = False):
     hat_m = _median_length_m(chosen, "hat_cm", "hip")
     if not np.isfinite(hat_m) or hat_m <= 0:           # no HAT CM in the trial: Winter's (Table A.1)
         hat_m = segs["hat"].d_m
-    return chosen, t, segs, hat_m, lengths, fit_path
+    return chosen, t, segs, hat_m, lengths
 
 
 def _model_warnings(subj, chosen, t, segs) -> list[str]:
@@ -141,7 +180,7 @@ def _model_warnings(subj, chosen, t, segs) -> list[str]:
     if not sum_model.has_hat_cm(t):
         out.append("the trial has no HAT centre of mass (no hip centres or no subject height): the HAT is "
                    "held upright by a 0 ± 5° angle target instead (thesis §4.5.3)")
-    if not subj.segment_lengths_m and (uneven := asymmetry_warnings(chosen)):
+    if not subj.lengths_m() and (uneven := asymmetry_warnings(chosen)):
         out += uneven + ["the Sum model was given each leg's own lengths" if "trail_femur" in segs else
                          "the Continuous model mirrors one leg onto the other, so both its legs have the mean "
                          "lengths: expect larger errors (or give segment_lengths_m)"]
@@ -165,9 +204,9 @@ def _fit_and_resimulate(make, cfg):
                 raise
             failure = str(error)
     stage, res, runs, notes = _fit_and_resimulate(make, replace(cfg, toe_rocker=False))
-    return stage, res, runs, [f"{stage.name}: the fit with the trailing toe rocker (DS Phase 3, §5.3.3) "
-                              f"{failure}; shown is the fit with the trailing MET held through double "
-                              "support"] + notes
+    return stage, res, runs, [(f"{stage.name}: the fit with the trailing toe rocker (DS Phase 3, §5.3.3) "
+                               f"{failure}; shown is the fit with the trailing MET held through double "
+                               "support")] + notes
 
 
 def _run(plan, cfg, segs, hat_m, say) -> dict:
@@ -186,39 +225,12 @@ def _run(plan, cfg, segs, hat_m, say) -> dict:
     return out
 
 
-def _fit_subject(subject: dict, *, model: str, seed: int, progress, settings: dict) -> dict:
-    from gaitlab.pipeline.documents.fit import FitDocument, SubjectDocument
-    t_start = time.perf_counter()
-    say = progress or (lambda f, m: None)
-    subj = SubjectDocument.model_validate(subject)
-    if model not in ("sum", "continuous"):
-        raise GaitlabError(f"model {model!r} is unknown; use 'sum' or 'continuous'")
-    chosen, t, segs, hat_m, lengths, fit_path = _prepare(subject, subj, say, per_side=model == "sum")
-    settings = dict(settings)
-    cont_prior = settings.pop("continuous_prior_sd_Nm", continuous_model.PRIOR_SD_NM)
-    unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | ({"body_weight_N"} & set(settings))
-    if unknown:
-        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see gaitlab.pipeline.fit.sum_model.FitSettings "
-                           "(and continuous_prior_sd_Nm)")
-    cfg = sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G)
-    fit = _run(_plan(model, t, segs, hat_m, seed, cont_prior), cfg, segs, hat_m, say)
-    fit["warnings"][:0] = _model_warnings(subj, chosen, t, segs)
-    say(0.9, "reporting")
-    pred = solution.predicted_block(fit["runs"], subj.mass_kg)
-    exp = _experimental(pred, t)
-    doc = _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths)
-    doc["timing"] = {"wall_s": time.perf_counter() - t_start,
-                     "evaluations": int(sum(r.iterations for r in fit["results"]))}
-    say(1.0, "done")
-    return FitDocument.model_validate(doc).model_dump(by_alias=True, mode="json")
-
-
-def _document(model, subj, chosen, fit_path, t, cfg, fit, pred, exp, lengths) -> dict:
+def _document(model, subj, chosen, t, cfg, fit, pred, exp, lengths) -> dict:
     rms = report.rms(pred, exp)
     return {
         "schema": "gaitlab.fit.v1", "model": model, "subject_id": subj.id,
         "trial_sha256": chosen.source.sha256, "code_version": CODE_VERSION,
-        "target": {"kind": "subject_trial", "trial": str(fit_path), "channels": list(cfg.groups),
+        "target": {"kind": "subject_trial", "trial": chosen.source.path, "channels": list(cfg.groups),
                    "sd_source": t.sd_source, "n_trials": t.n_trials, "default_sd": tg.DEFAULT_SD},
         "cost": _cost(fit["results"]), "phases": _phases(fit["stages"]),
         "solution": {"stages": fit["solution"], "mass_kg": subj.mass_kg, "segment_lengths_m": lengths,

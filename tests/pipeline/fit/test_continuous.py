@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitlab.pipeline.fit import cohort, continuous_model, fit_subject, report, solution
+from fit_helpers import fit_files
+from gaitlab.pipeline.fit import cohort, continuous_model, report, solution
 from tests.conftest import real_trial_path
 
 PIG = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg": 74.0}
@@ -16,7 +17,7 @@ PIG = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg"
 def pig_doc():
     subject = dict(PIG, static=str(real_trial_path("PiG_Calibration3_FF.c3d")),
                    trials=[str(real_trial_path("PiG_Motion3_FF.c3d"))])
-    return fit_subject(subject, model="continuous")
+    return fit_files(subject, model="continuous")
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +25,7 @@ def walk_doc():
     """walk.c3d shows no heel rocker: its lead foot lands flat (DS starts with the foot held)."""
     subject = {"schema": "gaitlab.subject.v1", "id": "walk", "height_m": 1.639, "mass_kg": 73.4,
                "trials": [str(real_trial_path("walk.c3d"))]}
-    return fit_subject(subject, model="continuous")
+    return fit_files(subject, model="continuous")
 
 
 def _bounds(doc):

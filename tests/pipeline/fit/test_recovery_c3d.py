@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from gaitlab.pipeline.io.c3d_writer import write_c3d
-from gaitlab.pipeline.fit import fit_subject
+from fit_helpers import fit_files
 from gaitlab.pipeline.testing import model_trial as mt
 from gaitlab.pipeline.process import process_trial
 
@@ -57,7 +57,7 @@ def _subject(path, mass_kg=MASS_KG, lengths=LENGTHS_M):
 
 @pytest.fixture(scope="module")
 def fit(c3d_path):
-    return fit_subject(_subject(c3d_path))
+    return fit_files(_subject(c3d_path))
 
 
 def _ss(doc):
@@ -127,7 +127,7 @@ def test_a_heavier_subject_scales_the_moments_and_keeps_the_cost(heavier_c3d_pat
     """Physics: with every segment mass and the body weight ×1.1 (same lengths), the same kinematics
     and %BW GRF (plates ×1.1 / weight ×1.1) need moments ×1.1 exactly; the fit finds that (so the
     check can fail)."""
-    doc = fit_subject(_subject(heavier_c3d_path, mass_kg=MASS_KG * 1.1))
+    doc = fit_files(_subject(heavier_c3d_path, mass_kg=MASS_KG * 1.1))
     nodes = np.asarray(_ss(doc)["nodes_Nm"])
     assert _relative_rms(nodes, truth.nodes_Nm) > 0.05                   # not the truth any more
     assert _relative_rms(nodes, 1.1 * truth.nodes_Nm) < 0.01             # but exactly 1.1 × it
@@ -135,7 +135,7 @@ def test_a_heavier_subject_scales_the_moments_and_keeps_the_cost(heavier_c3d_pat
 
 
 def test_a_wrong_femur_length_does_not_recover(c3d_path, truth):
-    doc = fit_subject(_subject(c3d_path, lengths=dict(LENGTHS_M, femur=0.44)))
+    doc = fit_files(_subject(c3d_path, lengths=dict(LENGTHS_M, femur=0.44)))
     assert _relative_rms(_ss(doc)["nodes_Nm"], truth.nodes_Nm) > 0.05   # measured 0.15
     assert sum(v for k, v in doc["cost"]["terms"].items() if k.startswith("ss.")) > 1.0   # measured 5.7
 
@@ -146,7 +146,7 @@ def test_two_identical_trials_floor_the_sd_and_still_recover(c3d_path, truth, tm
     copy.write_bytes(c3d_path.read_bytes())
     subject = _subject(c3d_path)
     subject["trials"] = [str(c3d_path), str(copy)]
-    doc = fit_subject(subject)
+    doc = fit_files(subject)
     assert doc["target"]["sd_source"] == "trials (n = 2)"
     sd = doc["experimental"]["joint_centres_mm"]["hip"]["sd"]
     assert np.allclose(sd, 2.0)
@@ -183,7 +183,7 @@ def half_cycle_fit(half_cycle):
     saved = wm.CUTOFF_HZ
     try:
         wm.CUTOFF_HZ = None
-        return fit_subject(_subject(half_cycle[2]), settings={"ds_magnitude_sd_Nm": None})
+        return fit_files(_subject(half_cycle[2]), settings={"ds_magnitude_sd_Nm": None})
     finally:
         wm.CUTOFF_HZ = saved
 
@@ -236,4 +236,4 @@ def test_experimental_moments_have_the_fits_sign_convention(half_cycle_fit):
 def test_an_unknown_fit_setting_is_a_clear_error(c3d_path):
     from gaitlab.pipeline.errors import GaitlabError
     with pytest.raises(GaitlabError, match="unknown fit setting"):
-        fit_subject(_subject(c3d_path), settings={"prior": 1.0})
+        fit_files(_subject(c3d_path), settings={"prior": 1.0})

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from gaitlab.pipeline.errors import GaitlabError
+from fit_helpers import fit_files
 from gaitlab.pipeline.fit import fit_subject, report, solution
 from tests.conftest import real_trial_path
 
@@ -14,7 +15,7 @@ def pig_fit():
     subject = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg": 74.0,
                "static": str(real_trial_path("PiG_Calibration3_FF.c3d")),
                "trials": [str(real_trial_path("PiG_Motion3_FF.c3d"))]}
-    return subject, fit_subject(subject)
+    return subject, fit_files(subject)
 
 
 def test_document_has_the_contract_fields(pig_fit):
@@ -116,31 +117,76 @@ def test_within_sd_moments_and_priors_are_reported(pig_fit):
 
 def test_fit_is_deterministic(pig_fit):
     subject, doc = pig_fit
-    again = fit_subject(subject)
+    again = fit_files(subject)
     assert again["predicted"] == doc["predicted"] and again["cost"] == doc["cost"]
 
 
 def test_a_subject_without_trials_is_a_clear_error():
     with pytest.raises(GaitlabError, match="no walking trial"):
-        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70, "trials": []})
+        fit_files({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70, "trials": []})
 
 
 def test_missing_anthropometrics_is_a_clear_error():
     with pytest.raises(GaitlabError, match="mass_kg"):
-        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "trials": ["a.c3d"]})
+        fit_files({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "trials": ["a.c3d"]})
 
 
 def test_a_trial_without_a_half_cycle_is_a_clear_error():
     static = str(real_trial_path("PiG_Calibration3_FF.c3d"))
     with pytest.raises(GaitlabError, match="no usable half cycle"):
-        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.76, "mass_kg": 74,
+        fit_files({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.76, "mass_kg": 74,
                      "trials": [static]})
 
 
 def test_unknown_model_is_a_clear_error():
     with pytest.raises(GaitlabError, match="unknown"):
-        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70,
-                     "trials": ["a.c3d"]}, model="model9")
+        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70}, [],
+                    model="model9")
+
+
+def test_no_trial_documents_is_a_clear_error():
+    with pytest.raises(GaitlabError, match="no processed walking trial"):
+        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70}, [])
+
+
+@pytest.fixture(scope="module")
+def pig_trial():
+    from gaitlab.pipeline.documents.fit import Subject
+    from gaitlab.pipeline.process_subject import process_for_subject
+    subject = Subject(id="pig3", height_m=1.76, mass_kg=74.0)
+    return subject, process_for_subject(subject, str(real_trial_path("PiG_Motion3_FF.c3d")),
+                                        str(real_trial_path("PiG_Calibration3_FF.c3d")))
+
+
+def test_a_trial_processed_with_another_mass_is_a_clear_error(pig_trial):
+    """The GRF % BW targets must be normalised by the model's own mass: a stored trial processed
+    before the subject's mass changed (or with the file's) is refused, not fitted wrongly."""
+    subject, trial = pig_trial
+    with pytest.raises(GaitlabError, match="processed with a body weight of 725.9 N .*not the subject's 80 kg"):
+        fit_subject(subject.model_copy(update={"mass_kg": 80.0}), [trial])
+
+
+def test_a_bug_inside_the_fit_is_not_turned_into_a_user_error(pig_trial, monkeypatch):
+    """A bug propagates as itself (the CLI exits 70, the worker retries it as a bug), never as a
+    GaitlabError telling the user their input is wrong."""
+    from gaitlab.pipeline.fit import sum_model
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("a bug")
+    monkeypatch.setattr(sum_model, "fit_stage_robust", broken)
+    subject, trial = pig_trial
+    with pytest.raises(ZeroDivisionError):
+        fit_subject(subject, [trial])
+
+
+def test_the_fit_takes_trial_documents_and_returns_a_typed_document(pig_trial, pig_fit):
+    """The same fit from a processed trial document (what the service stores) as from the files."""
+    from gaitlab.pipeline.documents.fit import FitDocument
+    subject, trial = pig_trial
+    doc = fit_subject(subject, [trial])
+    assert isinstance(doc, FitDocument)
+    assert doc.summary.joint_centre_mm == pig_fit[1]["summary"]["joint_centre_mm"]
+    assert doc.trial_sha256 == trial.source.sha256 and doc.target["trial"] == trial.source.path
 
 
 def test_a_qualisys_fit_has_experimental_moments_from_the_subjects_height_and_mass():
@@ -149,7 +195,7 @@ def test_a_qualisys_fit_has_experimental_moments_from_the_subjects_height_and_ma
     model's mass (63 kg)."""
     subject = {"schema": "gaitlab.subject.v1", "id": "qual", "height_m": 1.70, "mass_kg": 63.0,
                "trials": [str(real_trial_path("Qualisys.c3d"))]}
-    doc = fit_subject(subject)
+    doc = fit_files(subject)
     assert doc["summary"]["moment_Nm"] is not None and 0.0 < doc["summary"]["moment_Nm"] < 100.0
     assert set(doc["experimental"]["moments_Nm"]) >= {"lead_ankle", "lead_knee", "lead_hip",
                                                       "trail_ankle", "trail_knee", "trail_hip"}
@@ -177,7 +223,7 @@ def test_the_sum_model_gives_uneven_legs_their_own_lengths():
     legs' mean 8.73° / 22.7 mm); re-simulating its solution reproduces `predicted`."""
     subject = {"schema": "gaitlab.subject.v1", "id": "plug", "height_m": 1.75, "mass_kg": 70.0,
                "trials": [str(real_trial_path("PlugInC3D.c3d"))]}
-    doc = fit_subject(subject)
+    doc = fit_files(subject)
     lengths = doc["solution"]["segment_lengths_m"]
     assert lengths["trail_tibia"] - lengths["tibia"] > 0.05
     assert any("each leg's own lengths" in w for w in doc["warnings"])

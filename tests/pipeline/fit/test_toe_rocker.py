@@ -65,14 +65,11 @@ def test_the_trailing_metatarsal_moment_acts_in_phase_three_only():
 
 @pytest.fixture(scope="module")
 def pig_targets():
-    from gaitlab.pipeline.fit import subject_fit as sf
-    from gaitlab.pipeline.documents.fit import SubjectDocument
     from data_paths import real_trial_path
     subj = {"schema": "gaitlab.subject.v1", "id": "pig", "height_m": 1.76, "mass_kg": 74.0,
             "static": str(real_trial_path("PiG_Calibration3_FF.c3d")),
             "trials": [str(real_trial_path("PiG_Motion3_FF.c3d"))]}
-    _, t, segs, hat_m, _, _ = sf._prepare(subj, SubjectDocument.model_validate(subj), lambda f, m: None)
-    return t, segs, hat_m
+    return _targets(subj)
 
 
 def test_toe_rise_and_toe_length_come_from_the_trailing_met_path(pig_targets):
@@ -105,8 +102,10 @@ def test_without_the_toe_rocker_the_met_is_held_through_double_support(pig_targe
 
 def _targets(subj):
     from gaitlab.pipeline.fit import subject_fit as sf
-    from gaitlab.pipeline.documents.fit import SubjectDocument
-    _, t, segs, hat_m, _, _ = sf._prepare(subj, SubjectDocument.model_validate(subj), lambda f, m: None)
+    from gaitlab.pipeline.documents.fit import subject_document
+    from gaitlab.pipeline.process_subject import process_subject
+    subject = subject_document(subj)
+    _, t, segs, hat_m, _ = sf.prepare(subject, process_subject(subject))
     return t, segs, hat_m
 
 
