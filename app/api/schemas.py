@@ -44,6 +44,7 @@ class TrialSummary(BaseModel):
     sha256: str
     kind: str
     state: Literal["queued", "running", "processed", "failed"]
+    visit_id: int | None = None
 
 
 class SubjectOut(BaseModel):
@@ -66,6 +67,7 @@ class TrialAccepted(BaseModel):
     trial_id: int
     sha256: str
     state: Literal["queued", "running", "processed", "failed"]
+    visit_id: int | None = None
 
 
 class TrialOut(BaseModel):

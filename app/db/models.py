@@ -1,16 +1,17 @@
 """SQLAlchemy 2 ORM models: everything the service stores except the uploaded files themselves.
 
-Tables: subjects, trials (one per distinct uploaded file), jobs (the queue), fits, reports,
-regressions, tokens. Invariants live in the schema: a file's sha256 is unique across trials, and a
+Tables: subjects, visits (a subject's sessions in the lab: date, label, notes), trials (one per
+distinct uploaded file, each in one visit), jobs (the queue), fits, reports, regressions, tokens,
+deletions (what an admin deleted: by whom, when, and the deleted trials' file hashes). Invariants live in the schema: a file's sha256 is unique across trials, and a
 job's idempotency key is unique among jobs that have not failed (a partial unique index), so asking
 for the same work twice gives the same job while a failed job may be asked for again.
 """
 from __future__ import annotations
 
 import enum
-from datetime import datetime, timezone
+from datetime import date, datetime, timezone
 
-from sqlalchemy import (JSON, BigInteger, Boolean, DateTime, Enum, Float, ForeignKey, Index,
+from sqlalchemy import (JSON, BigInteger, Boolean, Date, DateTime, Enum, Float, ForeignKey, Index,
                         Integer, String, Text, text)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -73,10 +74,23 @@ class Subject(Base):
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 
 
+class Visit(Base):
+    """One session of a subject in the lab (e.g. "pre-op" on 2026-03-02); trials belong to one."""
+    __tablename__ = "visits"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"), index=True)
+    visit_date: Mapped[date] = mapped_column(Date)
+    label: Mapped[str] = mapped_column(String(120), default="")
+    notes: Mapped[str] = mapped_column(Text, default="")
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+
 class Trial(Base):
     __tablename__ = "trials"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
     subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"), index=True)
+    visit_id: Mapped[int | None] = mapped_column(ForeignKey("visits.id"), nullable=True,
+                                                 index=True)   # a visit with trials is not deleted
     sha256: Mapped[str] = mapped_column(String(64), unique=True)
     kind: Mapped[str] = mapped_column(String(16))                    # static | walk
     file_name: Mapped[str] = mapped_column(String(255))
@@ -164,3 +178,16 @@ class Token(Base):
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
     last_used_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
     revoked_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
+
+
+class Deletion(Base):
+    """The trail of a delete (admin only): what went, who deleted it, and the sha256 of every stored
+    file that belonged to it (the files stay in the content store; the audit log has a line too)."""
+    __tablename__ = "deletions"
+    id: Mapped[int] = mapped_column(Id, primary_key=True)
+    kind: Mapped[str] = mapped_column(String(16))                    # subject | visit | trial
+    subject_code: Mapped[str] = mapped_column(String(64))
+    detail: Mapped[dict] = mapped_column(JSON)                       # ids, dates, trials' sha256
+    token_id: Mapped[int | None] = mapped_column(Id, nullable=True)  # no FK: outlives the token
+    role: Mapped[str] = mapped_column(String(16))
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)

@@ -28,6 +28,7 @@ from gaitlab.app.jobs.kinds import json_safe
 from gaitlab.app.services.fits import fit_metrics, subject_fits
 from gaitlab.app.services.subjects import CODE_PATTERN, get_subject, no_subject, subject_trials, subject_view
 from gaitlab.app.services.trials import trial_summary, trial_view
+from gaitlab.app.services.visits import list_visits, visit_trial_counts, visit_view
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -45,9 +46,12 @@ def subject_report(session: Session, subject_code: str) -> dict:
     trials = []
     for trial in subject_trials(session, subject, with_result=False):
         view = trial_view(session, trial, subject.code, with_result=False)
+        view["visit_id"] = trial.visit_id
         view["summary"] = trial.summary if trial.summary is not None else trial_summary(trial.result)
         trials.append(view)
+    counts = visit_trial_counts(session, subject)
     report = {"schema": "gaitlab.report.subject.v1", "subject": subject_view(subject),
+              "visits": [visit_view(v, counts.get(v.id, 0)) for v in list_visits(session, subject)],
               "trials": trials, "fits": [_fit_summary(f) for f in subject_fits(session, subject, with_document=False)]}
     extra = _pipeline_subject_report(report)
     if extra is not None:
@@ -62,9 +66,13 @@ _VERSION_SQL = text("""
 SELECT 'subject', s.id, s.created_at, CAST(s.document AS TEXT), NULL, NULL, NULL
   FROM subjects s WHERE s.code = :code
 UNION ALL
-SELECT 'trial', t.id, t.created_at, t.state, t.error, j.state, j.error
+SELECT 'trial', t.id, t.created_at, t.state, t.error, j.state,
+       COALESCE(CAST(t.visit_id AS TEXT), '') || ' ' || t.kind || ' ' || COALESCE(j.error, '')
   FROM subjects s JOIN trials t ON t.subject_id = s.id LEFT JOIN jobs j ON j.id = t.job_id
  WHERE s.code = :code
+UNION ALL
+SELECT 'visit', v.id, v.created_at, CAST(v.visit_date AS TEXT), v.label, v.notes, NULL
+  FROM subjects s JOIN visits v ON v.subject_id = s.id WHERE s.code = :code
 UNION ALL
 SELECT 'fit', f.id, f.created_at, NULL, NULL, NULL, NULL
   FROM subjects s JOIN fits f ON f.subject_id = s.id WHERE s.code = :code
@@ -72,8 +80,8 @@ ORDER BY 1, 2""")
 
 
 def subject_report_version(session: Session, subject_code: str) -> str:
-    """A digest of the subject row, each trial's id, time, state and error with its processing
-    job's state and error, the fits' ids and times, and the code version: equal versions mean
+    """A digest of the subject row, each trial's id, time, state, error, visit and kind with its
+    processing job's state and error, the visits, the fits' ids and times, and the code version: equal versions mean
     equal reports (read the version and the report in one `Database.snapshot()`). NotFound when
     there is no such subject."""
     rows = session.execute(_VERSION_SQL, {"code": subject_code}).all() \

@@ -36,6 +36,28 @@ def create_subject(session: Session, document: dict) -> Subject:
     return subject
 
 
+EDITABLE = ("id", "height_m", "mass_kg", "segment_lengths_m", "markers")
+
+
+def update_subject(session: Session, subject: Subject, changes: dict) -> Subject:
+    """Correct a subject: any of `EDITABLE` (already validated; `id` renames the lab code)."""
+    unknown = set(changes) - set(EDITABLE)
+    if unknown:
+        raise GaitlabError(f"cannot change {', '.join(sorted(unknown))} of a subject")
+    document = {**subject.document, **changes}
+    subject.document = {k: v for k, v in document.items() if v is not None}
+    subject.height_m, subject.mass_kg = document["height_m"], document["mass_kg"]
+    if changes.get("id") and changes["id"] != subject.code:
+        subject.code = changes["id"]
+    try:
+        with session.begin_nested():
+            session.flush()
+    except IntegrityError:
+        raise Conflict(f"a subject with id {changes['id']!r} exists already; choose another "
+                       "lab code") from None
+    return subject
+
+
 CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 
 

@@ -1,20 +1,42 @@
-"""Subjects: POST /subjects, GET /subjects, GET /subjects/{id}."""
+"""Subjects: POST /subjects, GET /subjects, GET /subjects/{id}, PATCH /subjects/{id} (correct it),
+DELETE /subjects/{id} (admin: with its visits, trials and fits; the trail stays in `deletions`)."""
 from __future__ import annotations
 
 from typing import Annotated
 
 from fastapi import APIRouter, Query
+from pydantic import BaseModel, ConfigDict, Field
 
-from gaitlab.app.db.models import iso_utc
 from gaitlab.app.api.deps import ReadSession, WriteSession, require
 from gaitlab.app.api.problems import responses
-from gaitlab.app.api.schemas import SubjectCreated, SubjectIn, SubjectList, SubjectOut
-from gaitlab.app.services.fits import subject_fits
+from gaitlab.app.api.schemas import SegmentLengths, SubjectCreated, SubjectIn, SubjectList, SubjectOut
 from gaitlab.app.core.security import Principal, audit
-from gaitlab.app.services.subjects import create_subject, get_subject, list_subjects, subject_trials, subject_view
+from gaitlab.app.db.models import iso_utc
+from gaitlab.app.services.fits import subject_fits
+from gaitlab.app.services.subjects import (CODE_PATTERN, create_subject, get_subject, list_subjects, subject_trials,
+                                           subject_view, update_subject)
 from gaitlab.app.services.trials import trial_view
+from gaitlab.app.services.visits import delete_subject, list_visits, visit_trial_counts, visit_view
+from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 
 router = APIRouter(tags=["subjects"], responses=responses(400, 401, 403, 422))
+
+
+class SubjectPatch(BaseModel):
+    """The fields of a subject to correct; those left out stay as they are."""
+    model_config = ConfigDict(extra="forbid")
+    id: str | None = Field(None, pattern=CODE_PATTERN.pattern,
+                           description="a new lab code (a correction)")
+    height_m: float | None = Field(None, gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)
+    mass_kg: float | None = Field(None, gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
+    segment_lengths_m: SegmentLengths | None = None
+    markers: dict[str, str] | None = Field(None, max_length=200)
+
+
+class SubjectDeleted(BaseModel):
+    id: str
+    trials: list[dict]
+    fit_ids: list[int]
 
 
 @router.post("/subjects", status_code=201, response_model=SubjectCreated,
@@ -31,9 +53,12 @@ def _full_view(session, subject) -> dict:
     view = subject_view(subject)
     view["trials"] = [{k: v for k, v in trial_view(session, t, subject.code, with_result=False)
                        .items() if k in ("trial_id", "sha256", "kind", "state")}
+                      | {"visit_id": t.visit_id}
                       for t in subject_trials(session, subject, with_result=False)]
     view["fits"] = [{"fit_id": f.id, "model": f.model, "created_at": iso_utc(f.created_at)}
                     for f in subject_fits(session, subject, with_document=False)]
+    counts = visit_trial_counts(session, subject)
+    view["visits"] = [visit_view(v, counts.get(v.id, 0)) for v in list_visits(session, subject)]
     return view
 
 
@@ -50,3 +75,22 @@ def get_subjects(session: ReadSession, principal: Annotated[Principal, require("
 def get_one_subject(subject_id: str, session: ReadSession,
                     principal: Annotated[Principal, require("read")]) -> dict:
     return _full_view(session, get_subject(session, subject_id))
+
+
+@router.patch("/subjects/{subject_id}", response_model=SubjectOut, responses=responses(404, 409))
+def patch_subject(subject_id: str, body: SubjectPatch, session: WriteSession,
+                  principal: Annotated[Principal, require("upload")]) -> dict:
+    changes = body.model_dump(mode="json", exclude_unset=True)
+    subject = update_subject(session, get_subject(session, subject_id), changes)
+    audit(principal, "subject.edit", subject=subject.code, was=subject_id,
+          fields=",".join(sorted(changes)) or "-")
+    return _full_view(session, subject)
+
+
+@router.delete("/subjects/{subject_id}", response_model=SubjectDeleted, responses=responses(404))
+def remove_subject(subject_id: str, session: WriteSession,
+                   principal: Annotated[Principal, require("admin")]) -> dict:
+    """Admin only. The subject, its visits, trials, fits and stored reports go; a `deletions` row
+    keeps who did it, when, and each trial's file sha256 (the files stay in the store)."""
+    detail = delete_subject(session, principal, subject_id)
+    return {"id": subject_id, "trials": detail["trials"], "fit_ids": detail["fit_ids"]}

@@ -20,6 +20,7 @@ from gaitlab.app.db.models import Subject
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.services.subjects import get_subject
+from gaitlab.app.services.visits import check_visit, place_upload
 from gaitlab.app.services.trials import add_trial, check_file_name, get_trial, store_upload, trial_state
 
 router = APIRouter(tags=["trials"], responses=responses(400, 401, 403, 404, 422))
@@ -48,8 +49,11 @@ async def _upload_file(request: Request) -> UploadFile:
                               "model": TrialAccepted}, **responses(409, 413, 415)})
 async def post_trial(subject_id: str, request: Request, db: DatabaseDep, settings: SettingsDep,
                      principal: Annotated[Principal, require("upload")],
-                     kind: Annotated[Literal["static", "walk"], Query()] = "walk"):
+                     kind: Annotated[Literal["static", "walk"], Query()] = "walk",
+                     visit_id: Annotated[int | None, Query(ge=1, le=MAX_ID, description=
+                                         "the visit (default: the file's date, else the latest)")] = None):
     subject = await run_in_threadpool(_subject, db, subject_id)
+    await run_in_threadpool(check_visit, db, subject, visit_id)
     upload = await _upload_file(request)
     try:
         name = check_file_name(upload.filename)
@@ -59,7 +63,10 @@ async def post_trial(subject_id: str, request: Request, db: DatabaseDep, setting
         await upload.close()
     body, created = await run_in_threadpool(_record, db, subject, stored, fmt, kind, name,
                                             settings.max_attempts)
-    audit(principal, "trial.upload", subject=subject.code, trial=body["trial_id"], new=created)
+    body["visit_id"] = await run_in_threadpool(place_upload, db, storage, subject.code,
+                                               body["trial_id"], visit_id)
+    audit(principal, "trial.upload", subject=subject.code, trial=body["trial_id"], new=created,
+          visit=body["visit_id"])
     return JSONResponse(body, status_code=201 if created else 200)
 
 

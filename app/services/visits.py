@@ -1,0 +1,278 @@
+"""Visits (a subject's sessions in the lab) and the edits and deletes of subjects, visits and trials
+(service functions: the API routes and the pages both call these; no SQL for them elsewhere).
+
+    create_visit / list_visits / get_visit / update_visit / delete_visit / visit_view
+    file_date(storage, trial) -> date | None         the C3D's recording date (isolated ezc3d read)
+    place_trial(session, subject, trial, visit_id, day)  the visit an uploaded trial belongs to
+    edit_trial(session, trial, kind=, visit_id=, subject=)   move a trial (another visit/subject)
+    delete_trial / delete_subject                     admin deletes, each leaving a `deletions` row
+
+Which visit an upload joins: the visit chosen at upload; else the visit of the file's own date
+(a C3D's TRIAL:DATE and similar, `DATE_PARAMETERS`), created when the subject has none that day;
+else the subject's latest visit; else a new visit dated the day of the upload.
+A delete keeps its trail: the `deletions` row (who, when, what, each stored file's sha256) and the
+audit log line; the files themselves stay in the content store.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from datetime import date, datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy import delete, func, select
+from sqlalchemy.orm import Session
+
+from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.core.storage import Storage
+from gaitlab.app.db.engine import Database
+from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
+from gaitlab.app.services.subjects import Conflict, NotFound, get_subject
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io.c3d_guard import run_isolated
+
+LABEL_MAX, NOTES_MAX = 120, 4000
+# Where C3D writers keep the recording date (group, parameter); the first readable one wins.
+DATE_PARAMETERS = (("TRIAL", "DATE"), ("SUBJECTS", "DATE"), ("PROCESSING", "DATE"),
+                   ("MANUFACTURER", "DATE"), ("EVENT_CONTEXT", "DATE"))
+_DATE_TEXT = (re.compile(r"(?P<y>\d{4})[-/.,\s]+(?P<m>\d{1,2})[-/.,\s]+(?P<d>\d{1,2})"),
+              re.compile(r"(?P<d>\d{1,2})[-/.](?P<m>\d{1,2})[-/.](?P<y>\d{4})"))
+
+
+@dataclass(frozen=True)
+class VisitFields:
+    visit_date: date | None = None
+    label: str | None = None
+    notes: str | None = None
+
+
+def _clean(fields: VisitFields) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if fields.visit_date is not None:
+        if not date(1900, 1, 1) <= fields.visit_date <= date.today().replace(year=date.today().year + 1):
+            raise GaitlabError(f"the visit date {fields.visit_date} is not plausible")
+        out["visit_date"] = fields.visit_date
+    if fields.label is not None:
+        out["label"] = fields.label.strip()[:LABEL_MAX]
+    if fields.notes is not None:
+        out["notes"] = fields.notes.strip()[:NOTES_MAX]
+    return out
+
+
+def create_visit(session: Session, subject: Subject, fields: VisitFields) -> Visit:
+    values = _clean(fields)
+    visit = Visit(subject_id=subject.id, visit_date=values.get("visit_date", _today()),
+                  label=values.get("label", ""), notes=values.get("notes", ""))
+    session.add(visit)
+    session.flush()
+    return visit
+
+
+def list_visits(session: Session, subject: Subject) -> list[Visit]:
+    """The subject's visits, oldest first (by date, then by creation)."""
+    return list(session.scalars(select(Visit).where(Visit.subject_id == subject.id)
+                                .order_by(Visit.visit_date, Visit.id)))
+
+
+def get_visit(session: Session, subject: Subject, visit_id: int) -> Visit:
+    visit = session.get(Visit, visit_id)
+    if visit is None or visit.subject_id != subject.id:
+        raise NotFound(f"subject {subject.code!r} has no visit {visit_id}; "
+                       f"GET /subjects/{subject.code}/visits lists them")
+    return visit
+
+
+def update_visit(session: Session, visit: Visit, fields: VisitFields) -> Visit:
+    for key, value in _clean(fields).items():
+        setattr(visit, key, value)
+    session.flush()
+    return visit
+
+
+def visit_trial_counts(session: Session, subject: Subject) -> dict[int | None, int]:
+    rows = session.execute(select(Trial.visit_id, func.count()).where(Trial.subject_id == subject.id)
+                           .group_by(Trial.visit_id)).all()
+    return {visit_id: count for visit_id, count in rows}
+
+
+def visit_view(visit: Visit, trial_count: int = 0) -> dict:
+    return {"visit_id": visit.id, "date": visit.visit_date.isoformat(), "label": visit.label,
+            "notes": visit.notes, "trial_count": trial_count, "created_at": iso_utc(visit.created_at)}
+
+
+def visit_name(visit: Visit) -> str:
+    """How pages and tables name a visit: its date and label."""
+    return f"{visit.visit_date.isoformat()}{' · ' + visit.label if visit.label else ''}"
+
+
+def delete_visit(session: Session, principal: Principal, subject: Subject, visit: Visit) -> None:
+    """Delete an empty visit (a visit with trials: Conflict; move or delete them first)."""
+    count = session.scalar(select(func.count()).select_from(Trial).where(Trial.visit_id == visit.id))
+    if count:
+        raise Conflict(f"visit {visit.id} ({visit_name(visit)}) still has {count} trial(s); move "
+                       "them to another visit or delete them first")
+    _record(session, principal, "visit", subject.code,
+            {"visit_id": visit.id, "date": visit.visit_date.isoformat(), "label": visit.label})
+    session.delete(visit)
+    session.flush()
+
+
+# ------------------------------------------------------------------------ which visit a trial joins
+
+def _today() -> date:
+    return datetime.now(timezone.utc).date()
+
+
+def c3d_date(path: str) -> date | None:
+    """The recording date a C3D file's parameters give (`DATE_PARAMETERS`), else None.
+    Runs ezc3d on an uploaded file: call it through `file_date` (isolated child)."""
+    import ezc3d  # deferred: loaded in the isolated child only
+    parameters = ezc3d.c3d(path)["parameters"]
+    for group, name in DATE_PARAMETERS:
+        value = (parameters.get(group) or {}).get(name)
+        if isinstance(value, dict):
+            day = parse_date_value(value.get("value"))
+            if day is not None:
+                return day
+    return None
+
+
+def parse_date_value(value: Any) -> date | None:
+    """A date from a C3D parameter value: numbers (year, month, day) or text such as
+    "2026-03-02", "2026,3,2" or "02/03/2026" (day first, as European labs write it)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, list) and value and all(isinstance(v, (int, float)) for v in value):
+        numbers = [int(v) for v in value[:3]]
+        return _date_or_none(*numbers) if len(numbers) == 3 else None
+    text = " ".join(str(v) for v in value) if isinstance(value, list) else str(value or "")
+    for pattern in _DATE_TEXT:
+        match = pattern.search(text)
+        if match:
+            return _date_or_none(int(match["y"]), int(match["m"]), int(match["d"]))
+    return None
+
+
+def _date_or_none(year: int, month: int, day: int) -> date | None:
+    try:
+        found = date(year, month, day)
+    except ValueError:
+        return None
+    return found if date(1980, 1, 1) <= found <= _today() else None
+
+
+def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date | None:
+    """The stored file's recording date (C3D only; a Nexus CSV export carries none)."""
+    if trial.file_format != "c3d":
+        return None
+    path = Path(storage.path_for(trial.sha256))
+    try:
+        return run_isolated(c3d_date, str(path), timeout_s=timeout_s, what=f"the date of {trial.file_name}")
+    except GaitlabError:          # an unreadable file fails in processing, with its own message
+        return None
+
+
+def place_trial(session: Session, subject: Subject, trial: Trial, visit_id: int | None,
+                day: date | None) -> Visit:
+    """Put a newly uploaded trial in its visit (module docstring's rule); a trial that has a
+    visit already (the same file uploaded again) keeps it."""
+    if trial.visit_id is not None:
+        return session.get(Visit, trial.visit_id)
+    visit = _visit_for(session, subject, visit_id, day)
+    trial.visit_id = visit.id
+    session.flush()
+    return visit
+
+
+def _visit_for(session: Session, subject: Subject, visit_id: int | None, day: date | None) -> Visit:
+    if visit_id is not None:
+        return get_visit(session, subject, visit_id)
+    visits = list_visits(session, subject)
+    if day is not None:
+        same_day = [v for v in visits if v.visit_date == day]
+        return same_day[-1] if same_day else create_visit(session, subject, VisitFields(day, "", ""))
+    if visits:
+        return visits[-1]
+    return create_visit(session, subject, VisitFields(_today(), "", ""))
+
+
+def check_visit(db: Database, subject: Subject, visit_id: int | None) -> None:
+    """NotFound unless `visit_id` is None or one of the subject's visits (checked before an
+    upload is stored)."""
+    if visit_id is not None:
+        with db.read() as session:
+            get_visit(session, subject, visit_id)
+
+
+def place_upload(db: Database, storage: Storage, code: str, trial_id: int,
+                 visit_id: int | None) -> int:
+    """After an upload is stored: read its file's date (isolated), then place the trial in its
+    visit; returns the visit's id."""
+    with db.read() as session:
+        trial = session.get(Trial, trial_id)
+        day = None if trial.visit_id is not None else file_date(storage, trial)
+    with db.write() as session:
+        trial = session.get(Trial, trial_id)
+        return place_trial(session, get_subject(session, code), trial, visit_id, day).id
+
+
+# ------------------------------------------------------------------------ edits and deletes
+
+def edit_trial(session: Session, trial: Trial, *, kind: str | None = None,
+               visit_id: int | None = None, subject: Subject | None = None) -> Trial:
+    """Change a trial's kind, its visit, or (uploaded to the wrong subject) its subject; moved to
+    another subject it joins `visit_id` of that subject, else that subject's latest visit."""
+    if kind is not None:
+        if kind not in ("static", "walk"):
+            raise GaitlabError(f"kind must be static or walk, not {kind!r}")
+        trial.kind = kind
+    if subject is not None and subject.id != trial.subject_id:
+        trial.subject_id = subject.id
+        trial.visit_id = _visit_for(session, subject, visit_id, None).id
+    elif visit_id is not None:
+        owner = session.get(Subject, trial.subject_id)
+        trial.visit_id = get_visit(session, owner, visit_id).id
+    session.flush()
+    return trial
+
+
+def _trial_record(trial: Trial) -> dict:
+    return {"trial_id": trial.id, "sha256": trial.sha256, "file_name": trial.file_name,
+            "kind": trial.kind, "visit_id": trial.visit_id}
+
+
+def delete_trial(session: Session, principal: Principal, trial: Trial) -> None:
+    subject = session.get(Subject, trial.subject_id)
+    _record(session, principal, "trial", subject.code, _trial_record(trial))
+    session.delete(trial)
+    session.flush()
+
+
+def delete_subject(session: Session, principal: Principal, code: str) -> dict:
+    """Delete a subject with its visits, trials, fits and stored reports; returns the trail."""
+    subject = get_subject(session, code)
+    trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id)))
+    fits = list(session.scalars(select(Fit.id).where(Fit.subject_id == subject.id)))
+    detail = {"trials": [_trial_record(t) for t in trials], "fit_ids": fits,
+              "visits": [visit_view(v) for v in list_visits(session, subject)],
+              "height_m": subject.height_m, "mass_kg": subject.mass_kg}
+    _record(session, principal, "subject", subject.code, detail)
+    session.execute(delete(Trial).where(Trial.subject_id == subject.id))
+    session.execute(delete(Visit).where(Visit.subject_id == subject.id))
+    session.delete(subject)        # fits and stored reports go with it (ON DELETE CASCADE)
+    session.flush()
+    return detail
+
+
+def _record(session: Session, principal: Principal, kind: str, code: str, detail: dict) -> None:
+    session.add(Deletion(kind=kind, subject_code=code, detail=detail, token_id=principal.token_id,
+                         role=principal.role.value))
+    hashes = ",".join(t["sha256"] for t in detail.get("trials", [])) or detail.get("sha256", "")
+    audit(principal, f"{kind}.delete", subject=code, sha256=hashes or "-",
+          **{k: v for k, v in detail.items() if k in ("trial_id", "visit_id")})
+
+
+def list_deletions(session: Session, limit: int = 200) -> list[Deletion]:
+    return list(session.scalars(select(Deletion).order_by(Deletion.id.desc()).limit(limit)))
