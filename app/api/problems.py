@@ -14,7 +14,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from gaitlab.app.core.formats import UnsupportedFile
+from gaitlab.pipeline.errors import UnsupportedFile
 from gaitlab.app.core.storage import TooLarge
 from gaitlab.app.services.subjects import Conflict, NotFound
 from gaitlab.pipeline.errors import GaitlabError

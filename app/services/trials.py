@@ -13,7 +13,8 @@ from sqlalchemy.orm import Session
 from gaitlab.app.jobs import queue
 from gaitlab.app.core.config import Settings
 from gaitlab.app.db.models import Job, JobState, Subject, Trial, TrialState
-from gaitlab.app.core.formats import UnsupportedFile, detect_format
+from gaitlab.pipeline.errors import UnsupportedFile
+from gaitlab.pipeline.io.read import check_trial_file
 from gaitlab.app.core.storage import Storage, StoredFile
 from gaitlab.app.services.subjects import Conflict, NotFound
 
@@ -37,7 +38,7 @@ def store_upload(storage: Storage, source: BinaryIO, settings: Settings) -> tupl
     fmt: list[str] = []
 
     def check(path, size):
-        fmt.append(detect_format(path, size))
+        fmt.append(check_trial_file(path, "the upload"))
     stored = storage.put_stream(source, max_bytes=settings.max_upload_bytes, check=check)
     return stored, fmt[0]
 

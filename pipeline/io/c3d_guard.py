@@ -9,9 +9,9 @@ mutated files). Two layers, both always on:
    description) and checks every length against the record and the section, and the data size the
    header announces against the file size. Cheap (~1 ms) and gives a precise message; but the
    README's fuzz figures say such checks alone miss cases, so:
-2. `run_isolated(func, arg, timeout_s)`: ezc3d runs in a forked child under a time limit and an
+2. `gaitlab.pipeline.isolation.run_isolated`: ezc3d runs in a forked child under a time limit and an
    address-space limit; the child sends back plain arrays (pickle through a pipe). A crash, a hang,
-   or an out-of-memory in the child becomes a GaitlabError in the parent.
+   or an out-of-memory in the child becomes a GaitlabError in the parent (`io.read`).
 
 A fork costs a few ms (the child shares the parent's pages; ezc3d is imported before forking), far
 less than a fresh interpreter (~0.3 s to import NumPy and ezc3d), so the safe read stays close to
@@ -19,37 +19,18 @@ ezc3d's raw read time.
 """
 from __future__ import annotations
 
-import faulthandler
-import os
-import pickle
-import resource
-import select
-import signal
 import struct
-import time
-from typing import Any, Callable
 
-from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import UnsupportedFile
+from gaitlab.pipeline.io.sniff import looks_like_c3d
 
 BLOCK_BYTES = 512
-PARAMETER_KEY = 0x50
 PROCESSORS = {84: "<", 85: "<", 86: ">"}      # Intel, DEC (VAX floats, little-endian ints), MIPS
 DATA_TYPE_BYTES = {-1: 1, 1: 1, 2: 2, 4: 4}
-CHILD_MEMORY_BYTES = 2 * 1024 ** 3           # address space the child may add to the parent's
-MEMORY_PER_FILE_BYTE = 16                    # ezc3d needs ~9× the file size (walk.c3d: 41 MB)
-
-
-def looks_like_c3d(head: bytes) -> bool:
-    """The header's parameter-section pointer (byte 1, ≥ 2) and key byte (byte 2, 0x50).
-
-    A binary header also has NUL bytes (16-bit counts), which no text file (e.g. "APPLE…") has.
-    """
-    return (len(head) >= 2 and head[1] == PARAMETER_KEY and head[0] >= 2
-            and (len(head) < 8 or b"\x00" in head[:BLOCK_BYTES]))
 
 
 def check_c3d_structure(data: bytes, name: str = "the file") -> None:
-    """Raise GaitlabError when the header or the parameter section is inconsistent (C3D spec ch. 3)."""
+    """Raise UnsupportedFile when the header or the parameter section is inconsistent (C3D spec ch. 3)."""
     if len(data) < BLOCK_BYTES:
         _bad(name, f"it has {len(data)} bytes, fewer than the 512-byte C3D header")
     if not looks_like_c3d(data):
@@ -180,117 +161,5 @@ def _check_data_size(data: bytes, processor: int, name: str) -> None:
 
 
 def _bad(name: str, reason: str) -> None:
-    raise GaitlabError(f"{name} is not a readable C3D file: {reason}; re-export it from the "
+    raise UnsupportedFile(f"{name} is not a readable C3D file: {reason}; re-export it from the "
                        "capture software or check that the upload completed")
-
-
-# --------------------------------------------------------------------------- the isolated child
-
-def run_isolated(func: Callable[[Any], Any], arg: Any, *, timeout_s: float, what: str,
-                 memory_bytes: int = CHILD_MEMORY_BYTES) -> Any:
-    """Run `func(arg)` in a forked child that may map `memory_bytes` more; return its result.
-
-    The child's GaitlabError is re-raised as is; any other exception, a native crash, a time-out or
-    running out of memory becomes a GaitlabError naming `what` (e.g. the file path).
-    """
-    if not hasattr(os, "fork"):               # not POSIX: no isolation available, run in-process
-        return func(arg)
-    read_fd, write_fd = os.pipe()
-    pid = os.fork()
-    if pid == 0:                              # child: never returns
-        os.close(read_fd)
-        _child_main(func, arg, write_fd, memory_bytes)
-    os.close(write_fd)
-    try:
-        payload = _collect(read_fd, pid, timeout_s, what)
-    finally:
-        os.close(read_fd)
-    status = _reap(pid)
-    return _unpack(payload, status, what)
-
-
-def _child_main(func: Callable[[Any], Any], arg: Any, write_fd: int, memory_bytes: int) -> None:
-    try:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        _silence_output()
-        _limit_memory(memory_bytes)
-        try:
-            outcome = ("ok", func(arg))
-        except GaitlabError as error:
-            outcome = ("user", str(error))
-        except MemoryError:
-            outcome = ("error", "it needs more memory than any gait trial would (corrupted sizes)")
-        except BaseException as error:  # noqa: BLE001 — anything ezc3d throws is reported to the parent
-            outcome = ("error", f"{type(error).__name__}: {error}")
-        payload = pickle.dumps(outcome, protocol=pickle.HIGHEST_PROTOCOL)
-        with os.fdopen(write_fd, "wb") as pipe:
-            pipe.write(payload)
-    finally:
-        os._exit(0)
-
-
-def _silence_output() -> None:
-    """ezc3d prints to stdout (which may carry the CLI's JSON) and a crash dump would go to stderr."""
-    faulthandler.disable()
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    os.dup2(devnull, 2)
-    os.close(devnull)
-
-
-def _limit_memory(memory_bytes: int) -> None:
-    """Cap the child's address space at what it already maps plus `memory_bytes`."""
-    try:
-        with open("/proc/self/statm") as statm:
-            mapped = int(statm.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
-        limit = mapped + memory_bytes
-        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    except (OSError, ValueError):
-        pass
-
-
-def _collect(read_fd: int, pid: int, timeout_s: float, what: str) -> bytes:
-    chunks: list[bytes] = []
-    deadline = time.monotonic() + timeout_s
-    while True:
-        remaining = deadline - time.monotonic()
-        ready = select.select([read_fd], [], [], max(remaining, 0))[0] if remaining > 0 else []
-        if not ready:
-            _kill(pid)
-            raise GaitlabError(f"reading {what} took longer than {timeout_s:g} s (the C3D reader hangs "
-                               "on this file: its parameter section is probably corrupted); "
-                               "re-export it from the capture software")
-        chunk = os.read(read_fd, 1 << 20)
-        if not chunk:
-            return b"".join(chunks)
-        chunks.append(chunk)
-
-
-def _kill(pid: int) -> None:
-    try:
-        os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
-    _reap(pid)
-
-
-def _reap(pid: int) -> int:
-    try:
-        return os.waitpid(pid, 0)[1]
-    except ChildProcessError:
-        return 0
-
-
-def _unpack(payload: bytes, status: int, what: str) -> Any:
-    if not payload:
-        how = (f"signal {os.WTERMSIG(status)} ({signal.Signals(os.WTERMSIG(status)).name})"
-               if os.WIFSIGNALED(status) else f"exit status {os.waitstatus_to_exitcode(status)}")
-        raise GaitlabError(f"the C3D reader crashed on {what} ({how}): the file is malformed; "
-                           "re-export it from the capture software")
-    kind, value = pickle.loads(payload)
-    if kind == "ok":
-        return value
-    if kind == "user":
-        raise GaitlabError(value)
-    raise GaitlabError(f"{what} could not be read as a C3D file ({value}); "
-                       "re-export it from the capture software")

@@ -33,9 +33,10 @@ from pathlib import Path
 import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io.sniff import NEXUS_SECTION_TITLES
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, Trial
 
-SECTION_TITLES = ("Devices", "Model Outputs", "Trajectories", "Joints", "Segments", "Events")
+SECTION_TITLES = NEXUS_SECTION_TITLES
 PLATE_GROUP = re.compile(r"^(?P<device>.*?)\s*#\s*(?P<index>\d+)\s*-\s*(?P<quantity>Force|Moment|CoP)$",
                          re.IGNORECASE)
 LENGTH_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
@@ -57,16 +58,6 @@ class Section:
     components: tuple[str, ...]
     units: tuple[str, ...]
     values: np.ndarray            # (n_rows, n_cols) float, NaN for empty fields
-
-
-def looks_like_nexus_csv(head: bytes) -> bool:
-    """True when the first non-empty line is a Nexus section title (Devices, Trajectories, …)."""
-    text = head.decode("utf-8-sig", errors="replace")
-    for line in text.splitlines():
-        cells = [cell.strip() for cell in line.split(",")]
-        if any(cells):
-            return cells[0] in SECTION_TITLES and not any(cells[1:])
-    return False
 
 
 # --------------------------------------------------------------------------- reading

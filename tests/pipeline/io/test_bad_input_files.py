@@ -11,6 +11,7 @@ import pytest
 
 from data_paths import real_trial_path
 from gaitlab.pipeline.io import c3d_guard
+from gaitlab.pipeline.isolation import run_isolated
 from gaitlab.pipeline.io.c3d_reader import read_c3d_raw
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.read import read_trial
@@ -132,35 +133,6 @@ def test_native_crash_that_passes_validation_is_caught_in_the_child(tmp_path, of
     assert os.getpid() > 0                                # …and we are still here
 
 
-def test_child_hang_is_killed_at_the_time_limit():
-    start = time.monotonic()
-    with pytest.raises(GaitlabError, match="took longer than 0.5 s"):
-        c3d_guard.run_isolated(time.sleep, 30, timeout_s=0.5, what="hang.c3d")
-    assert time.monotonic() - start < 5
-
-
-def test_child_native_crash_and_python_errors_become_gaitlab_errors():
-    with pytest.raises(GaitlabError, match="SIGSEGV"):
-        c3d_guard.run_isolated(lambda _: os.kill(os.getpid(), signal.SIGSEGV), None,
-                               timeout_s=5, what="crash.c3d")
-    with pytest.raises(GaitlabError, match="ZeroDivisionError"):
-        c3d_guard.run_isolated(lambda x: 1 / x, 0, timeout_s=5, what="bug.c3d")
-    with pytest.raises(GaitlabError, match="^told you$"):
-        c3d_guard.run_isolated(_raise_user_error, None, timeout_s=5, what="x")
-
-
-def _raise_user_error(_):
-    raise GaitlabError("told you")
-
-
-def test_child_memory_is_capped():
-    def allocate(_):
-        return bytearray(3 * 1024 ** 3)                   # 3 GB: more than the 2 GB cap allows
-
-    with pytest.raises(GaitlabError, match="memory"):
-        c3d_guard.run_isolated(allocate, None, timeout_s=20, what="huge.c3d")
-
-
 def test_random_parameter_mutations_give_a_trial_or_a_clean_error(tmp_path):
     """A small fuzz run (the README's figures come from 3,250): always a Trial or a GaitlabError."""
     base = real_trial_path(SMALL_C3D).read_bytes()
@@ -182,7 +154,7 @@ def test_random_parameter_mutations_give_a_trial_or_a_clean_error(tmp_path):
 
 def test_raw_reader_in_child_matches_in_process():
     path = str(real_trial_path(SMALL_C3D))
-    raw = c3d_guard.run_isolated(read_c3d_raw, path, timeout_s=10, what=path)
+    raw = run_isolated(read_c3d_raw, path, timeout_s=10, memory_bytes=2 * 1024 ** 3)
     assert np.array_equal(raw["points"], read_c3d_raw(path)["points"], equal_nan=True)
 
 

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.io.nexus_csv import looks_like_nexus_csv, read_nexus_csv
+from gaitlab.pipeline.io.nexus_csv import read_nexus_csv
+from gaitlab.pipeline.io.sniff import looks_like_nexus_csv
 from gaitlab.pipeline.io.read import read_trial
 
 PAD = "," * 12  # Nexus pads every line to the widest section with commas
