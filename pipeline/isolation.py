@@ -31,7 +31,8 @@ import resource
 import signal
 import time
 import traceback
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from gaitlab.pipeline.errors import GaitlabError
 

@@ -15,7 +15,7 @@ ff 80 ff. Whole CSV files that are not UTF-8 are decoded as Windows-1252/Latin-1
 from __future__ import annotations
 
 import unicodedata
-from typing import Iterable
+from collections.abc import Iterable
 
 _REMOVE = ("Cc", "Cf", "Cs", "Co", "Cn")
 _SPACES = "\t\n\r\x0b\x0c\u2028\u2029\x85"

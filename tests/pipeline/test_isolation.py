@@ -9,7 +9,6 @@ import textwrap
 import time
 
 import pytest
-
 from gaitlab.pipeline.errors import GaitlabError, UnsupportedFile
 from gaitlab.pipeline.isolation import IsolatedFailure, run_isolated
 

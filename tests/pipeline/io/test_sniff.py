@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import pytest
-
 from data_paths import real_trial_path
 from gaitlab.pipeline.errors import UnsupportedFile
 from gaitlab.pipeline.io.read import check_trial_file, trial_format
