@@ -31,9 +31,10 @@ from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
 from gaitlab.app.services.subjects import Conflict, NotFound, get_subject
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.io.c3d_guard import run_isolated
+from gaitlab.pipeline.isolation import IsolatedFailure, run_isolated
 
 LABEL_MAX, NOTES_MAX = 120, 4000
+DATE_READ_MEMORY_BYTES = 1 << 30     # ezc3d reads the whole file; uploads are ≤ a few hundred MB
 # Where C3D writers keep the recording date (group, parameter); the first readable one wins.
 DATE_PARAMETERS = (("TRIAL", "DATE"), ("SUBJECTS", "DATE"), ("PROCESSING", "DATE"),
                    ("MANUFACTURER", "DATE"), ("EVENT_CONTEXT", "DATE"))
@@ -169,8 +170,8 @@ def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date |
         return None
     path = Path(storage.path_for(trial.sha256))
     try:
-        return run_isolated(c3d_date, str(path), timeout_s=timeout_s, what=f"the date of {trial.file_name}")
-    except GaitlabError:          # an unreadable file fails in processing, with its own message
+        return run_isolated(c3d_date, str(path), timeout_s=timeout_s, memory_bytes=DATE_READ_MEMORY_BYTES)
+    except (GaitlabError, IsolatedFailure):   # an unreadable file fails in processing, saying why
         return None
 
 
