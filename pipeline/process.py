@@ -107,7 +107,22 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
             floor_mm=gait.floor_mm, pelvis_centre_mm=pelvis_centre_mm(markers),
             hip_method=hip_method, leg_length_mm=leg_length_mm, size=size))
         warnings += window.warnings
-    return _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings)
+    clinical = _clinical(trial, markers, gait, joints, size, window)
+    return _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings, clinical)
+
+
+def _clinical(trial, markers, gait, joints, size, window):
+    """The `clinical` block (full cycles per side, gaitlab.pipeline.clinical.curves); the mass is
+    the subject's, else the window's single-support body-weight estimate / g."""
+    from gaitlab.pipeline.clinical.curves import clinical_block
+    from gaitlab.pipeline.kinematics.sagittal import floor_height_mm
+
+    mass_kg = size.mass_kg
+    if not mass_kg and window is not None and window.body_weight is not None:
+        mass_kg = window.body_weight.newton / 9.81
+    floor = gait.floor_mm if gait.floor_mm is not None else floor_height_mm(trial, gait.axes, markers).height_mm
+    return clinical_block(trial, markers, gait, joints, mass_kg=mass_kg, height_mm=size.height_mm,
+                          floor_mm=floor)
 
 
 def analyse_gait(trial: Trial, markers) -> GaitAnalysis:
@@ -199,7 +214,7 @@ def file_sha256(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
-def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings) -> TrialDocument:
+def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings, clinical=None) -> TrialDocument:
     cycle = gait.half_cycle.cycle
     return TrialDocument(
         schema=SCHEMA,
@@ -223,4 +238,4 @@ def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings) ->
         speed_m_s=window.speed_m_s if window else None,
         cadence_steps_min=window.cadence_steps_min if window else None,
         moments_filter=window.moments_filter if window else None,
-        warnings=list(dict.fromkeys(warnings)))
+        warnings=list(dict.fromkeys(warnings)), clinical=clinical)

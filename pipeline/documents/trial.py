@@ -13,6 +13,8 @@ import numpy as np
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from gaitlab.pipeline.documents.clinical import ClinicalDoc
+
 SCHEMA = "gaitlab.trial.v1"
 Side = Literal["left", "right"]
 Point3 = Optional[list[float]]          # [x, y, z] mm, or null for a gap
@@ -137,6 +139,7 @@ class TrialDocument(_Model):
     speed_m_s: Optional[float] = None                             # added: pelvis speed in the window
     cadence_steps_min: Optional[float] = None                     # added: 60 / half-cycle duration
     code_version: Optional[str] = None                            # added
+    clinical: Optional[ClinicalDoc] = None                        # added: full cycles per side (issue 14)
 
 
 CONTRACT_FIELDS = ("schema", "source", "marker_rate_hz", "analog_rate_hz", "lab_axes",
