@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from gaitlab.pipeline.documents.fit import Subject
+from gaitlab.pipeline.documents.fit import SegmentLengths as SegmentLengths, Subject  # re-exported
 
 MAX_ID = 2**53
 
@@ -25,6 +25,7 @@ class TrialSummary(BaseModel):
     sha256: str
     kind: str
     state: Literal["queued", "running", "processed", "failed"]
+    visit_id: int | None = None
 
 
 class SubjectOut(BaseModel):
@@ -47,6 +48,7 @@ class TrialAccepted(BaseModel):
     trial_id: int
     sha256: str
     state: Literal["queued", "running", "processed", "failed"]
+    visit_id: int | None = None
 
 
 class TrialOut(BaseModel):
