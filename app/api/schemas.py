@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from gaitlab.pipeline.documents.fit import SegmentLengths as SegmentLengths, Subject  # re-exported
+from gaitlab.pipeline.documents.fit import Subject
 
 MAX_ID = 2**53
 

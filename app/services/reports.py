@@ -152,13 +152,15 @@ def cohort_report(session: Session) -> dict:
 
 def _pipeline_tables(entries: list[dict]) -> dict:
     try:
-        from gaitlab.pipeline.fit.cohort import cohort_report as tables
+        from gaitlab.pipeline.documents.fit import FitDocument
+        from gaitlab.pipeline.fit.cohort import CohortEntry, cohort_report as tables
     except ImportError:
         return {"tables": None, "tables_error": "cohort tables are not available in this build"}
     if not entries:
         return {"tables": None, "tables_error": "no subject has a fit yet"}
     try:
-        return {"tables": json_safe(tables(entries))}
+        return {"tables": json_safe(tables([CohortEntry(FitDocument.model_validate(e["fit"]), e["height_m"],
+                                                        e["mass_kg"]) for e in entries]))}
     except GaitlabError as error:
         return {"tables": None, "tables_error": str(error)}
     except Exception as error:       # a bug in the tables must not take the report down

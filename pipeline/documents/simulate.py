@@ -11,7 +11,10 @@ and `mass_kg`, an addition to the contract), the initial state and duration to t
 Added input fields: `segment_lengths_m` {foot, tibia, femur, hat} (with height_m and mass_kg), and
 `moments_preset` ("winter": Winter's net moments as nodes, "fitted": the stored
 nodes of `gaitlab.pipeline.models.plausible_moments`) for a ladder model without `moments`.
-Angles in the documents are degrees (the engine works in radians). Added output fields:
+Angles in the documents are degrees (the engine works in radians). The sign of `e_m` is the
+thesis's (Eq. 4.2: the CM at d·u + e·(cos θ, sin θ), so Table 4.3's HAT is e_m = +0.337); the
+engine's `Segment.e_m` is along its normal n(θ) = (−cos θ, −sin θ), the opposite sign, and
+`engine_segment` converts (only here, at the outside). Added output fields:
 `segment_names`, `joint_names`, `segment_angles_deg` (contract convention, by segment name),
 `phases`, `status`, `message`, `cop_from_pivot_m`.
 """
@@ -33,6 +36,7 @@ _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class SegmentIn(BaseModel):
+    """One segment; `e_m` in the thesis's sign (CM at d_m·u + e_m·(cos θ, sin θ), Eq. 4.2)."""
     model_config = _STRICT
     name: str = Field(min_length=1)
     m_kg: float = Field(ge=0)
@@ -107,8 +111,13 @@ def parse_spec(data) -> SimulateSpec:
         raise GaitlabError(f"{where}: {first['msg']}{more}") from None
 
 
+def engine_segment(s: SegmentIn) -> Segment:
+    """The engine's segment: its e is along n(θ) = (−cos θ, −sin θ), the thesis's (cos θ, sin θ) negated."""
+    return Segment(s.name, s.m_kg, s.d_m, -s.e_m, s.l_m, s.I_kgm2)
+
+
 def _segments(spec: SimulateSpec) -> list[Segment]:
-    return [Segment(s.name, s.m_kg, s.d_m, s.e_m, s.l_m, s.I_kgm2) for s in spec.segments or []]
+    return [engine_segment(s) for s in spec.segments or []]
 
 
 def _schedule(spec: SimulateSpec, n_joints: int) -> MomentSchedule | None:

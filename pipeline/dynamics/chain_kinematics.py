@@ -32,7 +32,7 @@ def joint_positions_m(chain: Chain, theta, origin_m=(0.0, 0.0)) -> np.ndarray:
 
 
 def cm_positions_m(chain: Chain, theta, origin_m=(0.0, 0.0)) -> np.ndarray:
-    """Centres of mass (k, n, 2) in m (thesis Eqs 4.2–4.3 with the contract's sign of e)."""
+    """Centres of mass (k, n, 2) in m (thesis Eqs 4.2–4.3 with the engine's sign of e, along n(θ))."""
     theta = _as_2d(theta)
     u, n = _axes(theta)
     arrays = chain.arrays()

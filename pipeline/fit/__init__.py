@@ -1,8 +1,9 @@
 """Model fits (thesis §4.5, §5.4–5.7, §6.3.8, §6.4, App. A.7–A.8); user documentation: docs/fits.md.
 
 Table of contents:
-- `fit_subject(subject, *, model="sum"|"continuous", seed=0, progress=None, settings=None) -> dict`: the
-  service's entry point (`gaitlab.subject.v1` in, `gaitlab.fit.v1` out; every failure a GaitlabError).
+- `fit_subject(subject, trials, *, model="sum"|"continuous", seed=0, progress=None, settings=None) ->
+  FitDocument`: the entry point (a `Subject` and its processed `TrialDocument`s in, `gaitlab.fit.v1`
+  out; a user-fixable problem is a GaitlabError, a bug propagates).
 - `model_trial`: trials simulated from the fit's own models, for the end-to-end recovery test.
 - `symbolic_chain`: chain equations of motion written once, generic over the number type.
 - `phase_models`: Model 5 foot flat / heel rise, DS heel rocker and DS foot flat chains.

@@ -12,7 +12,8 @@
 Chain angles follow `chain_model`; the swing leg's chain runs hip → knee → ankle → MET, so its chain
 angles are the contract's + π, and Model 5's HAT chain angle is the contract's + π/2 (thesis: "the
 HAT segment was modelled horizontally"). Thesis Table 4.3 gives e = +0.337 m in the thesis's sign
-(CM at +e·cos θ in x, Eq. 4.2), which is e = −0.337 m in the contract's sign (e·n(θ), n = (−cos, −sin)).
+(CM at +e·cos θ in x, Eq. 4.2), which is e = −0.337 m in the engine's sign (e·n(θ),
+n = (−cos, −sin)); a gaitlab.simulate.v1 spec gives it as printed (+0.337, the thesis's sign).
 Table 4.2 prints the foot's I as 0.060 kg·m²; Tables 4.3–4.4 and Winter (1.16·(0.475·0.15)² = 0.0059)
 give 0.006: 0.006 is used.
 
@@ -69,7 +70,7 @@ def thesis_stance_segments() -> dict[str, Segment]:
 
 
 def thesis_model5_segments() -> dict[str, Segment]:
-    """Table 4.3 (HAT e in the contract's sign)."""
+    """Table 4.3 (HAT e in the engine's sign)."""
     table = thesis_stance_segments()
     table["hat"] = Segment("hat", 54.240, 0.0, -0.337, 0.0, 10.809)
     table["swing_femur"] = Segment("swing_femur", 8.000, 0.178, 0.0, 0.410, 0.140)

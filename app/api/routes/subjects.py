@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from gaitlab.app.api.deps import ReadSession, WriteSession, require
 from gaitlab.app.api.problems import responses
-from gaitlab.app.api.schemas import SegmentLengths, SubjectCreated, SubjectIn, SubjectList, SubjectOut
+from gaitlab.app.api.schemas import SubjectCreated, SubjectIn, SubjectList, SubjectOut
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.db.models import iso_utc
 from gaitlab.app.services.fits import subject_fits
@@ -18,6 +18,7 @@ from gaitlab.app.services.subjects import (CODE_PATTERN, create_subject, get_sub
 from gaitlab.app.services.trials import trial_view
 from gaitlab.app.services.visits import delete_subject, list_visits, visit_trial_counts, visit_view
 from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
+from gaitlab.pipeline.documents.fit import SegmentLengths
 
 router = APIRouter(tags=["subjects"], responses=responses(400, 401, 403, 422))
 

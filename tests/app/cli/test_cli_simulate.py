@@ -143,3 +143,40 @@ def test_subject_height_mass_and_lengths_build_the_model(tmp_path, capsys):
     spec["segment_lengths_m"] = {"ulna": 0.3}
     code, _, err = simulate(tmp_path, capsys, spec)
     assert code == 2 and "segment_lengths_m" in err
+
+
+def test_e_m_has_the_thesis_sign(tmp_path, capsys):
+    """Eq. 4.2: the CM at d·u + e·(cos θ, sin θ). A pendulum upright (θ = 0) with e = +0.1 m has its
+    CM 0.1 m ahead of the pivot (+x), so gravity turns it clockwise: θ̈ = −m g e / (I + m e²)."""
+    m, e, inertia, g = 5.0, 0.1, 0.2, 9.81
+    spec = {"schema": "gaitlab.simulate.v1", "model": "chain",
+            "segments": [{"name": "rod", "m_kg": m, "d_m": 0.0, "e_m": e, "l_m": 0.5, "I_kgm2": inertia}],
+            "theta0_deg": [0.0], "omega0_deg_s": [0.0], "duration_s": 0.01, "dt_s": 0.001}
+    code, document, err = simulate(tmp_path, capsys, spec)
+    assert code == 0, err
+    alpha = np.radians(document["alpha_deg_s2"][0][0])
+    assert alpha == pytest.approx(-m * g * e / (inertia + m * e * e), rel=1e-9)
+    # and the potential energy is the CM's height: at θ = 90° the CM is at y = e·sin θ = +e
+    spec["theta0_deg"] = [90.0]
+    code, document, err = simulate(tmp_path, capsys, spec)
+    assert document["energy_J"][0] == pytest.approx(m * g * e, rel=1e-9)
+
+
+def test_table_4_3_as_printed_is_the_built_in_model5(tmp_path, capsys):
+    """Model 5 with Table 4.3's segments entered as printed (HAT e_m = +0.337) runs exactly as the
+    built-in Model 5 (which is Table 4.3)."""
+    names = ["stance_foot", "stance_tibia", "stance_femur", "hat", "swing_femur", "swing_tibia", "swing_foot"]
+    table = [(1.160, 0.075, 0.0, 0.150, 0.006), (3.720, 0.247, 0.0, 0.435, 0.064), (8.000, 0.233, 0.0, 0.410, 0.140),
+             (54.240, 0.000, 0.337, 0.000, 10.809), (8.000, 0.178, 0.0, 0.410, 0.140),
+             (3.720, 0.188, 0.0, 0.435, 0.064), (1.160, 0.075, 0.0, 0.150, 0.006)]
+    base = {"schema": "gaitlab.simulate.v1", "model": "model5", "duration_s": 0.05}
+    code, built_in, err = simulate(tmp_path, capsys, base)
+    assert code == 0, err
+    given = [{"name": n, "m_kg": m, "d_m": d, "e_m": e, "l_m": length, "I_kgm2": i}
+             for n, (m, d, e, length, i) in zip(names, table)]
+    code, printed, err = simulate(tmp_path, capsys, {**base, "segments": given})
+    assert code == 0, err
+    assert printed["theta_deg"] == built_in["theta_deg"] and printed["grf_N"] == built_in["grf_N"]
+    given[3]["e_m"] = -0.337                      # the old (engine) sign is now another body
+    code, flipped, err = simulate(tmp_path, capsys, {**base, "segments": given})
+    assert code != 0 or flipped["theta_deg"] != built_in["theta_deg"]

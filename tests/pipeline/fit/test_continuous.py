@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from fit_helpers import fit_files
+from gaitlab.pipeline.documents.fit import FitDocument
 from gaitlab.pipeline.fit import cohort, continuous_model, report, solution
 from tests.conftest import real_trial_path
 
@@ -93,7 +94,8 @@ def test_issue_goals_met_on_pig(pig_doc):
     GRF RMS ≤ 3 %BW, joint centres ≤ 10 mm. Segment angles (goal 2°) are NOT asserted: 1.89° has
     no margin. Means as Table 6.3 (report.mean_discontinuities == cohort.table_6_3)."""
     mean = report.mean_discontinuities(pig_doc["discontinuities"])
-    assert cohort.table_6_3([{"fit": pig_doc}])[0] == {"subject_id": "pig3", **mean}
+    entry = cohort.CohortEntry(FitDocument.model_validate(pig_doc), 1.76, 74.0)
+    assert cohort.table_6_3([entry])[0] == {"subject_id": "pig3", **mean}
     # joint centres 0.89 mm: with the toe rocker the trailing MET is held where it is measured before
     # toe rise, 3.4 mm above the lead MET's heel-rise pivot (the data's two feet differ), so every
     # joint's height jumps by that at FC1 and FC2; the issue's goal is 3.3 mm (5× below Table 6.3)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from gaitlab.pipeline.documents.fit import FitDocument
 from gaitlab.pipeline.fit import cohort, report
 from gaitlab.pipeline.testing import plots
 
@@ -34,6 +35,8 @@ def tiny_fit(offset=1.0, subject="s1"):
                               for s in ("lead", "trail")}}
     rms = report.rms(pred, exp)
     return {"schema": "gaitlab.fit.v1", "model": "sum", "subject_id": subject, "predicted": pred,
+            "trial_sha256": "0" * 64, "code_version": "test", "target": {}, "timing": {}, "solution": {},
+            "cost": {"total": 0.0, "terms": {}},
             "experimental": exp, "rms": rms, "discontinuities": report.discontinuities(pred),
             "summary": report.summary(rms), "phases": [{"name": "ds", "start_s": 0, "end_s": 0.1},
                                                        {"name": "ss_foot_flat", "start_s": 0.1, "end_s": 0.3}]}
@@ -67,7 +70,7 @@ def test_discontinuities_follow_one_limb_through_the_cycle():
 
 
 def test_cohort_tables_and_correlations_match_scipy():
-    entries = [{"fit": tiny_fit(offset=o, subject=f"s{i}"), "height_m": h, "mass_kg": m}
+    entries = [cohort.CohortEntry(FitDocument.model_validate(tiny_fit(offset=o, subject=f"s{i}")), h, m)
                for i, (o, h, m) in enumerate([(1.0, 1.6, 60), (2.0, 1.7, 75), (1.5, 1.8, 70), (3.0, 1.9, 90)])]
     rep = cohort.cohort_report(entries)
     assert [r["subject_id"] for r in rep["table_6_1"]] == ["s0", "s1", "s2", "s3"]
@@ -76,6 +79,12 @@ def test_cohort_tables_and_correlations_match_scipy():
     assert row["pearson_r"] == pytest.approx(r) and row["pearson_p"] == pytest.approx(p)
     assert rep["best_worst"]["segment_angle_deg"] == {"best": "s0", "worst": "s3"}
     assert rep["table_6_2"]["segment_angles_deg"]["foot"]["lead_stance"] == pytest.approx(np.mean([1, 2, 1.5, 3]))
+    assert rep["table_6_1_means"]["segment_angle_deg"] == pytest.approx(np.mean([1, 2, 1.5, 3]))
+    points = rep["figures_6_15_6_17"]["mass_kg"]["moment_Nm"]
+    assert [p["x"] for p in points] == [60, 75, 70, 90]
+    assert [p["error"] for p in points] == pytest.approx([1.0, 2.0, 1.5, 3.0])
+    cycle = rep["figures_6_15_6_17"]["gait_cycle_s"]["grf_percent_bw"][0]["x"]
+    assert cycle == pytest.approx(0.6)                      # twice the 0.3 s half cycle
 
 
 @pytest.mark.parametrize("fmt,magic", [("png", b"\x89PNG"), ("svg", b"<?xml")])

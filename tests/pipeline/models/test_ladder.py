@@ -25,7 +25,7 @@ def test_every_model_builds_with_consistent_shapes(name):
     assert not model.free_moments[0]           # the ground pivot carries no actuated moment
 
 
-def test_model5_is_table_4_3_with_the_contract_sign_of_e():
+def test_model5_is_table_4_3_with_the_engine_sign_of_e():
     chain = build("model5").chain
     for segment, (m, d, e, l, inertia) in zip(chain.segments, THESIS_TABLE_4_3):
         assert (segment.m_kg, segment.d_m, -segment.e_m, segment.l_m, segment.I_kgm2) == pytest.approx((m, d, e, l, inertia))
