@@ -88,6 +88,9 @@ def wait_until(predicate, timeout_s: float, what: str, interval_s: float = 0.05)
 
 
 def start_worker(settings: Settings, concurrency: int = 1, **env) -> subprocess.Popen:
+    """`gaitlab worker` that also knows the test-only job kinds (tests/queue_kinds.py)."""
+    env = {"GAITLAB_JOB_KIND_MODULES": "queue_kinds",
+           "PYTHONPATH": os.pathsep.join((str(REPO), str(REPO / "tests"))), **env}
     return subprocess.Popen([*GAITLAB, "worker", "--concurrency", str(concurrency)],
                             env=service_env(settings, **env), cwd=REPO,
                             stdout=subprocess.DEVNULL, stderr=_log_file(settings, "worker"))

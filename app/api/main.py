@@ -40,7 +40,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(router)
     _include_web(app)
     # multipart framing on top of the file itself: allow 1 MiB of slack before the body limit
-    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + (1 << 20))
+    app.add_middleware(BodyLimit, upload_bytes=settings.max_upload_bytes + (1 << 20),
+                       json_bytes=settings.max_json_bytes)
     app.add_middleware(SecurityHeaders)
     app.openapi = lambda: _openapi(app)
     return app

@@ -1,14 +1,24 @@
-"""ASGI middleware: the request-body limit (413 as problem JSON, before or while reading) and the
-security headers a hospital network expects (no sniffing, no framing, no caching of patient data)."""
+"""ASGI middleware: the request-body policy (413 as problem JSON, before or while reading) and the
+security headers a hospital network expects (no sniffing, no framing, no caching of patient data).
+
+Body policy, decided from the headers before a byte of the body is read (by Content-Length, and by
+counting the streamed bytes of a chunked body):
+    a multipart upload from a caller with credentials (`Authorization: Bearer …` or the pages'
+    session cookie)                                        → GAITLAB_MAX_UPLOAD_MB (200 MB)
+    anything else (JSON bodies, forms, and every body from a caller without credentials)
+                                                           → GAITLAB_MAX_JSON_KB (1024 kB)
+FastAPI parses a JSON body before it runs the route's token check, so this limit is what bounds the
+memory an unauthenticated caller can make the API spend; an upload's route checks the token before
+it reads the body (a wrong token gets 401 without the body being read).
+"""
 from __future__ import annotations
 
 import json
 
 from gaitlab.app.api.problems import PROBLEM_JSON, SLUGS, TITLES, TYPE_BASE
 
-
-class BodyTooLarge(Exception):
-    pass
+SESSION_COOKIE = b"gaitlab_session="          # gaitlab.app.web.session_cookie.COOKIE_NAME
+BODY_METHODS = {"POST", "PUT", "PATCH", "DELETE"}
 
 
 def _problem_bytes(status: int, detail: str) -> bytes:
@@ -16,41 +26,63 @@ def _problem_bytes(status: int, detail: str) -> bytes:
                        "status": status, "detail": detail}).encode()
 
 
-class BodyLimit:
-    """Refuse request bodies over `max_bytes`: at once from Content-Length, else while streaming."""
+def _has_credentials(headers: dict[bytes, bytes]) -> bool:
+    authorization = headers.get(b"authorization", b"")
+    return authorization[:7].lower() == b"bearer " or SESSION_COOKIE in headers.get(b"cookie", b"")
 
-    def __init__(self, app, max_bytes: int):
-        self.app, self.max_bytes = app, max_bytes
+
+class BodyLimit:
+    """Refuse request bodies over the policy's limit (above): at once from Content-Length, else
+    while streaming, before the application parses anything."""
+
+    def __init__(self, app, *, upload_bytes: int, json_bytes: int):
+        self.app, self.upload_bytes, self.json_bytes = app, upload_bytes, json_bytes
+
+    def limit(self, headers: dict[bytes, bytes]) -> tuple[int, str]:
+        multipart = headers.get(b"content-type", b"").lower().startswith(b"multipart/form-data")
+        if multipart and _has_credentials(headers):
+            return self.upload_bytes, "GAITLAB_MAX_UPLOAD_MB, for uploads"
+        if multipart:
+            return self.json_bytes, "GAITLAB_MAX_JSON_KB: send your token to upload larger files"
+        return self.json_bytes, "GAITLAB_MAX_JSON_KB, for request bodies other than uploads"
 
     async def __call__(self, scope, receive, send):
-        if scope["type"] != "http":
+        if scope["type"] != "http" or scope.get("method") not in BODY_METHODS:
             return await self.app(scope, receive, send)
-        detail = (f"the request body is larger than the limit of {self.max_bytes} bytes "
-                  "(the server's GAITLAB_MAX_UPLOAD_MB)")
-        length = dict(scope.get("headers") or {}).get(b"content-length")
-        if length is not None and length.isdigit() and int(length) > self.max_bytes:
-            return await _send_problem(send, 413, detail)
-        seen, started = 0, False
+        headers = dict(scope.get("headers") or ())
+        max_bytes, which = self.limit(headers)
+        detail = f"the request body is larger than the limit of {max_bytes} bytes ({which})"
+        length = headers.get(b"content-length")
+        if length is not None and (not length.isdigit() or int(length) > max_bytes):
+            return await _send_problem(send, 413 if length.isdigit() else 400,
+                                       detail if length.isdigit() else "invalid Content-Length")
+        seen, started, refused = 0, False, False
 
         async def limited_receive():
-            nonlocal seen
+            # Past the limit: answer 413 here and tell the app the client went away (an exception
+            # would be turned into a 400 by FastAPI's body parsing); what the app sends after
+            # that is dropped.
+            nonlocal seen, refused
+            if refused:
+                return {"type": "http.disconnect"}
             message = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
-                if seen > self.max_bytes:
-                    raise BodyTooLarge()
+                if seen > max_bytes:
+                    refused = True
+                    if not started:
+                        await _send_problem(send, 413, detail)
+                    return {"type": "http.disconnect"}
             return message
 
-        async def tracking_send(message):
+        async def guarded_send(message):
             nonlocal started
+            if refused:
+                return
             if message["type"] == "http.response.start":
                 started = True
             await send(message)
-        try:
-            await self.app(scope, limited_receive, tracking_send)
-        except BodyTooLarge:
-            if not started:
-                await _send_problem(send, 413, detail)
+        await self.app(scope, limited_receive, guarded_send)
 
 
 async def _send_problem(send, status: int, detail: str) -> None:

@@ -16,6 +16,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from gaitlab.app.core.formats import UnsupportedFile
 from gaitlab.app.core.storage import TooLarge
+from gaitlab.app.jobs.queue import NotYourJob, QuotaExceeded
 from gaitlab.app.services.subjects import Conflict, NotFound
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -25,11 +26,11 @@ TYPE_BASE = "urn:gaitlab:problem:"
 
 TITLES = {400: "Bad request", 401: "Not authenticated", 403: "Forbidden", 404: "Not found",
           405: "Method not allowed", 406: "Not acceptable", 409: "Conflict",
-          413: "Content too large", 415: "Unsupported media type", 422: "Unprocessable content",
+          413: "Content too large", 415: "Unsupported media type", 422: "Unprocessable content", 429: "Too many requests",
           500: "Internal server error", 503: "Service unavailable"}
 SLUGS = {400: "bad-request", 401: "unauthenticated", 403: "forbidden", 404: "not-found",
          405: "method-not-allowed", 406: "not-acceptable", 409: "conflict", 413: "too-large",
-         415: "unsupported-media-type", 422: "invalid", 500: "internal", 503: "unavailable"}
+         415: "unsupported-media-type", 422: "invalid", 429: "quota", 500: "internal", 503: "unavailable"}
 
 
 class Problem(BaseModel):
@@ -59,7 +60,7 @@ def problem(status: int, detail: str, *, headers: dict | None = None,
 
 def status_of(error: GaitlabError) -> int:
     for kind, status in ((HTTPProblem, None), (NotFound, 404), (Conflict, 409), (TooLarge, 413),
-                         (UnsupportedFile, 422)):
+                         (UnsupportedFile, 422), (NotYourJob, 403), (QuotaExceeded, 429)):
         if isinstance(error, kind):
             return status or error.status
     return 400

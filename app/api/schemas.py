@@ -1,17 +1,26 @@
 """Request and response bodies of the HTTP API (pydantic v2). Response models document the
 contract's fields; documents produced by the pipeline (gaitlab.trial.v1, gaitlab.fit.v1) pass
-through as JSON objects."""
+through as JSON objects.
+
+Limits (one policy, documented in OpenAPI through these constraints): every string a client sends
+has a maximum length and every list or map a maximum count (below), on top of the request-body
+limit (GAITLAB_MAX_JSON_KB, gaitlab.app.api.middleware) and the per-token job quotas
+(gaitlab.app.jobs.kinds)."""
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
-
 from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 SubjectCode = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
                     description="the lab's code for the subject (never a name)")
 MAX_ID = 2**53
+MAX_MARKERS = 200                       # entries of a subject's marker map
+MAX_LABEL_CHARS = 64                    # a marker name or a label in a file
+MAX_TOLERANCE_RULES = 500
+MAX_PATTERN_CHARS = 200
+Label = Annotated[str, StringConstraints(min_length=1, max_length=MAX_LABEL_CHARS)]
 
 
 class SegmentLengths(BaseModel):
@@ -31,8 +40,10 @@ class SubjectIn(BaseModel):
     height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)  # what processing takes
     mass_kg: float = Field(gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
     segment_lengths_m: SegmentLengths | None = None
-    markers: dict[str, str] | None = Field(None, max_length=200,
-                                           description="canonical marker name → label in the files")
+    markers: dict[Label, Label] | None = Field(
+        None, max_length=MAX_MARKERS,
+        description=f"canonical marker name → label in the files (at most {MAX_MARKERS} entries "
+                    f"of at most {MAX_LABEL_CHARS} characters each)")
 
 
 class SubjectCreated(BaseModel):
@@ -83,6 +94,12 @@ class TrialOut(BaseModel):
     provenance: dict[str, Any] | None = None
 
 
+class TrialReprocessing(BaseModel):
+    trial_id: int
+    job_id: int
+    state: Literal["queued"]
+
+
 class FitRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model: Literal["sum", "continuous"] = "sum"
@@ -110,12 +127,27 @@ class JobOut(BaseModel):
     finished_at: str | None = None
 
 
+class ToleranceRule(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    abs: float | None = Field(None, ge=0, le=1e12)
+    rel: float | None = Field(None, ge=0, le=1e6)
+
+
+class Tolerance(BaseModel):
+    """See docs/service.md, 'Regressions'."""
+
+    model_config = ConfigDict(extra="forbid")
+    default: ToleranceRule | None = None
+    metrics: dict[Annotated[str, StringConstraints(min_length=1, max_length=MAX_PATTERN_CHARS)],
+                  ToleranceRule] = Field(default_factory=dict, max_length=MAX_TOLERANCE_RULES)
+
+
 class RegressionRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     subject_id: str | None = Field(None, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
     model: Literal["sum", "continuous"] | None = None
     fit_ids: list[Annotated[int, Field(ge=1, le=MAX_ID)]] | None = Field(None, max_length=1000)
-    tolerance: dict[str, Any] | None = Field(None, description="see docs/service.md, 'Regressions'")
+    tolerance: Tolerance | None = None
 
 
 class RegressionAccepted(BaseModel):

@@ -24,6 +24,7 @@ class Settings:
     data_dir: Path = Path("gaitlab-data")
     database_url: str = ""                 # "" = sqlite file in data_dir
     max_upload_mb: float = 200.0
+    max_json_kb: float = 1024.0            # every request body but an authenticated upload
     lease_s: float = 60.0                  # a running job's lease; renewed by heartbeats
     heartbeat_s: float = 5.0               # how often a worker renews its leases
     poll_s: float = 0.5                    # idle worker: how often it looks for work
@@ -54,6 +55,10 @@ class Settings:
     @property
     def max_upload_bytes(self) -> int:
         return int(self.max_upload_mb * 1024 * 1024)
+
+    @property
+    def max_json_bytes(self) -> int:
+        return int(self.max_json_kb * 1024)
 
     def with_overrides(self, **changes) -> "Settings":
         return replace(self, **changes)
@@ -99,7 +104,7 @@ def load_settings(environ: dict[str, str] | None = None, dotenv: Path | None = P
 
 
 def _check(settings: Settings) -> None:
-    for name in ("max_upload_mb", "lease_s", "heartbeat_s", "poll_s", "job_time_limit_s"):
+    for name in ("max_upload_mb", "max_json_kb", "lease_s", "heartbeat_s", "poll_s", "job_time_limit_s"):
         if getattr(settings, name) <= 0:
             raise GaitlabError(f"setting {name} must be positive (got {getattr(settings, name)})")
     if settings.max_attempts < 1 or settings.job_memory_mb < 64:

@@ -109,12 +109,16 @@ class Job(Base):
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    # the token that asked for it (cancel needs it or admin; quotas count by it); None: the system
+    owner_token_id: Mapped[int | None] = mapped_column(ForeignKey("tokens.id", ondelete="SET NULL"),
+                                                       nullable=True)
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
 
     __table_args__ = (
         Index("ix_jobs_claim", "state", "priority", "run_after"),
+        Index("ix_jobs_owner", "owner_token_id", "kind", "state"),
         Index("uq_jobs_idempotency_live", "idempotency_key", unique=True,
               postgresql_where=text("state <> 'failed'"), sqlite_where=text("state <> 'failed'")),
     )
@@ -140,7 +144,10 @@ class Report(Base):
                                                    nullable=True, index=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     document: Mapped[dict] = mapped_column(JSON)
+    digest: Mapped[str | None] = mapped_column(String(64), nullable=True)  # sha256 of the document
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+    __table_args__ = (Index("ix_reports_digest", "kind", "subject_id", "digest"),)
 
 
 class Regression(Base):

@@ -1,291 +1,172 @@
-"""The job kinds: what each does before, in and after its child process.
+"""The job kinds: each kind's name, typed payload and policy, declared once; call sites enqueue
+through the kind object (`PROCESS_TRIAL.enqueue(session, TrialJob(trial_id=7), …)`), never by a
+name string. What a kind *does* (prepare, compute in a child, store) is in
+`gaitlab.app.jobs.steps`; what happens when one of its jobs has finally failed is declared here
+(`on_failed`) and run by the queue in the same transaction as the failure, whichever way it ends
+(last attempt, cancel, lease expiry: `gaitlab.app.jobs.queue`).
 
-    prepare(session, payload, ctx) -> child input     in the worker, reads the database
-    compute(child input, progress) -> value           in a child process: no database, may crash
-    store(session, job, value) -> job result          in the worker, same transaction as `succeed`
-    on_fail(session, job, reason)                     in the worker, when the job has finally failed
+Policy, one table (`KINDS`):
 
-Science kinds: process_trial, fit, subject_report, cohort_report, regression. Queue-contract kinds
-(used by tests, `gaitlab bench api` and operators checking a deployment; no route enqueues them):
-noop, sleep, crash, record.
+    kind            priority  attempts  time limit  memory   quota per token (live jobs)
+    process_trial   0         settings  settings    settings 200
+    fit             10        settings  settings    settings 10
+    subject_report  20        3         120 s       1024 MB  10
+    cohort_report   20        3         300 s       2048 MB  5
+    regression      30        1         settings    settings 3
+
+Lower priority values are claimed first (a new trial's processing overtakes queued fits, fits
+overtake regressions). "settings": GAITLAB_MAX_ATTEMPTS, GAITLAB_JOB_TIME_LIMIT_S,
+GAITLAB_JOB_MEMORY_MB. The quota counts the token's queued + running jobs of that kind; asking
+again for a live job (same idempotency key) does not count. Jobs enqueued without an owner (the
+command line, the system) have no quota.
+
+Kinds that only tests use (noop, sleep, crash, record) are not in this table: tests register
+them (`register(kind)`; tests/queue_kinds.py). A worker started with
+`GAITLAB_JOB_KIND_MODULES=mod1,mod2` imports those modules when it meets a kind it does not know,
+so that they can register theirs (tests, or an operator's deployment check).
 """
 from __future__ import annotations
 
-import math
+import importlib
 import os
-import signal
-import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Callable
-
-from sqlalchemy.orm import Session
+from typing import Generic, TypeVar
 
 from gaitlab.app.core.config import Settings
-from gaitlab.app.db.models import Fit, Regression, Report, Subject, Trial, TrialState
-from gaitlab.app.jobs.queue import ClaimedJob
-from gaitlab.app.core.storage import Storage
-from gaitlab.app.services.fits import fit_metrics
-from gaitlab.app.services.trials import trial_summary
-from gaitlab.app.core.version import code_version
-from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.app.db.models import Job, Regression, Trial, TrialState
+from gaitlab.app.jobs import queue
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy.orm import Session
 
-Progress = Callable[..., None]       # progress(fraction in [0, 1], message=None)
+KIND_MODULES_ENV = "GAITLAB_JOB_KIND_MODULES"
 
 
-def json_safe(value):
-    """A copy with non-finite floats (NaN, ±inf) as None: JSON has no NaN, and PostgreSQL's
-    json type refuses it. Everything a job stores passes through this."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    return value
+class Payload(BaseModel):
+    """A job's payload: validated when enqueued and when a worker reads it back."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class JobFailure(Exception):
-    """A job attempt failed with a reason for the user; `retryable` False for bad input."""
+class TrialJob(Payload):
+    trial_id: int = Field(ge=1)
 
-    def __init__(self, reason: str, retryable: bool = False):
-        super().__init__(reason)
-        self.reason, self.retryable = reason, retryable
+
+class FitJob(Payload):
+    subject_id: int = Field(ge=1)
+    model: str = Field(pattern="^(sum|continuous)$")
+    trial_id: int | None = Field(None, ge=1)
+    seed: int = Field(0, ge=0)
+
+
+class SubjectReportJob(Payload):
+    subject_id: int = Field(ge=1)
+
+
+class CohortReportJob(Payload):
+    pass
+
+
+class RegressionJob(Payload):
+    regression_id: int = Field(ge=1)
+
+
+P = TypeVar("P", bound=BaseModel)
 
 
 @dataclass(frozen=True)
-class Context:
-    settings: Settings
-    storage: Storage
+class Policy:
+    """How the queue treats a kind's jobs. None: the service-wide setting."""
+
+    priority: int = 0                  # lower is claimed first
+    max_attempts: int | None = None    # GAITLAB_MAX_ATTEMPTS
+    time_limit_s: float | None = None  # GAITLAB_JOB_TIME_LIMIT_S (the child is killed after it)
+    memory_mb: int | None = None       # GAITLAB_JOB_MEMORY_MB (the child's RLIMIT_AS)
+    quota: int | None = None           # live (queued + running) jobs per owner token
+
+    def time_limit(self, settings: Settings) -> float:
+        return self.time_limit_s or settings.job_time_limit_s
+
+    def memory(self, settings: Settings) -> int:
+        return self.memory_mb or settings.job_memory_mb
 
 
 @dataclass(frozen=True)
-class JobKind:
+class JobKind(Generic[P]):
+    """A kind of job: its name in the `jobs` table, its payload type, its policy and what to do
+    when one of its jobs has finally failed."""
+
     name: str
-    prepare: Callable[[Session, dict, Context], dict]
-    compute: Callable[[dict, Progress], dict]
-    store: Callable[[Session, ClaimedJob, dict], dict | None]
-    on_fail: Callable[[Session, ClaimedJob, str], None] | None = None
+    payload_type: type[P]
+    policy: Policy = Policy()
+    on_failed: Callable[[Session, P, str], None] | None = None
+
+    def enqueue(self, session: Session, payload: P, *, max_attempts: int,
+                owner_token_id: int | None = None,
+                idempotency_key: str | None = None) -> tuple[Job, bool]:
+        """Queue a job of this kind (or give the live one with the same idempotency key).
+        `max_attempts`: the service's setting, unless the kind's policy sets its own.
+        Returns (job, created); QuotaExceeded past the owner's quota."""
+        if not isinstance(payload, self.payload_type):
+            raise TypeError(f"{self.name} takes a {self.payload_type.__name__}, not "
+                            f"{type(payload).__name__}")
+        return queue.enqueue(session, self.name, payload.model_dump(mode="json"),
+                             max_attempts=self.policy.max_attempts or max_attempts,
+                             idempotency_key=idempotency_key, priority=self.policy.priority,
+                             owner_token_id=owner_token_id, quota=self.policy.quota)
+
+    def parse(self, payload: dict) -> P:
+        return self.payload_type.model_validate(payload)
+
+    def _failed(self, session: Session, job: queue.ClaimedJob, reason: str) -> None:
+        if self.on_failed is not None:
+            self.on_failed(session, self.parse(job.payload), reason)
 
 
-def _unavailable(what: str, module: str, error: ImportError) -> JobFailure:
-    missing = getattr(error, "name", None) or module
-    return JobFailure(f"{what} is not available in this build (module {missing} is missing)")
+# --- what a final failure does ------------------------------------------------------------------
 
-
-# --- process_trial -----------------------------------------------------------------------------
-
-def _prepare_trial(session: Session, payload: dict, ctx: Context) -> dict:
-    trial = session.get(Trial, payload["trial_id"])
-    if trial is None:
-        raise JobFailure(f"trial {payload['trial_id']} no longer exists")
-    subject = session.get(Subject, trial.subject_id)
-    static = None
-    if trial.kind == "walk":
-        static = session.query(Trial).filter(Trial.subject_id == trial.subject_id,
-                                             Trial.kind == "static").order_by(Trial.id.desc()).first()
-    return {"path": str(ctx.storage.path_for(trial.sha256)), "sha256": trial.sha256,
-            "static_path": str(ctx.storage.path_for(static.sha256)) if static else None,
-            "static_sha256": static.sha256 if static else None,
-            "marker_map": (subject.document or {}).get("markers"),
-            "height_m": subject.height_m, "mass_kg": subject.mass_kg}
-
-
-def _compute_trial(data: dict, progress: Progress) -> dict:
-    try:
-        from gaitlab.pipeline.process import process_trial
-    except ImportError as error:
-        raise _unavailable("trial processing", "gaitlab.pipeline.process", error) from None
-    started = time.perf_counter()
-    height_m, mass_kg = data["height_m"], data["mass_kg"]          # the subject's
-    document = process_trial(Path(data["path"]), static_path=Path(data["static_path"])
-                             if data["static_path"] else None, marker_map=data["marker_map"],
-                             subject_height_mm=None if height_m is None else 1000.0 * height_m,
-                             subject_mass_kg=mass_kg)
-    return {"document": document.model_dump(mode="json"), "wall_s": time.perf_counter() - started,
-            "static_sha256": data["static_sha256"], "marker_map": data["marker_map"],
-            "height_m": height_m, "mass_kg": mass_kg}
-
-
-def _store_trial(session: Session, job: ClaimedJob, value: dict) -> dict:
-    trial = session.get(Trial, job.payload["trial_id"])
-    trial.state, trial.error, trial.result = TrialState.processed, None, value["document"]
-    trial.summary = trial_summary(value["document"])
-    trial.provenance = {"code_version": code_version(), "job_id": job.id,
-                        "inputs": {"trial": trial.sha256, "static": value["static_sha256"]},
-                        "parameters": {"marker_map": value["marker_map"],
-                                       "height_m": value["height_m"],
-                                       "mass_kg": value["mass_kg"]},
-                        "timing": {"wall_s": value["wall_s"]}}
-    return {"trial_id": trial.id}
-
-
-def _fail_trial(session: Session, job: ClaimedJob, reason: str) -> None:
-    trial = session.get(Trial, job.payload["trial_id"])
+def _trial_failed(session: Session, payload: TrialJob, reason: str) -> None:
+    trial = session.get(Trial, payload.trial_id)
     if trial is not None:
         trial.state, trial.error = TrialState.failed, reason
 
 
-# --- fit ---------------------------------------------------------------------------------------
-
-def _prepare_fit(session: Session, payload: dict, ctx: Context) -> dict:
-    from gaitlab.app.services.subjects import subject_input
-    subject = session.get(Subject, payload["subject_id"])
-    if subject is None:
-        raise JobFailure(f"subject {payload['subject_id']} no longer exists")
-    try:
-        document, shas = subject_input(session, ctx.storage, subject, payload.get("trial_id"))
-    except GaitlabError as error:
-        raise JobFailure(str(error)) from None
-    return {"subject": document, "inputs": shas, "model": payload["model"],
-            "seed": payload.get("seed", 0)}
-
-
-def _compute_fit(data: dict, progress: Progress) -> dict:
-    try:
-        from gaitlab.pipeline.fit import fit_subject
-    except ImportError as error:
-        raise _unavailable("fitting", "gaitlab.pipeline.fit", error) from None
-    started = time.perf_counter()
-    document = fit_subject(data["subject"], model=data["model"], seed=data["seed"],
-                           progress=progress)
-    return {"document": document, "wall_s": time.perf_counter() - started, **data}
-
-
-def _store_fit(session: Session, job: ClaimedJob, value: dict) -> dict:
-    subject = value["subject"]
-    provenance = {"code_version": code_version(), "job_id": job.id, "inputs": value["inputs"],
-                  "parameters": {"model": value["model"], "seed": value["seed"],
-                                 "height_m": subject["height_m"], "mass_kg": subject["mass_kg"],
-                                 "segment_lengths_m": subject.get("segment_lengths_m"),
-                                 "trial_id": job.payload.get("trial_id")},
-                  "solver": (value["document"] or {}).get("timing"),
-                  "timing": {"wall_s": value["wall_s"]}}
-    fit = Fit(subject_id=job.payload["subject_id"], job_id=job.id, model=value["model"],
-              document=value["document"], summary=fit_metrics(value["document"]),
-              provenance=provenance)
-    session.add(fit)
-    session.flush()
-    return {"fit_id": fit.id}
-
-
-# --- reports -----------------------------------------------------------------------------------
-
-def _prepare_subject_report(session: Session, payload: dict, ctx: Context) -> dict:
-    from gaitlab.app.services.reports import subject_report
-    subject = session.get(Subject, payload["subject_id"])
-    if subject is None:
-        raise JobFailure(f"subject {payload['subject_id']} no longer exists")
-    return {"report": subject_report(session, subject.code)}
-
-
-def _prepare_cohort_report(session: Session, payload: dict, ctx: Context) -> dict:
-    from gaitlab.app.services.reports import cohort_report
-    return {"report": cohort_report(session)}
-
-
-def _compute_report(data: dict, progress: Progress) -> dict:
-    return data["report"]
-
-
-def _store_report(kind: str):
-    def store(session: Session, job: ClaimedJob, value: dict) -> dict:
-        report = Report(kind=kind, subject_id=job.payload.get("subject_id"), job_id=job.id,
-                        document=value)
-        session.add(report)
-        session.flush()
-        return {"report_id": report.id}
-    return store
-
-
-# --- regression --------------------------------------------------------------------------------
-
-def _prepare_regression(session: Session, payload: dict, ctx: Context) -> dict:
-    from gaitlab.app.services.regress import regression_cases
-    regression = session.get(Regression, payload["regression_id"])
-    if regression is None:
-        raise JobFailure(f"regression {payload['regression_id']} no longer exists")
-    return {"cases": regression_cases(session, ctx.storage, regression.selection),
-            "tolerance": regression.tolerance}
-
-
-def _compute_regression(data: dict, progress: Progress) -> dict:
-    from gaitlab.app.services.regress import run_cases
-    return run_cases(data["cases"], data["tolerance"], progress=progress)
-
-
-def _store_regression(session: Session, job: ClaimedJob, value: dict) -> dict:
-    regression = session.get(Regression, job.payload["regression_id"])
-    regression.results, regression.passed = value["results"], value["passed"]
-    return {"regression_id": regression.id, "passed": value["passed"]}
-
-
-def _fail_regression(session: Session, job: ClaimedJob, reason: str) -> None:
-    regression = session.get(Regression, job.payload["regression_id"])
+def _regression_failed(session: Session, payload: RegressionJob, reason: str) -> None:
+    regression = session.get(Regression, payload.regression_id)
     if regression is not None:
         regression.passed = False
 
 
-# --- queue-contract kinds ----------------------------------------------------------------------
+PROCESS_TRIAL = JobKind("process_trial", TrialJob, Policy(priority=0, quota=200), _trial_failed)
+FIT = JobKind("fit", FitJob, Policy(priority=10, quota=10))
+SUBJECT_REPORT = JobKind("subject_report", SubjectReportJob,
+                         Policy(priority=20, max_attempts=3, time_limit_s=120, memory_mb=1024,
+                                quota=10))
+COHORT_REPORT = JobKind("cohort_report", CohortReportJob,
+                        Policy(priority=20, max_attempts=3, time_limit_s=300, memory_mb=2048,
+                               quota=5))
+REGRESSION = JobKind("regression", RegressionJob, Policy(priority=30, max_attempts=1, quota=3),
+                     _regression_failed)
 
-def _pass(session: Session, payload: dict, ctx: Context) -> dict:
-    return dict(payload)
-
-
-def _noop(data: dict, progress: Progress) -> dict:
-    return {"echo": data}
-
-
-def _sleep(data: dict, progress: Progress) -> dict:
-    _mark(data, "start")
-    steps = max(1, int(data.get("seconds", 1.0) / 0.05))
-    for step in range(steps):
-        time.sleep(data.get("seconds", 1.0) / steps)
-        progress((step + 1) / steps)
-    _mark(data, "done")
-    return {"slept_s": data.get("seconds", 1.0)}
+KINDS: dict[str, JobKind] = {}
 
 
-def _crash(data: dict, progress: Progress) -> dict:
-    how = data.get("how", "segv")
-    if how == "segv":
-        os.kill(os.getpid(), signal.SIGSEGV)
-    if how == "memory":
-        blocks = [bytearray(64 << 20) for _ in range(1 << 12)]  # 256 GB: hits the memory limit
-        return {"blocks": len(blocks)}
-    if how == "hang":
-        time.sleep(1e6)
-    if how == "user":
-        raise GaitlabError("a user-fixable problem (test)")
-    raise RuntimeError("a bug inside the job (test)")
+def register(kind: JobKind) -> JobKind:
+    """Make a kind known to this process (its name must be new, or the same object)."""
+    if KINDS.get(kind.name, kind) is not kind:
+        raise ValueError(f"a different job kind named {kind.name!r} is registered already")
+    KINDS[kind.name] = kind
+    queue.on_final_failure(kind.name, kind._failed)
+    return kind
 
 
-def _mark(data: dict, what: str) -> None:
-    """Leave evidence that this execution happened (queue tests count these files)."""
-    folder = data.get("marker_dir")
-    if folder:
-        name = f"{data.get('tag', 'job')}.{what}.{os.getpid()}.{time.monotonic_ns()}"
-        Path(folder, name).touch()
+for _kind in (PROCESS_TRIAL, FIT, SUBJECT_REPORT, COHORT_REPORT, REGRESSION):
+    register(_kind)
 
 
-def _record(data: dict, progress: Progress) -> dict:
-    _mark(data, "run")
-    return {"recorded": True}
-
-
-def _store_value(session: Session, job: ClaimedJob, value: dict) -> dict:
-    return value
-
-
-KINDS: dict[str, JobKind] = {k.name: k for k in (
-    JobKind("process_trial", _prepare_trial, _compute_trial, _store_trial, _fail_trial),
-    JobKind("fit", _prepare_fit, _compute_fit, _store_fit),
-    JobKind("subject_report", _prepare_subject_report, _compute_report, _store_report("subject")),
-    JobKind("cohort_report", _prepare_cohort_report, _compute_report, _store_report("cohort")),
-    JobKind("regression", _prepare_regression, _compute_regression, _store_regression,
-            _fail_regression),
-    JobKind("noop", _pass, _noop, _store_value),
-    JobKind("sleep", _pass, _sleep, _store_value),
-    JobKind("crash", _pass, _crash, _store_value),
-    JobKind("record", _pass, _record, _store_value),
-)}
+def kind_named(name: str) -> JobKind | None:
+    """The registered kind of this name, importing GAITLAB_JOB_KIND_MODULES first if needed."""
+    if name not in KINDS:
+        for module in filter(None, os.environ.get(KIND_MODULES_ENV, "").split(",")):
+            importlib.import_module(module.strip())
+    return KINDS.get(name)

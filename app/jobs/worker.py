@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from gaitlab.app.jobs import queue
 from gaitlab.app.core.config import Settings
 from gaitlab.app.db.engine import Database
-from gaitlab.app.jobs.kinds import KINDS, Context, JobFailure, json_safe
+from gaitlab.app.jobs.steps import Context, JobFailure, steps_for
 from gaitlab.app.core.storage import Storage
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -60,7 +60,7 @@ def _child_main(kind_name: str, data: dict, memory_mb: int, conn) -> None:
         _die_with_parent()
         limit = memory_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-        value = KINDS[kind_name].compute(data, lambda fraction, *_message: conn.send(
+        value = steps_for(kind_name).compute(data, lambda fraction, *_message: conn.send(
             ("progress", float(fraction))))
         conn.send(("ok", value))
     except JobFailure as error:
@@ -100,6 +100,9 @@ def run_child(db: Database, job: queue.ClaimedJob, data: dict, settings: Setting
     lost lease, cancellation, or shutdown past the grace period."""
     ctx = mp.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
+    policy = steps_for(job.kind).kind.policy          # the kind's own limits, else the settings'
+    settings = settings.with_overrides(job_time_limit_s=policy.time_limit(settings),
+                                       job_memory_mb=policy.memory(settings))
     child = ctx.Process(target=_child_main, args=(job.kind, data, settings.job_memory_mb, send),
                         daemon=True)
     child.start()
@@ -157,7 +160,7 @@ def _watch(db: Database, job: queue.ClaimedJob, settings: Settings, receive):
 
 def execute(db: Database, job: queue.ClaimedJob, settings: Settings, ctx: Context) -> Outcome:
     """Run one claimed job to its recorded outcome."""
-    kind = KINDS.get(job.kind)
+    kind = steps_for(job.kind)
     if kind is None:
         outcome = Outcome(False, reason=f"unknown job kind {job.kind!r}", retryable=False)
     else:
@@ -172,7 +175,8 @@ def execute(db: Database, job: queue.ClaimedJob, settings: Settings, ctx: Contex
 
 
 def record(db: Database, job: queue.ClaimedJob, outcome: Outcome, settings: Settings) -> None:
-    kind = KINDS.get(job.kind)
+    """Store the outcome; a final failure runs the kind's handler inside queue.fail_attempt."""
+    kind = steps_for(job.kind)
     if outcome.released:
         if outcome.reason != "lease lost":
             with db.write() as session:
@@ -181,17 +185,15 @@ def record(db: Database, job: queue.ClaimedJob, outcome: Outcome, settings: Sett
     if outcome.ok:
         try:
             with db.write() as session:
-                result = json_safe(kind.store(session, job, json_safe(outcome.value)))
+                result = kind.store(session, job, outcome.value)
                 if not queue.succeed(session, job, result):
                     raise _LeaseLost()
         except _LeaseLost:
             log.warning("job %s: lease lost before its result was stored; not stored", job.id)
         return
     with db.write() as session:
-        state = queue.fail_attempt(session, job, outcome.reason, base_backoff_s=settings.backoff_s,
-                                   retryable=outcome.retryable)
-        if state is queue.JobState.failed and kind is not None and kind.on_fail:
-            kind.on_fail(session, job, outcome.reason)
+        queue.fail_attempt(session, job, outcome.reason, base_backoff_s=settings.backoff_s,
+                           retryable=outcome.retryable)
 
 
 class _LeaseLost(Exception):

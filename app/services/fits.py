@@ -7,9 +7,10 @@ import json
 from sqlalchemy import select
 from sqlalchemy.orm import Session, defer
 
-from gaitlab.app.jobs import queue
+from gaitlab.app.jobs.kinds import FIT, FitJob
 from gaitlab.app.db.models import Fit, Job, Subject
 from gaitlab.app.core.storage import Storage
+from gaitlab.app.core.text import safe_json
 from gaitlab.app.services.subjects import NotFound, subject_input
 from gaitlab.app.core.version import code_version
 
@@ -22,16 +23,19 @@ def idempotency_key(kind: str, inputs: dict, parameters: dict) -> str:
 
 
 def request_fit(session: Session, storage: Storage, subject: Subject, *, model: str,
-                trial_id: int | None, seed: int, max_attempts: int) -> tuple[Job, bool]:
-    """The fit job for these inputs: the live one if asked before, else a new one."""
+                trial_id: int | None, seed: int, max_attempts: int,
+                owner_token_id: int | None = None) -> tuple[Job, bool]:
+    """The fit job for these inputs: the live one if asked before, else a new one (owned by
+    `owner_token_id`; QuotaExceeded past that token's quota of live fits)."""
     document, shas = subject_input(session, storage, subject, trial_id)   # 409/404 early
     parameters = {"model": model, "seed": seed, "trial_id": trial_id,
                   "subject": {k: document.get(k) for k in
                               ("height_m", "mass_kg", "segment_lengths_m", "markers")}}
-    key = idempotency_key("fit", shas, parameters)
-    return queue.enqueue(session, "fit", {"subject_id": subject.id, "model": model,
-                                          "trial_id": trial_id, "seed": seed},
-                         max_attempts=max_attempts, idempotency_key=key)
+    key = idempotency_key(FIT.name, shas, parameters)
+    return FIT.enqueue(session, FitJob(subject_id=subject.id, model=model, trial_id=trial_id,
+                                       seed=seed),
+                       max_attempts=max_attempts, owner_token_id=owner_token_id,
+                       idempotency_key=key)
 
 
 def fit_metrics(document: dict | None) -> dict:
@@ -49,8 +53,9 @@ def get_fit(session: Session, fit_id: int) -> Fit:
 
 
 def fit_view(fit: Fit) -> dict:
-    """The stored gaitlab.fit.v1 document, with the service's `fit_id` and `provenance` added."""
-    return {**(fit.document or {}), "fit_id": fit.id, "provenance": fit.provenance}
+    """The stored gaitlab.fit.v1 document, with the service's `fit_id` and `provenance` added
+    (text made safe: no lone surrogates or control characters reach a response)."""
+    return safe_json({**(fit.document or {}), "fit_id": fit.id, "provenance": fit.provenance})
 
 
 def fit_for_job(session: Session, job_id: int) -> Fit | None:

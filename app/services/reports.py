@@ -24,7 +24,7 @@ from sqlalchemy.orm import Session
 
 from gaitlab.app.core.cache import LruCache
 from gaitlab.app.db.models import Fit, Subject, iso_utc
-from gaitlab.app.jobs.kinds import json_safe
+from gaitlab.app.core.text import safe_json as json_safe
 from gaitlab.app.services.fits import fit_metrics, subject_fits
 from gaitlab.app.services.subjects import CODE_PATTERN, get_subject, no_subject, subject_trials, subject_view
 from gaitlab.app.services.trials import trial_summary, trial_view

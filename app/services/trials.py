@@ -1,21 +1,28 @@
-"""Trials: uploading a file (stored once by content; the same file is the same trial) and the
-trial's view, whose state follows its processing job until that job has finished."""
+"""Trials: uploading a file (stored once by content; the same file is the same trial), the
+trial's view, whose state follows its processing job until that job has finished, and
+re-processing a trial whose processing failed or was cancelled.
+
+    add_trial(session, subject, stored, fmt, kind, file_name, max_attempts, owner_token_id=None)
+    reprocess_trial(session, trial, max_attempts, owner_token_id=None) -> Job   (Conflict unless
+                                                            the trial's processing has failed)
+    trial_view(session, trial, subject_code, with_result=True) -> dict   (text made safe)
+"""
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
 from typing import BinaryIO
 
+from gaitlab.app.core.config import Settings
+from gaitlab.app.core.formats import UnsupportedFile, detect_format
+from gaitlab.app.core.storage import Storage, StoredFile
+from gaitlab.app.core.text import safe_json
+from gaitlab.app.db.models import Job, JobState, Subject, Trial, TrialState
+from gaitlab.app.jobs.kinds import PROCESS_TRIAL, TrialJob
+from gaitlab.app.services.subjects import Conflict, NotFound
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
-
-from gaitlab.app.jobs import queue
-from gaitlab.app.core.config import Settings
-from gaitlab.app.db.models import Job, JobState, Subject, Trial, TrialState
-from gaitlab.app.core.formats import UnsupportedFile, detect_format
-from gaitlab.app.core.storage import Storage, StoredFile
-from gaitlab.app.services.subjects import Conflict, NotFound
 
 TRIAL_KINDS = ("static", "walk")
 _BAD_NAME = re.compile(r"[/\\\x00-\x1f\x7f]")
@@ -49,9 +56,9 @@ class Upload:
 
 
 def add_trial(session: Session, subject: Subject, stored: StoredFile, fmt: str, kind: str,
-              file_name: str, max_attempts: int) -> Upload:
+              file_name: str, max_attempts: int, *, owner_token_id: int | None = None) -> Upload:
     """The trial for this file: the existing one (same sha256), or a new one with its
-    processing job queued, in one transaction."""
+    processing job queued (owned by `owner_token_id`), in one transaction."""
     existing = session.scalar(select(Trial).where(Trial.sha256 == stored.sha256))
     if existing is None:
         trial = Trial(subject_id=subject.id, sha256=stored.sha256, kind=kind, file_name=file_name,
@@ -62,14 +69,38 @@ def add_trial(session: Session, subject: Subject, stored: StoredFile, fmt: str, 
         except IntegrityError:          # the same file, uploaded at the same moment
             existing = session.scalar(select(Trial).where(Trial.sha256 == stored.sha256))
         else:
-            job, _ = queue.enqueue(session, "process_trial", {"trial_id": trial.id},
-                                   max_attempts=max_attempts, idempotency_key=None)
+            job, _ = PROCESS_TRIAL.enqueue(session, TrialJob(trial_id=trial.id),
+                                           max_attempts=max_attempts,
+                                           owner_token_id=owner_token_id)
             trial.job_id = job.id
             return Upload(trial, True)
     if existing.subject_id != subject.id:
         raise Conflict(f"this file was uploaded before as trial {existing.id} of another subject; "
                        "a trial belongs to one subject")
     return Upload(existing, False)
+
+
+def reprocess_trial(session: Session, trial: Trial, max_attempts: int, *,
+                    owner_token_id: int | None = None) -> Job:
+    """Queue the trial's processing again when it has failed (or was cancelled); the trial is
+    queued again with its error cleared. Conflict while it is queued, running or processed."""
+    state, _ = trial_state(session, trial)
+    if state != TrialState.failed.value:
+        raise Conflict(f"trial {trial.id} is {state}; only a trial whose processing failed or was "
+                       "cancelled can be processed again")
+    job, _ = PROCESS_TRIAL.enqueue(session, TrialJob(trial_id=trial.id), max_attempts=max_attempts,
+                                   owner_token_id=owner_token_id)
+    trial.job_id, trial.state, trial.error = job.id, TrialState.queued, None
+    session.flush()
+    return job
+
+
+def failed_trials(session: Session, subject: Subject | None = None) -> list[Trial]:
+    """Trials whose processing has finally failed (or was cancelled), oldest first."""
+    query = select(Trial).where(Trial.state == TrialState.failed).order_by(Trial.id)
+    if subject is not None:
+        query = query.where(Trial.subject_id == subject.id)
+    return list(session.scalars(query))
 
 
 def trial_summary(result: dict | None) -> dict | None:
@@ -102,10 +133,12 @@ def trial_state(session: Session, trial: Trial) -> tuple[str, str | None]:
 
 
 def trial_view(session: Session, trial: Trial, subject_code: str, *, with_result: bool = True) -> dict:
+    """The trial as the API shows it; every string made safe (rows stored before the queue
+    cleaned text may hold lone surrogates, which no JSON response can carry)."""
     state, error = trial_state(session, trial)
     view = {"trial_id": trial.id, "subject_id": subject_code, "sha256": trial.sha256,
             "kind": trial.kind, "file_name": trial.file_name, "size_bytes": trial.size_bytes,
             "format": trial.file_format, "state": state, "job_id": trial.job_id, "error": error}
     if with_result:
         view["result"], view["provenance"] = trial.result, trial.provenance
-    return view
+    return safe_json(view)

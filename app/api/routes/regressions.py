@@ -4,31 +4,37 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Path
-
-from gaitlab.app.jobs import queue
 from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
 from gaitlab.app.api.problems import responses
-from gaitlab.app.api.schemas import MAX_ID, RegressionAccepted, RegressionOut, RegressionRequest
-from gaitlab.app.db.models import Job, Regression
-from gaitlab.app.services.regress import check_tolerance
+from gaitlab.app.api.schemas import (
+    MAX_ID,
+    RegressionAccepted,
+    RegressionOut,
+    RegressionRequest,
+)
 from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.db.models import Job, Regression
+from gaitlab.app.jobs.kinds import REGRESSION, RegressionJob
+from gaitlab.app.services.regress import check_tolerance
 from gaitlab.app.services.subjects import NotFound
 
 router = APIRouter(tags=["regressions"], responses=responses(400, 401, 403, 422))
 
 
 @router.post("/regressions", status_code=202, response_model=RegressionAccepted,
-             responses=responses(400))
+             responses=responses(400, 429))
 def post_regression(body: RegressionRequest, session: WriteSession, settings: SettingsDep,
                     principal: Annotated[Principal, require("regress")]) -> dict:
     """Re-run the stored fits chosen by the filter (all when empty) with this code."""
-    tolerance = check_tolerance(body.tolerance)
+    tolerance = check_tolerance(body.tolerance.model_dump(exclude_none=True)
+                                if body.tolerance else None)
     selection = body.model_dump(exclude={"tolerance"}, exclude_none=True)
     regression = Regression(selection=selection, tolerance=tolerance)
     session.add(regression)
     session.flush()
-    job, _ = queue.enqueue(session, "regression", {"regression_id": regression.id},
-                           max_attempts=1)
+    job, _ = REGRESSION.enqueue(session, RegressionJob(regression_id=regression.id),
+                                max_attempts=settings.max_attempts,
+                                owner_token_id=principal.token_id)
     regression.job_id = job.id
     audit(principal, "regression.request", regression=regression.id)
     return {"job_id": job.id, "regression_id": regression.id}

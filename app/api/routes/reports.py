@@ -10,11 +10,13 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
-from gaitlab.app.jobs import queue
+from gaitlab.app.jobs.kinds import (COHORT_REPORT, SUBJECT_REPORT, CohortReportJob,
+                                    SubjectReportJob)
 from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
 from gaitlab.app.api.problems import HTTPProblem, responses
 from gaitlab.app.api.schemas import JobAccepted
-from gaitlab.app.services.reports import cohort_report, subject_report, subject_report_json
+from gaitlab.app.services.reports import (cohort_report, subject_report, subject_report_json,
+                                          subject_report_version)
 from gaitlab.app.core.security import Principal
 from gaitlab.app.services.subjects import get_subject
 
@@ -111,13 +113,18 @@ def get_cohort_report(request: Request, _browser: BrowserRedirect, session: Read
 def post_subject_report(subject_id: str, session: WriteSession, settings: SettingsDep,
                         principal: Annotated[Principal, require("read_reports")]) -> dict:
     subject = get_subject(session, subject_id)
-    job, _ = queue.enqueue(session, "subject_report", {"subject_id": subject.id},
-                           max_attempts=settings.max_attempts)
+    job, _ = SUBJECT_REPORT.enqueue(session, SubjectReportJob(subject_id=subject.id),
+                                    max_attempts=settings.max_attempts,
+                                    owner_token_id=principal.token_id,
+                                    # the same report version: the same job, one snapshot
+                                    idempotency_key=SUBJECT_REPORT.name + ":" +
+                                    subject_report_version(session, subject.code))
     return {"job_id": job.id}
 
 
 @router.post("/cohort/report", status_code=202, response_model=JobAccepted)
 def post_cohort_report(session: WriteSession, settings: SettingsDep,
                        principal: Annotated[Principal, require("read_reports")]) -> dict:
-    job, _ = queue.enqueue(session, "cohort_report", {}, max_attempts=settings.max_attempts)
+    job, _ = COHORT_REPORT.enqueue(session, CohortReportJob(), max_attempts=settings.max_attempts,
+                                   owner_token_id=principal.token_id)
     return {"job_id": job.id}

@@ -1,4 +1,5 @@
-"""Trials: POST /subjects/{id}/trials (multipart `file`), GET /trials/{id}.
+"""Trials: POST /subjects/{id}/trials (multipart `file`), GET /trials/{id},
+POST /trials/{id}/reprocess.
 
 The upload is streamed to a temporary file (never held in memory whole), checked (format from the
 content, C3D length against its header, size limit), then renamed into the content-addressed
@@ -11,16 +12,29 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
-from starlette.datastructures import UploadFile
-
-from gaitlab.app.api.deps import DatabaseDep, ReadSession, SettingsDep, require
+from gaitlab.app.api.deps import (
+    DatabaseDep,
+    ReadSession,
+    SettingsDep,
+    WriteSession,
+    require,
+)
 from gaitlab.app.api.problems import HTTPProblem, responses
-from gaitlab.app.api.schemas import MAX_ID, TrialAccepted, TrialOut
-from gaitlab.app.db.models import Subject
+from gaitlab.app.api.schemas import MAX_ID, TrialAccepted, TrialOut, TrialReprocessing
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
+from gaitlab.app.db.models import Subject
 from gaitlab.app.services.subjects import get_subject
-from gaitlab.app.services.trials import add_trial, check_file_name, get_trial, store_upload, trial_state
+from gaitlab.app.services.trials import (
+    add_trial,
+    check_file_name,
+    get_trial,
+    reprocess_trial,
+    store_upload,
+    trial_state,
+    trial_view,
+)
+from starlette.datastructures import UploadFile
 
 router = APIRouter(tags=["trials"], responses=responses(400, 401, 403, 404, 422))
 
@@ -58,7 +72,7 @@ async def post_trial(subject_id: str, request: Request, db: DatabaseDep, setting
     finally:
         await upload.close()
     body, created = await run_in_threadpool(_record, db, subject, stored, fmt, kind, name,
-                                            settings.max_attempts)
+                                            settings.max_attempts, principal.token_id)
     audit(principal, "trial.upload", subject=subject.code, trial=body["trial_id"], new=created)
     return JSONResponse(body, status_code=201 if created else 200)
 
@@ -68,18 +82,38 @@ def _subject(db, code: str) -> Subject:
         return get_subject(session, code)
 
 
-def _record(db, subject, stored, fmt, kind, name, max_attempts) -> tuple[dict, bool]:
+def _record(db, subject, stored, fmt, kind, name, max_attempts, owner) -> tuple[dict, bool]:
     with db.write() as session:
-        upload = add_trial(session, subject, stored, fmt, kind, name, max_attempts)
+        upload = add_trial(session, subject, stored, fmt, kind, name, max_attempts,
+                           owner_token_id=owner)
         state, _ = trial_state(session, upload.trial)
         return {"trial_id": upload.trial.id, "sha256": upload.trial.sha256,
                 "state": state}, upload.created
 
 
-@router.get("/trials/{trial_id}", response_model=TrialOut)
-def get_one_trial(trial_id: Annotated[int, Path(ge=1, le=MAX_ID)], session: ReadSession,
+TrialId = Annotated[int, Path(ge=1, le=MAX_ID)]
+
+
+@router.get("/trials/{trial_id}", response_model=TrialOut, responses=responses(404))
+def get_one_trial(trial_id: TrialId, session: ReadSession,
                   principal: Annotated[Principal, require("read")]) -> dict:
-    from gaitlab.app.services.trials import trial_view
+    """The trial, its state and provenance; its processed document (`result`, the curves) only
+    for roles with `read_reports` (an uploader sees state and errors, not patient curves)."""
     trial = get_trial(session, trial_id)
     subject = session.get(Subject, trial.subject_id)
-    return trial_view(session, trial, subject.code)
+    curves = principal.can("read_reports")
+    view = trial_view(session, trial, subject.code, with_result=curves)
+    if not curves:
+        view["provenance"] = None
+    return view
+
+
+@router.post("/trials/{trial_id}/reprocess", status_code=202, response_model=TrialReprocessing,
+             responses=responses(404, 409, 429))
+def post_reprocess(trial_id: TrialId, session: WriteSession, settings: SettingsDep,
+                   principal: Annotated[Principal, require("upload")]) -> dict:
+    """Process a trial again whose processing failed or was cancelled (409 otherwise)."""
+    trial = get_trial(session, trial_id)
+    job = reprocess_trial(session, trial, settings.max_attempts, owner_token_id=principal.token_id)
+    audit(principal, "trial.reprocess", trial=trial.id, job=job.id)
+    return {"trial_id": trial.id, "job_id": job.id, "state": "queued"}

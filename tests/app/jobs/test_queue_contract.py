@@ -21,6 +21,7 @@ from gaitlab.app.jobs import queue
 from gaitlab.app.db.models import Job, JobState
 from gaitlab.app.jobs.worker import drain
 from svc_helpers import fast_settings, start_worker, stop, wait_until
+import queue_kinds  # noqa: F401  (registers the test-only kinds noop, sleep, crash, record)
 
 
 def enqueue(db, kind="noop", payload=None, **kw):

@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 import gaitlab.app.services.regress as regress
-from gaitlab.app.jobs.kinds import json_safe
+from gaitlab.app.core.text import safe_json as json_safe
 from gaitlab.app.db.models import Fit, Subject, Trial, TrialState
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.jobs.worker import drain
@@ -92,7 +92,7 @@ def test_post_regression_runs_through_the_queue(client, db, settings, monkeypatc
     body = client.get(f"/regressions/{r.json()['regression_id']}").json()
     assert body["state"] == "succeeded" and body["passed"] is True
     assert [res["fit_id"] for res in body["results"]] == [fit_id]
-    assert client.post("/regressions", json={"tolerance": {"bogus": 1}}).status_code == 400
+    assert client.post("/regressions", json={"tolerance": {"bogus": 1}}).status_code == 422
     assert client.get("/regressions/999").status_code == 404
     del seen
 
