@@ -31,9 +31,15 @@ from gaitlab.pipeline.gait.events import GaitEvent, detect_events
 from gaitlab.pipeline.gait.force_plates import PlateForces, plate_forces
 from gaitlab.pipeline.gait.half_cycle import HalfCycleResult, find_half_cycle
 from gaitlab.pipeline.io.trial import Trial
-from gaitlab.pipeline.documents.trial import (SCHEMA, ContactDoc, CycleDoc, EventDoc, HipCentresDoc,
+from gaitlab.pipeline.documents.trial import (ContactDoc, CycleDoc, EventDoc, HipCentresDoc,
                                      LabAxesDoc, Pelvis, Source, TrialDocument, points_json)
 from gaitlab.pipeline.window import WindowInputs, window_document
+from gaitlab.pipeline.io.read import read_trial
+from gaitlab.pipeline.kinematics.hip_centres import hip_centres_mm
+from gaitlab.pipeline.kinematics.joint_centres import joint_centres_mm
+from gaitlab.pipeline.kinematics.markers import resolve_markers
+from gaitlab.pipeline.body.subject_size import subject_size
+from gaitlab.pipeline.kinematics.pelvis import pelvis_dimensions
 
 HIP_METHODS = ("harrington", "davis")
 BASELINE_WARN_N = 5.0
@@ -65,8 +71,6 @@ def process_trial(path: str | os.PathLike, *, static_path: str | os.PathLike | N
     place of the files' for everything that needs them (`gaitlab.pipeline.body.subject_size`).
     Every user-fixable problem is a GaitlabError.
     """
-    from gaitlab.pipeline.io.read import read_trial
-
     trial = read_trial(path, timeout_s=timeout_s)
     static = read_trial(static_path, timeout_s=timeout_s) if static_path else None
     return process_read_trial(trial, path, static_trial=static, marker_map=marker_map,
@@ -79,11 +83,6 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
                        hip_method: str = "harrington", subject_height_mm: float | None = None,
                        subject_mass_kg: float | None = None) -> TrialDocument:
     """`process_trial` after reading: `trial` was read from `path` (hashed for `source`)."""
-    from gaitlab.pipeline.kinematics.hip_centres import hip_centres_mm
-    from gaitlab.pipeline.kinematics.joint_centres import joint_centres_mm
-    from gaitlab.pipeline.kinematics.markers import resolve_markers
-    from gaitlab.pipeline.body.subject_size import subject_size
-
     if hip_method not in HIP_METHODS:
         raise GaitlabError(f"unknown hip-centre method {hip_method!r}; use one of "
                            f"{', '.join(HIP_METHODS)}")
@@ -172,8 +171,6 @@ def gait_warnings(gait: GaitAnalysis) -> list[str]:
 
 def _pelvis(markers, static, hip_method):
     """PW/PD from the static trial when given (thesis §6.3.7), else the walking trial's median."""
-    from gaitlab.pipeline.kinematics.pelvis import pelvis_dimensions
-
     source_markers, origin = (static[1], "static") if static else (markers, "walking")
     pelvis = pelvis_dimensions(source_markers)
     return pelvis, Pelvis(width_mm=pelvis.width_mm, depth_mm=pelvis.depth_mm,
@@ -202,7 +199,6 @@ def file_sha256(path: str | os.PathLike) -> str:
 def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings) -> TrialDocument:
     cycle = gait.half_cycle.cycle
     return TrialDocument(
-        schema=SCHEMA,
         source=Source(path=str(Path(path)), sha256=file_sha256(path), format=trial.source_format),
         marker_rate_hz=trial.marker_rate_hz, analog_rate_hz=trial.analog_rate_hz,
         lab_axes=LabAxesDoc(vertical=gait.axes.vertical, progression=gait.axes.progression),

@@ -19,7 +19,7 @@ mass, the plates' calibration or unsteady walking. The GRF is not rescaled.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,6 +30,19 @@ from gaitlab.pipeline.body.subject_size import SubjectSize
 from gaitlab.pipeline.kinetics.window_moments import FILTER_KIND
 from gaitlab.pipeline.documents.trial import (BodyWeightDoc, Filter, GrfDoc, GrfSideDoc, NormalisedDoc,
                                      SagittalDoc, numbers_json, points_json)
+from gaitlab.pipeline.kinematics.sagittal import floor_height_mm, sagittal_origin_x_mm
+from gaitlab.pipeline.kinetics.window_moments import DocumentMoments, document_moments
+from gaitlab.pipeline.kinematics.sagittal import sagittal_joint_centres
+from gaitlab.pipeline.body.anthropometry import hat_cm_above_hip_mm
+from gaitlab.pipeline.kinematics.hip_centres import hip_centres_mm
+from gaitlab.pipeline.kinematics.pelvis import pelvis_dimensions
+from gaitlab.pipeline.kinematics.sagittal import segment_angles_deg
+from gaitlab.pipeline.kinematics.normalise import normalise_half_cycle
+from gaitlab.pipeline.io.trial import Trial
+from gaitlab.pipeline.kinematics.markers import MarkerSet
+from gaitlab.pipeline.kinematics.joint_centres import JointCentres
+from gaitlab.pipeline.gait.contacts import Contact
+from gaitlab.pipeline.gait.force_plates import PlateForces
 
 N_POINTS = 51
 WEIGHT_CHECK_PERCENT = (95.0, 105.0)
@@ -40,19 +53,19 @@ WEIGHT_SOURCES = {"subject": "the subject's mass given to processing",
 
 @dataclass(frozen=True)
 class WindowInputs:
-    trial: object                 # gaitlab.pipeline.io.trial.Trial
-    static: tuple | None          # (Trial, MarkerSet) of the static trial, or None
-    markers: object               # MarkerSet of the walking trial
+    trial: Trial
+    static: tuple[Trial, MarkerSet] | None   # the static trial and its markers, or None
+    markers: MarkerSet            # of the walking trial
     axes: LabAxes
     cycle: HalfCycle
-    joints: object                # gaitlab.pipeline.kinematics.joint_centres.JointCentres (lab)
-    contacts: list
-    plates: tuple
+    joints: JointCentres          # lab frame
+    contacts: list[Contact]
+    plates: tuple[PlateForces, ...]
     floor_mm: float | None        # plate surface along up, None without plates
     pelvis_centre_mm: np.ndarray | None
     hip_method: str = "harrington"
     leg_length_mm: float | None = None   # for Davis hips in the static trial
-    size: SubjectSize = SubjectSize()    # the height and mass to use, with their sources
+    size: SubjectSize = field(default_factory=SubjectSize)   # the height and mass to use, with their sources
 
 
 @dataclass(frozen=True)
@@ -68,8 +81,6 @@ class WindowDocument:
 
 def window_document(inputs: WindowInputs) -> WindowDocument:
     """Sagittal and normalised channels of the half cycle (module docstring)."""
-    from gaitlab.pipeline.kinematics.sagittal import floor_height_mm, sagittal_origin_x_mm
-
     cycle, axes, time_s = inputs.cycle, inputs.axes, inputs.trial.time_s
     warnings: list[str] = []
     frames = np.flatnonzero((time_s >= cycle.start_s - 1e-6) & (time_s <= cycle.end_s + 1e-6))
@@ -106,8 +117,6 @@ def window_document(inputs: WindowInputs) -> WindowDocument:
 
 def _moments(inputs, points, frames, targets_s, grf, grf_targets, weight, origin_x, floor, warnings):
     """Joint moments (gaitlab.pipeline.kinetics.window_moments); null without the GRF or the subject's size."""
-    from gaitlab.pipeline.kinetics.window_moments import DocumentMoments, document_moments
-
     if weight is None:
         return DocumentMoments(None, None, None)
     found = document_moments(inputs, points, frames, targets_s, grf, grf_targets, weight, origin_x,
@@ -118,8 +127,6 @@ def _moments(inputs, points, frames, targets_s, grf, grf_targets, weight, origin
 
 
 def _joint_centres(inputs, origin_x, floor, hat_above) -> dict[str, np.ndarray]:
-    from gaitlab.pipeline.kinematics.sagittal import sagittal_joint_centres
-
     lift = 0.0 if hat_above is None else hat_above
     points = sagittal_joint_centres(inputs.joints, inputs.cycle.lead_side, inputs.axes, origin_x,
                                     floor, lift)
@@ -130,22 +137,16 @@ def _joint_centres(inputs, origin_x, floor, hat_above) -> dict[str, np.ndarray]:
 
 def _hat_above_hip_mm(inputs: WindowInputs, floor_mm: float, warnings: list[str]) -> float | None:
     """Winter/thesis HAT CM height above the hip; the static trial's hip height when given."""
-    from gaitlab.pipeline.body.anthropometry import hat_cm_above_hip_mm
-
     height = inputs.size.height_mm
     if not height:
         warnings.append("no subject height (none given, none in the trial or its static trial): "
                         "hat_cm and the hat segment angle are null")
         return None
-    hip_height = _static_hip_height_mm(inputs, floor_mm) if inputs.static else None
+    hip_height = _static_hip_height_mm(inputs.static[1], inputs, floor_mm) if inputs.static else None
     return hat_cm_above_hip_mm(float(height), hip_height)
 
 
-def _static_hip_height_mm(inputs: WindowInputs, floor_mm: float) -> float | None:
-    from gaitlab.pipeline.kinematics.hip_centres import hip_centres_mm
-    from gaitlab.pipeline.kinematics.pelvis import pelvis_dimensions
-
-    static_markers = inputs.static[1]
+def _static_hip_height_mm(static_markers: MarkerSet, inputs: WindowInputs, floor_mm: float) -> float | None:
     hips = hip_centres_mm(static_markers, pelvis_dimensions(static_markers),
                           method=inputs.hip_method, leg_length_mm=inputs.leg_length_mm)
     heights = ((hips.left + hips.right) / 2.0) @ inputs.axes.vertical_unit
@@ -165,7 +166,7 @@ def _grf_percent_bw(inputs: WindowInputs, time_s: np.ndarray, warnings: list[str
              for role, side in sides.items()}
     if weight is None:
         single = (time_s > cycle.toe_off_s) & (time_s < cycle.end_s)
-        weight = body_weight(inputs.size.mass_kg, inputs.size.mass_source, force["lead"][single, 1])
+        weight = body_weight(inputs.size, force["lead"][single, 1])
     if weight is None:
         warnings.append("no body weight (no subject mass, no single-support force): GRF null")
         return {role: np.full_like(f, np.nan) for role, f in force.items()}, None
@@ -204,8 +205,6 @@ def _mean_vertical_percent_bw(grf_targets: dict[str, np.ndarray], weight: BodyWe
 
 
 def _angles(points: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    from gaitlab.pipeline.kinematics.sagittal import segment_angles_deg
-
     return segment_angles_deg(points)
 
 
@@ -218,8 +217,6 @@ def _channels(points, angles, grf) -> dict:
 def _normalised(time_s, points, angles, grf_at_targets, cycle) -> dict:
     """Kinematics resampled (cubic, whole-trial data so 0 % and 50 % fall exactly on the events);
     the GRF was evaluated directly at the 51 target times from the analog samples."""
-    from gaitlab.pipeline.kinematics.normalise import normalise_half_cycle
-
     def norm(values):
         return normalise_half_cycle(time_s, values, cycle.start_s, cycle.end_s, N_POINTS)
 

@@ -8,6 +8,7 @@ of PEAK_N, the COP moves from heel to toe. Marker positions are built in a "cano
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,7 +53,7 @@ def _foot_heel_track(side: str, time_s: np.ndarray) -> np.ndarray:
     prints = [earlier] + prints + [(len(CONTACTS) + (0 if side == "right" else 1), prints[-1][1] + 1.0)]
     xs = np.full(time_s.size, np.nan)
     zs = np.full(time_s.size, 50.0)
-    for (k0, t0), (k1, t1) in zip(prints[:-1], prints[1:]):
+    for (k0, t0), (k1, t1) in itertools.pairwise(prints):
         lift = t0 + STANCE_S
         stance = (time_s >= t0) & (time_s < lift)
         xs[stance] = footprint_x_mm(k0)

@@ -18,7 +18,7 @@ def trial_from_points(points: dict[str, np.ndarray], descriptions: dict[str, str
                  marker_descriptions=described, markers_mm=stacked, analog_rate_hz=None)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def read_real(path: str) -> Trial:
     """A real C3D read in-process (trusted test data), cached across tests."""
     from gaitlab.pipeline.io.c3d_reader import read_c3d

@@ -45,9 +45,9 @@ def drop_pg_database(name: str) -> None:
 
 
 def fast_settings(data_dir: Path, database_url: str, **changes) -> Settings:
-    values = dict(data_dir=data_dir, database_url=database_url, lease_s=1.5, heartbeat_s=0.2,
-                  poll_s=0.05, backoff_s=0.05, max_attempts=3, job_time_limit_s=60.0,
-                  job_memory_mb=4096)
+    values = {"data_dir": data_dir, "database_url": database_url, "lease_s": 1.5, "heartbeat_s": 0.2,
+              "poll_s": 0.05, "backoff_s": 0.05, "max_attempts": 3, "job_time_limit_s": 60.0,
+              "job_memory_mb": 4096}
     values.update(changes)
     return Settings(**values)
 
@@ -117,7 +117,7 @@ class Server:
         self.proc = None
 
     def start(self):
-        self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")
+        self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")  # noqa: SIM115 — closed in stop()
         self.proc = subprocess.Popen([*GAITLAB, "serve", "--port", str(self.port), "--workers",
                                       str(self.workers), "--api-processes", str(self.api_processes)],
                                      env=service_env(self.settings),

@@ -1,10 +1,12 @@
 """Experiment: rescale the trial's GRF targets so the mean total vertical GRF over the half cycle is
 100 % (what a periodic model must have), then fit Continuous (docs/fits.md). An experiment,
 not the pipeline. Usage: python tools/grf_weight_experiment.py [pig] [walk] [qual]"""
-import sys, dataclasses, numpy as np
+import sys
+import dataclasses
+import numpy as np
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
 sys.argv = [sys.argv[0]] + sys.argv[1:]
-from gaitlab.pipeline.fit import targets as tg, subject_fit
+from gaitlab.pipeline.fit import targets as tg, subject_fit  # noqa: E402 — after the argv edit above
 orig = tg.from_documents
 def scaled(chosen, others=()):
     t = orig(chosen, others)
@@ -14,4 +16,4 @@ def scaled(chosen, others=()):
     mean = {k: (v * f if k[0] == "grf_percent_bw" else v) for k, v in t.mean.items()}
     return dataclasses.replace(t, mean=mean)
 subject_fit.tg.from_documents = scaled
-exec(open(__import__("pathlib").Path(__file__).with_name("continuous_figures.py")).read())
+exec(__import__("pathlib").Path(__file__).with_name("continuous_figures.py").read_text())

@@ -54,7 +54,7 @@ def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float
             model.addForce(actuator)
             controller.addActuator(actuator)
             function = osim.SimmSpline()
-            for t, value in zip(times, values[:, i]):
+            for t, value in zip(times, values[:, i], strict=True):
                 function.addPoint(float(t), float(-value))
             controller.prescribeControlForActuator(f"M{i + 1}", function)
         model.addController(controller)
@@ -73,7 +73,7 @@ def simulate(chain: Chain, schedule, theta0, omega0, duration_s: float, accuracy
     state = model.initSystem()
     relative = np.diff(np.concatenate([[0.0], theta0]))
     relative_speed = np.diff(np.concatenate([[0.0], omega0]))
-    for joint, q, u in zip(joints, relative, relative_speed):
+    for joint, q, u in zip(joints, relative, relative_speed, strict=True):
         coordinate = joint.upd_coordinates(0)
         coordinate.setValue(state, float(q), False)
         coordinate.setSpeedValue(state, float(u))

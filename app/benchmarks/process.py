@@ -9,6 +9,7 @@ same baseline.
 """
 from __future__ import annotations
 
+import functools
 import statistics
 import time
 from pathlib import Path
@@ -40,7 +41,7 @@ def run() -> list[dict]:
         raw.append(_timed(lambda: ezc3d.c3d(str(path), extract_forceplat_data=True)))
         whole.append(_timed(lambda: process_trial(path)))
         trial = read_trial(path)
-        after.append(_timed(lambda: process_read_trial(trial, path)))
+        after.append(_timed(functools.partial(process_read_trial, trial, path)))
     baseline = statistics.median(raw)
     return [_figure(f"process {path.name} (whole step)", statistics.median(whole), baseline,
                     "≤ 1.5× raw read"),

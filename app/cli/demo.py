@@ -35,12 +35,12 @@ def run(args) -> int:
 def summary_lines(document) -> list[str]:
     """A short human summary of a `TrialDocument`."""
     d = document
-    lines = [f"trial     {Path(d.source.path).name} ({d.source.format}, {d.marker_rate_hz:g} Hz markers"
-             f", {d.analog_rate_hz or 0:g} Hz analog, {len(d.time_s)} frames)",
+    lines = [(f"trial     {Path(d.source.path).name} ({d.source.format}, {d.marker_rate_hz:g} Hz markers"
+              f", {d.analog_rate_hz or 0:g} Hz analog, {len(d.time_s)} frames)"),
              f"lab axes  up {d.lab_axes.vertical}, walking {d.lab_axes.progression}",
              "markers   " + " ".join(f"{k}={v}" if k != v else k for k, v in d.markers_used.items()),
-             f"pelvis    width {d.pelvis.width_mm:.1f} mm, depth {d.pelvis.depth_mm:.1f} mm "
-             f"(from the {d.pelvis.from_trial} trial), hip centres: {d.pelvis.hip_centre_method}"]
+             (f"pelvis    width {d.pelvis.width_mm:.1f} mm, depth {d.pelvis.depth_mm:.1f} mm "
+              f"(from the {d.pelvis.from_trial} trial), hip centres: {d.pelvis.hip_centre_method}")]
     for c in d.contacts:
         end = f"{c.end_s:.3f}" if c.end_s is not None else "end of trial"
         lines.append(f"contact   plate {c.plate}: {c.side or '?'} {c.start_s:.3f}–{end} s, "

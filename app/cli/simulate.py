@@ -55,4 +55,4 @@ def run(args) -> int:
     return 0
 
 
-__all__ = ["register", "run", "read_spec"]
+__all__ = ["read_spec", "register", "run"]

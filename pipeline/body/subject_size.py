@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io.trial import Trial
 
 DISAGREE_FRACTION = 0.02
 HEIGHT_RANGE_MM = (500.0, 2600.0)       # gaitlab.subject.v1's height_m range (the subject schemas use these)
@@ -28,7 +29,7 @@ class SubjectSize:
     mass_source: str | None = None      # "subject" | "trial" | "static"; None without a mass
 
 
-def subject_size(trial, static_trial=None, *, subject_height_mm: float | None = None,
+def subject_size(trial: Trial, static_trial: Trial | None = None, *, subject_height_mm: float | None = None,
                  subject_mass_kg: float | None = None) -> tuple[SubjectSize, list[str]]:
     """The height and mass to use for `trial` (a `gaitlab.pipeline.io.trial.Trial`), and warnings where the
     caller's value overrides a file's that differs (module docstring)."""
@@ -42,7 +43,8 @@ def subject_size(trial, static_trial=None, *, subject_height_mm: float | None = 
     return SubjectSize(height, height_source, mass, mass_source), height_notes + mass_notes
 
 
-def _choose(what: str, unit: str, given: float | None, files: list[tuple[str, float | None]]):
+def _choose(what: str, unit: str, given: float | None, files: list[tuple[str, float | None]]
+            ) -> tuple[float | None, str | None, list[str]]:
     """(value, source, warnings): the caller's value, else the first file value present."""
     present = [(name, float(value)) for name, value in files if value]
     if given is None:
@@ -57,7 +59,7 @@ def _choose(what: str, unit: str, given: float | None, files: list[tuple[str, fl
     return given, "subject", notes
 
 
-def _check(what: str, value, bounds: tuple[float, float], unit: str, per_alt: float = 1.0,
+def _check(what: str, value: float | str | None, bounds: tuple[float, float], unit: str, per_alt: float = 1.0,
            alt_unit: str | None = None) -> None:
     """A GaitlabError unless `value` (None: not given) is a number inside `bounds` (in `unit`);
     the message repeats it in `alt_unit` (= `per_alt` units), the unit users type."""

@@ -7,13 +7,13 @@ JSON; the `schema` field is stored as `schema_` in Python (pydantic reserves `sc
 """
 from __future__ import annotations
 
-from typing import Literal, Optional
+from typing import Final, Literal, Optional
 
 import numpy as np
 
 from pydantic import BaseModel, ConfigDict, Field
 
-SCHEMA = "gaitlab.trial.v1"
+SCHEMA: Final = "gaitlab.trial.v1"
 Side = Literal["left", "right"]
 Point3 = Optional[list[float]]          # [x, y, z] mm, or null for a gap
 Point2 = Optional[list[float]]          # [x, y] mm in the sagittal frame, or null

@@ -75,7 +75,7 @@ def load_intervals(vertical_N: np.ndarray, rate_hz: float) -> list[tuple[int, in
     edges = np.diff(np.concatenate([[False], above_off, [False]]).astype(np.int8))
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
     min_samples = MIN_DURATION_S * rate_hz
-    return [(int(a), int(b)) for a, b in zip(starts, stops)
+    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)
             if (vertical_N[a:b + 1] > ON_N).any() and b - a + 1 >= min_samples]
 
 
@@ -95,7 +95,7 @@ def _classify(plate, first, last, feet, marker_rate_hz, axes) -> Contact:
     cop = _cop_at_frames(plate, frames, marker_rate_hz)
     distance = {side: _distance_to_foot(cop, parts, frames, axes) for side, parts in feet.items()}
     medians = {side: np.nanmedian(d) for side, d in distance.items() if np.isfinite(d).any()}
-    side = min(medians, key=medians.get) if medians else None
+    side = min(medians, key=lambda s: medians[s]) if medians else None
     reasons, shared_s = [], None
     if first == 0:
         reasons.append("the plate is loaded from the first sample")

@@ -88,20 +88,20 @@ def hip_centres_mm(markers: MarkerSet, pelvis: PelvisDimensions, method: str = "
     if method not in METHODS:
         raise GaitlabError(f"unknown hip-centre method {method!r}; use one of {', '.join(METHODS)}")
     frame = pelvis_frame(markers)
-    source = None
+    source, davis_leg_mm = None, None       # the leg length only Davis uses
     if method == "davis":
         source = "given"
         if leg_length_mm is None:
             leg_length_mm, source = estimated_leg_length_mm(markers), "estimated from ASIS–malleolus markers"
         if not np.isfinite(leg_length_mm) or not 500.0 <= leg_length_mm <= 1300.0:
             raise GaitlabError(f"leg length {leg_length_mm} mm is implausible (expected 500–1300 mm)")
+        davis_leg_mm = float(leg_length_mm)
     centres = {}
     for side in ("left", "right"):
-        if method == "harrington":
+        if davis_leg_mm is None:
             local = harrington_pelvis_mm(pelvis, side)
         else:
-            local = davis_pelvis_mm(pelvis, side, float(leg_length_mm))
+            local = davis_pelvis_mm(pelvis, side, davis_leg_mm)
         centres[side] = frame.origin_mm + np.einsum("nij,j->ni", frame.rotation, local)
     return HipCentres(left=centres["left"], right=centres["right"], method=method,
-                      leg_length_mm=None if method == "harrington" else float(leg_length_mm),
-                      leg_length_source=source)
+                      leg_length_mm=davis_leg_mm, leg_length_source=source)

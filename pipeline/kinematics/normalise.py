@@ -51,7 +51,7 @@ def _interpolate_column(time_s: np.ndarray, column: np.ndarray, targets: np.ndar
     valid = np.isfinite(column)
     # runs of consecutive valid samples: [start, stop)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], valid.astype(int), [0]])))
-    for start, stop in zip(edges[::2], edges[1::2]):
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
         t, y = time_s[start:stop], column[start:stop]
         slack = 1e-9 * max(1.0, abs(t[-1]))              # a target on a sample, up to rounding, is on it
         inside = (targets >= t[0] - slack) & (targets <= t[-1] + slack)

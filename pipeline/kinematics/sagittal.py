@@ -26,6 +26,9 @@ import numpy as np
 
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io.trial import Trial
+from gaitlab.pipeline.kinematics.joint_centres import JointCentres
+from gaitlab.pipeline.kinematics.markers import MarkerSet
 
 MARKER_RADIUS_MM = 7.0
 FOOT_MARKERS = ("LHEE", "RHEE", "LTOE", "RTOE", "LMT1", "RMT1", "LMT5", "RMT5")
@@ -55,15 +58,16 @@ def segment_angle_deg(distal_xy: np.ndarray, proximal_xy: np.ndarray) -> np.ndar
     return np.degrees(np.arctan2(-(proximal[..., 0] - distal[..., 0]), proximal[..., 1] - distal[..., 1]))
 
 
-def floor_height_mm(trial, axes: LabAxes, markers=None, marker_radius_mm: float = MARKER_RADIUS_MM) -> FloorLevel:
+def floor_height_mm(trial: Trial, axes: LabAxes, markers: MarkerSet | None = None,
+                    marker_radius_mm: float = MARKER_RADIUS_MM) -> FloorLevel:
     """Floor level along the lab vertical (module docstring): plate corners, else lowest foot marker."""
     corners = [np.asarray(p.corners_mm, float) for p in trial.plates if p.corners_mm is not None]
     corners = [c for c in corners if c.shape == (4, 3) and np.isfinite(c).all()]
     if corners:
         return FloorLevel(float(np.mean(np.concatenate(corners) @ axes.vertical_unit)), "force_plate_corners")
-    positions = getattr(markers, "positions_mm", {}) if markers is not None else {}
-    heights = [positions[n] @ axes.vertical_unit for n in FOOT_MARKERS if n in positions]
-    heights = np.concatenate(heights) if heights else np.array([])
+    positions = markers.positions_mm if markers is not None else {}
+    per_marker = [positions[n] @ axes.vertical_unit for n in FOOT_MARKERS if n in positions]
+    heights = np.concatenate(per_marker) if per_marker else np.array([])
     heights = heights[np.isfinite(heights)]
     if heights.size == 0:
         raise GaitlabError("cannot find the floor: the file has no force-plate corners and no heel/toe "
@@ -86,8 +90,9 @@ def to_sagittal_mm(points_mm: np.ndarray, axes: LabAxes, origin_x_mm: float, flo
     return xy - np.array([origin_x_mm, floor_mm])
 
 
-def sagittal_joint_centres(centres, lead_side: str, axes: LabAxes, origin_x_mm: float, floor_mm: float,
-                           hat_above_hip_mm: float, frames=slice(None)) -> dict[str, np.ndarray]:
+def sagittal_joint_centres(centres: JointCentres, lead_side: str, axes: LabAxes, origin_x_mm: float,
+                           floor_mm: float, hat_above_hip_mm: float,
+                           frames: slice = slice(None)) -> dict[str, np.ndarray]:
     """Contract joint centres {name: (n, 2)} from `JointCentres` (lab) over `frames`.
 
     hip = mean of the left and right hip centres (bilateral symmetry, thesis §6.3.7); hat_cm = the

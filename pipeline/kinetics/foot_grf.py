@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.pipeline.body.subject_size import SubjectSize
 from gaitlab.pipeline.gait.contacts import Contact
 from gaitlab.pipeline.gait.force_plates import PlateForces
 
@@ -52,12 +53,11 @@ def foot_grf_N(side: str, time_s: np.ndarray, contacts: list[Contact],
     return total
 
 
-def body_weight(mass_kg: float | None, mass_source: str | None,
-                stance_vertical_N: np.ndarray) -> BodyWeight | None:
+def body_weight(size: SubjectSize, stance_vertical_N: np.ndarray) -> BodyWeight | None:
     """Body weight in N: mass × g (source: where the mass came from, `SubjectSize.mass_source`),
     else the mean single-support vertical force; None when neither is known."""
-    if mass_kg:
-        return BodyWeight(float(mass_kg) * G_M_S2, mass_source)
+    if size.mass_kg and size.mass_source:
+        return BodyWeight(float(size.mass_kg) * G_M_S2, size.mass_source)
     finite = stance_vertical_N[np.isfinite(stance_vertical_N)]
     if finite.size < 3 or finite.mean() <= 0:
         return None

@@ -57,7 +57,7 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     for column in range(flat.shape[1]):
         finite = np.isfinite(flat[:, column])
         edges = np.flatnonzero(np.diff(np.concatenate([[0], finite.astype(int), [0]])))
-        for start, stop in zip(edges[::2], edges[1::2]):
+        for start, stop in zip(edges[::2], edges[1::2], strict=True):
             if stop - start > 3 * max(len(a), len(b)):
                 flat[start:stop, column] = filtfilt(b, a, flat[start:stop, column])
     return flat.reshape(out.shape)
@@ -123,4 +123,4 @@ def measured_lengths_m(points_m: np.ndarray) -> dict[str, float]:
     with np.errstate(all="ignore"):
         values = np.nanmedian(np.where(np.isfinite(lengths), lengths, np.nan), axis=0) \
             if np.isfinite(lengths).any() else np.full(3, np.nan)
-    return {name: float(v) for name, v in zip(SEGMENTS, values)}
+    return {name: float(v) for name, v in zip(SEGMENTS, values, strict=True)}

@@ -18,6 +18,9 @@ import numpy as np
 from gaitlab.pipeline.kinetics.foot_grf import G_M_S2
 from gaitlab.pipeline.kinetics.leg_inverse_dynamics import (JOINTS, POINTS, SEGMENTS, LegKinematics, leg_kinematics,
                                            leg_moments_Nm, lowpass, measured_lengths_m)
+from gaitlab.pipeline.body.anthropometry import segment_parameters
+from gaitlab.pipeline.kinematics.normalise import normalise_half_cycle
+from gaitlab.pipeline.kinematics.sagittal import to_sagittal_mm
 
 CUTOFF_HZ = 6.0
 LIGHT_LOAD_N = 20.0     # below this a foot without a plate COP gets it under mid-foot (error < ~2 N·m)
@@ -29,8 +32,8 @@ class MomentInputs:
     time_s: np.ndarray                  # (n_frames,) whole trial
     rate_hz: float
     points_mm: dict                     # contract sagittal joint centres {name: (n_frames, 2)}
-    height_m: float | None
-    mass_kg: float | None
+    height_m: float
+    mass_kg: float
     cutoff_hz: float | None = CUTOFF_HZ
 
 
@@ -66,8 +69,6 @@ def leg_points_m(points_mm: dict, role: str) -> np.ndarray:
 
 
 def leg_segments(height_m: float, mass_kg: float, lengths_m: dict):
-    from gaitlab.pipeline.body.anthropometry import segment_parameters
-
     chain = segment_parameters(height_m, mass_kg, {k: v for k, v in lengths_m.items() if np.isfinite(v)})
     return tuple(chain[name] for name in SEGMENTS)
 
@@ -121,9 +122,6 @@ def document_moments(inputs, points_mm: dict, frames: np.ndarray, targets_s: np.
     """The window's moments at its frames and at the 51 normalised times (`window_document` inputs:
     a `WindowInputs`, its whole-trial sagittal points, and its GRF in % BW with the BodyWeight).
     The low-pass is this module's `CUTOFF_HZ` at call time (None: raw positions, for checks)."""
-    from gaitlab.pipeline.kinematics.normalise import normalise_half_cycle
-    from gaitlab.pipeline.kinematics.sagittal import to_sagittal_mm
-
     trial, cycle = inputs.trial, inputs.cycle
     height_mm = inputs.size.height_mm
     mass = subject_mass_kg(inputs.size.mass_kg, None if weight is None else weight.newton)

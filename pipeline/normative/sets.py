@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import xlrd
 
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -102,7 +103,7 @@ def read_winter_csv(folder: Path | None = None) -> NormativeSet:
 
     Angles are kept as the book signs them (flexion/dorsiflexion +); GRF N/kg → %BW by ×100/g."""
     path = _find("Winter_normal.csv", folder)
-    rows = [row for row in csv.reader(path.read_text(encoding="utf-8-sig").splitlines())]
+    rows = list(csv.reader(path.read_text(encoding="utf-8-sig").splitlines()))
     data = [row for row in rows[6:] if row and row[0].strip()]
     column = lambda index: [float(row[index]) for row in data]  # noqa: E731
     percent = column(1)
@@ -160,10 +161,6 @@ def read_schwartz2008(speed: str = "free", folder: Path | None = None) -> Normat
     anterior tilt, unlike Winter's thigh-to-trunk angle); GRF fraction of BW → %BW."""
     if speed not in SCHWARTZ_SPEEDS:
         raise GaitlabError(f"unknown Schwartz 2008 speed {speed!r}; choose one of {', '.join(SCHWARTZ_SPEEDS)}")
-    try:
-        import xlrd
-    except ImportError as error:  # pragma: no cover - xlrd is a runtime dependency
-        raise GaitlabError("reading Schwartz 2008 needs the xlrd package: pip install xlrd") from error
     path = _find("Original- Schwartz2008.xls", folder or SHARED_DIR)
     book = xlrd.open_workbook(str(path))
     spec = {"hip_flexion_deg": ("Joint Rotations", "Hip Flex/Extension", 1.0),

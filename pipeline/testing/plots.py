@@ -8,10 +8,10 @@ import io
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from gaitlab.pipeline.errors import GaitlabError  # noqa: E402
+from gaitlab.pipeline.errors import GaitlabError
 
 GROUPS = {"joint_centres_mm": "Joint centres (mm)", "segment_angles_deg": "Segment angles (°)",
           "moments_Nm": "Joint moments (N·m)", "grf_percent_bw": "GRF (% BW)"}
@@ -52,7 +52,7 @@ def figure(doc: dict, group: str):
     rows = max(1, int(np.ceil(len(series) / cols)))
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.2 * rows), squeeze=False, sharex=True)
     bounds = [p["start_s"] for p in doc["phases"][1:]]
-    for ax, (label, p, m, s) in zip(axes.ravel(), series):
+    for ax, (label, p, m, s) in zip(axes.ravel(), series, strict=False):
         ax.fill_between(t, m - s, m + s, color="0.85", label="mean ± 1 SD")
         ax.plot(t, m, color="0.4", lw=1, ls=":", label="experimental")
         ax.plot(t, p, color="tab:blue", lw=1.5, label="model")

@@ -6,7 +6,6 @@ compose commands are valid `gaitlab` command lines; the COPY sources exist."""
 from __future__ import annotations
 
 import json
-import os
 import shlex
 import subprocess
 import sys
@@ -59,7 +58,7 @@ def test_dockerfile_shape():
 def test_dockerfile_run_steps_are_valid_shell():
     for kind, args in dockerfile_steps():
         if kind == "RUN":     # useradd/pip change the system: check their syntax, don't run them
-            assert subprocess.run(["bash", "-n", "-c", args]).returncode == 0, args
+            assert subprocess.run(["bash", "-n", "-c", args], check=False).returncode == 0, args
 
 
 @pytest.mark.slow
@@ -78,7 +77,7 @@ def test_dockerfile_cmd_serves_and_healthcheck_passes(tmp_path):
     server = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
     try:
-        wait_until(lambda: subprocess.run(health, timeout=10).returncode == 0, 60,
+        wait_until(lambda: subprocess.run(health, timeout=10, check=False).returncode == 0, 60,
                    "the HEALTHCHECK command to pass")
         assert (settings.admin_token_path).exists()
     finally:

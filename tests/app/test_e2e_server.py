@@ -115,12 +115,12 @@ def _regress_over_http(server, settings, token):
     junit = settings.data_dir.parent / "regress.xml"
     result = subprocess.run([*GAITLAB, "regress", "--url", server.url, "--model", "continuous",
                              "--junit", str(junit)], env=service_env(settings, GAITLAB_TOKEN=token),
-                            cwd=REPO, capture_output=True, text=True, timeout=120)
+                            cwd=REPO, capture_output=True, text=True, timeout=120, check=False)
     assert result.returncode == 0, result.stderr
     assert "0 passed, 0 failed" in result.stdout and junit.read_text().startswith("<?xml")
     denied = subprocess.run([*GAITLAB, "regress", "--url", server.url],
                             env=service_env(settings, GAITLAB_TOKEN="glt_wrong"), cwd=REPO,
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=120, check=False)
     assert denied.returncode == 2 and "401" in denied.stderr
 
 

@@ -152,7 +152,7 @@ def _differences(a, b, path=""):
         return [] if same else [path]
     if isinstance(a, list):
         return [f"{path} length"] if len(a) != len(b) else \
-            [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]")]
+            [d for i, (x, y) in enumerate(zip(a, b, strict=True)) for d in _differences(x, y, f"{path}[{i}]")]
     if isinstance(a, float) and isinstance(b, float):
         return [] if abs(a - b) < 1e-6 else [path]
     return [] if a == b else [path]

@@ -25,7 +25,7 @@ def _numbers(values):
 
 
 @pytest.fixture(scope="module", params=AXIS_CASES + (("+z", "+x", "isb", "sacrum"),),
-                ids=lambda case: "-".join(case))
+                ids="-".join)
 def processed(request, tmp_path_factory):
     vertical, progression, *style = request.param
     options = {"label_style": style[0], "pelvis_posterior": style[1]} if style else {}

@@ -15,7 +15,7 @@ def assert_problem(response, status: int) -> dict:
     assert response.status_code == status, response.text
     assert response.headers["content-type"].startswith("application/problem+json")
     body = response.json()
-    assert PROBLEM_KEYS <= set(body) and body["status"] == status and body["detail"]
+    assert set(body) >= PROBLEM_KEYS and body["status"] == status and body["detail"]
     return body
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from svc_helpers import REPO, Server, fast_settings
+from svc_helpers import Server, fast_settings
 from tests.conftest import real_trial_path
 
 CHECKS = ("not_a_server_error,status_code_conformance,content_type_conformance,"
@@ -46,7 +46,7 @@ def test_schemathesis_finds_nothing(tmp_path):
              "--checks", CHECKS, "--max-examples", "10", "--seed", "1", "--workers", "1",
              "--phases", "examples,coverage,fuzzing", "--generation-database", "none",
              "--no-color", "--request-timeout", "20"],
-            cwd=tmp_path, capture_output=True, text=True, timeout=400)
+            cwd=tmp_path, capture_output=True, text=True, timeout=400, check=False)
     finally:
         server.stop()
     assert result.returncode == 0, result.stdout[-6000:] + result.stderr[-2000:]

@@ -22,7 +22,7 @@ def real_trial_path(name: str) -> Path:
 
 def gaitlab(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "gaitlab.app", *map(str, args)], cwd=REPO, text=True,
-                          capture_output=True, timeout=TIMEOUT_S)
+                          capture_output=True, timeout=TIMEOUT_S, check=False)
 
 
 def assert_one_line_error(result: subprocess.CompletedProcess, *words: str) -> None:

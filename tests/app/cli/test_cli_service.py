@@ -11,7 +11,7 @@ from svc_helpers import GAITLAB, REPO, fast_settings, service_env
 
 def gaitlab(settings, *args, timeout=120):
     return subprocess.run([*GAITLAB, *args], env=service_env(settings), cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=timeout, check=False)
 
 
 def test_token_create_list_revoke(tmp_path):
@@ -41,7 +41,7 @@ def test_usage_errors_are_one_line(tmp_path):
     assert bad_role.returncode == 2 and "gaitlab: error:" in bad_role.stderr
     bad_db = subprocess.run([*GAITLAB, "worker"], env=service_env(
         settings, DATABASE_URL="postgresql+psycopg://nobody@127.0.0.1:1/none"), cwd=REPO,
-        capture_output=True, text=True, timeout=120)
+        capture_output=True, text=True, timeout=120, check=False)
     assert bad_db.returncode == 2
     assert bad_db.stderr.startswith("gaitlab: error: cannot open the database")
     assert "Traceback" not in bad_db.stderr

@@ -138,7 +138,7 @@ def test_moment_preset_is_only_for_ladder_models(tmp_path, capsys):
 def test_subject_height_mass_and_lengths_build_the_model(tmp_path, capsys):
     spec = {"schema": "gaitlab.simulate.v1", "model": "model4", "height_m": 1.7, "mass_kg": 65.0,
             "segment_lengths_m": {"femur": 0.4, "tibia": 0.42}, "duration_s": 0.02}
-    code, document, err = simulate(tmp_path, capsys, spec)
+    code, _, err = simulate(tmp_path, capsys, spec)
     assert code == 0, err
     spec["segment_lengths_m"] = {"ulna": 0.3}
     code, _, err = simulate(tmp_path, capsys, spec)

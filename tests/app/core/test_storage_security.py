@@ -75,9 +75,8 @@ def test_tokens_are_hashed_and_revocable(db):
     with db.read() as session:
         assert principal_from_token(session, secret) is None
         assert principal_from_token(session, "glt_" + "x" * 43) is None
-    with pytest.raises(GaitlabError, match="unknown role"):
-        with db.write() as session:
-            create_token(session, "superuser")
+    with pytest.raises(GaitlabError, match="unknown role"), db.write() as session:
+        create_token(session, "superuser")
     assert set(PERMISSIONS["read"]) == set(Role)
 
 

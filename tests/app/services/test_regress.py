@@ -100,7 +100,7 @@ def test_post_regression_runs_through_the_queue(client, db, settings, monkeypatc
 def _regress_cli(settings, *args):
     return subprocess.run([*GAITLAB, "regress", "--database-url", settings.url, *args],
                           env=service_env(settings), cwd=REPO, capture_output=True, text=True,
-                          timeout=120)
+                          timeout=120, check=False)
 
 
 def test_regress_cli_exit_codes_and_junit(db, settings, tmp_path):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import functools
 
 import numpy as np
@@ -35,7 +36,7 @@ def test_load_intervals_are_disjoint_long_enough_and_really_loaded(pieces):
         assert (force[first:last + 1] > OFF_N).all() and (force[first:last + 1] > ON_N).any()
         assert first == 0 or force[first - 1] <= OFF_N
         assert last == force.size - 1 or force[last + 1] <= OFF_N
-    assert all(a[1] < b[0] for a, b in zip(intervals, intervals[1:]))
+    assert all(a[1] < b[0] for a, b in itertools.pairwise(intervals))
 
 
 def test_hysteresis_switches_on_above_on_and_off_below_off():
@@ -54,7 +55,7 @@ def test_synthetic_contacts_have_the_true_times_feet_and_flags(orientation):
     walk = make_walk(orientation)
     contacts = _contacts(walk.trial, Markers(walk.trial))
     assert len(contacts) == len(walk.contacts)
-    for contact, (side, start_s, end_s, plate) in zip(contacts, walk.contacts):
+    for contact, (side, start_s, end_s, plate) in zip(contacts, walk.contacts, strict=True):
         assert (contact.plate, contact.side) == (plate, side)
         # half-sine of 800 N crosses 10 N 2.5 ms after the true contact
         assert contact.start_s == pytest.approx(start_s, abs=0.004)
@@ -106,7 +107,7 @@ SOURCES_TABLE = {
 }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _real(name):
     from gaitlab.pipeline.kinematics.markers import resolve_markers
     from gaitlab.pipeline.io.read import read_trial
@@ -122,7 +123,7 @@ def test_real_contacts_reproduce_the_sources_table(name, drop_corners):
     contacts = _contacts(trial, markers, drop_corners)
     expected = SOURCES_TABLE[name]
     assert [(c.plate, c.side, c.clean) for c in contacts] == [(p, s, k) for p, s, _, _, k in expected]
-    for contact, (_, _, start_s, end_s, _) in zip(contacts, expected):
+    for contact, (_, _, start_s, end_s, _) in zip(contacts, expected, strict=True):
         if start_s is not None:
             assert contact.start_s == pytest.approx(start_s, abs=0.03)
         if end_s is not None:

@@ -55,7 +55,7 @@ def test_without_foot_or_pelvis_markers_the_file_events_are_used():
     assert [(e.side, e.time_s, e.source) for e in events] == [(s, t, "file") for s, t in CONTACTS]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _real(name):
     from gaitlab.pipeline.kinematics.markers import resolve_markers
     from gaitlab.pipeline.io.read import read_trial

@@ -149,6 +149,7 @@ def test_plates_stored_as_the_reaction_are_negated_and_say_so():
 
 def test_foot_grf_sums_its_plates_and_is_unknown_where_it_cannot_be_split():
     from gaitlab.pipeline.gait.contacts import detect_contacts, foot_markers_from
+    from gaitlab.pipeline.body.subject_size import SubjectSize
     from gaitlab.pipeline.kinetics.foot_grf import body_weight, foot_grf_N
     from gait_synth import Markers
 
@@ -161,8 +162,9 @@ def test_foot_grf_sums_its_plates_and_is_unknown_where_it_cannot_be_split():
     right = foot_grf_N("right", t, contacts, plates, on_ground=np.array([False, True, True, True]))
     assert np.all(left[0] == 0) and np.isnan(left[2]).all()    # plate 2 is shared from the start
     assert right[3, 2] > 100 and np.all(left[3] == 0)
-    assert body_weight(80.0, "subject", np.array([1.0])).source == "subject"
-    assert body_weight(70.0, "static", np.array([1.0])).newton == pytest.approx(686.7)
-    estimate = body_weight(None, None, np.array([650.0, 700.0, 750.0]))
+    assert body_weight(SubjectSize(mass_kg=80.0, mass_source="subject"), np.array([1.0])).source == "subject"
+    assert body_weight(SubjectSize(mass_kg=70.0, mass_source="static"),
+                       np.array([1.0])).newton == pytest.approx(686.7)
+    estimate = body_weight(SubjectSize(), np.array([650.0, 700.0, 750.0]))
     assert (estimate.source, estimate.newton) == ("single_support_force", 700.0)
-    assert body_weight(None, None, np.array([np.nan])) is None
+    assert body_weight(SubjectSize(), np.array([np.nan])) is None

@@ -43,7 +43,8 @@ def test_shift_invariance_and_endpoints_on_samples(shift, start_frame, length):
 
 def test_cubic_beats_linear_on_smooth_kinematics():
     time = _time()
-    truth = lambda t: 20 * np.sin(2 * np.pi * t / 1.1)                   # a joint angle, 1.1 s cycle
+    def truth(t):                                                        # a joint angle, 1.1 s cycle
+        return 20 * np.sin(2 * np.pi * t / 1.1)
     start, end = 0.35, 0.9
     exact = truth(start + percent_points() / 50 * (end - start))
     cubic = normalise_half_cycle(time, truth(time), start, end)

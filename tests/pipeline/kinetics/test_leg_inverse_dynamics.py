@@ -47,7 +47,7 @@ def test_equals_the_engine_newton_euler_bottom_up():
 
 def test_differentiated_positions_give_the_engine_moments():
     """Positions only (as from markers), differentiated numerically at 500 Hz, no filter."""
-    chain, seg, t, theta, omega, alpha, grf = _leg_motion(500.0)
+    chain, seg, _, theta, omega, alpha, grf = _leg_motion(500.0)
     joints = joint_positions_m(chain, theta)
     cop = joints[:, 0] + np.array([0.08, 0.0])
     engine = joint_moments_Nm(chain, theta, omega, alpha, grf, cop)[:, 1:4]
@@ -64,7 +64,7 @@ def test_swing_leg_from_zero_grf_equals_the_top_down_engine():
     reversed chain's M_j turns the PROXIMAL segment anticlockwise, so it is minus ours."""
     from dataclasses import replace
 
-    chain, seg, t, theta, omega, alpha, _ = _leg_motion(200.0)
+    _, seg, t, theta, omega, alpha, _ = _leg_motion(200.0)
     legs = [replace(seg[n], d_m=seg[n].l_m - seg[n].d_m) for n in ("femur", "tibia", "foot")]
     reversed_chain = Chain(tuple(legs))
     order = [2, 1, 0]
@@ -96,7 +96,7 @@ def test_lowpass_keeps_gait_frequencies_and_gaps():
 
 
 def test_bad_shapes_are_gaitlab_errors():
-    chain, seg, t, theta, omega, alpha, grf = _leg_motion(100.0)
+    chain, seg, _, theta, _, _, grf = _leg_motion(100.0)
     segments = tuple(seg[n] for n in SEGMENTS)
     with pytest.raises(GaitlabError, match="leg points"):
         leg_kinematics(np.zeros((10, 3, 2)), 100.0, segments)

@@ -30,7 +30,7 @@ def model(tmp_path_factory):
     segments, _, ss = mt.write_half_cycle_c3d(path, HEIGHT_M, MASS_KG, LENGTHS_M, start_s=START_S,
                                               toe_off_s=TOE_OFF_S, end_s=END_S)
     true = moment_basis.basis(ss.stage.node_times_s, ss.stage.subphases[0].time_s) @ ss.nodes_Nm
-    return segments, ss, path, dict(zip(mt.JOINTS, true.T))
+    return segments, ss, path, dict(zip(mt.JOINTS, true.T, strict=True))
 
 
 def _document_moments(path, cutoff_hz):

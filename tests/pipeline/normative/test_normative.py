@@ -118,5 +118,5 @@ def test_json_round_trip_and_bad_documents():
     bad["bands"]["knee_flexion_deg"]["mean"] = [1.0, 2.0]
     with pytest.raises(GaitlabError, match="equally long"):
         normative.normative_set_from_json(bad)
-    with pytest.raises(GaitlabError, match="normal-set.v1"):
+    with pytest.raises(GaitlabError, match=r"normal-set\.v1"):
         normative.normative_set_from_json({"schema": "other"})
