@@ -62,7 +62,8 @@ def _crash(data: dict, progress) -> dict:
     if how == "user":
         raise GaitlabError("a user-fixable problem (test)")
     if how == "text":       # a failure whose reason has a lone surrogate, as a Latin-1 label gives
-        raise GaitlabError("marker 'RH\udcc9E' \u202eevil\x07 is not in the file")
+        # (JobFailure: GaitlabError would escape it when made; the queue must cope on its own)
+        raise steps.JobFailure("marker 'RH\udcc9E' \u202eevil\x07 is not in the file")
     raise RuntimeError("a bug inside the job (test)")
 
 

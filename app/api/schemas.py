@@ -55,6 +55,7 @@ class TrialSummary(BaseModel):
     sha256: str
     kind: str
     state: Literal["queued", "running", "processed", "failed"]
+    visit_id: int | None = None
 
 
 class SubjectOut(BaseModel):
@@ -77,6 +78,7 @@ class TrialAccepted(BaseModel):
     trial_id: int
     sha256: str
     state: Literal["queued", "running", "processed", "failed"]
+    visit_id: int | None = None
 
 
 class TrialOut(BaseModel):

@@ -60,7 +60,7 @@ class Settings:
     def max_json_bytes(self) -> int:
         return int(self.max_json_kb * 1024)
 
-    def with_overrides(self, **changes) -> "Settings":
+    def with_overrides(self, **changes) -> Settings:
         return replace(self, **changes)
 
 

@@ -13,9 +13,6 @@ import re
 from dataclasses import dataclass
 from typing import BinaryIO
 
-from gaitlab.app.core.config import Settings
-from gaitlab.app.core.formats import UnsupportedFile, detect_format
-from gaitlab.app.core.storage import Storage, StoredFile
 from gaitlab.app.core.text import safe_json
 from gaitlab.app.db.models import Job, JobState, Subject, Trial, TrialState
 from gaitlab.app.jobs.kinds import PROCESS_TRIAL, TrialJob
@@ -23,6 +20,11 @@ from gaitlab.app.services.subjects import Conflict, NotFound
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
+
+from gaitlab.app.core.config import Settings
+from gaitlab.app.core.storage import Storage, StoredFile
+from gaitlab.pipeline.errors import UnsupportedFile
+from gaitlab.pipeline.io.read import check_trial_file
 
 TRIAL_KINDS = ("static", "walk")
 _BAD_NAME = re.compile(r"[/\\\x00-\x1f\x7f]")
@@ -44,7 +46,7 @@ def store_upload(storage: Storage, source: BinaryIO, settings: Settings) -> tupl
     fmt: list[str] = []
 
     def check(path, size):
-        fmt.append(detect_format(path, size))
+        fmt.append(check_trial_file(path, "the upload"))
     stored = storage.put_stream(source, max_bytes=settings.max_upload_bytes, check=check)
     return stored, fmt[0]
 
