@@ -25,16 +25,15 @@ import os
 from typing import Any
 
 import numpy as np
-
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io.event_labels import file_event
+from gaitlab.pipeline.io.text import clean_text
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, SubjectParameters, Trial
 
 PLATFORM_ARRAYS = ("force", "moment", "center_of_pressure", "Tz", "corners", "origin")
 PLATFORM_UNITS = ("unit_force", "unit_moment", "unit_position")
 MODEL_OUTPUT_GROUPS = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "MODELED_MARKERS")
 LENGTH_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "dm": 100.0}
-EVENT_KINDS = {"foot strike": "foot_contact", "foot off": "toe_off"}
-EVENT_SIDES = {"left": "left", "right": "right"}
 
 
 def read_c3d(path: str | os.PathLike) -> Trial:
@@ -214,9 +213,11 @@ def _concatenated_strings(group: dict[str, Any], name: str) -> list[str]:
 
 
 def _string_list(value: Any) -> list[str]:
+    """A C3D string parameter as clean text (`io.text.clean_text`: no surrogates, no controls)."""
     if isinstance(value, str):
-        return [value.strip()]
-    return [str(v).strip() for v in np.ravel(np.asarray(value, dtype=object))] if value is not None else []
+        return [clean_text(value)]
+    return [clean_text(str(v)) for v in np.ravel(np.asarray(value, dtype=object))] \
+        if value is not None else []
 
 
 def _first_string(value: Any, default: str) -> str:
@@ -293,15 +294,15 @@ def _events(params: dict, offset_s: float) -> tuple[tuple[FileEvent, ...], tuple
     labels = _string_list(group.get("LABELS", []))
     events, skipped = [], []
     for i, time_s in enumerate(absolute_s):
-        side = EVENT_SIDES.get(contexts[i].lower()) if i < len(contexts) else None
+        context = contexts[i] if i < len(contexts) else ""
         label = labels[i] if i < len(labels) else ""
-        kind = EVENT_KINDS.get(label.lower())
-        if side and kind:
-            events.append(FileEvent(side=side, kind=kind, time_s=float(time_s - offset_s)))
+        found = file_event(label, context)
+        if found:
+            events.append(FileEvent(side=found[0], kind=found[1], time_s=float(time_s - offset_s)))
         else:
-            skipped.append(f"{contexts[i] if i < len(contexts) else ''} {label}".strip() or "unnamed")
+            skipped.append(f"{context} {label}".strip() or "unnamed")
     events.sort(key=lambda event: event.time_s)
-    warnings = (f"{len(skipped)} file events skipped (not Left/Right Foot Strike/Foot Off): "
+    warnings = (f"{len(skipped)} file events skipped (not a foot contact or toe-off of one side): "
                 + ", ".join(sorted(set(skipped))),) if skipped else ()
     return tuple(events), warnings
 

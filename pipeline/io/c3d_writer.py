@@ -23,7 +23,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.trial import PlateRecord, Trial
 
@@ -146,7 +145,7 @@ def _samples_per_plate(trial: Trial) -> int:
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise GaitlabError(f"C3D needs the analog rate ({trial.analog_rate_hz:g} Hz) to be a whole "
                            f"multiple of the marker rate ({trial.marker_rate_hz:g} Hz)")
-    n_samples = trial.n_frames * int(round(ratio))
+    n_samples = trial.n_frames * round(ratio)
     for plate in trial.plates:
         if plate.force_N.shape != (n_samples, 3) or plate.moment_Nmm.shape != (n_samples, 3):
             raise GaitlabError(f"force plate {plate.index} has {len(plate.force_N)} samples; "

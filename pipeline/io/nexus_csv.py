@@ -1,25 +1,20 @@
-"""Vicon Nexus CSV export: reader and writer (grammar: ../shared/reference/formulas.md §5).
+"""Vicon Nexus CSV export: reader and writer (grammar: `io.nexus_sections`, formulas.md §5).
 
-A file is a series of sections separated by a blank line (a line whose fields are all empty):
+What the reader takes, from Nexus 2 and Nexus 1.x exports alike:
+- Trajectories: every group whose components are X Y Z (a marker; `Subject:` prefix kept).
+  Everything else there is skipped with ONE note per kind: magnitude blocks (`| Subject:LASI |`,
+  `Magnitude( X )`), the `Trajectory Count` column, and any other component kind.
+- Devices: per plate k the groups `<device> #k - Force` (Fx Fy Fz: the load ON the plate, lab axes,
+  N), `- Moment` (Mx My Mz: about the plate's surface centre, N.mm) and `- CoP` (Cx Cy Cz: lab, mm).
+  `Combined Force/Moment/CoP` blocks and other devices (EMG, accelerometers…) are skipped, one note
+  each kind; a plate missing one of its three groups is skipped with a note.
+- Events: `Subject,Context,Name,Time (s),Description`, names as `io.event_labels` reads them.
+- Model Outputs, Joints, Segments: skipped (gaitlab computes its own), one note each.
 
-    Devices | Model Outputs | Trajectories | Joints | Segments     5-line header, then data rows:
-        1  title                     (alone in the first column)
-        2  rate in Hz                (Devices: the analog rate; the others: the marker rate)
-        3  names                     each name in the first column of the group it labels, from
-                                     column 3: `Subject:LASI`, `<device> #k - Force|Moment|CoP`
-        4  components                `Frame,Sub Frame,X,Y,Z,...` or `Frame,Sub Frame,Fx,Fy,Fz,...`
-        5  units                     `,,mm,mm,mm` / `,,N,N,N,N.mm,N.mm,N.mm,mm,mm,mm`
-        rows `Frame,Sub Frame,values…`; an empty field is a gap (NaN)
-    Events                           `Subject,Context,Name,Time (s),Description` then one row per
-                                     event (Nexus style: Context Left/Right, Name Foot Strike/Foot Off)
-
-How gaitlab stores a force plate (and how it reads one): per plate k three groups of the Devices
-section, `Force Plate #k - Force` (Fx Fy Fz: the load ON the plate, lab axes, N), `- Moment`
-(Mx My Mz: about the plate's surface centre, lab axes, N.mm) and `- CoP` (Cx Cy Cz: lab
-coordinates, mm). Nexus CSV has no place for the plate corners: after a CSV read `corners_mm` and
-`centre_mm` are None and `free_moment_Nmm` (which needs the centre) is NaN. Event times are
-absolute, as in C3D and Nexus: the first trajectory row's Frame F0 is time 0 of the trial, so an
-event at T s is at T − (F0 − 1)/rate in the `Trial`. The writer numbers frames from 1.
+Nexus CSV has no place for the plate corners: after a CSV read `corners_mm` and `centre_mm` are
+None and `free_moment_Nmm` (which needs the centre) is NaN. Event times are absolute, as in C3D
+and Nexus: the first trajectory row's Frame F0 is time 0 of the trial, so an event at T s is at
+T − (F0 − 1)/rate in the `Trial`. The writer numbers frames from 1.
 """
 from __future__ import annotations
 
@@ -27,37 +22,25 @@ import csv
 import io
 import os
 import re
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.io.sniff import NEXUS_SECTION_TITLES
+from gaitlab.pipeline.io.event_labels import file_event
+from gaitlab.pipeline.io.nexus_sections import Group, Section, split_sections
+from gaitlab.pipeline.io.text import clean_text
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, Trial
 
-SECTION_TITLES = NEXUS_SECTION_TITLES
 PLATE_GROUP = re.compile(r"^(?P<device>.*?)\s*#\s*(?P<index>\d+)\s*-\s*(?P<quantity>Force|Moment|CoP)$",
                          re.IGNORECASE)
+COMBINED_GROUP = re.compile(r"^combined\s+(force|moment|cop)\b", re.IGNORECASE)
 LENGTH_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
-MOMENT_TO_NMM = {"n.mm": 1.0, "nmm": 1.0, "n.m": 1000.0, "nm": 1000.0}
+MOMENT_TO_NMM = {"n.mm": 1.0, "nmm": 1.0, "n·mm": 1.0, "n.m": 1000.0, "nm": 1000.0, "n·m": 1000.0}
 FORCE_TO_N = {"n": 1.0, "kn": 1000.0}
-EVENT_KINDS = {"foot strike": "foot_contact", "foot off": "toe_off"}
 KIND_NAMES = {"foot_contact": "Foot Strike", "toe_off": "Foot Off"}
 PLATE_DEVICE = "Force Plate"
-
-
-@dataclass(frozen=True)
-class Section:
-    """One 5-line-header section: rate, per-column names/components/units, values (n_rows, n_cols)."""
-
-    title: str
-    line: int                     # 1-based line number of the title
-    rate_hz: float
-    names: tuple[str, ...]        # name written at each column: a group starts there ('' if none)
-    components: tuple[str, ...]
-    units: tuple[str, ...]
-    values: np.ndarray            # (n_rows, n_cols) float, NaN for empty fields
+MAX_FILE_BYTES = 1024 ** 3
+SKIPPED_SECTIONS = ("Model Outputs", "Joints", "Segments")
 
 
 # --------------------------------------------------------------------------- reading
@@ -65,8 +48,7 @@ class Section:
 def read_nexus_csv(path: str | os.PathLike) -> Trial:
     """Read a Vicon Nexus CSV export (ours or Nexus's own) into a `Trial` (mm, N, N·mm, s)."""
     file = Path(path)
-    rows = _rows(file)
-    sections, events_rows = _split_sections(rows, file)
+    sections, events_rows = split_sections(_text(file), file)
     trajectories = sections.get("Trajectories")
     if trajectories is None:
         raise GaitlabError(f"{file} has no Trajectories section; export the trial from Nexus "
@@ -74,11 +56,17 @@ def read_nexus_csv(path: str | os.PathLike) -> Trial:
     if len(trajectories.values) == 0:
         raise GaitlabError(f"{file}: the Trajectories section (line {trajectories.line}) has no "
                            "data rows; export a trial with at least one frame")
-    labels, markers_mm = _markers(trajectories, file)
-    first_frame = trajectories.values[0, 0] if len(trajectories.values) else 1.0
+    notes: list[str] = []
+    labels, markers_mm = _markers(trajectories, file, notes)
+    first_frame = trajectories.lead[0] if trajectories.lead else 1.0
     offset_s = (first_frame - 1.0) / trajectories.rate_hz if np.isfinite(first_frame) else 0.0
     devices = sections.get("Devices")
-    plates = _plates(devices, file) if devices is not None else ()
+    plates = _plates(devices, file, notes) if devices is not None else ()
+    notes += [f"Nexus CSV: the {title} section was skipped (gaitlab computes its own)"
+              for title in SKIPPED_SECTIONS if title in sections]
+    if plates:
+        notes.append("force plates: the Nexus CSV carries no plate corners, so the free moment "
+                     "is unknown (NaN)")
     return Trial(
         source_format="vicon-csv",
         marker_rate_hz=trajectories.rate_hz,
@@ -87,104 +75,57 @@ def read_nexus_csv(path: str | os.PathLike) -> Trial:
         markers_mm=markers_mm,
         analog_rate_hz=devices.rate_hz if devices is not None else None,
         plates=plates,
-        events=_events(events_rows, offset_s, file),
-        warnings=(("force plates: the Nexus CSV carries no plate corners, so the free moment "
-                   "is unknown (NaN)"),) if plates else (),
+        events=_events(events_rows, offset_s, file, notes),
+        warnings=tuple(notes),
     )
 
 
-def _rows(file: Path) -> list[list[str]]:
+def _text(file: Path) -> str:
+    """The file's text: UTF-8 (BOM dropped), else Windows-1252/Latin-1 (Windows Nexus)."""
     try:
-        text = file.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError:
-        text = file.read_bytes().decode("latin-1")
+        if file.stat().st_size > MAX_FILE_BYTES:
+            raise GaitlabError(f"{file} is larger than {MAX_FILE_BYTES // 1024 ** 2} MB, more than "
+                               "any Nexus trial export; export a shorter trial")
+        raw = file.read_bytes()
     except OSError as error:
         raise GaitlabError(f"cannot read {file}: {error.strerror}") from error
-    return [[cell.strip() for cell in row] for row in csv.reader(io.StringIO(text))]
-
-
-def _split_sections(rows: list[list[str]], file: Path) -> tuple[dict[str, Section], list]:
-    sections: dict[str, Section] = {}
-    events: list[list[str]] = []
-    i = 0
-    while i < len(rows):
-        if not any(rows[i]):
-            i += 1
-            continue
-        title = rows[i][0]
-        if title not in SECTION_TITLES or any(rows[i][1:]):
-            raise GaitlabError(f"{file} line {i + 1}: expected a Nexus section title "
-                               f"({', '.join(SECTION_TITLES)}) but found '{','.join(rows[i])[:60]}'; "
-                               "is this a Nexus CSV export?")
-        end = next((j for j in range(i + 1, len(rows)) if not any(rows[j])), len(rows))
-        if title == "Events":
-            events = rows[i + 2:end]
-        else:
-            sections[title] = _section(title, rows[i:end], i + 1, file)
-        i = end
-    return sections, events
-
-
-def _section(title: str, rows: list[list[str]], line: int, file: Path) -> Section:
-    if len(rows) < 5:
-        raise GaitlabError(f"{file} line {line}: the {title} section has {len(rows)} header lines, "
-                           "not the 5 Nexus writes (title, rate, names, components, units)")
     try:
-        rate_hz = float(rows[1][0])
-    except (ValueError, IndexError):
-        raise GaitlabError(f"{file} line {line + 1}: the {title} rate '{_cell(rows[1], 0)}' "
-                           "is not a number") from None
-    if not rate_hz > 0:
-        raise GaitlabError(f"{file} line {line + 1}: the {title} rate is {rate_hz} Hz; it must be > 0")
-    width = max(len(row) for row in rows[2:5])
-    names = tuple(_cell(rows[2], j) if j >= 2 else "" for j in range(width))
-    components = tuple(_cell(rows[3], j) for j in range(width))
-    units = tuple(_cell(rows[4], j) for j in range(width))
-    values = _values(rows[5:], width, line + 5, title, file)
-    return Section(title, line, rate_hz, names, components, units, values)
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return raw.decode("cp1252", errors="replace")
 
 
-def _cell(row: list[str], j: int) -> str:
-    return row[j] if j < len(row) else ""
-
-
-def _values(rows: list[list[str]], width: int, first_line: int, title: str, file: Path) -> np.ndarray:
-    padded = [(row + [""] * (width - len(row)))[:width] for row in rows]
-    try:
-        return np.array([[float(cell) if cell else np.nan for cell in row] for row in padded],
-                        dtype=float).reshape(len(padded), width)
-    except ValueError:
-        for k, row in enumerate(padded):
-            bad = next((c for c in row if c and not _is_number(c)), None)
-            if bad is not None:
-                raise GaitlabError(f"{file} line {first_line + k}: '{bad[:30]}' in the {title} "
-                                   "section is not a number; fix or re-export the file") from None
-        raise
-
-
-def _is_number(cell: str) -> bool:
-    try:
-        float(cell)
-        return True
-    except ValueError:
-        return False
-
-
-def _markers(section: Section, file: Path) -> tuple[tuple[str, ...], np.ndarray]:
-    """Trajectories → labels (as written) and (n_frames, n_markers, 3) mm."""
-    starts = [j for j, name in enumerate(section.names) if name]
+def _markers(section: Section, file: Path, notes: list[str]) -> tuple[tuple[str, ...], np.ndarray]:
+    """Trajectories → labels (as written) and (n_frames, n_markers, 3) mm; other groups noted."""
     labels, columns = [], []
-    for j in starts:
-        if j + 3 > len(section.names) or section.components[j:j + 3] != ("X", "Y", "Z"):
-            raise GaitlabError(f"{file} line {section.line + 3}: trajectory '{section.names[j]}' "
-                               "does not have X, Y, Z columns; re-export the trial from Nexus")
-        scale = _unit_scale(section.units[j], LENGTH_TO_MM, "length", section, file)
-        labels.append(section.names[j])
-        columns.append(section.values[:, j:j + 3] * scale)
+    skipped: dict[str, list[str]] = {}
+    for group in section.groups:
+        kind = _trajectory_kind(group)
+        if kind != "marker":
+            skipped.setdefault(kind, []).append(group.name)
+            continue
+        scale = _unit_scale(group.units[0] if group.units else "", LENGTH_TO_MM, "length",
+                            section, file)
+        labels.append(group.name)
+        columns.append(section.block(group) * scale)
+    for kind, names in skipped.items():
+        notes.append(f"Nexus CSV Trajectories: {len(names)} {kind} skipped "
+                     f"(e.g. '{names[0][:40]}')")
     if not labels:
-        raise GaitlabError(f"{file}: the Trajectories section names no markers; "
-                           "export the trial from Nexus with labelled trajectories")
+        raise GaitlabError(f"{file}: the Trajectories section names no markers with X, Y, Z "
+                           "columns; export the trial from Nexus with labelled trajectories")
     return tuple(labels), np.ascontiguousarray(np.stack(columns, axis=1))
+
+
+def _trajectory_kind(group: Group) -> str:
+    components = tuple(c.lower() for c in group.components if c)
+    if components == ("x", "y", "z") and not group.name.startswith("|"):
+        return "marker"
+    if "count" in group.name.lower():
+        return "trajectory-count column(s)"
+    if group.name.startswith("|") or any(c.startswith("magnitude") for c in components):
+        return "magnitude block(s)"
+    return f"block(s) with components {' '.join(group.components)[:40]}"
 
 
 def _unit_scale(unit: str, table: dict[str, float], what: str, section: Section, file: Path) -> float:
@@ -192,32 +133,45 @@ def _unit_scale(unit: str, table: dict[str, float], what: str, section: Section,
     if key == "":
         return 1.0 if what != "length" else table["mm"]
     if key not in table:
-        raise GaitlabError(f"{file} line {section.line + 4}: unit '{unit}' is not a {what} unit "
-                           f"gaitlab knows ({', '.join(table)})")
+        raise GaitlabError(f"{file} line {section.line + 4}: unit '{clean_text(unit[:20])}' is not "
+                           f"a {what} unit gaitlab knows ({', '.join(table)})")
     return table[key]
 
 
-def _plates(section: Section, file: Path) -> tuple[PlateRecord, ...]:
-    """Devices → PlateRecords from `<device> #k - Force|Moment|CoP` triplets (other devices ignored)."""
-    groups: dict[int, dict[str, int]] = {}
-    for j, name in enumerate(section.names):
-        match = PLATE_GROUP.match(name) if name else None
-        if match:
-            groups.setdefault(int(match["index"]), {})[match["quantity"].lower()] = j
+def _plates(section: Section, file: Path, notes: list[str]) -> tuple[PlateRecord, ...]:
+    """Devices → PlateRecords from `<device> #k - Force|Moment|CoP` triplets (module docstring)."""
+    found: dict[int, dict[str, Group]] = {}
+    combined, others = [], []
+    for group in section.groups:
+        match = PLATE_GROUP.match(group.name)
+        if COMBINED_GROUP.match(group.name):
+            combined.append(group.name)
+        elif match:
+            found.setdefault(int(match["index"]), {})[match["quantity"].lower()] = group
+        else:
+            others.append(group.name)
+    if combined:
+        notes.append(f"Nexus CSV Devices: {len(combined)} Combined Force/Moment/CoP block(s) "
+                     "skipped (each plate is read on its own)")
+    if others:
+        notes.append(f"Nexus CSV Devices: {len(others)} other device block(s) skipped "
+                     f"(e.g. '{others[0][:40]}')")
     plates = []
-    for index in sorted(groups):
-        missing = {"force", "moment", "cop"} - set(groups[index])
+    for index in sorted(found):
+        missing = {"force", "moment", "cop"} - set(found[index])
         if missing:
-            raise GaitlabError(f"{file}: force plate #{index} lacks its {', '.join(sorted(missing))} "
-                               "columns; export Force, Moment and CoP for every plate")
-        plates.append(_plate(index, groups[index], section, file))
+            notes.append(f"Nexus CSV Devices: force plate #{index} skipped: it lacks its "
+                         f"{', '.join(sorted(missing))} columns (export Force, Moment and CoP)")
+            continue
+        plates.append(_plate(index, found[index], section, file))
     return tuple(plates)
 
 
-def _plate(index: int, columns: dict[str, int], section: Section, file: Path) -> PlateRecord:
+def _plate(index: int, groups: dict[str, Group], section: Section, file: Path) -> PlateRecord:
     def triplet(quantity: str, table: dict[str, float], what: str) -> np.ndarray:
-        j = columns[quantity]
-        return section.values[:, j:j + 3] * _unit_scale(section.units[j], table, what, section, file)
+        group = groups[quantity]
+        unit = group.units[0] if group.units else ""
+        return section.block(group) * _unit_scale(unit, table, what, section, file)
 
     force_N = triplet("force", FORCE_TO_N, "force")
     return PlateRecord(index=index, force_N=force_N,
@@ -227,18 +181,25 @@ def _plate(index: int, columns: dict[str, int], section: Section, file: Path) ->
                        corners_mm=None, centre_mm=None)
 
 
-def _events(rows: list[list[str]], offset_s: float, file: Path) -> tuple[FileEvent, ...]:
-    """Events rows `Subject,Context,Name,Time (s)[,Description]` → FileEvents (others skipped)."""
-    events = []
+def _events(rows: list[list[str]], offset_s: float, file: Path,
+            notes: list[str]) -> tuple[FileEvent, ...]:
+    """Events rows `Subject,Context,Name,Time (s)[,Description]` → FileEvents (others noted)."""
+    events, skipped = [], []
     for row in rows:
-        context, name, time_text = _cell(row, 1).lower(), _cell(row, 2).lower(), _cell(row, 3)
-        if context not in ("left", "right") or name not in EVENT_KINDS:
+        context, name, time_text = (clean_text(row[k]) if k < len(row) else "" for k in (1, 2, 3))
+        found = file_event(name, context)
+        if found is None:
+            skipped.append(f"{context} {name}".strip() or "unnamed")
             continue
-        if not _is_number(time_text):
-            raise GaitlabError(f"{file}: event '{_cell(row, 2)}' has time '{time_text[:20]}', "
-                               "not a number of seconds")
-        events.append(FileEvent(side=context, kind=EVENT_KINDS[name],
-                                time_s=float(time_text) - offset_s))
+        try:
+            time_s = float(time_text)
+        except ValueError:
+            raise GaitlabError(f"{file}: event '{name[:30]}' has time '{time_text[:20]}', "
+                               "not a number of seconds") from None
+        events.append(FileEvent(side=found[0], kind=found[1], time_s=time_s - offset_s))
+    if skipped:
+        notes.append(f"{len(skipped)} file events skipped (not a foot contact or toe-off of one "
+                     f"side): {', '.join(sorted(set(skipped)))[:200]}")
     return tuple(sorted(events, key=lambda event: event.time_s))
 
 
@@ -320,4 +281,4 @@ def _csv_line(cells: list[str]) -> str:
 
 
 def _row(values: np.ndarray) -> str:
-    return ",".join("" if value != value else repr(value) for value in values.tolist())
+    return ",".join("" if np.isnan(value) else repr(value) for value in values.tolist())

@@ -8,7 +8,8 @@ Used by the upload check (`io.read.check_trial_file`) and by processing (`io.rea
     C3D                 header byte 1 = parameter-section block (≥ 2), byte 2 = key 0x50, and NUL
                         bytes in the first block (16-bit counts), which no text file has
     Vicon Nexus CSV     the first non-empty line is a section title (Devices, Trajectories, …)
-                        alone in its row (trailing commas allowed); UTF-8 with or without BOM,
+                        alone in its row (any case: Nexus 1.x writes TRAJECTORIES; trailing
+                        commas allowed); UTF-8 with or without BOM,
                         or Latin-1
 """
 from __future__ import annotations
@@ -22,6 +23,7 @@ SNIFF_BYTES = 4096
 C3D_BLOCK_BYTES = 512
 C3D_PARAMETER_KEY = 0x50
 NEXUS_SECTION_TITLES = ("Devices", "Model Outputs", "Trajectories", "Joints", "Segments", "Events")
+_LOWER_TITLES = tuple(title.lower() for title in NEXUS_SECTION_TITLES)
 
 
 def sniff(head: bytes) -> TrialFormat | None:
@@ -47,7 +49,7 @@ def looks_like_nexus_csv(head: bytes) -> bool:
     for line in text.splitlines():
         cells = [cell.strip() for cell in line.split(",")]
         if any(cells):
-            return cells[0] in NEXUS_SECTION_TITLES and not any(cells[1:])
+            return cells[0].lower() in _LOWER_TITLES and not any(cells[1:])
     return False
 
 

@@ -3,19 +3,16 @@ from __future__ import annotations
 
 import os
 import random
-import signal
-import time
 
 import numpy as np
 import pytest
-
 from data_paths import real_trial_path
-from gaitlab.pipeline.io import c3d_guard
-from gaitlab.pipeline.isolation import run_isolated
-from gaitlab.pipeline.io.c3d_reader import read_c3d_raw
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io import c3d_guard
+from gaitlab.pipeline.io.c3d_reader import read_c3d_raw
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.io.trial import Trial
+from gaitlab.pipeline.isolation import run_isolated
 
 SMALL_C3D = "PiG_Calibration3_FF.c3d"        # 105 kB, ezc3d reads it in ~5 ms
 

@@ -3,10 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
+from data_paths import real_trial_path
 from gaitlab.pipeline.io.c3d_reader import read_c3d
 from gaitlab.pipeline.io.read import read_trial
-from data_paths import real_trial_path
 
 REAL_FILES = ("walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d",
               "Qualisys.c3d")
@@ -106,8 +105,12 @@ def test_qualisys_medial_markers_and_descriptions():
     assert {"L_IAS", "L_FME", "L_TAM", "R_FCC"} <= set(trial.marker_labels)
     assert trial.marker_descriptions[trial.marker_labels.index("L_FME")] == "L_FME"
     assert not np.isnan(trial.markers_mm).any()                   # SOURCES: 100 % present
-    assert len(trial.plates) == 2 and trial.events == ()          # LHS/RTO labels are skipped
-    assert any("file events skipped" in warning for warning in trial.warnings)
+    assert len(trial.plates) == 2 and not trial.warnings
+    # LHS/RTO/RHS/LTO (Visual3D/QTM style, no contexts) are read; the first left foot contact
+    # agrees with the start of FP1's left contact (SOURCES.md: 0.07 s)
+    assert [(e.side, e.kind) for e in trial.events[:4]] == [
+        ("left", "foot_contact"), ("right", "toe_off"), ("right", "foot_contact"), ("left", "toe_off")]
+    assert trial.events[0].time_s == pytest.approx(0.07, abs=0.005)
     assert trial.plates[0].force_N[:, 2].min() < -700
 
 

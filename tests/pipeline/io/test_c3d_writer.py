@@ -3,11 +3,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from data_paths import real_trial_path
-from gaitlab.pipeline.io.c3d_reader import read_c3d
-from gaitlab.pipeline.io.c3d_writer import moment_about_centre_Nmm, plate_rotation, write_c3d
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io.c3d_reader import read_c3d
+from gaitlab.pipeline.io.c3d_writer import (
+    moment_about_centre_Nmm,
+    plate_rotation,
+    write_c3d,
+)
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, SubjectParameters, Trial
 

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from data_paths import real_trial_path
 from gaitlab.pipeline.io.nexus_csv import write_nexus_csv
 from gaitlab.pipeline.io.read import read_trial
@@ -79,9 +78,8 @@ def test_repeated_labels_stay_separate_markers(tmp_path):
 
 
 def _random_trials():
-    from hypothesis import strategies as st
-
     from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, Trial
+    from hypothesis import strategies as st
 
     value = st.one_of(st.floats(allow_nan=False, allow_infinity=False, width=64), st.just(np.nan))
     label = st.text("ABCXYZ_:,\" 019", min_size=1, max_size=8).filter(lambda s: s.strip() == s != "")
@@ -110,9 +108,8 @@ def _random_trials():
 
 def test_any_trial_survives_csv_exactly(tmp_path_factory):
     """Property: write_nexus_csv → read_nexus_csv is the identity (labels, floats, NaN gaps)."""
-    from hypothesis import given, settings
-
     from gaitlab.pipeline.io.nexus_csv import read_nexus_csv
+    from hypothesis import given, settings
 
     @settings(max_examples=40, deadline=None)
     @given(_random_trials())

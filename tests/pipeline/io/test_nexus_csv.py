@@ -3,11 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.nexus_csv import read_nexus_csv
-from gaitlab.pipeline.io.sniff import looks_like_nexus_csv
 from gaitlab.pipeline.io.read import read_trial
+from gaitlab.pipeline.io.sniff import looks_like_nexus_csv
 
 PAD = "," * 12  # Nexus pads every line to the widest section with commas
 
@@ -137,14 +136,58 @@ def test_unknown_length_unit(tmp_path):
     _error(_write(tmp_path, text), "unit 'in'")
 
 
-def test_plate_without_cop_columns(tmp_path):
+def test_plate_without_cop_columns_is_skipped_with_a_note(tmp_path):
     text = NEXUS_EXPORT.replace("Force Plate #1 - CoP", "Force Plate #1 - Other")
-    _error(_write(tmp_path, text), "lacks its cop columns")
+    trial = read_trial(_write(tmp_path, text))
+    assert trial.plates == ()
+    assert any("force plate #1 skipped: it lacks its cop columns" in w for w in trial.warnings)
 
 
-def test_trajectory_without_xyz_columns(tmp_path):
+def test_trajectory_without_xyz_columns_is_skipped_with_a_note(tmp_path):
     text = NEXUS_EXPORT.replace("Frame,Sub Frame,X,Y,Z,X,Y,Z", "Frame,Sub Frame,X,Y,Z,A,B,C")
-    _error(_write(tmp_path, text), "X, Y, Z columns")
+    trial = read_trial(_write(tmp_path, text))
+    assert trial.marker_labels == ("Angelica:HV",)
+    assert any("components A B C" in w for w in trial.warnings)
+    only_other = NEXUS_EXPORT.replace("Frame,Sub Frame,X,Y,Z,X,Y,Z", "Frame,Sub Frame,A,B,C,A,B,C")
+    _error(_write(tmp_path, only_other), "names no markers with X, Y, Z columns")
+
+
+def test_control_characters_from_a_cell_are_escaped_in_the_error(tmp_path):
+    """Fuzz defect (a): an escape sequence in a cell reached the user's terminal raw."""
+    text = NEXUS_EXPORT.replace("12,,209.475", "12,,\x1b[2J\x1b]0;pwned\x07\u202e")
+    path = _write(tmp_path, text)
+    with pytest.raises(GaitlabError) as info:
+        read_trial(path)
+    message = str(info.value)
+    assert message.isprintable() and "pwned" in message          # the cell is named, made safe
+
+
+def test_control_characters_in_any_message_are_escaped(tmp_path):
+    """…and whatever else a message quotes (here the file's own name) is escaped, not removed."""
+    path = tmp_path / "trial\x1b[2J\u202e.csv"
+    path.write_text("Trajectories\n")
+    with pytest.raises(GaitlabError) as info:
+        read_trial(path)
+    message = str(info.value)
+    assert message.isprintable() and "trial\\x1b[2J\\u202e.csv" in message
+
+
+@pytest.mark.parametrize("line", [",".join(["1"] * 1_000_000), "1" * 2_000_000])
+def test_a_huge_line_is_refused_at_once(tmp_path, line):
+    """Fuzz defect (b): a line of 10^6 columns ran out of memory after 20 s."""
+    import time
+
+    path = _write(tmp_path, NEXUS_EXPORT.replace("12,,209.475", line + ",209.475"))
+    start = time.monotonic()
+    _error(path, "more than the")
+    assert time.monotonic() - start < 1.0
+
+
+def test_a_huge_section_is_refused_at_once(tmp_path, monkeypatch):
+    from gaitlab.pipeline.io import nexus_sections
+
+    monkeypatch.setattr(nexus_sections, "MAX_SECTION_CELLS", 10)
+    _error(_write(tmp_path, NEXUS_EXPORT), "more than gaitlab reads")
 
 
 def test_trajectories_without_rows(tmp_path):
