@@ -225,20 +225,21 @@ def test_openapi_documents_every_route(client):
     assert "Problem" in spec["components"]["schemas"]
 
 
-def test_hostile_c3d_fails_its_trial_with_a_reason(client, settings):
-    """A C3D whose header and length agree but whose parameter section is garbage passes the
-    upload check; its processing job (in a child process) fails the trial with a reason."""
+def test_hostile_c3d_is_refused_at_upload_with_a_reason(client, settings):
+    """A C3D whose header and length agree but whose parameter section is garbage is refused by the
+    upload check (the one sniffer's structural check, pipeline.io.read.check_trial_file) with a
+    reason, and nothing is stored: no trial, no job."""
     import random
     data = bytearray(real_trial_path("PiG_Calibration3_FF.c3d").read_bytes())
     rng = random.Random(5)
     for offset in range(516, 2048):
         data[offset] = rng.randrange(256)
     code = new_subject(client)
-    accepted = upload(client, code, "x", data=bytes(data), filename="hostile.c3d")
-    assert accepted.status_code == 201, accepted.text
-    drain(settings)
-    trial = client.get(f"/trials/{accepted.json()['trial_id']}").json()
-    assert trial["state"] == "failed" and trial["error"], trial
+    refused = upload(client, code, "x", data=bytes(data), filename="hostile.c3d")
+    assert refused.status_code == 422, refused.text
+    assert "parameter" in refused.json()["detail"] and "re-export" in refused.json()["detail"]
+    assert drain(settings) == 0
+    assert client.get(f"/subjects/{code}").json()["trials"] == []
     assert client.get("/health").status_code == 200
 
 
