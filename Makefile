@@ -1,33 +1,47 @@
 # Two set-up commands do everything on a fresh machine with Python 3.11+:
-#   make serve   (the API + 2 workers; `make demo` processes a shipped trial)
-#   make test
+#   make serve   (the runtime only, then the API + 2 workers; `make demo` processes a shipped trial)
+#   make test    (the runtime and the test tools, then the whole suite)
+# pip prints its progress; the first install takes ~2-5 min (numpy, scipy, numba, CasADi, ezc3d
+# wheels), then the dynamics engine is compiled once (~20-60 s, cached in .venv's package folder).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
-STAMP  := $(VENV)/.installed-stamp
-BENCH_STAMP := $(VENV)/.bench-stamp
+PIP    := $(PY) -m pip install --progress-bar on
+RUNTIME_STAMP := $(VENV)/.runtime-stamp
+TEST_STAMP    := $(VENV)/.test-stamp
+BENCH_STAMP   := $(VENV)/.bench-stamp
 
 .PHONY: install test demo serve bench clean
 
-$(STAMP): pyproject.toml
+$(PY):
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	$(PIP) --upgrade pip
 
-$(BENCH_STAMP): $(STAMP)
-	$(PY) -m pip install --quiet -e '.[test,bench]'
-	touch $(BENCH_STAMP)
+$(RUNTIME_STAMP): pyproject.toml | $(PY)
+	@echo "gaitlab: installing the runtime from pyproject.toml (first time: a few minutes)"
+	$(PIP) -e .
+	@echo "gaitlab: compiling the dynamics engine once, so the first fit does not wait for it"
+	$(VENV)/bin/gaitlab warm-up
+	touch $@
 
-install: $(STAMP)
+$(TEST_STAMP): $(RUNTIME_STAMP)
+	@echo "gaitlab: installing the test tools (pytest, Playwright, schemathesis, ...)"
+	$(PIP) -e '.[test]'
+	touch $@
 
-test: $(STAMP)
+$(BENCH_STAMP): $(TEST_STAMP)
+	$(PIP) -e '.[test,bench]'
+	touch $@
+
+install: $(RUNTIME_STAMP)
+
+test: $(TEST_STAMP)
 	$(PY) -m pytest -q
 
-demo: $(STAMP)
+demo: $(RUNTIME_STAMP)
 	$(VENV)/bin/gaitlab demo
 
-serve: $(STAMP)
+serve: $(RUNTIME_STAMP)
 	$(VENV)/bin/gaitlab serve --workers 2
 
 bench: $(BENCH_STAMP)

@@ -28,7 +28,7 @@ log = logging.getLogger("gaitlab.api")
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or load_settings()
     prepare_data_dir(settings)
-    app = FastAPI(title="gaitlab", version=code_version(),
+    app = FastAPI(title="gaitlab", version=code_version(), docs_url=None, redoc_url=None,  # app/web/api_docs.py
                   description="Processing service for clinical gait labs: trials, fits, reports. "
                               "Every route but /health needs `Authorization: Bearer <token>`.")
     app.state.settings = settings

@@ -1,13 +1,17 @@
 """`gaitlab fit SUBJECT.json [--model sum|continuous] [-o OUT.json]`: fit the thesis's full-half-cycle
 model to a subject's chosen trial and write `gaitlab.fit.v1` (contracts.md) to OUT.json or stdout.
 
-Relative paths in the subject document are relative to the subject file. Progress goes to stderr.
+Relative paths in the subject document are relative to the subject file. Progress (with the
+elapsed time) and, at the end, a human summary (RMS per channel group, phases, warnings) go to
+stderr; the JSON document goes to OUT.json or stdout. The first fit on a machine also compiles the
+dynamics engine (numba; about a minute, cached afterwards: `make install` does it once).
 """
 from __future__ import annotations
 
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 from gaitlab.app.cli.output import write_output
@@ -20,7 +24,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("fit", help="fit the Sum (or Continuous) model to a subject's trial",
                                    description=__doc__.splitlines()[0])
     parser.add_argument("subject", metavar="SUBJECT.json", help="gaitlab.subject.v1 document")
-    parser.add_argument("--model", choices=("sum", "continuous"), default="sum")
+    parser.add_argument("--model", choices=("sum", "continuous"), default="sum",
+                        help="the thesis model to fit (default sum; continuous: Chapter 6)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the multi-start (deterministic)")
     parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
     parser.set_defaults(func=run)
@@ -42,8 +47,47 @@ def read_subject(path: str) -> dict:
     return resolve_paths(doc, file.resolve().parent)
 
 
-def _progress(fraction: float, message: str) -> None:
-    print(f"gaitlab fit: {100 * fraction:5.1f} % {message}", file=sys.stderr, flush=True)
+class Progress:
+    """Progress lines on stderr with the time since the fit started."""
+
+    def __init__(self) -> None:
+        self.started = time.monotonic()
+
+    def elapsed_s(self) -> float:
+        return time.monotonic() - self.started
+
+    def __call__(self, fraction: float, message: str) -> None:
+        print(f"gaitlab fit: [{_clock(self.elapsed_s())}] {100 * fraction:3.0f} % {message}",
+              file=sys.stderr, flush=True)
+
+
+def _clock(seconds: float) -> str:
+    minutes, rest = divmod(int(round(seconds)), 60)
+    return f"{minutes:d}:{rest:02d}"
+
+
+SUMMARY_LINES = (("segment_angle_deg", "segment angles", "°"), ("joint_centre_mm", "joint centres", "mm"),
+                 ("moment_Nm", "joint moments", "N·m"), ("grf_percent_bw", "ground reaction", "%BW"))
+
+
+def summary_text(document: dict, elapsed_s: float, output: str | None) -> str:
+    """What a person reads at the end of a fit (the JSON holds everything)."""
+    lines = [f"gaitlab fit: done in {_clock(elapsed_s)} — {document.get('model', '?')} model, "
+             f"subject {document.get('subject_id', '?')}, trial {str(document.get('trial_sha256', ''))[:12]}"]
+    summary = document.get("summary") or {}
+    for key, label, unit in SUMMARY_LINES:
+        value = summary.get(key)
+        shown = f"{value:.2f} {unit}" if isinstance(value, (int, float)) and math.isfinite(value) else "—"
+        lines.append(f"  RMS {label + ':':17} {shown}")
+    phases = document.get("phases") or []
+    if phases:
+        lines.append("  phases: " + ", ".join(f"{p.get('name')} {p.get('start_s', 0):.3f}–{p.get('end_s', 0):.3f} s"
+                                              for p in phases))
+    for warning in document.get("warnings") or []:
+        lines.append(f"  warning: {warning}")
+    lines.append(f"  the fit document (gaitlab.fit.v1) is in {output}" if output
+                 else "  the fit document (gaitlab.fit.v1) follows on stdout")
+    return "\n".join(lines)
 
 
 def _clean(value):
@@ -61,7 +105,9 @@ def run(args) -> int:
     from gaitlab.pipeline.fit import fit_subject
 
     subject = read_subject(args.subject)
-    document = fit_subject(subject, model=args.model, seed=args.seed, progress=_progress)
+    progress = Progress()
+    document = fit_subject(subject, model=args.model, seed=args.seed, progress=progress)
     text = json.dumps(_clean(document), allow_nan=False)
+    print(summary_text(_clean(document), progress.elapsed_s(), args.output), file=sys.stderr, flush=True)
     write_output(text, args.output)
     return 0

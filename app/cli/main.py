@@ -13,10 +13,11 @@ import logging
 import sys
 import traceback
 
+from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
 
 COMMAND_MODULES = (
-    "process", "simulate", "fit", "serve", "worker", "regress", "token", "bench", "demo",
+    "process", "simulate", "fit", "serve", "worker", "regress", "token", "bench", "demo", "warm_up",
 )
 
 EXIT_USER_ERROR = 2
@@ -32,6 +33,8 @@ class OneLineErrorParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineErrorParser(prog="gaitlab", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"gaitlab {code_version()}",
+                        help="print gaitlab's version (package version + git commit) and exit")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
@@ -44,6 +47,20 @@ def build_parser() -> argparse.ArgumentParser:
         module.register(subparsers)
     return parser
 
+
+def undocumented(parser: argparse.ArgumentParser, prefix: str = "gaitlab") -> list[str]:
+    """Every command and option of `parser` (recursively) that has no help text."""
+    missing = []
+    for action in parser._actions:           # argparse keeps no public list of them
+        if isinstance(action, argparse._SubParsersAction):
+            helps = {choice.dest: choice.help for choice in action._choices_actions}
+            for name, sub in action.choices.items():
+                if not helps.get(name):
+                    missing.append(f"{prefix} {name}")
+                missing += undocumented(sub, f"{prefix} {name}")
+        elif not action.help and not isinstance(action, argparse._HelpAction):
+            missing.append(f"{prefix} {'/'.join(action.option_strings) or action.dest}")
+    return missing
 
 
 def main(argv: list[str] | None = None) -> int:

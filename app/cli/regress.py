@@ -13,7 +13,8 @@ import time
 from pathlib import Path
 
 from gaitlab.app.core.config import load_settings
-from gaitlab.app.services.regress import check_tolerance, junit_xml, regression_cases, run_cases
+from gaitlab.app.services.regress import (check_tolerance, junit_xml, regression_cases, result_name,
+                                          run_cases)
 from gaitlab.app.db.setup import open_database
 from gaitlab.app.core.storage import Storage
 from gaitlab.pipeline.errors import GaitlabError
@@ -52,7 +53,7 @@ def run(args) -> int:
     for r in results:
         verdict = "PASS" if r["passed"] else "FAIL"
         why = r["error"] or ", ".join(r["failed_metrics"][:5])
-        print(f"{verdict} fit {r['fit_id']} ({r['model']}) {why}".rstrip())
+        print(f"{verdict} {result_name(r)} {why}".rstrip())
     failed = sum(not r["passed"] for r in results)
     print(f"{len(results) - failed} passed, {failed} failed")
     if args.junit:
@@ -70,7 +71,7 @@ def _local(args, selection: dict, tolerance: dict) -> list[dict]:
             cases = regression_cases(session, Storage(settings.uploads_dir), selection)
     finally:
         db.dispose()
-    return run_cases(cases, tolerance)["results"]
+    return run_cases(cases, tolerance, selection=selection)["results"]
 
 
 def _remote(args, selection: dict, tolerance: dict) -> list[dict]:

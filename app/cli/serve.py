@@ -17,8 +17,9 @@ from gaitlab.pipeline.errors import GaitlabError
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("serve", help="run the HTTP API (and queue workers)")
-    parser.add_argument("--host", default="127.0.0.1")
-    parser.add_argument("--port", type=int, default=8000)
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to listen on (default 127.0.0.1: this machine only; 0.0.0.0: every interface)")
+    parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
     parser.add_argument("--workers", type=int, default=1, metavar="N",
                         help="queue worker processes to start beside the API (0: none)")
     parser.add_argument("--api-processes", type=int, default=1, metavar="M",
@@ -40,6 +41,9 @@ def run(args) -> int:
         print(f"gaitlab: first start: an admin token was written to {written} (mode 0600)",
               file=sys.stderr, flush=True)
     workers = _start_workers(args.workers)
+    shown = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
+    print(f"gaitlab: open http://{shown}:{args.port}/web/ in a browser (the clinician's pages; "
+          f"API docs: http://{shown}:{args.port}/docs)", file=sys.stderr, flush=True)
     try:
         uvicorn.run("gaitlab.app.api.main:app_from_env", factory=True, host=args.host, port=args.port,
                     log_level="info", log_config=_log_config(), proxy_headers=False,

@@ -15,11 +15,12 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("token", help="create, list or revoke API tokens")
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     create = actions.add_parser("create", help="create a token and print it (shown only once)")
-    create.add_argument("--role", required=True, choices=[r.value for r in Role])
+    create.add_argument("--role", required=True, choices=[r.value for r in Role],
+                        help="what the token may do (docs/service.md: admin, uploader, clinician, ci)")
     create.add_argument("--name", default="", help="who or what the token is for")
     actions.add_parser("list", help="list tokens (never their secrets)")
     revoke = actions.add_parser("revoke", help="revoke a token by its id")
-    revoke.add_argument("token_id", type=int)
+    revoke.add_argument("token_id", type=int, help="the id `gaitlab token list` shows")
     parser.set_defaults(func=run)
 
 

@@ -148,13 +148,28 @@ def refit_with_pipeline(case: dict) -> dict:
     return fit_subject(case["subject"], model=case["model"], seed=case["seed"])
 
 
+def no_match_result(selection: dict | None) -> dict:
+    """The failing result of a selection that matches no stored fit: a regression run that checks
+    nothing must not pass (in CI that would be a false green)."""
+    described = "the selection" if selection is None else ", ".join(
+        f"{k}={v}" for k, v in sorted(selection.items())) or "all stored fits"
+    return {"fit_id": None, "model": (selection or {}).get("model"), "passed": False,
+            "name": f"selection: {described}", "wall_s": 0.0, "metrics": [], "failed_metrics": [],
+            "error": ("there is no stored fit to re-run" if selection == {} else
+                      f"no stored fit matches {described}") + "; check the subject code "
+                     "and model, or store a fit first (POST /subjects/{id}/fits)"}
+
+
 def run_cases(cases: list[dict], tolerance: dict | None, *,
               progress: Callable[[float], None] | None = None,
-              refit: Callable[[dict], dict] | None = None) -> dict:
+              refit: Callable[[dict], dict] | None = None, selection: dict | None = None) -> dict:
     """Re-run each case (default: `refit_with_pipeline`) and compare:
-    {"results": [per fit], "passed": all passed}."""
+    {"results": [per fit], "passed": all passed}. No case at all is one failing result
+    (`no_match_result`), never an empty pass."""
     tolerance = check_tolerance(tolerance)
     refit = refit or refit_with_pipeline
+    if not cases:
+        return {"results": [no_match_result(selection)], "passed": False}
     results = []
     for index, case in enumerate(cases):
         started = time.perf_counter()
@@ -167,6 +182,7 @@ def run_cases(cases: list[dict], tolerance: dict | None, *,
                 exc, GaitlabError) else str(exc)
         passed = error is None and all(r["passed"] for r in rows)
         results.append({"fit_id": case["fit_id"], "model": case["model"], "passed": passed,
+                        "name": f"fit {case['fit_id']} ({case['model']})",
                         "error": error, "wall_s": time.perf_counter() - started,
                         "failed_metrics": [r["name"] for r in rows if not r["passed"]],
                         "metrics": rows})
@@ -181,7 +197,7 @@ def junit_xml(results: list[dict], suite: str = "gaitlab.regress") -> str:
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              f'<testsuite name={quoteattr(suite)} tests="{len(results)}" failures="{failures}">']
     for r in results:
-        name = quoteattr(f"fit {r['fit_id']} ({r['model']})")
+        name = quoteattr(result_name(r))
         lines.append(f'  <testcase classname={quoteattr(suite)} name={name} '
                      f'time="{r.get("wall_s", 0.0):.3f}">')
         if not r["passed"]:
@@ -193,6 +209,10 @@ def junit_xml(results: list[dict], suite: str = "gaitlab.regress") -> str:
         lines.append("  </testcase>")
     lines.append("</testsuite>")
     return "\n".join(lines) + "\n"
+
+
+def result_name(result: dict) -> str:
+    return result.get("name") or f"fit {result['fit_id']} ({result['model']})"
 
 
 def _escape(text: str) -> str:

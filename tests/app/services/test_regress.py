@@ -104,8 +104,9 @@ def _regress_cli(settings, *args):
 
 
 def test_regress_cli_exit_codes_and_junit(db, settings, tmp_path):
-    empty = _regress_cli(settings)
-    assert empty.returncode == 0 and "0 passed, 0 failed" in empty.stdout
+    empty = _regress_cli(settings)          # nothing to check is a failure, not a false green
+    assert empty.returncode == 1 and "0 passed, 1 failed" in empty.stdout
+    assert "there is no stored fit to re-run" in empty.stdout
     _store_fit(db, settings, document=dict(FIT_DOC, cost={"total": 1e9}))
     junit = tmp_path / "out.xml"
     result = _regress_cli(settings, "--junit", str(junit))
