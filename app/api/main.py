@@ -28,7 +28,7 @@ log = logging.getLogger("gaitlab.api")
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or load_settings()
     prepare_data_dir(settings)
-    app = FastAPI(title="gaitlab", version=code_version(),
+    app = FastAPI(title="gaitlab", version=code_version(), docs_url=None, redoc_url=None,  # app/web/api_docs.py
                   description="Processing service for clinical gait labs: trials, fits, reports. "
                               "Every route but /health needs `Authorization: Bearer <token>`.")
     app.state.settings = settings
@@ -40,7 +40,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(router)
     _include_web(app)
     # multipart framing on top of the file itself: allow 1 MiB of slack before the body limit
-    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + (1 << 20))
+    app.add_middleware(BodyLimit, upload_bytes=settings.max_upload_bytes + (1 << 20),
+                       json_bytes=settings.max_json_bytes)
     app.add_middleware(SecurityHeaders)
     app.openapi = lambda: _openapi(app)
     return app

@@ -1,19 +1,29 @@
 """Request and response bodies of the HTTP API (pydantic v2). Response models document the
 contract's fields; documents produced by the pipeline (gaitlab.trial.v1, gaitlab.fit.v1) pass
-through as JSON objects."""
+through as JSON objects.
+
+Limits (one policy, documented in OpenAPI through these constraints): every string a client sends
+has a maximum length and every list or map a maximum count (below), on top of the request-body
+limit (GAITLAB_MAX_JSON_KB, gaitlab.app.api.middleware) and the per-token job quotas
+(gaitlab.app.jobs.kinds)."""
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
-from gaitlab.pipeline.documents.fit import Subject
+from gaitlab.pipeline.documents.fit import MAX_LABEL_CHARS, MAX_MARKERS, Subject
+
+__all__ = ["MAX_LABEL_CHARS", "MAX_MARKERS"]   # the subject's limits live with its one schema
 
 MAX_ID = 2**53
+MAX_TOLERANCE_RULES = 500
+MAX_PATTERN_CHARS = 200
 
 
-# The subject's fields are defined once, in the pipeline's document (gaitlab.subject.v1 without paths).
-SubjectIn = Subject
+class SubjectIn(Subject):
+    """gaitlab.subject.v1 without the file paths (trials are uploaded separately): the POST /subjects
+    body. Its fields and limits are the pipeline's one definition (gaitlab.pipeline.documents.fit)."""
 
 
 class SubjectCreated(BaseModel):
@@ -66,6 +76,12 @@ class TrialOut(BaseModel):
     provenance: dict[str, Any] | None = None
 
 
+class TrialReprocessing(BaseModel):
+    trial_id: int
+    job_id: int
+    state: Literal["queued"]
+
+
 class FitRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model: Literal["sum", "continuous"] = "sum"
@@ -93,12 +109,27 @@ class JobOut(BaseModel):
     finished_at: str | None = None
 
 
+class ToleranceRule(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    abs: float | None = Field(None, ge=0, le=1e12)
+    rel: float | None = Field(None, ge=0, le=1e6)
+
+
+class Tolerance(BaseModel):
+    """See docs/service.md, 'Regressions'."""
+
+    model_config = ConfigDict(extra="forbid")
+    default: ToleranceRule | None = None
+    metrics: dict[Annotated[str, StringConstraints(min_length=1, max_length=MAX_PATTERN_CHARS)],
+                  ToleranceRule] = Field(default_factory=dict, max_length=MAX_TOLERANCE_RULES)
+
+
 class RegressionRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     subject_id: str | None = Field(None, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
     model: Literal["sum", "continuous"] | None = None
     fit_ids: list[Annotated[int, Field(ge=1, le=MAX_ID)]] | None = Field(None, max_length=1000)
-    tolerance: dict[str, Any] | None = Field(None, description="see docs/service.md, 'Regressions'")
+    tolerance: Tolerance | None = None
 
 
 class RegressionAccepted(BaseModel):

@@ -99,11 +99,11 @@ def fit_subject_of(subject: Subject) -> SubjectDoc:
 
 def subject_input(session: Session, subject: Subject,
                   fit_trial_id: int | None = None) -> tuple[list[Trial], dict[str, str]]:
-    """The processed walking trials to fit, the chosen one (`fit_trial_id`, else the first) first,
-    for `gaitlab.pipeline.fit.fit_subject` (their stored `gaitlab.trial.v1` documents: nothing is
-    re-processed), and the inputs' sha256 by role (for provenance and idempotency)."""
-    trials = subject_trials(session, subject, with_result=False)
-    walks = [t for t in trials if t.kind == "walk"]
+    """The walking trials a fit uses, the chosen one (`fit_trial_id`, else the first) first, all
+    but those whose processing failed (the fit reads their stored `gaitlab.trial.v1` documents:
+    `trial_documents`; nothing is re-processed), and the inputs' sha256 by role (for provenance and
+    idempotency). Trials still being processed are included: the fit job waits for them."""
+    walks = [t for t in subject_trials(session, subject, with_result=False) if t.kind == "walk"]
     if not walks:
         raise Conflict(f"subject {subject.code!r} has no walking trial yet; upload one with "
                        "POST /subjects/{id}/trials?kind=walk first")
@@ -112,18 +112,29 @@ def subject_input(session: Session, subject: Subject,
         if chosen is None:
             raise NotFound(f"trial {fit_trial_id} is not a walking trial of subject "
                            f"{subject.code!r}")
+        if chosen.state == TrialState.failed:
+            raise Conflict(f"trial {chosen.id} failed processing ({chosen.error}); reprocess it or "
+                           "choose another trial")
         walks = [chosen] + [t for t in walks if t is not chosen]
-    done = [t for t in walks if t.state == TrialState.processed]
-    if not done or (fit_trial_id is not None and done[0] is not walks[0]):
-        first = walks[0]
-        raise Conflict(f"trial {first.id} of subject {subject.code!r} is {first.state.value}, not processed"
-                       + (f" ({first.error})" if first.error else "; wait for its processing job")
-                       + ": a fit needs the processed trial")
-    shas = {f"trial:{t.id}:{t.kind}": t.sha256 for t in trials if t.kind == "static" or t in done}
-    shas["fit_trial"] = done[0].sha256
-    return done, shas
+    usable = [t for t in walks if t.state != TrialState.failed]
+    if not usable:
+        raise Conflict(f"every walking trial of subject {subject.code!r} failed processing "
+                       f"({walks[0].error}); reprocess one or upload another")
+    statics = [t for t in subject_trials(session, subject, with_result=False) if t.kind == "static"]
+    shas = {f"trial:{t.id}:{t.kind}": t.sha256 for t in statics + usable}
+    shas["fit_trial"] = usable[0].sha256
+    return usable, shas
+
+
+class NotReady(GaitlabError):
+    """A trial the fit needs is still being processed (the fit job waits: it is retried)."""
 
 
 def trial_documents(trials: list[Trial]) -> list[TrialDocument]:
-    """The stored gaitlab.trial.v1 documents of processed trials, validated."""
+    """The stored gaitlab.trial.v1 documents of the trials, validated; NotReady while any of them
+    is not processed yet."""
+    pending = [t for t in trials if t.state != TrialState.processed]
+    if pending:
+        raise NotReady("the fit waits for the processing of trial(s) "
+                       + ", ".join(f"{t.id} ({t.state.value})" for t in pending))
     return [TrialDocument.model_validate(t.result) for t in trials]

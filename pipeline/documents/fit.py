@@ -5,17 +5,20 @@ Contract fields exactly as ../shared/docs/contracts.md; extra fields are allowed
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 from gaitlab.pipeline.errors import GaitlabError
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError, field_validator
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
 FIT_SCHEMA = "gaitlab.fit.v1"
 
 
 SUBJECT_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
+MAX_MARKERS = 200                       # entries of a subject's marker map
+MAX_LABEL_CHARS = 64                    # a marker name or a label in a file
+Label = Annotated[str, StringConstraints(min_length=1, max_length=MAX_LABEL_CHARS)]
 
 
 class SegmentLengths(BaseModel):
@@ -36,8 +39,10 @@ class Subject(BaseModel):
     height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)  # what processing takes
     mass_kg: float = Field(gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
     segment_lengths_m: SegmentLengths | None = None
-    markers: dict[str, str] | None = Field(None, max_length=200,
-                                              description="canonical marker name → label in the files")
+    markers: dict[Label, Label] | None = Field(
+        None, max_length=MAX_MARKERS,
+        description=f"canonical marker name → label in the files (at most {MAX_MARKERS} entries "
+                    f"of at most {MAX_LABEL_CHARS} characters each)")
 
     @field_validator("id", mode="before")
     @classmethod
