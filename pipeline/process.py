@@ -74,15 +74,30 @@ def process_trial(path: str | os.PathLike, *, static_path: str | os.PathLike | N
                               subject_mass_kg=subject_mass_kg)
 
 
-def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: Trial | None = None,
-                       marker_map: dict[str, str] | None = None,
-                       hip_method: str = "harrington", subject_height_mm: float | None = None,
-                       subject_mass_kg: float | None = None) -> TrialDocument:
-    """`process_trial` after reading: `trial` was read from `path` (hashed for `source`)."""
+@dataclass(frozen=True)
+class PreparedTrial:
+    """The steps before the window: subject size, markers, gait, pelvis, hips, joint centres."""
+
+    size: object                    # gaitlab.pipeline.body.subject_size.SubjectSize
+    size_warnings: list[str]
+    markers: object                 # MarkerSet
+    gait: GaitAnalysis
+    static: tuple | None            # (Trial, MarkerSet) of the static trial
+    pelvis_doc: Pelvis
+    leg_length_mm: float | None
+    hips: object                    # HipCentres
+    joints: object                  # JointCentres (lab)
+
+
+def prepare_trial(trial: Trial, *, static_trial: Trial | None = None,
+                  marker_map: dict[str, str] | None = None, hip_method: str = "harrington",
+                  subject_height_mm: float | None = None,
+                  subject_mass_kg: float | None = None) -> PreparedTrial:
+    """Everything `process_read_trial` computes before the half-cycle window (exports reuse it)."""
+    from gaitlab.pipeline.body.subject_size import subject_size
     from gaitlab.pipeline.kinematics.hip_centres import hip_centres_mm
     from gaitlab.pipeline.kinematics.joint_centres import joint_centres_mm
     from gaitlab.pipeline.kinematics.markers import resolve_markers
-    from gaitlab.pipeline.body.subject_size import subject_size
 
     if hip_method not in HIP_METHODS:
         raise GaitlabError(f"unknown hip-centre method {hip_method!r}; use one of "
@@ -96,33 +111,52 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
     leg_length_mm = _leg_length_mm(trial, static)
     hips = hip_centres_mm(markers, pelvis, method=hip_method, leg_length_mm=leg_length_mm)
     joints = joint_centres_mm(markers, hips, gait.axes)
-    warnings = list(trial.warnings) + size_warnings + list(getattr(markers, "notes", ()))
+    return PreparedTrial(size, size_warnings, markers, gait, static, pelvis_doc, leg_length_mm, hips,
+                         joints)
+
+
+def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: Trial | None = None,
+                       marker_map: dict[str, str] | None = None,
+                       hip_method: str = "harrington", subject_height_mm: float | None = None,
+                       subject_mass_kg: float | None = None) -> TrialDocument:
+    """`process_trial` after reading: `trial` was read from `path` (hashed for `source`)."""
+    prepared = prepare_trial(trial, static_trial=static_trial, marker_map=marker_map,
+                             hip_method=hip_method, subject_height_mm=subject_height_mm,
+                             subject_mass_kg=subject_mass_kg)
+    size, markers, gait, joints = prepared.size, prepared.markers, prepared.gait, prepared.joints
+    warnings = list(trial.warnings) + prepared.size_warnings + list(getattr(markers, "notes", ()))
     warnings += joints.warnings
     warnings += gait_warnings(gait)
     window = None
     if gait.half_cycle.cycle is not None:
         window = window_document(WindowInputs(
-            trial=trial, static=static, markers=markers, axes=gait.axes,
+            trial=trial, static=prepared.static, markers=markers, axes=gait.axes,
             cycle=gait.half_cycle.cycle, joints=joints, contacts=gait.contacts, plates=gait.plates,
             floor_mm=gait.floor_mm, pelvis_centre_mm=pelvis_centre_mm(markers),
-            hip_method=hip_method, leg_length_mm=leg_length_mm, size=size))
+            hip_method=hip_method, leg_length_mm=prepared.leg_length_mm, size=size))
         warnings += window.warnings
     clinical = _clinical(trial, markers, gait, joints, size, window)
-    return _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings, clinical)
+    return _document(path, trial, markers, gait, prepared.pelvis_doc, prepared.hips, window, warnings,
+                     clinical)
 
 
 def _clinical(trial, markers, gait, joints, size, window):
     """The `clinical` block (full cycles per side, gaitlab.pipeline.clinical.curves); the mass is
     the subject's, else the window's single-support body-weight estimate / g."""
     from gaitlab.pipeline.clinical.curves import clinical_block
-    from gaitlab.pipeline.kinematics.sagittal import floor_height_mm
 
     mass_kg = size.mass_kg
     if not mass_kg and window is not None and window.body_weight is not None:
         mass_kg = window.body_weight.newton / 9.81
-    floor = gait.floor_mm if gait.floor_mm is not None else floor_height_mm(trial, gait.axes, markers).height_mm
     return clinical_block(trial, markers, gait, joints, mass_kg=mass_kg, height_mm=size.height_mm,
-                          floor_mm=floor)
+                          floor_mm=floor_mm(trial, gait, markers))
+
+
+def floor_mm(trial: Trial, gait: GaitAnalysis, markers) -> float:
+    """The floor along the lab vertical: the plates' surface, else the lowest foot marker."""
+    from gaitlab.pipeline.kinematics.sagittal import floor_height_mm
+
+    return gait.floor_mm if gait.floor_mm is not None else floor_height_mm(trial, gait.axes, markers).height_mm
 
 
 def analyse_gait(trial: Trial, markers) -> GaitAnalysis:

@@ -54,20 +54,16 @@ def clinical_block(trial, markers, gait, joints, *, mass_kg: float | None, heigh
     """The `clinical` block of one processed trial (module docstring). `gait`: the
     `process.GaitAnalysis`; `joints`: the lab `JointCentres`; `floor_mm`: floor along the vertical."""
     time_s = trial.time_s
-    events = edge_file_events(list(gait.events), trial.events, float(time_s[-1]))
-    cycles = gait_cycles(events, gait.contacts, float(time_s[-1]))
-    frame = pelvis_frame(markers)
-    axes = gait.axes
-    angles = {side: clinical_angles_deg(frame.rotation, joints.by_side[side], axes.vertical_unit,
-                                        axes.progression_unit, side) for side in SIDES}
-    heel_along = {side: joints.by_side[side]["heel"] @ axes.progression_unit for side in SIDES}
+    events, cycles = trial_cycles(trial, gait)
+    angles = trial_angles_deg(markers, joints, gait.axes)
+    heel_along = {side: joints.by_side[side]["heel"] @ gait.axes.progression_unit for side in SIDES}
     kinetics_ok = bool(mass_kg and height_mm)
     docs = []
     for cycle in cycles:
         curves = {name: resample(time_s, angles[cycle.side][name], cycle.start_s + PERCENT / 100.0
                                  * cycle.duration_s) for name in ANGLE_CHANNELS}
         if cycle.kinetics and kinetics_ok:
-            leg = _leg(trial, cycle.side, joints, angles, gait, floor_mm, mass_kg, height_mm)
+            leg = leg_inputs(trial, cycle.side, joints, angles, gait, floor_mm, mass_kg, height_mm)
             curves.update(leg_cycle_kinetics(leg, cycle, PERCENT))
         docs.append(_cycle_doc(cycle, curves, cycle_spatio_temporal(cycle, heel_along, time_s, events),
                                kinetics_ok))
@@ -75,7 +71,22 @@ def clinical_block(trial, markers, gait, joints, *, mass_kg: float | None, heigh
                      warnings=_warnings(cycles, events, kinetics_ok))
 
 
-def _leg(trial, side, joints, angles, gait, floor_mm, mass_kg, height_mm) -> LegInputs:
+def trial_cycles(trial, gait) -> tuple[list, list[GaitCycle]]:
+    """(events with the file's edge events, the full cycles of both feet) of one trial."""
+    last_s = float(trial.time_s[-1])
+    events = edge_file_events(list(gait.events), trial.events, last_s)
+    return events, gait_cycles(events, gait.contacts, last_s)
+
+
+def trial_angles_deg(markers, joints, axes) -> dict[str, dict[str, np.ndarray]]:
+    """{side: {ANGLE_CHANNELS: (n_frames,)}} over the whole trial."""
+    frame = pelvis_frame(markers)
+    return {side: clinical_angles_deg(frame.rotation, joints.by_side[side], axes.vertical_unit,
+                                      axes.progression_unit, side) for side in SIDES}
+
+
+def leg_inputs(trial, side, joints, angles, gait, floor_mm, mass_kg, height_mm) -> LegInputs:
+    """One leg's `LegInputs` for `leg_cycle_kinetics`."""
     points = {name: joints.by_side[side][name] for name in ("met", "ankle", "knee", "hip")}
     return LegInputs(side, trial.time_s, trial.marker_rate_hz, points, angles[side]["pelvis_tilt_deg"],
                      gait.axes, floor_mm, gait.contacts, gait.plates, float(height_mm) / 1000.0,

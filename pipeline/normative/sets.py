@@ -14,6 +14,11 @@ Channels (every set uses these names; a set holds the ones its source has):
     ankle_dorsiflexion_deg  dorsiflexion +, plantarflexion −
     grf_x_percent_bw        horizontal GRF on the body along the progression; braking (posterior) −
     grf_y_percent_bw        vertical GRF on the body, up +
+    pelvis_tilt_deg, hip_extensor_moment_Nm_kg, knee_extensor_moment_Nm_kg,
+    ankle_plantarflexor_moment_Nm_kg, hip_power_W_kg, knee_power_W_kg, ankle_power_W_kg
+                            the clinical curves' other channels (docs/processing.md "Clinical gait
+                            curves"): Schwartz 2008 has all of them, Winter_normal.csv the moments
+                            (means only, extensor / plantarflexor +)
 
 Sets and licences (only MIT/Apache/CC-BY files are copied into the repository; the CC-BY-SA Schwartz
 files are read from ../shared and skipped when absent):
@@ -41,6 +46,10 @@ from gaitlab.pipeline.errors import GaitlabError
 GRAVITY_M_S2 = 9.81  # converts Winter's N/kg into body weights
 CHANNELS = ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
             "grf_x_percent_bw", "grf_y_percent_bw")
+# the clinical curves' other channels (gaitlab.pipeline.documents.clinical.CHANNELS), where a set has them
+CLINICAL_CHANNELS = ("pelvis_tilt_deg", "hip_extensor_moment_Nm_kg", "knee_extensor_moment_Nm_kg",
+                     "ankle_plantarflexor_moment_Nm_kg", "hip_power_W_kg", "knee_power_W_kg",
+                     "ankle_power_W_kg")
 SHIPPED_DIR = Path(__file__).resolve().parent / "data"
 SHARED_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "normative"
 SCHWARTZ_SPEEDS = {"very-slow": 2, "slow": 5, "free": 8, "fast": 11, "very-fast": 14}
@@ -113,6 +122,9 @@ def read_winter_csv(folder: Path | None = None) -> NormativeSet:
         "ankle_dorsiflexion_deg": _band("ankle_dorsiflexion_deg", percent, column(6)),
         "grf_x_percent_bw": _band("grf_x_percent_bw", percent, to_bw(column(7))),
         "grf_y_percent_bw": _band("grf_y_percent_bw", percent, to_bw(column(8))),
+        "hip_extensor_moment_Nm_kg": _band("hip_extensor_moment_Nm_kg", percent, column(9)),
+        "knee_extensor_moment_Nm_kg": _band("knee_extensor_moment_Nm_kg", percent, column(10)),
+        "ankle_plantarflexor_moment_Nm_kg": _band("ankle_plantarflexor_moment_Nm_kg", percent, column(11)),
     }
     return NormativeSet(
         key="winter-csv", title="Winter, normal cadence (means only)",
@@ -170,12 +182,19 @@ def read_schwartz2008(speed: str = "free", folder: Path | None = None) -> Normat
             "knee_flexion_deg": ("Joint Rotations", "Knee Flex/Extension", 1.0),
             "ankle_dorsiflexion_deg": ("Joint Rotations", "Ankle Dorsi/Plantarflexion", 1.0),
             "grf_x_percent_bw": ("Ground Reaction Forces", "Anterior/Posterior", 100.0),
-            "grf_y_percent_bw": ("Ground Reaction Forces", "Vertical", 100.0)}
+            "grf_y_percent_bw": ("Ground Reaction Forces", "Vertical", 100.0),
+            "pelvis_tilt_deg": ("Joint Rotations", "Pelvic Ant/Posterior Tilt", 1.0),
+            "hip_extensor_moment_Nm_kg": ("Joint Moments", "Hip Ext/Flexion", 1.0),
+            "knee_extensor_moment_Nm_kg": ("Joint Moments", "Knee Ext/Flexion", 1.0),
+            "ankle_plantarflexor_moment_Nm_kg": ("Joint Moments", "Ankle Dorsi/Plantarflexion", 1.0),
+            "hip_power_W_kg": ("Joint Power", "Hip", 1.0), "knee_power_W_kg": ("Joint Power", "Knee", 1.0),
+            "ankle_power_W_kg": ("Joint Power", "Ankle", 1.0)}
     first = SCHWARTZ_SPEEDS[speed]
     bands = {}
     for channel, (sheet_name, label, scale) in spec.items():
         sheet = book.sheet_by_name(sheet_name)
         rows = [sheet.row_values(r) for r in range(sheet.nrows) if sheet.cell_value(r, 0) == label]
+        rows = rows[:51]            # "Knee Ext/Flexion" labels two blocks of Joint Moments: the first
         table = np.array([[row[1], row[first], row[first + 1], row[first + 2]] for row in rows], dtype=float)
         low, mean, high = table[:, 1] * scale, table[:, 2] * scale, table[:, 3] * scale
         bands[channel] = _band(channel, 100.0 * table[:, 0], mean, (high - low) / 2.0)
@@ -287,8 +306,9 @@ def normative_set_from_json(document: dict) -> NormativeSet:
         raise GaitlabError(f"a normal set must be a {NORMAL_SET_SCHEMA} document")
     bands = {}
     for name, band in (document.get("bands") or {}).items():
-        if name not in CHANNELS:
-            raise GaitlabError(f"normal set channel {name!r} is unknown; use {', '.join(CHANNELS)}")
+        if name not in CHANNELS + CLINICAL_CHANNELS:
+            raise GaitlabError(f"normal set channel {name!r} is unknown; use "
+                               f"{', '.join(CHANNELS + CLINICAL_CHANNELS)}")
         made = _band(name, band["percent"], band["mean"], band.get("sd"))
         sizes = {made.percent.shape, made.mean.shape} | ({made.sd.shape} if made.sd is not None else set())
         if len(sizes) != 1 or made.percent.ndim != 1 or np.any(np.diff(made.percent) <= 0):

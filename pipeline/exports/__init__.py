@@ -1,0 +1,1 @@
+"""What leaves gaitlab besides JSON: CSV, C3D, OpenSim .trc/.mot, figures, the PDF summary."""
