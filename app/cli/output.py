@@ -1,4 +1,4 @@
-"""Where a command's JSON document goes: stdout, or a file written atomically."""
+"""Where a command's output goes: stdout, or a file written atomically."""
 from __future__ import annotations
 
 import os
@@ -13,10 +13,15 @@ def write_output(text: str, output: str | None) -> None:
     if output is None:
         sys.stdout.write(text + "\n")
         return
+    write_bytes((text + "\n").encode("utf-8"), output)
+
+
+def write_bytes(data: bytes, output: str) -> None:
+    """Atomically to `output` (a temporary file renamed into place): never a half-written file."""
     target = Path(output)
     temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
-        temporary.write_text(text + "\n", encoding="utf-8")
+        temporary.write_bytes(data)
         os.replace(temporary, target)
     except OSError as error:
         temporary.unlink(missing_ok=True)

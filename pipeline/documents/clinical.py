@@ -82,7 +82,7 @@ class ClinicalDoc(_Model):
     percent: list[float]
     channels: dict[str, str]
     cycles: list[ClinicalCycleDoc]
-    sides: dict[Literal["left", "right"], ClinicalSideDoc]
+    sides: dict[str, ClinicalSideDoc]       # "left", "right"
     hip_reference: Literal["pelvis"] = "pelvis"
     trunk: str
     mass_kg: float | None

@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import ezc3d
 import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
@@ -51,8 +52,6 @@ def export_c3d(source_path: str | os.PathLike, frames: dict[str, np.ndarray], ki
 
 def _write(job) -> None:
     """In the child: read the source with ezc3d, append the points, write."""
-    import ezc3d
-
     source, frames, kinds, target = job
     c3d = ezc3d.c3d(source)
     point = c3d["parameters"]["POINT"]

@@ -45,9 +45,10 @@ def curves_csv(clinical: ClinicalDoc, normal: NormativeSet | None = None) -> str
     if normal is not None:
         for channel in CHANNELS:
             if channel in normal.bands:
-                mean, sd = normal.bands[channel].at(percent)
-                columns.append((f"normal_{channel}_mean", mean.tolist()))
-                columns.append((f"normal_{channel}_sd", [None] * len(percent) if sd is None else sd.tolist()))
+                band_mean, band_sd = normal.bands[channel].at(percent)
+                columns.append((f"normal_{channel}_mean", band_mean.tolist()))
+                columns.append((f"normal_{channel}_sd",
+                                [None] * len(percent) if band_sd is None else band_sd.tolist()))
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow([name for name, _ in columns])

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from gaitlab.pipeline.documents.clinical import ClinicalDoc
 from gaitlab.pipeline.errors import GaitlabError
@@ -115,11 +117,8 @@ def _mark_outside(panel, percent, outside, colour, side) -> None:
     panel.plot(percent, rows, color=colour, lw=3, transform=panel.get_xaxis_transform(), solid_capstyle="butt")
 
 
-def _legend_handles(normal) -> list:
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    handles = [Line2D([], [], color=SIDE_COLOURS["left"], lw=2, label="left (mean ± SD)"),
+def _legend_handles(normal) -> list[Line2D | Patch]:
+    handles: list[Line2D | Patch] = [Line2D([], [], color=SIDE_COLOURS["left"], lw=2, label="left (mean ± SD)"),
                Line2D([], [], color=SIDE_COLOURS["right"], lw=2, label="right (mean ± SD)"),
                Line2D([], [], color="black", lw=0.8, ls=":", label="foot off")]
     if normal is not None:

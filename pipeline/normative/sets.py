@@ -53,6 +53,8 @@ CLINICAL_CHANNELS = ("pelvis_tilt_deg", "hip_extensor_moment_Nm_kg", "knee_exten
                      "ankle_power_W_kg")
 SHIPPED_DIR = Path(__file__).resolve().parent / "data"
 SHARED_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "normative"
+WINTER_HIP_NOTE = ("Winter's hip angle is the thigh against the trunk; gaitlab's clinical hip flexion is "
+                   "against the pelvis: they differ by the pelvic tilt")
 SCHWARTZ_SPEEDS = {"very-slow": 2, "slow": 5, "free": 8, "fast": 11, "very-fast": 14}
 
 
@@ -131,7 +133,7 @@ def read_winter_csv(folder: Path | None = None) -> NormativeSet:
         key="winter-csv", title="Winter, normal cadence (means only)",
         source="Winter_normal.csv from mechmotum/gait-closed-loop-id (data/Winter_normal.csv)",
         licence="MIT", citation="D.A. Winter, Biomechanics and Motor Control of Human Gait (1991)",
-        bands=bands, notes=("Means only: no SD band", "Gait cycle 1.14 s, speed 1.33 m/s"))
+        bands=bands, notes=("Means only: no SD band", "Gait cycle 1.14 s, speed 1.33 m/s", WINTER_HIP_NOTE))
 
 
 def read_winter_biomac(folder: Path | None = None) -> NormativeSet:
@@ -162,7 +164,7 @@ def read_winter_biomac(folder: Path | None = None) -> NormativeSet:
         source="Winter_normal.mat from mad-lab-fau/BioMAC-Sim-Toolbox (data/Walking), flattened to CSV",
         licence="Apache-2.0", citation="D.A. Winter, Biomechanics and Motor Control of Human Gait (1991)",
         bands=bands, notes=("GRF SDs are often exactly 5 %BW: an imposed floor, not Winter's SD",
-                            "Subject 56.7 kg, 1.62 m; gait cycle 1.14 s, speed 1.33 m/s"))
+                            "Subject 56.7 kg, 1.62 m; gait cycle 1.14 s, speed 1.33 m/s", WINTER_HIP_NOTE))
 
 
 def read_schwartz2008(speed: str = "free", folder: Path | None = None) -> NormativeSet:
