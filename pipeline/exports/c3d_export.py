@@ -5,8 +5,10 @@
 Everything in the source file is kept (markers, analog channels, plates, events, Plug-in Gait
 outputs); gaitlab's frame-by-frame outputs (`gaitlab.pipeline.clinical.frames.clinical_frames`,
 labels `GL_…`) are appended to POINT, and their labels listed in POINT:ANGLES, POINT:MOMENTS,
-POINT:POWERS (with ANGLE_UNITS deg, MOMENT_UNITS Nmm/kg, POWER_UNITS W/kg), the parameters Nexus
-and Mokka read to sort points by type; joint centres are plain markers. Unknown samples are
+POINT:POWERS, the parameters Nexus and Mokka read to sort points by type (ANGLE_UNITS deg,
+MOMENT_UNITS Nmm/kg, POWER_UNITS W/kg are added only where the file has none: it has one unit per
+type, and its own points keep theirs); each added point's description names its kind and unit;
+joint centres are plain markers. Unknown samples are
 written as invalid points (residual −1).
 
 The source file is opened with ezc3d in an isolated child process (`gaitlab.pipeline.isolation`:
@@ -74,14 +76,17 @@ def _write(job) -> None:
     meta["camera_masks"] = np.concatenate([meta["camera_masks"], np.zeros((7,) + gap.shape, dtype=bool)], axis=1)
     point["LABELS"]["value"] = labels + new
     descriptions = list(point.get("DESCRIPTIONS", {}).get("value", [])) + [""] * n_points
-    point["DESCRIPTIONS"]["value"] = descriptions[:n_points] + [f"gaitlab {kinds[label]}" for label in new]
+    units = {kind: unit for kind, (_, _, unit) in TYPE_PARAMETERS.items()} | {"marker": "mm"}
+    point["DESCRIPTIONS"]["value"] = descriptions[:n_points] + [
+        f"gaitlab {kinds[label]} ({units[kinds[label]]})" for label in new]
     for kind, (group, unit_name, unit) in TYPE_PARAMETERS.items():
         listed = [label for label in new if kinds[label] == kind]
         if not listed:
             continue
         present = list(point[group]["value"]) if group in point else []
         _set(c3d, group, present + listed)
-        _set(c3d, unit_name, [unit])
+        if unit_name not in point:           # one unit per type: the file's own stays when it has one
+            _set(c3d, unit_name, [unit])
     c3d.write(target)
 
 
