@@ -2,20 +2,27 @@
 
     GaitlabError subclasses → their status (NotFound 404, Conflict 409, UnsupportedFile 422,
     TooLarge 413, …; plain GaitlabError 400); HTTPException (404/405/401/403/…) → its status;
-    RequestValidationError → 422 with `errors`; anything else → 500 without internals (logged).
+    RequestValidationError → 422 with `errors`; the database unreachable or the object store
+    failing → 503, the disk full → 507 (both with Retry-After); anything else → 500 without
+    internals (logged). 405 lists every method the path allows in `Allow`. Absolute server paths
+    never appear in a detail (scrub_paths).
 """
 from __future__ import annotations
 
+import errno
 import logging
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
+from sqlalchemy.exc import InterfaceError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from gaitlab.app.core.formats import UnsupportedFile
-from gaitlab.app.core.storage import TooLarge
+from gaitlab.app.core.security import scrub_paths
+from gaitlab.app.core.storage import StorageUnavailable, TooLarge
 from gaitlab.app.services.subjects import Conflict, NotFound
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -24,12 +31,15 @@ PROBLEM_JSON = "application/problem+json"
 TYPE_BASE = "urn:gaitlab:problem:"
 
 TITLES = {400: "Bad request", 401: "Not authenticated", 403: "Forbidden", 404: "Not found",
-          405: "Method not allowed", 406: "Not acceptable", 409: "Conflict",
+          405: "Method not allowed", 406: "Not acceptable", 408: "Request timeout", 409: "Conflict",
           413: "Content too large", 415: "Unsupported media type", 422: "Unprocessable content",
-          500: "Internal server error", 503: "Service unavailable"}
+          500: "Internal server error", 503: "Service unavailable", 507: "Insufficient storage"}
 SLUGS = {400: "bad-request", 401: "unauthenticated", 403: "forbidden", 404: "not-found",
-         405: "method-not-allowed", 406: "not-acceptable", 409: "conflict", 413: "too-large",
-         415: "unsupported-media-type", 422: "invalid", 500: "internal", 503: "unavailable"}
+         405: "method-not-allowed", 406: "not-acceptable", 408: "timeout", 409: "conflict", 413: "too-large",
+         415: "unsupported-media-type", 422: "invalid", 500: "internal", 503: "unavailable",
+         507: "insufficient-storage"}
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
+
 
 
 class Problem(BaseModel):
@@ -59,7 +69,7 @@ def problem(status: int, detail: str, *, headers: dict | None = None,
 
 def status_of(error: GaitlabError) -> int:
     for kind, status in ((HTTPProblem, None), (NotFound, 404), (Conflict, 409), (TooLarge, 413),
-                         (UnsupportedFile, 422)):
+                         (UnsupportedFile, 422), (StorageUnavailable, 503)):
         if isinstance(error, kind):
             return status or error.status
     return 400
@@ -76,16 +86,36 @@ def _clean_errors(errors) -> list[dict]:
 def install(app: FastAPI) -> None:
     @app.exception_handler(GaitlabError)
     async def _gaitlab(request: Request, error: GaitlabError):
-        return problem(status_of(error), str(error), headers=getattr(error, "headers", None))
+        return problem(status_of(error), scrub_paths(str(error)),
+                       headers=getattr(error, "headers", None))
+
+    @app.exception_handler(OperationalError)
+    @app.exception_handler(InterfaceError)
+    async def _database_down(request: Request, error: Exception):
+        log.error("database error on %s %s: %s", request.method, request.url.path,
+                  str(error).splitlines()[0][:300])
+        return problem(503, "the database is not reachable; try again in a minute (the on-call "
+                            "engineer sees it on /health)", headers={"Retry-After": "30"})
+
+    @app.exception_handler(OSError)
+    async def _os_error(request: Request, error: OSError):
+        if error.errno not in DISK_FULL_ERRNOS:
+            return await _bug(request, error)
+        log.error("disk full on %s %s", request.method, request.url.path)
+        return problem(507, "the server's disk is full; nothing was stored. Try again later "
+                            "(the on-call engineer sees it on /health)", headers={"Retry-After": "60"})
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, error: StarletteHTTPException):
         detail = error.detail if isinstance(error.detail, str) else TITLES.get(error.status_code, "")
         if error.status_code == 404 and detail == "Not Found":
             detail = f"there is no resource at {request.url.path}; see /docs for the API"
+        headers = getattr(error, "headers", None)
         if error.status_code == 405:
-            detail = f"{request.method} is not allowed on {request.url.path}"
-        return problem(error.status_code, detail, headers=getattr(error, "headers", None))
+            allowed = _allowed_methods(request)
+            detail = f"{request.method} is not allowed on {request.url.path}; allowed: {allowed}"
+            headers = {**(headers or {}), "Allow": allowed}
+        return problem(error.status_code, detail, headers=headers)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, error: RequestValidationError):
@@ -99,6 +129,18 @@ def install(app: FastAPI) -> None:
         log.exception("internal error on %s %s", request.method, request.url.path)
         return problem(500, "an internal error occurred; it has been logged. Please report it "
                             "with the time of the request")
+
+
+def _allowed_methods(request: Request) -> str:
+    """Every method some route serves on this path (Starlette names only the first route's)."""
+    methods: set[str] = set()
+    for route in request.app.router.routes:
+        match, _ = route.matches({**request.scope, "method": "\x00"})
+        if match is not Match.NONE:
+            methods |= set(getattr(route, "methods", None) or ())
+    if "GET" in methods:
+        methods.add("HEAD")
+    return ", ".join(sorted(methods))
 
 
 PROBLEM_CONTENT = {PROBLEM_JSON: {"schema": {"$ref": "#/components/schemas/Problem"}}}

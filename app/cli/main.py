@@ -17,6 +17,7 @@ from gaitlab.pipeline.errors import GaitlabError
 
 COMMAND_MODULES = (
     "process", "simulate", "fit", "serve", "worker", "regress", "token", "bench", "demo",
+    "check_integrity",
 )
 
 EXIT_USER_ERROR = 2

@@ -15,7 +15,7 @@ from pathlib import Path
 from gaitlab.app.core.config import load_settings
 from gaitlab.app.services.regress import check_tolerance, junit_xml, regression_cases, run_cases
 from gaitlab.app.db.setup import open_database
-from gaitlab.app.core.storage import Storage
+from gaitlab.app.core.storage import storage_for
 from gaitlab.pipeline.errors import GaitlabError
 
 EXIT_OUT_OF_TOLERANCE = 1
@@ -67,7 +67,7 @@ def _local(args, selection: dict, tolerance: dict) -> list[dict]:
     db = open_database(settings)
     try:
         with db.read() as session:
-            cases = regression_cases(session, Storage(settings.uploads_dir), selection)
+            cases = regression_cases(session, storage_for(settings), selection)
     finally:
         db.dispose()
     return run_cases(cases, tolerance)["results"]

@@ -1,12 +1,18 @@
-"""`gaitlab worker [--concurrency N]`: N worker processes serving the job queue until SIGTERM."""
+"""`gaitlab worker [--concurrency N]`: N worker processes serving the job queue until SIGTERM.
+Started by `serve` (which sets GAITLAB_PARENT_PID), it stops cleanly when `serve` dies."""
 from __future__ import annotations
 
 import logging
+import os
+import signal
 
 from gaitlab.app.core.config import load_settings
 from gaitlab.app.db.setup import open_database
-from gaitlab.app.jobs.worker import run_worker, supervise
+from gaitlab.app.jobs.worker import die_with_parent, run_worker, supervise
 from gaitlab.pipeline.errors import GaitlabError
+
+
+PARENT_PID_ENV = "GAITLAB_PARENT_PID"
 
 
 def register(subparsers) -> None:
@@ -19,6 +25,8 @@ def register(subparsers) -> None:
 def run(args) -> int:
     if not 1 <= args.concurrency <= 64:
         raise GaitlabError("--concurrency must be between 1 and 64")
+    if os.environ.get(PARENT_PID_ENV) == str(os.getppid()):
+        die_with_parent(signal.SIGTERM)     # a clean stop if `serve` dies without stopping us
     settings = load_settings()
     open_database(settings).dispose()
     logging.getLogger("gaitlab").setLevel(logging.INFO)

@@ -31,6 +31,9 @@ class Settings:
     backoff_s: float = 2.0                 # retry n waits backoff_s * 2**(n-1)
     job_time_limit_s: float = 3600.0       # a job's child process is killed after this
     job_memory_mb: int = 4096              # address-space limit of a job's child process
+    storage_url: str = ""                  # "" = the uploads dir; s3://bucket/prefix = object store
+    s3_endpoint_url: str = ""              # an S3-compatible server (MinIO, Ceph, …); "" = AWS
+    min_free_mb: float = 256.0             # below this free space: uploads 507, workers wait, /health 503
     token_cache_s: float = 5.0             # an API process trusts a checked token this long (0: never)
     environment: str = "production"        # "development" relaxes nothing security-relevant yet
 
@@ -87,7 +90,8 @@ def load_settings(environ: dict[str, str] | None = None, dotenv: Path | None = P
     """Settings from `environ` (default os.environ) over `.env` over the defaults."""
     env = {**(_read_dotenv(dotenv) if dotenv else {}), **(os.environ if environ is None else environ)}
     values = {}
-    kinds = {"data_dir": Path, "database_url": str, "environment": str}
+    kinds = {"data_dir": Path, "database_url": str, "environment": str, "storage_url": str,
+             "s3_endpoint_url": str}
     for f in fields(Settings):
         key = "DATABASE_URL" if f.name == "database_url" else ENV_PREFIX + f.name.upper()
         if key in env and env[key] != "":

@@ -9,17 +9,26 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
+from gaitlab.app.db.models import Role, Token, utcnow
+from gaitlab.pipeline.errors import GaitlabError
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from gaitlab.app.db.models import Role, Token, utcnow
-from gaitlab.pipeline.errors import GaitlabError
-
 TOKEN_PREFIX = "glt_"
+# An absolute path on the server (by its first folder: never one of the API's own routes).
+_SERVER_PATH = re.compile(r"(?<![\w.:/])/(?:home|tmp|var|srv|data|opt|usr|mnt|media|work|root|etc|"
+                          r"proc|run|nfs|Users|private)/(?:[^\s'\"/]+/)*([^\s'\"/]*)")
+
+
+def scrub_paths(text: str) -> str:
+    """`text` with absolute server paths cut to their last part (`/srv/data/uploads/ab/cd/ef…` →
+    `ef…`): what the API and the pages show says which file, never the server's layout."""
+    return _SERVER_PATH.sub(lambda match: match.group(1) or "…", text)
 
 # permission -> roles holding it
 PERMISSIONS: dict[str, frozenset[Role]] = {

@@ -1,7 +1,8 @@
 """SQLAlchemy 2 ORM models: everything the service stores except the uploaded files themselves.
 
 Tables: subjects, trials (one per distinct uploaded file), jobs (the queue), fits, reports,
-regressions, tokens. Invariants live in the schema: a file's sha256 is unique across trials, and a
+regressions, tokens, web_sessions (the pages' server-side sessions), workers (each queue worker's
+heartbeat, for /health). Invariants live in the schema: a file's sha256 is unique across trials, and a
 job's idempotency key is unique among jobs that have not failed (a partial unique index), so asking
 for the same work twice gives the same job while a failed job may be asked for again.
 """
@@ -164,3 +165,23 @@ class Token(Base):
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
     last_used_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
     revoked_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
+    expires_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)  # None: never
+
+
+class WebSession(Base):
+    """A signed-in browser: the cookie carries only `id` (random, 256 bits); sign-out or revoking
+    the token deletes the row, which ends the session at once."""
+    __tablename__ = "web_sessions"
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    token_id: Mapped[int] = mapped_column(ForeignKey("tokens.id", ondelete="CASCADE"), index=True)
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    last_seen_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+
+class WorkerBeat(Base):
+    """One row per queue worker process, renewed while it lives (GET /health counts the fresh ones)."""
+    __tablename__ = "workers"
+    worker_id: Mapped[str] = mapped_column(String(128), primary_key=True)
+    started_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    beat_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    state: Mapped[str] = mapped_column(String(32), default="idle")   # idle | running | backoff: why

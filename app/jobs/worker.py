@@ -2,12 +2,19 @@
 memory limit, so a native crash or a hang on a hostile file ends that child and fails that job
 with a reason, and nothing else.
 
-    run_worker(settings, worker_id)      one worker: reap expired leases, claim, run, record; loop
-    drain(settings)                      the same loop, returning when no job is runnable
+    Worker(settings, worker_id)          one worker: its settings and its stop state
+      .run()                             reap expired leases, claim, run, record; loop until stopped
+      .drain(max_jobs)                   the same loop, returning when no job is runnable
+      .request_stop()                    (SIGTERM/SIGINT) stop claiming; release or finish the job
     run_child(kind, data, …)             one attempt in a forked child (RLIMIT_AS, PDEATHSIG,
                                          wall-clock limit), heartbeating the lease while it runs
-    supervise(settings, concurrency)     N worker processes; restarts one that dies; SIGTERM →
-                                         each stops claiming, finishes or releases its job, exits
+    supervise(settings, concurrency)     N worker processes; restarts one that dies, with backoff;
+                                         SIGTERM → each stops claiming, finishes or releases its job
+
+Outages: a worker that cannot reach the database, or finds its disk full (free space under
+`min_free_mb`, or ENOSPC), does not crash: it waits (poll_s · 2^n, at most OUTAGE_BACKOFF_MAX_S),
+logs the reason once per outage and carries on when the database or the disk is back. A worker
+records a heartbeat row (table `workers`) so that GET /health can tell live workers from dead ones.
 
 SIGTERM to a worker: stop claiming; a running job gets `shutdown_grace_s` to finish, else its
 child is killed and the job released (queued again, the attempt not counted).
@@ -15,26 +22,68 @@ child is killed and the job released (queued again, the attempt not counted).
 from __future__ import annotations
 
 import ctypes
+import errno
 import logging
 import multiprocessing as mp
 import os
 import resource
+import shutil
 import signal
 import socket
+import threading
 import time
 import traceback
 from dataclasses import dataclass
+from pathlib import Path
 
-from gaitlab.app.jobs import queue
 from gaitlab.app.core.config import Settings
+from gaitlab.app.core.security import scrub_paths
+from gaitlab.app.core.storage import storage_for
 from gaitlab.app.db.engine import Database
+from gaitlab.app.db.models import WorkerBeat, utcnow
+from gaitlab.app.jobs import queue
 from gaitlab.app.jobs.kinds import KINDS, Context, JobFailure, json_safe
-from gaitlab.app.core.storage import Storage
 from gaitlab.pipeline.errors import GaitlabError
+from sqlalchemy import delete
+from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
 
 log = logging.getLogger("gaitlab.worker")
 SHUTDOWN_GRACE_S = float(os.environ.get("GAITLAB_SHUTDOWN_GRACE_S", "10"))
+OUTAGE_BACKOFF_MAX_S = 30.0
 PR_SET_PDEATHSIG = 1
+DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
+
+
+def die_with_parent(sig: int = signal.SIGKILL) -> None:
+    """The one place that asks Linux to send `sig` to this process when its parent dies
+    (prctl PR_SET_PDEATHSIG); exits at once if the parent is already gone."""
+    parent = os.getppid()
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, sig)
+    except OSError:       # not glibc Linux: the parent's own shutdown still stops us
+        pass
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def is_outage(error: BaseException) -> str | None:
+    """'database' / 'disk' when `error` is the database being unreachable or the disk being
+    full (wait and retry), else None (a bug: let it raise)."""
+    if isinstance(error, (OperationalError, InterfaceError)) or (
+            isinstance(error, DBAPIError) and error.connection_invalidated):
+        return "database"
+    if isinstance(error, OSError) and error.errno in DISK_ERRNOS:
+        return "disk"
+    return None
+
+
+def disk_free_ok(settings: Settings) -> tuple[bool, int]:
+    """(enough free space, free bytes) on the data directory's file system."""
+    folder = Path(settings.data_dir).resolve()
+    while not folder.exists() and folder != folder.parent:      # not created yet: its disk
+        folder = folder.parent
+    free = shutil.disk_usage(folder).free
+    return free >= settings.min_free_mb * 1024 * 1024, free
 
 
 @dataclass(frozen=True)
@@ -46,18 +95,12 @@ class Outcome:
     released: bool = False      # shutting down: give the job back
 
 
-class _Stop:
-    """Set by SIGTERM/SIGINT: stop claiming."""
-
-    requested = False
-
-
 def _child_main(kind_name: str, data: dict, memory_mb: int, conn) -> None:
     """Runs in the forked child: limits, compute, send ("ok", value) | ("fail", reason, retryable)."""
     try:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        _die_with_parent()
+        die_with_parent(signal.SIGKILL)
         limit = memory_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
         value = KINDS[kind_name].compute(data, lambda fraction, *_message: conn.send(
@@ -78,15 +121,6 @@ def _child_main(kind_name: str, data: dict, memory_mb: int, conn) -> None:
         os._exit(0)     # no finalisers: the inherited database connections belong to the parent
 
 
-def _die_with_parent() -> None:
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    except OSError:
-        pass
-    if os.getppid() == 1:
-        os._exit(1)
-
-
 def _exit_reason(exitcode: int | None, memory_mb: int) -> str:
     if exitcode is not None and exitcode < 0:
         name = signal.Signals(-exitcode).name
@@ -95,198 +129,313 @@ def _exit_reason(exitcode: int | None, memory_mb: int) -> str:
     return f"the job's process exited with code {exitcode} without a result"
 
 
-def run_child(db: Database, job: queue.ClaimedJob, data: dict, settings: Settings) -> Outcome:
-    """One attempt in a forked child, heartbeating the lease; kills the child on time-out,
-    lost lease, cancellation, or shutdown past the grace period."""
-    ctx = mp.get_context("fork")
-    receive, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_child_main, args=(job.kind, data, settings.job_memory_mb, send),
-                        daemon=True)
-    child.start()
-    send.close()
-    try:
-        message = _watch(db, job, settings, receive)
-    finally:
-        if child.is_alive():
-            child.kill()
-        child.join(5)
-        receive.close()
-    if isinstance(message, Outcome):
-        return message
-    if message is None:
-        return Outcome(False, reason=_exit_reason(child.exitcode, settings.job_memory_mb))
-    if message[0] == "ok":
-        return Outcome(True, value=message[1])
-    if len(message) > 3:
-        log.error("job %s (%s) failed with a bug:\n%s", job.id, job.kind, message[3])
-    return Outcome(False, reason=message[1], retryable=message[2])
-
-
-def _watch(db: Database, job: queue.ClaimedJob, settings: Settings, receive):
-    """Wait for the child's final message (a tuple), None if it died without one, or an Outcome
-    when the attempt must be stopped (time limit, lost lease, cancel, shutdown)."""
-    started = time.monotonic()
-    deadline, stop_deadline, last_beat, progress = started + settings.job_time_limit_s, None, started, None
-    while True:
-        if receive.poll(min(settings.heartbeat_s, 0.2)):
-            try:
-                item = receive.recv()
-            except EOFError:
-                return None                 # the child died without a word
-            if item[0] != "progress":
-                return item
-            progress = item[1]
-        now = time.monotonic()
-        if now > deadline:
-            return Outcome(False, reason=f"the job took longer than its time limit of "
-                           f"{settings.job_time_limit_s:g} s (GAITLAB_JOB_TIME_LIMIT_S)",
-                           retryable=False)
-        if _Stop.requested:
-            stop_deadline = stop_deadline or now + SHUTDOWN_GRACE_S
-            if now > stop_deadline:
-                return Outcome(False, released=True)
-        if now - last_beat >= settings.heartbeat_s:
-            last_beat = now
-            with db.write() as session:
-                beat = queue.heartbeat(session, job, settings.lease_s, progress)
-            if beat is queue.Beat.lost:
-                return Outcome(False, reason="lease lost", released=True)
-            if beat is queue.Beat.cancel:
-                return Outcome(False, reason=queue.CANCELLED, retryable=False)
-
-
-def execute(db: Database, job: queue.ClaimedJob, settings: Settings, ctx: Context) -> Outcome:
-    """Run one claimed job to its recorded outcome."""
-    kind = KINDS.get(job.kind)
-    if kind is None:
-        outcome = Outcome(False, reason=f"unknown job kind {job.kind!r}", retryable=False)
-    else:
-        try:
-            with db.read() as session:
-                data = kind.prepare(session, job.payload, ctx)
-            outcome = run_child(db, job, data, settings)
-        except (JobFailure, GaitlabError) as error:
-            outcome = Outcome(False, reason=getattr(error, "reason", str(error)), retryable=False)
-    record(db, job, outcome, settings)
-    return outcome
-
-
-def record(db: Database, job: queue.ClaimedJob, outcome: Outcome, settings: Settings) -> None:
-    kind = KINDS.get(job.kind)
-    if outcome.released:
-        if outcome.reason != "lease lost":
-            with db.write() as session:
-                queue.release(session, job)
-        return
-    if outcome.ok:
-        try:
-            with db.write() as session:
-                result = json_safe(kind.store(session, job, json_safe(outcome.value)))
-                if not queue.succeed(session, job, result):
-                    raise _LeaseLost()
-        except _LeaseLost:
-            log.warning("job %s: lease lost before its result was stored; not stored", job.id)
-        return
-    with db.write() as session:
-        state = queue.fail_attempt(session, job, outcome.reason, base_backoff_s=settings.backoff_s,
-                                   retryable=outcome.retryable)
-        if state is queue.JobState.failed and kind is not None and kind.on_fail:
-            kind.on_fail(session, job, outcome.reason)
-
-
 class _LeaseLost(Exception):
     pass
+
+
+class Worker:
+    """One queue worker: its settings, its id, its database, and whether it was asked to stop."""
+
+    def __init__(self, settings: Settings, worker_id: str | None = None):
+        self.settings = settings
+        self.worker_id = worker_id or f"{socket.gethostname()}:{os.getpid()}"
+        self._stop = threading.Event()
+        self._last_beat = 0.0
+        self._outages = 0           # consecutive outage waits (database or disk)
+        self.db: Database | None = None
+        self.ctx: Context | None = None
+
+    # --- stop state ---------------------------------------------------------------------------
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
+    def request_stop(self, *_signal_args) -> None:
+        self._stop.set()
+
+    def install_signals(self) -> None:
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, self.request_stop)
+
+    def sleep(self, seconds: float) -> None:
+        self._stop.wait(seconds)
+
+    # --- the loop -----------------------------------------------------------------------------
+    def run(self, *, max_jobs: int | None = None) -> int:
+        """Claim and run jobs until stopped (or `max_jobs` jobs). Returns jobs run."""
+        _preload_pipeline()
+        return self._loop(max_jobs=max_jobs, until_idle=False)
+
+    def drain(self, *, max_jobs: int = 1000) -> int:
+        """Run runnable jobs until none is left (tests, one-off maintenance); ignores the stop flag."""
+        return self._loop(max_jobs=max_jobs, until_idle=True)
+
+    def _loop(self, *, max_jobs: int | None, until_idle: bool) -> int:
+        self.db = Database(self.settings.url)
+        self.ctx = Context(self.settings, storage_for(self.settings))
+        done = 0
+        try:
+            while (until_idle or not self.stopping) and (max_jobs is None or done < max_jobs):
+                step = self._step()
+                if step is None:        # nothing runnable (or an outage wait)
+                    if until_idle:
+                        break
+                    continue
+                done += 1
+        finally:
+            self._forget_beat()
+            self.db.dispose()
+        return done
+
+    def _step(self) -> Outcome | None:
+        """One turn: claim and run a job, or wait. Outages wait with backoff instead of raising."""
+        try:
+            self.beat("idle")
+            if not disk_free_ok(self.settings)[0]:
+                raise OSError(errno.ENOSPC, f"less than {self.settings.min_free_mb:g} MB free "
+                                            "(GAITLAB_MIN_FREE_MB)")
+            job = self._next_job()
+            if job is None:
+                self._recovered()
+                self.sleep(self.settings.poll_s)
+                return None
+            outcome = self.execute(job)
+            self._recovered()
+            return outcome
+        except Exception as error:
+            what = is_outage(error)
+            if what is None:
+                raise
+            self._wait_out(what, error)
+            return None
+
+    def _wait_out(self, what: str, error: BaseException) -> None:
+        delay = min(OUTAGE_BACKOFF_MAX_S, self.settings.poll_s * 2 ** (self._outages + 1))
+        if self._outages == 0:
+            log.error("worker %s: %s unavailable (%s); waiting and retrying with backoff",
+                      self.worker_id, what, str(error).splitlines()[0][:300])
+        self._outages += 1
+        if what == "disk":
+            try:
+                self.beat("backoff: disk full", force=True)
+            except Exception as beat_error:
+                if is_outage(beat_error) is None:
+                    raise
+        self.sleep(delay)
+
+    def _recovered(self) -> None:
+        if self._outages:
+            log.warning("worker %s: back after %d outage waits", self.worker_id, self._outages)
+            self._outages = 0
+
+    def _next_job(self) -> queue.ClaimedJob | None:
+        with self.db.write() as session:
+            queue.reap_expired(session, base_backoff_s=self.settings.backoff_s)
+        with self.db.write() as session:
+            return queue.claim(session, self.worker_id, self.settings.lease_s,
+                               postgres=not self.db.sqlite)
+
+    # --- heartbeat row (for /health) ----------------------------------------------------------
+    def beat(self, state: str, *, force: bool = False) -> None:
+        """Renew this worker's row in `workers` (at most every heartbeat_s unless forced)."""
+        now = time.monotonic()
+        if not force and now - self._last_beat < self.settings.heartbeat_s:
+            return
+        with self.db.write() as session:
+            self.beat_in(session, state)
+        self._last_beat = now
+
+    def beat_in(self, session, state: str) -> None:
+        row = session.get(WorkerBeat, self.worker_id)
+        if row is None:
+            session.add(WorkerBeat(worker_id=self.worker_id, state=state[:32]))
+        else:
+            row.beat_at, row.state = utcnow(), state[:32]
+
+    def _forget_beat(self) -> None:
+        try:
+            with self.db.write() as session:
+                session.execute(delete(WorkerBeat).where(WorkerBeat.worker_id == self.worker_id))
+        except Exception as error:      # the database is down as we stop: the row goes stale
+            if is_outage(error) is None:
+                raise
+
+    # --- one job ------------------------------------------------------------------------------
+    def execute(self, job: queue.ClaimedJob) -> Outcome:
+        """Run one claimed job to its recorded outcome."""
+        kind = KINDS.get(job.kind)
+        if kind is None:
+            outcome = Outcome(False, reason=f"unknown job kind {job.kind!r}", retryable=False)
+        else:
+            try:
+                with self.db.read() as session:
+                    data = kind.prepare(session, job.payload, self.ctx)
+                outcome = self.run_child(job, data)
+            except (JobFailure, GaitlabError) as error:
+                outcome = Outcome(False, reason=getattr(error, "reason", str(error)), retryable=False)
+        self.record(job, outcome)
+        return outcome
+
+    def run_child(self, job: queue.ClaimedJob, data: dict) -> Outcome:
+        """One attempt in a forked child, heartbeating the lease; kills the child on time-out,
+        lost lease, cancellation, or shutdown past the grace period."""
+        ctx = mp.get_context("fork")
+        receive, send = ctx.Pipe(duplex=False)
+        child = ctx.Process(target=_child_main, daemon=True,
+                            args=(job.kind, data, self.settings.job_memory_mb, send))
+        child.start()
+        send.close()
+        try:
+            message = self._watch(job, receive)
+        finally:
+            if child.is_alive():
+                child.kill()
+            child.join(5)
+            receive.close()
+        if isinstance(message, Outcome):
+            return message
+        if message is None:
+            return Outcome(False, reason=_exit_reason(child.exitcode, self.settings.job_memory_mb))
+        if message[0] == "ok":
+            return Outcome(True, value=message[1])
+        if len(message) > 3:
+            log.error("job %s (%s) failed with a bug:\n%s", job.id, job.kind, message[3])
+        return Outcome(False, reason=message[1], retryable=message[2])
+
+    def _watch(self, job: queue.ClaimedJob, receive):
+        """Wait for the child's final message (a tuple), None if it died without one, or an
+        Outcome when the attempt must be stopped (time limit, lost lease, cancel, shutdown)."""
+        settings = self.settings
+        started = time.monotonic()
+        deadline, stop_deadline, last_beat, progress = (started + settings.job_time_limit_s, None,
+                                                        started, None)
+        while True:
+            if receive.poll(min(settings.heartbeat_s, 0.2)):
+                try:
+                    item = receive.recv()
+                except EOFError:
+                    return None                 # the child died without a word
+                if item[0] != "progress":
+                    return item
+                progress = item[1]
+            now = time.monotonic()
+            if now > deadline:
+                return Outcome(False, reason=f"the job took longer than its time limit of "
+                               f"{settings.job_time_limit_s:g} s (GAITLAB_JOB_TIME_LIMIT_S)",
+                               retryable=False)
+            if self.stopping:
+                stop_deadline = stop_deadline or now + SHUTDOWN_GRACE_S
+                if now > stop_deadline:
+                    return Outcome(False, released=True)
+            if now - last_beat >= settings.heartbeat_s:
+                last_beat = now
+                with self.db.write() as session:
+                    beat = queue.heartbeat(session, job, settings.lease_s, progress)
+                    self.beat_in(session, f"running job {job.id}")
+                if beat is queue.Beat.lost:
+                    return Outcome(False, reason="lease lost", released=True)
+                if beat is queue.Beat.cancel:
+                    return Outcome(False, reason=queue.CANCELLED, retryable=False)
+
+    def record(self, job: queue.ClaimedJob, outcome: Outcome) -> None:
+        kind = KINDS.get(job.kind)
+        if outcome.released:
+            if outcome.reason != "lease lost":
+                with self.db.write() as session:
+                    queue.release(session, job)
+            return
+        if outcome.ok:
+            try:
+                with self.db.write() as session:
+                    result = json_safe(kind.store(session, job, json_safe(outcome.value)))
+                    if not queue.succeed(session, job, result):
+                        raise _LeaseLost()
+            except _LeaseLost:
+                log.warning("job %s: lease lost before its result was stored; not stored", job.id)
+            return
+        reason = scrub_paths(outcome.reason)
+        with self.db.write() as session:
+            state = queue.fail_attempt(session, job, reason,
+                                       base_backoff_s=self.settings.backoff_s,
+                                       retryable=outcome.retryable)
+            if state is queue.JobState.failed and kind is not None and kind.on_fail:
+                kind.on_fail(session, job, reason)
 
 
 def run_worker(settings: Settings, worker_id: str | None = None, *, max_jobs: int | None = None,
                install_signals: bool = True) -> int:
     """One worker's loop until SIGTERM/SIGINT (or `max_jobs` jobs). Returns jobs run."""
-    worker_id = worker_id or f"{socket.gethostname()}:{os.getpid()}"
+    worker = Worker(settings, worker_id)
     if install_signals:
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            signal.signal(sig, lambda *_: setattr(_Stop, "requested", True))
-    _preload_pipeline()
-    return _claim_and_run(settings, worker_id, max_jobs=max_jobs, until_idle=False)
-
-
-def _claim_and_run(settings: Settings, worker_id: str, *, max_jobs: int | None, until_idle: bool) -> int:
-    """Claim and run jobs one after another, at most `max_jobs` (None: no limit); returns jobs run.
-    A worker (`until_idle` False) waits `poll_s` when none is runnable and stops on SIGTERM/SIGINT;
-    drain (`until_idle` True) returns as soon as none is runnable and ignores the stop flag."""
-    db, ctx = Database(settings.url), Context(settings, Storage(settings.uploads_dir))
-    done = 0
-    try:
-        while (until_idle or not _Stop.requested) and (max_jobs is None or done < max_jobs):
-            job = _next_job(db, worker_id, settings)
-            if job is None:
-                if until_idle:
-                    break
-                _sleep(settings.poll_s)
-                continue
-            execute(db, job, settings, ctx)
-            done += 1
-    finally:
-        db.dispose()
-    return done
-
-
-def _next_job(db: Database, worker_id: str, settings: Settings) -> queue.ClaimedJob | None:
-    with db.write() as session:
-        queue.reap_expired(session, base_backoff_s=settings.backoff_s)
-    with db.write() as session:
-        return queue.claim(session, worker_id, settings.lease_s, postgres=not db.sqlite)
-
-
-def _sleep(seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while not _Stop.requested and time.monotonic() < end:
-        time.sleep(min(0.05, seconds))
-
-
-def _preload_pipeline() -> None:
-    """Import the pipeline once in the worker so each forked child starts warm."""
-    for module in ("gaitlab.pipeline.process", "gaitlab.pipeline.fit"):
-        try:
-            __import__(module)
-        except Exception:       # absent or broken: the job says so when it runs
-            pass
-
-
-def supervise(settings: Settings, concurrency: int) -> int:
-    """Run `concurrency` worker processes until SIGTERM/SIGINT; restart any that dies."""
-    ctx = mp.get_context("spawn")
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: setattr(_Stop, "requested", True))
-    host = socket.gethostname()
-    procs: dict[int, mp.Process] = {}
-    while not _Stop.requested:
-        for slot in range(concurrency):
-            proc = procs.get(slot)
-            if proc is None or not proc.is_alive():
-                if proc is not None:
-                    log.warning("worker %d exited with %s; restarting it", slot, proc.exitcode)
-                procs[slot] = ctx.Process(target=_worker_entry, args=(settings, f"{host}:w{slot}"))
-                procs[slot].start()
-        _sleep(0.5)
-    for proc in procs.values():
-        if proc.is_alive():
-            os.kill(proc.pid, signal.SIGTERM)
-    for proc in procs.values():
-        proc.join(SHUTDOWN_GRACE_S + 5)
-        if proc.is_alive():
-            proc.kill()
-    return 0
-
-
-def _worker_entry(settings: Settings, name: str) -> None:
-    try:       # a clean stop (SIGTERM) if the supervisor dies without stopping us
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    except OSError:
-        pass
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    run_worker(settings, f"{name}:{os.getpid()}")
+        worker.install_signals()
+    return worker.run(max_jobs=max_jobs)
 
 
 def drain(settings: Settings, worker_id: str = "drain", *, max_jobs: int = 1000) -> int:
     """Run runnable jobs in this process until none is left (tests, one-off maintenance)."""
-    return _claim_and_run(settings, worker_id, max_jobs=max_jobs, until_idle=True)
+    return Worker(settings, worker_id).drain(max_jobs=max_jobs)
+
+
+def _preload_pipeline() -> None:
+    """Import the pipeline once in the worker so each forked child starts warm."""
+    import gaitlab.pipeline.fit
+    import gaitlab.pipeline.process  # noqa: F401
+
+
+def restart_delay_s(failures: int) -> float:
+    """Wait before restarting a process that died `failures` times in a row: 0.5 · 2^(n−1), ≤ 30 s."""
+    return 0.0 if failures <= 0 else min(OUTAGE_BACKOFF_MAX_S, 0.5 * 2 ** (failures - 1))
+
+
+HEALTHY_RUN_S = 60.0       # a process that lived this long resets its restart backoff
+
+
+@dataclass
+class _Slot:
+    proc: mp.Process | None = None
+    started: float = 0.0
+    failures: int = 0
+    restart_at: float = 0.0
+
+
+def supervise(settings: Settings, concurrency: int) -> int:
+    """Run `concurrency` worker processes until SIGTERM/SIGINT; restart any that dies, waiting
+    longer after each quick death (restart_delay_s), so a broken deployment does not spin."""
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    ctx, host = mp.get_context("spawn"), socket.gethostname()
+    slots = [_Slot() for _ in range(concurrency)]
+    while not stop.is_set():
+        now = time.monotonic()
+        for number, slot in enumerate(slots):
+            if slot.proc is not None and not slot.proc.is_alive():
+                lived = now - slot.started
+                slot.failures = 0 if lived >= HEALTHY_RUN_S else slot.failures + 1
+                slot.restart_at = now + restart_delay_s(slot.failures)
+                log.warning("worker %d exited with %s after %.1f s; restarting it in %.1f s",
+                            number, slot.proc.exitcode, lived, slot.restart_at - now)
+                slot.proc = None
+            if slot.proc is None and now >= slot.restart_at:
+                slot.proc = ctx.Process(target=_worker_entry, args=(settings, f"{host}:w{number}"))
+                slot.proc.start()
+                slot.started = now
+        stop.wait(0.2)
+    _stop_all([slot.proc for slot in slots if slot.proc is not None])
+    return 0
+
+
+def _stop_all(procs: list[mp.Process]) -> None:
+    for proc in procs:
+        if proc.is_alive():
+            os.kill(proc.pid, signal.SIGTERM)
+    for proc in procs:
+        proc.join(SHUTDOWN_GRACE_S + 5)
+        if proc.is_alive():
+            proc.kill()
+
+
+def _worker_entry(settings: Settings, name: str) -> None:
+    die_with_parent(signal.SIGTERM)     # a clean stop if the supervisor dies without stopping us
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    run_worker(settings, f"{name}:{os.getpid()}")

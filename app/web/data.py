@@ -199,7 +199,7 @@ def job_view(session: Session, job_id: int) -> dict | None:
 def store_upload(app, code: str, upload, kind: str) -> int:
     """Store an uploaded trial through the service's own functions (the API's code path: format
     checked from the content, size limit, content-addressed store, trial row + processing job)."""
-    from gaitlab.app.core.storage import Storage
+    from gaitlab.app.core.storage import storage_for
     from gaitlab.app.services.subjects import get_subject
     from gaitlab.app.services.trials import add_trial, check_file_name, store_upload as store_file
     if kind not in ("walk", "static"):
@@ -211,7 +211,7 @@ def store_upload(app, code: str, upload, kind: str) -> int:
         with db.read() as session:
             subject = get_subject(session, code)
         name = check_file_name(upload.filename)
-        stored, fmt = store_file(Storage(settings.uploads_dir), upload.file, settings)
+        stored, fmt = store_file(storage_for(settings), upload.file, settings)
         with db.write() as session:
             return add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
     except GaitlabError as error:
@@ -221,7 +221,7 @@ def store_upload(app, code: str, upload, kind: str) -> int:
 def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     """Queue a fit through the service's own function (idempotent: the same inputs, the same job)."""
     from gaitlab.app.services.fits import request_fit as service_request_fit
-    from gaitlab.app.core.storage import Storage
+    from gaitlab.app.core.storage import storage_for
     from gaitlab.app.services.subjects import get_subject
     if model not in ("sum", "continuous"):
         raise PageError(400, "model must be sum or continuous")
@@ -229,7 +229,7 @@ def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     try:
         with app.state.db.write() as session:
             subject = get_subject(session, code)
-            job, _ = service_request_fit(session, Storage(settings.uploads_dir), subject, model=model,
+            job, _ = service_request_fit(session, storage_for(settings), subject, model=model,
                                          trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
             return job.id
     except GaitlabError as error:

@@ -10,7 +10,7 @@ from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import MAX_ID, FitRequest, JobAccepted
 from gaitlab.app.services.fits import fit_view, get_fit, request_fit
 from gaitlab.app.core.security import Principal, audit
-from gaitlab.app.core.storage import Storage
+from gaitlab.app.core.storage import storage_for
 from gaitlab.app.services.subjects import get_subject
 
 router = APIRouter(tags=["fits"], responses=responses(400, 401, 403, 404, 422))
@@ -22,7 +22,7 @@ def post_fit(subject_id: str, body: FitRequest, session: WriteSession, settings:
              principal: Annotated[Principal, require("fit")]) -> dict:
     """Ask for a fit; the same inputs, parameters and code version give the same job."""
     subject = get_subject(session, subject_id)
-    job, _ = request_fit(session, Storage(settings.uploads_dir), subject, model=body.model,
+    job, _ = request_fit(session, storage_for(settings), subject, model=body.model,
                          trial_id=body.trial_id, seed=body.seed,
                          max_attempts=settings.max_attempts)
     audit(principal, "fit.request", subject=subject.code, job=job.id, model=body.model)

@@ -18,7 +18,7 @@ from gaitlab.app.api.problems import HTTPProblem, responses
 from gaitlab.app.api.schemas import MAX_ID, TrialAccepted, TrialOut
 from gaitlab.app.db.models import Subject
 from gaitlab.app.core.security import Principal, audit
-from gaitlab.app.core.storage import Storage
+from gaitlab.app.core.storage import storage_for
 from gaitlab.app.services.subjects import get_subject
 from gaitlab.app.services.trials import add_trial, check_file_name, get_trial, store_upload, trial_state
 
@@ -53,7 +53,7 @@ async def post_trial(subject_id: str, request: Request, db: DatabaseDep, setting
     upload = await _upload_file(request)
     try:
         name = check_file_name(upload.filename)
-        storage = Storage(settings.uploads_dir)
+        storage = storage_for(settings)
         stored, fmt = await run_in_threadpool(store_upload, storage, upload.file, settings)
     finally:
         await upload.close()
