@@ -20,7 +20,7 @@ from sqlalchemy.exc import InterfaceError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
-from gaitlab.app.core.formats import UnsupportedFile
+from gaitlab.pipeline.errors import UnsupportedFile
 from gaitlab.app.core.security import scrub_paths
 from gaitlab.app.core.storage import StorageUnavailable, TooLarge
 from gaitlab.app.services.subjects import Conflict, NotFound

@@ -6,8 +6,9 @@ with a reason, and nothing else.
       .run()                             reap expired leases, claim, run, record; loop until stopped
       .drain(max_jobs)                   the same loop, returning when no job is runnable
       .request_stop()                    (SIGTERM/SIGINT) stop claiming; release or finish the job
-    run_child(kind, data, …)             one attempt in a forked child (RLIMIT_AS, PDEATHSIG,
-                                         wall-clock limit), heartbeating the lease while it runs
+      .run_child(job, data)              one attempt in a child (gaitlab.pipeline.isolation:
+                                         memory and time limits, PDEATHSIG), heartbeating the
+                                         lease while it runs
     supervise(settings, concurrency)     N worker processes; restarts one that dies, with backoff;
                                          SIGTERM → each stops claiming, finishes or releases its job
 
@@ -21,18 +22,15 @@ child is killed and the job released (queued again, the attempt not counted).
 """
 from __future__ import annotations
 
-import ctypes
 import errno
 import logging
 import multiprocessing as mp
 import os
-import resource
 import shutil
 import signal
 import socket
 import threading
 import time
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,26 +42,14 @@ from gaitlab.app.db.models import WorkerBeat, utcnow
 from gaitlab.app.jobs import queue
 from gaitlab.app.jobs.kinds import KINDS, Context, JobFailure, json_safe
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.isolation import IsolatedFailure, die_with_parent, run_isolated
 from sqlalchemy import delete
 from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
 
 log = logging.getLogger("gaitlab.worker")
 SHUTDOWN_GRACE_S = float(os.environ.get("GAITLAB_SHUTDOWN_GRACE_S", "10"))
 OUTAGE_BACKOFF_MAX_S = 30.0
-PR_SET_PDEATHSIG = 1
 DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
-
-
-def die_with_parent(sig: int = signal.SIGKILL) -> None:
-    """The one place that asks Linux to send `sig` to this process when its parent dies
-    (prctl PR_SET_PDEATHSIG); exits at once if the parent is already gone."""
-    parent = os.getppid()
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, sig)
-    except OSError:       # not glibc Linux: the parent's own shutdown still stops us
-        pass
-    if os.getppid() != parent:
-        os._exit(1)
 
 
 def is_outage(error: BaseException) -> str | None:
@@ -95,42 +81,63 @@ class Outcome:
     released: bool = False      # shutting down: give the job back
 
 
-def _child_main(kind_name: str, data: dict, memory_mb: int, conn) -> None:
-    """Runs in the forked child: limits, compute, send ("ok", value) | ("fail", reason, retryable)."""
-    try:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        die_with_parent(signal.SIGKILL)
-        limit = memory_mb * 1024 * 1024
-        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-        value = KINDS[kind_name].compute(data, lambda fraction, *_message: conn.send(
-            ("progress", float(fraction))))
-        conn.send(("ok", value))
-    except JobFailure as error:
-        conn.send(("fail", error.reason, error.retryable))
-    except GaitlabError as error:
-        conn.send(("fail", str(error), False))
-    except MemoryError:
-        conn.send(("fail", f"the job ran out of memory (limit {memory_mb} MB, "
-                           "GAITLAB_JOB_MEMORY_MB)", False))
-    except BaseException as error:  # a bug: say what, keep the traceback in the worker log
-        conn.send(("fail", f"internal error ({type(error).__name__}: {error})", True,
-                   traceback.format_exc()))
-    finally:
-        conn.close()
-        os._exit(0)     # no finalisers: the inherited database connections belong to the parent
-
-
-def _exit_reason(exitcode: int | None, memory_mb: int) -> str:
-    if exitcode is not None and exitcode < 0:
-        name = signal.Signals(-exitcode).name
+def _isolated_failure(failure: IsolatedFailure, settings: Settings) -> Outcome:
+    """The attempt's outcome when its child gave no result."""
+    if failure.kind == "timeout":
+        return Outcome(False, reason=f"the job took longer than its time limit of "
+                       f"{settings.job_time_limit_s:g} s (GAITLAB_JOB_TIME_LIMIT_S)", retryable=False)
+    if failure.kind == "memory":
+        return Outcome(False, reason=f"the job ran out of memory (limit {settings.job_memory_mb} MB, "
+                       "GAITLAB_JOB_MEMORY_MB)", retryable=False)
+    if failure.kind == "crash":
+        name = failure.signal_name
         hint = " (possibly the memory limit)" if name in ("SIGKILL", "SIGSEGV") else ""
-        return f"the job's process was killed by {name}{hint}: a crash inside the pipeline or a native library"
-    return f"the job's process exited with code {exitcode} without a result"
+        what = f"killed by {name}{hint}" if name else str(failure)
+        return Outcome(False, reason=f"the job's process was {what}: a crash inside the pipeline "
+                                     "or a native library")
+    log.error("job failed with a bug:\n%s", failure.traceback)
+    return Outcome(False, reason=f"internal error ({failure})")
+
+
+class _Stopped(Exception):
+    """Raised by the watch to end an attempt early (time limit aside): carries its outcome."""
+
+    def __init__(self, outcome: Outcome):
+        super().__init__(outcome.reason)
+        self.outcome = outcome
 
 
 class _LeaseLost(Exception):
     pass
+
+
+class _Watch:
+    """Polled by run_isolated while a job's child runs: renews the lease (with the progress),
+    and stops the attempt on a lost lease, a cancel, or a shutdown past the grace period."""
+
+    def __init__(self, worker: Worker, job: queue.ClaimedJob):
+        self.worker, self.job = worker, job
+        self.last_beat, self.stop_deadline, self.fraction = time.monotonic(), None, None
+
+    def progress(self, fraction: float) -> None:
+        self.fraction = fraction
+
+    def __call__(self) -> None:
+        worker, now = self.worker, time.monotonic()
+        if worker.stopping:
+            self.stop_deadline = self.stop_deadline or now + SHUTDOWN_GRACE_S
+            if now > self.stop_deadline:
+                raise _Stopped(Outcome(False, released=True))
+        if now - self.last_beat < worker.settings.heartbeat_s:
+            return
+        self.last_beat = now
+        with worker.db.write() as session:
+            beat = queue.heartbeat(session, self.job, worker.settings.lease_s, self.fraction)
+            worker.beat_in(session, f"running job {self.job.id}")
+        if beat is queue.Beat.lost:
+            raise _Stopped(Outcome(False, reason="lease lost", released=True))
+        if beat is queue.Beat.cancel:
+            raise _Stopped(Outcome(False, reason=queue.CANCELLED, retryable=False))
 
 
 class Worker:
@@ -277,65 +284,27 @@ class Worker:
         return outcome
 
     def run_child(self, job: queue.ClaimedJob, data: dict) -> Outcome:
-        """One attempt in a forked child, heartbeating the lease; kills the child on time-out,
-        lost lease, cancellation, or shutdown past the grace period."""
-        ctx = mp.get_context("fork")
-        receive, send = ctx.Pipe(duplex=False)
-        child = ctx.Process(target=_child_main, daemon=True,
-                            args=(job.kind, data, self.settings.job_memory_mb, send))
-        child.start()
-        send.close()
+        """One attempt in an isolated child (gaitlab.pipeline.isolation.run_isolated: memory and
+        time limits, death with the worker), heartbeating the lease meanwhile; the child is killed
+        on a lost lease, a cancel, or a shutdown past the grace period."""
+        compute = KINDS[job.kind].compute
+        watch = _Watch(self, job)
         try:
-            message = self._watch(job, receive)
-        finally:
-            if child.is_alive():
-                child.kill()
-            child.join(5)
-            receive.close()
-        if isinstance(message, Outcome):
-            return message
-        if message is None:
-            return Outcome(False, reason=_exit_reason(child.exitcode, self.settings.job_memory_mb))
-        if message[0] == "ok":
-            return Outcome(True, value=message[1])
-        if len(message) > 3:
-            log.error("job %s (%s) failed with a bug:\n%s", job.id, job.kind, message[3])
-        return Outcome(False, reason=message[1], retryable=message[2])
-
-    def _watch(self, job: queue.ClaimedJob, receive):
-        """Wait for the child's final message (a tuple), None if it died without one, or an
-        Outcome when the attempt must be stopped (time limit, lost lease, cancel, shutdown)."""
-        settings = self.settings
-        started = time.monotonic()
-        deadline, stop_deadline, last_beat, progress = (started + settings.job_time_limit_s, None,
-                                                        started, None)
-        while True:
-            if receive.poll(min(settings.heartbeat_s, 0.2)):
-                try:
-                    item = receive.recv()
-                except EOFError:
-                    return None                 # the child died without a word
-                if item[0] != "progress":
-                    return item
-                progress = item[1]
-            now = time.monotonic()
-            if now > deadline:
-                return Outcome(False, reason=f"the job took longer than its time limit of "
-                               f"{settings.job_time_limit_s:g} s (GAITLAB_JOB_TIME_LIMIT_S)",
-                               retryable=False)
-            if self.stopping:
-                stop_deadline = stop_deadline or now + SHUTDOWN_GRACE_S
-                if now > stop_deadline:
-                    return Outcome(False, released=True)
-            if now - last_beat >= settings.heartbeat_s:
-                last_beat = now
-                with self.db.write() as session:
-                    beat = queue.heartbeat(session, job, settings.lease_s, progress)
-                    self.beat_in(session, f"running job {job.id}")
-                if beat is queue.Beat.lost:
-                    return Outcome(False, reason="lease lost", released=True)
-                if beat is queue.Beat.cancel:
-                    return Outcome(False, reason=queue.CANCELLED, retryable=False)
+            value = run_isolated(lambda arg, progress: compute(arg, lambda f, *_: progress(f)),
+                                 data, timeout_s=self.settings.job_time_limit_s,
+                                 memory_bytes=self.settings.job_memory_mb * 1024 * 1024,
+                                 passthrough=(JobFailure, GaitlabError), on_progress=watch.progress,
+                                 watch=watch, poll_s=min(self.settings.heartbeat_s, 0.2),
+                                 quiet=False)
+        except _Stopped as stopped:
+            return stopped.outcome
+        except JobFailure as error:
+            return Outcome(False, reason=error.reason, retryable=error.retryable)
+        except GaitlabError as error:
+            return Outcome(False, reason=str(error), retryable=False)
+        except IsolatedFailure as failure:
+            return _isolated_failure(failure, self.settings)
+        return Outcome(True, value=value)
 
     def record(self, job: queue.ClaimedJob, outcome: Outcome) -> None:
         kind = KINDS.get(job.kind)

@@ -8,7 +8,8 @@ check-integrity`).
                                        (a trial "queued" or "running" whose job has finished)
 
 An orphan is a stored file no trial refers to: the upload's database write failed after the file
-was stored (or a subject was deleted). It is removed only once older than ORPHAN_AGE_S, because an
+was stored. (Files of trials an admin deleted are kept on purpose: their `deletions` row names
+them; they are not orphans.) It is removed only once older than ORPHAN_AGE_S, because an
 upload in flight stores its file a moment before its row is committed.
 """
 from __future__ import annotations
@@ -19,7 +20,7 @@ from dataclasses import dataclass, field
 from gaitlab.app.core.config import Settings
 from gaitlab.app.core.storage import Storage, storage_for
 from gaitlab.app.db.engine import Database
-from gaitlab.app.db.models import Job, JobState, Trial, TrialState
+from gaitlab.app.db.models import Deletion, Job, JobState, Trial, TrialState
 from sqlalchemy import select
 
 ORPHAN_AGE_S = 3600.0
@@ -61,7 +62,19 @@ def _trial_hashes(db: Database) -> dict[str, int]:
         return {sha: trial_id for trial_id, sha in session.execute(select(Trial.id, Trial.sha256))}
 
 
-def _old_orphans(storage: Storage, known: dict[str, int], min_age_s: float) -> list[str]:
+def _deleted_hashes(db: Database) -> set[str]:
+    """Files of trials an admin deleted: kept on purpose (their `deletions` row names them)."""
+    kept: set[str] = set()
+    with db.read() as session:
+        for (detail,) in session.execute(select(Deletion.detail)):
+            kept.update(t["sha256"] for t in (detail or {}).get("trials", []) if "sha256" in t)
+            if (detail or {}).get("sha256"):
+                kept.add(detail["sha256"])
+    return kept
+
+
+def _old_orphans(storage: Storage, known: dict[str, int] | set[str],
+                 min_age_s: float) -> list[str]:
     now = time.time()
     return [sha for sha, mtime in storage.stored_hashes()
             if sha not in known and now - mtime >= min_age_s]
@@ -71,7 +84,8 @@ def startup_sweep(settings: Settings, db: Database) -> Sweep:
     """Before the API takes requests: remove temporary files and old orphan files."""
     storage = storage_for(settings)
     sweep = Sweep(temp_files=storage.sweep_temp_files())
-    for sha in _old_orphans(storage, _trial_hashes(db), ORPHAN_AGE_S):
+    referenced = set(_trial_hashes(db)) | _deleted_hashes(db)
+    for sha in _old_orphans(storage, referenced, ORPHAN_AGE_S):
         storage.delete(sha)
         sweep.orphans_removed.append(sha)
     return sweep
@@ -94,9 +108,10 @@ def check(settings: Settings, db: Database, *, rehash: bool = True, remove_orpha
             actual = storage.rehash(sha)
             if actual != sha:
                 report.corrupt.append({"trial_id": trial_id, "sha256": sha, "actual": actual})
-    report.orphans = sorted(set(stored) - set(known))
+    referenced = set(known) | _deleted_hashes(db)
+    report.orphans = sorted(set(stored) - referenced)
     if remove_orphans:
-        for sha in _old_orphans(storage, known, orphan_age_s):
+        for sha in _old_orphans(storage, referenced, orphan_age_s):
             storage.delete(sha)
             report.orphans_removed.append(sha)
     report.state_mismatches = _state_mismatches(db)
