@@ -23,6 +23,7 @@ from starlette.routing import Match
 from gaitlab.pipeline.errors import UnsupportedFile
 from gaitlab.app.core.security import scrub_paths
 from gaitlab.app.core.storage import StorageUnavailable, TooLarge
+from gaitlab.app.jobs.queue import NotYourJob, QuotaExceeded
 from gaitlab.app.services.subjects import Conflict, NotFound
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -33,11 +34,12 @@ TYPE_BASE = "urn:gaitlab:problem:"
 TITLES = {400: "Bad request", 401: "Not authenticated", 403: "Forbidden", 404: "Not found",
           405: "Method not allowed", 406: "Not acceptable", 408: "Request timeout", 409: "Conflict",
           413: "Content too large", 415: "Unsupported media type", 422: "Unprocessable content",
-          500: "Internal server error", 503: "Service unavailable", 507: "Insufficient storage"}
+          429: "Too many requests", 500: "Internal server error", 503: "Service unavailable",
+          507: "Insufficient storage"}
 SLUGS = {400: "bad-request", 401: "unauthenticated", 403: "forbidden", 404: "not-found",
-         405: "method-not-allowed", 406: "not-acceptable", 408: "timeout", 409: "conflict", 413: "too-large",
-         415: "unsupported-media-type", 422: "invalid", 500: "internal", 503: "unavailable",
-         507: "insufficient-storage"}
+         405: "method-not-allowed", 406: "not-acceptable", 408: "timeout", 409: "conflict",
+         413: "too-large", 415: "unsupported-media-type", 422: "invalid", 429: "quota",
+         500: "internal", 503: "unavailable", 507: "insufficient-storage"}
 DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
 
 
@@ -69,7 +71,8 @@ def problem(status: int, detail: str, *, headers: dict | None = None,
 
 def status_of(error: GaitlabError) -> int:
     for kind, status in ((HTTPProblem, None), (NotFound, 404), (Conflict, 409), (TooLarge, 413),
-                         (UnsupportedFile, 422), (StorageUnavailable, 503)):
+                         (UnsupportedFile, 422), (StorageUnavailable, 503), (NotYourJob, 403),
+                         (QuotaExceeded, 429)):
         if isinstance(error, kind):
             return status or error.status
     return 400

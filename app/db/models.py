@@ -11,7 +11,7 @@ for the same work twice gives the same job while a failed job may be asked for a
 from __future__ import annotations
 
 import enum
-from datetime import date, datetime, timezone
+from datetime import UTC, date, datetime
 
 from sqlalchemy import (JSON, BigInteger, Boolean, Date, DateTime, Enum, Float, ForeignKey, Index,
                         Integer, String, Text, text)
@@ -22,7 +22,7 @@ Id = BigInteger().with_variant(Integer(), "sqlite")
 
 
 def utcnow() -> datetime:
-    return datetime.now(timezone.utc)
+    return datetime.now(UTC)
 
 
 def iso_utc(moment: datetime | None) -> str | None:
@@ -30,7 +30,7 @@ def iso_utc(moment: datetime | None) -> str | None:
     if moment is None:
         return None
     if moment.tzinfo is None:
-        moment = moment.replace(tzinfo=timezone.utc)
+        moment = moment.replace(tzinfo=UTC)
     return moment.isoformat()
 
 
@@ -125,12 +125,16 @@ class Job(Base):
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    # the token that asked for it (cancel needs it or admin; quotas count by it); None: the system
+    owner_token_id: Mapped[int | None] = mapped_column(ForeignKey("tokens.id", ondelete="SET NULL"),
+                                                       nullable=True)
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
 
     __table_args__ = (
         Index("ix_jobs_claim", "state", "priority", "run_after"),
+        Index("ix_jobs_owner", "owner_token_id", "kind", "state"),
         Index("uq_jobs_idempotency_live", "idempotency_key", unique=True,
               postgresql_where=text("state <> 'failed'"), sqlite_where=text("state <> 'failed'")),
     )
@@ -156,7 +160,10 @@ class Report(Base):
                                                    nullable=True, index=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     document: Mapped[dict] = mapped_column(JSON)
+    digest: Mapped[str | None] = mapped_column(String(64), nullable=True)  # sha256 of the document
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+    __table_args__ = (Index("ix_reports_digest", "kind", "subject_id", "digest"),)
 
 
 class Regression(Base):

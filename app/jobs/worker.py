@@ -40,7 +40,7 @@ from gaitlab.app.core.storage import storage_for
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import WorkerBeat, utcnow
 from gaitlab.app.jobs import queue
-from gaitlab.app.jobs.kinds import KINDS, Context, JobFailure, json_safe
+from gaitlab.app.jobs.steps import Context, JobFailure, steps_for
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.isolation import IsolatedFailure, die_with_parent, run_isolated
 from sqlalchemy import delete
@@ -270,7 +270,7 @@ class Worker:
     # --- one job ------------------------------------------------------------------------------
     def execute(self, job: queue.ClaimedJob) -> Outcome:
         """Run one claimed job to its recorded outcome."""
-        kind = KINDS.get(job.kind)
+        kind = steps_for(job.kind)
         if kind is None:
             outcome = Outcome(False, reason=f"unknown job kind {job.kind!r}", retryable=False)
         else:
@@ -287,12 +287,13 @@ class Worker:
         """One attempt in an isolated child (gaitlab.pipeline.isolation.run_isolated: memory and
         time limits, death with the worker), heartbeating the lease meanwhile; the child is killed
         on a lost lease, a cancel, or a shutdown past the grace period."""
-        compute = KINDS[job.kind].compute
+        steps = steps_for(job.kind)
+        policy = steps.kind.policy          # the kind's own limits, else the settings'
+        time_limit_s, memory_mb = policy.time_limit(self.settings), policy.memory(self.settings)
         watch = _Watch(self, job)
         try:
-            value = run_isolated(lambda arg, progress: compute(arg, lambda f, *_: progress(f)),
-                                 data, timeout_s=self.settings.job_time_limit_s,
-                                 memory_bytes=self.settings.job_memory_mb * 1024 * 1024,
+            value = run_isolated(lambda arg, progress: steps.compute(arg, lambda f, *_: progress(f)),
+                                 data, timeout_s=time_limit_s, memory_bytes=memory_mb * 1024 * 1024,
                                  passthrough=(JobFailure, GaitlabError), on_progress=watch.progress,
                                  watch=watch, poll_s=min(self.settings.heartbeat_s, 0.2),
                                  quiet=False)
@@ -303,11 +304,13 @@ class Worker:
         except GaitlabError as error:
             return Outcome(False, reason=str(error), retryable=False)
         except IsolatedFailure as failure:
-            return _isolated_failure(failure, self.settings)
+            return _isolated_failure(failure, self.settings.with_overrides(
+                job_time_limit_s=time_limit_s, job_memory_mb=memory_mb))
         return Outcome(True, value=value)
 
     def record(self, job: queue.ClaimedJob, outcome: Outcome) -> None:
-        kind = KINDS.get(job.kind)
+        """Store the outcome; a final failure runs the kind's handler inside queue.fail_attempt."""
+        kind = steps_for(job.kind)
         if outcome.released:
             if outcome.reason != "lease lost":
                 with self.db.write() as session:
@@ -316,7 +319,7 @@ class Worker:
         if outcome.ok:
             try:
                 with self.db.write() as session:
-                    result = json_safe(kind.store(session, job, json_safe(outcome.value)))
+                    result = kind.store(session, job, outcome.value)
                     if not queue.succeed(session, job, result):
                         raise _LeaseLost()
             except _LeaseLost:
@@ -324,11 +327,8 @@ class Worker:
             return
         reason = scrub_paths(outcome.reason)
         with self.db.write() as session:
-            state = queue.fail_attempt(session, job, reason,
-                                       base_backoff_s=self.settings.backoff_s,
-                                       retryable=outcome.retryable)
-            if state is queue.JobState.failed and kind is not None and kind.on_fail:
-                kind.on_fail(session, job, reason)
+            queue.fail_attempt(session, job, reason, base_backoff_s=self.settings.backoff_s,
+                               retryable=outcome.retryable)
 
 
 def run_worker(settings: Settings, worker_id: str | None = None, *, max_jobs: int | None = None,

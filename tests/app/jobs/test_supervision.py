@@ -17,6 +17,7 @@ from sqlalchemy import update
 from gaitlab.app.db.models import Job, JobState, WorkerBeat
 from gaitlab.app.jobs import queue
 from gaitlab.app.jobs.worker import restart_delay_s
+import queue_kinds  # noqa: F401  (registers the test-only kinds noop, sleep)
 from svc_helpers import (PG_ADMIN_URL, Server, auth, create_pg_database, drop_pg_database,
                          fast_settings, postgres_reachable, start_worker, stop, wait_until)
 
@@ -191,7 +192,7 @@ def _worker_supervisor(server) -> int | None:
 @pytest.mark.slow
 def test_serve_restarts_a_killed_worker_supervisor_and_waits_for_workers_on_sigterm(settings, db,
                                                                                   tmp_path):
-    server = Server(settings, workers=1).start()
+    server = Server(settings, workers=1, test_kinds=True).start()
     try:
         first = wait_until(lambda: _worker_supervisor(server), 30, "the worker supervisor")
         wait_until(lambda: httpx.get(server.url + "/health").json()["checks"]["queue"]

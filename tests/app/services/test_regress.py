@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 import gaitlab.app.services.regress as regress
-from gaitlab.app.jobs.kinds import json_safe
+from gaitlab.app.core.text import safe_json as json_safe
 from gaitlab.app.db.models import Fit, Subject, Trial, TrialState
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.jobs.worker import drain
@@ -92,7 +92,7 @@ def test_post_regression_runs_through_the_queue(client, db, settings, monkeypatc
     body = client.get(f"/regressions/{r.json()['regression_id']}").json()
     assert body["state"] == "succeeded" and body["passed"] is True
     assert [res["fit_id"] for res in body["results"]] == [fit_id]
-    assert client.post("/regressions", json={"tolerance": {"bogus": 1}}).status_code == 400
+    assert client.post("/regressions", json={"tolerance": {"bogus": 1}}).status_code == 422
     assert client.get("/regressions/999").status_code == 404
     del seen
 
@@ -100,12 +100,13 @@ def test_post_regression_runs_through_the_queue(client, db, settings, monkeypatc
 def _regress_cli(settings, *args):
     return subprocess.run([*GAITLAB, "regress", "--database-url", settings.url, *args],
                           env=service_env(settings), cwd=REPO, capture_output=True, text=True,
-                          timeout=120)
+                          timeout=120, check=False)
 
 
 def test_regress_cli_exit_codes_and_junit(db, settings, tmp_path):
-    empty = _regress_cli(settings)
-    assert empty.returncode == 0 and "0 passed, 0 failed" in empty.stdout
+    empty = _regress_cli(settings)          # nothing to check is a failure, not a false green
+    assert empty.returncode == 1 and "0 passed, 1 failed" in empty.stdout
+    assert "there is no stored fit to re-run" in empty.stdout
     _store_fit(db, settings, document=dict(FIT_DOC, cost={"total": 1e9}))
     junit = tmp_path / "out.xml"
     result = _regress_cli(settings, "--junit", str(junit))
