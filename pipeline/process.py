@@ -37,7 +37,7 @@ from gaitlab.pipeline.window import WindowInputs, window_document
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.kinematics.hip_centres import hip_centres_mm
 from gaitlab.pipeline.kinematics.joint_centres import joint_centres_mm
-from gaitlab.pipeline.kinematics.markers import resolve_markers
+from gaitlab.pipeline.kinematics.markers import forefoot_notes, resolve_markers
 from gaitlab.pipeline.body.subject_size import subject_size
 from gaitlab.pipeline.kinematics.pelvis import pelvis_dimensions
 from gaitlab.pipeline.clinical.curves import clinical_block
@@ -97,7 +97,7 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
     leg_length_mm = _leg_length_mm(trial, static)
     hips = hip_centres_mm(markers, pelvis, method=hip_method, leg_length_mm=leg_length_mm)
     joints = joint_centres_mm(markers, hips, gait.axes)
-    warnings = list(trial.warnings) + size_warnings + list(getattr(markers, "notes", ()))
+    warnings = list(trial.warnings) + size_warnings + list(markers.notes) + forefoot_notes(markers)
     warnings += joints.warnings
     warnings += gait_warnings(gait)
     window = None
@@ -216,7 +216,7 @@ def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings, cl
         source=Source(path=str(Path(path)), sha256=file_sha256(path), format=trial.source_format),
         marker_rate_hz=trial.marker_rate_hz, analog_rate_hz=trial.analog_rate_hz,
         lab_axes=LabAxesDoc(vertical=gait.axes.vertical, progression=gait.axes.progression),
-        markers_used=dict(markers.labels), pelvis=pelvis_doc, filter=None,
+        markers_used=dict(markers.labels), marker_convention=markers.convention, pelvis=pelvis_doc, filter=None,
         time_s=trial.time_s.tolist(),
         hip_centres_mm=HipCentresDoc(left=points_json(hips.left), right=points_json(hips.right)),
         contacts=[ContactDoc(plate=c.plate, side=c.side, start_s=c.start_s, end_s=c.end_s,

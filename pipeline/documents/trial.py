@@ -123,6 +123,7 @@ class TrialDocument(_Model):
     analog_rate_hz: Optional[float]
     lab_axes: LabAxesDoc
     markers_used: dict[str, str]
+    marker_convention: Optional[str] = None                       # added: e.g. "Plug-in Gait"
     pelvis: Pelvis
     filter: Optional[Filter] = None
     moments_filter: Optional[Filter] = None                       # added: low-pass used for joint moments

@@ -24,6 +24,7 @@ import numpy as np
 
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.gait.force_plates import PlateForces
+from gaitlab.pipeline.kinematics.markers import forefoot_names
 
 ON_N = 20.0
 OFF_N = 10.0
@@ -55,15 +56,13 @@ class Contact:
 
 
 def foot_markers_from(markers) -> FootMarkers:
-    """Heel/toe/met/ankle per side from a `MarkerSet` (canonical names; met = MT1, else TOE)."""
+    """Heel/toe/met/ankle per side from a `MarkerSet` (met = MT1; toe = `markers.forefoot_names`)."""
     positions = getattr(markers, "positions_mm", {}) or {}
     feet: FootMarkers = {}
     for side, prefix in (("left", "L"), ("right", "R")):
-        names = {"heel": "HEE", "toe": "TOE", "met": "MT1", "ankle": "ANK"}
-        parts = {part: positions[prefix + name] for part, name in names.items()
-                 if prefix + name in positions}
-        if "toe" not in parts and "met" in parts:
-            parts["toe"] = parts["met"]
+        toe = forefoot_names(markers, prefix)[0] if positions else None
+        names = {"heel": prefix + "HEE", "toe": toe, "met": prefix + "MT1", "ankle": prefix + "ANK"}
+        parts = {part: positions[name] for part, name in names.items() if name in positions}
         if parts:
             feet[side] = parts
     return feet

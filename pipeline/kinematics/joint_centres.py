@@ -11,7 +11,10 @@ lateral and medial markers' coordinates, for the respective leg and joint, were 
   so the sagittal coordinates are the lateral marker's own; a warning says so (PiG places KNE/ANK
   on the flexion axis, so the sagittal error is the marker's offset from the axis, a few mm);
 - met = MT1 when the file has it, else TOE (Plug-in Gait TOE sits on the 2nd metatarsal head);
-  heel = HEE; toe = TOE, else MT1; hip = the side's hip centre.
+  heel = HEE; toe = TOE, else MT1, else MT5 (`markers.forefoot_names`); hip = the side's hip
+  centre.
+A marker set with no medial marker at all (Plug-in Gait, Helen Hayes, …) gets ONE info line, not
+one warning per joint; a set with some medial markers gets a warning for each joint that lacks one.
 """
 from __future__ import annotations
 
@@ -21,9 +24,12 @@ import numpy as np
 
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.hip_centres import HipCentres
-from gaitlab.pipeline.kinematics.markers import MarkerSet
+from gaitlab.pipeline.kinematics.markers import MarkerSet, forefoot_names
 
 SIDES = {"left": "L", "right": "R"}
+MEDIAL = ("LKNM", "RKNM", "LMED", "RMED")
+NO_MEDIAL_INFO = ("info: this marker set has no medial knee or ankle markers; each knee and ankle "
+                  "centre is the lateral marker projected into its leg's sagittal plane")
 POINTS = ("hip", "knee", "ankle", "met", "heel", "toe")
 
 
@@ -52,8 +58,9 @@ def _joint(markers: MarkerSet, lateral: str, medial: str, hip_mm: np.ndarray, ax
     outer = markers.get(lateral)
     projected = project_to_leg_plane(outer, hip_mm, axes)
     if not markers.has(medial):
-        warnings.append(f"{lateral}: no medial marker ({medial}); the joint centre is the lateral "
-                        f"marker projected into the leg's sagittal plane")
+        if any(markers.has(name) for name in MEDIAL):
+            warnings.append(f"{lateral}: no medial marker ({medial}); the joint centre is the "
+                            "lateral marker projected into the leg's sagittal plane")
         return projected
     inner = markers.positions_mm[medial]
     both = np.all(np.isfinite(outer), axis=1) & np.all(np.isfinite(inner), axis=1)
@@ -67,12 +74,11 @@ def _joint(markers: MarkerSet, lateral: str, medial: str, hip_mm: np.ndarray, ax
 
 def joint_centres_mm(markers: MarkerSet, hips: HipCentres, axes: LabAxes) -> JointCentres:
     """Hip, knee, ankle, met, heel and toe of each leg, (n_frames, 3) lab frame (module docstring)."""
-    warnings: list[str] = []
+    warnings: list[str] = [] if any(markers.has(name) for name in MEDIAL) else [NO_MEDIAL_INFO]
     by_side: dict[str, dict[str, np.ndarray]] = {}
     for side, s in SIDES.items():
         hip = getattr(hips, side)
-        toe_name = s + "TOE" if markers.has(s + "TOE") else s + "MT1"
-        met_name = s + "MT1" if markers.has(s + "MT1") else s + "TOE"
+        toe_name, met_name = forefoot_names(markers, s)
         by_side[side] = {
             "hip": hip,
             "knee": _joint(markers, s + "KNE", s + "KNM", hip, axes, warnings),

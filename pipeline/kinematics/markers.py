@@ -1,19 +1,24 @@
 """Marker labels → canonical (Plug-in Gait style) names, whatever convention the file uses.
 
-    resolve_markers(trial, user_map=None) -> MarkerSet
+    resolve_markers(trial, user_map=None) -> MarkerSet      (.labels, .positions_mm, .convention)
+    forefoot_names(markers, side) -> (toe, met)             the toe, else another forefoot marker
 
 Canonical names: LASI RASI LPSI RPSI SACR, LKNE RKNE (lateral femoral epicondyle), LKNM RKNM
 (medial epicondyle), LANK RANK (lateral malleolus), LMED RMED (medial malleolus), LHEE RHEE,
 LTOE RTOE, LMT1 RMT1 (1st metatarsal head), LMT5 RMT5, LTHI RTHI, LTIB RTIB.
 
-Conventions recognised (case-, separator- and subject-prefix-blind: 'Subject:L.ASIS', 'l asis',
-'L_IAS' all normalise to a side and a body of letters): Plug-in Gait (LASI…), ISB/CAST as exported by
-Qualisys (L_IAS, L_IPS, L_FLE, L_FME, L_FAL, L_TAM, L_FCC, L_FM1, L_FM2, L_FM5 …), Helen Hayes
-(SACR / VSAC), dotted and spelled-out names (L.ASIS, L.PSIS, L.Knee, L.Ankle, L.Heel, L.Toe, 'left
-knee', 'sacrum'…), side as a suffix ('ASIS_L'). A marker whose label names a lateral knee/ankle marker
-(or nothing) but whose POINT:DESCRIPTIONS entry says "medial" knee/epicondyle or ankle/malleolus is
-taken as the medial marker of that joint (files that repeat 'LKNE' for both epicondyles).
-A user's map (canonical → label) overrides all of this.
+Which label is which comes from ONE table, `marker_conventions.CONVENTIONS` (Plug-in Gait, Helen
+Hayes / Motion Analysis, CAST / ISB (Qualisys), BTS / Davis, Codamotion, Cleveland / Visual3D,
+spelled-out names), case-, separator- and subject-prefix-blind: 'Subject:L.ASIS', 'l asis',
+'L_IAS', 'ASIS_R' all normalise to a side and a body. The convention that names the most of the
+markers used is the trial's `convention` (named in the trial document). A marker whose label names
+a lateral knee/ankle marker (or nothing) but whose POINT:DESCRIPTIONS entry says "medial"
+knee/epicondyle or ankle/malleolus is taken as the medial marker of that joint (files that repeat
+'LKNE' for both epicondyles).
+
+Several labels for one canonical marker: the one with the most valid frames is used (a note says
+so); two that fit equally (same number of valid frames) are an error naming both and the
+`--markers` line that settles it. A user's map (canonical → label) overrides all of this.
 """
 from __future__ import annotations
 
@@ -24,33 +29,14 @@ import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.trial import Trial
+from gaitlab.pipeline.kinematics.marker_conventions import SIDED, SPELLED_OUT, UNSIDED, body_index
 
-SIDED = ("ASI", "PSI", "KNE", "KNM", "ANK", "MED", "HEE", "TOE", "MT1", "MT5", "THI", "TIB")
-CANONICAL = tuple(side + base for base in SIDED for side in "LR") + ("SACR",)
-
-# Body of a sided label (side letter/word removed, lower-case, letters and digits only) → base.
-_SIDED_ALIASES: dict[str, tuple[str, ...]] = {
-    "ASI": ("asi", "asis", "ias", "antsupiliacspine", "antsupiliac", "anteriorsuperioriliacspine"),
-    "PSI": ("psi", "psis", "ips", "pis", "postsupiliacspine", "posteriorsuperioriliacspine"),
-    "KNE": ("kne", "knee", "fle", "lfe", "knl", "knelat", "kneelat", "latknee", "lateralknee",
-            "latepicondyle", "lateralepicondyle", "latfemepicondyle", "kneelateral"),
-    "KNM": ("knm", "kne2", "kmed", "mkne", "mkn", "knem", "kneem", "knemed", "kneemed", "medknee", "medialknee", "fme", "mfe",
-            "kneemedial", "medepicondyle", "medialepicondyle", "medfemepicondyle"),
-    "ANK": ("ank", "ankle", "fal", "lmal", "ankl", "anklat", "anklelat", "latmal", "latmalleolus",
-            "lateralmalleolus", "anklelateral"),
-    "MED": ("med", "tam", "mmal", "ankm", "mank", "ankme", "ankm2", "ankmed", "anklemed", "medmal", "medmalleolus",
-            "medialmalleolus", "anklemedial", "ank2", "mma"),
-    "HEE": ("hee", "heel", "fcc", "cal", "calc", "calcaneus"),
-    "TOE": ("toe", "fm2", "mt2", "toetip", "fm2h"),
-    "MT1": ("mt1", "fm1", "met1", "mth1", "mh1", "fmh1", "1stmet", "firstmet", "toe1", "mt1h"),
-    "MT5": ("mt5", "fm5", "met5", "mth5", "mh5", "vmh", "5thmet", "fifthmet", "mt5h"),
-    "THI": ("thi", "thigh", "thighwand"),
-    "TIB": ("tib", "tibia", "shank", "tibiawand", "shankwand"),
-}
-_SACRUM_ALIASES = ("sacr", "sacrum", "vsac", "sac", "sacral", "sacralwand", "midpsis", "midpsi")
+CANONICAL = tuple(side + base for base in SIDED for side in "LR") + UNSIDED
+FOREFOOT_ORDER = ("TOE", "MT1", "MT5")          # the toe, else another forefoot marker
+_BODIES = body_index()
 _SIDE_WORDS = {"l": "L", "left": "L", "r": "R", "right": "R"}
 REQUIRED_HELP = ("LASI RASI, (LPSI and RPSI) or SACR, LKNE RKNE, LANK RANK, LHEE RHEE, "
-                 "and LTOE or LMT1 on each side")
+                 "and LTOE, LMT1 or LMT5 on each side")
 
 
 @dataclass(frozen=True)
@@ -64,6 +50,7 @@ class MarkerSet:
     labels: dict[str, str]
     positions_mm: dict[str, np.ndarray]
     notes: tuple[str, ...] = field(default=())
+    convention: str | None = None       # e.g. "Plug-in Gait"; None when no table convention fits
 
     def has(self, name: str) -> bool:
         """True when the canonical marker was found and has at least one valid frame."""
@@ -94,17 +81,25 @@ def normalise_label(label: str) -> tuple[str | None, str]:
 
 
 def canonical_for_label(label: str) -> str | None:
-    """The canonical name a file label stands for, or None (see the module docstring)."""
-    side, body = normalise_label(label)
+    """The canonical name a file label stands for, or None (the table in `marker_conventions`)."""
+    return _lookup(label)[0]
+
+
+def conventions_for_label(label: str) -> tuple[str, ...]:
+    """The conventions whose table lists this label ('spelled out' names none)."""
+    return _lookup(label)[1]
+
+
+def _lookup(label: str) -> tuple[str | None, tuple[str, ...]]:
     whole = "".join(t for t in re.split(r"[^a-z0-9]+", label.split(":")[-1].lower()) if t)
-    if whole in _SACRUM_ALIASES:
-        return "SACR"
-    if side is None:
-        return None
-    for base, aliases in _SIDED_ALIASES.items():
-        if body in aliases:
-            return side + base
-    return None
+    if (False, whole) in _BODIES:
+        base, names = _BODIES[(False, whole)]
+        return base, names
+    side, body = normalise_label(label)
+    if side is None or (True, body) not in _BODIES:
+        return None, ()
+    base, names = _BODIES[(True, body)]
+    return side + base, names
 
 
 def canonical_from_description(description: str, label_guess: str | None) -> str | None:
@@ -175,24 +170,16 @@ def _user_indices(trial: Trial, user_map: dict[str, str]) -> dict[str, int]:
 
 
 def resolve_markers(trial: Trial, user_map: dict[str, str] | None = None) -> MarkerSet:
-    """Find the canonical markers in `trial`; GaitlabError when a required one is missing.
-
-    Among several file markers for one canonical name the one with the most valid frames wins
-    (ties: first in the file). A marker with no valid frame counts as missing.
-    """
+    """Find the canonical markers in `trial`; GaitlabError when a required one is missing
+    or two labels fit one canonical marker equally (module docstring)."""
     chosen = _user_indices(trial, user_map or {})
     notes: list[str] = []
     taken = set(chosen.values())
     for canonical, indices in _auto_candidates(trial).items():
-        if canonical in chosen:
-            continue
         free = [i for i in indices if i not in taken]
-        if not free:
+        if canonical in chosen or not free:
             continue
-        best = max(free, key=lambda i: (_valid_frames(trial, i), -i))
-        if len(free) > 1:
-            notes.append(f"{canonical}: several labels fit ({', '.join(trial.marker_labels[i] for i in free)}); "
-                         f"used {trial.marker_labels[best]!r}, the one with the most valid frames")
+        best = _best_candidate(trial, canonical, free, notes)
         chosen[canonical] = best
         taken.add(best)
     empty = [c for c, i in chosen.items() if _valid_frames(trial, i) == 0]
@@ -202,9 +189,69 @@ def resolve_markers(trial: Trial, user_map: dict[str, str] | None = None) -> Mar
     order = {name: k for k, name in enumerate(CANONICAL)}
     labels = {c: trial.marker_labels[i] for c, i in sorted(chosen.items(), key=lambda kv: order[kv[0]])}
     positions = {c: np.array(trial.markers_mm[:, chosen[c], :], dtype=float) for c in labels}   # copies
-    markers = MarkerSet(labels=labels, positions_mm=positions, notes=tuple(notes))
+    markers = MarkerSet(labels=labels, positions_mm=positions, notes=tuple(notes),
+                        convention=_convention(labels))
     _check_required(markers, trial, empty)
     return markers
+
+
+def _best_candidate(trial: Trial, canonical: str, free: list[int], notes: list[str]) -> int:
+    """The label with the most valid frames; a tie of two seen labels is the user's to settle."""
+    ranked = sorted(free, key=lambda i: (-_valid_frames(trial, i), i))
+    best = ranked[0]
+    if len(ranked) > 1:
+        runner_up = ranked[1]
+        if _valid_frames(trial, best) == _valid_frames(trial, runner_up) > 0:
+            a, b = trial.marker_labels[best], trial.marker_labels[runner_up]
+            raise GaitlabError(
+                f"marker {canonical}: two labels fit equally, {a!r} ({_describe(a)}) and {b!r} "
+                f"({_describe(b)}), both seen in {_valid_frames(trial, best)} frames; say which "
+                f"with --markers MAP.json holding {{\"{canonical}\": \"{a}\"}} "
+                f"(or {{\"{canonical}\": \"{b}\"}})")
+        notes.append(f"{canonical}: several labels fit ({', '.join(trial.marker_labels[i] for i in free)}); "
+                     f"used {trial.marker_labels[best]!r}, the one with the most valid frames")
+    return best
+
+
+def _describe(label: str) -> str:
+    names = [n for n in conventions_for_label(label) if n != SPELLED_OUT]
+    return " / ".join(names) if names else "by its description" if not canonical_for_label(label) \
+        else "a spelled-out name"
+
+
+def _convention(labels: dict[str, str]) -> str | None:
+    """The table convention that names the most of the labels used (ties: all of them, joined)."""
+    counts: dict[str, int] = {}
+    for label in labels.values():
+        for name in conventions_for_label(label):
+            if name != SPELLED_OUT:
+                counts[name] = counts.get(name, 0) + 1
+    if not counts:
+        return None
+    top = max(counts.values())
+    return " / ".join(name for name, count in counts.items() if count == top)
+
+
+def forefoot_names(markers: MarkerSet, side: str) -> tuple[str | None, str | None]:
+    """(toe, met) canonical names for side 'L'/'R': toe = TOE, else MT1, else MT5; met = MT1,
+    else TOE, else MT5; None when the side has no forefoot marker."""
+    positions = markers.positions_mm
+    present = [side + base for base in FOREFOOT_ORDER if side + base in positions]
+    if not present:
+        return None, None
+    met = side + "MT1" if side + "MT1" in positions else present[0]
+    return present[0], met
+
+
+def forefoot_notes(markers: MarkerSet) -> list[str]:
+    """One warning per side whose toe marker is replaced by another forefoot marker."""
+    notes = []
+    for side in "LR":
+        toe, _ = forefoot_names(markers, side)
+        if toe is not None and toe != side + "TOE":
+            notes.append(f"{side}TOE: no toe marker; the toe is {toe} ({markers.labels[toe]!r}), "
+                         "another forefoot marker (toe-off timing and foot length use it)")
+    return notes
 
 
 def missing_required(markers: MarkerSet) -> list[str]:
@@ -213,8 +260,8 @@ def missing_required(markers: MarkerSet) -> list[str]:
     if not (markers.has("LPSI") and markers.has("RPSI")) and not markers.has("SACR"):
         missing.append("LPSI and RPSI, or SACR")
     for side in "LR":
-        if not markers.has(side + "TOE") and not markers.has(side + "MT1"):
-            missing.append(f"{side}TOE or {side}MT1")
+        if forefoot_names(markers, side)[0] is None:
+            missing.append(f"{side}TOE, {side}MT1 or {side}MT5")
     return missing
 
 

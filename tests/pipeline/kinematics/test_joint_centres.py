@@ -7,7 +7,7 @@ from kin_helpers import read_real
 
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.hip_centres import HipCentres, hip_centres_mm
-from gaitlab.pipeline.kinematics.joint_centres import joint_centres_mm, medio_lateral_unit
+from gaitlab.pipeline.kinematics.joint_centres import NO_MEDIAL_INFO, joint_centres_mm, medio_lateral_unit
 from gaitlab.pipeline.kinematics.markers import MarkerSet, resolve_markers
 from gaitlab.pipeline.kinematics.pelvis import facing_axes, pelvis_dimensions
 from tests.conftest import real_trial_path, shared_path
@@ -51,7 +51,15 @@ def test_lateral_marker_projected_into_leg_plane_without_medial():
     np.testing.assert_allclose(right["knee"][0], [100.0, -90.0, 500.0])
     np.testing.assert_allclose(right["ankle"][0], [80.0, -90.0, 80.0])
     np.testing.assert_allclose(right["met"][0], [250.0, -100.0, 25.0])  # TOE when no MT1
-    assert len(centres.warnings) == 4 and all("projected" in w for w in centres.warnings)
+    # a marker set with no medial marker at all: one info line, not four warnings
+    assert centres.warnings == (NO_MEDIAL_INFO,) and "projected" in NO_MEDIAL_INFO
+
+
+def test_a_set_with_some_medial_markers_warns_per_joint_that_lacks_one():
+    markers = _legs(True, False)
+    del markers.positions_mm["RMED"], markers.labels["RMED"]
+    centres = joint_centres_mm(markers, HIPS, AXES)
+    assert len(centres.warnings) == 1 and centres.warnings[0].startswith("RANK: no medial marker")
 
 
 def test_medio_lateral_unit_points_left():
@@ -96,7 +104,7 @@ def test_plug_in_gait_segment_lengths_are_human():
         # the projection keeps the lateral marker's sagittal coordinates and takes the hip's ML
         lateral = markers.positions_mm[("L" if side == "left" else "R") + "KNE"]
         np.testing.assert_allclose(axes.to_sagittal(points["knee"]), axes.to_sagittal(lateral))
-    assert len(centres.warnings) == 4
+    assert centres.warnings == (NO_MEDIAL_INFO,)
 
 
 @pytest.mark.parametrize("side", ["left", "right"])
