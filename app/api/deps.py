@@ -20,7 +20,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
-from gaitlab.app.api.problems import HTTPProblem
+from gaitlab.app.core.errors import Forbidden, NotAuthenticated
 from gaitlab.app.core.cache import LruCache
 from gaitlab.app.core.config import Settings
 from gaitlab.app.db.engine import Database
@@ -71,9 +71,9 @@ async def current_principal(request: Request, db: DatabaseDep,
     this process without asking the database again, so a revoked token is refused within that
     time; unknown or revoked tokens are never cached."""
     if credentials is None:
-        raise HTTPProblem(401, "this route needs a token: send 'Authorization: Bearer <token>' "
+        raise NotAuthenticated("this route needs a token: send 'Authorization: Bearer <token>' "
                                "(an admin creates one with `gaitlab token create --role ROLE`)",
-                          UNAUTHENTICATED)
+                               headers=UNAUTHENTICATED)
     cache: LruCache[Principal] = request.app.state.principals
     key = hash_token(credentials.credentials)
     principal = cache.get(key)
@@ -87,8 +87,8 @@ def _check_token(db: Database, secret: str) -> Principal:
     with db.read() as session:
         principal = principal_from_token(session, secret)
     if principal is None:
-        raise HTTPProblem(401, "the token is unknown or revoked; ask an admin for a new one",
-                          UNAUTHENTICATED)
+        raise NotAuthenticated("the token is unknown or revoked; ask an admin for a new one",
+                               headers=UNAUTHENTICATED)
     _touch(db, principal.token_id)
     return principal
 
@@ -113,7 +113,7 @@ def require(permission: str):
     async def check(principal: PrincipalDep) -> Principal:
         if principal.role not in roles:
             allowed = ", ".join(sorted(r.value for r in roles))
-            raise HTTPProblem(403, f"the {principal.role.value} role may not do this; it needs "
-                                   f"one of: {allowed}")
+            raise Forbidden(f"the {principal.role.value} role may not do this; it needs "
+                            f"one of: {allowed}")
         return principal
     return Depends(check)

@@ -1,7 +1,8 @@
 """RFC 9457 problem details for every error the API answers with.
 
-    GaitlabError subclasses → their status (NotFound 404, Conflict 409, UnsupportedFile 422,
-    TooLarge 413, …; plain GaitlabError 400); HTTPException (404/405/401/403/…) → its status;
+    GaitlabError → `gaitlab.app.core.errors.status_of` (the one table: NotFound 404, Conflict 409,
+    UnsupportedFile 422, TooLarge 413, …; plain GaitlabError 400); HTTPException (the router's own
+    404/405) → its status;
     RequestValidationError → 422 with `errors`; anything else → 500 without internals (logged).
 """
 from __future__ import annotations
@@ -14,9 +15,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from gaitlab.pipeline.errors import UnsupportedFile
-from gaitlab.app.core.storage import TooLarge
-from gaitlab.app.services.subjects import Conflict, NotFound
+from gaitlab.app.core.errors import headers_of, status_of
 from gaitlab.pipeline.errors import GaitlabError
 
 log = logging.getLogger("gaitlab.api")
@@ -40,14 +39,6 @@ class Problem(BaseModel):
     errors: list[dict] | None = None
 
 
-class HTTPProblem(GaitlabError):
-    """Raise from a route for a problem with a given status."""
-
-    def __init__(self, status: int, detail: str, headers: dict | None = None):
-        super().__init__(detail)
-        self.status, self.headers = status, headers
-
-
 def problem(status: int, detail: str, *, headers: dict | None = None,
             errors: list | None = None) -> JSONResponse:
     body = {"type": TYPE_BASE + SLUGS.get(status, str(status)),
@@ -55,14 +46,6 @@ def problem(status: int, detail: str, *, headers: dict | None = None,
     if errors is not None:
         body["errors"] = errors
     return JSONResponse(body, status_code=status, headers=headers, media_type=PROBLEM_JSON)
-
-
-def status_of(error: GaitlabError) -> int:
-    for kind, status in ((HTTPProblem, None), (NotFound, 404), (Conflict, 409), (TooLarge, 413),
-                         (UnsupportedFile, 422)):
-        if isinstance(error, kind):
-            return status or error.status
-    return 400
 
 
 def _clean_errors(errors) -> list[dict]:
@@ -76,7 +59,7 @@ def _clean_errors(errors) -> list[dict]:
 def install(app: FastAPI) -> None:
     @app.exception_handler(GaitlabError)
     async def _gaitlab(request: Request, error: GaitlabError):
-        return problem(status_of(error), str(error), headers=getattr(error, "headers", None))
+        return problem(status_of(error), str(error), headers=headers_of(error))
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, error: StarletteHTTPException):

@@ -15,14 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Callable
 
+from gaitlab.app.core.errors import TooLarge
 from gaitlab.pipeline.errors import GaitlabError
 
 CHUNK_BYTES = 1 << 20
 _SHA256 = re.compile(r"^[0-9a-f]{64}$")
-
-
-class TooLarge(GaitlabError):
-    """The upload is over the configured limit."""
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,8 @@ from sqlalchemy.orm import Session, defer
 from gaitlab.app.jobs import queue
 from gaitlab.app.db.models import Fit, Job, Subject
 from gaitlab.app.core.storage import Storage
-from gaitlab.app.services.subjects import NotFound, subject_input
+from gaitlab.app.core.errors import NotFound
+from gaitlab.app.services.subjects import subject_input
 from gaitlab.app.core.version import code_version
 
 

@@ -9,18 +9,11 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, defer
 
 from gaitlab.app.db.models import Subject, Trial, iso_utc
+from gaitlab.app.core.errors import Conflict, NotFound
 from gaitlab.app.core.storage import Storage
 from gaitlab.pipeline.errors import GaitlabError
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
-
-
-class NotFound(GaitlabError):
-    """The thing asked for does not exist (HTTP 404)."""
-
-
-class Conflict(GaitlabError):
-    """The request contradicts what is stored (HTTP 409)."""
 
 
 def create_subject(session: Session, document: dict) -> Subject:

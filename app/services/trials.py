@@ -16,7 +16,7 @@ from gaitlab.app.db.models import Job, JobState, Subject, Trial, TrialState
 from gaitlab.pipeline.errors import UnsupportedFile
 from gaitlab.pipeline.io.read import check_trial_file
 from gaitlab.app.core.storage import Storage, StoredFile
-from gaitlab.app.services.subjects import Conflict, NotFound
+from gaitlab.app.core.errors import Conflict, NotFound
 
 TRIAL_KINDS = ("static", "walk")
 _BAD_NAME = re.compile(r"[/\\\x00-\x1f\x7f]")

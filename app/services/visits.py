@@ -29,7 +29,8 @@ from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
-from gaitlab.app.services.subjects import Conflict, NotFound, get_subject
+from gaitlab.app.core.errors import Conflict, NotFound
+from gaitlab.app.services.subjects import get_subject
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.isolation import IsolatedFailure, run_isolated
 

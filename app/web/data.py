@@ -12,6 +12,7 @@ from sqlalchemy import func, select, true
 from sqlalchemy.orm import Session
 
 from gaitlab.app.db.models import Fit, Job, JobState, Subject, Token, Trial, TrialState
+from gaitlab.app.core.errors import BadRequest
 from gaitlab.app.core.security import Principal, principal_from_token
 from gaitlab.app.web import cohort_view, fit_view, normal_sets, trial_view
 from gaitlab.app.web.charts import stick_strip
@@ -20,14 +21,6 @@ from gaitlab.pipeline.normative.sets import NormativeSet, installed_sets, load_n
 
 DEFAULT_NORMAL = "winter-biomac"
 LIVE = (JobState.queued, JobState.running)
-
-
-class PageError(GaitlabError):
-    """A request a page cannot do; `status` is the HTTP status to answer with."""
-
-    def __init__(self, status: int, message: str):
-        super().__init__(message)
-        self.status = status
 
 
 def principal_for_token_id(session: Session, token_id: int) -> Principal | None:
@@ -203,19 +196,16 @@ def store_upload(app, code: str, upload, kind: str) -> int:
     from gaitlab.app.services.subjects import get_subject
     from gaitlab.app.services.trials import add_trial, check_file_name, store_upload as store_file
     if kind not in ("walk", "static"):
-        raise PageError(400, "kind must be walk or static")
+        raise BadRequest("kind must be walk or static")
     if upload is None or not hasattr(upload, "file"):
-        raise PageError(400, "choose a C3D or Vicon CSV file to upload")
+        raise BadRequest("choose a C3D or Vicon CSV file to upload")
     settings, db = app.state.settings, app.state.db
-    try:
-        with db.read() as session:
-            subject = get_subject(session, code)
-        name = check_file_name(upload.filename)
-        stored, fmt = store_file(Storage(settings.uploads_dir), upload.file, settings)
-        with db.write() as session:
-            return add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
-    except GaitlabError as error:
-        raise PageError(404 if type(error).__name__ == "NotFound" else 400, str(error)) from None
+    with db.read() as session:
+        subject = get_subject(session, code)
+    name = check_file_name(upload.filename)
+    stored, fmt = store_file(Storage(settings.uploads_dir), upload.file, settings)
+    with db.write() as session:
+        return add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
 
 
 def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
@@ -224,14 +214,10 @@ def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     from gaitlab.app.core.storage import Storage
     from gaitlab.app.services.subjects import get_subject
     if model not in ("sum", "continuous"):
-        raise PageError(400, "model must be sum or continuous")
+        raise BadRequest("model must be sum or continuous")
     settings = app.state.settings
-    try:
-        with app.state.db.write() as session:
-            subject = get_subject(session, code)
-            job, _ = service_request_fit(session, Storage(settings.uploads_dir), subject, model=model,
-                                         trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
-            return job.id
-    except GaitlabError as error:
-        status = {"NotFound": 404, "Conflict": 409}.get(type(error).__name__, 400)
-        raise PageError(status, str(error)) from None
+    with app.state.db.write() as session:
+        subject = get_subject(session, code)
+        job, _ = service_request_fit(session, Storage(settings.uploads_dir), subject, model=model,
+                                     trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
+        return job.id

@@ -32,6 +32,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from fastapi.templating import Jinja2Templates
 
+from gaitlab.app.core.errors import status_of
 from gaitlab.app.core.security import Principal
 from gaitlab.app.web import data, normal_sets, session_cookie
 from gaitlab.pipeline.errors import GaitlabError
@@ -280,8 +281,8 @@ async def upload_trial(request: Request, code: str) -> Response:
     upload, kind = form.get("file"), str(form.get("kind") or "walk")
     try:
         trial_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind)
-    except data.PageError as error:
-        return _error(request, principal, error.status, "Upload refused", str(error), started)
+    except GaitlabError as error:
+        return _error(request, principal, status_of(error), "Upload refused", str(error), started)
     finally:
         if hasattr(upload, "close"):
             await upload.close()
@@ -300,8 +301,8 @@ async def ask_for_fit(request: Request, code: str) -> Response:
     model, trial_id = str(form.get("model") or "sum"), _int(form.get("trial_id"))
     try:
         job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id)
-    except data.PageError as error:
-        return _error(request, principal, error.status, "Fit refused", str(error), started)
+    except GaitlabError as error:
+        return _error(request, principal, status_of(error), "Fit refused", str(error), started)
     return _headers(RedirectResponse(f"/web/jobs/{job_id}", status_code=303), started)
 
 
@@ -355,7 +356,7 @@ async def build_normal_set(request: Request) -> Response:
             normal = normal_sets.build_lab_set(session, codes, key, title)
         normal_sets.save_lab_set(request.app.state.settings.data_dir, normal)
     except GaitlabError as error:
-        return _normal_sets_page(request, principal, started, str(error), 400)
+        return _normal_sets_page(request, principal, started, str(error), status_of(error))
     return _headers(RedirectResponse("/web/normal-sets", status_code=303), started)
 
 

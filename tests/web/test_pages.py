@@ -108,7 +108,7 @@ def test_uploader_may_upload_but_not_read_reports(served):
     assert form.status_code == 200 and 'enctype="multipart/form-data"' in form.text
     assert client(served, "clinician").get("/web/subjects/S001/upload").status_code == 403
     r = c.post("/web/subjects/S001/trials", files={"file": ("bad.c3d", b"not a c3d file")}, data={"kind": "walk"})
-    assert r.status_code == 400 and "C3D" in r.text                   # the service's format check
+    assert r.status_code == 422 and "C3D" in r.text    # the service's format check, the API's status
 
 
 def test_the_report_page_shows_the_json_reports_numbers(served):

@@ -5,7 +5,8 @@ from fastapi import APIRouter
 from sqlalchemy import text
 
 from gaitlab.app.api.deps import DatabaseDep
-from gaitlab.app.api.problems import HTTPProblem, responses
+from gaitlab.app.api.problems import responses
+from gaitlab.app.core.errors import Unavailable
 from gaitlab.app.api.schemas import Health
 from gaitlab.app.core.version import code_version
 
@@ -18,5 +19,5 @@ def health(db: DatabaseDep) -> dict:
         with db.read() as session:
             session.execute(text("SELECT 1"))
     except Exception:
-        raise HTTPProblem(503, "the database is not reachable") from None
+        raise Unavailable("the database is not reachable") from None
     return {"status": "ok", "database": "ok", "version": code_version()}

@@ -11,7 +11,7 @@ from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import MAX_ID, JobOut
 from gaitlab.app.db.models import Job, iso_utc
 from gaitlab.app.core.security import Principal, audit
-from gaitlab.app.services.subjects import NotFound
+from gaitlab.app.core.errors import NotFound
 
 router = APIRouter(tags=["jobs"], responses=responses(400, 401, 403, 404, 422))
 JobId = Annotated[int, Path(ge=1, le=MAX_ID)]

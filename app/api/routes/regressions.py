@@ -12,7 +12,7 @@ from gaitlab.app.api.schemas import MAX_ID, RegressionAccepted, RegressionOut, R
 from gaitlab.app.db.models import Job, Regression
 from gaitlab.app.services.regress import check_tolerance
 from gaitlab.app.core.security import Principal, audit
-from gaitlab.app.services.subjects import NotFound
+from gaitlab.app.core.errors import NotFound
 
 router = APIRouter(tags=["regressions"], responses=responses(400, 401, 403, 422))
 

@@ -3,7 +3,6 @@ from `gaitlab.app.web.pages` when the request's Accept prefers text/html), POST 
 POST /cohort/report (store a snapshot through the job queue)."""
 from __future__ import annotations
 
-import importlib
 from urllib.parse import quote
 from typing import Annotated
 
@@ -12,13 +11,14 @@ from fastapi.concurrency import run_in_threadpool
 
 from gaitlab.app.jobs import queue
 from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
-from gaitlab.app.api.problems import HTTPProblem, responses
+from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import JobAccepted
 from gaitlab.app.services.reports import cohort_report, subject_report, subject_report_json
 from gaitlab.app.core.security import Principal
 from gaitlab.app.services.subjects import get_subject
+from gaitlab.app.web import pages
 
-router = APIRouter(tags=["reports"], responses=responses(400, 401, 403, 406, 422))
+router = APIRouter(tags=["reports"], responses=responses(400, 401, 403, 422))
 HTML_RESPONSE = {200: {"content": {"application/json": {}, "text/html": {}},
                        "description": "the report (JSON, or HTML for Accept: text/html)"},
                  303: {"description": "a browser (Accept: text/html) without a token: the same "
@@ -54,16 +54,6 @@ async def send_browsers_to_pages(request: Request) -> None:
 BrowserRedirect = Annotated[None, Depends(send_browsers_to_pages)]
 
 
-def _page(request: Request, name: str, report: dict, principal: Principal):
-    try:
-        pages = importlib.import_module("gaitlab.app.web.pages")
-        page = getattr(pages, name)
-    except (ImportError, AttributeError):
-        raise HTTPProblem(406, "the HTML report pages are not available in this build; "
-                               "ask for application/json") from None
-    return page(request, report, principal=principal)
-
-
 @router.get("/subjects/{subject_id}/report",
             responses={**HTML_RESPONSE, **responses(404),
                        304: {"description": "If-None-Match named the report's current ETag"}})
@@ -89,7 +79,7 @@ def _subject_json(app, subject_id: str, known: frozenset[str]) -> tuple[str, byt
 def _subject_page(request: Request, subject_id: str, principal: Principal):
     with request.app.state.db.read() as session:
         report = subject_report(session, subject_id)
-    return _page(request, "subject_report_page", report, principal)
+    return pages.subject_report_page(request, report, principal=principal)
 
 
 def if_none_match(request: Request) -> frozenset[str]:
@@ -103,7 +93,7 @@ def if_none_match(request: Request) -> frozenset[str]:
 def get_cohort_report(request: Request, _browser: BrowserRedirect, session: ReadSession,
                       principal: Annotated[Principal, require("read_reports")]):
     report = cohort_report(session)
-    return _page(request, "cohort_report_page", report, principal) if prefers_html(request) else report
+    return pages.cohort_report_page(request, report, principal=principal) if prefers_html(request) else report
 
 
 @router.post("/subjects/{subject_id}/report", status_code=202, response_model=JobAccepted,

@@ -14,7 +14,8 @@ from fastapi.responses import JSONResponse
 from starlette.datastructures import UploadFile
 
 from gaitlab.app.api.deps import DatabaseDep, ReadSession, SettingsDep, require
-from gaitlab.app.api.problems import HTTPProblem, responses
+from gaitlab.app.api.problems import responses
+from gaitlab.app.core.errors import Unprocessable, UnsupportedMediaType
 from gaitlab.app.api.schemas import MAX_ID, TrialAccepted, TrialOut
 from gaitlab.app.db.models import Subject
 from gaitlab.app.core.security import Principal, audit
@@ -34,12 +35,12 @@ UPLOAD_BODY = {"requestBody": {"required": True, "content": {"multipart/form-dat
 async def _upload_file(request: Request) -> UploadFile:
     content_type = request.headers.get("content-type", "")
     if not content_type.lower().startswith("multipart/form-data"):
-        raise HTTPProblem(415, "send the trial as multipart/form-data with the file in the "
-                               f"field 'file' (got content type {content_type[:60]!r})")
+        raise UnsupportedMediaType("send the trial as multipart/form-data with the file in the "
+                                   f"field 'file' (got content type {content_type[:60]!r})")
     form = await request.form(max_files=1, max_fields=4)
     upload = form.get("file")
     if not isinstance(upload, UploadFile):
-        raise HTTPProblem(422, "the multipart body has no file in the field 'file'")
+        raise Unprocessable("the multipart body has no file in the field 'file'")
     return upload
 
 

@@ -13,7 +13,8 @@ from gaitlab.app.core.config import load_settings
 from gaitlab.app.db.models import Role, Token
 from gaitlab.app.core.security import (PERMISSIONS, create_token, ensure_admin_token, hash_token,
                           principal_from_token, revoke_token)
-from gaitlab.app.core.storage import Storage, TooLarge
+from gaitlab.app.core.errors import TooLarge
+from gaitlab.app.core.storage import Storage
 from gaitlab.pipeline.errors import GaitlabError
 
 
