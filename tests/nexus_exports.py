@@ -64,7 +64,7 @@ def _devices(trial: Trial, sub_frame: bool) -> list[list[str]]:
     blocks.append(np.full((len(total), 2), 0.001))
     values = np.concatenate(blocks, axis=1)
     rows = [[str(f)] + ([str(s)] if sub_frame else []) + _cells(row)
-            for (f, s), row in zip(_frames(trial, len(values), trial.analog_rate_hz), values)]
+            for (f, s), row in zip(_frames(trial, len(values), trial.analog_rate_hz), values, strict=True)]
     if not sub_frame:
         rows = [[str(k + 1)] + row[1:] for k, row in enumerate(rows)]
     return _section("Devices", trial.analog_rate_hz, names, comps, units, rows)

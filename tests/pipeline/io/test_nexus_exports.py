@@ -23,7 +23,7 @@ def _same_markers_and_plates(csv_trial, c3d_trial):
         label if ":" in label else f"Subject:{label}" for label in c3d_trial.marker_labels)
     assert np.array_equal(csv_trial.markers_mm, c3d_trial.markers_mm, equal_nan=True)
     assert len(csv_trial.plates) == len(c3d_trial.plates)
-    for ours, theirs in zip(csv_trial.plates, c3d_trial.plates):
+    for ours, theirs in zip(csv_trial.plates, c3d_trial.plates, strict=True):
         assert np.array_equal(ours.force_N, theirs.force_N, equal_nan=True)
         assert np.array_equal(ours.moment_Nmm, theirs.moment_Nmm, equal_nan=True)
         assert np.array_equal(ours.cop_mm, theirs.cop_mm, equal_nan=True)
@@ -68,7 +68,7 @@ def test_the_csv_processes_like_the_c3d(real, tmp_path):
                            _rows(getattr(from_c3d.hip_centres_mm, side)), atol=1e-6, equal_nan=True)
     assert len(from_csv.contacts) == len(from_c3d.contacts)
     step = 1.0 / c3d_trial.analog_rate_hz
-    for ours, theirs in zip(from_csv.contacts, from_c3d.contacts):
+    for ours, theirs in zip(from_csv.contacts, from_c3d.contacts, strict=True):
         assert (ours.plate, ours.side, ours.clean) == (theirs.plate, theirs.side, theirs.clean)
         assert ours.start_s == pytest.approx(theirs.start_s, abs=step + 1e-9)
     assert (from_csv.cycle is None) == (from_c3d.cycle is None)
