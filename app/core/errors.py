@@ -9,14 +9,16 @@
       TooLarge              413  an upload past the size limit
       UnsupportedMediaType  415  the body is not in a media type the route reads
       Unprocessable         422  the body is well-formed but its content cannot be used
+      TooManyRequests       429  past a quota (the caller's live jobs of a kind)
       Unavailable           503  a service the request needs (the database) does not answer
     status_of(error)        the HTTP status of any GaitlabError: a ServiceError's own; the
                             pipeline's UnsupportedFile 422 (not a trial file, or damaged); any
                             other GaitlabError 400
 
 The API's problem JSON (`gaitlab.app.api.problems`) and the pages' error page
-(`gaitlab.app.web.pages`) both answer with `status_of(error)`; services raise these and never
-choose a status themselves. Anything that is not a GaitlabError is a bug: 500, logged.
+(`gaitlab.app.web.pages`) both answer with `status_of(error)`; services raise these (or a
+subclass naming their case, e.g. `jobs.queue.QuotaExceeded(TooManyRequests)`) and never choose
+a status themselves. Anything that is not a GaitlabError is a bug: 500, logged.
 """
 from __future__ import annotations
 
@@ -66,6 +68,10 @@ class UnsupportedMediaType(ServiceError):
 
 class Unprocessable(ServiceError):
     status = 422
+
+
+class TooManyRequests(ServiceError):
+    status = 429
 
 
 class Unavailable(ServiceError):
