@@ -1,11 +1,12 @@
 """RFC 9457 problem details for every error the API answers with.
 
-    GaitlabError subclasses → their status (NotFound 404, Conflict 409, UnsupportedFile 422,
-    TooLarge 413, …; plain GaitlabError 400); HTTPException (404/405/401/403/…) → its status;
-    RequestValidationError → 422 with `errors`; the database unreachable or the object store
-    failing → 503, the disk full → 507 (both with Retry-After); anything else → 500 without
-    internals (logged). 405 lists every method the path allows in `Allow`. Absolute server paths
-    never appear in a detail (scrub_paths).
+    GaitlabError → `gaitlab.app.core.errors.status_of` (the one table: NotFound 404, Conflict 409,
+    UnsupportedFile 422, TooLarge 413, …; plain GaitlabError 400); HTTPException (the router's own
+    404/405) → its status;
+    RequestValidationError → 422 with `errors`; the database unreachable → 503, the disk full
+    → 507 (both with Retry-After); anything else → 500 without internals (logged). 405 lists every
+    method the path allows in `Allow`. Absolute server paths never appear in a detail
+    (gaitlab.app.core.security.scrub_paths).
 """
 from __future__ import annotations
 
@@ -20,11 +21,8 @@ from sqlalchemy.exc import InterfaceError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
-from gaitlab.pipeline.errors import UnsupportedFile
+from gaitlab.app.core.errors import headers_of, status_of
 from gaitlab.app.core.security import scrub_paths
-from gaitlab.app.core.storage import StorageUnavailable, TooLarge
-from gaitlab.app.jobs.queue import NotYourJob, QuotaExceeded
-from gaitlab.app.services.subjects import Conflict, NotFound
 from gaitlab.pipeline.errors import GaitlabError
 
 log = logging.getLogger("gaitlab.api")
@@ -43,21 +41,12 @@ SLUGS = {400: "bad-request", 401: "unauthenticated", 403: "forbidden", 404: "not
 DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
 
 
-
 class Problem(BaseModel):
     type: str
     title: str
     status: int
     detail: str
     errors: list[dict] | None = None
-
-
-class HTTPProblem(GaitlabError):
-    """Raise from a route for a problem with a given status."""
-
-    def __init__(self, status: int, detail: str, headers: dict | None = None):
-        super().__init__(detail)
-        self.status, self.headers = status, headers
 
 
 def problem(status: int, detail: str, *, headers: dict | None = None,
@@ -67,15 +56,6 @@ def problem(status: int, detail: str, *, headers: dict | None = None,
     if errors is not None:
         body["errors"] = errors
     return JSONResponse(body, status_code=status, headers=headers, media_type=PROBLEM_JSON)
-
-
-def status_of(error: GaitlabError) -> int:
-    for kind, status in ((HTTPProblem, None), (NotFound, 404), (Conflict, 409), (TooLarge, 413),
-                         (UnsupportedFile, 422), (StorageUnavailable, 503), (NotYourJob, 403),
-                         (QuotaExceeded, 429)):
-        if isinstance(error, kind):
-            return status or error.status
-    return 400
 
 
 def _clean_errors(errors) -> list[dict]:
@@ -89,8 +69,7 @@ def _clean_errors(errors) -> list[dict]:
 def install(app: FastAPI) -> None:
     @app.exception_handler(GaitlabError)
     async def _gaitlab(request: Request, error: GaitlabError):
-        return problem(status_of(error), scrub_paths(str(error)),
-                       headers=getattr(error, "headers", None))
+        return problem(status_of(error), scrub_paths(str(error)), headers=headers_of(error))
 
     @app.exception_handler(OperationalError)
     @app.exception_handler(InterfaceError)

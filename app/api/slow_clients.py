@@ -13,7 +13,7 @@ from __future__ import annotations
 import asyncio
 import os
 
-from gaitlab.app.api.problems import HTTPProblem
+from gaitlab.app.core.errors import ServiceError
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 try:
@@ -89,6 +89,10 @@ def protocol_path(http: str) -> str:
     return f"{__name__}:{name}"
 
 
+class RequestTimeout(ServiceError):
+    status = 408
+
+
 class BodyTimeout:
     """Wrap an ASGI app: a request body chunk that takes longer than `body_timeout_s` → 408."""
 
@@ -111,8 +115,8 @@ class BodyTimeout:
             try:
                 message = await asyncio.wait_for(receive(), self.body_timeout_s)
             except TimeoutError:
-                raise HTTPProblem(408, f"the request body stalled for more than "
-                                       f"{self.body_timeout_s:g} s; send it again") from None
+                raise RequestTimeout(f"the request body stalled for more than "
+                                     f"{self.body_timeout_s:g} s; send it again") from None
             body_done = message["type"] != "http.request" or not message.get("more_body", False)
             return message
         await self.app(scope, timed_receive, send)

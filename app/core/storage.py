@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
+from gaitlab.app.core.errors import TooLarge, Unavailable
 from gaitlab.pipeline.errors import GaitlabError
 
 CHUNK_BYTES = 1 << 20
@@ -38,11 +39,7 @@ TEMP_PREFIX = ".upload-"
 _SHA256 = re.compile(r"^[0-9a-f]{64}$")
 
 
-class TooLarge(GaitlabError):
-    """The upload is over the configured limit."""
-
-
-class StorageUnavailable(GaitlabError):
+class StorageUnavailable(Unavailable):
     """The object store cannot be reached or refused the request (API: 503)."""
 
 

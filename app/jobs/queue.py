@@ -32,9 +32,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 
+from gaitlab.app.core.errors import Forbidden, TooManyRequests
 from gaitlab.app.core.text import safe_json, safe_text
 from gaitlab.app.db.models import Job, JobState
-from gaitlab.pipeline.errors import GaitlabError
 from sqlalchemy import and_, case, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -44,11 +44,11 @@ LEASE_LOST = "the worker running it stopped responding (lease expired)"
 log = logging.getLogger("gaitlab.queue")
 
 
-class QuotaExceeded(GaitlabError):
+class QuotaExceeded(TooManyRequests):
     """The caller has as many live jobs of this kind as its quota allows (HTTP 429)."""
 
 
-class NotYourJob(GaitlabError):
+class NotYourJob(Forbidden):
     """Only the token that asked for a job (or an admin) may cancel it (HTTP 403)."""
 
 

@@ -8,10 +8,10 @@ from gaitlab.app.api.deps import ReadSession, WriteSession, require
 from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import MAX_ID, JobOut
 from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.core.errors import NotFound
 from gaitlab.app.core.text import safe_json
 from gaitlab.app.db.models import Job, iso_utc
 from gaitlab.app.jobs import queue
-from gaitlab.app.services.subjects import NotFound
 
 router = APIRouter(tags=["jobs"], responses=responses(400, 401, 403, 404, 422))
 CANCEL_ANY = "admin"            # the permission that may cancel another token's job
