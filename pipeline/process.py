@@ -37,7 +37,7 @@ from gaitlab.pipeline.window import WindowInputs, window_document
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.kinematics.hip_centres import HipCentres, hip_centres_mm
 from gaitlab.pipeline.kinematics.joint_centres import JointCentres, joint_centres_mm
-from gaitlab.pipeline.kinematics.markers import MarkerSet, resolve_markers
+from gaitlab.pipeline.kinematics.markers import MarkerSet, forefoot_notes, resolve_markers
 from gaitlab.pipeline.body.subject_size import SubjectSize, subject_size
 from gaitlab.pipeline.kinematics.pelvis import pelvis_dimensions
 from gaitlab.pipeline.clinical.curves import clinical_block
@@ -125,7 +125,7 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
                              hip_method=hip_method, subject_height_mm=subject_height_mm,
                              subject_mass_kg=subject_mass_kg)
     size, markers, gait, joints = prepared.size, prepared.markers, prepared.gait, prepared.joints
-    warnings = list(trial.warnings) + prepared.size_warnings + list(getattr(markers, "notes", ()))
+    warnings = list(trial.warnings) + prepared.size_warnings + list(markers.notes) + forefoot_notes(markers)
     warnings += joints.warnings
     warnings += gait_warnings(gait)
     window = None
@@ -249,7 +249,7 @@ def _document(path, trial, markers, gait, pelvis_doc, hips, window, warnings, cl
         source=Source(path=str(Path(path)), sha256=file_sha256(path), format=trial.source_format),
         marker_rate_hz=trial.marker_rate_hz, analog_rate_hz=trial.analog_rate_hz,
         lab_axes=LabAxesDoc(vertical=gait.axes.vertical, progression=gait.axes.progression),
-        markers_used=dict(markers.labels), pelvis=pelvis_doc, filter=None,
+        markers_used=dict(markers.labels), marker_convention=markers.convention, pelvis=pelvis_doc, filter=None,
         time_s=trial.time_s.tolist(),
         hip_centres_mm=HipCentresDoc(left=points_json(hips.left), right=points_json(hips.right)),
         contacts=[ContactDoc(plate=c.plate, side=c.side, start_s=c.start_s, end_s=c.end_s,

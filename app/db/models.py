@@ -2,7 +2,9 @@
 
 Tables: subjects, visits (a subject's sessions in the lab: date, label, notes), trials (one per
 distinct uploaded file, each in one visit), jobs (the queue), fits, reports, regressions, tokens,
-deletions (what an admin deleted: by whom, when, and the deleted trials' file hashes). Invariants live in the schema: a file's sha256 is unique across trials, and a
+deletions (what an admin deleted: by whom, when, and the deleted trials' file hashes),
+web_sessions (the pages' server-side sessions), workers (each queue worker's heartbeat, for
+/health). Invariants live in the schema: a file's sha256 is unique across trials, and a
 job's idempotency key is unique among jobs that have not failed (a partial unique index), so asking
 for the same work twice gives the same job while a failed job may be asked for again.
 """
@@ -123,12 +125,16 @@ class Job(Base):
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    # the token that asked for it (cancel needs it or admin; quotas count by it); None: the system
+    owner_token_id: Mapped[int | None] = mapped_column(ForeignKey("tokens.id", ondelete="SET NULL"),
+                                                       nullable=True)
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
 
     __table_args__ = (
         Index("ix_jobs_claim", "state", "priority", "run_after"),
+        Index("ix_jobs_owner", "owner_token_id", "kind", "state"),
         Index("uq_jobs_idempotency_live", "idempotency_key", unique=True,
               postgresql_where=text("state <> 'failed'"), sqlite_where=text("state <> 'failed'")),
     )
@@ -154,7 +160,10 @@ class Report(Base):
                                                    nullable=True, index=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     document: Mapped[dict] = mapped_column(JSON)
+    digest: Mapped[str | None] = mapped_column(String(64), nullable=True)  # sha256 of the document
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+    __table_args__ = (Index("ix_reports_digest", "kind", "subject_id", "digest"),)
 
 
 class Regression(Base):
@@ -178,6 +187,26 @@ class Token(Base):
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
     last_used_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
     revoked_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
+    expires_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)  # None: never
+
+
+class WebSession(Base):
+    """A signed-in browser: the cookie carries only `id` (random, 256 bits); sign-out or revoking
+    the token deletes the row, which ends the session at once."""
+    __tablename__ = "web_sessions"
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    token_id: Mapped[int] = mapped_column(ForeignKey("tokens.id", ondelete="CASCADE"), index=True)
+    created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    last_seen_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+
+
+class WorkerBeat(Base):
+    """One row per queue worker process, renewed while it lives (GET /health counts the fresh ones)."""
+    __tablename__ = "workers"
+    worker_id: Mapped[str] = mapped_column(String(128), primary_key=True)
+    started_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    beat_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
+    state: Mapped[str] = mapped_column(String(32), default="idle")   # idle | running | backoff: why
 
 
 class Deletion(Base):

@@ -3,22 +3,24 @@ from `gaitlab.app.web.pages` when the request's Accept prefers text/html), POST 
 POST /cohort/report (store a snapshot through the job queue)."""
 from __future__ import annotations
 
-import importlib
 from urllib.parse import quote
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
-from gaitlab.app.jobs import queue
+from gaitlab.app.jobs.kinds import (COHORT_REPORT, SUBJECT_REPORT, CohortReportJob,
+                                    SubjectReportJob)
 from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
-from gaitlab.app.api.problems import HTTPProblem, responses
+from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import JobAccepted
-from gaitlab.app.services.reports import cohort_report, subject_report, subject_report_json
+from gaitlab.app.services.reports import (cohort_report, subject_report, subject_report_json,
+                                          subject_report_version)
 from gaitlab.app.core.security import Principal
 from gaitlab.app.services.subjects import get_subject
+from gaitlab.app.web import pages
 
-router = APIRouter(tags=["reports"], responses=responses(400, 401, 403, 406, 422))
+router = APIRouter(tags=["reports"], responses=responses(400, 401, 403, 422))
 HTML_RESPONSE = {200: {"content": {"application/json": {}, "text/html": {}},
                        "description": "the report (JSON, or HTML for Accept: text/html)"},
                  303: {"description": "a browser (Accept: text/html) without a token: the same "
@@ -54,16 +56,6 @@ async def send_browsers_to_pages(request: Request) -> None:
 BrowserRedirect = Annotated[None, Depends(send_browsers_to_pages)]
 
 
-def _page(request: Request, name: str, report: dict, principal: Principal):
-    try:
-        pages = importlib.import_module("gaitlab.app.web.pages")
-        page = getattr(pages, name)
-    except (ImportError, AttributeError):
-        raise HTTPProblem(406, "the HTML report pages are not available in this build; "
-                               "ask for application/json") from None
-    return page(request, report, principal=principal)
-
-
 @router.get("/subjects/{subject_id}/report",
             responses={**HTML_RESPONSE, **responses(404),
                        304: {"description": "If-None-Match named the report's current ETag"}})
@@ -89,7 +81,7 @@ def _subject_json(app, subject_id: str, known: frozenset[str]) -> tuple[str, byt
 def _subject_page(request: Request, subject_id: str, principal: Principal):
     with request.app.state.db.read() as session:
         report = subject_report(session, subject_id)
-    return _page(request, "subject_report_page", report, principal)
+    return pages.subject_report_page(request, report, principal=principal)
 
 
 def if_none_match(request: Request) -> frozenset[str]:
@@ -103,7 +95,7 @@ def if_none_match(request: Request) -> frozenset[str]:
 def get_cohort_report(request: Request, _browser: BrowserRedirect, session: ReadSession,
                       principal: Annotated[Principal, require("read_reports")]):
     report = cohort_report(session)
-    return _page(request, "cohort_report_page", report, principal) if prefers_html(request) else report
+    return pages.cohort_report_page(request, report, principal=principal) if prefers_html(request) else report
 
 
 @router.post("/subjects/{subject_id}/report", status_code=202, response_model=JobAccepted,
@@ -111,13 +103,18 @@ def get_cohort_report(request: Request, _browser: BrowserRedirect, session: Read
 def post_subject_report(subject_id: str, session: WriteSession, settings: SettingsDep,
                         principal: Annotated[Principal, require("read_reports")]) -> dict:
     subject = get_subject(session, subject_id)
-    job, _ = queue.enqueue(session, "subject_report", {"subject_id": subject.id},
-                           max_attempts=settings.max_attempts)
+    job, _ = SUBJECT_REPORT.enqueue(session, SubjectReportJob(subject_id=subject.id),
+                                    max_attempts=settings.max_attempts,
+                                    owner_token_id=principal.token_id,
+                                    # the same report version: the same job, one snapshot
+                                    idempotency_key=SUBJECT_REPORT.name + ":" +
+                                    subject_report_version(session, subject.code))
     return {"job_id": job.id}
 
 
 @router.post("/cohort/report", status_code=202, response_model=JobAccepted)
 def post_cohort_report(session: WriteSession, settings: SettingsDep,
                        principal: Annotated[Principal, require("read_reports")]) -> dict:
-    job, _ = queue.enqueue(session, "cohort_report", {}, max_attempts=settings.max_attempts)
+    job, _ = COHORT_REPORT.enqueue(session, CohortReportJob(), max_attempts=settings.max_attempts,
+                                   owner_token_id=principal.token_id)
     return {"job_id": job.id}
