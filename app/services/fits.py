@@ -9,8 +9,9 @@ from sqlalchemy.orm import Session, defer
 
 from gaitlab.app.jobs.kinds import FIT, FitJob
 from gaitlab.app.db.models import Fit, Job, Subject
+from gaitlab.app.core.errors import NotFound
 from gaitlab.app.core.text import safe_json
-from gaitlab.app.services.subjects import NotFound, fit_subject_of, subject_input
+from gaitlab.app.services.subjects import fit_subject_of, subject_input
 from gaitlab.app.core.version import code_version
 
 

@@ -8,20 +8,13 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, defer
 
+from gaitlab.app.core.errors import Conflict, NotFound
 from gaitlab.app.db.models import Subject, Trial, TrialState, iso_utc
 from gaitlab.pipeline.documents.fit import SUBJECT_ID_PATTERN, Subject as SubjectDoc
 from gaitlab.pipeline.documents.trial import TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
-
-
-class NotFound(GaitlabError):
-    """The thing asked for does not exist (HTTP 404)."""
-
-
-class Conflict(GaitlabError):
-    """The request contradicts what is stored (HTTP 409)."""
 
 
 def create_subject(session: Session, document: dict) -> Subject:
@@ -126,7 +119,7 @@ def subject_input(session: Session, subject: Subject,
     return usable, shas
 
 
-class NotReady(GaitlabError):
+class NotReady(Conflict):
     """A trial the fit needs is still being processed (the fit job waits: it is retried)."""
 
 
