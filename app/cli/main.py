@@ -16,7 +16,8 @@ import traceback
 from gaitlab.pipeline.errors import GaitlabError
 
 COMMAND_MODULES = (
-    "process", "simulate", "fit", "serve", "worker", "regress", "token", "bench", "demo",
+    "process", "simulate", "fit", "serve", "worker", "regress", "reprocess", "token", "bench",
+    "demo",
 )
 
 EXIT_USER_ERROR = 2
