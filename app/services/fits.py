@@ -10,8 +10,9 @@ from sqlalchemy.orm import Session, defer
 from gaitlab.app.jobs.kinds import FIT, FitJob
 from gaitlab.app.db.models import Fit, Job, Subject
 from gaitlab.app.core.storage import Storage
+from gaitlab.app.core.errors import NotFound
 from gaitlab.app.core.text import safe_json
-from gaitlab.app.services.subjects import NotFound, subject_input
+from gaitlab.app.services.subjects import subject_input
 from gaitlab.app.core.version import code_version
 
 

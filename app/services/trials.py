@@ -16,7 +16,6 @@ from typing import BinaryIO
 from gaitlab.app.core.text import safe_json
 from gaitlab.app.db.models import Job, JobState, Subject, Trial, TrialState
 from gaitlab.app.jobs.kinds import PROCESS_TRIAL, TrialJob
-from gaitlab.app.services.subjects import Conflict, NotFound
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -25,6 +24,7 @@ from gaitlab.app.core.config import Settings
 from gaitlab.app.core.storage import Storage, StoredFile
 from gaitlab.pipeline.errors import UnsupportedFile
 from gaitlab.pipeline.io.read import check_trial_file
+from gaitlab.app.core.errors import Conflict, NotFound
 
 TRIAL_KINDS = ("static", "walk")
 _BAD_NAME = re.compile(r"[/\\\x00-\x1f\x7f]")

@@ -13,10 +13,10 @@ from gaitlab.app.api.schemas import (
     RegressionRequest,
 )
 from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.core.errors import NotFound
 from gaitlab.app.db.models import Job, Regression
 from gaitlab.app.jobs.kinds import REGRESSION, RegressionJob
 from gaitlab.app.services.regress import check_tolerance
-from gaitlab.app.services.subjects import NotFound
 
 router = APIRouter(tags=["regressions"], responses=responses(400, 401, 403, 422))
 
