@@ -113,8 +113,10 @@ def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
 
 
 class Server:
-    def __init__(self, settings, workers: int = 1, api_processes: int = 1):
+    def __init__(self, settings, workers: int = 1, api_processes: int = 1, test_kinds: bool = False):
         self.settings, self.port, self.workers = settings, free_port(), workers
+        self.env = {"GAITLAB_JOB_KIND_MODULES": "queue_kinds",   # tests/queue_kinds.py
+                    "PYTHONPATH": os.pathsep.join((str(REPO), str(REPO / "tests")))} if test_kinds else {}
         self.api_processes = api_processes
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = None
@@ -123,7 +125,7 @@ class Server:
         self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")  # noqa: SIM115 — closed in stop()
         self.proc = subprocess.Popen([*GAITLAB, "serve", "--port", str(self.port), "--workers",
                                       str(self.workers), "--api-processes", str(self.api_processes)],
-                                     env=service_env(self.settings),
+                                     env=service_env(self.settings, **self.env),
                                      cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
         wait_until(self._healthy, 60, "the server to answer /health", interval_s=0.1)
         return self

@@ -23,7 +23,7 @@ from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import MAX_ID, TrialAccepted, TrialOut, TrialReprocessing
 from gaitlab.app.core.errors import Unprocessable, UnsupportedMediaType
 from gaitlab.app.core.security import Principal, audit
-from gaitlab.app.core.storage import Storage
+from gaitlab.app.core.storage import storage_for
 from gaitlab.app.db.models import Subject
 from gaitlab.app.services.subjects import get_subject
 from gaitlab.app.services.trials import (
@@ -72,7 +72,7 @@ async def post_trial(subject_id: str, request: Request, db: DatabaseDep, setting
     upload = await _upload_file(request)
     try:
         name = check_file_name(upload.filename)
-        storage = Storage(settings.uploads_dir)
+        storage = storage_for(settings)
         stored, fmt = await run_in_threadpool(store_upload, storage, upload.file, settings)
     finally:
         await upload.close()
