@@ -63,8 +63,9 @@ def test_cancel_of_a_running_job_fails_its_trial_when_the_worker_stops_it(db):
     assert _trial(db, trial_id).state is TrialState.failed
 
 
-def test_lease_expiry_on_the_last_attempt_fails_its_trial(db):
-    trial_id, job_id = _trial_with_job(db, max_attempts=1)
+@pytest.mark.parametrize("max_attempts", [1, 2])
+def test_lease_expiry_fails_the_trial_on_the_last_attempt_only(db, max_attempts):
+    trial_id, job_id = _trial_with_job(db, max_attempts=max_attempts)
     claim(db)
     with db.write() as session:
         session.execute(update(Job).where(Job.id == job_id).values(
@@ -72,18 +73,10 @@ def test_lease_expiry_on_the_last_attempt_fails_its_trial(db):
     with db.write() as session:
         assert queue.reap_expired(session, base_backoff_s=0.0) == 1
     trial = _trial(db, trial_id)
-    assert trial.state is TrialState.failed and "lease expired" in trial.error
-
-
-def test_lease_expiry_with_attempts_left_keeps_the_trial_queued(db):
-    trial_id, job_id = _trial_with_job(db, max_attempts=2)
-    claim(db)
-    with db.write() as session:
-        session.execute(update(Job).where(Job.id == job_id).values(
-            lease_expires_at=queue.now_utc() - timedelta(seconds=1)))
-    with db.write() as session:
-        queue.reap_expired(session, base_backoff_s=0.0)
-    assert _trial(db, trial_id).state is TrialState.queued      # it will be tried again
+    if max_attempts == 1:
+        assert trial.state is TrialState.failed and "lease expired" in trial.error
+    else:
+        assert trial.state is TrialState.queued                 # it will be tried again
 
 
 def test_cancelled_regression_has_passed_false(db):
