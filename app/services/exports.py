@@ -2,6 +2,7 @@
 
     trial_export(session, storage, trial_id, fmt, normal_key) -> ExportFile
     visit_export(session, subject_code, visit_id, fmt, normal_key) -> ExportFile
+    visit_clinical(session, subject_code, visit_id, normal_key) -> dict     the pooled curves as JSON
 
 csv, table-csv, pdf, png and svg come from the stored, processed documents (a visit's walking
 trials pooled: every cycle of every trial); c3d, trc and mot are of one stored trial file,
@@ -22,6 +23,8 @@ from gaitlab.app.core.version import code_version
 from gaitlab.app.db.models import Fit, Subject, Trial, TrialState, Visit
 from gaitlab.app.services.subjects import Conflict, NotFound, get_subject
 from gaitlab.app.services.trials import get_trial
+from gaitlab.pipeline.clinical.curves import pool_clinical
+from gaitlab.pipeline.clinical.out_of_band import joint_summaries, out_of_band
 from gaitlab.pipeline.exports.pdf_summary import ReportHeader
 from gaitlab.pipeline.exports.trial_exports import (EXPORT_FORMATS, MEDIA_TYPES, SUFFIXES, ProcessOptions,
                                                     documents_export, documents_figure, export_bytes)
@@ -97,18 +100,34 @@ def trial_export(session: Session, storage: Storage, trial_id: int, fmt: str,
     return ExportFile(data, MEDIA_TYPES[fmt], f"{subject.code}-trial{trial.id}{SUFFIXES[fmt]}", warnings)
 
 
-def visit_export(session: Session, subject_code: str, visit_id: int, fmt: str,
-                 normal_key: str | None = None) -> ExportFile:
-    """A visit's processed walking trials, pooled, as csv, table-csv, pdf, png or svg."""
+def _visit_trials(session: Session, subject_code: str, visit_id: int) -> tuple[Subject, Visit, list[Trial]]:
+    """The subject, the visit and its processed walking trials (409 when there is none)."""
     subject = get_subject(session, subject_code)
     visit = session.get(Visit, visit_id)
     if visit is None or visit.subject_id != subject.id:
         raise NotFound(f"subject {subject_code} has no visit {visit_id}")
-    if fmt not in FROM_DOCUMENTS:
-        raise Conflict(f"a visit exports as {', '.join(FROM_DOCUMENTS)}; export {fmt} per trial")
     trials = list(session.scalars(select(Trial).where(Trial.visit_id == visit.id, Trial.kind == "walk",
                                                       Trial.state == TrialState.processed)
                                   .order_by(Trial.id)))
     if not trials:
         raise Conflict(f"visit {visit_id} of {subject_code} has no processed walking trial yet")
+    return subject, visit, trials
+
+
+def visit_export(session: Session, subject_code: str, visit_id: int, fmt: str,
+                 normal_key: str | None = None) -> ExportFile:
+    """A visit's processed walking trials, pooled, as csv, table-csv, pdf, png or svg."""
+    if fmt not in FROM_DOCUMENTS:
+        raise Conflict(f"a visit exports as {', '.join(FROM_DOCUMENTS)}; export {fmt} per trial")
+    subject, visit, trials = _visit_trials(session, subject_code, visit_id)
     return _from_documents(session, subject, visit, trials, fmt, normal_key, f"visit{visit.id}")
+
+
+def visit_clinical(session: Session, subject_code: str, visit_id: int, normal_key: str | None = None) -> dict:
+    """A visit's pooled clinical curves as JSON for the pages: {"clinical": ClinicalDoc,
+    "trial_ids", "out_of_band": out_of_band(...) | null, "summaries": {joint: line}}."""
+    _, _, trials = _visit_trials(session, subject_code, visit_id)
+    clinical = pool_clinical([_processed(t) for t in trials])
+    bands = out_of_band(clinical, load_normative_set(normal_key)) if normal_key else None
+    return {"clinical": clinical.model_dump(mode="json"), "trial_ids": [t.id for t in trials],
+            "out_of_band": bands, "summaries": joint_summaries(bands) if bands else {}}

@@ -2,6 +2,7 @@
 
     GET /trials/{id}/export?format=csv|table-csv|c3d|trc|mot|pdf|png|svg[&normal_set=KEY]
     GET /subjects/{id}/visits/{visit_id}/export?format=csv|table-csv|pdf|png|svg[&normal_set=KEY]
+    GET /subjects/{id}/visits/{visit_id}/clinical[?normal_set=KEY]     the pooled curves + out-of-band (JSON)
 
 `pdf` is the server-side clinical summary (application/pdf, 1–2 A4 pages plus the model-fit
 appendix); csv has one row per % of the gait cycle. Reading needs `read`; each download is
@@ -20,7 +21,7 @@ from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import MAX_ID
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
-from gaitlab.app.services.exports import ExportFile, trial_export, visit_export
+from gaitlab.app.services.exports import ExportFile, trial_export, visit_clinical, visit_export
 from gaitlab.pipeline.normative.sets import AVAILABLE_SETS
 
 router = APIRouter(tags=["exports"], responses=responses(400, 401, 403, 404, 409, 422))
@@ -60,3 +61,12 @@ async def get_visit_export(subject_id: str, visit_id: Id, session: ReadSession,
     found = await run_in_threadpool(visit_export, session, subject_id, visit_id, format, normal_set)
     audit(principal, "visit.export", subject=subject_id, visit=visit_id, format=format)
     return _download(found)
+
+
+@router.get("/subjects/{subject_id}/visits/{visit_id}/clinical")
+async def get_visit_clinical(subject_id: str, visit_id: Id, session: ReadSession,
+                             principal: Annotated[Principal, require("read")],
+                             normal_set: NormalSet = None) -> dict:
+    """Every gait cycle of the visit's processed walking trials pooled (the `clinical` block's shape,
+    docs/processing.md), with the % of each curve outside the normal band when a set is given."""
+    return await run_in_threadpool(visit_clinical, session, subject_id, visit_id, normal_set)

@@ -72,6 +72,12 @@ def test_visit_export_pools_its_trials(client, processed):
     cadence = next(r for r in table if r["parameter"] == "cadence_steps_min")
     assert (cadence["left_n"], cadence["right_n"]) == ("2", "2") and 105 < float(cadence["left_mean"]) < 118
     assert_problem(client.get(f"/subjects/{code}/visits/{visit_id}/export", params={"format": "c3d"}), 422)
+    pooled = client.get(f"/subjects/{code}/visits/{visit_id}/clinical", params={"normal_set": "winter-biomac"})
+    assert pooled.status_code == 200, pooled.text
+    body = pooled.json()
+    assert body["trial_ids"] == [walk["trial_id"]] and body["clinical"]["sides"]["left"]["n_cycles"] == 2
+    knee = body["out_of_band"]["sides"]["right"]["knee_flexion_deg"]
+    assert knee["comparable"] and 0 <= knee["percent_outside"] <= 100 and "Knee" in body["summaries"]["knee"]
     assert_problem(client.get(f"/subjects/{code}/visits/999999/export"), 404)
 
 
