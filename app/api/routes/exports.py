@@ -44,7 +44,7 @@ def _download(found: ExportFile) -> Response:
 
 @router.get("/trials/{trial_id}/export", response_class=Response, responses=FILE)
 async def get_trial_export(trial_id: Id, session: ReadSession, settings: SettingsDep,
-                           principal: Annotated[Principal, require("read")],
+                           principal: Annotated[Principal, require("read_reports")],
                            format: Annotated[TrialFormat, Query()] = "pdf",
                            normal_set: NormalSet = None) -> Response:
     found = await run_in_threadpool(trial_export, session, Storage(settings.uploads_dir), trial_id, format,
@@ -55,7 +55,7 @@ async def get_trial_export(trial_id: Id, session: ReadSession, settings: Setting
 
 @router.get("/subjects/{subject_id}/visits/{visit_id}/export", response_class=Response, responses=FILE)
 async def get_visit_export(subject_id: str, visit_id: Id, session: ReadSession,
-                           principal: Annotated[Principal, require("read")],
+                           principal: Annotated[Principal, require("read_reports")],
                            format: Annotated[VisitFormat, Query()] = "pdf",
                            normal_set: NormalSet = None) -> Response:
     found = await run_in_threadpool(visit_export, session, subject_id, visit_id, format, normal_set)
@@ -65,7 +65,7 @@ async def get_visit_export(subject_id: str, visit_id: Id, session: ReadSession,
 
 @router.get("/subjects/{subject_id}/visits/{visit_id}/clinical")
 async def get_visit_clinical(subject_id: str, visit_id: Id, session: ReadSession,
-                             principal: Annotated[Principal, require("read")],
+                             principal: Annotated[Principal, require("read_reports")],
                              normal_set: NormalSet = None) -> dict:
     """Every gait cycle of the visit's processed walking trials pooled (the `clinical` block's shape,
     docs/processing.md), with the % of each curve outside the normal band when a set is given."""

@@ -150,6 +150,9 @@ def test_an_uploader_reads_no_fit_documents_and_no_curves(client, settings, db, 
     assert seen["state"] == "processed" and seen["result"] is None and seen["provenance"] is None
     full = client.get(f"/trials/{trial_id}", headers=auth(tokens["clinician"])).json()
     assert full["result"]["schema"] == "gaitlab.trial.v1"
+    for path in (f"/trials/{trial_id}/export", "/subjects/S01/visits/1/export",
+                 "/subjects/S01/visits/1/clinical"):                # the curves, other ways
+        assert_problem(client.get(path, headers=auth(tokens["uploader"])), 403)
 
 
 def test_rows_with_lone_surrogates_still_serialise(client, db):
