@@ -1,13 +1,16 @@
-"""`gaitlab bench fit`: Sum-model fit of the shipped real trial (PiG_Motion3_FF.c3d + static).
+"""`gaitlab bench fit`: Sum and Continuous fits of the shipped real trial (PiG_Motion3_FF.c3d + static).
 
 Figures:
-- median wall time of the whole `fit_subject` (3 runs; includes processing the trial) vs the
-  issue's 10 s goal;
-- the fit's least-squares cost vs the best cost of a 20-start run (the data start plus 19 seeded
-  perturbed starts per stage, given about 20× the time): the quality yardstick, goal ≤ 1.05×;
-- the Continuous fit's median wall time (3 runs) vs the 30 s goal, its cost vs the best converged
-  cost of a 20-start run, and its mean joint-centre discontinuity vs the thesis's Table 6.3 mean
-  (goal: 5× below).
+- median wall time of the whole `fit_subject` (RUNS runs; includes processing the trial) for the Sum
+  and the Continuous model, against the issue's goals (1 s, 3 s) and — when GAITLAB_BENCH_BASELINE
+  names another checkout (today's code before a change) — against that checkout's median fitting
+  the same subject in the same run, its fits interleaved with these (`_fit_baseline`);
+- each fit's least-squares cost vs the best of a 20-start run (the data start plus 19 seeded
+  perturbed starts; for the Continuous model the best converged start), goal ≤ 1.02×, and vs the
+  baseline's cost;
+- the Continuous fit's mean joint-centre discontinuity vs the thesis's Table 6.3 mean (goal 5× below).
+The first fit of a fresh machine also compiles the fit's equations (`gaitlab.pipeline.fit.compiled`,
+cached): a warm-up fit runs before the timed ones, and its time is a figure of its own.
 """
 from __future__ import annotations
 
@@ -15,6 +18,7 @@ import statistics
 import time
 from pathlib import Path
 
+from gaitlab.app.benchmarks._fit_baseline import BaselineFitter, baseline_folder
 from gaitlab.pipeline.errors import GaitlabError
 
 DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
@@ -32,8 +36,8 @@ def _subject() -> dict:
 
 def _prepared(subject: dict):
     """(targets, segments, hip→HAT-CM m, settings) as `fit_subject` builds them."""
-    from gaitlab.pipeline.fit import solution, subject_fit, sum_model
     from gaitlab.pipeline.documents.fit import SubjectDocument
+    from gaitlab.pipeline.fit import solution, subject_fit, sum_model
     subj = SubjectDocument.model_validate(subject)
     _, t, segs, hat_m, _, _ = subject_fit._prepare(subject, subj, lambda fraction, message: None)
     return t, segs, hat_m, sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
@@ -72,40 +76,66 @@ def _mean_disc(doc: dict) -> float:
     return float(table_6_3([{"fit": doc}])[0]["joint_centre_mm"])
 
 
+def _timed_fits(subject: dict, model: str, baseline: BaselineFitter | None) -> dict:
+    """RUNS fits of `model` by this checkout, interleaved with the baseline's: walls, last doc, costs."""
+    from gaitlab.pipeline.fit import fit_subject
+    ours, theirs, doc, base_cost = [], [], None, None
+    for _ in range(RUNS):
+        t0 = time.perf_counter()
+        doc = fit_subject(subject, model=model)
+        ours.append(time.perf_counter() - t0)
+        if baseline is not None:
+            answer = baseline.fit(subject, model)
+            theirs.append(answer["wall_s"])
+            base_cost = answer["cost"]
+    return {"wall": statistics.median(ours), "doc": doc, "cost": doc["cost"]["objective_least_squares"],
+            "base_wall": statistics.median(theirs) if theirs else None, "base_cost": base_cost}
+
+
+def _figures(label: str, goal_s: float, fits: dict, best: float, yard_wall: float, what: str) -> list[dict]:
+    out = [{"name": f"{label} fit wall time (median of {RUNS})", "value": fits["wall"], "unit": "s",
+            "baseline_name": "issue goal", "baseline_value": goal_s, "ratio": fits["wall"] / goal_s, "goal": "<= 1"},
+           {"name": f"{label} fit cost (least squares)", "value": fits["cost"], "unit": "SD²",
+            "baseline_name": f"{what} of {STARTS}-start run ({yard_wall:.0f} s)", "baseline_value": best,
+            "ratio": fits["cost"] / best if best > 0 else None, "goal": "<= 1.02"}]
+    if fits["base_wall"] is not None:
+        out += [{"name": f"{label} fit wall time (median of {RUNS})", "value": fits["wall"], "unit": "s",
+                 "baseline_name": "baseline checkout, same run, interleaved", "baseline_value": fits["base_wall"],
+                 "ratio": fits["wall"] / fits["base_wall"], "goal": "<= 0.2"},
+                {"name": f"{label} fit cost (least squares)", "value": fits["cost"], "unit": "SD²",
+                 "baseline_name": "baseline checkout's cost", "baseline_value": fits["base_cost"],
+                 "ratio": fits["cost"] / fits["base_cost"], "goal": "<= 1"}]
+    return out
+
+
 def run() -> list[dict]:
     from gaitlab.pipeline.fit import fit_subject
     subject = _subject()
-    walls, cost = [], None
-    for _ in range(RUNS):
-        t0 = time.perf_counter()
-        doc = fit_subject(subject)
-        walls.append(time.perf_counter() - t0)
-        cost = doc["cost"]["objective_least_squares"]
-    median = statistics.median(walls)
+    t0 = time.perf_counter()
+    fit_subject(subject)                              # warm-up: compiles the equations on a fresh machine
+    warm = time.perf_counter() - t0
+    folder = baseline_folder()
+    baseline = BaselineFitter(folder) if folder is not None else None
+    try:
+        if baseline is not None:
+            baseline.fit(subject, "sum")              # its own warm-up (numba's cache, imports)
+        sums = _timed_fits(subject, "sum", baseline)
+        conts = _timed_fits(subject, "continuous", baseline)
+    finally:
+        if baseline is not None:
+            baseline.close()
     best, yard_wall = _yardstick(subject)
-    cont_walls = []
-    for _ in range(RUNS):
-        t0 = time.perf_counter()
-        cont = fit_subject(subject, model="continuous")
-        cont_walls.append(time.perf_counter() - t0)
-    cont_wall, cont_cost = statistics.median(cont_walls), cont["cost"]["objective_least_squares"]
     cont_best, cont_yard_wall = _continuous_yardstick(subject)
+    disc = _mean_disc(conts["doc"])
     return [
-        {"name": "continuous fit wall time (median of 3)", "value": cont_wall, "unit": "s",
-         "baseline_name": "issue goal", "baseline_value": 30.0, "ratio": cont_wall / 30.0, "goal": "<= 1"},
-        {"name": "continuous fit cost (least squares)", "value": cont_cost, "unit": "SD²",
-         "baseline_name": f"best converged of {STARTS}-start run ({cont_yard_wall:.0f} s)",
-         "baseline_value": cont_best, "ratio": cont_cost / cont_best if cont_best > 0 else None,
-         "goal": "<= 1.05"},
-        {"name": "continuous mean joint-centre discontinuity", "value": _mean_disc(cont), "unit": "mm",
-         "baseline_name": "thesis Table 6.3 mean", "baseline_value": 16.57,
-         "ratio": _mean_disc(cont) / 16.57, "goal": "<= 0.2"},
-        {"name": "sum fit wall time (median of 3)", "value": median, "unit": "s",
-         "baseline_name": "issue goal", "baseline_value": 10.0, "ratio": median / 10.0, "goal": "<= 1"},
-        {"name": "sum fit cost (least squares)", "value": cost, "unit": "SD²",
-         "baseline_name": f"best of {STARTS}-start run ({yard_wall:.0f} s)", "baseline_value": best,
-         "ratio": cost / best if best > 0 else None, "goal": "<= 1.05"},
+        *_figures("sum", 1.0, sums, best, yard_wall, "best"),
+        *_figures("continuous", 3.0, conts, cont_best, cont_yard_wall, "best converged"),
+        {"name": "continuous mean joint-centre discontinuity", "value": disc, "unit": "mm",
+         "baseline_name": "thesis Table 6.3 mean", "baseline_value": 16.57, "ratio": disc / 16.57, "goal": "<= 0.2"},
+        {"name": "first sum fit (warm-up; compiles the equations on a fresh machine)", "value": warm, "unit": "s",
+         "baseline_name": "sum fit median", "baseline_value": sums["wall"], "ratio": warm / sums["wall"],
+         "goal": "informative"},
         {"name": "20-start run wall time", "value": yard_wall, "unit": "s",
-         "baseline_name": "sum fit median", "baseline_value": median, "ratio": yard_wall / median,
+         "baseline_name": "sum fit median", "baseline_value": sums["wall"], "ratio": yard_wall / sums["wall"],
          "goal": "about 20"},
     ]

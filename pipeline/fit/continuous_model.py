@@ -24,11 +24,16 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import moment_basis
 from gaitlab.pipeline.fit import sum_model
-from gaitlab.pipeline.fit.multiple_shooting import GRF_ROWS, Stage, StageResult, SubPhase, grf_function, solve_stage
+from gaitlab.pipeline.fit.multiple_shooting import (
+    GRF_ROWS,
+    Stage,
+    StageResult,
+    SubPhase,
+    node_grf,
+    solve_stage,
+)
 from gaitlab.pipeline.fit.targets import Targets
 
 MIRROR = {"lead_foot": "trail_foot", "lead_tibia": "trail_tibia", "lead_femur": "trail_femur", "hat": "hat",
@@ -78,16 +83,6 @@ def _mirror_constraints(stage: Stage, xs_vars) -> list:
     return g
 
 
-def _grf_at(stage: Stage, sub: SubPhase, xv, nodes, cols: slice | list) -> ca.MX:
-    """(4, k) GRF (%BW, rows GRF_ROWS: lead x, y, trail x, y) of a sub-phase at its shooting
-    nodes `cols`, with the stage's moment spline at those instants."""
-    times = np.atleast_1d(sub.time_s[cols])
-    b = moment_basis.basis(stage.node_times_s, times)
-    m = ca.mtimes(nodes.T, ca.DM(b.T))
-    f = grf_function(sub, stage.joint_names, stage.body_weight_N)
-    return f.map(len(times))(xv[:, cols], m)
-
-
 def _ds_count(stage: Stage) -> int:
     """Number of leading double-support sub-phases (ds_heel_rocker, ds, ds_toe_rocker …)."""
     k = 0
@@ -98,22 +93,22 @@ def _ds_count(stage: Stage) -> int:
     return k
 
 
-def _trail_grf(stage: Stage, xs_vars, nodes) -> ca.MX:
+def _trail_grf(stage: Stage, xs_vars, node_accels) -> ca.MX:
     """(k, 2) trailing-foot GRF (%BW; x, y) at every double-support node, sub-phases in order
     (a shared boundary node once)."""
     rows = []
     for j in range(_ds_count(stage)):
         sub = stage.subphases[j]
-        g = _grf_at(stage, sub, xs_vars[j], nodes, slice(0 if j == 0 else 1, None))
+        g = node_grf(stage, sub, xs_vars[j], node_accels[j], slice(0 if j == 0 else 1, None))
         rows.append(g[[GRF_ROWS[("grf_percent_bw", "trail", c)] for c in "xy"], :].T)
     return ca.vertcat(*rows)
 
 
-def lead_pivot_grf(stage: Stage, xs_vars, nodes) -> ca.MX:
+def lead_pivot_grf(stage: Stage, xs_vars, node_accels) -> ca.MX:
     """(2,) the lead foot's GRF (%BW) at the first double-support node, less the weight of any lead
     foot already resting flat: what the heel takes at the instant of contact."""
     sub = stage.subphases[0]
-    g = _grf_at(stage, sub, xs_vars[0], nodes, [0])
+    g = node_grf(stage, sub, xs_vars[0], node_accels[0], [0])
     rest = 100.0 * sub.model.static_mass_kg * sub.model.params.gravity_m_s2 / stage.body_weight_N
     return ca.vertcat(g[GRF_ROWS[("grf_percent_bw", "lead", "x")], 0],
                       g[GRF_ROWS[("grf_percent_bw", "lead", "y")], 0] - rest)
@@ -143,7 +138,7 @@ def _moment_periodicity(stage: Stage, nodes) -> list:
     return [si * nodes[0, i] - sj * nodes[-1, j] for i, si, j, sj in mirrored_moment_pairs(stage)]
 
 
-def constraints(stage: Stage, xs_vars, nodes):
+def constraints(stage: Stage, xs_vars, nodes, node_accels):
     """(g, lbg, ubg) added to the shooting NLP:
     - periodicity (= 0): mirrored segment angles and angular velocities, and mirrored moments;
     - heel strike without a jump (= 0): the lead foot's GRF at the first DS node is 0 (it was the
@@ -153,8 +148,8 @@ def constraints(stage: Stage, xs_vars, nodes):
       carries no friction), and its vertical GRF is ≥ 0 at every DS node before it;
     - no knee hyperextension (≥ 0)."""
     periodic = _mirror_constraints(stage, xs_vars) + _moment_periodicity(stage, nodes)
-    contact = [lead_pivot_grf(stage, xs_vars, nodes)]
-    trail = _trail_grf(stage, xs_vars, nodes)
+    contact = [lead_pivot_grf(stage, xs_vars, node_accels)]
+    trail = _trail_grf(stage, xs_vars, node_accels)
     k = trail.shape[0]
     fy, fx_switch = trail[:, 1], trail[k - 1, 0]
     knee_g, knee_lb, knee_ub = sum_model.knee_constraints(stage, xs_vars, nodes)

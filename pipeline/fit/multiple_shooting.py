@@ -19,12 +19,10 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import moment_basis
+from gaitlab.pipeline.fit import lifted, moment_basis
 from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.phase_models import PhaseModel
-
 
 MAX_CPU_S = 120.0   # IPOPT stops (and says so) rather than hang on a pathological trial
 
@@ -107,20 +105,7 @@ def chain_moments(sub: SubPhase, joint_names: tuple[str, ...], m_vec) -> list:
 
 def _linear_system(sub: SubPhase, th, om, chain_m):
     """(A, rhs) of the chain's acceleration equations (Eq. 3.13 / 5.4), CasADi SX."""
-    p, n = sub.model.params, sub.model.n
-    b_mat, bias = sc.mass_matrix_and_bias(p, th, om, sc.CASADI)
-    q = sc.generalised_forces(chain_m, n)
-    rows = [list(b_mat[k]) for k in range(n)]
-    rhs = [q[k] - bias[k] for k in range(n)]
-    if sub.model.closed:
-        f = sc.end_constraint_jacobian(p, th, sc.CASADI)
-        rows = [rows[k] + [-f[0][k], -f[1][k]] for k in range(n)]
-        rows += [list(f[0]) + [0.0, 0.0], list(f[1]) + [0.0, 0.0]]
-        us = [(-ca.sin(t), ca.cos(t)) for t in th]
-        rhs += [sum(p.l_m[j] * us[j][0] * om[j] ** 2 for j in range(n)),
-                sum(p.l_m[j] * us[j][1] * om[j] ** 2 for j in range(n))]
-    a = ca.vertcat(*[ca.horzcat(*r) for r in rows])
-    return a, ca.vertcat(*rhs)
+    return lifted.linear_system(sub.model.params, sub.model.closed, th, om, chain_m)
 
 
 def dynamics_function(sub: SubPhase, joint_names) -> ca.Function:
@@ -203,29 +188,38 @@ def _target_rows(keys, targets, offset, nk):
     return mean, weight, counts
 
 
-def _sub_predictions(stage: Stage, sub: SubPhase, xv, nodes, first: int, kin_keys, grf_keys):
-    """(len(kin_keys) + len(grf_keys), nk) predicted channels of one sub-phase at its tracked nodes."""
+def _sub_predictions(stage: Stage, sub: SubPhase, xv, av, first: int, kin_keys, grf_keys):
+    """(len(kin_keys) + len(grf_keys), nk) predicted channels of one sub-phase at its tracked nodes
+    (av: its node accelerations, `lifted`)."""
     nk = len(sub.time_s) - first
     rows = []
     if kin_keys:
         rows.append(channel_function(sub, kin_keys).map(nk)(xv[: sub.model.n, first:]))
     if grf_keys:
-        if not stage.body_weight_N:
-            raise GaitlabError("tracking GRF needs the body weight; give the subject's mass")
-        b = moment_basis.basis(stage.node_times_s, sub.time_s[first:])     # (nk, n_nodes)
-        m_nodes = ca.mtimes(nodes.T, ca.DM(b.T))                          # (n_joints, nk)
-        grf = grf_function(sub, stage.joint_names, stage.body_weight_N).map(nk)(xv[:, first:], m_nodes)
+        grf = node_grf(stage, sub, xv, av, slice(first, None))
         rows.append(grf[[GRF_ROWS[k] for k in grf_keys], :])
     return ca.vertcat(*rows)
 
 
-def _tracking_residuals(stage: Stage, xs_vars, nodes, targets: dict) -> dict:
+def node_grf(stage: Stage, sub: SubPhase, xv, av, cols: slice | list) -> ca.MX:
+    """(4, k) GRF (%BW, rows GRF_ROWS) of a sub-phase at its shooting nodes `cols`, from the node
+    states xv and node accelerations av (`lifted`: the chain's [α; λ] there)."""
+    if not stage.body_weight_N:
+        raise GaitlabError("tracking GRF needs the body weight; give the subject's mass")
+    m = sub.model
+    c = np.r_[lifted.param_vector(m.params), m.static_mass_kg, 100.0 / stage.body_weight_N]
+    k = len(range(len(sub.time_s))[cols]) if isinstance(cols, slice) else len(cols)
+    f = lifted.ground_force(m.n, m.closed, m.params.gravity_m_s2)
+    return f.map(k)(xv[:, cols], av[:, cols], ca.DM(c))
+
+
+def _tracking_residuals(stage: Stage, xs_vars, node_accels, targets: dict) -> dict:
     """Per channel key: residual vector r with Σ r² = mean over tracked nodes of
     ((prediction − mean)/SD)² (the square of Eq. 4.21's RMS)."""
     keys = sorted(targets)
     parts: dict = {k: [] for k in keys}
     counts, offset = dict.fromkeys(keys, 0), 0
-    for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars)):
+    for j, (sub, xv, av) in enumerate(zip(stage.subphases, xs_vars, node_accels)):
         first = 0 if j == 0 else 1   # a sub-phase's first node is the previous one's last
         nk = len(sub.time_s) - first
         avail = _available(sub)
@@ -235,7 +229,7 @@ def _tracking_residuals(stage: Stage, xs_vars, nodes, targets: dict) -> dict:
         mean, weight, cnt = _target_rows(sub_keys, targets, offset, nk)
         for key, c in zip(sub_keys, cnt):
             counts[key] += c
-        pred = _sub_predictions(stage, sub, xv, nodes, first, kin_keys, grf_keys)
+        pred = _sub_predictions(stage, sub, xv, av, first, kin_keys, grf_keys)
         z = (pred - ca.DM(mean)) * ca.DM(weight)
         for r, key in enumerate(sub_keys):
             parts[key].append(z[r, :].T)
@@ -259,18 +253,115 @@ def prior_residuals(nodes, prior_sd_Nm: float):
     return ca.vec(d2) / np.sqrt(n_nodes - 2)
 
 
-def _continuity(stage: Stage, xs_vars, nodes) -> list:
-    """Shooting gaps: RK4 of each interval minus the next node's state (must be 0)."""
-    g = []
-    for sub, xv in zip(stage.subphases, xs_vars):
-        nk = len(sub.time_s) - 1
-        F = rk4_interval_function(sub, stage.joint_names, stage.n_sub).map(nk)
-        inst = rk4_instants(sub.time_s, stage.n_sub)                    # (nk, 2 n_sub + 1)
-        b = moment_basis.basis(stage.node_times_s, inst.ravel())       # (nk·(2 n_sub+1), n_nodes)
-        m_all = ca.mtimes(nodes.T, ca.DM(b.T))                         # (n_joints, nk·(2 n_sub+1))
-        h = ca.DM(np.diff(sub.time_s) / stage.n_sub).T
-        g.append(ca.vec(F(xv[:, :-1], m_all, h) - xv[:, 1:]))
-    return g
+def moment_selection(sub: SubPhase, joint_names: tuple[str, ...]) -> np.ndarray:
+    """(chain moments, stage joints) 0/1 matrix: the chain's joint moments from the stage's
+    (`chain_moments` as a matrix)."""
+    names = sub.model.joint_names
+    sel = np.zeros((len(names), len(joint_names)))
+    for k, name in enumerate(names):
+        if name in joint_names:
+            sel[k, joint_names.index(name)] = 1.0
+    return sel
+
+
+def moment_instants(stage: Stage, sub: SubPhase) -> np.ndarray:
+    """(N·2s + 1,) the instants where RK4 needs the moments (s steps per interval): interval k's
+    fractions j/(2s), j = 0 … 2s − 1, at column k·2s + j, then the last node."""
+    t0, dt, ns = sub.time_s[:-1], np.diff(sub.time_s), stage.n_sub
+    frac = np.arange(2 * ns) / (2 * ns)
+    return np.r_[(t0[:, None] + dt[:, None] * frac[None, :]).ravel(), sub.time_s[-1]]
+
+
+def curvature_scale(stage: Stage) -> float:
+    """κ = c · h̄²/6 (N·m) is the NLP's variable for a node's second derivative c (h̄ the mean node
+    spacing): the size of the spline's curvature term, so that it is scaled like the node values."""
+    return float(np.mean(np.diff(stage.node_times_s))) ** 2 / 6.0
+
+
+def spline_moments(stage: Stage, nodes, kappa, times_s: np.ndarray):
+    """(n_joints, len(times_s)) the stage's moment splines at `times_s` from the node values and
+    the nodes' scaled second derivatives κ (`moment_basis.local_basis`: local in the variables)."""
+    ly, lc = moment_basis.local_basis(stage.node_times_s, times_s)
+    lc = lc / curvature_scale(stage)
+    return ca.mtimes(nodes.T, ca.sparsify(ca.DM(ly.T))) + ca.mtimes(kappa.T, ca.sparsify(ca.DM(lc.T)))
+
+
+def spline_conditions(stage: Stage, nodes, kappa):
+    """The not-a-knot spline's conditions tying κ to the node values (= 0), rows scaled to 1."""
+    ty, tc = moment_basis.continuity_rows(stage.node_times_s)
+    tc = tc / curvature_scale(stage)
+    scale = 1.0 / np.max(np.abs(np.c_[ty, tc]), axis=1, keepdims=True)
+    return ca.vec(ca.mtimes(ca.sparsify(ca.DM(ty * scale)), nodes) + ca.mtimes(ca.sparsify(ca.DM(tc * scale)), kappa))
+
+
+def initial_curvature(stage: Stage, nodes: np.ndarray) -> np.ndarray:
+    """κ of the spline through `nodes` (n_nodes, n_joints)."""
+    return moment_basis.second_derivatives(stage.node_times_s, nodes) * curvature_scale(stage)
+
+
+def _moment_columns(stage: Stage, sub: SubPhase, nodes, curv) -> tuple[list, object]:
+    """([step][instant 0, ½, 1] chain moments (n_m, N) at the RK4 instants, chain moments at the
+    nodes (n_m, N + 1))."""
+    n_int, two_s = len(sub.time_s) - 1, 2 * stage.n_sub
+    sel = ca.sparsify(ca.DM(moment_selection(sub, stage.joint_names)))
+    chain = ca.mtimes(sel, spline_moments(stage, nodes, curv, moment_instants(stage, sub)))
+    steps = [[chain[:, [k * two_s + 2 * s + j for k in range(n_int)]] for j in range(3)] for s in range(stage.n_sub)]
+    return steps, chain[:, [k * two_s for k in range(n_int + 1)]]
+
+
+def _dims(sub: SubPhase):
+    m = sub.model
+    return m.n, m.closed, len(m.joint_names), m.params.gravity_m_s2
+
+
+def lifted_sizes(stage: Stage, sub: SubPhase) -> tuple[tuple[int, int], ...]:
+    """Shapes of a sub-phase's lifted variables (`lifted`): node and stage accelerations."""
+    n_a, n_int = lifted.n_accel(sub.model.n, sub.model.closed), len(sub.time_s) - 1
+    return (n_a, n_int + 1), (n_a, n_int * (4 * stage.n_sub - 1))
+
+
+def _shooting(stage: Stage, sub: SubPhase, xv, lift: tuple, nodes, curv) -> list:
+    """Shooting gaps (lifted RK4 of each interval minus the next node's state; linear in the
+    variables) and the equations of motion A·a − rhs at every node and RK4 stage (all 0)."""
+    node_a, stage_a = lift
+    n, closed, n_m, g = _dims(sub)
+    n_int, p = len(sub.time_s) - 1, ca.DM(lifted.param_vector(sub.model.params))
+    r = lifted.residual(n, closed, n_m, g)
+    steps, at_nodes = _moment_columns(stage, sub, nodes, curv)
+    out = [ca.vec(r.map(n_int + 1)(xv, node_a, at_nodes, p))]
+
+    def accel(s, q, state, m):
+        if (s, q) == (0, 0):
+            return node_a[:, :-1]
+        blk = lifted.stage_block(s, q)
+        a = stage_a[:, blk * n_int:(blk + 1) * n_int]
+        out.append(ca.vec(r.map(n_int)(state, a, m, p)))
+        return a
+    ends = lifted.rk4_sweep(n, stage.n_sub, xv[:, :-1], np.diff(sub.time_s) / stage.n_sub, steps, accel)
+    return [ca.vec(ends - xv[:, 1:]), *out]
+
+
+def initial_lift(stage: Stage, sub: SubPhase, x_init: np.ndarray, nodes_init: np.ndarray) -> list[np.ndarray]:
+    """Start values of the lifted variables (`lifted_sizes`): the accelerations of the RK4 run from
+    each start-guess node (so the start guess satisfies every equation of motion exactly)."""
+    n, closed, n_m, g = _dims(sub)
+    n_int, p = len(sub.time_s) - 1, ca.DM(lifted.param_vector(sub.model.params))
+    acc = lifted.accelerations(n, closed, n_m, g)
+    nodes = np.asarray(nodes_init, float)
+    curv = ca.DM(initial_curvature(stage, nodes))
+    steps, at_nodes = _moment_columns(stage, sub, ca.DM(nodes), curv)
+    xv = ca.DM(np.asarray(x_init, float).T)
+    node_a = acc.map(n_int + 1)(xv, at_nodes, p)
+    blocks: dict = {}
+
+    def accel(s, q, state, m):
+        if (s, q) == (0, 0):
+            return node_a[:, :-1]
+        blocks[lifted.stage_block(s, q)] = a = acc.map(n_int)(state, m, p)
+        return a
+    lifted.rk4_sweep(n, stage.n_sub, xv[:, :-1], np.diff(sub.time_s) / stage.n_sub, steps, accel)
+    stage_a = ca.horzcat(*[blocks[b] for b in range(4 * stage.n_sub - 1)])
+    return [np.asarray(v, float) for v in (node_a, stage_a)]
 
 
 def _links(stage: Stage, xs_vars) -> list:
@@ -317,45 +408,67 @@ def _closures(stage: Stage, xs_vars) -> list:
 # angles within 0.003°, 25–40 % fewer iterations.
 ACCEPTABLE = {"acceptable_tol": 1e-3, "acceptable_constr_viol_tol": 1e-8, "acceptable_obj_change_tol": 1e-9,
               "acceptable_iter": 5}
+# MUMPS's pivot tolerance: with the lifted accelerations (`lifted`) the default 1e-6 let MUMPS pick
+# pivots small enough to misreport the KKT matrix's inertia, and IPOPT then regularised steps that
+# needed none (the noise-free recovery stalled at 0.004 after 400 iterations; with 1e-4: 4).
+LINEAR_SOLVER = {"mumps_pivtol": 1e-4}
 
 
-def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_init: np.ndarray,
-                max_iter: int = 100, bounds=None, extra=None) -> StageResult:
-    """Fit one stage. targets: channel key -> (mean (n_tracked,), sd (n_tracked,)).
-
-    x_init: per sub-phase (N+1, 2n); nodes_init: (n_nodes, n_joints). Deterministic.
-    extra(stage, xs_vars, nodes) -> (g list, lbg list, ubg list): more constraints (Continuous model).
-    """
-    t0 = time.perf_counter()
-    xs_vars = [ca.MX.sym(f"x{j}", 2 * s.model.n, len(s.time_s)) for j, s in enumerate(stage.subphases)]
-    nodes = ca.MX.sym("nodes", len(stage.node_times_s), len(stage.joint_names))
-    w = ca.vertcat(*[ca.vec(x) for x in xs_vars], ca.vec(nodes))
-    eq = [*_continuity(stage, xs_vars, nodes), *_links(stage, xs_vars), *_closures(stage, xs_vars)]
-    g = ca.vertcat(*eq)
-    lbg, ubg = [0.0] * g.shape[0], [0.0] * g.shape[0]
-    if extra is not None:
-        g_x, lb_x, ub_x = extra(stage, xs_vars, nodes)
-        g = ca.vertcat(g, *g_x)
-        lbg, ubg = lbg + list(lb_x), ubg + list(ub_x)
-    terms = _tracking_residuals(stage, xs_vars, nodes, targets)
-    if not terms:
-        raise GaitlabError(f"stage {stage.name}: no experimental channel to fit (all targets missing)")
+def _residual(stage: Stage, terms: dict, nodes):
+    """The least-squares residual vector: tracking terms, then the moment priors."""
     residual = ca.vertcat(*terms.values())
     if stage.prior_sd_Nm:
         residual = ca.vertcat(residual, prior_residuals(nodes, stage.prior_sd_Nm))
     if stage.magnitude_sd_Nm:
         centre = 0.0 if stage.reference_nodes_Nm is None else ca.DM(np.asarray(stage.reference_nodes_Nm, float))
         residual = ca.vertcat(residual, ca.vec(nodes - centre) / (stage.magnitude_sd_Nm * np.sqrt(nodes.numel())))
-    hess = _gauss_newton_hessian(w, residual, g.shape[0])
-    nlp = {"x": w, "f": ca.sumsqr(residual), "g": g}
-    solver = ca.nlpsol("fit", "ipopt", nlp, {
-        "print_time": False, "hess_lag": hess,
+    return residual
+
+
+def _start(stage: Stage, x_init: list[np.ndarray], nodes_init: np.ndarray) -> np.ndarray:
+    """The start vector in the NLP's layout: states, nodes, their second derivatives, then each
+    sub-phase's accelerations."""
+    nodes = np.asarray(nodes_init, float)
+    parts = [np.asarray(x, float).T.ravel(order="F") for x in x_init] + [
+        nodes.ravel(order="F"), initial_curvature(stage, nodes).ravel(order="F")]
+    for sub, x in zip(stage.subphases, x_init):
+        parts += [a.ravel(order="F") for a in initial_lift(stage, sub, x, nodes_init)]
+    return np.concatenate(parts)
+
+
+def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_init: np.ndarray,
+                max_iter: int = 100, extra=None) -> StageResult:
+    """Fit one stage. targets: channel key -> (mean (n_tracked,), sd (n_tracked,)).
+
+    x_init: per sub-phase (N+1, 2n); nodes_init: (n_nodes, n_joints). Deterministic.
+    extra(stage, xs_vars, nodes, node_accels) -> (g list, lbg list, ubg list): more constraints
+    (Continuous model); node_accels: per sub-phase the chain's [α; λ] at its nodes (`lifted`).
+    """
+    t0 = time.perf_counter()
+    xs_vars = [ca.MX.sym(f"x{j}", 2 * s.model.n, len(s.time_s)) for j, s in enumerate(stage.subphases)]
+    nodes = ca.MX.sym("nodes", len(stage.node_times_s), len(stage.joint_names))
+    curv = ca.MX.sym("curv", *nodes.shape)
+    lifts = [tuple(ca.MX.sym(f"{k}{j}", *shape) for k, shape in zip("ab", lifted_sizes(stage, sub)))
+             for j, sub in enumerate(stage.subphases)]
+    w = ca.vertcat(*[ca.vec(x) for x in xs_vars], ca.vec(nodes), ca.vec(curv),
+                   *[ca.vec(v) for lift in lifts for v in lift])
+    eq = [g for sub, xv, lift in zip(stage.subphases, xs_vars, lifts) for g in _shooting(stage, sub, xv, lift, nodes, curv)]
+    g = ca.vertcat(spline_conditions(stage, nodes, curv), *eq, *_links(stage, xs_vars), *_closures(stage, xs_vars))
+    lbg, ubg = [0.0] * g.shape[0], [0.0] * g.shape[0]
+    node_accels = [lift[0] for lift in lifts]
+    if extra is not None:
+        g_x, lb_x, ub_x = extra(stage, xs_vars, nodes, node_accels)
+        g = ca.vertcat(g, *g_x)
+        lbg, ubg = lbg + list(lb_x), ubg + list(ub_x)
+    terms = _tracking_residuals(stage, xs_vars, node_accels, targets)
+    if not terms:
+        raise GaitlabError(f"stage {stage.name}: no experimental channel to fit (all targets missing)")
+    residual = _residual(stage, terms, nodes)
+    solver = ca.nlpsol("fit", "ipopt", {"x": w, "f": ca.sumsqr(residual), "g": g}, {
+        "print_time": False, "hess_lag": _gauss_newton_hessian(w, residual, g.shape[0]),
         "ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-9, "sb": "yes", "max_cpu_time": MAX_CPU_S,
-                  **ACCEPTABLE}})
-    w0 = np.concatenate([np.asarray(x, float).T.ravel(order="F") for x in x_init]
-                        + [np.asarray(nodes_init, float).ravel(order="F")])
-    lbw, ubw = (-np.inf, np.inf) if bounds is None else bounds
-    sol = solver(x0=w0, lbg=lbg, ubg=ubg, lbx=lbw, ubx=ubw)
+                  **ACCEPTABLE, **LINEAR_SOLVER}})
+    sol = solver(x0=_start(stage, x_init, nodes_init), lbg=lbg, ubg=ubg)
     stats = solver.stats()
     wv = np.asarray(sol["x"], float).ravel()
     states, pos = [], 0
@@ -363,21 +476,23 @@ def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_ini
         size = 2 * s.model.n * len(s.time_s)
         states.append(wv[pos:pos + size].reshape(len(s.time_s), 2 * s.model.n))
         pos += size
-    node_vals = wv[pos:].reshape(len(stage.joint_names), len(stage.node_times_s)).T
+    node_vals = wv[pos:pos + nodes.numel()].reshape(len(stage.joint_names), len(stage.node_times_s)).T
     obj = float(sol["f"])
     if not np.isfinite(obj) or not np.isfinite(wv).all():
         raise GaitlabError(f"the {stage.name} fit diverged (non-finite states); check the trial's "
                            "joint centres and anthropometrics")
-    term_values = ca.Function("terms", [w], [ca.vertcat(*[ca.sumsqr(t) for t in terms.values()])])
-    tv = np.asarray(term_values(wv), float).ravel()
+    tv = np.asarray(ca.Function("terms", [w], [ca.vertcat(*[ca.sumsqr(t) for t in terms.values()])])(wv), float)
     return StageResult(tuple(states), node_vals, obj, int(stats.get("iter_count", -1)),
                        bool(stats.get("success", False)), str(stats.get("return_status", "")),
-                       time.perf_counter() - t0, dict(zip(terms.keys(), tv.tolist())))
+                       time.perf_counter() - t0, dict(zip(terms.keys(), tv.ravel().tolist())))
 
 
 def _gauss_newton_hessian(w, residual, n_g: int) -> ca.Function:
     """IPOPT's Lagrangian Hessian replaced by 2·λ_f·JᵀJ of the residuals (constraint curvature
-    dropped): first derivatives only, so it builds and evaluates fast (README: 4 iterations)."""
+    dropped): first derivatives only, so it builds and evaluates fast (README: 4 iterations). The
+    exact curvature of the lifted equations of motion was tried (18 Dec 2026, compiled, checked
+    against CasADi's own Hessian to 1e-14): PiG's DS and SS stages then did not converge in 300
+    iterations (Gauss–Newton: 114 and 17)."""
     jac = ca.jacobian(residual, w)
     lam_f, lam_g, p = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g), ca.MX.sym("p", 0)
     hess = ca.triu(2 * lam_f * ca.mtimes(jac.T, jac))

@@ -322,7 +322,7 @@ def tracked_targets(stage: Stage, t: Targets, groups=("joint_centres_mm",)) -> d
     return out
 
 
-def knee_constraints(stage: Stage, xs_vars, nodes):
+def knee_constraints(stage: Stage, xs_vars, nodes, node_accels=None):
     """No knee hyperextension, as an exact inequality (not the thesis's penalty): at every node
     knee flexion = φ_femur − φ_tibia ≥ 0 for each leg whose femur and tibia are in the chain."""
     g, lbg, ubg = [], [], []

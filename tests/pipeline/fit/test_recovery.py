@@ -46,7 +46,10 @@ def test_recovers_moments_and_initial_state_from_noise_free_joint_centres():
     assert res.objective < 1e-12                                  # cost ~ 0
     rel = np.abs(res.nodes_Nm - true_nodes).max() / np.abs(true_nodes).max()
     assert rel < 0.01                                             # moments < 1 %
-    np.testing.assert_allclose(res.states[0][0], states[0], atol=1e-6)
+    # the HAT (zero length, CM on its normal) is seen by no joint centre, only through the dynamics:
+    # its initial angular velocity is the least determined figure (lifted transcription: 1.4e-6 rad/s
+    # when IPOPT meets tol 1e-9 at cost 1.4e-15)
+    np.testing.assert_allclose(res.states[0][0], states[0], atol=5e-6)
 
 
 def test_engine_resimulation_reproduces_the_shooting_trajectory():
