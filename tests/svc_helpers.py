@@ -45,9 +45,9 @@ def drop_pg_database(name: str) -> None:
 
 
 def fast_settings(data_dir: Path, database_url: str, **changes) -> Settings:
-    values = dict(data_dir=data_dir, database_url=database_url, lease_s=1.5, heartbeat_s=0.2,
-                  poll_s=0.05, backoff_s=0.05, max_attempts=3, job_time_limit_s=60.0,
-                  job_memory_mb=4096)
+    values = {"data_dir": data_dir, "database_url": database_url, "lease_s": 1.5, "heartbeat_s": 0.2,
+              "poll_s": 0.05, "backoff_s": 0.05, "max_attempts": 3, "job_time_limit_s": 60.0,
+              "job_memory_mb": 4096}
     values.update(changes)
     return Settings(**values)
 
@@ -88,6 +88,9 @@ def wait_until(predicate, timeout_s: float, what: str, interval_s: float = 0.05)
 
 
 def start_worker(settings: Settings, concurrency: int = 1, **env) -> subprocess.Popen:
+    """`gaitlab worker` that also knows the test-only job kinds (tests/queue_kinds.py)."""
+    env = {"GAITLAB_JOB_KIND_MODULES": "queue_kinds",
+           "PYTHONPATH": os.pathsep.join((str(REPO), str(REPO / "tests"))), **env}
     return subprocess.Popen([*GAITLAB, "worker", "--concurrency", str(concurrency)],
                             env=service_env(settings, **env), cwd=REPO,
                             stdout=subprocess.DEVNULL, stderr=_log_file(settings, "worker"))
@@ -110,17 +113,19 @@ def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
 
 
 class Server:
-    def __init__(self, settings, workers: int = 1, api_processes: int = 1):
+    def __init__(self, settings, workers: int = 1, api_processes: int = 1, test_kinds: bool = False):
         self.settings, self.port, self.workers = settings, free_port(), workers
+        self.env = {"GAITLAB_JOB_KIND_MODULES": "queue_kinds",   # tests/queue_kinds.py
+                    "PYTHONPATH": os.pathsep.join((str(REPO), str(REPO / "tests")))} if test_kinds else {}
         self.api_processes = api_processes
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = None
 
     def start(self):
-        self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")
+        self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")  # noqa: SIM115 — closed in stop()
         self.proc = subprocess.Popen([*GAITLAB, "serve", "--port", str(self.port), "--workers",
                                       str(self.workers), "--api-processes", str(self.api_processes)],
-                                     env=service_env(self.settings),
+                                     env=service_env(self.settings, **self.env),
                                      cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
         wait_until(self._healthy, 60, "the server to answer /health", interval_s=0.1)
         return self

@@ -24,6 +24,7 @@ class Settings:
     data_dir: Path = Path("gaitlab-data")
     database_url: str = ""                 # "" = sqlite file in data_dir
     max_upload_mb: float = 200.0
+    max_json_kb: float = 1024.0            # every request body but an authenticated upload
     lease_s: float = 60.0                  # a running job's lease; renewed by heartbeats
     heartbeat_s: float = 5.0               # how often a worker renews its leases
     poll_s: float = 0.5                    # idle worker: how often it looks for work
@@ -31,6 +32,9 @@ class Settings:
     backoff_s: float = 2.0                 # retry n waits backoff_s * 2**(n-1)
     job_time_limit_s: float = 3600.0       # a job's child process is killed after this
     job_memory_mb: int = 4096              # address-space limit of a job's child process
+    storage_url: str = ""                  # "" = the uploads dir; s3://bucket/prefix = object store
+    s3_endpoint_url: str = ""              # an S3-compatible server (MinIO, Ceph, …); "" = AWS
+    min_free_mb: float = 256.0             # below this free space: uploads 507, workers wait, /health 503
     token_cache_s: float = 5.0             # an API process trusts a checked token this long (0: never)
     environment: str = "production"        # "development" relaxes nothing security-relevant yet
 
@@ -55,7 +59,11 @@ class Settings:
     def max_upload_bytes(self) -> int:
         return int(self.max_upload_mb * 1024 * 1024)
 
-    def with_overrides(self, **changes) -> "Settings":
+    @property
+    def max_json_bytes(self) -> int:
+        return int(self.max_json_kb * 1024)
+
+    def with_overrides(self, **changes) -> Settings:
         return replace(self, **changes)
 
 
@@ -87,7 +95,8 @@ def load_settings(environ: dict[str, str] | None = None, dotenv: Path | None = P
     """Settings from `environ` (default os.environ) over `.env` over the defaults."""
     env = {**(_read_dotenv(dotenv) if dotenv else {}), **(os.environ if environ is None else environ)}
     values = {}
-    kinds = {"data_dir": Path, "database_url": str, "environment": str}
+    kinds = {"data_dir": Path, "database_url": str, "environment": str, "storage_url": str,
+             "s3_endpoint_url": str}
     for f in fields(Settings):
         key = "DATABASE_URL" if f.name == "database_url" else ENV_PREFIX + f.name.upper()
         if key in env and env[key] != "":
@@ -99,7 +108,7 @@ def load_settings(environ: dict[str, str] | None = None, dotenv: Path | None = P
 
 
 def _check(settings: Settings) -> None:
-    for name in ("max_upload_mb", "lease_s", "heartbeat_s", "poll_s", "job_time_limit_s"):
+    for name in ("max_upload_mb", "max_json_kb", "lease_s", "heartbeat_s", "poll_s", "job_time_limit_s"):
         if getattr(settings, name) <= 0:
             raise GaitlabError(f"setting {name} must be positive (got {getattr(settings, name)})")
     if settings.max_attempts < 1 or settings.job_memory_mb < 64:

@@ -9,18 +9,11 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, defer
 
 from gaitlab.app.db.models import Subject, Trial, iso_utc
+from gaitlab.app.core.errors import Conflict, NotFound
 from gaitlab.app.core.storage import Storage
 from gaitlab.pipeline.errors import GaitlabError
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
-
-
-class NotFound(GaitlabError):
-    """The thing asked for does not exist (HTTP 404)."""
-
-
-class Conflict(GaitlabError):
-    """The request contradicts what is stored (HTTP 409)."""
 
 
 def create_subject(session: Session, document: dict) -> Subject:
@@ -33,6 +26,28 @@ def create_subject(session: Session, document: dict) -> Subject:
     except IntegrityError:
         raise Conflict(f"a subject with id {document['id']!r} exists already; choose another "
                        "lab code or use GET /subjects/{id}") from None
+    return subject
+
+
+EDITABLE = ("id", "height_m", "mass_kg", "segment_lengths_m", "markers")
+
+
+def update_subject(session: Session, subject: Subject, changes: dict) -> Subject:
+    """Correct a subject: any of `EDITABLE` (already validated; `id` renames the lab code)."""
+    unknown = set(changes) - set(EDITABLE)
+    if unknown:
+        raise GaitlabError(f"cannot change {', '.join(sorted(unknown))} of a subject")
+    document = {**subject.document, **changes}
+    subject.document = {k: v for k, v in document.items() if v is not None}
+    subject.height_m, subject.mass_kg = document["height_m"], document["mass_kg"]
+    if changes.get("id") and changes["id"] != subject.code:
+        subject.code = changes["id"]
+    try:
+        with session.begin_nested():
+            session.flush()
+    except IntegrityError:
+        raise Conflict(f"a subject with id {changes['id']!r} exists already; choose another "
+                       "lab code") from None
     return subject
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.gait.force_plates import PlateForces
+from gaitlab.pipeline.kinematics.markers import forefoot_names
 
 ON_N = 20.0
 OFF_N = 10.0
@@ -55,15 +56,13 @@ class Contact:
 
 
 def foot_markers_from(markers) -> FootMarkers:
-    """Heel/toe/met/ankle per side from a `MarkerSet` (canonical names; met = MT1, else TOE)."""
+    """Heel/toe/met/ankle per side from a `MarkerSet` (met = MT1; toe = `markers.forefoot_names`)."""
     positions = getattr(markers, "positions_mm", {}) or {}
     feet: FootMarkers = {}
     for side, prefix in (("left", "L"), ("right", "R")):
-        names = {"heel": "HEE", "toe": "TOE", "met": "MT1", "ankle": "ANK"}
-        parts = {part: positions[prefix + name] for part, name in names.items()
-                 if prefix + name in positions}
-        if "toe" not in parts and "met" in parts:
-            parts["toe"] = parts["met"]
+        toe = forefoot_names(markers, prefix)[0] if positions else None
+        names = {"heel": prefix + "HEE", "toe": toe, "met": prefix + "MT1", "ankle": prefix + "ANK"}
+        parts = {part: positions[name] for part, name in names.items() if name in positions}
         if parts:
             feet[side] = parts
     return feet
@@ -75,7 +74,7 @@ def load_intervals(vertical_N: np.ndarray, rate_hz: float) -> list[tuple[int, in
     edges = np.diff(np.concatenate([[False], above_off, [False]]).astype(np.int8))
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
     min_samples = MIN_DURATION_S * rate_hz
-    return [(int(a), int(b)) for a, b in zip(starts, stops)
+    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)
             if (vertical_N[a:b + 1] > ON_N).any() and b - a + 1 >= min_samples]
 
 
@@ -95,7 +94,7 @@ def _classify(plate, first, last, feet, marker_rate_hz, axes) -> Contact:
     cop = _cop_at_frames(plate, frames, marker_rate_hz)
     distance = {side: _distance_to_foot(cop, parts, frames, axes) for side, parts in feet.items()}
     medians = {side: np.nanmedian(d) for side, d in distance.items() if np.isfinite(d).any()}
-    side = min(medians, key=medians.get) if medians else None
+    side = min(medians, key=lambda s: medians[s]) if medians else None
     reasons, shared_s = [], None
     if first == 0:
         reasons.append("the plate is loaded from the first sample")

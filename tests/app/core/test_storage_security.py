@@ -13,7 +13,8 @@ from gaitlab.app.core.config import load_settings
 from gaitlab.app.db.models import Role, Token
 from gaitlab.app.core.security import (PERMISSIONS, create_token, ensure_admin_token, hash_token,
                           principal_from_token, revoke_token)
-from gaitlab.app.core.storage import Storage, TooLarge
+from gaitlab.app.core.errors import TooLarge
+from gaitlab.app.core.storage import Storage
 from gaitlab.pipeline.errors import GaitlabError
 
 
@@ -75,9 +76,8 @@ def test_tokens_are_hashed_and_revocable(db):
     with db.read() as session:
         assert principal_from_token(session, secret) is None
         assert principal_from_token(session, "glt_" + "x" * 43) is None
-    with pytest.raises(GaitlabError, match="unknown role"):
-        with db.write() as session:
-            create_token(session, "superuser")
+    with pytest.raises(GaitlabError, match="unknown role"), db.write() as session:
+        create_token(session, "superuser")
     assert set(PERMISSIONS["read"]) == set(Role)
 
 
