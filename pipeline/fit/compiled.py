@@ -35,9 +35,10 @@ def cache_folder() -> Path:
     for folder in ([Path(override)] if override else [base, Path(tempfile.gettempdir()) / f"gaitlab-casadi-{os.getuid()}"]):
         try:
             folder.mkdir(parents=True, exist_ok=True)
-        except OSError:
+        except OSError as error:
             if override:
-                raise GaitlabError(f"GAITLAB_CASADI_CACHE={override} cannot be created; point it at a writable folder")
+                raise GaitlabError(f"GAITLAB_CASADI_CACHE={override} cannot be created ({error}); point it at "
+                                   "a writable folder") from error
             continue
         if os.access(folder, os.W_OK):
             return folder
@@ -98,7 +99,7 @@ def compiled(fn: ca.Function, n_const: int = 1) -> ca.Function:
     gen.add(fn)
     gen.add(jacobian_function(fn, n_const))
     source = gen.dump()
-    key = hashlib.sha256("\n".join([ca.__version__, " ".join(CFLAGS), source]).encode()).hexdigest()[:20]
+    key = hashlib.sha256("\n".join([ca.CasadiMeta.version(), " ".join(CFLAGS), source]).encode()).hexdigest()[:20]
     target = cache_folder() / f"{fn.name()}_{key}.so"
     if not target.exists():
         _build(source, target)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -32,8 +33,9 @@ def param_vector(p: sc.ChainParams) -> np.ndarray:
     return np.concatenate([np.asarray(v, float) for v in (p.m_kg, p.d_m, p.e_m, p.l_m, p.I_kgm2)])
 
 
-def symbolic_params(p_sym, n: int, gravity_m_s2: float) -> sc.ChainParams:
-    return sc.ChainParams(*(tuple(p_sym[k * n + i] for i in range(n)) for k in range(5)), gravity_m_s2)
+def symbolic_params(p_sym: Any, n: int, gravity_m_s2: float) -> sc.ChainParams:
+    m, d, e, length, inertia = (tuple(p_sym[k * n + i] for i in range(n)) for k in range(5))
+    return sc.ChainParams(m, d, e, length, inertia, gravity_m_s2)
 
 
 def linear_system(p: sc.ChainParams, closed: bool, th, om, chain_m):
@@ -101,17 +103,17 @@ def ground_force(n: int, closed: bool, gravity_m_s2: float) -> ca.Function:
                        n_const=1)
 
 
-StageAccel = Callable[[int, int, object, object], object]
+StageAccel = Callable[[int, int, Any, Any], Any]
 
 
-def rk4_sweep(n: int, n_sub: int, x0, h_row: np.ndarray, moments, stage_accel: StageAccel):
+def rk4_sweep(n: int, n_sub: int, x0: Any, h_row: np.ndarray, moments: Any, stage_accel: StageAccel) -> Any:
     """Interval ends (2n, N) of RK4 from the interval starts x0 (2n, N), all intervals at once (MX or
     DM). h_row (N,): step of each interval; moments[s][j] (n_m, N): chain moments at step s, instant
     j (0 start, 1 middle, 2 end); stage_accel(s, q, state, m) -> (n_a, N) accelerations of RK4 stage q."""
     h = ca.repmat(ca.DM(np.asarray(h_row, float)).T, 2 * n, 1)
     xs = x0
     for s in range(n_sub):
-        ks = []
+        ks: list[Any] = []
         for q, (frac, inst) in enumerate(RK4_STAGES):
             state = xs if q == 0 else xs + frac * h * ks[-1]
             a = stage_accel(s, q, state, moments[s][inst])

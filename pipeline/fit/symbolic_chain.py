@@ -75,11 +75,11 @@ CASADI = Backend("casadi")
 class ChainParams:
     """Constant chain parameters as tuples (n_segments,), SI units, chain order from the ground."""
 
-    m_kg: tuple[float, ...]
-    d_m: tuple[float, ...]
-    e_m: tuple[float, ...]
-    l_m: tuple[float, ...]
-    I_kgm2: tuple[float, ...]
+    m_kg: tuple[Scalar, ...]          # floats, or CasADi symbols (`lifted`: parameters as inputs)
+    d_m: tuple[Scalar, ...]
+    e_m: tuple[Scalar, ...]
+    l_m: tuple[Scalar, ...]
+    I_kgm2: tuple[Scalar, ...]
     gravity_m_s2: float = 9.81
 
     @property
@@ -228,7 +228,7 @@ def cm_accelerations(p: ChainParams, theta, omega, alpha, bk: Backend) -> list[t
 
 
 def total_ground_force(p: ChainParams, theta, omega, alpha, bk: Backend,
-                       static_mass_kg: float = 0.0) -> tuple[Scalar, Scalar]:
+                       static_mass_kg: Scalar = 0.0) -> tuple[Scalar, Scalar]:
     """Σ_i m_i (a_i + g ŷ) + static mass · g ŷ (N): the total ground reaction on the body
     (thesis §3.4.3, §4.3.4); `static_mass_kg` is mass resting still on the ground (a flat foot)."""
     acc = cm_accelerations(p, theta, omega, alpha, bk)
