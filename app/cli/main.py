@@ -17,8 +17,8 @@ from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
 
 COMMAND_MODULES = (
-    "process", "simulate", "fit", "serve", "worker", "regress", "token", "bench", "demo", "warm_up",
-    "check_integrity",
+    "process", "simulate", "fit", "serve", "worker", "regress", "reprocess", "token", "bench",
+    "demo", "warm_up", "check_integrity", "export", "plot",
 )
 
 EXIT_USER_ERROR = 2
