@@ -17,7 +17,7 @@ from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
 
 COMMAND_MODULES = (
-    "process", "simulate", "fit", "serve", "worker", "regress", "reprocess", "token", "bench",
+    "process", "simulate", "fit", "study", "serve", "worker", "regress", "reprocess", "token", "bench",
     "demo", "warm_up", "check_integrity", "export", "plot",
 )
 
