@@ -104,6 +104,7 @@ def run(args) -> int:
         outcomes = run_plans(plans, args.jobs, bar.update, args.seed)
     except KeyboardInterrupt:
         bar.finish()
+        study.remove_stale_temps()          # the stopped workers' unfinished files (never renamed into place)
         print(f"gaitlab study: interrupted; {bar.done} of {bar.total} fits are in {study.root}. Run the same "
               "command again to resume (finished documents are kept)", file=sys.stderr)
         raise

@@ -25,8 +25,8 @@ COHORT = Path(__file__).resolve().parents[2] / "data" / "cohort"
 MANIFEST = COHORT / "manifest.csv"
 
 
-def _documents(study: Path) -> list[Path]:
-    return sorted(p for p in study.rglob("*.json"))
+def _documents(study: Path, folder: str = "") -> list[Path]:
+    return sorted(p for p in (study / folder).rglob("*.json") if not p.name.startswith("."))
 
 
 @pytest.fixture(scope="module")
@@ -36,11 +36,12 @@ def interrupted(tmp_path_factory):
     proc = subprocess.Popen([sys.executable, "-m", "gaitlab.app.cli.main", "study", str(MANIFEST), "-o", str(study),
                              "--jobs", "2"], stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     deadline = time.monotonic() + 600
-    while not list((study / "fits").glob("*.json")) and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.2)
+    while not (study / "fits").is_dir() or not _documents(study, "fits"):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+        time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    first = {p.name: p.stat().st_mtime_ns for p in (study / "fits").glob("*.json")}
+    first = {p.name: p.stat().st_mtime_ns for p in _documents(study, "fits")}
     return study, proc.returncode, err, first
 
 
@@ -49,7 +50,7 @@ def test_ctrl_c_leaves_whole_documents_only(interrupted):
     assert code == 130, err
     assert "Run the same command again to resume" in err
     assert 1 <= len(first) < 3
-    assert not list(study.rglob(".tmp-*"))                     # no half-written document
+    assert not list(study.rglob(".tmp-*"))                     # no half-written file, even a hidden one
     for path in _documents(study):
         json.loads(path.read_text())                           # every document is whole
 
