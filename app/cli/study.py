@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
+from typing import IO
 
 from gaitlab.app.core.version import code_version
 from gaitlab.app.study import remote
@@ -42,10 +43,10 @@ def register(subparsers) -> None:
 class ProgressBar:
     """One line on stderr: fits done / total, cached, failed, rate (fits per minute) and ETA."""
 
-    def __init__(self, total: int, stream=sys.stderr):
-        self.total, self.stream, self.started = total, stream, time.monotonic()
+    def __init__(self, total: int, stream: IO[str] | None = None):
+        self.total, self.stream, self.started = total, stream or sys.stderr, time.monotonic()
         self.done = self.cached = self.failed = self.computed = 0
-        self.tty = stream.isatty()
+        self.tty = self.stream.isatty()
 
     def update(self, outcome: Outcome) -> None:
         self.cached += len(outcome.cached)

@@ -41,7 +41,7 @@ def test_a_study_through_the_service(server, settings, tmp_path):
     manifest = tmp_path / "two.csv"
     manifest.write_text("subject,height_m,mass_kg,static,trial\n"
                         f"HC036A,1.34,33.0,{COHORT / 'HC036A01.c3d'},{COHORT / 'HC036A10.c3d'}\n"
-                        f"BADTRIAL,1.40,35.0,,{COHORT / 'HC036A01.c3d'}\n")
+                        f"BADTRIAL,1.40,35.0,,{COHORT / 'HC033A01.c3d'}\n")
     token = settings.admin_token_path.read_text().strip()
     study, log = tmp_path / "study", tmp_path / "log.txt"
     args = [str(manifest), "-o", str(study), "--url", server.url, "--token", token]
