@@ -165,7 +165,7 @@ def fit_continuous(t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSettin
     `sum_model.fit_stage`; `gaitlab bench fit` uses them for its quality yardstick)."""
     stage = stage or continuous_stage(t, seg, hat_m, cfg)
     x0 = sum_model.perturbed(sum_model.initial_states(stage, t), start_scale, seed)
-    nodes0 = np.zeros((len(stage.node_times_s), len(stage.joint_names)))
+    nodes0 = sum_model.initial_nodes(stage, t)
     res = solve_stage(stage, sum_model.tracked_targets(stage, t, cfg.groups), x0, nodes0,
                       max_iter=max(cfg.max_iter, 200), extra=constraints)
     return stage, res

@@ -29,7 +29,7 @@ class SubPhaseRun:
     moments_Nm: np.ndarray        # (N+1, n) chain joint moments M_1 … M_n at the nodes
     grf_total_N: np.ndarray       # (N+1, 2) total ground reaction (incl. mass resting on the floor)
     grf_trail_N: np.ndarray | None  # (N+1, 2) force at the held far end (closed chains)
-    engine: bool = True             # False: the engine was unavailable, the fit's own RK4 was used
+    engine: bool = True             # False: the engine's closure failed (toe rocker), the fit's own RK4 was used
 
 
 def chain_of(sub: SubPhase) -> Chain:
@@ -80,7 +80,8 @@ def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarr
 
 
 def run_subphase_internal(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
-    """The same re-simulation with the fit's own equations (used only if the engine is unavailable)."""
+    """The same re-simulation with the fit's own equations (used only where the engine's loop closure
+    fails on a toe-rocker sub-phase, `run_stage`)."""
     from gaitlab.pipeline.fit import moment_basis
     from gaitlab.pipeline.fit import symbolic_chain as sc
     from gaitlab.pipeline.fit.resimulate import integrate_subphase
@@ -114,9 +115,6 @@ def run_stage(stage: Stage, x0: np.ndarray, nodes_Nm: np.ndarray,
                 next_initial_state(stage.subphases[j - 1], sub, runs[-1].states[-1])
         try:
             runs.append(run_subphase(stage, sub, x, np.asarray(nodes_Nm, float)))
-        except (ImportError, AttributeError, TypeError) as error:   # engine mid-change: say so
-            log.warning("dynamics engine unavailable (%s); re-simulating with the fit's equations", error)
-            runs.append(run_subphase_internal(stage, sub, x, np.asarray(nodes_Nm, float)))
         except GaitlabError as error:
             if not sub.model.has_toe:
                 raise
