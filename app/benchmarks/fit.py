@@ -36,10 +36,11 @@ def _subject() -> dict:
 
 def _prepared(subject: dict):
     """(targets, segments, hip→HAT-CM m, settings) as `fit_subject` builds them."""
-    from gaitlab.pipeline.documents.fit import SubjectDocument
+    from gaitlab.pipeline.documents.fit import subject_document
     from gaitlab.pipeline.fit import solution, subject_fit, sum_model
-    subj = SubjectDocument.model_validate(subject)
-    _, t, segs, hat_m, _, _ = subject_fit._prepare(subject, subj, lambda fraction, message: None)
+    from gaitlab.pipeline.process_subject import process_subject
+    subj = subject_document(subject)
+    _, t, segs, hat_m, _ = subject_fit.prepare(subj, process_subject(subj))
     return t, segs, hat_m, sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
 
 
@@ -72,17 +73,25 @@ def _continuous_yardstick(subject: dict) -> tuple[float, float]:
 
 
 def _mean_disc(doc: dict) -> float:
-    from gaitlab.pipeline.fit.cohort import table_6_3
-    return float(table_6_3([{"fit": doc}])[0]["joint_centre_mm"])
+    from gaitlab.pipeline.fit.report import mean_discontinuities
+    return float(mean_discontinuities(doc["discontinuities"])["joint_centre_mm"])
+
+
+def _fit_files(subject: dict, model: str = "sum") -> dict:
+    """`gaitlab fit`'s work: process the subject's trials, fit (the JSON document)."""
+    from gaitlab.pipeline.documents.fit import subject_document
+    from gaitlab.pipeline.fit import fit_subject
+    from gaitlab.pipeline.process_subject import process_subject
+    subj = subject_document(subject)
+    return fit_subject(subj, process_subject(subj), model=model).model_dump(by_alias=True, mode="json")
 
 
 def _timed_fits(subject: dict, model: str, baseline: BaselineFitter | None) -> dict:
     """RUNS fits of `model` by this checkout, interleaved with the baseline's: walls, last doc, costs."""
-    from gaitlab.pipeline.fit import fit_subject
     ours, theirs, doc, base_cost = [], [], None, None
     for _ in range(RUNS):
         t0 = time.perf_counter()
-        doc = fit_subject(subject, model=model)
+        doc = _fit_files(subject, model)
         ours.append(time.perf_counter() - t0)
         if baseline is not None:
             answer = baseline.fit(subject, model)
@@ -109,10 +118,9 @@ def _figures(label: str, goal_s: float, fits: dict, best: float, yard_wall: floa
 
 
 def run() -> list[dict]:
-    from gaitlab.pipeline.fit import fit_subject
     subject = _subject()
     t0 = time.perf_counter()
-    fit_subject(subject)                              # warm-up: compiles the equations on a fresh machine
+    _fit_files(subject)                              # warm-up: compiles the equations on a fresh machine
     warm = time.perf_counter() - t0
     folder = baseline_folder()
     baseline = BaselineFitter(folder) if folder is not None else None

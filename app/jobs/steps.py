@@ -37,7 +37,7 @@ from gaitlab.app.jobs.queue import ClaimedJob
 from gaitlab.app.services.fits import fit_metrics
 from gaitlab.app.services.regress import regression_cases, run_cases
 from gaitlab.app.services.reports import cohort_report, subject_report
-from gaitlab.app.services.subjects import subject_input
+from gaitlab.app.services.subjects import NotReady, fit_subject_of, subject_input, trial_documents
 from gaitlab.app.services.trials import trial_summary
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import fit_subject
@@ -135,17 +135,24 @@ def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict:
     if subject is None:
         raise JobFailure(f"subject {payload.subject_id} no longer exists")
     try:
-        document, shas = subject_input(session, ctx.storage, subject, payload.trial_id)
+        trials, shas = subject_input(session, subject, payload.trial_id)
+        documents = trial_documents(trials)
+    except NotReady as error:
+        raise JobFailure(str(error), retryable=True) from None
     except GaitlabError as error:
         raise JobFailure(str(error)) from None
-    return {"subject": document, "inputs": shas, "model": payload.model, "seed": payload.seed}
+    return {"subject": fit_subject_of(subject), "trials": documents, "inputs": shas,
+            "model": payload.model, "seed": payload.seed}
 
 
 def _compute_fit(data: dict, progress: Progress) -> dict:
     started = time.perf_counter()
-    document = fit_subject(data["subject"], model=data["model"], seed=data["seed"],
+    document = fit_subject(data["subject"], data["trials"], model=data["model"], seed=data["seed"],
                            progress=progress)
-    return {"document": document, "wall_s": time.perf_counter() - started, **data}
+    return {"document": document.model_dump(by_alias=True, mode="json"),
+            "wall_s": time.perf_counter() - started,
+            "subject": data["subject"].model_dump(mode="json", exclude_none=True),
+            "inputs": data["inputs"], "model": data["model"], "seed": data["seed"]}
 
 
 def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict) -> dict:

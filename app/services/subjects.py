@@ -8,9 +8,10 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, defer
 
-from gaitlab.app.db.models import Subject, Trial, iso_utc
 from gaitlab.app.core.errors import Conflict, NotFound
-from gaitlab.app.core.storage import Storage
+from gaitlab.app.db.models import Subject, Trial, TrialState, iso_utc
+from gaitlab.pipeline.documents.fit import SUBJECT_ID_PATTERN, Subject as SubjectDoc
+from gaitlab.pipeline.documents.trial import TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
@@ -51,7 +52,7 @@ def update_subject(session: Session, subject: Subject, changes: dict) -> Subject
     return subject
 
 
-CODE_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+CODE_PATTERN = re.compile(SUBJECT_ID_PATTERN)
 
 
 def get_subject(session: Session, code: str) -> Subject:
@@ -83,29 +84,50 @@ def subject_trials(session: Session, subject: Subject, *, with_result: bool = Tr
     return list(session.scalars(query))
 
 
-def subject_input(session: Session, storage: Storage, subject: Subject,
-                  fit_trial_id: int | None = None) -> tuple[dict, dict[str, str]]:
-    """The gaitlab.subject.v1 document with absolute paths of the stored files, for
-    `gaitlab.pipeline.fit.fit_subject`, and the inputs' sha256 by role (for provenance and idempotency)."""
-    trials = subject_trials(session, subject, with_result=False)
-    statics = [t for t in trials if t.kind == "static"]
-    walks = [t for t in trials if t.kind == "walk"]
+def fit_subject_of(subject: Subject) -> SubjectDoc:
+    """The stored subject as the pipeline's `Subject` (gaitlab.subject.v1 without paths)."""
+    return SubjectDoc.model_validate({k: v for k, v in subject.document.items() if k in
+                                      ("id", "height_m", "mass_kg", "segment_lengths_m", "markers")})
+
+
+def subject_input(session: Session, subject: Subject,
+                  fit_trial_id: int | None = None) -> tuple[list[Trial], dict[str, str]]:
+    """The walking trials a fit uses, the chosen one (`fit_trial_id`, else the first) first, all
+    but those whose processing failed (the fit reads their stored `gaitlab.trial.v1` documents:
+    `trial_documents`; nothing is re-processed), and the inputs' sha256 by role (for provenance and
+    idempotency). Trials still being processed are included: the fit job waits for them."""
+    walks = [t for t in subject_trials(session, subject, with_result=False) if t.kind == "walk"]
     if not walks:
         raise Conflict(f"subject {subject.code!r} has no walking trial yet; upload one with "
                        "POST /subjects/{id}/trials?kind=walk first")
-    doc = {k: v for k, v in subject.document.items() if k in
-           ("id", "height_m", "mass_kg", "segment_lengths_m", "markers")}
-    doc["schema"] = SUBJECT_SCHEMA
-    doc["trials"] = [str(storage.path_for(t.sha256)) for t in walks]
-    if statics:
-        doc["static"] = str(storage.path_for(statics[-1].sha256))
     if fit_trial_id is not None:
         chosen = next((t for t in walks if t.id == fit_trial_id), None)
         if chosen is None:
             raise NotFound(f"trial {fit_trial_id} is not a walking trial of subject "
                            f"{subject.code!r}")
-        doc["fit_trial"] = str(storage.path_for(chosen.sha256))
-    shas = {f"trial:{t.id}:{t.kind}": t.sha256 for t in trials}
-    if fit_trial_id is not None:
-        shas["fit_trial"] = chosen.sha256
-    return doc, shas
+        if chosen.state == TrialState.failed:
+            raise Conflict(f"trial {chosen.id} failed processing ({chosen.error}); reprocess it or "
+                           "choose another trial")
+        walks = [chosen] + [t for t in walks if t is not chosen]
+    usable = [t for t in walks if t.state != TrialState.failed]
+    if not usable:
+        raise Conflict(f"every walking trial of subject {subject.code!r} failed processing "
+                       f"({walks[0].error}); reprocess one or upload another")
+    statics = [t for t in subject_trials(session, subject, with_result=False) if t.kind == "static"]
+    shas = {f"trial:{t.id}:{t.kind}": t.sha256 for t in statics + usable}
+    shas["fit_trial"] = usable[0].sha256
+    return usable, shas
+
+
+class NotReady(Conflict):
+    """A trial the fit needs is still being processed (the fit job waits: it is retried)."""
+
+
+def trial_documents(trials: list[Trial]) -> list[TrialDocument]:
+    """The stored gaitlab.trial.v1 documents of the trials, validated; NotReady while any of them
+    is not processed yet."""
+    pending = [t for t in trials if t.state != TrialState.processed]
+    if pending:
+        raise NotReady("the fit waits for the processing of trial(s) "
+                       + ", ".join(f"{t.id} ({t.state.value})" for t in pending))
+    return [TrialDocument.model_validate(t.result) for t in trials]
