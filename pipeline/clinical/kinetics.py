@@ -62,7 +62,7 @@ def leg_cycle_kinetics(leg: LegInputs, cycle: GaitCycle, percent: np.ndarray) ->
     """{KINETIC_CHANNELS: (len(percent),)} of one cycle of `leg` (module docstring)."""
     targets_s = cycle.start_s + percent / 100.0 * cycle.duration_s
     sagittal = {name: to_sagittal_mm(p, leg.axes, 0.0, leg.floor_mm) for name, p in leg.points_lab_mm.items()}
-    roles = {f"{role}_{name}": sagittal[name] for role in ("lead", "trail") for name in ("met", "ankle", "knee")}
+    roles = {f"lead_{name}": sagittal[name] for name in ("met", "ankle", "knee")}   # this leg as "lead"
     roles["hip"] = sagittal["hip"]
     moment_inputs = MomentInputs(leg.time_s, leg.rate_hz, roles, leg.height_m, leg.mass_kg, CUTOFF_HZ)
     stance = targets_s <= cycle.foot_off_s + 1e-9
@@ -70,8 +70,8 @@ def leg_cycle_kinetics(leg: LegInputs, cycle: GaitCycle, percent: np.ndarray) ->
     grf[~stance] = 0.0                  # after toe-off: swing (the next stance starts at 100 %)
     cop = to_sagittal_mm(foot_cop_mm(leg.side, targets_s, leg.contacts, leg.plates), leg.axes, 0.0,
                          leg.floor_mm)
-    moments = window_moments_Nm(moment_inputs, {"lead": grf, "trail": grf}, {"lead": cop, "trail": cop},
-                                lambda values: resample(leg.time_s, values, targets_s))
+    moments = window_moments_Nm(moment_inputs, {"lead": grf}, {"lead": cop},
+                                lambda values: resample(leg.time_s, values, targets_s), roles=("lead",))
     omega = _angular_velocities(leg, roles, targets_s)
     out = {}
     for joint, (distal, proximal) in {"ankle": ("foot", "tibia"), "knee": ("tibia", "femur"),

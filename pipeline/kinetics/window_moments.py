@@ -74,12 +74,13 @@ def leg_segments(height_m: float, mass_kg: float, lengths_m: dict):
 
 
 def window_moments_Nm(inputs: MomentInputs, grf_N: dict, cop_mm: dict,
-                      resample) -> dict[str, np.ndarray]:
+                      resample, roles: tuple[str, ...] = ("lead", "trail")) -> dict[str, np.ndarray]:
     """{lead_ankle … trail_hip: (n_times,) N·m} at some times from the sagittal GRF {role: (n, 2)} N
     and COP {role: (n, 2)} mm at those times; `resample(values (n_frames, ...)) -> (n_times, ...)`
-    carries the whole-trial kinematics to them (frame selection, or the normalisation)."""
+    carries the whole-trial kinematics to them (frame selection, or the normalisation); `roles`:
+    the legs to compute (the clinical curves compute one side at a time)."""
     out = {}
-    for role in ("lead", "trail"):
+    for role in roles:
         raw = leg_points_m(inputs.points_mm, role)
         segments = leg_segments(inputs.height_m, inputs.mass_kg, measured_lengths_m(raw))
         kin = leg_kinematics(lowpass(raw, inputs.rate_hz, inputs.cutoff_hz), inputs.rate_hz, segments)
