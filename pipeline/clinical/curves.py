@@ -25,7 +25,7 @@ from gaitlab.pipeline.clinical.cycles import (
 )
 from gaitlab.pipeline.clinical.kinetics import (
     LegInputs,
-    leg_cycle_kinetics,
+    leg_kinetics,
 )
 from gaitlab.pipeline.clinical.spatio_temporal import (
     SPATIO_TEMPORAL,
@@ -58,13 +58,17 @@ def clinical_block(trial, markers, gait, joints, *, mass_kg: float | None, heigh
     angles = trial_angles_deg(markers, joints, gait.axes)
     heel_along = {side: joints.by_side[side]["heel"] @ gait.axes.progression_unit for side in SIDES}
     kinetics_ok = bool(mass_kg and height_mm)
+    kinetics = {}
+    for side in SIDES if kinetics_ok else ():
+        mine = [c for c in cycles if c.side == side and c.kinetics]
+        if mine:
+            leg = leg_inputs(trial, side, joints, angles, gait, floor_mm, mass_kg, height_mm)
+            kinetics.update(zip(map(id, mine), leg_kinetics(leg, mine, [PERCENT] * len(mine)), strict=True))
     docs = []
     for cycle in cycles:
         curves = {name: resample(time_s, angles[cycle.side][name], cycle.start_s + PERCENT / 100.0
                                  * cycle.duration_s) for name in ANGLE_CHANNELS}
-        if cycle.kinetics and kinetics_ok:
-            leg = leg_inputs(trial, cycle.side, joints, angles, gait, floor_mm, mass_kg, height_mm)
-            curves.update(leg_cycle_kinetics(leg, cycle, PERCENT))
+        curves.update(kinetics.get(id(cycle), {}))
         docs.append(_cycle_doc(cycle, curves, cycle_spatio_temporal(cycle, heel_along, time_s, events),
                                kinetics_ok))
     return summarise(docs, mass_kg=float(mass_kg) if kinetics_ok and mass_kg else None,

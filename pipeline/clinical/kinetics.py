@@ -18,6 +18,7 @@ proximal segment is the pelvis (its sagittal angle = − pelvis tilt).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 from gaitlab.pipeline.clinical.cycles import GaitCycle
@@ -60,12 +61,19 @@ class LegInputs:
 
 def leg_cycle_kinetics(leg: LegInputs, cycle: GaitCycle, percent: np.ndarray) -> dict[str, np.ndarray]:
     """{KINETIC_CHANNELS: (len(percent),)} of one cycle of `leg` (module docstring)."""
-    targets_s = cycle.start_s + percent / 100.0 * cycle.duration_s
+    return leg_kinetics(leg, [cycle], [percent])[0]
+
+
+def leg_kinetics(leg: LegInputs, cycles: list[GaitCycle], percents: list[np.ndarray]) -> list[dict]:
+    """`leg_cycle_kinetics` of several cycles of one leg at once (one filter and one spline per
+    channel for all of them); a list of {KINETIC_CHANNELS: (len(percent),)} in `cycles` order."""
+    times = [c.start_s + p / 100.0 * c.duration_s for c, p in zip(cycles, percents, strict=True)]
+    stance = np.concatenate([t <= c.foot_off_s + 1e-9 for c, t in zip(cycles, times, strict=True)])
+    targets_s = np.concatenate(times)
     sagittal = {name: to_sagittal_mm(p, leg.axes, 0.0, leg.floor_mm) for name, p in leg.points_lab_mm.items()}
     roles = {f"lead_{name}": sagittal[name] for name in ("met", "ankle", "knee")}   # this leg as "lead"
     roles["hip"] = sagittal["hip"]
     moment_inputs = MomentInputs(leg.time_s, leg.rate_hz, roles, leg.height_m, leg.mass_kg, CUTOFF_HZ)
-    stance = targets_s <= cycle.foot_off_s + 1e-9
     grf = leg.axes.to_sagittal(foot_grf_N(leg.side, targets_s, leg.contacts, leg.plates, stance))
     grf[~stance] = 0.0                  # after toe-off: swing (the next stance starts at 100 %)
     cop = to_sagittal_mm(foot_cop_mm(leg.side, targets_s, leg.contacts, leg.plates), leg.axes, 0.0,
@@ -79,7 +87,8 @@ def leg_cycle_kinetics(leg: LegInputs, cycle: GaitCycle, percent: np.ndarray) ->
         moment_Nm = moments[f"lead_{joint}"]
         out[MOMENT_NAMES[joint]] = CLINICAL_SIGN[joint] * moment_Nm / leg.mass_kg
         out[f"{joint}_power_W_kg"] = moment_Nm * (omega[distal] - omega[proximal]) / leg.mass_kg
-    return out
+    bounds = np.cumsum([0] + [t.size for t in times])
+    return [{name: values[a:b] for name, values in out.items()} for a, b in pairwise(bounds)]
 
 
 def _angular_velocities(leg: LegInputs, roles: dict, targets_s: np.ndarray) -> dict[str, np.ndarray]:
