@@ -107,6 +107,10 @@ def enqueue(session: Session, kind: str, payload: dict, *, max_attempts: int,
 
 
 def _check_quota(session: Session, kind: str, owner_token_id: int, quota: int) -> None:
+    """Exact under concurrency: SQLite's writers hold the one write lock (BEGIN IMMEDIATE);
+    PostgreSQL's take a transaction-scoped advisory lock on the owner first."""
+    if not _is_sqlite(session):
+        session.execute(select(func.pg_advisory_xact_lock(owner_token_id)))
     live = session.scalar(select(func.count()).select_from(Job).where(
         Job.owner_token_id == owner_token_id, Job.kind == kind,
         Job.state.in_((JobState.queued, JobState.running))))

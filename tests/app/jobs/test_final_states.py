@@ -157,6 +157,34 @@ def test_quota_counts_one_tokens_live_jobs_of_a_kind(db, tokens):
         noop.enqueue(session, queue_kinds.AnyPayload(i=4), max_attempts=1, owner_token_id=owner)
 
 
+def test_quota_holds_under_concurrent_requests(db, tokens):
+    """8 threads ask at once for distinct jobs of one token with quota 2: exactly 2 are queued."""
+    import threading
+    with db.read() as session:
+        from gaitlab.app.db.models import Token
+        owner = session.query(Token).order_by(Token.id).first().id
+    outcomes: list[str] = []
+    start = threading.Barrier(8)
+
+    def ask(i):
+        start.wait()
+        try:
+            with db.write() as session:
+                queue_kinds.NOOP.enqueue(session, queue_kinds.AnyPayload(i=i), max_attempts=1,
+                                         owner_token_id=owner)
+            outcomes.append("queued")
+        except queue.QuotaExceeded:
+            outcomes.append("refused")
+    threads = [threading.Thread(target=ask, args=(i,)) for i in range(8)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(outcomes) == ["queued"] * 2 + ["refused"] * 6
+    with db.read() as session:
+        assert queue.state_counts(session) == {"queued": 2}
+
+
 def test_cancel_needs_the_owner(db, tokens):
     with db.read() as session:
         from gaitlab.app.db.models import Token
