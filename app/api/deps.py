@@ -20,12 +20,12 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
-from gaitlab.app.core.errors import Forbidden, NotAuthenticated
+from gaitlab.app.core.errors import Forbidden, NotAuthenticated, TooManyRequests
 from gaitlab.app.core.cache import LruCache
 from gaitlab.app.core.config import Settings
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Token, utcnow
-from gaitlab.app.core.security import PERMISSIONS, Principal, hash_token, principal_from_token
+from gaitlab.app.core.security import FailedAuthLimiter, PERMISSIONS, Principal, hash_token, principal_from_token
 
 bearer = HTTPBearer(auto_error=False, description="an API token from `gaitlab token create`")
 LAST_USED_EVERY_S = 300.0
@@ -78,16 +78,33 @@ async def current_principal(request: Request, db: DatabaseDep,
     key = hash_token(credentials.credentials)
     principal = cache.get(key)
     if principal is None:
-        principal = await run_in_threadpool(_check_token, db, credentials.credentials)
+        limiter = failed_auth_limiter(request)
+        client = request.client.host if request.client else "-"
+        if limiter.blocked(client):
+            raise TooManyRequests("too many wrong tokens from this address; wait a minute",
+                                  headers={"Retry-After": str(int(limiter.window_s))})
+        try:
+            principal = await run_in_threadpool(_check_token, db, credentials.credentials)
+        except NotAuthenticated:
+            limiter.failed(client, request.url.path)
+            raise
         cache.put(key, principal)
     return principal
+
+
+def failed_auth_limiter(request: Request) -> FailedAuthLimiter:
+    """The app's limiter of failed authentications (one per API process; the pages share it)."""
+    state = request.app.state
+    if getattr(state, "failed_auth", None) is None:
+        state.failed_auth = FailedAuthLimiter()
+    return state.failed_auth
 
 
 def _check_token(db: Database, secret: str) -> Principal:
     with db.read() as session:
         principal = principal_from_token(session, secret)
     if principal is None:
-        raise NotAuthenticated("the token is unknown or revoked; ask an admin for a new one",
+        raise NotAuthenticated("the token is unknown, revoked or expired; ask an admin for a new one",
                                headers=UNAUTHENTICATED)
     _touch(db, principal.token_id)
     return principal

@@ -7,16 +7,21 @@ every route but /health names the permission it needs.
 """
 from __future__ import annotations
 
+import collections
 import hashlib
+import logging
 import os
 import re
 import secrets
+import threading
+import time
 from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
-from gaitlab.app.db.models import Role, Token, utcnow
+from gaitlab.app.db.models import Role, Token, WebSession, utcnow
 from gaitlab.pipeline.errors import GaitlabError
-from sqlalchemy import func, select
+from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
 TOKEN_PREFIX = "glt_"
@@ -65,24 +70,38 @@ def parse_role(role: str) -> Role:
                            f"{', '.join(r.value for r in Role)}") from None
 
 
-def create_token(session: Session, role: str | Role, name: str = "") -> tuple[Token, str]:
-    """A new token row and its secret (return the secret to the user once; it is not stored)."""
+def create_token(session: Session, role: str | Role, name: str = "", *,
+                 expires_days: float | None = None) -> tuple[Token, str]:
+    """A new token row and its secret (return the secret to the user once; it is not stored).
+    `expires_days`: refused after that long (None: until revoked). The row keeps only the
+    public prefix `glt_` (no character of the secret)."""
     secret = TOKEN_PREFIX + secrets.token_urlsafe(32)
-    token = Token(token_hash=hash_token(secret), prefix=secret[:10], role=parse_role(str(
-        role.value if isinstance(role, Role) else role)), name=name[:128])
+    expires = None if expires_days is None else utcnow() + timedelta(days=float(expires_days))
+    token = Token(token_hash=hash_token(secret), prefix=TOKEN_PREFIX, role=parse_role(str(
+        role.value if isinstance(role, Role) else role)), name=name[:128], expires_at=expires)
     session.add(token)
     session.flush()
     return token, secret
 
 
 def principal_from_token(session: Session, secret: str) -> Principal | None:
-    """The principal a bearer secret stands for, or None (unknown or revoked)."""
+    """The principal a bearer secret stands for, or None (unknown, revoked or expired)."""
     if not secret.startswith(TOKEN_PREFIX) or len(secret) > 128:
         return None
     token = session.scalar(select(Token).where(Token.token_hash == hash_token(secret)))
-    if token is None or token.revoked_at is not None:
+    if token is None or not token_usable(token):
         return None
     return Principal(token.id, token.role, token.name)
+
+
+def token_usable(token: Token, now: datetime | None = None) -> bool:
+    """Neither revoked nor past its expiry."""
+    if token.revoked_at is not None:
+        return False
+    if token.expires_at is None:
+        return True
+    expires = token.expires_at if token.expires_at.tzinfo else token.expires_at.replace(tzinfo=UTC)
+    return expires > (now or utcnow())
 
 
 def revoke_token(session: Session, token_id: int) -> bool:
@@ -90,6 +109,7 @@ def revoke_token(session: Session, token_id: int) -> bool:
     if token is None or token.revoked_at is not None:
         return False
     token.revoked_at = utcnow()
+    session.execute(delete(WebSession).where(WebSession.token_id == token_id))  # its pages' sessions end
     return True
 
 
@@ -107,7 +127,39 @@ def ensure_admin_token(session: Session, path: Path) -> str | None:
     return str(path)
 
 
-_audit_log = __import__("logging").getLogger("gaitlab.audit")
+_audit_log = logging.getLogger("gaitlab.audit")
+
+
+class FailedAuthLimiter:
+    """Failed sign-ins and wrong tokens per client address: at most `limit` in `window_s`; past
+    that the address is refused (429) until the window has passed. Each failure logs one audit
+    line (`action=auth.failed`), with the address and never the secret. Per API process."""
+
+    def __init__(self, limit: int = 10, window_s: float = 60.0, clock=time.monotonic):
+        self.limit, self.window_s, self.clock = limit, window_s, clock
+        self._failures: dict[str, collections.deque] = {}
+        self._lock = threading.Lock()
+
+    def _recent(self, client: str, now: float) -> collections.deque:
+        failures = self._failures.setdefault(client, collections.deque())
+        while failures and now - failures[0] > self.window_s:
+            failures.popleft()
+        return failures
+
+    def blocked(self, client: str) -> bool:
+        with self._lock:
+            return len(self._recent(client, self.clock())) >= self.limit
+
+    def failed(self, client: str, where: str) -> None:
+        with self._lock:
+            now = self.clock()
+            failures = self._recent(client, now)
+            failures.append(now)
+            count = len(failures)
+            if len(self._failures) > 10_000:          # bounded memory under a spray of addresses
+                self._failures = {client: failures}
+        _audit_log.warning("token=- role=- action=auth.failed client=%s where=%s failures_in_window=%d",
+                           client, where, count)
 
 
 def audit(principal: Principal, action: str, **details) -> None:

@@ -32,6 +32,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from fastapi.templating import Jinja2Templates
 
+from gaitlab.app.api.deps import failed_auth_limiter
 from gaitlab.app.core.errors import status_of
 from gaitlab.app.core.security import Principal
 from gaitlab.app.web import data, normal_sets, session_cookie
@@ -187,21 +188,27 @@ async def sign_in(request: Request) -> Response:
     token, next_url = str(form.get("token") or "").strip(), _safe_next(str(form.get("next") or ""))
     if not _same_origin(request):
         return _error(request, None, 403, "Not allowed", "Sign in from this server's own page.", started)
-    with request.app.state.db.read() as session:
-        principal = data.principal_for_secret(session, token)
+    limiter, client = failed_auth_limiter(request), request.client.host if request.client else "-"
+    principal = None
+    if not limiter.blocked(client):
+        with request.app.state.db.read() as session:
+            principal = data.principal_for_secret(session, token)
+        if principal is None:
+            limiter.failed(client, "/web/sign-in")
     if principal is None:
         return render(request, "sign_in.html", {
             "principal": None, "next_url": next_url, "max_age_h": session_cookie.SESSION_MAX_AGE_S // 3600,
-            "error": "That token is unknown or revoked. Check it, or ask an admin for a new one."}, started, 401)
+            "error": "That token is unknown or revoked, or has expired (or too many wrong tokens came from "
+                     "this address: wait a minute). Check it, or ask an admin for a new one."}, started, 401)
     response = RedirectResponse(next_url, status_code=303)
-    session_cookie.issue(response, _key(request), principal.token_id, secure=request.url.scheme == "https")
+    session_cookie.issue(request, response, principal.token_id)   # a server-side session
     return _headers(response, started)
 
 
 @router.post("/sign-out")
 def sign_out(request: Request) -> Response:
     response = RedirectResponse("/web/sign-in", status_code=303)
-    session_cookie.clear(response)
+    session_cookie.end(request, response)      # the session row goes: a replayed cookie is dead
     return _headers(response, time.perf_counter())
 
 

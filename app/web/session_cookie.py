@@ -1,28 +1,39 @@
-"""The pages' session: a signed, HttpOnly, SameSite=Strict cookie holding the API token's id.
+"""The pages' session: a server-side record (table `web_sessions`) named by a random id, carried
+in a signed, HttpOnly, SameSite=Strict cookie.
 
 A clinician signs in once with their API token (the same secret the API takes as `Bearer`); the
-server checks it, then sets a cookie holding only the token's database id and the sign-in time,
-signed with itsdangerous (HMAC-SHA1 over a server-side key). The secret itself never goes back to
-the browser. Each request re-reads the token row, so revoking the token ends its web sessions too.
+server checks it, creates a session row (a 256-bit random id, the token's id, the times) and sets
+a cookie holding only that id, signed with itsdangerous (HMAC over a server-side key). The secret
+never goes back to the browser. Every request looks the row up: sign-out deletes it, revoking or
+expiring the token deletes or refuses it, so a replayed cookie is dead at once. A session ends
+after IDLE_TIMEOUT_S without a request and SESSION_MAX_AGE_S after sign-in, whichever is first.
+The cookie is `Secure` when the request came over HTTPS (behind a TLS proxy: `serve
+--proxy-headers`, so that X-Forwarded-Proto is believed).
 
-    COOKIE_NAME                 the cookie's name
-    session_key(data_dir)       the signing key: $GAITLAB_SESSION_SECRET, else <data dir>/session-key
-                                (created 0600 on first use, so sessions survive a restart)
-    issue(response, key, id)    set the cookie (Max-Age = SESSION_MAX_AGE_S, Path=/, Secure on HTTPS)
-    read(request, key)          the token id in a valid, unexpired cookie, else None
-    clear(response)             delete the cookie (sign-out)
+    COOKIE_NAME                     the cookie's name
+    session_key(data_dir)           the signing key: $GAITLAB_SESSION_SECRET, else <data dir>/session-key
+                                    (created 0600 on first use, so sessions survive a restart)
+    issue(request, response, id)    create the session for token `id` and set its cookie
+    read(request, key)              the token id of a live session, else None (renews idle time)
+    end(request, response)          sign-out: delete the session row and the cookie
 """
 from __future__ import annotations
 
 import os
 import secrets
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 from itsdangerous import BadSignature, SignatureExpired, URLSafeTimedSerializer
+from sqlalchemy import delete
+
+from gaitlab.app.db.models import Token, WebSession, utcnow
 
 COOKIE_NAME = "gaitlab_session"
 SESSION_MAX_AGE_S = 12 * 3600          # a working day; then sign in again
-SALT = "gaitlab.web.session.v1"
+IDLE_TIMEOUT_S = float(os.environ.get("GAITLAB_SESSION_IDLE_S", 30 * 60))
+TOUCH_EVERY_S = 60.0                   # last_seen_at is written at most this often per session
+SALT = "gaitlab.web.session.v2"
 KEY_FILE = "session-key"
 
 
@@ -51,15 +62,24 @@ def _serializer(key: str) -> URLSafeTimedSerializer:
     return URLSafeTimedSerializer(key, salt=SALT)
 
 
-def issue(response, key: str, token_id: int, *, secure: bool = False) -> None:
-    """Set the session cookie for `token_id` on a Starlette response."""
-    value = _serializer(key).dumps({"token_id": int(token_id)})
-    response.set_cookie(COOKIE_NAME, value, max_age=SESSION_MAX_AGE_S, path="/", httponly=True,
-                        samesite="strict", secure=secure)
+def _key(request) -> str:
+    state = request.app.state
+    if getattr(state, "web_session_key", None) is None:
+        state.web_session_key = session_key(state.settings.data_dir)
+    return state.web_session_key
 
 
-def read(request, key: str) -> int | None:
-    """The token id from a valid, unexpired, untampered cookie on `request`, else None."""
+def issue(request, response, token_id: int) -> None:
+    """Create a session for `token_id` and set its cookie on the Starlette `response`."""
+    sid = secrets.token_urlsafe(32)
+    with request.app.state.db.write() as session:
+        session.add(WebSession(id=sid, token_id=int(token_id)))
+    response.set_cookie(COOKIE_NAME, _serializer(_key(request)).dumps({"sid": sid}),
+                        max_age=SESSION_MAX_AGE_S, path="/", httponly=True, samesite="strict",
+                        secure=request.url.scheme == "https")
+
+
+def _sid(request, key: str) -> str | None:
     raw = request.cookies.get(COOKIE_NAME)
     if not raw or len(raw) > 512:
         return None
@@ -67,9 +87,47 @@ def read(request, key: str) -> int | None:
         data = _serializer(key).loads(raw, max_age=SESSION_MAX_AGE_S)
     except (BadSignature, SignatureExpired):
         return None
-    token_id = data.get("token_id") if isinstance(data, dict) else None
-    return token_id if isinstance(token_id, int) else None
+    sid = data.get("sid") if isinstance(data, dict) else None
+    return sid if isinstance(sid, str) and len(sid) <= 64 else None
 
 
-def clear(response) -> None:
-    response.delete_cookie(COOKIE_NAME, path="/", httponly=True, samesite="strict")
+def _aware(moment: datetime) -> datetime:
+    return moment.replace(tzinfo=timezone.utc) if moment.tzinfo is None else moment
+
+
+def read(request, key: str) -> int | None:
+    """The token id of the cookie's live session, else None. A session past its idle or absolute
+    limit, or whose token is revoked or expired, is deleted."""
+    sid = _sid(request, key)
+    if sid is None:
+        return None
+    now = utcnow()
+    with request.app.state.db.write() as session:
+        row = session.get(WebSession, sid)
+        if row is None:
+            return None
+        token = session.get(Token, row.token_id)
+        if (token is None or token.revoked_at is not None
+                or (token.expires_at is not None and _aware(token.expires_at) <= now)
+                or now - _aware(row.created_at) > timedelta(seconds=SESSION_MAX_AGE_S)
+                or now - _aware(row.last_seen_at) > timedelta(seconds=IDLE_TIMEOUT_S)):
+            session.delete(row)
+            return None
+        if now - _aware(row.last_seen_at) > timedelta(seconds=TOUCH_EVERY_S):
+            row.last_seen_at = now
+        return row.token_id
+
+
+def end(request, response) -> None:
+    """Sign-out: the session row goes (a replayed cookie is refused) and the cookie is cleared."""
+    sid = _sid(request, _key(request))
+    if sid is not None:
+        with request.app.state.db.write() as session:
+            session.execute(delete(WebSession).where(WebSession.id == sid))
+    response.delete_cookie(COOKIE_NAME, path="/", httponly=True, samesite="strict",
+                           secure=request.url.scheme == "https")
+
+
+def end_all_for_token(session, token_id: int) -> int:
+    """Every session of a token (revocation): deleted in the caller's transaction."""
+    return session.execute(delete(WebSession).where(WebSession.token_id == token_id)).rowcount or 0

@@ -36,6 +36,8 @@ def upgrade() -> None:
         sa.PrimaryKeyConstraint('worker_id'))
     with op.batch_alter_table('tokens', schema=None) as batch_op:
         batch_op.add_column(sa.Column('expires_at', sa.DateTime(timezone=True), nullable=True))
+    # Listings showed 6 characters of each secret: keep only the public prefix.
+    op.execute("UPDATE tokens SET prefix = 'glt_'")
 
 
 def downgrade() -> None:
