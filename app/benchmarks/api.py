@@ -9,7 +9,9 @@ Starts `gaitlab serve --workers 2` on a free loopback port with a fresh SQLite d
 - GET /subjects/{id}/report under 50 concurrent clients: p50 and p99 of REQUESTS requests, the
   median of ROUNDS rounds. Baseline: GET /health (no token, no report) under the same load, in
   the same rounds (interleaved). Goal p99 ≤ 50 ms on SQLite. The same against a second server on
-  the same database with `--api-processes 2 --workers 0`, interleaved with the first.
+  the same database with `--api-processes 2 --workers 0`, interleaved with the first; and against
+  a third with `--http h11 --loop asyncio` (the pure-Python stack `serve` used before 18 Dec 2026)
+  beside the default (httptools + uvloop when installed), interleaved too.
 - the load generator's own CPU per report request (it runs on the same cores as the server),
   beside the API process's CPU per request (Linux: /proc).
 """
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import hashlib
+import importlib.util
 import os
 import socket
 import statistics
@@ -185,15 +188,22 @@ def _figure(name, value_s, baseline_name, baseline_s, goal) -> dict:
             "ratio": round(value_s / baseline_s, 2) if baseline_s > 0 else None, "goal": goal}
 
 
+def _stack() -> str:
+    """What `serve`'s defaults run here (--http/--loop auto)."""
+    found = [name for name in ("httptools", "uvloop") if importlib.util.find_spec(name)]
+    return " + ".join(found) if found else "h11 + asyncio (httptools/uvloop not installed)"
+
+
 def run() -> list[dict]:
     from gaitlab.pipeline.process import process_trial
 
     data = _trial_bytes()
     with tempfile.TemporaryDirectory(prefix="gaitlab-bench-api-") as tmp:
-        tmp_path, port, port_2 = Path(tmp), _free_port(), _free_port()
-        server, server_2 = _start(tmp_path / "data", port), None
+        tmp_path, port, port_2, port_3 = Path(tmp), _free_port(), _free_port(), _free_port()
+        server, server_2, server_3 = _start(tmp_path / "data", port), None, None
         try:
             base, base_2 = f"http://127.0.0.1:{port}", f"http://127.0.0.1:{port_2}"
+            base_3 = f"http://127.0.0.1:{port_3}"
             token = (tmp_path / "data" / "admin-token").read_text().strip()
             headers = {"Authorization": f"Bearer {token}"}
             with httpx.Client(base_url=base, headers=headers, timeout=60) as client:
@@ -202,12 +212,15 @@ def run() -> list[dict]:
                 single = _sequential(client, "/subjects/BENCH/report")
                 single_health = _sequential(client, "/health")
             server_2 = _start(tmp_path / "data", port_2, "--workers", "0", "--api-processes", "2")
+            server_3 = _start(tmp_path / "data", port_3, "--workers", "0", "--http", "h11",
+                              "--loop", "asyncio")
             report = "/subjects/BENCH/report"
             load = _rounds({"report": (base + report, headers), "health": (base + "/health", {}),
                             "report_2": (base_2 + report, headers),
-                            "health_2": (base_2 + "/health", {})}, server.pid)
+                            "health_2": (base_2 + "/health", {}),
+                            "report_3": (base_3 + report, headers)}, server.pid)
         finally:
-            for proc in (server, server_2):
+            for proc in (server, server_2, server_3):
                 if proc is not None:
                     proc.terminate()
                     proc.wait(60)
@@ -235,6 +248,14 @@ def run() -> list[dict]:
         _figure(f"GET report p99, --api-processes 2 ({under})", load["report_2"]["p99"],
                 "GET /health p99, same server and load", load["health_2"]["p99"],
                 "≤ 50 ms (SQLite)"),
+    ]
+    figures += [
+        _figure(f"GET report p50, {_stack()} ({under})", load["report"]["p50"],
+                "the same with --http h11 --loop asyncio (pure Python), same load",
+                load["report_3"]["p50"], "report"),
+        _figure(f"GET report p99, {_stack()} ({under})", load["report"]["p99"],
+                "the same with --http h11 --loop asyncio (pure Python), same load",
+                load["report_3"]["p99"], "≤ 50 ms (SQLite)"),
     ]
     if load["report"]["server_cpu"] is not None:
         figures.append(_figure("load generator CPU per report request (this process)",

@@ -1,5 +1,5 @@
 """`gaitlab serve [--host 127.0.0.1] [--port 8000] [--workers N] [--api-processes M]
-[--proxy-headers --forwarded-allow-ips IPS] [--http auto|h11|httptools]`: migrate the database,
+[--proxy-headers --forwarded-allow-ips IPS] [--http auto|h11|httptools] [--loop auto|asyncio|uvloop]`: migrate the database,
 create the first admin token on an empty database, sweep what an interrupted run left (temporary
 upload files, orphan files), start the queue workers and the HTTP API (uvicorn; M > 1 processes
 share the port, each with its own caches).
@@ -55,6 +55,8 @@ def register(subparsers) -> None:
                              "(default 127.0.0.1)")
     parser.add_argument("--http", choices=("auto", "h11", "httptools"), default="auto",
                         help="HTTP parser: httptools (C) when installed, else h11 (default auto)")
+    parser.add_argument("--loop", choices=("auto", "asyncio", "uvloop"), default="auto",
+                        help="event loop: uvloop when installed, else asyncio (default auto)")
     parser.set_defaults(func=run)
 
 
@@ -85,7 +87,7 @@ def run(args) -> int:
         uvicorn.run("gaitlab.app.cli.serve:served_app", factory=True, host=args.host,
                     port=args.port, log_level="info", log_config=_log_config(),
                     proxy_headers=args.proxy_headers, forwarded_allow_ips=args.forwarded_allow_ips,
-                    server_header=False, workers=args.api_processes, http=_http(args.http),
+                    server_header=False, workers=args.api_processes, http=_http(args.http), loop=args.loop,
                     timeout_keep_alive=5, timeout_graceful_shutdown=int(SHUTDOWN_GRACE_S) + 5)
     finally:
         supervisor.stop()

@@ -10,6 +10,7 @@ re-processing a trial whose processing failed or was cancelled.
 from __future__ import annotations
 
 import re
+import unicodedata
 from dataclasses import dataclass
 from typing import BinaryIO
 
@@ -27,12 +28,18 @@ from gaitlab.pipeline.io.read import check_trial_file
 from gaitlab.app.core.errors import Conflict, NotFound
 
 TRIAL_KINDS = ("static", "walk")
+_INVISIBLE = ("Cc", "Cf", "Cs", "Co", "Cn")     # control, format (bidi, zero-width), …
 _BAD_NAME = re.compile(r"[/\\\x00-\x1f\x7f]")
 
 
 def check_file_name(name: str | None) -> str:
-    """A plain file name (no folders, no control characters, not '.'/'..'), else UnsupportedFile."""
+    """A plain file name (no folders, no control, bidirectional-control or other invisible format
+    characters, not '.'/'..'), else UnsupportedFile: a name like 'walk\u202egpj.c3d' would show
+    reversed on the pages."""
     name = (name or "").strip()
+    if any(unicodedata.category(ch) in _INVISIBLE for ch in name):
+        raise UnsupportedFile(f"the file name {name[:80]!r} holds control or bidirectional-text "
+                              "characters; rename the file with plain characters")
     if not name:
         return "upload"
     if _BAD_NAME.search(name) or name in (".", "..") or name.startswith("..") or len(name) > 255:

@@ -21,17 +21,17 @@ from __future__ import annotations
 
 import os
 import secrets
-from datetime import datetime, timedelta, timezone
+from datetime import datetime, timedelta, UTC
 from pathlib import Path
 
 from itsdangerous import BadSignature, SignatureExpired, URLSafeTimedSerializer
-from sqlalchemy import delete
+from sqlalchemy import delete, update
 
 from gaitlab.app.db.models import Token, WebSession, utcnow
 
 COOKIE_NAME = "gaitlab_session"
 SESSION_MAX_AGE_S = 12 * 3600          # a working day; then sign in again
-IDLE_TIMEOUT_S = float(os.environ.get("GAITLAB_SESSION_IDLE_S", 30 * 60))
+IDLE_TIMEOUT_S = float(os.environ.get("GAITLAB_SESSION_IDLE_S", "1800"))
 TOUCH_EVERY_S = 60.0                   # last_seen_at is written at most this often per session
 SALT = "gaitlab.web.session.v2"
 KEY_FILE = "session-key"
@@ -92,7 +92,7 @@ def _sid(request, key: str) -> str | None:
 
 
 def _aware(moment: datetime) -> datetime:
-    return moment.replace(tzinfo=timezone.utc) if moment.tzinfo is None else moment
+    return moment.replace(tzinfo=UTC) if moment.tzinfo is None else moment
 
 
 def read(request, key: str) -> int | None:
@@ -102,20 +102,26 @@ def read(request, key: str) -> int | None:
     if sid is None:
         return None
     now = utcnow()
-    with request.app.state.db.write() as session:
+    db = request.app.state.db
+    with db.read() as session:
         row = session.get(WebSession, sid)
         if row is None:
             return None
         token = session.get(Token, row.token_id)
-        if (token is None or token.revoked_at is not None
-                or (token.expires_at is not None and _aware(token.expires_at) <= now)
-                or now - _aware(row.created_at) > timedelta(seconds=SESSION_MAX_AGE_S)
-                or now - _aware(row.last_seen_at) > timedelta(seconds=IDLE_TIMEOUT_S)):
-            session.delete(row)
-            return None
-        if now - _aware(row.last_seen_at) > timedelta(seconds=TOUCH_EVERY_S):
-            row.last_seen_at = now
-        return row.token_id
+        live = (token is not None and token.revoked_at is None
+                and (token.expires_at is None or _aware(token.expires_at) > now)
+                and now - _aware(row.created_at) <= timedelta(seconds=SESSION_MAX_AGE_S)
+                and now - _aware(row.last_seen_at) <= timedelta(seconds=IDLE_TIMEOUT_S))
+        touch = live and now - _aware(row.last_seen_at) > timedelta(seconds=TOUCH_EVERY_S)
+        token_id = row.token_id
+    if not live or touch:           # a write only to end the session or renew its idle time
+        with db.write() as session:
+            if live:
+                session.execute(update(WebSession).where(WebSession.id == sid)
+                                .values(last_seen_at=now))
+            else:
+                session.execute(delete(WebSession).where(WebSession.id == sid))
+    return token_id if live else None
 
 
 def end(request, response) -> None:

@@ -96,10 +96,18 @@ def test_compose_file():
         if name == "postgres":
             assert "${POSTGRES_PASSWORD:?" in service["environment"]["POSTGRES_PASSWORD"]
             continue
+        if name == "minio":             # the object store, only with --profile s3
+            assert service["profiles"] == ["s3"] and ":latest" not in service["image"]
+            assert all(v.endswith(":-}") for v in service["environment"].values()), "no default secret"
+            assert not service.get("ports"), "reached by the containers only"
+            continue
         assert service["command"][0] == "gaitlab"
         parser.parse_args(service["command"][1:])
         assert service["environment"]["DATABASE_URL"].startswith("postgresql+psycopg://")
         assert any(v.startswith("uploads:") for v in service["volumes"])
         assert service["environment"]["GAITLAB_DATA_DIR"] == "/data"
+    for worker in workers:      # /health is 503 while jobs wait and no worker is alive
+        assert "api" not in worker["depends_on"], "workers must not wait for a healthy api"
+    assert services["api"]["environment"]["GAITLAB_STORAGE_URL"] == "${GAITLAB_STORAGE_URL:-}"
     for port in services["api"]["ports"]:
         assert str(port).startswith("127.0.0.1:"), "publish the API on loopback only"

@@ -1,0 +1,121 @@
+"""A bounded chaos run (issue 15): real uploads of real C3D files (each processed in a real worker)
+and queue jobs, while worker processes are SIGKILLed and restarted at random — and on PostgreSQL
+every database connection is cut (pg_terminate_backend) now and then — then the integrity sweep.
+Nothing lost (every upload a trial, every job final), nothing duplicated (one trial per file, each
+job's result stored once, each trial's document once), every state final and true (trial states
+agree with their jobs; check-integrity clean). The counts are printed (pytest -s) for the note.
+
+Fits are represented by `sleep` jobs (test kind, 0.3 s each): a real fit takes minutes on these
+cores and would not keep the run bounded; the queue treats every kind alike (leases, fencing)."""
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import time
+
+import pytest
+from sqlalchemy import func, select
+
+import queue_kinds  # noqa: F401  (registers the test-only kinds)
+from gaitlab.app.db.models import Job, JobState, Trial, TrialState
+from gaitlab.app.jobs import queue
+from gaitlab.app.services import integrity
+from svc_helpers import PG_ADMIN_URL, auth, fast_settings, start_worker, stop, wait_until
+from tests.conftest import real_trial_path
+
+UPLOADS, SLEEPS, KILL_EVERY_S, WORKERS = 8, 12, 1.2, 2
+
+
+def _cut_connections(database: str) -> int:
+    import psycopg
+    with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
+        rows = conn.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                            "WHERE datname = %s AND pid <> pg_backend_pid()", (database,)).fetchall()
+    return len(rows)
+
+
+def _all_final(db) -> bool:
+    with db.read() as session:
+        return not session.scalar(select(func.count()).select_from(Job).where(
+            Job.state.in_((JobState.queued, JobState.running))))
+
+
+@pytest.mark.slow
+def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, database_url, db):
+    from fastapi.testclient import TestClient
+
+    from gaitlab.app.api.main import create_app
+    from gaitlab.app.core.security import create_token
+    settings = fast_settings(tmp_path / "data", database_url, max_attempts=10, lease_s=2.0,
+                             heartbeat_s=0.3)
+    with db.write() as session:
+        _, secret = create_token(session, "admin")
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    rng = random.Random(15)
+    data = real_trial_path("PiG_Motion3_FF.c3d").read_bytes()
+    workers = [start_worker(settings, GAITLAB_MAX_ATTEMPTS="10") for _ in range(WORKERS)]
+    counts = {"uploads": UPLOADS, "sleep_jobs": SLEEPS, "workers_killed": 0, "connection_cuts": 0,
+              "connections_cut": 0}
+    postgres = not database_url.startswith("sqlite")
+    try:
+        with TestClient(create_app(settings), raise_server_exceptions=False) as client:
+            client.headers.update(auth(secret))
+            assert client.post("/subjects", json={"id": "CHAOS", "height_m": 1.7, "mass_kg": 70}
+                               ).status_code == 201
+            jobs = []
+            for i in range(max(UPLOADS, SLEEPS)):
+                if i < UPLOADS:
+                    body = data + f"chaos-{i}".encode().ljust(512, b"\0")
+                    up = client.post("/subjects/CHAOS/trials", params={"kind": "walk"},
+                                     files={"file": (f"walk-{i}.c3d", body, "application/octet-stream")})
+                    assert up.status_code == 201, up.text
+                if i < SLEEPS:
+                    with db.write() as session:
+                        job, _ = queue.enqueue(session, "sleep", {"seconds": 0.3, "tag": f"s{i}",
+                                                                  "marker_dir": str(marks)},
+                                               max_attempts=10)
+                        jobs.append(job.id)
+            deadline, next_kill = time.monotonic() + 240, time.monotonic() + KILL_EVERY_S
+            while not _all_final(db):
+                assert time.monotonic() < deadline, "the run did not finish in 240 s"
+                if time.monotonic() >= next_kill:
+                    victim = rng.randrange(len(workers))
+                    os.kill(workers[victim].pid, signal.SIGKILL)
+                    workers[victim].wait(10)
+                    counts["workers_killed"] += 1
+                    workers[victim] = start_worker(settings, GAITLAB_MAX_ATTEMPTS="10")
+                    if postgres and counts["workers_killed"] % 3 == 0:
+                        counts["connection_cuts"] += 1
+                        counts["connections_cut"] += _cut_connections(database_url.rsplit("/", 1)[1])
+                    next_kill = time.monotonic() + KILL_EVERY_S
+                time.sleep(0.1)
+            wait_until(lambda: _all_final(db), 30, "the last jobs")
+            trials = client.get("/subjects/CHAOS").json()["trials"]
+    finally:
+        for worker in workers:
+            stop(worker)
+    with db.read() as session:
+        rows = session.execute(select(Job.kind, Job.state, Job.attempts)).all()
+        trial_rows = session.execute(select(Trial.state, Trial.result.is_not(None))).all()
+    counts["jobs"] = len(rows)
+    counts["succeeded"] = sum(state is JobState.succeeded for _, state, _ in rows)
+    counts["failed"] = sum(state is JobState.failed for _, state, _ in rows)
+    counts["attempts_total"] = sum(attempts for *_, attempts in rows)
+    counts["trials_processed"] = sum(state is TrialState.processed and has for state, has in trial_rows)
+    sleep_done = [n for n in os.listdir(marks) if ".done." in n]
+    counts["sleep_runs_finished"] = len(sleep_done)
+    report = integrity.check(settings, db)
+    counts["integrity_clean"] = report.clean
+    print("\nchaos counts:", json.dumps(counts))
+    assert len(trials) == UPLOADS and len({t["sha256"] for t in trials}) == UPLOADS, "nothing lost or doubled"
+    assert counts["jobs"] == UPLOADS + SLEEPS
+    assert counts["succeeded"] == UPLOADS + SLEEPS, rows          # every job final, and true
+    assert counts["trials_processed"] == UPLOADS and all(t["state"] == "processed" for t in trials)
+    assert counts["workers_killed"] >= 3, "the run was long enough to kill workers"
+    with db.read() as session:
+        results = [queue.get(session, job_id).result for job_id in jobs]
+    assert all(r == {"slept_s": 0.3} for r in results), "each result stored once, as computed"
+    assert report.clean, report.as_dict()
