@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitlab.pipeline.fit import cohort, continuous_model, fit_subject, report, solution
+from fit_helpers import fit_files
+from gaitlab.pipeline.documents.fit import FitDocument
+from gaitlab.pipeline.fit import cohort, continuous_model, report, solution
 from tests.conftest import real_trial_path
 
 PIG = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg": 74.0}
@@ -16,7 +18,7 @@ PIG = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg"
 def pig_doc():
     subject = dict(PIG, static=str(real_trial_path("PiG_Calibration3_FF.c3d")),
                    trials=[str(real_trial_path("PiG_Motion3_FF.c3d"))])
-    return fit_subject(subject, model="continuous")
+    return fit_files(subject, model="continuous")
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +26,7 @@ def walk_doc():
     """walk.c3d shows no heel rocker: its lead foot lands flat (DS starts with the foot held)."""
     subject = {"schema": "gaitlab.subject.v1", "id": "walk", "height_m": 1.639, "mass_kg": 73.4,
                "trials": [str(real_trial_path("walk.c3d"))]}
-    return fit_subject(subject, model="continuous")
+    return fit_files(subject, model="continuous")
 
 
 def _bounds(doc):
@@ -92,7 +94,8 @@ def test_issue_goals_met_on_pig(pig_doc):
     GRF RMS ≤ 3 %BW, joint centres ≤ 10 mm. Segment angles (goal 2°) are NOT asserted: 1.89° has
     no margin. Means as Table 6.3 (report.mean_discontinuities == cohort.table_6_3)."""
     mean = report.mean_discontinuities(pig_doc["discontinuities"])
-    assert cohort.table_6_3([{"fit": pig_doc}])[0] == {"subject_id": "pig3", **mean}
+    entry = cohort.CohortEntry(FitDocument.model_validate(pig_doc), 1.76, 74.0)
+    assert cohort.table_6_3([entry])[0] == {"subject_id": "pig3", **mean}
     # joint centres 0.89 mm: with the toe rocker the trailing MET is held where it is measured before
     # toe rise, 3.4 mm above the lead MET's heel-rise pivot (the data's two feet differ), so every
     # joint's height jumps by that at FC1 and FC2; the issue's goal is 3.3 mm (5× below Table 6.3)
