@@ -20,11 +20,12 @@ import pytest
 from data_paths import real_trial_path
 from gaitlab.pipeline.clinical.angles import clinical_angles_deg, unit
 from gaitlab.pipeline.clinical.curves import PERCENT, clinical_block, pool_clinical
+from gaitlab.pipeline.clinical.frames import clinical_frames
 from gaitlab.pipeline.documents.trial import TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.kinematics.markers import resolve_markers
-from gaitlab.pipeline.process import analyse_gait, process_trial
+from gaitlab.pipeline.process import analyse_gait, floor_mm, prepare_trial, process_trial
 
 ezc3d = pytest.importorskip("ezc3d")
 ANGLES = {"pelvis_tilt_deg": "PelvisAnglesV", "hip_flexion_deg": "HipAnglesV",
@@ -175,3 +176,28 @@ def test_no_mass_no_kinetics_and_said_so():
     assert "no subject height or mass: no moments or powers" in clinical.warnings
     assert all(set(c.curves) == set(ANGLES) for c in clinical.cycles)
     assert "trunk" in clinical.trunk and "assumption" in clinical.trunk
+
+
+def test_clinical_moments_are_the_documents_inverse_dynamics_with_clinical_signs(pig_document, pig):
+    """At the half cycle's frames, the per-side clinical moments (frame by frame, as the C3D export
+    writes them) equal the document's own `sagittal.joint_moments_Nm` with Winter's signs and ÷ mass:
+    ankle and knee exactly (same recursion, same points); the hip differs only by the leg's own hip
+    centre against the thesis's mean hip (measured RMS 0.011–0.036 N·m/kg)."""
+    trial = read_trial(pig.path)
+    prepared = prepare_trial(trial, static_trial=read_trial(real_trial_path("PiG_Calibration3_FF.c3d")))
+    frames, _ = clinical_frames(trial, prepared, pig_document.clinical,
+                                floor_mm(trial, prepared.gait, prepared.markers))
+    document, mass = pig_document, pig_document.clinical.mass_kg
+    rows = np.searchsorted(trial.time_s, np.array(document.sagittal.time_s) - 1e-9)
+    trail = "right" if document.cycle.lead_side == "left" else "left"
+    for role, side in (("lead", document.cycle.lead_side), ("trail", trail)):
+        for joint, winter_sign in (("ankle", -1.0), ("knee", 1.0), ("hip", -1.0)):
+            ours = frames[f"GL_{side[0].upper()}{joint.capitalize()}Moment"][rows, 0] / 1000.0
+            theirs = winter_sign * np.array(document.sagittal.joint_moments_Nm[f"{role}_{joint}"], float) / mass
+            known = np.isfinite(ours) & np.isfinite(theirs)
+            assert known.sum() > 40
+            error = ours[known] - theirs[known]
+            if joint == "hip":
+                assert np.sqrt(np.mean(error ** 2)) < 0.05 and np.max(np.abs(error)) < 0.08
+            else:
+                assert np.max(np.abs(error)) < 1e-6
