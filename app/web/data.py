@@ -211,13 +211,12 @@ def store_upload(app, code: str, upload, kind: str) -> int:
 def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     """Queue a fit through the service's own function (idempotent: the same inputs, the same job)."""
     from gaitlab.app.services.fits import request_fit as service_request_fit
-    from gaitlab.app.core.storage import storage_for
     from gaitlab.app.services.subjects import get_subject
     if model not in ("sum", "continuous"):
         raise BadRequest("model must be sum or continuous")
     settings = app.state.settings
     with app.state.db.write() as session:
         subject = get_subject(session, code)
-        job, _ = service_request_fit(session, storage_for(settings), subject, model=model,
+        job, _ = service_request_fit(session, subject, model=model,
                                      trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
         return job.id
