@@ -347,8 +347,9 @@ def drain(settings: Settings, worker_id: str = "drain", *, max_jobs: int = 1000)
 
 def _preload_pipeline() -> None:
     """Import the pipeline once in the worker so each forked child starts warm."""
-    import gaitlab.pipeline.fit
-    import gaitlab.pipeline.process  # noqa: F401
+    # Deferred on purpose: the API process imports this module too and must not pay for the pipeline.
+    import gaitlab.pipeline.fit  # noqa: PLC0415
+    import gaitlab.pipeline.process  # noqa: PLC0415, F401
 
 
 def restart_delay_s(failures: int) -> float:

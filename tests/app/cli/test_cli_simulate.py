@@ -173,7 +173,7 @@ def test_table_4_3_as_printed_is_the_built_in_model5(tmp_path, capsys):
     code, built_in, err = simulate(tmp_path, capsys, base)
     assert code == 0, err
     given = [{"name": n, "m_kg": m, "d_m": d, "e_m": e, "l_m": length, "I_kgm2": i}
-             for n, (m, d, e, length, i) in zip(names, table)]
+             for n, (m, d, e, length, i) in zip(names, table, strict=True)]
     code, printed, err = simulate(tmp_path, capsys, {**base, "segments": given})
     assert code == 0, err
     assert printed["theta_deg"] == built_in["theta_deg"] and printed["grf_N"] == built_in["grf_N"]

@@ -52,7 +52,7 @@ def test_fit_inputs_are_the_stored_trial_documents(client, settings, db):
     assert client.patch("/subjects/FIT1", json={"mass_kg": 80.0}).status_code == 200
     with db.read() as session:
         person = fit_subject_of(session.query(Subject).filter_by(code="FIT1").one())
-    with pytest.raises(GaitlabError, match="processed with a body weight of 725.9 N"):
+    with pytest.raises(GaitlabError, match=r"processed with a body weight of 725\.9 N"):
         fit_subject(person, documents)
 
 

@@ -162,7 +162,7 @@ def test_a_trial_processed_with_another_mass_is_a_clear_error(pig_trial):
     """The GRF % BW targets must be normalised by the model's own mass: a stored trial processed
     before the subject's mass changed (or with the file's) is refused, not fitted wrongly."""
     subject, trial = pig_trial
-    with pytest.raises(GaitlabError, match="processed with a body weight of 725.9 N .*not the subject's 80 kg"):
+    with pytest.raises(GaitlabError, match=r"processed with a body weight of 725\.9 N .*not the subject's 80 kg"):
         fit_subject(subject.model_copy(update={"mass_kg": 80.0}), [trial])
 
 
