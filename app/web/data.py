@@ -189,7 +189,7 @@ def job_view(session: Session, job_id: int) -> dict | None:
     return view
 
 
-def store_upload(app, code: str, upload, kind: str) -> int:
+def store_upload(app, code: str, upload, kind: str, owner_token_id: int | None = None) -> int:
     """Store an uploaded trial through the service's own functions (the API's code path: format
     checked from the content, size limit, content-addressed store, trial row + processing job)."""
     from gaitlab.app.core.storage import storage_for
@@ -205,11 +205,14 @@ def store_upload(app, code: str, upload, kind: str) -> int:
     name = check_file_name(upload.filename)
     stored, fmt = store_file(storage_for(settings), upload.file, settings)
     with db.write() as session:
-        return add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
+        return add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts,
+                         owner_token_id=owner_token_id).trial.id
 
 
-def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
-    """Queue a fit through the service's own function (idempotent: the same inputs, the same job)."""
+def request_fit(app, code: str, model: str, trial_id: int | None,
+                owner_token_id: int | None = None) -> int:
+    """Queue a fit through the service's own function (idempotent: the same inputs, the same job;
+    owned by the signed-in token, whose quota it counts against)."""
     from gaitlab.app.services.fits import request_fit as service_request_fit
     from gaitlab.app.services.subjects import get_subject
     if model not in ("sum", "continuous"):
@@ -218,5 +221,6 @@ def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     with app.state.db.write() as session:
         subject = get_subject(session, code)
         job, _ = service_request_fit(session, subject, model=model,
-                                     trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
+                                     trial_id=trial_id, seed=0, max_attempts=settings.max_attempts,
+                                     owner_token_id=owner_token_id)
         return job.id

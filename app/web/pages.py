@@ -287,7 +287,8 @@ async def upload_trial(request: Request, code: str) -> Response:
     form = await request.form()
     upload, kind = form.get("file"), str(form.get("kind") or "walk")
     try:
-        trial_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind)
+        trial_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind,
+                                           principal.token_id)
     except GaitlabError as error:
         return _error(request, principal, status_of(error), "Upload refused", str(error), started)
     finally:
@@ -307,7 +308,8 @@ async def ask_for_fit(request: Request, code: str) -> Response:
     form = await request.form()
     model, trial_id = str(form.get("model") or "sum"), _int(form.get("trial_id"))
     try:
-        job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id)
+        job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id,
+                                         principal.token_id)
     except GaitlabError as error:
         return _error(request, principal, status_of(error), "Fit refused", str(error), started)
     return _headers(RedirectResponse(f"/web/jobs/{job_id}", status_code=303), started)

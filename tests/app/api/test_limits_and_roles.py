@@ -183,3 +183,16 @@ def test_json_limit_is_a_setting(tmp_path, database_url):
         assert_problem(r, 413)
     app.state.db.dispose()
     db.dispose()
+
+
+def test_jobs_asked_for_on_the_pages_have_their_owner(client, db, tokens):
+    """The pages queue through the same service functions, owned by the signed-in token."""
+    from gaitlab.app.db.models import Job, Token
+    from gaitlab.app.web import data
+    code = new_subject(client)
+    upload(client, code, "PiG_Motion3_FF.c3d")
+    with db.read() as session:
+        owner = session.query(Token).filter(Token.name == "test clinician").one().id
+    job_id = data.request_fit(client.app, code, "sum", None, owner)
+    with db.read() as session:
+        assert session.get(Job, job_id).owner_token_id == owner
