@@ -9,8 +9,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 
-SubjectCode = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
-                    description="the lab's code for the subject (never a name)")
+CODE_REGEX = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
+SubjectCode = Field(pattern=CODE_REGEX, description="the lab's code for the subject (never a name)")
 MAX_ID = 2**53
 
 
@@ -33,6 +33,17 @@ class SubjectIn(BaseModel):
     segment_lengths_m: SegmentLengths | None = None
     markers: dict[str, str] | None = Field(None, max_length=200,
                                            description="canonical marker name → label in the files")
+
+
+class SubjectPatch(BaseModel):
+    """The fields of a subject to correct; those left out stay as they are."""
+    model_config = ConfigDict(extra="forbid")
+    id: str | None = Field(None, pattern=CODE_REGEX,
+                           description="a new lab code (a correction)")
+    height_m: float | None = Field(None, gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)
+    mass_kg: float | None = Field(None, gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
+    segment_lengths_m: SegmentLengths | None = None
+    markers: dict[str, str] | None = Field(None, max_length=200)
 
 
 class SubjectCreated(BaseModel):

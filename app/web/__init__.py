@@ -7,10 +7,11 @@ docs/web.md for the user's guide.
 """
 from fastapi import APIRouter
 
-from gaitlab.app.web import api_docs, pages
+from gaitlab.app.web import api_docs, pages, records
 from gaitlab.app.web.pages import cohort_report_page, subject_report_page
 
 router = APIRouter()
+router.include_router(records.router)      # before pages: /subjects/new is not a subject code
 router.include_router(pages.router)
 router.include_router(api_docs.router)
 

@@ -152,20 +152,38 @@ def line_chart(title: str, x_label: str, y_label: str, curves: list[Curve], band
     body = _axis_svg(axes, x_ticks, y_ticks, x_label, y_label)
     for band in bands:
         body.append(_band_svg(axes, band))
-    for marker in markers:
-        p = axes.px(marker.x)
-        _, top, _, bottom = axes.box
-        right_edge = p > axes.box[2] - 40
-        anchor, text_x = ("end", p - 2) if right_edge else ("start", p + 2)
-        body.append(f'<g class="phase-marker" data-x="{marker.x:g}"><line x1="{p:.1f}" y1="{top}" '
-                    f'x2="{p:.1f}" y2="{bottom}"/><text x="{text_x:.1f}" y="{top + 10}" '
-                    f'text-anchor="{anchor}">{escape(marker.label)}</text></g>')
+    body += _marker_svg(axes, markers)
     for curve in curves:
         for run in _points(axes, curve.x, curve.y):
             body.append(f'<polyline class="curve {escape(curve.css)}" data-label="{escape(curve.label)}" '
                         f'points="{run}"><title>{escape(curve.label)}</title></polyline>')
     legend = _legend(curves, bands)
     return _svg(axes, title, body, legend, chart_id)
+
+
+LABEL_CHAR_PX = 5.6       # the phase labels' advance width at 9.5 px (site.css), generous
+
+
+def _marker_svg(axes: Axes, markers: list[Marker]) -> list[str]:
+    """Vertical phase lines with labels in rows: a label that would overlap the one before it in
+    its row goes to the next row down (so close phase starts stay readable)."""
+    _, top, right, bottom = axes.box
+    rows_end: list[float] = []          # the right edge (px) of the last label in each row
+    out = []
+    for marker in sorted(markers, key=lambda m: m.x):
+        p = float(axes.px(marker.x))
+        width = LABEL_CHAR_PX * len(marker.label) + 4
+        right_edge = p + width > right
+        start, end = (p - width, p) if right_edge else (p, p + width)
+        row = next((i for i, edge in enumerate(rows_end) if start > edge), len(rows_end))
+        if row == len(rows_end):
+            rows_end.append(end)
+        rows_end[row] = end
+        anchor, text_x = ("end", p - 2) if right_edge else ("start", p + 2)
+        out.append(f'<g class="phase-marker" data-x="{marker.x:g}"><line x1="{p:.1f}" y1="{top}" '
+                   f'x2="{p:.1f}" y2="{bottom}"/><text x="{text_x:.1f}" y="{top + 10 + 11 * row}" '
+                   f'text-anchor="{anchor}">{escape(marker.label)}</text></g>')
+    return out
 
 
 def _band_svg(axes: Axes, band: Band) -> str:

@@ -6,6 +6,8 @@ JSON always show the same numbers.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from datetime import date
 from functools import lru_cache
 
 from sqlalchemy import func, select, true
@@ -13,7 +15,13 @@ from sqlalchemy.orm import Session
 
 from gaitlab.app.db.models import Fit, Job, JobState, Subject, Token, Trial, TrialState
 from gaitlab.app.core.security import Principal, principal_from_token
-from gaitlab.app.web import cohort_view, fit_view, normal_sets, trial_view
+from gaitlab.app.core.storage import Storage
+from gaitlab.app.services.fits import request_fit as service_request_fit
+from gaitlab.app.services.subjects import get_subject
+from gaitlab.app.services.trials import add_trial, check_file_name
+from gaitlab.app.services.trials import store_upload as store_file
+from gaitlab.app.services.visits import check_visit, list_visits, place_upload, visit_name
+from gaitlab.app.web import clinical_view, cohort_view, fit_view, normal_sets, trial_view
 from gaitlab.app.web.charts import stick_strip
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.normative.sets import NormativeSet, installed_sets, load_normative_set
@@ -82,7 +90,8 @@ def _escape_like(text: str) -> str:
     return text.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
 
 
-def _normal_set(key: str, data_dir) -> NormativeSet | None:
+def normal_set(key: str, data_dir) -> NormativeSet | None:
+    """The normal set `key` (shipped, ../shared or a lab's), None for "none" or an unknown key."""
     if key == "none":
         return None
     try:
@@ -104,6 +113,38 @@ def _installed_sets() -> tuple[str, ...]:
     return tuple(installed_sets())
 
 
+def normal_set_keys(data_dir) -> list[str]:
+    return [*_installed_sets(), *normal_sets.lab_set_keys(data_dir)]
+
+
+def available_normal_sets(data_dir) -> list[NormativeSet]:
+    return [n for n in (normal_set(key, data_dir) for key in normal_set_keys(data_dir)) if n]
+
+
+def int_or_none(value) -> int | None:
+    try:
+        return int(value) if value not in (None, "") else None
+    except (TypeError, ValueError):
+        return None
+
+
+@dataclass(frozen=True)
+class ReportChoice:
+    """What the report shows: ?visit= (default: the latest visit with processed walks),
+    ?compare= (a second visit to overlay), ?trial= and ?fit= (the model-fit detail), ?normal=."""
+    visit_id: int | None = None
+    compare_id: int | None = None
+    trial_id: int | None = None
+    fit_id: int | None = None
+    normal_key: str = DEFAULT_NORMAL
+
+    @classmethod
+    def from_query(cls, query) -> "ReportChoice":
+        return cls(int_or_none(query.get("visit")), int_or_none(query.get("compare")),
+                   int_or_none(query.get("trial")), int_or_none(query.get("fit")),
+                   str(query.get("normal") or DEFAULT_NORMAL)[:80])
+
+
 def _group(charts: list[dict]) -> list[dict]:
     groups: dict[str, list[dict]] = {}
     for chart in charts:
@@ -111,28 +152,85 @@ def _group(charts: list[dict]) -> list[dict]:
     return [{"name": name, "charts": items} for name, items in groups.items()]
 
 
-def subject_report_context(session: Session, code: str, trial_id: int | None, fit_id: int | None,
-                           normal_key: str, data_dir) -> dict | None:
+def _processed_walks(trials: list[Trial]) -> list[Trial]:
+    return [t for t in trials if t.kind == "walk" and t.state == TrialState.processed and t.result]
+
+
+def _visit_rows(session: Session, subject: Subject, trials: list[Trial]) -> list[dict]:
+    walks = _processed_walks(trials)
+    rows = []
+    for visit in list_visits(session, subject):
+        mine = [t for t in trials if t.visit_id == visit.id]
+        rows.append({"visit": visit, "id": visit.id, "name": visit_name(visit), "trials": mine,
+                     "walks": [t for t in walks if t.visit_id == visit.id]})
+    orphans = [t for t in trials if t.visit_id is None]
+    if orphans:
+        rows.append({"visit": None, "id": None, "name": "trials without a visit", "trials": orphans,
+                     "walks": [t for t in walks if t.visit_id is None]})
+    return rows
+
+
+def _chosen_visit(rows: list[dict], visit_id: int | None) -> dict | None:
+    if visit_id is not None:
+        found = next((r for r in rows if r["id"] == visit_id), None)
+        if found is not None:
+            return found
+    with_walks = [r for r in rows if r["walks"] and r["id"] is not None] or [r for r in rows if r["walks"]]
+    return (with_walks or rows or [None])[-1]
+
+
+def subject_report_context(session: Session, code: str, choice: ReportChoice, data_dir) -> dict | None:
     """Everything the subject report template shows, or None when there is no such subject."""
     subject = session.scalar(select(Subject).where(Subject.code == code))
     if subject is None:
         return None
     trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
-    walks = [t for t in trials if t.kind == "walk" and t.state == TrialState.processed and t.result]
-    latest_fit = session.scalar(select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id.desc()).limit(1))
-    fitted_sha = (latest_fit.document or {}).get("trial_sha256") if latest_fit else None
-    chosen = next((t for t in walks if t.id == trial_id), None) or _default_trial(walks, fitted_sha)
-    normal = _normal_set(normal_key, data_dir)
-    documents = [t.result for t in walks]
-    context = {"subject": subject, "trials": trials, "trial": chosen, "normal": normal,
-               "normal_key": normal_key if normal or normal_key == "none" else DEFAULT_NORMAL,
-               "normal_keys": [*_installed_sets(), *normal_sets.lab_set_keys(data_dir)], "band_count": sum(1 for d in documents if d.get("normalised")),
-               "ts": trial_view.temporal_spatial(chosen.result) if chosen else None,
-               "trial_charts": _group(trial_view.trial_charts(chosen.result, documents, normal)) if chosen else [],
+    rows = _visit_rows(session, subject, trials)
+    visit = _chosen_visit(rows, choice.visit_id)
+    compare = next((r for r in rows if r["id"] == choice.compare_id and r is not visit), None) \
+        if choice.compare_id is not None else None
+    normal = normal_set(choice.normal_key, data_dir)
+    walks = visit["walks"] if visit else []
+    summary = clinical_view.visit_summary([t.result for t in walks], normal) if walks else None
+    if summary is not None:
+        summary["chart_groups"] = _group(summary["charts"])
+    context = {"subject": subject, "trials": trials, "visits": rows, "visit": visit, "compare": compare,
+               "normal": normal, "choice": choice, "clinical": summary,
+               "normal_key": choice.normal_key if normal or choice.normal_key == "none" else DEFAULT_NORMAL,
+               "normal_keys": normal_set_keys(data_dir),
                "jobs": [job for job in _live_fit_jobs(session).get(subject.id, [])]
                + [{"id": t.job_id, "kind": "process", "state": t.state.value, "progress": None}
                   for t in trials if t.job_id and t.state in (TrialState.queued, TrialState.running)]}
-    context.update(_fit_context(session, subject.id, fit_id))
+    if compare is not None and summary is not None:
+        context["comparison"] = _comparison(visit, compare, normal)
+    context.update(_detail_context(session, subject, walks, choice, normal))
+    return context
+
+
+def _comparison(visit: dict, compare: dict, normal: NormativeSet | None) -> dict | None:
+    """The two visits, older first: differences are the newer minus the older."""
+    older, newer = sorted((visit, compare), key=lambda r: (r["visit"].visit_date, r["id"]) if r["visit"] else (date.min, 0))
+    first = clinical_view.pooled([t.result for t in older["walks"]])
+    second = clinical_view.pooled([t.result for t in newer["walks"]])
+    if first is None or second is None:
+        return {"error": "one of the two visits has no processed walking trial with clinical curves",
+                "names": (older["name"], newer["name"])}
+    names = (older["name"], newer["name"])
+    result = clinical_view.comparison(first, second, normal, names)
+    return {**result, "names": names, "chart_groups": _group(result["charts"])}
+
+
+def _detail_context(session: Session, subject: Subject, walks: list[Trial], choice: ReportChoice,
+                    normal: NormativeSet | None) -> dict:
+    """The thesis's half-cycle curves of one trial of the visit and the model fit (the detail)."""
+    latest_fit = session.scalar(select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id.desc()).limit(1))
+    fitted_sha = (latest_fit.document or {}).get("trial_sha256") if latest_fit else None
+    chosen = next((t for t in walks if t.id == choice.trial_id), None) or _default_trial(walks, fitted_sha)
+    documents = [t.result for t in walks]
+    context = {"trial": chosen, "band_count": sum(1 for d in documents if d.get("normalised")),
+               "ts": trial_view.temporal_spatial(chosen.result) if chosen else None,
+               "trial_charts": _group(trial_view.trial_charts(chosen.result, documents, normal)) if chosen else []}
+    context.update(_fit_context(session, subject.id, choice.fit_id))
     return context
 
 
@@ -159,12 +257,18 @@ def _fit_context(session: Session, subject_id: int, fit_id: int | None) -> dict:
                                  fit_view.stick_frames(fit), chart_id="stick-strip")}
 
 
-def upload_context(session: Session, code: str) -> dict | None:
+def records_context(session: Session, code: str) -> dict | None:
+    """The subject, its visits with their trials, and the other subjects' codes (to move a trial)."""
     subject = session.scalar(select(Subject).where(Subject.code == code))
     if subject is None:
         return None
     trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
-    return {"subject": subject, "trials": trials}
+    return {"subject": subject, "trials": trials, "visits": _visit_rows(session, subject, trials),
+            "visit_choices": [(v.id, visit_name(v)) for v in list_visits(session, subject)]}
+
+
+def subject_code(session: Session, subject_id: int) -> str:
+    return session.get(Subject, subject_id).code
 
 
 def cohort_context(session: Session) -> dict:
@@ -196,33 +300,31 @@ def job_view(session: Session, job_id: int) -> dict | None:
     return view
 
 
-def store_upload(app, code: str, upload, kind: str) -> int:
+def store_upload(app, code: str, upload, kind: str, visit_id: int | None) -> tuple[int, int]:
     """Store an uploaded trial through the service's own functions (the API's code path: format
-    checked from the content, size limit, content-addressed store, trial row + processing job)."""
-    from gaitlab.app.core.storage import Storage
-    from gaitlab.app.services.subjects import get_subject
-    from gaitlab.app.services.trials import add_trial, check_file_name, store_upload as store_file
+    checked from the content, size limit, content-addressed store, trial row + processing job)
+    and place it in its visit (`gaitlab.app.services.visits`); (trial id, visit id)."""
     if kind not in ("walk", "static"):
         raise PageError(400, "kind must be walk or static")
     if upload is None or not hasattr(upload, "file"):
         raise PageError(400, "choose a C3D or Vicon CSV file to upload")
     settings, db = app.state.settings, app.state.db
+    storage = Storage(settings.uploads_dir)
     try:
         with db.read() as session:
             subject = get_subject(session, code)
+        check_visit(db, subject, visit_id)
         name = check_file_name(upload.filename)
-        stored, fmt = store_file(Storage(settings.uploads_dir), upload.file, settings)
+        stored, fmt = store_file(storage, upload.file, settings)
         with db.write() as session:
-            return add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
+            trial_id = add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
+        return trial_id, place_upload(db, storage, code, trial_id, visit_id)
     except GaitlabError as error:
         raise PageError(404 if type(error).__name__ == "NotFound" else 400, str(error)) from None
 
 
 def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     """Queue a fit through the service's own function (idempotent: the same inputs, the same job)."""
-    from gaitlab.app.services.fits import request_fit as service_request_fit
-    from gaitlab.app.core.storage import Storage
-    from gaitlab.app.services.subjects import get_subject
     if model not in ("sum", "continuous"):
         raise PageError(400, "model must be sum or continuous")
     settings = app.state.settings

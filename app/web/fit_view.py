@@ -78,15 +78,30 @@ def channels(fit: dict, *, with_target_only: bool = True) -> list[dict]:
     return out
 
 
+PHASE_SHORT = {"ds_heel_rocker": "DS heel", "ds_heel_toe_rocker": "DS heel-toe", "ds_toe_rocker": "DS toe",
+               "ss_foot_flat": "SS flat", "ss_heel_rise": "SS heel rise"}
+X_LABEL = "% gait cycle (0 = lead foot contact, 50 = trailing foot contact)"
+
+
+def cycle_percent(fit: dict, time_s: np.ndarray) -> np.ndarray:
+    """Times of the fit's half cycle as % of the gait cycle: its start 0 %, its end 50 %."""
+    if time_s.size < 2 or not np.isfinite(time_s).all() or time_s[-1] <= time_s[0]:
+        return time_s
+    return 50.0 * (time_s - time_s[0]) / (time_s[-1] - time_s[0])
+
+
 def phase_markers(fit: dict) -> list[Marker]:
+    time_s = np.asarray((fit.get("predicted") or {}).get("time_s") or [], float)
     marks = []
     for phase in fit.get("phases") or []:
-        marks.append(Marker(float(phase["start_s"]), str(phase["name"])))
+        at = cycle_percent(fit, np.array([time_s[0], float(phase["start_s"]), time_s[-1]]))[1] \
+            if time_s.size > 1 else float(phase["start_s"])
+        marks.append(Marker(float(at), PHASE_SHORT.get(str(phase["name"]), str(phase["name"]).replace("_", " "))))
     return marks
 
 
 def fit_charts(fit: dict) -> list[dict]:
-    time_s = np.asarray((fit.get("predicted") or {}).get("time_s") or [], float)
+    time_s = cycle_percent(fit, np.asarray((fit.get("predicted") or {}).get("time_s") or [], float))
     markers, charts = phase_markers(fit), []
     for channel in channels(fit, with_target_only=False):
         group, path = channel["group"], channel["path"]
@@ -102,7 +117,7 @@ def fit_charts(fit: dict) -> list[dict]:
         chart_id = "fit-" + "-".join((group,) + path).replace("_", "-")
         span = (float(np.nanmin(time_s)), float(np.nanmax(time_s))) if time_s.size > 1 else None
         charts.append({"group": title_group, "id": chart_id, "svg": line_chart(
-            f"{name} ({unit})", "time in the trial (s)", f"{name} ({unit})\n{SIGNS[group]}",
+            f"{name} ({unit})", X_LABEL, f"{name} ({unit})\n{SIGNS[group]}",
             curves, bands, markers, x_range=span, chart_id=chart_id)})
     return charts
 

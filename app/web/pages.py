@@ -21,143 +21,34 @@ client asks for text/html.
 """
 from __future__ import annotations
 
-import hashlib
 import time
-from datetime import datetime, timezone
 from pathlib import Path
-from urllib.parse import quote, urlsplit
+from urllib.parse import quote
 
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
-from fastapi.templating import Jinja2Templates
 
-from gaitlab.app.core.security import Principal
+from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.web import data, normal_sets, session_cookie
+from gaitlab.app.web.access import (PageRoute, PostingAdmin, PostingFitter, PostingUploader,
+                                    ReportReader, Uploader, WebUser, page_headers, render, same_origin,
+                                    session_key, signed_in, web_principal)
 from gaitlab.pipeline.errors import GaitlabError
 
 HERE = Path(__file__).resolve().parent
 STATIC_DIR = HERE / "static"
 STATIC_TYPES = {".css": "text/css; charset=utf-8", ".js": "text/javascript; charset=utf-8",
                 ".svg": "image/svg+xml"}
-CSP = ("default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'; "
-       "connect-src 'self'; font-src 'self'; object-src 'none'; base-uri 'none'; "
-       "form-action 'self'; frame-ancestors 'none'")
-router = APIRouter(prefix="/web", include_in_schema=False)
-templates = Jinja2Templates(directory=str(HERE / "templates"))
+router = APIRouter(prefix="/web", include_in_schema=False, route_class=PageRoute)
 
 
-def _static_url(name: str) -> str:
-    path = STATIC_DIR / name
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:10] if path.exists() else "0"
-    return f"/web/static/{name}?v={digest}"
+def _error(request: Request, principal, status: int, title: str, detail: str) -> HTMLResponse:
+    return render(request, "error.html", {"principal": principal, "title": title, "detail": detail}, status)
 
 
-templates.env.globals["static_url"] = _static_url
-
-
-def _version() -> str:
-    try:
-        from gaitlab.app.core.version import code_version
-        return code_version()
-    except Exception:  # noqa: BLE001 - the footer must never break a page
-        return "dev"
-
-
-def _key(request: Request) -> str:
-    state = request.app.state
-    if not getattr(state, "web_session_key", None):
-        state.web_session_key = session_cookie.session_key(state.settings.data_dir)
-    return state.web_session_key
-
-
-def web_principal(request: Request) -> Principal | None:
-    """The signed-in principal from the session cookie (None when absent, bad, expired or revoked)."""
-    token_id = session_cookie.read(request, _key(request))
-    if token_id is None:
-        return None
-    with request.app.state.db.read() as session:
-        return data.principal_for_token_id(session, token_id)
-
-
-def _any_principal(request: Request) -> Principal | None:
-    """The cookie's principal, else a Bearer token's (an API client asking the report for text/html)."""
-    principal = web_principal(request)
-    scheme, _, secret = request.headers.get("authorization", "").partition(" ")
-    if principal is None and scheme.lower() == "bearer" and secret:
-        with request.app.state.db.read() as session:
-            principal = data.principal_for_secret(session, secret.strip())
-    return principal
-
-
-def _headers(response: Response, started: float) -> Response:
-    response.headers["Content-Security-Policy"] = CSP
-    response.headers["Cache-Control"] = "no-store"
-    response.headers["X-Content-Type-Options"] = "nosniff"
-    response.headers["Referrer-Policy"] = "same-origin"
-    response.headers["X-Frame-Options"] = "DENY"
-    response.headers["Server-Timing"] = f"app;dur={(time.perf_counter() - started) * 1000:.1f}"
-    return response
-
-
-def render(request: Request, name: str, context: dict, started: float, status: int = 200) -> HTMLResponse:
-    principal = context.get("principal")
-    base = {"version": _version(), "now": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-            "can_read_reports": bool(principal and principal.can("read_reports")),
-            "can_upload": bool(principal and principal.can("upload"))}
-    response = templates.TemplateResponse(request, name, {**base, **context}, status_code=status)
-    return _headers(response, started)
-
-
-def _to_sign_in(request: Request) -> Response:
-    target = request.url.path + (f"?{request.url.query}" if request.url.query else "")
-    return _headers(RedirectResponse(f"/web/sign-in?next={quote(target)}", status_code=303), time.perf_counter())
-
-
-def _error(request: Request, principal, status: int, title: str, detail: str, started: float) -> HTMLResponse:
-    return render(request, "error.html", {"principal": principal, "title": title, "detail": detail}, started, status)
-
-
-def _no_subject(request: Request, principal: Principal, code: str, started: float) -> HTMLResponse:
-    return _error(request, principal, 404, "No such subject", f"There is no subject with the code {code!r}.", started)
-
-
-def _forbidden(request: Request, principal: Principal, what: str, started: float) -> HTMLResponse:
-    return _error(request, principal, 403, "Not allowed",
-                  f"The {principal.role.value} role may not {what}. Ask your lab's administrator "
-                  "for a token with a role that may.", started)
-
-
-def _same_origin(request: Request) -> bool:
-    """POSTs must come from our own pages (SameSite=Strict already keeps the cookie off others'):
-    the browser's Sec-Fetch-Site, else the Origin header, must name this server."""
-    site = request.headers.get("sec-fetch-site")
-    if site is not None:
-        return site in ("same-origin", "none")
-    origin = request.headers.get("origin")
-    if not origin or origin == "null":
-        return origin is None          # a non-browser client (curl, tests) sends no Origin
-    return urlsplit(origin).netloc == request.url.netloc
-
-
-def _admit(request: Request, started: float, may: str | None = None, what: str = "", *,
-           same_origin: bool = False, cross_origin_detail: str | None = None,
-           principal: Principal | None = None, bearer: bool = False) -> Principal | Response:
-    """The signed-in principal, or the response that turns the request away:
-    signed out → 303 to the sign-in page; a role without the permission `may` → 403 saying that
-    the role may not `what`; with `same_origin` (POSTs), a request from another site → 403 with
-    `cross_origin_detail`, or when that is None the same refusal as a missing permission.
-    `principal`: already known (the API's report routes); `bearer`: a Bearer token also signs in."""
-    principal = principal or (_any_principal(request) if bearer else web_principal(request))
-    if principal is None:
-        return _to_sign_in(request)
-    if may is not None and not principal.can(may):
-        return _forbidden(request, principal, what, started)
-    if same_origin and not _same_origin(request):
-        if cross_origin_detail is None:
-            return _forbidden(request, principal, what, started)
-        return _error(request, principal, 403, "Not allowed", cross_origin_detail, started)
-    return principal
+def _no_subject(request: Request, principal: Principal, code: str) -> HTMLResponse:
+    return _error(request, principal, 404, "No such subject", f"There is no subject with the code {code!r}.")
 
 
 def _safe_next(value: str | None) -> str:
@@ -166,187 +57,129 @@ def _safe_next(value: str | None) -> str:
     return "/web/subjects"
 
 
-@router.get("", include_in_schema=False)
-@router.get("/", include_in_schema=False)
-def home(request: Request) -> Response:
+@router.get("")
+@router.get("/")
+def home() -> Response:
     return RedirectResponse("/web/subjects", status_code=303)
+
+
+def _sign_in_page(request: Request, next_url: str, error: str | None = None, status: int = 200) -> Response:
+    return render(request, "sign_in.html", {"principal": None, "next_url": next_url, "error": error,
+                                            "max_age_h": session_cookie.SESSION_MAX_AGE_S // 3600}, status)
 
 
 @router.get("/sign-in", response_class=HTMLResponse)
 def sign_in_form(request: Request, next: str | None = None) -> Response:
-    started = time.perf_counter()
-    return render(request, "sign_in.html", {"principal": None, "next_url": _safe_next(next),
-                                            "max_age_h": session_cookie.SESSION_MAX_AGE_S // 3600}, started)
+    return _sign_in_page(request, _safe_next(next))
 
 
 @router.post("/sign-in", response_class=HTMLResponse)
 async def sign_in(request: Request) -> Response:
-    started = time.perf_counter()
     form = await request.form()
     token, next_url = str(form.get("token") or "").strip(), _safe_next(str(form.get("next") or ""))
-    if not _same_origin(request):
-        return _error(request, None, 403, "Not allowed", "Sign in from this server's own page.", started)
+    if not same_origin(request):
+        return _error(request, None, 403, "Not allowed", "Sign in from this server's own page.")
     with request.app.state.db.read() as session:
         principal = data.principal_for_secret(session, token)
     if principal is None:
-        return render(request, "sign_in.html", {
-            "principal": None, "next_url": next_url, "max_age_h": session_cookie.SESSION_MAX_AGE_S // 3600,
-            "error": "That token is unknown or revoked. Check it, or ask an admin for a new one."}, started, 401)
+        return _sign_in_page(request, next_url, "That token is unknown or revoked. Check it, or ask an "
+                             "admin for a new one.", 401)
+    audit(principal, "web.sign_in", via="web")
     response = RedirectResponse(next_url, status_code=303)
-    session_cookie.issue(response, _key(request), principal.token_id, secure=request.url.scheme == "https")
-    return _headers(response, started)
+    session_cookie.issue(response, session_key(request), principal.token_id,
+                         secure=request.url.scheme == "https")
+    return response
 
 
 @router.post("/sign-out")
 def sign_out(request: Request) -> Response:
+    principal = web_principal(request)
+    if principal is not None:
+        audit(principal, "web.sign_out", via="web")
     response = RedirectResponse("/web/sign-in", status_code=303)
     session_cookie.clear(response)
-    return _headers(response, time.perf_counter())
+    return response
 
 
 @router.get("/subjects", response_class=HTMLResponse)
-def subjects_page(request: Request, q: str = "", limit: int = 1000) -> Response:
-    started = time.perf_counter()
-    principal = _admit(request, started)
-    if isinstance(principal, Response):
-        return principal
+def subjects_page(request: Request, principal: WebUser, q: str = "", limit: int = 1000, done: str = "") -> Response:
     limit = max(1, min(limit, 5000))
     with request.app.state.db.read() as session:
         listing = data.subject_listing(session, q.strip()[:64], limit)
     more = f"/web/subjects?q={quote(q)}&limit={limit * 2}" if listing["total"] > len(listing["subjects"]) else None
-    return render(request, "subjects.html", {"principal": principal, "q": q, "more_url": more,
-                                             "shown": len(listing["subjects"]), **listing}, started)
+    return render(request, "subjects.html", {"principal": principal, "q": q, "more_url": more, "done": done[:200],
+                                             "shown": len(listing["subjects"]), **listing})
 
 
 @router.get("/subjects/{code}", response_class=HTMLResponse)
-def subject_page(request: Request, code: str, trial: int | None = None, fit: int | None = None,
-                 normal: str = data.DEFAULT_NORMAL) -> Response:
-    return subject_report_page(request, code, trial_id=trial, fit_id=fit, normal_key=normal)
+def subject_page(request: Request, code: str, principal: ReportReader) -> Response:
+    return _report(request, code, principal)
 
 
-def subject_report_page(request: Request, subject: str | dict, *, principal: Principal | None = None,
-                        trial_id: int | None = None, fit_id: int | None = None,
-                        normal_key: str | None = None) -> Response:
-    """The subject report page; `subject` is the subject's code, or the JSON report
-    (`gaitlab.app.services.reports.subject_report`) when GET /subjects/{id}/report hands over for Accept: text/html."""
+def subject_report_page(request: Request, report: dict, *, principal: Principal) -> Response:
+    """The subject report page for the API's GET /subjects/{id}/report with Accept: text/html
+    (`report`: its JSON report; the page reads the same stored documents)."""
     started = time.perf_counter()
-    subject_id = subject["subject"]["id"] if isinstance(subject, dict) else subject
-    principal = _admit(request, started, "read_reports", "read subject reports", principal=principal, bearer=True)
-    if isinstance(principal, Response):
-        return principal
+    if not principal.can("read_reports"):
+        return page_headers(_error(request, principal, 403, "Not allowed", "This role may not read reports."), started)
+    return page_headers(_report(request, report["subject"]["id"], principal), started)
+
+
+def _report(request: Request, code: str, principal: Principal) -> Response:
     query = request.query_params
-    trial_id = trial_id if trial_id is not None else _int(query.get("trial"))
-    fit_id = fit_id if fit_id is not None else _int(query.get("fit"))
-    normal_key = normal_key or query.get("normal") or data.DEFAULT_NORMAL
     with request.app.state.db.read() as session:
-        context = data.subject_report_context(session, subject_id, trial_id, fit_id, normal_key,
-                                              request.app.state.settings.data_dir)
+        context = data.subject_report_context(
+            session, code, data.ReportChoice.from_query(query), request.app.state.settings.data_dir)
     if context is None:
-        return _no_subject(request, principal, subject_id, started)
+        return _no_subject(request, principal, code)
     context.update(principal=principal, can_upload=principal.can("upload"), can_fit=principal.can("fit"))
-    return render(request, "subject_report.html", context, started)
-
-
-def _int(value) -> int | None:
-    try:
-        return int(value) if value not in (None, "") else None
-    except ValueError:
-        return None
-
-
-@router.get("/subjects/{code}/upload", response_class=HTMLResponse)
-def upload_page(request: Request, code: str, uploaded: int | None = None) -> Response:
-    """The upload form and the subject's trials with their processing state (uploader/admin)."""
-    started = time.perf_counter()
-    principal = _admit(request, started, "upload", "upload trials")
-    if isinstance(principal, Response):
-        return principal
-    with request.app.state.db.read() as session:
-        context = data.upload_context(session, code)
-    if context is None:
-        return _no_subject(request, principal, code, started)
-    message = f"Trial {uploaded} received; it is processed in the background." if uploaded else None
-    return render(request, "upload.html", {"principal": principal, "message": message, **context}, started)
-
-
-@router.post("/subjects/{code}/trials", response_class=HTMLResponse)
-async def upload_trial(request: Request, code: str) -> Response:
-    started = time.perf_counter()
-    principal = _admit(request, started, "upload", "upload trials", same_origin=True,
-                       cross_origin_detail="Upload from this server's own page.")
-    if isinstance(principal, Response):
-        return principal
-    form = await request.form()
-    upload, kind = form.get("file"), str(form.get("kind") or "walk")
-    try:
-        trial_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind)
-    except data.PageError as error:
-        return _error(request, principal, error.status, "Upload refused", str(error), started)
-    finally:
-        if hasattr(upload, "close"):
-            await upload.close()
-    target = f"/web/subjects/{quote(code)}/upload?uploaded={trial_id}"
-    return _headers(RedirectResponse(target, status_code=303), started)
+    return render(request, "subject_report.html", context)
 
 
 @router.post("/subjects/{code}/fits", response_class=HTMLResponse)
-async def ask_for_fit(request: Request, code: str) -> Response:
+async def ask_for_fit(request: Request, code: str, principal: PostingFitter) -> Response:
     """Queue a fit of the subject (the API's POST /subjects/{id}/fits) and show its progress."""
-    started = time.perf_counter()
-    principal = _admit(request, started, "fit", "ask for fits", same_origin=True)
-    if isinstance(principal, Response):
-        return principal
     form = await request.form()
-    model, trial_id = str(form.get("model") or "sum"), _int(form.get("trial_id"))
+    model, trial_id = str(form.get("model") or "sum"), data.int_or_none(form.get("trial_id"))
     try:
         job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id)
     except data.PageError as error:
-        return _error(request, principal, error.status, "Fit refused", str(error), started)
-    return _headers(RedirectResponse(f"/web/jobs/{job_id}", status_code=303), started)
+        return _error(request, principal, error.status, "Fit refused", str(error))
+    audit(principal, "fit.request", via="web", subject=code, model=model, trial=trial_id, job=job_id)
+    return RedirectResponse(f"/web/jobs/{job_id}", status_code=303)
 
 
 @router.get("/cohort", response_class=HTMLResponse)
-def cohort_page(request: Request) -> Response:
-    return cohort_report_page(request)
-
-
-def cohort_report_page(request: Request, report: dict | None = None, *,
-                       principal: Principal | None = None) -> Response:
-    """The cohort report page (also GET /cohort/report with Accept: text/html, which passes its
-    JSON report; the page recomputes its tables from the same stored fit documents)."""
-    started = time.perf_counter()
-    principal = _admit(request, started, "read_reports", "read cohort reports", principal=principal, bearer=True)
-    if isinstance(principal, Response):
-        return principal
+def cohort_page(request: Request, principal: ReportReader) -> Response:
     with request.app.state.db.read() as session:
         context = data.cohort_context(session)
-    return render(request, "cohort.html", {"principal": principal, **context}, started)
+    return render(request, "cohort.html", {"principal": principal, **context})
 
 
-def _normal_sets_page(request: Request, principal: Principal, started: float, error: str | None = None,
+def cohort_report_page(request: Request, report: dict | None = None, *, principal: Principal) -> Response:
+    """The cohort page for GET /cohort/report with Accept: text/html (the page recomputes its
+    tables from the same stored fit documents)."""
+    started = time.perf_counter()
+    if not principal.can("read_reports"):
+        return page_headers(_error(request, principal, 403, "Not allowed", "This role may not read reports."), started)
+    return page_headers(cohort_page(request, principal), started)
+
+
+def _normal_sets_page(request: Request, principal: Principal, error: str | None = None,
                       status: int = 200) -> Response:
-    data_dir = request.app.state.settings.data_dir
-    sets = [data._normal_set(key, data_dir) for key in [*data._installed_sets(), *normal_sets.lab_set_keys(data_dir)]]
-    return render(request, "normal_sets.html", {"principal": principal, "sets": [s for s in sets if s],
-                                                "can_admin": principal.can("admin"), "error": error}, started, status)
+    sets = data.available_normal_sets(request.app.state.settings.data_dir)
+    return render(request, "normal_sets.html", {"principal": principal, "sets": sets,
+                                                "error": error}, status)
 
 
 @router.get("/normal-sets", response_class=HTMLResponse)
-def normal_sets_page(request: Request) -> Response:
-    started = time.perf_counter()
-    principal = _admit(request, started)
-    if isinstance(principal, Response):
-        return principal
-    return _normal_sets_page(request, principal, started)
+def normal_sets_page(request: Request, principal: WebUser) -> Response:
+    return _normal_sets_page(request, principal)
 
 
 @router.post("/normal-sets", response_class=HTMLResponse)
-async def build_normal_set(request: Request) -> Response:
+async def build_normal_set(request: Request, principal: PostingAdmin) -> Response:
     """Build a lab normal set from healthy subjects' trials (admin only)."""
-    started = time.perf_counter()
-    principal = _admit(request, started, "admin", "build normal sets", same_origin=True)
-    if isinstance(principal, Response):
-        return principal
     form = await request.form()
     codes = [c for c in str(form.get("subjects") or "").replace(",", " ").split() if c]
     key, title = str(form.get("key") or "").strip(), str(form.get("title") or "").strip()[:120]
@@ -355,34 +188,30 @@ async def build_normal_set(request: Request) -> Response:
             normal = normal_sets.build_lab_set(session, codes, key, title)
         normal_sets.save_lab_set(request.app.state.settings.data_dir, normal)
     except GaitlabError as error:
-        return _normal_sets_page(request, principal, started, str(error), 400)
-    return _headers(RedirectResponse("/web/normal-sets", status_code=303), started)
+        return _normal_sets_page(request, principal, str(error), 400)
+    audit(principal, "normal_set.build", via="web", key=normal.key, subjects=len(codes))
+    return RedirectResponse("/web/normal-sets", status_code=303)
 
 
 @router.get("/jobs/{job_id}.json")
 def job_state(request: Request, job_id: int) -> Response:
-    principal = web_principal(request)
-    if principal is None:
+    if web_principal(request) is None:
         return JSONResponse({"detail": "signed out"}, status_code=401)
     with request.app.state.db.read() as session:
         job = data.job_view(session, job_id)
     if job is None:
         return JSONResponse({"detail": f"no job {job_id}"}, status_code=404)
-    return _headers(JSONResponse(job), time.perf_counter())
+    return JSONResponse(job)
 
 
 @router.get("/jobs/{job_id}", response_class=HTMLResponse)
-def job_page(request: Request, job_id: int) -> Response:
-    started = time.perf_counter()
-    principal = _admit(request, started)
-    if isinstance(principal, Response):
-        return principal
+def job_page(request: Request, job_id: int, principal: WebUser) -> Response:
     with request.app.state.db.read() as session:
         job = data.job_view(session, job_id)
     if job is None:
-        return _error(request, principal, 404, "No such job", f"There is no job {job_id}.", started)
+        return _error(request, principal, 404, "No such job", f"There is no job {job_id}.")
     return render(request, "job.html", {"principal": principal, "job": job,
-                                        "subject_code": job.get("subject_code")}, started)
+                                        "subject_code": job.get("subject_code")})
 
 
 @router.get("/static/{name}")
@@ -390,7 +219,5 @@ def static_file(name: str) -> Response:
     path = STATIC_DIR / name
     if "/" in name or name.startswith(".") or path.suffix not in STATIC_TYPES or not path.is_file():
         return Response("not found", status_code=404, media_type="text/plain")
-    response = Response(path.read_bytes(), media_type=STATIC_TYPES[path.suffix])
-    response.headers["Cache-Control"] = "public, max-age=86400"
-    response.headers["X-Content-Type-Options"] = "nosniff"
-    return response
+    return Response(path.read_bytes(), media_type=STATIC_TYPES[path.suffix],
+                    headers={"Cache-Control": "public, max-age=86400"})

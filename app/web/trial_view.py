@@ -14,7 +14,9 @@ from gaitlab.app.web.charts import Band, Curve, Marker, line_chart
 from gaitlab.pipeline.normative.sets import NormativeSet, sagittal_joint_angles_deg
 
 SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
-JOINT_LABELS = {"hip_flexion_deg": ("Hip", "flexion +, thigh to trunk"),
+# The trunk (HAT) is taken as upright (gaitlab reads no trunk markers), so the "hip" here is the
+# thigh against the vertical; the pelvis-relative hip flexion is in the clinical block.
+JOINT_LABELS = {"hip_flexion_deg": ("Hip (thigh from vertical)", "flexion +, thigh against the vertical"),
                 "knee_flexion_deg": ("Knee", "flexion +"),
                 "ankle_dorsiflexion_deg": ("Ankle", "dorsiflexion +, 0 = shank ⟂ level sole")}
 X_LABEL = "% gait cycle (0 = lead foot contact)"
@@ -113,14 +115,16 @@ def trial_charts(document: dict, documents: list[dict], normal: NormativeSet | N
 
     for channel, (joint, sign) in JOINT_LABELS.items():
         for side in ("lead", "trail"):
-            chart("Joint angles", f"joint:{side}:{channel}", f"{joint} angle, {side} limb",
-                  f"{joint.lower()} angle (°)\n{sign}", channel, side)
+            chart("Joint angles", f"joint:{side}:{channel}", f"{joint}, {side} limb",
+                  f"{joint.split(' (')[0].lower()} angle (°)\n{sign}", channel, side)
     for side in ("lead", "trail"):
         chart("Ground reaction force", f"grf:{side}:y", f"Vertical GRF, {side} foot",
               "vertical GRF (%BW)\non the body, up +", "grf_y_percent_bw", side)
         chart("Ground reaction force", f"grf:{side}:x", f"Horizontal GRF, {side} foot",
               "horizontal GRF (%BW)\non the body, forward +", "grf_x_percent_bw", side)
     for name in SEGMENTS:
+        if name == "hat":       # an assumption (upright), not a measurement: not drawn
+            continue
         if f"segment:{name}" in own:
             chart("Segment angles", f"segment:{name}", f"{name.replace('_', ' ')} angle",
                   "segment angle (°)\nfrom vertical, anticlockwise +", side=name.split("_")[0])

@@ -103,7 +103,7 @@ def test_uploader_may_upload_but_not_read_reports(served):
     c = client(served, "uploader")
     assert c.get("/web/subjects/S001").status_code == 403
     listing = c.get("/web/subjects").text
-    assert 'href="/web/subjects/S001/upload"' in listing and 'href="/web/subjects/S001"' not in listing
+    assert 'href="/web/subjects/S001/records"' in listing and 'href="/web/subjects/S001"' not in listing
     form = c.get("/web/subjects/S001/upload")
     assert form.status_code == 200 and 'enctype="multipart/form-data"' in form.text
     assert client(served, "clinician").get("/web/subjects/S001/upload").status_code == 403
@@ -136,7 +136,7 @@ def test_the_api_hands_text_html_to_the_page(served):
     headers = {"Authorization": f"Bearer {secrets['clinician']}", "Accept": "text/html"}
     r = TestClient(app).get("/subjects/S001/report", headers=headers)
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
-    assert "Subject report: S001" in r.text
+    assert "Gait report: S001" in r.text
     r = TestClient(app).get("/cohort/report", headers=headers)
     assert r.status_code == 200 and 'id="table-6-1"' in r.text
 
@@ -238,11 +238,13 @@ def test_posts_from_another_site_are_refused_even_for_a_role_that_may(served):
     evil = {"Origin": "https://evil.example"}
     admin = client(served, "admin")
     upload = admin.post("/web/subjects/S001/trials", data={"kind": "walk"}, headers=evil)
-    assert upload.status_code == 403 and "Upload from this server&#39;s own page." in upload.text
+    assert upload.status_code == 403 and "upload trials or change records from this server&#39;s own page" in upload.text
     fit = admin.post("/web/subjects/S001/fits", data={"model": "sum"}, headers=evil)
-    assert fit.status_code == 403 and "The admin role may not ask for fits." in fit.text
+    assert fit.status_code == 403 and "ask for fits from this server&#39;s own page" in fit.text
     normal = admin.post("/web/normal-sets", data={"key": "x", "subjects": "S001"}, headers=evil)
-    assert normal.status_code == 403 and "The admin role may not build normal sets." in normal.text
+    assert normal.status_code == 403 and "from this server&#39;s own page" in normal.text
+    for path in ("/web/subjects/S001/delete", "/web/trials/1/delete", "/web/subjects/S001/visits"):
+        assert admin.post(path, data={"confirm": "S001"}, headers=evil).status_code == 403, path
     same_site = admin.post("/web/normal-sets", data={"key": "x", "subjects": "NOPE"},
                            headers={"Sec-Fetch-Site": "same-origin"})
     assert same_site.status_code == 400                  # let through to the form (no such subject)

@@ -66,7 +66,10 @@ def test_trial_charts_show_every_channel_over_bands(pig):
     from gaitlab.pipeline.normative.sets import read_winter_biomac
     charts = trial_view.trial_charts(pig, [pig, pig], read_winter_biomac())
     keys = [c["key"] for c in charts]
-    assert len(keys) == 6 + 4 + 7 and "joint:lead:knee_flexion_deg" in keys and "segment:hat" in keys
+    assert len(keys) == 6 + 4 + 6 and "joint:lead:knee_flexion_deg" in keys
+    assert "segment:hat" not in keys          # the trunk is assumed upright: not drawn as a measurement
+    hip = next(c for c in charts if c["key"] == "joint:lead:hip_flexion_deg")["svg"]
+    assert "thigh against the vertical" in hip and "trunk" not in hip
     knee = next(c for c in charts if c["key"] == "joint:trail:knee_flexion_deg")["svg"]
     assert "normal-band" in knee and "TO trail" in knee and "flexion +" in knee
 

@@ -9,28 +9,16 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from gaitlab.app.api.deps import ReadSession, WriteSession, require
 from gaitlab.app.api.problems import responses
-from gaitlab.app.api.schemas import SegmentLengths, SubjectCreated, SubjectIn, SubjectList, SubjectOut
+from gaitlab.app.api.schemas import SubjectCreated, SubjectIn, SubjectList, SubjectOut, SubjectPatch
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.db.models import iso_utc
 from gaitlab.app.services.fits import subject_fits
-from gaitlab.app.services.subjects import (CODE_PATTERN, create_subject, get_subject, list_subjects, subject_trials,
+from gaitlab.app.services.subjects import (create_subject, get_subject, list_subjects, subject_trials,
                                            subject_view, update_subject)
 from gaitlab.app.services.trials import trial_view
 from gaitlab.app.services.visits import delete_subject, list_visits, visit_trial_counts, visit_view
-from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 
 router = APIRouter(tags=["subjects"], responses=responses(400, 401, 403, 422))
-
-
-class SubjectPatch(BaseModel):
-    """The fields of a subject to correct; those left out stay as they are."""
-    model_config = ConfigDict(extra="forbid")
-    id: str | None = Field(None, pattern=CODE_PATTERN.pattern,
-                           description="a new lab code (a correction)")
-    height_m: float | None = Field(None, gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)
-    mass_kg: float | None = Field(None, gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
-    segment_lengths_m: SegmentLengths | None = None
-    markers: dict[str, str] | None = Field(None, max_length=200)
 
 
 class SubjectDeleted(BaseModel):

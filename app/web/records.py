@@ -1,0 +1,227 @@
+"""The pages that change records: subjects, visits and trials (create, edit, delete) and uploads.
+
+    GET  /web/subjects/new, POST /web/subjects                     a new subject (upload role)
+    GET  /web/subjects/{code}/records (also /upload)               the subject's visits and trials,
+                                                                   with the forms below
+    POST /web/subjects/{code}/edit | /delete                       correct it | delete it (admin)
+    POST /web/subjects/{code}/visits, /visits/{id}/edit | /delete  a visit: new | edit | delete (admin)
+    POST /web/subjects/{code}/trials                               upload a trial into a visit
+    POST /web/trials/{id}/edit | /delete                           move/re-kind | delete (admin)
+
+Every change goes through the same service functions as the API (`gaitlab.app.services`) and is
+written to the audit log like the API's, with `via=web`. Deletes keep their trail (`deletions`).
+"""
+from __future__ import annotations
+
+import datetime as dt
+from urllib.parse import quote
+
+from fastapi import APIRouter, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from pydantic import ValidationError
+
+from gaitlab.app.api.schemas import SubjectIn, SubjectPatch
+from gaitlab.app.core.security import Principal, audit
+from gaitlab.app.services import visits
+from gaitlab.app.services.subjects import create_subject, get_subject, update_subject
+from gaitlab.app.services.trials import get_trial
+from gaitlab.app.web import data
+from gaitlab.app.web.access import PageRoute, PostingAdmin, PostingUploader, Uploader, render
+from gaitlab.pipeline.errors import GaitlabError
+
+router = APIRouter(prefix="/web", include_in_schema=False, route_class=PageRoute)
+STATUS = {"NotFound": 404, "Conflict": 409}
+
+
+def _records_url(code: str, message: str = "") -> str:
+    return f"/web/subjects/{quote(code, safe='')}/records" + (f"?done={quote(message)}" if message else "")
+
+
+def _refused(request: Request, principal: Principal, error: Exception, title: str) -> HTMLResponse:
+    status = error.status if isinstance(error, data.PageError) else STATUS.get(type(error).__name__, 400)
+    return render(request, "error.html", {"principal": principal, "title": title, "detail": str(error)}, status)
+
+
+def _validation_text(error: ValidationError) -> str:
+    first = error.errors()[0]
+    where = ".".join(str(p) for p in first["loc"]) or "form"
+    return f"{where}: {first['msg']}"
+
+
+def _floats(form, *names: str) -> dict:
+    out = {}
+    for name in names:
+        raw = str(form.get(name) or "").strip().replace(",", ".")
+        if raw:
+            try:
+                out[name] = float(raw)
+            except ValueError:
+                raise GaitlabError(f"{name}: {raw!r} is not a number") from None
+    return out
+
+
+def _visit_fields(form) -> visits.VisitFields:
+    raw = str(form.get("date") or "").strip()
+    try:
+        day = dt.date.fromisoformat(raw) if raw else None
+    except ValueError:
+        raise GaitlabError(f"the date {raw!r} is not a date (YYYY-MM-DD)") from None
+    return visits.VisitFields(day, str(form.get("label") or ""), str(form.get("notes") or ""))
+
+
+# ------------------------------------------------------------------ subjects
+
+@router.get("/subjects/new", response_class=HTMLResponse)
+def new_subject_form(request: Request, principal: Uploader) -> Response:
+    return render(request, "subject_new.html", {"principal": principal})
+
+
+@router.post("/subjects", response_class=HTMLResponse)
+async def new_subject(request: Request, principal: PostingUploader) -> Response:
+    form = await request.form()
+    try:
+        body = SubjectIn(id=str(form.get("code") or "").strip(), **_floats(form, "height_m", "mass_kg"))
+        with request.app.state.db.write() as session:
+            subject = create_subject(session, body.model_dump(mode="json", by_alias=True, exclude_none=True))
+            code = subject.code
+    except ValidationError as error:
+        return _refused(request, principal, GaitlabError(_validation_text(error)), "Subject not created")
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Subject not created")
+    audit(principal, "subject.create", via="web", subject=code)
+    return RedirectResponse(_records_url(code, f"Subject {code} created."), status_code=303)
+
+
+@router.get("/subjects/{code}/records", response_class=HTMLResponse)
+@router.get("/subjects/{code}/upload", response_class=HTMLResponse)
+def records_page(request: Request, code: str, principal: Uploader, done: str = "",
+                 uploaded: int | None = None) -> Response:
+    """The subject's visits and trials with the forms that change them (upload role)."""
+    with request.app.state.db.read() as session:
+        context = data.records_context(session, code)
+    if context is None:
+        return render(request, "error.html", {"principal": principal, "title": "No such subject",
+                                              "detail": f"There is no subject with the code {code!r}."}, 404)
+    message = done[:200] or (f"Trial {uploaded} received; it is processed in the background." if uploaded else None)
+    return render(request, "records.html", {"principal": principal, "message": message, **context})
+
+
+@router.post("/subjects/{code}/edit", response_class=HTMLResponse)
+async def edit_subject(request: Request, code: str, principal: PostingUploader) -> Response:
+    form = await request.form()
+    try:
+        new_code = str(form.get("code") or "").strip()
+        changes = SubjectPatch(**({"id": new_code} if new_code else {}),
+                               **_floats(form, "height_m", "mass_kg")).model_dump(exclude_unset=True)
+        with request.app.state.db.write() as session:
+            subject = update_subject(session, get_subject(session, code), changes)
+            code_now = subject.code
+    except ValidationError as error:
+        return _refused(request, principal, GaitlabError(_validation_text(error)), "Subject not changed")
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Subject not changed")
+    audit(principal, "subject.edit", via="web", subject=code_now, was=code, fields=",".join(sorted(changes)) or "-")
+    return RedirectResponse(_records_url(code_now, "Subject saved."), status_code=303)
+
+
+@router.post("/subjects/{code}/delete", response_class=HTMLResponse)
+async def delete_subject(request: Request, code: str, principal: PostingAdmin) -> Response:
+    form = await request.form()
+    if str(form.get("confirm") or "").strip() != code:
+        return _refused(request, principal, GaitlabError(
+            f"type the subject code {code!r} into the confirmation box to delete it"), "Subject not deleted")
+    try:
+        with request.app.state.db.write() as session:
+            detail = visits.delete_subject(session, principal, code)
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Subject not deleted")
+    message = f"Subject {code} deleted ({len(detail['trials'])} trials, {len(detail['fit_ids'])} fits); the trail is kept."
+    return RedirectResponse(f"/web/subjects?done={quote(message)}", status_code=303)
+
+
+# ------------------------------------------------------------------ visits
+
+@router.post("/subjects/{code}/visits", response_class=HTMLResponse)
+async def new_visit(request: Request, code: str, principal: PostingUploader) -> Response:
+    form = await request.form()
+    try:
+        with request.app.state.db.write() as session:
+            visit = visits.create_visit(session, get_subject(session, code), _visit_fields(form))
+            visit_id = visit.id
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Visit not created")
+    audit(principal, "visit.create", via="web", subject=code, visit=visit_id)
+    return RedirectResponse(_records_url(code, "Visit added."), status_code=303)
+
+
+@router.post("/subjects/{code}/visits/{visit_id}/edit", response_class=HTMLResponse)
+async def edit_visit(request: Request, code: str, visit_id: int, principal: PostingUploader) -> Response:
+    form = await request.form()
+    try:
+        with request.app.state.db.write() as session:
+            subject = get_subject(session, code)
+            visits.update_visit(session, visits.get_visit(session, subject, visit_id), _visit_fields(form))
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Visit not changed")
+    audit(principal, "visit.edit", via="web", subject=code, visit=visit_id)
+    return RedirectResponse(_records_url(code, "Visit saved."), status_code=303)
+
+
+@router.post("/subjects/{code}/visits/{visit_id}/delete", response_class=HTMLResponse)
+async def delete_visit(request: Request, code: str, visit_id: int, principal: PostingAdmin) -> Response:
+    try:
+        with request.app.state.db.write() as session:
+            subject = get_subject(session, code)
+            visits.delete_visit(session, principal, subject, visits.get_visit(session, subject, visit_id))
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Visit not deleted")
+    return RedirectResponse(_records_url(code, "Visit deleted."), status_code=303)
+
+
+# ------------------------------------------------------------------ trials
+
+@router.post("/subjects/{code}/trials", response_class=HTMLResponse)
+async def upload_trial(request: Request, code: str, principal: PostingUploader) -> Response:
+    form = await request.form()
+    upload, kind = form.get("file"), str(form.get("kind") or "walk")
+    visit_id = data.int_or_none(form.get("visit_id"))
+    try:
+        trial_id, visit_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind, visit_id)
+    except data.PageError as error:
+        return _refused(request, principal, error, "Upload refused")
+    finally:
+        if hasattr(upload, "close"):
+            await upload.close()
+    audit(principal, "trial.upload", via="web", subject=code, trial=trial_id, visit=visit_id)
+    return RedirectResponse(f"/web/subjects/{quote(code, safe='')}/records?uploaded={trial_id}", status_code=303)
+
+
+@router.post("/trials/{trial_id}/edit", response_class=HTMLResponse)
+async def edit_trial(request: Request, trial_id: int, principal: PostingUploader) -> Response:
+    form = await request.form()
+    kind = str(form.get("kind") or "") or None
+    visit_id, target = data.int_or_none(form.get("visit_id")), str(form.get("subject") or "").strip()
+    try:
+        with request.app.state.db.write() as session:
+            trial = get_trial(session, trial_id)
+            other = get_subject(session, target) if target else None
+            visits.edit_trial(session, trial, kind=kind, visit_id=None if other else visit_id, subject=other)
+            code = data.subject_code(session, trial.subject_id)
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Trial not changed")
+    audit(principal, "trial.edit", via="web", trial=trial_id, subject=code, visit=visit_id, kind=kind)
+    return RedirectResponse(_records_url(code, f"Trial {trial_id} saved."), status_code=303)
+
+
+@router.post("/trials/{trial_id}/delete", response_class=HTMLResponse)
+async def delete_trial(request: Request, trial_id: int, principal: PostingAdmin) -> Response:
+    try:
+        with request.app.state.db.write() as session:
+            trial = get_trial(session, trial_id)
+            code = data.subject_code(session, trial.subject_id)
+            visits.delete_trial(session, principal, trial)
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Trial not deleted")
+    return RedirectResponse(_records_url(code, f"Trial {trial_id} deleted; its file's hash is kept in the trail."),
+                            status_code=303)
