@@ -72,8 +72,9 @@ SUMMARY_LINES = (("segment_angle_deg", "segment angles", "°"), ("joint_centre_m
 
 def summary_text(document: dict, elapsed_s: float, output: str | None) -> str:
     """What a person reads at the end of a fit (the JSON holds everything)."""
-    lines = [f"gaitlab fit: done in {_clock(elapsed_s)} — {document.get('model', '?')} model, "
-             f"subject {document.get('subject_id', '?')}, trial {str(document.get('trial_sha256', ''))[:12]}"]
+    trial = str(document.get("trial_sha256", ""))[:12]
+    lines = [(f"gaitlab fit: done in {_clock(elapsed_s)} — {document.get('model', '?')} model, "
+              f"subject {document.get('subject_id', '?')}, trial {trial}")]
     summary = document.get("summary") or {}
     for key, label, unit in SUMMARY_LINES:
         value = summary.get(key)

@@ -13,6 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from gaitlab.app.cli import fit  # the same code path as `gaitlab fit` (whatever it composes)
 from gaitlab.app.cli.demo import STATIC, WALK
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -25,8 +26,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from gaitlab.app.cli import fit  # the same code path as `gaitlab fit` (whatever it composes)
-
     if not WALK.exists() or not STATIC.exists():
         raise GaitlabError(f"the demo trial {WALK} is missing; reinstall from a full checkout")
     started = time.monotonic()

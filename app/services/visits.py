@@ -16,6 +16,9 @@ audit log line; the files themselves stay in the content store.
 from __future__ import annotations
 
 import re
+import resource
+import subprocess
+import sys
 from dataclasses import dataclass
 from datetime import date, datetime, timezone
 from pathlib import Path
@@ -31,10 +34,9 @@ from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
 from gaitlab.app.services.subjects import Conflict, NotFound, get_subject
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.isolation import IsolatedFailure, run_isolated
 
 LABEL_MAX, NOTES_MAX = 120, 4000
-DATE_READ_MEMORY_BYTES = 1 << 30     # ezc3d reads the whole file; uploads are ≤ a few hundred MB
+DATE_READ_MEMORY_BYTES = 2 << 30     # the child's address space: interpreter + ezc3d + the whole file
 # Where C3D writers keep the recording date (group, parameter); the first readable one wins.
 DATE_PARAMETERS = (("TRIAL", "DATE"), ("SUBJECTS", "DATE"), ("PROCESSING", "DATE"),
                    ("MANUFACTURER", "DATE"), ("EVENT_CONTEXT", "DATE"))
@@ -108,14 +110,14 @@ def visit_name(visit: Visit) -> str:
     return f"{visit.visit_date.isoformat()}{' · ' + visit.label if visit.label else ''}"
 
 
-def delete_visit(session: Session, principal: Principal, subject: Subject, visit: Visit) -> None:
+def delete_visit(session: Session, principal: Principal, subject: Subject, visit: Visit, via: str = "api") -> None:
     """Delete an empty visit (a visit with trials: Conflict; move or delete them first)."""
     count = session.scalar(select(func.count()).select_from(Trial).where(Trial.visit_id == visit.id))
     if count:
         raise Conflict(f"visit {visit.id} ({visit_name(visit)}) still has {count} trial(s); move "
                        "them to another visit or delete them first")
     _record(session, principal, "visit", subject.code,
-            {"visit_id": visit.id, "date": visit.visit_date.isoformat(), "label": visit.label})
+            {"visit_id": visit.id, "date": visit.visit_date.isoformat(), "label": visit.label}, via)
     session.delete(visit)
     session.flush()
 
@@ -128,8 +130,8 @@ def _today() -> date:
 
 def c3d_date(path: str) -> date | None:
     """The recording date a C3D file's parameters give (`DATE_PARAMETERS`), else None.
-    Runs ezc3d on an uploaded file: call it through `file_date` (isolated child)."""
-    import ezc3d  # deferred: loaded in the isolated child only
+    Runs ezc3d on an uploaded file: the service calls it through `file_date` (a child process)."""
+    import ezc3d  # deferred: loaded in the child process only
     parameters = ezc3d.c3d(path)["parameters"]
     for group, name in DATE_PARAMETERS:
         value = (parameters.get(group) or {}).get(name)
@@ -165,14 +167,27 @@ def _date_or_none(year: int, month: int, day: int) -> date | None:
 
 
 def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date | None:
-    """The stored file's recording date (C3D only; a Nexus CSV export carries none)."""
+    """The stored file's recording date (C3D only; a Nexus CSV export carries none), read by a
+    fresh interpreter (`python -m gaitlab.app.services.visits PATH`): never a fork of the API
+    process, whose other threads may hold locks, and ezc3d never runs in it. Limited in time and
+    memory; an unreadable file gives None (its processing fails later, saying why)."""
     if trial.file_format != "c3d":
         return None
     path = Path(storage.path_for(trial.sha256))
     try:
-        return run_isolated(c3d_date, str(path), timeout_s=timeout_s, memory_bytes=DATE_READ_MEMORY_BYTES)
-    except (GaitlabError, IsolatedFailure):   # an unreadable file fails in processing, saying why
+        done = subprocess.run([sys.executable, "-m", "gaitlab.app.services.visits", str(path)], check=False,
+                              capture_output=True, text=True, timeout=timeout_s, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
         return None
+    answer = done.stdout.strip()
+    return date.fromisoformat(answer) if done.returncode == 0 and answer else None
+
+
+def _print_c3d_date(path: str) -> None:
+    """The child's side of `file_date`: limit memory, read, print the date (or nothing)."""
+    resource.setrlimit(resource.RLIMIT_AS, (DATE_READ_MEMORY_BYTES, DATE_READ_MEMORY_BYTES))
+    day = c3d_date(path)
+    print(day.isoformat() if day else "")
 
 
 def place_trial(session: Session, subject: Subject, trial: Trial, visit_id: int | None,
@@ -244,14 +259,14 @@ def _trial_record(trial: Trial) -> dict:
             "kind": trial.kind, "visit_id": trial.visit_id}
 
 
-def delete_trial(session: Session, principal: Principal, trial: Trial) -> None:
+def delete_trial(session: Session, principal: Principal, trial: Trial, via: str = "api") -> None:
     subject = session.get(Subject, trial.subject_id)
-    _record(session, principal, "trial", subject.code, _trial_record(trial))
+    _record(session, principal, "trial", subject.code, _trial_record(trial), via)
     session.delete(trial)
     session.flush()
 
 
-def delete_subject(session: Session, principal: Principal, code: str) -> dict:
+def delete_subject(session: Session, principal: Principal, code: str, via: str = "api") -> dict:
     """Delete a subject with its visits, trials, fits and stored reports; returns the trail."""
     subject = get_subject(session, code)
     trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id)))
@@ -259,7 +274,7 @@ def delete_subject(session: Session, principal: Principal, code: str) -> dict:
     detail = {"trials": [_trial_record(t) for t in trials], "fit_ids": fits,
               "visits": [visit_view(v) for v in list_visits(session, subject)],
               "height_m": subject.height_m, "mass_kg": subject.mass_kg}
-    _record(session, principal, "subject", subject.code, detail)
+    _record(session, principal, "subject", subject.code, detail, via)
     session.execute(delete(Trial).where(Trial.subject_id == subject.id))
     session.execute(delete(Visit).where(Visit.subject_id == subject.id))
     session.delete(subject)        # fits and stored reports go with it (ON DELETE CASCADE)
@@ -267,13 +282,17 @@ def delete_subject(session: Session, principal: Principal, code: str) -> dict:
     return detail
 
 
-def _record(session: Session, principal: Principal, kind: str, code: str, detail: dict) -> None:
+def _record(session: Session, principal: Principal, kind: str, code: str, detail: dict, via: str) -> None:
     session.add(Deletion(kind=kind, subject_code=code, detail=detail, token_id=principal.token_id,
                          role=principal.role.value))
     hashes = ",".join(t["sha256"] for t in detail.get("trials", [])) or detail.get("sha256", "")
-    audit(principal, f"{kind}.delete", subject=code, sha256=hashes or "-",
+    audit(principal, f"{kind}.delete", via=via, subject=code, sha256=hashes or "-",
           **{k: v for k, v in detail.items() if k in ("trial_id", "visit_id")})
 
 
 def list_deletions(session: Session, limit: int = 200) -> list[Deletion]:
     return list(session.scalars(select(Deletion).order_by(Deletion.id.desc()).limit(limit)))
+
+
+if __name__ == "__main__":         # the child process of `file_date`
+    _print_c3d_date(sys.argv[1])

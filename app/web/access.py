@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import hashlib
 import time
-from datetime import datetime, timezone
+from datetime import datetime, UTC
 from pathlib import Path
-from typing import Annotated, Callable
+from typing import Annotated
+from collections.abc import Callable
 from urllib.parse import quote, urlsplit
 
 from fastapi import Depends, Request
@@ -179,7 +180,7 @@ templates.env.globals["static_url"] = _static_url
 
 def render(request: Request, name: str, context: dict, status: int = 200) -> HTMLResponse:
     principal = context.get("principal")
-    base = {"version": _version(), "now": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    base = {"version": _version(), "now": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
             "can_read_reports": bool(principal and principal.can("read_reports")),
             "can_upload": bool(principal and principal.can("upload")),
             "can_admin": bool(principal and principal.can("admin"))}

@@ -139,7 +139,7 @@ class ReportChoice:
     normal_key: str = DEFAULT_NORMAL
 
     @classmethod
-    def from_query(cls, query) -> "ReportChoice":
+    def from_query(cls, query) -> ReportChoice:
         return cls(int_or_none(query.get("visit")), int_or_none(query.get("compare")),
                    int_or_none(query.get("trial")), int_or_none(query.get("fit")),
                    str(query.get("normal") or DEFAULT_NORMAL)[:80])

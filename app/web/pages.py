@@ -1,23 +1,20 @@
-"""The clinician's HTML pages, under /web (docs/web.md).
+"""The clinician's HTML pages, under /web (docs/web.md); the record pages are in `records`.
 
     GET  /web                       → the subjects list (or the sign-in page)
-    GET  /web/sign-in, POST         sign in with an API token → signed session cookie
-    POST /web/sign-out              clear the cookie
+    GET  /web/sign-in, POST         sign in with an API token → signed session cookie (audited)
+    POST /web/sign-out              clear the cookie (audited)
     GET  /web/subjects?q=           searchable list: trials by state, fits, running fit jobs
-    GET  /web/subjects/{code}       subject report (?trial=, ?fit=, ?normal=): curves, fit, tables
-    GET  /web/subjects/{code}/upload, POST /web/subjects/{code}/trials   upload (uploader/admin only)
+    GET  /web/subjects/{code}       report (?visit=, ?compare=, ?trial=, ?fit=, ?normal=): the visit's
+                                    clinical summary, a second visit overlaid, the model-fit detail
     POST /web/subjects/{code}/fits  ask for a fit (roles with `fit`) → its progress page
     GET  /web/cohort                cohort report: Tables 6.1–6.3, 6.5, Figures 6.15–6.17
     GET  /web/normal-sets, POST     the normal sets; an admin builds a lab's own from subjects' trials
     GET  /web/jobs/{id}, /web/jobs/{id}.json   job progress (the page polls the JSON)
     GET  /web/static/{name}         the shipped CSS/JS (nothing is fetched from elsewhere)
 
-Roles as on the API (gaitlab.app.core.security.PERMISSIONS): reports need `read_reports` (admin, clinician, ci),
-uploads `upload` (admin, uploader). Signed out → 303 to the sign-in page. Every page is answered
-with a strict Content-Security-Policy (self only), `Cache-Control: no-store` (patient data) and a
-`Server-Timing: app;dur=<ms>` header giving the server's time for the page.
-`subject_report_page` and `cohort_report_page` are what the API's report routes call when the
-client asks for text/html.
+Sign-in and roles are the dependencies of `gaitlab.app.web.access` (the API's permissions); every
+answer gets its headers there (`PageRoute`). `subject_report_page` and `cohort_report_page` are what
+the API's report routes call when the client asks for text/html.
 """
 from __future__ import annotations
 
@@ -31,9 +28,8 @@ from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Resp
 
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.web import data, normal_sets, session_cookie
-from gaitlab.app.web.access import (PageRoute, PostingAdmin, PostingFitter, PostingUploader,
-                                    ReportReader, Uploader, WebUser, page_headers, render, same_origin,
-                                    session_key, signed_in, web_principal)
+from gaitlab.app.web.access import (PageRoute, PostingAdmin, PostingFitter, ReportReader, WebUser, page_headers, render, same_origin,
+                                    session_key, web_principal)
 from gaitlab.pipeline.errors import GaitlabError
 
 HERE = Path(__file__).resolve().parent

@@ -133,7 +133,7 @@ async def delete_subject(request: Request, code: str, principal: PostingAdmin) -
             f"type the subject code {code!r} into the confirmation box to delete it"), "Subject not deleted")
     try:
         with request.app.state.db.write() as session:
-            detail = visits.delete_subject(session, principal, code)
+            detail = visits.delete_subject(session, principal, code, via="web")
     except GaitlabError as error:
         return _refused(request, principal, error, "Subject not deleted")
     message = f"Subject {code} deleted ({len(detail['trials'])} trials, {len(detail['fit_ids'])} fits); the trail is kept."
@@ -173,7 +173,7 @@ async def delete_visit(request: Request, code: str, visit_id: int, principal: Po
     try:
         with request.app.state.db.write() as session:
             subject = get_subject(session, code)
-            visits.delete_visit(session, principal, subject, visits.get_visit(session, subject, visit_id))
+            visits.delete_visit(session, principal, subject, visits.get_visit(session, subject, visit_id), via="web")
     except GaitlabError as error:
         return _refused(request, principal, error, "Visit not deleted")
     return RedirectResponse(_records_url(code, "Visit deleted."), status_code=303)
@@ -220,7 +220,7 @@ async def delete_trial(request: Request, trial_id: int, principal: PostingAdmin)
         with request.app.state.db.write() as session:
             trial = get_trial(session, trial_id)
             code = data.subject_code(session, trial.subject_id)
-            visits.delete_trial(session, principal, trial)
+            visits.delete_trial(session, principal, trial, via="web")
     except GaitlabError as error:
         return _refused(request, principal, error, "Trial not deleted")
     return RedirectResponse(_records_url(code, f"Trial {trial_id} deleted; its file's hash is kept in the trail."),

@@ -149,8 +149,11 @@ def test_subject_report_in_the_browser(server, browser):
     sign_in(page, server, "clinician")
     page.screenshot(path=str(ARTEFACTS / "subjects.png"), full_page=True)
     page.click("text=S001")
+    page.wait_for_selector("#clinical-summary figure.chart")
+    page.click("#detail > summary")                 # the thesis's detail sits behind its summary line
     page.wait_for_selector("#rms-table")
-    assert page.locator("figure.chart svg").count() >= 17 + 20
+    assert page.locator("#clinical-summary figure.chart svg").count() >= 4
+    assert page.locator("#detail figure.chart svg").count() >= 16 + 20
     assert page.locator("#stick-strip polyline.stick.model").count() == 8
     assert page.locator("#normal-source").inner_text().startswith("Normal band: Winter")
     # numbers: the JSON report and the page agree
@@ -252,7 +255,7 @@ def test_access_control_in_the_browser(server, browser):
     uploader = browser.new_page()
     sign_in(uploader, server, "uploader")
     response = uploader.goto(server["base"] + "/web/subjects/S001")
-    assert response.status == 403 and "may not read subject reports" in uploader.content()
+    assert response.status == 403 and "may not read reports" in uploader.content()
     uploader.close()
 
 
@@ -262,12 +265,12 @@ def test_upload_through_the_page_is_processed_and_reported(server, browser):
     page = browser.new_page()
     watch = Watch(page, server["base"])
     sign_in(page, server, "uploader")
-    page.click('a[href="/web/subjects/S002/upload"]')
+    page.click('a[href="/web/subjects/S002/records"]')
     page.set_input_files('input[name="file"]', str(seed.REPO / "tests" / "data" / "PlugInC3D.c3d"))
     page.click('form.upload button[type="submit"]')
-    page.wait_for_url("**/web/subjects/S002/upload?uploaded=*")
+    page.wait_for_url("**/web/subjects/S002/records?uploaded=*")
     assert "received" in page.locator(".notice").inner_text()
-    row = page.locator("#trial-list tr", has_text="PlugInC3D.c3d")
+    row = page.locator("tr[data-trial]", has_text="PlugInC3D.c3d")
     deadline = time.monotonic() + 90
     while "processed" not in row.inner_text() and "failed" not in row.inner_text():
         assert time.monotonic() < deadline, "the worker did not process the upload in 90 s"
@@ -282,7 +285,7 @@ def test_upload_through_the_page_is_processed_and_reported(server, browser):
     sign_in(clinician, server, "clinician")
     clinician.goto(server["base"] + "/web/subjects/S002")
     trial_row = clinician.locator("#trial-list tr", has_text="PlugInC3D.c3d")
-    trial_row.locator("a", has_text="show").click()
+    trial_row.locator("a", has_text="model-fit detail").click()
     clinician.wait_for_selector("#chart-joint-lead-knee-flexion-deg")
     assert "PlugInC3D.c3d" in clinician.locator(".header-block").inner_text()
     clinician.close()
@@ -311,15 +314,16 @@ def test_a_fit_asked_for_on_the_page_runs_and_reports(server, browser):
         uploader.set_input_files('input[name="file"]', str(seed.REPO / "tests" / "data" / name))
         uploader.select_option('select[name="kind"]', kind)
         uploader.click('form.upload button[type="submit"]')
-        uploader.wait_for_url("**/web/subjects/E2E/upload?uploaded=*")
+        uploader.wait_for_url("**/web/subjects/E2E/records?uploaded=*")
     for name in ("PiG_Calibration3_FF.c3d", "PiG_Motion3_FF.c3d"):
-        assert "processed" in _wait_for_state(uploader, uploader.locator("#trial-list tr", has_text=name))
+        assert "processed" in _wait_for_state(uploader, uploader.locator("tr[data-trial]", has_text=name))
     uploader.close()
 
     page = browser.new_page()
     watch = Watch(page, server["base"])
     sign_in(page, server, "clinician")
     page.goto(server["base"] + "/web/subjects/E2E")
+    page.click("#detail > summary")
     page.click("form.ask-fit button[type=submit]")
     page.wait_for_url("**/web/jobs/*")
     state = page.locator("#job-state")
@@ -352,3 +356,100 @@ def test_a_fit_asked_for_on_the_page_runs_and_reports(server, browser):
     page.screenshot(path=str(ARTEFACTS / "fitted-report.png"), full_page=True)
     watch.clean()
     page.close()
+
+
+def _curve_data(page, chart_id: str, css: str) -> np.ndarray:
+    """A chart's curve of the given CSS class (e.g. 'curve left') turned back into data."""
+    raw = page.evaluate("""([id, css]) => {
+        const svg = document.querySelector('#' + id + ' svg');
+        const line = [...svg.querySelectorAll('polyline')].find(p => p.getAttribute('class') === css);
+        return {a: Object.assign({}, svg.dataset), points: line.getAttribute('points')};
+    }""", [chart_id, css])
+    a = {k: float(v) for k, v in raw["a"].items()}
+    xy = np.array([[float(v) for v in p.split(",")] for p in raw["points"].split()])
+    x = a["x0"] + (xy[:, 0] - a["px0"]) / (a["px1"] - a["px0"]) * (a["x1"] - a["x0"])
+    y = a["y0"] + (xy[:, 1] - a["py0"]) / (a["py1"] - a["py0"]) * (a["y1"] - a["y0"])
+    return np.column_stack([x, y])
+
+
+def test_visits_overlay_and_records_on_real_trials(server, browser):
+    """An admin creates a subject and two visits on the pages, uploads a real trial into each, the
+    worker processes them; the clinician's report shows the latest visit (left red, right green,
+    the curves' pixels = the trial document's clinical means) and overlays the other visit with the
+    differences; then a trial is moved and one deleted on the records page."""
+    page = browser.new_page(viewport={"width": 1366, "height": 900})
+    watch = Watch(page, server["base"])
+    sign_in(page, server, "admin")
+    page.click("text=New subject")
+    page.fill('input[name="code"]', "VIS1")
+    page.fill('input[name="height_m"]', "1.76")
+    page.fill('input[name="mass_kg"]', "74")
+    page.click('form.record-form button[type="submit"]')
+    page.wait_for_url("**/web/subjects/VIS1/records*")
+    for day, label in (("2026-01-12", "pre-op"), ("2026-07-01", "post-op")):
+        page.fill('#new-visit input[name="date"]', day)
+        page.fill('#new-visit input[name="label"]', label)
+        page.fill('#new-visit input[name="notes"]', f"{label}: barefoot, self-selected speed")
+        page.click('#new-visit button[type="submit"]')
+        page.wait_for_url("**/records?done=*")
+    uploads = (("walk.c3d", "2026-01-12 · pre-op"), ("PiG_Motion3_FF.c3d", "2026-07-01 · post-op"))
+    for name, visit in uploads:
+        page.set_input_files('input[name="file"]', str(seed.REPO / "tests" / "data" / name))
+        page.select_option('#upload-form select[name="visit_id"]', label=visit)
+        page.click('form.upload button[type="submit"]')
+        page.wait_for_url("**/records?uploaded=*")
+    for name, _ in uploads:
+        assert "processed" in _wait_for_state(page, page.locator("tr[data-trial]", has_text=name))
+    page.screenshot(path=str(ARTEFACTS / "records.png"), full_page=True)
+    watch.clean()
+    page.close()
+
+    report = browser.new_page(viewport={"width": 1366, "height": 900})
+    watch = Watch(report, server["base"])
+    sign_in(report, server, "clinician")
+    report.goto(server["base"] + "/web/subjects/VIS1")
+    assert "post-op" in report.locator("#clinical-summary h2").inner_text()
+    assert report.locator("#joint-lines").count() == 1 and report.locator("#out-of-band tr").count() > 2
+    subject = api_get(server, "/subjects/VIS1")
+    post_trial = next(t for t in subject["trials"] if t["visit_id"] == max(v["visit_id"] for v in subject["visits"]))
+    clinical = api_get(server, f"/trials/{post_trial['trial_id']}")["result"]["clinical"]
+    for side, css in (("left", "curve left"), ("right", "curve right")):
+        drawn = _curve_data(report, "clinical-knee-flexion-deg", css)
+        mean = np.array(clinical["sides"][side]["curves"]["knee_flexion_deg"]["mean"], float)
+        assert np.allclose(drawn[:, 0], clinical["percent"], atol=0.05)
+        assert np.allclose(drawn[:, 1], mean, atol=0.05), side
+    colours = report.evaluate("""() => {
+        const s = id => getComputedStyle(document.querySelector('#clinical-knee-flexion-deg polyline.' + id)).stroke;
+        return [s('left'), s('right')]; }""")
+    assert colours == ["rgb(198, 40, 40)", "rgb(46, 125, 50)"]                 # left red, right green
+    report.screenshot(path=str(ARTEFACTS / "visit-report.png"), full_page=True)
+    report.select_option('select[name="compare"]', label="2026-01-12 · pre-op")
+    report.click('#visit-choice button[type="submit"]')
+    report.wait_for_selector("#differences")
+    assert "pre-op against 2026-07-01 · post-op" in report.locator("#comparison h2").inner_text()
+    assert report.locator("#differences tbody tr").count() >= 3
+    assert report.locator("#compare-left-knee-flexion-deg polyline.curve.second").count() >= 1
+    report.locator("#comparison").screenshot(path=str(ARTEFACTS / "visit-overlay.png"))
+    assert report.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    watch.clean()
+    report.close()
+
+    admin = browser.new_page(viewport={"width": 1366, "height": 900})
+    watch = Watch(admin, server["base"])
+    sign_in(admin, server, "admin")
+    admin.goto(server["base"] + "/web/subjects/VIS1/records")
+    row = admin.locator("tr[data-trial]", has_text="walk.c3d")
+    row.locator('select[name="visit_id"]').select_option(label="2026-07-01 · post-op")
+    row.locator('button', has_text="Save").click()
+    admin.wait_for_url("**/records?done=*")
+    post = admin.locator('div.visit', has_text="post-op")
+    assert post.locator("tr[data-trial]").count() == 2
+    admin.locator("tr[data-trial]", has_text="walk.c3d").locator("button.danger").click()
+    admin.wait_for_url("**/records?done=*")
+    assert "deleted" in admin.locator(".notice").inner_text()
+    assert admin.locator("tr[data-trial]", has_text="walk.c3d").count() == 0
+    trail = httpx.get(server["base"] + "/deletions", headers={"Authorization": "Bearer " + server["secrets"]["admin"]}).json()
+    assert trail[0]["kind"] == "trial" and trail[0]["detail"]["file_name"] == "walk.c3d" and len(trail[0]["detail"]["sha256"]) == 64
+    admin.screenshot(path=str(ARTEFACTS / "records-after.png"), full_page=True)
+    watch.clean()
+    admin.close()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel
 
 from gaitlab.app.api.deps import ReadSession, WriteSession, require
 from gaitlab.app.api.problems import responses

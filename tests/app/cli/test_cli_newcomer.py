@@ -40,7 +40,7 @@ def test_version_and_help_everywhere(capsys):
 def test_regress_with_no_matching_fit_fails_with_a_junit_failure(tmp_path):
     settings = fast_settings(tmp_path / "data", f"sqlite:///{tmp_path / 'db.sqlite3'}")
     junit = tmp_path / "out.xml"
-    run = subprocess.run([*GAITLAB, "regress", "--subject", "NOPE", "--junit", str(junit)],
+    run = subprocess.run([*GAITLAB, "regress", "--subject", "NOPE", "--junit", str(junit)], check=False,
                          env=service_env(settings), cwd=REPO, capture_output=True, text=True, timeout=120)
     assert run.returncode == 1, run.stdout + run.stderr
     assert "0 passed, 1 failed" in run.stdout and "no stored fit matches subject_id=NOPE" in run.stdout
