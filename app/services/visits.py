@@ -32,7 +32,8 @@ from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
-from gaitlab.app.services.subjects import Conflict, NotFound, get_subject
+from gaitlab.app.core.errors import BadRequest, Conflict, NotFound
+from gaitlab.app.services.subjects import get_subject
 from gaitlab.pipeline.errors import GaitlabError
 
 LABEL_MAX, NOTES_MAX = 120, 4000
@@ -55,7 +56,7 @@ def _clean(fields: VisitFields) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if fields.visit_date is not None:
         if not date(1900, 1, 1) <= fields.visit_date <= date.today().replace(year=date.today().year + 1):
-            raise GaitlabError(f"the visit date {fields.visit_date} is not plausible")
+            raise BadRequest(f"the visit date {fields.visit_date} is not plausible")
         out["visit_date"] = fields.visit_date
     if fields.label is not None:
         out["label"] = fields.label.strip()[:LABEL_MAX]
@@ -242,7 +243,7 @@ def edit_trial(session: Session, trial: Trial, *, kind: str | None = None,
     another subject it joins `visit_id` of that subject, else that subject's latest visit."""
     if kind is not None:
         if kind not in ("static", "walk"):
-            raise GaitlabError(f"kind must be static or walk, not {kind!r}")
+            raise BadRequest(f"kind must be static or walk, not {kind!r}")
         trial.kind = kind
     if subject is not None and subject.id != trial.subject_id:
         trial.subject_id = subject.id

@@ -26,6 +26,7 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 
+from gaitlab.app.core.errors import status_of
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.web import data, normal_sets, session_cookie
 from gaitlab.app.web.access import (PageRoute, PostingAdmin, PostingFitter, ReportReader, WebUser, page_headers, render, same_origin,
@@ -139,8 +140,8 @@ async def ask_for_fit(request: Request, code: str, principal: PostingFitter) -> 
     model, trial_id = str(form.get("model") or "sum"), data.int_or_none(form.get("trial_id"))
     try:
         job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id)
-    except data.PageError as error:
-        return _error(request, principal, error.status, "Fit refused", str(error))
+    except GaitlabError as error:
+        return _error(request, principal, status_of(error), "Fit refused", str(error))
     audit(principal, "fit.request", via="web", subject=code, model=model, trial=trial_id, job=job_id)
     return RedirectResponse(f"/web/jobs/{job_id}", status_code=303)
 
@@ -184,7 +185,7 @@ async def build_normal_set(request: Request, principal: PostingAdmin) -> Respons
             normal = normal_sets.build_lab_set(session, codes, key, title)
         normal_sets.save_lab_set(request.app.state.settings.data_dir, normal)
     except GaitlabError as error:
-        return _normal_sets_page(request, principal, str(error), 400)
+        return _normal_sets_page(request, principal, str(error), status_of(error))
     audit(principal, "normal_set.build", via="web", key=normal.key, subjects=len(codes))
     return RedirectResponse("/web/normal-sets", status_code=303)
 

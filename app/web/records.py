@@ -22,6 +22,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import ValidationError
 
 from gaitlab.app.api.schemas import SubjectIn, SubjectPatch
+from gaitlab.app.core.errors import BadRequest, status_of
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.services import visits
 from gaitlab.app.services.subjects import create_subject, get_subject, update_subject
@@ -31,16 +32,15 @@ from gaitlab.app.web.access import PageRoute, PostingAdmin, PostingUploader, Upl
 from gaitlab.pipeline.errors import GaitlabError
 
 router = APIRouter(prefix="/web", include_in_schema=False, route_class=PageRoute)
-STATUS = {"NotFound": 404, "Conflict": 409}
 
 
 def _records_url(code: str, message: str = "") -> str:
     return f"/web/subjects/{quote(code, safe='')}/records" + (f"?done={quote(message)}" if message else "")
 
 
-def _refused(request: Request, principal: Principal, error: Exception, title: str) -> HTMLResponse:
-    status = error.status if isinstance(error, data.PageError) else STATUS.get(type(error).__name__, 400)
-    return render(request, "error.html", {"principal": principal, "title": title, "detail": str(error)}, status)
+def _refused(request: Request, principal: Principal, error: GaitlabError, title: str) -> HTMLResponse:
+    return render(request, "error.html", {"principal": principal, "title": title, "detail": str(error)},
+                  status_of(error))
 
 
 def _validation_text(error: ValidationError) -> str:
@@ -57,7 +57,7 @@ def _floats(form, *names: str) -> dict:
             try:
                 out[name] = float(raw)
             except ValueError:
-                raise GaitlabError(f"{name}: {raw!r} is not a number") from None
+                raise BadRequest(f"{name}: {raw!r} is not a number") from None
     return out
 
 
@@ -66,7 +66,7 @@ def _visit_fields(form) -> visits.VisitFields:
     try:
         day = dt.date.fromisoformat(raw) if raw else None
     except ValueError:
-        raise GaitlabError(f"the date {raw!r} is not a date (YYYY-MM-DD)") from None
+        raise BadRequest(f"the date {raw!r} is not a date (YYYY-MM-DD)") from None
     return visits.VisitFields(day, str(form.get("label") or ""), str(form.get("notes") or ""))
 
 
@@ -86,7 +86,7 @@ async def new_subject(request: Request, principal: PostingUploader) -> Response:
             subject = create_subject(session, body.model_dump(mode="json", by_alias=True, exclude_none=True))
             code = subject.code
     except ValidationError as error:
-        return _refused(request, principal, GaitlabError(_validation_text(error)), "Subject not created")
+        return _refused(request, principal, BadRequest(_validation_text(error)), "Subject not created")
     except GaitlabError as error:
         return _refused(request, principal, error, "Subject not created")
     audit(principal, "subject.create", via="web", subject=code)
@@ -118,7 +118,7 @@ async def edit_subject(request: Request, code: str, principal: PostingUploader) 
             subject = update_subject(session, get_subject(session, code), changes)
             code_now = subject.code
     except ValidationError as error:
-        return _refused(request, principal, GaitlabError(_validation_text(error)), "Subject not changed")
+        return _refused(request, principal, BadRequest(_validation_text(error)), "Subject not changed")
     except GaitlabError as error:
         return _refused(request, principal, error, "Subject not changed")
     audit(principal, "subject.edit", via="web", subject=code_now, was=code, fields=",".join(sorted(changes)) or "-")
@@ -129,7 +129,7 @@ async def edit_subject(request: Request, code: str, principal: PostingUploader) 
 async def delete_subject(request: Request, code: str, principal: PostingAdmin) -> Response:
     form = await request.form()
     if str(form.get("confirm") or "").strip() != code:
-        return _refused(request, principal, GaitlabError(
+        return _refused(request, principal, BadRequest(
             f"type the subject code {code!r} into the confirmation box to delete it"), "Subject not deleted")
     try:
         with request.app.state.db.write() as session:
@@ -188,7 +188,7 @@ async def upload_trial(request: Request, code: str, principal: PostingUploader) 
     visit_id = data.int_or_none(form.get("visit_id"))
     try:
         trial_id, visit_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind, visit_id)
-    except data.PageError as error:
+    except GaitlabError as error:
         return _refused(request, principal, error, "Upload refused")
     finally:
         if hasattr(upload, "close"):
