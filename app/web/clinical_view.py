@@ -21,7 +21,6 @@ from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.normative.sets import NormativeSet
 
 SIDES = ("left", "right")
-SIDE_CSS = {"left": "left", "right": "right"}
 X_LABEL = "% gait cycle (0 and 100 = foot contact)"
 TITLES = {"pelvis_tilt_deg": ("Pelvis tilt", "pelvis tilt (°)\nanterior +"),
           "hip_flexion_deg": ("Hip flexion", "hip angle (°)\nthigh to pelvis, flexion +"),
@@ -66,6 +65,17 @@ def _mean_sd(clinical: ClinicalDoc, side: str, channel: str) -> tuple[np.ndarray
     return _array(curve.mean), None if curve.sd is None else _array(curve.sd), curve.n_cycles
 
 
+def _drawn(clinical: ClinicalDoc, side: str, channel: str, percent: np.ndarray, label: str,
+           css: str) -> tuple[list[Band], Curve] | None:
+    """A side's mean curve (labelled `label` + its cycle count) and its ±1 SD band (if it has one)."""
+    found = _mean_sd(clinical, side, channel)
+    if found is None:
+        return None
+    mean, sd, n = found
+    bands = [] if sd is None else [Band(f"{label} ±1 SD", percent, mean - sd, mean + sd, f"{side}-band{css}")]
+    return bands, Curve(f"{label} ({n} cycle{'s' if n != 1 else ''})", percent, mean, f"{side}{css}")
+
+
 def _normal_band(normal: NormativeSet | None, channel: str, percent: np.ndarray) -> list[Band]:
     if normal is None or channel not in normal.bands:
         return []
@@ -91,7 +101,7 @@ def _outside_curve(percent, mean, oob: dict | None, side: str) -> list[Curve]:
     mask = np.array(oob["outside"], dtype=bool)
     y = np.where(mask, mean, np.nan)
     return [Curve(f"{side}: outside the normal band ({oob['percent_outside']:.0f} % of the cycle)",
-                  percent, y, f"outside {SIDE_CSS[side]}")]
+                  percent, y, f"outside {side}")]
 
 
 def _chart(title, y_label, curves, bands, markers, chart_id) -> str:
@@ -108,14 +118,12 @@ def visit_charts(clinical: ClinicalDoc, normal: NormativeSet | None, oob: dict |
             title, y_label = TITLES[channel]
             curves, bands = [], _normal_band(normal, channel, percent)
             for side in SIDES:
-                found = _mean_sd(clinical, side, channel)
-                if found is None:
+                drawn = _drawn(clinical, side, channel, percent, f"{side} mean", "")
+                if drawn is None:
                     continue
-                mean, sd, n = found
-                if sd is not None:
-                    bands.append(Band(f"{side} ±1 SD", percent, mean - sd, mean + sd, f"{side}-band"))
-                curves += _outside_curve(percent, mean, ((oob or {}).get("sides") or {}).get(side, {}).get(channel), side)
-                curves.append(Curve(f"{side} mean ({n} cycle{'s' if n != 1 else ''})", percent, mean, SIDE_CSS[side]))
+                bands += drawn[0]
+                curves += _outside_curve(percent, drawn[1].y, ((oob or {}).get("sides") or {}).get(side, {}).get(channel), side)
+                curves.append(drawn[1])
             if not any(c.css in SIDES for c in curves):
                 continue
             chart_id = "clinical-" + channel.replace("_", "-")
@@ -189,13 +197,10 @@ def comparison(first: ClinicalDoc, second: ClinicalDoc, normal: NormativeSet | N
             for side in SIDES:
                 curves, bands = [], _normal_band(normal, channel, percent)
                 for clinical, name, style in ((first, names[0], ""), (second, names[1], " second")):
-                    found = _mean_sd(clinical, side, channel)
-                    if found is None:
-                        continue
-                    mean, sd, n = found
-                    if sd is not None:
-                        bands.append(Band(f"{name} ±1 SD", percent, mean - sd, mean + sd, f"{side}-band{style}"))
-                    curves.append(Curve(f"{name} ({n} cycles)", percent, mean, f"{side}{style}"))
+                    drawn = _drawn(clinical, side, channel, percent, name, style)
+                    if drawn is not None:
+                        bands += drawn[0]
+                        curves.append(drawn[1])
                 if len(curves) < 2:
                     continue
                 chart_id = f"compare-{side}-" + channel.replace("_", "-")
