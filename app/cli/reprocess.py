@@ -13,7 +13,8 @@ from gaitlab.pipeline.errors import GaitlabError
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("reprocess", help="process failed or cancelled trials again")
-    parser.add_argument("trial_ids", nargs="*", type=int, metavar="TRIAL_ID")
+    parser.add_argument("trial_ids", nargs="*", type=int, metavar="TRIAL_ID",
+                        help="the trials to process again (or --failed for every failed one)")
     parser.add_argument("--failed", action="store_true",
                         help="every trial whose processing failed or was cancelled")
     parser.add_argument("--subject", metavar="CODE", help="with --failed: this subject's only")

@@ -7,12 +7,13 @@ docs/web.md for the user's guide.
 """
 from fastapi import APIRouter
 
-from gaitlab.app.web import api_docs, pages, records
+from gaitlab.app.web import api_docs, downloads, pages, records
 from gaitlab.app.web.pages import cohort_report_page, subject_report_page
 
 router = APIRouter()
 router.include_router(records.router)      # before pages: /subjects/new is not a subject code
 router.include_router(pages.router)
+router.include_router(downloads.router)
 router.include_router(api_docs.router)
 
 __all__ = ["router", "subject_report_page", "cohort_report_page"]

@@ -19,6 +19,7 @@ from datetime import datetime, timedelta, timezone
 from pathlib import Path
 from urllib.parse import urlsplit
 
+import ezc3d
 import httpx
 import numpy as np
 import pytest
@@ -430,6 +431,17 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
     assert report.locator("#differences tbody tr").count() >= 3
     assert report.locator("#compare-left-knee-flexion-deg polyline.curve.second").count() >= 1
     report.locator("#comparison").screenshot(path=str(ARTEFACTS / "visit-overlay.png"))
+    with report.expect_download() as pdf:                      # the export buttons, with the cookie only
+        report.click("#visit-exports a:has-text('PDF clinical summary')")
+    pdf_path = ARTEFACTS / "visit-summary.pdf"
+    pdf.value.save_as(str(pdf_path))
+    assert pdf_path.read_bytes()[:5] == b"%PDF-"
+    with report.expect_download() as c3d:
+        report.locator("#trial-list a", has_text="C3D with outputs").first.click()
+    c3d_path = ARTEFACTS / "trial-with-outputs.c3d"
+    c3d.value.save_as(str(c3d_path))
+    labels = ezc3d.c3d(str(c3d_path))["parameters"]["POINT"]["LABELS"]["value"]
+    assert len(labels) > 10
     assert report.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
     watch.clean()
     report.close()

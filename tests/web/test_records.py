@@ -128,3 +128,20 @@ def test_sign_in_is_audited_and_roles_hold_on_the_record_pages(served, caplog):
     assert "Delete" not in page and "Save the visit" in page
     assert uploader.post("/web/subjects/V01/delete", data={"confirm": "V01"}).status_code == 403
     assert uploader.post("/web/trials/1/delete").status_code == 403
+
+
+def test_the_export_buttons_download_with_the_session_cookie(served):
+    ids = visit_ids(served)
+    c = client(served, "clinician")
+    page = c.get(f"/web/subjects/V01?visit={ids['post-op']}").text
+    links = re.findall(r'href="(/web/[^"]+/export[^"]*)"', page)
+    assert any("format=pdf" in link for link in links) and any("format=c3d" in link for link in links)
+    pdf = c.get(f"/web/subjects/V01/visits/{ids['post-op']}/export", params={"format": "pdf", "normal": "winter-biomac"})
+    assert pdf.status_code == 200 and pdf.headers["content-type"] == "application/pdf" and pdf.content[:5] == b"%PDF-"
+    assert 'attachment; filename="' in pdf.headers["content-disposition"]
+    csv = c.get(f"/web/subjects/V01/visits/{ids['post-op']}/export", params={"format": "csv"})
+    assert csv.status_code == 200 and csv.text.count("\n") > 100           # one row per % cycle, both sides
+    assert c.get(f"/web/subjects/V01/visits/{ids['post-op']}/export", params={"format": "exe"}).status_code == 400
+    assert c.get("/web/subjects/V01/visits/999999/export").status_code == 404
+    signed_out = TestClient(served[0], follow_redirects=False)
+    assert signed_out.get(f"/web/subjects/V01/visits/{ids['post-op']}/export").status_code == 303
