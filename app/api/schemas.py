@@ -10,51 +10,33 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
-CODE_REGEX = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
-SubjectCode = Field(pattern=CODE_REGEX, description="the lab's code for the subject (never a name)")
+from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
+from gaitlab.pipeline.documents.fit import (MAX_LABEL_CHARS, MAX_MARKERS, SUBJECT_ID_PATTERN, Label,
+                                           SegmentLengths, Subject)
+
+__all__ = ["MAX_LABEL_CHARS", "MAX_MARKERS"]   # the subject's limits live with its one schema
+
 MAX_ID = 2**53
-MAX_MARKERS = 200                       # entries of a subject's marker map
-MAX_LABEL_CHARS = 64                    # a marker name or a label in a file
 MAX_TOLERANCE_RULES = 500
 MAX_PATTERN_CHARS = 200
-Label = Annotated[str, StringConstraints(min_length=1, max_length=MAX_LABEL_CHARS)]
 
 
-class SegmentLengths(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    femur: float | None = Field(None, gt=0, lt=1.5)
-    tibia: float | None = Field(None, gt=0, lt=1.5)
-    foot: float | None = Field(None, gt=0, lt=1.0)
-    toe: float | None = Field(None, gt=0, lt=1.0)
-
-
-class SubjectIn(BaseModel):
-    """gaitlab.subject.v1 without the file paths (trials are uploaded separately)."""
-
-    model_config = ConfigDict(extra="forbid")
-    schema_: Literal["gaitlab.subject.v1"] = Field("gaitlab.subject.v1", alias="schema")
-    id: str = SubjectCode
-    height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)  # what processing takes
-    mass_kg: float = Field(gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
-    segment_lengths_m: SegmentLengths | None = None
-    markers: dict[Label, Label] | None = Field(
-        None, max_length=MAX_MARKERS,
-        description=f"canonical marker name → label in the files (at most {MAX_MARKERS} entries "
-                    f"of at most {MAX_LABEL_CHARS} characters each)")
+class SubjectIn(Subject):
+    """gaitlab.subject.v1 without the file paths (trials are uploaded separately): the POST /subjects
+    body. Its fields and limits are the pipeline's one definition (gaitlab.pipeline.documents.fit)."""
 
 
 class SubjectPatch(BaseModel):
-    """The fields of a subject to correct; those left out stay as they are."""
+    """The fields of a subject to correct (PATCH /subjects/{id}, the pages' edit form); those left
+    out stay as they are. The limits are the one subject schema's."""
     model_config = ConfigDict(extra="forbid")
-    id: str | None = Field(None, pattern=CODE_REGEX,
-                           description="a new lab code (a correction)")
+    id: str | None = Field(None, pattern=SUBJECT_ID_PATTERN, description="a new lab code (a correction)")
     height_m: float | None = Field(None, gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)
     mass_kg: float | None = Field(None, gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
     segment_lengths_m: SegmentLengths | None = None
-    markers: dict[str, str] | None = Field(None, max_length=200)
+    markers: dict[Label, Label] | None = Field(None, max_length=MAX_MARKERS)
 
 
 class SubjectCreated(BaseModel):

@@ -320,6 +320,6 @@ def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
     settings = app.state.settings
     with app.state.db.write() as session:
         subject = get_subject(session, code)
-        job, _ = service_request_fit(session, storage_for(settings), subject, model=model,
+        job, _ = service_request_fit(session, subject, model=model,
                                      trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
         return job.id
