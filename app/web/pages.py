@@ -26,11 +26,12 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 
+from gaitlab.app.api.deps import failed_auth_limiter
 from gaitlab.app.core.errors import status_of
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.web import data, normal_sets, session_cookie
 from gaitlab.app.web.access import (PageRoute, PostingAdmin, PostingFitter, ReportReader, WebUser, page_headers, render, same_origin,
-                                    session_key, web_principal)
+                                    web_principal)
 from gaitlab.pipeline.errors import GaitlabError
 
 HERE = Path(__file__).resolve().parent
@@ -76,15 +77,20 @@ async def sign_in(request: Request) -> Response:
     token, next_url = str(form.get("token") or "").strip(), _safe_next(str(form.get("next") or ""))
     if not same_origin(request):
         return _error(request, None, 403, "Not allowed", "Sign in from this server's own page.")
-    with request.app.state.db.read() as session:
-        principal = data.principal_for_secret(session, token)
+    limiter, client = failed_auth_limiter(request), request.client.host if request.client else "-"
+    principal = None
+    if not limiter.blocked(client):
+        with request.app.state.db.read() as session:
+            principal = data.principal_for_secret(session, token)
+        if principal is None:
+            limiter.failed(client, "/web/sign-in")
     if principal is None:
-        return _sign_in_page(request, next_url, "That token is unknown or revoked. Check it, or ask an "
-                             "admin for a new one.", 401)
+        return _sign_in_page(request, next_url, "That token is unknown or revoked, or has expired (or too many "
+                             "wrong tokens came from this address: wait a minute). Check it, or ask an admin "
+                             "for a new one.", 401)
     audit(principal, "web.sign_in", via="web")
     response = RedirectResponse(next_url, status_code=303)
-    session_cookie.issue(response, session_key(request), principal.token_id,
-                         secure=request.url.scheme == "https")
+    session_cookie.issue(request, response, principal.token_id)   # a server-side session
     return response
 
 
@@ -94,7 +100,7 @@ def sign_out(request: Request) -> Response:
     if principal is not None:
         audit(principal, "web.sign_out", via="web")
     response = RedirectResponse("/web/sign-in", status_code=303)
-    session_cookie.clear(response)
+    session_cookie.end(request, response)      # the session row goes: a replayed cookie is dead
     return response
 
 
