@@ -145,7 +145,8 @@ async def ask_for_fit(request: Request, code: str, principal: PostingFitter) -> 
     form = await request.form()
     model, trial_id = str(form.get("model") or "sum"), data.int_or_none(form.get("trial_id"))
     try:
-        job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id)
+        job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id,
+                                         principal.token_id)
     except GaitlabError as error:
         return _error(request, principal, status_of(error), "Fit refused", str(error))
     audit(principal, "fit.request", via="web", subject=code, model=model, trial=trial_id, job=job_id)

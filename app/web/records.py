@@ -187,7 +187,8 @@ async def upload_trial(request: Request, code: str, principal: PostingUploader) 
     upload, kind = form.get("file"), str(form.get("kind") or "walk")
     visit_id = data.int_or_none(form.get("visit_id"))
     try:
-        trial_id, visit_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind, visit_id)
+        trial_id, visit_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind,
+                                                     visit_id, principal.token_id)
     except GaitlabError as error:
         return _refused(request, principal, error, "Upload refused")
     finally:
