@@ -12,7 +12,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
-from gaitlab.pipeline.documents.fit import MAX_LABEL_CHARS, MAX_MARKERS, Subject
+from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
+from gaitlab.pipeline.documents.fit import (MAX_LABEL_CHARS, MAX_MARKERS, SUBJECT_ID_PATTERN, Label,
+                                           SegmentLengths, Subject)
 
 __all__ = ["MAX_LABEL_CHARS", "MAX_MARKERS"]   # the subject's limits live with its one schema
 
@@ -24,6 +26,17 @@ MAX_PATTERN_CHARS = 200
 class SubjectIn(Subject):
     """gaitlab.subject.v1 without the file paths (trials are uploaded separately): the POST /subjects
     body. Its fields and limits are the pipeline's one definition (gaitlab.pipeline.documents.fit)."""
+
+
+class SubjectPatch(BaseModel):
+    """The fields of a subject to correct (PATCH /subjects/{id}, the pages' edit form); those left
+    out stay as they are. The limits are the one subject schema's."""
+    model_config = ConfigDict(extra="forbid")
+    id: str | None = Field(None, pattern=SUBJECT_ID_PATTERN, description="a new lab code (a correction)")
+    height_m: float | None = Field(None, gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)
+    mass_kg: float | None = Field(None, gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
+    segment_lengths_m: SegmentLengths | None = None
+    markers: dict[Label, Label] | None = Field(None, max_length=MAX_MARKERS)
 
 
 class SubjectCreated(BaseModel):
