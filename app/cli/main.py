@@ -18,6 +18,7 @@ from gaitlab.pipeline.errors import GaitlabError
 
 COMMAND_MODULES = (
     "process", "simulate", "fit", "serve", "worker", "regress", "token", "bench", "demo", "warm_up",
+    "check_files",
 )
 
 EXIT_USER_ERROR = 2

@@ -235,13 +235,16 @@ def _length_scale(unit: str, where: str) -> float:
 
 def _plates(raw: dict[str, Any], params: dict) -> tuple[tuple[PlateRecord, ...], tuple[str, ...]]:
     moment_units = _moment_channel_units(params)
+    types = np.ravel(np.asarray(params.get("FORCE_PLATFORM", {}).get("TYPE", []), dtype=float))
     plates = []
     for index, platform in enumerate(raw["platforms"], start=1):
-        plates.append(_plate_record(index, platform, moment_units.get(index)))
+        plate_type = int(types[index - 1]) if index <= types.size else None
+        plates.append(_plate_record(index, platform, moment_units.get(index), plate_type))
     return tuple(plates), ()
 
 
-def _plate_record(index: int, platform: dict[str, Any], moment_unit: str | None) -> PlateRecord:
+def _plate_record(index: int, platform: dict[str, Any], moment_unit: str | None,
+                  plate_type: int | None = None) -> PlateRecord:
     """ezc3d platform (reaction on the body, lab axes, file units) → PlateRecord (load on plate, mm)."""
     length_mm = _length_scale(platform["unit_position"], "POINT:UNITS")
     moment_Nmm = _moment_scale(moment_unit) if moment_unit else length_mm
@@ -254,6 +257,7 @@ def _plate_record(index: int, platform: dict[str, Any], moment_unit: str | None)
         free_moment_Nmm=-platform["Tz"].T * moment_Nmm,
         corners_mm=corners_mm,
         centre_mm=corners_mm.mean(axis=0),
+        plate_type=plate_type,
     )
 
 

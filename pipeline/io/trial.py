@@ -30,6 +30,7 @@ class PlateRecord:
     free_moment_Nmm: np.ndarray         # (n_analog, 3) lab frame, free moment about the COP
     corners_mm: np.ndarray | None       # (4, 3) lab frame, C3D corner order; None when unknown
     centre_mm: np.ndarray | None        # (3,) lab frame, surface centre; None when unknown
+    plate_type: int | None = None       # C3D FORCE_PLATFORM:TYPE (1–4); None when unknown (CSV)
 
 
 @dataclass(frozen=True)
