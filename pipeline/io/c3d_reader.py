@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.event_labels import file_event
+from gaitlab.pipeline.io.plate_units import volt_plate_warnings
 from gaitlab.pipeline.io.text import clean_text
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, SubjectParameters, Trial
 
@@ -168,6 +169,8 @@ def _trial_from_raw(raw: dict[str, Any]) -> Trial:
         raise GaitlabError(f"the C3D header gives a marker rate of {marker_rate_hz} Hz; "
                            "the file is damaged, re-export it")
     plates, plate_warnings = _plates(raw, params)
+    subject = _subject(params.get("PROCESSING", {}))
+    plate_warnings += volt_plate_warnings(plates, params, subject.mass_kg)
     events, event_warnings = _events(params, raw["first_frame0"] / marker_rate_hz)
     has_analog = raw["n_analog_channels"] > 0 and raw["analog_rate_hz"] > 0
     return Trial(
@@ -179,7 +182,7 @@ def _trial_from_raw(raw: dict[str, Any]) -> Trial:
         analog_rate_hz=raw["analog_rate_hz"] if has_analog else None,
         plates=plates,
         events=events,
-        subject=_subject(params.get("PROCESSING", {})),
+        subject=subject,
         warnings=tuple(raw.get("warnings", [])) + plate_warnings + event_warnings,
     )
 

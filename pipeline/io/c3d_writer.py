@@ -3,7 +3,7 @@
 What is written:
     POINT            LABELS (+ LABELS2… past 255), DESCRIPTIONS (+ …2), UNITS, RATE; gaps: residual −1
     ANALOG           6 channels per plate, Force.Fx<k> … Moment.Mz<k>, float, SCALE 1, OFFSET 0,
-                     GEN_SCALE 1, UNITS N / Nmm (N / Nm when length_unit="m"); the analog rate must
+                     GEN_SCALE 1, UNITS N / Nmm (N / Ncm, N / Nm when length_unit="cm", "m"); the analog rate must
                      be an integer multiple of the marker rate
     FORCE_PLATFORM   TYPE 2, USED, CHANNEL, CORNERS (the PlateRecord's, any orientation), ORIGIN 0
                      (so the channels' moments are already about the surface centre)
@@ -28,15 +28,17 @@ from gaitlab.pipeline.io.trial import PlateRecord, Trial
 
 LABELS_PER_PARAMETER = 255                   # a C3D dimension is one byte
 KIND_LABELS = {"foot_contact": "Foot Strike", "toe_off": "Foot Off"}
-MM_PER_UNIT = {"mm": 1.0, "m": 1000.0}
+MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+MOMENT_UNITS = {1.0: "Nmm", 10.0: "Ncm", 1000.0: "Nm"}
 
 
 def write_c3d(trial: Trial, path: str | os.PathLike, *, length_unit: str = "mm") -> None:
-    """Write `trial` to `path` (see the module docstring for the layout); `length_unit` "mm" or "m"."""
+    """Write `trial` to `path` (see the module docstring for the layout); `length_unit` "mm", "cm"
+    or "m" (POINT:UNITS of the markers and the plate corners)."""
     import ezc3d
 
     if length_unit not in MM_PER_UNIT:
-        raise GaitlabError(f"length_unit must be 'mm' or 'm', not '{length_unit}'")
+        raise GaitlabError(f"length_unit must be 'mm', 'cm' or 'm', not '{length_unit}'")
     c3d = ezc3d.c3d()
     _write_points(c3d, trial, MM_PER_UNIT[length_unit], length_unit)
     _write_plates(c3d, trial, MM_PER_UNIT[length_unit])
@@ -162,7 +164,7 @@ def _plate_channels(plate: PlateRecord, rotation: np.ndarray, mm_per_unit: float
 
 def _set_analog(c3d, trial: Trial, channels: np.ndarray, n_samples: int, mm_per_unit: float) -> None:
     analog = c3d["parameters"]["ANALOG"]
-    moment_unit = "Nmm" if mm_per_unit == 1.0 else "Nm"
+    moment_unit = MOMENT_UNITS[mm_per_unit]
     labels, units = [], []
     for plate in trial.plates:
         labels += [f"Force.F{axis}{plate.index}" for axis in "xyz"]
