@@ -37,7 +37,7 @@ from gaitlab.pipeline.window import WindowInputs, window_document
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.kinematics.hip_centres import HipCentres, hip_centres_mm
 from gaitlab.pipeline.kinematics.joint_centres import JointCentres, joint_centres_mm
-from gaitlab.pipeline.kinematics.markers import MarkerSet, forefoot_notes, resolve_markers
+from gaitlab.pipeline.kinematics.markers import MarkerSet, foot_notes, resolve_markers
 from gaitlab.pipeline.body.subject_size import SubjectSize, subject_size
 from gaitlab.pipeline.kinematics.pelvis import pelvis_dimensions
 from gaitlab.pipeline.clinical.curves import clinical_block
@@ -125,7 +125,7 @@ def process_read_trial(trial: Trial, path: str | os.PathLike, *, static_trial: T
                              hip_method=hip_method, subject_height_mm=subject_height_mm,
                              subject_mass_kg=subject_mass_kg)
     size, markers, gait, joints = prepared.size, prepared.markers, prepared.gait, prepared.joints
-    warnings = list(trial.warnings) + prepared.size_warnings + list(markers.notes) + forefoot_notes(markers)
+    warnings = list(trial.warnings) + prepared.size_warnings + list(markers.notes) + foot_notes(markers)
     warnings += joints.warnings
     warnings += gait_warnings(gait)
     window = None

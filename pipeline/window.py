@@ -79,6 +79,17 @@ class WindowDocument:
     moments_filter: Filter | None = None      # the low-pass the joint moments used
 
 
+def _origin_point(inputs: WindowInputs, warnings: list[str]) -> np.ndarray:
+    """The lead heel marker (contract: the sagittal origin); the lead ankle when the trial has no
+    seen heel marker (a warning says so: x is then measured from the ankle)."""
+    lead = inputs.joints.by_side[inputs.cycle.lead_side]
+    if np.isfinite(lead["heel"]).all(axis=1).any():
+        return lead["heel"]
+    warnings.append("no heel marker: the sagittal origin is the lead ankle centre at the start of "
+                    "the half cycle, not the heel")
+    return lead["ankle"]
+
+
 def window_document(inputs: WindowInputs) -> WindowDocument:
     """Sagittal and normalised channels of the half cycle (module docstring)."""
     cycle, axes, time_s = inputs.cycle, inputs.axes, inputs.trial.time_s
@@ -89,7 +100,7 @@ def window_document(inputs: WindowInputs) -> WindowDocument:
         level = floor_height_mm(inputs.trial, axes, inputs.markers)
         floor = level.height_mm
         warnings.append(f"floor level from {level.source.replace('_', ' ')} (no plate surface)")
-    origin_x = sagittal_origin_x_mm(inputs.joints.by_side[cycle.lead_side]["heel"], axes, frames[0])
+    origin_x = sagittal_origin_x_mm(_origin_point(inputs, warnings), axes, frames[0])
     hat_above = _hat_above_hip_mm(inputs, floor, warnings)
     points = _joint_centres(inputs, origin_x, floor, hat_above)          # all frames
     angles = _angles(points)

@@ -135,10 +135,12 @@ def _horizontal(points: np.ndarray, axes: LabAxes) -> np.ndarray:
 
 
 def _distance_to_foot(cop, parts, frames, axes) -> np.ndarray:
-    """(n_frames_in_contact,) horizontal distance of the COP to the heel→toe segment (mm)."""
-    if "heel" not in parts or "toe" not in parts or frames.size == 0:
+    """(n_frames_in_contact,) horizontal distance of the COP to the heel→toe segment (mm);
+    without a heel marker, the ankle→toe segment."""
+    rear = parts.get("heel", parts.get("ankle"))
+    if rear is None or "toe" not in parts or frames.size == 0:
         return np.full(frames.size, np.nan)
-    heel = _horizontal(parts["heel"][frames], axes)
+    heel = _horizontal(rear[frames], axes)
     toe = _horizontal(parts["toe"][frames], axes)
     point = _horizontal(np.nan_to_num(cop, nan=np.nan), axes)
     along = toe - heel

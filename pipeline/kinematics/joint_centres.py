@@ -84,7 +84,7 @@ def joint_centres_mm(markers: MarkerSet, hips: HipCentres, axes: LabAxes) -> Joi
             "knee": _joint(markers, s + "KNE", s + "KNM", hip, axes, warnings),
             "ankle": _joint(markers, s + "ANK", s + "MED", hip, axes, warnings),
             "met": markers.get(met_name),
-            "heel": markers.get(s + "HEE"),
+            "heel": markers.positions_mm.get(s + "HEE", np.full_like(hip, np.nan)),
             "toe": markers.get(toe_name),
         }
     return JointCentres(by_side=by_side, warnings=tuple(warnings))

@@ -2,6 +2,11 @@
 
     resolve_markers(trial, user_map=None) -> MarkerSet      (.labels, .positions_mm, .convention)
     forefoot_names(markers, side) -> (toe, met)             the toe, else another forefoot marker
+    foot_notes(markers) -> warnings                         no heel marker; toe replaced
+
+Required: the pelvis (LASI RASI and LPSI RPSI or SACR), the knees and ankles (lateral markers),
+and a forefoot marker per side. A trial without heel markers (or whose heel markers are never seen)
+still processes: what needs the heel is absent, with a warning (`foot_notes`).
 
 Canonical names: LASI RASI LPSI RPSI SACR, LKNE RKNE (lateral femoral epicondyle), LKNM RKNM
 (medial epicondyle), LANK RANK (lateral malleolus), LMED RMED (medial malleolus), LHEE RHEE,
@@ -35,8 +40,8 @@ CANONICAL = tuple(side + base for base in SIDED for side in "LR") + UNSIDED
 FOREFOOT_ORDER = ("TOE", "MT1", "MT5")          # the toe, else another forefoot marker
 _BODIES = body_index()
 _SIDE_WORDS = {"l": "L", "left": "L", "r": "R", "right": "R"}
-REQUIRED_HELP = ("LASI RASI, (LPSI and RPSI) or SACR, LKNE RKNE, LANK RANK, LHEE RHEE, "
-                 "and LTOE, LMT1 or LMT5 on each side")
+REQUIRED_HELP = ("LASI RASI, (LPSI and RPSI) or SACR, LKNE RKNE, LANK RANK, and LTOE, LMT1 or "
+                 "LMT5 on each side (LHEE RHEE when the file has them)")
 
 
 @dataclass(frozen=True)
@@ -243,9 +248,13 @@ def forefoot_names(markers: MarkerSet, side: str) -> tuple[str | None, str | Non
     return present[0], met
 
 
-def forefoot_notes(markers: MarkerSet) -> list[str]:
-    """One warning per side whose toe marker is replaced by another forefoot marker."""
-    notes = []
+def foot_notes(markers: MarkerSet) -> list[str]:
+    """One warning per side without a (seen) heel marker, and per side whose toe marker is
+    replaced by another forefoot marker."""
+    notes = [f"{side}HEE: no heel marker (or never seen): the heel point is absent, and so are "
+             "what needs it (kinematic foot contacts, the clinical foot angle, heel-based step and "
+             "stride lengths); plate contacts use the ankle→toe line; everything else is computed"
+             for side in "LR" if not markers.has(side + "HEE")]
     for side in "LR":
         toe, _ = forefoot_names(markers, side)
         if toe is not None and toe != side + "TOE":
@@ -255,8 +264,8 @@ def forefoot_notes(markers: MarkerSet) -> list[str]:
 
 
 def missing_required(markers: MarkerSet) -> list[str]:
-    """Canonical names (or alternatives 'LTOE or LMT1') still needed for the sagittal pipeline."""
-    missing = [n for n in ("LASI", "RASI", "LKNE", "RKNE", "LANK", "RANK", "LHEE", "RHEE") if not markers.has(n)]
+    """Canonical names (or alternatives 'LTOE, LMT1 or LMT5') still needed for processing."""
+    missing = [n for n in ("LASI", "RASI", "LKNE", "RKNE", "LANK", "RANK") if not markers.has(n)]
     if not (markers.has("LPSI") and markers.has("RPSI")) and not markers.has("SACR"):
         missing.append("LPSI and RPSI, or SACR")
     for side in "LR":
