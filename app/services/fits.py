@@ -9,10 +9,9 @@ from sqlalchemy.orm import Session, defer
 
 from gaitlab.app.jobs.kinds import FIT, FitJob
 from gaitlab.app.db.models import Fit, Job, Subject
-from gaitlab.app.core.storage import Storage
 from gaitlab.app.core.errors import NotFound
 from gaitlab.app.core.text import safe_json
-from gaitlab.app.services.subjects import subject_input
+from gaitlab.app.services.subjects import fit_subject_of, subject_input
 from gaitlab.app.core.version import code_version
 
 
@@ -23,15 +22,15 @@ def idempotency_key(kind: str, inputs: dict, parameters: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def request_fit(session: Session, storage: Storage, subject: Subject, *, model: str,
+def request_fit(session: Session, subject: Subject, *, model: str,
                 trial_id: int | None, seed: int, max_attempts: int,
                 owner_token_id: int | None = None) -> tuple[Job, bool]:
     """The fit job for these inputs: the live one if asked before, else a new one (owned by
     `owner_token_id`; QuotaExceeded past that token's quota of live fits)."""
-    document, shas = subject_input(session, storage, subject, trial_id)   # 409/404 early
+    _, shas = subject_input(session, subject, trial_id)   # 409/404 early
     parameters = {"model": model, "seed": seed, "trial_id": trial_id,
-                  "subject": {k: document.get(k) for k in
-                              ("height_m", "mass_kg", "segment_lengths_m", "markers")}}
+                  "subject": fit_subject_of(subject).model_dump(
+                      mode="json", include={"height_m", "mass_kg", "segment_lengths_m", "markers"})}
     key = idempotency_key(FIT.name, shas, parameters)
     return FIT.enqueue(session, FitJob(subject_id=subject.id, model=model, trial_id=trial_id,
                                        seed=seed),
