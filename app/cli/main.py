@@ -14,7 +14,7 @@ import sys
 import traceback
 
 from gaitlab.app.core.version import code_version
-from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError, escape_controls
 
 COMMAND_MODULES = (
     "process", "simulate", "fit", "serve", "worker", "regress", "reprocess", "token", "bench",
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # a bug: say so in one line, never a traceback unless asked
         if args.debug:
             traceback.print_exc()
-        print(f"gaitlab: error: internal error ({type(error).__name__}: {error}); "
+        print(f"gaitlab: error: internal error ({type(error).__name__}: {escape_controls(str(error))}); "
               "this is a bug, please report it with the output of --debug", file=sys.stderr)
         return EXIT_INTERNAL_ERROR
 

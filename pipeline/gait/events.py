@@ -8,8 +8,10 @@ Sources, in order of trust (contract `events[].source`):
   toe-off a minimum of the toe's position. Each detected time is shifted by a constant calibrated on
   the clean-plate events of the real test files (KINEMATIC_OFFSET_S; docs/processing.md gives the
   measured errors). Used where no plate event of that foot and kind lies within MATCH_S.
-- "file": the file's own events (e.g. Nexus 'Foot Strike'/'Foot Off'), only for a foot and kind the
-  markers could not give (no heel/toe/pelvis markers).
+- "file": the file's own events, only for a foot and kind the markers could not give (no heel/toe/
+  pelvis markers). The readers turn the common label sets into events through ONE table,
+  `gaitlab.pipeline.io.event_labels` (Nexus 'Foot Strike'/'Foot Off' with a Left/Right context,
+  Visual3D/QTM `LHS RHS LTO RTO`, `Left Heel Strike`, `Initial Contact`, `Toe Off`, `L_FS`, …).
 """
 from __future__ import annotations
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError, UnsupportedFile
 from gaitlab.pipeline.io.sniff import NEXUS_SECTION_TITLES
 from gaitlab.pipeline.io.text import clean_text
 
@@ -82,16 +82,27 @@ def split_sections(text: str, file: Path) -> tuple[dict[str, Section], list[list
     return sections, events
 
 
+def check_file_limits(file: Path, name: str) -> None:
+    """The line limits on a file on disk, streamed (the upload check: refused before it is stored)."""
+    with file.open("rb") as stream:
+        for number, line in enumerate(stream, start=1):
+            _check_line(len(line.rstrip(b"\r\n")), line.count(b","), number, name)
+
+
 def _check_line_limits(lines: list[str], file: Path) -> None:
     for number, line in enumerate(lines, start=1):
-        if len(line) > MAX_LINE_CHARS:
-            raise GaitlabError(f"{file} line {number} has {len(line)} characters, more than the "
-                               f"{MAX_LINE_CHARS} any Nexus export has; the file is damaged or "
-                               "not a Nexus CSV")
-        if line.count(",") >= MAX_COLUMNS:
-            raise GaitlabError(f"{file} line {number} has {line.count(',') + 1} columns, more than "
-                               f"the {MAX_COLUMNS} any Nexus export has; the file is damaged or "
-                               "not a Nexus CSV")
+        _check_line(len(line), line.count(","), number, str(file))
+
+
+def _check_line(n_chars: int, n_commas: int, number: int, file: str) -> None:
+    if n_chars > MAX_LINE_CHARS:
+        raise UnsupportedFile(f"{file} line {number} has {n_chars} characters, more than the "
+                              f"{MAX_LINE_CHARS} any Nexus export has; the file is damaged or "
+                              "not a Nexus CSV")
+    if n_commas >= MAX_COLUMNS:
+        raise UnsupportedFile(f"{file} line {number} has {n_commas + 1} columns, more than the "
+                              f"{MAX_COLUMNS} any Nexus export has; the file is damaged or not a "
+                              "Nexus CSV")
 
 
 def _blank(line: str) -> bool:

@@ -3,7 +3,8 @@
     read_trial(path) -> Trial               C3D (structural check, then ezc3d in an isolated child)
                                             or Vicon Nexus CSV
     check_trial_file(path) -> format        the upload check: format and, for C3D, the structural
-                                            check, without parsing the trial (UnsupportedFile)
+                                            check (for CSV the line limits), without parsing the
+                                            trial (UnsupportedFile)
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from gaitlab.pipeline.errors import GaitlabError, UnsupportedFile
 from gaitlab.pipeline.io import c3d_guard
 from gaitlab.pipeline.io.c3d_reader import read_c3d_raw, trial_from_raw
 from gaitlab.pipeline.io.nexus_csv import read_nexus_csv
+from gaitlab.pipeline.io.nexus_sections import check_file_limits
 from gaitlab.pipeline.io.sniff import SNIFF_BYTES, TrialFormat, describe_unknown, sniff
 from gaitlab.pipeline.io.trial import Trial
 from gaitlab.pipeline.isolation import IsolatedFailure, run_isolated
@@ -56,6 +58,8 @@ def check_trial_file(path: str | os.PathLike, name: str = "the file") -> TrialFo
                               f"(checked from its content: {describe_unknown(head)})")
     if fmt == "c3d":
         c3d_guard.check_c3d_structure(file.read_bytes(), name)
+    else:
+        check_file_limits(file, name)
     return fmt
 
 

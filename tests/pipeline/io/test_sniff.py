@@ -41,3 +41,14 @@ def test_upload_check_and_processing_refuse_the_same_files(tmp_path):
         if name != "cut.c3d":
             with pytest.raises(UnsupportedFile, match=match):
                 trial_format(path)
+
+
+def test_upload_check_refuses_a_huge_csv_line_at_once(tmp_path):
+    import time
+
+    path = tmp_path / "wide.csv"
+    path.write_text("Trajectories\n100\n" + "," * 1_000_000 + "\n")
+    start = time.monotonic()
+    with pytest.raises(UnsupportedFile, match=r"the upload line 3 has .* more than the"):
+        check_trial_file(path, "the upload")
+    assert time.monotonic() - start < 1.0

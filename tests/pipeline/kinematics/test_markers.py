@@ -79,18 +79,18 @@ def test_user_map_errors_name_the_problem():
 
 
 def test_missing_required_marker_message():
-    labels = [n for n in REQUIRED_PIG if n not in ("RHEE", "LPSI")]
+    labels = [n for n in REQUIRED_PIG if n not in ("RKNE", "LPSI")]
     with pytest.raises(GaitlabError) as error:
         resolve_markers(trial_from_points(_points(labels)))
     message = str(error.value)
-    assert "RHEE" in message and "LPSI and RPSI, or SACR" in message
+    assert "missing: RKNE; LPSI and RPSI, or SACR" in message
     assert "LASI" in message and "--markers MAP.json" in message
 
 
 def test_marker_never_seen_counts_as_missing():
     points = _points(REQUIRED_PIG)
-    points["LHEE"] = np.full((3, 3), np.nan)
-    with pytest.raises(GaitlabError, match="LHEE.*never seen"):
+    points["LKNE"] = np.full((3, 3), np.nan)
+    with pytest.raises(GaitlabError, match="LKNE.*never seen"):
         resolve_markers(trial_from_points(points))
 
 
