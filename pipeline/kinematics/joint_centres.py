@@ -83,8 +83,8 @@ def joint_centres_mm(markers: MarkerSet, hips: HipCentres, axes: LabAxes) -> Joi
             "hip": hip,
             "knee": _joint(markers, s + "KNE", s + "KNM", hip, axes, warnings),
             "ankle": _joint(markers, s + "ANK", s + "MED", hip, axes, warnings),
-            "met": markers.get(met_name),
+            "met": markers.get(met_name or s + "MT1"),
             "heel": markers.positions_mm.get(s + "HEE", np.full_like(hip, np.nan)),
-            "toe": markers.get(toe_name),
+            "toe": markers.get(toe_name or s + "TOE"),
         }
     return JointCentres(by_side=by_side, warnings=tuple(warnings))
