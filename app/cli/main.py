@@ -14,11 +14,12 @@ import sys
 import traceback
 
 from gaitlab.app.core.version import code_version
-from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError, escape_controls
 
 COMMAND_MODULES = (
     "process", "simulate", "fit", "study", "serve", "worker", "regress", "reprocess", "token", "bench",
     "demo", "warm_up", "check_integrity", "export", "plot",
+    "check_files",
 )
 
 EXIT_USER_ERROR = 2
@@ -83,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # a bug: say so in one line, never a traceback unless asked
         if args.debug:
             traceback.print_exc()
-        print(f"gaitlab: error: internal error ({type(error).__name__}: {error}); "
+        print(f"gaitlab: error: internal error ({type(error).__name__}: {escape_controls(str(error))}); "
               "this is a bug, please report it with the output of --debug", file=sys.stderr)
         return EXIT_INTERNAL_ERROR
 
