@@ -9,10 +9,10 @@ import csv
 import html
 import io
 import json
-import math
 from pathlib import Path
 from typing import Any
 
+from gaitlab.app.core.text import safe_json
 from gaitlab.app.study.store import write_atomic
 from gaitlab.pipeline.fit.cohort import CHARACTERISTICS, GROUPS, CohortEntry, cohort_report
 
@@ -20,16 +20,6 @@ LABELS = {"segment_angle_deg": "segment angles (°)", "joint_centre_mm": "joint 
           "moment_Nm": "joint moments (N·m)", "grf_percent_bw": "GRF (%BW)",
           "height_m": "height (m)", "mass_kg": "mass (kg)", "gait_cycle_s": "gait cycle time (s)"}
 FIGURES = {"height_m": "6.15", "mass_kg": "6.16", "gait_cycle_s": "6.17"}
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def _csv(rows: list[dict], columns: list[str]) -> str:
@@ -51,7 +41,7 @@ def _flat(tree: dict, prefix: str = "") -> list[dict]:
 def write_report(folder: Path, model: str, entries: list[CohortEntry], failures: dict[str, str],
                  extra: dict[str, Any]) -> dict:
     """Write the report files of one model into `folder`; returns the JSON report."""
-    report = _json_safe({**cohort_report(entries), "model": model, "failures": failures, **extra})
+    report = safe_json({**cohort_report(entries), "model": model, "failures": failures, **extra})
     write_atomic(folder / "cohort.json", json.dumps(report, indent=1))
     subject_cols = ["subject_id", *GROUPS]
     write_atomic(folder / "table_6_1.csv", _csv(report["table_6_1"] + [{"subject_id": "mean",

@@ -1,7 +1,8 @@
 """`gaitlab study MANIFEST --url URL`: the same study through a real running service (`gaitlab
 serve` with its worker): subjects created, trials uploaded, fits queued and downloaded into the
 study folder with the same report; a subject the service cannot fit is named with its reason; a
-second run finds the same jobs (nothing redone); the subjects are the service's cohort."""
+second run, and `gaitlab study import`, find the same jobs (nothing redone); the subjects are the
+service's cohort."""
 from __future__ import annotations
 
 import json
@@ -61,3 +62,8 @@ def test_a_study_through_the_service(server, settings, tmp_path):
     with httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"}) as client:
         assert client.get("/subjects/HC036A").json()["fits"] == jobs_before
     assert json.loads((study / "fits" / "HC036A.sum.service.json").read_text())["fit_id"] == fit["fit_id"]
+    # a study folder imported into the service: the same subjects, found, and the same fits
+    assert _study(["import", str(study), "--url", server.url, "--token", token], log) == 1
+    assert "the subjects are the service's cohort" in log.read_text()
+    with httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {token}"}) as client:
+        assert client.get("/subjects/HC036A").json()["fits"] == jobs_before
