@@ -4,11 +4,10 @@
     app_from_env() -> FastAPI                for `uvicorn --factory gaitlab.app.api.main:app_from_env`
 
 The app holds one `Database` (app.state.db) and the settings (app.state.settings). It includes
-`gaitlab.app.web.router` (the clinician pages, issue 6) when that package is importable.
+`gaitlab.app.web.router` (the clinician pages, and /, /docs, /redoc).
 """
 from __future__ import annotations
 
-import importlib
 import logging
 
 from fastapi import FastAPI
@@ -21,6 +20,7 @@ from gaitlab.app.core.cache import LruCache
 from gaitlab.app.core.config import Settings, load_settings, prepare_data_dir
 from gaitlab.app.db.engine import Database
 from gaitlab.app.core.version import code_version
+from gaitlab.app import web
 
 log = logging.getLogger("gaitlab.api")
 
@@ -38,25 +38,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     problems.install(app)
     for router in ROUTERS:
         app.include_router(router)
-    _include_web(app)
+    app.include_router(web.router)
     # multipart framing on top of the file itself: allow 1 MiB of slack before the body limit
     app.add_middleware(BodyLimit, upload_bytes=settings.max_upload_bytes + (1 << 20),
                        json_bytes=settings.max_json_bytes)
     app.add_middleware(SecurityHeaders)
     app.openapi = lambda: _openapi(app)
     return app
-
-
-def _include_web(app: FastAPI) -> None:
-    try:
-        web = importlib.import_module("gaitlab.app.web")
-    except ModuleNotFoundError as error:
-        if error.name in ("gaitlab.app.web",):
-            return
-        raise
-    router = getattr(web, "router", None)
-    if router is not None:
-        app.include_router(router)
 
 
 def _openapi(app: FastAPI) -> dict:

@@ -20,16 +20,19 @@ timings and reported.
 """
 from __future__ import annotations
 
+import importlib.util
 import statistics
 import time
 
 import numpy as np
 
 from gaitlab.pipeline.dynamics.chain_model import Chain
-from gaitlab.pipeline.dynamics.foot_constraint import Hold
+from gaitlab.pipeline.dynamics.foot_constraint import Hold, flat_foot
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 from gaitlab.pipeline.dynamics.plain_reference import simulate_plain
 from gaitlab.pipeline.dynamics.simulation import simulate
+from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
 
 DURATION_S, DT_S, HEIGHT_M, MASS_KG = 0.36, 1e-3, 1.75, 70.0
 SAMPLE_EVERY = 10                       # accuracy compared every 10 ms
@@ -38,25 +41,11 @@ REPEATS = 5
 
 
 def model5_case() -> tuple[Chain, np.ndarray, np.ndarray, MomentSchedule, str]:
-    try:
-        from gaitlab.pipeline.models.ladder import build
-        from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
-        model = build("model5", height_m=HEIGHT_M, mass_kg=MASS_KG)
-        times, nodes = plausible_moment_nodes("model5")
-        schedule = MomentSchedule.from_nodes(times, nodes * MASS_KG / 80.0)
-        return (model.chain, np.array(model.initial_theta_rad), np.array(model.initial_omega_rad_s), schedule,
-                "ladder model5 (Winter 1.75 m, 70 kg), stored plausible moment nodes")
-    except Exception:  # the ladder is another module's; keep the benchmark runnable without it
-        from gaitlab.pipeline.dynamics.chain_model import Segment
-        rows = [(1.015, 0.073, 0.0, 0.146, 0.0049), (3.255, 0.244, 0.0, 0.431, 0.055),
-                (7.0, 0.243, 0.0, 0.429, 0.134), (47.46, 0.0, -0.327, 0.0, 8.94), (7.0, 0.186, 0.0, 0.429, 0.134),
-                (3.255, 0.186, 0.0, 0.431, 0.055), (1.015, 0.073, 0.0, 0.146, 0.0049)]
-        chain = Chain(tuple(Segment(f"s{i}", *row) for i, row in enumerate(rows)))
-        times = np.linspace(0.0, DURATION_S, 21)
-        nodes = np.outer(np.sin(times * 8.0), [0.0, -50.0, 40.0, -30.0, -50.0, -10.0, -2.0])
-        theta0 = np.array([1.08, -0.11, 0.26, 1.57, 3.07, 2.27, 3.06])
-        omega0 = np.array([0.0, -1.75, -1.05, 0.0, 2.26, -2.84, -5.31])
-        return chain, theta0, omega0, MomentSchedule.from_nodes(times, nodes), "synthetic Model 5-like chain"
+    model = build("model5", height_m=HEIGHT_M, mass_kg=MASS_KG)
+    times, nodes = plausible_moment_nodes("model5")
+    schedule = MomentSchedule.from_nodes(times, nodes * MASS_KG / 80.0)
+    return (model.chain, np.array(model.initial_theta_rad), np.array(model.initial_omega_rad_s), schedule,
+            "ladder model5 (Winter 1.75 m, 70 kg), stored plausible moment nodes")
 
 
 CPU: dict[str, float] = {}   # label → median CPU time of the process (s), filled by _median_time
@@ -135,12 +124,12 @@ def run() -> list[dict]:
 
 
 def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[dict]:
-    try:
-        from gaitlab.app.benchmarks import _opensim_chain as osim_chain
-        model = osim_chain.build_model(chain, schedule, DURATION_S)
-    except ImportError as error:  # the `bench` extra is not installed
-        return [_figure(f"compiled engine vs OpenSim: SKIPPED (opensim not importable: {error}; "
+    if importlib.util.find_spec("opensim") is None:       # the `bench` extra is not installed
+        return [_figure("compiled engine vs OpenSim: SKIPPED (opensim is not installed; "
                         "pip install -e '.[bench]')", engine_s * 1e3, "OpenSim", float("nan"), "ms", "≥ 30×")]
+    # deferred: opensim is optional (the `bench` extra) and imports in seconds
+    from gaitlab.app.benchmarks import _opensim_chain as osim_chain  # noqa: PLC0415
+    model = osim_chain.build_model(chain, schedule, DURATION_S)
     def opensim(accuracy):
         return osim_chain.simulate(chain, schedule, theta0, omega0, DURATION_S, accuracy, model, held=(0,))
 
@@ -170,7 +159,6 @@ def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[
 
 
 def _held_foot_figure(chain, theta0, omega0, schedule, engine_s) -> dict:
-    from gaitlab.pipeline.dynamics.foot_constraint import flat_foot
     hold = flat_foot(chain, theta0)
     action = lambda: simulate(chain, theta0, omega0, schedule, DURATION_S, DT_S, holds=[hold],  # noqa: E731
                               stop_when_unloaded=False)

@@ -8,6 +8,7 @@ import importlib
 import json
 import sys
 
+from gaitlab.app.benchmarks import FIGURE_KEYS, available
 from gaitlab.app.cli.process import one_line_usage_errors
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -22,11 +23,10 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from gaitlab.app.benchmarks import FIGURE_KEYS, available
-
     names = available()
     if args.name not in names:
         raise GaitlabError(f"unknown benchmark {args.name!r}; available: {', '.join(names) or 'none'}")
+    # by name: the module asked for only (each imports what it measures: OpenSim, a server, …)
     module = importlib.import_module(f"gaitlab.app.benchmarks.{args.name}")
     figures = module.run()
     for figure in figures:

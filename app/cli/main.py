@@ -8,18 +8,18 @@ anything else is a bug: one line saying so (the traceback only with `--debug`) a
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import sys
 import traceback
 
+from gaitlab.app.cli import (bench, check_integrity, demo, export, fit, plot, process, regress, serve, simulate,
+                             token, warm_up, worker)
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
 
-COMMAND_MODULES = (
-    "process", "simulate", "fit", "serve", "worker", "regress", "token", "bench", "demo", "warm_up",
-    "check_integrity", "export", "plot",
-)
+# The sub-commands in the order `gaitlab --help` lists them; a new one is a module here.
+COMMANDS = (process, simulate, fit, serve, worker, regress, token, bench, demo, warm_up, check_integrity,
+            export, plot)
 
 EXIT_USER_ERROR = 2
 EXIT_INTERNAL_ERROR = 70
@@ -38,14 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print gaitlab's version (package version + git commit) and exit")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"gaitlab.app.cli.{name}")
-        except ModuleNotFoundError as error:
-            if error.name == f"gaitlab.app.cli.{name}":
-                continue  # that command has not been built yet
-            raise
-        module.register(subparsers)
+    for command in COMMANDS:
+        command.register(subparsers)
     return parser
 
 

@@ -40,7 +40,7 @@ from gaitlab.app.core.storage import storage_for
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import WorkerBeat, utcnow
 from gaitlab.app.jobs import queue
-from gaitlab.app.jobs.steps import Context, JobFailure, steps_for
+from gaitlab.app.jobs.steps import Context, JobFailure, steps_for  # and so the pipeline: children fork warm
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.isolation import IsolatedFailure, die_with_parent, run_isolated
 from sqlalchemy import delete
@@ -170,7 +170,6 @@ class Worker:
     # --- the loop -----------------------------------------------------------------------------
     def run(self, *, max_jobs: int | None = None) -> int:
         """Claim and run jobs until stopped (or `max_jobs` jobs). Returns jobs run."""
-        _preload_pipeline()
         return self._loop(max_jobs=max_jobs, until_idle=False)
 
     def drain(self, *, max_jobs: int = 1000) -> int:
@@ -343,12 +342,6 @@ def run_worker(settings: Settings, worker_id: str | None = None, *, max_jobs: in
 def drain(settings: Settings, worker_id: str = "drain", *, max_jobs: int = 1000) -> int:
     """Run runnable jobs in this process until none is left (tests, one-off maintenance)."""
     return Worker(settings, worker_id).drain(max_jobs=max_jobs)
-
-
-def _preload_pipeline() -> None:
-    """Import the pipeline once in the worker so each forked child starts warm."""
-    import gaitlab.pipeline.fit
-    import gaitlab.pipeline.process  # noqa: F401
 
 
 def restart_delay_s(failures: int) -> float:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import fnmatch
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
 from xml.sax.saxutils import quoteattr
 
 from sqlalchemy import select
@@ -141,10 +141,9 @@ def regression_cases(session: Session, storage: Storage, selection: dict) -> lis
 
 
 def refit_with_pipeline(case: dict) -> dict:
-    try:
-        from gaitlab.pipeline.fit import fit_subject
-    except ImportError:
-        raise GaitlabError("fitting is not available in this build (gaitlab.pipeline.fit is missing)") from None
+    # deferred: gaitlab.pipeline.fit imports CasADi and numba (~1 s); the API imports this module
+    from gaitlab.pipeline.fit import fit_subject  # noqa: PLC0415
+
     return fit_subject(case["subject"], model=case["model"], seed=case["seed"])
 
 

@@ -7,17 +7,15 @@ clinician pages (`gaitlab.app.web`) both call.
     cohort_report(session) -> dict                  gaitlab.report.cohort.v1
 
 A subject's report is, for now, the subject, its trials' states and processing summary, and its
-fits' `rms`, `discontinuities` and `summary` (the thesis's Table 6.1 quantities). When the fit
-engineer's `gaitlab.pipeline.fit.report` / `gaitlab.pipeline.fit.cohort` exist and accept these documents, the
-`pipeline_report` field carries their output.
+fits' `rms`, `discontinuities` and `summary` (the thesis's Table 6.1 quantities). The cohort
+report adds `gaitlab.pipeline.fit.cohort.cohort_report`'s Tables 6.1, 6.2, 6.3 and 6.5.
 """
 from __future__ import annotations
 
 import hashlib
 import json
-import logging
 import statistics
-from typing import Container
+from collections.abc import Container
 
 from sqlalchemy import select, text
 from sqlalchemy.orm import Session
@@ -32,7 +30,6 @@ from gaitlab.app.services.visits import list_visits, visit_trial_counts, visit_v
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
 
-log = logging.getLogger("gaitlab.reports")
 SUMMARY_KEYS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
 
 
@@ -53,9 +50,6 @@ def subject_report(session: Session, subject_code: str) -> dict:
     report = {"schema": "gaitlab.report.subject.v1", "subject": subject_view(subject),
               "visits": [visit_view(v, counts.get(v.id, 0)) for v in list_visits(session, subject)],
               "trials": trials, "fits": [_fit_summary(f) for f in subject_fits(session, subject, with_document=False)]}
-    extra = _pipeline_subject_report(report)
-    if extra is not None:
-        report["pipeline_report"] = extra
     return report
 
 
@@ -111,21 +105,6 @@ def subject_report_json(session: Session, subject_code: str, cache: ReportCache,
     return version, body
 
 
-def _pipeline_subject_report(report: dict) -> dict | None:
-    try:
-        from gaitlab.pipeline.fit import report as fit_report
-    except ImportError:
-        return None
-    build = getattr(fit_report, "subject_report", None)
-    if build is None:
-        return None
-    try:
-        return build(report)
-    except Exception as error:      # the pipeline's report is a bonus; never break the route
-        log.warning("gaitlab.pipeline.fit.report.subject_report failed: %s", error)
-        return None
-
-
 def cohort_report(session: Session) -> dict:
     """Per subject its latest fit's summary, the mean ± SD of each summary quantity across
     subjects, and — from `gaitlab.pipeline.fit.cohort.cohort_report` — Tables 6.1, 6.2, 6.3 and 6.5
@@ -151,16 +130,12 @@ def cohort_report(session: Session) -> dict:
 
 
 def _pipeline_tables(entries: list[dict]) -> dict:
-    try:
-        from gaitlab.pipeline.fit.cohort import cohort_report as tables
-    except ImportError:
-        return {"tables": None, "tables_error": "cohort tables are not available in this build"}
+    # deferred: gaitlab.pipeline.fit imports CasADi and numba (~1 s), which the API process needs only here
+    from gaitlab.pipeline.fit.cohort import cohort_report as tables  # noqa: PLC0415
+
     if not entries:
         return {"tables": None, "tables_error": "no subject has a fit yet"}
     try:
         return {"tables": json_safe(tables(entries))}
     except GaitlabError as error:
         return {"tables": None, "tables_error": str(error)}
-    except Exception as error:       # a bug in the tables must not take the report down
-        log.exception("gaitlab.pipeline.fit.cohort.cohort_report failed")
-        return {"tables": None, "tables_error": f"internal error ({type(error).__name__})"}

@@ -75,7 +75,7 @@ def _escape_like(text: str) -> str:
     return text.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
 
 
-def _normal_set(key: str, data_dir) -> NormativeSet | None:
+def normal_set(key: str, data_dir) -> NormativeSet | None:
     if key == "none":
         return None
     try:
@@ -93,7 +93,7 @@ def _builtin_set(key: str) -> NormativeSet:
 
 
 @lru_cache(maxsize=1)
-def _installed_sets() -> tuple[str, ...]:
+def installed_set_keys() -> tuple[str, ...]:
     return tuple(installed_sets())
 
 
@@ -115,11 +115,11 @@ def subject_report_context(session: Session, code: str, trial_id: int | None, fi
     latest_fit = session.scalar(select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id.desc()).limit(1))
     fitted_sha = (latest_fit.document or {}).get("trial_sha256") if latest_fit else None
     chosen = next((t for t in walks if t.id == trial_id), None) or _default_trial(walks, fitted_sha)
-    normal = _normal_set(normal_key, data_dir)
+    normal = normal_set(normal_key, data_dir)
     documents = [t.result for t in walks]
     context = {"subject": subject, "trials": trials, "trial": chosen, "normal": normal,
                "normal_key": normal_key if normal or normal_key == "none" else DEFAULT_NORMAL,
-               "normal_keys": [*_installed_sets(), *normal_sets.lab_set_keys(data_dir)], "band_count": sum(1 for d in documents if d.get("normalised")),
+               "normal_keys": [*installed_set_keys(), *normal_sets.lab_set_keys(data_dir)], "band_count": sum(1 for d in documents if d.get("normalised")),
                "ts": trial_view.temporal_spatial(chosen.result) if chosen else None,
                "trial_charts": _group(trial_view.trial_charts(chosen.result, documents, normal)) if chosen else [],
                "jobs": [job for job in _live_fit_jobs(session).get(subject.id, [])]

@@ -327,7 +327,7 @@ def cohort_report_page(request: Request, report: dict | None = None, *,
 def _normal_sets_page(request: Request, principal: Principal, started: float, error: str | None = None,
                       status: int = 200) -> Response:
     data_dir = request.app.state.settings.data_dir
-    sets = [data._normal_set(key, data_dir) for key in [*data._installed_sets(), *normal_sets.lab_set_keys(data_dir)]]
+    sets = [data.normal_set(key, data_dir) for key in [*data.installed_set_keys(), *normal_sets.lab_set_keys(data_dir)]]
     return render(request, "normal_sets.html", {"principal": principal, "sets": [s for s in sets if s],
                                                 "can_admin": principal.can("admin"), "error": error}, started, status)
 

@@ -223,7 +223,7 @@ def _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_ac
 
 
 _close_loop_entry = njit(cache=True)(close_loop_kernel.py_func)
-_constrained_entry = njit(cache=True)(constrained_dynamics_kernel.py_func)
+constrained_entry = njit(cache=True)(constrained_dynamics_kernel.py_func)
 
 
 def loop_closure_error_m(chain: Chain, theta, end_m) -> np.ndarray:
@@ -296,7 +296,7 @@ def constrained_dynamics(chain: Chain, theta, omega, moments_Nm, *, closed: bool
     K, rhs = np.empty((size, size)), np.empty(size)
     B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
     alpha, lam, mu = np.empty(chain.n), np.empty(2), np.empty(len(holds))
-    ok = _constrained_entry(theta, omega, moments, chain_matrix(chain), chain.gravity_m_s2,
+    ok = constrained_entry(theta, omega, moments, chain_matrix(chain), chain.gravity_m_s2,
                                      int(closed), seg, joint, active, work, K, rhs, B, C, alpha, lam, mu)
     if not ok:
         raise GaitlabError("the constrained equations of motion are singular here (a dependent pair "

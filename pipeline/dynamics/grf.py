@@ -20,7 +20,7 @@ import numpy as np
 
 from gaitlab.pipeline.dynamics.chain_kinematics import cm_accelerations_m_s2
 from gaitlab.pipeline.dynamics.chain_model import Chain
-from gaitlab.pipeline.dynamics.closed_chain import ClosedLoop, _constrained_entry
+from gaitlab.pipeline.dynamics.closed_chain import ClosedLoop, constrained_entry
 from gaitlab.pipeline.dynamics.foot_constraint import validate_holds
 from gaitlab.pipeline.dynamics.open_chain import chain_matrix
 from gaitlab.pipeline.errors import GaitlabError
@@ -36,7 +36,9 @@ class GRFDecomposition:
     total_N: np.ndarray
 
 
-def _states(chain: Chain, *arrays) -> list[np.ndarray]:
+def state_arrays(chain: Chain, *arrays) -> list[np.ndarray]:
+    """Each of `arrays` as a finite (k, n) float array (time first, one column per segment), all
+    with the same k; a GaitlabError otherwise (the inputs of the GRF and inverse dynamics)."""
     out = []
     for array in arrays:
         array = np.atleast_2d(np.asarray(array, dtype=float))
@@ -51,7 +53,7 @@ def _states(chain: Chain, *arrays) -> list[np.ndarray]:
 
 def ground_reaction_N(chain: Chain, theta, omega, alpha) -> np.ndarray:
     """Total GRF (k, 2) N from θ, θ̇, θ̈ (k, n) (thesis Eqs 4.17–4.20)."""
-    theta, omega, alpha = _states(chain, theta, omega, alpha)
+    theta, omega, alpha = state_arrays(chain, theta, omega, alpha)
     a = cm_accelerations_m_s2(chain, theta, omega, alpha)
     m = chain.arrays().m_kg
     force = np.sum(m[None, :, None] * a, axis=1)
@@ -66,7 +68,7 @@ def decompose(chain: Chain, theta, omega, moments_Nm, *, loop: ClosedLoop | None
     `moments_Nm` are the moments that act as muscles (e.g. Model 2's hip moment, thesis Eq. 3.61);
     `holds` are solved as constraints, so their moments are split among the parts like λ.
     """
-    theta, omega, moments = _states(chain, theta, omega, moments_Nm)
+    theta, omega, moments = state_arrays(chain, theta, omega, moments_Nm)
     holds = validate_holds(chain, holds)
     P, g, n = chain_matrix(chain), chain.gravity_m_s2, chain.n
     seg = np.array([h.segment for h in holds], dtype=np.int64)
@@ -80,7 +82,7 @@ def decompose(chain: Chain, theta, omega, moments_Nm, *, loop: ClosedLoop | None
     for k in range(theta.shape[0]):
         for part, (w, M, gk) in enumerate(((zeros, zeros, g), (omega[k], zeros, 0.0), (zeros, moments[k], 0.0))):
             alpha = parts[part, k]
-            if not _constrained_entry(theta[k], w, M, P, gk, int(loop is not None), seg, joint, active, work,
+            if not constrained_entry(theta[k], w, M, P, gk, int(loop is not None), seg, joint, active, work,
                                       K, rhs, B, C, alpha, lam, mu):
                 raise GaitlabError(f"the equations of motion are singular at sample {k}; cannot decompose")
     m = chain.arrays().m_kg

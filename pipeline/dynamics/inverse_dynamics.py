@@ -21,7 +21,7 @@ import numpy as np
 
 from gaitlab.pipeline.dynamics.chain_kinematics import cm_accelerations_m_s2, cm_positions_m, joint_positions_m
 from gaitlab.pipeline.dynamics.chain_model import Chain
-from gaitlab.pipeline.dynamics.grf import _states
+from gaitlab.pipeline.dynamics.grf import state_arrays
 from gaitlab.pipeline.errors import GaitlabError
 
 
@@ -40,7 +40,7 @@ def _forces(chain: Chain, name: str, value, k: int) -> np.ndarray:
 def joint_moments_Nm(chain: Chain, theta, omega, alpha, grf_N=None, cop=None, *, end_force_N=None,
                      end_moment_Nm=None) -> np.ndarray:
     """Joint moments M_1 … M_n (k, n) N·m from θ, θ̇, θ̈ (k, n) (see the module docstring)."""
-    theta, omega, alpha = _states(chain, theta, omega, alpha)
+    theta, omega, alpha = state_arrays(chain, theta, omega, alpha)
     k, n = theta.shape
     arrays = chain.arrays()
     joints = joint_positions_m(chain, theta)                     # (k, n+1, 2)

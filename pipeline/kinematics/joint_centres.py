@@ -22,9 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.hip_centres import HipCentres
-from gaitlab.pipeline.kinematics.markers import MarkerSet, forefoot_names
+from gaitlab.pipeline.kinematics.markers import FOREFOOT_ORDER, MarkerSet, forefoot_names
 
 SIDES = {"left": "L", "right": "R"}
 MEDIAL = ("LKNM", "RKNM", "LMED", "RMED")
@@ -79,6 +80,9 @@ def joint_centres_mm(markers: MarkerSet, hips: HipCentres, axes: LabAxes) -> Joi
     for side, s in SIDES.items():
         hip = getattr(hips, side)
         toe_name, met_name = forefoot_names(markers, s)
+        if toe_name is None or met_name is None:
+            raise GaitlabError(f"the {side} foot has no forefoot marker ({', '.join(s + b for b in FOREFOOT_ORDER)}); "
+                               "name the file's label with --markers MAP.json")
         by_side[side] = {
             "hip": hip,
             "knee": _joint(markers, s + "KNE", s + "KNM", hip, axes, warnings),

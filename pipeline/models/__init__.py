@@ -18,31 +18,7 @@ single support). Chapter 3 reproduced: `python -m gaitlab.pipeline.thesis.chapte
 """
 from __future__ import annotations
 
-from gaitlab.pipeline.models import double_support, inverted_pendulum, single_support
-from gaitlab.pipeline.models.ladder import LadderModel, ModelSpec, build, model_names
-
-LADDER: dict[str, ModelSpec] = {
-    "model1": ModelSpec("model1", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,
-                        inverted_pendulum.winter_segments, inverted_pendulum.assemble_model1,
-                        "inverted pendulum with leg mass (1 DOF)"),
-    "model2": ModelSpec("model2", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,
-                        inverted_pendulum.winter_segments, inverted_pendulum.assemble_model2,
-                        "inverted pendulum + HAT held upright by the hip moment (1 DOF)"),
-    "model3": ModelSpec("model3", single_support.MODEL3_SEGMENTS, single_support.thesis_model3_segments,
-                        single_support.winter_model3_segments, single_support.assemble_model3,
-                        "shank/foot, thigh, HAT (3 DOF)"),
-    "model3.1": ModelSpec("model3.1", single_support.STANCE_SEGMENTS, single_support.thesis_stance_segments,
-                          single_support.winter_stance_segments, single_support.assemble_model3_1,
-                          "static foot + tibia, femur, HAT (3 DOF)"),
-    "model4": ModelSpec("model4", single_support.STANCE_SEGMENTS, single_support.thesis_stance_segments,
-                        single_support.winter_stance_segments, single_support.assemble_model4,
-                        "foot flat → heel rise + tibia, femur, HAT (4 DOF)"),
-    "model5": ModelSpec("model5", single_support.MODEL5_SEGMENTS, single_support.thesis_model5_segments,
-                        single_support.winter_model5_segments, single_support.assemble_model5,
-                        "Model 4 + swing leg (7 DOF)"),
-    "ds": ModelSpec("ds", double_support.SEGMENT_NAMES, double_support.thesis_segments,
-                    double_support.winter_segments, double_support.assemble,
-                    "double support: 8 segments, massless trailing toe, phases 1–3 (7 DOF)"),
-}
+from gaitlab.pipeline.models.description import LadderModel
+from gaitlab.pipeline.models.ladder import LADDER, ModelSpec, build, model_names
 
 __all__ = ["LADDER", "LadderModel", "ModelSpec", "build", "model_names"]

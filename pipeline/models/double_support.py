@@ -37,7 +37,7 @@ import numpy as np
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.open_chain import mass_matrix
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.models.ladder import LadderModel, Phase, ordered_chain
+from gaitlab.pipeline.models.description import LadderModel, Phase, ordered_chain
 from gaitlab.pipeline.models.single_support import (ANKLE_HEIGHT_FRACTION, foot_flat_angle_rad,
                                             thesis_model5_segments, winter_model5_segments)
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
-from gaitlab.pipeline.models.ladder import Hold, LadderModel, Phase
+from gaitlab.pipeline.models.description import Hold, LadderModel, Phase
 from gaitlab.pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
 
 SEGMENT_NAMES = ("leg", "hat")

@@ -1,91 +1,23 @@
-"""The thesis's model ladder as data: a model is a chain plus a sequence of phases (thesis Ch. 3–5).
+"""The thesis's model ladder as a TABLE (name → builder + phase sequence), not a class per model.
 
-    LadderModel     one built model: its `Chain`, joint names, phase list and which moments are free
-    Phase           one sub-model run in sequence (e.g. foot flat → heel rise, §4.4.2; DS 1–3, §5.3)
-    Hold            a segment held at zero angular acceleration by a joint moment computed each
-                    instant (Model 2's upright HAT, §3.4.1 / Eq. 3.33; the flat foot, §4.4.2), optionally
-                    released when that moment reaches zero (the COP reaches the pivot: heel rise)
-    build(name, segments=None, *, height_m=None, mass_kg=None) -> LadderModel
+    LADDER          name → ModelSpec (segment names, the thesis's and Winter's segment tables, the
+                    assembler that makes the `LadderModel`; `gaitlab.pipeline.models` lists them)
+    build(name, segments=None, *, height_m=None, mass_kg=None, lengths_m=None) -> LadderModel
+    model_names() -> the table's names
 
-The table of models (name → builder) is `gaitlab.pipeline.models.LADDER`; there is no class per model.
-
-Conventions are `gaitlab.pipeline.dynamics.chain_model`'s: segment i's absolute angle from the vertical,
-anticlockwise positive; chain order from the ground pivot; joint 0 is the ground pivot and joint j
-(1…n−1) joins segment j−1 to segment j (0-based here, 1-based in the thesis and contracts.md).
-`angle_offset_rad[i]` maps a chain angle to the contract's anatomical segment angle
-(contracts.md "Segment angle", distal→proximal): θ_contract = θ_chain − offset. It is π for the
-swing leg (whose chain runs hip → knee → ankle → MET) and π/2 for Model 5's zero-length HAT
-(its CM sits on the perpendicular: thesis Table 4.3 e = 0.337 m).
+One model's description (LadderModel, Phase, Hold) is `gaitlab.pipeline.models.description`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Callable, Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.errors import GaitlabError
-
-
-@dataclass(frozen=True)
-class Hold:
-    """Segment `segment` held at zero angular acceleration by the moment of joint `joint`.
-
-    release_event: None = held for the whole phase (Model 2's HAT, Model 3.1's static foot);
-    else the holding moment is unilateral (a ground contact can only push): when the computed moment
-    reaches zero the segment is released, the event is reported and the phase ends (§4.4.2).
-    """
-
-    segment: int
-    joint: int
-    release_event: str | None = None
-
-
-@dataclass(frozen=True)
-class Phase:
-    """One sub-model. `segments` are indices into the model's chain that move in this phase (in
-    chain order from this phase's ground pivot); `closed` pins the far end of that sub-chain to the
-    ground (double support, §5.2). `end_event` names the event that ends the phase (None: it runs to
-    the end of the simulation); `duration_s` is the thesis's nominal duration of the phase."""
-
-    name: str
-    segments: tuple[int, ...]
-    holds: tuple[Hold, ...] = ()
-    closed: bool = False
-    end_event: str | None = None
-    duration_s: float | None = None
-
-
-@dataclass(frozen=True)
-class LadderModel:
-    """A built ladder model: the constant description a simulation or a fit works on."""
-
-    name: str
-    chain: Chain
-    joint_names: tuple[str, ...]            # (n,) joint 0 is the ground pivot
-    phases: tuple[Phase, ...]
-    free_moments: tuple[bool, ...]          # (n,) joint moments set by the user / the optimiser
-    angle_offset_rad: tuple[float, ...]     # (n,) θ_contract = θ_chain − offset
-    initial_theta_rad: tuple[float, ...]    # (n,) a plausible initial state (thesis / Winter data)
-    initial_omega_rad_s: tuple[float, ...]  # (n,)
-    duration_s: float                       # the thesis's simulated duration
-    thesis_ref: str
-    description: str
-    extras: Mapping[str, object] = field(default_factory=dict)  # model-specific geometry, hooks (DS)
-
-    @property
-    def segment_names(self) -> tuple[str, ...]:
-        return self.chain.names
-
-    @property
-    def n(self) -> int:
-        return self.chain.n
-
-    def contract_angles_rad(self, theta_rad: np.ndarray) -> np.ndarray:
-        """(k, n) chain angles → contract segment angles, wrapped to (−π, π]."""
-        angles = np.asarray(theta_rad, dtype=float) - np.asarray(self.angle_offset_rad)
-        return np.pi - np.mod(np.pi - angles, 2.0 * np.pi)
+from gaitlab.pipeline.models import double_support, inverted_pendulum, single_support
+from gaitlab.pipeline.models.description import LadderModel
 
 
 @dataclass(frozen=True)
@@ -100,8 +32,32 @@ class ModelSpec:
     summary: str
 
 
+LADDER: dict[str, ModelSpec] = {
+    "model1": ModelSpec("model1", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,
+                        inverted_pendulum.winter_segments, inverted_pendulum.assemble_model1,
+                        "inverted pendulum with leg mass (1 DOF)"),
+    "model2": ModelSpec("model2", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,
+                        inverted_pendulum.winter_segments, inverted_pendulum.assemble_model2,
+                        "inverted pendulum + HAT held upright by the hip moment (1 DOF)"),
+    "model3": ModelSpec("model3", single_support.MODEL3_SEGMENTS, single_support.thesis_model3_segments,
+                        single_support.winter_model3_segments, single_support.assemble_model3,
+                        "shank/foot, thigh, HAT (3 DOF)"),
+    "model3.1": ModelSpec("model3.1", single_support.STANCE_SEGMENTS, single_support.thesis_stance_segments,
+                          single_support.winter_stance_segments, single_support.assemble_model3_1,
+                          "static foot + tibia, femur, HAT (3 DOF)"),
+    "model4": ModelSpec("model4", single_support.STANCE_SEGMENTS, single_support.thesis_stance_segments,
+                        single_support.winter_stance_segments, single_support.assemble_model4,
+                        "foot flat → heel rise + tibia, femur, HAT (4 DOF)"),
+    "model5": ModelSpec("model5", single_support.MODEL5_SEGMENTS, single_support.thesis_model5_segments,
+                        single_support.winter_model5_segments, single_support.assemble_model5,
+                        "Model 4 + swing leg (7 DOF)"),
+    "ds": ModelSpec("ds", double_support.SEGMENT_NAMES, double_support.thesis_segments,
+                    double_support.winter_segments, double_support.assemble,
+                    "double support: 8 segments, massless trailing toe, phases 1–3 (7 DOF)"),
+}
+
+
 def model_names() -> tuple[str, ...]:
-    from gaitlab.pipeline.models import LADDER
     return tuple(LADDER)
 
 
@@ -115,7 +71,6 @@ def build(name: str, segments: Mapping[str, Segment] | None = None, *,
     Winter's Table A.1 via `gaitlab.pipeline.body.anthropometry`; else the thesis's own table for its 1.80 m,
     80 kg subject (Tables 3.1, 4.1–4.4).
     """
-    from gaitlab.pipeline.models import LADDER
     spec = LADDER.get(name)
     if spec is None:
         raise GaitlabError(f"unknown model {name!r}; choose one of {', '.join(LADDER)} (or 'chain')")
@@ -140,9 +95,3 @@ def _checked_subject(height_m: float | None, mass_kg: float | None) -> tuple[flo
     if not (np.isfinite(mass_kg) and 5.0 < mass_kg < 400.0):
         raise GaitlabError(f"mass_kg={mass_kg} is not a plausible body mass (5–400 kg)")
     return float(height_m), float(mass_kg)
-
-
-def ordered_chain(table: Mapping[str, Segment], names: tuple[str, ...], gravity_m_s2: float = 9.81) -> Chain:
-    """The chain of `names` in that order, each segment renamed to its ladder name."""
-    return Chain(tuple(Segment(n, table[n].m_kg, table[n].d_m, table[n].e_m, table[n].l_m,
-                               table[n].I_kgm2) for n in names), gravity_m_s2)

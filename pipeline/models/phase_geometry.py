@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitlab.pipeline.dynamics import chain_kinematics as kin
-from gaitlab.pipeline.models.ladder import LadderModel, Phase
+from gaitlab.pipeline.models.description import LadderModel, Phase
 from gaitlab.pipeline.models.phase_dynamics import PhaseState
 
 

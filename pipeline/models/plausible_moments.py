@@ -37,7 +37,8 @@ from gaitlab.pipeline.dynamics.foot_constraint import Hold, flat_foot
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 from gaitlab.pipeline.dynamics.simulation import simulate
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.models.ladder import LadderModel, build
+from gaitlab.pipeline.models.description import LadderModel
+from gaitlab.pipeline.models.ladder import build
 from gaitlab.pipeline.models.reference_moments import WINTER_CSV, reference_moment_nodes
 
 STORE = Path(__file__).with_name("plausible_moments.json")

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitlab.pipeline.models.ladder import LadderModel
+from gaitlab.pipeline.models.description import LadderModel
 
 WINTER_CSV = Path(__file__).resolve().parents[1] / "normative" / "data" / "Winter_normal.csv"
 COLUMNS = {"hip": 9, "knee": 10, "ankle": 11}   # N·m/kg in Winter_normal.csv

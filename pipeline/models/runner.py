@@ -29,7 +29,7 @@ from scipy.optimize import brentq
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.models import phase_geometry
-from gaitlab.pipeline.models.ladder import LadderModel, Phase
+from gaitlab.pipeline.models.description import LadderModel, Phase
 from gaitlab.pipeline.models.phase_dynamics import PhaseState, make_system, project_closed, solve
 
 

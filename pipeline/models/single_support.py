@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 
 from gaitlab.pipeline.dynamics.chain_model import Segment
-from gaitlab.pipeline.models.ladder import Hold, LadderModel, Phase, ordered_chain
+from gaitlab.pipeline.models.description import Hold, LadderModel, Phase, ordered_chain
 from gaitlab.pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
 
 SINGLE_SUPPORT_S = 0.36          # §4.5: 40 % of a 0.9 s cycle

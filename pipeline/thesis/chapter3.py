@@ -22,7 +22,8 @@ from scipy.optimize import brentq
 from gaitlab.pipeline.dynamics import chain_kinematics as kin
 from gaitlab.pipeline.dynamics.open_chain import bias, mass_matrix
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.models.ladder import LadderModel, build
+from gaitlab.pipeline.models.description import LadderModel
+from gaitlab.pipeline.models.ladder import build
 from gaitlab.pipeline.models.phase_dynamics import make_system, solve
 from gaitlab.pipeline.models.runner import LadderSimulation, run_ladder
 

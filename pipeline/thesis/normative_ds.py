@@ -31,7 +31,8 @@ from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, solve_stage
 from gaitlab.pipeline.thesis.normative_targets import NormalTargets, normal_targets
 from gaitlab.pipeline.fit.phase_models import PhaseModel
 from gaitlab.pipeline.fit.sum_model import knee_constraints
-from gaitlab.pipeline.models.ladder import LadderModel, build
+from gaitlab.pipeline.models.description import LadderModel
+from gaitlab.pipeline.models.ladder import build
 
 LEAD_PERCENT, TRAIL_PERCENT = (0.0, 10.0), (50.0, 60.0)
 STEP_S, N_NODES, FLAT_MARGIN_DEG = 0.005, 6, 2.0
@@ -89,7 +90,7 @@ def build_ds_stage(model: LadderModel, time_s: np.ndarray, targets: NormalTarget
     nodes = moment_basis.node_times(float(time_s[0]), float(time_s[-1]), N_NODES)
     mass = sum(s.m_kg for s in model.chain.segments)
     node_t = normal_targets(nodes, float(time_s[-1]), targets.foot_flat_deg, LEAD_PERCENT, TRAIL_PERCENT)
-    reference = np.stack([nl._winter_sign(j) * mass * node_t.moments_Nm_kg[j] for j in joints], axis=1)
+    reference = np.stack([nl.winter_sign(j) * mass * node_t.moments_Nm_kg[j] for j in joints], axis=1)
     stage = Stage("ds", subs, joints, nodes, nl.PRIOR_SD_NM, 2, moment_sd_Nm, mass * model.chain.gravity_m_s2,
                   reference)
     return stage, float(time_s[flat_k])
@@ -110,15 +111,15 @@ def fit_normal_ds(moment_sd_Nm: float | None = nl.MOMENT_SD_NM, max_iter: int = 
         x0.append(np.concatenate([th, np.gradient(th, sub.time_s, axis=0)], axis=1))
     t0 = time.perf_counter()
     res = solve_stage(stage, tracked, x0, stage.reference_nodes_Nm, max_iter=max_iter, extra=knee_constraints)
-    angles, _, moments = nl._predicted(stage, res.states, res.nodes_Nm)
+    angles, _, moments = nl.predicted(stage, res.states, res.nodes_Nm)
     grf = _grf(stage, res)
-    rms_deg = {k[1]: nl._rms(angles[k[1]] - m) for k, (m, sd) in tracked.items()}
-    rms_sd = {k[1]: nl._rms((angles[k[1]] - m) / sd) for k, (m, sd) in tracked.items()}
+    rms_deg = {k[1]: nl.rms(angles[k[1]] - m) for k, (m, sd) in tracked.items()}
+    rms_sd = {k[1]: nl.rms((angles[k[1]] - m) / sd) for k, (m, sd) in tracked.items()}
     mass = stage.body_weight_N / model.chain.gravity_m_s2
-    moment_rms = {j: nl._rms(nl._winter_sign(j) * moments[:, i] - mass * targets.moments_Nm_kg[j])
+    moment_rms = {j: nl.rms(nl.winter_sign(j) * moments[:, i] - mass * targets.moments_Nm_kg[j])
                   for i, j in enumerate(stage.joint_names)}
     winter_grf = _winter_grf(time_s)
-    grf_rms = {k: nl._rms(grf[k] - winter_grf[k]) for k in winter_grf}
+    grf_rms = {k: nl.rms(grf[k] - winter_grf[k]) for k in winter_grf}
     return nl.NormalFit("ds", rms_deg, rms_sd, float(sum(rms_sd.values())), moment_rms, grf_rms, flat_s,
                         res.success, res.iterations, time.perf_counter() - t0, res.message)
 
@@ -169,11 +170,11 @@ def format_ds(fit: nl.NormalFit) -> list[str]:
              f"{'converged' if fit.success else 'NOT converged (' + fit.message + ')'} in {fit.iterations} it, "
              f"{fit.wall_s:.1f} s", f"  {'RMS (Table 5.1)':<34}{'ours':>6}  {'thesis':>6}"]
     for n, v in fit.rms_deg.items():
-        lines.append(nl._row(f"segment angle {n} (°) [{fit.rms_sd[n]:.2f} SD]", v, THESIS_DS["angles"].get(n)))
+        lines.append(nl.table_row(f"segment angle {n} (°) [{fit.rms_sd[n]:.2f} SD]", v, THESIS_DS["angles"].get(n)))
     for j, v in fit.moment_rms_Nm.items():
-        lines.append(nl._row(f"moment {j} (N·m)", v, THESIS_DS["moments"].get(j)))
+        lines.append(nl.table_row(f"moment {j} (N·m)", v, THESIS_DS["moments"].get(j)))
     for k, v in fit.grf_rms_percent_bw.items():
-        lines.append(nl._row(f"GRF {k} (%BW)", v, THESIS_DS["grf"].get(k)))
+        lines.append(nl.table_row(f"GRF {k} (%BW)", v, THESIS_DS["grf"].get(k)))
     means = fit.mean()
     lines.append(f"  means: angles {means[0]:.2f}° (thesis 0.91), moments {means[1]:.2f} N·m (thesis 16.46), "
                  f"GRF {means[2]:.2f} %BW (thesis 1.55)")
@@ -182,7 +183,7 @@ def format_ds(fit: nl.NormalFit) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        sd = nl._moment_sd(argv[0] if argv else str(nl.MOMENT_SD_NM))
+        sd = nl.moment_sd_from_text(argv[0] if argv else str(nl.MOMENT_SD_NM))
         print("\n".join(format_ds(fit_normal_ds(sd))))
         implied, measured = implied_total_grf_percent_bw()
         print(f"Winter's angles (HAT vertical) on this chain imply a total vertical GRF of "

@@ -24,7 +24,8 @@ Winter_normal.csv × the model's mass, extensor/plantarflexor positive) are outp
 Tables 4.5–4.8. The thesis's numbers are transcribed from ../shared/reference/thesis.txt (line
 numbers in THESIS). The DS model (§5.5, Table 5.1) is in `gaitlab.pipeline.thesis.normative_ds`.
 
-    python -m gaitlab.pipeline.thesis.normative_ladder [--models model3,model5,ds] [--moment-sd 50|none]
+    python -m gaitlab.pipeline.thesis.normative_ladder [--models model3,model5] [--moment-sd 50|none]
+    python -m gaitlab.pipeline.thesis.normative_ds [50|none]
     fit_normal_model(name) -> NormalFit; fit_normal_ladder(names) -> list[NormalFit]
 """
 from __future__ import annotations
@@ -45,7 +46,8 @@ from gaitlab.pipeline.thesis.normative_targets import NormalTargets, heel_rise_t
 from gaitlab.pipeline.fit.phase_models import PhaseModel
 from gaitlab.pipeline.fit.sum_model import knee_constraints
 from gaitlab.pipeline.fit.symbolic_chain import ChainParams
-from gaitlab.pipeline.models.ladder import LadderModel, build
+from gaitlab.pipeline.models.description import LadderModel
+from gaitlab.pipeline.models.ladder import build
 
 MODELS = ("model3", "model3.1", "model4", "model5")
 STEP_S, N_SUB, N_NODES, PRIOR_SD_NM = 0.01, 2, 21, 5.0
@@ -130,7 +132,7 @@ def winter_nodes_Nm(model: LadderModel, joints: tuple[str, ...], node_times_s: n
     """(n_nodes, n_joints) Winter's moments × the model's mass at the nodes, in the chain's sign."""
     mass = sum(s.m_kg for s in model.chain.segments)
     t = normal_targets(node_times_s, duration_s, math.degrees(model.extras.get("foot_flat_rad", 0.0)))
-    return np.stack([_winter_sign(j) * mass * t.moments_Nm_kg[j] for j in joints], axis=1)
+    return np.stack([winter_sign(j) * mass * t.moments_Nm_kg[j] for j in joints], axis=1)
 
 
 def build_stage(model: LadderModel, time_s: np.ndarray, targets: NormalTargets,
@@ -175,7 +177,7 @@ def _initial_states(stage: Stage, targets: NormalTargets) -> list[np.ndarray]:
     return out
 
 
-def _predicted(stage: Stage, states, nodes_Nm: np.ndarray):
+def predicted(stage: Stage, states, nodes_Nm: np.ndarray):
     """Per tracked instant: contract angles (deg) by segment, stance GRF (%BW), moments (N·m, chain)."""
     angles, grf, moments = {}, [], []
     for j, (sub, x) in enumerate(zip(stage.subphases, states)):
@@ -193,7 +195,7 @@ def _predicted(stage: Stage, states, nodes_Nm: np.ndarray):
     return {n: np.concatenate(v) for n, v in angles.items()}, np.array(grf), np.concatenate(moments)
 
 
-def _winter_sign(joint: str) -> float:
+def winter_sign(joint: str) -> float:
     """Winter's moment (hip and knee extensor +, ankle plantarflexor +) = sign · chain moment.
 
     On the distal segment, anticlockwise (walking to +x): a hip extensor and an ankle plantarflexor
@@ -205,7 +207,7 @@ def _winter_sign(joint: str) -> float:
     return on_distal if joint.startswith("lead") else -on_distal
 
 
-def _rms(a: np.ndarray) -> float:
+def rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(a))))
 
 
@@ -227,15 +229,15 @@ def fit_normal_model(name: str, moment_sd_Nm: float | None = MOMENT_SD_NM, max_i
     t0 = time.perf_counter()
     res = solve_stage(stage, {k: v for k, v in tracked.items()}, _initial_states(stage, targets), nodes0,
                       max_iter=max_iter, extra=knee_constraints)
-    angles, grf, moments = _predicted(stage, res.states, res.nodes_Nm)
+    angles, grf, moments = predicted(stage, res.states, res.nodes_Nm)
     rms_deg, rms_sd = {}, {}
     for (_, n, _), (mean, sd) in tracked.items():
-        rms_deg[n] = _rms(angles[n] - mean)
-        rms_sd[n] = _rms((angles[n] - mean) / sd)
+        rms_deg[n] = rms(angles[n] - mean)
+        rms_sd[n] = rms((angles[n] - mean) / sd)
     mass = stage.body_weight_N / model.chain.gravity_m_s2
-    moment_rms = {j: _rms(_winter_sign(j) * moments[:, i] - mass * targets.moments_Nm_kg[j])
+    moment_rms = {j: rms(winter_sign(j) * moments[:, i] - mass * targets.moments_Nm_kg[j])
                   for i, j in enumerate(stage.joint_names)}
-    grf_rms = {"y": _rms(grf[:, 1] - targets.grf_percent_bw["y"]), "x": _rms(grf[:, 0] - targets.grf_percent_bw["x"])}
+    grf_rms = {"y": rms(grf[:, 1] - targets.grf_percent_bw["y"]), "x": rms(grf[:, 0] - targets.grf_percent_bw["x"])}
     return NormalFit(name, rms_deg, rms_sd, float(sum(rms_sd.values())), moment_rms, grf_rms, heel,
                      res.success, res.iterations, time.perf_counter() - t0, res.message)
 
@@ -244,7 +246,7 @@ def fit_normal_ladder(names=MODELS) -> list[NormalFit]:
     return [fit_normal_model(n) for n in names]
 
 
-def _row(label: str, ours: float | None, thesis: float | None) -> str:
+def table_row(label: str, ours: float | None, thesis: float | None) -> str:
     fmt = lambda v: "   —  " if v is None else f"{v:6.2f}"  # noqa: E731
     return f"  {label:<34}{fmt(ours)}  {fmt(thesis)}"
 
@@ -257,11 +259,11 @@ def format_fit(fit: NormalFit) -> list[str]:
              f"{'converged' if fit.success else 'NOT converged (' + fit.message + ')'} in {fit.iterations} it, "
              f"{fit.wall_s:.1f} s", f"  {'RMS':<34}{'ours':>6}  {'thesis':>6}"]
     for n, v in fit.rms_deg.items():
-        lines.append(_row(f"segment angle {n} (°) [{fit.rms_sd[n]:.2f} SD]", v, ref["angles"].get(n)))
+        lines.append(table_row(f"segment angle {n} (°) [{fit.rms_sd[n]:.2f} SD]", v, ref["angles"].get(n)))
     for j, v in fit.moment_rms_Nm.items():
-        lines.append(_row(f"moment {j} (N·m)", v, ref["moments"].get(j)))
+        lines.append(table_row(f"moment {j} (N·m)", v, ref["moments"].get(j)))
     for axis in ("y", "x"):
-        lines.append(_row(f"GRF {axis} (%BW)", fit.grf_rms_percent_bw[axis], ref["grf"][axis]))
+        lines.append(table_row(f"GRF {axis} (%BW)", fit.grf_rms_percent_bw[axis], ref["grf"][axis]))
     return lines
 
 
@@ -278,7 +280,7 @@ def format_table_4_8(fits: list[NormalFit]) -> list[str]:
     return lines
 
 
-def _moment_sd(text: str) -> float | None:
+def moment_sd_from_text(text: str) -> float | None:
     if text.strip().lower() == "none":
         return None
     try:
@@ -294,30 +296,27 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m gaitlab.pipeline.thesis.normative_ladder",
                                      description="Fit the single-support ladder to Winter's normal data "
                                                  "and print thesis Table 4.8 beside ours")
-    parser.add_argument("--models", default=",".join(MODELS + ("ds",)),
-                        help="comma-separated, from " + ", ".join(MODELS + ("ds",)) + " (ds: Table 5.1)")
+    parser.add_argument("--models", default=",".join(MODELS),
+                        help="comma-separated, from " + ", ".join(MODELS)
+                             + " (the DS model, Table 5.1: python -m gaitlab.pipeline.thesis.normative_ds)")
     parser.add_argument("--moment-sd", default=str(MOMENT_SD_NM),
                         help="N·m: ridge of the moment nodes to Winter's moments; 'none' = the thesis's "
                              f"cost (Eq. 4.22) with the smoothness prior only (default {MOMENT_SD_NM})")
     args = parser.parse_args(argv)
     try:
-        sd = _moment_sd(args.moment_sd)
+        sd = moment_sd_from_text(args.moment_sd)
         print(f"moment prior: second differences / {PRIOR_SD_NM} N·m; "
               + ("no ridge to Winter's moments" if sd is None else f"ridge (node - Winter's) / {sd} N·m"))
         names = [n.strip() for n in args.models.split(",") if n.strip()]
-        unknown = [n for n in names if n not in MODELS + ("ds",)]
+        unknown = [n for n in names if n not in MODELS]
         if unknown or not names:
             raise GaitlabError(f"unknown model(s) {', '.join(unknown) or '(none given)'}; choose from "
-                               + ", ".join(MODELS + ("ds",)))
+                               + ", ".join(MODELS) + " (the DS model: python -m gaitlab.pipeline.thesis.normative_ds)")
         fits = []
-        for name in [n for n in names if n != "ds"]:
+        for name in names:
             fits.append(fit_normal_model(name, sd))
             print("\n".join(format_fit(fits[-1])), flush=True)
-        if fits:
-            print("\n".join(format_table_4_8(fits)))
-        if "ds" in names:
-            from gaitlab.pipeline.thesis import normative_ds
-            print("\n".join(normative_ds.format_ds(normative_ds.fit_normal_ds(sd))))
+        print("\n".join(format_table_4_8(fits)))
     except GaitlabError as err:
         print(f"normative_ladder: error: {err}", file=sys.stderr)
         return 2

@@ -4,7 +4,6 @@ and walking trial, see them processed, ask for a fit, poll the job, read the fit
 reason) and the report; restart the server: everything is still there."""
 from __future__ import annotations
 
-import importlib
 import os
 import stat
 
@@ -13,13 +12,6 @@ import pytest
 
 from svc_helpers import Server, wait_until
 from tests.conftest import real_trial_path
-
-
-def fit_available() -> bool:
-    try:
-        return hasattr(importlib.import_module("gaitlab.pipeline.fit"), "fit_subject")
-    except ImportError:
-        return False
 
 
 @pytest.fixture
@@ -42,14 +34,11 @@ def _poll(client, path, done, timeout_s, what):
 def _wait_for_fit(client, job_id):
     job = _poll(client, f"/jobs/{job_id}", lambda b: b["state"] in ("succeeded", "failed"),
                 900, "the fit job to finish")
-    if fit_available():
-        assert job["state"] == "succeeded", job["error"]
-        fit = client.get(f"/fits/{job['fit_id']}").json()
-        assert fit["schema"] == "gaitlab.fit.v1" and fit["model"] == "sum"
-        assert fit["provenance"]["inputs"] and fit["provenance"]["code_version"]
-        assert client.get("/subjects/LAB-007/report").json()["fits"][0]["fit_id"] == job["fit_id"]
-    else:
-        assert job["state"] == "failed" and "not available in this build" in job["error"]
+    assert job["state"] == "succeeded", job["error"]
+    fit = client.get(f"/fits/{job['fit_id']}").json()
+    assert fit["schema"] == "gaitlab.fit.v1" and fit["model"] == "sum"
+    assert fit["provenance"]["inputs"] and fit["provenance"]["code_version"]
+    assert client.get("/subjects/LAB-007/report").json()["fits"][0]["fit_id"] == job["fit_id"]
 
 
 def _cancel_running_fit(client, job_id):

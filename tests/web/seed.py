@@ -14,9 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from gaitlab.app.api.main import create_app
 from gaitlab.app.core.config import load_settings
+from gaitlab.app.db.migrate import upgrade_to_head
 from gaitlab.app.db.engine import Database
-from gaitlab.app.db.models import Base, Fit, Role, Subject, Trial, TrialState
+from gaitlab.app.db.models import Fit, Role, Subject, Trial, TrialState
 from gaitlab.app.core.security import create_token
 
 REPO = Path(__file__).resolve().parents[2]
@@ -24,21 +26,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 def make_app(data_dir: Path):
     settings = load_settings(environ={"GAITLAB_DATA_DIR": str(data_dir)}, dotenv=None)
-    try:
-        from gaitlab.app.api.main import create_app
-    except ImportError:
-        create_app = None
-    if create_app is not None:
-        return create_app(settings)
-    from fastapi import FastAPI
-    from gaitlab.app.web import router
-    data_dir.mkdir(parents=True, exist_ok=True)
-    app = FastAPI()
-    app.state.settings = settings
-    app.state.db = Database(settings.url)
-    Base.metadata.create_all(app.state.db.engine)
-    app.include_router(router)
-    return app
+    return create_app(settings)
 
 
 def database(app) -> Database:
@@ -46,13 +34,8 @@ def database(app) -> Database:
 
 
 def ensure_schema(app) -> None:
-    """The service's own migrations when they exist (as `gaitlab serve` does), else create_all."""
-    try:
-        from gaitlab.app.db.migrate import upgrade_to_head
-    except ImportError:
-        Base.metadata.create_all(app.state.db.engine)
-    else:
-        upgrade_to_head(app.state.settings.url)
+    """The service's own migrations (as `gaitlab serve` does)."""
+    upgrade_to_head(app.state.settings.url)
 
 
 def tokens(app) -> dict[str, str]:

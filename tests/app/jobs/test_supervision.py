@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import signal
 import time
+from pathlib import Path
 from datetime import timedelta
 
 import httpx
@@ -159,7 +160,7 @@ def _enqueue_done(db) -> bool:
 
 
 def test_restart_backoff_grows_and_is_capped():
-    delays = [restart_delay_s(n) for n in range(0, 10)]
+    delays = [restart_delay_s(n) for n in range(10)]
     assert delays[:4] == [0.0, 0.5, 1.0, 2.0] and max(delays) == 30.0
     assert delays == sorted(delays)
 
@@ -181,7 +182,7 @@ def _children(pid: int) -> list[int]:
 def _worker_supervisor(server) -> int | None:
     for child in _children(server.proc.pid):
         try:
-            cmdline = open(f"/proc/{child}/cmdline", "rb").read().split(b"\0")
+            cmdline = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
         if b"worker" in cmdline:

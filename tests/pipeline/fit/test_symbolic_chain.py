@@ -1,7 +1,6 @@
 """The generic chain equations against an independent sympy Lagrangian, physics and the engine."""
 from __future__ import annotations
 
-import importlib
 
 import numpy as np
 import pytest
@@ -126,15 +125,8 @@ def test_closed_chain_keeps_its_end_fixed_conserves_energy_and_balances_forces()
     assert fy == pytest.approx(sum(m * (ay + 9.81) for m, (ax, ay) in zip(p.m_kg, acc)))
 
 
-def _engine():
-    try:
-        return importlib.import_module("gaitlab.pipeline.dynamics.open_chain")
-    except ModuleNotFoundError:
-        pytest.skip("gaitlab.pipeline.dynamics.open_chain (the dynamics engine) is not built yet")
-
-
 def test_agrees_with_the_dynamics_engine_on_random_states():
-    engine = _engine()
+    from gaitlab.pipeline.dynamics import open_chain as engine
     from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
     p = random_params(7)
     chain = Chain(tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])
@@ -147,10 +139,7 @@ def test_agrees_with_the_dynamics_engine_on_random_states():
 
 
 def test_closed_chain_agrees_with_the_dynamics_engine_on_random_states():
-    try:
-        closed = importlib.import_module("gaitlab.pipeline.dynamics.closed_chain")
-    except ModuleNotFoundError:
-        pytest.skip("gaitlab.pipeline.dynamics.closed_chain (the dynamics engine) is not built yet")
+    from gaitlab.pipeline.dynamics import closed_chain as closed
     from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
     p = random_params(6)
     chain = Chain(tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])

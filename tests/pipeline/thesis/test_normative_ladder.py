@@ -43,7 +43,7 @@ def _static_winter_moments(name: str, contract_deg: dict) -> dict:
     _, bias = sc.mass_matrix_and_bias(sub.model.params, theta, [0.0] * n, sc.NUMPY)
     basis = np.array([sc.generalised_forces(list(e), n) for e in np.eye(n)], float).T
     chain_m = np.linalg.solve(basis, np.array(bias, float))       # Q(M) = bias: no acceleration
-    return {j: nl._winter_sign(j) * m for j, m in zip(stage.joint_names, chain_m)}
+    return {j: nl.winter_sign(j) * m for j, m in zip(stage.joint_names, chain_m)}
 
 
 def test_moment_sign_convention_matches_winter_statics():
