@@ -20,6 +20,12 @@ def test_the_product_has_no_import_cycle():
     assert import_graph.cycles(graph.edges) == []
 
 
+def test_the_pipeline_imports_nothing_from_the_service():
+    edges = import_graph.build().edges
+    assert [(a, b) for a, targets in edges.items() for b in targets
+            if a.startswith("gaitlab.pipeline") and b.startswith("gaitlab.app")] == []
+
+
 # Waiting for a merge: subject_fit._prepare becomes public (`prepare`) in the study branch (issue 12.2).
 NOT_YET = ("gaitlab.app.benchmarks.fit uses gaitlab.pipeline.fit.subject_fit._prepare",)
 
