@@ -26,12 +26,8 @@ def test_the_pipeline_imports_nothing_from_the_service():
             if a.startswith("gaitlab.pipeline") and b.startswith("gaitlab.app")] == []
 
 
-# Waiting for a merge: subject_fit._prepare becomes public (`prepare`) in the study branch (issue 12.2).
-NOT_YET = ("gaitlab.app.benchmarks.fit uses gaitlab.pipeline.fit.subject_fit._prepare",)
-
-
 def test_no_module_imports_another_modules_private_names():
-    assert [p for p in import_graph.build().private if not p.endswith(NOT_YET)] == []
+    assert import_graph.build().private == []
 
 
 def _tree(tmp_path: Path, files: dict[str, str]) -> Path:

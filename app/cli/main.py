@@ -12,14 +12,14 @@ import logging
 import sys
 import traceback
 
-from gaitlab.app.cli import (bench, check_integrity, demo, export, fit, plot, process, regress, serve, simulate,
-                             token, warm_up, worker)
+from gaitlab.app.cli import (bench, check_integrity, demo, export, fit, plot, process, regress, reprocess, serve,
+                             simulate, token, warm_up, worker)
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
 
 # The sub-commands in the order `gaitlab --help` lists them; a new one is a module here.
-COMMANDS = (process, simulate, fit, serve, worker, regress, token, bench, demo, warm_up, check_integrity,
-            export, plot)
+COMMANDS = (process, simulate, fit, serve, worker, regress, reprocess, token, bench, demo, warm_up,
+            check_integrity, export, plot)
 
 EXIT_USER_ERROR = 2
 EXIT_INTERNAL_ERROR = 70

@@ -23,6 +23,7 @@ from sqlalchemy.orm import Session
 
 from gaitlab.app.db.models import Fit, Subject
 from gaitlab.app.core.storage import Storage
+from gaitlab.pipeline.documents.fit import subject_document
 from gaitlab.pipeline.errors import GaitlabError
 
 DEFAULT_TOLERANCE = {"default": {"abs": 1e-6, "rel": 1e-3}, "metrics": {}}
@@ -141,10 +142,14 @@ def regression_cases(session: Session, storage: Storage, selection: dict) -> lis
 
 
 def refit_with_pipeline(case: dict) -> dict:
-    # deferred: gaitlab.pipeline.fit imports CasADi and numba (~1 s); the API imports this module
+    """The stored fit's inputs re-processed and re-fitted with this code (both may have changed)."""
+    # deferred: CasADi/IPOPT load only in the job's child process, not in every API process
     from gaitlab.pipeline.fit import fit_subject  # noqa: PLC0415
+    from gaitlab.pipeline.process_subject import process_subject  # noqa: PLC0415
 
-    return fit_subject(case["subject"], model=case["model"], seed=case["seed"])
+    subject = subject_document(case["subject"])
+    document = fit_subject(subject, process_subject(subject), model=case["model"], seed=case["seed"])
+    return document.model_dump(by_alias=True, mode="json")
 
 
 def no_match_result(selection: dict | None) -> dict:

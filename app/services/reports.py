@@ -28,6 +28,7 @@ from gaitlab.app.services.subjects import CODE_PATTERN, get_subject, no_subject,
 from gaitlab.app.services.trials import trial_summary, trial_view
 from gaitlab.app.services.visits import list_visits, visit_trial_counts, visit_view
 from gaitlab.app.core.version import code_version
+from gaitlab.pipeline.documents.fit import FitDocument
 from gaitlab.pipeline.errors import GaitlabError
 
 SUMMARY_KEYS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
@@ -131,11 +132,13 @@ def cohort_report(session: Session) -> dict:
 
 def _pipeline_tables(entries: list[dict]) -> dict:
     # deferred: gaitlab.pipeline.fit imports CasADi and numba (~1 s), which the API process needs only here
+    from gaitlab.pipeline.fit.cohort import CohortEntry  # noqa: PLC0415
     from gaitlab.pipeline.fit.cohort import cohort_report as tables  # noqa: PLC0415
 
     if not entries:
         return {"tables": None, "tables_error": "no subject has a fit yet"}
     try:
-        return {"tables": json_safe(tables(entries))}
+        return {"tables": json_safe(tables([CohortEntry(FitDocument.model_validate(e["fit"]), e["height_m"],
+                                                        e["mass_kg"]) for e in entries]))}
     except GaitlabError as error:
         return {"tables": None, "tables_error": str(error)}

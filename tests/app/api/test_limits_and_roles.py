@@ -150,6 +150,9 @@ def test_an_uploader_reads_no_fit_documents_and_no_curves(client, settings, db, 
     assert seen["state"] == "processed" and seen["result"] is None and seen["provenance"] is None
     full = client.get(f"/trials/{trial_id}", headers=auth(tokens["clinician"])).json()
     assert full["result"]["schema"] == "gaitlab.trial.v1"
+    for path in (f"/trials/{trial_id}/export", "/subjects/S01/visits/1/export",
+                 "/subjects/S01/visits/1/clinical"):                # the curves, other ways
+        assert_problem(client.get(path, headers=auth(tokens["uploader"])), 403)
 
 
 def test_rows_with_lone_surrogates_still_serialise(client, db):
@@ -180,3 +183,16 @@ def test_json_limit_is_a_setting(tmp_path, database_url):
         assert_problem(r, 413)
     app.state.db.dispose()
     db.dispose()
+
+
+def test_jobs_asked_for_on_the_pages_have_their_owner(client, db, tokens):
+    """The pages queue through the same service functions, owned by the signed-in token."""
+    from gaitlab.app.db.models import Job, Token
+    from gaitlab.app.web import data
+    code = new_subject(client)
+    upload(client, code, "PiG_Motion3_FF.c3d")
+    with db.read() as session:
+        owner = session.query(Token).filter(Token.name == "test clinician").one().id
+    job_id = data.request_fit(client.app, code, "sum", None, owner)
+    with db.read() as session:
+        assert session.get(Job, job_id).owner_token_id == owner

@@ -63,8 +63,9 @@ def test_cancel_of_a_running_job_fails_its_trial_when_the_worker_stops_it(db):
     assert _trial(db, trial_id).state is TrialState.failed
 
 
-def test_lease_expiry_on_the_last_attempt_fails_its_trial(db):
-    trial_id, job_id = _trial_with_job(db, max_attempts=1)
+@pytest.mark.parametrize("max_attempts", [1, 2])
+def test_lease_expiry_fails_the_trial_on_the_last_attempt_only(db, max_attempts):
+    trial_id, job_id = _trial_with_job(db, max_attempts=max_attempts)
     claim(db)
     with db.write() as session:
         session.execute(update(Job).where(Job.id == job_id).values(
@@ -72,18 +73,10 @@ def test_lease_expiry_on_the_last_attempt_fails_its_trial(db):
     with db.write() as session:
         assert queue.reap_expired(session, base_backoff_s=0.0) == 1
     trial = _trial(db, trial_id)
-    assert trial.state is TrialState.failed and "lease expired" in trial.error
-
-
-def test_lease_expiry_with_attempts_left_keeps_the_trial_queued(db):
-    trial_id, job_id = _trial_with_job(db, max_attempts=2)
-    claim(db)
-    with db.write() as session:
-        session.execute(update(Job).where(Job.id == job_id).values(
-            lease_expires_at=queue.now_utc() - timedelta(seconds=1)))
-    with db.write() as session:
-        queue.reap_expired(session, base_backoff_s=0.0)
-    assert _trial(db, trial_id).state is TrialState.queued      # it will be tried again
+    if max_attempts == 1:
+        assert trial.state is TrialState.failed and "lease expired" in trial.error
+    else:
+        assert trial.state is TrialState.queued                 # it will be tried again
 
 
 def test_cancelled_regression_has_passed_false(db):
@@ -162,6 +155,34 @@ def test_quota_counts_one_tokens_live_jobs_of_a_kind(db, tokens):
         queue.succeed(session, held, {})
     with db.write() as session:
         noop.enqueue(session, queue_kinds.AnyPayload(i=4), max_attempts=1, owner_token_id=owner)
+
+
+def test_quota_holds_under_concurrent_requests(db, tokens):
+    """8 threads ask at once for distinct jobs of one token with quota 2: exactly 2 are queued."""
+    import threading
+    with db.read() as session:
+        from gaitlab.app.db.models import Token
+        owner = session.query(Token).order_by(Token.id).first().id
+    outcomes: list[str] = []
+    start = threading.Barrier(8)
+
+    def ask(i):
+        start.wait()
+        try:
+            with db.write() as session:
+                queue_kinds.NOOP.enqueue(session, queue_kinds.AnyPayload(i=i), max_attempts=1,
+                                         owner_token_id=owner)
+            outcomes.append("queued")
+        except queue.QuotaExceeded:
+            outcomes.append("refused")
+    threads = [threading.Thread(target=ask, args=(i,)) for i in range(8)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(outcomes) == ["queued"] * 2 + ["refused"] * 6
+    with db.read() as session:
+        assert queue.state_counts(session) == {"queued": 2}
 
 
 def test_cancel_needs_the_owner(db, tokens):

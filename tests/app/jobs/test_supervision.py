@@ -8,7 +8,6 @@ from __future__ import annotations
 import os
 import signal
 import time
-from pathlib import Path
 from datetime import timedelta
 
 import httpx
@@ -182,7 +181,8 @@ def _children(pid: int) -> list[int]:
 def _worker_supervisor(server) -> int | None:
     for child in _children(server.proc.pid):
         try:
-            cmdline = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+            with open(f"/proc/{child}/cmdline", "rb") as handle:
+                cmdline = handle.read().split(b"\0")
         except OSError:
             continue
         if b"worker" in cmdline:
