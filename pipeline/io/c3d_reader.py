@@ -248,20 +248,22 @@ def _plates(raw: dict[str, Any], params: dict) -> tuple[tuple[PlateRecord, ...],
 
 def _plate_record(index: int, platform: dict[str, Any], moment_unit: str | None,
                   plate_type: int | None = None) -> PlateRecord:
-    """ezc3d platform (reaction on the body, lab axes, file units) → PlateRecord (load on plate, mm)."""
+    """ezc3d platform (reaction on the body, lab axes, file units) → PlateRecord (load on plate, mm).
+
+    Type 1 plates store the COP and Tz, not moments; ezc3d's `moment` for them is not about the
+    surface centre, so it is rebuilt: M = (COP − centre) × F + T (the same wrench, moved)."""
     length_mm = _length_scale(platform["unit_position"], "POINT:UNITS")
     moment_Nmm = _moment_scale(moment_unit) if moment_unit else length_mm
     corners_mm = platform["corners"].T * length_mm            # (4, 3)
-    return PlateRecord(
-        index=index,
-        force_N=-platform["force"].T.copy(),
-        moment_Nmm=-platform["moment"].T * moment_Nmm,
-        cop_mm=platform["center_of_pressure"].T * length_mm,
-        free_moment_Nmm=-platform["Tz"].T * moment_Nmm,
-        corners_mm=corners_mm,
-        centre_mm=corners_mm.mean(axis=0),
-        plate_type=plate_type,
-    )
+    force_N, cop_mm = -platform["force"].T.copy(), platform["center_of_pressure"].T * length_mm
+    free_Nmm = -platform["Tz"].T * moment_Nmm
+    centre_mm = corners_mm.mean(axis=0)
+    moment = -platform["moment"].T * moment_Nmm
+    if plate_type == 1:       # channels are COP and Tz: the moment about the centre from them
+        moment = np.cross(np.nan_to_num(cop_mm - centre_mm), force_N) + np.nan_to_num(free_Nmm)
+    return PlateRecord(index=index, force_N=force_N, moment_Nmm=moment, cop_mm=cop_mm,
+                       free_moment_Nmm=free_Nmm, corners_mm=corners_mm, centre_mm=centre_mm,
+                       plate_type=plate_type)
 
 
 def _moment_scale(unit: str) -> float:
