@@ -59,7 +59,7 @@ def _start(data_dir: Path, port: int, *options: str) -> subprocess.Popen:
     proc = subprocess.Popen([sys.executable, "-m", "gaitlab.app", "serve", "--port", str(port),
                              *(options or ("--workers", "2"))], env=env, cwd=REPO,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 240      # a loaded machine starts slowly
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:

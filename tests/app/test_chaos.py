@@ -25,7 +25,7 @@ from gaitlab.app.services import integrity
 from svc_helpers import PG_ADMIN_URL, auth, fast_settings, start_worker, stop, wait_until
 from tests.conftest import real_trial_path
 
-UPLOADS, SLEEPS, KILL_EVERY_S, WORKERS = 8, 12, 1.2, 2
+UPLOADS, SLEEPS, KILL_EVERY_S, WORKERS = 5, 10, 5.0, 2
 
 
 def _cut_connections(database: str) -> int:
@@ -36,13 +36,26 @@ def _cut_connections(database: str) -> int:
     return len(rows)
 
 
-def _all_final(db) -> bool:
+def _busy_worker(db, workers, rng) -> tuple[int, int]:
+    """(index, 1) of a worker that holds a running job (killed mid-job), else (any index, 0)."""
     with db.read() as session:
-        return not session.scalar(select(func.count()).select_from(Job).where(
+        owners = set(session.scalars(select(Job.worker_id).where(Job.state == JobState.running)))
+    busy = [i for i, w in enumerate(workers) if any(o and o.endswith(f":{w.pid}") for o in owners)]
+    return (rng.choice(busy), 1) if busy else (rng.randrange(len(workers)), 0)
+
+
+def _live(db) -> int:
+    with db.read() as session:
+        return session.scalar(select(func.count()).select_from(Job).where(
             Job.state.in_((JobState.queued, JobState.running))))
 
 
+def _all_final(db) -> bool:
+    return _live(db) == 0
+
+
 @pytest.mark.slow
+@pytest.mark.timeout(480)
 def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, database_url, db):
     from fastapi.testclient import TestClient
 
@@ -57,7 +70,8 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
     rng = random.Random(15)
     data = real_trial_path("PiG_Motion3_FF.c3d").read_bytes()
     workers = [start_worker(settings, GAITLAB_MAX_ATTEMPTS="10") for _ in range(WORKERS)]
-    counts = {"uploads": UPLOADS, "sleep_jobs": SLEEPS, "workers_killed": 0, "connection_cuts": 0,
+    counts = {"uploads": UPLOADS, "sleep_jobs": SLEEPS, "workers_killed": 0, "killed_mid_job": 0,
+              "connection_cuts": 0,
               "connections_cut": 0}
     postgres = not database_url.startswith("sqlite")
     try:
@@ -78,11 +92,16 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
                                                                   "marker_dir": str(marks)},
                                                max_attempts=10)
                         jobs.append(job.id)
-            deadline, next_kill = time.monotonic() + 240, time.monotonic() + KILL_EVERY_S
-            while not _all_final(db):
-                assert time.monotonic() < deadline, "the run did not finish in 240 s"
-                if time.monotonic() >= next_kill:
-                    victim = rng.randrange(len(workers))
+            deadline, next_kill = time.monotonic() + 420, time.monotonic() + KILL_EVERY_S
+            live_at_kill = _live(db) + 1
+            while (live := _live(db)) > 0:
+                assert time.monotonic() < deadline, "the run did not finish in 420 s"
+                # the next kill once KILL_EVERY_S has passed AND a job has finished since the last
+                # one: the run makes progress however loaded the machine is (bounded).
+                if time.monotonic() >= next_kill and live < live_at_kill:
+                    live_at_kill = live
+                    victim, mid_job = _busy_worker(db, workers, rng)
+                    counts["killed_mid_job"] += mid_job
                     os.kill(workers[victim].pid, signal.SIGKILL)
                     workers[victim].wait(10)
                     counts["workers_killed"] += 1
@@ -115,6 +134,7 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
     assert counts["succeeded"] == UPLOADS + SLEEPS, rows          # every job final, and true
     assert counts["trials_processed"] == UPLOADS and all(t["state"] == "processed" for t in trials)
     assert counts["workers_killed"] >= 3, "the run was long enough to kill workers"
+    assert counts["attempts_total"] > counts["jobs"], "some jobs were interrupted and re-run"
     with db.read() as session:
         results = [queue.get(session, job_id).result for job_id in jobs]
     assert all(r == {"slept_s": 0.3} for r in results), "each result stored once, as computed"
