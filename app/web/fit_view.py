@@ -100,6 +100,12 @@ def phase_markers(fit: dict) -> list[Marker]:
     return marks
 
 
+def _assumed(group: str, path: tuple[str, ...]) -> bool:
+    """The trial's HAT (trunk) angle: gaitlab reads no trunk markers, so processing holds it
+    upright — an assumption the chart must show as such (a dashed line, no SD band)."""
+    return group == "segment_angles_deg" and bool(path) and path[0] == "hat"
+
+
 def fit_charts(fit: dict) -> list[dict]:
     time_s = cycle_percent(fit, np.asarray((fit.get("predicted") or {}).get("time_s") or [], float))
     markers, charts = phase_markers(fit), []
@@ -108,7 +114,10 @@ def fit_charts(fit: dict) -> list[dict]:
         title_group, unit = UNITS[group]
         name = " ".join(path).replace("_", " ")
         curves, bands = [Curve("predicted", time_s, channel["predicted"], "predicted")], []
-        if channel["mean"] is not None:
+        if channel["mean"] is not None and _assumed(group, path):
+            curves.insert(0, Curve("trial: assumed upright (no trunk markers), not measured", time_s,
+                                   channel["mean"], "experimental-mean"))
+        elif channel["mean"] is not None:
             bands = [Band("experimental mean ±1 SD", time_s, channel["mean"] - channel["sd"],
                           channel["mean"] + channel["sd"], "experimental-band")]
             curves.insert(0, Curve("experimental mean", time_s, channel["mean"], "experimental-mean"))

@@ -113,3 +113,13 @@ def test_fit_moments_are_drawn_over_their_experimental_band(pig):
     ankle = charts["fit-moments-Nm-lead-ankle"]
     assert "experimental-band" in ankle and "experimental mean" in ankle
     assert "on the distal segment, anticlockwise +" in ankle
+
+
+def test_the_fits_hat_angle_is_drawn_as_an_assumption(pig):
+    from gaitlab.app.web import fit_view
+    from tests.web import seed
+    charts = {c["id"]: c["svg"] for c in fit_view.fit_charts(seed.fit_like(pig))}
+    hat = next(svg for key, svg in charts.items() if key.startswith("fit-segment-angles-deg-hat"))
+    assert "assumed upright (no trunk markers), not measured" in hat and "experimental mean ±1 SD" not in hat
+    knee = next(svg for key, svg in charts.items() if "segment-angles" in key and "tibia" in key)
+    assert "experimental mean ±1 SD" in knee and "% gait cycle" in knee
