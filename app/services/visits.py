@@ -2,7 +2,7 @@
 (service functions: the API routes and the pages both call these; no SQL for them elsewhere).
 
     create_visit / list_visits / get_visit / update_visit / delete_visit / visit_view
-    file_date(storage, trial) -> date | None         the C3D's recording date (isolated ezc3d read)
+    file_date(storage, trial) -> date | None         the C3D's recording date (`c3d_date`, a child process)
     place_trial(session, subject, trial, visit_id, day)  the visit an uploaded trial belongs to
     edit_trial(session, trial, kind=, visit_id=, subject=)   move a trial (another visit/subject)
     delete_trial / delete_subject                     admin deletes, each leaving a `deletions` row
@@ -15,8 +15,6 @@ audit log line; the files themselves stay in the content store.
 """
 from __future__ import annotations
 
-import re
-import resource
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -24,7 +22,6 @@ from datetime import date, datetime, timezone
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
@@ -34,15 +31,8 @@ from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
 from gaitlab.app.core.errors import BadRequest, Conflict, NotFound
 from gaitlab.app.services.subjects import get_subject
-from gaitlab.pipeline.errors import GaitlabError
 
 LABEL_MAX, NOTES_MAX = 120, 4000
-DATE_READ_MEMORY_BYTES = 2 << 30     # the child's address space: interpreter + ezc3d + the whole file
-# Where C3D writers keep the recording date (group, parameter); the first readable one wins.
-DATE_PARAMETERS = (("TRIAL", "DATE"), ("SUBJECTS", "DATE"), ("PROCESSING", "DATE"),
-                   ("MANUFACTURER", "DATE"), ("EVENT_CONTEXT", "DATE"))
-_DATE_TEXT = (re.compile(r"(?P<y>\d{4})[-/.,\s]+(?P<m>\d{1,2})[-/.,\s]+(?P<d>\d{1,2})"),
-              re.compile(r"(?P<d>\d{1,2})[-/.](?P<m>\d{1,2})[-/.](?P<y>\d{4})"))
 
 
 @dataclass(frozen=True)
@@ -129,66 +119,21 @@ def _today() -> date:
     return datetime.now(timezone.utc).date()
 
 
-def c3d_date(path: str) -> date | None:
-    """The recording date a C3D file's parameters give (`DATE_PARAMETERS`), else None.
-    Runs ezc3d on an uploaded file: the service calls it through `file_date` (a child process)."""
-    import ezc3d  # deferred: loaded in the child process only
-    parameters = ezc3d.c3d(path)["parameters"]
-    for group, name in DATE_PARAMETERS:
-        value = (parameters.get(group) or {}).get(name)
-        if isinstance(value, dict):
-            day = parse_date_value(value.get("value"))
-            if day is not None:
-                return day
-    return None
-
-
-def parse_date_value(value: Any) -> date | None:
-    """A date from a C3D parameter value: numbers (year, month, day) or text such as
-    "2026-03-02", "2026,3,2" or "02/03/2026" (day first, as European labs write it)."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, list) and value and all(isinstance(v, (int, float)) for v in value):
-        numbers = [int(v) for v in value[:3]]
-        return _date_or_none(*numbers) if len(numbers) == 3 else None
-    text = " ".join(str(v) for v in value) if isinstance(value, list) else str(value or "")
-    for pattern in _DATE_TEXT:
-        match = pattern.search(text)
-        if match:
-            return _date_or_none(int(match["y"]), int(match["m"]), int(match["d"]))
-    return None
-
-
-def _date_or_none(year: int, month: int, day: int) -> date | None:
-    try:
-        found = date(year, month, day)
-    except ValueError:
-        return None
-    return found if date(1980, 1, 1) <= found <= _today() else None
-
-
 def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date | None:
     """The stored file's recording date (C3D only; a Nexus CSV export carries none), read by a
-    fresh interpreter (`python -m gaitlab.app.services.visits PATH`): never a fork of the API
+    fresh interpreter (`python -m gaitlab.app.services.c3d_date PATH`): never a fork of the API
     process, whose other threads may hold locks, and ezc3d never runs in it. Limited in time and
     memory; an unreadable file gives None (its processing fails later, saying why)."""
     if trial.file_format != "c3d":
         return None
     path = Path(storage.path_for(trial.sha256))
     try:
-        done = subprocess.run([sys.executable, "-m", "gaitlab.app.services.visits", str(path)], check=False,
+        done = subprocess.run([sys.executable, "-m", "gaitlab.app.services.c3d_date", str(path)], check=False,
                               capture_output=True, text=True, timeout=timeout_s, stdin=subprocess.DEVNULL)
     except subprocess.TimeoutExpired:
         return None
     answer = done.stdout.strip()
     return date.fromisoformat(answer) if done.returncode == 0 and answer else None
-
-
-def _print_c3d_date(path: str) -> None:
-    """The child's side of `file_date`: limit memory, read, print the date (or nothing)."""
-    resource.setrlimit(resource.RLIMIT_AS, (DATE_READ_MEMORY_BYTES, DATE_READ_MEMORY_BYTES))
-    day = c3d_date(path)
-    print(day.isoformat() if day else "")
 
 
 def place_trial(session: Session, subject: Subject, trial: Trial, visit_id: int | None,
@@ -295,5 +240,3 @@ def list_deletions(session: Session, limit: int = 200) -> list[Deletion]:
     return list(session.scalars(select(Deletion).order_by(Deletion.id.desc()).limit(limit)))
 
 
-if __name__ == "__main__":         # the child process of `file_date`
-    _print_c3d_date(sys.argv[1])

@@ -63,7 +63,7 @@ def server(tmp_path_factory):
                                 "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"],
                                env=env, cwd=seed.REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 120      # the app imports numba-compiled clinical code: ~4 s CPU, more under load
     while time.monotonic() < deadline:
         try:
             if httpx.get(base + "/health", timeout=1).status_code == 200:
@@ -398,7 +398,7 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
         page.set_input_files('input[name="file"]', str(seed.REPO / "tests" / "data" / name))
         page.select_option('#upload-form select[name="visit_id"]', label=visit)
         page.click('form.upload button[type="submit"]')
-        page.wait_for_url("**/records?uploaded=*")
+        page.wait_for_url("**/records?uploaded=*", timeout=90_000)
     for name, _ in uploads:
         assert "processed" in _wait_for_state(page, page.locator("tr[data-trial]", has_text=name))
     page.screenshot(path=str(ARTEFACTS / "records.png"), full_page=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 import ezc3d
 import pytest
 
-from gaitlab.app.services.visits import c3d_date, parse_date_value
+from gaitlab.app.services.c3d_date import c3d_date, parse_date_value
 from svc_helpers import auth
 from tests.app.api.test_api import assert_problem, new_subject, upload
 from tests.conftest import real_trial_path
