@@ -293,7 +293,8 @@ def job_view(session: Session, job_id: int) -> dict | None:
     return view
 
 
-def store_upload(app, code: str, upload, kind: str, visit_id: int | None) -> tuple[int, int]:
+def store_upload(app, code: str, upload, kind: str, visit_id: int | None,
+                 owner_token_id: int | None = None) -> tuple[int, int]:
     """Store an uploaded trial through the service's own functions (the API's code path: format
     checked from the content, size limit, content-addressed store, trial row + processing job)
     and place it in its visit (`gaitlab.app.services.visits`); (trial id, visit id)."""
@@ -309,17 +310,21 @@ def store_upload(app, code: str, upload, kind: str, visit_id: int | None) -> tup
     name = check_file_name(upload.filename)
     stored, fmt = store_file(storage, upload.file, settings)
     with db.write() as session:
-        trial_id = add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts).trial.id
+        trial_id = add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts,
+                             owner_token_id=owner_token_id).trial.id
     return trial_id, place_upload(db, storage, code, trial_id, visit_id)
 
 
-def request_fit(app, code: str, model: str, trial_id: int | None) -> int:
-    """Queue a fit through the service's own function (idempotent: the same inputs, the same job)."""
+def request_fit(app, code: str, model: str, trial_id: int | None,
+                owner_token_id: int | None = None) -> int:
+    """Queue a fit through the service's own function (idempotent: the same inputs, the same job;
+    owned by the signed-in token, whose quota it counts against)."""
     if model not in ("sum", "continuous"):
         raise BadRequest("model must be sum or continuous")
     settings = app.state.settings
     with app.state.db.write() as session:
         subject = get_subject(session, code)
         job, _ = service_request_fit(session, subject, model=model,
-                                     trial_id=trial_id, seed=0, max_attempts=settings.max_attempts)
+                                     trial_id=trial_id, seed=0, max_attempts=settings.max_attempts,
+                                     owner_token_id=owner_token_id)
         return job.id
