@@ -33,29 +33,26 @@ def read_trial(path: str | os.PathLike, *, timeout_s: float = 60.0) -> Trial:
     return read_nexus_csv(file)
 
 
-def trial_format(file: Path) -> TrialFormat:
-    """The file's format from its content; UnsupportedFile when empty or neither format."""
+def trial_format(file: Path, name: str | None = None) -> TrialFormat:
+    """The file's format from its content; UnsupportedFile (naming `name`, else the path) when it
+    is empty or neither format."""
+    name = name or str(file)
     head = _head(file)
     if not head.strip():
-        raise UnsupportedFile(f"{file} is empty; upload or export the trial again")
+        raise UnsupportedFile(f"{name} is empty; export or upload the trial again")
     fmt = sniff(head)
     if fmt is None:
-        raise UnsupportedFile(f"{file} is neither a C3D file nor a Vicon Nexus CSV export: "
+        raise UnsupportedFile(f"{name} is neither a C3D file nor a Vicon Nexus CSV export: "
                               f"{describe_unknown(head)}; give a .c3d file or a CSV exported from Nexus")
     return fmt
 
 
 def check_trial_file(path: str | os.PathLike, name: str = "the file") -> TrialFormat:
     """The upload check: format from the content, and for a C3D the structural check
-    (`c3d_guard.check_c3d_structure`: truncated or inconsistent files). Messages name `name`."""
+    (`c3d_guard.check_c3d_structure`: truncated or inconsistent files), for a CSV the line limits
+    (`nexus_sections.check_file_limits`). Messages name `name`."""
     file = Path(path)
-    head = _head(file)
-    if not head.strip():
-        raise UnsupportedFile(f"{name} is empty; upload a C3D or Vicon Nexus CSV trial")
-    fmt = sniff(head)
-    if fmt is None:
-        raise UnsupportedFile(f"{name} is neither a C3D file nor a Vicon Nexus CSV export "
-                              f"(checked from its content: {describe_unknown(head)})")
+    fmt = trial_format(file, name)
     if fmt == "c3d":
         c3d_guard.check_c3d_structure(file.read_bytes(), name)
     else:
