@@ -84,12 +84,18 @@ class Steps:
         return self.store_fn(session, job, self.kind.parse(job.payload), safe_json(value))
 
 
+def _existing(session: Session, model: type, row_id: int, what: str):
+    """The row the job is about; JobFailure (not retried) when it was deleted meanwhile."""
+    row = session.get(model, row_id)
+    if row is None:
+        raise JobFailure(f"{what} {row_id} no longer exists")
+    return row
+
+
 # --- process_trial -----------------------------------------------------------------------------
 
 def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict:
-    trial = session.get(Trial, payload.trial_id)
-    if trial is None:
-        raise JobFailure(f"trial {payload.trial_id} no longer exists")
+    trial = _existing(session, Trial, payload.trial_id, "trial")
     subject = session.get(Subject, trial.subject_id)
     static = None
     if trial.kind == "walk":
@@ -131,9 +137,7 @@ def _store_trial(session: Session, job: ClaimedJob, payload: TrialJob, value: di
 # --- fit ---------------------------------------------------------------------------------------
 
 def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict:
-    subject = session.get(Subject, payload.subject_id)
-    if subject is None:
-        raise JobFailure(f"subject {payload.subject_id} no longer exists")
+    subject = _existing(session, Subject, payload.subject_id, "subject")
     try:
         trials, shas = subject_input(session, subject, payload.trial_id)
         documents = trial_documents(trials)
@@ -175,9 +179,7 @@ def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict) 
 # --- reports -----------------------------------------------------------------------------------
 
 def _prepare_subject_report(session: Session, payload: SubjectReportJob, ctx: Context) -> dict:
-    subject = session.get(Subject, payload.subject_id)
-    if subject is None:
-        raise JobFailure(f"subject {payload.subject_id} no longer exists")
+    subject = _existing(session, Subject, payload.subject_id, "subject")
     return {"report": subject_report(session, subject.code)}
 
 
@@ -217,9 +219,7 @@ def _store_report(session: Session, job: ClaimedJob, payload: SubjectReportJob |
 # --- regression --------------------------------------------------------------------------------
 
 def _prepare_regression(session: Session, payload: RegressionJob, ctx: Context) -> dict:
-    regression = session.get(Regression, payload.regression_id)
-    if regression is None:
-        raise JobFailure(f"regression {payload.regression_id} no longer exists")
+    regression = _existing(session, Regression, payload.regression_id, "regression")
     return {"cases": regression_cases(session, ctx.storage, regression.selection),
             "tolerance": regression.tolerance}
 
