@@ -12,14 +12,14 @@ import logging
 import sys
 import traceback
 
-from gaitlab.app.cli import (bench, check_integrity, demo, export, fit, plot, process, regress, reprocess, serve,
-                             simulate, token, warm_up, worker)
+from gaitlab.app.cli import (bench, check_files, check_integrity, demo, export, fit, plot, process, regress,
+                             reprocess, serve, simulate, token, warm_up, worker)
 from gaitlab.app.core.version import code_version
-from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.errors import GaitlabError, escape_controls
 
 # The sub-commands in the order `gaitlab --help` lists them; a new one is a module here.
 COMMANDS = (process, simulate, fit, serve, worker, regress, reprocess, token, bench, demo, warm_up,
-            check_integrity, export, plot)
+            check_integrity, export, plot, check_files)
 
 EXIT_USER_ERROR = 2
 EXIT_INTERNAL_ERROR = 70
@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # a bug: say so in one line, never a traceback unless asked
         if args.debug:
             traceback.print_exc()
-        print(f"gaitlab: error: internal error ({type(error).__name__}: {error}); "
+        print(f"gaitlab: error: internal error ({type(error).__name__}: {escape_controls(str(error))}); "
               "this is a bug, please report it with the output of --debug", file=sys.stderr)
         return EXIT_INTERNAL_ERROR
 

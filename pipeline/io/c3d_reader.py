@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.event_labels import file_event
+from gaitlab.pipeline.io.plate_units import volt_plate_warnings
 from gaitlab.pipeline.io.text import clean_text
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, SubjectParameters, Trial
 
@@ -168,6 +169,8 @@ def _trial_from_raw(raw: dict[str, Any]) -> Trial:
         raise GaitlabError(f"the C3D header gives a marker rate of {marker_rate_hz} Hz; "
                            "the file is damaged, re-export it")
     plates, plate_warnings = _plates(raw, params)
+    subject = _subject(params.get("PROCESSING", {}))
+    plate_warnings += volt_plate_warnings(plates, params, subject.mass_kg)
     events, event_warnings = _events(params, raw["first_frame0"] / marker_rate_hz)
     has_analog = raw["n_analog_channels"] > 0 and raw["analog_rate_hz"] > 0
     return Trial(
@@ -179,7 +182,7 @@ def _trial_from_raw(raw: dict[str, Any]) -> Trial:
         analog_rate_hz=raw["analog_rate_hz"] if has_analog else None,
         plates=plates,
         events=events,
-        subject=_subject(params.get("PROCESSING", {})),
+        subject=subject,
         warnings=tuple(raw.get("warnings", [])) + plate_warnings + event_warnings,
     )
 
@@ -235,26 +238,32 @@ def _length_scale(unit: str, where: str) -> float:
 
 def _plates(raw: dict[str, Any], params: dict) -> tuple[tuple[PlateRecord, ...], tuple[str, ...]]:
     moment_units = _moment_channel_units(params)
+    types = np.ravel(np.asarray(params.get("FORCE_PLATFORM", {}).get("TYPE", []), dtype=float))
     plates = []
     for index, platform in enumerate(raw["platforms"], start=1):
-        plates.append(_plate_record(index, platform, moment_units.get(index)))
+        plate_type = int(types[index - 1]) if index <= types.size else None
+        plates.append(_plate_record(index, platform, moment_units.get(index), plate_type))
     return tuple(plates), ()
 
 
-def _plate_record(index: int, platform: dict[str, Any], moment_unit: str | None) -> PlateRecord:
-    """ezc3d platform (reaction on the body, lab axes, file units) → PlateRecord (load on plate, mm)."""
+def _plate_record(index: int, platform: dict[str, Any], moment_unit: str | None,
+                  plate_type: int | None = None) -> PlateRecord:
+    """ezc3d platform (reaction on the body, lab axes, file units) → PlateRecord (load on plate, mm).
+
+    Type 1 plates store the COP and Tz, not moments; ezc3d's `moment` for them is not about the
+    surface centre, so it is rebuilt: M = (COP − centre) × F + T (the same wrench, moved)."""
     length_mm = _length_scale(platform["unit_position"], "POINT:UNITS")
     moment_Nmm = _moment_scale(moment_unit) if moment_unit else length_mm
     corners_mm = platform["corners"].T * length_mm            # (4, 3)
-    return PlateRecord(
-        index=index,
-        force_N=-platform["force"].T.copy(),
-        moment_Nmm=-platform["moment"].T * moment_Nmm,
-        cop_mm=platform["center_of_pressure"].T * length_mm,
-        free_moment_Nmm=-platform["Tz"].T * moment_Nmm,
-        corners_mm=corners_mm,
-        centre_mm=corners_mm.mean(axis=0),
-    )
+    force_N, cop_mm = -platform["force"].T.copy(), platform["center_of_pressure"].T * length_mm
+    free_Nmm = -platform["Tz"].T * moment_Nmm
+    centre_mm = corners_mm.mean(axis=0)
+    moment = -platform["moment"].T * moment_Nmm
+    if plate_type == 1:       # channels are COP and Tz: the moment about the centre from them
+        moment = np.cross(np.nan_to_num(cop_mm - centre_mm), force_N) + np.nan_to_num(free_Nmm)
+    return PlateRecord(index=index, force_N=force_N, moment_Nmm=moment, cop_mm=cop_mm,
+                       free_moment_Nmm=free_Nmm, corners_mm=corners_mm, centre_mm=centre_mm,
+                       plate_type=plate_type)
 
 
 def _moment_scale(unit: str) -> float:

@@ -3,7 +3,8 @@
     read_trial(path) -> Trial               C3D (structural check, then ezc3d in an isolated child)
                                             or Vicon Nexus CSV
     check_trial_file(path) -> format        the upload check: format and, for C3D, the structural
-                                            check, without parsing the trial (UnsupportedFile)
+                                            check (for CSV the line limits), without parsing the
+                                            trial (UnsupportedFile)
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from gaitlab.pipeline.errors import GaitlabError, UnsupportedFile
 from gaitlab.pipeline.io import c3d_guard
 from gaitlab.pipeline.io.c3d_reader import read_c3d_raw, trial_from_raw
 from gaitlab.pipeline.io.nexus_csv import read_nexus_csv
+from gaitlab.pipeline.io.nexus_sections import check_file_limits
 from gaitlab.pipeline.io.sniff import SNIFF_BYTES, TrialFormat, describe_unknown, sniff
 from gaitlab.pipeline.io.trial import Trial
 from gaitlab.pipeline.isolation import IsolatedFailure, run_isolated
@@ -31,31 +33,30 @@ def read_trial(path: str | os.PathLike, *, timeout_s: float = 60.0) -> Trial:
     return read_nexus_csv(file)
 
 
-def trial_format(file: Path) -> TrialFormat:
-    """The file's format from its content; UnsupportedFile when empty or neither format."""
+def trial_format(file: Path, name: str | None = None) -> TrialFormat:
+    """The file's format from its content; UnsupportedFile (naming `name`, else the path) when it
+    is empty or neither format."""
+    name = name or str(file)
     head = _head(file)
     if not head.strip():
-        raise UnsupportedFile(f"{file} is empty; upload or export the trial again")
+        raise UnsupportedFile(f"{name} is empty; export or upload the trial again")
     fmt = sniff(head)
     if fmt is None:
-        raise UnsupportedFile(f"{file} is neither a C3D file nor a Vicon Nexus CSV export: "
+        raise UnsupportedFile(f"{name} is neither a C3D file nor a Vicon Nexus CSV export: "
                               f"{describe_unknown(head)}; give a .c3d file or a CSV exported from Nexus")
     return fmt
 
 
 def check_trial_file(path: str | os.PathLike, name: str = "the file") -> TrialFormat:
     """The upload check: format from the content, and for a C3D the structural check
-    (`c3d_guard.check_c3d_structure`: truncated or inconsistent files). Messages name `name`."""
+    (`c3d_guard.check_c3d_structure`: truncated or inconsistent files), for a CSV the line limits
+    (`nexus_sections.check_file_limits`). Messages name `name`."""
     file = Path(path)
-    head = _head(file)
-    if not head.strip():
-        raise UnsupportedFile(f"{name} is empty; upload a C3D or Vicon Nexus CSV trial")
-    fmt = sniff(head)
-    if fmt is None:
-        raise UnsupportedFile(f"{name} is neither a C3D file nor a Vicon Nexus CSV export "
-                              f"(checked from its content: {describe_unknown(head)})")
+    fmt = trial_format(file, name)
     if fmt == "c3d":
         c3d_guard.check_c3d_structure(file.read_bytes(), name)
+    else:
+        check_file_limits(file, name)
     return fmt
 
 
