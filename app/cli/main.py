@@ -13,12 +13,12 @@ import sys
 import traceback
 
 from gaitlab.app.cli import (bench, check_files, check_integrity, demo, export, fit, plot, process, regress,
-                             reprocess, serve, simulate, token, warm_up, worker)
+                             reprocess, serve, simulate, study, token, warm_up, worker)
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError, escape_controls
 
 # The sub-commands in the order `gaitlab --help` lists them; a new one is a module here.
-COMMANDS = (process, simulate, fit, serve, worker, regress, reprocess, token, bench, demo, warm_up,
+COMMANDS = (process, simulate, fit, study, serve, worker, regress, reprocess, token, bench, demo, warm_up,
             check_integrity, export, plot, check_files)
 
 EXIT_USER_ERROR = 2
