@@ -32,7 +32,8 @@ def register(subparsers) -> None:
                         "folders; or 'import' followed by a study folder")
     parser.add_argument("study", nargs="?", metavar="STUDY", help="(with import) the study folder")
     parser.add_argument("-o", "--out", metavar="STUDY", help="the study folder (default ./study-<manifest name>)")
-    parser.add_argument("--model", choices=tuple(MODELS), default="sum")
+    parser.add_argument("--model", choices=tuple(MODELS), default="sum",
+                        help="the model to fit to every subject (default sum)")
     parser.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: every core)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the fits' multi-start (deterministic)")
     parser.add_argument("--url", help="a running gaitlab service: fit through its queue instead of here")
