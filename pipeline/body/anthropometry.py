@@ -29,6 +29,7 @@ import numpy as np
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.kinematics.joint_centres import JointCentres
 
 
 @dataclass(frozen=True)
@@ -125,7 +126,7 @@ def segment_parameters(height_m: float, mass_kg: float,
     return segments
 
 
-def lengths_from_static(joint_centres, axes: LabAxes, floor_mm: float,
+def lengths_from_static(joint_centres: JointCentres, axes: LabAxes, floor_mm: float,
                         height_mm: float | None = None) -> dict[str, float]:
     """Segment lengths (m) from a static trial's joint centres: medians over frames, mean of the sides.
 

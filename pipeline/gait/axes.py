@@ -6,9 +6,14 @@ the vertical, pelvis travel for the progression) fills it.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io.trial import PlateRecord, Trial
+from gaitlab.pipeline.kinematics.markers import MarkerSet
 
 
 @dataclass(frozen=True)
@@ -48,7 +53,7 @@ FOOT_NAMES = ("LHEE", "RHEE", "LTOE", "RTOE", "LANK", "RANK", "LMT1", "RMT1")
 _LOADED_N = 50.0          # a plate sample counts as loaded above this |force| (N)
 
 
-def detect_lab_axes(trial, markers=None) -> LabAxes:
+def detect_lab_axes(trial: Trial, markers: MarkerSet | None = None) -> LabAxes:
     """Which lab axis points up and along which horizontal lab axis the subject walks.
 
     Vertical (thesis §6.3.3 lab set-up, but detected, never assumed): the lab axis along which the
@@ -62,8 +67,6 @@ def detect_lab_axes(trial, markers=None) -> LabAxes:
     `trial`: a `gaitlab.pipeline.io.trial.Trial`; `markers`: a `MarkerSet` (or anything with a
     `positions_mm` mapping) or None. Raises GaitlabError when there is nothing to decide from.
     """
-    from gaitlab.pipeline.errors import GaitlabError
-
     positions = dict(getattr(markers, "positions_mm", {}) or {})
     up = _vertical_from_plates(trial.plates)
     body_up = _vertical_from_body(positions)
@@ -85,7 +88,7 @@ def _axis_name(index: int, sign: float) -> str:
     return ("+" if sign >= 0 else "-") + "xyz"[index]
 
 
-def _vertical_from_plates(plates) -> str | None:
+def _vertical_from_plates(plates: Sequence[PlateRecord]) -> str | None:
     """Axis of the largest summed |load|; up is opposite to the load on the plates."""
     total = np.zeros(3)
     signed = np.zeros(3)
@@ -104,7 +107,7 @@ def _vertical_from_plates(plates) -> str | None:
     return _axis_name(index, -signed[index])
 
 
-def _vertical_from_body(positions) -> str | None:
+def _vertical_from_body(positions: Mapping[str, np.ndarray]) -> str | None:
     """Axis along which the pelvis markers sit furthest above the foot markers (median)."""
     pelvis = [positions[n] for n in PELVIS_NAMES if n in positions]
     feet = [positions[n] for n in FOOT_NAMES if n in positions]
@@ -135,7 +138,7 @@ def _vertical_from_spread(markers_mm: np.ndarray) -> str | None:
     return _axis_name(index, -below if np.isfinite(below) else 1.0)
 
 
-def _progression(markers_mm: np.ndarray, positions, vertical_index: int) -> str | None:
+def _progression(markers_mm: np.ndarray, positions: Mapping[str, np.ndarray], vertical_index: int) -> str | None:
     """Horizontal axis of the largest pelvis (or marker-centroid) travel, first → last valid frame."""
     pelvis = [positions[n] for n in PELVIS_NAMES if n in positions]
     if pelvis:
