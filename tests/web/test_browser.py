@@ -393,13 +393,21 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
         page.fill('#new-visit input[name="notes"]', f"{label}: barefoot, self-selected speed")
         page.click('#new-visit button[type="submit"]')
         page.wait_for_url("**/records?done=*")
-    uploads = (("walk.c3d", "2026-01-12 · pre-op"), ("PiG_Motion3_FF.c3d", "2026-07-01 · post-op"))
-    for name, visit in uploads:
-        page.set_input_files('input[name="file"]', str(seed.REPO / "tests" / "data" / name))
+    # the post-op file: a real trial with the recording date a C3D writer stores (TRIAL:DATE), so
+    # that it joins the visit of its own date (and is a file no other test uploads)
+    dated = ezc3d.c3d(str(seed.REPO / "tests" / "data" / "PiG_Motion3_FF.c3d"))
+    dated.add_parameter("TRIAL", "DATE", [2026, 7, 1])
+    dated_path = ARTEFACTS / "PiG_Motion3_FF-dated.c3d"
+    dated.write(str(dated_path))
+    uploads = ((seed.REPO / "tests" / "data" / "walk.c3d", "2026-01-12 · pre-op"),
+               (dated_path, "from the file's date (else the latest visit)"))
+    for path, visit in uploads:
+        page.set_input_files('input[name="file"]', str(path))
         page.select_option('#upload-form select[name="visit_id"]', label=visit)
         page.click('form.upload button[type="submit"]')
         page.wait_for_url("**/records?uploaded=*", timeout=90_000)
-    for name, _ in uploads:
+    assert page.locator('div.visit', has_text="post-op").locator("tr[data-trial]", has_text="dated").count() == 1
+    for name in ("walk.c3d", "PiG_Motion3_FF-dated.c3d"):
         assert "processed" in _wait_for_state(page, page.locator("tr[data-trial]", has_text=name))
     page.screenshot(path=str(ARTEFACTS / "records.png"), full_page=True)
     watch.clean()
@@ -451,7 +459,7 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
     sign_in(admin, server, "admin")
     admin.goto(server["base"] + "/web/subjects/VIS1/records")
     row = admin.locator("tr[data-trial]", has_text="walk.c3d")
-    row.locator('select[name="visit_id"]').select_option(label="2026-07-01 · post-op")
+    row.locator('select[name="visit_id"]').select_option(label="2026-07-01 · post-op")   # moved
     row.locator('button', has_text="Save").click()
     admin.wait_for_url("**/records?done=*")
     post = admin.locator('div.visit', has_text="post-op")
