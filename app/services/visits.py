@@ -170,11 +170,11 @@ def check_visit(db: Database, subject: Subject, visit_id: int | None) -> None:
 
 def place_upload(db: Database, storage: Storage, code: str, trial_id: int,
                  visit_id: int | None) -> int:
-    """After an upload is stored: read its file's date (isolated), then place the trial in its
+    """After an upload is stored: read its file's date (a child process), then place the trial in its
     visit; returns the visit's id."""
     with db.read() as session:
         trial = session.get(Trial, trial_id)
-        day = None if trial.visit_id is not None else file_date(storage, trial)
+        day = None if trial.visit_id is not None or visit_id is not None else file_date(storage, trial)
     with db.write() as session:
         trial = session.get(Trial, trial_id)
         return place_trial(session, get_subject(session, code), trial, visit_id, day).id
