@@ -58,7 +58,7 @@ def clinical_block(trial, markers, gait, joints, *, mass_kg: float | None, heigh
     angles = trial_angles_deg(markers, joints, gait.axes)
     heel_along = {side: joints.by_side[side]["heel"] @ gait.axes.progression_unit for side in SIDES}
     kinetics_ok = bool(mass_kg and height_mm)
-    kinetics = {}
+    kinetics: dict[int, dict] = {}            # id(cycle) → its kinetic channels
     for side in SIDES if kinetics_ok else ():
         mine = [c for c in cycles if c.side == side and c.kinetics]
         if mine:
