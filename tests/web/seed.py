@@ -120,8 +120,9 @@ def fit_like(trial: dict, offset: float = 1.0) -> dict:
                                                 or [np.nan])),
                "moment_Nm": None, "grf_percent_bw": float(np.mean(flat(grf)))}
     start, to = cycle["start_s"], cycle["toe_off_s"]
+    predicted = {"moments_Nm": {}, **predicted}          # the fit document's required field
     return {"schema": "gaitlab.fit.v1", "model": "sum", "subject_id": "?", "trial_sha256": trial["source"]["sha256"],
-            "code_version": "test-fixture", "target": "joint_centres", "cost": {"total": 1.0, "terms": {}},
+            "code_version": "test-fixture", "target": {"kind": "subject_trial", "channels": ["joint_centres"]}, "cost": {"total": 1.0, "terms": {}},
             "timing": {"wall_s": 0.0, "evaluations": 0},
             "phases": [{"name": "ds phase 1", "start_s": start, "end_s": to},
                        {"name": "ss", "start_s": to, "end_s": float(t[-1])}],
