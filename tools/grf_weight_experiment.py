@@ -6,7 +6,8 @@ import dataclasses
 import numpy as np
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
 sys.argv = [sys.argv[0]] + sys.argv[1:]
-from gaitlab.pipeline.fit import targets as tg, subject_fit  # noqa: E402 — after the argv edit above
+from gaitlab.pipeline.fit import subject_fit  # noqa: E402 — after the argv edit above
+from gaitlab.pipeline.fit import targets as tg  # noqa: E402
 orig = tg.from_documents
 def scaled(chosen, others=()):
     t = orig(chosen, others)

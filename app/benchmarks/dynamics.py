@@ -160,8 +160,9 @@ def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[
 
 def _held_foot_figure(chain, theta0, omega0, schedule, engine_s) -> dict:
     hold = flat_foot(chain, theta0)
-    action = lambda: simulate(chain, theta0, omega0, schedule, DURATION_S, DT_S, holds=[hold],  # noqa: E731
-                              stop_when_unloaded=False)
+    def action():
+        return simulate(chain, theta0, omega0, schedule, DURATION_S, DT_S, holds=[hold],
+                        stop_when_unloaded=False)
     sim = action()
     if not sim.ok:
         raise RuntimeError(f"benchmark case does not run: {sim.message}")

@@ -56,8 +56,8 @@ def _experimental(experimental: dict, path: tuple[str, ...]):
             return None
     if not (isinstance(node, dict) and "mean" in node and "sd" in node):
         return None
-    pick = lambda seq: np.array([np.nan if v is None else (v[axis] if axis is not None else v)  # noqa: E731
-                                 for v in seq], float)
+    def pick(seq):
+        return np.array([np.nan if v is None else (v[axis] if axis is not None else v) for v in seq], float)
     return pick(node["mean"]), pick(node["sd"])
 
 

@@ -98,8 +98,9 @@ def fit_like(trial: dict, offset: float = 1.0) -> dict:
                  for seg in ("foot", "tibia", "femur")}
     angle_rms["hat"] = {"lead_stance": None, "trail_swing": _rms(predicted["segment_angles_deg"]["hat"],
                                                                 experimental["segment_angles_deg"]["hat"]["mean"])}
-    centre = lambda name, axis: _rms(_xy(predicted["joint_centres_mm"][name])[:, axis],  # noqa: E731
-                                     _xy(experimental["joint_centres_mm"][name]["mean"])[:, axis])
+    def centre(name, axis):
+        return _rms(_xy(predicted["joint_centres_mm"][name])[:, axis],
+                    _xy(experimental["joint_centres_mm"][name]["mean"])[:, axis])
     jc = {j: {"lead_stance": {a: centre(f"lead_{j}", i) for i, a in enumerate("xy")},
               "trail_swing": {a: centre(f"trail_{j}", i) for i, a in enumerate("xy")}} for j in ("met", "ankle", "knee")}
     jc["hip"] = {limb: {a: centre("hip", i) for i, a in enumerate("xy")} for limb in ("lead_stance", "trail_swing")}
@@ -114,7 +115,8 @@ def fit_like(trial: dict, offset: float = 1.0) -> dict:
             "segment_angles_deg": {s: rng.uniform(0, 5, 4).round(2).tolist() for s in ("foot", "tibia", "femur", "hat")},
             "moments_Nm": {j: rng.uniform(0, 40, 4).round(2).tolist() for j in ("ankle", "knee", "hip")},
             "grf_percent_bw": {a: rng.uniform(0, 8, 4).round(2).tolist() for a in "xy"}}
-    flat = lambda tree: [v for leaf in tree.values() for v in (leaf.values() if isinstance(leaf, dict) else [leaf])]  # noqa: E731
+    def flat(tree):
+        return [v for leaf in tree.values() for v in (leaf.values() if isinstance(leaf, dict) else [leaf])]
     summary = {"segment_angle_deg": float(np.mean([v for v in flat(angle_rms) if v is not None])),
                "joint_centre_mm": float(np.mean([v for d in flat(jc) for v in d.values() if v is not None]
                                                 or [np.nan])),

@@ -6,6 +6,8 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gaitlab.app.web import charts
 
@@ -82,8 +84,6 @@ def test_stick_strip_draws_model_and_markers_per_frame():
     assert re.search(r">0\.20 s<", html)
     assert charts.stick_strip("empty", []) == ""
 
-
-from hypothesis import given, settings, strategies as st  # noqa: E402
 
 finite_or_not = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32),
                           st.floats(-1e6, 1e6, width=32))
