@@ -5,7 +5,7 @@ Nothing lost (every upload a trial, every job final), nothing duplicated (one tr
 job's result stored once, each trial's document once), every state final and true (trial states
 agree with their jobs; check-integrity clean). The counts are printed (pytest -s) for the note.
 
-Fits are represented by `sleep` jobs (test kind, 0.3 s each): a real fit takes minutes on these
+Fits are represented by `sleep` jobs (test kind, SLEEP_S each): a real fit takes minutes on these
 cores and would not keep the run bounded; the queue treats every kind alike (leases, fencing)."""
 from __future__ import annotations
 
@@ -25,7 +25,9 @@ from gaitlab.app.services import integrity
 from svc_helpers import PG_ADMIN_URL, auth, fast_settings, start_worker, stop, wait_until
 from tests.conftest import real_trial_path
 
-UPLOADS, SLEEPS, KILL_EVERY_S, WORKERS = 5, 10, 5.0, 2
+# A kill at most every KILL_EVERY_S and only after a job has finished since the last one: the run
+# kills workers however fast or loaded the machine is, and still makes progress (bounded).
+UPLOADS, SLEEPS, SLEEP_S, KILL_EVERY_S, WORKERS = 5, 10, 1.5, 1.0, 2
 
 
 def _cut_connections(database: str) -> int:
@@ -88,7 +90,7 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
                     assert up.status_code == 201, up.text
                 if i < SLEEPS:
                     with db.write() as session:
-                        job, _ = queue.enqueue(session, "sleep", {"seconds": 0.3, "tag": f"s{i}",
+                        job, _ = queue.enqueue(session, "sleep", {"seconds": SLEEP_S, "tag": f"s{i}",
                                                                   "marker_dir": str(marks)},
                                                max_attempts=10)
                         jobs.append(job.id)
@@ -137,5 +139,5 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
     assert counts["attempts_total"] > counts["jobs"], "some jobs were interrupted and re-run"
     with db.read() as session:
         results = [queue.get(session, job_id).result for job_id in jobs]
-    assert all(r == {"slept_s": 0.3} for r in results), "each result stored once, as computed"
+    assert all(r == {"slept_s": SLEEP_S} for r in results), "each result stored once, as computed"
     assert report.clean, report.as_dict()
