@@ -11,7 +11,7 @@ RUNTIME_STAMP := $(VENV)/.runtime-stamp
 TEST_STAMP    := $(VENV)/.test-stamp
 BENCH_STAMP   := $(VENV)/.bench-stamp
 
-.PHONY: install test demo serve bench clean
+.PHONY: install install-test test demo serve bench clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,8 @@ $(BENCH_STAMP): $(TEST_STAMP)
 	touch $@
 
 install: $(RUNTIME_STAMP)
+
+install-test: $(TEST_STAMP)
 
 test: $(TEST_STAMP)
 	$(PY) -m pytest -q
