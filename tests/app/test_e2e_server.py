@@ -98,15 +98,17 @@ def test_end_to_end_over_http_and_restart(server, server_settings):
 
 def _regress_over_http(server, settings, token):
     """`gaitlab regress --url` against the live server (POST /regressions, poll, GET); the filter
-    selects no fit, so this proves the remote path without a second fit."""
+    selects no fit, so this proves the remote path without a second fit — and that a selection
+    matching no stored fit fails (exit 1, a failing JUnit case), never a false green in CI."""
     import subprocess
     from svc_helpers import GAITLAB, REPO, service_env
     junit = settings.data_dir.parent / "regress.xml"
     result = subprocess.run([*GAITLAB, "regress", "--url", server.url, "--model", "continuous",
                              "--junit", str(junit)], env=service_env(settings, GAITLAB_TOKEN=token),
                             cwd=REPO, capture_output=True, text=True, timeout=120, check=False)
-    assert result.returncode == 0, result.stderr
-    assert "0 passed, 0 failed" in result.stdout and junit.read_text().startswith("<?xml")
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert "0 passed, 1 failed" in result.stdout and "store a fit first" in result.stdout
+    assert junit.read_text().startswith("<?xml") and "<failure" in junit.read_text()
     denied = subprocess.run([*GAITLAB, "regress", "--url", server.url],
                             env=service_env(settings, GAITLAB_TOKEN="glt_wrong"), cwd=REPO,
                             capture_output=True, text=True, timeout=120, check=False)
