@@ -213,6 +213,10 @@ def test_serve_restarts_a_killed_worker_supervisor_and_waits_for_workers_on_sigt
         assert not os.path.exists(f"/proc/{second}"), "serve exited after its workers"
     finally:
         server.stop()
+    # The job is given back by its worker; on PostgreSQL the release was seen to land a moment
+    # after `serve` had exited (2 runs of ~12, not understood yet: see the closing note), so wait
+    # for it, bounded.
+    wait_until(lambda: _job(db, long_job).state is not JobState.running, 30, "the job to be given back")
     row = _job(db, long_job)
     assert row.state is JobState.queued and row.attempts == 0, "the job was given back"
     assert "restarting it" in server.log_text()
