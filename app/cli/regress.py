@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from gaitlab.app.core.config import load_settings
+from gaitlab.app.core.errors import raise_for_problem
 from gaitlab.app.services.regress import (check_tolerance, junit_xml, regression_cases, result_name,
                                           run_cases)
 from gaitlab.app.db.setup import open_database
@@ -86,12 +87,12 @@ def _remote(args, selection: dict, tolerance: dict) -> list[dict]:
     try:
         with httpx.Client(base_url=base, headers=headers, timeout=30) as client:
             answer = client.post("/regressions", json={**selection, "tolerance": tolerance})
-            _raise_for(answer)
+            raise_for_problem(answer)
             regression_id = answer.json()["regression_id"]
             deadline = time.monotonic() + args.timeout
             while True:
                 answer = client.get(f"/regressions/{regression_id}")
-                _raise_for(answer)
+                raise_for_problem(answer)
                 body = answer.json()
                 if body["state"] in ("succeeded", "failed"):
                     break
@@ -105,11 +106,3 @@ def _remote(args, selection: dict, tolerance: dict) -> list[dict]:
         raise GaitlabError(f"regression {regression_id} failed: {body.get('error')}")
     return body.get("results") or []
 
-
-def _raise_for(answer) -> None:
-    if answer.status_code >= 400:
-        try:
-            detail = answer.json().get("detail", answer.text)
-        except ValueError:
-            detail = answer.text[:200]
-        raise GaitlabError(f"the service answered {answer.status_code}: {detail}")

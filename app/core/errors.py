@@ -23,7 +23,7 @@ a status themselves. Anything that is not a GaitlabError is a bug: 500, logged.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from gaitlab.pipeline.errors import GaitlabError, UnsupportedFile
 
@@ -95,3 +95,17 @@ def status_of(error: GaitlabError) -> int:
 def headers_of(error: GaitlabError) -> dict[str, str] | None:
     """The response headers `error` asks for (None: none)."""
     return error.headers if isinstance(error, ServiceError) else None
+
+
+def raise_for_problem(response: Any, what: str = "") -> None:
+    """A client's view of an error answer (status ≥ 400) from a gaitlab service: a `GaitlabError` with
+    the problem's `detail` (`what: ` before it when given); nothing for a success. For the CLI's and
+    the study's `--url` paths."""
+    if response.status_code < 400:
+        return
+    try:
+        detail = response.json().get("detail", response.text)
+    except ValueError:
+        detail = response.text[:200]
+    prefix = f"{what}: " if what else ""
+    raise GaitlabError(f"{prefix}the service answered {response.status_code}: {detail}")

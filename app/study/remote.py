@@ -18,6 +18,7 @@ from typing import Any
 
 import httpx
 
+from gaitlab.app.core.errors import raise_for_problem
 from gaitlab.app.study.runner import Outcome
 from gaitlab.app.study.store import Study, write_atomic
 from gaitlab.pipeline.documents.fit import SubjectDocument, subject_document
@@ -36,12 +37,7 @@ def token(given: str | None) -> str:
 
 
 def _check(response: httpx.Response, what: str) -> dict:
-    if response.status_code >= 400:
-        try:
-            detail = response.json().get("detail", response.text)
-        except ValueError:
-            detail = response.text[:200]
-        raise GaitlabError(f"{what}: the service answered {response.status_code}: {detail}")
+    raise_for_problem(response, what)
     return response.json()
 
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.kinetics.foot_grf import foot_grf_N
+from gaitlab.pipeline.kinetics.foot_grf import contact_samples, foot_grf_N
 from gaitlab.pipeline.kinetics.window_moments import foot_cop_mm
 
 FOOT_PREFIX = {"right": "r_", "left": "l_"}
@@ -99,14 +99,7 @@ def mot_text(trial, gait, name: str) -> tuple[str, list[str]]:
 def _free_moment_Nm(side, time_s, gait, unknown) -> np.ndarray:
     """(n, 3) lab free moment of the plates `side`'s contacts are on, N·m; 0 elsewhere."""
     total = np.zeros((time_s.size, 3))
-    by_index = {p.index: p for p in gait.plates}
-    for contact in gait.contacts:
-        plate = by_index.get(contact.plate)
-        if contact.side != side or plate is None:
-            continue
-        end_s = contact.end_s if contact.end_s is not None else plate.time_s[-1]
-        inside = (time_s >= contact.start_s) & (time_s <= end_s)
-        rows = np.clip(np.round(time_s[inside] * plate.rate_hz).astype(int), 0, plate.grf_N.shape[0] - 1)
+    for _, plate, inside, rows in contact_samples(side, time_s, gait.contacts, gait.plates):
         total[inside] += np.nan_to_num(plate.free_moment_Nmm[rows]) / 1000.0
     total[unknown] = 0.0
     return total

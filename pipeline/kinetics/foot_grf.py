@@ -14,6 +14,7 @@ warns about.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,20 +32,28 @@ class BodyWeight:
     source: str            # "subject" | "trial" | "static" | "single_support_force"
 
 
-def foot_grf_N(side: str, time_s: np.ndarray, contacts: list[Contact],
-               plates: tuple[PlateForces, ...], on_ground: np.ndarray) -> np.ndarray:
-    """(n_times, 3) lab GRF on foot `side` at `time_s` (module docstring); `on_ground`: (n_times,)."""
+def contact_samples(side: str, time_s: np.ndarray, contacts: Iterable[Contact],
+                    plates: Iterable[PlateForces]) -> Iterator[tuple[Contact, PlateForces, np.ndarray, np.ndarray]]:
+    """Each contact of foot `side` on a known plate, as (contact, plate, inside, rows): `inside` the
+    (n_times,) mask of `time_s` within the contact (to the plate's end when it is still on), `rows`
+    the plate's nearest sample for each of those times."""
     by_index = {plate.index: plate for plate in plates}
-    total = np.zeros((time_s.size, 3))
-    covered = np.zeros(time_s.size, dtype=bool)
     for contact in contacts:
         plate = by_index.get(contact.plate)
         if contact.side != side or plate is None:
             continue
-        end_s = (contact.end_s if contact.end_s is not None else plate.time_s[-1])
+        end_s = contact.end_s if contact.end_s is not None else plate.time_s[-1]
         inside = (time_s >= contact.start_s) & (time_s <= end_s)
-        samples = np.clip(np.round(time_s[inside] * plate.rate_hz).astype(int), 0,
-                          plate.grf_N.shape[0] - 1)
+        rows = np.clip(np.round(time_s[inside] * plate.rate_hz).astype(int), 0, plate.grf_N.shape[0] - 1)
+        yield contact, plate, inside, rows
+
+
+def foot_grf_N(side: str, time_s: np.ndarray, contacts: list[Contact],
+               plates: tuple[PlateForces, ...], on_ground: np.ndarray) -> np.ndarray:
+    """(n_times, 3) lab GRF on foot `side` at `time_s` (module docstring); `on_ground`: (n_times,)."""
+    total = np.zeros((time_s.size, 3))
+    covered = np.zeros(time_s.size, dtype=bool)
+    for contact, plate, inside, samples in contact_samples(side, time_s, contacts, plates):
         total[inside] += plate.grf_N[samples]
         covered |= inside
         if contact.shared_from_s is not None:

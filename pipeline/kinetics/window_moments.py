@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.kinetics.foot_grf import G_M_S2
+from gaitlab.pipeline.kinetics.foot_grf import G_M_S2, contact_samples
 from gaitlab.pipeline.kinetics.leg_inverse_dynamics import (JOINTS, POINTS, SEGMENTS, LegKinematics, leg_kinematics,
                                            leg_moments_Nm, lowpass, measured_lengths_m)
 from gaitlab.pipeline.body.anthropometry import segment_parameters
@@ -42,15 +42,8 @@ def foot_cop_mm(side: str, time_s: np.ndarray, contacts, plates) -> np.ndarray:
     plates it is on (NaN where none, or where every plate's COP is undefined: load < 10 N).
     A contact that is unclean only because the trial starts or ends with it still measures this
     foot; a shared plate (another foot on it) makes `foot_grf_N` NaN from `shared_from_s` on."""
-    by_index = {plate.index: plate for plate in plates}
     weighted, load = np.zeros((time_s.size, 3)), np.zeros(time_s.size)
-    for contact in contacts:
-        plate = by_index.get(contact.plate)
-        if contact.side != side or plate is None:
-            continue
-        end_s = contact.end_s if contact.end_s is not None else plate.time_s[-1]
-        inside = (time_s >= contact.start_s) & (time_s <= end_s)
-        rows = np.clip(np.round(time_s[inside] * plate.rate_hz).astype(int), 0, plate.grf_N.shape[0] - 1)
+    for _, plate, inside, rows in contact_samples(side, time_s, contacts, plates):
         cop = plate.cop_mm[rows]
         known = np.isfinite(cop).all(axis=1)        # NaN below COP_MIN_FORCE_N (10 N): no weight
         vertical = np.where(known, np.clip(plate.vertical_N[rows], 0.0, None), 0.0)
