@@ -1,4 +1,5 @@
 """Alembic environment for gaitlab's database (models: app/db/models.py)."""
+
 from __future__ import annotations
 
 from alembic import context
@@ -14,13 +15,13 @@ def _url() -> str:
     url = config.attributes.get("url") or config.get_main_option("sqlalchemy.url")
     if not url:
         from gaitlab.app.core.config import load_settings
+
         url = load_settings().url
     return url
 
 
 def run_migrations_offline() -> None:
-    context.configure(url=_url(), target_metadata=target_metadata, literal_binds=True,
-                      render_as_batch=True)
+    context.configure(url=_url(), target_metadata=target_metadata, literal_binds=True, render_as_batch=True)
     with context.begin_transaction():
         context.run_migrations()
 

@@ -13,6 +13,7 @@ a line break or a right-to-left override: `str(error)` is always one safe line.
 
 Everything else that escapes is a bug: the CLI and the service log it as such.
 """
+
 from __future__ import annotations
 
 import unicodedata
@@ -27,8 +28,7 @@ def escape_controls(text: str) -> str:
     """
     if text.isprintable():
         return text
-    return "".join(_escape(ch) if ch != " " and unicodedata.category(ch) in _INVISIBLE else ch
-                   for ch in text)
+    return "".join(_escape(ch) if ch != " " and unicodedata.category(ch) in _INVISIBLE else ch for ch in text)
 
 
 def _escape(ch: str) -> str:

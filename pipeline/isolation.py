@@ -20,6 +20,7 @@ Outcomes in the parent:
 - an exception raised by the caller's `watch()` (polled every `poll_s` while the child runs) kills
   the child and propagates (lost lease, cancellation, shutdown…).
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -43,8 +44,7 @@ FAILURE_KINDS = ("timeout", "memory", "crash", "exception")
 class IsolatedFailure(Exception):
     """The child gave no result (see the module docstring for `kind`)."""
 
-    def __init__(self, kind: str, message: str, *, signal_name: str | None = None,
-                 child_traceback: str = ""):
+    def __init__(self, kind: str, message: str, *, signal_name: str | None = None, child_traceback: str = ""):
         super().__init__(message)
         self.kind, self.signal_name, self.traceback = kind, signal_name, child_traceback
 
@@ -63,11 +63,18 @@ def die_with_parent(sig: int = signal.SIGKILL) -> None:
         os._exit(1)
 
 
-def run_isolated(func: Callable[..., Any], arg: Any, *, timeout_s: float, memory_bytes: int,
-                 passthrough: tuple[type[BaseException], ...] = (GaitlabError,),
-                 on_progress: Callable[[float], None] | None = None,
-                 watch: Callable[[], None] | None = None, poll_s: float = 0.2,
-                 quiet: bool = True) -> Any:
+def run_isolated(
+    func: Callable[..., Any],
+    arg: Any,
+    *,
+    timeout_s: float,
+    memory_bytes: int,
+    passthrough: tuple[type[BaseException], ...] = (GaitlabError,),
+    on_progress: Callable[[float], None] | None = None,
+    watch: Callable[[], None] | None = None,
+    poll_s: float = 0.2,
+    quiet: bool = True,
+) -> Any:
     """`func(arg)` (or `func(arg, progress)` when `on_progress` is given) in a forked child.
 
     `memory_bytes`: address space the child may map beyond what the parent maps at the fork.
@@ -78,7 +85,7 @@ def run_isolated(func: Callable[..., Any], arg: Any, *, timeout_s: float, memory
         raise GaitlabError("isolated processing needs a POSIX system (os.fork); run gaitlab on Linux")
     receive, send = multiprocessing.Pipe(duplex=False)
     pid = os.fork()
-    if pid == 0:                                          # the child: never returns
+    if pid == 0:  # the child: never returns
         receive.close()
         _child(func, arg, send, memory_bytes, passthrough, on_progress is not None, quiet)
     send.close()
@@ -92,23 +99,25 @@ def run_isolated(func: Callable[..., Any], arg: Any, *, timeout_s: float, memory
 
 def _child(func, arg, send, memory_bytes: int, passthrough, with_progress: bool, quiet: bool) -> None:
     try:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)      # Ctrl-C goes to the parent, which kills us
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the parent, which kills us
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         die_with_parent(signal.SIGKILL)
         if quiet:
             _silence_output()
         _limit_memory(memory_bytes)
         try:
-            value = func(arg, lambda fraction: send.send(("progress", float(fraction)))) \
-                if with_progress else func(arg)
+            value = (
+                func(arg, lambda fraction: send.send(("progress", float(fraction))))
+                if with_progress
+                else func(arg)
+            )
             message: tuple = ("ok", value)
         except MemoryError:
             message = ("failure", ("memory", "it needed more memory than allowed"))
         except passthrough as error:
             message = ("raise", _picklable(error))
         except BaseException as error:  # noqa: BLE001 — reported to the parent as kind "exception"
-            message = ("failure", ("exception", f"{type(error).__name__}: {error}",
-                                   traceback.format_exc()))
+            message = ("failure", ("exception", f"{type(error).__name__}: {error}", traceback.format_exc()))
         try:
             send.send(message)
         except (pickle.PicklingError, TypeError, AttributeError) as error:
@@ -165,8 +174,9 @@ def _died(pid: int) -> IsolatedFailure:
     status = _reap(pid)
     if status is not None and os.WIFSIGNALED(status):
         name = signal.Signals(os.WTERMSIG(status)).name
-        return IsolatedFailure("crash", f"its process was killed by signal {os.WTERMSIG(status)} "
-                                        f"({name})", signal_name=name)
+        return IsolatedFailure(
+            "crash", f"its process was killed by signal {os.WTERMSIG(status)} ({name})", signal_name=name
+        )
     code = os.waitstatus_to_exitcode(status) if status is not None else "unknown"
     return IsolatedFailure("crash", f"its process exited (status {code}) without a result")
 

@@ -1,6 +1,7 @@
 """A subject's trial files processed as the subject's (`gaitlab fit`, `gaitlab study`): with the
 subject document's height, mass, static trial and marker map, so the GRF % BW targets, HAT CM and
 experimental moments use the mass the model has (docs/processing.md "Subject height and mass")."""
+
 from __future__ import annotations
 
 from gaitlab.pipeline.documents.fit import Subject, SubjectDocument
@@ -11,8 +12,13 @@ from gaitlab.pipeline.process import process_trial
 
 def process_for_subject(subject: Subject, path: str, static_path: str | None = None) -> TrialDocument:
     """One trial file processed with the subject's height, mass and marker map."""
-    return process_trial(path, static_path=static_path, marker_map=subject.markers,
-                         subject_height_mm=1000.0 * subject.height_m, subject_mass_kg=subject.mass_kg)
+    return process_trial(
+        path,
+        static_path=static_path,
+        marker_map=subject.markers,
+        subject_height_mm=1000.0 * subject.height_m,
+        subject_mass_kg=subject.mass_kg,
+    )
 
 
 def fit_trial_paths(subject: SubjectDocument) -> list[str]:

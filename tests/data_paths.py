@@ -1,4 +1,5 @@
 """Where the real test data lives, and skips that say why (import: `from data_paths import …`)."""
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -1,5 +1,6 @@
 """`fit_files(subject)`: what `gaitlab fit SUBJECT.json` does (process the subject's files, fit),
 returning the gaitlab.fit.v1 JSON the CLI writes; for tests that read a fit as its users do."""
+
 from __future__ import annotations
 
 from gaitlab.pipeline.documents.fit import subject_document

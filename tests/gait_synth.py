@@ -6,6 +6,7 @@ own plate (500 × 400 mm), 600 mm apart along progression; the vertical GRF of a
 of PEAK_N, the COP moves from heel to toe. Marker positions are built in a "canonical" frame
 (x progression, y left, z up) and mapped into the lab by `orientation`.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -32,14 +33,18 @@ ORIENTATIONS = {
     "y-up -x": np.array([[-1, 0, 0], [0, 0, 1], [0, 1, 0]], float),
     "y-up +z": np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]], float),
 }
-EXPECTED_AXES = {"z-up +x": ("+z", "+x"), "z-up -y": ("+z", "-y"), "y-up -x": ("+y", "-x"),
-                 "y-up +z": ("+y", "+z")}
+EXPECTED_AXES = {
+    "z-up +x": ("+z", "+x"),
+    "z-up -y": ("+z", "-y"),
+    "y-up -x": ("+y", "-x"),
+    "y-up +z": ("+y", "+z"),
+}
 
 
 @dataclass(frozen=True)
 class SyntheticWalk:
     trial: Trial
-    contacts: tuple[tuple[str, float, float, int], ...]   # (side, start_s, end_s, plate index)
+    contacts: tuple[tuple[str, float, float, int], ...]  # (side, start_s, end_s, plate index)
 
 
 def footprint_x_mm(k: int) -> float:
@@ -59,7 +64,9 @@ def _foot_heel_track(side: str, time_s: np.ndarray) -> np.ndarray:
         xs[stance] = footprint_x_mm(k0)
         swing = (time_s >= lift) & (time_s < t1)
         u = (time_s[swing] - lift) / (t1 - lift)
-        xs[swing] = footprint_x_mm(k0) + (footprint_x_mm(k1) - footprint_x_mm(k0)) * (1 - np.cos(np.pi * u)) / 2
+        xs[swing] = (
+            footprint_x_mm(k0) + (footprint_x_mm(k1) - footprint_x_mm(k0)) * (1 - np.cos(np.pi * u)) / 2
+        )
         zs[swing] = 50.0 + 120.0 * np.sin(np.pi * u)
     return np.column_stack([xs, np.full(time_s.size, HALF_WIDTH_MM[side]), zs])
 
@@ -73,10 +80,12 @@ def markers_canonical(time_s: np.ndarray) -> dict[str, np.ndarray]:
         points[prefix + "HEE"] = heel
         points[prefix + "TOE"] = heel + [FOOT_LENGTH_MM, 0.0, -10.0]
         points[prefix + "ANK"] = heel + [50.0, 0.0, 40.0]
-        points[prefix + "ASI"] = np.column_stack([pelvis_x + 60, np.full_like(time_s, HALF_WIDTH_MM[side] * 1.4),
-                                                  np.full_like(time_s, 950.0)])
-        points[prefix + "PSI"] = np.column_stack([pelvis_x - 120, np.full_like(time_s, HALF_WIDTH_MM[side] * 0.5),
-                                                  np.full_like(time_s, 980.0)])
+        points[prefix + "ASI"] = np.column_stack(
+            [pelvis_x + 60, np.full_like(time_s, HALF_WIDTH_MM[side] * 1.4), np.full_like(time_s, 950.0)]
+        )
+        points[prefix + "PSI"] = np.column_stack(
+            [pelvis_x - 120, np.full_like(time_s, HALF_WIDTH_MM[side] * 0.5), np.full_like(time_s, 980.0)]
+        )
     return points
 
 
@@ -93,8 +102,13 @@ def plate_signals(k: int, side: str, t0: float, analog_s: np.ndarray):
     return grf, cop
 
 
-def make_walk(orientation: str = "z-up +x", baseline_N: float = 0.0, with_plates: bool = True,
-              two_feet_on_plate: bool = False, end_s: float = DURATION_S) -> SyntheticWalk:
+def make_walk(
+    orientation: str = "z-up +x",
+    baseline_N: float = 0.0,
+    with_plates: bool = True,
+    two_feet_on_plate: bool = False,
+    end_s: float = DURATION_S,
+) -> SyntheticWalk:
     """A `Trial` of the synthetic walker (module docstring) in the lab `orientation`."""
     rotation = ORIENTATIONS[orientation]
     time_s = np.arange(int(end_s * MARKER_HZ)) / MARKER_HZ
@@ -105,20 +119,29 @@ def make_walk(orientation: str = "z-up +x", baseline_N: float = 0.0, with_plates
     plates, truth = [], []
     for k, (side, t0) in enumerate(CONTACTS if with_plates else ()):
         grf, cop = plate_signals(k, side, t0, analog_s)
-        if two_feet_on_plate and k == 1:        # the right foot's previous print shares plate 2
+        if two_feet_on_plate and k == 1:  # the right foot's previous print shares plate 2
             grf_r, cop_r = plate_signals(0, "right", CONTACTS[0][1], analog_s)
             total = grf + grf_r
             with np.errstate(invalid="ignore", divide="ignore"):
                 w = np.where(total[:, 2:] > 0, grf[:, 2:] / total[:, 2:], 1.0)
             cop, grf = w * cop + (1 - w) * cop_r, total
-        plates.append(_plate_record(k + 1, grf, cop, rotation, baseline_N if k == 1 else 0.0,
-                                    wide=two_feet_on_plate and k == 1))
+        plates.append(
+            _plate_record(
+                k + 1, grf, cop, rotation, baseline_N if k == 1 else 0.0, wide=two_feet_on_plate and k == 1
+            )
+        )
         truth.append((side, t0, t0 + STANCE_S, k + 1))
-    trial = Trial(source_format="c3d", marker_rate_hz=MARKER_HZ, marker_labels=labels,
-                  marker_descriptions=("",) * len(labels), markers_mm=markers,
-                  analog_rate_hz=ANALOG_HZ if with_plates else None, plates=tuple(plates),
-                  events=tuple(FileEvent(s, "foot_contact", t0) for s, t0 in CONTACTS),
-                  subject=SubjectParameters(mass_kg=PEAK_N / 9.81, height_mm=1750.0))
+    trial = Trial(
+        source_format="c3d",
+        marker_rate_hz=MARKER_HZ,
+        marker_labels=labels,
+        marker_descriptions=("",) * len(labels),
+        markers_mm=markers,
+        analog_rate_hz=ANALOG_HZ if with_plates else None,
+        plates=tuple(plates),
+        events=tuple(FileEvent(s, "foot_contact", t0) for s, t0 in CONTACTS),
+        subject=SubjectParameters(mass_kg=PEAK_N / 9.81, height_mm=1750.0),
+    )
     return SyntheticWalk(trial, tuple(truth))
 
 
@@ -132,11 +155,17 @@ def _plate_record(index, grf_body, cop, rotation, baseline_N, wide=False) -> Pla
     corners = np.array([[x1, y1, 0], [x0, y1, 0], [x0, y0, 0], [x1, y0, 0]], float)
     centre = corners.mean(axis=0)
     load = -grf_body
-    moment = np.cross(cop - centre, load)                     # no free moment
-    load = load + np.array([0.0, 0.0, -baseline_N])           # a plate sitting at baseline_N
-    return PlateRecord(index=index, force_N=load @ rotation.T, moment_Nmm=moment @ rotation.T,
-                       cop_mm=cop @ rotation.T, free_moment_Nmm=np.zeros_like(load),
-                       corners_mm=corners @ rotation.T, centre_mm=centre @ rotation.T)
+    moment = np.cross(cop - centre, load)  # no free moment
+    load = load + np.array([0.0, 0.0, -baseline_N])  # a plate sitting at baseline_N
+    return PlateRecord(
+        index=index,
+        force_N=load @ rotation.T,
+        moment_Nmm=moment @ rotation.T,
+        cop_mm=cop @ rotation.T,
+        free_moment_Nmm=np.zeros_like(load),
+        corners_mm=corners @ rotation.T,
+        centre_mm=centre @ rotation.T,
+    )
 
 
 class Markers:

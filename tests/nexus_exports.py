@@ -14,11 +14,13 @@
 The marker positions and plate channels are the trial's own (written with repr, so a read gives
 back the same floats); the extra blocks hold values derived from them (they must be skipped).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+
 from gaitlab.pipeline.io.trial import Trial
 
 SUBJECT = "Subject"
@@ -43,17 +45,21 @@ def _devices(trial: Trial, sub_frame: bool) -> list[list[str]]:
     lead = ["Frame", "Sub Frame"] if sub_frame else ["Frame"]
     names, comps, units, blocks = [""] * len(lead), list(lead), [""] * len(lead), []
     for plate in trial.plates:
-        for quantity, letters, unit, data in (("Force", "F", "N", plate.force_N),
-                                              ("Moment", "M", "N.mm", plate.moment_Nmm),
-                                              ("CoP", "C", "mm", plate.cop_mm)):
+        for quantity, letters, unit, data in (
+            ("Force", "F", "N", plate.force_N),
+            ("Moment", "M", "N.mm", plate.moment_Nmm),
+            ("CoP", "C", "mm", plate.cop_mm),
+        ):
             names += [f"{DEVICE} #{plate.index} - {quantity}", "", ""]
             comps += [letters + axis for axis in "xyz"]
             units += [unit] * 3
             blocks.append(np.asarray(data, float))
     total = sum(np.nan_to_num(p.force_N) for p in trial.plates)
-    for quantity, letters, unit, data in (("Combined Force", "F", "N", total),
-                                          ("Combined Moment", "M", "N.mm", total * 10.0),
-                                          ("Combined CoP", "C", "mm", total * 0.5)):
+    for quantity, letters, unit, data in (
+        ("Combined Force", "F", "N", total),
+        ("Combined Moment", "M", "N.mm", total * 10.0),
+        ("Combined CoP", "C", "mm", total * 0.5),
+    ):
         names += [quantity, "", ""]
         comps += [letters + axis for axis in "xyz"]
         units += [unit] * 3
@@ -63,8 +69,10 @@ def _devices(trial: Trial, sub_frame: bool) -> list[list[str]]:
     units += ["V", "V"]
     blocks.append(np.full((len(total), 2), 0.001))
     values = np.concatenate(blocks, axis=1)
-    rows = [[str(f)] + ([str(s)] if sub_frame else []) + _cells(row)
-            for (f, s), row in zip(_frames(trial, len(values), trial.analog_rate_hz), values, strict=True)]
+    rows = [
+        [str(f)] + ([str(s)] if sub_frame else []) + _cells(row)
+        for (f, s), row in zip(_frames(trial, len(values), trial.analog_rate_hz), values, strict=True)
+    ]
     if not sub_frame:
         rows = [[str(k + 1)] + row[1:] for k, row in enumerate(rows)]
     return _section("Devices", trial.analog_rate_hz, names, comps, units, rows)
@@ -104,8 +112,15 @@ def _events(trial: Trial, frame_offset_s: float = 0.0) -> list[list[str]]:
     rows = [["Events"], ["Subject", "Context", "Name", "Time (s)", "Description"]]
     words = {"foot_contact": "Foot Strike", "toe_off": "Foot Off"}
     for event in trial.events:
-        rows.append([SUBJECT, event.side.capitalize(), words[event.kind],
-                     repr(event.time_s + frame_offset_s), "The instant the foot touches, or leaves"])
+        rows.append(
+            [
+                SUBJECT,
+                event.side.capitalize(),
+                words[event.kind],
+                repr(event.time_s + frame_offset_s),
+                "The instant the foot touches, or leaves",
+            ]
+        )
     rows.append([SUBJECT, "General", "Event", "0.1", ""])
     return rows
 
@@ -125,18 +140,34 @@ def _write(path: Path, sections: list[list[list[str]]], pad: bool, newline: str)
 def write_nexus2_export(trial: Trial, path: Path) -> None:
     n = trial.n_frames
     pelvis = np.nan_to_num(trial.markers_mm).mean(axis=1)
-    joints = [(f"{SUBJECT}:LHip", ("RX", "RY", "RZ", "TX", "TY", "TZ"), "deg",
-               np.concatenate([np.zeros((n, 3)), pelvis], axis=1)),
-              (f"{SUBJECT}:LKnee", ("R",), "deg", np.full((n, 1), 5.0))]
-    outputs = [(f"{SUBJECT}:LKneeAngles", ("X", "Y", "Z"), "deg", np.full((n, 3), 10.0)),
-               (f"{SUBJECT}:Bodymass", ("R",), "kg", np.full((n, 1), 70.0))]
-    segments = [(f"{SUBJECT}:Pelvis", ("RX", "RY", "RZ", "TX", "TY", "TZ"), "deg",
-                 np.concatenate([np.zeros((n, 3)), pelvis], axis=1))]
+    joints = [
+        (
+            f"{SUBJECT}:LHip",
+            ("RX", "RY", "RZ", "TX", "TY", "TZ"),
+            "deg",
+            np.concatenate([np.zeros((n, 3)), pelvis], axis=1),
+        ),
+        (f"{SUBJECT}:LKnee", ("R",), "deg", np.full((n, 1), 5.0)),
+    ]
+    outputs = [
+        (f"{SUBJECT}:LKneeAngles", ("X", "Y", "Z"), "deg", np.full((n, 3), 10.0)),
+        (f"{SUBJECT}:Bodymass", ("R",), "kg", np.full((n, 1), 70.0)),
+    ]
+    segments = [
+        (
+            f"{SUBJECT}:Pelvis",
+            ("RX", "RY", "RZ", "TX", "TY", "TZ"),
+            "deg",
+            np.concatenate([np.zeros((n, 3)), pelvis], axis=1),
+        )
+    ]
     sections = ([_devices(trial, sub_frame=True)] if trial.plates else []) + [
         _kinematic_section("Joints", trial, joints),
         _kinematic_section("Model Outputs", trial, outputs),
         _kinematic_section("Segments", trial, segments),
-        _trajectories2(trial), _events(trial)]
+        _trajectories2(trial),
+        _events(trial),
+    ]
     _write(path, sections, pad=True, newline="\r\n")
 
 

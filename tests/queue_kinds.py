@@ -2,6 +2,7 @@
 record. Importing this module registers them; worker subprocesses import it through
 GAITLAB_JOB_KIND_MODULES=queue_kinds (svc_helpers.start_worker sets it, with tests/ on PYTHONPATH).
 """
+
 from __future__ import annotations
 
 import os
@@ -9,10 +10,11 @@ import signal
 import time
 from pathlib import Path
 
+from pydantic import BaseModel, ConfigDict
+
 from gaitlab.app.jobs import steps
 from gaitlab.app.jobs.kinds import JobKind, Policy
 from gaitlab.pipeline.errors import GaitlabError
-from pydantic import BaseModel, ConfigDict
 
 MODULE = "queue_kinds"
 
@@ -61,7 +63,7 @@ def _crash(data: dict, progress) -> dict:
         time.sleep(1e6)
     if how == "user":
         raise GaitlabError("a user-fixable problem (test)")
-    if how == "text":       # a failure whose reason has a lone surrogate, as a Latin-1 label gives
+    if how == "text":  # a failure whose reason has a lone surrogate, as a Latin-1 label gives
         # (JobFailure: GaitlabError would escape it when made; the queue must cope on its own)
         raise steps.JobFailure("marker 'RH\udcc9E' \u202eevil\x07 is not in the file")
     raise RuntimeError("a bug inside the job (test)")

@@ -1,5 +1,6 @@
 """Helpers for the service tests (fixtures are in conftest.py): PostgreSQL test databases,
 settings with short leases, subprocess environments, waiting."""
+
 from __future__ import annotations
 
 import os
@@ -24,14 +25,16 @@ def postgres_reachable() -> str | None:
     """None when the server answers, else why not."""
     try:
         import psycopg
+
         with psycopg.connect(PG_ADMIN_URL, connect_timeout=3):
             return None
-    except Exception as error:      # any failure means: skip, saying why
+    except Exception as error:  # any failure means: skip, saying why
         return f"PostgreSQL at {PG_HOST}:{PG_PORT} is not reachable ({type(error).__name__}: {error})"
 
 
 def create_pg_database() -> tuple[str, str]:
     import psycopg
+
     name = f"gaitlab_test_{secrets.token_hex(6)}"
     with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
         conn.execute(f'CREATE DATABASE "{name}"')
@@ -40,14 +43,23 @@ def create_pg_database() -> tuple[str, str]:
 
 def drop_pg_database(name: str) -> None:
     import psycopg
+
     with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
         conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
 
 
 def fast_settings(data_dir: Path, database_url: str, **changes) -> Settings:
-    values = {"data_dir": data_dir, "database_url": database_url, "lease_s": 1.5, "heartbeat_s": 0.2,
-              "poll_s": 0.05, "backoff_s": 0.05, "max_attempts": 3, "job_time_limit_s": 60.0,
-              "job_memory_mb": 4096}
+    values = {
+        "data_dir": data_dir,
+        "database_url": database_url,
+        "lease_s": 1.5,
+        "heartbeat_s": 0.2,
+        "poll_s": 0.05,
+        "backoff_s": 0.05,
+        "max_attempts": 3,
+        "job_time_limit_s": 60.0,
+        "job_memory_mb": 4096,
+    }
     values.update(changes)
     return Settings(**values)
 
@@ -59,14 +71,20 @@ def auth(secret: str) -> dict[str, str]:
 def service_env(settings: Settings, **extra) -> dict[str, str]:
     """Environment that makes a `gaitlab` subprocess use these settings."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("GAITLAB_") and k != "DATABASE_URL"}
-    env.update({"GAITLAB_DATA_DIR": str(settings.data_dir), "DATABASE_URL": settings.url,
-                "GAITLAB_LEASE_S": str(settings.lease_s),
-                "GAITLAB_HEARTBEAT_S": str(settings.heartbeat_s),
-                "GAITLAB_POLL_S": str(settings.poll_s), "GAITLAB_BACKOFF_S": str(settings.backoff_s),
-                "GAITLAB_MAX_ATTEMPTS": str(settings.max_attempts),
-                "GAITLAB_JOB_TIME_LIMIT_S": str(settings.job_time_limit_s),
-                "GAITLAB_MAX_UPLOAD_MB": str(settings.max_upload_mb),
-                "PYTHONPATH": str(REPO)})
+    env.update(
+        {
+            "GAITLAB_DATA_DIR": str(settings.data_dir),
+            "DATABASE_URL": settings.url,
+            "GAITLAB_LEASE_S": str(settings.lease_s),
+            "GAITLAB_HEARTBEAT_S": str(settings.heartbeat_s),
+            "GAITLAB_POLL_S": str(settings.poll_s),
+            "GAITLAB_BACKOFF_S": str(settings.backoff_s),
+            "GAITLAB_MAX_ATTEMPTS": str(settings.max_attempts),
+            "GAITLAB_JOB_TIME_LIMIT_S": str(settings.job_time_limit_s),
+            "GAITLAB_MAX_UPLOAD_MB": str(settings.max_upload_mb),
+            "PYTHONPATH": str(REPO),
+        }
+    )
     env.update(extra)
     return env
 
@@ -89,11 +107,18 @@ def wait_until(predicate, timeout_s: float, what: str, interval_s: float = 0.05)
 
 def start_worker(settings: Settings, concurrency: int = 1, **env) -> subprocess.Popen:
     """`gaitlab worker` that also knows the test-only job kinds (tests/queue_kinds.py)."""
-    env = {"GAITLAB_JOB_KIND_MODULES": "queue_kinds",
-           "PYTHONPATH": os.pathsep.join((str(REPO), str(REPO / "tests"))), **env}
-    return subprocess.Popen([*GAITLAB, "worker", "--concurrency", str(concurrency)],
-                            env=service_env(settings, **env), cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=_log_file(settings, "worker"))
+    env = {
+        "GAITLAB_JOB_KIND_MODULES": "queue_kinds",
+        "PYTHONPATH": os.pathsep.join((str(REPO), str(REPO / "tests"))),
+        **env,
+    }
+    return subprocess.Popen(
+        [*GAITLAB, "worker", "--concurrency", str(concurrency)],
+        env=service_env(settings, **env),
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=_log_file(settings, "worker"),
+    )
 
 
 def _log_file(settings: Settings, what: str):
@@ -115,25 +140,44 @@ def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
 class Server:
     def __init__(self, settings, workers: int = 1, api_processes: int = 1, test_kinds: bool = False):
         self.settings, self.port, self.workers = settings, free_port(), workers
-        self.env = {"GAITLAB_JOB_KIND_MODULES": "queue_kinds",   # tests/queue_kinds.py
-                    "PYTHONPATH": os.pathsep.join((str(REPO), str(REPO / "tests")))} if test_kinds else {}
+        self.env = (
+            {
+                "GAITLAB_JOB_KIND_MODULES": "queue_kinds",  # tests/queue_kinds.py
+                "PYTHONPATH": os.pathsep.join((str(REPO), str(REPO / "tests"))),
+            }
+            if test_kinds
+            else {}
+        )
         self.api_processes = api_processes
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = None
 
     def start(self):
         self.log = open(self.settings.data_dir.parent / f"serve-{self.port}.log", "ab")  # noqa: SIM115 — closed in stop()
-        self.proc = subprocess.Popen([*GAITLAB, "serve", "--port", str(self.port), "--workers",
-                                      str(self.workers), "--api-processes", str(self.api_processes)],
-                                     env=service_env(self.settings, **self.env),
-                                     cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
+        self.proc = subprocess.Popen(
+            [
+                *GAITLAB,
+                "serve",
+                "--port",
+                str(self.port),
+                "--workers",
+                str(self.workers),
+                "--api-processes",
+                str(self.api_processes),
+            ],
+            env=service_env(self.settings, **self.env),
+            cwd=REPO,
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+        )
         wait_until(self._healthy, 60, "the server to answer /health", interval_s=0.1)
         return self
 
     def _healthy(self):
         if self.proc.poll() is not None:
-            raise AssertionError(f"gaitlab serve exited with {self.proc.returncode}: "
-                                 + self.log_text()[-2000:])
+            raise AssertionError(
+                f"gaitlab serve exited with {self.proc.returncode}: " + self.log_text()[-2000:]
+            )
         try:
             return httpx.get(self.url + "/health", timeout=2).status_code == 200
         except httpx.HTTPError:

@@ -1,4 +1,5 @@
 """The distribution installs app/ and pipeline/ as gaitlab.app and gaitlab.pipeline, every package listed."""
+
 import tomllib
 from pathlib import Path
 
@@ -23,6 +24,7 @@ def test_every_package_folder_is_installed():
 def test_the_product_does_not_claim_app_or_pipeline():
     import gaitlab.app
     import gaitlab.pipeline
+
     assert Path(gaitlab.app.__path__[0]).name == "app"
     assert Path(gaitlab.pipeline.__path__[0]).name == "pipeline"
     config = tomllib.loads((REPO / "pyproject.toml").read_text())

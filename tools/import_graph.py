@@ -17,6 +17,7 @@ A private import is `from N import _name` or `N._name` (N imported as a module) 
 not a dunder and the importer is another module than N; a private *submodule* (`_opensim_chain`)
 may be imported by the modules of its own package only.
 """
+
 from __future__ import annotations
 
 import ast
@@ -25,14 +26,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-ROOTS = {"app": "gaitlab.app", "pipeline": "gaitlab.pipeline"}   # pyproject package-dir
+ROOTS = {"app": "gaitlab.app", "pipeline": "gaitlab.pipeline"}  # pyproject package-dir
 
 
 @dataclass
 class Graph:
-    modules: dict[str, Path]                                   # name -> file
-    edges: dict[str, set[str]] = field(default_factory=dict)   # importer -> imported
-    private: list[str] = field(default_factory=list)           # "file:line: M imports N._x"
+    modules: dict[str, Path]  # name -> file
+    edges: dict[str, set[str]] = field(default_factory=dict)  # importer -> imported
+    private: list[str] = field(default_factory=list)  # "file:line: M imports N._x"
 
 
 def module_files(repo: Path = REPO) -> dict[str, Path]:
@@ -65,7 +66,7 @@ def _type_checking_nodes(tree: ast.Module) -> set[int]:
 
 
 def _resolve_from(importer: str, node: ast.ImportFrom, modules: dict[str, Path]) -> str | None:
-    if node.level:                                              # relative: from the importer's package
+    if node.level:  # relative: from the importer's package
         base = _package_of(importer, modules).split(".")
         base = base[: len(base) - (node.level - 1)]
         return ".".join(base + ([node.module] if node.module else []))
@@ -81,7 +82,7 @@ def _scan(graph: Graph, importer: str, path: Path, repo: Path) -> None:
     tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
     skipped = _type_checking_nodes(tree)
     edges = graph.edges.setdefault(importer, set())
-    aliases: dict[str, str] = {}                                # local name -> gaitlab module
+    aliases: dict[str, str] = {}  # local name -> gaitlab module
     where = path.relative_to(repo)
     for node in ast.walk(tree):
         if id(node) in skipped:
@@ -98,24 +99,31 @@ def _scan(graph: Graph, importer: str, path: Path, repo: Path) -> None:
                 continue
             for alias in node.names:
                 target = f"{source}.{alias.name}"
-                if target in modules:                           # a submodule
+                if target in modules:  # a submodule
                     edges.add(target)
                     aliases[alias.asname or alias.name] = target
                     if _private(alias.name) and _package_of(importer, modules) != source:
-                        graph.private.append(f"{where}:{node.lineno}: {importer} imports the private "
-                                             f"module {target}")
+                        graph.private.append(
+                            f"{where}:{node.lineno}: {importer} imports the private module {target}"
+                        )
                 else:
                     edges.add(source)
                     if _private(alias.name) and source != importer:
-                        graph.private.append(f"{where}:{node.lineno}: {importer} imports "
-                                             f"{source}.{alias.name}")
-    for node in ast.walk(tree):                                 # N._name through a module alias
-        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                and node.value.id in aliases and _private(node.attr)
-                and f"{aliases[node.value.id]}.{node.attr}" not in modules
-                and aliases[node.value.id] != importer):
-            graph.private.append(f"{where}:{node.lineno}: {importer} uses "
-                                 f"{aliases[node.value.id]}.{node.attr}")
+                        graph.private.append(
+                            f"{where}:{node.lineno}: {importer} imports {source}.{alias.name}"
+                        )
+    for node in ast.walk(tree):  # N._name through a module alias
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in aliases
+            and _private(node.attr)
+            and f"{aliases[node.value.id]}.{node.attr}" not in modules
+            and aliases[node.value.id] != importer
+        ):
+            graph.private.append(
+                f"{where}:{node.lineno}: {importer} uses {aliases[node.value.id]}.{node.attr}"
+            )
     edges.discard(importer)
 
 
@@ -134,7 +142,7 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
     on_stack: set[str] = set()
     found: list[list[str]] = []
 
-    def visit(start: str) -> None:                              # iterative: no recursion limit
+    def visit(start: str) -> None:  # iterative: no recursion limit
         work = [(start, iter(sorted(edges.get(start, ()))))]
         index[start] = low[start] = len(index)
         stack.append(start)
@@ -183,8 +191,10 @@ def main(argv: list[str]) -> int:
     for line in graph.private:
         print("private import: " + line)
     n_edges = sum(len(v) for v in graph.edges.values())
-    print(f"{len(graph.modules)} modules, {n_edges} imports: {len(found)} cycles, "
-          f"{len(graph.private)} cross-module private imports")
+    print(
+        f"{len(graph.modules)} modules, {n_edges} imports: {len(found)} cycles, "
+        f"{len(graph.private)} cross-module private imports"
+    )
     return 1 if found or graph.private else 0
 
 

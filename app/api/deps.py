@@ -1,14 +1,15 @@
 """`Annotated` dependencies the routes (and the web pages in `gaitlab.app.web`) share.
 
-    SettingsDep         the app's Settings
-    DatabaseDep         the app's `Database` (engine + read/write sessions)
-    ReadSession         a read-only SQLAlchemy session for the request
-    WriteSession        a session whose transaction commits when the route returns
-    PrincipalDep        the caller from `Authorization: Bearer <token>` (401 when absent/wrong;
-                        a valid token is re-checked at most every Settings.token_cache_s)
-    require(permission) a dependency: the principal, or 403 when its role lacks `permission`
-                        (permissions and roles: gaitlab.app.core.security.PERMISSIONS)
+SettingsDep         the app's Settings
+DatabaseDep         the app's `Database` (engine + read/write sessions)
+ReadSession         a read-only SQLAlchemy session for the request
+WriteSession        a session whose transaction commits when the route returns
+PrincipalDep        the caller from `Authorization: Bearer <token>` (401 when absent/wrong;
+                    a valid token is re-checked at most every Settings.token_cache_s)
+require(permission) a dependency: the principal, or 403 when its role lacks `permission`
+                    (permissions and roles: gaitlab.app.core.security.PERMISSIONS)
 """
+
 from __future__ import annotations
 
 import time
@@ -20,12 +21,18 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
-from gaitlab.app.core.errors import Forbidden, NotAuthenticated, TooManyRequests
 from gaitlab.app.core.cache import LruCache
 from gaitlab.app.core.config import Settings
+from gaitlab.app.core.errors import Forbidden, NotAuthenticated, TooManyRequests
+from gaitlab.app.core.security import (
+    PERMISSIONS,
+    FailedAuthLimiter,
+    Principal,
+    hash_token,
+    principal_from_token,
+)
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Token, utcnow
-from gaitlab.app.core.security import FailedAuthLimiter, PERMISSIONS, Principal, hash_token, principal_from_token
 
 bearer = HTTPBearer(auto_error=False, description="an API token from `gaitlab token create`")
 LAST_USED_EVERY_S = 300.0
@@ -64,16 +71,20 @@ WriteSession = Annotated[Session, Depends(write_session, scope="function")]
 UNAUTHENTICATED = {"WWW-Authenticate": "Bearer"}
 
 
-async def current_principal(request: Request, db: DatabaseDep,
-                            credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
-                            ) -> Principal:
+async def current_principal(
+    request: Request,
+    db: DatabaseDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> Principal:
     """The caller. A token found valid is trusted for `Settings.token_cache_s` (default 5 s) by
     this process without asking the database again, so a revoked token is refused within that
     time; unknown or revoked tokens are never cached."""
     if credentials is None:
-        raise NotAuthenticated("this route needs a token: send 'Authorization: Bearer <token>' "
-                               "(an admin creates one with `gaitlab token create --role ROLE`)",
-                               headers=UNAUTHENTICATED)
+        raise NotAuthenticated(
+            "this route needs a token: send 'Authorization: Bearer <token>' "
+            "(an admin creates one with `gaitlab token create --role ROLE`)",
+            headers=UNAUTHENTICATED,
+        )
     cache: LruCache[Principal] = request.app.state.principals
     key = hash_token(credentials.credentials)
     principal = cache.get(key)
@@ -81,8 +92,10 @@ async def current_principal(request: Request, db: DatabaseDep,
         limiter = failed_auth_limiter(request)
         client = request.client.host if request.client else "-"
         if limiter.blocked(client):
-            raise TooManyRequests("too many wrong tokens from this address; wait a minute",
-                                  headers={"Retry-After": str(int(limiter.window_s))})
+            raise TooManyRequests(
+                "too many wrong tokens from this address; wait a minute",
+                headers={"Retry-After": str(int(limiter.window_s))},
+            )
         try:
             principal = await run_in_threadpool(_check_token, db, credentials.credentials)
         except NotAuthenticated:
@@ -104,8 +117,9 @@ def _check_token(db: Database, secret: str) -> Principal:
     with db.read() as session:
         principal = principal_from_token(session, secret)
     if principal is None:
-        raise NotAuthenticated("the token is unknown, revoked or expired; ask an admin for a new one",
-                               headers=UNAUTHENTICATED)
+        raise NotAuthenticated(
+            "the token is unknown, revoked or expired; ask an admin for a new one", headers=UNAUTHENTICATED
+        )
     _touch(db, principal.token_id)
     return principal
 
@@ -130,7 +144,7 @@ def require(permission: str):
     async def check(principal: PrincipalDep) -> Principal:
         if principal.role not in roles:
             allowed = ", ".join(sorted(r.value for r in roles))
-            raise Forbidden(f"the {principal.role.value} role may not do this; it needs "
-                            f"one of: {allowed}")
+            raise Forbidden(f"the {principal.role.value} role may not do this; it needs one of: {allowed}")
         return principal
+
     return Depends(check)

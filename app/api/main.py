@@ -6,6 +6,7 @@
 The app holds one `Database` (app.state.db) and the settings (app.state.settings). It includes
 `gaitlab.app.web.router` (the clinician pages, and /, /docs, /redoc).
 """
+
 from __future__ import annotations
 
 import logging
@@ -13,14 +14,14 @@ import logging
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 
+from gaitlab.app import web
 from gaitlab.app.api import problems
 from gaitlab.app.api.middleware import BodyLimit, SecurityHeaders
 from gaitlab.app.api.routes import ROUTERS
 from gaitlab.app.core.cache import LruCache
 from gaitlab.app.core.config import Settings, load_settings, prepare_data_dir
-from gaitlab.app.db.engine import Database
 from gaitlab.app.core.version import code_version
-from gaitlab.app import web
+from gaitlab.app.db.engine import Database
 
 log = logging.getLogger("gaitlab.api")
 
@@ -28,20 +29,26 @@ log = logging.getLogger("gaitlab.api")
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or load_settings()
     prepare_data_dir(settings)
-    app = FastAPI(title="gaitlab", version=code_version(), docs_url=None, redoc_url=None,  # app/web/api_docs.py
-                  description="Processing service for clinical gait labs: trials, fits, reports. "
-                              "Every route but /health needs `Authorization: Bearer <token>`.")
+    app = FastAPI(
+        title="gaitlab",
+        version=code_version(),
+        docs_url=None,
+        redoc_url=None,  # app/web/api_docs.py
+        description="Processing service for clinical gait labs: trials, fits, reports. "
+        "Every route but /health needs `Authorization: Bearer <token>`.",
+    )
     app.state.settings = settings
     app.state.db = Database(settings.url)
-    app.state.principals = LruCache(1024, ttl_s=settings.token_cache_s)   # gaitlab.app.api.deps
-    app.state.subject_reports = LruCache(256)          # gaitlab.app.services.reports.subject_report_json
+    app.state.principals = LruCache(1024, ttl_s=settings.token_cache_s)  # gaitlab.app.api.deps
+    app.state.subject_reports = LruCache(256)  # gaitlab.app.services.reports.subject_report_json
     problems.install(app)
     for router in ROUTERS:
         app.include_router(router)
     app.include_router(web.router)
     # multipart framing on top of the file itself: allow 1 MiB of slack before the body limit
-    app.add_middleware(BodyLimit, upload_bytes=settings.max_upload_bytes + (1 << 20),
-                       json_bytes=settings.max_json_bytes)
+    app.add_middleware(
+        BodyLimit, upload_bytes=settings.max_upload_bytes + (1 << 20), json_bytes=settings.max_json_bytes
+    )
     app.add_middleware(SecurityHeaders)
     app.openapi = lambda: _openapi(app)
     return app
@@ -50,10 +57,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 def _openapi(app: FastAPI) -> dict:
     if app.openapi_schema:
         return app.openapi_schema
-    schema = get_openapi(title=app.title, version=app.version, description=app.description,
-                         routes=app.routes)
-    schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = \
+    schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+    schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = (
         problems.Problem.model_json_schema()
+    )
     app.openapi_schema = schema
     return schema
 

@@ -11,19 +11,21 @@ FastAPI parses a JSON body before it runs the route's token check, so this limit
 memory an unauthenticated caller can make the API spend; an upload's route checks the token before
 it reads the body (a wrong token gets 401 without the body being read).
 """
+
 from __future__ import annotations
 
 import json
 
 from gaitlab.app.api.problems import PROBLEM_JSON, SLUGS, TITLES, TYPE_BASE
 
-SESSION_COOKIE = b"gaitlab_session="          # gaitlab.app.web.session_cookie.COOKIE_NAME
+SESSION_COOKIE = b"gaitlab_session="  # gaitlab.app.web.session_cookie.COOKIE_NAME
 BODY_METHODS = {"POST", "PUT", "PATCH", "DELETE"}
 
 
 def _problem_bytes(status: int, detail: str) -> bytes:
-    return json.dumps({"type": TYPE_BASE + SLUGS[status], "title": TITLES[status],
-                       "status": status, "detail": detail}).encode()
+    return json.dumps(
+        {"type": TYPE_BASE + SLUGS[status], "title": TITLES[status], "status": status, "detail": detail}
+    ).encode()
 
 
 def _has_credentials(headers: dict[bytes, bytes]) -> bool:
@@ -54,8 +56,11 @@ class BodyLimit:
         detail = f"the request body is larger than the limit of {max_bytes} bytes ({which})"
         length = headers.get(b"content-length")
         if length is not None and (not length.isdigit() or int(length) > max_bytes):
-            return await _send_problem(send, 413 if length.isdigit() else 400,
-                                       detail if length.isdigit() else "invalid Content-Length")
+            return await _send_problem(
+                send,
+                413 if length.isdigit() else 400,
+                detail if length.isdigit() else "invalid Content-Length",
+            )
         seen, started, refused = 0, False, False
 
         async def limited_receive():
@@ -82,21 +87,32 @@ class BodyLimit:
             if message["type"] == "http.response.start":
                 started = True
             await send(message)
+
         await self.app(scope, limited_receive, guarded_send)
 
 
 async def _send_problem(send, status: int, detail: str) -> None:
     body = _problem_bytes(status, detail)
-    await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", PROBLEM_JSON.encode()),
-                            (b"content-length", str(len(body)).encode()),
-                            (b"connection", b"close")]})
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", PROBLEM_JSON.encode()),
+                (b"content-length", str(len(body)).encode()),
+                (b"connection", b"close"),
+            ],
+        }
+    )
     await send({"type": "http.response.body", "body": body})
 
 
-SECURITY_HEADERS = [(b"x-content-type-options", b"nosniff"), (b"x-frame-options", b"DENY"),
-                    (b"referrer-policy", b"no-referrer"),
-                    (b"cross-origin-resource-policy", b"same-origin")]
+SECURITY_HEADERS = [
+    (b"x-content-type-options", b"nosniff"),
+    (b"x-frame-options", b"DENY"),
+    (b"referrer-policy", b"no-referrer"),
+    (b"cross-origin-resource-policy", b"same-origin"),
+]
 
 
 class SecurityHeaders:
@@ -116,4 +132,5 @@ class SecurityHeaders:
                     headers.append((b"cache-control", b"no-store"))
                 message = {**message, "headers": headers}
             await send(message)
+
         await self.app(scope, receive, with_headers)

@@ -1,13 +1,14 @@
 """RFC 9457 problem details for every error the API answers with.
 
-    GaitlabError → `gaitlab.app.core.errors.status_of` (the one table: NotFound 404, Conflict 409,
-    UnsupportedFile 422, TooLarge 413, …; plain GaitlabError 400); HTTPException (the router's own
-    404/405) → its status;
-    RequestValidationError → 422 with `errors`; the database unreachable → 503, the disk full
-    → 507 (both with Retry-After); anything else → 500 without internals (logged). 405 lists every
-    method the path allows in `Allow`. Absolute server paths never appear in a detail
-    (gaitlab.app.core.security.scrub_paths).
+GaitlabError → `gaitlab.app.core.errors.status_of` (the one table: NotFound 404, Conflict 409,
+UnsupportedFile 422, TooLarge 413, …; plain GaitlabError 400); HTTPException (the router's own
+404/405) → its status;
+RequestValidationError → 422 with `errors`; the database unreachable → 503, the disk full
+→ 507 (both with Retry-After); anything else → 500 without internals (logged). 405 lists every
+method the path allows in `Allow`. Absolute server paths never appear in a detail
+(gaitlab.app.core.security.scrub_paths).
 """
+
 from __future__ import annotations
 
 import errno
@@ -29,15 +30,40 @@ log = logging.getLogger("gaitlab.api")
 PROBLEM_JSON = "application/problem+json"
 TYPE_BASE = "urn:gaitlab:problem:"
 
-TITLES = {400: "Bad request", 401: "Not authenticated", 403: "Forbidden", 404: "Not found",
-          405: "Method not allowed", 406: "Not acceptable", 408: "Request timeout", 409: "Conflict",
-          413: "Content too large", 415: "Unsupported media type", 422: "Unprocessable content",
-          429: "Too many requests", 500: "Internal server error", 503: "Service unavailable",
-          507: "Insufficient storage"}
-SLUGS = {400: "bad-request", 401: "unauthenticated", 403: "forbidden", 404: "not-found",
-         405: "method-not-allowed", 406: "not-acceptable", 408: "timeout", 409: "conflict",
-         413: "too-large", 415: "unsupported-media-type", 422: "invalid", 429: "quota",
-         500: "internal", 503: "unavailable", 507: "insufficient-storage"}
+TITLES = {
+    400: "Bad request",
+    401: "Not authenticated",
+    403: "Forbidden",
+    404: "Not found",
+    405: "Method not allowed",
+    406: "Not acceptable",
+    408: "Request timeout",
+    409: "Conflict",
+    413: "Content too large",
+    415: "Unsupported media type",
+    422: "Unprocessable content",
+    429: "Too many requests",
+    500: "Internal server error",
+    503: "Service unavailable",
+    507: "Insufficient storage",
+}
+SLUGS = {
+    400: "bad-request",
+    401: "unauthenticated",
+    403: "forbidden",
+    404: "not-found",
+    405: "method-not-allowed",
+    406: "not-acceptable",
+    408: "timeout",
+    409: "conflict",
+    413: "too-large",
+    415: "unsupported-media-type",
+    422: "invalid",
+    429: "quota",
+    500: "internal",
+    503: "unavailable",
+    507: "insufficient-storage",
+}
 DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
 
 
@@ -49,10 +75,15 @@ class Problem(BaseModel):
     errors: list[dict] | None = None
 
 
-def problem(status: int, detail: str, *, headers: dict | None = None,
-            errors: list | None = None) -> JSONResponse:
-    body = {"type": TYPE_BASE + SLUGS.get(status, str(status)),
-            "title": TITLES.get(status, "Error"), "status": status, "detail": detail}
+def problem(
+    status: int, detail: str, *, headers: dict | None = None, errors: list | None = None
+) -> JSONResponse:
+    body = {
+        "type": TYPE_BASE + SLUGS.get(status, str(status)),
+        "title": TITLES.get(status, "Error"),
+        "status": status,
+        "detail": detail,
+    }
     if errors is not None:
         body["errors"] = errors
     return JSONResponse(body, status_code=status, headers=headers, media_type=PROBLEM_JSON)
@@ -61,8 +92,13 @@ def problem(status: int, detail: str, *, headers: dict | None = None,
 def _clean_errors(errors) -> list[dict]:
     clean = []
     for error in errors:
-        clean.append({"loc": [str(part) for part in error.get("loc", ())],
-                      "msg": str(error.get("msg", "")), "type": str(error.get("type", ""))})
+        clean.append(
+            {
+                "loc": [str(part) for part in error.get("loc", ())],
+                "msg": str(error.get("msg", "")),
+                "type": str(error.get("type", "")),
+            }
+        )
     return clean
 
 
@@ -74,18 +110,26 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(OperationalError)
     @app.exception_handler(InterfaceError)
     async def _database_down(request: Request, error: Exception):
-        log.error("database error on %s %s: %s", request.method, request.url.path,
-                  str(error).splitlines()[0][:300])
-        return problem(503, "the database is not reachable; try again in a minute (the on-call "
-                            "engineer sees it on /health)", headers={"Retry-After": "30"})
+        log.error(
+            "database error on %s %s: %s", request.method, request.url.path, str(error).splitlines()[0][:300]
+        )
+        return problem(
+            503,
+            "the database is not reachable; try again in a minute (the on-call engineer sees it on /health)",
+            headers={"Retry-After": "30"},
+        )
 
     @app.exception_handler(OSError)
     async def _os_error(request: Request, error: OSError):
         if error.errno not in DISK_FULL_ERRNOS:
             return await _bug(request, error)
         log.error("disk full on %s %s", request.method, request.url.path)
-        return problem(507, "the server's disk is full; nothing was stored. Try again later "
-                            "(the on-call engineer sees it on /health)", headers={"Retry-After": "60"})
+        return problem(
+            507,
+            "the server's disk is full; nothing was stored. Try again later "
+            "(the on-call engineer sees it on /health)",
+            headers={"Retry-After": "60"},
+        )
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, error: StarletteHTTPException):
@@ -109,8 +153,10 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(Exception)
     async def _bug(request: Request, error: Exception):
         log.exception("internal error on %s %s", request.method, request.url.path)
-        return problem(500, "an internal error occurred; it has been logged. Please report it "
-                            "with the time of the request")
+        return problem(
+            500,
+            "an internal error occurred; it has been logged. Please report it with the time of the request",
+        )
 
 
 def _allowed_methods(request: Request) -> str:
@@ -130,5 +176,4 @@ PROBLEM_CONTENT = {PROBLEM_JSON: {"schema": {"$ref": "#/components/schemas/Probl
 
 def responses(*statuses: int) -> dict:
     """OpenAPI `responses` for the problem statuses a route can answer with."""
-    return {status: {"description": TITLES[status], "content": PROBLEM_CONTENT}
-            for status in statuses}
+    return {status: {"description": TITLES[status], "content": PROBLEM_CONTENT} for status in statuses}

@@ -6,6 +6,7 @@ Limits (one policy, documented in OpenAPI through these constraints): every stri
 has a maximum length and every list or map a maximum count (below), on top of the request-body
 limit (GAITLAB_MAX_JSON_KB, gaitlab.app.api.middleware) and the per-token job quotas
 (gaitlab.app.jobs.kinds)."""
+
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal
@@ -13,10 +14,16 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
-from gaitlab.pipeline.documents.fit import (MAX_LABEL_CHARS, MAX_MARKERS, SUBJECT_ID_PATTERN, Label,
-                                           SegmentLengths, Subject)
+from gaitlab.pipeline.documents.fit import (
+    MAX_LABEL_CHARS,
+    MAX_MARKERS,
+    SUBJECT_ID_PATTERN,
+    Label,
+    SegmentLengths,
+    Subject,
+)
 
-__all__ = ["MAX_LABEL_CHARS", "MAX_MARKERS"]   # the subject's limits live with its one schema
+__all__ = ["MAX_LABEL_CHARS", "MAX_MARKERS"]  # the subject's limits live with its one schema
 
 MAX_ID = 2**53
 MAX_TOLERANCE_RULES = 500
@@ -31,6 +38,7 @@ class SubjectIn(Subject):
 class SubjectPatch(BaseModel):
     """The fields of a subject to correct (PATCH /subjects/{id}, the pages' edit form); those left
     out stay as they are. The limits are the one subject schema's."""
+
     model_config = ConfigDict(extra="forbid")
     id: str | None = Field(None, pattern=SUBJECT_ID_PATTERN, description="a new lab code (a correction)")
     height_m: float | None = Field(None, gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)
@@ -133,8 +141,9 @@ class Tolerance(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     default: ToleranceRule | None = None
-    metrics: dict[Annotated[str, StringConstraints(min_length=1, max_length=MAX_PATTERN_CHARS)],
-                  ToleranceRule] = Field(default_factory=dict, max_length=MAX_TOLERANCE_RULES)
+    metrics: dict[
+        Annotated[str, StringConstraints(min_length=1, max_length=MAX_PATTERN_CHARS)], ToleranceRule
+    ] = Field(default_factory=dict, max_length=MAX_TOLERANCE_RULES)
 
 
 class RegressionRequest(BaseModel):

@@ -8,17 +8,19 @@ arrive within `body_timeout_s`, else the connection is closed (headers) or answe
     BodyTimeout(app, body_timeout_s)          ASGI wrapper: a body chunk later than this → 408
                                               (GAITLAB_BODY_TIMEOUT_S, default 30 s)
 """
+
 from __future__ import annotations
 
 import asyncio
 import os
 
-from gaitlab.app.core.errors import ServiceError
 from uvicorn.protocols.http.h11_impl import H11Protocol
+
+from gaitlab.app.core.errors import ServiceError
 
 try:
     from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
-except ImportError:         # httptools is optional: --http h11 needs nothing more
+except ImportError:  # httptools is optional: --http h11 needs nothing more
     HttpToolsProtocol = H11Protocol
 
 HEADER_TIMEOUT_S = float(os.environ.get("GAITLAB_HEADER_TIMEOUT_S", "10"))
@@ -43,7 +45,7 @@ class _HeaderDeadline:
     def _too_slow(self) -> None:
         cycle = getattr(self, "cycle", None)
         if cycle is not None and not cycle.response_complete:
-            return                      # a request is being served: not a header wait
+            return  # a request is being served: not a header wait
         if not self.transport.is_closing():
             self.transport.close()
 
@@ -99,7 +101,7 @@ class BodyTimeout:
     def __init__(self, app, body_timeout_s: float):
         self.app, self.body_timeout_s = app, body_timeout_s
 
-    def __getattr__(self, name):        # app.state etc. stay reachable
+    def __getattr__(self, name):  # app.state etc. stay reachable
         return getattr(self.app, name)
 
     async def __call__(self, scope, receive, send):
@@ -110,13 +112,15 @@ class BodyTimeout:
 
         async def timed_receive():
             nonlocal body_done
-            if body_done:           # e.g. waiting for a disconnect while streaming the answer
+            if body_done:  # e.g. waiting for a disconnect while streaming the answer
                 return await receive()
             try:
                 message = await asyncio.wait_for(receive(), self.body_timeout_s)
             except TimeoutError:
-                raise RequestTimeout(f"the request body stalled for more than "
-                                     f"{self.body_timeout_s:g} s; send it again") from None
+                raise RequestTimeout(
+                    f"the request body stalled for more than {self.body_timeout_s:g} s; send it again"
+                ) from None
             body_done = message["type"] != "http.request" or not message.get("more_body", False)
             return message
+
         await self.app(scope, timed_receive, send)

@@ -3,6 +3,7 @@
 Each figure is a dict `{name, value, unit, baseline_name, baseline_value, ratio, goal}`: a measured
 value next to the baseline it is compared with, measured in the same run (never a timed assertion).
 """
+
 from __future__ import annotations
 
 import pkgutil
@@ -12,5 +13,4 @@ FIGURE_KEYS = ("name", "value", "unit", "baseline_name", "baseline_value", "rati
 
 def available() -> list[str]:
     """Names of the benchmark modules in this package."""
-    return sorted(module.name for module in pkgutil.iter_modules(__path__)
-                  if not module.name.startswith("_"))
+    return sorted(module.name for module in pkgutil.iter_modules(__path__) if not module.name.startswith("_"))

@@ -5,6 +5,7 @@ old layout `pipeline.fit`, or `gaitlab.pipeline.fit`) and asks it for one fit at
 fits interleave with this checkout's in the same run and share the machine's load. Each answer is
 (wall s, least-squares cost, Table 6.1 summary) measured inside the baseline process.
 """
+
 from __future__ import annotations
 
 import json
@@ -36,11 +37,19 @@ class BaselineFitter:
 
     def __init__(self, folder: Path) -> None:
         if not (folder / "pipeline" / "fit").is_dir():
-            raise GaitlabError(f"the baseline checkout {folder} has no pipeline/fit; point "
-                               "GAITLAB_BENCH_BASELINE at a gaitlab checkout")
+            raise GaitlabError(
+                f"the baseline checkout {folder} has no pipeline/fit; point "
+                "GAITLAB_BENCH_BASELINE at a gaitlab checkout"
+            )
         env = {**os.environ, "PYTHONPATH": str(folder)}
-        self.process = subprocess.Popen([sys.executable, "-c", _SERVER], cwd=folder, env=env, text=True,
-                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.process = subprocess.Popen(
+            [sys.executable, "-c", _SERVER],
+            cwd=folder,
+            env=env,
+            text=True,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+        )
 
     def fit(self, subject: dict, model: str) -> dict:
         assert self.process.stdin is not None and self.process.stdout is not None

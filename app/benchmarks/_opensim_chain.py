@@ -10,6 +10,7 @@ on q_j with control −M_j (the actuator pushes the child +, the parent −), pr
 SimmSpline (cubic) through the engine's not-a-knot spline sampled every `sample_s` (interpolation
 error ~1e-9 N·m, far below the accuracies compared).
 """
+
 from __future__ import annotations
 
 import time
@@ -31,11 +32,22 @@ def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float
     bodies, joints = [], []
     for i, seg in enumerate(chain.segments):
         inertia = max(seg.I_kgm2, 1e-9)
-        body = osim.Body(seg.name, max(seg.m_kg, 1e-9), osim.Vec3(-seg.e_m, seg.d_m, 0.0),
-                         osim.Inertia(inertia, inertia, inertia))
+        body = osim.Body(
+            seg.name,
+            max(seg.m_kg, 1e-9),
+            osim.Vec3(-seg.e_m, seg.d_m, 0.0),
+            osim.Inertia(inertia, inertia, inertia),
+        )
         offset = osim.Vec3(0.0, 0.0, 0.0) if i == 0 else osim.Vec3(0.0, chain.segments[i - 1].l_m, 0.0)
-        joint = osim.PinJoint(f"joint{i + 1}", parent, offset, osim.Vec3(0.0, 0.0, 0.0),
-                              body, osim.Vec3(0.0, 0.0, 0.0), osim.Vec3(0.0, 0.0, 0.0))
+        joint = osim.PinJoint(
+            f"joint{i + 1}",
+            parent,
+            offset,
+            osim.Vec3(0.0, 0.0, 0.0),
+            body,
+            osim.Vec3(0.0, 0.0, 0.0),
+            osim.Vec3(0.0, 0.0, 0.0),
+        )
         model.addBody(body)
         model.addJoint(joint)
         bodies.append(body)
@@ -44,7 +56,7 @@ def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float
     if schedule is not None:
         controller = osim.PrescribedController()
         times = np.arange(0.0, duration_s + 2 * sample_s, sample_s)
-        values = schedule(times)                                  # (k, n) M_1 … M_n
+        values = schedule(times)  # (k, n) M_1 … M_n
         for i, joint in enumerate(joints):
             actuator = osim.CoordinateActuator(joint.upd_coordinates(0).getName())
             actuator.setName(f"M{i + 1}")
@@ -62,8 +74,9 @@ def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float
     return model, joints
 
 
-def simulate(chain: Chain, schedule, theta0, omega0, duration_s: float, accuracy: float,
-             model_and_joints=None, held=()) -> tuple[np.ndarray, float, float]:
+def simulate(
+    chain: Chain, schedule, theta0, omega0, duration_s: float, accuracy: float, model_and_joints=None, held=()
+) -> tuple[np.ndarray, float, float]:
     """Final absolute angles θ (n,), wall and CPU time (s) of the Manager's initialise + integrate.
 
     `held`: joints whose coordinate is locked (the first one = the engine's flat-foot hold)."""

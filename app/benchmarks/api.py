@@ -15,6 +15,7 @@ Starts `gaitlab serve --workers 2` on a free loopback port with a fresh SQLite d
 - the load generator's own CPU per report request (it runs on the same cores as the server),
   beside the API process's CPU per request (Linux: /proc).
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -56,10 +57,14 @@ def _trial_bytes() -> bytes:
 def _start(data_dir: Path, port: int, *options: str) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items() if k != "DATABASE_URL"}
     env.update(GAITLAB_DATA_DIR=str(data_dir), GAITLAB_POLL_S="0.05")
-    proc = subprocess.Popen([sys.executable, "-m", "gaitlab.app", "serve", "--port", str(port),
-                             *(options or ("--workers", "2"))], env=env, cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 240      # a loaded machine starts slowly
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gaitlab.app", "serve", "--port", str(port), *(options or ("--workers", "2"))],
+        env=env,
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 240  # a loaded machine starts slowly
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
@@ -109,8 +114,11 @@ async def _load(url: str, headers: dict) -> list[float]:
     load generator shares the machine's cores with the server, and httpx's async pool costs about
     5 ms of CPU per request at 50 connections (more than the server spends on GET /health)."""
     target = httpx.URL(url)
-    head = (f"GET {target.raw_path.decode()} HTTP/1.1\r\nHost: {target.host}:{target.port}\r\n"
-            + "".join(f"{k}: {v}\r\n" for k, v in headers.items()) + "\r\n").encode()
+    head = (
+        f"GET {target.raw_path.decode()} HTTP/1.1\r\nHost: {target.host}:{target.port}\r\n"
+        + "".join(f"{k}: {v}\r\n" for k, v in headers.items())
+        + "\r\n"
+    ).encode()
     latencies: list[float] = []
     remaining = iter(range(REQUESTS))
 
@@ -127,6 +135,7 @@ async def _load(url: str, headers: dict) -> list[float]:
                     raise GaitlabError(f"GET {url} answered {status}")
         finally:
             writer.close()
+
     await asyncio.gather(*(one_client() for _ in range(CLIENTS)))
     return latencies
 
@@ -134,8 +143,9 @@ async def _load(url: str, headers: dict) -> list[float]:
 def _head(raw: bytes) -> tuple[int, int]:
     """Status and Content-Length of a response head (the server always sends a length)."""
     lines = raw.decode("latin-1").split("\r\n")
-    length = next(int(line.split(":", 1)[1]) for line in lines[1:]
-                  if line.lower().startswith("content-length:"))
+    length = next(
+        int(line.split(":", 1)[1]) for line in lines[1:] if line.lower().startswith("content-length:")
+    )
     return int(lines[0].split()[1]), length
 
 
@@ -173,19 +183,33 @@ def _rounds(targets: dict[str, tuple[str, dict]], server_pid: int) -> dict[str, 
             client_0, server_0 = time.process_time(), _cpu_s(server_pid)
             latencies = asyncio.run(_load(url, headers))
             client_s, server_1 = time.process_time() - client_0, _cpu_s(server_pid)
-            samples[name].append({
-                "p50": _percentile(latencies, 0.5), "p99": _percentile(latencies, 0.99),
-                "client_cpu": client_s / len(latencies),
-                "server_cpu": None if server_0 is None else (server_1 - server_0) / len(latencies)})
-    return {name: {key: None if None in (values := [row[key] for row in rows])
-                   else statistics.median(values) for key in rows[0]}
-            for name, rows in samples.items()}
+            samples[name].append(
+                {
+                    "p50": _percentile(latencies, 0.5),
+                    "p99": _percentile(latencies, 0.99),
+                    "client_cpu": client_s / len(latencies),
+                    "server_cpu": None if server_0 is None else (server_1 - server_0) / len(latencies),
+                }
+            )
+    return {
+        name: {
+            key: None if None in (values := [row[key] for row in rows]) else statistics.median(values)
+            for key in rows[0]
+        }
+        for name, rows in samples.items()
+    }
 
 
 def _figure(name, value_s, baseline_name, baseline_s, goal) -> dict:
-    return {"name": name, "value": round(value_s * 1000, 2), "unit": "ms",
-            "baseline_name": baseline_name, "baseline_value": round(baseline_s * 1000, 2),
-            "ratio": round(value_s / baseline_s, 2) if baseline_s > 0 else None, "goal": goal}
+    return {
+        "name": name,
+        "value": round(value_s * 1000, 2),
+        "unit": "ms",
+        "baseline_name": baseline_name,
+        "baseline_value": round(baseline_s * 1000, 2),
+        "ratio": round(value_s / baseline_s, 2) if baseline_s > 0 else None,
+        "goal": goal,
+    }
 
 
 def _stack() -> str:
@@ -212,13 +236,20 @@ def run() -> list[dict]:
                 single = _sequential(client, "/subjects/BENCH/report")
                 single_health = _sequential(client, "/health")
             server_2 = _start(tmp_path / "data", port_2, "--workers", "0", "--api-processes", "2")
-            server_3 = _start(tmp_path / "data", port_3, "--workers", "0", "--http", "h11",
-                              "--loop", "asyncio")
+            server_3 = _start(
+                tmp_path / "data", port_3, "--workers", "0", "--http", "h11", "--loop", "asyncio"
+            )
             report = "/subjects/BENCH/report"
-            load = _rounds({"report": (base + report, headers), "health": (base + "/health", {}),
-                            "report_2": (base_2 + report, headers),
-                            "health_2": (base_2 + "/health", {}),
-                            "report_3": (base_3 + report, headers)}, server.pid)
+            load = _rounds(
+                {
+                    "report": (base + report, headers),
+                    "health": (base + "/health", {}),
+                    "report_2": (base_2 + report, headers),
+                    "health_2": (base_2 + "/health", {}),
+                    "report_3": (base_3 + report, headers),
+                },
+                server.pid,
+            )
         finally:
             for proc in (server, server_2, server_3):
                 if proc is not None:
@@ -233,32 +264,80 @@ def run() -> list[dict]:
     size = f"{len(data) / 1e6:.1f} MB"
     under = f"{CLIENTS} clients, {REQUESTS} requests, median of {ROUNDS} rounds"
     figures = [
-        _figure(f"upload accepted ({size}, median of {UPLOADS})", statistics.median(accepted),
-                "sha256 + fsync'd write of the same bytes here", local, "≤ 50 ms"),
-        _figure(f"upload → processed (median of {UPLOADS})", statistics.median(processed),
-                "process_trial in this process", direct, "report"),
-        _figure("GET report p99, one client (200 requests)", _percentile(single, 0.99),
-                "GET /health p99, one client", _percentile(single_health, 0.99), "report"),
-        _figure(f"GET report p50 ({under})", load["report"]["p50"],
-                "GET /health p50, same load", load["health"]["p50"], "report"),
-        _figure(f"GET report p99 ({under})", load["report"]["p99"],
-                "GET /health p99, same load", load["health"]["p99"], "≤ 50 ms (SQLite)"),
-        _figure(f"GET report p50, --api-processes 2 ({under})", load["report_2"]["p50"],
-                "GET /health p50, same server and load", load["health_2"]["p50"], "report"),
-        _figure(f"GET report p99, --api-processes 2 ({under})", load["report_2"]["p99"],
-                "GET /health p99, same server and load", load["health_2"]["p99"],
-                "≤ 50 ms (SQLite)"),
+        _figure(
+            f"upload accepted ({size}, median of {UPLOADS})",
+            statistics.median(accepted),
+            "sha256 + fsync'd write of the same bytes here",
+            local,
+            "≤ 50 ms",
+        ),
+        _figure(
+            f"upload → processed (median of {UPLOADS})",
+            statistics.median(processed),
+            "process_trial in this process",
+            direct,
+            "report",
+        ),
+        _figure(
+            "GET report p99, one client (200 requests)",
+            _percentile(single, 0.99),
+            "GET /health p99, one client",
+            _percentile(single_health, 0.99),
+            "report",
+        ),
+        _figure(
+            f"GET report p50 ({under})",
+            load["report"]["p50"],
+            "GET /health p50, same load",
+            load["health"]["p50"],
+            "report",
+        ),
+        _figure(
+            f"GET report p99 ({under})",
+            load["report"]["p99"],
+            "GET /health p99, same load",
+            load["health"]["p99"],
+            "≤ 50 ms (SQLite)",
+        ),
+        _figure(
+            f"GET report p50, --api-processes 2 ({under})",
+            load["report_2"]["p50"],
+            "GET /health p50, same server and load",
+            load["health_2"]["p50"],
+            "report",
+        ),
+        _figure(
+            f"GET report p99, --api-processes 2 ({under})",
+            load["report_2"]["p99"],
+            "GET /health p99, same server and load",
+            load["health_2"]["p99"],
+            "≤ 50 ms (SQLite)",
+        ),
     ]
     figures += [
-        _figure(f"GET report p50, {_stack()} ({under})", load["report"]["p50"],
-                "the same with --http h11 --loop asyncio (pure Python), same load",
-                load["report_3"]["p50"], "report"),
-        _figure(f"GET report p99, {_stack()} ({under})", load["report"]["p99"],
-                "the same with --http h11 --loop asyncio (pure Python), same load",
-                load["report_3"]["p99"], "≤ 50 ms (SQLite)"),
+        _figure(
+            f"GET report p50, {_stack()} ({under})",
+            load["report"]["p50"],
+            "the same with --http h11 --loop asyncio (pure Python), same load",
+            load["report_3"]["p50"],
+            "report",
+        ),
+        _figure(
+            f"GET report p99, {_stack()} ({under})",
+            load["report"]["p99"],
+            "the same with --http h11 --loop asyncio (pure Python), same load",
+            load["report_3"]["p99"],
+            "≤ 50 ms (SQLite)",
+        ),
     ]
     if load["report"]["server_cpu"] is not None:
-        figures.append(_figure("load generator CPU per report request (this process)",
-                               load["report"]["client_cpu"], "API process CPU per report request",
-                               load["report"]["server_cpu"], "report"))
+        figures.append(
+            _figure(
+                "load generator CPU per report request (this process)",
+                load["report"]["client_cpu"],
+                "API process CPU per report request",
+                load["report"]["server_cpu"],
+                "report",
+            )
+        )
     return figures

@@ -12,6 +12,7 @@ Figures:
 The first fit of a fresh machine also compiles the fit's equations (`gaitlab.pipeline.fit.compiled`,
 cached): a warm-up fit runs before the timed ones, and its time is a figure of its own.
 """
+
 from __future__ import annotations
 
 import statistics
@@ -30,8 +31,14 @@ def _subject() -> dict:
     motion, static = DATA / "PiG_Motion3_FF.c3d", DATA / "PiG_Calibration3_FF.c3d"
     if not motion.exists() or not static.exists():
         raise GaitlabError(f"the benchmark trial is missing ({motion}); run from a full checkout")
-    return {"schema": "gaitlab.subject.v1", "id": "bench-pig3", "height_m": 1.76, "mass_kg": 74.0,
-            "static": str(static), "trials": [str(motion)]}
+    return {
+        "schema": "gaitlab.subject.v1",
+        "id": "bench-pig3",
+        "height_m": 1.76,
+        "mass_kg": 74.0,
+        "static": str(static),
+        "trials": [str(motion)],
+    }
 
 
 def _prepared(subject: dict):
@@ -39,6 +46,7 @@ def _prepared(subject: dict):
     from gaitlab.pipeline.documents.fit import subject_document
     from gaitlab.pipeline.fit import solution, subject_fit, sum_model
     from gaitlab.pipeline.process_subject import process_subject
+
     subj = subject_document(subject)
     _, t, segs, hat_m, _ = subject_fit.prepare(subj, process_subject(subj))
     return t, segs, hat_m, sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
@@ -47,13 +55,16 @@ def _prepared(subject: dict):
 def _yardstick(subject: dict) -> tuple[float, float]:
     """Sum model: (best least-squares cost over STARTS starts per stage, wall s)."""
     from gaitlab.pipeline.fit import sum_model
+
     t0 = time.perf_counter()
     t, segs, hat, cfg = _prepared(subject)
     total = 0.0
     for build in (sum_model.ds_stage, sum_model.ss_stage):
         stage = build(t, segs, hat, cfg)
         costs = [sum_model.fit_stage(stage, t, cfg).objective]
-        costs += [sum_model.fit_stage(stage, t, cfg, start_scale=1.0, seed=k).objective for k in range(1, STARTS)]
+        costs += [
+            sum_model.fit_stage(stage, t, cfg, start_scale=1.0, seed=k).objective for k in range(1, STARTS)
+        ]
         total += min(costs)
     return total, time.perf_counter() - t0
 
@@ -63,17 +74,21 @@ def _continuous_yardstick(subject: dict) -> tuple[float, float]:
     Continuous NLP has equality constraints (periodicity, GRF at the events): an unconverged start's
     objective is not a feasible cost, so only converged starts count."""
     from gaitlab.pipeline.fit import continuous_model
+
     t0 = time.perf_counter()
     t, segs, hat, cfg = _prepared(subject)
     stage = continuous_model.continuous_stage(t, segs, hat, cfg)
-    results = [continuous_model.fit_continuous(t, segs, hat, cfg, stage, start_scale=1.0 if k else 0.0, seed=k)[1]
-               for k in range(STARTS)]
+    results = [
+        continuous_model.fit_continuous(t, segs, hat, cfg, stage, start_scale=1.0 if k else 0.0, seed=k)[1]
+        for k in range(STARTS)
+    ]
     costs = [r.objective for r in results if r.success]
     return (min(costs) if costs else float("nan")), time.perf_counter() - t0
 
 
 def _mean_disc(doc: dict) -> float:
     from gaitlab.pipeline.fit.report import mean_discontinuities
+
     return float(mean_discontinuities(doc["discontinuities"])["joint_centre_mm"])
 
 
@@ -82,6 +97,7 @@ def _fit_files(subject: dict, model: str = "sum") -> dict:
     from gaitlab.pipeline.documents.fit import subject_document
     from gaitlab.pipeline.fit import fit_subject
     from gaitlab.pipeline.process_subject import process_subject
+
     subj = subject_document(subject)
     return fit_subject(subj, process_subject(subj), model=model).model_dump(by_alias=True, mode="json")
 
@@ -97,36 +113,70 @@ def _timed_fits(subject: dict, model: str, baseline: BaselineFitter | None) -> d
             answer = baseline.fit(subject, model)
             theirs.append(answer["wall_s"])
             base_cost = answer["cost"]
-    return {"wall": statistics.median(ours), "doc": doc, "cost": doc["cost"]["objective_least_squares"],
-            "base_wall": statistics.median(theirs) if theirs else None, "base_cost": base_cost}
+    return {
+        "wall": statistics.median(ours),
+        "doc": doc,
+        "cost": doc["cost"]["objective_least_squares"],
+        "base_wall": statistics.median(theirs) if theirs else None,
+        "base_cost": base_cost,
+    }
 
 
 def _figures(label: str, goal_s: float, fits: dict, best: float, yard_wall: float, what: str) -> list[dict]:
-    out = [{"name": f"{label} fit wall time (median of {RUNS})", "value": fits["wall"], "unit": "s",
-            "baseline_name": "issue goal", "baseline_value": goal_s, "ratio": fits["wall"] / goal_s, "goal": "<= 1"},
-           {"name": f"{label} fit cost (least squares)", "value": fits["cost"], "unit": "SD²",
-            "baseline_name": f"{what} of {STARTS}-start run ({yard_wall:.0f} s)", "baseline_value": best,
-            "ratio": fits["cost"] / best if best > 0 else None, "goal": "<= 1.02"}]
+    out = [
+        {
+            "name": f"{label} fit wall time (median of {RUNS})",
+            "value": fits["wall"],
+            "unit": "s",
+            "baseline_name": "issue goal",
+            "baseline_value": goal_s,
+            "ratio": fits["wall"] / goal_s,
+            "goal": "<= 1",
+        },
+        {
+            "name": f"{label} fit cost (least squares)",
+            "value": fits["cost"],
+            "unit": "SD²",
+            "baseline_name": f"{what} of {STARTS}-start run ({yard_wall:.0f} s)",
+            "baseline_value": best,
+            "ratio": fits["cost"] / best if best > 0 else None,
+            "goal": "<= 1.02",
+        },
+    ]
     if fits["base_wall"] is not None:
-        out += [{"name": f"{label} fit wall time (median of {RUNS})", "value": fits["wall"], "unit": "s",
-                 "baseline_name": "baseline checkout, same run, interleaved", "baseline_value": fits["base_wall"],
-                 "ratio": fits["wall"] / fits["base_wall"], "goal": "<= 0.2"},
-                {"name": f"{label} fit cost (least squares)", "value": fits["cost"], "unit": "SD²",
-                 "baseline_name": "baseline checkout's cost", "baseline_value": fits["base_cost"],
-                 "ratio": fits["cost"] / fits["base_cost"], "goal": "<= 1"}]
+        out += [
+            {
+                "name": f"{label} fit wall time (median of {RUNS})",
+                "value": fits["wall"],
+                "unit": "s",
+                "baseline_name": "baseline checkout, same run, interleaved",
+                "baseline_value": fits["base_wall"],
+                "ratio": fits["wall"] / fits["base_wall"],
+                "goal": "<= 0.2",
+            },
+            {
+                "name": f"{label} fit cost (least squares)",
+                "value": fits["cost"],
+                "unit": "SD²",
+                "baseline_name": "baseline checkout's cost",
+                "baseline_value": fits["base_cost"],
+                "ratio": fits["cost"] / fits["base_cost"],
+                "goal": "<= 1",
+            },
+        ]
     return out
 
 
 def run() -> list[dict]:
     subject = _subject()
     t0 = time.perf_counter()
-    _fit_files(subject)                              # warm-up: compiles the equations on a fresh machine
+    _fit_files(subject)  # warm-up: compiles the equations on a fresh machine
     warm = time.perf_counter() - t0
     folder = baseline_folder()
     baseline = BaselineFitter(folder) if folder is not None else None
     try:
         if baseline is not None:
-            baseline.fit(subject, "sum")              # its own warm-up (numba's cache, imports)
+            baseline.fit(subject, "sum")  # its own warm-up (numba's cache, imports)
         sums = _timed_fits(subject, "sum", baseline)
         conts = _timed_fits(subject, "continuous", baseline)
     finally:
@@ -138,12 +188,31 @@ def run() -> list[dict]:
     return [
         *_figures("sum", 1.0, sums, best, yard_wall, "best"),
         *_figures("continuous", 3.0, conts, cont_best, cont_yard_wall, "best converged"),
-        {"name": "continuous mean joint-centre discontinuity", "value": disc, "unit": "mm",
-         "baseline_name": "thesis Table 6.3 mean", "baseline_value": 16.57, "ratio": disc / 16.57, "goal": "<= 0.2"},
-        {"name": "first sum fit (warm-up; compiles the equations on a fresh machine)", "value": warm, "unit": "s",
-         "baseline_name": "sum fit median", "baseline_value": sums["wall"], "ratio": warm / sums["wall"],
-         "goal": "informative"},
-        {"name": "20-start run wall time", "value": yard_wall, "unit": "s",
-         "baseline_name": "sum fit median", "baseline_value": sums["wall"], "ratio": yard_wall / sums["wall"],
-         "goal": "about 20"},
+        {
+            "name": "continuous mean joint-centre discontinuity",
+            "value": disc,
+            "unit": "mm",
+            "baseline_name": "thesis Table 6.3 mean",
+            "baseline_value": 16.57,
+            "ratio": disc / 16.57,
+            "goal": "<= 0.2",
+        },
+        {
+            "name": "first sum fit (warm-up; compiles the equations on a fresh machine)",
+            "value": warm,
+            "unit": "s",
+            "baseline_name": "sum fit median",
+            "baseline_value": sums["wall"],
+            "ratio": warm / sums["wall"],
+            "goal": "informative",
+        },
+        {
+            "name": "20-start run wall time",
+            "value": yard_wall,
+            "unit": "s",
+            "baseline_name": "sum fit median",
+            "baseline_value": sums["wall"],
+            "ratio": yard_wall / sums["wall"],
+            "goal": "about 20",
+        },
     ]

@@ -7,6 +7,7 @@ step (safe read in a child process + plates, events, joint centres, sagittal cha
 ≤ 1.5× the raw read. A second figure isolates the steps after reading (the science) against the
 same baseline.
 """
+
 from __future__ import annotations
 
 import functools
@@ -31,11 +32,11 @@ def trial_path() -> Path:
 def run() -> list[dict]:
     import ezc3d
 
-    from gaitlab.pipeline.process import process_trial, process_read_trial
     from gaitlab.pipeline.io.read import read_trial
+    from gaitlab.pipeline.process import process_read_trial, process_trial
 
     path = trial_path()
-    process_trial(path)                                       # warm imports and caches
+    process_trial(path)  # warm imports and caches
     raw, whole, after = [], [], []
     for _ in range(REPEATS):
         raw.append(_timed(lambda: ezc3d.c3d(str(path), extract_forceplat_data=True)))
@@ -43,10 +44,15 @@ def run() -> list[dict]:
         trial = read_trial(path)
         after.append(_timed(functools.partial(process_read_trial, trial, path)))
     baseline = statistics.median(raw)
-    return [_figure(f"process {path.name} (whole step)", statistics.median(whole), baseline,
-                    "≤ 1.5× raw read"),
-            _figure(f"process {path.name} (steps after reading)", statistics.median(after),
-                    baseline, "small next to the read")]
+    return [
+        _figure(f"process {path.name} (whole step)", statistics.median(whole), baseline, "≤ 1.5× raw read"),
+        _figure(
+            f"process {path.name} (steps after reading)",
+            statistics.median(after),
+            baseline,
+            "small next to the read",
+        ),
+    ]
 
 
 def _timed(action) -> float:
@@ -56,7 +62,12 @@ def _timed(action) -> float:
 
 
 def _figure(name: str, value_s: float, baseline_s: float, goal: str) -> dict:
-    return {"name": name, "value": round(value_s, 4), "unit": "s",
-            "baseline_name": "ezc3d raw read (extract_forceplat_data=True), median",
-            "baseline_value": round(baseline_s, 4), "ratio": round(value_s / baseline_s, 3),
-            "goal": goal}
+    return {
+        "name": name,
+        "value": round(value_s, 4),
+        "unit": "s",
+        "baseline_name": "ezc3d raw read (extract_forceplat_data=True), median",
+        "baseline_value": round(baseline_s, 4),
+        "ratio": round(value_s / baseline_s, 3),
+        "goal": goal,
+    }

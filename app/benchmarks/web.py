@@ -7,6 +7,7 @@ The list is compared with the issue's goal (200 ms); the subject report page of 
 real processed trial (PiG_Motion3_FF.c3d, 17 SVG charts) is compared with its JSON report
 (`GET /subjects/{id}/report`), measured in the same run.
 """
+
 from __future__ import annotations
 
 import statistics
@@ -24,25 +25,41 @@ def _server_ms(response) -> float:
 
 
 def _seed(app) -> str:
-    from gaitlab.app.db.models import Fit, Role, Subject, Trial, TrialState
     from gaitlab.app.core.security import create_token
+    from gaitlab.app.db.models import Fit, Role, Subject, Trial, TrialState
+
     states = list(TrialState)
     with app.state.db.write() as session:
-        subjects = [Subject(code=f"S{i:04d}", height_m=1.6 + (i % 40) / 100, mass_kg=50.0 + i % 45,
-                            document={}) for i in range(SUBJECTS)]
+        subjects = [
+            Subject(code=f"S{i:04d}", height_m=1.6 + (i % 40) / 100, mass_kg=50.0 + i % 45, document={})
+            for i in range(SUBJECTS)
+        ]
         session.add_all(subjects)
         session.flush()
-        session.add_all([Trial(subject_id=s.id, sha256=f"{s.id:032d}{k:032d}", kind="walk", file_name="t.c3d",
-                               size_bytes=1, file_format="c3d", state=states[(s.id + k) % len(states)])
-                         for s in subjects for k in range(2)])
-        session.add_all([Fit(subject_id=s.id, model="sum", document={}, provenance={})
-                         for s in subjects[::10]])
+        session.add_all(
+            [
+                Trial(
+                    subject_id=s.id,
+                    sha256=f"{s.id:032d}{k:032d}",
+                    kind="walk",
+                    file_name="t.c3d",
+                    size_bytes=1,
+                    file_format="c3d",
+                    state=states[(s.id + k) % len(states)],
+                )
+                for s in subjects
+                for k in range(2)
+            ]
+        )
+        session.add_all(
+            [Fit(subject_id=s.id, model="sum", document={}, provenance={}) for s in subjects[::10]]
+        )
         _, secret = create_token(session, Role.clinician, "bench")
     return secret
 
 
 def _median_ms(client, path: str, headers=None) -> tuple[float, float]:
-    client.get(path, headers=headers)                                  # warm templates and caches
+    client.get(path, headers=headers)  # warm templates and caches
     server, wall = [], []
     for _ in range(REPEATS):
         started = time.perf_counter()
@@ -70,15 +87,33 @@ def run() -> list[dict]:
         page_ms, json_ms = _report_ms(app, client, secret)
         app.state.db.dispose()
     return [
-        {"name": f"/web/subjects, {SUBJECTS} subjects (server time, median of {REPEATS})", "value": list_server,
-         "unit": "ms", "baseline_name": "goal (issue 6)", "baseline_value": GOAL_MS,
-         "ratio": list_server / GOAL_MS, "goal": f"< {GOAL_MS:.0f} ms"},
-        {"name": f"/web/subjects, {SUBJECTS} subjects (client wall time in process)", "value": list_wall,
-         "unit": "ms", "baseline_name": "server time", "baseline_value": list_server,
-         "ratio": list_wall / list_server if list_server else None, "goal": "≈ 1 (no hidden work outside the handler)"},
-        {"name": "subject report page, 1 real trial (wall, median)", "value": page_ms, "unit": "ms",
-         "baseline_name": "its JSON report", "baseline_value": json_ms,
-         "ratio": page_ms / json_ms if json_ms else None, "goal": "< 200 ms"},
+        {
+            "name": f"/web/subjects, {SUBJECTS} subjects (server time, median of {REPEATS})",
+            "value": list_server,
+            "unit": "ms",
+            "baseline_name": "goal (issue 6)",
+            "baseline_value": GOAL_MS,
+            "ratio": list_server / GOAL_MS,
+            "goal": f"< {GOAL_MS:.0f} ms",
+        },
+        {
+            "name": f"/web/subjects, {SUBJECTS} subjects (client wall time in process)",
+            "value": list_wall,
+            "unit": "ms",
+            "baseline_name": "server time",
+            "baseline_value": list_server,
+            "ratio": list_wall / list_server if list_server else None,
+            "goal": "≈ 1 (no hidden work outside the handler)",
+        },
+        {
+            "name": "subject report page, 1 real trial (wall, median)",
+            "value": page_ms,
+            "unit": "ms",
+            "baseline_name": "its JSON report",
+            "baseline_value": json_ms,
+            "ratio": page_ms / json_ms if json_ms else None,
+            "goal": "< 200 ms",
+        },
     ]
 
 
@@ -87,15 +122,25 @@ def _report_ms(app, client, secret: str) -> tuple[float, float]:
     from gaitlab.app.benchmarks.process import REPO
     from gaitlab.app.db.models import Subject, Trial, TrialState
     from gaitlab.pipeline.process import process_trial
+
     data = REPO / "tests" / "data"
     document = process_trial(data / "PiG_Motion3_FF.c3d", static_path=data / "PiG_Calibration3_FF.c3d")
     with app.state.db.write() as session:
         subject = Subject(code="REPORT", height_m=1.76, mass_kg=74.0, document={"id": "REPORT"})
         session.add(subject)
         session.flush()
-        session.add(Trial(subject_id=subject.id, sha256="e" * 64, kind="walk", file_name="PiG_Motion3_FF.c3d",
-                          size_bytes=1, file_format="c3d", state=TrialState.processed,
-                          result=document.model_dump(mode="json")))
+        session.add(
+            Trial(
+                subject_id=subject.id,
+                sha256="e" * 64,
+                kind="walk",
+                file_name="PiG_Motion3_FF.c3d",
+                size_bytes=1,
+                file_format="c3d",
+                state=TrialState.processed,
+                result=document.model_dump(mode="json"),
+            )
+        )
     _, page_ms = _median_ms(client, "/web/subjects/REPORT")
     _, json_ms = _median_ms(client, "/subjects/REPORT/report", headers={"Authorization": f"Bearer {secret}"})
     return page_ms, json_ms

@@ -2,6 +2,7 @@
 
 Each figure is printed next to the baseline it is compared with in the same run.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -14,8 +15,9 @@ from gaitlab.pipeline.errors import GaitlabError
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("bench", help="run a benchmark (process, dynamics, fit, api)",
-                                   description=__doc__.splitlines()[0])
+    parser = subparsers.add_parser(
+        "bench", help="run a benchmark (process, dynamics, fit, api)", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("name", metavar="NAME", help="benchmark name (a module of gaitlab.app.benchmarks)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.set_defaults(func=run)
@@ -44,9 +46,11 @@ def run(args) -> int:
 def format_figure(figure: dict) -> str:
     ratio = figure.get("ratio")
     ratio_text = f"{ratio:.2f}×" if isinstance(ratio, (int, float)) else "—"
-    return (f"{figure['name']}: {_number(figure['value'])} {figure['unit']}  vs  "
-            f"{figure['baseline_name']}: {_number(figure['baseline_value'])} {figure['unit']}  "
-            f"(ratio {ratio_text}; goal {figure['goal']})")
+    return (
+        f"{figure['name']}: {_number(figure['value'])} {figure['unit']}  vs  "
+        f"{figure['baseline_name']}: {_number(figure['baseline_value'])} {figure['unit']}  "
+        f"(ratio {ratio_text}; goal {figure['goal']})"
+    )
 
 
 def _number(value) -> str:

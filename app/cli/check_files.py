@@ -10,6 +10,7 @@ Nexus .enf/.x1d session files, …) are counted as skipped. With `--json` one JS
 1 when some did not (the lines say why), 70 when gaitlab itself failed on a file (a bug: that
 file's line says so; the other files are still checked).
 """
+
 from __future__ import annotations
 
 import json
@@ -28,12 +29,15 @@ EXIT_INTERNAL_ERROR = 70
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "check-files", help="check which trial files of a folder process, one line per file",
-        description=__doc__.splitlines()[0])
+        "check-files",
+        help="check which trial files of a folder process, one line per file",
+        description=__doc__.splitlines()[0],
+    )
     parser.add_argument("folder", metavar="DIR", help="folder of C3D / Nexus CSV trials (recursive)")
     parser.add_argument("--json", action="store_true", help="print one JSON document instead")
-    parser.add_argument("--markers", metavar="MAP.json",
-                        help="marker map used for every file (as for `gaitlab process`)")
+    parser.add_argument(
+        "--markers", metavar="MAP.json", help="marker map used for every file (as for `gaitlab process`)"
+    )
     parser.set_defaults(func=run)
     one_line_usage_errors(parser)
 
@@ -54,8 +58,12 @@ def run(args) -> int:
             print(_line(path.relative_to(folder), result), flush=True)
     summary = _summary(results, skipped)
     if args.json:
-        print(json.dumps({"schema": SCHEMA, "folder": str(folder), "files": results,
-                          "summary": summary}, allow_nan=False))
+        print(
+            json.dumps(
+                {"schema": SCHEMA, "folder": str(folder), "files": results, "summary": summary},
+                allow_nan=False,
+            )
+        )
     else:
         print(_summary_line(summary))
     if summary["internal_errors"]:
@@ -83,46 +91,67 @@ def check_file(path: Path, marker_map: dict[str, str] | None) -> dict:
     except GaitlabError as error:
         return {**result, "error": str(error)}
     except Exception as error:  # a bug: reported on this file's line, exit 70
-        return {**result, "error": f"internal error ({type(error).__name__}: {error}); this is a "
-                                   "bug, please report it with the file",
-                "internal_error": traceback.format_exc(limit=5)}
+        return {
+            **result,
+            "error": f"internal error ({type(error).__name__}: {error}); this is a "
+            "bug, please report it with the file",
+            "internal_error": traceback.format_exc(limit=5),
+        }
     cycle = document.cycle
-    return {**result, "processed": True, "format": trial.source_format,
-            "convention": document.marker_convention,
-            "plates": [{"index": p.index, "type": p.plate_type} for p in trial.plates],
-            "contacts": len(document.contacts),
-            "clean_contacts": sum(1 for c in document.contacts if c.clean),
-            "half_cycle": None if cycle is None else {
-                "lead_side": cycle.lead_side, "start_s": cycle.start_s, "end_s": cycle.end_s},
-            "cycle_error": document.cycle_error, "warnings": len(document.warnings)}
+    return {
+        **result,
+        "processed": True,
+        "format": trial.source_format,
+        "convention": document.marker_convention,
+        "plates": [{"index": p.index, "type": p.plate_type} for p in trial.plates],
+        "contacts": len(document.contacts),
+        "clean_contacts": sum(1 for c in document.contacts if c.clean),
+        "half_cycle": None
+        if cycle is None
+        else {"lead_side": cycle.lead_side, "start_s": cycle.start_s, "end_s": cycle.end_s},
+        "cycle_error": document.cycle_error,
+        "warnings": len(document.warnings),
+    }
 
 
 def _line(relative: Path, result: dict) -> str:
-    name = escape_controls(str(relative))             # a file name can hold an escape sequence
+    name = escape_controls(str(relative))  # a file name can hold an escape sequence
     if not result["processed"]:
         return f"FAIL  {name}: {result['error']}"
     plates = result["plates"]
     types = sorted({str(p["type"]) if p["type"] is not None else "?" for p in plates})
     plate_text = f"{len(plates)} plate(s) (type {', '.join(types)})" if plates else "no plates"
     cycle = result["half_cycle"]
-    cycle_text = (f"half cycle {cycle['lead_side']} {cycle['start_s']:.3f}–{cycle['end_s']:.3f} s"
-                  if cycle else f"no half cycle ({result['cycle_error'] or 'none found'})")
-    return (f"OK    {name}: {result['convention'] or 'no known convention'}; {plate_text}; "
-            f"contacts {result['contacts']} ({result['clean_contacts']} clean); {cycle_text}; "
-            f"{result['warnings']} warning(s)")
+    cycle_text = (
+        f"half cycle {cycle['lead_side']} {cycle['start_s']:.3f}–{cycle['end_s']:.3f} s"
+        if cycle
+        else f"no half cycle ({result['cycle_error'] or 'none found'})"
+    )
+    return (
+        f"OK    {name}: {result['convention'] or 'no known convention'}; {plate_text}; "
+        f"contacts {result['contacts']} ({result['clean_contacts']} clean); {cycle_text}; "
+        f"{result['warnings']} warning(s)"
+    )
 
 
 def _summary(results: list[dict], skipped: int) -> dict:
     processed = sum(1 for r in results if r["processed"])
     internal = sum(1 for r in results if "internal_error" in r)
-    return {"files": len(results), "processed": processed, "failed": len(results) - processed,
-            "internal_errors": internal, "with_half_cycle": sum(1 for r in results if r.get("half_cycle")),
-            "skipped_not_trial_files": skipped}
+    return {
+        "files": len(results),
+        "processed": processed,
+        "failed": len(results) - processed,
+        "internal_errors": internal,
+        "with_half_cycle": sum(1 for r in results if r.get("half_cycle")),
+        "skipped_not_trial_files": skipped,
+    }
 
 
 def _summary_line(summary: dict) -> str:
-    text = (f"{summary['files']} trial file(s): {summary['processed']} processed "
-            f"({summary['with_half_cycle']} with a half cycle), {summary['failed']} failed")
+    text = (
+        f"{summary['files']} trial file(s): {summary['processed']} processed "
+        f"({summary['with_half_cycle']} with a half cycle), {summary['failed']} failed"
+    )
     if summary["internal_errors"]:
         text += f" ({summary['internal_errors']} by a gaitlab bug)"
     if summary["skipped_not_trial_files"]:

@@ -10,13 +10,19 @@ one row per % of the gait cycle (mean, SD, cycles per side; the normal band's me
 moments, powers and joint centres added (GL_… points); trc / mot: OpenSim markers / GRF per foot;
 pdf: the clinical summary.
 """
+
 from __future__ import annotations
 
 import sys
 
 from gaitlab.app.cli.output import write_bytes
-from gaitlab.app.cli.process import (HIP_METHODS, check_input_file, check_output_folder, load_marker_map,
-                                     one_line_usage_errors)
+from gaitlab.app.cli.process import (
+    HIP_METHODS,
+    check_input_file,
+    check_output_folder,
+    load_marker_map,
+    one_line_usage_errors,
+)
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.exports.pdf_summary import ReportHeader
 from gaitlab.pipeline.exports.trial_exports import EXPORT_FORMATS, ProcessOptions, export_bytes
@@ -26,21 +32,38 @@ from gaitlab.pipeline.normative.sets import AVAILABLE_SETS, load_normative_set
 def add_processing_options(parser) -> None:
     """The `gaitlab process` options a raw trial is processed with, and --normal-set."""
     parser.add_argument("--static", metavar="STATIC", help="static (standing) trial of the subject")
-    parser.add_argument("--markers", metavar="MAP.json", help="JSON object canonical name → label in the file")
-    parser.add_argument("--hip-method", choices=HIP_METHODS, default="harrington",
-                        help="hip joint centre regression (default harrington)")
+    parser.add_argument(
+        "--markers", metavar="MAP.json", help="JSON object canonical name → label in the file"
+    )
+    parser.add_argument(
+        "--hip-method",
+        choices=HIP_METHODS,
+        default="harrington",
+        help="hip joint centre regression (default harrington)",
+    )
     parser.add_argument("--height-m", type=float, metavar="H", help="the subject's height in m")
     parser.add_argument("--mass-kg", type=float, metavar="M", help="the subject's mass in kg")
-    parser.add_argument("--normal-set", metavar="KEY", choices=AVAILABLE_SETS,
-                        help=f"normal band to compare with: {', '.join(AVAILABLE_SETS)} (default: none)")
+    parser.add_argument(
+        "--normal-set",
+        metavar="KEY",
+        choices=AVAILABLE_SETS,
+        help=f"normal band to compare with: {', '.join(AVAILABLE_SETS)} (default: none)",
+    )
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "export", help="export curves (CSV), the C3D with gaitlab's outputs, OpenSim .trc/.mot, or the PDF "
-                       "clinical summary", description=__doc__.splitlines()[0])
-    parser.add_argument("trials", nargs="+", metavar="TRIAL",
-                        help="walking trial(s) (.c3d / Nexus .csv) or processed document(s) (.json)")
+        "export",
+        help="export curves (CSV), the C3D with gaitlab's outputs, OpenSim .trc/.mot, or the PDF "
+        "clinical summary",
+        description=__doc__.splitlines()[0],
+    )
+    parser.add_argument(
+        "trials",
+        nargs="+",
+        metavar="TRIAL",
+        help="walking trial(s) (.c3d / Nexus .csv) or processed document(s) (.json)",
+    )
     parser.add_argument("--format", required=True, choices=EXPORT_FORMATS, help="what to write")
     parser.add_argument("-o", "--output", required=True, metavar="OUT", help="the file to write")
     add_processing_options(parser)
@@ -57,21 +80,29 @@ def options_from(args) -> ProcessOptions:
         check_input_file(path, "trial")
     if args.static:
         check_input_file(args.static, "static trial")
-    return ProcessOptions(static_path=args.static,
-                          marker_map=load_marker_map(args.markers) if args.markers else None,
-                          hip_method=args.hip_method,
-                          height_mm=None if args.height_m is None else 1000.0 * args.height_m,
-                          mass_kg=args.mass_kg)
+    return ProcessOptions(
+        static_path=args.static,
+        marker_map=load_marker_map(args.markers) if args.markers else None,
+        hip_method=args.hip_method,
+        height_mm=None if args.height_m is None else 1000.0 * args.height_m,
+        mass_kg=args.mass_kg,
+    )
 
 
 def run(args) -> int:
     options = options_from(args)
     check_output_folder(args.output)
     normal = load_normative_set(args.normal_set) if args.normal_set else None
-    header = ReportHeader(patient=args.patient or "(not given)", patient_id=args.patient_id,
-                          visit=args.visit, visit_date=args.visit_date,
-                          trials=tuple(args.trials), height_m=args.height_m, mass_kg=args.mass_kg,
-                          generated=f"gaitlab {code_version()}")
+    header = ReportHeader(
+        patient=args.patient or "(not given)",
+        patient_id=args.patient_id,
+        visit=args.visit,
+        visit_date=args.visit_date,
+        trials=tuple(args.trials),
+        height_m=args.height_m,
+        mass_kg=args.mass_kg,
+        generated=f"gaitlab {code_version()}",
+    )
     data, warnings = export_bytes(list(args.trials), args.format, options, normal, header)
     write_bytes(data, args.output)
     for warning in warnings:

@@ -8,6 +8,7 @@ process → fit: the subject's trials are processed with its height and mass
 go to stderr; the JSON document goes to OUT.json or stdout. The first fit on a machine also
 compiles the dynamics engine (numba; about a minute, cached afterwards: `make install` does it once).
 """
+
 from __future__ import annotations
 
 import json
@@ -28,11 +29,18 @@ MAX_SUBJECT_BYTES = 5_000_000
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("fit", help="fit the Sum (or Continuous) model to a subject's trial",
-                                   description=__doc__.splitlines()[0])
+    parser = subparsers.add_parser(
+        "fit",
+        help="fit the Sum (or Continuous) model to a subject's trial",
+        description=__doc__.splitlines()[0],
+    )
     parser.add_argument("subject", metavar="SUBJECT.json", help="gaitlab.subject.v1 document")
-    parser.add_argument("--model", choices=("sum", "continuous"), default="sum",
-                        help="the thesis model to fit (default sum; continuous: Chapter 6)")
+    parser.add_argument(
+        "--model",
+        choices=("sum", "continuous"),
+        default="sum",
+        help="the thesis model to fit (default sum; continuous: Chapter 6)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the multi-start (deterministic)")
     parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
     parser.set_defaults(func=run)
@@ -47,7 +55,9 @@ def read_subject(path: str) -> SubjectDocument:
     try:
         doc = json.loads(file.read_text(encoding="utf-8", errors="replace"))
     except json.JSONDecodeError as error:
-        raise GaitlabError(f"subject file {path} is not valid JSON ({error.msg} at line {error.lineno})") from None
+        raise GaitlabError(
+            f"subject file {path} is not valid JSON ({error.msg} at line {error.lineno})"
+        ) from None
     if not isinstance(doc, dict):
         raise GaitlabError(f"subject file {path} must hold a JSON object (a gaitlab.subject.v1 document)")
     return subject_document(resolve_paths(doc, file.resolve().parent))
@@ -63,8 +73,11 @@ class Progress:
         return time.monotonic() - self.started
 
     def __call__(self, fraction: float, message: str) -> None:
-        print(f"gaitlab fit: [{_clock(self.elapsed_s())}] {100 * fraction:3.0f} % {message}",
-              file=sys.stderr, flush=True)
+        print(
+            f"gaitlab fit: [{_clock(self.elapsed_s())}] {100 * fraction:3.0f} % {message}",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def _clock(seconds: float) -> str:
@@ -72,15 +85,23 @@ def _clock(seconds: float) -> str:
     return f"{minutes:d}:{rest:02d}"
 
 
-SUMMARY_LINES = (("segment_angle_deg", "segment angles", "°"), ("joint_centre_mm", "joint centres", "mm"),
-                 ("moment_Nm", "joint moments", "N·m"), ("grf_percent_bw", "ground reaction", "%BW"))
+SUMMARY_LINES = (
+    ("segment_angle_deg", "segment angles", "°"),
+    ("joint_centre_mm", "joint centres", "mm"),
+    ("moment_Nm", "joint moments", "N·m"),
+    ("grf_percent_bw", "ground reaction", "%BW"),
+)
 
 
 def summary_text(document: dict, elapsed_s: float, output: str | None) -> str:
     """What a person reads at the end of a fit (the JSON holds everything)."""
     trial = str(document.get("trial_sha256", ""))[:12]
-    lines = [(f"gaitlab fit: done in {_clock(elapsed_s)} — {document.get('model', '?')} model, "
-              f"subject {document.get('subject_id', '?')}, trial {trial}")]
+    lines = [
+        (
+            f"gaitlab fit: done in {_clock(elapsed_s)} — {document.get('model', '?')} model, "
+            f"subject {document.get('subject_id', '?')}, trial {trial}"
+        )
+    ]
     summary = document.get("summary") or {}
     for key, label, unit in SUMMARY_LINES:
         value = summary.get(key)
@@ -88,12 +109,19 @@ def summary_text(document: dict, elapsed_s: float, output: str | None) -> str:
         lines.append(f"  RMS {label + ':':17} {shown}")
     phases = document.get("phases") or []
     if phases:
-        lines.append("  phases: " + ", ".join(f"{p.get('name')} {p.get('start_s', 0):.3f}–{p.get('end_s', 0):.3f} s"
-                                              for p in phases))
+        lines.append(
+            "  phases: "
+            + ", ".join(
+                f"{p.get('name')} {p.get('start_s', 0):.3f}–{p.get('end_s', 0):.3f} s" for p in phases
+            )
+        )
     for warning in document.get("warnings") or []:
         lines.append(f"  warning: {warning}")
-    lines.append(f"  the fit document (gaitlab.fit.v1) is in {output}" if output
-                 else "  the fit document (gaitlab.fit.v1) follows on stdout")
+    lines.append(
+        f"  the fit document (gaitlab.fit.v1) is in {output}"
+        if output
+        else "  the fit document (gaitlab.fit.v1) follows on stdout"
+    )
     return "\n".join(lines)
 
 
@@ -117,8 +145,11 @@ def run(args) -> int:
     progress = Progress()
     progress(0.0, "processing trials")
     trials = process_subject(subject)
-    document = _clean(fit_subject(subject, trials, model=args.model, seed=args.seed,
-                                  progress=progress).model_dump(by_alias=True, mode="json"))
+    document = _clean(
+        fit_subject(subject, trials, model=args.model, seed=args.seed, progress=progress).model_dump(
+            by_alias=True, mode="json"
+        )
+    )
     text = json.dumps(document, allow_nan=False)
     print(summary_text(document, progress.elapsed_s(), args.output), file=sys.stderr, flush=True)
     write_output(text, args.output)

@@ -1,4 +1,5 @@
 """Where a command's output goes: stdout, or a file written atomically."""
+
 from __future__ import annotations
 
 import os

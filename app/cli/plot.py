@@ -5,6 +5,7 @@
 Left red, right green, mean ± 1 SD over every gait cycle of the trials; the normal set's band in
 grey, with bars where a side's mean is outside it. The format comes from OUT's suffix.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -19,12 +20,18 @@ from gaitlab.pipeline.normative.sets import load_normative_set
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("plot", help="draw the clinical gait curves (PNG, SVG or PDF)",
-                                   description=__doc__.splitlines()[0])
-    parser.add_argument("trials", nargs="+", metavar="TRIAL",
-                        help="walking trial(s) (.c3d / Nexus .csv) or processed document(s) (.json)")
-    parser.add_argument("-o", "--output", required=True, metavar="OUT",
-                        help="the figure to write: .png, .svg or .pdf")
+    parser = subparsers.add_parser(
+        "plot", help="draw the clinical gait curves (PNG, SVG or PDF)", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument(
+        "trials",
+        nargs="+",
+        metavar="TRIAL",
+        help="walking trial(s) (.c3d / Nexus .csv) or processed document(s) (.json)",
+    )
+    parser.add_argument(
+        "-o", "--output", required=True, metavar="OUT", help="the figure to write: .png, .svg or .pdf"
+    )
     parser.add_argument("--title", default="", help="a title above the curves")
     add_processing_options(parser)
     parser.set_defaults(func=run)
@@ -34,8 +41,10 @@ def register(subparsers) -> None:
 def run(args) -> int:
     kind = Path(args.output).suffix.lower().lstrip(".")
     if kind not in FORMATS:
-        raise GaitlabError(f"cannot tell the figure format from {args.output!r}; end it in "
-                           f"{', '.join('.' + f for f in FORMATS)}")
+        raise GaitlabError(
+            f"cannot tell the figure format from {args.output!r}; end it in "
+            f"{', '.join('.' + f for f in FORMATS)}"
+        )
     options = options_from(args)
     check_output_folder(args.output)
     normal = load_normative_set(args.normal_set) if args.normal_set else None

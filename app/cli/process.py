@@ -4,6 +4,7 @@
 [--mass-kg M] [-o OUT.json]` writes the document (contracts.md) to OUT.json, or to stdout without -o.
 `--height-m/--mass-kg` (the subject's) are used in place of the files' (docs/processing.md).
 """
+
 from __future__ import annotations
 
 import json
@@ -18,18 +19,29 @@ HIP_METHODS = ("harrington", "davis")
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "process", help="process a walking trial (C3D or Vicon Nexus CSV) into gaitlab.trial.v1 JSON",
-        description=__doc__.splitlines()[0])
+        "process",
+        help="process a walking trial (C3D or Vicon Nexus CSV) into gaitlab.trial.v1 JSON",
+        description=__doc__.splitlines()[0],
+    )
     parser.add_argument("trial", metavar="TRIAL", help="walking trial: .c3d or Nexus CSV export")
     parser.add_argument("--static", metavar="STATIC", help="static (standing) trial of the subject")
-    parser.add_argument("--markers", metavar="MAP.json",
-                        help='JSON object canonical name → label in the file, e.g. {"LASI": "L_IAS"}')
-    parser.add_argument("--hip-method", choices=HIP_METHODS, default="harrington",
-                        help="hip joint centre regression (default harrington)")
-    parser.add_argument("--height-m", type=float, metavar="H",
-                        help="the subject's height in m, used in place of the file's")
-    parser.add_argument("--mass-kg", type=float, metavar="M",
-                        help="the subject's mass in kg, used in place of the file's")
+    parser.add_argument(
+        "--markers",
+        metavar="MAP.json",
+        help='JSON object canonical name → label in the file, e.g. {"LASI": "L_IAS"}',
+    )
+    parser.add_argument(
+        "--hip-method",
+        choices=HIP_METHODS,
+        default="harrington",
+        help="hip joint centre regression (default harrington)",
+    )
+    parser.add_argument(
+        "--height-m", type=float, metavar="H", help="the subject's height in m, used in place of the file's"
+    )
+    parser.add_argument(
+        "--mass-kg", type=float, metavar="M", help="the subject's mass in kg, used in place of the file's"
+    )
     parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
     parser.set_defaults(func=run)
     one_line_usage_errors(parser)
@@ -37,6 +49,7 @@ def register(subparsers) -> None:
 
 def one_line_usage_errors(parser) -> None:
     """Usage mistakes as the contract's one line `gaitlab: error: …` (exit 2), not argparse's two."""
+
     def error(message: str):
         sys.stderr.write(f"gaitlab: error: {message}; see `{parser.prog} --help`\n")
         raise SystemExit(2)
@@ -52,10 +65,14 @@ def run(args) -> int:
         if path is not None:
             check_input_file(path, what)
     check_output_folder(args.output)
-    document = process_trial(args.trial, static_path=args.static, marker_map=marker_map,
-                             hip_method=args.hip_method,
-                             subject_height_mm=None if args.height_m is None else 1000.0 * args.height_m,
-                             subject_mass_kg=args.mass_kg)
+    document = process_trial(
+        args.trial,
+        static_path=args.static,
+        marker_map=marker_map,
+        hip_method=args.hip_method,
+        subject_height_mm=None if args.height_m is None else 1000.0 * args.height_m,
+        subject_mass_kg=args.mass_kg,
+    )
     from gaitlab.app.core.version import code_version
 
     document = document.model_copy(update={"code_version": code_version()})
@@ -78,12 +95,17 @@ def load_marker_map(path: str) -> dict[str, str]:
     try:
         mapping = json.loads(Path(path).read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise GaitlabError(f"marker map {path} is not valid JSON ({error}); write an object such "
-                           'as {"LASI": "L_IAS", "RASI": "R_IAS"}') from None
+        raise GaitlabError(
+            f"marker map {path} is not valid JSON ({error}); write an object such "
+            'as {"LASI": "L_IAS", "RASI": "R_IAS"}'
+        ) from None
     if not isinstance(mapping, dict) or not all(
-            isinstance(k, str) and isinstance(v, str) for k, v in mapping.items()):
-        raise GaitlabError(f"marker map {path} must be a JSON object of canonical name → marker "
-                           'label strings, e.g. {"LASI": "L_IAS"}')
+        isinstance(k, str) and isinstance(v, str) for k, v in mapping.items()
+    ):
+        raise GaitlabError(
+            f"marker map {path} must be a JSON object of canonical name → marker "
+            'label strings, e.g. {"LASI": "L_IAS"}'
+        )
     return mapping
 
 

@@ -5,6 +5,7 @@ with the stored one; exit 1 when anything is out of tolerance (2 on a usage/inpu
 --url: ask a running service (POST /regressions, token from GAITLAB_TOKEN or --token-file) and
 wait for its result. --database-url (or neither: the configured database): re-run here.
 """
+
 from __future__ import annotations
 
 import json
@@ -14,10 +15,9 @@ from pathlib import Path
 
 from gaitlab.app.core.config import load_settings
 from gaitlab.app.core.errors import raise_for_problem
-from gaitlab.app.services.regress import (check_tolerance, junit_xml, regression_cases, result_name,
-                                          run_cases)
-from gaitlab.app.db.setup import open_database
 from gaitlab.app.core.storage import storage_for
+from gaitlab.app.db.setup import open_database
+from gaitlab.app.services.regress import check_tolerance, junit_xml, regression_cases, result_name, run_cases
 from gaitlab.pipeline.errors import GaitlabError
 
 EXIT_OUT_OF_TOLERANCE = 1
@@ -49,8 +49,7 @@ def _tolerance(path: Path | None) -> dict:
 def run(args) -> int:
     tolerance = _tolerance(args.tolerance)
     selection = {k: v for k, v in (("subject_id", args.subject), ("model", args.model)) if v}
-    results = (_remote(args, selection, tolerance) if args.url
-               else _local(args, selection, tolerance))
+    results = _remote(args, selection, tolerance) if args.url else _local(args, selection, tolerance)
     for r in results:
         verdict = "PASS" if r["passed"] else "FAIL"
         why = r["error"] or ", ".join(r["failed_metrics"][:5])
@@ -78,8 +77,7 @@ def _local(args, selection: dict, tolerance: dict) -> list[dict]:
 def _remote(args, selection: dict, tolerance: dict) -> list[dict]:
     import httpx
 
-    token = (args.token_file.read_text().strip() if args.token_file
-             else os.environ.get("GAITLAB_TOKEN", ""))
+    token = args.token_file.read_text().strip() if args.token_file else os.environ.get("GAITLAB_TOKEN", "")
     if not token:
         raise GaitlabError("--url needs a token: set GAITLAB_TOKEN or pass --token-file")
     headers = {"Authorization": f"Bearer {token}"}
@@ -97,12 +95,10 @@ def _remote(args, selection: dict, tolerance: dict) -> list[dict]:
                 if body["state"] in ("succeeded", "failed"):
                     break
                 if time.monotonic() > deadline:
-                    raise GaitlabError(f"regression {regression_id} did not finish in "
-                                       f"{args.timeout:g} s")
+                    raise GaitlabError(f"regression {regression_id} did not finish in {args.timeout:g} s")
                 time.sleep(1.0)
     except httpx.HTTPError as error:
         raise GaitlabError(f"cannot reach {base}: {error}") from None
     if body["state"] == "failed" and not body.get("results"):
         raise GaitlabError(f"regression {regression_id} failed: {body.get('error')}")
     return body.get("results") or []
-

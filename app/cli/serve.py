@@ -10,6 +10,7 @@ requests and finishes the ones in flight, then the workers get SIGTERM and `serv
 to finish or release their jobs (GAITLAB_SHUTDOWN_GRACE_S + 10 s) before it exits — as PID 1 in a
 container nothing is killed before its job is given back.
 """
+
 from __future__ import annotations
 
 import copy
@@ -23,10 +24,10 @@ import threading
 import time
 
 from gaitlab.app.api.slow_clients import BodyTimeout, protocol_path
+from gaitlab.app.cli.worker import PARENT_PID_ENV
 from gaitlab.app.core.config import load_settings
 from gaitlab.app.core.security import ensure_admin_token
 from gaitlab.app.db.setup import open_database
-from gaitlab.app.cli.worker import PARENT_PID_ENV
 from gaitlab.app.jobs.worker import (
     HEALTHY_RUN_S,
     SHUTDOWN_GRACE_S,
@@ -40,23 +41,50 @@ log = logging.getLogger("gaitlab.serve")
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("serve", help="run the HTTP API (and queue workers)")
-    parser.add_argument("--host", default="127.0.0.1",
-                        help="address to listen on (default 127.0.0.1: this machine only; 0.0.0.0: every interface)")
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default 127.0.0.1: this machine only; 0.0.0.0: every interface)",
+    )
     parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
-    parser.add_argument("--workers", type=int, default=1, metavar="N",
-                        help="queue worker processes to start beside the API (0: none)")
-    parser.add_argument("--api-processes", type=int, default=1, metavar="M",
-                        help="HTTP API processes sharing the port (uvicorn's workers; default 1)")
-    parser.add_argument("--proxy-headers", action="store_true",
-                        help="trust X-Forwarded-Proto/-For from --forwarded-allow-ips (behind a "
-                             "TLS-terminating proxy: the session cookie is then Secure)")
-    parser.add_argument("--forwarded-allow-ips", default="127.0.0.1", metavar="IPS",
-                        help="comma-separated proxy addresses whose X-Forwarded-* are trusted "
-                             "(default 127.0.0.1)")
-    parser.add_argument("--http", choices=("auto", "h11", "httptools"), default="auto",
-                        help="HTTP parser: httptools (C) when installed, else h11 (default auto)")
-    parser.add_argument("--loop", choices=("auto", "asyncio", "uvloop"), default="auto",
-                        help="event loop: uvloop when installed, else asyncio (default auto)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="queue worker processes to start beside the API (0: none)",
+    )
+    parser.add_argument(
+        "--api-processes",
+        type=int,
+        default=1,
+        metavar="M",
+        help="HTTP API processes sharing the port (uvicorn's workers; default 1)",
+    )
+    parser.add_argument(
+        "--proxy-headers",
+        action="store_true",
+        help="trust X-Forwarded-Proto/-For from --forwarded-allow-ips (behind a "
+        "TLS-terminating proxy: the session cookie is then Secure)",
+    )
+    parser.add_argument(
+        "--forwarded-allow-ips",
+        default="127.0.0.1",
+        metavar="IPS",
+        help="comma-separated proxy addresses whose X-Forwarded-* are trusted (default 127.0.0.1)",
+    )
+    parser.add_argument(
+        "--http",
+        choices=("auto", "h11", "httptools"),
+        default="auto",
+        help="HTTP parser: httptools (C) when installed, else h11 (default auto)",
+    )
+    parser.add_argument(
+        "--loop",
+        choices=("auto", "asyncio", "uvloop"),
+        default="auto",
+        help="event loop: uvloop when installed, else asyncio (default auto)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -72,23 +100,45 @@ def run(args) -> int:
     swept = startup_sweep(settings, db)
     db.dispose()
     if written:
-        print(f"gaitlab: first start: an admin token was written to {written} (mode 0600)",
-              file=sys.stderr, flush=True)
+        print(
+            f"gaitlab: first start: an admin token was written to {written} (mode 0600)",
+            file=sys.stderr,
+            flush=True,
+        )
     if swept.temp_files or swept.orphans_removed:
-        print(f"gaitlab: start-up sweep: {len(swept.temp_files)} temporary upload file(s) and "
-              f"{len(swept.orphans_removed)} orphan file(s) removed", file=sys.stderr, flush=True)
+        print(
+            f"gaitlab: start-up sweep: {len(swept.temp_files)} temporary upload file(s) and "
+            f"{len(swept.orphans_removed)} orphan file(s) removed",
+            file=sys.stderr,
+            flush=True,
+        )
     supervisor = WorkerSupervisor(args.workers)
     signals = _keep_signals()
     supervisor.start()
     shown = "127.0.0.1" if args.host in ("0.0.0.0", "::") else args.host
-    print(f"gaitlab: open http://{shown}:{args.port}/web/ in a browser (the clinician's pages; "
-          f"API docs: http://{shown}:{args.port}/docs)", file=sys.stderr, flush=True)
+    print(
+        f"gaitlab: open http://{shown}:{args.port}/web/ in a browser (the clinician's pages; "
+        f"API docs: http://{shown}:{args.port}/docs)",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
-        uvicorn.run("gaitlab.app.cli.serve:served_app", factory=True, host=args.host,
-                    port=args.port, log_level="info", log_config=_log_config(),
-                    proxy_headers=args.proxy_headers, forwarded_allow_ips=args.forwarded_allow_ips,
-                    server_header=False, workers=args.api_processes, http=_http(args.http), loop=args.loop,
-                    timeout_keep_alive=5, timeout_graceful_shutdown=int(SHUTDOWN_GRACE_S) + 5)
+        uvicorn.run(
+            "gaitlab.app.cli.serve:served_app",
+            factory=True,
+            host=args.host,
+            port=args.port,
+            log_level="info",
+            log_config=_log_config(),
+            proxy_headers=args.proxy_headers,
+            forwarded_allow_ips=args.forwarded_allow_ips,
+            server_header=False,
+            workers=args.api_processes,
+            http=_http(args.http),
+            loop=args.loop,
+            timeout_keep_alive=5,
+            timeout_graceful_shutdown=int(SHUTDOWN_GRACE_S) + 5,
+        )
     finally:
         supervisor.stop()
         _restore(signals)
@@ -99,6 +149,7 @@ def served_app():
     """The API as `serve` runs it: the app with the body timeout for slow clients."""
     from gaitlab.app.api.main import app_from_env
     from gaitlab.app.api.slow_clients import BODY_TIMEOUT_S
+
     return BodyTimeout(app_from_env(), BODY_TIMEOUT_S)
 
 
@@ -114,8 +165,10 @@ def _keep_signals() -> dict:
     before it has stopped its workers."""
     previous = {}
     for sig in (signal.SIGTERM, signal.SIGINT):
-        previous[sig] = signal.signal(sig, lambda number, _frame: log.info(
-            "serve: %s: stopping the workers", signal.Signals(number).name))
+        previous[sig] = signal.signal(
+            sig,
+            lambda number, _frame: log.info("serve: %s: stopping the workers", signal.Signals(number).name),
+        )
     return previous
 
 
@@ -128,10 +181,14 @@ def _log_config() -> dict:
     """uvicorn's logging plus the `gaitlab` loggers at INFO (gaitlab.audit: who changed what);
     uvicorn applies it in every API process, including the ones it spawns for --api-processes."""
     from uvicorn.config import LOGGING_CONFIG
+
     config = copy.deepcopy(LOGGING_CONFIG)
     config["formatters"]["gaitlab"] = {"format": "%(asctime)s %(levelname)s %(name)s: %(message)s"}
-    config["handlers"]["gaitlab"] = {"class": "logging.StreamHandler", "formatter": "gaitlab",
-                                     "stream": "ext://sys.stderr"}
+    config["handlers"]["gaitlab"] = {
+        "class": "logging.StreamHandler",
+        "formatter": "gaitlab",
+        "stream": "ext://sys.stderr",
+    }
     config["loggers"]["gaitlab"] = {"handlers": ["gaitlab"], "level": "INFO", "propagate": False}
     return config
 
@@ -160,7 +217,8 @@ class WorkerSupervisor:
                 return
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "gaitlab.app", "worker", "--concurrency", str(self.concurrency)],
-                env={**os.environ, PARENT_PID_ENV: str(os.getpid())})
+                env={**os.environ, PARENT_PID_ENV: str(os.getpid())},
+            )
             self.started = time.monotonic()
 
     def _watch(self) -> None:
@@ -172,8 +230,12 @@ class WorkerSupervisor:
             lived = time.monotonic() - self.started
             failures = 0 if lived >= HEALTHY_RUN_S else failures + 1
             delay = restart_delay_s(max(failures, 1))
-            log.warning("serve: the worker supervisor exited with %s after %.1f s; restarting it "
-                        "in %.1f s", code, lived, delay)
+            log.warning(
+                "serve: the worker supervisor exited with %s after %.1f s; restarting it in %.1f s",
+                code,
+                lived,
+                delay,
+            )
             if self._stop.wait(delay):
                 return
             self.restarts += 1

@@ -4,6 +4,7 @@ Reads a `gaitlab.simulate.v1` document and writes `gaitlab.simulation.v1` (contr
 or to stdout without -o. A chain that leaves the ground or a loop that cannot close is reported in
 the output's `status`, `message` and `events`; bad input is one `gaitlab: error: …` line (exit 2).
 """
+
 from __future__ import annotations
 
 import json
@@ -18,8 +19,10 @@ MAX_SPEC_BYTES = 20_000_000
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "simulate", help="simulate a planar chain or a thesis ladder model (gaitlab.simulate.v1 JSON)",
-        description=__doc__.splitlines()[0])
+        "simulate",
+        help="simulate a planar chain or a thesis ladder model (gaitlab.simulate.v1 JSON)",
+        description=__doc__.splitlines()[0],
+    )
     parser.add_argument("spec", metavar="SPEC.json", help="gaitlab.simulate.v1 document ('-' for stdin)")
     parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
     parser.set_defaults(func=run)
@@ -42,8 +45,9 @@ def read_spec(path: str) -> dict:
     try:
         return json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as error:
-        raise GaitlabError(f"spec {path} is not valid JSON ({error.msg} at line {error.lineno}, "
-                           f"column {error.colno})") from None
+        raise GaitlabError(
+            f"spec {path} is not valid JSON ({error.msg} at line {error.lineno}, column {error.colno})"
+        ) from None
 
 
 def run(args) -> int:

@@ -5,6 +5,7 @@ HTML). Run it again to resume: finished documents are kept (keyed by input hash 
 `gaitlab study import STUDY --url URL` puts a study's subjects into a running service as a cohort.
 Exit 0 when every subject was fitted, 1 when some failed (the report names them and why).
 """
+
 from __future__ import annotations
 
 import sys
@@ -26,15 +27,29 @@ MODELS = {"sum": ("sum",), "continuous": ("continuous",), "both": ("sum", "conti
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("study", help="process and fit a cohort (a manifest), with the cohort report",
-                                   description=__doc__.splitlines()[0])
-    parser.add_argument("manifest", metavar="MANIFEST", help="CSV or JSON manifest, or a folder of subject "
-                        "folders; or 'import' followed by a study folder")
+    parser = subparsers.add_parser(
+        "study",
+        help="process and fit a cohort (a manifest), with the cohort report",
+        description=__doc__.splitlines()[0],
+    )
+    parser.add_argument(
+        "manifest",
+        metavar="MANIFEST",
+        help="CSV or JSON manifest, or a folder of subject folders; or 'import' followed by a study folder",
+    )
     parser.add_argument("study", nargs="?", metavar="STUDY", help="(with import) the study folder")
-    parser.add_argument("-o", "--out", metavar="STUDY", help="the study folder (default ./study-<manifest name>)")
-    parser.add_argument("--model", choices=tuple(MODELS), default="sum",
-                        help="the model to fit to every subject (default sum)")
-    parser.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: every core)")
+    parser.add_argument(
+        "-o", "--out", metavar="STUDY", help="the study folder (default ./study-<manifest name>)"
+    )
+    parser.add_argument(
+        "--model",
+        choices=tuple(MODELS),
+        default="sum",
+        help="the model to fit to every subject (default sum)",
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=default_jobs(), help="worker processes (default: every core)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the fits' multi-start (deterministic)")
     parser.add_argument("--url", help="a running gaitlab service: fit through its queue instead of here")
     parser.add_argument("--token", help="API token for --url (default: $GAITLAB_TOKEN)")
@@ -66,10 +81,16 @@ class ProgressBar:
         rate = self.rate_per_min()
         left = (self.total - self.done) / rate * 60.0 if rate > 0 else None
         eta = "--:--" if left is None else f"{int(left // 60):d}:{int(left % 60):02d}"
-        line = (f"gaitlab study: [{bar}] {self.done}/{self.total} fits ({self.cached} already done, "
-                f"{self.failed} failed) {rate:.1f} fits/min ETA {eta} {note}")
-        print(("\r" + line + "\x1b[K") if self.tty else line, end="" if self.tty else "\n",
-              file=self.stream, flush=True)
+        line = (
+            f"gaitlab study: [{bar}] {self.done}/{self.total} fits ({self.cached} already done, "
+            f"{self.failed} failed) {rate:.1f} fits/min ETA {eta} {note}"
+        )
+        print(
+            ("\r" + line + "\x1b[K") if self.tty else line,
+            end="" if self.tty else "\n",
+            file=self.stream,
+            flush=True,
+        )
 
     def finish(self) -> None:
         if self.tty:
@@ -106,9 +127,12 @@ def run(args) -> int:
         outcomes = run_plans(plans, args.jobs, bar.update, args.seed)
     except KeyboardInterrupt:
         bar.finish()
-        study.remove_stale_temps()          # the stopped workers' unfinished files (never renamed into place)
-        print(f"gaitlab study: interrupted; {bar.done} of {bar.total} fits are in {study.root}. Run the same "
-              "command again to resume (finished documents are kept)", file=sys.stderr)
+        study.remove_stale_temps()  # the stopped workers' unfinished files (never renamed into place)
+        print(
+            f"gaitlab study: interrupted; {bar.done} of {bar.total} fits are in {study.root}. Run the same "
+            "command again to resume (finished documents are kept)",
+            file=sys.stderr,
+        )
         raise
     bar.finish()
     run_info = _run_info(bar, started, f"{args.jobs} worker processes")
@@ -121,37 +145,65 @@ def _run_remote(args, study: Study, subjects: list, models: tuple[str, ...], nam
     bar = ProgressBar(len(subjects) * len(models))
     bar.show(f"through {args.url}")
     started = time.monotonic()
-    outcomes = remote.run_remote(study, subjects, models, args.url, remote.token(args.token), args.seed,
-                                 on_outcome=bar.update)
+    outcomes = remote.run_remote(
+        study, subjects, models, args.url, remote.token(args.token), args.seed, on_outcome=bar.update
+    )
     bar.finish()
     fits = {(s.id, m): remote.remote_fit_path(study, s.id, m) for s in subjects for m in models}
-    code = _report(study, subjects, models, outcomes, fits, _run_info(bar, started, f"the service at {args.url}"),
-                   name)
-    print(f"gaitlab study: the subjects are the service's cohort: {args.url.rstrip('/')}/cohort/report",
-          file=sys.stderr)
+    code = _report(
+        study, subjects, models, outcomes, fits, _run_info(bar, started, f"the service at {args.url}"), name
+    )
+    print(
+        f"gaitlab study: the subjects are the service's cohort: {args.url.rstrip('/')}/cohort/report",
+        file=sys.stderr,
+    )
     return code
 
 
 def _run_info(bar: ProgressBar, started: float, where: str) -> dict:
     wall = time.monotonic() - started
-    return {"where": where, "wall_s": wall, "fits_computed": bar.computed, "fits_already_done": bar.cached,
-            "fits_failed": bar.failed, "fits_per_minute": bar.rate_per_min() if bar.computed else None,
-            "summary": f"{bar.computed} fits computed, {bar.cached} already done, {bar.failed} failed, in "
-                       f"{wall:.0f} s with {where}"}
+    return {
+        "where": where,
+        "wall_s": wall,
+        "fits_computed": bar.computed,
+        "fits_already_done": bar.cached,
+        "fits_failed": bar.failed,
+        "fits_per_minute": bar.rate_per_min() if bar.computed else None,
+        "summary": f"{bar.computed} fits computed, {bar.cached} already done, {bar.failed} failed, in "
+        f"{wall:.0f} s with {where}",
+    }
 
 
-def _report(study: Study, subjects: list, models: tuple[str, ...], outcomes: list[Outcome],
-            fits: dict[tuple[str, str], Path], run_info: dict, name: str) -> int:
+def _report(
+    study: Study,
+    subjects: list,
+    models: tuple[str, ...],
+    outcomes: list[Outcome],
+    fits: dict[tuple[str, str], Path],
+    run_info: dict,
+    name: str,
+) -> int:
     failed = {m: {o.subject_id: o.failed[m] for o in outcomes if m in o.failed} for m in models}
     for model in models:
-        entries = [CohortEntry(load_fit(fits[(s.id, model)]), s.height_m, s.mass_kg)
-                   for s in subjects if fits[(s.id, model)].is_file()]
+        entries = [
+            CohortEntry(load_fit(fits[(s.id, model)]), s.height_m, s.mass_kg)
+            for s in subjects
+            if fits[(s.id, model)].is_file()
+        ]
         folder = study.root / "report" / model
         if entries:
-            report = write_report(folder, model, entries, failed[model],
-                                  {"study": name, "code_version": study.code_version, "run": run_info})
-            print(f"gaitlab study: {model}: {len(entries)} of {len(subjects)} subjects fitted; "
-                  f"{_means_line(report['table_6_1_means'])}; report in {folder / 'index.html'}", file=sys.stderr)
+            report = write_report(
+                folder,
+                model,
+                entries,
+                failed[model],
+                {"study": name, "code_version": study.code_version, "run": run_info},
+            )
+            print(
+                f"gaitlab study: {model}: {len(entries)} of {len(subjects)} subjects fitted; "
+                f"{_means_line(report['table_6_1_means'])}; report in {folder / 'index.html'}",
+                file=sys.stderr,
+            )
         for subject_id, reason in failed[model].items():
             print(f"gaitlab study: {model}: {subject_id} failed: {reason}", file=sys.stderr)
     print(f"gaitlab study: {run_info['summary']}", file=sys.stderr)
@@ -160,5 +212,7 @@ def _report(study: Study, subjects: list, models: tuple[str, ...], outcomes: lis
 
 def _means_line(means: dict) -> str:
     shown = {k: "—" if v is None else f"{v:.2f}" for k, v in means.items()}
-    return (f"cohort means {shown['segment_angle_deg']}° / {shown['joint_centre_mm']} mm / "
-            f"{shown['moment_Nm']} N·m / {shown['grf_percent_bw']} %BW")
+    return (
+        f"cohort means {shown['segment_angle_deg']}° / {shown['joint_centre_mm']} mm / "
+        f"{shown['moment_Nm']} N·m / {shown['grf_percent_bw']} %BW"
+    )

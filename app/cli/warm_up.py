@@ -4,6 +4,7 @@ fit does not wait for it. `make install`/`make serve` run it once after installi
 shared 2-core machine (load from other work, same run): first fit with a cold cache 271 s, the
 same fit again 56 s; a second warm-up takes about as long as a warm fit.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,9 +20,11 @@ from gaitlab.pipeline.errors import GaitlabError
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("warm-up", help="compile the dynamics engine once by fitting the demo trial "
-                                                   "(then the first real fit is fast)",
-                                   description=__doc__.splitlines()[0])
+    parser = subparsers.add_parser(
+        "warm-up",
+        help="compile the dynamics engine once by fitting the demo trial (then the first real fit is fast)",
+        description=__doc__.splitlines()[0],
+    )
     parser.set_defaults(func=run)
 
 
@@ -29,13 +32,25 @@ def run(args) -> int:
     if not WALK.exists() or not STATIC.exists():
         raise GaitlabError(f"the demo trial {WALK} is missing; reinstall from a full checkout")
     started = time.monotonic()
-    print("gaitlab warm-up: compiling the dynamics engine with one fit of the demo trial "
-          "(a few minutes the first time, cached afterwards)", file=sys.stderr, flush=True)
-    subject = {"schema": "gaitlab.subject.v1", "id": "warm-up", "height_m": 1.76, "mass_kg": 74.0,
-               "trials": [str(WALK)], "static": str(STATIC)}
+    print(
+        "gaitlab warm-up: compiling the dynamics engine with one fit of the demo trial "
+        "(a few minutes the first time, cached afterwards)",
+        file=sys.stderr,
+        flush=True,
+    )
+    subject = {
+        "schema": "gaitlab.subject.v1",
+        "id": "warm-up",
+        "height_m": 1.76,
+        "mass_kg": 74.0,
+        "trials": [str(WALK)],
+        "static": str(STATIC),
+    }
     with tempfile.TemporaryDirectory(prefix="gaitlab-warm-up-") as folder:
         path = Path(folder) / "subject.json"
         path.write_text(json.dumps(subject), encoding="utf-8")
-        fit.run(argparse.Namespace(subject=str(path), model="sum", seed=0, output=str(Path(folder) / "fit.json")))
+        fit.run(
+            argparse.Namespace(subject=str(path), model="sum", seed=0, output=str(Path(folder) / "fit.json"))
+        )
     print(f"gaitlab warm-up: done in {time.monotonic() - started:.0f} s", file=sys.stderr, flush=True)
     return 0

@@ -1,5 +1,6 @@
 """`gaitlab worker [--concurrency N]`: N worker processes serving the job queue until SIGTERM.
 Started by `serve` (which sets GAITLAB_PARENT_PID), it stops cleanly when `serve` dies."""
+
 from __future__ import annotations
 
 import logging
@@ -11,14 +12,14 @@ from gaitlab.app.db.setup import open_database
 from gaitlab.app.jobs.worker import die_with_parent, run_worker, supervise
 from gaitlab.pipeline.errors import GaitlabError
 
-
 PARENT_PID_ENV = "GAITLAB_PARENT_PID"
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("worker", help="run job-queue workers")
-    parser.add_argument("--concurrency", type=int, default=1, metavar="N",
-                        help="worker processes (default 1)")
+    parser.add_argument(
+        "--concurrency", type=int, default=1, metavar="N", help="worker processes (default 1)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -26,7 +27,7 @@ def run(args) -> int:
     if not 1 <= args.concurrency <= 64:
         raise GaitlabError("--concurrency must be between 1 and 64")
     if os.environ.get(PARENT_PID_ENV) == str(os.getppid()):
-        die_with_parent(signal.SIGTERM)     # a clean stop if `serve` dies without stopping us
+        die_with_parent(signal.SIGTERM)  # a clean stop if `serve` dies without stopping us
     settings = load_settings()
     open_database(settings).dispose()
     logging.getLogger("gaitlab").setLevel(logging.INFO)

@@ -9,20 +9,22 @@ Thread-safe (sync routes run in a thread pool). Each API process has its own cac
 shared between processes, so what is cached must be either checked against the database on each
 use (reports: gaitlab.app.services.reports.subject_report_version) or bounded in age (tokens: ttl_s).
 """
+
 from __future__ import annotations
 
 import threading
 import time
 from collections import OrderedDict
-from typing import Generic, TypeVar
 from collections.abc import Callable, Hashable
+from typing import Generic, TypeVar
 
 V = TypeVar("V")
 
 
 class LruCache(Generic[V]):
-    def __init__(self, max_items: int, ttl_s: float | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self, max_items: int, ttl_s: float | None = None, clock: Callable[[], float] = time.monotonic
+    ):
         self.max_items, self.ttl_s, self.clock = max_items, ttl_s, clock
         self._items: OrderedDict[Hashable, tuple[float, V]] = OrderedDict()
         self._lock = threading.Lock()

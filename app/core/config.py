@@ -7,6 +7,7 @@ suit one machine. Like the FastAPI template's `core/config.py`, the settings ref
 configuration instead of starting with it (e.g. a world-readable data directory for patient data
 is tightened, a non-positive limit is an error).
 """
+
 from __future__ import annotations
 
 import os
@@ -22,21 +23,21 @@ MAX_TOKEN_CACHE_S = 60.0
 @dataclass(frozen=True)
 class Settings:
     data_dir: Path = Path("gaitlab-data")
-    database_url: str = ""                 # "" = sqlite file in data_dir
+    database_url: str = ""  # "" = sqlite file in data_dir
     max_upload_mb: float = 200.0
-    max_json_kb: float = 1024.0            # every request body but an authenticated upload
-    lease_s: float = 60.0                  # a running job's lease; renewed by heartbeats
-    heartbeat_s: float = 5.0               # how often a worker renews its leases
-    poll_s: float = 0.5                    # idle worker: how often it looks for work
-    max_attempts: int = 3                  # a job is failed after this many attempts
-    backoff_s: float = 2.0                 # retry n waits backoff_s * 2**(n-1)
-    job_time_limit_s: float = 3600.0       # a job's child process is killed after this
-    job_memory_mb: int = 4096              # address-space limit of a job's child process
-    storage_url: str = ""                  # "" = the uploads dir; s3://bucket/prefix = object store
-    s3_endpoint_url: str = ""              # an S3-compatible server (MinIO, Ceph, …); "" = AWS
-    min_free_mb: float = 256.0             # below this free space: uploads 507, workers wait, /health 503
-    token_cache_s: float = 5.0             # an API process trusts a checked token this long (0: never)
-    environment: str = "production"        # "development" relaxes nothing security-relevant yet
+    max_json_kb: float = 1024.0  # every request body but an authenticated upload
+    lease_s: float = 60.0  # a running job's lease; renewed by heartbeats
+    heartbeat_s: float = 5.0  # how often a worker renews its leases
+    poll_s: float = 0.5  # idle worker: how often it looks for work
+    max_attempts: int = 3  # a job is failed after this many attempts
+    backoff_s: float = 2.0  # retry n waits backoff_s * 2**(n-1)
+    job_time_limit_s: float = 3600.0  # a job's child process is killed after this
+    job_memory_mb: int = 4096  # address-space limit of a job's child process
+    storage_url: str = ""  # "" = the uploads dir; s3://bucket/prefix = object store
+    s3_endpoint_url: str = ""  # an S3-compatible server (MinIO, Ceph, …); "" = AWS
+    min_free_mb: float = 256.0  # below this free space: uploads 507, workers wait, /health 503
+    token_cache_s: float = 5.0  # an API process trusts a checked token this long (0: never)
+    environment: str = "production"  # "development" relaxes nothing security-relevant yet
 
     @property
     def sqlite_path(self) -> Path:
@@ -87,16 +88,22 @@ def _convert(name: str, raw: str, kind: type):
             return Path(raw).expanduser()
         return kind(raw)
     except ValueError:
-        raise GaitlabError(f"setting {name}={raw!r} is not a valid {kind.__name__}; fix it in the "
-                           "environment or .env") from None
+        raise GaitlabError(
+            f"setting {name}={raw!r} is not a valid {kind.__name__}; fix it in the environment or .env"
+        ) from None
 
 
 def load_settings(environ: dict[str, str] | None = None, dotenv: Path | None = Path(".env")) -> Settings:
     """Settings from `environ` (default os.environ) over `.env` over the defaults."""
     env = {**(_read_dotenv(dotenv) if dotenv else {}), **(os.environ if environ is None else environ)}
     values = {}
-    kinds = {"data_dir": Path, "database_url": str, "environment": str, "storage_url": str,
-             "s3_endpoint_url": str}
+    kinds = {
+        "data_dir": Path,
+        "database_url": str,
+        "environment": str,
+        "storage_url": str,
+        "s3_endpoint_url": str,
+    }
     for f in fields(Settings):
         key = "DATABASE_URL" if f.name == "database_url" else ENV_PREFIX + f.name.upper()
         if key in env and env[key] != "":
@@ -114,15 +121,21 @@ def _check(settings: Settings) -> None:
     if settings.max_attempts < 1 or settings.job_memory_mb < 64:
         raise GaitlabError("settings: max_attempts must be ≥ 1 and job_memory_mb ≥ 64")
     if not 0 <= settings.token_cache_s <= MAX_TOKEN_CACHE_S:
-        raise GaitlabError(f"setting token_cache_s must be 0…{MAX_TOKEN_CACHE_S:g} s (got "
-                           f"{settings.token_cache_s}): a revoked token is accepted for up to this long")
+        raise GaitlabError(
+            f"setting token_cache_s must be 0…{MAX_TOKEN_CACHE_S:g} s (got "
+            f"{settings.token_cache_s}): a revoked token is accepted for up to this long"
+        )
     if settings.heartbeat_s >= settings.lease_s:
-        raise GaitlabError(f"setting heartbeat_s ({settings.heartbeat_s}) must be shorter than "
-                           f"lease_s ({settings.lease_s}), or every lease expires between heartbeats")
+        raise GaitlabError(
+            f"setting heartbeat_s ({settings.heartbeat_s}) must be shorter than "
+            f"lease_s ({settings.lease_s}), or every lease expires between heartbeats"
+        )
     url = settings.database_url
     if url and not url.startswith(("sqlite", "postgresql")):
-        raise GaitlabError(f"DATABASE_URL {url.split(':')[0]}:… is not supported; use "
-                           "postgresql+psycopg://user@host/db or leave it empty for SQLite")
+        raise GaitlabError(
+            f"DATABASE_URL {url.split(':')[0]}:… is not supported; use "
+            "postgresql+psycopg://user@host/db or leave it empty for SQLite"
+        )
 
 
 def prepare_data_dir(settings: Settings) -> None:

@@ -20,6 +20,7 @@ The API's problem JSON (`gaitlab.app.api.problems`) and the pages' error page
 subclass naming their case, e.g. `jobs.queue.QuotaExceeded(TooManyRequests)`) and never choose
 a status themselves. Anything that is not a GaitlabError is a bug: 500, logged.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping

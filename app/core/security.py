@@ -5,6 +5,7 @@ high-entropy secrets, so a fast hash is the right tool, as for GitHub's tokens);
 once, when created. Roles (contract: admin, uploader, clinician, ci) map to permissions below;
 every route but /health names the permission it needs.
 """
+
 from __future__ import annotations
 
 import collections
@@ -19,21 +20,25 @@ from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
-from gaitlab.app.db.models import Role, Token, WebSession, utcnow
-from gaitlab.pipeline.errors import GaitlabError
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
+from gaitlab.app.db.models import Role, Token, WebSession, utcnow
+from gaitlab.pipeline.errors import GaitlabError
+
 TOKEN_PREFIX = "glt_"
 # An absolute path on the server (by its first folder: never one of the API's own routes).
-_SERVER_PATH = re.compile(r"(?<![\w.:/])/(?:home|tmp|var|srv|data|opt|usr|mnt|media|work|root|etc|"
-                          r"proc|run|nfs|Users|private)/(?:[^\s'\"/]+/)*([^\s'\"/]*)")
+_SERVER_PATH = re.compile(
+    r"(?<![\w.:/])/(?:home|tmp|var|srv|data|opt|usr|mnt|media|work|root|etc|"
+    r"proc|run|nfs|Users|private)/(?:[^\s'\"/]+/)*([^\s'\"/]*)"
+)
 
 
 def scrub_paths(text: str) -> str:
     """`text` with absolute server paths cut to their last part (`/srv/data/uploads/ab/cd/ef…` →
     `ef…`): what the API and the pages show says which file, never the server's layout."""
     return _SERVER_PATH.sub(lambda match: match.group(1) or "…", text)
+
 
 # permission -> roles holding it
 PERMISSIONS: dict[str, frozenset[Role]] = {
@@ -66,19 +71,26 @@ def parse_role(role: str) -> Role:
     try:
         return Role(role)
     except ValueError:
-        raise GaitlabError(f"unknown role {role!r}; choose one of "
-                           f"{', '.join(r.value for r in Role)}") from None
+        raise GaitlabError(
+            f"unknown role {role!r}; choose one of {', '.join(r.value for r in Role)}"
+        ) from None
 
 
-def create_token(session: Session, role: str | Role, name: str = "", *,
-                 expires_days: float | None = None) -> tuple[Token, str]:
+def create_token(
+    session: Session, role: str | Role, name: str = "", *, expires_days: float | None = None
+) -> tuple[Token, str]:
     """A new token row and its secret (return the secret to the user once; it is not stored).
     `expires_days`: refused after that long (None: until revoked). The row keeps only the
     public prefix `glt_` (no character of the secret)."""
     secret = TOKEN_PREFIX + secrets.token_urlsafe(32)
     expires = None if expires_days is None else utcnow() + timedelta(days=float(expires_days))
-    token = Token(token_hash=hash_token(secret), prefix=TOKEN_PREFIX, role=parse_role(str(
-        role.value if isinstance(role, Role) else role)), name=name[:128], expires_at=expires)
+    token = Token(
+        token_hash=hash_token(secret),
+        prefix=TOKEN_PREFIX,
+        role=parse_role(str(role.value if isinstance(role, Role) else role)),
+        name=name[:128],
+        expires_at=expires,
+    )
     session.add(token)
     session.flush()
     return token, secret
@@ -156,15 +168,15 @@ class FailedAuthLimiter:
             failures = self._recent(client, now)
             failures.append(now)
             count = len(failures)
-            if len(self._failures) > 10_000:          # bounded memory under a spray of addresses
+            if len(self._failures) > 10_000:  # bounded memory under a spray of addresses
                 self._failures = {client: failures}
-        _audit_log.warning("token=- role=- action=auth.failed client=%s where=%s failures_in_window=%d",
-                           client, where, count)
+        _audit_log.warning(
+            "token=- role=- action=auth.failed client=%s where=%s failures_in_window=%d", client, where, count
+        )
 
 
 def audit(principal: Principal, action: str, **details) -> None:
     """One line per change made through the API: who (token id and role), what, on which ids.
     Subjects appear by their lab code only; no file contents or names of people."""
     fields = " ".join(f"{key}={value}" for key, value in sorted(details.items()))
-    _audit_log.info("token=%s role=%s action=%s %s", principal.token_id, principal.role.value,
-                    action, fields)
+    _audit_log.info("token=%s role=%s action=%s %s", principal.token_id, principal.role.value, action, fields)

@@ -15,6 +15,7 @@ Two back-ends behind one class (`storage_for(settings)` picks):
 Reconciliation (`sweep_temp_files`, `stored_hashes`, `rehash`) is used at start-up and by
 `gaitlab check-integrity` (gaitlab.app.services.integrity).
 """
+
 from __future__ import annotations
 
 import errno
@@ -48,7 +49,7 @@ class StoredFile:
     sha256: str
     size_bytes: int
     path: Path
-    head: bytes          # the first bytes, for format detection
+    head: bytes  # the first bytes, for format detection
     created: bool = True  # False: the same content was stored before
 
 
@@ -82,8 +83,14 @@ class Storage:
     def exists(self, sha256: str) -> bool:
         return self._local(sha256).is_file()
 
-    def put_stream(self, source: BinaryIO, *, max_bytes: int, head_bytes: int = 4096,
-                   check: Callable[[Path, int], None] | None = None) -> StoredFile:
+    def put_stream(
+        self,
+        source: BinaryIO,
+        *,
+        max_bytes: int,
+        head_bytes: int = 4096,
+        check: Callable[[Path, int], None] | None = None,
+    ) -> StoredFile:
         """Copy `source` into the store; raise TooLarge past `max_bytes`. `check(tmp_path, size)`
         runs before the file takes its real name; when it (or anything) raises, nothing is kept."""
         _private_dir(self.root)
@@ -95,8 +102,9 @@ class Storage:
                 while chunk := source.read(CHUNK_BYTES):
                     size += len(chunk)
                     if size > max_bytes:
-                        raise TooLarge(f"the file is larger than the limit of {max_bytes} bytes "
-                                       "(GAITLAB_MAX_UPLOAD_MB)")
+                        raise TooLarge(
+                            f"the file is larger than the limit of {max_bytes} bytes (GAITLAB_MAX_UPLOAD_MB)"
+                        )
                     if len(head) < head_bytes:
                         head += chunk[: head_bytes - len(head)]
                     digest.update(chunk)
@@ -118,7 +126,7 @@ class Storage:
     def _place(self, tmp: Path, sha: str) -> tuple[Path, bool]:
         final = self._local(sha)
         if final.is_file():
-            return final, False             # same content already stored
+            return final, False  # same content already stored
         _private_dir(final.parent.parent)
         _private_dir(final.parent)
         os.chmod(tmp, 0o400)
@@ -137,7 +145,7 @@ class Storage:
                 if now - path.stat().st_mtime >= older_than_s:
                     path.unlink()
                     removed.append(path.name)
-            except FileNotFoundError:     # another process swept it first
+            except FileNotFoundError:  # another process swept it first
                 pass
         return removed
 
@@ -179,22 +187,31 @@ class ObjectStorage(Storage):
     """An S3-compatible bucket, with the local directory as a cache of what this host has used.
     Objects are written once (the key is the content's sha256), so the cache never goes stale."""
 
-    def __init__(self, cache_root: Path, bucket: str, prefix: str = "", *,
-                 endpoint_url: str | None = None, client=None, min_free_bytes: int = 0):
+    def __init__(
+        self,
+        cache_root: Path,
+        bucket: str,
+        prefix: str = "",
+        *,
+        endpoint_url: str | None = None,
+        client=None,
+        min_free_bytes: int = 0,
+    ):
         super().__init__(cache_root, min_free_bytes=min_free_bytes)
         self.bucket, self.prefix = bucket, prefix.strip("/")
         self.client = client or _s3_client(endpoint_url)
 
     def key(self, sha256: str) -> str:
-        self._local(sha256)       # validates the digest
+        self._local(sha256)  # validates the digest
         name = f"{sha256[:2]}/{sha256[2:4]}/{sha256}"
         return f"{self.prefix}/{name}" if self.prefix else name
 
     def put_stream(self, source: BinaryIO, **kwargs) -> StoredFile:
         stored = super().put_stream(source, **kwargs)
         if not self._remote_exists(stored.sha256):
-            self._call("upload", self.client.upload_file, str(stored.path), self.bucket,
-                       self.key(stored.sha256))
+            self._call(
+                "upload", self.client.upload_file, str(stored.path), self.bucket, self.key(stored.sha256)
+            )
             return StoredFile(stored.sha256, stored.size_bytes, stored.path, stored.head, True)
         return stored
 
@@ -209,14 +226,14 @@ class ObjectStorage(Storage):
         fd, tmp_name = tempfile.mkstemp(prefix=TEMP_PREFIX, dir=self.root)
         try:
             with os.fdopen(fd, "wb") as tmp:
-                self._call("download", self.client.download_fileobj, self.bucket,
-                           self.key(sha256), tmp)
+                self._call("download", self.client.download_fileobj, self.bucket, self.key(sha256), tmp)
                 tmp.flush()
                 os.fsync(tmp.fileno())
             with open(tmp_name, "rb") as check:
                 if _digest(check) != sha256:
-                    raise StorageUnavailable(f"object {self.key(sha256)} does not match its "
-                                             "sha256; run `gaitlab check-integrity`")
+                    raise StorageUnavailable(
+                        f"object {self.key(sha256)} does not match its sha256; run `gaitlab check-integrity`"
+                    )
             self._place(Path(tmp_name), sha256)
         finally:
             if os.path.exists(tmp_name):
@@ -227,6 +244,7 @@ class ObjectStorage(Storage):
 
     def _remote_exists(self, sha256: str) -> bool:
         from botocore.exceptions import ClientError  # boto3 is the optional `s3` extra
+
         try:
             self.client.head_object(Bucket=self.bucket, Key=self.key(sha256))
             return True
@@ -248,6 +266,7 @@ class ObjectStorage(Storage):
 
     def open_stored(self, sha256: str) -> BinaryIO:
         from botocore.exceptions import ClientError
+
         try:
             body = self.client.get_object(Bucket=self.bucket, Key=self.key(sha256))["Body"]
         except ClientError as error:
@@ -280,12 +299,15 @@ def _outages() -> tuple[type[Exception], ...]:
         BotoCoreError,
         ClientError,
     )
+
     return BotoCoreError, ClientError, ConnectionError
 
 
 def _unavailable(what: str, error: Exception) -> StorageUnavailable:
-    return StorageUnavailable(f"the object store failed a {what} ({type(error).__name__}); "
-                              "check GAITLAB_STORAGE_URL, GAITLAB_S3_ENDPOINT_URL and credentials")
+    return StorageUnavailable(
+        f"the object store failed a {what} ({type(error).__name__}); "
+        "check GAITLAB_STORAGE_URL, GAITLAB_S3_ENDPOINT_URL and credentials"
+    )
 
 
 def _s3_client(endpoint_url: str | None):
@@ -302,15 +324,17 @@ def storage_for(settings) -> Storage:
     min_free = int(settings.min_free_mb * 1024 * 1024)
     if not settings.storage_url:
         return Storage(settings.uploads_dir, min_free_bytes=min_free)
-    return _object_storage(settings.storage_url, settings.s3_endpoint_url, settings.uploads_dir,
-                           min_free)
+    return _object_storage(settings.storage_url, settings.s3_endpoint_url, settings.uploads_dir, min_free)
 
 
 @functools.lru_cache(maxsize=8)
 def _object_storage(url: str, endpoint_url: str, cache_root: Path, min_free: int) -> ObjectStorage:
     if not url.startswith("s3://") or len(url) <= len("s3://"):
-        raise GaitlabError(f"GAITLAB_STORAGE_URL {url!r} is not supported; use s3://bucket/prefix "
-                           "or leave it empty for the local uploads directory")
-    bucket, _, prefix = url[len("s3://"):].partition("/")
-    return ObjectStorage(cache_root, bucket, prefix, endpoint_url=endpoint_url or None,
-                         min_free_bytes=min_free)
+        raise GaitlabError(
+            f"GAITLAB_STORAGE_URL {url!r} is not supported; use s3://bucket/prefix "
+            "or leave it empty for the local uploads directory"
+        )
+    bucket, _, prefix = url[len("s3://") :].partition("/")
+    return ObjectStorage(
+        cache_root, bucket, prefix, endpoint_url=endpoint_url or None, min_free_bytes=min_free
+    )

@@ -12,6 +12,7 @@ through it before answering, so old rows cannot break a response either.
     safe_json(value) -> value   a copy with every string (keys too) made safe and non-finite
                                 floats (NaN, ±inf: JSON has none, PostgreSQL refuses them) as None
 """
+
 from __future__ import annotations
 
 import math
@@ -21,8 +22,7 @@ from typing import Any
 REPLACEMENT = "\ufffd"
 _SURROGATE = re.compile("[\ud800-\udfff]")
 # C0 controls except tab/newline/CR, DEL, C1 controls; bidi embedding/override/isolate marks.
-_UNSAFE = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u061c\u200e\u200f\u202a-\u202e"
-                     "\u2066-\u2069]")
+_UNSAFE = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069]")
 
 
 def safe_text(text: str) -> str:

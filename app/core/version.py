@@ -1,6 +1,7 @@
 """The code version stamped on every result and in every idempotency key: the package version and,
 when running from a git checkout, the commit (with `+dirty` when the work tree has changes).
 `GAITLAB_CODE_VERSION` overrides it (e.g. set by the Docker build)."""
+
 from __future__ import annotations
 
 import functools
@@ -31,8 +32,9 @@ def _git(*args: str) -> str:
     if not (REPO_ROOT / ".git").exists():
         return ""
     try:
-        out = subprocess.run(["git", "-C", str(REPO_ROOT), *args], capture_output=True, text=True,
-                             timeout=5, check=False)
+        out = subprocess.run(
+            ["git", "-C", str(REPO_ROOT), *args], capture_output=True, text=True, timeout=5, check=False
+        )
     except (OSError, subprocess.SubprocessError):
         return ""
     return out.stdout.strip() if out.returncode == 0 else ""

@@ -1,9 +1,10 @@
 """Engines and sessions. SQLite: WAL journal, foreign keys on, a busy timeout (several worker
 processes write the same file). PostgreSQL: `postgresql+psycopg://`, pre-ping for long-lived workers."""
+
 from __future__ import annotations
 
-from contextlib import contextmanager
 from collections.abc import Iterator
+from contextlib import contextmanager
 
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
@@ -16,7 +17,7 @@ def normalise_url(url: str) -> str:
     """`postgres://` and `postgresql://` → the psycopg 3 driver SQLAlchemy needs."""
     for prefix in ("postgres://", "postgresql://"):
         if url.startswith(prefix):
-            return "postgresql+psycopg://" + url[len(prefix):]
+            return "postgresql+psycopg://" + url[len(prefix) :]
     return url
 
 
@@ -46,8 +47,9 @@ def _sqlite_begin(connection) -> None:
 def make_engine(url: str) -> Engine:
     url = normalise_url(url)
     if is_sqlite(url):
-        engine = create_engine(url, connect_args={"timeout": SQLITE_BUSY_TIMEOUT_MS / 1000,
-                                                  "check_same_thread": False})
+        engine = create_engine(
+            url, connect_args={"timeout": SQLITE_BUSY_TIMEOUT_MS / 1000, "check_same_thread": False}
+        )
         event.listen(engine, "connect", _sqlite_pragmas)
         event.listen(engine, "begin", _sqlite_begin)
         return engine
@@ -63,12 +65,18 @@ class Database:
         self.engine = make_engine(self.url)
         self.sqlite = is_sqlite(self.url)
         self._read = sessionmaker(self.engine, expire_on_commit=False)
-        self._write = sessionmaker(self.engine.execution_options(**{WRITE_OPTION: True}),
-                                   expire_on_commit=False)
+        self._write = sessionmaker(
+            self.engine.execution_options(**{WRITE_OPTION: True}), expire_on_commit=False
+        )
         # SQLite's read transactions in WAL mode see one snapshot already; PostgreSQL's default
         # (READ COMMITTED) gives each statement a fresh one.
-        self._snapshot = self._read if self.sqlite else sessionmaker(
-            self.engine.execution_options(isolation_level="REPEATABLE READ"), expire_on_commit=False)
+        self._snapshot = (
+            self._read
+            if self.sqlite
+            else sessionmaker(
+                self.engine.execution_options(isolation_level="REPEATABLE READ"), expire_on_commit=False
+            )
+        )
 
     @contextmanager
     def read(self) -> Iterator[Session]:

@@ -1,5 +1,6 @@
 """Run the Alembic migrations (top-level `migrations/`) programmatically: `gaitlab serve`,
 `gaitlab worker` and `gaitlab token` bring a fresh or older database to head before using it."""
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -8,13 +8,27 @@ web_sessions (the pages' server-side sessions), workers (each queue worker's hea
 job's idempotency key is unique among jobs that have not failed (a partial unique index), so asking
 for the same work twice gives the same job while a failed job may be asked for again.
 """
+
 from __future__ import annotations
 
 import enum
 from datetime import UTC, date, datetime
 
-from sqlalchemy import (JSON, BigInteger, Boolean, Date, DateTime, Enum, Float, ForeignKey, Index,
-                        Integer, String, Text, text)
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    Boolean,
+    Date,
+    DateTime,
+    Enum,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    Text,
+    text,
+)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 # SQLite only auto-increments INTEGER PRIMARY KEY; PostgreSQL gets BIGINT identities.
@@ -69,15 +83,16 @@ Timestamp = DateTime(timezone=True)
 class Subject(Base):
     __tablename__ = "subjects"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
-    code: Mapped[str] = mapped_column(String(64), unique=True)      # lab-assigned, never a name
+    code: Mapped[str] = mapped_column(String(64), unique=True)  # lab-assigned, never a name
     height_m: Mapped[float] = mapped_column(Float)
     mass_kg: Mapped[float] = mapped_column(Float)
-    document: Mapped[dict] = mapped_column(JSON)                     # gaitlab.subject.v1 sans paths
+    document: Mapped[dict] = mapped_column(JSON)  # gaitlab.subject.v1 sans paths
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 
 
 class Visit(Base):
     """One session of a subject in the lab (e.g. "pre-op" on 2026-03-02); trials belong to one."""
+
     __tablename__ = "visits"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
     subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"), index=True)
@@ -91,15 +106,15 @@ class Trial(Base):
     __tablename__ = "trials"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
     subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"), index=True)
-    visit_id: Mapped[int | None] = mapped_column(ForeignKey("visits.id"), nullable=True,
-                                                 index=True)   # a visit with trials is not deleted
+    visit_id: Mapped[int | None] = mapped_column(
+        ForeignKey("visits.id"), nullable=True, index=True
+    )  # a visit with trials is not deleted
     sha256: Mapped[str] = mapped_column(String(64), unique=True)
-    kind: Mapped[str] = mapped_column(String(16))                    # static | walk
+    kind: Mapped[str] = mapped_column(String(16))  # static | walk
     file_name: Mapped[str] = mapped_column(String(255))
     size_bytes: Mapped[int] = mapped_column(BigInteger)
-    file_format: Mapped[str] = mapped_column(String(16))             # c3d | vicon-csv
-    state: Mapped[TrialState] = mapped_column(_enum(TrialState, "trial_state"),
-                                              default=TrialState.queued)
+    file_format: Mapped[str] = mapped_column(String(16))  # c3d | vicon-csv
+    state: Mapped[TrialState] = mapped_column(_enum(TrialState, "trial_state"), default=TrialState.queued)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # gaitlab.trial.v1
     summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # small: cycle, pelvis, …
@@ -115,7 +130,7 @@ class Job(Base):
     state: Mapped[JobState] = mapped_column(_enum(JobState, "job_state"), default=JobState.queued)
     payload: Mapped[dict] = mapped_column(JSON)
     idempotency_key: Mapped[str | None] = mapped_column(String(64), nullable=True)
-    priority: Mapped[int] = mapped_column(Integer, default=0)         # lower runs first
+    priority: Mapped[int] = mapped_column(Integer, default=0)  # lower runs first
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     max_attempts: Mapped[int] = mapped_column(Integer, default=3)
     run_after: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
@@ -126,8 +141,9 @@ class Job(Base):
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     # the token that asked for it (cancel needs it or admin; quotas count by it); None: the system
-    owner_token_id: Mapped[int | None] = mapped_column(ForeignKey("tokens.id", ondelete="SET NULL"),
-                                                       nullable=True)
+    owner_token_id: Mapped[int | None] = mapped_column(
+        ForeignKey("tokens.id", ondelete="SET NULL"), nullable=True
+    )
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(Timestamp, nullable=True)
@@ -135,8 +151,13 @@ class Job(Base):
     __table_args__ = (
         Index("ix_jobs_claim", "state", "priority", "run_after"),
         Index("ix_jobs_owner", "owner_token_id", "kind", "state"),
-        Index("uq_jobs_idempotency_live", "idempotency_key", unique=True,
-              postgresql_where=text("state <> 'failed'"), sqlite_where=text("state <> 'failed'")),
+        Index(
+            "uq_jobs_idempotency_live",
+            "idempotency_key",
+            unique=True,
+            postgresql_where=text("state <> 'failed'"),
+            sqlite_where=text("state <> 'failed'"),
+        ),
     )
 
 
@@ -146,18 +167,19 @@ class Fit(Base):
     subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"), index=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     model: Mapped[str] = mapped_column(String(16))
-    document: Mapped[dict] = mapped_column(JSON)                     # gaitlab.fit.v1
+    document: Mapped[dict] = mapped_column(JSON)  # gaitlab.fit.v1
     summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # rms, discontinuities, …
-    provenance: Mapped[dict] = mapped_column(JSON)                   # inputs, parameters, timing
+    provenance: Mapped[dict] = mapped_column(JSON)  # inputs, parameters, timing
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 
 
 class Report(Base):
     __tablename__ = "reports"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
-    kind: Mapped[str] = mapped_column(String(16))                    # subject | cohort
-    subject_id: Mapped[int | None] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"),
-                                                   nullable=True, index=True)
+    kind: Mapped[str] = mapped_column(String(16))  # subject | cohort
+    subject_id: Mapped[int | None] = mapped_column(
+        ForeignKey("subjects.id", ondelete="CASCADE"), nullable=True, index=True
+    )
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     document: Mapped[dict] = mapped_column(JSON)
     digest: Mapped[str | None] = mapped_column(String(64), nullable=True)  # sha256 of the document
@@ -170,7 +192,7 @@ class Regression(Base):
     __tablename__ = "regressions"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
-    selection: Mapped[dict] = mapped_column(JSON)                    # which fits
+    selection: Mapped[dict] = mapped_column(JSON)  # which fits
     tolerance: Mapped[dict] = mapped_column(JSON)
     results: Mapped[list | None] = mapped_column(JSON, nullable=True)
     passed: Mapped[bool | None] = mapped_column(Boolean, nullable=True)
@@ -181,7 +203,7 @@ class Token(Base):
     __tablename__ = "tokens"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
     token_hash: Mapped[str] = mapped_column(String(64), unique=True)  # sha256 of the secret
-    prefix: Mapped[str] = mapped_column(String(16))                   # shown in listings
+    prefix: Mapped[str] = mapped_column(String(16))  # shown in listings
     role: Mapped[Role] = mapped_column(_enum(Role, "role"))
     name: Mapped[str] = mapped_column(String(128), default="")
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
@@ -193,6 +215,7 @@ class Token(Base):
 class WebSession(Base):
     """A signed-in browser: the cookie carries only `id` (random, 256 bits); sign-out or revoking
     the token deletes the row, which ends the session at once."""
+
     __tablename__ = "web_sessions"
     id: Mapped[str] = mapped_column(String(64), primary_key=True)
     token_id: Mapped[int] = mapped_column(ForeignKey("tokens.id", ondelete="CASCADE"), index=True)
@@ -202,21 +225,23 @@ class WebSession(Base):
 
 class WorkerBeat(Base):
     """One row per queue worker process, renewed while it lives (GET /health counts the fresh ones)."""
+
     __tablename__ = "workers"
     worker_id: Mapped[str] = mapped_column(String(128), primary_key=True)
     started_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
     beat_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
-    state: Mapped[str] = mapped_column(String(32), default="idle")   # idle | running | backoff: why
+    state: Mapped[str] = mapped_column(String(32), default="idle")  # idle | running | backoff: why
 
 
 class Deletion(Base):
     """The trail of a delete (admin only): what went, who deleted it, and the sha256 of every stored
     file that belonged to it (the files stay in the content store; the audit log has a line too)."""
+
     __tablename__ = "deletions"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
-    kind: Mapped[str] = mapped_column(String(16))                    # subject | visit | trial
+    kind: Mapped[str] = mapped_column(String(16))  # subject | visit | trial
     subject_code: Mapped[str] = mapped_column(String(64))
-    detail: Mapped[dict] = mapped_column(JSON)                       # ids, dates, trials' sha256
+    detail: Mapped[dict] = mapped_column(JSON)  # ids, dates, trials' sha256
     token_id: Mapped[int | None] = mapped_column(Id, nullable=True)  # no FK: outlives the token
     role: Mapped[str] = mapped_column(String(16))
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)

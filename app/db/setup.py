@@ -1,5 +1,6 @@
 """What every service command does first: the data directory (0700) and a migrated database
 (a SQLite file 0600)."""
+
 from __future__ import annotations
 
 import os
@@ -20,8 +21,10 @@ def open_database(settings: Settings) -> Database:
         upgrade_to_head(settings.url)
     except OperationalError as error:
         where = settings.url.split("@")[-1]
-        raise GaitlabError(f"cannot open the database at {where}: {error.orig}; check "
-                           "DATABASE_URL and that the server is running") from None
+        raise GaitlabError(
+            f"cannot open the database at {where}: {error.orig}; check "
+            "DATABASE_URL and that the server is running"
+        ) from None
     _private_sqlite_files(settings)
     return Database(settings.url)
 

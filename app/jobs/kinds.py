@@ -25,6 +25,7 @@ them (`register(kind)`; tests/queue_kinds.py). A worker started with
 `GAITLAB_JOB_KIND_MODULES=mod1,mod2` imports those modules when it meets a kind it does not know,
 so that they can register theirs (tests, or an operator's deployment check).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -33,11 +34,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy.orm import Session
+
 from gaitlab.app.core.config import Settings
 from gaitlab.app.db.models import Job, Regression, Trial, TrialState
 from gaitlab.app.jobs import queue
-from pydantic import BaseModel, ConfigDict, Field
-from sqlalchemy.orm import Session
 
 KIND_MODULES_ENV = "GAITLAB_JOB_KIND_MODULES"
 
@@ -78,11 +80,11 @@ P = TypeVar("P", bound=BaseModel)
 class Policy:
     """How the queue treats a kind's jobs. None: the service-wide setting."""
 
-    priority: int = 0                  # lower is claimed first
-    max_attempts: int | None = None    # GAITLAB_MAX_ATTEMPTS
+    priority: int = 0  # lower is claimed first
+    max_attempts: int | None = None  # GAITLAB_MAX_ATTEMPTS
     time_limit_s: float | None = None  # GAITLAB_JOB_TIME_LIMIT_S (the child is killed after it)
-    memory_mb: int | None = None       # GAITLAB_JOB_MEMORY_MB (the child's RLIMIT_AS)
-    quota: int | None = None           # live (queued + running) jobs per owner token
+    memory_mb: int | None = None  # GAITLAB_JOB_MEMORY_MB (the child's RLIMIT_AS)
+    quota: int | None = None  # live (queued + running) jobs per owner token
 
     def time_limit(self, settings: Settings) -> float:
         return self.time_limit_s or settings.job_time_limit_s
@@ -101,19 +103,30 @@ class JobKind(Generic[P]):
     policy: Policy = Policy()
     on_failed: Callable[[Session, P, str], None] | None = None
 
-    def enqueue(self, session: Session, payload: P, *, max_attempts: int,
-                owner_token_id: int | None = None,
-                idempotency_key: str | None = None) -> tuple[Job, bool]:
+    def enqueue(
+        self,
+        session: Session,
+        payload: P,
+        *,
+        max_attempts: int,
+        owner_token_id: int | None = None,
+        idempotency_key: str | None = None,
+    ) -> tuple[Job, bool]:
         """Queue a job of this kind (or give the live one with the same idempotency key).
         `max_attempts`: the service's setting, unless the kind's policy sets its own.
         Returns (job, created); QuotaExceeded past the owner's quota."""
         if not isinstance(payload, self.payload_type):
-            raise TypeError(f"{self.name} takes a {self.payload_type.__name__}, not "
-                            f"{type(payload).__name__}")
-        return queue.enqueue(session, self.name, payload.model_dump(mode="json"),
-                             max_attempts=self.policy.max_attempts or max_attempts,
-                             idempotency_key=idempotency_key, priority=self.policy.priority,
-                             owner_token_id=owner_token_id, quota=self.policy.quota)
+            raise TypeError(f"{self.name} takes a {self.payload_type.__name__}, not {type(payload).__name__}")
+        return queue.enqueue(
+            session,
+            self.name,
+            payload.model_dump(mode="json"),
+            max_attempts=self.policy.max_attempts or max_attempts,
+            idempotency_key=idempotency_key,
+            priority=self.policy.priority,
+            owner_token_id=owner_token_id,
+            quota=self.policy.quota,
+        )
 
     def parse(self, payload: dict) -> P:
         return self.payload_type.model_validate(payload)
@@ -124,6 +137,7 @@ class JobKind(Generic[P]):
 
 
 # --- what a final failure does ------------------------------------------------------------------
+
 
 def _trial_failed(session: Session, payload: TrialJob, reason: str) -> None:
     trial = session.get(Trial, payload.trial_id)
@@ -139,14 +153,19 @@ def _regression_failed(session: Session, payload: RegressionJob, reason: str) ->
 
 PROCESS_TRIAL = JobKind("process_trial", TrialJob, Policy(priority=0, quota=200), _trial_failed)
 FIT = JobKind("fit", FitJob, Policy(priority=10, quota=10))
-SUBJECT_REPORT = JobKind("subject_report", SubjectReportJob,
-                         Policy(priority=20, max_attempts=3, time_limit_s=120, memory_mb=1024,
-                                quota=10))
-COHORT_REPORT = JobKind("cohort_report", CohortReportJob,
-                        Policy(priority=20, max_attempts=3, time_limit_s=300, memory_mb=2048,
-                               quota=5))
-REGRESSION = JobKind("regression", RegressionJob, Policy(priority=30, max_attempts=1, quota=3),
-                     _regression_failed)
+SUBJECT_REPORT = JobKind(
+    "subject_report",
+    SubjectReportJob,
+    Policy(priority=20, max_attempts=3, time_limit_s=120, memory_mb=1024, quota=10),
+)
+COHORT_REPORT = JobKind(
+    "cohort_report",
+    CohortReportJob,
+    Policy(priority=20, max_attempts=3, time_limit_s=300, memory_mb=2048, quota=5),
+)
+REGRESSION = JobKind(
+    "regression", RegressionJob, Policy(priority=30, max_attempts=1, quota=3), _regression_failed
+)
 
 KINDS: dict[str, JobKind] = {}
 

@@ -24,6 +24,7 @@ that is stored (errors, results) goes through `safe_json` (valid UTF-8, no contr
 
 Times are UTC from the workers' clocks (keep the machines on NTP when workers run on several).
 """
+
 from __future__ import annotations
 
 import enum
@@ -32,12 +33,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 
-from gaitlab.app.core.errors import Forbidden, TooManyRequests
-from gaitlab.app.core.text import safe_json, safe_text
-from gaitlab.app.db.models import Job, JobState
 from sqlalchemy import and_, case, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
+
+from gaitlab.app.core.errors import Forbidden, TooManyRequests
+from gaitlab.app.core.text import safe_json, safe_text
+from gaitlab.app.db.models import Job, JobState
 
 CANCELLED = "cancelled"
 LEASE_LOST = "the worker running it stopped responding (lease expired)"
@@ -70,8 +72,8 @@ class ClaimedJob:
 
 class Beat(str, enum.Enum):
     ok = "ok"
-    lost = "lost"          # the lease is gone: stop the job, write nothing
-    cancel = "cancel"      # a cancel was asked for: stop the job, mark it failed
+    lost = "lost"  # the lease is gone: stop the job, write nothing
+    cancel = "cancel"  # a cancel was asked for: stop the job, mark it failed
 
 
 def backoff_s(attempt: int, base_s: float) -> float:
@@ -79,9 +81,17 @@ def backoff_s(attempt: int, base_s: float) -> float:
     return min(base_s * 2 ** max(attempt - 1, 0), 3600.0)
 
 
-def enqueue(session: Session, kind: str, payload: dict, *, max_attempts: int,
-            idempotency_key: str | None = None, priority: int = 0, owner_token_id: int | None = None,
-            quota: int | None = None) -> tuple[Job, bool]:
+def enqueue(
+    session: Session,
+    kind: str,
+    payload: dict,
+    *,
+    max_attempts: int,
+    idempotency_key: str | None = None,
+    priority: int = 0,
+    owner_token_id: int | None = None,
+    quota: int | None = None,
+) -> tuple[Job, bool]:
     """Add a job, or return the live (not failed) job with the same idempotency key.
     Returns (job, created). With an owner and a quota, QuotaExceeded when the owner already has
     `quota` queued or running jobs of this kind (asking again for a live job never counts).
@@ -92,13 +102,22 @@ def enqueue(session: Session, kind: str, payload: dict, *, max_attempts: int,
             return existing, False
     if owner_token_id is not None and quota is not None:
         _check_quota(session, kind, owner_token_id, quota)
-    job = Job(kind=kind, payload=payload, idempotency_key=idempotency_key, priority=priority,
-              max_attempts=max_attempts, state=JobState.queued, attempts=0, run_after=now_utc(),
-              cancel_requested=False, owner_token_id=owner_token_id)
+    job = Job(
+        kind=kind,
+        payload=payload,
+        idempotency_key=idempotency_key,
+        priority=priority,
+        max_attempts=max_attempts,
+        state=JobState.queued,
+        attempts=0,
+        run_after=now_utc(),
+        cancel_requested=False,
+        owner_token_id=owner_token_id,
+    )
     try:
         with session.begin_nested():
             session.add(job)
-    except IntegrityError:      # a concurrent enqueue of the same key won the race
+    except IntegrityError:  # a concurrent enqueue of the same key won the race
         existing = live_job_for_key(session, idempotency_key) if idempotency_key else None
         if existing is None:
             raise
@@ -111,38 +130,55 @@ def _check_quota(session: Session, kind: str, owner_token_id: int, quota: int) -
     PostgreSQL's take a transaction-scoped advisory lock on the owner first."""
     if not _is_sqlite(session):
         session.execute(select(func.pg_advisory_xact_lock(owner_token_id)))
-    live = session.scalar(select(func.count()).select_from(Job).where(
-        Job.owner_token_id == owner_token_id, Job.kind == kind,
-        Job.state.in_((JobState.queued, JobState.running))))
+    live = session.scalar(
+        select(func.count())
+        .select_from(Job)
+        .where(
+            Job.owner_token_id == owner_token_id,
+            Job.kind == kind,
+            Job.state.in_((JobState.queued, JobState.running)),
+        )
+    )
     if live >= quota:
-        raise QuotaExceeded(f"you have {live} {kind} jobs queued or running, the most one token "
-                            f"may have (quota {quota}); wait for some to finish or cancel one "
-                            "(POST /jobs/{id}/cancel)")
+        raise QuotaExceeded(
+            f"you have {live} {kind} jobs queued or running, the most one token "
+            f"may have (quota {quota}); wait for some to finish or cancel one "
+            "(POST /jobs/{id}/cancel)"
+        )
 
 
 def live_job_for_key(session: Session, key: str) -> Job | None:
-    return session.scalar(select(Job).where(Job.idempotency_key == key,
-                                            Job.state != JobState.failed))
+    return session.scalar(select(Job).where(Job.idempotency_key == key, Job.state != JobState.failed))
 
 
-def claim(session: Session, worker_id: str, lease_s: float, *, postgres: bool,
-          kinds: tuple[str, ...] | None = None) -> ClaimedJob | None:
+def claim(
+    session: Session, worker_id: str, lease_s: float, *, postgres: bool, kinds: tuple[str, ...] | None = None
+) -> ClaimedJob | None:
     """Take the next runnable job (lowest priority value, then oldest), or None."""
     now = now_utc()
-    pick = (select(Job.id)
-            .where(Job.state == JobState.queued, Job.run_after <= now,
-                   Job.cancel_requested.is_(False))
-            .order_by(Job.priority, Job.id).limit(1))
+    pick = (
+        select(Job.id)
+        .where(Job.state == JobState.queued, Job.run_after <= now, Job.cancel_requested.is_(False))
+        .order_by(Job.priority, Job.id)
+        .limit(1)
+    )
     if kinds:
         pick = pick.where(Job.kind.in_(kinds))
     if postgres:
         pick = pick.with_for_update(skip_locked=True)
-    statement = (update(Job)
-                 .where(Job.id == pick.scalar_subquery(), Job.state == JobState.queued)
-                 .values(state=JobState.running, attempts=Job.attempts + 1, worker_id=worker_id,
-                         lease_expires_at=now + timedelta(seconds=lease_s), started_at=now,
-                         error=None)
-                 .returning(Job.id, Job.kind, Job.payload, Job.attempts, Job.max_attempts))
+    statement = (
+        update(Job)
+        .where(Job.id == pick.scalar_subquery(), Job.state == JobState.queued)
+        .values(
+            state=JobState.running,
+            attempts=Job.attempts + 1,
+            worker_id=worker_id,
+            lease_expires_at=now + timedelta(seconds=lease_s),
+            started_at=now,
+            error=None,
+        )
+        .returning(Job.id, Job.kind, Job.payload, Job.attempts, Job.max_attempts)
+    )
     row = session.execute(statement).first()
     if row is None:
         return None
@@ -150,18 +186,22 @@ def claim(session: Session, worker_id: str, lease_s: float, *, postgres: bool,
 
 
 def _held(job: ClaimedJob):
-    return and_(Job.id == job.id, Job.worker_id == job.worker_id, Job.attempts == job.attempt,
-                Job.state == JobState.running)
+    return and_(
+        Job.id == job.id,
+        Job.worker_id == job.worker_id,
+        Job.attempts == job.attempt,
+        Job.state == JobState.running,
+    )
 
 
-def heartbeat(session: Session, job: ClaimedJob, lease_s: float,
-              progress: float | None = None) -> Beat:
+def heartbeat(session: Session, job: ClaimedJob, lease_s: float, progress: float | None = None) -> Beat:
     """Renew the lease (and store progress in [0, 1]); say whether to go on."""
     values = {"lease_expires_at": now_utc() + timedelta(seconds=lease_s)}
     if progress is not None:
         values["progress"] = max(0.0, min(1.0, float(progress)))
-    row = session.execute(update(Job).where(_held(job)).values(**values)
-                          .returning(Job.cancel_requested)).first()
+    row = session.execute(
+        update(Job).where(_held(job)).values(**values).returning(Job.cancel_requested)
+    ).first()
     if row is None:
         return Beat.lost
     return Beat.cancel if row.cancel_requested else Beat.ok
@@ -169,27 +209,43 @@ def heartbeat(session: Session, job: ClaimedJob, lease_s: float,
 
 def succeed(session: Session, job: ClaimedJob, result: dict | None) -> bool:
     """Mark the job succeeded; False when the worker no longer holds it (write nothing else then)."""
-    row = session.execute(update(Job).where(_held(job)).values(
-        state=JobState.succeeded, result=safe_json(result), progress=1.0, finished_at=now_utc(),
-        lease_expires_at=None, error=None).returning(Job.id)).first()
+    row = session.execute(
+        update(Job)
+        .where(_held(job))
+        .values(
+            state=JobState.succeeded,
+            result=safe_json(result),
+            progress=1.0,
+            finished_at=now_utc(),
+            lease_expires_at=None,
+            error=None,
+        )
+        .returning(Job.id)
+    ).first()
     return row is not None
 
 
-def fail_attempt(session: Session, job: ClaimedJob, reason: str, *, base_backoff_s: float,
-                 retryable: bool = True) -> JobState | None:
+def fail_attempt(
+    session: Session, job: ClaimedJob, reason: str, *, base_backoff_s: float, retryable: bool = True
+) -> JobState | None:
     """Record a failed attempt: queued again after a backoff while attempts remain (and the
     failure is retryable), else failed with `reason` and the kind's failure handler run. None when
     the worker no longer holds it."""
     final = not retryable or job.attempt >= job.max_attempts
     reason = safe_text(reason)
     now = now_utc()
-    values = {"error": f"attempt {job.attempt} of {job.max_attempts}: {reason}" if not final
-              else reason, "lease_expires_at": None}
+    values = {
+        "error": f"attempt {job.attempt} of {job.max_attempts}: {reason}" if not final else reason,
+        "lease_expires_at": None,
+    }
     if final:
         values.update(state=JobState.failed, finished_at=now)
     else:
-        values.update(state=JobState.queued, worker_id=None,
-                      run_after=now + timedelta(seconds=backoff_s(job.attempt, base_backoff_s)))
+        values.update(
+            state=JobState.queued,
+            worker_id=None,
+            run_after=now + timedelta(seconds=backoff_s(job.attempt, base_backoff_s)),
+        )
     row = session.execute(update(Job).where(_held(job)).values(**values).returning(Job.id)).first()
     if row is None:
         return None
@@ -200,9 +256,19 @@ def fail_attempt(session: Session, job: ClaimedJob, reason: str, *, base_backoff
 
 def release(session: Session, job: ClaimedJob) -> bool:
     """Give a job back untouched (worker shutting down): queued now, this attempt not counted."""
-    row = session.execute(update(Job).where(_held(job)).values(
-        state=JobState.queued, attempts=Job.attempts - 1, worker_id=None, lease_expires_at=None,
-        run_after=now_utc(), started_at=None).returning(Job.id)).first()
+    row = session.execute(
+        update(Job)
+        .where(_held(job))
+        .values(
+            state=JobState.queued,
+            attempts=Job.attempts - 1,
+            worker_id=None,
+            lease_expires_at=None,
+            run_after=now_utc(),
+            started_at=None,
+        )
+        .returning(Job.id)
+    ).first()
     return row is not None
 
 
@@ -212,18 +278,27 @@ def reap_expired(session: Session, *, base_backoff_s: float) -> int:
     now = now_utc()
     expired = and_(Job.state == JobState.running, Job.lease_expires_at < now)
     used_up = Job.attempts >= Job.max_attempts
-    rows = session.execute(update(Job).where(expired).values(
-        state=case((used_up, JobState.failed.value), else_=JobState.queued.value),
-        error=LEASE_LOST,
-        finished_at=case((used_up, now), else_=None),
-        worker_id=None, lease_expires_at=None,
-        run_after=now + timedelta(seconds=base_backoff_s))
+    rows = session.execute(
+        update(Job)
+        .where(expired)
+        .values(
+            state=case((used_up, JobState.failed.value), else_=JobState.queued.value),
+            error=LEASE_LOST,
+            finished_at=case((used_up, now), else_=None),
+            worker_id=None,
+            lease_expires_at=None,
+            run_after=now + timedelta(seconds=base_backoff_s),
+        )
         .returning(Job.id, Job.kind, Job.payload, Job.attempts, Job.max_attempts, Job.state)
-        .execution_options(synchronize_session=False)).all()
+        .execution_options(synchronize_session=False)
+    ).all()
     for row in rows:
         if JobState(row.state) is JobState.failed:
-            _finally_failed(session, ClaimedJob(row.id, row.kind, row.payload, row.attempts,
-                                                row.max_attempts, ""), LEASE_LOST)
+            _finally_failed(
+                session,
+                ClaimedJob(row.id, row.kind, row.payload, row.attempts, row.max_attempts, ""),
+                LEASE_LOST,
+            )
     return len(rows)
 
 
@@ -236,14 +311,16 @@ def cancel(session: Session, job_id: int, *, by_token_id: int | None = None) -> 
     if job is None:
         return None
     if by_token_id is not None and job.owner_token_id != by_token_id:
-        raise NotYourJob(f"job {job_id} was asked for by another token; only that token or an "
-                         "admin may cancel it")
+        raise NotYourJob(
+            f"job {job_id} was asked for by another token; only that token or an admin may cancel it"
+        )
     if job.state == JobState.queued:
         job.state, job.error, job.finished_at = JobState.failed, CANCELLED, now_utc()
         job.cancel_requested = True
         session.flush()
-        _finally_failed(session, ClaimedJob(job.id, job.kind, job.payload, job.attempts,
-                                            job.max_attempts, ""), CANCELLED)
+        _finally_failed(
+            session, ClaimedJob(job.id, job.kind, job.payload, job.attempts, job.max_attempts, ""), CANCELLED
+        )
     elif job.state == JobState.running:
         job.cancel_requested = True
     session.flush()

@@ -9,6 +9,7 @@ A kind's final failure is not here: kinds.JobKind.on_failed, run by the queue.
     steps_for(name) -> Steps | None     the steps of a kind known to this process
     register(kind, steps)               add a kind and its steps (tests register theirs)
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -18,6 +19,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from pydantic import ValidationError
+from sqlalchemy import select
+from sqlalchemy.orm import Session
 
 from gaitlab.app.core.config import Settings
 from gaitlab.app.core.storage import Storage
@@ -42,11 +47,8 @@ from gaitlab.app.services.trials import trial_summary
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import fit_subject
 from gaitlab.pipeline.process import process_trial
-from pydantic import ValidationError
-from sqlalchemy import select
-from sqlalchemy.orm import Session
 
-Progress = Callable[..., None]       # progress(fraction in [0, 1], message=None)
+Progress = Callable[..., None]  # progress(fraction in [0, 1], message=None)
 
 
 class JobFailure(Exception):
@@ -76,8 +78,10 @@ class Steps:
         try:
             typed = self.kind.parse(payload)
         except ValidationError as error:
-            raise JobFailure(f"the job's payload is not a valid {self.kind.payload_type.__name__}"
-                             f" ({error.error_count()} errors: {error.errors()[0]['msg']})") from None
+            raise JobFailure(
+                f"the job's payload is not a valid {self.kind.payload_type.__name__}"
+                f" ({error.error_count()} errors: {error.errors()[0]['msg']})"
+            ) from None
         return self.prepare_fn(session, typed, ctx)
 
     def store(self, session: Session, job: ClaimedJob, value: dict) -> dict | None:
@@ -94,47 +98,69 @@ def _existing(session: Session, model: type, row_id: int, what: str):
 
 # --- process_trial -----------------------------------------------------------------------------
 
+
 def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict:
     trial = _existing(session, Trial, payload.trial_id, "trial")
     subject = session.get(Subject, trial.subject_id)
     static = None
     if trial.kind == "walk":
-        static = session.scalar(select(Trial).where(
-            Trial.subject_id == trial.subject_id, Trial.kind == "static")
-            .order_by(Trial.id.desc()).limit(1))
-    return {"path": str(ctx.storage.path_for(trial.sha256)), "sha256": trial.sha256,
-            "static_path": str(ctx.storage.path_for(static.sha256)) if static else None,
-            "static_sha256": static.sha256 if static else None,
-            "marker_map": (subject.document or {}).get("markers"),
-            "height_m": subject.height_m, "mass_kg": subject.mass_kg}
+        static = session.scalar(
+            select(Trial)
+            .where(Trial.subject_id == trial.subject_id, Trial.kind == "static")
+            .order_by(Trial.id.desc())
+            .limit(1)
+        )
+    return {
+        "path": str(ctx.storage.path_for(trial.sha256)),
+        "sha256": trial.sha256,
+        "static_path": str(ctx.storage.path_for(static.sha256)) if static else None,
+        "static_sha256": static.sha256 if static else None,
+        "marker_map": (subject.document or {}).get("markers"),
+        "height_m": subject.height_m,
+        "mass_kg": subject.mass_kg,
+    }
 
 
 def _compute_trial(data: dict, progress: Progress) -> dict:
     started = time.perf_counter()
-    height_m, mass_kg = data["height_m"], data["mass_kg"]          # the subject's
-    document = process_trial(Path(data["path"]), static_path=Path(data["static_path"])
-                             if data["static_path"] else None, marker_map=data["marker_map"],
-                             subject_height_mm=None if height_m is None else 1000.0 * height_m,
-                             subject_mass_kg=mass_kg)
-    return {"document": document.model_dump(mode="json"), "wall_s": time.perf_counter() - started,
-            "static_sha256": data["static_sha256"], "marker_map": data["marker_map"],
-            "height_m": height_m, "mass_kg": mass_kg}
+    height_m, mass_kg = data["height_m"], data["mass_kg"]  # the subject's
+    document = process_trial(
+        Path(data["path"]),
+        static_path=Path(data["static_path"]) if data["static_path"] else None,
+        marker_map=data["marker_map"],
+        subject_height_mm=None if height_m is None else 1000.0 * height_m,
+        subject_mass_kg=mass_kg,
+    )
+    return {
+        "document": document.model_dump(mode="json"),
+        "wall_s": time.perf_counter() - started,
+        "static_sha256": data["static_sha256"],
+        "marker_map": data["marker_map"],
+        "height_m": height_m,
+        "mass_kg": mass_kg,
+    }
 
 
 def _store_trial(session: Session, job: ClaimedJob, payload: TrialJob, value: dict) -> dict:
     trial = session.get(Trial, payload.trial_id)
     trial.state, trial.error, trial.result = TrialState.processed, None, value["document"]
     trial.summary = trial_summary(value["document"])
-    trial.provenance = {"code_version": code_version(), "job_id": job.id,
-                        "inputs": {"trial": trial.sha256, "static": value["static_sha256"]},
-                        "parameters": {"marker_map": value["marker_map"],
-                                       "height_m": value["height_m"],
-                                       "mass_kg": value["mass_kg"]},
-                        "timing": {"wall_s": value["wall_s"]}}
+    trial.provenance = {
+        "code_version": code_version(),
+        "job_id": job.id,
+        "inputs": {"trial": trial.sha256, "static": value["static_sha256"]},
+        "parameters": {
+            "marker_map": value["marker_map"],
+            "height_m": value["height_m"],
+            "mass_kg": value["mass_kg"],
+        },
+        "timing": {"wall_s": value["wall_s"]},
+    }
     return {"trial_id": trial.id}
 
 
 # --- fit ---------------------------------------------------------------------------------------
+
 
 def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict:
     subject = _existing(session, Subject, payload.subject_id, "subject")
@@ -145,38 +171,62 @@ def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict:
         raise JobFailure(str(error), retryable=True) from None
     except GaitlabError as error:
         raise JobFailure(str(error)) from None
-    return {"subject": fit_subject_of(subject), "trials": documents, "inputs": shas,
-            "model": payload.model, "seed": payload.seed}
+    return {
+        "subject": fit_subject_of(subject),
+        "trials": documents,
+        "inputs": shas,
+        "model": payload.model,
+        "seed": payload.seed,
+    }
 
 
 def _compute_fit(data: dict, progress: Progress) -> dict:
     started = time.perf_counter()
-    document = fit_subject(data["subject"], data["trials"], model=data["model"], seed=data["seed"],
-                           progress=progress)
-    return {"document": document.model_dump(by_alias=True, mode="json"),
-            "wall_s": time.perf_counter() - started,
-            "subject": data["subject"].model_dump(mode="json", exclude_none=True),
-            "inputs": data["inputs"], "model": data["model"], "seed": data["seed"]}
+    document = fit_subject(
+        data["subject"], data["trials"], model=data["model"], seed=data["seed"], progress=progress
+    )
+    return {
+        "document": document.model_dump(by_alias=True, mode="json"),
+        "wall_s": time.perf_counter() - started,
+        "subject": data["subject"].model_dump(mode="json", exclude_none=True),
+        "inputs": data["inputs"],
+        "model": data["model"],
+        "seed": data["seed"],
+    }
 
 
 def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict) -> dict:
     subject = value["subject"]
-    provenance = {"code_version": code_version(), "job_id": job.id, "inputs": value["inputs"],
-                  "parameters": {"model": value["model"], "seed": value["seed"],
-                                 "height_m": subject["height_m"], "mass_kg": subject["mass_kg"],
-                                 "segment_lengths_m": subject.get("segment_lengths_m"),
-                                 "trial_id": payload.trial_id},
-                  "solver": (value["document"] or {}).get("timing"),
-                  "timing": {"wall_s": value["wall_s"]}}
-    fit = Fit(subject_id=payload.subject_id, job_id=job.id, model=value["model"],
-              document=value["document"], summary=fit_metrics(value["document"]),
-              provenance=provenance)
+    provenance = {
+        "code_version": code_version(),
+        "job_id": job.id,
+        "inputs": value["inputs"],
+        "parameters": {
+            "model": value["model"],
+            "seed": value["seed"],
+            "height_m": subject["height_m"],
+            "mass_kg": subject["mass_kg"],
+            "segment_lengths_m": subject.get("segment_lengths_m"),
+            "trial_id": payload.trial_id,
+        },
+        "solver": (value["document"] or {}).get("timing"),
+        "timing": {"wall_s": value["wall_s"]},
+    }
+    fit = Fit(
+        subject_id=payload.subject_id,
+        job_id=job.id,
+        model=value["model"],
+        document=value["document"],
+        summary=fit_metrics(value["document"]),
+        provenance=provenance,
+    )
     session.add(fit)
     session.flush()
     return {"fit_id": fit.id}
 
 
 # --- reports -----------------------------------------------------------------------------------
+
 
 def _prepare_subject_report(session: Session, payload: SubjectReportJob, ctx: Context) -> dict:
     subject = _existing(session, Subject, payload.subject_id, "subject")
@@ -197,17 +247,23 @@ def report_digest(document: dict) -> str:
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 
-def _store_report(session: Session, job: ClaimedJob, payload: SubjectReportJob | CohortReportJob,
-                  value: dict) -> dict:
+def _store_report(
+    session: Session, job: ClaimedJob, payload: SubjectReportJob | CohortReportJob, value: dict
+) -> dict:
     """A snapshot, unless the newest one of this subject (or the cohort) is identical: then that
     one (N identical requests store one snapshot)."""
     kind = "subject" if isinstance(payload, SubjectReportJob) else "cohort"
     subject_id = getattr(payload, "subject_id", None)
     digest = report_digest(value)
-    newest = session.scalar(select(Report).where(Report.kind == kind,
-                                                 Report.subject_id.is_(None) if subject_id is None
-                                                 else Report.subject_id == subject_id)
-                            .order_by(Report.id.desc()).limit(1))
+    newest = session.scalar(
+        select(Report)
+        .where(
+            Report.kind == kind,
+            Report.subject_id.is_(None) if subject_id is None else Report.subject_id == subject_id,
+        )
+        .order_by(Report.id.desc())
+        .limit(1)
+    )
     if newest is not None and newest.digest == digest:
         return {"report_id": newest.id, "unchanged": True}
     report = Report(kind=kind, subject_id=subject_id, job_id=job.id, document=value, digest=digest)
@@ -218,18 +274,20 @@ def _store_report(session: Session, job: ClaimedJob, payload: SubjectReportJob |
 
 # --- regression --------------------------------------------------------------------------------
 
+
 def _prepare_regression(session: Session, payload: RegressionJob, ctx: Context) -> dict:
     regression = _existing(session, Regression, payload.regression_id, "regression")
-    return {"cases": regression_cases(session, ctx.storage, regression.selection),
-            "tolerance": regression.tolerance}
+    return {
+        "cases": regression_cases(session, ctx.storage, regression.selection),
+        "tolerance": regression.tolerance,
+    }
 
 
 def _compute_regression(data: dict, progress: Progress) -> dict:
     return run_cases(data["cases"], data["tolerance"], progress=progress)
 
 
-def _store_regression(session: Session, job: ClaimedJob, payload: RegressionJob,
-                      value: dict) -> dict:
+def _store_regression(session: Session, job: ClaimedJob, payload: RegressionJob, value: dict) -> dict:
     regression = session.get(Regression, payload.regression_id)
     regression.results, regression.passed = value["results"], value["passed"]
     return {"regression_id": regression.id, "passed": value["passed"]}

@@ -20,6 +20,7 @@ records a heartbeat row (table `workers`) so that GET /health can tell live work
 SIGTERM to a worker: stop claiming; a running job gets `shutdown_grace_s` to finish, else its
 child is killed and the job released (queued again, the attempt not counted).
 """
+
 from __future__ import annotations
 
 import errno
@@ -34,6 +35,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from sqlalchemy import delete
+from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
+
 from gaitlab.app.core.config import Settings
 from gaitlab.app.core.security import scrub_paths
 from gaitlab.app.core.storage import storage_for
@@ -43,8 +47,6 @@ from gaitlab.app.jobs import queue
 from gaitlab.app.jobs.steps import Context, JobFailure, steps_for  # and so the pipeline: children fork warm
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.isolation import IsolatedFailure, die_with_parent, run_isolated
-from sqlalchemy import delete
-from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
 
 log = logging.getLogger("gaitlab.worker")
 SHUTDOWN_GRACE_S = float(os.environ.get("GAITLAB_SHUTDOWN_GRACE_S", "10"))
@@ -56,7 +58,8 @@ def is_outage(error: BaseException) -> str | None:
     """'database' / 'disk' when `error` is the database being unreachable or the disk being
     full (wait and retry), else None (a bug: let it raise)."""
     if isinstance(error, (OperationalError, InterfaceError)) or (
-            isinstance(error, DBAPIError) and error.connection_invalidated):
+        isinstance(error, DBAPIError) and error.connection_invalidated
+    ):
         return "database"
     if isinstance(error, OSError) and error.errno in DISK_ERRNOS:
         return "disk"
@@ -66,7 +69,7 @@ def is_outage(error: BaseException) -> str | None:
 def disk_free_ok(settings: Settings) -> tuple[bool, int]:
     """(enough free space, free bytes) on the data directory's file system."""
     folder = Path(settings.data_dir).resolve()
-    while not folder.exists() and folder != folder.parent:      # not created yet: its disk
+    while not folder.exists() and folder != folder.parent:  # not created yet: its disk
         folder = folder.parent
     free = shutil.disk_usage(folder).free
     return free >= settings.min_free_mb * 1024 * 1024, free
@@ -78,23 +81,31 @@ class Outcome:
     value: dict | None = None
     reason: str = ""
     retryable: bool = True
-    released: bool = False      # shutting down: give the job back
+    released: bool = False  # shutting down: give the job back
 
 
 def _isolated_failure(failure: IsolatedFailure, settings: Settings) -> Outcome:
     """The attempt's outcome when its child gave no result."""
     if failure.kind == "timeout":
-        return Outcome(False, reason=f"the job took longer than its time limit of "
-                       f"{settings.job_time_limit_s:g} s (GAITLAB_JOB_TIME_LIMIT_S)", retryable=False)
+        return Outcome(
+            False,
+            reason=f"the job took longer than its time limit of "
+            f"{settings.job_time_limit_s:g} s (GAITLAB_JOB_TIME_LIMIT_S)",
+            retryable=False,
+        )
     if failure.kind == "memory":
-        return Outcome(False, reason=f"the job ran out of memory (limit {settings.job_memory_mb} MB, "
-                       "GAITLAB_JOB_MEMORY_MB)", retryable=False)
+        return Outcome(
+            False,
+            reason=f"the job ran out of memory (limit {settings.job_memory_mb} MB, GAITLAB_JOB_MEMORY_MB)",
+            retryable=False,
+        )
     if failure.kind == "crash":
         name = failure.signal_name
         hint = " (possibly the memory limit)" if name in ("SIGKILL", "SIGSEGV") else ""
         what = f"killed by {name}{hint}" if name else str(failure)
-        return Outcome(False, reason=f"the job's process was {what}: a crash inside the pipeline "
-                                     "or a native library")
+        return Outcome(
+            False, reason=f"the job's process was {what}: a crash inside the pipeline or a native library"
+        )
     log.error("job failed with a bug:\n%s", failure.traceback)
     return Outcome(False, reason=f"internal error ({failure})")
 
@@ -148,7 +159,7 @@ class Worker:
         self.worker_id = worker_id or f"{socket.gethostname()}:{os.getpid()}"
         self._stop = threading.Event()
         self._last_beat = 0.0
-        self._outages = 0           # consecutive outage waits (database or disk)
+        self._outages = 0  # consecutive outage waits (database or disk)
         self.db: Database | None = None
         self.ctx: Context | None = None
 
@@ -183,7 +194,7 @@ class Worker:
         try:
             while (until_idle or not self.stopping) and (max_jobs is None or done < max_jobs):
                 step = self._step()
-                if step is None:        # nothing runnable (or an outage wait)
+                if step is None:  # nothing runnable (or an outage wait)
                     if until_idle:
                         break
                     continue
@@ -198,8 +209,9 @@ class Worker:
         try:
             self.beat("idle")
             if not disk_free_ok(self.settings)[0]:
-                raise OSError(errno.ENOSPC, f"less than {self.settings.min_free_mb:g} MB free "
-                                            "(GAITLAB_MIN_FREE_MB)")
+                raise OSError(
+                    errno.ENOSPC, f"less than {self.settings.min_free_mb:g} MB free (GAITLAB_MIN_FREE_MB)"
+                )
             job = self._next_job()
             if job is None:
                 self._recovered()
@@ -218,8 +230,12 @@ class Worker:
     def _wait_out(self, what: str, error: BaseException) -> None:
         delay = min(OUTAGE_BACKOFF_MAX_S, self.settings.poll_s * 2 ** (self._outages + 1))
         if self._outages == 0:
-            log.error("worker %s: %s unavailable (%s); waiting and retrying with backoff",
-                      self.worker_id, what, str(error).splitlines()[0][:300])
+            log.error(
+                "worker %s: %s unavailable (%s); waiting and retrying with backoff",
+                self.worker_id,
+                what,
+                str(error).splitlines()[0][:300],
+            )
         self._outages += 1
         if what == "disk":
             try:
@@ -238,8 +254,7 @@ class Worker:
         with self.db.write() as session:
             queue.reap_expired(session, base_backoff_s=self.settings.backoff_s)
         with self.db.write() as session:
-            return queue.claim(session, self.worker_id, self.settings.lease_s,
-                               postgres=not self.db.sqlite)
+            return queue.claim(session, self.worker_id, self.settings.lease_s, postgres=not self.db.sqlite)
 
     # --- heartbeat row (for /health) ----------------------------------------------------------
     def beat(self, state: str, *, force: bool = False) -> None:
@@ -262,7 +277,7 @@ class Worker:
         try:
             with self.db.write() as session:
                 session.execute(delete(WorkerBeat).where(WorkerBeat.worker_id == self.worker_id))
-        except Exception as error:      # the database is down as we stop: the row goes stale
+        except Exception as error:  # the database is down as we stop: the row goes stale
             if is_outage(error) is None:
                 raise
 
@@ -287,15 +302,21 @@ class Worker:
         time limits, death with the worker), heartbeating the lease meanwhile; the child is killed
         on a lost lease, a cancel, or a shutdown past the grace period."""
         steps = steps_for(job.kind)
-        policy = steps.kind.policy          # the kind's own limits, else the settings'
+        policy = steps.kind.policy  # the kind's own limits, else the settings'
         time_limit_s, memory_mb = policy.time_limit(self.settings), policy.memory(self.settings)
         watch = _Watch(self, job)
         try:
-            value = run_isolated(lambda arg, progress: steps.compute(arg, lambda f, *_: progress(f)),
-                                 data, timeout_s=time_limit_s, memory_bytes=memory_mb * 1024 * 1024,
-                                 passthrough=(JobFailure, GaitlabError), on_progress=watch.progress,
-                                 watch=watch, poll_s=min(self.settings.heartbeat_s, 0.2),
-                                 quiet=False)
+            value = run_isolated(
+                lambda arg, progress: steps.compute(arg, lambda f, *_: progress(f)),
+                data,
+                timeout_s=time_limit_s,
+                memory_bytes=memory_mb * 1024 * 1024,
+                passthrough=(JobFailure, GaitlabError),
+                on_progress=watch.progress,
+                watch=watch,
+                poll_s=min(self.settings.heartbeat_s, 0.2),
+                quiet=False,
+            )
         except _Stopped as stopped:
             return stopped.outcome
         except JobFailure as error:
@@ -303,8 +324,9 @@ class Worker:
         except GaitlabError as error:
             return Outcome(False, reason=str(error), retryable=False)
         except IsolatedFailure as failure:
-            return _isolated_failure(failure, self.settings.with_overrides(
-                job_time_limit_s=time_limit_s, job_memory_mb=memory_mb))
+            return _isolated_failure(
+                failure, self.settings.with_overrides(job_time_limit_s=time_limit_s, job_memory_mb=memory_mb)
+            )
         return Outcome(True, value=value)
 
     def record(self, job: queue.ClaimedJob, outcome: Outcome) -> None:
@@ -326,12 +348,18 @@ class Worker:
             return
         reason = scrub_paths(outcome.reason)
         with self.db.write() as session:
-            queue.fail_attempt(session, job, reason, base_backoff_s=self.settings.backoff_s,
-                               retryable=outcome.retryable)
+            queue.fail_attempt(
+                session, job, reason, base_backoff_s=self.settings.backoff_s, retryable=outcome.retryable
+            )
 
 
-def run_worker(settings: Settings, worker_id: str | None = None, *, max_jobs: int | None = None,
-               install_signals: bool = True) -> int:
+def run_worker(
+    settings: Settings,
+    worker_id: str | None = None,
+    *,
+    max_jobs: int | None = None,
+    install_signals: bool = True,
+) -> int:
     """One worker's loop until SIGTERM/SIGINT (or `max_jobs` jobs). Returns jobs run."""
     worker = Worker(settings, worker_id)
     if install_signals:
@@ -349,7 +377,7 @@ def restart_delay_s(failures: int) -> float:
     return 0.0 if failures <= 0 else min(OUTAGE_BACKOFF_MAX_S, 0.5 * 2 ** (failures - 1))
 
 
-HEALTHY_RUN_S = 60.0       # a process that lived this long resets its restart backoff
+HEALTHY_RUN_S = 60.0  # a process that lived this long resets its restart backoff
 
 
 @dataclass
@@ -375,8 +403,13 @@ def supervise(settings: Settings, concurrency: int) -> int:
                 lived = now - slot.started
                 slot.failures = 0 if lived >= HEALTHY_RUN_S else slot.failures + 1
                 slot.restart_at = now + restart_delay_s(slot.failures)
-                log.warning("worker %d exited with %s after %.1f s; restarting it in %.1f s",
-                            number, slot.proc.exitcode, lived, slot.restart_at - now)
+                log.warning(
+                    "worker %d exited with %s after %.1f s; restarting it in %.1f s",
+                    number,
+                    slot.proc.exitcode,
+                    lived,
+                    slot.restart_at - now,
+                )
                 slot.proc = None
             if slot.proc is None and now >= slot.restart_at:
                 slot.proc = ctx.Process(target=_worker_entry, args=(settings, f"{host}:w{number}"))
@@ -398,6 +431,6 @@ def _stop_all(procs: list[mp.Process]) -> None:
 
 
 def _worker_entry(settings: Settings, name: str) -> None:
-    die_with_parent(signal.SIGTERM)     # a clean stop if the supervisor dies without stopping us
+    die_with_parent(signal.SIGTERM)  # a clean stop if the supervisor dies without stopping us
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     run_worker(settings, f"{name}:{os.getpid()}")

@@ -5,6 +5,7 @@
 `gaitlab.app.services.visits.file_date` runs it at upload (this module imports only ezc3d and
 numpy, so the child starts in about half a second); its memory is limited by the child itself.
 """
+
 from __future__ import annotations
 
 import re
@@ -17,11 +18,18 @@ import ezc3d
 import numpy as np
 
 # Where C3D writers keep the recording date (group, parameter); the first readable one wins.
-DATE_PARAMETERS = (("TRIAL", "DATE"), ("SUBJECTS", "DATE"), ("PROCESSING", "DATE"),
-                   ("MANUFACTURER", "DATE"), ("EVENT_CONTEXT", "DATE"))
-_DATE_TEXT = (re.compile(r"(?P<y>\d{4})[-/.,\s]+(?P<m>\d{1,2})[-/.,\s]+(?P<d>\d{1,2})"),
-              re.compile(r"(?P<d>\d{1,2})[-/.](?P<m>\d{1,2})[-/.](?P<y>\d{4})"))
-DATE_READ_MEMORY_BYTES = 2 << 30     # the child's address space: interpreter + ezc3d + the whole file
+DATE_PARAMETERS = (
+    ("TRIAL", "DATE"),
+    ("SUBJECTS", "DATE"),
+    ("PROCESSING", "DATE"),
+    ("MANUFACTURER", "DATE"),
+    ("EVENT_CONTEXT", "DATE"),
+)
+_DATE_TEXT = (
+    re.compile(r"(?P<y>\d{4})[-/.,\s]+(?P<m>\d{1,2})[-/.,\s]+(?P<d>\d{1,2})"),
+    re.compile(r"(?P<d>\d{1,2})[-/.](?P<m>\d{1,2})[-/.](?P<y>\d{4})"),
+)
+DATE_READ_MEMORY_BYTES = 2 << 30  # the child's address space: interpreter + ezc3d + the whole file
 
 
 def c3d_date(path: str) -> date | None:

@@ -12,16 +12,18 @@ was stored. (Files of trials an admin deleted are kept on purpose: their `deleti
 them; they are not orphans.) It is removed only once older than ORPHAN_AGE_S, because an
 upload in flight stores its file a moment before its row is committed.
 """
+
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
 
+from sqlalchemy import select
+
 from gaitlab.app.core.config import Settings
 from gaitlab.app.core.storage import Storage, storage_for
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Job, JobState, Trial, TrialState
-from sqlalchemy import select
 
 ORPHAN_AGE_S = 3600.0
 
@@ -39,22 +41,33 @@ class Report:
     trials: int = 0
     files: int = 0
     rehashed: int = 0
-    missing: list[dict] = field(default_factory=list)        # a trial without its file
-    corrupt: list[dict] = field(default_factory=list)        # content no longer matches sha256
-    orphans: list[str] = field(default_factory=list)         # a file without a trial
+    missing: list[dict] = field(default_factory=list)  # a trial without its file
+    corrupt: list[dict] = field(default_factory=list)  # content no longer matches sha256
+    orphans: list[str] = field(default_factory=list)  # a file without a trial
     orphans_removed: list[str] = field(default_factory=list)
     state_mismatches: list[dict] = field(default_factory=list)
 
     @property
     def clean(self) -> bool:
-        return not (self.missing or self.corrupt or self.state_mismatches
-                    or set(self.orphans) - set(self.orphans_removed))
+        return not (
+            self.missing
+            or self.corrupt
+            or self.state_mismatches
+            or set(self.orphans) - set(self.orphans_removed)
+        )
 
     def as_dict(self) -> dict:
-        return {"clean": self.clean, "trials": self.trials, "files": self.files,
-                "rehashed": self.rehashed, "missing": self.missing, "corrupt": self.corrupt,
-                "orphans": self.orphans, "orphans_removed": self.orphans_removed,
-                "state_mismatches": self.state_mismatches}
+        return {
+            "clean": self.clean,
+            "trials": self.trials,
+            "files": self.files,
+            "rehashed": self.rehashed,
+            "missing": self.missing,
+            "corrupt": self.corrupt,
+            "orphans": self.orphans,
+            "orphans_removed": self.orphans_removed,
+            "state_mismatches": self.state_mismatches,
+        }
 
 
 def _trial_hashes(db: Database) -> dict[str, int]:
@@ -73,11 +86,9 @@ def _deleted_hashes(db: Database) -> set[str]:
     return kept
 
 
-def _old_orphans(storage: Storage, known: dict[str, int] | set[str],
-                 min_age_s: float) -> list[str]:
+def _old_orphans(storage: Storage, known: dict[str, int] | set[str], min_age_s: float) -> list[str]:
     now = time.time()
-    return [sha for sha, mtime in storage.stored_hashes()
-            if sha not in known and now - mtime >= min_age_s]
+    return [sha for sha, mtime in storage.stored_hashes() if sha not in known and now - mtime >= min_age_s]
 
 
 def startup_sweep(settings: Settings, db: Database) -> Sweep:
@@ -91,8 +102,14 @@ def startup_sweep(settings: Settings, db: Database) -> Sweep:
     return sweep
 
 
-def check(settings: Settings, db: Database, *, rehash: bool = True, remove_orphans: bool = False,
-          orphan_age_s: float = ORPHAN_AGE_S) -> Report:
+def check(
+    settings: Settings,
+    db: Database,
+    *,
+    rehash: bool = True,
+    remove_orphans: bool = False,
+    orphan_age_s: float = ORPHAN_AGE_S,
+) -> Report:
     """Re-hash every stored file a trial refers to and report what does not add up."""
     storage = storage_for(settings)
     known = _trial_hashes(db)
@@ -123,13 +140,15 @@ def _state_mismatches(db: Database) -> list[dict]:
     processed without a result: states that would lie on the pages."""
     out = []
     with db.read() as session:
-        rows = session.execute(select(Trial.id, Trial.state, Trial.result.is_(None), Job.state)
-                               .join(Job, Job.id == Trial.job_id, isouter=True)).all()
+        rows = session.execute(
+            select(Trial.id, Trial.state, Trial.result.is_(None), Job.state).join(
+                Job, Job.id == Trial.job_id, isouter=True
+            )
+        ).all()
     for trial_id, state, no_result, job_state in rows:
         finished = job_state in (JobState.succeeded, JobState.failed)
         if state in (TrialState.queued, TrialState.running) and finished:
-            out.append({"trial_id": trial_id, "trial_state": state.value,
-                        "job_state": job_state.value})
+            out.append({"trial_id": trial_id, "trial_state": state.value, "job_state": job_state.value})
         elif state is TrialState.processed and no_result:
             out.append({"trial_id": trial_id, "trial_state": state.value, "problem": "no result"})
     return out

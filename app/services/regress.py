@@ -10,6 +10,7 @@ with (abs, rel) from the tolerance document:
 (`metrics` keys are shell-style patterns; the longest matching pattern wins). A metric missing from
 the new fit fails; NaN equals NaN. A fit that cannot be re-run fails with the reason.
 """
+
 from __future__ import annotations
 
 import fnmatch
@@ -21,8 +22,8 @@ from xml.sax.saxutils import quoteattr
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from gaitlab.app.db.models import Fit, Subject
 from gaitlab.app.core.storage import Storage
+from gaitlab.app.db.models import Fit, Subject
 from gaitlab.pipeline.documents.fit import subject_document
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -48,6 +49,7 @@ def flatten_metrics(fit_document: dict) -> dict[str, float | None]:
             flat[prefix] = float(value)
         elif value is None:
             flat[prefix] = None
+
     for group in METRIC_GROUPS:
         if group in fit_document:
             walk(group, fit_document[group])
@@ -59,14 +61,21 @@ def check_tolerance(tolerance: dict | None) -> dict:
     tolerance = tolerance or DEFAULT_TOLERANCE
     if not isinstance(tolerance, dict) or set(tolerance) - {"default", "metrics"}:
         raise GaitlabError("a tolerance document has the keys 'default' and 'metrics' only")
-    rules = [tolerance.get("default", DEFAULT_TOLERANCE["default"]),
-             *(tolerance.get("metrics") or {}).values()]
+    rules = [
+        tolerance.get("default", DEFAULT_TOLERANCE["default"]),
+        *(tolerance.get("metrics") or {}).values(),
+    ]
     for rule in rules:
-        if not isinstance(rule, dict) or set(rule) - {"abs", "rel"} or not all(
-                isinstance(v, (int, float)) and v >= 0 for v in rule.values()):
+        if (
+            not isinstance(rule, dict)
+            or set(rule) - {"abs", "rel"}
+            or not all(isinstance(v, (int, float)) and v >= 0 for v in rule.values())
+        ):
             raise GaitlabError(f"tolerance rule {rule!r}: give 'abs' and/or 'rel' as numbers ≥ 0")
-    return {"default": tolerance.get("default", DEFAULT_TOLERANCE["default"]),
-            "metrics": dict(tolerance.get("metrics") or {})}
+    return {
+        "default": tolerance.get("default", DEFAULT_TOLERANCE["default"]),
+        "metrics": dict(tolerance.get("metrics") or {}),
+    }
 
 
 def rule_for(name: str, tolerance: dict) -> dict:
@@ -91,8 +100,17 @@ def compare(stored: dict, new: dict, tolerance: dict) -> list[dict]:
         else:
             diff = abs(value - old)
             passed = diff <= limit_abs + limit_rel * abs(old)
-        rows.append({"name": name, "stored": old, "new": value, "diff": diff, "abs": limit_abs,
-                     "rel": limit_rel, "passed": bool(passed)})
+        rows.append(
+            {
+                "name": name,
+                "stored": old,
+                "new": value,
+                "diff": diff,
+                "abs": limit_abs,
+                "rel": limit_rel,
+                "passed": bool(passed),
+            }
+        )
     return rows
 
 
@@ -101,9 +119,13 @@ def _subject_for_refit(session: Session, storage: Storage, fit: Fit) -> dict:
     subject = session.get(Subject, fit.subject_id)
     params = fit.provenance.get("parameters", {})
     inputs = fit.provenance.get("inputs", {})
-    doc = {"schema": "gaitlab.subject.v1", "id": subject.code,
-           "height_m": params.get("height_m", subject.height_m),
-           "mass_kg": params.get("mass_kg", subject.mass_kg), "trials": []}
+    doc = {
+        "schema": "gaitlab.subject.v1",
+        "id": subject.code,
+        "height_m": params.get("height_m", subject.height_m),
+        "mass_kg": params.get("mass_kg", subject.mass_kg),
+        "trials": [],
+    }
     if params.get("segment_lengths_m"):
         doc["segment_lengths_m"] = params["segment_lengths_m"]
     if (subject.document or {}).get("markers"):
@@ -127,17 +149,23 @@ def select_fits(session: Session, selection: dict) -> list[Fit]:
         query = query.where(Fit.model == selection["model"])
     if selection.get("subject_id"):
         query = query.join(Subject, Subject.id == Fit.subject_id).where(
-            Subject.code == selection["subject_id"])
+            Subject.code == selection["subject_id"]
+        )
     return list(session.scalars(query))
 
 
 def regression_cases(session: Session, storage: Storage, selection: dict) -> list[dict]:
     cases = []
     for fit in select_fits(session, selection):
-        cases.append({"fit_id": fit.id, "model": fit.model,
-                      "seed": fit.provenance.get("parameters", {}).get("seed", 0),
-                      "subject": _subject_for_refit(session, storage, fit),
-                      "stored": flatten_metrics(fit.document or {})})
+        cases.append(
+            {
+                "fit_id": fit.id,
+                "model": fit.model,
+                "seed": fit.provenance.get("parameters", {}).get("seed", 0),
+                "subject": _subject_for_refit(session, storage, fit),
+                "stored": flatten_metrics(fit.document or {}),
+            }
+        )
     return cases
 
 
@@ -155,18 +183,35 @@ def refit_with_pipeline(case: dict) -> dict:
 def no_match_result(selection: dict | None) -> dict:
     """The failing result of a selection that matches no stored fit: a regression run that checks
     nothing must not pass (in CI that would be a false green)."""
-    described = "the selection" if selection is None else ", ".join(
-        f"{k}={v}" for k, v in sorted(selection.items())) or "all stored fits"
-    return {"fit_id": None, "model": (selection or {}).get("model"), "passed": False,
-            "name": f"selection: {described}", "wall_s": 0.0, "metrics": [], "failed_metrics": [],
-            "error": ("there is no stored fit to re-run" if selection == {} else
-                      f"no stored fit matches {described}") + "; check the subject code "
-                     "and model, or store a fit first (POST /subjects/{id}/fits)"}
+    described = (
+        "the selection"
+        if selection is None
+        else ", ".join(f"{k}={v}" for k, v in sorted(selection.items())) or "all stored fits"
+    )
+    return {
+        "fit_id": None,
+        "model": (selection or {}).get("model"),
+        "passed": False,
+        "name": f"selection: {described}",
+        "wall_s": 0.0,
+        "metrics": [],
+        "failed_metrics": [],
+        "error": (
+            "there is no stored fit to re-run" if selection == {} else f"no stored fit matches {described}"
+        )
+        + "; check the subject code "
+        "and model, or store a fit first (POST /subjects/{id}/fits)",
+    }
 
 
-def run_cases(cases: list[dict], tolerance: dict | None, *,
-              progress: Callable[[float], None] | None = None,
-              refit: Callable[[dict], dict] | None = None, selection: dict | None = None) -> dict:
+def run_cases(
+    cases: list[dict],
+    tolerance: dict | None,
+    *,
+    progress: Callable[[float], None] | None = None,
+    refit: Callable[[dict], dict] | None = None,
+    selection: dict | None = None,
+) -> dict:
     """Re-run each case (default: `refit_with_pipeline`) and compare:
     {"results": [per fit], "passed": all passed}. No case at all is one failing result
     (`no_match_result`), never an empty pass."""
@@ -181,15 +226,24 @@ def run_cases(cases: list[dict], tolerance: dict | None, *,
             new = flatten_metrics(refit(case))
             rows = compare(case["stored"], new, tolerance)
             error = None
-        except Exception as exc:     # one fit that cannot be re-run fails that case only
-            rows, error = [], f"{type(exc).__name__}: {exc}" if not isinstance(
-                exc, GaitlabError) else str(exc)
+        except Exception as exc:  # one fit that cannot be re-run fails that case only
+            rows, error = (
+                [],
+                f"{type(exc).__name__}: {exc}" if not isinstance(exc, GaitlabError) else str(exc),
+            )
         passed = error is None and all(r["passed"] for r in rows)
-        results.append({"fit_id": case["fit_id"], "model": case["model"], "passed": passed,
-                        "name": f"fit {case['fit_id']} ({case['model']})",
-                        "error": error, "wall_s": time.perf_counter() - started,
-                        "failed_metrics": [r["name"] for r in rows if not r["passed"]],
-                        "metrics": rows})
+        results.append(
+            {
+                "fit_id": case["fit_id"],
+                "model": case["model"],
+                "passed": passed,
+                "name": f"fit {case['fit_id']} ({case['model']})",
+                "error": error,
+                "wall_s": time.perf_counter() - started,
+                "failed_metrics": [r["name"] for r in rows if not r["passed"]],
+                "metrics": rows,
+            }
+        )
         if progress:
             progress((index + 1) / len(cases))
     return {"results": results, "passed": all(r["passed"] for r in results)}
@@ -198,17 +252,22 @@ def run_cases(cases: list[dict], tolerance: dict | None, *,
 def junit_xml(results: list[dict], suite: str = "gaitlab.regress") -> str:
     """JUnit XML: one test case per fit; a failure lists the metrics out of tolerance."""
     failures = sum(not r["passed"] for r in results)
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f'<testsuite name={quoteattr(suite)} tests="{len(results)}" failures="{failures}">']
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<testsuite name={quoteattr(suite)} tests="{len(results)}" failures="{failures}">',
+    ]
     for r in results:
         name = quoteattr(result_name(r))
-        lines.append(f'  <testcase classname={quoteattr(suite)} name={name} '
-                     f'time="{r.get("wall_s", 0.0):.3f}">')
+        lines.append(
+            f'  <testcase classname={quoteattr(suite)} name={name} time="{r.get("wall_s", 0.0):.3f}">'
+        )
         if not r["passed"]:
             bad = [m for m in r["metrics"] if not m["passed"]]
             message = r["error"] or f"{len(bad)} metric(s) out of tolerance"
-            body = "\n".join(f"{m['name']}: stored {m['stored']} new {m['new']} "
-                             f"(abs {m['abs']}, rel {m['rel']})" for m in bad)
+            body = "\n".join(
+                f"{m['name']}: stored {m['stored']} new {m['new']} (abs {m['abs']}, rel {m['rel']})"
+                for m in bad
+            )
             lines.append(f"    <failure message={quoteattr(message)}>{_escape(body)}</failure>")
         lines.append("  </testcase>")
     lines.append("</testsuite>")

@@ -10,6 +10,7 @@ A subject's report is, for now, the subject, its trials' states and processing s
 fits' `rms`, `discontinuities` and `summary` (the thesis's Table 6.1 quantities). The cohort
 report adds `gaitlab.pipeline.fit.cohort.cohort_report`'s Tables 6.1, 6.2, 6.3 and 6.5.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -21,13 +22,13 @@ from sqlalchemy import select, text
 from sqlalchemy.orm import Session
 
 from gaitlab.app.core.cache import LruCache
-from gaitlab.app.db.models import Fit, Subject, iso_utc
 from gaitlab.app.core.text import safe_json as json_safe
+from gaitlab.app.core.version import code_version
+from gaitlab.app.db.models import Fit, Subject, iso_utc
 from gaitlab.app.services.fits import fit_metrics, subject_fits
 from gaitlab.app.services.subjects import CODE_PATTERN, get_subject, no_subject, subject_trials, subject_view
 from gaitlab.app.services.trials import trial_summary, trial_view
 from gaitlab.app.services.visits import list_visits, visit_trial_counts, visit_view
-from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.documents.fit import FitDocument
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -48,9 +49,13 @@ def subject_report(session: Session, subject_code: str) -> dict:
         view["summary"] = trial.summary if trial.summary is not None else trial_summary(trial.result)
         trials.append(view)
     counts = visit_trial_counts(session, subject)
-    report = {"schema": "gaitlab.report.subject.v1", "subject": subject_view(subject),
-              "visits": [visit_view(v, counts.get(v.id, 0)) for v in list_visits(session, subject)],
-              "trials": trials, "fits": [_fit_summary(f) for f in subject_fits(session, subject, with_document=False)]}
+    report = {
+        "schema": "gaitlab.report.subject.v1",
+        "subject": subject_view(subject),
+        "visits": [visit_view(v, counts.get(v.id, 0)) for v in list_visits(session, subject)],
+        "trials": trials,
+        "fits": [_fit_summary(f) for f in subject_fits(session, subject, with_document=False)],
+    }
     return report
 
 
@@ -79,8 +84,11 @@ def subject_report_version(session: Session, subject_code: str) -> str:
     processing job's state and error, the visits, the fits' ids and times, and the code version: equal versions mean
     equal reports (read the version and the report in one `Database.snapshot()`). NotFound when
     there is no such subject."""
-    rows = session.execute(_VERSION_SQL, {"code": subject_code}).all() \
-        if CODE_PATTERN.match(subject_code) else []
+    rows = (
+        session.execute(_VERSION_SQL, {"code": subject_code}).all()
+        if CODE_PATTERN.match(subject_code)
+        else []
+    )
     if not rows:
         raise no_subject(subject_code)
     return hashlib.sha256(repr((code_version(), [tuple(r) for r in rows])).encode()).hexdigest()[:32]
@@ -89,8 +97,9 @@ def subject_report_version(session: Session, subject_code: str) -> str:
 ReportCache = LruCache[tuple[str, bytes]]
 
 
-def subject_report_json(session: Session, subject_code: str, cache: ReportCache,
-                        unless: Container[str] = ()) -> tuple[str, bytes | None]:
+def subject_report_json(
+    session: Session, subject_code: str, cache: ReportCache, unless: Container[str] = ()
+) -> tuple[str, bytes | None]:
     """(version, the JSON report as bytes) of a subject, from `cache` when the version stored
     there is current; the bytes are None when the version is in `unless` (the caller has that
     one). `session` must be a `Database.snapshot()`."""
@@ -114,17 +123,35 @@ def cohort_report(session: Session) -> dict:
     for subject in session.scalars(select(Subject).order_by(Subject.id)):
         fits = subject_fits(session, subject, with_document=False)
         latest = _fit_summary(fits[-1]) if fits else {}
-        rows.append({"subject_id": subject.code, "fit_id": latest.get("fit_id"),
-                     "model": latest.get("model"), "summary": latest.get("summary")})
+        rows.append(
+            {
+                "subject_id": subject.code,
+                "fit_id": latest.get("fit_id"),
+                "model": latest.get("model"),
+                "summary": latest.get("summary"),
+            }
+        )
         if fits:
-            entries.append({"fit": fits[-1].document, "height_m": subject.height_m,
-                            "mass_kg": subject.mass_kg, "subject_id": subject.code})
+            entries.append(
+                {
+                    "fit": fits[-1].document,
+                    "height_m": subject.height_m,
+                    "mass_kg": subject.mass_kg,
+                    "subject_id": subject.code,
+                }
+            )
     cohort = {}
     for key in SUMMARY_KEYS:
-        values = [r["summary"][key] for r in rows
-                  if isinstance(r["summary"], dict) and isinstance(r["summary"].get(key), (int, float))]
-        cohort[key] = {"n": len(values), "mean": statistics.fmean(values) if values else None,
-                       "sd": statistics.stdev(values) if len(values) > 1 else None}
+        values = [
+            r["summary"][key]
+            for r in rows
+            if isinstance(r["summary"], dict) and isinstance(r["summary"].get(key), (int, float))
+        ]
+        cohort[key] = {
+            "n": len(values),
+            "mean": statistics.fmean(values) if values else None,
+            "sd": statistics.stdev(values) if len(values) > 1 else None,
+        }
     report = {"schema": "gaitlab.report.cohort.v1", "subjects": rows, "cohort": cohort}
     report.update(_pipeline_tables(entries))
     return report
@@ -138,7 +165,15 @@ def _pipeline_tables(entries: list[dict]) -> dict:
     if not entries:
         return {"tables": None, "tables_error": "no subject has a fit yet"}
     try:
-        return {"tables": json_safe(tables([CohortEntry(FitDocument.model_validate(e["fit"]), e["height_m"],
-                                                        e["mass_kg"]) for e in entries]))}
+        return {
+            "tables": json_safe(
+                tables(
+                    [
+                        CohortEntry(FitDocument.model_validate(e["fit"]), e["height_m"], e["mass_kg"])
+                        for e in entries
+                    ]
+                )
+            )
+        }
     except GaitlabError as error:
         return {"tables": None, "tables_error": str(error)}

@@ -13,6 +13,7 @@ else the subject's latest visit; else a new visit dated the day of the upload.
 A delete keeps its trail: the `deletions` row (who, when, what, each stored file's sha256) and the
 audit log line; the files themselves stay in the content store.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -25,11 +26,11 @@ from typing import Any
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
+from gaitlab.app.core.errors import BadRequest, Conflict, NotFound
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
-from gaitlab.app.core.errors import BadRequest, Conflict, NotFound
 from gaitlab.app.services.subjects import get_subject
 
 LABEL_MAX, NOTES_MAX = 120, 4000
@@ -57,8 +58,12 @@ def _clean(fields: VisitFields) -> dict[str, Any]:
 
 def create_visit(session: Session, subject: Subject, fields: VisitFields) -> Visit:
     values = _clean(fields)
-    visit = Visit(subject_id=subject.id, visit_date=values.get("visit_date", _today()),
-                  label=values.get("label", ""), notes=values.get("notes", ""))
+    visit = Visit(
+        subject_id=subject.id,
+        visit_date=values.get("visit_date", _today()),
+        label=values.get("label", ""),
+        notes=values.get("notes", ""),
+    )
     session.add(visit)
     session.flush()
     return visit
@@ -66,15 +71,20 @@ def create_visit(session: Session, subject: Subject, fields: VisitFields) -> Vis
 
 def list_visits(session: Session, subject: Subject) -> list[Visit]:
     """The subject's visits, oldest first (by date, then by creation)."""
-    return list(session.scalars(select(Visit).where(Visit.subject_id == subject.id)
-                                .order_by(Visit.visit_date, Visit.id)))
+    return list(
+        session.scalars(
+            select(Visit).where(Visit.subject_id == subject.id).order_by(Visit.visit_date, Visit.id)
+        )
+    )
 
 
 def get_visit(session: Session, subject: Subject, visit_id: int) -> Visit:
     visit = session.get(Visit, visit_id)
     if visit is None or visit.subject_id != subject.id:
-        raise NotFound(f"subject {subject.code!r} has no visit {visit_id}; "
-                       f"GET /subjects/{subject.code}/visits lists them")
+        raise NotFound(
+            f"subject {subject.code!r} has no visit {visit_id}; "
+            f"GET /subjects/{subject.code}/visits lists them"
+        )
     return visit
 
 
@@ -86,14 +96,21 @@ def update_visit(session: Session, visit: Visit, fields: VisitFields) -> Visit:
 
 
 def visit_trial_counts(session: Session, subject: Subject) -> dict[int | None, int]:
-    rows = session.execute(select(Trial.visit_id, func.count()).where(Trial.subject_id == subject.id)
-                           .group_by(Trial.visit_id)).all()
+    rows = session.execute(
+        select(Trial.visit_id, func.count()).where(Trial.subject_id == subject.id).group_by(Trial.visit_id)
+    ).all()
     return {visit_id: count for visit_id, count in rows}
 
 
 def visit_view(visit: Visit, trial_count: int = 0) -> dict:
-    return {"visit_id": visit.id, "date": visit.visit_date.isoformat(), "label": visit.label,
-            "notes": visit.notes, "trial_count": trial_count, "created_at": iso_utc(visit.created_at)}
+    return {
+        "visit_id": visit.id,
+        "date": visit.visit_date.isoformat(),
+        "label": visit.label,
+        "notes": visit.notes,
+        "trial_count": trial_count,
+        "created_at": iso_utc(visit.created_at),
+    }
 
 
 def visit_name(visit: Visit) -> str:
@@ -101,19 +118,30 @@ def visit_name(visit: Visit) -> str:
     return f"{visit.visit_date.isoformat()}{' · ' + visit.label if visit.label else ''}"
 
 
-def delete_visit(session: Session, principal: Principal, subject: Subject, visit: Visit, via: str = "api") -> None:
+def delete_visit(
+    session: Session, principal: Principal, subject: Subject, visit: Visit, via: str = "api"
+) -> None:
     """Delete an empty visit (a visit with trials: Conflict; move or delete them first)."""
     count = session.scalar(select(func.count()).select_from(Trial).where(Trial.visit_id == visit.id))
     if count:
-        raise Conflict(f"visit {visit.id} ({visit_name(visit)}) still has {count} trial(s); move "
-                       "them to another visit or delete them first")
-    _record(session, principal, "visit", subject.code,
-            {"visit_id": visit.id, "date": visit.visit_date.isoformat(), "label": visit.label}, via)
+        raise Conflict(
+            f"visit {visit.id} ({visit_name(visit)}) still has {count} trial(s); move "
+            "them to another visit or delete them first"
+        )
+    _record(
+        session,
+        principal,
+        "visit",
+        subject.code,
+        {"visit_id": visit.id, "date": visit.visit_date.isoformat(), "label": visit.label},
+        via,
+    )
     session.delete(visit)
     session.flush()
 
 
 # ------------------------------------------------------------------------ which visit a trial joins
+
 
 def _today() -> date:
     return datetime.now(timezone.utc).date()
@@ -128,16 +156,23 @@ def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date |
         return None
     path = Path(storage.path_for(trial.sha256))
     try:
-        done = subprocess.run([sys.executable, "-m", "gaitlab.app.services.c3d_date", str(path)], check=False,
-                              capture_output=True, text=True, timeout=timeout_s, stdin=subprocess.DEVNULL)
+        done = subprocess.run(
+            [sys.executable, "-m", "gaitlab.app.services.c3d_date", str(path)],
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            stdin=subprocess.DEVNULL,
+        )
     except subprocess.TimeoutExpired:
         return None
     answer = done.stdout.strip()
     return date.fromisoformat(answer) if done.returncode == 0 and answer else None
 
 
-def place_trial(session: Session, subject: Subject, trial: Trial, visit_id: int | None,
-                day: date | None) -> Visit:
+def place_trial(
+    session: Session, subject: Subject, trial: Trial, visit_id: int | None, day: date | None
+) -> Visit:
     """Put a newly uploaded trial in its visit (module docstring's rule); a trial that has a
     visit already (the same file uploaded again) keeps it."""
     if trial.visit_id is not None:
@@ -168,8 +203,7 @@ def check_visit(db: Database, subject: Subject, visit_id: int | None) -> None:
             get_visit(session, subject, visit_id)
 
 
-def place_upload(db: Database, storage: Storage, code: str, trial_id: int,
-                 visit_id: int | None) -> int:
+def place_upload(db: Database, storage: Storage, code: str, trial_id: int, visit_id: int | None) -> int:
     """After an upload is stored: read its file's date (a child process), then place the trial in its
     visit; returns the visit's id."""
     with db.read() as session:
@@ -182,8 +216,15 @@ def place_upload(db: Database, storage: Storage, code: str, trial_id: int,
 
 # ------------------------------------------------------------------------ edits and deletes
 
-def edit_trial(session: Session, trial: Trial, *, kind: str | None = None,
-               visit_id: int | None = None, subject: Subject | None = None) -> Trial:
+
+def edit_trial(
+    session: Session,
+    trial: Trial,
+    *,
+    kind: str | None = None,
+    visit_id: int | None = None,
+    subject: Subject | None = None,
+) -> Trial:
     """Change a trial's kind, its visit, or (uploaded to the wrong subject) its subject; moved to
     another subject it joins `visit_id` of that subject, else that subject's latest visit."""
     if kind is not None:
@@ -201,8 +242,13 @@ def edit_trial(session: Session, trial: Trial, *, kind: str | None = None,
 
 
 def _trial_record(trial: Trial) -> dict:
-    return {"trial_id": trial.id, "sha256": trial.sha256, "file_name": trial.file_name,
-            "kind": trial.kind, "visit_id": trial.visit_id}
+    return {
+        "trial_id": trial.id,
+        "sha256": trial.sha256,
+        "file_name": trial.file_name,
+        "kind": trial.kind,
+        "visit_id": trial.visit_id,
+    }
 
 
 def delete_trial(session: Session, principal: Principal, trial: Trial, via: str = "api") -> None:
@@ -217,26 +263,41 @@ def delete_subject(session: Session, principal: Principal, code: str, via: str =
     subject = get_subject(session, code)
     trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id)))
     fits = list(session.scalars(select(Fit.id).where(Fit.subject_id == subject.id)))
-    detail = {"trials": [_trial_record(t) for t in trials], "fit_ids": fits,
-              "visits": [visit_view(v) for v in list_visits(session, subject)],
-              "height_m": subject.height_m, "mass_kg": subject.mass_kg}
+    detail = {
+        "trials": [_trial_record(t) for t in trials],
+        "fit_ids": fits,
+        "visits": [visit_view(v) for v in list_visits(session, subject)],
+        "height_m": subject.height_m,
+        "mass_kg": subject.mass_kg,
+    }
     _record(session, principal, "subject", subject.code, detail, via)
     session.execute(delete(Trial).where(Trial.subject_id == subject.id))
     session.execute(delete(Visit).where(Visit.subject_id == subject.id))
-    session.delete(subject)        # fits and stored reports go with it (ON DELETE CASCADE)
+    session.delete(subject)  # fits and stored reports go with it (ON DELETE CASCADE)
     session.flush()
     return detail
 
 
 def _record(session: Session, principal: Principal, kind: str, code: str, detail: dict, via: str) -> None:
-    session.add(Deletion(kind=kind, subject_code=code, detail=detail, token_id=principal.token_id,
-                         role=principal.role.value))
+    session.add(
+        Deletion(
+            kind=kind,
+            subject_code=code,
+            detail=detail,
+            token_id=principal.token_id,
+            role=principal.role.value,
+        )
+    )
     hashes = ",".join(t["sha256"] for t in detail.get("trials", [])) or detail.get("sha256", "")
-    audit(principal, f"{kind}.delete", via=via, subject=code, sha256=hashes or "-",
-          **{k: v for k, v in detail.items() if k in ("trial_id", "visit_id")})
+    audit(
+        principal,
+        f"{kind}.delete",
+        via=via,
+        subject=code,
+        sha256=hashes or "-",
+        **{k: v for k, v in detail.items() if k in ("trial_id", "visit_id")},
+    )
 
 
 def list_deletions(session: Session, limit: int = 200) -> list[Deletion]:
     return list(session.scalars(select(Deletion).order_by(Deletion.id.desc()).limit(limit)))
-
-

@@ -10,6 +10,7 @@ Three forms (docs/study.md):
   `trials`, every C3D / Nexus CSV file there but its `static` is a walking trial, in name order).
 Relative paths are relative to the manifest's folder (to the subject's folder for a folder study).
 """
+
 from __future__ import annotations
 
 import csv
@@ -31,8 +32,10 @@ def read_manifest(path: str | Path) -> list[SubjectDocument]:
     if source.is_dir():
         subjects = _from_folder(source)
     elif not source.is_file():
-        raise GaitlabError(f"manifest {path} does not exist; give a CSV or JSON manifest or a folder "
-                           "with one folder per subject")
+        raise GaitlabError(
+            f"manifest {path} does not exist; give a CSV or JSON manifest or a folder "
+            "with one folder per subject"
+        )
     elif source.stat().st_size > MAX_MANIFEST_BYTES:
         raise GaitlabError(f"manifest {path} is larger than 20 MB; it should list subjects, not hold data")
     elif source.suffix.lower() == ".json":
@@ -49,7 +52,9 @@ def _check(subjects: list[SubjectDocument], source: Path) -> None:
     seen: set[str] = set()
     for s in subjects:
         if s.id in seen:
-            raise GaitlabError(f"manifest {source}: subject {s.id!r} is listed twice; give each subject one row")
+            raise GaitlabError(
+                f"manifest {source}: subject {s.id!r} is listed twice; give each subject one row"
+            )
         seen.add(s.id)
 
 
@@ -64,11 +69,14 @@ def _from_json(source: Path) -> list[SubjectDocument]:
     try:
         data = json.loads(source.read_text(encoding="utf-8", errors="replace"))
     except json.JSONDecodeError as error:
-        raise GaitlabError(f"manifest {source} is not valid JSON ({error.msg} at line {error.lineno})") from None
+        raise GaitlabError(
+            f"manifest {source} is not valid JSON ({error.msg} at line {error.lineno})"
+        ) from None
     rows = data.get("subjects") if isinstance(data, dict) else data
     if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
-        raise GaitlabError(f"manifest {source} must hold a list of gaitlab.subject.v1 objects "
-                           "(or {\"subjects\": [...]})")
+        raise GaitlabError(
+            f'manifest {source} must hold a list of gaitlab.subject.v1 objects (or {{"subjects": [...]}})'
+        )
     return [_subject(r, source.parent, f"manifest {source}, subject {i + 1}") for i, r in enumerate(rows)]
 
 
@@ -78,18 +86,26 @@ def _from_csv(source: Path) -> list[SubjectDocument]:
     columns = set(reader.fieldnames or [])
     missing = {"height_m", "mass_kg"} - columns
     if missing or not ({"subject", "id"} & columns) or not ({"trial", "trials"} & columns):
-        raise GaitlabError(f"manifest {source}: a CSV manifest needs the columns subject, height_m, mass_kg "
-                           f"and trial (found {', '.join(sorted(columns)) or 'none'})")
-    return [_subject(_csv_row(row, source), source.parent, f"manifest {source}, line {n + 2}")
-            for n, row in enumerate(reader)]
+        raise GaitlabError(
+            f"manifest {source}: a CSV manifest needs the columns subject, height_m, mass_kg "
+            f"and trial (found {', '.join(sorted(columns)) or 'none'})"
+        )
+    return [
+        _subject(_csv_row(row, source), source.parent, f"manifest {source}, line {n + 2}")
+        for n, row in enumerate(reader)
+    ]
 
 
 def _csv_row(row: dict[str, str], source: Path) -> dict[str, Any]:
     cell = {k: (v or "").strip() for k, v in row.items() if k}
     trials = [t.strip() for t in (cell.get("trials") or cell.get("trial") or "").split(";") if t.strip()]
-    raw: dict[str, Any] = {"schema": "gaitlab.subject.v1", "id": cell.get("subject") or cell.get("id"),
-                           "height_m": _number(cell.get("height_m")), "mass_kg": _number(cell.get("mass_kg")),
-                           "trials": trials}
+    raw: dict[str, Any] = {
+        "schema": "gaitlab.subject.v1",
+        "id": cell.get("subject") or cell.get("id"),
+        "height_m": _number(cell.get("height_m")),
+        "mass_kg": _number(cell.get("mass_kg")),
+        "trials": trials,
+    }
     if cell.get("static"):
         raw["static"] = cell["static"]
     lengths = {name: _number(cell[col]) for col, name in LENGTH_COLUMNS.items() if cell.get(col)}
@@ -104,7 +120,7 @@ def _number(text: str | None) -> float | str | None:
     try:
         return float(text) if text else None
     except ValueError:
-        return text                      # the subject document says which field is not a number
+        return text  # the subject document says which field is not a number
 
 
 def _marker_map(path: Path) -> dict[str, str]:
@@ -129,7 +145,10 @@ def _from_folder(root: Path) -> list[SubjectDocument]:
             raise GaitlabError(f"{folder / 'subject.json'} is not valid JSON ({error.msg})") from None
         if isinstance(raw, dict) and not raw.get("trials"):
             static = raw.get("static")
-            raw["trials"] = [p.name for p in sorted(folder.iterdir())
-                             if p.suffix.lower() in TRIAL_SUFFIXES and p.name != static]
+            raw["trials"] = [
+                p.name
+                for p in sorted(folder.iterdir())
+                if p.suffix.lower() in TRIAL_SUFFIXES and p.name != static
+            ]
         out.append(_subject(raw, folder, str(folder / "subject.json")))
     return out

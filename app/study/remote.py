@@ -7,6 +7,7 @@ service's many workers do the work, so a study can use many machines; the subjec
 service's cohort (`GET /cohort/report`). `gaitlab study import STUDY --url URL` does this for a
 study folder's manifest.
 """
+
 from __future__ import annotations
 
 import json
@@ -42,39 +43,65 @@ def _check(response: httpx.Response, what: str) -> dict:
 
 
 def _subject(client: httpx.Client, subject: SubjectDocument) -> None:
-    body = subject.model_dump(mode="json", by_alias=True, exclude_none=True,
-                              include={"schema_", "id", "height_m", "mass_kg", "segment_lengths_m", "markers"})
+    body = subject.model_dump(
+        mode="json",
+        by_alias=True,
+        exclude_none=True,
+        include={"schema_", "id", "height_m", "mass_kg", "segment_lengths_m", "markers"},
+    )
     r = client.post("/subjects", json=body)
     if r.status_code == 409:
         stored = _check(client.get(f"/subjects/{subject.id}"), f"subject {subject.id}")
         if (stored["height_m"], stored["mass_kg"]) != (subject.height_m, subject.mass_kg):
-            raise GaitlabError(f"subject {subject.id} exists in the service with height {stored['height_m']} m and "
-                               f"mass {stored['mass_kg']} kg, not the manifest's; correct one of them")
+            raise GaitlabError(
+                f"subject {subject.id} exists in the service with height {stored['height_m']} m and "
+                f"mass {stored['mass_kg']} kg, not the manifest's; correct one of them"
+            )
         return
     _check(r, f"creating subject {subject.id}")
 
 
 def _upload(client: httpx.Client, subject_id: str, path: str, kind: str) -> int:
     with open(path, "rb") as handle:
-        r = client.post(f"/subjects/{subject_id}/trials", params={"kind": kind},
-                        files={"file": (Path(path).name, handle, "application/octet-stream")})
+        r = client.post(
+            f"/subjects/{subject_id}/trials",
+            params={"kind": kind},
+            files={"file": (Path(path).name, handle, "application/octet-stream")},
+        )
     return int(_check(r, f"uploading {path}")["trial_id"])
 
 
-def _submit(client: httpx.Client, subject: SubjectDocument, models: tuple[str, ...], seed: int) -> dict[str, int]:
+def _submit(
+    client: httpx.Client, subject: SubjectDocument, models: tuple[str, ...], seed: int
+) -> dict[str, int]:
     """{model: job id} for one subject (created, its files uploaded)."""
     _subject(client, subject)
     if subject.static:
         _upload(client, subject.id, subject.static, "static")
     walks = [_upload(client, subject.id, p, "walk") for p in fit_trial_paths(subject)]
-    return {m: int(_check(client.post(f"/subjects/{subject.id}/fits",
-                                      json={"model": m, "trial_id": walks[0], "seed": seed}),
-                          f"asking for the {m} fit of {subject.id}")["job_id"]) for m in models}
+    return {
+        m: int(
+            _check(
+                client.post(
+                    f"/subjects/{subject.id}/fits", json={"model": m, "trial_id": walks[0], "seed": seed}
+                ),
+                f"asking for the {m} fit of {subject.id}",
+            )["job_id"]
+        )
+        for m in models
+    }
 
 
-def run_remote(study: Study, subjects: list[SubjectDocument], models: tuple[str, ...], url: str, secret: str,
-               seed: int, client: httpx.Client | None = None,
-               on_outcome: Callable[[Outcome], None] | None = None) -> list[Outcome]:
+def run_remote(
+    study: Study,
+    subjects: list[SubjectDocument],
+    models: tuple[str, ...],
+    url: str,
+    secret: str,
+    seed: int,
+    client: httpx.Client | None = None,
+    on_outcome: Callable[[Outcome], None] | None = None,
+) -> list[Outcome]:
     """Fit every subject through the service at `url`; fit documents into `study`. Returns outcomes."""
     own = client is None
     client = client or httpx.Client(base_url=url, timeout=120.0)
@@ -96,8 +123,13 @@ def run_remote(study: Study, subjects: list[SubjectDocument], models: tuple[str,
             client.close()
 
 
-def _wait(client: httpx.Client, study: Study, jobs: dict[tuple[str, str], int], outcomes: dict[str, Outcome],
-          on_outcome: Callable[[Outcome], None] | None) -> None:
+def _wait(
+    client: httpx.Client,
+    study: Study,
+    jobs: dict[tuple[str, str], int],
+    outcomes: dict[str, Outcome],
+    on_outcome: Callable[[Outcome], None] | None,
+) -> None:
     pending = dict(jobs)
     while pending:
         for (subject_id, model), job_id in list(pending.items()):

@@ -5,6 +5,7 @@ else: a bug, with its type and traceback in the failure document) is recorded an
 on. Ctrl-C stops the workers (their unfinished documents were never renamed into place) and says
 how to resume: run the same command again.
 """
+
 from __future__ import annotations
 
 import json
@@ -27,6 +28,7 @@ from gaitlab.pipeline.process_subject import process_for_subject
 @dataclass
 class Outcome:
     """What one subject's task did: fits computed / found, failures {model: reason}, fit walls."""
+
     subject_id: str
     fitted: list[str] = field(default_factory=list)
     cached: list[str] = field(default_factory=list)
@@ -54,8 +56,13 @@ def _failure(plan: SubjectPlan, model: str, error: BaseException, out: Outcome) 
     user = isinstance(error, GaitlabError)
     reason = str(error) if user else f"internal error ({type(error).__name__}: {error}); this is a bug"
     out.failed[model] = reason
-    record = {"subject_id": plan.subject.id, "model": model, "reason": reason, "kind": "user" if user else "bug",
-              "traceback": None if user else traceback.format_exc()}
+    record = {
+        "subject_id": plan.subject.id,
+        "model": model,
+        "reason": reason,
+        "kind": "user" if user else "bug",
+        "traceback": None if user else traceback.format_exc(),
+    }
     write_atomic(plan.failure_docs[model], json.dumps(record, indent=1))
 
 
@@ -70,7 +77,7 @@ def run_subject(plan: SubjectPlan, seed: int = 0) -> Outcome:
         return out
     try:
         trials = _trial_documents(plan, out)
-    except Exception as error:   # recorded for this subject (a bug says so); the study goes on
+    except Exception as error:  # recorded for this subject (a bug says so); the study goes on
         for model in todo:
             _failure(plan, model, error, out)
         return out
@@ -81,21 +88,22 @@ def run_subject(plan: SubjectPlan, seed: int = 0) -> Outcome:
             write_atomic(plan.fit_docs[model], fit.model_dump_json(by_alias=True))
             out.fit_wall_s.append(time.perf_counter() - started)
             out.fitted.append(model)
-        except Exception as error:   # as above: named in the report, the others go on
+        except Exception as error:  # as above: named in the report, the others go on
             _failure(plan, model, error, out)
     return out
 
 
 def _worker_init() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
 
 
 def default_jobs() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def run_plans(plans: list[SubjectPlan], jobs: int, on_outcome: Callable[[Outcome], None],
-              seed: int = 0) -> list[Outcome]:
+def run_plans(
+    plans: list[SubjectPlan], jobs: int, on_outcome: Callable[[Outcome], None], seed: int = 0
+) -> list[Outcome]:
     """Run every plan in `jobs` worker processes; `on_outcome` after each subject. On Ctrl-C the
     workers are terminated (no document is half-written) and KeyboardInterrupt propagates."""
     outcomes: list[Outcome] = []

@@ -9,6 +9,7 @@ interrupted run never leaves a half-written document.
     STUDY/failures/<subject>.<model>.json            why that subject's fit failed (this run)
     STUDY/report/<model>/...                         the cohort report (gaitlab.app.study.report)
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -55,6 +56,7 @@ def write_atomic(path: Path, text: str) -> None:
 class SubjectPlan:
     """Where one subject's documents go: a trial document per walking trial (the fitted one first)
     and a fit document per model, each path carrying the hash of its inputs."""
+
     subject: SubjectDocument
     trial_paths: tuple[str, ...]
     trial_docs: tuple[Path, ...]
@@ -66,25 +68,56 @@ class Study:
     def __init__(self, root: str | Path, code_version: str):
         self.root, self.code_version = Path(root), code_version
 
-    def plan(self, subject: SubjectDocument, trial_paths: list[str], models: tuple[str, ...],
-             seed: int = 0) -> SubjectPlan:
+    def plan(
+        self, subject: SubjectDocument, trial_paths: list[str], models: tuple[str, ...], seed: int = 0
+    ) -> SubjectPlan:
         static = file_sha256(subject.static) if subject.static else None
         person = subject.model_dump(mode="json", include={"height_m", "mass_kg", "markers"})
-        trial_keys = [key_of({"kind": "trial", "file": file_sha256(p), "static": static, **person,
-                              "code": self.code_version}) for p in trial_paths]
-        trial_docs = tuple(self.root / "trials" / subject.id / f"{Path(p).name}.{k}.json"
-                           for p, k in zip(trial_paths, trial_keys, strict=True))
-        fit_parts = {"trials": trial_keys, "lengths": subject.lengths_m(), **person, "seed": seed,
-                     "code": self.code_version}
-        fit_docs = {m: self.root / "fits" / f"{subject.id}.{m}.{key_of({'kind': 'fit', 'model': m, **fit_parts})}.json"
-                    for m in models}
+        trial_keys = [
+            key_of(
+                {
+                    "kind": "trial",
+                    "file": file_sha256(p),
+                    "static": static,
+                    **person,
+                    "code": self.code_version,
+                }
+            )
+            for p in trial_paths
+        ]
+        trial_docs = tuple(
+            self.root / "trials" / subject.id / f"{Path(p).name}.{k}.json"
+            for p, k in zip(trial_paths, trial_keys, strict=True)
+        )
+        fit_parts = {
+            "trials": trial_keys,
+            "lengths": subject.lengths_m(),
+            **person,
+            "seed": seed,
+            "code": self.code_version,
+        }
+        fit_docs = {
+            m: self.root
+            / "fits"
+            / f"{subject.id}.{m}.{key_of({'kind': 'fit', 'model': m, **fit_parts})}.json"
+            for m in models
+        }
         failures = {m: self.root / "failures" / f"{subject.id}.{m}.json" for m in models}
         return SubjectPlan(subject, tuple(trial_paths), trial_docs, fit_docs, failures)
 
     def write_manifest(self, subjects: list[SubjectDocument]) -> None:
-        write_atomic(self.root / "manifest.json", json.dumps(
-            {"schema": "gaitlab.study.v1", "subjects": [s.model_dump(mode="json", by_alias=True, exclude_none=True)
-                                                         for s in subjects]}, indent=1))
+        write_atomic(
+            self.root / "manifest.json",
+            json.dumps(
+                {
+                    "schema": "gaitlab.study.v1",
+                    "subjects": [
+                        s.model_dump(mode="json", by_alias=True, exclude_none=True) for s in subjects
+                    ],
+                },
+                indent=1,
+            ),
+        )
 
     def remove_stale_temps(self) -> int:
         """Temp files of a run that was killed outright (SIGKILL: no `finally`); never documents."""

@@ -13,14 +13,15 @@ gets its headers (issue 12.5: no per-route `_admit` + isinstance checks, no hand
 
 Roles and permissions are the API's (`gaitlab.app.core.security.PERMISSIONS`).
 """
+
 from __future__ import annotations
 
 import hashlib
 import time
-from datetime import datetime, UTC
+from collections.abc import Callable
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated
-from collections.abc import Callable
 from urllib.parse import quote, urlsplit
 
 from fastapi import Depends, Request
@@ -33,9 +34,11 @@ from gaitlab.app.core.version import code_version
 from gaitlab.app.web import data, session_cookie
 
 HERE = Path(__file__).resolve().parent
-CSP = ("default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'; "
-       "connect-src 'self'; font-src 'self'; object-src 'none'; base-uri 'none'; "
-       "form-action 'self'; frame-ancestors 'none'")
+CSP = (
+    "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'; "
+    "connect-src 'self'; font-src 'self'; object-src 'none'; base-uri 'none'; "
+    "form-action 'self'; frame-ancestors 'none'"
+)
 templates = Jinja2Templates(directory=str(HERE / "templates"))
 
 
@@ -50,8 +53,12 @@ class Refusal(Exception):
         if self.status == 303:
             target = request.url.path + (f"?{request.url.query}" if request.url.query else "")
             return RedirectResponse(f"/web/sign-in?next={quote(target)}", status_code=303)
-        return render(request, "error.html", {"principal": self.principal, "title": self.title,
-                                              "detail": self.detail}, self.status)
+        return render(
+            request,
+            "error.html",
+            {"principal": self.principal, "title": self.title, "detail": self.detail},
+            self.status,
+        )
 
 
 def refuse(status: int, title: str, detail: str, principal: Principal | None) -> Refusal:
@@ -84,6 +91,7 @@ class PageRoute(APIRoute):
             except Refusal as refusal:
                 response = refusal.response(request)
             return page_headers(response, started)
+
         return timed
 
 
@@ -119,7 +127,7 @@ def same_origin(request: Request) -> bool:
         return site in ("same-origin", "none")
     origin = request.headers.get("origin")
     if not origin or origin == "null":
-        return origin is None          # a non-browser client (curl, tests) sends no Origin
+        return origin is None  # a non-browser client (curl, tests) sends no Origin
     return urlsplit(origin).netloc == request.url.netloc
 
 
@@ -131,8 +139,9 @@ def signed_in(request: Request) -> Principal:
 
 
 def _reader(request: Request) -> Principal:
-    principal = getattr(request.state, "api_principal", None) or web_principal(request) \
-        or _bearer_principal(request)
+    principal = (
+        getattr(request.state, "api_principal", None) or web_principal(request) or _bearer_principal(request)
+    )
     if principal is None:
         raise Refusal(303)
     return _check(principal, "read_reports", "read reports")
@@ -140,19 +149,26 @@ def _reader(request: Request) -> Principal:
 
 def _check(principal: Principal, permission: str, what: str) -> Principal:
     if not principal.can(permission):
-        raise refuse(403, "Not allowed", f"The {principal.role.value} role may not {what}. Ask your "
-                     "lab's administrator for a token with a role that may.", principal)
+        raise refuse(
+            403,
+            "Not allowed",
+            f"The {principal.role.value} role may not {what}. Ask your "
+            "lab's administrator for a token with a role that may.",
+            principal,
+        )
     return principal
 
 
 def may(permission: str, what: str, *, post: bool = False) -> Callable[[Request], Principal]:
     """A dependency: the signed-in principal holding `permission` (else 403 saying it may not
     `what`); with `post`, the request must also come from this server's own pages."""
+
     def check(request: Request) -> Principal:
         principal = _check(signed_in(request), permission, what)
         if post and not same_origin(request):
             raise refuse(403, "Not allowed", f"Please {what} from this server's own page.", principal)
         return principal
+
     return check
 
 
@@ -180,8 +196,11 @@ templates.env.globals["static_url"] = _static_url
 
 def render(request: Request, name: str, context: dict, status: int = 200) -> HTMLResponse:
     principal = context.get("principal")
-    base = {"version": _version(), "now": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-            "can_read_reports": bool(principal and principal.can("read_reports")),
-            "can_upload": bool(principal and principal.can("upload")),
-            "can_admin": bool(principal and principal.can("admin"))}
+    base = {
+        "version": _version(),
+        "now": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "can_read_reports": bool(principal and principal.can("read_reports")),
+        "can_upload": bool(principal and principal.can("upload")),
+        "can_admin": bool(principal and principal.can("admin")),
+    }
     return templates.TemplateResponse(request, name, {**base, **context}, status_code=status)

@@ -14,6 +14,7 @@ where the quantity has one, its sign convention (e.g. "anticlockwise +, from ver
 Each plotted element has `data-*` attributes giving the axis mapping (`data-x0`, `data-x1`,
 `data-px0` …), so a test can turn the drawn pixels back into numbers and compare them with the JSON.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,17 +30,17 @@ MARGIN = {"left": 64, "right": 12, "top": 26, "bottom": 44}
 @dataclass(frozen=True)
 class Curve:
     label: str
-    x: np.ndarray          # (k,)
-    y: np.ndarray          # (k,)
+    x: np.ndarray  # (k,)
+    y: np.ndarray  # (k,)
     css: str = "trial"
 
 
 @dataclass(frozen=True)
 class Band:
     label: str
-    x: np.ndarray          # (k,)
-    low: np.ndarray        # (k,)
-    high: np.ndarray       # (k,)
+    x: np.ndarray  # (k,)
+    low: np.ndarray  # (k,)
+    high: np.ndarray  # (k,)
     css: str = "subject-band"
 
 
@@ -52,6 +53,7 @@ class Marker:
 @dataclass(frozen=True)
 class Axes:
     """Maps data to pixels inside the plot box."""
+
     x0: float
     x1: float
     y0: float
@@ -75,15 +77,17 @@ class Axes:
 
     def data_attributes(self) -> str:
         left, top, right, bottom = self.box
-        return (f'data-x0="{self.x0:g}" data-x1="{self.x1:g}" data-y0="{self.y0:g}" data-y1="{self.y1:g}" '
-                f'data-px0="{left:g}" data-px1="{right:g}" data-py0="{bottom:g}" data-py1="{top:g}"')
+        return (
+            f'data-x0="{self.x0:g}" data-x1="{self.x1:g}" data-y0="{self.y0:g}" data-y1="{self.y1:g}" '
+            f'data-px0="{left:g}" data-px1="{right:g}" data-py0="{bottom:g}" data-py1="{top:g}"'
+        )
 
 
 def nice_ticks(low: float, high: float, count: int = 5) -> np.ndarray:
     """Round tick values (1, 2, 2.5, 5 × 10ⁿ steps) covering [low, high]."""
     if not (math.isfinite(low) and math.isfinite(high)):
         return np.array([0.0, 1.0])
-    if high - low <= 1e-9 * max(1.0, abs(low), abs(high)):       # a constant: pad it
+    if high - low <= 1e-9 * max(1.0, abs(low), abs(high)):  # a constant: pad it
         pad = max(1.0, 0.05 * abs(low))
         low, high = low - pad, high + pad
     raw = (high - low) / max(count - 1, 1)
@@ -119,28 +123,44 @@ def _axis_svg(axes: Axes, x_ticks, y_ticks, x_label: str, y_label: str) -> list[
     out = [f'<rect class="plot-box" x="{left}" y="{top}" width="{right - left}" height="{bottom - top}"/>']
     for t in x_ticks:
         p = axes.px(t)
-        out.append(f'<line class="grid" x1="{p:.1f}" y1="{top}" x2="{p:.1f}" y2="{bottom}"/>'
-                   f'<text class="tick" x="{p:.1f}" y="{bottom + 14}" text-anchor="middle">{t:g}</text>')
+        out.append(
+            f'<line class="grid" x1="{p:.1f}" y1="{top}" x2="{p:.1f}" y2="{bottom}"/>'
+            f'<text class="tick" x="{p:.1f}" y="{bottom + 14}" text-anchor="middle">{t:g}</text>'
+        )
     for t in y_ticks:
         p = axes.py(t)
-        out.append(f'<line class="grid" x1="{left}" y1="{p:.1f}" x2="{right}" y2="{p:.1f}"/>'
-                   f'<text class="tick" x="{left - 5}" y="{p + 4:.1f}" text-anchor="end">{t:g}</text>')
+        out.append(
+            f'<line class="grid" x1="{left}" y1="{p:.1f}" x2="{right}" y2="{p:.1f}"/>'
+            f'<text class="tick" x="{left - 5}" y="{p + 4:.1f}" text-anchor="end">{t:g}</text>'
+        )
     if axes.y0 < 0 < axes.y1:
         p = axes.py(0.0)
         out.append(f'<line class="zero" x1="{left}" y1="{p:.1f}" x2="{right}" y2="{p:.1f}"/>')
     middle_y = (top + bottom) / 2
-    out.append(f'<text class="axis-label" x="{(left + right) / 2:.1f}" y="{axes.height - 8}" '
-               f'text-anchor="middle">{escape(x_label)}</text>')
+    out.append(
+        f'<text class="axis-label" x="{(left + right) / 2:.1f}" y="{axes.height - 8}" '
+        f'text-anchor="middle">{escape(x_label)}</text>'
+    )
     for offset, line in zip((11, 23), y_label.split("\n")[:2]):
         css = "axis-label" if offset == 11 else "axis-note"
-        out.append(f'<text class="{css}" transform="translate({offset} {middle_y:.1f}) rotate(-90)" '
-                   f'text-anchor="middle">{escape(line)}</text>')
+        out.append(
+            f'<text class="{css}" transform="translate({offset} {middle_y:.1f}) rotate(-90)" '
+            f'text-anchor="middle">{escape(line)}</text>'
+        )
     return out
 
 
-def line_chart(title: str, x_label: str, y_label: str, curves: list[Curve], bands: list[Band] = (),
-               markers: list[Marker] = (), *, x_range: tuple[float, float] | None = None,
-               chart_id: str = "") -> str:
+def line_chart(
+    title: str,
+    x_label: str,
+    y_label: str,
+    curves: list[Curve],
+    bands: list[Band] = (),
+    markers: list[Marker] = (),
+    *,
+    x_range: tuple[float, float] | None = None,
+    chart_id: str = "",
+) -> str:
     """Curves over bands with vertical phase markers, as an SVG string (axes labelled with units)."""
     x_low, x_high = x_range or _finite_range([c.x for c in curves] + [b.x for b in bands])
     y_low, y_high = _finite_range([c.y for c in curves] + [b.low for b in bands] + [b.high for b in bands])
@@ -155,20 +175,22 @@ def line_chart(title: str, x_label: str, y_label: str, curves: list[Curve], band
     body += _marker_svg(axes, markers)
     for curve in curves:
         for run in _points(axes, curve.x, curve.y):
-            body.append(f'<polyline class="curve {escape(curve.css)}" data-label="{escape(curve.label)}" '
-                        f'points="{run}"><title>{escape(curve.label)}</title></polyline>')
+            body.append(
+                f'<polyline class="curve {escape(curve.css)}" data-label="{escape(curve.label)}" '
+                f'points="{run}"><title>{escape(curve.label)}</title></polyline>'
+            )
     legend = _legend(curves, bands)
     return _svg(axes, title, body, legend, chart_id)
 
 
-LABEL_CHAR_PX = 5.6       # the phase labels' advance width at 9.5 px (site.css), generous
+LABEL_CHAR_PX = 5.6  # the phase labels' advance width at 9.5 px (site.css), generous
 
 
 def _marker_svg(axes: Axes, markers: list[Marker]) -> list[str]:
     """Vertical phase lines with labels in rows: a label that would overlap the one before it in
     its row goes to the next row down (so close phase starts stay readable)."""
     _, top, right, bottom = axes.box
-    rows_end: list[float] = []          # the right edge (px) of the last label in each row
+    rows_end: list[float] = []  # the right edge (px) of the last label in each row
     out = []
     for marker in sorted(markers, key=lambda m: m.x):
         p = float(axes.px(marker.x))
@@ -180,9 +202,11 @@ def _marker_svg(axes: Axes, markers: list[Marker]) -> list[str]:
             rows_end.append(end)
         rows_end[row] = end
         anchor, text_x = ("end", p - 2) if right_edge else ("start", p + 2)
-        out.append(f'<g class="phase-marker" data-x="{marker.x:g}"><line x1="{p:.1f}" y1="{top}" '
-                   f'x2="{p:.1f}" y2="{bottom}"/><text x="{text_x:.1f}" y="{top + 10 + 11 * row}" '
-                   f'text-anchor="{anchor}">{escape(marker.label)}</text></g>')
+        out.append(
+            f'<g class="phase-marker" data-x="{marker.x:g}"><line x1="{p:.1f}" y1="{top}" '
+            f'x2="{p:.1f}" y2="{bottom}"/><text x="{text_x:.1f}" y="{top + 10 + 11 * row}" '
+            f'text-anchor="{anchor}">{escape(marker.label)}</text></g>'
+        )
     return out
 
 
@@ -193,8 +217,10 @@ def _band_svg(axes: Axes, band: Band) -> str:
         return ""
     upper = [f"{a:.2f},{b:.2f}" for a, b in zip(axes.px(x[keep]), axes.py(high[keep]))]
     lower = [f"{a:.2f},{b:.2f}" for a, b in zip(axes.px(x[keep][::-1]), axes.py(low[keep][::-1]))]
-    return (f'<polygon class="band {escape(band.css)}" data-label="{escape(band.label)}" '
-            f'points="{" ".join(upper + lower)}"><title>{escape(band.label)}</title></polygon>')
+    return (
+        f'<polygon class="band {escape(band.css)}" data-label="{escape(band.label)}" '
+        f'points="{" ".join(upper + lower)}"><title>{escape(band.label)}</title></polygon>'
+    )
 
 
 def _legend(curves: list[Curve], bands: list[Band]) -> str:
@@ -209,15 +235,25 @@ def _legend(curves: list[Curve], bands: list[Band]) -> str:
 
 def _svg(axes: Axes, title: str, body: list[str], legend: str, chart_id: str) -> str:
     ident = f' id="{escape(chart_id)}"' if chart_id else ""
-    return (f'<figure class="chart"{ident}><svg xmlns="http://www.w3.org/2000/svg" role="img" '
-            f'viewBox="0 0 {axes.width} {axes.height}" {axes.data_attributes()} '
-            f'aria-label="{escape(title)}"><text class="chart-title" x="{axes.margin["left"]}" y="16">'
-            f'{escape(title)}</text>{"".join(body)}</svg>'
-            f'<figcaption><ul class="legend">{legend}</ul></figcaption></figure>')
+    return (
+        f'<figure class="chart"{ident}><svg xmlns="http://www.w3.org/2000/svg" role="img" '
+        f'viewBox="0 0 {axes.width} {axes.height}" {axes.data_attributes()} '
+        f'aria-label="{escape(title)}"><text class="chart-title" x="{axes.margin["left"]}" y="16">'
+        f"{escape(title)}</text>{''.join(body)}</svg>"
+        f'<figcaption><ul class="legend">{legend}</ul></figcaption></figure>'
+    )
 
 
-def scatter_chart(title: str, x_label: str, y_label: str, x: np.ndarray, y: np.ndarray,
-                  labels: list[str], *, chart_id: str = "") -> str:
+def scatter_chart(
+    title: str,
+    x_label: str,
+    y_label: str,
+    x: np.ndarray,
+    y: np.ndarray,
+    labels: list[str],
+    *,
+    chart_id: str = "",
+) -> str:
     """Points with their least-squares line (thesis Figures 6.15–6.17: error against a characteristic)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     keep = np.isfinite(x) & np.isfinite(y)
@@ -227,13 +263,15 @@ def scatter_chart(title: str, x_label: str, y_label: str, x: np.ndarray, y: np.n
     body = _axis_svg(axes, x_ticks, y_ticks, x_label, y_label)
     if keep.sum() >= 2 and np.ptp(x[keep]) > 0:
         slope, intercept = np.polyfit(x[keep], y[keep], 1)
-        ends = np.array([x[keep].min(), x[keep].max()])      # over the data, not past it
+        ends = np.array([x[keep].min(), x[keep].max()])  # over the data, not past it
         (a, b), (c, d) = zip(axes.px(ends), axes.py(slope * ends + intercept))
         body.append(f'<line class="fit-line" x1="{a:.2f}" y1="{b:.2f}" x2="{c:.2f}" y2="{d:.2f}"/>')
     for xi, yi, label in zip(x[keep], y[keep], np.asarray(labels, dtype=object)[keep]):
-        body.append(f'<circle class="point" cx="{axes.px(xi):.2f}" cy="{axes.py(yi):.2f}" r="4" '
-                    f'data-x="{xi:g}" data-y="{yi:g}"><title>{escape(str(label))}: '
-                    f'{yi:.2f}</title></circle>')
+        body.append(
+            f'<circle class="point" cx="{axes.px(xi):.2f}" cy="{axes.py(yi):.2f}" r="4" '
+            f'data-x="{xi:g}" data-y="{yi:g}"><title>{escape(str(label))}: '
+            f"{yi:.2f}</title></circle>"
+        )
     legend = '<li><span class="key dot"></span>subject</li><li><span class="key line fit"></span>least squares</li>'
     return _svg(axes, title, body, legend, chart_id)
 
@@ -267,15 +305,23 @@ def stick_strip(title: str, frames: list[dict], *, chart_id: str = "") -> str:
             parts.append(f'<polyline class="stick {kind}" points="{coords}"/>')
             if "hat_cm" in joints:
                 (a, b), (c, d) = point(joints["hip"]), point(joints["hat_cm"])
-                parts.append(f'<line class="stick {kind}" x1="{a:.1f}" y1="{b:.1f}" x2="{c:.1f}" y2="{d:.1f}"/>')
-        parts.append(f'<text class="tick" x="{centre_x:.0f}" y="{height_px - 6}" text-anchor="middle">'
-                     f'{frame["time_s"]:.2f} s</text>')
+                parts.append(
+                    f'<line class="stick {kind}" x1="{a:.1f}" y1="{b:.1f}" x2="{c:.1f}" y2="{d:.1f}"/>'
+                )
+        parts.append(
+            f'<text class="tick" x="{centre_x:.0f}" y="{height_px - 6}" text-anchor="middle">'
+            f"{frame['time_s']:.2f} s</text>"
+        )
     parts.append(f'<line class="ground" x1="0" y1="{height_px - 24}" x2="{width}" y2="{height_px - 24}"/>')
-    legend = ('<li><span class="key line model"></span>model (predicted)</li>'
-              '<li><span class="key line markers"></span>markers (experimental mean)</li>')
+    legend = (
+        '<li><span class="key line model"></span>model (predicted)</li>'
+        '<li><span class="key line markers"></span>markers (experimental mean)</li>'
+    )
     ident = f' id="{escape(chart_id)}"' if chart_id else ""
-    return (f'<figure class="chart strip"{ident}><svg xmlns="http://www.w3.org/2000/svg" role="img" '
-            f'viewBox="0 0 {width} {height_px}" aria-label="{escape(title)}"><text class="chart-title" '
-            f'x="4" y="14">{escape(title)}</text>{"".join(parts)}</svg>'
-            f'<figcaption><ul class="legend">{legend}</ul> Sagittal plane, progression to the right, '
-            f'each figure centred on the model hip; 1 m = 180 px.</figcaption></figure>')
+    return (
+        f'<figure class="chart strip"{ident}><svg xmlns="http://www.w3.org/2000/svg" role="img" '
+        f'viewBox="0 0 {width} {height_px}" aria-label="{escape(title)}"><text class="chart-title" '
+        f'x="4" y="14">{escape(title)}</text>{"".join(parts)}</svg>'
+        f'<figcaption><ul class="legend">{legend}</ul> Sagittal plane, progression to the right, '
+        f"each figure centred on the model hip; 1 m = 180 px.</figcaption></figure>"
+    )

@@ -1,11 +1,12 @@
 """The cohort page's numbers, from each subject's latest `gaitlab.fit.v1` document.
 
-    cohort_rows(items)      Table 6.1 (mean RMS per group) and Table 6.3 (mean discontinuity per
-                            group) per subject; items are (code, height_m, mass_kg, fit document)
-    table_6_2(rows)         the per-channel RMS (Table A.3 layout) averaged over subjects
-    correlations(rows)      Table 6.5: Pearson and Spearman (scipy.stats) of each group's RMS with
-                            height, mass and gait-cycle time, with p-values; and Figures 6.15–6.17
+cohort_rows(items)      Table 6.1 (mean RMS per group) and Table 6.3 (mean discontinuity per
+                        group) per subject; items are (code, height_m, mass_kg, fit document)
+table_6_2(rows)         the per-channel RMS (Table A.3 layout) averaged over subjects
+correlations(rows)      Table 6.5: Pearson and Spearman (scipy.stats) of each group's RMS with
+                        height, mass and gait-cycle time, with p-values; and Figures 6.15–6.17
 """
+
 from __future__ import annotations
 
 import math
@@ -17,12 +18,23 @@ from gaitlab.app.web.charts import scatter_chart
 from gaitlab.app.web.fit_view import discontinuity_table, rms_table
 
 GROUPS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
-GROUP_TITLES = {"segment_angle_deg": ("Segment angles", "°"), "joint_centre_mm": ("Joint centre positions", "mm"),
-                "moment_Nm": ("Joint moments", "N·m"), "grf_percent_bw": ("GRF", "%BW")}
-DISC_GROUP = {"Segment angles": "segment_angle_deg", "Joint centre positions": "joint_centre_mm",
-              "Joint moments": "moment_Nm", "GRF": "grf_percent_bw"}
-CHARACTERISTICS = (("height_m", "Height", "height (m)", "6.15"), ("mass_kg", "Mass", "mass (kg)", "6.16"),
-                   ("gait_cycle_s", "Gait cycle time", "gait-cycle time (s)", "6.17"))
+GROUP_TITLES = {
+    "segment_angle_deg": ("Segment angles", "°"),
+    "joint_centre_mm": ("Joint centre positions", "mm"),
+    "moment_Nm": ("Joint moments", "N·m"),
+    "grf_percent_bw": ("GRF", "%BW"),
+}
+DISC_GROUP = {
+    "Segment angles": "segment_angle_deg",
+    "Joint centre positions": "joint_centre_mm",
+    "Joint moments": "moment_Nm",
+    "GRF": "grf_percent_bw",
+}
+CHARACTERISTICS = (
+    ("height_m", "Height", "height (m)", "6.15"),
+    ("mass_kg", "Mass", "mass (kg)", "6.16"),
+    ("gait_cycle_s", "Gait cycle time", "gait-cycle time (s)", "6.17"),
+)
 
 
 def _gait_cycle_s(fit: dict) -> float | None:
@@ -45,15 +57,24 @@ def cohort_rows(items: list[tuple[str, float, float, dict]]) -> list[dict]:
         per_group = {key: [] for key in GROUPS}
         for row in disc:
             per_group[DISC_GROUP[row["group"]]].extend(row["values"])
-        rows.append({"code": code, "height_m": height_m, "mass_kg": mass_kg, "gait_cycle_s": _gait_cycle_s(fit),
-                     "rms": {key: summary.get(key) for key in GROUPS},
-                     "disc": {key: _finite_mean(values) for key, values in per_group.items()},
-                     "rms_rows": rms_table(fit)})
+        rows.append(
+            {
+                "code": code,
+                "height_m": height_m,
+                "mass_kg": mass_kg,
+                "gait_cycle_s": _gait_cycle_s(fit),
+                "rms": {key: summary.get(key) for key in GROUPS},
+                "disc": {key: _finite_mean(values) for key, values in per_group.items()},
+                "rms_rows": rms_table(fit),
+            }
+        )
     return rows
 
 
 def means(rows: list[dict]) -> dict:
-    return {part: {key: _finite_mean([r[part][key] for r in rows]) for key in GROUPS} for part in ("rms", "disc")}
+    return {
+        part: {key: _finite_mean([r[part][key] for r in rows]) for key in GROUPS} for part in ("rms", "disc")
+    }
 
 
 def table_6_2(rows: list[dict]) -> list[dict]:
@@ -64,19 +85,36 @@ def table_6_2(rows: list[dict]) -> list[dict]:
             slot = table.setdefault(key, {**entry, "lead_stance": [], "trail_swing": []})
             for limb in ("lead_stance", "trail_swing"):
                 slot[limb].append(entry[limb])
-    return [{**slot, "lead_stance": _finite_mean(slot["lead_stance"]),
-             "trail_swing": _finite_mean(slot["trail_swing"])} for slot in table.values()]
+    return [
+        {
+            **slot,
+            "lead_stance": _finite_mean(slot["lead_stance"]),
+            "trail_swing": _finite_mean(slot["trail_swing"]),
+        }
+        for slot in table.values()
+    ]
 
 
 def _pair(x: list, y: list) -> dict:
     xs, ys = np.array(x, float), np.array(y, float)
     keep = np.isfinite(xs) & np.isfinite(ys)
-    empty = {"pearson_r": None, "pearson_p": None, "spearman_r": None, "spearman_p": None, "n": int(keep.sum())}
+    empty = {
+        "pearson_r": None,
+        "pearson_p": None,
+        "spearman_r": None,
+        "spearman_p": None,
+        "n": int(keep.sum()),
+    }
     if keep.sum() < 3 or np.ptp(xs[keep]) == 0 or np.ptp(ys[keep]) == 0:
         return empty
     pearson, spearman = stats.pearsonr(xs[keep], ys[keep]), stats.spearmanr(xs[keep], ys[keep])
-    return {"pearson_r": float(pearson.statistic), "pearson_p": float(pearson.pvalue),
-            "spearman_r": float(spearman.statistic), "spearman_p": float(spearman.pvalue), "n": int(keep.sum())}
+    return {
+        "pearson_r": float(pearson.statistic),
+        "pearson_p": float(pearson.pvalue),
+        "spearman_r": float(spearman.statistic),
+        "spearman_p": float(spearman.pvalue),
+        "n": int(keep.sum()),
+    }
 
 
 def correlations(rows: list[dict]) -> list[dict]:
@@ -86,13 +124,22 @@ def correlations(rows: list[dict]) -> list[dict]:
         stats_by_group, charts = {}, []
         for key in GROUPS:
             y = [r["rms"][key] for r in rows]
-            stats_by_group[key] = _pair([np.nan if v is None else v for v in x],
-                                        [np.nan if v is None else v for v in y])
+            stats_by_group[key] = _pair(
+                [np.nan if v is None else v for v in x], [np.nan if v is None else v for v in y]
+            )
             title, unit = GROUP_TITLES[key]
-            charts.append(scatter_chart(f"{title}: RMS error against {label.lower()}", axis_label,
-                                        f"mean RMS error ({unit})",
-                                        np.array([np.nan if v is None else v for v in x], float),
-                                        np.array([np.nan if v is None else v for v in y], float),
-                                        [r["code"] for r in rows], chart_id=f"scatter-{field}-{key}"))
-        out.append({"field": field, "label": label, "figure": figure, "stats": stats_by_group, "charts": charts})
+            charts.append(
+                scatter_chart(
+                    f"{title}: RMS error against {label.lower()}",
+                    axis_label,
+                    f"mean RMS error ({unit})",
+                    np.array([np.nan if v is None else v for v in x], float),
+                    np.array([np.nan if v is None else v for v in y], float),
+                    [r["code"] for r in rows],
+                    chart_id=f"scatter-{field}-{key}",
+                )
+            )
+        out.append(
+            {"field": field, "label": label, "figure": figure, "stats": stats_by_group, "charts": charts}
+        )
     return out

@@ -4,6 +4,7 @@ The report numbers come from the stored documents themselves (trial.v1 results, 
 the same documents `GET /trials/{id}`, `GET /fits/{id}` and the JSON reports serve, so a page and the
 JSON always show the same numbers.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,10 +14,10 @@ from functools import lru_cache
 from sqlalchemy import func, select, true
 from sqlalchemy.orm import Session
 
-from gaitlab.app.db.models import Fit, Job, JobState, Subject, Token, Trial, TrialState
-from gaitlab.app.core.security import Principal, principal_from_token
 from gaitlab.app.core.errors import BadRequest
+from gaitlab.app.core.security import Principal, principal_from_token
 from gaitlab.app.core.storage import storage_for
+from gaitlab.app.db.models import Fit, Job, JobState, Subject, Token, Trial, TrialState
 from gaitlab.app.services.fits import request_fit as service_request_fit
 from gaitlab.app.services.subjects import get_subject
 from gaitlab.app.services.trials import add_trial, check_file_name
@@ -48,7 +49,8 @@ def _live_fit_jobs(session: Session) -> dict[int, list[dict]]:
     for job in session.scalars(select(Job).where(Job.kind == "fit", Job.state.in_(LIVE))):
         subject_id = (job.payload or {}).get("subject_id")
         by_subject.setdefault(subject_id, []).append(
-            {"id": job.id, "kind": job.kind, "state": job.state.value, "progress": job.progress})
+            {"id": job.id, "kind": job.kind, "state": job.state.value, "progress": job.progress}
+        )
     return by_subject
 
 
@@ -59,23 +61,40 @@ def subject_listing(session: Session, q: str, limit: int) -> dict:
     (subject, state), fit counts grouped by subject."""
     where = Subject.code.ilike(f"%{_escape_like(q)}%", escape="\\") if q else true()
     total = session.scalar(select(func.count()).select_from(Subject).where(where))
-    rows = session.execute(select(Subject.id, Subject.code, Subject.height_m, Subject.mass_kg)
-                           .where(where).order_by(Subject.code).limit(limit)).all()
+    rows = session.execute(
+        select(Subject.id, Subject.code, Subject.height_m, Subject.mass_kg)
+        .where(where)
+        .order_by(Subject.code)
+        .limit(limit)
+    ).all()
     ids = [row.id for row in rows]
     states: dict[int, dict[str, int]] = {}
     fits: dict[int, int] = {}
     if ids:
         for subject_id, state, count in session.execute(
-                select(Trial.subject_id, Trial.state, func.count()).where(Trial.subject_id.in_(ids))
-                .group_by(Trial.subject_id, Trial.state)):
+            select(Trial.subject_id, Trial.state, func.count())
+            .where(Trial.subject_id.in_(ids))
+            .group_by(Trial.subject_id, Trial.state)
+        ):
             states.setdefault(subject_id, {})[state.value] = count
-        fits = dict(session.execute(select(Fit.subject_id, func.count()).where(Fit.subject_id.in_(ids))
-                                    .group_by(Fit.subject_id)).all())
+        fits = dict(
+            session.execute(
+                select(Fit.subject_id, func.count()).where(Fit.subject_id.in_(ids)).group_by(Fit.subject_id)
+            ).all()
+        )
     jobs = _live_fit_jobs(session)
     order = [s.value for s in TrialState]
-    subjects = [{"code": row.code, "height_m": row.height_m, "mass_kg": row.mass_kg,
-                 "trial_states": sorted(states.get(row.id, {}).items(), key=lambda kv: order.index(kv[0])),
-                 "fits": fits.get(row.id, 0), "jobs": jobs.get(row.id, [])} for row in rows]
+    subjects = [
+        {
+            "code": row.code,
+            "height_m": row.height_m,
+            "mass_kg": row.mass_kg,
+            "trial_states": sorted(states.get(row.id, {}).items(), key=lambda kv: order.index(kv[0])),
+            "fits": fits.get(row.id, 0),
+            "jobs": jobs.get(row.id, []),
+        }
+        for row in rows
+    ]
     return {"subjects": subjects, "total": total}
 
 
@@ -125,6 +144,7 @@ def int_or_none(value) -> int | None:
 class ReportChoice:
     """What the report shows: ?visit= (default: the latest visit with processed walks),
     ?compare= (a second visit to overlay), ?trial= and ?fit= (the model-fit detail), ?normal=."""
+
     visit_id: int | None = None
     compare_id: int | None = None
     trial_id: int | None = None
@@ -133,9 +153,13 @@ class ReportChoice:
 
     @classmethod
     def from_query(cls, query) -> ReportChoice:
-        return cls(int_or_none(query.get("visit")), int_or_none(query.get("compare")),
-                   int_or_none(query.get("trial")), int_or_none(query.get("fit")),
-                   str(query.get("normal") or DEFAULT_NORMAL)[:80])
+        return cls(
+            int_or_none(query.get("visit")),
+            int_or_none(query.get("compare")),
+            int_or_none(query.get("trial")),
+            int_or_none(query.get("fit")),
+            str(query.get("normal") or DEFAULT_NORMAL)[:80],
+        )
 
 
 def _group(charts: list[dict]) -> list[dict]:
@@ -154,12 +178,26 @@ def _visit_rows(session: Session, subject: Subject, trials: list[Trial]) -> list
     rows = []
     for visit in list_visits(session, subject):
         mine = [t for t in trials if t.visit_id == visit.id]
-        rows.append({"visit": visit, "id": visit.id, "name": visit_name(visit), "trials": mine,
-                     "walks": [t for t in walks if t.visit_id == visit.id]})
+        rows.append(
+            {
+                "visit": visit,
+                "id": visit.id,
+                "name": visit_name(visit),
+                "trials": mine,
+                "walks": [t for t in walks if t.visit_id == visit.id],
+            }
+        )
     orphans = [t for t in trials if t.visit_id is None]
     if orphans:
-        rows.append({"visit": None, "id": None, "name": "trials without a visit", "trials": orphans,
-                     "walks": [t for t in walks if t.visit_id is None]})
+        rows.append(
+            {
+                "visit": None,
+                "id": None,
+                "name": "trials without a visit",
+                "trials": orphans,
+                "walks": [t for t in walks if t.visit_id is None],
+            }
+        )
     return rows
 
 
@@ -180,20 +218,34 @@ def subject_report_context(session: Session, code: str, choice: ReportChoice, da
     trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
     rows = _visit_rows(session, subject, trials)
     visit = _chosen_visit(rows, choice.visit_id)
-    compare = next((r for r in rows if r["id"] == choice.compare_id and r is not visit), None) \
-        if choice.compare_id is not None else None
+    compare = (
+        next((r for r in rows if r["id"] == choice.compare_id and r is not visit), None)
+        if choice.compare_id is not None
+        else None
+    )
     normal = normal_set(choice.normal_key, data_dir)
     walks = visit["walks"] if visit else []
     summary = clinical_view.visit_summary([t.result for t in walks], normal) if walks else None
     if summary is not None:
         summary["chart_groups"] = _group(summary["charts"])
-    context = {"subject": subject, "trials": trials, "visits": rows, "visit": visit, "compare": compare,
-               "normal": normal, "choice": choice, "clinical": summary,
-               "normal_key": choice.normal_key if normal or choice.normal_key == "none" else DEFAULT_NORMAL,
-               "normal_keys": normal_set_keys(data_dir),
-               "jobs": [job for job in _live_fit_jobs(session).get(subject.id, [])]
-               + [{"id": t.job_id, "kind": "process", "state": t.state.value, "progress": None}
-                  for t in trials if t.job_id and t.state in (TrialState.queued, TrialState.running)]}
+    context = {
+        "subject": subject,
+        "trials": trials,
+        "visits": rows,
+        "visit": visit,
+        "compare": compare,
+        "normal": normal,
+        "choice": choice,
+        "clinical": summary,
+        "normal_key": choice.normal_key if normal or choice.normal_key == "none" else DEFAULT_NORMAL,
+        "normal_keys": normal_set_keys(data_dir),
+        "jobs": [job for job in _live_fit_jobs(session).get(subject.id, [])]
+        + [
+            {"id": t.job_id, "kind": "process", "state": t.state.value, "progress": None}
+            for t in trials
+            if t.job_id and t.state in (TrialState.queued, TrialState.running)
+        ],
+    }
     if compare is not None and summary is not None:
         context["comparison"] = _comparison(visit, compare, normal)
     context.update(_detail_context(session, subject, walks, choice, normal))
@@ -202,34 +254,48 @@ def subject_report_context(session: Session, code: str, choice: ReportChoice, da
 
 def _comparison(visit: dict, compare: dict, normal: NormativeSet | None) -> dict | None:
     """The two visits, older first: differences are the newer minus the older."""
-    older, newer = sorted((visit, compare), key=lambda r: (r["visit"].visit_date, r["id"]) if r["visit"] else (date.min, 0))
+    older, newer = sorted(
+        (visit, compare), key=lambda r: (r["visit"].visit_date, r["id"]) if r["visit"] else (date.min, 0)
+    )
     first = clinical_view.pooled([t.result for t in older["walks"]])
     second = clinical_view.pooled([t.result for t in newer["walks"]])
     if first is None or second is None:
-        return {"error": "one of the two visits has no processed walking trial with clinical curves",
-                "names": (older["name"], newer["name"])}
+        return {
+            "error": "one of the two visits has no processed walking trial with clinical curves",
+            "names": (older["name"], newer["name"]),
+        }
     names = (older["name"], newer["name"])
     result = clinical_view.comparison(first, second, normal, names)
     return {**result, "names": names, "chart_groups": _group(result["charts"])}
 
 
-def _detail_context(session: Session, subject: Subject, walks: list[Trial], choice: ReportChoice,
-                    normal: NormativeSet | None) -> dict:
+def _detail_context(
+    session: Session, subject: Subject, walks: list[Trial], choice: ReportChoice, normal: NormativeSet | None
+) -> dict:
     """The thesis's half-cycle curves of one trial of the visit and the model fit (the detail)."""
-    latest_fit = session.scalar(select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id.desc()).limit(1))
+    latest_fit = session.scalar(
+        select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id.desc()).limit(1)
+    )
     fitted_sha = (latest_fit.document or {}).get("trial_sha256") if latest_fit else None
     chosen = next((t for t in walks if t.id == choice.trial_id), None) or _default_trial(walks, fitted_sha)
     documents = [t.result for t in walks]
-    context = {"trial": chosen, "band_count": sum(1 for d in documents if d.get("normalised")),
-               "ts": trial_view.temporal_spatial(chosen.result) if chosen else None,
-               "trial_charts": _group(trial_view.trial_charts(chosen.result, documents, normal)) if chosen else []}
+    context = {
+        "trial": chosen,
+        "band_count": sum(1 for d in documents if d.get("normalised")),
+        "ts": trial_view.temporal_spatial(chosen.result) if chosen else None,
+        "trial_charts": _group(trial_view.trial_charts(chosen.result, documents, normal)) if chosen else [],
+    }
     context.update(_fit_context(session, subject.id, choice.fit_id))
     return context
 
 
 def _default_trial(walks: list[Trial], fitted_sha: str | None) -> Trial | None:
     """The trial of the latest fit, else the latest trial with a half cycle, else the latest."""
-    fitted = [t for t in walks if fitted_sha and fitted_sha in (t.sha256, (t.result.get("source") or {}).get("sha256"))]
+    fitted = [
+        t
+        for t in walks
+        if fitted_sha and fitted_sha in (t.sha256, (t.result.get("source") or {}).get("sha256"))
+    ]
     if fitted:
         return fitted[-1]
     with_cycle = [t for t in walks if t.result.get("normalised")]
@@ -243,11 +309,22 @@ def _fit_context(session: Session, subject_id: int, fit_id: int | None) -> dict:
         return {"fit": None, "fits": [], "fit_row": None}
     fit = row.document
     events, disc_rows = fit_view.discontinuity_table(fit)
-    return {"fit": fit, "fits": fits, "fit_row": row, "phases": fit.get("phases") or [],
-            "fit_charts": _group(fit_view.fit_charts(fit)), "rms_rows": fit_view.rms_table(fit),
-            "events": events, "disc_rows": disc_rows, "fractions": fit_view.sd_fractions(fit),
-            "strip": stick_strip("Model (solid) against the experimental joint centres (dotted), equal time steps",
-                                 fit_view.stick_frames(fit), chart_id="stick-strip")}
+    return {
+        "fit": fit,
+        "fits": fits,
+        "fit_row": row,
+        "phases": fit.get("phases") or [],
+        "fit_charts": _group(fit_view.fit_charts(fit)),
+        "rms_rows": fit_view.rms_table(fit),
+        "events": events,
+        "disc_rows": disc_rows,
+        "fractions": fit_view.sd_fractions(fit),
+        "strip": stick_strip(
+            "Model (solid) against the experimental joint centres (dotted), equal time steps",
+            fit_view.stick_frames(fit),
+            chart_id="stick-strip",
+        ),
+    }
 
 
 def records_context(session: Session, code: str) -> dict | None:
@@ -256,8 +333,12 @@ def records_context(session: Session, code: str) -> dict | None:
     if subject is None:
         return None
     trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
-    return {"subject": subject, "trials": trials, "visits": _visit_rows(session, subject, trials),
-            "visit_choices": [(v.id, visit_name(v)) for v in list_visits(session, subject)]}
+    return {
+        "subject": subject,
+        "trials": trials,
+        "visits": _visit_rows(session, subject, trials),
+        "visit_choices": [(v.id, visit_name(v)) for v in list_visits(session, subject)],
+    }
 
 
 def subject_code(session: Session, subject_id: int) -> str:
@@ -266,23 +347,38 @@ def subject_code(session: Session, subject_id: int) -> str:
 
 def cohort_context(session: Session) -> dict:
     """Each subject's latest fit → the cohort tables and scatter plots."""
-    latest = (select(Fit.subject_id, func.max(Fit.id).label("fit_id")).group_by(Fit.subject_id).subquery())
-    rows = session.execute(select(Subject.code, Subject.height_m, Subject.mass_kg, Fit.document)
-                           .join(latest, latest.c.subject_id == Subject.id)
-                           .join(Fit, Fit.id == latest.c.fit_id).order_by(Subject.code)).all()
+    latest = select(Fit.subject_id, func.max(Fit.id).label("fit_id")).group_by(Fit.subject_id).subquery()
+    rows = session.execute(
+        select(Subject.code, Subject.height_m, Subject.mass_kg, Fit.document)
+        .join(latest, latest.c.subject_id == Subject.id)
+        .join(Fit, Fit.id == latest.c.fit_id)
+        .order_by(Subject.code)
+    ).all()
     table = cohort_view.cohort_rows([(r.code, r.height_m, r.mass_kg, r.document) for r in rows])
-    return {"rows": table, "means": cohort_view.means(table), "groups": cohort_view.GROUPS,
-            "table_6_2": cohort_view.table_6_2(table), "correlations": cohort_view.correlations(table),
-            "source_note": "Statistics computed by the page with scipy.stats from the stored fit documents."}
+    return {
+        "rows": table,
+        "means": cohort_view.means(table),
+        "groups": cohort_view.GROUPS,
+        "table_6_2": cohort_view.table_6_2(table),
+        "correlations": cohort_view.correlations(table),
+        "source_note": "Statistics computed by the page with scipy.stats from the stored fit documents.",
+    }
 
 
 def job_view(session: Session, job_id: int) -> dict | None:
     job = session.get(Job, job_id)
     if job is None:
         return None
-    view = {"id": job.id, "kind": job.kind, "state": job.state.value, "attempts": job.attempts,
-            "progress": job.progress, "error": job.error, "subject_code": None,
-            "fit_id": (job.result or {}).get("fit_id") if isinstance(job.result, dict) else None}
+    view = {
+        "id": job.id,
+        "kind": job.kind,
+        "state": job.state.value,
+        "attempts": job.attempts,
+        "progress": job.progress,
+        "error": job.error,
+        "subject_code": None,
+        "fit_id": (job.result or {}).get("fit_id") if isinstance(job.result, dict) else None,
+    }
     subject_id = (job.payload or {}).get("subject_id")
     if subject_id is None and (job.payload or {}).get("trial_id") is not None:
         trial = session.get(Trial, job.payload["trial_id"])
@@ -293,8 +389,9 @@ def job_view(session: Session, job_id: int) -> dict | None:
     return view
 
 
-def store_upload(app, code: str, upload, kind: str, visit_id: int | None,
-                 owner_token_id: int | None = None) -> tuple[int, int]:
+def store_upload(
+    app, code: str, upload, kind: str, visit_id: int | None, owner_token_id: int | None = None
+) -> tuple[int, int]:
     """Store an uploaded trial through the service's own functions (the API's code path: format
     checked from the content, size limit, content-addressed store, trial row + processing job)
     and place it in its visit (`gaitlab.app.services.visits`); (trial id, visit id)."""
@@ -310,13 +407,13 @@ def store_upload(app, code: str, upload, kind: str, visit_id: int | None,
     name = check_file_name(upload.filename)
     stored, fmt = store_file(storage, upload.file, settings)
     with db.write() as session:
-        trial_id = add_trial(session, subject, stored, fmt, kind, name, settings.max_attempts,
-                             owner_token_id=owner_token_id).trial.id
+        trial_id = add_trial(
+            session, subject, stored, fmt, kind, name, settings.max_attempts, owner_token_id=owner_token_id
+        ).trial.id
     return trial_id, place_upload(db, storage, code, trial_id, visit_id)
 
 
-def request_fit(app, code: str, model: str, trial_id: int | None,
-                owner_token_id: int | None = None) -> int:
+def request_fit(app, code: str, model: str, trial_id: int | None, owner_token_id: int | None = None) -> int:
     """Queue a fit through the service's own function (idempotent: the same inputs, the same job;
     owned by the signed-in token, whose quota it counts against)."""
     if model not in ("sum", "continuous"):
@@ -324,7 +421,13 @@ def request_fit(app, code: str, model: str, trial_id: int | None,
     settings = app.state.settings
     with app.state.db.write() as session:
         subject = get_subject(session, code)
-        job, _ = service_request_fit(session, subject, model=model,
-                                     trial_id=trial_id, seed=0, max_attempts=settings.max_attempts,
-                                     owner_token_id=owner_token_id)
+        job, _ = service_request_fit(
+            session,
+            subject,
+            model=model,
+            trial_id=trial_id,
+            seed=0,
+            max_attempts=settings.max_attempts,
+            owner_token_id=owner_token_id,
+        )
         return job.id

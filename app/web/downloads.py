@@ -7,6 +7,7 @@ GET /subjects/{id}/visits/{visit_id}/export take a Bearer token; these take the 
 Files come from `gaitlab.app.services.exports` (the same as the API's); each download is audited
 with `via=web`. Reading needs `read`, as on the API.
 """
+
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
@@ -26,19 +27,28 @@ VISIT_FORMATS = ("pdf", "csv", "table-csv", "png", "svg")
 TRIAL_FORMATS = ("csv", "table-csv", "c3d", "trc", "mot", "pdf", "png", "svg")
 
 
-
 def _normal(key: str | None) -> str | None:
     return key if key in AVAILABLE_SETS else None
 
 
 def _file(found: ExportFile) -> Response:
-    return Response(found.data, media_type=found.media_type, headers={
-        "Content-Disposition": f'attachment; filename="{found.filename}"', "Cache-Control": "no-store"})
+    return Response(
+        found.data,
+        media_type=found.media_type,
+        headers={
+            "Content-Disposition": f'attachment; filename="{found.filename}"',
+            "Cache-Control": "no-store",
+        },
+    )
 
 
 def _refused(request: Request, principal, error: GaitlabError) -> Response:
-    return render(request, "error.html", {"principal": principal, "title": "Export not made",
-                                          "detail": str(error)}, status_of(error))
+    return render(
+        request,
+        "error.html",
+        {"principal": principal, "title": "Export not made", "detail": str(error)},
+        status_of(error),
+    )
 
 
 def _read(request: Request, build, *args):
@@ -47,8 +57,14 @@ def _read(request: Request, build, *args):
 
 
 @router.get("/subjects/{code}/visits/{visit_id}/export")
-async def visit_download(request: Request, code: str, visit_id: int, principal: WebUser,
-                         format: str = "pdf", normal: str | None = None) -> Response:
+async def visit_download(
+    request: Request,
+    code: str,
+    visit_id: int,
+    principal: WebUser,
+    format: str = "pdf",
+    normal: str | None = None,
+) -> Response:
     if format not in VISIT_FORMATS:
         return _refused(request, principal, BadRequest(f"a visit exports as {', '.join(VISIT_FORMATS)}"))
     try:
@@ -60,13 +76,16 @@ async def visit_download(request: Request, code: str, visit_id: int, principal: 
 
 
 @router.get("/trials/{trial_id}/export")
-async def trial_download(request: Request, trial_id: int, principal: WebUser, format: str = "csv",
-                         normal: str | None = None) -> Response:
+async def trial_download(
+    request: Request, trial_id: int, principal: WebUser, format: str = "csv", normal: str | None = None
+) -> Response:
     if format not in TRIAL_FORMATS:
         return _refused(request, principal, BadRequest(f"a trial exports as {', '.join(TRIAL_FORMATS)}"))
     storage = storage_for(request.app.state.settings)
     try:
-        found = await run_in_threadpool(_read, request, trial_export, storage, trial_id, format, _normal(normal))
+        found = await run_in_threadpool(
+            _read, request, trial_export, storage, trial_id, format, _normal(normal)
+        )
     except GaitlabError as error:
         return _refused(request, principal, error)
     audit(principal, "trial.export", via="web", trial=trial_id, format=format)

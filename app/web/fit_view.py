@@ -1,29 +1,36 @@
 """The subject report's fit part, from one `gaitlab.fit.v1` document (contracts.md, `gaitlab fit`).
 
-    fit_charts(fit)            predicted curves over the experimental mean ± 1 SD, phase boundaries marked
-    rms_table(fit)             the RMS errors laid out as thesis Appendix A.7 (Tables A.3, A.5, …)
-    discontinuity_table(fit)   TO1/FC1/TO2/FC2 and their mean, as Tables A.4, A.6, …
-    sd_fractions(fit)          share of the fit's time each channel lies within ±1 and ±2 SD (§5.7)
-    stick_frames(fit, n)       model against the experimental joint centres at n equal time steps
+fit_charts(fit)            predicted curves over the experimental mean ± 1 SD, phase boundaries marked
+rms_table(fit)             the RMS errors laid out as thesis Appendix A.7 (Tables A.3, A.5, …)
+discontinuity_table(fit)   TO1/FC1/TO2/FC2 and their mean, as Tables A.4, A.6, …
+sd_fractions(fit)          share of the fit's time each channel lies within ±1 and ±2 SD (§5.7)
+stick_frames(fit, n)       model against the experimental joint centres at n equal time steps
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from gaitlab.app.web.charts import Band, Curve, Marker, line_chart
 
-UNITS = {"joint_centres_mm": ("Joint centre positions", "mm"),
-         "segment_angles_deg": ("Segment angles", "°"),
-         "moments_Nm": ("Joint moments", "N·m"),
-         "grf_percent_bw": ("GRF", "%BW")}
-SIGNS = {"joint_centres_mm": "sagittal frame: x forward, y up",
-         "segment_angles_deg": "from vertical, anticlockwise +",
-         "moments_Nm": "on the distal segment, anticlockwise + (plantarflexor −)",
-         "grf_percent_bw": "on the body: x forward +, y up +"}
-RMS_ROWS = {"joint_centres_mm": ("met", "ankle", "knee", "hip", "hat"),
-            "segment_angles_deg": ("foot", "tibia", "femur", "hat"),
-            "moments_Nm": ("ankle", "knee", "hip"),
-            "grf_percent_bw": ("y", "x")}
+UNITS = {
+    "joint_centres_mm": ("Joint centre positions", "mm"),
+    "segment_angles_deg": ("Segment angles", "°"),
+    "moments_Nm": ("Joint moments", "N·m"),
+    "grf_percent_bw": ("GRF", "%BW"),
+}
+SIGNS = {
+    "joint_centres_mm": "sagittal frame: x forward, y up",
+    "segment_angles_deg": "from vertical, anticlockwise +",
+    "moments_Nm": "on the distal segment, anticlockwise + (plantarflexor −)",
+    "grf_percent_bw": "on the body: x forward +, y up +",
+}
+RMS_ROWS = {
+    "joint_centres_mm": ("met", "ankle", "knee", "hip", "hat"),
+    "segment_angles_deg": ("foot", "tibia", "femur", "hat"),
+    "moments_Nm": ("ankle", "knee", "hip"),
+    "grf_percent_bw": ("y", "x"),
+}
 LIMBS = ("lead_stance", "trail_swing")
 
 
@@ -56,8 +63,10 @@ def _experimental(experimental: dict, path: tuple[str, ...]):
             return None
     if not (isinstance(node, dict) and "mean" in node and "sd" in node):
         return None
+
     def pick(seq):
         return np.array([np.nan if v is None else (v[axis] if axis is not None else v) for v in seq], float)
+
     return pick(node["mean"]), pick(node["sd"])
 
 
@@ -78,8 +87,13 @@ def channels(fit: dict, *, with_target_only: bool = True) -> list[dict]:
     return out
 
 
-PHASE_SHORT = {"ds_heel_rocker": "DS heel", "ds_heel_toe_rocker": "DS heel-toe", "ds_toe_rocker": "DS toe",
-               "ss_foot_flat": "SS flat", "ss_heel_rise": "SS heel rise"}
+PHASE_SHORT = {
+    "ds_heel_rocker": "DS heel",
+    "ds_heel_toe_rocker": "DS heel-toe",
+    "ds_toe_rocker": "DS toe",
+    "ss_foot_flat": "SS flat",
+    "ss_heel_rise": "SS heel rise",
+}
 X_LABEL = "% gait cycle (0 = lead foot contact, 50 = trailing foot contact)"
 
 
@@ -94,9 +108,14 @@ def phase_markers(fit: dict) -> list[Marker]:
     time_s = np.asarray((fit.get("predicted") or {}).get("time_s") or [], float)
     marks = []
     for phase in fit.get("phases") or []:
-        at = cycle_percent(fit, np.array([time_s[0], float(phase["start_s"]), time_s[-1]]))[1] \
-            if time_s.size > 1 else float(phase["start_s"])
-        marks.append(Marker(float(at), PHASE_SHORT.get(str(phase["name"]), str(phase["name"]).replace("_", " "))))
+        at = (
+            cycle_percent(fit, np.array([time_s[0], float(phase["start_s"]), time_s[-1]]))[1]
+            if time_s.size > 1
+            else float(phase["start_s"])
+        )
+        marks.append(
+            Marker(float(at), PHASE_SHORT.get(str(phase["name"]), str(phase["name"]).replace("_", " ")))
+        )
     return marks
 
 
@@ -115,19 +134,48 @@ def fit_charts(fit: dict) -> list[dict]:
         name = " ".join(path).replace("_", " ")
         curves, bands = [Curve("predicted", time_s, channel["predicted"], "predicted")], []
         if channel["mean"] is not None and _assumed(group, path):
-            curves.insert(0, Curve("trial: assumed upright (no trunk markers), not measured", time_s,
-                                   channel["mean"], "experimental-mean"))
+            curves.insert(
+                0,
+                Curve(
+                    "trial: assumed upright (no trunk markers), not measured",
+                    time_s,
+                    channel["mean"],
+                    "experimental-mean",
+                ),
+            )
         elif channel["mean"] is not None:
-            bands = [Band("experimental mean ±1 SD", time_s, channel["mean"] - channel["sd"],
-                          channel["mean"] + channel["sd"], "experimental-band")]
+            bands = [
+                Band(
+                    "experimental mean ±1 SD",
+                    time_s,
+                    channel["mean"] - channel["sd"],
+                    channel["mean"] + channel["sd"],
+                    "experimental-band",
+                )
+            ]
             curves.insert(0, Curve("experimental mean", time_s, channel["mean"], "experimental-mean"))
         else:
-            curves[0] = Curve("predicted (no experimental target in this fit)", time_s, channel["predicted"], "predicted")
+            curves[0] = Curve(
+                "predicted (no experimental target in this fit)", time_s, channel["predicted"], "predicted"
+            )
         chart_id = "fit-" + "-".join((group,) + path).replace("_", "-")
         span = (float(np.nanmin(time_s)), float(np.nanmax(time_s))) if time_s.size > 1 else None
-        charts.append({"group": title_group, "id": chart_id, "svg": line_chart(
-            f"{name} ({unit})", X_LABEL, f"{name} ({unit})\n{SIGNS[group]}",
-            curves, bands, markers, x_range=span, chart_id=chart_id)})
+        charts.append(
+            {
+                "group": title_group,
+                "id": chart_id,
+                "svg": line_chart(
+                    f"{name} ({unit})",
+                    X_LABEL,
+                    f"{name} ({unit})\n{SIGNS[group]}",
+                    curves,
+                    bands,
+                    markers,
+                    x_range=span,
+                    chart_id=chart_id,
+                ),
+            }
+        )
     return charts
 
 
@@ -142,8 +190,14 @@ def sd_fractions(fit: dict) -> list[dict]:
     rows = []
     for key, value in own.items():
         group, _, channel = key.partition(".")
-        rows.append({"group": UNITS.get(group, (group,))[0], "channel": channel.replace(".", " "),
-                     "within_1sd": _number(value.get("within_1sd")), "within_2sd": _number(value.get("within_2sd"))})
+        rows.append(
+            {
+                "group": UNITS.get(group, (group,))[0],
+                "channel": channel.replace(".", " "),
+                "within_1sd": _number(value.get("within_1sd")),
+                "within_2sd": _number(value.get("within_2sd")),
+            }
+        )
     order = list(UNITS)
     return sorted(rows, key=lambda r: next((i for i, g in enumerate(order) if UNITS[g][0] == r["group"]), 9))
 
@@ -158,9 +212,14 @@ def computed_sd_fractions(fit: dict) -> list[dict]:
         valid = np.isfinite(error) & np.isfinite(sd) & (sd > 0)
         if not valid.any():
             continue
-        rows.append({"group": UNITS[channel["group"]][0], "channel": " ".join(channel["path"]),
-                     "within_1sd": float(np.mean(error[valid] <= sd[valid])),
-                     "within_2sd": float(np.mean(error[valid] <= 2 * sd[valid]))})
+        rows.append(
+            {
+                "group": UNITS[channel["group"]][0],
+                "channel": " ".join(channel["path"]),
+                "within_1sd": float(np.mean(error[valid] <= sd[valid])),
+                "within_2sd": float(np.mean(error[valid] <= 2 * sd[valid])),
+            }
+        )
     return rows
 
 
@@ -179,14 +238,35 @@ def rms_table(fit: dict) -> list[dict]:
                 continue
             if group == "joint_centres_mm":
                 for axis in ("x", "y"):
-                    rows.append({"group": title, "unit": unit, "name": name, "axis": axis, **{
-                        limb: _number(((node.get(limb) or {}).get(axis))) for limb in LIMBS}})
+                    rows.append(
+                        {
+                            "group": title,
+                            "unit": unit,
+                            "name": name,
+                            "axis": axis,
+                            **{limb: _number(((node.get(limb) or {}).get(axis))) for limb in LIMBS},
+                        }
+                    )
             elif group == "grf_percent_bw":
-                rows.append({"group": title, "unit": unit, "name": "", "axis": name,
-                             **{limb: _number(node.get(limb)) for limb in LIMBS}})
+                rows.append(
+                    {
+                        "group": title,
+                        "unit": unit,
+                        "name": "",
+                        "axis": name,
+                        **{limb: _number(node.get(limb)) for limb in LIMBS},
+                    }
+                )
             else:
-                rows.append({"group": title, "unit": unit, "name": name, "axis": "",
-                             **{limb: _number(node.get(limb)) for limb in LIMBS}})
+                rows.append(
+                    {
+                        "group": title,
+                        "unit": unit,
+                        "name": name,
+                        "axis": "",
+                        **{limb: _number(node.get(limb)) for limb in LIMBS},
+                    }
+                )
     return rows
 
 
@@ -201,16 +281,27 @@ def discontinuity_table(fit: dict) -> tuple[list[str], list[dict]]:
         for path, values in sorted(_leaves(disc.get(group) or {}), key=rank):
             numbers = [None if v is None else float(v) for v in values]
             finite = [v for v in numbers if v is not None]
-            name, axis = (path[0], path[1]) if len(path) > 1 else (("", path[0]) if group == "grf_percent_bw"
-                                                                   else (path[0], ""))
-            rows.append({"group": title, "unit": unit, "name": name, "axis": axis, "values": numbers,
-                         "mean": sum(finite) / len(finite) if finite else None})
+            name, axis = (
+                (path[0], path[1])
+                if len(path) > 1
+                else (("", path[0]) if group == "grf_percent_bw" else (path[0], ""))
+            )
+            rows.append(
+                {
+                    "group": title,
+                    "unit": unit,
+                    "name": name,
+                    "axis": axis,
+                    "values": numbers,
+                    "mean": sum(finite) / len(finite) if finite else None,
+                }
+            )
     return events, rows
 
 
 def stick_frames(fit: dict, count: int = 8) -> list[dict]:
     """`count` equally spaced instants of the predicted and experimental-mean joint centres (mm)."""
-    predicted = (fit.get("predicted") or {})
+    predicted = fit.get("predicted") or {}
     time_s = predicted.get("time_s") or []
     model = predicted.get("joint_centres_mm") or {}
     target = (fit.get("experimental") or {}).get("joint_centres_mm") or {}

@@ -6,6 +6,7 @@
     build_lab_set(session, codes, …)   a set from the listed subjects' processed walking trials
     save_lab_set(data_dir, normal)     store it (replacing a set with the same key)
 """
+
 from __future__ import annotations
 
 import json
@@ -19,8 +20,12 @@ from sqlalchemy.orm import Session
 
 from gaitlab.app.db.models import Subject, Trial, TrialState
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.normative.sets import (NormativeSet, normative_set_from_json, normative_set_from_trials,
-                                normative_set_to_json)
+from gaitlab.pipeline.normative.sets import (
+    NormativeSet,
+    normative_set_from_json,
+    normative_set_from_trials,
+    normative_set_to_json,
+)
 
 FOLDER = "normal-sets"
 PREFIX = "lab:"
@@ -33,7 +38,9 @@ def _folder(data_dir: Path) -> Path:
 
 def check_key(key: str) -> str:
     if not KEY.match(key or ""):
-        raise GaitlabError(f"a normal set's key must be 1–40 lower-case letters, digits or dashes (got {key[:50]!r})")
+        raise GaitlabError(
+            f"a normal set's key must be 1–40 lower-case letters, digits or dashes (got {key[:50]!r})"
+        )
     return key
 
 
@@ -51,8 +58,15 @@ def load_lab_set(data_dir: Path, key: str) -> NormativeSet:
     except FileNotFoundError:
         raise GaitlabError(f"there is no lab normal set {key!r}") from None
     normal = normative_set_from_json(document)
-    return NormativeSet(PREFIX + normal.key, normal.title, normal.source, normal.licence, normal.citation,
-                        normal.bands, normal.notes)
+    return NormativeSet(
+        PREFIX + normal.key,
+        normal.title,
+        normal.source,
+        normal.licence,
+        normal.citation,
+        normal.bands,
+        normal.notes,
+    )
 
 
 def build_lab_set(session: Session, codes: list[str], key: str, title: str) -> NormativeSet:
@@ -62,11 +76,17 @@ def build_lab_set(session: Session, codes: list[str], key: str, title: str) -> N
     missing = sorted(set(codes) - {s.code for s in subjects})
     if missing:
         raise GaitlabError(f"no subject with the code(s) {', '.join(missing)}")
-    trials = session.scalars(select(Trial).where(Trial.subject_id.in_([s.id for s in subjects]),
-                                                 Trial.kind == "walk", Trial.state == TrialState.processed))
+    trials = session.scalars(
+        select(Trial).where(
+            Trial.subject_id.in_([s.id for s in subjects]),
+            Trial.kind == "walk",
+            Trial.state == TrialState.processed,
+        )
+    )
     documents = [t.result for t in trials if t.result]
-    return normative_set_from_trials(documents, key=key, title=title or key,
-                                     source=f"this lab's subjects {', '.join(sorted(codes))}")
+    return normative_set_from_trials(
+        documents, key=key, title=title or key, source=f"this lab's subjects {', '.join(sorted(codes))}"
+    )
 
 
 def save_lab_set(data_dir: Path, normal: NormativeSet) -> Path:

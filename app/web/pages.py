@@ -16,6 +16,7 @@ Sign-in and roles are the dependencies of `gaitlab.app.web.access` (the API's pe
 answer gets its headers there (`PageRoute`). `subject_report_page` and `cohort_report_page` are what
 the API's report routes call when the client asks for text/html.
 """
+
 from __future__ import annotations
 
 import time
@@ -30,14 +31,26 @@ from gaitlab.app.api.deps import failed_auth_limiter
 from gaitlab.app.core.errors import status_of
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.web import data, normal_sets, session_cookie
-from gaitlab.app.web.access import (PageRoute, PostingAdmin, PostingFitter, ReportReader, WebUser, page_headers, render, same_origin,
-                                    web_principal)
+from gaitlab.app.web.access import (
+    PageRoute,
+    PostingAdmin,
+    PostingFitter,
+    ReportReader,
+    WebUser,
+    page_headers,
+    render,
+    same_origin,
+    web_principal,
+)
 from gaitlab.pipeline.errors import GaitlabError
 
 HERE = Path(__file__).resolve().parent
 STATIC_DIR = HERE / "static"
-STATIC_TYPES = {".css": "text/css; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-                ".svg": "image/svg+xml"}
+STATIC_TYPES = {
+    ".css": "text/css; charset=utf-8",
+    ".js": "text/javascript; charset=utf-8",
+    ".svg": "image/svg+xml",
+}
 router = APIRouter(prefix="/web", include_in_schema=False, route_class=PageRoute)
 
 
@@ -62,8 +75,17 @@ def home() -> Response:
 
 
 def _sign_in_page(request: Request, next_url: str, error: str | None = None, status: int = 200) -> Response:
-    return render(request, "sign_in.html", {"principal": None, "next_url": next_url, "error": error,
-                                            "max_age_h": session_cookie.SESSION_MAX_AGE_S // 3600}, status)
+    return render(
+        request,
+        "sign_in.html",
+        {
+            "principal": None,
+            "next_url": next_url,
+            "error": error,
+            "max_age_h": session_cookie.SESSION_MAX_AGE_S // 3600,
+        },
+        status,
+    )
 
 
 @router.get("/sign-in", response_class=HTMLResponse)
@@ -85,12 +107,17 @@ async def sign_in(request: Request) -> Response:
         if principal is None:
             limiter.failed(client, "/web/sign-in")
     if principal is None:
-        return _sign_in_page(request, next_url, "That token is unknown or revoked, or has expired (or too many "
-                             "wrong tokens came from this address: wait a minute). Check it, or ask an admin "
-                             "for a new one.", 401)
+        return _sign_in_page(
+            request,
+            next_url,
+            "That token is unknown or revoked, or has expired (or too many "
+            "wrong tokens came from this address: wait a minute). Check it, or ask an admin "
+            "for a new one.",
+            401,
+        )
     audit(principal, "web.sign_in", via="web")
     response = RedirectResponse(next_url, status_code=303)
-    session_cookie.issue(request, response, principal.token_id)   # a server-side session
+    session_cookie.issue(request, response, principal.token_id)  # a server-side session
     return response
 
 
@@ -100,18 +127,34 @@ def sign_out(request: Request) -> Response:
     if principal is not None:
         audit(principal, "web.sign_out", via="web")
     response = RedirectResponse("/web/sign-in", status_code=303)
-    session_cookie.end(request, response)      # the session row goes: a replayed cookie is dead
+    session_cookie.end(request, response)  # the session row goes: a replayed cookie is dead
     return response
 
 
 @router.get("/subjects", response_class=HTMLResponse)
-def subjects_page(request: Request, principal: WebUser, q: str = "", limit: int = 1000, done: str = "") -> Response:
+def subjects_page(
+    request: Request, principal: WebUser, q: str = "", limit: int = 1000, done: str = ""
+) -> Response:
     limit = max(1, min(limit, 5000))
     with request.app.state.db.read() as session:
         listing = data.subject_listing(session, q.strip()[:64], limit)
-    more = f"/web/subjects?q={quote(q)}&limit={limit * 2}" if listing["total"] > len(listing["subjects"]) else None
-    return render(request, "subjects.html", {"principal": principal, "q": q, "more_url": more, "done": done[:200],
-                                             "shown": len(listing["subjects"]), **listing})
+    more = (
+        f"/web/subjects?q={quote(q)}&limit={limit * 2}"
+        if listing["total"] > len(listing["subjects"])
+        else None
+    )
+    return render(
+        request,
+        "subjects.html",
+        {
+            "principal": principal,
+            "q": q,
+            "more_url": more,
+            "done": done[:200],
+            "shown": len(listing["subjects"]),
+            **listing,
+        },
+    )
 
 
 @router.get("/subjects/{code}", response_class=HTMLResponse)
@@ -124,7 +167,9 @@ def subject_report_page(request: Request, report: dict, *, principal: Principal)
     (`report`: its JSON report; the page reads the same stored documents)."""
     started = time.perf_counter()
     if not principal.can("read_reports"):
-        return page_headers(_error(request, principal, 403, "Not allowed", "This role may not read reports."), started)
+        return page_headers(
+            _error(request, principal, 403, "Not allowed", "This role may not read reports."), started
+        )
     return page_headers(_report(request, report["subject"]["id"], principal), started)
 
 
@@ -132,7 +177,8 @@ def _report(request: Request, code: str, principal: Principal) -> Response:
     query = request.query_params
     with request.app.state.db.read() as session:
         context = data.subject_report_context(
-            session, code, data.ReportChoice.from_query(query), request.app.state.settings.data_dir)
+            session, code, data.ReportChoice.from_query(query), request.app.state.settings.data_dir
+        )
     if context is None:
         return _no_subject(request, principal, code)
     context.update(principal=principal, can_upload=principal.can("upload"), can_fit=principal.can("fit"))
@@ -145,8 +191,9 @@ async def ask_for_fit(request: Request, code: str, principal: PostingFitter) -> 
     form = await request.form()
     model, trial_id = str(form.get("model") or "sum"), data.int_or_none(form.get("trial_id"))
     try:
-        job_id = await run_in_threadpool(data.request_fit, request.app, code, model, trial_id,
-                                         principal.token_id)
+        job_id = await run_in_threadpool(
+            data.request_fit, request.app, code, model, trial_id, principal.token_id
+        )
     except GaitlabError as error:
         return _error(request, principal, status_of(error), "Fit refused", str(error))
     audit(principal, "fit.request", via="web", subject=code, model=model, trial=trial_id, job=job_id)
@@ -165,15 +212,17 @@ def cohort_report_page(request: Request, report: dict | None = None, *, principa
     tables from the same stored fit documents)."""
     started = time.perf_counter()
     if not principal.can("read_reports"):
-        return page_headers(_error(request, principal, 403, "Not allowed", "This role may not read reports."), started)
+        return page_headers(
+            _error(request, principal, 403, "Not allowed", "This role may not read reports."), started
+        )
     return page_headers(cohort_page(request, principal), started)
 
 
-def _normal_sets_page(request: Request, principal: Principal, error: str | None = None,
-                      status: int = 200) -> Response:
+def _normal_sets_page(
+    request: Request, principal: Principal, error: str | None = None, status: int = 200
+) -> Response:
     sets = data.available_normal_sets(request.app.state.settings.data_dir)
-    return render(request, "normal_sets.html", {"principal": principal, "sets": sets,
-                                                "error": error}, status)
+    return render(request, "normal_sets.html", {"principal": principal, "sets": sets, "error": error}, status)
 
 
 @router.get("/normal-sets", response_class=HTMLResponse)
@@ -214,8 +263,9 @@ def job_page(request: Request, job_id: int, principal: WebUser) -> Response:
         job = data.job_view(session, job_id)
     if job is None:
         return _error(request, principal, 404, "No such job", f"There is no job {job_id}.")
-    return render(request, "job.html", {"principal": principal, "job": job,
-                                        "subject_code": job.get("subject_code")})
+    return render(
+        request, "job.html", {"principal": principal, "job": job, "subject_code": job.get("subject_code")}
+    )
 
 
 @router.get("/static/{name}")
@@ -223,5 +273,8 @@ def static_file(name: str) -> Response:
     path = STATIC_DIR / name
     if "/" in name or name.startswith(".") or path.suffix not in STATIC_TYPES or not path.is_file():
         return Response("not found", status_code=404, media_type="text/plain")
-    return Response(path.read_bytes(), media_type=STATIC_TYPES[path.suffix],
-                    headers={"Cache-Control": "public, max-age=86400"})
+    return Response(
+        path.read_bytes(),
+        media_type=STATIC_TYPES[path.suffix],
+        headers={"Cache-Control": "public, max-age=86400"},
+    )

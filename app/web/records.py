@@ -11,6 +11,7 @@
 Every change goes through the same service functions as the API (`gaitlab.app.services`) and is
 written to the audit log like the API's, with `via=web`. Deletes keep their trail (`deletions`).
 """
+
 from __future__ import annotations
 
 import datetime as dt
@@ -39,8 +40,12 @@ def _records_url(code: str, message: str = "") -> str:
 
 
 def _refused(request: Request, principal: Principal, error: GaitlabError, title: str) -> HTMLResponse:
-    return render(request, "error.html", {"principal": principal, "title": title, "detail": str(error)},
-                  status_of(error))
+    return render(
+        request,
+        "error.html",
+        {"principal": principal, "title": title, "detail": str(error)},
+        status_of(error),
+    )
 
 
 def _validation_text(error: ValidationError) -> str:
@@ -72,6 +77,7 @@ def _visit_fields(form) -> visits.VisitFields:
 
 # ------------------------------------------------------------------ subjects
 
+
 @router.get("/subjects/new", response_class=HTMLResponse)
 def new_subject_form(request: Request, principal: Uploader) -> Response:
     return render(request, "subject_new.html", {"principal": principal})
@@ -95,15 +101,26 @@ async def new_subject(request: Request, principal: PostingUploader) -> Response:
 
 @router.get("/subjects/{code}/records", response_class=HTMLResponse)
 @router.get("/subjects/{code}/upload", response_class=HTMLResponse)
-def records_page(request: Request, code: str, principal: Uploader, done: str = "",
-                 uploaded: int | None = None) -> Response:
+def records_page(
+    request: Request, code: str, principal: Uploader, done: str = "", uploaded: int | None = None
+) -> Response:
     """The subject's visits and trials with the forms that change them (upload role)."""
     with request.app.state.db.read() as session:
         context = data.records_context(session, code)
     if context is None:
-        return render(request, "error.html", {"principal": principal, "title": "No such subject",
-                                              "detail": f"There is no subject with the code {code!r}."}, 404)
-    message = done[:200] or (f"Trial {uploaded} received; it is processed in the background." if uploaded else None)
+        return render(
+            request,
+            "error.html",
+            {
+                "principal": principal,
+                "title": "No such subject",
+                "detail": f"There is no subject with the code {code!r}.",
+            },
+            404,
+        )
+    message = done[:200] or (
+        f"Trial {uploaded} received; it is processed in the background." if uploaded else None
+    )
     return render(request, "records.html", {"principal": principal, "message": message, **context})
 
 
@@ -112,8 +129,9 @@ async def edit_subject(request: Request, code: str, principal: PostingUploader) 
     form = await request.form()
     try:
         new_code = str(form.get("code") or "").strip()
-        changes = SubjectPatch(**({"id": new_code} if new_code else {}),
-                               **_floats(form, "height_m", "mass_kg")).model_dump(exclude_unset=True)
+        changes = SubjectPatch(
+            **({"id": new_code} if new_code else {}), **_floats(form, "height_m", "mass_kg")
+        ).model_dump(exclude_unset=True)
         with request.app.state.db.write() as session:
             subject = update_subject(session, get_subject(session, code), changes)
             code_now = subject.code
@@ -121,7 +139,14 @@ async def edit_subject(request: Request, code: str, principal: PostingUploader) 
         return _refused(request, principal, BadRequest(_validation_text(error)), "Subject not changed")
     except GaitlabError as error:
         return _refused(request, principal, error, "Subject not changed")
-    audit(principal, "subject.edit", via="web", subject=code_now, was=code, fields=",".join(sorted(changes)) or "-")
+    audit(
+        principal,
+        "subject.edit",
+        via="web",
+        subject=code_now,
+        was=code,
+        fields=",".join(sorted(changes)) or "-",
+    )
     return RedirectResponse(_records_url(code_now, "Subject saved."), status_code=303)
 
 
@@ -129,8 +154,12 @@ async def edit_subject(request: Request, code: str, principal: PostingUploader) 
 async def delete_subject(request: Request, code: str, principal: PostingAdmin) -> Response:
     form = await request.form()
     if str(form.get("confirm") or "").strip() != code:
-        return _refused(request, principal, BadRequest(
-            f"type the subject code {code!r} into the confirmation box to delete it"), "Subject not deleted")
+        return _refused(
+            request,
+            principal,
+            BadRequest(f"type the subject code {code!r} into the confirmation box to delete it"),
+            "Subject not deleted",
+        )
     try:
         with request.app.state.db.write() as session:
             detail = visits.delete_subject(session, principal, code, via="web")
@@ -141,6 +170,7 @@ async def delete_subject(request: Request, code: str, principal: PostingAdmin) -
 
 
 # ------------------------------------------------------------------ visits
+
 
 @router.post("/subjects/{code}/visits", response_class=HTMLResponse)
 async def new_visit(request: Request, code: str, principal: PostingUploader) -> Response:
@@ -173,7 +203,9 @@ async def delete_visit(request: Request, code: str, visit_id: int, principal: Po
     try:
         with request.app.state.db.write() as session:
             subject = get_subject(session, code)
-            visits.delete_visit(session, principal, subject, visits.get_visit(session, subject, visit_id), via="web")
+            visits.delete_visit(
+                session, principal, subject, visits.get_visit(session, subject, visit_id), via="web"
+            )
     except GaitlabError as error:
         return _refused(request, principal, error, "Visit not deleted")
     return RedirectResponse(_records_url(code, "Visit deleted."), status_code=303)
@@ -181,21 +213,25 @@ async def delete_visit(request: Request, code: str, visit_id: int, principal: Po
 
 # ------------------------------------------------------------------ trials
 
+
 @router.post("/subjects/{code}/trials", response_class=HTMLResponse)
 async def upload_trial(request: Request, code: str, principal: PostingUploader) -> Response:
     form = await request.form()
     upload, kind = form.get("file"), str(form.get("kind") or "walk")
     visit_id = data.int_or_none(form.get("visit_id"))
     try:
-        trial_id, visit_id = await run_in_threadpool(data.store_upload, request.app, code, upload, kind,
-                                                     visit_id, principal.token_id)
+        trial_id, visit_id = await run_in_threadpool(
+            data.store_upload, request.app, code, upload, kind, visit_id, principal.token_id
+        )
     except GaitlabError as error:
         return _refused(request, principal, error, "Upload refused")
     finally:
         if hasattr(upload, "close"):
             await upload.close()
     audit(principal, "trial.upload", via="web", subject=code, trial=trial_id, visit=visit_id)
-    return RedirectResponse(f"/web/subjects/{quote(code, safe='')}/records?uploaded={trial_id}", status_code=303)
+    return RedirectResponse(
+        f"/web/subjects/{quote(code, safe='')}/records?uploaded={trial_id}", status_code=303
+    )
 
 
 @router.post("/trials/{trial_id}/edit", response_class=HTMLResponse)
@@ -224,5 +260,7 @@ async def delete_trial(request: Request, trial_id: int, principal: PostingAdmin)
             visits.delete_trial(session, principal, trial, via="web")
     except GaitlabError as error:
         return _refused(request, principal, error, "Trial not deleted")
-    return RedirectResponse(_records_url(code, f"Trial {trial_id} deleted; its file's hash is kept in the trail."),
-                            status_code=303)
+    return RedirectResponse(
+        _records_url(code, f"Trial {trial_id} deleted; its file's hash is kept in the trail."),
+        status_code=303,
+    )

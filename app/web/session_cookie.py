@@ -17,11 +17,12 @@ The cookie is `Secure` when the request came over HTTPS (behind a TLS proxy: `se
     read(request, key)              the token id of a live session, else None (renews idle time)
     end(request, response)          sign-out: delete the session row and the cookie
 """
+
 from __future__ import annotations
 
 import os
 import secrets
-from datetime import datetime, timedelta, UTC
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 from itsdangerous import BadSignature, SignatureExpired, URLSafeTimedSerializer
@@ -30,9 +31,9 @@ from sqlalchemy import delete, update
 from gaitlab.app.db.models import Token, WebSession, utcnow
 
 COOKIE_NAME = "gaitlab_session"
-SESSION_MAX_AGE_S = 12 * 3600          # a working day; then sign in again
+SESSION_MAX_AGE_S = 12 * 3600  # a working day; then sign in again
 IDLE_TIMEOUT_S = float(os.environ.get("GAITLAB_SESSION_IDLE_S", "1800"))
-TOUCH_EVERY_S = 60.0                   # last_seen_at is written at most this often per session
+TOUCH_EVERY_S = 60.0  # last_seen_at is written at most this often per session
 SALT = "gaitlab.web.session.v2"
 KEY_FILE = "session-key"
 
@@ -74,9 +75,15 @@ def issue(request, response, token_id: int) -> None:
     sid = secrets.token_urlsafe(32)
     with request.app.state.db.write() as session:
         session.add(WebSession(id=sid, token_id=int(token_id)))
-    response.set_cookie(COOKIE_NAME, _serializer(_key(request)).dumps({"sid": sid}),
-                        max_age=SESSION_MAX_AGE_S, path="/", httponly=True, samesite="strict",
-                        secure=request.url.scheme == "https")
+    response.set_cookie(
+        COOKIE_NAME,
+        _serializer(_key(request)).dumps({"sid": sid}),
+        max_age=SESSION_MAX_AGE_S,
+        path="/",
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+    )
 
 
 def _sid(request, key: str) -> str | None:
@@ -108,17 +115,19 @@ def read(request, key: str) -> int | None:
         if row is None:
             return None
         token = session.get(Token, row.token_id)
-        live = (token is not None and token.revoked_at is None
-                and (token.expires_at is None or _aware(token.expires_at) > now)
-                and now - _aware(row.created_at) <= timedelta(seconds=SESSION_MAX_AGE_S)
-                and now - _aware(row.last_seen_at) <= timedelta(seconds=IDLE_TIMEOUT_S))
+        live = (
+            token is not None
+            and token.revoked_at is None
+            and (token.expires_at is None or _aware(token.expires_at) > now)
+            and now - _aware(row.created_at) <= timedelta(seconds=SESSION_MAX_AGE_S)
+            and now - _aware(row.last_seen_at) <= timedelta(seconds=IDLE_TIMEOUT_S)
+        )
         touch = live and now - _aware(row.last_seen_at) > timedelta(seconds=TOUCH_EVERY_S)
         token_id = row.token_id
-    if not live or touch:           # a write only to end the session or renew its idle time
+    if not live or touch:  # a write only to end the session or renew its idle time
         with db.write() as session:
             if live:
-                session.execute(update(WebSession).where(WebSession.id == sid)
-                                .values(last_seen_at=now))
+                session.execute(update(WebSession).where(WebSession.id == sid).values(last_seen_at=now))
             else:
                 session.execute(delete(WebSession).where(WebSession.id == sid))
     return token_id if live else None
@@ -130,8 +139,9 @@ def end(request, response) -> None:
     if sid is not None:
         with request.app.state.db.write() as session:
             session.execute(delete(WebSession).where(WebSession.id == sid))
-    response.delete_cookie(COOKIE_NAME, path="/", httponly=True, samesite="strict",
-                           secure=request.url.scheme == "https")
+    response.delete_cookie(
+        COOKIE_NAME, path="/", httponly=True, samesite="strict", secure=request.url.scheme == "https"
+    )
 
 
 def end_all_for_token(session, token_id: int) -> int:

@@ -6,6 +6,7 @@ subject's own mean ± 1 SD over all its processed walking trials and, for joint 
 normal set's mean ± 1 SD (gaitlab.pipeline.normative.sets; lead limb at 0–50 % of its cycle, trailing limb at
 50–100 % of its own).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -16,9 +17,11 @@ from gaitlab.pipeline.normative.sets import NormativeSet, sagittal_joint_angles_
 SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
 # The trunk (HAT) is taken as upright (gaitlab reads no trunk markers), so the "hip" here is the
 # thigh against the vertical; the pelvis-relative hip flexion is in the clinical block.
-JOINT_LABELS = {"hip_flexion_deg": ("Hip (thigh from vertical)", "flexion +, thigh against the vertical"),
-                "knee_flexion_deg": ("Knee", "flexion +"),
-                "ankle_dorsiflexion_deg": ("Ankle", "dorsiflexion +, 0 = shank ⟂ level sole")}
+JOINT_LABELS = {
+    "hip_flexion_deg": ("Hip (thigh from vertical)", "flexion +, thigh against the vertical"),
+    "knee_flexion_deg": ("Knee", "flexion +"),
+    "ankle_dorsiflexion_deg": ("Ankle", "dorsiflexion +, 0 = shank ⟂ level sole"),
+}
 X_LABEL = "% gait cycle (0 = lead foot contact)"
 
 
@@ -32,10 +35,15 @@ def temporal_spatial(document: dict) -> dict:
     if not cycle:
         return {"error": document.get("cycle_error") or "no half cycle found"}
     half_s = cycle["end_s"] - cycle["start_s"]
-    out = {"lead_side": cycle.get("lead_side"), "half_cycle_s": half_s, "gait_cycle_s": 2 * half_s,
-           "double_support_s": cycle["toe_off_s"] - cycle["start_s"],
-           "single_support_s": cycle["end_s"] - cycle["toe_off_s"],
-           "cadence_steps_min": 60.0 / half_s if half_s > 0 else None, "speed_m_s": None}
+    out = {
+        "lead_side": cycle.get("lead_side"),
+        "half_cycle_s": half_s,
+        "gait_cycle_s": 2 * half_s,
+        "double_support_s": cycle["toe_off_s"] - cycle["start_s"],
+        "single_support_s": cycle["end_s"] - cycle["toe_off_s"],
+        "cadence_steps_min": 60.0 / half_s if half_s > 0 else None,
+        "speed_m_s": None,
+    }
     hip = ((document.get("sagittal") or {}).get("joint_centres_mm") or {}).get("hip")
     times = (document.get("sagittal") or {}).get("time_s")
     if hip and times and len(times) > 1:
@@ -102,7 +110,9 @@ def trial_charts(document: dict, documents: list[dict], normal: NormativeSet | N
             if sd is None:
                 chart_bands.append(Band(f"{normal.title}", percent, mean, mean, "normal-band"))
             else:
-                chart_bands.append(Band(f"{normal.title}, mean ±1 SD", percent, mean - sd, mean + sd, "normal-band"))
+                chart_bands.append(
+                    Band(f"{normal.title}, mean ±1 SD", percent, mean - sd, mean + sd, "normal-band")
+                )
         if key in bands and bands[key][2] > 1:
             mean, sd, count = bands[key]
             chart_bands.append(Band(f"subject mean ±1 SD ({count} trials)", percent, mean - sd, mean + sd))
@@ -110,22 +120,60 @@ def trial_charts(document: dict, documents: list[dict], normal: NormativeSet | N
         if normal is not None and normal_channel in normal.bands and normal.bands[normal_channel].sd is None:
             curves.insert(0, Curve(normal.title, percent, chart_bands[0].low, "normal-mean"))
         chart_id = "chart-" + key.replace(":", "-").replace("_", "-")
-        charts.append({"group": group, "id": chart_id, "key": key, "svg": line_chart(
-            title, X_LABEL, y_label, curves, chart_bands, markers, x_range=(0.0, 50.0), chart_id=chart_id)})
+        charts.append(
+            {
+                "group": group,
+                "id": chart_id,
+                "key": key,
+                "svg": line_chart(
+                    title,
+                    X_LABEL,
+                    y_label,
+                    curves,
+                    chart_bands,
+                    markers,
+                    x_range=(0.0, 50.0),
+                    chart_id=chart_id,
+                ),
+            }
+        )
 
     for channel, (joint, sign) in JOINT_LABELS.items():
         for side in ("lead", "trail"):
-            chart("Joint angles", f"joint:{side}:{channel}", f"{joint}, {side} limb",
-                  f"{joint.split(' (')[0].lower()} angle (°)\n{sign}", channel, side)
+            chart(
+                "Joint angles",
+                f"joint:{side}:{channel}",
+                f"{joint}, {side} limb",
+                f"{joint.split(' (')[0].lower()} angle (°)\n{sign}",
+                channel,
+                side,
+            )
     for side in ("lead", "trail"):
-        chart("Ground reaction force", f"grf:{side}:y", f"Vertical GRF, {side} foot",
-              "vertical GRF (%BW)\non the body, up +", "grf_y_percent_bw", side)
-        chart("Ground reaction force", f"grf:{side}:x", f"Horizontal GRF, {side} foot",
-              "horizontal GRF (%BW)\non the body, forward +", "grf_x_percent_bw", side)
+        chart(
+            "Ground reaction force",
+            f"grf:{side}:y",
+            f"Vertical GRF, {side} foot",
+            "vertical GRF (%BW)\non the body, up +",
+            "grf_y_percent_bw",
+            side,
+        )
+        chart(
+            "Ground reaction force",
+            f"grf:{side}:x",
+            f"Horizontal GRF, {side} foot",
+            "horizontal GRF (%BW)\non the body, forward +",
+            "grf_x_percent_bw",
+            side,
+        )
     for name in SEGMENTS:
-        if name == "hat":       # an assumption (upright), not a measurement: not drawn
+        if name == "hat":  # an assumption (upright), not a measurement: not drawn
             continue
         if f"segment:{name}" in own:
-            chart("Segment angles", f"segment:{name}", f"{name.replace('_', ' ')} angle",
-                  "segment angle (°)\nfrom vertical, anticlockwise +", side=name.split("_")[0])
+            chart(
+                "Segment angles",
+                f"segment:{name}",
+                f"{name.replace('_', ' ')} angle",
+                "segment angle (°)\nfrom vertical, anticlockwise +",
+                side=name.split("_")[0],
+            )
     return charts

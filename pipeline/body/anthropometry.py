@@ -20,15 +20,16 @@ calculated using the static trial data and formulae from Winter": the static tri
 gives l. (Winter's own HAT is greater trochanter → glenohumeral joint, 0.288H, CM 0.626 of it above
 the hip: 0.180H, against the thesis's 0.374·0.470H = 0.176H, 2.5 % lower.)
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.joint_centres import JointCentres
 
 
@@ -49,33 +50,49 @@ WINTER: dict[str, WinterRow] = {
     "foot": WinterRow("lateral malleolus / head metatarsal II", 0.0145, 0.50, 0.50, 0.475, 0.690, 0.690),
     "shank": WinterRow("femoral condyles / medial malleolus", 0.0465, 0.433, 0.567, 0.302, 0.528, 0.643),
     "thigh": WinterRow("greater trochanter / femoral condyles", 0.100, 0.433, 0.567, 0.323, 0.540, 0.653),
-    "foot_and_shank": WinterRow("femoral condyles / medial malleolus", 0.061, 0.606, 0.394, 0.416, 0.735, 0.572),
+    "foot_and_shank": WinterRow(
+        "femoral condyles / medial malleolus", 0.061, 0.606, 0.394, 0.416, 0.735, 0.572
+    ),
     "total_leg": WinterRow("greater trochanter / medial malleolus", 0.161, 0.447, 0.553, 0.326, 0.560, 0.650),
     "hat": WinterRow("greater trochanter / glenohumeral joint", 0.678, 0.626, 0.374, 0.496, 0.798, 0.621),
 }
 
-HEIGHT_FRACTIONS = {            # Winter Fig. 4.1 after Drillis & Contini (formulas.md §3)
-    "hip_height": 0.530, "knee_height": 0.285, "ankle_height": 0.039, "shoulder_height": 0.818,
-    "thigh": 0.245, "shank": 0.246, "foot_length": 0.152, "foot_height": 0.039,
+HEIGHT_FRACTIONS = {  # Winter Fig. 4.1 after Drillis & Contini (formulas.md §3)
+    "hip_height": 0.530,
+    "knee_height": 0.285,
+    "ankle_height": 0.039,
+    "shoulder_height": 0.818,
+    "thigh": 0.245,
+    "shank": 0.246,
+    "foot_length": 0.152,
+    "foot_height": 0.039,
 }
 # The chain's foot runs ankle → 1st metatarsal head (thesis §4.4.2). Without a measurement it is
 # estimated from Fig. 4.1 as the hypotenuse of half the foot length and the ankle height:
 # hypot(0.076, 0.039)·H = 0.0854H (0.154 m at 1.8 m; the thesis's Tables 4.2–4.4 use 0.150 m).
-FOOT_ANKLE_TO_MET_FRACTION = float(np.hypot(HEIGHT_FRACTIONS["foot_length"] / 2, HEIGHT_FRACTIONS["ankle_height"]))
-HAT_CM_FRACTION_FROM_HIP = WINTER["hat"].cm_from_distal          # thesis: 0.374·l above the hip
+FOOT_ANKLE_TO_MET_FRACTION = float(
+    np.hypot(HEIGHT_FRACTIONS["foot_length"] / 2, HEIGHT_FRACTIONS["ankle_height"])
+)
+HAT_CM_FRACTION_FROM_HIP = WINTER["hat"].cm_from_distal  # thesis: 0.374·l above the hip
 _LENGTH_ALIASES = {"shank": "tibia", "thigh": "femur"}
-_NOT_CHAIN_LENGTHS = ("toe", "hip_height")     # accepted in `lengths_m` (subject files, static), unused
+_NOT_CHAIN_LENGTHS = ("toe", "hip_height")  # accepted in `lengths_m` (subject files, static), unused
 _ROWS = {"foot": "foot", "tibia": "shank", "femur": "thigh", "hat": "hat"}
-_CM_FROM_DISTAL = {"foot": 0.50, "tibia": WINTER["shank"].cm_from_distal,
-                   "femur": WINTER["thigh"].cm_from_distal, "hat": HAT_CM_FRACTION_FROM_HIP}
+_CM_FROM_DISTAL = {
+    "foot": 0.50,
+    "tibia": WINTER["shank"].cm_from_distal,
+    "femur": WINTER["thigh"].cm_from_distal,
+    "hat": HAT_CM_FRACTION_FROM_HIP,
+}
 
 
 def hat_length_mm(height_mm: float, hip_height_mm: float | None = None) -> float:
     """Hip to top of the head: H − hip height (static trial's, else 0.530H), as the thesis's tables."""
     hip = HEIGHT_FRACTIONS["hip_height"] * height_mm if hip_height_mm is None else hip_height_mm
     if not 0.3 * height_mm <= hip <= 0.7 * height_mm:
-        raise GaitlabError(f"hip height {hip:.0f} mm is implausible for a height of {height_mm:.0f} mm "
-                           "(expected 30–70 % of it): check the height and the floor level")
+        raise GaitlabError(
+            f"hip height {hip:.0f} mm is implausible for a height of {height_mm:.0f} mm "
+            "(expected 30–70 % of it): check the height and the floor level"
+        )
     return float(height_mm - hip)
 
 
@@ -91,13 +108,17 @@ def hat_cm_above_hip_mm(height_mm: float, hip_height_mm: float | None = None) ->
 
 def default_lengths_m(height_m: float) -> dict[str, float]:
     """Segment lengths from height fractions (formulas.md §3); see FOOT_ANKLE_TO_MET_FRACTION."""
-    return {"foot": FOOT_ANKLE_TO_MET_FRACTION * height_m, "tibia": HEIGHT_FRACTIONS["shank"] * height_m,
-            "femur": HEIGHT_FRACTIONS["thigh"] * height_m,
-            "hat": (1.0 - HEIGHT_FRACTIONS["hip_height"]) * height_m}
+    return {
+        "foot": FOOT_ANKLE_TO_MET_FRACTION * height_m,
+        "tibia": HEIGHT_FRACTIONS["shank"] * height_m,
+        "femur": HEIGHT_FRACTIONS["thigh"] * height_m,
+        "hat": (1.0 - HEIGHT_FRACTIONS["hip_height"]) * height_m,
+    }
 
 
-def segment_parameters(height_m: float, mass_kg: float,
-                       lengths_m: dict[str, float] | None = None) -> dict[str, Segment]:
+def segment_parameters(
+    height_m: float, mass_kg: float, lengths_m: dict[str, float] | None = None
+) -> dict[str, Segment]:
     """Foot, tibia, femur and HAT `Segment`s after Winter (thesis Table A.1); e_m = 0.
 
     m = mass fraction · M; d = CM-from-distal fraction · l (foot 0.5, tibia 0.567, femur 0.567,
@@ -121,13 +142,20 @@ def segment_parameters(height_m: float, mass_kg: float,
     for name, row_name in _ROWS.items():
         row, length = WINTER[row_name], lengths[name]
         mass = row.mass_fraction * mass_kg
-        segments[name] = Segment(name=name, m_kg=mass, d_m=_CM_FROM_DISTAL[name] * length, e_m=0.0,
-                                 l_m=length, I_kgm2=mass * (row.rg_cm * length) ** 2)
+        segments[name] = Segment(
+            name=name,
+            m_kg=mass,
+            d_m=_CM_FROM_DISTAL[name] * length,
+            e_m=0.0,
+            l_m=length,
+            I_kgm2=mass * (row.rg_cm * length) ** 2,
+        )
     return segments
 
 
-def lengths_from_static(joint_centres: JointCentres, axes: LabAxes, floor_mm: float,
-                        height_mm: float | None = None) -> dict[str, float]:
+def lengths_from_static(
+    joint_centres: JointCentres, axes: LabAxes, floor_mm: float, height_mm: float | None = None
+) -> dict[str, float]:
     """Segment lengths (m) from a static trial's joint centres: medians over frames, mean of the sides.
 
     femur = |hip − knee|, tibia = |knee − ankle|, foot = |ankle − met|, measured in the sagittal
@@ -140,8 +168,10 @@ def lengths_from_static(joint_centres: JointCentres, axes: LabAxes, floor_mm: fl
     pairs = {"femur": ("hip", "knee"), "tibia": ("knee", "ankle"), "foot": ("ankle", "met")}
     lengths: dict[str, float] = {}
     for name, (a, b) in pairs.items():
-        per_side = [np.nanmedian(np.linalg.norm(axes.to_sagittal(points[a] - points[b]), axis=1))
-                    for points in joint_centres.by_side.values()]
+        per_side = [
+            np.nanmedian(np.linalg.norm(axes.to_sagittal(points[a] - points[b]), axis=1))
+            for points in joint_centres.by_side.values()
+        ]
         value = float(np.nanmean(per_side)) if np.isfinite(per_side).any() else np.nan
         if not np.isfinite(value):
             raise GaitlabError(f"the static trial never shows both ends of the {name}; check its markers")

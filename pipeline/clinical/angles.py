@@ -18,6 +18,7 @@ axis for the knee (thigh) and the ankle (shank). Pelvis tilt is likewise exact f
 sequence relative to the walking direction. No trunk angle: without trunk markers it would be an
 assumption, not a measurement.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -48,8 +49,13 @@ def _orthogonal(normal: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return unit(normal - np.sum(normal * along, axis=-1, keepdims=True) * along)
 
 
-def clinical_angles_deg(pelvis_rotation: np.ndarray, points_mm: dict[str, np.ndarray],
-                        lab_up: np.ndarray, lab_forward: np.ndarray, side: str) -> dict[str, np.ndarray]:
+def clinical_angles_deg(
+    pelvis_rotation: np.ndarray,
+    points_mm: dict[str, np.ndarray],
+    lab_up: np.ndarray,
+    lab_forward: np.ndarray,
+    side: str,
+) -> dict[str, np.ndarray]:
     """{ANGLE_CHANNELS: (n_frames,) deg} of one leg (module docstring).
 
     `pelvis_rotation` (n, 3, 3): columns anterior, superior, right (lab); `points_mm`: that leg's
@@ -61,12 +67,16 @@ def clinical_angles_deg(pelvis_rotation: np.ndarray, points_mm: dict[str, np.nda
     lab_right = np.cross(lab_forward, lab_up)
     tilt = -signed_angle_deg(np.broadcast_to(lab_up, superior.shape), superior, lab_right)
     hip, knee, ankle = points_mm["hip"], points_mm["knee"], points_mm["ankle"]
-    thigh, shank = knee - hip, ankle - knee                  # both pointing down the leg
-    foot = points_mm["toe"] - points_mm["heel"]              # pointing forward
+    thigh, shank = knee - hip, ankle - knee  # both pointing down the leg
+    foot = points_mm["toe"] - points_mm["heel"]  # pointing forward
     thigh_right = points_mm.get("thigh_right", right)
     shank_right = points_mm.get("shank_right", right)
     hip_flexion = signed_angle_deg(-superior, thigh, right)
     knee_flexion = -signed_angle_deg(thigh, shank, _orthogonal(thigh_right, thigh))
     dorsiflexion = signed_angle_deg(shank, foot, _orthogonal(shank_right, shank)) - 90.0
-    return {"pelvis_tilt_deg": tilt, "hip_flexion_deg": hip_flexion,
-            "knee_flexion_deg": knee_flexion, "ankle_dorsiflexion_deg": dorsiflexion}
+    return {
+        "pelvis_tilt_deg": tilt,
+        "hip_flexion_deg": hip_flexion,
+        "knee_flexion_deg": knee_flexion,
+        "ankle_dorsiflexion_deg": dorsiflexion,
+    }

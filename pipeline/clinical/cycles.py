@@ -15,6 +15,7 @@ exactly one toe-off of its foot. Its kinetics are usable (`kinetics`) when its s
 contact to toe-off — is one plate contact of that foot that starts and ends with that foot alone
 on the plate (`Contact.clean_start` and `clean_end`, thesis §6.3.6's clean contact).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -26,8 +27,8 @@ from gaitlab.pipeline.gait.events import MATCH_S, GaitEvent
 SIDES = ("left", "right")
 MIN_CYCLE_S = 0.5
 MAX_CYCLE_S = 2.5
-EDGE_S = 0.25            # file events this close to a trial end are used where detection is blind
-PLATE_MATCH_S = 0.02     # a plate contact's start/end this close to the cycle's events is its stance
+EDGE_S = 0.25  # file events this close to a trial end are used where detection is blind
+PLATE_MATCH_S = 0.02  # a plate contact's start/end this close to the cycle's events is its stance
 
 
 @dataclass(frozen=True)
@@ -35,14 +36,14 @@ class GaitCycle:
     """One full gait cycle of `side` (times in s from the trial's first frame)."""
 
     side: str
-    start_s: float                          # foot contact (0 %)
-    end_s: float                            # next foot contact of the same foot (100 %)
-    foot_off_s: float                       # this foot's toe-off
-    opposite_foot_off_s: float | None       # the other foot's toe-off after start_s
-    opposite_foot_contact_s: float | None   # the other foot's contact after that
-    sources: tuple[str, ...]                # source of start, foot off, end
-    kinetics: bool                          # a clean plate contact carries the whole stance
-    kinetics_note: str                      # why not ('' when kinetics)
+    start_s: float  # foot contact (0 %)
+    end_s: float  # next foot contact of the same foot (100 %)
+    foot_off_s: float  # this foot's toe-off
+    opposite_foot_off_s: float | None  # the other foot's toe-off after start_s
+    opposite_foot_contact_s: float | None  # the other foot's contact after that
+    sources: tuple[str, ...]  # source of start, foot off, end
+    kinetics: bool  # a clean plate contact carries the whole stance
+    kinetics_note: str  # why not ('' when kinetics)
     plate: int | None = None
 
     @property
@@ -65,8 +66,10 @@ def edge_file_events(detected: list[GaitEvent], file_events, last_s: float) -> l
         time_s = float(event.time_s)
         near_edge = time_s <= EDGE_S or time_s >= last_s - EDGE_S
         inside = 0.0 <= time_s <= last_s
-        seen = any(d.side == event.side and d.kind == event.kind and abs(d.time_s - time_s) < MATCH_S
-                   for d in detected)
+        seen = any(
+            d.side == event.side and d.kind == event.kind and abs(d.time_s - time_s) < MATCH_S
+            for d in detected
+        )
         if near_edge and inside and not seen:
             extra.append(GaitEvent(event.side, event.kind, time_s, "file"))
     return sorted(detected + extra, key=lambda e: (e.time_s, e.side, e.kind))
@@ -94,11 +97,29 @@ def _cycle(side, first, second, events, contacts, last_s) -> GaitCycle | None:
         return None
     other = other_side(side)
     opposite_off = next((e.time_s for e in between if e.side == other and e.kind == "toe_off"), None)
-    opposite_on = next((e.time_s for e in between if e.side == other and e.kind == "foot_contact"
-                        and (opposite_off is None or e.time_s > opposite_off)), None)
+    opposite_on = next(
+        (
+            e.time_s
+            for e in between
+            if e.side == other
+            and e.kind == "foot_contact"
+            and (opposite_off is None or e.time_s > opposite_off)
+        ),
+        None,
+    )
     plate, note = _stance_plate(side, first.time_s, offs[0].time_s, contacts)
-    return GaitCycle(side, first.time_s, second.time_s, offs[0].time_s, opposite_off, opposite_on,
-                     (first.source, offs[0].source, second.source), plate is not None, note, plate)
+    return GaitCycle(
+        side,
+        first.time_s,
+        second.time_s,
+        offs[0].time_s,
+        opposite_off,
+        opposite_on,
+        (first.source, offs[0].source, second.source),
+        plate is not None,
+        note,
+        plate,
+    )
 
 
 def _stance_plate(side, contact_s, off_s, contacts) -> tuple[int | None, str]:

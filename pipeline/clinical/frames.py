@@ -10,6 +10,7 @@ Plug-in Gait), GL_LHJC, GL_LKJC, GL_LAJC (joint centres, mm, lab frame), and the
 Moments and powers exist only in the frames of cycles with kinetics (`clinical.cycles[].kinetics`);
 elsewhere they are gaps (NaN → written as C3D invalid points).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,16 +18,29 @@ import numpy as np
 from gaitlab.pipeline.clinical.curves import leg_inputs, trial_angles_deg, trial_cycles
 from gaitlab.pipeline.clinical.kinetics import leg_cycle_kinetics
 
-ANGLE_LABELS = {"pelvis_tilt_deg": "PelvisAngles", "hip_flexion_deg": "HipAngles",
-                "knee_flexion_deg": "KneeAngles", "ankle_dorsiflexion_deg": "AnkleAngles"}
-MOMENT_LABELS = {"hip_extensor_moment_Nm_kg": "HipMoment", "knee_extensor_moment_Nm_kg": "KneeMoment",
-                 "ankle_plantarflexor_moment_Nm_kg": "AnkleMoment"}
-POWER_LABELS = {"hip_power_W_kg": "HipPower", "knee_power_W_kg": "KneePower", "ankle_power_W_kg": "AnklePower"}
+ANGLE_LABELS = {
+    "pelvis_tilt_deg": "PelvisAngles",
+    "hip_flexion_deg": "HipAngles",
+    "knee_flexion_deg": "KneeAngles",
+    "ankle_dorsiflexion_deg": "AnkleAngles",
+}
+MOMENT_LABELS = {
+    "hip_extensor_moment_Nm_kg": "HipMoment",
+    "knee_extensor_moment_Nm_kg": "KneeMoment",
+    "ankle_plantarflexor_moment_Nm_kg": "AnkleMoment",
+}
+POWER_LABELS = {
+    "hip_power_W_kg": "HipPower",
+    "knee_power_W_kg": "KneePower",
+    "ankle_power_W_kg": "AnklePower",
+}
 CENTRE_LABELS = {"hip": "HJC", "knee": "KJC", "ankle": "AJC"}
 PREFIX = "GL_"
 
 
-def clinical_frames(trial, prepared, clinical, floor_mm: float) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+def clinical_frames(
+    trial, prepared, clinical, floor_mm: float
+) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """({label: (n_frames, 3)}, {label: "angle"|"moment"|"power"|"marker"}) (module docstring).
     `prepared`: `gaitlab.pipeline.process.PreparedTrial`; `clinical`: its document's ClinicalDoc."""
     n = trial.n_frames
@@ -52,11 +66,19 @@ def clinical_frames(trial, prepared, clinical, floor_mm: float) -> tuple[dict[st
     for cycle in (c for c in cycles if c.kinetics):
         s = cycle.side[0].upper()
         inside = np.flatnonzero((time_s >= cycle.start_s) & (time_s <= cycle.end_s))
-        leg = leg_inputs(trial, cycle.side, prepared.joints, angles, prepared.gait, floor_mm,
-                         clinical.mass_kg, prepared.size.height_mm)
+        leg = leg_inputs(
+            trial,
+            cycle.side,
+            prepared.joints,
+            angles,
+            prepared.gait,
+            floor_mm,
+            clinical.mass_kg,
+            prepared.size.height_mm,
+        )
         values = leg_cycle_kinetics(leg, cycle, 100.0 * (time_s[inside] - cycle.start_s) / cycle.duration_s)
         for channel, name in MOMENT_LABELS.items():
-            out[f"{PREFIX}{s}{name}"][inside, 0] = 1000.0 * values[channel]      # N·mm/kg
+            out[f"{PREFIX}{s}{name}"][inside, 0] = 1000.0 * values[channel]  # N·mm/kg
             out[f"{PREFIX}{s}{name}"][inside, 1:] = 0.0
         for channel, name in POWER_LABELS.items():
             out[f"{PREFIX}{s}{name}"][inside, 2] = values[channel]

@@ -15,12 +15,14 @@ the power it delivers is P_j = M_j (ω_distal − ω_proximal) (generation +, ab
 segments' sagittal angular velocities (the low-passed points' angles, differentiated). The hip's
 proximal segment is the pelvis (its sagittal angle = − pelvis tilt).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 from itertools import pairwise
 
 import numpy as np
+
 from gaitlab.pipeline.clinical.cycles import GaitCycle
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.normalise import resample
@@ -34,12 +36,20 @@ from gaitlab.pipeline.kinetics.window_moments import (
     window_moments_Nm,
 )
 
-KINETIC_CHANNELS = ("hip_extensor_moment_Nm_kg", "knee_extensor_moment_Nm_kg",
-                    "ankle_plantarflexor_moment_Nm_kg", "hip_power_W_kg", "knee_power_W_kg",
-                    "ankle_power_W_kg")
-CLINICAL_SIGN = {"ankle": -1.0, "knee": 1.0, "hip": -1.0}     # engine sign → extensor/plantarflexor +
-MOMENT_NAMES = {"hip": "hip_extensor_moment_Nm_kg", "knee": "knee_extensor_moment_Nm_kg",
-                "ankle": "ankle_plantarflexor_moment_Nm_kg"}
+KINETIC_CHANNELS = (
+    "hip_extensor_moment_Nm_kg",
+    "knee_extensor_moment_Nm_kg",
+    "ankle_plantarflexor_moment_Nm_kg",
+    "hip_power_W_kg",
+    "knee_power_W_kg",
+    "ankle_power_W_kg",
+)
+CLINICAL_SIGN = {"ankle": -1.0, "knee": 1.0, "hip": -1.0}  # engine sign → extensor/plantarflexor +
+MOMENT_NAMES = {
+    "hip": "hip_extensor_moment_Nm_kg",
+    "knee": "knee_extensor_moment_Nm_kg",
+    "ankle": "ankle_plantarflexor_moment_Nm_kg",
+}
 
 
 @dataclass(frozen=True)
@@ -47,12 +57,12 @@ class LegInputs:
     """One leg over the whole trial: lab joint centres and what the recursion needs."""
 
     side: str
-    time_s: np.ndarray              # (n_frames,)
+    time_s: np.ndarray  # (n_frames,)
     rate_hz: float
-    points_lab_mm: dict             # "met", "ankle", "knee", "hip": (n_frames, 3) lab
-    pelvis_tilt_deg: np.ndarray     # (n_frames,) clinical pelvis tilt
+    points_lab_mm: dict  # "met", "ankle", "knee", "hip": (n_frames, 3) lab
+    pelvis_tilt_deg: np.ndarray  # (n_frames,) clinical pelvis tilt
     axes: LabAxes
-    floor_mm: float                 # floor level along the lab vertical
+    floor_mm: float  # floor level along the lab vertical
     contacts: list
     plates: tuple
     height_m: float
@@ -71,19 +81,28 @@ def leg_kinetics(leg: LegInputs, cycles: list[GaitCycle], percents: list[np.ndar
     stance = np.concatenate([t <= c.foot_off_s + 1e-9 for c, t in zip(cycles, times, strict=True)])
     targets_s = np.concatenate(times)
     sagittal = {name: to_sagittal_mm(p, leg.axes, 0.0, leg.floor_mm) for name, p in leg.points_lab_mm.items()}
-    roles = {f"lead_{name}": sagittal[name] for name in ("met", "ankle", "knee")}   # this leg as "lead"
+    roles = {f"lead_{name}": sagittal[name] for name in ("met", "ankle", "knee")}  # this leg as "lead"
     roles["hip"] = sagittal["hip"]
     moment_inputs = MomentInputs(leg.time_s, leg.rate_hz, roles, leg.height_m, leg.mass_kg, CUTOFF_HZ)
     grf = leg.axes.to_sagittal(foot_grf_N(leg.side, targets_s, leg.contacts, leg.plates, stance))
-    grf[~stance] = 0.0                  # after toe-off: swing (the next stance starts at 100 %)
-    cop = to_sagittal_mm(foot_cop_mm(leg.side, targets_s, leg.contacts, leg.plates), leg.axes, 0.0,
-                         leg.floor_mm)
-    moments = window_moments_Nm(moment_inputs, {"lead": grf}, {"lead": cop},
-                                lambda values: resample(leg.time_s, values, targets_s), roles=("lead",))
+    grf[~stance] = 0.0  # after toe-off: swing (the next stance starts at 100 %)
+    cop = to_sagittal_mm(
+        foot_cop_mm(leg.side, targets_s, leg.contacts, leg.plates), leg.axes, 0.0, leg.floor_mm
+    )
+    moments = window_moments_Nm(
+        moment_inputs,
+        {"lead": grf},
+        {"lead": cop},
+        lambda values: resample(leg.time_s, values, targets_s),
+        roles=("lead",),
+    )
     omega = _angular_velocities(leg, roles, targets_s)
     out = {}
-    for joint, (distal, proximal) in {"ankle": ("foot", "tibia"), "knee": ("tibia", "femur"),
-                                      "hip": ("femur", "pelvis")}.items():
+    for joint, (distal, proximal) in {
+        "ankle": ("foot", "tibia"),
+        "knee": ("tibia", "femur"),
+        "hip": ("femur", "pelvis"),
+    }.items():
         moment_Nm = moments[f"lead_{joint}"]
         out[MOMENT_NAMES[joint]] = CLINICAL_SIGN[joint] * moment_Nm / leg.mass_kg
         out[f"{joint}_power_W_kg"] = moment_Nm * (omega[distal] - omega[proximal]) / leg.mass_kg

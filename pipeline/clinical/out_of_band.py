@@ -15,6 +15,7 @@ only) gives `comparable: false` with the reason; a channel the set lacks is left
                                   "outside": [bool × 101]}, …}, "right": …},
      "notes": [...]}
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -22,15 +23,18 @@ import numpy as np
 from gaitlab.pipeline.documents.clinical import ClinicalDoc
 from gaitlab.pipeline.normative.sets import NormativeSet
 
-JOINTS = {"pelvis": ("pelvis_tilt_deg",),
-          "hip": ("hip_flexion_deg", "hip_extensor_moment_Nm_kg", "hip_power_W_kg"),
-          "knee": ("knee_flexion_deg", "knee_extensor_moment_Nm_kg", "knee_power_W_kg"),
-          "ankle": ("ankle_dorsiflexion_deg", "ankle_plantarflexor_moment_Nm_kg", "ankle_power_W_kg")}
+JOINTS = {
+    "pelvis": ("pelvis_tilt_deg",),
+    "hip": ("hip_flexion_deg", "hip_extensor_moment_Nm_kg", "hip_power_W_kg"),
+    "knee": ("knee_flexion_deg", "knee_extensor_moment_Nm_kg", "knee_power_W_kg"),
+    "ankle": ("ankle_dorsiflexion_deg", "ankle_plantarflexor_moment_Nm_kg", "ankle_power_W_kg"),
+}
 KIND = {"deg": "angle", "Nm_kg": "moment", "W_kg": "power"}
 
 
-def channel_out_of_band(percent: np.ndarray, mean: np.ndarray, normal_mean: np.ndarray,
-                        normal_sd: np.ndarray, n_sd: float = 1.0) -> dict:
+def channel_out_of_band(
+    percent: np.ndarray, mean: np.ndarray, normal_mean: np.ndarray, normal_sd: np.ndarray, n_sd: float = 1.0
+) -> dict:
     """{percent_outside, spans, outside} of one curve against one band (module docstring)."""
     low, high = normal_mean - n_sd * normal_sd, normal_mean + n_sd * normal_sd
     known = np.isfinite(mean)
@@ -41,14 +45,21 @@ def channel_out_of_band(percent: np.ndarray, mean: np.ndarray, normal_mean: np.n
     spans, start = [], None
     for i, label in enumerate(where):
         if start is not None and label != where[start]:
-            spans.append({"from": float(percent[start]), "to": float(percent[i - 1]), "where": str(where[start])})
+            spans.append(
+                {"from": float(percent[start]), "to": float(percent[i - 1]), "where": str(where[start])}
+            )
             start = None
         if start is None and label:
             start = i
     if start is not None:
         spans.append({"from": float(percent[start]), "to": float(percent[-1]), "where": str(where[start])})
-    return {"comparable": True, "percent_outside": round(percent_outside, 1), "spans": spans,
-            "outside": outside.tolist(), "points_known": int(counted.sum())}
+    return {
+        "comparable": True,
+        "percent_outside": round(percent_outside, 1),
+        "spans": spans,
+        "outside": outside.tolist(),
+        "points_known": int(counted.sum()),
+    }
 
 
 def out_of_band(clinical: ClinicalDoc, normal: NormativeSet, n_sd: float = 1.0) -> dict:
@@ -66,8 +77,13 @@ def out_of_band(clinical: ClinicalDoc, normal: NormativeSet, n_sd: float = 1.0) 
                 continue
             mean = np.array([np.nan if v is None else v for v in curve.mean], dtype=float)
             sides[side][channel] = channel_out_of_band(percent, mean, band_mean, band_sd, n_sd)
-    return {"normal_set": normal.key, "title": normal.title, "n_sd": n_sd, "sides": sides,
-            "notes": list(normal.notes)}
+    return {
+        "normal_set": normal.key,
+        "title": normal.title,
+        "n_sd": n_sd,
+        "sides": sides,
+        "notes": list(normal.notes),
+    }
 
 
 def joint_summaries(result: dict) -> dict[str, str]:

@@ -16,14 +16,27 @@ markers along the walking direction):
     single_support_percent     opposite foot off → opposite foot contact
     double_support_percent     both double supports: (opposite foot off) + (foot off − opposite contact)
 """
+
 from __future__ import annotations
 
 import numpy as np
+
 from gaitlab.pipeline.clinical.cycles import GaitCycle, other_side
 
-SPATIO_TEMPORAL = ("cadence_steps_min", "speed_m_s", "stride_time_s", "step_time_s", "stride_length_m",
-                   "step_length_m", "stance_percent", "swing_percent", "opposite_foot_off_percent",
-                   "opposite_foot_contact_percent", "single_support_percent", "double_support_percent")
+SPATIO_TEMPORAL = (
+    "cadence_steps_min",
+    "speed_m_s",
+    "stride_time_s",
+    "step_time_s",
+    "stride_length_m",
+    "step_length_m",
+    "stance_percent",
+    "swing_percent",
+    "opposite_foot_off_percent",
+    "opposite_foot_contact_percent",
+    "single_support_percent",
+    "double_support_percent",
+)
 
 
 def heel_along_at(heel_along_mm: np.ndarray, time_s: np.ndarray, at_s: float) -> float | None:
@@ -34,8 +47,9 @@ def heel_along_at(heel_along_mm: np.ndarray, time_s: np.ndarray, at_s: float) ->
     return float(np.interp(at_s, time_s[seen], heel_along_mm[seen]))
 
 
-def cycle_spatio_temporal(cycle: GaitCycle, heel_along_mm: dict[str, np.ndarray], time_s: np.ndarray,
-                          events) -> dict[str, float | None]:
+def cycle_spatio_temporal(
+    cycle: GaitCycle, heel_along_mm: dict[str, np.ndarray], time_s: np.ndarray, events
+) -> dict[str, float | None]:
     """{SPATIO_TEMPORAL: value or None} of one cycle (module docstring); `heel_along_mm`: per side
     (n_frames,) heel position along the progression; `events`: the trial's GaitEvents."""
     other = other_side(cycle.side)
@@ -44,8 +58,13 @@ def cycle_spatio_temporal(cycle: GaitCycle, heel_along_mm: dict[str, np.ndarray]
     other_mm = heel_along_at(heel_along_mm[other], time_s, cycle.start_s)
     stride_m = None if start_mm is None or end_mm is None else (end_mm - start_mm) / 1000.0
     step_m = None if start_mm is None or other_mm is None else (start_mm - other_mm) / 1000.0
-    before = [e.time_s for e in events if e.side == other and e.kind == "foot_contact"
-              and cycle.start_s - 0.5 * cycle.duration_s - 0.3 < e.time_s < cycle.start_s]
+    before = [
+        e.time_s
+        for e in events
+        if e.side == other
+        and e.kind == "foot_contact"
+        and cycle.start_s - 0.5 * cycle.duration_s - 0.3 < e.time_s < cycle.start_s
+    ]
     off, on = cycle.percent(cycle.opposite_foot_off_s), cycle.percent(cycle.opposite_foot_contact_s)
     stance = 100.0 * (cycle.foot_off_s - cycle.start_s) / cycle.duration_s
     return {
@@ -53,9 +72,12 @@ def cycle_spatio_temporal(cycle: GaitCycle, heel_along_mm: dict[str, np.ndarray]
         "speed_m_s": None if stride_m is None else stride_m / cycle.duration_s,
         "stride_time_s": cycle.duration_s,
         "step_time_s": cycle.start_s - before[-1] if before else None,
-        "stride_length_m": stride_m, "step_length_m": step_m,
-        "stance_percent": stance, "swing_percent": 100.0 - stance,
-        "opposite_foot_off_percent": off, "opposite_foot_contact_percent": on,
+        "stride_length_m": stride_m,
+        "step_length_m": step_m,
+        "stance_percent": stance,
+        "swing_percent": 100.0 - stance,
+        "opposite_foot_off_percent": off,
+        "opposite_foot_contact_percent": on,
         "single_support_percent": None if off is None or on is None else on - off,
         "double_support_percent": None if off is None or on is None else off + (stance - on),
     }

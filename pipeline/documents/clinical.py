@@ -17,6 +17,7 @@ Shape (docs/processing.md "Clinical gait curves"; every curve is 101 points, 0�
       mass_kg                  the mass the moments and powers are divided by (null: no kinetics)
       warnings                 what a reader of the curves must know
 """
+
 from __future__ import annotations
 
 from typing import Literal, Optional
@@ -50,18 +51,18 @@ class ClinicalCycleDoc(_Model):
     foot_off_s: float
     opposite_foot_off_s: float | None
     opposite_foot_contact_s: float | None
-    sources: list[str]                      # of the start, foot off and end events
-    kinetics: bool                          # a clean force-plate contact carries the stance
-    kinetics_note: str = ""                 # why not
+    sources: list[str]  # of the start, foot off and end events
+    kinetics: bool  # a clean force-plate contact carries the stance
+    kinetics_note: str = ""  # why not
     plate: int | None = None
     curves: dict[str, list[Number]]
     spatio_temporal: dict[str, Number]
-    trial: str | None = None             # the trial's source sha256
+    trial: str | None = None  # the trial's source sha256
 
 
 class CurveDoc(_Model):
     mean: list[Number]
-    sd: list[Number] | None              # sample SD (n − 1); null with one cycle
+    sd: list[Number] | None  # sample SD (n − 1); null with one cycle
     n_cycles: int
 
 
@@ -82,7 +83,7 @@ class ClinicalDoc(_Model):
     percent: list[float]
     channels: dict[str, str]
     cycles: list[ClinicalCycleDoc]
-    sides: dict[str, ClinicalSideDoc]       # "left", "right"
+    sides: dict[str, ClinicalSideDoc]  # "left", "right"
     hip_reference: Literal["pelvis"] = "pelvis"
     trunk: str
     mass_kg: float | None

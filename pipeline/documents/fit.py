@@ -2,27 +2,30 @@
 
 Contract fields exactly as ../shared/docs/contracts.md; extra fields are allowed (contracts may grow).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError, field_validator
+
 from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 from gaitlab.pipeline.errors import GaitlabError
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError, field_validator
 
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
 FIT_SCHEMA = "gaitlab.fit.v1"
 
 
 SUBJECT_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
-MAX_MARKERS = 200                       # entries of a subject's marker map
-MAX_LABEL_CHARS = 64                    # a marker name or a label in a file
+MAX_MARKERS = 200  # entries of a subject's marker map
+MAX_LABEL_CHARS = 64  # a marker name or a label in a file
 Label = Annotated[str, StringConstraints(min_length=1, max_length=MAX_LABEL_CHARS)]
 
 
 class SegmentLengths(BaseModel):
     """Sagittal segment lengths (m) that override those measured in the trial."""
+
     model_config = ConfigDict(extra="forbid")
     femur: float | None = Field(None, gt=0, lt=1.5)
     tibia: float | None = Field(None, gt=0, lt=1.5)
@@ -33,16 +36,21 @@ class SegmentLengths(BaseModel):
 class Subject(BaseModel):
     """`gaitlab.subject.v1` without file paths: the person (the HTTP API's POST /subjects body;
     the service stores the trials itself). The one definition of a subject's fields."""
+
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
     schema_: Literal["gaitlab.subject.v1"] = Field(SUBJECT_SCHEMA, alias="schema")
     id: str = Field(pattern=SUBJECT_ID_PATTERN, description="the lab's code for the subject (never a name)")
-    height_m: float = Field(gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0)  # what processing takes
+    height_m: float = Field(
+        gt=HEIGHT_RANGE_MM[0] / 1000.0, lt=HEIGHT_RANGE_MM[1] / 1000.0
+    )  # what processing takes
     mass_kg: float = Field(gt=MASS_RANGE_KG[0], lt=MASS_RANGE_KG[1])
     segment_lengths_m: SegmentLengths | None = None
     markers: dict[Label, Label] | None = Field(
-        None, max_length=MAX_MARKERS,
+        None,
+        max_length=MAX_MARKERS,
         description=f"canonical marker name → label in the files (at most {MAX_MARKERS} entries "
-                    f"of at most {MAX_LABEL_CHARS} characters each)")
+        f"of at most {MAX_LABEL_CHARS} characters each)",
+    )
 
     @field_validator("id", mode="before")
     @classmethod
@@ -57,6 +65,7 @@ class Subject(BaseModel):
 class SubjectDocument(Subject):
     """`gaitlab.subject.v1` as a file (`gaitlab fit`, `gaitlab study`): the subject and its trials'
     paths (relative to the file; `resolve_paths`)."""
+
     static: str | None = None
     trials: list[str] = []
     fit_trial: str | None = None
@@ -71,8 +80,10 @@ def subject_document(obj: Any) -> SubjectDocument:
     except ValidationError as error:
         first = error.errors()[0]
         where = ".".join(str(p) for p in first["loc"]) or "document"
-        raise GaitlabError(f"subject document: {where}: {first['msg']} (a gaitlab.subject.v1 needs "
-                           "schema, id, height_m, mass_kg and trials)") from None
+        raise GaitlabError(
+            f"subject document: {where}: {first['msg']} (a gaitlab.subject.v1 needs "
+            "schema, id, height_m, mass_kg and trials)"
+        ) from None
 
 
 def resolve_paths(subject: dict, base_dir: str | Path) -> dict:
@@ -82,6 +93,7 @@ def resolve_paths(subject: dict, base_dir: str | Path) -> dict:
 
     def absolute(p):
         return None if p is None else str((base / p).resolve()) if not Path(p).is_absolute() else str(p)
+
     for key in ("static", "fit_trial"):
         if out.get(key):
             out[key] = absolute(out[key])

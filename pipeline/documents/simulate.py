@@ -18,6 +18,7 @@ engine's `Segment.e_m` is along its normal n(θ) = (−cos θ, −sin θ), the o
 `segment_names`, `joint_names`, `segment_angles_deg` (contract convention, by segment name),
 `phases`, `status`, `message`, `cop_from_pivot_m`.
 """
+
 from __future__ import annotations
 
 import math
@@ -37,6 +38,7 @@ _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 class SegmentIn(BaseModel):
     """One segment; `e_m` in the thesis's sign (CM at d_m·u + e_m·(cos θ, sin θ), Eq. 4.2)."""
+
     model_config = _STRICT
     name: str = Field(min_length=1)
     m_kg: float = Field(ge=0)
@@ -54,8 +56,10 @@ class MomentsIn(BaseModel):
     @model_validator(mode="after")
     def _shape(self) -> "MomentsIn":
         if len(self.nodes_Nm) != len(self.times_s):
-            raise ValueError(f"nodes_Nm has {len(self.nodes_Nm)} rows but times_s has {len(self.times_s)} "
-                             "node times; give one row of joint moments per node time")
+            raise ValueError(
+                f"nodes_Nm has {len(self.nodes_Nm)} rows but times_s has {len(self.times_s)} "
+                "node times; give one row of joint moments per node time"
+            )
         if len({len(row) for row in self.nodes_Nm}) != 1:
             raise ValueError("every row of nodes_Nm must have the same number of joint moments")
         if any(b <= a for a, b in zip(self.times_s, self.times_s[1:])):
@@ -85,8 +89,11 @@ class SimulateSpec(BaseModel):
     @model_validator(mode="after")
     def _chain_needs_everything(self) -> "SimulateSpec":
         if self.model == "chain":
-            missing = [k for k in ("segments", "theta0_deg", "omega0_deg_s", "duration_s")
-                       if getattr(self, k) is None]
+            missing = [
+                k
+                for k in ("segments", "theta0_deg", "omega0_deg_s", "duration_s")
+                if getattr(self, k) is None
+            ]
             if missing:
                 raise ValueError(f"model 'chain' needs {', '.join(missing)}")
             if not self.segments:
@@ -125,8 +132,10 @@ def _schedule(spec: SimulateSpec, n_joints: int) -> MomentSchedule | None:
         return None
     width = len(spec.moments.nodes_Nm[0])
     if width != n_joints:
-        raise GaitlabError(f"moments.nodes_Nm: each row needs {n_joints} joint moments (joint 1 = ground "
-                           f"pivot … joint {n_joints}), got {width}")
+        raise GaitlabError(
+            f"moments.nodes_Nm: each row needs {n_joints} joint moments (joint 1 = ground "
+            f"pivot … joint {n_joints}), got {width}"
+        )
     return MomentSchedule.from_nodes(spec.moments.times_s, spec.moments.nodes_Nm)
 
 
@@ -151,57 +160,104 @@ def run_spec(spec: SimulateSpec) -> dict:
 
 def _run_chain(spec: SimulateSpec) -> dict:
     from gaitlab.pipeline.dynamics.simulation import simulate
+
     chain = Chain(tuple(_segments(spec)), spec.gravity_m_s2)
     theta0 = _radians(spec.theta0_deg, chain.n, "theta0_deg")
     omega0 = _radians(spec.omega0_deg_s, chain.n, "omega0_deg_s")
-    sim = simulate(chain, theta0, omega0, _schedule(spec, chain.n), spec.duration_s, spec.dt_s,
-                   method=spec.method)
+    sim = simulate(
+        chain, theta0, omega0, _schedule(spec, chain.n), spec.duration_s, spec.dt_s, method=spec.method
+    )
     status = "ok" if sim.ok else sim.status.value
     events = [{"name": e.name, "time_s": e.time_s, "phase": "chain"} for e in sim.events]
-    return _document(spec.model, chain.names, tuple(f"joint_{j + 1}" for j in range(chain.n)), sim.time_s,
-                     sim.theta_rad, sim.theta_rad, sim.omega_rad_s, sim.alpha_rad_s2, sim.joint_moments_Nm,
-                     sim.grf_N, {}, sim.energy_J, events, status, sim.message,
-                     [{"name": "chain", "start_s": 0.0, "end_s": float(sim.time_s[-1])}], None)
+    return _document(
+        spec.model,
+        chain.names,
+        tuple(f"joint_{j + 1}" for j in range(chain.n)),
+        sim.time_s,
+        sim.theta_rad,
+        sim.theta_rad,
+        sim.omega_rad_s,
+        sim.alpha_rad_s2,
+        sim.joint_moments_Nm,
+        sim.grf_N,
+        {},
+        sim.energy_J,
+        events,
+        status,
+        sim.message,
+        [{"name": "chain", "start_s": 0.0, "end_s": float(sim.time_s[-1])}],
+        None,
+    )
 
 
 def _run_ladder(spec: SimulateSpec) -> dict:
     from gaitlab.pipeline.models import LADDER
     from gaitlab.pipeline.models.ladder import build
     from gaitlab.pipeline.models.runner import run_ladder
+
     if spec.model not in LADDER:
-        raise GaitlabError(f"model: unknown model {spec.model!r}; choose 'chain' or one of {', '.join(LADDER)}")
+        raise GaitlabError(
+            f"model: unknown model {spec.model!r}; choose 'chain' or one of {', '.join(LADDER)}"
+        )
     given = {s.name: s for s in _segments(spec)} if spec.segments is not None else None
     if given is not None and tuple(given) != LADDER[spec.model].segment_names:
-        raise GaitlabError(f"segments: model {spec.model!r} needs segments named "
-                           f"{', '.join(LADDER[spec.model].segment_names)} in that order")
-    model = build(spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg,
-                  lengths_m=spec.segment_lengths_m)
+        raise GaitlabError(
+            f"segments: model {spec.model!r} needs segments named "
+            f"{', '.join(LADDER[spec.model].segment_names)} in that order"
+        )
+    model = build(
+        spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg, lengths_m=spec.segment_lengths_m
+    )
     if spec.gravity_m_s2 != model.chain.gravity_m_s2:
         model = _with_gravity(model, spec.gravity_m_s2)
     schedule = _preset(spec, model) if spec.moments_preset else _schedule(spec, model.n)
-    sim = run_ladder(model, _radians(spec.theta0_deg, model.n, "theta0_deg"),
-                     _radians(spec.omega0_deg_s, model.n, "omega0_deg_s"), schedule,
-                     spec.duration_s, spec.dt_s, method=spec.method)
+    sim = run_ladder(
+        model,
+        _radians(spec.theta0_deg, model.n, "theta0_deg"),
+        _radians(spec.omega0_deg_s, model.n, "omega0_deg_s"),
+        schedule,
+        spec.duration_s,
+        spec.dt_s,
+        method=spec.method,
+    )
     events = [{"name": e.name, "time_s": e.time_s, "phase": e.phase} for e in sim.events]
-    return _document(model.name, model.segment_names, model.joint_names, sim.time_s, sim.theta_rad,
-                     model.contract_angles_rad(sim.theta_rad), sim.omega_rad_s, sim.alpha_rad_s2,
-                     sim.joint_moments_Nm, sim.grf_N, sim.contact_grf_N, sim.energy_J, events, sim.status,
-                     sim.message, _phases(model, sim), sim.cop_from_pivot_m)
+    return _document(
+        model.name,
+        model.segment_names,
+        model.joint_names,
+        sim.time_s,
+        sim.theta_rad,
+        model.contract_angles_rad(sim.theta_rad),
+        sim.omega_rad_s,
+        sim.alpha_rad_s2,
+        sim.joint_moments_Nm,
+        sim.grf_N,
+        sim.contact_grf_N,
+        sim.energy_J,
+        events,
+        sim.status,
+        sim.message,
+        _phases(model, sim),
+        sim.cop_from_pivot_m,
+    )
 
 
 def _preset(spec: SimulateSpec, model) -> MomentSchedule:
     """Winter's net moments as nodes, or the stored fitted nodes (`gaitlab.pipeline.models.plausible_moments`)."""
     if spec.moments_preset == "winter":
         from gaitlab.pipeline.models.reference_moments import reference_moment_nodes
+
         times, nodes = reference_moment_nodes(model)
     else:
         from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
+
         times, nodes = plausible_moment_nodes(model.name)
     return MomentSchedule.from_nodes(times, nodes)
 
 
 def _with_gravity(model, gravity_m_s2: float):
     from dataclasses import replace
+
     return replace(model, chain=Chain(model.chain.segments, gravity_m_s2))
 
 
@@ -216,18 +272,47 @@ def _phases(model, sim) -> list[dict]:
     return phases
 
 
-def _document(model, segment_names, joint_names, time_s, theta, contract_theta, omega, alpha, moments,
-              grf, contacts, energy, events, status, message, phases, cop) -> dict:
+def _document(
+    model,
+    segment_names,
+    joint_names,
+    time_s,
+    theta,
+    contract_theta,
+    omega,
+    alpha,
+    moments,
+    grf,
+    contacts,
+    energy,
+    events,
+    status,
+    message,
+    phases,
+    cop,
+) -> dict:
     grf_doc = {"x": _series(grf[:, 0]), "y": _series(grf[:, 1])}
     for name, force in contacts.items():
         grf_doc[name] = {"x": _series(force[:, 0]), "y": _series(force[:, 1])}
     document = {
-        "schema": OUTPUT_SCHEMA, "model": model, "status": status, "message": message,
-        "segment_names": list(segment_names), "joint_names": list(joint_names),
-        "time_s": _series(time_s), "theta_deg": _series(theta, True), "omega_deg_s": _series(omega, True),
-        "alpha_deg_s2": _series(alpha, True), "joint_moments_Nm": _series(moments), "grf_N": grf_doc,
-        "events": events, "energy_J": _series(energy), "phases": phases,
-        "segment_angles_deg": {name: _series(contract_theta[:, i], True) for i, name in enumerate(segment_names)},
+        "schema": OUTPUT_SCHEMA,
+        "model": model,
+        "status": status,
+        "message": message,
+        "segment_names": list(segment_names),
+        "joint_names": list(joint_names),
+        "time_s": _series(time_s),
+        "theta_deg": _series(theta, True),
+        "omega_deg_s": _series(omega, True),
+        "alpha_deg_s2": _series(alpha, True),
+        "joint_moments_Nm": _series(moments),
+        "grf_N": grf_doc,
+        "events": events,
+        "energy_J": _series(energy),
+        "phases": phases,
+        "segment_angles_deg": {
+            name: _series(contract_theta[:, i], True) for i, name in enumerate(segment_names)
+        },
     }
     if cop is not None:
         document["cop_from_pivot_m"] = [None if not math.isfinite(v) else round(float(v), 10) for v in cop]

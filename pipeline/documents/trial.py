@@ -5,20 +5,20 @@ samples (marker gaps, unknown forces) are JSON null. `TrialDocument.model_dump(m
 JSON; the `schema` field is stored as `schema_` in Python (pydantic reserves `schema`) and written as
 `schema`.
 """
+
 from __future__ import annotations
 
 from typing import Final, Literal, Optional
 
 import numpy as np
-
 from pydantic import BaseModel, ConfigDict, Field
 
 from gaitlab.pipeline.documents.clinical import ClinicalDoc
 
 SCHEMA: Final = "gaitlab.trial.v1"
 Side = Literal["left", "right"]
-Point3 = Optional[list[float]]          # [x, y, z] mm, or null for a gap
-Point2 = Optional[list[float]]          # [x, y] mm in the sagittal frame, or null
+Point3 = Optional[list[float]]  # [x, y, z] mm, or null for a gap
+Point2 = Optional[list[float]]  # [x, y] mm in the sagittal frame, or null
 Number = Optional[float]
 
 
@@ -41,7 +41,7 @@ class Pelvis(_Model):
     width_mm: float
     depth_mm: float
     hip_centre_method: Literal["harrington", "davis"]
-    from_trial: Literal["static", "walking"] = "walking"          # added: where PW/PD came from
+    from_trial: Literal["static", "walking"] = "walking"  # added: where PW/PD came from
 
 
 class Filter(_Model):
@@ -60,7 +60,7 @@ class ContactDoc(_Model):
     start_s: float
     end_s: Optional[float]
     clean: bool
-    reason: str = ""                                              # added: why not clean
+    reason: str = ""  # added: why not clean
 
 
 class EventDoc(_Model):
@@ -68,7 +68,7 @@ class EventDoc(_Model):
     kind: Literal["foot_contact", "toe_off"]
     time_s: float
     source: Literal["force_plate", "kinematic", "file"]
-    plate: Optional[int] = None                                   # added: for plate events
+    plate: Optional[int] = None  # added: for plate events
 
 
 class CycleDoc(_Model):
@@ -76,7 +76,7 @@ class CycleDoc(_Model):
     start_s: float
     toe_off_s: float
     end_s: float
-    sources: list[str] = []                                       # added: source of each event
+    sources: list[str] = []  # added: source of each event
 
 
 class GrfSideDoc(_Model):
@@ -94,7 +94,7 @@ class SagittalDoc(_Model):
     joint_centres_mm: dict[str, list[Point2]]
     segment_angles_deg: dict[str, list[Number]]
     grf_percent_bw: GrfDoc
-    joint_moments_Nm: Optional[dict[str, list[Number]]] = None   # added: lead/trail ankle, knee, hip
+    joint_moments_Nm: Optional[dict[str, list[Number]]] = None  # added: lead/trail ankle, knee, hip
 
 
 class NormalisedDoc(_Model):
@@ -102,20 +102,21 @@ class NormalisedDoc(_Model):
     joint_centres_mm: dict[str, list[Point2]]
     segment_angles_deg: dict[str, list[Number]]
     grf_percent_bw: GrfDoc
-    joint_moments_Nm: Optional[dict[str, list[Number]]] = None   # added
+    joint_moments_Nm: Optional[dict[str, list[Number]]] = None  # added
 
 
-class BodyWeightDoc(_Model):                                      # added
+class BodyWeightDoc(_Model):  # added
     newton: float
     # subject: given to processing (the subject document); trial / static: that file's own mass
     # (before 2026-12-13 "subject" also meant the trial file's); else the single-support force
     source: Literal["subject", "trial", "static", "single_support_force"]
-    grf_mean_vertical_percent_bw: Optional[float] = None          # plate-vs-weight check; ~100
+    grf_mean_vertical_percent_bw: Optional[float] = None  # plate-vs-weight check; ~100
 
 
 class TrialDocument(_Model):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_by_name=True,
-                              validate_by_alias=True, serialize_by_alias=True)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, validate_by_name=True, validate_by_alias=True, serialize_by_alias=True
+    )
 
     schema_: Literal["gaitlab.trial.v1"] = Field(SCHEMA, alias="schema")
     source: Source
@@ -123,10 +124,10 @@ class TrialDocument(_Model):
     analog_rate_hz: Optional[float]
     lab_axes: LabAxesDoc
     markers_used: dict[str, str]
-    marker_convention: Optional[str] = None                       # added: e.g. "Plug-in Gait"
+    marker_convention: Optional[str] = None  # added: e.g. "Plug-in Gait"
     pelvis: Pelvis
     filter: Optional[Filter] = None
-    moments_filter: Optional[Filter] = None                       # added: low-pass used for joint moments
+    moments_filter: Optional[Filter] = None  # added: low-pass used for joint moments
     time_s: list[float]
     hip_centres_mm: HipCentresDoc
     contacts: list[ContactDoc]
@@ -136,16 +137,31 @@ class TrialDocument(_Model):
     sagittal: Optional[SagittalDoc]
     normalised: Optional[NormalisedDoc]
     warnings: list[str]
-    body_weight: Optional[BodyWeightDoc] = None                   # added
-    speed_m_s: Optional[float] = None                             # added: pelvis speed in the window
-    cadence_steps_min: Optional[float] = None                     # added: 60 / half-cycle duration
-    code_version: Optional[str] = None                            # added
-    clinical: Optional[ClinicalDoc] = None                        # added: full cycles per side (issue 14)
+    body_weight: Optional[BodyWeightDoc] = None  # added
+    speed_m_s: Optional[float] = None  # added: pelvis speed in the window
+    cadence_steps_min: Optional[float] = None  # added: 60 / half-cycle duration
+    code_version: Optional[str] = None  # added
+    clinical: Optional[ClinicalDoc] = None  # added: full cycles per side (issue 14)
 
 
-CONTRACT_FIELDS = ("schema", "source", "marker_rate_hz", "analog_rate_hz", "lab_axes",
-                   "markers_used", "pelvis", "filter", "time_s", "hip_centres_mm", "contacts",
-                   "events", "cycle", "sagittal", "normalised", "warnings")
+CONTRACT_FIELDS = (
+    "schema",
+    "source",
+    "marker_rate_hz",
+    "analog_rate_hz",
+    "lab_axes",
+    "markers_used",
+    "pelvis",
+    "filter",
+    "time_s",
+    "hip_centres_mm",
+    "contacts",
+    "events",
+    "cycle",
+    "sagittal",
+    "normalised",
+    "warnings",
+)
 
 
 def points_json(points: np.ndarray) -> list:

@@ -4,6 +4,7 @@ Conventions of `chain_model.py`: u(θ) = (−sin θ, cos θ), n(θ) = (−cos θ
 dn/dθ = −u. Joint 1 is at `origin_m` (default (0, 0)); joint i+1 = joint i + l_i u_i; the CM of
 segment i is joint i + d_i u_i + e_i n_i. Arrays are time first: θ, θ̇, θ̈ (k, n) → points (k, n, 2).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -56,7 +57,7 @@ def cm_accelerations_m_s2(chain: Chain, theta, omega, alpha) -> np.ndarray:
     theta, omega, alpha = _as_2d(theta), _as_2d(omega), _as_2d(alpha)
     u, n = _axes(theta)
     arrays = chain.arrays()
-    w2 = (omega ** 2)[..., None]
+    w2 = (omega**2)[..., None]
     link = arrays.l_m[None, :, None] * (n * alpha[..., None] - u * w2)
     before = np.cumsum(link, axis=1) - link
     d, e = arrays.d_m[None, :, None], arrays.e_m[None, :, None]

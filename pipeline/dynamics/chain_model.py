@@ -11,6 +11,7 @@ Conventions (thesis §4.3.2, contracts.md `gaitlab simulate`):
 - Joint moments: the generalised force on segment i is Q_i = M_{i+1} − M_i (M_{n+1} = 0), thesis
   Eq. 3.13: M_i turns segment i−1 anticlockwise and segment i clockwise.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,11 +24,11 @@ from gaitlab.pipeline.errors import GaitlabError
 @dataclass(frozen=True)
 class Segment:
     name: str
-    m_kg: float          # mass
-    d_m: float           # CM distance along the distal→proximal axis from the distal joint
-    e_m: float           # CM offset along the anticlockwise normal n(theta)
-    l_m: float           # distal joint to proximal joint
-    I_kgm2: float        # moment of inertia about the CM
+    m_kg: float  # mass
+    d_m: float  # CM distance along the distal→proximal axis from the distal joint
+    e_m: float  # CM offset along the anticlockwise normal n(theta)
+    l_m: float  # distal joint to proximal joint
+    I_kgm2: float  # moment of inertia about the CM
 
     def __post_init__(self) -> None:
         for name in ("m_kg", "d_m", "e_m", "l_m", "I_kgm2"):
@@ -35,8 +36,10 @@ class Segment:
             if not np.isfinite(value):
                 raise GaitlabError(f"segment {self.name!r}: {name} is {value}; give a finite number")
         if self.m_kg < 0 or self.I_kgm2 < 0 or self.l_m < 0:
-            raise GaitlabError(f"segment {self.name!r}: mass, length and inertia must be >= 0 "
-                               f"(got m_kg={self.m_kg}, l_m={self.l_m}, I_kgm2={self.I_kgm2})")
+            raise GaitlabError(
+                f"segment {self.name!r}: mass, length and inertia must be >= 0 "
+                f"(got m_kg={self.m_kg}, l_m={self.l_m}, I_kgm2={self.I_kgm2})"
+            )
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,7 @@ class Chain:
     def arrays(self) -> ChainArrays:
         def column(attr: str) -> np.ndarray:
             return np.ascontiguousarray([getattr(s, attr) for s in self.segments], dtype=np.float64)
+
         return ChainArrays(column("m_kg"), column("d_m"), column("e_m"), column("l_m"), column("I_kgm2"))
 
     def index(self, name: str) -> int:

@@ -22,6 +22,7 @@ rounding error (~1e-15 m) at every stage of every step; no Baumgarte stabilisati
 
 Compiled kernels: `close_loop_kernel`, `lu_solve_kernel`, `constrained_dynamics_kernel`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,7 +31,12 @@ import numpy as np
 from numba import njit
 
 from gaitlab.pipeline.dynamics.chain_model import Chain
-from gaitlab.pipeline.dynamics.open_chain import ldl_solve_kernel, chain_matrix, mass_bias_kernel, state_vector
+from gaitlab.pipeline.dynamics.open_chain import (
+    chain_matrix,
+    ldl_solve_kernel,
+    mass_bias_kernel,
+    state_vector,
+)
 from gaitlab.pipeline.errors import GaitlabError
 
 
@@ -39,8 +45,8 @@ class ClosedLoop:
     """The far end (joint n+1) pinned at `end_m` (x, y relative to joint 1); two dependent segments."""
 
     end_m: tuple[float, float]
-    dependent: tuple[int, int]     # 0-based indices of the segments solved from the closure
-    branch: float = 1.0            # +1 / −1: the triangle solution at θ0 (later: the current side)
+    dependent: tuple[int, int]  # 0-based indices of the segments solved from the closure
+    branch: float = 1.0  # +1 / −1: the triangle solution at θ0 (later: the current side)
 
 
 @njit
@@ -53,9 +59,9 @@ def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bo
         if i != dep_a and i != dep_b:
             s, c = np.sin(theta[i]), np.cos(theta[i])
             li = P[3, i]
-            rx += li * s          # R = end − Σ l_i u_i,  u = (−s, c)
+            rx += li * s  # R = end − Σ l_i u_i,  u = (−s, c)
             ry -= li * c
-            wx += li * c * omega[i]   # W = −Σ l_i n_i θ̇_i,  n = (−c, −s)
+            wx += li * c * omega[i]  # W = −Σ l_i n_i θ̇_i,  n = (−c, −s)
             wy += li * s * omega[i]
     la, lb = P[3, dep_a], P[3, dep_b]
     r = np.sqrt(rx * rx + ry * ry)
@@ -65,7 +71,7 @@ def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bo
     cos_beta = min(1.0, max(-1.0, cos_beta))
     # the triangle's side: the current θ_a's, so a motion carried through the stretched pair continues
     # on the other branch; the initial configuration's branch only when the current one is ambiguous
-    side = rx * np.cos(theta[dep_a]) + ry * np.sin(theta[dep_a])   # R × u_a
+    side = rx * np.cos(theta[dep_a]) + ry * np.sin(theta[dep_a])  # R × u_a
     if abs(side) > 1e-9 * la * r:
         branch = 1.0 if side > 0 else -1.0
     theta_a = np.arctan2(-rx, ry) + branch * np.arccos(cos_beta)
@@ -78,7 +84,7 @@ def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bo
     nax, nay = -np.cos(theta_a), -np.sin(theta_a)
     nbx, nby = -np.cos(theta_b), -np.sin(theta_b)
     det = la * lb * (nax * nby - nay * nbx)
-    if abs(det) < 1e-9 * la * lb:   # the dependent pair is fully stretched: θ̇ undefined
+    if abs(det) < 1e-9 * la * lb:  # the dependent pair is fully stretched: θ̇ undefined
         return False
     omega[dep_a] = (wx * lb * nby - wy * lb * nbx) / det
     omega[dep_b] = (la * nax * wy - la * nay * wx) / det
@@ -150,9 +156,9 @@ def held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu) -> bool:
 
 
 @njit(inline="always")
-def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
-                                hold_seg, hold_joint, hold_active, work, K, rhs, B, C,
-                                alpha, lam, mu) -> bool:
+def constrained_dynamics_kernel(
+    theta, omega, moments, P, g, closed, hold_seg, hold_joint, hold_active, work, K, rhs, B, C, alpha, lam, mu
+) -> bool:
     """α (n,), λ (2,) (0 if open) and hold moments μ (n_holds,) (0 if inactive); False if singular.
 
     Scratch: work (4, n), K (n+2+n_holds, same), rhs (n+2+n_holds,), B (n, n), C (n,).
@@ -170,19 +176,36 @@ def constrained_dynamics_kernel(theta, omega, moments, P, g, closed,
         return ldl_solve_kernel(B, C, alpha)
     if not closed and ground_hold_count(hold_joint, hold_active) == 1:
         return held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu)
-    return _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C,
-                       alpha, lam, mu)
+    return _kkt_kernel(
+        theta,
+        omega,
+        P,
+        closed,
+        hold_seg,
+        hold_joint,
+        hold_active,
+        n_active,
+        work,
+        K,
+        rhs,
+        B,
+        C,
+        alpha,
+        lam,
+        mu,
+    )
 
 
 @njit
-def _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C,
-                alpha, lam, mu) -> bool:
+def _kkt_kernel(
+    theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C, alpha, lam, mu
+) -> bool:
     """The bordered system of the module docstring (closure rows and/or hold rows), by LU."""
     n = theta.shape[0]
     size = n + 2 * closed + n_active
     K[:size, :size] = 0.0
-    for i in range(n):        # element copies, not slice assignments: those may allocate, and the
-        rhs[i] = C[i]         # integrator compiles this without numba's runtime (integrators._integrate)
+    for i in range(n):  # element copies, not slice assignments: those may allocate, and the
+        rhs[i] = C[i]  # integrator compiles this without numba's runtime (integrators._integrate)
         for j in range(n):
             K[i, j] = B[i, j]
     row = n
@@ -190,7 +213,7 @@ def _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_ac
         rhs[n], rhs[n + 1] = 0.0, 0.0
         for i in range(n):
             s, c, li = work[0, i], work[1, i], P[3, i]
-            K[i, n], K[i, n + 1] = li * c, li * s      # −Jᵀ, J column i = l_i (−c, −s)
+            K[i, n], K[i, n + 1] = li * c, li * s  # −Jᵀ, J column i = l_i (−c, −s)
             K[n, i], K[n + 1, i] = -li * c, -li * s
             w2 = omega[i] * omega[i]
             rhs[n] += -li * s * w2
@@ -200,7 +223,7 @@ def _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_ac
         if hold_active[h]:
             j = hold_joint[h]
             if j >= 1:
-                K[j - 1, row] = -1.0     # −H, H = e_{j−1} − e_j
+                K[j - 1, row] = -1.0  # −H, H = e_{j−1} − e_j
             if j < n:
                 K[j, row] = 1.0
             K[row, hold_seg[h]] = 1.0
@@ -217,7 +240,7 @@ def _kkt_kernel(theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_ac
     for h in range(hold_seg.shape[0]):
         if hold_active[h]:
             mu[h] = rhs[row]
-            alpha[hold_seg[h]] = 0.0     # exactly, not to rounding: the held angle must not creep
+            alpha[hold_seg[h]] = 0.0  # exactly, not to rounding: the held angle must not creep
             row += 1
     return True
 
@@ -241,18 +264,27 @@ def make_loop(chain: Chain, theta0, end_m=None, dependent: tuple[int, int] | Non
     l = chain.arrays().l_m
     dep = (chain.n - 2, chain.n - 1) if dependent is None else tuple(int(i) for i in dependent)
     if chain.n < 3 or len(dep) != 2 or dep[0] == dep[1] or not all(0 <= i < chain.n for i in dep):
-        raise GaitlabError(f"closed chain: need >= 3 segments and two different dependent segments "
-                           f"among 0..{chain.n - 1}; got dependent={dependent} for {chain.n} segments")
+        raise GaitlabError(
+            f"closed chain: need >= 3 segments and two different dependent segments "
+            f"among 0..{chain.n - 1}; got dependent={dependent} for {chain.n} segments"
+        )
     if min(l[dep[0]], l[dep[1]]) <= 0:
-        raise GaitlabError(f"closed chain: the dependent segments {chain.names[dep[0]]!r} and "
-                           f"{chain.names[dep[1]]!r} must have length > 0")
-    end = (np.array([np.sum(-l * np.sin(theta0)), np.sum(l * np.cos(theta0))]) if end_m is None
-           else np.asarray(end_m, dtype=float).reshape(2))
+        raise GaitlabError(
+            f"closed chain: the dependent segments {chain.names[dep[0]]!r} and "
+            f"{chain.names[dep[1]]!r} must have length > 0"
+        )
+    end = (
+        np.array([np.sum(-l * np.sin(theta0)), np.sum(l * np.cos(theta0))])
+        if end_m is None
+        else np.asarray(end_m, dtype=float).reshape(2)
+    )
     if not np.all(np.isfinite(end)):
         raise GaitlabError("closed chain: end_m must be two finite numbers (x, y in m)")
     ua = np.array([-np.sin(theta0[dep[0]]), np.cos(theta0[dep[0]])])
     others = [i for i in range(chain.n) if i not in dep]
-    R = end - np.array([np.sum(-l[others] * np.sin(theta0[others])), np.sum(l[others] * np.cos(theta0[others]))])
+    R = end - np.array(
+        [np.sum(-l[others] * np.sin(theta0[others])), np.sum(l[others] * np.cos(theta0[others]))]
+    )
     branch = 1.0 if R[0] * ua[1] - R[1] * ua[0] >= 0 else -1.0
     return ClosedLoop((float(end[0]), float(end[1])), (int(dep[0]), int(dep[1])), branch)
 
@@ -262,15 +294,20 @@ def close_loop(chain: Chain, theta, omega, loop: ClosedLoop) -> tuple[np.ndarray
     theta = state_vector(chain, theta, "theta").copy()
     omega = state_vector(chain, omega, "omega").copy()
     a, b = loop.dependent
-    if not _close_loop_entry(theta, omega, chain_matrix(chain), loop.end_m[0], loop.end_m[1], a, b, loop.branch):
-        raise GaitlabError(f"closed chain cannot close: with these angles the far end cannot reach "
-                           f"{loop.end_m} m (segments {chain.names[a]!r} and {chain.names[b]!r} are too "
-                           "short, or fully stretched); check the initial angles and the end position")
+    if not _close_loop_entry(
+        theta, omega, chain_matrix(chain), loop.end_m[0], loop.end_m[1], a, b, loop.branch
+    ):
+        raise GaitlabError(
+            f"closed chain cannot close: with these angles the far end cannot reach "
+            f"{loop.end_m} m (segments {chain.names[a]!r} and {chain.names[b]!r} are too "
+            "short, or fully stretched); check the initial angles and the end position"
+        )
     return theta, omega
 
 
-def forward_dynamics_closed(chain: Chain, theta, omega, moments_Nm, *, end_constraint: str = "point",
-                            holds=()) -> tuple[np.ndarray, np.ndarray]:
+def forward_dynamics_closed(
+    chain: Chain, theta, omega, moments_Nm, *, end_constraint: str = "point", holds=()
+) -> tuple[np.ndarray, np.ndarray]:
     """α (n,) and the constraint force λ (2,) N on the far end for a chain with both ends pinned.
 
     The state must satisfy the closure (J θ̇ = 0 for the velocities); `holds` are
@@ -296,9 +333,28 @@ def constrained_dynamics(chain: Chain, theta, omega, moments_Nm, *, closed: bool
     K, rhs = np.empty((size, size)), np.empty(size)
     B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
     alpha, lam, mu = np.empty(chain.n), np.empty(2), np.empty(len(holds))
-    ok = constrained_entry(theta, omega, moments, chain_matrix(chain), chain.gravity_m_s2,
-                                     int(closed), seg, joint, active, work, K, rhs, B, C, alpha, lam, mu)
+    ok = constrained_entry(
+        theta,
+        omega,
+        moments,
+        chain_matrix(chain),
+        chain.gravity_m_s2,
+        int(closed),
+        seg,
+        joint,
+        active,
+        work,
+        K,
+        rhs,
+        B,
+        C,
+        alpha,
+        lam,
+        mu,
+    )
     if not ok:
-        raise GaitlabError("the constrained equations of motion are singular here (a dependent pair "
-                           "fully stretched, or massless segments left free); change the configuration")
+        raise GaitlabError(
+            "the constrained equations of motion are singular here (a dependent pair "
+            "fully stretched, or massless segments left free); change the configuration"
+        )
     return alpha, lam, mu

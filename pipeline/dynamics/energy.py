@@ -4,6 +4,7 @@ T = Σ_i ½ m_i |v_i|² + ½ I_i θ̇_i²,  V = Σ_i m_i g y_i (y = 0 at joint 1
 T + V is constant; with joint moments d(T+V)/dt = Σ_j M_j (θ̇_{j−1} − θ̇_j) (Eq. 3.13, θ̇_0 = 0:
 the ground), and workless constraints (pins, loop closure, a held segment with θ̇ = 0) add nothing.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -39,7 +40,7 @@ def kinetic_energy_J(chain: Chain, theta, omega) -> np.ndarray:
     v = cm_velocities_m_s(chain, theta, omega)
     arrays = chain.arrays()
     omega = np.atleast_2d(np.asarray(omega, dtype=float))
-    return 0.5 * np.sum(arrays.m_kg * np.sum(v ** 2, axis=-1) + arrays.I_kgm2 * omega ** 2, axis=1)
+    return 0.5 * np.sum(arrays.m_kg * np.sum(v**2, axis=-1) + arrays.I_kgm2 * omega**2, axis=1)
 
 
 def potential_energy_J(chain: Chain, theta) -> np.ndarray:

@@ -14,6 +14,7 @@ pivot, moment M_1), joint n is the far end of a closed chain (its ground moment)
 reported like a joint moment M_j (it turns segment j−1 anticlockwise, segment j clockwise), so the
 ground's moment ON the held segment is −μ at joint 0 and +μ at joint n.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,8 +31,8 @@ class Hold:
 
     segment: int
     joint: int
-    release_at_pivot: bool = True   # ground contacts: let go when the COP reaches the pivot
-    contact_side: float = -1.0      # −1: the held segment rests on the ground behind the pivot (x < pivot)
+    release_at_pivot: bool = True  # ground contacts: let go when the COP reaches the pivot
+    contact_side: float = -1.0  # −1: the held segment rests on the ground behind the pivot (x < pivot)
     name: str = "cop_at_pivot"
 
     def ground_moment_Nm(self, mu_Nm, n_segments: int):
@@ -49,12 +50,16 @@ def validate_holds(chain: Chain, holds) -> tuple[Hold, ...]:
         if not isinstance(hold, Hold):
             raise GaitlabError(f"holds: expected foot_constraint.Hold, got {type(hold).__name__}")
         if not 0 <= hold.segment < chain.n or hold.joint not in (hold.segment, hold.segment + 1):
-            raise GaitlabError(f"hold {hold.name!r}: segment {hold.segment} must be a segment of the "
-                               f"chain (0..{chain.n - 1}) and joint one of its two ends "
-                               f"({hold.segment} or {hold.segment + 1}); got joint {hold.joint}")
+            raise GaitlabError(
+                f"hold {hold.name!r}: segment {hold.segment} must be a segment of the "
+                f"chain (0..{chain.n - 1}) and joint one of its two ends "
+                f"({hold.segment} or {hold.segment + 1}); got joint {hold.joint}"
+            )
         if hold.release_at_pivot and hold.joint not in (0, chain.n):
-            raise GaitlabError(f"hold {hold.name!r}: only a ground contact (joint 0 or {chain.n}) can be "
-                               "released at the pivot; set release_at_pivot=False")
+            raise GaitlabError(
+                f"hold {hold.name!r}: only a ground contact (joint 0 or {chain.n}) can be "
+                "released at the pivot; set release_at_pivot=False"
+            )
     if len({h.segment for h in holds}) != len(holds):
         raise GaitlabError("holds: each segment can be held only once")
     return holds

@@ -12,6 +12,7 @@ the CM accelerations in the centripetal part, so that GRF_G + GRF_C + GRF_M = GR
 discussion (§3.7) suggests reading the "gravitational" part as *structural support*: the force the
 structure would exert with no motion and no muscle action.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ from gaitlab.pipeline.errors import GaitlabError
 class GRFDecomposition:
     """Each (k, 2) N (x, y); gravitational + centripetal + muscular = total."""
 
-    gravitational_N: np.ndarray   # "structural support" (§3.7)
+    gravitational_N: np.ndarray  # "structural support" (§3.7)
     centripetal_N: np.ndarray
     muscular_N: np.ndarray
     total_N: np.ndarray
@@ -42,9 +43,15 @@ def state_arrays(chain: Chain, *arrays) -> list[np.ndarray]:
     out = []
     for array in arrays:
         array = np.atleast_2d(np.asarray(array, dtype=float))
-        if array.ndim != 2 or array.shape[1] != chain.n or array.shape[0] != np.atleast_2d(arrays[0]).shape[0]:
-            raise GaitlabError(f"expected arrays of shape (k, {chain.n}) (time first, one column per "
-                               f"segment), got {array.shape}")
+        if (
+            array.ndim != 2
+            or array.shape[1] != chain.n
+            or array.shape[0] != np.atleast_2d(arrays[0]).shape[0]
+        ):
+            raise GaitlabError(
+                f"expected arrays of shape (k, {chain.n}) (time first, one column per "
+                f"segment), got {array.shape}"
+            )
         if not np.all(np.isfinite(array)):
             raise GaitlabError("kinematics contain NaN or inf; fill or trim the gaps first")
         out.append(array)
@@ -61,8 +68,9 @@ def ground_reaction_N(chain: Chain, theta, omega, alpha) -> np.ndarray:
     return force
 
 
-def decompose(chain: Chain, theta, omega, moments_Nm, *, loop: ClosedLoop | None = None,
-              holds=()) -> GRFDecomposition:
+def decompose(
+    chain: Chain, theta, omega, moments_Nm, *, loop: ClosedLoop | None = None, holds=()
+) -> GRFDecomposition:
     """Split the GRF of a state sequence θ, θ̇ (k, n) under joint moments M (k, n) into its parts.
 
     `moments_Nm` are the moments that act as muscles (e.g. Model 2's hip moment, thesis Eq. 3.61);
@@ -75,15 +83,40 @@ def decompose(chain: Chain, theta, omega, moments_Nm, *, loop: ClosedLoop | None
     joint = np.array([h.joint for h in holds], dtype=np.int64)
     active = np.ones(len(holds), dtype=np.int64)
     size = n + 2 + len(holds)
-    K, rhs, B, C, work = np.empty((size, size)), np.empty(size), np.empty((n, n)), np.empty(n), np.empty((4, n))
+    K, rhs, B, C, work = (
+        np.empty((size, size)),
+        np.empty(size),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((4, n)),
+    )
     lam, mu = np.empty(2), np.empty(max(len(holds), 1))
     zeros = np.zeros(n)
     parts = np.empty((3, theta.shape[0], n))
     for k in range(theta.shape[0]):
-        for part, (w, M, gk) in enumerate(((zeros, zeros, g), (omega[k], zeros, 0.0), (zeros, moments[k], 0.0))):
+        for part, (w, M, gk) in enumerate(
+            ((zeros, zeros, g), (omega[k], zeros, 0.0), (zeros, moments[k], 0.0))
+        ):
             alpha = parts[part, k]
-            if not constrained_entry(theta[k], w, M, P, gk, int(loop is not None), seg, joint, active, work,
-                                      K, rhs, B, C, alpha, lam, mu):
+            if not constrained_entry(
+                theta[k],
+                w,
+                M,
+                P,
+                gk,
+                int(loop is not None),
+                seg,
+                joint,
+                active,
+                work,
+                K,
+                rhs,
+                B,
+                C,
+                alpha,
+                lam,
+                mu,
+            ):
                 raise GaitlabError(f"the equations of motion are singular at sample {k}; cannot decompose")
     m = chain.arrays().m_kg
     still = np.zeros_like(omega)

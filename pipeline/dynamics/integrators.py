@@ -25,6 +25,7 @@ Event functions (state-dependent, evaluated with the dynamics):
 Status codes: 0 completed, 1 ended by an angle event, 2 left the ground, 3 loop cannot close,
 4 numerical failure. Event kinds: 0 hold released, 1 contact unloaded, 2 angle reached.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,8 +35,12 @@ from numba import njit
 from numba.core.cpu import CPUTargetOptions
 
 from gaitlab.pipeline.dynamics.chain_kinematics import momentum_rate_kernel
-from gaitlab.pipeline.dynamics.closed_chain import (close_loop_kernel, constrained_dynamics_kernel, ground_hold_count,
-                                            held_at_ground_kernel)
+from gaitlab.pipeline.dynamics.closed_chain import (
+    close_loop_kernel,
+    constrained_dynamics_kernel,
+    ground_hold_count,
+    held_at_ground_kernel,
+)
 from gaitlab.pipeline.dynamics.energy import energy_kernel
 from gaitlab.pipeline.dynamics.moment_splines import evaluate_kernel as moments_at
 from gaitlab.pipeline.dynamics.open_chain import forward_dynamics_kernel, mass_bias_kernel
@@ -58,14 +63,16 @@ STEP_FLAGS = dict(fastmath={"contract"}, **({"_nrt": False} if hasattr(CPUTarget
 
 
 @njit(inline="always")
-def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-              work, K, rhs, B, C, M, alpha, lam, mu) -> int:
+def _evaluate(
+    t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact, work, K, rhs, B, C, M, alpha, lam, mu
+) -> int:
     """Dynamics at (t, θ, θ̇): dependents closed in place, then α, λ, μ. Returns a status code."""
     if cfg_i[0] and not close_loop_kernel(theta, omega, P, cfg_f[1], cfg_f[2], cfg_i[1], cfg_i[2], cfg_f[3]):
         return LOOP_OPEN
     moments_at(breaks, coefs, t, M)
-    if not constrained_dynamics_kernel(theta, omega, M, P, cfg_f[0], cfg_i[0], hseg, hjoint, hact,
-                                       work, K, rhs, B, C, alpha, lam, mu):
+    if not constrained_dynamics_kernel(
+        theta, omega, M, P, cfg_f[0], cfg_i[0], hseg, hjoint, hact, work, K, rhs, B, C, alpha, lam, mu
+    ):
         return NUMERICAL
     for i in range(alpha.shape[0]):
         if not math.isfinite(alpha[i]):
@@ -73,7 +80,7 @@ def _evaluate(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hac
     return OK
 
 
-_evaluate_call = njit(**STEP_FLAGS)(_evaluate.py_func)   # the same, out of line, for the rare call sites
+_evaluate_call = njit(**STEP_FLAGS)(_evaluate.py_func)  # the same, out of line, for the rare call sites
 
 # Fast paths for the common cases, with few arguments (measured with NRT: the full _evaluate inlined
 # cost 0.26 µs more per evaluation than these).
@@ -116,8 +123,9 @@ def _evaluate_ground_held(t, theta, omega, P, g, breaks, coefs, hact, work, B, C
 
 
 @njit(inline="always")
-def _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact,
-                  ang_i, ang_f, work, force, out) -> None:
+def _event_values(
+    theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, work, force, out
+) -> None:
     """Event functions (n_holds + 2 + n_angles,); an event fires when one falls from > 0 to ≤ 0.
     `work` must hold the trigonometry of this state (call right after _evaluate at it)."""
     nh = hold_i.shape[0]
@@ -155,8 +163,36 @@ def _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, s, th_out, om_ou
 
 
 @njit(inline="always")
-def _rk4(mode, t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-         work, K, rhs, B, C, M, lam, mu, stage, ts, os_, a_st, th_out, om_out) -> int:
+def _rk4(
+    mode,
+    t,
+    h,
+    theta,
+    omega,
+    alpha,
+    P,
+    cfg_i,
+    cfg_f,
+    breaks,
+    coefs,
+    hseg,
+    hjoint,
+    hact,
+    work,
+    K,
+    rhs,
+    B,
+    C,
+    M,
+    lam,
+    mu,
+    stage,
+    ts,
+    os_,
+    a_st,
+    th_out,
+    om_out,
+) -> int:
     """One RK4 step of size h from (θ, θ̇) with θ̈ = alpha known; result in th_out, om_out.
     stage (3, n) / a_st (3, n): stage velocities (after the closure fixed their dependent entries) and
     accelerations. One evaluation site per path in a loop (a written-out version with a dispatch
@@ -172,11 +208,32 @@ def _rk4(mode, t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, 
         if mode == MODE_OPEN:
             st = _evaluate_open(t + step, ts, os_, P, cfg_f[0], breaks, coefs, work, B, C, M, th_out)
         elif mode == MODE_GROUND_HELD:
-            st = _evaluate_ground_held(t + step, ts, os_, P, cfg_f[0], breaks, coefs, hact, work, B, C, M, rhs,
-                                       th_out, mu)
+            st = _evaluate_ground_held(
+                t + step, ts, os_, P, cfg_f[0], breaks, coefs, hact, work, B, C, M, rhs, th_out, mu
+            )
         else:
-            st = _evaluate_call(t + step, ts, os_, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                                work, K, rhs, B, C, M, th_out, lam, mu)
+            st = _evaluate_call(
+                t + step,
+                ts,
+                os_,
+                P,
+                cfg_i,
+                cfg_f,
+                breaks,
+                coefs,
+                hseg,
+                hjoint,
+                hact,
+                work,
+                K,
+                rhs,
+                B,
+                C,
+                M,
+                th_out,
+                lam,
+                mu,
+            )
         if st:
             return st
         for i in range(n):
@@ -199,8 +256,18 @@ def _accept(theta, omega, alpha, lam, mu, th1, om1, a1, lam1, mu1) -> None:
 
 def output_columns(n: int, n_holds: int) -> dict[str, slice]:
     """Column layout of run_kernel's `out (rows, width)` array."""
-    names = (("time_s", 1), ("theta", n), ("omega", n), ("alpha", n), ("moments", n), ("end_moment", 1),
-             ("lam", 2), ("grf", 2), ("energy", 1), ("mu", n_holds))
+    names = (
+        ("time_s", 1),
+        ("theta", n),
+        ("omega", n),
+        ("alpha", n),
+        ("moments", n),
+        ("end_moment", 1),
+        ("lam", 2),
+        ("grf", 2),
+        ("energy", 1),
+        ("mu", n_holds),
+    )
     columns, start = {}, 0
     for name, width in names:
         columns[name] = slice(start, start + width)
@@ -209,8 +276,9 @@ def output_columns(n: int, n_holds: int) -> dict[str, slice]:
 
 
 @njit(inline="always")
-def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact,
-       breaks, coefs, M, work, force, out) -> None:
+def _write(
+    k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out
+) -> None:
     """One output row; `work` must hold this state's trigonometry (right after _evaluate at it)."""
     n, nh = theta.shape[0], hold_i.shape[0]
     out[k, 0] = t
@@ -234,9 +302,46 @@ def _write(k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact,
 
 
 @njit(**STEP_FLAGS)
-def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, alpha1, g_start, g_end,
-            P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hseg, hjoint, hact, ang_i, ang_f,
-            work, K, rhs, B, C, M, force, th, om, al, lam, mu, g) -> float:
+def _locate(
+    event,
+    t,
+    h,
+    method,
+    theta0,
+    omega0,
+    alpha0,
+    jerk,
+    theta1,
+    omega1,
+    alpha1,
+    g_start,
+    g_end,
+    P,
+    cfg_i,
+    cfg_f,
+    breaks,
+    coefs,
+    hold_i,
+    hold_f,
+    hseg,
+    hjoint,
+    hact,
+    ang_i,
+    ang_f,
+    work,
+    K,
+    rhs,
+    B,
+    C,
+    M,
+    force,
+    th,
+    om,
+    al,
+    lam,
+    mu,
+    g,
+) -> float:
     """Time after t (≤ h) where event function `event` first reaches 0 on the step's interpolant
     (Illinois regula falsi; returns the bracket end where the function is ≤ 0)."""
     a, b, ga, gb, side = 0.0, h, g_start, g_end, 0
@@ -249,9 +354,34 @@ def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, a
         else:
             _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, tau / h, th, om)
         value = -1.0
-        if _evaluate_call(t + tau, th, om, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                     work, K, rhs, B, C, M, al, lam, mu) == OK:
-            _event_values(th, om, al, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, work, force, g)
+        if (
+            _evaluate_call(
+                t + tau,
+                th,
+                om,
+                P,
+                cfg_i,
+                cfg_f,
+                breaks,
+                coefs,
+                hseg,
+                hjoint,
+                hact,
+                work,
+                K,
+                rhs,
+                B,
+                C,
+                M,
+                al,
+                lam,
+                mu,
+            )
+            == OK
+        ):
+            _event_values(
+                th, om, al, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, work, force, g
+            )
             value = g[event]
         if value > 0:
             a, ga = tau, value
@@ -269,8 +399,27 @@ def _locate(event, t, h, method, theta0, omega0, alpha0, jerk, theta1, omega1, a
 
 
 @njit(cache=True)
-def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
-               theta0, omega0, dt, nsteps, method, out, ev_time, ev_kind, ev_index):
+def run_kernel(
+    P,
+    cfg_i,
+    cfg_f,
+    breaks,
+    coefs,
+    hold_i,
+    hold_f,
+    hact,
+    ang_i,
+    ang_f,
+    theta0,
+    omega0,
+    dt,
+    nsteps,
+    method,
+    out,
+    ev_time,
+    ev_kind,
+    ev_index,
+):
     """The whole fixed-step simulation; returns (status, samples written, events recorded).
 
     P (5, n) chain; cfg_i = [closed, dep_a, dep_b, stop_when_unloaded]; cfg_f = [g, end_x, end_y,
@@ -281,34 +430,152 @@ def run_kernel(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
     """
     n, nh = theta0.shape[0], hold_i.shape[0]
     ne, size, nmu = nh + 2 + ang_i.shape[0], n + 2 + nh, max(nh, 1)
-    scratch = (hold_i[:, 0].copy(), hold_i[:, 1].copy(),                             # hseg, hjoint
-               np.empty((4, n)), np.empty((size, size)), np.empty(size), np.empty((n, n)),  # work, K, rhs, B
-               np.empty(n), np.empty(n),                                             # C, M
-               np.empty((3, n)), np.empty((3, n)), np.empty(n), np.empty(n),         # stage, a_st, ts, os_
-               np.zeros(2), np.zeros(nmu), np.empty(2),     # lam_s, mu_s (λ stays 0 in the open fast paths), force
-               np.empty(n), np.zeros(2), np.zeros(nmu),                              # alpha, lam, mu
-               np.empty(n), np.empty(n), np.empty(n), np.zeros(2), np.zeros(nmu),    # th1, om1, a1, lam1, mu1
-               np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(nmu), np.empty(ne),  # thx … gx
-               np.zeros(n), np.empty(ne), np.empty(ne))                              # jerk, g0, g1
-    return _integrate(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f, theta0.copy(),
-                      omega0.copy(), dt, nsteps, method, out, ev_time, ev_kind, ev_index, scratch)
+    scratch = (
+        hold_i[:, 0].copy(),
+        hold_i[:, 1].copy(),  # hseg, hjoint
+        np.empty((4, n)),
+        np.empty((size, size)),
+        np.empty(size),
+        np.empty((n, n)),  # work, K, rhs, B
+        np.empty(n),
+        np.empty(n),  # C, M
+        np.empty((3, n)),
+        np.empty((3, n)),
+        np.empty(n),
+        np.empty(n),  # stage, a_st, ts, os_
+        np.zeros(2),
+        np.zeros(nmu),
+        np.empty(2),  # lam_s, mu_s (λ stays 0 in the open fast paths), force
+        np.empty(n),
+        np.zeros(2),
+        np.zeros(nmu),  # alpha, lam, mu
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.zeros(2),
+        np.zeros(nmu),  # th1, om1, a1, lam1, mu1
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(2),
+        np.empty(nmu),
+        np.empty(ne),  # thx … gx
+        np.zeros(n),
+        np.empty(ne),
+        np.empty(ne),
+    )  # jerk, g0, g1
+    return _integrate(
+        P,
+        cfg_i,
+        cfg_f,
+        breaks,
+        coefs,
+        hold_i,
+        hold_f,
+        hact,
+        ang_i,
+        ang_f,
+        theta0.copy(),
+        omega0.copy(),
+        dt,
+        nsteps,
+        method,
+        out,
+        ev_time,
+        ev_kind,
+        ev_index,
+        scratch,
+    )
 
 
-@njit(**STEP_FLAGS)   # no reference counting (see the top of the module)
-def _integrate(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_f,
-               theta, omega, dt, nsteps, method, out, ev_time, ev_kind, ev_index, scratch):
-    (hseg, hjoint, work, K, rhs, B, C, M, stage, a_st, ts, os_, lam_s, mu_s, force, alpha, lam, mu,
-     th1, om1, a1, lam1, mu1, thx, omx, alx, lamx, mux, gx, jerk, g0, g1) = scratch
+@njit(**STEP_FLAGS)  # no reference counting (see the top of the module)
+def _integrate(
+    P,
+    cfg_i,
+    cfg_f,
+    breaks,
+    coefs,
+    hold_i,
+    hold_f,
+    hact,
+    ang_i,
+    ang_f,
+    theta,
+    omega,
+    dt,
+    nsteps,
+    method,
+    out,
+    ev_time,
+    ev_kind,
+    ev_index,
+    scratch,
+):
+    (
+        hseg,
+        hjoint,
+        work,
+        K,
+        rhs,
+        B,
+        C,
+        M,
+        stage,
+        a_st,
+        ts,
+        os_,
+        lam_s,
+        mu_s,
+        force,
+        alpha,
+        lam,
+        mu,
+        th1,
+        om1,
+        a1,
+        lam1,
+        mu1,
+        thx,
+        omx,
+        alx,
+        lamx,
+        mux,
+        gx,
+        jerk,
+        g0,
+        g1,
+    ) = scratch
     n, nh = theta.shape[0], hold_i.shape[0]
     ne = nh + 2 + ang_i.shape[0]
     n_ev, t = 0, 0.0
     for attempt in range(2):  # a hold whose COP is already past its pivot lets go at once
-        status = _evaluate_call(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                           work, K, rhs, B, C, M, alpha, lam, mu)
+        status = _evaluate_call(
+            t,
+            theta,
+            omega,
+            P,
+            cfg_i,
+            cfg_f,
+            breaks,
+            coefs,
+            hseg,
+            hjoint,
+            hact,
+            work,
+            K,
+            rhs,
+            B,
+            C,
+            M,
+            alpha,
+            lam,
+            mu,
+        )
         if status != OK:
             return status, 0, n_ev
-        _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact,
-                      ang_i, ang_f, work, force, g0)
+        _event_values(
+            theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, work, force, g0
+        )
         for h in range(nh):
             if attempt == 0 and hact[h] and hold_i[h, 2] and g0[h] <= 0:
                 hact[h] = 0
@@ -328,34 +595,138 @@ def _integrate(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
                     _taylor(theta, omega, alpha, jerk, h, th1, om1)
                     status = OK
                 else:
-                    status = _rk4(mode, t, h, theta, omega, alpha, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint,
-                                  hact, work, K, rhs, B, C, M, lam_s, mu_s, stage, ts, os_, a_st, th1, om1)
+                    status = _rk4(
+                        mode,
+                        t,
+                        h,
+                        theta,
+                        omega,
+                        alpha,
+                        P,
+                        cfg_i,
+                        cfg_f,
+                        breaks,
+                        coefs,
+                        hseg,
+                        hjoint,
+                        hact,
+                        work,
+                        K,
+                        rhs,
+                        B,
+                        C,
+                        M,
+                        lam_s,
+                        mu_s,
+                        stage,
+                        ts,
+                        os_,
+                        a_st,
+                        th1,
+                        om1,
+                    )
                 if status == OK:
                     if mode == MODE_OPEN:
-                        status = _evaluate_open(t + h, th1, om1, P, cfg_f[0], breaks, coefs, work, B, C, M, a1)
+                        status = _evaluate_open(
+                            t + h, th1, om1, P, cfg_f[0], breaks, coefs, work, B, C, M, a1
+                        )
                     elif mode == MODE_GROUND_HELD:
-                        status = _evaluate_ground_held(t + h, th1, om1, P, cfg_f[0], breaks, coefs, hact, work, B,
-                                                       C, M, rhs, a1, mu1)
+                        status = _evaluate_ground_held(
+                            t + h, th1, om1, P, cfg_f[0], breaks, coefs, hact, work, B, C, M, rhs, a1, mu1
+                        )
                     else:
-                        status = _evaluate_call(t + h, th1, om1, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint,
-                                                hact, work, K, rhs, B, C, M, a1, lam1, mu1)
+                        status = _evaluate_call(
+                            t + h,
+                            th1,
+                            om1,
+                            P,
+                            cfg_i,
+                            cfg_f,
+                            breaks,
+                            coefs,
+                            hseg,
+                            hjoint,
+                            hact,
+                            work,
+                            K,
+                            rhs,
+                            B,
+                            C,
+                            M,
+                            a1,
+                            lam1,
+                            mu1,
+                        )
                 if status != OK:
                     return status, k + 1, n_ev
                 if attempt == 1:
                     break
-                _event_values(th1, om1, a1, lam1, mu1, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f,
-                              work, force, g1)
+                _event_values(
+                    th1,
+                    om1,
+                    a1,
+                    lam1,
+                    mu1,
+                    P,
+                    cfg_i,
+                    cfg_f,
+                    hold_i,
+                    hold_f,
+                    hact,
+                    ang_i,
+                    ang_f,
+                    work,
+                    force,
+                    g1,
+                )
                 first, tau_first = -1, h
                 for ev in range(ne):
                     if g0[ev] > 0 and g1[ev] <= 0:
-                        tau = _locate(ev, t, h, method, theta, omega, alpha, jerk, th1, om1, a1, g0[ev], g1[ev],
-                                      P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hseg, hjoint, hact, ang_i, ang_f,
-                                      work, K, rhs, B, C, M, force, thx, omx, alx, lamx, mux, gx)
+                        tau = _locate(
+                            ev,
+                            t,
+                            h,
+                            method,
+                            theta,
+                            omega,
+                            alpha,
+                            jerk,
+                            th1,
+                            om1,
+                            a1,
+                            g0[ev],
+                            g1[ev],
+                            P,
+                            cfg_i,
+                            cfg_f,
+                            breaks,
+                            coefs,
+                            hold_i,
+                            hold_f,
+                            hseg,
+                            hjoint,
+                            hact,
+                            ang_i,
+                            ang_f,
+                            work,
+                            K,
+                            rhs,
+                            B,
+                            C,
+                            M,
+                            force,
+                            thx,
+                            omx,
+                            alx,
+                            lamx,
+                            mux,
+                            gx,
+                        )
                         if first < 0 or tau < tau_first:
                             first, tau_first = ev, tau
                 if first < 0:
                     break
-                h = min(tau_first, h)   # redo up to the event (also restores `work` for this state)
+                h = min(tau_first, h)  # redo up to the event (also restores `work` for this state)
             if first < 0:
                 if method == TAYLOR:
                     for i in range(n):
@@ -373,15 +744,70 @@ def _integrate(P, cfg_i, cfg_f, breaks, coefs, hold_i, hold_f, hact, ang_i, ang_
             ev_index[n_ev] = first if first < nh else (first - nh if first < nh + 2 else first - nh - 2)
             n_ev += 1
             if kind != EV_RELEASE:
-                _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact,
-                       breaks, coefs, M, work, force, out)
+                _write(
+                    k + 1,
+                    t,
+                    theta,
+                    omega,
+                    alpha,
+                    lam,
+                    mu,
+                    P,
+                    cfg_f,
+                    hold_i,
+                    hact,
+                    breaks,
+                    coefs,
+                    M,
+                    work,
+                    force,
+                    out,
+                )
                 return (LEFT_GROUND if kind == EV_UNLOADED else ANGLE_EVENT), k + 2, n_ev
             hact[first] = 0
-            status = _evaluate_call(t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact,
-                               work, K, rhs, B, C, M, alpha, lam, mu)
+            status = _evaluate_call(
+                t,
+                theta,
+                omega,
+                P,
+                cfg_i,
+                cfg_f,
+                breaks,
+                coefs,
+                hseg,
+                hjoint,
+                hact,
+                work,
+                K,
+                rhs,
+                B,
+                C,
+                M,
+                alpha,
+                lam,
+                mu,
+            )
             if status != OK or n_ev >= ev_time.shape[0]:
                 return NUMERICAL if status == OK else status, k + 1, n_ev
-            _event_values(theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f,
-                          work, force, g0)
-        _write(k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out)
+            _event_values(
+                theta,
+                omega,
+                alpha,
+                lam,
+                mu,
+                P,
+                cfg_i,
+                cfg_f,
+                hold_i,
+                hold_f,
+                hact,
+                ang_i,
+                ang_f,
+                work,
+                force,
+                g0,
+            )
+        _write(
+            k + 1, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out
+        )
     return OK, nsteps + 1, n_ev

@@ -15,11 +15,16 @@ Bottom-up (grf_N given): the measured GRF acts on segment 1 at `cop` (relative t
 joint 1), i.e. F_1 = GRF and M_1 = −(cop − p_1) × GRF, and the recursion climbs the chain (the
 standard gait-lab order: foot, shank, thigh, …).
 """
+
 from __future__ import annotations
 
 import numpy as np
 
-from gaitlab.pipeline.dynamics.chain_kinematics import cm_accelerations_m_s2, cm_positions_m, joint_positions_m
+from gaitlab.pipeline.dynamics.chain_kinematics import (
+    cm_accelerations_m_s2,
+    cm_positions_m,
+    joint_positions_m,
+)
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.grf import state_arrays
 from gaitlab.pipeline.errors import GaitlabError
@@ -33,20 +38,23 @@ def _forces(chain: Chain, name: str, value, k: int) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     array = np.broadcast_to(array, (k, 2)) if array.shape in ((2,), (1, 2)) else array
     if array.shape != (k, 2) or not np.all(np.isfinite(array)):
-        raise GaitlabError(f"{name}: expected finite values of shape ({k}, 2) (x, y per sample), got {array.shape}")
+        raise GaitlabError(
+            f"{name}: expected finite values of shape ({k}, 2) (x, y per sample), got {array.shape}"
+        )
     return array
 
 
-def joint_moments_Nm(chain: Chain, theta, omega, alpha, grf_N=None, cop=None, *, end_force_N=None,
-                     end_moment_Nm=None) -> np.ndarray:
+def joint_moments_Nm(
+    chain: Chain, theta, omega, alpha, grf_N=None, cop=None, *, end_force_N=None, end_moment_Nm=None
+) -> np.ndarray:
     """Joint moments M_1 … M_n (k, n) N·m from θ, θ̇, θ̈ (k, n) (see the module docstring)."""
     theta, omega, alpha = state_arrays(chain, theta, omega, alpha)
     k, n = theta.shape
     arrays = chain.arrays()
-    joints = joint_positions_m(chain, theta)                     # (k, n+1, 2)
-    cms = cm_positions_m(chain, theta)                          # (k, n, 2)
+    joints = joint_positions_m(chain, theta)  # (k, n+1, 2)
+    cms = cm_positions_m(chain, theta)  # (k, n, 2)
     net = arrays.m_kg[None, :, None] * cm_accelerations_m_s2(chain, theta, omega, alpha)
-    net[..., 1] += arrays.m_kg[None, :] * chain.gravity_m_s2     # m_i (a_i + g ŷ)
+    net[..., 1] += arrays.m_kg[None, :] * chain.gravity_m_s2  # m_i (a_i + g ŷ)
     inertia = arrays.I_kgm2[None, :] * alpha
     moments = np.empty((k, n))
     if grf_N is None:
@@ -54,19 +62,27 @@ def joint_moments_Nm(chain: Chain, theta, omega, alpha, grf_N=None, cop=None, *,
             raise GaitlabError("cop is given without grf_N; give both (bottom-up) or neither (top-down)")
         force = -_forces(chain, "end_force_N", (0.0, 0.0) if end_force_N is None else end_force_N, k)
         moment = np.zeros(k) if end_moment_Nm is None else np.asarray(end_moment_Nm, dtype=float).reshape(k)
-        for i in range(n - 1, -1, -1):   # force = F_{i+1}, moment = M_{i+1}
+        for i in range(n - 1, -1, -1):  # force = F_{i+1}, moment = M_{i+1}
             below = force + net[:, i]
-            moment = (moment + _cross(joints[:, i] - cms[:, i], below)
-                      - _cross(joints[:, i + 1] - cms[:, i], force) - inertia[:, i])
+            moment = (
+                moment
+                + _cross(joints[:, i] - cms[:, i], below)
+                - _cross(joints[:, i + 1] - cms[:, i], force)
+                - inertia[:, i]
+            )
             moments[:, i], force = moment, below
         return moments
     force = _forces(chain, "grf_N", grf_N, k).copy()
     offset = np.zeros((k, 2)) if cop is None else _forces(chain, "cop", cop, k) - joints[:, 0]
     moment = -_cross(offset, force)
-    for i in range(n):                   # force = F_i, moment = M_i
+    for i in range(n):  # force = F_i, moment = M_i
         moments[:, i] = moment
         above = force - net[:, i]
-        moment = (moment - _cross(joints[:, i] - cms[:, i], force)
-                  + _cross(joints[:, i + 1] - cms[:, i], above) + inertia[:, i])
+        moment = (
+            moment
+            - _cross(joints[:, i] - cms[:, i], force)
+            + _cross(joints[:, i + 1] - cms[:, i], above)
+            + inertia[:, i]
+        )
         force = above
     return moments

@@ -6,6 +6,7 @@ stale machine code after one of those modules changes. On import, the package ha
 sources and, when the hash differs from the one stored beside the cache, deletes this package's
 cache files so that numba recompiles. A read-only or missing cache folder is left alone.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -13,8 +14,15 @@ import os
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
-SOURCES = ("open_chain.py", "closed_chain.py", "moment_splines.py", "chain_kinematics.py", "energy.py",
-           "integrators.py", "kernel_cache.py")
+SOURCES = (
+    "open_chain.py",
+    "closed_chain.py",
+    "moment_splines.py",
+    "chain_kinematics.py",
+    "energy.py",
+    "integrators.py",
+    "kernel_cache.py",
+)
 
 
 def sources_hash() -> str:

@@ -10,6 +10,7 @@ The schedule is stored in piecewise-polynomial form so that compiled code can ev
 M(t) = c0 + c1·s + c2·s² + c3·s³, s = t − breaks_s[i].
 `evaluate_kernel(breaks_s, coefs, t, out)` is the compiled evaluation the integrators call.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -55,8 +56,8 @@ _evaluate_entry = njit(cache=True)(evaluate_kernel.py_func)
 class MomentSchedule:
     """Joint moments M_1 … M_n (N·m) as a piecewise cubic in time; joint 1 is the ground pivot."""
 
-    breaks_s: np.ndarray   # (p+1,) strictly increasing
-    coefs: np.ndarray      # (p, 4, n_joints), ascending powers of (t − breaks_s[i])
+    breaks_s: np.ndarray  # (p+1,) strictly increasing
+    coefs: np.ndarray  # (p, 4, n_joints), ascending powers of (t − breaks_s[i])
 
     @property
     def n_joints(self) -> int:
@@ -70,8 +71,10 @@ class MomentSchedule:
         if nodes.ndim == 1:
             nodes = nodes[:, None]
         if times.ndim != 1 or nodes.ndim != 2 or nodes.shape[0] != times.shape[0]:
-            raise GaitlabError(f"moments: times_s has {times.shape} entries but nodes_Nm has shape "
-                               f"{nodes.shape}; give one row of joint moments per node time")
+            raise GaitlabError(
+                f"moments: times_s has {times.shape} entries but nodes_Nm has shape "
+                f"{nodes.shape}; give one row of joint moments per node time"
+            )
         if times.shape[0] < 2:
             raise GaitlabError("moments: give at least 2 node times (or no moments at all for zero)")
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(nodes))):

@@ -27,6 +27,7 @@ into caller-owned arrays (no allocation):
 - `ldl_solve_kernel(B, C, alpha)`                         α from B α = C (B's lower triangle is overwritten)
 - `forward_dynamics_kernel(theta, omega, moments, P, g, work, B, C, alpha) -> bool`
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -56,7 +57,7 @@ def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
     for q in range(n):
         s_q, c_q, a_q, b_q = work[0, q], work[1, q], work[2, q], work[3, q]
         w_q2 = omega[q] * omega[q]
-        c_acc = C[q]        # C[q] accumulated in a register (a memory accumulator is a store-load chain)
+        c_acc = C[q]  # C[q] accumulated in a register (a memory accumulator is a store-load chain)
         for p in range(q):  # pair p < q, Δ = θ_p − θ_q
             s_p, c_p, l_p = work[0, p], work[1, p], P[3, p]
             cos_pq = c_p * c_q + s_p * s_q
@@ -95,14 +96,14 @@ def ldl_solve_kernel(B, C, alpha, start=0) -> bool:
             for k in range(start, j):
                 s -= B[i, k] * alpha[k]
             B[i, j] = s * inverse
-    for i in range(start, n):               # L y = C
+    for i in range(start, n):  # L y = C
         s = C[i]
         for k in range(start, i):
             s -= B[i, k] * alpha[k]
         alpha[i] = s
     for i in range(start, n):
         alpha[i] /= B[i, i]
-    for i in range(n - 1, start - 1, -1):   # Lᵀ α = D⁻¹ y
+    for i in range(n - 1, start - 1, -1):  # Lᵀ α = D⁻¹ y
         s = alpha[i]
         for k in range(i + 1, n):
             s -= B[k, i] * alpha[k]
@@ -121,8 +122,10 @@ def state_vector(chain: Chain, values, name: str) -> np.ndarray:
     """`values` as a finite float array (n,), or a GaitlabError naming the parameter."""
     array = np.ascontiguousarray(values, dtype=np.float64).reshape(-1) if np.ndim(values) else None
     if array is None or array.shape[0] != chain.n:
-        raise GaitlabError(f"{name}: expected {chain.n} values (one per segment/joint of "
-                           f"{', '.join(chain.names)}), got {np.shape(values)}")
+        raise GaitlabError(
+            f"{name}: expected {chain.n} values (one per segment/joint of "
+            f"{', '.join(chain.names)}), got {np.shape(values)}"
+        )
     if not np.all(np.isfinite(array)):
         raise GaitlabError(f"{name}: all values must be finite numbers (found NaN/inf in {array.tolist()})")
     return array
@@ -138,16 +141,31 @@ _forward_dynamics_entry = njit(cache=True)(forward_dynamics_kernel.py_func)
 def chain_matrix(chain: Chain) -> np.ndarray:
     """P (5, n): rows m_kg, d_m, e_m, l_m, I_kgm2 (the compiled kernels' chain argument)."""
     segments = chain.segments
-    return np.array([[s.m_kg for s in segments], [s.d_m for s in segments], [s.e_m for s in segments],
-                     [s.l_m for s in segments], [s.I_kgm2 for s in segments]], dtype=np.float64)
+    return np.array(
+        [
+            [s.m_kg for s in segments],
+            [s.d_m for s in segments],
+            [s.e_m for s in segments],
+            [s.l_m for s in segments],
+            [s.I_kgm2 for s in segments],
+        ],
+        dtype=np.float64,
+    )
 
 
 def mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, np.ndarray]:
     """B (n, n) and C (n,) of B θ̈ = C from one compiled call."""
     B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
-    _mass_bias_entry(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
-                     state_vector(chain, moments_Nm, "moments_Nm"), chain_matrix(chain), chain.gravity_m_s2,
-                     np.empty((4, chain.n)), B, C)
+    _mass_bias_entry(
+        state_vector(chain, theta, "theta"),
+        state_vector(chain, omega, "omega"),
+        state_vector(chain, moments_Nm, "moments_Nm"),
+        chain_matrix(chain),
+        chain.gravity_m_s2,
+        np.empty((4, chain.n)),
+        B,
+        C,
+    )
     return B, C
 
 
@@ -164,10 +182,20 @@ def bias(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
 def forward_dynamics(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
     """Angular accelerations α (n,) rad/s² of the open chain for θ (rad), θ̇ (rad/s), M (N·m per joint)."""
     B, C, alpha = np.empty((chain.n, chain.n)), np.empty(chain.n), np.empty(chain.n)
-    ok = _forward_dynamics_entry(state_vector(chain, theta, "theta"), state_vector(chain, omega, "omega"),
-                                 state_vector(chain, moments_Nm, "moments_Nm"), chain_matrix(chain),
-                                 chain.gravity_m_s2, np.empty((4, chain.n)), B, C, alpha)
+    ok = _forward_dynamics_entry(
+        state_vector(chain, theta, "theta"),
+        state_vector(chain, omega, "omega"),
+        state_vector(chain, moments_Nm, "moments_Nm"),
+        chain_matrix(chain),
+        chain.gravity_m_s2,
+        np.empty((4, chain.n)),
+        B,
+        C,
+        alpha,
+    )
     if not ok:
-        raise GaitlabError("the chain's mass matrix is singular: a massless segment without inertia "
-                           "at the free end has no defined motion; give it mass or inertia")
+        raise GaitlabError(
+            "the chain's mass matrix is singular: a massless segment without inertia "
+            "at the free end has no defined motion; give it mass or inertia"
+        )
     return alpha

@@ -5,6 +5,7 @@ compiler: vectorised NumPy over segment pairs, `np.linalg.solve`, the moments fr
 `CubicSpline` (not-a-knot, as MATLAB `spline`). It is also a second, independently written
 implementation used in the tests.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -21,36 +22,48 @@ class PlainChain:
         arrays = chain.arrays()
         self.n, self.g = chain.n, chain.gravity_m_s2
         m, d, e, l, inertia = arrays.m_kg, arrays.d_m, arrays.e_m, arrays.l_m, arrays.I_kgm2
-        above = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])     # Σ_{i>p} m_i
+        above = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])  # Σ_{i>p} m_i
         self.a, self.b, self.l = m * d + above * l, m * e, l
-        self.diagonal = m * (d ** 2 + e ** 2) + above * l ** 2 + inertia
-        self.upper = np.triu(np.ones((self.n, self.n), dtype=bool), 1)   # p < q
+        self.diagonal = m * (d**2 + e**2) + above * l**2 + inertia
+        self.upper = np.triu(np.ones((self.n, self.n), dtype=bool), 1)  # p < q
         self.free = np.array([i for i in range(self.n) if i not in set(held)])  # held: θ̈ = θ̇ = 0
 
     def matrices(self, theta: np.ndarray, omega: np.ndarray, moments: np.ndarray):
-        delta = theta[:, None] - theta[None, :]                         # Δ_pq = θ_p − θ_q
+        delta = theta[:, None] - theta[None, :]  # Δ_pq = θ_p − θ_q
         # for p < q: B_pq = l_p (a_q cos Δ + b_q sin Δ); dB_pq/dθ_p = l_p (−a_q sin Δ + b_q cos Δ)
         value = self.l[:, None] * (self.a[None, :] * np.cos(delta) + self.b[None, :] * np.sin(delta))
         slope = self.l[:, None] * (-self.a[None, :] * np.sin(delta) + self.b[None, :] * np.cos(delta))
         value, slope = np.where(self.upper, value, 0.0), np.where(self.upper, slope, 0.0)
         B = value + value.T + np.diag(self.diagonal)
-        C = slope @ omega ** 2 - slope.T @ omega ** 2
+        C = slope @ omega**2 - slope.T @ omega**2
         C += self.g * (self.a * np.sin(theta) + self.b * np.cos(theta))
         C += np.append(moments[1:], 0.0) - moments
         return B, C
 
     def rhs(self, t: float, y: np.ndarray, spline) -> np.ndarray:
-        theta, omega = y[:self.n], y[self.n:]
+        theta, omega = y[: self.n], y[self.n :]
         moments = np.zeros(self.n) if spline is None else spline(t)
         B, C = self.matrices(theta, omega, moments)
         alpha = np.zeros(self.n)
         free = self.free
-        alpha[free] = np.linalg.solve(B[np.ix_(free, free)], C[free])   # a held segment's row holds μ
+        alpha[free] = np.linalg.solve(B[np.ix_(free, free)], C[free])  # a held segment's row holds μ
         return np.concatenate([omega, alpha])
 
 
-def simulate_plain(chain: Chain, theta0, omega0, times_s=None, nodes_Nm=None, *, duration_s: float,
-                   t_eval=None, rtol: float = 1e-10, atol: float = 1e-12, method: str = "DOP853", held=()):
+def simulate_plain(
+    chain: Chain,
+    theta0,
+    omega0,
+    times_s=None,
+    nodes_Nm=None,
+    *,
+    duration_s: float,
+    t_eval=None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    method: str = "DOP853",
+    held=(),
+):
     """solve_ivp on the plain right-hand side; returns scipy's OdeResult (y (2n, k) at t_eval).
 
     `held`: segments kept still (a flat foot without release): their rows are dropped from B θ̈ = C,
@@ -58,5 +71,6 @@ def simulate_plain(chain: Chain, theta0, omega0, times_s=None, nodes_Nm=None, *,
     plain = PlainChain(chain, held)
     spline = None if times_s is None else CubicSpline(times_s, nodes_Nm, axis=0, bc_type="not-a-knot")
     y0 = np.concatenate([np.asarray(theta0, dtype=float), np.asarray(omega0, dtype=float)])
-    return solve_ivp(plain.rhs, (0.0, duration_s), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol,
-                     args=(spline,))
+    return solve_ivp(
+        plain.rhs, (0.0, duration_s), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol, args=(spline,)
+    )

@@ -5,6 +5,7 @@ segment that is moving) raises GaitlabError. Trouble during the run is reported,
 returned `Simulation` has a `Status` and a one-line `message`, and its arrays stop at the last good
 sample (never NaNs). The whole run is one compiled call (`integrators.run_kernel`).
 """
+
 from __future__ import annotations
 
 import enum
@@ -25,15 +26,19 @@ MAX_STEPS = 5_000_000
 
 class Status(enum.Enum):
     COMPLETED = "completed"
-    STOPPED_AT_EVENT = "stopped_at_event"        # a terminal AngleEvent was reached
-    LEFT_GROUND = "left_ground"                  # a contact's vertical GRF fell to zero
-    LOOP_CANNOT_CLOSE = "loop_cannot_close"      # the closed chain's far end is out of reach
-    NUMERICAL_FAILURE = "numerical_failure"      # singular equations or non-finite accelerations
+    STOPPED_AT_EVENT = "stopped_at_event"  # a terminal AngleEvent was reached
+    LEFT_GROUND = "left_ground"  # a contact's vertical GRF fell to zero
+    LOOP_CANNOT_CLOSE = "loop_cannot_close"  # the closed chain's far end is out of reach
+    NUMERICAL_FAILURE = "numerical_failure"  # singular equations or non-finite accelerations
 
 
-_STATUS = {kernels.OK: Status.COMPLETED, kernels.ANGLE_EVENT: Status.STOPPED_AT_EVENT,
-           kernels.LEFT_GROUND: Status.LEFT_GROUND, kernels.LOOP_OPEN: Status.LOOP_CANNOT_CLOSE,
-           kernels.NUMERICAL: Status.NUMERICAL_FAILURE}
+_STATUS = {
+    kernels.OK: Status.COMPLETED,
+    kernels.ANGLE_EVENT: Status.STOPPED_AT_EVENT,
+    kernels.LEFT_GROUND: Status.LEFT_GROUND,
+    kernels.LOOP_OPEN: Status.LOOP_CANNOT_CLOSE,
+    kernels.NUMERICAL: Status.NUMERICAL_FAILURE,
+}
 
 
 @dataclass(frozen=True)
@@ -51,24 +56,24 @@ class AngleEvent:
 class Event:
     name: str
     time_s: float
-    kind: str           # "release" | "unloaded" | "angle"
+    kind: str  # "release" | "unloaded" | "angle"
 
 
 @dataclass(frozen=True)
 class Simulation:
     """Samples on the grid k·dt (the last one at the stopping event if the run ended early)."""
 
-    time_s: np.ndarray              # (k,)
-    theta_rad: np.ndarray           # (k, n)
-    omega_rad_s: np.ndarray         # (k, n)
-    alpha_rad_s2: np.ndarray        # (k, n)
-    joint_moments_Nm: np.ndarray    # (k, n) M_1 … M_n applied, incl. hold moments (M_1 = ground pivot)
-    end_moment_Nm: np.ndarray       # (k,) hold moment at the far end of a closed chain (0 otherwise)
-    grf_N: np.ndarray               # (k, 2) total GRF = Σ m_i (a_i + g), thesis Eqs 4.17–4.20
+    time_s: np.ndarray  # (k,)
+    theta_rad: np.ndarray  # (k, n)
+    omega_rad_s: np.ndarray  # (k, n)
+    alpha_rad_s2: np.ndarray  # (k, n)
+    joint_moments_Nm: np.ndarray  # (k, n) M_1 … M_n applied, incl. hold moments (M_1 = ground pivot)
+    end_moment_Nm: np.ndarray  # (k,) hold moment at the far end of a closed chain (0 otherwise)
+    grf_N: np.ndarray  # (k, 2) total GRF = Σ m_i (a_i + g), thesis Eqs 4.17–4.20
     grf_trail_N: np.ndarray | None  # (k, 2) closed chain: force on the far end (Lagrange multipliers)
-    grf_lead_N: np.ndarray | None   # (k, 2) closed chain: total − trail (thesis §5.2.4)
-    cop_m: dict                     # hold name → (k,) COP x relative to its pivot (NaN when released)
-    energy_J: np.ndarray            # (k,) kinetic + potential (y = 0 at joint 1)
+    grf_lead_N: np.ndarray | None  # (k, 2) closed chain: total − trail (thesis §5.2.4)
+    cop_m: dict  # hold name → (k,) COP x relative to its pivot (NaN when released)
+    energy_J: np.ndarray  # (k,) kinetic + potential (y = 0 at joint 1)
     events: tuple[Event, ...]
     status: Status
     message: str
@@ -82,9 +87,20 @@ class Simulation:
         return self.status in (Status.COMPLETED, Status.STOPPED_AT_EVENT)
 
 
-def simulate(chain: Chain, theta0_rad, omega0_rad_s, moments: MomentSchedule | None, duration_s: float,
-             dt_s: float, *, method: str = "rk4", constraint: ClosedLoop | str | None = None,
-             holds=(), events=(), stop_when_unloaded: bool = True) -> Simulation:
+def simulate(
+    chain: Chain,
+    theta0_rad,
+    omega0_rad_s,
+    moments: MomentSchedule | None,
+    duration_s: float,
+    dt_s: float,
+    *,
+    method: str = "rk4",
+    constraint: ClosedLoop | str | None = None,
+    holds=(),
+    events=(),
+    stop_when_unloaded: bool = True,
+) -> Simulation:
     """Integrate the chain from (θ0, θ̇0) for `duration_s` at fixed step `dt_s`.
 
     constraint: None (open chain pinned at joint 1), a `closed_chain.ClosedLoop`, or "closed" (far end
@@ -98,16 +114,29 @@ def simulate(chain: Chain, theta0_rad, omega0_rad_s, moments: MomentSchedule | N
         raise GaitlabError(f"method {method!r} is unknown; use 'rk4' (accurate default) or 'taylor' (thesis)")
     schedule = MomentSchedule.zeros(chain.n) if moments is None else moments
     if schedule.n_joints != chain.n:
-        raise GaitlabError(f"moments: the schedule has {schedule.n_joints} joints but the chain has "
-                           f"{chain.n} (joint 1 = ground pivot … joint {chain.n})")
+        raise GaitlabError(
+            f"moments: the schedule has {schedule.n_joints} joints but the chain has "
+            f"{chain.n} (joint 1 = ground pivot … joint {chain.n})"
+        )
     loop = _loop(chain, theta0, constraint)
     holds = validate_holds(chain, holds)
     _check_holds(chain, holds, omega0, loop)
     if loop is not None:
         theta0, omega0 = close_loop(chain, theta0, omega0, loop)
     angle_events = _angle_events(chain, events, theta0)
-    return _run(chain, theta0, omega0, schedule, nsteps, float(dt_s), method, loop, holds, angle_events,
-                stop_when_unloaded)
+    return _run(
+        chain,
+        theta0,
+        omega0,
+        schedule,
+        nsteps,
+        float(dt_s),
+        method,
+        loop,
+        holds,
+        angle_events,
+        stop_when_unloaded,
+    )
 
 
 def _step_count(duration_s, dt_s) -> int:
@@ -135,11 +164,15 @@ def _loop(chain: Chain, theta0, constraint) -> ClosedLoop | None:
 def _check_holds(chain: Chain, holds, omega0, loop) -> None:
     for hold in holds:
         if abs(omega0[hold.segment]) > 1e-12:
-            raise GaitlabError(f"hold {hold.name!r}: segment {chain.names[hold.segment]!r} is held still, "
-                               f"so its initial angular velocity must be 0 (got {omega0[hold.segment]})")
+            raise GaitlabError(
+                f"hold {hold.name!r}: segment {chain.names[hold.segment]!r} is held still, "
+                f"so its initial angular velocity must be 0 (got {omega0[hold.segment]})"
+            )
         if loop is not None and hold.segment in loop.dependent:
-            raise GaitlabError(f"hold {hold.name!r}: segment {chain.names[hold.segment]!r} is one of the "
-                               "loop's dependent segments; hold another or choose other dependents")
+            raise GaitlabError(
+                f"hold {hold.name!r}: segment {chain.names[hold.segment]!r} is one of the "
+                "loop's dependent segments; hold another or choose other dependents"
+            )
         if loop is None and hold.joint == chain.n:
             raise GaitlabError(f"hold {hold.name!r}: the far end (joint {chain.n}) is free in an open chain")
 
@@ -147,10 +180,16 @@ def _check_holds(chain: Chain, holds, omega0, loop) -> None:
 def _angle_events(chain: Chain, events, theta0) -> tuple[AngleEvent, ...]:
     events = tuple(events)
     for event in events:
-        if not isinstance(event, AngleEvent) or not 0 <= event.segment < chain.n \
-                or not np.isfinite(event.value_rad) or event.direction not in (-1, 0, 1):
-            raise GaitlabError(f"events: each must be an AngleEvent on a segment 0..{chain.n - 1} with a "
-                               f"finite value and direction -1/0/+1; got {event!r}")
+        if (
+            not isinstance(event, AngleEvent)
+            or not 0 <= event.segment < chain.n
+            or not np.isfinite(event.value_rad)
+            or event.direction not in (-1, 0, 1)
+        ):
+            raise GaitlabError(
+                f"events: each must be an AngleEvent on a segment 0..{chain.n - 1} with a "
+                f"finite value and direction -1/0/+1; got {event!r}"
+            )
     return events
 
 
@@ -171,9 +210,12 @@ def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unload
     dep = loop.dependent if closed else (0, 0)
     cfg_i = np.array([int(closed), dep[0], dep[1], int(stop_when_unloaded)], dtype=np.int64)
     end = loop.end_m if closed else (0.0, 0.0)
-    cfg_f = np.array([chain.gravity_m_s2, end[0], end[1], loop.branch if closed else 1.0, float(np.sum(P[0]))])
-    hold_i = np.array([[h.segment, h.joint, int(h.release_at_pivot)] for h in holds],
-                      dtype=np.int64).reshape(len(holds), 3)
+    cfg_f = np.array(
+        [chain.gravity_m_s2, end[0], end[1], loop.branch if closed else 1.0, float(np.sum(P[0]))]
+    )
+    hold_i = np.array([[h.segment, h.joint, int(h.release_at_pivot)] for h in holds], dtype=np.int64).reshape(
+        len(holds), 3
+    )
     hold_f = np.array([h.contact_side for h in holds], dtype=np.float64)
     return P, cfg_i, cfg_f, hold_i, hold_f
 
@@ -184,12 +226,35 @@ def _run(chain, theta0, omega0, schedule, nsteps, dt, method, loop, holds, angle
     columns = kernels.output_columns(chain.n, len(holds))
     out = np.empty((nsteps + 2, columns["mu"].stop))
     nh = len(holds)
-    ev_time, ev_kind, ev_index = np.empty(nh + 4), np.empty(nh + 4, dtype=np.int64), np.empty(nh + 4, dtype=np.int64)
-    code, k, n_ev = kernels.run_kernel(P, cfg_i, cfg_f, schedule.breaks_s, schedule.coefs, hold_i, hold_f,
-                                       np.ones(nh, dtype=np.int64), ang_i, ang_f, theta0, omega0, dt, nsteps,
-                                       kernels.TAYLOR if method == "taylor" else kernels.RK4, out,
-                                       ev_time, ev_kind, ev_index)
-    events = tuple(_event(ev_kind[i], ev_index[i], ev_time[i], holds, angle_events, loop) for i in range(n_ev))
+    ev_time, ev_kind, ev_index = (
+        np.empty(nh + 4),
+        np.empty(nh + 4, dtype=np.int64),
+        np.empty(nh + 4, dtype=np.int64),
+    )
+    code, k, n_ev = kernels.run_kernel(
+        P,
+        cfg_i,
+        cfg_f,
+        schedule.breaks_s,
+        schedule.coefs,
+        hold_i,
+        hold_f,
+        np.ones(nh, dtype=np.int64),
+        ang_i,
+        ang_f,
+        theta0,
+        omega0,
+        dt,
+        nsteps,
+        kernels.TAYLOR if method == "taylor" else kernels.RK4,
+        out,
+        ev_time,
+        ev_kind,
+        ev_index,
+    )
+    events = tuple(
+        _event(ev_kind[i], ev_index[i], ev_time[i], holds, angle_events, loop) for i in range(n_ev)
+    )
     return _assemble(chain, out[:k], columns, _STATUS[code], events, method, dt, holds, loop, nsteps)
 
 
@@ -204,8 +269,20 @@ def _event(kind, index, time_s, holds, angle_events, loop) -> Event:
 
 def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nsteps) -> Simulation:
     time, theta, omega, alpha, moments, end_moment, lam, grf, energy, mu = (
-        out[:, columns[name]] for name in ("time_s", "theta", "omega", "alpha", "moments", "end_moment",
-                                           "lam", "grf", "energy", "mu"))
+        out[:, columns[name]]
+        for name in (
+            "time_s",
+            "theta",
+            "omega",
+            "alpha",
+            "moments",
+            "end_moment",
+            "lam",
+            "grf",
+            "energy",
+            "mu",
+        )
+    )
     time, end_moment, energy = time[:, 0], end_moment[:, 0], energy[:, 0]
     trail = lam.copy() if loop is not None else None
     lead = grf - lam if loop is not None else None
@@ -218,9 +295,26 @@ def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nste
             if released:
                 offset = np.where(time > released[0] + 1e-12, np.nan, offset)
             cop[hold.name] = offset
-    return Simulation(time.copy(), theta.copy(), omega.copy(), alpha.copy(), moments.copy(), end_moment.copy(),
-                      grf.copy(), trail, lead, cop, energy.copy(), events, status,
-                      _message(status, time, events, nsteps, dt, method), method, dt, holds, loop)
+    return Simulation(
+        time.copy(),
+        theta.copy(),
+        omega.copy(),
+        alpha.copy(),
+        moments.copy(),
+        end_moment.copy(),
+        grf.copy(),
+        trail,
+        lead,
+        cop,
+        energy.copy(),
+        events,
+        status,
+        _message(status, time, events, nsteps, dt, method),
+        method,
+        dt,
+        holds,
+        loop,
+    )
 
 
 def _message(status, time, events, nsteps, dt, method) -> str:
@@ -230,10 +324,16 @@ def _message(status, time, events, nsteps, dt, method) -> str:
     if status is Status.STOPPED_AT_EVENT:
         return f"stopped at event {events[-1].name!r} at t = {events[-1].time_s:.9g} s"
     if status is Status.LEFT_GROUND:
-        return (f"{events[-1].name} at t = {events[-1].time_s:.9g} s: the vertical ground reaction fell to "
-                "zero, so the chain would leave the ground; results end there")
+        return (
+            f"{events[-1].name} at t = {events[-1].time_s:.9g} s: the vertical ground reaction fell to "
+            "zero, so the chain would leave the ground; results end there"
+        )
     if status is Status.LOOP_CANNOT_CLOSE:
-        return (f"the closed chain cannot close after t = {last:.6g} s: the far end moved out of reach of "
-                "the dependent segments (or they became fully stretched); results end there")
-    return (f"numerical failure after t = {last:.6g} s: singular equations of motion or non-finite "
-            "accelerations (a massless free segment, or a time step too large); results end there")
+        return (
+            f"the closed chain cannot close after t = {last:.6g} s: the far end moved out of reach of "
+            "the dependent segments (or they became fully stretched); results end there"
+        )
+    return (
+        f"numerical failure after t = {last:.6g} s: singular equations of motion or non-finite "
+        "accelerations (a massless free segment, or a time step too large); results end there"
+    )

@@ -10,6 +10,7 @@ Empty cells where a value is unknown (no SD with one cycle, no kinetics without 
 RFC 4180 CSV with a header row, "." decimals, no comment lines, so spreadsheets and pandas read
 it as it is.
 """
+
 from __future__ import annotations
 
 import csv
@@ -40,15 +41,19 @@ def curves_csv(clinical: ClinicalDoc, normal: NormativeSet | None = None) -> str
             if curve is None:
                 continue
             sd = curve.sd if curve.sd is not None else [None] * len(percent)
-            columns += [(f"{side}_{channel}_mean", curve.mean), (f"{side}_{channel}_sd", sd),
-                        (f"{side}_{channel}_n_cycles", [curve.n_cycles] * len(percent))]
+            columns += [
+                (f"{side}_{channel}_mean", curve.mean),
+                (f"{side}_{channel}_sd", sd),
+                (f"{side}_{channel}_n_cycles", [curve.n_cycles] * len(percent)),
+            ]
     if normal is not None:
         for channel in CHANNELS:
             if channel in normal.bands:
                 band_mean, band_sd = normal.bands[channel].at(percent)
                 columns.append((f"normal_{channel}_mean", band_mean.tolist()))
-                columns.append((f"normal_{channel}_sd",
-                                [None] * len(percent) if band_sd is None else band_sd.tolist()))
+                columns.append(
+                    (f"normal_{channel}_sd", [None] * len(percent) if band_sd is None else band_sd.tolist())
+                )
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow([name for name, _ in columns])

@@ -11,6 +11,7 @@ the span and the panel title gives the % of the cycle outside. No trunk panel: i
 assumption (`ClinicalDoc.trunk`). Figures are built on `matplotlib.figure.Figure` (no pyplot
 state), so a server can draw in several threads.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -24,21 +25,25 @@ from gaitlab.pipeline.documents.clinical import ClinicalDoc
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.normative.sets import NormativeSet
 
-SIDE_COLOURS = {"left": "#d62728", "right": "#2ca02c"}      # red left, green right
+SIDE_COLOURS = {"left": "#d62728", "right": "#2ca02c"}  # red left, green right
 NORMAL_COLOUR = "#b0b0b0"
-GRID = (("pelvis_tilt_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg"),
-        (None, "hip_extensor_moment_Nm_kg", "knee_extensor_moment_Nm_kg", "ankle_plantarflexor_moment_Nm_kg"),
-        (None, "hip_power_W_kg", "knee_power_W_kg", "ankle_power_W_kg"))
-TITLES = {"pelvis_tilt_deg": ("Pelvic tilt", "Post", "Ant", "deg"),
-          "hip_flexion_deg": ("Hip flexion", "Ext", "Flex", "deg"),
-          "knee_flexion_deg": ("Knee flexion", "Ext", "Flex", "deg"),
-          "ankle_dorsiflexion_deg": ("Ankle dorsiflexion", "Plan", "Dors", "deg"),
-          "hip_extensor_moment_Nm_kg": ("Hip moment", "Flex", "Ext", "N·m/kg"),
-          "knee_extensor_moment_Nm_kg": ("Knee moment", "Flex", "Ext", "N·m/kg"),
-          "ankle_plantarflexor_moment_Nm_kg": ("Ankle moment", "Dors", "Plan", "N·m/kg"),
-          "hip_power_W_kg": ("Hip power", "Abs", "Gen", "W/kg"),
-          "knee_power_W_kg": ("Knee power", "Abs", "Gen", "W/kg"),
-          "ankle_power_W_kg": ("Ankle power", "Abs", "Gen", "W/kg")}
+GRID = (
+    ("pelvis_tilt_deg", "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg"),
+    (None, "hip_extensor_moment_Nm_kg", "knee_extensor_moment_Nm_kg", "ankle_plantarflexor_moment_Nm_kg"),
+    (None, "hip_power_W_kg", "knee_power_W_kg", "ankle_power_W_kg"),
+)
+TITLES = {
+    "pelvis_tilt_deg": ("Pelvic tilt", "Post", "Ant", "deg"),
+    "hip_flexion_deg": ("Hip flexion", "Ext", "Flex", "deg"),
+    "knee_flexion_deg": ("Knee flexion", "Ext", "Flex", "deg"),
+    "ankle_dorsiflexion_deg": ("Ankle dorsiflexion", "Plan", "Dors", "deg"),
+    "hip_extensor_moment_Nm_kg": ("Hip moment", "Flex", "Ext", "N·m/kg"),
+    "knee_extensor_moment_Nm_kg": ("Knee moment", "Flex", "Ext", "N·m/kg"),
+    "ankle_plantarflexor_moment_Nm_kg": ("Ankle moment", "Dors", "Plan", "N·m/kg"),
+    "hip_power_W_kg": ("Hip power", "Abs", "Gen", "W/kg"),
+    "knee_power_W_kg": ("Knee power", "Abs", "Gen", "W/kg"),
+    "ankle_power_W_kg": ("Ankle power", "Abs", "Gen", "W/kg"),
+}
 FORMATS = ("png", "svg", "pdf")
 
 
@@ -46,8 +51,13 @@ def _array(values) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
-def clinical_figure(clinical: ClinicalDoc, normal: NormativeSet | None = None, bands: dict | None = None,
-                    title: str = "", size_in: tuple[float, float] = (11.0, 8.0)) -> Figure:
+def clinical_figure(
+    clinical: ClinicalDoc,
+    normal: NormativeSet | None = None,
+    bands: dict | None = None,
+    title: str = "",
+    size_in: tuple[float, float] = (11.0, 8.0),
+) -> Figure:
     """The 3 × 4 grid (module docstring). `bands`: `out_of_band(...)` of the same set, to mark
     and count where each side leaves the normal band."""
     figure = Figure(figsize=size_in, layout="constrained")
@@ -63,7 +73,7 @@ def clinical_figure(clinical: ClinicalDoc, normal: NormativeSet | None = None, b
     for row, channels in enumerate(GRID):
         for column, channel in enumerate(channels):
             below = row + 1 < len(GRID) and GRID[row + 1][column] is not None
-            if channel is not None and not below:      # the lowest panel of each column
+            if channel is not None and not below:  # the lowest panel of each column
                 axes[row][column].tick_params(labelbottom=True)
                 axes[row][column].set_xlabel("% gait cycle", fontsize=8)
     handles = _legend_handles(normal)
@@ -111,16 +121,29 @@ def _mark_outside(panel, percent, outside, colour, side) -> None:
     if not outside.any():
         return
     offset = 0.02 if side == "left" else 0.055
-    panel.fill_between(percent, 0, 1, where=outside, transform=panel.get_xaxis_transform(),
-                       color=colour, alpha=0.07, lw=0, step="mid")
+    panel.fill_between(
+        percent,
+        0,
+        1,
+        where=outside,
+        transform=panel.get_xaxis_transform(),
+        color=colour,
+        alpha=0.07,
+        lw=0,
+        step="mid",
+    )
     rows = np.where(outside, offset, np.nan)
-    panel.plot(percent, rows, color=colour, lw=3, transform=panel.get_xaxis_transform(), solid_capstyle="butt")
+    panel.plot(
+        percent, rows, color=colour, lw=3, transform=panel.get_xaxis_transform(), solid_capstyle="butt"
+    )
 
 
 def _legend_handles(normal) -> list[Line2D | Patch]:
-    handles: list[Line2D | Patch] = [Line2D([], [], color=SIDE_COLOURS["left"], lw=2, label="left (mean ± SD)"),
-               Line2D([], [], color=SIDE_COLOURS["right"], lw=2, label="right (mean ± SD)"),
-               Line2D([], [], color="black", lw=0.8, ls=":", label="foot off")]
+    handles: list[Line2D | Patch] = [
+        Line2D([], [], color=SIDE_COLOURS["left"], lw=2, label="left (mean ± SD)"),
+        Line2D([], [], color=SIDE_COLOURS["right"], lw=2, label="right (mean ± SD)"),
+        Line2D([], [], color="black", lw=0.8, ls=":", label="foot off"),
+    ]
     if normal is not None:
         handles.append(Patch(color=NORMAL_COLOUR, alpha=0.5, label=f"normal ±1 SD: {normal.title}"))
         handles.append(Line2D([], [], color="black", lw=3, label="bar: mean outside the band"))
@@ -132,8 +155,10 @@ def write_figure(figure: Figure, path: str | Path, dpi: int = 150) -> Path:
     target = Path(path)
     kind = target.suffix.lower().lstrip(".")
     if kind not in FORMATS:
-        raise GaitlabError(f"cannot write a figure as {target.suffix or 'no suffix'!r}; name the file "
-                           f"with one of {', '.join('.' + f for f in FORMATS)}")
+        raise GaitlabError(
+            f"cannot write a figure as {target.suffix or 'no suffix'!r}; name the file "
+            f"with one of {', '.join('.' + f for f in FORMATS)}"
+        )
     if not target.parent.is_dir():
         raise GaitlabError(f"cannot write {target}: folder {target.parent} does not exist")
     figure.savefig(target, format=kind, dpi=dpi)

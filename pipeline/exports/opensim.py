@@ -21,6 +21,7 @@ its contacts are on (`gaitlab.pipeline.kinetics.foot_grf`); while it has no load
 (OpenSim applies no force there). Where the force cannot be split between two feet on one plate
 it is written as 0 and a warning says when.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -50,15 +51,17 @@ def trc_text(markers, rate_hz: float, axes, name: str) -> str:
     if not labels:
         raise GaitlabError("the trial has no recognised markers: nothing to write as .trc")
     stacked = np.stack([np.asarray(p, float) for p in markers.positions_mm.values()], axis=1)
-    xyz = stacked @ opensim_basis(axes).T                                  # (n_frames, n_markers, 3)
+    xyz = stacked @ opensim_basis(axes).T  # (n_frames, n_markers, 3)
     n_frames = xyz.shape[0]
     rate = f"{rate_hz:.2f}"
-    lines = [f"PathFileType\t4\t(X/Y/Z)\t{name}",
-             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
-             f"{rate}\t{rate}\t{n_frames}\t{len(labels)}\tmm\t{rate}\t1\t{n_frames}",
-             "Frame#\tTime\t" + "\t".join(f"{label}\t\t" for label in labels).rstrip("\t"),
-             "\t\t" + "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, len(labels) + 1)),
-             ""]
+    lines = [
+        f"PathFileType\t4\t(X/Y/Z)\t{name}",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+        f"{rate}\t{rate}\t{n_frames}\t{len(labels)}\tmm\t{rate}\t1\t{n_frames}",
+        "Frame#\tTime\t" + "\t".join(f"{label}\t\t" for label in labels).rstrip("\t"),
+        "\t\t" + "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, len(labels) + 1)),
+        "",
+    ]
     for frame in range(n_frames):
         cells = [str(frame + 1), f"{frame / rate_hz:.6f}"] + [_number(v) for v in xyz[frame].ravel()]
         lines.append("\t".join(cells))
@@ -78,20 +81,31 @@ def mot_text(trial, gait, name: str) -> tuple[str, list[str]]:
         force = foot_grf_N(side, time_s, gait.contacts, gait.plates, np.zeros(time_s.size, bool))
         unknown = ~np.isfinite(force).all(axis=1)
         if unknown.any():
-            warnings.append(f"{side} foot: the GRF is unknown (two feet on one plate) for "
-                            f"{unknown.sum() / plate.rate_hz:.2f} s from {time_s[unknown][0]:.2f} s; written as 0")
+            warnings.append(
+                f"{side} foot: the GRF is unknown (two feet on one plate) for "
+                f"{unknown.sum() / plate.rate_hz:.2f} s from {time_s[unknown][0]:.2f} s; written as 0"
+            )
         force = np.where(unknown[:, None], 0.0, force)
         cop = foot_cop_mm(side, time_s, gait.contacts, gait.plates)
         cop = np.where(np.isfinite(cop).all(axis=1)[:, None] & ~unknown[:, None], cop, 0.0) / 1000.0
         columns += list((force @ basis).T) + list((cop @ basis).T)
-        labels += [f"{prefix}ground_force_v{a}" for a in "xyz"] + [f"{prefix}ground_force_p{a}" for a in "xyz"]
+        labels += [f"{prefix}ground_force_v{a}" for a in "xyz"] + [
+            f"{prefix}ground_force_p{a}" for a in "xyz"
+        ]
         torques.append((prefix, _free_moment_Nm(side, time_s, gait, unknown) @ basis))
     for prefix, torque in torques:
         columns += list(torque.T)
         labels += [f"{prefix}ground_torque_{a}" for a in "xyz"]
     table = np.column_stack(columns)
-    head = [name, "version=1", f"nRows={table.shape[0]}", f"nColumns={table.shape[1]}", "inDegrees=yes",
-            "endheader", "\t".join(labels)]
+    head = [
+        name,
+        "version=1",
+        f"nRows={table.shape[0]}",
+        f"nColumns={table.shape[1]}",
+        "inDegrees=yes",
+        "endheader",
+        "\t".join(labels),
+    ]
     body = ["\t".join(f"{v:.6f}" for v in row) for row in table]
     return "\n".join(head + body) + "\n", warnings
 

@@ -10,33 +10,39 @@ left red, right green, the grey normal band, bars where a side leaves it). Appen
 is given): the model, its cost, RMS errors and warnings. Text is real PDF text (searchable,
 copyable); the figure is a 200 dpi image.
 """
+
 from __future__ import annotations
 
 import io
 from dataclasses import dataclass, field
+from xml.sax.saxutils import escape
 
 from reportlab.lib import colors
 from reportlab.lib.pagesizes import A4
 from reportlab.lib.styles import ParagraphStyle, getSampleStyleSheet
 from reportlab.lib.units import mm
-from reportlab.platypus import (Image, KeepTogether, PageBreak, Paragraph, SimpleDocTemplate, Table,
-                                TableStyle)
 from reportlab.lib.utils import ImageReader
-from xml.sax.saxutils import escape
+from reportlab.platypus import Image, KeepTogether, PageBreak, Paragraph, SimpleDocTemplate, Table, TableStyle
 
 from gaitlab.pipeline.clinical.out_of_band import joint_summaries, out_of_band
 from gaitlab.pipeline.documents.clinical import CHANNELS, ClinicalDoc
 from gaitlab.pipeline.exports.figures import TITLES, clinical_figure
 from gaitlab.pipeline.normative.sets import NormativeSet
 
-TABLE_ROWS = (("cadence_steps_min", "Cadence", "steps/min", 1), ("speed_m_s", "Walking speed", "m/s", 2),
-              ("stride_time_s", "Stride time", "s", 2), ("step_time_s", "Step time", "s", 2),
-              ("stride_length_m", "Stride length", "m", 2), ("step_length_m", "Step length", "m", 2),
-              ("stance_percent", "Stance (foot off)", "% cycle", 1), ("swing_percent", "Swing", "% cycle", 1),
-              ("opposite_foot_off_percent", "Opposite foot off", "% cycle", 1),
-              ("opposite_foot_contact_percent", "Opposite foot contact", "% cycle", 1),
-              ("single_support_percent", "Single support", "% cycle", 1),
-              ("double_support_percent", "Double support", "% cycle", 1))
+TABLE_ROWS = (
+    ("cadence_steps_min", "Cadence", "steps/min", 1),
+    ("speed_m_s", "Walking speed", "m/s", 2),
+    ("stride_time_s", "Stride time", "s", 2),
+    ("step_time_s", "Step time", "s", 2),
+    ("stride_length_m", "Stride length", "m", 2),
+    ("step_length_m", "Step length", "m", 2),
+    ("stance_percent", "Stance (foot off)", "% cycle", 1),
+    ("swing_percent", "Swing", "% cycle", 1),
+    ("opposite_foot_off_percent", "Opposite foot off", "% cycle", 1),
+    ("opposite_foot_contact_percent", "Opposite foot contact", "% cycle", 1),
+    ("single_support_percent", "Single support", "% cycle", 1),
+    ("double_support_percent", "Double support", "% cycle", 1),
+)
 LEFT_RED, RIGHT_GREEN = colors.HexColor("#d62728"), colors.HexColor("#2ca02c")
 
 
@@ -46,29 +52,40 @@ class ReportHeader:
 
     patient: str
     patient_id: str = ""
-    visit: str = ""                   # label, e.g. "pre-op"
+    visit: str = ""  # label, e.g. "pre-op"
     visit_date: str = ""
     visit_notes: str = ""
     trials: tuple[str, ...] = ()
     height_m: float | None = None
     mass_kg: float | None = None
-    generated: str = ""               # e.g. "2026-12-18 14:02 UTC, gaitlab 0.9.1"
+    generated: str = ""  # e.g. "2026-12-18 14:02 UTC, gaitlab 0.9.1"
     extra: dict = field(default_factory=dict)
 
 
 def _styles():
     base = getSampleStyleSheet()
-    return {"title": ParagraphStyle("t", parent=base["Title"], fontSize=15, spaceAfter=2 * mm),
-            "h": ParagraphStyle("h", parent=base["Heading3"], fontSize=10.5, spaceBefore=3 * mm, spaceAfter=1 * mm),
-            "body": ParagraphStyle("b", parent=base["BodyText"], fontSize=8.5, leading=10.5),
-            "warn": ParagraphStyle("w", parent=base["BodyText"], fontSize=8.5, leading=10.5,
-                                   textColor=colors.HexColor("#8a4b00")),
-            "small": ParagraphStyle("s", parent=base["BodyText"], fontSize=7, leading=8.5,
-                                    textColor=colors.HexColor("#555555"))}
+    return {
+        "title": ParagraphStyle("t", parent=base["Title"], fontSize=15, spaceAfter=2 * mm),
+        "h": ParagraphStyle(
+            "h", parent=base["Heading3"], fontSize=10.5, spaceBefore=3 * mm, spaceAfter=1 * mm
+        ),
+        "body": ParagraphStyle("b", parent=base["BodyText"], fontSize=8.5, leading=10.5),
+        "warn": ParagraphStyle(
+            "w", parent=base["BodyText"], fontSize=8.5, leading=10.5, textColor=colors.HexColor("#8a4b00")
+        ),
+        "small": ParagraphStyle(
+            "s", parent=base["BodyText"], fontSize=7, leading=8.5, textColor=colors.HexColor("#555555")
+        ),
+    }
 
 
-def clinical_pdf(header: ReportHeader, clinical: ClinicalDoc, normal: NormativeSet | None = None,
-                 warnings: list[str] | tuple[str, ...] = (), fit: dict | None = None) -> bytes:
+def clinical_pdf(
+    header: ReportHeader,
+    clinical: ClinicalDoc,
+    normal: NormativeSet | None = None,
+    warnings: list[str] | tuple[str, ...] = (),
+    fit: dict | None = None,
+) -> bytes:
     """The PDF (module docstring) as bytes."""
     styles = _styles()
     bands = out_of_band(clinical, normal) if normal is not None else None
@@ -76,14 +93,26 @@ def clinical_pdf(header: ReportHeader, clinical: ClinicalDoc, normal: NormativeS
     story += _glance(bands, styles)
     story.append(_side_by_side(clinical, bands, styles))
     story += _warnings(list(warnings) + list(clinical.warnings) + [clinical.trunk], styles)
-    story += [PageBreak(), Paragraph("Sagittal curves", styles["h"]), _figure(clinical, normal, bands, header)]
+    story += [
+        PageBreak(),
+        Paragraph("Sagittal curves", styles["h"]),
+        _figure(clinical, normal, bands, header),
+    ]
     story.append(Paragraph(_legend_text(clinical, normal), styles["small"]))
     if fit is not None:
         story += [PageBreak()] + _fit_appendix(fit, styles)
     out = io.BytesIO()
-    document = SimpleDocTemplate(out, pagesize=A4, leftMargin=14 * mm, rightMargin=14 * mm, topMargin=12 * mm,
-                                 bottomMargin=14 * mm, title="Clinical gait summary",
-                                 author="gaitlab", subject=header.patient)
+    document = SimpleDocTemplate(
+        out,
+        pagesize=A4,
+        leftMargin=14 * mm,
+        rightMargin=14 * mm,
+        topMargin=12 * mm,
+        bottomMargin=14 * mm,
+        title="Clinical gait summary",
+        author="gaitlab",
+        subject=header.patient,
+    )
     document.build(story, onFirstPage=_footer(header), onLaterPages=_footer(header))
     return out.getvalue()
 
@@ -93,18 +122,39 @@ def _p(text, style) -> Paragraph:
 
 
 def _header_table(header: ReportHeader, normal, styles) -> Table:
-    size = " / ".join(x for x in (f"{header.height_m:.2f} m" if header.height_m else "",
-                                  f"{header.mass_kg:.1f} kg" if header.mass_kg else "") if x) or "not given"
-    rows = [("Patient", header.patient + (f"  (ID {header.patient_id})" if header.patient_id else "")),
-            ("Visit", " — ".join(x for x in (header.visit_date, header.visit) if x) or "not given"),
-            ("Notes", header.visit_notes or "—"),
-            ("Trials", ", ".join(header.trials) or "—"), ("Height / mass", size),
-            ("Normal band", normal.title if normal is not None else "none chosen")]
+    size = (
+        " / ".join(
+            x
+            for x in (
+                f"{header.height_m:.2f} m" if header.height_m else "",
+                f"{header.mass_kg:.1f} kg" if header.mass_kg else "",
+            )
+            if x
+        )
+        or "not given"
+    )
+    rows = [
+        ("Patient", header.patient + (f"  (ID {header.patient_id})" if header.patient_id else "")),
+        ("Visit", " — ".join(x for x in (header.visit_date, header.visit) if x) or "not given"),
+        ("Notes", header.visit_notes or "—"),
+        ("Trials", ", ".join(header.trials) or "—"),
+        ("Height / mass", size),
+        ("Normal band", normal.title if normal is not None else "none chosen"),
+    ]
     rows += [(k, v) for k, v in header.extra.items()]
-    table = Table([[_p(k, styles["body"]), _p(v, styles["body"])] for k, v in rows], colWidths=[32 * mm, 150 * mm])
-    table.setStyle(TableStyle([("VALIGN", (0, 0), (-1, -1), "TOP"), ("BOTTOMPADDING", (0, 0), (-1, -1), 1),
-                               ("TOPPADDING", (0, 0), (-1, -1), 1),
-                               ("TEXTCOLOR", (0, 0), (0, -1), colors.HexColor("#555555"))]))
+    table = Table(
+        [[_p(k, styles["body"]), _p(v, styles["body"])] for k, v in rows], colWidths=[32 * mm, 150 * mm]
+    )
+    table.setStyle(
+        TableStyle(
+            [
+                ("VALIGN", (0, 0), (-1, -1), "TOP"),
+                ("BOTTOMPADDING", (0, 0), (-1, -1), 1),
+                ("TOPPADDING", (0, 0), (-1, -1), 1),
+                ("TEXTCOLOR", (0, 0), (0, -1), colors.HexColor("#555555")),
+            ]
+        )
+    )
     return table
 
 
@@ -113,19 +163,32 @@ def _glance(bands, styles) -> list:
         return [_p("No normal band chosen: nothing is marked as outside normal.", styles["body"])]
     lines = joint_summaries(bands)
     out = [Paragraph("At a glance", styles["h"])]
-    out += [_p(line, styles["body"]) for line in lines.values()] or [_p("Every curve lies inside the band.",
-                                                                        styles["body"])]
+    out += [_p(line, styles["body"]) for line in lines.values()] or [
+        _p("Every curve lies inside the band.", styles["body"])
+    ]
     return out
 
 
 def _side_by_side(clinical: ClinicalDoc, bands, styles) -> Table:
     """The spatio-temporal table and (with a normal set) the % outside per curve, side by side."""
-    left = [Paragraph("Spatio-temporal parameters (mean ± SD, cycles)", styles["h"]), _st_table(clinical, styles)]
-    right = [Paragraph("% of the cycle outside the band", styles["h"]),
-             _band_table(bands, styles) if bands is not None else _p("no normal set", styles["body"])]
+    left = [
+        Paragraph("Spatio-temporal parameters (mean ± SD, cycles)", styles["h"]),
+        _st_table(clinical, styles),
+    ]
+    right = [
+        Paragraph("% of the cycle outside the band", styles["h"]),
+        _band_table(bands, styles) if bands is not None else _p("no normal set", styles["body"]),
+    ]
     outer = Table([[left, right]], colWidths=[117 * mm, 65 * mm])
-    outer.setStyle(TableStyle([("VALIGN", (0, 0), (-1, -1), "TOP"), ("LEFTPADDING", (0, 0), (-1, -1), 0),
-                               ("RIGHTPADDING", (0, 0), (-1, -1), 2)]))
+    outer.setStyle(
+        TableStyle(
+            [
+                ("VALIGN", (0, 0), (-1, -1), "TOP"),
+                ("LEFTPADDING", (0, 0), (-1, -1), 0),
+                ("RIGHTPADDING", (0, 0), (-1, -1), 2),
+            ]
+        )
+    )
     return outer
 
 
@@ -139,22 +202,41 @@ def _stat(stat, digits: int) -> str:
 def _st_table(clinical: ClinicalDoc, styles) -> Table:
     left, right = clinical.sides["left"].spatio_temporal, clinical.sides["right"].spatio_temporal
     rows = [["Parameter", "Unit", "Left", "Right"]]
-    rows += [[label, unit, _stat(left.get(name), digits), _stat(right.get(name), digits)]
-             for name, label, unit, digits in TABLE_ROWS]
-    rows.append(["Gait cycles", "", str(clinical.sides["left"].n_cycles), str(clinical.sides["right"].n_cycles)])
-    rows.append(["… with plate kinetics", "", str(clinical.sides["left"].n_kinetic_cycles),
-                 str(clinical.sides["right"].n_kinetic_cycles)])
+    rows += [
+        [label, unit, _stat(left.get(name), digits), _stat(right.get(name), digits)]
+        for name, label, unit, digits in TABLE_ROWS
+    ]
+    rows.append(
+        ["Gait cycles", "", str(clinical.sides["left"].n_cycles), str(clinical.sides["right"].n_cycles)]
+    )
+    rows.append(
+        [
+            "… with plate kinetics",
+            "",
+            str(clinical.sides["left"].n_kinetic_cycles),
+            str(clinical.sides["right"].n_kinetic_cycles),
+        ]
+    )
     table = Table(rows, colWidths=[38 * mm, 16 * mm, 30 * mm, 30 * mm], repeatRows=1)
-    table.setStyle(_grid_style([("TEXTCOLOR", (2, 0), (2, 0), LEFT_RED), ("TEXTCOLOR", (3, 0), (3, 0), RIGHT_GREEN)]))
+    table.setStyle(
+        _grid_style([("TEXTCOLOR", (2, 0), (2, 0), LEFT_RED), ("TEXTCOLOR", (3, 0), (3, 0), RIGHT_GREEN)])
+    )
     return table
 
 
 def _grid_style(extra: list | None = None) -> TableStyle:
-    return TableStyle([("FONTSIZE", (0, 0), (-1, -1), 8), ("FONTNAME", (0, 0), (-1, 0), "Helvetica-Bold"),
-                       ("LINEBELOW", (0, 0), (-1, 0), 0.6, colors.black),
-                       ("LINEBELOW", (0, -1), (-1, -1), 0.3, colors.grey),
-                       ("ROWBACKGROUNDS", (0, 1), (-1, -1), [colors.white, colors.HexColor("#f3f3f3")]),
-                       ("TOPPADDING", (0, 0), (-1, -1), 1.2), ("BOTTOMPADDING", (0, 0), (-1, -1), 1.2)] + (extra or []))
+    return TableStyle(
+        [
+            ("FONTSIZE", (0, 0), (-1, -1), 8),
+            ("FONTNAME", (0, 0), (-1, 0), "Helvetica-Bold"),
+            ("LINEBELOW", (0, 0), (-1, 0), 0.6, colors.black),
+            ("LINEBELOW", (0, -1), (-1, -1), 0.3, colors.grey),
+            ("ROWBACKGROUNDS", (0, 1), (-1, -1), [colors.white, colors.HexColor("#f3f3f3")]),
+            ("TOPPADDING", (0, 0), (-1, -1), 1.2),
+            ("BOTTOMPADDING", (0, 0), (-1, -1), 1.2),
+        ]
+        + (extra or [])
+    )
 
 
 def _band_table(bands: dict, styles) -> Table:
@@ -163,12 +245,17 @@ def _band_table(bands: dict, styles) -> Table:
         cells = []
         for side in ("left", "right"):
             found = bands["sides"].get(side, {}).get(channel)
-            cells.append("—" if not found else (f"{found['percent_outside']:.0f} %" if found.get("comparable")
-                                                else "no SD"))
+            cells.append(
+                "—"
+                if not found
+                else (f"{found['percent_outside']:.0f} %" if found.get("comparable") else "no SD")
+            )
         if any(c != "—" for c in cells):
             rows.append([TITLES[channel][0]] + cells)
     table = Table(rows, colWidths=[29 * mm, 17 * mm, 17 * mm], repeatRows=1)
-    table.setStyle(_grid_style([("TEXTCOLOR", (1, 0), (1, 0), LEFT_RED), ("TEXTCOLOR", (2, 0), (2, 0), RIGHT_GREEN)]))
+    table.setStyle(
+        _grid_style([("TEXTCOLOR", (1, 0), (1, 0), LEFT_RED), ("TEXTCOLOR", (2, 0), (2, 0), RIGHT_GREEN)])
+    )
     return table
 
 
@@ -192,13 +279,17 @@ def _figure(clinical, normal, bands, header) -> Image:
 
 def _legend_text(clinical: ClinicalDoc, normal) -> str:
     n_left, n_right = clinical.sides["left"].n_cycles, clinical.sides["right"].n_cycles
-    text = (f"Left red, right green: mean ± 1 SD over {n_left} left and {n_right} right gait cycles "
-            f"({clinical.n_trials} trial{'s' if clinical.n_trials != 1 else ''}), 0–100 % from foot contact to foot "
-            "contact; dotted lines: mean foot off. Moments are internal, extensor/plantarflexor positive; "
-            "moments and powers only over cycles with a clean force-plate contact. Hip flexion is relative "
-            "to the pelvis.")
+    text = (
+        f"Left red, right green: mean ± 1 SD over {n_left} left and {n_right} right gait cycles "
+        f"({clinical.n_trials} trial{'s' if clinical.n_trials != 1 else ''}), 0–100 % from foot contact to foot "
+        "contact; dotted lines: mean foot off. Moments are internal, extensor/plantarflexor positive; "
+        "moments and powers only over cycles with a clean force-plate contact. Hip flexion is relative "
+        "to the pelvis."
+    )
     if normal is not None:
-        text += f" Grey: {normal.title}, mean ± 1 SD ({normal.citation}). " + "".join(f"{n}. " for n in normal.notes)
+        text += f" Grey: {normal.title}, mean ± 1 SD ({normal.citation}). " + "".join(
+            f"{n}. " for n in normal.notes
+        )
     return escape(text)
 
 
@@ -206,16 +297,27 @@ def _fit_appendix(fit: dict, styles) -> list:
     out = [Paragraph("Appendix: model fit (thesis model)", styles["title"])]
     summary = fit.get("summary") or {}
     cost = fit.get("cost") or {}
-    rows = [["Item", "Value"], ["Model", str(fit.get("model", "—"))],
-            ["Cost (total)", _fmt(cost.get("total"))],
-            ["RMS segment angle", _fmt(summary.get("segment_angle_deg"), "°")],
-            ["RMS joint centre", _fmt(summary.get("joint_centre_mm"), " mm")],
-            ["RMS joint moment", _fmt(summary.get("moment_Nm"), " N·m")],
-            ["RMS GRF", _fmt(summary.get("grf_percent_bw"), " % BW")],
-            ["Phases", ", ".join(f"{p.get('name')} {p.get('start_s', 0):.2f}–{p.get('end_s', 0):.2f} s"
-                                 for p in fit.get("phases") or []) or "—"],
-            ["Code version", str(fit.get("code_version", "—"))]]
-    table = Table([[_p(a, styles["body"]), _p(b, styles["body"])] for a, b in rows], colWidths=[50 * mm, 130 * mm])
+    rows = [
+        ["Item", "Value"],
+        ["Model", str(fit.get("model", "—"))],
+        ["Cost (total)", _fmt(cost.get("total"))],
+        ["RMS segment angle", _fmt(summary.get("segment_angle_deg"), "°")],
+        ["RMS joint centre", _fmt(summary.get("joint_centre_mm"), " mm")],
+        ["RMS joint moment", _fmt(summary.get("moment_Nm"), " N·m")],
+        ["RMS GRF", _fmt(summary.get("grf_percent_bw"), " % BW")],
+        [
+            "Phases",
+            ", ".join(
+                f"{p.get('name')} {p.get('start_s', 0):.2f}–{p.get('end_s', 0):.2f} s"
+                for p in fit.get("phases") or []
+            )
+            or "—",
+        ],
+        ["Code version", str(fit.get("code_version", "—"))],
+    ]
+    table = Table(
+        [[_p(a, styles["body"]), _p(b, styles["body"])] for a, b in rows], colWidths=[50 * mm, 130 * mm]
+    )
     table.setStyle(_grid_style())
     out.append(table)
     out += _warnings(list(fit.get("warnings") or []), styles)
@@ -233,7 +335,9 @@ def _footer(header: ReportHeader):
         canvas.setFillColor(colors.HexColor("#555555"))
         text = f"{header.patient} — {header.visit_date or ''} {header.visit or ''}".strip(" —")
         canvas.drawString(14 * mm, 8 * mm, text)
-        canvas.drawRightString(A4[0] - 14 * mm, 8 * mm,
-                               f"gaitlab clinical summary {header.generated}  —  page {document.page}")
+        canvas.drawRightString(
+            A4[0] - 14 * mm, 8 * mm, f"gaitlab clinical summary {header.generated}  —  page {document.page}"
+        )
         canvas.restoreState()
+
     return draw

@@ -11,6 +11,7 @@
 (`pool_clinical`: a visit). The C3D, .trc and .mot exports are of one trial file (they carry its
 frames), and the C3D export needs a C3D.
 """
+
 from __future__ import annotations
 
 import io
@@ -37,11 +38,26 @@ from gaitlab.pipeline.normative.sets import NormativeSet
 from gaitlab.pipeline.process import floor_mm, prepare_trial, process_read_trial
 
 EXPORT_FORMATS = ("csv", "table-csv", "c3d", "trc", "mot", "pdf")
-MEDIA_TYPES = {"csv": "text/csv", "table-csv": "text/csv", "c3d": "application/octet-stream",
-               "trc": "text/plain", "mot": "text/plain", "pdf": "application/pdf",
-               "png": "image/png", "svg": "image/svg+xml"}
-SUFFIXES = {"csv": ".csv", "table-csv": ".csv", "c3d": ".c3d", "trc": ".trc", "mot": ".mot", "pdf": ".pdf",
-            "png": ".png", "svg": ".svg"}
+MEDIA_TYPES = {
+    "csv": "text/csv",
+    "table-csv": "text/csv",
+    "c3d": "application/octet-stream",
+    "trc": "text/plain",
+    "mot": "text/plain",
+    "pdf": "application/pdf",
+    "png": "image/png",
+    "svg": "image/svg+xml",
+}
+SUFFIXES = {
+    "csv": ".csv",
+    "table-csv": ".csv",
+    "c3d": ".c3d",
+    "trc": ".trc",
+    "mot": ".mot",
+    "pdf": ".pdf",
+    "png": ".png",
+    "svg": ".svg",
+}
 
 
 @dataclass(frozen=True)
@@ -64,16 +80,24 @@ def load_document(path: str | os.PathLike) -> TrialDocument:
     try:
         return TrialDocument.model_validate(json.loads(Path(path).read_text(encoding="utf-8")))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as error:
-        raise GaitlabError(f"{path} is not a gaitlab.trial.v1 document ({str(error).splitlines()[0]}); "
-                           "give the walking trial (.c3d/.csv) or the output of `gaitlab process`") from None
+        raise GaitlabError(
+            f"{path} is not a gaitlab.trial.v1 document ({str(error).splitlines()[0]}); "
+            "give the walking trial (.c3d/.csv) or the output of `gaitlab process`"
+        ) from None
 
 
 def _process(path, options: ProcessOptions):
     trial = read_trial(path)
     static = read_trial(options.static_path) if options.static_path else None
-    document = process_read_trial(trial, path, static_trial=static, marker_map=options.marker_map,
-                                  hip_method=options.hip_method, subject_height_mm=options.height_mm,
-                                  subject_mass_kg=options.mass_kg)
+    document = process_read_trial(
+        trial,
+        path,
+        static_trial=static,
+        marker_map=options.marker_map,
+        hip_method=options.hip_method,
+        subject_height_mm=options.height_mm,
+        subject_mass_kg=options.mass_kg,
+    )
     return trial, static, document
 
 
@@ -85,8 +109,14 @@ def clinical_from(paths: list, options: ProcessOptions) -> tuple[ClinicalDoc, li
     return pool_clinical(documents), documents
 
 
-def export_bytes(paths: list, fmt: str, options: ProcessOptions, normal: NormativeSet | None = None,
-                 header: ReportHeader | None = None, fit: dict | None = None) -> tuple[bytes, list[str]]:
+def export_bytes(
+    paths: list,
+    fmt: str,
+    options: ProcessOptions,
+    normal: NormativeSet | None = None,
+    header: ReportHeader | None = None,
+    fit: dict | None = None,
+) -> tuple[bytes, list[str]]:
     """The export `fmt` (EXPORT_FORMATS) of `paths` as bytes, and warnings for the user."""
     if fmt not in EXPORT_FORMATS:
         raise GaitlabError(f"unknown export format {fmt!r}; choose one of {', '.join(EXPORT_FORMATS)}")
@@ -97,12 +127,18 @@ def export_bytes(paths: list, fmt: str, options: ProcessOptions, normal: Normati
     return documents_export(documents, fmt, normal, header, fit), []
 
 
-def documents_export(documents: list, fmt: str, normal: NormativeSet | None = None,
-                     header: ReportHeader | None = None, fit: dict | None = None) -> bytes:
+def documents_export(
+    documents: list,
+    fmt: str,
+    normal: NormativeSet | None = None,
+    header: ReportHeader | None = None,
+    fit: dict | None = None,
+) -> bytes:
     """csv, table-csv or pdf of processed trial documents (models or JSON dicts), pooled."""
     if fmt not in ("csv", "table-csv", "pdf"):
-        raise GaitlabError(f"the {fmt} export needs the trial file, not its processed document; "
-                           "choose csv, table-csv or pdf")
+        raise GaitlabError(
+            f"the {fmt} export needs the trial file, not its processed document; choose csv, table-csv or pdf"
+        )
     clinical = pool_clinical(documents)
     if fmt == "csv":
         return curves_csv(clinical, normal).encode("utf-8")
@@ -114,13 +150,20 @@ def documents_export(documents: list, fmt: str, normal: NormativeSet | None = No
 
 def _frames_export(paths: list, fmt: str, options: ProcessOptions) -> tuple[bytes, list[str]]:
     if len(paths) != 1 or _is_document(paths[0]):
-        raise GaitlabError(f"the {fmt} export is of one walking trial file (.c3d or .csv), not of "
-                           "several trials or a processed document")
+        raise GaitlabError(
+            f"the {fmt} export is of one walking trial file (.c3d or .csv), not of "
+            "several trials or a processed document"
+        )
     path = paths[0]
     trial, static, document = _process(path, options)
-    prepared = prepare_trial(trial, static_trial=static, marker_map=options.marker_map,
-                             hip_method=options.hip_method, subject_height_mm=options.height_mm,
-                             subject_mass_kg=options.mass_kg)
+    prepared = prepare_trial(
+        trial,
+        static_trial=static,
+        marker_map=options.marker_map,
+        hip_method=options.hip_method,
+        subject_height_mm=options.height_mm,
+        subject_mass_kg=options.mass_kg,
+    )
     name = Path(path).stem + SUFFIXES[fmt]
     if fmt == "trc":
         return trc_text(prepared.markers, trial.marker_rate_hz, prepared.gait.axes, name).encode("utf-8"), []
@@ -128,17 +171,21 @@ def _frames_export(paths: list, fmt: str, options: ProcessOptions) -> tuple[byte
         text, warnings = mot_text(trial, prepared.gait, name)
         return text.encode("utf-8"), warnings
     if trial.source_format != "c3d":
-        raise GaitlabError(f"{path} is a {trial.source_format} file: the C3D export adds gaitlab's outputs "
-                           "to the trial's own C3D; export the .c3d")
-    frames, kinds = clinical_frames(trial, prepared, document.clinical, floor_mm(trial, prepared.gait,
-                                                                                 prepared.markers))
+        raise GaitlabError(
+            f"{path} is a {trial.source_format} file: the C3D export adds gaitlab's outputs "
+            "to the trial's own C3D; export the .c3d"
+        )
+    frames, kinds = clinical_frames(
+        trial, prepared, document.clinical, floor_mm(trial, prepared.gait, prepared.markers)
+    )
     with tempfile.TemporaryDirectory(prefix="gaitlab-export-") as folder:
         target = export_c3d(path, frames, kinds, Path(folder) / name)
         return target.read_bytes(), []
 
 
-def figure_bytes(paths: list, fmt: str, options: ProcessOptions, normal: NormativeSet | None = None,
-                 title: str = "") -> bytes:
+def figure_bytes(
+    paths: list, fmt: str, options: ProcessOptions, normal: NormativeSet | None = None, title: str = ""
+) -> bytes:
     """The curves figure of trial files or documents as PNG, SVG or PDF bytes."""
     return documents_figure(clinical_from(paths, options)[1], fmt, normal, title)
 

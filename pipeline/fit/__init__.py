@@ -13,6 +13,7 @@ Table of contents:
 - `engine_resim`, `solution`: re-simulation through the dynamics engine; `resimulate(solution, mass_kg)`.
 - `report`, `cohort`, `plots`: per-fit numbers, Tables 6.1–6.5 across subjects, PNG/SVG figures.
 """
+
 from gaitlab.pipeline.fit.subject_fit import fit_subject
 
 __all__ = ["fit_subject"]

@@ -6,6 +6,7 @@ Eqs 6.10–6.11 via scipy.stats) and the best/worst subject per group (§6.4.3�
 Input: `CohortEntry(fit: FitDocument, height_m, mass_kg)` per subject; the gait-cycle time is
 twice the fitted half cycle (the model is symmetric). Output: a JSON-ready `gaitlab.cohort.v1` dict.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -20,15 +21,26 @@ from gaitlab.pipeline.fit.report import mean_discontinuities
 
 GROUPS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
 CHARACTERISTICS = ("height_m", "mass_kg", "gait_cycle_s")
-THESIS_MEANS = {"table_6_1": {"segment_angle_deg": 2.64, "joint_centre_mm": 17.36, "moment_Nm": 16.09,
-                              "grf_percent_bw": 3.13},
-                "table_6_3": {"segment_angle_deg": 3.27, "joint_centre_mm": 16.57, "moment_Nm": 39.86,
-                              "grf_percent_bw": 5.25}}
+THESIS_MEANS = {
+    "table_6_1": {
+        "segment_angle_deg": 2.64,
+        "joint_centre_mm": 17.36,
+        "moment_Nm": 16.09,
+        "grf_percent_bw": 3.13,
+    },
+    "table_6_3": {
+        "segment_angle_deg": 3.27,
+        "joint_centre_mm": 16.57,
+        "moment_Nm": 39.86,
+        "grf_percent_bw": 5.25,
+    },
+}
 
 
 @dataclass(frozen=True)
 class CohortEntry:
     """One subject of a cohort: its fit and the characteristics Table 6.5 correlates with."""
+
     fit: FitDocument
     height_m: float
     mass_kg: float
@@ -59,12 +71,14 @@ def table_6_3(entries: Sequence[CohortEntry]) -> list[dict]:
 
 def table_6_2(entries: Sequence[CohortEntry]) -> dict:
     """Mean over subjects of every leaf of the `rms` block (same nesting)."""
+
     def merge(trees):
         first = trees[0]
         if isinstance(first, dict):
             return {k: merge([t[k] for t in trees]) for k in first}
         vals = [float(v) for v in trees if v is not None]
         return float(np.mean(vals)) if vals else None
+
     return merge([e.fit.rms for e in entries])
 
 
@@ -82,27 +96,44 @@ def correlation(x: Sequence[float], err: Sequence[float | None]) -> dict:
     xa = np.asarray(x, float)
     ea = np.array([np.nan if v is None else v for v in err], float)
     ok = np.isfinite(xa) & np.isfinite(ea)
-    row: dict = {"n": int(ok.sum()), "pearson_r": None, "pearson_p": None, "spearman_rho": None,
-                 "spearman_p": None}
+    row: dict = {
+        "n": int(ok.sum()),
+        "pearson_r": None,
+        "pearson_p": None,
+        "spearman_rho": None,
+        "spearman_p": None,
+    }
     if ok.sum() < 3 or np.ptp(xa[ok]) == 0 or np.ptp(ea[ok]) == 0:
         return row
     pr, sr = stats.pearsonr(xa[ok], ea[ok]), stats.spearmanr(xa[ok], ea[ok])
-    row.update(pearson_r=float(pr[0]), pearson_p=float(pr[1]), spearman_rho=float(sr[0]),
-               spearman_p=float(sr[1]))
+    row.update(
+        pearson_r=float(pr[0]), pearson_p=float(pr[1]), spearman_rho=float(sr[0]), spearman_p=float(sr[1])
+    )
     return row
 
 
 def correlations(entries: Sequence[CohortEntry]) -> list[dict]:
     """Table 6.5: per summary group and characteristic, Pearson r, p and Spearman ρ, p."""
-    return [{"error": g, "characteristic": c,
-             **correlation([e.characteristic(c) for e in entries], [e.error(g) for e in entries])}
-            for g in GROUPS for c in CHARACTERISTICS]
+    return [
+        {
+            "error": g,
+            "characteristic": c,
+            **correlation([e.characteristic(c) for e in entries], [e.error(g) for e in entries]),
+        }
+        for g in GROUPS
+        for c in CHARACTERISTICS
+    ]
 
 
 def scatter(entries: Sequence[CohortEntry]) -> dict:
     """Figures 6.15–6.17's points: per characteristic, per group, [(subject, x, error)]."""
-    return {c: {g: [{"subject_id": e.subject_id, "x": e.characteristic(c), "error": e.error(g)}
-                    for e in entries] for g in GROUPS} for c in CHARACTERISTICS}
+    return {
+        c: {
+            g: [{"subject_id": e.subject_id, "x": e.characteristic(c), "error": e.error(g)} for e in entries]
+            for g in GROUPS
+        }
+        for c in CHARACTERISTICS
+    }
 
 
 def best_and_worst(entries: Sequence[CohortEntry]) -> dict:
@@ -117,8 +148,16 @@ def cohort_report(entries: Sequence[CohortEntry]) -> dict:
     if not entries:
         raise GaitlabError("a cohort report needs at least one subject's fit")
     t61, t63 = table_6_1(entries), table_6_3(entries)
-    return {"schema": "gaitlab.cohort.v1", "n_subjects": len(entries),
-            "table_6_1": t61, "table_6_1_means": means(t61), "table_6_2": table_6_2(entries),
-            "table_6_3": t63, "table_6_3_means": means(t63), "table_6_5": correlations(entries),
-            "figures_6_15_6_17": scatter(entries), "best_worst": best_and_worst(entries),
-            "thesis_means": THESIS_MEANS}
+    return {
+        "schema": "gaitlab.cohort.v1",
+        "n_subjects": len(entries),
+        "table_6_1": t61,
+        "table_6_1_means": means(t61),
+        "table_6_2": table_6_2(entries),
+        "table_6_3": t63,
+        "table_6_3_means": means(t63),
+        "table_6_5": correlations(entries),
+        "figures_6_15_6_17": scatter(entries),
+        "best_worst": best_and_worst(entries),
+        "thesis_means": THESIS_MEANS,
+    }

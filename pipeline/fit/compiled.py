@@ -12,6 +12,7 @@ compile the same library at once: each writes its own temporary file and renames
 Cache folder: `$GAITLAB_CASADI_CACHE`, else `$XDG_CACHE_HOME/gaitlab/casadi` (~/.cache/...), else
 a folder in the system's temporary directory. Compiler: `$CC`, else gcc.
 """
+
 from __future__ import annotations
 
 import functools
@@ -23,6 +24,7 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
+
 from gaitlab.pipeline.errors import GaitlabError
 
 CFLAGS = ("-O1", "-fPIC", "-shared")
@@ -32,13 +34,19 @@ def cache_folder() -> Path:
     """The folder holding the compiled libraries (created if missing)."""
     override = os.environ.get("GAITLAB_CASADI_CACHE")
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "gaitlab" / "casadi"
-    for folder in ([Path(override)] if override else [base, Path(tempfile.gettempdir()) / f"gaitlab-casadi-{os.getuid()}"]):
+    for folder in (
+        [Path(override)]
+        if override
+        else [base, Path(tempfile.gettempdir()) / f"gaitlab-casadi-{os.getuid()}"]
+    ):
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             if override:
-                raise GaitlabError(f"GAITLAB_CASADI_CACHE={override} cannot be created ({error}); point it at "
-                                   "a writable folder") from error
+                raise GaitlabError(
+                    f"GAITLAB_CASADI_CACHE={override} cannot be created ({error}); point it at "
+                    "a writable folder"
+                ) from error
             continue
         if os.access(folder, os.W_OK):
             return folder
@@ -59,15 +67,19 @@ def jacobian_function(fn: ca.Function, n_const: int) -> ca.Function:
             else:
                 blocks.append(ca.SX(out.numel(), x.numel()))
             names.append(f"jac_{fn.name_out(i)}_{fn.name_in(j)}")
-    in_names = [fn.name_in(i) for i in range(fn.n_in())] + [f"out_{fn.name_out(i)}" for i in range(fn.n_out())]
+    in_names = [fn.name_in(i) for i in range(fn.n_in())] + [
+        f"out_{fn.name_out(i)}" for i in range(fn.n_out())
+    ]
     return ca.Function(f"jac_{fn.name()}", ins + dummies, blocks, in_names, names)
 
 
 def _compiler() -> str:
     cc = os.environ.get("CC") or "gcc"
     if shutil.which(cc) is None:
-        raise GaitlabError(f"the fit compiles its equations with a C compiler and {cc!r} is not installed; "
-                           "install gcc (or set CC)")
+        raise GaitlabError(
+            f"the fit compiles its equations with a C compiler and {cc!r} is not installed; "
+            "install gcc (or set CC)"
+        )
     return cc
 
 
@@ -78,7 +90,9 @@ def _build(source: str, target: Path) -> None:
     try:
         with os.fdopen(fd, "w") as handle:
             handle.write(source)
-        done = subprocess.run([cc, *CFLAGS, tmp_c, "-o", tmp_so, "-lm"], capture_output=True, text=True, check=False)
+        done = subprocess.run(
+            [cc, *CFLAGS, tmp_c, "-o", tmp_so, "-lm"], capture_output=True, text=True, check=False
+        )
         if done.returncode != 0:
             raise RuntimeError(f"{cc} failed on the generated fit equations: {done.stderr[-2000:]}")
         os.replace(tmp_so, target)
@@ -99,7 +113,9 @@ def compiled(fn: ca.Function, n_const: int = 1) -> ca.Function:
     gen.add(fn)
     gen.add(jacobian_function(fn, n_const))
     source = gen.dump()
-    key = hashlib.sha256("\n".join([ca.CasadiMeta.version(), " ".join(CFLAGS), source]).encode()).hexdigest()[:20]
+    key = hashlib.sha256("\n".join([ca.CasadiMeta.version(), " ".join(CFLAGS), source]).encode()).hexdigest()[
+        :20
+    ]
     target = cache_folder() / f"{fn.name()}_{key}.so"
     if not target.exists():
         _build(source, target)

@@ -20,10 +20,12 @@ optimisation, single support starting from double support's terminal state.
 Constraints refer to the first and last sub-phases and to names, not to a number of DS sub-phases
 or joints.
 """
+
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import sum_model
 from gaitlab.pipeline.fit.multiple_shooting import (
@@ -36,8 +38,15 @@ from gaitlab.pipeline.fit.multiple_shooting import (
 )
 from gaitlab.pipeline.fit.targets import Targets
 
-MIRROR = {"lead_foot": "trail_foot", "lead_tibia": "trail_tibia", "lead_femur": "trail_femur", "hat": "hat",
-          "trail_femur": "lead_femur", "trail_tibia": "lead_tibia", "trail_foot": "lead_foot"}
+MIRROR = {
+    "lead_foot": "trail_foot",
+    "lead_tibia": "trail_tibia",
+    "lead_femur": "trail_femur",
+    "hat": "hat",
+    "trail_femur": "lead_femur",
+    "trail_tibia": "lead_tibia",
+    "trail_foot": "lead_foot",
+}
 
 
 # Second-difference prior of the Continuous model's moment nodes (N·m): weaker than the Sum model's
@@ -46,14 +55,23 @@ MIRROR = {"lead_foot": "trail_foot", "lead_tibia": "trail_tibia", "lead_femur": 
 PRIOR_SD_NM = 15.0
 
 
-def continuous_stage(t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSettings,
-                     prior_sd_Nm: float | None = PRIOR_SD_NM) -> Stage:
+def continuous_stage(
+    t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSettings, prior_sd_Nm: float | None = PRIOR_SD_NM
+) -> Stage:
     """DS (with the toe rocker when the trial shows one, §5.3.3) then SS as one stage."""
     ds = sum_model.ds_stage(t, seg, hat_m, cfg)
     ss = sum_model.ss_stage(t, seg, hat_m, cfg)
     nodes = np.r_[ds.node_times_s, ss.node_times_s[1:]]
-    return Stage("continuous", ds.subphases + ss.subphases, ds.joint_names, nodes, prior_sd_Nm,
-                 sum_model.steps_per_frame(t, cfg), cfg.ds_magnitude_sd_Nm, cfg.body_weight_N)
+    return Stage(
+        "continuous",
+        ds.subphases + ss.subphases,
+        ds.joint_names,
+        nodes,
+        prior_sd_Nm,
+        sum_model.steps_per_frame(t, cfg),
+        cfg.ds_magnitude_sd_Nm,
+        cfg.body_weight_N,
+    )
 
 
 def _angle_and_rate(sub: SubPhase, xv, name: str, col: int):
@@ -76,9 +94,12 @@ def _mirror_constraints(stage: Stage, xs_vars) -> list:
     for name, mirror in MIRROR.items():
         a = _angle_and_rate(first, xs_vars[0], name, 0)
         b = _angle_and_rate(last, xs_vars[-1], mirror, -1)
-        if a is None or b is None or (name not in first.model.segment_names
-                                      and mirror not in last.model.segment_names):
-            continue   # both held: constants, nothing to optimise
+        if (
+            a is None
+            or b is None
+            or (name not in first.model.segment_names and mirror not in last.model.segment_names)
+        ):
+            continue  # both held: constants, nothing to optimise
         g += [a[0] - b[0], a[1] - b[1]]
     return g
 
@@ -110,12 +131,20 @@ def lead_pivot_grf(stage: Stage, xs_vars, node_accels) -> ca.MX:
     sub = stage.subphases[0]
     g = node_grf(stage, sub, xs_vars[0], node_accels[0], [0])
     rest = 100.0 * sub.model.static_mass_kg * sub.model.params.gravity_m_s2 / stage.body_weight_N
-    return ca.vertcat(g[GRF_ROWS[("grf_percent_bw", "lead", "x")], 0],
-                      g[GRF_ROWS[("grf_percent_bw", "lead", "y")], 0] - rest)
+    return ca.vertcat(
+        g[GRF_ROWS[("grf_percent_bw", "lead", "x")], 0],
+        g[GRF_ROWS[("grf_percent_bw", "lead", "y")], 0] - rest,
+    )
 
 
-MIRROR_JOINT = {"lead_ankle": "trail_ankle", "lead_knee": "trail_knee", "lead_hip": "trail_hip",
-                "trail_hip": "lead_hip", "trail_knee": "lead_knee", "trail_ankle": "lead_ankle"}
+MIRROR_JOINT = {
+    "lead_ankle": "trail_ankle",
+    "lead_knee": "trail_knee",
+    "lead_hip": "trail_hip",
+    "trail_hip": "lead_hip",
+    "trail_knee": "lead_knee",
+    "trail_ankle": "lead_ankle",
+}
 
 
 def mirrored_moment_pairs(stage: Stage) -> list[tuple[int, float, int, float]]:
@@ -126,8 +155,14 @@ def mirrored_moment_pairs(stage: Stage) -> list[tuple[int, float, int, float]]:
     pairs = []
     for name, mirror in MIRROR_JOINT.items():
         if name in first.joint_names and mirror in last.joint_names and mirror in stage.joint_names:
-            pairs.append((stage.joint_names.index(name), first.moment_sign[first.joint_names.index(name)],
-                          stage.joint_names.index(mirror), last.moment_sign[last.joint_names.index(mirror)]))
+            pairs.append(
+                (
+                    stage.joint_names.index(name),
+                    first.moment_sign[first.joint_names.index(name)],
+                    stage.joint_names.index(mirror),
+                    last.moment_sign[last.joint_names.index(mirror)],
+                )
+            )
     return pairs
 
 
@@ -159,13 +194,26 @@ def constraints(stage: Stage, xs_vars, nodes, node_accels):
     return g, lbg, ubg
 
 
-def fit_continuous(t: Targets, seg: dict, hat_m: float, cfg: sum_model.FitSettings,
-                   stage: Stage | None = None, start_scale: float = 0.0, seed: int = 0) -> tuple[Stage, StageResult]:
+def fit_continuous(
+    t: Targets,
+    seg: dict,
+    hat_m: float,
+    cfg: sum_model.FitSettings,
+    stage: Stage | None = None,
+    start_scale: float = 0.0,
+    seed: int = 0,
+) -> tuple[Stage, StageResult]:
     """One solve from the trial's kinematics (`start_scale` > 0: a seeded perturbed start, as
     `sum_model.fit_stage`; `gaitlab bench fit` uses them for its quality yardstick)."""
     stage = stage or continuous_stage(t, seg, hat_m, cfg)
     x0 = sum_model.perturbed(sum_model.initial_states(stage, t), start_scale, seed)
     nodes0 = sum_model.initial_nodes(stage, t)
-    res = solve_stage(stage, sum_model.tracked_targets(stage, t, cfg.groups), x0, nodes0,
-                      max_iter=max(cfg.max_iter, 200), extra=constraints)
+    res = solve_stage(
+        stage,
+        sum_model.tracked_targets(stage, t, cfg.groups),
+        x0,
+        nodes0,
+        max_iter=max(cfg.max_iter, 200),
+        extra=constraints,
+    )
     return stage, res

@@ -14,6 +14,7 @@ Layout per sub-phase with N intervals and s RK4 steps per interval: node acceler
 (RK4 stage 1 of the first step of each interval, and the GRF at the nodes) and stage accelerations
 (n_a, N·(4s − 1)), blocks of N columns in (step, stage) order, stage 1 of step 0 excluded.
 """
+
 from __future__ import annotations
 
 import functools
@@ -22,10 +23,11 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+
 from gaitlab.pipeline.fit import compiled as cc
 from gaitlab.pipeline.fit import symbolic_chain as sc
 
-RK4_STAGES = ((0.0, 0), (0.5, 1), (0.5, 1), (1.0, 2))   # (fraction of h from the step start, moment instant)
+RK4_STAGES = ((0.0, 0), (0.5, 1), (0.5, 1), (1.0, 2))  # (fraction of h from the step start, moment instant)
 
 
 def param_vector(p: sc.ChainParams) -> np.ndarray:
@@ -50,8 +52,10 @@ def linear_system(p: sc.ChainParams, closed: bool, th, om, chain_m):
         rows = [rows[k] + [-f[0][k], -f[1][k]] for k in range(n)]
         rows += [list(f[0]) + [0.0, 0.0], list(f[1]) + [0.0, 0.0]]
         us = [(-ca.sin(t), ca.cos(t)) for t in th]
-        rhs += [sum(p.l_m[j] * us[j][0] * om[j] ** 2 for j in range(n)),
-                sum(p.l_m[j] * us[j][1] * om[j] ** 2 for j in range(n))]
+        rhs += [
+            sum(p.l_m[j] * us[j][0] * om[j] ** 2 for j in range(n)),
+            sum(p.l_m[j] * us[j][1] * om[j] ** 2 for j in range(n)),
+        ]
     return ca.vertcat(*[ca.horzcat(*r) for r in rows]), ca.vertcat(*rhs)
 
 
@@ -62,8 +66,13 @@ def n_accel(n: int, closed: bool) -> int:
 def _symbols(n: int, closed: bool, n_moments: int, gravity_m_s2: float):
     x, m, p = ca.SX.sym("x", 2 * n), ca.SX.sym("m", n_moments), ca.SX.sym("p", 5 * n)
     params = symbolic_params(p, n, gravity_m_s2)
-    a_mat, rhs = linear_system(params, closed, [x[i] for i in range(n)], [x[n + i] for i in range(n)],
-                               [m[i] for i in range(n_moments)])
+    a_mat, rhs = linear_system(
+        params,
+        closed,
+        [x[i] for i in range(n)],
+        [x[n + i] for i in range(n)],
+        [m[i] for i in range(n_moments)],
+    )
     return x, m, p, params, a_mat, rhs
 
 
@@ -72,8 +81,13 @@ def residual(n: int, closed: bool, n_moments: int, gravity_m_s2: float) -> ca.Fu
     """Compiled r(x, a, m, p) = A(θ) a − rhs(θ, ω, m): zero when a = [α; λ] are the chain's."""
     x, m, p, _, a_mat, rhs = _symbols(n, closed, n_moments, gravity_m_s2)
     a = ca.SX.sym("a", n_accel(n, closed))
-    fn = ca.Function(f"lift_r{n}{'c' if closed else 'o'}{n_moments}", [x, a, m, p], [ca.mtimes(a_mat, a) - rhs],
-                     ["x", "a", "m", "p"], ["r"])
+    fn = ca.Function(
+        f"lift_r{n}{'c' if closed else 'o'}{n_moments}",
+        [x, a, m, p],
+        [ca.mtimes(a_mat, a) - rhs],
+        ["x", "a", "m", "p"],
+        ["r"],
+    )
     return cc.compiled(fn, n_const=1)
 
 
@@ -99,8 +113,10 @@ def ground_force(n: int, closed: bool, gravity_m_s2: float) -> ca.Function:
     lam = (a[n], a[n + 1]) if closed else (0.0, 0.0)
     scale = c[5 * n + 1]
     out = ca.vertcat((fx - lam[0]) * scale, (fy - lam[1]) * scale, lam[0] * scale, lam[1] * scale)
-    return cc.compiled(ca.Function(f"lift_grf{n}{'c' if closed else 'o'}", [x, a, c], [out], ["x", "a", "c"], ["f"]),
-                       n_const=1)
+    return cc.compiled(
+        ca.Function(f"lift_grf{n}{'c' if closed else 'o'}", [x, a, c], [out], ["x", "a", "c"], ["f"]),
+        n_const=1,
+    )
 
 
 StageAccel = Callable[[int, int, Any, Any], Any]

@@ -4,11 +4,13 @@ MATLAB's `spline` (not-a-knot end conditions, De Boor 1978) is linear in the nod
 moment at any set of instants is a fixed matrix times the nodes: M(t) = B(t) · nodes. The fit
 builds B once per time grid; the optimiser then sees moments as linear functions of its nodes.
 """
+
 from __future__ import annotations
 
 import numpy as np
-from gaitlab.pipeline.errors import GaitlabError
 from scipy.interpolate import CubicSpline
+
+from gaitlab.pipeline.errors import GaitlabError
 
 
 def node_times(start_s: float, end_s: float, n_nodes: int) -> np.ndarray:
@@ -49,7 +51,7 @@ def local_basis(nodes_s: np.ndarray, time_s: np.ndarray) -> tuple[np.ndarray, np
     rows = np.arange(len(t))
     ly, lc = np.zeros((len(t), len(t_n))), np.zeros((len(t), len(t_n)))
     ly[rows, i], ly[rows, i + 1] = a, b
-    lc[rows, i], lc[rows, i + 1] = (a ** 3 - a) * h ** 2 / 6.0, (b ** 3 - b) * h ** 2 / 6.0
+    lc[rows, i], lc[rows, i + 1] = (a**3 - a) * h**2 / 6.0, (b**3 - b) * h**2 / 6.0
     return ly, lc
 
 
@@ -61,10 +63,10 @@ def continuity_rows(nodes_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n, h = len(t_n), np.diff(t_n)
     ty, tc = np.zeros((n, n)), np.zeros((n, n))
     for k in range(1, n - 1):
-        tc[k - 1, k - 1:k + 2] = h[k - 1], 2.0 * (h[k - 1] + h[k]), h[k]
-        ty[k - 1, k - 1:k + 2] = -6.0 / h[k - 1], 6.0 / h[k - 1] + 6.0 / h[k], -6.0 / h[k]
+        tc[k - 1, k - 1 : k + 2] = h[k - 1], 2.0 * (h[k - 1] + h[k]), h[k]
+        ty[k - 1, k - 1 : k + 2] = -6.0 / h[k - 1], 6.0 / h[k - 1] + 6.0 / h[k], -6.0 / h[k]
     tc[n - 2, 0:3] = -1.0 / h[0], 1.0 / h[0] + 1.0 / h[1], -1.0 / h[1]
-    tc[n - 1, n - 3:n] = -1.0 / h[n - 3], 1.0 / h[n - 3] + 1.0 / h[n - 2], -1.0 / h[n - 2]
+    tc[n - 1, n - 3 : n] = -1.0 / h[n - 3], 1.0 / h[n - 3] + 1.0 / h[n - 2], -1.0 / h[n - 2]
     return ty, tc
 
 

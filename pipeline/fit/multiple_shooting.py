@@ -12,6 +12,7 @@ the moment nodes' second differences (README "Known properties": moments are not
 without it). States are initialised from the trial's kinematics, so the strongly unstable chain
 never has to be shot across a whole phase.
 """
+
 from __future__ import annotations
 
 import time
@@ -19,21 +20,22 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import lifted, moment_basis
 from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.phase_models import PhaseModel
 
-MAX_CPU_S = 120.0   # IPOPT stops (and says so) rather than hang on a pathological trial
+MAX_CPU_S = 120.0  # IPOPT stops (and says so) rather than hang on a pathological trial
 
 
 @dataclass(frozen=True)
 class SubPhase:
     model: PhaseModel
-    time_s: np.ndarray                 # (N+1,) shooting-node instants
-    pivot_m: tuple[float, float]       # p_1 on the floor
-    closure_m: tuple[float, float] | None = None   # held far end (closed chains)
-    fixed_points_m: dict = field(default_factory=dict)   # contract point -> (x, y) m, not in the chain
+    time_s: np.ndarray  # (N+1,) shooting-node instants
+    pivot_m: tuple[float, float]  # p_1 on the floor
+    closure_m: tuple[float, float] | None = None  # held far end (closed chains)
+    fixed_points_m: dict = field(default_factory=dict)  # contract point -> (x, y) m, not in the chain
     fixed_angles_rad: dict = field(default_factory=dict)  # contract segment -> φ (rad), not in the chain
 
 
@@ -41,27 +43,27 @@ class SubPhase:
 class Stage:
     name: str
     subphases: tuple[SubPhase, ...]
-    joint_names: tuple[str, ...]       # (n_joints,) moment channels, chain convention
-    node_times_s: np.ndarray           # (n_nodes,)
-    prior_sd_Nm: float | None = 5.0    # second-difference prior; None = no prior
-    n_sub: int = 2                     # RK4 steps per shooting interval
+    joint_names: tuple[str, ...]  # (n_joints,) moment channels, chain convention
+    node_times_s: np.ndarray  # (n_nodes,)
+    prior_sd_Nm: float | None = 5.0  # second-difference prior; None = no prior
+    n_sub: int = 2  # RK4 steps per shooting interval
     magnitude_sd_Nm: float | None = None  # ridge on node values (closed chains: moments that only
-                                          # load the loop are otherwise free)
-    body_weight_N: float | None = None    # needed to track GRF in % body weight
+    # load the loop are otherwise free)
+    body_weight_N: float | None = None  # needed to track GRF in % body weight
     reference_nodes_Nm: np.ndarray | None = None  # (n_nodes, n_joints) centre of the magnitude ridge
-                                                  # (None: 0); the normal-data ladder pulls to Winter's
+    # (None: 0); the normal-data ladder pulls to Winter's
 
 
 @dataclass(frozen=True)
 class StageResult:
-    states: tuple[np.ndarray, ...]     # per sub-phase (N+1, 2n): θ then ω (rad, rad/s)
-    nodes_Nm: np.ndarray               # (n_nodes, n_joints) chain convention
+    states: tuple[np.ndarray, ...]  # per sub-phase (N+1, 2n): θ then ω (rad, rad/s)
+    nodes_Nm: np.ndarray  # (n_nodes, n_joints) chain convention
     objective: float
     iterations: int
     success: bool
     message: str
     wall_s: float
-    terms: dict = field(default_factory=dict)   # channel key -> mean squared normalised error
+    terms: dict = field(default_factory=dict)  # channel key -> mean squared normalised error
 
 
 def point_expressions(sub: SubPhase, theta, bk: sc.Backend) -> dict[str, tuple]:
@@ -80,8 +82,10 @@ def point_expressions(sub: SubPhase, theta, bk: sc.Backend) -> dict[str, tuple]:
 
 def angle_expressions(sub: SubPhase, theta) -> dict[str, object]:
     """Contract segment angles (rad) of a sub-phase: φ = θ + offset; held segments constant."""
-    out = {name: theta[i] + off for i, (name, off) in
-           enumerate(zip(sub.model.segment_names, sub.model.angle_offset_rad))}
+    out = {
+        name: theta[i] + off
+        for i, (name, off) in enumerate(zip(sub.model.segment_names, sub.model.angle_offset_rad))
+    }
     out.update(sub.fixed_angles_rad)
     return out
 
@@ -135,15 +139,22 @@ def grf_function(sub: SubPhase, joint_names, body_weight_N: float) -> ca.Functio
     fx, fy = sc.total_ground_force(sub.model.params, th, om, alpha, sc.CASADI, sub.model.static_mass_kg)
     lam = (sol_sym[n], sol_sym[n + 1]) if sub.model.closed else (0.0, 0.0)
     scale = 100.0 / body_weight_N
-    force = ca.Function("force", [xs, sol_sym], [ca.vertcat((fx - lam[0]) * scale, (fy - lam[1]) * scale,
-                                                            lam[0] * scale, lam[1] * scale)])
+    force = ca.Function(
+        "force",
+        [xs, sol_sym],
+        [ca.vertcat((fx - lam[0]) * scale, (fy - lam[1]) * scale, lam[0] * scale, lam[1] * scale)],
+    )
     x, m = ca.MX.sym("x", 2 * n), ca.MX.sym("m", nj)
     a_mx, rhs_mx = system(x, m)
     return ca.Function("grf", [x, m], [force(x, ca.solve(a_mx, rhs_mx, "qr"))])
 
 
-GRF_ROWS = {("grf_percent_bw", "lead", "x"): 0, ("grf_percent_bw", "lead", "y"): 1,
-            ("grf_percent_bw", "trail", "x"): 2, ("grf_percent_bw", "trail", "y"): 3}
+GRF_ROWS = {
+    ("grf_percent_bw", "lead", "x"): 0,
+    ("grf_percent_bw", "lead", "y"): 1,
+    ("grf_percent_bw", "trail", "x"): 2,
+    ("grf_percent_bw", "trail", "y"): 3,
+}
 
 
 def rk4_interval_function(sub: SubPhase, joint_names, n_sub: int) -> ca.Function:
@@ -181,7 +192,7 @@ def _target_rows(keys, targets, offset, nk):
     mean, weight, counts = np.zeros((len(keys), nk)), np.zeros((len(keys), nk)), []
     for r, key in enumerate(keys):
         mu, sd = targets[key]
-        mu, sd = np.asarray(mu[offset:offset + nk], float), np.asarray(sd[offset:offset + nk], float)
+        mu, sd = np.asarray(mu[offset : offset + nk], float), np.asarray(sd[offset : offset + nk], float)
         ok = np.isfinite(mu) & np.isfinite(sd) & (sd > 0)
         mean[r, ok], weight[r, ok] = mu[ok], 1.0 / sd[ok]
         counts.append(int(ok.sum()))
@@ -220,7 +231,7 @@ def _tracking_residuals(stage: Stage, xs_vars, node_accels, targets: dict) -> di
     parts: dict = {k: [] for k in keys}
     counts, offset = dict.fromkeys(keys, 0), 0
     for j, (sub, xv, av) in enumerate(zip(stage.subphases, xs_vars, node_accels)):
-        first = 0 if j == 0 else 1   # a sub-phase's first node is the previous one's last
+        first = 0 if j == 0 else 1  # a sub-phase's first node is the previous one's last
         nk = len(sub.time_s) - first
         avail = _available(sub)
         kin_keys = [k for k in keys if k in avail]
@@ -291,7 +302,9 @@ def spline_conditions(stage: Stage, nodes, kappa):
     ty, tc = moment_basis.continuity_rows(stage.node_times_s)
     tc = tc / curvature_scale(stage)
     scale = 1.0 / np.max(np.abs(np.c_[ty, tc]), axis=1, keepdims=True)
-    return ca.vec(ca.mtimes(ca.sparsify(ca.DM(ty * scale)), nodes) + ca.mtimes(ca.sparsify(ca.DM(tc * scale)), kappa))
+    return ca.vec(
+        ca.mtimes(ca.sparsify(ca.DM(ty * scale)), nodes) + ca.mtimes(ca.sparsify(ca.DM(tc * scale)), kappa)
+    )
 
 
 def initial_curvature(stage: Stage, nodes: np.ndarray) -> np.ndarray:
@@ -305,7 +318,10 @@ def _moment_columns(stage: Stage, sub: SubPhase, nodes, curv) -> tuple[list, obj
     n_int, two_s = len(sub.time_s) - 1, 2 * stage.n_sub
     sel = ca.sparsify(ca.DM(moment_selection(sub, stage.joint_names)))
     chain = ca.mtimes(sel, spline_moments(stage, nodes, curv, moment_instants(stage, sub)))
-    steps = [[chain[:, [k * two_s + 2 * s + j for k in range(n_int)]] for j in range(3)] for s in range(stage.n_sub)]
+    steps = [
+        [chain[:, [k * two_s + 2 * s + j for k in range(n_int)]] for j in range(3)]
+        for s in range(stage.n_sub)
+    ]
     return steps, chain[:, [k * two_s for k in range(n_int + 1)]]
 
 
@@ -334,9 +350,10 @@ def _shooting(stage: Stage, sub: SubPhase, xv, lift: tuple, nodes, curv) -> list
         if (s, q) == (0, 0):
             return node_a[:, :-1]
         blk = lifted.stage_block(s, q)
-        a = stage_a[:, blk * n_int:(blk + 1) * n_int]
+        a = stage_a[:, blk * n_int : (blk + 1) * n_int]
         out.append(ca.vec(r.map(n_int)(state, a, m, p)))
         return a
+
     ends = lifted.rk4_sweep(n, stage.n_sub, xv[:, :-1], np.diff(sub.time_s) / stage.n_sub, steps, accel)
     return [ca.vec(ends - xv[:, 1:]), *out]
 
@@ -359,6 +376,7 @@ def initial_lift(stage: Stage, sub: SubPhase, x_init: np.ndarray, nodes_init: np
             return node_a[:, :-1]
         blocks[lifted.stage_block(s, q)] = a = acc.map(n_int)(state, m, p)
         return a
+
     lifted.rk4_sweep(n, stage.n_sub, xv[:, :-1], np.diff(sub.time_s) / stage.n_sub, steps, accel)
     stage_a = ca.horzcat(*[blocks[b] for b in range(4 * stage.n_sub - 1)])
     return [np.asarray(v, float) for v in (node_a, stage_a)]
@@ -373,15 +391,19 @@ def _links(stage: Stage, xs_vars) -> list:
         for i, name in enumerate(b.model.segment_names):
             if name in a.model.segment_names:
                 ia = a.model.segment_names.index(name)
-                g += [xs_vars[j + 1][i, 0] - xs_vars[j][ia, -1],
-                      xs_vars[j + 1][nb + i, 0] - xs_vars[j][na + ia, -1]]
+                g += [
+                    xs_vars[j + 1][i, 0] - xs_vars[j][ia, -1],
+                    xs_vars[j + 1][nb + i, 0] - xs_vars[j][na + ia, -1],
+                ]
             else:
                 held = a.fixed_angles_rad[name] - b.model.angle_offset_rad[i]
                 g += [xs_vars[j + 1][i, 0] - held, xs_vars[j + 1][nb + i, 0]]
-        for i, name in enumerate(a.model.segment_names):   # a link coming to rest (foot flat)
+        for i, name in enumerate(a.model.segment_names):  # a link coming to rest (foot flat)
             if name not in b.model.segment_names and name in b.fixed_angles_rad:
-                g += [xs_vars[j][i, -1] + a.model.angle_offset_rad[i] - b.fixed_angles_rad[name],
-                      xs_vars[j][na + i, -1]]
+                g += [
+                    xs_vars[j][i, -1] + a.model.angle_offset_rad[i] - b.fixed_angles_rad[name],
+                    xs_vars[j][na + i, -1],
+                ]
     return g
 
 
@@ -390,7 +412,7 @@ def _closures(stage: Stage, xs_vars) -> list:
     g = []
     for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars)):
         if not sub.model.closed or (j > 0 and stage.subphases[j - 1].model.closed):
-            continue   # a closed chain continuing a closed one is closed already (no redundant rows)
+            continue  # a closed chain continuing a closed one is closed already (no redundant rows)
         n = sub.model.n
         th = [xv[i, 0] for i in range(n)]
         end = sc.joint_positions(sub.model.params, th, sub.pivot_m, sc.CASADI)[-1]
@@ -406,8 +428,12 @@ def _closures(stage: Stage, xs_vars) -> list:
 # spent 80 more polishing the dual infeasibility to 1e-9. Measured on the three real trials' fits
 # (13 Dec 2026): objective within 5e-7 relative of the strict solve, moment nodes within 0.003 N·m,
 # angles within 0.003°, 25–40 % fewer iterations.
-ACCEPTABLE = {"acceptable_tol": 1e-3, "acceptable_constr_viol_tol": 1e-8, "acceptable_obj_change_tol": 1e-9,
-              "acceptable_iter": 5}
+ACCEPTABLE = {
+    "acceptable_tol": 1e-3,
+    "acceptable_constr_viol_tol": 1e-8,
+    "acceptable_obj_change_tol": 1e-9,
+    "acceptable_iter": 5,
+}
 # MUMPS's pivot tolerance: with the lifted accelerations (`lifted`) the default 1e-6 let MUMPS pick
 # pivots small enough to misreport the KKT matrix's inertia, and IPOPT then regularised steps that
 # needed none (the noise-free recovery stalled at 0.004 after 400 iterations; with 1e-4: 4).
@@ -420,8 +446,12 @@ def _residual(stage: Stage, terms: dict, nodes):
     if stage.prior_sd_Nm:
         residual = ca.vertcat(residual, prior_residuals(nodes, stage.prior_sd_Nm))
     if stage.magnitude_sd_Nm:
-        centre = 0.0 if stage.reference_nodes_Nm is None else ca.DM(np.asarray(stage.reference_nodes_Nm, float))
-        residual = ca.vertcat(residual, ca.vec(nodes - centre) / (stage.magnitude_sd_Nm * np.sqrt(nodes.numel())))
+        centre = (
+            0.0 if stage.reference_nodes_Nm is None else ca.DM(np.asarray(stage.reference_nodes_Nm, float))
+        )
+        residual = ca.vertcat(
+            residual, ca.vec(nodes - centre) / (stage.magnitude_sd_Nm * np.sqrt(nodes.numel()))
+        )
     return residual
 
 
@@ -430,14 +460,22 @@ def _start(stage: Stage, x_init: list[np.ndarray], nodes_init: np.ndarray) -> np
     sub-phase's accelerations."""
     nodes = np.asarray(nodes_init, float)
     parts = [np.asarray(x, float).T.ravel(order="F") for x in x_init] + [
-        nodes.ravel(order="F"), initial_curvature(stage, nodes).ravel(order="F")]
+        nodes.ravel(order="F"),
+        initial_curvature(stage, nodes).ravel(order="F"),
+    ]
     for sub, x in zip(stage.subphases, x_init):
         parts += [a.ravel(order="F") for a in initial_lift(stage, sub, x, nodes_init)]
     return np.concatenate(parts)
 
 
-def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_init: np.ndarray,
-                max_iter: int = 100, extra=None) -> StageResult:
+def solve_stage(
+    stage: Stage,
+    targets: dict,
+    x_init: list[np.ndarray],
+    nodes_init: np.ndarray,
+    max_iter: int = 100,
+    extra=None,
+) -> StageResult:
     """Fit one stage. targets: channel key -> (mean (n_tracked,), sd (n_tracked,)).
 
     x_init: per sub-phase (N+1, 2n); nodes_init: (n_nodes, n_joints). Deterministic.
@@ -448,12 +486,24 @@ def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_ini
     xs_vars = [ca.MX.sym(f"x{j}", 2 * s.model.n, len(s.time_s)) for j, s in enumerate(stage.subphases)]
     nodes = ca.MX.sym("nodes", len(stage.node_times_s), len(stage.joint_names))
     curv = ca.MX.sym("curv", *nodes.shape)
-    lifts = [tuple(ca.MX.sym(f"{k}{j}", *shape) for k, shape in zip("ab", lifted_sizes(stage, sub)))
-             for j, sub in enumerate(stage.subphases)]
-    w = ca.vertcat(*[ca.vec(x) for x in xs_vars], ca.vec(nodes), ca.vec(curv),
-                   *[ca.vec(v) for lift in lifts for v in lift])
-    eq = [g for sub, xv, lift in zip(stage.subphases, xs_vars, lifts) for g in _shooting(stage, sub, xv, lift, nodes, curv)]
-    g = ca.vertcat(spline_conditions(stage, nodes, curv), *eq, *_links(stage, xs_vars), *_closures(stage, xs_vars))
+    lifts = [
+        tuple(ca.MX.sym(f"{k}{j}", *shape) for k, shape in zip("ab", lifted_sizes(stage, sub)))
+        for j, sub in enumerate(stage.subphases)
+    ]
+    w = ca.vertcat(
+        *[ca.vec(x) for x in xs_vars],
+        ca.vec(nodes),
+        ca.vec(curv),
+        *[ca.vec(v) for lift in lifts for v in lift],
+    )
+    eq = [
+        g
+        for sub, xv, lift in zip(stage.subphases, xs_vars, lifts)
+        for g in _shooting(stage, sub, xv, lift, nodes, curv)
+    ]
+    g = ca.vertcat(
+        spline_conditions(stage, nodes, curv), *eq, *_links(stage, xs_vars), *_closures(stage, xs_vars)
+    )
     lbg, ubg = [0.0] * g.shape[0], [0.0] * g.shape[0]
     node_accels = [lift[0] for lift in lifts]
     if extra is not None:
@@ -464,27 +514,52 @@ def solve_stage(stage: Stage, targets: dict, x_init: list[np.ndarray], nodes_ini
     if not terms:
         raise GaitlabError(f"stage {stage.name}: no experimental channel to fit (all targets missing)")
     residual = _residual(stage, terms, nodes)
-    solver = ca.nlpsol("fit", "ipopt", {"x": w, "f": ca.sumsqr(residual), "g": g}, {
-        "print_time": False, "hess_lag": _gauss_newton_hessian(w, residual, g.shape[0]),
-        "ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-9, "sb": "yes", "max_cpu_time": MAX_CPU_S,
-                  **ACCEPTABLE, **LINEAR_SOLVER}})
+    solver = ca.nlpsol(
+        "fit",
+        "ipopt",
+        {"x": w, "f": ca.sumsqr(residual), "g": g},
+        {
+            "print_time": False,
+            "hess_lag": _gauss_newton_hessian(w, residual, g.shape[0]),
+            "ipopt": {
+                "print_level": 0,
+                "max_iter": max_iter,
+                "tol": 1e-9,
+                "sb": "yes",
+                "max_cpu_time": MAX_CPU_S,
+                **ACCEPTABLE,
+                **LINEAR_SOLVER,
+            },
+        },
+    )
     sol = solver(x0=_start(stage, x_init, nodes_init), lbg=lbg, ubg=ubg)
     stats = solver.stats()
     wv = np.asarray(sol["x"], float).ravel()
     states, pos = [], 0
     for s in stage.subphases:
         size = 2 * s.model.n * len(s.time_s)
-        states.append(wv[pos:pos + size].reshape(len(s.time_s), 2 * s.model.n))
+        states.append(wv[pos : pos + size].reshape(len(s.time_s), 2 * s.model.n))
         pos += size
-    node_vals = wv[pos:pos + nodes.numel()].reshape(len(stage.joint_names), len(stage.node_times_s)).T
+    node_vals = wv[pos : pos + nodes.numel()].reshape(len(stage.joint_names), len(stage.node_times_s)).T
     obj = float(sol["f"])
     if not np.isfinite(obj) or not np.isfinite(wv).all():
-        raise GaitlabError(f"the {stage.name} fit diverged (non-finite states); check the trial's "
-                           "joint centres and anthropometrics")
-    tv = np.asarray(ca.Function("terms", [w], [ca.vertcat(*[ca.sumsqr(t) for t in terms.values()])])(wv), float)
-    return StageResult(tuple(states), node_vals, obj, int(stats.get("iter_count", -1)),
-                       bool(stats.get("success", False)), str(stats.get("return_status", "")),
-                       time.perf_counter() - t0, dict(zip(terms.keys(), tv.ravel().tolist())))
+        raise GaitlabError(
+            f"the {stage.name} fit diverged (non-finite states); check the trial's "
+            "joint centres and anthropometrics"
+        )
+    tv = np.asarray(
+        ca.Function("terms", [w], [ca.vertcat(*[ca.sumsqr(t) for t in terms.values()])])(wv), float
+    )
+    return StageResult(
+        tuple(states),
+        node_vals,
+        obj,
+        int(stats.get("iter_count", -1)),
+        bool(stats.get("success", False)),
+        str(stats.get("return_status", "")),
+        time.perf_counter() - t0,
+        dict(zip(terms.keys(), tv.ravel().tolist())),
+    )
 
 
 def _gauss_newton_hessian(w, residual, n_g: int) -> ca.Function:
@@ -496,5 +571,6 @@ def _gauss_newton_hessian(w, residual, n_g: int) -> ca.Function:
     jac = ca.jacobian(residual, w)
     lam_f, lam_g, p = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g), ca.MX.sym("p", 0)
     hess = ca.triu(2 * lam_f * ca.mtimes(jac.T, jac))
-    return ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [hess],
-                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    return ca.Function(
+        "nlp_hess_l", [w, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
+    )

@@ -27,6 +27,7 @@ centres of pressure, which are not fitted, would tell it apart). The trailing-me
 Joint moments are named by contract joint (`lead_ankle`, `lead_knee`, `lead_hip`, `trail_hip`,
 `trail_knee`, `trail_ankle`, `trail_met`); `None` marks a free (unactuated) pivot.
 """
+
 from __future__ import annotations
 
 import math
@@ -45,16 +46,16 @@ SWING_OFFSET = -math.pi
 class PhaseModel:
     name: str
     params: ChainParams
-    segment_names: tuple[str, ...]                 # (n,) contract segment per chain link
-    angle_offset_rad: tuple[float, ...]            # (n,) φ = θ + offset
-    point_names: tuple[str | None, ...]            # (n+1,) contract joint centre at p_1 … p_{n+1}
-    joint_names: tuple[str | None, ...]            # (n,) or (n+1,) moment at joint i (None = free)
-    moment_sign: tuple[float, ...]                 # same length: reported = sign · chain moment
-    closed: bool                                   # far end held on the floor (Lagrange multipliers)
-    hat_index: int                                 # chain index whose CM is the HAT centre of mass
-    fixed_segments: tuple[str, ...] = ()           # contract segments resting still on the floor
-    static_mass_kg: float = 0.0                    # their mass (carried straight to the floor)
-    attached_points: tuple = ()                    # (name, link, along_m, normal_m): point rigid on a link
+    segment_names: tuple[str, ...]  # (n,) contract segment per chain link
+    angle_offset_rad: tuple[float, ...]  # (n,) φ = θ + offset
+    point_names: tuple[str | None, ...]  # (n+1,) contract joint centre at p_1 … p_{n+1}
+    joint_names: tuple[str | None, ...]  # (n,) or (n+1,) moment at joint i (None = free)
+    moment_sign: tuple[float, ...]  # same length: reported = sign · chain moment
+    closed: bool  # far end held on the floor (Lagrange multipliers)
+    hat_index: int  # chain index whose CM is the HAT centre of mass
+    fixed_segments: tuple[str, ...] = ()  # contract segments resting still on the floor
+    static_mass_kg: float = 0.0  # their mass (carried straight to the floor)
+    attached_points: tuple = ()  # (name, link, along_m, normal_m): point rigid on a link
 
     @property
     def n(self) -> int:
@@ -77,9 +78,14 @@ def hat_link(hat: Segment, hip_to_cm_m: float) -> Segment:
 
 
 def _params(segments: list[Segment], gravity_m_s2: float) -> ChainParams:
-    return ChainParams(tuple(s.m_kg for s in segments), tuple(s.d_m for s in segments),
-                       tuple(s.e_m for s in segments), tuple(s.l_m for s in segments),
-                       tuple(s.I_kgm2 for s in segments), gravity_m_s2)
+    return ChainParams(
+        tuple(s.m_kg for s in segments),
+        tuple(s.d_m for s in segments),
+        tuple(s.e_m for s in segments),
+        tuple(s.l_m for s in segments),
+        tuple(s.I_kgm2 for s in segments),
+        gravity_m_s2,
+    )
 
 
 # a joint moment is reported as the moment on the anatomically distal segment, anticlockwise
@@ -94,21 +100,30 @@ def _ankle_up_links(seg: dict[str, Segment], hip_to_hat_cm_m: float) -> list[Seg
     `trail_femur`, `trail_tibia`, `trail_foot` where given (a subject whose legs differ), else the
     same segments as the lead leg's."""
     trail = {k: seg.get(f"trail_{k}", seg[k]) for k in ("femur", "tibia", "foot")}
-    return [seg["tibia"], seg["femur"], hat_link(seg["hat"], hip_to_hat_cm_m),
-            reversed_segment(trail["femur"]), reversed_segment(trail["tibia"]), reversed_segment(trail["foot"])]
+    return [
+        seg["tibia"],
+        seg["femur"],
+        hat_link(seg["hat"], hip_to_hat_cm_m),
+        reversed_segment(trail["femur"]),
+        reversed_segment(trail["tibia"]),
+        reversed_segment(trail["foot"]),
+    ]
 
 
 def model5_heel_rise(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
     """Model 5 (Table 4.3): lead foot, tibia, femur, HAT, trail femur, tibia, foot; pivot lead MET."""
     links = [seg["foot"], *_ankle_up_links(seg, hip_to_hat_cm_m)]
     return PhaseModel(
-        "ss_heel_rise", _params(links, g),
+        "ss_heel_rise",
+        _params(links, g),
         ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
         (0.0, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_met", "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
         (None, "lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
         (0.0, _STANCE, _STANCE, _STANCE, _SWING, _SWING, _SWING),
-        closed=False, hat_index=3)
+        closed=False,
+        hat_index=3,
+    )
 
 
 _LEAD_ANKLE_UP_JOINTS = ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle")
@@ -118,17 +133,24 @@ _MET = ("trail_met",)
 _MET_SIGN = (_SWING,)
 
 
-def _lead_foot_flat(name: str, seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float, *,
-                    closed: bool) -> PhaseModel:
+def _lead_foot_flat(
+    name: str, seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float, *, closed: bool
+) -> PhaseModel:
     """The lead foot flat on the floor, the chain pivoting at the lead ankle; `closed`: the far
     end (trailing MET) is held on the floor too (a free pivot, see the module docstring)."""
     return PhaseModel(
-        name, _params(_ankle_up_links(seg, hip_to_hat_cm_m), g),
+        name,
+        _params(_ankle_up_links(seg, hip_to_hat_cm_m), g),
         ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
         (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
-        _LEAD_ANKLE_UP_JOINTS, _LEAD_ANKLE_UP_SIGNS,
-        closed=closed, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
+        _LEAD_ANKLE_UP_JOINTS,
+        _LEAD_ANKLE_UP_SIGNS,
+        closed=closed,
+        hat_index=2,
+        fixed_segments=("lead_foot",),
+        static_mass_kg=seg["foot"].m_kg,
+    )
 
 
 def model5_foot_flat(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
@@ -145,15 +167,20 @@ def rocker_foot(foot: Segment, along_m: float, normal_m: float) -> tuple[Segment
     their places relative to the ankle (thesis: "to keep the mass in the same position").
     Returns (segment, angle offset φ − θ = −δ, attached MET point)."""
     length, delta = float(np.hypot(along_m, normal_m)), float(np.arctan2(normal_m, along_m))
-    back = foot.l_m - foot.d_m                      # ankle → CM distance along the foot
+    back = foot.l_m - foot.d_m  # ankle → CM distance along the foot
     seg = Segment("foot", foot.m_kg, length - back * np.cos(delta), back * np.sin(delta), length, foot.I_kgm2)
     met = ("lead_met", 0, length - foot.l_m * np.cos(delta), foot.l_m * np.sin(delta))
     return seg, -delta, met
 
 
-def double_support_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, rocker_along_m: float,
-                          rocker_normal_m: float, toe_length_m: float | None = None,
-                          g: float = 9.81) -> PhaseModel:
+def double_support_rocker(
+    seg: dict[str, Segment],
+    hip_to_hat_cm_m: float,
+    rocker_along_m: float,
+    rocker_normal_m: float,
+    toe_length_m: float | None = None,
+    g: float = 9.81,
+) -> PhaseModel:
     """DS model Phase 1 (§5.3.1): the lead foot rolls on its heel rocker (pivot), the trailing MET is
     held on the floor (closed chain, 7 links). With `toe_length_m`: the trailing MET has already left
     the floor (a trial whose toe rise comes before the lead foot is flat), the chain going on through
@@ -162,15 +189,20 @@ def double_support_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, rocke
     toe = toe_length_m is not None
     links = [foot, *_ankle_up_links(seg, hip_to_hat_cm_m)] + ([toe_link(toe_length_m)] if toe else [])
     return PhaseModel(
-        "ds_heel_toe_rocker" if toe else "ds_heel_rocker", _params(links, g),
+        "ds_heel_toe_rocker" if toe else "ds_heel_rocker",
+        _params(links, g),
         ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
         + (("trail_toe",) if toe else ()),
-        (offset, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET) + ((SWING_OFFSET,) if toe else ()),
+        (offset, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET)
+        + ((SWING_OFFSET,) if toe else ()),
         (None, "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met")
         + ((None,) if toe else ()),
         (None,) + _LEAD_ANKLE_UP_JOINTS + (_MET if toe else ()),
         (0.0,) + _LEAD_ANKLE_UP_SIGNS + (_MET_SIGN if toe else ()),
-        closed=True, hat_index=3, attached_points=(met,))
+        closed=True,
+        hat_index=3,
+        attached_points=(met,),
+    )
 
 
 def double_support(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float = 9.81) -> PhaseModel:
@@ -184,15 +216,22 @@ def toe_link(length_m: float) -> Segment:
     return Segment("toe", 0.0, 0.0, 0.0, float(length_m), 0.0)
 
 
-def double_support_toe_rocker(seg: dict[str, Segment], hip_to_hat_cm_m: float, toe_length_m: float,
-                              g: float = 9.81) -> PhaseModel:
+def double_support_toe_rocker(
+    seg: dict[str, Segment], hip_to_hat_cm_m: float, toe_length_m: float, g: float = 9.81
+) -> PhaseModel:
     """DS model Phase 3 (§5.3.3): trailing MET off the floor, the foot turning over the toe whose tip
     is held on the floor: lead ankle → … → trailing foot → toe (7 links, closed at the tip)."""
     links = [*_ankle_up_links(seg, hip_to_hat_cm_m), toe_link(toe_length_m)]
     return PhaseModel(
-        "ds_toe_rocker", _params(links, g),
+        "ds_toe_rocker",
+        _params(links, g),
         ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot", "trail_toe"),
         (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met", None),
-        _LEAD_ANKLE_UP_JOINTS + _MET, _LEAD_ANKLE_UP_SIGNS + _MET_SIGN,
-        closed=True, hat_index=2, fixed_segments=("lead_foot",), static_mass_kg=seg["foot"].m_kg)
+        _LEAD_ANKLE_UP_JOINTS + _MET,
+        _LEAD_ANKLE_UP_SIGNS + _MET_SIGN,
+        closed=True,
+        hat_index=2,
+        fixed_segments=("lead_foot",),
+        static_mass_kg=seg["foot"].m_kg,
+    )

@@ -18,6 +18,7 @@ step-to-step asymmetry, and its FC2 GRF is the load the lead foot already carrie
 heel strike. A model's jump is an artefact where the trial shows none (docs/fits.md).
 `mean_discontinuities` is the Table 6.3 row: the mean over events and channels of each group.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -41,6 +42,7 @@ def _jc(block, name, comp):
 
 def rms(predicted: dict, experimental: dict) -> dict:
     """RMS in units per channel and leg (contract `rms`)."""
+
     def jc(name, comp):
         e = experimental["joint_centres_mm"].get(name)
         if e is None or name not in predicted["joint_centres_mm"]:
@@ -49,7 +51,9 @@ def rms(predicted: dict, experimental: dict) -> dict:
 
     out = {"joint_centres_mm": {}, "segment_angles_deg": {}, "moments_Nm": {}, "grf_percent_bw": {}}
     for j in JOINTS:
-        out["joint_centres_mm"][j] = {leg: {c: jc(f"{side}_{j}", c) for c in "xy"} for leg, side in LEGS.items()}
+        out["joint_centres_mm"][j] = {
+            leg: {c: jc(f"{side}_{j}", c) for c in "xy"} for leg, side in LEGS.items()
+        }
     for shared, name in (("hip", "hip"), ("hat", "hat_cm")):
         out["joint_centres_mm"][shared] = {leg: {c: jc(name, c) for c in "xy"} for leg in LEGS}
     for s in SEGMENTS + ("hat",):
@@ -57,18 +61,25 @@ def rms(predicted: dict, experimental: dict) -> dict:
         for leg, side in LEGS.items():
             name = "hat" if s == "hat" else f"{side}_{s}"
             e = experimental["segment_angles_deg"].get(name)
-            out["segment_angles_deg"][s][leg] = None if e is None else _rms(
-                predicted["segment_angles_deg"][name], e["mean"])
+            out["segment_angles_deg"][s][leg] = (
+                None if e is None else _rms(predicted["segment_angles_deg"][name], e["mean"])
+            )
     for j in ("ankle", "knee", "hip"):
         out["moments_Nm"][j] = {}
         for leg, side in LEGS.items():
             e = experimental.get("moments_Nm", {}).get(f"{side}_{j}")
-            out["moments_Nm"][j][leg] = None if e is None else _rms(
-                predicted["moments_Nm"][f"{side}_{j}"], [np.nan if v is None else v for v in e["mean"]])
+            out["moments_Nm"][j][leg] = (
+                None
+                if e is None
+                else _rms(
+                    predicted["moments_Nm"][f"{side}_{j}"], [np.nan if v is None else v for v in e["mean"]]
+                )
+            )
     for c in "xy":
-        out["grf_percent_bw"][c] = {leg: _rms(predicted["grf_percent_bw"][side][c],
-                                              experimental["grf_percent_bw"][side][c]["mean"])
-                                    for leg, side in LEGS.items()}
+        out["grf_percent_bw"][c] = {
+            leg: _rms(predicted["grf_percent_bw"][side][c], experimental["grf_percent_bw"][side][c]["mean"])
+            for leg, side in LEGS.items()
+        }
     return out
 
 
@@ -104,20 +115,40 @@ def discontinuities(predicted: dict) -> dict:
     ds0, ds1, ss0, ss1 = _boundaries(predicted)
     hip_x = _jc(predicted, "hip", "x")
     step = hip_x[ss1] - hip_x[ds0]
-    pairs = {"TO1": ("lead", "lead", ds1, ss0, 0.0), "TO2": ("trail", "trail", ds1, ss0, 0.0),
-             "FC1": ("lead", "trail", ss1, ds0, step), "FC2": ("trail", "lead", ss1, ds0, step)}
+    pairs = {
+        "TO1": ("lead", "lead", ds1, ss0, 0.0),
+        "TO2": ("trail", "trail", ds1, ss0, 0.0),
+        "FC1": ("lead", "trail", ss1, ds0, step),
+        "FC2": ("trail", "lead", ss1, ds0, step),
+    }
 
     def four(group, base, comp="", shared=False):
         vals = []
         for ev in EVENTS:
             sa, sb, ia, ib, shift = pairs[ev]
             shift = shift if (group == "joint_centres_mm" and comp == "x") else 0.0
-            vals.append(_jump(predicted, group, None if shared else sa, None if shared else sb,
-                              ia, ib, base, comp, shift))
+            vals.append(
+                _jump(
+                    predicted,
+                    group,
+                    None if shared else sa,
+                    None if shared else sb,
+                    ia,
+                    ib,
+                    base,
+                    comp,
+                    shift,
+                )
+            )
         return vals
 
-    out = {"events": list(EVENTS), "joint_centres_mm": {}, "segment_angles_deg": {}, "moments_Nm": {},
-           "grf_percent_bw": {}}
+    out = {
+        "events": list(EVENTS),
+        "joint_centres_mm": {},
+        "segment_angles_deg": {},
+        "moments_Nm": {},
+        "grf_percent_bw": {},
+    }
     for j in JOINTS:
         out["joint_centres_mm"][j] = {c: four("joint_centres_mm", j, c) for c in "xy"}
     out["joint_centres_mm"]["hip"] = {c: four("joint_centres_mm", "hip", c, True) for c in "xy"}
@@ -147,11 +178,17 @@ def _means(values) -> np.ndarray:
 def trial_discontinuities(predicted: dict, experimental: dict) -> dict:
     """`discontinuities` of the trial itself: the experimental means (on predicted's time base and
     phases) compared at the same events (None where the trial lacks a channel)."""
-    trial = {"phase": predicted["phase"], "joint_centres_mm": {}, "segment_angles_deg": {},
-             "moments_Nm": {}, "grf_percent_bw": {}}
+    trial = {
+        "phase": predicted["phase"],
+        "joint_centres_mm": {},
+        "segment_angles_deg": {},
+        "moments_Nm": {},
+        "grf_percent_bw": {},
+    }
     for name, e in experimental["joint_centres_mm"].items():
-        trial["joint_centres_mm"][name] = [[np.nan, np.nan] if p is None else
-                                           [np.nan if v is None else v for v in p] for p in e["mean"]]
+        trial["joint_centres_mm"][name] = [
+            [np.nan, np.nan] if p is None else [np.nan if v is None else v for v in p] for p in e["mean"]
+        ]
     for group in ("segment_angles_deg", "moments_Nm"):
         for name, e in experimental.get(group, {}).items():
             trial[group][name] = _means(e["mean"])
@@ -162,9 +199,12 @@ def trial_discontinuities(predicted: dict, experimental: dict) -> dict:
 
 def mean_discontinuities(disc: dict) -> dict:
     """Table 6.3 row: per group, the mean over every channel and event of a `discontinuities` block."""
-    return {"segment_angle_deg": _mean_leaves(disc["segment_angles_deg"]),
-            "joint_centre_mm": _mean_leaves(disc["joint_centres_mm"]),
-            "moment_Nm": _mean_leaves(disc["moments_Nm"]), "grf_percent_bw": _mean_leaves(disc["grf_percent_bw"])}
+    return {
+        "segment_angle_deg": _mean_leaves(disc["segment_angles_deg"]),
+        "joint_centre_mm": _mean_leaves(disc["joint_centres_mm"]),
+        "moment_Nm": _mean_leaves(disc["moments_Nm"]),
+        "grf_percent_bw": _mean_leaves(disc["grf_percent_bw"]),
+    }
 
 
 def within_sd_fractions(predicted: dict, experimental: dict) -> dict:
@@ -173,16 +213,24 @@ def within_sd_fractions(predicted: dict, experimental: dict) -> dict:
     for name, e in experimental["joint_centres_mm"].items():
         for c, col in (("x", 0), ("y", 1)):
             out[f"joint_centres_mm.{name}.{c}"] = _fractions(
-                _jc(predicted, name, c), np.asarray(e["mean"], float)[:, col], np.asarray(e["sd"], float)[:, col])
+                _jc(predicted, name, c),
+                np.asarray(e["mean"], float)[:, col],
+                np.asarray(e["sd"], float)[:, col],
+            )
     for name, e in experimental["segment_angles_deg"].items():
-        out[f"segment_angles_deg.{name}"] = _fractions(predicted["segment_angles_deg"][name], e["mean"], e["sd"])
+        out[f"segment_angles_deg.{name}"] = _fractions(
+            predicted["segment_angles_deg"][name], e["mean"], e["sd"]
+        )
     for name, e in experimental.get("moments_Nm", {}).items():
-        out[f"moments_Nm.{name}"] = _fractions(predicted["moments_Nm"][name],
-                                               [np.nan if v is None else v for v in e["mean"]], e["sd"])
+        out[f"moments_Nm.{name}"] = _fractions(
+            predicted["moments_Nm"][name], [np.nan if v is None else v for v in e["mean"]], e["sd"]
+        )
     for side in ("lead", "trail"):
         for c in "xy":
             e = experimental["grf_percent_bw"][side][c]
-            out[f"grf_percent_bw.{side}.{c}"] = _fractions(predicted["grf_percent_bw"][side][c], e["mean"], e["sd"])
+            out[f"grf_percent_bw.{side}.{c}"] = _fractions(
+                predicted["grf_percent_bw"][side][c], e["mean"], e["sd"]
+            )
     return out
 
 
@@ -207,6 +255,7 @@ def _mean_leaves(tree) -> float | None:
                 walk(v)
         elif t is not None:
             vals.append(float(t))
+
     walk(tree)
     return float(np.mean(vals)) if vals else None
 
@@ -219,6 +268,9 @@ def summary(rms_block: dict) -> dict:
     jc.update(shared)
     ang = dict(rms_block["segment_angles_deg"])
     ang["hat"] = {"trail_swing": ang["hat"]["trail_swing"]}
-    return {"segment_angle_deg": _mean_leaves(ang), "joint_centre_mm": _mean_leaves(jc),
-            "moment_Nm": _mean_leaves(rms_block["moments_Nm"]),
-            "grf_percent_bw": _mean_leaves(rms_block["grf_percent_bw"])}
+    return {
+        "segment_angle_deg": _mean_leaves(ang),
+        "joint_centre_mm": _mean_leaves(jc),
+        "moment_Nm": _mean_leaves(rms_block["moments_Nm"]),
+        "grf_percent_bw": _mean_leaves(rms_block["grf_percent_bw"]),
+    }

@@ -5,6 +5,7 @@ This is the forward simulation the fit's `predicted` block comes from: the same 
 the stage's initial state through every sub-phase. It is deterministic, so re-running it on a
 stored `solution` reproduces `predicted` bit for bit.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,7 +35,7 @@ def integrate_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np
     inst = rk4_instants(sub.time_s, stage.n_sub)
     out = [np.asarray(x0, float)]
     for k in range(len(sub.time_s) - 1):
-        m = moment_basis.basis(stage.node_times_s, inst[k]) @ nodes_Nm   # (2 n_sub + 1, n_joints)
+        m = moment_basis.basis(stage.node_times_s, inst[k]) @ nodes_Nm  # (2 n_sub + 1, n_joints)
         h = (sub.time_s[k + 1] - sub.time_s[k]) / stage.n_sub
         x = out[-1]
         for s in range(stage.n_sub):
@@ -45,8 +46,10 @@ def integrate_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np
             k4 = _xdot(sub, x + h * k3, m1, stage.joint_names)
             x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         if not np.isfinite(x).all() or np.abs(x[: sub.model.n]).max() > 50.0:
-            raise GaitlabError(f"the {sub.model.name} simulation diverged at t = {sub.time_s[k + 1]:.3f} s; "
-                               "the fitted solution is not physically usable")
+            raise GaitlabError(
+                f"the {sub.model.name} simulation diverged at t = {sub.time_s[k + 1]:.3f} s; "
+                "the fitted solution is not physically usable"
+            )
         out.append(x)
     return np.array(out)
 

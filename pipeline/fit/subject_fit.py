@@ -1,6 +1,7 @@
 """`fit_subject`: a subject and its processed trials (`TrialDocument`s) in, a `gaitlab.fit.v1`
 `FitDocument` out (thesis §6.3.8). Nothing here reads or processes a file: the CLI composes
 process → fit (`gaitlab.pipeline.process_subject`), the service passes its stored trial documents."""
+
 from __future__ import annotations
 
 import time
@@ -9,6 +10,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+
 from gaitlab.pipeline.body.anthropometry import segment_parameters
 from gaitlab.pipeline.documents.fit import FitDocument, Subject, subject_document
 from gaitlab.pipeline.documents.trial import TrialDocument
@@ -37,8 +39,10 @@ def _median_length_m(doc, a: str, b: str) -> float:
 def lengths_by_side(doc) -> dict[str, tuple[float, float]]:
     """{segment: (lead, trail)} sagittal lengths (m): median joint-centre distances over the window."""
     ends = {"foot": ("met", "ankle"), "tibia": ("ankle", "knee"), "femur": ("knee", None)}
-    return {k: tuple(_median_length_m(doc, f"{s}_{a}", f"{s}_{b}" if b else "hip") for s in ("lead", "trail"))
-            for k, (a, b) in ends.items()}
+    return {
+        k: tuple(_median_length_m(doc, f"{s}_{a}", f"{s}_{b}" if b else "hip") for s in ("lead", "trail"))
+        for k, (a, b) in ends.items()
+    }
 
 
 def lengths_from_trial(doc) -> dict[str, float]:
@@ -58,13 +62,15 @@ def asymmetry_warnings(doc) -> list[str]:
     for name, (lead, trail) in lengths_by_side(doc).items():
         limit = max(ASYMMETRY_WARN * (lead + trail) / 2, ASYMMETRY_WARN_M)
         if np.isfinite(lead) and np.isfinite(trail) and abs(lead - trail) > limit:
-            out.append(f"the trial's {name} lengths differ between the legs ({1000 * lead:.0f} mm lead, "
-                       f"{1000 * trail:.0f} mm trailing, {200 * abs(lead - trail) / (lead + trail):.0f} %): "
-                       "check the marker placement")
+            out.append(
+                f"the trial's {name} lengths differ between the legs ({1000 * lead:.0f} mm lead, "
+                f"{1000 * trail:.0f} mm trailing, {200 * abs(lead - trail) / (lead + trail):.0f} %): "
+                "check the marker placement"
+            )
     return out
 
 
-BODY_WEIGHT_TOLERANCE = 0.005     # relative: the trial's body weight vs the subject's mass × g
+BODY_WEIGHT_TOLERANCE = 0.005  # relative: the trial's body weight vs the subject's mass × g
 
 
 def check_trials(subject: Subject, trials: Sequence[TrialDocument]) -> None:
@@ -76,39 +82,57 @@ def check_trials(subject: Subject, trials: Sequence[TrialDocument]) -> None:
     weight_N = subject.mass_kg * solution.G
     for doc in filter(tg.usable, trials):
         bw = doc.body_weight
-        if bw is None or bw.source != "subject" or abs(bw.newton - weight_N) > BODY_WEIGHT_TOLERANCE * weight_N:
+        if (
+            bw is None
+            or bw.source != "subject"
+            or abs(bw.newton - weight_N) > BODY_WEIGHT_TOLERANCE * weight_N
+        ):
             found = "no body weight" if bw is None else f"a body weight of {bw.newton:.1f} N ({bw.source})"
-            raise GaitlabError(f"trial {doc.source.path} was processed with {found}, not the subject's "
-                               f"{subject.mass_kg:g} kg ({weight_N:.1f} N): process it with the subject's "
-                               "height and mass (the subject document's, gaitlab.pipeline.process_subject)")
+            raise GaitlabError(
+                f"trial {doc.source.path} was processed with {found}, not the subject's "
+                f"{subject.mass_kg:g} kg ({weight_N:.1f} N): process it with the subject's "
+                "height and mass (the subject document's, gaitlab.pipeline.process_subject)"
+            )
 
 
 def _experimental(pred: dict, t: tg.Targets) -> dict:
     idx = np.searchsorted(t.time_s, np.asarray(pred["time_s"]) - 1e-9)
 
     def ms(key):
-        return {"mean": [None if not np.isfinite(v) else float(v) for v in t.mean[key][idx]],
-                "sd": [float(v) for v in t.sd[key][idx]]}
+        return {
+            "mean": [None if not np.isfinite(v) else float(v) for v in t.mean[key][idx]],
+            "sd": [float(v) for v in t.sd[key][idx]],
+        }
+
     out = {"joint_centres_mm": {}, "segment_angles_deg": {}, "grf_percent_bw": {"lead": {}, "trail": {}}}
     for name in tg.JOINT_CENTRES:
         if ("joint_centres_mm", name, "x") in t.mean:
             x, y = ms(("joint_centres_mm", name, "x")), ms(("joint_centres_mm", name, "y"))
-            out["joint_centres_mm"][name] = {"mean": [list(p) for p in zip(x["mean"], y["mean"])],
-                                             "sd": [list(p) for p in zip(x["sd"], y["sd"])]}
+            out["joint_centres_mm"][name] = {
+                "mean": [list(p) for p in zip(x["mean"], y["mean"])],
+                "sd": [list(p) for p in zip(x["sd"], y["sd"])],
+            }
     for name in tg.SEGMENTS:
         if ("segment_angles_deg", name, "") in t.mean:
             out["segment_angles_deg"][name] = ms(("segment_angles_deg", name, ""))
     for side in ("lead", "trail"):
         for c in "xy":
             out["grf_percent_bw"][side][c] = ms(("grf_percent_bw", side, c))
-    out["moments_Nm"] = {name: ms(("moments_Nm", name, "")) for name in tg.MOMENTS
-                         if ("moments_Nm", name, "") in t.mean}
+    out["moments_Nm"] = {
+        name: ms(("moments_Nm", name, "")) for name in tg.MOMENTS if ("moments_Nm", name, "") in t.mean
+    }
     return out
 
 
-def fit_subject(subject: Subject | Mapping[str, Any], trials: Sequence[TrialDocument], *, model: str = "sum",
-                seed: int = 0, progress: Callable[[float, str], None] | None = None,
-                settings: dict | None = None) -> FitDocument:
+def fit_subject(
+    subject: Subject | Mapping[str, Any],
+    trials: Sequence[TrialDocument],
+    *,
+    model: str = "sum",
+    seed: int = 0,
+    progress: Callable[[float, str], None] | None = None,
+    settings: dict | None = None,
+) -> FitDocument:
     """Fit `trials[0]` (the others give the trial-to-trial SD); returns the `gaitlab.fit.v1` document.
 
     `subject`: a `Subject` (or a gaitlab.subject.v1 mapping; its paths are not read); `trials`: the
@@ -131,8 +155,10 @@ def fit_subject(subject: Subject | Mapping[str, Any], trials: Sequence[TrialDocu
     pred = solution.predicted_block(fit["runs"], subj.mass_kg)
     exp = _experimental(pred, t)
     doc = _document(model, subj, chosen, t, cfg, fit, pred, exp, lengths)
-    doc["timing"] = {"wall_s": time.perf_counter() - t_start,
-                     "evaluations": int(sum(r.iterations for r in fit["results"]))}
+    doc["timing"] = {
+        "wall_s": time.perf_counter() - t_start,
+        "evaluations": int(sum(r.iterations for r in fit["results"])),
+    }
     say(1.0, "done")
     return FitDocument.model_validate(doc)
 
@@ -141,10 +167,14 @@ def _settings(settings: dict, subj: Subject) -> tuple[sum_model.FitSettings, flo
     """(FitSettings, Continuous prior SD N·m) from the caller's overrides."""
     settings = dict(settings)
     cont_prior = settings.pop("continuous_prior_sd_Nm", continuous_model.PRIOR_SD_NM)
-    unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | ({"body_weight_N"} & set(settings))
+    unknown = set(settings) - set(sum_model.FitSettings.__dataclass_fields__) | (
+        {"body_weight_N"} & set(settings)
+    )
     if unknown:
-        raise GaitlabError(f"unknown fit setting(s) {sorted(unknown)}; see gaitlab.pipeline.fit.sum_model.FitSettings "
-                           "(and continuous_prior_sd_Nm)")
+        raise GaitlabError(
+            f"unknown fit setting(s) {sorted(unknown)}; see gaitlab.pipeline.fit.sum_model.FitSettings "
+            "(and continuous_prior_sd_Nm)"
+        )
     return sum_model.FitSettings(**settings, body_weight_N=subj.mass_kg * solution.G), cont_prior
 
 
@@ -157,19 +187,25 @@ def prepare(subj: Subject, trials: Sequence[TrialDocument], per_side: bool = Fal
     t = tg.from_documents(chosen, trials[1:])
     given = subj.lengths_m()
     lengths = given or lengths_from_trial(chosen)
-    segs = segment_parameters(subj.height_m, subj.mass_kg, {k: v for k, v in lengths.items()
-                                                             if k in ("foot", "tibia", "femur")})
+    segs = segment_parameters(
+        subj.height_m, subj.mass_kg, {k: v for k, v in lengths.items() if k in ("foot", "tibia", "femur")}
+    )
     if per_side and not given and asymmetry_warnings(chosen):
         sides = lengths_by_side(chosen)
         lead, trail = ({k: v[i] for k, v in sides.items()} for i in (0, 1))
         segs.update(segment_parameters(subj.height_m, subj.mass_kg, lead))
-        segs.update({f"trail_{k}": v for k, v in segment_parameters(subj.height_m, subj.mass_kg, trail).items()
-                     if k in trail})
+        segs.update(
+            {
+                f"trail_{k}": v
+                for k, v in segment_parameters(subj.height_m, subj.mass_kg, trail).items()
+                if k in trail
+            }
+        )
         lengths = {**lead, **{f"trail_{k}": v for k, v in trail.items()}}
-    if lengths.get("toe"):                             # else the DS fit fits it to the trial (§5.3.3)
+    if lengths.get("toe"):  # else the DS fit fits it to the trial (§5.3.3)
         segs["toe"] = toe_link(lengths["toe"])
     hat_m = _median_length_m(chosen, "hat_cm", "hip")
-    if not np.isfinite(hat_m) or hat_m <= 0:           # no HAT CM in the trial: Winter's (Table A.1)
+    if not np.isfinite(hat_m) or hat_m <= 0:  # no HAT CM in the trial: Winter's (Table A.1)
         hat_m = segs["hat"].d_m
     return chosen, t, segs, hat_m, lengths
 
@@ -178,12 +214,17 @@ def _model_warnings(subj, chosen, t, segs) -> list[str]:
     """What the user should know about how the model was built from this trial."""
     out = []
     if not sum_model.has_hat_cm(t):
-        out.append("the trial has no HAT centre of mass (no hip centres or no subject height): the HAT is "
-                   "held upright by a 0 ± 5° angle target instead (thesis §4.5.3)")
+        out.append(
+            "the trial has no HAT centre of mass (no hip centres or no subject height): the HAT is "
+            "held upright by a 0 ± 5° angle target instead (thesis §4.5.3)"
+        )
     if not subj.lengths_m() and (uneven := asymmetry_warnings(chosen)):
-        out += uneven + ["the Sum model was given each leg's own lengths" if "trail_femur" in segs else
-                         "the Continuous model mirrors one leg onto the other, so both its legs have the mean "
-                         "lengths: expect larger errors (or give segment_lengths_m)"]
+        out += uneven + [
+            "the Sum model was given each leg's own lengths"
+            if "trail_femur" in segs
+            else "the Continuous model mirrors one leg onto the other, so both its legs have the mean "
+            "lengths: expect larger errors (or give segment_lengths_m)"
+        ]
     return out
 
 
@@ -204,9 +245,19 @@ def _fit_and_resimulate(make, cfg):
                 raise
             failure = str(error)
     stage, res, runs, notes = _fit_and_resimulate(make, replace(cfg, toe_rocker=False))
-    return stage, res, runs, [(f"{stage.name}: the fit with the trailing toe rocker (DS Phase 3, §5.3.3) "
-                               f"{failure}; shown is the fit with the trailing MET held through double "
-                               "support")] + notes
+    return (
+        stage,
+        res,
+        runs,
+        [
+            (
+                f"{stage.name}: the fit with the trailing toe rocker (DS Phase 3, §5.3.3) "
+                f"{failure}; shown is the fit with the trailing MET held through double "
+                "support"
+            )
+        ]
+        + notes,
+    )
 
 
 def _run(plan, cfg, segs, hat_m, say) -> dict:
@@ -221,35 +272,65 @@ def _run(plan, cfg, segs, hat_m, say) -> dict:
         out["runs"].append(runs)
         out["results"].append(res)
         out["gaps"].append(engine_resim.boundary_gaps(stage, runs))
-        out["solution"].append(solution.stage_to_dict(stage, res.states[0][0], res.nodes_Nm, segs, hat_m, starts))
+        out["solution"].append(
+            solution.stage_to_dict(stage, res.states[0][0], res.nodes_Nm, segs, hat_m, starts)
+        )
     return out
 
 
 def _document(model, subj, chosen, t, cfg, fit, pred, exp, lengths) -> dict:
     rms = report.rms(pred, exp)
     return {
-        "schema": "gaitlab.fit.v1", "model": model, "subject_id": subj.id,
-        "trial_sha256": chosen.source.sha256, "code_version": CODE_VERSION,
-        "target": {"kind": "subject_trial", "trial": chosen.source.path, "channels": list(cfg.groups),
-                   "sd_source": t.sd_source, "n_trials": t.n_trials, "default_sd": tg.DEFAULT_SD},
-        "cost": _cost(fit["results"]), "phases": _phases(fit["stages"]),
-        "solution": {"stages": fit["solution"], "mass_kg": subj.mass_kg, "segment_lengths_m": lengths,
-                     "resimulated_with": "engine" if all(r.engine for runs in fit["runs"] for r in runs)
-                     else "internal-rk4 (the dynamics engine was unavailable)"},
-        "predicted": pred, "experimental": exp, "rms": rms,
+        "schema": "gaitlab.fit.v1",
+        "model": model,
+        "subject_id": subj.id,
+        "trial_sha256": chosen.source.sha256,
+        "code_version": CODE_VERSION,
+        "target": {
+            "kind": "subject_trial",
+            "trial": chosen.source.path,
+            "channels": list(cfg.groups),
+            "sd_source": t.sd_source,
+            "n_trials": t.n_trials,
+            "default_sd": tg.DEFAULT_SD,
+        },
+        "cost": _cost(fit["results"]),
+        "phases": _phases(fit["stages"]),
+        "solution": {
+            "stages": fit["solution"],
+            "mass_kg": subj.mass_kg,
+            "segment_lengths_m": lengths,
+            "resimulated_with": "engine"
+            if all(r.engine for runs in fit["runs"] for r in runs)
+            else "internal-rk4 (the dynamics engine was unavailable)",
+        },
+        "predicted": pred,
+        "experimental": exp,
+        "rms": rms,
         "discontinuities": report.discontinuities(pred),
         "discontinuities_trial": report.trial_discontinuities(pred, exp),
         "within_sd": report.within_sd_fractions(pred, exp),
         "summary": report.summary(rms),
-        "optimiser": [{"stage": s.name, "success": r.success, "status": r.message, "iterations": r.iterations,
-                       "wall_s": r.wall_s, "boundary_gaps_rad": gap}
-                      for s, r, gap in zip(fit["stages"], fit["results"], fit["gaps"])],
+        "optimiser": [
+            {
+                "stage": s.name,
+                "success": r.success,
+                "status": r.message,
+                "iterations": r.iterations,
+                "wall_s": r.wall_s,
+                "boundary_gaps_rad": gap,
+            }
+            for s, r, gap in zip(fit["stages"], fit["results"], fit["gaps"])
+        ],
         "warnings": fit["warnings"],
-        "moment_prior": {"kind": "second difference of moment nodes", "sd_Nm": fit["stages"][-1].prior_sd_Nm,
-                         "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm},
+        "moment_prior": {
+            "kind": "second difference of moment nodes",
+            "sd_Nm": fit["stages"][-1].prior_sd_Nm,
+            "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm,
+        },
         "experimental_moments": "the trial document's sagittal.joint_moments_Nm: planar Newton-Euler "
-                                "inverse dynamics of each leg bottom-up from its measured GRF at its COP "
-                                f"({_moments_filter(chosen)}); SD as the other channels",
+        "inverse dynamics of each leg bottom-up from its measured GRF at its COP "
+        f"({_moments_filter(chosen)}); SD as the other channels",
     }
 
 
@@ -261,6 +342,7 @@ def _moments_filter(doc) -> str:
 def _plan(model, t, segs, hat_m, seed, continuous_prior_sd_Nm=continuous_model.PRIOR_SD_NM):
     """[(progress fraction, stage name, make(cfg) -> (stage, fit() -> (StageResult, warnings)))]."""
     if model == "continuous":
+
         def make_cont(cfg):
             stage = continuous_model.continuous_stage(t, segs, hat_m, cfg, continuous_prior_sd_Nm)
 
@@ -268,14 +350,18 @@ def _plan(model, t, segs, hat_m, seed, continuous_prior_sd_Nm=continuous_model.P
                 _, res = continuous_model.fit_continuous(t, segs, hat_m, cfg, stage)
                 notes = [] if res.success else [f"continuous: the optimiser did not converge ({res.message})"]
                 return res, notes
+
             return stage, fit_cont
+
         return [(0.3, "continuous", make_cont)]
 
     def maker(build):
         def make(cfg):
             stage = build(t, segs, hat_m, cfg)
             return stage, lambda: sum_model.fit_stage_robust(stage, t, cfg, seed=seed)
+
         return make
+
     return [(0.3, "ds", maker(sum_model.ds_stage)), (0.6, "ss", maker(sum_model.ss_stage))]
 
 
@@ -284,11 +370,17 @@ def _cost(results) -> dict:
     for r, name in zip(results, ("ds", "ss") if len(results) == 2 else ("continuous",)):
         for key, v in r.terms.items():
             terms[f"{name}.{'.'.join(p for p in key[1:] if p)}"] = float(np.sqrt(v))
-    return {"total": float(sum(terms.values())), "objective_least_squares": float(sum(r.objective for r in results)),
-            "definition": "Eq. 4.22: sum over channels and stages of Eq. 4.21 RMS in SDs",
-            "terms": terms}
+    return {
+        "total": float(sum(terms.values())),
+        "objective_least_squares": float(sum(r.objective for r in results)),
+        "definition": "Eq. 4.22: sum over channels and stages of Eq. 4.21 RMS in SDs",
+        "terms": terms,
+    }
 
 
 def _phases(stages) -> list[dict]:
-    return [{"name": s.model.name, "start_s": float(s.time_s[0]), "end_s": float(s.time_s[-1])}
-            for st in stages for s in st.subphases]
+    return [
+        {"name": s.model.name, "start_s": float(s.time_s[0]), "end_s": float(s.time_s[-1])}
+        for st in stages
+        for s in st.subphases
+    ]

@@ -11,6 +11,7 @@ trailing leg its own segments (`trail_*`, subject_fit).
 Moment nodes: 6 per joint in double support, 21 in single support (§6.3.8); weak second-difference
 prior (README: moments are not identifiable without one).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,8 +24,8 @@ from gaitlab.pipeline.fit import phase_models as pm
 from gaitlab.pipeline.fit.multiple_shooting import Stage, StageResult, SubPhase, solve_stage
 from gaitlab.pipeline.fit.targets import MOMENTS, Targets, window
 
-JOINTS = MOMENTS                             # the six joint moments of the half cycle
-DS_JOINTS = JOINTS + ("trail_met",)          # + the trailing-metatarsal moment (thesis §5.3, §5.8)
+JOINTS = MOMENTS  # the six joint moments of the half cycle
+DS_JOINTS = JOINTS + ("trail_met",)  # + the trailing-metatarsal moment (thesis §5.3, §5.8)
 HEEL_RISE_DROP_DEG = 3.0
 HEEL_RISE_ANKLE_MM = 3.0
 TOE_RISE_MM = 3.0
@@ -34,11 +35,11 @@ DS_NODES, SS_NODES = 6, 21
 @dataclass(frozen=True)
 class FitSettings:
     prior_sd_Nm: float = 5.0
-    n_sub: int | None = None            # RK4 steps per frame; None: steps of at most 10 ms
-    max_iter: int = 300                 # the toe-rocker DS stage needs ~150 IPOPT iterations
-    ds_magnitude_sd_Nm: float = 100.0   # weak ridge on DS moments (the closed loop's null space)
-    groups: tuple[str, ...] = ("joint_centres_mm", "grf_percent_bw")   # tracked channel groups
-    toe_rocker: bool = True             # DS Phase 3 once the trailing MET rises (§5.3.3)
+    n_sub: int | None = None  # RK4 steps per frame; None: steps of at most 10 ms
+    max_iter: int = 300  # the toe-rocker DS stage needs ~150 IPOPT iterations
+    ds_magnitude_sd_Nm: float = 100.0  # weak ridge on DS moments (the closed loop's null space)
+    groups: tuple[str, ...] = ("joint_centres_mm", "grf_percent_bw")  # tracked channel groups
+    toe_rocker: bool = True  # DS Phase 3 once the trailing MET rises (§5.3.3)
     body_weight_N: float | None = None
 
 
@@ -53,8 +54,10 @@ def steps_per_frame(t: Targets, cfg: FitSettings) -> int:
 
 
 def _pt(t: Targets, name: str, k: int) -> tuple[float, float]:
-    return (float(t.mean[("joint_centres_mm", name, "x")][k]) / 1000.0,
-            float(t.mean[("joint_centres_mm", name, "y")][k]) / 1000.0)
+    return (
+        float(t.mean[("joint_centres_mm", name, "x")][k]) / 1000.0,
+        float(t.mean[("joint_centres_mm", name, "y")][k]) / 1000.0,
+    )
 
 
 def _angle_rad(t: Targets, name: str) -> np.ndarray:
@@ -89,17 +92,17 @@ def _sub(model, t: Targets, idx, pivot, **kw) -> SubPhase:
 class LeadFoot:
     """The lead foot's flat pose and (when the trial shows one) its heel rocker, in m / rad."""
 
-    phi_flat: float                        # contract foot angle when flat (at toe-off)
-    ankle_m: tuple[float, float]           # flat-foot ankle: the pivot of DS Phase 2 and SS foot flat
+    phi_flat: float  # contract foot angle when flat (at toe-off)
+    ankle_m: tuple[float, float]  # flat-foot ankle: the pivot of DS Phase 2 and SS foot flat
     met_m: tuple[float, float]
-    rocker_m: tuple[float, float] | None   # heel-rocker pivot (DS Phase 1), None when not used
-    rocker_along_m: float = 0.0            # its place in the foot frame (rocker_foot)
+    rocker_m: tuple[float, float] | None  # heel-rocker pivot (DS Phase 1), None when not used
+    rocker_along_m: float = 0.0  # its place in the foot frame (rocker_foot)
     rocker_normal_m: float = 0.0
-    flat_index: int | None = None          # frame where the foot becomes flat
+    flat_index: int | None = None  # frame where the foot becomes flat
 
 
 FOOT_FLAT_MARGIN_DEG = 2.0
-ROCKER_AHEAD_MAX_M = 0.010       # a heel rocker lies behind or under the ankle (Qualisys: 4 mm ahead)
+ROCKER_AHEAD_MAX_M = 0.010  # a heel rocker lies behind or under the ankle (Qualisys: 4 mm ahead)
 
 
 def _rocker_fit(t: Targets, idx: np.ndarray):
@@ -129,7 +132,7 @@ def lead_foot(t: Targets, seg: dict) -> LeadFoot:
     if fit is not None:
         along, normal, rocker = fit
         length, delta = np.hypot(along, normal), np.arctan2(normal, along)
-        if 0.02 <= length <= 0.3 and along <= ROCKER_AHEAD_MAX_M:     # a heel: behind or under the ankle
+        if 0.02 <= length <= 0.3 and along <= ROCKER_AHEAD_MAX_M:  # a heel: behind or under the ankle
             th = phi_flat + delta
             ankle = (rocker[0] - length * np.sin(th), rocker[1] + length * np.cos(th))
             met = (ankle[0] + l_f * np.sin(phi_flat), ankle[1] - l_f * np.cos(phi_flat))
@@ -144,10 +147,10 @@ class TrailToe:
     """The trailing toe in double support (thesis §5.3): flat and still on the floor, the chain held at
     the MET, until the MET leaves the floor (toe rise); then the foot turns over the toe's tip."""
 
-    met_m: tuple[float, float]       # the held MET while the toe is flat
-    tip_m: tuple[float, float]       # the toe tip on the floor (held in Phase 3)
+    met_m: tuple[float, float]  # the held MET while the toe is flat
+    tip_m: tuple[float, float]  # the toe tip on the floor (held in Phase 3)
     length_m: float
-    flat_angle_rad: float            # contract angle of the flat toe (tip → MET axis, as the foot's)
+    flat_angle_rad: float  # contract angle of the flat toe (tip → MET axis, as the foot's)
 
 
 def toe_rise_index(t: Targets, idx: np.ndarray) -> int | None:
@@ -174,10 +177,15 @@ def toe_length_fit_m(t: Targets, idx: np.ndarray, met_m: tuple[float, float], ri
     path = path[np.isfinite(path).all(axis=1)]
     low = max(met_m[1], 0.0) + 0.002
     lengths = np.linspace(low, max(MAX_TOE_M, low), 300)
-    tips = np.stack([met_m[0] + np.sqrt(np.maximum(lengths ** 2 - met_m[1] ** 2, 0.0)),
-                     np.full(len(lengths), min(met_m[1], 0.0))], axis=1)
+    tips = np.stack(
+        [
+            met_m[0] + np.sqrt(np.maximum(lengths**2 - met_m[1] ** 2, 0.0)),
+            np.full(len(lengths), min(met_m[1], 0.0)),
+        ],
+        axis=1,
+    )
     resid = np.linalg.norm(path[None, :, :] - tips[:, None, :], axis=2) - lengths[:, None]
-    return float(lengths[int(np.argmin(np.mean(resid ** 2, axis=1)))])
+    return float(lengths[int(np.argmin(np.mean(resid**2, axis=1)))])
 
 
 def trail_toe(t: Targets, idx: np.ndarray, length_m: float | None, rise: int | None) -> TrailToe:
@@ -185,12 +193,12 @@ def trail_toe(t: Targets, idx: np.ndarray, length_m: float | None, rise: int | N
     tip on the floor (y = 0 of the sagittal frame, the lab floor). `length_m` None: fitted to the MET's
     path after toe rise (`toe_length_fit_m`; 0.05 m when there is no toe rise)."""
     pre = idx if rise is None else idx[idx < rise]
-    met = _nan_mean_pt(t, "trail_met", pre)          # toe rise is never the first frame
+    met = _nan_mean_pt(t, "trail_met", pre)  # toe rise is never the first frame
     if length_m is None:
         length_m = 0.05 if rise is None else toe_length_fit_m(t, idx, met, rise)
     drop = float(min(max(met[1], 0.0), 0.95 * length_m))
-    tip = (met[0] + float(np.sqrt(length_m ** 2 - drop ** 2)), met[1] - drop)
-    ux, uy = (tip[0] - met[0]) / length_m, (tip[1] - met[1]) / length_m      # chain axis u(θ) MET → tip
+    tip = (met[0] + float(np.sqrt(length_m**2 - drop**2)), met[1] - drop)
+    ux, uy = (tip[0] - met[0]) / length_m, (tip[1] - met[1]) / length_m  # chain axis u(θ) MET → tip
     theta = float(np.arctan2(-ux, uy))
     return TrailToe(met, tip, float(length_m), theta + pm.SWING_OFFSET)
 
@@ -226,19 +234,40 @@ def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
         toe_len = toe.length_m if toe_up else None
         fixed_angles = {} if rocking else {"lead_foot": foot.phi_flat}
         if not toe_up:
-            fixed_angles["trail_toe"] = toe.flat_angle_rad          # lying flat until toe rise
+            fixed_angles["trail_toe"] = toe.flat_angle_rad  # lying flat until toe rise
         closure = toe.tip_m if toe_up else toe.met_m
         if rocking:
             model = pm.double_support_rocker(seg, hat_m, foot.rocker_along_m, foot.rocker_normal_m, toe_len)
-            subs.append(_sub(model, t, frames, foot.rocker_m, closure_m=closure, fixed_angles_rad=fixed_angles))
+            subs.append(
+                _sub(model, t, frames, foot.rocker_m, closure_m=closure, fixed_angles_rad=fixed_angles)
+            )
         else:
-            model = pm.double_support_toe_rocker(seg, hat_m, toe_len) if toe_up else pm.double_support(seg, hat_m)
-            subs.append(_sub(model, t, frames, foot.ankle_m, closure_m=closure,
-                             fixed_points_m={"lead_met": foot.met_m}, fixed_angles_rad=fixed_angles))
+            model = (
+                pm.double_support_toe_rocker(seg, hat_m, toe_len) if toe_up else pm.double_support(seg, hat_m)
+            )
+            subs.append(
+                _sub(
+                    model,
+                    t,
+                    frames,
+                    foot.ankle_m,
+                    closure_m=closure,
+                    fixed_points_m={"lead_met": foot.met_m},
+                    fixed_angles_rad=fixed_angles,
+                )
+            )
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], DS_NODES)
-    joints = DS_JOINTS if any(sub.model.has_toe for sub in subs) else JOINTS   # the MET moment: Phase 3 only
-    return Stage("ds", tuple(subs), joints, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg),
-                 cfg.ds_magnitude_sd_Nm, cfg.body_weight_N)
+    joints = DS_JOINTS if any(sub.model.has_toe for sub in subs) else JOINTS  # the MET moment: Phase 3 only
+    return Stage(
+        "ds",
+        tuple(subs),
+        joints,
+        nodes,
+        cfg.prior_sd_Nm,
+        steps_per_frame(t, cfg),
+        cfg.ds_magnitude_sd_Nm,
+        cfg.body_weight_N,
+    )
 
 
 def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
@@ -250,7 +279,7 @@ def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
     k_hr = heel_rise_index(t, idx)
     ff_model, hr_model = pm.model5_foot_flat(seg, hat_m), pm.model5_heel_rise(seg, hat_m)
     held = dict(fixed_points_m={"lead_met": met}, fixed_angles_rad={"lead_foot": phi_flat})
-    if k_hr is None:                 # the foot stays flat through single support
+    if k_hr is None:  # the foot stays flat through single support
         subs = (_sub(ff_model, t, idx, ankle, **held),)
     else:
         split = int(np.flatnonzero(idx == k_hr)[0])
@@ -270,13 +299,23 @@ def _filled(values: np.ndarray, time_s: np.ndarray) -> np.ndarray:
 def initial_states(stage: Stage, t: Targets) -> list[np.ndarray]:
     """States from the trial's own kinematics (README: multiple shooting initialised from data)."""
     out = []
-    flat_toe = next((s.fixed_angles_rad["trail_toe"] for s in stage.subphases if "trail_toe" in s.fixed_angles_rad),
-                    None)
+    flat_toe = next(
+        (s.fixed_angles_rad["trail_toe"] for s in stage.subphases if "trail_toe" in s.fixed_angles_rad), None
+    )
     for sub in stage.subphases:
         idx = np.searchsorted(t.time_s, sub.time_s - 1e-9)
-        th = np.stack([(_toe_angles_rad(t, sub.closure_m, flat_toe) if name == "trail_toe" else
-                        _filled(_angle_rad(t, name), t.time_s))[idx] - off
-                       for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)], axis=1)
+        th = np.stack(
+            [
+                (
+                    _toe_angles_rad(t, sub.closure_m, flat_toe)
+                    if name == "trail_toe"
+                    else _filled(_angle_rad(t, name), t.time_s)
+                )[idx]
+                - off
+                for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)
+            ],
+            axis=1,
+        )
         om = np.gradient(th, sub.time_s, axis=0)
         if sub.model.has_toe:
             th, om = _closed_on_tip(sub, th, om)
@@ -290,18 +329,21 @@ def _closed_on_tip(sub, th: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.
     every node; nodes where the measured chain cannot reach the tip keep the measured angles."""
     from gaitlab.pipeline.dynamics.closed_chain import close_loop, make_loop
     from gaitlab.pipeline.fit.engine_resim import chain_of
+
     chain, n = chain_of(sub), sub.model.n
     end = np.asarray(sub.closure_m, float) - np.asarray(sub.pivot_m, float)
     th, om = th.copy(), om.copy()
     for k in range(len(th)):
         try:
-            th[k], om[k] = close_loop(chain, th[k], om[k], make_loop(chain, th[k], end_m=end, dependent=(n - 2, n - 1)))
+            th[k], om[k] = close_loop(
+                chain, th[k], om[k], make_loop(chain, th[k], end_m=end, dependent=(n - 2, n - 1))
+            )
         except GaitlabError:
             pass
     return th, om
 
 
-UPRIGHT_HAT_DEG = (0.0, 5.0)      # HAT angle mean ± SD when the trial has no HAT CM (thesis §4.5.3)
+UPRIGHT_HAT_DEG = (0.0, 5.0)  # HAT angle mean ± SD when the trial has no HAT CM (thesis §4.5.3)
 
 
 def has_hat_cm(t: Targets) -> bool:
@@ -343,9 +385,12 @@ def perturbed(x0: list[np.ndarray], start_scale: float, seed: int) -> list[np.nd
     if not start_scale:
         return x0
     rng = np.random.default_rng(seed)
-    return [x + rng.normal(0.0, start_scale, x.shape) * np.r_[np.full(x.shape[1] // 2, 0.05),
-                                                              np.full(x.shape[1] // 2, 0.5)]
-            for x in x0]
+    return [
+        x
+        + rng.normal(0.0, start_scale, x.shape)
+        * np.r_[np.full(x.shape[1] // 2, 0.05), np.full(x.shape[1] // 2, 0.5)]
+        for x in x0
+    ]
 
 
 def initial_nodes(stage: Stage, t: Targets) -> np.ndarray:
@@ -361,23 +406,34 @@ def initial_nodes(stage: Stage, t: Targets) -> np.ndarray:
         ok = inside & np.isfinite(values)
         if ok.sum() < len(stage.node_times_s):
             continue
-        sign = next(s.model.moment_sign[s.model.joint_names.index(name)]
-                    for s in stage.subphases if name in s.model.joint_names)
+        sign = next(
+            s.model.moment_sign[s.model.joint_names.index(name)]
+            for s in stage.subphases
+            if name in s.model.joint_names
+        )
         out[:, j] = sign * moment_basis.fit_nodes(stage.node_times_s, t.time_s[ok], values[ok][:, None])[:, 0]
     return out
 
 
-def fit_stage(stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0.0,
-              seed: int = 0) -> StageResult:
+def fit_stage(
+    stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0.0, seed: int = 0
+) -> StageResult:
     """One multiple-shooting solve; a non-zero `start_scale` perturbs the data start (multi-start)."""
     x0 = perturbed(initial_states(stage, t), start_scale, seed)
     nodes0 = initial_nodes(stage, t)
-    return solve_stage(stage, tracked_targets(stage, t, cfg.groups), x0, nodes0, max_iter=cfg.max_iter,
-                       extra=knee_constraints)
+    return solve_stage(
+        stage,
+        tracked_targets(stage, t, cfg.groups),
+        x0,
+        nodes0,
+        max_iter=cfg.max_iter,
+        extra=knee_constraints,
+    )
 
 
-def fit_stage_robust(stage: Stage, t: Targets, cfg: FitSettings, seed: int = 0,
-                     extra_starts: int = 2) -> tuple[StageResult, list[str]]:
+def fit_stage_robust(
+    stage: Stage, t: Targets, cfg: FitSettings, seed: int = 0, extra_starts: int = 2
+) -> tuple[StageResult, list[str]]:
     """The data start first; only if IPOPT does not converge, up to `extra_starts` perturbed
     starts (seeded, so deterministic); the best objective wins. Returns (result, warnings)."""
     best = fit_stage(stage, t, cfg)
@@ -389,6 +445,8 @@ def fit_stage_robust(stage: Stage, t: Targets, cfg: FitSettings, seed: int = 0,
         if (trial.success and not best.success) or trial.objective < best.objective:
             best = trial
     if not best.success:
-        warnings.append(f"{stage.name}: the optimiser did not converge ({best.message}); the fit "
-                        "shown is the best found and may be poor")
+        warnings.append(
+            f"{stage.name}: the optimiser did not converge ({best.message}); the fit "
+            "shown is the best found and may be poor"
+        )
     return best, warnings

@@ -28,6 +28,7 @@ f̈ = Σ_j l_j n(θ_j) α_j − Σ_j l_j u(θ_j) ω_j². Then
 and λ = (λ_x, λ_y) is the force the ground applies at the held end (thesis Eqs 5.23–5.24: the
 trailing-foot GRF in double support).
 """
+
 from __future__ import annotations
 
 import math
@@ -48,18 +49,21 @@ class Backend:
     def sin(self, x: Scalar) -> Scalar:
         if self.name == "casadi":
             import casadi
+
             return casadi.sin(x)
         return math.sin(x) if isinstance(x, float) else np.sin(x)
 
     def cos(self, x: Scalar) -> Scalar:
         if self.name == "casadi":
             import casadi
+
             return casadi.cos(x)
         return math.cos(x) if isinstance(x, float) else np.cos(x)
 
     def solve(self, a_rows: list[list[Scalar]], b: list[Scalar]) -> list[Scalar]:
         if self.name == "casadi":
             import casadi
+
             a = casadi.vertcat(*[casadi.horzcat(*row) for row in a_rows])
             x = casadi.solve(a, casadi.vertcat(*b))
             return [x[i] for i in range(len(b))]
@@ -75,7 +79,7 @@ CASADI = Backend("casadi")
 class ChainParams:
     """Constant chain parameters as tuples (n_segments,), SI units, chain order from the ground."""
 
-    m_kg: tuple[Scalar, ...]          # floats, or CasADi symbols (`lifted`: parameters as inputs)
+    m_kg: tuple[Scalar, ...]  # floats, or CasADi symbols (`lifted`: parameters as inputs)
     d_m: tuple[Scalar, ...]
     e_m: tuple[Scalar, ...]
     l_m: tuple[Scalar, ...]
@@ -90,9 +94,14 @@ class ChainParams:
     def from_chain(cls, chain) -> "ChainParams":
         """From a `gaitlab.pipeline.dynamics.chain_model.Chain`."""
         s = chain.segments
-        return cls(tuple(float(x.m_kg) for x in s), tuple(float(x.d_m) for x in s),
-                   tuple(float(x.e_m) for x in s), tuple(float(x.l_m) for x in s),
-                   tuple(float(x.I_kgm2) for x in s), float(chain.gravity_m_s2))
+        return cls(
+            tuple(float(x.m_kg) for x in s),
+            tuple(float(x.d_m) for x in s),
+            tuple(float(x.e_m) for x in s),
+            tuple(float(x.l_m) for x in s),
+            tuple(float(x.I_kgm2) for x in s),
+            float(chain.gravity_m_s2),
+        )
 
 
 def _u(bk: Backend, th: Scalar) -> tuple[Scalar, Scalar]:
@@ -103,8 +112,9 @@ def _n(bk: Backend, th: Scalar) -> tuple[Scalar, Scalar]:
     return (-bk.cos(th), -bk.sin(th))
 
 
-def joint_positions(p: ChainParams, theta: Sequence[Scalar], pivot_m: Sequence[Scalar],
-                    bk: Backend) -> list[tuple[Scalar, Scalar]]:
+def joint_positions(
+    p: ChainParams, theta: Sequence[Scalar], pivot_m: Sequence[Scalar], bk: Backend
+) -> list[tuple[Scalar, Scalar]]:
     """(n+1) points p_1 … p_{n+1} (m): the pivot, each joint, then the chain's free (or held) end."""
     points = [(pivot_m[0], pivot_m[1])]
     for i in range(p.n):
@@ -114,8 +124,9 @@ def joint_positions(p: ChainParams, theta: Sequence[Scalar], pivot_m: Sequence[S
     return points
 
 
-def cm_positions(p: ChainParams, theta: Sequence[Scalar], pivot_m: Sequence[Scalar],
-                 bk: Backend) -> list[tuple[Scalar, Scalar]]:
+def cm_positions(
+    p: ChainParams, theta: Sequence[Scalar], pivot_m: Sequence[Scalar], bk: Backend
+) -> list[tuple[Scalar, Scalar]]:
     """(n,) segment centres of mass c_i (m)."""
     joints = joint_positions(p, theta, pivot_m, bk)
     out = []
@@ -150,8 +161,9 @@ def _jacobians(p: ChainParams, theta: Sequence[Scalar], bk: Backend):
     return jac, hes, us, ns
 
 
-def mass_matrix_and_bias(p: ChainParams, theta: Sequence[Scalar], omega: Sequence[Scalar],
-                         bk: Backend) -> tuple[list[list[Scalar]], list[Scalar]]:
+def mass_matrix_and_bias(
+    p: ChainParams, theta: Sequence[Scalar], omega: Sequence[Scalar], bk: Backend
+) -> tuple[list[list[Scalar]], list[Scalar]]:
     """B (n×n) and b (n,) of B α + b = Q (velocity and gravity terms in b)."""
     jac, hes, _, _ = _jacobians(p, theta, bk)
     n, g = p.n, p.gravity_m_s2
@@ -196,8 +208,9 @@ def end_constraint_jacobian(p: ChainParams, theta, bk: Backend) -> list[list[Sca
     return [[p.l_m[j] * ns[j][0] for j in range(p.n)], [p.l_m[j] * ns[j][1] for j in range(p.n)]]
 
 
-def forward_dynamics_closed(p: ChainParams, theta, omega, moments_Nm,
-                            bk: Backend) -> tuple[list[Scalar], list[Scalar]]:
+def forward_dynamics_closed(
+    p: ChainParams, theta, omega, moments_Nm, bk: Backend
+) -> tuple[list[Scalar], list[Scalar]]:
     """(α (n,), λ (2,)) of the chain with its far end held at a ground point (Eqs 5.4, 5.21)."""
     n = p.n
     b_mat, bias = mass_matrix_and_bias(p, theta, omega, bk)
@@ -227,8 +240,9 @@ def cm_accelerations(p: ChainParams, theta, omega, alpha, bk: Backend) -> list[t
     return out
 
 
-def total_ground_force(p: ChainParams, theta, omega, alpha, bk: Backend,
-                       static_mass_kg: Scalar = 0.0) -> tuple[Scalar, Scalar]:
+def total_ground_force(
+    p: ChainParams, theta, omega, alpha, bk: Backend, static_mass_kg: Scalar = 0.0
+) -> tuple[Scalar, Scalar]:
     """Σ_i m_i (a_i + g ŷ) + static mass · g ŷ (N): the total ground reaction on the body
     (thesis §3.4.3, §4.3.4); `static_mass_kg` is mass resting still on the ground (a flat foot)."""
     acc = cm_accelerations(p, theta, omega, alpha, bk)

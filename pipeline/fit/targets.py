@@ -11,6 +11,7 @@ Joint moments are a channel group too (the trial document's lab-style inverse dy
 report, tracked only if `FitSettings.groups` says so (by default it does not). Where fewer than
 two trials have a value at a % of the half cycle (e.g. a null moment), the default SD is used there.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -19,12 +20,19 @@ import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
 
-JOINT_CENTRES = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle",
-                 "trail_met", "hat_cm")
+JOINT_CENTRES = (
+    "lead_met",
+    "lead_ankle",
+    "lead_knee",
+    "hip",
+    "trail_knee",
+    "trail_ankle",
+    "trail_met",
+    "hat_cm",
+)
 SEGMENTS = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
 MOMENTS = ("lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle")
-DEFAULT_SD = {"joint_centres_mm": 10.0, "segment_angles_deg": 3.0, "grf_percent_bw": 5.0,
-              "moments_Nm": 15.0}
+DEFAULT_SD = {"joint_centres_mm": 10.0, "segment_angles_deg": 3.0, "grf_percent_bw": 5.0, "moments_Nm": 15.0}
 MIN_SD = {"joint_centres_mm": 2.0, "segment_angles_deg": 0.5, "grf_percent_bw": 1.0, "moments_Nm": 2.0}
 
 
@@ -34,13 +42,13 @@ class Targets:
     ('grf_percent_bw', 'lead'|'trail', 'x'|'y') / ('moments_Nm', name, ''): mean and SD
     (n_frames,) on `time_s` (mean NaN where the trial has no value)."""
 
-    time_s: np.ndarray               # (n_frames,) the chosen trial's window frames
+    time_s: np.ndarray  # (n_frames,) the chosen trial's window frames
     start_s: float
     toe_off_s: float
     end_s: float
     mean: dict
     sd: dict
-    sd_source: str                   # "trials (n = k)" or "default"
+    sd_source: str  # "trials (n = k)" or "default"
     n_trials: int
 
 
@@ -56,12 +64,14 @@ def _channels(sagittal) -> dict:
     for name in SEGMENTS:
         if name in sagittal.segment_angles_deg:
             out[("segment_angles_deg", name, "")] = np.array(
-                [np.nan if v is None else v for v in sagittal.segment_angles_deg[name]], float)
+                [np.nan if v is None else v for v in sagittal.segment_angles_deg[name]], float
+            )
     for side in ("lead", "trail"):
         g = getattr(sagittal.grf_percent_bw, side)
         for comp in ("x", "y"):
             out[("grf_percent_bw", side, comp)] = np.array(
-                [np.nan if v is None else v for v in getattr(g, comp)], float)
+                [np.nan if v is None else v for v in getattr(g, comp)], float
+            )
     for name in MOMENTS:
         values = (sagittal.joint_moments_Nm or {}).get(name)
         if values is not None:
@@ -74,8 +84,11 @@ def _percent_curves(doc, percent: np.ndarray) -> dict:
     t = np.asarray(doc.sagittal.time_s, float)
     c = doc.cycle
     phase = (t - c.start_s) / (c.end_s - c.start_s) * 100.0
-    return {k: np.interp(percent, phase, v) for k, v in _channels(doc.sagittal).items()
-            if np.isfinite(v).sum() >= 2}
+    return {
+        k: np.interp(percent, phase, v)
+        for k, v in _channels(doc.sagittal).items()
+        if np.isfinite(v).sum() >= 2
+    }
 
 
 def _sd_per_percent(stack: np.ndarray, default: float) -> np.ndarray:
@@ -96,8 +109,10 @@ def from_documents(chosen, others=()) -> Targets:
     """Targets from the chosen trial's `TrialDocument` and the subject's other trials."""
     if not usable(chosen):
         reason = getattr(chosen, "cycle_error", None) or "no half cycle was found"
-        raise GaitlabError(f"the fit trial has no usable half cycle ({reason}); choose a trial with "
-                           "a clean lead-foot contact, trailing toe-off and trailing contact")
+        raise GaitlabError(
+            f"the fit trial has no usable half cycle ({reason}); choose a trial with "
+            "a clean lead-foot contact, trailing toe-off and trailing contact"
+        )
     t = np.asarray(chosen.sagittal.time_s, float)
     c = chosen.cycle
     mean = _channels(chosen.sagittal)

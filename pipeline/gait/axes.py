@@ -3,6 +3,7 @@
 `LabAxes` is shared by every step after reading; `detect_lab_axes` (plates' normals / gravity for
 the vertical, pelvis travel for the progression) fills it.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -18,8 +19,8 @@ from gaitlab.pipeline.kinematics.markers import MarkerSet
 
 @dataclass(frozen=True)
 class LabAxes:
-    vertical: str            # "+z", "-z", "+y", "-y", "+x" or "-x": the lab axis pointing up
-    progression: str         # the lab axis (horizontal) along which the subject walks, with sign
+    vertical: str  # "+z", "-z", "+y", "-y", "+x" or "-x": the lab axis pointing up
+    progression: str  # the lab axis (horizontal) along which the subject walks, with sign
 
     @property
     def vertical_unit(self) -> np.ndarray:
@@ -50,7 +51,7 @@ def axis_unit(axis: str) -> np.ndarray:
 # `gaitlab.pipeline.kinematics.markers` (a `MarkerSet` exposes `.positions_mm[name]`, (n_frames, 3) lab, NaN gaps).
 PELVIS_NAMES = ("LASI", "RASI", "LPSI", "RPSI", "SACR")
 FOOT_NAMES = ("LHEE", "RHEE", "LTOE", "RTOE", "LANK", "RANK", "LMT1", "RMT1")
-_LOADED_N = 50.0          # a plate sample counts as loaded above this |force| (N)
+_LOADED_N = 50.0  # a plate sample counts as loaded above this |force| (N)
 
 
 def detect_lab_axes(trial: Trial, markers: MarkerSet | None = None) -> LabAxes:
@@ -75,12 +76,16 @@ def detect_lab_axes(trial: Trial, markers: MarkerSet | None = None) -> LabAxes:
     elif body_up is not None and body_up[1] == up[1] and body_up[0] != up[0]:
         up = body_up
     if up is None:
-        raise GaitlabError("cannot tell which way is up: the trial has no loaded force plate and "
-                           "no usable markers; check that the file holds marker trajectories")
+        raise GaitlabError(
+            "cannot tell which way is up: the trial has no loaded force plate and "
+            "no usable markers; check that the file holds marker trajectories"
+        )
     progression = _progression(trial.markers_mm, positions, "xyz".index(up[1]))
     if progression is None:
-        raise GaitlabError("cannot tell the walking direction: the pelvis markers have no two "
-                           "valid frames; check the marker labels (use --markers to map them)")
+        raise GaitlabError(
+            "cannot tell the walking direction: the pelvis markers have no two "
+            "valid frames; check the marker labels (use --markers to map them)"
+        )
     return LabAxes(vertical=up, progression=progression)
 
 
@@ -138,11 +143,13 @@ def _vertical_from_spread(markers_mm: np.ndarray) -> str | None:
     return _axis_name(index, -below if np.isfinite(below) else 1.0)
 
 
-def _progression(markers_mm: np.ndarray, positions: Mapping[str, np.ndarray], vertical_index: int) -> str | None:
+def _progression(
+    markers_mm: np.ndarray, positions: Mapping[str, np.ndarray], vertical_index: int
+) -> str | None:
     """Horizontal axis of the largest pelvis (or marker-centroid) travel, first → last valid frame."""
     pelvis = [positions[n] for n in PELVIS_NAMES if n in positions]
     if pelvis:
-        centre = nanmean_quiet(np.stack(pelvis), axis=0)                  # (n_frames, 3)
+        centre = nanmean_quiet(np.stack(pelvis), axis=0)  # (n_frames, 3)
     elif markers_mm.size:
         centre = nanmean_quiet(markers_mm, axis=1)
     else:

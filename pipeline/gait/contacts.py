@@ -16,6 +16,7 @@ force plate"; the analysed half cycle needs clean contacts (§6.3.7). Here:
 
 Foot markers come as `FootMarkers`: per side, named (n_frames, 3) lab arrays (NaN gaps).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,8 +31,8 @@ ON_N = 20.0
 OFF_N = 10.0
 MIN_DURATION_S = 0.05
 OTHER_FOOT_MIN_S = 0.03
-LOW_MARGIN_MM = 40.0        # a marker is "low" within this height of its own lowest position
-STILL_MM_S = 600.0          # a marker is "still" below this horizontal speed
+LOW_MARGIN_MM = 40.0  # a marker is "low" within this height of its own lowest position
+STILL_MM_S = 600.0  # a marker is "still" below this horizontal speed
 COP_STRAY_MM = 80.0
 FOOT_PARTS = ("heel", "toe", "met", "ankle")
 
@@ -42,16 +43,16 @@ FootMarkers = dict  # {"left"|"right": {"heel"|"toe"|"met"|"ankle": (n_frames, 3
 class Contact:
     """One foot contact on one plate (contract `contacts[]`, plus diagnostics)."""
 
-    plate: int                    # 1-based plate index as in the file
-    side: str | None              # "left" | "right"; None when no foot markers tell
+    plate: int  # 1-based plate index as in the file
+    side: str | None  # "left" | "right"; None when no foot markers tell
     start_s: float
-    end_s: float | None           # None when the trial ends with the plate loaded
+    end_s: float | None  # None when the trial ends with the plate loaded
     clean: bool
-    start_index: int              # analog sample of start_s
-    end_index: int                # last loaded analog sample (inclusive)
-    reason: str                   # why it is not clean ('' when clean)
-    clean_start: bool = False     # its start is a single-foot landing inside the trial
-    clean_end: bool = False       # its end is a single-foot lift-off inside the trial
+    start_index: int  # analog sample of start_s
+    end_index: int  # last loaded analog sample (inclusive)
+    reason: str  # why it is not clean ('' when clean)
+    clean_start: bool = False  # its start is a single-foot landing inside the trial
+    clean_end: bool = False  # its end is a single-foot lift-off inside the trial
     shared_from_s: float | None = None  # another foot is on the plate from this time on
 
 
@@ -74,12 +75,16 @@ def load_intervals(vertical_N: np.ndarray, rate_hz: float) -> list[tuple[int, in
     edges = np.diff(np.concatenate([[False], above_off, [False]]).astype(np.int8))
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
     min_samples = MIN_DURATION_S * rate_hz
-    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)
-            if (vertical_N[a:b + 1] > ON_N).any() and b - a + 1 >= min_samples]
+    return [
+        (int(a), int(b))
+        for a, b in zip(starts, stops, strict=True)
+        if (vertical_N[a : b + 1] > ON_N).any() and b - a + 1 >= min_samples
+    ]
 
 
-def detect_contacts(plates: tuple[PlateForces, ...], feet: FootMarkers, marker_rate_hz: float,
-                    axes: LabAxes) -> list[Contact]:
+def detect_contacts(
+    plates: tuple[PlateForces, ...], feet: FootMarkers, marker_rate_hz: float, axes: LabAxes
+) -> list[Contact]:
     """All contacts on all plates, in time order (see module docstring)."""
     contacts = []
     for plate in plates:
@@ -109,11 +114,19 @@ def _classify(plate, first, last, feet, marker_rate_hz, axes) -> Contact:
     start_s, end_s = first / plate.rate_hz, last / plate.rate_hz
     single_start = side is not None and (shared_s is None or shared_s[0] > start_s + 0.05)
     single_end = side is not None and (shared_s is None or shared_s[1] < end_s - 0.05)
-    return Contact(plate=plate.index, side=side, start_s=start_s,
-                   end_s=None if last == n - 1 else end_s, clean=not reasons,
-                   start_index=first, end_index=last, reason="; ".join(reasons),
-                   clean_start=first > 0 and single_start, clean_end=last < n - 1 and single_end,
-                   shared_from_s=None if shared_s is None else shared_s[0])
+    return Contact(
+        plate=plate.index,
+        side=side,
+        start_s=start_s,
+        end_s=None if last == n - 1 else end_s,
+        clean=not reasons,
+        start_index=first,
+        end_index=last,
+        reason="; ".join(reasons),
+        clean_start=first > 0 and single_start,
+        clean_end=last < n - 1 and single_end,
+        shared_from_s=None if shared_s is None else shared_s[0],
+    )
 
 
 def _frames_between(start_s, end_s, rate_hz, feet) -> np.ndarray:
@@ -124,8 +137,9 @@ def _frames_between(start_s, end_s, rate_hz, feet) -> np.ndarray:
 
 
 def _cop_at_frames(plate, frames, marker_rate_hz) -> np.ndarray:
-    index = np.clip(np.round(frames / marker_rate_hz * plate.rate_hz).astype(int), 0,
-                    plate.cop_mm.shape[0] - 1)
+    index = np.clip(
+        np.round(frames / marker_rate_hz * plate.rate_hz).astype(int), 0, plate.cop_mm.shape[0] - 1
+    )
     return plate.cop_mm[index]
 
 
@@ -145,8 +159,9 @@ def _distance_to_foot(cop, parts, frames, axes) -> np.ndarray:
     point = _horizontal(np.nan_to_num(cop, nan=np.nan), axes)
     along = toe - heel
     with np.errstate(invalid="ignore", divide="ignore"):
-        u = np.clip(np.einsum("ij,ij->i", point - heel, along) / np.einsum("ij,ij->i", along, along),
-                    0.0, 1.0)
+        u = np.clip(
+            np.einsum("ij,ij->i", point - heel, along) / np.einsum("ij,ij->i", along, along), 0.0, 1.0
+        )
     return np.linalg.norm(point - (heel + u[:, None] * along), axis=1)
 
 
@@ -159,8 +174,9 @@ def _other_foot_span(plate, side, frames, feet, own_distance, marker_rate_hz, ax
         what = f"the {other} foot is also on the plate"
     else:
         shared = own_distance > COP_STRAY_MM
-        what = (f"the COP leaves the {side} foot by more than {COP_STRAY_MM:.0f} mm "
-                "(a second foot on the plate?)")
+        what = (
+            f"the COP leaves the {side} foot by more than {COP_STRAY_MM:.0f} mm (a second foot on the plate?)"
+        )
     if _longest_run(shared) < min_frames:
         return None
     hits = frames[np.flatnonzero(shared)] / marker_rate_hz

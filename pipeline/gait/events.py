@@ -13,6 +13,7 @@ Sources, in order of trust (contract `events[].source`):
   `gaitlab.pipeline.io.event_labels` (Nexus 'Foot Strike'/'Foot Off' with a Left/Right context,
   Visual3D/QTM `LHS RHS LTO RTO`, `Left Heel Strike`, `Initial Contact`, `Toe Off`, `L_FS`, …).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -22,9 +23,9 @@ import numpy as np
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.gait.contacts import Contact
 
-MATCH_S = 0.15              # a kinematic event this close to a plate event is the same event
-MIN_SEPARATION_S = 0.4      # two foot contacts (or toe-offs) of one foot are at least this apart
-PROMINENCE_MM = 100.0       # heel/toe excursion relative to the pelvis (a stride swings ~ 600 mm)
+MATCH_S = 0.15  # a kinematic event this close to a plate event is the same event
+MIN_SEPARATION_S = 0.4  # two foot contacts (or toe-offs) of one foot are at least this apart
+PROMINENCE_MM = 100.0  # heel/toe excursion relative to the pelvis (a stride swings ~ 600 mm)
 # Zeni-minus-plate bias measured on walk.c3d, PiG_Motion3_FF.c3d, PlugInC3D.c3d, Qualisys.c3d
 # (see tests/pipeline/gait/test_events.py::test_kinematic_events_match_plates); subtracted from Zeni.
 # Measured 2026-12-13 (9 clean-plate foot contacts, 9 toe-offs): Zeni − plate = −39 ± 25 ms
@@ -36,10 +37,10 @@ KINEMATIC_OFFSET_S = {"foot_contact": -0.039, "toe_off": -0.005}
 class GaitEvent:
     """One event (contract `events[]`)."""
 
-    side: str               # "left" | "right"
-    kind: str               # "foot_contact" | "toe_off"
+    side: str  # "left" | "right"
+    kind: str  # "foot_contact" | "toe_off"
     time_s: float
-    source: str             # "force_plate" | "kinematic" | "file"
+    source: str  # "force_plate" | "kinematic" | "file"
     plate: int | None = None
 
 
@@ -50,16 +51,17 @@ def plate_events(contacts: list[Contact]) -> list[GaitEvent]:
         if contact.side is None:
             continue
         if contact.clean_start:
-            events.append(GaitEvent(contact.side, "foot_contact", contact.start_s, "force_plate",
-                                    contact.plate))
+            events.append(
+                GaitEvent(contact.side, "foot_contact", contact.start_s, "force_plate", contact.plate)
+            )
         if contact.clean_end and contact.end_s is not None:
-            events.append(GaitEvent(contact.side, "toe_off", contact.end_s, "force_plate",
-                                    contact.plate))
+            events.append(GaitEvent(contact.side, "toe_off", contact.end_s, "force_plate", contact.plate))
     return events
 
 
-def zeni_events(feet: dict, pelvis_mm: np.ndarray | None, time_s: np.ndarray,
-                axes: LabAxes) -> list[GaitEvent]:
+def zeni_events(
+    feet: dict, pelvis_mm: np.ndarray | None, time_s: np.ndarray, axes: LabAxes
+) -> list[GaitEvent]:
     """Kinematic events by the Zeni coordinate method (module docstring), bias-corrected.
 
     `feet`: `gaitlab.pipeline.gait.contacts.FootMarkers`; `pelvis_mm`: (n_frames, 3) pelvis centre or None.
@@ -87,9 +89,8 @@ def _interior_peaks(signal: np.ndarray, rate_hz: float) -> list[int]:
     if finite.sum() < 5:
         return []
     filled = np.interp(np.arange(signal.size), np.flatnonzero(finite), signal[finite])
-    peaks, _ = find_peaks(filled, prominence=PROMINENCE_MM,
-                          distance=max(int(MIN_SEPARATION_S * rate_hz), 1))
-    keep = [p for p in peaks if 0 < p < signal.size - 1 and finite[p - 1:p + 2].all()]
+    peaks, _ = find_peaks(filled, prominence=PROMINENCE_MM, distance=max(int(MIN_SEPARATION_S * rate_hz), 1))
+    keep = [p for p in peaks if 0 < p < signal.size - 1 and finite[p - 1 : p + 2].all()]
     return keep
 
 
@@ -101,8 +102,7 @@ def _refine_peak_time(signal: np.ndarray, frame: int, rate_hz: float) -> float:
     return (frame + float(np.clip(shift, -0.5, 0.5))) / rate_hz
 
 
-def combine_events(plate: list[GaitEvent], kinematic: list[GaitEvent],
-                   file_events) -> list[GaitEvent]:
+def combine_events(plate: list[GaitEvent], kinematic: list[GaitEvent], file_events) -> list[GaitEvent]:
     """Plate events, then kinematic ones no plate event explains, then file events for a foot and
     kind neither gave; sorted by time."""
     chosen = list(plate)
@@ -112,8 +112,9 @@ def combine_events(plate: list[GaitEvent], kinematic: list[GaitEvent],
     covered = {(e.side, e.kind) for e in kinematic}
     for event in file_events:
         candidate = GaitEvent(event.side, event.kind, float(event.time_s), "file")
-        if (candidate.side, candidate.kind) not in covered and \
-                not any(_same(candidate, other) for other in chosen):
+        if (candidate.side, candidate.kind) not in covered and not any(
+            _same(candidate, other) for other in chosen
+        ):
             chosen.append(candidate)
     return sorted(chosen, key=lambda e: (e.time_s, e.side, e.kind))
 
@@ -122,8 +123,13 @@ def _same(a: GaitEvent, b: GaitEvent) -> bool:
     return a.side == b.side and a.kind == b.kind and abs(a.time_s - b.time_s) < MATCH_S
 
 
-def detect_events(contacts: list[Contact], feet: dict, pelvis_mm: np.ndarray | None,
-                  time_s: np.ndarray, axes: LabAxes, file_events=()) -> list[GaitEvent]:
+def detect_events(
+    contacts: list[Contact],
+    feet: dict,
+    pelvis_mm: np.ndarray | None,
+    time_s: np.ndarray,
+    axes: LabAxes,
+    file_events=(),
+) -> list[GaitEvent]:
     """All events of the trial (module docstring): the composition of the three sources."""
-    return combine_events(plate_events(contacts), zeni_events(feet, pelvis_mm, time_s, axes),
-                          file_events)
+    return combine_events(plate_events(contacts), zeni_events(feet, pelvis_mm, time_s, axes), file_events)

@@ -16,6 +16,7 @@ COP (thesis §6.3.7 uses the plate COP; formula as c3d.org type 2/ezc3d, written
 plate's upward unit normal n, the moment about the surface centre M and the force F,
 M = r × F + T n with r ⟂ n gives r = (n × M) / (n · F) and T = (M − r × F) · n.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -36,27 +37,27 @@ CENTRE_SCATTER_MM = 1.0
 class Baseline:
     """What was removed from one plate: the unloaded load-on-plate level and how it was found."""
 
-    force_N: np.ndarray          # (3,) lab, load on plate
-    moment_Nmm: np.ndarray       # (3,) lab, about the surface centre
-    n_windows: int               # quiet unloaded windows used (0: none found, baseline 0)
-    description: str             # one line for warnings / documentation
+    force_N: np.ndarray  # (3,) lab, load on plate
+    moment_Nmm: np.ndarray  # (3,) lab, about the surface centre
+    n_windows: int  # quiet unloaded windows used (0: none found, baseline 0)
+    description: str  # one line for warnings / documentation
 
 
 @dataclass(frozen=True)
 class PlateForces:
     """One plate after baseline correction, in the lab frame, on the body."""
 
-    index: int                      # 1-based, as numbered in the file
-    rate_hz: float                  # analog rate
-    grf_N: np.ndarray               # (n_analog, 3) force ON THE BODY, baseline removed
-    cop_mm: np.ndarray              # (n_analog, 3) NaN where the vertical force < COP_MIN_FORCE_N
-    free_moment_Nmm: np.ndarray     # (n_analog, 3) along the plate normal, on the body
-    vertical_N: np.ndarray          # (n_analog,) GRF component along up (positive when loaded)
-    corners_mm: np.ndarray | None   # (4, 3) lab, None when unknown (CSV)
-    centre_mm: np.ndarray | None    # (3,) lab surface centre, None when unknown
+    index: int  # 1-based, as numbered in the file
+    rate_hz: float  # analog rate
+    grf_N: np.ndarray  # (n_analog, 3) force ON THE BODY, baseline removed
+    cop_mm: np.ndarray  # (n_analog, 3) NaN where the vertical force < COP_MIN_FORCE_N
+    free_moment_Nmm: np.ndarray  # (n_analog, 3) along the plate normal, on the body
+    vertical_N: np.ndarray  # (n_analog,) GRF component along up (positive when loaded)
+    corners_mm: np.ndarray | None  # (4, 3) lab, None when unknown (CSV)
+    centre_mm: np.ndarray | None  # (3,) lab surface centre, None when unknown
     surface_height_mm: float | None  # plate surface along the up axis, None when unknown
     baseline: Baseline
-    sign_flipped: bool = False      # the file stored the reaction, not the load: negated here
+    sign_flipped: bool = False  # the file stored the reaction, not the load: negated here
 
     @property
     def time_s(self) -> np.ndarray:
@@ -76,11 +77,19 @@ def plate_forces(trial, axes: LabAxes) -> tuple[PlateForces, ...]:
     plates = trial.plates
     flipped = _stores_reaction(plates, axes.vertical_unit)
     if flipped:
-        plates = tuple(dataclasses.replace(
-            p, force_N=-np.asarray(p.force_N, float), moment_Nmm=-np.asarray(p.moment_Nmm, float),
-            free_moment_Nmm=-np.asarray(p.free_moment_Nmm, float)) for p in plates)
-    return tuple(dataclasses.replace(correct_plate(plate, float(trial.analog_rate_hz), axes),
-                                     sign_flipped=flipped) for plate in plates)
+        plates = tuple(
+            dataclasses.replace(
+                p,
+                force_N=-np.asarray(p.force_N, float),
+                moment_Nmm=-np.asarray(p.moment_Nmm, float),
+                free_moment_Nmm=-np.asarray(p.free_moment_Nmm, float),
+            )
+            for p in plates
+        )
+    return tuple(
+        dataclasses.replace(correct_plate(plate, float(trial.analog_rate_hz), axes), sign_flipped=flipped)
+        for plate in plates
+    )
 
 
 def _stores_reaction(plates, up: np.ndarray) -> bool:
@@ -113,13 +122,20 @@ def correct_plate(plate, rate_hz: float, axes: LabAxes) -> PlateForces:
         free = -np.nan_to_num(np.asarray(plate.free_moment_Nmm, dtype=float))
     cop[vertical < COP_MIN_FORCE_N] = np.nan
     return PlateForces(
-        index=int(plate.index), rate_hz=rate_hz, grf_N=grf, cop_mm=cop, free_moment_Nmm=free,
-        vertical_N=vertical, corners_mm=plate.corners_mm, centre_mm=centre,
-        surface_height_mm=_surface_height(plate.corners_mm, centre, up), baseline=baseline)
+        index=int(plate.index),
+        rate_hz=rate_hz,
+        grf_N=grf,
+        cop_mm=cop,
+        free_moment_Nmm=free,
+        vertical_N=vertical,
+        corners_mm=plate.corners_mm,
+        centre_mm=centre,
+        surface_height_mm=_surface_height(plate.corners_mm, centre, up),
+        baseline=baseline,
+    )
 
 
-def estimate_baseline(load_N: np.ndarray, moment_Nmm: np.ndarray, up: np.ndarray,
-                      rate_hz: float) -> Baseline:
+def estimate_baseline(load_N: np.ndarray, moment_Nmm: np.ndarray, up: np.ndarray, rate_hz: float) -> Baseline:
     """Unloaded level of a plate from its quiet unloaded 50 ms windows (see module docstring).
 
     `load_N`, `moment_Nmm`: (n_analog, 3) load on the plate; `up`: (3,) unit vector.
@@ -131,18 +147,26 @@ def estimate_baseline(load_N: np.ndarray, moment_Nmm: np.ndarray, up: np.ndarray
         return zero
     cut = n_windows * width
     channels = np.concatenate([load_N[:cut], moment_Nmm[:cut]], axis=1).reshape(n_windows, width, 6)
-    down_load = -(channels[:, :, :3] @ up)                       # (n_windows, width) load along down
+    down_load = -(channels[:, :, :3] @ up)  # (n_windows, width) load along down
     level = np.median(down_load, axis=1)
     spread = np.std(down_load, axis=1)
     if level.min() > LOADED_THROUGHOUT_N:
-        return Baseline(np.zeros(3), np.zeros(3), 0,
-                        f"no unloaded stretch (lowest 50 ms level {level.min():.0f} N): "
-                        "loaded throughout, no baseline removed")
+        return Baseline(
+            np.zeros(3),
+            np.zeros(3),
+            0,
+            f"no unloaded stretch (lowest 50 ms level {level.min():.0f} N): "
+            "loaded throughout, no baseline removed",
+        )
     quiet = (level < level.min() + UNLOADED_MARGIN_N) & (spread <= 5 * spread.min() + 1.0)
     values = np.median(channels[quiet].mean(axis=1), axis=0)
-    return Baseline(values[:3], values[3:], int(quiet.sum()),
-                    f"median of {int(quiet.sum())} quiet unloaded 50 ms windows "
-                    f"({quiet.sum() * width / rate_hz:.2f} s): {-(values[:3] @ up) + 0.0:.1f} N vertical")
+    return Baseline(
+        values[:3],
+        values[3:],
+        int(quiet.sum()),
+        f"median of {int(quiet.sum())} quiet unloaded 50 ms windows "
+        f"({quiet.sum() * width / rate_hz:.2f} s): {-(values[:3] @ up) + 0.0:.1f} N vertical",
+    )
 
 
 def plate_normal(corners_mm: np.ndarray | None, up: np.ndarray) -> np.ndarray:
@@ -167,8 +191,9 @@ def _cop_and_free_moment(moment_Nmm, force_N, normal, centre_mm):
     return centre_mm + r, torque[:, None] * normal
 
 
-def centre_from_cop(cop_mm: np.ndarray, moment_Nmm: np.ndarray, force_N: np.ndarray,
-                    normal: np.ndarray) -> np.ndarray | None:
+def centre_from_cop(
+    cop_mm: np.ndarray, moment_Nmm: np.ndarray, force_N: np.ndarray, normal: np.ndarray
+) -> np.ndarray | None:
     """(3,) surface centre implied by a file's COP and its moment (CSV: no corners), or None.
 
     Inverts r = (n × M)/(n · F): centre = COP − r at every well-loaded sample (> 100 N). Accepted

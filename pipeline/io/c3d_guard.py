@@ -17,6 +17,7 @@ A fork costs a few ms (the child shares the parent's pages; ezc3d is imported be
 less than a fresh interpreter (~0.3 s to import NumPy and ezc3d), so the safe read stays close to
 ezc3d's raw read time.
 """
+
 from __future__ import annotations
 
 import struct
@@ -25,7 +26,7 @@ from gaitlab.pipeline.errors import UnsupportedFile
 from gaitlab.pipeline.io.sniff import looks_like_c3d
 
 BLOCK_BYTES = 512
-PROCESSORS = {84: "<", 85: "<", 86: ">"}      # Intel, DEC (VAX floats, little-endian ints), MIPS
+PROCESSORS = {84: "<", 85: "<", 86: ">"}  # Intel, DEC (VAX floats, little-endian ints), MIPS
 DATA_TYPE_BYTES = {-1: 1, 1: 1, 2: 2, 4: 4}
 
 
@@ -58,7 +59,7 @@ def _walk_parameter_records(data: bytes, pos: int, end: int, order: str, name: s
         name_length = abs(struct.unpack_from("b", data, pos)[0])
         record_id = struct.unpack_from("b", data, pos + 1)[0]
         if name_length == 0 or record_id == 0:
-            break                                               # end of the parameter list
+            break  # end of the parameter list
         offset_at = pos + 2 + name_length
         if offset_at + 2 > end:
             _bad(name, f"a parameter name at byte {pos} runs past the parameter section")
@@ -67,32 +68,43 @@ def _walk_parameter_records(data: bytes, pos: int, end: int, order: str, name: s
         if next_offset < 0 or record_end > end:
             _bad(name, f"the parameter record at byte {pos} points outside the parameter section")
         body = offset_at + 2
-        record_name = bytes(data[pos + 2:offset_at]).upper()
+        record_name = bytes(data[pos + 2 : offset_at]).upper()
         if record_id < 0:
             _check_unique_group(groups, -record_id, record_name, pos, name)
         else:
             params[(record_id, record_name)] = body
-        used = _parameter_body_bytes(data, body, record_end, name) if record_id > 0 \
+        used = (
+            _parameter_body_bytes(data, body, record_end, name)
+            if record_id > 0
             else _description_bytes(data, body, record_end, name)
+        )
         if body + used > record_end:
-            _bad(name, f"the parameter record at byte {pos} is longer than its slot "
-                       "(corrupted dimension or description length)")
+            _bad(
+                name,
+                f"the parameter record at byte {pos} is longer than its slot "
+                "(corrupted dimension or description length)",
+            )
         if next_offset == 0:
             break
         pos = record_end
     return groups, params
 
 
-def _check_unique_group(groups: dict[int, bytes], group_id: int, group_name: bytes, pos: int,
-                        name: str) -> None:
+def _check_unique_group(
+    groups: dict[int, bytes], group_id: int, group_name: bytes, pos: int, name: str
+) -> None:
     """Two different groups with one id crash ezc3d 1.7.2 (found by fuzzing)."""
     if groups.setdefault(group_id, group_name) != group_name:
-        _bad(name, f"the group at byte {pos} reuses group number {group_id} "
-                   f"of group {groups[group_id].decode('latin-1')}")
+        _bad(
+            name,
+            f"the group at byte {pos} reuses group number {group_id} "
+            f"of group {groups[group_id].decode('latin-1')}",
+        )
 
 
-def _check_used_counts(data: bytes, order: str, groups: dict[int, bytes],
-                       params: dict[tuple[int, bytes], int], name: str) -> None:
+def _check_used_counts(
+    data: bytes, order: str, groups: dict[int, bytes], params: dict[tuple[int, bytes], int], name: str
+) -> None:
     """ANALOG:USED must divide the header's analog samples per frame (0 with 0): a mismatch
     crashes ezc3d 1.7.2 (found by fuzzing). A POINT:USED mismatch does not (ezc3d follows the
     header), so it is left to ezc3d."""
@@ -100,12 +112,12 @@ def _check_used_counts(data: bytes, order: str, groups: dict[int, bytes],
     analog_used = _used_value(data, order, groups, params, b"ANALOG")
     consistent = (n_analog > 0 and n_analog % analog_used == 0) if analog_used else n_analog == 0
     if analog_used is not None and not consistent:
-        _bad(name, f"ANALOG:USED is {analog_used} but the header has {n_analog} analog samples "
-                   "per frame")
+        _bad(name, f"ANALOG:USED is {analog_used} but the header has {n_analog} analog samples per frame")
 
 
-def _used_value(data: bytes, order: str, groups: dict[int, bytes],
-                params: dict[tuple[int, bytes], int], group: bytes) -> int | None:
+def _used_value(
+    data: bytes, order: str, groups: dict[int, bytes], params: dict[tuple[int, bytes], int], group: bytes
+) -> int | None:
     group_id = next((gid for gid, gname in groups.items() if gname == group), None)
     body = params.get((group_id, b"USED"))
     if body is None or data[body] not in (1, 2):
@@ -128,12 +140,15 @@ def _parameter_body_bytes(data: bytes, body: int, record_end: int, name: str) ->
     if n_dims > 7 or body + 2 + n_dims > record_end:
         _bad(name, f"a parameter at byte {body} declares {n_dims} dimensions")
     n_values = 1
-    for dim in data[body + 2: body + 2 + n_dims]:
+    for dim in data[body + 2 : body + 2 + n_dims]:
         n_values *= dim
     used = 2 + n_dims + DATA_TYPE_BYTES[data_type] * n_values
     if body + used >= record_end:
-        _bad(name, f"a parameter at byte {body} holds more values than its record has room for "
-                   "(corrupted dimension)")
+        _bad(
+            name,
+            f"a parameter at byte {body} holds more values than its record has room for "
+            "(corrupted dimension)",
+        )
     return used + _description_bytes(data, body + used, record_end, name)
 
 
@@ -147,8 +162,8 @@ def _check_data_size(data: bytes, processor: int, name: str) -> None:
     """The header's points × frames must fit in the file (a truncated file is refused here)."""
     order = PROCESSORS[processor]
     n_points, n_analog, first, last = struct.unpack_from(order + "HHHH", data, 2)
-    sign_byte = {84: 15, 85: 13, 86: 12}[processor]          # IEEE LE, DEC (VAX), IEEE BE
-    is_float = bool(data[sign_byte] & 0x80)                  # header scale < 0: float data
+    sign_byte = {84: 15, 85: 13, 86: 12}[processor]  # IEEE LE, DEC (VAX), IEEE BE
+    is_float = bool(data[sign_byte] & 0x80)  # header scale < 0: float data
     data_block = struct.unpack_from(order + "H", data, 16)[0]
     if data_block < 2:
         _bad(name, f"its header puts the data section at block {data_block}")
@@ -156,10 +171,15 @@ def _check_data_size(data: bytes, processor: int, name: str) -> None:
     value_bytes = 4 if is_float else 2
     expected = (data_block - 1) * BLOCK_BYTES + n_frames * (4 * n_points + n_analog) * value_bytes
     if expected > len(data):
-        _bad(name, f"it is truncated: its header announces {n_frames} frames "
-                   f"({expected} bytes) but the file has {len(data)} bytes")
+        _bad(
+            name,
+            f"it is truncated: its header announces {n_frames} frames "
+            f"({expected} bytes) but the file has {len(data)} bytes",
+        )
 
 
 def _bad(name: str, reason: str) -> None:
-    raise UnsupportedFile(f"{name} is not a readable C3D file: {reason}; re-export it from the "
-                       "capture software or check that the upload completed")
+    raise UnsupportedFile(
+        f"{name} is not a readable C3D file: {reason}; re-export it from the "
+        "capture software or check that the upload completed"
+    )

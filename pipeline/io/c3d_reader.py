@@ -19,12 +19,14 @@ formulas.md §5) gives, per plate and per analog sample, in LAB axes:
 with position in POINT:UNITS and moments in (force unit)·(position unit). `trial_from_raw` negates
 force, moment and Tz (PlateRecord holds the load ON the plate) and converts lengths to mm.
 """
+
 from __future__ import annotations
 
 import os
 from typing import Any
 
 import numpy as np
+
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.event_labels import file_event
 from gaitlab.pipeline.io.plate_units import volt_plate_warnings
@@ -60,7 +62,7 @@ def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
         params = ezc3d.c3d.Parameters(c3d.parameters())
         points, residuals = c3d.get_points(), c3d.get_point_residuals()
         platforms, warnings = _extract_platforms(swig, c3d)
-    except (ImportError, AttributeError):            # another ezc3d version: its public reader
+    except (ImportError, AttributeError):  # another ezc3d version: its public reader
         return _read_with_wrapper(path)
     except (RuntimeError, ValueError, IndexError, TypeError, OSError) as error:
         raise _unreadable(path, error) from error
@@ -80,11 +82,21 @@ def _read_with_wrapper(path: str) -> dict[str, Any]:
         except (RuntimeError, ValueError, IndexError, TypeError) as second:
             raise _unreadable(path, second) from second
         warnings.append(f"force plates skipped: ezc3d cannot extract them ({error})")
-    platforms = [{**{key: np.asarray(p[key], dtype=float) for key in PLATFORM_ARRAYS},
-                  **{key: str(p[key]) for key in PLATFORM_UNITS}}
-                 for p in c3d["data"].get("platform", [])]
-    return _raw_dict(c3d["parameters"], c3d["header"], c3d["data"]["points"],
-                     c3d["data"]["meta_points"]["residuals"], platforms, warnings)
+    platforms = [
+        {
+            **{key: np.asarray(p[key], dtype=float) for key in PLATFORM_ARRAYS},
+            **{key: str(p[key]) for key in PLATFORM_UNITS},
+        }
+        for p in c3d["data"].get("platform", [])
+    ]
+    return _raw_dict(
+        c3d["parameters"],
+        c3d["header"],
+        c3d["data"]["points"],
+        c3d["data"]["meta_points"]["residuals"],
+        platforms,
+        warnings,
+    )
 
 
 def _raw_dict(params, header, points, residuals, platforms, warnings) -> dict[str, Any]:
@@ -102,8 +114,9 @@ def _raw_dict(params, header, points, residuals, platforms, warnings) -> dict[st
 
 
 def _unreadable(path: str, error: Exception) -> GaitlabError:
-    return GaitlabError(f"{path} could not be read as a C3D file ({error}); "
-                        "re-export it from the capture software")
+    return GaitlabError(
+        f"{path} could not be read as a C3D file ({error}); re-export it from the capture software"
+    )
 
 
 def _extract_platforms(swig, c3d) -> tuple[list[dict[str, Any]], list[str]]:
@@ -118,14 +131,21 @@ def _extract_platforms(swig, c3d) -> tuple[list[dict[str, Any]], list[str]]:
 def _plain_platform(platform) -> dict[str, Any]:
     """One ezc3d ForcePlatform → (3, n) arrays, as `ezc3d.c3d(..., extract_forceplat_data=True)`."""
     plain: dict[str, Any] = {}
-    for key, vectors in (("force", platform.forces()), ("moment", platform.moments()),
-                         ("center_of_pressure", platform.CoP()), ("Tz", platform.Tz())):
+    for key, vectors in (
+        ("force", platform.forces()),
+        ("moment", platform.moments()),
+        ("center_of_pressure", platform.CoP()),
+        ("Tz", platform.Tz()),
+    ):
         stacked = np.array([vector.to_array() for vector in vectors], dtype=float)
         plain[key] = stacked.reshape(len(vectors), 3).T
     plain["corners"] = np.array([corner.to_array()[:, 0] for corner in platform.corners()]).T
     plain["origin"] = platform.origin().to_array()[:, 0]
-    plain.update(unit_force=platform.forceUnit(), unit_moment=platform.momentUnit(),
-                 unit_position=platform.positionUnit())
+    plain.update(
+        unit_force=platform.forceUnit(),
+        unit_moment=platform.momentUnit(),
+        unit_position=platform.positionUnit(),
+    )
     return plain
 
 
@@ -134,12 +154,15 @@ def _plain_parameters(params: dict) -> dict[str, dict[str, Any]]:
     plain: dict[str, dict[str, Any]] = {}
     for group_name, group in params.items():
         plain[group_name.upper()] = {
-            name.upper(): entry["value"] for name, entry in group.items()
-            if name != "__METADATA__" and isinstance(entry, dict) and "value" in entry}
+            name.upper(): entry["value"]
+            for name, entry in group.items()
+            if name != "__METADATA__" and isinstance(entry, dict) and "value" in entry
+        }
     return plain
 
 
 # --------------------------------------------------------------------------- raw → Trial
+
 
 def trial_from_raw(raw: dict[str, Any]) -> Trial:
     """Convert `read_c3d_raw`'s output to a `Trial` (mm, N, N·mm, s from the first frame).
@@ -149,8 +172,10 @@ def trial_from_raw(raw: dict[str, Any]) -> Trial:
     try:
         return _trial_from_raw(raw)
     except (ValueError, IndexError, TypeError, KeyError) as error:
-        raise GaitlabError(f"the C3D parameters are inconsistent ({type(error).__name__}: {error}); "
-                           "re-export the trial from the capture software") from error
+        raise GaitlabError(
+            f"the C3D parameters are inconsistent ({type(error).__name__}: {error}); "
+            "re-export the trial from the capture software"
+        ) from error
 
 
 def _trial_from_raw(raw: dict[str, Any]) -> Trial:
@@ -166,8 +191,9 @@ def _trial_from_raw(raw: dict[str, Any]) -> Trial:
     markers_mm = _markers_mm(raw["points"][:, keep, :], raw["residuals"][keep, :], scale_mm)
     marker_rate_hz = raw["marker_rate_hz"]
     if not marker_rate_hz > 0:
-        raise GaitlabError(f"the C3D header gives a marker rate of {marker_rate_hz} Hz; "
-                           "the file is damaged, re-export it")
+        raise GaitlabError(
+            f"the C3D header gives a marker rate of {marker_rate_hz} Hz; the file is damaged, re-export it"
+        )
     plates, plate_warnings = _plates(raw, params)
     subject = _subject(params.get("PROCESSING", {}))
     plate_warnings += volt_plate_warnings(plates, params, subject.mass_kg)
@@ -219,8 +245,9 @@ def _string_list(value: Any) -> list[str]:
     """A C3D string parameter as clean text (`io.text.clean_text`: no surrogates, no controls)."""
     if isinstance(value, str):
         return [clean_text(value)]
-    return [clean_text(str(v)) for v in np.ravel(np.asarray(value, dtype=object))] \
-        if value is not None else []
+    return (
+        [clean_text(str(v)) for v in np.ravel(np.asarray(value, dtype=object))] if value is not None else []
+    )
 
 
 def _first_string(value: Any, default: str) -> str:
@@ -232,8 +259,10 @@ def _length_scale(unit: str, where: str) -> float:
     try:
         return LENGTH_TO_MM[unit.strip().lower()]
     except KeyError:
-        raise GaitlabError(f"{where} is '{unit}', not a length unit gaitlab knows (mm, cm, m); "
-                           "fix the parameter or re-export the trial in mm") from None
+        raise GaitlabError(
+            f"{where} is '{unit}', not a length unit gaitlab knows (mm, cm, m); "
+            "fix the parameter or re-export the trial in mm"
+        ) from None
 
 
 def _plates(raw: dict[str, Any], params: dict) -> tuple[tuple[PlateRecord, ...], tuple[str, ...]]:
@@ -246,32 +275,42 @@ def _plates(raw: dict[str, Any], params: dict) -> tuple[tuple[PlateRecord, ...],
     return tuple(plates), ()
 
 
-def _plate_record(index: int, platform: dict[str, Any], moment_unit: str | None,
-                  plate_type: int | None = None) -> PlateRecord:
+def _plate_record(
+    index: int, platform: dict[str, Any], moment_unit: str | None, plate_type: int | None = None
+) -> PlateRecord:
     """ezc3d platform (reaction on the body, lab axes, file units) → PlateRecord (load on plate, mm).
 
     Type 1 plates store the COP and Tz, not moments; ezc3d's `moment` for them is not about the
     surface centre, so it is rebuilt: M = (COP − centre) × F + T (the same wrench, moved)."""
     length_mm = _length_scale(platform["unit_position"], "POINT:UNITS")
     moment_Nmm = _moment_scale(moment_unit) if moment_unit else length_mm
-    corners_mm = platform["corners"].T * length_mm            # (4, 3)
+    corners_mm = platform["corners"].T * length_mm  # (4, 3)
     force_N, cop_mm = -platform["force"].T.copy(), platform["center_of_pressure"].T * length_mm
     free_Nmm = -platform["Tz"].T * moment_Nmm
     centre_mm = corners_mm.mean(axis=0)
     moment = -platform["moment"].T * moment_Nmm
-    if plate_type == 1:       # channels are COP and Tz: the moment about the centre from them
+    if plate_type == 1:  # channels are COP and Tz: the moment about the centre from them
         moment = np.cross(np.nan_to_num(cop_mm - centre_mm), force_N) + np.nan_to_num(free_Nmm)
-    return PlateRecord(index=index, force_N=force_N, moment_Nmm=moment, cop_mm=cop_mm,
-                       free_moment_Nmm=free_Nmm, corners_mm=corners_mm, centre_mm=centre_mm,
-                       plate_type=plate_type)
+    return PlateRecord(
+        index=index,
+        force_N=force_N,
+        moment_Nmm=moment,
+        cop_mm=cop_mm,
+        free_moment_Nmm=free_Nmm,
+        corners_mm=corners_mm,
+        centre_mm=centre_mm,
+        plate_type=plate_type,
+    )
 
 
 def _moment_scale(unit: str) -> float:
     compact = unit.replace(".", "").replace("·", "").replace("*", "").replace(" ", "").lower()
     scales = {"nmm": 1.0, "nm": 1000.0, "ncm": 10.0}
     if compact not in scales:
-        raise GaitlabError(f"a force-plate moment channel has ANALOG:UNITS '{unit}'; gaitlab knows "
-                           "Nmm and Nm: fix the parameter or re-export the trial")
+        raise GaitlabError(
+            f"a force-plate moment channel has ANALOG:UNITS '{unit}'; gaitlab knows "
+            "Nmm and Nm: fix the parameter or re-export the trial"
+        )
     return scales[compact]
 
 
@@ -311,18 +350,28 @@ def _events(params: dict, offset_s: float) -> tuple[tuple[FileEvent, ...], tuple
         else:
             skipped.append(f"{context} {label}".strip() or "unnamed")
     events.sort(key=lambda event: event.time_s)
-    warnings = (f"{len(skipped)} file events skipped (not a foot contact or toe-off of one side): "
-                + ", ".join(sorted(set(skipped))),) if skipped else ()
+    warnings = (
+        (
+            f"{len(skipped)} file events skipped (not a foot contact or toe-off of one side): "
+            + ", ".join(sorted(set(skipped))),
+        )
+        if skipped
+        else ()
+    )
     return tuple(events), warnings
 
 
 def _subject(processing: dict[str, Any]) -> SubjectParameters:
     """PROCESSING Bodymass (kg), Height, LLegLength, RLegLength (mm) when present and positive."""
+
     def value(name: str) -> float | None:
         found = {key.upper(): v for key, v in processing.items()}.get(name.upper())
         numbers = np.ravel(np.asarray(found, dtype=float)) if found is not None else np.array([])
         return float(numbers[0]) if numbers.size and np.isfinite(numbers[0]) and numbers[0] > 0 else None
 
-    return SubjectParameters(mass_kg=value("Bodymass"), height_mm=value("Height"),
-                             leg_length_left_mm=value("LLegLength"),
-                             leg_length_right_mm=value("RLegLength"))
+    return SubjectParameters(
+        mass_kg=value("Bodymass"),
+        height_mm=value("Height"),
+        leg_length_left_mm=value("LLegLength"),
+        leg_length_right_mm=value("RLegLength"),
+    )

@@ -17,16 +17,18 @@ reaction on the body (see c3d_reader), so the channels hold F_ch = Rᵀ·(−for
 M_ch = Rᵀ·(−moment_Nmm). A reader derives the COP and the free moment from F and M, so the
 PlateRecord's `cop_mm` must agree with its moment: `moment_about_centre_Nmm` builds a consistent one.
 """
+
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
 import numpy as np
+
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.trial import PlateRecord, Trial
 
-LABELS_PER_PARAMETER = 255                   # a C3D dimension is one byte
+LABELS_PER_PARAMETER = 255  # a C3D dimension is one byte
 KIND_LABELS = {"foot_contact": "Foot Strike", "toe_off": "Foot Off"}
 MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 MOMENT_UNITS = {1.0: "Nmm", 10.0: "Ncm", 1000.0: "Nm"}
@@ -45,7 +47,7 @@ def write_c3d(trial: Trial, path: str | os.PathLike, *, length_unit: str = "mm")
     _write_events(c3d, trial)
     _write_subject(c3d, trial)
     target = Path(path)
-    partial = target.with_name(target.name + ".partial.c3d")   # ezc3d insists on a .c3d name
+    partial = target.with_name(target.name + ".partial.c3d")  # ezc3d insists on a .c3d name
     try:
         c3d.write(str(partial))
         if len(trial.marker_labels) > LABELS_PER_PARAMETER:
@@ -57,8 +59,9 @@ def write_c3d(trial: Trial, path: str | os.PathLike, *, length_unit: str = "mm")
         partial.unlink(missing_ok=True)
 
 
-def moment_about_centre_Nmm(force_N: np.ndarray, cop_mm: np.ndarray, centre_mm: np.ndarray,
-                            free_moment_Nmm: np.ndarray | None = None) -> np.ndarray:
+def moment_about_centre_Nmm(
+    force_N: np.ndarray, cop_mm: np.ndarray, centre_mm: np.ndarray, free_moment_Nmm: np.ndarray | None = None
+) -> np.ndarray:
     """(n, 3) moment about the plate's surface centre of a load `force_N` acting at `cop_mm`.
 
     M_centre = (COP − centre) × F + T, with T the free moment (along the plate normal) — the
@@ -88,21 +91,22 @@ def _write_points(c3d, trial: Trial, mm_per_unit: float, length_unit: str) -> No
     point["LABELS"]["value"] = labels[:LABELS_PER_PARAMETER]
     point["DESCRIPTIONS"]["value"] = descriptions[:LABELS_PER_PARAMETER]
     for k, start in enumerate(range(LABELS_PER_PARAMETER, len(labels), LABELS_PER_PARAMETER), 2):
-        c3d.add_parameter("POINT", f"LABELS{k}", labels[start:start + LABELS_PER_PARAMETER])
-        c3d.add_parameter("POINT", f"DESCRIPTIONS{k}",
-                          descriptions[start:start + LABELS_PER_PARAMETER])
+        c3d.add_parameter("POINT", f"LABELS{k}", labels[start : start + LABELS_PER_PARAMETER])
+        c3d.add_parameter("POINT", f"DESCRIPTIONS{k}", descriptions[start : start + LABELS_PER_PARAMETER])
     xyz = np.transpose(np.asarray(trial.markers_mm, dtype=float), (2, 1, 0)) / mm_per_unit
-    gap = ~np.all(np.isfinite(xyz), axis=0)                        # (n_markers, n_frames)
+    gap = ~np.all(np.isfinite(xyz), axis=0)  # (n_markers, n_frames)
     points = np.ones((4,) + xyz.shape[1:])
     points[:3] = np.where(gap, 0.0, xyz)
     c3d["data"]["points"] = points
-    c3d["data"]["meta_points"] = {"residuals": np.where(gap, -1.0, 0.0)[np.newaxis],
-                                  "camera_masks": np.zeros((7,) + gap.shape, dtype=bool)}
+    c3d["data"]["meta_points"] = {
+        "residuals": np.where(gap, -1.0, 0.0)[np.newaxis],
+        "camera_masks": np.zeros((7,) + gap.shape, dtype=bool),
+    }
 
 
 def _descriptions(trial: Trial) -> list[str]:
     labels = trial.marker_labels
-    return (list(trial.marker_descriptions) + [""] * len(labels))[:len(labels)]
+    return (list(trial.marker_descriptions) + [""] * len(labels))[: len(labels)]
 
 
 def _restore_first_descriptions(path: Path, descriptions: list[str]) -> None:
@@ -113,8 +117,7 @@ def _restore_first_descriptions(path: Path, descriptions: list[str]) -> None:
     parameter = swig.Parameter("DESCRIPTIONS")
     parameter.set(swig.VecString(descriptions), [len(descriptions)])
     c3d.parameter("POINT", parameter)
-    c3d.write(str(path), swig.WriteOptions(collapseStringMatrices=True,
-                                           forceZeroBasedOnFrameCount=False))
+    c3d.write(str(path), swig.WriteOptions(collapseStringMatrices=True, forceZeroBasedOnFrameCount=False))
 
 
 def _write_plates(c3d, trial: Trial, mm_per_unit: float) -> None:
@@ -125,14 +128,16 @@ def _write_plates(c3d, trial: Trial, mm_per_unit: float) -> None:
     channels, corners = [], []
     for plate in trial.plates:
         if plate.corners_mm is None:
-            raise GaitlabError(f"force plate {plate.index} has no corners; C3D needs them "
-                               "(FORCE_PLATFORM:CORNERS) to place the plate in the lab")
+            raise GaitlabError(
+                f"force plate {plate.index} has no corners; C3D needs them "
+                "(FORCE_PLATFORM:CORNERS) to place the plate in the lab"
+            )
         plate_corners = np.asarray(plate.corners_mm, dtype=np.float32).astype(float) / mm_per_unit
         channels.append(_plate_channels(plate, plate_rotation(plate_corners), mm_per_unit))
-        corners.append(plate_corners.T)                               # (3, 4)
+        corners.append(plate_corners.T)  # (3, 4)
     _set_analog(c3d, trial, np.concatenate(channels, axis=0), n_samples, mm_per_unit)
     n = len(trial.plates)
-    group = c3d["parameters"]["FORCE_PLATFORM"]      # ezc3d's template holds these, typed
+    group = c3d["parameters"]["FORCE_PLATFORM"]  # ezc3d's template holds these, typed
     group["USED"]["value"] = np.array([n], dtype=int)
     group["TYPE"]["value"] = np.full(n, 2, dtype=int)
     group["CHANNEL"]["value"] = np.arange(1, 6 * n + 1, dtype=int).reshape(n, 6).T
@@ -145,13 +150,17 @@ def _samples_per_plate(trial: Trial) -> int:
         raise GaitlabError("the trial has force plates but no analog rate")
     ratio = trial.analog_rate_hz / trial.marker_rate_hz
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise GaitlabError(f"C3D needs the analog rate ({trial.analog_rate_hz:g} Hz) to be a whole "
-                           f"multiple of the marker rate ({trial.marker_rate_hz:g} Hz)")
+        raise GaitlabError(
+            f"C3D needs the analog rate ({trial.analog_rate_hz:g} Hz) to be a whole "
+            f"multiple of the marker rate ({trial.marker_rate_hz:g} Hz)"
+        )
     n_samples = trial.n_frames * round(ratio)
     for plate in trial.plates:
         if plate.force_N.shape != (n_samples, 3) or plate.moment_Nmm.shape != (n_samples, 3):
-            raise GaitlabError(f"force plate {plate.index} has {len(plate.force_N)} samples; "
-                               f"{trial.n_frames} frames at this analog rate need {n_samples}")
+            raise GaitlabError(
+                f"force plate {plate.index} has {len(plate.force_N)} samples; "
+                f"{trial.n_frames} frames at this analog rate need {n_samples}"
+            )
     return n_samples
 
 
@@ -185,7 +194,7 @@ def _write_events(c3d, trial: Trial) -> None:
         return
     n = len(trial.events)
     times = np.zeros((2, n))
-    times[1] = [event.time_s for event in trial.events]             # minutes 0, seconds absolute
+    times[1] = [event.time_s for event in trial.events]  # minutes 0, seconds absolute
     c3d.add_parameter("EVENT", "USED", n)
     c3d.add_parameter("EVENT", "CONTEXTS", [event.side.capitalize() for event in trial.events])
     c3d.add_parameter("EVENT", "LABELS", [KIND_LABELS[event.kind] for event in trial.events])
@@ -196,8 +205,11 @@ def _write_events(c3d, trial: Trial) -> None:
 
 def _write_subject(c3d, trial: Trial) -> None:
     subject = trial.subject
-    for name, value in (("Bodymass", subject.mass_kg), ("Height", subject.height_mm),
-                        ("LLegLength", subject.leg_length_left_mm),
-                        ("RLegLength", subject.leg_length_right_mm)):
+    for name, value in (
+        ("Bodymass", subject.mass_kg),
+        ("Height", subject.height_mm),
+        ("LLegLength", subject.leg_length_left_mm),
+        ("RLegLength", subject.leg_length_right_mm),
+    ):
         if value is not None:
             c3d.add_parameter("PROCESSING", name, np.array([float(value)]))

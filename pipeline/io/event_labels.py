@@ -13,6 +13,7 @@ Right), Visual3D (`LHS`, `RHS`, `LTO`, `RTO`, `LON`/`LOFF`), Qualisys/QTM and Op
 (`Left Heel Strike`, `RHS`, `L_FS`, `R_FO`), Motion Analysis/Cortex and BTS (`Initial Contact`,
 `Toe Off`, `IC`, `FO`, `FC`), and the spelled-out forms (`Heel Contact`, `Foot Contact`).
 """
+
 from __future__ import annotations
 
 import re
@@ -20,11 +21,28 @@ import re
 from gaitlab.pipeline.io.trial import EventKind, Side
 
 KIND_WORDS: dict[str, EventKind] = {
-    **dict.fromkeys(("foot strike", "heel strike", "foot contact", "heel contact", "initial contact",
-                     "foot on", "strike", "contact", "hs", "fs", "ic", "fc", "hc", "on"),
-                    "foot_contact"),
-    **dict.fromkeys(("foot off", "toe off", "toeoff", "foot lift", "final contact", "off", "to",
-                     "fo", "tf"), "toe_off"),
+    **dict.fromkeys(
+        (
+            "foot strike",
+            "heel strike",
+            "foot contact",
+            "heel contact",
+            "initial contact",
+            "foot on",
+            "strike",
+            "contact",
+            "hs",
+            "fs",
+            "ic",
+            "fc",
+            "hc",
+            "on",
+        ),
+        "foot_contact",
+    ),
+    **dict.fromkeys(
+        ("foot off", "toe off", "toeoff", "foot lift", "final contact", "off", "to", "fo", "tf"), "toe_off"
+    ),
 }
 SIDE_WORDS: dict[str, Side] = {"left": "left", "l": "left", "right": "right", "r": "right"}
 
@@ -57,7 +75,7 @@ def _kind_with_side(words: str) -> tuple[Side | None, EventKind | None]:
             return SIDE_WORDS[side_token], KIND_WORDS[" ".join(rest)]
     compact = words.replace(" ", "")
     for prefix in ("left", "right", "l", "r"):
-        rest_text = compact[len(prefix):]
+        rest_text = compact[len(prefix) :]
         if compact.startswith(prefix) and rest_text in _COMPACT_KINDS:
             return SIDE_WORDS[prefix], _COMPACT_KINDS[rest_text]
     return None, None

@@ -14,6 +14,7 @@ test_force_plates: 1.0–1.45 on walk.c3d), so
 - a smaller peak: the plate was never loaded, or the channels are uncalibrated volts; the values
   are kept and a warning says that no contact may be found on that plate.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -25,14 +26,16 @@ VOLT_UNITS = ("v", "mv")
 STANDARD_GRAVITY = 9.80665
 PLAUSIBLE_BW = (0.5, 3.0)
 PLAUSIBLE_N = (200.0, 3000.0)
-FORCE_CHANNELS = {1: 3, 2: 3, 3: 8, 4: 3}      # leading CHANNEL rows that carry forces, by type
+FORCE_CHANNELS = {1: 3, 2: 3, 3: 8, 4: 3}  # leading CHANNEL rows that carry forces, by type
 
 
 def force_channel_units(params: dict) -> dict[int, list[str]]:
     """{plate index: ANALOG:UNITS of its force channels} from FORCE_PLATFORM:CHANNEL and TYPE."""
     group = params.get("FORCE_PLATFORM", {})
-    units = [clean_text(str(u)) for u in np.ravel(np.asarray(params.get("ANALOG", {}).get("UNITS", []),
-                                                             dtype=object))]
+    units = [
+        clean_text(str(u))
+        for u in np.ravel(np.asarray(params.get("ANALOG", {}).get("UNITS", []), dtype=object))
+    ]
     types = np.ravel(np.asarray(group.get("TYPE", []), dtype=float))
     channels = np.asarray(group.get("CHANNEL", []), dtype=float)
     found: dict[int, list[str]] = {}
@@ -45,8 +48,9 @@ def force_channel_units(params: dict) -> dict[int, list[str]]:
     return found
 
 
-def volt_plate_warnings(plates: tuple[PlateRecord, ...], params: dict,
-                        mass_kg: float | None) -> tuple[str, ...]:
+def volt_plate_warnings(
+    plates: tuple[PlateRecord, ...], params: dict, mass_kg: float | None
+) -> tuple[str, ...]:
     """One warning per plate whose force channels say V/mV (module docstring)."""
     units = force_channel_units(params)
     warnings = []
@@ -57,14 +61,18 @@ def volt_plate_warnings(plates: tuple[PlateRecord, ...], params: dict,
         peak = float(np.nanmax(np.abs(np.asarray(plate.force_N, float)[:, 2]), initial=0.0))
         low, high = _plausible_N(mass_kg)
         if low <= peak <= high:
-            warnings.append(f"force plate {plate.index}: ANALOG:UNITS says {said[0]} but its scaled "
-                            f"channels peak at {peak:.0f}, {_weights(peak, mass_kg)}: read as "
-                            "newtons (the export applied the calibration)")
+            warnings.append(
+                f"force plate {plate.index}: ANALOG:UNITS says {said[0]} but its scaled "
+                f"channels peak at {peak:.0f}, {_weights(peak, mass_kg)}: read as "
+                "newtons (the export applied the calibration)"
+            )
         else:
-            warnings.append(f"force plate {plate.index}: ANALOG:UNITS says {said[0]} and its channels "
-                            f"peak at {peak:.3g} ({_weights(peak, mass_kg)}, not a walking foot's "
-                            "load): the plate was never loaded or its channels are uncalibrated "
-                            "volts; no contact may be found on it (re-export the forces in N)")
+            warnings.append(
+                f"force plate {plate.index}: ANALOG:UNITS says {said[0]} and its channels "
+                f"peak at {peak:.3g} ({_weights(peak, mass_kg)}, not a walking foot's "
+                "load): the plate was never loaded or its channels are uncalibrated "
+                "volts; no contact may be found on it (re-export the forces in N)"
+            )
     return tuple(warnings)
 
 

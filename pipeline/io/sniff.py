@@ -12,6 +12,7 @@ Used by the upload check (`io.read.check_trial_file`) and by processing (`io.rea
                         commas allowed); UTF-8 with or without BOM,
                         or Latin-1
 """
+
 from __future__ import annotations
 
 from typing import Literal
@@ -37,8 +38,12 @@ def sniff(head: bytes) -> TrialFormat | None:
 
 def looks_like_c3d(head: bytes) -> bool:
     """The C3D header's parameter-section pointer and key byte, and binary counts (NUL bytes)."""
-    return (len(head) >= 2 and head[1] == C3D_PARAMETER_KEY and head[0] >= 2
-            and (len(head) < 8 or b"\x00" in head[:C3D_BLOCK_BYTES]))
+    return (
+        len(head) >= 2
+        and head[1] == C3D_PARAMETER_KEY
+        and head[0] >= 2
+        and (len(head) < 8 or b"\x00" in head[:C3D_BLOCK_BYTES])
+    )
 
 
 def looks_like_nexus_csv(head: bytes) -> bool:
@@ -59,5 +64,6 @@ def describe_unknown(head: bytes) -> str:
     if printable < 0.9:
         return f"it starts with binary bytes {head[:4].hex(' ')} and has no C3D header key (0x50)"
     first = next((line for line in head.decode("latin-1").splitlines() if line.strip()), "")
-    return (f"its first line is '{clean_text(first[:60])}', not a Nexus section title "
-            "(Devices, Trajectories, …)")
+    return (
+        f"its first line is '{clean_text(first[:60])}', not a Nexus section title (Devices, Trajectories, …)"
+    )

@@ -12,6 +12,7 @@ The Latin-1 byte 0xC9 ('É' in Latin-1, invalid alone in UTF-8) becomes U+FFFD; 
 ff 80 ff. Whole CSV files that are not UTF-8 are decoded as Windows-1252/Latin-1 by the CSV reader
 (a file-wide choice, as Windows Nexus writes them); their cells then pass through `clean_text`.
 """
+
 from __future__ import annotations
 
 import unicodedata
@@ -35,8 +36,7 @@ def clean_text(text: str) -> str:
         text = decode_bytes(b"".join(_as_bytes(ch) for ch in text))
     if text.isprintable():
         return text.strip()
-    kept = (" " if ch in _SPACES else "" if unicodedata.category(ch) in _REMOVE else ch
-            for ch in text)
+    kept = (" " if ch in _SPACES else "" if unicodedata.category(ch) in _REMOVE else ch for ch in text)
     return "".join(kept).strip()
 
 

@@ -4,6 +4,7 @@ Shapes use named sizes: n_frames (marker frames), n_markers, n_analog (analog sa
 Lengths are mm, forces N, moments N·mm, times s from the start of the file's first frame.
 Missing marker samples (gaps) are NaN.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -23,14 +24,14 @@ class PlateRecord:
     `force_N` is the load ON the plate (the GRF on the body is its negative).
     """
 
-    index: int                          # 1-based, as numbered in the file
-    force_N: np.ndarray                 # (n_analog, 3) lab frame, load on the plate
-    moment_Nmm: np.ndarray              # (n_analog, 3) lab frame, about the plate's surface centre
-    cop_mm: np.ndarray                  # (n_analog, 3) lab frame, as the file/reader gives it
-    free_moment_Nmm: np.ndarray         # (n_analog, 3) lab frame, free moment about the COP
-    corners_mm: np.ndarray | None       # (4, 3) lab frame, C3D corner order; None when unknown
-    centre_mm: np.ndarray | None        # (3,) lab frame, surface centre; None when unknown
-    plate_type: int | None = None       # C3D FORCE_PLATFORM:TYPE (1–4); None when unknown (CSV)
+    index: int  # 1-based, as numbered in the file
+    force_N: np.ndarray  # (n_analog, 3) lab frame, load on the plate
+    moment_Nmm: np.ndarray  # (n_analog, 3) lab frame, about the plate's surface centre
+    cop_mm: np.ndarray  # (n_analog, 3) lab frame, as the file/reader gives it
+    free_moment_Nmm: np.ndarray  # (n_analog, 3) lab frame, free moment about the COP
+    corners_mm: np.ndarray | None  # (4, 3) lab frame, C3D corner order; None when unknown
+    centre_mm: np.ndarray | None  # (3,) lab frame, surface centre; None when unknown
+    plate_type: int | None = None  # C3D FORCE_PLATFORM:TYPE (1–4); None when unknown (CSV)
 
 
 @dataclass(frozen=True)
@@ -58,14 +59,14 @@ class Trial:
 
     source_format: SourceFormat
     marker_rate_hz: float
-    marker_labels: tuple[str, ...]          # (n_markers,) labels as in the file (subject prefix kept)
-    marker_descriptions: tuple[str, ...]    # (n_markers,) POINT:DESCRIPTIONS, '' when none
-    markers_mm: np.ndarray                  # (n_frames, n_markers, 3) lab frame, NaN for gaps
-    analog_rate_hz: float | None            # None when the file has no analog data
+    marker_labels: tuple[str, ...]  # (n_markers,) labels as in the file (subject prefix kept)
+    marker_descriptions: tuple[str, ...]  # (n_markers,) POINT:DESCRIPTIONS, '' when none
+    markers_mm: np.ndarray  # (n_frames, n_markers, 3) lab frame, NaN for gaps
+    analog_rate_hz: float | None  # None when the file has no analog data
     plates: tuple[PlateRecord, ...] = ()
     events: tuple[FileEvent, ...] = ()
     subject: SubjectParameters = field(default_factory=SubjectParameters)
-    warnings: tuple[str, ...] = ()          # what the reader skipped or could not read, for the user
+    warnings: tuple[str, ...] = ()  # what the reader skipped or could not read, for the user
 
     @property
     def n_frames(self) -> int:

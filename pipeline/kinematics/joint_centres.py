@@ -16,6 +16,7 @@ lateral and medial markers' coordinates, for the respective leg and joint, were 
 A marker set with no medial marker at all (Plug-in Gait, Helen Hayes, …) gets ONE info line, not
 one warning per joint; a set with some medial markers gets a warning for each joint that lacks one.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,14 +30,16 @@ from gaitlab.pipeline.kinematics.markers import FOREFOOT_ORDER, MarkerSet, foref
 
 SIDES = {"left": "L", "right": "R"}
 MEDIAL = ("LKNM", "RKNM", "LMED", "RMED")
-NO_MEDIAL_INFO = ("info: this marker set has no medial knee or ankle markers; each knee and ankle "
-                  "centre is the lateral marker projected into its leg's sagittal plane")
+NO_MEDIAL_INFO = (
+    "info: this marker set has no medial knee or ankle markers; each knee and ankle "
+    "centre is the lateral marker projected into its leg's sagittal plane"
+)
 POINTS = ("hip", "knee", "ankle", "met", "heel", "toe")
 
 
 @dataclass(frozen=True)
 class JointCentres:
-    by_side: dict[str, dict[str, np.ndarray]]   # "left"|"right" → POINTS name → (n_frames, 3) lab
+    by_side: dict[str, dict[str, np.ndarray]]  # "left"|"right" → POINTS name → (n_frames, 3) lab
     warnings: tuple[str, ...] = ()
 
 
@@ -54,22 +57,27 @@ def project_to_leg_plane(points_mm: np.ndarray, hip_mm: np.ndarray, axes: LabAxe
     return points_mm - np.outer(points_mm @ lateral - hip_ml, lateral)
 
 
-def _joint(markers: MarkerSet, lateral: str, medial: str, hip_mm: np.ndarray, axes: LabAxes,
-           warnings: list[str]) -> np.ndarray:
+def _joint(
+    markers: MarkerSet, lateral: str, medial: str, hip_mm: np.ndarray, axes: LabAxes, warnings: list[str]
+) -> np.ndarray:
     outer = markers.get(lateral)
     projected = project_to_leg_plane(outer, hip_mm, axes)
     if not markers.has(medial):
         if any(markers.has(name) for name in MEDIAL):
-            warnings.append(f"{lateral}: no medial marker ({medial}); the joint centre is the "
-                            "lateral marker projected into the leg's sagittal plane")
+            warnings.append(
+                f"{lateral}: no medial marker ({medial}); the joint centre is the "
+                "lateral marker projected into the leg's sagittal plane"
+            )
         return projected
     inner = markers.positions_mm[medial]
     both = np.all(np.isfinite(outer), axis=1) & np.all(np.isfinite(inner), axis=1)
     centre = np.where(both[:, None], (outer + inner) / 2.0, projected)
     fallback = int((~both & np.all(np.isfinite(outer), axis=1)).sum())
     if fallback:
-        warnings.append(f"{lateral}/{medial}: the medial marker is missing in {fallback} frame(s); "
-                        f"there the joint centre is the lateral marker projected into the sagittal plane")
+        warnings.append(
+            f"{lateral}/{medial}: the medial marker is missing in {fallback} frame(s); "
+            f"there the joint centre is the lateral marker projected into the sagittal plane"
+        )
     return centre
 
 
@@ -81,8 +89,10 @@ def joint_centres_mm(markers: MarkerSet, hips: HipCentres, axes: LabAxes) -> Joi
         hip = getattr(hips, side)
         toe_name, met_name = forefoot_names(markers, s)
         if toe_name is None or met_name is None:
-            raise GaitlabError(f"the {side} foot has no forefoot marker ({', '.join(s + b for b in FOREFOOT_ORDER)}); "
-                               "name the file's label with --markers MAP.json")
+            raise GaitlabError(
+                f"the {side} foot has no forefoot marker ({', '.join(s + b for b in FOREFOOT_ORDER)}); "
+                "name the file's label with --markers MAP.json"
+            )
         by_side[side] = {
             "hip": hip,
             "knee": _joint(markers, s + "KNE", s + "KNM", hip, axes, warnings),

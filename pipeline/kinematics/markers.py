@@ -25,6 +25,7 @@ Several labels for one canonical marker: the one with the most valid frames is u
 so); two that fit equally (same number of valid frames) are an error naming both and the
 `--markers` line that settles it. A user's map (canonical → label) overrides all of this.
 """
+
 from __future__ import annotations
 
 import re
@@ -37,11 +38,13 @@ from gaitlab.pipeline.io.trial import Trial
 from gaitlab.pipeline.kinematics.marker_conventions import SIDED, SPELLED_OUT, UNSIDED, body_index
 
 CANONICAL = tuple(side + base for base in SIDED for side in "LR") + UNSIDED
-FOREFOOT_ORDER = ("TOE", "MT1", "MT5")          # the toe, else another forefoot marker
+FOREFOOT_ORDER = ("TOE", "MT1", "MT5")  # the toe, else another forefoot marker
 _BODIES = body_index()
 _SIDE_WORDS = {"l": "L", "left": "L", "r": "R", "right": "R"}
-REQUIRED_HELP = ("LASI RASI, (LPSI and RPSI) or SACR, LKNE RKNE, LANK RANK, and LTOE, LMT1 or "
-                 "LMT5 on each side (LHEE RHEE when the file has them)")
+REQUIRED_HELP = (
+    "LASI RASI, (LPSI and RPSI) or SACR, LKNE RKNE, LANK RANK, and LTOE, LMT1 or "
+    "LMT5 on each side (LHEE RHEE when the file has them)"
+)
 
 
 @dataclass(frozen=True)
@@ -55,7 +58,7 @@ class MarkerSet:
     labels: dict[str, str]
     positions_mm: dict[str, np.ndarray]
     notes: tuple[str, ...] = field(default=())
-    convention: str | None = None       # e.g. "Plug-in Gait"; None when no table convention fits
+    convention: str | None = None  # e.g. "Plug-in Gait"; None when no table convention fits
 
     def has(self, name: str) -> bool:
         """True when the canonical marker was found and has at least one valid frame."""
@@ -81,7 +84,7 @@ def normalise_label(label: str) -> tuple[str | None, str]:
     word = tokens[0] if len(tokens) == 1 else "".join(tokens)
     for prefix in ("left", "right", "l", "r"):
         if word.startswith(prefix) and len(word) > len(prefix):
-            return _SIDE_WORDS[prefix], word[len(prefix):]
+            return _SIDE_WORDS[prefix], word[len(prefix) :]
     return None, word
 
 
@@ -162,14 +165,17 @@ def _user_indices(trial: Trial, user_map: dict[str, str]) -> dict[str, int]:
     chosen: dict[str, int] = {}
     for canonical, label in user_map.items():
         if canonical not in CANONICAL:
-            raise GaitlabError(f"marker map: {canonical!r} is not a canonical marker name; use one of "
-                               f"{', '.join(CANONICAL)}")
+            raise GaitlabError(
+                f"marker map: {canonical!r} is not a canonical marker name; use one of {', '.join(CANONICAL)}"
+            )
         if not isinstance(label, str):
             raise GaitlabError(f"marker map: the label for {canonical} must be a string, got {label!r}")
         index = _find_label(trial, label)
         if index is None:
-            raise GaitlabError(f"marker map: label {label!r} (for {canonical}) is not in the file; "
-                               f"its labels are {', '.join(trial.marker_labels)}")
+            raise GaitlabError(
+                f"marker map: label {label!r} (for {canonical}) is not in the file; "
+                f"its labels are {', '.join(trial.marker_labels)}"
+            )
         chosen[canonical] = index
     return chosen
 
@@ -193,9 +199,10 @@ def resolve_markers(trial: Trial, user_map: dict[str, str] | None = None) -> Mar
         del chosen[canonical]
     order = {name: k for k, name in enumerate(CANONICAL)}
     labels = {c: trial.marker_labels[i] for c, i in sorted(chosen.items(), key=lambda kv: order[kv[0]])}
-    positions = {c: np.array(trial.markers_mm[:, chosen[c], :], dtype=float) for c in labels}   # copies
-    markers = MarkerSet(labels=labels, positions_mm=positions, notes=tuple(notes),
-                        convention=_convention(labels))
+    positions = {c: np.array(trial.markers_mm[:, chosen[c], :], dtype=float) for c in labels}  # copies
+    markers = MarkerSet(
+        labels=labels, positions_mm=positions, notes=tuple(notes), convention=_convention(labels)
+    )
     _check_required(markers, trial, empty)
     return markers
 
@@ -211,17 +218,25 @@ def _best_candidate(trial: Trial, canonical: str, free: list[int], notes: list[s
             raise GaitlabError(
                 f"marker {canonical}: two labels fit equally, {a!r} ({_describe(a)}) and {b!r} "
                 f"({_describe(b)}), both seen in {_valid_frames(trial, best)} frames; say which "
-                f"with --markers MAP.json holding {{\"{canonical}\": \"{a}\"}} "
-                f"(or {{\"{canonical}\": \"{b}\"}})")
-        notes.append(f"{canonical}: several labels fit ({', '.join(trial.marker_labels[i] for i in free)}); "
-                     f"used {trial.marker_labels[best]!r}, the one with the most valid frames")
+                f'with --markers MAP.json holding {{"{canonical}": "{a}"}} '
+                f'(or {{"{canonical}": "{b}"}})'
+            )
+        notes.append(
+            f"{canonical}: several labels fit ({', '.join(trial.marker_labels[i] for i in free)}); "
+            f"used {trial.marker_labels[best]!r}, the one with the most valid frames"
+        )
     return best
 
 
 def _describe(label: str) -> str:
     names = [n for n in conventions_for_label(label) if n != SPELLED_OUT]
-    return " / ".join(names) if names else "by its description" if not canonical_for_label(label) \
+    return (
+        " / ".join(names)
+        if names
+        else "by its description"
+        if not canonical_for_label(label)
         else "a spelled-out name"
+    )
 
 
 def _convention(labels: dict[str, str]) -> str | None:
@@ -251,15 +266,20 @@ def forefoot_names(markers: MarkerSet, side: str) -> tuple[str | None, str | Non
 def foot_notes(markers: MarkerSet) -> list[str]:
     """One warning per side without a (seen) heel marker, and per side whose toe marker is
     replaced by another forefoot marker."""
-    notes = [f"{side}HEE: no heel marker (or never seen): the heel point is absent, and so are "
-             "what needs it (kinematic foot contacts, the clinical foot angle, heel-based step and "
-             "stride lengths); plate contacts use the ankle→toe line; everything else is computed"
-             for side in "LR" if not markers.has(side + "HEE")]
+    notes = [
+        f"{side}HEE: no heel marker (or never seen): the heel point is absent, and so are "
+        "what needs it (kinematic foot contacts, the clinical foot angle, heel-based step and "
+        "stride lengths); plate contacts use the ankle→toe line; everything else is computed"
+        for side in "LR"
+        if not markers.has(side + "HEE")
+    ]
     for side in "LR":
         toe, _ = forefoot_names(markers, side)
         if toe is not None and toe != side + "TOE":
-            notes.append(f"{side}TOE: no toe marker; the toe is {toe} ({markers.labels[toe]!r}), "
-                         "another forefoot marker (toe-off timing and foot length use it)")
+            notes.append(
+                f"{side}TOE: no toe marker; the toe is {toe} ({markers.labels[toe]!r}), "
+                "another forefoot marker (toe-off timing and foot length use it)"
+            )
     return notes
 
 
@@ -280,6 +300,8 @@ def _check_required(markers: MarkerSet, trial: Trial, empty: list[str]) -> None:
         return
     found = ", ".join(trial.marker_labels[:60]) + (" …" if len(trial.marker_labels) > 60 else "")
     hint = f" ({', '.join(empty)} present but never seen)" if empty else ""
-    raise GaitlabError(f"required marker(s) missing: {'; '.join(missing)}{hint}. The file's labels are: "
-                       f"{found or '(none)'}. Map them with --markers MAP.json, a JSON object of canonical "
-                       f"name → label, e.g. {{\"LASI\": \"L_IAS\"}}; needed: {REQUIRED_HELP}")
+    raise GaitlabError(
+        f"required marker(s) missing: {'; '.join(missing)}{hint}. The file's labels are: "
+        f"{found or '(none)'}. Map them with --markers MAP.json, a JSON object of canonical "
+        f'name → label, e.g. {{"LASI": "L_IAS"}}; needed: {REQUIRED_HELP}'
+    )

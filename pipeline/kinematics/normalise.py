@@ -20,6 +20,7 @@ a GRF that starts at contact). Gaps: a target time between two samples of which 
 the spline runs through each gap-free stretch separately. SD is the sample SD (n − 1), as MATLAB's
 `std`, which the thesis used.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -35,9 +36,9 @@ HALF_CYCLE_PERCENT = 50.0
 
 @dataclass(frozen=True)
 class NormalisedStatistics:
-    percent: np.ndarray        # (n_points,) 0 … 50
-    mean: np.ndarray           # (n_points, ...) mean over trials
-    sd: np.ndarray             # (n_points, ...) sample SD over trials (NaN with one trial)
+    percent: np.ndarray  # (n_points,) 0 … 50
+    mean: np.ndarray  # (n_points, ...) mean over trials
+    sd: np.ndarray  # (n_points, ...) sample SD over trials (NaN with one trial)
     n_trials: int
 
 
@@ -46,14 +47,16 @@ def percent_points(n_points: int = 51) -> np.ndarray:
     return np.linspace(0.0, HALF_CYCLE_PERCENT, n_points)
 
 
-def _interpolate_column(time_s: np.ndarray, column: np.ndarray, targets: np.ndarray, method: str) -> np.ndarray:
+def _interpolate_column(
+    time_s: np.ndarray, column: np.ndarray, targets: np.ndarray, method: str
+) -> np.ndarray:
     out = np.full(targets.shape, np.nan)
     valid = np.isfinite(column)
     # runs of consecutive valid samples: [start, stop)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], valid.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
         t, y = time_s[start:stop], column[start:stop]
-        slack = 1e-9 * max(1.0, abs(t[-1]))              # a target on a sample, up to rounding, is on it
+        slack = 1e-9 * max(1.0, abs(t[-1]))  # a target on a sample, up to rounding, is on it
         inside = (targets >= t[0] - slack) & (targets <= t[-1] + slack)
         if not inside.any():
             continue
@@ -65,24 +68,39 @@ def _interpolate_column(time_s: np.ndarray, column: np.ndarray, targets: np.ndar
     return out
 
 
-def resample(time_s: np.ndarray, values: np.ndarray, targets_s: np.ndarray, method: str = "cubic") -> np.ndarray:
+def resample(
+    time_s: np.ndarray, values: np.ndarray, targets_s: np.ndarray, method: str = "cubic"
+) -> np.ndarray:
     """(len(targets), ...) values interpolated at `targets_s` (module docstring for gaps/method)."""
     if method not in ("cubic", "linear"):
         raise GaitlabError(f"interpolation method must be 'cubic' or 'linear', got {method!r}")
     time_s = np.asarray(time_s, float)
     values = np.asarray(values, float)
     if time_s.ndim != 1 or values.shape[:1] != time_s.shape:
-        raise GaitlabError(f"time ({time_s.shape}) and values ({values.shape}) must share the first dimension")
+        raise GaitlabError(
+            f"time ({time_s.shape}) and values ({values.shape}) must share the first dimension"
+        )
     if time_s.size < 2 or np.any(np.diff(time_s) <= 0):
         raise GaitlabError("times must be at least two strictly increasing samples")
     flat = values.reshape(time_s.size, -1)
-    out = np.column_stack([_interpolate_column(time_s, flat[:, k], targets_s, method)
-                           for k in range(flat.shape[1])]) if flat.shape[1] else np.empty((targets_s.size, 0))
+    out = (
+        np.column_stack(
+            [_interpolate_column(time_s, flat[:, k], targets_s, method) for k in range(flat.shape[1])]
+        )
+        if flat.shape[1]
+        else np.empty((targets_s.size, 0))
+    )
     return out.reshape((targets_s.size,) + values.shape[1:])
 
 
-def normalise_half_cycle(time_s: np.ndarray, values: np.ndarray, start_s: float, end_s: float,
-                         n_points: int = 51, method: str = "cubic") -> np.ndarray:
+def normalise_half_cycle(
+    time_s: np.ndarray,
+    values: np.ndarray,
+    start_s: float,
+    end_s: float,
+    n_points: int = 51,
+    method: str = "cubic",
+) -> np.ndarray:
     """(n_points, ...) `values` (n, ...) resampled at 0 … 50 % of the gait cycle over [start_s, end_s].
 
     The half cycle (lead contact → trailing foot's next contact) is 50 % of the cycle; point k is at
@@ -93,9 +111,11 @@ def normalise_half_cycle(time_s: np.ndarray, values: np.ndarray, start_s: float,
         raise GaitlabError(f"normalising needs at least two samples in time, got shape {time_s.shape}")
     if not (np.isfinite(start_s) and np.isfinite(end_s)) or end_s <= start_s:
         raise GaitlabError(f"the half cycle must end after it starts (start {start_s} s, end {end_s} s)")
-    if (start_s < time_s[0] - 1e-9 or end_s > time_s[-1] + 1e-9):
-        raise GaitlabError(f"the half cycle {start_s:.3f}–{end_s:.3f} s lies outside the data "
-                           f"({time_s[0]:.3f}–{time_s[-1]:.3f} s)")
+    if start_s < time_s[0] - 1e-9 or end_s > time_s[-1] + 1e-9:
+        raise GaitlabError(
+            f"the half cycle {start_s:.3f}–{end_s:.3f} s lies outside the data "
+            f"({time_s[0]:.3f}–{time_s[-1]:.3f} s)"
+        )
     if n_points < 2:
         raise GaitlabError("n_points must be at least 2")
     targets = start_s + (percent_points(n_points) / HALF_CYCLE_PERCENT) * (end_s - start_s)
@@ -110,14 +130,15 @@ def subject_statistics(curves: list[np.ndarray] | np.ndarray) -> NormalisedStati
         raise GaitlabError("subject statistics need at least one normalised trial")
     n_trials, n_points = stack.shape[0], stack.shape[1]
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN points give NaN, quietly
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN points give NaN, quietly
         mean = np.nanmean(stack, axis=0)
         sd = np.nanstd(stack, axis=0, ddof=1) if n_trials > 1 else np.full(mean.shape, np.nan)
     return NormalisedStatistics(percent=percent_points(n_points), mean=mean, sd=sd, n_trials=n_trials)
 
 
-def statistics_on_trial_time(stats: NormalisedStatistics, time_s: np.ndarray, start_s: float,
-                             end_s: float, method: str = "cubic") -> tuple[np.ndarray, np.ndarray]:
+def statistics_on_trial_time(
+    stats: NormalisedStatistics, time_s: np.ndarray, start_s: float, end_s: float, method: str = "cubic"
+) -> tuple[np.ndarray, np.ndarray]:
     """(mean, sd), each (len(time_s), ...), on a chosen trial's own times (thesis §6.3.8).
 
     Percent p ↔ t = start_s + (p/50)·(end_s − start_s); times outside [start_s, end_s] are NaN.
@@ -125,5 +146,7 @@ def statistics_on_trial_time(stats: NormalisedStatistics, time_s: np.ndarray, st
     if end_s <= start_s:
         raise GaitlabError(f"the half cycle must end after it starts (start {start_s} s, end {end_s} s)")
     percent_at = (np.asarray(time_s, float) - start_s) / (end_s - start_s) * HALF_CYCLE_PERCENT
-    return (resample(stats.percent, stats.mean, percent_at, method),
-            resample(stats.percent, stats.sd, percent_at, method))
+    return (
+        resample(stats.percent, stats.mean, percent_at, method),
+        resample(stats.percent, stats.sd, percent_at, method),
+    )

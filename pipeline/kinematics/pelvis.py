@@ -11,27 +11,28 @@ point S, perpendicular to z: x = unit((O − S) − ((O − S)·z) z); y = z × 
 right-handed. The thesis's own frame (x anterior, y to the right, z up; Eqs 6.3–6.5) has the same
 axes in another order and is left-handed (README errata), so it is not used for the arithmetic.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.markers import MarkerSet
 
 
 @dataclass(frozen=True)
 class PelvisDimensions:
-    width_mm: float      # PW: distance between the ASIS marker centres
-    depth_mm: float      # PD: mid-ASIS to mid-PSIS (or to the sacral marker)
+    width_mm: float  # PW: distance between the ASIS marker centres
+    depth_mm: float  # PD: mid-ASIS to mid-PSIS (or to the sacral marker)
 
 
 @dataclass(frozen=True)
 class PelvisFrame:
-    origin_mm: np.ndarray      # (n_frames, 3) lab frame, mid-ASIS; NaN where a pelvis marker is missing
-    rotation: np.ndarray       # (n_frames, 3, 3) columns = x (anterior), y (superior), z (right) in lab
+    origin_mm: np.ndarray  # (n_frames, 3) lab frame, mid-ASIS; NaN where a pelvis marker is missing
+    rotation: np.ndarray  # (n_frames, 3, 3) columns = x (anterior), y (superior), z (right) in lab
 
 
 def posterior_pelvis_mm(markers: MarkerSet) -> np.ndarray:
@@ -43,8 +44,10 @@ def posterior_pelvis_mm(markers: MarkerSet) -> np.ndarray:
         return mid
     if markers.has("SACR"):
         return markers.positions_mm["SACR"]
-    raise GaitlabError("the pelvis needs LPSI and RPSI or a sacral marker (SACR); none was found "
-                       "(map them with --markers MAP.json)")
+    raise GaitlabError(
+        "the pelvis needs LPSI and RPSI or a sacral marker (SACR); none was found "
+        "(map them with --markers MAP.json)"
+    )
 
 
 def _unit(vectors: np.ndarray) -> np.ndarray:
@@ -76,13 +79,17 @@ def pelvis_dimensions(markers: MarkerSet) -> PelvisDimensions:
     depth = np.linalg.norm((lasi + rasi) / 2.0 - posterior_pelvis_mm(markers), axis=1)
     valid = np.isfinite(width) & np.isfinite(depth)
     if not valid.any():
-        raise GaitlabError("no frame shows both ASIS markers and the posterior pelvis markers together; "
-                           "the pelvis width and depth cannot be measured (check the pelvis markers)")
+        raise GaitlabError(
+            "no frame shows both ASIS markers and the posterior pelvis markers together; "
+            "the pelvis width and depth cannot be measured (check the pelvis markers)"
+        )
     pw, pd = float(np.median(width[valid])), float(np.median(depth[valid]))
     if not (100.0 <= pw <= 450.0 and 50.0 <= pd <= 300.0):
-        raise GaitlabError(f"pelvis width {pw:.0f} mm / depth {pd:.0f} mm is not a human pelvis "
-                           "(expected about 200–300 / 120–200 mm): are the ASIS/PSIS labels swapped, or "
-                           "the positions not in mm? Check them or map the markers with --markers")
+        raise GaitlabError(
+            f"pelvis width {pw:.0f} mm / depth {pd:.0f} mm is not a human pelvis "
+            "(expected about 200–300 / 120–200 mm): are the ASIS/PSIS labels swapped, or "
+            "the positions not in mm? Check them or map the markers with --markers"
+        )
     return PelvisDimensions(width_mm=pw, depth_mm=pd)
 
 

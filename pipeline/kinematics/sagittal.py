@@ -18,14 +18,15 @@ Segment angle (contract, thesis Eq. 6.9 with the sign fixed by the contract):
 theta = degrees(atan2(-(x_prox - x_dist), y_prox - y_dist)), from the vertical, anticlockwise
 positive with progression to the right: a shank leaning forward (knee ahead of ankle) is negative.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.io.trial import Trial
 from gaitlab.pipeline.kinematics.joint_centres import JointCentres
 from gaitlab.pipeline.kinematics.markers import MarkerSet
@@ -42,14 +43,22 @@ SEGMENTS: dict[str, tuple[str, str]] = {
     "trail_tibia": ("trail_ankle", "trail_knee"),
     "trail_foot": ("trail_met", "trail_ankle"),
 }
-JOINT_CENTRE_NAMES = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle",
-                      "trail_met", "hat_cm")
+JOINT_CENTRE_NAMES = (
+    "lead_met",
+    "lead_ankle",
+    "lead_knee",
+    "hip",
+    "trail_knee",
+    "trail_ankle",
+    "trail_met",
+    "hat_cm",
+)
 
 
 @dataclass(frozen=True)
 class FloorLevel:
-    height_mm: float       # lab coordinate along the vertical axis (axes.vertical_unit) of the floor
-    source: str            # "force_plate_corners" | "lowest_foot_marker"
+    height_mm: float  # lab coordinate along the vertical axis (axes.vertical_unit) of the floor
+    source: str  # "force_plate_corners" | "lowest_foot_marker"
 
 
 def segment_angle_deg(distal_xy: np.ndarray, proximal_xy: np.ndarray) -> np.ndarray:
@@ -58,8 +67,9 @@ def segment_angle_deg(distal_xy: np.ndarray, proximal_xy: np.ndarray) -> np.ndar
     return np.degrees(np.arctan2(-(proximal[..., 0] - distal[..., 0]), proximal[..., 1] - distal[..., 1]))
 
 
-def floor_height_mm(trial: Trial, axes: LabAxes, markers: MarkerSet | None = None,
-                    marker_radius_mm: float = MARKER_RADIUS_MM) -> FloorLevel:
+def floor_height_mm(
+    trial: Trial, axes: LabAxes, markers: MarkerSet | None = None, marker_radius_mm: float = MARKER_RADIUS_MM
+) -> FloorLevel:
     """Floor level along the lab vertical (module docstring): plate corners, else lowest foot marker."""
     corners = [np.asarray(p.corners_mm, float) for p in trial.plates if p.corners_mm is not None]
     corners = [c for c in corners if c.shape == (4, 3) and np.isfinite(c).all()]
@@ -70,8 +80,10 @@ def floor_height_mm(trial: Trial, axes: LabAxes, markers: MarkerSet | None = Non
     heights = np.concatenate(per_marker) if per_marker else np.array([])
     heights = heights[np.isfinite(heights)]
     if heights.size == 0:
-        raise GaitlabError("cannot find the floor: the file has no force-plate corners and no heel/toe "
-                           "markers were seen; check the foot marker labels (--markers MAP.json)")
+        raise GaitlabError(
+            "cannot find the floor: the file has no force-plate corners and no heel/toe "
+            "markers were seen; check the foot marker labels (--markers MAP.json)"
+        )
     return FloorLevel(float(np.percentile(heights, 1.0) - marker_radius_mm), "lowest_foot_marker")
 
 
@@ -90,9 +102,15 @@ def to_sagittal_mm(points_mm: np.ndarray, axes: LabAxes, origin_x_mm: float, flo
     return xy - np.array([origin_x_mm, floor_mm])
 
 
-def sagittal_joint_centres(centres: JointCentres, lead_side: str, axes: LabAxes, origin_x_mm: float,
-                           floor_mm: float, hat_above_hip_mm: float,
-                           frames: slice = slice(None)) -> dict[str, np.ndarray]:
+def sagittal_joint_centres(
+    centres: JointCentres,
+    lead_side: str,
+    axes: LabAxes,
+    origin_x_mm: float,
+    floor_mm: float,
+    hat_above_hip_mm: float,
+    frames: slice = slice(None),
+) -> dict[str, np.ndarray]:
     """Contract joint centres {name: (n, 2)} from `JointCentres` (lab) over `frames`.
 
     hip = mean of the left and right hip centres (bilateral symmetry, thesis §6.3.7); hat_cm = the
@@ -116,5 +134,7 @@ def sagittal_joint_centres(centres: JointCentres, lead_side: str, axes: LabAxes,
 
 def segment_angles_deg(joint_centres_xy: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """{segment: (n,) deg} for the contract's seven segments from `sagittal_joint_centres` output."""
-    return {name: segment_angle_deg(joint_centres_xy[distal], joint_centres_xy[proximal])
-            for name, (distal, proximal) in SEGMENTS.items()}
+    return {
+        name: segment_angle_deg(joint_centres_xy[distal], joint_centres_xy[proximal])
+        for name, (distal, proximal) in SEGMENTS.items()
+    }

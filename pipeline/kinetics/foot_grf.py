@@ -12,6 +12,7 @@ in single support — over the single-support phase the vertical GRF averages cl
 (its two humps lie ~ 10–20 % above and its valley ~ 20–30 % below), a rough estimate the document
 warns about.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
@@ -29,11 +30,12 @@ G_M_S2 = 9.81
 @dataclass(frozen=True)
 class BodyWeight:
     newton: float
-    source: str            # "subject" | "trial" | "static" | "single_support_force"
+    source: str  # "subject" | "trial" | "static" | "single_support_force"
 
 
-def contact_samples(side: str, time_s: np.ndarray, contacts: Iterable[Contact],
-                    plates: Iterable[PlateForces]) -> Iterator[tuple[Contact, PlateForces, np.ndarray, np.ndarray]]:
+def contact_samples(
+    side: str, time_s: np.ndarray, contacts: Iterable[Contact], plates: Iterable[PlateForces]
+) -> Iterator[tuple[Contact, PlateForces, np.ndarray, np.ndarray]]:
     """Each contact of foot `side` on a known plate, as (contact, plate, inside, rows): `inside` the
     (n_times,) mask of `time_s` within the contact (to the plate's end when it is still on), `rows`
     the plate's nearest sample for each of those times."""
@@ -48,8 +50,13 @@ def contact_samples(side: str, time_s: np.ndarray, contacts: Iterable[Contact],
         yield contact, plate, inside, rows
 
 
-def foot_grf_N(side: str, time_s: np.ndarray, contacts: list[Contact],
-               plates: tuple[PlateForces, ...], on_ground: np.ndarray) -> np.ndarray:
+def foot_grf_N(
+    side: str,
+    time_s: np.ndarray,
+    contacts: list[Contact],
+    plates: tuple[PlateForces, ...],
+    on_ground: np.ndarray,
+) -> np.ndarray:
     """(n_times, 3) lab GRF on foot `side` at `time_s` (module docstring); `on_ground`: (n_times,)."""
     total = np.zeros((time_s.size, 3))
     covered = np.zeros(time_s.size, dtype=bool)

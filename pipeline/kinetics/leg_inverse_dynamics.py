@@ -15,6 +15,7 @@ Returned: M_1 (ankle), M_2 (knee), M_3 (hip), N·m. In this sign a plantarflexor
 negative, a knee extensor moment positive and a hip extensor moment negative (docs/processing.md).
 Accelerations come from a low-pass copy of the positions (`lowpass`: zero-lag Butterworth).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.errors import GaitlabError
 
 G_M_S2 = 9.81
-POINTS = ("met", "ankle", "knee", "hip")          # distal → proximal
+POINTS = ("met", "ankle", "knee", "hip")  # distal → proximal
 SEGMENTS = ("foot", "tibia", "femur")
 JOINTS = ("ankle", "knee", "hip")
 
@@ -50,8 +51,9 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order: 
     if cutoff_hz is None:
         return out
     if not 0 < cutoff_hz < rate_hz / 2:
-        raise GaitlabError(f"low-pass cut-off {cutoff_hz} Hz must lie between 0 and half the marker "
-                           f"rate ({rate_hz / 2} Hz)")
+        raise GaitlabError(
+            f"low-pass cut-off {cutoff_hz} Hz must lie between 0 and half the marker rate ({rate_hz / 2} Hz)"
+        )
     b, a = butter(order, cutoff_hz / (rate_hz / 2))
     flat = out.reshape(out.shape[0], -1)
     for column in range(flat.shape[1]):
@@ -93,8 +95,13 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def leg_moments_Nm(kin: LegKinematics, segments: tuple[Segment, ...], grf_N: np.ndarray,
-                   cop_m: np.ndarray, gravity_m_s2: float = G_M_S2) -> np.ndarray:
+def leg_moments_Nm(
+    kin: LegKinematics,
+    segments: tuple[Segment, ...],
+    grf_N: np.ndarray,
+    cop_m: np.ndarray,
+    gravity_m_s2: float = G_M_S2,
+) -> np.ndarray:
     """(k, 3) ankle, knee, hip moments (module docstring) from `kin`, the GRF (k, 2) on the foot
     and its COP (k, 2), both in the sagittal frame. Zero GRF (swing): any finite COP. NaN in → NaN out."""
     if len(segments) != 3:
@@ -111,8 +118,12 @@ def leg_moments_Nm(kin: LegKinematics, segments: tuple[Segment, ...], grf_N: np.
         net = seg.m_kg * kin.cm_acc_m_s2[:, i].copy()
         net[:, 1] += seg.m_kg * gravity_m_s2
         above = force - net
-        moment = (moment - _cross(p[:, i] - cms[:, i], force) + _cross(p[:, i + 1] - cms[:, i], above)
-                  + seg.I_kgm2 * kin.alpha_rad_s2[:, i])
+        moment = (
+            moment
+            - _cross(p[:, i] - cms[:, i], force)
+            + _cross(p[:, i + 1] - cms[:, i], above)
+            + seg.I_kgm2 * kin.alpha_rad_s2[:, i]
+        )
         out[:, i], force = moment, above
     return out
 
@@ -121,6 +132,9 @@ def measured_lengths_m(points_m: np.ndarray) -> dict[str, float]:
     """Median measured foot (MET–ankle), tibia and femur lengths (m) of points (k, 4, 2)."""
     lengths = np.linalg.norm(points_m[:, 1:] - points_m[:, :-1], axis=2)
     with np.errstate(all="ignore"):
-        values = np.nanmedian(np.where(np.isfinite(lengths), lengths, np.nan), axis=0) \
-            if np.isfinite(lengths).any() else np.full(3, np.nan)
+        values = (
+            np.nanmedian(np.where(np.isfinite(lengths), lengths, np.nan), axis=0)
+            if np.isfinite(lengths).any()
+            else np.full(3, np.nan)
+        )
     return {name: float(v) for name, v in zip(SEGMENTS, values, strict=True)}

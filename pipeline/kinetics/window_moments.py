@@ -9,29 +9,38 @@ trial of MET–ankle, ankle–knee, knee–hip in the sagittal plane) so that I 
 fraction apply to the markers' own segments. A foot in swing has zero GRF; a foot in stance whose
 GRF is unknown (off the plates, or sharing a plate with the other foot) gives null moments.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.kinetics.foot_grf import G_M_S2, contact_samples
-from gaitlab.pipeline.kinetics.leg_inverse_dynamics import (JOINTS, POINTS, SEGMENTS, LegKinematics, leg_kinematics,
-                                           leg_moments_Nm, lowpass, measured_lengths_m)
 from gaitlab.pipeline.body.anthropometry import segment_parameters
 from gaitlab.pipeline.kinematics.normalise import normalise_half_cycle
 from gaitlab.pipeline.kinematics.sagittal import to_sagittal_mm
+from gaitlab.pipeline.kinetics.foot_grf import G_M_S2, contact_samples
+from gaitlab.pipeline.kinetics.leg_inverse_dynamics import (
+    JOINTS,
+    POINTS,
+    SEGMENTS,
+    LegKinematics,
+    leg_kinematics,
+    leg_moments_Nm,
+    lowpass,
+    measured_lengths_m,
+)
 
 CUTOFF_HZ = 6.0
-LIGHT_LOAD_N = 20.0     # below this a foot without a plate COP gets it under mid-foot (error < ~2 N·m)
-FILTER_KIND = "butterworth_zero_lag_order4"   # 4th-order design, filtfilt
+LIGHT_LOAD_N = 20.0  # below this a foot without a plate COP gets it under mid-foot (error < ~2 N·m)
+FILTER_KIND = "butterworth_zero_lag_order4"  # 4th-order design, filtfilt
 
 
 @dataclass(frozen=True)
 class MomentInputs:
-    time_s: np.ndarray                  # (n_frames,) whole trial
+    time_s: np.ndarray  # (n_frames,) whole trial
     rate_hz: float
-    points_mm: dict                     # contract sagittal joint centres {name: (n_frames, 2)}
+    points_mm: dict  # contract sagittal joint centres {name: (n_frames, 2)}
     height_m: float
     mass_kg: float
     cutoff_hz: float | None = CUTOFF_HZ
@@ -45,7 +54,7 @@ def foot_cop_mm(side: str, time_s: np.ndarray, contacts, plates) -> np.ndarray:
     weighted, load = np.zeros((time_s.size, 3)), np.zeros(time_s.size)
     for _, plate, inside, rows in contact_samples(side, time_s, contacts, plates):
         cop = plate.cop_mm[rows]
-        known = np.isfinite(cop).all(axis=1)        # NaN below COP_MIN_FORCE_N (10 N): no weight
+        known = np.isfinite(cop).all(axis=1)  # NaN below COP_MIN_FORCE_N (10 N): no weight
         vertical = np.where(known, np.clip(plate.vertical_N[rows], 0.0, None), 0.0)
         weighted[inside] += vertical[:, None] * np.nan_to_num(cop)
         load[inside] += vertical
@@ -66,8 +75,9 @@ def leg_segments(height_m: float, mass_kg: float, lengths_m: dict):
     return tuple(chain[name] for name in SEGMENTS)
 
 
-def window_moments_Nm(inputs: MomentInputs, grf_N: dict, cop_mm: dict,
-                      resample, roles: tuple[str, ...] = ("lead", "trail")) -> dict[str, np.ndarray]:
+def window_moments_Nm(
+    inputs: MomentInputs, grf_N: dict, cop_mm: dict, resample, roles: tuple[str, ...] = ("lead", "trail")
+) -> dict[str, np.ndarray]:
     """{lead_ankle … trail_hip: (n_times,) N·m} at some times from the sagittal GRF {role: (n, 2)} N
     and COP {role: (n, 2)} mm at those times; `resample(values (n_frames, ...)) -> (n_times, ...)`
     carries the whole-trial kinematics to them (frame selection, or the normalisation); `roles`:
@@ -81,7 +91,7 @@ def window_moments_Nm(inputs: MomentInputs, grf_N: dict, cop_mm: dict,
         cop = np.asarray(cop_mm[role], float) / 1000.0
         force = np.asarray(grf_N[role], float)
         swing = np.all(force == 0.0, axis=1)
-        cop = np.where(swing[:, None], at.points_m[:, 0], cop)        # zero force: any point will do
+        cop = np.where(swing[:, None], at.points_m[:, 0], cop)  # zero force: any point will do
         light = ~np.isfinite(cop).all(axis=1) & (np.linalg.norm(force, axis=1) < LIGHT_LOAD_N)
         cop = np.where(light[:, None], _under_mid_foot(at.points_m), cop)
         moments = leg_moments_Nm(at, segments, force, cop)
@@ -105,14 +115,23 @@ def subject_mass_kg(mass_kg: float | None, body_weight_N: float | None) -> float
 
 @dataclass(frozen=True)
 class DocumentMoments:
-    sagittal: dict | None          # {lead_ankle …: (n_window_frames,)} N·m, or None
-    normalised: dict | None        # {…: (51,)} N·m, or None
+    sagittal: dict | None  # {lead_ankle …: (n_window_frames,)} N·m, or None
+    normalised: dict | None  # {…: (51,)} N·m, or None
     cutoff_hz: float | None
 
 
-def document_moments(inputs, points_mm: dict, frames: np.ndarray, targets_s: np.ndarray,
-                     grf_percent: dict, grf_percent_targets: dict, weight, origin_x_mm: float,
-                     floor_mm: float, warnings: list[str]) -> DocumentMoments:
+def document_moments(
+    inputs,
+    points_mm: dict,
+    frames: np.ndarray,
+    targets_s: np.ndarray,
+    grf_percent: dict,
+    grf_percent_targets: dict,
+    weight,
+    origin_x_mm: float,
+    floor_mm: float,
+    warnings: list[str],
+) -> DocumentMoments:
     """The window's moments at its frames and at the 51 normalised times (`window_document` inputs:
     a `WindowInputs`, its whole-trial sagittal points, and its GRF in % BW with the BodyWeight).
     The low-pass is this module's `CUTOFF_HZ` at call time (None: raw positions, for checks)."""
@@ -123,20 +142,30 @@ def document_moments(inputs, points_mm: dict, frames: np.ndarray, targets_s: np.
         warnings.append("no subject height or body mass: joint moments are null")
         return DocumentMoments(None, None, None)
     cutoff_hz = CUTOFF_HZ
-    moment_inputs = MomentInputs(trial.time_s, trial.marker_rate_hz, points_mm, float(height_mm) / 1000.0,
-                                 mass, cutoff_hz)
+    moment_inputs = MomentInputs(
+        trial.time_s, trial.marker_rate_hz, points_mm, float(height_mm) / 1000.0, mass, cutoff_hz
+    )
     sides = {"lead": cycle.lead_side, "trail": cycle.trail_side}
 
     def at(times_s, percent, resample):
         force = {r: np.asarray(percent[r], float) * weight.newton / 100.0 for r in sides}
-        cop = {r: to_sagittal_mm(foot_cop_mm(s, times_s, inputs.contacts, inputs.plates), inputs.axes,
-                                 origin_x_mm, floor_mm) for r, s in sides.items()}
+        cop = {
+            r: to_sagittal_mm(
+                foot_cop_mm(s, times_s, inputs.contacts, inputs.plates), inputs.axes, origin_x_mm, floor_mm
+            )
+            for r, s in sides.items()
+        }
         return window_moments_Nm(moment_inputs, force, cop, resample)
 
     sagittal = at(trial.time_s[frames], grf_percent, lambda v: v[frames])
-    normalised = at(targets_s, grf_percent_targets, lambda v: normalise_half_cycle(
-        trial.time_s, v, cycle.start_s, cycle.end_s, targets_s.size))
+    normalised = at(
+        targets_s,
+        grf_percent_targets,
+        lambda v: normalise_half_cycle(trial.time_s, v, cycle.start_s, cycle.end_s, targets_s.size),
+    )
     if any(np.isnan(v).any() for v in sagittal.values()):
-        warnings.append("part of the window's joint moments is unknown (a stance foot's GRF or COP "
-                        "is unknown, or a joint centre is missing): null there")
+        warnings.append(
+            "part of the window's joint moments is unknown (a stance foot's GRF or COP "
+            "is unknown, or a joint centre is missing): null there"
+        )
     return DocumentMoments(sagittal, normalised, cutoff_hz)

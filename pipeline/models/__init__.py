@@ -16,6 +16,7 @@ Moment nodes: `reference_moments.reference_moment_nodes` (Winter's, the thesis's
 `plausible_moments.plausible_moment_nodes` (a stored offline fit that carries Models 3–5 through
 single support). Chapter 3 reproduced: `python -m gaitlab.pipeline.thesis.chapter3`.
 """
+
 from __future__ import annotations
 
 from gaitlab.pipeline.models.description import LadderModel

@@ -18,6 +18,7 @@ anticlockwise positive; chain order from the ground pivot; joint 0 is the ground
 swing leg (whose chain runs hip → knee → ankle → MET) and π/2 for Model 5's zero-length HAT
 (its CM sits on the perpendicular: thesis Table 4.3 e = 0.337 m).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -63,13 +64,13 @@ class LadderModel:
 
     name: str
     chain: Chain
-    joint_names: tuple[str, ...]            # (n,) joint 0 is the ground pivot
+    joint_names: tuple[str, ...]  # (n,) joint 0 is the ground pivot
     phases: tuple[Phase, ...]
-    free_moments: tuple[bool, ...]          # (n,) joint moments set by the user / the optimiser
-    angle_offset_rad: tuple[float, ...]     # (n,) θ_contract = θ_chain − offset
-    initial_theta_rad: tuple[float, ...]    # (n,) a plausible initial state (thesis / Winter data)
+    free_moments: tuple[bool, ...]  # (n,) joint moments set by the user / the optimiser
+    angle_offset_rad: tuple[float, ...]  # (n,) θ_contract = θ_chain − offset
+    initial_theta_rad: tuple[float, ...]  # (n,) a plausible initial state (thesis / Winter data)
     initial_omega_rad_s: tuple[float, ...]  # (n,)
-    duration_s: float                       # the thesis's simulated duration
+    duration_s: float  # the thesis's simulated duration
     thesis_ref: str
     description: str
     extras: Mapping[str, object] = field(default_factory=dict)  # model-specific geometry, hooks (DS)
@@ -90,5 +91,10 @@ class LadderModel:
 
 def ordered_chain(table: Mapping[str, Segment], names: tuple[str, ...], gravity_m_s2: float = 9.81) -> Chain:
     """The chain of `names` in that order, each segment renamed to its ladder name."""
-    return Chain(tuple(Segment(n, table[n].m_kg, table[n].d_m, table[n].e_m, table[n].l_m,
-                               table[n].I_kgm2) for n in names), gravity_m_s2)
+    return Chain(
+        tuple(
+            Segment(n, table[n].m_kg, table[n].d_m, table[n].e_m, table[n].l_m, table[n].I_kgm2)
+            for n in names
+        ),
+        gravity_m_s2,
+    )

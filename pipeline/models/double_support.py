@@ -28,6 +28,7 @@ Initial state: Winter_normal.csv at 0 % of the cycle for the lead leg and 50 % f
 (segment angles from joint angles as in `single_support`); the trailing tibia and foot are solved
 from the loop closure (the trailing MET on the floor) and their rates from the velocity closure.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,16 +39,36 @@ from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.open_chain import mass_matrix
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.models.description import LadderModel, Phase, ordered_chain
-from gaitlab.pipeline.models.single_support import (ANKLE_HEIGHT_FRACTION, foot_flat_angle_rad,
-                                            thesis_model5_segments, winter_model5_segments)
+from gaitlab.pipeline.models.single_support import (
+    ANKLE_HEIGHT_FRACTION,
+    foot_flat_angle_rad,
+    thesis_model5_segments,
+    winter_model5_segments,
+)
 
-SEGMENT_NAMES = ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia",
-                 "trail_foot", "trail_toe")
-JOINT_NAMES = ("lead_heel", "lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee",
-               "trail_ankle", "trail_met")
-DOUBLE_SUPPORT_S = 0.09          # §5.4: 10 % of the cycle
+SEGMENT_NAMES = (
+    "lead_foot",
+    "lead_tibia",
+    "lead_femur",
+    "hat",
+    "trail_femur",
+    "trail_tibia",
+    "trail_foot",
+    "trail_toe",
+)
+JOINT_NAMES = (
+    "lead_heel",
+    "lead_ankle",
+    "lead_knee",
+    "lead_hip",
+    "trail_hip",
+    "trail_knee",
+    "trail_ankle",
+    "trail_met",
+)
+DOUBLE_SUPPORT_S = 0.09  # §5.4: 10 % of the cycle
 HEEL_BEHIND_ANKLE_FRACTION = 0.05 / 1.80
-FOOT_LENGTH_FRACTION = 0.152     # Winter: heel to toe tip
+FOOT_LENGTH_FRACTION = 0.152  # Winter: heel to toe tip
 
 _DEG = math.pi / 180.0
 # Winter_normal.csv (see the module docstring): contract angles (deg) and rates (deg/s)
@@ -71,12 +92,21 @@ def winter_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str
 def _from_model5(t5: dict[str, Segment], height_m: float) -> dict[str, Segment]:
     foot = t5["stance_foot"]
     heel = HEEL_BEHIND_ANKLE_FRACTION * height_m
-    toe = FOOT_LENGTH_FRACTION * height_m - heel - math.sqrt(
-        foot.l_m ** 2 - (ANKLE_HEIGHT_FRACTION * height_m) ** 2)
-    return {"lead_foot": Segment("lead_foot", foot.m_kg, foot.d_m, 0.0, foot.l_m, foot.I_kgm2),
-            "lead_tibia": t5["stance_tibia"], "lead_femur": t5["stance_femur"], "hat": t5["hat"],
-            "trail_femur": t5["swing_femur"], "trail_tibia": t5["swing_tibia"],
-            "trail_foot": t5["swing_foot"], "trail_toe": Segment("trail_toe", 0.0, 0.0, 0.0, toe, 0.0)}
+    toe = (
+        FOOT_LENGTH_FRACTION * height_m
+        - heel
+        - math.sqrt(foot.l_m**2 - (ANKLE_HEIGHT_FRACTION * height_m) ** 2)
+    )
+    return {
+        "lead_foot": Segment("lead_foot", foot.m_kg, foot.d_m, 0.0, foot.l_m, foot.I_kgm2),
+        "lead_tibia": t5["stance_tibia"],
+        "lead_femur": t5["stance_femur"],
+        "hat": t5["hat"],
+        "trail_femur": t5["swing_femur"],
+        "trail_tibia": t5["swing_tibia"],
+        "trail_foot": t5["swing_foot"],
+        "trail_toe": Segment("trail_toe", 0.0, 0.0, 0.0, toe, 0.0),
+    }
 
 
 def heel_foot_segment(met_foot: Segment, heel_behind_m: float, ankle_height_m: float):
@@ -84,7 +114,7 @@ def heel_foot_segment(met_foot: Segment, heel_behind_m: float, ankle_height_m: f
 
     Flat-foot frame: MET (0, 0), ankle (−a, h), heel (−a − c, 0), CM at the MET–ankle midpoint.
     Returns (segment, flat chain angle of heel→ankle, flat chain angle of MET→ankle)."""
-    a = math.sqrt(met_foot.l_m ** 2 - ankle_height_m ** 2)
+    a = math.sqrt(met_foot.l_m**2 - ankle_height_m**2)
     axis = np.array([heel_behind_m, ankle_height_m])
     length = float(np.hypot(*axis))
     flat = math.atan2(-heel_behind_m, ankle_height_m)
@@ -96,26 +126,40 @@ def heel_foot_segment(met_foot: Segment, heel_behind_m: float, ankle_height_m: f
 
 
 def assemble(table: dict[str, Segment]) -> LadderModel:
-    met_foot = table["lead_foot"]                # given as the MET → ankle foot (as in Model 5)
-    height_m = met_foot.l_m * 12.0               # foot geometry scales with the foot (H/12, Table 4.3)
-    foot, heel_flat, met_flat = heel_foot_segment(met_foot, HEEL_BEHIND_ANKLE_FRACTION * height_m,
-                                                  ANKLE_HEIGHT_FRACTION * height_m)
+    met_foot = table["lead_foot"]  # given as the MET → ankle foot (as in Model 5)
+    height_m = met_foot.l_m * 12.0  # foot geometry scales with the foot (H/12, Table 4.3)
+    foot, heel_flat, met_flat = heel_foot_segment(
+        met_foot, HEEL_BEHIND_ANKLE_FRACTION * height_m, ANKLE_HEIGHT_FRACTION * height_m
+    )
     table = dict(table, lead_foot=foot)
     chain = ordered_chain(table, SEGMENT_NAMES)
     offsets = (heel_flat - met_flat, 0.0, 0.0, math.pi / 2, math.pi, math.pi, math.pi, 0.0)
     theta0, omega0 = initial_state(chain, heel_flat, met_flat)
-    phases = (Phase("ds1", tuple(range(7)), closed=True, end_event="lead_foot_flat"),
-              Phase("ds2", tuple(range(1, 7)), closed=True, end_event="trail_toe_rise"),
-              Phase("ds3", tuple(range(1, 8)), closed=True, end_event="trail_toe_off"))
+    phases = (
+        Phase("ds1", tuple(range(7)), closed=True, end_event="lead_foot_flat"),
+        Phase("ds2", tuple(range(1, 7)), closed=True, end_event="trail_toe_rise"),
+        Phase("ds3", tuple(range(1, 8)), closed=True, end_event="trail_toe_off"),
+    )
     return LadderModel(
-        name="ds", chain=chain, joint_names=JOINT_NAMES, phases=phases,
-        free_moments=(False,) + (True,) * 7, angle_offset_rad=offsets,
-        initial_theta_rad=tuple(theta0), initial_omega_rad_s=tuple(omega0),
-        duration_s=DOUBLE_SUPPORT_S, thesis_ref="§5.2–5.4",
+        name="ds",
+        chain=chain,
+        joint_names=JOINT_NAMES,
+        phases=phases,
+        free_moments=(False,) + (True,) * 7,
+        angle_offset_rad=offsets,
+        initial_theta_rad=tuple(theta0),
+        initial_omega_rad_s=tuple(omega0),
+        duration_s=DOUBLE_SUPPORT_S,
+        thesis_ref="§5.2–5.4",
         description="double support: closed 8-segment chain with a massless trailing toe (7 DOF), "
-                    "phases ds1 → ds2 → ds3",
-        extras={"lead_foot_flat_rad": heel_flat, "toe_length_m": table["trail_toe"].l_m,
-                "met_joint": 7, "enter_phase_hook": enter_phase_hook})
+        "phases ds1 → ds2 → ds3",
+        extras={
+            "lead_foot_flat_rad": heel_flat,
+            "toe_length_m": table["trail_toe"].l_m,
+            "met_joint": 7,
+            "enter_phase_hook": enter_phase_hook,
+        },
+    )
 
 
 def initial_state(chain: Chain, heel_flat: float, met_flat: float) -> tuple[np.ndarray, np.ndarray]:
@@ -123,17 +167,39 @@ def initial_state(chain: Chain, heel_flat: float, met_flat: float) -> tuple[np.n
     trailing MET is on the floor, its rate (and the trailing tibia's) from the velocity closure."""
     # MET→ankle contract angle = θ_tibia + θ_flat + ankle; the heel→ankle chain angle turns with it
     lead_foot = heel_flat + (LEAD_TIBIA_DEG + LEAD_ANKLE_DEG) * _DEG
-    theta = np.array([lead_foot, LEAD_TIBIA_DEG * _DEG, LEAD_FEMUR_DEG * _DEG, math.pi / 2,
-                      TRAIL_FEMUR_DEG * _DEG + math.pi, TRAIL_TIBIA_DEG * _DEG + math.pi, 0.0, -math.pi / 2])
+    theta = np.array(
+        [
+            lead_foot,
+            LEAD_TIBIA_DEG * _DEG,
+            LEAD_FEMUR_DEG * _DEG,
+            math.pi / 2,
+            TRAIL_FEMUR_DEG * _DEG + math.pi,
+            TRAIL_TIBIA_DEG * _DEG + math.pi,
+            0.0,
+            -math.pi / 2,
+        ]
+    )
     l = chain.arrays().l_m
     ankle_y = float(np.sum(l[:6] * np.cos(theta[:6])))
     if not 0.0 < ankle_y < l[6]:
-        raise GaitlabError(f"the double-support chain cannot close: the trailing ankle is "
-                           f"{ankle_y:.3f} m above the floor with a {l[6]:.3f} m foot; check the "
-                           "segment lengths")
-    theta[6] = -math.acos(-ankle_y / l[6])      # MET ahead of and below the ankle
-    omega = np.array([(LEAD_TIBIA_DEG_S + LEAD_ANKLE_DEG_S) * _DEG, LEAD_TIBIA_DEG_S * _DEG,
-                      LEAD_FEMUR_DEG_S * _DEG, 0.0, TRAIL_FEMUR_DEG_S * _DEG, 0.0, 0.0, 0.0])
+        raise GaitlabError(
+            f"the double-support chain cannot close: the trailing ankle is "
+            f"{ankle_y:.3f} m above the floor with a {l[6]:.3f} m foot; check the "
+            "segment lengths"
+        )
+    theta[6] = -math.acos(-ankle_y / l[6])  # MET ahead of and below the ankle
+    omega = np.array(
+        [
+            (LEAD_TIBIA_DEG_S + LEAD_ANKLE_DEG_S) * _DEG,
+            LEAD_TIBIA_DEG_S * _DEG,
+            LEAD_FEMUR_DEG_S * _DEG,
+            0.0,
+            TRAIL_FEMUR_DEG_S * _DEG,
+            0.0,
+            0.0,
+            0.0,
+        ]
+    )
     F = np.stack([-l[:7] * np.cos(theta[:7]), -l[:7] * np.sin(theta[:7])])
     omega[5:7] = np.linalg.solve(F[:, 5:7], -F[:, :5] @ omega[:5])
     return theta, omega

@@ -12,13 +12,19 @@ not Model 1 with the HAT mass moved up (Table 3.3 measures the difference).
 Segment parameters: Table 3.1 (1.80 m, 80 kg). Thesis Eq. 3.33's c2 prints its gravity term with the
 wrong sign (−m2·d2·g·sin θ2; ∂L/∂θ2 gives +); it vanishes with the HAT upright.
 """
+
 from __future__ import annotations
 
 import math
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.models.description import Hold, LadderModel, Phase
-from gaitlab.pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
+from gaitlab.pipeline.models.winter_segments import (
+    ankle_height_m,
+    combined_segment,
+    renamed,
+    subject_segments,
+)
 
 SEGMENT_NAMES = ("leg", "hat")
 
@@ -32,8 +38,10 @@ NATURAL_STEP_S = 60.0 / 105.0
 
 def thesis_segments() -> dict[str, Segment]:
     """Table 3.1 as printed (total leg and the rest of the body)."""
-    return {"leg": Segment("leg", 12.88, 0.53, 0.0, 0.95, 1.25),
-            "hat": Segment("hat", 67.12, 0.32, 0.0, 0.85, 18.53)}
+    return {
+        "leg": Segment("leg", 12.88, 0.53, 0.0, 0.95, 1.25),
+        "hat": Segment("hat", 67.12, 0.32, 0.0, 0.85, 18.53),
+    }
 
 
 def winter_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
@@ -56,21 +64,33 @@ def equivalent_pendulum(leg: Segment, hat: Segment) -> Segment:
 def assemble_model1(table: dict[str, Segment]) -> LadderModel:
     chain = Chain((equivalent_pendulum(table["leg"], table["hat"]),))
     return LadderModel(
-        name="model1", chain=chain, joint_names=("ground",),
-        phases=(Phase("single_support", (0,)),), free_moments=(False,), angle_offset_rad=(0.0,),
-        initial_theta_rad=(NATURAL_THETA0_RAD,), initial_omega_rad_s=(NATURAL_OMEGA0_MODEL1_RAD_S,),
-        duration_s=NATURAL_STEP_S, thesis_ref="§3.3–3.4, Eqs 3.2–3.8, Table 3.1",
-        description="inverted pendulum with leg mass; the rest of the body a point at the hip (1 DOF)")
+        name="model1",
+        chain=chain,
+        joint_names=("ground",),
+        phases=(Phase("single_support", (0,)),),
+        free_moments=(False,),
+        angle_offset_rad=(0.0,),
+        initial_theta_rad=(NATURAL_THETA0_RAD,),
+        initial_omega_rad_s=(NATURAL_OMEGA0_MODEL1_RAD_S,),
+        duration_s=NATURAL_STEP_S,
+        thesis_ref="§3.3–3.4, Eqs 3.2–3.8, Table 3.1",
+        description="inverted pendulum with leg mass; the rest of the body a point at the hip (1 DOF)",
+    )
 
 
 def assemble_model2(table: dict[str, Segment]) -> LadderModel:
     chain = Chain((table["leg"], table["hat"]))
     hat_upright = Hold(segment=1, joint=1)
     return LadderModel(
-        name="model2", chain=chain, joint_names=("ground", "hip"),
+        name="model2",
+        chain=chain,
+        joint_names=("ground", "hip"),
         phases=(Phase("single_support", (0, 1), holds=(hat_upright,)),),
-        free_moments=(False, False), angle_offset_rad=(0.0, 0.0),
+        free_moments=(False, False),
+        angle_offset_rad=(0.0, 0.0),
         initial_theta_rad=(NATURAL_THETA0_RAD, 0.0),
         initial_omega_rad_s=(NATURAL_OMEGA0_MODEL2_RAD_S, 0.0),
-        duration_s=NATURAL_STEP_S, thesis_ref="§3.3–3.4, Eq. 3.33, Table 3.1",
-        description="inverted pendulum leg with a HAT held upright by the hip moment (1 DOF)")
+        duration_s=NATURAL_STEP_S,
+        thesis_ref="§3.3–3.4, Eq. 3.33, Table 3.1",
+        description="inverted pendulum leg with a HAT held upright by the hip moment (1 DOF)",
+    )

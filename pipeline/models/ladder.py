@@ -7,6 +7,7 @@
 
 One model's description (LadderModel, Phase, Hold) is `gaitlab.pipeline.models.description`.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
@@ -26,34 +27,69 @@ class ModelSpec:
 
     name: str
     segment_names: tuple[str, ...]
-    thesis_segments: Callable[[], dict[str, Segment]]          # the thesis's own table
-    winter_segments: Callable[..., dict[str, Segment]]          # (height_m, mass_kg, lengths_m)
+    thesis_segments: Callable[[], dict[str, Segment]]  # the thesis's own table
+    winter_segments: Callable[..., dict[str, Segment]]  # (height_m, mass_kg, lengths_m)
     assemble: Callable[[dict[str, Segment]], LadderModel]
     summary: str
 
 
 LADDER: dict[str, ModelSpec] = {
-    "model1": ModelSpec("model1", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,
-                        inverted_pendulum.winter_segments, inverted_pendulum.assemble_model1,
-                        "inverted pendulum with leg mass (1 DOF)"),
-    "model2": ModelSpec("model2", inverted_pendulum.SEGMENT_NAMES, inverted_pendulum.thesis_segments,
-                        inverted_pendulum.winter_segments, inverted_pendulum.assemble_model2,
-                        "inverted pendulum + HAT held upright by the hip moment (1 DOF)"),
-    "model3": ModelSpec("model3", single_support.MODEL3_SEGMENTS, single_support.thesis_model3_segments,
-                        single_support.winter_model3_segments, single_support.assemble_model3,
-                        "shank/foot, thigh, HAT (3 DOF)"),
-    "model3.1": ModelSpec("model3.1", single_support.STANCE_SEGMENTS, single_support.thesis_stance_segments,
-                          single_support.winter_stance_segments, single_support.assemble_model3_1,
-                          "static foot + tibia, femur, HAT (3 DOF)"),
-    "model4": ModelSpec("model4", single_support.STANCE_SEGMENTS, single_support.thesis_stance_segments,
-                        single_support.winter_stance_segments, single_support.assemble_model4,
-                        "foot flat → heel rise + tibia, femur, HAT (4 DOF)"),
-    "model5": ModelSpec("model5", single_support.MODEL5_SEGMENTS, single_support.thesis_model5_segments,
-                        single_support.winter_model5_segments, single_support.assemble_model5,
-                        "Model 4 + swing leg (7 DOF)"),
-    "ds": ModelSpec("ds", double_support.SEGMENT_NAMES, double_support.thesis_segments,
-                    double_support.winter_segments, double_support.assemble,
-                    "double support: 8 segments, massless trailing toe, phases 1–3 (7 DOF)"),
+    "model1": ModelSpec(
+        "model1",
+        inverted_pendulum.SEGMENT_NAMES,
+        inverted_pendulum.thesis_segments,
+        inverted_pendulum.winter_segments,
+        inverted_pendulum.assemble_model1,
+        "inverted pendulum with leg mass (1 DOF)",
+    ),
+    "model2": ModelSpec(
+        "model2",
+        inverted_pendulum.SEGMENT_NAMES,
+        inverted_pendulum.thesis_segments,
+        inverted_pendulum.winter_segments,
+        inverted_pendulum.assemble_model2,
+        "inverted pendulum + HAT held upright by the hip moment (1 DOF)",
+    ),
+    "model3": ModelSpec(
+        "model3",
+        single_support.MODEL3_SEGMENTS,
+        single_support.thesis_model3_segments,
+        single_support.winter_model3_segments,
+        single_support.assemble_model3,
+        "shank/foot, thigh, HAT (3 DOF)",
+    ),
+    "model3.1": ModelSpec(
+        "model3.1",
+        single_support.STANCE_SEGMENTS,
+        single_support.thesis_stance_segments,
+        single_support.winter_stance_segments,
+        single_support.assemble_model3_1,
+        "static foot + tibia, femur, HAT (3 DOF)",
+    ),
+    "model4": ModelSpec(
+        "model4",
+        single_support.STANCE_SEGMENTS,
+        single_support.thesis_stance_segments,
+        single_support.winter_stance_segments,
+        single_support.assemble_model4,
+        "foot flat → heel rise + tibia, femur, HAT (4 DOF)",
+    ),
+    "model5": ModelSpec(
+        "model5",
+        single_support.MODEL5_SEGMENTS,
+        single_support.thesis_model5_segments,
+        single_support.winter_model5_segments,
+        single_support.assemble_model5,
+        "Model 4 + swing leg (7 DOF)",
+    ),
+    "ds": ModelSpec(
+        "ds",
+        double_support.SEGMENT_NAMES,
+        double_support.thesis_segments,
+        double_support.winter_segments,
+        double_support.assemble,
+        "double support: 8 segments, massless trailing toe, phases 1–3 (7 DOF)",
+    ),
 }
 
 
@@ -61,9 +97,14 @@ def model_names() -> tuple[str, ...]:
     return tuple(LADDER)
 
 
-def build(name: str, segments: Mapping[str, Segment] | None = None, *,
-          height_m: float | None = None, mass_kg: float | None = None,
-          lengths_m: Mapping[str, float] | None = None) -> LadderModel:
+def build(
+    name: str,
+    segments: Mapping[str, Segment] | None = None,
+    *,
+    height_m: float | None = None,
+    mass_kg: float | None = None,
+    lengths_m: Mapping[str, float] | None = None,
+) -> LadderModel:
     """Build ladder model `name` ("model1" … "model5", "model3.1", "ds").
 
     segments: explicit parameters by segment name (see `gaitlab.pipeline.models.LADDER[name].segment_names`);
@@ -77,8 +118,9 @@ def build(name: str, segments: Mapping[str, Segment] | None = None, *,
     if segments is not None:
         missing = [s for s in spec.segment_names if s not in segments]
         if missing:
-            raise GaitlabError(f"model {name!r} needs segments {', '.join(spec.segment_names)}; "
-                               f"missing {', '.join(missing)}")
+            raise GaitlabError(
+                f"model {name!r} needs segments {', '.join(spec.segment_names)}; missing {', '.join(missing)}"
+            )
         table = {s: segments[s] for s in spec.segment_names}
     elif height_m is not None or mass_kg is not None or lengths_m is not None:
         table = spec.winter_segments(*_checked_subject(height_m, mass_kg), lengths_m)

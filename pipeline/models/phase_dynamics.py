@@ -14,14 +14,15 @@ and a pinned far end p_{n+1}(θ) = s adds the force λ (2,) the ground applies t
 S selects the held segments. The result is exact for the constrained system (no penalty, no
 Baumgarte); `project_closed` removes the integrator's drift from the closure after each step.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.open_chain import mass_and_bias  # B and C from one compiled call
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -30,12 +31,12 @@ from gaitlab.pipeline.errors import GaitlabError
 class PhaseSystem:
     """The constant description of one phase in model indices (prepared once per phase)."""
 
-    chain: Chain                 # the moving sub-chain, from this phase's pivot
-    segments: np.ndarray         # (ns,) model indices of the moving segments
-    held: np.ndarray             # (nh,) positions (in `segments`) of held segments
-    hold_joints: np.ndarray      # (nh,) positions (in `segments`) of the holding joints
-    free_mask: np.ndarray        # (n_model,) which model joint moments come from the schedule
-    end_joint: int               # model joint acting on the last moving segment from beyond, or −1
+    chain: Chain  # the moving sub-chain, from this phase's pivot
+    segments: np.ndarray  # (ns,) model indices of the moving segments
+    held: np.ndarray  # (nh,) positions (in `segments`) of held segments
+    hold_joints: np.ndarray  # (nh,) positions (in `segments`) of the holding joints
+    free_mask: np.ndarray  # (n_model,) which model joint moments come from the schedule
+    end_joint: int  # model joint acting on the last moving segment from beyond, or −1
     closed: bool
     m: np.ndarray
     d: np.ndarray
@@ -49,10 +50,10 @@ class PhaseSystem:
 class PhaseState:
     """Everything solved at one instant (sub-chain quantities in `segments` order)."""
 
-    alpha_rad_s2: np.ndarray     # (n_model,) zero for segments that do not move in this phase
-    moments_Nm: np.ndarray       # (n_model,) applied: the schedule's free moments + held moments
-    hold_Nm: np.ndarray          # (nh,) the holding moments μ
-    end_force_N: np.ndarray      # (2,) λ at the pinned far end (zeros for an open chain)
+    alpha_rad_s2: np.ndarray  # (n_model,) zero for segments that do not move in this phase
+    moments_Nm: np.ndarray  # (n_model,) applied: the schedule's free moments + held moments
+    hold_Nm: np.ndarray  # (nh,) the holding moments μ
+    end_force_N: np.ndarray  # (2,) λ at the pinned far end (zeros for an open chain)
     momentum_rate_N: np.ndarray  # (2,) Σ m_i a_i of the moving segments
 
 
@@ -65,9 +66,21 @@ def make_system(chain: Chain, segments, holds, free_mask, closed: bool) -> Phase
     hold_joints = np.array([position[j] for _, j in holds], dtype=np.int64)
     end_joint = int(segments[-1]) + 1 if int(segments[-1]) + 1 < chain.n else -1
     arrays = sub.arrays()
-    return PhaseSystem(sub, segments, held, hold_joints, np.asarray(free_mask, dtype=bool), end_joint,
-                       closed, arrays.m_kg, arrays.d_m, arrays.e_m, arrays.l_m, arrays.I_kgm2,
-                       chain.gravity_m_s2)
+    return PhaseSystem(
+        sub,
+        segments,
+        held,
+        hold_joints,
+        np.asarray(free_mask, dtype=bool),
+        end_joint,
+        closed,
+        arrays.m_kg,
+        arrays.d_m,
+        arrays.e_m,
+        arrays.l_m,
+        arrays.I_kgm2,
+        chain.gravity_m_s2,
+    )
 
 
 def closure_jacobian(system: PhaseSystem, theta_sub: np.ndarray) -> np.ndarray:
@@ -89,37 +102,41 @@ def solve(system: PhaseSystem, theta: np.ndarray, omega: np.ndarray, moments_Nm:
     K[:ns, :ns], rhs[:ns] = B, C
     for h in range(nh):
         j = system.hold_joints[h]
-        K[j, ns + h] += 1.0              # −G: Q_j −= μ moves to the left as +μ
+        K[j, ns + h] += 1.0  # −G: Q_j −= μ moves to the left as +μ
         if j >= 1:
             K[j - 1, ns + h] -= 1.0
         K[ns + h, system.held[h]] = 1.0
     if system.closed:
         F = closure_jacobian(system, ts)
-        K[:ns, ns + nh:] = -F.T
-        K[ns + nh:, :ns] = F
-        rhs[ns + nh:] = np.array([np.sum(-system.l * np.sin(ts) * ws ** 2),
-                                  np.sum(system.l * np.cos(ts) * ws ** 2)])
+        K[:ns, ns + nh :] = -F.T
+        K[ns + nh :, :ns] = F
+        rhs[ns + nh :] = np.array(
+            [np.sum(-system.l * np.sin(ts) * ws**2), np.sum(system.l * np.cos(ts) * ws**2)]
+        )
     try:
         x = np.linalg.solve(K, rhs)
     except np.linalg.LinAlgError:
-        raise GaitlabError("the phase's equations are singular (a massless free segment, or a "
-                           "closed chain at full stretch); check the segment parameters") from None
+        raise GaitlabError(
+            "the phase's equations are singular (a massless free segment, or a "
+            "closed chain at full stretch); check the segment parameters"
+        ) from None
     alpha = np.zeros(theta.shape[0])
     alpha[idx] = x[:ns]
     moments = applied.copy()
-    moments[idx[system.hold_joints]] = x[ns:ns + nh]
-    accelerations = kin.cm_accelerations_m_s2(system.chain, ts, ws, x[:ns])[0]   # (ns, 2)
+    moments[idx[system.hold_joints]] = x[ns : ns + nh]
+    accelerations = kin.cm_accelerations_m_s2(system.chain, ts, ws, x[:ns])[0]  # (ns, 2)
     rate = system.m @ accelerations
-    end_force = x[ns + nh:] if system.closed else np.zeros(2)
-    return PhaseState(alpha, moments, x[ns:ns + nh], end_force, rate)
+    end_force = x[ns + nh :] if system.closed else np.zeros(2)
+    return PhaseState(alpha, moments, x[ns : ns + nh], end_force, rate)
 
 
 def far_end_m(system: PhaseSystem, theta_sub: np.ndarray, origin_m: np.ndarray) -> np.ndarray:
     return origin_m + np.array([np.sum(-system.l * np.sin(theta_sub)), np.sum(system.l * np.cos(theta_sub))])
 
 
-def project_closed(system: PhaseSystem, theta: np.ndarray, omega: np.ndarray, origin_m: np.ndarray,
-                   target_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+def project_closed(
+    system: PhaseSystem, theta: np.ndarray, omega: np.ndarray, origin_m: np.ndarray, target_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Put the far end back on `target_m` (Gauss–Newton on the non-held moving angles, to 1e-12 m)
     and remove the far end's velocity (minimum-norm correction). Returns θ, θ̇ and the residual (m)."""
     theta, omega = theta.copy(), omega.copy()

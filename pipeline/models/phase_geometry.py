@@ -8,6 +8,7 @@ point (`origin_m`); a closed phase pins the run's far end where it was when the 
 in double support the trailing contact carries λ, the closure force, and the lead contact the rest
 (§5.2.4). The COP of a foot held flat by the ground moment M_0 lies at x_pivot − M_0 / GRF_y (§4.4.2).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -21,9 +22,9 @@ from gaitlab.pipeline.models.phase_dynamics import PhaseState
 
 @dataclass(frozen=True)
 class PhaseGeometry:
-    origin_m: np.ndarray        # (2,) the run's first joint (fixed)
-    target_m: np.ndarray        # (2,) the pinned far end (closed phases), else NaN
-    far_joint: int              # model joint index of the run's far end
+    origin_m: np.ndarray  # (2,) the run's first joint (fixed)
+    target_m: np.ndarray  # (2,) the pinned far end (closed phases), else NaN
+    far_joint: int  # model joint index of the run's far end
 
     @classmethod
     def at_start(cls, model: LadderModel, phase: Phase, theta: np.ndarray) -> "PhaseGeometry":
@@ -55,7 +56,7 @@ def ground_forces(model: LadderModel, phase: Phase, geometry: PhaseGeometry, the
     cop = np.nan
     ground_holds = [k for k, h in enumerate(phase.holds) if h.joint == 0]
     if not phase.closed and phase.segments[0] == 0:
-        cop = 0.0                                # a point contact at the pivot
+        cop = 0.0  # a point contact at the pivot
         if ground_holds and abs(total[1]) > 1e-9:
             cop = -float(s.hold_Nm[ground_holds[0]]) / float(total[1])
     return total, contacts, cop
@@ -68,7 +69,7 @@ def toe_tip_moment_Nm(model: LadderModel, geometry: PhaseGeometry, theta, s: Pha
     toe_length = float(model.extras["toe_length_m"])
     met_joint = int(model.extras["met_joint"])
     lam = s.end_force_N
-    r = np.array([-toe_length, 0.0])            # the toe lies flat, tip ahead of the MET
+    r = np.array([-toe_length, 0.0])  # the toe lies flat, tip ahead of the MET
     return float(s.moments_Nm[met_joint] + r[0] * lam[1] - r[1] * lam[0])
 
 
@@ -97,5 +98,5 @@ def energy_J(model: LadderModel, phase: Phase, geometry: PhaseGeometry, theta, o
     arrays = model.chain.arrays()
     cm = kin.cm_positions_m(model.chain, theta)[0]
     v = kin.cm_velocities_m_s(model.chain, theta, omega)[0]
-    kinetic = 0.5 * float(np.sum(arrays.m_kg * np.sum(v ** 2, axis=1)) + np.sum(arrays.I_kgm2 * omega ** 2))
+    kinetic = 0.5 * float(np.sum(arrays.m_kg * np.sum(v**2, axis=1)) + np.sum(arrays.I_kgm2 * omega**2))
     return kinetic + model.chain.gravity_m_s2 * float(np.sum(arrays.m_kg * cm[:, 1]))

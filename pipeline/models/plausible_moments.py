@@ -23,6 +23,7 @@ shooting, regularised). Regenerate with `python -m gaitlab.pipeline.models.plaus
 
     plausible_moment_nodes(name) -> (times_s (21,), nodes_Nm (21, n))    from the stored file
 """
+
 from __future__ import annotations
 
 import json
@@ -61,23 +62,36 @@ def winter_segment_angles_rad(model: LadderModel, time_s: np.ndarray) -> np.ndar
     """(k, n) chain angles of Winter's mean single support (stance 12→50 %, swing 62→100 % of the
     cycle) stretched onto the model's phase; the stance foot's column is NaN (not tracked)."""
     import csv
+
     with WINTER_CSV.open(encoding="utf-8-sig") as handle:
         rows = [r for r in csv.reader(handle) if len(r) > 11 and r[0].strip().isdigit()]
     percent = np.array([float(r[1]) for r in rows])
-    joint = {name: CubicSpline(percent, [float(r[c]) for r in rows]) for name, c in
-             (("hip", 4), ("knee", 5), ("ankle", 6))}
+    joint = {
+        name: CubicSpline(percent, [float(r[c]) for r in rows])
+        for name, c in (("hip", 4), ("knee", 5), ("ankle", 6))
+    }
     fraction = np.asarray(time_s) / model.duration_s
 
     def at(name: str, lo: float, hi: float) -> np.ndarray:
         return np.radians(joint[name](lo + (hi - lo) * fraction))
+
     femur, swing_femur = at("hip", 12, 50), at("hip", 62, 100)
     tibia, swing_tibia = femur - at("knee", 12, 50), swing_femur - at("knee", 62, 100)
     flat = float(model.extras.get("foot_flat_rad", 0.0))
-    values = {"shank_foot": tibia, "thigh": femur, "stance_foot": np.full_like(femur, np.nan),
-              "stance_tibia": tibia, "stance_femur": femur, "hat": np.zeros_like(femur),
-              "swing_femur": swing_femur, "swing_tibia": swing_tibia,
-              "swing_foot": swing_tibia + flat + at("ankle", 62, 100)}
-    return np.stack([values[s] + model.angle_offset_rad[i] for i, s in enumerate(model.segment_names)], axis=1)
+    values = {
+        "shank_foot": tibia,
+        "thigh": femur,
+        "stance_foot": np.full_like(femur, np.nan),
+        "stance_tibia": tibia,
+        "stance_femur": femur,
+        "hat": np.zeros_like(femur),
+        "swing_femur": swing_femur,
+        "swing_tibia": swing_tibia,
+        "swing_foot": swing_tibia + flat + at("ankle", 62, 100),
+    }
+    return np.stack(
+        [values[s] + model.angle_offset_rad[i] for i, s in enumerate(model.segment_names)], axis=1
+    )
 
 
 def engine_holds(model: LadderModel) -> list[Hold]:
@@ -86,8 +100,9 @@ def engine_holds(model: LadderModel) -> list[Hold]:
         if hold.release_event:
             holds.append(flat_foot(model.chain, model.initial_theta_rad, hold.segment, hold.release_event))
         else:
-            holds.append(Hold(hold.segment, hold.joint, release_at_pivot=False, contact_side=0.0,
-                              name="held"))
+            holds.append(
+                Hold(hold.segment, hold.joint, release_at_pivot=False, contact_side=0.0, name="held")
+            )
     return holds
 
 
@@ -96,16 +111,24 @@ def engine_holds(model: LadderModel) -> list[Hold]:
 FIT_SETTINGS = {"model3": (math.radians(10.0), 500.0)}
 
 
-def _residuals(x, model, free, times, prior, horizon_s, holds, target, checks, sd_rad=ANGLE_SD_RAD,
-               prior_nm=PRIOR_NM):
+def _residuals(
+    x, model, free, times, prior, horizon_s, holds, target, checks, sd_rad=ANGLE_SD_RAD, prior_nm=PRIOR_NM
+):
     nodes = np.zeros_like(prior)
     nodes[:, free] = x.reshape(len(times), -1)
-    sim = simulate(model.chain, model.initial_theta_rad, model.initial_omega_rad_s,
-                   MomentSchedule.from_nodes(times, nodes), horizon_s, 1e-3, holds=holds)
+    sim = simulate(
+        model.chain,
+        model.initial_theta_rad,
+        model.initial_omega_rad_s,
+        MomentSchedule.from_nodes(times, nodes),
+        horizon_s,
+        1e-3,
+        holds=holds,
+    )
     tracked = ~np.isnan(target[0])
     k = np.minimum(np.round(checks / 1e-3).astype(int), len(sim.time_s) - 1)
     error = (sim.theta_rad[k][:, tracked] - target[:, tracked]) / sd_rad
-    error[checks > sim.time_s[-1] + 1e-9] = 10.0          # the run stopped early
+    error[checks > sim.time_s[-1] + 1e-9] = 10.0  # the run stopped early
     smooth = np.diff(nodes[:, free], 2, axis=0) / SMOOTH_NM
     pull = (nodes[:, free] - prior[:, free]) / prior_nm
     return np.concatenate([error.ravel(), smooth.ravel(), pull.ravel()])
@@ -121,19 +144,30 @@ def fit(name: str, max_nfev: int = 30) -> dict:
     for horizon in np.linspace(0.06, model.duration_s, 6):
         checks = np.arange(CHECK_S, horizon + 1e-9, CHECK_S)
         target = winter_segment_angles_rad(model, checks)
-        result = least_squares(_residuals, x, args=(model, free, times, prior, horizon, holds, target, checks,
-                                                    sd_rad, prior_nm),
-                               max_nfev=max_nfev, x_scale=20.0, diff_step=1e-4)
+        result = least_squares(
+            _residuals,
+            x,
+            args=(model, free, times, prior, horizon, holds, target, checks, sd_rad, prior_nm),
+            max_nfev=max_nfev,
+            x_scale=20.0,
+            diff_step=1e-4,
+        )
         x = result.x
     nodes = np.zeros_like(prior)
     nodes[:, free] = x.reshape(len(times), -1)
-    return {"times_s": times.tolist(), "nodes_Nm": np.round(nodes, 6).tolist(),
-            "cost": float(result.cost), "joint_names": list(model.joint_names)}
+    return {
+        "times_s": times.tolist(),
+        "nodes_Nm": np.round(nodes, 6).tolist(),
+        "cost": float(result.cost),
+        "joint_names": list(model.joint_names),
+    }
 
 
 def main() -> int:
-    stored = {"description": "moment nodes from gaitlab.pipeline.models.plausible_moments (see its docstring)",
-              "models": {}}
+    stored = {
+        "description": "moment nodes from gaitlab.pipeline.models.plausible_moments (see its docstring)",
+        "models": {},
+    }
     for name in MODELS:
         stored["models"][name] = fit(name)
         print(f"{name}: cost {stored['models'][name]['cost']:.3g}", flush=True)

@@ -18,6 +18,7 @@ clockwise; progression to the right): a plantarflexor moment turns the stance ti
 +plantarflexor. These are starting values, not a fit: they do not make an unstable open-loop chain
 track Winter's angles (see ../shared/reference/README.md on the fitting problem).
 """
+
 from __future__ import annotations
 
 import csv
@@ -28,20 +29,30 @@ import numpy as np
 from gaitlab.pipeline.models.description import LadderModel
 
 WINTER_CSV = Path(__file__).resolve().parents[1] / "normative" / "data" / "Winter_normal.csv"
-COLUMNS = {"hip": 9, "knee": 10, "ankle": 11}   # N·m/kg in Winter_normal.csv
+COLUMNS = {"hip": 9, "knee": 10, "ankle": 11}  # N·m/kg in Winter_normal.csv
 
 # joint name → (Winter joint, sign, leg) ; leg "stance"/"lead" or "swing"/"trail"
 JOINT_MAP = {
-    "ankle": ("ankle", -1.0, "stance"), "knee": ("knee", 1.0, "stance"), "hip": ("hip", -1.0, "stance"),
-    "stance_ankle": ("ankle", -1.0, "stance"), "stance_knee": ("knee", 1.0, "stance"),
-    "stance_hip": ("hip", -1.0, "stance"), "swing_hip": ("hip", 1.0, "swing"),
-    "swing_knee": ("knee", -1.0, "swing"), "swing_ankle": ("ankle", 1.0, "swing"),
-    "lead_ankle": ("ankle", -1.0, "stance"), "lead_knee": ("knee", 1.0, "stance"),
-    "lead_hip": ("hip", -1.0, "stance"), "trail_hip": ("hip", 1.0, "swing"),
-    "trail_knee": ("knee", -1.0, "swing"), "trail_ankle": ("ankle", 1.0, "swing"),
+    "ankle": ("ankle", -1.0, "stance"),
+    "knee": ("knee", 1.0, "stance"),
+    "hip": ("hip", -1.0, "stance"),
+    "stance_ankle": ("ankle", -1.0, "stance"),
+    "stance_knee": ("knee", 1.0, "stance"),
+    "stance_hip": ("hip", -1.0, "stance"),
+    "swing_hip": ("hip", 1.0, "swing"),
+    "swing_knee": ("knee", -1.0, "swing"),
+    "swing_ankle": ("ankle", 1.0, "swing"),
+    "lead_ankle": ("ankle", -1.0, "stance"),
+    "lead_knee": ("knee", 1.0, "stance"),
+    "lead_hip": ("hip", -1.0, "stance"),
+    "trail_hip": ("hip", 1.0, "swing"),
+    "trail_knee": ("knee", -1.0, "swing"),
+    "trail_ankle": ("ankle", 1.0, "swing"),
 }
-PERCENT_RANGES = {"single_support": {"stance": (12.0, 50.0), "swing": (62.0, 100.0)},
-                  "double_support": {"stance": (0.0, 12.0), "swing": (50.0, 62.0)}}
+PERCENT_RANGES = {
+    "single_support": {"stance": (12.0, 50.0), "swing": (62.0, 100.0)},
+    "double_support": {"stance": (0.0, 12.0), "swing": (50.0, 62.0)},
+}
 
 
 def winter_moments_per_kg() -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -55,8 +66,9 @@ def winter_moments_per_kg() -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return percent, {name: np.array([float(r[c]) for r in rows]) for name, c in COLUMNS.items()}
 
 
-def reference_moment_nodes(model: LadderModel, n_nodes: int | None = None,
-                           duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def reference_moment_nodes(
+    model: LadderModel, n_nodes: int | None = None, duration_s: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(times_s (m,), nodes_Nm (m, n)) for the model's free joints (0 elsewhere)."""
     double = model.name == "ds"
     n_nodes = n_nodes or (6 if double else 21)
@@ -73,4 +85,3 @@ def reference_moment_nodes(model: LadderModel, n_nodes: int | None = None,
         lo, hi = ranges[leg]
         nodes[:, j] = sign * mass * np.interp(np.linspace(lo, hi, n_nodes), percent, per_kg[joint])
     return times, nodes
-

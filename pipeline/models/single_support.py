@@ -23,16 +23,22 @@ stance leg and 62 % for the swing leg, with segment angles from the joint angles
 (θ_femur = hip flexion, θ_tibia = θ_femur − knee flexion, a swing foot θ = θ_tibia + θ_flat + ankle)
 and rates from central differences over 10–14 % (60–64 %) of a 1.1396 s cycle; the stance foot flat.
 """
+
 from __future__ import annotations
 
 import math
 
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.models.description import Hold, LadderModel, Phase, ordered_chain
-from gaitlab.pipeline.models.winter_segments import ankle_height_m, combined_segment, renamed, subject_segments
+from gaitlab.pipeline.models.winter_segments import (
+    ankle_height_m,
+    combined_segment,
+    renamed,
+    subject_segments,
+)
 
-SINGLE_SUPPORT_S = 0.36          # §4.5: 40 % of a 0.9 s cycle
-ANKLE_HEIGHT_FRACTION = 0.039    # Winter: ankle height 0.039 H (formulas.md §3)
+SINGLE_SUPPORT_S = 0.36  # §4.5: 40 % of a 0.9 s cycle
+ANKLE_HEIGHT_FRACTION = 0.039  # Winter: ankle height 0.039 H (formulas.md §3)
 THESIS_HEIGHT_M = 1.80
 
 MODEL3_SEGMENTS = ("shank_foot", "thigh", "hat")
@@ -51,22 +57,26 @@ SWING_ANKLE_DEG, SWING_ANKLE_DEG_S = -17.13, -141.9
 def foot_flat_angle_rad(foot_length_m: float, ankle_height_m: float) -> float:
     """Chain angle of the MET→ankle foot segment when the foot is flat (ankle above the floor)."""
     height = min(ankle_height_m, 0.999 * foot_length_m)
-    return math.atan2(math.sqrt(foot_length_m ** 2 - height ** 2), height)
+    return math.atan2(math.sqrt(foot_length_m**2 - height**2), height)
 
 
 def thesis_model3_segments() -> dict[str, Segment]:
     """Table 4.1."""
-    return {"shank_foot": Segment("shank_foot", 4.880, 0.201, 0.0, 0.510, 0.220),
-            "thigh": Segment("thigh", 8.000, 0.233, 0.0, 0.410, 0.140),
-            "hat": Segment("hat", 67.120, 0.337, 0.0, 0.900, 13.375)}
+    return {
+        "shank_foot": Segment("shank_foot", 4.880, 0.201, 0.0, 0.510, 0.220),
+        "thigh": Segment("thigh", 8.000, 0.233, 0.0, 0.410, 0.140),
+        "hat": Segment("hat", 67.120, 0.337, 0.0, 0.900, 13.375),
+    }
 
 
 def thesis_stance_segments() -> dict[str, Segment]:
     """Tables 4.2 and 4.4 (foot I 0.006, see the module docstring)."""
-    return {"stance_foot": Segment("stance_foot", 1.160, 0.075, 0.0, 0.150, 0.006),
-            "stance_tibia": Segment("stance_tibia", 3.720, 0.247, 0.0, 0.435, 0.064),
-            "stance_femur": Segment("stance_femur", 8.000, 0.233, 0.0, 0.410, 0.140),
-            "hat": Segment("hat", 67.120, 0.337, 0.0, 0.900, 13.375)}
+    return {
+        "stance_foot": Segment("stance_foot", 1.160, 0.075, 0.0, 0.150, 0.006),
+        "stance_tibia": Segment("stance_tibia", 3.720, 0.247, 0.0, 0.435, 0.064),
+        "stance_femur": Segment("stance_femur", 8.000, 0.233, 0.0, 0.410, 0.140),
+        "hat": Segment("hat", 67.120, 0.337, 0.0, 0.900, 13.375),
+    }
 
 
 def thesis_model5_segments() -> dict[str, Segment]:
@@ -82,8 +92,9 @@ def thesis_model5_segments() -> dict[str, Segment]:
 def winter_model3_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
     """Shank/foot as Table A.1's foot + shank row (tibia + ankle height long), thigh, the rest on the hip."""
     parts = subject_segments(height_m, mass_kg, lengths_m)
-    shank_foot = combined_segment("shank_foot", "foot_and_shank", parts["tibia"].l_m + ankle_height_m(height_m),
-                                  mass_kg)
+    shank_foot = combined_segment(
+        "shank_foot", "foot_and_shank", parts["tibia"].l_m + ankle_height_m(height_m), mass_kg
+    )
     thigh = renamed(parts["femur"], "thigh")
     hat = renamed(parts["hat"], "hat", m_kg=mass_kg - shank_foot.m_kg - thigh.m_kg)
     return {"shank_foot": shank_foot, "thigh": thigh, "hat": hat}
@@ -120,62 +131,95 @@ def _stance_state(table: dict[str, Segment]) -> tuple[list[float], list[float], 
 
 def assemble_model3(table: dict[str, Segment]) -> LadderModel:
     return LadderModel(
-        name="model3", chain=ordered_chain(table, MODEL3_SEGMENTS),
-        joint_names=("ground", "knee", "hip"), phases=(Phase("single_support", (0, 1, 2)),),
-        free_moments=(False, True, True), angle_offset_rad=(0.0, 0.0, 0.0),
+        name="model3",
+        chain=ordered_chain(table, MODEL3_SEGMENTS),
+        joint_names=("ground", "knee", "hip"),
+        phases=(Phase("single_support", (0, 1, 2)),),
+        free_moments=(False, True, True),
+        angle_offset_rad=(0.0, 0.0, 0.0),
         initial_theta_rad=(STANCE_TIBIA_DEG * _DEG, STANCE_FEMUR_DEG * _DEG, 0.0),
         initial_omega_rad_s=(STANCE_TIBIA_DEG_S * _DEG, STANCE_FEMUR_DEG_S * _DEG, 0.0),
-        duration_s=SINGLE_SUPPORT_S, thesis_ref="§4.4.1, Table 4.1",
-        description="shank/foot, thigh and HAT pivoting on a ground point (3 DOF)")
+        duration_s=SINGLE_SUPPORT_S,
+        thesis_ref="§4.4.1, Table 4.1",
+        description="shank/foot, thigh and HAT pivoting on a ground point (3 DOF)",
+    )
 
 
 def assemble_model3_1(table: dict[str, Segment]) -> LadderModel:
     theta, omega, flat = _stance_state(table)
     static_foot = Hold(segment=0, joint=0)
     return LadderModel(
-        name="model3.1", chain=ordered_chain(table, STANCE_SEGMENTS),
+        name="model3.1",
+        chain=ordered_chain(table, STANCE_SEGMENTS),
         joint_names=("ground", "ankle", "knee", "hip"),
         phases=(Phase("single_support", (0, 1, 2, 3), holds=(static_foot,)),),
-        free_moments=(False, True, True, True), angle_offset_rad=(0.0,) * 4,
-        initial_theta_rad=tuple(theta), initial_omega_rad_s=tuple(omega),
-        duration_s=SINGLE_SUPPORT_S, thesis_ref="§4.6.1, Table 4.4",
+        free_moments=(False, True, True, True),
+        angle_offset_rad=(0.0,) * 4,
+        initial_theta_rad=tuple(theta),
+        initial_omega_rad_s=tuple(omega),
+        duration_s=SINGLE_SUPPORT_S,
+        thesis_ref="§4.6.1, Table 4.4",
         description="static foot (unlimited ground moment) + tibia, femur, HAT; ankle moment (3 DOF)",
-        extras={"foot_flat_rad": flat})
+        extras={"foot_flat_rad": flat},
+    )
 
 
 def _foot_phases(segments: tuple[int, ...]) -> tuple[Phase, ...]:
     flat = Hold(segment=0, joint=0, release_event="heel_rise")
-    return (Phase("foot_flat", segments, holds=(flat,), end_event="heel_rise"),
-            Phase("heel_rise", segments))
+    return (Phase("foot_flat", segments, holds=(flat,), end_event="heel_rise"), Phase("heel_rise", segments))
 
 
 def assemble_model4(table: dict[str, Segment]) -> LadderModel:
     theta, omega, flat = _stance_state(table)
     return LadderModel(
-        name="model4", chain=ordered_chain(table, STANCE_SEGMENTS),
-        joint_names=("ground", "ankle", "knee", "hip"), phases=_foot_phases((0, 1, 2, 3)),
-        free_moments=(False, True, True, True), angle_offset_rad=(0.0,) * 4,
-        initial_theta_rad=tuple(theta), initial_omega_rad_s=tuple(omega),
-        duration_s=SINGLE_SUPPORT_S, thesis_ref="§4.4.2, Table 4.2",
+        name="model4",
+        chain=ordered_chain(table, STANCE_SEGMENTS),
+        joint_names=("ground", "ankle", "knee", "hip"),
+        phases=_foot_phases((0, 1, 2, 3)),
+        free_moments=(False, True, True, True),
+        angle_offset_rad=(0.0,) * 4,
+        initial_theta_rad=tuple(theta),
+        initial_omega_rad_s=tuple(omega),
+        duration_s=SINGLE_SUPPORT_S,
+        thesis_ref="§4.4.2, Table 4.2",
         description="foot pivoting on the MET: foot flat then heel rise, + tibia, femur, HAT (4 DOF)",
-        extras={"foot_flat_rad": flat})
+        extras={"foot_flat_rad": flat},
+    )
 
 
 def assemble_model5(table: dict[str, Segment]) -> LadderModel:
     theta, omega, flat = _stance_state(table)
     swing_foot = SWING_TIBIA_DEG + math.degrees(flat) + SWING_ANKLE_DEG
-    swing_theta = [SWING_FEMUR_DEG * _DEG + math.pi, SWING_TIBIA_DEG * _DEG + math.pi,
-                   swing_foot * _DEG + math.pi]
-    swing_omega = [SWING_FEMUR_DEG_S * _DEG, SWING_TIBIA_DEG_S * _DEG,
-                   (SWING_TIBIA_DEG_S + SWING_ANKLE_DEG_S) * _DEG]
-    theta[3] = math.pi / 2          # upright HAT (zero-length segment, CM on the perpendicular)
+    swing_theta = [
+        SWING_FEMUR_DEG * _DEG + math.pi,
+        SWING_TIBIA_DEG * _DEG + math.pi,
+        swing_foot * _DEG + math.pi,
+    ]
+    swing_omega = [
+        SWING_FEMUR_DEG_S * _DEG,
+        SWING_TIBIA_DEG_S * _DEG,
+        (SWING_TIBIA_DEG_S + SWING_ANKLE_DEG_S) * _DEG,
+    ]
+    theta[3] = math.pi / 2  # upright HAT (zero-length segment, CM on the perpendicular)
     return LadderModel(
-        name="model5", chain=ordered_chain(table, MODEL5_SEGMENTS),
-        joint_names=("ground", "stance_ankle", "stance_knee", "stance_hip", "swing_hip",
-                     "swing_knee", "swing_ankle"),
-        phases=_foot_phases(tuple(range(7))), free_moments=(False,) + (True,) * 6,
+        name="model5",
+        chain=ordered_chain(table, MODEL5_SEGMENTS),
+        joint_names=(
+            "ground",
+            "stance_ankle",
+            "stance_knee",
+            "stance_hip",
+            "swing_hip",
+            "swing_knee",
+            "swing_ankle",
+        ),
+        phases=_foot_phases(tuple(range(7))),
+        free_moments=(False,) + (True,) * 6,
         angle_offset_rad=(0.0, 0.0, 0.0, math.pi / 2, math.pi, math.pi, math.pi),
-        initial_theta_rad=tuple(theta + swing_theta), initial_omega_rad_s=tuple(omega + swing_omega),
-        duration_s=SINGLE_SUPPORT_S, thesis_ref="§4.4.3, Table 4.3",
+        initial_theta_rad=tuple(theta + swing_theta),
+        initial_omega_rad_s=tuple(omega + swing_omega),
+        duration_s=SINGLE_SUPPORT_S,
+        thesis_ref="§4.4.3, Table 4.3",
         description="Model 4 + swing leg; zero-length HAT with its CM on the perpendicular (7 DOF)",
-        extras={"foot_flat_rad": flat})
+        extras={"foot_flat_rad": flat},
+    )

@@ -9,6 +9,7 @@ tibia + ankle height, shank/foot = tibia + ankle height (the defaults give Winte
 `d` is measured from the segment's distal joint in CHAIN order (from the ground). A swing segment's
 chain runs hip → knee → ankle, so its d is the distance from its anatomically proximal end.
 """
+
 from __future__ import annotations
 
 from typing import Mapping
@@ -17,8 +18,9 @@ from gaitlab.pipeline.body.anthropometry import HEIGHT_FRACTIONS, WINTER, segmen
 from gaitlab.pipeline.dynamics.chain_model import Segment
 
 
-def subject_segments(height_m: float, mass_kg: float,
-                     lengths_m: Mapping[str, float] | None = None) -> dict[str, Segment]:
+def subject_segments(
+    height_m: float, mass_kg: float, lengths_m: Mapping[str, float] | None = None
+) -> dict[str, Segment]:
     """{"foot", "tibia", "femur", "hat"} after Winter (thesis Table A.1), d from the distal joint."""
     return segment_parameters(height_m, mass_kg, dict(lengths_m) if lengths_m else None)
 
@@ -27,7 +29,9 @@ def combined_segment(name: str, row_name: str, length_m: float, mass_kg: float) 
     """A Table A.1 row as one segment pinned at its distal end: m = fraction·M, I = m(Rg·l)²."""
     row = WINTER[row_name]
     m_kg = row.mass_fraction * mass_kg
-    return Segment(name, m_kg, row.cm_from_distal * length_m, 0.0, length_m, m_kg * (row.rg_cm * length_m) ** 2)
+    return Segment(
+        name, m_kg, row.cm_from_distal * length_m, 0.0, length_m, m_kg * (row.rg_cm * length_m) ** 2
+    )
 
 
 def ankle_height_m(height_m: float) -> float:

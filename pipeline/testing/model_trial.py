@@ -31,6 +31,7 @@ mass included), 3 under the trailing foot after its contact. Analog samples hold
 over the frame, so every marker frame's sample is the simulation's value; the trailing plate
 unloads one sample before the toe-off frame and plate 3 loads one sample after the end frame.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -38,7 +39,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import engine_resim, moment_basis
@@ -46,16 +46,23 @@ from gaitlab.pipeline.fit import multiple_shooting as ms
 from gaitlab.pipeline.fit import phase_models as pm
 from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.sum_model import DS_NODES, JOINTS, SS_NODES
-from gaitlab.pipeline.testing.synthetic_trial import (WalkSpec, lab_markers, marker_labels, pelvis_markers, plate_record,
-                                      walk_to_lab)
+from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.io.trial import FileEvent, SubjectParameters, Trial
+from gaitlab.pipeline.testing.synthetic_trial import (
+    WalkSpec,
+    lab_markers,
+    marker_labels,
+    pelvis_markers,
+    plate_record,
+    walk_to_lab,
+)
 
 G_M_S2 = 9.81
 # contract segment angles (deg) and angular velocities (deg/s) at the trailing toe-off
 # (lead tibia, lead femur, HAT, trail femur, trail tibia, trail foot); lead foot flat at FOOT_FLAT_DEG
 START_ANGLES_DEG = (8.0, 15.0, 0.0, -15.0, -40.0, -80.0)
 START_RATES_DEG_S = (-90.0, -80.0, 0.0, 100.0, 120.0, 200.0)
-HAT_WEIGHT = 30.0                  # the HAT's weight in the design least squares (upright matters most)
+HAT_WEIGHT = 30.0  # the HAT's weight in the design least squares (upright matters most)
 FOOT_FLAT_DEG = 60.0
 
 
@@ -63,36 +70,42 @@ FOOT_FLAT_DEG = 60.0
 class ModelTruth:
     """The known answer: one engine simulation of a fit phase model on the trial's frames."""
 
-    stage: ms.Stage                  # one sub-phase: ss_foot_flat (toe-off … end) or ds (start … toe-off)
-    x0: np.ndarray                   # (2n,) initial θ, ω (chain angles, rad, rad/s)
-    nodes_Nm: np.ndarray             # (n_nodes, 6) moment nodes, columns JOINTS, the fit's chain convention
-    states: np.ndarray               # (N+1, 2n) engine states at the frames
-    grf_N: np.ndarray                # (N+1, 2) total GRF, both feet, foot mass incl. (x forward, y up)
-    points_m: dict                   # contract point -> (N+1, 2) walk-frame (f, u) m
-    hat_angle_rad: np.ndarray        # (N+1,) contract HAT angle (≈ 0 by construction)
+    stage: ms.Stage  # one sub-phase: ss_foot_flat (toe-off … end) or ds (start … toe-off)
+    x0: np.ndarray  # (2n,) initial θ, ω (chain angles, rad, rad/s)
+    nodes_Nm: np.ndarray  # (n_nodes, 6) moment nodes, columns JOINTS, the fit's chain convention
+    states: np.ndarray  # (N+1, 2n) engine states at the frames
+    grf_N: np.ndarray  # (N+1, 2) total GRF, both feet, foot mass incl. (x forward, y up)
+    points_m: dict  # contract point -> (N+1, 2) walk-frame (f, u) m
+    hat_angle_rad: np.ndarray  # (N+1,) contract HAT angle (≈ 0 by construction)
     segments: dict
     hat_m: float
     mass_kg: float
-    grf_trail_N: np.ndarray | None = None   # (N+1, 2) GRF at the held trailing MET (double support)
+    grf_trail_N: np.ndarray | None = None  # (N+1, 2) GRF at the held trailing MET (double support)
 
 
 def _check_mass(segments: dict, mass_kg: float) -> None:
     """The subject's mass must be the model's (both legs and the HAT), or the %BW GRF disagree."""
-    total = 2 * (segments["foot"].m_kg + segments["tibia"].m_kg + segments["femur"].m_kg) + segments["hat"].m_kg
+    total = (
+        2 * (segments["foot"].m_kg + segments["tibia"].m_kg + segments["femur"].m_kg) + segments["hat"].m_kg
+    )
     if abs(total - mass_kg) > 1e-6 * mass_kg:
-        raise GaitlabError(f"the segments weigh {total:.3f} kg, not the subject's {mass_kg} kg; use "
-                           "gaitlab.pipeline.body.anthropometry.segment_parameters with the subject's mass")
+        raise GaitlabError(
+            f"the segments weigh {total:.3f} kg, not the subject's {mass_kg} kg; use "
+            "gaitlab.pipeline.body.anthropometry.segment_parameters with the subject's mass"
+        )
 
 
-def _stage(segments: dict, hat_m: float, time_s: np.ndarray, ankle_m: tuple[float, float],
-           closed: bool = False) -> ms.Stage:
+def _stage(
+    segments: dict, hat_m: float, time_s: np.ndarray, ankle_m: tuple[float, float], closed: bool = False
+) -> ms.Stage:
     """One sub-phase stage: Model 5 foot flat, or (closed) the `ds` chain (closure set later)."""
     model = pm.double_support(segments, hat_m) if closed else pm.model5_foot_flat(segments, hat_m)
     phi = np.radians(FOOT_FLAT_DEG)
     l_f = segments["foot"].l_m
     met = (ankle_m[0] + l_f * np.sin(phi), ankle_m[1] - l_f * np.cos(phi))
-    sub = ms.SubPhase(model, time_s, ankle_m, fixed_points_m={"lead_met": met},
-                      fixed_angles_rad={"lead_foot": float(phi)})
+    sub = ms.SubPhase(
+        model, time_s, ankle_m, fixed_points_m={"lead_met": met}, fixed_angles_rad={"lead_foot": float(phi)}
+    )
     nodes_t = moment_basis.node_times(float(time_s[0]), float(time_s[-1]), DS_NODES if closed else SS_NODES)
     return ms.Stage("ss", (sub,), JOINTS, nodes_t, None, 1)
 
@@ -134,13 +147,21 @@ def _design(stage: ms.Stage, x0: np.ndarray) -> np.ndarray:
         except GaitlabError:
             return np.full(t.size * n, 1e3)
         return ((th - wanted) * weight).ravel()
+
     p0 = np.r_[_hold_moments(model, x0), np.zeros(n)]
     return least_squares(residual, p0, xtol=1e-12, ftol=1e-12, gtol=1e-12).x
 
 
-def single_support_truth(segments: dict[str, Segment], hat_m: float, mass_kg: float, *, toe_off_s: float,
-                         end_s: float, rate_hz: float = 100.0,
-                         ankle_m: tuple[float, float] = (0.6, 0.075)) -> ModelTruth:
+def single_support_truth(
+    segments: dict[str, Segment],
+    hat_m: float,
+    mass_kg: float,
+    *,
+    toe_off_s: float,
+    end_s: float,
+    rate_hz: float = 100.0,
+    ankle_m: tuple[float, float] = (0.6, 0.075),
+) -> ModelTruth:
     """Simulate Model 5 foot flat from the trailing toe-off to `end_s` on the frames of `rate_hz`.
 
     Moments: linear in time per joint, solved once (`_design`) so that the chain walks near
@@ -160,12 +181,11 @@ def single_support_truth(segments: dict[str, Segment], hat_m: float, mass_kg: fl
     return ModelTruth(stage, x0, nodes, run.states, run.grf_total_N, points, hat, segments, hat_m, mass_kg)
 
 
-
 # Double support (thesis §5.3.2, the fit's `ds` stage): lead tibia, lead femur, HAT, trail femur at
 # the lead contact (deg); the trailing tibia and foot close the chain on the floor point below.
 DS_START_DEG = (14.0, 22.0, 0.0, -18.0)
 DS_RATES_DEG_S = (-40.0, -40.0, 0.0, 40.0)
-TRAIL_HEEL_RISE = 0.85            # trailing ankle height above the MET at the lead contact, × foot length
+TRAIL_HEEL_RISE = 0.85  # trailing ankle height above the MET at the lead contact, × foot length
 TRAIL_MET_HEIGHT_M = 0.0
 
 
@@ -178,11 +198,11 @@ def _closed_pose(model, ankle_m, phi4: np.ndarray, met_y_m: float) -> np.ndarray
     l_t, l_f = model.params.l_m[4], model.params.l_m[5]
     # the ankle TRAIL_HEEL_RISE·l_f above the floor line, on |A − knee| = l_t behind the knee
     a_y = met_y_m + TRAIL_HEEL_RISE * l_f
-    dx = -np.sqrt(l_t ** 2 - (knee[1] - a_y) ** 2)
+    dx = -np.sqrt(l_t**2 - (knee[1] - a_y) ** 2)
     ankle = np.array([knee[0] + dx, a_y])
-    met = ankle + np.array([np.sqrt(l_f ** 2 - (TRAIL_HEEL_RISE * l_f) ** 2), -TRAIL_HEEL_RISE * l_f])
+    met = ankle + np.array([np.sqrt(l_f**2 - (TRAIL_HEEL_RISE * l_f) ** 2), -TRAIL_HEEL_RISE * l_f])
     for i, (p, q) in ((4, (knee, ankle)), (5, (ankle, met))):
-        d = q - p                                  # link i runs p → q: d = l (−sin θ, cos θ)
+        d = q - p  # link i runs p → q: d = l (−sin θ, cos θ)
         th[i] = np.arctan2(-d[0], d[1])
     return th
 
@@ -199,7 +219,7 @@ def _ds_design(stage: ms.Stage, x0: np.ndarray, weight_N: float) -> np.ndarray:
     trailing GRF (λ) falling linearly from its start to exactly 0 at toe-off."""
     model = stage.subphases[0].model
     t = stage.subphases[0].time_s - stage.subphases[0].time_s[0]
-    wanted = x0[None, :4] + t[:, None] * x0[None, model.n:model.n + 4]
+    wanted = x0[None, :4] + t[:, None] * x0[None, model.n : model.n + 4]
     lam0 = np.array([0.05, 0.5]) * weight_N
     lam_wanted = lam0[None, :] * (1.0 - t / t[-1])[:, None]
 
@@ -212,6 +232,7 @@ def _ds_design(stage: ms.Stage, x0: np.ndarray, weight_N: float) -> np.ndarray:
         th[:, 2] *= HAT_WEIGHT
         lam = (run.grf_trail_N - lam_wanted) / weight_N
         return np.r_[th.ravel(), lam.ravel(), 1e3 * lam[-1]]
+
     p0 = np.r_[_hold_moments(model, x0), np.zeros(model.n)]
     return least_squares(residual, p0, xtol=1e-12, ftol=1e-12, gtol=1e-12).x
 
@@ -222,7 +243,7 @@ def _ss_design_from(stage: ms.Stage, x0: np.ndarray, offsets: np.ndarray) -> np.
     n, t = model.n, stage.subphases[0].time_s - stage.subphases[0].time_s[0]
     wanted = x0[None, :n] + t[:, None] * x0[None, n:]
     weight = np.ones(n)
-    weight[model.hat_index] = 30.0 * HAT_WEIGHT          # slopes only: the HAT first
+    weight[model.hat_index] = 30.0 * HAT_WEIGHT  # slopes only: the HAT first
 
     def residual(slopes):
         try:
@@ -230,6 +251,7 @@ def _ss_design_from(stage: ms.Stage, x0: np.ndarray, offsets: np.ndarray) -> np.
         except GaitlabError:
             return np.full(t.size * n, 1e3)
         return ((th - wanted) * weight).ravel()
+
     return np.r_[offsets, least_squares(residual, np.zeros(n), xtol=1e-12, ftol=1e-12, gtol=1e-12).x]
 
 
@@ -239,9 +261,17 @@ def _points(stage: ms.Stage, states: np.ndarray) -> dict:
     return {name: np.array([p[name] for p in pts], float) for name in pts[0]}
 
 
-def half_cycle_truth(segments: dict[str, Segment], hat_m: float, mass_kg: float, *, start_s: float,
-                     toe_off_s: float, end_s: float, rate_hz: float = 100.0,
-                     ankle_m: tuple[float, float] = (0.6, 0.075)) -> tuple[ModelTruth, ModelTruth]:
+def half_cycle_truth(
+    segments: dict[str, Segment],
+    hat_m: float,
+    mass_kg: float,
+    *,
+    start_s: float,
+    toe_off_s: float,
+    end_s: float,
+    rate_hz: float = 100.0,
+    ankle_m: tuple[float, float] = (0.6, 0.075),
+) -> tuple[ModelTruth, ModelTruth]:
     """(double support, single support) truths of the Sum model: the `ds` closed chain from the
     lead contact to the trailing toe-off (trailing GRF falling to exactly 0, moments linear, 6
     nodes), then Model 5 foot flat from DS's final state with the moments continuing (21 nodes).
@@ -268,8 +298,21 @@ def half_cycle_truth(segments: dict[str, Segment], hat_m: float, mass_kg: float,
     for stage, x0, nodes, run in ((ds, x_ds, nodes_ds, run_ds), (ss, x_ss, nodes_ss, run_ss)):
         m = stage.subphases[0].model
         hat = run.states[:, m.hat_index] + m.angle_offset_rad[m.hat_index]
-        out.append(ModelTruth(stage, x0, nodes, run.states, run.grf_total_N, _points(stage, run.states), hat,
-                              segments, hat_m, mass_kg, run.grf_trail_N))
+        out.append(
+            ModelTruth(
+                stage,
+                x0,
+                nodes,
+                run.states,
+                run.grf_total_N,
+                _points(stage, run.states),
+                hat,
+                segments,
+                hat_m,
+                mass_kg,
+                run.grf_trail_N,
+            )
+        )
     return out[0], out[1]
 
 
@@ -277,13 +320,16 @@ def subject_segments(height_m: float, mass_kg: float, lengths_m: dict) -> tuple[
     """Winter's segments (Table A.1) with the given lengths, and the hip → HAT-CM distance (m) the
     trial pipeline puts above the hip for that height: the model a trial of this subject gets."""
     from gaitlab.pipeline.body.anthropometry import hat_cm_above_hip_mm, segment_parameters
+
     return segment_parameters(height_m, mass_kg, lengths_m), hat_cm_above_hip_mm(height_m * 1000.0) / 1000.0
 
 
-def write_half_cycle_c3d(path, height_m: float, mass_kg: float, lengths_m: dict, *, start_s: float,
-                         toe_off_s: float, end_s: float) -> tuple[dict[str, Segment], ModelTruth, ModelTruth]:
+def write_half_cycle_c3d(
+    path, height_m: float, mass_kg: float, lengths_m: dict, *, start_s: float, toe_off_s: float, end_s: float
+) -> tuple[dict[str, Segment], ModelTruth, ModelTruth]:
     """`half_cycle_truth` of such a subject written as a C3D at `path`: (segments, ds, ss)."""
     from gaitlab.pipeline.io.c3d_writer import write_c3d
+
     segments, hat_m = subject_segments(height_m, mass_kg, lengths_m)
     ds, ss = half_cycle_truth(segments, hat_m, mass_kg, start_s=start_s, toe_off_s=toe_off_s, end_s=end_s)
     write_c3d(model_trial(ss, start_s=start_s, height_mm=height_m * 1000.0, ds=ds), path)
@@ -292,19 +338,24 @@ def write_half_cycle_c3d(path, height_m: float, mass_kg: float, lengths_m: dict,
 
 def _with_closure(stage: ms.Stage, closure_m) -> ms.Stage:
     from dataclasses import replace
+
     sub = replace(stage.subphases[0], closure_m=(float(closure_m[0]), float(closure_m[1])))
     return replace(stage, subphases=(sub,))
 
 
-HEEL_MM, TOE_ALONG = (-60.0, -50.0), 1.25     # heel (f, u) from the ankle with the foot at FOOT_FLAT_DEG; toe along ankle→MET
+HEEL_MM, TOE_ALONG = (
+    (-60.0, -50.0),
+    1.25,
+)  # heel (f, u) from the ankle with the foot at FOOT_FLAT_DEG; toe along ankle→MET
 PLATE_HALF_F_MM = 150.0
 
 
 def _foot_points(ankle: np.ndarray, met: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(n, 2) heel and toe rigid on a foot given its ankle and MET (n, 2) mm."""
     a = met - ankle
-    turn = np.arctan2(a[:, 1], a[:, 0]) - np.arctan2(-np.cos(np.radians(FOOT_FLAT_DEG)),
-                                                      np.sin(np.radians(FOOT_FLAT_DEG)))
+    turn = np.arctan2(a[:, 1], a[:, 0]) - np.arctan2(
+        -np.cos(np.radians(FOOT_FLAT_DEG)), np.sin(np.radians(FOOT_FLAT_DEG))
+    )
     c, s = np.cos(turn), np.sin(turn)
     heel = ankle + np.column_stack([c * HEEL_MM[0] - s * HEEL_MM[1], s * HEEL_MM[0] + c * HEEL_MM[1]])
     return heel, ankle + TOE_ALONG * a
@@ -330,8 +381,13 @@ def _legs(pts: dict, lead_side: str) -> dict[str, dict[str, np.ndarray]]:
     for role, side in (("lead", lead_side), ("trail", "left" if lead_side == "right" else "right")):
         sign = 1.0 if side == "right" else -1.0
         heel, toe = _foot_points(pts[f"{role}_ankle"], pts[f"{role}_met"])
-        xy = {"knee": pts[f"{role}_knee"], "ankle": pts[f"{role}_ankle"], "met": pts[f"{role}_met"],
-              "heel": heel, "toe": toe}
+        xy = {
+            "knee": pts[f"{role}_knee"],
+            "ankle": pts[f"{role}_ankle"],
+            "met": pts[f"{role}_met"],
+            "heel": heel,
+            "toe": toe,
+        }
         r = {"knee": 95.0, "ankle": 90.0, "met": 70.0, "heel": 85.0, "toe": 95.0}
         out[side] = {k: np.column_stack([v, np.full(len(v), sign * r[k])]) for k, v in xy.items()}
     return out
@@ -363,8 +419,16 @@ def _loads(truth: ModelTruth, ds: ModelTruth | None, n_frames: int, k: dict, rat
     return {"lead": lead, "trail_off": trail_off, "trail_on": trail_on}
 
 
-def model_trial(truth: ModelTruth, *, start_s: float, height_mm: float, ds: ModelTruth | None = None,
-                lead_side: str = "right", frames_after: int = 6, spec: WalkSpec | None = None) -> Trial:
+def model_trial(
+    truth: ModelTruth,
+    *,
+    start_s: float,
+    height_mm: float,
+    ds: ModelTruth | None = None,
+    lead_side: str = "right",
+    frames_after: int = 6,
+    spec: WalkSpec | None = None,
+) -> Trial:
     """The simulation as a recorded trial (module docstring): lead contact at `start_s`, trailing
     toe-off at the SS simulation's first frame, trailing contact at its last; +z up, +x forward.
     `ds`: the double-support truth (`half_cycle_truth`) from `start_s` to the toe-off; without it
@@ -373,8 +437,11 @@ def model_trial(truth: ModelTruth, *, start_s: float, height_mm: float, ds: Mode
     rate = 1.0 / float(np.median(np.diff(truth.stage.subphases[0].time_s)))
     ratio = int(round(spec.analog_rate_hz / rate))
     t_ss = truth.stage.subphases[0].time_s
-    k = {"start": int(round(start_s * rate)), "toe_off": int(round(t_ss[0] * rate)),
-         "end": int(round(t_ss[-1] * rate))}
+    k = {
+        "start": int(round(start_s * rate)),
+        "toe_off": int(round(t_ss[0] * rate)),
+        "end": int(round(t_ss[-1] * rate)),
+    }
     if not 0 < k["start"] < k["toe_off"] - 2:
         raise GaitlabError("the lead contact must come at least 3 frames before the trailing toe-off")
     n_frames = k["end"] + 1 + frames_after
@@ -388,16 +455,29 @@ def model_trial(truth: ModelTruth, *, start_s: float, height_mm: float, ds: Mode
     trail = "left" if lead_side == "right" else "right"
     loads = _loads(truth, ds, n_frames, k, ratio)
     plates = []
-    for index, side, frame, load in ((1, trail, k["toe_off"], "trail_off"), (2, lead_side, k["toe_off"], "lead"),
-                                     (3, trail, n_frames - 1, "trail_on")):
+    for index, side, frame, load in (
+        (1, trail, k["toe_off"], "trail_off"),
+        (2, lead_side, k["toe_off"], "lead"),
+        (3, trail, n_frames - 1, "trail_on"),
+    ):
         foot = (legs[side]["heel"][frame] + legs[side]["met"][frame]) / 2.0
         cop = np.tile(foot * np.array([1.0, 0.0, 1.0]), (n_frames * ratio, 1))
         plates.append(plate_record(index, loads[load], cop, foot, to_lab, basis, half_f_mm=PLATE_HALF_F_MM))
-    events = (FileEvent(lead_side, "foot_contact", float(start_s)), FileEvent(trail, "toe_off", float(t_ss[0])),
-              FileEvent(trail, "foot_contact", float(t_ss[-1])))
-    return Trial(source_format="c3d", marker_rate_hz=rate, marker_labels=tuple(labels.values()),
-                 marker_descriptions=("",) * len(labels),
-                 markers_mm=lab_markers(pelvis, legs, labels, to_lab),
-                 analog_rate_hz=rate * ratio, plates=tuple(plates), events=events,
-                 subject=SubjectParameters(mass_kg=truth.mass_kg, height_mm=height_mm,
-                                           leg_length_left_mm=900.0, leg_length_right_mm=900.0))
+    events = (
+        FileEvent(lead_side, "foot_contact", float(start_s)),
+        FileEvent(trail, "toe_off", float(t_ss[0])),
+        FileEvent(trail, "foot_contact", float(t_ss[-1])),
+    )
+    return Trial(
+        source_format="c3d",
+        marker_rate_hz=rate,
+        marker_labels=tuple(labels.values()),
+        marker_descriptions=("",) * len(labels),
+        markers_mm=lab_markers(pelvis, legs, labels, to_lab),
+        analog_rate_hz=rate * ratio,
+        plates=tuple(plates),
+        events=events,
+        subject=SubjectParameters(
+            mass_kg=truth.mass_kg, height_mm=height_mm, leg_length_left_mm=900.0, leg_length_right_mm=900.0
+        ),
+    )

@@ -1,6 +1,7 @@
 """Clinician's plots of a fit (thesis Figures 6.4–6.14): predicted curve over the experimental
 mean ± 1 SD band for every channel, phase boundaries as dotted lines. PNG or SVG bytes
 (matplotlib, Agg backend, no display needed)."""
+
 from __future__ import annotations
 
 import io
@@ -13,8 +14,12 @@ import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
 
-GROUPS = {"joint_centres_mm": "Joint centres (mm)", "segment_angles_deg": "Segment angles (°)",
-          "moments_Nm": "Joint moments (N·m)", "grf_percent_bw": "GRF (% BW)"}
+GROUPS = {
+    "joint_centres_mm": "Joint centres (mm)",
+    "segment_angles_deg": "Segment angles (°)",
+    "moments_Nm": "Joint moments (N·m)",
+    "grf_percent_bw": "GRF (% BW)",
+}
 
 
 def _series(doc: dict, group: str):
@@ -24,9 +29,14 @@ def _series(doc: dict, group: str):
     if group == "joint_centres_mm":
         for name, e in exp.items():
             for c, col in (("x", 0), ("y", 1)):
-                out.append((f"{name} {c}", np.asarray(pred[name], float)[:, col],
-                            np.array([np.nan if r[col] is None else r[col] for r in e["mean"]], float),
-                            np.array([r[col] for r in e["sd"]], float)))
+                out.append(
+                    (
+                        f"{name} {c}",
+                        np.asarray(pred[name], float)[:, col],
+                        np.array([np.nan if r[col] is None else r[col] for r in e["mean"]], float),
+                        np.array([r[col] for r in e["sd"]], float),
+                    )
+                )
     elif group == "grf_percent_bw":
         for side in ("lead", "trail"):
             for c in ("x", "y"):
@@ -60,7 +70,7 @@ def figure(doc: dict, group: str):
             ax.axvline(b, color="k", lw=0.6, ls="--")
         ax.set_title(label, fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in axes.ravel()[len(series):]:
+    for ax in axes.ravel()[len(series) :]:
         ax.set_visible(False)
     axes[0, 0].legend(fontsize=6)
     fig.suptitle(f"{GROUPS[group]} — {doc['model']} model, subject {doc['subject_id']}", fontsize=9)

@@ -32,6 +32,7 @@ left contacts plate 3 at 1.20 s, right toe-off 1.31 s, right contacts the floor 
 landing on plate 3, §6.3.6) is right-led, 0.65 → 0.76 → 1.20 s (`truth.cycle`); a detector may also
 pick the left-led ones (`truth.other_cycles`). The file's own events list every contact and toe-off.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -39,15 +40,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, SubjectParameters, Trial
 
 G_M_S2 = 9.81
 FOOT_POINTS_MM = {"met": (140.0, -55.0), "heel": (-60.0, -50.0), "toe": (175.0, -55.0)}  # (f, u) from ankle
 ANKLE_HEIGHT_MM = 75.0
-ISB_NAMES = {"ASI": "IAS", "PSI": "IPS", "KNE": "FLE", "KNM": "FME", "ANK": "FAL", "MED": "TAM",
-             "HEE": "FCC", "TOE": "FM2", "MT1": "FM1"}
+ISB_NAMES = {
+    "ASI": "IAS",
+    "PSI": "IPS",
+    "KNE": "FLE",
+    "KNM": "FME",
+    "ANK": "FAL",
+    "MED": "TAM",
+    "HEE": "FCC",
+    "TOE": "FM2",
+    "MT1": "FM1",
+}
 
 
 @dataclass(frozen=True)
@@ -76,14 +86,14 @@ class SyntheticTruth:
 
     time_s: np.ndarray
     axes: LabAxes
-    floor_mm: float                                  # lab vertical coordinate of the floor
-    walk_mm: dict[str, dict[str, np.ndarray]]        # side → hip/knee/ankle/met/heel/toe, walk frame
-    lab_mm: dict[str, dict[str, np.ndarray]]         # the same in the lab frame
-    grf_on_body_N: dict[int, np.ndarray]             # plate index → (n_analog, 3) lab GRF on the foot
-    plate_side: dict[int, str]                        # plate index → the foot loading it
+    floor_mm: float  # lab vertical coordinate of the floor
+    walk_mm: dict[str, dict[str, np.ndarray]]  # side → hip/knee/ankle/met/heel/toe, walk frame
+    lab_mm: dict[str, dict[str, np.ndarray]]  # the same in the lab frame
+    grf_on_body_N: dict[int, np.ndarray]  # plate index → (n_analog, 3) lab GRF on the foot
+    plate_side: dict[int, str]  # plate index → the foot loading it
     events: tuple[FileEvent, ...]
-    cycle: dict[str, object]                          # the thesis's half cycle: lead_side, start_s, toe_off_s, end_s
-    other_cycles: tuple[dict[str, object], ...]       # other half cycles a detector may rightly pick
+    cycle: dict[str, object]  # the thesis's half cycle: lead_side, start_s, toe_off_s, end_s
+    other_cycles: tuple[dict[str, object], ...]  # other half cycles a detector may rightly pick
     pelvis_width_mm: float
     pelvis_depth_mm: float
     mass_kg: float
@@ -93,15 +103,22 @@ class SyntheticTruth:
         """(n_frames, 3) the model's one hip: mean of the two hip centres."""
         return (self.walk_mm["left"]["hip"] + self.walk_mm["right"]["hip"]) / 2.0
 
-    def sagittal_mm(self, frames: np.ndarray, hat_above_hip_mm: float = 0.0, lead_side: str | None = None,
-                    origin_frame: int | None = None) -> dict[str, np.ndarray]:
+    def sagittal_mm(
+        self,
+        frames: np.ndarray,
+        hat_above_hip_mm: float = 0.0,
+        lead_side: str | None = None,
+        origin_frame: int | None = None,
+    ) -> dict[str, np.ndarray]:
         """Contract joint centres {name: (len(frames), 2)}: x from the lead heel at `origin_frame`
         (default frames[0], the window start), y from the floor."""
         lead = lead_side or self.cycle["lead_side"]
         trail = "left" if lead == "right" else "right"
         origin_f = self.walk_mm[lead]["heel"][frames[0] if origin_frame is None else origin_frame, 0]
+
         def xy(points):
             return np.column_stack([points[frames, 0] - origin_f, points[frames, 1]])
+
         out = {"hip": xy(self.hip_walk_mm())}
         out["hat_cm"] = out["hip"] + np.array([0.0, hat_above_hip_mm])
         for role, side in (("lead", lead), ("trail", trail)):
@@ -112,12 +129,19 @@ class SyntheticTruth:
     def segment_angles_deg(self, frames: np.ndarray, lead_side: str | None = None) -> dict[str, np.ndarray]:
         """Contract segment angles, computed here as the argument of (Δy − iΔx) (an independent form)."""
         p = self.sagittal_mm(frames, hat_above_hip_mm=500.0, lead_side=lead_side)
-        pairs = {"lead_foot": ("lead_met", "lead_ankle"), "lead_tibia": ("lead_ankle", "lead_knee"),
-                 "lead_femur": ("lead_knee", "hip"), "hat": ("hip", "hat_cm"),
-                 "trail_femur": ("trail_knee", "hip"), "trail_tibia": ("trail_ankle", "trail_knee"),
-                 "trail_foot": ("trail_met", "trail_ankle")}
-        return {name: np.degrees(np.angle((p[b][:, 1] - p[a][:, 1]) - 1j * (p[b][:, 0] - p[a][:, 0])))
-                for name, (a, b) in pairs.items()}
+        pairs = {
+            "lead_foot": ("lead_met", "lead_ankle"),
+            "lead_tibia": ("lead_ankle", "lead_knee"),
+            "lead_femur": ("lead_knee", "hip"),
+            "hat": ("hip", "hat_cm"),
+            "trail_femur": ("trail_knee", "hip"),
+            "trail_tibia": ("trail_ankle", "trail_knee"),
+            "trail_foot": ("trail_met", "trail_ankle"),
+        }
+        return {
+            name: np.degrees(np.angle((p[b][:, 1] - p[a][:, 1]) - 1j * (p[b][:, 0] - p[a][:, 0])))
+            for name, (a, b) in pairs.items()
+        }
 
 
 @dataclass(frozen=True)
@@ -132,12 +156,15 @@ def walk_to_lab(axes: LabAxes, offset_mm) -> tuple[np.ndarray, Callable[[np.ndar
     `to_lab(points)`, walk-frame points (…, 3) mm → lab mm, offset + f·F + u·U + r·R."""
     forward, up = axes.progression_unit, axes.vertical_unit
     if abs(forward @ up) > 1e-9:
-        raise GaitlabError(f"progression {axes.progression} must be horizontal, not along the vertical {axes.vertical}")
+        raise GaitlabError(
+            f"progression {axes.progression} must be horizontal, not along the vertical {axes.vertical}"
+        )
     basis = np.stack([forward, up, np.cross(forward, up)], axis=1)
     offset = np.asarray(offset_mm, float)
 
     def to_lab(points) -> np.ndarray:
         return offset + np.asarray(points, float) @ basis.T
+
     return basis, to_lab
 
 
@@ -160,7 +187,7 @@ def _foot_walk(spec: WalkSpec, side: str, t: np.ndarray) -> tuple[np.ndarray, np
     """(n, 2) ankle [f, u] and (n,) foot rotation (rad, anticlockwise) of one foot."""
     contacts = _contacts(spec, side)
     stance = spec.stance_fraction * spec.cycle_s
-    prints = _hip_walk(spec, contacts + stance / 2.0)[:, 0]          # hip over ankle at mid-stance
+    prints = _hip_walk(spec, contacts + stance / 2.0)[:, 0]  # hip over ankle at mid-stance
     ankle = np.column_stack([np.zeros_like(t), np.full_like(t, ANKLE_HEIGHT_MM)])
     rotation = np.zeros_like(t)
     for k in range(contacts.size - 1):
@@ -180,10 +207,11 @@ def _knee_walk(hip: np.ndarray, ankle: np.ndarray, thigh_mm: float, shank_mm: fl
     d = np.linalg.norm(reach, axis=1)
     if np.any(d >= thigh_mm + shank_mm) or np.any(d <= abs(thigh_mm - shank_mm)):
         raise GaitlabError("synthetic walk: the leg cannot reach the ankle; lower hip_height_mm or the speed")
-    alpha = np.arccos((thigh_mm ** 2 + d ** 2 - shank_mm ** 2) / (2 * thigh_mm * d))
+    alpha = np.arccos((thigh_mm**2 + d**2 - shank_mm**2) / (2 * thigh_mm * d))
     e = reach / d[:, None]
-    turned = np.column_stack([e[:, 0] * np.cos(alpha) - e[:, 1] * np.sin(alpha),
-                              e[:, 0] * np.sin(alpha) + e[:, 1] * np.cos(alpha)])
+    turned = np.column_stack(
+        [e[:, 0] * np.cos(alpha) - e[:, 1] * np.sin(alpha), e[:, 0] * np.sin(alpha) + e[:, 1] * np.cos(alpha)]
+    )
     return hip + thigh_mm * turned
 
 
@@ -195,7 +223,9 @@ def _pelvis_rotation(spec: WalkSpec, t: np.ndarray) -> np.ndarray:
     zero, one = np.zeros_like(t), np.ones_like(t)
     rz = np.stack([np.stack([c, -s, zero], 1), np.stack([s, c, zero], 1), np.stack([zero, zero, one], 1)], 1)
     cy, sy = np.cos(yaw), np.sin(yaw)
-    ry = np.stack([np.stack([cy, zero, sy], 1), np.stack([zero, one, zero], 1), np.stack([-sy, zero, cy], 1)], 1)
+    ry = np.stack(
+        [np.stack([cy, zero, sy], 1), np.stack([zero, one, zero], 1), np.stack([-sy, zero, cy], 1)], 1
+    )
     return ry @ rz
 
 
@@ -210,10 +240,17 @@ def pelvis_markers(spec: WalkSpec, t: np.ndarray, hip_fu: np.ndarray) -> tuple[d
     rotation = _pelvis_rotation(spec, t)
     hip_mid = np.column_stack([hip_fu, np.zeros(len(t))])
     origin = hip_mid - rotation @ ((offsets["left"] + offsets["right"]) / 2.0)
+
     def place(local):
         return origin + rotation @ np.asarray(local, float)
-    markers = {"RASI": place([0, 0, pw / 2]), "LASI": place([0, 0, -pw / 2]),
-               "RPSI": place([-pd, 0, 45.0]), "LPSI": place([-pd, 0, -45.0]), "SACR": place([-pd, 0, 0])}
+
+    markers = {
+        "RASI": place([0, 0, pw / 2]),
+        "LASI": place([0, 0, -pw / 2]),
+        "RPSI": place([-pd, 0, 45.0]),
+        "LPSI": place([-pd, 0, -45.0]),
+        "SACR": place([-pd, 0, 0]),
+    }
     return markers, {side: place(offset) for side, offset in offsets.items()}
 
 
@@ -228,16 +265,22 @@ def _leg_walk(spec: WalkSpec, side: str, t: np.ndarray, hip_walk: np.ndarray) ->
     sign = 1.0 if side == "right" else -1.0
     ankle, rotation = _foot_walk(spec, side, t)
     knee = _knee_walk(hip_walk[:, :2], ankle, spec.thigh_mm, spec.shank_mm)
+
     def at(points_fu, r):
         return np.column_stack([points_fu, np.full(len(t), sign * r)])
+
     leg = {"hip": hip_walk, "knee": at(knee, 95.0), "ankle": at(ankle, 90.0)}
     for name, r in (("met", 70.0), ("heel", 85.0), ("toe", 95.0)):
         leg[name] = at(ankle + _rotate(FOOT_POINTS_MM[name], rotation), r)
     return leg
 
 
-def lab_markers(pelvis: dict[str, np.ndarray], legs: dict[str, dict[str, np.ndarray]], labels: dict[str, str],
-                to_lab: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+def lab_markers(
+    pelvis: dict[str, np.ndarray],
+    legs: dict[str, dict[str, np.ndarray]],
+    labels: dict[str, str],
+    to_lab: Callable[[np.ndarray], np.ndarray],
+) -> np.ndarray:
     """(n, len(labels), 3) lab markers in the order of `labels` (canonical → file label,
     `marker_labels`): the walk-frame pelvis markers (`pelvis_markers`), and per side of `legs`
     ({"left"/"right": {knee, ankle, heel, toe, met: (n, 3) walk mm}}) lateral/medial knee and ankle
@@ -252,9 +295,15 @@ def _leg_markers(leg: dict[str, np.ndarray], side: str) -> dict[str, np.ndarray]
     """Lateral/medial pairs symmetric about the true knee and ankle; foot markers as the points."""
     outward = np.array([0.0, 0.0, 1.0 if side == "right" else -1.0])
     s = "R" if side == "right" else "L"
-    return {s + "KNE": leg["knee"] + 50.0 * outward, s + "KNM": leg["knee"] - 50.0 * outward,
-            s + "ANK": leg["ankle"] + 35.0 * outward, s + "MED": leg["ankle"] - 35.0 * outward,
-            s + "HEE": leg["heel"], s + "TOE": leg["toe"], s + "MT1": leg["met"]}
+    return {
+        s + "KNE": leg["knee"] + 50.0 * outward,
+        s + "KNM": leg["knee"] - 50.0 * outward,
+        s + "ANK": leg["ankle"] + 35.0 * outward,
+        s + "MED": leg["ankle"] - 35.0 * outward,
+        s + "HEE": leg["heel"],
+        s + "TOE": leg["toe"],
+        s + "MT1": leg["met"],
+    }
 
 
 def _stance_grf(spec: WalkSpec, side: str, contact_s: float, t_analog: np.ndarray, leg_at) -> tuple:
@@ -275,9 +324,15 @@ def _stance_grf(spec: WalkSpec, side: str, contact_s: float, t_analog: np.ndarra
     return grf, cop, (heel + met) / 2.0
 
 
-def plate_record(index: int, grf_walk_N: np.ndarray, cop_walk_mm: np.ndarray, centre_walk_mm: np.ndarray,
-                 to_lab: Callable[[np.ndarray], np.ndarray], basis: np.ndarray,
-                 half_f_mm: float = 250.0) -> PlateRecord:
+def plate_record(
+    index: int,
+    grf_walk_N: np.ndarray,
+    cop_walk_mm: np.ndarray,
+    centre_walk_mm: np.ndarray,
+    to_lab: Callable[[np.ndarray], np.ndarray],
+    basis: np.ndarray,
+    half_f_mm: float = 250.0,
+) -> PlateRecord:
     """A clean plate `index` loaded by −GRF: `grf_walk_N` (n_analog, 3) the GRF on the body acting
     at `cop_walk_mm` (n_analog, 3), walk frame; the moment about the surface centre (the floor point
     below `centre_walk_mm`) is (COP − centre) × F; no free moment; the surface 2·`half_f_mm` along
@@ -286,10 +341,15 @@ def plate_record(index: int, grf_walk_N: np.ndarray, cop_walk_mm: np.ndarray, ce
     cop_lab = to_lab(cop_walk_mm)
     centre_lab = to_lab(centre_walk_mm * np.array([1.0, 0.0, 1.0]))
     moment = np.cross(cop_lab - centre_lab, force)
-    return PlateRecord(index=index, force_N=force, moment_Nmm=moment, cop_mm=cop_lab,
-                       free_moment_Nmm=np.zeros_like(force),
-                       corners_mm=to_lab(_plate_corners_walk(centre_walk_mm, half_f=half_f_mm)),
-                       centre_mm=centre_lab)
+    return PlateRecord(
+        index=index,
+        force_N=force,
+        moment_Nmm=moment,
+        cop_mm=cop_lab,
+        free_moment_Nmm=np.zeros_like(force),
+        corners_mm=to_lab(_plate_corners_walk(centre_walk_mm, half_f=half_f_mm)),
+        centre_mm=centre_lab,
+    )
 
 
 def _plate_corners_walk(centre: np.ndarray, half_f: float = 250.0, half_r: float = 200.0) -> np.ndarray:
@@ -305,8 +365,10 @@ def _plates(spec, t, t_analog, legs, to_lab, basis) -> tuple[tuple[PlateRecord, 
     layout = ((1, "left", first), (2, "right", first + spec.cycle_s / 2), (3, "left", first + spec.cycle_s))
     plates, grf_lab, plate_side = [], {}, {}
     for index, side, contact_s in layout:
+
         def leg_at(name, time_s, side=side):
             return np.array([np.interp(time_s, t, legs[side][name][:, k]) for k in range(3)])
+
         grf, cop, centre = _stance_grf(spec, side, contact_s, t_analog, leg_at)
         plates.append(plate_record(index, grf, cop, centre, to_lab, basis))
         grf_lab[index], plate_side[index] = grf @ basis.T, side
@@ -341,17 +403,29 @@ def _cycles(spec: WalkSpec) -> dict:
     """The thesis's right-led half cycle (plates 1–2–3) and the two left-led ones around it."""
     stance = spec.stance_fraction * spec.cycle_s
     left, right = spec.first_left_contact_s, spec.first_left_contact_s + spec.cycle_s / 2
+
     def cycle(lead, start, toe_off, end):
         return {"lead_side": lead, "start_s": start, "toe_off_s": toe_off, "end_s": end}
-    return {"cycle": cycle("right", right, left + stance, left + spec.cycle_s),
-            "other_cycles": (cycle("left", left, right - spec.cycle_s + stance, right),
-                             cycle("left", left + spec.cycle_s, right + stance, right + spec.cycle_s))}
+
+    return {
+        "cycle": cycle("right", right, left + stance, left + spec.cycle_s),
+        "other_cycles": (
+            cycle("left", left, right - spec.cycle_s + stance, right),
+            cycle("left", left + spec.cycle_s, right + stance, right + spec.cycle_s),
+        ),
+    }
 
 
-def make_synthetic_trial(vertical: str = "+z", progression: str = "+x", *, spec: WalkSpec | None = None,
-                         label_style: str = "pig", pelvis_posterior: str = "psis",
-                         lab_offset_mm: tuple[float, float, float] = (350.0, -420.0, 25.0),
-                         file_events: bool = True) -> SyntheticTrial:
+def make_synthetic_trial(
+    vertical: str = "+z",
+    progression: str = "+x",
+    *,
+    spec: WalkSpec | None = None,
+    label_style: str = "pig",
+    pelvis_posterior: str = "psis",
+    lab_offset_mm: tuple[float, float, float] = (350.0, -420.0, 25.0),
+    file_events: bool = True,
+) -> SyntheticTrial:
     """A right-led synthetic walk in the lab orientation given (module docstring).
 
     `label_style` "pig" (LASI, LKNM, LMED, LMT1 …) or "isb" (L_IAS, L_FME, L_TAM, L_FM1 …);
@@ -371,18 +445,37 @@ def make_synthetic_trial(vertical: str = "+z", progression: str = "+x", *, spec:
     labels = marker_labels(label_style, pelvis_posterior)
     plates, grf_lab, plate_side = _plates(spec, t, t_analog, legs, to_lab, basis)
     events = _events(spec)
-    trial = Trial(source_format="c3d", marker_rate_hz=spec.marker_rate_hz,
-                  marker_labels=tuple(labels.values()), marker_descriptions=("",) * len(labels),
-                  markers_mm=lab_markers(pelvis, legs, labels, to_lab),
-                  analog_rate_hz=spec.analog_rate_hz, plates=plates, events=events if file_events else (),
-                  subject=SubjectParameters(mass_kg=spec.mass_kg, height_mm=spec.height_mm,
-                                            leg_length_left_mm=900.0, leg_length_right_mm=900.0))
+    trial = Trial(
+        source_format="c3d",
+        marker_rate_hz=spec.marker_rate_hz,
+        marker_labels=tuple(labels.values()),
+        marker_descriptions=("",) * len(labels),
+        markers_mm=lab_markers(pelvis, legs, labels, to_lab),
+        analog_rate_hz=spec.analog_rate_hz,
+        plates=plates,
+        events=events if file_events else (),
+        subject=SubjectParameters(
+            mass_kg=spec.mass_kg,
+            height_mm=spec.height_mm,
+            leg_length_left_mm=900.0,
+            leg_length_right_mm=900.0,
+        ),
+    )
     truth = SyntheticTruth(
-        time_s=t, axes=axes, floor_mm=float(offset @ axes.vertical_unit), walk_mm=legs,
+        time_s=t,
+        axes=axes,
+        floor_mm=float(offset @ axes.vertical_unit),
+        walk_mm=legs,
         lab_mm={side: {k: to_lab(v) for k, v in leg.items()} for side, leg in legs.items()},
-        grf_on_body_N=grf_lab, plate_side=plate_side, events=events, **_cycles(spec),
-        pelvis_width_mm=spec.pelvis_width_mm, pelvis_depth_mm=spec.pelvis_depth_mm,
-        mass_kg=spec.mass_kg, height_mm=spec.height_mm)
+        grf_on_body_N=grf_lab,
+        plate_side=plate_side,
+        events=events,
+        **_cycles(spec),
+        pelvis_width_mm=spec.pelvis_width_mm,
+        pelvis_depth_mm=spec.pelvis_depth_mm,
+        mass_kg=spec.mass_kg,
+        height_mm=spec.height_mm,
+    )
     return SyntheticTrial(trial=trial, truth=truth, spec=spec)
 
 
@@ -393,5 +486,4 @@ def write_synthetic_c3d(synthetic: SyntheticTrial, path) -> None:
     write_c3d(synthetic.trial, path)
 
 
-AXIS_CASES = tuple((v, p) for v in ("+z", "+y") for p in ("+x", "-x", "+y", "-y", "+z", "-z")
-                   if p[1] != v[1])
+AXIS_CASES = tuple((v, p) for v in ("+z", "+y") for p in ("+x", "-x", "+y", "-y", "+z", "-z") if p[1] != v[1])

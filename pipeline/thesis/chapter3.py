@@ -10,6 +10,7 @@ the gravitational part also carries m·g).
 
     python -m gaitlab.pipeline.thesis.chapter3        prints the comparison with thesis Table 3.3 (markdown)
 """
+
 from __future__ import annotations
 
 import math
@@ -48,16 +49,21 @@ class StepRun:
     omega0_rad_s: float
     step_s: float
     simulation: LadderSimulation
-    hip_velocity_m_s: np.ndarray        # (k, 2)
-    grf_percent_bw: np.ndarray          # (k, 2)
-    components_percent_bw: dict         # {"gravitational"|"centripetal"|"muscular": (k, 2)}
+    hip_velocity_m_s: np.ndarray  # (k, 2)
+    grf_percent_bw: np.ndarray  # (k, 2)
+    components_percent_bw: dict  # {"gravitational"|"centripetal"|"muscular": (k, 2)}
     body_weight_N: float
 
 
 def arrival_time_s(model: LadderModel, theta0: float, omega0: float, limit_s: float = 5.0) -> float:
     """Time for the leg to swing from θ0 to −θ0 (accurate adaptive integration; inf if it never does)."""
-    system = make_system(model.chain, model.phases[0].segments,
-                         [(h.segment, h.joint) for h in model.phases[0].holds], model.free_moments, False)
+    system = make_system(
+        model.chain,
+        model.phases[0].segments,
+        [(h.segment, h.joint) for h in model.phases[0].holds],
+        model.free_moments,
+        False,
+    )
     n = model.n
     zero = np.zeros(n)
 
@@ -66,6 +72,7 @@ def arrival_time_s(model: LadderModel, theta0: float, omega0: float, limit_s: fl
 
     def arrived(t, y):
         return y[0] + theta0
+
     arrived.terminal, arrived.direction = True, -1
     y0 = np.zeros(2 * n)
     y0[0], y0[n] = theta0, omega0
@@ -75,10 +82,12 @@ def arrival_time_s(model: LadderModel, theta0: float, omega0: float, limit_s: fl
 
 def initial_velocity_for_cadence(model: LadderModel, theta0: float, step_s: float) -> float:
     """ω0 < 0 such that the leg reaches −θ0 after `step_s` (Brent's method on the arrival time)."""
+
     def excess(omega0: float) -> float:
         return min(arrival_time_s(model, theta0, omega0), 10.0) - step_s
+
     low, high = -0.2, -8.0
-    while excess(low) < 0:   # even a slow start arrives in time: start slower still
+    while excess(low) < 0:  # even a slow start arrives in time: start slower still
         low /= 2.0
         if abs(low) < 1e-4:
             raise GaitlabError("no initial velocity is slow enough for this cadence")
@@ -92,16 +101,24 @@ def grf_components_N(model: LadderModel, sim: LadderSimulation) -> dict[str, np.
     chain = model.chain
     total_mass = float(np.sum(chain.arrays().m_kg))
     zero = np.zeros(chain.n)
-    parts = {name: np.zeros((sim.time_s.shape[0], 2)) for name in ("gravitational", "centripetal", "muscular")}
+    parts = {
+        name: np.zeros((sim.time_s.shape[0], 2)) for name in ("gravitational", "centripetal", "muscular")
+    }
     for k, (theta, omega, moments) in enumerate(zip(sim.theta_rad, sim.omega_rad_s, sim.joint_moments_Nm)):
         B = mass_matrix(chain, theta)
         c_g = bias(chain, theta, zero, zero)
         c_c = bias(chain, theta, omega, zero) - c_g
         c_m = bias(chain, theta, zero, moments) - c_g
-        parts["gravitational"][k] = kin.cm_accelerations_m_s2(chain, theta, zero, np.linalg.solve(B, c_g))[0].T @ chain.arrays().m_kg
+        parts["gravitational"][k] = (
+            kin.cm_accelerations_m_s2(chain, theta, zero, np.linalg.solve(B, c_g))[0].T @ chain.arrays().m_kg
+        )
         parts["gravitational"][k, 1] += total_mass * chain.gravity_m_s2
-        parts["centripetal"][k] = kin.cm_accelerations_m_s2(chain, theta, omega, np.linalg.solve(B, c_c))[0].T @ chain.arrays().m_kg
-        parts["muscular"][k] = kin.cm_accelerations_m_s2(chain, theta, zero, np.linalg.solve(B, c_m))[0].T @ chain.arrays().m_kg
+        parts["centripetal"][k] = (
+            kin.cm_accelerations_m_s2(chain, theta, omega, np.linalg.solve(B, c_c))[0].T @ chain.arrays().m_kg
+        )
+        parts["muscular"][k] = (
+            kin.cm_accelerations_m_s2(chain, theta, zero, np.linalg.solve(B, c_m))[0].T @ chain.arrays().m_kg
+        )
     return parts
 
 
@@ -122,14 +139,24 @@ def run_step(name: str, speed: str, dt_s: float = 1e-3) -> StepRun:
     th, om = sim.theta_rad[:, 0], sim.omega_rad_s[:, 0]
     hip_velocity = np.stack([-l1 * np.cos(th) * om, -l1 * np.sin(th) * om], axis=1)
     parts = {k: 100.0 * v / body_weight for k, v in grf_components_N(model, sim).items()}
-    return StepRun(name, speed, theta0, omega0, step_s, sim, hip_velocity,
-                   100.0 * sim.grf_N / body_weight, parts, body_weight)
+    return StepRun(
+        name,
+        speed,
+        theta0,
+        omega0,
+        step_s,
+        sim,
+        hip_velocity,
+        100.0 * sim.grf_N / body_weight,
+        parts,
+        body_weight,
+    )
 
 
 def _rms(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     n = min(a.shape[0], b.shape[0])
     diff = a[:n] - b[:n]
-    return tuple(float(v) for v in np.sqrt(np.mean(diff ** 2, axis=0)))
+    return tuple(float(v) for v in np.sqrt(np.mean(diff**2, axis=0)))
 
 
 def table_3_3(dt_s: float = 1e-3) -> dict:
@@ -142,33 +169,47 @@ def table_3_3(dt_s: float = 1e-3) -> dict:
         rows["velocity_m_s"][speed] = _rms(one.hip_velocity_m_s, two.hip_velocity_m_s)
         rows["grf_percent_bw"][speed] = _rms(one.grf_percent_bw, two.grf_percent_bw)
         for part in ("gravitational", "centripetal"):
-            rows[f"{part}_percent_bw"][speed] = _rms(one.components_percent_bw[part],
-                                                     two.components_percent_bw[part])
+            rows[f"{part}_percent_bw"][speed] = _rms(
+                one.components_percent_bw[part], two.components_percent_bw[part]
+            )
     return {"rows": rows, "runs": runs}
 
 
-LABELS = {"velocity_m_s": "Hip velocity (m/s)", "grf_percent_bw": "GRF (% BW)",
-          "gravitational_percent_bw": "Gravitational GRF (% BW)",
-          "centripetal_percent_bw": "Centripetal GRF (% BW)"}
+LABELS = {
+    "velocity_m_s": "Hip velocity (m/s)",
+    "grf_percent_bw": "GRF (% BW)",
+    "gravitational_percent_bw": "Gravitational GRF (% BW)",
+    "centripetal_percent_bw": "Centripetal GRF (% BW)",
+}
 
 
 def markdown(result: dict) -> str:
-    lines = ["| quantity | axis | slow: ours | slow: thesis | natural: ours | natural: thesis | fast: ours | fast: thesis |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| quantity | axis | slow: ours | slow: thesis | natural: ours | natural: thesis | fast: ours | fast: thesis |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for key, label in LABELS.items():
         for axis, axis_name in ((0, "x"), (1, "y")):
             cells = []
             for speed in SPEEDS:
-                cells += [f"{result['rows'][key][speed][axis]:.2f}", f"{THESIS_TABLE_3_3[key][speed][axis]:.2f}"]
+                cells += [
+                    f"{result['rows'][key][speed][axis]:.2f}",
+                    f"{THESIS_TABLE_3_3[key][speed][axis]:.2f}",
+                ]
             lines.append(f"| {label} | {axis_name} | " + " | ".join(cells) + " |")
-    lines += ["", "| speed | model | θ0 (deg) | ω0 (deg/s) | step (s) | max vertical GRF (% BW) | min vertical GRF (% BW) | peak hip moment (N·m) |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| speed | model | θ0 (deg) | ω0 (deg/s) | step (s) | max vertical GRF (% BW) | min vertical GRF (% BW) | peak hip moment (N·m) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for speed, pair in result["runs"].items():
         for run in pair:
-            lines.append(f"| {speed} | {run.model} | {math.degrees(run.theta0_rad):.2f} | "
-                         f"{math.degrees(run.omega0_rad_s):.1f} | {run.step_s:.3f} | "
-                         f"{run.grf_percent_bw[:, 1].max():.1f} | {run.grf_percent_bw[:, 1].min():.1f} | "
-                         f"{np.abs(run.simulation.joint_moments_Nm).max():.1f} |")
+            lines.append(
+                f"| {speed} | {run.model} | {math.degrees(run.theta0_rad):.2f} | "
+                f"{math.degrees(run.omega0_rad_s):.1f} | {run.step_s:.3f} | "
+                f"{run.grf_percent_bw[:, 1].max():.1f} | {run.grf_percent_bw[:, 1].min():.1f} | "
+                f"{np.abs(run.simulation.joint_moments_Nm).max():.1f} |"
+            )
     return "\n".join(lines)
 
 

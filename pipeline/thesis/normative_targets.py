@@ -31,6 +31,7 @@ Winter's own segment-angle SDs (1991 book) are not public as data (../shared/dat
 GRF (%BW, Winter_normal_BioMAC means) and moments (N·m/kg, Winter_normal.csv, extensor /
 plantarflexor positive) are returned for the Table 4.5–4.8 comparisons; they are not fitted.
 """
+
 from __future__ import annotations
 
 import csv
@@ -57,6 +58,7 @@ class NormalTargets:
     angles_deg / sd_deg: segment -> (k,) contract segment angles (SEGMENTS names);
     grf_percent_bw: 'x'|'y' -> (k,) stance-foot GRF mean; moments_Nm_kg: 'lead_hip'… -> (k,)
     Winter's extensor/plantarflexor-positive moments; foot_offset_deg: c above."""
+
     time_s: np.ndarray
     angles_deg: dict
     sd_deg: dict
@@ -92,10 +94,16 @@ def _winter_moments(percent: np.ndarray) -> dict:
 def _joint_angles(percent: np.ndarray) -> tuple[dict, dict]:
     normal = read_winter_biomac()
     mean, sd = {}, {}
-    for name, channel in (("hip", "hip_flexion_deg"), ("knee", "knee_flexion_deg"),
-                          ("ankle", "ankle_dorsiflexion_deg")):
+    for name, channel in (
+        ("hip", "hip_flexion_deg"),
+        ("knee", "knee_flexion_deg"),
+        ("ankle", "ankle_dorsiflexion_deg"),
+    ):
         band = normal.band(channel)
-        mean[name], sd[name] = _spline(band.percent, band.mean, percent), _spline(band.percent, band.sd, percent)
+        mean[name], sd[name] = (
+            _spline(band.percent, band.mean, percent),
+            _spline(band.percent, band.sd, percent),
+        )
     return mean, sd
 
 
@@ -108,7 +116,11 @@ def _leg(percent: np.ndarray, offset_deg: float) -> tuple[dict, dict]:
     sd_femur = sd["hip"]
     sd_tibia = np.hypot(sd["hip"], sd["knee"])
     sd_foot = np.hypot(sd_tibia, sd["ankle"])
-    return {"foot": foot, "tibia": tibia, "femur": femur}, {"foot": sd_foot, "tibia": sd_tibia, "femur": sd_femur}
+    return {"foot": foot, "tibia": tibia, "femur": femur}, {
+        "foot": sd_foot,
+        "tibia": sd_tibia,
+        "femur": sd_femur,
+    }
 
 
 def foot_offset_deg(foot_flat_deg: float) -> float:
@@ -118,9 +130,13 @@ def foot_offset_deg(foot_flat_deg: float) -> float:
     return float(foot_flat_deg - np.mean(raw["foot"]))
 
 
-def normal_targets(time_s: np.ndarray, duration_s: float, foot_flat_deg: float,
-                   stance_percent: tuple[float, float] = STANCE_PERCENT,
-                   swing_percent: tuple[float, float] = SWING_PERCENT) -> NormalTargets:
+def normal_targets(
+    time_s: np.ndarray,
+    duration_s: float,
+    foot_flat_deg: float,
+    stance_percent: tuple[float, float] = STANCE_PERCENT,
+    swing_percent: tuple[float, float] = SWING_PERCENT,
+) -> NormalTargets:
     """Winter's single support at model instants `time_s` (k,) of a `duration_s` phase (other
     windows of the cycle for the lead/stance and trail/swing leg: double support, normative_ds)."""
     time_s = np.asarray(time_s, float)

@@ -1,14 +1,16 @@
 """Fixtures for the service tests: a real database per test on each engine (a SQLite file in a
 tmp dir; a fresh PostgreSQL database created and dropped around the test), settings with short
 leases, and an API client with tokens for each role. Plain helpers: svc_helpers.py."""
+
 from __future__ import annotations
 
 import pytest
 
 from gaitlab.app.core.config import Settings
-from gaitlab.app.db.models import Role
 from gaitlab.app.core.security import create_token
+from gaitlab.app.db.models import Role
 from gaitlab.app.db.setup import open_database
+
 from svc_helpers import create_pg_database, drop_pg_database, fast_settings, postgres_reachable
 
 
@@ -53,7 +55,9 @@ def tokens(db) -> dict[str, str]:
 @pytest.fixture
 def client(settings, db, tokens):
     from fastapi.testclient import TestClient
+
     from gaitlab.app.api.main import create_app
+
     app = create_app(settings)
     with TestClient(app, raise_server_exceptions=False) as test_client:
         test_client.headers["Authorization"] = f"Bearer {tokens['admin']}"

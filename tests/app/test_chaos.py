@@ -7,6 +7,7 @@ agree with their jobs; check-integrity clean). The counts are printed (pytest -s
 
 Fits are represented by `sleep` jobs (test kind, SLEEP_S each): a real fit takes minutes on these
 cores and would not keep the run bounded; the queue treats every kind alike (leases, fencing)."""
+
 from __future__ import annotations
 
 import json
@@ -16,14 +17,15 @@ import signal
 import time
 
 import pytest
+import queue_kinds  # noqa: F401  (registers the test-only kinds)
 from sqlalchemy import func, select
 
-import queue_kinds  # noqa: F401  (registers the test-only kinds)
 from gaitlab.app.db.models import Job, JobState, Trial, TrialState
 from gaitlab.app.jobs import queue
 from gaitlab.app.services import integrity
-from svc_helpers import PG_ADMIN_URL, auth, fast_settings, start_worker, stop, wait_until
 from tests.conftest import real_trial_path
+
+from svc_helpers import PG_ADMIN_URL, auth, fast_settings, start_worker, stop, wait_until
 
 # A kill at most every KILL_EVERY_S and only after a job has finished since the last one: the run
 # kills workers however fast or loaded the machine is, and still makes progress (bounded).
@@ -32,9 +34,13 @@ UPLOADS, SLEEPS, SLEEP_S, KILL_EVERY_S, WORKERS = 5, 10, 1.5, 1.0, 2
 
 def _cut_connections(database: str) -> int:
     import psycopg
+
     with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
-        rows = conn.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
-                            "WHERE datname = %s AND pid <> pg_backend_pid()", (database,)).fetchall()
+        rows = conn.execute(
+            "SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+            "WHERE datname = %s AND pid <> pg_backend_pid()",
+            (database,),
+        ).fetchall()
     return len(rows)
 
 
@@ -48,8 +54,9 @@ def _busy_worker(db, workers, rng) -> tuple[int, int]:
 
 def _live(db) -> int:
     with db.read() as session:
-        return session.scalar(select(func.count()).select_from(Job).where(
-            Job.state.in_((JobState.queued, JobState.running))))
+        return session.scalar(
+            select(func.count()).select_from(Job).where(Job.state.in_((JobState.queued, JobState.running)))
+        )
 
 
 def _all_final(db) -> bool:
@@ -63,8 +70,8 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
 
     from gaitlab.app.api.main import create_app
     from gaitlab.app.core.security import create_token
-    settings = fast_settings(tmp_path / "data", database_url, max_attempts=10, lease_s=2.0,
-                             heartbeat_s=0.3)
+
+    settings = fast_settings(tmp_path / "data", database_url, max_attempts=10, lease_s=2.0, heartbeat_s=0.3)
     with db.write() as session:
         _, secret = create_token(session, "admin")
     marks = tmp_path / "marks"
@@ -72,27 +79,40 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
     rng = random.Random(15)
     data = real_trial_path("PiG_Motion3_FF.c3d").read_bytes()
     workers = [start_worker(settings, GAITLAB_MAX_ATTEMPTS="10") for _ in range(WORKERS)]
-    counts = {"uploads": UPLOADS, "sleep_jobs": SLEEPS, "workers_killed": 0, "killed_mid_job": 0,
-              "connection_cuts": 0,
-              "connections_cut": 0}
+    counts = {
+        "uploads": UPLOADS,
+        "sleep_jobs": SLEEPS,
+        "workers_killed": 0,
+        "killed_mid_job": 0,
+        "connection_cuts": 0,
+        "connections_cut": 0,
+    }
     postgres = not database_url.startswith("sqlite")
     try:
         with TestClient(create_app(settings), raise_server_exceptions=False) as client:
             client.headers.update(auth(secret))
-            assert client.post("/subjects", json={"id": "CHAOS", "height_m": 1.7, "mass_kg": 70}
-                               ).status_code == 201
+            assert (
+                client.post("/subjects", json={"id": "CHAOS", "height_m": 1.7, "mass_kg": 70}).status_code
+                == 201
+            )
             jobs = []
             for i in range(max(UPLOADS, SLEEPS)):
                 if i < UPLOADS:
                     body = data + f"chaos-{i}".encode().ljust(512, b"\0")
-                    up = client.post("/subjects/CHAOS/trials", params={"kind": "walk"},
-                                     files={"file": (f"walk-{i}.c3d", body, "application/octet-stream")})
+                    up = client.post(
+                        "/subjects/CHAOS/trials",
+                        params={"kind": "walk"},
+                        files={"file": (f"walk-{i}.c3d", body, "application/octet-stream")},
+                    )
                     assert up.status_code == 201, up.text
                 if i < SLEEPS:
                     with db.write() as session:
-                        job, _ = queue.enqueue(session, "sleep", {"seconds": SLEEP_S, "tag": f"s{i}",
-                                                                  "marker_dir": str(marks)},
-                                               max_attempts=10)
+                        job, _ = queue.enqueue(
+                            session,
+                            "sleep",
+                            {"seconds": SLEEP_S, "tag": f"s{i}", "marker_dir": str(marks)},
+                            max_attempts=10,
+                        )
                         jobs.append(job.id)
             deadline, next_kill = time.monotonic() + 420, time.monotonic() + KILL_EVERY_S
             live_at_kill = _live(db) + 1
@@ -133,7 +153,7 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
     print("\nchaos counts:", json.dumps(counts))
     assert len(trials) == UPLOADS and len({t["sha256"] for t in trials}) == UPLOADS, "nothing lost or doubled"
     assert counts["jobs"] == UPLOADS + SLEEPS
-    assert counts["succeeded"] == UPLOADS + SLEEPS, rows          # every job final, and true
+    assert counts["succeeded"] == UPLOADS + SLEEPS, rows  # every job final, and true
     assert counts["trials_processed"] == UPLOADS and all(t["state"] == "processed" for t in trials)
     assert counts["workers_killed"] >= 3, "the run was long enough to kill workers"
     assert counts["attempts_total"] > counts["jobs"], "some jobs were interrupted and re-run"

@@ -3,6 +3,7 @@ hospital's IT expects (non-root user, healthcheck, loopback-only port, no defaul
 workers sharing the uploads volume), and run the commands of their steps where that means
 something here: the image's CMD starts a server whose HEALTHCHECK command then succeeds; the
 compose commands are valid `gaitlab` command lines; the COPY sources exist."""
+
 from __future__ import annotations
 
 import json
@@ -13,6 +14,7 @@ import sys
 import pytest
 
 from gaitlab.app.cli.main import build_parser
+
 from svc_helpers import REPO, fast_settings, free_port, service_env, stop, wait_until
 
 yaml = pytest.importorskip("yaml", reason="PyYAML (test extra) is needed to read docker-compose.yml")
@@ -57,7 +59,7 @@ def test_dockerfile_shape():
 
 def test_dockerfile_run_steps_are_valid_shell():
     for kind, args in dockerfile_steps():
-        if kind == "RUN":     # useradd/pip change the system: check their syntax, don't run them
+        if kind == "RUN":  # useradd/pip change the system: check their syntax, don't run them
             assert subprocess.run(["bash", "-n", "-c", args], check=False).returncode == 0, args
 
 
@@ -68,17 +70,19 @@ def test_dockerfile_cmd_serves_and_healthcheck_passes(tmp_path):
     cmd = _exec_form(dict(steps)["CMD"])
     cmd = [sys.executable, "-m", "gaitlab.app", *cmd[1:]]
     cmd[cmd.index("--port") + 1] = str(port)
-    cmd[cmd.index("--host") + 1] = "127.0.0.1"        # the container's 0.0.0.0, kept off this host's network
+    cmd[cmd.index("--host") + 1] = "127.0.0.1"  # the container's 0.0.0.0, kept off this host's network
     health = _exec_form(dict(steps)["HEALTHCHECK"].split(" CMD ", 1)[1])
     health = [sys.executable if health[0] == "python" else health[0], *health[1:]]
     health[-1] = health[-1].replace("8000", str(port))
     settings = fast_settings(tmp_path / "data", f"sqlite:///{tmp_path / 'db.sqlite3'}")
     env = service_env(settings)
-    server = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+    server = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        wait_until(lambda: subprocess.run(health, timeout=10, check=False).returncode == 0, 60,
-                   "the HEALTHCHECK command to pass")
+        wait_until(
+            lambda: subprocess.run(health, timeout=10, check=False).returncode == 0,
+            60,
+            "the HEALTHCHECK command to pass",
+        )
         assert (settings.admin_token_path).exists()
     finally:
         stop(server)
@@ -96,7 +100,7 @@ def test_compose_file():
         if name == "postgres":
             assert "${POSTGRES_PASSWORD:?" in service["environment"]["POSTGRES_PASSWORD"]
             continue
-        if name == "minio":             # the object store, only with --profile s3
+        if name == "minio":  # the object store, only with --profile s3
             assert service["profiles"] == ["s3"] and ":latest" not in service["image"]
             assert all(v.endswith(":-}") for v in service["environment"].values()), "no default secret"
             assert not service.get("ports"), "reached by the containers only"
@@ -106,7 +110,7 @@ def test_compose_file():
         assert service["environment"]["DATABASE_URL"].startswith("postgresql+psycopg://")
         assert any(v.startswith("uploads:") for v in service["volumes"])
         assert service["environment"]["GAITLAB_DATA_DIR"] == "/data"
-    for worker in workers:      # /health is 503 while jobs wait and no worker is alive
+    for worker in workers:  # /health is 503 while jobs wait and no worker is alive
         assert "api" not in worker["depends_on"], "workers must not wait for a healthy api"
     assert services["api"]["environment"]["GAITLAB_STORAGE_URL"] == "${GAITLAB_STORAGE_URL:-}"
     for port in services["api"]["ports"]:

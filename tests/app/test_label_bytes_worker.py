@@ -5,11 +5,13 @@ the required RASI (`RA\\xC9I`: processing fails once, with its real reason store
 expired"), and the bytes `ff 80 ff` in RCLA (processed). The worker lives on, and GET /trials/{id}
 answers 200 for each (before: the worker died storing '\\udcc9', and the `ff 80 ff` trial answered
 500 forever: `surrogates not allowed`)."""
+
 from __future__ import annotations
+
+from tests.app.api.test_api import new_subject, upload
 
 from data_paths import real_trial_path
 from svc_helpers import start_worker, stop, wait_until
-from tests.app.api.test_api import new_subject, upload
 
 
 def _mutated(old: bytes, new: bytes) -> bytes:
@@ -20,8 +22,11 @@ def _mutated(old: bytes, new: bytes) -> bytes:
 
 def test_label_bytes_never_kill_a_worker_nor_a_route(client, settings):
     code = new_subject(client)
-    files = {"heel": _mutated(b"RHEE", b"RH\xc9E"), "pelvis": _mutated(b"RASI", b"RA\xc9I"),
-             "invalid": _mutated(b"RCLA", b"\xff\x80\xffA")}
+    files = {
+        "heel": _mutated(b"RHEE", b"RH\xc9E"),
+        "pelvis": _mutated(b"RASI", b"RA\xc9I"),
+        "invalid": _mutated(b"RCLA", b"\xff\x80\xffA"),
+    }
     ids = {}
     for name, data in files.items():
         accepted = upload(client, code, "x", data=data, filename=f"{name}.c3d")
@@ -29,10 +34,12 @@ def test_label_bytes_never_kill_a_worker_nor_a_route(client, settings):
         ids[name] = accepted.json()["trial_id"]
     worker = start_worker(settings)
     try:
+
         def final():
             views = {name: client.get(f"/trials/{i}") for name, i in ids.items()}
             done = all(v.json()["state"] in ("processed", "failed") for v in views.values())
             return views if done else None
+
         views = wait_until(final, 180, "the three trials to be processed or failed", 0.2)
         assert worker.poll() is None, "the worker is still running"
     finally:
@@ -41,9 +48,9 @@ def test_label_bytes_never_kill_a_worker_nor_a_route(client, settings):
     pelvis = views["pelvis"].json()
     assert pelvis["state"] == "failed"
     assert "RASI" in pelvis["error"] and "lease" not in pelvis["error"], pelvis["error"]
-    assert "\ufffd" in pelvis["error"] or "\\x" in pelvis["error"]   # the byte, made visible
+    assert "\ufffd" in pelvis["error"] or "\\x" in pelvis["error"]  # the byte, made visible
     job = client.get(f"/jobs/{pelvis['job_id']}").json()
-    assert job["attempts"] == 1 and job["state"] == "failed"            # bad input: no retry
+    assert job["attempts"] == 1 and job["state"] == "failed"  # bad input: no retry
     for name in ("heel", "invalid"):
         assert views[name].json()["state"] == "processed", views[name].json()["error"]
         assert views[name].json()["result"]["schema"] == "gaitlab.trial.v1"

@@ -5,6 +5,7 @@ grows by less than 40 MB (it grew to 3.3 GB before) and /health answers during t
     python tests/app/test_preauth_bomb.py URL [MB]    the same attack against any server, printing
                                                       the status and the bytes the server took
 """
+
 from __future__ import annotations
 
 import socket
@@ -18,7 +19,7 @@ import pytest
 
 from svc_helpers import Server, fast_settings
 
-CHUNK = b"{}," * (1 << 18)                     # 768 kB of `{},`
+CHUNK = b"{}," * (1 << 18)  # 768 kB of `{},`
 
 
 def bomb(url: str, path: str, total_mb: int, *, chunked: bool) -> tuple[int, int]:
@@ -27,17 +28,18 @@ def bomb(url: str, path: str, total_mb: int, *, chunked: bool) -> tuple[int, int
     no answer within 30 s)."""
     parts = urlsplit(url)
     sock = socket.create_connection((parts.hostname, parts.port), timeout=30)
-    framing = b"Transfer-Encoding: chunked" if chunked else \
-        f"Content-Length: {total_mb * (1 << 20)}".encode()
-    sock.sendall(b"POST " + path.encode() + b" HTTP/1.1\r\nHost: x\r\n"
-                 b"Content-Type: application/json\r\n" + framing + b"\r\n\r\n")
+    framing = b"Transfer-Encoding: chunked" if chunked else f"Content-Length: {total_mb * (1 << 20)}".encode()
+    sock.sendall(
+        b"POST " + path.encode() + b" HTTP/1.1\r\nHost: x\r\n"
+        b"Content-Type: application/json\r\n" + framing + b"\r\n\r\n"
+    )
     sent = 0
     try:
         sock.sendall(b"1\r\n[\r\n" if chunked else b"[")
         while sent < total_mb * (1 << 20):
             sock.sendall(b"%x\r\n%s\r\n" % (len(CHUNK), CHUNK) if chunked else CHUNK)
             sent += len(CHUNK)
-    except OSError:                          # the server answered and closed: expected
+    except OSError:  # the server answered and closed: expected
         pass
     try:
         head = sock.recv(4096)
@@ -71,18 +73,20 @@ def test_unauthenticated_json_bomb_is_refused_with_bounded_memory(tmp_path):
                 httpx.get(server.url + "/health", timeout=10)
                 health_s.append(time.perf_counter() - started)
                 time.sleep(0.05)
+
         prober = threading.Thread(target=probe)
         prober.start()
         try:
-            results = [bomb(server.url, path, 114, chunked=chunked)
-                       for path in ("/subjects", "/subjects/S1/fits", "/regressions")
-                       for chunked in (False, True)]
+            results = [
+                bomb(server.url, path, 114, chunked=chunked)
+                for path in ("/subjects", "/subjects/S1/fits", "/regressions")
+                for chunked in (False, True)
+            ]
         finally:
             stop.set()
             prober.join()
         after = vm_hwm_mb(server.proc.pid)
-        print(f"API VmHWM {before:.0f} -> {after:.0f} MB; /health max {max(health_s):.3f} s; "
-              f"{results}")
+        print(f"API VmHWM {before:.0f} -> {after:.0f} MB; /health max {max(health_s):.3f} s; {results}")
         assert all(status == 413 for status, _ in results), results
         assert all(sent < 114 * (1 << 20) for _, sent in results), "the server stopped reading"
         assert after - before < 40, f"the API grew from {before:.0f} to {after:.0f} MB"
@@ -95,5 +99,6 @@ def test_unauthenticated_json_bomb_is_refused_with_bounded_memory(tmp_path):
 if __name__ == "__main__":
     size = int(sys.argv[2]) if len(sys.argv) > 2 else 114
     for chunked in (False, True):
-        print("chunked" if chunked else "content-length", bomb(sys.argv[1], "/subjects", size,
-                                                              chunked=chunked))
+        print(
+            "chunked" if chunked else "content-length", bomb(sys.argv[1], "/subjects", size, chunked=chunked)
+        )

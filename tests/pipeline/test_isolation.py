@@ -1,4 +1,5 @@
 """run_isolated: a forked child with a time limit, a memory limit and death with its parent."""
+
 from __future__ import annotations
 
 import os
@@ -9,10 +10,11 @@ import textwrap
 import time
 
 import pytest
+
 from gaitlab.pipeline.errors import GaitlabError, UnsupportedFile
 from gaitlab.pipeline.isolation import IsolatedFailure, run_isolated
 
-GB = 1024 ** 3
+GB = 1024**3
 
 
 def _raise_user_error(_):
@@ -46,7 +48,7 @@ def test_gaitlab_errors_pass_through_with_their_type_and_bugs_carry_a_traceback(
     with pytest.raises(IsolatedFailure, match="ZeroDivisionError") as info:
         run_isolated(lambda x: 1 / x, 0, timeout_s=5, memory_bytes=GB)
     assert info.value.kind == "exception" and "Traceback" in info.value.traceback
-    assert not issubclass(IsolatedFailure, GaitlabError)        # a bug is not a user's problem
+    assert not issubclass(IsolatedFailure, GaitlabError)  # a bug is not a user's problem
 
 
 def test_memory_is_capped():

@@ -3,6 +3,7 @@
 Y-up and Z-up labs, walking along ±x and ±y (±z in a Y-up lab). Tolerances: joint centres < 0.01 mm,
 segment angles < 0.01° (the C3D stores float32 positions: ~1e-4 mm at these coordinates).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -10,7 +11,6 @@ import pytest
 
 from gaitlab.pipeline import process
 from gaitlab.pipeline.testing.synthetic_trial import AXIS_CASES, make_synthetic_trial, write_synthetic_c3d
-
 
 CENTRE_TOL_MM = 0.01
 ANGLE_TOL_DEG = 0.01
@@ -24,8 +24,7 @@ def _numbers(values):
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
-@pytest.fixture(scope="module", params=AXIS_CASES + (("+z", "+x", "isb", "sacrum"),),
-                ids="-".join)
+@pytest.fixture(scope="module", params=AXIS_CASES + (("+z", "+x", "isb", "sacrum"),), ids="-".join)
 def processed(request, tmp_path_factory):
     vertical, progression, *style = request.param
     options = {"label_style": style[0], "pelvis_posterior": style[1]} if style else {}
@@ -37,8 +36,10 @@ def processed(request, tmp_path_factory):
 
 def test_lab_axes_and_pelvis(processed):
     synthetic, doc = processed
-    assert doc["lab_axes"] == {"vertical": synthetic.truth.axes.vertical,
-                               "progression": synthetic.truth.axes.progression}
+    assert doc["lab_axes"] == {
+        "vertical": synthetic.truth.axes.vertical,
+        "progression": synthetic.truth.axes.progression,
+    }
     assert doc["pelvis"]["width_mm"] == pytest.approx(240.0, abs=1e-3)
     assert doc["pelvis"]["depth_mm"] == pytest.approx(160.0, abs=1e-3)
 
@@ -55,7 +56,7 @@ def test_half_cycle_is_the_thesis_one(processed):
     cycle, truth = doc["cycle"], synthetic.truth.cycle
     assert cycle is not None, doc.get("cycle_error")
     assert cycle["lead_side"] == truth["lead_side"]
-    for key in ("start_s", "toe_off_s", "end_s"):          # force-plate threshold: a few ms late/early
+    for key in ("start_s", "toe_off_s", "end_s"):  # force-plate threshold: a few ms late/early
         assert abs(cycle[key] - truth[key]) < 0.005, key
 
 
@@ -108,7 +109,7 @@ def test_normalised_channels_are_the_window_resampled(processed):
     cycle, every_frame = doc["cycle"], np.arange(synthetic.truth.time_s.size)
     truth = synthetic.truth.sagittal_mm(every_frame, lead_side=cycle["lead_side"], origin_frame=frames[0])
     assert doc["normalised"]["percent"] == list(range(51))
-    for name in ("lead_ankle", "hip", "trail_knee"):     # 0 % and 50 % fall on the events themselves
+    for name in ("lead_ankle", "hip", "trail_knee"):  # 0 % and 50 % fall on the events themselves
         expected = normalise_half_cycle(synthetic.truth.time_s, truth[name], cycle["start_s"], cycle["end_s"])
         got = _points(doc["normalised"]["joint_centres_mm"][name], 2)
         assert np.nanmax(np.abs(got - expected)) < CENTRE_TOL_MM, name

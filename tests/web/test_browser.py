@@ -6,14 +6,15 @@ there, showing the JSON report's numbers, a curve's pixels giving back the trial
 cohort page, job progress updating itself, access control, no console errors, no failed requests,
 no request to any host but the server, laptop width, print. Screenshots go to test-artefacts/.
 """
+
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import socket
 import subprocess
 import sys
-import re
 import time
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
@@ -28,14 +29,27 @@ from gaitlab.app.web import fit_view
 from tests.web import seed
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 ARTEFACTS = seed.REPO / "test-artefacts"
 
-pytestmark = [pytest.mark.timeout(240),
-              pytest.mark.skipif(CHROMIUM is None, reason="no chromium here: apt-get install chromium "
-                                 "(.ci/run installs it)")]
-sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (pip install playwright)")
+pytestmark = [
+    pytest.mark.timeout(240),
+    pytest.mark.skipif(
+        CHROMIUM is None, reason="no chromium here: apt-get install chromium (.ci/run installs it)"
+    ),
+]
+sync_api = pytest.importorskip(
+    "playwright.sync_api", reason="playwright is not installed (pip install playwright)"
+)
 
 
 def _free_port() -> int:
@@ -54,16 +68,40 @@ def server(tmp_path_factory):
     walk = seed.processed("walk.c3d")
     seed.add_subject(app, "S001", 1.76, 74.0, [pig, walk], seed.fit_like(pig))  # real fits: the e2e test
     seed.add_subject(app, "S002", 1.70, 65.0, [walk], seed.fit_like(walk, 2.0))
-    seed.add_subject(app, "S003", 1.82, 80.0, [pig | {"source": {**pig["source"], "sha256": "f" * 64}}],
-                     seed.fit_like(pig, 0.5))
+    seed.add_subject(
+        app,
+        "S003",
+        1.82,
+        80.0,
+        [pig | {"source": {**pig["source"], "sha256": "f" * 64}}],
+        seed.fit_like(pig, 0.5),
+    )
     app.state.db.dispose()
     port = _free_port()
     env = {**os.environ, "GAITLAB_DATA_DIR": str(data_dir), "DATABASE_URL": ""}
-    process = subprocess.Popen([sys.executable, "-m", "uvicorn", "--factory", "gaitlab.app.api.main:app_from_env",
-                                "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"],
-                               env=env, cwd=seed.REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "--factory",
+            "gaitlab.app.api.main:app_from_env",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        env=env,
+        cwd=seed.REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 120      # the app imports numba-compiled clinical code: ~4 s CPU, more under load
+    deadline = (
+        time.monotonic() + 120
+    )  # the app imports numba-compiled clinical code: ~4 s CPU, more under load
     while time.monotonic() < deadline:
         try:
             if httpx.get(base + "/health", timeout=1).status_code == 200:
@@ -74,8 +112,13 @@ def server(tmp_path_factory):
         process.kill()
         pytest.fail("uvicorn did not start: " + process.stdout.read().decode(errors="replace")[-2000:])
     gaitlab = str(Path(sys.executable).with_name("gaitlab"))
-    worker = subprocess.Popen([gaitlab, "worker", "--concurrency", "1"], env={**env, "GAITLAB_POLL_S": "0.2"},
-                              cwd=seed.REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen(
+        [gaitlab, "worker", "--concurrency", "1"],
+        env={**env, "GAITLAB_POLL_S": "0.2"},
+        cwd=seed.REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     yield {"base": base, "secrets": secrets, "app": seed.make_app(data_dir), "pig": pig}
     for child in (worker, process):
         child.terminate()
@@ -103,13 +146,18 @@ class Watch:
         page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: self.errors.append(str(e)))
         page.on("requestfailed", lambda r: self.failed.append(r.url))
-        page.on("request", lambda r: self.foreign.append(r.url)
+        page.on(
+            "request",
+            lambda r: (
+                self.foreign.append(r.url)
                 if urlsplit(r.url).scheme in ("http", "https", "ws", "wss") and urlsplit(r.url).netloc != host
-                else None)
+                else None
+            ),
+        )
         page.on("response", lambda r: self.bad_status.append((r.status, r.url)) if r.status >= 400 else None)
 
     def clean(self, allowed_status=()):
-        expected = [f"status of {status} " for status in allowed_status]     # the browser logs those
+        expected = [f"status of {status} " for status in allowed_status]  # the browser logs those
         errors = [e for e in self.errors if not any(x in e for x in expected)]
         assert errors == [], errors
         assert self.failed == [], self.failed
@@ -127,11 +175,14 @@ def sign_in(page, server, role: str):
 
 def _polyline_data(page, chart_id: str) -> np.ndarray:
     """The chart's 'this trial' curve turned back from pixels into data with the svg's own mapping."""
-    raw = page.evaluate("""id => {
+    raw = page.evaluate(
+        """id => {
         const svg = document.querySelector('#' + id + ' svg');
         const line = svg.querySelector('polyline.curve');
         return {a: Object.assign({}, svg.dataset), points: line.getAttribute('points')};
-    }""", chart_id)
+    }""",
+        chart_id,
+    )
     a = {k: float(v) for k, v in raw["a"].items()}
     xy = np.array([[float(v) for v in p.split(",")] for p in raw["points"].split()])
     x = a["x0"] + (xy[:, 0] - a["px0"]) / (a["px1"] - a["px0"]) * (a["x1"] - a["x0"])
@@ -151,21 +202,25 @@ def test_subject_report_in_the_browser(server, browser):
     page.screenshot(path=str(ARTEFACTS / "subjects.png"), full_page=True)
     page.click("text=S001")
     page.wait_for_selector("#clinical-summary figure.chart")
-    page.click("#detail > summary")                 # the thesis's detail sits behind its summary line
+    page.click("#detail > summary")  # the thesis's detail sits behind its summary line
     page.wait_for_selector("#rms-table")
     assert page.locator("#clinical-summary figure.chart svg").count() >= 4
     assert page.locator("#detail figure.chart svg").count() >= 16 + 20
     assert page.locator("#stick-strip polyline.stick.model").count() == 8
     assert page.locator("#normal-source").inner_text().startswith("Normal band: Winter")
     # numbers: the JSON report and the page agree
-    report = httpx.get(server["base"] + "/subjects/S001/report",
-                       headers={"Authorization": "Bearer " + server["secrets"]["clinician"]}).json()
+    report = httpx.get(
+        server["base"] + "/subjects/S001/report",
+        headers={"Authorization": "Bearer " + server["secrets"]["clinician"]},
+    ).json()
     fit = report["fits"][-1]
     summary_cells = page.locator("#fit-summary td").all_inner_texts()
     assert summary_cells[0] == f"{fit['summary']['segment_angle_deg']:.2f}"
     assert summary_cells[1] == f"{fit['summary']['joint_centre_mm']:.2f}"
     met_x = page.locator('#rms-table tr[data-name="met"][data-axis="x"] td.num').all_inner_texts()
-    assert met_x == [f"{fit['rms']['joint_centres_mm']['met'][limb]['x']:.2f}" for limb in ("lead_stance", "trail_swing")]
+    assert met_x == [
+        f"{fit['rms']['joint_centres_mm']['met'][limb]['x']:.2f}" for limb in ("lead_stance", "trail_swing")
+    ]
     # a curve's pixels give back the trial's own normalised values
     knee = _polyline_data(page, "chart-joint-lead-knee-flexion-deg")
     seg = server["pig"]["normalised"]["segment_angles_deg"]
@@ -173,7 +228,9 @@ def test_subject_report_in_the_browser(server, browser):
     assert np.allclose(knee[:, 0], server["pig"]["normalised"]["percent"], atol=0.02)
     assert np.allclose(knee[:, 1], expected, atol=0.05)
     # axes carry units and sign conventions
-    labels = page.evaluate("[...document.querySelectorAll('#chart-segment-lead-tibia text')].map(t => t.textContent)")
+    labels = page.evaluate(
+        "[...document.querySelectorAll('#chart-segment-lead-tibia text')].map(t => t.textContent)"
+    )
     assert "segment angle (°)" in labels and "from vertical, anticlockwise +" in labels
     assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
     page.screenshot(path=str(ARTEFACTS / "subject-report.png"), full_page=True)
@@ -200,22 +257,30 @@ def test_laptop_width_and_cohort(server, browser):
 
 
 def test_job_progress_updates_itself(server, browser):
-    from gaitlab.app.db.models import Job, JobState, Subject
     from sqlalchemy import select
+
+    from gaitlab.app.db.models import Job, JobState, Subject
+
     app = server["app"]
     with app.state.db.write() as session:
         subject = session.scalar(select(Subject).where(Subject.code == "S002"))
         # a running job leased far ahead by a worker that is not there: the real worker leaves it alone
-        job = Job(kind="fit", state=JobState.running, payload={"subject_id": subject.id, "model": "sum"},
-                  progress=0.25, attempts=1, worker_id="browser-test",
-                  lease_expires_at=datetime.now(timezone.utc) + timedelta(hours=1))
+        job = Job(
+            kind="fit",
+            state=JobState.running,
+            payload={"subject_id": subject.id, "model": "sum"},
+            progress=0.25,
+            attempts=1,
+            worker_id="browser-test",
+            lease_expires_at=datetime.now(timezone.utc) + timedelta(hours=1),
+        )
         session.add(job)
         session.flush()
         job_id = job.id
     page = browser.new_page()
     watch = Watch(page, server["base"])
     sign_in(page, server, "clinician")
-    assert page.locator(f'a[href="/web/jobs/{job_id}"]').count() == 1   # the list shows the running fit
+    assert page.locator(f'a[href="/web/jobs/{job_id}"]').count() == 1  # the list shows the running fit
     page.goto(server["base"] + f"/web/jobs/{job_id}")
     assert page.locator("#job-percent").inner_text() == "25 %"
     with app.state.db.write() as session:
@@ -305,8 +370,11 @@ def test_a_fit_asked_for_on_the_page_runs_and_reports(server, browser):
     """The whole path: a new subject (API), static + walking trial uploaded on the page, processed by
     the worker, a fit asked for on the report page, its progress page following the real job."""
     admin = {"Authorization": "Bearer " + server["secrets"]["admin"]}
-    created = httpx.post(server["base"] + "/subjects", headers=admin,
-                         json={"schema": "gaitlab.subject.v1", "id": "E2E", "height_m": 1.76, "mass_kg": 74.0})
+    created = httpx.post(
+        server["base"] + "/subjects",
+        headers=admin,
+        json={"schema": "gaitlab.subject.v1", "id": "E2E", "height_m": 1.76, "mass_kg": 74.0},
+    )
     assert created.status_code in (200, 201), created.text
     uploader = browser.new_page()
     sign_in(uploader, server, "uploader")
@@ -341,8 +409,12 @@ def test_a_fit_asked_for_on_the_page_runs_and_reports(server, browser):
     fit = api_get(server, "/subjects/E2E/report")["fits"][-1]
     document = api_get(server, f"/fits/{fit['fit_id']}")
     knee = page.locator('#rms-table tr[data-name="knee"][data-axis="y"] td.num').all_inner_texts()
-    assert knee == [f"{fit['rms']['joint_centres_mm']['knee'][limb]['y']:.2f}" for limb in ("lead_stance", "trail_swing")]
-    assert page.locator("#fit-summary td").all_inner_texts()[0] == f"{fit['summary']['segment_angle_deg']:.2f}"
+    assert knee == [
+        f"{fit['rms']['joint_centres_mm']['knee'][limb]['y']:.2f}" for limb in ("lead_stance", "trail_swing")
+    ]
+    assert (
+        page.locator("#fit-summary td").all_inner_texts()[0] == f"{fit['summary']['segment_angle_deg']:.2f}"
+    )
     if "within_sd" in document:
         own = document["within_sd"]["joint_centres_mm.lead_met.x"]
         cells = page.locator('#sd-fractions tr[data-channel="lead_met x"] td.num').all_inner_texts()
@@ -361,11 +433,14 @@ def test_a_fit_asked_for_on_the_page_runs_and_reports(server, browser):
 
 def _curve_data(page, chart_id: str, css: str) -> np.ndarray:
     """A chart's curve of the given CSS class (e.g. 'curve left') turned back into data."""
-    raw = page.evaluate("""([id, css]) => {
+    raw = page.evaluate(
+        """([id, css]) => {
         const svg = document.querySelector('#' + id + ' svg');
         const line = [...svg.querySelectorAll('polyline')].find(p => p.getAttribute('class') === css);
         return {a: Object.assign({}, svg.dataset), points: line.getAttribute('points')};
-    }""", [chart_id, css])
+    }""",
+        [chart_id, css],
+    )
     a = {k: float(v) for k, v in raw["a"].items()}
     xy = np.array([[float(v) for v in p.split(",")] for p in raw["points"].split()])
     x = a["x0"] + (xy[:, 0] - a["px0"]) / (a["px1"] - a["px0"]) * (a["x1"] - a["x0"])
@@ -399,14 +474,18 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
     dated.add_parameter("TRIAL", "DATE", [2026, 7, 1])
     dated_path = ARTEFACTS / "PiG_Motion3_FF-dated.c3d"
     dated.write(str(dated_path))
-    uploads = ((seed.REPO / "tests" / "data" / "walk.c3d", "2026-01-12 · pre-op"),
-               (dated_path, "from the file's date (else the latest visit)"))
+    uploads = (
+        (seed.REPO / "tests" / "data" / "walk.c3d", "2026-01-12 · pre-op"),
+        (dated_path, "from the file's date (else the latest visit)"),
+    )
     for path, visit in uploads:
         page.set_input_files('input[name="file"]', str(path))
         page.select_option('#upload-form select[name="visit_id"]', label=visit)
         page.click('form.upload button[type="submit"]')
         page.wait_for_url("**/records?uploaded=*", timeout=90_000)
-    assert page.locator('div.visit', has_text="post-op").locator("tr[data-trial]", has_text="dated").count() == 1
+    assert (
+        page.locator("div.visit", has_text="post-op").locator("tr[data-trial]", has_text="dated").count() == 1
+    )
     for name in ("walk.c3d", "PiG_Motion3_FF-dated.c3d"):
         assert "processed" in _wait_for_state(page, page.locator("tr[data-trial]", has_text=name))
     page.screenshot(path=str(ARTEFACTS / "records.png"), full_page=True)
@@ -420,7 +499,9 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
     assert "post-op" in report.locator("#clinical-summary h2").inner_text()
     assert report.locator("#joint-lines").count() == 1 and report.locator("#out-of-band tr").count() > 2
     subject = api_get(server, "/subjects/VIS1")
-    post_trial = next(t for t in subject["trials"] if t["visit_id"] == max(v["visit_id"] for v in subject["visits"]))
+    post_trial = next(
+        t for t in subject["trials"] if t["visit_id"] == max(v["visit_id"] for v in subject["visits"])
+    )
     clinical = api_get(server, f"/trials/{post_trial['trial_id']}")["result"]["clinical"]
     for side, css in (("left", "curve left"), ("right", "curve right")):
         drawn = _curve_data(report, "clinical-knee-flexion-deg", css)
@@ -430,7 +511,7 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
     colours = report.evaluate("""() => {
         const s = id => getComputedStyle(document.querySelector('#clinical-knee-flexion-deg polyline.' + id)).stroke;
         return [s('left'), s('right')]; }""")
-    assert colours == ["rgb(198, 40, 40)", "rgb(46, 125, 50)"]                 # left red, right green
+    assert colours == ["rgb(198, 40, 40)", "rgb(46, 125, 50)"]  # left red, right green
     report.screenshot(path=str(ARTEFACTS / "visit-report.png"), full_page=True)
     report.select_option('select[name="compare"]', label="2026-01-12 · pre-op")
     report.click('#visit-choice button[type="submit"]')
@@ -439,7 +520,7 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
     assert report.locator("#differences tbody tr").count() >= 3
     assert report.locator("#compare-left-knee-flexion-deg polyline.curve.second").count() >= 1
     report.locator("#comparison").screenshot(path=str(ARTEFACTS / "visit-overlay.png"))
-    with report.expect_download() as pdf:                      # the export buttons, with the cookie only
+    with report.expect_download() as pdf:  # the export buttons, with the cookie only
         report.click("#visit-exports a:has-text('PDF clinical summary')")
     pdf_path = ARTEFACTS / "visit-summary.pdf"
     pdf.value.save_as(str(pdf_path))
@@ -459,17 +540,23 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
     sign_in(admin, server, "admin")
     admin.goto(server["base"] + "/web/subjects/VIS1/records")
     row = admin.locator("tr[data-trial]", has_text="walk.c3d")
-    row.locator('select[name="visit_id"]').select_option(label="2026-07-01 · post-op")   # moved
-    row.locator('button', has_text="Save").click()
+    row.locator('select[name="visit_id"]').select_option(label="2026-07-01 · post-op")  # moved
+    row.locator("button", has_text="Save").click()
     admin.wait_for_url("**/records?done=*")
-    post = admin.locator('div.visit', has_text="post-op")
+    post = admin.locator("div.visit", has_text="post-op")
     assert post.locator("tr[data-trial]").count() == 2
     admin.locator("tr[data-trial]", has_text="walk.c3d").locator("button.danger").click()
     admin.wait_for_url("**/records?done=*")
     assert "deleted" in admin.locator(".notice").inner_text()
     assert admin.locator("tr[data-trial]", has_text="walk.c3d").count() == 0
-    trail = httpx.get(server["base"] + "/deletions", headers={"Authorization": "Bearer " + server["secrets"]["admin"]}).json()
-    assert trail[0]["kind"] == "trial" and trail[0]["detail"]["file_name"] == "walk.c3d" and len(trail[0]["detail"]["sha256"]) == 64
+    trail = httpx.get(
+        server["base"] + "/deletions", headers={"Authorization": "Bearer " + server["secrets"]["admin"]}
+    ).json()
+    assert (
+        trail[0]["kind"] == "trial"
+        and trail[0]["detail"]["file_name"] == "walk.c3d"
+        and len(trail[0]["detail"]["sha256"]) == 64
+    )
     admin.screenshot(path=str(ARTEFACTS / "records-after.png"), full_page=True)
     watch.clean()
     admin.close()

@@ -1,4 +1,5 @@
 """Server-side SVG charts: the drawn pixels map back to the numbers, text is escaped, gaps stay gaps."""
+
 from __future__ import annotations
 
 import re
@@ -22,8 +23,12 @@ def _svg(html: str) -> ET.Element:
 def _to_data(svg: ET.Element, points: str) -> np.ndarray:
     a = {k: float(v) for k, v in svg.attrib.items() if k.startswith("data-")}
     xy = np.array([[float(v) for v in p.split(",")] for p in points.split()])
-    x = a["data-x0"] + (xy[:, 0] - a["data-px0"]) / (a["data-px1"] - a["data-px0"]) * (a["data-x1"] - a["data-x0"])
-    y = a["data-y0"] + (xy[:, 1] - a["data-py0"]) / (a["data-py1"] - a["data-py0"]) * (a["data-y1"] - a["data-y0"])
+    x = a["data-x0"] + (xy[:, 0] - a["data-px0"]) / (a["data-px1"] - a["data-px0"]) * (
+        a["data-x1"] - a["data-x0"]
+    )
+    y = a["data-y0"] + (xy[:, 1] - a["data-py0"]) / (a["data-py1"] - a["data-py0"]) * (
+        a["data-y1"] - a["data-y0"]
+    )
     return np.column_stack([x, y])
 
 
@@ -40,9 +45,15 @@ def test_nice_ticks_cover_the_range_with_round_steps(low, high):
 def test_line_chart_pixels_invert_to_the_data():
     x = np.linspace(0, 50, 51)
     y = 20 * np.sin(x / 8) + 3
-    html = charts.line_chart("Knee", "% gait cycle", "knee angle (°)\nflexion +", [charts.Curve("trial", x, y)],
-                             [charts.Band("normal", x, y - 5, y + 5, "normal-band")],
-                             [charts.Marker(12.5, "TO")], x_range=(0, 50))
+    html = charts.line_chart(
+        "Knee",
+        "% gait cycle",
+        "knee angle (°)\nflexion +",
+        [charts.Curve("trial", x, y)],
+        [charts.Band("normal", x, y - 5, y + 5, "normal-band")],
+        [charts.Marker(12.5, "TO")],
+        x_range=(0, 50),
+    )
     svg = _svg(html)
     line = svg.find(f"{SVG}polyline")
     back = _to_data(svg, line.attrib["points"])
@@ -77,16 +88,20 @@ def test_scatter_chart_draws_every_point_and_the_least_squares_line():
 
 
 def test_stick_strip_draws_model_and_markers_per_frame():
-    frame = {"time_s": 0.1, "model": {"hip": (0, 900), "lead_knee": (50, 480), "hat_cm": (0, 1250)},
-             "markers": {"hip": (5, 905), "lead_knee": (55, 470)}}
+    frame = {
+        "time_s": 0.1,
+        "model": {"hip": (0, 900), "lead_knee": (50, 480), "hat_cm": (0, 1250)},
+        "markers": {"hip": (5, 905), "lead_knee": (55, 470)},
+    }
     html = charts.stick_strip("strip", [frame, {**frame, "time_s": 0.2}])
     assert html.count('class="stick model"') == 4 and html.count('class="stick markers"') == 2
     assert re.search(r">0\.20 s<", html)
     assert charts.stick_strip("empty", []) == ""
 
 
-finite_or_not = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32),
-                          st.floats(-1e6, 1e6, width=32))
+finite_or_not = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=32), st.floats(-1e6, 1e6, width=32)
+)
 
 
 @settings(max_examples=60, deadline=None)

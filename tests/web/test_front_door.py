@@ -1,5 +1,6 @@
 """The server's front door and the API docs: `/` leads to the pages, and /docs and /redoc load
 everything from this server (an air-gapped hospital network has no CDN)."""
+
 from __future__ import annotations
 
 import re

@@ -1,5 +1,6 @@
 """The pages in-process (FastAPI TestClient over the service's app): sign-in and the session cookie,
 access control as on the API, the report shows the JSON report's numbers, escaping, list speed."""
+
 from __future__ import annotations
 
 import re
@@ -46,7 +47,11 @@ def test_the_cookie_is_signed_httponly_strict_and_holds_no_secret(served):
     c = TestClient(app, follow_redirects=False)
     r = c.post("/web/sign-in", data={"token": secrets["clinician"]})
     cookie = r.headers["set-cookie"]
-    assert "HttpOnly" in cookie and "SameSite=strict" in cookie.replace("Strict", "strict") and "Path=/" in cookie
+    assert (
+        "HttpOnly" in cookie
+        and "SameSite=strict" in cookie.replace("Strict", "strict")
+        and "Path=/" in cookie
+    )
     assert secrets["clinician"] not in cookie
     value = r.cookies[session_cookie.COOKIE_NAME]
     assert c.get("/web/subjects").status_code == 200
@@ -66,14 +71,17 @@ def test_a_wrong_token_is_refused_and_the_next_url_stays_local(served):
     assert r.status_code == 401 and "unknown or revoked" in r.text and "set-cookie" not in r.headers
     r = c.post("/web/sign-in", data={"token": secrets["clinician"], "next": "https://evil.example/"})
     assert r.headers["location"] == "/web/subjects"
-    r = c.post("/web/sign-in", data={"token": secrets["clinician"]}, headers={"Origin": "https://evil.example"})
+    r = c.post(
+        "/web/sign-in", data={"token": secrets["clinician"]}, headers={"Origin": "https://evil.example"}
+    )
     assert r.status_code == 403
 
 
 def test_a_revoked_token_ends_its_session(served):
     app, _ = served
-    from gaitlab.app.db.models import Role
     from gaitlab.app.core.security import create_token, revoke_token
+    from gaitlab.app.db.models import Role
+
     with app.state.db.write() as session:
         token, secret = create_token(session, Role.clinician, "to revoke")
         token_id = token.id
@@ -89,13 +97,16 @@ def test_clinician_reads_reports_but_cannot_upload(served):
     c = client(served, "clinician")
     page = c.get("/web/subjects/S001")
     assert page.status_code == 200 and 'id="rms-table"' in page.text
-    assert 'enctype="multipart/form-data"' not in page.text            # no upload form shown
+    assert 'enctype="multipart/form-data"' not in page.text  # no upload form shown
     r = c.post("/web/subjects/S001/trials", files={"file": ("a.c3d", b"xx")}, data={"kind": "walk"})
     assert r.status_code == 403 and "may not upload" in r.text
     # nor over the API with the same token
     app, secrets = served
-    api = TestClient(app).post("/subjects/S001/trials", files={"file": ("a.c3d", b"xx")},
-                               headers={"Authorization": f"Bearer {secrets['clinician']}"})
+    api = TestClient(app).post(
+        "/subjects/S001/trials",
+        files={"file": ("a.c3d", b"xx")},
+        headers={"Authorization": f"Bearer {secrets['clinician']}"},
+    )
     assert api.status_code == 403
 
 
@@ -107,26 +118,37 @@ def test_uploader_may_upload_but_not_read_reports(served):
     form = c.get("/web/subjects/S001/upload")
     assert form.status_code == 200 and 'enctype="multipart/form-data"' in form.text
     assert client(served, "clinician").get("/web/subjects/S001/upload").status_code == 403
-    r = c.post("/web/subjects/S001/trials", files={"file": ("bad.c3d", b"not a c3d file")}, data={"kind": "walk"})
-    assert r.status_code == 422 and "C3D" in r.text    # the service's format check, the API's status
+    r = c.post(
+        "/web/subjects/S001/trials", files={"file": ("bad.c3d", b"not a c3d file")}, data={"kind": "walk"}
+    )
+    assert r.status_code == 422 and "C3D" in r.text  # the service's format check, the API's status
 
 
 def test_the_report_page_shows_the_json_reports_numbers(served):
     app, secrets = served
-    report = TestClient(app).get("/subjects/S001/report",
-                                 headers={"Authorization": f"Bearer {secrets['clinician']}"}).json()
+    report = (
+        TestClient(app)
+        .get("/subjects/S001/report", headers={"Authorization": f"Bearer {secrets['clinician']}"})
+        .json()
+    )
     fit = report["fits"][-1]
     page = client(served, "clinician").get("/web/subjects/S001").text
     summary = re.search(r'id="fit-summary".*?</table>', page, re.S).group(0)
     for key in ("segment_angle_deg", "joint_centre_mm", "grf_percent_bw"):
         assert f"{fit['summary'][key]:.2f}" in summary
     knee = fit["rms"]["joint_centres_mm"]["knee"]
-    row = re.search(r'<tr data-group="Joint centre positions" data-name="knee" data-axis="y">(.*?)</tr>', page, re.S)
+    row = re.search(
+        r'<tr data-group="Joint centre positions" data-name="knee" data-axis="y">(.*?)</tr>', page, re.S
+    )
     assert [f"{knee[limb]['y']:.2f}" for limb in ("lead_stance", "trail_swing")] == re.findall(
-        r'<td class="num">([-\d.]+)</td>', row.group(1))
+        r'<td class="num">([-\d.]+)</td>', row.group(1)
+    )
     hip_disc = fit["discontinuities"]["moments_Nm"]["hip"]
-    row = re.search(r'<tr data-group="Joint moments" data-name="hip" data-axis="">(.*?)</tr>',
-                    page.split('id="discontinuity-table"')[1], re.S)
+    row = re.search(
+        r'<tr data-group="Joint moments" data-name="hip" data-axis="">(.*?)</tr>',
+        page.split('id="discontinuity-table"')[1],
+        re.S,
+    )
     assert re.findall(r'<td class="num">([-\d.]+)</td>', row.group(1))[:4] == [f"{v:.2f}" for v in hip_disc]
     assert report["subject"]["height_m"] == 1.76 and "1.76 m" in page
 
@@ -173,15 +195,28 @@ def test_a_list_of_1000_subjects_is_fast(tmp_path):
     seed.ensure_schema(app)
     secrets = seed.tokens(app)
     from gaitlab.app.db.models import Subject, Trial, TrialState
+
     with app.state.db.write() as session:
         subjects = [Subject(code=f"S{i:04d}", height_m=1.7, mass_kg=70.0, document={}) for i in range(1000)]
         session.add_all(subjects)
         session.flush()
-        session.add_all([Trial(subject_id=s.id, sha256=f"{s.id:064d}", kind="walk", file_name="t.c3d",
-                               size_bytes=1, file_format="c3d", state=TrialState.processed) for s in subjects])
+        session.add_all(
+            [
+                Trial(
+                    subject_id=s.id,
+                    sha256=f"{s.id:064d}",
+                    kind="walk",
+                    file_name="t.c3d",
+                    size_bytes=1,
+                    file_format="c3d",
+                    state=TrialState.processed,
+                )
+                for s in subjects
+            ]
+        )
     c = TestClient(app, follow_redirects=False)
     c.post("/web/sign-in", data={"token": secrets["clinician"]})
-    c.get("/web/subjects")                                            # warm the template cache
+    c.get("/web/subjects")  # warm the template cache
     timings = []
     for _ in range(5):
         r = c.get("/web/subjects")
@@ -195,25 +230,48 @@ def test_a_list_of_1000_subjects_is_fast(tmp_path):
 def test_an_admin_builds_a_lab_normal_set_and_the_report_offers_it(served):
     app, secrets = served
     admin = client(served, "admin")
-    r = admin.post("/web/normal-sets", data={"key": "lab-adults", "title": "Lab adults", "subjects": "S001, S002"})
+    r = admin.post(
+        "/web/normal-sets", data={"key": "lab-adults", "title": "Lab adults", "subjects": "S001, S002"}
+    )
     assert r.status_code == 303
     listing = admin.get("/web/normal-sets").text
     assert "Lab adults" in listing and "Winter" in listing and "MIT" in listing
     page = client(served, "clinician").get("/web/subjects/S001", params={"normal": "lab:lab-adults"}).text
     assert "Normal band:</b> Lab adults" in page and 'value="lab:lab-adults" selected' in page
     assert admin.post("/web/normal-sets", data={"key": "x", "subjects": "NOPE"}).status_code == 400
-    assert client(served, "clinician").post("/web/normal-sets", data={"key": "y", "subjects": "S001"}).status_code == 403
+    assert (
+        client(served, "clinician")
+        .post("/web/normal-sets", data={"key": "y", "subjects": "S001"})
+        .status_code
+        == 403
+    )
 
 
 def test_incomplete_documents_still_give_a_page(served):
     """A trial without a half cycle and a fit document missing most fields: a page, never a 500."""
     app, _ = served
     pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
-    no_cycle = {**pig, "cycle": None, "cycle_error": "no clean plate contact", "sagittal": None, "normalised": None,
-                "source": {**pig["source"], "sha256": "c" * 64}}
-    seed.add_subject(app, "BROKEN", 1.7, 70.0, [no_cycle], {"schema": "gaitlab.fit.v1", "model": "sum",
-                                                           "rms": {"segment_angles_deg": {"foot": {}}},
-                                                           "predicted": {"time_s": [0.0, 0.1]}})
+    no_cycle = {
+        **pig,
+        "cycle": None,
+        "cycle_error": "no clean plate contact",
+        "sagittal": None,
+        "normalised": None,
+        "source": {**pig["source"], "sha256": "c" * 64},
+    }
+    seed.add_subject(
+        app,
+        "BROKEN",
+        1.7,
+        70.0,
+        [no_cycle],
+        {
+            "schema": "gaitlab.fit.v1",
+            "model": "sum",
+            "rms": {"segment_angles_deg": {"foot": {}}},
+            "predicted": {"time_s": [0.0, 0.1]},
+        },
+    )
     page = client(served, "clinician").get("/web/subjects/BROKEN")
     assert page.status_code == 200 and "no clean plate contact" in page.text
     assert "No processed walking trial with a half cycle" in page.text and 'id="rms-table"' in page.text
@@ -222,14 +280,14 @@ def test_incomplete_documents_still_give_a_page(served):
 
 def test_asking_for_a_fit_needs_the_fit_role_and_stored_files(served):
     uploader, clinician, ci = client(served, "uploader"), client(served, "clinician"), client(served, "ci")
-    assert ci.post("/web/subjects/S001/fits", data={"model": "sum"}).status_code == 403     # ci may not fit
+    assert ci.post("/web/subjects/S001/fits", data={"model": "sum"}).status_code == 403  # ci may not fit
     page = clinician.get("/web/subjects/S001").text
     assert 'action="/web/subjects/S001/fits"' in page
-    asked = clinician.post("/web/subjects/S001/fits", data={"model": "sum"})      # queued (no worker here)
+    asked = clinician.post("/web/subjects/S001/fits", data={"model": "sum"})  # queued (no worker here)
     assert asked.status_code == 303 and asked.headers["location"].startswith("/web/jobs/")
     progress = clinician.get(asked.headers["location"])
     assert progress.status_code == 200 and "queued" in progress.text and "S001" in progress.text
-    again = clinician.post("/web/subjects/S001/fits", data={"model": "sum"})        # idempotent: same job
+    again = clinician.post("/web/subjects/S001/fits", data={"model": "sum"})  # idempotent: same job
     assert again.headers["location"] == asked.headers["location"]
     assert uploader.post("/web/subjects/S001/fits", data={"model": "nope"}).status_code == 400
 
@@ -238,22 +296,27 @@ def test_posts_from_another_site_are_refused_even_for_a_role_that_may(served):
     evil = {"Origin": "https://evil.example"}
     admin = client(served, "admin")
     upload = admin.post("/web/subjects/S001/trials", data={"kind": "walk"}, headers=evil)
-    assert upload.status_code == 403 and "upload trials or change records from this server&#39;s own page" in upload.text
+    assert (
+        upload.status_code == 403
+        and "upload trials or change records from this server&#39;s own page" in upload.text
+    )
     fit = admin.post("/web/subjects/S001/fits", data={"model": "sum"}, headers=evil)
     assert fit.status_code == 403 and "ask for fits from this server&#39;s own page" in fit.text
     normal = admin.post("/web/normal-sets", data={"key": "x", "subjects": "S001"}, headers=evil)
     assert normal.status_code == 403 and "from this server&#39;s own page" in normal.text
     for path in ("/web/subjects/S001/delete", "/web/trials/1/delete", "/web/subjects/S001/visits"):
         assert admin.post(path, data={"confirm": "S001"}, headers=evil).status_code == 403, path
-    same_site = admin.post("/web/normal-sets", data={"key": "x", "subjects": "NOPE"},
-                           headers={"Sec-Fetch-Site": "same-origin"})
-    assert same_site.status_code == 400                  # let through to the form (no such subject)
+    same_site = admin.post(
+        "/web/normal-sets", data={"key": "x", "subjects": "NOPE"}, headers={"Sec-Fetch-Site": "same-origin"}
+    )
+    assert same_site.status_code == 400  # let through to the form (no such subject)
 
 
 def test_the_report_shows_the_fits_and_the_trials_warnings(tmp_path):
     """A clinician sees why a fit may be poor (the fit's `warnings`) before its figures, and the
     trial's processing notes (escaped, like every text from a document)."""
     import html
+
     app = seed.make_app(tmp_path / "warned")
     seed.ensure_schema(app)
     secrets = seed.tokens(app)

@@ -2,6 +2,7 @@
 shows the latest visit's clinical summary (both sides, normal band, out-of-band), overlays a second
 visit with the differences tabulated (checked against the documents' own numbers), and subjects,
 visits and trials are created, corrected, moved and deleted on the pages — audited like the API."""
+
 from __future__ import annotations
 
 import datetime as dt
@@ -29,8 +30,9 @@ def served(tmp_path_factory):
     with app.state.db.write() as session:
         subject = session.scalar(select(Subject).where(Subject.code == "V01"))
         trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
-        for trial, (day, label) in zip(trials, ((dt.date(2026, 1, 10), "pre-op"), (dt.date(2026, 6, 10), "post-op")),
-                                       strict=True):
+        for trial, (day, label) in zip(
+            trials, ((dt.date(2026, 1, 10), "pre-op"), (dt.date(2026, 6, 10), "post-op")), strict=True
+        ):
             visit = Visit(subject_id=subject.id, visit_date=day, label=label, notes=f"{label} notes")
             session.add(visit)
             session.flush()
@@ -53,32 +55,42 @@ def visit_ids(served) -> dict[str, int]:
 def test_the_report_leads_with_the_latest_visits_clinical_summary(served):
     page = client(served, "clinician").get("/web/subjects/V01").text
     assert "Clinical summary: 2026-06-10 · post-op" in page and "post-op notes" in page
-    assert page.index('id="clinical-summary"') < page.index('id="detail"')      # summary first, detail below
+    assert page.index('id="clinical-summary"') < page.index('id="detail"')  # summary first, detail below
     assert re.search(r'<details class="detail" id="detail">\s*<summary>Model-fit detail', page)
     lines = re.findall(r'<li data-joint="(\w+)">([^<]+)</li>', page)
     assert lines and all("% of the cycle outside the band" in text for _, text in lines)
-    knee = re.search(r'<figure class="chart" id="clinical-knee-flexion-deg">.*?</figure>', page, re.S).group(0)
+    knee = re.search(r'<figure class="chart" id="clinical-knee-flexion-deg">.*?</figure>', page, re.S).group(
+        0
+    )
     assert 'class="curve left"' in knee and 'class="curve right"' in knee and "normal-band" in knee
     clinical = pool_clinical([served[3]])
     cadence = clinical.sides["left"].spatio_temporal["cadence_steps_min"].mean
     row = re.search(r'<tr data-name="cadence_steps_min">(.*?)</tr>', page, re.S).group(1)
     assert f"{cadence:.2f}" in row
-    assert re.search(r'<tr data-channel="knee_flexion_deg"><th>Knee flexion</th>', page)   # out-of-band table
+    assert re.search(r'<tr data-channel="knee_flexion_deg"><th>Knee flexion</th>', page)  # out-of-band table
     for developer_text in ("POST /", "over the API", "../shared"):
         assert developer_text not in page
 
 
 def test_two_visits_overlaid_with_their_differences(served):
     ids = visit_ids(served)
-    page = client(served, "clinician").get(f"/web/subjects/V01?visit={ids['post-op']}&compare={ids['pre-op']}").text
+    page = (
+        client(served, "clinician")
+        .get(f"/web/subjects/V01?visit={ids['post-op']}&compare={ids['pre-op']}")
+        .text
+    )
     assert "2026-01-10 · pre-op against 2026-06-10 · post-op" in page
     first, second = pool_clinical([served[2]]), pool_clinical([served[3]])
     a = np.array(first.sides["right"].curves["knee_flexion_deg"].mean, float)
     b = np.array(second.sides["right"].curves["knee_flexion_deg"].mean, float)
-    row = re.search(r'<tr data-channel="knee_flexion_deg">(.*?)</tr>', page.split('id="differences"')[1], re.S).group(1)
+    row = re.search(
+        r'<tr data-channel="knee_flexion_deg">(.*?)</tr>', page.split('id="differences"')[1], re.S
+    ).group(1)
     cells = re.findall(r'<td class="num">([^<]+)</td>', row)
-    assert cells[2] == f"{np.nanmean(b - a):+.2f}"                  # right side, mean difference
-    chart = re.search(r'<figure class="chart" id="compare-right-knee-flexion-deg">.*?</figure>', page, re.S).group(0)
+    assert cells[2] == f"{np.nanmean(b - a):+.2f}"  # right side, mean difference
+    chart = re.search(
+        r'<figure class="chart" id="compare-right-knee-flexion-deg">.*?</figure>', page, re.S
+    ).group(0)
     assert 'class="curve right"' in chart and 'class="curve right second"' in chart
 
 
@@ -87,30 +99,61 @@ def test_records_pages_create_edit_move_delete_and_audit(served, caplog):
     with caplog.at_level(logging.INFO, logger="gaitlab.audit"):
         made = admin.post("/web/subjects", data={"code": "N01", "height_m": "1,70", "mass_kg": "65"})
         assert made.status_code == 303 and made.headers["location"].startswith("/web/subjects/N01/records")
-        assert admin.post("/web/subjects", data={"code": "N01", "height_m": "1.7", "mass_kg": "65"}).status_code == 409
-        assert admin.post("/web/subjects", data={"code": "N02", "height_m": "9", "mass_kg": "65"}).status_code == 400
-        assert admin.post("/web/subjects/N01/edit", data={"code": "N01", "height_m": "1.72", "mass_kg": "66"}).status_code == 303
-        assert admin.post("/web/subjects/N01/visits", data={"date": "2026-03-01", "label": "pre-op",
-                                                           "notes": "before SEMLS"}).status_code == 303
+        assert (
+            admin.post("/web/subjects", data={"code": "N01", "height_m": "1.7", "mass_kg": "65"}).status_code
+            == 409
+        )
+        assert (
+            admin.post("/web/subjects", data={"code": "N02", "height_m": "9", "mass_kg": "65"}).status_code
+            == 400
+        )
+        assert (
+            admin.post(
+                "/web/subjects/N01/edit", data={"code": "N01", "height_m": "1.72", "mass_kg": "66"}
+            ).status_code
+            == 303
+        )
+        assert (
+            admin.post(
+                "/web/subjects/N01/visits",
+                data={"date": "2026-03-01", "label": "pre-op", "notes": "before SEMLS"},
+            ).status_code
+            == 303
+        )
         with served[0].state.db.read() as session:
             subject = session.scalar(select(Subject).where(Subject.code == "N01"))
             visit = session.scalar(select(Visit).where(Visit.subject_id == subject.id))
             assert subject.height_m == 1.72 and visit.notes == "before SEMLS"
         data = real_trial_path("PiG_Calibration3_FF.c3d").read_bytes()
-        up = admin.post("/web/subjects/N01/trials", data={"kind": "walk", "visit_id": str(visit.id)},
-                        files={"file": ("static.c3d", data, "application/octet-stream")})
+        up = admin.post(
+            "/web/subjects/N01/trials",
+            data={"kind": "walk", "visit_id": str(visit.id)},
+            files={"file": ("static.c3d", data, "application/octet-stream")},
+        )
         assert up.status_code == 303, up.text
         trial_id = int(up.headers["location"].rsplit("=", 1)[1])
         records = admin.get("/web/subjects/N01/records").text
         assert f'data-trial="{trial_id}"' in records and "static.c3d" in records
-        assert admin.post(f"/web/trials/{trial_id}/edit", data={"kind": "static", "visit_id": str(visit.id)}).status_code == 303
-        assert admin.post(f"/web/subjects/N01/visits/{visit.id}/delete").status_code == 409     # has a trial
+        assert (
+            admin.post(
+                f"/web/trials/{trial_id}/edit", data={"kind": "static", "visit_id": str(visit.id)}
+            ).status_code
+            == 303
+        )
+        assert admin.post(f"/web/subjects/N01/visits/{visit.id}/delete").status_code == 409  # has a trial
         assert admin.post(f"/web/trials/{trial_id}/delete").status_code == 303
         assert admin.post("/web/subjects/N01/delete", data={"confirm": "wrong"}).status_code == 400
         assert admin.post("/web/subjects/N01/delete", data={"confirm": "N01"}).status_code == 303
     actions = [m for m in (r.getMessage() for r in caplog.records) if "via=web" in m]
-    for action in ("subject.create", "subject.edit", "visit.create", "trial.upload", "trial.edit",
-                   "trial.delete", "subject.delete"):
+    for action in (
+        "subject.create",
+        "subject.edit",
+        "visit.create",
+        "trial.upload",
+        "trial.edit",
+        "trial.delete",
+        "subject.delete",
+    ):
         assert any(f"action={action}" in m for m in actions), action
     with served[0].state.db.read() as session:
         trail = [(d.kind, d.subject_code) for d in session.scalars(select(Deletion).order_by(Deletion.id))]
@@ -122,7 +165,10 @@ def test_sign_in_is_audited_and_roles_hold_on_the_record_pages(served, caplog):
         clinician = client(served, "clinician")
     assert any("action=web.sign_in" in r.getMessage() for r in caplog.records)
     assert clinician.get("/web/subjects/V01/records").status_code == 403
-    assert clinician.post("/web/subjects", data={"code": "X", "height_m": "1.7", "mass_kg": "60"}).status_code == 403
+    assert (
+        clinician.post("/web/subjects", data={"code": "X", "height_m": "1.7", "mass_kg": "60"}).status_code
+        == 403
+    )
     uploader = client(served, "uploader")
     page = uploader.get("/web/subjects/V01/records").text
     assert "Delete" not in page and "Save the visit" in page
@@ -136,12 +182,22 @@ def test_the_export_buttons_download_with_the_session_cookie(served):
     page = c.get(f"/web/subjects/V01?visit={ids['post-op']}").text
     links = re.findall(r'href="(/web/[^"]+/export[^"]*)"', page)
     assert any("format=pdf" in link for link in links) and any("format=c3d" in link for link in links)
-    pdf = c.get(f"/web/subjects/V01/visits/{ids['post-op']}/export", params={"format": "pdf", "normal": "winter-biomac"})
-    assert pdf.status_code == 200 and pdf.headers["content-type"] == "application/pdf" and pdf.content[:5] == b"%PDF-"
+    pdf = c.get(
+        f"/web/subjects/V01/visits/{ids['post-op']}/export",
+        params={"format": "pdf", "normal": "winter-biomac"},
+    )
+    assert (
+        pdf.status_code == 200
+        and pdf.headers["content-type"] == "application/pdf"
+        and pdf.content[:5] == b"%PDF-"
+    )
     assert 'attachment; filename="' in pdf.headers["content-disposition"]
     csv = c.get(f"/web/subjects/V01/visits/{ids['post-op']}/export", params={"format": "csv"})
-    assert csv.status_code == 200 and csv.text.count("\n") > 100           # one row per % cycle, both sides
-    assert c.get(f"/web/subjects/V01/visits/{ids['post-op']}/export", params={"format": "exe"}).status_code == 400
+    assert csv.status_code == 200 and csv.text.count("\n") > 100  # one row per % cycle, both sides
+    assert (
+        c.get(f"/web/subjects/V01/visits/{ids['post-op']}/export", params={"format": "exe"}).status_code
+        == 400
+    )
     assert c.get("/web/subjects/V01/visits/999999/export").status_code == 404
     signed_out = TestClient(served[0], follow_redirects=False)
     assert signed_out.get(f"/web/subjects/V01/visits/{ids['post-op']}/export").status_code == 303

@@ -8,6 +8,7 @@
 appendix); csv has one row per % of the gait cycle. Reading needs `read`; each download is
 audited like the API's other actions (who, what, which ids).
 """
+
 from __future__ import annotations
 
 from typing import Annotated, Literal
@@ -28,11 +29,25 @@ router = APIRouter(tags=["exports"], responses=responses(400, 401, 403, 404, 409
 Id = Annotated[int, Path(ge=1, le=MAX_ID)]
 TrialFormat = Literal["csv", "table-csv", "c3d", "trc", "mot", "pdf", "png", "svg"]
 VisitFormat = Literal["csv", "table-csv", "pdf", "png", "svg"]
-NormalSet = Annotated[Literal[AVAILABLE_SETS] | None, Query(  # type: ignore[valid-type]
-    description="the normal band to compare with (default: none)")]
-FILE = {200: {"description": "the file", "content": {
-    "application/pdf": {}, "text/csv": {}, "image/png": {}, "image/svg+xml": {},
-    "application/octet-stream": {}, "text/plain": {}}}}
+NormalSet = Annotated[
+    Literal[AVAILABLE_SETS] | None,
+    Query(  # type: ignore[valid-type]
+        description="the normal band to compare with (default: none)"
+    ),
+]
+FILE = {
+    200: {
+        "description": "the file",
+        "content": {
+            "application/pdf": {},
+            "text/csv": {},
+            "image/png": {},
+            "image/svg+xml": {},
+            "application/octet-stream": {},
+            "text/plain": {},
+        },
+    }
+}
 
 
 def _download(found: ExportFile) -> Response:
@@ -43,30 +58,43 @@ def _download(found: ExportFile) -> Response:
 
 
 @router.get("/trials/{trial_id}/export", response_class=Response, responses=FILE)
-async def get_trial_export(trial_id: Id, session: ReadSession, settings: SettingsDep,
-                           principal: Annotated[Principal, require("read_reports")],
-                           format: Annotated[TrialFormat, Query()] = "pdf",
-                           normal_set: NormalSet = None) -> Response:
-    found = await run_in_threadpool(trial_export, session, Storage(settings.uploads_dir), trial_id, format,
-                                    normal_set)
+async def get_trial_export(
+    trial_id: Id,
+    session: ReadSession,
+    settings: SettingsDep,
+    principal: Annotated[Principal, require("read_reports")],
+    format: Annotated[TrialFormat, Query()] = "pdf",
+    normal_set: NormalSet = None,
+) -> Response:
+    found = await run_in_threadpool(
+        trial_export, session, Storage(settings.uploads_dir), trial_id, format, normal_set
+    )
     audit(principal, "trial.export", trial=trial_id, format=format)
     return _download(found)
 
 
 @router.get("/subjects/{subject_id}/visits/{visit_id}/export", response_class=Response, responses=FILE)
-async def get_visit_export(subject_id: str, visit_id: Id, session: ReadSession,
-                           principal: Annotated[Principal, require("read_reports")],
-                           format: Annotated[VisitFormat, Query()] = "pdf",
-                           normal_set: NormalSet = None) -> Response:
+async def get_visit_export(
+    subject_id: str,
+    visit_id: Id,
+    session: ReadSession,
+    principal: Annotated[Principal, require("read_reports")],
+    format: Annotated[VisitFormat, Query()] = "pdf",
+    normal_set: NormalSet = None,
+) -> Response:
     found = await run_in_threadpool(visit_export, session, subject_id, visit_id, format, normal_set)
     audit(principal, "visit.export", subject=subject_id, visit=visit_id, format=format)
     return _download(found)
 
 
 @router.get("/subjects/{subject_id}/visits/{visit_id}/clinical")
-async def get_visit_clinical(subject_id: str, visit_id: Id, session: ReadSession,
-                             principal: Annotated[Principal, require("read_reports")],
-                             normal_set: NormalSet = None) -> dict:
+async def get_visit_clinical(
+    subject_id: str,
+    visit_id: Id,
+    session: ReadSession,
+    principal: Annotated[Principal, require("read_reports")],
+    normal_set: NormalSet = None,
+) -> dict:
     """Every gait cycle of the visit's processed walking trials pooled (the `clinical` block's shape,
     docs/processing.md), with the % of each curve outside the normal band when a set is given."""
     return await run_in_threadpool(visit_clinical, session, subject_id, visit_id, normal_set)

@@ -3,6 +3,7 @@
     PATCH /trials/{id} (kind, visit, subject), DELETE /trials/{id}, GET /deletions (admin).
 Creating and editing need `upload` (admin, uploader); deleting needs `admin` and leaves a
 `deletions` row (who, when, what, the files' sha256) beside the audit log line."""
+
 from __future__ import annotations
 
 import datetime as dt
@@ -58,16 +59,18 @@ class TrialEdited(BaseModel):
 
 
 @router.get("/subjects/{subject_id}/visits", response_model=list[VisitOut])
-def get_visits(subject_id: str, session: ReadSession,
-               principal: Annotated[Principal, require("read")]) -> list[dict]:
+def get_visits(
+    subject_id: str, session: ReadSession, principal: Annotated[Principal, require("read")]
+) -> list[dict]:
     subject = get_subject(session, subject_id)
     counts = visits.visit_trial_counts(session, subject)
     return [visits.visit_view(v, counts.get(v.id, 0)) for v in visits.list_visits(session, subject)]
 
 
 @router.post("/subjects/{subject_id}/visits", status_code=201, response_model=VisitOut)
-def post_visit(subject_id: str, body: VisitIn, session: WriteSession,
-               principal: Annotated[Principal, require("upload")]) -> dict:
+def post_visit(
+    subject_id: str, body: VisitIn, session: WriteSession, principal: Annotated[Principal, require("upload")]
+) -> dict:
     subject = get_subject(session, subject_id)
     visit = visits.create_visit(session, subject, body.fields())
     audit(principal, "visit.create", subject=subject.code, visit=visit.id)
@@ -75,8 +78,13 @@ def post_visit(subject_id: str, body: VisitIn, session: WriteSession,
 
 
 @router.patch("/subjects/{subject_id}/visits/{visit_id}", response_model=VisitOut)
-def patch_visit(subject_id: str, visit_id: VisitId, body: VisitIn, session: WriteSession,
-                principal: Annotated[Principal, require("upload")]) -> dict:
+def patch_visit(
+    subject_id: str,
+    visit_id: VisitId,
+    body: VisitIn,
+    session: WriteSession,
+    principal: Annotated[Principal, require("upload")],
+) -> dict:
     subject = get_subject(session, subject_id)
     visit = visits.update_visit(session, visits.get_visit(session, subject, visit_id), body.fields())
     audit(principal, "visit.edit", subject=subject.code, visit=visit.id)
@@ -84,40 +92,71 @@ def patch_visit(subject_id: str, visit_id: VisitId, body: VisitIn, session: Writ
 
 
 @router.delete("/subjects/{subject_id}/visits/{visit_id}", status_code=204, responses=responses(409))
-def remove_visit(subject_id: str, visit_id: VisitId, session: WriteSession,
-                 principal: Annotated[Principal, require("admin")]) -> None:
+def remove_visit(
+    subject_id: str,
+    visit_id: VisitId,
+    session: WriteSession,
+    principal: Annotated[Principal, require("admin")],
+) -> None:
     """An empty visit only (409 while it has trials: move or delete them first)."""
     subject = get_subject(session, subject_id)
     visits.delete_visit(session, principal, subject, visits.get_visit(session, subject, visit_id))
 
 
 def _edited(session, trial: Trial) -> dict:
-    return {"trial_id": trial.id, "subject_id": session.get(Subject, trial.subject_id).code,
-            "visit_id": trial.visit_id, "kind": trial.kind}
+    return {
+        "trial_id": trial.id,
+        "subject_id": session.get(Subject, trial.subject_id).code,
+        "visit_id": trial.visit_id,
+        "kind": trial.kind,
+    }
 
 
 @router.patch("/trials/{trial_id}", response_model=TrialEdited, tags=["trials"])
-def patch_trial(trial_id: VisitId, body: TrialPatch, session: WriteSession,
-                principal: Annotated[Principal, require("upload")]) -> dict:
+def patch_trial(
+    trial_id: VisitId,
+    body: TrialPatch,
+    session: WriteSession,
+    principal: Annotated[Principal, require("upload")],
+) -> dict:
     trial = get_trial(session, trial_id)
     target = get_subject(session, body.subject_id) if body.subject_id else None
     visits.edit_trial(session, trial, kind=body.kind, visit_id=body.visit_id, subject=target)
     view = _edited(session, trial)
-    audit(principal, "trial.edit", trial=trial.id, subject=view["subject_id"], visit=trial.visit_id,
-          kind=trial.kind)
+    audit(
+        principal,
+        "trial.edit",
+        trial=trial.id,
+        subject=view["subject_id"],
+        visit=trial.visit_id,
+        kind=trial.kind,
+    )
     return view
 
 
 @router.delete("/trials/{trial_id}", status_code=204, tags=["trials"])
-def remove_trial(trial_id: VisitId, session: WriteSession,
-                 principal: Annotated[Principal, require("admin")]) -> None:
+def remove_trial(
+    trial_id: VisitId, session: WriteSession, principal: Annotated[Principal, require("admin")]
+) -> None:
     visits.delete_trial(session, principal, get_trial(session, trial_id))
 
 
 @router.get("/deletions")
-def get_deletions(session: ReadSession, principal: Annotated[Principal, require("admin")],
-                  limit: Annotated[int, Query(ge=1, le=1000)] = 200) -> list[dict]:
+def get_deletions(
+    session: ReadSession,
+    principal: Annotated[Principal, require("admin")],
+    limit: Annotated[int, Query(ge=1, le=1000)] = 200,
+) -> list[dict]:
     """The trail of deletes, newest first: kind, subject code, what went (with file hashes), who."""
-    return [{"deletion_id": d.id, "kind": d.kind, "subject_id": d.subject_code, "detail": d.detail,
-             "token_id": d.token_id, "role": d.role, "created_at": iso_utc(d.created_at)}
-            for d in visits.list_deletions(session, limit)]
+    return [
+        {
+            "deletion_id": d.id,
+            "kind": d.kind,
+            "subject_id": d.subject_code,
+            "detail": d.detail,
+            "token_id": d.token_id,
+            "role": d.role,
+            "created_at": iso_utc(d.created_at),
+        }
+        for d in visits.list_deletions(session, limit)
+    ]

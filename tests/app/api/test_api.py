@@ -1,12 +1,14 @@
 """The HTTP API contract on both engines (in-process client; the live-server test is
 test_e2e_server.py): routes, roles, problem JSON, idempotent uploads and fits."""
+
 from __future__ import annotations
 
 import pytest
 
 from gaitlab.app.jobs.worker import drain
-from svc_helpers import auth
 from tests.conftest import real_trial_path
+
+from svc_helpers import auth
 
 PROBLEM_KEYS = {"type", "title", "status", "detail"}
 
@@ -20,8 +22,9 @@ def assert_problem(response, status: int) -> dict:
 
 
 def new_subject(client, code="S01") -> str:
-    r = client.post("/subjects", json={"schema": "gaitlab.subject.v1", "id": code,
-                                       "height_m": 1.76, "mass_kg": 74.0})
+    r = client.post(
+        "/subjects", json={"schema": "gaitlab.subject.v1", "id": code, "height_m": 1.76, "mass_kg": 74.0}
+    )
     assert r.status_code == 201, r.text
     assert r.json() == {"id": code}
     return code
@@ -29,8 +32,11 @@ def new_subject(client, code="S01") -> str:
 
 def upload(client, code, name, kind="walk", data=None, filename=None):
     data = data if data is not None else real_trial_path(name).read_bytes()
-    return client.post(f"/subjects/{code}/trials", params={"kind": kind},
-                       files={"file": (filename or name, data, "application/octet-stream")})
+    return client.post(
+        f"/subjects/{code}/trials",
+        params={"kind": kind},
+        files={"file": (filename or name, data, "application/octet-stream")},
+    )
 
 
 def test_health_needs_no_token(client):
@@ -49,13 +55,16 @@ def test_subjects_create_list_get(client):
     assert_problem(client.get("/subjects/NOPE"), 404)
 
 
-@pytest.mark.parametrize("body", [
-    {"id": "S 1", "height_m": 1.7, "mass_kg": 70},                  # not a code
-    {"id": "S1", "height_m": -1, "mass_kg": 70},                     # impossible height
-    {"id": "S1", "height_m": 1.7, "mass_kg": 70, "trials": ["/etc/passwd"]},  # paths refused
-    {"id": "S1", "height_m": 1.7},                                   # missing mass
-    {"schema": "gaitlab.subject.v2", "id": "S1", "height_m": 1.7, "mass_kg": 70},
-])
+@pytest.mark.parametrize(
+    "body",
+    [
+        {"id": "S 1", "height_m": 1.7, "mass_kg": 70},  # not a code
+        {"id": "S1", "height_m": -1, "mass_kg": 70},  # impossible height
+        {"id": "S1", "height_m": 1.7, "mass_kg": 70, "trials": ["/etc/passwd"]},  # paths refused
+        {"id": "S1", "height_m": 1.7},  # missing mass
+        {"schema": "gaitlab.subject.v2", "id": "S1", "height_m": 1.7, "mass_kg": 70},
+    ],
+)
 def test_bad_subject_is_422(client, body):
     assert_problem(client.post("/subjects", json=body), 422)
 
@@ -86,7 +95,7 @@ def test_a_browser_without_a_token_is_sent_to_the_report_pages(client):
     assert page.status_code == 303 and page.headers["location"] == "/web/subjects/S%201"
     cohort = client.get("/cohort/report", headers=html, follow_redirects=False)
     assert cohort.status_code == 303 and cohort.headers["location"] == "/web/cohort"
-    assert_problem(client.get("/subjects/S1/report", headers=no_token), 401)   # JSON clients: 401
+    assert_problem(client.get("/subjects/S1/report", headers=no_token), 401)  # JSON clients: 401
 
 
 def test_unknown_route_and_method_are_problems(client):
@@ -120,12 +129,16 @@ def _stored_files(settings):
 @pytest.mark.parametrize("case", ["empty", "random", "truncated", "path_name", "dotdot_name"])
 def test_bad_uploads_are_422_and_write_nothing(client, settings, case):
     import os
+
     code = new_subject(client)
     good = real_trial_path("PiG_Calibration3_FF.c3d").read_bytes()
-    data, name = {"empty": (b"", "x.c3d"), "random": (os.urandom(5000), "x.c3d"),
-                  "truncated": (good[: len(good) - 700], "x.c3d"),
-                  "path_name": (good, "../../etc/passwd"),
-                  "dotdot_name": (good, "..\\evil.c3d")}[case]
+    data, name = {
+        "empty": (b"", "x.c3d"),
+        "random": (os.urandom(5000), "x.c3d"),
+        "truncated": (good[: len(good) - 700], "x.c3d"),
+        "path_name": (good, "../../etc/passwd"),
+        "dotdot_name": (good, "..\\evil.c3d"),
+    }[case]
     assert_problem(upload(client, code, "x", data=data, filename=name), 422)
     assert _stored_files(settings) == []
     assert client.get(f"/subjects/{code}").json()["trials"] == []
@@ -133,10 +146,13 @@ def test_bad_uploads_are_422_and_write_nothing(client, settings, case):
 
 def test_oversized_upload_is_413(tmp_path, database_url):
     from fastapi.testclient import TestClient
+
     from gaitlab.app.api.main import create_app
     from gaitlab.app.core.security import create_token
     from gaitlab.app.db.setup import open_database
+
     from svc_helpers import fast_settings
+
     settings = fast_settings(tmp_path / "d", database_url, max_upload_mb=0.05)
     db = open_database(settings)
     with db.write() as session:
@@ -155,12 +171,18 @@ def test_oversized_upload_is_413(tmp_path, database_url):
 def test_upload_wrong_content_type_and_unknown_subject(client):
     code = new_subject(client)
     assert_problem(client.post(f"/subjects/{code}/trials", json={"file": "abc"}), 415)
-    assert_problem(client.post(f"/subjects/{code}/trials", content=b"abc",
-                               headers={"content-type": "application/octet-stream"}), 415)
+    assert_problem(
+        client.post(
+            f"/subjects/{code}/trials", content=b"abc", headers={"content-type": "application/octet-stream"}
+        ),
+        415,
+    )
     assert_problem(client.post(f"/subjects/{code}/trials", files={"other": ("a", b"abc")}), 422)
     assert_problem(upload(client, "NOBODY", "PiG_Calibration3_FF.c3d"), 404)
-    assert_problem(client.post(f"/subjects/{code}/trials", params={"kind": "run"},
-                               files={"file": ("a.c3d", b"abc")}), 422)
+    assert_problem(
+        client.post(f"/subjects/{code}/trials", params={"kind": "run"}, files={"file": ("a.c3d", b"abc")}),
+        422,
+    )
 
 
 def test_processing_real_trials_and_fit_request(client, settings):
@@ -184,7 +206,7 @@ def test_processing_real_trials_and_fit_request(client, settings):
     job = client.post(f"/subjects/{code}/fits", json={"model": "sum"})
     assert job.status_code == 202
     same = client.post(f"/subjects/{code}/fits", json={"model": "sum"})
-    assert same.json() == job.json()                      # idempotency key
+    assert same.json() == job.json()  # idempotency key
     other = client.post(f"/subjects/{code}/fits", json={"model": "continuous"})
     assert other.json() != job.json()
     assert_problem(client.post(f"/subjects/{code}/fits", json={"model": "sum", "trial_id": 999}), 404)
@@ -211,16 +233,28 @@ def test_html_report_negotiation(client):
         assert r.headers["content-type"].startswith("text/html")
     else:
         assert_problem(r, 406)
-    assert client.get(f"/subjects/{code}/report", headers={"Accept": "application/json"}).json()[
-        "subject"]["id"] == code
+    assert (
+        client.get(f"/subjects/{code}/report", headers={"Accept": "application/json"}).json()["subject"]["id"]
+        == code
+    )
 
 
 def test_openapi_documents_every_route(client):
     spec = client.get("/openapi.json").json()
-    for path in ("/health", "/subjects", "/subjects/{subject_id}", "/subjects/{subject_id}/trials",
-                 "/trials/{trial_id}", "/subjects/{subject_id}/fits", "/jobs/{job_id}",
-                 "/fits/{fit_id}", "/subjects/{subject_id}/report", "/cohort/report",
-                 "/regressions", "/regressions/{regression_id}"):
+    for path in (
+        "/health",
+        "/subjects",
+        "/subjects/{subject_id}",
+        "/subjects/{subject_id}/trials",
+        "/trials/{trial_id}",
+        "/subjects/{subject_id}/fits",
+        "/jobs/{job_id}",
+        "/fits/{fit_id}",
+        "/subjects/{subject_id}/report",
+        "/cohort/report",
+        "/regressions",
+        "/regressions/{regression_id}",
+    ):
         assert path in spec["paths"], path
     assert "Problem" in spec["components"]["schemas"]
 
@@ -230,6 +264,7 @@ def test_hostile_c3d_is_refused_at_upload_with_a_reason(client, settings):
     upload check (the one sniffer's structural check, pipeline.io.read.check_trial_file) with a
     reason, and nothing is stored: no trial, no job."""
     import random
+
     data = bytearray(real_trial_path("PiG_Calibration3_FF.c3d").read_bytes())
     rng = random.Random(5)
     for offset in range(516, 2048):
@@ -245,6 +280,7 @@ def test_hostile_c3d_is_refused_at_upload_with_a_reason(client, settings):
 
 def test_report_snapshots_through_the_queue(client, settings, db):
     from gaitlab.app.db.models import Report
+
     code = new_subject(client)
     subject_job = client.post(f"/subjects/{code}/report")
     cohort_job = client.post("/cohort/report")
@@ -273,9 +309,12 @@ def test_a_subject_processing_could_not_take_is_refused_at_creation(client):
     """The API's height and mass ranges are processing's (gaitlab.pipeline.body.subject_size): a subject outside
     them is a 422 now, not a failed processing job after each upload."""
     for height_m, mass_kg in ((0.4, 70.0), (2.7, 70.0), (1.7, 5.0)):
-        assert_problem(client.post("/subjects", json={"id": "S-range", "height_m": height_m,
-                                                      "mass_kg": mass_kg}), 422)
-    assert client.post("/subjects", json={"id": "S-range", "height_m": 0.6, "mass_kg": 11.0}).status_code == 201
+        assert_problem(
+            client.post("/subjects", json={"id": "S-range", "height_m": height_m, "mass_kg": mass_kg}), 422
+        )
+    assert (
+        client.post("/subjects", json={"id": "S-range", "height_m": 0.6, "mass_kg": 11.0}).status_code == 201
+    )
 
 
 def test_a_write_commits_before_its_response_is_sent(client, monkeypatch):
@@ -286,6 +325,7 @@ def test_a_write_commits_before_its_response_is_sent(client, monkeypatch):
     the first message sent."""
     import asyncio
     import json as json_module
+
     from sqlalchemy.orm.session import SessionTransaction
 
     events, original = [], SessionTransaction.commit
@@ -296,12 +336,25 @@ def test_a_write_commits_before_its_response_is_sent(client, monkeypatch):
         return original(self, *args, **kwargs)
 
     body = json_module.dumps({"id": "S-order", "height_m": 1.7, "mass_kg": 70.0}).encode()
-    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
-             "scheme": "http", "path": "/subjects", "raw_path": b"/subjects", "query_string": b"",
-             "root_path": "", "server": ("testserver", 80), "client": ("127.0.0.1", 5000),
-             "headers": [(b"host", b"testserver"), (b"content-type", b"application/json"),
-                         (b"content-length", str(len(body)).encode()),
-                         (b"authorization", client.headers["Authorization"].encode())]}
+    scope = {
+        "type": "http",
+        "asgi": {"version": "3.0"},
+        "http_version": "1.1",
+        "method": "POST",
+        "scheme": "http",
+        "path": "/subjects",
+        "raw_path": b"/subjects",
+        "query_string": b"",
+        "root_path": "",
+        "server": ("testserver", 80),
+        "client": ("127.0.0.1", 5000),
+        "headers": [
+            (b"host", b"testserver"),
+            (b"content-type", b"application/json"),
+            (b"content-length", str(len(body)).encode()),
+            (b"authorization", client.headers["Authorization"].encode()),
+        ],
+    }
 
     async def receive():
         return {"type": "http.request", "body": body, "more_body": False}
@@ -310,8 +363,8 @@ def test_a_write_commits_before_its_response_is_sent(client, monkeypatch):
         if message["type"] == "http.response.start":
             events.append(f"response {message['status']}")
 
-    assert client.get("/subjects").status_code == 200          # the token is checked (and cached)
+    assert client.get("/subjects").status_code == 200  # the token is checked (and cached)
     monkeypatch.setattr(SessionTransaction, "commit", recording_commit)
     asyncio.run(client.app(scope, receive, send))
-    assert events[-1] == "response 201" and "commit" in events      # before the fix: 201, then COMMIT
+    assert events[-1] == "response 201" and "commit" in events  # before the fix: 201, then COMMIT
     assert client.get("/subjects/S-order").status_code == 200

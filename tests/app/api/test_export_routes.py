@@ -2,6 +2,7 @@
 its pages rendered), CSV, the C3D with gaitlab's outputs (read back with ezc3d), OpenSim files, a
 figure; a visit's trials pooled; problems for an unprocessed trial, a CSV trial as C3D, a bad
 format; `read` is enough, a missing token is 401; downloads are audited."""
+
 from __future__ import annotations
 
 import csv
@@ -12,8 +13,9 @@ import ezc3d
 import pytest
 
 from gaitlab.app.jobs.worker import drain
-from svc_helpers import auth
 from tests.app.api.test_api import assert_problem, new_subject, upload
+
+from svc_helpers import auth
 
 
 @pytest.fixture
@@ -29,8 +31,11 @@ def test_trial_exports(client, processed, tmp_path, tokens, caplog):
     code, walk = processed
     trial_id = walk["trial_id"]
     with caplog.at_level(logging.INFO):
-        pdf = client.get(f"/trials/{trial_id}/export", params={"format": "pdf", "normal_set": "winter-biomac"},
-                         headers=auth(tokens["clinician"]))
+        pdf = client.get(
+            f"/trials/{trial_id}/export",
+            params={"format": "pdf", "normal_set": "winter-biomac"},
+            headers=auth(tokens["clinician"]),
+        )
     assert pdf.status_code == 200, pdf.text
     assert pdf.headers["content-type"] == "application/pdf" and pdf.content.startswith(b"%PDF")
     assert f'filename="{code}-trial{trial_id}.pdf"' in pdf.headers["content-disposition"]
@@ -42,8 +47,9 @@ def test_trial_exports(client, processed, tmp_path, tokens, caplog):
     text = document[0].get_textpage().get_text_range()
     assert code in text and "Cadence" in text and "PiG_Motion3_FF.c3d" in text and "1.76 m / 74.0 kg" in text
     document[0].render(scale=1.2).to_pil().save(tmp_path / "api-page1.png")
-    rows = list(csv.DictReader(io.StringIO(client.get(f"/trials/{trial_id}/export",
-                                                      params={"format": "csv"}).text)))
+    rows = list(
+        csv.DictReader(io.StringIO(client.get(f"/trials/{trial_id}/export", params={"format": "csv"}).text))
+    )
     assert len(rows) == 101 and "right_ankle_power_W_kg_mean" in rows[0]
     c3d = client.get(f"/trials/{trial_id}/export", params={"format": "c3d"})
     assert c3d.status_code == 200 and c3d.headers["content-type"] == "application/octet-stream"
@@ -67,12 +73,19 @@ def test_visit_export_pools_its_trials(client, processed):
     visit_id = walk["visit_id"]
     pdf = client.get(f"/subjects/{code}/visits/{visit_id}/export", params={"format": "pdf"})
     assert pdf.status_code == 200 and pdf.content.startswith(b"%PDF")
-    table = list(csv.DictReader(io.StringIO(client.get(f"/subjects/{code}/visits/{visit_id}/export",
-                                                       params={"format": "table-csv"}).text)))
+    table = list(
+        csv.DictReader(
+            io.StringIO(
+                client.get(f"/subjects/{code}/visits/{visit_id}/export", params={"format": "table-csv"}).text
+            )
+        )
+    )
     cadence = next(r for r in table if r["parameter"] == "cadence_steps_min")
     assert (cadence["left_n"], cadence["right_n"]) == ("2", "2") and 105 < float(cadence["left_mean"]) < 118
     assert_problem(client.get(f"/subjects/{code}/visits/{visit_id}/export", params={"format": "c3d"}), 422)
-    pooled = client.get(f"/subjects/{code}/visits/{visit_id}/clinical", params={"normal_set": "winter-biomac"})
+    pooled = client.get(
+        f"/subjects/{code}/visits/{visit_id}/clinical", params={"normal_set": "winter-biomac"}
+    )
     assert pooled.status_code == 200, pooled.text
     body = pooled.json()
     assert body["trial_ids"] == [walk["trial_id"]] and body["clinical"]["sides"]["left"]["n_cycles"] == 2
@@ -83,6 +96,6 @@ def test_visit_export_pools_its_trials(client, processed):
 
 def test_an_unprocessed_trial_is_409(client):
     code = new_subject(client)
-    walk = upload(client, code, "PiG_Motion3_FF.c3d").json()          # queued, never drained
+    walk = upload(client, code, "PiG_Motion3_FF.c3d").json()  # queued, never drained
     assert_problem(client.get(f"/trials/{walk['trial_id']}/export", params={"format": "csv"}), 409)
     assert_problem(client.get(f"/subjects/{code}/visits/{walk['visit_id']}/export"), 409)

@@ -1,4 +1,5 @@
 """`gaitlab fit` end to end: JSON out, relative paths, one-line errors with exit 2."""
+
 from __future__ import annotations
 
 import json
@@ -11,14 +12,20 @@ def test_fit_writes_a_fit_document_with_relative_paths(tmp_path, capsys):
     motion, static = real_trial_path("PiG_Motion3_FF.c3d"), real_trial_path("PiG_Calibration3_FF.c3d")
     (tmp_path / "m.c3d").symlink_to(motion)
     (tmp_path / "s.c3d").symlink_to(static)
-    subject = {"schema": "gaitlab.subject.v1", "id": "pig", "height_m": 1.76, "mass_kg": 74.0,
-               "static": "s.c3d", "trials": ["m.c3d"]}
+    subject = {
+        "schema": "gaitlab.subject.v1",
+        "id": "pig",
+        "height_m": 1.76,
+        "mass_kg": 74.0,
+        "static": "s.c3d",
+        "trials": ["m.c3d"],
+    }
     (tmp_path / "subject.json").write_text(json.dumps(subject))
     out = tmp_path / "fit.json"
     assert main(["fit", str(tmp_path / "subject.json"), "-o", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["schema"] == "gaitlab.fit.v1" and doc["subject_id"] == "pig"
-    assert "%" in capsys.readouterr().err          # progress on stderr
+    assert "%" in capsys.readouterr().err  # progress on stderr
 
 
 def test_missing_file_and_bad_documents_are_one_line_errors(tmp_path, capsys):
@@ -27,8 +34,9 @@ def test_missing_file_and_bad_documents_are_one_line_errors(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "bad.json")]) == 2
     (tmp_path / "list.json").write_text("[]")
     assert main(["fit", str(tmp_path / "list.json")]) == 2
-    (tmp_path / "nomass.json").write_text(json.dumps({"schema": "gaitlab.subject.v1", "id": "x",
-                                                       "height_m": 1.7, "trials": ["a.c3d"]}))
+    (tmp_path / "nomass.json").write_text(
+        json.dumps({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "trials": ["a.c3d"]})
+    )
     assert main(["fit", str(tmp_path / "nomass.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert all(line.startswith("gaitlab: error: ") for line in err)

@@ -1,6 +1,7 @@
 """What a newcomer meets first (issue 14.6): `make serve` installs the runtime only (pip's progress
 on), `--version`, help text on every command and option, `gaitlab regress` failing — with a failing
 JUnit case — when its selection matches no stored fit, and `gaitlab fit`'s human summary."""
+
 from __future__ import annotations
 
 import shutil
@@ -11,14 +12,16 @@ import pytest
 
 from gaitlab.app.cli.fit import summary_text
 from gaitlab.app.cli.main import build_parser, main, undocumented
+
 from svc_helpers import GAITLAB, REPO, fast_settings, service_env
 
 
 def dry_run(tmp_path, target: str) -> str:
     for name in ("Makefile", "pyproject.toml"):
         shutil.copy(REPO / name, tmp_path / name)
-    return subprocess.run(["make", "-n", target], cwd=tmp_path, capture_output=True, text=True,
-                          check=True).stdout
+    return subprocess.run(
+        ["make", "-n", target], cwd=tmp_path, capture_output=True, text=True, check=True
+    ).stdout
 
 
 @pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
@@ -40,9 +43,15 @@ def test_version_and_help_everywhere(capsys):
 def test_regress_with_no_matching_fit_fails_with_a_junit_failure(tmp_path):
     settings = fast_settings(tmp_path / "data", f"sqlite:///{tmp_path / 'db.sqlite3'}")
     junit = tmp_path / "out.xml"
-    run = subprocess.run([*GAITLAB, "regress", "--subject", "NOPE", "--junit", str(junit)],
-                         env=service_env(settings), cwd=REPO, capture_output=True, text=True, timeout=120,
-                         check=False)
+    run = subprocess.run(
+        [*GAITLAB, "regress", "--subject", "NOPE", "--junit", str(junit)],
+        env=service_env(settings),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert run.returncode == 1, run.stdout + run.stderr
     assert "0 passed, 1 failed" in run.stdout and "no stored fit matches subject_id=NOPE" in run.stdout
     suite = ET.parse(junit).getroot()
@@ -51,10 +60,22 @@ def test_regress_with_no_matching_fit_fails_with_a_junit_failure(tmp_path):
 
 
 def test_fit_summary_is_for_people():
-    text = summary_text({"model": "sum", "subject_id": "S1", "trial_sha256": "ab" * 32,
-                         "summary": {"segment_angle_deg": 2.345, "joint_centre_mm": 11.0,
-                                     "moment_Nm": None, "grf_percent_bw": 4.5},
-                         "phases": [{"name": "ds", "start_s": 0.0, "end_s": 0.12}],
-                         "warnings": ["the optimiser stopped at its iteration limit"]}, 75.2, "fit.json")
+    text = summary_text(
+        {
+            "model": "sum",
+            "subject_id": "S1",
+            "trial_sha256": "ab" * 32,
+            "summary": {
+                "segment_angle_deg": 2.345,
+                "joint_centre_mm": 11.0,
+                "moment_Nm": None,
+                "grf_percent_bw": 4.5,
+            },
+            "phases": [{"name": "ds", "start_s": 0.0, "end_s": 0.12}],
+            "warnings": ["the optimiser stopped at its iteration limit"],
+        },
+        75.2,
+        "fit.json",
+    )
     assert "done in 1:15" in text and "RMS segment angles:   2.35 °" in text
     assert "RMS joint moments:    —" in text and "warning: the optimiser" in text and "fit.json" in text

@@ -1,4 +1,5 @@
 """`gaitlab process` / `demo` / `bench` through the real CLI: bad input is one line, never a traceback."""
+
 from __future__ import annotations
 
 import json
@@ -21,8 +22,14 @@ def real_trial_path(name: str) -> Path:
 
 
 def gaitlab(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "gaitlab.app", *map(str, args)], cwd=REPO, text=True,
-                          capture_output=True, timeout=TIMEOUT_S, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "gaitlab.app", *map(str, args)],
+        cwd=REPO,
+        text=True,
+        capture_output=True,
+        timeout=TIMEOUT_S,
+        check=False,
+    )
 
 
 def assert_one_line_error(result: subprocess.CompletedProcess, *words: str) -> None:
@@ -127,11 +134,14 @@ def test_process_takes_the_subjects_height_and_mass():
     assert any("80.0 kg" in w and "73.4 kg ignored" in w for w in document["warnings"])
 
 
-@pytest.mark.parametrize("args, words", [
-    (("--height-m", "1640"), "height 1.64e+06 mm (1640 m) is not plausible"),
-    (("--mass-kg", "-5"), "mass -5 kg is not plausible"),
-    (("--mass-kg", "heavy"), "invalid float value"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (("--height-m", "1640"), "height 1.64e+06 mm (1640 m) is not plausible"),
+        (("--mass-kg", "-5"), "mass -5 kg is not plausible"),
+        (("--mass-kg", "heavy"), "invalid float value"),
+    ],
+)
 def test_implausible_height_or_mass_is_one_line(args, words):
     assert_one_line_error(gaitlab("process", real_trial_path("walk.c3d"), *args), words)
 
@@ -139,8 +149,15 @@ def test_implausible_height_or_mass_is_one_line(args, words):
 def test_demo_prints_the_summary():
     result = gaitlab("demo")
     assert result.returncode == 0, result.stderr
-    for words in ("lab axes  up +z, walking +y", "plate 1: left", "clean", "cycle     lead right",
-                  "speed", "cadence", "pelvis    width"):
+    for words in (
+        "lab axes  up +z, walking +y",
+        "plate 1: left",
+        "clean",
+        "cycle     lead right",
+        "speed",
+        "cadence",
+        "pelvis    width",
+    ):
         assert words in result.stdout
 
 
@@ -165,6 +182,7 @@ def test_bench_process_figures_have_their_baseline(monkeypatch):
 
 
 def test_usage_mistakes_are_one_line_too():
-    assert_one_line_error(gaitlab("process", real_trial_path("walk.c3d"), "--hip-method", "bell"),
-                          "invalid choice")
+    assert_one_line_error(
+        gaitlab("process", real_trial_path("walk.c3d"), "--hip-method", "bell"), "invalid choice"
+    )
     assert_one_line_error(gaitlab("process"), "TRIAL")

@@ -1,5 +1,6 @@
 """`gaitlab reprocess`: a cancelled trial is queued again and processed by a worker; a trial that
 has not failed, or does not exist, is exit 2 with one line (both engines)."""
+
 from __future__ import annotations
 
 from gaitlab.app.db.models import Trial, TrialState

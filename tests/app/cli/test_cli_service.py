@@ -1,17 +1,26 @@
 """`gaitlab token` and `gaitlab worker` as commands: a token printed once works and is stored
 hashed; listing never shows secrets; revocation; usage errors are one `gaitlab: error:` line."""
+
 from __future__ import annotations
 
 import subprocess
 
 from gaitlab.app.core.security import principal_from_token
 from gaitlab.app.db.setup import open_database
+
 from svc_helpers import GAITLAB, REPO, fast_settings, service_env
 
 
 def gaitlab(settings, *args, timeout=120):
-    return subprocess.run([*GAITLAB, *args], env=service_env(settings), cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout, check=False)
+    return subprocess.run(
+        [*GAITLAB, *args],
+        env=service_env(settings),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
 
 
 def test_token_create_list_revoke(tmp_path):
@@ -39,9 +48,15 @@ def test_usage_errors_are_one_line(tmp_path):
     settings = fast_settings(tmp_path / "data", f"sqlite:///{tmp_path / 'db.sqlite3'}")
     bad_role = gaitlab(settings, "token", "create", "--role", "superuser")
     assert bad_role.returncode == 2 and "gaitlab: error:" in bad_role.stderr
-    bad_db = subprocess.run([*GAITLAB, "worker"], env=service_env(
-        settings, DATABASE_URL="postgresql+psycopg://nobody@127.0.0.1:1/none"), cwd=REPO,
-        capture_output=True, text=True, timeout=120, check=False)
+    bad_db = subprocess.run(
+        [*GAITLAB, "worker"],
+        env=service_env(settings, DATABASE_URL="postgresql+psycopg://nobody@127.0.0.1:1/none"),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert bad_db.returncode == 2
     assert bad_db.stderr.startswith("gaitlab: error: cannot open the database")
     assert "Traceback" not in bad_db.stderr

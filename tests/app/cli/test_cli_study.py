@@ -2,6 +2,7 @@
 fitted: Ctrl-C (a real SIGINT) part way leaves only whole documents, the second run resumes without
 redoing them, the failing subject is named with its reason and the others are fitted, and the
 cohort report (Tables 6.1–6.3, 6.5, Figures 6.15–6.17) is written as JSON, CSV and HTML."""
+
 from __future__ import annotations
 
 import csv
@@ -33,8 +34,22 @@ def _documents(study: Path, folder: str = "") -> list[Path]:
 def interrupted(tmp_path_factory):
     """The study run as a user runs it, interrupted with SIGINT once its first fit is written."""
     study = tmp_path_factory.mktemp("study") / "slice"
-    proc = subprocess.Popen([sys.executable, "-m", "gaitlab.app.cli.main", "study", str(MANIFEST), "-o", str(study),
-                             "--jobs", "2"], stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gaitlab.app.cli.main",
+            "study",
+            str(MANIFEST),
+            "-o",
+            str(study),
+            "--jobs",
+            "2",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     deadline = time.monotonic() + 600
     while not (study / "fits").is_dir() or not _documents(study, "fits"):
         assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
@@ -50,9 +65,9 @@ def test_ctrl_c_leaves_whole_documents_only(interrupted):
     assert code == 130, err
     assert "Run the same command again to resume" in err
     assert 1 <= len(first) < 3
-    assert not list(study.rglob(".tmp-*"))                     # no half-written file, even a hidden one
+    assert not list(study.rglob(".tmp-*"))  # no half-written file, even a hidden one
     for path in _documents(study):
-        json.loads(path.read_text())                           # every document is whole
+        json.loads(path.read_text())  # every document is whole
 
 
 @pytest.fixture(scope="module")
@@ -70,9 +85,9 @@ def resumed(interrupted, tmp_path_factory):
 
 def test_the_second_run_resumes_without_redoing_finished_fits(resumed):
     study, code, err, first = resumed
-    assert code == 1, err                                      # BADTRIAL failed: exit 1
+    assert code == 1, err  # BADTRIAL failed: exit 1
     assert f"{len(first)} already done" in err
-    for name, mtime in first.items():                          # not rewritten
+    for name, mtime in first.items():  # not rewritten
         assert (study / "fits" / name).stat().st_mtime_ns == mtime
     assert len(list((study / "fits").glob("*.sum.*.json"))) == 3
 
@@ -94,8 +109,12 @@ def test_the_cohort_report_has_tables_6_1_to_6_5_and_figures(resumed):
     fits = [json.loads(p.read_text()) for p in sorted((study / "fits").glob("*.json"))]
     angles = [f["summary"]["segment_angle_deg"] for f in fits]
     assert report["table_6_1_means"]["segment_angle_deg"] == pytest.approx(sum(angles) / 3)
-    heights = [1.605, 1.34, 1.59]                              # the manifest's, in subject order
-    row = next(r for r in report["table_6_5"] if (r["error"], r["characteristic"]) == ("segment_angle_deg", "height_m"))
+    heights = [1.605, 1.34, 1.59]  # the manifest's, in subject order
+    row = next(
+        r
+        for r in report["table_6_5"]
+        if (r["error"], r["characteristic"]) == ("segment_angle_deg", "height_m")
+    )
     assert row["pearson_p"] == pytest.approx(stats.pearsonr(heights, angles)[1])
     assert len(report["table_6_5"]) == 12 and len(report["table_6_3"]) == 3
     rows = list(csv.DictReader((folder / "table_6_1.csv").read_text().splitlines()))
@@ -110,23 +129,43 @@ def test_the_cohort_report_has_tables_6_1_to_6_5_and_figures(resumed):
 def test_manifest_forms_and_mistakes(tmp_path):
     subjects = read_manifest(MANIFEST)
     assert [s.id for s in subjects] == ["HC033A", "HC036A", "HC039A", "BADTRIAL"]
-    assert subjects[0].static == str(COHORT / "HC033A01.c3d") and subjects[0].trials == [str(COHORT / "HC033A10.c3d")]
+    assert subjects[0].static == str(COHORT / "HC033A01.c3d") and subjects[0].trials == [
+        str(COHORT / "HC033A10.c3d")
+    ]
     as_json = tmp_path / "m.json"
-    as_json.write_text(json.dumps({"subjects": [{"schema": "gaitlab.subject.v1", "id": "A1", "height_m": 1.6,
-                                                 "mass_kg": 50, "trials": [str(COHORT / "HC033A10.c3d")]}]}))
+    as_json.write_text(
+        json.dumps(
+            {
+                "subjects": [
+                    {
+                        "schema": "gaitlab.subject.v1",
+                        "id": "A1",
+                        "height_m": 1.6,
+                        "mass_kg": 50,
+                        "trials": [str(COHORT / "HC033A10.c3d")],
+                    }
+                ]
+            }
+        )
+    )
     assert read_manifest(as_json)[0].trials == [str(COHORT / "HC033A10.c3d")]
     folder = tmp_path / "folder" / "A2"
     folder.mkdir(parents=True)
-    (folder / "subject.json").write_text(json.dumps({"schema": "gaitlab.subject.v1", "id": "A2", "height_m": 1.5,
-                                                     "mass_kg": 40, "static": "s.c3d"}))
+    (folder / "subject.json").write_text(
+        json.dumps(
+            {"schema": "gaitlab.subject.v1", "id": "A2", "height_m": 1.5, "mass_kg": 40, "static": "s.c3d"}
+        )
+    )
     (folder / "s.c3d").write_bytes(b"x")
     (folder / "w2.c3d").write_bytes(b"x")
     (folder / "w1.c3d").write_bytes(b"x")
     assert read_manifest(tmp_path / "folder")[0].trials == [str(folder / "w1.c3d"), str(folder / "w2.c3d")]
     bad = tmp_path / "bad.csv"
-    for text, message in (("subject,height_m\nA,1.5\n", "needs the columns"),
-                          ("subject,height_m,mass_kg,trial\nA,1.5,40,a.c3d\nA,1.5,40,b.c3d\n", "listed twice"),
-                          ("subject,height_m,mass_kg,trial\nA,tall,40,a.c3d\n", "line 2: subject document: height_m")):
+    for text, message in (
+        ("subject,height_m\nA,1.5\n", "needs the columns"),
+        ("subject,height_m,mass_kg,trial\nA,1.5,40,a.c3d\nA,1.5,40,b.c3d\n", "listed twice"),
+        ("subject,height_m,mass_kg,trial\nA,tall,40,a.c3d\n", "line 2: subject document: height_m"),
+    ):
         bad.write_text(text)
         with pytest.raises(GaitlabError, match=message):
             read_manifest(bad)
@@ -144,6 +183,7 @@ def test_an_atomic_write_that_fails_leaves_nothing(tmp_path, monkeypatch):
 
     def boom(*args):
         raise KeyboardInterrupt
+
     monkeypatch.setattr(os, "replace", boom)
     with pytest.raises(KeyboardInterrupt):
         write_atomic(target, '{"new": 1}')

@@ -1,4 +1,5 @@
 """The service errors: one class per status, and the API's problem JSON knows each of them."""
+
 from __future__ import annotations
 
 from gaitlab.app.api.problems import SLUGS, TITLES
@@ -7,9 +8,13 @@ from gaitlab.pipeline.errors import GaitlabError, UnsupportedFile
 
 
 def _service_errors() -> list[type[errors.ServiceError]]:
-    return [kind for kind in vars(errors).values()
-            if isinstance(kind, type) and issubclass(kind, errors.ServiceError)
-            and kind is not errors.ServiceError]
+    return [
+        kind
+        for kind in vars(errors).values()
+        if isinstance(kind, type)
+        and issubclass(kind, errors.ServiceError)
+        and kind is not errors.ServiceError
+    ]
 
 
 def test_each_service_error_has_its_own_status_and_the_problem_json_names_it():

@@ -3,6 +3,7 @@
 with their own local caches share the files through the bucket; an upload stored on one is
 processed by a worker of the other; check-integrity re-hashes the objects and finds a corrupt one.
 Plus the local store's reconciliation: temporary files swept, orphans found and removed."""
+
 from __future__ import annotations
 
 import io
@@ -23,13 +24,12 @@ boto3 = pytest.importorskip("boto3", reason="boto3 (the s3 extra) is the S3 clie
 @pytest.fixture(scope="module")
 def s3_endpoint():
     from svc_helpers import free_port
+
     port = free_port()
     server = moto_server.ThreadedMotoServer(ip_address="127.0.0.1", port=port)
     server.start()
-    old = {k: os.environ.get(k) for k in ("AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY",
-                                          "AWS_DEFAULT_REGION")}
-    os.environ.update(AWS_ACCESS_KEY_ID="test", AWS_SECRET_ACCESS_KEY="test",
-                      AWS_DEFAULT_REGION="us-east-1")
+    old = {k: os.environ.get(k) for k in ("AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY", "AWS_DEFAULT_REGION")}
+    os.environ.update(AWS_ACCESS_KEY_ID="test", AWS_SECRET_ACCESS_KEY="test", AWS_DEFAULT_REGION="us-east-1")
     try:
         yield f"http://127.0.0.1:{port}"
     finally:
@@ -62,7 +62,7 @@ def test_two_hosts_share_files_through_the_bucket(tmp_path, bucket, s3_endpoint)
     head = boto3.client("s3", endpoint_url=s3_endpoint).head_object(Bucket=bucket, Key=key)
     assert head["ContentLength"] == len(data)
     assert not worker_host._local(stored.sha256).exists()
-    local = worker_host.path_for(stored.sha256)           # fetched into the other host's cache
+    local = worker_host.path_for(stored.sha256)  # fetched into the other host's cache
     assert local.read_bytes() == data and oct(local.stat().st_mode & 0o777) == "0o400"
     assert worker_host.exists(stored.sha256)
     again = worker_host.put_stream(io.BytesIO(data), max_bytes=len(data))
@@ -74,7 +74,8 @@ def test_a_corrupt_object_is_refused_and_reported(tmp_path, bucket, s3_endpoint,
     store = _host(tmp_path, "a", bucket, s3_endpoint)
     stored = store.put_bytes(b"some trial bytes")
     boto3.client("s3", endpoint_url=s3_endpoint).put_object(
-        Bucket=bucket, Key=store.key(stored.sha256), Body=b"tampered")
+        Bucket=bucket, Key=store.key(stored.sha256), Body=b"tampered"
+    )
     other = _host(tmp_path, "b", bucket, s3_endpoint)
     with pytest.raises(StorageUnavailable, match="does not match its sha256"):
         other.path_for(stored.sha256)
@@ -84,6 +85,7 @@ def test_a_corrupt_object_is_refused_and_reported(tmp_path, bucket, s3_endpoint,
 
 def test_an_unreachable_object_store_is_unavailable(tmp_path):
     from svc_helpers import free_port
+
     store = ObjectStorage(tmp_path / "u", "b", endpoint_url=f"http://127.0.0.1:{free_port()}")
     store.client.meta.config.retries = {"max_attempts": 1}
     with pytest.raises(StorageUnavailable, match="GAITLAB_S3_ENDPOINT_URL"):
@@ -92,8 +94,7 @@ def test_an_unreachable_object_store_is_unavailable(tmp_path):
 
 def test_settings_pick_the_backend(tmp_path, bucket, s3_endpoint, settings):
     assert type(storage_for(settings)) is Storage
-    chosen = storage_for(settings.with_overrides(storage_url=f"s3://{bucket}/p",
-                                                 s3_endpoint_url=s3_endpoint))
+    chosen = storage_for(settings.with_overrides(storage_url=f"s3://{bucket}/p", s3_endpoint_url=s3_endpoint))
     assert isinstance(chosen, ObjectStorage) and chosen.bucket == bucket and chosen.prefix == "p"
 
 
@@ -105,7 +106,9 @@ def test_processing_through_the_object_store(tmp_path, bucket, s3_endpoint, data
     from gaitlab.app.core.security import create_token
     from gaitlab.app.db.setup import open_database
     from gaitlab.app.jobs.worker import drain
+
     from svc_helpers import auth, fast_settings
+
     common = {"storage_url": f"s3://{bucket}/lab", "s3_endpoint_url": s3_endpoint}
     api = fast_settings(tmp_path / "api", database_url, **common)
     worker = fast_settings(tmp_path / "worker", database_url, **common)
@@ -116,10 +119,14 @@ def test_processing_through_the_object_store(tmp_path, bucket, s3_endpoint, data
     try:
         with TestClient(create_app(api), raise_server_exceptions=False) as client:
             client.headers.update(auth(secret))
-            assert client.post("/subjects", json={"id": "S1", "height_m": 1.7, "mass_kg": 70}
-                               ).status_code == 201
-            up = client.post("/subjects/S1/trials", params={"kind": "static"},
-                             files={"file": ("cal.c3d", data, "application/octet-stream")})
+            assert (
+                client.post("/subjects", json={"id": "S1", "height_m": 1.7, "mass_kg": 70}).status_code == 201
+            )
+            up = client.post(
+                "/subjects/S1/trials",
+                params={"kind": "static"},
+                files={"file": ("cal.c3d", data, "application/octet-stream")},
+            )
             assert up.status_code == 201, up.text
             assert drain(worker) >= 1
             trial = client.get(f"/trials/{up.json()['trial_id']}").json()
@@ -154,7 +161,9 @@ def test_folders_and_files_are_private(settings):
 
 def test_sqlite_files_are_0600(tmp_path):
     from gaitlab.app.db.setup import open_database
+
     from svc_helpers import fast_settings
+
     settings = fast_settings(tmp_path / "data", "")
     db = open_database(settings)
     with db.write() as session:

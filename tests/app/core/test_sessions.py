@@ -2,6 +2,7 @@
 cookie replayed after sign-out or after the token's revocation is refused at once; idle expiry;
 token expiry; failed authentication is rate-limited with an audit line; `token list` shows no
 character of a secret; behind a TLS proxy the cookie is Secure."""
+
 from __future__ import annotations
 
 import logging
@@ -12,17 +13,26 @@ from sqlalchemy import select, update
 from gaitlab.app.core.security import create_token, revoke_token
 from gaitlab.app.db.models import Token, WebSession, utcnow
 from gaitlab.app.web import session_cookie
+
 from svc_helpers import auth
 
 
 def _sign_in(client, secret):
-    return client.post("/web/sign-in", data={"token": secret, "next": "/web/subjects"},
-                       headers={"Origin": str(client.base_url)}, follow_redirects=False)
+    return client.post(
+        "/web/sign-in",
+        data={"token": secret, "next": "/web/subjects"},
+        headers={"Origin": str(client.base_url)},
+        follow_redirects=False,
+    )
 
 
 def _signed_in(client, cookie) -> bool:
-    r = client.get("/web/subjects", cookies={session_cookie.COOKIE_NAME: cookie},
-                   headers={"Authorization": ""}, follow_redirects=False)
+    r = client.get(
+        "/web/subjects",
+        cookies={session_cookie.COOKIE_NAME: cookie},
+        headers={"Authorization": ""},
+        follow_redirects=False,
+    )
     return r.status_code == 200
 
 
@@ -34,8 +44,12 @@ def test_sign_out_ends_the_session_for_a_replayed_cookie(client, tokens, db):
     assert _signed_in(client, cookie)
     with db.read() as session:
         assert session.scalar(select(WebSession.token_id)) is not None
-    out = client.post("/web/sign-out", cookies={session_cookie.COOKIE_NAME: cookie},
-                      headers={"Origin": str(client.base_url)}, follow_redirects=False)
+    out = client.post(
+        "/web/sign-out",
+        cookies={session_cookie.COOKIE_NAME: cookie},
+        headers={"Origin": str(client.base_url)},
+        follow_redirects=False,
+    )
     assert out.status_code == 303
     assert not _signed_in(client, cookie), "the replayed cookie is refused after sign-out"
     with db.read() as session:
@@ -54,13 +68,19 @@ def test_revoking_the_token_ends_its_sessions_at_once(client, tokens, db):
 def test_idle_and_absolute_expiry(client, tokens, db):
     cookie = _sign_in(client, tokens["clinician"]).cookies[session_cookie.COOKIE_NAME]
     with db.write() as session:
-        session.execute(update(WebSession).values(
-            last_seen_at=utcnow() - timedelta(seconds=session_cookie.IDLE_TIMEOUT_S + 5)))
+        session.execute(
+            update(WebSession).values(
+                last_seen_at=utcnow() - timedelta(seconds=session_cookie.IDLE_TIMEOUT_S + 5)
+            )
+        )
     assert not _signed_in(client, cookie), "idle too long"
     cookie = _sign_in(client, tokens["clinician"]).cookies[session_cookie.COOKIE_NAME]
     with db.write() as session:
-        session.execute(update(WebSession).values(
-            created_at=utcnow() - timedelta(seconds=session_cookie.SESSION_MAX_AGE_S + 5)))
+        session.execute(
+            update(WebSession).values(
+                created_at=utcnow() - timedelta(seconds=session_cookie.SESSION_MAX_AGE_S + 5)
+            )
+        )
     assert not _signed_in(client, cookie), "past the absolute limit"
 
 
@@ -71,8 +91,9 @@ def test_expired_token_is_refused_by_api_and_pages(client, db):
     cookie = _sign_in(client, secret).cookies[session_cookie.COOKIE_NAME]
     assert _signed_in(client, cookie)
     with db.write() as session:
-        session.execute(update(Token).where(Token.id == token.id).values(
-            expires_at=utcnow() - timedelta(seconds=1)))
+        session.execute(
+            update(Token).where(Token.id == token.id).values(expires_at=utcnow() - timedelta(seconds=1))
+        )
     client.app.state.principals.clear()
     r = client.get("/subjects", headers=auth(secret))
     assert r.status_code == 401 and "expired" in r.json()["detail"]
@@ -85,21 +106,25 @@ def test_wrong_tokens_are_rate_limited_with_an_audit_line(client, caplog):
     statuses = [client.get("/subjects", headers=auth(wrong)).status_code for _ in range(12)]
     assert statuses[:10] == [401] * 10 and statuses[10:] == [429, 429]
     lines = [r.getMessage() for r in caplog.records if r.name == "gaitlab.audit"]
-    assert len(lines) == 10 and all("action=auth.failed" in line and "x" * 10 not in line
-                                    for line in lines)
+    assert len(lines) == 10 and all("action=auth.failed" in line and "x" * 10 not in line for line in lines)
     page = _sign_in(client, wrong)
-    assert page.status_code == 401                      # the pages share the limiter
+    assert page.status_code == 401  # the pages share the limiter
 
 
 def test_cookie_is_secure_behind_a_tls_proxy(client, tokens):
-    r = client.post("https://testserver/web/sign-in", data={"token": tokens["admin"], "next": "/web"},
-                    headers={"Origin": "https://testserver"}, follow_redirects=False)
+    r = client.post(
+        "https://testserver/web/sign-in",
+        data={"token": tokens["admin"], "next": "/web"},
+        headers={"Origin": "https://testserver"},
+        follow_redirects=False,
+    )
     assert r.status_code == 303, r.text
     assert "secure" in r.headers["set-cookie"].lower()
 
 
 def test_token_list_shows_no_secret_characters(tmp_path, capsys, monkeypatch, database_url):
     from gaitlab.app.cli.main import main
+
     monkeypatch.setenv("GAITLAB_DATA_DIR", str(tmp_path / "d"))
     monkeypatch.setenv("DATABASE_URL", database_url)
     assert main(["token", "create", "--role", "ci", "--name", "robot", "--expires-days", "30"]) == 0
@@ -108,4 +133,4 @@ def test_token_list_shows_no_secret_characters(tmp_path, capsys, monkeypatch, da
     listing = capsys.readouterr().out
     assert "robot" in listing and "expires 20" in listing
     body = secret.removeprefix("glt_")
-    assert not any(body[i:i + 4] in listing for i in range(len(body) - 3)), listing
+    assert not any(body[i : i + 4] in listing for i in range(len(body) - 3)), listing

@@ -1,5 +1,6 @@
 """Content-addressed storage (atomic, once per content, nothing left on failure), settings, and
 tokens (hashed, roles, revocation, the first-start admin token file)."""
+
 from __future__ import annotations
 
 import hashlib
@@ -10,11 +11,17 @@ import stat
 import pytest
 
 from gaitlab.app.core.config import load_settings
-from gaitlab.app.db.models import Role, Token
-from gaitlab.app.core.security import (PERMISSIONS, create_token, ensure_admin_token, hash_token,
-                          principal_from_token, revoke_token)
 from gaitlab.app.core.errors import TooLarge
+from gaitlab.app.core.security import (
+    PERMISSIONS,
+    create_token,
+    ensure_admin_token,
+    hash_token,
+    principal_from_token,
+    revoke_token,
+)
 from gaitlab.app.core.storage import Storage
+from gaitlab.app.db.models import Role, Token
 from gaitlab.pipeline.errors import GaitlabError
 
 
@@ -35,8 +42,9 @@ def test_storage_keeps_nothing_when_too_large_or_check_fails(tmp_path):
         store.put_stream(io.BytesIO(b"x" * 5000), max_bytes=4000)
 
     def refuse(path, size):
-        assert path.read_bytes() == b"y" * 100 and size == 100   # checked before it is placed
+        assert path.read_bytes() == b"y" * 100 and size == 100  # checked before it is placed
         raise GaitlabError("no")
+
     with pytest.raises(GaitlabError):
         store.put_stream(io.BytesIO(b"y" * 100), max_bytes=4000, check=refuse)
     assert [p for p in (tmp_path / "u").rglob("*") if p.is_file()] == []
@@ -55,7 +63,7 @@ def test_settings_from_environment(tmp_path):
     with pytest.raises(GaitlabError, match="DATABASE_URL"):
         load_settings({"DATABASE_URL": "mysql://x"}, dotenv=None)
     assert load_settings({"GAITLAB_TOKEN_CACHE_S": "0"}, dotenv=None).token_cache_s == 0
-    with pytest.raises(GaitlabError, match="token_cache_s"):       # revocation must stay prompt
+    with pytest.raises(GaitlabError, match="token_cache_s"):  # revocation must stay prompt
         load_settings({"GAITLAB_TOKEN_CACHE_S": "3600"}, dotenv=None)
     env_file = tmp_path / ".env"
     env_file.write_text("# comment\nGAITLAB_MAX_UPLOAD_MB=7\n")
@@ -89,4 +97,4 @@ def test_first_start_admin_token_file(db, tmp_path):
     with db.read() as session:
         assert principal_from_token(session, path.read_text().strip()).role is Role.admin
     with db.write() as session:
-        assert ensure_admin_token(session, path) is None       # only on an empty database
+        assert ensure_admin_token(session, path) is None  # only on an empty database

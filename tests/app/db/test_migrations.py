@@ -1,5 +1,6 @@
 """Migrations on both engines: empty → head works (twice: idempotent), the database is WAL with
 foreign keys on SQLite, and the ORM models and the migrations agree (autogenerate diff empty)."""
+
 from __future__ import annotations
 
 from alembic.autogenerate import compare_metadata
@@ -14,7 +15,7 @@ from gaitlab.app.db.models import Base
 def test_upgrade_empty_to_head_and_models_agree(database_url):
     assert current_revision(database_url) is None
     upgrade_to_head(database_url)
-    upgrade_to_head(database_url)                       # a second start is a no-op
+    upgrade_to_head(database_url)  # a second start is a no-op
     assert current_revision(database_url) == head_revision()
     engine = make_engine(database_url)
     try:

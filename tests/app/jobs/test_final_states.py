@@ -6,17 +6,19 @@ expiry on the last attempt) runs its kind's handler in the same transaction: a t
 "queued", a regression gets passed = false. Errors and results with lone surrogates and control
 characters are stored cleaned, never raising.
 """
+
 from __future__ import annotations
 
 from datetime import timedelta
 
 import pytest
 import queue_kinds
+from sqlalchemy import update
+
 from gaitlab.app.core.text import safe_json, safe_text
 from gaitlab.app.db.models import Job, JobState, Regression, Subject, Trial, TrialState
 from gaitlab.app.jobs import kinds, queue
 from gaitlab.app.jobs.worker import drain
-from sqlalchemy import update
 
 
 def claim(db, worker="w1"):
@@ -29,12 +31,20 @@ def _trial_with_job(db, max_attempts=3) -> tuple[int, int]:
         subject = Subject(code="S1", height_m=1.7, mass_kg=70.0, document={"id": "S1"})
         session.add(subject)
         session.flush()
-        trial = Trial(subject_id=subject.id, sha256="a" * 64, kind="walk", file_name="t.c3d",
-                      size_bytes=1, file_format="c3d", state=TrialState.queued)
+        trial = Trial(
+            subject_id=subject.id,
+            sha256="a" * 64,
+            kind="walk",
+            file_name="t.c3d",
+            size_bytes=1,
+            file_format="c3d",
+            state=TrialState.queued,
+        )
         session.add(trial)
         session.flush()
-        job, _ = kinds.PROCESS_TRIAL.enqueue(session, kinds.TrialJob(trial_id=trial.id),
-                                             max_attempts=max_attempts)
+        job, _ = kinds.PROCESS_TRIAL.enqueue(
+            session, kinds.TrialJob(trial_id=trial.id), max_attempts=max_attempts
+        )
         trial.job_id = job.id
         return trial.id, job.id
 
@@ -68,15 +78,18 @@ def test_lease_expiry_fails_the_trial_on_the_last_attempt_only(db, max_attempts)
     trial_id, job_id = _trial_with_job(db, max_attempts=max_attempts)
     claim(db)
     with db.write() as session:
-        session.execute(update(Job).where(Job.id == job_id).values(
-            lease_expires_at=queue.now_utc() - timedelta(seconds=1)))
+        session.execute(
+            update(Job)
+            .where(Job.id == job_id)
+            .values(lease_expires_at=queue.now_utc() - timedelta(seconds=1))
+        )
     with db.write() as session:
         assert queue.reap_expired(session, base_backoff_s=0.0) == 1
     trial = _trial(db, trial_id)
     if max_attempts == 1:
         assert trial.state is TrialState.failed and "lease expired" in trial.error
     else:
-        assert trial.state is TrialState.queued                 # it will be tried again
+        assert trial.state is TrialState.queued  # it will be tried again
 
 
 def test_cancelled_regression_has_passed_false(db):
@@ -84,10 +97,11 @@ def test_cancelled_regression_has_passed_false(db):
         regression = Regression(selection={}, tolerance={})
         session.add(regression)
         session.flush()
-        job, _ = kinds.REGRESSION.enqueue(session, kinds.RegressionJob(
-            regression_id=regression.id), max_attempts=3)
+        job, _ = kinds.REGRESSION.enqueue(
+            session, kinds.RegressionJob(regression_id=regression.id), max_attempts=3
+        )
         regression_id, job_id = regression.id, job.id
-    assert job.max_attempts == 1                                   # the kind's own policy
+    assert job.max_attempts == 1  # the kind's own policy
     with db.write() as session:
         queue.cancel(session, job_id)
     with db.read() as session:
@@ -126,8 +140,7 @@ def test_priorities_a_trial_before_fits_before_regressions(db):
     first, then the fits (oldest first), the regression last."""
     with db.write() as session:
         for seed in range(30):
-            kinds.FIT.enqueue(session, kinds.FitJob(subject_id=1, model="sum", seed=seed),
-                              max_attempts=3)
+            kinds.FIT.enqueue(session, kinds.FitJob(subject_id=1, model="sum", seed=seed), max_attempts=3)
         kinds.REGRESSION.enqueue(session, kinds.RegressionJob(regression_id=1), max_attempts=1)
         kinds.PROCESS_TRIAL.enqueue(session, kinds.TrialJob(trial_id=1), max_attempts=3)
     order = [claim(db, f"w{i}").kind for i in range(32)]
@@ -137,20 +150,31 @@ def test_priorities_a_trial_before_fits_before_regressions(db):
 def test_quota_counts_one_tokens_live_jobs_of_a_kind(db, tokens):
     with db.read() as session:
         from gaitlab.app.db.models import Token
+
         owner, other = [t.id for t in session.query(Token).order_by(Token.id).limit(2)]
-    noop = queue_kinds.NOOP                                         # quota 2
+    noop = queue_kinds.NOOP  # quota 2
     with db.write() as session:
         noop.enqueue(session, queue_kinds.AnyPayload(i=1), max_attempts=1, owner_token_id=owner)
-        noop.enqueue(session, queue_kinds.AnyPayload(i=2), max_attempts=1, owner_token_id=owner,
-                     idempotency_key="k" * 64)
+        noop.enqueue(
+            session,
+            queue_kinds.AnyPayload(i=2),
+            max_attempts=1,
+            owner_token_id=owner,
+            idempotency_key="k" * 64,
+        )
         # asking again for a live job is not a new job
-        noop.enqueue(session, queue_kinds.AnyPayload(i=2), max_attempts=1, owner_token_id=owner,
-                     idempotency_key="k" * 64)
+        noop.enqueue(
+            session,
+            queue_kinds.AnyPayload(i=2),
+            max_attempts=1,
+            owner_token_id=owner,
+            idempotency_key="k" * 64,
+        )
     with pytest.raises(queue.QuotaExceeded, match="quota 2"), db.write() as session:
         noop.enqueue(session, queue_kinds.AnyPayload(i=3), max_attempts=1, owner_token_id=owner)
-    with db.write() as session:                                     # another token is not held up
+    with db.write() as session:  # another token is not held up
         noop.enqueue(session, queue_kinds.AnyPayload(i=3), max_attempts=1, owner_token_id=other)
-    with db.write() as session:                                     # a finished job frees a slot
+    with db.write() as session:  # a finished job frees a slot
         held = queue.claim(session, "w", 30.0, postgres=not db.sqlite)
         queue.succeed(session, held, {})
     with db.write() as session:
@@ -160,8 +184,10 @@ def test_quota_counts_one_tokens_live_jobs_of_a_kind(db, tokens):
 def test_quota_holds_under_concurrent_requests(db, tokens):
     """8 threads ask at once for distinct jobs of one token with quota 2: exactly 2 are queued."""
     import threading
+
     with db.read() as session:
         from gaitlab.app.db.models import Token
+
         owner = session.query(Token).order_by(Token.id).first().id
     outcomes: list[str] = []
     start = threading.Barrier(8)
@@ -170,11 +196,13 @@ def test_quota_holds_under_concurrent_requests(db, tokens):
         start.wait()
         try:
             with db.write() as session:
-                queue_kinds.NOOP.enqueue(session, queue_kinds.AnyPayload(i=i), max_attempts=1,
-                                         owner_token_id=owner)
+                queue_kinds.NOOP.enqueue(
+                    session, queue_kinds.AnyPayload(i=i), max_attempts=1, owner_token_id=owner
+                )
             outcomes.append("queued")
         except queue.QuotaExceeded:
             outcomes.append("refused")
+
     threads = [threading.Thread(target=ask, args=(i,)) for i in range(8)]
     for thread in threads:
         thread.start()
@@ -188,6 +216,7 @@ def test_quota_holds_under_concurrent_requests(db, tokens):
 def test_cancel_needs_the_owner(db, tokens):
     with db.read() as session:
         from gaitlab.app.db.models import Token
+
         owner, other = [t.id for t in session.query(Token).order_by(Token.id).limit(2)]
     with db.write() as session:
         job, _ = queue.enqueue(session, "noop", {}, max_attempts=1, owner_token_id=owner)
@@ -208,10 +237,15 @@ def test_test_only_kinds_are_not_in_the_product(tmp_path):
     """A fresh interpreter with the product alone knows only the product's kinds."""
     import subprocess
     import sys
-    code = ("from gaitlab.app.jobs import steps, kinds; "
-            "print(sorted(steps.STEPS), sorted(kinds.KINDS))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={"PATH": "/usr/bin", "HOME": str(tmp_path)}).stdout
+
+    code = "from gaitlab.app.jobs import steps, kinds; print(sorted(steps.STEPS), sorted(kinds.KINDS))"
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"PATH": "/usr/bin", "HOME": str(tmp_path)},
+    ).stdout
     for name in ("noop", "sleep", "crash", "record"):
         assert name not in out
     assert "process_trial" in out and "regression" in out

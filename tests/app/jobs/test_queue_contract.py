@@ -6,6 +6,7 @@ Process level (real `gaitlab worker` processes): 200 jobs / 3 workers run exactl
 SIGKILLed mid-job → another re-runs the job and it succeeds once; a job that crashes its child
 fails with a reason after its attempts and the worker keeps serving; time and memory limits.
 """
+
 from __future__ import annotations
 
 import os
@@ -15,13 +16,14 @@ from collections import Counter
 from datetime import timedelta
 
 import pytest
+import queue_kinds  # noqa: F401  (registers the test-only kinds noop, sleep, crash, record)
 from sqlalchemy import update
 
-from gaitlab.app.jobs import queue
 from gaitlab.app.db.models import Job, JobState
+from gaitlab.app.jobs import queue
 from gaitlab.app.jobs.worker import drain
+
 from svc_helpers import fast_settings, start_worker, stop, wait_until
-import queue_kinds  # noqa: F401  (registers the test-only kinds noop, sleep, crash, record)
 
 
 def enqueue(db, kind="noop", payload=None, **kw):
@@ -59,7 +61,7 @@ def test_idempotency_key_gives_the_same_live_job(db):
     job = claim(db)
     with db.write() as session:
         queue.fail_attempt(session, job, "bad input", base_backoff_s=0.0, retryable=False)
-    c, created_c = enqueue(db, idempotency_key="k" * 64)       # a failed job may be asked again
+    c, created_c = enqueue(db, idempotency_key="k" * 64)  # a failed job may be asked again
     assert created_c and c != a
 
 
@@ -74,15 +76,18 @@ def test_success_is_fenced_by_worker_and_attempt(db):
         assert queue.heartbeat(session, held, 10.0, progress=0.5) is queue.Beat.ok
         assert queue.succeed(session, held, {"x": 2})
     with db.write() as session:
-        assert not queue.succeed(session, held, {"x": 3})       # only once
+        assert not queue.succeed(session, held, {"x": 3})  # only once
     row = job_row(db, job_id)
     assert row.state is JobState.succeeded and row.result == {"x": 2} and row.progress == 1.0
 
 
 def _expire(db, job_id):
     with db.write() as session:
-        session.execute(update(Job).where(Job.id == job_id).values(
-            lease_expires_at=queue.now_utc() - timedelta(seconds=1)))
+        session.execute(
+            update(Job)
+            .where(Job.id == job_id)
+            .values(lease_expires_at=queue.now_utc() - timedelta(seconds=1))
+        )
 
 
 def test_expired_lease_is_retried_then_failed(db):
@@ -94,7 +99,7 @@ def test_expired_lease_is_retried_then_failed(db):
         with db.write() as session:
             assert queue.reap_expired(session, base_backoff_s=0.0) == 1
         with db.write() as session:
-            assert queue.succeed(session, held, {}) is False     # the lost worker writes nothing
+            assert queue.succeed(session, held, {}) is False  # the lost worker writes nothing
     row = job_row(db, job_id)
     assert row.state is JobState.failed and "lease expired" in row.error and row.attempts == 2
 
@@ -104,7 +109,7 @@ def test_failed_attempt_backs_off(db):
     held = claim(db)
     with db.write() as session:
         assert queue.fail_attempt(session, held, "boom", base_backoff_s=60.0) is JobState.queued
-    assert claim(db) is None                                     # waiting out its backoff
+    assert claim(db) is None  # waiting out its backoff
     row = job_row(db, job_id)
     assert row.error.startswith("attempt 1 of 3") and row.run_after is not None
     assert queue.backoff_s(3, 2.0) == 8.0
@@ -140,7 +145,7 @@ def test_drain_runs_kinds_in_children(db, settings, tmp_path):
     assert drain(settings) == 3
     assert job_row(db, ok).result == {"echo": {"a": 1}}
     row = job_row(db, user)
-    assert row.state is JobState.failed and row.attempts == 1     # bad input: not retried
+    assert row.state is JobState.failed and row.attempts == 1  # bad input: not retried
     assert "user-fixable" in row.error
     assert "unknown job kind" in job_row(db, unknown).error
 
@@ -187,6 +192,7 @@ def test_memory_limit_fails_the_job_not_the_worker(db, tmp_path, database_url):
 
 # --- real worker processes --------------------------------------------------------------------
 
+
 def _markers(folder, what):
     return Counter(name.split(".")[0] for name in os.listdir(folder) if f".{what}." in name)
 
@@ -197,11 +203,14 @@ def test_200_jobs_3_workers_each_runs_exactly_once(db, settings, tmp_path):
     marks = tmp_path / "marks"
     marks.mkdir()
     ids = [enqueue(db, "record", {"marker_dir": str(marks), "tag": f"j{i}"})[0] for i in range(200)]
-    workers = [start_worker(settings, concurrency=3)]       # one supervisor, 3 worker processes
+    workers = [start_worker(settings, concurrency=3)]  # one supervisor, 3 worker processes
     try:
         wait_until(lambda: sum(_markers(marks, "run").values()) >= 200, 120, "200 jobs to run")
-        wait_until(lambda: all(job_row(db, i).state is JobState.succeeded for i in ids[-5:]), 20,
-                   "the last jobs to be recorded")
+        wait_until(
+            lambda: all(job_row(db, i).state is JobState.succeeded for i in ids[-5:]),
+            20,
+            "the last jobs to be recorded",
+        )
     finally:
         for w in workers:
             stop(w)
@@ -232,8 +241,8 @@ def test_worker_killed_mid_job_is_rerun_by_another_and_succeeds_once(db, setting
         stop(first)
         if second is not None:
             stop(second)
-    assert _markers(marks, "start")["slow"] == 2            # started twice …
-    assert _markers(marks, "done")["slow"] == 1             # … finished once
+    assert _markers(marks, "start")["slow"] == 2  # started twice …
+    assert _markers(marks, "done")["slow"] == 1  # … finished once
     row = job_row(db, job_id)
     assert row.attempts == 2 and row.state is JobState.succeeded
 

@@ -3,6 +3,7 @@
 (database down) and 507 (disk full) problem JSON; workers wait out a database outage without
 restarting; `serve` restarts a killed worker supervisor; SIGTERM to `serve` waits for its workers
 to give their jobs back."""
+
 from __future__ import annotations
 
 import os
@@ -12,14 +13,25 @@ from datetime import timedelta
 
 import httpx
 import pytest
+import queue_kinds  # noqa: F401  (registers the test-only kinds noop, sleep)
 from sqlalchemy import update
 
 from gaitlab.app.db.models import Job, JobState, WorkerBeat
 from gaitlab.app.jobs import queue
 from gaitlab.app.jobs.worker import restart_delay_s
-import queue_kinds  # noqa: F401  (registers the test-only kinds noop, sleep)
-from svc_helpers import (PG_ADMIN_URL, Server, auth, create_pg_database, drop_pg_database,
-                         fast_settings, postgres_reachable, start_worker, stop, wait_until)
+
+from svc_helpers import (
+    PG_ADMIN_URL,
+    Server,
+    auth,
+    create_pg_database,
+    drop_pg_database,
+    fast_settings,
+    postgres_reachable,
+    start_worker,
+    stop,
+    wait_until,
+)
 
 
 def _enqueue(db, kind="noop", payload=None, waited_s=0.0) -> int:
@@ -40,8 +52,12 @@ def test_health_queue_down_when_jobs_wait_and_no_worker_is_alive(client, db):
     ok = client.get("/health", headers={"Authorization": ""})
     assert ok.status_code == 200, ok.text
     body = ok.json()
-    assert body["checks"]["queue"] == {"status": "ok", "workers_alive": 0, "queued_runnable": 0,
-                                       "oldest_queued_s": None}
+    assert body["checks"]["queue"] == {
+        "status": "ok",
+        "workers_alive": 0,
+        "queued_runnable": 0,
+        "oldest_queued_s": None,
+    }
     assert body["checks"]["disk"]["status"] == "ok" and body["database"] == "ok"
     _enqueue(db, waited_s=30)
     down = client.get("/health")
@@ -49,11 +65,12 @@ def test_health_queue_down_when_jobs_wait_and_no_worker_is_alive(client, db):
     queue_check = down.json()["checks"]["queue"]
     assert queue_check["status"] == "down" and queue_check["oldest_queued_s"] >= 30
     assert "no queue worker alive" in down.json()["detail"]
-    with db.write() as session:                         # a worker's heartbeat: alive again
+    assert down.json()["status"] == 503 and down.json()["health"] == "down"  # RFC 9457: an int
+    with db.write() as session:  # a worker's heartbeat: alive again
         session.add(WorkerBeat(worker_id="host:w0:1", state="idle"))
     again = client.get("/health").json()
-    assert again["status"] == "ok" and again["checks"]["queue"]["workers_alive"] == 1
-    with db.write() as session:                         # … until its heartbeat is stale
+    assert again["status"] == again["health"] == "ok" and again["checks"]["queue"]["workers_alive"] == 1
+    with db.write() as session:  # … until its heartbeat is stale
         session.execute(update(WorkerBeat).values(beat_at=queue.now_utc() - timedelta(minutes=5)))
     assert client.get("/health").status_code == 503
 
@@ -64,7 +81,8 @@ def test_disk_full_is_503_on_health_and_507_on_upload(tmp_path, database_url):
     from gaitlab.app.api.main import create_app
     from gaitlab.app.core.security import create_token
     from gaitlab.app.db.setup import open_database
-    settings = fast_settings(tmp_path / "data", database_url, min_free_mb=1e12)   # a petabyte
+
+    settings = fast_settings(tmp_path / "data", database_url, min_free_mb=1e12)  # a petabyte
     db = open_database(settings)
     with db.write() as session:
         _, secret = create_token(session, "admin")
@@ -74,10 +92,14 @@ def test_disk_full_is_503_on_health_and_507_on_upload(tmp_path, database_url):
             assert health.status_code == 503 and health.json()["checks"]["disk"]["status"] == "down"
             assert "GAITLAB_MIN_FREE_MB" in health.json()["detail"]
             client.headers.update(auth(secret))
-            assert client.post("/subjects", json={"id": "S1", "height_m": 1.7, "mass_kg": 70}
-                               ).status_code == 201
-            r = client.post("/subjects/S1/trials", params={"kind": "walk"},
-                            files={"file": ("a.c3d", b"x" * 1000, "application/octet-stream")})
+            assert (
+                client.post("/subjects", json={"id": "S1", "height_m": 1.7, "mass_kg": 70}).status_code == 201
+            )
+            r = client.post(
+                "/subjects/S1/trials",
+                params={"kind": "walk"},
+                files={"file": ("a.c3d", b"x" * 1000, "application/octet-stream")},
+            )
             assert r.status_code == 507, r.text
             assert r.json()["type"] == "urn:gaitlab:problem:insufficient-storage"
             assert "disk is full" in r.json()["detail"]
@@ -88,9 +110,9 @@ def test_disk_full_is_503_on_health_and_507_on_upload(tmp_path, database_url):
 
 def _pg_rename(old: str, new: str) -> None:
     import psycopg
+
     with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
-        conn.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = %s",
-                     (old,))
+        conn.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = %s", (old,))
         conn.execute(f'ALTER DATABASE "{old}" RENAME TO "{new}"')
 
 
@@ -115,6 +137,7 @@ def test_database_outage_is_503_and_workers_wait_it_out(pg, tmp_path):
     from gaitlab.app.api.main import create_app
     from gaitlab.app.core.security import create_token
     from gaitlab.app.db.setup import open_database
+
     name, url = pg
     settings = fast_settings(tmp_path / "data", url, poll_s=0.05, heartbeat_s=0.2)
     db = open_database(settings)
@@ -132,13 +155,16 @@ def test_database_outage_is_503_and_workers_wait_it_out(pg, tmp_path):
             listing = client.get("/subjects")
             assert listing.status_code == 503 and listing.headers["retry-after"]
             assert "database is not reachable" in listing.json()["detail"]
-            time.sleep(3.0)                              # the worker meets the outage
+            time.sleep(3.0)  # the worker meets the outage
             assert worker.poll() is None, "the worker did not exit"
             _pg_rename(name + "_away", name)
             db.dispose()
             job_id = _enqueue(db)
-            wait_until(lambda: _job(db, job_id).state is JobState.succeeded, 40,
-                       "the worker to run a job after the outage")
+            wait_until(
+                lambda: _job(db, job_id).state is JobState.succeeded,
+                40,
+                "the worker to run a job after the outage",
+            )
             assert client.get("/health").status_code == 200
     finally:
         stop(worker)
@@ -191,19 +217,25 @@ def _worker_supervisor(server) -> int | None:
 
 
 @pytest.mark.slow
-def test_serve_restarts_a_killed_worker_supervisor_and_waits_for_workers_on_sigterm(settings, db,
-                                                                                  tmp_path):
+def test_serve_restarts_a_killed_worker_supervisor_and_waits_for_workers_on_sigterm(settings, db, tmp_path):
     server = Server(settings, workers=1, test_kinds=True).start()
     try:
         first = wait_until(lambda: _worker_supervisor(server), 30, "the worker supervisor")
-        wait_until(lambda: httpx.get(server.url + "/health").json()["checks"]["queue"]
-                   ["workers_alive"] >= 1, 60, "a worker heartbeat")
+        wait_until(
+            lambda: httpx.get(server.url + "/health").json()["checks"]["queue"]["workers_alive"] >= 1,
+            60,
+            "a worker heartbeat",
+        )
         os.kill(first, signal.SIGKILL)
-        second = wait_until(lambda: (pid := _worker_supervisor(server)) not in (None, first) and pid,
-                            30, "serve to restart the worker supervisor")
+        second = wait_until(
+            lambda: (pid := _worker_supervisor(server)) not in (None, first) and pid,
+            30,
+            "serve to restart the worker supervisor",
+        )
         job_id = _enqueue(db)
-        wait_until(lambda: _job(db, job_id).state is JobState.succeeded, 60,
-                   "the restarted workers to run a job")
+        wait_until(
+            lambda: _job(db, job_id).state is JobState.succeeded, 60, "the restarted workers to run a job"
+        )
         marks = tmp_path / "marks"
         marks.mkdir()
         long_job = _enqueue(db, "sleep", {"seconds": 60, "marker_dir": str(marks), "tag": "long"})

@@ -2,6 +2,7 @@
 before its trial is processed waits for it, the documents handed to the fit are the stored ones, a
 trial whose processing failed is a 409, and a subject corrected after processing is refused by the
 fit with a reason, not fitted wrongly."""
+
 from __future__ import annotations
 
 import pytest
@@ -16,15 +17,19 @@ from tests.conftest import real_trial_path
 
 
 def _upload(client, code, name, kind="walk"):
-    r = client.post(f"/subjects/{code}/trials", params={"kind": kind},
-                    files={"file": (name, real_trial_path(name).read_bytes(), "application/octet-stream")})
+    r = client.post(
+        f"/subjects/{code}/trials",
+        params={"kind": kind},
+        files={"file": (name, real_trial_path(name).read_bytes(), "application/octet-stream")},
+    )
     assert r.status_code == 201, r.text
     return r.json()
 
 
 def test_fit_inputs_are_the_stored_trial_documents(client, settings, db):
-    r = client.post("/subjects", json={"schema": "gaitlab.subject.v1", "id": "FIT1", "height_m": 1.76,
-                                       "mass_kg": 74.0})
+    r = client.post(
+        "/subjects", json={"schema": "gaitlab.subject.v1", "id": "FIT1", "height_m": 1.76, "mass_kg": 74.0}
+    )
     assert r.status_code == 201, r.text
     static = _upload(client, "FIT1", "PiG_Calibration3_FF.c3d", kind="static")
     walk = _upload(client, "FIT1", "PiG_Motion3_FF.c3d")
@@ -38,7 +43,7 @@ def test_fit_inputs_are_the_stored_trial_documents(client, settings, db):
     assert drain(settings) >= 2
     assert client.get(f"/jobs/{processing}").json()["state"] == "succeeded"
     again = client.post("/subjects/FIT1/fits", json={"model": "sum"})
-    assert again.json() == early.json()                     # the same inputs: the same job
+    assert again.json() == early.json()  # the same inputs: the same job
     with db.read() as session:
         subject = session.query(Subject).filter_by(code="FIT1").one()
         trials, shas = subject_input(session, subject)
@@ -57,13 +62,16 @@ def test_fit_inputs_are_the_stored_trial_documents(client, settings, db):
 
 
 def test_a_fit_of_a_trial_whose_processing_failed_is_a_conflict(client, db):
-    r = client.post("/subjects", json={"schema": "gaitlab.subject.v1", "id": "FIT2", "height_m": 1.76,
-                                       "mass_kg": 74.0})
+    r = client.post(
+        "/subjects", json={"schema": "gaitlab.subject.v1", "id": "FIT2", "height_m": 1.76, "mass_kg": 74.0}
+    )
     assert r.status_code == 201, r.text
     walk = _upload(client, "FIT2", "PiG_Motion3_FF.c3d")
-    with db.write() as session:                  # as the processing job records a failure
+    with db.write() as session:  # as the processing job records a failure
         trial = session.get(Trial, walk["trial_id"])
         trial.state, trial.error = TrialState.failed, "no force plate data"
     for body in ({"model": "sum"}, {"model": "sum", "trial_id": walk["trial_id"]}):
         r = client.post("/subjects/FIT2/fits", json=body)
-        assert r.status_code == 409 and "failed processing (no force plate data)" in r.json()["detail"], r.text
+        assert r.status_code == 409 and "failed processing (no force plate data)" in r.json()["detail"], (
+            r.text
+        )

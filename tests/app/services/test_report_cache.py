@@ -2,21 +2,23 @@
 in-process cache only while its version (gaitlab.app.services.reports.subject_report_version) is unchanged, its
 ETag answers If-None-Match with 304 only then, and a token checked once is trusted for
 `token_cache_s` at most (a revoked token is refused once that has passed)."""
+
 from __future__ import annotations
 
 import json
 
 from fastapi.testclient import TestClient
+from test_api import assert_problem, new_subject, upload
 
 from gaitlab.app.api.main import create_app
 from gaitlab.app.core.cache import LruCache
-from gaitlab.app.db.models import Fit, Role, Subject
-from gaitlab.app.services.reports import subject_report
 from gaitlab.app.core.security import create_token, revoke_token
+from gaitlab.app.db.models import Fit, Role, Subject
 from gaitlab.app.db.setup import open_database
 from gaitlab.app.jobs.worker import drain
+from gaitlab.app.services.reports import subject_report
+
 from svc_helpers import auth
-from test_api import assert_problem, new_subject, upload
 
 
 def _report(client, code, **headers):
@@ -37,8 +39,13 @@ def _add_fit(settings, code) -> int:
     try:
         with other.write() as session:
             subject = session.query(Subject).filter_by(code=code).one()
-            fit = Fit(subject_id=subject.id, model="sum", document={}, provenance={},
-                      summary={"rms": {"segment_angles_deg": {"hat": 1.5}}, "cost": {"total": 2.0}})
+            fit = Fit(
+                subject_id=subject.id,
+                model="sum",
+                document={},
+                provenance={},
+                summary={"rms": {"segment_angles_deg": {"hat": 1.5}}, "cost": {"total": 2.0}},
+            )
             session.add(fit)
             session.flush()
             return fit.id
@@ -50,14 +57,14 @@ def test_the_report_follows_trials_processing_and_fits_at_once(client, settings,
     code = new_subject(client)
     first_tag, first = _report(client, code)
     assert first["trials"] == [] and first["fits"] == []
-    assert _report(client, code) == (first_tag, first)            # unchanged: same version
+    assert _report(client, code) == (first_tag, first)  # unchanged: same version
 
     trial = upload(client, code, "PiG_Motion3_FF.c3d").json()
     queued_tag, queued = _report(client, code)
     assert queued_tag != first_tag
     assert [(t["trial_id"], t["state"]) for t in queued["trials"]] == [(trial["trial_id"], "queued")]
 
-    assert drain(settings) == 1                                     # the worker processes it
+    assert drain(settings) == 1  # the worker processes it
     processed_tag, processed = _report(client, code)
     assert processed_tag not in (first_tag, queued_tag)
     assert processed["trials"][0]["state"] == "processed" and processed["trials"][0]["summary"]
@@ -90,8 +97,9 @@ def test_etag_gives_304_only_while_the_report_is_unchanged(client, settings):
         assert r.status_code == 304 and r.content == b"" and r.headers["etag"] == tag, sent
         assert r.headers["cache-control"] == "no-store"
     assert client.get(f"/subjects/{code}/report", headers={"If-None-Match": '"other"'}).status_code == 200
-    assert_problem(client.get(f"/subjects/{code}/report",
-                              headers={"If-None-Match": tag, "Authorization": ""}), 401)
+    assert_problem(
+        client.get(f"/subjects/{code}/report", headers={"If-None-Match": tag, "Authorization": ""}), 401
+    )
     assert_problem(client.get("/subjects/NOPE/report", headers={"If-None-Match": "*"}), 404)
 
     _add_fit(settings, code)
@@ -122,11 +130,11 @@ def test_a_revoked_token_is_refused_once_the_cache_time_has_passed(settings, db)
         assert client.get("/subjects", headers=auth(secret)).status_code == 200
         with db.write() as session:
             assert revoke_token(session, token.id)
-        clock.now += 4.9                                 # still trusted: the documented bound
+        clock.now += 4.9  # still trusted: the documented bound
         assert client.get("/subjects", headers=auth(secret)).status_code == 200
         clock.now += 0.1
         assert_problem(client.get("/subjects", headers=auth(secret)), 401)
-        clock.now += 100                                 # a refusal is never cached as a pass
+        clock.now += 100  # a refusal is never cached as a pass
         assert_problem(client.get("/subjects", headers=auth(secret)), 401)
     app.state.db.dispose()
 
@@ -148,7 +156,7 @@ def test_lru_cache_evicts_the_least_recently_used_and_expires_entries():
     cache = LruCache(2, ttl_s=10.0, clock=clock)
     cache.put("a", 1)
     cache.put("b", 2)
-    assert cache.get("a") == 1                          # "b" is now the least recently used
+    assert cache.get("a") == 1  # "b" is now the least recently used
     cache.put("c", 3)
     assert (cache.get("a"), cache.get("b"), cache.get("c")) == (1, None, 3)
     clock.now += 10.0

@@ -1,17 +1,19 @@
 """The subject's height and mass given to processing (`process_trial(subject_height_mm=…,
 subject_mass_kg=…)`, `gaitlab.pipeline.body.subject_size`) and the plate-vs-weight check
 (`body_weight.grf_mean_vertical_percent_bw`), on the real trials."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from data_paths import real_trial_path
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.kinetics.foot_grf import G_M_S2
 from gaitlab.pipeline.process import process_trial
 
-WALK_FILE_MASS_KG = 73.4              # walk.c3d's PROCESSING mass
+from data_paths import real_trial_path
+
+WALK_FILE_MASS_KG = 73.4  # walk.c3d's PROCESSING mass
 
 
 def _values(rows) -> np.ndarray:
@@ -55,7 +57,7 @@ def test_qualisys_with_the_subjects_height_and_mass_has_moments_and_a_hat_cm(qua
     # Winter: 0.374 · (H − 0.530 H) = 299 mm above the hip at the hip's x
     assert np.allclose(hat - hip, [0.0, 0.374 * 0.470 * 1700.0], atol=1e-6)
     assert not any("no subject height" in w or "joint moments are null" in w for w in given.warnings)
-    assert not any("ignored" in w for w in given.warnings)          # the file has neither
+    assert not any("ignored" in w for w in given.warnings)  # the file has neither
 
 
 def test_a_subject_mass_that_differs_from_the_files_is_used_with_a_warning(walk):
@@ -75,7 +77,8 @@ def test_a_subject_mass_that_differs_from_the_files_is_used_with_a_warning(walk)
             assert np.allclose(new[loaded] / old[loaded], WALK_FILE_MASS_KG / 80.0, rtol=1e-6)
     # the plate-vs-weight figure scales the same way (the forces in N are the same)
     assert heavier.body_weight.grf_mean_vertical_percent_bw == pytest.approx(
-        bare.body_weight.grf_mean_vertical_percent_bw * WALK_FILE_MASS_KG / 80.0, rel=1e-6)
+        bare.body_weight.grf_mean_vertical_percent_bw * WALK_FILE_MASS_KG / 80.0, rel=1e-6
+    )
 
 
 def test_a_subject_value_within_2_percent_of_the_files_gives_no_warning():
@@ -84,7 +87,7 @@ def test_a_subject_value_within_2_percent_of_the_files_gives_no_warning():
     taller = process_trial(real_trial_path("walk.c3d"), subject_height_mm=1750.0)
     notes = [w for w in taller.warnings if "ignored" in w]
     assert len(notes) == 1 and "height 1750.0 mm" in notes[0] and "1639.0 mm" in notes[0]
-    assert taller.body_weight.source == "trial"         # the mass still comes from the file
+    assert taller.body_weight.source == "trial"  # the mass still comes from the file
 
 
 def test_plates_versus_body_weight_walk_reads_113_percent_and_warns(walk):
@@ -98,37 +101,42 @@ def test_plates_versus_body_weight_walk_reads_113_percent_and_warns(walk):
 
 
 def test_plates_versus_body_weight_pig_reads_97_5_percent_without_a_warning():
-    doc = process_trial(real_trial_path("PiG_Motion3_FF.c3d"),
-                        static_path=real_trial_path("PiG_Calibration3_FF.c3d"), subject_mass_kg=74.0)
+    doc = process_trial(
+        real_trial_path("PiG_Motion3_FF.c3d"),
+        static_path=real_trial_path("PiG_Calibration3_FF.c3d"),
+        subject_mass_kg=74.0,
+    )
     figure = doc.body_weight.grf_mean_vertical_percent_bw
     assert 97.0 <= figure <= 98.0
     assert figure == pytest.approx(_plates_percent_of_weight(doc), abs=1.0)
     assert not any("mean total vertical force" in w for w in doc.warnings)
-    assert not any("ignored" in w for w in doc.warnings)            # 74 kg is the file's too
+    assert not any("ignored" in w for w in doc.warnings)  # 74 kg is the file's too
 
 
 def test_plates_versus_body_weight_is_null_without_both_feets_grf():
     """walk.c3d without its plates: a body weight (the file's mass) but no GRF, so no figure."""
     import dataclasses
 
-    from gaitlab.pipeline.process import process_read_trial
     from gaitlab.pipeline.io.read import read_trial
+    from gaitlab.pipeline.process import process_read_trial
 
     path = real_trial_path("walk.c3d")
-    doc = process_read_trial(dataclasses.replace(read_trial(path), plates=(), analog_rate_hz=None),
-                             path)
+    doc = process_read_trial(dataclasses.replace(read_trial(path), plates=(), analog_rate_hz=None), path)
     assert doc.body_weight.source == "trial"
     assert doc.body_weight.grf_mean_vertical_percent_bw is None
     assert not any("mean total vertical force" in w for w in doc.warnings)
 
 
-@pytest.mark.parametrize("kwargs, words", [
-    ({"subject_height_mm": 1.7}, "height 1.7 mm (0.0017 m) is not plausible"),
-    ({"subject_height_mm": float("nan")}, "height nan mm"),
-    ({"subject_mass_kg": 0.0}, "mass 0 kg is not plausible"),
-    ({"subject_mass_kg": -63.0}, "mass -63 kg"),
-    ({"subject_mass_kg": "heavy"}, "mass 'heavy' is not a number; give it in kg"),
-])
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"subject_height_mm": 1.7}, "height 1.7 mm (0.0017 m) is not plausible"),
+        ({"subject_height_mm": float("nan")}, "height nan mm"),
+        ({"subject_mass_kg": 0.0}, "mass 0 kg is not plausible"),
+        ({"subject_mass_kg": -63.0}, "mass -63 kg"),
+        ({"subject_mass_kg": "heavy"}, "mass 'heavy' is not a number; give it in kg"),
+    ],
+)
 def test_implausible_subject_values_are_user_errors(kwargs, words):
     with pytest.raises(GaitlabError) as error:
         process_trial(real_trial_path("walk.c3d"), **kwargs)

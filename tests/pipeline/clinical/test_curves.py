@@ -11,13 +11,14 @@ Independent checks on PiG_Motion3_FF.c3d, whose file holds Vicon Plug-in Gait's 
   pelvis tilt equals Plug-in Gait's; hip, knee and ankle are offset by the joint-centre definitions
   (hip 3.0–3.5°, knee 6.6–8.7°, ankle −0.5–4.1°): docs/processing.md has the figures.
 """
+
 from __future__ import annotations
 
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from data_paths import real_trial_path
+
 from gaitlab.pipeline.clinical.angles import clinical_angles_deg, unit
 from gaitlab.pipeline.clinical.curves import PERCENT, clinical_block, pool_clinical
 from gaitlab.pipeline.clinical.frames import clinical_frames
@@ -27,11 +28,20 @@ from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.kinematics.markers import resolve_markers
 from gaitlab.pipeline.process import analyse_gait, floor_mm, prepare_trial, process_trial
 
+from data_paths import real_trial_path
+
 ezc3d = pytest.importorskip("ezc3d")
-ANGLES = {"pelvis_tilt_deg": "PelvisAnglesV", "hip_flexion_deg": "HipAnglesV",
-          "knee_flexion_deg": "KneeAnglesV", "ankle_dorsiflexion_deg": "AnkleAnglesV"}
-MOMENTS = {"hip_extensor_moment_Nm_kg": "HipMoment", "knee_extensor_moment_Nm_kg": "KneeMoment",
-           "ankle_plantarflexor_moment_Nm_kg": "AnkleMoment"}
+ANGLES = {
+    "pelvis_tilt_deg": "PelvisAnglesV",
+    "hip_flexion_deg": "HipAnglesV",
+    "knee_flexion_deg": "KneeAnglesV",
+    "ankle_dorsiflexion_deg": "AnkleAnglesV",
+}
+MOMENTS = {
+    "hip_extensor_moment_Nm_kg": "HipMoment",
+    "knee_extensor_moment_Nm_kg": "KneeMoment",
+    "ankle_plantarflexor_moment_Nm_kg": "AnkleMoment",
+}
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +50,11 @@ def pig():
     c3d = ezc3d.c3d(str(path))
     labels = c3d["parameters"]["POINT"]["LABELS"]["value"]
     points = c3d["data"]["points"][:3]
-    return SimpleNamespace(path=path, get=lambda name: points[:, labels.index(name), :].T.astype(float),
-                           time_s=np.arange(points.shape[2]) / c3d["header"]["points"]["frame_rate"])
+    return SimpleNamespace(
+        path=path,
+        get=lambda name: points[:, labels.index(name), :].T.astype(float),
+        time_s=np.arange(points.shape[2]) / c3d["header"]["points"]["frame_rate"],
+    )
 
 
 @pytest.fixture(scope="module")
@@ -56,17 +69,24 @@ def _pig_at(pig, cycle, name, component=0, scale=1.0):
 
 def test_angle_definitions_reproduce_plug_in_gait_from_its_own_segment_frames(pig):
     g = pig.get
-    rotation = np.stack([unit(g("PELA") - g("PELO")), unit(g("PELP") - g("PELO")),
-                         -unit(g("PELL") - g("PELO"))], axis=2)
-    for s in "LR":       # Plug-in Gait's L axes point to the subject's left on both legs
-        points = {"hip": g(s + "FEP"), "knee": g(s + "FEO"), "ankle": g(s + "TIO"), "heel": g(s + "FOP"),
-                  "toe": g(s + "FOO"), "thigh_right": -unit(g(s + "FEL") - g(s + "FEO")),
-                  "shank_right": -unit(g(s + "TIL") - g(s + "TIO"))}
+    rotation = np.stack(
+        [unit(g("PELA") - g("PELO")), unit(g("PELP") - g("PELO")), -unit(g("PELL") - g("PELO"))], axis=2
+    )
+    for s in "LR":  # Plug-in Gait's L axes point to the subject's left on both legs
+        points = {
+            "hip": g(s + "FEP"),
+            "knee": g(s + "FEO"),
+            "ankle": g(s + "TIO"),
+            "heel": g(s + "FOP"),
+            "toe": g(s + "FOO"),
+            "thigh_right": -unit(g(s + "FEL") - g(s + "FEO")),
+            "shank_right": -unit(g(s + "TIL") - g(s + "TIO")),
+        }
         ours = clinical_angles_deg(rotation, points, np.array([0, 0, 1.0]), np.array([0, 1.0, 0]), "left")
         for channel, label in ANGLES.items():
             reference = g(s + label)[:, 0]
             assert np.nanmax(np.abs(ours[channel] - reference)) < 1.0, (s, channel)
-            assert np.ptp(reference[np.isfinite(reference)]) > 2.0       # a real curve, not zeros
+            assert np.ptp(reference[np.isfinite(reference)]) > 2.0  # a real curve, not zeros
 
 
 def test_several_cycles_per_side_on_the_real_trials(pig_document):
@@ -78,8 +98,12 @@ def test_several_cycles_per_side_on_the_real_trials(pig_document):
     counts["PiG_Motion3_FF.c3d"] = (sides["left"].n_cycles, sides["right"].n_cycles)
     # PiG: the file's own Foot Strike events give 2 left and 2 right cycles; the first right one
     # (0.07 s) is the file's event (too near the trial's start for Zeni's method)
-    assert counts == {"PiG_Motion3_FF.c3d": (2, 2), "PlugInC3D.c3d": (2, 2), "walk.c3d": (1, 1),
-                      "Qualisys.c3d": (1, 1)}
+    assert counts == {
+        "PiG_Motion3_FF.c3d": (2, 2),
+        "PlugInC3D.c3d": (2, 2),
+        "walk.c3d": (1, 1),
+        "Qualisys.c3d": (1, 1),
+    }
     assert (sides["left"].n_kinetic_cycles, sides["right"].n_kinetic_cycles) == (2, 1)
 
 
@@ -87,9 +111,16 @@ def test_cycle_events_match_the_files_own_events(pig_document, pig):
     c3d = ezc3d.c3d(str(pig.path))
     events = c3d["parameters"]["EVENT"]
     start = c3d["header"]["points"]["first_frame"] / c3d["header"]["points"]["frame_rate"]
-    strikes = {side: sorted(t - start for s, label, t in zip(events["CONTEXTS"]["value"],
-               events["LABELS"]["value"], events["TIMES"]["value"][1])
-               if label == "Foot Strike" and s.lower() == side) for side in ("left", "right")}
+    strikes = {
+        side: sorted(
+            t - start
+            for s, label, t in zip(
+                events["CONTEXTS"]["value"], events["LABELS"]["value"], events["TIMES"]["value"][1]
+            )
+            if label == "Foot Strike" and s.lower() == side
+        )
+        for side in ("left", "right")
+    }
     for cycle in pig_document.clinical.cycles:
         assert min(abs(np.array(strikes[cycle.side]) - cycle.start_s)) < 0.03
         assert min(abs(np.array(strikes[cycle.side]) - cycle.end_s)) < 0.05
@@ -100,17 +131,41 @@ def test_moments_from_plug_in_gait_joint_centres_match_its_inverse_dynamics(pig)
     markers = resolve_markers(trial)
     gait = analyse_gait(trial, markers)
     g = pig.get
-    by_side = {side: {"hip": g(s + "FEP"), "knee": g(s + "FEO"), "ankle": g(s + "TIO"), "met": g(s + "TOE"),
-                      "heel": g(s + "HEE"), "toe": g(s + "TOE")} for side, s in (("left", "L"), ("right", "R"))}
-    block = clinical_block(trial, markers, gait, SimpleNamespace(by_side=by_side), mass_kg=74.0,
-                           height_mm=1760.0, floor_mm=gait.floor_mm)
+    by_side = {
+        side: {
+            "hip": g(s + "FEP"),
+            "knee": g(s + "FEO"),
+            "ankle": g(s + "TIO"),
+            "met": g(s + "TOE"),
+            "heel": g(s + "HEE"),
+            "toe": g(s + "TOE"),
+        }
+        for side, s in (("left", "L"), ("right", "R"))
+    }
+    block = clinical_block(
+        trial,
+        markers,
+        gait,
+        SimpleNamespace(by_side=by_side),
+        mass_kg=74.0,
+        height_mm=1760.0,
+        floor_mm=gait.floor_mm,
+    )
     kinetic = [c for c in block.cycles if c.kinetics]
     assert len(kinetic) == 3
     for cycle in kinetic:
         s = "L" if cycle.side == "left" else "R"
-        rms = {channel: float(np.sqrt(np.nanmean((np.array(cycle.curves[channel], float)
-                                                  - _pig_at(pig, cycle, s + label, 0, 1e-3)) ** 2)))
-               for channel, label in MOMENTS.items()}      # PiG moments: N·mm/kg
+        rms = {
+            channel: float(
+                np.sqrt(
+                    np.nanmean(
+                        (np.array(cycle.curves[channel], float) - _pig_at(pig, cycle, s + label, 0, 1e-3))
+                        ** 2
+                    )
+                )
+            )
+            for channel, label in MOMENTS.items()
+        }  # PiG moments: N·mm/kg
         assert rms["ankle_plantarflexor_moment_Nm_kg"] < 0.05, rms
         assert rms["knee_extensor_moment_Nm_kg"] < 0.15 and rms["hip_extensor_moment_Nm_kg"] < 0.15, rms
         power = np.array(cycle.curves["ankle_power_W_kg"], float)
@@ -138,7 +193,7 @@ def test_clinical_signs_and_table(pig_document):
     for side in ("left", "right"):
         curves = clinical.sides[side].curves
         mean = {name: np.array(c.mean, float) for name, c in curves.items()}
-        assert 1.3 < np.nanmax(mean["ankle_plantarflexor_moment_Nm_kg"][35:65]) < 2.2   # push-off
+        assert 1.3 < np.nanmax(mean["ankle_plantarflexor_moment_Nm_kg"][35:65]) < 2.2  # push-off
         assert 50 < np.argmax(mean["ankle_power_W_kg"]) < 65 and np.nanmax(mean["ankle_power_W_kg"]) > 2.5
         assert 60 < np.argmax(mean["knee_flexion_deg"]) < 80 and np.nanmax(mean["knee_flexion_deg"]) > 50
         assert mean["hip_flexion_deg"][0] > 15 and np.nanmin(mean["hip_flexion_deg"][40:60]) < -10
@@ -148,7 +203,7 @@ def test_clinical_signs_and_table(pig_document):
         assert 55 < table["stance_percent"] < 68 and 15 < table["double_support_percent"] < 30
         assert table["speed_m_s"] == pytest.approx(pig_document.speed_m_s, rel=0.1)
         assert 2 * table["step_length_m"] == pytest.approx(table["stride_length_m"], rel=0.1)
-    assert "hip_extensor_moment_Nm_kg" not in clinical.cycles[0].curves      # no plate: no kinetics
+    assert "hip_extensor_moment_Nm_kg" not in clinical.cycles[0].curves  # no plate: no kinetics
     assert clinical.cycles[0].kinetics_note == "no force plate under this stance"
     assert clinical.mass_kg == pytest.approx(74.0)
 
@@ -185,19 +240,22 @@ def test_clinical_moments_are_the_documents_inverse_dynamics_with_clinical_signs
     centre against the thesis's mean hip (measured RMS 0.011–0.036 N·m/kg)."""
     trial = read_trial(pig.path)
     prepared = prepare_trial(trial, static_trial=read_trial(real_trial_path("PiG_Calibration3_FF.c3d")))
-    frames, _ = clinical_frames(trial, prepared, pig_document.clinical,
-                                floor_mm(trial, prepared.gait, prepared.markers))
+    frames, _ = clinical_frames(
+        trial, prepared, pig_document.clinical, floor_mm(trial, prepared.gait, prepared.markers)
+    )
     document, mass = pig_document, pig_document.clinical.mass_kg
     rows = np.searchsorted(trial.time_s, np.array(document.sagittal.time_s) - 1e-9)
     trail = "right" if document.cycle.lead_side == "left" else "left"
     for role, side in (("lead", document.cycle.lead_side), ("trail", trail)):
         for joint, winter_sign in (("ankle", -1.0), ("knee", 1.0), ("hip", -1.0)):
             ours = frames[f"GL_{side[0].upper()}{joint.capitalize()}Moment"][rows, 0] / 1000.0
-            theirs = winter_sign * np.array(document.sagittal.joint_moments_Nm[f"{role}_{joint}"], float) / mass
+            theirs = (
+                winter_sign * np.array(document.sagittal.joint_moments_Nm[f"{role}_{joint}"], float) / mass
+            )
             known = np.isfinite(ours) & np.isfinite(theirs)
             assert known.sum() > 40
             error = ours[known] - theirs[known]
             if joint == "hip":
-                assert np.sqrt(np.mean(error ** 2)) < 0.05 and np.max(np.abs(error)) < 0.08
+                assert np.sqrt(np.mean(error**2)) < 0.05 and np.max(np.abs(error)) < 0.08
             else:
                 assert np.max(np.abs(error)) < 1e-6

@@ -1,10 +1,11 @@
 """Held segments (flat foot, Model 2's upright HAT), located events, and the GRF decomposition."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dyn_chains import MODEL5_OMEGA0, MODEL5_THETA0, model2, model5
+
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.foot_constraint import flat_foot, upright_by_joint
 from gaitlab.pipeline.dynamics.grf import decompose
@@ -18,13 +19,26 @@ PLANTARFLEXION = MomentSchedule.from_nodes([0.0, 0.2], [[0.0] * 7, [0.0, -300.0,
 def heel_rise(dt_s: float, method: str = "rk4"):
     chain = model5()
     hold = flat_foot(chain, MODEL5_THETA0)
-    return chain, hold, simulate(chain, MODEL5_THETA0, MODEL5_OMEGA0, PLANTARFLEXION, 0.2, dt_s, method=method,
-                                 holds=[hold], stop_when_unloaded=False)
+    return (
+        chain,
+        hold,
+        simulate(
+            chain,
+            MODEL5_THETA0,
+            MODEL5_OMEGA0,
+            PLANTARFLEXION,
+            0.2,
+            dt_s,
+            method=method,
+            holds=[hold],
+            stop_when_unloaded=False,
+        ),
+    )
 
 
 def test_flat_foot_is_held_until_the_cop_reaches_the_pivot():
     chain, hold, sim = heel_rise(1e-3)
-    assert hold.contact_side == -1.0                     # the heel rests behind the metatarsal heads
+    assert hold.contact_side == -1.0  # the heel rests behind the metatarsal heads
     assert sim.status is Status.COMPLETED
     (event,) = sim.events
     assert event.name == "heel_rise" and 0.02 < event.time_s < 0.1
@@ -32,17 +46,17 @@ def test_flat_foot_is_held_until_the_cop_reaches_the_pivot():
     assert np.all(sim.theta_rad[held, 0] == MODEL5_THETA0[0])
     assert np.all(sim.omega_rad_s[held, 0] == 0.0)
     cop = sim.cop_m[hold.name]
-    assert np.all(cop[held] < 0) and np.all(np.diff(cop[held]) > 0)    # moving forward to the pivot
+    assert np.all(cop[held] < 0) and np.all(np.diff(cop[held]) > 0)  # moving forward to the pivot
     assert np.all(np.isnan(cop[~held]))
-    assert sim.theta_rad[-1, 0] < MODEL5_THETA0[0] - 0.1                # then the heel rises
+    assert sim.theta_rad[-1, 0] < MODEL5_THETA0[0] - 0.1  # then the heel rises
     # the ground moment is what holds the foot: it sits in the joint-1 column while held, then is 0
     assert np.all(sim.joint_moments_Nm[held][:-1, 0] > 0) and np.all(sim.joint_moments_Nm[~held, 0] == 0)
 
 
 def test_release_is_located_to_integrator_accuracy_not_to_the_step():
     times = [heel_rise(dt)[2].events[0].time_s for dt in (1e-3, 5e-4, 2.5e-4)]
-    assert abs(times[0] - times[2]) < 1e-8            # RK4: far below the 1 ms step
-    assert (times[0] * 1e3) % 1.0 > 1e-6              # and not on the grid
+    assert abs(times[0] - times[2]) < 1e-8  # RK4: far below the 1 ms step
+    assert (times[0] * 1e3) % 1.0 > 1e-6  # and not on the grid
     taylor = [heel_rise(dt, "taylor")[2].events[0].time_s for dt in (1e-3, 5e-4)]
     assert abs(taylor[0] - times[2]) < 1e-4 and abs(taylor[1] - times[2]) < abs(taylor[0] - times[2])
 
@@ -63,7 +77,9 @@ def test_model2_hat_held_upright_by_the_hip_moment():
 def test_angle_event_ends_the_run_at_the_crossing():
     chain = model2()
     event = AngleEvent("leg_vertical", segment=0, value_rad=0.0, direction=-1)
-    sim = simulate(chain, [0.3, 0.0], [-1.2, 0.0], None, 1.0, 1e-3, holds=[upright_by_joint(1)], events=[event])
+    sim = simulate(
+        chain, [0.3, 0.0], [-1.2, 0.0], None, 1.0, 1e-3, holds=[upright_by_joint(1)], events=[event]
+    )
     assert sim.status is Status.STOPPED_AT_EVENT and sim.events[-1].name == "leg_vertical"
     assert abs(sim.theta_rad[-1, 0]) < 1e-9 and sim.time_s[-1] == sim.events[-1].time_s
 
@@ -84,13 +100,13 @@ def test_model1_grf_decomposition_matches_thesis_eqs_3_46_to_3_49():
     omega = np.linspace(-1.8, -1.2, 9)[:, None]
     parts = decompose(chain, theta, omega, np.zeros_like(theta))
     th, w = theta[:, 0], omega[:, 0]
-    ratio = m * d ** 2 / (m * d ** 2 + inertia)
+    ratio = m * d**2 / (m * d**2 + inertia)
     assert np.allclose(parts.gravitational_N[:, 0], -g * m * ratio * np.cos(th) * np.sin(th), atol=1e-9)
     assert np.allclose(parts.gravitational_N[:, 1], m * g - g * m * ratio * np.sin(th) ** 2, atol=1e-9)
-    assert np.allclose(parts.centripetal_N[:, 0], m * w ** 2 * d * np.sin(th), atol=1e-9)
-    assert np.allclose(parts.centripetal_N[:, 1], -m * w ** 2 * d * np.cos(th), atol=1e-9)
+    assert np.allclose(parts.centripetal_N[:, 0], m * w**2 * d * np.sin(th), atol=1e-9)
+    assert np.allclose(parts.centripetal_N[:, 1], -m * w**2 * d * np.cos(th), atol=1e-9)
     assert np.allclose(parts.muscular_N, 0.0)
-    assert np.all(parts.total_N[:, 1] < m * g)          # always below bodyweight (thesis §3.7)
+    assert np.all(parts.total_N[:, 1] < m * g)  # always below bodyweight (thesis §3.7)
 
 
 def test_decomposition_parts_add_up_with_muscles_and_holds():
@@ -98,18 +114,23 @@ def test_decomposition_parts_add_up_with_muscles_and_holds():
     sim = simulate(chain, [0.3, 0.0], [-1.2, 0.0], None, 0.5, 1e-3, holds=[upright_by_joint(1)])
     as_muscle = decompose(chain, sim.theta_rad, sim.omega_rad_s, sim.joint_moments_Nm)
     assert np.allclose(as_muscle.total_N, sim.grf_N, atol=1e-8)
-    assert np.max(np.abs(as_muscle.muscular_N)) > 1.0   # the hip moment supports the HAT (Eq. 3.61)
-    as_constraint = decompose(chain, sim.theta_rad, sim.omega_rad_s, np.zeros_like(sim.theta_rad),
-                              holds=[upright_by_joint(1)])
+    assert np.max(np.abs(as_muscle.muscular_N)) > 1.0  # the hip moment supports the HAT (Eq. 3.61)
+    as_constraint = decompose(
+        chain, sim.theta_rad, sim.omega_rad_s, np.zeros_like(sim.theta_rad), holds=[upright_by_joint(1)]
+    )
     assert np.allclose(as_constraint.total_N, sim.grf_N, atol=1e-8)
     assert np.allclose(as_constraint.muscular_N, 0.0)
 
 
 def double_support_like() -> tuple[Chain, np.ndarray]:
     """Lead leg, trailing leg and a massless trailing toe whose tip is pinned (DS model, §5.3)."""
-    segments = (Segment("lead_shank", 4.0, 0.25, 0.0, 0.45, 0.06), Segment("lead_thigh", 8.0, 0.2, 0.0, 0.42, 0.14),
-                Segment("trail_thigh", 8.0, 0.22, 0.0, 0.42, 0.14), Segment("trail_shank", 4.0, 0.2, 0.0, 0.45, 0.06),
-                Segment("trail_toe", 0.0, 0.0, 0.0, 0.05, 0.0))
+    segments = (
+        Segment("lead_shank", 4.0, 0.25, 0.0, 0.45, 0.06),
+        Segment("lead_thigh", 8.0, 0.2, 0.0, 0.42, 0.14),
+        Segment("trail_thigh", 8.0, 0.22, 0.0, 0.42, 0.14),
+        Segment("trail_shank", 4.0, 0.2, 0.0, 0.45, 0.06),
+        Segment("trail_toe", 0.0, 0.0, 0.0, 0.05, 0.0),
+    )
     return Chain(segments), np.array([0.3, 0.2, np.pi - 0.1, np.pi - 0.6, -np.pi / 2])
 
 
@@ -117,32 +138,37 @@ def test_closed_chain_with_a_held_massless_toe_until_toe_rise():
     from gaitlab.pipeline.dynamics.closed_chain import loop_closure_error_m, make_loop
     from gaitlab.pipeline.dynamics.energy import joint_power_W
     from gaitlab.pipeline.dynamics.foot_constraint import flat_toe_at_far_end
+
     chain, theta0 = double_support_like()
     hold = flat_toe_at_far_end(chain, theta0)
-    assert hold.joint == chain.n and hold.contact_side == -1.0       # the toe lies behind its pinned tip
+    assert hold.joint == chain.n and hold.contact_side == -1.0  # the toe lies behind its pinned tip
     loop = make_loop(chain, theta0, dependent=(2, 3))
     # no MET moment: the massless toe is a two-force member, so the COP is at the MET head
     still = simulate(chain, theta0, np.zeros(5), None, 0.05, 1e-3, constraint=loop, holds=[hold])
     assert np.allclose(still.cop_m[hold.name], -0.05, atol=1e-9)
     met = MomentSchedule.from_nodes([0.0, 0.3], [[0.0] * 5, [0.0, 0.0, 0.0, 0.0, 20.0]])
-    sim = simulate(chain, theta0, np.zeros(5), met, 0.3, 1e-3, constraint=loop, holds=[hold],
-                   stop_when_unloaded=False)
+    sim = simulate(
+        chain, theta0, np.zeros(5), met, 0.3, 1e-3, constraint=loop, holds=[hold], stop_when_unloaded=False
+    )
     assert sim.status is Status.COMPLETED and [e.name for e in sim.events] == ["toe_rise"]
     rise = sim.events[0].time_s
     held = sim.time_s <= rise
     assert np.all(sim.theta_rad[held, 4] == theta0[4]) and sim.theta_rad[-1, 4] != theta0[4]
-    assert np.all(np.diff(sim.cop_m[hold.name][held]) > 0)           # COP travels from MET to the tip
+    assert np.all(np.diff(sim.cop_m[hold.name][held]) > 0)  # COP travels from MET to the tip
     assert loop_closure_error_m(chain, sim.theta_rad, loop.end_m).max() < 1e-9
     # the multipliers against a direct solve of the bordered system at a held sample (Eq. 5.4)
     k = int(np.flatnonzero(held)[-2])
-    B, C = mass_matrix(chain, sim.theta_rad[k]), bias(chain, sim.theta_rad[k], sim.omega_rad_s[k],
-                                                      sim.joint_moments_Nm[k])
+    B, C = (
+        mass_matrix(chain, sim.theta_rad[k]),
+        bias(chain, sim.theta_rad[k], sim.omega_rad_s[k], sim.joint_moments_Nm[k]),
+    )
     s, c, l = np.sin(sim.theta_rad[k]), np.cos(sim.theta_rad[k]), chain.arrays().l_m
     J = np.stack([-l * c, -l * s])
     K = np.zeros((8, 8))
     K[:5, :5], K[:5, 5:7], K[5:7, :5], K[4, 7], K[7, 4] = B, -J.T, J, -1.0, 1.0
-    rhs = np.concatenate([C, [np.sum(-l * s * sim.omega_rad_s[k] ** 2), np.sum(l * c * sim.omega_rad_s[k] ** 2)],
-                          [0.0]])
+    rhs = np.concatenate(
+        [C, [np.sum(-l * s * sim.omega_rad_s[k] ** 2), np.sum(l * c * sim.omega_rad_s[k] ** 2)], [0.0]]
+    )
     solution = np.linalg.solve(K, rhs)
     assert np.allclose(solution[:5], sim.alpha_rad_s2[k], atol=1e-8)
     assert np.allclose(solution[5:7], sim.grf_trail_N[k], atol=1e-8)

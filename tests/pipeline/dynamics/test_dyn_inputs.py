@@ -1,11 +1,12 @@
 """Bad input gets a clear GaitlabError; trouble during a run a Status, never NaNs; moment splines."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from dyn_chains import FOUR_BAR_THETA0, four_bar, model2, model3
 from scipy.interpolate import CubicSpline
 
-from dyn_chains import FOUR_BAR_THETA0, four_bar, model2, model3
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.closed_chain import ClosedLoop
 from gaitlab.pipeline.dynamics.foot_constraint import flat_foot
@@ -20,17 +21,22 @@ def test_negative_mass_is_refused():
         Segment("thigh", -8.0, 0.2, 0.0, 0.4, 0.1)
 
 
-@pytest.mark.parametrize("theta0, omega0, match", [
-    ([0.1, 0.2], [0.0, 0.0, 0.0], "theta0_rad: expected 3"),
-    ([0.1, np.nan, 0.0], [0.0, 0.0, 0.0], "finite"),
-    ([0.1, 0.2, 0.0], [0.0, np.inf, 0.0], "finite"),
-])
+@pytest.mark.parametrize(
+    "theta0, omega0, match",
+    [
+        ([0.1, 0.2], [0.0, 0.0, 0.0], "theta0_rad: expected 3"),
+        ([0.1, np.nan, 0.0], [0.0, 0.0, 0.0], "finite"),
+        ([0.1, 0.2, 0.0], [0.0, np.inf, 0.0], "finite"),
+    ],
+)
 def test_wrong_lengths_and_nan_are_refused(theta0, omega0, match):
     with pytest.raises(GaitlabError, match=match):
         simulate(model3(), theta0, omega0, None, 0.1, 1e-3)
 
 
-@pytest.mark.parametrize("duration_s, dt_s", [(0.1, 0.0), (0.1, -1e-3), (0.0, 1e-3), (np.nan, 1e-3), (1e3, 1e-6)])
+@pytest.mark.parametrize(
+    "duration_s, dt_s", [(0.1, 0.0), (0.1, -1e-3), (0.0, 1e-3), (np.nan, 1e-3), (1e3, 1e-6)]
+)
 def test_bad_times_are_refused(duration_s, dt_s):
     with pytest.raises(GaitlabError):
         simulate(model3(), [0.1, 0.2, 0.0], [0.0, 0.0, 0.0], None, duration_s, dt_s)
@@ -45,14 +51,29 @@ def test_moment_schedule_for_another_chain_is_refused():
 
 def test_closed_chain_whose_ends_are_too_far_apart_is_refused():
     with pytest.raises(GaitlabError, match="cannot close"):
-        simulate(four_bar(), FOUR_BAR_THETA0, [0.0] * 4, None, 0.1, 1e-3,
-                 constraint=ClosedLoop(end_m=(-3.0, 0.0), dependent=(2, 3)))
+        simulate(
+            four_bar(),
+            FOUR_BAR_THETA0,
+            [0.0] * 4,
+            None,
+            0.1,
+            1e-3,
+            constraint=ClosedLoop(end_m=(-3.0, 0.0), dependent=(2, 3)),
+        )
 
 
 def test_moving_held_segment_is_refused():
     chain = model3()
     with pytest.raises(GaitlabError, match="initial angular velocity must be 0"):
-        simulate(chain, [0.9, 0.2, 0.0], [1.0, 0.0, 0.0], None, 0.1, 1e-3, holds=[flat_foot(chain, [0.9, 0.2, 0.0])])
+        simulate(
+            chain,
+            [0.9, 0.2, 0.0],
+            [1.0, 0.0, 0.0],
+            None,
+            0.1,
+            1e-3,
+            holds=[flat_foot(chain, [0.9, 0.2, 0.0])],
+        )
 
 
 def test_leaving_the_ground_is_a_status_not_nans():
@@ -66,8 +87,16 @@ def test_leaving_the_ground_is_a_status_not_nans():
 
 
 def test_loop_that_opens_during_the_run_is_a_status():
-    sim = simulate(four_bar(), FOUR_BAR_THETA0, [-2.0, -1.0, 0.0, 0.0], None, 1.0, 1e-3, constraint="closed",
-                   stop_when_unloaded=False)
+    sim = simulate(
+        four_bar(),
+        FOUR_BAR_THETA0,
+        [-2.0, -1.0, 0.0, 0.0],
+        None,
+        1.0,
+        1e-3,
+        constraint="closed",
+        stop_when_unloaded=False,
+    )
     assert sim.status is Status.LOOP_CANNOT_CLOSE and "cannot close" in sim.message
     assert np.all(np.isfinite(sim.theta_rad)) and sim.time_s[-1] < 1.0
 
@@ -88,13 +117,13 @@ def test_moment_spline_is_matlab_not_a_knot(m):
     assert np.allclose(schedule(times), nodes, atol=1e-10)
     t = np.linspace(-0.05, 0.4, 200)
     values = schedule(t)
-    if m == 2:                                          # MATLAB: the straight line
+    if m == 2:  # MATLAB: the straight line
         expected = nodes[0] + (t[:, None] - times[0]) * (nodes[1] - nodes[0]) / (times[1] - times[0])
         assert np.allclose(values, expected, atol=1e-9)
-    elif m == 3:                                        # MATLAB: the parabola through the three nodes
+    elif m == 3:  # MATLAB: the parabola through the three nodes
         for j in range(2):
             assert np.allclose(values[:, j], np.polyval(np.polyfit(times, nodes[:, j], 2), t), atol=1e-8)
-    else:                                               # not-a-knot: 3rd derivative continuous at knots 2, m−1
+    else:  # not-a-knot: 3rd derivative continuous at knots 2, m−1
         third = 6 * schedule.coefs[:, 3, :]
         assert np.allclose(third[0], third[1], atol=1e-6 * np.abs(third).max())
         assert np.allclose(third[-1], third[-2], atol=1e-6 * np.abs(third).max())

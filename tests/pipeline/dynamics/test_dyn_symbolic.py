@@ -7,6 +7,7 @@ end pinned at the ground the constraint rows J_f q̈ = −J̇_f q̇. Nothing of 
 a_p, b_p form is used. Parameters stay symbolic, so random chains are checked, including a zero-length
 segment with a perpendicular CM offset (Model 5's HAT).
 """
+
 from __future__ import annotations
 
 import functools
@@ -17,7 +18,7 @@ import pytest
 sp = pytest.importorskip("sympy")
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment  # noqa: E402
-from gaitlab.pipeline.dynamics.closed_chain import forward_dynamics_closed, make_loop, close_loop  # noqa: E402
+from gaitlab.pipeline.dynamics.closed_chain import close_loop, forward_dynamics_closed, make_loop  # noqa: E402
 from gaitlab.pipeline.dynamics.open_chain import bias, forward_dynamics, mass_matrix  # noqa: E402
 
 
@@ -33,7 +34,7 @@ def symbolic(n: int):
         x_cm, y_cm = x_joint + d[i] * ux + e[i] * nx, y_joint + d[i] * uy + e[i] * ny
         vx = sum(sp.diff(x_cm, q[k]) * qd[k] for k in range(n))
         vy = sum(sp.diff(y_cm, q[k]) * qd[k] for k in range(n))
-        T += m[i] * (vx ** 2 + vy ** 2) / 2 + inertia[i] * qd[i] ** 2 / 2
+        T += m[i] * (vx**2 + vy**2) / 2 + inertia[i] * qd[i] ** 2 / 2
         V += m[i] * g * y_cm
         x_joint, y_joint = x_joint + l[i] * ux, y_joint + l[i] * uy
     qdv = sp.Matrix(qd)
@@ -43,14 +44,18 @@ def symbolic(n: int):
         Bdot += sp.diff(B, q[k]) * qd[k]
     Q = sp.Matrix([moments[i + 1] - moments[i] if i + 1 < n else -moments[i] for i in range(n)])
     C = Q - sp.Matrix([sp.diff(V, qi) for qi in q]) + sp.Matrix([sp.diff(T, qi) for qi in q]) - Bdot * qdv
-    f = sp.Matrix([x_joint, y_joint])                     # far end relative to joint 1
+    f = sp.Matrix([x_joint, y_joint])  # far end relative to joint 1
     Jf = f.jacobian(q)
     Jdot_qd = sp.zeros(2, 1)
     for k in range(n):
         Jdot_qd += sp.diff(Jf, q[k]) * qd[k] * qdv
     args = (q, qd, moments, m, d, e, l, inertia, g)
-    return (sp.lambdify(args, B, "numpy"), sp.lambdify(args, C, "numpy"),
-            sp.lambdify(args, Jf, "numpy"), sp.lambdify(args, Jdot_qd, "numpy"))
+    return (
+        sp.lambdify(args, B, "numpy"),
+        sp.lambdify(args, C, "numpy"),
+        sp.lambdify(args, Jf, "numpy"),
+        sp.lambdify(args, Jdot_qd, "numpy"),
+    )
 
 
 def random_chain(rng, n: int, zero_length: int | None = None) -> Chain:
@@ -58,15 +63,32 @@ def random_chain(rng, n: int, zero_length: int | None = None) -> Chain:
     for i in range(n):
         length = 0.0 if i == zero_length else rng.uniform(0.1, 0.6)
         offset = rng.uniform(0.2, 0.4) if i == zero_length else rng.uniform(-0.05, 0.05)
-        segments.append(Segment(f"s{i}", rng.uniform(0.5, 60.0), rng.uniform(0.0, 0.4), offset, length,
-                                rng.uniform(0.005, 10.0)))
+        segments.append(
+            Segment(
+                f"s{i}",
+                rng.uniform(0.5, 60.0),
+                rng.uniform(0.0, 0.4),
+                offset,
+                length,
+                rng.uniform(0.005, 10.0),
+            )
+        )
     return Chain(tuple(segments), gravity_m_s2=rng.uniform(9.7, 9.9))
 
 
 def numeric_args(chain: Chain, theta, omega, moments):
     a = chain.arrays()
-    return (tuple(theta), tuple(omega), tuple(moments), tuple(a.m_kg), tuple(a.d_m), tuple(a.e_m),
-            tuple(a.l_m), tuple(a.I_kgm2), chain.gravity_m_s2)
+    return (
+        tuple(theta),
+        tuple(omega),
+        tuple(moments),
+        tuple(a.m_kg),
+        tuple(a.d_m),
+        tuple(a.e_m),
+        tuple(a.l_m),
+        tuple(a.I_kgm2),
+        chain.gravity_m_s2,
+    )
 
 
 CASES = [(2, None), (3, None), (4, 2), (7, 3)]
@@ -105,7 +127,7 @@ def test_closed_chain_matches_sympy(n, zero_length):
         B, C = np.asarray(B_sym(*args), dtype=float), np.asarray(C_sym(*args), dtype=float).ravel()
         J, Jdot = np.asarray(J_sym(*args), dtype=float), np.asarray(Jdot_sym(*args), dtype=float).ravel()
         if np.linalg.cond(J[:, list(loop.dependent)]) > 1e6:
-            continue                                        # a nearly stretched dependent pair
+            continue  # a nearly stretched dependent pair
         assert np.max(np.abs(J @ omega)) < 1e-12
         K = np.block([[B, -J.T], [J, np.zeros((2, 2))]])
         solution = np.linalg.solve(K, np.concatenate([C, -Jdot]))

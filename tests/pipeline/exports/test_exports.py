@@ -1,6 +1,7 @@
 """Exports of the clinical curves (issue 14.4) on a real trial: CSV, the C3D round trip through
 ezc3d, OpenSim .trc/.mot against OpenSim's documented layout, figures, and the PDF summary
 rendered to PNG (pypdfium2) and checked for its text and its curves' colours."""
+
 from __future__ import annotations
 
 import csv
@@ -9,7 +10,6 @@ import io
 import numpy as np
 import pytest
 
-from data_paths import real_trial_path
 from gaitlab.app.cli.main import main
 from gaitlab.pipeline.clinical.curves import PERCENT
 from gaitlab.pipeline.clinical.frames import clinical_frames
@@ -21,6 +21,8 @@ from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.kinematics.normalise import resample
 from gaitlab.pipeline.normative.sets import installed_sets, load_normative_set
 from gaitlab.pipeline.process import floor_mm, prepare_trial, process_read_trial
+
+from data_paths import real_trial_path
 
 ezc3d = pytest.importorskip("ezc3d")
 
@@ -37,7 +39,9 @@ def pig():
 
 def test_curves_csv_one_row_per_percent(pig):
     _, _, document, _ = pig
-    rows = list(csv.DictReader(io.StringIO(curves_csv(document.clinical, load_normative_set("winter-biomac")))))
+    rows = list(
+        csv.DictReader(io.StringIO(curves_csv(document.clinical, load_normative_set("winter-biomac"))))
+    )
     assert len(rows) == 101 and [float(r["percent"]) for r in rows] == PERCENT.tolist()
     knee = document.clinical.sides["left"].curves["knee_flexion_deg"]
     assert [float(r["left_knee_flexion_deg_mean"]) for r in rows] == pytest.approx(knee.mean, abs=1e-4)
@@ -49,8 +53,9 @@ def test_curves_csv_one_row_per_percent(pig):
 
 def test_c3d_export_round_trips_through_ezc3d(pig, tmp_path):
     path, trial, document, prepared = pig
-    data, _ = export_bytes([str(path)], "c3d", ProcessOptions(
-        static_path=str(real_trial_path("PiG_Calibration3_FF.c3d"))))
+    data, _ = export_bytes(
+        [str(path)], "c3d", ProcessOptions(static_path=str(real_trial_path("PiG_Calibration3_FF.c3d")))
+    )
     out = tmp_path / "out.c3d"
     out.write_bytes(data)
     original, written = ezc3d.c3d(str(path)), ezc3d.c3d(str(out))
@@ -58,30 +63,44 @@ def test_c3d_export_round_trips_through_ezc3d(pig, tmp_path):
     labels = point["LABELS"]["value"]
     n_original = original["data"]["points"].shape[1]
     assert labels[:n_original] == original["parameters"]["POINT"]["LABELS"]["value"]
-    assert np.array_equal(written["data"]["points"][:, :n_original], original["data"]["points"], equal_nan=True)
+    assert np.array_equal(
+        written["data"]["points"][:, :n_original], original["data"]["points"], equal_nan=True
+    )
     assert np.array_equal(written["data"]["analogs"], original["data"]["analogs"], equal_nan=True)
     assert {"GL_LKneeAngles", "GL_RHipMoment", "GL_LAnklePower", "GL_RHJC"} <= set(labels)
     assert "GL_LKneeAngles" in point["ANGLES"]["value"] and "LKneeAnglesV" in point["ANGLES"]["value"]
     assert "GL_RAnkleMoment" in point["MOMENTS"]["value"] and "GL_LHipPower" in point["POWERS"]["value"]
-    frames, _ = clinical_frames(trial, prepared, document.clinical, floor_mm(trial, prepared.gait, prepared.markers))
+    frames, _ = clinical_frames(
+        trial, prepared, document.clinical, floor_mm(trial, prepared.gait, prepared.markers)
+    )
     values = written["data"]["points"][:3, labels.index("GL_LKneeAngles")].T
-    assert np.allclose(values, np.nan_to_num(frames["GL_LKneeAngles"]), atol=1e-3)   # float32
+    assert np.allclose(values, np.nan_to_num(frames["GL_LKneeAngles"]), atol=1e-3)  # float32
     # the stored frames, normalised over a cycle, are the document's curve
     cycle = next(c for c in document.clinical.cycles if c.side == "left" and c.kinetics)
     times = cycle.start_s + PERCENT / 100.0 * (cycle.end_s - cycle.start_s)
-    assert resample(trial.time_s, values[:, 0], times) == pytest.approx(cycle.curves["knee_flexion_deg"], abs=0.01)
+    assert resample(trial.time_s, values[:, 0], times) == pytest.approx(
+        cycle.curves["knee_flexion_deg"], abs=0.01
+    )
     moment = written["data"]["points"][0, labels.index("GL_LAnkleMoment")]
     valid = written["data"]["meta_points"]["residuals"][0, labels.index("GL_LAnkleMoment")] >= 0
-    assert valid.sum() > 100 and 1300 < moment[valid].max() < 2200                # N·mm/kg
-    assert read_trial(out).n_frames == trial.n_frames                             # gaitlab reads it back
+    assert valid.sum() > 100 and 1300 < moment[valid].max() < 2200  # N·mm/kg
+    assert read_trial(out).n_frames == trial.n_frames  # gaitlab reads it back
 
 
 def test_trc_follows_opensims_layout(pig):
     _, trial, _, prepared = pig
     lines = trc_text(prepared.markers, trial.marker_rate_hz, prepared.gait.axes, "walk.trc").split("\n")
     assert lines[0].split("\t")[:3] == ["PathFileType", "4", "(X/Y/Z)"]
-    assert lines[1].split("\t") == ["DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units",
-                                    "OrigDataRate", "OrigDataStartFrame", "OrigNumFrames"]
+    assert lines[1].split("\t") == [
+        "DataRate",
+        "CameraRate",
+        "NumFrames",
+        "NumMarkers",
+        "Units",
+        "OrigDataRate",
+        "OrigDataStartFrame",
+        "OrigNumFrames",
+    ]
     values = lines[2].split("\t")
     n_frames, n_markers = int(values[2]), int(values[3])
     assert (float(values[0]), n_frames, values[4]) == (100.0, trial.n_frames, "mm")
@@ -93,31 +112,44 @@ def test_trc_follows_opensims_layout(pig):
     first = np.array([float(v) if v else np.nan for v in rows[100][2:]]).reshape(n_markers, 3)
     heel = first[names[2::3].index("LHEE")]
     lasi = first[0]
-    assert lasi[1] > 800 and heel[1] < 300          # Y is up (OpenSim's ground frame)
+    assert lasi[1] > 800 and heel[1] < 300  # Y is up (OpenSim's ground frame)
     progression = np.array([float(r[2]) for r in rows if r[2]])
-    assert progression[-1] - progression[0] > 1000   # X is forward: the pelvis walks +X
+    assert progression[-1] - progression[0] > 1000  # X is forward: the pelvis walks +X
 
 
 def test_mot_follows_opensims_layout_and_balances_the_plates(pig):
     _, trial, _, prepared = pig
     text, warnings = mot_text(trial, prepared.gait, "walk_grf.mot")
     lines = text.split("\n")
-    assert lines[:6] == ["walk_grf.mot", "version=1", f"nRows={len(lines) - 8}", "nColumns=19",
-                         "inDegrees=yes", "endheader"]
+    assert lines[:6] == [
+        "walk_grf.mot",
+        "version=1",
+        f"nRows={len(lines) - 8}",
+        "nColumns=19",
+        "inDegrees=yes",
+        "endheader",
+    ]
     labels = lines[6].split("\t")
-    assert labels[0] == "time" and labels[1:4] == ["r_ground_force_vx", "r_ground_force_vy", "r_ground_force_vz"]
+    assert labels[0] == "time" and labels[1:4] == [
+        "r_ground_force_vx",
+        "r_ground_force_vy",
+        "r_ground_force_vz",
+    ]
     assert "l_ground_force_pz" in labels and labels[-1] == "l_ground_torque_z"
     table = np.array([[float(v) for v in line.split("\t")] for line in lines[7:] if line])
     column = {name: table[:, i] for i, name in enumerate(labels)}
-    total_vertical = np.zeros(table.shape[0])        # the plates' load while a foot is on them
+    total_vertical = np.zeros(table.shape[0])  # the plates' load while a foot is on them
     for contact in prepared.gait.contacts:
         plate = next(p for p in prepared.gait.plates if p.index == contact.plate)
-        total_vertical[contact.start_index:contact.end_index + 1] += \
-            plate.vertical_N[contact.start_index:contact.end_index + 1]
-    assert column["r_ground_force_vy"] + column["l_ground_force_vy"] == pytest.approx(total_vertical, abs=1e-3)
+        total_vertical[contact.start_index : contact.end_index + 1] += plate.vertical_N[
+            contact.start_index : contact.end_index + 1
+        ]
+    assert column["r_ground_force_vy"] + column["l_ground_force_vy"] == pytest.approx(
+        total_vertical, abs=1e-3
+    )
     assert 700 < column["r_ground_force_vy"].max() < 1000 and 700 < column["l_ground_force_vy"].max() < 1000
     loaded = column["r_ground_force_vy"] > 50
-    assert np.all(np.abs(column["r_ground_force_py"][loaded]) < 0.05)     # COP on the floor, metres
+    assert np.all(np.abs(column["r_ground_force_py"][loaded]) < 0.05)  # COP on the floor, metres
     assert warnings == []
 
 
@@ -150,32 +182,74 @@ def _pixels_like(image: np.ndarray, rgb: tuple[int, int, int], tolerance: int = 
 def test_pdf_summary_pages_text_and_curves(pig, tmp_path):
     _, _, document, _ = pig
     normal = load_normative_set("winter-biomac")
-    header = ReportHeader(patient="S01", visit="pre-op", visit_date="2026-03-02", visit_notes="before SEMLS",
-                          trials=("PiG_Motion3_FF.c3d",), height_m=1.76, mass_kg=74.0, generated="test")
-    fit = {"model": "sum", "cost": {"total": 0.5, "terms": {}}, "summary": {"segment_angle_deg": 1.5},
-           "phases": [], "warnings": ["the fit's own warning"]}
+    header = ReportHeader(
+        patient="S01",
+        visit="pre-op",
+        visit_date="2026-03-02",
+        visit_notes="before SEMLS",
+        trials=("PiG_Motion3_FF.c3d",),
+        height_m=1.76,
+        mass_kg=74.0,
+        generated="test",
+    )
+    fit = {
+        "model": "sum",
+        "cost": {"total": 0.5, "terms": {}},
+        "summary": {"segment_angle_deg": 1.5},
+        "phases": [],
+        "warnings": ["the fit's own warning"],
+    }
     pdf = clinical_pdf(header, document.clinical, normal, document.warnings, fit)
     assert pdf.startswith(b"%PDF")
     pages, texts = _render(pdf, tmp_path)
-    assert len(pages) == 3                                   # 2 summary pages + the fit appendix
+    assert len(pages) == 3  # 2 summary pages + the fit appendix
     first = texts[0]
-    for expected in ("Clinical gait summary", "S01", "pre-op", "2026-03-02", "before SEMLS", "Cadence",
-                     "Double support", "At a glance", "Winter, normal cadence", "Knee flexion"):
+    for expected in (
+        "Clinical gait summary",
+        "S01",
+        "pre-op",
+        "2026-03-02",
+        "before SEMLS",
+        "Cadence",
+        "Double support",
+        "At a glance",
+        "Winter, normal cadence",
+        "Knee flexion",
+    ):
         assert expected in first, expected
-    for warning in document.warnings + document.clinical.warnings:   # every warning, none hidden
+    for warning in document.warnings + document.clinical.warnings:  # every warning, none hidden
         assert warning[:60] in " ".join(first.split()), warning
     assert "Sagittal curves" in texts[1] and "Appendix: model fit" in texts[2]
     assert "the fit's own warning" in texts[2]
     curves = pages[1]
-    assert _pixels_like(curves, (214, 39, 40)) > 2000 and _pixels_like(curves, (44, 160, 44)) > 2000   # red L, green R
-    assert _pixels_like(pages[0], (214, 39, 40)) < 500      # the first page is text and tables
+    assert (
+        _pixels_like(curves, (214, 39, 40)) > 2000 and _pixels_like(curves, (44, 160, 44)) > 2000
+    )  # red L, green R
+    assert _pixels_like(pages[0], (214, 39, 40)) < 500  # the first page is text and tables
 
 
-@pytest.mark.skipif("schwartz2008-free" not in installed_sets(), reason="Schwartz 2008 is read from ../shared")
+@pytest.mark.skipif(
+    "schwartz2008-free" not in installed_sets(), reason="Schwartz 2008 is read from ../shared"
+)
 def test_cli_export_and_plot(tmp_path, capsys):
     trial = str(real_trial_path("PiG_Motion3_FF.c3d"))
-    assert main(["export", trial, "--format", "pdf", "-o", str(tmp_path / "s.pdf"), "--patient", "S01",
-                 "--normal-set", "schwartz2008-free"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                trial,
+                "--format",
+                "pdf",
+                "-o",
+                str(tmp_path / "s.pdf"),
+                "--patient",
+                "S01",
+                "--normal-set",
+                "schwartz2008-free",
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "s.pdf").read_bytes().startswith(b"%PDF")
     assert main(["plot", trial, "-o", str(tmp_path / "c.svg")]) == 0
     assert main(["export", trial, "--format", "csv", "-o", str(tmp_path / "nowhere" / "c.csv")]) == 2

@@ -1,12 +1,13 @@
 """Continuous model on real trials: one optimisation, periodic by constraint (angles, velocities and
 moments mirrored), GRF continuous at toe-off and foot contact; every figure recomputed from the
 returned trajectories and solution."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from fit_helpers import fit_files
+
 from gaitlab.pipeline.documents.fit import FitDocument
 from gaitlab.pipeline.fit import cohort, continuous_model, report, solution
 from tests.conftest import real_trial_path
@@ -16,16 +17,24 @@ PIG = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg"
 
 @pytest.fixture(scope="module")
 def pig_doc():
-    subject = dict(PIG, static=str(real_trial_path("PiG_Calibration3_FF.c3d")),
-                   trials=[str(real_trial_path("PiG_Motion3_FF.c3d"))])
+    subject = dict(
+        PIG,
+        static=str(real_trial_path("PiG_Calibration3_FF.c3d")),
+        trials=[str(real_trial_path("PiG_Motion3_FF.c3d"))],
+    )
     return fit_files(subject, model="continuous")
 
 
 @pytest.fixture(scope="module")
 def walk_doc():
     """walk.c3d shows no heel rocker: its lead foot lands flat (DS starts with the foot held)."""
-    subject = {"schema": "gaitlab.subject.v1", "id": "walk", "height_m": 1.639, "mass_kg": 73.4,
-               "trials": [str(real_trial_path("walk.c3d"))]}
+    subject = {
+        "schema": "gaitlab.subject.v1",
+        "id": "walk",
+        "height_m": 1.639,
+        "mass_kg": 73.4,
+        "trials": [str(real_trial_path("walk.c3d"))],
+    }
     return fit_files(subject, model="continuous")
 
 
@@ -47,13 +56,15 @@ def test_continuous_fit_is_periodic_and_reproducible(pig_doc):
     # re-simulation gap at that boundary (the trailing toe rocker's, ~1e-3 rad: TO2)
     gap_deg = np.degrees(max(doc["optimiser"][0]["boundary_gaps_rad"])) + 0.01
     for seg in ("tibia", "femur"):
-        assert disc["segment_angles_deg"][seg][0] < 0.01 and disc["segment_angles_deg"][seg][2] < gap_deg < 0.2
+        assert (
+            disc["segment_angles_deg"][seg][0] < 0.01 and disc["segment_angles_deg"][seg][2] < gap_deg < 0.2
+        )
     # foot contact: the mirrored state is a constraint
     for seg in ("tibia", "femur", "hat"):
         assert disc["segment_angles_deg"][seg][1] < 1.0 and disc["segment_angles_deg"][seg][3] < 1.0
     # trailing vertical GRF ≥ 0 throughout DS and ~0 at the switch
     ds0, ds1, _, _ = _bounds(doc)
-    fy = np.array(doc["predicted"]["grf_percent_bw"]["trail"]["y"])[ds0:ds1 + 1]
+    fy = np.array(doc["predicted"]["grf_percent_bw"]["trail"]["y"])[ds0 : ds1 + 1]
     assert fy.min() > -0.5 and abs(fy[-1]) < 0.5
     again = solution.resimulate(doc["solution"], PIG["mass_kg"])
     assert again["segment_angles_deg"] == doc["predicted"]["segment_angles_deg"]
@@ -63,9 +74,15 @@ def test_continuous_fit_is_periodic_and_reproducible(pig_doc):
 def test_mirrored_moments_hold_in_the_solution_and_the_trajectories(pig_doc):
     stage, _, nodes = solution.stage_from_dict(pig_doc["solution"]["stages"][0])
     pairs = continuous_model.mirrored_moment_pairs(stage)
-    assert {stage.joint_names[i] for i, *_ in pairs} == {"lead_ankle", "lead_knee", "lead_hip", "trail_hip",
-                                                         "trail_knee", "trail_ankle"}
-    for i, si, j, sj in pairs:             # the constraint itself, on the returned nodes
+    assert {stage.joint_names[i] for i, *_ in pairs} == {
+        "lead_ankle",
+        "lead_knee",
+        "lead_hip",
+        "trail_hip",
+        "trail_knee",
+        "trail_ankle",
+    }
+    for i, si, j, sj in pairs:  # the constraint itself, on the returned nodes
         assert si * nodes[0, i] == pytest.approx(sj * nodes[-1, j], abs=1e-6)
     m = pig_doc["predicted"]["moments_Nm"]
     ds0, _, _, ss1 = _bounds(pig_doc)
@@ -78,14 +95,17 @@ def test_mirrored_moments_hold_in_the_solution_and_the_trajectories(pig_doc):
 
 @pytest.mark.slow
 def test_grf_is_continuous_at_toe_off_and_foot_contact(pig_doc):
-    grf = {s: {c: np.array(pig_doc["predicted"]["grf_percent_bw"][s][c]) for c in "xy"} for s in ("lead", "trail")}
+    grf = {
+        s: {c: np.array(pig_doc["predicted"]["grf_percent_bw"][s][c]) for c in "xy"}
+        for s in ("lead", "trail")
+    }
     ds0, ds1, ss0, ss1 = _bounds(pig_doc)
     for c in "xy":
-        assert abs(grf["trail"][c][ds1]) < 0.05                       # TO: the trailing foot unloads fully
-        assert abs(grf["lead"][c][ds1] - grf["lead"][c][ss0]) < 0.05   # TO1
-        assert abs(grf["lead"][c][ds0]) < 0.05                        # FC2: heel strike from 0 (swing foot)
+        assert abs(grf["trail"][c][ds1]) < 0.05  # TO: the trailing foot unloads fully
+        assert abs(grf["lead"][c][ds1] - grf["lead"][c][ss0]) < 0.05  # TO1
+        assert abs(grf["lead"][c][ds0]) < 0.05  # FC2: heel strike from 0 (swing foot)
         assert abs(grf["trail"][c][ds0] - grf["lead"][c][ss1]) < 0.05  # FC1: the stance foot keeps its load
-    assert grf["lead"]["y"][ss1] > 80.0                                # not trivially all zero
+    assert grf["lead"]["y"][ss1] > 80.0  # not trivially all zero
 
 
 @pytest.mark.slow
@@ -112,9 +132,9 @@ def test_trial_discontinuities_are_the_trials_own_jumps(pig_doc):
     assert trial == report.trial_discontinuities(pig_doc["predicted"], exp)
     ds0, ds1, ss0, ss1 = _bounds(pig_doc)
     lead_y, trail_y = exp["grf_percent_bw"]["lead"]["y"]["mean"], exp["grf_percent_bw"]["trail"]["y"]["mean"]
-    assert trial["grf_percent_bw"]["y"][1] == pytest.approx(abs(lead_y[ss1] - trail_y[ds0]))   # FC1
-    assert trial["grf_percent_bw"]["y"][3] == pytest.approx(abs(trail_y[ss1] - lead_y[ds0]))   # FC2
-    assert trial["grf_percent_bw"]["y"][0] == 0.0        # toe-off is one frame of the trial
+    assert trial["grf_percent_bw"]["y"][1] == pytest.approx(abs(lead_y[ss1] - trail_y[ds0]))  # FC1
+    assert trial["grf_percent_bw"]["y"][3] == pytest.approx(abs(trail_y[ss1] - lead_y[ds0]))  # FC2
+    assert trial["grf_percent_bw"]["y"][0] == 0.0  # toe-off is one frame of the trial
     # the trial is not periodic (its two ends are different steps): FC1's vertical GRF differs by
     # several %BW, which the periodic model cannot and should not reproduce
     assert trial["grf_percent_bw"]["y"][1] > 3.0
@@ -124,8 +144,8 @@ def test_trial_discontinuities_are_the_trials_own_jumps(pig_doc):
 def test_a_foot_that_lands_flat_is_mirrored_flat_and_at_rest(walk_doc):
     assert walk_doc["phases"][0]["name"] == "ds" and walk_doc["optimiser"][0]["success"]
     disc = walk_doc["discontinuities"]
-    gap_deg = np.degrees(max(walk_doc["optimiser"][0]["boundary_gaps_rad"])) + 0.01   # TO2: see above
-    for seg in ("foot", "tibia", "femur", "hat"):       # FC2's foot was 7.1° before the flat mirror
+    gap_deg = np.degrees(max(walk_doc["optimiser"][0]["boundary_gaps_rad"])) + 0.01  # TO2: see above
+    for seg in ("foot", "tibia", "femur", "hat"):  # FC2's foot was 7.1° before the flat mirror
         fc1, fc2, to1, to2 = (disc["segment_angles_deg"][seg][k] for k in (1, 3, 0, 2))
         assert max(fc1, fc2, to1) < 0.01 and to2 < gap_deg < 0.2
     assert max(max(v) for v in disc["moments_Nm"].values()) < 1e-6

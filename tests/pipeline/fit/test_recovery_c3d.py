@@ -7,17 +7,18 @@ Measures (noise-free): moments = relative RMS over the 21 × 6 single-support no
 trial so the default SDs: 10 mm, 5 %BW). The double support of this trial is the model's initial
 pose held still (not a model simulation), so it is not a recovery target here.
 """
+
 from __future__ import annotations
 
 import dataclasses
 
 import numpy as np
 import pytest
+from fit_helpers import fit_files
 
 from gaitlab.pipeline.io.c3d_writer import write_c3d
-from fit_helpers import fit_files
-from gaitlab.pipeline.testing import model_trial as mt
 from gaitlab.pipeline.process import process_trial
+from gaitlab.pipeline.testing import model_trial as mt
 
 HEIGHT_M, MASS_KG = 1.75, 70.0
 LENGTHS_M = {"foot": 0.15, "tibia": 0.43, "femur": 0.42}
@@ -42,8 +43,12 @@ def heavier_c3d_path(truth, tmp_path_factory):
     """The same walk by a subject 1.1× as heavy: every segment mass and the body weight ×1.1 need
     every force ×1.1 for the same kinematics, so the plates read 1.1× and the file says 77 kg."""
     trial = mt.model_trial(truth, start_s=START_S, height_mm=HEIGHT_M * 1000.0)
-    plates = tuple(dataclasses.replace(p, force_N=1.1 * p.force_N, moment_Nmm=1.1 * p.moment_Nmm,
-                                       free_moment_Nmm=1.1 * p.free_moment_Nmm) for p in trial.plates)
+    plates = tuple(
+        dataclasses.replace(
+            p, force_N=1.1 * p.force_N, moment_Nmm=1.1 * p.moment_Nmm, free_moment_Nmm=1.1 * p.free_moment_Nmm
+        )
+        for p in trial.plates
+    )
     subject = dataclasses.replace(trial.subject, mass_kg=1.1 * MASS_KG)
     path = tmp_path_factory.mktemp("model_trial") / "model5_heavier.c3d"
     write_c3d(dataclasses.replace(trial, plates=plates, subject=subject), path)
@@ -51,8 +56,15 @@ def heavier_c3d_path(truth, tmp_path_factory):
 
 
 def _subject(path, mass_kg=MASS_KG, lengths=LENGTHS_M):
-    return {"schema": "gaitlab.subject.v1", "id": "model5", "height_m": HEIGHT_M, "mass_kg": mass_kg,
-            "trials": [str(path)], "fit_trial": str(path), "segment_lengths_m": dict(lengths)}
+    return {
+        "schema": "gaitlab.subject.v1",
+        "id": "model5",
+        "height_m": HEIGHT_M,
+        "mass_kg": mass_kg,
+        "trials": [str(path)],
+        "fit_trial": str(path),
+        "segment_lengths_m": dict(lengths),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -69,12 +81,12 @@ def _relative_rms(fitted, true):
 
 
 def test_the_truth_is_a_plausible_model5_single_support(truth):
-    assert np.degrees(np.abs(truth.hat_angle_rad)).max() < 0.01          # upright HAT (the trial's)
+    assert np.degrees(np.abs(truth.hat_angle_rad)).max() < 0.01  # upright HAT (the trial's)
     angles = np.degrees(truth.states[:, :6] + np.array(truth.stage.subphases[0].model.angle_offset_rad))
     assert np.all(angles[:, 1] - angles[:, 0] >= 0) and np.all(angles[:, 3] - angles[:, 4] >= 0)  # knees
-    assert truth.points_m["hip"][-1, 0] - truth.points_m["hip"][0, 0] > 0.3   # the body walks forward
+    assert truth.points_m["hip"][-1, 0] - truth.points_m["hip"][0, 0] > 0.3  # the body walks forward
     assert 0.5 < truth.grf_N[:, 1].mean() / (MASS_KG * mt.G_M_S2) < 1.2
-    assert np.ptp(truth.nodes_Nm, axis=0).max() > 50.0                   # moments really vary
+    assert np.ptp(truth.nodes_Nm, axis=0).max() > 50.0  # moments really vary
 
 
 def test_process_trial_gives_back_the_model_joint_centres_and_grf(truth, c3d_path):
@@ -89,10 +101,11 @@ def test_process_trial_gives_back_the_model_joint_centres_and_grf(truth, c3d_pat
         got = np.array(doc.sagittal.joint_centres_mm[name], float)[ss]
         want = 1000.0 * truth.points_m[name]
         origin = want[0, 0] - got[0, 0] if origin is None else origin
-        np.testing.assert_allclose(got + [origin, 0.0], want, atol=0.01)   # mm (C3D float32)
+        np.testing.assert_allclose(got + [origin, 0.0], want, atol=0.01)  # mm (C3D float32)
     bw = MASS_KG * mt.G_M_S2
-    np.testing.assert_allclose(np.array(doc.sagittal.grf_percent_bw.lead.y, float)[ss],
-                               100.0 * truth.grf_N[:, 1] / bw, atol=1e-4)
+    np.testing.assert_allclose(
+        np.array(doc.sagittal.grf_percent_bw.lead.y, float)[ss], 100.0 * truth.grf_N[:, 1] / bw, atol=1e-4
+    )
     np.testing.assert_allclose(np.array(doc.sagittal.grf_percent_bw.trail.y, float)[ss], 0.0, atol=1e-9)
 
 
@@ -101,7 +114,7 @@ def test_fit_subject_recovers_the_single_support_moments_and_state(truth, fit):
     ok = {o["stage"]: o["success"] for o in fit["optimiser"]}
     assert ok["ss"]
     np.testing.assert_allclose(ss["node_times_s"], truth.stage.node_times_s, atol=1e-9)
-    assert _relative_rms(ss["nodes_Nm"], truth.nodes_Nm) < 0.01           # measured 1.8e-4
+    assert _relative_rms(ss["nodes_Nm"], truth.nodes_Nm) < 0.01  # measured 1.8e-4
     n = len(truth.x0) // 2
     np.testing.assert_allclose(ss["initial_state"]["theta_rad"], truth.x0[:n], atol=1e-4)
     np.testing.assert_allclose(ss["initial_state"]["omega_rad_s"], truth.x0[n:], atol=2e-3)
@@ -109,8 +122,8 @@ def test_fit_subject_recovers_the_single_support_moments_and_state(truth, fit):
 
 def test_the_single_support_cost_is_about_zero(fit):
     terms = {k: v for k, v in fit["cost"]["terms"].items() if k.startswith("ss.")}
-    assert len(terms) >= 16                                              # joint centres and GRF
-    assert sum(terms.values()) < 0.01                                   # in SDs; measured 7e-4
+    assert len(terms) >= 16  # joint centres and GRF
+    assert sum(terms.values()) < 0.01  # in SDs; measured 7e-4
 
 
 def test_the_moments_trajectory_is_recovered(truth, fit):
@@ -118,7 +131,8 @@ def test_the_moments_trajectory_is_recovered(truth, fit):
     t = np.asarray(pred["time_s"])
     ss = np.flatnonzero(t >= TOE_OFF_S - 1e-9)
     from gaitlab.pipeline.fit.moment_basis import basis
-    true_Nm = basis(truth.stage.node_times_s, t[ss]) @ truth.nodes_Nm          # (k, 6) chain convention
+
+    true_Nm = basis(truth.stage.node_times_s, t[ss]) @ truth.nodes_Nm  # (k, 6) chain convention
     fitted = basis(truth.stage.node_times_s, t[ss]) @ np.asarray(_ss(fit)["nodes_Nm"])
     assert _relative_rms(fitted, true_Nm) < 0.01
 
@@ -129,15 +143,15 @@ def test_a_heavier_subject_scales_the_moments_and_keeps_the_cost(heavier_c3d_pat
     check can fail)."""
     doc = fit_files(_subject(heavier_c3d_path, mass_kg=MASS_KG * 1.1))
     nodes = np.asarray(_ss(doc)["nodes_Nm"])
-    assert _relative_rms(nodes, truth.nodes_Nm) > 0.05                   # not the truth any more
-    assert _relative_rms(nodes, 1.1 * truth.nodes_Nm) < 0.01             # but exactly 1.1 × it
+    assert _relative_rms(nodes, truth.nodes_Nm) > 0.05  # not the truth any more
+    assert _relative_rms(nodes, 1.1 * truth.nodes_Nm) < 0.01  # but exactly 1.1 × it
     assert sum(v for k, v in doc["cost"]["terms"].items() if k.startswith("ss.")) < 0.01
 
 
 def test_a_wrong_femur_length_does_not_recover(c3d_path, truth):
     doc = fit_files(_subject(c3d_path, lengths=dict(LENGTHS_M, femur=0.44)))
-    assert _relative_rms(_ss(doc)["nodes_Nm"], truth.nodes_Nm) > 0.05   # measured 0.15
-    assert sum(v for k, v in doc["cost"]["terms"].items() if k.startswith("ss.")) > 1.0   # measured 5.7
+    assert _relative_rms(_ss(doc)["nodes_Nm"], truth.nodes_Nm) > 0.05  # measured 0.15
+    assert sum(v for k, v in doc["cost"]["terms"].items() if k.startswith("ss.")) > 1.0  # measured 5.7
 
 
 def test_two_identical_trials_floor_the_sd_and_still_recover(c3d_path, truth, tmp_path):
@@ -150,28 +164,31 @@ def test_two_identical_trials_floor_the_sd_and_still_recover(c3d_path, truth, tm
     assert doc["target"]["sd_source"] == "trials (n = 2)"
     sd = doc["experimental"]["joint_centres_mm"]["hip"]["sd"]
     assert np.allclose(sd, 2.0)
-    assert _relative_rms(_ss(doc)["nodes_Nm"], truth.nodes_Nm) < 0.01    # measured 1.9e-4
-    assert sum(v for k, v in doc["cost"]["terms"].items() if k.startswith("ss.")) < 0.05   # measured 4e-3
-    hip = doc["experimental"]["moments_Nm"]["lead_hip"]        # moments too: floored at 2 N·m
+    assert _relative_rms(_ss(doc)["nodes_Nm"], truth.nodes_Nm) < 0.01  # measured 1.9e-4
+    assert sum(v for k, v in doc["cost"]["terms"].items() if k.startswith("ss.")) < 0.05  # measured 4e-3
+    hip = doc["experimental"]["moments_Nm"]["lead_hip"]  # moments too: floored at 2 N·m
     assert all(v is not None for v in hip["mean"]) and np.allclose(hip["sd"], 2.0)
 
 
 # ---- the full Sum model: a double-support closed-chain simulation, then Model 5 from its end state ----
 
+
 @pytest.fixture(scope="module")
 def half_cycle(tmp_path_factory):
     path = tmp_path_factory.mktemp("model_trial") / "half_cycle.c3d"
-    _, ds, ss = mt.write_half_cycle_c3d(path, HEIGHT_M, MASS_KG, LENGTHS_M, start_s=START_S,
-                                        toe_off_s=TOE_OFF_S, end_s=END_S)
+    _, ds, ss = mt.write_half_cycle_c3d(
+        path, HEIGHT_M, MASS_KG, LENGTHS_M, start_s=START_S, toe_off_s=TOE_OFF_S, end_s=END_S
+    )
     return ds, ss, path
 
 
 def test_the_double_support_truth_closes_and_unloads(half_cycle):
     ds, ss, _ = half_cycle
-    np.testing.assert_allclose(ds.points_m["trail_met"], np.tile(ds.points_m["trail_met"][0], (len(ds.states), 1)),
-                               atol=1e-6)                                # held on the floor
+    np.testing.assert_allclose(
+        ds.points_m["trail_met"], np.tile(ds.points_m["trail_met"][0], (len(ds.states), 1)), atol=1e-6
+    )  # held on the floor
     assert ds.grf_trail_N[0, 1] > 0.3 * MASS_KG * mt.G_M_S2 and np.abs(ds.grf_trail_N[-1]).max() < 1e-3
-    np.testing.assert_allclose(ss.x0, ds.states[-1])                      # SS starts where DS ends
+    np.testing.assert_allclose(ss.x0, ds.states[-1])  # SS starts where DS ends
     assert np.degrees(np.abs(np.r_[ds.hat_angle_rad, ss.hat_angle_rad])).max() < 0.2
 
 
@@ -180,6 +197,7 @@ def half_cycle_fit(half_cycle):
     """The Sum fit with the DS ridge off, its trial processed with RAW positions for the joint
     moments (`window_moments.CUTOFF_HZ` None; moments are not tracked, so the fit is the default's)."""
     import gaitlab.pipeline.kinetics.window_moments as wm
+
     saved = wm.CUTOFF_HZ
     try:
         wm.CUTOFF_HZ = None
@@ -198,9 +216,9 @@ def test_the_sum_model_recovers_both_stages_without_the_ds_ridge(half_cycle, hal
     stages = {s["name"]: s for s in doc["solution"]["stages"]}
     # the truth's trailing MET stays on the floor (no toe rise): a free pivot, no MET moment fitted
     assert "trail_met" not in stages["ds"]["joint_names"]
-    assert _relative_rms(stages["ds"]["nodes_Nm"], ds.nodes_Nm) < 0.01      # measured 2.7e-4
-    assert _relative_rms(stages["ss"]["nodes_Nm"], ss.nodes_Nm) < 0.01      # measured 1.2e-3
-    assert doc["cost"]["total"] < 0.05                                     # measured ~0.012
+    assert _relative_rms(stages["ds"]["nodes_Nm"], ds.nodes_Nm) < 0.01  # measured 2.7e-4
+    assert _relative_rms(stages["ss"]["nodes_Nm"], ss.nodes_Nm) < 0.01  # measured 1.2e-3
+    assert doc["cost"]["total"] < 0.05  # measured ~0.012
 
 
 def _moments(block, name):
@@ -218,7 +236,10 @@ def test_experimental_moments_have_the_fits_sign_convention(half_cycle_fit):
     contacts are left out (np.gradient straddles the acceleration steps there)."""
     doc = half_cycle_fit
     assert "raw positions" in doc["experimental_moments"]
-    pred, exp = doc["predicted"]["moments_Nm"], {k: v["mean"] for k, v in doc["experimental"]["moments_Nm"].items()}
+    pred, exp = (
+        doc["predicted"]["moments_Nm"],
+        {k: v["mean"] for k, v in doc["experimental"]["moments_Nm"].items()},
+    )
     phase = doc["predicted"]["phase"]
     ds = [i for i, p in enumerate(phase) if p.startswith("ds")][2:-2]
     ss = [i for i, p in enumerate(phase) if not p.startswith("ds")][2:-2]
@@ -235,5 +256,6 @@ def test_experimental_moments_have_the_fits_sign_convention(half_cycle_fit):
 
 def test_an_unknown_fit_setting_is_a_clear_error(c3d_path):
     from gaitlab.pipeline.errors import GaitlabError
+
     with pytest.raises(GaitlabError, match="unknown fit setting"):
         fit_files(_subject(c3d_path), settings={"prior": 1.0})

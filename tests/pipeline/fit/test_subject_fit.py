@@ -1,39 +1,65 @@
 """Sum-model fit of a real trial end to end: document, re-simulation, recomputed report numbers."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from fit_helpers import fit_files
 
 from gaitlab.pipeline.errors import GaitlabError
-from fit_helpers import fit_files
 from gaitlab.pipeline.fit import fit_subject, report, solution
 from tests.conftest import real_trial_path
 
 
 @pytest.fixture(scope="module")
 def pig_fit():
-    subject = {"schema": "gaitlab.subject.v1", "id": "pig3", "height_m": 1.76, "mass_kg": 74.0,
-               "static": str(real_trial_path("PiG_Calibration3_FF.c3d")),
-               "trials": [str(real_trial_path("PiG_Motion3_FF.c3d"))]}
+    subject = {
+        "schema": "gaitlab.subject.v1",
+        "id": "pig3",
+        "height_m": 1.76,
+        "mass_kg": 74.0,
+        "static": str(real_trial_path("PiG_Calibration3_FF.c3d")),
+        "trials": [str(real_trial_path("PiG_Motion3_FF.c3d"))],
+    }
     return subject, fit_files(subject)
 
 
 def test_document_has_the_contract_fields(pig_fit):
     _, doc = pig_fit
-    for key in ("schema", "model", "subject_id", "trial_sha256", "code_version", "target", "cost", "timing",
-                "phases", "solution", "predicted", "experimental", "rms", "discontinuities", "summary"):
+    for key in (
+        "schema",
+        "model",
+        "subject_id",
+        "trial_sha256",
+        "code_version",
+        "target",
+        "cost",
+        "timing",
+        "phases",
+        "solution",
+        "predicted",
+        "experimental",
+        "rms",
+        "discontinuities",
+        "summary",
+    ):
         assert key in doc
     assert doc["schema"] == "gaitlab.fit.v1" and doc["model"] == "sum"
     # PiG_Motion3_FF: the trailing MET rises (toe rise) before the lead foot is flat
-    assert [p["name"] for p in doc["phases"]] == ["ds_heel_rocker", "ds_heel_toe_rocker", "ds_toe_rocker",
-                                                  "ss_foot_flat", "ss_heel_rise"]
+    assert [p["name"] for p in doc["phases"]] == [
+        "ds_heel_rocker",
+        "ds_heel_toe_rocker",
+        "ds_toe_rocker",
+        "ss_foot_flat",
+        "ss_heel_rise",
+    ]
     assert all(o["success"] for o in doc["optimiser"])
 
 
 def test_fit_meets_the_kinematic_goals_on_the_real_trial(pig_fit):
     _, doc = pig_fit
-    assert doc["summary"]["joint_centre_mm"] <= 10.0      # goal; thesis mean 17.36 mm
-    assert doc["summary"]["segment_angle_deg"] <= 2.0     # goal; thesis mean 2.64°
+    assert doc["summary"]["joint_centre_mm"] <= 10.0  # goal; thesis mean 17.36 mm
+    assert doc["summary"]["segment_angle_deg"] <= 2.0  # goal; thesis mean 2.64°
 
 
 def test_resimulating_the_solution_reproduces_predicted_exactly(pig_fit):
@@ -53,15 +79,19 @@ def test_report_numbers_recomputed_from_the_trajectories(pig_fit):
     p = np.array(pred["joint_centres_mm"]["lead_knee"])[:, 0]
     m = np.array([row[0] for row in exp["joint_centres_mm"]["lead_knee"]["mean"]], float)
     assert doc["rms"]["joint_centres_mm"]["knee"]["lead_stance"]["x"] == pytest.approx(
-        np.sqrt(np.mean((p - m) ** 2)), rel=1e-9)
+        np.sqrt(np.mean((p - m) ** 2)), rel=1e-9
+    )
     a = np.array(pred["segment_angles_deg"]["trail_tibia"])
     am = np.array(exp["segment_angles_deg"]["trail_tibia"]["mean"], float)
     assert doc["rms"]["segment_angles_deg"]["tibia"]["trail_swing"] == pytest.approx(
-        np.sqrt(np.mean((a - am) ** 2)), rel=1e-9)
+        np.sqrt(np.mean((a - am) ** 2)), rel=1e-9
+    )
     # discontinuity at TO1 of the lead tibia = jump between the DS end and the SS start
     k = pred["phase"].index("ss_foot_flat")
     tibia = pred["segment_angles_deg"]["lead_tibia"]
-    assert doc["discontinuities"]["segment_angles_deg"]["tibia"][0] == pytest.approx(abs(tibia[k - 1] - tibia[k]))
+    assert doc["discontinuities"]["segment_angles_deg"]["tibia"][0] == pytest.approx(
+        abs(tibia[k - 1] - tibia[k])
+    )
     assert report.summary(doc["rms"]) == pytest.approx(doc["summary"])
 
 
@@ -82,7 +112,7 @@ def test_experimental_moments_are_the_trial_documents_at_the_fit_instants(pig_fi
     for name, channel in exp.items():
         assert channel["mean"] == [trial.sagittal.joint_moments_Nm[name][k] for k in frames], name
         assert channel["sd"] == [DEFAULT_SD["moments_Nm"]] * len(frames)
-    assert len(frames) == len(set(frames)) + 1                            # toe-off reported twice
+    assert len(frames) == len(set(frames)) + 1  # toe-off reported twice
     for joint, leg, side in (("ankle", "lead_stance", "lead"), ("hip", "trail_swing", "trail")):
         p = np.array(doc["predicted"]["moments_Nm"][f"{side}_{joint}"])
         m = np.array(exp[f"{side}_{joint}"]["mean"], float)
@@ -102,16 +132,25 @@ def test_predicted_moments_have_the_sign_pattern_of_the_experimental(pig_fit):
 def test_within_sd_moments_and_priors_are_reported(pig_fit):
     _, doc = pig_fit
     assert 0.0 <= doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_1sd"] <= 1.0
-    assert doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_2sd"] >= \
-        doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_1sd"]
+    assert (
+        doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_2sd"]
+        >= doc["within_sd"]["joint_centres_mm.lead_knee.x"]["within_1sd"]
+    )
     assert doc["moment_prior"]["sd_Nm"] == 5.0
-    assert set(doc["predicted"]["moments_Nm"]) == {"lead_ankle", "lead_knee", "lead_hip",
-                                                   "trail_hip", "trail_knee", "trail_ankle", "trail_met"}
+    assert set(doc["predicted"]["moments_Nm"]) == {
+        "lead_ankle",
+        "lead_knee",
+        "lead_hip",
+        "trail_hip",
+        "trail_knee",
+        "trail_ankle",
+        "trail_met",
+    }
     met = np.array(doc["predicted"]["moments_Nm"]["trail_met"])
     phase = np.array(doc["predicted"]["phase"])
     assert np.all(met[~np.isin(phase, ["ds_toe_rocker", "ds_heel_toe_rocker"])] == 0.0)  # no MET joint there
     assert np.abs(met[phase == "ds_toe_rocker"]).max() > 0.1
-    assert doc["target"]["sd_source"] == "default"          # one trial: no trial-to-trial SD
+    assert doc["target"]["sd_source"] == "default"  # one trial: no trial-to-trial SD
     assert doc["warnings"] == []
 
 
@@ -134,14 +173,16 @@ def test_missing_anthropometrics_is_a_clear_error():
 def test_a_trial_without_a_half_cycle_is_a_clear_error():
     static = str(real_trial_path("PiG_Calibration3_FF.c3d"))
     with pytest.raises(GaitlabError, match="no usable half cycle"):
-        fit_files({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.76, "mass_kg": 74,
-                     "trials": [static]})
+        fit_files(
+            {"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.76, "mass_kg": 74, "trials": [static]}
+        )
 
 
 def test_unknown_model_is_a_clear_error():
     with pytest.raises(GaitlabError, match="unknown"):
-        fit_subject({"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70}, [],
-                    model="model9")
+        fit_subject(
+            {"schema": "gaitlab.subject.v1", "id": "x", "height_m": 1.7, "mass_kg": 70}, [], model="model9"
+        )
 
 
 def test_no_trial_documents_is_a_clear_error():
@@ -153,16 +194,20 @@ def test_no_trial_documents_is_a_clear_error():
 def pig_trial():
     from gaitlab.pipeline.documents.fit import Subject
     from gaitlab.pipeline.process_subject import process_for_subject
+
     subject = Subject(id="pig3", height_m=1.76, mass_kg=74.0)
-    return subject, process_for_subject(subject, str(real_trial_path("PiG_Motion3_FF.c3d")),
-                                        str(real_trial_path("PiG_Calibration3_FF.c3d")))
+    return subject, process_for_subject(
+        subject, str(real_trial_path("PiG_Motion3_FF.c3d")), str(real_trial_path("PiG_Calibration3_FF.c3d"))
+    )
 
 
 def test_a_trial_processed_with_another_mass_is_a_clear_error(pig_trial):
     """The GRF % BW targets must be normalised by the model's own mass: a stored trial processed
     before the subject's mass changed (or with the file's) is refused, not fitted wrongly."""
     subject, trial = pig_trial
-    with pytest.raises(GaitlabError, match=r"processed with a body weight of 725\.9 N .*not the subject's 80 kg"):
+    with pytest.raises(
+        GaitlabError, match=r"processed with a body weight of 725\.9 N .*not the subject's 80 kg"
+    ):
         fit_subject(subject.model_copy(update={"mass_kg": 80.0}), [trial])
 
 
@@ -173,6 +218,7 @@ def test_a_bug_inside_the_fit_is_not_turned_into_a_user_error(pig_trial, monkeyp
 
     def broken(*args, **kwargs):
         raise ZeroDivisionError("a bug")
+
     monkeypatch.setattr(sum_model, "fit_stage_robust", broken)
     subject, trial = pig_trial
     with pytest.raises(ZeroDivisionError):
@@ -182,6 +228,7 @@ def test_a_bug_inside_the_fit_is_not_turned_into_a_user_error(pig_trial, monkeyp
 def test_the_fit_takes_trial_documents_and_returns_a_typed_document(pig_trial, pig_fit):
     """The same fit from a processed trial document (what the service stores) as from the files."""
     from gaitlab.pipeline.documents.fit import FitDocument
+
     subject, trial = pig_trial
     doc = fit_subject(subject, [trial])
     assert isinstance(doc, FitDocument)
@@ -193,12 +240,23 @@ def test_a_qualisys_fit_has_experimental_moments_from_the_subjects_height_and_ma
     """Qualisys.c3d carries no height or mass: the subject document's reach processing, so the
     trial has inverse-dynamics moments, the fit a moment RMS, and the GRF %BW targets use the
     model's mass (63 kg)."""
-    subject = {"schema": "gaitlab.subject.v1", "id": "qual", "height_m": 1.70, "mass_kg": 63.0,
-               "trials": [str(real_trial_path("Qualisys.c3d"))]}
+    subject = {
+        "schema": "gaitlab.subject.v1",
+        "id": "qual",
+        "height_m": 1.70,
+        "mass_kg": 63.0,
+        "trials": [str(real_trial_path("Qualisys.c3d"))],
+    }
     doc = fit_files(subject)
     assert doc["summary"]["moment_Nm"] is not None and 0.0 < doc["summary"]["moment_Nm"] < 100.0
-    assert set(doc["experimental"]["moments_Nm"]) >= {"lead_ankle", "lead_knee", "lead_hip",
-                                                      "trail_ankle", "trail_knee", "trail_hip"}
+    assert set(doc["experimental"]["moments_Nm"]) >= {
+        "lead_ankle",
+        "lead_knee",
+        "lead_hip",
+        "trail_ankle",
+        "trail_knee",
+        "trail_hip",
+    }
     assert doc["rms"]["moments_Nm"]["ankle"]["lead_stance"] is not None
 
 
@@ -207,10 +265,11 @@ def test_legs_of_different_lengths_are_reported():
     the model's legs are their mean, and the fit says so. The other real trials' legs agree."""
     from gaitlab.pipeline.fit import subject_fit as sf
     from gaitlab.pipeline.process import process_trial
+
     plug = process_trial(real_trial_path("PlugInC3D.c3d"), subject_height_mm=1750, subject_mass_kg=70)
     lengths = sf.lengths_by_side(plug)
     lead, trail = lengths["tibia"]
-    assert trail - lead > 0.05                                   # 457 vs 522 mm
+    assert trail - lead > 0.05  # 457 vs 522 mm
     warned = sf.asymmetry_warnings(plug)
     assert [w.split()[2] for w in warned] == ["tibia", "femur"]  # the feet differ by 10 mm only
     assert sf.lengths_from_trial(plug)["tibia"] == pytest.approx((lead + trail) / 2)
@@ -221,8 +280,13 @@ def test_legs_of_different_lengths_are_reported():
 def test_the_sum_model_gives_uneven_legs_their_own_lengths():
     """PlugInC3D's Sum fit with each leg's lengths (measured 1.72° / 5.65 mm / 2.46 %BW; with the
     legs' mean 8.73° / 22.7 mm); re-simulating its solution reproduces `predicted`."""
-    subject = {"schema": "gaitlab.subject.v1", "id": "plug", "height_m": 1.75, "mass_kg": 70.0,
-               "trials": [str(real_trial_path("PlugInC3D.c3d"))]}
+    subject = {
+        "schema": "gaitlab.subject.v1",
+        "id": "plug",
+        "height_m": 1.75,
+        "mass_kg": 70.0,
+        "trials": [str(real_trial_path("PlugInC3D.c3d"))],
+    }
     doc = fit_files(subject)
     lengths = doc["solution"]["segment_lengths_m"]
     assert lengths["trail_tibia"] - lengths["tibia"] > 0.05

@@ -1,6 +1,6 @@
 """The generic chain equations against an independent sympy Lagrangian, physics and the engine."""
-from __future__ import annotations
 
+from __future__ import annotations
 
 import numpy as np
 import pytest
@@ -11,9 +11,13 @@ RNG = np.random.default_rng(4)
 
 
 def random_params(n: int) -> sc.ChainParams:
-    return sc.ChainParams(tuple(RNG.uniform(0.5, 10, n)), tuple(RNG.uniform(0.0, 0.4, n)),
-                          tuple(RNG.uniform(-0.3, 0.3, n)), tuple(RNG.uniform(0.1, 0.5, n)),
-                          tuple(RNG.uniform(0.01, 0.5, n)))
+    return sc.ChainParams(
+        tuple(RNG.uniform(0.5, 10, n)),
+        tuple(RNG.uniform(0.0, 0.4, n)),
+        tuple(RNG.uniform(-0.3, 0.3, n)),
+        tuple(RNG.uniform(0.1, 0.5, n)),
+        tuple(RNG.uniform(0.01, 0.5, n)),
+    )
 
 
 def sympy_forward(p: sc.ChainParams, theta, omega, moments):
@@ -58,8 +62,9 @@ def test_casadi_and_numpy_backends_agree():
     ca = pytest.importorskip("casadi")
     p = random_params(7)
     th, om, mo = ca.SX.sym("th", 7), ca.SX.sym("om", 7), ca.SX.sym("mo", 7)
-    alpha = sc.forward_dynamics_open(p, [th[i] for i in range(7)], [om[i] for i in range(7)],
-                                     [mo[i] for i in range(7)], sc.CASADI)
+    alpha = sc.forward_dynamics_open(
+        p, [th[i] for i in range(7)], [om[i] for i in range(7)], [mo[i] for i in range(7)], sc.CASADI
+    )
     f = ca.Function("f", [th, om, mo], [ca.vertcat(*alpha)])
     for _ in range(5):
         x = [RNG.uniform(-2, 2, 7) for _ in range(3)]
@@ -92,10 +97,15 @@ def test_unforced_open_chain_conserves_energy():
 
 def test_closed_chain_keeps_its_end_fixed_conserves_energy_and_balances_forces():
     # a 4-bar-like closed chain: start in a consistent pose (end on the ground), zero end velocity
-    p = sc.ChainParams((2.0, 3.0, 5.0, 3.0), (0.2, 0.2, 0.0, 0.2), (0.0, 0.05, 0.3, 0.0),
-                       (0.4, 0.4, 0.0, 0.4), (0.05, 0.05, 0.5, 0.05))
+    p = sc.ChainParams(
+        (2.0, 3.0, 5.0, 3.0),
+        (0.2, 0.2, 0.0, 0.2),
+        (0.0, 0.05, 0.3, 0.0),
+        (0.4, 0.4, 0.0, 0.4),
+        (0.05, 0.05, 0.5, 0.05),
+    )
     th = np.radians([-20.0, -10.0, -90.0, 170.0])
-    end = sc.joint_positions(p, list(th), (0.0, 0.0), sc.NUMPY)[-1]   # held where it starts
+    end = sc.joint_positions(p, list(th), (0.0, 0.0), sc.NUMPY)[-1]  # held where it starts
     f = np.array(sc.end_constraint_jacobian(p, list(th), sc.NUMPY))
     null = np.linalg.svd(f)[2][2:]
     om = null.T @ np.array([1.0, -0.5])
@@ -128,9 +138,11 @@ def test_closed_chain_keeps_its_end_fixed_conserves_energy_and_balances_forces()
 def test_agrees_with_the_dynamics_engine_on_random_states():
     from gaitlab.pipeline.dynamics import open_chain as engine
     from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+
     p = random_params(7)
-    chain = Chain(tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])
-                        for i in range(7)))
+    chain = Chain(
+        tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i]) for i in range(7))
+    )
     for _ in range(20):
         th, om, mo = RNG.uniform(-3, 3, 7), RNG.uniform(-5, 5, 7), RNG.uniform(-80, 80, 7)
         theirs = np.asarray(engine.forward_dynamics(chain, th, om, mo), dtype=float)
@@ -141,13 +153,15 @@ def test_agrees_with_the_dynamics_engine_on_random_states():
 def test_closed_chain_agrees_with_the_dynamics_engine_on_random_states():
     from gaitlab.pipeline.dynamics import closed_chain as closed
     from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+
     p = random_params(6)
-    chain = Chain(tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])
-                        for i in range(6)))
+    chain = Chain(
+        tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i]) for i in range(6))
+    )
     for _ in range(20):
         th, mo = RNG.uniform(-3, 3, 6), RNG.uniform(-80, 80, 6)
         f = np.array(sc.end_constraint_jacobian(p, list(th), sc.NUMPY))
-        om = np.linalg.svd(f)[2][2:].T @ RNG.uniform(-3, 3, 4)      # velocities that keep the end still
+        om = np.linalg.svd(f)[2][2:].T @ RNG.uniform(-3, 3, 4)  # velocities that keep the end still
         alpha, lam = closed.forward_dynamics_closed(chain, th, om, mo)
         ours_a, ours_l = sc.forward_dynamics_closed(p, list(th), list(om), list(mo), sc.NUMPY)
         np.testing.assert_allclose(ours_a, alpha, rtol=1e-9, atol=1e-9)

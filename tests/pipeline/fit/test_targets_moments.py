@@ -2,6 +2,7 @@
 chosen trial's `sagittal.joint_moments_Nm` as the mean, the trials' SD per % of the half cycle,
 the default SD where fewer than two trials have a value. Real trial (PiG_Motion3_FF + static);
 the "other" trials are copies of it with known changes, so the SD is known exactly."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -16,8 +17,9 @@ KEY = ("moments_Nm", "lead_ankle", "")
 
 @pytest.fixture(scope="module")
 def trial():
-    return process_trial(real_trial_path("PiG_Motion3_FF.c3d"),
-                         static_path=real_trial_path("PiG_Calibration3_FF.c3d"))
+    return process_trial(
+        real_trial_path("PiG_Motion3_FF.c3d"), static_path=real_trial_path("PiG_Calibration3_FF.c3d")
+    )
 
 
 def _with_moments(doc, change):
@@ -40,7 +42,9 @@ def test_sd_of_two_trials_differing_by_a_constant(trial):
     t = tg.from_documents(trial, [other])
     for name in tg.MOMENTS:
         np.testing.assert_allclose(t.sd[("moments_Nm", name, "")], 10.0 / np.sqrt(2.0), rtol=1e-9)
-    np.testing.assert_allclose(t.sd[("segment_angles_deg", "lead_tibia", "")], tg.MIN_SD["segment_angles_deg"])
+    np.testing.assert_allclose(
+        t.sd[("segment_angles_deg", "lead_tibia", "")], tg.MIN_SD["segment_angles_deg"]
+    )
     assert t.sd_source == "trials (n = 2)"
 
 
@@ -48,8 +52,9 @@ def test_identical_trials_floor_the_moment_sd_and_a_gap_falls_back_to_the_defaul
     """Identical moments → SD 0 → MIN_SD (2 N·m); frames where the other trial has no moment
     (null) have one trial only → the default SD there."""
     gap = range(10, 16)
-    other = _with_moments(trial, lambda name, v: [None if (k in gap and name == KEY[1]) else x
-                                                  for k, x in enumerate(v)])
+    other = _with_moments(
+        trial, lambda name, v: [None if (k in gap and name == KEY[1]) else x for k, x in enumerate(v)]
+    )
     t = tg.from_documents(trial, [other])
     sd = t.sd[KEY]
     assert np.all(sd[12:14] == tg.DEFAULT_SD["moments_Nm"])

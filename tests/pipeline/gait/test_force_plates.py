@@ -1,17 +1,23 @@
 """Force plates: GRF sign, baseline removal, COP and free moment (frame-free), CSV centre recovery."""
+
 from __future__ import annotations
 
 import dataclasses
 
 import numpy as np
 import pytest
-from gait_synth import ORIENTATIONS, make_walk, real_path
-
 
 from gaitlab.pipeline.gait.axes import LabAxes
-from gaitlab.pipeline.gait.force_plates import (centre_from_cop, correct_plate, estimate_baseline,
-                                   plate_forces, plate_normal)
+from gaitlab.pipeline.gait.force_plates import (
+    centre_from_cop,
+    correct_plate,
+    estimate_baseline,
+    plate_forces,
+    plate_normal,
+)
 from gaitlab.pipeline.io.trial import PlateRecord
+
+from gait_synth import ORIENTATIONS, make_walk, real_path
 
 RATE_HZ = 1000.0
 
@@ -19,9 +25,15 @@ RATE_HZ = 1000.0
 def _wrench_plate(cop_mm, load_N, free_Nmm, up, centre, corners=None, baseline=np.zeros(3)):
     """A PlateRecord whose moment about `centre` is exactly (cop − centre) × load + free·up."""
     moment = np.cross(cop_mm - centre, load_N) + free_Nmm[:, None] * up
-    return PlateRecord(index=1, force_N=load_N + baseline, moment_Nmm=moment,
-                       cop_mm=cop_mm, free_moment_Nmm=np.zeros_like(load_N),
-                       corners_mm=corners, centre_mm=centre)
+    return PlateRecord(
+        index=1,
+        force_N=load_N + baseline,
+        moment_Nmm=moment,
+        cop_mm=cop_mm,
+        free_moment_Nmm=np.zeros_like(load_N),
+        corners_mm=corners,
+        centre_mm=centre,
+    )
 
 
 @pytest.mark.parametrize("vertical", ["+z", "+y", "-y"])
@@ -36,7 +48,7 @@ def test_cop_and_free_moment_are_recovered_from_the_wrench(vertical):
     load = rng.uniform(-80, 80, (n, 3)) * (1 - np.abs(up)) - np.outer(rng.uniform(300, 900, n), up)
     free = rng.uniform(-3000, 3000, n)
     plate = correct_plate(_wrench_plate(cop, load, free, up, centre), RATE_HZ, axes)
-    assert np.allclose(plate.grf_N, -load)                      # on the body = − load on plate
+    assert np.allclose(plate.grf_N, -load)  # on the body = − load on plate
     assert np.all(plate.vertical_N > 0)
     assert np.allclose(plate.cop_mm, cop, atol=1e-9)
     # free moment on the body = − free moment of the load
@@ -138,8 +150,9 @@ def test_plate_forces_of_a_trial_without_plates_is_empty():
 def test_plates_stored_as_the_reaction_are_negated_and_say_so():
     walk = make_walk("y-up -x")
     axes = LabAxes("+y", "-x")
-    reaction = tuple(dataclasses.replace(p, force_N=-p.force_N, moment_Nmm=-p.moment_Nmm)
-                     for p in walk.trial.plates)
+    reaction = tuple(
+        dataclasses.replace(p, force_N=-p.force_N, moment_Nmm=-p.moment_Nmm) for p in walk.trial.plates
+    )
     flipped = plate_forces(dataclasses.replace(walk.trial, plates=reaction), axes)
     normal = plate_forces(walk.trial, axes)
     assert all(p.sign_flipped for p in flipped) and not any(p.sign_flipped for p in normal)
@@ -148,23 +161,25 @@ def test_plates_stored_as_the_reaction_are_negated_and_say_so():
 
 
 def test_foot_grf_sums_its_plates_and_is_unknown_where_it_cannot_be_split():
-    from gaitlab.pipeline.gait.contacts import detect_contacts, foot_markers_from
     from gaitlab.pipeline.body.subject_size import SubjectSize
+    from gaitlab.pipeline.gait.contacts import detect_contacts, foot_markers_from
     from gaitlab.pipeline.kinetics.foot_grf import body_weight, foot_grf_N
+
     from gait_synth import Markers
 
     walk = make_walk("z-up +x", two_feet_on_plate=True)
     axes = LabAxes("+z", "+x")
     plates = plate_forces(walk.trial, axes)
     contacts = detect_contacts(plates, foot_markers_from(Markers(walk.trial)), 100.0, axes)
-    t = np.array([0.05, 0.30, 0.65, 1.30])          # swing, R on plate 1 (+2), shared plate 2, R on 3
+    t = np.array([0.05, 0.30, 0.65, 1.30])  # swing, R on plate 1 (+2), shared plate 2, R on 3
     left = foot_grf_N("left", t, contacts, plates, on_ground=np.array([False, False, True, False]))
     right = foot_grf_N("right", t, contacts, plates, on_ground=np.array([False, True, True, True]))
-    assert np.all(left[0] == 0) and np.isnan(left[2]).all()    # plate 2 is shared from the start
+    assert np.all(left[0] == 0) and np.isnan(left[2]).all()  # plate 2 is shared from the start
     assert right[3, 2] > 100 and np.all(left[3] == 0)
     assert body_weight(SubjectSize(mass_kg=80.0, mass_source="subject"), np.array([1.0])).source == "subject"
-    assert body_weight(SubjectSize(mass_kg=70.0, mass_source="static"),
-                       np.array([1.0])).newton == pytest.approx(686.7)
+    assert body_weight(
+        SubjectSize(mass_kg=70.0, mass_source="static"), np.array([1.0])
+    ).newton == pytest.approx(686.7)
     estimate = body_weight(SubjectSize(), np.array([650.0, 700.0, 750.0]))
     assert (estimate.source, estimate.newton) == ("single_support_force", 700.0)
     assert body_weight(SubjectSize(), np.array([np.nan])) is None

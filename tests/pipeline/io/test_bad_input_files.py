@@ -1,4 +1,5 @@
 """Bad input: read_trial raises one clear GaitlabError — never a traceback, a hang or a dead parent."""
+
 from __future__ import annotations
 
 import os
@@ -6,7 +7,7 @@ import random
 
 import numpy as np
 import pytest
-from data_paths import real_trial_path
+
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io import c3d_guard
 from gaitlab.pipeline.io.c3d_reader import read_c3d_raw
@@ -14,7 +15,9 @@ from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.io.trial import Trial
 from gaitlab.pipeline.isolation import run_isolated
 
-SMALL_C3D = "PiG_Calibration3_FF.c3d"        # 105 kB, ezc3d reads it in ~5 ms
+from data_paths import real_trial_path
+
+SMALL_C3D = "PiG_Calibration3_FF.c3d"  # 105 kB, ezc3d reads it in ~5 ms
 
 
 def _one_line_error(path, match: str) -> str:
@@ -60,7 +63,7 @@ def test_text_that_is_not_a_nexus_export(tmp_path):
 
 
 def test_format_is_detected_from_content_not_name(tmp_path):
-    path = tmp_path / "trial.csv"                        # a C3D with a misleading name
+    path = tmp_path / "trial.csv"  # a C3D with a misleading name
     path.write_bytes(real_trial_path(SMALL_C3D).read_bytes())
     assert read_trial(path).source_format == "c3d"
 
@@ -85,7 +88,7 @@ def test_truncated_data_section_names_the_sizes(tmp_path):
 def _first_parameter_record(data: bytes, name: bytes) -> int:
     """Byte offset of the first parameter record whose name is `name` (e.g. b'LABELS')."""
     at = data.find(name, (data[0] - 1) * 512)
-    while data[at - 2] != len(name) or data[at - 1] >= 128:     # name length, group id > 0
+    while data[at - 2] != len(name) or data[at - 1] >= 128:  # name length, group id > 0
         at = data.find(name, at + 1)
     return at - 2
 
@@ -93,7 +96,7 @@ def _first_parameter_record(data: bytes, name: bytes) -> int:
 def test_corrupted_dimension_is_refused_before_ezc3d(tmp_path):
     data = real_trial_path(SMALL_C3D).read_bytes()
     record = _first_parameter_record(data, b"LABELS")
-    dims_at = record + 2 + len(b"LABELS") + 2 + 2         # name, next offset, type, n_dims → dim 1
+    dims_at = record + 2 + len(b"LABELS") + 2 + 2  # name, next offset, type, n_dims → dim 1
     path = _mutated(tmp_path, SMALL_C3D, {dims_at: 250, dims_at + 1: 250})
     _one_line_error(path, "corrupted dimension|outside the parameter section|longer than its slot")
 
@@ -101,9 +104,9 @@ def test_corrupted_dimension_is_refused_before_ezc3d(tmp_path):
 def test_corrupted_description_length_is_refused(tmp_path):
     data = real_trial_path(SMALL_C3D).read_bytes()
     record = _first_parameter_record(data, b"USED")
-    body = record + 2 + 4 + 2                             # type, n_dims, dims, values, desc length
+    body = record + 2 + 4 + 2  # type, n_dims, dims, values, desc length
     n_dims = data[body + 1]
-    n_values = int(np.prod(list(data[body + 2: body + 2 + n_dims]))) if n_dims else 1
+    n_values = int(np.prod(list(data[body + 2 : body + 2 + n_dims]))) if n_dims else 1
     desc_at = body + 2 + n_dims + abs(np.int8(data[body]).item()) * n_values
     path = _mutated(tmp_path, SMALL_C3D, {desc_at: 255})
     _one_line_error(path, "not a readable C3D file")
@@ -125,9 +128,9 @@ def test_analog_count_that_crashes_ezc3d_is_refused(tmp_path):
 def test_native_crash_that_passes_validation_is_caught_in_the_child(tmp_path, offset, value):
     # found by fuzzing PlugInC3D.c3d: a parameter-name length / a record id; ezc3d segfaults
     path = _mutated(tmp_path, "PlugInC3D.c3d", {offset: value})
-    c3d_guard.check_c3d_structure(path.read_bytes())      # the cheap check lets these through
+    c3d_guard.check_c3d_structure(path.read_bytes())  # the cheap check lets these through
     _one_line_error(path, "crashed .*SIGSEGV")
-    assert os.getpid() > 0                                # …and we are still here
+    assert os.getpid() > 0  # …and we are still here
 
 
 def test_random_parameter_mutations_give_a_trial_or_a_clean_error(tmp_path):
@@ -151,11 +154,11 @@ def test_random_parameter_mutations_give_a_trial_or_a_clean_error(tmp_path):
 
 def test_raw_reader_in_child_matches_in_process():
     path = str(real_trial_path(SMALL_C3D))
-    raw = run_isolated(read_c3d_raw, path, timeout_s=10, memory_bytes=2 * 1024 ** 3)
+    raw = run_isolated(read_c3d_raw, path, timeout_s=10, memory_bytes=2 * 1024**3)
     assert np.array_equal(raw["points"], read_c3d_raw(path)["points"], equal_nan=True)
 
 
 def test_text_starting_like_a_c3d_key_is_not_taken_for_one(tmp_path):
     path = tmp_path / "apple.txt"
-    path.write_text("APPLES AND PEARS\n" * 40)                 # byte 2 is 'P' = 0x50
+    path.write_text("APPLES AND PEARS\n" * 40)  # byte 2 is 'P' = 0x50
     _one_line_error(path, "neither a C3D file nor a Vicon Nexus CSV export")

@@ -1,14 +1,16 @@
 """read_c3d / read_trial on the real C3D files, and ezc3d's plate output checked independently."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from data_paths import real_trial_path
+
 from gaitlab.pipeline.io.c3d_reader import read_c3d
 from gaitlab.pipeline.io.read import read_trial
 
-REAL_FILES = ("walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d",
-              "Qualisys.c3d")
+from data_paths import real_trial_path
+
+REAL_FILES = ("walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d", "Qualisys.c3d")
 
 
 @pytest.fixture(scope="module")
@@ -22,8 +24,11 @@ def test_walk_rates_shapes_and_subject(walk):
     assert walk.markers_mm.shape == (221, len(walk.marker_labels), 3)
     assert len(walk.marker_descriptions) == len(walk.marker_labels)
     assert walk.subject.mass_kg == pytest.approx(73.4)
-    assert (walk.subject.height_mm, walk.subject.leg_length_left_mm,
-            walk.subject.leg_length_right_mm) == (1639.0, 886.0, 884.0)
+    assert (walk.subject.height_mm, walk.subject.leg_length_left_mm, walk.subject.leg_length_right_mm) == (
+        1639.0,
+        886.0,
+        884.0,
+    )
     assert len(walk.plates) == 4 and all(p.force_N.shape == (4420, 3) for p in walk.plates)
 
 
@@ -51,7 +56,7 @@ def test_walk_plate_is_loaded_downward_and_contact_matches_sources(walk):
     loaded = plate.force_N[:, 2] < -20.0
     assert time_s[loaded][0] == pytest.approx(0.14, abs=0.02)
     assert time_s[loaded][-1] == pytest.approx(0.84, abs=0.02)
-    assert plate.force_N[:, 2].min() < -700                      # > body weight at impact
+    assert plate.force_N[:, 2].min() < -700  # > body weight at impact
     assert walk.subject.mass_kg * 9.81 * 0.8 < -plate.force_N[:, 2].min() < 2000
     cop = plate.cop_mm[loaded]
     corners = plate.corners_mm
@@ -78,7 +83,7 @@ def test_plates_match_an_independent_type2_computation(name):
     channels = np.asarray(group["CHANNEL"]["value"], dtype=int)
     analogs = c3d["data"]["analogs"][0]
     for k, plate in enumerate(trial.plates):
-        raw = analogs[channels[:, k] - 1].T                      # (n, 6) plate frame, scaled
+        raw = analogs[channels[:, k] - 1].T  # (n, 6) plate frame, scaled
         origin = np.asarray(group["ORIGIN"]["value"], dtype=float)[:, k]
         origin = -origin if origin[2] > 0 else origin
         corners = np.asarray(group["CORNERS"]["value"], dtype=float)[:, :, k].T
@@ -89,8 +94,10 @@ def test_plates_match_an_independent_type2_computation(name):
         assert np.allclose(plate.moment_Nmm, -moment_surface @ rotation.T, atol=1e-3)
         loaded = np.abs(force_plate[:, 2]) > 50
         with np.errstate(divide="ignore", invalid="ignore"):
-            cop_plate = np.stack([-moment_surface[:, 1], moment_surface[:, 0],
-                                  np.zeros(len(raw))], axis=1) / force_plate[:, 2:3]
+            cop_plate = (
+                np.stack([-moment_surface[:, 1], moment_surface[:, 0], np.zeros(len(raw))], axis=1)
+                / force_plate[:, 2:3]
+            )
         cop_lab = cop_plate[loaded] @ rotation.T + corners.mean(axis=0)
         assert np.allclose(plate.cop_mm[loaded], cop_lab, atol=1e-6)
         # free moment = moment about the COP: only its plate-normal component is non-zero
@@ -104,12 +111,16 @@ def test_qualisys_medial_markers_and_descriptions():
     assert trial.marker_rate_hz == 200.0 and trial.analog_rate_hz == 2000.0
     assert {"L_IAS", "L_FME", "L_TAM", "R_FCC"} <= set(trial.marker_labels)
     assert trial.marker_descriptions[trial.marker_labels.index("L_FME")] == "L_FME"
-    assert not np.isnan(trial.markers_mm).any()                   # SOURCES: 100 % present
+    assert not np.isnan(trial.markers_mm).any()  # SOURCES: 100 % present
     assert len(trial.plates) == 2 and not trial.warnings
     # LHS/RTO/RHS/LTO (Visual3D/QTM style, no contexts) are read; the first left foot contact
     # agrees with the start of FP1's left contact (SOURCES.md: 0.07 s)
     assert [(e.side, e.kind) for e in trial.events[:4]] == [
-        ("left", "foot_contact"), ("right", "toe_off"), ("right", "foot_contact"), ("left", "toe_off")]
+        ("left", "foot_contact"),
+        ("right", "toe_off"),
+        ("right", "foot_contact"),
+        ("left", "toe_off"),
+    ]
     assert trial.events[0].time_s == pytest.approx(0.07, abs=0.005)
     assert trial.plates[0].force_N[:, 2].min() < -700
 
@@ -120,7 +131,7 @@ def test_plugin_gait_zero_points_become_gaps_and_descriptions_are_kept():
     assert trial.marker_descriptions[trial.marker_labels.index("SACR")] == "Sacral wand marker"
     xyz = trial.markers_mm
     assert np.isnan(xyz).any()
-    assert not np.any(np.all(xyz == 0.0, axis=2))                 # (0,0,0) is a gap, never a position
+    assert not np.any(np.all(xyz == 0.0, axis=2))  # (0,0,0) is a gap, never a position
     assert np.array_equal(np.isnan(xyz[..., 0]), np.isnan(xyz[..., 2]))
 
 
@@ -133,7 +144,7 @@ def test_every_real_file_reads_safely_like_in_process(name):
     assert safe.events == trusting.events and safe.subject == trusting.subject
     assert len(safe.plates) == len(trusting.plates)
     heights = safe.markers_mm[..., 2]
-    assert np.nanmedian(heights) > 0                              # all these labs are Z-up
+    assert np.nanmedian(heights) > 0  # all these labs are Z-up
 
 
 @pytest.mark.parametrize("name", ["walk.c3d", "PlugInC3D.c3d", "PiG_Calibration3_FF.c3d"])

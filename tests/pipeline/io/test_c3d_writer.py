@@ -1,9 +1,10 @@
 """write_c3d → read_c3d gives back the trial: synthetic plates in any orientation, real files."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from data_paths import real_trial_path
+
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.c3d_reader import read_c3d
 from gaitlab.pipeline.io.c3d_writer import (
@@ -13,6 +14,8 @@ from gaitlab.pipeline.io.c3d_writer import (
 )
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, SubjectParameters, Trial
+
+from data_paths import real_trial_path
 
 N_FRAMES, MARKER_HZ, ANALOG_HZ = 40, 100.0, 1000.0
 HALF_X_MM, HALF_Y_MM = 200.0, 300.0
@@ -30,14 +33,27 @@ def _plate(index, rotation, centre_mm, n_samples, phase=0.0):
     corners = centre_mm + local @ rotation.T
     t = np.linspace(0, 1, n_samples) + phase
     x_hat, y_hat, up = rotation[:, 0], rotation[:, 1], -rotation[:, 2]
-    force = (-(400 + 500 * np.sin(np.pi * t))[:, None] * up + (80 * np.cos(3 * t))[:, None] * x_hat
-             + (-30 * t)[:, None] * y_hat)
-    cop = (centre_mm + (0.8 * HALF_X_MM * np.sin(2 * t))[:, None] * x_hat
-           + (0.6 * HALF_Y_MM * (t - 0.5))[:, None] * y_hat)
+    force = (
+        -(400 + 500 * np.sin(np.pi * t))[:, None] * up
+        + (80 * np.cos(3 * t))[:, None] * x_hat
+        + (-30 * t)[:, None] * y_hat
+    )
+    cop = (
+        centre_mm
+        + (0.8 * HALF_X_MM * np.sin(2 * t))[:, None] * x_hat
+        + (0.6 * HALF_Y_MM * (t - 0.5))[:, None] * y_hat
+    )
     free = (2500 * np.sin(5 * t))[:, None] * up
     moment = moment_about_centre_Nmm(force, cop, centre_mm, free)
-    return PlateRecord(index=index, force_N=force, moment_Nmm=moment, cop_mm=cop,
-                       free_moment_Nmm=free, corners_mm=corners, centre_mm=corners.mean(axis=0))
+    return PlateRecord(
+        index=index,
+        force_N=force,
+        moment_Nmm=moment,
+        cop_mm=cop,
+        free_moment_Nmm=free,
+        corners_mm=corners,
+        centre_mm=corners.mean(axis=0),
+    )
 
 
 def _trial(up, plate_x, plate_x_2=None):
@@ -46,16 +62,29 @@ def _trial(up, plate_x, plate_x_2=None):
     markers[5:9, 1] = np.nan
     n_samples = int(N_FRAMES * ANALOG_HZ / MARKER_HZ)
     along = np.asarray(plate_x, dtype=float)
-    plates = (_plate(1, _axes(plate_x, up), np.array([10.0, 20.0, 0.0]) + 0 * along, n_samples),
-              _plate(2, _axes(plate_x_2 if plate_x_2 is not None else plate_x, up),
-                     700.0 * along / np.linalg.norm(along) + 5.0 * np.asarray(up), n_samples, 0.3))
-    return Trial(source_format="c3d", marker_rate_hz=MARKER_HZ,
-                 marker_labels=("Subject:LANK", "LKNE", "LKNE"),
-                 marker_descriptions=("", "lateral knee", "medial knee"),
-                 markers_mm=markers, analog_rate_hz=ANALOG_HZ, plates=plates,
-                 events=(FileEvent("left", "foot_contact", 0.05), FileEvent("right", "toe_off", 0.21)),
-                 subject=SubjectParameters(mass_kg=71.5, height_mm=1702.0, leg_length_left_mm=900.0,
-                                           leg_length_right_mm=905.0))
+    plates = (
+        _plate(1, _axes(plate_x, up), np.array([10.0, 20.0, 0.0]) + 0 * along, n_samples),
+        _plate(
+            2,
+            _axes(plate_x_2 if plate_x_2 is not None else plate_x, up),
+            700.0 * along / np.linalg.norm(along) + 5.0 * np.asarray(up),
+            n_samples,
+            0.3,
+        ),
+    )
+    return Trial(
+        source_format="c3d",
+        marker_rate_hz=MARKER_HZ,
+        marker_labels=("Subject:LANK", "LKNE", "LKNE"),
+        marker_descriptions=("", "lateral knee", "medial knee"),
+        markers_mm=markers,
+        analog_rate_hz=ANALOG_HZ,
+        plates=plates,
+        events=(FileEvent("left", "foot_contact", 0.05), FileEvent("right", "toe_off", 0.21)),
+        subject=SubjectParameters(
+            mass_kg=71.5, height_mm=1702.0, leg_length_left_mm=900.0, leg_length_right_mm=905.0
+        ),
+    )
 
 
 ORIENTATIONS = {
@@ -77,9 +106,9 @@ def test_synthetic_plates_come_back_in_any_orientation(tmp_path, up, plate_x, pl
         assert after.index == before.index
         assert np.allclose(after.corners_mm, before.corners_mm, atol=1e-4)
         assert np.allclose(after.centre_mm, before.centre_mm, atol=1e-4)
-        assert np.abs(after.force_N - before.force_N).max() < 1e-3            # float32 channels
+        assert np.abs(after.force_N - before.force_N).max() < 1e-3  # float32 channels
         assert np.abs(after.moment_Nmm - before.moment_Nmm).max() < 0.05
-        assert np.abs(after.cop_mm - before.cop_mm).max() < 1e-3             # goal: < 0.01 mm
+        assert np.abs(after.cop_mm - before.cop_mm).max() < 1e-3  # goal: < 0.01 mm
         assert np.abs(after.free_moment_Nmm - before.free_moment_Nmm).max() < 0.1
 
 
@@ -91,11 +120,11 @@ def test_markers_labels_descriptions_events_subject_come_back(tmp_path):
     assert again.marker_labels == trial.marker_labels
     assert again.marker_descriptions == trial.marker_descriptions
     assert np.array_equal(np.isnan(again.markers_mm), np.isnan(trial.markers_mm))
-    assert np.allclose(again.markers_mm, trial.markers_mm.astype(np.float32), atol=0, rtol=0,
-                       equal_nan=True)                                     # float32 exactly
+    assert np.allclose(
+        again.markers_mm, trial.markers_mm.astype(np.float32), atol=0, rtol=0, equal_nan=True
+    )  # float32 exactly
     assert (again.marker_rate_hz, again.analog_rate_hz) == (MARKER_HZ, ANALOG_HZ)
-    assert [(e.side, e.kind) for e in again.events] == [("left", "foot_contact"),
-                                                        ("right", "toe_off")]
+    assert [(e.side, e.kind) for e in again.events] == [("left", "foot_contact"), ("right", "toe_off")]
     assert [e.time_s for e in again.events] == pytest.approx([0.05, 0.21], abs=1e-6)
     assert again.subject.mass_kg == pytest.approx(71.5)
     assert again.subject.leg_length_right_mm == 905.0
@@ -111,8 +140,14 @@ def test_file_layout_is_nexus_style_type_2(tmp_path):
     assert plates["USED"]["value"][0] == 2 and list(plates["TYPE"]["value"]) == [2, 2]
     assert np.asarray(plates["CHANNEL"]["value"]).shape == (6, 2)
     assert np.asarray(plates["CORNERS"]["value"]).shape == (3, 4, 2)
-    assert params["ANALOG"]["LABELS"]["value"][:6] == ["Force.Fx1", "Force.Fy1", "Force.Fz1",
-                                                       "Moment.Mx1", "Moment.My1", "Moment.Mz1"]
+    assert params["ANALOG"]["LABELS"]["value"][:6] == [
+        "Force.Fx1",
+        "Force.Fy1",
+        "Force.Fz1",
+        "Moment.Mx1",
+        "Moment.My1",
+        "Moment.Mz1",
+    ]
     assert params["ANALOG"]["UNITS"]["value"][2:4] == ["N", "Nmm"]
     assert list(params["ANALOG"]["SCALE"]["value"]) == [1.0] * 12
     assert params["EVENT"]["CONTEXTS"]["value"] == ["Left", "Right"]
@@ -132,8 +167,9 @@ def test_metres_are_read_back_in_mm(tmp_path):
         assert np.allclose(after.corners_mm, before.corners_mm, atol=1e-3)
 
 
-@pytest.mark.parametrize("name", ["walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d",
-                                  "PlugInC3D.c3d", "Qualisys.c3d"])
+@pytest.mark.parametrize(
+    "name", ["walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d", "Qualisys.c3d"]
+)
 def test_real_trials_survive_a_write(tmp_path, name):
     original = read_trial(real_trial_path(name))
     path = tmp_path / "again.c3d"
@@ -143,8 +179,7 @@ def test_real_trials_survive_a_write(tmp_path, name):
     assert again.marker_descriptions == original.marker_descriptions
     assert np.allclose(again.markers_mm, original.markers_mm, atol=2e-4, rtol=0, equal_nan=True)
     assert [(e.side, e.kind) for e in again.events] == [(e.side, e.kind) for e in original.events]
-    assert np.allclose([e.time_s for e in again.events], [e.time_s for e in original.events],
-                       atol=1e-6)
+    assert np.allclose([e.time_s for e in again.events], [e.time_s for e in original.events], atol=1e-6)
     assert again.subject == original.subject
     for before, after in zip(original.plates, again.plates, strict=True):
         loaded = np.abs(before.force_N[:, 2]) > 20
@@ -155,7 +190,7 @@ def test_real_trials_survive_a_write(tmp_path, name):
 
 def test_rotation_matches_ezc3d_convention():
     corners = np.array([[-232, 1019, 0], [232, 1019, 0], [232, 511, 0], [-232, 511, 0.0]])
-    rotation = plate_rotation(corners)                    # walk.c3d FP1: x̂ = −x, ẑ = −z (down)
+    rotation = plate_rotation(corners)  # walk.c3d FP1: x̂ = −x, ẑ = −z (down)
     assert np.allclose(rotation, [[-1, 0, 0], [0, 1, 0], [0, 0, -1]])
 
 
@@ -196,13 +231,19 @@ def test_any_plate_orientation_round_trips(tmp_path_factory):
     unit = st.floats(-1, 1)
 
     @settings(max_examples=15, deadline=None)
-    @given(st.tuples(unit, unit, unit, unit).filter(lambda q: 0.1 < np.linalg.norm(q)),
-           st.tuples(*[st.floats(-3000, 3000)] * 3))
+    @given(
+        st.tuples(unit, unit, unit, unit).filter(lambda q: 0.1 < np.linalg.norm(q)),
+        st.tuples(*[st.floats(-3000, 3000)] * 3),
+    )
     def check(quaternion, centre):
         w, x, y, z = np.array(quaternion) / np.linalg.norm(quaternion)
-        rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        rotation = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
         base = _trial((0, 0, 1), (1, 0, 0))
         plate = _plate(1, rotation, np.array(centre), len(base.plates[0].force_N))
         trial = Trial(**{**base.__dict__, "plates": (plate,)})
@@ -219,10 +260,14 @@ def test_any_plate_orientation_round_trips(tmp_path_factory):
 def test_more_than_255_markers_use_labels2(tmp_path):
     n_markers = 300
     markers = np.arange(N_FRAMES * n_markers * 3, dtype=float).reshape(N_FRAMES, n_markers, 3) + 1
-    trial = Trial(source_format="c3d", marker_rate_hz=MARKER_HZ,
-                  marker_labels=tuple(f"M{k}" for k in range(n_markers)),
-                  marker_descriptions=tuple(f"marker {k}" for k in range(n_markers)),
-                  markers_mm=markers, analog_rate_hz=None)
+    trial = Trial(
+        source_format="c3d",
+        marker_rate_hz=MARKER_HZ,
+        marker_labels=tuple(f"M{k}" for k in range(n_markers)),
+        marker_descriptions=tuple(f"marker {k}" for k in range(n_markers)),
+        markers_mm=markers,
+        analog_rate_hz=None,
+    )
     write_c3d(trial, tmp_path / "many.c3d")
     again = read_trial(tmp_path / "many.c3d")
     assert again.marker_labels == trial.marker_labels

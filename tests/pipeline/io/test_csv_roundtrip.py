@@ -1,22 +1,23 @@
 """C3D → Nexus CSV → Trial on every real file: same labels, markers, plates, events and rates."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from data_paths import real_trial_path
+
 from gaitlab.pipeline.io.nexus_csv import write_nexus_csv
 from gaitlab.pipeline.io.read import read_trial
 
-REAL_FILES = ("walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d",
-              "Qualisys.c3d")
+from data_paths import real_trial_path
+
+REAL_FILES = ("walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d", "Qualisys.c3d")
 
 
 def _assert_same_plates(original, again, *, atol_length=0.0, atol_moment=0.0):
     assert [p.index for p in again.plates] == [p.index for p in original.plates]
     for before, after in zip(original.plates, again.plates):
         assert np.allclose(after.force_N, before.force_N, atol=1e-9, equal_nan=True)
-        assert np.allclose(after.moment_Nmm, before.moment_Nmm, atol=atol_moment, rtol=0,
-                           equal_nan=True)
+        assert np.allclose(after.moment_Nmm, before.moment_Nmm, atol=atol_moment, rtol=0, equal_nan=True)
         assert np.allclose(after.cop_mm, before.cop_mm, atol=atol_length, rtol=0, equal_nan=True)
 
 
@@ -41,7 +42,7 @@ def test_default_subject_prefix_is_added_once(tmp_path):
     write_nexus_csv(original, path)
     labels = read_trial(path).marker_labels
     assert labels == tuple(f"Subject:{label}" for label in original.marker_labels)
-    write_nexus_csv(read_trial(path), path, subject="Other")        # already prefixed: kept
+    write_nexus_csv(read_trial(path), path, subject="Other")  # already prefixed: kept
     assert read_trial(path).marker_labels == labels
 
 
@@ -78,11 +79,12 @@ def test_repeated_labels_stay_separate_markers(tmp_path):
 
 
 def _random_trials():
-    from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, Trial
     from hypothesis import strategies as st
 
+    from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, Trial
+
     value = st.one_of(st.floats(allow_nan=False, allow_infinity=False, width=64), st.just(np.nan))
-    label = st.text("ABCXYZ_:,\" 019", min_size=1, max_size=8).filter(lambda s: s.strip() == s != "")
+    label = st.text('ABCXYZ_:," 019', min_size=1, max_size=8).filter(lambda s: s.strip() == s != "")
 
     @st.composite
     def trials(draw):
@@ -90,33 +92,56 @@ def _random_trials():
         ratio, n_plates = draw(st.integers(1, 3)), draw(st.integers(0, 2))
         grid = lambda n: np.array(draw(st.lists(value, min_size=n * 3, max_size=n * 3))).reshape(n, 3)
         markers = np.stack([grid(n_markers) for _ in range(n_frames)])
-        plates = tuple(PlateRecord(index=k + 1, force_N=grid(n_frames * ratio),
-                                   moment_Nmm=grid(n_frames * ratio), cop_mm=grid(n_frames * ratio),
-                                   free_moment_Nmm=np.full((n_frames * ratio, 3), np.nan),
-                                   corners_mm=None, centre_mm=None) for k in range(n_plates))
-        events = tuple(FileEvent(draw(st.sampled_from(["left", "right"])),
-                                 draw(st.sampled_from(["foot_contact", "toe_off"])),
-                                 draw(st.floats(0, 10))) for _ in range(draw(st.integers(0, 3))))
-        return Trial(source_format="vicon-csv", marker_rate_hz=draw(st.sampled_from([50.0, 100.0])),
-                     marker_labels=tuple(draw(label) for _ in range(n_markers)),
-                     marker_descriptions=("",) * n_markers, markers_mm=markers,
-                     analog_rate_hz=None, plates=plates,
-                     events=tuple(sorted(events, key=lambda e: e.time_s)))
+        plates = tuple(
+            PlateRecord(
+                index=k + 1,
+                force_N=grid(n_frames * ratio),
+                moment_Nmm=grid(n_frames * ratio),
+                cop_mm=grid(n_frames * ratio),
+                free_moment_Nmm=np.full((n_frames * ratio, 3), np.nan),
+                corners_mm=None,
+                centre_mm=None,
+            )
+            for k in range(n_plates)
+        )
+        events = tuple(
+            FileEvent(
+                draw(st.sampled_from(["left", "right"])),
+                draw(st.sampled_from(["foot_contact", "toe_off"])),
+                draw(st.floats(0, 10)),
+            )
+            for _ in range(draw(st.integers(0, 3)))
+        )
+        return Trial(
+            source_format="vicon-csv",
+            marker_rate_hz=draw(st.sampled_from([50.0, 100.0])),
+            marker_labels=tuple(draw(label) for _ in range(n_markers)),
+            marker_descriptions=("",) * n_markers,
+            markers_mm=markers,
+            analog_rate_hz=None,
+            plates=plates,
+            events=tuple(sorted(events, key=lambda e: e.time_s)),
+        )
 
     return trials()
 
 
 def test_any_trial_survives_csv_exactly(tmp_path_factory):
     """Property: write_nexus_csv → read_nexus_csv is the identity (labels, floats, NaN gaps)."""
-    from gaitlab.pipeline.io.nexus_csv import read_nexus_csv
     from hypothesis import given, settings
+
+    from gaitlab.pipeline.io.nexus_csv import read_nexus_csv
 
     @settings(max_examples=40, deadline=None)
     @given(_random_trials())
     def check(trial):
         if trial.plates:
-            trial = type(trial)(**{**trial.__dict__, "analog_rate_hz": trial.marker_rate_hz
-                                   * len(trial.plates[0].force_N) / trial.n_frames})
+            trial = type(trial)(
+                **{
+                    **trial.__dict__,
+                    "analog_rate_hz": trial.marker_rate_hz * len(trial.plates[0].force_N) / trial.n_frames,
+                }
+            )
         path = tmp_path_factory.mktemp("prop") / "t.csv"
         write_nexus_csv(trial, path, subject="")
         again = read_nexus_csv(path)

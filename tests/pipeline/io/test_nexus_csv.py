@@ -1,8 +1,10 @@
 """Vicon Nexus CSV grammar: reading Nexus-style exports, units, gaps, and malformed sections."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.nexus_csv import read_nexus_csv
 from gaitlab.pipeline.io.read import read_trial
@@ -49,7 +51,7 @@ def test_reads_a_nexus_style_export(nexus_file):
     trial = read_trial(nexus_file)
     assert trial.source_format == "vicon-csv"
     assert (trial.marker_rate_hz, trial.analog_rate_hz) == (100.0, 300.0)
-    assert trial.marker_labels == ("Angelica:HV", "Angelica:LASI")     # prefix kept as written
+    assert trial.marker_labels == ("Angelica:HV", "Angelica:LASI")  # prefix kept as written
     assert trial.marker_descriptions == ("", "")
     assert trial.markers_mm.shape == (2, 2, 3)
     assert trial.markers_mm[1, 1].tolist() == [167.652, 1280.88, 1664.62]
@@ -63,7 +65,7 @@ def test_empty_fields_are_gaps(nexus_file):
 
 def test_plate_triplets_are_grouped_and_other_devices_ignored(nexus_file):
     (plate,) = read_nexus_csv(nexus_file).plates
-    assert plate.index == 1 and plate.force_N.shape == (6, 3)          # 2 frames × 3 sub-frames
+    assert plate.index == 1 and plate.force_N.shape == (6, 3)  # 2 frames × 3 sub-frames
     assert plate.force_N[:, 0].tolist() == [1, 1.5, 2, 2.5, 3, 3.5]
     assert plate.moment_Nmm[0].tolist() == [10, 20, 30]
     assert plate.cop_mm[5].tolist() == [237, 254, 0]
@@ -79,8 +81,9 @@ def test_event_times_count_from_the_first_frame(nexus_file):
 
 
 def test_metre_and_newton_metre_units_are_converted(tmp_path):
-    text = (NEXUS_EXPORT.replace(",,mm,mm,mm,mm,mm,mm", ",,m,m,m,m,m,m")
-            .replace("N.mm,N.mm,N.mm,mm,mm,mm", "N.m,N.m,N.m,m,m,m"))
+    text = NEXUS_EXPORT.replace(",,mm,mm,mm,mm,mm,mm", ",,m,m,m,m,m,m").replace(
+        "N.mm,N.mm,N.mm,mm,mm,mm", "N.m,N.m,N.m,m,m,m"
+    )
     path = tmp_path / "metres.csv"
     path.write_text(text)
     trial = read_nexus_csv(path)
@@ -159,7 +162,7 @@ def test_control_characters_from_a_cell_are_escaped_in_the_error(tmp_path):
     with pytest.raises(GaitlabError) as info:
         read_trial(path)
     message = str(info.value)
-    assert message.isprintable() and "pwned" in message          # the cell is named, made safe
+    assert message.isprintable() and "pwned" in message  # the cell is named, made safe
 
 
 def test_control_characters_in_any_message_are_escaped(tmp_path):
@@ -191,8 +194,9 @@ def test_a_huge_section_is_refused_at_once(tmp_path, monkeypatch):
 
 
 def test_trajectories_without_rows(tmp_path):
-    _error(_write(tmp_path, "Trajectories\n100\n,,S:A,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n"),
-           "no data rows")
+    _error(
+        _write(tmp_path, "Trajectories\n100\n,,S:A,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n"), "no data rows"
+    )
 
 
 def test_random_edits_give_a_trial_or_a_clean_error(tmp_path):
@@ -208,7 +212,7 @@ def test_random_edits_give_a_trial_or_a_clean_error(tmp_path):
         text = "\n".join(lines)
         for _ in range(rng.randrange(1, 4)):
             at = rng.randrange(len(text))
-            text = text[:at] + rng.choice(",\n x1.-#:") + text[at + 1:]
+            text = text[:at] + rng.choice(",\n x1.-#:") + text[at + 1 :]
         path = tmp_path / f"edit{k}.csv"
         path.write_text(text)
         try:

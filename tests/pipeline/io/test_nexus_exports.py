@@ -1,14 +1,17 @@
 """Nexus CSV as Nexus 2 and Nexus 1.x write it, built from the real C3D trials (tests/nexus_exports.py):
 every feature of a real export is read or skipped with one note per kind, and the trial read
 from the CSV processes to the same hip centres, contacts and half cycle as the C3D itself."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from data_paths import real_trial_path
+from nexus_exports import write_nexus1_export, write_nexus2_export
+
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.process import process_trial
-from nexus_exports import write_nexus1_export, write_nexus2_export
+
+from data_paths import real_trial_path
 
 FILES = ["walk.c3d", "PiG_Motion3_FF.c3d", "PlugInC3D.c3d", "Qualisys.c3d"]
 
@@ -20,7 +23,8 @@ def real(request):
 
 def _same_markers_and_plates(csv_trial, c3d_trial):
     assert csv_trial.marker_labels == tuple(
-        label if ":" in label else f"Subject:{label}" for label in c3d_trial.marker_labels)
+        label if ":" in label else f"Subject:{label}" for label in c3d_trial.marker_labels
+    )
     assert np.array_equal(csv_trial.markers_mm, c3d_trial.markers_mm, equal_nan=True)
     assert len(csv_trial.plates) == len(c3d_trial.plates)
     for ours, theirs in zip(csv_trial.plates, c3d_trial.plates, strict=True):
@@ -34,18 +38,23 @@ def test_nexus2_export_reads_what_is_needed_and_notes_the_rest(real, tmp_path):
     name, c3d_trial = real
     path = tmp_path / (name + ".csv")
     write_nexus2_export(c3d_trial, path)
-    assert path.read_bytes().count(b",,,,\r\n") > 0                # padded lines, CRLF
+    assert path.read_bytes().count(b",,,,\r\n") > 0  # padded lines, CRLF
     trial = read_trial(path)
     _same_markers_and_plates(trial, c3d_trial)
     notes = trial.warnings
-    for kind in ("magnitude block", "trajectory-count column", "components X' Y' Z'",
-                 "Joints section was skipped", "Model Outputs section was skipped",
-                 "Segments section was skipped"):
+    for kind in (
+        "magnitude block",
+        "trajectory-count column",
+        "components X' Y' Z'",
+        "Joints section was skipped",
+        "Model Outputs section was skipped",
+        "Segments section was skipped",
+    ):
         assert sum(kind in note for note in notes) == 1, (kind, notes)
     if c3d_trial.plates:
         assert sum("Combined Force/Moment/CoP" in note for note in notes) == 1
         assert sum("other device block(s) skipped (e.g. 'EMG2000" in note for note in notes) == 1
-    assert sum("file events skipped" in note for note in notes) == 1     # the General 'Event'
+    assert sum("file events skipped" in note for note in notes) == 1  # the General 'Event'
 
 
 def test_nexus1_export_without_sub_frames_or_units(real, tmp_path):
@@ -64,8 +73,12 @@ def test_the_csv_processes_like_the_c3d(real, tmp_path):
     from_csv = process_trial(path)
     from_c3d = process_trial(real_trial_path(name))
     for side in ("left", "right"):
-        assert np.allclose(_rows(getattr(from_csv.hip_centres_mm, side)),
-                           _rows(getattr(from_c3d.hip_centres_mm, side)), atol=1e-6, equal_nan=True)
+        assert np.allclose(
+            _rows(getattr(from_csv.hip_centres_mm, side)),
+            _rows(getattr(from_c3d.hip_centres_mm, side)),
+            atol=1e-6,
+            equal_nan=True,
+        )
     assert len(from_csv.contacts) == len(from_c3d.contacts)
     step = 1.0 / c3d_trial.analog_rate_hz
     for ours, theirs in zip(from_csv.contacts, from_c3d.contacts, strict=True):

@@ -1,5 +1,6 @@
 """Force plates: every real file's plates against ezc3d's own force-platform filter, and channels
 whose ANALOG:UNITS say volts decided by the plate-vs-body-weight check."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -8,9 +9,10 @@ import ezc3d
 import numpy as np
 import pytest
 
-from data_paths import real_trial_path
 from gaitlab.pipeline.io.c3d_writer import write_c3d
 from gaitlab.pipeline.io.read import read_trial
+
+from data_paths import real_trial_path
 
 FILES = ["walk.c3d", "PiG_Motion3_FF.c3d", "PlugInC3D.c3d", "Qualisys.c3d"]
 
@@ -41,7 +43,7 @@ def _with_force_units(trial, path, unit: str):
 
 
 def test_volts_that_are_newtons_are_read_as_newtons_with_a_warning(tmp_path):
-    trial = read_trial(real_trial_path("PiG_Motion3_FF.c3d"))        # 74 kg subject
+    trial = read_trial(real_trial_path("PiG_Motion3_FF.c3d"))  # 74 kg subject
     volts = _with_force_units(trial, tmp_path / "volts.c3d", "V")
     assert np.allclose(volts.plates[0].force_N, trial.plates[0].force_N, atol=1e-3)
     notes = [w for w in volts.warnings if "ANALOG:UNITS says V" in w]
@@ -51,8 +53,13 @@ def test_volts_that_are_newtons_are_read_as_newtons_with_a_warning(tmp_path):
 
 def test_uncalibrated_volts_are_named(tmp_path):
     trial = read_trial(real_trial_path("PiG_Motion3_FF.c3d"))
-    small = dataclasses.replace(trial, plates=tuple(dataclasses.replace(
-        p, force_N=p.force_N / 500.0, moment_Nmm=p.moment_Nmm / 500.0) for p in trial.plates))
+    small = dataclasses.replace(
+        trial,
+        plates=tuple(
+            dataclasses.replace(p, force_N=p.force_N / 500.0, moment_Nmm=p.moment_Nmm / 500.0)
+            for p in trial.plates
+        ),
+    )
     volts = _with_force_units(small, tmp_path / "raw-volts.c3d", "mV")
     notes = [w for w in volts.warnings if "ANALOG:UNITS says mV" in w]
     assert len(notes) == 3 and all("uncalibrated volts" in note for note in notes)

@@ -2,16 +2,18 @@
 plates: type 4 = type 2 channels through FORCE_PLATFORM:CAL_MATRIX (here a random invertible 6×6 per
 plate; the channels stored are CAL⁻¹·(F, M)), type 1 = Fx Fy Fz, COPx COPy, Tz in plate
 coordinates. Both must give the type-2 loads, COP and free moment, and the same contacts."""
+
 from __future__ import annotations
 
 import ezc3d
 import numpy as np
 import pytest
 
-from data_paths import real_trial_path
 from gaitlab.pipeline.io.c3d_writer import write_c3d
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.process import process_trial
+
+from data_paths import real_trial_path
 
 LOADED_N = 50.0
 
@@ -29,13 +31,14 @@ def _rewrite(source, target, plate_type: int) -> None:
     channels = np.asarray(group["CHANNEL"]["value"]) - 1
     analogs = c3d["data"]["analogs"]
     n = channels.shape[1]
-    calibration = np.stack([np.eye(6) + 0.05 * np.random.default_rng(k).standard_normal((6, 6))
-                            for k in range(n)], axis=2)
+    calibration = np.stack(
+        [np.eye(6) + 0.05 * np.random.default_rng(k).standard_normal((6, 6)) for k in range(n)], axis=2
+    )
     for k in range(n):
         rows = channels[:, k]
         if plate_type == 4:
             analogs[0, rows, :] = np.linalg.solve(calibration[:, :, k], analogs[0, rows, :])
-        else:                                 # type 1: COP (plate frame, origin 0) and Tz
+        else:  # type 1: COP (plate frame, origin 0) and Tz
             force, moment = analogs[0, rows[:3], :], analogs[0, rows[3:], :]
             loaded = np.abs(force[2]) > 10.0
             fz = np.where(loaded, force[2], 1.0)
@@ -63,8 +66,9 @@ def test_plate_type_gives_the_type2_loads(type2, tmp_path, plate_type):
         assert np.allclose(plate.free_moment_Nmm[loaded], expected.free_moment_Nmm[loaded], atol=0.5)
     document, expected_document = process_trial(path), process_trial(type2)
     step = 1.0 / reference.analog_rate_hz
-    assert [(c.plate, c.side, c.clean) for c in document.contacts] == \
-        [(c.plate, c.side, c.clean) for c in expected_document.contacts]
+    assert [(c.plate, c.side, c.clean) for c in document.contacts] == [
+        (c.plate, c.side, c.clean) for c in expected_document.contacts
+    ]
     for contact, expected in zip(document.contacts, expected_document.contacts, strict=True):
         assert contact.start_s == pytest.approx(expected.start_s, abs=step + 1e-9)
     assert document.cycle.start_s == pytest.approx(expected_document.cycle.start_s, abs=step + 1e-9)

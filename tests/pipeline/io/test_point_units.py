@@ -1,14 +1,16 @@
 """POINT:UNITS in m or cm: markers AND plate corners read correctly everywhere (real trials rewritten
 by the project's writer in each unit process to the figures of the mm file)."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from data_paths import real_trial_path
 from gaitlab.pipeline.io.c3d_writer import write_c3d
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.process import process_trial
+
+from data_paths import real_trial_path
 
 
 def _rows(track) -> np.ndarray:
@@ -33,11 +35,15 @@ def test_metres_and_centimetres_give_the_figures_of_millimetres(name, tmp_path):
             assert np.allclose(plate.moment_Nmm, expected.moment_Nmm, rtol=1e-5, atol=1e-2)
         document = documents[unit]
         for side in ("left", "right"):
-            assert np.allclose(_rows(getattr(document.hip_centres_mm, side)),
-                               _rows(getattr(reference.hip_centres_mm, side)), atol=1e-3,
-                               equal_nan=True)
-        assert [(c.plate, c.side, c.clean) for c in document.contacts] == \
-            [(c.plate, c.side, c.clean) for c in reference.contacts]
+            assert np.allclose(
+                _rows(getattr(document.hip_centres_mm, side)),
+                _rows(getattr(reference.hip_centres_mm, side)),
+                atol=1e-3,
+                equal_nan=True,
+            )
+        assert [(c.plate, c.side, c.clean) for c in document.contacts] == [
+            (c.plate, c.side, c.clean) for c in reference.contacts
+        ]
         step = 1.0 / trial.analog_rate_hz
         for ours_contact, theirs in zip(document.contacts, reference.contacts, strict=True):
             assert ours_contact.start_s == pytest.approx(theirs.start_s, abs=step + 1e-9)

@@ -1,11 +1,14 @@
 """The one format sniffer: the upload check and processing decide the format the same way."""
+
 from __future__ import annotations
 
 import pytest
-from data_paths import real_trial_path
+
 from gaitlab.pipeline.errors import UnsupportedFile
 from gaitlab.pipeline.io.read import check_trial_file, trial_format
 from gaitlab.pipeline.io.sniff import SNIFF_BYTES, sniff
+
+from data_paths import real_trial_path
 
 
 @pytest.mark.parametrize("name", ["walk.c3d", "PiG_Motion3_FF.c3d", "PlugInC3D.c3d"])
@@ -15,24 +18,29 @@ def test_real_c3d_files_are_c3d(name):
     assert check_trial_file(path) == trial_format(path) == "c3d"
 
 
-@pytest.mark.parametrize("head, expected", [
-    (b"Trajectories,,,,\n100,,,\n", "vicon-csv"),
-    ("\ufeffDevices\r\n1000\r\n".encode(), "vicon-csv"),
-    (b"\n\nModel Outputs\n", "vicon-csv"),
-    (b"Frame,Sub Frame,X\n", None),
-    (b"Trajectories,100\n", None),
-    (b"APPLES AND PEARS\n" * 40, None),               # byte 2 is 'P' = 0x50, but text
-    (b"Trajectories\x00\n", None),
-])
+@pytest.mark.parametrize(
+    "head, expected",
+    [
+        (b"Trajectories,,,,\n100,,,\n", "vicon-csv"),
+        ("\ufeffDevices\r\n1000\r\n".encode(), "vicon-csv"),
+        (b"\n\nModel Outputs\n", "vicon-csv"),
+        (b"Frame,Sub Frame,X\n", None),
+        (b"Trajectories,100\n", None),
+        (b"APPLES AND PEARS\n" * 40, None),  # byte 2 is 'P' = 0x50, but text
+        (b"Trajectories\x00\n", None),
+    ],
+)
 def test_sniff(head, expected):
     assert sniff(head) == expected
 
 
 def test_upload_check_and_processing_refuse_the_same_files(tmp_path):
     good = real_trial_path("PiG_Calibration3_FF.c3d").read_bytes()
-    for name, data, match in (("empty.c3d", b"", "empty"),
-                              ("text.c3d", b"hello\x1b[2J world\n", "neither a C3D"),
-                              ("cut.c3d", good[:len(good) - 700], "truncated")):
+    for name, data, match in (
+        ("empty.c3d", b"", "empty"),
+        ("text.c3d", b"hello\x1b[2J world\n", "neither a C3D"),
+        ("cut.c3d", good[: len(good) - 700], "truncated"),
+    ):
         path = tmp_path / name
         path.write_bytes(data)
         with pytest.raises(UnsupportedFile, match=match) as info:

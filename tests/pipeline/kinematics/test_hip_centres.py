@@ -1,15 +1,17 @@
 """Hip joint centres: Harrington 2007 (formulas.md §1, not thesis Eq. 6.7) and Davis 1991 (§2)."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from kin_helpers import read_real
 
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.kinematics.hip_centres import davis_pelvis_mm, harrington_pelvis_mm, hip_centres_mm
 from gaitlab.pipeline.kinematics.markers import MarkerSet, resolve_markers
 from gaitlab.pipeline.kinematics.pelvis import PelvisDimensions, pelvis_dimensions, pelvis_frame
 from tests.conftest import real_trial_path
+
+from kin_helpers import read_real
 
 
 def _marker_set(positions: dict) -> MarkerSet:
@@ -28,7 +30,7 @@ def test_harrington_worked_example():
 def test_davis_worked_example():
     # formulas.md §2: LL = 900, PW = 250, PiG constants → right (X −46.8, Y −82.7, Z −96.6), PiG frame
     right = davis_pelvis_mm(PelvisDimensions(250.0, 160.0), "right", 900.0)
-    np.testing.assert_allclose(right, [-46.8, -96.6, 82.7], atol=0.05)      # ISB: x = X, y = Z, z = −Y
+    np.testing.assert_allclose(right, [-46.8, -96.6, 82.7], atol=0.05)  # ISB: x = X, y = Z, z = −Y
 
 
 def test_hand_computation_on_pig_motion3_frame_100():
@@ -45,8 +47,14 @@ def test_hand_computation_on_pig_motion3_frame_100():
               = (−58.663, 87.908, −84.180); left: the middle term negated
     H = O + [x̂ ŷ ẑ]·H^P → right (257.396, −231.380, 882.978), left (81.903, −221.112, 880.078)
     """
-    markers = _marker_set({"LASI": [49.862, -159.31, 962.86], "RASI": [293.68, -173.575, 966.89],
-                           "LPSI": [113.06, -367.633, 972.778], "RPSI": [218.9, -371.4, 962.81]})
+    markers = _marker_set(
+        {
+            "LASI": [49.862, -159.31, 962.86],
+            "RASI": [293.68, -173.575, 966.89],
+            "LPSI": [113.06, -367.633, 972.778],
+            "RPSI": [218.9, -371.4, 962.81],
+        }
+    )
     pelvis = pelvis_dimensions(markers)
     assert pelvis.width_mm == pytest.approx(244.268, abs=1e-3)
     assert pelvis.depth_mm == pytest.approx(203.178, abs=1e-3)
@@ -64,11 +72,13 @@ def test_hip_is_posterior_inferior_lateral_of_mid_asis(name, method):
     for side, outward in (("left", -1.0), ("right", 1.0)):
         local = np.einsum("nji,nj->ni", frame.rotation, getattr(hips, side) - frame.origin_mm)
         local = local[np.isfinite(local).all(axis=1)]
-        assert (local[:, 0] < -20).all() and (local[:, 1] < -50).all()      # posterior, inferior
-        assert (outward * local[:, 2] > 50).all()                           # lateral
+        assert (local[:, 0] < -20).all() and (local[:, 1] < -50).all()  # posterior, inferior
+        assert (outward * local[:, 2] > 50).all()  # lateral
 
 
-@pytest.mark.parametrize("name, tolerance_mm", [("PiG_Calibration3_FF.c3d", 0.05), ("PiG_Motion3_FF.c3d", 1.0)])
+@pytest.mark.parametrize(
+    "name, tolerance_mm", [("PiG_Calibration3_FF.c3d", 0.05), ("PiG_Motion3_FF.c3d", 1.0)]
+)
 def test_davis_matches_vicon_plug_in_gait_output(name, tolerance_mm):
     """An independent implementation: Vicon's own PiG hip centres (LFEP/RFEP) in the same files."""
     trial = read_real(str(real_trial_path(name)))
@@ -87,7 +97,7 @@ def test_davis_and_harrington_differ_by_a_plausible_amount(name):
     pelvis = pelvis_dimensions(markers)
     harrington, davis = hip_centres_mm(markers, pelvis), hip_centres_mm(markers, pelvis, "davis")
     difference = np.nanmedian(np.linalg.norm(harrington.right - davis.right, axis=1))
-    assert 5.0 < difference < 40.0        # published HJC methods differ by ~1–3 cm
+    assert 5.0 < difference < 40.0  # published HJC methods differ by ~1–3 cm
     assert davis.leg_length_source.startswith("estimated")
     assert 700 < davis.leg_length_mm < 1100
 
@@ -100,12 +110,13 @@ def test_bad_method_and_leg_length():
     with pytest.raises(GaitlabError, match="implausible"):
         hip_centres_mm(markers, pelvis, method="davis", leg_length_mm=90.0)
     with pytest.raises(GaitlabError, match="leg length"):
-        hip_centres_mm(markers, pelvis, method="davis")           # no ankle markers to estimate it
+        hip_centres_mm(markers, pelvis, method="davis")  # no ankle markers to estimate it
 
 
 def test_nan_where_pelvis_markers_missing():
-    markers = _marker_set({"LASI": [[0, 125, 900], [np.nan] * 3], "RASI": [[0, -125, 900]] * 2,
-                           "SACR": [[-160, 0, 900]] * 2})
+    markers = _marker_set(
+        {"LASI": [[0, 125, 900], [np.nan] * 3], "RASI": [[0, -125, 900]] * 2, "SACR": [[-160, 0, 900]] * 2}
+    )
     hips = hip_centres_mm(markers, PelvisDimensions(250.0, 160.0))
     assert np.isfinite(hips.left[0]).all() and np.isnan(hips.left[1]).all()
     np.testing.assert_allclose(hips.mean[0], [-0.24 * 160 - 9.9, 0, 900 - 0.30 * 250 - 10.9])

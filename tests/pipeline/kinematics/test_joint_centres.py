@@ -1,9 +1,9 @@
 """Knee/ankle/foot points (gaitlab.pipeline.kinematics.joint_centres, thesis §6.3.7)."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from kin_helpers import read_real
 
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.hip_centres import HipCentres, hip_centres_mm
@@ -12,7 +12,9 @@ from gaitlab.pipeline.kinematics.markers import MarkerSet, resolve_markers
 from gaitlab.pipeline.kinematics.pelvis import facing_axes, pelvis_dimensions
 from tests.conftest import real_trial_path, shared_path
 
-AXES = LabAxes(vertical="+z", progression="+x")     # left = +y
+from kin_helpers import read_real
+
+AXES = LabAxes(vertical="+z", progression="+x")  # left = +y
 
 
 def _legs(with_medial: bool, with_mt1: bool) -> MarkerSet:
@@ -39,7 +41,7 @@ def test_midpoint_of_lateral_and_medial_markers():
     left = centres.by_side["left"]
     np.testing.assert_allclose(left["knee"][0], [102.0, 90.0, 498.0])
     np.testing.assert_allclose(left["ankle"][0], [82.0, 85.0, 75.0])
-    np.testing.assert_allclose(left["met"][0], [220.0, 70.0, 20.0])    # MT1 when present
+    np.testing.assert_allclose(left["met"][0], [220.0, 70.0, 20.0])  # MT1 when present
     np.testing.assert_allclose(left["toe"][0], [250.0, 100.0, 25.0])
     assert centres.warnings == ()
 
@@ -71,8 +73,11 @@ def test_medial_gap_falls_back_frame_by_frame():
     legs = _legs(True, False)
     positions = {k: np.repeat(v, 2, axis=0) for k, v in legs.positions_mm.items()}
     positions["LKNM"][1] = np.nan
-    centres = joint_centres_mm(MarkerSet(legs.labels, positions),
-                               HipCentres(np.repeat(HIPS.left, 2, 0), np.repeat(HIPS.right, 2, 0)), AXES)
+    centres = joint_centres_mm(
+        MarkerSet(legs.labels, positions),
+        HipCentres(np.repeat(HIPS.left, 2, 0), np.repeat(HIPS.right, 2, 0)),
+        AXES,
+    )
     knee = centres.by_side["left"]["knee"]
     np.testing.assert_allclose(knee[0], [102.0, 90.0, 498.0])
     np.testing.assert_allclose(knee[1], [100.0, 90.0, 500.0])
@@ -91,9 +96,9 @@ def test_qualisys_uses_medial_markers_and_mt1():
 
 
 def test_plug_in_gait_segment_lengths_are_human():
-    trial = read_real(str(real_trial_path("PiG_Calibration3_FF.c3d")))        # 1760 mm subject
+    trial = read_real(str(real_trial_path("PiG_Calibration3_FF.c3d")))  # 1760 mm subject
     markers = resolve_markers(trial)
-    axes = facing_axes(markers, "+z")                  # standing: faces +x (walks along +y later)
+    axes = facing_axes(markers, "+z")  # standing: faces +x (walks along +y later)
     centres = joint_centres_mm(markers, hip_centres_mm(markers, pelvis_dimensions(markers)), axes)
     for side in ("left", "right"):
         points = centres.by_side[side]

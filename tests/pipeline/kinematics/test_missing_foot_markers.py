@@ -1,6 +1,7 @@
 """Trials without heel markers still process (what needs the heel is absent, with a warning); a
 missing toe is replaced by another forefoot marker with a warning; only a trial without pelvis,
 knee or ankle markers is an error."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -8,11 +9,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from data_paths import real_trial_path
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.c3d_writer import write_c3d
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.process import process_trial
+
+from data_paths import real_trial_path
 
 
 def _rows(track) -> np.ndarray:
@@ -34,11 +36,15 @@ def test_no_heel_marker_still_processes(name, tmp_path):
     document = process_trial(path)
     assert "LHEE" not in document.markers_used and "RHEE" not in document.markers_used
     for side in ("left", "right"):
-        assert np.array_equal(_rows(getattr(document.hip_centres_mm, side)),
-                              _rows(getattr(expected.hip_centres_mm, side)), equal_nan=True)
+        assert np.array_equal(
+            _rows(getattr(document.hip_centres_mm, side)),
+            _rows(getattr(expected.hip_centres_mm, side)),
+            equal_nan=True,
+        )
     # plate contacts assign the foot by the ankle→toe line: the same contacts and half cycle
-    assert [(c.plate, c.side, c.clean, c.start_s) for c in document.contacts] == \
-        [(c.plate, c.side, c.clean, c.start_s) for c in expected.contacts]
+    assert [(c.plate, c.side, c.clean, c.start_s) for c in document.contacts] == [
+        (c.plate, c.side, c.clean, c.start_s) for c in expected.contacts
+    ]
     assert document.cycle == expected.cycle
     notes = [w for w in document.warnings if "no heel marker" in w]
     assert len(notes) == 3 and notes[0].startswith("LHEE: no heel marker")
@@ -58,14 +64,14 @@ def test_heel_markers_never_seen_count_as_absent(tmp_path):
 
 
 def test_a_missing_toe_is_replaced_by_another_forefoot_marker():
-    document = process_trial(real_trial_path("Qualisys.c3d"))      # L_FM1/L_FM5, no toe marker
+    document = process_trial(real_trial_path("Qualisys.c3d"))  # L_FM1/L_FM5, no toe marker
     assert document.markers_used["LMT1"] == "L_FM1" and "LTOE" not in document.markers_used
-    assert any(w.startswith("LTOE: no toe marker; the toe is LMT1 ('L_FM1')")
-               for w in document.warnings)
+    assert any(w.startswith("LTOE: no toe marker; the toe is LMT1 ('L_FM1')") for w in document.warnings)
 
 
-@pytest.mark.parametrize("gone, missing", [(("LKNE",), "LKNE"), (("RANK",), "RANK"),
-                                            (("LPSI", "RPSI"), "LPSI and RPSI, or SACR")])
+@pytest.mark.parametrize(
+    "gone, missing", [(("LKNE",), "LKNE"), (("RANK",), "RANK"), (("LPSI", "RPSI"), "LPSI and RPSI, or SACR")]
+)
 def test_only_pelvis_knee_or_ankle_missing_is_an_error(gone, missing, tmp_path):
     _, path = _renamed("PiG_Motion3_FF.c3d", tmp_path, {label: f"X{k}" for k, label in enumerate(gone)})
     with pytest.raises(GaitlabError, match="required marker") as info:

@@ -1,4 +1,5 @@
 """Half-cycle normalisation and subject statistics (gaitlab.pipeline.kinematics.normalise, thesis §6.3.7–6.3.8)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -7,8 +8,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.kinematics.normalise import (normalise_half_cycle, percent_points, statistics_on_trial_time,
-                                subject_statistics)
+from gaitlab.pipeline.kinematics.normalise import (
+    normalise_half_cycle,
+    percent_points,
+    statistics_on_trial_time,
+    subject_statistics,
+)
 
 RATE = 100.0
 
@@ -18,8 +23,13 @@ def _time(n=120, t0=0.3):
 
 
 @settings(max_examples=40, deadline=None)
-@given(a=st.floats(-1e3, 1e3), b=st.floats(-1e3, 1e3), start=st.floats(0.3, 0.6), span=st.floats(0.2, 0.5),
-       method=st.sampled_from(["cubic", "linear"]))
+@given(
+    a=st.floats(-1e3, 1e3),
+    b=st.floats(-1e3, 1e3),
+    start=st.floats(0.3, 0.6),
+    span=st.floats(0.2, 0.5),
+    method=st.sampled_from(["cubic", "linear"]),
+)
 def test_linear_signals_are_reproduced_exactly(a, b, start, span, method):
     time = _time()
     out = normalise_half_cycle(time, a + b * time, start, start + span, method=method)
@@ -31,7 +41,7 @@ def test_linear_signals_are_reproduced_exactly(a, b, start, span, method):
 @given(shift=st.floats(-5, 5), start_frame=st.integers(0, 40), length=st.integers(20, 70))
 def test_shift_invariance_and_endpoints_on_samples(shift, start_frame, length):
     time = _time()
-    values = np.sin(7 * time)[:, None] * [1.0, -2.0]                     # (n, 2)
+    values = np.sin(7 * time)[:, None] * [1.0, -2.0]  # (n, 2)
     start, end = time[start_frame], time[start_frame + length]
     out = normalise_half_cycle(time, values, start, end)
     moved = normalise_half_cycle(time + shift, values, start + shift, end + shift)
@@ -43,8 +53,10 @@ def test_shift_invariance_and_endpoints_on_samples(shift, start_frame, length):
 
 def test_cubic_beats_linear_on_smooth_kinematics():
     time = _time()
-    def truth(t):                                                        # a joint angle, 1.1 s cycle
+
+    def truth(t):  # a joint angle, 1.1 s cycle
         return 20 * np.sin(2 * np.pi * t / 1.1)
+
     start, end = 0.35, 0.9
     exact = truth(start + percent_points() / 50 * (end - start))
     cubic = normalise_half_cycle(time, truth(time), start, end)
@@ -91,7 +103,7 @@ def test_statistics_mapped_onto_a_chosen_trials_time():
     percent = percent_points()
     curves = [np.sin(percent / 50 * np.pi) * k for k in (1.0, 2.0, 3.0)]
     stats = subject_statistics(curves)
-    start, end = 0.40, 0.95                                              # the chosen trial
+    start, end = 0.40, 0.95  # the chosen trial
     grid_times = start + percent / 50 * (end - start)
     mean, sd = statistics_on_trial_time(stats, grid_times, start, end)
     np.testing.assert_allclose(mean, stats.mean, atol=1e-12)

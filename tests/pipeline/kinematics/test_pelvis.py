@@ -1,15 +1,22 @@
 """Pelvis frame and dimensions (gaitlab.pipeline.kinematics.pelvis, thesis Eqs 6.1–6.6)."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from kin_helpers import read_real, trial_from_points
 
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.kinematics.markers import MarkerSet, resolve_markers
 from gaitlab.pipeline.gait.axes import LabAxes
-from gaitlab.pipeline.kinematics.pelvis import facing_axes, pelvis_dimensions, pelvis_frame, posterior_pelvis_mm
+from gaitlab.pipeline.kinematics.markers import MarkerSet, resolve_markers
+from gaitlab.pipeline.kinematics.pelvis import (
+    facing_axes,
+    pelvis_dimensions,
+    pelvis_frame,
+    posterior_pelvis_mm,
+)
 from tests.conftest import real_trial_path
+
+from kin_helpers import read_real, trial_from_points
 
 
 def _pelvis_set(lasi, rasi, posterior: dict) -> MarkerSet:
@@ -38,8 +45,8 @@ def test_frame_is_right_handed_isb():
     np.testing.assert_allclose(rotation.T @ rotation, np.eye(3), atol=1e-12)
     assert np.linalg.det(rotation) == pytest.approx(1.0)
     x, y, z = rotation.T
-    np.testing.assert_allclose(z, [0, -1, 0], atol=1e-12)          # to the right
-    assert x[0] > 0.9 and x[2] < 0 and y[2] > 0.9                   # anterior (tilted down), superior
+    np.testing.assert_allclose(z, [0, -1, 0], atol=1e-12)  # to the right
+    assert x[0] > 0.9 and x[2] < 0 and y[2] > 0.9  # anterior (tilted down), superior
 
 
 def test_median_over_frames_ignores_gaps():
@@ -50,8 +57,11 @@ def test_median_over_frames_ignores_gaps():
 
 
 def test_no_common_frame_is_an_error():
-    markers = _pelvis_set([[0, 125, 900], [np.nan] * 3], [[np.nan] * 3, [0, -125, 900]],
-                          {"SACR": [[-160, 0, 900], [-160, 0, 900]]})
+    markers = _pelvis_set(
+        [[0, 125, 900], [np.nan] * 3],
+        [[np.nan] * 3, [0, -125, 900]],
+        {"SACR": [[-160, 0, 900], [-160, 0, 900]]},
+    )
     with pytest.raises(GaitlabError, match="no frame shows"):
         pelvis_dimensions(markers)
 
@@ -67,7 +77,9 @@ def test_missing_posterior_markers_is_an_error():
         posterior_pelvis_mm(_pelvis_set([0, 125, 900], [0, -125, 900], {}))
 
 
-@pytest.mark.parametrize("name", ["PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d", "walk.c3d"])
+@pytest.mark.parametrize(
+    "name", ["PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "PlugInC3D.c3d", "walk.c3d"]
+)
 def test_real_pelvis_dimensions_are_human(name):
     dims = pelvis_dimensions(resolve_markers(read_real(str(real_trial_path(name)))))
     assert 200 < dims.width_mm < 300 and 150 < dims.depth_mm < 250
@@ -88,7 +100,7 @@ def test_facing_axes_from_the_pelvis():
     # ASIS at x = 0, PSIS behind at x = −160: faces +x; in a Y-up lab with the same markers, too
     markers = _pelvis_set([0, 125, 900], [0, -125, 900], {"SACR": [-160, 0, 920]})
     assert facing_axes(markers, "+z") == LabAxes("+z", "+x")
-    turned = _pelvis_set([-125, 900, 0], [125, 900, 0], {"SACR": [0, 920, 160]})   # faces −z, y up
+    turned = _pelvis_set([-125, 900, 0], [125, 900, 0], {"SACR": [0, 920, 160]})  # faces −z, y up
     assert facing_axes(turned, "+y") == LabAxes("+y", "-z")
     with pytest.raises(GaitlabError, match="which way the subject faces"):
         facing_axes(_pelvis_set([np.nan] * 3, [0, -125, 900], {"SACR": [-160, 0, 920]}), "+z")

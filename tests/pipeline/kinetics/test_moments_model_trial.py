@@ -8,16 +8,17 @@ The model trial's plates put each foot's COP at a fixed point under mid-foot (th
 it), so the LEAD leg is checked on the simulation's own points and GRF with the COP that its known
 ankle moment implies (its knee and hip then test the recursion); the SWING leg (zero GRF) is
 checked through the whole pipeline."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 import gaitlab.pipeline.kinetics.window_moments as wm
-from gaitlab.pipeline.testing import model_trial as mt
 from gaitlab.pipeline.fit import moment_basis
 from gaitlab.pipeline.kinetics.leg_inverse_dynamics import SEGMENTS, leg_kinematics, leg_moments_Nm
 from gaitlab.pipeline.process import process_trial
+from gaitlab.pipeline.testing import model_trial as mt
 
 HEIGHT_M, MASS_KG = 1.75, 70.0
 LENGTHS_M = {"foot": 0.15, "tibia": 0.43, "femur": 0.42}
@@ -27,8 +28,9 @@ START_S, TOE_OFF_S, END_S = 0.20, 0.30, 0.66
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
     path = tmp_path_factory.mktemp("moments") / "half_cycle.c3d"
-    segments, _, ss = mt.write_half_cycle_c3d(path, HEIGHT_M, MASS_KG, LENGTHS_M, start_s=START_S,
-                                              toe_off_s=TOE_OFF_S, end_s=END_S)
+    segments, _, ss = mt.write_half_cycle_c3d(
+        path, HEIGHT_M, MASS_KG, LENGTHS_M, start_s=START_S, toe_off_s=TOE_OFF_S, end_s=END_S
+    )
     true = moment_basis.basis(ss.stage.node_times_s, ss.stage.subphases[0].time_s) @ ss.nodes_Nm
     return segments, ss, path, dict(zip(mt.JOINTS, true.T, strict=True))
 
@@ -41,8 +43,9 @@ def _document_moments(path, cutoff_hz):
     finally:
         wm.CUTOFF_HZ = saved
     sag = doc.sagittal
-    moments = {k: np.array([np.nan if v is None else v for v in vs])
-               for k, vs in sag.joint_moments_Nm.items()}
+    moments = {
+        k: np.array([np.nan if v is None else v for v in vs]) for k, vs in sag.joint_moments_Nm.items()
+    }
     return doc, np.array(sag.time_s), moments
 
 
@@ -94,12 +97,12 @@ def test_lead_leg_recursion_on_the_simulation(model):
     grf = ss.grf_N
     at_met = leg_moments_Nm(kin, legs, grf, points[:, 0])
     cop = points[:, 0].copy()
-    cop[:, 0] += (at_met[:, 0] - true["lead_ankle"]) / grf[:, 1]      # the COP the known ankle moment implies
+    cop[:, 0] += (at_met[:, 0] - true["lead_ankle"]) / grf[:, 1]  # the COP the known ankle moment implies
     mine = leg_moments_Nm(kin, legs, grf, cop)
     inner = slice(2, -2)
     for j, joint in enumerate(("lead_ankle", "lead_knee", "lead_hip")):
         err = np.abs(mine[inner, j] - true[joint][inner]).max() / np.abs(true[joint]).max()
-        assert err < 0.01, (joint, err)          # measured: knee 3e-5, hip 7e-4
+        assert err < 0.01, (joint, err)  # measured: knee 3e-5, hip 7e-4
 
 
 def test_unknown_stance_grf_gives_null_moments_with_a_warning(model):
@@ -118,8 +121,8 @@ def test_unknown_stance_grf_gives_null_moments_with_a_warning(model):
 def test_without_subject_height_moments_are_null_with_a_warning(model):
     import dataclasses
 
-    from gaitlab.pipeline.process import process_read_trial
     from gaitlab.pipeline.io.read import read_trial
+    from gaitlab.pipeline.process import process_read_trial
 
     path = model[2]
     trial = read_trial(path)

@@ -1,4 +1,5 @@
 """The ladder table: every model builds, reproduces the thesis tables and fails clearly."""
+
 import math
 
 import numpy as np
@@ -10,9 +11,14 @@ from gaitlab.pipeline.models import LADDER
 from gaitlab.pipeline.models.ladder import build
 
 THESIS_TABLE_4_3 = [  # m, d, e (thesis sign), l, I
-    (1.160, 0.075, 0.0, 0.150, 0.006), (3.720, 0.247, 0.0, 0.435, 0.064), (8.000, 0.233, 0.0, 0.410, 0.140),
-    (54.240, 0.000, 0.337, 0.000, 10.809), (8.000, 0.178, 0.0, 0.410, 0.140), (3.720, 0.188, 0.0, 0.435, 0.064),
-    (1.160, 0.075, 0.0, 0.150, 0.006)]
+    (1.160, 0.075, 0.0, 0.150, 0.006),
+    (3.720, 0.247, 0.0, 0.435, 0.064),
+    (8.000, 0.233, 0.0, 0.410, 0.140),
+    (54.240, 0.000, 0.337, 0.000, 10.809),
+    (8.000, 0.178, 0.0, 0.410, 0.140),
+    (3.720, 0.188, 0.0, 0.435, 0.064),
+    (1.160, 0.075, 0.0, 0.150, 0.006),
+]
 
 
 @pytest.mark.parametrize("name", list(LADDER))
@@ -22,13 +28,15 @@ def test_every_model_builds_with_consistent_shapes(name):
     assert len(model.joint_names) == len(model.free_moments) == len(model.angle_offset_rad) == n
     assert len(model.initial_theta_rad) == len(model.initial_omega_rad_s) == n
     assert model.phases and all(set(p.segments) <= set(range(n)) for p in model.phases)
-    assert not model.free_moments[0]           # the ground pivot carries no actuated moment
+    assert not model.free_moments[0]  # the ground pivot carries no actuated moment
 
 
 def test_model5_is_table_4_3_with_the_engine_sign_of_e():
     chain = build("model5").chain
     for segment, (m, d, e, l, inertia) in zip(chain.segments, THESIS_TABLE_4_3):
-        assert (segment.m_kg, segment.d_m, -segment.e_m, segment.l_m, segment.I_kgm2) == pytest.approx((m, d, e, l, inertia))
+        assert (segment.m_kg, segment.d_m, -segment.e_m, segment.l_m, segment.I_kgm2) == pytest.approx(
+            (m, d, e, l, inertia)
+        )
 
 
 def test_model5_hat_cm_sits_above_the_hip_and_contract_angles_are_anatomical():
@@ -39,9 +47,9 @@ def test_model5_hat_cm_sits_above_the_hip_and_contract_angles_are_anatomical():
     hip = joints[3]
     assert cm[3] - hip == pytest.approx([0.0, 0.337], abs=1e-12)
     contract = np.degrees(model.contract_angles_rad(theta))
-    assert contract[3] == pytest.approx(0.0, abs=1e-9)          # upright HAT
-    assert contract[4] == pytest.approx(-4.25, abs=1e-9)        # swing femur = Winter hip angle at 62 %
-    knee = joints[5]                                            # swing knee behind the hip: negative
+    assert contract[3] == pytest.approx(0.0, abs=1e-9)  # upright HAT
+    assert contract[4] == pytest.approx(-4.25, abs=1e-9)  # swing femur = Winter hip angle at 62 %
+    knee = joints[5]  # swing knee behind the hip: negative
     assert math.degrees(math.atan2(-(hip[0] - knee[0]), hip[1] - knee[1])) == pytest.approx(contract[4])
 
 
@@ -59,7 +67,7 @@ def test_winter_build_for_the_thesis_subject_is_close_to_the_tables():
     table = build("model4").chain.segments
     for a, b in zip(ours, table):
         assert a.m_kg == pytest.approx(b.m_kg, rel=1e-3)
-        assert a.l_m == pytest.approx(b.l_m, rel=0.10)            # Winter 0.245H/0.246H vs 0.41/0.435 m
+        assert a.l_m == pytest.approx(b.l_m, rel=0.10)  # Winter 0.245H/0.246H vs 0.41/0.435 m
         assert a.I_kgm2 == pytest.approx(b.I_kgm2, rel=0.25)
 
 
@@ -77,9 +85,9 @@ def test_measured_lengths_reach_every_model():
     model5 = build("model5", height_m=1.70, mass_kg=65.0, lengths_m=lengths)
     by_name = {s.name: s for s in model5.chain.segments}
     assert by_name["stance_femur"].l_m == by_name["swing_femur"].l_m == 0.40
-    assert by_name["swing_tibia"].d_m == pytest.approx(0.42 * 0.433)        # from the knee
+    assert by_name["swing_tibia"].d_m == pytest.approx(0.42 * 0.433)  # from the knee
     assert -by_name["hat"].e_m == pytest.approx(0.374 * 0.80)
-    assert sum(s.m_kg for s in model5.chain.segments) == pytest.approx(65.0)   # 2 × 0.161 + 0.678
+    assert sum(s.m_kg for s in model5.chain.segments) == pytest.approx(65.0)  # 2 × 0.161 + 0.678
     leg = build("model2", height_m=1.70, mass_kg=65.0, lengths_m=lengths).chain.segments[0]
     assert leg.l_m == pytest.approx(0.40 + 0.42 + 0.039 * 1.70)
     with pytest.raises(GaitlabError, match="height_m"):
@@ -88,6 +96,7 @@ def test_measured_lengths_reach_every_model():
 
 def test_every_model_runs_from_a_winter_subject():
     from gaitlab.pipeline.models.runner import run_ladder
+
     for name in LADDER:
         sim = run_ladder(build(name, height_m=1.62, mass_kg=56.7), duration_s=0.03)
         assert sim.status in ("ok", "left_ground") and np.all(np.isfinite(sim.theta_rad))

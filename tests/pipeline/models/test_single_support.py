@@ -1,4 +1,5 @@
 """Models 3–5: phases in sequence, located events, energy and GRF consistency, agreement with the engine."""
+
 import numpy as np
 import pytest
 
@@ -28,7 +29,7 @@ def test_winter_moments_run_without_nans_and_report_how_they_end(name):
     for array in (sim.theta_rad, sim.omega_rad_s, sim.alpha_rad_s2, sim.grf_N, sim.energy_J):
         assert np.all(np.isfinite(array))
     assert sim.status in ("ok", "left_ground")
-    if sim.status == "left_ground":   # the open-loop chain is unstable: reported, with the time
+    if sim.status == "left_ground":  # the open-loop chain is unstable: reported, with the time
         assert sim.events[-1].name == "left_ground"
         assert sim.grf_N[-1, 1] == pytest.approx(0.0, abs=1e-6 * 785)
         assert np.all(sim.grf_N[:-1, 1] > 0)
@@ -48,14 +49,16 @@ def test_energy_changes_by_the_work_of_the_moments(name):
 def test_grf_is_the_rate_of_change_of_momentum_plus_weight():
     model, sim = winter_run("model5", dt_s=2.5e-4)
     masses = model.chain.arrays().m_kg
-    momentum = np.einsum("i,kij->kj", masses, kin.cm_velocities_m_s(model.chain, sim.theta_rad, sim.omega_rad_s))
+    momentum = np.einsum(
+        "i,kij->kj", masses, kin.cm_velocities_m_s(model.chain, sim.theta_rad, sim.omega_rad_s)
+    )
     rate = np.gradient(momentum, sim.time_s, axis=0)
     expected = rate + np.array([0.0, masses.sum() * model.chain.gravity_m_s2])
     release = sim.events[0].time_s
     away = np.abs(sim.time_s - release) > 2e-3
     away[[0, 1, -2, -1]] = False
     scale = np.max(np.abs(sim.grf_N))
-    assert np.max(np.abs(sim.grf_N[away] - expected[away])) < 2e-3 * scale   # finite-difference accuracy
+    assert np.max(np.abs(sim.grf_N[away] - expected[away])) < 2e-3 * scale  # finite-difference accuracy
 
 
 def test_heel_rise_is_located_to_integrator_accuracy_not_to_the_step():
@@ -65,18 +68,18 @@ def test_heel_rise_is_located_to_integrator_accuracy_not_to_the_step():
         assert sim.events[0].name == "heel_rise"
         times.append(sim.events[0].time_s)
     assert abs(times[0] - times[1]) < 1e-7
-    assert abs(times[0] / 1e-3 - round(times[0] / 1e-3)) > 1e-3      # not on the grid
+    assert abs(times[0] / 1e-3 - round(times[0] / 1e-3)) > 1e-3  # not on the grid
 
 
 def test_cop_walks_up_to_the_pivot_and_the_foot_is_then_free():
     model, sim = winter_run("model4")
     flat = sim.phase_index == 0
-    assert np.all(sim.cop_from_pivot_m[flat][1:] < 0)                     # behind the MET while flat
+    assert np.all(sim.cop_from_pivot_m[flat][1:] < 0)  # behind the MET while flat
     assert np.all(np.abs(sim.cop_from_pivot_m[flat]) < model.chain.segments[0].l_m + 0.1)
-    assert -0.01 < sim.cop_from_pivot_m[flat][-1] < 0                     # last flat sample next to it
+    assert -0.01 < sim.cop_from_pivot_m[flat][-1] < 0  # last flat sample next to it
     assert np.all(sim.cop_from_pivot_m[~flat] == 0.0)
-    assert np.all(sim.theta_rad[flat, 0] == sim.theta_rad[0, 0])          # the foot did not move
-    assert np.all(sim.joint_moments_Nm[~flat, 0] == 0.0)                  # no ground moment after release
+    assert np.all(sim.theta_rad[flat, 0] == sim.theta_rad[0, 0])  # the foot did not move
+    assert np.all(sim.joint_moments_Nm[~flat, 0] == 0.0)  # no ground moment after release
 
 
 def test_model3_1_keeps_its_foot_static_whatever_the_cop():
@@ -88,12 +91,20 @@ def test_model3_1_keeps_its_foot_static_whatever_the_cop():
 def test_ladder_runner_agrees_with_the_engines_simulate():
     from gaitlab.pipeline.dynamics.foot_constraint import flat_foot
     from gaitlab.pipeline.dynamics.simulation import simulate
+
     model = build("model4")
     times, nodes = reference_moment_nodes(model)
     schedule = MomentSchedule.from_nodes(times, nodes)
     ours = run_ladder(model, moments=schedule)
-    engine = simulate(model.chain, model.initial_theta_rad, model.initial_omega_rad_s, schedule,
-                      model.duration_s, 1e-3, holds=[flat_foot(model.chain, model.initial_theta_rad)])
+    engine = simulate(
+        model.chain,
+        model.initial_theta_rad,
+        model.initial_omega_rad_s,
+        schedule,
+        model.duration_s,
+        1e-3,
+        holds=[flat_foot(model.chain, model.initial_theta_rad)],
+    )
     assert engine.events[0].time_s == pytest.approx(ours.events[0].time_s, abs=1e-8)
     n = min(len(ours.time_s), len(engine.time_s)) - 1
     assert np.max(np.abs(ours.theta_rad[:n] - engine.theta_rad[:n])) < 1e-5
@@ -111,6 +122,7 @@ def test_taylor_scheme_agrees_with_rk4_to_its_order():
 
 def plausible_run(name):
     from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
+
     model = build(name)
     times, nodes = plausible_moment_nodes(name)
     return model, run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes))
@@ -124,16 +136,16 @@ def test_fitted_nodes_carry_the_model_through_single_support(name):
     assert np.all(sim.grf_N[:, 1] > 0.5 * body_weight)
     contract = np.degrees(model.contract_angles_rad(sim.theta_rad))
     hat = model.segment_names.index("hat")
-    assert np.max(np.abs(contract[:, hat])) < 10.0                       # the HAT stays upright
+    assert np.max(np.abs(contract[:, hat])) < 10.0  # the HAT stays upright
     tibia = model.segment_names.index("stance_tibia")
-    assert contract[-1, tibia] == pytest.approx(-24.5, abs=5.0)           # Winter's tibia at 50 %
-    assert np.max(np.abs(sim.joint_moments_Nm[:, 1:])) < 200.0            # physiological sizes
+    assert contract[-1, tibia] == pytest.approx(-24.5, abs=5.0)  # Winter's tibia at 50 %
+    assert np.max(np.abs(sim.joint_moments_Nm[:, 1:])) < 200.0  # physiological sizes
     if name != "model3.1":
         assert [e.name for e in sim.events] == ["heel_rise"]
         assert 0.05 < sim.events[0].time_s < 0.33
     power = joint_power_W(sim)
     work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(sim.time_s))])
-    assert np.max(np.abs(sim.energy_J - sim.energy_J[0] - work)) < 0.05   # J
+    assert np.max(np.abs(sim.energy_J - sim.energy_J[0] - work)) < 0.05  # J
 
 
 def test_fitted_nodes_carry_model3_through_single_support_without_leaving_the_ground():

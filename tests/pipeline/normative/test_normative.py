@@ -1,11 +1,12 @@
 """Normal reference sets (pipeline/normative/sets.py): readers agree with each other and with physics."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gaitlab.pipeline.normative import sets as normative
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.normative import sets as normative
 from tests.conftest import shared_path
 
 
@@ -29,17 +30,19 @@ def test_winter_grf_is_physical():
     # impulse over the cycle averages 50 %BW (the other foot carries the rest)
     impulse_bw = np.trapezoid(vertical.mean, vertical.percent) / 100.0
     assert 45 < impulse_bw < 55
-    assert 105 < vertical.mean[stance].max() < 125       # the first peak of the double hump
-    assert horizontal.mean[:15].min() < -10                # braking early in stance
-    assert horizontal.mean[25:32].max() > 10               # propulsion late in stance
+    assert 105 < vertical.mean[stance].max() < 125  # the first peak of the double hump
+    assert horizontal.mean[:15].min() < -10  # braking early in stance
+    assert horizontal.mean[25:32].max() > 10  # propulsion late in stance
     swing = (vertical.percent > 66) & (vertical.percent < 99)
     assert np.all(vertical.mean[swing] < 1)  # swing: no load
 
 
 def test_schwartz_speeds_order_like_walking_speed():
     shared_path("data", "normative", "Original- Schwartz2008.xls")
-    peaks = [normative.read_schwartz2008(speed).band("grf_y_percent_bw").mean.max()
-             for speed in ("very-slow", "slow", "free", "fast", "very-fast")]
+    peaks = [
+        normative.read_schwartz2008(speed).band("grf_y_percent_bw").mean.max()
+        for speed in ("very-slow", "slow", "free", "fast", "very-fast")
+    ]
     assert peaks == sorted(peaks) and 95 < peaks[2] < 120
     free = normative.read_schwartz2008("free")
     assert free.band("knee_flexion_deg").mean.max() == pytest.approx(60, abs=8)  # swing knee flexion
@@ -86,21 +89,29 @@ def test_joint_angles_match_vector_geometry():
     hip_geometric = _unsigned_angle_deg(hat - hip, hip - knee)
     assert np.allclose(np.abs(joints["hip_flexion_deg"]), hip_geometric, atol=1e-9)
     # foot fixed relative to the vertical here: ankle = −tibia + const, zero-mean offset removed
-    assert np.allclose(joints["ankle_dorsiflexion_deg"] + angles["lead_tibia"],
-                       (joints["ankle_dorsiflexion_deg"] + angles["lead_tibia"])[0])
+    assert np.allclose(
+        joints["ankle_dorsiflexion_deg"] + angles["lead_tibia"],
+        (joints["ankle_dorsiflexion_deg"] + angles["lead_tibia"])[0],
+    )
 
 
 def test_lab_set_from_trials_recovers_its_inputs():
     percent = np.arange(51.0)
+
     def doc(offset):
-        seg = {name: (10 + offset) * np.sin(percent / 8 + i) for i, name in enumerate(
-            ["lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"])}
+        seg = {
+            name: (10 + offset) * np.sin(percent / 8 + i)
+            for i, name in enumerate(
+                ["lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"]
+            )
+        }
         grf = {side: {"x": offset + percent, "y": 100 + offset + percent} for side in ("lead", "trail")}
         return {"normalised": {"percent": percent.tolist(), "segment_angles_deg": seg, "grf_percent_bw": grf}}
+
     lab = normative.normative_set_from_trials([doc(0.0), doc(2.0), {"normalised": None}])
     band = lab.band("grf_y_percent_bw")
     assert band.percent.tolist() == list(np.arange(0.0, 101.0, 2.0))
-    assert band.mean[5] == pytest.approx(100 + 1 + 10)   # 10 % of the cycle: lead foot, mean offset 1
+    assert band.mean[5] == pytest.approx(100 + 1 + 10)  # 10 % of the cycle: lead foot, mean offset 1
     assert band.mean[30] == pytest.approx(100 + 1 + 10)  # 60 %: trailing foot at its half-cycle 10 %
     assert band.sd[5] == pytest.approx(np.std([0, 2], ddof=1))
     with pytest.raises(GaitlabError, match="at least 2"):

@@ -1,18 +1,26 @@
 """The fit through the trial pipeline on a synthetic C3D: the same answer in any lab orientation."""
+
 from __future__ import annotations
 
 import pytest
+from fit_helpers import fit_files
 
 from gaitlab.pipeline.testing import synthetic_trial
-from fit_helpers import fit_files
 
 
 def _fit(tmp_path, vertical, progression):
     s = synthetic_trial.make_synthetic_trial(vertical, progression)
     path = tmp_path / f"synth_{vertical[1]}{progression[1]}.c3d"
     synthetic_trial.write_synthetic_c3d(s, path)
-    return fit_files({"schema": "gaitlab.subject.v1", "id": "syn", "height_m": s.spec.height_mm / 1000,
-                      "mass_kg": s.spec.mass_kg, "trials": [str(path)]})
+    return fit_files(
+        {
+            "schema": "gaitlab.subject.v1",
+            "id": "syn",
+            "height_m": s.spec.height_mm / 1000,
+            "mass_kg": s.spec.mass_kg,
+            "trials": [str(path)],
+        }
+    )
 
 
 def test_fit_does_not_depend_on_the_lab_orientation(tmp_path):

@@ -1,11 +1,12 @@
 """The synthetic trial itself: geometry, plates and truth are consistent (gaitlab.pipeline.testing.synthetic_trial)."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.hip_centres import hip_centres_mm
 from gaitlab.pipeline.kinematics.joint_centres import joint_centres_mm
 from gaitlab.pipeline.kinematics.markers import resolve_markers
@@ -30,8 +31,12 @@ def test_markers_give_the_true_centres_in_memory(synthetic):
     centres = joint_centres_mm(markers, hips, synthetic.truth.axes)
     for side in ("left", "right"):
         for point in ("hip", "knee", "ankle", "met", "heel", "toe"):
-            np.testing.assert_allclose(centres.by_side[side][point], synthetic.truth.lab_mm[side][point],
-                                       atol=1e-9, err_msg=f"{side} {point}")
+            np.testing.assert_allclose(
+                centres.by_side[side][point],
+                synthetic.truth.lab_mm[side][point],
+                atol=1e-9,
+                err_msg=f"{side} {point}",
+            )
     assert centres.warnings == ()
 
 
@@ -45,7 +50,7 @@ def test_segment_lengths_are_rigid(synthetic):
 
 def test_stance_foot_is_still_and_on_the_floor(synthetic):
     truth, t = synthetic.truth, synthetic.truth.time_s
-    on = (t >= 0.66) & (t <= 1.30)                                  # right stance 0.65–1.31 s
+    on = (t >= 0.66) & (t <= 1.30)  # right stance 0.65–1.31 s
     heel = truth.walk_mm["right"]["heel"][on]
     assert np.ptp(heel, axis=0).max() < 1e-9 and heel[0, 1] == pytest.approx(25.0)
     up = truth.lab_mm["right"]["heel"][on] @ truth.axes.vertical_unit - truth.floor_mm
@@ -71,7 +76,7 @@ def test_plates_carry_the_known_grf_at_the_foot(synthetic):
 
 def test_cop_stays_under_the_loaded_foot(synthetic):
     truth = synthetic.truth
-    plate = synthetic.trial.plates[1]                                # right foot, 0.65–1.31 s
+    plate = synthetic.trial.plates[1]  # right foot, 0.65–1.31 s
     loaded = np.linalg.norm(plate.force_N, axis=1) > 50
     heel = truth.lab_mm["right"]["heel"][100] @ truth.axes.progression_unit
     met = truth.lab_mm["right"]["met"][100] @ truth.axes.progression_unit
@@ -85,7 +90,9 @@ def test_events_and_cycles(synthetic):
     assert ("right", "foot_contact", 0.65) in kinds and ("left", "toe_off", 0.76) in kinds
     assert ("left", "foot_contact", 1.2) in kinds
     assert truth.cycle["lead_side"] == "right"
-    assert (truth.cycle["start_s"], truth.cycle["toe_off_s"], truth.cycle["end_s"]) == pytest.approx((0.65, 0.76, 1.2))
+    assert (truth.cycle["start_s"], truth.cycle["toe_off_s"], truth.cycle["end_s"]) == pytest.approx(
+        (0.65, 0.76, 1.2)
+    )
     assert synthetic.trial.events == truth.events
 
 

@@ -1,4 +1,5 @@
 """Thesis Chapter 3 reproduced: Models 1 and 2 at Table 3.2's speeds, compared with Table 3.3."""
+
 import numpy as np
 import pytest
 
@@ -34,7 +35,7 @@ def test_grf_components_add_up_to_the_total(chapter3):
         for run in pair:
             parts = sum(run.components_percent_bw.values())
             assert np.max(np.abs(parts - run.grf_percent_bw)) < 1e-9
-        assert np.max(np.abs(pair[0].components_percent_bw["muscular"])) < 1e-12   # Model 1: no muscles
+        assert np.max(np.abs(pair[0].components_percent_bw["muscular"])) < 1e-12  # Model 1: no muscles
 
 
 def test_model1_minus_model2_differences_match_table_3_3(chapter3):

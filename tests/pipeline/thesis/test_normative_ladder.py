@@ -1,15 +1,20 @@
 """The single-support ladder fitted to Winter's normal data (thesis Table 4.8, Figure 4.29)."""
+
 import math
 
 import numpy as np
 import pytest
 
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.thesis import normative_ladder as nl
 from gaitlab.pipeline.fit import symbolic_chain as sc
-from gaitlab.pipeline.thesis.normative_targets import (HAT_SD_DEG, heel_rise_time_s, normal_targets,
-                                            read_winter_biomac)
 from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.thesis import normative_ladder as nl
+from gaitlab.pipeline.thesis.normative_targets import (
+    HAT_SD_DEG,
+    heel_rise_time_s,
+    normal_targets,
+    read_winter_biomac,
+)
 
 T = np.round(np.arange(0.0, 0.36 + 1e-9, 0.01), 9)
 
@@ -39,10 +44,13 @@ def _static_winter_moments(name: str, contract_deg: dict) -> dict:
     stage, _ = nl.build_stage(model, T, normal_targets(T, 0.36, math.degrees(model.extras["foot_flat_rad"])))
     sub = stage.subphases[0]
     n = sub.model.n
-    theta = [math.radians(contract_deg[s]) - off for s, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)]
+    theta = [
+        math.radians(contract_deg[s]) - off
+        for s, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)
+    ]
     _, bias = sc.mass_matrix_and_bias(sub.model.params, theta, [0.0] * n, sc.NUMPY)
     basis = np.array([sc.generalised_forces(list(e), n) for e in np.eye(n)], float).T
-    chain_m = np.linalg.solve(basis, np.array(bias, float))       # Q(M) = bias: no acceleration
+    chain_m = np.linalg.solve(basis, np.array(bias, float))  # Q(M) = bias: no acceleration
     return {j: nl.winter_sign(j) * m for j, m in zip(stage.joint_names, chain_m)}
 
 
@@ -50,13 +58,22 @@ def test_moment_sign_convention_matches_winter_statics():
     """Independent check of `_winter_sign` by statics (Winter: extensor / plantarflexor +)."""
     # stance: tibia leaning forward, knee flexed (hip behind the knee), trunk leaning forward
     m = _static_winter_moments("model3.1", {"lead_tibia": -15.0, "lead_femur": 10.0, "hat": -10.0})
-    assert m["lead_ankle"] > 20.0       # the body ahead of the ankle: plantarflexors hold it
-    assert m["lead_knee"] > 5.0         # the weight behind the knee: extensors hold it
-    assert m["lead_hip"] > 5.0          # the trunk ahead of the hip: extensors hold it
+    assert m["lead_ankle"] > 20.0  # the body ahead of the ankle: plantarflexors hold it
+    assert m["lead_knee"] > 5.0  # the weight behind the knee: extensors hold it
+    assert m["lead_hip"] > 5.0  # the trunk ahead of the hip: extensors hold it
     # swing leg hanging forward, straight knee, neutral ankle: hip flexors and dorsiflexors hold it
     flat = math.degrees(build("model5").extras["foot_flat_rad"])
-    m = _static_winter_moments("model5", {"lead_tibia": 0.0, "lead_femur": 0.0, "hat": 0.0, "trail_femur": 20.0,
-                                          "trail_tibia": 20.0, "trail_foot": 20.0 + flat})
+    m = _static_winter_moments(
+        "model5",
+        {
+            "lead_tibia": 0.0,
+            "lead_femur": 0.0,
+            "hat": 0.0,
+            "trail_femur": 20.0,
+            "trail_tibia": 20.0,
+            "trail_foot": 20.0 + flat,
+        },
+    )
     assert m["trail_hip"] < -5.0 and m["trail_ankle"] < -0.5
 
 
@@ -69,7 +86,7 @@ def test_ladder_fits_converge_and_rank_like_table_4_8():
     fits = {f.model: f for f in nl.fit_normal_ladder()}
     for fit in fits.values():
         assert fit.success, fit.message
-        assert fit.mean()[0] < 2.5                                 # every model within ~½ SD
+        assert fit.mean()[0] < 2.5  # every model within ~½ SD
         assert max(fit.rms_sd.values()) < 1.0
         assert fit.cost == pytest.approx(sum(fit.rms_sd.values()))
     # Table 4.8: Model 3.1 and Model 5 fit the angles better than Model 4 (foot constrained)
@@ -100,12 +117,13 @@ def test_thesis_cost_alone_leaves_moments_unidentified():
 
 def test_ds_model_fits_winter_double_support_angles():
     from gaitlab.pipeline.thesis.normative_ds import THESIS_DS, fit_normal_ds, format_ds
+
     fit = fit_normal_ds()
     assert fit.success, fit.message
-    assert 0.03 < fit.heel_rise_s < 0.09                 # lead foot flat inside double support
-    assert fit.mean()[0] < 2.0                            # Table 5.1: 0.91° on average
+    assert 0.03 < fit.heel_rise_s < 0.09  # lead foot flat inside double support
+    assert fit.mean()[0] < 2.0  # Table 5.1: 0.91° on average
     assert set(fit.rms_deg) == set(THESIS_DS["angles"])
-    assert fit.mean()[1] < 30.0                           # moments near Winter's (ridge)
+    assert fit.mean()[1] < 30.0  # moments near Winter's (ridge)
     assert "Table 5.1" in "\n".join(format_ds(fit))
 
 
@@ -113,6 +131,7 @@ def test_ds_targets_imply_less_vertical_force_than_winter_measured():
     """Why the DS GRF is poor (docs/fits.md): Winter's angles with a vertical HAT, on the thesis's
     DS chain, accelerate the body's CM downward while Winter's force plates show > 1 BW."""
     from gaitlab.pipeline.thesis.normative_ds import implied_total_grf_percent_bw
+
     implied, measured = implied_total_grf_percent_bw()
     assert measured.min() > 105.0
     assert implied.mean() < measured.mean() - 20.0
