@@ -28,7 +28,7 @@ from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.kinematics.normalise import resample
 from gaitlab.pipeline.kinematics.sagittal import to_sagittal_mm
 from gaitlab.pipeline.kinetics.foot_grf import foot_grf_N
-from gaitlab.pipeline.kinetics.leg_inverse_dynamics import lowpass, segment_angles_rad
+from gaitlab.pipeline.kinetics.leg_inverse_dynamics import lowpass, segment_angles_rad, unwrap_gaps
 from gaitlab.pipeline.kinetics.window_moments import (
     CUTOFF_HZ,
     MomentInputs,
@@ -114,7 +114,7 @@ def _angular_velocities(leg: LegInputs, roles: dict, targets_s: np.ndarray) -> d
     """Sagittal angular velocities (rad/s) of foot, tibia, femur and pelvis at `targets_s`, from the
     points low-passed as the moments' (contract segment angles: anticlockwise +)."""
     points_m = np.stack([roles[n] for n in ("lead_met", "lead_ankle", "lead_knee", "hip")], axis=1) / 1000.0
-    theta = np.unwrap(segment_angles_rad(lowpass(points_m, leg.rate_hz, CUTOFF_HZ)), axis=0)
+    theta = unwrap_gaps(segment_angles_rad(lowpass(points_m, leg.rate_hz, CUTOFF_HZ)))
     pelvis = -np.radians(lowpass(leg.pelvis_tilt_deg[:, None], leg.rate_hz, CUTOFF_HZ))
     angles = np.column_stack([theta, pelvis])
     rates = np.gradient(angles, 1.0 / leg.rate_hz, axis=0)

@@ -77,6 +77,18 @@ def cm_positions_m(points_m: np.ndarray, segments: tuple[Segment, ...]) -> np.nd
     return points_m[:, :-1] + fraction * (points_m[:, 1:] - points_m[:, :-1])
 
 
+def unwrap_gaps(angles_rad: np.ndarray) -> np.ndarray:
+    """`np.unwrap` along axis 0 of each column over its finite samples only: NaN gaps stay NaN and
+    do not spread (np.unwrap's running sum turns every sample after the first NaN into NaN, which
+    nulled a whole window's moments when a marker had a gap anywhere before it)."""
+    out = np.array(angles_rad, dtype=float)
+    flat = out.reshape(out.shape[0], -1)
+    for column in range(flat.shape[1]):
+        finite = np.isfinite(flat[:, column])
+        flat[finite, column] = np.unwrap(flat[finite, column])
+    return flat.reshape(out.shape)
+
+
 def leg_kinematics(points_m: np.ndarray, rate_hz: float, segments: tuple[Segment, ...]) -> LegKinematics:
     """Accelerations by central differences (np.gradient, 2nd order) of the given (already
     low-passed) points (k, 4, 2) sampled at `rate_hz`."""
@@ -84,7 +96,7 @@ def leg_kinematics(points_m: np.ndarray, rate_hz: float, segments: tuple[Segment
     if points_m.ndim != 3 or points_m.shape[1:] != (4, 2) or points_m.shape[0] < 3:
         raise GaitlabError(f"leg points: expected (k >= 3, 4, 2) MET/ankle/knee/hip, got {points_m.shape}")
     dt = 1.0 / rate_hz
-    theta = np.unwrap(segment_angles_rad(points_m), axis=0)
+    theta = unwrap_gaps(segment_angles_rad(points_m))
     cms = cm_positions_m(points_m, segments)
     alpha = np.gradient(np.gradient(theta, dt, axis=0), dt, axis=0)
     acc = np.gradient(np.gradient(cms, dt, axis=0), dt, axis=0)

@@ -109,3 +109,20 @@ def test_bad_shapes_are_gaitlab_errors():
     kin = leg_kinematics(joint_positions_m(chain, theta)[:, :4], 100.0, segments)
     with pytest.raises(GaitlabError, match="GRF and COP"):
         leg_moments_Nm(kin, segments, grf[:-1], grf)
+
+
+def test_a_marker_gap_does_not_spread_past_itself():
+    """A gap early in the trial leaves the moments after it as they are without the gap (np.unwrap
+    alone turned every later sample NaN: cohort-dev HC040A had no moments at all)."""
+    chain, seg, _, theta, omega, alpha, grf = _leg_motion(500.0)
+    joints = joint_positions_m(chain, theta)[:, :4]
+    cop = joints[:, 0] + np.array([0.08, 0.0])
+    segments = tuple(seg[n] for n in SEGMENTS)
+    whole = leg_moments_Nm(leg_kinematics(joints, 500.0, segments), segments, grf, cop)
+    gapped = joints.copy()
+    gapped[20:30, 2] = np.nan  # the knee lost for 10 samples
+    moments = leg_moments_Nm(leg_kinematics(gapped, 500.0, segments), segments, grf, cop)
+    after = slice(40, -2)
+    assert np.isfinite(moments[after]).all()
+    np.testing.assert_allclose(moments[after], whole[after], rtol=1e-9, atol=1e-9)
+    assert np.isnan(moments[25]).any()  # the gap itself stays unknown
