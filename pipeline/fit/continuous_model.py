@@ -62,7 +62,7 @@ def continuous_stage(
     ds = sum_model.ds_stage(t, seg, hat_m, cfg)
     ss = sum_model.ss_stage(t, seg, hat_m, cfg)
     nodes = np.r_[ds.node_times_s, ss.node_times_s[1:]]
-    return Stage(
+    stage = Stage(
         "continuous",
         ds.subphases + ss.subphases,
         ds.joint_names,
@@ -72,6 +72,7 @@ def continuous_stage(
         cfg.ds_magnitude_sd_Nm,
         cfg.body_weight_N,
     )
+    return sum_model.with_id_ridge(stage, t, cfg)
 
 
 def _angle_and_rate(sub: SubPhase, xv, name: str, col: int):

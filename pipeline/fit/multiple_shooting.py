@@ -52,6 +52,7 @@ class Stage:
     body_weight_N: float | None = None  # needed to track GRF in % body weight
     reference_nodes_Nm: np.ndarray | None = None  # (n_nodes, n_joints) centre of the magnitude ridge
     # (None: 0); the normal-data ladder pulls to Winter's
+    prior_about_reference: bool = False  # the second-difference prior on nodes − reference_nodes_Nm
 
 
 @dataclass(frozen=True)
@@ -443,12 +444,11 @@ LINEAR_SOLVER = {"mumps_pivtol": 1e-4}
 def _residual(stage: Stage, terms: dict, nodes):
     """The least-squares residual vector: tracking terms, then the moment priors."""
     residual = ca.vertcat(*terms.values())
+    centre = 0.0 if stage.reference_nodes_Nm is None else ca.DM(np.asarray(stage.reference_nodes_Nm, float))
     if stage.prior_sd_Nm:
-        residual = ca.vertcat(residual, prior_residuals(nodes, stage.prior_sd_Nm))
+        smoothed = nodes - centre if stage.prior_about_reference else nodes
+        residual = ca.vertcat(residual, prior_residuals(smoothed, stage.prior_sd_Nm))
     if stage.magnitude_sd_Nm:
-        centre = (
-            0.0 if stage.reference_nodes_Nm is None else ca.DM(np.asarray(stage.reference_nodes_Nm, float))
-        )
         residual = ca.vertcat(
             residual, ca.vec(nodes - centre) / (stage.magnitude_sd_Nm * np.sqrt(nodes.numel()))
         )

@@ -327,6 +327,10 @@ def _document(model, subj, chosen, t, cfg, fit, pred, exp, lengths) -> dict:
             "kind": "second difference of moment nodes",
             "sd_Nm": fit["stages"][-1].prior_sd_Nm,
             "ds_magnitude_sd_Nm": cfg.ds_magnitude_sd_Nm,
+            "id_ridge_sd_Nm_per_kg": cfg.id_ridge_sd_Nm_per_kg,
+            "id_ridge_stages": list(cfg.id_ridge_stages),
+            "id_prior_about_reference": list(cfg.id_prior_about_reference),
+            "id_ridge_applied": [s.name for s in fit["stages"] if s.reference_nodes_Nm is not None],
         },
         "experimental_moments": "the trial document's sagittal.joint_moments_Nm: planar Newton-Euler "
         "inverse dynamics of each leg bottom-up from its measured GRF at its COP "

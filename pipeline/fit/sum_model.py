@@ -14,7 +14,7 @@ prior (README: moments are not identifiable without one).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,6 +30,7 @@ HEEL_RISE_DROP_DEG = 3.0
 HEEL_RISE_ANKLE_MM = 3.0
 TOE_RISE_MM = 3.0
 DS_NODES, SS_NODES = 6, 21
+G_M_S2 = 9.81
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,30 @@ class FitSettings:
     groups: tuple[str, ...] = ("joint_centres_mm", "grf_percent_bw")  # tracked channel groups
     toe_rocker: bool = True  # DS Phase 3 once the trailing MET rises (§5.3.3)
     body_weight_N: float | None = None
+    # A ridge of the moment nodes of the stages named in `id_ridge_stages` towards the trial's own
+    # inverse dynamics (`initial_nodes`, which has the plates' COP), SD in N·m per kg of body mass
+    # (0.5: 37 N·m at 74 kg); None: off. It replaces the DS ridge towards 0 (`ds_magnitude_sd_Nm`,
+    # still used when the trial has no moments). In the stages of `id_prior_about_reference` the
+    # second-difference prior acts on the departure from the trial's moments (docs/fits.md, measured).
+    id_ridge_sd_Nm_per_kg: float | None = 0.5
+    id_ridge_stages: tuple[str, ...] = ("ds", "ss")
+    id_prior_about_reference: tuple[str, ...] = ("ss",)
+
+
+def with_id_ridge(stage: Stage, t: Targets, cfg: FitSettings) -> Stage:
+    """`stage` with its magnitude ridge centred on the trial's inverse-dynamics nodes
+    (`cfg.id_ridge_sd_Nm_per_kg` × body mass), or unchanged when that setting is None."""
+    if cfg.id_ridge_sd_Nm_per_kg is None or not cfg.body_weight_N or stage.name not in cfg.id_ridge_stages:
+        return stage
+    if not any(np.isfinite(t.mean.get(("moments_Nm", name, ""), np.nan)).any() for name in stage.joint_names):
+        return stage  # the trial has no inverse dynamics (no subject size, a foot off the plates)
+    mass_kg = cfg.body_weight_N / G_M_S2
+    return replace(
+        stage,
+        magnitude_sd_Nm=cfg.id_ridge_sd_Nm_per_kg * mass_kg,
+        reference_nodes_Nm=initial_nodes(stage, t),
+        prior_about_reference=stage.name in cfg.id_prior_about_reference,
+    )
 
 
 MAX_STEP_S = 0.010
@@ -258,7 +283,7 @@ def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
             )
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], DS_NODES)
     joints = DS_JOINTS if any(sub.model.has_toe for sub in subs) else JOINTS  # the MET moment: Phase 3 only
-    return Stage(
+    stage = Stage(
         "ds",
         tuple(subs),
         joints,
@@ -268,6 +293,7 @@ def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
         cfg.ds_magnitude_sd_Nm,
         cfg.body_weight_N,
     )
+    return with_id_ridge(stage, t, cfg)
 
 
 def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
@@ -285,7 +311,10 @@ def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
         split = int(np.flatnonzero(idx == k_hr)[0])
         subs = (_sub(ff_model, t, idx[: split + 1], ankle, **held), _sub(hr_model, t, idx[split:], met))
     nodes = moment_basis.node_times(t.time_s[idx[0]], t.time_s[idx[-1]], SS_NODES)
-    return Stage("ss", subs, JOINTS, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg), None, cfg.body_weight_N)
+    stage = Stage(
+        "ss", subs, JOINTS, nodes, cfg.prior_sd_Nm, steps_per_frame(t, cfg), None, cfg.body_weight_N
+    )
+    return with_id_ridge(stage, t, cfg)
 
 
 def _filled(values: np.ndarray, time_s: np.ndarray) -> np.ndarray:

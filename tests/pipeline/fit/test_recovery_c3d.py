@@ -23,6 +23,10 @@ from gaitlab.pipeline.testing import model_trial as mt
 HEIGHT_M, MASS_KG = 1.75, 70.0
 LENGTHS_M = {"foot": 0.15, "tibia": 0.43, "femur": 0.42}
 START_S, TOE_OFF_S, END_S = 0.20, 0.30, 0.66
+# The fits here recover the truth with the ridge towards the trial's inverse dynamics off: the model
+# trial's plates put the stance foot's COP at a fixed point, so its stance inverse dynamics is not the
+# truth (test_experimental_moments_have_the_fits_sign_convention), and a ridge to it would bias them.
+NO_ID_RIDGE = {"id_ridge_sd_Nm_per_kg": None}
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +73,7 @@ def _subject(path, mass_kg=MASS_KG, lengths=LENGTHS_M):
 
 @pytest.fixture(scope="module")
 def fit(c3d_path):
-    return fit_files(_subject(c3d_path))
+    return fit_files(_subject(c3d_path), settings=NO_ID_RIDGE)
 
 
 def _ss(doc):
@@ -141,7 +145,7 @@ def test_a_heavier_subject_scales_the_moments_and_keeps_the_cost(heavier_c3d_pat
     """Physics: with every segment mass and the body weight ×1.1 (same lengths), the same kinematics
     and %BW GRF (plates ×1.1 / weight ×1.1) need moments ×1.1 exactly; the fit finds that (so the
     check can fail)."""
-    doc = fit_files(_subject(heavier_c3d_path, mass_kg=MASS_KG * 1.1))
+    doc = fit_files(_subject(heavier_c3d_path, mass_kg=MASS_KG * 1.1), settings=NO_ID_RIDGE)
     nodes = np.asarray(_ss(doc)["nodes_Nm"])
     assert _relative_rms(nodes, truth.nodes_Nm) > 0.05  # not the truth any more
     assert _relative_rms(nodes, 1.1 * truth.nodes_Nm) < 0.01  # but exactly 1.1 × it
@@ -149,7 +153,7 @@ def test_a_heavier_subject_scales_the_moments_and_keeps_the_cost(heavier_c3d_pat
 
 
 def test_a_wrong_femur_length_does_not_recover(c3d_path, truth):
-    doc = fit_files(_subject(c3d_path, lengths=dict(LENGTHS_M, femur=0.44)))
+    doc = fit_files(_subject(c3d_path, lengths=dict(LENGTHS_M, femur=0.44)), settings=NO_ID_RIDGE)
     assert _relative_rms(_ss(doc)["nodes_Nm"], truth.nodes_Nm) > 0.05  # measured 0.15
     assert sum(v for k, v in doc["cost"]["terms"].items() if k.startswith("ss.")) > 1.0  # measured 5.7
 
@@ -160,7 +164,7 @@ def test_two_identical_trials_floor_the_sd_and_still_recover(c3d_path, truth, tm
     copy.write_bytes(c3d_path.read_bytes())
     subject = _subject(c3d_path)
     subject["trials"] = [str(c3d_path), str(copy)]
-    doc = fit_files(subject)
+    doc = fit_files(subject, settings=NO_ID_RIDGE)
     assert doc["target"]["sd_source"] == "trials (n = 2)"
     sd = doc["experimental"]["joint_centres_mm"]["hip"]["sd"]
     assert np.allclose(sd, 2.0)
@@ -194,14 +198,15 @@ def test_the_double_support_truth_closes_and_unloads(half_cycle):
 
 @pytest.fixture(scope="module")
 def half_cycle_fit(half_cycle):
-    """The Sum fit with the DS ridge off, its trial processed with RAW positions for the joint
-    moments (`window_moments.CUTOFF_HZ` None; moments are not tracked, so the fit is the default's)."""
+    """The Sum fit with the DS ridge and the inverse-dynamics ridge off, its trial processed with RAW
+    positions for the joint moments (`window_moments.CUTOFF_HZ` None; with the ridges off the moments
+    are not in the objective, so the fit is the same with filtered positions)."""
     import gaitlab.pipeline.kinetics.window_moments as wm
 
     saved = wm.CUTOFF_HZ
     try:
         wm.CUTOFF_HZ = None
-        return fit_files(_subject(half_cycle[2]), settings={"ds_magnitude_sd_Nm": None})
+        return fit_files(_subject(half_cycle[2]), settings={"ds_magnitude_sd_Nm": None, **NO_ID_RIDGE})
     finally:
         wm.CUTOFF_HZ = saved
 

@@ -114,7 +114,7 @@ def test_bad_shapes_are_gaitlab_errors():
 def test_a_marker_gap_does_not_spread_past_itself():
     """A gap early in the trial leaves the moments after it as they are without the gap (np.unwrap
     alone turned every later sample NaN: cohort-dev HC040A had no moments at all)."""
-    chain, seg, _, theta, omega, alpha, grf = _leg_motion(500.0)
+    chain, seg, _, theta, _, _, grf = _leg_motion(500.0)
     joints = joint_positions_m(chain, theta)[:, :4]
     cop = joints[:, 0] + np.array([0.08, 0.0])
     segments = tuple(seg[n] for n in SEGMENTS)
