@@ -5,7 +5,7 @@
 
 `model` is "chain" (an open chain pinned at its first segment's distal end: the engine's
 `gaitlab.pipeline.dynamics.simulation.simulate`) or a ladder name (`gaitlab.pipeline.models.LADDER`: the phases run
-in sequence by `gaitlab.pipeline.models.runner.run_ladder`). For a ladder model every field but `schema`
+in sequence by `gaitlab.pipeline.models.ladder.simulate_model`, the engine's `simulate_phases`). For a ladder model every field but `schema`
 and `model` is optional: segments default to the thesis's tables (or Winter's table from `height_m`
 and `mass_kg`, an addition to the contract), the initial state and duration to the model's own.
 Added input fields: `segment_lengths_m` {foot, tibia, femur, hat} (with height_m and mass_kg), and
@@ -192,8 +192,7 @@ def _run_chain(spec: SimulateSpec) -> dict:
 
 def _run_ladder(spec: SimulateSpec) -> dict:
     from gaitlab.pipeline.models import LADDER
-    from gaitlab.pipeline.models.ladder import build
-    from gaitlab.pipeline.models.runner import run_ladder
+    from gaitlab.pipeline.models.ladder import build, simulate_model
 
     if spec.model not in LADDER:
         raise GaitlabError(
@@ -211,7 +210,7 @@ def _run_ladder(spec: SimulateSpec) -> dict:
     if spec.gravity_m_s2 != model.chain.gravity_m_s2:
         model = _with_gravity(model, spec.gravity_m_s2)
     schedule = _preset(spec, model) if spec.moments_preset else _schedule(spec, model.n)
-    sim = run_ladder(
+    sim = simulate_model(
         model,
         _radians(spec.theta0_deg, model.n, "theta0_deg"),
         _radians(spec.omega0_deg_s, model.n, "omega0_deg_s"),
@@ -232,13 +231,13 @@ def _run_ladder(spec: SimulateSpec) -> dict:
         sim.alpha_rad_s2,
         sim.joint_moments_Nm,
         sim.grf_N,
-        sim.contact_grf_N,
+        {} if sim.grf_lead_N is None else {"lead": sim.grf_lead_N, "trail": sim.grf_trail_N},
         sim.energy_J,
         events,
-        sim.status,
+        "ok" if sim.ok else sim.status.value,
         sim.message,
         _phases(model, sim),
-        sim.cop_from_pivot_m,
+        model.cop_from_pivot_m(sim),
     )
 
 
@@ -265,7 +264,7 @@ def _phases(model, sim) -> list[dict]:
     """Each phase that ran, from its start to the event that ended it (or the end of the run)."""
     phases, start = [], 0.0
     for k in sorted(set(sim.phase_index.tolist())):
-        ends = [e.time_s for e in sim.events if e.name == model.phases[k].end_event]
+        ends = [e.time_s for e in sim.events if e.name == model.phases[k].end_name]
         end = ends[0] if ends else float(sim.time_s[-1])
         phases.append({"name": model.phases[k].name, "start_s": start, "end_s": end})
         start = end

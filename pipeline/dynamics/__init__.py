@@ -8,6 +8,7 @@ Table of contents (docs/dynamics.md has the conventions and the checks):
     moment_splines    MomentSchedule.from_nodes (not-a-knot, as MATLAB spline; §4.5.1)
     integrators       compiled fixed-step RK4 / thesis Taylor (Eqs 3.37–3.39) with located events
     simulation        simulate(...) -> Simulation, Status, AngleEvent, Event
+    phases            Phase, simulate_phases (a run whose holds and closure switch at events)
     chain_kinematics  joint/CM positions, velocities, accelerations (Eqs 4.2–4.5, 4.18, 4.20)
     grf               ground_reaction_N (Eqs 4.17–4.20), decompose (§3.4.3, §3.7)
     inverse_dynamics  joint_moments_Nm (Newton–Euler, §3.5)

@@ -34,6 +34,7 @@ from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.open_chain import (
     chain_matrix,
     ldl_solve_kernel,
+    mass_and_bias,
     mass_bias_kernel,
     state_vector,
 )
@@ -358,3 +359,30 @@ def constrained_dynamics(chain: Chain, theta, omega, moments_Nm, *, closed: bool
             "fully stretched, or massless segments left free); change the configuration"
         )
     return alpha, lam, mu
+
+
+def impact_velocities(chain: Chain, theta, omega, held: tuple[int, ...], closed: bool) -> np.ndarray:
+    """θ̇ (n,) just after a plastic impact that stops the `held` segments (and keeps the far end
+    pinned if `closed`): the impulses act only through those constraints, B (θ̇⁺ − θ̇⁻) = Aᵀ ν with
+    A θ̇⁺ = 0 (rows e_k for each held segment, the closure Jacobian J = [l_i n_i] if closed), i.e. the
+    projection of θ̇⁻ onto the constraints in the mass metric; the kinetic energy can only drop.
+    Solved as one saddle-point system, so a massless segment (the trailing toe) is allowed."""
+    theta = state_vector(chain, theta, "theta")
+    omega = state_vector(chain, omega, "omega")
+    l = chain.arrays().l_m
+    rows = [np.eye(chain.n)[k] for k in held]
+    if closed:
+        rows += [-l * np.cos(theta), -l * np.sin(theta)]
+    if not rows:
+        return omega.copy()
+    A = np.array(rows)
+    B, _ = mass_and_bias(chain, theta, omega, np.zeros(chain.n))
+    K = np.block([[B, -A.T], [A, np.zeros((A.shape[0], A.shape[0]))]])
+    try:
+        solution = np.linalg.solve(K, np.concatenate([B @ omega, np.zeros(A.shape[0])]))
+    except np.linalg.LinAlgError:
+        raise GaitlabError(
+            "impact: the constraints after the event leave a massless segment free or are "
+            "redundant; check the phase's holds and closure"
+        ) from None
+    return solution[: chain.n]

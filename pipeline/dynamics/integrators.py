@@ -422,8 +422,9 @@ def run_kernel(
 ):
     """The whole fixed-step simulation; returns (status, samples written, events recorded).
 
-    P (5, n) chain; cfg_i = [closed, dep_a, dep_b, stop_when_unloaded]; cfg_f = [g, end_x, end_y,
-    branch, total mass]; hold_i (nh, 3) = [segment, joint, releases]; hold_f (nh,) contact side;
+    P (5, n) chain; cfg_i = [closed, dep_a, dep_b, stop_when_unloaded, k0]; cfg_f = [g, end_x, end_y,
+    branch, total mass, start time, end time] (the steps end at (k0 + 1)·dt, (k0 + 2)·dt, … and at the
+    end time); hold_i (nh, 3) = [segment, joint, releases]; hold_f (nh,) contact side;
     hact (nh,) 1 while held (updated); ang_i (na,), ang_f (na, 2) = [value, sign]; out (rows, width)
     in `output_columns` layout. Allocates the scratch arrays and runs `_integrate` on them (one long
     function: splitting it would pass ~40 arrays per call).
@@ -547,7 +548,7 @@ def _integrate(
     ) = scratch
     n, nh = theta.shape[0], hold_i.shape[0]
     ne = nh + 2 + ang_i.shape[0]
-    n_ev, t = 0, 0.0
+    n_ev, t = 0, cfg_f[5]
     for attempt in range(2):  # a hold whose COP is already past its pivot lets go at once
         status = _evaluate_call(
             t,
@@ -586,7 +587,7 @@ def _integrate(
         ev_time[n_ev], ev_kind[n_ev], ev_index[n_ev] = t, EV_UNLOADED, 0 if g0[nh] <= 0 else 1
         return LEFT_GROUND, 1, n_ev + 1
     for k in range(nsteps):
-        t_target = (k + 1) * dt
+        t_target = min((cfg_i[4] + k + 1) * dt, cfg_f[6])  # the grid k·dt after the start; the end
         while True:
             h = t_target - t
             mode = _mode(cfg_i, hjoint, hact)

@@ -57,6 +57,7 @@ class Event:
     name: str
     time_s: float
     kind: str  # "release" | "unloaded" | "angle"
+    phase: str = ""  # the phase it happened in (`phases.simulate_phases`; "" for one `simulate`)
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,8 @@ class Simulation:
     dt_s: float
     holds: tuple[Hold, ...] = field(default=())
     loop: ClosedLoop | None = None
+    phase_index: np.ndarray | None = None  # (k,) index into phase_names (`phases.simulate_phases`)
+    phase_names: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -100,16 +103,22 @@ def simulate(
     holds=(),
     events=(),
     stop_when_unloaded: bool = True,
+    start_s: float = 0.0,
+    unloaded_names: tuple[str, str] | None = None,
 ) -> Simulation:
-    """Integrate the chain from (θ0, θ̇0) for `duration_s` at fixed step `dt_s`.
+    """Integrate the chain from (θ0, θ̇0) at `start_s` for `duration_s` at fixed step `dt_s`.
 
     constraint: None (open chain pinned at joint 1), a `closed_chain.ClosedLoop`, or "closed" (far end
     pinned where θ0 puts it, the last two segments dependent). holds: `foot_constraint.Hold`s (flat
-    foot, held toe, Model 2's upright HAT). events: `AngleEvent`s that end the run.
+    foot, held toe, Model 2's upright HAT). events: `AngleEvent`s that end the run. The steps end on
+    the grid k·dt (from t = 0, whatever `start_s`) and at `start_s + duration_s`; the moments are
+    evaluated at the absolute time. unloaded_names: the names of the contact-unloaded events (lead or
+    only contact, trailing contact; default "left_ground" for an open chain, else
+    "lead_contact_unloaded", "trail_contact_unloaded").
     """
     theta0 = state_vector(chain, theta0_rad, "theta0_rad").copy()
     omega0 = state_vector(chain, omega0_rad_s, "omega0_rad_s").copy()
-    nsteps = _step_count(duration_s, dt_s)
+    grid = step_grid(start_s, duration_s, dt_s)
     if method not in ("rk4", "taylor"):
         raise GaitlabError(f"method {method!r} is unknown; use 'rk4' (accurate default) or 'taylor' (thesis)")
     schedule = MomentSchedule.zeros(chain.n) if moments is None else moments
@@ -124,29 +133,63 @@ def simulate(
     if loop is not None:
         theta0, omega0 = close_loop(chain, theta0, omega0, loop)
     angle_events = _angle_events(chain, events, theta0)
+    names = _unloaded_names(loop, unloaded_names)
     return _run(
         chain,
         theta0,
         omega0,
         schedule,
-        nsteps,
+        grid,
         float(dt_s),
         method,
         loop,
         holds,
         angle_events,
         stop_when_unloaded,
+        names,
     )
 
 
-def _step_count(duration_s, dt_s) -> int:
+@dataclass(frozen=True)
+class StepGrid:
+    """Where a run's steps end: (k0 + 1)·dt, (k0 + 2)·dt, … and `end_s` (`nsteps` of them)."""
+
+    start_s: float
+    end_s: float
+    k0: int
+    nsteps: int
+
+
+GRID_TOLERANCE = 1e-6  # of a step: a start or end this close to a grid point is on it
+
+
+def step_grid(start_s, duration_s, dt_s) -> StepGrid:
     for name, value in (("duration_s", duration_s), ("dt_s", dt_s)):
         if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
             raise GaitlabError(f"{name} must be a finite number > 0 (got {value!r})")
-    nsteps = int(np.floor(duration_s / dt_s + 1e-9))
+    if not (isinstance(start_s, (int, float, np.floating)) and np.isfinite(start_s) and start_s >= 0):
+        raise GaitlabError(f"start_s must be a finite number >= 0 (got {start_s!r})")
+    start, dt = float(start_s), float(dt_s)
+    end = start + float(duration_s)
+    k0 = int(np.floor(start / dt + GRID_TOLERANCE))
+    last = int(np.floor(end / dt + GRID_TOLERANCE))  # the last grid point not after the end
+    partial = end - last * dt > GRID_TOLERANCE * dt
+    nsteps = last - k0 + int(partial)
     if nsteps < 1 or nsteps > MAX_STEPS:
         raise GaitlabError(f"duration_s / dt_s gives {nsteps} steps; use between 1 and {MAX_STEPS}")
-    return nsteps
+    return StepGrid(start, end if partial else last * dt, k0, nsteps)
+
+
+def _unloaded_names(loop, names) -> tuple[str, str]:
+    if names is not None:
+        if len(names) != 2 or not all(isinstance(n, str) and n for n in names):
+            raise GaitlabError(f"unloaded_names: give two event names (lead, trail), got {names!r}")
+        return (str(names[0]), str(names[1]))
+    return (
+        ("left_ground", "left_ground")
+        if loop is None
+        else ("lead_contact_unloaded", "trail_contact_unloaded")
+    )
 
 
 def _loop(chain: Chain, theta0, constraint) -> ClosedLoop | None:
@@ -203,15 +246,23 @@ def _angle_arrays(events, theta0) -> tuple[np.ndarray, np.ndarray]:
     return index, table
 
 
-def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unloaded: bool):
+def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unloaded: bool, grid: StepGrid):
     """The packed arrays `integrators.run_kernel` takes: P (5, n), cfg_i, cfg_f, hold_i, hold_f."""
     P = chain_matrix(chain)
     closed = loop is not None
     dep = loop.dependent if closed else (0, 0)
-    cfg_i = np.array([int(closed), dep[0], dep[1], int(stop_when_unloaded)], dtype=np.int64)
+    cfg_i = np.array([int(closed), dep[0], dep[1], int(stop_when_unloaded), grid.k0], dtype=np.int64)
     end = loop.end_m if closed else (0.0, 0.0)
     cfg_f = np.array(
-        [chain.gravity_m_s2, end[0], end[1], loop.branch if closed else 1.0, float(np.sum(P[0]))]
+        [
+            chain.gravity_m_s2,
+            end[0],
+            end[1],
+            loop.branch if closed else 1.0,
+            float(np.sum(P[0])),
+            grid.start_s,
+            grid.end_s,
+        ]
     )
     hold_i = np.array([[h.segment, h.joint, int(h.release_at_pivot)] for h in holds], dtype=np.int64).reshape(
         len(holds), 3
@@ -220,8 +271,9 @@ def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unload
     return P, cfg_i, cfg_f, hold_i, hold_f
 
 
-def _run(chain, theta0, omega0, schedule, nsteps, dt, method, loop, holds, angle_events, stop_unloaded):
-    P, cfg_i, cfg_f, hold_i, hold_f = kernel_inputs(chain, loop, holds, stop_unloaded)
+def _run(chain, theta0, omega0, schedule, grid, dt, method, loop, holds, angle_events, stop_unloaded, names):
+    P, cfg_i, cfg_f, hold_i, hold_f = kernel_inputs(chain, loop, holds, stop_unloaded, grid)
+    nsteps = grid.nsteps
     ang_i, ang_f = _angle_arrays(angle_events, theta0)
     columns = kernels.output_columns(chain.n, len(holds))
     out = np.empty((nsteps + 2, columns["mu"].stop))
@@ -253,18 +305,17 @@ def _run(chain, theta0, omega0, schedule, nsteps, dt, method, loop, holds, angle
         ev_index,
     )
     events = tuple(
-        _event(ev_kind[i], ev_index[i], ev_time[i], holds, angle_events, loop) for i in range(n_ev)
+        _event(ev_kind[i], ev_index[i], ev_time[i], holds, angle_events, names) for i in range(n_ev)
     )
     return _assemble(chain, out[:k], columns, _STATUS[code], events, method, dt, holds, loop, nsteps)
 
 
-def _event(kind, index, time_s, holds, angle_events, loop) -> Event:
+def _event(kind, index, time_s, holds, angle_events, names) -> Event:
     if kind == kernels.EV_RELEASE:
         return Event(holds[index].name, float(time_s), "release")
     if kind == kernels.EV_ANGLE:
         return Event(angle_events[index].name, float(time_s), "angle")
-    name = "left_ground" if loop is None else ("lead_contact_unloaded", "trail_contact_unloaded")[index]
-    return Event(name, float(time_s), "unloaded")
+    return Event(names[index], float(time_s), "unloaded")
 
 
 def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nsteps) -> Simulation:
@@ -309,7 +360,7 @@ def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nste
         energy.copy(),
         events,
         status,
-        _message(status, time, events, nsteps, dt, method),
+        status_message(status, time, events, nsteps, dt, method),
         method,
         dt,
         holds,
@@ -317,7 +368,7 @@ def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nste
     )
 
 
-def _message(status, time, events, nsteps, dt, method) -> str:
+def status_message(status, time, events, nsteps, dt, method) -> str:
     last = float(time[-1]) if time.shape[0] else 0.0
     if status is Status.COMPLETED:
         return f"completed {nsteps} steps of {dt * 1e3:g} ms ({method}) to t = {last:.6g} s"

@@ -11,7 +11,8 @@
                 tibia, foot, massless trail toe (closed chain, 7 DOF)
 
 `gaitlab.pipeline.models.ladder.build(name, segments=None, *, height_m=None, mass_kg=None, lengths_m=None)`
-builds one; `gaitlab.pipeline.models.runner.run_ladder(model, …)` simulates its phases in sequence.
+builds one; `gaitlab.pipeline.models.ladder.simulate_model(model, …)` runs its phases in sequence on the
+engine (`gaitlab.pipeline.dynamics.phases.simulate_phases`).
 Moment nodes: `reference_moments.reference_moment_nodes` (Winter's, the thesis's starting values) and
 `plausible_moments.plausible_moment_nodes` (a stored offline fit that carries Models 3–5 through
 single support). Chapter 3 reproduced: `python -m gaitlab.pipeline.thesis.chapter3`.

@@ -1,11 +1,12 @@
 """One ladder model as data: a chain plus a sequence of phases (thesis Ch. 3–5).
 
-    LadderModel     one built model: its `Chain`, joint names, phase list and which moments are free
-    Phase           one sub-model run in sequence (e.g. foot flat → heel rise, §4.4.2; DS 1–3, §5.3)
-    Hold            a segment held at zero angular acceleration by a joint moment computed each
-                    instant (Model 2's upright HAT, §3.4.1 / Eq. 3.33; the flat foot, §4.4.2), optionally
-                    released when that moment reaches zero (the COP reaches the pivot: heel rise)
+    LadderModel     one built model: its `Chain`, joint names, phases and which moments are free
     ordered_chain(table, names) -> Chain
+
+The phases are the engine's own description (`gaitlab.pipeline.dynamics.phases.Phase`: holds,
+closure, the event that ends each phase; the holds are `dynamics.foot_constraint.Hold`s: Model 2's
+upright HAT, §3.4.1 / Eq. 3.33; the flat foot released at heel rise, §4.4.2; the DS toe, §5.3), and
+`gaitlab.pipeline.models.ladder.simulate_model` runs them with `dynamics.phases.simulate_phases`.
 
 The models themselves (inverted_pendulum, single_support, double_support) build these; the table
 of models and `build(name, …)` are `gaitlab.pipeline.models.ladder`.
@@ -27,35 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
-
-
-@dataclass(frozen=True)
-class Hold:
-    """Segment `segment` held at zero angular acceleration by the moment of joint `joint`.
-
-    release_event: None = held for the whole phase (Model 2's HAT, Model 3.1's static foot);
-    else the holding moment is unilateral (a ground contact can only push): when the computed moment
-    reaches zero the segment is released, the event is reported and the phase ends (§4.4.2).
-    """
-
-    segment: int
-    joint: int
-    release_event: str | None = None
-
-
-@dataclass(frozen=True)
-class Phase:
-    """One sub-model. `segments` are indices into the model's chain that move in this phase (in
-    chain order from this phase's ground pivot); `closed` pins the far end of that sub-chain to the
-    ground (double support, §5.2). `end_event` names the event that ends the phase (None: it runs to
-    the end of the simulation); `duration_s` is the thesis's nominal duration of the phase."""
-
-    name: str
-    segments: tuple[int, ...]
-    holds: tuple[Hold, ...] = ()
-    closed: bool = False
-    end_event: str | None = None
-    duration_s: float | None = None
+from gaitlab.pipeline.dynamics.phases import Phase
+from gaitlab.pipeline.dynamics.simulation import Simulation
 
 
 @dataclass(frozen=True)
@@ -73,7 +47,8 @@ class LadderModel:
     duration_s: float  # the thesis's simulated duration
     thesis_ref: str
     description: str
-    extras: Mapping[str, object] = field(default_factory=dict)  # model-specific geometry, hooks (DS)
+    extras: Mapping[str, object] = field(default_factory=dict)  # model-specific geometry (DS)
+    unloaded_names: tuple[str, str] | None = None  # names of the contact-unloaded events (engine's default)
 
     @property
     def segment_names(self) -> tuple[str, ...]:
@@ -87,6 +62,20 @@ class LadderModel:
         """(k, n) chain angles → contract segment angles, wrapped to (−π, π]."""
         angles = np.asarray(theta_rad, dtype=float) - np.asarray(self.angle_offset_rad)
         return np.pi - np.mod(np.pi - angles, 2.0 * np.pi)
+
+    def cop_from_pivot_m(self, sim: Simulation) -> np.ndarray:
+        """(k,) x of the COP minus x of the ground pivot (§4.4.2): −M₀ / GRF_y while a ground hold
+        holds the first segment, 0 otherwise (a point contact at the pivot); NaN for a closed chain
+        (two contacts: see `grf_lead_N`, `grf_trail_N`)."""
+        time = sim.time_s
+        if any(p.closed for p in self.phases) or sim.phase_index is None:
+            return np.full(time.shape, np.nan)
+        grounded = np.array([any(h.joint == 0 for h in p.holds) for p in self.phases])[sim.phase_index]
+        force = sim.grf_N[:, 1]
+        held = grounded & (np.abs(force) > 1e-9)
+        cop = np.zeros(time.shape)
+        cop[held] = -sim.joint_moments_Nm[held, 0] / force[held]
+        return cop
 
 
 def ordered_chain(table: Mapping[str, Segment], names: tuple[str, ...], gravity_m_s2: float = 9.81) -> Chain:

@@ -8,19 +8,23 @@ One chain from the lead heel (model joint 0 at the origin on the floor):
 joints: 0 lead_heel, 1 lead_ankle, 2 lead_knee, 3 lead_hip, 4 trail_hip, 5 trail_knee, 6 trail_ankle,
 7 trail_met (the trailing-metatarsal moment).
 
-    ds1  lead heel contact → lead foot flat: segments 0–6 move, the lead foot rotating on its heel;
-         the flat trailing toe holds the trailing MET (the far end is pinned); ends at `lead_foot_flat`.
-    ds2  lead foot flat → trailing toe rise: segments 1–6 move about the fixed lead ankle, the MET
-         still pinned; the ground moment under the flat toe (toe equilibrium, `toe_tip_moment_Nm`)
-         reaches zero when the COP reaches the toe tip: `trail_toe_rise`.
-    ds3  toe rise → toe off: segments 1–7 move, the toe rotating on its tip (pinned); ends at
-         `trail_toe_off` (the trailing vertical force reaches zero) or at the end of the run.
+The far end (the toe tip) is pinned to the floor throughout (a closed chain, §5.2); the trailing
+tibia and foot are the dependent pair solved from the closure (the held toe cannot be one).
+
+    ds1  lead heel contact → lead foot flat: the lead foot rotates on its heel; the flat trailing toe
+         is held by the ground moment at its tip (so the MET stays put; not released in ds1); ends
+         at `lead_foot_flat` (an angle event on the lead foot).
+    ds2  lead foot flat → trailing toe rise: the lead foot is held (unlimited ground moment) and
+         moves no more; the toe's hold is released when the ground moment under its tip reaches
+         zero, i.e. the COP reaches the toe tip: `trail_toe_rise`.
+    ds3  toe rise → toe off: the toe rotates on its tip; ends at `trail_toe_off` (the trailing
+         vertical force reaches zero) or at the end of the run.
 
 The lead foot's mass stays where it is in single support relative to the ankle (thesis: "the d and e
 distances for the foot were chosen so as to keep the mass in the same position"): the heel → ankle
 segment carries the CM of the MET → ankle foot (its midpoint). The landing of the lead foot is a
 plastic impact: its angular velocity drops to zero and the others take the mass-weighted projection
-onto the new constraints (`enter_phase_hook`). Segment parameters: Table 4.3 (the thesis: "the same
+onto the new constraints (`gaitlab.pipeline.dynamics.phases`). Segment parameters: Table 4.3 (the thesis: "the same
 as those for Model 5"). Foot geometry for the thesis subject: ankle height 0.039H (Winter), heel 0.05 m
 behind the ankle, Winter's foot length 0.152H from heel to toe tip (so the toe is 0.091 m).
 
@@ -36,9 +40,11 @@ import math
 import numpy as np
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
-from gaitlab.pipeline.dynamics.open_chain import mass_matrix
+from gaitlab.pipeline.dynamics.foot_constraint import Hold, flat_toe_at_far_end
+from gaitlab.pipeline.dynamics.phases import Phase
+from gaitlab.pipeline.dynamics.simulation import AngleEvent
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.models.description import LadderModel, Phase, ordered_chain
+from gaitlab.pipeline.models.description import LadderModel, ordered_chain
 from gaitlab.pipeline.models.single_support import (
     ANKLE_HEIGHT_FRACTION,
     foot_flat_angle_rad,
@@ -135,11 +141,7 @@ def assemble(table: dict[str, Segment]) -> LadderModel:
     chain = ordered_chain(table, SEGMENT_NAMES)
     offsets = (heel_flat - met_flat, 0.0, 0.0, math.pi / 2, math.pi, math.pi, math.pi, 0.0)
     theta0, omega0 = initial_state(chain, heel_flat, met_flat)
-    phases = (
-        Phase("ds1", tuple(range(7)), closed=True, end_event="lead_foot_flat"),
-        Phase("ds2", tuple(range(1, 7)), closed=True, end_event="trail_toe_rise"),
-        Phase("ds3", tuple(range(1, 8)), closed=True, end_event="trail_toe_off"),
-    )
+    phases = ds_phases(chain, theta0, heel_flat)
     return LadderModel(
         name="ds",
         chain=chain,
@@ -153,12 +155,25 @@ def assemble(table: dict[str, Segment]) -> LadderModel:
         thesis_ref="§5.2–5.4",
         description="double support: closed 8-segment chain with a massless trailing toe (7 DOF), "
         "phases ds1 → ds2 → ds3",
-        extras={
-            "lead_foot_flat_rad": heel_flat,
-            "toe_length_m": table["trail_toe"].l_m,
-            "met_joint": 7,
-            "enter_phase_hook": enter_phase_hook,
-        },
+        extras={"lead_foot_flat_rad": heel_flat, "toe_length_m": table["trail_toe"].l_m},
+        unloaded_names=("left_ground", "trail_toe_off"),
+    )
+
+
+DEPENDENT = (5, 6)  # trail_tibia, trail_foot
+
+
+def ds_phases(chain: Chain, theta0: np.ndarray, heel_flat: float) -> tuple[Phase, ...]:
+    """ds1 → ds2 → ds3 (module docstring) as the engine's phases."""
+    toe_flat = flat_toe_at_far_end(chain, theta0, name="trail_toe_flat")
+    toe_flat = Hold(toe_flat.segment, toe_flat.joint, False, toe_flat.contact_side, toe_flat.name)
+    toe = flat_toe_at_far_end(chain, theta0, name="trail_toe_rise")
+    foot = Hold(0, 0, release_at_pivot=False, contact_side=-1.0, name="lead_foot_flat")
+    landing = AngleEvent("lead_foot_flat", 0, heel_flat, direction=-1)
+    return (
+        Phase("ds1", (toe_flat,), closed=True, dependent=DEPENDENT, end=landing),
+        Phase("ds2", (foot, toe), closed=True, dependent=DEPENDENT, end="trail_toe_rise"),
+        Phase("ds3", (foot,), closed=True, dependent=DEPENDENT, end="trail_toe_off"),
     )
 
 
@@ -202,23 +217,4 @@ def initial_state(chain: Chain, heel_flat: float, met_flat: float) -> tuple[np.n
     )
     F = np.stack([-l[:7] * np.cos(theta[:7]), -l[:7] * np.sin(theta[:7])])
     omega[5:7] = np.linalg.solve(F[:, 5:7], -F[:, :5] @ omega[:5])
-    return theta, omega
-
-
-def enter_phase_hook(model: LadderModel, phase: Phase, theta: np.ndarray, omega: np.ndarray):
-    """Lead foot landing (ds2): the foot is put exactly flat and the velocities of the moving
-    segments take the mass-weighted (plastic impact) projection onto the closure ṗ_far = 0."""
-    if phase.name != "ds2":
-        return theta, omega
-    theta = theta.copy()
-    theta[0] = model.extras["lead_foot_flat_rad"]
-    idx = np.array(phase.segments)
-    sub = Chain(tuple(model.chain.segments[i] for i in idx), model.chain.gravity_m_s2)
-    B = mass_matrix(sub, theta[idx])
-    l = sub.arrays().l_m
-    F = np.stack([-l * np.cos(theta[idx]), -l * np.sin(theta[idx])])
-    Binv_Ft = np.linalg.solve(B, F.T)
-    w = omega[idx]
-    omega = omega.copy()
-    omega[idx] = w - Binv_Ft @ np.linalg.solve(F @ Binv_Ft, F @ w)
     return theta, omega

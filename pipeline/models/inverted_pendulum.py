@@ -18,7 +18,9 @@ from __future__ import annotations
 import math
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
-from gaitlab.pipeline.models.description import Hold, LadderModel, Phase
+from gaitlab.pipeline.dynamics.foot_constraint import upright_by_joint
+from gaitlab.pipeline.dynamics.phases import Phase
+from gaitlab.pipeline.models.description import LadderModel
 from gaitlab.pipeline.models.winter_segments import (
     ankle_height_m,
     combined_segment,
@@ -67,7 +69,7 @@ def assemble_model1(table: dict[str, Segment]) -> LadderModel:
         name="model1",
         chain=chain,
         joint_names=("ground",),
-        phases=(Phase("single_support", (0,)),),
+        phases=(Phase("single_support"),),
         free_moments=(False,),
         angle_offset_rad=(0.0,),
         initial_theta_rad=(NATURAL_THETA0_RAD,),
@@ -80,12 +82,12 @@ def assemble_model1(table: dict[str, Segment]) -> LadderModel:
 
 def assemble_model2(table: dict[str, Segment]) -> LadderModel:
     chain = Chain((table["leg"], table["hat"]))
-    hat_upright = Hold(segment=1, joint=1)
+    hat_upright = upright_by_joint(1, name="hat_upright")
     return LadderModel(
         name="model2",
         chain=chain,
         joint_names=("ground", "hip"),
-        phases=(Phase("single_support", (0, 1), holds=(hat_upright,)),),
+        phases=(Phase("single_support", holds=(hat_upright,)),),
         free_moments=(False, False),
         angle_offset_rad=(0.0, 0.0),
         initial_theta_rad=(NATURAL_THETA0_RAD, 0.0),

@@ -4,8 +4,11 @@
                     assembler that makes the `LadderModel`; `gaitlab.pipeline.models` lists them)
     build(name, segments=None, *, height_m=None, mass_kg=None, lengths_m=None) -> LadderModel
     model_names() -> the table's names
+    simulate_model(model, theta0_rad=None, omega0_rad_s=None, moments=None, duration_s=None,
+                   dt_s=1e-3, *, method="rk4", stop_when_unloaded=True) -> Simulation
 
-One model's description (LadderModel, Phase, Hold) is `gaitlab.pipeline.models.description`.
+One model's description (LadderModel) is `gaitlab.pipeline.models.description`; its phases are the
+engine's (`gaitlab.pipeline.dynamics.phases.Phase`), run by `dynamics.phases.simulate_phases`.
 """
 
 from __future__ import annotations
@@ -16,6 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitlab.pipeline.dynamics.chain_model import Segment
+from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.phases import simulate_phases
+from gaitlab.pipeline.dynamics.simulation import Simulation
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.models import double_support, inverted_pendulum, single_support
 from gaitlab.pipeline.models.description import LadderModel
@@ -137,3 +143,39 @@ def _checked_subject(height_m: float | None, mass_kg: float | None) -> tuple[flo
     if not (np.isfinite(mass_kg) and 5.0 < mass_kg < 400.0):
         raise GaitlabError(f"mass_kg={mass_kg} is not a plausible body mass (5–400 kg)")
     return float(height_m), float(mass_kg)
+
+
+def simulate_model(
+    model: LadderModel,
+    theta0_rad=None,
+    omega0_rad_s=None,
+    moments: MomentSchedule | None = None,
+    duration_s: float | None = None,
+    dt_s: float = 1e-3,
+    *,
+    method: str = "rk4",
+    stop_when_unloaded: bool = True,
+) -> Simulation:
+    """Run the model's phases in sequence (the engine's `simulate_phases`) from its own initial state
+    and for its own duration unless given. Only the model's free joint moments are applied (the
+    others are zeroed: the ground pivot, Model 2's hip, whose moments the holds compute).
+    `stop_when_unloaded=False` keeps the contacts bilateral (for optimisers): no unloaded stop."""
+    schedule = MomentSchedule.zeros(model.n) if moments is None else moments
+    if schedule.n_joints != model.n:
+        raise GaitlabError(
+            f"moments: {schedule.n_joints} joints given, model {model.name} has "
+            f"{model.n} ({', '.join(model.joint_names)})"
+        )
+    free = np.asarray(model.free_moments, dtype=float)
+    return simulate_phases(
+        model.chain,
+        model.phases,
+        model.initial_theta_rad if theta0_rad is None else theta0_rad,
+        model.initial_omega_rad_s if omega0_rad_s is None else omega0_rad_s,
+        MomentSchedule(schedule.breaks_s, np.ascontiguousarray(schedule.coefs * free)),
+        model.duration_s if duration_s is None else duration_s,
+        dt_s,
+        method=method,
+        stop_when_unloaded=stop_when_unloaded,
+        unloaded_names=model.unloaded_names,
+    )

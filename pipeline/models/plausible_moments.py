@@ -6,7 +6,7 @@ running its full phase from its Winter initial state, this module fits the nodes
 stores them in `plausible_moments.json` next to it. The fit:
 
 - starts from Winter's nodes (21 per free joint over the phase, thesis §4.5.1);
-- runs the engine's compiled `gaitlab.pipeline.dynamics.simulation.simulate` (with the model's holds);
+- runs the model's phases on the engine (`gaitlab.pipeline.models.ladder.simulate_model`);
 - uses scipy least squares on three kinds of residual:
   - segment angles against Winter's mean single-support segment angles (from the joint angles, HAT
     upright; the stance foot is free, so heel rise happens by itself), per 5°, every 10 ms;
@@ -34,12 +34,10 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import least_squares
 
-from gaitlab.pipeline.dynamics.foot_constraint import Hold, flat_foot
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
-from gaitlab.pipeline.dynamics.simulation import simulate
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.models.description import LadderModel
-from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.models.ladder import build, simulate_model
 from gaitlab.pipeline.models.reference_moments import WINTER_CSV, reference_moment_nodes
 
 STORE = Path(__file__).with_name("plausible_moments.json")
@@ -94,37 +92,17 @@ def winter_segment_angles_rad(model: LadderModel, time_s: np.ndarray) -> np.ndar
     )
 
 
-def engine_holds(model: LadderModel) -> list[Hold]:
-    holds = []
-    for hold in model.phases[0].holds:
-        if hold.release_event:
-            holds.append(flat_foot(model.chain, model.initial_theta_rad, hold.segment, hold.release_event))
-        else:
-            holds.append(
-                Hold(hold.segment, hold.joint, release_at_pivot=False, contact_side=0.0, name="held")
-            )
-    return holds
-
-
 # Model 3 (no ankle, a point pivot) cannot follow Winter's tibia and keep the pull to Winter's
 # moments; it gets a looser angle SD and a weaker pull (the thesis also found it poor, §4.6.1).
 FIT_SETTINGS = {"model3": (math.radians(10.0), 500.0)}
 
 
 def _residuals(
-    x, model, free, times, prior, horizon_s, holds, target, checks, sd_rad=ANGLE_SD_RAD, prior_nm=PRIOR_NM
+    x, model, free, times, prior, horizon_s, target, checks, sd_rad=ANGLE_SD_RAD, prior_nm=PRIOR_NM
 ):
     nodes = np.zeros_like(prior)
     nodes[:, free] = x.reshape(len(times), -1)
-    sim = simulate(
-        model.chain,
-        model.initial_theta_rad,
-        model.initial_omega_rad_s,
-        MomentSchedule.from_nodes(times, nodes),
-        horizon_s,
-        1e-3,
-        holds=holds,
-    )
+    sim = simulate_model(model, moments=MomentSchedule.from_nodes(times, nodes), duration_s=horizon_s)
     tracked = ~np.isnan(target[0])
     k = np.minimum(np.round(checks / 1e-3).astype(int), len(sim.time_s) - 1)
     error = (sim.theta_rad[k][:, tracked] - target[:, tracked]) / sd_rad
@@ -138,7 +116,6 @@ def fit(name: str, max_nfev: int = 30) -> dict:
     model = build(name)
     times, prior = reference_moment_nodes(model)
     free = np.flatnonzero(model.free_moments)
-    holds = engine_holds(model)
     x = prior[:, free].ravel()
     sd_rad, prior_nm = FIT_SETTINGS.get(name, (ANGLE_SD_RAD, PRIOR_NM))
     for horizon in np.linspace(0.06, model.duration_s, 6):
@@ -147,7 +124,7 @@ def fit(name: str, max_nfev: int = 30) -> dict:
         result = least_squares(
             _residuals,
             x,
-            args=(model, free, times, prior, horizon, holds, target, checks, sd_rad, prior_nm),
+            args=(model, free, times, prior, horizon, target, checks, sd_rad, prior_nm),
             max_nfev=max_nfev,
             x_scale=20.0,
             diff_step=1e-4,

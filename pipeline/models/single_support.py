@@ -28,8 +28,10 @@ from __future__ import annotations
 
 import math
 
-from gaitlab.pipeline.dynamics.chain_model import Segment
-from gaitlab.pipeline.models.description import Hold, LadderModel, Phase, ordered_chain
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.foot_constraint import Hold, flat_foot
+from gaitlab.pipeline.dynamics.phases import Phase
+from gaitlab.pipeline.models.description import LadderModel, ordered_chain
 from gaitlab.pipeline.models.winter_segments import (
     ankle_height_m,
     combined_segment,
@@ -134,7 +136,7 @@ def assemble_model3(table: dict[str, Segment]) -> LadderModel:
         name="model3",
         chain=ordered_chain(table, MODEL3_SEGMENTS),
         joint_names=("ground", "knee", "hip"),
-        phases=(Phase("single_support", (0, 1, 2)),),
+        phases=(Phase("single_support"),),
         free_moments=(False, True, True),
         angle_offset_rad=(0.0, 0.0, 0.0),
         initial_theta_rad=(STANCE_TIBIA_DEG * _DEG, STANCE_FEMUR_DEG * _DEG, 0.0),
@@ -147,12 +149,12 @@ def assemble_model3(table: dict[str, Segment]) -> LadderModel:
 
 def assemble_model3_1(table: dict[str, Segment]) -> LadderModel:
     theta, omega, flat = _stance_state(table)
-    static_foot = Hold(segment=0, joint=0)
+    static_foot = Hold(segment=0, joint=0, release_at_pivot=False, contact_side=-1.0, name="static_foot")
     return LadderModel(
         name="model3.1",
         chain=ordered_chain(table, STANCE_SEGMENTS),
         joint_names=("ground", "ankle", "knee", "hip"),
-        phases=(Phase("single_support", (0, 1, 2, 3), holds=(static_foot,)),),
+        phases=(Phase("single_support", holds=(static_foot,)),),
         free_moments=(False, True, True, True),
         angle_offset_rad=(0.0,) * 4,
         initial_theta_rad=tuple(theta),
@@ -164,18 +166,21 @@ def assemble_model3_1(table: dict[str, Segment]) -> LadderModel:
     )
 
 
-def _foot_phases(segments: tuple[int, ...]) -> tuple[Phase, ...]:
-    flat = Hold(segment=0, joint=0, release_event="heel_rise")
-    return (Phase("foot_flat", segments, holds=(flat,), end_event="heel_rise"), Phase("heel_rise", segments))
+def _foot_phases(chain: Chain, theta0: list[float]) -> tuple[Phase, ...]:
+    """Foot flat (held by the ground moment, the COP behind the MET) → heel rise (released when the
+    COP reaches the MET, §4.4.2)."""
+    flat = flat_foot(chain, theta0, 0, "heel_rise")
+    return (Phase("foot_flat", holds=(flat,), end="heel_rise"), Phase("heel_rise"))
 
 
 def assemble_model4(table: dict[str, Segment]) -> LadderModel:
     theta, omega, flat = _stance_state(table)
+    chain = ordered_chain(table, STANCE_SEGMENTS)
     return LadderModel(
         name="model4",
-        chain=ordered_chain(table, STANCE_SEGMENTS),
+        chain=chain,
         joint_names=("ground", "ankle", "knee", "hip"),
-        phases=_foot_phases((0, 1, 2, 3)),
+        phases=_foot_phases(chain, theta),
         free_moments=(False, True, True, True),
         angle_offset_rad=(0.0,) * 4,
         initial_theta_rad=tuple(theta),
@@ -201,9 +206,10 @@ def assemble_model5(table: dict[str, Segment]) -> LadderModel:
         (SWING_TIBIA_DEG_S + SWING_ANKLE_DEG_S) * _DEG,
     ]
     theta[3] = math.pi / 2  # upright HAT (zero-length segment, CM on the perpendicular)
+    chain = ordered_chain(table, MODEL5_SEGMENTS)
     return LadderModel(
         name="model5",
-        chain=ordered_chain(table, MODEL5_SEGMENTS),
+        chain=chain,
         joint_names=(
             "ground",
             "stance_ankle",
@@ -213,7 +219,7 @@ def assemble_model5(table: dict[str, Segment]) -> LadderModel:
             "swing_knee",
             "swing_ankle",
         ),
-        phases=_foot_phases(tuple(range(7))),
+        phases=_foot_phases(chain, theta),
         free_moments=(False,) + (True,) * 6,
         angle_offset_rad=(0.0, 0.0, 0.0, math.pi / 2, math.pi, math.pi, math.pi),
         initial_theta_rad=tuple(theta + swing_theta),

@@ -2,8 +2,8 @@
 
 For each speed the leg swings through an arc 2θ0 symmetric about the vertical, θ0 = asin(s / 2l1)
 for the step length s (§3.5), and the initial angular velocity is found by root finding (Brent) so
-that the leg reaches −θ0 after one step, 60/cadence s. The runs themselves are the ladder runner's
-RK4 at 1 ms. Outputs per run: hip velocity, GRF, and the GRF's gravitational ("structural
+that the leg reaches −θ0 after one step, 60/cadence s. The runs themselves are the engine's RK4 at
+1 ms (`gaitlab.pipeline.models.ladder.simulate_model`). Outputs per run: hip velocity, GRF, and the GRF's gravitational ("structural
 support", §3.7), centripetal and muscular parts (§3.4.3, Eqs 3.46–3.49, 3.56–3.61: each source's
 share of C in B θ̈ = C gives its share of θ̈, and that share's CM accelerations its share of the GRF;
 the gravitational part also carries m·g).
@@ -21,12 +21,12 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.dynamics.closed_chain import constrained_dynamics
 from gaitlab.pipeline.dynamics.open_chain import bias, mass_matrix
+from gaitlab.pipeline.dynamics.simulation import Simulation
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.models.description import LadderModel
-from gaitlab.pipeline.models.ladder import build
-from gaitlab.pipeline.models.phase_dynamics import make_system, solve
-from gaitlab.pipeline.models.runner import LadderSimulation, run_ladder
+from gaitlab.pipeline.models.ladder import build, simulate_model
 
 # Table 3.2: step length (m) and cadence (steps/min)
 SPEEDS = {"slow": (0.69, 87.0), "natural": (0.75, 105.0), "fast": (0.82, 123.0)}
@@ -48,7 +48,7 @@ class StepRun:
     theta0_rad: float
     omega0_rad_s: float
     step_s: float
-    simulation: LadderSimulation
+    simulation: Simulation
     hip_velocity_m_s: np.ndarray  # (k, 2)
     grf_percent_bw: np.ndarray  # (k, 2)
     components_percent_bw: dict  # {"gravitational"|"centripetal"|"muscular": (k, 2)}
@@ -57,18 +57,13 @@ class StepRun:
 
 def arrival_time_s(model: LadderModel, theta0: float, omega0: float, limit_s: float = 5.0) -> float:
     """Time for the leg to swing from θ0 to −θ0 (accurate adaptive integration; inf if it never does)."""
-    system = make_system(
-        model.chain,
-        model.phases[0].segments,
-        [(h.segment, h.joint) for h in model.phases[0].holds],
-        model.free_moments,
-        False,
-    )
+    holds = model.phases[0].holds
     n = model.n
     zero = np.zeros(n)
 
     def rhs(t, y):
-        return np.concatenate([y[n:], solve(system, y[:n], y[n:], zero).alpha_rad_s2])
+        alpha, _, _ = constrained_dynamics(model.chain, y[:n], y[n:], zero, closed=False, holds=holds)
+        return np.concatenate([y[n:], alpha])
 
     def arrived(t, y):
         return y[0] + theta0
@@ -96,7 +91,7 @@ def initial_velocity_for_cadence(model: LadderModel, theta0: float, step_s: floa
     return brentq(excess, low, high, xtol=1e-10, rtol=1e-10)
 
 
-def grf_components_N(model: LadderModel, sim: LadderSimulation) -> dict[str, np.ndarray]:
+def grf_components_N(model: LadderModel, sim: Simulation) -> dict[str, np.ndarray]:
     """Split the GRF (k, 2) into gravitational, centripetal and muscular parts (§3.4.3)."""
     chain = model.chain
     total_mass = float(np.sum(chain.arrays().m_kg))
@@ -133,7 +128,7 @@ def run_step(name: str, speed: str, dt_s: float = 1e-3) -> StepRun:
     theta_start = np.zeros(model.n)
     omega_start = np.zeros(model.n)
     theta_start[0], omega_start[0] = theta0, omega0
-    sim = run_ladder(model, theta_start, omega_start, None, step_s, dt_s)
+    sim = simulate_model(model, theta_start, omega_start, None, step_s, dt_s)
     body_weight = float(np.sum(model.chain.arrays().m_kg)) * model.chain.gravity_m_s2
     l1 = model.chain.segments[0].l_m
     th, om = sim.theta_rad[:, 0], sim.omega_rad_s[:, 0]

@@ -117,9 +117,9 @@ def bad(spec_changes=None, drop=None):
             "duration_s",
         ),
         (
-            {"schema": "gaitlab.simulate.v1", "model": "model4", "duration_s": 50.0, "dt_s": 0.0001},
+            {"schema": "gaitlab.simulate.v1", "model": "model4", "duration_s": 50.0, "dt_s": 0.000005},
             None,
-            "too many",
+            "steps; use between 1 and",
         ),
     ],
 )

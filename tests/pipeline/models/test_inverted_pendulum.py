@@ -9,8 +9,7 @@ from gaitlab.pipeline.models.inverted_pendulum import (
     NATURAL_STEP_S,
     NATURAL_THETA0_RAD,
 )
-from gaitlab.pipeline.models.ladder import build
-from gaitlab.pipeline.models.runner import run_ladder
+from gaitlab.pipeline.models.ladder import build, simulate_model
 from gaitlab.pipeline.thesis.chapter3 import initial_velocity_for_cadence
 
 G = 9.81
@@ -18,7 +17,7 @@ G = 9.81
 
 def test_model1_follows_eq_3_8_and_conserves_energy():
     model = build("model1")
-    sim = run_ladder(model)
+    sim = simulate_model(model)
     seg = model.chain.segments[0]
     expected = seg.m_kg * G * seg.d_m / (seg.m_kg * seg.d_m**2 + seg.I_kgm2) * np.sin(sim.theta_rad[:, 0])
     assert np.max(np.abs(sim.alpha_rad_s2[:, 0] - expected)) < 1e-10
@@ -28,7 +27,7 @@ def test_model1_follows_eq_3_8_and_conserves_energy():
 
 def test_model2_follows_eq_3_33_with_the_hat_held_upright():
     model = build("model2")
-    sim = run_ladder(model)
+    sim = simulate_model(model)
     leg, hat = model.chain.segments
     th, w = sim.theta_rad[:, 0], sim.omega_rad_s[:, 0]
     b11 = leg.m_kg * leg.d_m**2 + hat.m_kg * leg.l_m**2 + leg.I_kgm2
@@ -44,7 +43,7 @@ def test_model2_follows_eq_3_33_with_the_hat_held_upright():
 
 
 def test_model2_energy_changes_by_the_hip_moments_work():
-    sim = run_ladder(build("model2"))
+    sim = simulate_model(build("model2"))
     power = sim.joint_moments_Nm[:, 1] * (
         sim.omega_rad_s[:, 0] - sim.omega_rad_s[:, 1]
     )  # Σ M_j (θ̇_{j−1} − θ̇_j)
@@ -61,5 +60,5 @@ def test_published_initial_velocity_is_the_root_for_natural_cadence(name, omega0
     assert initial_velocity_for_cadence(model, NATURAL_THETA0_RAD, NATURAL_STEP_S) == pytest.approx(
         omega0, abs=1e-5
     )
-    sim = run_ladder(model)
+    sim = simulate_model(model)
     assert sim.theta_rad[-1, 0] == pytest.approx(-NATURAL_THETA0_RAD, abs=1e-4)

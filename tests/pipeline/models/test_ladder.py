@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.dynamics.phases import check_phases
+from gaitlab.pipeline.dynamics.simulation import Status
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.models import LADDER
-from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.models.ladder import build, simulate_model
 
 THESIS_TABLE_4_3 = [  # m, d, e (thesis sign), l, I
     (1.160, 0.075, 0.0, 0.150, 0.006),
@@ -27,7 +29,8 @@ def test_every_model_builds_with_consistent_shapes(name):
     n = model.n
     assert len(model.joint_names) == len(model.free_moments) == len(model.angle_offset_rad) == n
     assert len(model.initial_theta_rad) == len(model.initial_omega_rad_s) == n
-    assert model.phases and all(set(p.segments) <= set(range(n)) for p in model.phases)
+    assert check_phases(model.chain, model.phases) == model.phases  # the engine accepts them
+    assert all(0 <= h.segment < n for p in model.phases for h in p.holds)
     assert not model.free_moments[0]  # the ground pivot carries no actuated moment
 
 
@@ -95,8 +98,6 @@ def test_measured_lengths_reach_every_model():
 
 
 def test_every_model_runs_from_a_winter_subject():
-    from gaitlab.pipeline.models.runner import run_ladder
-
     for name in LADDER:
-        sim = run_ladder(build(name, height_m=1.62, mass_kg=56.7), duration_s=0.03)
-        assert sim.status in ("ok", "left_ground") and np.all(np.isfinite(sim.theta_rad))
+        sim = simulate_model(build(name, height_m=1.62, mass_kg=56.7), duration_s=0.03)
+        assert sim.status in (Status.COMPLETED, Status.LEFT_GROUND) and np.all(np.isfinite(sim.theta_rad))

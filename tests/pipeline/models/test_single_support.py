@@ -5,15 +5,15 @@ import pytest
 
 from gaitlab.pipeline.dynamics import chain_kinematics as kin
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
-from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.dynamics.simulation import Status
+from gaitlab.pipeline.models.ladder import build, simulate_model
 from gaitlab.pipeline.models.reference_moments import reference_moment_nodes
-from gaitlab.pipeline.models.runner import run_ladder
 
 
 def winter_run(name, dt_s=1e-3, **kwargs):
     model = build(name, **kwargs)
     times, nodes = reference_moment_nodes(model)
-    return model, run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes), dt_s=dt_s)
+    return model, simulate_model(model, moments=MomentSchedule.from_nodes(times, nodes), dt_s=dt_s)
 
 
 def joint_power_W(sim):
@@ -28,10 +28,12 @@ def test_winter_moments_run_without_nans_and_report_how_they_end(name):
     model, sim = winter_run(name)
     for array in (sim.theta_rad, sim.omega_rad_s, sim.alpha_rad_s2, sim.grf_N, sim.energy_J):
         assert np.all(np.isfinite(array))
-    assert sim.status in ("ok", "left_ground")
-    if sim.status == "left_ground":  # the open-loop chain is unstable: reported, with the time
+    assert sim.status in (Status.COMPLETED, Status.LEFT_GROUND)
+    if sim.status is Status.LEFT_GROUND:  # the open-loop chain is unstable: reported, with the time
         assert sim.events[-1].name == "left_ground"
-        assert sim.grf_N[-1, 1] == pytest.approx(0.0, abs=1e-6 * 785)
+        # located on the step's Hermite interpolant, then the step redone to that time: zero to the
+        # interpolant's accuracy (~1e-6 of bodyweight)
+        assert sim.grf_N[-1, 1] == pytest.approx(0.0, abs=1e-5 * 785)
         assert np.all(sim.grf_N[:-1, 1] > 0)
     else:
         assert sim.time_s[-1] == pytest.approx(model.duration_s)
@@ -74,10 +76,12 @@ def test_heel_rise_is_located_to_integrator_accuracy_not_to_the_step():
 def test_cop_walks_up_to_the_pivot_and_the_foot_is_then_free():
     model, sim = winter_run("model4")
     flat = sim.phase_index == 0
-    assert np.all(sim.cop_from_pivot_m[flat][1:] < 0)  # behind the MET while flat
-    assert np.all(np.abs(sim.cop_from_pivot_m[flat]) < model.chain.segments[0].l_m + 0.1)
-    assert -0.01 < sim.cop_from_pivot_m[flat][-1] < 0  # last flat sample next to it
-    assert np.all(sim.cop_from_pivot_m[~flat] == 0.0)
+    cop = model.cop_from_pivot_m(sim)
+    assert np.all(cop[flat][1:] < 0)  # behind the MET while flat
+    assert np.all(np.abs(cop[flat]) < model.chain.segments[0].l_m + 0.1)
+    assert -0.01 < cop[flat][-1] < 0  # last flat sample next to it
+    assert np.all(cop[~flat] == 0.0)
+    assert np.array_equal(np.isnan(sim.cop_m["heel_rise"]), ~flat)  # the engine's own: NaN once released
     assert np.all(sim.theta_rad[flat, 0] == sim.theta_rad[0, 0])  # the foot did not move
     assert np.all(sim.joint_moments_Nm[~flat, 0] == 0.0)  # no ground moment after release
 
@@ -88,35 +92,42 @@ def test_model3_1_keeps_its_foot_static_whatever_the_cop():
     assert not [e for e in sim.events if e.name == "heel_rise"]
 
 
-def test_ladder_runner_agrees_with_the_engines_simulate():
-    from gaitlab.pipeline.dynamics.foot_constraint import flat_foot
-    from gaitlab.pipeline.dynamics.simulation import simulate
+def test_heel_rise_time_matches_an_independent_adaptive_integration():
+    """The foot-flat phase integrated by solve_ivp (DOP853, tight) on the engine's constrained
+    equations, its event the ground moment reaching zero: the same heel-rise time as the ladder's RK4."""
+    from scipy.integrate import solve_ivp
+
+    from gaitlab.pipeline.dynamics.closed_chain import constrained_dynamics
 
     model = build("model4")
     times, nodes = reference_moment_nodes(model)
-    schedule = MomentSchedule.from_nodes(times, nodes)
-    ours = run_ladder(model, moments=schedule)
-    engine = simulate(
-        model.chain,
-        model.initial_theta_rad,
-        model.initial_omega_rad_s,
-        schedule,
-        model.duration_s,
-        1e-3,
-        holds=[flat_foot(model.chain, model.initial_theta_rad)],
-    )
-    assert engine.events[0].time_s == pytest.approx(ours.events[0].time_s, abs=1e-8)
-    n = min(len(ours.time_s), len(engine.time_s)) - 1
-    assert np.max(np.abs(ours.theta_rad[:n] - engine.theta_rad[:n])) < 1e-5
-    assert np.max(np.abs(ours.grf_N[:n] - engine.grf_N[:n])) < 1e-2
+    schedule = MomentSchedule.from_nodes(times, nodes * np.asarray(model.free_moments, float))
+    ours = simulate_model(model, moments=schedule)
+    holds = model.phases[0].holds
+    n = model.n
+
+    def solved(t, y):
+        return constrained_dynamics(model.chain, y[:n], y[n:], schedule(t), closed=False, holds=holds)
+
+    def rhs(t, y):
+        return np.concatenate([y[n:], solved(t, y)[0]])
+
+    def released(t, y):
+        return -solved(t, y)[2][0] * holds[0].contact_side  # > 0 while the COP is behind the MET
+
+    released.terminal = True
+    y0 = np.concatenate([model.initial_theta_rad, model.initial_omega_rad_s])
+    reference = solve_ivp(rhs, (0, 0.36), y0, method="DOP853", rtol=1e-11, atol=1e-12, events=released)
+    assert ours.events[0].name == "heel_rise"
+    assert ours.events[0].time_s == pytest.approx(reference.t_events[0][0], abs=1e-8)
 
 
 def test_taylor_scheme_agrees_with_rk4_to_its_order():
     model = build("model5")
     times, nodes = reference_moment_nodes(model)
     schedule = MomentSchedule.from_nodes(times, nodes)
-    rk4 = run_ladder(model, moments=schedule, duration_s=0.1)
-    taylor = run_ladder(model, moments=schedule, duration_s=0.1, method="taylor")
+    rk4 = simulate_model(model, moments=schedule, duration_s=0.1)
+    taylor = simulate_model(model, moments=schedule, duration_s=0.1, method="taylor")
     assert 1e-7 < np.max(np.abs(rk4.theta_rad - taylor.theta_rad)) < 1e-2
 
 
@@ -125,13 +136,13 @@ def plausible_run(name):
 
     model = build(name)
     times, nodes = plausible_moment_nodes(name)
-    return model, run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes))
+    return model, simulate_model(model, moments=MomentSchedule.from_nodes(times, nodes))
 
 
 @pytest.mark.parametrize("name", ["model3.1", "model4", "model5"])
 def test_fitted_nodes_carry_the_model_through_single_support(name):
     model, sim = plausible_run(name)
-    assert sim.status == "ok" and sim.time_s[-1] == pytest.approx(0.36)
+    assert sim.status is Status.COMPLETED and sim.time_s[-1] == pytest.approx(0.36)
     body_weight = model.chain.arrays().m_kg.sum() * model.chain.gravity_m_s2
     assert np.all(sim.grf_N[:, 1] > 0.5 * body_weight)
     contract = np.degrees(model.contract_angles_rad(sim.theta_rad))
@@ -150,7 +161,7 @@ def test_fitted_nodes_carry_the_model_through_single_support(name):
 
 def test_fitted_nodes_carry_model3_through_single_support_without_leaving_the_ground():
     model, sim = plausible_run("model3")
-    assert sim.status == "ok" and sim.time_s[-1] == pytest.approx(0.36)
+    assert sim.status is Status.COMPLETED and sim.time_s[-1] == pytest.approx(0.36)
     assert np.all(sim.grf_N[:, 1] > 0)
     assert np.max(np.abs(np.degrees(model.contract_angles_rad(sim.theta_rad))[:, 2])) < 10.0
 
@@ -158,6 +169,6 @@ def test_fitted_nodes_carry_model3_through_single_support_without_leaving_the_gr
 def test_bilateral_contacts_for_optimisers_run_through_negative_forces():
     model = build("model4")
     times, nodes = reference_moment_nodes(model)
-    sim = run_ladder(model, moments=MomentSchedule.from_nodes(times, nodes), stop_when_unloaded=False)
-    assert sim.status == "ok" and sim.time_s[-1] == pytest.approx(0.36)
+    sim = simulate_model(model, moments=MomentSchedule.from_nodes(times, nodes), stop_when_unloaded=False)
+    assert sim.status is Status.COMPLETED and sim.time_s[-1] == pytest.approx(0.36)
     assert np.min(sim.grf_N[:, 1]) < 0 and "left_ground" not in [e.name for e in sim.events]

@@ -15,7 +15,7 @@ def test_every_run_hits_its_step_length_and_cadence(chapter3):
     for speed, pair in chapter3["runs"].items():
         step_length, cadence = SPEEDS[speed]
         for run in pair:
-            assert run.simulation.status == "ok"
+            assert run.simulation.ok
             assert run.simulation.time_s[-1] == pytest.approx(60.0 / cadence, abs=1e-12)
             assert run.simulation.theta_rad[-1, 0] == pytest.approx(-run.theta0_rad, abs=1e-6)
             leg = 0.95
