@@ -23,6 +23,7 @@ Outcomes in the parent:
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import faulthandler
 import multiprocessing
@@ -55,10 +56,8 @@ def die_with_parent(sig: int = signal.SIGKILL) -> None:
     If the parent is already gone (re-parented to init), exit at once.
     """
     parent = os.getppid()
-    try:
+    with contextlib.suppress(OSError, AttributeError):  # no libc.so.6 / no prctl: not Linux
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig))
-    except (OSError, AttributeError):
-        pass
     if os.getppid() != parent:
         os._exit(1)
 
@@ -116,7 +115,7 @@ def _child(func, arg, send, memory_bytes: int, passthrough, with_progress: bool,
             message = ("failure", ("memory", "it needed more memory than allowed"))
         except passthrough as error:
             message = ("raise", _picklable(error))
-        except BaseException as error:  # noqa: BLE001 — reported to the parent as kind "exception"
+        except BaseException as error:  # reported to the parent as kind "exception"
             message = ("failure", ("exception", f"{type(error).__name__}: {error}", traceback.format_exc()))
         try:
             send.send(message)
@@ -131,7 +130,7 @@ def _picklable(error: BaseException) -> BaseException:
     try:
         pickle.loads(pickle.dumps(error))
         return error
-    except Exception:  # noqa: BLE001 — any unpicklable exception is replaced by its message
+    except Exception:  # any unpicklable exception is replaced by its message
         return GaitlabError(str(error))
 
 
@@ -189,10 +188,8 @@ def _reap(pid: int) -> int | None:
 
 
 def _kill(pid: int) -> None:
-    try:
+    with contextlib.suppress(ProcessLookupError):  # already gone
         os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
     _reap(pid)
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from dataclasses import dataclass
-from datetime import date, datetime, timezone
+from datetime import UTC, date, datetime
 from pathlib import Path
 from typing import Any
 
@@ -99,7 +99,7 @@ def visit_trial_counts(session: Session, subject: Subject) -> dict[int | None, i
     rows = session.execute(
         select(Trial.visit_id, func.count()).where(Trial.subject_id == subject.id).group_by(Trial.visit_id)
     ).all()
-    return {visit_id: count for visit_id, count in rows}
+    return dict(rows)
 
 
 def visit_view(visit: Visit, trial_count: int = 0) -> dict:
@@ -144,7 +144,7 @@ def delete_visit(
 
 
 def _today() -> date:
-    return datetime.now(timezone.utc).date()
+    return datetime.now(UTC).date()
 
 
 def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date | None:

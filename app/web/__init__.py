@@ -17,4 +17,4 @@ router.include_router(pages.router)
 router.include_router(downloads.router)
 router.include_router(api_docs.router)
 
-__all__ = ["router", "subject_report_page", "cohort_report_page"]
+__all__ = ["cohort_report_page", "router", "subject_report_page"]

@@ -17,6 +17,7 @@ Each plotted element has `data-*` attributes giving the axis mapping (`data-x0`,
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from html import escape
@@ -107,7 +108,7 @@ def _points(axes: Axes, x: np.ndarray, y: np.ndarray) -> list[str]:
     """Polyline point lists, split at NaN gaps."""
     px, py = axes.px(x), axes.py(y)
     runs, current = [], []
-    for a, b in zip(px, py):
+    for a, b in zip(px, py, strict=True):
         if math.isfinite(a) and math.isfinite(b):
             current.append(f"{a:.2f},{b:.2f}")
         elif current:
@@ -141,7 +142,7 @@ def _axis_svg(axes: Axes, x_ticks, y_ticks, x_label: str, y_label: str) -> list[
         f'<text class="axis-label" x="{(left + right) / 2:.1f}" y="{axes.height - 8}" '
         f'text-anchor="middle">{escape(x_label)}</text>'
     )
-    for offset, line in zip((11, 23), y_label.split("\n")[:2]):
+    for offset, line in zip((11, 23), y_label.split("\n")[:2], strict=False):  # one or two lines
         css = "axis-label" if offset == 11 else "axis-note"
         out.append(
             f'<text class="{css}" transform="translate({offset} {middle_y:.1f}) rotate(-90)" '
@@ -215,8 +216,10 @@ def _band_svg(axes: Axes, band: Band) -> str:
     keep = np.isfinite(x) & np.isfinite(low) & np.isfinite(high)
     if not keep.any():
         return ""
-    upper = [f"{a:.2f},{b:.2f}" for a, b in zip(axes.px(x[keep]), axes.py(high[keep]))]
-    lower = [f"{a:.2f},{b:.2f}" for a, b in zip(axes.px(x[keep][::-1]), axes.py(low[keep][::-1]))]
+    upper = [f"{a:.2f},{b:.2f}" for a, b in zip(axes.px(x[keep]), axes.py(high[keep]), strict=True)]
+    lower = [
+        f"{a:.2f},{b:.2f}" for a, b in zip(axes.px(x[keep][::-1]), axes.py(low[keep][::-1]), strict=True)
+    ]
     return (
         f'<polygon class="band {escape(band.css)}" data-label="{escape(band.label)}" '
         f'points="{" ".join(upper + lower)}"><title>{escape(band.label)}</title></polygon>'
@@ -264,9 +267,9 @@ def scatter_chart(
     if keep.sum() >= 2 and np.ptp(x[keep]) > 0:
         slope, intercept = np.polyfit(x[keep], y[keep], 1)
         ends = np.array([x[keep].min(), x[keep].max()])  # over the data, not past it
-        (a, b), (c, d) = zip(axes.px(ends), axes.py(slope * ends + intercept))
+        (a, b), (c, d) = zip(axes.px(ends), axes.py(slope * ends + intercept), strict=True)
         body.append(f'<line class="fit-line" x1="{a:.2f}" y1="{b:.2f}" x2="{c:.2f}" y2="{d:.2f}"/>')
-    for xi, yi, label in zip(x[keep], y[keep], np.asarray(labels, dtype=object)[keep]):
+    for xi, yi, label in zip(x[keep], y[keep], np.asarray(labels, dtype=object)[keep], strict=True):
         body.append(
             f'<circle class="point" cx="{axes.px(xi):.2f}" cy="{axes.py(yi):.2f}" r="4" '
             f'data-x="{xi:g}" data-y="{yi:g}"><title>{escape(str(label))}: '
@@ -277,6 +280,13 @@ def scatter_chart(
 
 
 STICK_ORDER = ("lead_met", "lead_ankle", "lead_knee", "hip", "trail_knee", "trail_ankle", "trail_met")
+
+
+def _cell_px(
+    xy: tuple[float, float], *, centre_x: float, hip_x: float, ground_y: float, scale: float
+) -> tuple[float, float]:
+    """A sagittal point (mm) in its strip cell's pixels: x about the cell's hip, y up from the ground."""
+    return centre_x + (xy[0] - hip_x) * scale, ground_y - xy[1] * scale
 
 
 def stick_strip(title: str, frames: list[dict], *, chart_id: str = "") -> str:
@@ -299,7 +309,9 @@ def stick_strip(title: str, frames: list[dict], *, chart_id: str = "") -> str:
             if hip is None:
                 continue
             hip_x = frame.get("model", {}).get("hip", hip)[0]
-            point = lambda xy: (centre_x + (xy[0] - hip_x) * scale, ground_y - xy[1] * scale)  # noqa: E731
+            point = functools.partial(
+                _cell_px, centre_x=centre_x, hip_x=hip_x, ground_y=ground_y, scale=scale
+            )
             chain = [point(joints[name]) for name in STICK_ORDER if name in joints]
             coords = " ".join(f"{a:.1f},{b:.1f}" for a, b in chain)
             parts.append(f'<polyline class="stick {kind}" points="{coords}"/>')

@@ -239,7 +239,7 @@ def subject_report_context(session: Session, code: str, choice: ReportChoice, da
         "clinical": summary,
         "normal_key": choice.normal_key if normal or choice.normal_key == "none" else DEFAULT_NORMAL,
         "normal_keys": normal_set_keys(data_dir),
-        "jobs": [job for job in _live_fit_jobs(session).get(subject.id, [])]
+        "jobs": list(_live_fit_jobs(session).get(subject.id, []))
         + [
             {"id": t.job_id, "kind": "process", "state": t.state.value, "progress": None}
             for t in trials

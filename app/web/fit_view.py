@@ -9,6 +9,8 @@ stick_frames(fit, n)       model against the experimental joint centres at n equ
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from gaitlab.app.web.charts import Band, Curve, Marker, line_chart
@@ -244,7 +246,7 @@ def rms_table(fit: dict) -> list[dict]:
                             "unit": unit,
                             "name": name,
                             "axis": axis,
-                            **{limb: _number(((node.get(limb) or {}).get(axis))) for limb in LIMBS},
+                            **{limb: _number((node.get(limb) or {}).get(axis)) for limb in LIMBS},
                         }
                     )
             elif group == "grf_percent_bw":
@@ -277,8 +279,8 @@ def discontinuity_table(fit: dict) -> tuple[list[str], list[dict]]:
     rows = []
     for group, (title, unit) in UNITS.items():
         names = RMS_ROWS[group]
-        rank = lambda item: (names.index(item[0][0]) if item[0][0] in names else len(names), item[0])  # noqa: E731
-        for path, values in sorted(_leaves(disc.get(group) or {}), key=rank):
+        leaves = sorted(_leaves(disc.get(group) or {}), key=functools.partial(_table_rank, names))
+        for path, values in leaves:
             numbers = [None if v is None else float(v) for v in values]
             finite = [v for v in numbers if v is not None]
             name, axis = (
@@ -299,6 +301,18 @@ def discontinuity_table(fit: dict) -> tuple[list[str], list[dict]]:
     return events, rows
 
 
+def _table_rank(names: list[str], leaf: tuple[tuple[str, ...], object]) -> tuple[int, tuple[str, ...]]:
+    """A (path, values) leaf's place in its table: its first name's row in `names` (unknown names
+    last), then the path."""
+    path = leaf[0]
+    return (names.index(path[0]) if path[0] in names else len(names), path)
+
+
+def _at(seq: list | None, index: int) -> list | None:
+    """seq[index], or None when the series is absent or has a gap there."""
+    return seq[index] if seq and seq[index] is not None else None
+
+
 def stick_frames(fit: dict, count: int = 8) -> list[dict]:
     """`count` equally spaced instants of the predicted and experimental-mean joint centres (mm)."""
     predicted = fit.get("predicted") or {}
@@ -309,13 +323,11 @@ def stick_frames(fit: dict, count: int = 8) -> list[dict]:
         return []
     frames = []
     for index in np.linspace(0, len(time_s) - 1, count).round().astype(int):
-        pick = lambda seq: seq[index] if seq and seq[index] is not None else None  # noqa: E731
         frame = {"time_s": float(time_s[index]), "model": {}, "markers": {}}
         for name, values in model.items():
-            if pick(values) is not None:
-                frame["model"][name] = tuple(pick(values))
-            mean = (target.get(name) or {}).get("mean")
-            if mean and pick(mean) is not None:
-                frame["markers"][name] = tuple(pick(mean))
+            if (point := _at(values, index)) is not None:
+                frame["model"][name] = tuple(point)
+            if (mean_point := _at((target.get(name) or {}).get("mean"), index)) is not None:
+                frame["markers"][name] = tuple(mean_point)
         frames.append(frame)
     return frames

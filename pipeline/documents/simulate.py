@@ -21,7 +21,9 @@ engine's `Segment.e_m` is along its normal n(θ) = (−cos θ, −sin θ), the o
 
 from __future__ import annotations
 
+import itertools
 import math
+from dataclasses import replace
 from typing import Literal
 
 import numpy as np
@@ -29,7 +31,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.simulation import simulate
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.models import LADDER
+from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
+from gaitlab.pipeline.models.reference_moments import reference_moment_nodes
+from gaitlab.pipeline.models.runner import run_ladder
 
 INPUT_SCHEMA = "gaitlab.simulate.v1"
 OUTPUT_SCHEMA = "gaitlab.simulation.v1"
@@ -54,7 +62,7 @@ class MomentsIn(BaseModel):
     nodes_Nm: list[list[float]] = Field(min_length=2)
 
     @model_validator(mode="after")
-    def _shape(self) -> "MomentsIn":
+    def _shape(self) -> MomentsIn:
         if len(self.nodes_Nm) != len(self.times_s):
             raise ValueError(
                 f"nodes_Nm has {len(self.nodes_Nm)} rows but times_s has {len(self.times_s)} "
@@ -62,7 +70,7 @@ class MomentsIn(BaseModel):
             )
         if len({len(row) for row in self.nodes_Nm}) != 1:
             raise ValueError("every row of nodes_Nm must have the same number of joint moments")
-        if any(b <= a for a, b in zip(self.times_s, self.times_s[1:])):
+        if any(b <= a for a, b in itertools.pairwise(self.times_s)):
             raise ValueError("times_s must be strictly increasing")
         return self
 
@@ -87,7 +95,7 @@ class SimulateSpec(BaseModel):
     segment_lengths_m: dict[Literal["foot", "tibia", "femur", "hat"], float] | None = None
 
     @model_validator(mode="after")
-    def _chain_needs_everything(self) -> "SimulateSpec":
+    def _chain_needs_everything(self) -> SimulateSpec:
         if self.model == "chain":
             missing = [
                 k
@@ -159,8 +167,6 @@ def run_spec(spec: SimulateSpec) -> dict:
 
 
 def _run_chain(spec: SimulateSpec) -> dict:
-    from gaitlab.pipeline.dynamics.simulation import simulate
-
     chain = Chain(tuple(_segments(spec)), spec.gravity_m_s2)
     theta0 = _radians(spec.theta0_deg, chain.n, "theta0_deg")
     omega0 = _radians(spec.omega0_deg_s, chain.n, "omega0_deg_s")
@@ -191,10 +197,6 @@ def _run_chain(spec: SimulateSpec) -> dict:
 
 
 def _run_ladder(spec: SimulateSpec) -> dict:
-    from gaitlab.pipeline.models import LADDER
-    from gaitlab.pipeline.models.ladder import build
-    from gaitlab.pipeline.models.runner import run_ladder
-
     if spec.model not in LADDER:
         raise GaitlabError(
             f"model: unknown model {spec.model!r}; choose 'chain' or one of {', '.join(LADDER)}"
@@ -245,19 +247,13 @@ def _run_ladder(spec: SimulateSpec) -> dict:
 def _preset(spec: SimulateSpec, model) -> MomentSchedule:
     """Winter's net moments as nodes, or the stored fitted nodes (`gaitlab.pipeline.models.plausible_moments`)."""
     if spec.moments_preset == "winter":
-        from gaitlab.pipeline.models.reference_moments import reference_moment_nodes
-
         times, nodes = reference_moment_nodes(model)
     else:
-        from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
-
         times, nodes = plausible_moment_nodes(model.name)
     return MomentSchedule.from_nodes(times, nodes)
 
 
 def _with_gravity(model, gravity_m_s2: float):
-    from dataclasses import replace
-
     return replace(model, chain=Chain(model.chain.segments, gravity_m_s2))
 
 

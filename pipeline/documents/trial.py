@@ -8,7 +8,7 @@ JSON; the `schema` field is stored as `schema_` in Python (pydantic reserves `sc
 
 from __future__ import annotations
 
-from typing import Final, Literal, Optional
+from typing import Final, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -17,9 +17,9 @@ from gaitlab.pipeline.documents.clinical import ClinicalDoc
 
 SCHEMA: Final = "gaitlab.trial.v1"
 Side = Literal["left", "right"]
-Point3 = Optional[list[float]]  # [x, y, z] mm, or null for a gap
-Point2 = Optional[list[float]]  # [x, y] mm in the sagittal frame, or null
-Number = Optional[float]
+Point3 = list[float] | None  # [x, y, z] mm, or null for a gap
+Point2 = list[float] | None  # [x, y] mm in the sagittal frame, or null
+Number = float | None
 
 
 class _Model(BaseModel):
@@ -56,9 +56,9 @@ class HipCentresDoc(_Model):
 
 class ContactDoc(_Model):
     plate: int = Field(ge=1)
-    side: Optional[Side]
+    side: Side | None
     start_s: float
-    end_s: Optional[float]
+    end_s: float | None
     clean: bool
     reason: str = ""  # added: why not clean
 
@@ -68,7 +68,7 @@ class EventDoc(_Model):
     kind: Literal["foot_contact", "toe_off"]
     time_s: float
     source: Literal["force_plate", "kinematic", "file"]
-    plate: Optional[int] = None  # added: for plate events
+    plate: int | None = None  # added: for plate events
 
 
 class CycleDoc(_Model):
@@ -94,7 +94,7 @@ class SagittalDoc(_Model):
     joint_centres_mm: dict[str, list[Point2]]
     segment_angles_deg: dict[str, list[Number]]
     grf_percent_bw: GrfDoc
-    joint_moments_Nm: Optional[dict[str, list[Number]]] = None  # added: lead/trail ankle, knee, hip
+    joint_moments_Nm: dict[str, list[Number]] | None = None  # added: lead/trail ankle, knee, hip
 
 
 class NormalisedDoc(_Model):
@@ -102,7 +102,7 @@ class NormalisedDoc(_Model):
     joint_centres_mm: dict[str, list[Point2]]
     segment_angles_deg: dict[str, list[Number]]
     grf_percent_bw: GrfDoc
-    joint_moments_Nm: Optional[dict[str, list[Number]]] = None  # added
+    joint_moments_Nm: dict[str, list[Number]] | None = None  # added
 
 
 class BodyWeightDoc(_Model):  # added
@@ -110,7 +110,7 @@ class BodyWeightDoc(_Model):  # added
     # subject: given to processing (the subject document); trial / static: that file's own mass
     # (before 2026-12-13 "subject" also meant the trial file's); else the single-support force
     source: Literal["subject", "trial", "static", "single_support_force"]
-    grf_mean_vertical_percent_bw: Optional[float] = None  # plate-vs-weight check; ~100
+    grf_mean_vertical_percent_bw: float | None = None  # plate-vs-weight check; ~100
 
 
 class TrialDocument(_Model):
@@ -121,27 +121,27 @@ class TrialDocument(_Model):
     schema_: Literal["gaitlab.trial.v1"] = Field(SCHEMA, alias="schema")
     source: Source
     marker_rate_hz: float
-    analog_rate_hz: Optional[float]
+    analog_rate_hz: float | None
     lab_axes: LabAxesDoc
     markers_used: dict[str, str]
-    marker_convention: Optional[str] = None  # added: e.g. "Plug-in Gait"
+    marker_convention: str | None = None  # added: e.g. "Plug-in Gait"
     pelvis: Pelvis
-    filter: Optional[Filter] = None
-    moments_filter: Optional[Filter] = None  # added: low-pass used for joint moments
+    filter: Filter | None = None
+    moments_filter: Filter | None = None  # added: low-pass used for joint moments
     time_s: list[float]
     hip_centres_mm: HipCentresDoc
     contacts: list[ContactDoc]
     events: list[EventDoc]
-    cycle: Optional[CycleDoc]
-    cycle_error: Optional[str] = None
-    sagittal: Optional[SagittalDoc]
-    normalised: Optional[NormalisedDoc]
+    cycle: CycleDoc | None
+    cycle_error: str | None = None
+    sagittal: SagittalDoc | None
+    normalised: NormalisedDoc | None
     warnings: list[str]
-    body_weight: Optional[BodyWeightDoc] = None  # added
-    speed_m_s: Optional[float] = None  # added: pelvis speed in the window
-    cadence_steps_min: Optional[float] = None  # added: 60 / half-cycle duration
-    code_version: Optional[str] = None  # added
-    clinical: Optional[ClinicalDoc] = None  # added: full cycles per side (issue 14)
+    body_weight: BodyWeightDoc | None = None  # added
+    speed_m_s: float | None = None  # added: pelvis speed in the window
+    cadence_steps_min: float | None = None  # added: 60 / half-cycle duration
+    code_version: str | None = None  # added
+    clinical: ClinicalDoc | None = None  # added: full cycles per side (issue 14)
 
 
 CONTRACT_FIELDS = (
@@ -168,7 +168,7 @@ def points_json(points: np.ndarray) -> list:
     """(n, k) array → [[...] | None per row] (None where any coordinate is NaN)."""
     rows = np.asarray(points, dtype=float).tolist()
     finite = np.isfinite(points).all(axis=1).tolist()
-    return [row if ok else None for row, ok in zip(rows, finite)]
+    return [row if ok else None for row, ok in zip(rows, finite, strict=True)]
 
 
 def numbers_json(values: np.ndarray) -> list:

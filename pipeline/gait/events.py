@@ -83,7 +83,7 @@ def zeni_events(
 
 def _interior_peaks(signal: np.ndarray, rate_hz: float) -> list[int]:
     """Frames of prominent local maxima not at a gap or the trial's edge."""
-    from scipy.signal import find_peaks
+    from scipy.signal import find_peaks  # noqa: PLC0415 — scipy.signal costs 1–2 s; GaitEvent's importers need not pay it
 
     finite = np.isfinite(signal)
     if finite.sum() < 5:

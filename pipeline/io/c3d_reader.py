@@ -25,7 +25,9 @@ from __future__ import annotations
 import os
 from typing import Any
 
+import ezc3d
 import numpy as np
+from ezc3d import ezc3d as swig
 
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.event_labels import file_event
@@ -51,18 +53,14 @@ def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
     parameter views, `ForcePlatforms`), without the wrapper's conversion of every analog channel
     and its frame-by-frame platform copy: the same numbers, in about 60 % of the time.
     """
-    import ezc3d
-
     path = os.fspath(path)
     try:
-        from ezc3d import ezc3d as swig
-
         c3d = swig.c3d(path)
         header = ezc3d.c3d.Header(c3d.header(), swig.RotationsInfo(c3d))
         params = ezc3d.c3d.Parameters(c3d.parameters())
         points, residuals = c3d.get_points(), c3d.get_point_residuals()
-        platforms, warnings = _extract_platforms(swig, c3d)
-    except (ImportError, AttributeError):  # another ezc3d version: its public reader
+        platforms, warnings = _extract_platforms(c3d)
+    except AttributeError:  # another ezc3d version: its public reader
         return _read_with_wrapper(path)
     except (RuntimeError, ValueError, IndexError, TypeError, OSError) as error:
         raise _unreadable(path, error) from error
@@ -71,8 +69,6 @@ def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
 
 def _read_with_wrapper(path: str) -> dict[str, Any]:
     """The same dict through the public `ezc3d.c3d` reader (slower: converts every channel)."""
-    import ezc3d
-
     warnings: list[str] = []
     try:
         c3d = ezc3d.c3d(path, extract_forceplat_data=True)
@@ -119,7 +115,7 @@ def _unreadable(path: str, error: Exception) -> GaitlabError:
     )
 
 
-def _extract_platforms(swig, c3d) -> tuple[list[dict[str, Any]], list[str]]:
+def _extract_platforms(c3d) -> tuple[list[dict[str, Any]], list[str]]:
     """ezc3d's force-platform extraction (types 1–4); a plate it refuses → no plates, a warning."""
     try:
         found = swig.ForcePlatforms(c3d).forcePlatforms()

@@ -23,7 +23,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import ezc3d
 import numpy as np
+from ezc3d import ezc3d as swig
 
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.trial import PlateRecord, Trial
@@ -37,8 +39,6 @@ MOMENT_UNITS = {1.0: "Nmm", 10.0: "Ncm", 1000.0: "Nm"}
 def write_c3d(trial: Trial, path: str | os.PathLike, *, length_unit: str = "mm") -> None:
     """Write `trial` to `path` (see the module docstring for the layout); `length_unit` "mm", "cm"
     or "m" (POINT:UNITS of the markers and the plate corners)."""
-    import ezc3d
-
     if length_unit not in MM_PER_UNIT:
         raise GaitlabError(f"length_unit must be 'mm', 'cm' or 'm', not '{length_unit}'")
     c3d = ezc3d.c3d()
@@ -80,7 +80,7 @@ def plate_rotation(corners: np.ndarray) -> np.ndarray:
     norms = [np.linalg.norm(axis) for axis in (x_axis, y_axis, z_axis)]
     if not all(np.isfinite(norm) and norm > 1e-9 for norm in norms):
         raise GaitlabError("a force plate's corners do not span a plane; give 4 distinct corners")
-    return np.stack([axis / norm for axis, norm in zip((x_axis, y_axis, z_axis), norms)], axis=1)
+    return np.stack([axis / norm for axis, norm in zip((x_axis, y_axis, z_axis), norms, strict=True)], axis=1)
 
 
 def _write_points(c3d, trial: Trial, mm_per_unit: float, length_unit: str) -> None:
@@ -111,8 +111,6 @@ def _descriptions(trial: Trial) -> list[str]:
 
 def _restore_first_descriptions(path: Path, descriptions: list[str]) -> None:
     """ezc3d's writer blanks POINT:DESCRIPTIONS when there are more than 255 points; put it back."""
-    from ezc3d import ezc3d as swig
-
     c3d = swig.c3d(str(path))
     parameter = swig.Parameter("DESCRIPTIONS")
     parameter.set(swig.VecString(descriptions), [len(descriptions)])

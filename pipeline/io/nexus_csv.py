@@ -283,14 +283,14 @@ def _devices_lines(trial: Trial, per_mm: float, length_unit: str) -> list[str]:
         ",".join(components),
         ",".join(units),
     ]
-    return header + [f"{frame},{sub}," + _row(row) for (frame, sub), row in zip(frames, values)]
+    return header + [f"{frame},{sub}," + _row(row) for (frame, sub), row in zip(frames, values, strict=True)]
 
 
 def _analog_frames(n_samples: int, analog_rate_hz: float, marker_rate_hz: float) -> list[tuple]:
     """(Frame, Sub Frame) of each analog sample: Frame counts marker frames from 1."""
     frame = 1 + np.floor(np.arange(n_samples) * marker_rate_hz / analog_rate_hz + 1e-9).astype(int)
     starts = np.searchsorted(frame, frame)
-    return list(zip(frame.tolist(), (np.arange(n_samples) - starts).tolist()))
+    return list(zip(frame.tolist(), (np.arange(n_samples) - starts).tolist(), strict=True))
 
 
 def _trajectory_lines(trial: Trial, subject: str, per_mm: float, length_unit: str) -> list[str]:

@@ -71,8 +71,6 @@ def read_c3d_safely(path: str | os.PathLike, *, timeout_s: float = 60.0) -> Tria
     except OSError as error:
         raise GaitlabError(f"cannot read {file}: {error.strerror}") from error
     c3d_guard.check_c3d_structure(data, str(file))
-    import ezc3d  # noqa: F401 — imported before the fork so the child need not import it
-
     memory_bytes = CHILD_MEMORY_BYTES + MEMORY_PER_FILE_BYTE * len(data)
     try:
         raw = run_isolated(read_c3d_raw, str(file), timeout_s=timeout_s, memory_bytes=memory_bytes)

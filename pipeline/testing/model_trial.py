@@ -34,11 +34,12 @@ unloads one sample before the toe-off frame and plate 3 loads one sample after t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import least_squares
 
+from gaitlab.pipeline.body.anthropometry import hat_cm_above_hip_mm, segment_parameters
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import engine_resim, moment_basis
@@ -47,6 +48,7 @@ from gaitlab.pipeline.fit import phase_models as pm
 from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.sum_model import DS_NODES, JOINTS, SS_NODES
 from gaitlab.pipeline.gait.axes import LabAxes
+from gaitlab.pipeline.io.c3d_writer import write_c3d
 from gaitlab.pipeline.io.trial import FileEvent, SubjectParameters, Trial
 from gaitlab.pipeline.testing.synthetic_trial import (
     WalkSpec,
@@ -319,8 +321,6 @@ def half_cycle_truth(
 def subject_segments(height_m: float, mass_kg: float, lengths_m: dict) -> tuple[dict[str, Segment], float]:
     """Winter's segments (Table A.1) with the given lengths, and the hip → HAT-CM distance (m) the
     trial pipeline puts above the hip for that height: the model a trial of this subject gets."""
-    from gaitlab.pipeline.body.anthropometry import hat_cm_above_hip_mm, segment_parameters
-
     return segment_parameters(height_m, mass_kg, lengths_m), hat_cm_above_hip_mm(height_m * 1000.0) / 1000.0
 
 
@@ -328,8 +328,6 @@ def write_half_cycle_c3d(
     path, height_m: float, mass_kg: float, lengths_m: dict, *, start_s: float, toe_off_s: float, end_s: float
 ) -> tuple[dict[str, Segment], ModelTruth, ModelTruth]:
     """`half_cycle_truth` of such a subject written as a C3D at `path`: (segments, ds, ss)."""
-    from gaitlab.pipeline.io.c3d_writer import write_c3d
-
     segments, hat_m = subject_segments(height_m, mass_kg, lengths_m)
     ds, ss = half_cycle_truth(segments, hat_m, mass_kg, start_s=start_s, toe_off_s=toe_off_s, end_s=end_s)
     write_c3d(model_trial(ss, start_s=start_s, height_mm=height_m * 1000.0, ds=ds), path)
@@ -337,8 +335,6 @@ def write_half_cycle_c3d(
 
 
 def _with_closure(stage: ms.Stage, closure_m) -> ms.Stage:
-    from dataclasses import replace
-
     sub = replace(stage.subphases[0], closure_m=(float(closure_m[0]), float(closure_m[1])))
     return replace(stage, subphases=(sub,))
 

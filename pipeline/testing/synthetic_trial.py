@@ -42,6 +42,7 @@ import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.gait.axes import LabAxes
+from gaitlab.pipeline.io.c3d_writer import write_c3d
 from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, SubjectParameters, Trial
 
 G_M_S2 = 9.81
@@ -481,8 +482,6 @@ def make_synthetic_trial(
 
 def write_synthetic_c3d(synthetic: SyntheticTrial, path) -> None:
     """Write the synthetic Trial with the IO engineer's `gaitlab.pipeline.io.c3d_writer.write_c3d`."""
-    from gaitlab.pipeline.io.c3d_writer import write_c3d
-
     write_c3d(synthetic.trial, path)
 
 
