@@ -31,7 +31,7 @@ def test_result_comes_back():
 
 def test_hang_is_killed_at_the_time_limit():
     start = time.monotonic()
-    with pytest.raises(IsolatedFailure, match="longer than 0.5 s") as info:
+    with pytest.raises(IsolatedFailure, match=r"longer than 0\.5 s") as info:
         run_isolated(time.sleep, 30, timeout_s=0.5, memory_bytes=GB)
     assert info.value.kind == "timeout" and time.monotonic() - start < 3
 
@@ -43,7 +43,7 @@ def test_native_crash_is_a_crash_failure_and_we_survive():
 
 
 def test_gaitlab_errors_pass_through_with_their_type_and_bugs_carry_a_traceback():
-    with pytest.raises(UnsupportedFile, match="^told you$"):
+    with pytest.raises(UnsupportedFile, match=r"^told you$"):
         run_isolated(_raise_user_error, None, timeout_s=5, memory_bytes=GB)
     with pytest.raises(IsolatedFailure, match="ZeroDivisionError") as info:
         run_isolated(lambda x: 1 / x, 0, timeout_s=5, memory_bytes=GB)

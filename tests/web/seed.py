@@ -10,7 +10,7 @@ independently of the fit pipeline; its rms/discontinuities are computed from its
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +48,7 @@ def tokens(app) -> dict[str, str]:
     return out
 
 
-@lru_cache(maxsize=None)
+@cache
 def processed(name: str, static: str | None = None) -> dict:
     """A real trial through the real pipeline (cached per session)."""
     from gaitlab.pipeline.process import process_trial

@@ -16,7 +16,7 @@ import socket
 import subprocess
 import sys
 import time
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -272,7 +272,7 @@ def test_job_progress_updates_itself(server, browser):
             progress=0.25,
             attempts=1,
             worker_id="browser-test",
-            lease_expires_at=datetime.now(timezone.utc) + timedelta(hours=1),
+            lease_expires_at=datetime.now(UTC) + timedelta(hours=1),
         )
         session.add(job)
         session.flush()

@@ -80,7 +80,9 @@ def test_scatter_chart_draws_every_point_and_the_least_squares_line():
     x, y = np.array([1.6, 1.7, 1.8, 1.9]), np.array([10.0, 12.0, 15.0, 16.0])
     svg = _svg(charts.scatter_chart("moments", "height (m)", "RMS (N·m)", x, y, ["a", "b", "c", "d"]))
     points = svg.findall(f"{SVG}circle")
-    assert [(float(p.attrib["data-x"]), float(p.attrib["data-y"])) for p in points] == list(zip(x, y))
+    assert [(float(p.attrib["data-x"]), float(p.attrib["data-y"])) for p in points] == list(
+        zip(x, y, strict=True)
+    )
     line = svg.find(f"{SVG}line[@class='fit-line']")
     ends = _to_data(svg, f"{line.attrib['x1']},{line.attrib['y1']} {line.attrib['x2']},{line.attrib['y2']}")
     slope, intercept = np.polyfit(x, y, 1)

@@ -4,7 +4,6 @@ access control as on the API, the report shows the JSON report's numbers, escapi
 from __future__ import annotations
 
 import re
-import time
 
 import pytest
 from fastapi.testclient import TestClient
@@ -228,7 +227,6 @@ def test_a_list_of_1000_subjects_is_fast(tmp_path):
 
 
 def test_an_admin_builds_a_lab_normal_set_and_the_report_offers_it(served):
-    app, secrets = served
     admin = client(served, "admin")
     r = admin.post(
         "/web/normal-sets", data={"key": "lab-adults", "title": "Lab adults", "subjects": "S001, S002"}

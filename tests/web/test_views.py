@@ -55,12 +55,12 @@ def test_cohort_correlations_reproduce_thesis_table_6_5():
             "height_m": HEIGHT[i],
             "mass_kg": MASS[i],
             "gait_cycle_s": 2 * HALF_CYCLE[i],
-            "rms": dict(zip(cohort_view.GROUPS, TABLE_6_1[i])),
+            "rms": dict(zip(cohort_view.GROUPS, TABLE_6_1[i], strict=True)),
         }
         for i in range(10)
     ]
     for block in cohort_view.correlations(rows):
-        for key, expected in zip(cohort_view.GROUPS, TABLE_6_5[block["label"]]):
+        for key, expected in zip(cohort_view.GROUPS, TABLE_6_5[block["label"]], strict=True):
             got = block["stats"][key]
             values = (got["pearson_r"], got["pearson_p"], got["spearman_r"], got["spearman_p"])
             assert values == pytest.approx(expected, abs=0.011), (block["label"], key)

@@ -8,7 +8,6 @@ import logging
 from pathlib import Path
 
 import ezc3d
-import pytest
 
 from gaitlab.app.services.c3d_date import c3d_date, parse_date_value
 from tests.app.api.test_api import assert_problem, new_subject, upload

@@ -164,9 +164,10 @@ def test_crashing_child_fails_after_its_attempts_and_worker_goes_on(db, settings
 
 
 def _vm_size_mb() -> int:
-    for line in open("/proc/self/status"):
-        if line.startswith("VmSize:"):
-            return int(line.split()[1]) // 1024
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmSize:"):
+                return int(line.split()[1]) // 1024
     return 1024
 
 

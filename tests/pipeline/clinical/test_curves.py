@@ -115,7 +115,10 @@ def test_cycle_events_match_the_files_own_events(pig_document, pig):
         side: sorted(
             t - start
             for s, label, t in zip(
-                events["CONTEXTS"]["value"], events["LABELS"]["value"], events["TIMES"]["value"][1]
+                events["CONTEXTS"]["value"],
+                events["LABELS"]["value"],
+                events["TIMES"]["value"][1],
+                strict=True,
             )
             if label == "Foot Strike" and s.lower() == side
         )

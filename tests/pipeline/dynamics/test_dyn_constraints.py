@@ -37,7 +37,7 @@ def heel_rise(dt_s: float, method: str = "rk4"):
 
 
 def test_flat_foot_is_held_until_the_cop_reaches_the_pivot():
-    chain, hold, sim = heel_rise(1e-3)
+    _chain, hold, sim = heel_rise(1e-3)
     assert hold.contact_side == -1.0  # the heel rests behind the metatarsal heads
     assert sim.status is Status.COMPLETED
     (event,) = sim.events
@@ -162,12 +162,12 @@ def test_closed_chain_with_a_held_massless_toe_until_toe_rise():
         mass_matrix(chain, sim.theta_rad[k]),
         bias(chain, sim.theta_rad[k], sim.omega_rad_s[k], sim.joint_moments_Nm[k]),
     )
-    s, c, l = np.sin(sim.theta_rad[k]), np.cos(sim.theta_rad[k]), chain.arrays().l_m
-    J = np.stack([-l * c, -l * s])
+    s, c, l_m = np.sin(sim.theta_rad[k]), np.cos(sim.theta_rad[k]), chain.arrays().l_m
+    J = np.stack([-l_m * c, -l_m * s])
     K = np.zeros((8, 8))
     K[:5, :5], K[:5, 5:7], K[5:7, :5], K[4, 7], K[7, 4] = B, -J.T, J, -1.0, 1.0
     rhs = np.concatenate(
-        [C, [np.sum(-l * s * sim.omega_rad_s[k] ** 2), np.sum(l * c * sim.omega_rad_s[k] ** 2)], [0.0]]
+        [C, [np.sum(-l_m * s * sim.omega_rad_s[k] ** 2), np.sum(l_m * c * sim.omega_rad_s[k] ** 2)], [0.0]]
     )
     solution = np.linalg.solve(K, rhs)
     assert np.allclose(solution[:5], sim.alpha_rad_s2[k], atol=1e-8)

@@ -22,10 +22,10 @@ from gaitlab.pipeline.dynamics.closed_chain import close_loop, forward_dynamics_
 from gaitlab.pipeline.dynamics.open_chain import bias, forward_dynamics, mass_matrix  # noqa: E402
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def symbolic(n: int):
     q, qd = sp.symbols(f"q0:{n}"), sp.symbols(f"qd0:{n}")
-    m, d, e, l, inertia = (sp.symbols(f"{name}0:{n}") for name in ("m", "d", "e", "l", "I"))
+    m, d, e, length, inertia = (sp.symbols(f"{name}0:{n}") for name in ("m", "d", "e", "l", "I"))
     moments, g = sp.symbols(f"M0:{n}"), sp.Symbol("g")
     x_joint, y_joint = sp.Integer(0), sp.Integer(0)
     T, V = sp.Integer(0), sp.Integer(0)
@@ -36,7 +36,7 @@ def symbolic(n: int):
         vy = sum(sp.diff(y_cm, q[k]) * qd[k] for k in range(n))
         T += m[i] * (vx**2 + vy**2) / 2 + inertia[i] * qd[i] ** 2 / 2
         V += m[i] * g * y_cm
-        x_joint, y_joint = x_joint + l[i] * ux, y_joint + l[i] * uy
+        x_joint, y_joint = x_joint + length[i] * ux, y_joint + length[i] * uy
     qdv = sp.Matrix(qd)
     B = sp.Matrix(n, n, lambda r, c: sp.diff(T, qd[r], qd[c]))
     Bdot = sp.zeros(n, n)
@@ -49,7 +49,7 @@ def symbolic(n: int):
     Jdot_qd = sp.zeros(2, 1)
     for k in range(n):
         Jdot_qd += sp.diff(Jf, q[k]) * qd[k] * qdv
-    args = (q, qd, moments, m, d, e, l, inertia, g)
+    args = (q, qd, moments, m, d, e, length, inertia, g)
     return (
         sp.lambdify(args, B, "numpy"),
         sp.lambdify(args, C, "numpy"),

@@ -130,7 +130,7 @@ def test_trial_discontinuities_are_the_trials_own_jumps(pig_doc):
     exp = pig_doc["experimental"]
     trial = pig_doc["discontinuities_trial"]
     assert trial == report.trial_discontinuities(pig_doc["predicted"], exp)
-    ds0, ds1, ss0, ss1 = _bounds(pig_doc)
+    ds0, _ds1, _ss0, ss1 = _bounds(pig_doc)
     lead_y, trail_y = exp["grf_percent_bw"]["lead"]["y"]["mean"], exp["grf_percent_bw"]["trail"]["y"]["mean"]
     assert trial["grf_percent_bw"]["y"][1] == pytest.approx(abs(lead_y[ss1] - trail_y[ds0]))  # FC1
     assert trial["grf_percent_bw"]["y"][3] == pytest.approx(abs(trail_y[ss1] - lead_y[ds0]))  # FC2

@@ -68,7 +68,7 @@ def test_recovers_moments_and_initial_state_from_noise_free_joint_centres():
 
 
 def test_engine_resimulation_reproduces_the_shooting_trajectory():
-    stage, states, true_nodes, targets, hold = _synthetic()
+    stage, states, true_nodes, _targets, _hold = _synthetic()
     runs = engine_resim.run_stage(stage, states[0], true_nodes)
     np.testing.assert_allclose(runs[0].states, states, atol=1e-8)
     again = engine_resim.run_stage(stage, states[0], true_nodes)
@@ -76,7 +76,7 @@ def test_engine_resimulation_reproduces_the_shooting_trajectory():
 
 
 def test_a_bad_start_far_from_the_data_still_converges_with_the_prior():
-    stage, states, true_nodes, targets, hold = _synthetic(prior=5.0)
+    stage, states, _true_nodes, targets, _hold = _synthetic(prior=5.0)
     res = ms.solve_stage(stage, targets, [states], np.zeros((21, 6)))
     assert res.success
     # with the weak prior the fit stays essentially perfect in joint centres (mm)

@@ -209,7 +209,7 @@ def half_cycle_fit(half_cycle):
 def test_the_sum_model_recovers_both_stages_without_the_ds_ridge(half_cycle, half_cycle_fit):
     """Through fit_subject with the DS ridge off (settings): DS and SS moments < 1 %, cost ~0.
     With the default ridge (node / 100 N·m) the DS moments are biased (measured 88 %; docs/fits.md)."""
-    ds, ss, path = half_cycle
+    ds, ss, _path = half_cycle
     doc = half_cycle_fit
     assert [p["name"] for p in doc["phases"]] == ["ds", "ss_foot_flat"]
     assert all(o["success"] for o in doc["optimiser"])

@@ -129,10 +129,10 @@ def test_closed_chain_keeps_its_end_fixed_conserves_energy_and_balances_forces()
     assert np.isfinite(total).all() and np.isfinite(lam).all()
     # a static vertical check: at rest the total vertical reaction equals the weight
     a0, _ = sc.forward_dynamics_closed(p, list(th), [0.0] * n, [0.0] * n, sc.NUMPY)
-    fx, fy = sc.total_ground_force(p, list(th), [0.0] * n, a0, sc.NUMPY)
+    _fx, fy = sc.total_ground_force(p, list(th), [0.0] * n, a0, sc.NUMPY)
     # not in equilibrium in general, but the forces must equal m·(a+g)
     acc = sc.cm_accelerations(p, list(th), [0.0] * n, a0, sc.NUMPY)
-    assert fy == pytest.approx(sum(m * (ay + 9.81) for m, (ax, ay) in zip(p.m_kg, acc)))
+    assert fy == pytest.approx(sum(m * (ay + 9.81) for m, (_ax, ay) in zip(p.m_kg, acc, strict=True)))
 
 
 def test_agrees_with_the_dynamics_engine_on_random_states():

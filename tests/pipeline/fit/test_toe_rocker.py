@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.closed_chain import close_loop, make_loop
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 from gaitlab.pipeline.dynamics.simulation import simulate
@@ -206,7 +206,7 @@ def test_a_trial_without_a_hat_cm_holds_the_hat_upright():
             [
                 x[:, sub.model.segment_names.index("hat")]
                 + sub.model.angle_offset_rad[sub.model.segment_names.index("hat")]
-                for sub, x in zip(stage.subphases, res.states)
+                for sub, x in zip(stage.subphases, res.states, strict=True)
             ]
         )
     )

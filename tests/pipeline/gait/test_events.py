@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import itertools
 
 import numpy as np
 import pytest
@@ -78,7 +79,7 @@ def _real(name):
 def test_real_plate_events_sit_on_the_raw_force_edges(name):
     """Independent of the pipeline: read the stored load and check each edge (foot contact = the
     first sample over the threshold, toe-off = the last)."""
-    trial, _, (axes, plates, contacts, _) = _real(name)
+    trial, _, (axes, _plates, contacts, _) = _real(name)
     rate = trial.analog_rate_hz
     by_index = {p.index: p for p in trial.plates}
     for event in plate_events(contacts):
@@ -138,4 +139,4 @@ def test_real_events_alternate_per_foot(name):
     events = detect_events(contacts, feet, pelvis_centre_mm(markers), trial.time_s, axes, trial.events)
     for side in ("left", "right"):
         kinds = [e.kind for e in events if e.side == side]
-        assert all(a != b for a, b in zip(kinds, kinds[1:])), (side, kinds)
+        assert all(a != b for a, b in itertools.pairwise(kinds)), (side, kinds)

@@ -22,7 +22,7 @@ from gait_synth import ORIENTATIONS, make_walk, real_path
 RATE_HZ = 1000.0
 
 
-def _wrench_plate(cop_mm, load_N, free_Nmm, up, centre, corners=None, baseline=np.zeros(3)):
+def _wrench_plate(cop_mm, load_N, free_Nmm, up, centre, corners=None, baseline=(0.0, 0.0, 0.0)):
     """A PlateRecord whose moment about `centre` is exactly (cop − centre) × load + free·up."""
     moment = np.cross(cop_mm - centre, load_N) + free_Nmm[:, None] * up
     return PlateRecord(
@@ -123,7 +123,7 @@ def test_real_plates_match_ezc3d_cop_where_the_baseline_is_zero():
     trial = read_trial(path)
     axes = LabAxes(vertical="+z", progression="+y")
     reference = ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]
-    for plate, raw in zip(plate_forces(trial, axes), reference):
+    for plate, raw in zip(plate_forces(trial, axes), reference, strict=True):
         loaded = plate.vertical_N > 50
         assert np.allclose(plate.grf_N, raw["force"].T, atol=1e-3)
         if loaded.any():
@@ -156,7 +156,7 @@ def test_plates_stored_as_the_reaction_are_negated_and_say_so():
     flipped = plate_forces(dataclasses.replace(walk.trial, plates=reaction), axes)
     normal = plate_forces(walk.trial, axes)
     assert all(p.sign_flipped for p in flipped) and not any(p.sign_flipped for p in normal)
-    for a, b in zip(flipped, normal):
+    for a, b in zip(flipped, normal, strict=True):
         assert np.allclose(a.grf_N, b.grf_N) and np.allclose(a.cop_mm, b.cop_mm, equal_nan=True)
 
 

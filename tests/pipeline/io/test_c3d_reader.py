@@ -159,7 +159,7 @@ def test_fast_raw_read_equals_the_public_ezc3d_reader(name):
     assert np.array_equal(fast["points"], public["points"], equal_nan=True)
     assert np.array_equal(fast["residuals"], public["residuals"])
     assert len(fast["platforms"]) == len(public["platforms"])
-    for mine, theirs in zip(fast["platforms"], public["platforms"]):
+    for mine, theirs in zip(fast["platforms"], public["platforms"], strict=True):
         for key in c3d_reader.PLATFORM_ARRAYS:
             assert np.array_equal(mine[key], theirs[key], equal_nan=True), key
         for key in c3d_reader.PLATFORM_UNITS:

@@ -161,7 +161,7 @@ def test_metres_are_read_back_in_mm(tmp_path):
     write_c3d(trial, path, length_unit="m")
     again = read_c3d(path)
     assert np.nanmax(np.abs(again.markers_mm - trial.markers_mm)) < 1e-3
-    for before, after in zip(trial.plates, again.plates):
+    for before, after in zip(trial.plates, again.plates, strict=True):
         assert np.abs(after.cop_mm - before.cop_mm).max() < 1e-3
         assert np.abs(after.moment_Nmm - before.moment_Nmm).max() < 0.05
         assert np.allclose(after.corners_mm, before.corners_mm, atol=1e-3)
@@ -232,7 +232,7 @@ def test_any_plate_orientation_round_trips(tmp_path_factory):
 
     @settings(max_examples=15, deadline=None)
     @given(
-        st.tuples(unit, unit, unit, unit).filter(lambda q: 0.1 < np.linalg.norm(q)),
+        st.tuples(unit, unit, unit, unit).filter(lambda q: np.linalg.norm(q) > 0.1),
         st.tuples(*[st.floats(-3000, 3000)] * 3),
     )
     def check(quaternion, centre):

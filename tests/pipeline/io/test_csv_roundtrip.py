@@ -15,7 +15,7 @@ REAL_FILES = ("walk.c3d", "PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d", "Plug
 
 def _assert_same_plates(original, again, *, atol_length=0.0, atol_moment=0.0):
     assert [p.index for p in again.plates] == [p.index for p in original.plates]
-    for before, after in zip(original.plates, again.plates):
+    for before, after in zip(original.plates, again.plates, strict=True):
         assert np.allclose(after.force_N, before.force_N, atol=1e-9, equal_nan=True)
         assert np.allclose(after.moment_Nmm, before.moment_Nmm, atol=atol_moment, rtol=0, equal_nan=True)
         assert np.allclose(after.cop_mm, before.cop_mm, atol=atol_length, rtol=0, equal_nan=True)
@@ -90,7 +90,10 @@ def _random_trials():
     def trials(draw):
         n_frames, n_markers = draw(st.integers(1, 6)), draw(st.integers(1, 4))
         ratio, n_plates = draw(st.integers(1, 3)), draw(st.integers(0, 2))
-        grid = lambda n: np.array(draw(st.lists(value, min_size=n * 3, max_size=n * 3))).reshape(n, 3)
+
+        def grid(n):
+            return np.array(draw(st.lists(value, min_size=n * 3, max_size=n * 3))).reshape(n, 3)
+
         markers = np.stack([grid(n_markers) for _ in range(n_frames)])
         plates = tuple(
             PlateRecord(

@@ -146,7 +146,7 @@ def test_user_map_errors_name_the_problem():
     trial = trial_from_points(_points(REQUIRED_PIG))
     with pytest.raises(GaitlabError, match="not a canonical marker name"):
         resolve_markers(trial, {"LEFTTOE": "LTOE"})
-    with pytest.raises(GaitlabError, match="'NOPE'.*not in the file"):
+    with pytest.raises(GaitlabError, match=r"'NOPE'.*not in the file"):
         resolve_markers(trial, {"LTOE": "NOPE"})
 
 
@@ -162,7 +162,7 @@ def test_missing_required_marker_message():
 def test_marker_never_seen_counts_as_missing():
     points = _points(REQUIRED_PIG)
     points["LKNE"] = np.full((3, 3), np.nan)
-    with pytest.raises(GaitlabError, match="LKNE.*never seen"):
+    with pytest.raises(GaitlabError, match=r"LKNE.*never seen"):
         resolve_markers(trial_from_points(points))
 
 

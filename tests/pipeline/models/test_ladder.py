@@ -33,9 +33,9 @@ def test_every_model_builds_with_consistent_shapes(name):
 
 def test_model5_is_table_4_3_with_the_engine_sign_of_e():
     chain = build("model5").chain
-    for segment, (m, d, e, l, inertia) in zip(chain.segments, THESIS_TABLE_4_3):
+    for segment, (m, d, e, l_m, inertia) in zip(chain.segments, THESIS_TABLE_4_3, strict=True):
         assert (segment.m_kg, segment.d_m, -segment.e_m, segment.l_m, segment.I_kgm2) == pytest.approx(
-            (m, d, e, l, inertia)
+            (m, d, e, l_m, inertia)
         )
 
 
@@ -65,14 +65,14 @@ def test_model1_collapses_table_3_1_by_eqs_3_2_to_3_4():
 def test_winter_build_for_the_thesis_subject_is_close_to_the_tables():
     ours = build("model4", height_m=1.80, mass_kg=80.0).chain.segments
     table = build("model4").chain.segments
-    for a, b in zip(ours, table):
+    for a, b in zip(ours, table, strict=True):
         assert a.m_kg == pytest.approx(b.m_kg, rel=1e-3)
         assert a.l_m == pytest.approx(b.l_m, rel=0.10)  # Winter 0.245H/0.246H vs 0.41/0.435 m
         assert a.I_kgm2 == pytest.approx(b.I_kgm2, rel=0.25)
 
 
 def test_bad_names_and_subjects_are_clear_errors():
-    with pytest.raises(GaitlabError, match="unknown model 'model9'.*model1"):
+    with pytest.raises(GaitlabError, match=r"unknown model 'model9'.*model1"):
         build("model9")
     with pytest.raises(GaitlabError, match="missing hat"):
         build("model2", {"leg": build("model2").chain.segments[0]})
