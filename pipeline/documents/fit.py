@@ -6,15 +6,15 @@ Contract fields exactly as ../shared/docs/contracts.md; extra fields are allowed
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError, field_validator
 
 from gaitlab.pipeline.body.subject_size import HEIGHT_RANGE_MM, MASS_RANGE_KG
 from gaitlab.pipeline.errors import GaitlabError
 
-SUBJECT_SCHEMA = "gaitlab.subject.v1"
-FIT_SCHEMA = "gaitlab.fit.v1"
+SUBJECT_SCHEMA: Final = "gaitlab.subject.v1"
+FIT_SCHEMA: Final = "gaitlab.fit.v1"
 
 
 SUBJECT_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"

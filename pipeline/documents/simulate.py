@@ -24,7 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -167,6 +167,8 @@ def run_spec(spec: SimulateSpec) -> dict:
 
 
 def _run_chain(spec: SimulateSpec) -> dict:
+    if spec.duration_s is None:  # SimulateSpec refuses it; says so for the type checker
+        raise GaitlabError("model 'chain' needs duration_s")
     chain = Chain(tuple(_segments(spec)), spec.gravity_m_s2)
     theta0 = _radians(spec.theta0_deg, chain.n, "theta0_deg")
     omega0 = _radians(spec.omega0_deg_s, chain.n, "omega0_deg_s")
@@ -207,9 +209,7 @@ def _run_ladder(spec: SimulateSpec) -> dict:
             f"segments: model {spec.model!r} needs segments named "
             f"{', '.join(LADDER[spec.model].segment_names)} in that order"
         )
-    model = build(
-        spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg, lengths_m=spec.segment_lengths_m
-    )
+    model = build(spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg, lengths_m=_lengths_m(spec))
     if spec.gravity_m_s2 != model.chain.gravity_m_s2:
         model = _with_gravity(model, spec.gravity_m_s2)
     schedule = _preset(spec, model) if spec.moments_preset else _schedule(spec, model.n)
@@ -242,6 +242,11 @@ def _run_ladder(spec: SimulateSpec) -> dict:
         _phases(model, sim),
         sim.cop_from_pivot_m,
     )
+
+
+def _lengths_m(spec: SimulateSpec) -> dict[str, float] | None:
+    """`segment_lengths_m` as the ladder builder takes it (segment name → m)."""
+    return None if spec.segment_lengths_m is None else dict(spec.segment_lengths_m.items())
 
 
 def _preset(spec: SimulateSpec, model) -> MomentSchedule:
@@ -287,7 +292,7 @@ def _document(
     phases,
     cop,
 ) -> dict:
-    grf_doc = {"x": _series(grf[:, 0]), "y": _series(grf[:, 1])}
+    grf_doc: dict[str, Any] = {"x": _series(grf[:, 0]), "y": _series(grf[:, 1])}
     for name, force in contacts.items():
         grf_doc[name] = {"x": _series(force[:, 0]), "y": _series(force[:, 1])}
     document = {

@@ -119,6 +119,8 @@ def _used_value(
     data: bytes, order: str, groups: dict[int, bytes], params: dict[tuple[int, bytes], int], group: bytes
 ) -> int | None:
     group_id = next((gid for gid, gname in groups.items() if gname == group), None)
+    if group_id is None:
+        return None
     body = params.get((group_id, b"USED"))
     if body is None or data[body] not in (1, 2):
         return None

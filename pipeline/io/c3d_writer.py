@@ -143,13 +143,18 @@ def _write_plates(c3d, trial: Trial, mm_per_unit: float) -> None:
     group["ORIGIN"]["value"] = np.zeros((3, n))
 
 
-def _samples_per_plate(trial: Trial) -> int:
+def _analog_rate_hz(trial: Trial) -> float:
     if not trial.analog_rate_hz:
         raise GaitlabError("the trial has force plates but no analog rate")
-    ratio = trial.analog_rate_hz / trial.marker_rate_hz
+    return trial.analog_rate_hz
+
+
+def _samples_per_plate(trial: Trial) -> int:
+    analog_rate_hz = _analog_rate_hz(trial)
+    ratio = analog_rate_hz / trial.marker_rate_hz
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise GaitlabError(
-            f"C3D needs the analog rate ({trial.analog_rate_hz:g} Hz) to be a whole "
+            f"C3D needs the analog rate ({analog_rate_hz:g} Hz) to be a whole "
             f"multiple of the marker rate ({trial.marker_rate_hz:g} Hz)"
         )
     n_samples = trial.n_frames * round(ratio)
@@ -177,7 +182,7 @@ def _set_analog(c3d, trial: Trial, channels: np.ndarray, n_samples: int, mm_per_
         labels += [f"Force.F{axis}{plate.index}" for axis in "xyz"]
         labels += [f"Moment.M{axis}{plate.index}" for axis in "xyz"]
         units += ["N"] * 3 + [moment_unit] * 3
-    analog["RATE"]["value"] = np.array([float(trial.analog_rate_hz)])
+    analog["RATE"]["value"] = np.array([float(_analog_rate_hz(trial))])
     analog["LABELS"]["value"] = labels
     analog["DESCRIPTIONS"]["value"] = [""] * len(labels)
     analog["UNITS"]["value"] = units

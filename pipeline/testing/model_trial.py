@@ -49,7 +49,7 @@ from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.sum_model import DS_NODES, JOINTS, SS_NODES
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.io.c3d_writer import write_c3d
-from gaitlab.pipeline.io.trial import FileEvent, SubjectParameters, Trial
+from gaitlab.pipeline.io.trial import FileEvent, Side, SubjectParameters, Trial
 from gaitlab.pipeline.testing.synthetic_trial import (
     WalkSpec,
     lab_markers,
@@ -403,6 +403,8 @@ def _loads(truth: ModelTruth, ds: ModelTruth | None, n_frames: int, k: dict, rat
     lead[:, :2] = truth.grf_N[np.clip(frame - k["toe_off"], 0, len(truth.grf_N) - 1)]
     trail_off[:, :2] = np.array([0.0, weight]) - truth.grf_N[0]
     if ds is not None:
+        if ds.grf_trail_N is None:
+            raise ValueError("the double-support truth has no trailing GRF (half_cycle_truth sets it)")
         d = np.clip(frame - k["start"], 0, len(ds.grf_N) - 1)
         in_ds = (frame >= k["start"]) & (frame < k["toe_off"])
         lead[in_ds, :2] = (ds.grf_N - ds.grf_trail_N)[d[in_ds]]
@@ -421,7 +423,7 @@ def model_trial(
     start_s: float,
     height_mm: float,
     ds: ModelTruth | None = None,
-    lead_side: str = "right",
+    lead_side: Side = "right",
     frames_after: int = 6,
     spec: WalkSpec | None = None,
 ) -> Trial:
@@ -448,7 +450,7 @@ def model_trial(
     legs = _legs(pts, lead_side)
     pelvis, _ = pelvis_markers(spec, t, pts["hip"])
     labels = marker_labels("pig", "psis")
-    trail = "left" if lead_side == "right" else "right"
+    trail: Side = "left" if lead_side == "right" else "right"
     loads = _loads(truth, ds, n_frames, k, ratio)
     plates = []
     for index, side, frame, load in (

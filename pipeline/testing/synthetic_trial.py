@@ -37,13 +37,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.io.c3d_writer import write_c3d
-from gaitlab.pipeline.io.trial import FileEvent, PlateRecord, SubjectParameters, Trial
+from gaitlab.pipeline.io.trial import EventKind, FileEvent, PlateRecord, Side, SubjectParameters, Trial
 
 G_M_S2 = 9.81
 FOOT_POINTS_MM = {"met": (140.0, -55.0), "heel": (-60.0, -50.0), "toe": (175.0, -55.0)}  # (f, u) from ankle
@@ -81,6 +82,15 @@ class WalkSpec:
     height_mm: float = 1750.0
 
 
+class HalfCycle(TypedDict):
+    """A half cycle of the synthetic walk (s from the trial start)."""
+
+    lead_side: Side
+    start_s: float
+    toe_off_s: float
+    end_s: float
+
+
 @dataclass(frozen=True)
 class SyntheticTruth:
     """What a correct pipeline must recover. Walk-frame arrays are (n_frames, 3) [f, u, r] mm."""
@@ -93,8 +103,8 @@ class SyntheticTruth:
     grf_on_body_N: dict[int, np.ndarray]  # plate index → (n_analog, 3) lab GRF on the foot
     plate_side: dict[int, str]  # plate index → the foot loading it
     events: tuple[FileEvent, ...]
-    cycle: dict[str, object]  # the thesis's half cycle: lead_side, start_s, toe_off_s, end_s
-    other_cycles: tuple[dict[str, object], ...]  # other half cycles a detector may rightly pick
+    cycle: HalfCycle  # the thesis's half cycle
+    other_cycles: tuple[HalfCycle, ...]  # other half cycles a detector may rightly pick
     pelvis_width_mm: float
     pelvis_depth_mm: float
     mass_kg: float
@@ -108,13 +118,13 @@ class SyntheticTruth:
         self,
         frames: np.ndarray,
         hat_above_hip_mm: float = 0.0,
-        lead_side: str | None = None,
+        lead_side: Side | None = None,
         origin_frame: int | None = None,
     ) -> dict[str, np.ndarray]:
         """Contract joint centres {name: (len(frames), 2)}: x from the lead heel at `origin_frame`
         (default frames[0], the window start), y from the floor."""
         lead = lead_side or self.cycle["lead_side"]
-        trail = "left" if lead == "right" else "right"
+        trail: Side = "left" if lead == "right" else "right"
         origin_f = self.walk_mm[lead]["heel"][frames[0] if origin_frame is None else origin_frame, 0]
 
         def xy(points):
@@ -127,7 +137,7 @@ class SyntheticTruth:
                 out[f"{role}_{point}"] = xy(self.walk_mm[side][point])
         return out
 
-    def segment_angles_deg(self, frames: np.ndarray, lead_side: str | None = None) -> dict[str, np.ndarray]:
+    def segment_angles_deg(self, frames: np.ndarray, lead_side: Side | None = None) -> dict[str, np.ndarray]:
         """Contract segment angles, computed here as the argument of (Δy − iΔx) (an independent form)."""
         p = self.sagittal_mm(frames, hat_above_hip_mm=500.0, lead_side=lead_side)
         pairs = {
@@ -381,7 +391,11 @@ def _events(spec: WalkSpec) -> tuple[FileEvent, ...]:
     events = []
     for side in ("left", "right"):
         for contact in _contacts(spec, side):
-            for kind, time_s in (("foot_contact", contact), ("toe_off", contact + stance)):
+            kinds: tuple[tuple[EventKind, float], ...] = (
+                ("foot_contact", contact),
+                ("toe_off", contact + stance),
+            )
+            for kind, time_s in kinds:
                 if 0.0 <= time_s <= spec.duration_s - 1.0 / spec.marker_rate_hz:
                     events.append(FileEvent(side=side, kind=kind, time_s=float(round(time_s, 6))))
     return tuple(sorted(events, key=lambda e: e.time_s))
@@ -400,21 +414,21 @@ def marker_labels(label_style: str, pelvis_posterior: str) -> dict[str, str]:
     raise GaitlabError(f"label_style must be 'pig' or 'isb', got {label_style!r}")
 
 
-def _cycles(spec: WalkSpec) -> dict:
+def _cycles(spec: WalkSpec) -> tuple[HalfCycle, tuple[HalfCycle, ...]]:
     """The thesis's right-led half cycle (plates 1–2–3) and the two left-led ones around it."""
     stance = spec.stance_fraction * spec.cycle_s
     left, right = spec.first_left_contact_s, spec.first_left_contact_s + spec.cycle_s / 2
 
-    def cycle(lead, start, toe_off, end):
+    def cycle(lead: Side, start: float, toe_off: float, end: float) -> HalfCycle:
         return {"lead_side": lead, "start_s": start, "toe_off_s": toe_off, "end_s": end}
 
-    return {
-        "cycle": cycle("right", right, left + stance, left + spec.cycle_s),
-        "other_cycles": (
+    return (
+        cycle("right", right, left + stance, left + spec.cycle_s),
+        (
             cycle("left", left, right - spec.cycle_s + stance, right),
             cycle("left", left + spec.cycle_s, right + stance, right + spec.cycle_s),
         ),
-    }
+    )
 
 
 def make_synthetic_trial(
@@ -462,6 +476,7 @@ def make_synthetic_trial(
             leg_length_right_mm=900.0,
         ),
     )
+    cycle, other_cycles = _cycles(spec)
     truth = SyntheticTruth(
         time_s=t,
         axes=axes,
@@ -471,7 +486,8 @@ def make_synthetic_trial(
         grf_on_body_N=grf_lab,
         plate_side=plate_side,
         events=events,
-        **_cycles(spec),
+        cycle=cycle,
+        other_cycles=other_cycles,
         pelvis_width_mm=spec.pelvis_width_mm,
         pelvis_depth_mm=spec.pelvis_depth_mm,
         mass_kg=spec.mass_kg,
