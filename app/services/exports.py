@@ -99,7 +99,7 @@ def trial_export(
 ) -> ExportFile:
     """One stored trial as `fmt` (module docstring)."""
     trial = get_trial(session, trial_id)
-    subject = session.get(Subject, trial.subject_id)
+    subject = session.get_one(Subject, trial.subject_id)
     visit = session.get(Visit, trial.visit_id) if trial.visit_id else None
     if fmt in FROM_DOCUMENTS:
         return _from_documents(session, subject, visit, [trial], fmt, normal_key, f"trial{trial.id}")

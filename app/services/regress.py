@@ -116,7 +116,7 @@ def compare(stored: dict, new: dict, tolerance: dict) -> list[dict]:
 
 def _subject_for_refit(session: Session, storage: Storage, fit: Fit) -> dict:
     """The gaitlab.subject.v1 input of a stored fit, rebuilt from its provenance."""
-    subject = session.get(Subject, fit.subject_id)
+    subject = session.get_one(Subject, fit.subject_id)
     params = fit.provenance.get("parameters", {})
     inputs = fit.provenance.get("inputs", {})
     doc = {

@@ -96,8 +96,8 @@ def add_trial(
         try:
             with session.begin_nested():
                 session.add(trial)
-        except IntegrityError:  # the same file, uploaded at the same moment
-            existing = session.scalar(select(Trial).where(Trial.sha256 == stored.sha256))
+        except IntegrityError:  # the same file, uploaded at the same moment: its row is there
+            existing = session.scalars(select(Trial).where(Trial.sha256 == stored.sha256)).one()
         else:
             job, _ = PROCESS_TRIAL.enqueue(
                 session, TrialJob(trial_id=trial.id), max_attempts=max_attempts, owner_token_id=owner_token_id

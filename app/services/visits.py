@@ -176,7 +176,7 @@ def place_trial(
     """Put a newly uploaded trial in its visit (module docstring's rule); a trial that has a
     visit already (the same file uploaded again) keeps it."""
     if trial.visit_id is not None:
-        return session.get(Visit, trial.visit_id)
+        return session.get_one(Visit, trial.visit_id)
     visit = _visit_for(session, subject, visit_id, day)
     trial.visit_id = visit.id
     session.flush()
@@ -207,10 +207,10 @@ def place_upload(db: Database, storage: Storage, code: str, trial_id: int, visit
     """After an upload is stored: read its file's date (a child process), then place the trial in its
     visit; returns the visit's id."""
     with db.read() as session:
-        trial = session.get(Trial, trial_id)
+        trial = session.get_one(Trial, trial_id)
         day = None if trial.visit_id is not None or visit_id is not None else file_date(storage, trial)
     with db.write() as session:
-        trial = session.get(Trial, trial_id)
+        trial = session.get_one(Trial, trial_id)
         return place_trial(session, get_subject(session, code), trial, visit_id, day).id
 
 
@@ -235,7 +235,7 @@ def edit_trial(
         trial.subject_id = subject.id
         trial.visit_id = _visit_for(session, subject, visit_id, None).id
     elif visit_id is not None:
-        owner = session.get(Subject, trial.subject_id)
+        owner = session.get_one(Subject, trial.subject_id)
         trial.visit_id = get_visit(session, owner, visit_id).id
     session.flush()
     return trial
@@ -252,7 +252,7 @@ def _trial_record(trial: Trial) -> dict:
 
 
 def delete_trial(session: Session, principal: Principal, trial: Trial, via: str = "api") -> None:
-    subject = session.get(Subject, trial.subject_id)
+    subject = session.get_one(Subject, trial.subject_id)
     _record(session, principal, "trial", subject.code, _trial_record(trial), via)
     session.delete(trial)
     session.flush()

@@ -38,7 +38,7 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
 
 
 def _flat(tree: dict, prefix: str = "") -> list[dict]:
-    rows = []
+    rows: list[dict] = []
     for key, value in tree.items():
         name = f"{prefix}.{key}" if prefix else key
         rows += _flat(value, name) if isinstance(value, dict) else [{"channel": name, "mean_rms": value}]

@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from html import escape
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 WIDTH_PX, HEIGHT_PX = 460, 250
 MARGIN = {"left": 64, "right": 12, "top": 26, "bottom": 44}
@@ -68,11 +70,11 @@ class Axes:
         m = self.margin
         return m["left"], m["top"], self.width - m["right"], self.height - m["bottom"]
 
-    def px(self, x: np.ndarray) -> np.ndarray:
+    def px(self, x: ArrayLike) -> np.ndarray:
         left, _, right, _ = self.box
         return left + (np.asarray(x, float) - self.x0) / (self.x1 - self.x0) * (right - left)
 
-    def py(self, y: np.ndarray) -> np.ndarray:
+    def py(self, y: ArrayLike) -> np.ndarray:
         _, top, _, bottom = self.box
         return bottom - (np.asarray(y, float) - self.y0) / (self.y1 - self.y0) * (bottom - top)
 
@@ -156,8 +158,8 @@ def line_chart(
     x_label: str,
     y_label: str,
     curves: list[Curve],
-    bands: list[Band] = (),
-    markers: list[Marker] = (),
+    bands: Sequence[Band] = (),
+    markers: Sequence[Marker] = (),
     *,
     x_range: tuple[float, float] | None = None,
     chart_id: str = "",
@@ -187,7 +189,7 @@ def line_chart(
 LABEL_CHAR_PX = 5.6  # the phase labels' advance width at 9.5 px (site.css), generous
 
 
-def _marker_svg(axes: Axes, markers: list[Marker]) -> list[str]:
+def _marker_svg(axes: Axes, markers: Sequence[Marker]) -> list[str]:
     """Vertical phase lines with labels in rows: a label that would overlap the one before it in
     its row goes to the next row down (so close phase starts stay readable)."""
     _, top, right, bottom = axes.box
@@ -226,7 +228,7 @@ def _band_svg(axes: Axes, band: Band) -> str:
     )
 
 
-def _legend(curves: list[Curve], bands: list[Band]) -> str:
+def _legend(curves: Sequence[Curve], bands: Sequence[Band]) -> str:
     items = [f'<span class="key {escape(b.css)}"></span>{escape(b.label)}' for b in bands]
     seen = set()
     for c in curves:

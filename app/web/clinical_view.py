@@ -11,6 +11,8 @@ out-of-band from `gaitlab.pipeline.clinical.out_of_band`. Left is red, right is 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from gaitlab.app.web.charts import Band, Curve, Marker, line_chart
@@ -269,7 +271,7 @@ def comparison(
                 )
     st = []
     for name in SPATIO_TEMPORAL:
-        row = {"name": name, "label": ST_LABELS.get(name, name)}
+        row: dict[str, Any] = {"name": name, "label": ST_LABELS.get(name, name)}
         for side in SIDES:
             a = first.sides[side].spatio_temporal.get(name) if side in first.sides else None
             b = second.sides[side].spatio_temporal.get(name) if side in second.sides else None

@@ -54,7 +54,7 @@ def cohort_rows(items: list[tuple[str, float, float, dict]]) -> list[dict]:
     for code, height_m, mass_kg, fit in items:
         summary = fit.get("summary") or {}
         _, disc = discontinuity_table(fit)
-        per_group = {key: [] for key in GROUPS}
+        per_group: dict[str, list[float | None]] = {key: [] for key in GROUPS}
         for row in disc:
             per_group[DISC_GROUP[row["group"]]].extend(row["values"])
         rows.append(

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import date
 from functools import lru_cache
+from typing import Any
 
 from sqlalchemy import func, select, true
 from sqlalchemy.orm import Session
@@ -43,9 +44,9 @@ def principal_for_secret(session: Session, secret: str) -> Principal | None:
     return principal_from_token(session, secret) if secret else None
 
 
-def _live_fit_jobs(session: Session) -> dict[int, list[dict]]:
+def _live_fit_jobs(session: Session) -> dict[int | None, list[dict]]:
     """Queued/running fit jobs by subject id (few at a time, so filtered in Python: JSON payloads)."""
-    by_subject: dict[int, list[dict]] = {}
+    by_subject: dict[int | None, list[dict]] = {}
     for job in session.scalars(select(Job).where(Job.kind == "fit", Job.state.in_(LIVE))):
         subject_id = (job.payload or {}).get("subject_id")
         by_subject.setdefault(subject_id, []).append(
@@ -207,7 +208,8 @@ def _chosen_visit(rows: list[dict], visit_id: int | None) -> dict | None:
         if found is not None:
             return found
     with_walks = [r for r in rows if r["walks"] and r["id"] is not None] or [r for r in rows if r["walks"]]
-    return (with_walks or rows or [None])[-1]
+    candidates = with_walks or rows
+    return candidates[-1] if candidates else None
 
 
 def subject_report_context(session: Session, code: str, choice: ReportChoice, data_dir) -> dict | None:
@@ -246,7 +248,7 @@ def subject_report_context(session: Session, code: str, choice: ReportChoice, da
             if t.job_id and t.state in (TrialState.queued, TrialState.running)
         ],
     }
-    if compare is not None and summary is not None:
+    if visit is not None and compare is not None and summary is not None:
         context["comparison"] = _comparison(visit, compare, normal)
     context.update(_detail_context(session, subject, walks, choice, normal))
     return context
@@ -278,12 +280,14 @@ def _detail_context(
     )
     fitted_sha = (latest_fit.document or {}).get("trial_sha256") if latest_fit else None
     chosen = next((t for t in walks if t.id == choice.trial_id), None) or _default_trial(walks, fitted_sha)
-    documents = [t.result for t in walks]
-    context = {
+    documents = [_document(t) for t in walks]
+    context: dict[str, Any] = {
         "trial": chosen,
         "band_count": sum(1 for d in documents if d.get("normalised")),
-        "ts": trial_view.temporal_spatial(chosen.result) if chosen else None,
-        "trial_charts": _group(trial_view.trial_charts(chosen.result, documents, normal)) if chosen else [],
+        "ts": trial_view.temporal_spatial(_document(chosen)) if chosen else None,
+        "trial_charts": _group(trial_view.trial_charts(_document(chosen), documents, normal))
+        if chosen
+        else [],
     }
     context.update(_fit_context(session, subject.id, choice.fit_id))
     return context
@@ -294,12 +298,20 @@ def _default_trial(walks: list[Trial], fitted_sha: str | None) -> Trial | None:
     fitted = [
         t
         for t in walks
-        if fitted_sha and fitted_sha in (t.sha256, (t.result.get("source") or {}).get("sha256"))
+        if fitted_sha and fitted_sha in (t.sha256, (_document(t).get("source") or {}).get("sha256"))
     ]
     if fitted:
         return fitted[-1]
-    with_cycle = [t for t in walks if t.result.get("normalised")]
-    return (with_cycle or walks or [None])[-1]
+    with_cycle = [t for t in walks if _document(t).get("normalised")]
+    candidates = with_cycle or walks
+    return candidates[-1] if candidates else None
+
+
+def _document(walk: Trial) -> dict:
+    """A processed walk's gaitlab.trial.v1 (`_processed_walks` keeps only trials that have one)."""
+    if walk.result is None:
+        raise ValueError(f"trial {walk.id} has no result document")
+    return walk.result
 
 
 def _fit_context(session: Session, subject_id: int, fit_id: int | None) -> dict:
@@ -342,7 +354,7 @@ def records_context(session: Session, code: str) -> dict | None:
 
 
 def subject_code(session: Session, subject_id: int) -> str:
-    return session.get(Subject, subject_id).code
+    return session.get_one(Subject, subject_id).code
 
 
 def cohort_context(session: Session) -> dict:

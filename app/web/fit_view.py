@@ -10,6 +10,8 @@ stick_frames(fit, n)       model against the experimental joint centres at n equ
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -301,7 +303,7 @@ def discontinuity_table(fit: dict) -> tuple[list[str], list[dict]]:
     return events, rows
 
 
-def _table_rank(names: list[str], leaf: tuple[tuple[str, ...], object]) -> tuple[int, tuple[str, ...]]:
+def _table_rank(names: Sequence[str], leaf: tuple[tuple[str, ...], object]) -> tuple[int, tuple[str, ...]]:
     """A (path, values) leaf's place in its table: its first name's row in `names` (unknown names
     last), then the path."""
     path = leaf[0]
@@ -323,7 +325,7 @@ def stick_frames(fit: dict, count: int = 8) -> list[dict]:
         return []
     frames = []
     for index in np.linspace(0, len(time_s) - 1, count).round().astype(int):
-        frame = {"time_s": float(time_s[index]), "model": {}, "markers": {}}
+        frame: dict[str, Any] = {"time_s": float(time_s[index]), "model": {}, "markers": {}}
         for name, values in model.items():
             if (point := _at(values, index)) is not None:
                 frame["model"][name] = tuple(point)

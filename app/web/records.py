@@ -21,6 +21,7 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import ValidationError
+from starlette.datastructures import UploadFile
 
 from gaitlab.app.api.schemas import SubjectIn, SubjectPatch
 from gaitlab.app.core.errors import BadRequest, status_of
@@ -226,7 +227,7 @@ async def upload_trial(request: Request, code: str, principal: PostingUploader) 
     except GaitlabError as error:
         return _refused(request, principal, error, "Upload refused")
     finally:
-        if hasattr(upload, "close"):
+        if isinstance(upload, UploadFile):
             await upload.close()
     audit(principal, "trial.upload", via="web", subject=code, trial=trial_id, visit=visit_id)
     return RedirectResponse(

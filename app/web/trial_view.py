@@ -72,8 +72,8 @@ def subject_band(documents: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarra
     stacks: dict[str, list[np.ndarray]] = {}
     for doc in documents:
         if doc.get("normalised"):
-            for name, values in _channels(doc["normalised"]).items():
-                stacks.setdefault(name, []).append(values)
+            for name, channel in _channels(doc["normalised"]).items():
+                stacks.setdefault(name, []).append(channel)
     bands = {}
     for name, values in stacks.items():
         stack = np.array(values)
