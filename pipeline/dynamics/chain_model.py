@@ -66,6 +66,27 @@ class Chain:
     def names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.segments)
 
+    # the parameters as tuples (n,): what the fit's equations (`fit.symbolic_chain`) read from a chain
+    @property
+    def m_kg(self) -> tuple[float, ...]:
+        return tuple(s.m_kg for s in self.segments)
+
+    @property
+    def d_m(self) -> tuple[float, ...]:
+        return tuple(s.d_m for s in self.segments)
+
+    @property
+    def e_m(self) -> tuple[float, ...]:
+        return tuple(s.e_m for s in self.segments)
+
+    @property
+    def l_m(self) -> tuple[float, ...]:
+        return tuple(s.l_m for s in self.segments)
+
+    @property
+    def I_kgm2(self) -> tuple[float, ...]:
+        return tuple(s.I_kgm2 for s in self.segments)
+
     def arrays(self) -> ChainArrays:
         def column(attr: str) -> np.ndarray:
             return np.ascontiguousarray([getattr(s, attr) for s in self.segments], dtype=np.float64)

@@ -8,19 +8,15 @@ optimiser's own trajectory (multiple shooting, `symbolic_chain`) is compared wit
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
+from gaitlab.pipeline.dynamics.closed_chain import ClosedLoop, make_loop
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 from gaitlab.pipeline.dynamics.simulation import Simulation, simulate
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase
-from gaitlab.pipeline.fit.resimulate import next_initial_state
-
-log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -30,18 +26,6 @@ class SubPhaseRun:
     moments_Nm: np.ndarray  # (N+1, n) chain joint moments M_1 … M_n at the nodes
     grf_total_N: np.ndarray  # (N+1, 2) total ground reaction (incl. mass resting on the floor)
     grf_trail_N: np.ndarray | None  # (N+1, 2) force at the held far end (closed chains)
-    engine: bool = True  # False: the engine's closure failed (toe rocker), the fit's own RK4 was used
-
-
-def chain_of(sub: SubPhase) -> Chain:
-    p = sub.model.params
-    return Chain(
-        tuple(
-            Segment(name, p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i])
-            for i, name in enumerate(sub.model.segment_names)
-        ),
-        p.gravity_m_s2,
-    )
 
 
 def chain_nodes(stage: Stage, sub: SubPhase, nodes_Nm: np.ndarray) -> np.ndarray:
@@ -53,19 +37,28 @@ def chain_nodes(stage: Stage, sub: SubPhase, nodes_Nm: np.ndarray) -> np.ndarray
     return np.stack(cols, axis=1)
 
 
-def _constraint(sub: SubPhase, x0: np.ndarray):
+def _constraint(sub: SubPhase, x0: np.ndarray) -> ClosedLoop | None:
     """The engine's loop closure: the far end held where the state puts it. The engine solves two
     dependent segments from it (default the last two); with a trailing toe the foot–toe pair passes
     through straight during push-off (a branch flip of that solution), so there the trailing tibia and
     foot are the dependent pair (the dynamics do not depend on the choice)."""
     if not sub.model.closed:
         return None
-    if not sub.model.has_toe:
-        return "closed"
-    from gaitlab.pipeline.dynamics.closed_chain import make_loop
-
     n = sub.model.n
-    return make_loop(chain_of(sub), x0[:n], dependent=(n - 3, n - 2))
+    return make_loop(sub.model.chain, x0[:n], dependent=(n - 3, n - 2) if sub.model.has_toe else None)
+
+
+def next_initial_state(a: SubPhase, b: SubPhase, xa_end: np.ndarray) -> np.ndarray:
+    """Sub-phase b's initial state from a's final one (freed links start at rest at their held angle)."""
+    na, nb = a.model.n, b.model.n
+    x = np.zeros(2 * nb)
+    for i, name in enumerate(b.model.segment_names):
+        if name in a.model.segment_names:
+            ia = a.model.segment_names.index(name)
+            x[i], x[nb + i] = xa_end[ia], xa_end[na + ia]
+        else:
+            x[i] = a.fixed_angles_rad[name] - b.model.angle_offset_rad[i]
+    return x
 
 
 def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
@@ -75,7 +68,7 @@ def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarr
     schedule = MomentSchedule.from_nodes(stage.node_times_s - t0, chain_nodes(stage, sub, nodes_Nm))
     duration = float(sub.time_s[-1] - t0)
     sim: Simulation = simulate(
-        chain_of(sub),
+        sub.model.chain,
         x0[:n],
         x0[n:],
         schedule,
@@ -93,39 +86,10 @@ def run_subphase(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarr
             f"({sim.message}); the fit cannot be trusted for this trial"
         )
     states = np.concatenate([sim.theta_rad[idx], sim.omega_rad_s[idx]], axis=1)
-    grf = sim.grf_N[idx] + np.array([0.0, sub.model.static_mass_kg * sub.model.params.gravity_m_s2])
+    grf = sim.grf_N[idx] + np.array([0.0, sub.model.static_mass_kg * sub.model.chain.gravity_m_s2])
     trail = None if sim.grf_trail_N is None else sim.grf_trail_N[idx]
     assert states.shape[0] == k
     return SubPhaseRun(sub, states, sim.joint_moments_Nm[idx], grf, trail)
-
-
-def run_subphase_internal(stage: Stage, sub: SubPhase, x0: np.ndarray, nodes_Nm: np.ndarray) -> SubPhaseRun:
-    """The same re-simulation with the fit's own equations (used only where the engine's loop closure
-    fails on a toe-rocker sub-phase, `run_stage`)."""
-    from gaitlab.pipeline.fit import moment_basis
-    from gaitlab.pipeline.fit import symbolic_chain as sc
-    from gaitlab.pipeline.fit.resimulate import integrate_subphase
-
-    states = integrate_subphase(stage, sub, x0, nodes_Nm)
-    n, p = sub.model.n, sub.model.params
-    moments = moment_basis.basis(stage.node_times_s, sub.time_s) @ chain_nodes(stage, sub, nodes_Nm)
-    grf, trail = [], []
-    for x, m in zip(states, moments):
-        th, om = list(x[:n]), list(x[n:])
-        if sub.model.closed:
-            alpha, lam = sc.forward_dynamics_closed(p, th, om, list(m), sc.NUMPY)
-        else:
-            alpha, lam = sc.forward_dynamics_open(p, th, om, list(m), sc.NUMPY), [0.0, 0.0]
-        grf.append(sc.total_ground_force(p, th, om, alpha, sc.NUMPY, sub.model.static_mass_kg))
-        trail.append(lam)
-    return SubPhaseRun(
-        sub,
-        states,
-        moments,
-        np.array(grf, float),
-        np.array(trail, float) if sub.model.closed else None,
-        engine=False,
-    )
 
 
 def run_stage(
@@ -135,8 +99,12 @@ def run_stage(
     that boundary) when given, else from the previous sub-phase's final engine state. Shooting the
     strongly unstable chain across a whole half cycle amplifies the engine's closed-chain projection
     (~1e-5 rad) by ~10³; restarting each sub-phase keeps `predicted` on the fitted solution, and
-    `boundary_gaps` reports how far each restart is from the previous sub-phase's end."""
-    runs, x = [], np.asarray(x0, float)
+    `boundary_gaps` reports how far each restart is from the previous sub-phase's end. A sub-phase
+    the engine cannot re-simulate (it diverges, or its loop cannot close) is a GaitlabError: the fit
+    is not physically usable there (`subject_fit` then fits a toe-rocker stage again with the MET
+    held)."""
+    runs: list[SubPhaseRun] = []
+    x = np.asarray(x0, float)
     for j, sub in enumerate(stage.subphases):
         if j > 0:
             x = (
@@ -144,17 +112,7 @@ def run_stage(
                 if starts is not None
                 else next_initial_state(stage.subphases[j - 1], sub, runs[-1].states[-1])
             )
-        try:
-            runs.append(run_subphase(stage, sub, x, np.asarray(nodes_Nm, float)))
-        except GaitlabError as error:
-            if not sub.model.has_toe:
-                raise
-            # the engine re-closes its dependent pair at every step; with the massless toe near a
-            # straight foot–toe line that projection can fail where the plain equations do not
-            log.info(
-                "%s: engine closure failed (%s); the fit's own RK4 re-simulates it", sub.model.name, error
-            )
-            runs.append(run_subphase_internal(stage, sub, x, np.asarray(nodes_Nm, float)))
+        runs.append(run_subphase(stage, sub, x, np.asarray(nodes_Nm, float)))
     return tuple(runs)
 
 

@@ -30,7 +30,7 @@ from gaitlab.pipeline.fit import symbolic_chain as sc
 RK4_STAGES = ((0.0, 0), (0.5, 1), (0.5, 1), (1.0, 2))  # (fraction of h from the step start, moment instant)
 
 
-def param_vector(p: sc.ChainParams) -> np.ndarray:
+def param_vector(p: sc.ChainLike) -> np.ndarray:
     """(5n,) m, d, e, l, I of the chain's links, the compiled functions' parameter input."""
     return np.concatenate([np.asarray(v, float) for v in (p.m_kg, p.d_m, p.e_m, p.l_m, p.I_kgm2)])
 
@@ -40,7 +40,7 @@ def symbolic_params(p_sym: Any, n: int, gravity_m_s2: float) -> sc.ChainParams:
     return sc.ChainParams(m, d, e, length, inertia, gravity_m_s2)
 
 
-def linear_system(p: sc.ChainParams, closed: bool, th, om, chain_m):
+def linear_system(p: sc.ChainLike, closed: bool, th, om, chain_m):
     """(A, rhs) of the chain's acceleration equations (Eq. 3.13; closed: Eq. 5.4 with λ), CasADi."""
     n = p.n
     b_mat, bias = sc.mass_matrix_and_bias(p, th, om, sc.CASADI)

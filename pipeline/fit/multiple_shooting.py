@@ -69,9 +69,9 @@ class StageResult:
 def point_expressions(sub: SubPhase, theta, bk: sc.Backend) -> dict[str, tuple]:
     """Contract joint centres (m) of a sub-phase as functions of θ (fixed points as constants)."""
     m = sub.model
-    joints = sc.joint_positions(m.params, theta, sub.pivot_m, bk)
+    joints = sc.joint_positions(m.chain, theta, sub.pivot_m, bk)
     out = {name: pt for name, pt in zip(m.point_names, joints) if name}
-    out["hat_cm"] = sc.cm_positions(m.params, theta, sub.pivot_m, bk)[m.hat_index]
+    out["hat_cm"] = sc.cm_positions(m.chain, theta, sub.pivot_m, bk)[m.hat_index]
     for name, link, along, normal in m.attached_points:
         x, y = joints[link]
         ux, uy = -bk.sin(theta[link]), bk.cos(theta[link])
@@ -109,7 +109,7 @@ def chain_moments(sub: SubPhase, joint_names: tuple[str, ...], m_vec) -> list:
 
 def _linear_system(sub: SubPhase, th, om, chain_m):
     """(A, rhs) of the chain's acceleration equations (Eq. 3.13 / 5.4), CasADi SX."""
-    return lifted.linear_system(sub.model.params, sub.model.closed, th, om, chain_m)
+    return lifted.linear_system(sub.model.chain, sub.model.closed, th, om, chain_m)
 
 
 def dynamics_function(sub: SubPhase, joint_names) -> ca.Function:
@@ -136,7 +136,7 @@ def grf_function(sub: SubPhase, joint_names, body_weight_N: float) -> ca.Functio
     system = ca.Function("system", [xs, ms_], [a, rhs])
     sol_sym = ca.SX.sym("sol", a.shape[0])
     alpha = [sol_sym[i] for i in range(n)]
-    fx, fy = sc.total_ground_force(sub.model.params, th, om, alpha, sc.CASADI, sub.model.static_mass_kg)
+    fx, fy = sc.total_ground_force(sub.model.chain, th, om, alpha, sc.CASADI, sub.model.static_mass_kg)
     lam = (sol_sym[n], sol_sym[n + 1]) if sub.model.closed else (0.0, 0.0)
     scale = 100.0 / body_weight_N
     force = ca.Function(
@@ -218,9 +218,9 @@ def node_grf(stage: Stage, sub: SubPhase, xv, av, cols: slice | list) -> ca.MX:
     if not stage.body_weight_N:
         raise GaitlabError("tracking GRF needs the body weight; give the subject's mass")
     m = sub.model
-    c = np.r_[lifted.param_vector(m.params), m.static_mass_kg, 100.0 / stage.body_weight_N]
+    c = np.r_[lifted.param_vector(m.chain), m.static_mass_kg, 100.0 / stage.body_weight_N]
     k = len(range(len(sub.time_s))[cols]) if isinstance(cols, slice) else len(cols)
-    f = lifted.ground_force(m.n, m.closed, m.params.gravity_m_s2)
+    f = lifted.ground_force(m.n, m.closed, m.chain.gravity_m_s2)
     return f.map(k)(xv[:, cols], av[:, cols], ca.DM(c))
 
 
@@ -327,7 +327,7 @@ def _moment_columns(stage: Stage, sub: SubPhase, nodes, curv) -> tuple[list, obj
 
 def _dims(sub: SubPhase):
     m = sub.model
-    return m.n, m.closed, len(m.joint_names), m.params.gravity_m_s2
+    return m.n, m.closed, len(m.joint_names), m.chain.gravity_m_s2
 
 
 def lifted_sizes(stage: Stage, sub: SubPhase) -> tuple[tuple[int, int], ...]:
@@ -341,7 +341,7 @@ def _shooting(stage: Stage, sub: SubPhase, xv, lift: tuple, nodes, curv) -> list
     variables) and the equations of motion A·a − rhs at every node and RK4 stage (all 0)."""
     node_a, stage_a = lift
     n, closed, n_m, g = _dims(sub)
-    n_int, p = len(sub.time_s) - 1, ca.DM(lifted.param_vector(sub.model.params))
+    n_int, p = len(sub.time_s) - 1, ca.DM(lifted.param_vector(sub.model.chain))
     r = lifted.residual(n, closed, n_m, g)
     steps, at_nodes = _moment_columns(stage, sub, nodes, curv)
     out = [ca.vec(r.map(n_int + 1)(xv, node_a, at_nodes, p))]
@@ -362,7 +362,7 @@ def initial_lift(stage: Stage, sub: SubPhase, x_init: np.ndarray, nodes_init: np
     """Start values of the lifted variables (`lifted_sizes`): the accelerations of the RK4 run from
     each start-guess node (so the start guess satisfies every equation of motion exactly)."""
     n, closed, n_m, g = _dims(sub)
-    n_int, p = len(sub.time_s) - 1, ca.DM(lifted.param_vector(sub.model.params))
+    n_int, p = len(sub.time_s) - 1, ca.DM(lifted.param_vector(sub.model.chain))
     acc = lifted.accelerations(n, closed, n_m, g)
     nodes = np.asarray(nodes_init, float)
     curv = ca.DM(initial_curvature(stage, nodes))
@@ -415,9 +415,9 @@ def _closures(stage: Stage, xs_vars) -> list:
             continue  # a closed chain continuing a closed one is closed already (no redundant rows)
         n = sub.model.n
         th = [xv[i, 0] for i in range(n)]
-        end = sc.joint_positions(sub.model.params, th, sub.pivot_m, sc.CASADI)[-1]
+        end = sc.joint_positions(sub.model.chain, th, sub.pivot_m, sc.CASADI)[-1]
         g += [end[0] - sub.closure_m[0], end[1] - sub.closure_m[1]]
-        for row in sc.end_constraint_jacobian(sub.model.params, th, sc.CASADI):
+        for row in sc.end_constraint_jacobian(sub.model.chain, th, sc.CASADI):
             g.append(sum(row[i] * xv[n + i, 0] for i in range(n)))
     return g
 

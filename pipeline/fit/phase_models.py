@@ -1,6 +1,7 @@
 """The chains a fit integrates, one per sub-phase of the half cycle (thesis §4.4.3, §5.3, Table 4.3).
 
-A `PhaseModel` is a planar chain (ChainParams, chain order from the ground pivot) plus how its
+A `PhaseModel` is a planar chain (the engine's `Chain`, chain order from the ground pivot; its links
+named by contract segment) plus how its
 chain angles, joints and points map onto the contract's names (contracts.md: segment angles,
 joint-centre names). Chain angle θ and contract segment angle φ differ by a constant offset:
   - stance-side segments run distal→proximal in the chain: φ = θ;
@@ -35,8 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.pipeline.dynamics.chain_model import Segment
-from gaitlab.pipeline.fit.symbolic_chain import ChainParams
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 
 HALF_PI = math.pi / 2
 SWING_OFFSET = -math.pi
@@ -45,8 +45,7 @@ SWING_OFFSET = -math.pi
 @dataclass(frozen=True)
 class PhaseModel:
     name: str
-    params: ChainParams
-    segment_names: tuple[str, ...]  # (n,) contract segment per chain link
+    chain: Chain  # the links, each named by its contract segment (the engine and the fit's equations read it)
     angle_offset_rad: tuple[float, ...]  # (n,) φ = θ + offset
     point_names: tuple[str | None, ...]  # (n+1,) contract joint centre at p_1 … p_{n+1}
     joint_names: tuple[str | None, ...]  # (n,) or (n+1,) moment at joint i (None = free)
@@ -59,7 +58,12 @@ class PhaseModel:
 
     @property
     def n(self) -> int:
-        return self.params.n
+        return self.chain.n
+
+    @property
+    def segment_names(self) -> tuple[str, ...]:
+        """(n,) contract segment per chain link."""
+        return self.chain.names
 
     @property
     def has_toe(self) -> bool:
@@ -77,13 +81,13 @@ def hat_link(hat: Segment, hip_to_cm_m: float) -> Segment:
     return Segment("hat", hat.m_kg, 0.0, hip_to_cm_m, 0.0, hat.I_kgm2)
 
 
-def _params(segments: list[Segment], gravity_m_s2: float) -> ChainParams:
-    return ChainParams(
-        tuple(s.m_kg for s in segments),
-        tuple(s.d_m for s in segments),
-        tuple(s.e_m for s in segments),
-        tuple(s.l_m for s in segments),
-        tuple(s.I_kgm2 for s in segments),
+def chain_of(segments, names: tuple[str, ...], gravity_m_s2: float) -> Chain:
+    """The chain of `segments` in that order, each link named by its contract segment."""
+    return Chain(
+        tuple(
+            Segment(name, s.m_kg, s.d_m, s.e_m, s.l_m, s.I_kgm2)
+            for s, name in zip(segments, names, strict=True)
+        ),
         gravity_m_s2,
     )
 
@@ -115,8 +119,11 @@ def model5_heel_rise(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float =
     links = [seg["foot"], *_ankle_up_links(seg, hip_to_hat_cm_m)]
     return PhaseModel(
         "ss_heel_rise",
-        _params(links, g),
-        ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
+        chain_of(
+            links,
+            ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
+            g,
+        ),
         (0.0, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_met", "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
         (None, "lead_ankle", "lead_knee", "lead_hip", "trail_hip", "trail_knee", "trail_ankle"),
@@ -140,8 +147,11 @@ def _lead_foot_flat(
     end (trailing MET) is held on the floor too (a free pivot, see the module docstring)."""
     return PhaseModel(
         name,
-        _params(_ankle_up_links(seg, hip_to_hat_cm_m), g),
-        ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
+        chain_of(
+            _ankle_up_links(seg, hip_to_hat_cm_m),
+            ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot"),
+            g,
+        ),
         (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met"),
         _LEAD_ANKLE_UP_JOINTS,
@@ -190,9 +200,12 @@ def double_support_rocker(
     links = [foot, *_ankle_up_links(seg, hip_to_hat_cm_m)] + ([toe_link(toe_length_m)] if toe else [])
     return PhaseModel(
         "ds_heel_toe_rocker" if toe else "ds_heel_rocker",
-        _params(links, g),
-        ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
-        + (("trail_toe",) if toe else ()),
+        chain_of(
+            links,
+            ("lead_foot", "lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot")
+            + (("trail_toe",) if toe else ()),
+            g,
+        ),
         (offset, 0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET)
         + ((SWING_OFFSET,) if toe else ()),
         (None, "lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met")
@@ -224,8 +237,11 @@ def double_support_toe_rocker(
     links = [*_ankle_up_links(seg, hip_to_hat_cm_m), toe_link(toe_length_m)]
     return PhaseModel(
         "ds_toe_rocker",
-        _params(links, g),
-        ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot", "trail_toe"),
+        chain_of(
+            links,
+            ("lead_tibia", "lead_femur", "hat", "trail_femur", "trail_tibia", "trail_foot", "trail_toe"),
+            g,
+        ),
         (0.0, 0.0, HALF_PI, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET, SWING_OFFSET),
         ("lead_ankle", "lead_knee", "hip", None, "trail_knee", "trail_ankle", "trail_met", None),
         _LEAD_ANKLE_UP_JOINTS + _MET,

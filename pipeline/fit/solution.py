@@ -79,11 +79,11 @@ def stage_to_dict(
 def _model_args(sub: SubPhase) -> list[float]:
     """Extra builder arguments of a sub-phase model (the heel rocker's place in the foot frame, the
     toe's length)."""
-    toe = [float(sub.model.params.l_m[-1])] if sub.model.has_toe else []
+    toe = [float(sub.model.chain.l_m[-1])] if sub.model.has_toe else []
     if sub.model.name not in ("ds_heel_rocker", "ds_heel_toe_rocker"):
         return toe
     _, _, along, normal = sub.model.attached_points[0]
-    length = sub.model.params.l_m[0]
+    length = sub.model.chain.l_m[0]
     # invert rocker_foot: the MET sits at (L − l_f cos δ, l_f sin δ) on the rocker link
     delta = float(np.arctan2(normal, length - along))
     return [float(length * np.cos(delta)), float(length * np.sin(delta))] + toe

@@ -300,9 +300,7 @@ def _document(model, subj, chosen, t, cfg, fit, pred, exp, lengths) -> dict:
             "stages": fit["solution"],
             "mass_kg": subj.mass_kg,
             "segment_lengths_m": lengths,
-            "resimulated_with": "engine"
-            if all(r.engine for runs in fit["runs"] for r in runs)
-            else "internal-rk4 (the dynamics engine was unavailable)",
+            "resimulated_with": "engine",  # dynamics.simulation.simulate: the only re-simulation
         },
         "predicted": pred,
         "experimental": exp,

@@ -328,9 +328,8 @@ def _closed_on_tip(sub, th: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.
     (the thesis's dependent segments, §5.3.3) solved from the loop closure (angles and velocities) at
     every node; nodes where the measured chain cannot reach the tip keep the measured angles."""
     from gaitlab.pipeline.dynamics.closed_chain import close_loop, make_loop
-    from gaitlab.pipeline.fit.engine_resim import chain_of
 
-    chain, n = chain_of(sub), sub.model.n
+    chain, n = sub.model.chain, sub.model.n
     end = np.asarray(sub.closure_m, float) - np.asarray(sub.pivot_m, float)
     th, om = th.copy(), om.copy()
     for k in range(len(th)):

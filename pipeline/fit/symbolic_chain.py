@@ -2,7 +2,10 @@
 
 The same code runs on Python floats / NumPy scalars (numerical checks, re-evaluation) and on
 CasADi SX/MX symbols (the optimiser's derivatives). Only +, -, *, sin, cos and one linear solve
-are used; the caller passes the maths backend (`NUMPY` or `CASADI`).
+are used; the caller passes the maths backend (`NUMPY` or `CASADI`). The chain is the dynamics
+engine's own description, `gaitlab.pipeline.dynamics.chain_model.Chain` (its parameters as tuples:
+`m_kg`, `d_m`, `e_m`, `l_m`, `I_kgm2`, `gravity_m_s2`); `ChainParams` holds the same fields as
+CasADi symbols, for compiled functions that take the parameters as an input (`fit.lifted`).
 
 Derivation (thesis Eqs 4.1–4.7 Lagrangian, re-derived because Eqs 4.8–4.16 are damaged, see
 ../shared/reference/README.md). Conventions are those of `gaitlab.pipeline.dynamics.chain_model`:
@@ -33,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 
@@ -75,11 +78,31 @@ NUMPY = Backend("numpy")
 CASADI = Backend("casadi")
 
 
+class ChainLike(Protocol):
+    """What the equations read: a `dynamics.chain_model.Chain`, or `ChainParams` (symbols)."""
+
+    @property
+    def n(self) -> int: ...
+    @property
+    def gravity_m_s2(self) -> float: ...
+    @property
+    def m_kg(self) -> Sequence[Scalar]: ...
+    @property
+    def d_m(self) -> Sequence[Scalar]: ...
+    @property
+    def e_m(self) -> Sequence[Scalar]: ...
+    @property
+    def l_m(self) -> Sequence[Scalar]: ...
+    @property
+    def I_kgm2(self) -> Sequence[Scalar]: ...
+
+
 @dataclass(frozen=True)
 class ChainParams:
-    """Constant chain parameters as tuples (n_segments,), SI units, chain order from the ground."""
+    """A chain's parameters as CasADi symbols (n_segments,), chain order from the ground: the
+    compiled functions' parameter input (`lifted.symbolic_params`). Floats: use the `Chain`."""
 
-    m_kg: tuple[Scalar, ...]  # floats, or CasADi symbols (`lifted`: parameters as inputs)
+    m_kg: tuple[Scalar, ...]
     d_m: tuple[Scalar, ...]
     e_m: tuple[Scalar, ...]
     l_m: tuple[Scalar, ...]
@@ -89,19 +112,6 @@ class ChainParams:
     @property
     def n(self) -> int:
         return len(self.m_kg)
-
-    @classmethod
-    def from_chain(cls, chain) -> "ChainParams":
-        """From a `gaitlab.pipeline.dynamics.chain_model.Chain`."""
-        s = chain.segments
-        return cls(
-            tuple(float(x.m_kg) for x in s),
-            tuple(float(x.d_m) for x in s),
-            tuple(float(x.e_m) for x in s),
-            tuple(float(x.l_m) for x in s),
-            tuple(float(x.I_kgm2) for x in s),
-            float(chain.gravity_m_s2),
-        )
 
 
 def _u(bk: Backend, th: Scalar) -> tuple[Scalar, Scalar]:
@@ -113,7 +123,7 @@ def _n(bk: Backend, th: Scalar) -> tuple[Scalar, Scalar]:
 
 
 def joint_positions(
-    p: ChainParams, theta: Sequence[Scalar], pivot_m: Sequence[Scalar], bk: Backend
+    p: ChainLike, theta: Sequence[Scalar], pivot_m: Sequence[Scalar], bk: Backend
 ) -> list[tuple[Scalar, Scalar]]:
     """(n+1) points p_1 … p_{n+1} (m): the pivot, each joint, then the chain's free (or held) end."""
     points = [(pivot_m[0], pivot_m[1])]
@@ -125,7 +135,7 @@ def joint_positions(
 
 
 def cm_positions(
-    p: ChainParams, theta: Sequence[Scalar], pivot_m: Sequence[Scalar], bk: Backend
+    p: ChainLike, theta: Sequence[Scalar], pivot_m: Sequence[Scalar], bk: Backend
 ) -> list[tuple[Scalar, Scalar]]:
     """(n,) segment centres of mass c_i (m)."""
     joints = joint_positions(p, theta, pivot_m, bk)
@@ -138,7 +148,7 @@ def cm_positions(
     return out
 
 
-def _jacobians(p: ChainParams, theta: Sequence[Scalar], bk: Backend):
+def _jacobians(p: ChainLike, theta: Sequence[Scalar], bk: Backend):
     """J[i][j] = ∂c_i/∂θ_j and H[i][j] = ∂J_ij/∂θ_j as 2-tuples (None above the diagonal)."""
     us = [_u(bk, t) for t in theta]
     ns = [_n(bk, t) for t in theta]
@@ -162,7 +172,7 @@ def _jacobians(p: ChainParams, theta: Sequence[Scalar], bk: Backend):
 
 
 def mass_matrix_and_bias(
-    p: ChainParams, theta: Sequence[Scalar], omega: Sequence[Scalar], bk: Backend
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], bk: Backend
 ) -> tuple[list[list[Scalar]], list[Scalar]]:
     """B (n×n) and b (n,) of B α + b = Q (velocity and gravity terms in b)."""
     jac, hes, _, _ = _jacobians(p, theta, bk)
@@ -195,21 +205,21 @@ def generalised_forces(moments_Nm: Sequence[Scalar], n: int) -> list[Scalar]:
     return [m[i + 1] - m[i] for i in range(n)]
 
 
-def forward_dynamics_open(p: ChainParams, theta, omega, moments_Nm, bk: Backend) -> list[Scalar]:
+def forward_dynamics_open(p: ChainLike, theta, omega, moments_Nm, bk: Backend) -> list[Scalar]:
     """α (n,) of the open chain pinned at p_1 (thesis §4.3.2)."""
     b_mat, bias = mass_matrix_and_bias(p, theta, omega, bk)
     q = generalised_forces(moments_Nm, p.n)
     return bk.solve(b_mat, [q[k] - bias[k] for k in range(p.n)])
 
 
-def end_constraint_jacobian(p: ChainParams, theta, bk: Backend) -> list[list[Scalar]]:
+def end_constraint_jacobian(p: ChainLike, theta, bk: Backend) -> list[list[Scalar]]:
     """F (2×n) = ∂p_{n+1}/∂θ."""
     ns = [_n(bk, t) for t in theta]
     return [[p.l_m[j] * ns[j][0] for j in range(p.n)], [p.l_m[j] * ns[j][1] for j in range(p.n)]]
 
 
 def forward_dynamics_closed(
-    p: ChainParams, theta, omega, moments_Nm, bk: Backend
+    p: ChainLike, theta, omega, moments_Nm, bk: Backend
 ) -> tuple[list[Scalar], list[Scalar]]:
     """(α (n,), λ (2,)) of the chain with its far end held at a ground point (Eqs 5.4, 5.21)."""
     n = p.n
@@ -227,7 +237,7 @@ def forward_dynamics_closed(
     return sol[:n], sol[n:]
 
 
-def cm_accelerations(p: ChainParams, theta, omega, alpha, bk: Backend) -> list[tuple[Scalar, Scalar]]:
+def cm_accelerations(p: ChainLike, theta, omega, alpha, bk: Backend) -> list[tuple[Scalar, Scalar]]:
     """(n,) CM accelerations a_i = Σ_j J_ij α_j + H_ij ω_j² (m/s²)."""
     jac, hes, _, _ = _jacobians(p, theta, bk)
     out = []
@@ -241,7 +251,7 @@ def cm_accelerations(p: ChainParams, theta, omega, alpha, bk: Backend) -> list[t
 
 
 def total_ground_force(
-    p: ChainParams, theta, omega, alpha, bk: Backend, static_mass_kg: Scalar = 0.0
+    p: ChainLike, theta, omega, alpha, bk: Backend, static_mass_kg: Scalar = 0.0
 ) -> tuple[Scalar, Scalar]:
     """Σ_i m_i (a_i + g ŷ) + static mass · g ŷ (N): the total ground reaction on the body
     (thesis §3.4.3, §4.3.4); `static_mass_kg` is mass resting still on the ground (a flat foot)."""
@@ -254,7 +264,7 @@ def total_ground_force(
     return fx, fy
 
 
-def energy_J(p: ChainParams, theta, omega, pivot_m, bk: Backend) -> Scalar:
+def energy_J(p: ChainLike, theta, omega, pivot_m, bk: Backend) -> Scalar:
     """Kinetic + potential energy (J), for conservation checks."""
     jac, _, _, _ = _jacobians(p, theta, bk)
     cms = cm_positions(p, theta, pivot_m, bk)

@@ -117,7 +117,7 @@ def _hold_moments(model, x0: np.ndarray) -> np.ndarray:
     give zero angular acceleration at x0: the generalised forces Q_i = M_i − M_{i+1} cancel the
     bias (Coriolis + gravity) terms, summed from the free end."""
     n = model.n
-    _, bias = sc.mass_matrix_and_bias(model.params, list(x0[:n]), list(x0[n:]), sc.NUMPY)
+    _, bias = sc.mass_matrix_and_bias(model.chain, list(x0[:n]), list(x0[n:]), sc.NUMPY)
     chain = np.zeros(n + 1)
     for i in range(n - 1, -1, -1):
         chain[i] = chain[i + 1] - bias[i]
@@ -196,8 +196,8 @@ def _closed_pose(model, ankle_m, phi4: np.ndarray, met_y_m: float) -> np.ndarray
     that the trailing MET is on y = met_y_m behind the hip (two-circle intersection)."""
     off = np.array(model.angle_offset_rad)
     th = np.r_[phi4 - off[:4], 0.0, 0.0]
-    knee = np.array(sc.joint_positions(model.params, list(th), ankle_m, sc.NUMPY)[4], float)
-    l_t, l_f = model.params.l_m[4], model.params.l_m[5]
+    knee = np.array(sc.joint_positions(model.chain, list(th), ankle_m, sc.NUMPY)[4], float)
+    l_t, l_f = model.chain.l_m[4], model.chain.l_m[5]
     # the ankle TRAIL_HEEL_RISE·l_f above the floor line, on |A − knee| = l_t behind the knee
     a_y = met_y_m + TRAIL_HEEL_RISE * l_f
     dx = -np.sqrt(l_t**2 - (knee[1] - a_y) ** 2)
@@ -211,7 +211,7 @@ def _closed_pose(model, ankle_m, phi4: np.ndarray, met_y_m: float) -> np.ndarray
 
 def _closed_rates(model, th: np.ndarray, om4: np.ndarray) -> np.ndarray:
     """(6,) ω: the first four given, the last two from F·ω = 0 (the held end at rest)."""
-    f = np.array(sc.end_constraint_jacobian(model.params, list(th), sc.NUMPY), float)
+    f = np.array(sc.end_constraint_jacobian(model.chain, list(th), sc.NUMPY), float)
     last = np.linalg.solve(f[:, 4:], -f[:, :4] @ om4)
     return np.r_[om4, last]
 

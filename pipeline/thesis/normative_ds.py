@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 
+from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import moment_basis
 from gaitlab.pipeline.fit import symbolic_chain as sc
@@ -63,19 +64,10 @@ THESIS_DS = {
 def _phase(model: LadderModel, first: int, tag: str) -> PhaseModel:
     """Links first…6 of the DS chain (the massless toe left out), closed at the trailing MET."""
     segs = model.chain.segments[first:7]
-    params = sc.ChainParams(
-        tuple(s.m_kg for s in segs),
-        tuple(s.d_m for s in segs),
-        tuple(s.e_m for s in segs),
-        tuple(s.l_m for s in segs),
-        tuple(s.I_kgm2 for s in segs),
-        model.chain.gravity_m_s2,
-    )
     joints = tuple(None if j == "lead_heel" else j for j in model.joint_names[first:7])
     return PhaseModel(
         f"ds_{tag}",
-        params,
-        tuple(s.name for s in segs),
+        Chain(segs, model.chain.gravity_m_s2),  # the ladder's own links
         tuple(-o for o in model.angle_offset_rad[first:7]),
         (None,) * (len(segs) + 1),
         joints,
@@ -118,7 +110,7 @@ def build_ds_stage(
     ankle = (-heel_foot.l_m * math.sin(heel_flat), heel_foot.l_m * math.cos(heel_flat))
     ds1 = SubPhase(_phase(model, 0, "heel_rocker"), time_s[: flat_k + 1], (0.0, 0.0))
     th = _chain_angles(ds1, targets, np.arange(len(time_s)))
-    mets = np.array([sc.joint_positions(ds1.model.params, list(row), (0.0, 0.0), sc.NUMPY)[-1] for row in th])
+    mets = np.array([sc.joint_positions(ds1.model.chain, list(row), (0.0, 0.0), sc.NUMPY)[-1] for row in th])
     closure = (float(np.mean(mets[:, 0])), float(np.mean(mets[:, 1])))
     held = {"lead_foot": math.radians(targets.foot_flat_deg)}
     subs = (
@@ -211,7 +203,7 @@ def implied_total_grf_percent_bw() -> tuple[np.ndarray, np.ndarray]:
     targets = _targets(model, time_s)
     stage, _ = build_ds_stage(model, time_s, targets, None)
     sub = stage.subphases[0]
-    p = sub.model.params
+    p = sub.model.chain
     th = _chain_angles(sub, targets, np.arange(len(time_s)))
     cm_y = np.array(
         [sum(m * c[1] for m, c in zip(p.m_kg, sc.cm_positions(p, list(r), (0.0, 0.0), sc.NUMPY))) for r in th]

@@ -43,9 +43,8 @@ import numpy as np
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import moment_basis
 from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, grf_function, solve_stage
-from gaitlab.pipeline.fit.phase_models import PhaseModel
+from gaitlab.pipeline.fit.phase_models import PhaseModel, chain_of
 from gaitlab.pipeline.fit.sum_model import knee_constraints
-from gaitlab.pipeline.fit.symbolic_chain import ChainParams
 from gaitlab.pipeline.models.description import LadderModel
 from gaitlab.pipeline.models.ladder import build
 from gaitlab.pipeline.thesis.normative_targets import NormalTargets, heel_rise_time_s, normal_targets
@@ -155,21 +154,12 @@ class NormalFit:
 def _phase_model(model: LadderModel, first: int, tag: str) -> PhaseModel:
     """The ladder chain from link `first` on (first = 1: the foot rests on the floor) as a PhaseModel."""
     segs = model.chain.segments[first:]
-    params = ChainParams(
-        tuple(s.m_kg for s in segs),
-        tuple(s.d_m for s in segs),
-        tuple(s.e_m for s in segs),
-        tuple(s.l_m for s in segs),
-        tuple(s.I_kgm2 for s in segs),
-        model.chain.gravity_m_s2,
-    )
     names = tuple(NAMES[s.name] for s in segs)
     joints = tuple(JOINTS[j] for j in model.joint_names[first:])
     static = sum(s.m_kg for s in model.chain.segments[:first])
     return PhaseModel(
         f"{model.name}_{tag}",
-        params,
-        names,
+        chain_of(segs, names, model.chain.gravity_m_s2),  # the ladder's links, named as the fit's
         tuple(-o for o in model.angle_offset_rad[first:]),
         (None,) * (len(segs) + 1),
         joints,

@@ -8,7 +8,6 @@ from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.fit import engine_resim, moment_basis
 from gaitlab.pipeline.fit import multiple_shooting as ms
 from gaitlab.pipeline.fit import phase_models as pm
-from gaitlab.pipeline.fit import resimulate as rs
 from gaitlab.pipeline.fit import symbolic_chain as sc
 
 SEG = {
@@ -35,14 +34,14 @@ def _synthetic(prior=None):
         fixed_angles_rad={"lead_foot": phi_foot},
     )
     nodes_t = moment_basis.node_times(0, 0.3, 21)
-    _, bias = sc.mass_matrix_and_bias(m.params, list(th0), list(om0), sc.NUMPY)
+    _, bias = sc.mass_matrix_and_bias(m.chain, list(th0), list(om0), sc.NUMPY)
     hold = np.zeros(n + 1)
     for i in range(n - 1, -1, -1):  # moments that hold the initial pose (α = 0 at t = 0)
         hold[i] = hold[i + 1] - bias[i]
     true_nodes = np.array([hold[:n] + 10 * np.sin(2 * np.pi * t / 0.3 + np.arange(n)) for t in nodes_t])
     stage = ms.Stage("ss", (sub,), JOINTS, nodes_t, prior_sd_Nm=prior)
     x0 = np.r_[th0, om0]
-    states = rs.simulate_stage(stage, x0, true_nodes)[0]
+    states = engine_resim.run_stage(stage, x0, true_nodes)[0].states  # the engine makes the data
     vals = [ms.channel_values(sub, list(x[:n]), sc.NUMPY) for x in states]
     targets = {
         k: (np.array([v[k] for v in vals]), np.full(len(vals), 10.0))
@@ -67,12 +66,20 @@ def test_recovers_moments_and_initial_state_from_noise_free_joint_centres():
     np.testing.assert_allclose(res.states[0][0], states[0], atol=5e-6)
 
 
-def test_engine_resimulation_reproduces_the_shooting_trajectory():
+def test_the_engine_and_the_fits_shooting_intervals_agree():
+    """Each interval of the engine's run, shot again by the optimiser's own RK4 transcription (the
+    CasADi interval function on the same moment instants) from the engine's state at its start."""
     stage, states, true_nodes, _targets, _hold = _synthetic()
-    runs = engine_resim.run_stage(stage, states[0], true_nodes)
-    np.testing.assert_allclose(runs[0].states, states, atol=1e-8)
+    sub = stage.subphases[0]
+    shoot = ms.rk4_interval_function(sub, stage.joint_names, stage.n_sub)
+    instants = ms.rk4_instants(sub.time_s, stage.n_sub)
+    h = float(sub.time_s[1] - sub.time_s[0]) / stage.n_sub
+    for k in range(len(sub.time_s) - 1):
+        moments = moment_basis.basis(stage.node_times_s, instants[k]) @ true_nodes  # (2 n_sub + 1, joints)
+        shot = np.asarray(shoot(states[k], moments.T, h)).ravel()
+        np.testing.assert_allclose(shot, states[k + 1], atol=1e-10)
     again = engine_resim.run_stage(stage, states[0], true_nodes)
-    assert np.array_equal(again[0].states, runs[0].states)  # deterministic, bit for bit
+    assert np.array_equal(again[0].states, states)  # deterministic, bit for bit
 
 
 def test_a_bad_start_far_from_the_data_still_converges_with_the_prior():

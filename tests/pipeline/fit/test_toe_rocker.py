@@ -13,7 +13,6 @@ from gaitlab.pipeline.dynamics.simulation import simulate
 from gaitlab.pipeline.fit import phase_models as pm
 from gaitlab.pipeline.fit import sum_model
 from gaitlab.pipeline.fit import symbolic_chain as sc
-from gaitlab.pipeline.fit.engine_resim import chain_of
 
 RNG = np.random.default_rng(7)
 
@@ -21,7 +20,7 @@ RNG = np.random.default_rng(7)
 def _closed_state(chain: Chain, theta, dependent=None):
     theta = np.asarray(theta, float)
     loop = make_loop(chain, theta, dependent=dependent)
-    f = np.array(sc.end_constraint_jacobian(sc.ChainParams.from_chain(chain), list(theta), sc.NUMPY))
+    f = np.array(sc.end_constraint_jacobian(chain, list(theta), sc.NUMPY))
     omega = np.linalg.svd(f)[2][2:].T @ RNG.uniform(-2, 2, chain.n - 2)  # the end stays still
     return close_loop(chain, theta, omega, loop)
 
@@ -35,7 +34,7 @@ def _segments():
 def test_toe_rocker_chain_agrees_with_the_engine_and_balances_the_massless_toe():
     seg = _segments()
     model = pm.double_support_toe_rocker(seg, 0.33, 0.045)
-    chain, p = chain_of(pm_sub(model)), model.params
+    chain, p = model.chain, model.chain
     # a push-off pose: lead leg upright, trailing leg behind, foot steep, toe forward-down to the tip
     th, om = _closed_state(
         chain, [0.05, 0.1, np.pi / 2, np.pi - 0.35, np.pi - 0.6, np.pi + 0.6, np.pi + 2.1], dependent=(4, 5)
@@ -62,19 +61,13 @@ def test_toe_rocker_chain_agrees_with_the_engine_and_balances_the_massless_toe()
     )
 
 
-def pm_sub(model):
-    from gaitlab.pipeline.fit.multiple_shooting import SubPhase
-
-    return SubPhase(model, np.array([0.0, 0.01]), (0.0, 0.0))
-
-
 def test_the_trailing_metatarsal_moment_acts_in_phase_three_only():
     seg = _segments()
     flat = pm.double_support(seg, 0.33)
     toe = pm.double_support_toe_rocker(seg, 0.33, 0.045)
     assert "trail_met" not in flat.joint_names and len(flat.joint_names) == flat.n  # held MET: free
     assert toe.joint_names[-1] == "trail_met" and len(toe.joint_names) == toe.n  # the MET joint
-    assert toe.params.m_kg[-1] == 0.0 and toe.segment_names[-1] == "trail_toe"
+    assert toe.chain.m_kg[-1] == 0.0 and toe.segment_names[-1] == "trail_toe"
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +91,7 @@ def test_toe_rise_and_toe_length_come_from_the_trailing_met_path(pig_targets):
     names = [s.model.name for s in stage.subphases]
     assert names == ["ds_heel_rocker", "ds_heel_toe_rocker", "ds_toe_rocker"]
     toe_sub = stage.subphases[-1]
-    length = toe_sub.model.params.l_m[-1]
+    length = toe_sub.model.chain.l_m[-1]
     assert 0.03 <= length <= 0.06  # MET marker → toe tip, fitted (46 mm)
     assert toe_sub.closure_m[1] == pytest.approx(0.0)  # the tip on the floor
     # before toe rise the MET is held where it was measured; after it, it has moved > 3 mm

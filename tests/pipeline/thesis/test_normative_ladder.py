@@ -48,7 +48,7 @@ def _static_winter_moments(name: str, contract_deg: dict) -> dict:
         math.radians(contract_deg[s]) - off
         for s, off in zip(sub.model.segment_names, sub.model.angle_offset_rad, strict=True)
     ]
-    _, bias = sc.mass_matrix_and_bias(sub.model.params, theta, [0.0] * n, sc.NUMPY)
+    _, bias = sc.mass_matrix_and_bias(sub.model.chain, theta, [0.0] * n, sc.NUMPY)
     basis = np.array([sc.generalised_forces(list(e), n) for e in np.eye(n)], float).T
     chain_m = np.linalg.solve(basis, np.array(bias, float))  # Q(M) = bias: no acceleration
     return {j: nl.winter_sign(j) * m for j, m in zip(stage.joint_names, chain_m, strict=True)}
