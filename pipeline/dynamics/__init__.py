@@ -14,6 +14,7 @@ Table of contents (docs/dynamics.md has the conventions and the checks):
     inverse_dynamics  joint_moments_Nm (Newton–Euler, §3.5)
     energy            kinetic/potential/total energy, joint power
     plain_reference   the same equations in plain NumPy for solve_ivp (benchmark baseline)
+    symbolic_chain    the same equations generic over floats / CasADi symbols (the fit's transcription)
 """
 
 from gaitlab.pipeline.dynamics.kernel_cache import invalidate_stale_cache as _invalidate_stale_cache

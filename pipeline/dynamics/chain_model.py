@@ -66,7 +66,7 @@ class Chain:
     def names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.segments)
 
-    # the parameters as tuples (n,): what the fit's equations (`fit.symbolic_chain`) read from a chain
+    # the parameters as tuples (n,): what the fit's equations (`dynamics.symbolic_chain`) read from a chain
     @property
     def m_kg(self) -> tuple[float, ...]:
         return tuple(s.m_kg for s in self.segments)

@@ -5,7 +5,8 @@ Table of contents:
   FitDocument`: the entry point (a `Subject` and its processed `TrialDocument`s in, `gaitlab.fit.v1`
   out; a user-fixable problem is a GaitlabError, a bug propagates).
 - `model_trial`: trials simulated from the fit's own models, for the end-to-end recovery test.
-- `symbolic_chain`: chain equations of motion written once, generic over the number type.
+- the chain equations of motion are the engine's, written once over floats or CasADi symbols
+  (`gaitlab.pipeline.dynamics.symbolic_chain`).
 - `phase_models`: Model 5 foot flat / heel rise, DS heel rocker and DS foot flat chains.
 - `multiple_shooting`: direct multiple shooting, CasADi + IPOPT with a Gauss–Newton Hessian.
 - `targets`, `sum_model`, `continuous_model`: what is fitted, to what (experimental moments: the

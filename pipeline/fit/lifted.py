@@ -24,8 +24,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.fit import compiled as cc
-from gaitlab.pipeline.fit import symbolic_chain as sc
 
 RK4_STAGES = ((0.0, 0), (0.5, 1), (0.5, 1), (1.0, 2))  # (fraction of h from the step start, moment instant)
 

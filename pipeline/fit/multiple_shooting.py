@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import lifted, moment_basis
-from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.phase_models import PhaseModel
 
 MAX_CPU_S = 120.0  # IPOPT stops (and says so) rather than hang on a pathological trial

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.fit import engine_resim
 from gaitlab.pipeline.fit import phase_models as pm
-from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, angle_expressions, point_expressions
 from gaitlab.pipeline.fit.sum_model import DS_JOINTS
 from gaitlab.pipeline.fit.targets import JOINT_CENTRES, SEGMENTS

@@ -40,12 +40,12 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from gaitlab.pipeline.body.anthropometry import hat_cm_above_hip_mm, segment_parameters
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import engine_resim, moment_basis
 from gaitlab.pipeline.fit import multiple_shooting as ms
 from gaitlab.pipeline.fit import phase_models as pm
-from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.sum_model import DS_NODES, JOINTS, SS_NODES
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.io.c3d_writer import write_c3d

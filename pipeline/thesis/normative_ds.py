@@ -24,10 +24,10 @@ import time
 
 import numpy as np
 
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import moment_basis
-from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, solve_stage
 from gaitlab.pipeline.fit.phase_models import PhaseModel
 from gaitlab.pipeline.fit.sum_model import knee_constraints

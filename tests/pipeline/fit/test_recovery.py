@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.fit import engine_resim, moment_basis
 from gaitlab.pipeline.fit import multiple_shooting as ms
 from gaitlab.pipeline.fit import phase_models as pm
-from gaitlab.pipeline.fit import symbolic_chain as sc
 
 SEG = {
     "foot": Segment("foot", 1.16, 0.075, 0, 0.15, 0.006),

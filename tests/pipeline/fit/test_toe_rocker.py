@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.closed_chain import close_loop, make_loop
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 from gaitlab.pipeline.dynamics.simulation import simulate
 from gaitlab.pipeline.fit import phase_models as pm
 from gaitlab.pipeline.fit import sum_model
-from gaitlab.pipeline.fit import symbolic_chain as sc
 
 RNG = np.random.default_rng(7)
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.models.ladder import build
 from gaitlab.pipeline.thesis import normative_ladder as nl
 from gaitlab.pipeline.thesis.normative_targets import (

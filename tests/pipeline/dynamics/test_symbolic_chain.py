@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitlab.pipeline.fit import symbolic_chain as sc
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 
 RNG = np.random.default_rng(4)
 
