@@ -34,6 +34,7 @@ import signal
 import time
 import traceback
 from collections.abc import Callable
+from multiprocessing.connection import Connection
 from typing import Any
 
 from gaitlab.pipeline.errors import GaitlabError
@@ -96,7 +97,15 @@ def run_isolated(
     return _outcome(message[0], message[1])
 
 
-def _child(func, arg, send, memory_bytes: int, passthrough, with_progress: bool, quiet: bool) -> None:
+def _child(
+    func: Callable[..., Any],
+    arg: Any,
+    send: Connection,
+    memory_bytes: int,
+    passthrough: tuple[type[BaseException], ...],
+    with_progress: bool,
+    quiet: bool,
+) -> None:
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the parent, which kills us
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -110,7 +119,7 @@ def _child(func, arg, send, memory_bytes: int, passthrough, with_progress: bool,
                 if with_progress
                 else func(arg)
             )
-            message: tuple = ("ok", value)
+            message: tuple[str, Any] = ("ok", value)
         except MemoryError:
             message = ("failure", ("memory", "it needed more memory than allowed"))
         except passthrough as error:
@@ -150,7 +159,14 @@ def _limit_memory(memory_bytes: int) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 
-def _wait(receive, pid: int, timeout_s: float, on_progress, watch, poll_s: float) -> tuple:
+def _wait(
+    receive: Connection,
+    pid: int,
+    timeout_s: float,
+    on_progress: Callable[[float], None] | None,
+    watch: Callable[[], None] | None,
+    poll_s: float,
+) -> tuple[str, Any]:
     deadline = time.monotonic() + timeout_s
     while True:
         remaining = deadline - time.monotonic()

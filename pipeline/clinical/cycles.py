@@ -18,11 +18,13 @@ on the plate (`Contact.clean_start` and `clean_end`, thesis §6.3.6's clean cont
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from itertools import pairwise
 
 from gaitlab.pipeline.gait.contacts import Contact
 from gaitlab.pipeline.gait.events import MATCH_S, GaitEvent
+from gaitlab.pipeline.io.trial import FileEvent
 
 SIDES = ("left", "right")
 MIN_CYCLE_S = 0.5
@@ -59,7 +61,9 @@ def other_side(side: str) -> str:
     return "right" if side == "left" else "left"
 
 
-def edge_file_events(detected: list[GaitEvent], file_events, last_s: float) -> list[GaitEvent]:
+def edge_file_events(
+    detected: list[GaitEvent], file_events: Iterable[FileEvent], last_s: float
+) -> list[GaitEvent]:
     """The file's events near the trial's ends that detection could not see (module docstring)."""
     extra = []
     for event in file_events:
@@ -87,7 +91,14 @@ def gait_cycles(events: list[GaitEvent], contacts: list[Contact], last_s: float)
     return sorted(cycles, key=lambda c: (c.start_s, c.side))
 
 
-def _cycle(side, first, second, events, contacts, last_s) -> GaitCycle | None:
+def _cycle(
+    side: str,
+    first: GaitEvent,
+    second: GaitEvent,
+    events: list[GaitEvent],
+    contacts: list[Contact],
+    last_s: float,
+) -> GaitCycle | None:
     duration = second.time_s - first.time_s
     if not MIN_CYCLE_S <= duration <= MAX_CYCLE_S or first.time_s < 0 or second.time_s > last_s:
         return None
@@ -122,7 +133,9 @@ def _cycle(side, first, second, events, contacts, last_s) -> GaitCycle | None:
     )
 
 
-def _stance_plate(side, contact_s, off_s, contacts) -> tuple[int | None, str]:
+def _stance_plate(
+    side: str, contact_s: float, off_s: float, contacts: list[Contact]
+) -> tuple[int | None, str]:
     """The plate whose clean contact of `side` is this stance, else None and why."""
     for contact in contacts:
         if contact.side != side or abs(contact.start_s - contact_s) > PLATE_MATCH_S:

@@ -25,6 +25,8 @@ import numpy as np
 
 from gaitlab.pipeline.clinical.cycles import GaitCycle
 from gaitlab.pipeline.gait.axes import LabAxes
+from gaitlab.pipeline.gait.contacts import Contact
+from gaitlab.pipeline.gait.force_plates import PlateForces
 from gaitlab.pipeline.kinematics.normalise import resample
 from gaitlab.pipeline.kinematics.sagittal import to_sagittal_mm
 from gaitlab.pipeline.kinetics.foot_grf import foot_grf_N
@@ -59,12 +61,12 @@ class LegInputs:
     side: str
     time_s: np.ndarray  # (n_frames,)
     rate_hz: float
-    points_lab_mm: dict  # "met", "ankle", "knee", "hip": (n_frames, 3) lab
+    points_lab_mm: dict[str, np.ndarray]  # "met", "ankle", "knee", "hip": (n_frames, 3) lab
     pelvis_tilt_deg: np.ndarray  # (n_frames,) clinical pelvis tilt
     axes: LabAxes
     floor_mm: float  # floor level along the lab vertical
-    contacts: list
-    plates: tuple
+    contacts: list[Contact]
+    plates: tuple[PlateForces, ...]
     height_m: float
     mass_kg: float
 
@@ -74,7 +76,9 @@ def leg_cycle_kinetics(leg: LegInputs, cycle: GaitCycle, percent: np.ndarray) ->
     return leg_kinetics(leg, [cycle], [percent])[0]
 
 
-def leg_kinetics(leg: LegInputs, cycles: list[GaitCycle], percents: list[np.ndarray]) -> list[dict]:
+def leg_kinetics(
+    leg: LegInputs, cycles: list[GaitCycle], percents: list[np.ndarray]
+) -> list[dict[str, np.ndarray]]:
     """`leg_cycle_kinetics` of several cycles of one leg at once (one filter and one spline per
     channel for all of them); a list of {KINETIC_CHANNELS: (len(percent),)} in `cycles` order."""
     times = [c.start_s + p / 100.0 * c.duration_s for c, p in zip(cycles, percents, strict=True)]
@@ -110,7 +114,9 @@ def leg_kinetics(leg: LegInputs, cycles: list[GaitCycle], percents: list[np.ndar
     return [{name: values[a:b] for name, values in out.items()} for a, b in pairwise(bounds)]
 
 
-def _angular_velocities(leg: LegInputs, roles: dict, targets_s: np.ndarray) -> dict[str, np.ndarray]:
+def _angular_velocities(
+    leg: LegInputs, roles: dict[str, np.ndarray], targets_s: np.ndarray
+) -> dict[str, np.ndarray]:
     """Sagittal angular velocities (rad/s) of foot, tibia, femur and pelvis at `targets_s`, from the
     points low-passed as the moments' (contract segment angles: anticlockwise +)."""
     points_m = np.stack([roles[n] for n in ("lead_met", "lead_ankle", "lead_knee", "hip")], axis=1) / 1000.0

@@ -18,6 +18,8 @@ only) gives `comparable: false` with the reason; a channel the set lacks is left
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from gaitlab.pipeline.documents.clinical import ClinicalDoc
@@ -34,7 +36,7 @@ KIND = {"deg": "angle", "Nm_kg": "moment", "W_kg": "power"}
 
 def channel_out_of_band(
     percent: np.ndarray, mean: np.ndarray, normal_mean: np.ndarray, normal_sd: np.ndarray, n_sd: float = 1.0
-) -> dict:
+) -> dict[str, Any]:
     """{percent_outside, spans, outside} of one curve against one band (module docstring)."""
     low, high = normal_mean - n_sd * normal_sd, normal_mean + n_sd * normal_sd
     known = np.isfinite(mean)
@@ -62,10 +64,10 @@ def channel_out_of_band(
     }
 
 
-def out_of_band(clinical: ClinicalDoc, normal: NormativeSet, n_sd: float = 1.0) -> dict:
+def out_of_band(clinical: ClinicalDoc, normal: NormativeSet, n_sd: float = 1.0) -> dict[str, Any]:
     """Every channel of both sides against `normal` (module docstring)."""
     percent = np.asarray(clinical.percent, dtype=float)
-    sides: dict[str, dict] = {}
+    sides: dict[str, dict[str, Any]] = {}
     for side, summary in clinical.sides.items():
         sides[side] = {}
         for channel, curve in summary.curves.items():
@@ -86,7 +88,7 @@ def out_of_band(clinical: ClinicalDoc, normal: NormativeSet, n_sd: float = 1.0) 
     }
 
 
-def joint_summaries(result: dict) -> dict[str, str]:
+def joint_summaries(result: dict[str, Any]) -> dict[str, str]:
     """{joint: "Knee: angle L 23 % (60–74 % below), R 5 %; moment …"} for the report's top lines."""
     lines = {}
     for joint, channels in JOINTS.items():
@@ -108,7 +110,7 @@ def _kind(channel: str) -> str:
     return next(kind for suffix, kind in KIND.items() if channel.endswith(suffix))
 
 
-def _widest(found: dict) -> str:
+def _widest(found: dict[str, Any]) -> str:
     spans = found.get("spans") or []
     if not spans:
         return ""

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from gaitlab.pipeline.clinical.cycles import GaitCycle, other_side
+from gaitlab.pipeline.gait.events import GaitEvent
 
 SPATIO_TEMPORAL = (
     "cadence_steps_min",
@@ -48,7 +49,7 @@ def heel_along_at(heel_along_mm: np.ndarray, time_s: np.ndarray, at_s: float) ->
 
 
 def cycle_spatio_temporal(
-    cycle: GaitCycle, heel_along_mm: dict[str, np.ndarray], time_s: np.ndarray, events
+    cycle: GaitCycle, heel_along_mm: dict[str, np.ndarray], time_s: np.ndarray, events: list[GaitEvent]
 ) -> dict[str, float | None]:
     """{SPATIO_TEMPORAL: value or None} of one cycle (module docstring); `heel_along_mm`: per side
     (n_frames,) heel position along the progression; `events`: the trial's GaitEvents."""

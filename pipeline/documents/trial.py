@@ -164,13 +164,13 @@ CONTRACT_FIELDS = (
 )
 
 
-def points_json(points: np.ndarray) -> list:
+def points_json(points: np.ndarray) -> list[list[float] | None]:
     """(n, k) array → [[...] | None per row] (None where any coordinate is NaN)."""
     rows = np.asarray(points, dtype=float).tolist()
     finite = np.isfinite(points).all(axis=1).tolist()
     return [row if ok else None for row, ok in zip(rows, finite, strict=True)]
 
 
-def numbers_json(values: np.ndarray) -> list:
+def numbers_json(values: np.ndarray) -> list[float | None]:
     """(n,) array → [float | None]."""
     return [None if v != v else v for v in np.asarray(values, dtype=float).tolist()]

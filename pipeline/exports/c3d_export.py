@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import ezc3d
 import numpy as np
@@ -38,10 +39,10 @@ MEMORY_BYTES = 2 << 30
 
 
 def export_c3d(
-    source_path: str | os.PathLike,
+    source_path: str | os.PathLike[str],
     frames: dict[str, np.ndarray],
     kinds: dict[str, str],
-    target_path: str | os.PathLike,
+    target_path: str | os.PathLike[str],
 ) -> Path:
     """Write `source_path` + `frames` ({label: (n_frames, 3)}) to `target_path` (module docstring)."""
     target = Path(target_path)
@@ -66,8 +67,9 @@ def export_c3d(
     return target
 
 
-def _write(job) -> None:
-    """In the child: read the source with ezc3d, append the points, write."""
+def _write(job: tuple[str, dict[str, np.ndarray], dict[str, str], str]) -> None:
+    """In the child: read the source with ezc3d, append the points, write. `job`: (source path,
+    frames, kinds, target path) as `export_c3d` takes them."""
     source, frames, kinds, target = job
     c3d = ezc3d.c3d(source)
     point = c3d["parameters"]["POINT"]
@@ -111,7 +113,8 @@ def _write(job) -> None:
     c3d.write(target)
 
 
-def _set(c3d, name: str, values: list[str]) -> None:
+def _set(c3d: Any, name: str, values: list[str]) -> None:
+    """`c3d`: an `ezc3d.c3d` (no stubs)."""
     point = c3d["parameters"]["POINT"]
     if name in point:
         point[name]["value"] = values

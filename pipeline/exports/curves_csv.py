@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import io
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from gaitlab.pipeline.normative.sets import NormativeSet
 SIDES = ("left", "right")
 
 
-def _cell(value) -> str:
+def _cell(value: object) -> str:
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return ""
     return f"{value:.6g}" if isinstance(value, float) else str(value)
@@ -33,7 +34,7 @@ def _cell(value) -> str:
 def curves_csv(clinical: ClinicalDoc, normal: NormativeSet | None = None) -> str:
     """Every curve of both sides, one row per % cycle (module docstring)."""
     percent = np.asarray(clinical.percent, dtype=float)
-    columns: list[tuple[str, list]] = [("percent", percent.tolist())]
+    columns: list[tuple[str, list[Any]]] = [("percent", percent.tolist())]
     for side in SIDES:
         curves = clinical.sides[side].curves
         for channel in CHANNELS:

@@ -14,9 +14,12 @@ state), so a server can draw in several threads.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -47,14 +50,14 @@ TITLES = {
 FORMATS = ("png", "svg", "pdf")
 
 
-def _array(values) -> np.ndarray:
+def _array(values: Iterable[float | None]) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
 def clinical_figure(
     clinical: ClinicalDoc,
     normal: NormativeSet | None = None,
-    bands: dict | None = None,
+    bands: dict[str, Any] | None = None,
     title: str = "",
     size_in: tuple[float, float] = (11.0, 8.0),
 ) -> Figure:
@@ -83,7 +86,14 @@ def clinical_figure(
     return figure
 
 
-def _panel(panel, clinical: ClinicalDoc, channel: str, percent, normal, bands) -> None:
+def _panel(
+    panel: Axes,
+    clinical: ClinicalDoc,
+    channel: str,
+    percent: np.ndarray,
+    normal: NormativeSet | None,
+    bands: dict[str, Any] | None,
+) -> None:
     name, low_word, high_word, unit = TITLES[channel]
     if normal is not None and channel in normal.bands:
         mean, sd = normal.bands[channel].at(percent)
@@ -116,7 +126,7 @@ def _panel(panel, clinical: ClinicalDoc, channel: str, percent, normal, bands) -
     panel.tick_params(labelsize=7)
 
 
-def _mark_outside(panel, percent, outside, colour, side) -> None:
+def _mark_outside(panel: Axes, percent: np.ndarray, outside: np.ndarray, colour: str, side: str) -> None:
     """A bar of the side's colour along the panel's bottom where its mean is outside the band."""
     if not outside.any():
         return
@@ -138,7 +148,7 @@ def _mark_outside(panel, percent, outside, colour, side) -> None:
     )
 
 
-def _legend_handles(normal) -> list[Line2D | Patch]:
+def _legend_handles(normal: NormativeSet | None) -> list[Line2D | Patch]:
     handles: list[Line2D | Patch] = [
         Line2D([], [], color=SIDE_COLOURS["left"], lw=2, label="left (mean ± SD)"),
         Line2D([], [], color=SIDE_COLOURS["right"], lw=2, label="right (mean ± SD)"),

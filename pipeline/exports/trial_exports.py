@@ -71,11 +71,11 @@ class ProcessOptions:
     mass_kg: float | None = None
 
 
-def _is_document(path: str | os.PathLike) -> bool:
+def _is_document(path: str | os.PathLike[str]) -> bool:
     return Path(path).suffix.lower() == ".json"
 
 
-def load_document(path: str | os.PathLike) -> TrialDocument:
+def load_document(path: str | os.PathLike[str]) -> TrialDocument:
     """A processed trial document from a `.json` file; GaitlabError saying what is wrong."""
     try:
         return TrialDocument.model_validate(json.loads(Path(path).read_text(encoding="utf-8")))

@@ -25,7 +25,7 @@ import numpy as np
 
 from gaitlab.pipeline.gait.axes import LabAxes
 from gaitlab.pipeline.gait.force_plates import PlateForces
-from gaitlab.pipeline.kinematics.markers import forefoot_names
+from gaitlab.pipeline.kinematics.markers import MarkerSet, forefoot_names
 
 ON_N = 20.0
 OFF_N = 10.0
@@ -36,7 +36,9 @@ STILL_MM_S = 600.0  # a marker is "still" below this horizontal speed
 COP_STRAY_MM = 80.0
 FOOT_PARTS = ("heel", "toe", "met", "ankle")
 
-FootMarkers = dict  # {"left"|"right": {"heel"|"toe"|"met"|"ankle": (n_frames, 3) lab mm}}
+FootMarkers = dict[
+    str, dict[str, np.ndarray]
+]  # {"left"|"right": {"heel"|"toe"|"met"|"ankle": (n_frames, 3) lab mm}}
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,7 @@ class Contact:
     shared_from_s: float | None = None  # another foot is on the plate from this time on
 
 
-def foot_markers_from(markers) -> FootMarkers:
+def foot_markers_from(markers: MarkerSet) -> FootMarkers:
     """Heel/toe/met/ankle per side from a `MarkerSet` (met = MT1; toe = `markers.forefoot_names`)."""
     positions = getattr(markers, "positions_mm", {}) or {}
     feet: FootMarkers = {}
@@ -93,7 +95,9 @@ def detect_contacts(
     return sorted(contacts, key=lambda c: (c.start_s, c.plate))
 
 
-def _classify(plate, first, last, feet, marker_rate_hz, axes) -> Contact:
+def _classify(
+    plate: PlateForces, first: int, last: int, feet: FootMarkers, marker_rate_hz: float, axes: LabAxes
+) -> Contact:
     n = plate.vertical_N.shape[0]
     frames = _frames_between(first / plate.rate_hz, last / plate.rate_hz, marker_rate_hz, feet)
     cop = _cop_at_frames(plate, frames, marker_rate_hz)
@@ -129,14 +133,14 @@ def _classify(plate, first, last, feet, marker_rate_hz, axes) -> Contact:
     )
 
 
-def _frames_between(start_s, end_s, rate_hz, feet) -> np.ndarray:
+def _frames_between(start_s: float, end_s: float, rate_hz: float, feet: FootMarkers) -> np.ndarray:
     n_frames = min((len(p) for parts in feet.values() for p in parts.values()), default=0)
     first = int(np.ceil(start_s * rate_hz - 1e-9))
     last = int(np.floor(end_s * rate_hz + 1e-9))
     return np.arange(max(first, 0), min(last, n_frames - 1) + 1)
 
 
-def _cop_at_frames(plate, frames, marker_rate_hz) -> np.ndarray:
+def _cop_at_frames(plate: PlateForces, frames: np.ndarray, marker_rate_hz: float) -> np.ndarray:
     index = np.clip(
         np.round(frames / marker_rate_hz * plate.rate_hz).astype(int), 0, plate.cop_mm.shape[0] - 1
     )
@@ -148,7 +152,9 @@ def _horizontal(points: np.ndarray, axes: LabAxes) -> np.ndarray:
     return points - (points @ up)[..., None] * up
 
 
-def _distance_to_foot(cop, parts, frames, axes) -> np.ndarray:
+def _distance_to_foot(
+    cop: np.ndarray, parts: dict[str, np.ndarray], frames: np.ndarray, axes: LabAxes
+) -> np.ndarray:
     """(n_frames_in_contact,) horizontal distance of the COP to the heel→toe segment (mm);
     without a heel marker, the ankle→toe segment."""
     rear = parts.get("heel", parts.get("ankle"))
@@ -165,12 +171,20 @@ def _distance_to_foot(cop, parts, frames, axes) -> np.ndarray:
     return np.linalg.norm(point - (heel + u[:, None] * along), axis=1)
 
 
-def _other_foot_span(plate, side, frames, feet, own_distance, marker_rate_hz, axes):
+def _other_foot_span(
+    plate: PlateForces,
+    side: str,
+    frames: np.ndarray,
+    feet: FootMarkers,
+    own_distance: np.ndarray,
+    marker_rate_hz: float,
+    axes: LabAxes,
+) -> tuple[float, float, str] | None:
     """(first_s, last_s, reason) while another foot shares this plate, or None when none does."""
     min_frames = max(int(np.ceil(OTHER_FOOT_MIN_S * marker_rate_hz)), 2)
     other = "right" if side == "left" else "left"
     if plate.corners_mm is not None and other in feet:
-        shared = _markers_on_plate(plate, feet[other], frames, axes, marker_rate_hz)
+        shared = _markers_on_plate(plate.corners_mm, feet[other], frames, axes, marker_rate_hz)
         what = f"the {other} foot is also on the plate"
     else:
         shared = own_distance > COP_STRAY_MM
@@ -183,8 +197,11 @@ def _other_foot_span(plate, side, frames, feet, own_distance, marker_rate_hz, ax
     return float(hits[0]), float(hits[-1]), f"{what} from {hits[0]:.2f} s"
 
 
-def _markers_on_plate(plate, parts, frames, axes, rate_hz) -> np.ndarray:
-    """(n_frames_in_contact,) bool: some heel/toe/met marker of this foot inside, low and still."""
+def _markers_on_plate(
+    corners_mm: np.ndarray, parts: dict[str, np.ndarray], frames: np.ndarray, axes: LabAxes, rate_hz: float
+) -> np.ndarray:
+    """(n_frames_in_contact,) bool: some heel/toe/met marker of this foot inside the plate's
+    (4, 3) corners, low and still."""
     on = np.zeros(frames.size, dtype=bool)
     up = axes.vertical_unit
     for name in ("heel", "toe", "met"):
@@ -197,12 +214,12 @@ def _markers_on_plate(plate, parts, frames, axes, rate_hz) -> np.ndarray:
         low = height[frames] < np.nanmin(height) + LOW_MARGIN_MM
         speed = _horizontal_speed(track, axes, rate_hz)[frames]
         still = speed < STILL_MM_S
-        inside = _inside_polygon(_horizontal(track[frames], axes), _horizontal(plate.corners_mm, axes))
+        inside = _inside_polygon(_horizontal(track[frames], axes), _horizontal(corners_mm, axes))
         on |= low & still & inside
     return on
 
 
-def _horizontal_speed(track, axes, rate_hz) -> np.ndarray:
+def _horizontal_speed(track: np.ndarray, axes: LabAxes, rate_hz: float) -> np.ndarray:
     """(n_frames,) horizontal speed (mm/s) of a (n_frames, 3) track, central differences."""
     if track.shape[0] < 2:
         return np.zeros(track.shape[0])

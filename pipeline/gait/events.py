@@ -16,12 +16,14 @@ Sources, in order of trust (contract `events[].source`):
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
 from gaitlab.pipeline.gait.axes import LabAxes
-from gaitlab.pipeline.gait.contacts import Contact
+from gaitlab.pipeline.gait.contacts import Contact, FootMarkers
+from gaitlab.pipeline.io.trial import FileEvent
 
 MATCH_S = 0.15  # a kinematic event this close to a plate event is the same event
 MIN_SEPARATION_S = 0.4  # two foot contacts (or toe-offs) of one foot are at least this apart
@@ -60,7 +62,7 @@ def plate_events(contacts: list[Contact]) -> list[GaitEvent]:
 
 
 def zeni_events(
-    feet: dict, pelvis_mm: np.ndarray | None, time_s: np.ndarray, axes: LabAxes
+    feet: FootMarkers, pelvis_mm: np.ndarray | None, time_s: np.ndarray, axes: LabAxes
 ) -> list[GaitEvent]:
     """Kinematic events by the Zeni coordinate method (module docstring), bias-corrected.
 
@@ -102,7 +104,9 @@ def _refine_peak_time(signal: np.ndarray, frame: int, rate_hz: float) -> float:
     return (frame + float(np.clip(shift, -0.5, 0.5))) / rate_hz
 
 
-def combine_events(plate: list[GaitEvent], kinematic: list[GaitEvent], file_events) -> list[GaitEvent]:
+def combine_events(
+    plate: list[GaitEvent], kinematic: list[GaitEvent], file_events: Iterable[FileEvent]
+) -> list[GaitEvent]:
     """Plate events, then kinematic ones no plate event explains, then file events for a foot and
     kind neither gave; sorted by time."""
     chosen = list(plate)
@@ -110,8 +114,8 @@ def combine_events(plate: list[GaitEvent], kinematic: list[GaitEvent], file_even
         if not any(_same(event, other) for other in plate):
             chosen.append(event)
     covered = {(e.side, e.kind) for e in kinematic}
-    for event in file_events:
-        candidate = GaitEvent(event.side, event.kind, float(event.time_s), "file")
+    for file_event in file_events:
+        candidate = GaitEvent(file_event.side, file_event.kind, float(file_event.time_s), "file")
         if (candidate.side, candidate.kind) not in covered and not any(
             _same(candidate, other) for other in chosen
         ):
@@ -125,11 +129,11 @@ def _same(a: GaitEvent, b: GaitEvent) -> bool:
 
 def detect_events(
     contacts: list[Contact],
-    feet: dict,
+    feet: FootMarkers,
     pelvis_mm: np.ndarray | None,
     time_s: np.ndarray,
     axes: LabAxes,
-    file_events=(),
+    file_events: Iterable[FileEvent] = (),
 ) -> list[GaitEvent]:
     """All events of the trial (module docstring): the composition of the three sources."""
     return combine_events(plate_events(contacts), zeni_events(feet, pelvis_mm, time_s, axes), file_events)

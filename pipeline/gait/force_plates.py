@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitlab.pipeline.gait.axes import LabAxes
+from gaitlab.pipeline.io.trial import PlateRecord, Trial
 
 WINDOW_S = 0.05
 UNLOADED_MARGIN_N = 50.0
@@ -65,7 +66,7 @@ class PlateForces:
         return np.arange(self.grf_N.shape[0]) / self.rate_hz
 
 
-def plate_forces(trial, axes: LabAxes) -> tuple[PlateForces, ...]:
+def plate_forces(trial: Trial, axes: LabAxes) -> tuple[PlateForces, ...]:
     """All plates of `trial`, baseline-corrected; () when the trial has no plates or no analog rate.
 
     `PlateRecord.force_N` is the load on the plate (it points down under a foot). A file whose
@@ -92,7 +93,7 @@ def plate_forces(trial, axes: LabAxes) -> tuple[PlateForces, ...]:
     )
 
 
-def _stores_reaction(plates, up: np.ndarray) -> bool:
+def _stores_reaction(plates: tuple[PlateRecord, ...], up: np.ndarray) -> bool:
     """True when the loaded samples' force points up in sum (the reaction, not the load)."""
     total = 0.0
     for plate in plates:
@@ -101,7 +102,7 @@ def _stores_reaction(plates, up: np.ndarray) -> bool:
     return total > 0
 
 
-def correct_plate(plate, rate_hz: float, axes: LabAxes) -> PlateForces:
+def correct_plate(plate: PlateRecord, rate_hz: float, axes: LabAxes) -> PlateForces:
     """Baseline removal, GRF sign, COP and free moment of one `PlateRecord`."""
     up = axes.vertical_unit
     load = np.nan_to_num(np.asarray(plate.force_N, dtype=float))
@@ -182,7 +183,9 @@ def plate_normal(corners_mm: np.ndarray | None, up: np.ndarray) -> np.ndarray:
     return normal if normal @ up >= 0 else -normal
 
 
-def _cop_and_free_moment(moment_Nmm, force_N, normal, centre_mm):
+def _cop_and_free_moment(
+    moment_Nmm: np.ndarray, force_N: np.ndarray, normal: np.ndarray, centre_mm: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """COP (n,3) and free moment (n,3) from the wrench about the surface centre (module docstring)."""
     along = force_N @ normal
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -211,7 +214,9 @@ def centre_from_cop(
     return centre if scatter < CENTRE_SCATTER_MM else None
 
 
-def _surface_height(corners_mm, centre_mm, up: np.ndarray) -> float | None:
+def _surface_height(
+    corners_mm: np.ndarray | None, centre_mm: np.ndarray | None, up: np.ndarray
+) -> float | None:
     if corners_mm is not None:
         return float(np.mean(np.asarray(corners_mm, float) @ up))
     if centre_mm is not None:

@@ -48,7 +48,9 @@ def check_c3d_structure(data: bytes, name: str = "the file") -> None:
     _check_data_size(data, processor, name)
 
 
-def _walk_parameter_records(data: bytes, pos: int, end: int, order: str, name: str):
+def _walk_parameter_records(
+    data: bytes, pos: int, end: int, order: str, name: str
+) -> tuple[dict[int, bytes], dict[tuple[int, bytes], int]]:
     """Check each record's lengths stay inside its own record and inside the section.
 
     Returns ({group id: NAME}, {(group id, NAME): byte offset of the parameter's type byte}).

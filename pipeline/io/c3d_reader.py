@@ -41,12 +41,12 @@ MODEL_OUTPUT_GROUPS = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "MODELED_MARKERS
 LENGTH_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "dm": 100.0}
 
 
-def read_c3d(path: str | os.PathLike) -> Trial:
+def read_c3d(path: str | os.PathLike[str]) -> Trial:
     """Read a C3D trial in this process (trust the file: ezc3d may crash on a malformed one)."""
     return trial_from_raw(read_c3d_raw(path))
 
 
-def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
+def read_c3d_raw(path: str | os.PathLike[str]) -> dict[str, Any]:
     """ezc3d's view of the file, reduced to what a `Trial` needs (plain arrays, picklable).
 
     Uses the ezc3d objects the `ezc3d.c3d` wrapper itself is built on (file reader, header and
@@ -95,7 +95,15 @@ def _read_with_wrapper(path: str) -> dict[str, Any]:
     )
 
 
-def _raw_dict(params, header, points, residuals, platforms, warnings) -> dict[str, Any]:
+def _raw_dict(
+    params: Any,
+    header: Any,
+    points: Any,
+    residuals: Any,
+    platforms: list[dict[str, Any]],
+    warnings: list[str],
+) -> dict[str, Any]:
+    """`params`, `header`: ezc3d's parameter and header views (mappings); `points`, `residuals`: arrays."""
     return {
         "params": _plain_parameters(params),
         "marker_rate_hz": float(header["points"]["frame_rate"]),
@@ -115,7 +123,7 @@ def _unreadable(path: str, error: Exception) -> GaitlabError:
     )
 
 
-def _extract_platforms(c3d) -> tuple[list[dict[str, Any]], list[str]]:
+def _extract_platforms(c3d: Any) -> tuple[list[dict[str, Any]], list[str]]:
     """ezc3d's force-platform extraction (types 1–4); a plate it refuses → no plates, a warning."""
     try:
         found = swig.ForcePlatforms(c3d).forcePlatforms()
@@ -124,7 +132,7 @@ def _extract_platforms(c3d) -> tuple[list[dict[str, Any]], list[str]]:
     return [_plain_platform(platform) for platform in found], []
 
 
-def _plain_platform(platform) -> dict[str, Any]:
+def _plain_platform(platform: Any) -> dict[str, Any]:
     """One ezc3d ForcePlatform → (3, n) arrays, as `ezc3d.c3d(..., extract_forceplat_data=True)`."""
     plain: dict[str, Any] = {}
     for key, vectors in (
@@ -145,7 +153,7 @@ def _plain_platform(platform) -> dict[str, Any]:
     return plain
 
 
-def _plain_parameters(params: dict) -> dict[str, dict[str, Any]]:
+def _plain_parameters(params: Any) -> dict[str, dict[str, Any]]:
     """{GROUP: {NAME: value}} without ezc3d metadata; values as lists / arrays."""
     plain: dict[str, dict[str, Any]] = {}
     for group_name, group in params.items():
@@ -261,7 +269,9 @@ def _length_scale(unit: str, where: str) -> float:
         ) from None
 
 
-def _plates(raw: dict[str, Any], params: dict) -> tuple[tuple[PlateRecord, ...], tuple[str, ...]]:
+def _plates(
+    raw: dict[str, Any], params: dict[str, dict[str, Any]]
+) -> tuple[tuple[PlateRecord, ...], tuple[str, ...]]:
     moment_units = _moment_channel_units(params)
     types = np.ravel(np.asarray(params.get("FORCE_PLATFORM", {}).get("TYPE", []), dtype=float))
     plates = []
@@ -310,7 +320,7 @@ def _moment_scale(unit: str) -> float:
     return scales[compact]
 
 
-def _moment_channel_units(params: dict) -> dict[int, str]:
+def _moment_channel_units(params: dict[str, dict[str, Any]]) -> dict[int, str]:
     """{plate index: ANALOG:UNITS of its Mx channel} for type 2/4 plates (moments stored directly)."""
     plate_group = params.get("FORCE_PLATFORM", {})
     units = _concatenated_strings(params.get("ANALOG", {}), "UNITS")
@@ -326,7 +336,9 @@ def _moment_channel_units(params: dict) -> dict[int, str]:
     return found
 
 
-def _events(params: dict, offset_s: float) -> tuple[tuple[FileEvent, ...], tuple[str, ...]]:
+def _events(
+    params: dict[str, dict[str, Any]], offset_s: float
+) -> tuple[tuple[FileEvent, ...], tuple[str, ...]]:
     """EVENT group (Nexus style) → FileEvents, times from the first frame (C3D times are absolute)."""
     group = params.get("EVENT", {})
     times = np.asarray(group.get("TIMES", []), dtype=float)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import ezc3d
 import numpy as np
@@ -36,7 +37,7 @@ MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 MOMENT_UNITS = {1.0: "Nmm", 10.0: "Ncm", 1000.0: "Nm"}
 
 
-def write_c3d(trial: Trial, path: str | os.PathLike, *, length_unit: str = "mm") -> None:
+def write_c3d(trial: Trial, path: str | os.PathLike[str], *, length_unit: str = "mm") -> None:
     """Write `trial` to `path` (see the module docstring for the layout); `length_unit` "mm", "cm"
     or "m" (POINT:UNITS of the markers and the plate corners)."""
     if length_unit not in MM_PER_UNIT:
@@ -83,7 +84,7 @@ def plate_rotation(corners: np.ndarray) -> np.ndarray:
     return np.stack([axis / norm for axis, norm in zip((x_axis, y_axis, z_axis), norms, strict=True)], axis=1)
 
 
-def _write_points(c3d, trial: Trial, mm_per_unit: float, length_unit: str) -> None:
+def _write_points(c3d: Any, trial: Trial, mm_per_unit: float, length_unit: str) -> None:
     point = c3d["parameters"]["POINT"]
     point["RATE"]["value"] = np.array([float(trial.marker_rate_hz)])
     point["UNITS"]["value"] = [length_unit]
@@ -118,7 +119,7 @@ def _restore_first_descriptions(path: Path, descriptions: list[str]) -> None:
     c3d.write(str(path), swig.WriteOptions(collapseStringMatrices=True, forceZeroBasedOnFrameCount=False))
 
 
-def _write_plates(c3d, trial: Trial, mm_per_unit: float) -> None:
+def _write_plates(c3d: Any, trial: Trial, mm_per_unit: float) -> None:
     if not trial.plates:
         c3d["data"]["analogs"] = np.zeros((1, 0, 0))
         return
@@ -174,7 +175,7 @@ def _plate_channels(plate: PlateRecord, rotation: np.ndarray, mm_per_unit: float
     return np.nan_to_num(np.concatenate([force, moment], axis=1).T)
 
 
-def _set_analog(c3d, trial: Trial, channels: np.ndarray, n_samples: int, mm_per_unit: float) -> None:
+def _set_analog(c3d: Any, trial: Trial, channels: np.ndarray, n_samples: int, mm_per_unit: float) -> None:
     analog = c3d["parameters"]["ANALOG"]
     moment_unit = MOMENT_UNITS[mm_per_unit]
     labels, units = [], []
@@ -192,7 +193,7 @@ def _set_analog(c3d, trial: Trial, channels: np.ndarray, n_samples: int, mm_per_
     c3d["data"]["analogs"] = channels.reshape(1, len(labels), n_samples)
 
 
-def _write_events(c3d, trial: Trial) -> None:
+def _write_events(c3d: Any, trial: Trial) -> None:
     if not trial.events:
         return
     n = len(trial.events)
@@ -206,7 +207,7 @@ def _write_events(c3d, trial: Trial) -> None:
     c3d.add_parameter("EVENT", "TIMES", times)
 
 
-def _write_subject(c3d, trial: Trial) -> None:
+def _write_subject(c3d: Any, trial: Trial) -> None:
     subject = trial.subject
     for name, value in (
         ("Bodymass", subject.mass_kg),

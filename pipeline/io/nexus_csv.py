@@ -49,7 +49,7 @@ SKIPPED_SECTIONS = ("Model Outputs", "Joints", "Segments")
 # --------------------------------------------------------------------------- reading
 
 
-def read_nexus_csv(path: str | os.PathLike) -> Trial:
+def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
     """Read a Vicon Nexus CSV export (ours or Nexus's own) into a `Trial` (mm, N, N·mm, s)."""
     file = Path(path)
     sections, events_rows = split_sections(_text(file), file)
@@ -233,7 +233,7 @@ def _events(rows: list[list[str]], offset_s: float, file: Path, notes: list[str]
 
 
 def write_nexus_csv(
-    trial: Trial, path: str | os.PathLike, *, subject: str = "Subject", length_unit: str = "mm"
+    trial: Trial, path: str | os.PathLike[str], *, subject: str = "Subject", length_unit: str = "mm"
 ) -> None:
     """Write `trial` as a Nexus-style CSV (Devices with the plates, Trajectories, Events).
 
@@ -286,7 +286,7 @@ def _devices_lines(trial: Trial, per_mm: float, length_unit: str) -> list[str]:
     return header + [f"{frame},{sub}," + _row(row) for (frame, sub), row in zip(frames, values, strict=True)]
 
 
-def _analog_frames(n_samples: int, analog_rate_hz: float, marker_rate_hz: float) -> list[tuple]:
+def _analog_frames(n_samples: int, analog_rate_hz: float, marker_rate_hz: float) -> list[tuple[int, int]]:
     """(Frame, Sub Frame) of each analog sample: Frame counts marker frames from 1."""
     frame = 1 + np.floor(np.arange(n_samples) * marker_rate_hz / analog_rate_hz + 1e-9).astype(int)
     starts = np.searchsorted(frame, frame)

@@ -17,6 +17,8 @@ test_force_plates: 1.0–1.45 on walk.c3d), so
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from gaitlab.pipeline.io.text import clean_text
@@ -29,7 +31,7 @@ PLAUSIBLE_N = (200.0, 3000.0)
 FORCE_CHANNELS = {1: 3, 2: 3, 3: 8, 4: 3}  # leading CHANNEL rows that carry forces, by type
 
 
-def force_channel_units(params: dict) -> dict[int, list[str]]:
+def force_channel_units(params: dict[str, dict[str, Any]]) -> dict[int, list[str]]:
     """{plate index: ANALOG:UNITS of its force channels} from FORCE_PLATFORM:CHANNEL and TYPE."""
     group = params.get("FORCE_PLATFORM", {})
     units = [
@@ -49,7 +51,7 @@ def force_channel_units(params: dict) -> dict[int, list[str]]:
 
 
 def volt_plate_warnings(
-    plates: tuple[PlateRecord, ...], params: dict, mass_kg: float | None
+    plates: tuple[PlateRecord, ...], params: dict[str, dict[str, Any]], mass_kg: float | None
 ) -> tuple[str, ...]:
     """One warning per plate whose force channels say V/mV (module docstring)."""
     units = force_channel_units(params)

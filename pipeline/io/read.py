@@ -25,7 +25,7 @@ CHILD_MEMORY_BYTES = 2 * 1024**3  # address space the reading child may add to t
 MEMORY_PER_FILE_BYTE = 16  # ezc3d needs ~9× the file size (walk.c3d: 41 MB)
 
 
-def read_trial(path: str | os.PathLike, *, timeout_s: float = 60.0) -> Trial:
+def read_trial(path: str | os.PathLike[str], *, timeout_s: float = 60.0) -> Trial:
     """Read a C3D or Vicon Nexus CSV trial; any problem with the file is a one-line GaitlabError."""
     file = Path(path)
     fmt = trial_format(file)
@@ -50,7 +50,7 @@ def trial_format(file: Path, name: str | None = None) -> TrialFormat:
     return fmt
 
 
-def check_trial_file(path: str | os.PathLike, name: str = "the file") -> TrialFormat:
+def check_trial_file(path: str | os.PathLike[str], name: str = "the file") -> TrialFormat:
     """The upload check: format from the content, and for a C3D the structural check
     (`c3d_guard.check_c3d_structure`: truncated or inconsistent files), for a CSV the line limits
     (`nexus_sections.check_file_limits`). Messages name `name`."""
@@ -63,7 +63,7 @@ def check_trial_file(path: str | os.PathLike, name: str = "the file") -> TrialFo
     return fmt
 
 
-def read_c3d_safely(path: str | os.PathLike, *, timeout_s: float = 60.0) -> Trial:
+def read_c3d_safely(path: str | os.PathLike[str], *, timeout_s: float = 60.0) -> Trial:
     """Untrusted C3D → Trial: structure check, then ezc3d in an isolated child."""
     file = Path(path)
     try:

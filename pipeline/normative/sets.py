@@ -39,9 +39,11 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xlrd
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -112,9 +114,13 @@ class NormativeSet:
         return self.bands[channel]
 
 
-def _band(channel: str, percent, mean, sd=None) -> NormativeBand:
-    as_array = lambda values: np.asarray(values, dtype=float)  # noqa: E731
-    return NormativeBand(channel, as_array(percent), as_array(mean), None if sd is None else as_array(sd))
+def _band(channel: str, percent: ArrayLike, mean: ArrayLike, sd: ArrayLike | None = None) -> NormativeBand:
+    return NormativeBand(
+        channel,
+        np.asarray(percent, dtype=float),
+        np.asarray(mean, dtype=float),
+        None if sd is None else np.asarray(sd, dtype=float),
+    )
 
 
 def _find(name: str, folder: Path | None) -> Path:
@@ -135,9 +141,14 @@ def read_winter_csv(folder: Path | None = None) -> NormativeSet:
     path = _find("Winter_normal.csv", folder)
     rows = list(csv.reader(path.read_text(encoding="utf-8-sig").splitlines()))
     data = [row for row in rows[6:] if row and row[0].strip()]
-    column = lambda index: [float(row[index]) for row in data]  # noqa: E731
+
+    def column(index: int) -> list[float]:
+        return [float(row[index]) for row in data]
+
+    def to_bw(values: list[float]) -> list[float]:
+        return [100.0 * v / GRAVITY_M_S2 for v in values]
+
     percent = column(1)
-    to_bw = lambda values: [100.0 * v / GRAVITY_M_S2 for v in values]  # noqa: E731
     bands = {
         "hip_flexion_deg": _band("hip_flexion_deg", percent, column(4)),
         "knee_flexion_deg": _band("knee_flexion_deg", percent, column(5)),
@@ -171,7 +182,10 @@ def read_winter_biomac(folder: Path | None = None) -> NormativeSet:
     table = np.array([[float(v) for v in row] for row in rows if row])
     table = np.vstack([table, table[:1]])
     percent = 2.0 * np.arange(table.shape[0])
-    col = lambda name: table[:, header.index(name)]  # noqa: E731
+
+    def col(name: str) -> np.ndarray:
+        return table[:, header.index(name)]
+
     spec = {
         "hip_flexion_deg": ("hip_flexion_r", math.degrees(1)),
         "knee_flexion_deg": ("knee_angle_r", -math.degrees(1)),
@@ -272,7 +286,10 @@ SET_FILES = {
 
 def installed_sets() -> list[str]:
     """The keys of AVAILABLE_SETS whose files are present here (shipped, or in ../shared)."""
-    present = lambda name: (SHIPPED_DIR / name).exists() or (SHARED_DIR / name).exists()  # noqa: E731
+
+    def present(name: str) -> bool:
+        return (SHIPPED_DIR / name).exists() or (SHARED_DIR / name).exists()
+
     return [key for key in AVAILABLE_SETS if present(SET_FILES[key])]
 
 
@@ -285,7 +302,10 @@ def sagittal_joint_angles_deg(segment_angles_deg: dict[str, list[float]], side: 
     = (θ_foot − θ_tibia) − θ_foot,ff, with θ_foot,ff the lead foot's median angle in its foot-flat
     (10–25 % of the gait cycle, where the sole is taken as level): 0° when the shank is perpendicular to
     a level sole, and −θ_tibia during foot-flat. An estimate of neutral: a static trial is better."""
-    get = lambda name: np.asarray(segment_angles_deg[name], dtype=float)  # noqa: E731
+
+    def get(name: str) -> np.ndarray:
+        return np.asarray(segment_angles_deg[name], dtype=float)
+
     femur, tibia, foot, hat = (get(f"{side}_femur"), get(f"{side}_tibia"), get(f"{side}_foot"), get("hat"))
     lead_foot = get("lead_foot")
     k = lead_foot.shape[0]
@@ -299,7 +319,7 @@ def sagittal_joint_angles_deg(segment_angles_deg: dict[str, list[float]], side: 
 
 
 def normative_set_from_trials(
-    documents: list[dict],
+    documents: list[dict[str, Any]],
     *,
     key: str = "lab",
     title: str = "Lab normal set",
@@ -331,7 +351,7 @@ def normative_set_from_trials(
     )
 
 
-def _gait_cycle_channels(normalised: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def _gait_cycle_channels(normalised: dict[str, Any]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """One trial's channels on 0–100 % of the gait cycle (percent (m,), values (m,)) from its half cycle."""
     half = np.asarray(normalised["percent"], dtype=float)
     lead = sagittal_joint_angles_deg(normalised["segment_angles_deg"], "lead")
@@ -351,7 +371,7 @@ def _gait_cycle_channels(normalised: dict) -> dict[str, tuple[np.ndarray, np.nda
 NORMAL_SET_SCHEMA = "gaitlab.normal-set.v1"
 
 
-def normative_set_to_json(normal: NormativeSet) -> dict:
+def normative_set_to_json(normal: NormativeSet) -> dict[str, Any]:
     """A JSON-ready `gaitlab.normal-set.v1` document of a set (a lab's own set is stored like this)."""
     return {
         "schema": NORMAL_SET_SCHEMA,
@@ -372,7 +392,7 @@ def normative_set_to_json(normal: NormativeSet) -> dict:
     }
 
 
-def normative_set_from_json(document: dict) -> NormativeSet:
+def normative_set_from_json(document: dict[str, Any]) -> NormativeSet:
     """The set a `gaitlab.normal-set.v1` document describes; GaitlabError saying what is wrong."""
     if not isinstance(document, dict) or document.get("schema") != NORMAL_SET_SCHEMA:
         raise GaitlabError(f"a normal set must be a {NORMAL_SET_SCHEMA} document")

@@ -5,12 +5,15 @@ mean ± 1 SD band for every channel, phase boundaries as dotted lines. PNG or SV
 from __future__ import annotations
 
 import io
+from collections.abc import Iterable
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -22,7 +25,7 @@ GROUPS = {
 }
 
 
-def _series(doc: dict, group: str):
+def _series(doc: dict[str, Any], group: str) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
     """[(label, predicted (k,), mean (k,), sd (k,))] for one channel group."""
     pred, exp = doc["predicted"][group], doc["experimental"].get(group, {})
     out = []
@@ -48,11 +51,11 @@ def _series(doc: dict, group: str):
     return out
 
 
-def _arr(values) -> np.ndarray:
+def _arr(values: Iterable[float | None]) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], float)
 
 
-def figure(doc: dict, group: str):
+def figure(doc: dict[str, Any], group: str) -> Figure:
     """A matplotlib Figure of one channel group of a fit document."""
     if group not in GROUPS:
         raise GaitlabError(f"unknown plot group {group!r}; use one of {', '.join(GROUPS)}")
@@ -78,7 +81,7 @@ def figure(doc: dict, group: str):
     return fig
 
 
-def render(doc: dict, group: str, fmt: str = "png") -> bytes:
+def render(doc: dict[str, Any], group: str, fmt: str = "png") -> bytes:
     """PNG or SVG bytes of `figure(doc, group)`."""
     if fmt not in ("png", "svg"):
         raise GaitlabError(f"plot format {fmt!r} is not supported; use png or svg")
