@@ -35,7 +35,9 @@ def test_schemathesis_finds_nothing(tmp_path):
     # No worker runs here, so the fits schemathesis asks for stay queued, and /health would rightly
     # answer 503 ("jobs wait, no worker alive") once 3 heartbeats have passed: a long heartbeat
     # keeps that check quiet for the run (its 503 shape is tested in test_supervision.py).
-    settings = fast_settings(tmp_path / "data", f"sqlite:///{tmp_path / 'db.sqlite3'}", heartbeat_s=600.0)
+    settings = fast_settings(
+        tmp_path / "data", f"sqlite:///{tmp_path / 'db.sqlite3'}", heartbeat_s=600.0, lease_s=1800.0
+    )
     server = Server(settings, workers=0).start()
     try:
         token = settings.admin_token_path.read_text().strip()
