@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.fit import engine_resim
 from gaitlab.pipeline.fit import phase_models as pm
-from gaitlab.pipeline.fit import symbolic_chain as sc
 from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, angle_expressions, point_expressions
 from gaitlab.pipeline.fit.sum_model import DS_JOINTS
 from gaitlab.pipeline.fit.targets import JOINT_CENTRES, SEGMENTS
@@ -79,11 +79,11 @@ def stage_to_dict(
 def _model_args(sub: SubPhase) -> list[float]:
     """Extra builder arguments of a sub-phase model (the heel rocker's place in the foot frame, the
     toe's length)."""
-    toe = [float(sub.model.params.l_m[-1])] if sub.model.has_toe else []
+    toe = [float(sub.model.chain.l_m[-1])] if sub.model.has_toe else []
     if sub.model.name not in ("ds_heel_rocker", "ds_heel_toe_rocker"):
         return toe
     _, _, along, normal = sub.model.attached_points[0]
-    length = sub.model.params.l_m[0]
+    length = sub.model.chain.l_m[0]
     # invert rocker_foot: the MET sits at (L − l_f cos δ, l_f sin δ) on the rocker link
     delta = float(np.arctan2(normal, length - along))
     return [float(length * np.cos(delta)), float(length * np.sin(delta))] + toe
