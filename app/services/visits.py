@@ -19,7 +19,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from dataclasses import dataclass
-from datetime import date, datetime, timezone
+from datetime import UTC, date, datetime
 from pathlib import Path
 from typing import Any
 
@@ -99,7 +99,7 @@ def visit_trial_counts(session: Session, subject: Subject) -> dict[int | None, i
     rows = session.execute(
         select(Trial.visit_id, func.count()).where(Trial.subject_id == subject.id).group_by(Trial.visit_id)
     ).all()
-    return {visit_id: count for visit_id, count in rows}
+    return dict(rows)
 
 
 def visit_view(visit: Visit, trial_count: int = 0) -> dict:
@@ -144,7 +144,7 @@ def delete_visit(
 
 
 def _today() -> date:
-    return datetime.now(timezone.utc).date()
+    return datetime.now(UTC).date()
 
 
 def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date | None:
@@ -176,7 +176,7 @@ def place_trial(
     """Put a newly uploaded trial in its visit (module docstring's rule); a trial that has a
     visit already (the same file uploaded again) keeps it."""
     if trial.visit_id is not None:
-        return session.get(Visit, trial.visit_id)
+        return session.get_one(Visit, trial.visit_id)
     visit = _visit_for(session, subject, visit_id, day)
     trial.visit_id = visit.id
     session.flush()
@@ -207,10 +207,10 @@ def place_upload(db: Database, storage: Storage, code: str, trial_id: int, visit
     """After an upload is stored: read its file's date (a child process), then place the trial in its
     visit; returns the visit's id."""
     with db.read() as session:
-        trial = session.get(Trial, trial_id)
+        trial = session.get_one(Trial, trial_id)
         day = None if trial.visit_id is not None or visit_id is not None else file_date(storage, trial)
     with db.write() as session:
-        trial = session.get(Trial, trial_id)
+        trial = session.get_one(Trial, trial_id)
         return place_trial(session, get_subject(session, code), trial, visit_id, day).id
 
 
@@ -235,7 +235,7 @@ def edit_trial(
         trial.subject_id = subject.id
         trial.visit_id = _visit_for(session, subject, visit_id, None).id
     elif visit_id is not None:
-        owner = session.get(Subject, trial.subject_id)
+        owner = session.get_one(Subject, trial.subject_id)
         trial.visit_id = get_visit(session, owner, visit_id).id
     session.flush()
     return trial
@@ -252,7 +252,7 @@ def _trial_record(trial: Trial) -> dict:
 
 
 def delete_trial(session: Session, principal: Principal, trial: Trial, via: str = "api") -> None:
-    subject = session.get(Subject, trial.subject_id)
+    subject = session.get_one(Subject, trial.subject_id)
     _record(session, principal, "trial", subject.code, _trial_record(trial), via)
     session.delete(trial)
     session.flush()

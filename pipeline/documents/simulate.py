@@ -5,7 +5,7 @@
 
 `model` is "chain" (an open chain pinned at its first segment's distal end: the engine's
 `gaitlab.pipeline.dynamics.simulation.simulate`) or a ladder name (`gaitlab.pipeline.models.LADDER`: the phases run
-in sequence by `gaitlab.pipeline.models.runner.run_ladder`). For a ladder model every field but `schema`
+in sequence by `gaitlab.pipeline.models.ladder.simulate_model`, the engine's `simulate_phases`). For a ladder model every field but `schema`
 and `model` is optional: segments default to the thesis's tables (or Winter's table from `height_m`
 and `mass_kg`, an addition to the contract), the initial state and duration to the model's own.
 Added input fields: `segment_lengths_m` {foot, tibia, femur, hat} (with height_m and mass_kg), and
@@ -21,15 +21,22 @@ engine's `Segment.e_m` is along its normal n(θ) = (−cos θ, −sin θ), the o
 
 from __future__ import annotations
 
+import itertools
 import math
-from typing import Literal
+from dataclasses import replace
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
+from gaitlab.pipeline.dynamics.simulation import simulate
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.models import LADDER
+from gaitlab.pipeline.models.ladder import build, simulate_model
+from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
+from gaitlab.pipeline.models.reference_moments import reference_moment_nodes
 
 INPUT_SCHEMA = "gaitlab.simulate.v1"
 OUTPUT_SCHEMA = "gaitlab.simulation.v1"
@@ -54,7 +61,7 @@ class MomentsIn(BaseModel):
     nodes_Nm: list[list[float]] = Field(min_length=2)
 
     @model_validator(mode="after")
-    def _shape(self) -> "MomentsIn":
+    def _shape(self) -> MomentsIn:
         if len(self.nodes_Nm) != len(self.times_s):
             raise ValueError(
                 f"nodes_Nm has {len(self.nodes_Nm)} rows but times_s has {len(self.times_s)} "
@@ -62,7 +69,7 @@ class MomentsIn(BaseModel):
             )
         if len({len(row) for row in self.nodes_Nm}) != 1:
             raise ValueError("every row of nodes_Nm must have the same number of joint moments")
-        if any(b <= a for a, b in zip(self.times_s, self.times_s[1:])):
+        if any(b <= a for a, b in itertools.pairwise(self.times_s)):
             raise ValueError("times_s must be strictly increasing")
         return self
 
@@ -87,7 +94,7 @@ class SimulateSpec(BaseModel):
     segment_lengths_m: dict[Literal["foot", "tibia", "femur", "hat"], float] | None = None
 
     @model_validator(mode="after")
-    def _chain_needs_everything(self) -> "SimulateSpec":
+    def _chain_needs_everything(self) -> SimulateSpec:
         if self.model == "chain":
             missing = [
                 k
@@ -159,8 +166,8 @@ def run_spec(spec: SimulateSpec) -> dict:
 
 
 def _run_chain(spec: SimulateSpec) -> dict:
-    from gaitlab.pipeline.dynamics.simulation import simulate
-
+    if spec.duration_s is None:  # SimulateSpec refuses it; says so for the type checker
+        raise GaitlabError("model 'chain' needs duration_s")
     chain = Chain(tuple(_segments(spec)), spec.gravity_m_s2)
     theta0 = _radians(spec.theta0_deg, chain.n, "theta0_deg")
     omega0 = _radians(spec.omega0_deg_s, chain.n, "omega0_deg_s")
@@ -191,10 +198,6 @@ def _run_chain(spec: SimulateSpec) -> dict:
 
 
 def _run_ladder(spec: SimulateSpec) -> dict:
-    from gaitlab.pipeline.models import LADDER
-    from gaitlab.pipeline.models.ladder import build
-    from gaitlab.pipeline.models.runner import run_ladder
-
     if spec.model not in LADDER:
         raise GaitlabError(
             f"model: unknown model {spec.model!r}; choose 'chain' or one of {', '.join(LADDER)}"
@@ -205,13 +208,11 @@ def _run_ladder(spec: SimulateSpec) -> dict:
             f"segments: model {spec.model!r} needs segments named "
             f"{', '.join(LADDER[spec.model].segment_names)} in that order"
         )
-    model = build(
-        spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg, lengths_m=spec.segment_lengths_m
-    )
+    model = build(spec.model, given, height_m=spec.height_m, mass_kg=spec.mass_kg, lengths_m=_lengths_m(spec))
     if spec.gravity_m_s2 != model.chain.gravity_m_s2:
         model = _with_gravity(model, spec.gravity_m_s2)
     schedule = _preset(spec, model) if spec.moments_preset else _schedule(spec, model.n)
-    sim = run_ladder(
+    sim = simulate_model(
         model,
         _radians(spec.theta0_deg, model.n, "theta0_deg"),
         _radians(spec.omega0_deg_s, model.n, "omega0_deg_s"),
@@ -232,40 +233,40 @@ def _run_ladder(spec: SimulateSpec) -> dict:
         sim.alpha_rad_s2,
         sim.joint_moments_Nm,
         sim.grf_N,
-        sim.contact_grf_N,
+        {} if sim.grf_lead_N is None else {"lead": sim.grf_lead_N, "trail": sim.grf_trail_N},
         sim.energy_J,
         events,
-        sim.status,
+        "ok" if sim.ok else sim.status.value,
         sim.message,
         _phases(model, sim),
-        sim.cop_from_pivot_m,
+        model.cop_from_pivot_m(sim),
     )
+
+
+def _lengths_m(spec: SimulateSpec) -> dict[str, float] | None:
+    """`segment_lengths_m` as the ladder builder takes it (segment name → m)."""
+    return None if spec.segment_lengths_m is None else dict(spec.segment_lengths_m.items())
 
 
 def _preset(spec: SimulateSpec, model) -> MomentSchedule:
     """Winter's net moments as nodes, or the stored fitted nodes (`gaitlab.pipeline.models.plausible_moments`)."""
     if spec.moments_preset == "winter":
-        from gaitlab.pipeline.models.reference_moments import reference_moment_nodes
-
         times, nodes = reference_moment_nodes(model)
     else:
-        from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
-
         times, nodes = plausible_moment_nodes(model.name)
     return MomentSchedule.from_nodes(times, nodes)
 
 
 def _with_gravity(model, gravity_m_s2: float):
-    from dataclasses import replace
-
     return replace(model, chain=Chain(model.chain.segments, gravity_m_s2))
 
 
 def _phases(model, sim) -> list[dict]:
     """Each phase that ran, from its start to the event that ended it (or the end of the run)."""
     phases, start = [], 0.0
-    for k in sorted(set(sim.phase_index.tolist())):
-        ends = [e.time_s for e in sim.events if e.name == model.phases[k].end_event]
+    index = np.zeros(len(sim.time_s), dtype=int) if sim.phase_index is None else sim.phase_index
+    for k in sorted(set(index.tolist())):
+        ends = [e.time_s for e in sim.events if e.name == model.phases[k].end_name]
         end = ends[0] if ends else float(sim.time_s[-1])
         phases.append({"name": model.phases[k].name, "start_s": start, "end_s": end})
         start = end
@@ -291,7 +292,7 @@ def _document(
     phases,
     cop,
 ) -> dict:
-    grf_doc = {"x": _series(grf[:, 0]), "y": _series(grf[:, 1])}
+    grf_doc: dict[str, Any] = {"x": _series(grf[:, 0]), "y": _series(grf[:, 1])}
     for name, force in contacts.items():
         grf_doc[name] = {"x": _series(force[:, 0]), "y": _series(force[:, 1])}
     document = {
