@@ -86,12 +86,12 @@ def subject_document(obj: Any) -> SubjectDocument:
         ) from None
 
 
-def resolve_paths(subject: dict, base_dir: str | Path) -> dict:
+def resolve_paths(subject: dict[str, Any], base_dir: str | Path) -> dict[str, Any]:
     """Relative paths of a subject document made absolute against `base_dir` (its folder)."""
     base = Path(base_dir)
     out = dict(subject)
 
-    def absolute(p):
+    def absolute(p: str | None) -> str | None:
         return None if p is None else str((base / p).resolve()) if not Path(p).is_absolute() else str(p)
 
     for key in ("static", "fit_trial"):
@@ -132,20 +132,20 @@ class FitDocument(_Open):
     subject_id: str
     trial_sha256: str
     code_version: str
-    target: dict
-    cost: dict
-    timing: dict
+    target: dict[str, Any]
+    cost: dict[str, Any]
+    timing: dict[str, Any]
     phases: list[Phase]
-    solution: dict
+    solution: dict[str, Any]
     predicted: Predicted
-    experimental: dict
-    rms: dict
-    discontinuities: dict
+    experimental: dict[str, Any]
+    rms: dict[str, Any]
+    discontinuities: dict[str, Any]
     summary: Summary
 
     @field_validator("cost")
     @classmethod
-    def _cost_has_total(cls, v):
+    def _cost_has_total(cls, v: dict[str, Any]) -> dict[str, Any]:
         if "total" not in v or "terms" not in v:
             raise ValueError("cost needs total and terms")
         return v

@@ -35,11 +35,13 @@ pick the left-led ones (`truth.other_cycles`). The file's own events list every 
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TypedDict
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.gait.axes import LabAxes
@@ -127,7 +129,7 @@ class SyntheticTruth:
         trail: Side = "left" if lead == "right" else "right"
         origin_f = self.walk_mm[lead]["heel"][frames[0] if origin_frame is None else origin_frame, 0]
 
-        def xy(points):
+        def xy(points: np.ndarray) -> np.ndarray:
             return np.column_stack([points[frames, 0] - origin_f, points[frames, 1]])
 
         out = {"hip": xy(self.hip_walk_mm())}
@@ -162,7 +164,7 @@ class SyntheticTrial:
     spec: WalkSpec = field(default_factory=WalkSpec)
 
 
-def walk_to_lab(axes: LabAxes, offset_mm) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+def walk_to_lab(axes: LabAxes, offset_mm: ArrayLike) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
     """The walk frame in the lab: `basis` (3, 3), columns F, U, R (= F × U) in lab coordinates, and
     `to_lab(points)`, walk-frame points (…, 3) mm → lab mm, offset + f·F + u·U + r·R."""
     forward, up = axes.progression_unit, axes.vertical_unit
@@ -173,7 +175,7 @@ def walk_to_lab(axes: LabAxes, offset_mm) -> tuple[np.ndarray, Callable[[np.ndar
     basis = np.stack([forward, up, np.cross(forward, up)], axis=1)
     offset = np.asarray(offset_mm, float)
 
-    def to_lab(points) -> np.ndarray:
+    def to_lab(points: ArrayLike) -> np.ndarray:
         return offset + np.asarray(points, float) @ basis.T
 
     return basis, to_lab
@@ -240,7 +242,9 @@ def _pelvis_rotation(spec: WalkSpec, t: np.ndarray) -> np.ndarray:
     return ry @ rz
 
 
-def pelvis_markers(spec: WalkSpec, t: np.ndarray, hip_fu: np.ndarray) -> tuple[dict, dict]:
+def pelvis_markers(
+    spec: WalkSpec, t: np.ndarray, hip_fu: np.ndarray
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Pelvis markers {LASI, RASI, LPSI, RPSI, SACR: (n, 3)} and the two hip centres {side: (n, 3)},
     walk frame mm, for the mean hip `hip_fu` (n, 2) [f, u] at times `t` (n,) s: the pelvis of `spec`
     (width, depth) tilts and turns as in the synthetic walk, and the Harrington 2007 regression on
@@ -252,7 +256,7 @@ def pelvis_markers(spec: WalkSpec, t: np.ndarray, hip_fu: np.ndarray) -> tuple[d
     hip_mid = np.column_stack([hip_fu, np.zeros(len(t))])
     origin = hip_mid - rotation @ ((offsets["left"] + offsets["right"]) / 2.0)
 
-    def place(local):
+    def place(local: ArrayLike) -> np.ndarray:
         return origin + rotation @ np.asarray(local, float)
 
     markers = {
@@ -277,7 +281,7 @@ def _leg_walk(spec: WalkSpec, side: str, t: np.ndarray, hip_walk: np.ndarray) ->
     ankle, rotation = _foot_walk(spec, side, t)
     knee = _knee_walk(hip_walk[:, :2], ankle, spec.thigh_mm, spec.shank_mm)
 
-    def at(points_fu, r):
+    def at(points_fu: np.ndarray, r: float) -> np.ndarray:
         return np.column_stack([points_fu, np.full(len(t), sign * r)])
 
     leg = {"hip": hip_walk, "knee": at(knee, 95.0), "ankle": at(ankle, 90.0)}
@@ -317,7 +321,13 @@ def _leg_markers(leg: dict[str, np.ndarray], side: str) -> dict[str, np.ndarray]
     }
 
 
-def _stance_grf(spec: WalkSpec, side: str, contact_s: float, t_analog: np.ndarray, leg_at) -> tuple:
+def _stance_grf(
+    spec: WalkSpec,
+    side: str,
+    contact_s: float,
+    t_analog: np.ndarray,
+    leg_at: Callable[[str, float], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """GRF on the body (n_analog, 3) walk frame and its COP, for one stance on a plate."""
     stance = spec.stance_fraction * spec.cycle_s
     s = (t_analog - contact_s) / stance
@@ -370,14 +380,23 @@ def _plate_corners_walk(centre: np.ndarray, half_f: float = 250.0, half_r: float
     return np.stack([floor_centre + f + r, floor_centre - f + r, floor_centre - f - r, floor_centre + f - r])
 
 
-def _plates(spec, t, t_analog, legs, to_lab, basis) -> tuple[tuple[PlateRecord, ...], dict, dict]:
+def _plates(
+    spec: WalkSpec,
+    t: np.ndarray,
+    t_analog: np.ndarray,
+    legs: dict[str, dict[str, np.ndarray]],
+    to_lab: Callable[[np.ndarray], np.ndarray],
+    basis: np.ndarray,
+) -> tuple[tuple[PlateRecord, ...], dict[int, np.ndarray], dict[int, str]]:
     """Plates 1–3 under the left, right, left stances from first_left_contact_s (thesis §6.3.6 layout)."""
     first = spec.first_left_contact_s
     layout = ((1, "left", first), (2, "right", first + spec.cycle_s / 2), (3, "left", first + spec.cycle_s))
-    plates, grf_lab, plate_side = [], {}, {}
+    plates: list[PlateRecord] = []
+    grf_lab: dict[int, np.ndarray] = {}
+    plate_side: dict[int, str] = {}
     for index, side, contact_s in layout:
 
-        def leg_at(name, time_s, side=side):
+        def leg_at(name: str, time_s: float, side: str = side) -> np.ndarray:
             return np.array([np.interp(time_s, t, legs[side][name][:, k]) for k in range(3)])
 
         grf, cop, centre = _stance_grf(spec, side, contact_s, t_analog, leg_at)
@@ -496,7 +515,7 @@ def make_synthetic_trial(
     return SyntheticTrial(trial=trial, truth=truth, spec=spec)
 
 
-def write_synthetic_c3d(synthetic: SyntheticTrial, path) -> None:
+def write_synthetic_c3d(synthetic: SyntheticTrial, path: str | os.PathLike[str]) -> None:
     """Write the synthetic Trial with the IO engineer's `gaitlab.pipeline.io.c3d_writer.write_c3d`."""
     write_c3d(synthetic.trial, path)
 
