@@ -14,7 +14,9 @@ copyable); the figure is a 200 dpi image.
 from __future__ import annotations
 
 import io
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 from xml.sax.saxutils import escape
 
 from reportlab.lib import colors
@@ -25,7 +27,7 @@ from reportlab.lib.utils import ImageReader
 from reportlab.platypus import Image, KeepTogether, PageBreak, Paragraph, SimpleDocTemplate, Table, TableStyle
 
 from gaitlab.pipeline.clinical.out_of_band import joint_summaries, out_of_band
-from gaitlab.pipeline.documents.clinical import CHANNELS, ClinicalDoc
+from gaitlab.pipeline.documents.clinical import CHANNELS, ClinicalDoc, StatDoc
 from gaitlab.pipeline.exports.figures import TITLES, clinical_figure
 from gaitlab.pipeline.normative.sets import NormativeSet
 
@@ -46,6 +48,10 @@ TABLE_ROWS = (
 LEFT_RED, RIGHT_GREEN = colors.HexColor("#d62728"), colors.HexColor("#2ca02c")
 
 
+Styles = dict[str, Any]  # name → reportlab ParagraphStyle (reportlab has no stubs)
+Bands = dict[str, Any] | None  # `clinical.out_of_band.out_of_band(...)`, or None without a normal set
+
+
 @dataclass(frozen=True)
 class ReportHeader:
     """Who and what the summary is about (plain strings: the caller formats dates)."""
@@ -59,10 +65,10 @@ class ReportHeader:
     height_m: float | None = None
     mass_kg: float | None = None
     generated: str = ""  # e.g. "2026-12-18 14:02 UTC, gaitlab 0.9.1"
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
 
-def _styles():
+def _styles() -> Styles:
     base = getSampleStyleSheet()
     return {
         "title": ParagraphStyle("t", parent=base["Title"], fontSize=15, spaceAfter=2 * mm),
@@ -84,12 +90,15 @@ def clinical_pdf(
     clinical: ClinicalDoc,
     normal: NormativeSet | None = None,
     warnings: list[str] | tuple[str, ...] = (),
-    fit: dict | None = None,
+    fit: dict[str, Any] | None = None,
 ) -> bytes:
     """The PDF (module docstring) as bytes."""
     styles = _styles()
     bands = out_of_band(clinical, normal) if normal is not None else None
-    story: list = [Paragraph("Clinical gait summary", styles["title"]), _header_table(header, normal, styles)]
+    story: list[Any] = [
+        Paragraph("Clinical gait summary", styles["title"]),
+        _header_table(header, normal, styles),
+    ]
     story += _glance(bands, styles)
     story.append(_side_by_side(clinical, bands, styles))
     story += _warnings(list(warnings) + list(clinical.warnings) + [clinical.trunk], styles)
@@ -117,11 +126,11 @@ def clinical_pdf(
     return out.getvalue()
 
 
-def _p(text, style) -> Paragraph:
+def _p(text: object, style: Any) -> Paragraph:
     return Paragraph(escape(str(text)), style)
 
 
-def _header_table(header: ReportHeader, normal, styles) -> Table:
+def _header_table(header: ReportHeader, normal: NormativeSet | None, styles: Styles) -> Table:
     size = (
         " / ".join(
             x
@@ -158,7 +167,7 @@ def _header_table(header: ReportHeader, normal, styles) -> Table:
     return table
 
 
-def _glance(bands, styles) -> list:
+def _glance(bands: Bands, styles: Styles) -> list[Any]:
     if bands is None:
         return [_p("No normal band chosen: nothing is marked as outside normal.", styles["body"])]
     lines = joint_summaries(bands)
@@ -169,7 +178,7 @@ def _glance(bands, styles) -> list:
     return out
 
 
-def _side_by_side(clinical: ClinicalDoc, bands, styles) -> Table:
+def _side_by_side(clinical: ClinicalDoc, bands: Bands, styles: Styles) -> Table:
     """The spatio-temporal table and (with a normal set) the % outside per curve, side by side."""
     left = [
         Paragraph("Spatio-temporal parameters (mean ± SD, cycles)", styles["h"]),
@@ -192,14 +201,14 @@ def _side_by_side(clinical: ClinicalDoc, bands, styles) -> Table:
     return outer
 
 
-def _stat(stat, digits: int) -> str:
+def _stat(stat: StatDoc | None, digits: int) -> str:
     if stat is None or stat.mean is None:
         return "—"
     sd = f" ± {stat.sd:.{digits}f}" if stat.sd is not None else ""
     return f"{stat.mean:.{digits}f}{sd} ({stat.n})"
 
 
-def _st_table(clinical: ClinicalDoc, styles) -> Table:
+def _st_table(clinical: ClinicalDoc, styles: Styles) -> Table:
     left, right = clinical.sides["left"].spatio_temporal, clinical.sides["right"].spatio_temporal
     rows = [["Parameter", "Unit", "Left", "Right"]]
     rows += [
@@ -224,7 +233,7 @@ def _st_table(clinical: ClinicalDoc, styles) -> Table:
     return table
 
 
-def _grid_style(extra: list | None = None) -> TableStyle:
+def _grid_style(extra: list[tuple[Any, ...]] | None = None) -> TableStyle:
     return TableStyle(
         [
             ("FONTSIZE", (0, 0), (-1, -1), 8),
@@ -239,7 +248,7 @@ def _grid_style(extra: list | None = None) -> TableStyle:
     )
 
 
-def _band_table(bands: dict, styles) -> Table:
+def _band_table(bands: dict[str, Any], styles: Styles) -> Table:
     rows = [["Curve", "Left", "Right"]]
     for channel in CHANNELS:
         cells = []
@@ -259,14 +268,14 @@ def _band_table(bands: dict, styles) -> Table:
     return table
 
 
-def _warnings(warnings: list[str], styles) -> list:
+def _warnings(warnings: list[str], styles: Styles) -> list[Any]:
     unique = list(dict.fromkeys(w for w in warnings if w))
     out = [Paragraph(f"Warnings and notes ({len(unique)})", styles["h"])]
     out += [_p(f"• {w}", styles["warn"]) for w in unique] or [_p("none", styles["body"])]
     return [KeepTogether(out[:3])] + out[3:]
 
 
-def _figure(clinical, normal, bands, header) -> Image:
+def _figure(clinical: ClinicalDoc, normal: NormativeSet | None, bands: Bands, header: ReportHeader) -> Image:
     figure = clinical_figure(clinical, normal, bands, size_in=(7.6, 8.6))
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=200)
@@ -277,7 +286,7 @@ def _figure(clinical, normal, bands, header) -> Image:
     return Image(buffer, width=shown_w, height=shown_w * height / width)
 
 
-def _legend_text(clinical: ClinicalDoc, normal) -> str:
+def _legend_text(clinical: ClinicalDoc, normal: NormativeSet | None) -> str:
     n_left, n_right = clinical.sides["left"].n_cycles, clinical.sides["right"].n_cycles
     text = (
         f"Left red, right green: mean ± 1 SD over {n_left} left and {n_right} right gait cycles "
@@ -293,7 +302,7 @@ def _legend_text(clinical: ClinicalDoc, normal) -> str:
     return escape(text)
 
 
-def _fit_appendix(fit: dict, styles) -> list:
+def _fit_appendix(fit: dict[str, Any], styles: Styles) -> list[Any]:
     out = [Paragraph("Appendix: model fit (thesis model)", styles["title"])]
     summary = fit.get("summary") or {}
     cost = fit.get("cost") or {}
@@ -324,12 +333,12 @@ def _fit_appendix(fit: dict, styles) -> list:
     return out
 
 
-def _fmt(value, unit: str = "") -> str:
+def _fmt(value: float | None, unit: str = "") -> str:
     return "—" if value is None else f"{float(value):.3g}{unit}"
 
 
-def _footer(header: ReportHeader):
-    def draw(canvas, document) -> None:
+def _footer(header: ReportHeader) -> Callable[[Any, Any], None]:
+    def draw(canvas: Any, document: Any) -> None:  # reportlab's Canvas and DocTemplate (no stubs)
         canvas.saveState()
         canvas.setFont("Helvetica", 7)
         canvas.setFillColor(colors.HexColor("#555555"))
