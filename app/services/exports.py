@@ -15,14 +15,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from gaitlab.app.core.errors import Conflict, NotFound
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.core.version import code_version
 from gaitlab.app.db.models import Fit, Subject, Trial, TrialState, Visit
-from gaitlab.app.services.subjects import Conflict, NotFound, get_subject
+from gaitlab.app.services.subjects import get_subject
 from gaitlab.app.services.trials import get_trial
 from gaitlab.pipeline.clinical.curves import pool_clinical
 from gaitlab.pipeline.clinical.out_of_band import joint_summaries, out_of_band
@@ -50,7 +52,7 @@ class ExportFile:
     warnings: list[str] = field(default_factory=list)
 
 
-def _processed(trial: Trial) -> dict:
+def _processed(trial: Trial) -> dict[str, Any]:
     if trial.state != TrialState.processed or not trial.result:
         raise Conflict(
             f"trial {trial.id} is not processed yet (state {trial.state.value}): export it "
@@ -59,7 +61,7 @@ def _processed(trial: Trial) -> dict:
     return trial.result
 
 
-def _latest_fit(session: Session, subject: Subject) -> dict | None:
+def _latest_fit(session: Session, subject: Subject) -> dict[str, Any] | None:
     fit = session.scalars(select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id.desc())).first()
     return None if fit is None else fit.document
 
@@ -78,7 +80,15 @@ def _header(subject: Subject, visit: Visit | None, trials: list[Trial]) -> Repor
     )
 
 
-def _from_documents(session, subject, visit, trials, fmt, normal_key, stem) -> ExportFile:
+def _from_documents(
+    session: Session,
+    subject: Subject,
+    visit: Visit | None,
+    trials: list[Trial],
+    fmt: str,
+    normal_key: str | None,
+    stem: str,
+) -> ExportFile:
     normal = load_normative_set(normal_key) if normal_key else None
     documents = [_processed(t) for t in trials]
     if fmt in ("png", "svg"):  # "pdf" is the clinical summary, not the figure alone
@@ -154,7 +164,9 @@ def visit_export(
     return _from_documents(session, subject, visit, trials, fmt, normal_key, f"visit{visit.id}")
 
 
-def visit_clinical(session: Session, subject_code: str, visit_id: int, normal_key: str | None = None) -> dict:
+def visit_clinical(
+    session: Session, subject_code: str, visit_id: int, normal_key: str | None = None
+) -> dict[str, Any]:
     """A visit's pooled clinical curves as JSON for the pages: {"clinical": ClinicalDoc,
     "trial_ids", "out_of_band": out_of_band(...) | null, "summaries": {joint: line}}."""
     _, _, trials = _visit_trials(session, subject_code, visit_id)

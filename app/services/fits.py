@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, defer
@@ -16,7 +17,7 @@ from gaitlab.app.jobs.kinds import FIT, FitJob
 from gaitlab.app.services.subjects import fit_subject_of, subject_input
 
 
-def idempotency_key(kind: str, inputs: dict, parameters: dict) -> str:
+def idempotency_key(kind: str, inputs: dict[str, Any], parameters: dict[str, Any]) -> str:
     """sha256 over the job kind, its inputs' sha256s, its parameters and the code version."""
     blob = json.dumps(
         {"kind": kind, "inputs": inputs, "parameters": parameters, "code_version": code_version()},
@@ -57,7 +58,7 @@ def request_fit(
     )
 
 
-def fit_metrics(document: dict | None) -> dict:
+def fit_metrics(document: dict[str, Any] | None) -> dict[str, Any]:
     """The metrics of a gaitlab.fit.v1 document that reports and regressions read (stored beside
     the full document)."""
     document = document or {}
@@ -71,7 +72,7 @@ def get_fit(session: Session, fit_id: int) -> Fit:
     return fit
 
 
-def fit_view(fit: Fit) -> dict:
+def fit_view(fit: Fit) -> dict[str, Any]:
     """The stored gaitlab.fit.v1 document, with the service's `fit_id` and `provenance` added
     (text made safe: no lone surrogates or control characters reach a response)."""
     return safe_json({**(fit.document or {}), "fit_id": fit.id, "provenance": fit.provenance})

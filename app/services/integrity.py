@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 from sqlalchemy import select
 
@@ -41,11 +42,11 @@ class Report:
     trials: int = 0
     files: int = 0
     rehashed: int = 0
-    missing: list[dict] = field(default_factory=list)  # a trial without its file
-    corrupt: list[dict] = field(default_factory=list)  # content no longer matches sha256
+    missing: list[dict[str, Any]] = field(default_factory=list)  # a trial without its file
+    corrupt: list[dict[str, Any]] = field(default_factory=list)  # content no longer matches sha256
     orphans: list[str] = field(default_factory=list)  # a file without a trial
     orphans_removed: list[str] = field(default_factory=list)
-    state_mismatches: list[dict] = field(default_factory=list)
+    state_mismatches: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def clean(self) -> bool:
@@ -56,7 +57,7 @@ class Report:
             or set(self.orphans) - set(self.orphans_removed)
         )
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return {
             "clean": self.clean,
             "trials": self.trials,
@@ -135,7 +136,7 @@ def check(
     return report
 
 
-def _state_mismatches(db: Database) -> list[dict]:
+def _state_mismatches(db: Database) -> list[dict[str, Any]]:
     """Trials still 'queued'/'running' whose processing job has finished, and trials marked
     processed without a result: states that would lie on the pages."""
     out = []

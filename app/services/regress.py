@@ -17,6 +17,7 @@ import fnmatch
 import math
 import time
 from collections.abc import Callable
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from sqlalchemy import select
@@ -31,14 +32,14 @@ DEFAULT_TOLERANCE = {"default": {"abs": 1e-6, "rel": 1e-3}, "metrics": {}}
 METRIC_GROUPS = ("rms", "discontinuities", "summary")
 
 
-def flatten_metrics(fit_document: dict) -> dict[str, float | None]:
+def flatten_metrics(fit_document: dict[str, Any]) -> dict[str, float | None]:
     """The comparable numbers of a gaitlab.fit.v1 document, by dotted name."""
     flat: dict[str, float | None] = {}
     total = (fit_document.get("cost") or {}).get("total")
     if isinstance(total, (int, float)):
         flat["cost.total"] = float(total)
 
-    def walk(prefix: str, value) -> None:
+    def walk(prefix: str, value: Any) -> None:
         if isinstance(value, dict):
             for key in sorted(value):
                 walk(f"{prefix}.{key}", value[key])
@@ -56,7 +57,7 @@ def flatten_metrics(fit_document: dict) -> dict[str, float | None]:
     return flat
 
 
-def check_tolerance(tolerance: dict | None) -> dict:
+def check_tolerance(tolerance: dict[str, Any] | None) -> dict[str, Any]:
     """A validated tolerance document (GaitlabError saying what is wrong)."""
     tolerance = tolerance or DEFAULT_TOLERANCE
     if not isinstance(tolerance, dict) or set(tolerance) - {"default", "metrics"}:
@@ -78,14 +79,14 @@ def check_tolerance(tolerance: dict | None) -> dict:
     }
 
 
-def rule_for(name: str, tolerance: dict) -> dict:
+def rule_for(name: str, tolerance: dict[str, Any]) -> dict[str, Any]:
     matches = [p for p in tolerance["metrics"] if fnmatch.fnmatchcase(name, p)]
     if not matches:
         return tolerance["default"]
     return {**tolerance["default"], **tolerance["metrics"][max(matches, key=len)]}
 
 
-def compare(stored: dict, new: dict, tolerance: dict) -> list[dict]:
+def compare(stored: dict[str, Any], new: dict[str, Any], tolerance: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per stored metric: {name, stored, new, diff, abs, rel, passed}."""
     rows = []
     for name, old in stored.items():
@@ -114,7 +115,7 @@ def compare(stored: dict, new: dict, tolerance: dict) -> list[dict]:
     return rows
 
 
-def _subject_for_refit(session: Session, storage: Storage, fit: Fit) -> dict:
+def _subject_for_refit(session: Session, storage: Storage, fit: Fit) -> dict[str, Any]:
     """The gaitlab.subject.v1 input of a stored fit, rebuilt from its provenance."""
     subject = session.get_one(Subject, fit.subject_id)
     params = fit.provenance.get("parameters", {})
@@ -141,7 +142,7 @@ def _subject_for_refit(session: Session, storage: Storage, fit: Fit) -> dict:
     return doc
 
 
-def select_fits(session: Session, selection: dict) -> list[Fit]:
+def select_fits(session: Session, selection: dict[str, Any]) -> list[Fit]:
     query = select(Fit).order_by(Fit.id)
     if selection.get("fit_ids"):
         query = query.where(Fit.id.in_(selection["fit_ids"]))
@@ -154,7 +155,7 @@ def select_fits(session: Session, selection: dict) -> list[Fit]:
     return list(session.scalars(query))
 
 
-def regression_cases(session: Session, storage: Storage, selection: dict) -> list[dict]:
+def regression_cases(session: Session, storage: Storage, selection: dict[str, Any]) -> list[dict[str, Any]]:
     cases = []
     for fit in select_fits(session, selection):
         cases.append(
@@ -169,7 +170,7 @@ def regression_cases(session: Session, storage: Storage, selection: dict) -> lis
     return cases
 
 
-def refit_with_pipeline(case: dict) -> dict:
+def refit_with_pipeline(case: dict[str, Any]) -> dict[str, Any]:
     """The stored fit's inputs re-processed and re-fitted with this code (both may have changed)."""
     # deferred: CasADi/IPOPT load only in the job's child process, not in every API process
     from gaitlab.pipeline.fit import fit_subject  # noqa: PLC0415
@@ -180,7 +181,7 @@ def refit_with_pipeline(case: dict) -> dict:
     return document.model_dump(by_alias=True, mode="json")
 
 
-def no_match_result(selection: dict | None) -> dict:
+def no_match_result(selection: dict[str, Any] | None) -> dict[str, Any]:
     """The failing result of a selection that matches no stored fit: a regression run that checks
     nothing must not pass (in CI that would be a false green)."""
     described = (
@@ -205,13 +206,13 @@ def no_match_result(selection: dict | None) -> dict:
 
 
 def run_cases(
-    cases: list[dict],
-    tolerance: dict | None,
+    cases: list[dict[str, Any]],
+    tolerance: dict[str, Any] | None,
     *,
     progress: Callable[[float], None] | None = None,
-    refit: Callable[[dict], dict] | None = None,
-    selection: dict | None = None,
-) -> dict:
+    refit: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
+    selection: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """Re-run each case (default: `refit_with_pipeline`) and compare:
     {"results": [per fit], "passed": all passed}. No case at all is one failing result
     (`no_match_result`), never an empty pass."""
@@ -249,7 +250,7 @@ def run_cases(
     return {"results": results, "passed": all(r["passed"] for r in results)}
 
 
-def junit_xml(results: list[dict], suite: str = "gaitlab.regress") -> str:
+def junit_xml(results: list[dict[str, Any]], suite: str = "gaitlab.regress") -> str:
     """JUnit XML: one test case per fit; a failure lists the metrics out of tolerance."""
     failures = sum(not r["passed"] for r in results)
     lines = [
@@ -274,7 +275,7 @@ def junit_xml(results: list[dict], suite: str = "gaitlab.regress") -> str:
     return "\n".join(lines) + "\n"
 
 
-def result_name(result: dict) -> str:
+def result_name(result: dict[str, Any]) -> str:
     return result.get("name") or f"fit {result['fit_id']} ({result['model']})"
 
 

@@ -17,6 +17,7 @@ import hashlib
 import json
 import statistics
 from collections.abc import Container
+from typing import Any
 
 from sqlalchemy import select, text
 from sqlalchemy.orm import Session
@@ -35,12 +36,12 @@ from gaitlab.pipeline.errors import GaitlabError
 SUMMARY_KEYS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
 
 
-def _fit_summary(fit: Fit) -> dict:
+def _fit_summary(fit: Fit) -> dict[str, Any]:
     metrics = fit.summary if fit.summary is not None else fit_metrics(fit.document)
     return {"fit_id": fit.id, "model": fit.model, "created_at": iso_utc(fit.created_at), **metrics}
 
 
-def subject_report(session: Session, subject_code: str) -> dict:
+def subject_report(session: Session, subject_code: str) -> dict[str, Any]:
     subject = get_subject(session, subject_code)
     trials = []
     for trial in subject_trials(session, subject, with_result=False):
@@ -115,7 +116,7 @@ def subject_report_json(
     return version, body
 
 
-def cohort_report(session: Session) -> dict:
+def cohort_report(session: Session) -> dict[str, Any]:
     """Per subject its latest fit's summary, the mean ± SD of each summary quantity across
     subjects, and — from `gaitlab.pipeline.fit.cohort.cohort_report` — Tables 6.1, 6.2, 6.3 and 6.5
     (`tables`; `tables_error` says why when they cannot be made, e.g. no fit yet)."""
@@ -157,7 +158,7 @@ def cohort_report(session: Session) -> dict:
     return report
 
 
-def _pipeline_tables(entries: list[dict]) -> dict:
+def _pipeline_tables(entries: list[dict[str, Any]]) -> dict[str, Any]:
     # deferred: gaitlab.pipeline.fit imports CasADi and numba (~1 s), which the API process needs only here
     from gaitlab.pipeline.fit.cohort import CohortEntry  # noqa: PLC0415
     from gaitlab.pipeline.fit.cohort import cohort_report as tables  # noqa: PLC0415

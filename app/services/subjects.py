@@ -4,6 +4,7 @@ jobs call these; no SQL elsewhere for subjects)."""
 from __future__ import annotations
 
 import re
+from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
@@ -19,7 +20,7 @@ from gaitlab.pipeline.errors import GaitlabError
 SUBJECT_SCHEMA = "gaitlab.subject.v1"
 
 
-def create_subject(session: Session, document: dict) -> Subject:
+def create_subject(session: Session, document: dict[str, Any]) -> Subject:
     """Store a subject from a gaitlab.subject.v1 document without paths (already validated)."""
     subject = Subject(
         code=document["id"], height_m=document["height_m"], mass_kg=document["mass_kg"], document=document
@@ -38,7 +39,7 @@ def create_subject(session: Session, document: dict) -> Subject:
 EDITABLE = ("id", "height_m", "mass_kg", "segment_lengths_m", "markers")
 
 
-def update_subject(session: Session, subject: Subject, changes: dict) -> Subject:
+def update_subject(session: Session, subject: Subject, changes: dict[str, Any]) -> Subject:
     """Correct a subject: any of `EDITABLE` (already validated; `id` renames the lab code)."""
     unknown = set(changes) - set(EDITABLE)
     if unknown:
@@ -78,7 +79,7 @@ def list_subjects(session: Session, *, limit: int = 100, offset: int = 0) -> lis
     return list(session.scalars(select(Subject).order_by(Subject.id).limit(limit).offset(offset)))
 
 
-def subject_view(subject: Subject) -> dict:
+def subject_view(subject: Subject) -> dict[str, Any]:
     return {
         **subject.document,
         "schema": SUBJECT_SCHEMA,

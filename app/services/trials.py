@@ -13,7 +13,8 @@ from __future__ import annotations
 import re
 import unicodedata
 from dataclasses import dataclass
-from typing import BinaryIO
+from pathlib import Path
+from typing import Any, BinaryIO
 
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
@@ -56,7 +57,7 @@ def store_upload(storage: Storage, source: BinaryIO, settings: Settings) -> tupl
     """Copy the upload into the store after checking its format (nothing is kept if it fails)."""
     fmt: list[str] = []
 
-    def check(path, size):
+    def check(path: Path, size: int) -> None:
         fmt.append(check_trial_file(path, "the upload"))
 
     stored = storage.put_stream(source, max_bytes=settings.max_upload_bytes, check=check)
@@ -139,7 +140,7 @@ def failed_trials(session: Session, subject: Subject | None = None) -> list[Tria
     return list(session.scalars(query))
 
 
-def trial_summary(result: dict | None) -> dict | None:
+def trial_summary(result: dict[str, Any] | None) -> dict[str, Any] | None:
     """The small part of a gaitlab.trial.v1 document that lists and reports show (stored
     beside the full document, so that a report never loads the per-frame channels)."""
     if not result:
@@ -177,7 +178,9 @@ def trial_state(session: Session, trial: Trial) -> tuple[str, str | None]:
     return mapping[job.state], job.error if job.state == JobState.failed else None
 
 
-def trial_view(session: Session, trial: Trial, subject_code: str, *, with_result: bool = True) -> dict:
+def trial_view(
+    session: Session, trial: Trial, subject_code: str, *, with_result: bool = True
+) -> dict[str, Any]:
     """The trial as the API shows it; every string made safe (rows stored before the queue
     cleaned text may hold lone surrogates, which no JSON response can carry)."""
     state, error = trial_state(session, trial)

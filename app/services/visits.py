@@ -102,7 +102,7 @@ def visit_trial_counts(session: Session, subject: Subject) -> dict[int | None, i
     return dict(rows)
 
 
-def visit_view(visit: Visit, trial_count: int = 0) -> dict:
+def visit_view(visit: Visit, trial_count: int = 0) -> dict[str, Any]:
     return {
         "visit_id": visit.id,
         "date": visit.visit_date.isoformat(),
@@ -241,7 +241,7 @@ def edit_trial(
     return trial
 
 
-def _trial_record(trial: Trial) -> dict:
+def _trial_record(trial: Trial) -> dict[str, Any]:
     return {
         "trial_id": trial.id,
         "sha256": trial.sha256,
@@ -258,7 +258,7 @@ def delete_trial(session: Session, principal: Principal, trial: Trial, via: str 
     session.flush()
 
 
-def delete_subject(session: Session, principal: Principal, code: str, via: str = "api") -> dict:
+def delete_subject(session: Session, principal: Principal, code: str, via: str = "api") -> dict[str, Any]:
     """Delete a subject with its visits, trials, fits and stored reports; returns the trail."""
     subject = get_subject(session, code)
     trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id)))
@@ -278,7 +278,9 @@ def delete_subject(session: Session, principal: Principal, code: str, via: str =
     return detail
 
 
-def _record(session: Session, principal: Principal, kind: str, code: str, detail: dict, via: str) -> None:
+def _record(
+    session: Session, principal: Principal, kind: str, code: str, detail: dict[str, Any], via: str
+) -> None:
     session.add(
         Deletion(
             kind=kind,

@@ -37,7 +37,7 @@ def token(given: str | None) -> str:
     return value
 
 
-def _check(response: httpx.Response, what: str) -> dict:
+def _check(response: httpx.Response, what: str) -> dict[str, Any]:
     raise_for_problem(response, what)
     return response.json()
 

@@ -29,7 +29,7 @@ LABELS = {
 FIGURES = {"height_m": "6.15", "mass_kg": "6.16", "gait_cycle_s": "6.17"}
 
 
-def _csv(rows: list[dict], columns: list[str]) -> str:
+def _csv(rows: list[dict[str, Any]], columns: list[str]) -> str:
     out = io.StringIO()
     writer = csv.DictWriter(out, columns, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
@@ -37,8 +37,8 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
     return out.getvalue()
 
 
-def _flat(tree: dict, prefix: str = "") -> list[dict]:
-    rows: list[dict] = []
+def _flat(tree: dict[str, Any], prefix: str = "") -> list[dict[str, Any]]:
+    rows: list[dict[str, Any]] = []
     for key, value in tree.items():
         name = f"{prefix}.{key}" if prefix else key
         rows += _flat(value, name) if isinstance(value, dict) else [{"channel": name, "mean_rms": value}]
@@ -47,7 +47,7 @@ def _flat(tree: dict, prefix: str = "") -> list[dict]:
 
 def write_report(
     folder: Path, model: str, entries: list[CohortEntry], failures: dict[str, str], extra: dict[str, Any]
-) -> dict:
+) -> dict[str, Any]:
     """Write the report files of one model into `folder`; returns the JSON report."""
     report = safe_json({**cohort_report(entries), "model": model, "failures": failures, **extra})
     write_atomic(folder / "cohort.json", json.dumps(report, indent=1))
@@ -81,7 +81,9 @@ def write_report(
     return report
 
 
-def _panel(points: list[dict], group: str, char: str, x0: float, y0: float, w: float, h: float) -> str:
+def _panel(
+    points: list[dict[str, Any]], group: str, char: str, x0: float, y0: float, w: float, h: float
+) -> str:
     pts = [
         (p["x"], p["error"], p["subject_id"]) for p in points if p["error"] is not None and p["x"] is not None
     ]
@@ -117,7 +119,7 @@ def _panel(points: list[dict], group: str, char: str, x0: float, y0: float, w: f
     return "".join(parts)
 
 
-def figure_svg(points: dict[str, list[dict]], char: str, number: str) -> str:
+def figure_svg(points: dict[str, list[dict[str, Any]]], char: str, number: str) -> str:
     """Figure 6.15/6.16/6.17: the four summary errors (2 × 2 panels) against one characteristic."""
     w, h, pw, ph = 640, 470, 250, 150
     panels = [
@@ -140,7 +142,7 @@ def _fmt(v: Any, digits: int = 2) -> str:
     return html.escape(str(v))
 
 
-def _table(rows: list[dict], columns: list[str], headers: list[str], digits: int = 2) -> str:
+def _table(rows: list[dict[str, Any]], columns: list[str], headers: list[str], digits: int = 2) -> str:
     head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
     body = "".join(
         "<tr>" + "".join(f"<td>{_fmt(r.get(c), digits)}</td>" for c in columns) + "</tr>" for r in rows
@@ -156,7 +158,7 @@ CSS = (
 )
 
 
-def page(report: dict) -> str:
+def page(report: dict[str, Any]) -> str:
     """The self-contained printable HTML page of a report."""
     group_heads = [LABELS[g] for g in GROUPS]
     mean61 = {"subject_id": "mean", **report["table_6_1_means"]}

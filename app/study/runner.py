@@ -16,6 +16,7 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from gaitlab.app.study.store import SubjectPlan, write_atomic
 from gaitlab.pipeline.documents.fit import FitDocument
@@ -125,5 +126,5 @@ def _run_one(args: tuple[SubjectPlan, int]) -> Outcome:
     return run_subject(*args)
 
 
-def load_fit(path) -> FitDocument:
+def load_fit(path: Path) -> FitDocument:
     return FitDocument.model_validate_json(path.read_text(encoding="utf-8"))

@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import hashlib
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 from urllib.parse import quote, urlsplit
 
 from fastapi import Depends, Request
@@ -81,7 +81,7 @@ def page_headers(response: Response, started: float) -> Response:
 class PageRoute(APIRoute):
     """Every page answer gets `page_headers`; a `Refusal` from a dependency becomes its page."""
 
-    def get_route_handler(self) -> Callable:
+    def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
 
         async def timed(request: Request) -> Response:
@@ -194,7 +194,7 @@ def _static_url(name: str) -> str:
 templates.env.globals["static_url"] = _static_url
 
 
-def render(request: Request, name: str, context: dict, status: int = 200) -> HTMLResponse:
+def render(request: Request, name: str, context: dict[str, Any], status: int = 200) -> HTMLResponse:
     principal = context.get("principal")
     base = {
         "version": _version(),

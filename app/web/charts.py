@@ -22,6 +22,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from html import escape
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -63,7 +64,7 @@ class Axes:
     y1: float
     width: int = WIDTH_PX
     height: int = HEIGHT_PX
-    margin: dict = field(default_factory=lambda: dict(MARGIN))
+    margin: dict[str, Any] = field(default_factory=lambda: dict(MARGIN))
 
     @property
     def box(self) -> tuple[float, float, float, float]:
@@ -100,7 +101,7 @@ def nice_ticks(low: float, high: float, count: int = 5) -> np.ndarray:
     return np.round(np.arange(start, stop + step / 2, step), 10)
 
 
-def _finite_range(arrays) -> tuple[float, float]:
+def _finite_range(arrays: Sequence[ArrayLike]) -> tuple[float, float]:
     values = np.concatenate([np.asarray(a, float).ravel() for a in arrays]) if arrays else np.array([])
     values = values[np.isfinite(values)]
     return (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
@@ -121,7 +122,7 @@ def _points(axes: Axes, x: np.ndarray, y: np.ndarray) -> list[str]:
     return runs
 
 
-def _axis_svg(axes: Axes, x_ticks, y_ticks, x_label: str, y_label: str) -> list[str]:
+def _axis_svg(axes: Axes, x_ticks: np.ndarray, y_ticks: np.ndarray, x_label: str, y_label: str) -> list[str]:
     left, top, right, bottom = axes.box
     out = [f'<rect class="plot-box" x="{left}" y="{top}" width="{right - left}" height="{bottom - top}"/>']
     for t in x_ticks:
@@ -291,7 +292,7 @@ def _cell_px(
     return centre_x + (xy[0] - hip_x) * scale, ground_y - xy[1] * scale
 
 
-def stick_strip(title: str, frames: list[dict], *, chart_id: str = "") -> str:
+def stick_strip(title: str, frames: list[dict[str, Any]], *, chart_id: str = "") -> str:
     """Stick figures side by side at equal time steps: model (solid) against markers (dotted).
 
     `frames` is a list of {"time_s", "model": {joint: (x, y)}, "markers": {joint: (x, y)}} in mm in

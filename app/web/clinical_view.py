@@ -11,6 +11,7 @@ out-of-band from `gaitlab.pipeline.clinical.out_of_band`. Left is red, right is 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -61,7 +62,7 @@ ST_LABELS = {
 }
 
 
-def pooled(documents: list[dict]) -> ClinicalDoc | None:
+def pooled(documents: list[dict[str, Any]]) -> ClinicalDoc | None:
     """The visit's cycles pooled (None when no trial has clinical curves)."""
     try:
         return pool_clinical(documents)
@@ -69,7 +70,7 @@ def pooled(documents: list[dict]) -> ClinicalDoc | None:
         return None
 
 
-def _array(values) -> np.ndarray:
+def _array(values: Iterable[float | None]) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
@@ -112,7 +113,9 @@ def _foot_off_markers(clinical: ClinicalDoc) -> list[Marker]:
     return marks
 
 
-def _outside_curve(percent, mean, oob: dict | None, side: str) -> list[Curve]:
+def _outside_curve(
+    percent: np.ndarray, mean: np.ndarray, oob: dict[str, Any] | None, side: str
+) -> list[Curve]:
     """The out-of-band stretches of a mean curve, drawn as a wide translucent stroke under it."""
     if not oob or not oob.get("comparable") or not any(oob.get("outside") or []):
         return []
@@ -128,13 +131,22 @@ def _outside_curve(percent, mean, oob: dict | None, side: str) -> list[Curve]:
     ]
 
 
-def _chart(title, y_label, curves, bands, markers, chart_id) -> str:
+def _chart(
+    title: str,
+    y_label: str,
+    curves: list[Curve],
+    bands: list[Band],
+    markers: list[Marker],
+    chart_id: str,
+) -> str:
     return line_chart(
         title, X_LABEL, y_label, curves, bands, markers, x_range=(0.0, 100.0), chart_id=chart_id
     )
 
 
-def visit_charts(clinical: ClinicalDoc, normal: NormativeSet | None, oob: dict | None) -> list[dict]:
+def visit_charts(
+    clinical: ClinicalDoc, normal: NormativeSet | None, oob: dict[str, Any] | None
+) -> list[dict[str, Any]]:
     """One chart per channel: left (red) and right (green) mean ± SD over the normal band, the
     out-of-band stretches shaded."""
     percent = _array(clinical.percent)
@@ -165,7 +177,7 @@ def visit_charts(clinical: ClinicalDoc, normal: NormativeSet | None, oob: dict |
     return charts
 
 
-def oob_rows(oob: dict | None) -> list[dict]:
+def oob_rows(oob: dict[str, Any] | None) -> list[dict[str, Any]]:
     """Per channel: % of the cycle outside the band on each side (None: not comparable/absent)."""
     rows = []
     sides = (oob or {}).get("sides") or {}
@@ -183,7 +195,7 @@ def oob_rows(oob: dict | None) -> list[dict]:
     return rows
 
 
-def st_rows(clinical: ClinicalDoc) -> list[dict]:
+def st_rows(clinical: ClinicalDoc) -> list[dict[str, Any]]:
     rows = []
     for name in SPATIO_TEMPORAL:
         cells = {
@@ -200,7 +212,7 @@ def st_rows(clinical: ClinicalDoc) -> list[dict]:
     return rows
 
 
-def visit_summary(documents: list[dict], normal: NormativeSet | None) -> dict | None:
+def visit_summary(documents: list[dict[str, Any]], normal: NormativeSet | None) -> dict[str, Any] | None:
     clinical = pooled(documents)
     if clinical is None:
         return None
@@ -219,7 +231,7 @@ def visit_summary(documents: list[dict], normal: NormativeSet | None) -> dict | 
     }
 
 
-def _difference(first: ClinicalDoc, second: ClinicalDoc, side: str, channel: str) -> dict | None:
+def _difference(first: ClinicalDoc, second: ClinicalDoc, side: str, channel: str) -> dict[str, Any] | None:
     a, b = _mean_sd(first, side, channel), _mean_sd(second, side, channel)
     if a is None or b is None:
         return None
@@ -239,7 +251,7 @@ def _difference(first: ClinicalDoc, second: ClinicalDoc, side: str, channel: str
 
 def comparison(
     first: ClinicalDoc, second: ClinicalDoc, normal: NormativeSet | None, names: tuple[str, str]
-) -> dict:
+) -> dict[str, Any]:
     """Two visits overlaid per side (first: solid, second: dashed; each its own mean ± SD) and
     the differences (second − first) per channel and side, plus the spatio-temporal table's."""
     percent = _array(first.percent)

@@ -10,6 +10,8 @@ correlations(rows)      Table 6.5: Pearson and Spearman (scipy.stats) of each gr
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -37,19 +39,19 @@ CHARACTERISTICS = (
 )
 
 
-def _gait_cycle_s(fit: dict) -> float | None:
+def _gait_cycle_s(fit: dict[str, Any]) -> float | None:
     phases = fit.get("phases") or []
     if not phases:
         return None
     return 2.0 * (max(p["end_s"] for p in phases) - min(p["start_s"] for p in phases))
 
 
-def _finite_mean(values) -> float | None:
+def _finite_mean(values: Iterable[float | None]) -> float | None:
     finite = [v for v in values if v is not None and math.isfinite(v)]
     return sum(finite) / len(finite) if finite else None
 
 
-def cohort_rows(items: list[tuple[str, float, float, dict]]) -> list[dict]:
+def cohort_rows(items: list[tuple[str, float, float, dict[str, Any]]]) -> list[dict[str, Any]]:
     rows = []
     for code, height_m, mass_kg, fit in items:
         summary = fit.get("summary") or {}
@@ -71,14 +73,14 @@ def cohort_rows(items: list[tuple[str, float, float, dict]]) -> list[dict]:
     return rows
 
 
-def means(rows: list[dict]) -> dict:
+def means(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return {
         part: {key: _finite_mean([r[part][key] for r in rows]) for key in GROUPS} for part in ("rms", "disc")
     }
 
 
-def table_6_2(rows: list[dict]) -> list[dict]:
-    table: dict[tuple, dict] = {}
+def table_6_2(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    table: dict[tuple[Any, ...], dict[str, Any]] = {}
     for row in rows:
         for entry in row["rms_rows"]:
             key = (entry["group"], entry["name"], entry["axis"])
@@ -95,7 +97,7 @@ def table_6_2(rows: list[dict]) -> list[dict]:
     ]
 
 
-def _pair(x: list, y: list) -> dict:
+def _pair(x: list[float | None], y: list[float | None]) -> dict[str, Any]:
     xs, ys = np.array(x, float), np.array(y, float)
     keep = np.isfinite(xs) & np.isfinite(ys)
     empty = {
@@ -117,7 +119,7 @@ def _pair(x: list, y: list) -> dict:
     }
 
 
-def correlations(rows: list[dict]) -> list[dict]:
+def correlations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     out = []
     for field, label, axis_label, figure in CHARACTERISTICS:
         x = [r[field] for r in rows]

@@ -7,13 +7,17 @@ JSON always show the same numbers.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import date
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
+from fastapi import FastAPI
 from sqlalchemy import func, select, true
 from sqlalchemy.orm import Session
+from starlette.datastructures import UploadFile
 
 from gaitlab.app.core.errors import BadRequest
 from gaitlab.app.core.security import Principal, principal_from_token
@@ -44,9 +48,9 @@ def principal_for_secret(session: Session, secret: str) -> Principal | None:
     return principal_from_token(session, secret) if secret else None
 
 
-def _live_fit_jobs(session: Session) -> dict[int | None, list[dict]]:
+def _live_fit_jobs(session: Session) -> dict[int | None, list[dict[str, Any]]]:
     """Queued/running fit jobs by subject id (few at a time, so filtered in Python: JSON payloads)."""
-    by_subject: dict[int | None, list[dict]] = {}
+    by_subject: dict[int | None, list[dict[str, Any]]] = {}
     for job in session.scalars(select(Job).where(Job.kind == "fit", Job.state.in_(LIVE))):
         subject_id = (job.payload or {}).get("subject_id")
         by_subject.setdefault(subject_id, []).append(
@@ -55,7 +59,7 @@ def _live_fit_jobs(session: Session) -> dict[int | None, list[dict]]:
     return by_subject
 
 
-def subject_listing(session: Session, q: str, limit: int) -> dict:
+def subject_listing(session: Session, q: str, limit: int) -> dict[str, Any]:
     """Subjects whose code contains `q` (case-blind), ordered by code, with trial states and fits.
 
     Three queries whatever the number of subjects: the subjects, trial counts grouped by
@@ -103,7 +107,7 @@ def _escape_like(text: str) -> str:
     return text.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
 
 
-def normal_set(key: str, data_dir) -> NormativeSet | None:
+def normal_set(key: str, data_dir: Path) -> NormativeSet | None:
     """The normal set `key` (shipped, ../shared or a lab's), None for "none" or an unknown key."""
     if key == "none":
         return None
@@ -126,17 +130,18 @@ def _installed_sets() -> tuple[str, ...]:
     return tuple(installed_sets())
 
 
-def normal_set_keys(data_dir) -> list[str]:
+def normal_set_keys(data_dir: Path) -> list[str]:
     return [*_installed_sets(), *normal_sets.lab_set_keys(data_dir)]
 
 
-def available_normal_sets(data_dir) -> list[NormativeSet]:
+def available_normal_sets(data_dir: Path) -> list[NormativeSet]:
     return [n for n in (normal_set(key, data_dir) for key in normal_set_keys(data_dir)) if n]
 
 
-def int_or_none(value) -> int | None:
+def int_or_none(value: str | UploadFile | None) -> int | None:
+    """A form or query value as an int; None when absent, empty or not a number."""
     try:
-        return int(value) if value not in (None, "") else None
+        return int(value) if isinstance(value, str) and value != "" else None
     except (TypeError, ValueError):
         return None
 
@@ -153,7 +158,7 @@ class ReportChoice:
     normal_key: str = DEFAULT_NORMAL
 
     @classmethod
-    def from_query(cls, query) -> ReportChoice:
+    def from_query(cls, query: Mapping[str, str]) -> ReportChoice:
         return cls(
             int_or_none(query.get("visit")),
             int_or_none(query.get("compare")),
@@ -163,8 +168,8 @@ class ReportChoice:
         )
 
 
-def _group(charts: list[dict]) -> list[dict]:
-    groups: dict[str, list[dict]] = {}
+def _group(charts: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    groups: dict[str, list[dict[str, Any]]] = {}
     for chart in charts:
         groups.setdefault(chart["group"], []).append(chart)
     return [{"name": name, "charts": items} for name, items in groups.items()]
@@ -174,7 +179,7 @@ def _processed_walks(trials: list[Trial]) -> list[Trial]:
     return [t for t in trials if t.kind == "walk" and t.state == TrialState.processed and t.result]
 
 
-def _visit_rows(session: Session, subject: Subject, trials: list[Trial]) -> list[dict]:
+def _visit_rows(session: Session, subject: Subject, trials: list[Trial]) -> list[dict[str, Any]]:
     walks = _processed_walks(trials)
     rows = []
     for visit in list_visits(session, subject):
@@ -202,7 +207,7 @@ def _visit_rows(session: Session, subject: Subject, trials: list[Trial]) -> list
     return rows
 
 
-def _chosen_visit(rows: list[dict], visit_id: int | None) -> dict | None:
+def _chosen_visit(rows: list[dict[str, Any]], visit_id: int | None) -> dict[str, Any] | None:
     if visit_id is not None:
         found = next((r for r in rows if r["id"] == visit_id), None)
         if found is not None:
@@ -212,7 +217,9 @@ def _chosen_visit(rows: list[dict], visit_id: int | None) -> dict | None:
     return candidates[-1] if candidates else None
 
 
-def subject_report_context(session: Session, code: str, choice: ReportChoice, data_dir) -> dict | None:
+def subject_report_context(
+    session: Session, code: str, choice: ReportChoice, data_dir: Path
+) -> dict[str, Any] | None:
     """Everything the subject report template shows, or None when there is no such subject."""
     subject = session.scalar(select(Subject).where(Subject.code == code))
     if subject is None:
@@ -254,7 +261,9 @@ def subject_report_context(session: Session, code: str, choice: ReportChoice, da
     return context
 
 
-def _comparison(visit: dict, compare: dict, normal: NormativeSet | None) -> dict | None:
+def _comparison(
+    visit: dict[str, Any], compare: dict[str, Any], normal: NormativeSet | None
+) -> dict[str, Any] | None:
     """The two visits, older first: differences are the newer minus the older."""
     older, newer = sorted(
         (visit, compare), key=lambda r: (r["visit"].visit_date, r["id"]) if r["visit"] else (date.min, 0)
@@ -273,7 +282,7 @@ def _comparison(visit: dict, compare: dict, normal: NormativeSet | None) -> dict
 
 def _detail_context(
     session: Session, subject: Subject, walks: list[Trial], choice: ReportChoice, normal: NormativeSet | None
-) -> dict:
+) -> dict[str, Any]:
     """The thesis's half-cycle curves of one trial of the visit and the model fit (the detail)."""
     latest_fit = session.scalar(
         select(Fit).where(Fit.subject_id == subject.id).order_by(Fit.id.desc()).limit(1)
@@ -307,14 +316,14 @@ def _default_trial(walks: list[Trial], fitted_sha: str | None) -> Trial | None:
     return candidates[-1] if candidates else None
 
 
-def _document(walk: Trial) -> dict:
+def _document(walk: Trial) -> dict[str, Any]:
     """A processed walk's gaitlab.trial.v1 (`_processed_walks` keeps only trials that have one)."""
     if walk.result is None:
         raise ValueError(f"trial {walk.id} has no result document")
     return walk.result
 
 
-def _fit_context(session: Session, subject_id: int, fit_id: int | None) -> dict:
+def _fit_context(session: Session, subject_id: int, fit_id: int | None) -> dict[str, Any]:
     fits = list(session.scalars(select(Fit).where(Fit.subject_id == subject_id).order_by(Fit.id)))
     row = next((f for f in fits if f.id == fit_id), None) or (fits[-1] if fits else None)
     if row is None:
@@ -339,7 +348,7 @@ def _fit_context(session: Session, subject_id: int, fit_id: int | None) -> dict:
     }
 
 
-def records_context(session: Session, code: str) -> dict | None:
+def records_context(session: Session, code: str) -> dict[str, Any] | None:
     """The subject, its visits with their trials, and the other subjects' codes (to move a trial)."""
     subject = session.scalar(select(Subject).where(Subject.code == code))
     if subject is None:
@@ -357,7 +366,7 @@ def subject_code(session: Session, subject_id: int) -> str:
     return session.get_one(Subject, subject_id).code
 
 
-def cohort_context(session: Session) -> dict:
+def cohort_context(session: Session) -> dict[str, Any]:
     """Each subject's latest fit → the cohort tables and scatter plots."""
     latest = select(Fit.subject_id, func.max(Fit.id).label("fit_id")).group_by(Fit.subject_id).subquery()
     rows = session.execute(
@@ -377,7 +386,7 @@ def cohort_context(session: Session) -> dict:
     }
 
 
-def job_view(session: Session, job_id: int) -> dict | None:
+def job_view(session: Session, job_id: int) -> dict[str, Any] | None:
     job = session.get(Job, job_id)
     if job is None:
         return None
@@ -402,14 +411,19 @@ def job_view(session: Session, job_id: int) -> dict | None:
 
 
 def store_upload(
-    app, code: str, upload, kind: str, visit_id: int | None, owner_token_id: int | None = None
+    app: FastAPI,
+    code: str,
+    upload: str | UploadFile | None,
+    kind: str,
+    visit_id: int | None,
+    owner_token_id: int | None = None,
 ) -> tuple[int, int]:
     """Store an uploaded trial through the service's own functions (the API's code path: format
     checked from the content, size limit, content-addressed store, trial row + processing job)
     and place it in its visit (`gaitlab.app.services.visits`); (trial id, visit id)."""
     if kind not in ("walk", "static"):
         raise BadRequest("kind must be walk or static")
-    if upload is None or not hasattr(upload, "file"):
+    if not isinstance(upload, UploadFile):
         raise BadRequest("choose a C3D or Vicon CSV file to upload")
     settings, db = app.state.settings, app.state.db
     storage = storage_for(settings)
@@ -425,7 +439,9 @@ def store_upload(
     return trial_id, place_upload(db, storage, code, trial_id, visit_id)
 
 
-def request_fit(app, code: str, model: str, trial_id: int | None, owner_token_id: int | None = None) -> int:
+def request_fit(
+    app: FastAPI, code: str, model: str, trial_id: int | None, owner_token_id: int | None = None
+) -> int:
     """Queue a fit through the service's own function (idempotent: the same inputs, the same job;
     owned by the signed-in token, whose quota it counts against)."""
     if model not in ("sum", "continuous"):

@@ -10,12 +10,15 @@ with `via=web`. Reading needs `read`, as on the API.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
 from gaitlab.app.core.errors import BadRequest, status_of
-from gaitlab.app.core.security import audit
+from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import storage_for
 from gaitlab.app.services.exports import ExportFile, trial_export, visit_export
 from gaitlab.app.web.access import PageRoute, WebUser, render
@@ -42,7 +45,7 @@ def _file(found: ExportFile) -> Response:
     )
 
 
-def _refused(request: Request, principal, error: GaitlabError) -> Response:
+def _refused(request: Request, principal: Principal, error: GaitlabError) -> Response:
     return render(
         request,
         "error.html",
@@ -51,7 +54,7 @@ def _refused(request: Request, principal, error: GaitlabError) -> Response:
     )
 
 
-def _read(request: Request, build, *args):
+def _read(request: Request, build: Callable[..., ExportFile], *args: Any) -> ExportFile:
     with request.app.state.db.read() as session:
         return build(session, *args)
 

@@ -10,7 +10,7 @@ stick_frames(fit, n)       model against the experimental joint centres at n equ
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -38,7 +38,7 @@ RMS_ROWS = {
 LIMBS = ("lead_stance", "trail_swing")
 
 
-def _leaves(tree, path=()):
+def _leaves(tree: Any, path: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], Any]]:
     """(path, values) for every numeric leaf list of a nested channel dict; [[x, y]] splits into x, y."""
     if isinstance(tree, dict):
         if set(tree) >= {"mean", "sd"}:
@@ -55,7 +55,9 @@ def _leaves(tree, path=()):
             yield path, tree
 
 
-def _experimental(experimental: dict, path: tuple[str, ...]):
+def _experimental(
+    experimental: dict[str, Any], path: tuple[str, ...]
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Mean and SD arrays of the experimental channel at `path` (mean/sd may hold [x, y] pairs)."""
     node, axis = experimental, None
     for part in path:
@@ -68,13 +70,13 @@ def _experimental(experimental: dict, path: tuple[str, ...]):
     if not (isinstance(node, dict) and "mean" in node and "sd" in node):
         return None
 
-    def pick(seq):
+    def pick(seq: list[Any]) -> np.ndarray:
         return np.array([np.nan if v is None else (v[axis] if axis is not None else v) for v in seq], float)
 
     return pick(node["mean"]), pick(node["sd"])
 
 
-def channels(fit: dict, *, with_target_only: bool = True) -> list[dict]:
+def channels(fit: dict[str, Any], *, with_target_only: bool = True) -> list[dict[str, Any]]:
     """[{group, path, predicted (k,), mean (k,) | None, sd (k,) | None}] per predicted channel; with
     `with_target_only` False also the channels without an experimental target (mean/sd None)."""
     predicted, experimental = fit.get("predicted") or {}, fit.get("experimental") or {}
@@ -86,8 +88,10 @@ def channels(fit: dict, *, with_target_only: bool = True) -> list[dict]:
             if target is None or target[0].shape != pred.shape:
                 if with_target_only:
                     continue
-                target = (None, None)
-            out.append({"group": group, "path": path, "predicted": pred, "mean": target[0], "sd": target[1]})
+                mean, sd = None, None
+            else:
+                mean, sd = target
+            out.append({"group": group, "path": path, "predicted": pred, "mean": mean, "sd": sd})
     return out
 
 
@@ -101,14 +105,14 @@ PHASE_SHORT = {
 X_LABEL = "% gait cycle (0 = lead foot contact, 50 = trailing foot contact)"
 
 
-def cycle_percent(fit: dict, time_s: np.ndarray) -> np.ndarray:
+def cycle_percent(fit: dict[str, Any], time_s: np.ndarray) -> np.ndarray:
     """Times of the fit's half cycle as % of the gait cycle: its start 0 %, its end 50 %."""
     if time_s.size < 2 or not np.isfinite(time_s).all() or time_s[-1] <= time_s[0]:
         return time_s
     return 50.0 * (time_s - time_s[0]) / (time_s[-1] - time_s[0])
 
 
-def phase_markers(fit: dict) -> list[Marker]:
+def phase_markers(fit: dict[str, Any]) -> list[Marker]:
     time_s = np.asarray((fit.get("predicted") or {}).get("time_s") or [], float)
     marks = []
     for phase in fit.get("phases") or []:
@@ -129,7 +133,7 @@ def _assumed(group: str, path: tuple[str, ...]) -> bool:
     return group == "segment_angles_deg" and bool(path) and path[0] == "hat"
 
 
-def fit_charts(fit: dict) -> list[dict]:
+def fit_charts(fit: dict[str, Any]) -> list[dict[str, Any]]:
     time_s = cycle_percent(fit, np.asarray((fit.get("predicted") or {}).get("time_s") or [], float))
     markers, charts = phase_markers(fit), []
     for channel in channels(fit, with_target_only=False):
@@ -183,7 +187,7 @@ def fit_charts(fit: dict) -> list[dict]:
     return charts
 
 
-def sd_fractions(fit: dict) -> list[dict]:
+def sd_fractions(fit: dict[str, Any]) -> list[dict[str, Any]]:
     """Per channel, the fraction of the fit's time within ±1 SD and ±2 SD of the experimental mean (§5.7).
 
     The document's own `within_sd` ({"group.channel[.axis]": {within_1sd, within_2sd}}) when it has
@@ -206,7 +210,7 @@ def sd_fractions(fit: dict) -> list[dict]:
     return sorted(rows, key=lambda r: next((i for i, g in enumerate(order) if UNITS[g][0] == r["group"]), 9))
 
 
-def computed_sd_fractions(fit: dict) -> list[dict]:
+def computed_sd_fractions(fit: dict[str, Any]) -> list[dict[str, Any]]:
     """Share of samples with |predicted − mean| ≤ 1 SD and ≤ 2 SD per channel, samples whose SD is zero
     or missing left out: the page's own count from `predicted` and `experimental`."""
     rows = []
@@ -227,11 +231,11 @@ def computed_sd_fractions(fit: dict) -> list[dict]:
     return rows
 
 
-def _number(value):
+def _number(value: float | None) -> float | None:
     return None if value is None else float(value)
 
 
-def rms_table(fit: dict) -> list[dict]:
+def rms_table(fit: dict[str, Any]) -> list[dict[str, Any]]:
     """Rows {group, unit, name, axis, lead_stance, trail_swing} in Table A.3's order."""
     rms, rows = fit.get("rms") or {}, []
     for group, names in RMS_ROWS.items():
@@ -274,7 +278,7 @@ def rms_table(fit: dict) -> list[dict]:
     return rows
 
 
-def discontinuity_table(fit: dict) -> tuple[list[str], list[dict]]:
+def discontinuity_table(fit: dict[str, Any]) -> tuple[list[str], list[dict[str, Any]]]:
     """(event names, rows {group, unit, name, axis, values [4], mean}) as Table A.4."""
     disc = fit.get("discontinuities") or {}
     events = list(disc.get("events") or ["TO1", "FC1", "TO2", "FC2"])
@@ -310,12 +314,12 @@ def _table_rank(names: Sequence[str], leaf: tuple[tuple[str, ...], object]) -> t
     return (names.index(path[0]) if path[0] in names else len(names), path)
 
 
-def _at(seq: list | None, index: int) -> list | None:
+def _at(seq: list[Any] | None, index: int) -> Any:
     """seq[index], or None when the series is absent or has a gap there."""
     return seq[index] if seq and seq[index] is not None else None
 
 
-def stick_frames(fit: dict, count: int = 8) -> list[dict]:
+def stick_frames(fit: dict[str, Any], count: int = 8) -> list[dict[str, Any]]:
     """`count` equally spaced instants of the predicted and experimental-mean joint centres (mm)."""
     predicted = fit.get("predicted") or {}
     time_s = predicted.get("time_s") or []

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 from urllib.parse import quote
 
 from fastapi import APIRouter, Request
@@ -54,7 +55,9 @@ STATIC_TYPES = {
 router = APIRouter(prefix="/web", include_in_schema=False, route_class=PageRoute)
 
 
-def _error(request: Request, principal, status: int, title: str, detail: str) -> HTMLResponse:
+def _error(
+    request: Request, principal: Principal | None, status: int, title: str, detail: str
+) -> HTMLResponse:
     return render(request, "error.html", {"principal": principal, "title": title, "detail": detail}, status)
 
 
@@ -162,7 +165,7 @@ def subject_page(request: Request, code: str, principal: ReportReader) -> Respon
     return _report(request, code, principal)
 
 
-def subject_report_page(request: Request, report: dict, *, principal: Principal) -> Response:
+def subject_report_page(request: Request, report: dict[str, Any], *, principal: Principal) -> Response:
     """The subject report page for the API's GET /subjects/{id}/report with Accept: text/html
     (`report`: its JSON report; the page reads the same stored documents)."""
     started = time.perf_counter()
@@ -207,7 +210,9 @@ def cohort_page(request: Request, principal: ReportReader) -> Response:
     return render(request, "cohort.html", {"principal": principal, **context})
 
 
-def cohort_report_page(request: Request, report: dict | None = None, *, principal: Principal) -> Response:
+def cohort_report_page(
+    request: Request, report: dict[str, Any] | None = None, *, principal: Principal
+) -> Response:
     """The cohort page for GET /cohort/report with Accept: text/html (the page recomputes its
     tables from the same stored fit documents)."""
     started = time.perf_counter()

@@ -15,13 +15,14 @@ written to the audit log like the API's, with `via=web`. Deletes keep their trai
 from __future__ import annotations
 
 import datetime as dt
+from typing import Any
 from urllib.parse import quote
 
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import ValidationError
-from starlette.datastructures import UploadFile
+from starlette.datastructures import FormData, UploadFile
 
 from gaitlab.app.api.schemas import SubjectIn, SubjectPatch
 from gaitlab.app.core.errors import BadRequest, status_of
@@ -55,7 +56,7 @@ def _validation_text(error: ValidationError) -> str:
     return f"{where}: {first['msg']}"
 
 
-def _floats(form, *names: str) -> dict:
+def _floats(form: FormData, *names: str) -> dict[str, Any]:
     out = {}
     for name in names:
         raw = str(form.get(name) or "").strip().replace(",", ".")
@@ -67,7 +68,7 @@ def _floats(form, *names: str) -> dict:
     return out
 
 
-def _visit_fields(form) -> visits.VisitFields:
+def _visit_fields(form: FormData) -> visits.VisitFields:
     raw = str(form.get("date") or "").strip()
     try:
         day = dt.date.fromisoformat(raw) if raw else None

@@ -24,9 +24,13 @@ import os
 import secrets
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
+from typing import Any, cast
 
 from itsdangerous import BadSignature, SignatureExpired, URLSafeTimedSerializer
-from sqlalchemy import delete, update
+from sqlalchemy import CursorResult, delete, update
+from sqlalchemy.orm import Session
+from starlette.requests import Request
+from starlette.responses import Response
 
 from gaitlab.app.db.models import Token, WebSession, utcnow
 
@@ -63,14 +67,14 @@ def _serializer(key: str) -> URLSafeTimedSerializer:
     return URLSafeTimedSerializer(key, salt=SALT)
 
 
-def _key(request) -> str:
+def _key(request: Request) -> str:
     state = request.app.state
     if getattr(state, "web_session_key", None) is None:
         state.web_session_key = session_key(state.settings.data_dir)
     return state.web_session_key
 
 
-def issue(request, response, token_id: int) -> None:
+def issue(request: Request, response: Response, token_id: int) -> None:
     """Create a session for `token_id` and set its cookie on the Starlette `response`."""
     sid = secrets.token_urlsafe(32)
     with request.app.state.db.write() as session:
@@ -86,7 +90,7 @@ def issue(request, response, token_id: int) -> None:
     )
 
 
-def _sid(request, key: str) -> str | None:
+def _sid(request: Request, key: str) -> str | None:
     raw = request.cookies.get(COOKIE_NAME)
     if not raw or len(raw) > 512:
         return None
@@ -102,7 +106,7 @@ def _aware(moment: datetime) -> datetime:
     return moment.replace(tzinfo=UTC) if moment.tzinfo is None else moment
 
 
-def read(request, key: str) -> int | None:
+def read(request: Request, key: str) -> int | None:
     """The token id of the cookie's live session, else None. A session past its idle or absolute
     limit, or whose token is revoked or expired, is deleted."""
     sid = _sid(request, key)
@@ -133,7 +137,7 @@ def read(request, key: str) -> int | None:
     return token_id if live else None
 
 
-def end(request, response) -> None:
+def end(request: Request, response: Response) -> None:
     """Sign-out: the session row goes (a replayed cookie is refused) and the cookie is cleared."""
     sid = _sid(request, _key(request))
     if sid is not None:
@@ -144,6 +148,7 @@ def end(request, response) -> None:
     )
 
 
-def end_all_for_token(session, token_id: int) -> int:
+def end_all_for_token(session: Session, token_id: int) -> int:
     """Every session of a token (revocation): deleted in the caller's transaction."""
-    return session.execute(delete(WebSession).where(WebSession.token_id == token_id)).rowcount or 0
+    result = session.execute(delete(WebSession).where(WebSession.token_id == token_id))
+    return cast(CursorResult[Any], result).rowcount or 0  # a DELETE's result is a CursorResult

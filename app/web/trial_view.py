@@ -9,6 +9,8 @@ normal set's mean ± 1 SD (gaitlab.pipeline.normative.sets; lead limb at 0–50 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from gaitlab.app.web.charts import Band, Curve, Marker, line_chart
@@ -25,7 +27,7 @@ JOINT_LABELS = {
 X_LABEL = "% gait cycle (0 = lead foot contact)"
 
 
-def temporal_spatial(document: dict) -> dict:
+def temporal_spatial(document: dict[str, Any]) -> dict[str, Any]:
     """Walking speed, cadence, gait-cycle and double-support times of one processed trial.
 
     The half cycle runs from the lead foot's contact to the trailing foot's next contact, so the gait
@@ -55,7 +57,7 @@ def temporal_spatial(document: dict) -> dict:
     return out
 
 
-def _channels(normalised: dict) -> dict[str, np.ndarray]:
+def _channels(normalised: dict[str, Any]) -> dict[str, np.ndarray]:
     """Flat channels (51,) of one trial: segment angles, joint angles per side, GRF per side."""
     seg = normalised["segment_angles_deg"]
     out = {f"segment:{name}": np.asarray(seg[name], float) for name in SEGMENTS if name in seg}
@@ -67,7 +69,7 @@ def _channels(normalised: dict) -> dict[str, np.ndarray]:
     return out
 
 
-def subject_band(documents: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarray, int]]:
+def subject_band(documents: list[dict[str, Any]]) -> dict[str, tuple[np.ndarray, np.ndarray, int]]:
     """The subject's own mean (51,), SD (51,) and trial count per channel over its processed trials."""
     stacks: dict[str, list[np.ndarray]] = {}
     for doc in documents:
@@ -82,7 +84,7 @@ def subject_band(documents: list[dict]) -> dict[str, tuple[np.ndarray, np.ndarra
     return bands
 
 
-def _phase_markers(document: dict) -> list[Marker]:
+def _phase_markers(document: dict[str, Any]) -> list[Marker]:
     cycle = document.get("cycle") or {}
     if not cycle:
         return []
@@ -94,7 +96,9 @@ def _phase_markers(document: dict) -> list[Marker]:
     return marks + [Marker(50.0, "FC trail")]
 
 
-def trial_charts(document: dict, documents: list[dict], normal: NormativeSet | None) -> list[dict]:
+def trial_charts(
+    document: dict[str, Any], documents: list[dict[str, Any]], normal: NormativeSet | None
+) -> list[dict[str, Any]]:
     """Charts of one trial: [{group, id, svg}], joint angles and GRF with the normal band."""
     normalised = document.get("normalised")
     if not normalised:
@@ -103,7 +107,9 @@ def trial_charts(document: dict, documents: list[dict], normal: NormativeSet | N
     own, bands = _channels(normalised), subject_band(documents)
     markers, charts = _phase_markers(document), []
 
-    def chart(group, key, title, y_label, normal_channel=None, side="lead"):
+    def chart(
+        group: str, key: str, title: str, y_label: str, normal_channel: str | None = None, side: str = "lead"
+    ) -> None:
         chart_bands = []
         if normal is not None and normal_channel in normal.bands:
             mean, sd = normal.bands[normal_channel].at(percent + (50.0 if side == "trail" else 0.0))
