@@ -39,11 +39,12 @@ from gaitlab.pipeline.documents.trial import (
     points_json,
 )
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.analysis import GaitAnalysis
 from gaitlab.pipeline.gait.axes import PELVIS_NAMES, LabAxes, detect_lab_axes, nanmean_quiet
-from gaitlab.pipeline.gait.contacts import Contact, detect_contacts, foot_markers_from
-from gaitlab.pipeline.gait.events import GaitEvent, detect_events
-from gaitlab.pipeline.gait.force_plates import PlateForces, plate_forces
-from gaitlab.pipeline.gait.half_cycle import HalfCycleResult, find_half_cycle
+from gaitlab.pipeline.gait.contacts import detect_contacts, foot_markers_from
+from gaitlab.pipeline.gait.events import detect_events
+from gaitlab.pipeline.gait.force_plates import plate_forces
+from gaitlab.pipeline.gait.half_cycle import find_half_cycle
 from gaitlab.pipeline.io.read import read_trial
 from gaitlab.pipeline.io.trial import Trial
 from gaitlab.pipeline.kinematics.hip_centres import HipCentres, hip_centres_mm
@@ -56,19 +57,6 @@ from gaitlab.pipeline.window import WindowInputs, window_document
 HIP_METHODS = ("harrington", "davis")
 BASELINE_WARN_N = 5.0
 MIN_WALK_TRAVEL_MM = 300.0
-
-
-@dataclass(frozen=True)
-class GaitAnalysis:
-    """Everything the plates and foot markers say about the steps of one trial."""
-
-    axes: LabAxes
-    plates: tuple[PlateForces, ...]
-    contacts: list[Contact]
-    events: list[GaitEvent]
-    half_cycle: HalfCycleResult
-    floor_mm: float | None  # plate surface along up; None without plates
-    pelvis_travel_mm: float | None = None  # pelvis centre, first → last seen frame, along progression
 
 
 def process_trial(

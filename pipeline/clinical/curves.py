@@ -16,6 +16,9 @@ are not touched: the fits use them.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import Any
+
 import numpy as np
 
 from gaitlab.pipeline.clinical.angles import ANGLE_CHANNELS, clinical_angles_deg
@@ -41,8 +44,14 @@ from gaitlab.pipeline.documents.clinical import (
     CurveDoc,
     StatDoc,
 )
-from gaitlab.pipeline.documents.trial import numbers_json
+from gaitlab.pipeline.documents.trial import TrialDocument, numbers_json
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.analysis import GaitAnalysis
+from gaitlab.pipeline.gait.axes import LabAxes
+from gaitlab.pipeline.gait.events import GaitEvent
+from gaitlab.pipeline.io.trial import Trial
+from gaitlab.pipeline.kinematics.joint_centres import JointCentres
+from gaitlab.pipeline.kinematics.markers import MarkerSet
 from gaitlab.pipeline.kinematics.normalise import resample
 from gaitlab.pipeline.kinematics.pelvis import pelvis_frame
 
@@ -54,7 +63,14 @@ TRUNK_NOTE = (
 
 
 def clinical_block(
-    trial, markers, gait, joints, *, mass_kg: float | None, height_mm: float | None, floor_mm: float
+    trial: Trial,
+    markers: MarkerSet,
+    gait: GaitAnalysis,
+    joints: JointCentres,
+    *,
+    mass_kg: float | None,
+    height_mm: float | None,
+    floor_mm: float,
 ) -> ClinicalDoc:
     """The `clinical` block of one processed trial (module docstring). `gait`: the
     `process.GaitAnalysis`; `joints`: the lab `JointCentres`; `floor_mm`: floor along the vertical."""
@@ -63,7 +79,7 @@ def clinical_block(
     angles = trial_angles_deg(markers, joints, gait.axes)
     heel_along = {side: joints.by_side[side]["heel"] @ gait.axes.progression_unit for side in SIDES}
     kinetics_ok = bool(mass_kg and height_mm)
-    kinetics: dict[int, dict] = {}  # id(cycle) → its kinetic channels
+    kinetics: dict[int, dict[str, np.ndarray]] = {}  # id(cycle) → its kinetic channels
     for side in SIDES if kinetics_ok else ():
         mine = [c for c in cycles if c.side == side and c.kinetics]
         if mine:
@@ -88,14 +104,16 @@ def clinical_block(
     )
 
 
-def trial_cycles(trial, gait) -> tuple[list, list[GaitCycle]]:
+def trial_cycles(trial: Trial, gait: GaitAnalysis) -> tuple[list[GaitEvent], list[GaitCycle]]:
     """(events with the file's edge events, the full cycles of both feet) of one trial."""
     last_s = float(trial.time_s[-1])
     events = edge_file_events(list(gait.events), trial.events, last_s)
     return events, gait_cycles(events, gait.contacts, last_s)
 
 
-def trial_angles_deg(markers, joints, axes) -> dict[str, dict[str, np.ndarray]]:
+def trial_angles_deg(
+    markers: MarkerSet, joints: JointCentres, axes: LabAxes
+) -> dict[str, dict[str, np.ndarray]]:
     """{side: {ANGLE_CHANNELS: (n_frames,)}} over the whole trial."""
     frame = pelvis_frame(markers)
     return {
@@ -106,8 +124,20 @@ def trial_angles_deg(markers, joints, axes) -> dict[str, dict[str, np.ndarray]]:
     }
 
 
-def leg_inputs(trial, side, joints, angles, gait, floor_mm, mass_kg, height_mm) -> LegInputs:
-    """One leg's `LegInputs` for `leg_cycle_kinetics`."""
+def leg_inputs(
+    trial: Trial,
+    side: str,
+    joints: JointCentres,
+    angles: dict[str, dict[str, np.ndarray]],
+    gait: GaitAnalysis,
+    floor_mm: float,
+    mass_kg: float | None,
+    height_mm: float | None,
+) -> LegInputs:
+    """One leg's `LegInputs` for `leg_cycle_kinetics` (the callers give kinetics only a subject with
+    a mass and a height)."""
+    if mass_kg is None or height_mm is None:
+        raise ValueError("leg kinetics need the subject's mass and height")
     points = {name: joints.by_side[side][name] for name in ("met", "ankle", "knee", "hip")}
     return LegInputs(
         side,
@@ -124,7 +154,9 @@ def leg_inputs(trial, side, joints, angles, gait, floor_mm, mass_kg, height_mm) 
     )
 
 
-def _cycle_doc(cycle: GaitCycle, curves: dict, table: dict, kinetics_ok: bool) -> ClinicalCycleDoc:
+def _cycle_doc(
+    cycle: GaitCycle, curves: dict[str, np.ndarray], table: dict[str, float | None], kinetics_ok: bool
+) -> ClinicalCycleDoc:
     note = (
         cycle.kinetics_note
         if kinetics_ok or not cycle.kinetics
@@ -146,7 +178,7 @@ def _cycle_doc(cycle: GaitCycle, curves: dict, table: dict, kinetics_ok: bool) -
     )
 
 
-def _warnings(cycles: list[GaitCycle], events, kinetics_ok: bool) -> list[str]:
+def _warnings(cycles: list[GaitCycle], events: list[GaitEvent], kinetics_ok: bool) -> list[str]:
     out = []
     for side in SIDES:
         mine = [c for c in cycles if c.side == side]
@@ -197,7 +229,7 @@ def summarise(
     )
 
 
-def _curve(values: list[list]) -> CurveDoc:
+def _curve(values: list[list[float | None]]) -> CurveDoc:
     stack = np.array([[np.nan if v is None else v for v in row] for row in values], dtype=float)
     counts = np.isfinite(stack).sum(axis=0)
     mean = np.nansum(stack, axis=0) / np.maximum(counts, 1)
@@ -212,7 +244,7 @@ def _curve(values: list[list]) -> CurveDoc:
     )
 
 
-def _stat(values: list) -> StatDoc:
+def _stat(values: list[float | None]) -> StatDoc:
     finite = np.array([v for v in values if v is not None and np.isfinite(v)], dtype=float)
     return StatDoc(
         mean=float(finite.mean()) if finite.size else None,
@@ -221,7 +253,7 @@ def _stat(values: list) -> StatDoc:
     )
 
 
-def pool_clinical(documents) -> ClinicalDoc:
+def pool_clinical(documents: Iterable[TrialDocument | dict[str, Any] | ClinicalDoc]) -> ClinicalDoc:
     """One `ClinicalDoc` from the cycles of several trials (e.g. a visit's): `documents` are
     `TrialDocument`s, their JSON dicts, or `ClinicalDoc`s. Each pooled cycle's `trial` is its
     document's `source.sha256` (when known). The masses must agree within 2 %."""
@@ -246,7 +278,7 @@ def pool_clinical(documents) -> ClinicalDoc:
     )
 
 
-def _block(document) -> ClinicalDoc | None:
+def _block(document: TrialDocument | dict[str, Any] | ClinicalDoc) -> ClinicalDoc | None:
     """The clinical block of a document, its cycles tagged with the document's sha256."""
     if isinstance(document, ClinicalDoc):
         return document

@@ -27,13 +27,17 @@ from __future__ import annotations
 import numpy as np
 
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.gait.analysis import GaitAnalysis
+from gaitlab.pipeline.gait.axes import LabAxes
+from gaitlab.pipeline.io.trial import Trial
+from gaitlab.pipeline.kinematics.markers import MarkerSet
 from gaitlab.pipeline.kinetics.foot_grf import contact_samples, foot_grf_N
 from gaitlab.pipeline.kinetics.window_moments import foot_cop_mm
 
 FOOT_PREFIX = {"right": "r_", "left": "l_"}
 
 
-def opensim_basis(axes) -> np.ndarray:
+def opensim_basis(axes: LabAxes) -> np.ndarray:
     """(3, 3) rows = OpenSim X (forward), Y (up), Z (right) in lab coordinates."""
     forward, up = axes.progression_unit, axes.vertical_unit
     return np.stack([forward, up, np.cross(forward, up)])
@@ -43,7 +47,7 @@ def _number(value: float) -> str:
     return "" if not np.isfinite(value) else f"{value:.6f}"
 
 
-def trc_text(markers, rate_hz: float, axes, name: str) -> str:
+def trc_text(markers: MarkerSet, rate_hz: float, axes: LabAxes, name: str) -> str:
     """The .trc file of the markers gaitlab recognised (`MarkerSet`: the file's labels, the
     positions of the canonical markers; model outputs such as Plug-in Gait's angles are not markers
     and are left out), module docstring."""
@@ -68,7 +72,7 @@ def trc_text(markers, rate_hz: float, axes, name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def mot_text(trial, gait, name: str) -> tuple[str, list[str]]:
+def mot_text(trial: Trial, gait: GaitAnalysis, name: str) -> tuple[str, list[str]]:
     """The .mot file of the GRF per foot at the analog rate (module docstring), and warnings."""
     if not gait.plates:
         raise GaitlabError("the trial has no force plates: there is no GRF to write as .mot")
@@ -110,7 +114,7 @@ def mot_text(trial, gait, name: str) -> tuple[str, list[str]]:
     return "\n".join(head + body) + "\n", warnings
 
 
-def _free_moment_Nm(side, time_s, gait, unknown) -> np.ndarray:
+def _free_moment_Nm(side: str, time_s: np.ndarray, gait: GaitAnalysis, unknown: np.ndarray) -> np.ndarray:
     """(n, 3) lab free moment of the plates `side`'s contacts are on, N·m; 0 elsewhere."""
     total = np.zeros((time_s.size, 3))
     for _, plate, inside, rows in contact_samples(side, time_s, gait.contacts, gait.plates):

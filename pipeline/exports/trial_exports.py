@@ -18,8 +18,10 @@ import io
 import json
 import os
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from gaitlab.pipeline.clinical.curves import pool_clinical
 from gaitlab.pipeline.clinical.frames import clinical_frames
@@ -34,6 +36,7 @@ from gaitlab.pipeline.exports.figures import clinical_figure
 from gaitlab.pipeline.exports.opensim import mot_text, trc_text
 from gaitlab.pipeline.exports.pdf_summary import ReportHeader, clinical_pdf
 from gaitlab.pipeline.io.read import read_trial
+from gaitlab.pipeline.io.trial import Trial
 from gaitlab.pipeline.normative.sets import NormativeSet
 from gaitlab.pipeline.process import floor_mm, prepare_trial, process_read_trial
 
@@ -58,6 +61,10 @@ SUFFIXES = {
     "png": ".png",
     "svg": ".svg",
 }
+
+
+Paths = Sequence[str | os.PathLike[str]]  # trial files (.c3d / Nexus .csv) or processed .json documents
+Documents = Sequence[TrialDocument | dict[str, Any]]  # processed trial documents, models or JSON dicts
 
 
 @dataclass(frozen=True)
@@ -86,7 +93,9 @@ def load_document(path: str | os.PathLike[str]) -> TrialDocument:
         ) from None
 
 
-def _process(path, options: ProcessOptions):
+def _process(
+    path: str | os.PathLike[str], options: ProcessOptions
+) -> tuple[Trial, Trial | None, TrialDocument]:
     trial = read_trial(path)
     static = read_trial(options.static_path) if options.static_path else None
     document = process_read_trial(
@@ -101,7 +110,7 @@ def _process(path, options: ProcessOptions):
     return trial, static, document
 
 
-def clinical_from(paths: list, options: ProcessOptions) -> tuple[ClinicalDoc, list[TrialDocument]]:
+def clinical_from(paths: Paths, options: ProcessOptions) -> tuple[ClinicalDoc, list[TrialDocument]]:
     """The pooled clinical curves of these trials or documents, and their documents."""
     if not paths:
         raise GaitlabError("give at least one trial")
@@ -110,12 +119,12 @@ def clinical_from(paths: list, options: ProcessOptions) -> tuple[ClinicalDoc, li
 
 
 def export_bytes(
-    paths: list,
+    paths: Paths,
     fmt: str,
     options: ProcessOptions,
     normal: NormativeSet | None = None,
     header: ReportHeader | None = None,
-    fit: dict | None = None,
+    fit: dict[str, Any] | None = None,
 ) -> tuple[bytes, list[str]]:
     """The export `fmt` (EXPORT_FORMATS) of `paths` as bytes, and warnings for the user."""
     if fmt not in EXPORT_FORMATS:
@@ -128,11 +137,11 @@ def export_bytes(
 
 
 def documents_export(
-    documents: list,
+    documents: Documents,
     fmt: str,
     normal: NormativeSet | None = None,
     header: ReportHeader | None = None,
-    fit: dict | None = None,
+    fit: dict[str, Any] | None = None,
 ) -> bytes:
     """csv, table-csv or pdf of processed trial documents (models or JSON dicts), pooled."""
     if fmt not in ("csv", "table-csv", "pdf"):
@@ -148,7 +157,7 @@ def documents_export(
     return clinical_pdf(header or ReportHeader(patient="(not given)"), clinical, normal, warnings, fit)
 
 
-def _frames_export(paths: list, fmt: str, options: ProcessOptions) -> tuple[bytes, list[str]]:
+def _frames_export(paths: Paths, fmt: str, options: ProcessOptions) -> tuple[bytes, list[str]]:
     if len(paths) != 1 or _is_document(paths[0]):
         raise GaitlabError(
             f"the {fmt} export is of one walking trial file (.c3d or .csv), not of "
@@ -184,13 +193,15 @@ def _frames_export(paths: list, fmt: str, options: ProcessOptions) -> tuple[byte
 
 
 def figure_bytes(
-    paths: list, fmt: str, options: ProcessOptions, normal: NormativeSet | None = None, title: str = ""
+    paths: Paths, fmt: str, options: ProcessOptions, normal: NormativeSet | None = None, title: str = ""
 ) -> bytes:
     """The curves figure of trial files or documents as PNG, SVG or PDF bytes."""
     return documents_figure(clinical_from(paths, options)[1], fmt, normal, title)
 
 
-def documents_figure(documents: list, fmt: str, normal: NormativeSet | None = None, title: str = "") -> bytes:
+def documents_figure(
+    documents: Documents, fmt: str, normal: NormativeSet | None = None, title: str = ""
+) -> bytes:
     """The curves figure of processed trial documents (pooled) as PNG, SVG or PDF bytes."""
     if fmt not in FIGURE_FORMATS:
         raise GaitlabError(f"unknown figure format {fmt!r}; choose one of {', '.join(FIGURE_FORMATS)}")
