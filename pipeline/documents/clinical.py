@@ -20,11 +20,11 @@ Shape (docs/processing.md "Clinical gait curves"; every curve is 101 points, 0â€
 
 from __future__ import annotations
 
-from typing import Literal, Optional
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict
 
-Number = Optional[float]  # noqa: UP045 (pydantic field alias, as trial.py)
+Number = float | None  # a number, or null
 
 CHANNELS: dict[str, str] = {
     "pelvis_tilt_deg": "pelvis tilt, deg, anterior +",
