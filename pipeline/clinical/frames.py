@@ -13,10 +13,18 @@ elsewhere they are gaps (NaN → written as C3D invalid points).
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
+from gaitlab.pipeline.body.subject_size import SubjectSize
 from gaitlab.pipeline.clinical.curves import leg_inputs, trial_angles_deg, trial_cycles
 from gaitlab.pipeline.clinical.kinetics import leg_cycle_kinetics
+from gaitlab.pipeline.documents.clinical import ClinicalDoc
+from gaitlab.pipeline.gait.analysis import GaitAnalysis
+from gaitlab.pipeline.io.trial import Trial
+from gaitlab.pipeline.kinematics.joint_centres import JointCentres
+from gaitlab.pipeline.kinematics.markers import MarkerSet
 
 ANGLE_LABELS = {
     "pelvis_tilt_deg": "PelvisAngles",
@@ -38,8 +46,22 @@ CENTRE_LABELS = {"hip": "HJC", "knee": "KJC", "ankle": "AJC"}
 PREFIX = "GL_"
 
 
+class PreparedParts(Protocol):
+    """What `clinical_frames` reads of `gaitlab.pipeline.process.PreparedTrial` (process imports the
+    clinical modules, so it is named by its shape here)."""
+
+    @property
+    def markers(self) -> MarkerSet: ...
+    @property
+    def joints(self) -> JointCentres: ...
+    @property
+    def gait(self) -> GaitAnalysis: ...
+    @property
+    def size(self) -> SubjectSize: ...
+
+
 def clinical_frames(
-    trial, prepared, clinical, floor_mm: float
+    trial: Trial, prepared: PreparedParts, clinical: ClinicalDoc | None, floor_mm: float
 ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """({label: (n_frames, 3)}, {label: "angle"|"moment"|"power"|"marker"}) (module docstring).
     `prepared`: `gaitlab.pipeline.process.PreparedTrial`; `clinical`: its document's ClinicalDoc."""

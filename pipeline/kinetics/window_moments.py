@@ -12,14 +12,23 @@ GRF is unknown (off the plates, or sharing a plate with the other foot) gives nu
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
 from gaitlab.pipeline.body.anthropometry import segment_parameters
+from gaitlab.pipeline.body.subject_size import SubjectSize
+from gaitlab.pipeline.dynamics.chain_model import Segment
+from gaitlab.pipeline.gait.axes import LabAxes
+from gaitlab.pipeline.gait.contacts import Contact
+from gaitlab.pipeline.gait.force_plates import PlateForces
+from gaitlab.pipeline.gait.half_cycle import HalfCycle
+from gaitlab.pipeline.io.trial import Trial
 from gaitlab.pipeline.kinematics.normalise import normalise_half_cycle
 from gaitlab.pipeline.kinematics.sagittal import to_sagittal_mm
-from gaitlab.pipeline.kinetics.foot_grf import G_M_S2, contact_samples
+from gaitlab.pipeline.kinetics.foot_grf import G_M_S2, BodyWeight, contact_samples
 from gaitlab.pipeline.kinetics.leg_inverse_dynamics import (
     JOINTS,
     POINTS,
@@ -40,13 +49,15 @@ FILTER_KIND = "butterworth_zero_lag_order4"  # 4th-order design, filtfilt
 class MomentInputs:
     time_s: np.ndarray  # (n_frames,) whole trial
     rate_hz: float
-    points_mm: dict  # contract sagittal joint centres {name: (n_frames, 2)}
+    points_mm: dict[str, np.ndarray]  # contract sagittal joint centres {name: (n_frames, 2)}
     height_m: float
     mass_kg: float
     cutoff_hz: float | None = CUTOFF_HZ
 
 
-def foot_cop_mm(side: str, time_s: np.ndarray, contacts, plates) -> np.ndarray:
+def foot_cop_mm(
+    side: str, time_s: np.ndarray, contacts: Iterable[Contact], plates: Iterable[PlateForces]
+) -> np.ndarray:
     """(n_times, 3) lab COP of foot `side`: the vertical-force-weighted mean of the COPs of the
     plates it is on (NaN where none, or where every plate's COP is undefined: load < 10 N).
     A contact that is unclean only because the trial starts or ends with it still measures this
@@ -64,19 +75,23 @@ def foot_cop_mm(side: str, time_s: np.ndarray, contacts, plates) -> np.ndarray:
     return cop
 
 
-def leg_points_m(points_mm: dict, role: str) -> np.ndarray:
+def leg_points_m(points_mm: dict[str, np.ndarray], role: str) -> np.ndarray:
     """(n_frames, 4, 2) MET, ankle, knee, hip of leg `role` (lead|trail) in metres."""
     names = [f"{role}_{p}" if p != "hip" else "hip" for p in POINTS]
     return np.stack([np.asarray(points_mm[n], float) for n in names], axis=1) / 1000.0
 
 
-def leg_segments(height_m: float, mass_kg: float, lengths_m: dict):
+def leg_segments(height_m: float, mass_kg: float, lengths_m: dict[str, float]) -> tuple[Segment, ...]:
     chain = segment_parameters(height_m, mass_kg, {k: v for k, v in lengths_m.items() if np.isfinite(v)})
     return tuple(chain[name] for name in SEGMENTS)
 
 
 def window_moments_Nm(
-    inputs: MomentInputs, grf_N: dict, cop_mm: dict, resample, roles: tuple[str, ...] = ("lead", "trail")
+    inputs: MomentInputs,
+    grf_N: dict[str, np.ndarray],
+    cop_mm: dict[str, np.ndarray],
+    resample: Callable[[np.ndarray], np.ndarray],
+    roles: tuple[str, ...] = ("lead", "trail"),
 ) -> dict[str, np.ndarray]:
     """{lead_ankle … trail_hip: (n_times,) N·m} at some times from the sagittal GRF {role: (n, 2)} N
     and COP {role: (n, 2)} mm at those times; `resample(values (n_frames, ...)) -> (n_times, ...)`
@@ -115,19 +130,37 @@ def subject_mass_kg(mass_kg: float | None, body_weight_N: float | None) -> float
 
 @dataclass(frozen=True)
 class DocumentMoments:
-    sagittal: dict | None  # {lead_ankle …: (n_window_frames,)} N·m, or None
-    normalised: dict | None  # {…: (51,)} N·m, or None
+    sagittal: dict[str, Any] | None  # {lead_ankle …: (n_window_frames,)} N·m, or None
+    normalised: dict[str, Any] | None  # {…: (51,)} N·m, or None
     cutoff_hz: float | None
 
 
+class MomentWindow(Protocol):
+    """What `document_moments` reads of its window: `gaitlab.pipeline.window.WindowInputs` (which
+    imports this module, so it is named by its shape here)."""
+
+    @property
+    def trial(self) -> Trial: ...
+    @property
+    def cycle(self) -> HalfCycle: ...
+    @property
+    def size(self) -> SubjectSize: ...
+    @property
+    def contacts(self) -> list[Contact]: ...
+    @property
+    def plates(self) -> tuple[PlateForces, ...]: ...
+    @property
+    def axes(self) -> LabAxes: ...
+
+
 def document_moments(
-    inputs,
-    points_mm: dict,
+    inputs: MomentWindow,
+    points_mm: dict[str, np.ndarray],
     frames: np.ndarray,
     targets_s: np.ndarray,
-    grf_percent: dict,
-    grf_percent_targets: dict,
-    weight,
+    grf_percent: dict[str, np.ndarray],
+    grf_percent_targets: dict[str, np.ndarray],
+    weight: BodyWeight | None,
     origin_x_mm: float,
     floor_mm: float,
     warnings: list[str],
@@ -141,13 +174,17 @@ def document_moments(
     if not height_mm or not mass:
         warnings.append("no subject height or body mass: joint moments are null")
         return DocumentMoments(None, None, None)
+    if weight is None:  # `body_weight` gives one whenever a mass is known
+        raise ValueError("joint moments need the body weight the GRF (% BW) was scaled by")
     cutoff_hz = CUTOFF_HZ
     moment_inputs = MomentInputs(
         trial.time_s, trial.marker_rate_hz, points_mm, float(height_mm) / 1000.0, mass, cutoff_hz
     )
     sides = {"lead": cycle.lead_side, "trail": cycle.trail_side}
 
-    def at(times_s, percent, resample):
+    def at(
+        times_s: np.ndarray, percent: dict[str, np.ndarray], resample: Callable[[np.ndarray], np.ndarray]
+    ) -> dict[str, np.ndarray]:
         force = {r: np.asarray(percent[r], float) * weight.newton / 100.0 for r in sides}
         cop = {
             r: to_sagittal_mm(
