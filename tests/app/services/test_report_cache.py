@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 
 from fastapi.testclient import TestClient
-from test_api import assert_problem, new_subject, upload
 
 from gaitlab.app.api.main import create_app
 from gaitlab.app.core.cache import LruCache
@@ -17,6 +16,7 @@ from gaitlab.app.db.models import Fit, Role, Subject
 from gaitlab.app.db.setup import open_database
 from gaitlab.app.jobs.worker import drain
 from gaitlab.app.services.reports import subject_report
+from tests.app.api.test_api import assert_problem, new_subject, upload
 
 from svc_helpers import auth
 
