@@ -5,22 +5,35 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gaitlab.pipeline.dynamics import closed_chain as closed
+from gaitlab.pipeline.dynamics import open_chain as engine
 from gaitlab.pipeline.dynamics import symbolic_chain as sc
+from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 
 RNG = np.random.default_rng(4)
 
 
-def random_params(n: int) -> sc.ChainParams:
-    return sc.ChainParams(
-        tuple(RNG.uniform(0.5, 10, n)),
-        tuple(RNG.uniform(0.0, 0.4, n)),
-        tuple(RNG.uniform(-0.3, 0.3, n)),
-        tuple(RNG.uniform(0.1, 0.5, n)),
-        tuple(RNG.uniform(0.01, 0.5, n)),
+def chain_of(m, d, e, length, inertia) -> Chain:
+    """The engine's own chain description (what the equations read)."""
+    return Chain(
+        tuple(
+            Segment(f"s{i}", *map(float, row))
+            for i, row in enumerate(zip(m, d, e, length, inertia, strict=True))
+        )
     )
 
 
-def sympy_forward(p: sc.ChainParams, theta, omega, moments):
+def random_params(n: int) -> Chain:
+    return chain_of(
+        RNG.uniform(0.5, 10, n),
+        RNG.uniform(0.0, 0.4, n),
+        RNG.uniform(-0.3, 0.3, n),
+        RNG.uniform(0.1, 0.5, n),
+        RNG.uniform(0.01, 0.5, n),
+    )
+
+
+def sympy_forward(p: Chain, theta, omega, moments):
     """Euler–Lagrange equations of T − V derived symbolically, independent of symbolic_chain."""
     sp = pytest.importorskip("sympy")
     n = p.n
@@ -97,7 +110,7 @@ def test_unforced_open_chain_conserves_energy():
 
 def test_closed_chain_keeps_its_end_fixed_conserves_energy_and_balances_forces():
     # a 4-bar-like closed chain: start in a consistent pose (end on the ground), zero end velocity
-    p = sc.ChainParams(
+    p = chain_of(
         (2.0, 3.0, 5.0, 3.0),
         (0.2, 0.2, 0.0, 0.2),
         (0.0, 0.05, 0.3, 0.0),
@@ -136,13 +149,7 @@ def test_closed_chain_keeps_its_end_fixed_conserves_energy_and_balances_forces()
 
 
 def test_agrees_with_the_dynamics_engine_on_random_states():
-    from gaitlab.pipeline.dynamics import open_chain as engine
-    from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
-
-    p = random_params(7)
-    chain = Chain(
-        tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i]) for i in range(7))
-    )
+    p = chain = random_params(7)  # one description: the engine and the generic equations read it
     for _ in range(20):
         th, om, mo = RNG.uniform(-3, 3, 7), RNG.uniform(-5, 5, 7), RNG.uniform(-80, 80, 7)
         theirs = np.asarray(engine.forward_dynamics(chain, th, om, mo), dtype=float)
@@ -151,13 +158,7 @@ def test_agrees_with_the_dynamics_engine_on_random_states():
 
 
 def test_closed_chain_agrees_with_the_dynamics_engine_on_random_states():
-    from gaitlab.pipeline.dynamics import closed_chain as closed
-    from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
-
-    p = random_params(6)
-    chain = Chain(
-        tuple(Segment(f"s{i}", p.m_kg[i], p.d_m[i], p.e_m[i], p.l_m[i], p.I_kgm2[i]) for i in range(6))
-    )
+    p = chain = random_params(6)
     for _ in range(20):
         th, mo = RNG.uniform(-3, 3, 6), RNG.uniform(-80, 80, 6)
         f = np.array(sc.end_constraint_jacobian(p, list(th), sc.NUMPY))
