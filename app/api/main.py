@@ -41,6 +41,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.db = Database(settings.url)
     app.state.principals = LruCache(1024, ttl_s=settings.token_cache_s)  # gaitlab.app.api.deps
     app.state.subject_reports = LruCache(256)  # gaitlab.app.services.reports.subject_report_json
+    app.state.fresh_reports = LruCache(256)  # ... and the change stamp it was read at (routes/reports.py)
+    app.state.subject_pages = LruCache(32)  # the report pages' bytes (gaitlab.app.web.pages)
     problems.install(app)
     for router in ROUTERS:
         app.include_router(router)

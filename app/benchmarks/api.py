@@ -14,6 +14,14 @@ Starts `gaitlab serve --workers 2` on a free loopback port with a fresh SQLite d
   beside the default (httptools + uvloop when installed), interleaved too.
 - the load generator's own CPU per report request (it runs on the same cores as the server),
   beside the API process's CPU per request (Linux: /proc).
+- the issue-15 mix: 50 clients at once — 40 reading the JSON report, 5 its HTML page (Accept:
+  text/html with the token), 5 uploading walk.c3d (each copy distinct) for another subject — against
+  `serve --workers 0` on the same database once the first server and its workers have stopped
+  (the uploads stay queued: what is measured is the API process under this mix, not the cores
+  the uploads' processing would take from it): JSON p50/p99, HTML p99, upload p99, the
+  median of ROUNDS rounds. With GAITLAB_BENCH_BASELINE_PYTHON=/path/to/python (an interpreter
+  with an older checkout of gaitlab installed) the same mix also runs against that code's server
+  on the same database, interleaved round by round, and the figures compare the two.
 """
 
 from __future__ import annotations
@@ -54,11 +62,11 @@ def _trial_bytes() -> bytes:
     raise GaitlabError("walk.c3d is not in tests/data or ../shared/data/real; cannot benchmark")
 
 
-def _start(data_dir: Path, port: int, *options: str) -> subprocess.Popen:
+def _start(data_dir: Path, port: int, *options: str, python: str = sys.executable) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items() if k != "DATABASE_URL"}
     env.update(GAITLAB_DATA_DIR=str(data_dir), GAITLAB_POLL_S="0.05")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gaitlab.app", "serve", "--port", str(port), *(options or ("--workers", "2"))],
+        [python, "-m", "gaitlab.app", "serve", "--port", str(port), *(options or ("--workers", "2"))],
         env=env,
         cwd=REPO,
         stdout=subprocess.DEVNULL,
@@ -67,7 +75,8 @@ def _start(data_dir: Path, port: int, *options: str) -> subprocess.Popen:
     deadline = time.monotonic() + 240  # a loaded machine starts slowly
     while time.monotonic() < deadline:
         try:
-            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
+            # 503: up, but without live queue workers (`--workers 0` with none elsewhere)
+            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code in (200, 503):
                 return proc
         except httpx.HTTPError:
             time.sleep(0.2)
@@ -138,6 +147,82 @@ async def _load(url: str, headers: dict) -> list[float]:
 
     await asyncio.gather(*(one_client() for _ in range(CLIENTS)))
     return latencies
+
+
+MIX = {"json": 40, "html": 5, "upload": 5}  # clients of each kind (issue 15)
+MIX_UPLOAD_SUBJECT = "BENCH-UPLOADS"  # the lab uploads a new session while others read reports
+
+
+async def _mixed(url: str, token: str, data: bytes) -> dict[str, list[float]]:
+    """MIX's clients at once, closed-loop on keep-alive connections, until the JSON readers have
+    made REQUESTS requests between them: each kind's latencies."""
+    target = httpx.URL(url)
+    host_auth = f"Host: {target.host}:{target.port}\r\nAuthorization: Bearer {token}\r\n"
+    report = "GET /subjects/BENCH/report HTTP/1.1\r\n" + host_auth
+    heads = {"json": (report + "\r\n").encode(), "html": (report + "Accept: text/html\r\n\r\n").encode()}
+    boundary = "gaitlab-bench-boundary"
+    part = (
+        f'--{boundary}\r\nContent-Disposition: form-data; name="file"; filename="walk.c3d"\r\n'
+        "Content-Type: application/octet-stream\r\n\r\n"
+    ).encode()
+    uploads = iter(range(1 << 30))
+
+    def upload_request() -> bytes:  # each copy distinct by trailing bytes, which C3D ignores
+        trailer = f"gaitlab-bench-{os.getpid()}-{next(uploads)}-{time.time_ns()}".encode().ljust(512, b"\0")
+        body = part + data + trailer + f"\r\n--{boundary}--\r\n".encode()
+        return (
+            f"POST /subjects/{MIX_UPLOAD_SUBJECT}/trials HTTP/1.1\r\n{host_auth}"
+            f"Content-Type: multipart/form-data; boundary={boundary}\r\nContent-Length: {len(body)}\r\n\r\n"
+        ).encode() + body
+
+    latencies: dict[str, list[float]] = {kind: [] for kind in MIX}
+    remaining = iter(range(REQUESTS))
+    done = asyncio.Event()
+
+    async def one_client(kind: str):
+        reader, writer = await asyncio.open_connection(target.host, target.port)
+        try:
+            while not done.is_set():
+                if kind == "json" and next(remaining, None) is None:
+                    done.set()
+                    break
+                request = upload_request() if kind == "upload" else heads[kind]
+                started = time.perf_counter()
+                writer.write(request)
+                status, length = _head(await reader.readuntil(b"\r\n\r\n"))
+                await reader.readexactly(length)
+                latencies[kind].append(time.perf_counter() - started)
+                if status not in (200, 201):
+                    raise GaitlabError(f"{kind} request to {url} answered {status}")
+        finally:
+            writer.close()
+
+    await asyncio.gather(*(one_client(kind) for kind, n in MIX.items() for _ in range(n)))
+    return latencies
+
+
+def _mixed_rounds(targets: dict[str, str], token: str, data: bytes) -> dict[str, dict]:
+    """ROUNDS rounds of the mix against each target in turn: per target and kind the median
+    over rounds of p50 and p99, and the 1-minute load average over the rounds."""
+    samples: dict[str, list[dict]] = {name: [] for name in targets}
+    loads = []
+    for _ in range(ROUNDS):
+        for name, url in targets.items():
+            latencies = asyncio.run(_mixed(url, token, data))
+            loads.append(os.getloadavg()[0])
+            samples[name].append(
+                {
+                    f"{kind}_{q}": _percentile(values, level)
+                    for kind, values in latencies.items()
+                    for q, level in (("p50", 0.5), ("p99", 0.99))
+                }
+            )
+    out = {
+        name: {key: statistics.median(r[key] for r in rows) for key in rows[0]}
+        for name, rows in samples.items()
+    }
+    out["load_average"] = {"min": min(loads), "max": max(loads)}
+    return out
 
 
 def _head(raw: bytes) -> tuple[int, int]:
@@ -218,6 +303,55 @@ def _stack() -> str:
     return " + ".join(found) if found else "h11 + asyncio (httptools/uvloop not installed)"
 
 
+def _mix_against(data_dir: Path, token: str, data: bytes) -> dict[str, dict]:
+    """The mix against `serve --workers 0` of this code and, with GAITLAB_BENCH_BASELINE_PYTHON,
+    of the baseline's, on the same database; each server stopped afterwards."""
+    baseline = os.environ.get("GAITLAB_BENCH_BASELINE_PYTHON")
+    servers, targets = [], {}
+    try:
+        for name, python in (("now", sys.executable), ("baseline", baseline)):
+            if python:
+                port = _free_port()
+                servers.append(_start(data_dir, port, "--workers", "0", python=python))
+                targets[name] = f"http://127.0.0.1:{port}"
+        return _mixed_rounds(targets, token, data)
+    finally:
+        for proc in servers:
+            proc.terminate()
+            proc.wait(60)
+
+
+def _mix_figures(mixed: dict[str, dict]) -> list[dict]:
+    load = mixed["load_average"]
+    under = (
+        f"{sum(MIX.values())} clients: {MIX['json']} JSON, {MIX['html']} HTML, {MIX['upload']} uploads; "
+        f"median of {ROUNDS} rounds, load average {load['min']:.1f}–{load['max']:.1f}"
+    )
+    now, baseline = mixed["now"], mixed.get("baseline")
+    figures = []
+    for key, goal in (
+        ("json_p50", "report"),
+        ("json_p99", "≤ 50 ms"),
+        ("html_p99", "report"),
+        ("upload_p99", "report"),
+    ):
+        kind, q = key.split("_")
+        name = f"mix: {'GET report' if kind == 'json' else 'GET report page' if kind == 'html' else 'upload'} {q} ({under})"
+        if baseline is not None:
+            figures.append(
+                _figure(
+                    name,
+                    now[key],
+                    "the same, baseline code (GAITLAB_BENCH_BASELINE_PYTHON)",
+                    baseline[key],
+                    goal,
+                )
+            )
+        elif key != "json_p50":
+            figures.append(_figure(name, now[key], "GET report p50, same mix", now["json_p50"], goal))
+    return figures
+
+
 def run() -> list[dict]:
     from gaitlab.pipeline.process import process_trial
 
@@ -231,7 +365,8 @@ def run() -> list[dict]:
             token = (tmp_path / "data" / "admin-token").read_text().strip()
             headers = {"Authorization": f"Bearer {token}"}
             with httpx.Client(base_url=base, headers=headers, timeout=60) as client:
-                client.post("/subjects", json={"id": "BENCH", "height_m": 1.7, "mass_kg": 70})
+                for code in ("BENCH", MIX_UPLOAD_SUBJECT):
+                    client.post("/subjects", json={"id": code, "height_m": 1.7, "mass_kg": 70})
                 accepted, processed = _uploads(client, data)
                 single = _sequential(client, "/subjects/BENCH/report")
                 single_health = _sequential(client, "/health")
@@ -255,6 +390,9 @@ def run() -> list[dict]:
                 if proc is not None:
                     proc.terminate()
                     proc.wait(60)
+        # after the workers have stopped: the mix's uploads stay queued (their processing would
+        # take the shared cores from the API process, and from any server on these cores)
+        mixed = _mix_against(tmp_path / "data", token, data)
         local = statistics.median(_local_store_s(data, tmp_path) for _ in range(UPLOADS))
         direct_path = tmp_path / "walk.c3d"
         direct_path.write_bytes(data)
@@ -330,6 +468,7 @@ def run() -> list[dict]:
             "≤ 50 ms (SQLite)",
         ),
     ]
+    figures += _mix_figures(mixed)
     if load["report"]["server_cpu"] is not None:
         figures.append(
             _figure(

@@ -1,8 +1,17 @@
 """Engines and sessions. SQLite: WAL journal, foreign keys on, a busy timeout (several worker
-processes write the same file). PostgreSQL: `postgresql+psycopg://`, pre-ping for long-lived workers."""
+processes write the same file), a pool as large as the API's thread pool (40 threads: a smaller
+pool opens and closes a connection, with its pragmas, per request under load). PostgreSQL:
+`postgresql+psycopg://`, pre-ping for long-lived workers.
+
+`Database.change_stamp()` (SQLite): a number that changes whenever any connection of any process
+has committed a change to the database since the last call — SQLite's `PRAGMA data_version`,
+read on one connection kept for it, a few microseconds without a table read (the report routes
+serve cached bytes while it has not changed). None on PostgreSQL, which has no such counter.
+"""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -10,6 +19,7 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+SQLITE_POOL_SIZE = 40  # anyio's default thread limit: one connection per thread that may want one
 WRITE_OPTION = "gaitlab_write"
 
 
@@ -48,7 +58,10 @@ def make_engine(url: str) -> Engine:
     url = normalise_url(url)
     if is_sqlite(url):
         engine = create_engine(
-            url, connect_args={"timeout": SQLITE_BUSY_TIMEOUT_MS / 1000, "check_same_thread": False}
+            url,
+            connect_args={"timeout": SQLITE_BUSY_TIMEOUT_MS / 1000, "check_same_thread": False},
+            pool_size=SQLITE_POOL_SIZE,
+            max_overflow=SQLITE_POOL_SIZE,
         )
         event.listen(engine, "connect", _sqlite_pragmas)
         event.listen(engine, "begin", _sqlite_begin)
@@ -68,6 +81,8 @@ class Database:
         self._write = sessionmaker(
             self.engine.execution_options(**{WRITE_OPTION: True}), expire_on_commit=False
         )
+        self._stamp_lock = threading.Lock()
+        self._stamp_connection = None
         # SQLite's read transactions in WAL mode see one snapshot already; PostgreSQL's default
         # (READ COMMITTED) gives each statement a fresh one.
         self._snapshot = (
@@ -95,5 +110,23 @@ class Database:
         with self._write() as session, session.begin():
             yield session
 
+    def change_stamp(self) -> int | None:
+        """SQLite: `PRAGMA data_version` on this Database's own connection (opened on first use):
+        it differs from the previous call's value when another connection, in this process or any
+        other, has committed since. Read it *before* a snapshot whose result is kept under it.
+        None on PostgreSQL."""
+        if not self.sqlite:
+            return None
+        with self._stamp_lock:
+            if self._stamp_connection is None:
+                pooled = self.engine.raw_connection()  # with the pragmas (autocommit: no snapshot held)
+                pooled.detach()
+                self._stamp_connection = pooled.dbapi_connection
+            return self._stamp_connection.execute("PRAGMA data_version").fetchone()[0]
+
     def dispose(self) -> None:
+        with self._stamp_lock:
+            if self._stamp_connection is not None:
+                self._stamp_connection.close()
+                self._stamp_connection = None
         self.engine.dispose()

@@ -19,6 +19,7 @@ from gaitlab.app.core.security import Principal, principal_from_token
 from gaitlab.app.core.storage import storage_for
 from gaitlab.app.db.models import Fit, Job, JobState, Subject, Token, Trial, TrialState
 from gaitlab.app.services.fits import request_fit as service_request_fit
+from gaitlab.app.services.reports import subject_report_version
 from gaitlab.app.services.subjects import get_subject
 from gaitlab.app.services.trials import add_trial, check_file_name
 from gaitlab.app.services.trials import store_upload as store_file
@@ -208,6 +209,15 @@ def _chosen_visit(rows: list[dict], visit_id: int | None) -> dict | None:
             return found
     with_walks = [r for r in rows if r["walks"] and r["id"] is not None] or [r for r in rows if r["walks"]]
     return (with_walks or rows or [None])[-1]
+
+
+def subject_report_stamp(session: Session, code: str, data_dir) -> tuple:
+    """What the subject report page is made of besides the query and the viewer: the report's
+    version (subject, trials and their processing, visits, fits), the live fit jobs (their
+    progress), the lab's normal sets. Equal stamps, equal pages. NotFound when there is no such
+    subject. Read it in the snapshot the page is made in."""
+    jobs = sorted((sid or 0, tuple(j.values())) for sid, js in _live_fit_jobs(session).items() for j in js)
+    return subject_report_version(session, code), tuple(jobs), normal_sets.lab_sets_stamp(data_dir)
 
 
 def subject_report_context(session: Session, code: str, choice: ReportChoice, data_dir) -> dict | None:

@@ -2,6 +2,7 @@
 `gaitlab.normal-set.v1` JSON files in `<data dir>/normal-sets/<key>.json` (written atomically).
 
     lab_set_keys(data_dir)             the stored sets' keys, as offered on the pages ("lab:<key>")
+    lab_sets_stamp(data_dir)           (file name, mtime, size) of each stored set: changes with them
     load_lab_set(data_dir, key)        a stored set
     build_lab_set(session, codes, …)   a set from the listed subjects' processed walking trials
     save_lab_set(data_dir, normal)     store it (replacing a set with the same key)
@@ -49,6 +50,13 @@ def lab_set_keys(data_dir: Path) -> list[str]:
     if not folder.is_dir():
         return []
     return sorted(PREFIX + p.stem for p in folder.glob("*.json") if KEY.match(p.stem))
+
+
+def lab_sets_stamp(data_dir: Path) -> tuple[tuple[str, int, int], ...]:
+    folder = _folder(data_dir)
+    if not folder.is_dir():
+        return ()
+    return tuple(sorted((p.name, (st := p.stat()).st_mtime_ns, st.st_size) for p in folder.glob("*.json")))
 
 
 def load_lab_set(data_dir: Path, key: str) -> NormativeSet:

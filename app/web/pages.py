@@ -28,7 +28,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 
 from gaitlab.app.api.deps import failed_auth_limiter
-from gaitlab.app.core.errors import status_of
+from gaitlab.app.core.errors import NotFound, status_of
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.web import data, normal_sets, session_cookie
 from gaitlab.app.web.access import (
@@ -162,27 +162,39 @@ def subject_page(request: Request, code: str, principal: ReportReader) -> Respon
     return _report(request, code, principal)
 
 
-def subject_report_page(request: Request, report: dict, *, principal: Principal) -> Response:
-    """The subject report page for the API's GET /subjects/{id}/report with Accept: text/html
-    (`report`: its JSON report; the page reads the same stored documents)."""
+def subject_report_page(request: Request, code: str, *, principal: Principal) -> Response:
+    """The subject report page for the API's GET /subjects/{id}/report with Accept: text/html."""
     started = time.perf_counter()
     if not principal.can("read_reports"):
         return page_headers(
             _error(request, principal, 403, "Not allowed", "This role may not read reports."), started
         )
-    return page_headers(_report(request, report["subject"]["id"], principal), started)
+    return page_headers(_report(request, code, principal), started)
 
 
 def _report(request: Request, code: str, principal: Principal) -> Response:
-    query = request.query_params
-    with request.app.state.db.read() as session:
-        context = data.subject_report_context(
-            session, code, data.ReportChoice.from_query(query), request.app.state.settings.data_dir
-        )
+    """The page, from the app's cache of page bytes while its stamp (data.subject_report_stamp),
+    the query, the viewer's role and name and the printed minute are unchanged: making it (the
+    pooled curves and SVG charts) costs ~50 ms of CPU, answering from the cache ~2 ms."""
+    app = request.app
+    choice = data.ReportChoice.from_query(request.query_params)
+    data_dir = app.state.settings.data_dir
+    with app.state.db.snapshot() as session:
+        try:
+            stamp = data.subject_report_stamp(session, code, data_dir)
+        except NotFound:
+            return _no_subject(request, principal, code)
+        key = (code, stamp, choice, principal.role, principal.name, time.time() // 60)
+        body = app.state.subject_pages.get(key)
+        if body is not None:
+            return HTMLResponse(body)
+        context = data.subject_report_context(session, code, choice, data_dir)
     if context is None:
         return _no_subject(request, principal, code)
     context.update(principal=principal, can_upload=principal.can("upload"), can_fit=principal.can("fit"))
-    return render(request, "subject_report.html", context)
+    response = render(request, "subject_report.html", context)
+    app.state.subject_pages.put(key, bytes(response.body))
+    return response
 
 
 @router.post("/subjects/{code}/fits", response_class=HTMLResponse)

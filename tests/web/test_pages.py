@@ -9,7 +9,7 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
-from gaitlab.app.web import session_cookie
+from gaitlab.app.web import data, session_cookie
 from tests.web import seed
 
 
@@ -332,3 +332,41 @@ def test_the_report_shows_the_fits_and_the_trials_warnings(tmp_path):
     trial_box = re.search(r'id="trial-warnings".*?</details>', page, re.S).group(0)
     assert pig["warnings"] and f"{len(pig['warnings'])} processing note" in trial_box
     assert all(w in html.unescape(trial_box) for w in pig["warnings"])
+
+
+def test_the_report_page_is_made_once_until_what_it_shows_changes(served, monkeypatch):
+    """Page bytes are cached under the report's stamp, the query and the viewer: the same page
+    again is not made again; a new trial, a live fit job, another viewer or a replaced lab normal
+    set make it anew."""
+    app, secrets = served
+    pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
+    seed.add_subject(app, "CACHED", 1.7, 70.0, [pig | {"source": {**pig["source"], "sha256": "d" * 64}}])
+    made = []
+    real = data.subject_report_context
+    monkeypatch.setattr(data, "subject_report_context", lambda *a: made.append(a[1]) or real(*a))
+    clinician, admin = client(served, "clinician"), client(served, "admin")
+    first = clinician.get("/web/subjects/CACHED")
+    assert first.status_code == 200 and clinician.get("/web/subjects/CACHED").text == first.text
+    api = TestClient(app).get(
+        "/subjects/CACHED/report",
+        headers={"Authorization": f"Bearer {secrets['clinician']}", "Accept": "text/html"},
+    )
+    assert api.status_code == 200 and made == ["CACHED"]  # the API's text/html: the same cached page
+
+    assert "Gait report: CACHED" in admin.get("/web/subjects/CACHED").text and len(made) == 2  # viewer
+    clinician.get("/web/subjects/CACHED", params={"normal": "none"})
+    assert len(made) == 3  # the query
+
+    asked = clinician.post("/web/subjects/CACHED/fits", data={"model": "sum"})  # a live fit job
+    job = asked.headers["location"].rsplit("/", 1)[1]
+    page = clinician.get("/web/subjects/CACHED").text
+    assert len(made) == 4 and f"/web/jobs/{job}" in page and f"/web/jobs/{job}" not in first.text
+
+    seed.add_subject(app, "OTHER", 1.7, 70.0)  # a change elsewhere: not this page's stamp
+    clinician.get("/web/subjects/CACHED")
+    assert len(made) == 4
+    built = admin.post("/web/normal-sets", data={"key": "lab-cached", "title": "One", "subjects": "CACHED S002"})
+    assert built.status_code == 303, built.text
+    clinician.get("/web/subjects/CACHED")
+    assert len(made) == 5  # a lab normal set added (the page offers it)
+    assert client(served, "clinician").get("/web/subjects/NOPE-CACHED").status_code == 404

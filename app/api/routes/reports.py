@@ -17,7 +17,6 @@ from gaitlab.app.core.security import Principal
 from gaitlab.app.jobs.kinds import COHORT_REPORT, SUBJECT_REPORT, CohortReportJob, SubjectReportJob
 from gaitlab.app.services.reports import (
     cohort_report,
-    subject_report,
     subject_report_json,
     subject_report_version,
 )
@@ -88,22 +87,31 @@ async def get_subject_report(
     if prefers_html(request):
         return await run_in_threadpool(_subject_page, request, subject_id, principal)
     known = if_none_match(request)
-    version, body = await run_in_threadpool(_subject_json, request.app, subject_id, known)
+    app = request.app
+    # SQLite: while nothing has been committed since the cached answer was made, it is current —
+    # answered here on the event loop, without a thread hop or a query (Database.change_stamp).
+    kept = app.state.fresh_reports.get(subject_id)
+    if kept is None or kept[0] is None or kept[0] != app.state.db.change_stamp():
+        kept = await run_in_threadpool(_subject_json, app, subject_id)
+        app.state.fresh_reports.put(subject_id, kept)
+    _, version, body = kept
     headers = {"ETag": f'"{version}"'}
     if version in known or "*" in known:
         return Response(status_code=304, headers=headers)
     return Response(body, media_type="application/json", headers=headers)
 
 
-def _subject_json(app, subject_id: str, known: frozenset[str]) -> tuple[str, bytes | None]:
+def _subject_json(app, subject_id: str) -> tuple[int | None, str, bytes]:
+    """(the database's change stamp read before the snapshot, the version, the JSON bytes)."""
+    stamp = app.state.db.change_stamp()
     with app.state.db.snapshot() as session:
-        return subject_report_json(session, subject_id, app.state.subject_reports, known)
+        version, body = subject_report_json(session, subject_id, app.state.subject_reports)
+    assert body is not None  # no `unless`: the bytes always come back
+    return stamp, version, body
 
 
 def _subject_page(request: Request, subject_id: str, principal: Principal):
-    with request.app.state.db.read() as session:
-        report = subject_report(session, subject_id)
-    return pages.subject_report_page(request, report, principal=principal)
+    return pages.subject_report_page(request, subject_id, principal=principal)
 
 
 def if_none_match(request: Request) -> frozenset[str]:

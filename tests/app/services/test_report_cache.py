@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from fastapi.testclient import TestClient
+from sqlalchemy import event
 from test_api import assert_problem, new_subject, upload
 
 from gaitlab.app.api.main import create_app
@@ -106,6 +108,31 @@ def test_etag_gives_304_only_while_the_report_is_unchanged(client, settings):
     changed = client.get(f"/subjects/{code}/report", headers={"If-None-Match": tag})
     assert changed.status_code == 200 and changed.headers["etag"] != tag
     assert len(changed.json()["fits"]) == 1
+
+
+def _statements(engine) -> list[str]:
+    seen: list[str] = []
+    event.listen(engine, "before_cursor_execute", lambda _c, _k, statement, *_: seen.append(statement))
+    return seen
+
+
+def test_an_unchanged_report_is_answered_without_a_query_on_sqlite(client, settings):
+    """SQLite's change stamp (PRAGMA data_version) stands in for the version query while no
+    connection of any process has committed; a commit by another engine (a worker) ends that."""
+    app = client.app
+    if not app.state.db.sqlite:
+        pytest.skip("PostgreSQL has no change stamp: every GET reads the report's version")
+    code = new_subject(client)
+    tag, report = _report(client, code)
+    seen = _statements(app.state.db.engine)
+    assert _report(client, code) == (tag, report)
+    assert client.get(f"/subjects/{code}/report", headers={"If-None-Match": tag}).status_code == 304
+    assert seen == []  # no version query, no token look-up (cached)
+
+    _add_fit(settings, code)  # another engine's commit
+    fitted_tag, fitted = _report(client, code)
+    assert fitted_tag != tag and len(fitted["fits"]) == 1
+    assert any("UNION ALL" in statement for statement in seen)  # the version was read again
 
 
 class FakeClock:
