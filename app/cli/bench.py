@@ -14,10 +14,9 @@ from gaitlab.app.cli.process import one_line_usage_errors
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "bench", help="run a benchmark (process, dynamics, fit, api)", description=__doc__.splitlines()[0]
-    )
+def register(parser) -> None:
+    """`gaitlab bench`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.add_argument("name", metavar="NAME", help="benchmark name (a module of gaitlab.app.benchmarks)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.set_defaults(func=run)

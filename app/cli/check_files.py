@@ -27,12 +27,9 @@ EXIT_SOME_FAILED = 1
 EXIT_INTERNAL_ERROR = 70
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "check-files",
-        help="check which trial files of a folder process, one line per file",
-        description=__doc__.splitlines()[0],
-    )
+def register(parser) -> None:
+    """`gaitlab check-files`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.add_argument("folder", metavar="DIR", help="folder of C3D / Nexus CSV trials (recursive)")
     parser.add_argument("--json", action="store_true", help="print one JSON document instead")
     parser.add_argument(

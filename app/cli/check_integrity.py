@@ -11,10 +11,8 @@ from gaitlab.app.db.setup import open_database
 from gaitlab.app.services.integrity import ORPHAN_AGE_S, check
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "check-integrity", help="re-hash the stored files and reconcile them with the database"
-    )
+def register(parser) -> None:
+    """`gaitlab check-integrity`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "--no-rehash", action="store_true", help="only check that each file is present (fast)"
     )

@@ -15,10 +15,9 @@ DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
 WALK, STATIC = DATA / "PiG_Motion3_FF.c3d", DATA / "PiG_Calibration3_FF.c3d"
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "demo", help="process the shipped demo trial and print a summary", description=__doc__.splitlines()[0]
-    )
+def register(parser) -> None:
+    """`gaitlab demo`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.set_defaults(func=run)
     one_line_usage_errors(parser)
 

@@ -51,13 +51,9 @@ def add_processing_options(parser) -> None:
     )
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "export",
-        help="export curves (CSV), the C3D with gaitlab's outputs, OpenSim .trc/.mot, or the PDF "
-        "clinical summary",
-        description=__doc__.splitlines()[0],
-    )
+def register(parser) -> None:
+    """`gaitlab export`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.add_argument(
         "trials",
         nargs="+",

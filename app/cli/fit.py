@@ -28,12 +28,9 @@ from gaitlab.pipeline.errors import GaitlabError
 MAX_SUBJECT_BYTES = 5_000_000
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "fit",
-        help="fit the Sum (or Continuous) model to a subject's trial",
-        description=__doc__.splitlines()[0],
-    )
+def register(parser) -> None:
+    """`gaitlab fit`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.add_argument("subject", metavar="SUBJECT.json", help="gaitlab.subject.v1 document")
     parser.add_argument(
         "--model",

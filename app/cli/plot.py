@@ -19,10 +19,9 @@ from gaitlab.pipeline.exports.trial_exports import figure_bytes
 from gaitlab.pipeline.normative.sets import load_normative_set
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "plot", help="draw the clinical gait curves (PNG, SVG or PDF)", description=__doc__.splitlines()[0]
-    )
+def register(parser) -> None:
+    """`gaitlab plot`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.add_argument(
         "trials",
         nargs="+",

@@ -17,12 +17,9 @@ from gaitlab.pipeline.errors import GaitlabError
 HIP_METHODS = ("harrington", "davis")
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "process",
-        help="process a walking trial (C3D or Vicon Nexus CSV) into gaitlab.trial.v1 JSON",
-        description=__doc__.splitlines()[0],
-    )
+def register(parser) -> None:
+    """`gaitlab process`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.add_argument("trial", metavar="TRIAL", help="walking trial: .c3d or Nexus CSV export")
     parser.add_argument("--static", metavar="STATIC", help="static (standing) trial of the subject")
     parser.add_argument(

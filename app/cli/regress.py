@@ -23,8 +23,8 @@ from gaitlab.pipeline.errors import GaitlabError
 EXIT_OUT_OF_TOLERANCE = 1
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser("regress", help="re-run stored fits and compare (for CI)")
+def register(parser) -> None:
+    """`gaitlab regress`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--url", help="a running gaitlab service, e.g. http://127.0.0.1:8000")
     where.add_argument("--database-url", help="the service's database (default: DATABASE_URL)")

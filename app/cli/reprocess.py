@@ -12,8 +12,8 @@ from gaitlab.app.services.trials import failed_trials, get_trial, reprocess_tria
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser("reprocess", help="process failed or cancelled trials again")
+def register(parser) -> None:
+    """`gaitlab reprocess`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "trial_ids",
         nargs="*",

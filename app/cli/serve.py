@@ -39,8 +39,8 @@ from gaitlab.pipeline.errors import GaitlabError
 log = logging.getLogger("gaitlab.serve")
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser("serve", help="run the HTTP API (and queue workers)")
+def register(parser) -> None:
+    """`gaitlab serve`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "--host",
         default="127.0.0.1",

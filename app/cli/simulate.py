@@ -17,12 +17,9 @@ from gaitlab.pipeline.errors import GaitlabError
 MAX_SPEC_BYTES = 20_000_000
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "simulate",
-        help="simulate a planar chain or a thesis ladder model (gaitlab.simulate.v1 JSON)",
-        description=__doc__.splitlines()[0],
-    )
+def register(parser) -> None:
+    """`gaitlab simulate`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.add_argument("spec", metavar="SPEC.json", help="gaitlab.simulate.v1 document ('-' for stdin)")
     parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
     parser.set_defaults(func=run)

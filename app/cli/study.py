@@ -26,12 +26,9 @@ from gaitlab.pipeline.process_subject import fit_trial_paths
 MODELS = {"sum": ("sum",), "continuous": ("continuous",), "both": ("sum", "continuous")}
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "study",
-        help="process and fit a cohort (a manifest), with the cohort report",
-        description=__doc__.splitlines()[0],
-    )
+def register(parser) -> None:
+    """`gaitlab study`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.add_argument(
         "manifest",
         metavar="MANIFEST",

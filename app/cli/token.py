@@ -13,8 +13,8 @@ from gaitlab.app.db.setup import open_database
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser("token", help="create, list or revoke API tokens")
+def register(parser) -> None:
+    """`gaitlab token`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     create = actions.add_parser("create", help="create a token and print it (shown only once)")
     create.add_argument(

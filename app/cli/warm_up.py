@@ -19,12 +19,9 @@ from gaitlab.app.cli.demo import STATIC, WALK
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "warm-up",
-        help="compile the dynamics engine once by fitting the demo trial (then the first real fit is fast)",
-        description=__doc__.splitlines()[0],
-    )
+def register(parser) -> None:
+    """`gaitlab warm-up`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
+    parser.description = __doc__.splitlines()[0]
     parser.set_defaults(func=run)
 
 

@@ -15,8 +15,8 @@ from gaitlab.pipeline.errors import GaitlabError
 PARENT_PID_ENV = "GAITLAB_PARENT_PID"
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser("worker", help="run job-queue workers")
+def register(parser) -> None:
+    """`gaitlab worker`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "--concurrency", type=int, default=1, metavar="N", help="worker processes (default 1)"
     )

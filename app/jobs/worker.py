@@ -27,16 +27,13 @@ import errno
 import logging
 import multiprocessing as mp
 import os
-import shutil
 import signal
 import socket
 import threading
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 from sqlalchemy import delete
-from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
 
 from gaitlab.app.core.config import Settings
 from gaitlab.app.core.security import scrub_paths
@@ -44,6 +41,7 @@ from gaitlab.app.core.storage import storage_for
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import WorkerBeat, utcnow
 from gaitlab.app.jobs import queue
+from gaitlab.app.jobs.outage import disk_free_ok, is_outage
 from gaitlab.app.jobs.steps import Context, JobFailure, steps_for  # and so the pipeline: children fork warm
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.isolation import IsolatedFailure, die_with_parent, run_isolated
@@ -51,28 +49,6 @@ from gaitlab.pipeline.isolation import IsolatedFailure, die_with_parent, run_iso
 log = logging.getLogger("gaitlab.worker")
 SHUTDOWN_GRACE_S = float(os.environ.get("GAITLAB_SHUTDOWN_GRACE_S", "10"))
 OUTAGE_BACKOFF_MAX_S = 30.0
-DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
-
-
-def is_outage(error: BaseException) -> str | None:
-    """'database' / 'disk' when `error` is the database being unreachable or the disk being
-    full (wait and retry), else None (a bug: let it raise)."""
-    if isinstance(error, (OperationalError, InterfaceError)) or (
-        isinstance(error, DBAPIError) and error.connection_invalidated
-    ):
-        return "database"
-    if isinstance(error, OSError) and error.errno in DISK_ERRNOS:
-        return "disk"
-    return None
-
-
-def disk_free_ok(settings: Settings) -> tuple[bool, int]:
-    """(enough free space, free bytes) on the data directory's file system."""
-    folder = Path(settings.data_dir).resolve()
-    while not folder.exists() and folder != folder.parent:  # not created yet: its disk
-        folder = folder.parent
-    free = shutil.disk_usage(folder).free
-    return free >= settings.min_free_mb * 1024 * 1024, free
 
 
 @dataclass(frozen=True)

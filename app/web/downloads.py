@@ -10,6 +10,8 @@ with `via=web`. Reading needs `read`, as on the API.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
@@ -17,10 +19,12 @@ from fastapi.responses import Response
 from gaitlab.app.core.errors import BadRequest, status_of
 from gaitlab.app.core.security import audit
 from gaitlab.app.core.storage import storage_for
-from gaitlab.app.services.exports import ExportFile, trial_export, visit_export
 from gaitlab.app.web.access import PageRoute, WebUser, render
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.normative.sets import AVAILABLE_SETS
+
+if TYPE_CHECKING:
+    from gaitlab.app.services.exports import ExportFile
 
 router = APIRouter(prefix="/web", include_in_schema=False, route_class=PageRoute)
 VISIT_FORMATS = ("pdf", "csv", "table-csv", "png", "svg")
@@ -67,6 +71,8 @@ async def visit_download(
 ) -> Response:
     if format not in VISIT_FORMATS:
         return _refused(request, principal, BadRequest(f"a visit exports as {', '.join(VISIT_FORMATS)}"))
+    from gaitlab.app.services.exports import visit_export  # noqa: PLC0415 — defers reportlab, matplotlib and the export pipeline to the first export
+
     try:
         found = await run_in_threadpool(_read, request, visit_export, code, visit_id, format, _normal(normal))
     except GaitlabError as error:
@@ -81,6 +87,8 @@ async def trial_download(
 ) -> Response:
     if format not in TRIAL_FORMATS:
         return _refused(request, principal, BadRequest(f"a trial exports as {', '.join(TRIAL_FORMATS)}"))
+    from gaitlab.app.services.exports import trial_export  # noqa: PLC0415 — defers reportlab, matplotlib and the export pipeline to the first export
+
     storage = storage_for(request.app.state.settings)
     try:
         found = await run_in_threadpool(

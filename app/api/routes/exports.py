@@ -11,7 +11,7 @@ audited like the API's other actions (who, what, which ids).
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from fastapi import APIRouter, Path, Query
 from fastapi.concurrency import run_in_threadpool
@@ -22,8 +22,10 @@ from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import MAX_ID
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
-from gaitlab.app.services.exports import ExportFile, trial_export, visit_clinical, visit_export
 from gaitlab.pipeline.normative.sets import AVAILABLE_SETS
+
+if TYPE_CHECKING:
+    from gaitlab.app.services.exports import ExportFile
 
 router = APIRouter(tags=["exports"], responses=responses(400, 401, 403, 404, 409, 422))
 Id = Annotated[int, Path(ge=1, le=MAX_ID)]
@@ -66,6 +68,8 @@ async def get_trial_export(
     format: Annotated[TrialFormat, Query()] = "pdf",
     normal_set: NormalSet = None,
 ) -> Response:
+    from gaitlab.app.services.exports import trial_export  # noqa: PLC0415 — defers reportlab, matplotlib and the export pipeline to the first export
+
     found = await run_in_threadpool(
         trial_export, session, Storage(settings.uploads_dir), trial_id, format, normal_set
     )
@@ -82,6 +86,8 @@ async def get_visit_export(
     format: Annotated[VisitFormat, Query()] = "pdf",
     normal_set: NormalSet = None,
 ) -> Response:
+    from gaitlab.app.services.exports import visit_export  # noqa: PLC0415 — defers reportlab, matplotlib and the export pipeline to the first export
+
     found = await run_in_threadpool(visit_export, session, subject_id, visit_id, format, normal_set)
     audit(principal, "visit.export", subject=subject_id, visit=visit_id, format=format)
     return _download(found)
@@ -97,4 +103,6 @@ async def get_visit_clinical(
 ) -> dict:
     """Every gait cycle of the visit's processed walking trials pooled (the `clinical` block's shape,
     docs/processing.md), with the % of each curve outside the normal band when a set is given."""
+    from gaitlab.app.services.exports import visit_clinical  # noqa: PLC0415 — defers reportlab, matplotlib and the export pipeline to the first export
+
     return await run_in_threadpool(visit_clinical, session, subject_id, visit_id, normal_set)

@@ -24,7 +24,7 @@ from gaitlab.app.core.config import Settings
 from gaitlab.app.core.version import code_version
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Job, JobState, WorkerBeat
-from gaitlab.app.jobs.worker import disk_free_ok, is_outage
+from gaitlab.app.jobs.outage import disk_free_ok, is_outage
 
 router = APIRouter(tags=["health"])
 

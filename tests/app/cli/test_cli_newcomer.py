@@ -5,6 +5,7 @@ JUnit case — when its selection matches no stored fit, and `gaitlab fit`'s hum
 from __future__ import annotations
 
 import shutil
+import sys
 import subprocess
 import xml.etree.ElementTree as ET
 
@@ -79,3 +80,35 @@ def test_fit_summary_is_for_people():
     )
     assert "done in 1:15" in text and "RMS segment angles:   2.35 °" in text
     assert "RMS joint moments:    —" in text and "warning: the optimiser" in text and "fit.json" in text
+
+
+def test_help_and_one_command_import_only_that_command(tmp_path):
+    """`gaitlab --help` imports no command module (SciPy, SQLAlchemy, uvicorn stay out); a
+    command imports its own module only, and its help is the table's."""
+    probe = (
+        "import sys; from gaitlab.app.cli.main import main\n"
+        "try: main(sys.argv[1:])\n"
+        "except SystemExit: pass\n"
+        "heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'sqlalchemy', 'uvicorn'))\n"
+        "cli = sorted(m.rsplit('.', 1)[1] for m in sys.modules if m.startswith('gaitlab.app.cli.'))\n"
+        "print(heavy[:3], cli)"
+    )
+
+    def imported(*argv: str) -> str:
+        return (
+            subprocess.run(
+                [sys.executable, "-c", probe, *argv], capture_output=True, text=True, check=True, cwd=REPO
+            )
+            .stdout.strip()
+            .splitlines()[-1]
+        )
+
+    assert imported("--help") == "[] ['main']"
+    # demo's module and its own imports (process's usage-error helper, output), no other command
+    assert imported("demo", "--help") == "[] ['demo', 'main', 'output', 'process']"
+    assert (
+        "process a walking trial"
+        in subprocess.run(
+            [sys.executable, "-m", "gaitlab.app", "--help"], capture_output=True, text=True, check=True
+        ).stdout
+    )
