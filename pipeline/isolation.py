@@ -23,6 +23,7 @@ Outcomes in the parent:
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import faulthandler
 import multiprocessing
@@ -33,6 +34,7 @@ import signal
 import time
 import traceback
 from collections.abc import Callable
+from multiprocessing.connection import Connection
 from typing import Any
 
 from gaitlab.pipeline.errors import GaitlabError
@@ -55,10 +57,8 @@ def die_with_parent(sig: int = signal.SIGKILL) -> None:
     If the parent is already gone (re-parented to init), exit at once.
     """
     parent = os.getppid()
-    try:
+    with contextlib.suppress(OSError, AttributeError):  # no libc.so.6 / no prctl: not Linux
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig))
-    except (OSError, AttributeError):
-        pass
     if os.getppid() != parent:
         os._exit(1)
 
@@ -97,7 +97,15 @@ def run_isolated(
     return _outcome(message[0], message[1])
 
 
-def _child(func, arg, send, memory_bytes: int, passthrough, with_progress: bool, quiet: bool) -> None:
+def _child(
+    func: Callable[..., Any],
+    arg: Any,
+    send: Connection,
+    memory_bytes: int,
+    passthrough: tuple[type[BaseException], ...],
+    with_progress: bool,
+    quiet: bool,
+) -> None:
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the parent, which kills us
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -111,12 +119,12 @@ def _child(func, arg, send, memory_bytes: int, passthrough, with_progress: bool,
                 if with_progress
                 else func(arg)
             )
-            message: tuple = ("ok", value)
+            message: tuple[str, Any] = ("ok", value)
         except MemoryError:
             message = ("failure", ("memory", "it needed more memory than allowed"))
         except passthrough as error:
             message = ("raise", _picklable(error))
-        except BaseException as error:  # noqa: BLE001 — reported to the parent as kind "exception"
+        except BaseException as error:  # reported to the parent as kind "exception"
             message = ("failure", ("exception", f"{type(error).__name__}: {error}", traceback.format_exc()))
         try:
             send.send(message)
@@ -131,7 +139,7 @@ def _picklable(error: BaseException) -> BaseException:
     try:
         pickle.loads(pickle.dumps(error))
         return error
-    except Exception:  # noqa: BLE001 — any unpicklable exception is replaced by its message
+    except Exception:  # any unpicklable exception is replaced by its message
         return GaitlabError(str(error))
 
 
@@ -151,7 +159,14 @@ def _limit_memory(memory_bytes: int) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 
-def _wait(receive, pid: int, timeout_s: float, on_progress, watch, poll_s: float) -> tuple:
+def _wait(
+    receive: Connection,
+    pid: int,
+    timeout_s: float,
+    on_progress: Callable[[float], None] | None,
+    watch: Callable[[], None] | None,
+    poll_s: float,
+) -> tuple[str, Any]:
     deadline = time.monotonic() + timeout_s
     while True:
         remaining = deadline - time.monotonic()
@@ -189,10 +204,8 @@ def _reap(pid: int) -> int | None:
 
 
 def _kill(pid: int) -> None:
-    try:
+    with contextlib.suppress(ProcessLookupError):  # already gone
         os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
     _reap(pid)
 
 

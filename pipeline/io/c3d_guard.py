@@ -48,7 +48,9 @@ def check_c3d_structure(data: bytes, name: str = "the file") -> None:
     _check_data_size(data, processor, name)
 
 
-def _walk_parameter_records(data: bytes, pos: int, end: int, order: str, name: str):
+def _walk_parameter_records(
+    data: bytes, pos: int, end: int, order: str, name: str
+) -> tuple[dict[int, bytes], dict[tuple[int, bytes], int]]:
     """Check each record's lengths stay inside its own record and inside the section.
 
     Returns ({group id: NAME}, {(group id, NAME): byte offset of the parameter's type byte}).
@@ -119,6 +121,8 @@ def _used_value(
     data: bytes, order: str, groups: dict[int, bytes], params: dict[tuple[int, bytes], int], group: bytes
 ) -> int | None:
     group_id = next((gid for gid, gname in groups.items() if gname == group), None)
+    if group_id is None:
+        return None
     body = params.get((group_id, b"USED"))
     if body is None or data[body] not in (1, 2):
         return None

@@ -25,7 +25,9 @@ from __future__ import annotations
 import os
 from typing import Any
 
+import ezc3d
 import numpy as np
+from ezc3d import ezc3d as swig
 
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.io.event_labels import file_event
@@ -39,30 +41,26 @@ MODEL_OUTPUT_GROUPS = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "MODELED_MARKERS
 LENGTH_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "dm": 100.0}
 
 
-def read_c3d(path: str | os.PathLike) -> Trial:
+def read_c3d(path: str | os.PathLike[str]) -> Trial:
     """Read a C3D trial in this process (trust the file: ezc3d may crash on a malformed one)."""
     return trial_from_raw(read_c3d_raw(path))
 
 
-def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
+def read_c3d_raw(path: str | os.PathLike[str]) -> dict[str, Any]:
     """ezc3d's view of the file, reduced to what a `Trial` needs (plain arrays, picklable).
 
     Uses the ezc3d objects the `ezc3d.c3d` wrapper itself is built on (file reader, header and
     parameter views, `ForcePlatforms`), without the wrapper's conversion of every analog channel
     and its frame-by-frame platform copy: the same numbers, in about 60 % of the time.
     """
-    import ezc3d
-
     path = os.fspath(path)
     try:
-        from ezc3d import ezc3d as swig
-
         c3d = swig.c3d(path)
         header = ezc3d.c3d.Header(c3d.header(), swig.RotationsInfo(c3d))
         params = ezc3d.c3d.Parameters(c3d.parameters())
         points, residuals = c3d.get_points(), c3d.get_point_residuals()
-        platforms, warnings = _extract_platforms(swig, c3d)
-    except (ImportError, AttributeError):  # another ezc3d version: its public reader
+        platforms, warnings = _extract_platforms(c3d)
+    except AttributeError:  # another ezc3d version: its public reader
         return _read_with_wrapper(path)
     except (RuntimeError, ValueError, IndexError, TypeError, OSError) as error:
         raise _unreadable(path, error) from error
@@ -71,8 +69,6 @@ def read_c3d_raw(path: str | os.PathLike) -> dict[str, Any]:
 
 def _read_with_wrapper(path: str) -> dict[str, Any]:
     """The same dict through the public `ezc3d.c3d` reader (slower: converts every channel)."""
-    import ezc3d
-
     warnings: list[str] = []
     try:
         c3d = ezc3d.c3d(path, extract_forceplat_data=True)
@@ -99,7 +95,15 @@ def _read_with_wrapper(path: str) -> dict[str, Any]:
     )
 
 
-def _raw_dict(params, header, points, residuals, platforms, warnings) -> dict[str, Any]:
+def _raw_dict(
+    params: Any,
+    header: Any,
+    points: Any,
+    residuals: Any,
+    platforms: list[dict[str, Any]],
+    warnings: list[str],
+) -> dict[str, Any]:
+    """`params`, `header`: ezc3d's parameter and header views (mappings); `points`, `residuals`: arrays."""
     return {
         "params": _plain_parameters(params),
         "marker_rate_hz": float(header["points"]["frame_rate"]),
@@ -119,7 +123,7 @@ def _unreadable(path: str, error: Exception) -> GaitlabError:
     )
 
 
-def _extract_platforms(swig, c3d) -> tuple[list[dict[str, Any]], list[str]]:
+def _extract_platforms(c3d: Any) -> tuple[list[dict[str, Any]], list[str]]:
     """ezc3d's force-platform extraction (types 1–4); a plate it refuses → no plates, a warning."""
     try:
         found = swig.ForcePlatforms(c3d).forcePlatforms()
@@ -128,7 +132,7 @@ def _extract_platforms(swig, c3d) -> tuple[list[dict[str, Any]], list[str]]:
     return [_plain_platform(platform) for platform in found], []
 
 
-def _plain_platform(platform) -> dict[str, Any]:
+def _plain_platform(platform: Any) -> dict[str, Any]:
     """One ezc3d ForcePlatform → (3, n) arrays, as `ezc3d.c3d(..., extract_forceplat_data=True)`."""
     plain: dict[str, Any] = {}
     for key, vectors in (
@@ -149,7 +153,7 @@ def _plain_platform(platform) -> dict[str, Any]:
     return plain
 
 
-def _plain_parameters(params: dict) -> dict[str, dict[str, Any]]:
+def _plain_parameters(params: Any) -> dict[str, dict[str, Any]]:
     """{GROUP: {NAME: value}} without ezc3d metadata; values as lists / arrays."""
     plain: dict[str, dict[str, Any]] = {}
     for group_name, group in params.items():
@@ -265,7 +269,9 @@ def _length_scale(unit: str, where: str) -> float:
         ) from None
 
 
-def _plates(raw: dict[str, Any], params: dict) -> tuple[tuple[PlateRecord, ...], tuple[str, ...]]:
+def _plates(
+    raw: dict[str, Any], params: dict[str, dict[str, Any]]
+) -> tuple[tuple[PlateRecord, ...], tuple[str, ...]]:
     moment_units = _moment_channel_units(params)
     types = np.ravel(np.asarray(params.get("FORCE_PLATFORM", {}).get("TYPE", []), dtype=float))
     plates = []
@@ -314,7 +320,7 @@ def _moment_scale(unit: str) -> float:
     return scales[compact]
 
 
-def _moment_channel_units(params: dict) -> dict[int, str]:
+def _moment_channel_units(params: dict[str, dict[str, Any]]) -> dict[int, str]:
     """{plate index: ANALOG:UNITS of its Mx channel} for type 2/4 plates (moments stored directly)."""
     plate_group = params.get("FORCE_PLATFORM", {})
     units = _concatenated_strings(params.get("ANALOG", {}), "UNITS")
@@ -330,7 +336,9 @@ def _moment_channel_units(params: dict) -> dict[int, str]:
     return found
 
 
-def _events(params: dict, offset_s: float) -> tuple[tuple[FileEvent, ...], tuple[str, ...]]:
+def _events(
+    params: dict[str, dict[str, Any]], offset_s: float
+) -> tuple[tuple[FileEvent, ...], tuple[str, ...]]:
     """EVENT group (Nexus style) → FileEvents, times from the first frame (C3D times are absolute)."""
     group = params.get("EVENT", {})
     times = np.asarray(group.get("TIMES", []), dtype=float)

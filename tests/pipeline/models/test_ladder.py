@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from gaitlab.pipeline.dynamics import chain_kinematics as kin
+from gaitlab.pipeline.dynamics.phases import check_phases
+from gaitlab.pipeline.dynamics.simulation import Status
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.models import LADDER
-from gaitlab.pipeline.models.ladder import build
+from gaitlab.pipeline.models.ladder import build, simulate_model
 
 THESIS_TABLE_4_3 = [  # m, d, e (thesis sign), l, I
     (1.160, 0.075, 0.0, 0.150, 0.006),
@@ -27,15 +29,16 @@ def test_every_model_builds_with_consistent_shapes(name):
     n = model.n
     assert len(model.joint_names) == len(model.free_moments) == len(model.angle_offset_rad) == n
     assert len(model.initial_theta_rad) == len(model.initial_omega_rad_s) == n
-    assert model.phases and all(set(p.segments) <= set(range(n)) for p in model.phases)
+    assert check_phases(model.chain, model.phases) == model.phases  # the engine accepts them
+    assert all(0 <= h.segment < n for p in model.phases for h in p.holds)
     assert not model.free_moments[0]  # the ground pivot carries no actuated moment
 
 
 def test_model5_is_table_4_3_with_the_engine_sign_of_e():
     chain = build("model5").chain
-    for segment, (m, d, e, l, inertia) in zip(chain.segments, THESIS_TABLE_4_3):
+    for segment, (m, d, e, l_m, inertia) in zip(chain.segments, THESIS_TABLE_4_3, strict=True):
         assert (segment.m_kg, segment.d_m, -segment.e_m, segment.l_m, segment.I_kgm2) == pytest.approx(
-            (m, d, e, l, inertia)
+            (m, d, e, l_m, inertia)
         )
 
 
@@ -65,14 +68,14 @@ def test_model1_collapses_table_3_1_by_eqs_3_2_to_3_4():
 def test_winter_build_for_the_thesis_subject_is_close_to_the_tables():
     ours = build("model4", height_m=1.80, mass_kg=80.0).chain.segments
     table = build("model4").chain.segments
-    for a, b in zip(ours, table):
+    for a, b in zip(ours, table, strict=True):
         assert a.m_kg == pytest.approx(b.m_kg, rel=1e-3)
         assert a.l_m == pytest.approx(b.l_m, rel=0.10)  # Winter 0.245H/0.246H vs 0.41/0.435 m
         assert a.I_kgm2 == pytest.approx(b.I_kgm2, rel=0.25)
 
 
 def test_bad_names_and_subjects_are_clear_errors():
-    with pytest.raises(GaitlabError, match="unknown model 'model9'.*model1"):
+    with pytest.raises(GaitlabError, match=r"unknown model 'model9'.*model1"):
         build("model9")
     with pytest.raises(GaitlabError, match="missing hat"):
         build("model2", {"leg": build("model2").chain.segments[0]})
@@ -95,8 +98,6 @@ def test_measured_lengths_reach_every_model():
 
 
 def test_every_model_runs_from_a_winter_subject():
-    from gaitlab.pipeline.models.runner import run_ladder
-
     for name in LADDER:
-        sim = run_ladder(build(name, height_m=1.62, mass_kg=56.7), duration_s=0.03)
-        assert sim.status in ("ok", "left_ground") and np.all(np.isfinite(sim.theta_rad))
+        sim = simulate_model(build(name, height_m=1.62, mass_kg=56.7), duration_s=0.03)
+        assert sim.status in (Status.COMPLETED, Status.LEFT_GROUND) and np.all(np.isfinite(sim.theta_rad))
