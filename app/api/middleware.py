@@ -56,7 +56,7 @@ class BodyLimit:
         detail = f"the request body is larger than the limit of {max_bytes} bytes ({which})"
         length = headers.get(b"content-length")
         if length is not None and (not length.isdigit() or int(length) > max_bytes):
-            return await _send_problem(
+            return await send_problem(
                 send,
                 413 if length.isdigit() else 400,
                 detail if length.isdigit() else "invalid Content-Length",
@@ -76,7 +76,7 @@ class BodyLimit:
                 if seen > max_bytes:
                     refused = True
                     if not started:
-                        await _send_problem(send, 413, detail)
+                        await send_problem(send, 413, detail)
                     return {"type": "http.disconnect"}
             return message
 
@@ -91,7 +91,8 @@ class BodyLimit:
         await self.app(scope, limited_receive, guarded_send)
 
 
-async def _send_problem(send, status: int, detail: str) -> None:
+async def send_problem(send, status: int, detail: str) -> None:
+    """Answer with a problem JSON (and close the connection) from ASGI middleware, before the app."""
     body = _problem_bytes(status, detail)
     await send(
         {

@@ -6,7 +6,9 @@ arrive within `body_timeout_s`, else the connection is closed (headers) or answe
     TimedH11Protocol, TimedHttpToolsProtocol  uvicorn's HTTP protocols with the header deadline
                                               (GAITLAB_HEADER_TIMEOUT_S, default 10 s)
     BodyTimeout(app, body_timeout_s)          ASGI wrapper: a body chunk later than this → 408
-                                              (GAITLAB_BODY_TIMEOUT_S, default 30 s)
+                                              (GAITLAB_BODY_TIMEOUT_S, default 30 s), answered
+                                              here (the app is told the client went away: an
+                                              exception in `receive` would be FastAPI's 400)
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import os
 
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
-from gaitlab.app.core.errors import ServiceError
+from gaitlab.app.api.middleware import send_problem
 
 try:
     from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
@@ -91,10 +93,6 @@ def protocol_path(http: str) -> str:
     return f"{__name__}:{name}"
 
 
-class RequestTimeout(ServiceError):
-    status = 408
-
-
 class BodyTimeout:
     """Wrap an ASGI app: a request body chunk that takes longer than `body_timeout_s` → 408."""
 
@@ -108,19 +106,33 @@ class BodyTimeout:
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
 
-        body_done = False
+        body_done, timed_out, started = False, False, False
 
         async def timed_receive():
-            nonlocal body_done
+            nonlocal body_done, timed_out
+            if timed_out:
+                return {"type": "http.disconnect"}
             if body_done:  # e.g. waiting for a disconnect while streaming the answer
                 return await receive()
             try:
                 message = await asyncio.wait_for(receive(), self.body_timeout_s)
             except TimeoutError:
-                raise RequestTimeout(
-                    f"the request body stalled for more than {self.body_timeout_s:g} s; send it again"
-                ) from None
+                timed_out = True
+                if not started:
+                    detail = (
+                        f"the request body stalled for more than {self.body_timeout_s:g} s; send it again"
+                    )
+                    await send_problem(send, 408, detail)
+                return {"type": "http.disconnect"}
             body_done = message["type"] != "http.request" or not message.get("more_body", False)
             return message
 
-        await self.app(scope, timed_receive, send)
+        async def guarded_send(message):
+            nonlocal started
+            if timed_out:
+                return  # the 408 has been sent
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        await self.app(scope, timed_receive, guarded_send)

@@ -16,6 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.engine.interfaces import DBAPIConnection
 from sqlalchemy.orm import Session, sessionmaker
 
 SQLITE_BUSY_TIMEOUT_MS = 30_000
@@ -82,7 +83,7 @@ class Database:
             self.engine.execution_options(**{WRITE_OPTION: True}), expire_on_commit=False
         )
         self._stamp_lock = threading.Lock()
-        self._stamp_connection = None
+        self._stamp_connection: DBAPIConnection | None = None
         # SQLite's read transactions in WAL mode see one snapshot already; PostgreSQL's default
         # (READ COMMITTED) gives each statement a fresh one.
         self._snapshot = (
@@ -122,7 +123,13 @@ class Database:
                 pooled = self.engine.raw_connection()  # with the pragmas (autocommit: no snapshot held)
                 pooled.detach()
                 self._stamp_connection = pooled.dbapi_connection
-            return self._stamp_connection.execute("PRAGMA data_version").fetchone()[0]
+            assert self._stamp_connection is not None  # a checked-out connection has its DBAPI one
+            cursor = self._stamp_connection.cursor()
+            cursor.execute("PRAGMA data_version")
+            row = cursor.fetchone()
+            cursor.close()
+            assert row is not None  # the pragma always answers one row
+            return int(row[0])
 
     def dispose(self) -> None:
         with self._stamp_lock:

@@ -8,7 +8,9 @@ never goes back to the browser. Every request looks the row up: sign-out deletes
 expiring the token deletes or refuses it, so a replayed cookie is dead at once. A session ends
 after IDLE_TIMEOUT_S without a request and SESSION_MAX_AGE_S after sign-in, whichever is first.
 The cookie is `Secure` when the request came over HTTPS (behind a TLS proxy: `serve
---proxy-headers`, so that X-Forwarded-Proto is believed).
+--proxy-headers`, so that X-Forwarded-Proto is believed). Rows of sessions that ended without a
+sign-out (idle, past the absolute limit) are deleted at every sign-in (`purge_expired`), so the
+table holds about one row per live session.
 
     COOKIE_NAME                     the cookie's name
     session_key(data_dir)           the signing key: $GAITLAB_SESSION_SECRET, else <data dir>/session-key
@@ -16,6 +18,7 @@ The cookie is `Secure` when the request came over HTTPS (behind a TLS proxy: `se
     issue(request, response, id)    create the session for token `id` and set its cookie
     read(request, key)              the token id of a live session, else None (renews idle time)
     end(request, response)          sign-out: delete the session row and the cookie
+    purge_expired(session, now)     delete every session row past its idle or absolute limit
 """
 
 from __future__ import annotations
@@ -74,6 +77,7 @@ def issue(request, response, token_id: int) -> None:
     """Create a session for `token_id` and set its cookie on the Starlette `response`."""
     sid = secrets.token_urlsafe(32)
     with request.app.state.db.write() as session:
+        purge_expired(session, utcnow())
         session.add(WebSession(id=sid, token_id=int(token_id)))
     response.set_cookie(
         COOKIE_NAME,
@@ -141,6 +145,20 @@ def end(request, response) -> None:
             session.execute(delete(WebSession).where(WebSession.id == sid))
     response.delete_cookie(
         COOKIE_NAME, path="/", httponly=True, samesite="strict", secure=request.url.scheme == "https"
+    )
+
+
+def purge_expired(session, now: datetime) -> int:
+    """Delete the rows of sessions past their idle or absolute limit (ended without a sign-out:
+    `read` deletes only the row of a cookie it is shown) in the caller's transaction."""
+    return (
+        session.execute(
+            delete(WebSession).where(
+                (WebSession.created_at < now - timedelta(seconds=SESSION_MAX_AGE_S))
+                | (WebSession.last_seen_at < now - timedelta(seconds=IDLE_TIMEOUT_S))
+            )
+        ).rowcount
+        or 0
     )
 
 

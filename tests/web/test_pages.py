@@ -363,7 +363,9 @@ def test_the_report_page_is_made_once_until_what_it_shows_changes(served, monkey
     seed.add_subject(app, "OTHER", 1.7, 70.0)  # a change elsewhere: not this page's stamp
     clinician.get("/web/subjects/CACHED")
     assert len(made) == 4
-    built = admin.post("/web/normal-sets", data={"key": "lab-cached", "title": "One", "subjects": "CACHED S002"})
+    built = admin.post(
+        "/web/normal-sets", data={"key": "lab-cached", "title": "One", "subjects": "CACHED S002"}
+    )
     assert built.status_code == 303, built.text
     clinician.get("/web/subjects/CACHED")
     assert len(made) == 5  # a lab normal set added (the page offers it)

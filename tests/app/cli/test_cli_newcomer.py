@@ -5,8 +5,8 @@ JUnit case — when its selection matches no stored fit, and `gaitlab fit`'s hum
 from __future__ import annotations
 
 import shutil
-import sys
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
 
 import pytest

@@ -84,6 +84,29 @@ def test_idle_and_absolute_expiry(client, tokens, db):
     assert not _signed_in(client, cookie), "past the absolute limit"
 
 
+def test_a_sign_in_purges_the_rows_of_sessions_that_ended_without_a_sign_out(client, tokens, db):
+    """Cookies never shown again leave their rows behind: the next sign-in deletes every row past
+    its idle or absolute limit, and only those."""
+    cookies = [_sign_in(client, tokens["clinician"]).cookies[session_cookie.COOKIE_NAME] for _ in range(4)]
+    with db.read() as session:
+        ids = list(session.scalars(select(WebSession.id).order_by(WebSession.created_at)))
+    assert len(ids) == 4
+    now = utcnow()
+    with db.write() as session:
+        idle = now - timedelta(seconds=session_cookie.IDLE_TIMEOUT_S + 5)
+        old = now - timedelta(seconds=session_cookie.SESSION_MAX_AGE_S + 5)
+        session.execute(update(WebSession).where(WebSession.id == ids[0]).values(last_seen_at=idle))
+        session.execute(update(WebSession).where(WebSession.id == ids[1]).values(created_at=old))
+        almost = now - timedelta(seconds=session_cookie.IDLE_TIMEOUT_S - 60)
+        session.execute(update(WebSession).where(WebSession.id == ids[2]).values(last_seen_at=almost))
+    _sign_in(client, tokens["uploader"])
+    with db.read() as session:
+        left = set(session.scalars(select(WebSession.id)))
+    assert ids[0] not in left and ids[1] not in left, "the ended sessions' rows are gone"
+    assert {ids[2], ids[3]} <= left and len(left) == 3, "live sessions (and the new one) stay"
+    assert _signed_in(client, cookies[2]) and _signed_in(client, cookies[3])
+
+
 def test_expired_token_is_refused_by_api_and_pages(client, db):
     with db.write() as session:
         token, secret = create_token(session, "clinician", "short", expires_days=1)
