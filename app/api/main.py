@@ -2,6 +2,8 @@
 
     create_app(settings=None) -> FastAPI     settings default to the environment's
     app_from_env() -> FastAPI                for `uvicorn --factory gaitlab.app.api.main:app_from_env`
+    served_app()                             the app as `gaitlab serve` runs it: with the body
+                                             timeout for slow clients (its uvicorn factory)
 
 The app holds one `Database` (app.state.db) and the settings (app.state.settings). It includes
 `gaitlab.app.web.router` (the clinician pages, and /, /docs, /redoc).
@@ -18,6 +20,7 @@ from gaitlab.app import web
 from gaitlab.app.api import problems
 from gaitlab.app.api.middleware import BodyLimit, SecurityHeaders
 from gaitlab.app.api.routes import ROUTERS
+from gaitlab.app.api.slow_clients import BODY_TIMEOUT_S, BodyTimeout
 from gaitlab.app.core.cache import LruCache
 from gaitlab.app.core.config import Settings, load_settings, prepare_data_dir
 from gaitlab.app.core.version import code_version
@@ -69,3 +72,7 @@ def _openapi(app: FastAPI) -> dict:
 
 def app_from_env() -> FastAPI:
     return create_app(load_settings())
+
+
+def served_app() -> BodyTimeout:
+    return BodyTimeout(app_from_env(), BODY_TIMEOUT_S)

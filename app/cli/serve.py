@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 
-from gaitlab.app.api.slow_clients import BodyTimeout, protocol_path
+from gaitlab.app.api.slow_clients import protocol_path
 from gaitlab.app.cli.worker import PARENT_PID_ENV
 from gaitlab.app.core.config import load_settings
 from gaitlab.app.core.security import ensure_admin_token
@@ -124,7 +124,9 @@ def run(args) -> int:
     )
     try:
         uvicorn.run(
-            "gaitlab.app.cli.serve:served_app",
+            # each API process imports only the app's module (not this one, which pulls in the
+            # workers' pipeline): --api-processes M start M times faster
+            "gaitlab.app.api.main:served_app",
             factory=True,
             host=args.host,
             port=args.port,
@@ -143,14 +145,6 @@ def run(args) -> int:
         supervisor.stop()
         _restore(signals)
     return 0
-
-
-def served_app():
-    """The API as `serve` runs it: the app with the body timeout for slow clients."""
-    from gaitlab.app.api.main import app_from_env
-    from gaitlab.app.api.slow_clients import BODY_TIMEOUT_S
-
-    return BodyTimeout(app_from_env(), BODY_TIMEOUT_S)
 
 
 def _http(choice: str) -> str:
