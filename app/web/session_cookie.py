@@ -27,9 +27,13 @@ import os
 import secrets
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
+from typing import Any, cast
 
 from itsdangerous import BadSignature, SignatureExpired, URLSafeTimedSerializer
-from sqlalchemy import delete, update
+from sqlalchemy import CursorResult, delete, update
+from sqlalchemy.orm import Session
+from starlette.requests import Request
+from starlette.responses import Response
 
 from gaitlab.app.db.models import Token, WebSession, utcnow
 
@@ -66,14 +70,14 @@ def _serializer(key: str) -> URLSafeTimedSerializer:
     return URLSafeTimedSerializer(key, salt=SALT)
 
 
-def _key(request) -> str:
+def _key(request: Request) -> str:
     state = request.app.state
     if getattr(state, "web_session_key", None) is None:
         state.web_session_key = session_key(state.settings.data_dir)
     return state.web_session_key
 
 
-def issue(request, response, token_id: int) -> None:
+def issue(request: Request, response: Response, token_id: int) -> None:
     """Create a session for `token_id` and set its cookie on the Starlette `response`."""
     sid = secrets.token_urlsafe(32)
     with request.app.state.db.write() as session:
@@ -90,7 +94,7 @@ def issue(request, response, token_id: int) -> None:
     )
 
 
-def _sid(request, key: str) -> str | None:
+def _sid(request: Request, key: str) -> str | None:
     raw = request.cookies.get(COOKIE_NAME)
     if not raw or len(raw) > 512:
         return None
@@ -106,7 +110,7 @@ def _aware(moment: datetime) -> datetime:
     return moment.replace(tzinfo=UTC) if moment.tzinfo is None else moment
 
 
-def read(request, key: str) -> int | None:
+def read(request: Request, key: str) -> int | None:
     """The token id of the cookie's live session, else None. A session past its idle or absolute
     limit, or whose token is revoked or expired, is deleted."""
     sid = _sid(request, key)
@@ -137,7 +141,7 @@ def read(request, key: str) -> int | None:
     return token_id if live else None
 
 
-def end(request, response) -> None:
+def end(request: Request, response: Response) -> None:
     """Sign-out: the session row goes (a replayed cookie is refused) and the cookie is cleared."""
     sid = _sid(request, _key(request))
     if sid is not None:
@@ -148,20 +152,19 @@ def end(request, response) -> None:
     )
 
 
-def purge_expired(session, now: datetime) -> int:
+def purge_expired(session: Session, now: datetime) -> int:
     """Delete the rows of sessions past their idle or absolute limit (ended without a sign-out:
     `read` deletes only the row of a cookie it is shown) in the caller's transaction."""
-    return (
-        session.execute(
-            delete(WebSession).where(
-                (WebSession.created_at < now - timedelta(seconds=SESSION_MAX_AGE_S))
-                | (WebSession.last_seen_at < now - timedelta(seconds=IDLE_TIMEOUT_S))
-            )
-        ).rowcount
-        or 0
+    result = session.execute(
+        delete(WebSession).where(
+            (WebSession.created_at < now - timedelta(seconds=SESSION_MAX_AGE_S))
+            | (WebSession.last_seen_at < now - timedelta(seconds=IDLE_TIMEOUT_S))
+        )
     )
+    return cast(CursorResult[Any], result).rowcount or 0  # a DELETE's result is a CursorResult
 
 
-def end_all_for_token(session, token_id: int) -> int:
+def end_all_for_token(session: Session, token_id: int) -> int:
     """Every session of a token (revocation): deleted in the caller's transaction."""
-    return session.execute(delete(WebSession).where(WebSession.token_id == token_id)).rowcount or 0
+    result = session.execute(delete(WebSession).where(WebSession.token_id == token_id))
+    return cast(CursorResult[Any], result).rowcount or 0  # a DELETE's result is a CursorResult
