@@ -7,9 +7,9 @@ from __future__ import annotations
 import re
 
 import pytest
-from test_api import assert_problem, new_subject, upload
 
 from gaitlab.app.jobs.worker import drain
+from tests.app.api.test_api import assert_problem, new_subject, upload
 
 METHODS = ("GET", "POST", "PUT", "PATCH", "DELETE")
 

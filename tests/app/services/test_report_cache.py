@@ -10,7 +10,6 @@ import json
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import event
-from test_api import assert_problem, new_subject, upload
 
 from gaitlab.app.api.main import create_app
 from gaitlab.app.core.cache import LruCache
@@ -19,6 +18,7 @@ from gaitlab.app.db.models import Fit, Role, Subject
 from gaitlab.app.db.setup import open_database
 from gaitlab.app.jobs.worker import drain
 from gaitlab.app.services.reports import subject_report
+from tests.app.api.test_api import assert_problem, new_subject, upload
 
 from svc_helpers import auth
 
