@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any, Literal
 
@@ -31,9 +32,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
-from gaitlab.pipeline.dynamics.simulation import simulate
+from gaitlab.pipeline.dynamics.simulation import Simulation, simulate
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.models import LADDER
+from gaitlab.pipeline.models.description import LadderModel
 from gaitlab.pipeline.models.ladder import build, simulate_model
 from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
 from gaitlab.pipeline.models.reference_moments import reference_moment_nodes
@@ -112,7 +114,7 @@ class SimulateSpec(BaseModel):
         return self
 
 
-def parse_spec(data) -> SimulateSpec:
+def parse_spec(data: object) -> SimulateSpec:
     """Validate a decoded JSON document; any problem becomes one GaitlabError line."""
     if not isinstance(data, dict):
         raise GaitlabError("the simulation spec must be a JSON object with schema 'gaitlab.simulate.v1'")
@@ -146,7 +148,7 @@ def _schedule(spec: SimulateSpec, n_joints: int) -> MomentSchedule | None:
     return MomentSchedule.from_nodes(spec.moments.times_s, spec.moments.nodes_Nm)
 
 
-def _radians(values, n: int, name: str) -> np.ndarray | None:
+def _radians(values: Sequence[float] | None, n: int, name: str) -> np.ndarray | None:
     if values is None:
         return None
     if len(values) != n:
@@ -154,18 +156,18 @@ def _radians(values, n: int, name: str) -> np.ndarray | None:
     return np.radians(np.asarray(values, dtype=float))
 
 
-def _series(array: np.ndarray, degrees: bool = False) -> list:
+def _series(array: np.ndarray, degrees: bool = False) -> list[Any]:
     values = np.degrees(array) if degrees else array
     return np.round(values, 10).tolist()
 
 
-def run_spec(spec: SimulateSpec) -> dict:
+def run_spec(spec: SimulateSpec) -> dict[str, Any]:
     if spec.model == "chain":
         return _run_chain(spec)
     return _run_ladder(spec)
 
 
-def _run_chain(spec: SimulateSpec) -> dict:
+def _run_chain(spec: SimulateSpec) -> dict[str, Any]:
     if spec.duration_s is None:  # SimulateSpec refuses it; says so for the type checker
         raise GaitlabError("model 'chain' needs duration_s")
     chain = Chain(tuple(_segments(spec)), spec.gravity_m_s2)
@@ -197,7 +199,7 @@ def _run_chain(spec: SimulateSpec) -> dict:
     )
 
 
-def _run_ladder(spec: SimulateSpec) -> dict:
+def _run_ladder(spec: SimulateSpec) -> dict[str, Any]:
     if spec.model not in LADDER:
         raise GaitlabError(
             f"model: unknown model {spec.model!r}; choose 'chain' or one of {', '.join(LADDER)}"
@@ -233,7 +235,7 @@ def _run_ladder(spec: SimulateSpec) -> dict:
         sim.alpha_rad_s2,
         sim.joint_moments_Nm,
         sim.grf_N,
-        {} if sim.grf_lead_N is None else {"lead": sim.grf_lead_N, "trail": sim.grf_trail_N},
+        _contact_grf(sim),
         sim.energy_J,
         events,
         "ok" if sim.ok else sim.status.value,
@@ -243,12 +245,19 @@ def _run_ladder(spec: SimulateSpec) -> dict:
     )
 
 
+def _contact_grf(sim: Simulation) -> dict[str, np.ndarray]:
+    """{lead, trail} GRF of a run with a closed-chain phase (the engine sets both or neither), else {}."""
+    if sim.grf_lead_N is None or sim.grf_trail_N is None:
+        return {}
+    return {"lead": sim.grf_lead_N, "trail": sim.grf_trail_N}
+
+
 def _lengths_m(spec: SimulateSpec) -> dict[str, float] | None:
     """`segment_lengths_m` as the ladder builder takes it (segment name → m)."""
     return None if spec.segment_lengths_m is None else dict(spec.segment_lengths_m.items())
 
 
-def _preset(spec: SimulateSpec, model) -> MomentSchedule:
+def _preset(spec: SimulateSpec, model: LadderModel) -> MomentSchedule:
     """Winter's net moments as nodes, or the stored fitted nodes (`gaitlab.pipeline.models.plausible_moments`)."""
     if spec.moments_preset == "winter":
         times, nodes = reference_moment_nodes(model)
@@ -257,11 +266,11 @@ def _preset(spec: SimulateSpec, model) -> MomentSchedule:
     return MomentSchedule.from_nodes(times, nodes)
 
 
-def _with_gravity(model, gravity_m_s2: float):
+def _with_gravity(model: LadderModel, gravity_m_s2: float) -> LadderModel:
     return replace(model, chain=Chain(model.chain.segments, gravity_m_s2))
 
 
-def _phases(model, sim) -> list[dict]:
+def _phases(model: LadderModel, sim: Simulation) -> list[dict[str, Any]]:
     """Each phase that ran, from its start to the event that ended it (or the end of the run)."""
     phases, start = [], 0.0
     index = np.zeros(len(sim.time_s), dtype=int) if sim.phase_index is None else sim.phase_index
@@ -274,24 +283,24 @@ def _phases(model, sim) -> list[dict]:
 
 
 def _document(
-    model,
-    segment_names,
-    joint_names,
-    time_s,
-    theta,
-    contract_theta,
-    omega,
-    alpha,
-    moments,
-    grf,
-    contacts,
-    energy,
-    events,
-    status,
-    message,
-    phases,
-    cop,
-) -> dict:
+    model: str,
+    segment_names: Sequence[str],
+    joint_names: Sequence[str],
+    time_s: np.ndarray,
+    theta: np.ndarray,
+    contract_theta: np.ndarray,
+    omega: np.ndarray,
+    alpha: np.ndarray,
+    moments: np.ndarray,
+    grf: np.ndarray,
+    contacts: Mapping[str, np.ndarray],
+    energy: np.ndarray,
+    events: list[dict[str, Any]],
+    status: str,
+    message: str,
+    phases: list[dict[str, Any]],
+    cop: np.ndarray | None,
+) -> dict[str, Any]:
     grf_doc: dict[str, Any] = {"x": _series(grf[:, 0]), "y": _series(grf[:, 1])}
     for name, force in contacts.items():
         grf_doc[name] = {"x": _series(force[:, 0]), "y": _series(force[:, 1])}
