@@ -2,6 +2,8 @@
 
     create_app(settings=None) -> FastAPI     settings default to the environment's
     app_from_env() -> FastAPI                for `uvicorn --factory gaitlab.app.api.main:app_from_env`
+    served_app()                             the app as `gaitlab serve` runs it: with the body
+                                             timeout for slow clients (its uvicorn factory)
 
 The app holds one `Database` (app.state.db) and the settings (app.state.settings). It includes
 `gaitlab.app.web.router` (the clinician pages, and /, /docs, /redoc).
@@ -18,6 +20,7 @@ from gaitlab.app import web
 from gaitlab.app.api import problems
 from gaitlab.app.api.middleware import BodyLimit, SecurityHeaders
 from gaitlab.app.api.routes import ROUTERS
+from gaitlab.app.api.slow_clients import BODY_TIMEOUT_S, BodyTimeout
 from gaitlab.app.core.cache import LruCache
 from gaitlab.app.core.config import Settings, load_settings, prepare_data_dir
 from gaitlab.app.core.version import code_version
@@ -41,6 +44,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.db = Database(settings.url)
     app.state.principals = LruCache(1024, ttl_s=settings.token_cache_s)  # gaitlab.app.api.deps
     app.state.subject_reports = LruCache(256)  # gaitlab.app.services.reports.subject_report_json
+    app.state.fresh_reports = LruCache(256)  # ... and the change stamp it was read at (routes/reports.py)
+    app.state.subject_pages = LruCache(32)  # the report pages' bytes (gaitlab.app.web.pages)
     problems.install(app)
     for router in ROUTERS:
         app.include_router(router)
@@ -67,3 +72,7 @@ def _openapi(app: FastAPI) -> dict:
 
 def app_from_env() -> FastAPI:
     return create_app(load_settings())
+
+
+def served_app() -> BodyTimeout:
+    return BodyTimeout(app_from_env(), BODY_TIMEOUT_S)
