@@ -444,9 +444,15 @@ def initial_nodes(stage: Stage, t: Targets) -> np.ndarray:
 
 
 def fit_stage(
-    stage: Stage, t: Targets, cfg: FitSettings, start_scale: float = 0.0, seed: int = 0
+    stage: Stage,
+    t: Targets,
+    cfg: FitSettings,
+    start_scale: float = 0.0,
+    seed: int = 0,
+    max_iter: int | None = None,
 ) -> StageResult:
-    """One multiple-shooting solve; a non-zero `start_scale` perturbs the data start (multi-start)."""
+    """One multiple-shooting solve; a non-zero `start_scale` perturbs the data start (multi-start);
+    `max_iter` (default `cfg.max_iter`) caps IPOPT's iterations."""
     x0 = perturbed(initial_states(stage, t), start_scale, seed)
     nodes0 = initial_nodes(stage, t)
     return solve_stage(
@@ -454,22 +460,34 @@ def fit_stage(
         tracked_targets(stage, t, cfg.groups),
         x0,
         nodes0,
-        max_iter=cfg.max_iter,
+        max_iter=cfg.max_iter if max_iter is None else max_iter,
         extra=knee_constraints,
     )
+
+
+RETRY_MAX_ITER_WITH_FALLBACK = 100
 
 
 def fit_stage_robust(
     stage: Stage, t: Targets, cfg: FitSettings, seed: int = 0, extra_starts: int = 2
 ) -> tuple[StageResult, list[str]]:
     """The data start first; only if IPOPT does not converge, up to `extra_starts` perturbed
-    starts (seeded, so deterministic); the best objective wins. Returns (result, warnings)."""
+    starts (seeded, so deterministic); the best objective wins. Returns (result, warnings).
+
+    A toe-rocker stage has a fallback when it does not converge (`subject_fit`: fitted again with
+    the MET held), so its perturbed starts get `RETRY_MAX_ITER_WITH_FALLBACK` iterations, not
+    `cfg.max_iter`: measured 18 Dec 2026, a perturbed start that rescues a toe-rocker stage
+    converges quickly (the uneven-legs test's: 38 iterations), while in the dev cohort 4 of 12
+    toe-rocker DS stages cycled to max_iter from the data start and from both perturbed starts
+    (900 iterations, ~60 % of the cohort's fit time) before the fallback."""
     best = fit_stage(stage, t, cfg)
     warnings = []
+    has_fallback = any(sub.model.has_toe for sub in stage.subphases)
+    retry_iter = min(cfg.max_iter, RETRY_MAX_ITER_WITH_FALLBACK) if has_fallback else cfg.max_iter
     for k in range(extra_starts):
         if best.success:
             break
-        trial = fit_stage(stage, t, cfg, start_scale=1.0, seed=seed * 1000 + k + 1)
+        trial = fit_stage(stage, t, cfg, start_scale=1.0, seed=seed * 1000 + k + 1, max_iter=retry_iter)
         if (trial.success and not best.success) or trial.objective < best.objective:
             best = trial
     if not best.success:
