@@ -6,6 +6,7 @@
     place_trial(session, subject, trial, visit_id, day)  the visit an uploaded trial belongs to
     edit_trial(session, trial, kind=, visit_id=, subject=)   move a trial (another visit/subject)
     delete_trial / delete_subject                     admin deletes, each leaving a `deletions` row
+    subject_deletion / deletion_key / check_visit_empty   what a delete takes (its confirmation page)
 
 Which visit an upload joins: the visit chosen at upload; else the visit of the file's own date
 (a C3D's TRIAL:DATE and similar, `DATE_PARAMETERS`), created when the subject has none that day;
@@ -118,16 +119,21 @@ def visit_name(visit: Visit) -> str:
     return f"{visit.visit_date.isoformat()}{' · ' + visit.label if visit.label else ''}"
 
 
-def delete_visit(
-    session: Session, principal: Principal, subject: Subject, visit: Visit, via: str = "api"
-) -> None:
-    """Delete an empty visit (a visit with trials: Conflict; move or delete them first)."""
+def check_visit_empty(session: Session, visit: Visit) -> None:
+    """Conflict unless the visit has no trials (only an empty visit is deleted)."""
     count = session.scalar(select(func.count()).select_from(Trial).where(Trial.visit_id == visit.id))
     if count:
         raise Conflict(
             f"visit {visit.id} ({visit_name(visit)}) still has {count} trial(s); move "
             "them to another visit or delete them first"
         )
+
+
+def delete_visit(
+    session: Session, principal: Principal, subject: Subject, visit: Visit, via: str = "api"
+) -> None:
+    """Delete an empty visit (a visit with trials: Conflict; move or delete them first)."""
+    check_visit_empty(session, visit)
     _record(
         session,
         principal,
@@ -241,7 +247,7 @@ def edit_trial(
     return trial
 
 
-def _trial_record(trial: Trial) -> dict[str, Any]:
+def trial_record(trial: Trial) -> dict[str, Any]:
     return {
         "trial_id": trial.id,
         "sha256": trial.sha256,
@@ -253,23 +259,49 @@ def _trial_record(trial: Trial) -> dict[str, Any]:
 
 def delete_trial(session: Session, principal: Principal, trial: Trial, via: str = "api") -> None:
     subject = session.get_one(Subject, trial.subject_id)
-    _record(session, principal, "trial", subject.code, _trial_record(trial), via)
+    _record(session, principal, "trial", subject.code, trial_record(trial), via)
     session.delete(trial)
     session.flush()
 
 
-def delete_subject(session: Session, principal: Principal, code: str, via: str = "api") -> dict[str, Any]:
-    """Delete a subject with its visits, trials, fits and stored reports; returns the trail."""
-    subject = get_subject(session, code)
-    trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id)))
-    fits = list(session.scalars(select(Fit.id).where(Fit.subject_id == subject.id)))
-    detail = {
-        "trials": [_trial_record(t) for t in trials],
+def subject_deletion(session: Session, subject: Subject) -> dict[str, Any]:
+    """What deleting the subject takes with it (its trials with their files' sha256, fits, visits):
+    the confirmation page shows it, `delete_subject` records it."""
+    trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
+    fits = list(session.scalars(select(Fit.id).where(Fit.subject_id == subject.id).order_by(Fit.id)))
+    counts = visit_trial_counts(session, subject)
+    return {
+        "trials": [trial_record(t) for t in trials],
         "fit_ids": fits,
-        "visits": [visit_view(v) for v in list_visits(session, subject)],
+        "visits": [visit_view(v, counts.get(v.id, 0)) for v in list_visits(session, subject)],
         "height_m": subject.height_m,
         "mass_kg": subject.mass_kg,
     }
+
+
+def deletion_key(detail: dict[str, Any]) -> str:
+    """The records a subject's deletion covers, as one string ("t1,2;f3;v4,5"): the confirmation
+    page sends it back, so a delete confirmed for N trials never deletes a trial added since."""
+    parts = (
+        ("t", [t["trial_id"] for t in detail["trials"]]),
+        ("f", detail["fit_ids"]),
+        ("v", [v["visit_id"] for v in detail["visits"]]),
+    )
+    return ";".join(tag + ",".join(str(i) for i in ids) for tag, ids in parts)
+
+
+def delete_subject(
+    session: Session, principal: Principal, code: str, via: str = "api", expected_key: str | None = None
+) -> dict[str, Any]:
+    """Delete a subject with its visits, trials, fits and stored reports; returns the trail. With
+    `expected_key` (the confirmation page's `deletion_key`), Conflict if the records have changed."""
+    subject = get_subject(session, code)
+    detail = subject_deletion(session, subject)
+    if expected_key is not None and deletion_key(detail) != expected_key:
+        raise Conflict(
+            f"subject {code}'s trials, fits or visits changed since the confirmation page was "
+            "shown; nothing was deleted: open the delete page again and check what it lists"
+        )
     _record(session, principal, "subject", subject.code, detail, via)
     session.execute(delete(Trial).where(Trial.subject_id == subject.id))
     session.execute(delete(Visit).where(Visit.subject_id == subject.id))

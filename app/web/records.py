@@ -7,9 +7,16 @@
     POST /web/subjects/{code}/visits, /visits/{id}/edit | /delete  a visit: new | edit | delete (admin)
     POST /web/subjects/{code}/trials                               upload a trial into a visit
     POST /web/trials/{id}/edit | /delete                           move/re-kind | delete (admin)
+    GET  the three /delete paths                                   the delete's confirmation page
 
 Every change goes through the same service functions as the API (`gaitlab.app.services`) and is
 written to the audit log like the API's, with `via=web`. Deletes keep their trail (`deletions`).
+A delete is two steps, neither needing JavaScript: the records page's Delete links open a
+confirmation page (GET, changes nothing) naming exactly what goes (the trials and their files,
+fits, visits) with Cancel and Delete; its form POSTs (same-origin, like every page POST) a
+`confirm` field: the subject's code typed in, or the trial's / visit's id, and for a subject the
+`deletion_key` of what was shown, so records added since are never deleted unseen (409). A POST
+without `confirm` (an old page, a script) is sent to the confirmation page (303), deleting nothing.
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ from gaitlab.app.services import visits
 from gaitlab.app.services.subjects import create_subject, get_subject, update_subject
 from gaitlab.app.services.trials import get_trial
 from gaitlab.app.web import data
-from gaitlab.app.web.access import PageRoute, PostingAdmin, PostingUploader, Uploader, render
+from gaitlab.app.web.access import Admin, PageRoute, PostingAdmin, PostingUploader, Uploader, render
 from gaitlab.pipeline.errors import GaitlabError
 
 router = APIRouter(prefix="/web", include_in_schema=False, route_class=PageRoute)
@@ -75,6 +82,23 @@ def _visit_fields(form: FormData) -> visits.VisitFields:
     except ValueError:
         raise BadRequest(f"the date {raw!r} is not a date (YYYY-MM-DD)") from None
     return visits.VisitFields(day, str(form.get("label") or ""), str(form.get("notes") or ""))
+
+
+def _confirm_page(request: Request, principal: Principal, context: dict[str, Any]) -> Response:
+    return render(request, "delete_confirm.html", {"principal": principal, **context})
+
+
+def _unconfirmed(form: FormData, expected: str, url: str) -> Response | None:
+    """None when the form confirms (its `confirm` is `expected`); else the answer: to the
+    confirmation page (no `confirm` at all), or a refusal (a wrong one)."""
+    given = form.get("confirm")
+    if given is None:
+        return RedirectResponse(url, status_code=303)
+    if str(given).strip() != expected:
+        raise BadRequest(
+            f"the confirmation {str(given)[:40]!r} does not name this record; nothing was deleted"
+        )
+    return None
 
 
 # ------------------------------------------------------------------ subjects
@@ -152,9 +176,42 @@ async def edit_subject(request: Request, code: str, principal: PostingUploader) 
     return RedirectResponse(_records_url(code_now, "Subject saved."), status_code=303)
 
 
+def _subject_delete_url(code: str) -> str:
+    return f"/web/subjects/{quote(code, safe='')}/delete"
+
+
+@router.get("/subjects/{code}/delete", response_class=HTMLResponse)
+def confirm_delete_subject(request: Request, code: str, principal: Admin) -> Response:
+    try:
+        with request.app.state.db.read() as session:
+            detail = visits.subject_deletion(session, get_subject(session, code))
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Subject not found")
+    return _confirm_page(
+        request,
+        principal,
+        {
+            "title": f"Delete subject {code}?",
+            "action": _subject_delete_url(code),
+            "cancel": _records_url(code),
+            "hidden": {"key": visits.deletion_key(detail)},
+            "typed_code": code,
+            "trials": detail["trials"],
+            "counts": [
+                f"{len(detail['trials'])} trial(s) and their processed results",
+                f"{len(detail['visits'])} visit(s)",
+                f"{len(detail['fit_ids'])} fit(s) and their stored reports",
+            ],
+            "button": f"Delete subject {code}",
+        },
+    )
+
+
 @router.post("/subjects/{code}/delete", response_class=HTMLResponse)
 async def delete_subject(request: Request, code: str, principal: PostingAdmin) -> Response:
     form = await request.form()
+    if form.get("confirm") is None:
+        return RedirectResponse(_subject_delete_url(code), status_code=303)
     if str(form.get("confirm") or "").strip() != code:
         return _refused(
             request,
@@ -162,9 +219,10 @@ async def delete_subject(request: Request, code: str, principal: PostingAdmin) -
             BadRequest(f"type the subject code {code!r} into the confirmation box to delete it"),
             "Subject not deleted",
         )
+    key = str(form.get("key") or "") or None
     try:
         with request.app.state.db.write() as session:
-            detail = visits.delete_subject(session, principal, code, via="web")
+            detail = visits.delete_subject(session, principal, code, via="web", expected_key=key)
     except GaitlabError as error:
         return _refused(request, principal, error, "Subject not deleted")
     message = f"Subject {code} deleted ({len(detail['trials'])} trials, {len(detail['fit_ids'])} fits); the trail is kept."
@@ -200,9 +258,41 @@ async def edit_visit(request: Request, code: str, visit_id: int, principal: Post
     return RedirectResponse(_records_url(code, "Visit saved."), status_code=303)
 
 
+def _visit_delete_url(code: str, visit_id: int) -> str:
+    return f"/web/subjects/{quote(code, safe='')}/visits/{visit_id}/delete"
+
+
+@router.get("/subjects/{code}/visits/{visit_id}/delete", response_class=HTMLResponse)
+def confirm_delete_visit(request: Request, code: str, visit_id: int, principal: Admin) -> Response:
+    try:
+        with request.app.state.db.read() as session:
+            visit = visits.get_visit(session, get_subject(session, code), visit_id)
+            visits.check_visit_empty(session, visit)
+            name = visits.visit_name(visit)
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Visit not deleted")
+    return _confirm_page(
+        request,
+        principal,
+        {
+            "title": f"Delete the visit {name} of {code}?",
+            "action": _visit_delete_url(code, visit_id),
+            "cancel": _records_url(code),
+            "hidden": {"confirm": str(visit_id)},
+            "trials": [],
+            "counts": [f"the empty visit {name} (no trials)"],
+            "button": "Delete the visit",
+        },
+    )
+
+
 @router.post("/subjects/{code}/visits/{visit_id}/delete", response_class=HTMLResponse)
 async def delete_visit(request: Request, code: str, visit_id: int, principal: PostingAdmin) -> Response:
+    form = await request.form()
     try:
+        answer = _unconfirmed(form, str(visit_id), _visit_delete_url(code, visit_id))
+        if answer is not None:
+            return answer
         with request.app.state.db.write() as session:
             subject = get_subject(session, code)
             visits.delete_visit(
@@ -253,9 +343,37 @@ async def edit_trial(request: Request, trial_id: int, principal: PostingUploader
     return RedirectResponse(_records_url(code, f"Trial {trial_id} saved."), status_code=303)
 
 
+@router.get("/trials/{trial_id}/delete", response_class=HTMLResponse)
+def confirm_delete_trial(request: Request, trial_id: int, principal: Admin) -> Response:
+    try:
+        with request.app.state.db.read() as session:
+            trial = get_trial(session, trial_id)
+            code = data.subject_code(session, trial.subject_id)
+            record = visits.trial_record(trial)
+    except GaitlabError as error:
+        return _refused(request, principal, error, "Trial not found")
+    return _confirm_page(
+        request,
+        principal,
+        {
+            "title": f"Delete trial {trial_id} of {code}?",
+            "action": f"/web/trials/{trial_id}/delete",
+            "cancel": _records_url(code),
+            "hidden": {"confirm": str(trial_id)},
+            "trials": [record],
+            "counts": [f"trial {trial_id} ({record['file_name']}) and its processed result"],
+            "button": f"Delete trial {trial_id}",
+        },
+    )
+
+
 @router.post("/trials/{trial_id}/delete", response_class=HTMLResponse)
 async def delete_trial(request: Request, trial_id: int, principal: PostingAdmin) -> Response:
+    form = await request.form()
     try:
+        answer = _unconfirmed(form, str(trial_id), f"/web/trials/{trial_id}/delete")
+        if answer is not None:
+            return answer
         with request.app.state.db.write() as session:
             trial = get_trial(session, trial_id)
             code = data.subject_code(session, trial.subject_id)

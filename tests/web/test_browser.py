@@ -545,7 +545,15 @@ def test_visits_overlay_and_records_on_real_trials(server, browser):
     admin.wait_for_url("**/records?done=*")
     post = admin.locator("div.visit", has_text="post-op")
     assert post.locator("tr[data-trial]").count() == 2
-    admin.locator("tr[data-trial]", has_text="walk.c3d").locator("button.danger").click()
+    admin.locator("tr[data-trial]", has_text="walk.c3d").locator("a.danger").click()  # asks first
+    admin.wait_for_url("**/web/trials/*/delete")
+    assert "walk.c3d" in admin.locator("#delete-trials").inner_text()
+    admin.click("#delete-cancel")
+    admin.wait_for_url("**/web/subjects/VIS1/records")
+    assert admin.locator("tr[data-trial]", has_text="walk.c3d").count() == 1  # Cancel kept it
+    admin.locator("tr[data-trial]", has_text="walk.c3d").locator("a.danger").click()
+    admin.wait_for_url("**/web/trials/*/delete")
+    admin.locator("#delete-confirm button.danger").click()
     admin.wait_for_url("**/records?done=*")
     assert "deleted" in admin.locator(".notice").inner_text()
     assert admin.locator("tr[data-trial]", has_text="walk.c3d").count() == 0

@@ -140,10 +140,30 @@ def test_records_pages_create_edit_move_delete_and_audit(served, caplog):
             ).status_code
             == 303
         )
-        assert admin.post(f"/web/subjects/N01/visits/{visit.id}/delete").status_code == 409  # has a trial
-        assert admin.post(f"/web/trials/{trial_id}/delete").status_code == 303
-        assert admin.post("/web/subjects/N01/delete", data={"confirm": "wrong"}).status_code == 400
-        assert admin.post("/web/subjects/N01/delete", data={"confirm": "N01"}).status_code == 303
+        assert admin.get(f"/web/subjects/N01/visits/{visit.id}/delete").status_code == 409  # has a trial
+        gone = admin.post(f"/web/subjects/N01/visits/{visit.id}/delete", data={"confirm": str(visit.id)})
+        assert gone.status_code == 409
+        # a POST without the confirmation page's field deletes nothing: it is sent to that page
+        unconfirmed = admin.post(f"/web/trials/{trial_id}/delete")
+        assert (
+            unconfirmed.status_code == 303
+            and unconfirmed.headers["location"] == f"/web/trials/{trial_id}/delete"
+        )
+        assert f'data-trial="{trial_id}"' in admin.get("/web/subjects/N01/records").text
+        confirm = admin.get(f"/web/trials/{trial_id}/delete").text
+        assert "static.c3d" in confirm and f'name="confirm" value="{trial_id}"' in confirm
+        assert (
+            admin.post(f"/web/trials/{trial_id}/delete", data={"confirm": "1" + str(trial_id)}).status_code
+            == 400
+        )
+        assert (
+            admin.post(f"/web/trials/{trial_id}/delete", data={"confirm": str(trial_id)}).status_code == 303
+        )
+        key = re.search(r'name="key" value="([^"]*)"', admin.get("/web/subjects/N01/delete").text).group(1)
+        assert (
+            admin.post("/web/subjects/N01/delete", data={"confirm": "wrong", "key": key}).status_code == 400
+        )
+        assert admin.post("/web/subjects/N01/delete", data={"confirm": "N01", "key": key}).status_code == 303
     actions = [m for m in (r.getMessage() for r in caplog.records) if "via=web" in m]
     for action in (
         "subject.create",
@@ -158,6 +178,70 @@ def test_records_pages_create_edit_move_delete_and_audit(served, caplog):
     with served[0].state.db.read() as session:
         trail = [(d.kind, d.subject_code) for d in session.scalars(select(Deletion).order_by(Deletion.id))]
         assert trail[-2:] == [("trial", "N01"), ("subject", "N01")]
+
+
+def test_deletes_ask_first_naming_what_goes(served):
+    """Each Delete on the records page is a link to a confirmation page (no JavaScript) listing the
+    trials and files that go, with Cancel and Delete; a subject's page sends back the records it
+    listed, so one added after it was shown makes the delete refuse (409) rather than take it."""
+    app = served[0]
+    admin = client(served, "admin")
+    assert (
+        admin.post("/web/subjects", data={"code": "D01", "height_m": "1.7", "mass_kg": "60"}).status_code
+        == 303
+    )
+    assert (
+        admin.post("/web/subjects/D01/visits", data={"date": "2026-02-01", "label": "a"}).status_code == 303
+    )
+    assert (
+        admin.post("/web/subjects/D01/visits", data={"date": "2026-02-02", "label": "empty"}).status_code
+        == 303
+    )
+    with app.state.db.read() as session:
+        subject_id = session.scalar(select(Subject.id).where(Subject.code == "D01"))
+        ids = {v.label: v.id for v in session.scalars(select(Visit).where(Visit.subject_id == subject_id))}
+    for name in ("walk.c3d", "PiG_Calibration3_FF.c3d"):
+        up = admin.post(
+            "/web/subjects/D01/trials",
+            data={"kind": "walk", "visit_id": str(ids["a"])},
+            files={"file": (name, real_trial_path(name).read_bytes(), "application/octet-stream")},
+        )
+        assert up.status_code == 303, up.text
+    records = admin.get("/web/subjects/D01/records").text
+    assert "<form" not in records.split('id="delete-subject"')[1]  # the delete is a link to its page
+    links = re.findall(r'<a class="button-link danger" href="([^"]+)"', records)
+    assert "/web/subjects/D01/delete" in links and f"/web/subjects/D01/visits/{ids['empty']}/delete" in links
+    page = admin.get("/web/subjects/D01/delete")
+    assert page.status_code == 200
+    text = page.text
+    assert "2 trial(s)" in text and "2 visit(s)" in text and "0 fit(s)" in text
+    with app.state.db.read() as session:
+        trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject_id)))
+    assert len(trials) == 2
+    for trial in trials:
+        assert f'data-trial="{trial.id}"' in text and trial.file_name in text and trial.sha256[:12] in text
+    assert 'href="/web/subjects/D01/records" id="delete-cancel">Cancel</a>' in text
+    assert re.search(r'<form method="post" action="/web/subjects/D01/delete"', text)
+    key = re.search(r'name="key" value="([^"]*)"', text).group(1)
+    # a visit deleted after the page was shown: the key no longer matches, nothing is deleted
+    visit = admin.get(f"/web/subjects/D01/visits/{ids['empty']}/delete").text
+    assert "the empty visit 2026-02-02 · empty" in visit
+    assert (
+        admin.post(
+            f"/web/subjects/D01/visits/{ids['empty']}/delete", data={"confirm": str(ids["empty"])}
+        ).status_code
+        == 303
+    )
+    stale = admin.post("/web/subjects/D01/delete", data={"confirm": "D01", "key": key})
+    assert stale.status_code == 409 and "changed since the confirmation page" in stale.text
+    assert admin.get("/web/subjects/D01/records").status_code == 200  # still there
+    fresh = re.search(r'name="key" value="([^"]*)"', admin.get("/web/subjects/D01/delete").text).group(1)
+    done = admin.post("/web/subjects/D01/delete", data={"confirm": "D01", "key": fresh})
+    assert done.status_code == 303 and "2 trials" in done.headers["location"].replace("%20", " ")
+    assert admin.get("/web/subjects/D01/records").status_code == 404
+    uploader = client(served, "uploader")
+    for path in ("/web/subjects/V01/delete", "/web/trials/1/delete"):
+        assert uploader.get(path).status_code == 403, path
 
 
 def test_sign_in_is_audited_and_roles_hold_on_the_record_pages(served, caplog):
