@@ -137,8 +137,8 @@ def fit_subject(
 
     `subject`: a `Subject` (or a gaitlab.subject.v1 mapping; its paths are not read); `trials`: the
     subject's trials processed with its height and mass (`check_trials`). `settings`: overrides of
-    `sum_model.FitSettings` fields (e.g. {"ds_magnitude_sd_Nm": None} to drop the DS ridge, as the
-    recovery test does) and `continuous_prior_sd_Nm` (the Continuous model's moment prior, default
+    `sum_model.FitSettings` fields (e.g. {"ds_magnitude_sd_Nm": None} to drop the DS ridge and
+    {"id_ridge_sd_Nm_per_kg": None} the ridge to the trial's own moments, as the recovery test does) and `continuous_prior_sd_Nm` (the Continuous model's moment prior, default
     `continuous_model.PRIOR_SD_NM`); default: none. A user-fixable problem is a GaitlabError;
     anything else is a bug and propagates as such."""
     t_start = time.perf_counter()

@@ -154,6 +154,31 @@ def test_within_sd_moments_and_priors_are_reported(pig_fit):
     assert doc["warnings"] == []
 
 
+def test_the_ridge_to_the_trials_moments_brings_the_fit_to_them_at_no_kinematic_cost(pig_fit):
+    """The default pulls the moment nodes to the trial's own inverse dynamics (docs/fits.md, "Moments
+    against the trial's inverse dynamics"); without it (the priors before 18 Dec 2026) the fit's
+    moments sit much further from them while its joint centres and angles are about the same."""
+    subject, doc = pig_fit
+    assert doc["moment_prior"]["id_ridge_applied"] == ["ds", "ss"]
+    off = fit_files(subject, settings={"id_ridge_sd_Nm_per_kg": None})
+    assert off["moment_prior"]["id_ridge_applied"] == []
+    on_s, off_s = doc["summary"], off["summary"]
+    assert on_s["moment_Nm"] < 0.8 * off_s["moment_Nm"]  # measured 19.0 vs 30.7 N·m
+    assert on_s["joint_centre_mm"] < off_s["joint_centre_mm"] + 0.5  # measured 4.39 vs 4.35 mm
+    assert on_s["segment_angle_deg"] < off_s["segment_angle_deg"] + 0.2  # measured 1.12 vs 1.11°
+
+
+def test_a_trial_without_moments_keeps_the_ds_ridge_to_zero(pig_trial):
+    """No inverse dynamics to pull to (here: the trial's moments removed) → the stages keep the
+    priors of a fit without it (the DS ridge towards 0), and the document says so."""
+    subject, trial = pig_trial
+    window = trial.sagittal.model_copy(update={"joint_moments_Nm": None})
+    doc = fit_subject(subject, [trial.model_copy(update={"sagittal": window})]).model_dump(mode="json")
+    assert doc["moment_prior"]["id_ridge_applied"] == []
+    ds = next(s for s in doc["solution"]["stages"] if s["name"] == "ds")
+    assert ds["magnitude_sd_Nm"] == doc["moment_prior"]["ds_magnitude_sd_Nm"]
+
+
 def test_fit_is_deterministic(pig_fit):
     subject, doc = pig_fit
     again = fit_files(subject)
