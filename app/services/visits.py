@@ -2,7 +2,7 @@
 (service functions: the API routes and the pages both call these; no SQL for them elsewhere).
 
     create_visit / list_visits / get_visit / update_visit / delete_visit / visit_view
-    file_date(storage, trial) -> date | None         the C3D's recording date (`c3d_date`, a child process)
+    file_date(storage, trial) -> date | None         the C3D's recording date (`c3d_date`, in-process, bounded)
     place_trial(session, subject, trial, visit_id, day)  the visit an uploaded trial belongs to
     edit_trial(session, trial, kind=, visit_id=, subject=)   move a trial (another visit/subject)
     delete_trial / delete_subject                     admin deletes, each leaving a `deletions` row
@@ -17,11 +17,8 @@ audit log line; the files themselves stay in the content store.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from dataclasses import dataclass
 from datetime import UTC, date, datetime
-from pathlib import Path
 from typing import Any
 
 from sqlalchemy import delete, func, select
@@ -32,6 +29,7 @@ from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
+from gaitlab.app.services.c3d_date import c3d_date
 from gaitlab.app.services.subjects import get_subject
 
 LABEL_MAX, NOTES_MAX = 120, 4000
@@ -153,27 +151,13 @@ def _today() -> date:
     return datetime.now(UTC).date()
 
 
-def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date | None:
-    """The stored file's recording date (C3D only; a Nexus CSV export carries none), read by a
-    fresh interpreter (`python -m gaitlab.app.services.c3d_date PATH`): never a fork of the API
-    process, whose other threads may hold locks, and ezc3d never runs in it. Limited in time and
-    memory; an unreadable file gives None (its processing fails later, saying why)."""
+def file_date(storage: Storage, trial: Trial) -> date | None:
+    """The stored file's recording date (C3D only; a Nexus CSV export carries none), read in this
+    process by `c3d_date`'s bounded pure-Python walk of the parameter section (no ezc3d, at most
+    ~260 kB read; a malformed file gives None and its processing fails later, saying why)."""
     if trial.file_format != "c3d":
         return None
-    path = Path(storage.path_for(trial.sha256))
-    try:
-        done = subprocess.run(
-            [sys.executable, "-m", "gaitlab.app.services.c3d_date", str(path)],
-            check=False,
-            capture_output=True,
-            text=True,
-            timeout=timeout_s,
-            stdin=subprocess.DEVNULL,
-        )
-    except subprocess.TimeoutExpired:
-        return None
-    answer = done.stdout.strip()
-    return date.fromisoformat(answer) if done.returncode == 0 and answer else None
+    return c3d_date(storage.path_for(trial.sha256))
 
 
 def place_trial(
@@ -210,7 +194,7 @@ def check_visit(db: Database, subject: Subject, visit_id: int | None) -> None:
 
 
 def place_upload(db: Database, storage: Storage, code: str, trial_id: int, visit_id: int | None) -> int:
-    """After an upload is stored: read its file's date (a child process), then place the trial in its
+    """After an upload is stored: read its file's date (`file_date`), then place the trial in its
     visit; returns the visit's id."""
     with db.read() as session:
         trial = session.get_one(Trial, trial_id)
