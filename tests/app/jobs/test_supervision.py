@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import signal
 import time
+import warnings
 from datetime import timedelta
 
 import httpx
@@ -204,6 +205,22 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _holder(job) -> str:
+    """The job's worker id and whether that process still exists (its state, parent, cmdline)."""
+    pid = (job.worker_id or "").rpartition(":")[2]
+    if not pid.isdigit():
+        return f"worker_id={job.worker_id!r} (no process id in it)"
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            fields = stat.read().rsplit(")", 1)[1].split()
+        with open(f"/proc/{pid}/cmdline", "rb") as handle:
+            cmdline = handle.read().replace(b"\0", b" ").decode(errors="replace")
+        alive = f"alive (state {fields[0]}, parent {fields[1]}): {cmdline[:200]}"
+    except OSError:
+        alive = "gone"
+    return f"worker_id={job.worker_id} attempts={job.attempts} lease_expires_at={job.lease_expires_at}; pid {pid} {alive}"
+
+
 def _worker_supervisor(server) -> int | None:
     for child in _children(server.proc.pid):
         try:
@@ -246,8 +263,12 @@ def test_serve_restarts_a_killed_worker_supervisor_and_waits_for_workers_on_sigt
     finally:
         server.stop()
     # The job is given back by its worker; on PostgreSQL the release was seen to land a moment
-    # after `serve` had exited (2 runs of ~12, not understood yet: see the closing note), so wait
-    # for it, bounded.
+    # after `serve` had exited (2 runs of ~12 on 18 Dec 2026; not reproduced in 4 runs since), so
+    # wait for it, bounded — and say who still held it then, so that the next sighting explains
+    # itself in the suite's warnings summary.
+    held = _job(db, long_job)
+    if held.state is JobState.running:
+        warnings.warn(f"the long job was still running after serve exited: {_holder(held)}", stacklevel=1)
     wait_until(lambda: _job(db, long_job).state is not JobState.running, 30, "the job to be given back")
     row = _job(db, long_job)
     assert row.state is JobState.queued and row.attempts == 0, "the job was given back"
