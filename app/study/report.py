@@ -174,6 +174,17 @@ def page(report: dict[str, Any]) -> str:
         + "</ul>"
     )
     cols = ["subject_id", *GROUPS]
+    tracked = report.get("moments_tracked") or []
+    moments_note = (
+        ""
+        if not tracked
+        else f"<p>Joint moments: {len(tracked)} of {report['n_subjects']} fits pulled their moment "
+        "nodes toward the trial's own inverse dynamics (the Sum model's default, <code>moment_prior"
+        "</code> in each fit document), so their moment column is weakly tracked, not an independent "
+        "prediction as in the thesis's Table 6.1 (which tracked kinematics only, §4.5.3); "
+        "<code>fit_subject(..., settings={'id_ridge_sd_Nm_per_kg': None})</code> fits without the "
+        "pull (docs/fits.md).</p>"
+    )
     figures = "".join(
         f"<section>{figure_svg(report['figures_6_15_6_17'][c], c, n)}</section>" for c, n in FIGURES.items()
     )
@@ -187,7 +198,7 @@ def page(report: dict[str, Any]) -> str:
 {html.escape(str(report.get("code_version", "")))}; {html.escape(str(run.get("summary", "")))}</p>
 <section><h2>Subjects that failed</h2>{fail_html}</section>
 <section><h2>Table 6.1: mean RMS error per subject</h2>
-{_table(report["table_6_1"] + [mean61, thesis61], cols, ["subject", *group_heads])}</section>
+{_table(report["table_6_1"] + [mean61, thesis61], cols, ["subject", *group_heads])}{moments_note}</section>
 <section><h2>Table 6.3: mean discontinuity per subject</h2>
 {_table(report["table_6_3"] + [mean63, thesis63], cols, ["subject", *group_heads])}</section>
 <section><h2>Table 6.5: correlations with subject characteristics</h2>

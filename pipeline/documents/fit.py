@@ -142,6 +142,9 @@ class FitDocument(_Open):
     rms: dict[str, Any]
     discontinuities: dict[str, Any]
     summary: Summary
+    # which priors held the moment nodes; `id_ridge_applied` names the stages pulled toward the
+    # trial's own inverse dynamics (then the moments are weakly tracked, not only predicted)
+    moment_prior: dict[str, Any] | None = None
 
     @field_validator("cost")
     @classmethod

@@ -144,6 +144,13 @@ def best_and_worst(entries: Sequence[CohortEntry]) -> dict:
     return out
 
 
+def moments_tracked(entries: Sequence[CohortEntry]) -> list[str]:
+    """The subjects whose fit pulled its moment nodes toward the trial's own inverse dynamics
+    (`moment_prior.id_ridge_applied`): for them the moment column is weakly tracked, not an
+    independent prediction as in the thesis (§4.5.3 tracked kinematics only)."""
+    return [e.subject_id for e in entries if (e.fit.moment_prior or {}).get("id_ridge_applied")]
+
+
 def cohort_report(entries: Sequence[CohortEntry]) -> dict:
     if not entries:
         raise GaitlabError("a cohort report needs at least one subject's fit")
@@ -160,4 +167,5 @@ def cohort_report(entries: Sequence[CohortEntry]) -> dict:
         "figures_6_15_6_17": scatter(entries),
         "best_worst": best_and_worst(entries),
         "thesis_means": THESIS_MEANS,
+        "moments_tracked": moments_tracked(entries),
     }

@@ -121,6 +121,10 @@ def test_the_cohort_report_has_tables_6_1_to_6_5_and_figures(resumed):
     assert [r["subject_id"] for r in rows] == ["HC033A", "HC036A", "HC039A", "mean"]
     page = (folder / "index.html").read_text()
     assert "Table 6.1" in page and "Table 6.5" in page and "BADTRIAL" in page
+    # the Sum model's default pulls the moments toward the trial's inverse dynamics: the page says so
+    pulled = [f["subject_id"] for f in fits if f["moment_prior"]["id_ridge_applied"]]
+    assert report["moments_tracked"] == pulled and pulled
+    assert f"{len(pulled)} of 3 fits pulled their moment" in page
     assert page.count("<svg") == 3 and "<script" not in page and "http" not in page.split("xmlns")[0]
     for number in ("6_15", "6_16", "6_17"):
         assert (folder / f"figure_{number}.svg").read_text().count("<circle") == 3 * 4
