@@ -29,7 +29,7 @@ from gaitlab.pipeline.clinical.out_of_band import out_of_band
 from gaitlab.pipeline.documents.clinical import ClinicalDoc
 from gaitlab.pipeline.documents.trial import TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.exports.c3d_export import export_c3d
+from gaitlab.pipeline.exports.c3d_export import ExportEvent, export_c3d
 from gaitlab.pipeline.exports.curves_csv import curves_csv, table_csv
 from gaitlab.pipeline.exports.figures import FORMATS as FIGURE_FORMATS
 from gaitlab.pipeline.exports.figures import clinical_figure
@@ -188,7 +188,8 @@ def _frames_export(paths: Paths, fmt: str, options: ProcessOptions) -> tuple[byt
         trial, prepared, document.clinical, floor_mm(trial, prepared.gait, prepared.markers)
     )
     with tempfile.TemporaryDirectory(prefix="gaitlab-export-") as folder:
-        target = export_c3d(path, frames, kinds, Path(folder) / name)
+        events = [ExportEvent(e.side, e.kind, e.time_s, e.source) for e in document.events]
+        target = export_c3d(path, frames, kinds, Path(folder) / name, events)
         return target.read_bytes(), []
 
 

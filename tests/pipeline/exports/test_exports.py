@@ -13,6 +13,7 @@ import pytest
 from gaitlab.app.cli.main import main
 from gaitlab.pipeline.clinical.curves import PERCENT
 from gaitlab.pipeline.clinical.frames import clinical_frames
+from gaitlab.pipeline.exports.c3d_export import ExportEvent, export_c3d
 from gaitlab.pipeline.exports.curves_csv import curves_csv, table_csv
 from gaitlab.pipeline.exports.opensim import mot_text, trc_text
 from gaitlab.pipeline.exports.pdf_summary import ReportHeader, clinical_pdf
@@ -85,6 +86,79 @@ def test_c3d_export_round_trips_through_ezc3d(pig, tmp_path):
     valid = written["data"]["meta_points"]["residuals"][0, labels.index("GL_LAnkleMoment")] >= 0
     assert valid.sum() > 100 and 1300 < moment[valid].max() < 2200  # N·mm/kg
     assert read_trial(out).n_frames == trial.n_frames  # gaitlab reads it back
+
+
+def test_c3d_export_writes_the_trials_gait_events(pig, tmp_path):
+    """The export's EVENT group holds the events the document's cycles come from, as Nexus writes
+    them; ezc3d and gaitlab's own reader read them back; the file's own events are kept aside."""
+    path, _, document, _ = pig
+    data, _ = export_bytes(
+        [str(path)], "c3d", ProcessOptions(static_path=str(real_trial_path("PiG_Calibration3_FF.c3d")))
+    )
+    out = tmp_path / "events.c3d"
+    out.write_bytes(data)
+    original, written = ezc3d.c3d(str(path)), ezc3d.c3d(str(out))
+    expected = sorted(document.events, key=lambda e: e.time_s)
+    assert len(expected) >= 4 and {e.side for e in expected} == {"left", "right"}
+    event = written["parameters"]["EVENT"]
+    n = len(expected)
+    assert int(np.ravel(event["USED"]["value"])[0]) == n
+    assert event["CONTEXTS"]["value"] == [e.side.capitalize() for e in expected]
+    assert event["LABELS"]["value"] == [
+        {"foot_contact": "Foot Strike", "toe_off": "Foot Off"}[e.kind] for e in expected
+    ]
+    assert list(event["ICON_IDS"]["value"]) == [1 if e.kind == "foot_contact" else 2 for e in expected]
+    assert len(event["DESCRIPTIONS"]["value"]) == n and all(
+        d.startswith("gaitlab: foot") for d in event["DESCRIPTIONS"]["value"]
+    )
+    assert len(event["SUBJECTS"]["value"]) == n and len(event["GENERIC_FLAGS"]["value"]) == n
+    times = np.asarray(event["TIMES"]["value"], float)
+    assert times.shape == (2, n) and np.all(times[1] < 60.0)  # [minutes, seconds]
+    rate_hz = float(np.ravel(written["parameters"]["POINT"]["RATE"]["value"])[0])
+    first_s = written["header"]["points"]["first_frame"] / rate_hz
+    assert first_s > 1.0  # this file starts late: the offset matters
+    assert times[0] * 60 + times[1] - first_s == pytest.approx([e.time_s for e in expected], abs=1e-4)
+    kept = written["parameters"]["GL_FILE_EVENT"]
+    own = original["parameters"]["EVENT"]
+    assert kept["LABELS"]["value"] == own["LABELS"]["value"]
+    assert kept["CONTEXTS"]["value"] == own["CONTEXTS"]["value"]
+    assert np.array_equal(kept["TIMES"]["value"], own["TIMES"]["value"])
+    back = read_trial(out).events  # gaitlab's reader: Nexus-style labels and contexts
+    assert [(e.side, e.kind) for e in back] == [(e.side, e.kind) for e in expected]
+    assert [e.time_s for e in back] == pytest.approx([e.time_s for e in expected], abs=1e-4)
+
+
+def test_c3d_export_adds_an_event_group_to_a_file_without_one(tmp_path):
+    """A source without events (no EVENT group at all) gets one with ints kept ints, long times
+    split into [minutes, seconds], and no GL_FILE_EVENT group (there was nothing to keep)."""
+    source = real_trial_path("PiG_Calibration3_FF.c3d")  # a static trial: no EVENT group
+    bare = ezc3d.c3d(str(source))
+    assert "EVENT" not in bare["parameters"]
+    n_frames = bare["data"]["points"].shape[2]
+    events = [
+        ExportEvent("right", "foot_contact", 0.25, "force_plate"),
+        ExportEvent("left", "toe_off", 0.125, "kinematic"),
+        ExportEvent("left", "foot_contact", 75.5, "file"),  # past a minute: [1, 15.5 + first frame]
+    ]
+    out = export_c3d(
+        source, {"GL_X": np.zeros((n_frames, 3))}, {"GL_X": "marker"}, tmp_path / "o.c3d", events
+    )
+    written = ezc3d.c3d(str(out))["parameters"]
+    event = written["EVENT"]
+    assert "GL_FILE_EVENT" not in written
+    assert event["CONTEXTS"]["value"] == ["Left", "Right", "Left"]
+    assert event["LABELS"]["value"] == ["Foot Off", "Foot Strike", "Foot Strike"]
+    assert event["DESCRIPTIONS"]["value"][0] == "gaitlab: foot off from marker kinematics"
+    assert event["ICON_IDS"]["type"] == 2 and list(event["ICON_IDS"]["value"]) == [2, 1, 1]
+    times = np.asarray(event["TIMES"]["value"], float)
+    assert times[0].tolist() == [0.0, 0.0, 1.0] and np.all(times[1] < 60.0)
+    back = read_trial(out).events
+    assert [(e.side, e.kind) for e in back] == [
+        ("left", "toe_off"),
+        ("right", "foot_contact"),
+        ("left", "foot_contact"),
+    ]
+    assert [e.time_s for e in back] == pytest.approx([0.125, 0.25, 75.5], abs=1e-4)
 
 
 def test_trc_follows_opensims_layout(pig):
