@@ -18,7 +18,7 @@ COPY pyproject.toml README.md alembic.ini ./
 COPY app ./app
 COPY pipeline ./pipeline
 COPY migrations ./migrations
-RUN pip install --no-cache-dir -e .
+RUN pip install --no-cache-dir -e '.[fast]'
 
 USER gaitlab
 VOLUME ["/data"]

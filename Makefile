@@ -19,7 +19,7 @@ $(PY):
 
 $(RUNTIME_STAMP): pyproject.toml | $(PY)
 	@echo "gaitlab: installing the runtime from pyproject.toml (first time: a few minutes)"
-	$(PIP) -e .
+	$(PIP) -e '.[fast]'
 	@echo "gaitlab: compiling the dynamics engine once, so the first fit does not wait for it"
 	$(VENV)/bin/gaitlab warm-up
 	touch $@
