@@ -2,10 +2,11 @@
 (service functions: the API routes and the pages both call these; no SQL for them elsewhere).
 
     create_visit / list_visits / get_visit / update_visit / delete_visit / visit_view
-    file_date(storage, trial) -> date | None         the C3D's recording date (`c3d_date`, a child process)
+    file_date(storage, trial) -> date | None         the C3D's recording date (`c3d_date`, in-process, bounded)
     place_trial(session, subject, trial, visit_id, day)  the visit an uploaded trial belongs to
     edit_trial(session, trial, kind=, visit_id=, subject=)   move a trial (another visit/subject)
     delete_trial / delete_subject                     admin deletes, each leaving a `deletions` row
+    subject_deletion / deletion_key / check_visit_empty   what a delete takes (its confirmation page)
 
 Which visit an upload joins: the visit chosen at upload; else the visit of the file's own date
 (a C3D's TRIAL:DATE and similar, `DATE_PARAMETERS`), created when the subject has none that day;
@@ -16,11 +17,8 @@ audit log line; the files themselves stay in the content store.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from dataclasses import dataclass
 from datetime import UTC, date, datetime
-from pathlib import Path
 from typing import Any
 
 from sqlalchemy import delete, func, select
@@ -31,6 +29,7 @@ from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
 from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Deletion, Fit, Subject, Trial, Visit, iso_utc
+from gaitlab.app.services.c3d_date import c3d_date
 from gaitlab.app.services.subjects import get_subject
 
 LABEL_MAX, NOTES_MAX = 120, 4000
@@ -118,16 +117,21 @@ def visit_name(visit: Visit) -> str:
     return f"{visit.visit_date.isoformat()}{' · ' + visit.label if visit.label else ''}"
 
 
-def delete_visit(
-    session: Session, principal: Principal, subject: Subject, visit: Visit, via: str = "api"
-) -> None:
-    """Delete an empty visit (a visit with trials: Conflict; move or delete them first)."""
+def check_visit_empty(session: Session, visit: Visit) -> None:
+    """Conflict unless the visit has no trials (only an empty visit is deleted)."""
     count = session.scalar(select(func.count()).select_from(Trial).where(Trial.visit_id == visit.id))
     if count:
         raise Conflict(
             f"visit {visit.id} ({visit_name(visit)}) still has {count} trial(s); move "
             "them to another visit or delete them first"
         )
+
+
+def delete_visit(
+    session: Session, principal: Principal, subject: Subject, visit: Visit, via: str = "api"
+) -> None:
+    """Delete an empty visit (a visit with trials: Conflict; move or delete them first)."""
+    check_visit_empty(session, visit)
     _record(
         session,
         principal,
@@ -147,27 +151,13 @@ def _today() -> date:
     return datetime.now(UTC).date()
 
 
-def file_date(storage: Storage, trial: Trial, timeout_s: float = 30.0) -> date | None:
-    """The stored file's recording date (C3D only; a Nexus CSV export carries none), read by a
-    fresh interpreter (`python -m gaitlab.app.services.c3d_date PATH`): never a fork of the API
-    process, whose other threads may hold locks, and ezc3d never runs in it. Limited in time and
-    memory; an unreadable file gives None (its processing fails later, saying why)."""
+def file_date(storage: Storage, trial: Trial) -> date | None:
+    """The stored file's recording date (C3D only; a Nexus CSV export carries none), read in this
+    process by `c3d_date`'s bounded pure-Python walk of the parameter section (no ezc3d, at most
+    ~260 kB read; a malformed file gives None and its processing fails later, saying why)."""
     if trial.file_format != "c3d":
         return None
-    path = Path(storage.path_for(trial.sha256))
-    try:
-        done = subprocess.run(
-            [sys.executable, "-m", "gaitlab.app.services.c3d_date", str(path)],
-            check=False,
-            capture_output=True,
-            text=True,
-            timeout=timeout_s,
-            stdin=subprocess.DEVNULL,
-        )
-    except subprocess.TimeoutExpired:
-        return None
-    answer = done.stdout.strip()
-    return date.fromisoformat(answer) if done.returncode == 0 and answer else None
+    return c3d_date(storage.path_for(trial.sha256))
 
 
 def place_trial(
@@ -204,7 +194,7 @@ def check_visit(db: Database, subject: Subject, visit_id: int | None) -> None:
 
 
 def place_upload(db: Database, storage: Storage, code: str, trial_id: int, visit_id: int | None) -> int:
-    """After an upload is stored: read its file's date (a child process), then place the trial in its
+    """After an upload is stored: read its file's date (`file_date`), then place the trial in its
     visit; returns the visit's id."""
     with db.read() as session:
         trial = session.get_one(Trial, trial_id)
@@ -241,7 +231,7 @@ def edit_trial(
     return trial
 
 
-def _trial_record(trial: Trial) -> dict[str, Any]:
+def trial_record(trial: Trial) -> dict[str, Any]:
     return {
         "trial_id": trial.id,
         "sha256": trial.sha256,
@@ -253,23 +243,49 @@ def _trial_record(trial: Trial) -> dict[str, Any]:
 
 def delete_trial(session: Session, principal: Principal, trial: Trial, via: str = "api") -> None:
     subject = session.get_one(Subject, trial.subject_id)
-    _record(session, principal, "trial", subject.code, _trial_record(trial), via)
+    _record(session, principal, "trial", subject.code, trial_record(trial), via)
     session.delete(trial)
     session.flush()
 
 
-def delete_subject(session: Session, principal: Principal, code: str, via: str = "api") -> dict[str, Any]:
-    """Delete a subject with its visits, trials, fits and stored reports; returns the trail."""
-    subject = get_subject(session, code)
-    trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id)))
-    fits = list(session.scalars(select(Fit.id).where(Fit.subject_id == subject.id)))
-    detail = {
-        "trials": [_trial_record(t) for t in trials],
+def subject_deletion(session: Session, subject: Subject) -> dict[str, Any]:
+    """What deleting the subject takes with it (its trials with their files' sha256, fits, visits):
+    the confirmation page shows it, `delete_subject` records it."""
+    trials = list(session.scalars(select(Trial).where(Trial.subject_id == subject.id).order_by(Trial.id)))
+    fits = list(session.scalars(select(Fit.id).where(Fit.subject_id == subject.id).order_by(Fit.id)))
+    counts = visit_trial_counts(session, subject)
+    return {
+        "trials": [trial_record(t) for t in trials],
         "fit_ids": fits,
-        "visits": [visit_view(v) for v in list_visits(session, subject)],
+        "visits": [visit_view(v, counts.get(v.id, 0)) for v in list_visits(session, subject)],
         "height_m": subject.height_m,
         "mass_kg": subject.mass_kg,
     }
+
+
+def deletion_key(detail: dict[str, Any]) -> str:
+    """The records a subject's deletion covers, as one string ("t1,2;f3;v4,5"): the confirmation
+    page sends it back, so a delete confirmed for N trials never deletes a trial added since."""
+    parts = (
+        ("t", [t["trial_id"] for t in detail["trials"]]),
+        ("f", detail["fit_ids"]),
+        ("v", [v["visit_id"] for v in detail["visits"]]),
+    )
+    return ";".join(tag + ",".join(str(i) for i in ids) for tag, ids in parts)
+
+
+def delete_subject(
+    session: Session, principal: Principal, code: str, via: str = "api", expected_key: str | None = None
+) -> dict[str, Any]:
+    """Delete a subject with its visits, trials, fits and stored reports; returns the trail. With
+    `expected_key` (the confirmation page's `deletion_key`), Conflict if the records have changed."""
+    subject = get_subject(session, code)
+    detail = subject_deletion(session, subject)
+    if expected_key is not None and deletion_key(detail) != expected_key:
+        raise Conflict(
+            f"subject {code}'s trials, fits or visits changed since the confirmation page was "
+            "shown; nothing was deleted: open the delete page again and check what it lists"
+        )
     _record(session, principal, "subject", subject.code, detail, via)
     session.execute(delete(Trial).where(Trial.subject_id == subject.id))
     session.execute(delete(Visit).where(Visit.subject_id == subject.id))
