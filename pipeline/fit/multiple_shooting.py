@@ -439,6 +439,14 @@ ACCEPTABLE = {
 # pivots small enough to misreport the KKT matrix's inertia, and IPOPT then regularised steps that
 # needed none (the noise-free recovery stalled at 0.004 after 400 iterations; with 1e-4: 4).
 LINEAR_SOLVER = {"mumps_pivtol": 1e-4}
+# No second-order corrections of rejected steps: with the Gauss–Newton Hessian (no constraint
+# curvature) they made IPOPT cycle near the optimum, alternating corrected full steps and halved
+# ones with the objective changing in the 7th digit. Measured 18 Dec 2026 on the dev cohort
+# (`gaitlab study`, 12 subjects): 3 of 4 toe-rocker DS stages that stopped at max_iter (300, then
+# the MET-held fallback) now converge (168–295 iterations; lower cost for each), HC002D's DS in 30
+# instead of 126 iterations and HC039A's in 40 instead of 153 (same figures); the real trials'
+# (tools/continuous_figures.py, Sum and Continuous) figures are unchanged.
+STEP = {"max_soc": 0}
 
 
 def _residual(stage: Stage, terms: dict, nodes):
@@ -529,6 +537,7 @@ def solve_stage(
                 "max_cpu_time": MAX_CPU_S,
                 **ACCEPTABLE,
                 **LINEAR_SOLVER,
+                **STEP,
             },
         },
     )
