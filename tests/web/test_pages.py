@@ -9,6 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from gaitlab.app.web import data, session_cookie
+from tests.data_paths import shared_path
 from tests.web import seed
 
 
@@ -224,6 +225,17 @@ def test_a_list_of_1000_subjects_is_fast(tmp_path):
     median_ms = sorted(timings)[2]
     print(f"\n1,000-subject list: median server time {median_ms:.1f} ms (of {timings})")
     assert median_ms < 2000
+
+
+def test_the_pinzone_sets_are_listed_and_selectable(served):
+    """Pinzone 2014 (read from ../shared) is offered like Schwartz 2008 and draws its band."""
+    shared_path("data", "normative", "Origin - Pinzone2014.xlsx")
+    c = client(served, "clinician")
+    listing = c.get("/web/normal-sets").text
+    assert "Pinzone 2014, children, centre 1" in listing and "CC-BY-SA-4.0" in listing
+    page = c.get("/web/subjects/S001", params={"normal": "pinzone2014-centre2"}).text
+    assert "Normal band:</b> Pinzone 2014, children, centre 2" in page
+    assert 'value="pinzone2014-centre2" selected' in page and "normal-band" in page
 
 
 def test_an_admin_builds_a_lab_normal_set_and_the_report_offers_it(served):

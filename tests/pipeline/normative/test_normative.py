@@ -131,3 +131,50 @@ def test_json_round_trip_and_bad_documents():
         normative.normative_set_from_json(bad)
     with pytest.raises(GaitlabError, match=r"normal-set\.v1"):
         normative.normative_set_from_json({"schema": "other"})
+
+
+def test_pinzone_sets_in_gaitlabs_conventions():
+    """Pinzone 2014 read from ../shared (CC-BY-SA: not shipped). Its centre one is the same
+    population as Schwartz 2008's free speed within a degree (an independent check of the units,
+    signs and % cycle of both readers); centre two, another lab, has the same shapes."""
+    shared_path("data", "normative", normative.PINZONE_FILE)
+    shared_path("data", "normative", "Original- Schwartz2008.xls")
+    schwartz = normative.read_schwartz2008("free")
+    one, two = normative.load_normative_set("pinzone2014-centre1"), normative.read_pinzone2014("centre2")
+    assert set(one.bands) == set(normative.CLINICAL_CHANNELS) | set(normative.CHANNELS[:3])
+    assert "CC-BY-SA" in one.licence and one.key == "pinzone2014-centre1"
+    tolerance = {"_deg": 1.5, "_moment_Nm_kg": 0.05, "_W_kg": 0.1}
+    for channel, band in one.bands.items():
+        assert band.percent.tolist() == pytest.approx(np.arange(0, 101, 2.0).tolist())
+        assert np.all(band.sd > 0), channel
+        theirs = schwartz.band(channel).at(band.percent)[0]
+        limit = next(v for k, v in tolerance.items() if channel.endswith(k))
+        assert np.sqrt(np.mean((band.mean - theirs) ** 2)) < limit, channel
+        assert np.corrcoef(two.band(channel).mean, theirs)[0, 1] > 0.7, channel  # hip power: 0.76
+    knee = one.band("knee_flexion_deg")
+    assert 55 < knee.mean.max() < 65 and 65 < knee.percent[np.argmax(knee.mean)] < 80  # swing flexion
+    ankle = one.band("ankle_power_W_kg")
+    assert (
+        2 < ankle.mean.max() < 4 and 45 < ankle.percent[np.argmax(ankle.mean)] < 60
+    )  # push-off, generation +
+    assert one.band("ankle_plantarflexor_moment_Nm_kg").mean.max() > 1.0  # plantarflexor +
+    assert one.band("hip_extensor_moment_Nm_kg").mean[1] > 0.3  # extensor + at loading
+    with pytest.raises(GaitlabError, match="centre1, centre2"):
+        normative.read_pinzone2014("centre3")
+
+
+def test_a_lab_points_gaitlab_at_its_own_copy(tmp_path, monkeypatch):
+    """The files not shipped are found in $GAITLAB_NORMATIVE_DIR; without it (and no ../shared)
+    the set is not listed and asking for it says where to put the file."""
+    source = shared_path("data", "normative", normative.PINZONE_FILE)
+    monkeypatch.setattr(normative, "SHARED_DIR", tmp_path / "no-shared")
+    monkeypatch.delenv(normative.NORMATIVE_DIR_ENV, raising=False)
+    assert not any(k.startswith("pinzone2014") for k in normative.installed_sets())
+    with pytest.raises(GaitlabError, match=normative.NORMATIVE_DIR_ENV):
+        normative.load_normative_set("pinzone2014-centre2")
+    own = tmp_path / "lab-copy"
+    own.mkdir()
+    (own / normative.PINZONE_FILE).write_bytes(source.read_bytes())
+    monkeypatch.setenv(normative.NORMATIVE_DIR_ENV, str(own))
+    assert {"pinzone2014-centre1", "pinzone2014-centre2"} <= set(normative.installed_sets())
+    assert normative.load_normative_set("pinzone2014-centre2").band("knee_flexion_deg").mean.max() > 50
