@@ -175,6 +175,11 @@ def subject_report_page(request: Request, code: str, *, principal: Principal) ->
     return page_headers(_report(request, code, principal), started)
 
 
+def printed_minute() -> int:
+    """The minute the page prints as its time of making (part of the page cache's key)."""
+    return int(time.time() // 60)
+
+
 def _report(request: Request, code: str, principal: Principal) -> Response:
     """The page, from the app's cache of page bytes while its stamp (data.subject_report_stamp),
     the query, the viewer's role and name and the printed minute are unchanged: making it (the
@@ -187,7 +192,7 @@ def _report(request: Request, code: str, principal: Principal) -> Response:
             stamp = data.subject_report_stamp(session, code, data_dir)
         except NotFound:
             return _no_subject(request, principal, code)
-        key = (code, stamp, choice, principal.role, principal.name, time.time() // 60)
+        key = (code, stamp, choice, principal.role, principal.name, printed_minute())
         body = app.state.subject_pages.get(key)
         if body is not None:
             return HTMLResponse(body)

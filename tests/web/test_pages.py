@@ -8,7 +8,7 @@ import re
 import pytest
 from fastapi.testclient import TestClient
 
-from gaitlab.app.web import data, session_cookie
+from gaitlab.app.web import data, pages, session_cookie
 from tests.data_paths import shared_path
 from tests.web import seed
 
@@ -352,6 +352,7 @@ def test_the_report_page_is_made_once_until_what_it_shows_changes(served, monkey
     pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
     seed.add_subject(app, "CACHED", 1.7, 70.0, [pig | {"source": {**pig["source"], "sha256": "d" * 64}}])
     made = []
+    monkeypatch.setattr(pages, "printed_minute", lambda: 0)  # no new minute mid-test (a load flake)
     real = data.subject_report_context
     monkeypatch.setattr(data, "subject_report_context", lambda *a: made.append(a[1]) or real(*a))
     clinician, admin = client(served, "clinician"), client(served, "admin")
