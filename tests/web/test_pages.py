@@ -8,7 +8,8 @@ import re
 import pytest
 from fastapi.testclient import TestClient
 
-from gaitlab.app.web import data, session_cookie
+from gaitlab.app.web import data, pages, session_cookie
+from tests.data_paths import shared_path
 from tests.web import seed
 
 
@@ -226,6 +227,17 @@ def test_a_list_of_1000_subjects_is_fast(tmp_path):
     assert median_ms < 2000
 
 
+def test_the_pinzone_sets_are_listed_and_selectable(served):
+    """Pinzone 2014 (read from ../shared) is offered like Schwartz 2008 and draws its band."""
+    shared_path("data", "normative", "Origin - Pinzone2014.xlsx")
+    c = client(served, "clinician")
+    listing = c.get("/web/normal-sets").text
+    assert "Pinzone 2014, children, centre 1" in listing and "CC-BY-SA-4.0" in listing
+    page = c.get("/web/subjects/S001", params={"normal": "pinzone2014-centre2"}).text
+    assert "Normal band:</b> Pinzone 2014, children, centre 2" in page
+    assert 'value="pinzone2014-centre2" selected' in page and "normal-band" in page
+
+
 def test_an_admin_builds_a_lab_normal_set_and_the_report_offers_it(served):
     admin = client(served, "admin")
     r = admin.post(
@@ -340,6 +352,7 @@ def test_the_report_page_is_made_once_until_what_it_shows_changes(served, monkey
     pig = seed.processed("PiG_Motion3_FF.c3d", "PiG_Calibration3_FF.c3d")
     seed.add_subject(app, "CACHED", 1.7, 70.0, [pig | {"source": {**pig["source"], "sha256": "d" * 64}}])
     made = []
+    monkeypatch.setattr(pages, "printed_minute", lambda: 0)  # no new minute mid-test (a load flake)
     real = data.subject_report_context
     monkeypatch.setattr(data, "subject_report_context", lambda *a: made.append(a[1]) or real(*a))
     clinician, admin = client(served, "clinician"), client(served, "admin")
