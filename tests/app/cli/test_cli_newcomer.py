@@ -28,7 +28,8 @@ def dry_run(tmp_path, target: str) -> str:
 @pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
 def test_make_serve_installs_the_runtime_only_with_progress(tmp_path):
     serve = dry_run(tmp_path, "serve")
-    assert "pip install --progress-bar on -e ." in serve and "[test" not in serve
+    # the runtime and the fast HTTP layer (httptools + uvloop), never the test tools
+    assert "pip install --progress-bar on -e '.[fast]'" in serve and "[test" not in serve
     assert "--quiet" not in serve and "gaitlab warm-up" in serve and "gaitlab serve" in serve
     test = dry_run(tmp_path, "test")
     assert "-e '.[test]'" in test and "pytest" in test
