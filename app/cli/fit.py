@@ -24,6 +24,9 @@ from gaitlab.pipeline.documents.fit import (
     subject_document,
 )
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.fit.sum_model import MOMENT_MODES
+from gaitlab.pipeline.process_subject import process_subject
 
 MAX_SUBJECT_BYTES = 5_000_000
 
@@ -39,6 +42,13 @@ def register(parser) -> None:
         help="the thesis model to fit (default sum; continuous: Chapter 6)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the multi-start (deterministic)")
+    parser.add_argument(
+        "--moments",
+        choices=tuple(MOMENT_MODES),
+        default="tracked",
+        help="tracked (default): the Sum model's moments are pulled toward the trial's own inverse "
+        "dynamics; predicted: not, as in the thesis, so their RMS is an independent check (docs/fits.md)",
+    )
     parser.add_argument("-o", "--output", metavar="OUT.json", help="write here instead of stdout")
     parser.set_defaults(func=run)
 
@@ -134,18 +144,19 @@ def _clean(value):
 
 
 def run(args) -> int:
-    # deferred: CasADi/IPOPT and processing take ~1 s to import, and every gaitlab command imports this module
-    from gaitlab.pipeline.fit import fit_subject
-    from gaitlab.pipeline.process_subject import process_subject
-
     subject = read_subject(args.subject)
     progress = Progress()
     progress(0.0, "processing trials")
     trials = process_subject(subject)
     document = _clean(
-        fit_subject(subject, trials, model=args.model, seed=args.seed, progress=progress).model_dump(
-            by_alias=True, mode="json"
-        )
+        fit_subject(
+            subject,
+            trials,
+            model=args.model,
+            seed=args.seed,
+            progress=progress,
+            settings=MOMENT_MODES[args.moments] or None,
+        ).model_dump(by_alias=True, mode="json")
     )
     text = json.dumps(document, allow_nan=False)
     print(summary_text(document, progress.elapsed_s(), args.output), file=sys.stderr, flush=True)

@@ -21,6 +21,7 @@ from gaitlab.app.study.runner import Outcome, default_jobs, load_fit, run_plans
 from gaitlab.app.study.store import Study
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit.cohort import CohortEntry
+from gaitlab.pipeline.fit.sum_model import MOMENT_MODES
 from gaitlab.pipeline.process_subject import fit_trial_paths
 
 MODELS = {"sum": ("sum",), "continuous": ("continuous",), "both": ("sum", "continuous")}
@@ -48,6 +49,13 @@ def register(parser) -> None:
         "--jobs", type=int, default=default_jobs(), help="worker processes (default: every core)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the fits' multi-start (deterministic)")
+    parser.add_argument(
+        "--moments",
+        choices=tuple(MOMENT_MODES),
+        default="tracked",
+        help="tracked (default): the Sum fits' moments are pulled toward each trial's own inverse "
+        "dynamics; predicted: not, as in the thesis, so Table 6.1's moment column is an independent check",
+    )
     parser.add_argument("--url", help="a running gaitlab service: fit through its queue instead of here")
     parser.add_argument("--token", help="API token for --url (default: $GAITLAB_TOKEN)")
     parser.set_defaults(func=run)
@@ -115,8 +123,14 @@ def run(args) -> int:
     study.remove_stale_temps()
     study.write_manifest(subjects)
     if args.url:
+        if args.moments != "tracked":
+            raise GaitlabError(
+                "--moments predicted is not available through a service (its fits use the default); "
+                "run the study here, without --url"
+            )
         return _run_remote(args, study, subjects, models, Path(args.manifest).name)
-    plans = [study.plan(s, fit_trial_paths(s), models, args.seed) for s in subjects]
+    settings = MOMENT_MODES[args.moments]
+    plans = [study.plan(s, fit_trial_paths(s), models, args.seed, settings) for s in subjects]
     bar = ProgressBar(len(plans) * len(models))
     bar.show("starting")
     started = time.monotonic()

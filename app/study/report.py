@@ -182,8 +182,7 @@ def page(report: dict[str, Any]) -> str:
         "nodes toward the trial's own inverse dynamics (the Sum model's default, <code>moment_prior"
         "</code> in each fit document), so their moment column is weakly tracked, not an independent "
         "prediction as in the thesis's Table 6.1 (which tracked kinematics only, §4.5.3); "
-        "<code>fit_subject(..., settings={'id_ridge_sd_Nm_per_kg': None})</code> fits without the "
-        "pull (docs/fits.md).</p>"
+        "<code>gaitlab study --moments predicted</code> fits without the pull (docs/fits.md).</p>"
     )
     figures = "".join(
         f"<section>{figure_svg(report['figures_6_15_6_17'][c], c, n)}</section>" for c, n in FIGURES.items()

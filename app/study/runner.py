@@ -85,7 +85,9 @@ def run_subject(plan: SubjectPlan, seed: int = 0) -> Outcome:
     for model in todo:
         try:
             started = time.perf_counter()
-            fit = fit_subject(plan.subject, trials, model=model, seed=seed)
+            fit = fit_subject(
+                plan.subject, trials, model=model, seed=seed, settings=plan.fit_settings or None
+            )
             write_atomic(plan.fit_docs[model], fit.model_dump_json(by_alias=True))
             out.fit_wall_s.append(time.perf_counter() - started)
             out.fitted.append(model)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +62,7 @@ class SubjectPlan:
     trial_docs: tuple[Path, ...]
     fit_docs: dict[str, Path]
     failure_docs: dict[str, Path]
+    fit_settings: dict[str, Any] = field(default_factory=dict)  # fit_subject(settings=…); {}: defaults
 
 
 class Study:
@@ -69,7 +70,12 @@ class Study:
         self.root, self.code_version = Path(root), code_version
 
     def plan(
-        self, subject: SubjectDocument, trial_paths: list[str], models: tuple[str, ...], seed: int = 0
+        self,
+        subject: SubjectDocument,
+        trial_paths: list[str],
+        models: tuple[str, ...],
+        seed: int = 0,
+        fit_settings: dict[str, Any] | None = None,
     ) -> SubjectPlan:
         static = file_sha256(subject.static) if subject.static else None
         person = subject.model_dump(mode="json", include={"height_m", "mass_kg", "markers"})
@@ -95,6 +101,7 @@ class Study:
             **person,
             "seed": seed,
             "code": self.code_version,
+            **({"settings": fit_settings} if fit_settings else {}),  # (keys of earlier studies kept)
         }
         fit_docs = {
             m: self.root
@@ -103,7 +110,9 @@ class Study:
             for m in models
         }
         failures = {m: self.root / "failures" / f"{subject.id}.{m}.json" for m in models}
-        return SubjectPlan(subject, tuple(trial_paths), trial_docs, fit_docs, failures)
+        return SubjectPlan(
+            subject, tuple(trial_paths), trial_docs, fit_docs, failures, dict(fit_settings or {})
+        )
 
     def write_manifest(self, subjects: list[SubjectDocument]) -> None:
         write_atomic(

@@ -52,6 +52,15 @@ class FitSettings:
     id_prior_about_reference: tuple[str, ...] = ("ss",)
 
 
+# `gaitlab fit/study --moments`: the settings each way of treating the joint moments stands for.
+# tracked (default): the pull above, so the moment RMS is partly fitted; predicted: the thesis's
+# way (§4.5.3: kinematics tracked, kinetics observed), so the moment RMS is an independent check.
+MOMENT_MODES: dict[str, dict[str, float | None]] = {
+    "tracked": {},
+    "predicted": {"id_ridge_sd_Nm_per_kg": None},
+}
+
+
 def with_id_ridge(stage: Stage, t: Targets, cfg: FitSettings) -> Stage:
     """`stage` with its magnitude ridge centred on the trial's inverse-dynamics nodes
     (`cfg.id_ridge_sd_Nm_per_kg` × body mass), or unchanged when that setting is None."""

@@ -26,6 +26,14 @@ def test_fit_writes_a_fit_document_with_relative_paths(tmp_path, capsys):
     doc = json.loads(out.read_text())
     assert doc["schema"] == "gaitlab.fit.v1" and doc["subject_id"] == "pig"
     assert "%" in capsys.readouterr().err  # progress on stderr
+    assert doc["moment_prior"]["id_ridge_applied"] == ["ds", "ss"]  # default: moments tracked
+    out_predicted = tmp_path / "predicted.json"
+    assert (
+        main(["fit", str(tmp_path / "subject.json"), "--moments", "predicted", "-o", str(out_predicted)]) == 0
+    )
+    predicted = json.loads(out_predicted.read_text())
+    assert predicted["moment_prior"]["id_ridge_applied"] == []
+    assert predicted["summary"]["moment_Nm"] != doc["summary"]["moment_Nm"]
 
 
 def test_missing_file_and_bad_documents_are_one_line_errors(tmp_path, capsys):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -128,6 +129,34 @@ def test_the_cohort_report_has_tables_6_1_to_6_5_and_figures(resumed):
     assert page.count("<svg") == 3 and "<script" not in page and "http" not in page.split("xmlns")[0]
     for number in ("6_15", "6_16", "6_17"):
         assert (folder / f"figure_{number}.svg").read_text().count("<circle") == 3 * 4
+
+
+def test_moments_predicted_is_its_own_study_of_unpulled_fits(resumed, tmp_path, capsys):
+    """`--moments predicted`: the fits are new documents (their key has the setting), none pulled
+    toward the trial's moments, and the report no longer says the moments were tracked."""
+    study = tmp_path / "copy"
+    shutil.copytree(resumed[0], study)
+    tracked = {p.name for p in (study / "fits").glob("*.sum.*.json")}
+    saved, sys.stderr = sys.stderr, open(os.devnull, "w")  # noqa: SIM115 — closed below
+    try:
+        code = main(["study", str(MANIFEST), "-o", str(study), "--jobs", "2", "--moments", "predicted"])
+    finally:
+        sys.stderr.close()
+        sys.stderr = saved
+    assert code == 1  # BADTRIAL still fails
+    fits = {p.name: json.loads(p.read_text()) for p in (study / "fits").glob("*.sum.*.json")}
+    new = {name: doc for name, doc in fits.items() if name not in tracked}
+    assert len(tracked) == 3 and len(new) == 3
+    assert all(doc["moment_prior"]["id_ridge_applied"] == [] for doc in new.values())
+    assert all(fits[name]["moment_prior"]["id_ridge_applied"] for name in tracked)
+    report = json.loads((study / "report" / "sum" / "cohort.json").read_text())
+    assert (
+        report["moments_tracked"] == []
+        and "pulled their moment" not in (study / "report" / "sum" / "index.html").read_text()
+    )
+    remote = ["study", str(MANIFEST), "-o", str(study), "--url", "http://127.0.0.1:9"]
+    assert main([*remote, "--moments", "predicted"]) == 2
+    assert "not available through a service" in capsys.readouterr().err
 
 
 def test_manifest_forms_and_mistakes(tmp_path):
