@@ -216,5 +216,6 @@ def fit_continuous(
         nodes0,
         max_iter=max(cfg.max_iter, 200),
         extra=constraints,
+        second_order_corrections=True,  # multiple_shooting.NO_SECOND_ORDER_CORRECTIONS: PiG 51 vs 60 it
     )
     return stage, res

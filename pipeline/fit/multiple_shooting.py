@@ -445,8 +445,10 @@ LINEAR_SOLVER = {"mumps_pivtol": 1e-4}
 # (`gaitlab study`, 12 subjects): 3 of 4 toe-rocker DS stages that stopped at max_iter (300, then
 # the MET-held fallback) now converge (168–295 iterations; lower cost for each), HC002D's DS in 30
 # instead of 126 iterations and HC039A's in 40 instead of 153 (same figures); the real trials'
-# (tools/continuous_figures.py, Sum and Continuous) figures are unchanged.
-STEP = {"max_soc": 0}
+# (tools/continuous_figures.py, Sum and Continuous) figures are unchanged. The Continuous fit keeps
+# IPOPT's corrections (`solve_stage(..., second_order_corrections=True)`): without them PiG's took 60
+# iterations instead of 51 (`gaitlab bench fit`: 3.25 s vs 2.63 s), the same optimum.
+NO_SECOND_ORDER_CORRECTIONS = {"max_soc": 0}
 
 
 def _residual(stage: Stage, terms: dict, nodes):
@@ -483,12 +485,14 @@ def solve_stage(
     nodes_init: np.ndarray,
     max_iter: int = 100,
     extra=None,
+    second_order_corrections: bool = False,
 ) -> StageResult:
     """Fit one stage. targets: channel key -> (mean (n_tracked,), sd (n_tracked,)).
 
     x_init: per sub-phase (N+1, 2n); nodes_init: (n_nodes, n_joints). Deterministic.
     extra(stage, xs_vars, nodes, node_accels) -> (g list, lbg list, ubg list): more constraints
     (Continuous model); node_accels: per sub-phase the chain's [α; λ] at its nodes (`lifted`).
+    second_order_corrections: IPOPT's (off by default, `NO_SECOND_ORDER_CORRECTIONS`).
     """
     t0 = time.perf_counter()
     xs_vars = [ca.MX.sym(f"x{j}", 2 * s.model.n, len(s.time_s)) for j, s in enumerate(stage.subphases)]
@@ -537,7 +541,7 @@ def solve_stage(
                 "max_cpu_time": MAX_CPU_S,
                 **ACCEPTABLE,
                 **LINEAR_SOLVER,
-                **STEP,
+                **({} if second_order_corrections else NO_SECOND_ORDER_CORRECTIONS),
             },
         },
     )
