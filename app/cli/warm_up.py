@@ -46,8 +46,8 @@ def run(args) -> int:
     with tempfile.TemporaryDirectory(prefix="gaitlab-warm-up-") as folder:
         path = Path(folder) / "subject.json"
         path.write_text(json.dumps(subject), encoding="utf-8")
-        fit.run(
-            argparse.Namespace(subject=str(path), model="sum", seed=0, output=str(Path(folder) / "fit.json"))
-        )
+        fit_parser = argparse.ArgumentParser(prog="gaitlab fit")
+        fit.register(fit_parser)  # `gaitlab fit`'s own defaults, whatever options it grows
+        fit.run(fit_parser.parse_args([str(path), "-o", str(Path(folder) / "fit.json")]))
     print(f"gaitlab warm-up: done in {time.monotonic() - started:.0f} s", file=sys.stderr, flush=True)
     return 0

@@ -113,3 +113,11 @@ def test_help_and_one_command_import_only_that_command(tmp_path):
             [sys.executable, "-m", "gaitlab.app", "--help"], capture_output=True, text=True, check=True
         ).stdout
     )
+
+
+def test_warm_up_fits_the_demo_trial_through_gaitlab_fit(capsys):
+    """`make install` runs `gaitlab warm-up`: it goes through `gaitlab fit`'s own parser, so a new
+    fit option cannot break it (a missing `--moments` default once did, in `make install`)."""
+    assert main(["warm-up"]) == 0
+    err = capsys.readouterr().err
+    assert "gaitlab warm-up: done in" in err and "RMS" in err
