@@ -1,8 +1,8 @@
 """`gaitlab warm-up`: pay the first-use cost now — numba compiles the dynamics engine's kernels
 (cached on disk) and CasADi loads — by fitting the shipped demo trial once, so that the first real
 fit does not wait for it. `make install`/`make serve` run it once after installing. Measured on the
-shared 2-core machine (load from other work, same run): first fit with a cold cache 271 s, the
-same fit again 56 s; a second warm-up takes about as long as a warm fit.
+2-core machine: 36 s with a cold cache in a fresh clone when quiet (up to ~200 s under load); a
+second warm-up takes about as long as a warm fit (a few seconds).
 """
 
 from __future__ import annotations
