@@ -29,7 +29,6 @@ import multiprocessing as mp
 import os
 import signal
 import socket
-import threading
 import time
 from dataclasses import dataclass
 
@@ -47,6 +46,7 @@ from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.isolation import IsolatedFailure, die_with_parent, run_isolated
 
 log = logging.getLogger("gaitlab.worker")
+STOP_POLL_S = 0.1  # how soon a sleeping worker or supervisor notices a stop request
 SHUTDOWN_GRACE_S = float(os.environ.get("GAITLAB_SHUTDOWN_GRACE_S", "10"))
 OUTAGE_BACKOFF_MAX_S = 30.0
 
@@ -127,13 +127,32 @@ class _Watch:
             raise _Stopped(Outcome(False, reason=queue.CANCELLED, retryable=False))
 
 
+class _StopFlag:
+    """A stop request a signal handler may set (no lock), and a sleep that notices it."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def set(self, *_signal_args) -> None:
+        self.requested = True
+
+    def is_set(self) -> bool:
+        return self.requested
+
+    def wait(self, seconds: float) -> None:
+        """Sleep up to `seconds`, waking within STOP_POLL_S of a stop request."""
+        deadline = time.monotonic() + seconds
+        while not self.requested and (left := deadline - time.monotonic()) > 0:
+            time.sleep(min(left, STOP_POLL_S))
+
+
 class Worker:
     """One queue worker: its settings, its id, its database, and whether it was asked to stop."""
 
     def __init__(self, settings: Settings, worker_id: str | None = None):
         self.settings = settings
         self.worker_id = worker_id or f"{socket.gethostname()}:{os.getpid()}"
-        self._stop = threading.Event()
+        self._stop = _StopFlag()  # set by the signal handler (request_stop)
         self._last_beat = 0.0
         self._outages = 0  # consecutive outage waits (database or disk)
         self.db: Database | None = None
@@ -145,6 +164,9 @@ class Worker:
         return self._stop.is_set()
 
     def request_stop(self, *_signal_args) -> None:
+        """Stop claiming (the SIGTERM/SIGINT handler). Only a flag is set: a handler that takes a
+        lock (threading.Event.set) deadlocks when a second signal lands while the first handler
+        holds it — `serve` stopping a restarted worker sends two SIGTERMs a moment apart."""
         self._stop.set()
 
     def install_signals(self) -> None:
@@ -366,10 +388,11 @@ class _Slot:
 
 def supervise(settings: Settings, concurrency: int) -> int:
     """Run `concurrency` worker processes until SIGTERM/SIGINT; restart any that dies, waiting
-    longer after each quick death (restart_delay_s), so a broken deployment does not spin."""
-    stop = threading.Event()
+    longer after each quick death (restart_delay_s), so a broken deployment does not spin.
+    The signal handler only sets a flag (see Worker.request_stop for why no lock)."""
+    stop = _StopFlag()
     for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, stop.set)
     ctx, host = mp.get_context("spawn"), socket.gethostname()
     slots = [_Slot() for _ in range(concurrency)]
     while not stop.is_set():

@@ -262,10 +262,11 @@ def test_serve_restarts_a_killed_worker_supervisor_and_waits_for_workers_on_sigt
         assert not os.path.exists(f"/proc/{second}"), "serve exited after its workers"
     finally:
         server.stop()
-    # The job is given back by its worker; on PostgreSQL the release was seen to land a moment
-    # after `serve` had exited (2 runs of ~12 on 18 Dec 2026; not reproduced in 4 runs since), so
-    # wait for it, bounded — and say who still held it then, so that the next sighting explains
-    # itself in the suite's warnings summary.
+    # The job is given back by its worker. The restarted worker gets two SIGTERMs a moment apart
+    # (serve's, and the parent-death signal when serve's watcher thread that started it exits);
+    # its handler used to take a lock and deadlocked on the second (2-3 runs in ~15 on 18 Dec
+    # 2026; test_queue_contract.py's burst test reproduces it). Should it happen again, say who
+    # held the job, in the warnings summary.
     held = _job(db, long_job)
     if held.state is JobState.running:
         warnings.warn(f"the long job was still running after serve exited: {_holder(held)}", stacklevel=1)
