@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.errors import GaitlabError
@@ -423,18 +425,34 @@ def _closures(stage: Stage, xs_vars) -> list:
     return g
 
 
-# IPOPT stops early ("acceptable") once, for 5 iterations in a row, the objective changes by less than
-# 1e-9 relative, the constraints hold to 1e-8 and the NLP error is ≤ 1e-3. Gauss–Newton converges only
-# linearly on a non-zero-residual fit: PiG's DS stage had its objective to 8 digits by iteration 80 and
-# spent 80 more polishing the dual infeasibility to 1e-9. Measured on the three real trials' fits
-# (13 Dec 2026): objective within 5e-7 relative of the strict solve, moment nodes within 0.003 N·m,
-# angles within 0.003°, 25–40 % fewer iterations.
+# IPOPT stops early ("acceptable") once, for 3 iterations in a row, the objective changes by less than
+# 1e-6 relative with the constraints held to 1e-2 and the NLP error ≤ 1e-2, or when the objective has
+# settled (`SETTLED_*`); `feasible` then moves the solution onto the constraints exactly (≤ 1e-10).
+# Gauss–Newton converges only linearly on a non-zero-residual fit (the constraints' curvature times
+# their multipliers is missing from its Hessian): PiG's DS stage had its objective to 6 digits by
+# iteration 20, then spent 70 more on a direction the objective barely sees, its constraint violation
+# falling by a constant 0.81 per iteration to the former stop at 1e-8. Measured 18 Dec 2026 with
+# `python tools/fit_stopping.py` (PiG and the 12 cohort-dev subjects, 26 stages, against the former
+# strict stop): 11–132 iterations instead of 14–300, objectives within 1.5e-4 relative (median 1e-6),
+# moment nodes within 0.18 N·m (median 0.02); a stage that never met the strict stop (HC039A's DS)
+# now converges.
 ACCEPTABLE = {
-    "acceptable_tol": 1e-3,
-    "acceptable_constr_viol_tol": 1e-8,
-    "acceptable_obj_change_tol": 1e-9,
-    "acceptable_iter": 5,
+    "acceptable_tol": 1e-2,
+    "acceptable_constr_viol_tol": 1e-2,
+    "acceptable_obj_change_tol": 1e-6,
+    "acceptable_iter": 3,
 }
+# IPOPT is also stopped when its objective has settled: the last `SETTLED_ITERATIONS` iterates' objectives
+# within `SETTLED_REL` of each other (relative) and the constraints within `SETTLED_VIOLATION` (then
+# `feasible` meets them). Gauss–Newton without the constraints' curvature can cycle near the optimum
+# instead of converging: HC032A's toe-rocker DS stage (cohort-dev) had its objective at 6.1422 by
+# iteration 9, then went round a 4-iterate cycle (constraint violation 0.01 → 0.07, half steps) for
+# 210 iterations until IPOPT's own acceptable test happened to pass.
+SETTLED_ITERATIONS = 8
+SETTLED_REL = 1e-4
+SETTLED_VIOLATION = 0.1
+FEASIBLE_TOL = 1e-10  # `feasible`: largest constraint violation left (rad, rad/s, m, N·m)
+FEASIBLE_STEPS = 10
 # MUMPS's pivot tolerance: with the lifted accelerations (`lifted`) the default 1e-6 let MUMPS pick
 # pivots small enough to misreport the KKT matrix's inertia, and IPOPT then regularised steps that
 # needed none (the noise-free recovery stalled at 0.004 after 400 iterations; with 1e-4: 4).
@@ -449,6 +467,45 @@ LINEAR_SOLVER = {"mumps_pivtol": 1e-4}
 # IPOPT's corrections (`solve_stage(..., second_order_corrections=True)`): without them PiG's took 60
 # iterations instead of 51 (`gaitlab bench fit`: 3.25 s vs 2.63 s), the same optimum.
 NO_SECOND_ORDER_CORRECTIONS = {"max_soc": 0}
+
+
+class _Settled(ca.Callback):  # type: ignore[misc]  # casadi has no stubs
+    """IPOPT's iteration callback: asks IPOPT to stop once the objective has settled (`SETTLED_*`)."""
+
+    def __init__(self, n_x: int, lbg: list, ubg: list) -> None:
+        ca.Callback.__init__(self)
+        self.n_x, self.lb, self.ub = n_x, np.asarray(lbg, float), np.asarray(ubg, float)
+        self.objectives: list[float] = []
+        self.settled = False
+        self.construct("settled", {})
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        sizes = {"f": 1, "x": self.n_x, "lam_x": self.n_x, "g": self.lb.size, "lam_g": self.lb.size}
+        name = ca.nlpsol_out(i)
+        return ca.Sparsity.dense(sizes[name]) if name in sizes else ca.Sparsity(0, 0)
+
+    def eval(self, arg: list) -> list:
+        self.objectives.append(float(arg[ca.nlpsol_out().index("f")]))
+        g = np.asarray(arg[ca.nlpsol_out().index("g")], float).ravel()
+        last = np.asarray(self.objectives[-SETTLED_ITERATIONS:])
+        self.settled = (
+            last.size == SETTLED_ITERATIONS
+            and float(np.ptp(last)) <= SETTLED_REL * abs(float(last[-1]))
+            and float(np.abs(g - np.clip(g, self.lb, self.ub)).max(initial=0.0)) <= SETTLED_VIOLATION
+        )
+        return [1 if self.settled else 0]
 
 
 def _residual(stage: Stage, terms: dict, nodes):
@@ -526,12 +583,14 @@ def solve_stage(
     if not terms:
         raise GaitlabError(f"stage {stage.name}: no experimental channel to fit (all targets missing)")
     residual = _residual(stage, terms, nodes)
+    settled = _Settled(w.shape[0], lbg, ubg)
     solver = ca.nlpsol(
         "fit",
         "ipopt",
         {"x": w, "f": ca.sumsqr(residual), "g": g},
         {
             "print_time": False,
+            "iteration_callback": settled,
             "hess_lag": _gauss_newton_hessian(w, residual, g.shape[0]),
             "ipopt": {
                 "print_level": 0,
@@ -548,13 +607,27 @@ def solve_stage(
     sol = solver(x0=_start(stage, x_init, nodes_init), lbg=lbg, ubg=ubg)
     stats = solver.stats()
     wv = np.asarray(sol["x"], float).ravel()
+    success, message = bool(stats.get("success", False)), str(stats.get("return_status", ""))
+    if settled.settled:
+        success, message = (
+            True,
+            f"objective settled (to {SETTLED_REL:g} over {SETTLED_ITERATIONS} iterations)",
+        )
+    obj = float(sol["f"])
+    if success and np.isfinite(wv).all():
+        n_states = sum(2 * s.model.n * len(s.time_s) for s in stage.subphases)
+        movable = np.ones(wv.size, bool)
+        movable[n_states : n_states + 2 * nodes.numel()] = False  # the moment nodes and their curvature
+        wv, left = feasible(solver, wv, lbg, ubg, movable)
+        obj = float(solver.get_function("nlp_f")(wv, []))
+        if left > FEASIBLE_TOL:
+            success, message = False, f"{message}, but the constraints could not be met (left {left:.1e})"
     states, pos = [], 0
     for s in stage.subphases:
         size = 2 * s.model.n * len(s.time_s)
         states.append(wv[pos : pos + size].reshape(len(s.time_s), 2 * s.model.n))
         pos += size
     node_vals = wv[pos : pos + nodes.numel()].reshape(len(stage.joint_names), len(stage.node_times_s)).T
-    obj = float(sol["f"])
     if not np.isfinite(obj) or not np.isfinite(wv).all():
         raise GaitlabError(
             f"the {stage.name} fit diverged (non-finite states); check the trial's "
@@ -568,11 +641,72 @@ def solve_stage(
         node_vals,
         obj,
         int(stats.get("iter_count", -1)),
-        bool(stats.get("success", False)),
-        str(stats.get("return_status", "")),
+        success,
+        message,
         time.perf_counter() - t0,
         dict(zip(terms.keys(), tv.ravel().tolist())),
     )
+
+
+def feasible(
+    solver: ca.Function, w: np.ndarray, lbg: list, ubg: list, movable: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """(w moved onto lbg ≤ g(w) ≤ ubg, the largest violation left): least-norm Newton steps,
+    w ← w − Jᵀ (J Jᵀ)⁻¹ r, over the equality rows and the inequality rows outside or within 1e-6 of
+    their bound, until every violation is ≤ `FEASIBLE_TOL`. The steps move only the `movable`
+    variables (the states and accelerations; the moment nodes stay where IPOPT put them) while that
+    works: then every row couples only neighbouring instants, so the factorisation is cheap (with
+    the nodes free each row reaches every node: 4× the fill, 5× the time). When a fresh step of
+    those did not cut the violation 100-fold, the states alone cannot meet the constraints (the
+    Continuous model's periodicity and event conditions leave them no freedom) and every variable
+    moves from then on. J is factorised again only when a step did not cut the violation 100-fold:
+    from an acceptable stop one factorisation serves (the first step leaves ~1e-7, the next
+    ~1e-12). `solver`: the stage's nlpsol, whose own constraint functions are used."""
+    jac_g, g_of = solver.get_function("nlp_jac_g"), solver.get_function("nlp_g")
+    lb, ub = np.asarray(lbg, float), np.asarray(ubg, float)
+    w = np.array(w, float)
+
+    def violation(g: np.ndarray) -> float:
+        return float(np.abs(g - np.clip(g, lb, ub)).max(initial=0.0))
+
+    g = np.asarray(g_of(w, []), float).ravel()
+    left, columns, step, fresh = violation(g), movable, None, False
+    for _ in range(FEASIBLE_STEPS):
+        if left <= FEASIBLE_TOL:
+            break
+        if step is None:
+            step, fresh = _least_norm_step(jac_g(w, [])[1], g, lb, ub, columns), True
+        w[columns] -= step(g)
+        g = np.asarray(g_of(w, []), float).ravel()
+        before, left = left, violation(g)
+        if left > 0.01 * before:
+            if fresh:
+                columns = np.ones_like(movable)
+            step = None
+        fresh = False
+    return w, left
+
+
+def _least_norm_step(jac_dm: ca.DM, g: np.ndarray, lb: np.ndarray, ub: np.ndarray, movable: np.ndarray):
+    """g ↦ Jᵀ (J Jᵀ)⁻¹ r(g) for `feasible`, J the movable columns of the rows that are equalities or
+    inequalities outside or within 1e-6 of a bound at g (those rows' targets: their bound)."""
+    rows_nz, cols_nz = jac_dm.sparsity().get_triplet()
+    jac = sp.csr_matrix((np.asarray(jac_dm.nonzeros()), (rows_nz, cols_nz)), shape=jac_dm.shape)[:, movable]
+    at_lb, at_ub = (g - lb < 1e-6) & (lb < ub), (ub - g < 1e-6) & (lb < ub)
+    rows = ((lb == ub) | at_lb | at_ub) & (jac.getnnz(axis=1) > 0)
+    target = np.where(at_lb, lb, np.where(at_ub, ub, np.clip(g, lb, ub)))[rows]
+    # Rows scaled to unit norm (the same solution): the tiny ridge that makes J Jᵀ invertible where
+    # rows repeat each other (a closed chain's held end) is then equally small against every row.
+    scale = 1.0 / np.sqrt(np.asarray(jac[rows].multiply(jac[rows]).sum(axis=1)).ravel())
+    jac = sp.diags(scale) @ jac[rows]
+    n_rows, n_cols = jac.shape
+    kkt = sp.bmat([[sp.identity(n_cols), jac.T], [jac, -1e-14 * sp.identity(n_rows)]], format="csc")
+    lu = spla.splu(kkt)
+
+    def step(g_now: np.ndarray) -> np.ndarray:
+        return -lu.solve(np.r_[np.zeros(n_cols), -scale * (g_now[rows] - target)])[:n_cols]
+
+    return step
 
 
 def _gauss_newton_hessian(w, residual, n_g: int) -> ca.Function:
