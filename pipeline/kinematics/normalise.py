@@ -47,24 +47,26 @@ def percent_points(n_points: int = 51) -> np.ndarray:
     return np.linspace(0.0, HALF_CYCLE_PERCENT, n_points)
 
 
-def _interpolate_column(
-    time_s: np.ndarray, column: np.ndarray, targets: np.ndarray, method: str
+def _interpolate_columns(
+    time_s: np.ndarray, columns: np.ndarray, targets: np.ndarray, method: str
 ) -> np.ndarray:
-    out = np.full(targets.shape, np.nan)
-    valid = np.isfinite(column)
+    """(len(targets), k) columns (n, k) that share one pattern of valid samples, interpolated over
+    each run of consecutive valid samples (one spline through all k columns per run)."""
+    out = np.full((targets.size, columns.shape[1]), np.nan)
+    valid = np.isfinite(columns[:, 0])
     # runs of consecutive valid samples: [start, stop)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], valid.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
-        t, y = time_s[start:stop], column[start:stop]
+        t, y = time_s[start:stop], columns[start:stop]
         slack = 1e-9 * max(1.0, abs(t[-1]))  # a target on a sample, up to rounding, is on it
         inside = (targets >= t[0] - slack) & (targets <= t[-1] + slack)
         if not inside.any():
             continue
         at = np.clip(targets[inside], t[0], t[-1])
         if method == "cubic" and t.size >= 4:
-            out[inside] = CubicSpline(t, y, bc_type="not-a-knot")(at)
+            out[inside] = CubicSpline(t, y, bc_type="not-a-knot", axis=0)(at)
         else:
-            out[inside] = np.interp(at, t, y)
+            out[inside] = np.column_stack([np.interp(at, t, y[:, k]) for k in range(y.shape[1])])
     return out
 
 
@@ -83,13 +85,13 @@ def resample(
     if time_s.size < 2 or np.any(np.diff(time_s) <= 0):
         raise GaitlabError("times must be at least two strictly increasing samples")
     flat = values.reshape(time_s.size, -1)
-    out = (
-        np.column_stack(
-            [_interpolate_column(time_s, flat[:, k], targets_s, method) for k in range(flat.shape[1])]
-        )
-        if flat.shape[1]
-        else np.empty((targets_s.size, 0))
-    )
+    out = np.full((targets_s.size, flat.shape[1]), np.nan)
+    # columns with the same gaps share their splines (markers' x, y, z; the common case: none)
+    patterns: dict[bytes, list[int]] = {}
+    for k, mask in enumerate(np.isfinite(flat).T):
+        patterns.setdefault(np.packbits(mask).tobytes(), []).append(k)
+    for group in patterns.values():
+        out[:, group] = _interpolate_columns(time_s, flat[:, group], targets_s, method)
     return out.reshape((targets_s.size,) + values.shape[1:])
 
 
