@@ -73,7 +73,7 @@ def point_expressions(sub: SubPhase, theta, bk: sc.Backend) -> dict[str, tuple]:
     """Contract joint centres (m) of a sub-phase as functions of θ (fixed points as constants)."""
     m = sub.model
     joints = sc.joint_positions(m.chain, theta, sub.pivot_m, bk)
-    out = {name: pt for name, pt in zip(m.point_names, joints) if name}
+    out = {name: pt for name, pt in zip(m.point_names, joints, strict=True) if name}
     out["hat_cm"] = sc.cm_positions(m.chain, theta, sub.pivot_m, bk)[m.hat_index]
     for name, link, along, normal in m.attached_points:
         x, y = joints[link]
@@ -87,7 +87,7 @@ def angle_expressions(sub: SubPhase, theta) -> dict[str, object]:
     """Contract segment angles (rad) of a sub-phase: φ = θ + offset; held segments constant."""
     out = {
         name: theta[i] + off
-        for i, (name, off) in enumerate(zip(sub.model.segment_names, sub.model.angle_offset_rad))
+        for i, (name, off) in enumerate(zip(sub.model.segment_names, sub.model.angle_offset_rad, strict=True))
     }
     out.update(sub.fixed_angles_rad)
     return out
@@ -233,7 +233,7 @@ def _tracking_residuals(stage: Stage, xs_vars, node_accels, targets: dict) -> di
     keys = sorted(targets)
     parts: dict = {k: [] for k in keys}
     counts, offset = dict.fromkeys(keys, 0), 0
-    for j, (sub, xv, av) in enumerate(zip(stage.subphases, xs_vars, node_accels)):
+    for j, (sub, xv, av) in enumerate(zip(stage.subphases, xs_vars, node_accels, strict=True)):
         first = 0 if j == 0 else 1  # a sub-phase's first node is the previous one's last
         nk = len(sub.time_s) - first
         avail = _available(sub)
@@ -241,7 +241,7 @@ def _tracking_residuals(stage: Stage, xs_vars, node_accels, targets: dict) -> di
         grf_keys = [k for k in keys if k in GRF_ROWS]
         sub_keys = kin_keys + grf_keys
         mean, weight, cnt = _target_rows(sub_keys, targets, offset, nk)
-        for key, c in zip(sub_keys, cnt):
+        for key, c in zip(sub_keys, cnt, strict=True):
             counts[key] += c
         pred = _sub_predictions(stage, sub, xv, av, first, kin_keys, grf_keys)
         z = (pred - ca.DM(mean)) * ca.DM(weight)
@@ -413,7 +413,7 @@ def _links(stage: Stage, xs_vars) -> list:
 def _closures(stage: Stage, xs_vars) -> list:
     """A closed chain starts with its far end on the held point and at rest there."""
     g = []
-    for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars)):
+    for j, (sub, xv) in enumerate(zip(stage.subphases, xs_vars, strict=True)):
         if not sub.model.closed or (j > 0 and stage.subphases[j - 1].model.closed):
             continue  # a closed chain continuing a closed one is closed already (no redundant rows)
         n = sub.model.n
@@ -530,7 +530,7 @@ def _start(stage: Stage, x_init: list[np.ndarray], nodes_init: np.ndarray) -> np
         nodes.ravel(order="F"),
         initial_curvature(stage, nodes).ravel(order="F"),
     ]
-    for sub, x in zip(stage.subphases, x_init):
+    for sub, x in zip(stage.subphases, x_init, strict=True):
         parts += [a.ravel(order="F") for a in initial_lift(stage, sub, x, nodes_init)]
     return np.concatenate(parts)
 
@@ -556,7 +556,7 @@ def solve_stage(
     nodes = ca.MX.sym("nodes", len(stage.node_times_s), len(stage.joint_names))
     curv = ca.MX.sym("curv", *nodes.shape)
     lifts = [
-        tuple(ca.MX.sym(f"{k}{j}", *shape) for k, shape in zip("ab", lifted_sizes(stage, sub)))
+        tuple(ca.MX.sym(f"{k}{j}", *shape) for k, shape in zip("ab", lifted_sizes(stage, sub), strict=True))
         for j, sub in enumerate(stage.subphases)
     ]
     w = ca.vertcat(
@@ -567,7 +567,7 @@ def solve_stage(
     )
     eq = [
         g
-        for sub, xv, lift in zip(stage.subphases, xs_vars, lifts)
+        for sub, xv, lift in zip(stage.subphases, xs_vars, lifts, strict=True)
         for g in _shooting(stage, sub, xv, lift, nodes, curv)
     ]
     g = ca.vertcat(
@@ -644,7 +644,7 @@ def solve_stage(
         success,
         message,
         time.perf_counter() - t0,
-        dict(zip(terms.keys(), tv.ravel().tolist())),
+        dict(zip(terms.keys(), tv.ravel().tolist(), strict=True)),
     )
 
 

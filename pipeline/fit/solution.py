@@ -168,7 +168,7 @@ def _append_frame(out, run, sub: SubPhase, k: int, bw: float) -> None:
             out["segment_angles_deg"].setdefault(name, []).append(float(np.degrees(angles[name])))
     moments = {
         jn: float(sign * run.moments_Nm[k, i])
-        for i, (jn, sign) in enumerate(zip(sub.model.joint_names, sub.model.moment_sign))
+        for i, (jn, sign) in enumerate(zip(sub.model.joint_names, sub.model.moment_sign, strict=True))
         if jn
     }
     for name in REPORTED_MOMENTS:

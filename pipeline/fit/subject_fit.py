@@ -109,8 +109,8 @@ def _experimental(pred: dict, t: tg.Targets) -> dict:
         if ("joint_centres_mm", name, "x") in t.mean:
             x, y = ms(("joint_centres_mm", name, "x")), ms(("joint_centres_mm", name, "y"))
             out["joint_centres_mm"][name] = {
-                "mean": [list(p) for p in zip(x["mean"], y["mean"])],
-                "sd": [list(p) for p in zip(x["sd"], y["sd"])],
+                "mean": [list(p) for p in zip(x["mean"], y["mean"], strict=True)],
+                "sd": [list(p) for p in zip(x["sd"], y["sd"], strict=True)],
             }
     for name in tg.SEGMENTS:
         if ("segment_angles_deg", name, "") in t.mean:
@@ -318,7 +318,7 @@ def _document(model, subj, chosen, t, cfg, fit, pred, exp, lengths) -> dict:
                 "wall_s": r.wall_s,
                 "boundary_gaps_rad": gap,
             }
-            for s, r, gap in zip(fit["stages"], fit["results"], fit["gaps"])
+            for s, r, gap in zip(fit["stages"], fit["results"], fit["gaps"], strict=True)
         ],
         "warnings": fit["warnings"],
         "moment_prior": {
@@ -369,7 +369,7 @@ def _plan(model, t, segs, hat_m, seed, continuous_prior_sd_Nm=continuous_model.P
 
 def _cost(results) -> dict:
     terms = {}
-    for r, name in zip(results, ("ds", "ss") if len(results) == 2 else ("continuous",)):
+    for r, name in zip(results, ("ds", "ss") if len(results) == 2 else ("continuous",), strict=True):
         for key, v in r.terms.items():
             terms[f"{name}.{'.'.join(p for p in key[1:] if p)}"] = float(np.sqrt(v))
     return {

@@ -14,10 +14,13 @@ prior (README: moments are not identifiable without one).
 
 from __future__ import annotations
 
+import contextlib
+import itertools
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gaitlab.pipeline.dynamics.closed_chain import close_loop, make_loop
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import moment_basis
 from gaitlab.pipeline.fit import phase_models as pm
@@ -262,7 +265,7 @@ def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
     toe = trail_toe(t, idx, seg["toe"].l_m if "toe" in seg else None, rise)
     edges = sorted({int(idx[0]), int(idx[-1])} | {e for e in (flat, rise) if e is not None})
     subs = []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in itertools.pairwise(edges):
         rocking, toe_up = flat is not None and b <= flat, rise is not None and a >= rise
         frames = idx[(idx >= a) & (idx <= b)]
         toe_len = toe.length_m if toe_up else None
@@ -313,7 +316,7 @@ def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
     phi_flat, ankle, met = foot.phi_flat, foot.ankle_m, foot.met_m
     k_hr = heel_rise_index(t, idx)
     ff_model, hr_model = pm.model5_foot_flat(seg, hat_m), pm.model5_heel_rise(seg, hat_m)
-    held = dict(fixed_points_m={"lead_met": met}, fixed_angles_rad={"lead_foot": phi_flat})
+    held = {"fixed_points_m": {"lead_met": met}, "fixed_angles_rad": {"lead_foot": phi_flat}}
     if k_hr is None:  # the foot stays flat through single support
         subs = (_sub(ff_model, t, idx, ankle, **held),)
     else:
@@ -350,7 +353,7 @@ def initial_states(stage: Stage, t: Targets) -> list[np.ndarray]:
                     else _filled(_angle_rad(t, name), t.time_s)
                 )[idx]
                 - off
-                for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)
+                for name, off in zip(sub.model.segment_names, sub.model.angle_offset_rad, strict=True)
             ],
             axis=1,
         )
@@ -365,18 +368,14 @@ def _closed_on_tip(sub, th: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.
     """A toe sub-phase's start guess made consistent with its held tip: the trailing foot and toe
     (the thesis's dependent segments, §5.3.3) solved from the loop closure (angles and velocities) at
     every node; nodes where the measured chain cannot reach the tip keep the measured angles."""
-    from gaitlab.pipeline.dynamics.closed_chain import close_loop, make_loop
-
     chain, n = sub.model.chain, sub.model.n
     end = np.asarray(sub.closure_m, float) - np.asarray(sub.pivot_m, float)
     th, om = th.copy(), om.copy()
     for k in range(len(th)):
-        try:
+        with contextlib.suppress(GaitlabError):  # out of reach: the measured angles stay
             th[k], om[k] = close_loop(
                 chain, th[k], om[k], make_loop(chain, th[k], end_m=end, dependent=(n - 2, n - 1))
             )
-        except GaitlabError:
-            pass
     return th, om
 
 
@@ -405,7 +404,7 @@ def knee_constraints(stage: Stage, xs_vars, nodes, node_accels=None):
     """No knee hyperextension, as an exact inequality (not the thesis's penalty): at every node
     knee flexion = φ_femur − φ_tibia ≥ 0 for each leg whose femur and tibia are in the chain."""
     g, lbg, ubg = [], [], []
-    for sub, xv in zip(stage.subphases, xs_vars):
+    for sub, xv in zip(stage.subphases, xs_vars, strict=True):
         names, offs = sub.model.segment_names, sub.model.angle_offset_rad
         for side in ("lead", "trail"):
             if f"{side}_femur" in names and f"{side}_tibia" in names:
