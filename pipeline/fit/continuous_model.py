@@ -131,7 +131,7 @@ def lead_pivot_grf(stage: Stage, xs_vars, node_accels) -> ca.MX:
     foot already resting flat: what the heel takes at the instant of contact."""
     sub = stage.subphases[0]
     g = node_grf(stage, sub, xs_vars[0], node_accels[0], [0])
-    rest = 100.0 * sub.model.static_mass_kg * sub.model.chain.gravity_m_s2 / stage.body_weight_N
+    rest = 100.0 * sub.model.static_mass_kg * sub.model.chain.gravity_m_s2 / stage.weight_N
     return ca.vertcat(
         g[GRF_ROWS[("grf_percent_bw", "lead", "x")], 0],
         g[GRF_ROWS[("grf_percent_bw", "lead", "y")], 0] - rest,

@@ -16,7 +16,9 @@ never has to be shot across a whole phase.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -40,6 +42,13 @@ class SubPhase:
     fixed_points_m: dict = field(default_factory=dict)  # contract point -> (x, y) m, not in the chain
     fixed_angles_rad: dict = field(default_factory=dict)  # contract segment -> φ (rad), not in the chain
 
+    @property
+    def held_end_m(self) -> tuple[float, float]:
+        """`closure_m` of a closed chain (a sub-phase built closed without one is a bug)."""
+        if self.closure_m is None:
+            raise ValueError(f"sub-phase {self.model.name!r} has no held far end (closure_m)")
+        return self.closure_m
+
 
 @dataclass(frozen=True)
 class Stage:
@@ -55,6 +64,13 @@ class Stage:
     reference_nodes_Nm: np.ndarray | None = None  # (n_nodes, n_joints) centre of the magnitude ridge
     # (None: 0); the normal-data ladder pulls to Winter's
     prior_about_reference: bool = False  # the second-difference prior on nodes − reference_nodes_Nm
+
+    @property
+    def weight_N(self) -> float:
+        """`body_weight_N` (a stage that tracks GRF built without it is a bug)."""
+        if self.body_weight_N is None:
+            raise ValueError(f"stage {self.name!r} has no body weight (needed for GRF in %BW)")
+        return self.body_weight_N
 
 
 @dataclass(frozen=True)
@@ -83,7 +99,7 @@ def point_expressions(sub: SubPhase, theta, bk: sc.Backend) -> dict[str, tuple]:
     return out
 
 
-def angle_expressions(sub: SubPhase, theta) -> dict[str, object]:
+def angle_expressions(sub: SubPhase, theta) -> dict[str, Any]:
     """Contract segment angles (rad) of a sub-phase: φ = θ + offset; held segments constant."""
     out = {
         name: theta[i] + off
@@ -93,7 +109,7 @@ def angle_expressions(sub: SubPhase, theta) -> dict[str, object]:
     return out
 
 
-def channel_values(sub: SubPhase, theta, bk: sc.Backend) -> dict[tuple[str, str, str], object]:
+def channel_values(sub: SubPhase, theta, bk: sc.Backend) -> dict[tuple[str, str, str], Any]:
     """Tracked channels: ('joint_centres_mm', name, 'x'|'y') in mm, ('segment_angles_deg', name, '')."""
     vals = {}
     for name, (x, y) in point_expressions(sub, theta, bk).items():
@@ -315,7 +331,7 @@ def initial_curvature(stage: Stage, nodes: np.ndarray) -> np.ndarray:
     return moment_basis.second_derivatives(stage.node_times_s, nodes) * curvature_scale(stage)
 
 
-def _moment_columns(stage: Stage, sub: SubPhase, nodes, curv) -> tuple[list, object]:
+def _moment_columns(stage: Stage, sub: SubPhase, nodes, curv) -> tuple[list, Any]:
     """([step][instant 0, ½, 1] chain moments (n_m, N) at the RK4 instants, chain moments at the
     nodes (n_m, N + 1))."""
     n_int, two_s = len(sub.time_s) - 1, 2 * stage.n_sub
@@ -419,7 +435,7 @@ def _closures(stage: Stage, xs_vars) -> list:
         n = sub.model.n
         th = [xv[i, 0] for i in range(n)]
         end = sc.joint_positions(sub.model.chain, th, sub.pivot_m, sc.CASADI)[-1]
-        g += [end[0] - sub.closure_m[0], end[1] - sub.closure_m[1]]
+        g += [end[0] - sub.held_end_m[0], end[1] - sub.held_end_m[1]]
         for row in sc.end_constraint_jacobian(sub.model.chain, th, sc.CASADI):
             g.append(sum(row[i] * xv[n + i, 0] for i in range(n)))
     return g
@@ -469,7 +485,7 @@ LINEAR_SOLVER = {"mumps_pivtol": 1e-4}
 NO_SECOND_ORDER_CORRECTIONS = {"max_soc": 0}
 
 
-class _Settled(ca.Callback):  # type: ignore[misc]  # casadi has no stubs
+class _Settled(ca.Callback):
     """IPOPT's iteration callback: asks IPOPT to stop once the objective has settled (`SETTLED_*`)."""
 
     def __init__(self, n_x: int, lbg: list, ubg: list) -> None:
@@ -496,7 +512,7 @@ class _Settled(ca.Callback):  # type: ignore[misc]  # casadi has no stubs
         name = ca.nlpsol_out(i)
         return ca.Sparsity.dense(sizes[name]) if name in sizes else ca.Sparsity(0, 0)
 
-    def eval(self, arg: list) -> list:
+    def eval(self, arg: Sequence[ca.DM]) -> list[int]:
         self.objectives.append(float(arg[ca.nlpsol_out().index("f")]))
         g = np.asarray(arg[ca.nlpsol_out().index("g")], float).ravel()
         last = np.asarray(self.objectives[-SETTLED_ITERATIONS:])

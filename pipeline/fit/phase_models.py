@@ -197,7 +197,9 @@ def double_support_rocker(
     the toe to its held tip (8 links, `ds_heel_toe_rocker`)."""
     foot, offset, met = rocker_foot(seg["foot"], rocker_along_m, rocker_normal_m)
     toe = toe_length_m is not None
-    links = [foot, *_ankle_up_links(seg, hip_to_hat_cm_m)] + ([toe_link(toe_length_m)] if toe else [])
+    links = [foot, *_ankle_up_links(seg, hip_to_hat_cm_m)]
+    if toe_length_m is not None:
+        links.append(toe_link(toe_length_m))
     return PhaseModel(
         "ds_heel_toe_rocker" if toe else "ds_heel_rocker",
         chain_of(

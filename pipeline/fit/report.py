@@ -21,6 +21,8 @@ heel strike. A model's jump is an artefact where the trial shows none (docs/fits
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 EVENTS = ("TO1", "FC1", "TO2", "FC2")
@@ -49,7 +51,12 @@ def rms(predicted: dict, experimental: dict) -> dict:
             return None
         return _rms(_jc(predicted, name, comp), np.asarray(e["mean"], float)[:, 0 if comp == "x" else 1])
 
-    out = {"joint_centres_mm": {}, "segment_angles_deg": {}, "moments_Nm": {}, "grf_percent_bw": {}}
+    out: dict[str, dict[str, Any]] = {
+        "joint_centres_mm": {},
+        "segment_angles_deg": {},
+        "moments_Nm": {},
+        "grf_percent_bw": {},
+    }
     for j in JOINTS:
         out["joint_centres_mm"][j] = {
             leg: {c: jc(f"{side}_{j}", c) for c in "xy"} for leg, side in LEGS.items()
@@ -142,7 +149,7 @@ def discontinuities(predicted: dict) -> dict:
             )
         return vals
 
-    out = {
+    out: dict[str, Any] = {
         "events": list(EVENTS),
         "joint_centres_mm": {},
         "segment_angles_deg": {},

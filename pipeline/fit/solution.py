@@ -7,6 +7,8 @@ engine again and returns the same `predicted` block bit for bit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from gaitlab.pipeline.dynamics import symbolic_chain as sc
@@ -17,7 +19,7 @@ from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, angle_expres
 from gaitlab.pipeline.fit.sum_model import DS_JOINTS
 from gaitlab.pipeline.fit.targets import JOINT_CENTRES, SEGMENTS
 
-BUILDERS = {
+BUILDERS: dict[str, Callable[..., pm.PhaseModel]] = {
     "ds": pm.double_support,
     "ss_foot_flat": pm.model5_foot_flat,
     "ss_heel_rise": pm.model5_heel_rise,

@@ -40,7 +40,10 @@ def lengths_by_side(doc) -> dict[str, tuple[float, float]]:
     """{segment: (lead, trail)} sagittal lengths (m): median joint-centre distances over the window."""
     ends = {"foot": ("met", "ankle"), "tibia": ("ankle", "knee"), "femur": ("knee", None)}
     return {
-        k: tuple(_median_length_m(doc, f"{s}_{a}", f"{s}_{b}" if b else "hip") for s in ("lead", "trail"))
+        k: (
+            _median_length_m(doc, f"lead_{a}", f"lead_{b}" if b else "hip"),
+            _median_length_m(doc, f"trail_{a}", f"trail_{b}" if b else "hip"),
+        )
         for k, (a, b) in ends.items()
     }
 
@@ -104,7 +107,11 @@ def _experimental(pred: dict, t: tg.Targets) -> dict:
             "sd": [float(v) for v in t.sd[key][idx]],
         }
 
-    out = {"joint_centres_mm": {}, "segment_angles_deg": {}, "grf_percent_bw": {"lead": {}, "trail": {}}}
+    out: dict[str, Any] = {
+        "joint_centres_mm": {},
+        "segment_angles_deg": {},
+        "grf_percent_bw": {"lead": {}, "trail": {}},
+    }
     for name in tg.JOINT_CENTRES:
         if ("joint_centres_mm", name, "x") in t.mean:
             x, y = ms(("joint_centres_mm", name, "x")), ms(("joint_centres_mm", name, "y"))
@@ -262,7 +269,14 @@ def _fit_and_resimulate(make, cfg):
 
 def _run(plan, cfg, segs, hat_m, say) -> dict:
     """Fit every stage of the plan and re-simulate it through the engine."""
-    out = {"stages": [], "runs": [], "results": [], "solution": [], "warnings": [], "gaps": []}
+    out: dict[str, list[Any]] = {
+        "stages": [],
+        "runs": [],
+        "results": [],
+        "solution": [],
+        "warnings": [],
+        "gaps": [],
+    }
     for frac, name, make in plan:
         say(frac, f"fitting {name}")
         stage, res, runs, notes = _fit_and_resimulate(make, cfg)

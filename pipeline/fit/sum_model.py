@@ -280,7 +280,9 @@ def ds_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
             )
         else:
             model = (
-                pm.double_support_toe_rocker(seg, hat_m, toe_len) if toe_up else pm.double_support(seg, hat_m)
+                pm.double_support_toe_rocker(seg, hat_m, toe.length_m)
+                if toe_up
+                else pm.double_support(seg, hat_m)
             )
             subs.append(
                 _sub(
@@ -317,6 +319,7 @@ def ss_stage(t: Targets, seg: dict, hat_m: float, cfg: FitSettings) -> Stage:
     k_hr = heel_rise_index(t, idx)
     ff_model, hr_model = pm.model5_foot_flat(seg, hat_m), pm.model5_heel_rise(seg, hat_m)
     held = {"fixed_points_m": {"lead_met": met}, "fixed_angles_rad": {"lead_foot": phi_flat}}
+    subs: tuple[SubPhase, ...]
     if k_hr is None:  # the foot stays flat through single support
         subs = (_sub(ff_model, t, idx, ankle, **held),)
     else:
@@ -348,7 +351,7 @@ def initial_states(stage: Stage, t: Targets) -> list[np.ndarray]:
         th = np.stack(
             [
                 (
-                    _toe_angles_rad(t, sub.closure_m, flat_toe)
+                    _toe_angles_rad(t, sub.held_end_m, flat_toe)
                     if name == "trail_toe"
                     else _filled(_angle_rad(t, name), t.time_s)
                 )[idx]
@@ -396,7 +399,8 @@ def tracked_targets(stage: Stage, t: Targets, groups=("joint_centres_mm",)) -> d
     idx = np.searchsorted(t.time_s, times - 1e-9)
     out = {k: (t.mean[k][idx], t.sd[k][idx]) for k in t.mean if k[0] in groups}
     if "joint_centres_mm" in groups and not has_hat_cm(t):
-        out[("segment_angles_deg", "hat", "")] = tuple(np.full(len(idx), v) for v in UPRIGHT_HAT_DEG)
+        mean_deg, sd_deg = UPRIGHT_HAT_DEG
+        out[("segment_angles_deg", "hat", "")] = (np.full(len(idx), mean_deg), np.full(len(idx), sd_deg))
     return out
 
 
