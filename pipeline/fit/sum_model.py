@@ -47,10 +47,10 @@ class FitSettings:
     body_weight_N: float | None = None
     # A ridge of the moment nodes of the stages named in `id_ridge_stages` towards the trial's own
     # inverse dynamics (`initial_nodes`, which has the plates' COP), SD in N·m per kg of body mass
-    # (0.5: 37 N·m at 74 kg); None: off. It replaces the DS ridge towards 0 (`ds_magnitude_sd_Nm`,
+    # (0.3: 22 N·m at 74 kg; 0.5 until 18 Dec 2026, evening: docs/fits.md); None: off. It replaces the DS ridge towards 0 (`ds_magnitude_sd_Nm`,
     # still used when the trial has no moments). In the stages of `id_prior_about_reference` the
     # second-difference prior acts on the departure from the trial's moments (docs/fits.md, measured).
-    id_ridge_sd_Nm_per_kg: float | None = 0.5
+    id_ridge_sd_Nm_per_kg: float | None = 0.3
     id_ridge_stages: tuple[str, ...] = ("ds", "ss")
     id_prior_about_reference: tuple[str, ...] = ("ss",)
 
