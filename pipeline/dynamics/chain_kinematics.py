@@ -27,8 +27,8 @@ def joint_positions_m(chain: Chain, theta, origin_m=(0.0, 0.0)) -> np.ndarray:
     """Joints 1 … n+1 (k, n+1, 2) in m: joint n+1 is the chain's far (free, or pinned) end."""
     theta = _as_2d(theta)
     u, _ = _axes(theta)
-    l = chain.arrays().l_m
-    steps = np.concatenate([np.zeros_like(u[:, :1]), l[None, :, None] * u], axis=1)
+    length_m = chain.arrays().l_m
+    steps = np.concatenate([np.zeros_like(u[:, :1]), length_m[None, :, None] * u], axis=1)
     return np.cumsum(steps, axis=1) + np.asarray(origin_m, dtype=float)
 
 

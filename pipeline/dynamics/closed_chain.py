@@ -165,7 +165,6 @@ def constrained_dynamics_kernel(
     Scratch: work (4, n), K (n+2+n_holds, same), rhs (n+2+n_holds,), B (n, n), C (n,).
     Inlined into its callers (the open-chain fast paths are small); the general KKT system is solved
     out of line by `_kkt_kernel`."""
-    n = theta.shape[0]
     mass_bias_kernel(theta, omega, moments, P, g, work, B, C)
     n_active = 0
     for h in range(hold_seg.shape[0]):
@@ -253,8 +252,10 @@ constrained_entry = njit(cache=True)(constrained_dynamics_kernel.py_func)
 def loop_closure_error_m(chain: Chain, theta, end_m) -> np.ndarray:
     """|Σ l_i u_i − end_m| (k,) in m for θ (k, n) or (n,)."""
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
-    l = chain.arrays().l_m
-    end = np.stack([np.sum(-l * np.sin(theta), axis=1), np.sum(l * np.cos(theta), axis=1)], axis=1)
+    length_m = chain.arrays().l_m
+    end = np.stack(
+        [np.sum(-length_m * np.sin(theta), axis=1), np.sum(length_m * np.cos(theta), axis=1)], axis=1
+    )
     return np.linalg.norm(end - np.asarray(end_m, dtype=float), axis=1)
 
 
@@ -262,20 +263,20 @@ def make_loop(chain: Chain, theta0, end_m=None, dependent: tuple[int, int] | Non
     """A ClosedLoop for a chain starting at θ0: far end at `end_m` (default: where θ0 puts it),
     dependent segments (default the last two), branch taken from θ0."""
     theta0 = state_vector(chain, theta0, "theta0")
-    l = chain.arrays().l_m
+    length_m = chain.arrays().l_m
     dep = (chain.n - 2, chain.n - 1) if dependent is None else tuple(int(i) for i in dependent)
     if chain.n < 3 or len(dep) != 2 or dep[0] == dep[1] or not all(0 <= i < chain.n for i in dep):
         raise GaitlabError(
             f"closed chain: need >= 3 segments and two different dependent segments "
             f"among 0..{chain.n - 1}; got dependent={dependent} for {chain.n} segments"
         )
-    if min(l[dep[0]], l[dep[1]]) <= 0:
+    if min(length_m[dep[0]], length_m[dep[1]]) <= 0:
         raise GaitlabError(
             f"closed chain: the dependent segments {chain.names[dep[0]]!r} and "
             f"{chain.names[dep[1]]!r} must have length > 0"
         )
     end = (
-        np.array([np.sum(-l * np.sin(theta0)), np.sum(l * np.cos(theta0))])
+        np.array([np.sum(-length_m * np.sin(theta0)), np.sum(length_m * np.cos(theta0))])
         if end_m is None
         else np.asarray(end_m, dtype=float).reshape(2)
     )
@@ -284,7 +285,10 @@ def make_loop(chain: Chain, theta0, end_m=None, dependent: tuple[int, int] | Non
     ua = np.array([-np.sin(theta0[dep[0]]), np.cos(theta0[dep[0]])])
     others = [i for i in range(chain.n) if i not in dep]
     R = end - np.array(
-        [np.sum(-l[others] * np.sin(theta0[others])), np.sum(l[others] * np.cos(theta0[others]))]
+        [
+            np.sum(-length_m[others] * np.sin(theta0[others])),
+            np.sum(length_m[others] * np.cos(theta0[others])),
+        ]
     )
     branch = 1.0 if R[0] * ua[1] - R[1] * ua[0] >= 0 else -1.0
     return ClosedLoop((float(end[0]), float(end[1])), (int(dep[0]), int(dep[1])), branch)
@@ -369,10 +373,10 @@ def impact_velocities(chain: Chain, theta, omega, held: tuple[int, ...], closed:
     Solved as one saddle-point system, so a massless segment (the trailing toe) is allowed."""
     theta = state_vector(chain, theta, "theta")
     omega = state_vector(chain, omega, "omega")
-    l = chain.arrays().l_m
+    length_m = chain.arrays().l_m
     rows = [np.eye(chain.n)[k] for k in held]
     if closed:
-        rows += [-l * np.cos(theta), -l * np.sin(theta)]
+        rows += [-length_m * np.cos(theta), -length_m * np.sin(theta)]
     if not rows:
         return omega.copy()
     A = np.array(rows)

@@ -21,17 +21,17 @@ def energy_kernel(work, omega, P, g) -> float:
     jx, jy, vx, vy = 0.0, 0.0, 0.0, 0.0  # position / velocity of the current segment's distal joint
     total = 0.0
     for i in range(omega.shape[0]):
-        m, d, e, l, I = P[0, i], P[1, i], P[2, i], P[3, i], P[4, i]
+        m, d, e, length_m, inertia_kgm2 = P[0, i], P[1, i], P[2, i], P[3, i], P[4, i]
         s, c = work[0, i], work[1, i]
         ux, uy, nx, ny = -s, c, -c, -s
         cy = jy + d * uy + e * ny
         cvx = vx + (d * nx - e * ux) * omega[i]
         cvy = vy + (d * ny - e * uy) * omega[i]
-        total += 0.5 * m * (cvx * cvx + cvy * cvy) + 0.5 * I * omega[i] * omega[i] + m * g * cy
-        jx += l * ux
-        jy += l * uy
-        vx += l * nx * omega[i]
-        vy += l * ny * omega[i]
+        total += 0.5 * m * (cvx * cvx + cvy * cvy) + 0.5 * inertia_kgm2 * omega[i] * omega[i] + m * g * cy
+        jx += length_m * ux
+        jy += length_m * uy
+        vx += length_m * nx * omega[i]
+        vy += length_m * ny * omega[i]
     return total
 
 

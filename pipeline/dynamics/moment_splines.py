@@ -64,7 +64,7 @@ class MomentSchedule:
         return int(self.coefs.shape[2])
 
     @classmethod
-    def from_nodes(cls, times_s, nodes_Nm) -> "MomentSchedule":
+    def from_nodes(cls, times_s, nodes_Nm) -> MomentSchedule:
         """Not-a-knot cubic spline through `nodes_Nm (m, n_joints)` at `times_s (m,)`, as MATLAB `spline`."""
         times = np.asarray(times_s, dtype=float)
         nodes = np.asarray(nodes_Nm, dtype=float)
@@ -87,7 +87,7 @@ class MomentSchedule:
         return cls(np.ascontiguousarray(times), coefs)
 
     @classmethod
-    def constant(cls, moments_Nm) -> "MomentSchedule":
+    def constant(cls, moments_Nm) -> MomentSchedule:
         """Moments constant in time (n_joints,)."""
         values = np.asarray(moments_Nm, dtype=float).reshape(-1)
         if not np.all(np.isfinite(values)):
@@ -97,7 +97,7 @@ class MomentSchedule:
         return cls(np.array([0.0, 1.0]), coefs)
 
     @classmethod
-    def zeros(cls, n_joints: int) -> "MomentSchedule":
+    def zeros(cls, n_joints: int) -> MomentSchedule:
         return cls.constant(np.zeros(n_joints))
 
     def __call__(self, time_s) -> np.ndarray:

@@ -45,11 +45,11 @@ def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
     n = theta.shape[0]
     above = 0.0
     for p in range(n - 1, -1, -1):
-        m, d, e, l = P[0, p], P[1, p], P[2, p], P[3, p]
+        m, d, e, length_m = P[0, p], P[1, p], P[2, p], P[3, p]
         s, c = np.sin(theta[p]), np.cos(theta[p])
-        a, b = m * d + above * l, m * e
+        a, b = m * d + above * length_m, m * e
         work[0, p], work[1, p], work[2, p], work[3, p] = s, c, a, b
-        B[p, p] = m * (d * d + e * e) + above * l * l + P[4, p]
+        B[p, p] = m * (d * d + e * e) + above * length_m * length_m + P[4, p]
         C[p] = g * (a * s + b * c) - moments[p]
         if p + 1 < n:
             C[p] += moments[p + 1]

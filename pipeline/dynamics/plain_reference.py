@@ -21,18 +21,18 @@ class PlainChain:
     def __init__(self, chain: Chain, held=()):
         arrays = chain.arrays()
         self.n, self.g = chain.n, chain.gravity_m_s2
-        m, d, e, l, inertia = arrays.m_kg, arrays.d_m, arrays.e_m, arrays.l_m, arrays.I_kgm2
+        m, d, e, length_m, inertia = arrays.m_kg, arrays.d_m, arrays.e_m, arrays.l_m, arrays.I_kgm2
         above = np.concatenate([np.cumsum(m[::-1])[::-1][1:], [0.0]])  # Σ_{i>p} m_i
-        self.a, self.b, self.l = m * d + above * l, m * e, l
-        self.diagonal = m * (d**2 + e**2) + above * l**2 + inertia
+        self.a, self.b, self.length_m = m * d + above * length_m, m * e, length_m
+        self.diagonal = m * (d**2 + e**2) + above * length_m**2 + inertia
         self.upper = np.triu(np.ones((self.n, self.n), dtype=bool), 1)  # p < q
         self.free = np.array([i for i in range(self.n) if i not in set(held)])  # held: θ̈ = θ̇ = 0
 
     def matrices(self, theta: np.ndarray, omega: np.ndarray, moments: np.ndarray):
         delta = theta[:, None] - theta[None, :]  # Δ_pq = θ_p − θ_q
         # for p < q: B_pq = l_p (a_q cos Δ + b_q sin Δ); dB_pq/dθ_p = l_p (−a_q sin Δ + b_q cos Δ)
-        value = self.l[:, None] * (self.a[None, :] * np.cos(delta) + self.b[None, :] * np.sin(delta))
-        slope = self.l[:, None] * (-self.a[None, :] * np.sin(delta) + self.b[None, :] * np.cos(delta))
+        value = self.length_m[:, None] * (self.a[None, :] * np.cos(delta) + self.b[None, :] * np.sin(delta))
+        slope = self.length_m[:, None] * (-self.a[None, :] * np.sin(delta) + self.b[None, :] * np.cos(delta))
         value, slope = np.where(self.upper, value, 0.0), np.where(self.upper, slope, 0.0)
         B = value + value.T + np.diag(self.diagonal)
         C = slope @ omega**2 - slope.T @ omega**2

@@ -35,9 +35,11 @@ trailing-foot GRF in double support).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, Sequence
+from typing import Any, Protocol
 
+import casadi
 import numpy as np
 
 Scalar = Any  # float | casadi.SX | casadi.MX
@@ -51,22 +53,16 @@ class Backend:
 
     def sin(self, x: Scalar) -> Scalar:
         if self.name == "casadi":
-            import casadi
-
             return casadi.sin(x)
         return math.sin(x) if isinstance(x, float) else np.sin(x)
 
     def cos(self, x: Scalar) -> Scalar:
         if self.name == "casadi":
-            import casadi
-
             return casadi.cos(x)
         return math.cos(x) if isinstance(x, float) else np.cos(x)
 
     def solve(self, a_rows: list[list[Scalar]], b: list[Scalar]) -> list[Scalar]:
         if self.name == "casadi":
-            import casadi
-
             a = casadi.vertcat(*[casadi.horzcat(*row) for row in a_rows])
             x = casadi.solve(a, casadi.vertcat(*b))
             return [x[i] for i in range(len(b))]

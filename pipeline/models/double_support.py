@@ -194,15 +194,15 @@ def initial_state(chain: Chain, heel_flat: float, met_flat: float) -> tuple[np.n
             -math.pi / 2,
         ]
     )
-    l = chain.arrays().l_m
-    ankle_y = float(np.sum(l[:6] * np.cos(theta[:6])))
-    if not 0.0 < ankle_y < l[6]:
+    length_m = chain.arrays().l_m
+    ankle_y = float(np.sum(length_m[:6] * np.cos(theta[:6])))
+    if not 0.0 < ankle_y < length_m[6]:
         raise GaitlabError(
             f"the double-support chain cannot close: the trailing ankle is "
-            f"{ankle_y:.3f} m above the floor with a {l[6]:.3f} m foot; check the "
+            f"{ankle_y:.3f} m above the floor with a {length_m[6]:.3f} m foot; check the "
             "segment lengths"
         )
-    theta[6] = -math.acos(-ankle_y / l[6])  # MET ahead of and below the ankle
+    theta[6] = -math.acos(-ankle_y / length_m[6])  # MET ahead of and below the ankle
     omega = np.array(
         [
             (LEAD_TIBIA_DEG_S + LEAD_ANKLE_DEG_S) * _DEG,
@@ -215,6 +215,6 @@ def initial_state(chain: Chain, heel_flat: float, met_flat: float) -> tuple[np.n
             0.0,
         ]
     )
-    F = np.stack([-l[:7] * np.cos(theta[:7]), -l[:7] * np.sin(theta[:7])])
+    F = np.stack([-length_m[:7] * np.cos(theta[:7]), -length_m[:7] * np.sin(theta[:7])])
     omega[5:7] = np.linalg.solve(F[:, 5:7], -F[:, :5] @ omega[:5])
     return theta, omega

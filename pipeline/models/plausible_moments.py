@@ -26,6 +26,7 @@ shooting, regularised). Regenerate with `python -m gaitlab.pipeline.models.plaus
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -59,8 +60,6 @@ def plausible_moment_nodes(name: str) -> tuple[np.ndarray, np.ndarray]:
 def winter_segment_angles_rad(model: LadderModel, time_s: np.ndarray) -> np.ndarray:
     """(k, n) chain angles of Winter's mean single support (stance 12→50 %, swing 62→100 % of the
     cycle) stretched onto the model's phase; the stance foot's column is NaN (not tracked)."""
-    import csv
-
     with WINTER_CSV.open(encoding="utf-8-sig") as handle:
         rows = [r for r in csv.reader(handle) if len(r) > 11 and r[0].strip().isdigit()]
     percent = np.array([float(r[1]) for r in rows])

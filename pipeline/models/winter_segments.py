@@ -12,7 +12,7 @@ chain runs hip → knee → ankle, so its d is the distance from its anatomicall
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 from gaitlab.pipeline.body.anthropometry import HEIGHT_FRACTIONS, WINTER, segment_parameters
 from gaitlab.pipeline.dynamics.chain_model import Segment

@@ -99,7 +99,9 @@ def grf_components_N(model: LadderModel, sim: Simulation) -> dict[str, np.ndarra
     parts = {
         name: np.zeros((sim.time_s.shape[0], 2)) for name in ("gravitational", "centripetal", "muscular")
     }
-    for k, (theta, omega, moments) in enumerate(zip(sim.theta_rad, sim.omega_rad_s, sim.joint_moments_Nm)):
+    for k, (theta, omega, moments) in enumerate(
+        zip(sim.theta_rad, sim.omega_rad_s, sim.joint_moments_Nm, strict=True)
+    ):
         B = mass_matrix(chain, theta)
         c_g = bias(chain, theta, zero, zero)
         c_c = bias(chain, theta, omega, zero) - c_g

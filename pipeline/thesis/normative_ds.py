@@ -22,13 +22,14 @@ import math
 import sys
 import time
 
+import casadi as ca
 import numpy as np
 
 from gaitlab.pipeline.dynamics import symbolic_chain as sc
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import moment_basis
-from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, solve_stage
+from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, grf_function, solve_stage
 from gaitlab.pipeline.fit.phase_models import PhaseModel
 from gaitlab.pipeline.fit.sum_model import knee_constraints
 from gaitlab.pipeline.models.description import LadderModel
@@ -88,7 +89,7 @@ def _chain_angles(sub: SubPhase, targets: NormalTargets, idx: np.ndarray) -> np.
     return np.stack(
         [
             np.radians(targets.angles_deg[n][idx]) - off
-            for n, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)
+            for n, off in zip(sub.model.segment_names, sub.model.angle_offset_rad, strict=True)
         ],
         axis=1,
     )
@@ -173,16 +174,12 @@ def fit_normal_ds(moment_sd_Nm: float | None = nl.MOMENT_SD_NM, max_iter: int = 
 
 def _grf(stage: Stage, res) -> dict:
     """Lead and trailing GRF (%BW) at the tracked instants (closure force = trailing contact)."""
-    import casadi as ca
-
-    from gaitlab.pipeline.fit.multiple_shooting import grf_function
-
     rows = []
-    for j, (sub, x) in enumerate(zip(stage.subphases, res.states)):
+    for j, (sub, x) in enumerate(zip(stage.subphases, res.states, strict=True)):
         sl = slice(0 if j == 0 else 1, None)
         m = moment_basis.evaluate(stage.node_times_s, res.nodes_Nm, sub.time_s[sl])
         f = grf_function(sub, stage.joint_names, stage.body_weight_N)
-        rows += [np.asarray(f(ca.DM(xk), ca.DM(mk)), float).ravel() for xk, mk in zip(x[sl], m)]
+        rows += [np.asarray(f(ca.DM(xk), ca.DM(mk)), float).ravel() for xk, mk in zip(x[sl], m, strict=True)]
     g = np.array(rows)
     return {"lead_x": g[:, 0], "lead_y": g[:, 1], "trail_x": g[:, 2], "trail_y": g[:, 3]}
 
@@ -206,7 +203,13 @@ def implied_total_grf_percent_bw() -> tuple[np.ndarray, np.ndarray]:
     p = sub.model.chain
     th = _chain_angles(sub, targets, np.arange(len(time_s)))
     cm_y = np.array(
-        [sum(m * c[1] for m, c in zip(p.m_kg, sc.cm_positions(p, list(r), (0.0, 0.0), sc.NUMPY))) for r in th]
+        [
+            sum(
+                m * c[1]
+                for m, c in zip(p.m_kg, sc.cm_positions(p, list(r), (0.0, 0.0), sc.NUMPY), strict=True)
+            )
+            for r in th
+        ]
     )
     acc = np.gradient(np.gradient(cm_y, time_s), time_s)
     implied = 100.0 * (acc + sum(p.m_kg) * p.gravity_m_s2) / stage.body_weight_N
@@ -217,9 +220,11 @@ def implied_total_grf_percent_bw() -> tuple[np.ndarray, np.ndarray]:
 def format_ds(fit: nl.NormalFit) -> list[str]:
     """Table 5.1, ours beside the thesis's."""
     lines = [
-        f"ds: cost (Eq. 4.22) {fit.cost:.3f} SD, lead foot flat at {fit.heel_rise_s:.3f} s, IPOPT "
-        f"{'converged' if fit.success else 'NOT converged (' + fit.message + ')'} in {fit.iterations} it, "
-        f"{fit.wall_s:.1f} s",
+        (
+            f"ds: cost (Eq. 4.22) {fit.cost:.3f} SD, lead foot flat at {fit.heel_rise_s:.3f} s, IPOPT "
+            f"{'converged' if fit.success else 'NOT converged (' + fit.message + ')'} in {fit.iterations} it, "
+            f"{fit.wall_s:.1f} s"
+        ),
         f"  {'RMS (Table 5.1)':<34}{'ours':>6}  {'thesis':>6}",
     ]
     for n, v in fit.rms_deg.items():

@@ -238,7 +238,7 @@ def _initial_states(stage: Stage, targets: NormalTargets) -> list[np.ndarray]:
         th = np.stack(
             [
                 np.radians(targets.angles_deg[n][idx]) - off
-                for n, off in zip(sub.model.segment_names, sub.model.angle_offset_rad)
+                for n, off in zip(sub.model.segment_names, sub.model.angle_offset_rad, strict=True)
             ],
             axis=1,
         )
@@ -249,15 +249,17 @@ def _initial_states(stage: Stage, targets: NormalTargets) -> list[np.ndarray]:
 def predicted(stage: Stage, states, nodes_Nm: np.ndarray):
     """Per tracked instant: contract angles (deg) by segment, stance GRF (%BW), moments (N·m, chain)."""
     angles, grf, moments = {}, [], []
-    for j, (sub, x) in enumerate(zip(stage.subphases, states)):
+    for j, (sub, x) in enumerate(zip(stage.subphases, states, strict=True)):
         rows = slice(0 if j == 0 else 1, None)
         t = sub.time_s[rows]
         m = moment_basis.evaluate(stage.node_times_s, nodes_Nm, t)
         f = grf_function(sub, stage.joint_names, stage.body_weight_N)
-        grf += [np.asarray(f(ca.DM(xk), ca.DM(mk)), float).ravel()[:2] for xk, mk in zip(x[rows], m)]
+        grf += [
+            np.asarray(f(ca.DM(xk), ca.DM(mk)), float).ravel()[:2] for xk, mk in zip(x[rows], m, strict=True)
+        ]
         moments.append(m)
         held = {n: math.degrees(v) for n, v in sub.fixed_angles_rad.items()}
-        for i, (n, off) in enumerate(zip(sub.model.segment_names, sub.model.angle_offset_rad)):
+        for i, (n, off) in enumerate(zip(sub.model.segment_names, sub.model.angle_offset_rad, strict=True)):
             angles.setdefault(n, []).append(np.degrees(x[rows, i] + off))
         for n, v in held.items():
             angles.setdefault(n, []).append(np.full(len(t), v))
@@ -298,7 +300,7 @@ def fit_normal_model(name: str, moment_sd_Nm: float | None = MOMENT_SD_NM, max_i
     t0 = time.perf_counter()
     res = solve_stage(
         stage,
-        {k: v for k, v in tracked.items()},
+        dict(tracked),
         _initial_states(stage, targets),
         nodes0,
         max_iter=max_iter,
@@ -347,9 +349,11 @@ def format_fit(fit: NormalFit) -> list[str]:
     ref = THESIS[fit.model]
     heel = "none" if fit.heel_rise_s is None else f"{fit.heel_rise_s:.2f} s"
     lines = [
-        f"{fit.model}: cost (Eq. 4.22) {fit.cost:.3f} SD, heel rise {heel}, IPOPT "
-        f"{'converged' if fit.success else 'NOT converged (' + fit.message + ')'} in {fit.iterations} it, "
-        f"{fit.wall_s:.1f} s",
+        (
+            f"{fit.model}: cost (Eq. 4.22) {fit.cost:.3f} SD, heel rise {heel}, IPOPT "
+            f"{'converged' if fit.success else 'NOT converged (' + fit.message + ')'} in {fit.iterations} it, "
+            f"{fit.wall_s:.1f} s"
+        ),
         f"  {'RMS':<34}{'ours':>6}  {'thesis':>6}",
     ]
     for n, v in fit.rms_deg.items():
@@ -369,7 +373,9 @@ def format_table_4_8(fits: list[NormalFit]) -> list[str]:
     ]
     for fit in fits:
         ours, ref = fit.mean(), THESIS[fit.model]["mean"]
-        lines.append(f"  {fit.model:<10}" + "".join(f"{o:>9.2f} / {r:<6.2f}" for o, r in zip(ours, ref)))
+        lines.append(
+            f"  {fit.model:<10}" + "".join(f"{o:>9.2f} / {r:<6.2f}" for o, r in zip(ours, ref, strict=True))
+        )
     lines.append(
         "Figure 4.29: mean GRF RMS (%BW) with increasing complexity: "
         + "  ".join(f"{f.model} {f.mean()[2]:.2f} (thesis {THESIS[f.model]['mean'][2]:.2f})" for f in fits)
