@@ -29,6 +29,7 @@ Status codes: 0 completed, 1 ended by an angle event, 2 left the ground, 3 loop 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -59,7 +60,10 @@ EV_RELEASE, EV_UNLOADED, EV_ANGLE = 0, 1, 2
 # assumption, so the NaN/inf checks still hold).
 # `_nrt` is an underscore option of numba (present in 0.59–0.68): where a numba lacks it, the same
 # code compiles with reference counting, slower but the same results.
-STEP_FLAGS = dict(fastmath={"contract"}, **({"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}))
+# (Any: `_nrt` is not in numba's typed signature of njit.)
+STEP_FLAGS: dict[str, Any] = dict(
+    fastmath={"contract"}, **({"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {})
+)
 
 
 @njit(inline="always")

@@ -250,15 +250,16 @@ def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unload
     """The packed arrays `integrators.run_kernel` takes: P (5, n), cfg_i, cfg_f, hold_i, hold_f."""
     P = chain_matrix(chain)
     closed = loop is not None
-    dep = loop.dependent if closed else (0, 0)
+    dep, end, branch = (
+        ((0, 0), (0.0, 0.0), 1.0) if loop is None else (loop.dependent, loop.end_m, loop.branch)
+    )
     cfg_i = np.array([int(closed), dep[0], dep[1], int(stop_when_unloaded), grid.k0], dtype=np.int64)
-    end = loop.end_m if closed else (0.0, 0.0)
     cfg_f = np.array(
         [
             chain.gravity_m_s2,
             end[0],
             end[1],
-            loop.branch if closed else 1.0,
+            branch,
             float(np.sum(P[0])),
             grid.start_s,
             grid.end_s,
@@ -340,7 +341,11 @@ def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nste
     cop = {}
     for h, hold in enumerate(holds):
         if hold.joint in (0, chain.n):
-            force_y = (lead[:, 1] if loop is not None else grf[:, 1]) if hold.joint == 0 else trail[:, 1]
+            if hold.joint == 0:
+                force_y = grf[:, 1] if lead is None else lead[:, 1]
+            else:
+                assert trail is not None, "a hold at the far end needs the closed loop (_check_holds)"
+                force_y = trail[:, 1]
             offset = cop_offset_m(hold.ground_moment_Nm(mu[:, h], chain.n), force_y)
             released = [e.time_s for e in events if e.kind == "release" and e.name == hold.name]
             if released:

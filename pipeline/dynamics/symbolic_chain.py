@@ -43,6 +43,7 @@ import casadi
 import numpy as np
 
 Scalar = Any  # float | casadi.SX | casadi.MX
+Point = tuple[Scalar, Scalar]  # (x, y)
 
 
 @dataclass(frozen=True)
@@ -66,8 +67,8 @@ class Backend:
             a = casadi.vertcat(*[casadi.horzcat(*row) for row in a_rows])
             x = casadi.solve(a, casadi.vertcat(*b))
             return [x[i] for i in range(len(b))]
-        x = np.linalg.solve(np.array(a_rows, dtype=float), np.array(b, dtype=float))
-        return [float(v) for v in x]
+        solution = np.linalg.solve(np.array(a_rows, dtype=float), np.array(b, dtype=float))
+        return [float(v) for v in solution]
 
 
 NUMPY = Backend("numpy")
@@ -144,24 +145,26 @@ def cm_positions(
     return out
 
 
-def _jacobians(p: ChainLike, theta: Sequence[Scalar], bk: Backend):
-    """J[i][j] = ∂c_i/∂θ_j and H[i][j] = ∂J_ij/∂θ_j as 2-tuples (None above the diagonal)."""
+def _jacobians(
+    p: ChainLike, theta: Sequence[Scalar], bk: Backend
+) -> tuple[list[list[Point]], list[list[Point]], list[Point], list[Point]]:
+    """J[i][j] = ∂c_i/∂θ_j and H[i][j] = ∂J_ij/∂θ_j as 2-tuples for j ≤ i (row i has i + 1 entries:
+    c_i does not depend on θ_j for j > i), and u(θ_i), n(θ_i)."""
     us = [_u(bk, t) for t in theta]
     ns = [_n(bk, t) for t in theta]
-    jac, hes = [], []
+    jac: list[list[Point]] = []
+    hes: list[list[Point]] = []
     for i in range(p.n):
-        row_j, row_h = [], []
-        for j in range(p.n):
+        row_j: list[Point] = []
+        row_h: list[Point] = []
+        for j in range(i + 1):
             if j < i:
                 row_j.append((p.l_m[j] * ns[j][0], p.l_m[j] * ns[j][1]))
                 row_h.append((-p.l_m[j] * us[j][0], -p.l_m[j] * us[j][1]))
-            elif j == i:
+            else:
                 d, e = p.d_m[i], p.e_m[i]
                 row_j.append((d * ns[i][0] - e * us[i][0], d * ns[i][1] - e * us[i][1]))
                 row_h.append((-d * us[i][0] - e * ns[i][0], -d * us[i][1] - e * ns[i][1]))
-            else:
-                row_j.append(None)
-                row_h.append(None)
         jac.append(row_j)
         hes.append(row_h)
     return jac, hes, us, ns

@@ -47,7 +47,7 @@ class LadderModel:
     duration_s: float  # the thesis's simulated duration
     thesis_ref: str
     description: str
-    extras: Mapping[str, object] = field(default_factory=dict)  # model-specific geometry (DS)
+    extras: Mapping[str, float] = field(default_factory=dict)  # model-specific geometry (rad, m)
     unloaded_names: tuple[str, str] | None = None  # names of the contact-unloaded events (engine's default)
 
     @property

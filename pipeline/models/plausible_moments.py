@@ -140,13 +140,14 @@ def fit(name: str, max_nfev: int = 30) -> dict:
 
 
 def main() -> int:
+    models: dict[str, dict] = {}
     stored = {
         "description": "moment nodes from gaitlab.pipeline.models.plausible_moments (see its docstring)",
-        "models": {},
+        "models": models,
     }
     for name in MODELS:
-        stored["models"][name] = fit(name)
-        print(f"{name}: cost {stored['models'][name]['cost']:.3g}", flush=True)
+        models[name] = fit(name)
+        print(f"{name}: cost {models[name]['cost']:.3g}", flush=True)
     STORE.write_text(json.dumps(stored, indent=1), encoding="utf-8")
     return 0
 

@@ -55,6 +55,19 @@ class StepRun:
     body_weight_N: float
 
 
+class _Arrival:
+    """solve_ivp's event: the leg reaching −θ0 (θ_1 + θ0 falling through 0) ends the run."""
+
+    terminal = True
+    direction = -1
+
+    def __init__(self, theta0: float) -> None:
+        self.theta0 = theta0
+
+    def __call__(self, t: float, y: np.ndarray) -> float:
+        return y[0] + self.theta0
+
+
 def arrival_time_s(model: LadderModel, theta0: float, omega0: float, limit_s: float = 5.0) -> float:
     """Time for the leg to swing from θ0 to −θ0 (accurate adaptive integration; inf if it never does)."""
     holds = model.phases[0].holds
@@ -65,13 +78,11 @@ def arrival_time_s(model: LadderModel, theta0: float, omega0: float, limit_s: fl
         alpha, _, _ = constrained_dynamics(model.chain, y[:n], y[n:], zero, closed=False, holds=holds)
         return np.concatenate([y[n:], alpha])
 
-    def arrived(t, y):
-        return y[0] + theta0
-
-    arrived.terminal, arrived.direction = True, -1
     y0 = np.zeros(2 * n)
     y0[0], y0[n] = theta0, omega0
-    result = solve_ivp(rhs, (0.0, limit_s), y0, method="DOP853", rtol=1e-10, atol=1e-11, events=arrived)
+    result = solve_ivp(
+        rhs, (0.0, limit_s), y0, method="DOP853", rtol=1e-10, atol=1e-11, events=_Arrival(theta0)
+    )
     return float(result.t_events[0][0]) if result.t_events[0].size else math.inf
 
 
@@ -153,7 +164,8 @@ def run_step(name: str, speed: str, dt_s: float = 1e-3) -> StepRun:
 def _rms(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     n = min(a.shape[0], b.shape[0])
     diff = a[:n] - b[:n]
-    return tuple(float(v) for v in np.sqrt(np.mean(diff**2, axis=0)))
+    x, y = np.sqrt(np.mean(diff**2, axis=0))
+    return float(x), float(y)
 
 
 def table_3_3(dt_s: float = 1e-3) -> dict:

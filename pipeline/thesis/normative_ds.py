@@ -144,13 +144,14 @@ def fit_normal_ds(moment_sd_Nm: float | None = nl.MOMENT_SD_NM, max_iter: int = 
         idx = np.searchsorted(time_s, sub.time_s - 1e-9)
         th = _chain_angles(sub, targets, idx)
         x0.append(np.concatenate([th, np.gradient(th, sub.time_s, axis=0)], axis=1))
+    assert stage.reference_nodes_Nm is not None, "build_ds_stage sets Winter's nodes"
     t0 = time.perf_counter()
     res = solve_stage(stage, tracked, x0, stage.reference_nodes_Nm, max_iter=max_iter, extra=knee_constraints)
     angles, _, moments = nl.predicted(stage, res.states, res.nodes_Nm)
     grf = _grf(stage, res)
     rms_deg = {k[1]: nl.rms(angles[k[1]] - m) for k, (m, sd) in tracked.items()}
     rms_sd = {k[1]: nl.rms((angles[k[1]] - m) / sd) for k, (m, sd) in tracked.items()}
-    mass = stage.body_weight_N / model.chain.gravity_m_s2
+    mass = nl.stage_body_weight_N(stage) / model.chain.gravity_m_s2
     moment_rms = {
         j: nl.rms(nl.winter_sign(j) * moments[:, i] - mass * targets.moments_Nm_kg[j])
         for i, j in enumerate(stage.joint_names)
@@ -175,10 +176,11 @@ def fit_normal_ds(moment_sd_Nm: float | None = nl.MOMENT_SD_NM, max_iter: int = 
 def _grf(stage: Stage, res) -> dict:
     """Lead and trailing GRF (%BW) at the tracked instants (closure force = trailing contact)."""
     rows = []
+    body_weight = nl.stage_body_weight_N(stage)
     for j, (sub, x) in enumerate(zip(stage.subphases, res.states, strict=True)):
         sl = slice(0 if j == 0 else 1, None)
         m = moment_basis.evaluate(stage.node_times_s, res.nodes_Nm, sub.time_s[sl])
-        f = grf_function(sub, stage.joint_names, stage.body_weight_N)
+        f = grf_function(sub, stage.joint_names, body_weight)
         rows += [np.asarray(f(ca.DM(xk), ca.DM(mk)), float).ravel() for xk, mk in zip(x[sl], m, strict=True)]
     g = np.array(rows)
     return {"lead_x": g[:, 0], "lead_y": g[:, 1], "trail_x": g[:, 2], "trail_y": g[:, 3]}

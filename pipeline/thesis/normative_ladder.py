@@ -36,6 +36,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass
+from typing import TypedDict
 
 import casadi as ca
 import numpy as np
@@ -77,9 +78,20 @@ JOINTS = {
     "swing_ankle": "trail_ankle",
 }
 
+
+class ThesisRms(TypedDict):
+    """One model's RMS in the thesis: by segment (°), by joint (N·m), by GRF axis (%BW); the Table 4.8
+    means (angles, moments, GRF)."""
+
+    angles: dict[str, float]
+    moments: dict[str, float]
+    grf: dict[str, float]
+    mean: tuple[float, float, float]
+
+
 # thesis Tables 4.5 (thesis.txt lines 1231–1241), 4.6 (1264–1275), 4.7 (1283–1297), 4.8 (1371–1376):
 # RMS in degrees / N·m / %BW
-THESIS = {
+THESIS: dict[str, ThesisRms] = {
     "model3": {
         "angles": {"lead_tibia": 6.67, "lead_femur": 4.18, "hat": 0.31},
         "moments": {"lead_knee": 48.11, "lead_hip": 34.80},
@@ -193,6 +205,7 @@ def build_stage(
     """The multiple-shooting stage of ladder model `model` on instants `time_s` (module docstring);
     `moment_sd_Nm`: a ridge pulling the nodes to Winter's moments (None: Eq. 4.22 alone)."""
     nodes = moment_basis.node_times(float(time_s[0]), float(time_s[-1]), N_NODES)
+    subs: tuple[SubPhase, ...]
     if model.name == "model3":
         subs = (SubPhase(_phase_model(model, 0, "ss"), time_s, (0.0, 0.0)),)
         heel = None
@@ -248,12 +261,15 @@ def _initial_states(stage: Stage, targets: NormalTargets) -> list[np.ndarray]:
 
 def predicted(stage: Stage, states, nodes_Nm: np.ndarray):
     """Per tracked instant: contract angles (deg) by segment, stance GRF (%BW), moments (N·m, chain)."""
-    angles, grf, moments = {}, [], []
+    angles: dict[str, list[np.ndarray]] = {}
+    grf: list[np.ndarray] = []
+    moments: list[np.ndarray] = []
+    body_weight = stage_body_weight_N(stage)
     for j, (sub, x) in enumerate(zip(stage.subphases, states, strict=True)):
         rows = slice(0 if j == 0 else 1, None)
         t = sub.time_s[rows]
         m = moment_basis.evaluate(stage.node_times_s, nodes_Nm, t)
-        f = grf_function(sub, stage.joint_names, stage.body_weight_N)
+        f = grf_function(sub, stage.joint_names, body_weight)
         grf += [
             np.asarray(f(ca.DM(xk), ca.DM(mk)), float).ravel()[:2] for xk, mk in zip(x[rows], m, strict=True)
         ]
@@ -264,6 +280,14 @@ def predicted(stage: Stage, states, nodes_Nm: np.ndarray):
         for n, v in held.items():
             angles.setdefault(n, []).append(np.full(len(t), v))
     return {n: np.concatenate(v) for n, v in angles.items()}, np.array(grf), np.concatenate(moments)
+
+
+def stage_body_weight_N(stage: Stage) -> float:
+    """The stage's body weight (N), which the GRF in %BW needs (`build_stage` and
+    `normative_ds.build_ds_stage` set it)."""
+    if stage.body_weight_N is None:
+        raise GaitlabError(f"stage {stage.name!r} has no body weight: its GRF in %BW cannot be computed")
+    return stage.body_weight_N
 
 
 def winter_sign(joint: str) -> float:
@@ -297,6 +321,7 @@ def fit_normal_model(name: str, moment_sd_Nm: float | None = MOMENT_SD_NM, max_i
     stage, heel = build_stage(model, time_s, targets, moment_sd_Nm)
     tracked = _tracked(stage, targets)
     nodes0 = stage.reference_nodes_Nm
+    assert nodes0 is not None, "build_stage sets Winter's nodes"
     t0 = time.perf_counter()
     res = solve_stage(
         stage,
@@ -311,7 +336,7 @@ def fit_normal_model(name: str, moment_sd_Nm: float | None = MOMENT_SD_NM, max_i
     for (_, n, _), (mean, sd) in tracked.items():
         rms_deg[n] = rms(angles[n] - mean)
         rms_sd[n] = rms((angles[n] - mean) / sd)
-    mass = stage.body_weight_N / model.chain.gravity_m_s2
+    mass = stage_body_weight_N(stage) / model.chain.gravity_m_s2
     moment_rms = {
         j: rms(winter_sign(j) * moments[:, i] - mass * targets.moments_Nm_kg[j])
         for i, j in enumerate(stage.joint_names)

@@ -100,6 +100,10 @@ def _joint_angles(percent: np.ndarray) -> tuple[dict, dict]:
         ("ankle", "ankle_dorsiflexion_deg"),
     ):
         band = normal.band(channel)
+        if band.sd is None:
+            raise GaitlabError(
+                f"Winter's normal set has no SD for {channel}: the tracking cost (Eq. 4.21) needs it"
+            )
         mean[name], sd[name] = (
             _spline(band.percent, band.mean, percent),
             _spline(band.percent, band.sd, percent),
