@@ -36,6 +36,7 @@ from the loop closure (the trailing MET on the floor) and their rates from the v
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -91,7 +92,9 @@ def thesis_segments() -> dict[str, Segment]:
     return _from_model5(thesis_model5_segments(), 1.80)
 
 
-def winter_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+def winter_segments(
+    height_m: float, mass_kg: float, lengths_m: Mapping[str, float] | None = None
+) -> dict[str, Segment]:
     return _from_model5(winter_model5_segments(height_m, mass_kg, lengths_m), height_m)
 
 
@@ -115,7 +118,9 @@ def _from_model5(t5: dict[str, Segment], height_m: float) -> dict[str, Segment]:
     }
 
 
-def heel_foot_segment(met_foot: Segment, heel_behind_m: float, ankle_height_m: float):
+def heel_foot_segment(
+    met_foot: Segment, heel_behind_m: float, ankle_height_m: float
+) -> tuple[Segment, float, float]:
     """The lead foot as a heel → ankle segment carrying the MET → ankle foot's CM.
 
     Flat-foot frame: MET (0, 0), ankle (−a, h), heel (−a − c, 0), CM at the MET–ankle midpoint.

@@ -16,6 +16,7 @@ wrong sign (−m2·d2·g·sin θ2; ∂L/∂θ2 gives +); it vanishes with the HA
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.foot_constraint import upright_by_joint
@@ -46,7 +47,9 @@ def thesis_segments() -> dict[str, Segment]:
     }
 
 
-def winter_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+def winter_segments(
+    height_m: float, mass_kg: float, lengths_m: Mapping[str, float] | None = None
+) -> dict[str, Segment]:
     """Table A.1: the total leg (femur + tibia + ankle height long: 0.530H by default) and the rest
     of the body, whose CM is 0.374 of the HAT length above the hip (`gaitlab.pipeline.body.anthropometry`)."""
     parts = subject_segments(height_m, mass_kg, lengths_m)

@@ -17,6 +17,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
@@ -147,8 +148,8 @@ def _checked_subject(height_m: float | None, mass_kg: float | None) -> tuple[flo
 
 def simulate_model(
     model: LadderModel,
-    theta0_rad=None,
-    omega0_rad_s=None,
+    theta0_rad: ArrayLike | None = None,
+    omega0_rad_s: ArrayLike | None = None,
     moments: MomentSchedule | None = None,
     duration_s: float | None = None,
     dt_s: float = 1e-3,

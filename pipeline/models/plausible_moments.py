@@ -30,6 +30,7 @@ import csv
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -97,8 +98,17 @@ FIT_SETTINGS = {"model3": (math.radians(10.0), 500.0)}
 
 
 def _residuals(
-    x, model, free, times, prior, horizon_s, target, checks, sd_rad=ANGLE_SD_RAD, prior_nm=PRIOR_NM
-):
+    x: np.ndarray,
+    model: LadderModel,
+    free: np.ndarray,
+    times: np.ndarray,
+    prior: np.ndarray,
+    horizon_s: float,
+    target: np.ndarray,
+    checks: np.ndarray,
+    sd_rad: float = ANGLE_SD_RAD,
+    prior_nm: float = PRIOR_NM,
+) -> np.ndarray:
     nodes = np.zeros_like(prior)
     nodes[:, free] = x.reshape(len(times), -1)
     sim = simulate_model(model, moments=MomentSchedule.from_nodes(times, nodes), duration_s=horizon_s)
@@ -111,7 +121,8 @@ def _residuals(
     return np.concatenate([error.ravel(), smooth.ravel(), pull.ravel()])
 
 
-def fit(name: str, max_nfev: int = 30) -> dict:
+def fit(name: str, max_nfev: int = 30) -> dict[str, Any]:
+    """The nodes of model `name` fitted (module docstring), as stored in the JSON file."""
     model = build(name)
     times, prior = reference_moment_nodes(model)
     free = np.flatnonzero(model.free_moments)
@@ -140,7 +151,7 @@ def fit(name: str, max_nfev: int = 30) -> dict:
 
 
 def main() -> int:
-    models: dict[str, dict] = {}
+    models: dict[str, dict[str, Any]] = {}
     stored = {
         "description": "moment nodes from gaitlab.pipeline.models.plausible_moments (see its docstring)",
         "models": models,

@@ -27,6 +27,7 @@ and rates from central differences over 10–14 % (60–64 %) of a 1.1396 s cycl
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 from gaitlab.pipeline.dynamics.chain_model import Chain, Segment
 from gaitlab.pipeline.dynamics.foot_constraint import Hold, flat_foot
@@ -91,7 +92,9 @@ def thesis_model5_segments() -> dict[str, Segment]:
     return table
 
 
-def winter_model3_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+def winter_model3_segments(
+    height_m: float, mass_kg: float, lengths_m: Mapping[str, float] | None = None
+) -> dict[str, Segment]:
     """Shank/foot as Table A.1's foot + shank row (tibia + ankle height long), thigh, the rest on the hip."""
     parts = subject_segments(height_m, mass_kg, lengths_m)
     shank_foot = combined_segment(
@@ -102,7 +105,9 @@ def winter_model3_segments(height_m: float, mass_kg: float, lengths_m=None) -> d
     return {"shank_foot": shank_foot, "thigh": thigh, "hat": hat}
 
 
-def winter_stance_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+def winter_stance_segments(
+    height_m: float, mass_kg: float, lengths_m: Mapping[str, float] | None = None
+) -> dict[str, Segment]:
     parts = subject_segments(height_m, mass_kg, lengths_m)
     table = {f"stance_{k}": renamed(parts[k], f"stance_{k}") for k in ("foot", "tibia", "femur")}
     rest = mass_kg - sum(seg.m_kg for seg in table.values())
@@ -110,7 +115,9 @@ def winter_stance_segments(height_m: float, mass_kg: float, lengths_m=None) -> d
     return table
 
 
-def winter_model5_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+def winter_model5_segments(
+    height_m: float, mass_kg: float, lengths_m: Mapping[str, float] | None = None
+) -> dict[str, Segment]:
     """Both legs and a zero-length HAT (Table A.1's HAT mass) with its CM on the perpendicular."""
     parts = subject_segments(height_m, mass_kg, lengths_m)
     table = {f"stance_{k}": renamed(parts[k], f"stance_{k}") for k in ("foot", "tibia", "femur")}
