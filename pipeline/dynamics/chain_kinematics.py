@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_model import Chain
 
@@ -18,12 +19,12 @@ def _axes(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([-s, c], axis=-1), np.stack([-c, -s], axis=-1)
 
 
-def _as_2d(values) -> np.ndarray:
+def _as_2d(values: ArrayLike) -> np.ndarray:
     array = np.asarray(values, dtype=float)
     return array[None, :] if array.ndim == 1 else array
 
 
-def joint_positions_m(chain: Chain, theta, origin_m=(0.0, 0.0)) -> np.ndarray:
+def joint_positions_m(chain: Chain, theta: ArrayLike, origin_m: ArrayLike = (0.0, 0.0)) -> np.ndarray:
     """Joints 1 … n+1 (k, n+1, 2) in m: joint n+1 is the chain's far (free, or pinned) end."""
     theta = _as_2d(theta)
     u, _ = _axes(theta)
@@ -32,7 +33,7 @@ def joint_positions_m(chain: Chain, theta, origin_m=(0.0, 0.0)) -> np.ndarray:
     return np.cumsum(steps, axis=1) + np.asarray(origin_m, dtype=float)
 
 
-def cm_positions_m(chain: Chain, theta, origin_m=(0.0, 0.0)) -> np.ndarray:
+def cm_positions_m(chain: Chain, theta: ArrayLike, origin_m: ArrayLike = (0.0, 0.0)) -> np.ndarray:
     """Centres of mass (k, n, 2) in m (thesis Eqs 4.2–4.3 with the engine's sign of e, along n(θ))."""
     theta = _as_2d(theta)
     u, n = _axes(theta)
@@ -41,7 +42,7 @@ def cm_positions_m(chain: Chain, theta, origin_m=(0.0, 0.0)) -> np.ndarray:
     return joints + arrays.d_m[None, :, None] * u + arrays.e_m[None, :, None] * n
 
 
-def cm_velocities_m_s(chain: Chain, theta, omega) -> np.ndarray:
+def cm_velocities_m_s(chain: Chain, theta: ArrayLike, omega: ArrayLike) -> np.ndarray:
     """CM velocities (k, n, 2) in m/s (thesis Eqs 4.4–4.5)."""
     theta, omega = _as_2d(theta), _as_2d(omega)
     u, n = _axes(theta)
@@ -52,7 +53,7 @@ def cm_velocities_m_s(chain: Chain, theta, omega) -> np.ndarray:
     return before + own
 
 
-def cm_accelerations_m_s2(chain: Chain, theta, omega, alpha) -> np.ndarray:
+def cm_accelerations_m_s2(chain: Chain, theta: ArrayLike, omega: ArrayLike, alpha: ArrayLike) -> np.ndarray:
     """CM accelerations (k, n, 2) in m/s² (thesis Eqs 4.18, 4.20 written as vectors)."""
     theta, omega, alpha = _as_2d(theta), _as_2d(omega), _as_2d(alpha)
     u, n = _axes(theta)
@@ -65,7 +66,7 @@ def cm_accelerations_m_s2(chain: Chain, theta, omega, alpha) -> np.ndarray:
     return before + own
 
 
-def end_point_velocity_m_s(chain: Chain, theta, omega) -> np.ndarray:
+def end_point_velocity_m_s(chain: Chain, theta: ArrayLike, omega: ArrayLike) -> np.ndarray:
     """Velocity (k, 2) of the chain's far end (joint n+1)."""
     theta, omega = _as_2d(theta), _as_2d(omega)
     _, n = _axes(theta)
@@ -73,7 +74,9 @@ def end_point_velocity_m_s(chain: Chain, theta, omega) -> np.ndarray:
 
 
 @njit(inline="always")
-def momentum_rate_kernel(work, omega, alpha, P, out) -> None:
+def momentum_rate_kernel(
+    work: np.ndarray, omega: np.ndarray, alpha: np.ndarray, P: np.ndarray, out: np.ndarray
+) -> None:
     """out (2,) = Σ_i m_i a_i, the rate of change of the chain's linear momentum (N).
 
     Σ_i m_i a_i = Σ_p (a_p n_p − b_p u_p) θ̈_p − (a_p u_p + b_p n_p) θ̇_p² with a_p, b_p as in open_chain;

@@ -25,12 +25,15 @@ Compiled kernels: `close_loop_kernel`, `lu_solve_kernel`, `constrained_dynamics_
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_model import Chain
+from gaitlab.pipeline.dynamics.foot_constraint import Hold
 from gaitlab.pipeline.dynamics.open_chain import (
     chain_matrix,
     ldl_solve_kernel,
@@ -51,7 +54,16 @@ class ClosedLoop:
 
 
 @njit
-def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bool:
+def close_loop_kernel(
+    theta: np.ndarray,
+    omega: np.ndarray,
+    P: np.ndarray,
+    end_x: float,
+    end_y: float,
+    dep_a: int,
+    dep_b: int,
+    branch: float,
+) -> bool:
     """Solve θ_a, θ_b, θ̇_a, θ̇_b in place from the closure; False if the loop cannot close.
     P (5, n) = open_chain.chain_matrix(chain) (only the lengths, row 3, are used)."""
     rx, ry = end_x, end_y
@@ -93,7 +105,7 @@ def close_loop_kernel(theta, omega, P, end_x, end_y, dep_a, dep_b, branch) -> bo
 
 
 @njit
-def lu_solve_kernel(K, rhs, size) -> bool:
+def lu_solve_kernel(K: np.ndarray, rhs: np.ndarray, size: int) -> bool:
     """Solve K[:size, :size] x = rhs[:size] in place (x in rhs) by Gaussian elimination, partial pivoting."""
     scale = 0.0
     for i in range(size):
@@ -125,7 +137,7 @@ def lu_solve_kernel(K, rhs, size) -> bool:
 
 
 @njit(inline="always")
-def ground_hold_count(hold_joint, hold_active) -> int:
+def ground_hold_count(hold_joint: np.ndarray, hold_active: np.ndarray) -> int:
     """The number of active holds if all are at joint 0 (the ground pivot, holding segment 0),
     else −1 (a hold at an internal joint)."""
     count = 0
@@ -138,7 +150,9 @@ def ground_hold_count(hold_joint, hold_active) -> int:
 
 
 @njit(inline="always")
-def held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu) -> bool:
+def held_at_ground_kernel(
+    B: np.ndarray, C: np.ndarray, hold_active: np.ndarray, rhs: np.ndarray, alpha: np.ndarray, mu: np.ndarray
+) -> bool:
     """Fast path: an open chain whose only held segment is the first, held by the ground pivot
     (joint 0: the flat foot). Then −H = e_0, so μ appears in row 0 only: the other rows form the
     smaller SPD system B[1:, 1:] α[1:] = C[1:] (LDLᵀ in place), α_0 = 0 and μ = C_0 − B_0·α.
@@ -158,7 +172,23 @@ def held_at_ground_kernel(B, C, hold_active, rhs, alpha, mu) -> bool:
 
 @njit(inline="always")
 def constrained_dynamics_kernel(
-    theta, omega, moments, P, g, closed, hold_seg, hold_joint, hold_active, work, K, rhs, B, C, alpha, lam, mu
+    theta: np.ndarray,
+    omega: np.ndarray,
+    moments: np.ndarray,
+    P: np.ndarray,
+    g: float,
+    closed: int,
+    hold_seg: np.ndarray,
+    hold_joint: np.ndarray,
+    hold_active: np.ndarray,
+    work: np.ndarray,
+    K: np.ndarray,
+    rhs: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    alpha: np.ndarray,
+    lam: np.ndarray,
+    mu: np.ndarray,
 ) -> bool:
     """α (n,), λ (2,) (0 if open) and hold moments μ (n_holds,) (0 if inactive); False if singular.
 
@@ -198,7 +228,22 @@ def constrained_dynamics_kernel(
 
 @njit
 def _kkt_kernel(
-    theta, omega, P, closed, hold_seg, hold_joint, hold_active, n_active, work, K, rhs, B, C, alpha, lam, mu
+    theta: np.ndarray,
+    omega: np.ndarray,
+    P: np.ndarray,
+    closed: int,
+    hold_seg: np.ndarray,
+    hold_joint: np.ndarray,
+    hold_active: np.ndarray,
+    n_active: int,
+    work: np.ndarray,
+    K: np.ndarray,
+    rhs: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    alpha: np.ndarray,
+    lam: np.ndarray,
+    mu: np.ndarray,
 ) -> bool:
     """The bordered system of the module docstring (closure rows and/or hold rows), by LU."""
     n = theta.shape[0]
@@ -249,7 +294,7 @@ _close_loop_entry = njit(cache=True)(close_loop_kernel.py_func)
 constrained_entry = njit(cache=True)(constrained_dynamics_kernel.py_func)
 
 
-def loop_closure_error_m(chain: Chain, theta, end_m) -> np.ndarray:
+def loop_closure_error_m(chain: Chain, theta: ArrayLike, end_m: ArrayLike) -> np.ndarray:
     """|Σ l_i u_i − end_m| (k,) in m for θ (k, n) or (n,)."""
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
     length_m = chain.arrays().l_m
@@ -259,7 +304,9 @@ def loop_closure_error_m(chain: Chain, theta, end_m) -> np.ndarray:
     return np.linalg.norm(end - np.asarray(end_m, dtype=float), axis=1)
 
 
-def make_loop(chain: Chain, theta0, end_m=None, dependent: tuple[int, int] | None = None) -> ClosedLoop:
+def make_loop(
+    chain: Chain, theta0: ArrayLike, end_m: ArrayLike | None = None, dependent: tuple[int, int] | None = None
+) -> ClosedLoop:
     """A ClosedLoop for a chain starting at θ0: far end at `end_m` (default: where θ0 puts it),
     dependent segments (default the last two), branch taken from θ0."""
     theta0 = state_vector(chain, theta0, "theta0")
@@ -294,7 +341,9 @@ def make_loop(chain: Chain, theta0, end_m=None, dependent: tuple[int, int] | Non
     return ClosedLoop((float(end[0]), float(end[1])), (int(dep[0]), int(dep[1])), branch)
 
 
-def close_loop(chain: Chain, theta, omega, loop: ClosedLoop) -> tuple[np.ndarray, np.ndarray]:
+def close_loop(
+    chain: Chain, theta: ArrayLike, omega: ArrayLike, loop: ClosedLoop
+) -> tuple[np.ndarray, np.ndarray]:
     """θ, θ̇ (n,) with the dependent segments solved from the closure; GaitlabError if it cannot close."""
     theta = state_vector(chain, theta, "theta").copy()
     omega = state_vector(chain, omega, "omega").copy()
@@ -311,7 +360,13 @@ def close_loop(chain: Chain, theta, omega, loop: ClosedLoop) -> tuple[np.ndarray
 
 
 def forward_dynamics_closed(
-    chain: Chain, theta, omega, moments_Nm, *, end_constraint: str = "point", holds=()
+    chain: Chain,
+    theta: ArrayLike,
+    omega: ArrayLike,
+    moments_Nm: ArrayLike,
+    *,
+    end_constraint: str = "point",
+    holds: Sequence[Hold] = (),
 ) -> tuple[np.ndarray, np.ndarray]:
     """α (n,) and the constraint force λ (2,) N on the far end for a chain with both ends pinned.
 
@@ -325,7 +380,15 @@ def forward_dynamics_closed(
     return alpha, lam
 
 
-def constrained_dynamics(chain: Chain, theta, omega, moments_Nm, *, closed: bool, holds=()):
+def constrained_dynamics(
+    chain: Chain,
+    theta: ArrayLike,
+    omega: ArrayLike,
+    moments_Nm: ArrayLike,
+    *,
+    closed: bool,
+    holds: Sequence[Hold] = (),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(α (n,), λ (2,), μ (n_holds,)) for the open or closed chain with held segments."""
     theta = state_vector(chain, theta, "theta")
     omega = state_vector(chain, omega, "omega")
@@ -365,7 +428,9 @@ def constrained_dynamics(chain: Chain, theta, omega, moments_Nm, *, closed: bool
     return alpha, lam, mu
 
 
-def impact_velocities(chain: Chain, theta, omega, held: tuple[int, ...], closed: bool) -> np.ndarray:
+def impact_velocities(
+    chain: Chain, theta: ArrayLike, omega: ArrayLike, held: tuple[int, ...], closed: bool
+) -> np.ndarray:
     """θ̇ (n,) just after a plastic impact that stops the `held` segments (and keeps the far end
     pinned if `closed`): the impulses act only through those constraints, B (θ̇⁺ − θ̇⁻) = Aᵀ ν with
     A θ̇⁺ = 0 (rows e_k for each held segment, the closure Jacobian J = [l_i n_i] if closed), i.e. the

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_kinematics import cm_positions_m, cm_velocities_m_s
 from gaitlab.pipeline.dynamics.chain_model import Chain
 
 
 @njit(inline="always")
-def energy_kernel(work, omega, P, g) -> float:
+def energy_kernel(work: np.ndarray, omega: np.ndarray, P: np.ndarray, g: float) -> float:
     """T + V (J) at one state, O(n); P (5, n) = open_chain.chain_matrix(chain); work (≥2, n) holds
     sin θ, cos θ in rows 0, 1 (as left by open_chain.mass_bias_kernel for the same state)."""
     jx, jy, vx, vy = 0.0, 0.0, 0.0, 0.0  # position / velocity of the current segment's distal joint
@@ -35,7 +36,7 @@ def energy_kernel(work, omega, P, g) -> float:
     return total
 
 
-def kinetic_energy_J(chain: Chain, theta, omega) -> np.ndarray:
+def kinetic_energy_J(chain: Chain, theta: ArrayLike, omega: ArrayLike) -> np.ndarray:
     """T (k,) for θ, θ̇ (k, n)."""
     v = cm_velocities_m_s(chain, theta, omega)
     arrays = chain.arrays()
@@ -43,17 +44,17 @@ def kinetic_energy_J(chain: Chain, theta, omega) -> np.ndarray:
     return 0.5 * np.sum(arrays.m_kg * np.sum(v**2, axis=-1) + arrays.I_kgm2 * omega**2, axis=1)
 
 
-def potential_energy_J(chain: Chain, theta) -> np.ndarray:
+def potential_energy_J(chain: Chain, theta: ArrayLike) -> np.ndarray:
     """V (k,) with y = 0 at joint 1."""
     y = cm_positions_m(chain, theta)[..., 1]
     return chain.gravity_m_s2 * np.sum(chain.arrays().m_kg * y, axis=1)
 
 
-def total_energy_J(chain: Chain, theta, omega) -> np.ndarray:
+def total_energy_J(chain: Chain, theta: ArrayLike, omega: ArrayLike) -> np.ndarray:
     return kinetic_energy_J(chain, theta, omega) + potential_energy_J(chain, theta)
 
 
-def joint_power_W(theta, omega, joint_moments_Nm) -> np.ndarray:
+def joint_power_W(theta: ArrayLike, omega: ArrayLike, joint_moments_Nm: ArrayLike) -> np.ndarray:
     """Power (k,) delivered by the joint moments: Σ_j M_j (θ̇_{j−1} − θ̇_j), θ̇_0 = 0 (Eq. 3.13)."""
     omega = np.atleast_2d(np.asarray(omega, dtype=float))
     moments = np.atleast_2d(np.asarray(joint_moments_Nm, dtype=float))

@@ -17,9 +17,11 @@ ground's moment ON the held segment is −μ at joint 0 and +μ at joint n.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.errors import GaitlabError
@@ -35,7 +37,7 @@ class Hold:
     contact_side: float = -1.0  # −1: the held segment rests on the ground behind the pivot (x < pivot)
     name: str = "cop_at_pivot"
 
-    def ground_moment_Nm(self, mu_Nm, n_segments: int):
+    def ground_moment_Nm(self, mu_Nm: ArrayLike, n_segments: int) -> np.ndarray:
         """The ground's moment on the held segment about its pivot (anticlockwise +)."""
         if self.joint == 0:
             return -np.asarray(mu_Nm)
@@ -44,7 +46,7 @@ class Hold:
         raise GaitlabError(f"hold {self.name!r} is at an internal joint, not a ground contact")
 
 
-def validate_holds(chain: Chain, holds) -> tuple[Hold, ...]:
+def validate_holds(chain: Chain, holds: Iterable[Hold]) -> tuple[Hold, ...]:
     holds = tuple(holds)
     for hold in holds:
         if not isinstance(hold, Hold):
@@ -65,7 +67,7 @@ def validate_holds(chain: Chain, holds) -> tuple[Hold, ...]:
     return holds
 
 
-def flat_foot(chain: Chain, theta0, segment: int = 0, name: str = "heel_rise") -> Hold:
+def flat_foot(chain: Chain, theta0: ArrayLike, segment: int = 0, name: str = "heel_rise") -> Hold:
     """The stance foot (segment pinned at joint 0) held flat until the COP reaches the pivot.
 
     The side on which the foot rests is taken from θ0: the foot runs from the pivot along u(θ),
@@ -75,7 +77,7 @@ def flat_foot(chain: Chain, theta0, segment: int = 0, name: str = "heel_rise") -
     return Hold(segment=segment, joint=segment, release_at_pivot=True, contact_side=side, name=name)
 
 
-def flat_toe_at_far_end(chain: Chain, theta0, name: str = "toe_rise") -> Hold:
+def flat_toe_at_far_end(chain: Chain, theta0: ArrayLike, name: str = "toe_rise") -> Hold:
     """The last segment of a closed chain (its proximal end pinned) held flat until the COP reaches
     that pin; it rests on the side −u(θ_n) of the pin."""
     k = chain.n - 1
@@ -89,7 +91,7 @@ def upright_by_joint(segment: int, name: str = "held_upright") -> Hold:
     return Hold(segment=segment, joint=segment, release_at_pivot=False, contact_side=0.0, name=name)
 
 
-def cop_offset_m(ground_moment_Nm, grf_y_N) -> np.ndarray:
+def cop_offset_m(ground_moment_Nm: ArrayLike, grf_y_N: ArrayLike) -> np.ndarray:
     """Horizontal COP position relative to the pivot (m): ground moment / vertical GRF (Figure 4.4).
 
     NaN where the vertical force is not positive (no defined COP)."""

@@ -15,14 +15,16 @@ structure would exert with no motion and no muscle action.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_kinematics import cm_accelerations_m_s2
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.closed_chain import ClosedLoop, constrained_entry
-from gaitlab.pipeline.dynamics.foot_constraint import validate_holds
+from gaitlab.pipeline.dynamics.foot_constraint import Hold, validate_holds
 from gaitlab.pipeline.dynamics.open_chain import chain_matrix
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -37,7 +39,7 @@ class GRFDecomposition:
     total_N: np.ndarray
 
 
-def state_arrays(chain: Chain, *arrays) -> list[np.ndarray]:
+def state_arrays(chain: Chain, *arrays: ArrayLike) -> list[np.ndarray]:
     """Each of `arrays` as a finite (k, n) float array (time first, one column per segment), all
     with the same k; a GaitlabError otherwise (the inputs of the GRF and inverse dynamics)."""
     out = []
@@ -58,7 +60,7 @@ def state_arrays(chain: Chain, *arrays) -> list[np.ndarray]:
     return out
 
 
-def ground_reaction_N(chain: Chain, theta, omega, alpha) -> np.ndarray:
+def ground_reaction_N(chain: Chain, theta: ArrayLike, omega: ArrayLike, alpha: ArrayLike) -> np.ndarray:
     """Total GRF (k, 2) N from θ, θ̇, θ̈ (k, n) (thesis Eqs 4.17–4.20)."""
     theta, omega, alpha = state_arrays(chain, theta, omega, alpha)
     a = cm_accelerations_m_s2(chain, theta, omega, alpha)
@@ -69,7 +71,13 @@ def ground_reaction_N(chain: Chain, theta, omega, alpha) -> np.ndarray:
 
 
 def decompose(
-    chain: Chain, theta, omega, moments_Nm, *, loop: ClosedLoop | None = None, holds=()
+    chain: Chain,
+    theta: ArrayLike,
+    omega: ArrayLike,
+    moments_Nm: ArrayLike,
+    *,
+    loop: ClosedLoop | None = None,
+    holds: Iterable[Hold] = (),
 ) -> GRFDecomposition:
     """Split the GRF of a state sequence θ, θ̇ (k, n) under joint moments M (k, n) into its parts.
 
@@ -121,7 +129,7 @@ def decompose(
     m = chain.arrays().m_kg
     still = np.zeros_like(omega)
 
-    def newton(alpha, w):
+    def newton(alpha: np.ndarray, w: np.ndarray) -> np.ndarray:
         return np.sum(m[None, :, None] * cm_accelerations_m_s2(chain, theta, w, alpha), axis=1)
 
     gravitational = newton(parts[0], still)

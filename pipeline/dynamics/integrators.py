@@ -29,7 +29,8 @@ Status codes: 0 completed, 1 ended by an angle event, 2 left the ground, 3 loop 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 from numba import njit
@@ -65,10 +66,37 @@ STEP_FLAGS: dict[str, Any] = dict(
     fastmath={"contract"}, **({"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {})
 )
 
+_Function = TypeVar("_Function", bound=Callable[..., object])
+
+
+def step_njit(function: _Function) -> _Function:
+    """`njit(**STEP_FLAGS)(function)`, typed as the function it compiles (the dispatcher is called the
+    same way; numba's typed njit cannot take the untyped flag dictionary)."""
+    return njit(**STEP_FLAGS)(function)
+
 
 @njit(inline="always")
 def _evaluate(
-    t, theta, omega, P, cfg_i, cfg_f, breaks, coefs, hseg, hjoint, hact, work, K, rhs, B, C, M, alpha, lam, mu
+    t: float,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    P: np.ndarray,
+    cfg_i: np.ndarray,
+    cfg_f: np.ndarray,
+    breaks: np.ndarray,
+    coefs: np.ndarray,
+    hseg: np.ndarray,
+    hjoint: np.ndarray,
+    hact: np.ndarray,
+    work: np.ndarray,
+    K: np.ndarray,
+    rhs: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    M: np.ndarray,
+    alpha: np.ndarray,
+    lam: np.ndarray,
+    mu: np.ndarray,
 ) -> int:
     """Dynamics at (t, θ, θ̇): dependents closed in place, then α, λ, μ. Returns a status code."""
     if cfg_i[0] and not close_loop_kernel(theta, omega, P, cfg_f[1], cfg_f[2], cfg_i[1], cfg_i[2], cfg_f[3]):
@@ -84,7 +112,7 @@ def _evaluate(
     return OK
 
 
-_evaluate_call = njit(**STEP_FLAGS)(_evaluate.py_func)  # the same, out of line, for the rare call sites
+_evaluate_call = step_njit(_evaluate.py_func)  # the same, out of line, for the rare call sites
 
 # Fast paths for the common cases, with few arguments (measured with NRT: the full _evaluate inlined
 # cost 0.26 µs more per evaluation than these).
@@ -92,7 +120,7 @@ MODE_OPEN, MODE_GROUND_HELD, MODE_GENERAL = 0, 1, 2
 
 
 @njit(inline="always")
-def _mode(cfg_i, hjoint, hact) -> int:
+def _mode(cfg_i: np.ndarray, hjoint: np.ndarray, hact: np.ndarray) -> int:
     """MODE_OPEN: open chain, nothing held; MODE_GROUND_HELD: open chain, segment 0 held by the ground
     pivot only (the flat foot); MODE_GENERAL: anything else (closed chain, internal holds)."""
     if cfg_i[0]:
@@ -102,7 +130,7 @@ def _mode(cfg_i, hjoint, hact) -> int:
 
 
 @njit(inline="always")
-def _finite(alpha) -> int:
+def _finite(alpha: np.ndarray) -> int:
     for i in range(alpha.shape[0]):
         if not math.isfinite(alpha[i]):
             return NUMERICAL
@@ -110,7 +138,20 @@ def _finite(alpha) -> int:
 
 
 @njit(inline="always")
-def _evaluate_open(t, theta, omega, P, g, breaks, coefs, work, B, C, M, alpha) -> int:
+def _evaluate_open(
+    t: float,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    P: np.ndarray,
+    g: float,
+    breaks: np.ndarray,
+    coefs: np.ndarray,
+    work: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    M: np.ndarray,
+    alpha: np.ndarray,
+) -> int:
     moments_at(breaks, coefs, t, M)
     if not forward_dynamics_kernel(theta, omega, M, P, g, work, B, C, alpha):
         return NUMERICAL
@@ -118,7 +159,23 @@ def _evaluate_open(t, theta, omega, P, g, breaks, coefs, work, B, C, M, alpha) -
 
 
 @njit(inline="always")
-def _evaluate_ground_held(t, theta, omega, P, g, breaks, coefs, hact, work, B, C, M, rhs, alpha, mu) -> int:
+def _evaluate_ground_held(
+    t: float,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    P: np.ndarray,
+    g: float,
+    breaks: np.ndarray,
+    coefs: np.ndarray,
+    hact: np.ndarray,
+    work: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    M: np.ndarray,
+    rhs: np.ndarray,
+    alpha: np.ndarray,
+    mu: np.ndarray,
+) -> int:
     moments_at(breaks, coefs, t, M)
     mass_bias_kernel(theta, omega, M, P, g, work, B, C)
     if not held_at_ground_kernel(B, C, hact, rhs, alpha, mu):
@@ -128,7 +185,22 @@ def _evaluate_ground_held(t, theta, omega, P, g, breaks, coefs, hact, work, B, C
 
 @njit(inline="always")
 def _event_values(
-    theta, omega, alpha, lam, mu, P, cfg_i, cfg_f, hold_i, hold_f, hact, ang_i, ang_f, work, force, out
+    theta: np.ndarray,
+    omega: np.ndarray,
+    alpha: np.ndarray,
+    lam: np.ndarray,
+    mu: np.ndarray,
+    P: np.ndarray,
+    cfg_i: np.ndarray,
+    cfg_f: np.ndarray,
+    hold_i: np.ndarray,
+    hold_f: np.ndarray,
+    hact: np.ndarray,
+    ang_i: np.ndarray,
+    ang_f: np.ndarray,
+    work: np.ndarray,
+    force: np.ndarray,
+    out: np.ndarray,
 ) -> None:
     """Event functions (n_holds + 2 + n_angles,); an event fires when one falls from > 0 to ≤ 0.
     `work` must hold the trigonometry of this state (call right after _evaluate at it)."""
@@ -151,14 +223,33 @@ def _event_values(
 
 
 @njit(inline="always")
-def _taylor(theta, omega, alpha, jerk, h, th_out, om_out) -> None:
+def _taylor(
+    theta: np.ndarray,
+    omega: np.ndarray,
+    alpha: np.ndarray,
+    jerk: np.ndarray,
+    h: float,
+    th_out: np.ndarray,
+    om_out: np.ndarray,
+) -> None:
     for i in range(theta.shape[0]):
         th_out[i] = theta[i] + omega[i] * h + (0.5 * alpha[i] + jerk[i] * h / 6.0) * h * h
         om_out[i] = omega[i] + (alpha[i] + 0.5 * jerk[i] * h) * h
 
 
 @njit(inline="always")
-def _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, s, th_out, om_out) -> None:
+def _hermite(
+    theta0: np.ndarray,
+    omega0: np.ndarray,
+    alpha0: np.ndarray,
+    theta1: np.ndarray,
+    omega1: np.ndarray,
+    alpha1: np.ndarray,
+    h: float,
+    s: float,
+    th_out: np.ndarray,
+    om_out: np.ndarray,
+) -> None:
     s2, s3 = s * s, s * s * s
     h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
     for i in range(theta0.shape[0]):
@@ -168,34 +259,34 @@ def _hermite(theta0, omega0, alpha0, theta1, omega1, alpha1, h, s, th_out, om_ou
 
 @njit(inline="always")
 def _rk4(
-    mode,
-    t,
-    h,
-    theta,
-    omega,
-    alpha,
-    P,
-    cfg_i,
-    cfg_f,
-    breaks,
-    coefs,
-    hseg,
-    hjoint,
-    hact,
-    work,
-    K,
-    rhs,
-    B,
-    C,
-    M,
-    lam,
-    mu,
-    stage,
-    ts,
-    os_,
-    a_st,
-    th_out,
-    om_out,
+    mode: int,
+    t: float,
+    h: float,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    alpha: np.ndarray,
+    P: np.ndarray,
+    cfg_i: np.ndarray,
+    cfg_f: np.ndarray,
+    breaks: np.ndarray,
+    coefs: np.ndarray,
+    hseg: np.ndarray,
+    hjoint: np.ndarray,
+    hact: np.ndarray,
+    work: np.ndarray,
+    K: np.ndarray,
+    rhs: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    M: np.ndarray,
+    lam: np.ndarray,
+    mu: np.ndarray,
+    stage: np.ndarray,
+    ts: np.ndarray,
+    os_: np.ndarray,
+    a_st: np.ndarray,
+    th_out: np.ndarray,
+    om_out: np.ndarray,
 ) -> int:
     """One RK4 step of size h from (θ, θ̇) with θ̈ = alpha known; result in th_out, om_out.
     stage (3, n) / a_st (3, n): stage velocities (after the closure fixed their dependent entries) and
@@ -250,7 +341,18 @@ def _rk4(
 
 
 @njit(inline="always")
-def _accept(theta, omega, alpha, lam, mu, th1, om1, a1, lam1, mu1) -> None:
+def _accept(
+    theta: np.ndarray,
+    omega: np.ndarray,
+    alpha: np.ndarray,
+    lam: np.ndarray,
+    mu: np.ndarray,
+    th1: np.ndarray,
+    om1: np.ndarray,
+    a1: np.ndarray,
+    lam1: np.ndarray,
+    mu1: np.ndarray,
+) -> None:
     for i in range(theta.shape[0]):
         theta[i], omega[i], alpha[i] = th1[i], om1[i], a1[i]
     lam[0], lam[1] = lam1[0], lam1[1]
@@ -281,7 +383,23 @@ def output_columns(n: int, n_holds: int) -> dict[str, slice]:
 
 @njit(inline="always")
 def _write(
-    k, t, theta, omega, alpha, lam, mu, P, cfg_f, hold_i, hact, breaks, coefs, M, work, force, out
+    k: int,
+    t: float,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    alpha: np.ndarray,
+    lam: np.ndarray,
+    mu: np.ndarray,
+    P: np.ndarray,
+    cfg_f: np.ndarray,
+    hold_i: np.ndarray,
+    hact: np.ndarray,
+    breaks: np.ndarray,
+    coefs: np.ndarray,
+    M: np.ndarray,
+    work: np.ndarray,
+    force: np.ndarray,
+    out: np.ndarray,
 ) -> None:
     """One output row; `work` must hold this state's trigonometry (right after _evaluate at it)."""
     n, nh = theta.shape[0], hold_i.shape[0]
@@ -305,46 +423,46 @@ def _write(
     out[k, base + 5] = energy_kernel(work, omega, P, cfg_f[0])
 
 
-@njit(**STEP_FLAGS)
+@step_njit
 def _locate(
-    event,
-    t,
-    h,
-    method,
-    theta0,
-    omega0,
-    alpha0,
-    jerk,
-    theta1,
-    omega1,
-    alpha1,
-    g_start,
-    g_end,
-    P,
-    cfg_i,
-    cfg_f,
-    breaks,
-    coefs,
-    hold_i,
-    hold_f,
-    hseg,
-    hjoint,
-    hact,
-    ang_i,
-    ang_f,
-    work,
-    K,
-    rhs,
-    B,
-    C,
-    M,
-    force,
-    th,
-    om,
-    al,
-    lam,
-    mu,
-    g,
+    event: int,
+    t: float,
+    h: float,
+    method: int,
+    theta0: np.ndarray,
+    omega0: np.ndarray,
+    alpha0: np.ndarray,
+    jerk: np.ndarray,
+    theta1: np.ndarray,
+    omega1: np.ndarray,
+    alpha1: np.ndarray,
+    g_start: float,
+    g_end: float,
+    P: np.ndarray,
+    cfg_i: np.ndarray,
+    cfg_f: np.ndarray,
+    breaks: np.ndarray,
+    coefs: np.ndarray,
+    hold_i: np.ndarray,
+    hold_f: np.ndarray,
+    hseg: np.ndarray,
+    hjoint: np.ndarray,
+    hact: np.ndarray,
+    ang_i: np.ndarray,
+    ang_f: np.ndarray,
+    work: np.ndarray,
+    K: np.ndarray,
+    rhs: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    M: np.ndarray,
+    force: np.ndarray,
+    th: np.ndarray,
+    om: np.ndarray,
+    al: np.ndarray,
+    lam: np.ndarray,
+    mu: np.ndarray,
+    g: np.ndarray,
 ) -> float:
     """Time after t (≤ h) where event function `event` first reaches 0 on the step's interpolant
     (Illinois regula falsi; returns the bracket end where the function is ≤ 0)."""
@@ -404,26 +522,26 @@ def _locate(
 
 @njit(cache=True)
 def run_kernel(
-    P,
-    cfg_i,
-    cfg_f,
-    breaks,
-    coefs,
-    hold_i,
-    hold_f,
-    hact,
-    ang_i,
-    ang_f,
-    theta0,
-    omega0,
-    dt,
-    nsteps,
-    method,
-    out,
-    ev_time,
-    ev_kind,
-    ev_index,
-):
+    P: np.ndarray,
+    cfg_i: np.ndarray,
+    cfg_f: np.ndarray,
+    breaks: np.ndarray,
+    coefs: np.ndarray,
+    hold_i: np.ndarray,
+    hold_f: np.ndarray,
+    hact: np.ndarray,
+    ang_i: np.ndarray,
+    ang_f: np.ndarray,
+    theta0: np.ndarray,
+    omega0: np.ndarray,
+    dt: float,
+    nsteps: int,
+    method: int,
+    out: np.ndarray,
+    ev_time: np.ndarray,
+    ev_kind: np.ndarray,
+    ev_index: np.ndarray,
+) -> tuple[int, int, int]:
     """The whole fixed-step simulation; returns (status, samples written, events recorded).
 
     P (5, n) chain; cfg_i = [closed, dep_a, dep_b, stop_when_unloaded, k0]; cfg_f = [g, end_x, end_y,
@@ -493,29 +611,29 @@ def run_kernel(
     )
 
 
-@njit(**STEP_FLAGS)  # no reference counting (see the top of the module)
+@step_njit  # no reference counting (see the top of the module)
 def _integrate(
-    P,
-    cfg_i,
-    cfg_f,
-    breaks,
-    coefs,
-    hold_i,
-    hold_f,
-    hact,
-    ang_i,
-    ang_f,
-    theta,
-    omega,
-    dt,
-    nsteps,
-    method,
-    out,
-    ev_time,
-    ev_kind,
-    ev_index,
-    scratch,
-):
+    P: np.ndarray,
+    cfg_i: np.ndarray,
+    cfg_f: np.ndarray,
+    breaks: np.ndarray,
+    coefs: np.ndarray,
+    hold_i: np.ndarray,
+    hold_f: np.ndarray,
+    hact: np.ndarray,
+    ang_i: np.ndarray,
+    ang_f: np.ndarray,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    dt: float,
+    nsteps: int,
+    method: int,
+    out: np.ndarray,
+    ev_time: np.ndarray,
+    ev_kind: np.ndarray,
+    ev_index: np.ndarray,
+    scratch: tuple[np.ndarray, ...],
+) -> tuple[int, int, int]:
     (
         hseg,
         hjoint,

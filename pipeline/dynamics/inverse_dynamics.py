@@ -19,6 +19,7 @@ standard gait-lab order: foot, shank, thigh, …).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_kinematics import (
     cm_accelerations_m_s2,
@@ -34,7 +35,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _forces(chain: Chain, name: str, value, k: int) -> np.ndarray:
+def _forces(chain: Chain, name: str, value: ArrayLike, k: int) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     array = np.broadcast_to(array, (k, 2)) if array.shape in ((2,), (1, 2)) else array
     if array.shape != (k, 2) or not np.all(np.isfinite(array)):
@@ -45,7 +46,15 @@ def _forces(chain: Chain, name: str, value, k: int) -> np.ndarray:
 
 
 def joint_moments_Nm(
-    chain: Chain, theta, omega, alpha, grf_N=None, cop=None, *, end_force_N=None, end_moment_Nm=None
+    chain: Chain,
+    theta: ArrayLike,
+    omega: ArrayLike,
+    alpha: ArrayLike,
+    grf_N: ArrayLike | None = None,
+    cop: ArrayLike | None = None,
+    *,
+    end_force_N: ArrayLike | None = None,
+    end_moment_Nm: ArrayLike | None = None,
 ) -> np.ndarray:
     """Joint moments M_1 … M_n (k, n) N·m from θ, θ̇, θ̈ (k, n) (see the module docstring)."""
     theta, omega, alpha = state_arrays(chain, theta, omega, alpha)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
 from gaitlab.pipeline.errors import GaitlabError
@@ -64,7 +65,7 @@ class MomentSchedule:
         return int(self.coefs.shape[2])
 
     @classmethod
-    def from_nodes(cls, times_s, nodes_Nm) -> MomentSchedule:
+    def from_nodes(cls, times_s: ArrayLike, nodes_Nm: ArrayLike) -> MomentSchedule:
         """Not-a-knot cubic spline through `nodes_Nm (m, n_joints)` at `times_s (m,)`, as MATLAB `spline`."""
         times = np.asarray(times_s, dtype=float)
         nodes = np.asarray(nodes_Nm, dtype=float)
@@ -87,7 +88,7 @@ class MomentSchedule:
         return cls(np.ascontiguousarray(times), coefs)
 
     @classmethod
-    def constant(cls, moments_Nm) -> MomentSchedule:
+    def constant(cls, moments_Nm: ArrayLike) -> MomentSchedule:
         """Moments constant in time (n_joints,)."""
         values = np.asarray(moments_Nm, dtype=float).reshape(-1)
         if not np.all(np.isfinite(values)):
@@ -100,7 +101,7 @@ class MomentSchedule:
     def zeros(cls, n_joints: int) -> MomentSchedule:
         return cls.constant(np.zeros(n_joints))
 
-    def __call__(self, time_s) -> np.ndarray:
+    def __call__(self, time_s: ArrayLike) -> np.ndarray:
         """M at `time_s`: scalar → (n_joints,), array (k,) → (k, n_joints)."""
         times = np.asarray(time_s, dtype=float)
         flat = np.atleast_1d(times).reshape(-1)

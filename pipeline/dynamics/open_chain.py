@@ -32,13 +32,23 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.errors import GaitlabError
 
 
 @njit(inline="always")
-def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
+def mass_bias_kernel(
+    theta: np.ndarray,
+    omega: np.ndarray,
+    moments: np.ndarray,
+    P: np.ndarray,
+    g: float,
+    work: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+) -> None:
     """B (n, n) and C (n,) together, trigonometry once. P (5, n) = rows m, d, e, l, I
     (`chain_matrix`); `work` (4, n) scratch (sin, cos, a, b). Element indexing only: no array views
     in the hot path (each view costs a reference-count update)."""
@@ -73,7 +83,7 @@ def mass_bias_kernel(theta, omega, moments, P, g, work, B, C) -> None:
 
 
 @njit(inline="always")
-def ldl_solve_kernel(B, C, alpha, start=0) -> bool:
+def ldl_solve_kernel(B: np.ndarray, C: np.ndarray, alpha: np.ndarray, start: int = 0) -> bool:
     """Solve B α = C for symmetric positive-definite B by B = L D Lᵀ (no square roots: cheaper than
     Cholesky on the factorisation's critical path). B's lower triangle is overwritten: L below the
     diagonal (unit diagonal implied), D on it; `alpha` doubles as the scratch row L_jk·D_k.
@@ -112,13 +122,23 @@ def ldl_solve_kernel(B, C, alpha, start=0) -> bool:
 
 
 @njit(inline="always")
-def forward_dynamics_kernel(theta, omega, moments, P, g, work, B, C, alpha) -> bool:
+def forward_dynamics_kernel(
+    theta: np.ndarray,
+    omega: np.ndarray,
+    moments: np.ndarray,
+    P: np.ndarray,
+    g: float,
+    work: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    alpha: np.ndarray,
+) -> bool:
     """α from B α = C; `work` (4, n), B (n, n), C (n,) scratch; False if B is not positive definite."""
     mass_bias_kernel(theta, omega, moments, P, g, work, B, C)
     return ldl_solve_kernel(B, C, alpha)
 
 
-def state_vector(chain: Chain, values, name: str) -> np.ndarray:
+def state_vector(chain: Chain, values: ArrayLike, name: str) -> np.ndarray:
     """`values` as a finite float array (n,), or a GaitlabError naming the parameter."""
     array = np.ascontiguousarray(values, dtype=np.float64).reshape(-1) if np.ndim(values) else None
     if array is None or array.shape[0] != chain.n:
@@ -153,7 +173,9 @@ def chain_matrix(chain: Chain) -> np.ndarray:
     )
 
 
-def mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, np.ndarray]:
+def mass_and_bias(
+    chain: Chain, theta: ArrayLike, omega: ArrayLike, moments_Nm: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """B (n, n) and C (n,) of B θ̈ = C from one compiled call."""
     B, C = np.empty((chain.n, chain.n)), np.empty(chain.n)
     _mass_bias_entry(
@@ -169,17 +191,17 @@ def mass_and_bias(chain: Chain, theta, omega, moments_Nm) -> tuple[np.ndarray, n
     return B, C
 
 
-def mass_matrix(chain: Chain, theta) -> np.ndarray:
+def mass_matrix(chain: Chain, theta: ArrayLike) -> np.ndarray:
     """B(θ) (n, n) of B θ̈ = C (thesis Eq. 4.15, re-derived; see the module docstring)."""
     return mass_and_bias(chain, theta, np.zeros(chain.n), np.zeros(chain.n))[0]
 
 
-def bias(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
+def bias(chain: Chain, theta: ArrayLike, omega: ArrayLike, moments_Nm: ArrayLike) -> np.ndarray:
     """C(θ, θ̇, M) (n,) of B θ̈ = C (thesis Eq. 4.16, re-derived)."""
     return mass_and_bias(chain, theta, omega, moments_Nm)[1]
 
 
-def forward_dynamics(chain: Chain, theta, omega, moments_Nm) -> np.ndarray:
+def forward_dynamics(chain: Chain, theta: ArrayLike, omega: ArrayLike, moments_Nm: ArrayLike) -> np.ndarray:
     """Angular accelerations α (n,) rad/s² of the open chain for θ (rad), θ̇ (rad/s), M (N·m per joint)."""
     B, C, alpha = np.empty((chain.n, chain.n)), np.empty(chain.n), np.empty(chain.n)
     ok = _forward_dynamics_entry(

@@ -22,9 +22,11 @@ each event's `phase`.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.closed_chain import impact_velocities, make_loop
@@ -68,7 +70,7 @@ class Phase:
         )
 
 
-def check_phases(chain: Chain, phases) -> tuple[Phase, ...]:
+def check_phases(chain: Chain, phases: Iterable[Phase]) -> tuple[Phase, ...]:
     phases = tuple(phases)
     if not phases or not all(isinstance(p, Phase) for p in phases):
         raise GaitlabError("phases: give one or more dynamics.phases.Phase")
@@ -88,16 +90,16 @@ def check_phases(chain: Chain, phases) -> tuple[Phase, ...]:
 class _Pieces:
     """The calls' samples, appended as they come."""
 
-    sims: list
-    index: list  # (k,) phase index per sample of each call
-    events: list
+    sims: list[Simulation]
+    index: list[np.ndarray]  # (k,) phase index per sample of each call
+    events: list[Event]
 
 
 def simulate_phases(
     chain: Chain,
-    phases,
-    theta0_rad,
-    omega0_rad_s,
+    phases: Iterable[Phase],
+    theta0_rad: ArrayLike,
+    omega0_rad_s: ArrayLike,
     moments: MomentSchedule | None,
     duration_s: float,
     dt_s: float,
@@ -161,7 +163,9 @@ def _reached(event: AngleEvent, theta: np.ndarray) -> bool:
     return (event.direction == -1 and value <= 0) or (event.direction == 1 and value >= 0)
 
 
-def _enter(chain: Chain, event: AngleEvent, phase: Phase, theta, omega) -> tuple[np.ndarray, np.ndarray]:
+def _enter(
+    chain: Chain, event: AngleEvent, phase: Phase, theta: ArrayLike, omega: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
     """The state that starts `phase` after `event`: the segment that reached its angle is put on it
     if the phase holds it, and the velocities take the plastic impact onto the phase's holds."""
     theta, omega = np.array(theta, dtype=float), np.array(omega, dtype=float)
@@ -212,7 +216,9 @@ def _head(sim: Simulation, k: int) -> Simulation:
     return replace(sim, grf_trail_N=trail, grf_lead_N=lead, cop_m=cop, **cut)
 
 
-def _joined(chain: Chain, phases, pieces: _Pieces, status: Status, method: str, dt_s: float) -> Simulation:
+def _joined(
+    chain: Chain, phases: tuple[Phase, ...], pieces: _Pieces, status: Status, method: str, dt_s: float
+) -> Simulation:
     sims = pieces.sims
     if not sims:  # every phase was empty at t = 0 (an angle already reached): nothing ran
         raise GaitlabError("phases: every phase's end angle is already reached at the start")

@@ -8,7 +8,11 @@ implementation used in the tests.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
@@ -18,7 +22,7 @@ from gaitlab.pipeline.dynamics.chain_model import Chain
 class PlainChain:
     """Precomputed constant parameters of the chain for the NumPy right-hand side."""
 
-    def __init__(self, chain: Chain, held=()):
+    def __init__(self, chain: Chain, held: Iterable[int] = ()) -> None:
         arrays = chain.arrays()
         self.n, self.g = chain.n, chain.gravity_m_s2
         m, d, e, length_m, inertia = arrays.m_kg, arrays.d_m, arrays.e_m, arrays.l_m, arrays.I_kgm2
@@ -28,7 +32,9 @@ class PlainChain:
         self.upper = np.triu(np.ones((self.n, self.n), dtype=bool), 1)  # p < q
         self.free = np.array([i for i in range(self.n) if i not in set(held)])  # held: θ̈ = θ̇ = 0
 
-    def matrices(self, theta: np.ndarray, omega: np.ndarray, moments: np.ndarray):
+    def matrices(
+        self, theta: np.ndarray, omega: np.ndarray, moments: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         delta = theta[:, None] - theta[None, :]  # Δ_pq = θ_p − θ_q
         # for p < q: B_pq = l_p (a_q cos Δ + b_q sin Δ); dB_pq/dθ_p = l_p (−a_q sin Δ + b_q cos Δ)
         value = self.length_m[:, None] * (self.a[None, :] * np.cos(delta) + self.b[None, :] * np.sin(delta))
@@ -40,7 +46,7 @@ class PlainChain:
         C += np.append(moments[1:], 0.0) - moments
         return B, C
 
-    def rhs(self, t: float, y: np.ndarray, spline) -> np.ndarray:
+    def rhs(self, t: float, y: np.ndarray, spline: CubicSpline | None) -> np.ndarray:
         theta, omega = y[: self.n], y[self.n :]
         moments = np.zeros(self.n) if spline is None else spline(t)
         B, C = self.matrices(theta, omega, moments)
@@ -52,18 +58,18 @@ class PlainChain:
 
 def simulate_plain(
     chain: Chain,
-    theta0,
-    omega0,
-    times_s=None,
-    nodes_Nm=None,
+    theta0: ArrayLike,
+    omega0: ArrayLike,
+    times_s: ArrayLike | None = None,
+    nodes_Nm: ArrayLike | None = None,
     *,
     duration_s: float,
-    t_eval=None,
+    t_eval: ArrayLike | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-12,
     method: str = "DOP853",
-    held=(),
-):
+    held: Iterable[int] = (),
+) -> Any:
     """solve_ivp on the plain right-hand side; returns scipy's OdeResult (y (2n, k) at t_eval).
 
     `held`: segments kept still (a flat foot without release): their rows are dropped from B θ̈ = C,

@@ -9,6 +9,7 @@ sample (never NaNs). The whole run is one compiled call (`integrators.run_kernel
 from __future__ import annotations
 
 import enum
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,7 +74,7 @@ class Simulation:
     grf_N: np.ndarray  # (k, 2) total GRF = Σ m_i (a_i + g), thesis Eqs 4.17–4.20
     grf_trail_N: np.ndarray | None  # (k, 2) closed chain: force on the far end (Lagrange multipliers)
     grf_lead_N: np.ndarray | None  # (k, 2) closed chain: total − trail (thesis §5.2.4)
-    cop_m: dict  # hold name → (k,) COP x relative to its pivot (NaN when released)
+    cop_m: dict[str, np.ndarray]  # hold name → (k,) COP x relative to its pivot (NaN when released)
     energy_J: np.ndarray  # (k,) kinetic + potential (y = 0 at joint 1)
     events: tuple[Event, ...]
     status: Status
@@ -92,16 +93,16 @@ class Simulation:
 
 def simulate(
     chain: Chain,
-    theta0_rad,
-    omega0_rad_s,
+    theta0_rad,  # ArrayLike (n,); left untyped until documents.simulate narrows its optional input
+    omega0_rad_s,  # ArrayLike (n,), likewise
     moments: MomentSchedule | None,
     duration_s: float,
     dt_s: float,
     *,
     method: str = "rk4",
     constraint: ClosedLoop | str | None = None,
-    holds=(),
-    events=(),
+    holds: Iterable[Hold] = (),
+    events: Iterable[AngleEvent] = (),
     stop_when_unloaded: bool = True,
     start_s: float = 0.0,
     unloaded_names: tuple[str, str] | None = None,
@@ -163,7 +164,7 @@ class StepGrid:
 GRID_TOLERANCE = 1e-6  # of a step: a start or end this close to a grid point is on it
 
 
-def step_grid(start_s, duration_s, dt_s) -> StepGrid:
+def step_grid(start_s: float, duration_s: float, dt_s: float) -> StepGrid:
     for name, value in (("duration_s", duration_s), ("dt_s", dt_s)):
         if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value > 0):
             raise GaitlabError(f"{name} must be a finite number > 0 (got {value!r})")
@@ -180,7 +181,7 @@ def step_grid(start_s, duration_s, dt_s) -> StepGrid:
     return StepGrid(start, end if partial else last * dt, k0, nsteps)
 
 
-def _unloaded_names(loop, names) -> tuple[str, str]:
+def _unloaded_names(loop: ClosedLoop | None, names: Sequence[str] | None) -> tuple[str, str]:
     if names is not None:
         if len(names) != 2 or not all(isinstance(n, str) and n for n in names):
             raise GaitlabError(f"unloaded_names: give two event names (lead, trail), got {names!r}")
@@ -192,7 +193,7 @@ def _unloaded_names(loop, names) -> tuple[str, str]:
     )
 
 
-def _loop(chain: Chain, theta0, constraint) -> ClosedLoop | None:
+def _loop(chain: Chain, theta0: np.ndarray, constraint: ClosedLoop | str | None) -> ClosedLoop | None:
     if constraint is None:
         return None
     if isinstance(constraint, str):
@@ -204,7 +205,7 @@ def _loop(chain: Chain, theta0, constraint) -> ClosedLoop | None:
     raise GaitlabError(f"constraint: expected None, 'closed' or ClosedLoop, got {type(constraint).__name__}")
 
 
-def _check_holds(chain: Chain, holds, omega0, loop) -> None:
+def _check_holds(chain: Chain, holds: Sequence[Hold], omega0: np.ndarray, loop: ClosedLoop | None) -> None:
     for hold in holds:
         if abs(omega0[hold.segment]) > 1e-12:
             raise GaitlabError(
@@ -220,7 +221,7 @@ def _check_holds(chain: Chain, holds, omega0, loop) -> None:
             raise GaitlabError(f"hold {hold.name!r}: the far end (joint {chain.n}) is free in an open chain")
 
 
-def _angle_events(chain: Chain, events, theta0) -> tuple[AngleEvent, ...]:
+def _angle_events(chain: Chain, events: Iterable[AngleEvent], theta0: np.ndarray) -> tuple[AngleEvent, ...]:
     events = tuple(events)
     for event in events:
         if (
@@ -236,7 +237,7 @@ def _angle_events(chain: Chain, events, theta0) -> tuple[AngleEvent, ...]:
     return events
 
 
-def _angle_arrays(events, theta0) -> tuple[np.ndarray, np.ndarray]:
+def _angle_arrays(events: Sequence[AngleEvent], theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     index = np.array([e.segment for e in events], dtype=np.int64)
     table = np.zeros((len(events), 2))
     for row, event in enumerate(events):
@@ -246,7 +247,9 @@ def _angle_arrays(events, theta0) -> tuple[np.ndarray, np.ndarray]:
     return index, table
 
 
-def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unloaded: bool, grid: StepGrid):
+def kernel_inputs(
+    chain: Chain, loop: ClosedLoop | None, holds: Sequence[Hold], stop_when_unloaded: bool, grid: StepGrid
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The packed arrays `integrators.run_kernel` takes: P (5, n), cfg_i, cfg_f, hold_i, hold_f."""
     P = chain_matrix(chain)
     closed = loop is not None
@@ -272,7 +275,20 @@ def kernel_inputs(chain: Chain, loop: ClosedLoop | None, holds, stop_when_unload
     return P, cfg_i, cfg_f, hold_i, hold_f
 
 
-def _run(chain, theta0, omega0, schedule, grid, dt, method, loop, holds, angle_events, stop_unloaded, names):
+def _run(
+    chain: Chain,
+    theta0: np.ndarray,
+    omega0: np.ndarray,
+    schedule: MomentSchedule,
+    grid: StepGrid,
+    dt: float,
+    method: str,
+    loop: ClosedLoop | None,
+    holds: tuple[Hold, ...],
+    angle_events: tuple[AngleEvent, ...],
+    stop_unloaded: bool,
+    names: tuple[str, str],
+) -> Simulation:
     P, cfg_i, cfg_f, hold_i, hold_f = kernel_inputs(chain, loop, holds, stop_unloaded, grid)
     nsteps = grid.nsteps
     ang_i, ang_f = _angle_arrays(angle_events, theta0)
@@ -311,7 +327,14 @@ def _run(chain, theta0, omega0, schedule, grid, dt, method, loop, holds, angle_e
     return _assemble(chain, out[:k], columns, _STATUS[code], events, method, dt, holds, loop, nsteps)
 
 
-def _event(kind, index, time_s, holds, angle_events, names) -> Event:
+def _event(
+    kind: int,
+    index: int,
+    time_s: float,
+    holds: Sequence[Hold],
+    angle_events: Sequence[AngleEvent],
+    names: Sequence[str],
+) -> Event:
     if kind == kernels.EV_RELEASE:
         return Event(holds[index].name, float(time_s), "release")
     if kind == kernels.EV_ANGLE:
@@ -319,7 +342,18 @@ def _event(kind, index, time_s, holds, angle_events, names) -> Event:
     return Event(names[index], float(time_s), "unloaded")
 
 
-def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nsteps) -> Simulation:
+def _assemble(
+    chain: Chain,
+    out: np.ndarray,
+    columns: dict[str, slice],
+    status: Status,
+    events: tuple[Event, ...],
+    method: str,
+    dt: float,
+    holds: tuple[Hold, ...],
+    loop: ClosedLoop | None,
+    nsteps: int,
+) -> Simulation:
     time, theta, omega, alpha, moments, end_moment, lam, grf, energy, mu = (
         out[:, columns[name]]
         for name in (
@@ -373,7 +407,9 @@ def _assemble(chain, out, columns, status, events, method, dt, holds, loop, nste
     )
 
 
-def status_message(status, time, events, nsteps, dt, method) -> str:
+def status_message(
+    status: Status, time: np.ndarray, events: Sequence[Event], nsteps: int, dt: float, method: str
+) -> str:
     last = float(time[-1]) if time.shape[0] else 0.0
     if status is Status.COMPLETED:
         return f"completed {nsteps} steps of {dt * 1e3:g} ms ({method}) to t = {last:.6g} s"

@@ -204,21 +204,23 @@ def generalised_forces(moments_Nm: Sequence[Scalar], n: int) -> list[Scalar]:
     return [m[i + 1] - m[i] for i in range(n)]
 
 
-def forward_dynamics_open(p: ChainLike, theta, omega, moments_Nm, bk: Backend) -> list[Scalar]:
+def forward_dynamics_open(
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], moments_Nm: Sequence[Scalar], bk: Backend
+) -> list[Scalar]:
     """α (n,) of the open chain pinned at p_1 (thesis §4.3.2)."""
     b_mat, bias = mass_matrix_and_bias(p, theta, omega, bk)
     q = generalised_forces(moments_Nm, p.n)
     return bk.solve(b_mat, [q[k] - bias[k] for k in range(p.n)])
 
 
-def end_constraint_jacobian(p: ChainLike, theta, bk: Backend) -> list[list[Scalar]]:
+def end_constraint_jacobian(p: ChainLike, theta: Sequence[Scalar], bk: Backend) -> list[list[Scalar]]:
     """F (2×n) = ∂p_{n+1}/∂θ."""
     ns = [_n(bk, t) for t in theta]
     return [[p.l_m[j] * ns[j][0] for j in range(p.n)], [p.l_m[j] * ns[j][1] for j in range(p.n)]]
 
 
 def forward_dynamics_closed(
-    p: ChainLike, theta, omega, moments_Nm, bk: Backend
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], moments_Nm: Sequence[Scalar], bk: Backend
 ) -> tuple[list[Scalar], list[Scalar]]:
     """(α (n,), λ (2,)) of the chain with its far end held at a ground point (Eqs 5.4, 5.21)."""
     n = p.n
@@ -236,7 +238,9 @@ def forward_dynamics_closed(
     return sol[:n], sol[n:]
 
 
-def cm_accelerations(p: ChainLike, theta, omega, alpha, bk: Backend) -> list[tuple[Scalar, Scalar]]:
+def cm_accelerations(
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], alpha: Sequence[Scalar], bk: Backend
+) -> list[tuple[Scalar, Scalar]]:
     """(n,) CM accelerations a_i = Σ_j J_ij α_j + H_ij ω_j² (m/s²)."""
     jac, hes, _, _ = _jacobians(p, theta, bk)
     out = []
@@ -250,7 +254,12 @@ def cm_accelerations(p: ChainLike, theta, omega, alpha, bk: Backend) -> list[tup
 
 
 def total_ground_force(
-    p: ChainLike, theta, omega, alpha, bk: Backend, static_mass_kg: Scalar = 0.0
+    p: ChainLike,
+    theta: Sequence[Scalar],
+    omega: Sequence[Scalar],
+    alpha: Sequence[Scalar],
+    bk: Backend,
+    static_mass_kg: Scalar = 0.0,
 ) -> tuple[Scalar, Scalar]:
     """Σ_i m_i (a_i + g ŷ) + static mass · g ŷ (N): the total ground reaction on the body
     (thesis §3.4.3, §4.3.4); `static_mass_kg` is mass resting still on the ground (a flat foot)."""
@@ -263,7 +272,9 @@ def total_ground_force(
     return fx, fy
 
 
-def energy_J(p: ChainLike, theta, omega, pivot_m, bk: Backend) -> Scalar:
+def energy_J(
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], pivot_m: Sequence[Scalar], bk: Backend
+) -> Scalar:
     """Kinetic + potential energy (J), for conservation checks."""
     jac, _, _, _ = _jacobians(p, theta, bk)
     cms = cm_positions(p, theta, pivot_m, bk)
