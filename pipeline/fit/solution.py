@@ -7,6 +7,8 @@ engine again and returns the same `predicted` block bit for bit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from gaitlab.pipeline.dynamics import symbolic_chain as sc
@@ -17,7 +19,7 @@ from gaitlab.pipeline.fit.multiple_shooting import Stage, SubPhase, angle_expres
 from gaitlab.pipeline.fit.sum_model import DS_JOINTS
 from gaitlab.pipeline.fit.targets import JOINT_CENTRES, SEGMENTS
 
-BUILDERS = {
+BUILDERS: dict[str, Callable[..., pm.PhaseModel]] = {
     "ds": pm.double_support,
     "ss_foot_flat": pm.model5_foot_flat,
     "ss_heel_rise": pm.model5_heel_rise,
@@ -168,7 +170,7 @@ def _append_frame(out, run, sub: SubPhase, k: int, bw: float) -> None:
             out["segment_angles_deg"].setdefault(name, []).append(float(np.degrees(angles[name])))
     moments = {
         jn: float(sign * run.moments_Nm[k, i])
-        for i, (jn, sign) in enumerate(zip(sub.model.joint_names, sub.model.moment_sign))
+        for i, (jn, sign) in enumerate(zip(sub.model.joint_names, sub.model.moment_sign, strict=True))
         if jn
     }
     for name in REPORTED_MOMENTS:
