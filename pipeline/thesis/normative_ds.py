@@ -151,7 +151,7 @@ def fit_normal_ds(moment_sd_Nm: float | None = nl.MOMENT_SD_NM, max_iter: int = 
     grf = _grf(stage, res)
     rms_deg = {k[1]: nl.rms(angles[k[1]] - m) for k, (m, sd) in tracked.items()}
     rms_sd = {k[1]: nl.rms((angles[k[1]] - m) / sd) for k, (m, sd) in tracked.items()}
-    mass = nl.stage_body_weight_N(stage) / model.chain.gravity_m_s2
+    mass = stage.weight_N / model.chain.gravity_m_s2
     moment_rms = {
         j: nl.rms(nl.winter_sign(j) * moments[:, i] - mass * targets.moments_Nm_kg[j])
         for i, j in enumerate(stage.joint_names)
@@ -176,7 +176,7 @@ def fit_normal_ds(moment_sd_Nm: float | None = nl.MOMENT_SD_NM, max_iter: int = 
 def _grf(stage: Stage, res) -> dict:
     """Lead and trailing GRF (%BW) at the tracked instants (closure force = trailing contact)."""
     rows = []
-    body_weight = nl.stage_body_weight_N(stage)
+    body_weight = stage.weight_N
     for j, (sub, x) in enumerate(zip(stage.subphases, res.states, strict=True)):
         sl = slice(0 if j == 0 else 1, None)
         m = moment_basis.evaluate(stage.node_times_s, res.nodes_Nm, sub.time_s[sl])

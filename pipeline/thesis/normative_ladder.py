@@ -264,7 +264,7 @@ def predicted(stage: Stage, states, nodes_Nm: np.ndarray):
     angles: dict[str, list[np.ndarray]] = {}
     grf: list[np.ndarray] = []
     moments: list[np.ndarray] = []
-    body_weight = stage_body_weight_N(stage)
+    body_weight = stage.weight_N
     for j, (sub, x) in enumerate(zip(stage.subphases, states, strict=True)):
         rows = slice(0 if j == 0 else 1, None)
         t = sub.time_s[rows]
@@ -280,14 +280,6 @@ def predicted(stage: Stage, states, nodes_Nm: np.ndarray):
         for n, v in held.items():
             angles.setdefault(n, []).append(np.full(len(t), v))
     return {n: np.concatenate(v) for n, v in angles.items()}, np.array(grf), np.concatenate(moments)
-
-
-def stage_body_weight_N(stage: Stage) -> float:
-    """The stage's body weight (N), which the GRF in %BW needs (`build_stage` and
-    `normative_ds.build_ds_stage` set it)."""
-    if stage.body_weight_N is None:
-        raise GaitlabError(f"stage {stage.name!r} has no body weight: its GRF in %BW cannot be computed")
-    return stage.body_weight_N
 
 
 def winter_sign(joint: str) -> float:
@@ -336,7 +328,7 @@ def fit_normal_model(name: str, moment_sd_Nm: float | None = MOMENT_SD_NM, max_i
     for (_, n, _), (mean, sd) in tracked.items():
         rms_deg[n] = rms(angles[n] - mean)
         rms_sd[n] = rms((angles[n] - mean) / sd)
-    mass = stage_body_weight_N(stage) / model.chain.gravity_m_s2
+    mass = stage.weight_N / model.chain.gravity_m_s2
     moment_rms = {
         j: rms(winter_sign(j) * moments[:, i] - mass * targets.moments_Nm_kg[j])
         for i, j in enumerate(stage.joint_names)
