@@ -36,6 +36,7 @@ from the loop closure (the trailing MET on the floor) and their rates from the v
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -91,7 +92,9 @@ def thesis_segments() -> dict[str, Segment]:
     return _from_model5(thesis_model5_segments(), 1.80)
 
 
-def winter_segments(height_m: float, mass_kg: float, lengths_m=None) -> dict[str, Segment]:
+def winter_segments(
+    height_m: float, mass_kg: float, lengths_m: Mapping[str, float] | None = None
+) -> dict[str, Segment]:
     return _from_model5(winter_model5_segments(height_m, mass_kg, lengths_m), height_m)
 
 
@@ -115,7 +118,9 @@ def _from_model5(t5: dict[str, Segment], height_m: float) -> dict[str, Segment]:
     }
 
 
-def heel_foot_segment(met_foot: Segment, heel_behind_m: float, ankle_height_m: float):
+def heel_foot_segment(
+    met_foot: Segment, heel_behind_m: float, ankle_height_m: float
+) -> tuple[Segment, float, float]:
     """The lead foot as a heel → ankle segment carrying the MET → ankle foot's CM.
 
     Flat-foot frame: MET (0, 0), ankle (−a, h), heel (−a − c, 0), CM at the MET–ankle midpoint.
@@ -194,15 +199,15 @@ def initial_state(chain: Chain, heel_flat: float, met_flat: float) -> tuple[np.n
             -math.pi / 2,
         ]
     )
-    l = chain.arrays().l_m
-    ankle_y = float(np.sum(l[:6] * np.cos(theta[:6])))
-    if not 0.0 < ankle_y < l[6]:
+    length_m = chain.arrays().l_m
+    ankle_y = float(np.sum(length_m[:6] * np.cos(theta[:6])))
+    if not 0.0 < ankle_y < length_m[6]:
         raise GaitlabError(
             f"the double-support chain cannot close: the trailing ankle is "
-            f"{ankle_y:.3f} m above the floor with a {l[6]:.3f} m foot; check the "
+            f"{ankle_y:.3f} m above the floor with a {length_m[6]:.3f} m foot; check the "
             "segment lengths"
         )
-    theta[6] = -math.acos(-ankle_y / l[6])  # MET ahead of and below the ankle
+    theta[6] = -math.acos(-ankle_y / length_m[6])  # MET ahead of and below the ankle
     omega = np.array(
         [
             (LEAD_TIBIA_DEG_S + LEAD_ANKLE_DEG_S) * _DEG,
@@ -215,6 +220,6 @@ def initial_state(chain: Chain, heel_flat: float, met_flat: float) -> tuple[np.n
             0.0,
         ]
     )
-    F = np.stack([-l[:7] * np.cos(theta[:7]), -l[:7] * np.sin(theta[:7])])
+    F = np.stack([-length_m[:7] * np.cos(theta[:7]), -length_m[:7] * np.sin(theta[:7])])
     omega[5:7] = np.linalg.solve(F[:, 5:7], -F[:, :5] @ omega[:5])
     return theta, omega

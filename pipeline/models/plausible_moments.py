@@ -26,9 +26,11 @@ shooting, regularised). Regenerate with `python -m gaitlab.pipeline.models.plaus
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -59,8 +61,6 @@ def plausible_moment_nodes(name: str) -> tuple[np.ndarray, np.ndarray]:
 def winter_segment_angles_rad(model: LadderModel, time_s: np.ndarray) -> np.ndarray:
     """(k, n) chain angles of Winter's mean single support (stance 12→50 %, swing 62→100 % of the
     cycle) stretched onto the model's phase; the stance foot's column is NaN (not tracked)."""
-    import csv
-
     with WINTER_CSV.open(encoding="utf-8-sig") as handle:
         rows = [r for r in csv.reader(handle) if len(r) > 11 and r[0].strip().isdigit()]
     percent = np.array([float(r[1]) for r in rows])
@@ -98,8 +98,17 @@ FIT_SETTINGS = {"model3": (math.radians(10.0), 500.0)}
 
 
 def _residuals(
-    x, model, free, times, prior, horizon_s, target, checks, sd_rad=ANGLE_SD_RAD, prior_nm=PRIOR_NM
-):
+    x: np.ndarray,
+    model: LadderModel,
+    free: np.ndarray,
+    times: np.ndarray,
+    prior: np.ndarray,
+    horizon_s: float,
+    target: np.ndarray,
+    checks: np.ndarray,
+    sd_rad: float = ANGLE_SD_RAD,
+    prior_nm: float = PRIOR_NM,
+) -> np.ndarray:
     nodes = np.zeros_like(prior)
     nodes[:, free] = x.reshape(len(times), -1)
     sim = simulate_model(model, moments=MomentSchedule.from_nodes(times, nodes), duration_s=horizon_s)
@@ -112,7 +121,8 @@ def _residuals(
     return np.concatenate([error.ravel(), smooth.ravel(), pull.ravel()])
 
 
-def fit(name: str, max_nfev: int = 30) -> dict:
+def fit(name: str, max_nfev: int = 30) -> dict[str, Any]:
+    """The nodes of model `name` fitted (module docstring), as stored in the JSON file."""
     model = build(name)
     times, prior = reference_moment_nodes(model)
     free = np.flatnonzero(model.free_moments)
@@ -141,13 +151,14 @@ def fit(name: str, max_nfev: int = 30) -> dict:
 
 
 def main() -> int:
+    models: dict[str, dict[str, Any]] = {}
     stored = {
         "description": "moment nodes from gaitlab.pipeline.models.plausible_moments (see its docstring)",
-        "models": {},
+        "models": models,
     }
     for name in MODELS:
-        stored["models"][name] = fit(name)
-        print(f"{name}: cost {stored['models'][name]['cost']:.3g}", flush=True)
+        models[name] = fit(name)
+        print(f"{name}: cost {models[name]['cost']:.3g}", flush=True)
     STORE.write_text(json.dumps(stored, indent=1), encoding="utf-8")
     return 0
 
