@@ -704,15 +704,17 @@ def feasible(
 
 
 def _least_norm_step(jac_dm: ca.DM, g: np.ndarray, lb: np.ndarray, ub: np.ndarray, movable: np.ndarray):
-    """g ↦ Jᵀ (J Jᵀ)⁻¹ r(g) for `feasible`, J the movable columns of the rows that are equalities or
+    """g ↦ −d = Jᵀ (J Jᵀ)⁻¹ r(g) for `feasible`, J the movable columns of the rows that are equalities or
     inequalities outside or within 1e-6 of a bound at g (those rows' targets: their bound)."""
     rows_nz, cols_nz = jac_dm.sparsity().get_triplet()
     jac = sp.csr_matrix((np.asarray(jac_dm.nonzeros()), (rows_nz, cols_nz)), shape=jac_dm.shape)[:, movable]
     at_lb, at_ub = (g - lb < 1e-6) & (lb < ub), (ub - g < 1e-6) & (lb < ub)
     rows = ((lb == ub) | at_lb | at_ub) & (jac.getnnz(axis=1) > 0)
     target = np.where(at_lb, lb, np.where(at_ub, ub, np.clip(g, lb, ub)))[rows]
-    # Rows scaled to unit norm (the same solution): the tiny ridge that makes J Jᵀ invertible where
-    # rows repeat each other (a closed chain's held end) is then equally small against every row.
+    # The least-norm step d = −Jᵀ (J Jᵀ + εI)⁻¹ r from the augmented system [[I, Jᵀ], [J, −εI]]
+    # [d; y] = [0; −r] (better conditioned than J Jᵀ itself), rows scaled to unit norm (the same
+    # solution): ε = 1e-14, which keeps the system invertible where rows repeat each other (a closed
+    # chain's held end), is then equally small against every row.
     scale = 1.0 / np.sqrt(np.asarray(jac[rows].multiply(jac[rows]).sum(axis=1)).ravel())
     jac = sp.diags(scale) @ jac[rows]
     n_rows, n_cols = jac.shape
