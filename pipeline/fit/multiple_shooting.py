@@ -443,7 +443,8 @@ def _closures(stage: Stage, xs_vars) -> list:
 
 # IPOPT stops early ("acceptable") once, for 3 iterations in a row, the objective changes by less than
 # 1e-6 relative with the constraints held to 1e-2 and the NLP error ≤ 1e-2, or when the objective has
-# settled (`SETTLED_*`); `feasible` then moves the solution onto the constraints exactly (≤ 1e-10).
+# settled (`SETTLED_*`); `feasible` then moves the solution onto the constraints exactly (≤ 1e-10),
+# so the states are the RK4 integration of the fitted moments and the objective a feasible point's.
 # Gauss–Newton converges only linearly on a non-zero-residual fit (the constraints' curvature times
 # their multipliers is missing from its Hessian): PiG's DS stage had its objective to 6 digits by
 # iteration 20, then spent 70 more on a direction the objective barely sees, its constraint violation
