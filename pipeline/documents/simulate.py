@@ -173,6 +173,8 @@ def _run_chain(spec: SimulateSpec) -> dict[str, Any]:
     chain = Chain(tuple(_segments(spec)), spec.gravity_m_s2)
     theta0 = _radians(spec.theta0_deg, chain.n, "theta0_deg")
     omega0 = _radians(spec.omega0_deg_s, chain.n, "omega0_deg_s")
+    if theta0 is None or omega0 is None:  # SimulateSpec refuses it; says so for the type checker
+        raise GaitlabError("model 'chain' needs theta0_deg and omega0_deg_s")
     sim = simulate(
         chain, theta0, omega0, _schedule(spec, chain.n), spec.duration_s, spec.dt_s, method=spec.method
     )

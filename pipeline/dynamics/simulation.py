@@ -13,6 +13,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gaitlab.pipeline.dynamics import integrators as kernels
 from gaitlab.pipeline.dynamics.chain_model import Chain
@@ -93,8 +94,8 @@ class Simulation:
 
 def simulate(
     chain: Chain,
-    theta0_rad,  # ArrayLike (n,); left untyped until documents.simulate narrows its optional input
-    omega0_rad_s,  # ArrayLike (n,), likewise
+    theta0_rad: ArrayLike,  # (n,)
+    omega0_rad_s: ArrayLike,  # (n,)
     moments: MomentSchedule | None,
     duration_s: float,
     dt_s: float,
