@@ -32,13 +32,27 @@ def postgres_reachable() -> str | None:
         return f"PostgreSQL at {PG_HOST}:{PG_PORT} is not reachable ({type(error).__name__}: {error})"
 
 
-def create_pg_database() -> tuple[str, str]:
+def create_pg_database(template: str | None = None, prefix: str = "gaitlab_test") -> tuple[str, str]:
+    """A new database (name, SQLAlchemy URL): empty, or a copy of `template` (a database nobody is
+    connected to; PostgreSQL copies its files, far quicker than running the migrations again)."""
     import psycopg
 
-    name = f"gaitlab_test_{secrets.token_hex(6)}"
+    name = f"{prefix}_{secrets.token_hex(6)}"
+    copy = f' TEMPLATE "{template}"' if template else ""
     with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
-        conn.execute(f'CREATE DATABASE "{name}"')
-    return name, PG_ADMIN_URL.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://") + "/" + name
+        for attempt in range(50):
+            try:
+                conn.execute(f'CREATE DATABASE "{name}"{copy}')
+                break
+            except psycopg.errors.ObjectInUse:  # the template is briefly busy (autovacuum): again
+                if attempt == 49:
+                    raise
+                time.sleep(0.1)
+    return name, pg_url(name)
+
+
+def pg_url(name: str) -> str:
+    return PG_ADMIN_URL.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://") + "/" + name
 
 
 def drop_pg_database(name: str) -> None:
