@@ -27,9 +27,13 @@ from tests.conftest import real_trial_path
 
 from svc_helpers import PG_ADMIN_URL, auth, fast_settings, start_worker, stop, wait_until
 
-# A kill at most every KILL_EVERY_S and only after a job has finished since the last one: the run
-# kills workers however fast or loaded the machine is, and still makes progress (bounded).
-UPLOADS, SLEEPS, SLEEP_S, KILL_EVERY_S, WORKERS = 5, 10, 1.5, 1.0, 2
+# A kill at most every KILL_EVERY_S and only after JOBS_PER_KILL jobs have finished since the last
+# one: the run kills workers however fast or loaded the machine is, and still makes progress
+# (bounded). Every kill costs a worker restart (~3-5 s of imports on these cores): one kill per
+# finished job (15 kills, 12-13 of them mid-job) made the run 45-65 s an engine; one per two
+# finished jobs gives ~8 kills spread over the whole run, most of them mid-job, and on
+# PostgreSQL a cut of every connection every CUT_EVERY kills (~4 cuts).
+UPLOADS, SLEEPS, SLEEP_S, KILL_EVERY_S, JOBS_PER_KILL, CUT_EVERY, WORKERS = 5, 10, 1.5, 1.0, 2, 2, 2
 
 
 def _cut_connections(database: str) -> int:
@@ -115,12 +119,12 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
                         )
                         jobs.append(job.id)
             deadline, next_kill = time.monotonic() + 420, time.monotonic() + KILL_EVERY_S
-            live_at_kill = _live(db) + 1
+            live_at_kill = _live(db) + JOBS_PER_KILL  # the first kill once KILL_EVERY_S has passed
             while (live := _live(db)) > 0:
                 assert time.monotonic() < deadline, "the run did not finish in 420 s"
-                # the next kill once KILL_EVERY_S has passed AND a job has finished since the last
-                # one: the run makes progress however loaded the machine is (bounded).
-                if time.monotonic() >= next_kill and live < live_at_kill:
+                # the next kill once KILL_EVERY_S has passed AND JOBS_PER_KILL jobs have finished
+                # since the last one: the run makes progress however loaded the machine is (bounded).
+                if time.monotonic() >= next_kill and live <= live_at_kill - JOBS_PER_KILL:
                     live_at_kill = live
                     victim, mid_job = _busy_worker(db, workers, rng)
                     counts["killed_mid_job"] += mid_job
@@ -128,7 +132,7 @@ def test_chaos_uploads_and_jobs_while_workers_and_connections_die(tmp_path, data
                     workers[victim].wait(10)
                     counts["workers_killed"] += 1
                     workers[victim] = start_worker(settings, GAITLAB_MAX_ATTEMPTS="10")
-                    if postgres and counts["workers_killed"] % 3 == 0:
+                    if postgres and counts["workers_killed"] % CUT_EVERY == 0:
                         counts["connection_cuts"] += 1
                         counts["connections_cut"] += _cut_connections(database_url.rsplit("/", 1)[1])
                     next_kill = time.monotonic() + KILL_EVERY_S
