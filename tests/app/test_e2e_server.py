@@ -159,6 +159,9 @@ def _regress_over_http(server, settings, token):
     assert denied.returncode == 2 and "401" in denied.stderr
 
 
+# SQLite only: uvicorn's processes and logging are the same on either engine, and SQLite is the
+# harder case for two processes writing; serve on PostgreSQL is the test above's. (25 s a run.)
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
 def test_several_api_processes_share_the_port_and_keep_the_audit_log(settings):
     """`serve --api-processes 2`: both processes answer (each with its own caches), every change
     is still audited (uvicorn applies the logging config in the processes it spawns), and SIGTERM

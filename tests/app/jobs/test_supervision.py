@@ -233,7 +233,11 @@ def _worker_supervisor(server) -> int | None:
     return None
 
 
+# SQLite only: what this proves is `serve`'s process supervision (restart, SIGTERM order), the
+# same code on either engine; serve on PostgreSQL is test_e2e_server.py's, and a SIGTERMed worker
+# giving its job back on PostgreSQL is test_queue_contract.py's. (28 s a run on these cores.)
 @pytest.mark.slow
+@pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
 def test_serve_restarts_a_killed_worker_supervisor_and_waits_for_workers_on_sigterm(settings, db, tmp_path):
     server = Server(settings, workers=1, test_kinds=True).start()
     try:
