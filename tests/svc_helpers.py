@@ -152,7 +152,10 @@ def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
 
 
 class Server:
-    def __init__(self, settings, workers: int = 1, api_processes: int = 1, test_kinds: bool = False):
+    def __init__(
+        self, settings, workers: int = 1, api_processes: int = 1, test_kinds: bool = False, **env: str
+    ):
+        """`env`: more environment for `serve` (e.g. GAITLAB_SHUTDOWN_GRACE_S)."""
         self.settings, self.port, self.workers = settings, free_port(), workers
         self.env = (
             {
@@ -162,6 +165,7 @@ class Server:
             if test_kinds
             else {}
         )
+        self.env.update(env)
         self.api_processes = api_processes
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = None

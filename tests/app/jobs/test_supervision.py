@@ -156,7 +156,11 @@ def test_database_outage_is_503_and_workers_wait_it_out(pg, tmp_path):
             listing = client.get("/subjects")
             assert listing.status_code == 503 and listing.headers["retry-after"]
             assert "database is not reachable" in listing.json()["detail"]
-            time.sleep(3.0)  # the worker meets the outage
+            log_path = settings.data_dir.parent / f"worker-{os.getpid()}.log"
+            wait_until(
+                lambda: "database unavailable" in log_path.read_text(), 30, "the worker to meet the outage"
+            )
+            time.sleep(1.0)  # … and go on waiting it out (retries at 0.1, 0.2, 0.4 s …)
             assert worker.poll() is None, "the worker did not exit"
             _pg_rename(name + "_away", name)
             db.dispose()
@@ -239,7 +243,8 @@ def _worker_supervisor(server) -> int | None:
 @pytest.mark.slow
 @pytest.mark.parametrize("database_url", ["sqlite"], indirect=True)
 def test_serve_restarts_a_killed_worker_supervisor_and_waits_for_workers_on_sigterm(settings, db, tmp_path):
-    server = Server(settings, workers=1, test_kinds=True).start()
+    # a 1 s grace, not the default 10 s: the 60 s job is given back at SIGTERM + 1 s either way
+    server = Server(settings, workers=1, test_kinds=True, GAITLAB_SHUTDOWN_GRACE_S="1").start()
     try:
         first = wait_until(lambda: _worker_supervisor(server), 30, "the worker supervisor")
         wait_until(
