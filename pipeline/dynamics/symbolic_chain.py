@@ -35,12 +35,15 @@ trailing-foot GRF in double support).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, Sequence
+from typing import Any, Protocol
 
+import casadi
 import numpy as np
 
 Scalar = Any  # float | casadi.SX | casadi.MX
+Point = tuple[Scalar, Scalar]  # (x, y)
 
 
 @dataclass(frozen=True)
@@ -51,27 +54,21 @@ class Backend:
 
     def sin(self, x: Scalar) -> Scalar:
         if self.name == "casadi":
-            import casadi
-
             return casadi.sin(x)
         return math.sin(x) if isinstance(x, float) else np.sin(x)
 
     def cos(self, x: Scalar) -> Scalar:
         if self.name == "casadi":
-            import casadi
-
             return casadi.cos(x)
         return math.cos(x) if isinstance(x, float) else np.cos(x)
 
     def solve(self, a_rows: list[list[Scalar]], b: list[Scalar]) -> list[Scalar]:
         if self.name == "casadi":
-            import casadi
-
             a = casadi.vertcat(*[casadi.horzcat(*row) for row in a_rows])
             x = casadi.solve(a, casadi.vertcat(*b))
             return [x[i] for i in range(len(b))]
-        x = np.linalg.solve(np.array(a_rows, dtype=float), np.array(b, dtype=float))
-        return [float(v) for v in x]
+        solution = np.linalg.solve(np.array(a_rows, dtype=float), np.array(b, dtype=float))
+        return [float(v) for v in solution]
 
 
 NUMPY = Backend("numpy")
@@ -148,24 +145,26 @@ def cm_positions(
     return out
 
 
-def _jacobians(p: ChainLike, theta: Sequence[Scalar], bk: Backend):
-    """J[i][j] = ∂c_i/∂θ_j and H[i][j] = ∂J_ij/∂θ_j as 2-tuples (None above the diagonal)."""
+def _jacobians(
+    p: ChainLike, theta: Sequence[Scalar], bk: Backend
+) -> tuple[list[list[Point]], list[list[Point]], list[Point], list[Point]]:
+    """J[i][j] = ∂c_i/∂θ_j and H[i][j] = ∂J_ij/∂θ_j as 2-tuples for j ≤ i (row i has i + 1 entries:
+    c_i does not depend on θ_j for j > i), and u(θ_i), n(θ_i)."""
     us = [_u(bk, t) for t in theta]
     ns = [_n(bk, t) for t in theta]
-    jac, hes = [], []
+    jac: list[list[Point]] = []
+    hes: list[list[Point]] = []
     for i in range(p.n):
-        row_j, row_h = [], []
-        for j in range(p.n):
+        row_j: list[Point] = []
+        row_h: list[Point] = []
+        for j in range(i + 1):
             if j < i:
                 row_j.append((p.l_m[j] * ns[j][0], p.l_m[j] * ns[j][1]))
                 row_h.append((-p.l_m[j] * us[j][0], -p.l_m[j] * us[j][1]))
-            elif j == i:
+            else:
                 d, e = p.d_m[i], p.e_m[i]
                 row_j.append((d * ns[i][0] - e * us[i][0], d * ns[i][1] - e * us[i][1]))
                 row_h.append((-d * us[i][0] - e * ns[i][0], -d * us[i][1] - e * ns[i][1]))
-            else:
-                row_j.append(None)
-                row_h.append(None)
         jac.append(row_j)
         hes.append(row_h)
     return jac, hes, us, ns
@@ -205,21 +204,23 @@ def generalised_forces(moments_Nm: Sequence[Scalar], n: int) -> list[Scalar]:
     return [m[i + 1] - m[i] for i in range(n)]
 
 
-def forward_dynamics_open(p: ChainLike, theta, omega, moments_Nm, bk: Backend) -> list[Scalar]:
+def forward_dynamics_open(
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], moments_Nm: Sequence[Scalar], bk: Backend
+) -> list[Scalar]:
     """α (n,) of the open chain pinned at p_1 (thesis §4.3.2)."""
     b_mat, bias = mass_matrix_and_bias(p, theta, omega, bk)
     q = generalised_forces(moments_Nm, p.n)
     return bk.solve(b_mat, [q[k] - bias[k] for k in range(p.n)])
 
 
-def end_constraint_jacobian(p: ChainLike, theta, bk: Backend) -> list[list[Scalar]]:
+def end_constraint_jacobian(p: ChainLike, theta: Sequence[Scalar], bk: Backend) -> list[list[Scalar]]:
     """F (2×n) = ∂p_{n+1}/∂θ."""
     ns = [_n(bk, t) for t in theta]
     return [[p.l_m[j] * ns[j][0] for j in range(p.n)], [p.l_m[j] * ns[j][1] for j in range(p.n)]]
 
 
 def forward_dynamics_closed(
-    p: ChainLike, theta, omega, moments_Nm, bk: Backend
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], moments_Nm: Sequence[Scalar], bk: Backend
 ) -> tuple[list[Scalar], list[Scalar]]:
     """(α (n,), λ (2,)) of the chain with its far end held at a ground point (Eqs 5.4, 5.21)."""
     n = p.n
@@ -237,7 +238,9 @@ def forward_dynamics_closed(
     return sol[:n], sol[n:]
 
 
-def cm_accelerations(p: ChainLike, theta, omega, alpha, bk: Backend) -> list[tuple[Scalar, Scalar]]:
+def cm_accelerations(
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], alpha: Sequence[Scalar], bk: Backend
+) -> list[tuple[Scalar, Scalar]]:
     """(n,) CM accelerations a_i = Σ_j J_ij α_j + H_ij ω_j² (m/s²)."""
     jac, hes, _, _ = _jacobians(p, theta, bk)
     out = []
@@ -251,7 +254,12 @@ def cm_accelerations(p: ChainLike, theta, omega, alpha, bk: Backend) -> list[tup
 
 
 def total_ground_force(
-    p: ChainLike, theta, omega, alpha, bk: Backend, static_mass_kg: Scalar = 0.0
+    p: ChainLike,
+    theta: Sequence[Scalar],
+    omega: Sequence[Scalar],
+    alpha: Sequence[Scalar],
+    bk: Backend,
+    static_mass_kg: Scalar = 0.0,
 ) -> tuple[Scalar, Scalar]:
     """Σ_i m_i (a_i + g ŷ) + static mass · g ŷ (N): the total ground reaction on the body
     (thesis §3.4.3, §4.3.4); `static_mass_kg` is mass resting still on the ground (a flat foot)."""
@@ -264,7 +272,9 @@ def total_ground_force(
     return fx, fy
 
 
-def energy_J(p: ChainLike, theta, omega, pivot_m, bk: Backend) -> Scalar:
+def energy_J(
+    p: ChainLike, theta: Sequence[Scalar], omega: Sequence[Scalar], pivot_m: Sequence[Scalar], bk: Backend
+) -> Scalar:
     """Kinetic + potential energy (J), for conservation checks."""
     jac, _, _, _ = _jacobians(p, theta, bk)
     cms = cm_positions(p, theta, pivot_m, bk)
