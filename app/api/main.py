@@ -12,6 +12,7 @@ The app holds one `Database` (app.state.db) and the settings (app.state.settings
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
@@ -29,10 +30,26 @@ from gaitlab.app.db.engine import Database
 log = logging.getLogger("gaitlab.api")
 
 
+class GaitlabApi(FastAPI):
+    """FastAPI whose OpenAPI document also names the Problem schema every error answer has."""
+
+    def openapi(self) -> dict[str, Any]:
+        if self.openapi_schema:
+            return self.openapi_schema
+        schema = get_openapi(
+            title=self.title, version=self.version, description=self.description, routes=self.routes
+        )
+        schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = (
+            problems.Problem.model_json_schema()
+        )
+        self.openapi_schema = schema
+        return schema
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or load_settings()
     prepare_data_dir(settings)
-    app = FastAPI(
+    app = GaitlabApi(
         title="gaitlab",
         version=code_version(),
         docs_url=None,
@@ -55,19 +72,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         BodyLimit, upload_bytes=settings.max_upload_bytes + (1 << 20), json_bytes=settings.max_json_bytes
     )
     app.add_middleware(SecurityHeaders)
-    app.openapi = lambda: _openapi(app)
     return app
-
-
-def _openapi(app: FastAPI) -> dict:
-    if app.openapi_schema:
-        return app.openapi_schema
-    schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
-    schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = (
-        problems.Problem.model_json_schema()
-    )
-    app.openapi_schema = schema
-    return schema
 
 
 def app_from_env() -> FastAPI:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import errno
 import logging
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -177,6 +178,10 @@ def _allowed_methods(request: Request) -> str:
 PROBLEM_CONTENT = {PROBLEM_JSON: {"schema": {"$ref": "#/components/schemas/Problem"}}}
 
 
-def responses(*statuses: int) -> dict:
+# A route's OpenAPI `responses` (status → description, content …), the type FastAPI's decorators take.
+Responses = dict[int | str, dict[str, Any]]
+
+
+def responses(*statuses: int) -> Responses:
     """OpenAPI `responses` for the problem statuses a route can answer with."""
     return {status: {"description": TITLES[status], "content": PROBLEM_CONTENT} for status in statuses}

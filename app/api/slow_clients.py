@@ -14,26 +14,28 @@ arrive within `body_timeout_s`, else the connection is closed (headers) or answe
 from __future__ import annotations
 
 import asyncio
+import importlib.util
 import os
 
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from gaitlab.app.api.middleware import send_problem
+from gaitlab.pipeline.errors import GaitlabError
 
-try:
-    from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
-except ImportError:  # httptools is optional: --http h11 needs nothing more
-    HttpToolsProtocol = H11Protocol
-
+# httptools is optional (the `fast` extra): --http h11 needs nothing more
+HAS_HTTPTOOLS = importlib.util.find_spec("httptools") is not None
 HEADER_TIMEOUT_S = float(os.environ.get("GAITLAB_HEADER_TIMEOUT_S", "10"))
 BODY_TIMEOUT_S = float(os.environ.get("GAITLAB_BODY_TIMEOUT_S", "30"))
 
 
-class _HeaderDeadline:
-    """Mixin for uvicorn's H11Protocol / HttpToolsProtocol."""
+class _HeaderDeadline(asyncio.Protocol):
+    """Mixin for uvicorn's H11Protocol / HttpToolsProtocol (asyncio protocols both, with these
+    attributes; each subclass calls `_request_started` and `_response_done` from its own hooks)."""
 
+    loop: asyncio.AbstractEventLoop
+    transport: asyncio.Transport
     header_timeout_s = HEADER_TIMEOUT_S
-    _deadline = None
+    _deadline: asyncio.TimerHandle | None = None
 
     def _arm(self) -> None:
         self._disarm()
@@ -56,16 +58,15 @@ class _HeaderDeadline:
         if cycle is not None and not cycle.response_complete:
             self._disarm()
 
-    def connection_made(self, transport) -> None:
-        super().connection_made(transport)
-        self._arm()
-
-    def on_response_complete(self) -> None:
-        super().on_response_complete()
+    def _response_done(self) -> None:
         if not self.transport.is_closing():
             self._arm()
 
-    def connection_lost(self, exc) -> None:
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        super().connection_made(transport)
+        self._arm()
+
+    def connection_lost(self, exc: Exception | None) -> None:
         self._disarm()
         super().connection_lost(exc)
 
@@ -77,18 +78,31 @@ class TimedH11Protocol(_HeaderDeadline, H11Protocol):
         super().handle_events()
         self._request_started()
 
+    def on_response_complete(self) -> None:
+        super().on_response_complete()
+        self._response_done()
 
-class TimedHttpToolsProtocol(_HeaderDeadline, HttpToolsProtocol):
-    """uvicorn's httptools protocol (the C parser) with the header deadline."""
 
-    def on_headers_complete(self) -> None:
-        super().on_headers_complete()
-        self._request_started()
+if HAS_HTTPTOOLS:
+    from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
+
+    class TimedHttpToolsProtocol(_HeaderDeadline, HttpToolsProtocol):
+        """uvicorn's httptools protocol (the C parser) with the header deadline."""
+
+        def on_headers_complete(self) -> None:
+            super().on_headers_complete()
+            self._request_started()
+
+        def on_response_complete(self) -> None:
+            super().on_response_complete()
+            self._response_done()
 
 
 def protocol_path(http: str) -> str:
     """The import path uvicorn takes for `--http` (h11 | httptools): an import string, because
     `--api-processes` > 1 hands the configuration to spawned processes."""
+    if http == "httptools" and not HAS_HTTPTOOLS:
+        raise GaitlabError("--http httptools: httptools is not installed (pip install 'gaitlab[fast]')")
     name = "TimedHttpToolsProtocol" if http == "httptools" else "TimedH11Protocol"
     return f"{__name__}:{name}"
 

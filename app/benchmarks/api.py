@@ -273,7 +273,11 @@ def _rounds(targets: dict[str, tuple[str, dict]], server_pid: int) -> dict[str, 
                     "p50": _percentile(latencies, 0.5),
                     "p99": _percentile(latencies, 0.99),
                     "client_cpu": client_s / len(latencies),
-                    "server_cpu": None if server_0 is None else (server_1 - server_0) / len(latencies),
+                    "server_cpu": (
+                        None
+                        if server_0 is None or server_1 is None
+                        else (server_1 - server_0) / len(latencies)
+                    ),
                 }
             )
     return {

@@ -104,15 +104,16 @@ def _fit_files(subject: dict, model: str = "sum") -> dict:
 
 def _timed_fits(subject: dict, model: str, baseline: BaselineFitter | None) -> dict:
     """RUNS fits of `model` by this checkout, interleaved with the baseline's: walls, last doc, costs."""
-    ours, theirs, doc, base_cost = [], [], None, None
+    ours, theirs, docs, base_cost = [], [], [], None
     for _ in range(RUNS):
         t0 = time.perf_counter()
-        doc = _fit_files(subject, model)
+        docs.append(_fit_files(subject, model))
         ours.append(time.perf_counter() - t0)
         if baseline is not None:
             answer = baseline.fit(subject, model)
             theirs.append(answer["wall_s"])
             base_cost = answer["cost"]
+    doc = docs[-1]
     return {
         "wall": statistics.median(ours),
         "doc": doc,

@@ -14,6 +14,7 @@ import importlib
 import logging
 import sys
 import traceback
+from typing import NoReturn
 
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError, escape_controls
@@ -54,7 +55,7 @@ EXIT_INTERNAL_ERROR = 70
 class OneLineErrorParser(argparse.ArgumentParser):
     """Usage mistakes print one line, `gaitlab: error: …` (with a hint to --help), and exit 2."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USER_ERROR, f"gaitlab: error: {message} (see '{self.prog} --help')\n")
 
 

@@ -23,6 +23,8 @@ import sys
 import threading
 import time
 
+import uvicorn
+
 from gaitlab.app.api.slow_clients import protocol_path
 from gaitlab.app.cli.worker import PARENT_PID_ENV
 from gaitlab.app.core.config import load_settings
@@ -89,10 +91,9 @@ def register(parser) -> None:
 
 
 def run(args) -> int:
-    import uvicorn  # deferred: the other commands do not need the server
-
     if not 0 <= args.workers <= 64 or not 1 <= args.api_processes <= 64 or not 0 < args.port < 65536:
         raise GaitlabError("--workers must be 0…64, --api-processes 1…64 and --port 1…65535")
+    http = _http(args.http)  # before any start-up work: an HTTP parser that is not installed is an error
     settings = load_settings()
     db = open_database(settings)
     with db.write() as session:
@@ -136,7 +137,7 @@ def run(args) -> int:
             forwarded_allow_ips=args.forwarded_allow_ips,
             server_header=False,
             workers=args.api_processes,
-            http=_http(args.http),
+            http=http,
             loop=args.loop,
             timeout_keep_alive=5,
             timeout_graceful_shutdown=int(SHUTDOWN_GRACE_S) + 5,
@@ -218,7 +219,11 @@ class WorkerSupervisor:
     def _watch(self) -> None:
         failures = 0
         while not self._stop.wait(0.5):
-            code = self.proc.poll()
+            with self._lock:
+                proc = self.proc
+            if proc is None:  # stopped before the first spawn
+                return
+            code = proc.poll()
             if code is None:
                 continue
             lived = time.monotonic() - self.started

@@ -38,7 +38,10 @@ def upgrade_to_head(url: str) -> None:
 
 
 def head_revision() -> str:
-    return ScriptDirectory.from_config(alembic_config("sqlite://")).get_current_head()
+    head = ScriptDirectory.from_config(alembic_config("sqlite://")).get_current_head()
+    if head is None:  # an installation without its migrations: a packaging bug, not the user's
+        raise RuntimeError(f"no Alembic revisions in {MIGRATIONS_DIR}")
+    return head
 
 
 def current_revision(url: str) -> str | None:

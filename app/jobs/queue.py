@@ -130,7 +130,7 @@ def _check_quota(session: Session, kind: str, owner_token_id: int, quota: int) -
     PostgreSQL's take a transaction-scoped advisory lock on the owner first."""
     if not _is_sqlite(session):
         session.execute(select(func.pg_advisory_xact_lock(owner_token_id)))
-    live = session.scalar(
+    live = session.execute(
         select(func.count())
         .select_from(Job)
         .where(
@@ -138,7 +138,7 @@ def _check_quota(session: Session, kind: str, owner_token_id: int, quota: int) -
             Job.kind == kind,
             Job.state.in_((JobState.queued, JobState.running)),
         )
-    )
+    ).scalar_one()
     if live >= quota:
         raise QuotaExceeded(
             f"you have {live} {kind} jobs queued or running, the most one token "
@@ -196,7 +196,7 @@ def _held(job: ClaimedJob):
 
 def heartbeat(session: Session, job: ClaimedJob, lease_s: float, progress: float | None = None) -> Beat:
     """Renew the lease (and store progress in [0, 1]); say whether to go on."""
-    values = {"lease_expires_at": now_utc() + timedelta(seconds=lease_s)}
+    values: dict[str, object] = {"lease_expires_at": now_utc() + timedelta(seconds=lease_s)}
     if progress is not None:
         values["progress"] = max(0.0, min(1.0, float(progress)))
     row = session.execute(
@@ -234,7 +234,7 @@ def fail_attempt(
     final = not retryable or job.attempt >= job.max_attempts
     reason = safe_text(reason)
     now = now_utc()
-    values = {
+    values: dict[str, object] = {
         "error": f"attempt {job.attempt} of {job.max_attempts}: {reason}" if not final else reason,
         "lease_expires_at": None,
     }

@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import ValidationError
 from sqlalchemy import select
@@ -49,6 +49,7 @@ from gaitlab.pipeline.fit import fit_subject
 from gaitlab.pipeline.process import process_trial
 
 Progress = Callable[..., None]  # progress(fraction in [0, 1], message=None)
+Row = TypeVar("Row")
 
 
 class JobFailure(Exception):
@@ -88,8 +89,9 @@ class Steps:
         return self.store_fn(session, job, self.kind.parse(job.payload), safe_json(value))
 
 
-def _existing(session: Session, model: type, row_id: int, what: str):
-    """The row the job is about; JobFailure (not retried) when it was deleted meanwhile."""
+def _existing(session: Session, model: type[Row], row_id: int, what: str) -> Row:
+    """The row the job is about; JobFailure (not retried) when it was deleted meanwhile (before
+    the job ran, or while it ran: the store steps look again)."""
     row = session.get(model, row_id)
     if row is None:
         raise JobFailure(f"{what} {row_id} no longer exists")
@@ -101,7 +103,7 @@ def _existing(session: Session, model: type, row_id: int, what: str):
 
 def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict:
     trial = _existing(session, Trial, payload.trial_id, "trial")
-    subject = session.get(Subject, trial.subject_id)
+    subject = session.get_one(Subject, trial.subject_id)  # a trial's subject (foreign key, cascade)
     static = None
     if trial.kind == "walk":
         static = session.scalar(
@@ -142,7 +144,7 @@ def _compute_trial(data: dict, progress: Progress) -> dict:
 
 
 def _store_trial(session: Session, job: ClaimedJob, payload: TrialJob, value: dict) -> dict:
-    trial = session.get(Trial, payload.trial_id)
+    trial = _existing(session, Trial, payload.trial_id, "trial")
     trial.state, trial.error, trial.result = TrialState.processed, None, value["document"]
     trial.summary = trial_summary(value["document"])
     trial.provenance = {
@@ -196,6 +198,7 @@ def _compute_fit(data: dict, progress: Progress) -> dict:
 
 
 def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict) -> dict:
+    _existing(session, Subject, payload.subject_id, "subject")
     subject = value["subject"]
     provenance = {
         "code_version": code_version(),
@@ -254,6 +257,8 @@ def _store_report(
     one (N identical requests store one snapshot)."""
     kind = "subject" if isinstance(payload, SubjectReportJob) else "cohort"
     subject_id = getattr(payload, "subject_id", None)
+    if subject_id is not None:
+        _existing(session, Subject, subject_id, "subject")
     digest = report_digest(value)
     newest = session.scalar(
         select(Report)
@@ -288,7 +293,7 @@ def _compute_regression(data: dict, progress: Progress) -> dict:
 
 
 def _store_regression(session: Session, job: ClaimedJob, payload: RegressionJob, value: dict) -> dict:
-    regression = session.get(Regression, payload.regression_id)
+    regression = _existing(session, Regression, payload.regression_id, "regression")
     regression.results, regression.passed = value["results"], value["passed"]
     return {"regression_id": regression.id, "passed": value["passed"]}
 

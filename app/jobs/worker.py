@@ -31,6 +31,8 @@ import signal
 import socket
 import time
 from dataclasses import dataclass
+from multiprocessing.process import BaseProcess
+from typing import Any
 
 from sqlalchemy import delete
 
@@ -41,7 +43,12 @@ from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import WorkerBeat, utcnow
 from gaitlab.app.jobs import queue
 from gaitlab.app.jobs.outage import disk_free_ok, is_outage
-from gaitlab.app.jobs.steps import Context, JobFailure, steps_for  # and so the pipeline: children fork warm
+from gaitlab.app.jobs.steps import (  # and so the pipeline: children fork warm
+    Context,
+    JobFailure,
+    Steps,
+    steps_for,
+)
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.isolation import IsolatedFailure, die_with_parent, run_isolated
 
@@ -54,7 +61,7 @@ OUTAGE_BACKOFF_MAX_S = 30.0
 @dataclass(frozen=True)
 class Outcome:
     ok: bool
-    value: dict | None = None
+    value: Any = None  # an ok attempt's: what the kind's compute returned in the child (a dict)
     reason: str = ""
     retryable: bool = True
     released: bool = False  # shutting down: give the job back
@@ -104,7 +111,9 @@ class _Watch:
 
     def __init__(self, worker: Worker, job: queue.ClaimedJob):
         self.worker, self.job = worker, job
-        self.last_beat, self.stop_deadline, self.fraction = time.monotonic(), None, None
+        self.last_beat = time.monotonic()
+        self.stop_deadline: float | None = None
+        self.fraction: float | None = None
 
     def progress(self, fraction: float) -> None:
         self.fraction = fraction
@@ -155,8 +164,20 @@ class Worker:
         self._stop = _StopFlag()  # set by the signal handler (request_stop)
         self._last_beat = 0.0
         self._outages = 0  # consecutive outage waits (database or disk)
-        self.db: Database | None = None
-        self.ctx: Context | None = None
+        self._db: Database | None = None  # while the loop runs (run / drain)
+        self._ctx: Context | None = None
+
+    @property
+    def db(self) -> Database:
+        if self._db is None:
+            raise RuntimeError("the worker's database is open only while it runs (run / drain)")
+        return self._db
+
+    @property
+    def ctx(self) -> Context:
+        if self._ctx is None:
+            raise RuntimeError("the worker's context exists only while it runs (run / drain)")
+        return self._ctx
 
     # --- stop state ---------------------------------------------------------------------------
     @property
@@ -186,8 +207,8 @@ class Worker:
         return self._loop(max_jobs=max_jobs, until_idle=True)
 
     def _loop(self, *, max_jobs: int | None, until_idle: bool) -> int:
-        self.db = Database(self.settings.url)
-        self.ctx = Context(self.settings, storage_for(self.settings))
+        self._db = Database(self.settings.url)
+        self._ctx = Context(self.settings, storage_for(self.settings))
         done = 0
         try:
             while (until_idle or not self.stopping) and (max_jobs is None or done < max_jobs):
@@ -282,24 +303,25 @@ class Worker:
     # --- one job ------------------------------------------------------------------------------
     def execute(self, job: queue.ClaimedJob) -> Outcome:
         """Run one claimed job to its recorded outcome."""
-        kind = steps_for(job.kind)
-        if kind is None:
+        steps = steps_for(job.kind)
+        if steps is None:
             outcome = Outcome(False, reason=f"unknown job kind {job.kind!r}", retryable=False)
         else:
             try:
                 with self.db.read() as session:
-                    data = kind.prepare(session, job.payload, self.ctx)
-                outcome = self.run_child(job, data)
+                    data = steps.prepare(session, job.payload, self.ctx)
+                outcome = self.run_child(job, steps, data)
             except (JobFailure, GaitlabError) as error:
                 outcome = Outcome(False, reason=getattr(error, "reason", str(error)), retryable=False)
+            if outcome.ok:
+                outcome = self.store(job, steps, outcome)
         self.record(job, outcome)
         return outcome
 
-    def run_child(self, job: queue.ClaimedJob, data: dict) -> Outcome:
+    def run_child(self, job: queue.ClaimedJob, steps: Steps, data: dict) -> Outcome:
         """One attempt in an isolated child (gaitlab.pipeline.isolation.run_isolated: memory and
         time limits, death with the worker), heartbeating the lease meanwhile; the child is killed
         on a lost lease, a cancel, or a shutdown past the grace period."""
-        steps = steps_for(job.kind)
         policy = steps.kind.policy  # the kind's own limits, else the settings'
         time_limit_s, memory_mb = policy.time_limit(self.settings), policy.memory(self.settings)
         watch = _Watch(self, job)
@@ -327,22 +349,31 @@ class Worker:
             )
         return Outcome(True, value=value)
 
+    def store(self, job: queue.ClaimedJob, steps: Steps, done: Outcome) -> Outcome:
+        """Store an ok attempt's value with the job's success, in one transaction. A JobFailure of
+        the kind's store (what the job is about was deleted while it ran) is the attempt's outcome
+        instead; a lost lease stores nothing."""
+        try:
+            with self.db.write() as session:
+                result = steps.store(session, job, done.value)
+                if not queue.succeed(session, job, result):
+                    raise _LeaseLost()
+        except _LeaseLost:
+            log.warning("job %s: lease lost before its result was stored; not stored", job.id)
+            return Outcome(False, reason="lease lost", released=True)
+        except JobFailure as error:
+            return Outcome(False, reason=error.reason, retryable=error.retryable)
+        return done
+
     def record(self, job: queue.ClaimedJob, outcome: Outcome) -> None:
-        """Store the outcome; a final failure runs the kind's handler inside queue.fail_attempt."""
-        kind = steps_for(job.kind)
+        """Record an attempt that did not succeed (a success is stored by `store`); a final
+        failure runs the kind's handler inside queue.fail_attempt."""
+        if outcome.ok:
+            return
         if outcome.released:
             if outcome.reason != "lease lost":
                 with self.db.write() as session:
                     queue.release(session, job)
-            return
-        if outcome.ok:
-            try:
-                with self.db.write() as session:
-                    result = kind.store(session, job, outcome.value)
-                    if not queue.succeed(session, job, result):
-                        raise _LeaseLost()
-            except _LeaseLost:
-                log.warning("job %s: lease lost before its result was stored; not stored", job.id)
             return
         reason = scrub_paths(outcome.reason)
         with self.db.write() as session:
@@ -380,7 +411,7 @@ HEALTHY_RUN_S = 60.0  # a process that lived this long resets its restart backof
 
 @dataclass
 class _Slot:
-    proc: mp.Process | None = None
+    proc: BaseProcess | None = None
     started: float = 0.0
     failures: int = 0
     restart_at: float = 0.0
@@ -419,10 +450,10 @@ def supervise(settings: Settings, concurrency: int) -> int:
     return 0
 
 
-def _stop_all(procs: list[mp.Process]) -> None:
+def _stop_all(procs: list[BaseProcess]) -> None:
     for proc in procs:
         if proc.is_alive():
-            os.kill(proc.pid, signal.SIGTERM)
+            proc.terminate()  # SIGTERM
     for proc in procs:
         proc.join(SHUTDOWN_GRACE_S + 5)
         if proc.is_alive():

@@ -18,7 +18,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
 from gaitlab.app.api.deps import ReadSession, SettingsDep, require
-from gaitlab.app.api.problems import responses
+from gaitlab.app.api.problems import Responses, responses
 from gaitlab.app.api.schemas import MAX_ID
 from gaitlab.app.core.security import Principal, audit
 from gaitlab.app.core.storage import Storage
@@ -31,13 +31,14 @@ router = APIRouter(tags=["exports"], responses=responses(400, 401, 403, 404, 409
 Id = Annotated[int, Path(ge=1, le=MAX_ID)]
 TrialFormat = Literal["csv", "table-csv", "c3d", "trc", "mot", "pdf", "png", "svg"]
 VisitFormat = Literal["csv", "table-csv", "pdf", "png", "svg"]
-NormalSet = Annotated[
-    Literal[AVAILABLE_SETS] | None,
-    Query(  # type: ignore[valid-type]
-        description="the normal band to compare with (default: none)"
-    ),
-]
-FILE = {
+# The set names are computed (AVAILABLE_SETS): FastAPI validates and documents the Literal built
+# from them at run time; to mypy, which takes only literal Literals, a name is a str.
+if TYPE_CHECKING:
+    SetName = str
+else:
+    SetName = Literal[AVAILABLE_SETS]
+NormalSet = Annotated[SetName | None, Query(description="the normal band to compare with (default: none)")]
+FILE: Responses = {
     200: {
         "description": "the file",
         "content": {

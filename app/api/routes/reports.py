@@ -11,7 +11,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
 from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
-from gaitlab.app.api.problems import responses
+from gaitlab.app.api.problems import Responses, responses
 from gaitlab.app.api.schemas import JobAccepted
 from gaitlab.app.core.security import Principal
 from gaitlab.app.jobs.kinds import COHORT_REPORT, SUBJECT_REPORT, CohortReportJob, SubjectReportJob
@@ -24,7 +24,7 @@ from gaitlab.app.services.subjects import get_subject
 from gaitlab.app.web import pages
 
 router = APIRouter(tags=["reports"], responses=responses(400, 401, 403, 422))
-HTML_RESPONSE = {
+HTML_RESPONSE: Responses = {
     200: {
         "content": {"application/json": {}, "text/html": {}},
         "description": "the report (JSON, or HTML for Accept: text/html)",
@@ -38,7 +38,7 @@ HTML_RESPONSE = {
 
 def prefers_html(request: Request) -> bool:
     """True when Accept ranks text/html above application/json (q-values respected)."""
-    ranks = {}
+    ranks: dict[str, float] = {}
     for part in request.headers.get("accept", "").split(","):
         media, *params = [p.strip() for p in part.split(";")]
         q = 1.0

@@ -148,7 +148,7 @@ def get_one_trial(
     """The trial, its state and provenance; its processed document (`result`, the curves) only
     for roles with `read_reports` (an uploader sees state and errors, not patient curves)."""
     trial = get_trial(session, trial_id)
-    subject = session.get(Subject, trial.subject_id)
+    subject = session.get_one(Subject, trial.subject_id)  # a trial's subject (foreign key)
     curves = principal.can("read_reports")
     view = trial_view(session, trial, subject.code, with_result=curves)
     if not curves:

@@ -4,6 +4,7 @@ hashed; listing never shows secrets; revocation; usage errors are one `gaitlab: 
 from __future__ import annotations
 
 import subprocess
+import sys
 
 from gaitlab.app.core.security import principal_from_token
 from gaitlab.app.db.setup import open_database
@@ -60,3 +61,25 @@ def test_usage_errors_are_one_line(tmp_path):
     assert bad_db.returncode == 2
     assert bad_db.stderr.startswith("gaitlab: error: cannot open the database")
     assert "Traceback" not in bad_db.stderr
+
+
+def test_serve_with_an_http_parser_that_is_not_installed_is_an_error(tmp_path):
+    """`--http httptools` without httptools is an error before any start-up work (it served h11
+    while saying httptools)."""
+    settings = fast_settings(tmp_path / "data", f"sqlite:///{tmp_path / 'db.sqlite3'}")
+    without_httptools = (
+        "import sys; sys.modules['httptools'] = None; from gaitlab.app.cli.main import main; "
+        "sys.exit(main(['serve', '--workers', '0', '--port', '1', '--http', 'httptools']))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", without_httptools],
+        env=service_env(settings),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith("gaitlab: error: --http httptools: httptools is not installed")
+    assert not (tmp_path / "db.sqlite3").exists()  # nothing was started
