@@ -13,7 +13,8 @@ require(permission) a dependency: the principal, or 403 when its role lacks `per
 from __future__ import annotations
 
 import time
-from typing import Annotated, Iterator
+from collections.abc import Iterator
+from typing import Annotated
 
 from fastapi import Depends, Request
 from fastapi.concurrency import run_in_threadpool

@@ -16,14 +16,13 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import opensim as osim  # the `bench` extra: dynamics.py imports this module only when it is installed
 
 from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 
 
 def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float, sample_s: float = 2e-3):
-    import opensim as osim
-
     osim.Logger.setLevelString("error")
     model = osim.Model()
     model.setName("gaitlab_chain")
@@ -80,8 +79,6 @@ def simulate(
     """Final absolute angles θ (n,), wall and CPU time (s) of the Manager's initialise + integrate.
 
     `held`: joints whose coordinate is locked (the first one = the engine's flat-foot hold)."""
-    import opensim as osim
-
     model, joints = model_and_joints or build_model(chain, schedule, duration_s)
     state = model.initSystem()
     relative = np.diff(np.concatenate([[0.0], theta0]))

@@ -41,6 +41,7 @@ from pathlib import Path
 import httpx
 
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.process import process_trial
 
 REPO = Path(__file__).resolve().parents[2]
 UPLOADS = 5
@@ -357,8 +358,6 @@ def _mix_figures(mixed: dict[str, dict]) -> list[dict]:
 
 
 def run() -> list[dict]:
-    from gaitlab.pipeline.process import process_trial
-
     data = _trial_bytes()
     with tempfile.TemporaryDirectory(prefix="gaitlab-bench-api-") as tmp:
         tmp_path, port, port_2, port_3 = Path(tmp), _free_port(), _free_port(), _free_port()

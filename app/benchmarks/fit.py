@@ -20,7 +20,12 @@ import time
 from pathlib import Path
 
 from gaitlab.app.benchmarks._fit_baseline import BaselineFitter, baseline_folder
+from gaitlab.pipeline.documents.fit import subject_document
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit import continuous_model, solution, subject_fit, sum_model
+from gaitlab.pipeline.fit.report import mean_discontinuities
+from gaitlab.pipeline.fit.subject_fit import fit_subject
+from gaitlab.pipeline.process_subject import process_subject
 
 DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
 RUNS = 3
@@ -43,10 +48,6 @@ def _subject() -> dict:
 
 def _prepared(subject: dict):
     """(targets, segments, hip→HAT-CM m, settings) as `fit_subject` builds them."""
-    from gaitlab.pipeline.documents.fit import subject_document
-    from gaitlab.pipeline.fit import solution, subject_fit, sum_model
-    from gaitlab.pipeline.process_subject import process_subject
-
     subj = subject_document(subject)
     _, t, segs, hat_m, _ = subject_fit.prepare(subj, process_subject(subj))
     return t, segs, hat_m, sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
@@ -54,8 +55,6 @@ def _prepared(subject: dict):
 
 def _yardstick(subject: dict) -> tuple[float, float]:
     """Sum model: (best least-squares cost over STARTS starts per stage, wall s)."""
-    from gaitlab.pipeline.fit import sum_model
-
     t0 = time.perf_counter()
     t, segs, hat, cfg = _prepared(subject)
     total = 0.0
@@ -73,8 +72,6 @@ def _continuous_yardstick(subject: dict) -> tuple[float, float]:
     """Continuous model: (best least-squares cost of STARTS starts that converge, wall s). The
     Continuous NLP has equality constraints (periodicity, GRF at the events): an unconverged start's
     objective is not a feasible cost, so only converged starts count."""
-    from gaitlab.pipeline.fit import continuous_model
-
     t0 = time.perf_counter()
     t, segs, hat, cfg = _prepared(subject)
     stage = continuous_model.continuous_stage(t, segs, hat, cfg)
@@ -87,17 +84,11 @@ def _continuous_yardstick(subject: dict) -> tuple[float, float]:
 
 
 def _mean_disc(doc: dict) -> float:
-    from gaitlab.pipeline.fit.report import mean_discontinuities
-
     return float(mean_discontinuities(doc["discontinuities"])["joint_centre_mm"])
 
 
 def _fit_files(subject: dict, model: str = "sum") -> dict:
     """`gaitlab fit`'s work: process the subject's trials, fit (the JSON document)."""
-    from gaitlab.pipeline.documents.fit import subject_document
-    from gaitlab.pipeline.fit import fit_subject
-    from gaitlab.pipeline.process_subject import process_subject
-
     subj = subject_document(subject)
     return fit_subject(subj, process_subject(subj), model=model).model_dump(by_alias=True, mode="json")
 

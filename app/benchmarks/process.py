@@ -15,7 +15,11 @@ import statistics
 import time
 from pathlib import Path
 
+import ezc3d
+
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.io.read import read_trial
+from gaitlab.pipeline.process import process_read_trial, process_trial
 
 REPEATS = 7
 REPO = Path(__file__).resolve().parents[2]
@@ -30,11 +34,6 @@ def trial_path() -> Path:
 
 
 def run() -> list[dict]:
-    import ezc3d
-
-    from gaitlab.pipeline.io.read import read_trial
-    from gaitlab.pipeline.process import process_read_trial, process_trial
-
     path = trial_path()
     process_trial(path)  # warm imports and caches
     raw, whole, after = [], [], []

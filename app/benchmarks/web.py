@@ -15,6 +15,16 @@ import tempfile
 import time
 from pathlib import Path
 
+from fastapi.testclient import TestClient
+
+from gaitlab.app.api.main import create_app
+from gaitlab.app.benchmarks.process import REPO
+from gaitlab.app.core.config import load_settings
+from gaitlab.app.core.security import create_token
+from gaitlab.app.db.migrate import upgrade_to_head
+from gaitlab.app.db.models import Fit, Role, Subject, Trial, TrialState
+from gaitlab.pipeline.process import process_trial
+
 REPEATS = 9
 SUBJECTS = 1000
 GOAL_MS = 200.0
@@ -25,9 +35,6 @@ def _server_ms(response) -> float:
 
 
 def _seed(app) -> str:
-    from gaitlab.app.core.security import create_token
-    from gaitlab.app.db.models import Fit, Role, Subject, Trial, TrialState
-
     states = list(TrialState)
     with app.state.db.write() as session:
         subjects = [
@@ -70,12 +77,6 @@ def _median_ms(client, path: str, headers=None) -> tuple[float, float]:
 
 
 def run() -> list[dict]:
-    from fastapi.testclient import TestClient
-
-    from gaitlab.app.api.main import create_app
-    from gaitlab.app.core.config import load_settings
-    from gaitlab.app.db.migrate import upgrade_to_head
-
     with tempfile.TemporaryDirectory() as folder:
         settings = load_settings(environ={"GAITLAB_DATA_DIR": str(Path(folder) / "data")}, dotenv=None)
         app = create_app(settings)
@@ -119,10 +120,6 @@ def run() -> list[dict]:
 
 def _report_ms(app, client, secret: str) -> tuple[float, float]:
     """Wall times of the subject report page and of its JSON report, for a real processed trial."""
-    from gaitlab.app.benchmarks.process import REPO
-    from gaitlab.app.db.models import Subject, Trial, TrialState
-    from gaitlab.pipeline.process import process_trial
-
     data = REPO / "tests" / "data"
     document = process_trial(data / "PiG_Motion3_FF.c3d", static_path=data / "PiG_Calibration3_FF.c3d")
     with app.state.db.write() as session:

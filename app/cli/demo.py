@@ -23,7 +23,8 @@ def register(parser) -> None:
 
 
 def run(args) -> int:
-    from gaitlab.pipeline.process import process_trial
+    # deferred: the pipeline's imports (numpy, scipy, ezc3d: ~1.3 s) only when the demo runs, not for its --help
+    from gaitlab.pipeline.process import process_trial  # noqa: PLC0415
 
     for path in (WALK, STATIC):
         if not path.exists():

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from gaitlab.app.cli.output import write_output
+from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError
 
 HIP_METHODS = ("harrington", "davis")
@@ -55,7 +56,9 @@ def one_line_usage_errors(parser) -> None:
 
 
 def run(args) -> int:
-    from gaitlab.pipeline.process import process_trial
+    # deferred: the pipeline's imports (numpy, scipy, ezc3d: ~1.3 s) only when a trial is processed,
+    # not for --help or a usage error
+    from gaitlab.pipeline.process import process_trial  # noqa: PLC0415
 
     marker_map = load_marker_map(args.markers) if args.markers else None
     for path, what in ((args.trial, "trial"), (args.static, "static trial")):
@@ -70,8 +73,6 @@ def run(args) -> int:
         subject_height_mm=None if args.height_m is None else 1000.0 * args.height_m,
         subject_mass_kg=args.mass_kg,
     )
-    from gaitlab.app.core.version import code_version
-
     document = document.model_copy(update={"code_version": code_version()})
     text = json.dumps(document.model_dump(mode="json"), allow_nan=False)
     write_output(text, args.output)

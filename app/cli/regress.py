@@ -13,6 +13,8 @@ import os
 import time
 from pathlib import Path
 
+import httpx
+
 from gaitlab.app.core.config import load_settings
 from gaitlab.app.core.errors import raise_for_problem
 from gaitlab.app.core.storage import storage_for
@@ -75,8 +77,6 @@ def _local(args, selection: dict, tolerance: dict) -> list[dict]:
 
 
 def _remote(args, selection: dict, tolerance: dict) -> list[dict]:
-    import httpx
-
     token = args.token_file.read_text().strip() if args.token_file else os.environ.get("GAITLAB_TOKEN", "")
     if not token:
         raise GaitlabError("--url needs a token: set GAITLAB_TOKEN or pass --token-file")

@@ -24,6 +24,7 @@ import threading
 import time
 
 import uvicorn
+from uvicorn.config import LOGGING_CONFIG
 
 from gaitlab.app.api.slow_clients import protocol_path
 from gaitlab.app.cli.worker import PARENT_PID_ENV
@@ -175,8 +176,6 @@ def _restore(previous: dict) -> None:
 def _log_config() -> dict:
     """uvicorn's logging plus the `gaitlab` loggers at INFO (gaitlab.audit: who changed what);
     uvicorn applies it in every API process, including the ones it spawns for --api-processes."""
-    from uvicorn.config import LOGGING_CONFIG
-
     config = copy.deepcopy(LOGGING_CONFIG)
     config["formatters"]["gaitlab"] = {"format": "%(asctime)s %(levelname)s %(name)s: %(message)s"}
     config["handlers"]["gaitlab"] = {

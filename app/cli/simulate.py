@@ -48,7 +48,8 @@ def read_spec(path: str) -> dict:
 
 
 def run(args) -> int:
-    from gaitlab.pipeline.documents.simulate import parse_spec, run_spec
+    # deferred: the dynamics engine's imports (numba, scipy: ~1 s) only when a spec runs, not for --help
+    from gaitlab.pipeline.documents.simulate import parse_spec, run_spec  # noqa: PLC0415
 
     document = run_spec(parse_spec(read_spec(args.spec)))
     text = json.dumps(document, allow_nan=False)

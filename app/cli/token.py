@@ -44,7 +44,7 @@ def run(args) -> int:
             with db.write() as session:
                 if args.expires_days is not None and not 0 < args.expires_days <= 3650:
                     raise GaitlabError("--expires-days must be between 0 and 3650")
-                token, secret = create_token(session, args.role, args.name, expires_days=args.expires_days)
+                _, secret = create_token(session, args.role, args.name, expires_days=args.expires_days)
             print(secret)
             return 0
         if args.action == "list":

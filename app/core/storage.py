@@ -243,7 +243,8 @@ class ObjectStorage(Storage):
         return self._remote_exists(sha256)
 
     def _remote_exists(self, sha256: str) -> bool:
-        from botocore.exceptions import ClientError  # boto3 is the optional `s3` extra
+        # deferred: botocore (with boto3, the optional `s3` extra) exists only where an object store is used
+        from botocore.exceptions import ClientError  # noqa: PLC0415
 
         try:
             self.client.head_object(Bucket=self.bucket, Key=self.key(sha256))
@@ -265,7 +266,8 @@ class ObjectStorage(Storage):
                     yield name, item["LastModified"].timestamp()
 
     def open_stored(self, sha256: str) -> BinaryIO:
-        from botocore.exceptions import ClientError
+        # deferred: botocore (with boto3, the optional `s3` extra) exists only where an object store is used
+        from botocore.exceptions import ClientError  # noqa: PLC0415
 
         try:
             body = self.client.get_object(Bucket=self.bucket, Key=self.key(sha256))["Body"]
@@ -295,10 +297,8 @@ def _code(error) -> str:
 
 def _outages() -> tuple[type[Exception], ...]:
     """What an unreachable or refusing object store raises (anything else is a bug)."""
-    from botocore.exceptions import (  # the optional `s3` extra
-        BotoCoreError,
-        ClientError,
-    )
+    # deferred: botocore (with boto3, the optional `s3` extra) exists only where an object store is used
+    from botocore.exceptions import BotoCoreError, ClientError  # noqa: PLC0415
 
     return BotoCoreError, ClientError, ConnectionError
 
@@ -312,7 +312,8 @@ def _unavailable(what: str, error: Exception) -> StorageUnavailable:
 
 def _s3_client(endpoint_url: str | None):
     try:
-        import boto3  # the optional `s3` extra: only object-store deployments need it
+        # deferred: boto3 is the optional `s3` extra, which only object-store deployments install
+        import boto3  # noqa: PLC0415
     except ImportError:
         raise GaitlabError("GAITLAB_STORAGE_URL=s3://… needs boto3: pip install 'gaitlab[s3]'") from None
     return boto3.client("s3", endpoint_url=endpoint_url or None)
