@@ -4,7 +4,7 @@ returning the gaitlab.fit.v1 JSON the CLI writes; for tests that read a fit as i
 from __future__ import annotations
 
 from gaitlab.pipeline.documents.fit import subject_document
-from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 from gaitlab.pipeline.process_subject import process_subject
 
 

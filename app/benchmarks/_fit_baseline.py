@@ -27,7 +27,7 @@ if os.environ["GAITLAB_BASELINE_LAYOUT"] == "old":
     import pipeline as package
 else:
     import gaitlab.pipeline as package
-    from gaitlab.pipeline.fit import fit_subject
+    from gaitlab.pipeline.fit.subject_fit import fit_subject
     from gaitlab.pipeline.documents.fit import subject_document
     from gaitlab.pipeline.process_subject import process_subject
 if not os.path.realpath(package.__file__).startswith(os.environ["GAITLAB_BASELINE_FOLDER"] + os.sep):

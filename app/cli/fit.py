@@ -3,7 +3,7 @@ model to a subject's chosen trial and write `gaitlab.fit.v1` (contracts.md) to O
 
 Relative paths in the subject document are relative to the subject file. The CLI composes
 process → fit: the subject's trials are processed with its height and mass
-(`gaitlab.pipeline.process_subject`), then fitted (`gaitlab.pipeline.fit.fit_subject`). Progress
+(`gaitlab.pipeline.process_subject`), then fitted (`gaitlab.pipeline.fit.subject_fit.fit_subject`). Progress
 (with the elapsed time) and, at the end, a human summary (RMS per channel group, phases, warnings)
 go to stderr; the JSON document goes to OUT.json or stdout. The first fit on a machine also
 compiles the dynamics engine (numba; about a minute, cached afterwards: `make install` does it once).
@@ -24,7 +24,7 @@ from gaitlab.pipeline.documents.fit import (
     subject_document,
 )
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 from gaitlab.pipeline.fit.sum_model import MOMENT_MODES
 from gaitlab.pipeline.process_subject import process_subject
 

@@ -45,7 +45,7 @@ from gaitlab.app.services.reports import cohort_report, subject_report
 from gaitlab.app.services.subjects import NotReady, fit_subject_of, subject_input, trial_documents
 from gaitlab.app.services.trials import trial_summary
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 from gaitlab.pipeline.process import process_trial
 
 Progress = Callable[..., None]  # progress(fraction in [0, 1], message=None)

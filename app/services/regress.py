@@ -173,7 +173,7 @@ def regression_cases(session: Session, storage: Storage, selection: dict[str, An
 def refit_with_pipeline(case: dict[str, Any]) -> dict[str, Any]:
     """The stored fit's inputs re-processed and re-fitted with this code (both may have changed)."""
     # deferred: CasADi/IPOPT load only in the job's child process, not in every API process
-    from gaitlab.pipeline.fit import fit_subject  # noqa: PLC0415
+    from gaitlab.pipeline.fit.subject_fit import fit_subject  # noqa: PLC0415
     from gaitlab.pipeline.process_subject import process_subject  # noqa: PLC0415
 
     subject = subject_document(case["subject"])

@@ -22,7 +22,7 @@ from gaitlab.app.study.store import SubjectPlan, write_atomic
 from gaitlab.pipeline.documents.fit import FitDocument
 from gaitlab.pipeline.documents.trial import TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 from gaitlab.pipeline.process_subject import process_for_subject
 
 

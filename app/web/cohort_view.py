@@ -5,6 +5,9 @@ cohort_rows(items)      Table 6.1 (mean RMS per group) and Table 6.3 (mean disco
 table_6_2(rows)         the per-channel RMS (Table A.3 layout) averaged over subjects
 correlations(rows)      Table 6.5: Pearson and Spearman (scipy.stats) of each group's RMS with
                         height, mass and gait-cycle time, with p-values; and Figures 6.15–6.17
+
+The groups and the statistics are the pipeline's (`gaitlab.pipeline.fit.cohort`: GROUPS,
+correlation), which imports neither CasADi nor numba.
 """
 
 from __future__ import annotations
@@ -14,12 +17,11 @@ from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from gaitlab.app.web.charts import scatter_chart
 from gaitlab.app.web.fit_view import discontinuity_table, rms_table
+from gaitlab.pipeline.fit.cohort import GROUPS, correlation
 
-GROUPS = ("segment_angle_deg", "joint_centre_mm", "moment_Nm", "grf_percent_bw")
 GROUP_TITLES = {
     "segment_angle_deg": ("Segment angles", "°"),
     "joint_centre_mm": ("Joint centre positions", "mm"),
@@ -97,28 +99,6 @@ def table_6_2(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     ]
 
 
-def _pair(x: list[float | None], y: list[float | None]) -> dict[str, Any]:
-    xs, ys = np.array(x, float), np.array(y, float)
-    keep = np.isfinite(xs) & np.isfinite(ys)
-    empty = {
-        "pearson_r": None,
-        "pearson_p": None,
-        "spearman_r": None,
-        "spearman_p": None,
-        "n": int(keep.sum()),
-    }
-    if keep.sum() < 3 or np.ptp(xs[keep]) == 0 or np.ptp(ys[keep]) == 0:
-        return empty
-    pearson, spearman = stats.pearsonr(xs[keep], ys[keep]), stats.spearmanr(xs[keep], ys[keep])
-    return {
-        "pearson_r": float(pearson.statistic),
-        "pearson_p": float(pearson.pvalue),
-        "spearman_r": float(spearman.statistic),
-        "spearman_p": float(spearman.pvalue),
-        "n": int(keep.sum()),
-    }
-
-
 def correlations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     out = []
     for field, label, axis_label, figure in CHARACTERISTICS:
@@ -126,9 +106,7 @@ def correlations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         stats_by_group, charts = {}, []
         for key in GROUPS:
             y = [r["rms"][key] for r in rows]
-            stats_by_group[key] = _pair(
-                [np.nan if v is None else v for v in x], [np.nan if v is None else v for v in y]
-            )
+            stats_by_group[key] = correlation(x, y)
             title, unit = GROUP_TITLES[key]
             charts.append(
                 scatter_chart(

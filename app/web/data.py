@@ -32,6 +32,7 @@ from gaitlab.app.services.visits import check_visit, list_visits, place_upload, 
 from gaitlab.app.web import clinical_view, cohort_view, fit_view, normal_sets, trial_view
 from gaitlab.app.web.charts import stick_strip
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.fit import cohort
 from gaitlab.pipeline.normative.sets import NormativeSet, installed_sets, load_normative_set
 
 DEFAULT_NORMAL = "winter-biomac"
@@ -389,7 +390,7 @@ def cohort_context(session: Session) -> dict[str, Any]:
     return {
         "rows": table,
         "means": cohort_view.means(table),
-        "groups": cohort_view.GROUPS,
+        "groups": cohort.GROUPS,
         "table_6_2": cohort_view.table_6_2(table),
         "correlations": cohort_view.correlations(table),
         "source_note": "Statistics computed by the page with scipy.stats from the stored fit documents.",

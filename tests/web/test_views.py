@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from gaitlab.app.web import cohort_view, fit_view, trial_view
+from gaitlab.pipeline.fit.cohort import GROUPS
 from tests.web import seed
 
 # thesis Table A.2 (height m, mass kg, half-cycle "Total time" s) and Table 6.1 (mean RMS per group)
@@ -55,18 +56,18 @@ def test_cohort_correlations_reproduce_thesis_table_6_5():
             "height_m": HEIGHT[i],
             "mass_kg": MASS[i],
             "gait_cycle_s": 2 * HALF_CYCLE[i],
-            "rms": dict(zip(cohort_view.GROUPS, TABLE_6_1[i], strict=True)),
+            "rms": dict(zip(GROUPS, TABLE_6_1[i], strict=True)),
         }
         for i in range(10)
     ]
     for block in cohort_view.correlations(rows):
-        for key, expected in zip(cohort_view.GROUPS, TABLE_6_5[block["label"]], strict=True):
+        for key, expected in zip(GROUPS, TABLE_6_5[block["label"]], strict=True):
             got = block["stats"][key]
-            values = (got["pearson_r"], got["pearson_p"], got["spearman_r"], got["spearman_p"])
+            values = (got["pearson_r"], got["pearson_p"], got["spearman_rho"], got["spearman_p"])
             assert values == pytest.approx(expected, abs=0.011), (block["label"], key)
         assert len(block["charts"]) == 4 and all("<circle" in svg for svg in block["charts"])
     means = cohort_view.means([{**r, "disc": r["rms"]} for r in rows])["rms"]
-    assert [round(means[k], 2) for k in cohort_view.GROUPS] == [2.63, 17.36, 16.09, 3.13]  # Table 6.1 "Mean"
+    assert [round(means[k], 2) for k in GROUPS] == [2.63, 17.36, 16.09, 3.13]  # Table 6.1 "Mean"
 
 
 def test_correlations_need_three_subjects():
@@ -76,12 +77,10 @@ def test_correlations_need_three_subjects():
             "height_m": 1.7,
             "mass_kg": 70,
             "gait_cycle_s": 1.0,
-            "rms": dict.fromkeys(cohort_view.GROUPS, 1.0),
+            "rms": dict.fromkeys(GROUPS, 1.0),
         }
     ] * 2
-    assert all(
-        b["stats"][k]["pearson_r"] is None for b in cohort_view.correlations(rows) for k in cohort_view.GROUPS
-    )
+    assert all(b["stats"][k]["pearson_r"] is None for b in cohort_view.correlations(rows) for k in GROUPS)
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ from gaitlab.app.jobs.worker import drain
 from gaitlab.app.services.subjects import NotReady, fit_subject_of, subject_input, trial_documents
 from gaitlab.pipeline.documents.trial import TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 from tests.conftest import real_trial_path
 
 

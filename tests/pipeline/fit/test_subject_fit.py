@@ -7,7 +7,8 @@ import pytest
 from fit_helpers import fit_files
 
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import fit_subject, report, solution
+from gaitlab.pipeline.fit import report, solution
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 from tests.conftest import real_trial_path
 
 
