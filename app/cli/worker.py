@@ -9,8 +9,9 @@ import signal
 
 from gaitlab.app.core.config import load_settings
 from gaitlab.app.db.setup import open_database
-from gaitlab.app.jobs.worker import die_with_parent, run_worker, supervise
+from gaitlab.app.jobs.worker import run_worker, supervise
 from gaitlab.pipeline.errors import GaitlabError
+from gaitlab.pipeline.isolation import die_with_parent
 
 PARENT_PID_ENV = "GAITLAB_PARENT_PID"
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import Any
 
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -64,7 +65,7 @@ class Settings:
     def max_json_bytes(self) -> int:
         return int(self.max_json_kb * 1024)
 
-    def with_overrides(self, **changes) -> Settings:
+    def with_overrides(self, **changes: Any) -> Settings:
         return replace(self, **changes)
 
 
@@ -82,7 +83,7 @@ def _read_dotenv(path: Path) -> dict[str, str]:
     return values
 
 
-def _convert(name: str, raw: str, kind: type):
+def _convert(name: str, raw: str, kind: type) -> Any:
     try:
         if kind is Path:
             return Path(raw).expanduser()

@@ -16,6 +16,7 @@ import re
 import secrets
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -147,12 +148,12 @@ class FailedAuthLimiter:
     that the address is refused (429) until the window has passed. Each failure logs one audit
     line (`action=auth.failed`), with the address and never the secret. Per API process."""
 
-    def __init__(self, limit: int = 10, window_s: float = 60.0, clock=time.monotonic):
+    def __init__(self, limit: int = 10, window_s: float = 60.0, clock: Callable[[], float] = time.monotonic):
         self.limit, self.window_s, self.clock = limit, window_s, clock
-        self._failures: dict[str, collections.deque] = {}
+        self._failures: dict[str, collections.deque[float]] = {}
         self._lock = threading.Lock()
 
-    def _recent(self, client: str, now: float) -> collections.deque:
+    def _recent(self, client: str, now: float) -> collections.deque[float]:
         failures = self._failures.setdefault(client, collections.deque())
         while failures and now - failures[0] > self.window_s:
             failures.popleft()
@@ -175,7 +176,7 @@ class FailedAuthLimiter:
         )
 
 
-def audit(principal: Principal, action: str, **details) -> None:
+def audit(principal: Principal, action: str, **details: object) -> None:
     """One line per change made through the API: who (token id and role), what, on which ids.
     Subjects appear by their lab code only; no file contents or names of people."""
     fields = " ".join(f"{key}={value}" for key, value in sorted(details.items()))

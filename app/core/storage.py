@@ -30,8 +30,9 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
+from gaitlab.app.core.config import Settings
 from gaitlab.app.core.errors import TooLarge, Unavailable
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -194,7 +195,7 @@ class ObjectStorage(Storage):
         prefix: str = "",
         *,
         endpoint_url: str | None = None,
-        client=None,
+        client: Any = None,  # a boto3 S3 client (boto3 has no stubs here)
         min_free_bytes: int = 0,
     ):
         super().__init__(cache_root, min_free_bytes=min_free_bytes)
@@ -206,7 +207,7 @@ class ObjectStorage(Storage):
         name = f"{sha256[:2]}/{sha256[2:4]}/{sha256}"
         return f"{self.prefix}/{name}" if self.prefix else name
 
-    def put_stream(self, source: BinaryIO, **kwargs) -> StoredFile:
+    def put_stream(self, source: BinaryIO, **kwargs: Any) -> StoredFile:
         stored = super().put_stream(source, **kwargs)
         if not self._remote_exists(stored.sha256):
             self._call(
@@ -284,14 +285,14 @@ class ObjectStorage(Storage):
     def describe(self) -> str:
         return f"object store s3://{self.bucket}/{self.prefix}"
 
-    def _call(self, what: str, method, *args, **kwargs):
+    def _call(self, what: str, method: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         try:
             return method(*args, **kwargs)
         except _outages() as error:
             raise _unavailable(what, error) from None
 
 
-def _code(error) -> str:
+def _code(error: Any) -> str:  # a botocore ClientError (no stubs)
     return str(error.response.get("Error", {}).get("Code", "error"))
 
 
@@ -310,7 +311,7 @@ def _unavailable(what: str, error: Exception) -> StorageUnavailable:
     )
 
 
-def _s3_client(endpoint_url: str | None):
+def _s3_client(endpoint_url: str | None) -> Any:  # a boto3 S3 client (no stubs)
     try:
         # deferred: boto3 is the optional `s3` extra, which only object-store deployments install
         import boto3  # noqa: PLC0415
@@ -319,7 +320,7 @@ def _s3_client(endpoint_url: str | None):
     return boto3.client("s3", endpoint_url=endpoint_url or None)
 
 
-def storage_for(settings) -> Storage:
+def storage_for(settings: Settings) -> Storage:
     """The store the settings name: the uploads directory, or the S3 bucket with it as cache
     (one client per process and bucket: creating a boto3 client costs tens of ms)."""
     min_free = int(settings.min_free_mb * 1024 * 1024)

@@ -15,7 +15,7 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Connection, Engine, create_engine, event
 from sqlalchemy.engine.interfaces import DBAPIConnection
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -32,12 +32,12 @@ def normalise_url(url: str) -> str:
     return url
 
 
-def is_sqlite(engine_or_url) -> bool:
+def is_sqlite(engine_or_url: Engine | str) -> bool:
     url = engine_or_url if isinstance(engine_or_url, str) else str(engine_or_url.url)
     return url.startswith("sqlite")
 
 
-def _sqlite_pragmas(dbapi_connection, _record) -> None:
+def _sqlite_pragmas(dbapi_connection: DBAPIConnection, _record: object) -> None:
     # Take over transaction control from the sqlite3 module so BEGIN IMMEDIATE works (below).
     dbapi_connection.isolation_level = None
     cursor = dbapi_connection.cursor()
@@ -48,7 +48,7 @@ def _sqlite_pragmas(dbapi_connection, _record) -> None:
     cursor.close()
 
 
-def _sqlite_begin(connection) -> None:
+def _sqlite_begin(connection: Connection) -> None:
     # Writers (sessions from `Database.write`) take the write lock at BEGIN, so a read-then-write
     # never fails with SQLITE_BUSY half-way; readers in WAL mode are not blocked by writers.
     immediate = connection.get_execution_options().get(WRITE_OPTION, False)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import enum
 from datetime import UTC, date, datetime
+from typing import Any
 
 from sqlalchemy import (
     JSON,
@@ -86,7 +87,7 @@ class Subject(Base):
     code: Mapped[str] = mapped_column(String(64), unique=True)  # lab-assigned, never a name
     height_m: Mapped[float] = mapped_column(Float)
     mass_kg: Mapped[float] = mapped_column(Float)
-    document: Mapped[dict] = mapped_column(JSON)  # gaitlab.subject.v1 sans paths
+    document: Mapped[dict[str, Any]] = mapped_column(JSON)  # gaitlab.subject.v1 sans paths
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 
 
@@ -116,9 +117,9 @@ class Trial(Base):
     file_format: Mapped[str] = mapped_column(String(16))  # c3d | vicon-csv
     state: Mapped[TrialState] = mapped_column(_enum(TrialState, "trial_state"), default=TrialState.queued)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
-    result: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # gaitlab.trial.v1
-    summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # small: cycle, pelvis, …
-    provenance: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)  # gaitlab.trial.v1
+    summary: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)  # small: cycle, pelvis, …
+    provenance: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 
@@ -128,7 +129,7 @@ class Job(Base):
     id: Mapped[int] = mapped_column(Id, primary_key=True)
     kind: Mapped[str] = mapped_column(String(32))
     state: Mapped[JobState] = mapped_column(_enum(JobState, "job_state"), default=JobState.queued)
-    payload: Mapped[dict] = mapped_column(JSON)
+    payload: Mapped[dict[str, Any]] = mapped_column(JSON)
     idempotency_key: Mapped[str | None] = mapped_column(String(64), nullable=True)
     priority: Mapped[int] = mapped_column(Integer, default=0)  # lower runs first
     attempts: Mapped[int] = mapped_column(Integer, default=0)
@@ -139,7 +140,7 @@ class Job(Base):
     progress: Mapped[float | None] = mapped_column(Float, nullable=True)
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
-    result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
     # the token that asked for it (cancel needs it or admin; quotas count by it); None: the system
     owner_token_id: Mapped[int | None] = mapped_column(
         ForeignKey("tokens.id", ondelete="SET NULL"), nullable=True
@@ -167,9 +168,9 @@ class Fit(Base):
     subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="CASCADE"), index=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     model: Mapped[str] = mapped_column(String(16))
-    document: Mapped[dict] = mapped_column(JSON)  # gaitlab.fit.v1
-    summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)  # rms, discontinuities, …
-    provenance: Mapped[dict] = mapped_column(JSON)  # inputs, parameters, timing
+    document: Mapped[dict[str, Any]] = mapped_column(JSON)  # gaitlab.fit.v1
+    summary: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)  # rms, discontinuities, …
+    provenance: Mapped[dict[str, Any]] = mapped_column(JSON)  # inputs, parameters, timing
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 
 
@@ -181,7 +182,7 @@ class Report(Base):
         ForeignKey("subjects.id", ondelete="CASCADE"), nullable=True, index=True
     )
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
-    document: Mapped[dict] = mapped_column(JSON)
+    document: Mapped[dict[str, Any]] = mapped_column(JSON)
     digest: Mapped[str | None] = mapped_column(String(64), nullable=True)  # sha256 of the document
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 
@@ -192,9 +193,9 @@ class Regression(Base):
     __tablename__ = "regressions"
     id: Mapped[int] = mapped_column(Id, primary_key=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
-    selection: Mapped[dict] = mapped_column(JSON)  # which fits
-    tolerance: Mapped[dict] = mapped_column(JSON)
-    results: Mapped[list | None] = mapped_column(JSON, nullable=True)
+    selection: Mapped[dict[str, Any]] = mapped_column(JSON)  # which fits
+    tolerance: Mapped[dict[str, Any]] = mapped_column(JSON)
+    results: Mapped[list[Any] | None] = mapped_column(JSON, nullable=True)
     passed: Mapped[bool | None] = mapped_column(Boolean, nullable=True)
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)
 
@@ -241,7 +242,7 @@ class Deletion(Base):
     id: Mapped[int] = mapped_column(Id, primary_key=True)
     kind: Mapped[str] = mapped_column(String(16))  # subject | visit | trial
     subject_code: Mapped[str] = mapped_column(String(64))
-    detail: Mapped[dict] = mapped_column(JSON)  # ids, dates, trials' sha256
+    detail: Mapped[dict[str, Any]] = mapped_column(JSON)  # ids, dates, trials' sha256
     token_id: Mapped[int | None] = mapped_column(Id, nullable=True)  # no FK: outlives the token
     role: Mapped[str] = mapped_column(String(16))
     created_at: Mapped[datetime] = mapped_column(Timestamp, default=utcnow)

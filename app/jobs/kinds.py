@@ -32,7 +32,7 @@ import importlib
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy.orm import Session
@@ -128,7 +128,7 @@ class JobKind(Generic[P]):
             quota=self.policy.quota,
         )
 
-    def parse(self, payload: dict) -> P:
+    def parse(self, payload: dict[str, Any]) -> P:
         return self.payload_type.model_validate(payload)
 
     def _failed(self, session: Session, job: queue.ClaimedJob, reason: str) -> None:
@@ -167,10 +167,10 @@ REGRESSION = JobKind(
     "regression", RegressionJob, Policy(priority=30, max_attempts=1, quota=3), _regression_failed
 )
 
-KINDS: dict[str, JobKind] = {}
+KINDS: dict[str, JobKind[Any]] = {}
 
 
-def register(kind: JobKind) -> JobKind:
+def register(kind: JobKind[Any]) -> JobKind[Any]:
     """Make a kind known to this process (its name must be new, or the same object)."""
     if KINDS.get(kind.name, kind) is not kind:
         raise ValueError(f"a different job kind named {kind.name!r} is registered already")
@@ -183,7 +183,7 @@ for _kind in (PROCESS_TRIAL, FIT, SUBJECT_REPORT, COHORT_REPORT, REGRESSION):
     register(_kind)
 
 
-def kind_named(name: str) -> JobKind | None:
+def kind_named(name: str) -> JobKind[Any] | None:
     """The registered kind of this name, importing GAITLAB_JOB_KIND_MODULES first if needed."""
     if name not in KINDS:
         for module in filter(None, os.environ.get(KIND_MODULES_ENV, "").split(",")):

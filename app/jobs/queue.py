@@ -32,8 +32,9 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
+from typing import Any
 
-from sqlalchemy import and_, case, func, select, update
+from sqlalchemy import ColumnElement, and_, case, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -64,7 +65,7 @@ class ClaimedJob:
 
     id: int
     kind: str
-    payload: dict
+    payload: dict[str, Any]
     attempt: int
     max_attempts: int
     worker_id: str
@@ -84,7 +85,7 @@ def backoff_s(attempt: int, base_s: float) -> float:
 def enqueue(
     session: Session,
     kind: str,
-    payload: dict,
+    payload: dict[str, Any],
     *,
     max_attempts: int,
     idempotency_key: str | None = None,
@@ -185,7 +186,7 @@ def claim(
     return ClaimedJob(row.id, row.kind, row.payload, row.attempts, row.max_attempts, worker_id)
 
 
-def _held(job: ClaimedJob):
+def _held(job: ClaimedJob) -> ColumnElement[bool]:
     return and_(
         Job.id == job.id,
         Job.worker_id == job.worker_id,
@@ -207,7 +208,7 @@ def heartbeat(session: Session, job: ClaimedJob, lease_s: float, progress: float
     return Beat.cancel if row.cancel_requested else Beat.ok
 
 
-def succeed(session: Session, job: ClaimedJob, result: dict | None) -> bool:
+def succeed(session: Session, job: ClaimedJob, result: dict[str, Any] | None) -> bool:
     """Mark the job succeeded; False when the worker no longer holds it (write nothing else then)."""
     row = session.execute(
         update(Job)

@@ -70,12 +70,12 @@ class Context:
 class Steps:
     """A kind's steps; `prepare` and `store` get the payload parsed into the kind's type."""
 
-    kind: JobKind
-    prepare_fn: Callable[[Session, Any, Context], dict]
-    compute: Callable[[dict, Progress], dict]
-    store_fn: Callable[[Session, ClaimedJob, Any, dict], dict | None]
+    kind: JobKind[Any]
+    prepare_fn: Callable[[Session, Any, Context], dict[str, Any]]
+    compute: Callable[[dict[str, Any], Progress], dict[str, Any]]
+    store_fn: Callable[[Session, ClaimedJob, Any, dict[str, Any]], dict[str, Any] | None]
 
-    def prepare(self, session: Session, payload: dict, ctx: Context) -> dict:
+    def prepare(self, session: Session, payload: dict[str, Any], ctx: Context) -> dict[str, Any]:
         try:
             typed = self.kind.parse(payload)
         except ValidationError as error:
@@ -85,7 +85,7 @@ class Steps:
             ) from None
         return self.prepare_fn(session, typed, ctx)
 
-    def store(self, session: Session, job: ClaimedJob, value: dict) -> dict | None:
+    def store(self, session: Session, job: ClaimedJob, value: dict[str, Any]) -> dict[str, Any] | None:
         return self.store_fn(session, job, self.kind.parse(job.payload), safe_json(value))
 
 
@@ -101,7 +101,7 @@ def _existing(session: Session, model: type[Row], row_id: int, what: str) -> Row
 # --- process_trial -----------------------------------------------------------------------------
 
 
-def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict:
+def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict[str, Any]:
     trial = _existing(session, Trial, payload.trial_id, "trial")
     subject = session.get_one(Subject, trial.subject_id)  # a trial's subject (foreign key, cascade)
     static = None
@@ -123,7 +123,7 @@ def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict:
     }
 
 
-def _compute_trial(data: dict, progress: Progress) -> dict:
+def _compute_trial(data: dict[str, Any], progress: Progress) -> dict[str, Any]:
     started = time.perf_counter()
     height_m, mass_kg = data["height_m"], data["mass_kg"]  # the subject's
     document = process_trial(
@@ -143,7 +143,9 @@ def _compute_trial(data: dict, progress: Progress) -> dict:
     }
 
 
-def _store_trial(session: Session, job: ClaimedJob, payload: TrialJob, value: dict) -> dict:
+def _store_trial(
+    session: Session, job: ClaimedJob, payload: TrialJob, value: dict[str, Any]
+) -> dict[str, Any]:
     trial = _existing(session, Trial, payload.trial_id, "trial")
     trial.state, trial.error, trial.result = TrialState.processed, None, value["document"]
     trial.summary = trial_summary(value["document"])
@@ -164,7 +166,7 @@ def _store_trial(session: Session, job: ClaimedJob, payload: TrialJob, value: di
 # --- fit ---------------------------------------------------------------------------------------
 
 
-def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict:
+def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict[str, Any]:
     subject = _existing(session, Subject, payload.subject_id, "subject")
     try:
         trials, shas = subject_input(session, subject, payload.trial_id)
@@ -182,7 +184,7 @@ def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict:
     }
 
 
-def _compute_fit(data: dict, progress: Progress) -> dict:
+def _compute_fit(data: dict[str, Any], progress: Progress) -> dict[str, Any]:
     started = time.perf_counter()
     document = fit_subject(
         data["subject"], data["trials"], model=data["model"], seed=data["seed"], progress=progress
@@ -197,7 +199,7 @@ def _compute_fit(data: dict, progress: Progress) -> dict:
     }
 
 
-def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict) -> dict:
+def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict[str, Any]) -> dict[str, Any]:
     _existing(session, Subject, payload.subject_id, "subject")
     subject = value["subject"]
     provenance = {
@@ -231,28 +233,28 @@ def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict) 
 # --- reports -----------------------------------------------------------------------------------
 
 
-def _prepare_subject_report(session: Session, payload: SubjectReportJob, ctx: Context) -> dict:
+def _prepare_subject_report(session: Session, payload: SubjectReportJob, ctx: Context) -> dict[str, Any]:
     subject = _existing(session, Subject, payload.subject_id, "subject")
     return {"report": subject_report(session, subject.code)}
 
 
-def _prepare_cohort_report(session: Session, payload: CohortReportJob, ctx: Context) -> dict:
+def _prepare_cohort_report(session: Session, payload: CohortReportJob, ctx: Context) -> dict[str, Any]:
     return {"report": cohort_report(session)}
 
 
-def _compute_report(data: dict, progress: Progress) -> dict:
+def _compute_report(data: dict[str, Any], progress: Progress) -> dict[str, Any]:
     return data["report"]
 
 
-def report_digest(document: dict) -> str:
+def report_digest(document: dict[str, Any]) -> str:
     """sha256 of a report's canonical JSON (identical reports are stored once)."""
     blob = json.dumps(document, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 
 def _store_report(
-    session: Session, job: ClaimedJob, payload: SubjectReportJob | CohortReportJob, value: dict
-) -> dict:
+    session: Session, job: ClaimedJob, payload: SubjectReportJob | CohortReportJob, value: dict[str, Any]
+) -> dict[str, Any]:
     """A snapshot, unless the newest one of this subject (or the cohort) is identical: then that
     one (N identical requests store one snapshot)."""
     kind = "subject" if isinstance(payload, SubjectReportJob) else "cohort"
@@ -280,7 +282,7 @@ def _store_report(
 # --- regression --------------------------------------------------------------------------------
 
 
-def _prepare_regression(session: Session, payload: RegressionJob, ctx: Context) -> dict:
+def _prepare_regression(session: Session, payload: RegressionJob, ctx: Context) -> dict[str, Any]:
     regression = _existing(session, Regression, payload.regression_id, "regression")
     return {
         "cases": regression_cases(session, ctx.storage, regression.selection),
@@ -288,11 +290,13 @@ def _prepare_regression(session: Session, payload: RegressionJob, ctx: Context) 
     }
 
 
-def _compute_regression(data: dict, progress: Progress) -> dict:
+def _compute_regression(data: dict[str, Any], progress: Progress) -> dict[str, Any]:
     return run_cases(data["cases"], data["tolerance"], progress=progress)
 
 
-def _store_regression(session: Session, job: ClaimedJob, payload: RegressionJob, value: dict) -> dict:
+def _store_regression(
+    session: Session, job: ClaimedJob, payload: RegressionJob, value: dict[str, Any]
+) -> dict[str, Any]:
     regression = _existing(session, Regression, payload.regression_id, "regression")
     regression.results, regression.passed = value["results"], value["passed"]
     return {"regression_id": regression.id, "passed": value["passed"]}
@@ -301,7 +305,12 @@ def _store_regression(session: Session, job: ClaimedJob, payload: RegressionJob,
 STEPS: dict[str, Steps] = {}
 
 
-def register(kind: JobKind, prepare, compute, store) -> Steps:
+def register(
+    kind: JobKind[Any],
+    prepare: Callable[[Session, Any, Context], dict[str, Any]],
+    compute: Callable[[dict[str, Any], Progress], dict[str, Any]],
+    store: Callable[[Session, ClaimedJob, Any, dict[str, Any]], dict[str, Any] | None],
+) -> Steps:
     """Register `kind` (kinds.register) with its steps."""
     kinds.register(kind)
     steps = STEPS[kind.name] = Steps(kind, prepare, compute, store)

@@ -35,6 +35,7 @@ from multiprocessing.process import BaseProcess
 from typing import Any
 
 from sqlalchemy import delete
+from sqlalchemy.orm import Session
 
 from gaitlab.app.core.config import Settings
 from gaitlab.app.core.security import scrub_paths
@@ -142,7 +143,7 @@ class _StopFlag:
     def __init__(self) -> None:
         self.requested = False
 
-    def set(self, *_signal_args) -> None:
+    def set(self, *_signal_args: object) -> None:
         self.requested = True
 
     def is_set(self) -> bool:
@@ -184,7 +185,7 @@ class Worker:
     def stopping(self) -> bool:
         return self._stop.is_set()
 
-    def request_stop(self, *_signal_args) -> None:
+    def request_stop(self, *_signal_args: object) -> None:
         """Stop claiming (the SIGTERM/SIGINT handler). Only a flag is set: a handler that takes a
         lock (threading.Event.set) deadlocks when a second signal lands while the first handler
         holds it — `serve` stopping a restarted worker sends two SIGTERMs a moment apart."""
@@ -285,7 +286,7 @@ class Worker:
             self.beat_in(session, state)
         self._last_beat = now
 
-    def beat_in(self, session, state: str) -> None:
+    def beat_in(self, session: Session, state: str) -> None:
         row = session.get(WorkerBeat, self.worker_id)
         if row is None:
             session.add(WorkerBeat(worker_id=self.worker_id, state=state[:32]))
@@ -318,7 +319,7 @@ class Worker:
         self.record(job, outcome)
         return outcome
 
-    def run_child(self, job: queue.ClaimedJob, steps: Steps, data: dict) -> Outcome:
+    def run_child(self, job: queue.ClaimedJob, steps: Steps, data: dict[str, Any]) -> Outcome:
         """One attempt in an isolated child (gaitlab.pipeline.isolation.run_isolated: memory and
         time limits, death with the worker), heartbeating the lease meanwhile; the child is killed
         on a lost lease, a cancel, or a shutdown past the grace period."""
