@@ -5,16 +5,18 @@ Each figure is printed next to the baseline it is compared with in the same run.
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import json
 import sys
+from typing import Any
 
 from gaitlab.app.benchmarks import FIGURE_KEYS, available
 from gaitlab.app.cli.process import one_line_usage_errors
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab bench`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument("name", metavar="NAME", help="benchmark name (a module of gaitlab.app.benchmarks)")
@@ -23,7 +25,7 @@ def register(parser) -> None:
     one_line_usage_errors(parser)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     names = available()
     if args.name not in names:
         raise GaitlabError(f"unknown benchmark {args.name!r}; available: {', '.join(names) or 'none'}")
@@ -42,7 +44,7 @@ def run(args) -> int:
     return 0
 
 
-def format_figure(figure: dict) -> str:
+def format_figure(figure: dict[str, Any]) -> str:
     ratio = figure.get("ratio")
     ratio_text = f"{ratio:.2f}×" if isinstance(ratio, (int, float)) else "—"
     return (
@@ -52,5 +54,5 @@ def format_figure(figure: dict) -> str:
     )
 
 
-def _number(value) -> str:
+def _number(value: object) -> str:
     return f"{value:.4g}" if isinstance(value, (int, float)) else str(value)

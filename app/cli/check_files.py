@@ -13,9 +13,11 @@ file's line says so; the other files are still checked).
 
 from __future__ import annotations
 
+import argparse
 import json
 import traceback
 from pathlib import Path
+from typing import Any
 
 from gaitlab.app.cli.process import load_marker_map, one_line_usage_errors
 from gaitlab.pipeline.errors import GaitlabError, escape_controls
@@ -27,7 +29,7 @@ EXIT_SOME_FAILED = 1
 EXIT_INTERNAL_ERROR = 70
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab check-files`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument("folder", metavar="DIR", help="folder of C3D / Nexus CSV trials (recursive)")
@@ -39,7 +41,7 @@ def register(parser) -> None:
     one_line_usage_errors(parser)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     folder = Path(args.folder)
     if not folder.is_dir():
         raise GaitlabError(f"{args.folder} is not a folder; give the folder of trial files to check")
@@ -79,9 +81,9 @@ def _is_trial_file(path: Path) -> bool:
         return False
 
 
-def check_file(path: Path, marker_map: dict[str, str] | None) -> dict:
+def check_file(path: Path, marker_map: dict[str, str] | None) -> dict[str, Any]:
     """One file's result (the `files[]` entry of the JSON document)."""
-    result: dict = {"path": escape_controls(str(path)), "processed": False, "error": None}
+    result: dict[str, Any] = {"path": escape_controls(str(path)), "processed": False, "error": None}
     try:
         trial = read_trial(path)
         document = process_read_trial(trial, path, marker_map=marker_map)
@@ -111,7 +113,7 @@ def check_file(path: Path, marker_map: dict[str, str] | None) -> dict:
     }
 
 
-def _line(relative: Path, result: dict) -> str:
+def _line(relative: Path, result: dict[str, Any]) -> str:
     name = escape_controls(str(relative))  # a file name can hold an escape sequence
     if not result["processed"]:
         return f"FAIL  {name}: {result['error']}"
@@ -131,7 +133,7 @@ def _line(relative: Path, result: dict) -> str:
     )
 
 
-def _summary(results: list[dict], skipped: int) -> dict:
+def _summary(results: list[dict[str, Any]], skipped: int) -> dict[str, Any]:
     processed = sum(1 for r in results if r["processed"])
     internal = sum(1 for r in results if "internal_error" in r)
     return {
@@ -144,7 +146,7 @@ def _summary(results: list[dict], skipped: int) -> dict:
     }
 
 
-def _summary_line(summary: dict) -> str:
+def _summary_line(summary: dict[str, Any]) -> str:
     text = (
         f"{summary['files']} trial file(s): {summary['processed']} processed "
         f"({summary['with_half_cycle']} with a half cycle), {summary['failed']} failed"

@@ -4,6 +4,7 @@ disagrees with their processing job's. Exit 0 when clean, 1 when something was f
 
 from __future__ import annotations
 
+import argparse
 import json
 
 from gaitlab.app.core.config import load_settings
@@ -11,7 +12,7 @@ from gaitlab.app.db.setup import open_database
 from gaitlab.app.services.integrity import ORPHAN_AGE_S, check
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab check-integrity`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "--no-rehash", action="store_true", help="only check that each file is present (fast)"
@@ -25,7 +26,7 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     settings = load_settings()
     db = open_database(settings)
     try:

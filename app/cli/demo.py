@@ -5,6 +5,7 @@ This is what `make demo` runs: a quick check that the pipeline works on this mac
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -15,14 +16,14 @@ DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
 WALK, STATIC = DATA / "PiG_Motion3_FF.c3d", DATA / "PiG_Calibration3_FF.c3d"
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab demo`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.set_defaults(func=run)
     one_line_usage_errors(parser)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     # deferred: the pipeline's imports (numpy, scipy, ezc3d: ~1.3 s) only when the demo runs, not for its --help
     from gaitlab.pipeline.process import process_trial  # noqa: PLC0415
 

@@ -13,6 +13,7 @@ pdf: the clinical summary.
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from gaitlab.app.cli.output import write_bytes
@@ -29,7 +30,7 @@ from gaitlab.pipeline.exports.trial_exports import EXPORT_FORMATS, ProcessOption
 from gaitlab.pipeline.normative.sets import AVAILABLE_SETS, load_normative_set
 
 
-def add_processing_options(parser) -> None:
+def add_processing_options(parser: argparse.ArgumentParser) -> None:
     """The `gaitlab process` options a raw trial is processed with, and --normal-set."""
     parser.add_argument("--static", metavar="STATIC", help="static (standing) trial of the subject")
     parser.add_argument(
@@ -51,7 +52,7 @@ def add_processing_options(parser) -> None:
     )
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab export`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument(
@@ -71,7 +72,7 @@ def register(parser) -> None:
     one_line_usage_errors(parser)
 
 
-def options_from(args) -> ProcessOptions:
+def options_from(args: argparse.Namespace) -> ProcessOptions:
     for path in args.trials:
         check_input_file(path, "trial")
     if args.static:
@@ -85,7 +86,7 @@ def options_from(args) -> ProcessOptions:
     )
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     options = options_from(args)
     check_output_folder(args.output)
     normal = load_normative_set(args.normal_set) if args.normal_set else None

@@ -11,11 +11,13 @@ compiles the dynamics engine (numba; about a minute, cached afterwards: `make in
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from gaitlab.app.cli.output import write_output
 from gaitlab.pipeline.documents.fit import (
@@ -31,7 +33,7 @@ from gaitlab.pipeline.process_subject import process_subject
 MAX_SUBJECT_BYTES = 5_000_000
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab fit`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument("subject", metavar="SUBJECT.json", help="gaitlab.subject.v1 document")
@@ -100,7 +102,7 @@ SUMMARY_LINES = (
 )
 
 
-def summary_text(document: dict, elapsed_s: float, output: str | None) -> str:
+def summary_text(document: dict[str, Any], elapsed_s: float, output: str | None) -> str:
     """What a person reads at the end of a fit (the JSON holds everything)."""
     trial = str(document.get("trial_sha256", ""))[:12]
     lines = [
@@ -132,7 +134,7 @@ def summary_text(document: dict, elapsed_s: float, output: str | None) -> str:
     return "\n".join(lines)
 
 
-def _clean(value):
+def _clean(value: Any) -> Any:
     """NaN/inf → null so the output is strict JSON."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -143,7 +145,7 @@ def _clean(value):
     return value
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     subject = read_subject(args.subject)
     progress = Progress()
     progress(0.0, "processing trials")

@@ -14,7 +14,8 @@ import importlib
 import logging
 import sys
 import traceback
-from typing import NoReturn
+from collections.abc import Sequence
+from typing import Any, NoReturn
 
 from gaitlab.app.core.version import code_version
 from gaitlab.pipeline.errors import GaitlabError, escape_controls
@@ -63,10 +64,16 @@ class PrintVersion(argparse.Action):
     """--version: the code version, asked of git only when the option is given (two `git`
     processes: not for every `gaitlab --help`)."""
 
-    def __init__(self, option_strings, dest, **kwargs):
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
 
-    def __call__(self, parser, namespace, values, option_string=None):
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: str | Sequence[Any] | None,
+        option_string: str | None = None,
+    ) -> None:
         sys.stdout.write(f"gaitlab {code_version()}\n")
         parser.exit()
 

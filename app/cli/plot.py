@@ -8,6 +8,7 @@ grey, with bars where a side's mean is outside it. The format comes from OUT's s
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from gaitlab.app.cli.export import add_processing_options, options_from
@@ -19,7 +20,7 @@ from gaitlab.pipeline.exports.trial_exports import figure_bytes
 from gaitlab.pipeline.normative.sets import load_normative_set
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab plot`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument(
@@ -37,7 +38,7 @@ def register(parser) -> None:
     one_line_usage_errors(parser)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     kind = Path(args.output).suffix.lower().lstrip(".")
     if kind not in FORMATS:
         raise GaitlabError(

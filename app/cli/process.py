@@ -7,9 +7,11 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from gaitlab.app.cli.output import write_output
 from gaitlab.app.core.version import code_version
@@ -18,7 +20,7 @@ from gaitlab.pipeline.errors import GaitlabError
 HIP_METHODS = ("harrington", "davis")
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab process`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument("trial", metavar="TRIAL", help="walking trial: .c3d or Nexus CSV export")
@@ -48,14 +50,14 @@ def register(parser) -> None:
 def one_line_usage_errors(parser) -> None:
     """Usage mistakes as the contract's one line `gaitlab: error: …` (exit 2), not argparse's two."""
 
-    def error(message: str):
+    def error(message: str) -> NoReturn:
         sys.stderr.write(f"gaitlab: error: {message}; see `{parser.prog} --help`\n")
         raise SystemExit(2)
 
     parser.error = error
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     # deferred: the pipeline's imports (numpy, scipy, ezc3d: ~1.3 s) only when a trial is processed,
     # not for --help or a usage error
     from gaitlab.pipeline.process import process_trial  # noqa: PLC0415

@@ -8,10 +8,12 @@ wait for its result. --database-url (or neither: the configured database): re-ru
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 
@@ -25,7 +27,7 @@ from gaitlab.pipeline.errors import GaitlabError
 EXIT_OUT_OF_TOLERANCE = 1
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab regress`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--url", help="a running gaitlab service, e.g. http://127.0.0.1:8000")
@@ -39,7 +41,7 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def _tolerance(path: Path | None) -> dict:
+def _tolerance(path: Path | None) -> dict[str, Any]:
     if path is None:
         return check_tolerance(None)
     try:
@@ -48,7 +50,7 @@ def _tolerance(path: Path | None) -> dict:
         raise GaitlabError(f"cannot read the tolerance file {path}: {error}") from None
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     tolerance = _tolerance(args.tolerance)
     selection = {k: v for k, v in (("subject_id", args.subject), ("model", args.model)) if v}
     results = _remote(args, selection, tolerance) if args.url else _local(args, selection, tolerance)
@@ -63,7 +65,9 @@ def run(args) -> int:
     return EXIT_OUT_OF_TOLERANCE if failed else 0
 
 
-def _local(args, selection: dict, tolerance: dict) -> list[dict]:
+def _local(
+    args: argparse.Namespace, selection: dict[str, Any], tolerance: dict[str, Any]
+) -> list[dict[str, Any]]:
     settings = load_settings()
     if args.database_url:
         settings = settings.with_overrides(database_url=args.database_url)
@@ -76,7 +80,9 @@ def _local(args, selection: dict, tolerance: dict) -> list[dict]:
     return run_cases(cases, tolerance, selection=selection)["results"]
 
 
-def _remote(args, selection: dict, tolerance: dict) -> list[dict]:
+def _remote(
+    args: argparse.Namespace, selection: dict[str, Any], tolerance: dict[str, Any]
+) -> list[dict[str, Any]]:
     token = args.token_file.read_text().strip() if args.token_file else os.environ.get("GAITLAB_TOKEN", "")
     if not token:
         raise GaitlabError("--url needs a token: set GAITLAB_TOKEN or pass --token-file")

@@ -5,6 +5,8 @@ Exit 2 when a trial does not exist or has not failed (it is queued, running or p
 
 from __future__ import annotations
 
+import argparse
+
 from gaitlab.app.core.config import load_settings
 from gaitlab.app.db.setup import open_database
 from gaitlab.app.services.subjects import get_subject
@@ -12,7 +14,7 @@ from gaitlab.app.services.trials import failed_trials, get_trial, reprocess_tria
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab reprocess`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "trial_ids",
@@ -28,7 +30,7 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     if bool(args.trial_ids) == bool(args.failed):
         raise GaitlabError("give trial ids or --failed (not both)")
     if args.subject and not args.failed:

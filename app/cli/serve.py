@@ -13,6 +13,7 @@ container nothing is killed before its job is given back.
 
 from __future__ import annotations
 
+import argparse
 import copy
 import importlib.util
 import logging
@@ -22,6 +23,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 import uvicorn
 from uvicorn.config import LOGGING_CONFIG
@@ -42,7 +44,7 @@ from gaitlab.pipeline.errors import GaitlabError
 log = logging.getLogger("gaitlab.serve")
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab serve`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "--host",
@@ -91,7 +93,7 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     if not 0 <= args.workers <= 64 or not 1 <= args.api_processes <= 64 or not 0 < args.port < 65536:
         raise GaitlabError("--workers must be 0…64, --api-processes 1…64 and --port 1…65535")
     http = _http(args.http)  # before any start-up work: an HTTP parser that is not installed is an error
@@ -155,11 +157,11 @@ def _http(choice: str) -> str:
     return protocol_path(choice)
 
 
-def _keep_signals() -> dict:
+def _keep_signals() -> dict[signal.Signals, Any]:
     """Python handlers for SIGTERM/SIGINT while uvicorn runs: uvicorn re-raises the signal that
     stopped it once it has shut down, and with the default handler that would kill `serve`
     before it has stopped its workers."""
-    previous = {}
+    previous: dict[signal.Signals, Any] = {}  # signal.signal returns a handler, SIG_DFL/SIG_IGN or None
     for sig in (signal.SIGTERM, signal.SIGINT):
         previous[sig] = signal.signal(
             sig,
@@ -168,12 +170,12 @@ def _keep_signals() -> dict:
     return previous
 
 
-def _restore(previous: dict) -> None:
+def _restore(previous: dict[signal.Signals, Any]) -> None:
     for sig, handler in previous.items():
         signal.signal(sig, handler)
 
 
-def _log_config() -> dict:
+def _log_config() -> dict[str, Any]:
     """uvicorn's logging plus the `gaitlab` loggers at INFO (gaitlab.audit: who changed what);
     uvicorn applies it in every API process, including the ones it spawns for --api-processes."""
     config = copy.deepcopy(LOGGING_CONFIG)
@@ -193,7 +195,7 @@ class WorkerSupervisor:
 
     def __init__(self, concurrency: int):
         self.concurrency = concurrency
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen[bytes] | None = None
         self.restarts = 0
         self._stop = threading.Event()
         self._lock = threading.Lock()

@@ -7,9 +7,11 @@ the output's `status`, `message` and `events`; bad input is one `gaitlab: error:
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any, NoReturn
 
 from gaitlab.app.cli.output import write_output
 from gaitlab.pipeline.errors import GaitlabError
@@ -17,7 +19,7 @@ from gaitlab.pipeline.errors import GaitlabError
 MAX_SPEC_BYTES = 20_000_000
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab simulate`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument("spec", metavar="SPEC.json", help="gaitlab.simulate.v1 document ('-' for stdin)")
@@ -25,11 +27,11 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def _reject_constant(name: str):
+def _reject_constant(name: str) -> NoReturn:
     raise GaitlabError(f"the spec contains {name}; every number must be finite")
 
 
-def read_spec(path: str) -> dict:
+def read_spec(path: str) -> dict[str, Any]:
     if path == "-":
         text = sys.stdin.read(MAX_SPEC_BYTES + 1)
     else:
@@ -47,7 +49,7 @@ def read_spec(path: str) -> dict:
         ) from None
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     # deferred: the dynamics engine's imports (numba, scipy: ~1 s) only when a spec runs, not for --help
     from gaitlab.pipeline.documents.simulate import parse_spec, run_spec  # noqa: PLC0415
 

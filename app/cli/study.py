@@ -8,10 +8,11 @@ Exit 0 when every subject was fitted, 1 when some failed (the report names them 
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from gaitlab.app.core.version import code_version
 from gaitlab.app.study import remote
@@ -19,6 +20,7 @@ from gaitlab.app.study.manifest import read_manifest
 from gaitlab.app.study.report import write_report
 from gaitlab.app.study.runner import Outcome, default_jobs, load_fit, run_plans
 from gaitlab.app.study.store import Study
+from gaitlab.pipeline.documents.fit import SubjectDocument
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit.cohort import CohortEntry
 from gaitlab.pipeline.fit.sum_model import MOMENT_MODES
@@ -27,7 +29,7 @@ from gaitlab.pipeline.process_subject import fit_trial_paths
 MODELS = {"sum": ("sum",), "continuous": ("continuous",), "both": ("sum", "continuous")}
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab study`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument(
@@ -106,7 +108,7 @@ def _default_out(manifest: str) -> Path:
     return Path.cwd() / f"study-{Path(manifest).resolve().stem}"
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     if args.manifest == "import":
         if not args.study or not args.url:
             raise GaitlabError("usage: gaitlab study import STUDY --url URL [--token TOKEN] [--model ...]")
@@ -152,7 +154,13 @@ def run(args) -> int:
     return _report(study, subjects, models, outcomes, fits, run_info, Path(args.manifest).name)
 
 
-def _run_remote(args, study: Study, subjects: list, models: tuple[str, ...], name: str) -> int:
+def _run_remote(
+    args: argparse.Namespace,
+    study: Study,
+    subjects: list[SubjectDocument],
+    models: tuple[str, ...],
+    name: str,
+) -> int:
     bar = ProgressBar(len(subjects) * len(models))
     bar.show(f"through {args.url}")
     started = time.monotonic()
@@ -171,7 +179,7 @@ def _run_remote(args, study: Study, subjects: list, models: tuple[str, ...], nam
     return code
 
 
-def _run_info(bar: ProgressBar, started: float, where: str) -> dict:
+def _run_info(bar: ProgressBar, started: float, where: str) -> dict[str, Any]:
     wall = time.monotonic() - started
     return {
         "where": where,
@@ -187,11 +195,11 @@ def _run_info(bar: ProgressBar, started: float, where: str) -> dict:
 
 def _report(
     study: Study,
-    subjects: list,
+    subjects: list[SubjectDocument],
     models: tuple[str, ...],
     outcomes: list[Outcome],
     fits: dict[tuple[str, str], Path],
-    run_info: dict,
+    run_info: dict[str, Any],
     name: str,
 ) -> int:
     failed = {m: {o.subject_id: o.failed[m] for o in outcomes if m in o.failed} for m in models}
@@ -221,7 +229,7 @@ def _report(
     return 1 if any(failed.values()) else 0
 
 
-def _means_line(means: dict) -> str:
+def _means_line(means: dict[str, Any]) -> str:
     shown = {k: "—" if v is None else f"{v:.2f}" for k, v in means.items()}
     return (
         f"cohort means {shown['segment_angle_deg']}° / {shown['joint_centre_mm']} mm / "

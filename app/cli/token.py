@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from sqlalchemy import select
 
 from gaitlab.app.core.config import load_settings
@@ -13,7 +15,7 @@ from gaitlab.app.db.setup import open_database
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab token`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     create = actions.add_parser("create", help="create a token and print it (shown only once)")
@@ -37,7 +39,7 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     db = open_database(load_settings())
     try:
         if args.action == "create":

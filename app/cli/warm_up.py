@@ -19,13 +19,13 @@ from gaitlab.app.cli.demo import STATIC, WALK
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab warm-up`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     if not WALK.exists() or not STATIC.exists():
         raise GaitlabError(f"the demo trial {WALK} is missing; reinstall from a full checkout")
     started = time.monotonic()

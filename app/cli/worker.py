@@ -3,6 +3,7 @@ Started by `serve` (which sets GAITLAB_PARENT_PID), it stops cleanly when `serve
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import signal
@@ -16,7 +17,7 @@ from gaitlab.pipeline.isolation import die_with_parent
 PARENT_PID_ENV = "GAITLAB_PARENT_PID"
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab worker`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "--concurrency", type=int, default=1, metavar="N", help="worker processes (default 1)"
@@ -24,7 +25,7 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     if not 1 <= args.concurrency <= 64:
         raise GaitlabError("--concurrency must be between 1 and 64")
     if os.environ.get(PARENT_PID_ENV) == str(os.getppid()):
