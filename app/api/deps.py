@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, Request
 from fastapi.concurrency import run_in_threadpool
@@ -138,7 +138,7 @@ def _touch(db: Database, token_id: int) -> None:
 PrincipalDep = Annotated[Principal, Depends(current_principal)]
 
 
-def require(permission: str):
+def require(permission: str) -> Any:  # a FastAPI dependency (Depends is typed Any, to stand as a default)
     """A dependency giving the principal when its role holds `permission`, else 403."""
     roles = PERMISSIONS[permission]
 

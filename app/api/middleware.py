@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import json
 
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
 from gaitlab.app.api.problems import PROBLEM_JSON, SLUGS, TITLES, TYPE_BASE
 
 SESSION_COOKIE = b"gaitlab_session="  # gaitlab.app.web.session_cookie.COOKIE_NAME
@@ -37,7 +39,7 @@ class BodyLimit:
     """Refuse request bodies over the policy's limit (above): at once from Content-Length, else
     while streaming, before the application parses anything."""
 
-    def __init__(self, app, *, upload_bytes: int, json_bytes: int):
+    def __init__(self, app: ASGIApp, *, upload_bytes: int, json_bytes: int) -> None:
         self.app, self.upload_bytes, self.json_bytes = app, upload_bytes, json_bytes
 
     def limit(self, headers: dict[bytes, bytes]) -> tuple[int, str]:
@@ -48,7 +50,7 @@ class BodyLimit:
             return self.json_bytes, "GAITLAB_MAX_JSON_KB: send your token to upload larger files"
         return self.json_bytes, "GAITLAB_MAX_JSON_KB, for request bodies other than uploads"
 
-    async def __call__(self, scope, receive, send):
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope.get("method") not in BODY_METHODS:
             return await self.app(scope, receive, send)
         headers = dict(scope.get("headers") or ())
@@ -63,7 +65,7 @@ class BodyLimit:
             )
         seen, started, refused = 0, False, False
 
-        async def limited_receive():
+        async def limited_receive() -> Message:
             # Past the limit: answer 413 here and tell the app the client went away (an exception
             # would be turned into a 400 by FastAPI's body parsing); what the app sends after
             # that is dropped.
@@ -80,7 +82,7 @@ class BodyLimit:
                     return {"type": "http.disconnect"}
             return message
 
-        async def guarded_send(message):
+        async def guarded_send(message: Message) -> None:
             nonlocal started
             if refused:
                 return
@@ -91,7 +93,7 @@ class BodyLimit:
         await self.app(scope, limited_receive, guarded_send)
 
 
-async def send_problem(send, status: int, detail: str) -> None:
+async def send_problem(send: Send, status: int, detail: str) -> None:
     """Answer with a problem JSON (and close the connection) from ASGI middleware, before the app."""
     body = _problem_bytes(status, detail)
     await send(
@@ -117,14 +119,14 @@ SECURITY_HEADERS = [
 
 
 class SecurityHeaders:
-    def __init__(self, app):
+    def __init__(self, app: ASGIApp) -> None:
         self.app = app
 
-    async def __call__(self, scope, receive, send):
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
 
-        async def with_headers(message):
+        async def with_headers(message: Message) -> None:
             if message["type"] == "http.response.start":
                 headers = list(message.get("headers", []))
                 names = {name.lower() for name, _ in headers}

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import errno
 import logging
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -74,13 +75,17 @@ class Problem(BaseModel):
     title: str
     status: int
     detail: str
-    errors: list[dict] | None = None
+    errors: list[dict[str, Any]] | None = None
 
 
 def problem(
-    status: int, detail: str, *, headers: dict | None = None, errors: list | None = None
+    status: int,
+    detail: str,
+    *,
+    headers: Mapping[str, str] | None = None,
+    errors: list[dict[str, Any]] | None = None,
 ) -> JSONResponse:
-    body = {
+    body: dict[str, Any] = {
         "type": TYPE_BASE + SLUGS.get(status, str(status)),
         "title": TITLES.get(status, "Error"),
         "status": status,
@@ -91,7 +96,7 @@ def problem(
     return JSONResponse(body, status_code=status, headers=headers, media_type=PROBLEM_JSON)
 
 
-def _clean_errors(errors) -> list[dict]:
+def _clean_errors(errors: Sequence[Any]) -> list[dict[str, Any]]:
     clean = []
     for error in errors:
         clean.append(
@@ -106,12 +111,12 @@ def _clean_errors(errors) -> list[dict]:
 
 def install(app: FastAPI) -> None:
     @app.exception_handler(GaitlabError)
-    async def _gaitlab(request: Request, error: GaitlabError):
+    async def _gaitlab(request: Request, error: GaitlabError) -> JSONResponse:
         return problem(status_of(error), scrub_paths(str(error)), headers=headers_of(error))
 
     @app.exception_handler(OperationalError)
     @app.exception_handler(InterfaceError)
-    async def _database_down(request: Request, error: Exception):
+    async def _database_down(request: Request, error: Exception) -> JSONResponse:
         log.error(
             "database error on %s %s: %s", request.method, request.url.path, str(error).splitlines()[0][:300]
         )
@@ -122,7 +127,7 @@ def install(app: FastAPI) -> None:
         )
 
     @app.exception_handler(OSError)
-    async def _os_error(request: Request, error: OSError):
+    async def _os_error(request: Request, error: OSError) -> JSONResponse:
         if error.errno not in DISK_FULL_ERRNOS:
             return await _bug(request, error)
         log.error("disk full on %s %s", request.method, request.url.path)
@@ -134,7 +139,7 @@ def install(app: FastAPI) -> None:
         )
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(request: Request, error: StarletteHTTPException):
+    async def _http(request: Request, error: StarletteHTTPException) -> JSONResponse:
         detail = error.detail if isinstance(error.detail, str) else TITLES.get(error.status_code, "")
         if error.status_code == 404 and detail == "Not Found":
             detail = f"there is no resource at {request.url.path}; see /docs for the API"
@@ -146,14 +151,14 @@ def install(app: FastAPI) -> None:
         return problem(error.status_code, detail, headers=headers)
 
     @app.exception_handler(RequestValidationError)
-    async def _invalid(request: Request, error: RequestValidationError):
+    async def _invalid(request: Request, error: RequestValidationError) -> JSONResponse:
         errors = _clean_errors(error.errors())
         first = errors[0] if errors else {"loc": [], "msg": "invalid request"}
         detail = f"{'.'.join(first['loc'][1:] or first['loc'])}: {first['msg']}"
         return problem(422, f"the request is not valid: {detail}", errors=errors)
 
     @app.exception_handler(Exception)
-    async def _bug(request: Request, error: Exception):
+    async def _bug(request: Request, error: Exception) -> JSONResponse:
         log.exception("internal error on %s %s", request.method, request.url.path)
         return problem(
             500,

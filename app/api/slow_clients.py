@@ -16,7 +16,9 @@ from __future__ import annotations
 import asyncio
 import importlib.util
 import os
+from typing import Any
 
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from gaitlab.app.api.middleware import send_problem
@@ -110,19 +112,19 @@ def protocol_path(http: str) -> str:
 class BodyTimeout:
     """Wrap an ASGI app: a request body chunk that takes longer than `body_timeout_s` → 408."""
 
-    def __init__(self, app, body_timeout_s: float):
+    def __init__(self, app: ASGIApp, body_timeout_s: float) -> None:
         self.app, self.body_timeout_s = app, body_timeout_s
 
-    def __getattr__(self, name):  # app.state etc. stay reachable
+    def __getattr__(self, name: str) -> Any:  # app.state etc. stay reachable
         return getattr(self.app, name)
 
-    async def __call__(self, scope, receive, send):
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
 
         body_done, timed_out, started = False, False, False
 
-        async def timed_receive():
+        async def timed_receive() -> Message:
             nonlocal body_done, timed_out
             if timed_out:
                 return {"type": "http.disconnect"}
@@ -141,7 +143,7 @@ class BodyTimeout:
             body_done = message["type"] != "http.request" or not message.get("more_body", False)
             return message
 
-        async def guarded_send(message):
+        async def guarded_send(message: Message) -> None:
             nonlocal started
             if timed_out:
                 return  # the 408 has been sent

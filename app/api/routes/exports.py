@@ -11,7 +11,7 @@ audited like the API's other actions (who, what, which ids).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from fastapi import APIRouter, Path, Query
 from fastapi.concurrency import run_in_threadpool
@@ -101,7 +101,7 @@ async def get_visit_clinical(
     session: ReadSession,
     principal: Annotated[Principal, require("read_reports")],
     normal_set: NormalSet = None,
-) -> dict:
+) -> dict[str, Any]:
     """Every gait cycle of the visit's processed walking trials pooled (the `clinical` block's shape,
     docs/processing.md), with the % of each curve outside the normal band when a set is given."""
     from gaitlab.app.services.exports import visit_clinical  # noqa: PLC0415 — defers reportlab, matplotlib and the export pipeline to the first export

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Path
 
@@ -25,7 +25,7 @@ def post_fit(
     session: WriteSession,
     settings: SettingsDep,
     principal: Annotated[Principal, require("fit")],
-) -> dict:
+) -> dict[str, Any]:
     """Ask for a fit; the same inputs, parameters and code version give the same job."""
     subject = get_subject(session, subject_id)
     job, _ = request_fit(
@@ -46,7 +46,7 @@ def get_one_fit(
     fit_id: Annotated[int, Path(ge=1, le=MAX_ID)],
     session: ReadSession,
     principal: Annotated[Principal, require("read_reports")],
-) -> dict:
+) -> dict[str, Any]:
     """The stored gaitlab.fit.v1 document (plus `fit_id` and `provenance`); needs
     `read_reports` like the reports it feeds (an uploader may ask for a fit, not read it)."""
     return fit_view(get_fit(session, fit_id))

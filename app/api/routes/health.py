@@ -13,6 +13,7 @@ the failing checks:
 from __future__ import annotations
 
 from datetime import UTC, datetime, timedelta
+from typing import Any
 
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
@@ -66,7 +67,7 @@ def health(db: DatabaseDep, settings: SettingsDep) -> JSONResponse:
     return JSONResponse(document, status_code=503, media_type=PROBLEM_JSON, headers={"Retry-After": "10"})
 
 
-def _disk(settings: Settings) -> dict:
+def _disk(settings: Settings) -> dict[str, Any]:
     ok, free = disk_free_ok(settings)
     check = {
         "status": "ok" if ok else "down",
@@ -85,7 +86,7 @@ def _aware(moment: datetime | None) -> datetime | None:
     return moment.replace(tzinfo=UTC) if moment and moment.tzinfo is None else moment
 
 
-def _queue(db: Database, settings: Settings) -> dict:
+def _queue(db: Database, settings: Settings) -> dict[str, Any]:
     now = datetime.now(UTC)
     alive_since = now - timedelta(seconds=worker_alive_s(settings))
     with db.read() as session:

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Path
+from sqlalchemy.orm import Session
 
 from gaitlab.app.api.deps import ReadSession, WriteSession, require
 from gaitlab.app.api.problems import responses
@@ -20,7 +21,7 @@ CANCEL_ANY = "admin"  # the permission that may cancel another token's job
 JobId = Annotated[int, Path(ge=1, le=MAX_ID)]
 
 
-def job_view(job: Job) -> dict:
+def job_view(job: Job) -> dict[str, Any]:
     """The job as the API shows it (text made safe, whatever an old row holds)."""
     result = job.result or None
     return safe_json(
@@ -42,7 +43,7 @@ def job_view(job: Job) -> dict:
     )
 
 
-def _job(session, job_id: int) -> Job:
+def _job(session: Session, job_id: int) -> Job:
     job = queue.get(session, job_id)
     if job is None:
         raise NotFound(f"no job {job_id}")
@@ -50,12 +51,16 @@ def _job(session, job_id: int) -> Job:
 
 
 @router.get("/jobs/{job_id}", response_model=JobOut)
-def get_job(job_id: JobId, session: ReadSession, principal: Annotated[Principal, require("read")]) -> dict:
+def get_job(
+    job_id: JobId, session: ReadSession, principal: Annotated[Principal, require("read")]
+) -> dict[str, Any]:
     return job_view(_job(session, job_id))
 
 
 @router.post("/jobs/{job_id}/cancel", response_model=JobOut)
-def cancel_job(job_id: JobId, session: WriteSession, principal: Annotated[Principal, require("fit")]) -> dict:
+def cancel_job(
+    job_id: JobId, session: WriteSession, principal: Annotated[Principal, require("fit")]
+) -> dict[str, Any]:
     """Cancel a queued job at once, or ask a running one to stop; finished jobs are unchanged.
     Only the token that asked for the job, or an admin, may cancel it (403 otherwise)."""
     job = queue.cancel(session, job_id, by_token_id=None if principal.can(CANCEL_ANY) else principal.token_id)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Path
 
@@ -31,7 +31,7 @@ def post_regression(
     session: WriteSession,
     settings: SettingsDep,
     principal: Annotated[Principal, require("regress")],
-) -> dict:
+) -> dict[str, Any]:
     """Re-run the stored fits chosen by the filter (all when empty) with this code."""
     tolerance = check_tolerance(body.tolerance.model_dump(exclude_none=True) if body.tolerance else None)
     selection = body.model_dump(exclude={"tolerance"}, exclude_none=True)
@@ -54,7 +54,7 @@ def get_regression(
     regression_id: Annotated[int, Path(ge=1, le=MAX_ID)],
     session: ReadSession,
     principal: Annotated[Principal, require("read")],
-) -> dict:
+) -> dict[str, Any]:
     regression = session.get(Regression, regression_id)
     if regression is None:
         raise NotFound(f"no regression {regression_id}")

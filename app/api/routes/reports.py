@@ -4,10 +4,10 @@ POST /cohort/report (store a snapshot through the job queue)."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 from urllib.parse import quote
 
-from fastapi import APIRouter, Depends, HTTPException, Request, Response
+from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
 from gaitlab.app.api.deps import ReadSession, SettingsDep, WriteSession, require
@@ -81,7 +81,7 @@ async def get_subject_report(
     request: Request,
     _browser: BrowserRedirect,
     principal: Annotated[Principal, require("read_reports")],
-):
+) -> Response:
     """The JSON report carries an ETag that changes whenever a trial, a trial's processing or a
     fit of the subject changes; send it back in If-None-Match to get 304 while it has not."""
     if prefers_html(request):
@@ -101,7 +101,7 @@ async def get_subject_report(
     return Response(body, media_type="application/json", headers=headers)
 
 
-def _subject_json(app, subject_id: str) -> tuple[int | None, str, bytes]:
+def _subject_json(app: FastAPI, subject_id: str) -> tuple[int | None, str, bytes]:
     """(the database's change stamp read before the snapshot, the version, the JSON bytes)."""
     stamp = app.state.db.change_stamp()
     with app.state.db.snapshot() as session:
@@ -110,7 +110,7 @@ def _subject_json(app, subject_id: str) -> tuple[int | None, str, bytes]:
     return stamp, version, body
 
 
-def _subject_page(request: Request, subject_id: str, principal: Principal):
+def _subject_page(request: Request, subject_id: str, principal: Principal) -> Response:
     return pages.subject_report_page(request, subject_id, principal=principal)
 
 
@@ -120,13 +120,13 @@ def if_none_match(request: Request) -> frozenset[str]:
     return frozenset(tag.strip().removeprefix("W/").strip('"') for tag in header.split(",") if tag.strip())
 
 
-@router.get("/cohort/report", responses=HTML_RESPONSE)
+@router.get("/cohort/report", response_model=None, responses=HTML_RESPONSE)
 def get_cohort_report(
     request: Request,
     _browser: BrowserRedirect,
     session: ReadSession,
     principal: Annotated[Principal, require("read_reports")],
-):
+) -> Response | dict[str, Any]:
     report = cohort_report(session)
     return pages.cohort_report_page(request, report, principal=principal) if prefers_html(request) else report
 
@@ -139,7 +139,7 @@ def post_subject_report(
     session: WriteSession,
     settings: SettingsDep,
     principal: Annotated[Principal, require("read_reports")],
-) -> dict:
+) -> dict[str, Any]:
     subject = get_subject(session, subject_id)
     job, _ = SUBJECT_REPORT.enqueue(
         session,
@@ -155,7 +155,7 @@ def post_subject_report(
 @router.post("/cohort/report", status_code=202, response_model=JobAccepted)
 def post_cohort_report(
     session: WriteSession, settings: SettingsDep, principal: Annotated[Principal, require("read_reports")]
-) -> dict:
+) -> dict[str, Any]:
     job, _ = COHORT_REPORT.enqueue(
         session, CohortReportJob(), max_attempts=settings.max_attempts, owner_token_id=principal.token_id
     )

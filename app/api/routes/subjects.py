@@ -3,16 +3,17 @@ DELETE /subjects/{id} (admin: with its visits, trials and fits; the trail stays 
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Query
 from pydantic import BaseModel
+from sqlalchemy.orm import Session
 
 from gaitlab.app.api.deps import ReadSession, WriteSession, require
 from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import SubjectCreated, SubjectIn, SubjectList, SubjectOut, SubjectPatch
 from gaitlab.app.core.security import Principal, audit
-from gaitlab.app.db.models import iso_utc
+from gaitlab.app.db.models import Subject, iso_utc
 from gaitlab.app.services.fits import subject_fits
 from gaitlab.app.services.subjects import (
     create_subject,
@@ -30,21 +31,21 @@ router = APIRouter(tags=["subjects"], responses=responses(400, 401, 403, 422))
 
 class SubjectDeleted(BaseModel):
     id: str
-    trials: list[dict]
+    trials: list[dict[str, Any]]
     fit_ids: list[int]
 
 
 @router.post("/subjects", status_code=201, response_model=SubjectCreated, responses=responses(409))
 def post_subject(
     body: SubjectIn, session: WriteSession, principal: Annotated[Principal, require("upload")]
-) -> dict:
+) -> dict[str, Any]:
     document = body.model_dump(mode="json", by_alias=True, exclude_none=True)
     subject = create_subject(session, document)
     audit(principal, "subject.create", subject=subject.code)
     return {"id": subject.code}
 
 
-def _full_view(session, subject) -> dict:
+def _full_view(session: Session, subject: Subject) -> dict[str, Any]:
     view = subject_view(subject)
     view["trials"] = [
         {
@@ -70,7 +71,7 @@ def get_subjects(
     principal: Annotated[Principal, require("read")],
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0, le=2**31)] = 0,
-) -> dict:
+) -> dict[str, Any]:
     subjects = list_subjects(session, limit=limit, offset=offset)
     return {"subjects": [_full_view(session, s) for s in subjects], "limit": limit, "offset": offset}
 
@@ -78,7 +79,7 @@ def get_subjects(
 @router.get("/subjects/{subject_id}", response_model=SubjectOut, responses=responses(404))
 def get_one_subject(
     subject_id: str, session: ReadSession, principal: Annotated[Principal, require("read")]
-) -> dict:
+) -> dict[str, Any]:
     return _full_view(session, get_subject(session, subject_id))
 
 
@@ -88,7 +89,7 @@ def patch_subject(
     body: SubjectPatch,
     session: WriteSession,
     principal: Annotated[Principal, require("upload")],
-) -> dict:
+) -> dict[str, Any]:
     changes = body.model_dump(mode="json", exclude_unset=True)
     subject = update_subject(session, get_subject(session, subject_id), changes)
     audit(
@@ -104,7 +105,7 @@ def patch_subject(
 @router.delete("/subjects/{subject_id}", response_model=SubjectDeleted, responses=responses(404))
 def remove_subject(
     subject_id: str, session: WriteSession, principal: Annotated[Principal, require("admin")]
-) -> dict:
+) -> dict[str, Any]:
     """Admin only. The subject, its visits, trials, fits and stored reports go; a `deletions` row
     keeps who did it, when, and each trial's file sha256 (the files stay in the store)."""
     detail = delete_subject(session, principal, subject_id)

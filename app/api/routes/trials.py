@@ -8,7 +8,7 @@ store; only then are the trial row and its processing job written, in one transa
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Path, Query, Request
 from fastapi.concurrency import run_in_threadpool
@@ -26,7 +26,8 @@ from gaitlab.app.api.problems import responses
 from gaitlab.app.api.schemas import MAX_ID, TrialAccepted, TrialOut, TrialReprocessing
 from gaitlab.app.core.errors import Unprocessable, UnsupportedMediaType
 from gaitlab.app.core.security import Principal, audit
-from gaitlab.app.core.storage import storage_for
+from gaitlab.app.core.storage import StoredFile, storage_for
+from gaitlab.app.db.engine import Database
 from gaitlab.app.db.models import Subject
 from gaitlab.app.services.subjects import get_subject
 from gaitlab.app.services.trials import (
@@ -99,7 +100,7 @@ async def post_trial(
         int | None,
         Query(ge=1, le=MAX_ID, description="the visit (default: the file's date, else the latest)"),
     ] = None,
-):
+) -> JSONResponse:
     subject = await run_in_threadpool(_subject, db, subject_id)
     await run_in_threadpool(check_visit, db, subject, visit_id)
     upload = await _upload_file(request)
@@ -126,12 +127,21 @@ async def post_trial(
     return JSONResponse(body, status_code=201 if created else 200)
 
 
-def _subject(db, code: str) -> Subject:
+def _subject(db: Database, code: str) -> Subject:
     with db.read() as session:
         return get_subject(session, code)
 
 
-def _record(db, subject, stored, fmt, kind, name, max_attempts, owner) -> tuple[dict, bool]:
+def _record(
+    db: Database,
+    subject: Subject,
+    stored: StoredFile,
+    fmt: str,
+    kind: str,
+    name: str,
+    max_attempts: int,
+    owner: int | None,
+) -> tuple[dict[str, Any], bool]:
     with db.write() as session:
         upload = add_trial(session, subject, stored, fmt, kind, name, max_attempts, owner_token_id=owner)
         state, _ = trial_state(session, upload.trial)
@@ -144,7 +154,7 @@ TrialId = Annotated[int, Path(ge=1, le=MAX_ID)]
 @router.get("/trials/{trial_id}", response_model=TrialOut, responses=responses(404))
 def get_one_trial(
     trial_id: TrialId, session: ReadSession, principal: Annotated[Principal, require("read")]
-) -> dict:
+) -> dict[str, Any]:
     """The trial, its state and provenance; its processed document (`result`, the curves) only
     for roles with `read_reports` (an uploader sees state and errors, not patient curves)."""
     trial = get_trial(session, trial_id)
@@ -167,7 +177,7 @@ def post_reprocess(
     session: WriteSession,
     settings: SettingsDep,
     principal: Annotated[Principal, require("upload")],
-) -> dict:
+) -> dict[str, Any]:
     """Process a trial again whose processing failed or was cancelled (409 otherwise)."""
     trial = get_trial(session, trial_id)
     job = reprocess_trial(session, trial, settings.max_attempts, owner_token_id=principal.token_id)

@@ -7,10 +7,11 @@ Creating and editing need `upload` (admin, uploader); deleting needs `admin` and
 from __future__ import annotations
 
 import datetime as dt
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Path, Query
 from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy.orm import Session
 
 from gaitlab.app.api.deps import ReadSession, WriteSession, require
 from gaitlab.app.api.problems import responses
@@ -61,7 +62,7 @@ class TrialEdited(BaseModel):
 @router.get("/subjects/{subject_id}/visits", response_model=list[VisitOut])
 def get_visits(
     subject_id: str, session: ReadSession, principal: Annotated[Principal, require("read")]
-) -> list[dict]:
+) -> list[dict[str, Any]]:
     subject = get_subject(session, subject_id)
     counts = visits.visit_trial_counts(session, subject)
     return [visits.visit_view(v, counts.get(v.id, 0)) for v in visits.list_visits(session, subject)]
@@ -70,7 +71,7 @@ def get_visits(
 @router.post("/subjects/{subject_id}/visits", status_code=201, response_model=VisitOut)
 def post_visit(
     subject_id: str, body: VisitIn, session: WriteSession, principal: Annotated[Principal, require("upload")]
-) -> dict:
+) -> dict[str, Any]:
     subject = get_subject(session, subject_id)
     visit = visits.create_visit(session, subject, body.fields())
     audit(principal, "visit.create", subject=subject.code, visit=visit.id)
@@ -84,7 +85,7 @@ def patch_visit(
     body: VisitIn,
     session: WriteSession,
     principal: Annotated[Principal, require("upload")],
-) -> dict:
+) -> dict[str, Any]:
     subject = get_subject(session, subject_id)
     visit = visits.update_visit(session, visits.get_visit(session, subject, visit_id), body.fields())
     audit(principal, "visit.edit", subject=subject.code, visit=visit.id)
@@ -103,10 +104,10 @@ def remove_visit(
     visits.delete_visit(session, principal, subject, visits.get_visit(session, subject, visit_id))
 
 
-def _edited(session, trial: Trial) -> dict:
+def _edited(session: Session, trial: Trial) -> dict[str, Any]:
     return {
         "trial_id": trial.id,
-        "subject_id": session.get(Subject, trial.subject_id).code,
+        "subject_id": session.get_one(Subject, trial.subject_id).code,
         "visit_id": trial.visit_id,
         "kind": trial.kind,
     }
@@ -118,7 +119,7 @@ def patch_trial(
     body: TrialPatch,
     session: WriteSession,
     principal: Annotated[Principal, require("upload")],
-) -> dict:
+) -> dict[str, Any]:
     trial = get_trial(session, trial_id)
     target = get_subject(session, body.subject_id) if body.subject_id else None
     visits.edit_trial(session, trial, kind=body.kind, visit_id=body.visit_id, subject=target)
@@ -146,7 +147,7 @@ def get_deletions(
     session: ReadSession,
     principal: Annotated[Principal, require("admin")],
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,
-) -> list[dict]:
+) -> list[dict[str, Any]]:
     """The trail of deletes, newest first: kind, subject code, what went (with file hashes), who."""
     return [
         {
