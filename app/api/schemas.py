@@ -143,7 +143,7 @@ class Tolerance(BaseModel):
     default: ToleranceRule | None = None
     metrics: dict[
         Annotated[str, StringConstraints(min_length=1, max_length=MAX_PATTERN_CHARS)], ToleranceRule
-    ] = Field(default_factory=dict[str, Any], max_length=MAX_TOLERANCE_RULES)
+    ] = Field(default_factory=dict, max_length=MAX_TOLERANCE_RULES)
 
 
 class RegressionRequest(BaseModel):

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -87,7 +88,7 @@ class BaselineFitter:
             stdout=subprocess.PIPE,
         )
 
-    def fit(self, subject: dict, model: str) -> dict:
+    def fit(self, subject: dict[str, Any], model: str) -> dict[str, Any]:
         assert self.process.stdin is not None and self.process.stdout is not None
         self.process.stdin.write(json.dumps({"subject": subject, "model": model}) + "\n")
         self.process.stdin.flush()

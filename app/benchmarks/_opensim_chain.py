@@ -14,6 +14,7 @@ error ~1e-9 N·m, far below the accuracies compared).
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import opensim as osim  # the `bench` extra: dynamics.py imports this module only when it is installed
@@ -22,7 +23,9 @@ from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 
 
-def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float, sample_s: float = 2e-3):
+def build_model(
+    chain: Chain, schedule: MomentSchedule | None, duration_s: float, sample_s: float = 2e-3
+) -> tuple[Any, list[Any]]:  # opensim's Model and its PinJoints (opensim has no stubs)
     osim.Logger.setLevelString("error")
     model = osim.Model()
     model.setName("gaitlab_chain")
@@ -74,7 +77,14 @@ def build_model(chain: Chain, schedule: MomentSchedule | None, duration_s: float
 
 
 def simulate(
-    chain: Chain, schedule, theta0, omega0, duration_s: float, accuracy: float, model_and_joints=None, held=()
+    chain: Chain,
+    schedule: MomentSchedule | None,
+    theta0: np.ndarray,
+    omega0: np.ndarray,
+    duration_s: float,
+    accuracy: float,
+    model_and_joints: tuple[Any, list[Any]] | None = None,
+    held: tuple[int, ...] = (),
 ) -> tuple[np.ndarray, float, float]:
     """Final absolute angles θ (n,), wall and CPU time (s) of the Manager's initialise + integrate.
 

@@ -37,6 +37,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 
@@ -63,7 +64,7 @@ def _trial_bytes() -> bytes:
     raise GaitlabError("walk.c3d is not in tests/data or ../shared/data/real; cannot benchmark")
 
 
-def _start(data_dir: Path, port: int, *options: str, python: str = sys.executable) -> subprocess.Popen:
+def _start(data_dir: Path, port: int, *options: str, python: str = sys.executable) -> subprocess.Popen[bytes]:
     env = {k: v for k, v in os.environ.items() if k != "DATABASE_URL"}
     env.update(GAITLAB_DATA_DIR=str(data_dir), GAITLAB_POLL_S="0.05")
     proc = subprocess.Popen(
@@ -117,7 +118,7 @@ def _uploads(client: httpx.Client, data: bytes) -> tuple[list[float], list[float
     return accepted, processed
 
 
-async def _load(url: str, headers: dict) -> list[float]:
+async def _load(url: str, headers: dict[str, Any]) -> list[float]:
     """CLIENTS closed-loop clients on keep-alive connections share REQUESTS GETs of `url`.
 
     The clients speak HTTP/1.1 over asyncio streams rather than through httpx.AsyncClient: the
@@ -132,7 +133,7 @@ async def _load(url: str, headers: dict) -> list[float]:
     latencies: list[float] = []
     remaining = iter(range(REQUESTS))
 
-    async def one_client():
+    async def one_client() -> None:
         reader, writer = await asyncio.open_connection(target.host, target.port)
         try:
             for _ in remaining:
@@ -180,7 +181,7 @@ async def _mixed(url: str, token: str, data: bytes) -> dict[str, list[float]]:
     remaining = iter(range(REQUESTS))
     done = asyncio.Event()
 
-    async def one_client(kind: str):
+    async def one_client(kind: str) -> None:
         reader, writer = await asyncio.open_connection(target.host, target.port)
         try:
             while not done.is_set():
@@ -202,10 +203,10 @@ async def _mixed(url: str, token: str, data: bytes) -> dict[str, list[float]]:
     return latencies
 
 
-def _mixed_rounds(targets: dict[str, str], token: str, data: bytes) -> dict[str, dict]:
+def _mixed_rounds(targets: dict[str, str], token: str, data: bytes) -> dict[str, dict[str, Any]]:
     """ROUNDS rounds of the mix against each target in turn: per target and kind the median
     over rounds of p50 and p99, and the 1-minute load average over the rounds."""
-    samples: dict[str, list[dict]] = {name: [] for name in targets}
+    samples: dict[str, list[dict[str, Any]]] = {name: [] for name in targets}
     loads = []
     for _ in range(ROUNDS):
         for name, url in targets.items():
@@ -259,11 +260,11 @@ def _cpu_s(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _rounds(targets: dict[str, tuple[str, dict]], server_pid: int) -> dict[str, dict]:
+def _rounds(targets: dict[str, tuple[str, dict[str, Any]]], server_pid: int) -> dict[str, dict[str, Any]]:
     """ROUNDS rounds, each loading every target in turn (so that a change in the machine's load
     hits all of them): per target the median over rounds of p50, p99, and the CPU per request of
     this process and of `server_pid` (None without /proc)."""
-    samples: dict[str, list[dict]] = {name: [] for name in targets}
+    samples: dict[str, list[dict[str, Any]]] = {name: [] for name in targets}
     for _ in range(ROUNDS):
         for name, (url, headers) in targets.items():
             client_0, server_0 = time.process_time(), _cpu_s(server_pid)
@@ -290,7 +291,7 @@ def _rounds(targets: dict[str, tuple[str, dict]], server_pid: int) -> dict[str, 
     }
 
 
-def _figure(name, value_s, baseline_name, baseline_s, goal) -> dict:
+def _figure(name: str, value_s: float, baseline_name: str, baseline_s: float, goal: str) -> dict[str, Any]:
     return {
         "name": name,
         "value": round(value_s * 1000, 2),
@@ -308,7 +309,7 @@ def _stack() -> str:
     return " + ".join(found) if found else "h11 + asyncio (httptools/uvloop not installed)"
 
 
-def _mix_against(data_dir: Path, token: str, data: bytes) -> dict[str, dict]:
+def _mix_against(data_dir: Path, token: str, data: bytes) -> dict[str, dict[str, Any]]:
     """The mix against `serve --workers 0` of this code and, with GAITLAB_BENCH_BASELINE_PYTHON,
     of the baseline's, on the same database; each server stopped afterwards."""
     baseline = os.environ.get("GAITLAB_BENCH_BASELINE_PYTHON")
@@ -326,7 +327,7 @@ def _mix_against(data_dir: Path, token: str, data: bytes) -> dict[str, dict]:
             proc.wait(60)
 
 
-def _mix_figures(mixed: dict[str, dict]) -> list[dict]:
+def _mix_figures(mixed: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     load = mixed["load_average"]
     under = (
         f"{sum(MIX.values())} clients: {MIX['json']} JSON, {MIX['html']} HTML, {MIX['upload']} uploads; "
@@ -357,7 +358,7 @@ def _mix_figures(mixed: dict[str, dict]) -> list[dict]:
     return figures
 
 
-def run() -> list[dict]:
+def run() -> list[dict[str, Any]]:
     data = _trial_bytes()
     with tempfile.TemporaryDirectory(prefix="gaitlab-bench-api-") as tmp:
         tmp_path, port, port_2, port_3 = Path(tmp), _free_port(), _free_port(), _free_port()

@@ -24,6 +24,8 @@ from __future__ import annotations
 import importlib.util
 import statistics
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +33,7 @@ from gaitlab.pipeline.dynamics.chain_model import Chain
 from gaitlab.pipeline.dynamics.foot_constraint import Hold, flat_foot
 from gaitlab.pipeline.dynamics.moment_splines import MomentSchedule
 from gaitlab.pipeline.dynamics.plain_reference import simulate_plain
-from gaitlab.pipeline.dynamics.simulation import simulate
+from gaitlab.pipeline.dynamics.simulation import Simulation, simulate
 from gaitlab.pipeline.models.ladder import build
 from gaitlab.pipeline.models.plausible_moments import plausible_moment_nodes
 
@@ -57,7 +59,7 @@ def model5_case() -> tuple[Chain, np.ndarray, np.ndarray, MomentSchedule, str]:
 CPU: dict[str, float] = {}  # label → median CPU time of the process (s), filled by _median_time
 
 
-def _median_time(action, repeats: int = REPEATS, label: str = "") -> float:
+def _median_time(action: Callable[[], object], repeats: int = REPEATS, label: str = "") -> float:
     """Median wall time (s); the median CPU time of this process goes to CPU[label] (less affected
     by other processes' load on a shared machine: all three simulators run in this process)."""
     wall, cpu = [], []
@@ -73,13 +75,22 @@ def _median_time(action, repeats: int = REPEATS, label: str = "") -> float:
 FOOT_FLAT = Hold(segment=0, joint=0, release_at_pivot=False, contact_side=-1.0, name="foot_flat")
 
 
-def _engine(chain, theta0, omega0, schedule, dt_s=DT_S):
+def _engine(
+    chain: Chain, theta0: np.ndarray, omega0: np.ndarray, schedule: MomentSchedule, dt_s: float = DT_S
+) -> Simulation:
     return simulate(
         chain, theta0, omega0, schedule, DURATION_S, dt_s, holds=[FOOT_FLAT], stop_when_unloaded=False
     )
 
 
-def _plain(chain, theta0, omega0, schedule, tol, t_eval):
+def _plain(
+    chain: Chain,
+    theta0: np.ndarray,
+    omega0: np.ndarray,
+    schedule: MomentSchedule,
+    tol: float,
+    t_eval: np.ndarray,
+) -> np.ndarray:
     breaks, nodes = schedule.breaks_s, schedule(schedule.breaks_s)
     return (
         simulate_plain(
@@ -99,7 +110,7 @@ def _plain(chain, theta0, omega0, schedule, tol, t_eval):
     )
 
 
-def _loosest(run, reference, target) -> tuple[float, float]:
+def _loosest(run: Callable[[float], np.ndarray], reference: np.ndarray, target: float) -> tuple[float, float]:
     """The loosest tolerance whose error against `reference` is ≤ target: (tolerance, error)."""
     error = np.inf
     for tol in TOLERANCES:
@@ -109,7 +120,7 @@ def _loosest(run, reference, target) -> tuple[float, float]:
     return TOLERANCES[-1], error
 
 
-def run() -> list[dict]:
+def run() -> list[dict[str, Any]]:
     chain, theta0, omega0, schedule, label = model5_case()
     start = time.perf_counter()
     sim = _engine(chain, theta0, omega0, schedule)  # numba: load the cache, or compile
@@ -176,7 +187,14 @@ def run() -> list[dict]:
     return figures
 
 
-def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[dict]:
+def _opensim_figures(
+    chain: Chain,
+    theta0: np.ndarray,
+    omega0: np.ndarray,
+    schedule: MomentSchedule,
+    engine_s: float,
+    target: float,
+) -> list[dict[str, Any]]:
     if importlib.util.find_spec("opensim") is None:  # the `bench` extra is not installed
         return [
             _figure(
@@ -193,7 +211,7 @@ def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[
 
     model = osim_chain.build_model(chain, schedule, DURATION_S)
 
-    def opensim(accuracy):
+    def opensim(accuracy: float) -> tuple[np.ndarray, float, float]:
         return osim_chain.simulate(chain, schedule, theta0, omega0, DURATION_S, accuracy, model, held=(0,))
 
     tight = opensim(1e-12)[0]
@@ -244,10 +262,12 @@ def _opensim_figures(chain, theta0, omega0, schedule, engine_s, target) -> list[
     ]
 
 
-def _held_foot_figure(chain, theta0, omega0, schedule, engine_s) -> dict:
+def _held_foot_figure(
+    chain: Chain, theta0: np.ndarray, omega0: np.ndarray, schedule: MomentSchedule, engine_s: float
+) -> dict[str, Any]:
     hold = flat_foot(chain, theta0)
 
-    def action():
+    def action() -> Simulation:
         return simulate(
             chain, theta0, omega0, schedule, DURATION_S, DT_S, holds=[hold], stop_when_unloaded=False
         )
@@ -267,7 +287,9 @@ def _held_foot_figure(chain, theta0, omega0, schedule, engine_s) -> dict:
     )
 
 
-def _figure(name, value, baseline_name, baseline_value, unit, goal) -> dict:
+def _figure(
+    name: str, value: float, baseline_name: str, baseline_value: float, unit: str, goal: str
+) -> dict[str, Any]:
     ratio = value / baseline_value if baseline_value and np.isfinite(baseline_value) else None
     figure = {
         "name": name,

@@ -18,13 +18,16 @@ from __future__ import annotations
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 from gaitlab.app.benchmarks._fit_baseline import BaselineFitter, baseline_folder
 from gaitlab.pipeline.documents.fit import subject_document
+from gaitlab.pipeline.dynamics.chain_model import Segment
 from gaitlab.pipeline.errors import GaitlabError
 from gaitlab.pipeline.fit import continuous_model, solution, subject_fit, sum_model
 from gaitlab.pipeline.fit.report import mean_discontinuities
 from gaitlab.pipeline.fit.subject_fit import fit_subject
+from gaitlab.pipeline.fit.targets import Targets
 from gaitlab.pipeline.process_subject import process_subject
 
 DATA = Path(__file__).resolve().parents[2] / "tests" / "data"
@@ -32,7 +35,7 @@ RUNS = 3
 STARTS = 20
 
 
-def _subject() -> dict:
+def _subject() -> dict[str, Any]:
     motion, static = DATA / "PiG_Motion3_FF.c3d", DATA / "PiG_Calibration3_FF.c3d"
     if not motion.exists() or not static.exists():
         raise GaitlabError(f"the benchmark trial is missing ({motion}); run from a full checkout")
@@ -46,14 +49,16 @@ def _subject() -> dict:
     }
 
 
-def _prepared(subject: dict):
+def _prepared(
+    subject: dict[str, Any],
+) -> tuple[Targets, dict[str, Segment], float, sum_model.FitSettings]:
     """(targets, segments, hip→HAT-CM m, settings) as `fit_subject` builds them."""
     subj = subject_document(subject)
     _, t, segs, hat_m, _ = subject_fit.prepare(subj, process_subject(subj))
     return t, segs, hat_m, sum_model.FitSettings(body_weight_N=subj.mass_kg * solution.G)
 
 
-def _yardstick(subject: dict) -> tuple[float, float]:
+def _yardstick(subject: dict[str, Any]) -> tuple[float, float]:
     """Sum model: (best least-squares cost over STARTS starts per stage, wall s)."""
     t0 = time.perf_counter()
     t, segs, hat, cfg = _prepared(subject)
@@ -68,7 +73,7 @@ def _yardstick(subject: dict) -> tuple[float, float]:
     return total, time.perf_counter() - t0
 
 
-def _continuous_yardstick(subject: dict) -> tuple[float, float]:
+def _continuous_yardstick(subject: dict[str, Any]) -> tuple[float, float]:
     """Continuous model: (best least-squares cost of STARTS starts that converge, wall s). The
     Continuous NLP has equality constraints (periodicity, GRF at the events): an unconverged start's
     objective is not a feasible cost, so only converged starts count."""
@@ -83,17 +88,17 @@ def _continuous_yardstick(subject: dict) -> tuple[float, float]:
     return (min(costs) if costs else float("nan")), time.perf_counter() - t0
 
 
-def _mean_disc(doc: dict) -> float:
+def _mean_disc(doc: dict[str, Any]) -> float:
     return float(mean_discontinuities(doc["discontinuities"])["joint_centre_mm"])
 
 
-def _fit_files(subject: dict, model: str = "sum") -> dict:
+def _fit_files(subject: dict[str, Any], model: str = "sum") -> dict[str, Any]:
     """`gaitlab fit`'s work: process the subject's trials, fit (the JSON document)."""
     subj = subject_document(subject)
     return fit_subject(subj, process_subject(subj), model=model).model_dump(by_alias=True, mode="json")
 
 
-def _timed_fits(subject: dict, model: str, baseline: BaselineFitter | None) -> dict:
+def _timed_fits(subject: dict[str, Any], model: str, baseline: BaselineFitter | None) -> dict[str, Any]:
     """RUNS fits of `model` by this checkout, interleaved with the baseline's: walls, last doc, costs."""
     ours, theirs, docs, base_cost = [], [], [], None
     for _ in range(RUNS):
@@ -114,7 +119,9 @@ def _timed_fits(subject: dict, model: str, baseline: BaselineFitter | None) -> d
     }
 
 
-def _figures(label: str, goal_s: float, fits: dict, best: float, yard_wall: float, what: str) -> list[dict]:
+def _figures(
+    label: str, goal_s: float, fits: dict[str, Any], best: float, yard_wall: float, what: str
+) -> list[dict[str, Any]]:
     out = [
         {
             "name": f"{label} fit wall time (median of {RUNS})",
@@ -159,7 +166,7 @@ def _figures(label: str, goal_s: float, fits: dict, best: float, yard_wall: floa
     return out
 
 
-def run() -> list[dict]:
+def run() -> list[dict[str, Any]]:
     subject = _subject()
     t0 = time.perf_counter()
     _fit_files(subject)  # warm-up: compiles the equations on a fresh machine

@@ -13,7 +13,9 @@ from __future__ import annotations
 import functools
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import ezc3d
 
@@ -33,7 +35,7 @@ def trial_path() -> Path:
     raise GaitlabError("walk.c3d is not in tests/data or ../shared/data/real; cannot benchmark")
 
 
-def run() -> list[dict]:
+def run() -> list[dict[str, Any]]:
     path = trial_path()
     process_trial(path)  # warm imports and caches
     raw, whole, after = [], [], []
@@ -54,13 +56,13 @@ def run() -> list[dict]:
     ]
 
 
-def _timed(action) -> float:
+def _timed(action: Callable[[], object]) -> float:
     start = time.perf_counter()
     action()
     return time.perf_counter() - start
 
 
-def _figure(name: str, value_s: float, baseline_s: float, goal: str) -> dict:
+def _figure(name: str, value_s: float, baseline_s: float, goal: str) -> dict[str, Any]:
     return {
         "name": name,
         "value": round(value_s, 4),

@@ -14,7 +14,10 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
+import httpx
+from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
 from gaitlab.app.api.main import create_app
@@ -30,11 +33,11 @@ SUBJECTS = 1000
 GOAL_MS = 200.0
 
 
-def _server_ms(response) -> float:
+def _server_ms(response: httpx.Response) -> float:
     return float(response.headers["server-timing"].split("dur=")[1])
 
 
-def _seed(app) -> str:
+def _seed(app: FastAPI) -> str:
     states = list(TrialState)
     with app.state.db.write() as session:
         subjects = [
@@ -65,7 +68,7 @@ def _seed(app) -> str:
     return secret
 
 
-def _median_ms(client, path: str, headers=None) -> tuple[float, float]:
+def _median_ms(client: TestClient, path: str, headers: dict[str, str] | None = None) -> tuple[float, float]:
     client.get(path, headers=headers)  # warm templates and caches
     server, wall = [], []
     for _ in range(REPEATS):
@@ -76,7 +79,7 @@ def _median_ms(client, path: str, headers=None) -> tuple[float, float]:
     return statistics.median(server), statistics.median(wall)
 
 
-def run() -> list[dict]:
+def run() -> list[dict[str, Any]]:
     with tempfile.TemporaryDirectory() as folder:
         settings = load_settings(environ={"GAITLAB_DATA_DIR": str(Path(folder) / "data")}, dotenv=None)
         app = create_app(settings)
@@ -118,7 +121,7 @@ def run() -> list[dict]:
     ]
 
 
-def _report_ms(app, client, secret: str) -> tuple[float, float]:
+def _report_ms(app: FastAPI, client: TestClient, secret: str) -> tuple[float, float]:
     """Wall times of the subject report page and of its JSON report, for a real processed trial."""
     data = REPO / "tests" / "data"
     document = process_trial(data / "PiG_Motion3_FF.c3d", static_path=data / "PiG_Calibration3_FF.c3d")
