@@ -32,13 +32,27 @@ def postgres_reachable() -> str | None:
         return f"PostgreSQL at {PG_HOST}:{PG_PORT} is not reachable ({type(error).__name__}: {error})"
 
 
-def create_pg_database() -> tuple[str, str]:
+def create_pg_database(template: str | None = None, prefix: str = "gaitlab_test") -> tuple[str, str]:
+    """A new database (name, SQLAlchemy URL): empty, or a copy of `template` (a database nobody is
+    connected to; PostgreSQL copies its files, far quicker than running the migrations again)."""
     import psycopg
 
-    name = f"gaitlab_test_{secrets.token_hex(6)}"
+    name = f"{prefix}_{secrets.token_hex(6)}"
+    copy = f' TEMPLATE "{template}"' if template else ""
     with psycopg.connect(PG_ADMIN_URL, autocommit=True) as conn:
-        conn.execute(f'CREATE DATABASE "{name}"')
-    return name, PG_ADMIN_URL.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://") + "/" + name
+        for attempt in range(50):
+            try:
+                conn.execute(f'CREATE DATABASE "{name}"{copy}')
+                break
+            except psycopg.errors.ObjectInUse:  # the template is briefly busy (autovacuum): again
+                if attempt == 49:
+                    raise
+                time.sleep(0.1)
+    return name, pg_url(name)
+
+
+def pg_url(name: str) -> str:
+    return PG_ADMIN_URL.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://") + "/" + name
 
 
 def drop_pg_database(name: str) -> None:
@@ -138,7 +152,10 @@ def stop(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
 
 
 class Server:
-    def __init__(self, settings, workers: int = 1, api_processes: int = 1, test_kinds: bool = False):
+    def __init__(
+        self, settings, workers: int = 1, api_processes: int = 1, test_kinds: bool = False, **env: str
+    ):
+        """`env`: more environment for `serve` (e.g. GAITLAB_SHUTDOWN_GRACE_S)."""
         self.settings, self.port, self.workers = settings, free_port(), workers
         self.env = (
             {
@@ -148,6 +165,7 @@ class Server:
             if test_kinds
             else {}
         )
+        self.env.update(env)
         self.api_processes = api_processes
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = None
