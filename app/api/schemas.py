@@ -66,7 +66,7 @@ class SubjectOut(BaseModel):
     height_m: float
     mass_kg: float
     trials: list[TrialSummary] = []
-    fits: list[dict] = []
+    fits: list[dict[str, Any]] = []
 
 
 class SubjectList(BaseModel):

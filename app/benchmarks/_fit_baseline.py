@@ -17,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -27,7 +28,7 @@ if os.environ["GAITLAB_BASELINE_LAYOUT"] == "old":
     import pipeline as package
 else:
     import gaitlab.pipeline as package
-    from gaitlab.pipeline.fit import fit_subject
+    from gaitlab.pipeline.fit.subject_fit import fit_subject
     from gaitlab.pipeline.documents.fit import subject_document
     from gaitlab.pipeline.process_subject import process_subject
 if not os.path.realpath(package.__file__).startswith(os.environ["GAITLAB_BASELINE_FOLDER"] + os.sep):
@@ -87,7 +88,7 @@ class BaselineFitter:
             stdout=subprocess.PIPE,
         )
 
-    def fit(self, subject: dict, model: str) -> dict:
+    def fit(self, subject: dict[str, Any], model: str) -> dict[str, Any]:
         assert self.process.stdin is not None and self.process.stdout is not None
         self.process.stdin.write(json.dumps({"subject": subject, "model": model}) + "\n")
         self.process.stdin.flush()

@@ -14,20 +14,30 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
+
+import httpx
+from fastapi import FastAPI
+from fastapi.testclient import TestClient
+
+from gaitlab.app.api.main import create_app
+from gaitlab.app.benchmarks.process import REPO
+from gaitlab.app.core.config import load_settings
+from gaitlab.app.core.security import create_token
+from gaitlab.app.db.migrate import upgrade_to_head
+from gaitlab.app.db.models import Fit, Role, Subject, Trial, TrialState
+from gaitlab.pipeline.process import process_trial
 
 REPEATS = 9
 SUBJECTS = 1000
 GOAL_MS = 200.0
 
 
-def _server_ms(response) -> float:
+def _server_ms(response: httpx.Response) -> float:
     return float(response.headers["server-timing"].split("dur=")[1])
 
 
-def _seed(app) -> str:
-    from gaitlab.app.core.security import create_token
-    from gaitlab.app.db.models import Fit, Role, Subject, Trial, TrialState
-
+def _seed(app: FastAPI) -> str:
     states = list(TrialState)
     with app.state.db.write() as session:
         subjects = [
@@ -58,7 +68,7 @@ def _seed(app) -> str:
     return secret
 
 
-def _median_ms(client, path: str, headers=None) -> tuple[float, float]:
+def _median_ms(client: TestClient, path: str, headers: dict[str, str] | None = None) -> tuple[float, float]:
     client.get(path, headers=headers)  # warm templates and caches
     server, wall = [], []
     for _ in range(REPEATS):
@@ -69,13 +79,7 @@ def _median_ms(client, path: str, headers=None) -> tuple[float, float]:
     return statistics.median(server), statistics.median(wall)
 
 
-def run() -> list[dict]:
-    from fastapi.testclient import TestClient
-
-    from gaitlab.app.api.main import create_app
-    from gaitlab.app.core.config import load_settings
-    from gaitlab.app.db.migrate import upgrade_to_head
-
+def run() -> list[dict[str, Any]]:
     with tempfile.TemporaryDirectory() as folder:
         settings = load_settings(environ={"GAITLAB_DATA_DIR": str(Path(folder) / "data")}, dotenv=None)
         app = create_app(settings)
@@ -117,12 +121,8 @@ def run() -> list[dict]:
     ]
 
 
-def _report_ms(app, client, secret: str) -> tuple[float, float]:
+def _report_ms(app: FastAPI, client: TestClient, secret: str) -> tuple[float, float]:
     """Wall times of the subject report page and of its JSON report, for a real processed trial."""
-    from gaitlab.app.benchmarks.process import REPO
-    from gaitlab.app.db.models import Subject, Trial, TrialState
-    from gaitlab.pipeline.process import process_trial
-
     data = REPO / "tests" / "data"
     document = process_trial(data / "PiG_Motion3_FF.c3d", static_path=data / "PiG_Calibration3_FF.c3d")
     with app.state.db.write() as session:

@@ -3,7 +3,7 @@ model to a subject's chosen trial and write `gaitlab.fit.v1` (contracts.md) to O
 
 Relative paths in the subject document are relative to the subject file. The CLI composes
 process → fit: the subject's trials are processed with its height and mass
-(`gaitlab.pipeline.process_subject`), then fitted (`gaitlab.pipeline.fit.fit_subject`). Progress
+(`gaitlab.pipeline.process_subject`), then fitted (`gaitlab.pipeline.fit.subject_fit.fit_subject`). Progress
 (with the elapsed time) and, at the end, a human summary (RMS per channel group, phases, warnings)
 go to stderr; the JSON document goes to OUT.json or stdout. The first fit on a machine also
 compiles the dynamics engine (numba; about a minute, cached afterwards: `make install` does it once).
@@ -11,11 +11,13 @@ compiles the dynamics engine (numba; about a minute, cached afterwards: `make in
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from gaitlab.app.cli.output import write_output
 from gaitlab.pipeline.documents.fit import (
@@ -24,14 +26,14 @@ from gaitlab.pipeline.documents.fit import (
     subject_document,
 )
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 from gaitlab.pipeline.fit.sum_model import MOMENT_MODES
 from gaitlab.pipeline.process_subject import process_subject
 
 MAX_SUBJECT_BYTES = 5_000_000
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab fit`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.description = __doc__.splitlines()[0]
     parser.add_argument("subject", metavar="SUBJECT.json", help="gaitlab.subject.v1 document")
@@ -100,7 +102,7 @@ SUMMARY_LINES = (
 )
 
 
-def summary_text(document: dict, elapsed_s: float, output: str | None) -> str:
+def summary_text(document: dict[str, Any], elapsed_s: float, output: str | None) -> str:
     """What a person reads at the end of a fit (the JSON holds everything)."""
     trial = str(document.get("trial_sha256", ""))[:12]
     lines = [
@@ -132,7 +134,7 @@ def summary_text(document: dict, elapsed_s: float, output: str | None) -> str:
     return "\n".join(lines)
 
 
-def _clean(value):
+def _clean(value: Any) -> Any:
     """NaN/inf → null so the output is strict JSON."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -143,7 +145,7 @@ def _clean(value):
     return value
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     subject = read_subject(args.subject)
     progress = Progress()
     progress(0.0, "processing trials")

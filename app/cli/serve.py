@@ -13,6 +13,7 @@ container nothing is killed before its job is given back.
 
 from __future__ import annotations
 
+import argparse
 import copy
 import importlib.util
 import logging
@@ -22,6 +23,10 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
+
+import uvicorn
+from uvicorn.config import LOGGING_CONFIG
 
 from gaitlab.app.api.slow_clients import protocol_path
 from gaitlab.app.cli.worker import PARENT_PID_ENV
@@ -39,7 +44,7 @@ from gaitlab.pipeline.errors import GaitlabError
 log = logging.getLogger("gaitlab.serve")
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab serve`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     parser.add_argument(
         "--host",
@@ -88,11 +93,10 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
-    import uvicorn  # deferred: the other commands do not need the server
-
+def run(args: argparse.Namespace) -> int:
     if not 0 <= args.workers <= 64 or not 1 <= args.api_processes <= 64 or not 0 < args.port < 65536:
         raise GaitlabError("--workers must be 0…64, --api-processes 1…64 and --port 1…65535")
+    http = _http(args.http)  # before any start-up work: an HTTP parser that is not installed is an error
     settings = load_settings()
     db = open_database(settings)
     with db.write() as session:
@@ -136,7 +140,7 @@ def run(args) -> int:
             forwarded_allow_ips=args.forwarded_allow_ips,
             server_header=False,
             workers=args.api_processes,
-            http=_http(args.http),
+            http=http,
             loop=args.loop,
             timeout_keep_alive=5,
             timeout_graceful_shutdown=int(SHUTDOWN_GRACE_S) + 5,
@@ -153,11 +157,11 @@ def _http(choice: str) -> str:
     return protocol_path(choice)
 
 
-def _keep_signals() -> dict:
+def _keep_signals() -> dict[signal.Signals, Any]:
     """Python handlers for SIGTERM/SIGINT while uvicorn runs: uvicorn re-raises the signal that
     stopped it once it has shut down, and with the default handler that would kill `serve`
     before it has stopped its workers."""
-    previous = {}
+    previous: dict[signal.Signals, Any] = {}  # signal.signal returns a handler, SIG_DFL/SIG_IGN or None
     for sig in (signal.SIGTERM, signal.SIGINT):
         previous[sig] = signal.signal(
             sig,
@@ -166,16 +170,14 @@ def _keep_signals() -> dict:
     return previous
 
 
-def _restore(previous: dict) -> None:
+def _restore(previous: dict[signal.Signals, Any]) -> None:
     for sig, handler in previous.items():
         signal.signal(sig, handler)
 
 
-def _log_config() -> dict:
+def _log_config() -> dict[str, Any]:
     """uvicorn's logging plus the `gaitlab` loggers at INFO (gaitlab.audit: who changed what);
     uvicorn applies it in every API process, including the ones it spawns for --api-processes."""
-    from uvicorn.config import LOGGING_CONFIG
-
     config = copy.deepcopy(LOGGING_CONFIG)
     config["formatters"]["gaitlab"] = {"format": "%(asctime)s %(levelname)s %(name)s: %(message)s"}
     config["handlers"]["gaitlab"] = {
@@ -193,7 +195,7 @@ class WorkerSupervisor:
 
     def __init__(self, concurrency: int):
         self.concurrency = concurrency
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen[bytes] | None = None
         self.restarts = 0
         self._stop = threading.Event()
         self._lock = threading.Lock()
@@ -218,7 +220,11 @@ class WorkerSupervisor:
     def _watch(self) -> None:
         failures = 0
         while not self._stop.wait(0.5):
-            code = self.proc.poll()
+            with self._lock:
+                proc = self.proc
+            if proc is None:  # stopped before the first spawn
+                return
+            code = proc.poll()
             if code is None:
                 continue
             lived = time.monotonic() - self.started

@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from sqlalchemy import select
 
 from gaitlab.app.core.config import load_settings
@@ -13,7 +15,7 @@ from gaitlab.app.db.setup import open_database
 from gaitlab.pipeline.errors import GaitlabError
 
 
-def register(parser) -> None:
+def register(parser: argparse.ArgumentParser) -> None:
     """`gaitlab token`'s arguments (its one-line help is in gaitlab.app.cli.main.COMMANDS)."""
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     create = actions.add_parser("create", help="create a token and print it (shown only once)")
@@ -37,14 +39,14 @@ def register(parser) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     db = open_database(load_settings())
     try:
         if args.action == "create":
             with db.write() as session:
                 if args.expires_days is not None and not 0 < args.expires_days <= 3650:
                     raise GaitlabError("--expires-days must be between 0 and 3650")
-                token, secret = create_token(session, args.role, args.name, expires_days=args.expires_days)
+                _, secret = create_token(session, args.role, args.name, expires_days=args.expires_days)
             print(secret)
             return 0
         if args.action == "list":

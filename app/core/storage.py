@@ -30,8 +30,9 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
+from gaitlab.app.core.config import Settings
 from gaitlab.app.core.errors import TooLarge, Unavailable
 from gaitlab.pipeline.errors import GaitlabError
 
@@ -194,7 +195,7 @@ class ObjectStorage(Storage):
         prefix: str = "",
         *,
         endpoint_url: str | None = None,
-        client=None,
+        client: Any = None,  # a boto3 S3 client (boto3 has no stubs here)
         min_free_bytes: int = 0,
     ):
         super().__init__(cache_root, min_free_bytes=min_free_bytes)
@@ -206,7 +207,7 @@ class ObjectStorage(Storage):
         name = f"{sha256[:2]}/{sha256[2:4]}/{sha256}"
         return f"{self.prefix}/{name}" if self.prefix else name
 
-    def put_stream(self, source: BinaryIO, **kwargs) -> StoredFile:
+    def put_stream(self, source: BinaryIO, **kwargs: Any) -> StoredFile:
         stored = super().put_stream(source, **kwargs)
         if not self._remote_exists(stored.sha256):
             self._call(
@@ -243,7 +244,8 @@ class ObjectStorage(Storage):
         return self._remote_exists(sha256)
 
     def _remote_exists(self, sha256: str) -> bool:
-        from botocore.exceptions import ClientError  # boto3 is the optional `s3` extra
+        # deferred: botocore (with boto3, the optional `s3` extra) exists only where an object store is used
+        from botocore.exceptions import ClientError  # noqa: PLC0415
 
         try:
             self.client.head_object(Bucket=self.bucket, Key=self.key(sha256))
@@ -265,7 +267,8 @@ class ObjectStorage(Storage):
                     yield name, item["LastModified"].timestamp()
 
     def open_stored(self, sha256: str) -> BinaryIO:
-        from botocore.exceptions import ClientError
+        # deferred: botocore (with boto3, the optional `s3` extra) exists only where an object store is used
+        from botocore.exceptions import ClientError  # noqa: PLC0415
 
         try:
             body = self.client.get_object(Bucket=self.bucket, Key=self.key(sha256))["Body"]
@@ -282,23 +285,21 @@ class ObjectStorage(Storage):
     def describe(self) -> str:
         return f"object store s3://{self.bucket}/{self.prefix}"
 
-    def _call(self, what: str, method, *args, **kwargs):
+    def _call(self, what: str, method: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         try:
             return method(*args, **kwargs)
         except _outages() as error:
             raise _unavailable(what, error) from None
 
 
-def _code(error) -> str:
+def _code(error: Any) -> str:  # a botocore ClientError (no stubs)
     return str(error.response.get("Error", {}).get("Code", "error"))
 
 
 def _outages() -> tuple[type[Exception], ...]:
     """What an unreachable or refusing object store raises (anything else is a bug)."""
-    from botocore.exceptions import (  # the optional `s3` extra
-        BotoCoreError,
-        ClientError,
-    )
+    # deferred: botocore (with boto3, the optional `s3` extra) exists only where an object store is used
+    from botocore.exceptions import BotoCoreError, ClientError  # noqa: PLC0415
 
     return BotoCoreError, ClientError, ConnectionError
 
@@ -310,15 +311,16 @@ def _unavailable(what: str, error: Exception) -> StorageUnavailable:
     )
 
 
-def _s3_client(endpoint_url: str | None):
+def _s3_client(endpoint_url: str | None) -> Any:  # a boto3 S3 client (no stubs)
     try:
-        import boto3  # the optional `s3` extra: only object-store deployments need it
+        # deferred: boto3 is the optional `s3` extra, which only object-store deployments install
+        import boto3  # noqa: PLC0415
     except ImportError:
         raise GaitlabError("GAITLAB_STORAGE_URL=s3://… needs boto3: pip install 'gaitlab[s3]'") from None
     return boto3.client("s3", endpoint_url=endpoint_url or None)
 
 
-def storage_for(settings) -> Storage:
+def storage_for(settings: Settings) -> Storage:
     """The store the settings name: the uploads directory, or the S3 bucket with it as cache
     (one client per process and bucket: creating a boto3 client costs tens of ms)."""
     min_free = int(settings.min_free_mb * 1024 * 1024)

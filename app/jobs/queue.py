@@ -32,8 +32,9 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
+from typing import Any
 
-from sqlalchemy import and_, case, func, select, update
+from sqlalchemy import ColumnElement, and_, case, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -64,7 +65,7 @@ class ClaimedJob:
 
     id: int
     kind: str
-    payload: dict
+    payload: dict[str, Any]
     attempt: int
     max_attempts: int
     worker_id: str
@@ -84,7 +85,7 @@ def backoff_s(attempt: int, base_s: float) -> float:
 def enqueue(
     session: Session,
     kind: str,
-    payload: dict,
+    payload: dict[str, Any],
     *,
     max_attempts: int,
     idempotency_key: str | None = None,
@@ -130,7 +131,7 @@ def _check_quota(session: Session, kind: str, owner_token_id: int, quota: int) -
     PostgreSQL's take a transaction-scoped advisory lock on the owner first."""
     if not _is_sqlite(session):
         session.execute(select(func.pg_advisory_xact_lock(owner_token_id)))
-    live = session.scalar(
+    live = session.execute(
         select(func.count())
         .select_from(Job)
         .where(
@@ -138,7 +139,7 @@ def _check_quota(session: Session, kind: str, owner_token_id: int, quota: int) -
             Job.kind == kind,
             Job.state.in_((JobState.queued, JobState.running)),
         )
-    )
+    ).scalar_one()
     if live >= quota:
         raise QuotaExceeded(
             f"you have {live} {kind} jobs queued or running, the most one token "
@@ -185,7 +186,7 @@ def claim(
     return ClaimedJob(row.id, row.kind, row.payload, row.attempts, row.max_attempts, worker_id)
 
 
-def _held(job: ClaimedJob):
+def _held(job: ClaimedJob) -> ColumnElement[bool]:
     return and_(
         Job.id == job.id,
         Job.worker_id == job.worker_id,
@@ -196,7 +197,7 @@ def _held(job: ClaimedJob):
 
 def heartbeat(session: Session, job: ClaimedJob, lease_s: float, progress: float | None = None) -> Beat:
     """Renew the lease (and store progress in [0, 1]); say whether to go on."""
-    values = {"lease_expires_at": now_utc() + timedelta(seconds=lease_s)}
+    values: dict[str, object] = {"lease_expires_at": now_utc() + timedelta(seconds=lease_s)}
     if progress is not None:
         values["progress"] = max(0.0, min(1.0, float(progress)))
     row = session.execute(
@@ -207,7 +208,7 @@ def heartbeat(session: Session, job: ClaimedJob, lease_s: float, progress: float
     return Beat.cancel if row.cancel_requested else Beat.ok
 
 
-def succeed(session: Session, job: ClaimedJob, result: dict | None) -> bool:
+def succeed(session: Session, job: ClaimedJob, result: dict[str, Any] | None) -> bool:
     """Mark the job succeeded; False when the worker no longer holds it (write nothing else then)."""
     row = session.execute(
         update(Job)
@@ -234,7 +235,7 @@ def fail_attempt(
     final = not retryable or job.attempt >= job.max_attempts
     reason = safe_text(reason)
     now = now_utc()
-    values = {
+    values: dict[str, object] = {
         "error": f"attempt {job.attempt} of {job.max_attempts}: {reason}" if not final else reason,
         "lease_expires_at": None,
     }

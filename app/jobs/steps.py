@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import ValidationError
 from sqlalchemy import select
@@ -45,10 +45,11 @@ from gaitlab.app.services.reports import cohort_report, subject_report
 from gaitlab.app.services.subjects import NotReady, fit_subject_of, subject_input, trial_documents
 from gaitlab.app.services.trials import trial_summary
 from gaitlab.pipeline.errors import GaitlabError
-from gaitlab.pipeline.fit import fit_subject
+from gaitlab.pipeline.fit.subject_fit import fit_subject
 from gaitlab.pipeline.process import process_trial
 
 Progress = Callable[..., None]  # progress(fraction in [0, 1], message=None)
+Row = TypeVar("Row")
 
 
 class JobFailure(Exception):
@@ -69,12 +70,12 @@ class Context:
 class Steps:
     """A kind's steps; `prepare` and `store` get the payload parsed into the kind's type."""
 
-    kind: JobKind
-    prepare_fn: Callable[[Session, Any, Context], dict]
-    compute: Callable[[dict, Progress], dict]
-    store_fn: Callable[[Session, ClaimedJob, Any, dict], dict | None]
+    kind: JobKind[Any]
+    prepare_fn: Callable[[Session, Any, Context], dict[str, Any]]
+    compute: Callable[[dict[str, Any], Progress], dict[str, Any]]
+    store_fn: Callable[[Session, ClaimedJob, Any, dict[str, Any]], dict[str, Any] | None]
 
-    def prepare(self, session: Session, payload: dict, ctx: Context) -> dict:
+    def prepare(self, session: Session, payload: dict[str, Any], ctx: Context) -> dict[str, Any]:
         try:
             typed = self.kind.parse(payload)
         except ValidationError as error:
@@ -84,12 +85,13 @@ class Steps:
             ) from None
         return self.prepare_fn(session, typed, ctx)
 
-    def store(self, session: Session, job: ClaimedJob, value: dict) -> dict | None:
+    def store(self, session: Session, job: ClaimedJob, value: dict[str, Any]) -> dict[str, Any] | None:
         return self.store_fn(session, job, self.kind.parse(job.payload), safe_json(value))
 
 
-def _existing(session: Session, model: type, row_id: int, what: str):
-    """The row the job is about; JobFailure (not retried) when it was deleted meanwhile."""
+def _existing(session: Session, model: type[Row], row_id: int, what: str) -> Row:
+    """The row the job is about; JobFailure (not retried) when it was deleted meanwhile (before
+    the job ran, or while it ran: the store steps look again)."""
     row = session.get(model, row_id)
     if row is None:
         raise JobFailure(f"{what} {row_id} no longer exists")
@@ -99,9 +101,9 @@ def _existing(session: Session, model: type, row_id: int, what: str):
 # --- process_trial -----------------------------------------------------------------------------
 
 
-def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict:
+def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict[str, Any]:
     trial = _existing(session, Trial, payload.trial_id, "trial")
-    subject = session.get(Subject, trial.subject_id)
+    subject = session.get_one(Subject, trial.subject_id)  # a trial's subject (foreign key, cascade)
     static = None
     if trial.kind == "walk":
         static = session.scalar(
@@ -121,7 +123,7 @@ def _prepare_trial(session: Session, payload: TrialJob, ctx: Context) -> dict:
     }
 
 
-def _compute_trial(data: dict, progress: Progress) -> dict:
+def _compute_trial(data: dict[str, Any], progress: Progress) -> dict[str, Any]:
     started = time.perf_counter()
     height_m, mass_kg = data["height_m"], data["mass_kg"]  # the subject's
     document = process_trial(
@@ -141,8 +143,10 @@ def _compute_trial(data: dict, progress: Progress) -> dict:
     }
 
 
-def _store_trial(session: Session, job: ClaimedJob, payload: TrialJob, value: dict) -> dict:
-    trial = session.get(Trial, payload.trial_id)
+def _store_trial(
+    session: Session, job: ClaimedJob, payload: TrialJob, value: dict[str, Any]
+) -> dict[str, Any]:
+    trial = _existing(session, Trial, payload.trial_id, "trial")
     trial.state, trial.error, trial.result = TrialState.processed, None, value["document"]
     trial.summary = trial_summary(value["document"])
     trial.provenance = {
@@ -162,7 +166,7 @@ def _store_trial(session: Session, job: ClaimedJob, payload: TrialJob, value: di
 # --- fit ---------------------------------------------------------------------------------------
 
 
-def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict:
+def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict[str, Any]:
     subject = _existing(session, Subject, payload.subject_id, "subject")
     try:
         trials, shas = subject_input(session, subject, payload.trial_id)
@@ -180,7 +184,7 @@ def _prepare_fit(session: Session, payload: FitJob, ctx: Context) -> dict:
     }
 
 
-def _compute_fit(data: dict, progress: Progress) -> dict:
+def _compute_fit(data: dict[str, Any], progress: Progress) -> dict[str, Any]:
     started = time.perf_counter()
     document = fit_subject(
         data["subject"], data["trials"], model=data["model"], seed=data["seed"], progress=progress
@@ -195,7 +199,8 @@ def _compute_fit(data: dict, progress: Progress) -> dict:
     }
 
 
-def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict) -> dict:
+def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict[str, Any]) -> dict[str, Any]:
+    _existing(session, Subject, payload.subject_id, "subject")
     subject = value["subject"]
     provenance = {
         "code_version": code_version(),
@@ -228,32 +233,34 @@ def _store_fit(session: Session, job: ClaimedJob, payload: FitJob, value: dict) 
 # --- reports -----------------------------------------------------------------------------------
 
 
-def _prepare_subject_report(session: Session, payload: SubjectReportJob, ctx: Context) -> dict:
+def _prepare_subject_report(session: Session, payload: SubjectReportJob, ctx: Context) -> dict[str, Any]:
     subject = _existing(session, Subject, payload.subject_id, "subject")
     return {"report": subject_report(session, subject.code)}
 
 
-def _prepare_cohort_report(session: Session, payload: CohortReportJob, ctx: Context) -> dict:
+def _prepare_cohort_report(session: Session, payload: CohortReportJob, ctx: Context) -> dict[str, Any]:
     return {"report": cohort_report(session)}
 
 
-def _compute_report(data: dict, progress: Progress) -> dict:
+def _compute_report(data: dict[str, Any], progress: Progress) -> dict[str, Any]:
     return data["report"]
 
 
-def report_digest(document: dict) -> str:
+def report_digest(document: dict[str, Any]) -> str:
     """sha256 of a report's canonical JSON (identical reports are stored once)."""
     blob = json.dumps(document, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 
 def _store_report(
-    session: Session, job: ClaimedJob, payload: SubjectReportJob | CohortReportJob, value: dict
-) -> dict:
+    session: Session, job: ClaimedJob, payload: SubjectReportJob | CohortReportJob, value: dict[str, Any]
+) -> dict[str, Any]:
     """A snapshot, unless the newest one of this subject (or the cohort) is identical: then that
     one (N identical requests store one snapshot)."""
     kind = "subject" if isinstance(payload, SubjectReportJob) else "cohort"
     subject_id = getattr(payload, "subject_id", None)
+    if subject_id is not None:
+        _existing(session, Subject, subject_id, "subject")
     digest = report_digest(value)
     newest = session.scalar(
         select(Report)
@@ -275,7 +282,7 @@ def _store_report(
 # --- regression --------------------------------------------------------------------------------
 
 
-def _prepare_regression(session: Session, payload: RegressionJob, ctx: Context) -> dict:
+def _prepare_regression(session: Session, payload: RegressionJob, ctx: Context) -> dict[str, Any]:
     regression = _existing(session, Regression, payload.regression_id, "regression")
     return {
         "cases": regression_cases(session, ctx.storage, regression.selection),
@@ -283,12 +290,14 @@ def _prepare_regression(session: Session, payload: RegressionJob, ctx: Context) 
     }
 
 
-def _compute_regression(data: dict, progress: Progress) -> dict:
+def _compute_regression(data: dict[str, Any], progress: Progress) -> dict[str, Any]:
     return run_cases(data["cases"], data["tolerance"], progress=progress)
 
 
-def _store_regression(session: Session, job: ClaimedJob, payload: RegressionJob, value: dict) -> dict:
-    regression = session.get(Regression, payload.regression_id)
+def _store_regression(
+    session: Session, job: ClaimedJob, payload: RegressionJob, value: dict[str, Any]
+) -> dict[str, Any]:
+    regression = _existing(session, Regression, payload.regression_id, "regression")
     regression.results, regression.passed = value["results"], value["passed"]
     return {"regression_id": regression.id, "passed": value["passed"]}
 
@@ -296,7 +305,12 @@ def _store_regression(session: Session, job: ClaimedJob, payload: RegressionJob,
 STEPS: dict[str, Steps] = {}
 
 
-def register(kind: JobKind, prepare, compute, store) -> Steps:
+def register(
+    kind: JobKind[Any],
+    prepare: Callable[[Session, Any, Context], dict[str, Any]],
+    compute: Callable[[dict[str, Any], Progress], dict[str, Any]],
+    store: Callable[[Session, ClaimedJob, Any, dict[str, Any]], dict[str, Any] | None],
+) -> Steps:
     """Register `kind` (kinds.register) with its steps."""
     kinds.register(kind)
     steps = STEPS[kind.name] = Steps(kind, prepare, compute, store)
