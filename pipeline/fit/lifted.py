@@ -18,7 +18,7 @@ Layout per sub-phase with N intervals and s RK4 steps per interval: node acceler
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import casadi as ca
@@ -40,7 +40,9 @@ def symbolic_params(p_sym: Any, n: int, gravity_m_s2: float) -> sc.ChainParams:
     return sc.ChainParams(m, d, e, length, inertia, gravity_m_s2)
 
 
-def linear_system(p: sc.ChainLike, closed: bool, th, om, chain_m):
+def linear_system(
+    p: sc.ChainLike, closed: bool, th: Sequence[Any], om: Sequence[Any], chain_m: Sequence[Any]
+) -> tuple[ca.SX, ca.SX]:
     """(A, rhs) of the chain's acceleration equations (Eq. 3.13; closed: Eq. 5.4 with λ), CasADi."""
     n = p.n
     b_mat, bias = sc.mass_matrix_and_bias(p, th, om, sc.CASADI)
@@ -63,7 +65,9 @@ def n_accel(n: int, closed: bool) -> int:
     return n + (2 if closed else 0)
 
 
-def _symbols(n: int, closed: bool, n_moments: int, gravity_m_s2: float):
+def _symbols(
+    n: int, closed: bool, n_moments: int, gravity_m_s2: float
+) -> tuple[ca.SX, ca.SX, ca.SX, sc.ChainParams, ca.SX, ca.SX]:
     x, m, p = ca.SX.sym("x", 2 * n), ca.SX.sym("m", n_moments), ca.SX.sym("p", 5 * n)
     params = symbolic_params(p, n, gravity_m_s2)
     a_mat, rhs = linear_system(

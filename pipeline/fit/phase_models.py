@@ -32,6 +32,7 @@ Joint moments are named by contract joint (`lead_ankle`, `lead_knee`, `lead_hip`
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,7 +55,9 @@ class PhaseModel:
     hat_index: int  # chain index whose CM is the HAT centre of mass
     fixed_segments: tuple[str, ...] = ()  # contract segments resting still on the floor
     static_mass_kg: float = 0.0  # their mass (carried straight to the floor)
-    attached_points: tuple = ()  # (name, link, along_m, normal_m): point rigid on a link
+    attached_points: tuple[
+        tuple[str, int, float, float], ...
+    ] = ()  # (name, link, along_m, normal_m): point rigid on a link
 
     @property
     def n(self) -> int:
@@ -81,7 +84,7 @@ def hat_link(hat: Segment, hip_to_cm_m: float) -> Segment:
     return Segment("hat", hat.m_kg, 0.0, hip_to_cm_m, 0.0, hat.I_kgm2)
 
 
-def chain_of(segments, names: tuple[str, ...], gravity_m_s2: float) -> Chain:
+def chain_of(segments: Sequence[Segment], names: tuple[str, ...], gravity_m_s2: float) -> Chain:
     """The chain of `segments` in that order, each link named by its contract segment."""
     return Chain(
         tuple(
@@ -168,7 +171,9 @@ def model5_foot_flat(seg: dict[str, Segment], hip_to_hat_cm_m: float, g: float =
     return _lead_foot_flat("ss_foot_flat", seg, hip_to_hat_cm_m, g, closed=False)
 
 
-def rocker_foot(foot: Segment, along_m: float, normal_m: float) -> tuple[Segment, float, tuple]:
+def rocker_foot(
+    foot: Segment, along_m: float, normal_m: float
+) -> tuple[Segment, float, tuple[str, int, float, float]]:
     """The lead foot as a link from its heel rocker to the ankle (DS Phase 1, §5.3.1).
 
     The rocker sits at ankle + α·a + β·n_a in the foot frame (a: ankle→MET unit, n_a: a turned

@@ -14,10 +14,12 @@ two trials have a value at a % of the half cycle (e.g. a null moment), the defau
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.pipeline.documents.trial import CycleDoc, SagittalDoc, TrialDocument
 from gaitlab.pipeline.errors import GaitlabError
 
 JOINT_CENTRES = (
@@ -46,13 +48,13 @@ class Targets:
     start_s: float
     toe_off_s: float
     end_s: float
-    mean: dict
-    sd: dict
+    mean: dict[tuple[str, str, str], np.ndarray]
+    sd: dict[tuple[str, str, str], np.ndarray]
     sd_source: str  # "trials (n = k)" or "default"
     n_trials: int
 
 
-def _channels(sagittal) -> dict:
+def _channels(sagittal: SagittalDoc) -> dict[tuple[str, str, str], np.ndarray]:
     out = {}
     for name in JOINT_CENTRES:
         pts = sagittal.joint_centres_mm.get(name)
@@ -79,15 +81,16 @@ def _channels(sagittal) -> dict:
     return out
 
 
-def _percent_curves(doc, percent: np.ndarray) -> dict:
-    """Channels of one trial resampled on % of its half cycle (0–100)."""
-    t = np.asarray(doc.sagittal.time_s, float)
-    c = doc.cycle
+def _percent_curves(
+    parts: tuple[CycleDoc, SagittalDoc], percent: np.ndarray
+) -> dict[tuple[str, str, str], np.ndarray]:
+    """Channels of one trial (its half cycle and sagittal block) resampled on % of its half cycle
+    (0–100)."""
+    c, sagittal = parts
+    t = np.asarray(sagittal.time_s, float)
     phase = (t - c.start_s) / (c.end_s - c.start_s) * 100.0
     return {
-        k: np.interp(percent, phase, v)
-        for k, v in _channels(doc.sagittal).items()
-        if np.isfinite(v).sum() >= 2
+        k: np.interp(percent, phase, v) for k, v in _channels(sagittal).items() if np.isfinite(v).sum() >= 2
     }
 
 
@@ -101,23 +104,32 @@ def _sd_per_percent(stack: np.ndarray, default: float) -> np.ndarray:
     return np.where(count >= 2, np.sqrt(var), default)
 
 
-def usable(doc) -> bool:
-    return doc.cycle is not None and doc.sagittal is not None and len(doc.sagittal.time_s) >= 8
+def usable_parts(doc: TrialDocument) -> tuple[CycleDoc, SagittalDoc] | None:
+    """The trial's half cycle and sagittal block when it has both (and 8 frames), else None."""
+    if doc.cycle is None or doc.sagittal is None or len(doc.sagittal.time_s) < 8:
+        return None
+    return doc.cycle, doc.sagittal
 
 
-def from_documents(chosen, others=()) -> Targets:
+def usable(doc: TrialDocument) -> bool:
+    return usable_parts(doc) is not None
+
+
+def from_documents(chosen: TrialDocument, others: Sequence[TrialDocument] = ()) -> Targets:
     """Targets from the chosen trial's `TrialDocument` and the subject's other trials."""
-    if not usable(chosen):
+    chosen_parts = usable_parts(chosen)
+    if chosen_parts is None:
         reason = getattr(chosen, "cycle_error", None) or "no half cycle was found"
         raise GaitlabError(
             f"the fit trial has no usable half cycle ({reason}); choose a trial with "
             "a clean lead-foot contact, trailing toe-off and trailing contact"
         )
-    t = np.asarray(chosen.sagittal.time_s, float)
-    c = chosen.cycle
-    mean = _channels(chosen.sagittal)
-    docs = [chosen] + [d for d in others if usable(d)]
-    sd, source = {}, "default"
+    c, sagittal = chosen_parts
+    t = np.asarray(sagittal.time_s, float)
+    mean = _channels(sagittal)
+    docs = [chosen_parts] + [p for p in map(usable_parts, others) if p is not None]
+    sd: dict[tuple[str, str, str], np.ndarray] = {}
+    source = "default"
     if len(docs) >= 2:
         percent = np.linspace(0.0, 100.0, 101)
         curves = [_percent_curves(d, percent) for d in docs]
