@@ -14,6 +14,7 @@ from pathlib import Path
 import httpx
 
 from gaitlab.app.core.config import Settings
+from gaitlab.app.db.models import Subject, Trial, TrialState
 
 PG_HOST, PG_PORT = "127.0.0.1", 5432
 PG_ADMIN_URL = os.environ.get("GAITLAB_TEST_PG_ADMIN", f"postgresql://postgres@{PG_HOST}:{PG_PORT}/test")
@@ -209,3 +210,22 @@ class Server:
         if self.proc is not None:
             stop(self.proc, 40)
             self.log.close()
+
+
+def add_subject_with_queued_trial(session) -> tuple[Subject, Trial]:
+    """(Subject S1, its queued walking Trial) added and flushed in `session` (job tests)."""
+    subject = Subject(code="S1", height_m=1.7, mass_kg=70.0, document={"id": "S1"})
+    session.add(subject)
+    session.flush()
+    trial = Trial(
+        subject_id=subject.id,
+        sha256="a" * 64,
+        kind="walk",
+        file_name="t.c3d",
+        size_bytes=1,
+        file_format="c3d",
+        state=TrialState.queued,
+    )
+    session.add(trial)
+    session.flush()
+    return subject, trial

@@ -9,27 +9,16 @@ import dataclasses
 
 import pytest
 
-from gaitlab.app.db.models import Job, JobState, Subject, Trial, TrialState
+from gaitlab.app.db.models import Job, JobState, Subject, Trial
 from gaitlab.app.jobs import kinds, steps
 from gaitlab.app.jobs.worker import drain
+
+from svc_helpers import add_subject_with_queued_trial
 
 
 def _subject_with_trial(db) -> tuple[int, int]:
     with db.write() as session:
-        subject = Subject(code="S1", height_m=1.7, mass_kg=70.0, document={"id": "S1"})
-        session.add(subject)
-        session.flush()
-        trial = Trial(
-            subject_id=subject.id,
-            sha256="a" * 64,
-            kind="walk",
-            file_name="t.c3d",
-            size_bytes=1,
-            file_format="c3d",
-            state=TrialState.queued,
-        )
-        session.add(trial)
-        session.flush()
+        subject, trial = add_subject_with_queued_trial(session)
         return subject.id, trial.id
 
 

@@ -16,9 +16,11 @@ import queue_kinds
 from sqlalchemy import update
 
 from gaitlab.app.core.text import safe_json, safe_text
-from gaitlab.app.db.models import Job, JobState, Regression, Subject, Trial, TrialState
+from gaitlab.app.db.models import Job, JobState, Regression, Trial, TrialState
 from gaitlab.app.jobs import kinds, queue
 from gaitlab.app.jobs.worker import drain
+
+from svc_helpers import add_subject_with_queued_trial
 
 
 def claim(db, worker="w1"):
@@ -28,20 +30,7 @@ def claim(db, worker="w1"):
 
 def _trial_with_job(db, max_attempts=3) -> tuple[int, int]:
     with db.write() as session:
-        subject = Subject(code="S1", height_m=1.7, mass_kg=70.0, document={"id": "S1"})
-        session.add(subject)
-        session.flush()
-        trial = Trial(
-            subject_id=subject.id,
-            sha256="a" * 64,
-            kind="walk",
-            file_name="t.c3d",
-            size_bytes=1,
-            file_format="c3d",
-            state=TrialState.queued,
-        )
-        session.add(trial)
-        session.flush()
+        _, trial = add_subject_with_queued_trial(session)
         job, _ = kinds.PROCESS_TRIAL.enqueue(
             session, kinds.TrialJob(trial_id=trial.id), max_attempts=max_attempts
         )
