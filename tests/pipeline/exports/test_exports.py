@@ -38,6 +38,19 @@ def pig():
     return path, trial, document, prepared
 
 
+@pytest.fixture(scope="module")
+def pig_c3d_export(pig, tmp_path_factory):
+    """(the original file and the exported C3D as ezc3d reads them, the exported file's path): one
+    export serves the C3D tests."""
+    path = pig[0]
+    data, _ = export_bytes(
+        [str(path)], "c3d", ProcessOptions(static_path=str(real_trial_path("PiG_Calibration3_FF.c3d")))
+    )
+    out = tmp_path_factory.mktemp("c3d_export") / "out.c3d"
+    out.write_bytes(data)
+    return ezc3d.c3d(str(path)), ezc3d.c3d(str(out)), out
+
+
 def test_curves_csv_one_row_per_percent(pig):
     _, _, document, _ = pig
     rows = list(
@@ -52,14 +65,9 @@ def test_curves_csv_one_row_per_percent(pig):
     assert {r["parameter"] for r in table} >= {"cadence_steps_min", "double_support_percent"}
 
 
-def test_c3d_export_round_trips_through_ezc3d(pig, tmp_path):
-    path, trial, document, prepared = pig
-    data, _ = export_bytes(
-        [str(path)], "c3d", ProcessOptions(static_path=str(real_trial_path("PiG_Calibration3_FF.c3d")))
-    )
-    out = tmp_path / "out.c3d"
-    out.write_bytes(data)
-    original, written = ezc3d.c3d(str(path)), ezc3d.c3d(str(out))
+def test_c3d_export_round_trips_through_ezc3d(pig, pig_c3d_export):
+    _, trial, document, prepared = pig
+    original, written, out = pig_c3d_export
     point = written["parameters"]["POINT"]
     labels = point["LABELS"]["value"]
     n_original = original["data"]["points"].shape[1]
@@ -88,16 +96,11 @@ def test_c3d_export_round_trips_through_ezc3d(pig, tmp_path):
     assert read_trial(out).n_frames == trial.n_frames  # gaitlab reads it back
 
 
-def test_c3d_export_writes_the_trials_gait_events(pig, tmp_path):
+def test_c3d_export_writes_the_trials_gait_events(pig, pig_c3d_export):
     """The export's EVENT group holds the events the document's cycles come from, as Nexus writes
     them; ezc3d and gaitlab's own reader read them back; the file's own events are kept aside."""
-    path, _, document, _ = pig
-    data, _ = export_bytes(
-        [str(path)], "c3d", ProcessOptions(static_path=str(real_trial_path("PiG_Calibration3_FF.c3d")))
-    )
-    out = tmp_path / "events.c3d"
-    out.write_bytes(data)
-    original, written = ezc3d.c3d(str(path)), ezc3d.c3d(str(out))
+    _, _, document, _ = pig
+    original, written, out = pig_c3d_export
     expected = sorted(document.events, key=lambda e: e.time_s)
     assert len(expected) >= 4 and {e.side for e in expected} == {"left", "right"}
     event = written["parameters"]["EVENT"]
