@@ -248,6 +248,20 @@ def test_worker_killed_mid_job_is_rerun_by_another_and_succeeds_once(db, setting
     assert row.attempts == 2 and row.state is JobState.succeeded
 
 
+def _worker_running_a_long_job(db, settings, tmp_path):
+    """(job id, worker process) once the worker has started a 30 s job (short shutdown grace)."""
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    job_id, _ = enqueue(db, "sleep", {"seconds": 30, "marker_dir": str(marks), "tag": "long"})
+    worker = start_worker(settings, GAITLAB_SHUTDOWN_GRACE_S="0.5")
+    try:
+        wait_until(lambda: _markers(marks, "start")["long"] == 1, 30, "the job to start")
+    except BaseException:
+        stop(worker)
+        raise
+    return job_id, worker
+
+
 @pytest.mark.slow
 def test_a_burst_of_sigterms_still_releases_the_running_job(db, settings, tmp_path):
     """`serve` stopping a restarted worker sends it two SIGTERMs a moment apart (its own, and the
@@ -255,12 +269,8 @@ def test_a_burst_of_sigterms_still_releases_the_running_job(db, settings, tmp_pa
     takes a lock (threading.Event.set) deadlocks when the second signal lands inside the first
     handler: the worker then hung until killed and its job stayed `running` (seen in CI,
     18 Dec 2026). A burst of signals makes that landing near-certain."""
-    marks = tmp_path / "marks"
-    marks.mkdir()
-    job_id, _ = enqueue(db, "sleep", {"seconds": 30, "marker_dir": str(marks), "tag": "long"})
-    worker = start_worker(settings, GAITLAB_SHUTDOWN_GRACE_S="0.5")
+    job_id, worker = _worker_running_a_long_job(db, settings, tmp_path)
     try:
-        wait_until(lambda: _markers(marks, "start")["long"] == 1, 30, "the job to start")
         for _ in range(2000):
             if worker.poll() is not None:
                 break
@@ -274,12 +284,8 @@ def test_a_burst_of_sigterms_still_releases_the_running_job(db, settings, tmp_pa
 
 @pytest.mark.slow
 def test_sigterm_releases_the_running_job(db, settings, tmp_path):
-    marks = tmp_path / "marks"
-    marks.mkdir()
-    job_id, _ = enqueue(db, "sleep", {"seconds": 30, "marker_dir": str(marks), "tag": "long"})
-    worker = start_worker(settings, GAITLAB_SHUTDOWN_GRACE_S="0.5")
+    job_id, worker = _worker_running_a_long_job(db, settings, tmp_path)
     try:
-        wait_until(lambda: _markers(marks, "start")["long"] == 1, 30, "the job to start")
         worker.terminate()
         assert worker.wait(20) == 0
     finally:
