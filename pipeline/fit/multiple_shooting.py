@@ -632,7 +632,7 @@ def solve_stage(
         )
     obj = float(sol["f"])
     if success and np.isfinite(wv).all():
-        n_states = sum(2 * s.model.n * len(s.time_s) for s in stage.subphases)
+        n_states = sum(x.numel() for x in xs_vars)  # w: the states, the nodes, their curvature, the lifts
         movable = np.ones(wv.size, bool)
         movable[n_states : n_states + 2 * nodes.numel()] = False  # the moment nodes and their curvature
         wv, left = feasible(solver, wv, lbg, ubg, movable)
